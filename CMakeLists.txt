@@ -1,0 +1,50 @@
+cmake_minimum_required(VERSION 3.22)
+project(servobench VERSION 0.1.0 LANGUAGES CXX)
+
+# servobench: IBVS-MPC benchmarking for quadrotors. One library per folder;
+# the link graph below is the architecture (see ../shared/DESIGN.md):
+#   controllers -> Eigen                      (flight-computer code, no middleware)
+#   physics     -> Eigen, Bullet, OpenCV      (never a controller)
+#   client      -> controllers (bench), later server
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(SERVOBENCH_WERROR "Treat warnings as errors" OFF)
+option(SERVOBENCH_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(SERVOBENCH_NATIVE "Compile for the host CPU (-march=native)" OFF)
+option(SERVOBENCH_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(SERVOBENCH_BUILD_BENCH "Build the Google Benchmark micro-benchmarks" ON)
+option(SERVOBENCH_BUILD_PHYSICS "Build physics/ (needs Bullet and OpenCV); OFF builds the controller core alone" ON)
+
+add_compile_options(-Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor)
+if(SERVOBENCH_WERROR)
+  add_compile_options(-Werror)
+endif()
+if(SERVOBENCH_NATIVE)
+  add_compile_options(-march=native)
+endif()
+if(SERVOBENCH_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+
+add_subdirectory(controllers)
+if(SERVOBENCH_BUILD_PHYSICS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/physics/CMakeLists.txt)
+  add_subdirectory(physics)
+endif()
+add_subdirectory(client)
+
+if(SERVOBENCH_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(SERVOBENCH_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

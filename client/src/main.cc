@@ -1,0 +1,166 @@
+// servobench: the command-line front end.
+//
+//   servobench bench mpc [--horizon N] [--terminal riccati|equality|soft]
+//                        [--seeds K] [--repeat R] [--json FILE] [--horizon-sweep]
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "servobench/client/mpc_bench.h"
+
+namespace {
+
+using servobench::client::MpcBenchConfig;
+using servobench::client::MpcBenchReport;
+using servobench::client::SolveStats;
+
+nlohmann::json StatsJson(const SolveStats& s) {
+  return {{"min", s.min}, {"p50", s.p50}, {"mean", s.mean}, {"p99", s.p99}, {"max", s.max}};
+}
+
+nlohmann::json ReportJson(const MpcBenchReport& r) {
+  nlohmann::json j;
+  j["horizon"] = r.config.horizon;
+  j["terminal"] = std::string(servobench::controllers::ToString(r.config.terminal));
+  j["seeds"] = r.config.seeds;
+  j["steps"] = r.config.steps;
+  j["repeat"] = r.config.repeat;
+  j["warm_start"] = r.config.warm_start;
+  j["solves"] = r.solves;
+  j["solve_us"] = StatsJson(r.solve_us);
+  j["iterations_mean"] = r.iterations_mean;
+  j["status_counts"] = r.status_counts;
+  j["constrained_solves"] = r.constrained_solves;
+  j["fallbacks"] = r.fallbacks;
+  j["solve_us_feasible"] = StatsJson(r.solve_us_feasible);
+  j["solve_us_infeasible"] = StatsJson(r.solve_us_infeasible);
+  return j;
+}
+
+void PrintReport(const MpcBenchReport& r, bool header) {
+  if (header) {
+    std::printf("%-4s %-9s %7s %8s %8s %8s %8s %8s %7s %7s  %s\n", "N", "terminal", "solves", "min_us", "p50_us",
+                "mean_us", "p99_us", "max_us", "iters", "constr", "status");
+  }
+  std::string statuses;
+  for (const auto& [name, count] : r.status_counts) {
+    if (count == 0 && name != "solved") continue;
+    if (!statuses.empty()) statuses += ", ";
+    statuses += name + " " + std::to_string(count);
+  }
+  std::printf("%-4d %-9s %7d %8.2f %8.2f %8.2f %8.2f %8.2f %7.2f %6.1f%%  %s\n", r.config.horizon,
+              std::string(servobench::controllers::ToString(r.config.terminal)).c_str(), r.solves, r.solve_us.min,
+              r.solve_us.p50, r.solve_us.mean, r.solve_us.p99, r.solve_us.max, r.iterations_mean,
+              100.0 * r.constrained_solves / std::max(1, r.solves), statuses.c_str());
+}
+
+int RunBenchMpc(MpcBenchConfig config, const std::string& terminal, bool sweep, const std::string& json_path) {
+  auto parsed = servobench::controllers::ParseTerminalConstraint(terminal);
+  if (!parsed) {
+    std::fprintf(stderr, "error: --terminal: must be one of riccati, equality, soft; got '%s'\n", terminal.c_str());
+    return 2;
+  }
+  config.terminal = *parsed;
+  std::vector<int> horizons = sweep ? std::vector<int>{10, 20, 40, 80} : std::vector<int>{config.horizon};
+  const bool tty = isatty(STDERR_FILENO);
+  std::printf("servobench bench mpc: Sec. IV-A vehicle, %d seeds x %d steps, closed loop on the linear model,\n"
+              "velocity errors in [-1, 1] m/s, warm start %s, fastest of %d repeat(s) per solve, one thread.\n\n",
+              config.seeds, config.steps, config.warm_start ? "on" : "off", config.repeat);
+  nlohmann::json sweep_json = nlohmann::json::array();
+  MpcBenchReport report;
+  bool first = true;
+  for (int N : horizons) {
+    config.horizon = N;
+    std::string error;
+    auto progress = [&](int done, int total) {
+      if (tty) std::fprintf(stderr, "\r  N = %d: %d / %d solves", N, done, total);
+    };
+    if (!servobench::client::RunMpcBench(config, false, &report, &error, progress)) {
+      std::fprintf(stderr, "error: %s\n", error.c_str());
+      return 2;
+    }
+    if (tty) std::fprintf(stderr, "\r\033[K");
+    PrintReport(report, first);
+    first = false;
+    sweep_json.push_back(ReportJson(report));
+    if (report.status_counts["infeasible"] > 0) {
+      std::printf("     infeasible: %.1f%% of solves; time infeasible p50 %.2f us / max %.2f us vs feasible p50 "
+                  "%.2f us / max %.2f us (ratio of p50 %.2f)\n",
+                  100.0 * report.status_counts["infeasible"] / report.solves, report.solve_us_infeasible.p50,
+                  report.solve_us_infeasible.max, report.solve_us_feasible.p50, report.solve_us_feasible.max,
+                  report.solve_us_feasible.p50 > 0 ? report.solve_us_infeasible.p50 / report.solve_us_feasible.p50
+                                                    : 0.0);
+    }
+  }
+  std::printf("\ncolumns: solve time per MPC step in microseconds; iters = mean active-set changes per solve;\n"
+              "constr = solves that had an active constraint. Paper (CVXGEN, 3.6 GHz i7): mean 1100 us, max 5800 us.\n");
+  if (!json_path.empty()) {
+    std::ofstream out(json_path);
+    if (!out) {
+      std::fprintf(stderr, "error: --json: cannot write '%s'\n", json_path.c_str());
+      return 1;
+    }
+    out << (sweep ? nlohmann::json{{"sweep", sweep_json}} : sweep_json[0]).dump(2) << "\n";
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"servobench: image-based visual servoing of quadrotors with linear MPC, benchmarked.\n"
+               "Implements Roque et al., \"Fast Model Predictive Image-Based Visual Servoing for Quadrotors\"."};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", "servobench 0.1.0");
+
+  auto* bench = app.add_subcommand("bench", "Measure the speed of servobench's components");
+  bench->require_subcommand(1);
+  auto* mpc = bench->add_subcommand(
+      "mpc",
+      "Solve-time statistics of the MPC QP (28) on the standard closed-loop set: the Sec. IV-A vehicle, K seeds x "
+      "300 steps of the linear model from velocity errors in [-1, 1] m/s, warm-started, one thread. Tells whether "
+      "the controller holds 100 Hz (10000 us per step) on this computer. Pin it to a core for stable numbers: "
+      "taskset -c 0 servobench bench mpc --repeat 5");
+  MpcBenchConfig config;
+  std::string terminal = "riccati";
+  std::string json_path;
+  bool sweep = false;
+  bool no_warm_start = false;
+  mpc->add_option("--horizon,-N", config.horizon, "MPC horizon N (steps of h = 0.01 s)")
+      ->check(CLI::Range(1, 1000))
+      ->capture_default_str();
+  mpc->add_option("--terminal", terminal,
+                  "Terminal formulation: riccati (cost Q_f only), equality (the paper's x_N = x*, Eq. 29; mostly "
+                  "infeasible at N = 10), soft (exact L1 penalty on x_N - x*)")
+      ->capture_default_str();
+  mpc->add_option("--seeds", config.seeds, "Number of closed-loop runs (initial velocity errors)")
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
+  mpc->add_option("--steps", config.steps, "Solves per closed-loop run")->check(CLI::Range(1, 1000000))->capture_default_str();
+  mpc->add_option("--repeat", config.repeat,
+                  "Run the whole set R times and keep each solve's fastest time (removes the host's random stalls)")
+      ->check(CLI::Range(1, 1000))
+      ->capture_default_str();
+  mpc->add_option("--json", json_path, "Also write the statistics as JSON to FILE");
+  mpc->add_flag("--horizon-sweep", sweep, "Run N = 10, 20, 40, 80 and print one row each");
+  mpc->add_flag("--no-warm-start", no_warm_start, "Do not use the previous solution's active set");
+
+  int rc = 0;
+  mpc->callback([&] {
+    config.warm_start = !no_warm_start;
+    rc = RunBenchMpc(config, terminal, sweep, json_path);
+  });
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  return rc;
+}
