@@ -460,8 +460,10 @@ const MpcSolution& MpcQp::Solve(const State& x0, std::span<const State> x_ref, M
   if (nv > num_inputs_) v.tail(nv - num_inputs_).setZero();  // slacks start at 0 with s >= 0 active
 
   // 2. Initial working set (terminal equality rows or slack >= 0).
+  // The factor J (nv x nv) is copied from the setup's only when the first
+  // row enters the working set: the common unconstrained solve stays O(N).
   int q = num_initial_active_;
-  ws.J_ = J_init_;
+  bool factor_copied = false;
   for (int i = 0; i < q; ++i) ws.R_.col(i).head(q) = R_init_.col(i).head(q);
   std::fill(ws.in_working_set_.begin(), ws.in_working_set_.end(), 0);
   for (int i = 0; i < q; ++i) {
@@ -475,7 +477,7 @@ const MpcSolution& MpcQp::Solve(const State& x0, std::span<const State> x_ref, M
     auto delta = ws.r_.head(q);
     for (int i = 0; i < q; ++i) delta[i] = -ws.row_values_[initial_active_[i]];
     ws.R_.topLeftCorner(q, q).triangularView<Eigen::Upper>().transpose().solveInPlace(delta);
-    v.noalias() += ws.J_.leftCols(q) * delta;
+    v.noalias() += J_init_.leftCols(q) * delta;
     ws.R_.topLeftCorner(q, q).triangularView<Eigen::Upper>().solveInPlace(delta);
     u.head(q) = delta;
   } else if (options_.terminal == TerminalConstraint::kSoft) {
@@ -519,6 +521,10 @@ const MpcSolution& MpcQp::Solve(const State& x0, std::span<const State> x_ref, M
     if (p_pred >= 0) p_row = p_pred;
     if (p_row < 0) break;  // primal feasible and dual feasible: optimal
     double g_p = ws.row_values_[p_row];
+    if (!factor_copied) {
+      ws.J_ = J_init_;
+      factor_copied = true;
+    }
     const auto n_p = normals_.col(p_row);
     double u_plus = 0.0;
     bool added = false;
@@ -599,6 +605,8 @@ const MpcSolution& MpcQp::Solve(const State& x0, std::span<const State> x_ref, M
     sol.active.push_back({kind, stage, component, 2.0 * u[j]});
     ws.previous_active_[ws.active_[j]] = 1;
   }
+  // Only an optimal working set predicts the next one (measured: seeding
+  // the next solve with an infeasibility certificate costs iterations).
   ws.has_previous_ = status == MpcSolution::Status::kSolved;
   if (status == MpcSolution::Status::kSolved && !v.allFinite()) {
     status = MpcSolution::Status::kNumericalError;
