@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# The test command (README, command 2; .ci/run calls exactly this):
+# set up, build Release with warnings as errors, run every test; then build
+# the tests again with AddressSanitizer + UndefinedBehaviorSanitizer in a
+# separate tree and run them there too.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+jobs=$(nproc 2>/dev/null || echo 2)
+
+bash tools/setup.sh
+
+echo "== Release build (warnings are errors) =="
+cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release -DSERVOBENCH_WERROR=ON >/dev/null
+cmake --build build -j"$jobs"
+ctest --test-dir build --output-on-failure -j"$jobs"
+
+echo "== AddressSanitizer + UndefinedBehaviorSanitizer build =="
+cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSERVOBENCH_WERROR=ON \
+  -DSERVOBENCH_SANITIZE=ON -DSERVOBENCH_BUILD_BENCH=OFF >/dev/null
+cmake --build build-asan -j"$jobs"
+ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+  ctest --test-dir build-asan --output-on-failure -j"$jobs"
