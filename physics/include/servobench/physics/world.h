@@ -1,0 +1,106 @@
+// A Bullet (float64) world of quadrotors over a ground plane, stepped one
+// control period at a time in fixed physics substeps.
+//
+// Per substep h (default 1 ms), for every flying vehicle: the rotors advance
+// (rotor.h: true mapping, clamp, exact first-order lag), each rotor's thrust
+// R_WB [0 0 f_i] is applied at its position R_WB p_i (so roll/pitch torque
+// comes from geometry), plus the yaw reaction torque R_WB [0 0 sum sigma_i c f_i]
+// and the drag -c_d v_W; then Bullet integrates (semi-implicit Euler,
+// implicit gyroscopic term w x M w, diagonal inertia set from the parameters).
+// Integration error: free fall z_k = z_0 - g h^2 k (k + 1) / 2, i.e. position
+// off the analytic curve by g h t / 2 (4.9 mm after 1 s at 1 kHz), velocity exact.
+//
+// Contacts: any contact (penetration distance <= 0) of a vehicle with the
+// ground or another vehicle crashes it: status kCrashed with time and cause,
+// its body leaves the simulation and its state is frozen (zero velocity) at
+// the crash pose; the other vehicles go on. There is no landing.
+//
+// Determinism: each World owns a fresh Bullet world (broadphase, dispatcher,
+// solver and their caches), so the same inputs give bit-identical states,
+// whatever other worlds exist in the process. The world draws no random
+// numbers; noise lives in StateEstimator and CameraSensor, each seeded.
+//
+// The world knows bodies, rotors and targets only; the state estimator
+// (estimator.h) and camera sensor (camera.h) are separate per-vehicle
+// objects fed with state(id) / imu(id) after each Step().
+//
+// Limits: vehicles added after the first Step start at that time; no wind;
+// commands are held constant over a control period (zero-order hold).
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "servobench/physics/mixer.h"
+#include "servobench/physics/target.h"
+#include "servobench/physics/vehicle.h"
+
+namespace servobench::physics {
+
+struct WorldParams {
+  double physics_step_s = 0.001;   // 1 kHz
+  double control_period_s = 0.01;  // 100 Hz, must be a whole number of physics steps
+  double gravity_mps2 = kStandardGravityMps2;
+  bool ground_enabled = true;
+  double ground_height_m = 0.0;
+
+  [[nodiscard]] std::optional<std::string> Validate() const;
+  [[nodiscard]] int SubstepsPerControlPeriod() const;
+};
+
+using VehicleId = int;
+using TargetId = int;
+
+class World {
+ public:
+  // Precondition: params.Validate() is nullopt (throws std::invalid_argument otherwise).
+  explicit World(const WorldParams& params);
+  ~World();
+  World(World&&) noexcept;
+  World& operator=(World&&) noexcept;
+  World(const World&) = delete;
+  World& operator=(const World&) = delete;
+
+  // The model must have been built with this world's physics_step_s and
+  // gravity (throws std::invalid_argument otherwise). Ids are 0, 1, 2, ...
+  VehicleId AddVehicle(std::shared_ptr<const VehicleModel> model, const InitialState& initial);
+  // Convenience: builds the model (throws std::invalid_argument on invalid params).
+  VehicleId AddVehicle(const VehicleParams& params, const InitialState& initial);
+  // Throws std::invalid_argument when target.Validate() fails.
+  TargetId AddTarget(const Target& target);
+
+  // Rotor thrust commands (N), held until changed; go through the true mapping.
+  void SetRotorCommands(VehicleId id, const RotorThrusts& commands_n);
+  // Mixes [tau_x, tau_y, tau_z, nu_z] with the believed geometry (mixer.h)
+  // and sets the resulting rotor commands.
+  MixResult SetWrenchCommand(VehicleId id, const Wrench& command);
+
+  // Advances one control period (SubstepsPerControlPeriod() physics steps).
+  void Step();
+
+  [[nodiscard]] const VehicleState& state(VehicleId id) const;
+  [[nodiscard]] const ImuSample& imu(VehicleId id) const;
+  [[nodiscard]] const VehicleStatus& status(VehicleId id) const;
+  [[nodiscard]] const RotorThrusts& rotor_thrusts_n(VehicleId id) const;   // true, after the lag
+  [[nodiscard]] const RotorThrusts& rotor_commands_n(VehicleId id) const;
+  [[nodiscard]] const VehicleModel& model(VehicleId id) const;
+  [[nodiscard]] const Target& target(TargetId id) const;
+  [[nodiscard]] const std::vector<Eigen::Vector3d>& target_points_W(TargetId id) const;
+
+  [[nodiscard]] int num_vehicles() const;
+  [[nodiscard]] int num_targets() const;
+  [[nodiscard]] std::int64_t tick() const;  // control periods done
+  [[nodiscard]] double time_s() const;      // tick() * control_period_s
+  [[nodiscard]] const WorldParams& params() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace servobench::physics

@@ -1,0 +1,71 @@
+#include "servobench/physics/mixer.h"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+#include <Eigen/LU>
+
+namespace servobench::physics {
+namespace {
+
+// Largest s in [0, 1] with lo <= base + s * dir <= hi componentwise, given
+// that base itself lies within the bounds.
+double LargestFeasibleScale(const RotorThrusts& base, const RotorThrusts& dir, double lo, double hi) {
+  double s = 1.0;
+  for (int i = 0; i < kNumRotors; ++i) {
+    if (dir[i] > 0.0) {
+      s = std::min(s, (hi - base[i]) / dir[i]);
+    } else if (dir[i] < 0.0) {
+      s = std::min(s, (lo - base[i]) / dir[i]);
+    }
+  }
+  return std::max(0.0, s);
+}
+
+}  // namespace
+
+std::optional<std::string> MixerParams::Validate(std::string_view prefix) const {
+  if (auto err = geometry.Validate(std::string(prefix) + "geometry.")) return err;
+  std::ostringstream os;
+  if (!(min_rotor_thrust_n >= 0.0) || !std::isfinite(min_rotor_thrust_n)) {
+    os << prefix << "min_rotor_thrust_n: must be >= 0, got " << min_rotor_thrust_n;
+    return os.str();
+  }
+  if (!(max_rotor_thrust_n > min_rotor_thrust_n) || !std::isfinite(max_rotor_thrust_n)) {
+    os << prefix << "max_rotor_thrust_n: must be > min_rotor_thrust_n = " << min_rotor_thrust_n << ", got "
+       << max_rotor_thrust_n;
+    return os.str();
+  }
+  return std::nullopt;
+}
+
+Mixer::Mixer(const MixerParams& params) : params_(params) {
+  if (auto err = params.Validate()) throw std::invalid_argument(*err);
+  allocation_ = AllocationMatrix(params.geometry);
+  inverse_allocation_ = allocation_.inverse();
+}
+
+MixResult Mixer::Mix(const Wrench& command) const {
+  MixResult r;
+  const double lo = params_.min_rotor_thrust_n;
+  const double hi = params_.max_rotor_thrust_n;
+  const double nu_z = std::clamp(command[3], kNumRotors * lo, kNumRotors * hi);
+  r.thrust_clamped = nu_z != command[3];
+
+  const RotorThrusts base = RotorThrusts::Constant(nu_z / kNumRotors);
+  const RotorThrusts d_rp = inverse_allocation_.col(0) * command[0] + inverse_allocation_.col(1) * command[1];
+  r.roll_pitch_scale = LargestFeasibleScale(base, d_rp, lo, hi);
+  const RotorThrusts with_rp = base + r.roll_pitch_scale * d_rp;
+
+  const RotorThrusts d_yaw = inverse_allocation_.col(2) * command[2];
+  r.yaw_scale = LargestFeasibleScale(with_rp, d_yaw, lo, hi);
+  r.thrusts_n = with_rp + r.yaw_scale * d_yaw;
+  // Round-off can leave a rotor 1 ulp outside when a scale is binding.
+  r.thrusts_n = r.thrusts_n.cwiseMax(lo).cwiseMin(hi);
+  r.achieved = allocation_ * r.thrusts_n;
+  return r;
+}
+
+}  // namespace servobench::physics

@@ -1,0 +1,85 @@
+#include "servobench/physics/vehicle.h"
+
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+#include "servobench/physics/attitude.h"
+
+namespace servobench::physics {
+
+std::optional<std::string> BodyParams::Validate(std::string_view prefix) const {
+  std::ostringstream os;
+  if (!(mass_kg > 0.0) || !std::isfinite(mass_kg)) {
+    os << prefix << "mass_kg: must be > 0, got " << mass_kg;
+    return os.str();
+  }
+  static constexpr const char* kAxis[3] = {"x", "y", "z"};
+  for (int i = 0; i < 3; ++i) {
+    if (!(inertia_kgm2[i] > 0.0) || !std::isfinite(inertia_kgm2[i])) {
+      os << prefix << "inertia_kgm2." << kAxis[i] << ": must be > 0, got " << inertia_kgm2[i];
+      return os.str();
+    }
+  }
+  for (int i = 0; i < 3 && !allow_nonphysical_inertia; ++i) {
+    const double other = inertia_kgm2[(i + 1) % 3] + inertia_kgm2[(i + 2) % 3];
+    if (inertia_kgm2[i] > other) {
+      os << prefix << "inertia_kgm2: violates the triangle inequality, need I" << kAxis[i] << " <= I"
+         << kAxis[(i + 1) % 3] << " + I" << kAxis[(i + 2) % 3] << " = " << other << ", got I" << kAxis[i]
+         << " = " << inertia_kgm2[i]
+         << " (set allow_nonphysical_inertia to simulate it anyway)";
+      return os.str();
+    }
+  }
+  for (int i = 0; i < 3; ++i) {
+    if (!(collision_half_extents_m[i] > 0.0) || !std::isfinite(collision_half_extents_m[i])) {
+      os << prefix << "collision_half_extents_m." << kAxis[i] << ": must be > 0, got "
+         << collision_half_extents_m[i];
+      return os.str();
+    }
+  }
+  if (!(linear_drag_ns_per_m >= 0.0) || !std::isfinite(linear_drag_ns_per_m)) {
+    os << prefix << "linear_drag_ns_per_m: must be >= 0, got " << linear_drag_ns_per_m;
+    return os.str();
+  }
+  return std::nullopt;
+}
+
+std::optional<std::string> VehicleParams::Validate(double gravity_mps2) const {
+  if (auto err = body.Validate()) return err;
+  if (auto err = rotor_geometry.Validate()) return err;
+  if (auto err = rotor.Validate()) return err;
+  if (auto err = mixer.Validate()) return err;
+  const double hover_n = body.mass_kg * gravity_mps2;
+  // Whatever the true mapping, a rotor never exceeds max_thrust_n.
+  if (kNumRotors * rotor.max_thrust_n < hover_n) {
+    std::ostringstream os;
+    os << "rotor.max_thrust_n: the vehicle cannot hover, need 4 * max_thrust_n >= m g = " << hover_n
+       << " N, i.e. max_thrust_n >= " << hover_n / kNumRotors << ", got " << rotor.max_thrust_n;
+    return os.str();
+  }
+  return std::nullopt;
+}
+
+VehicleModel::VehicleModel(const VehicleParams& params, double physics_step_s, double gravity_mps2)
+    : params_(params),
+      physics_step_s_(physics_step_s),
+      gravity_mps2_(gravity_mps2),
+      mixer_([&] {
+        if (auto err = params.Validate(gravity_mps2)) throw std::invalid_argument(*err);
+        return params.mixer;
+      }()),
+      rotor_p_B_(RotorPositionsB(params.rotor_geometry)),
+      true_allocation_(AllocationMatrix(params.rotor_geometry)),
+      lag_factor_(RotorLagFactor(params.rotor.time_constant_s, physics_step_s)) {}
+
+void VehicleModel::StepRotors(const RotorThrusts& command_n, RotorThrusts& thrust_n) const {
+  for (int i = 0; i < kNumRotors; ++i) {
+    const double target = TrueThrustTarget(params_.rotor, command_n[i]);
+    thrust_n[i] = target + (thrust_n[i] - target) * lag_factor_;
+  }
+}
+
+Eigen::Vector3d VehicleState::EulerRpy() const { return EulerZyxFromQuaternion(q_WB); }
+
+}  // namespace servobench::physics

@@ -1,0 +1,284 @@
+#include "servobench/physics/world.h"
+
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+#include <btBulletDynamicsCommon.h>
+
+namespace servobench::physics {
+namespace {
+
+btVector3 ToBt(const Eigen::Vector3d& v) { return btVector3(v.x(), v.y(), v.z()); }
+Eigen::Vector3d FromBt(const btVector3& v) { return {v.x(), v.y(), v.z()}; }
+Eigen::Quaterniond FromBt(const btQuaternion& q) { return Eigen::Quaterniond(q.w(), q.x(), q.y(), q.z()); }
+
+constexpr int kGroundIndex = -1;
+
+struct VehicleData {
+  std::shared_ptr<const VehicleModel> model;
+  std::unique_ptr<btBoxShape> shape;
+  std::unique_ptr<btRigidBody> body;
+  RotorThrusts command_n = RotorThrusts::Zero();
+  RotorThrusts thrust_n = RotorThrusts::Zero();
+  VehicleState state;
+  ImuSample imu;
+  VehicleStatus status;
+  std::array<btVector3, kNumRotors> rotor_p_B;  // cached in Bullet types
+  btVector3 v_before_last_substep{0, 0, 0};
+  bool in_world = false;
+};
+
+}  // namespace
+
+std::optional<std::string> WorldParams::Validate() const {
+  std::ostringstream os;
+  if (!(physics_step_s > 0.0) || !std::isfinite(physics_step_s)) {
+    os << "world.physics_step_s: must be > 0, got " << physics_step_s;
+    return os.str();
+  }
+  if (!(control_period_s >= physics_step_s) || !std::isfinite(control_period_s)) {
+    os << "world.control_period_s: must be >= physics_step_s = " << physics_step_s << ", got " << control_period_s;
+    return os.str();
+  }
+  const double ratio = control_period_s / physics_step_s;
+  if (std::abs(ratio - std::round(ratio)) > 1e-9 * ratio) {
+    os << "world.physics_step_s: must divide control_period_s = " << control_period_s
+       << " into a whole number of steps, got " << physics_step_s << " (ratio " << ratio << ")";
+    return os.str();
+  }
+  if (!(gravity_mps2 >= 0.0) || !std::isfinite(gravity_mps2)) {
+    os << "world.gravity_mps2: must be >= 0 (magnitude, pointing -z), got " << gravity_mps2;
+    return os.str();
+  }
+  if (!std::isfinite(ground_height_m)) {
+    os << "world.ground_height_m: must be finite, got " << ground_height_m;
+    return os.str();
+  }
+  return std::nullopt;
+}
+
+int WorldParams::SubstepsPerControlPeriod() const {
+  return static_cast<int>(std::lround(control_period_s / physics_step_s));
+}
+
+struct World::Impl {
+  WorldParams params;
+  int substeps = 1;
+  std::int64_t tick = 0;
+  // Declaration order = reverse destruction order: the world goes first.
+  std::unique_ptr<btDefaultCollisionConfiguration> collision_config;
+  std::unique_ptr<btCollisionDispatcher> dispatcher;
+  std::unique_ptr<btBroadphaseInterface> broadphase;
+  std::unique_ptr<btSequentialImpulseConstraintSolver> solver;
+  std::unique_ptr<btDiscreteDynamicsWorld> world;
+  std::unique_ptr<btStaticPlaneShape> ground_shape;
+  std::unique_ptr<btRigidBody> ground;
+  std::vector<VehicleData> vehicles;
+  std::vector<Target> targets;
+  std::vector<std::vector<Eigen::Vector3d>> target_points_W;
+  std::vector<std::pair<int, std::string>> crashes;  // scratch
+
+  explicit Impl(const WorldParams& p) : params(p) {
+    if (auto err = p.Validate()) throw std::invalid_argument(*err);
+    substeps = p.SubstepsPerControlPeriod();
+    collision_config = std::make_unique<btDefaultCollisionConfiguration>();
+    dispatcher = std::make_unique<btCollisionDispatcher>(collision_config.get());
+    broadphase = std::make_unique<btDbvtBroadphase>();
+    solver = std::make_unique<btSequentialImpulseConstraintSolver>();
+    world = std::make_unique<btDiscreteDynamicsWorld>(dispatcher.get(), broadphase.get(), solver.get(),
+                                                      collision_config.get());
+    world->setGravity(btVector3(0, 0, -p.gravity_mps2));
+    if (p.ground_enabled) {
+      ground_shape = std::make_unique<btStaticPlaneShape>(btVector3(0, 0, 1), p.ground_height_m);
+      btRigidBody::btRigidBodyConstructionInfo info(0.0, nullptr, ground_shape.get(), btVector3(0, 0, 0));
+      ground = std::make_unique<btRigidBody>(info);
+      ground->setUserIndex(kGroundIndex);
+      world->addRigidBody(ground.get());
+    }
+  }
+
+  ~Impl() {
+    for (auto& v : vehicles) {
+      if (v.in_world) world->removeRigidBody(v.body.get());
+    }
+    if (ground) world->removeRigidBody(ground.get());
+  }
+
+  VehicleData& At(VehicleId id) {
+    if (id < 0 || id >= static_cast<int>(vehicles.size())) throw std::out_of_range("vehicle id out of range");
+    return vehicles[static_cast<size_t>(id)];
+  }
+  const VehicleData& At(VehicleId id) const { return const_cast<Impl*>(this)->At(id); }
+
+  void ReadState(VehicleData& v) {
+    const btTransform& tf = v.body->getWorldTransform();
+    v.state.p_W_m = FromBt(tf.getOrigin());
+    v.state.q_WB = FromBt(tf.getRotation());
+    v.state.v_W_mps = FromBt(v.body->getLinearVelocity());
+    v.state.omega_B_radps = FromBt(tf.getBasis().transpose() * v.body->getAngularVelocity());
+  }
+
+  void ApplyRotorForces(VehicleData& v) {
+    const VehicleModel& m = *v.model;
+    m.StepRotors(v.command_n, v.thrust_n);
+    const btMatrix3x3& R = v.body->getWorldTransform().getBasis();
+    const btVector3 z_W = R.getColumn(2);
+    const auto sigma = RotorYawSigns();
+    double yaw_moment = 0.0;
+    for (int i = 0; i < kNumRotors; ++i) {
+      v.body->applyForce(z_W * v.thrust_n[i], R * v.rotor_p_B[static_cast<size_t>(i)]);
+      yaw_moment += sigma[static_cast<size_t>(i)] * v.thrust_n[i];
+    }
+    v.body->applyTorque(z_W * (yaw_moment * m.params().rotor_geometry.yaw_moment_per_thrust_m));
+    const double drag = m.params().body.linear_drag_ns_per_m;
+    if (drag > 0.0) v.body->applyCentralForce(-drag * v.body->getLinearVelocity());
+  }
+
+  void DetectCrashes(double t_s) {
+    crashes.clear();
+    const int n = dispatcher->getNumManifolds();
+    for (int k = 0; k < n; ++k) {
+      const btPersistentManifold* manifold = dispatcher->getManifoldByIndexInternal(k);
+      bool touching = false;
+      for (int c = 0; c < manifold->getNumContacts(); ++c) {
+        if (manifold->getContactPoint(c).getDistance() <= 0.0) {
+          touching = true;
+          break;
+        }
+      }
+      if (!touching) continue;
+      const int a = manifold->getBody0()->getUserIndex();
+      const int b = manifold->getBody1()->getUserIndex();
+      auto cause = [](int other) {
+        return other == kGroundIndex ? std::string("ground contact")
+                                     : "collision with vehicle " + std::to_string(other);
+      };
+      if (a != kGroundIndex) crashes.emplace_back(a, cause(b));
+      if (b != kGroundIndex) crashes.emplace_back(b, cause(a));
+    }
+    for (auto& [id, cause] : crashes) {
+      VehicleData& v = At(id);
+      if (v.status.status == FlightStatus::kCrashed) continue;
+      ReadState(v);
+      v.state.v_W_mps.setZero();
+      v.state.omega_B_radps.setZero();
+      v.imu = ImuSample{};
+      v.thrust_n.setZero();
+      v.status = VehicleStatus{FlightStatus::kCrashed, t_s, cause};
+      world->removeRigidBody(v.body.get());
+      v.in_world = false;
+    }
+  }
+
+  void Step() {
+    const double h = params.physics_step_s;
+    const double t0 = static_cast<double>(tick) * params.control_period_s;
+    for (int s = 0; s < substeps; ++s) {
+      const bool last = s + 1 == substeps;
+      for (auto& v : vehicles) {
+        if (!v.in_world) continue;
+        if (last) v.v_before_last_substep = v.body->getLinearVelocity();
+        ApplyRotorForces(v);
+      }
+      // maxSubSteps = 0: exactly one internal step of h, no interpolation.
+      world->stepSimulation(h, 0, h);
+      if (params.ground_enabled || vehicles.size() > 1) DetectCrashes(t0 + (s + 1) * h);
+    }
+    ++tick;
+    const btVector3 g_W(0, 0, -params.gravity_mps2);
+    for (auto& v : vehicles) {
+      if (!v.in_world) continue;
+      ReadState(v);
+      const btVector3 a_W = (v.body->getLinearVelocity() - v.v_before_last_substep) / h;
+      v.imu.specific_force_B_mps2 = FromBt(v.body->getWorldTransform().getBasis().transpose() * (a_W - g_W));
+      v.imu.omega_B_radps = v.state.omega_B_radps;
+    }
+  }
+};
+
+World::World(const WorldParams& params) : impl_(std::make_unique<Impl>(params)) {}
+World::~World() = default;
+World::World(World&&) noexcept = default;
+World& World::operator=(World&&) noexcept = default;
+
+VehicleId World::AddVehicle(const VehicleParams& params, const InitialState& initial) {
+  return AddVehicle(std::make_shared<const VehicleModel>(params, impl_->params.physics_step_s,
+                                                         impl_->params.gravity_mps2),
+                    initial);
+}
+
+VehicleId World::AddVehicle(std::shared_ptr<const VehicleModel> model, const InitialState& initial) {
+  if (!model) throw std::invalid_argument("vehicle model: must not be null");
+  if (model->physics_step_s() != impl_->params.physics_step_s || model->gravity_mps2() != impl_->params.gravity_mps2) {
+    throw std::invalid_argument("vehicle model: built for physics_step_s/gravity_mps2 different from the world's");
+  }
+  const VehicleParams& p = model->params();
+  const VehicleId id = static_cast<VehicleId>(impl_->vehicles.size());
+  VehicleData v;
+  v.model = std::move(model);
+  v.shape = std::make_unique<btBoxShape>(ToBt(p.body.collision_half_extents_m));
+  btRigidBody::btRigidBodyConstructionInfo info(p.body.mass_kg, nullptr, v.shape.get(),
+                                                ToBt(p.body.inertia_kgm2));
+  info.m_linearDamping = 0.0;
+  info.m_angularDamping = 0.0;
+  info.m_linearSleepingThreshold = 0.0;
+  info.m_angularSleepingThreshold = 0.0;
+  const Eigen::Quaterniond q = initial.q_WB.normalized();
+  info.m_startWorldTransform =
+      btTransform(btQuaternion(q.x(), q.y(), q.z(), q.w()), ToBt(initial.p_W_m));
+  v.body = std::make_unique<btRigidBody>(info);
+  v.body->setFlags(v.body->getFlags() | BT_ENABLE_GYROSCOPIC_FORCE_IMPLICIT_BODY);
+  v.body->setActivationState(DISABLE_DEACTIVATION);
+  v.body->setUserIndex(id);
+  v.body->setLinearVelocity(ToBt(initial.v_W_mps));
+  v.body->setAngularVelocity(ToBt(q.toRotationMatrix() * initial.omega_B_radps));
+  const auto& positions = v.model->rotor_positions_B();
+  for (int i = 0; i < kNumRotors; ++i) v.rotor_p_B[static_cast<size_t>(i)] = ToBt(positions[static_cast<size_t>(i)]);
+  v.thrust_n = initial.rotor_thrust_n.value_or(RotorThrusts::Constant(v.model->hover_thrust_n() / kNumRotors));
+  v.command_n = v.thrust_n;
+  impl_->world->addRigidBody(v.body.get());
+  v.in_world = true;
+  impl_->ReadState(v);
+  // At rest in the initial state: the IMU reads the rotors' specific force.
+  v.imu.specific_force_B_mps2 = Eigen::Vector3d(0, 0, v.thrust_n.sum() / p.body.mass_kg);
+  v.imu.omega_B_radps = v.state.omega_B_radps;
+  impl_->vehicles.push_back(std::move(v));
+  return id;
+}
+
+TargetId World::AddTarget(const Target& target) {
+  if (auto err = target.Validate()) throw std::invalid_argument(*err);
+  impl_->targets.push_back(target);
+  impl_->target_points_W.push_back(target.PointsW());
+  return static_cast<TargetId>(impl_->targets.size() - 1);
+}
+
+void World::SetRotorCommands(VehicleId id, const RotorThrusts& commands_n) { impl_->At(id).command_n = commands_n; }
+
+MixResult World::SetWrenchCommand(VehicleId id, const Wrench& command) {
+  VehicleData& v = impl_->At(id);
+  MixResult r = v.model->mixer().Mix(command);
+  v.command_n = r.thrusts_n;
+  return r;
+}
+
+void World::Step() { impl_->Step(); }
+
+const VehicleState& World::state(VehicleId id) const { return impl_->At(id).state; }
+const ImuSample& World::imu(VehicleId id) const { return impl_->At(id).imu; }
+const VehicleStatus& World::status(VehicleId id) const { return impl_->At(id).status; }
+const RotorThrusts& World::rotor_thrusts_n(VehicleId id) const { return impl_->At(id).thrust_n; }
+const RotorThrusts& World::rotor_commands_n(VehicleId id) const { return impl_->At(id).command_n; }
+const VehicleModel& World::model(VehicleId id) const { return *impl_->At(id).model; }
+const Target& World::target(TargetId id) const { return impl_->targets.at(static_cast<size_t>(id)); }
+const std::vector<Eigen::Vector3d>& World::target_points_W(TargetId id) const {
+  return impl_->target_points_W.at(static_cast<size_t>(id));
+}
+int World::num_vehicles() const { return static_cast<int>(impl_->vehicles.size()); }
+int World::num_targets() const { return static_cast<int>(impl_->targets.size()); }
+std::int64_t World::tick() const { return impl_->tick; }
+double World::time_s() const { return static_cast<double>(impl_->tick) * impl_->params.control_period_s; }
+const WorldParams& World::params() const { return impl_->params; }
+
+}  // namespace servobench::physics

@@ -1,0 +1,7 @@
+servobench_add_test(physics attitude LIBS servobench::physics)
+servobench_add_test(physics rotor LIBS servobench::physics)
+servobench_add_test(physics mixer LIBS servobench::physics)
+servobench_add_test(physics world LIBS servobench::physics)
+servobench_add_test(physics estimator LIBS servobench::physics)
+servobench_add_test(physics camera LIBS servobench::physics)
+servobench_add_test(physics validation LIBS servobench::physics)

@@ -1,0 +1,92 @@
+// Mixer: stands in for PX4. Inside the limits it must deliver exactly the
+// wrench the MPC asked for; at the limits it must sacrifice yaw first.
+#include "servobench/physics/mixer.h"
+
+#include <random>
+
+#include <gtest/gtest.h>
+
+namespace servobench::physics {
+namespace {
+
+MixerParams Params(RotorLayout layout) {
+  MixerParams p;
+  p.geometry.layout = layout;
+  p.geometry.arm_length_m = 0.25;
+  p.geometry.yaw_moment_per_thrust_m = 0.016;
+  p.min_rotor_thrust_n = 0.0;
+  p.max_rotor_thrust_n = 9.0;
+  return p;
+}
+
+class MixerLayoutTest : public ::testing::TestWithParam<RotorLayout> {};
+
+TEST_P(MixerLayoutTest, MixThenAllocateIsIdentityInsideLimits) {
+  // Inside the rotor limits, mixing is A^-1: allocation of the mixed thrusts returns the command.
+  const Mixer mixer(Params(GetParam()));
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> thrust(10.0, 26.0), torque(-0.3, 0.3), yaw(-0.05, 0.05);
+  int checked = 0;
+  for (int i = 0; i < 1000; ++i) {
+    const Wrench w(torque(rng), torque(rng), yaw(rng), thrust(rng));
+    const MixResult r = mixer.Mix(w);
+    if (r.saturated()) continue;
+    ++checked;
+    EXPECT_LT((mixer.Allocate(r.thrusts_n) - w).norm(), 1e-12);
+    EXPECT_LT((r.achieved - w).norm(), 1e-12);
+  }
+  EXPECT_GT(checked, 900);
+}
+
+TEST_P(MixerLayoutTest, AllocateThenMixIsIdentityForFeasibleThrusts) {
+  const Mixer mixer(Params(GetParam()));
+  const RotorThrusts f(3.0, 4.5, 5.0, 6.5);
+  EXPECT_LT((mixer.Mix(mixer.Allocate(f)).thrusts_n - f).norm(), 1e-12);
+}
+
+TEST_P(MixerLayoutTest, YawGivesWayBeforeThrustAndRollPitch) {
+  // A yaw torque no rotor set can produce must not cost altitude or attitude control.
+  const Mixer mixer(Params(GetParam()));
+  const Wrench w(0.2, -0.1, 5.0, 20.0);
+  const MixResult r = mixer.Mix(w);
+  EXPECT_TRUE(r.saturated());
+  EXPECT_DOUBLE_EQ(r.roll_pitch_scale, 1.0);
+  EXPECT_LT(r.yaw_scale, 1.0);
+  EXPECT_NEAR(r.achieved[3], 20.0, 1e-12);
+  EXPECT_NEAR(r.achieved[0], 0.2, 1e-12);
+  EXPECT_NEAR(r.achieved[1], -0.1, 1e-12);
+  EXPECT_GT(r.achieved[2], 0.0);
+  EXPECT_LT(r.achieved[2], 5.0);
+  EXPECT_GE(r.thrusts_n.minCoeff(), 0.0);
+  EXPECT_LE(r.thrusts_n.maxCoeff(), 9.0);
+  // Yaw is pushed as far as the limits allow: some rotor sits on a bound.
+  EXPECT_TRUE(std::abs(r.thrusts_n.minCoeff()) < 1e-9 || std::abs(r.thrusts_n.maxCoeff() - 9.0) < 1e-9);
+}
+
+TEST_P(MixerLayoutTest, ExcessRollPitchIsScaledKeepingDirectionAndThrust) {
+  const Mixer mixer(Params(GetParam()));
+  const Wrench w(3.0, 2.0, 0.0, 18.0);
+  const MixResult r = mixer.Mix(w);
+  EXPECT_LT(r.roll_pitch_scale, 1.0);
+  EXPECT_GT(r.roll_pitch_scale, 0.0);
+  EXPECT_NEAR(r.achieved[3], 18.0, 1e-12);
+  EXPECT_NEAR(r.achieved[0] / r.achieved[1], 3.0 / 2.0, 1e-12);
+  EXPECT_NEAR(r.achieved[2], 0.0, 1e-12);
+  EXPECT_GE(r.thrusts_n.minCoeff(), -1e-12);
+  EXPECT_LE(r.thrusts_n.maxCoeff(), 9.0 + 1e-12);
+}
+
+TEST_P(MixerLayoutTest, TotalThrustIsClampedToFourTimesRotorLimits) {
+  const Mixer mixer(Params(GetParam()));
+  const MixResult high = mixer.Mix(Wrench(0, 0, 0, 100.0));
+  EXPECT_TRUE(high.thrust_clamped);
+  EXPECT_NEAR(high.achieved[3], 36.0, 1e-12);
+  const MixResult low = mixer.Mix(Wrench(0, 0, 0, -5.0));
+  EXPECT_TRUE(low.thrust_clamped);
+  EXPECT_NEAR(low.achieved[3], 0.0, 1e-12);
+}
+
+INSTANTIATE_TEST_SUITE_P(Layouts, MixerLayoutTest, ::testing::Values(RotorLayout::kX, RotorLayout::kPlus));
+
+}  // namespace
+}  // namespace servobench::physics

@@ -1,0 +1,301 @@
+// World: the rigid-body truth every controller is judged against. Each test
+// compares Bullet's trajectory with an analytic solution (or an independent
+// integrator), never with the simulator itself.
+#include "servobench/physics/world.h"
+
+#include <cmath>
+#include <cstring>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "servobench/physics/attitude.h"
+
+namespace servobench::physics {
+namespace {
+
+constexpr double kG = kStandardGravityMps2;
+
+WorldParams NoGround() {
+  WorldParams p;
+  p.ground_enabled = false;
+  return p;
+}
+
+VehicleParams NoLag() {
+  VehicleParams p;
+  p.rotor.time_constant_s = 0.0;
+  return p;
+}
+
+InitialState At(double x, double y, double z, RotorThrusts thrust) {
+  InitialState s;
+  s.p_W_m = {x, y, z};
+  s.rotor_thrust_n = thrust;
+  return s;
+}
+
+TEST(WorldTest, FreeFallVelocityIsExactAndPositionWithinEulerBound) {
+  // With no thrust the body must fall with v = -g t; semi-implicit Euler puts
+  // the position g h t / 2 below the parabola (z_k = z0 - g h^2 k(k+1)/2).
+  World world(NoGround());
+  const VehicleId id = world.AddVehicle(NoLag(), At(0, 0, 100, RotorThrusts::Zero()));
+  world.SetRotorCommands(id, RotorThrusts::Zero());
+  const double h = world.params().physics_step_s;
+  for (int k = 0; k < 100; ++k) world.Step();
+  const double t = world.time_s();
+  ASSERT_NEAR(t, 1.0, 1e-12);
+  const VehicleState& s = world.state(id);
+  EXPECT_NEAR(s.v_W_mps.z(), -kG * t, 1e-9);
+  EXPECT_NEAR(s.v_W_mps.head<2>().norm(), 0.0, 1e-12);
+  const double parabola = 100.0 - 0.5 * kG * t * t;
+  EXPECT_LE(std::abs(s.p_W_m.z() - parabola), 0.5 * kG * h * t + 1e-9);
+  EXPECT_LT(s.p_W_m.z(), parabola);  // symplectic Euler falls slightly faster
+  // IMU in free fall reads zero specific force.
+  EXPECT_LT(world.imu(id).specific_force_B_mps2.norm(), 1e-9);
+}
+
+TEST(WorldTest, HoverAtExactWeightHoldsAltitudeWithin1mmOver5s) {
+  // Total thrust m g, balanced rotors: the equilibrium the MPC linearises about.
+  World world(NoGround());
+  VehicleParams p;  // default lag: rotors start at hover and are commanded hover
+  const double f = p.body.mass_kg * kG / 4.0;
+  const VehicleId id = world.AddVehicle(p, At(0, 0, 2.0, RotorThrusts::Constant(f)));
+  world.SetRotorCommands(id, RotorThrusts::Constant(f));
+  for (int k = 0; k < 500; ++k) {
+    world.Step();
+    ASSERT_LT((world.state(id).p_W_m - Eigen::Vector3d(0, 0, 2.0)).norm(), 1e-3) << "t = " << world.time_s();
+  }
+  EXPECT_LT(world.state(id).omega_B_radps.norm(), 1e-9);
+  // The IMU of a hovering vehicle reads +g along body z.
+  EXPECT_NEAR(world.imu(id).specific_force_B_mps2.z(), kG, 1e-9);
+}
+
+TEST(WorldTest, ConstantRollTorqueGivesAngularAccelerationTauOverMx) {
+  // + layout: rotors 1 (left) and 0 (right) differ by 2 d, so tau_x = 2 a_l d by
+  // geometry; about a principal axis omega x M omega = 0, so w_x = tau / M_x t.
+  World world(NoGround());
+  VehicleParams p = NoLag();
+  p.rotor_geometry.layout = RotorLayout::kPlus;
+  const double f = p.body.mass_kg * kG / 4.0, d = 0.1;
+  const RotorThrusts cmd(f - d, f + d, f, f);
+  const VehicleId id = world.AddVehicle(p, At(0, 0, 50, cmd));
+  world.SetRotorCommands(id, cmd);
+  for (int k = 0; k < 30; ++k) world.Step();
+  const double tau = 2.0 * p.rotor_geometry.arm_length_m * d;
+  const double t = world.time_s();
+  const Eigen::Vector3d w = world.state(id).omega_B_radps;
+  EXPECT_NEAR(w.x(), tau / p.body.inertia_kgm2.x() * t, 1e-9);
+  EXPECT_NEAR(w.y(), 0.0, 1e-12);
+  EXPECT_NEAR(w.z(), 0.0, 1e-12);
+  // Roll angle: semi-implicit Euler gives alpha h^2 k(k+1)/2 vs alpha t^2/2.
+  const double alpha = tau / p.body.inertia_kgm2.x();
+  EXPECT_NEAR(world.state(id).EulerRpy().x(), 0.5 * alpha * t * t, 0.5 * alpha * 0.001 * t + 1e-9);
+}
+
+TEST(WorldTest, RollTorqueThroughMixerMatchesTauOverMxOnXLayout) {
+  // Same property through the mixer: the wrench command is what the body feels.
+  World world(NoGround());
+  const VehicleParams p = NoLag();
+  const VehicleId id = world.AddVehicle(p, At(0, 0, 50, RotorThrusts::Zero()));
+  const double tau = 0.05;
+  const MixResult r = world.SetWrenchCommand(id, Wrench(tau, 0, 0, p.body.mass_kg * kG));
+  ASSERT_FALSE(r.saturated());
+  for (int k = 0; k < 20; ++k) world.Step();
+  const Eigen::Vector3d w = world.state(id).omega_B_radps;
+  EXPECT_NEAR(w.x(), tau / p.body.inertia_kgm2.x() * world.time_s(), 1e-9);
+  EXPECT_NEAR(w.y(), 0.0, 1e-9);
+  EXPECT_NEAR(w.z(), 0.0, 1e-9);
+}
+
+// Torque-free Euler equations M w_dot = -w x M w, integrated with RK4 (independent of Bullet).
+Eigen::Vector3d EulerRk4(const Eigen::Vector3d& M, Eigen::Vector3d w, double t_end, double dt) {
+  auto f = [&](const Eigen::Vector3d& x) -> Eigen::Vector3d {
+    return -(x.cross(M.cwiseProduct(x))).cwiseQuotient(M);
+  };
+  const int n = static_cast<int>(std::lround(t_end / dt));
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Vector3d k1 = f(w), k2 = f(w + 0.5 * dt * k1), k3 = f(w + 0.5 * dt * k2), k4 = f(w + dt * k3);
+    w += dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4);
+  }
+  return w;
+}
+
+TEST(WorldTest, SpinAboutNonPrincipalAxisFollowsEulerEquations) {
+  // The gyroscopic term must be on and correct: an off-axis spin precesses.
+  // Bullet's implicit gyroscopic step is first order in h, so the tolerance is
+  // relative to |w|: 0.3% over 2 s at 1 kHz for this 3.3 rad/s spin (measured
+  // 0.064%; RK4 at 1e-5 s is exact to ~1e-12 here, so the error is Bullet's).
+  World world(NoGround());
+  const VehicleParams p = NoLag();
+  InitialState init = At(0, 0, 100, RotorThrusts::Zero());
+  init.omega_B_radps = {3.0, 0.4, 1.0};
+  const VehicleId id = world.AddVehicle(p, init);
+  world.SetRotorCommands(id, RotorThrusts::Zero());
+  const Eigen::Vector3d M = p.body.inertia_kgm2;
+  double max_rel_err = 0.0;
+  for (int k = 1; k <= 200; ++k) {
+    world.Step();
+    if (k % 20 != 0) continue;
+    const Eigen::Vector3d ref = EulerRk4(M, init.omega_B_radps, world.time_s(), 1e-5);
+    const double err = (world.state(id).omega_B_radps - ref).norm() / ref.norm();
+    max_rel_err = std::max(max_rel_err, err);
+  }
+  EXPECT_LT(max_rel_err, 3e-3);
+  // And the precession is real: the rate differs from its initial value by much more.
+  EXPECT_GT((EulerRk4(M, init.omega_B_radps, 2.0, 1e-5) - init.omega_B_radps).norm(), 0.5);
+}
+
+TEST(WorldTest, ThrustScaleErrorAcceleratesByScaleMinusOneTimesG) {
+  // The paper's force-to-thrust error: hover commands with true scale s give a_z = (s - 1) g.
+  World world(NoGround());
+  VehicleParams p = NoLag();
+  p.rotor.thrust_scale = 1.02;
+  const double f = p.body.mass_kg * kG / 4.0;
+  const VehicleId id = world.AddVehicle(p, At(0, 0, 10, RotorThrusts::Constant(f)));
+  world.SetRotorCommands(id, RotorThrusts::Constant(f));
+  for (int k = 0; k < 100; ++k) world.Step();
+  EXPECT_NEAR(world.state(id).v_W_mps.z(), 0.02 * kG * world.time_s(), 1e-9);
+  EXPECT_NEAR(world.imu(id).specific_force_B_mps2.z(), 1.02 * kG, 1e-9);
+}
+
+TEST(WorldTest, RotorLagInWorldMatchesExponential) {
+  World world(NoGround());
+  VehicleParams p;
+  p.rotor.time_constant_s = 0.05;
+  const VehicleId id = world.AddVehicle(p, At(0, 0, 10, RotorThrusts::Zero()));
+  world.SetRotorCommands(id, RotorThrusts::Constant(4.0));
+  for (int k = 0; k < 10; ++k) {
+    world.Step();
+    EXPECT_NEAR(world.rotor_thrusts_n(id)[2], 4.0 * (1 - std::exp(-world.time_s() / 0.05)), 1e-12);
+  }
+}
+
+TEST(WorldTest, LinearDragDecaysVelocityExponentially) {
+  // m v_dot = -c v: v(t) = v0 exp(-c t / m); Euler's error is O(c h / m) relative.
+  World world(NoGround());
+  VehicleParams p = NoLag();
+  p.body.linear_drag_ns_per_m = 0.3;
+  const double f = p.body.mass_kg * kG / 4.0;
+  InitialState init = At(0, 0, 10, RotorThrusts::Constant(f));
+  init.v_W_mps = {2.0, 0, 0};
+  const VehicleId id = world.AddVehicle(p, init);
+  world.SetRotorCommands(id, RotorThrusts::Constant(f));
+  for (int k = 0; k < 200; ++k) world.Step();
+  const double expected = 2.0 * std::exp(-0.3 * world.time_s() / p.body.mass_kg);
+  EXPECT_NEAR(world.state(id).v_W_mps.x(), expected, 1e-3 * expected);
+}
+
+TEST(WorldTest, TiltedHoverImuReadsThrustAlongBodyZ) {
+  // The accelerometer sees only non-gravitational force: T / m along z_B, whatever the attitude.
+  World world(NoGround());
+  const VehicleParams p = NoLag();
+  const double f = p.body.mass_kg * kG / 4.0;
+  InitialState init = At(0, 0, 10, RotorThrusts::Constant(f));
+  init.q_WB = QuaternionFromEulerZyx({0.2, -0.1, 0.5});
+  const VehicleId id = world.AddVehicle(p, init);
+  world.SetRotorCommands(id, RotorThrusts::Constant(f));
+  world.Step();
+  EXPECT_LT((world.imu(id).specific_force_B_mps2 - Eigen::Vector3d(0, 0, kG)).norm(), 1e-9);
+}
+
+TEST(WorldTest, GroundContactCrashesOnlyThatVehicle) {
+  // A crash ends one vehicle's flight, not the episode.
+  World world(WorldParams{});
+  const VehicleParams p = NoLag();
+  const double f = p.body.mass_kg * kG / 4.0;
+  const VehicleId falling = world.AddVehicle(p, At(0, 0, 0.5, RotorThrusts::Zero()));
+  const VehicleId hovering = world.AddVehicle(p, At(5, 0, 1.0, RotorThrusts::Constant(f)));
+  world.SetRotorCommands(falling, RotorThrusts::Zero());
+  world.SetRotorCommands(hovering, RotorThrusts::Constant(f));
+  for (int k = 0; k < 100; ++k) world.Step();
+  const VehicleStatus& s = world.status(falling);
+  ASSERT_EQ(s.status, FlightStatus::kCrashed);
+  EXPECT_EQ(s.cause, "ground contact");
+  // The box bottom (half height 0.05 m) reaches z = 0 after sqrt(2 (0.5 - 0.05) / g).
+  const double t_hit = std::sqrt(2.0 * (0.5 - p.body.collision_half_extents_m.z()) / kG);
+  EXPECT_NEAR(s.crash_time_s, t_hit, 0.005);
+  EXPECT_EQ(world.state(falling).v_W_mps, Eigen::Vector3d::Zero());
+  EXPECT_EQ(world.status(hovering).status, FlightStatus::kFlying);
+  EXPECT_NEAR(world.state(hovering).p_W_m.z(), 1.0, 1e-3);
+}
+
+TEST(WorldTest, VehiclesCollidingCrashBothAndNameEachOther) {
+  World world(NoGround());
+  const VehicleParams p = NoLag();
+  const double f = p.body.mass_kg * kG / 4.0;
+  InitialState a = At(0, 0, 5, RotorThrusts::Constant(f)), b = At(1.0, 0, 5, RotorThrusts::Constant(f));
+  a.v_W_mps = {1, 0, 0};
+  b.v_W_mps = {-1, 0, 0};
+  const VehicleId ia = world.AddVehicle(p, a), ib = world.AddVehicle(p, b);
+  const VehicleId bystander = world.AddVehicle(p, At(0, 5, 5, RotorThrusts::Constant(f)));
+  for (VehicleId id : {ia, ib, bystander}) world.SetRotorCommands(id, RotorThrusts::Constant(f));
+  for (int k = 0; k < 50; ++k) world.Step();
+  // Gap 1.0 - 2 * 0.2 m closes at 2 m/s: contact at 0.3 s.
+  ASSERT_EQ(world.status(ia).status, FlightStatus::kCrashed);
+  ASSERT_EQ(world.status(ib).status, FlightStatus::kCrashed);
+  EXPECT_EQ(world.status(ia).cause, "collision with vehicle 1");
+  EXPECT_EQ(world.status(ib).cause, "collision with vehicle 0");
+  EXPECT_NEAR(world.status(ia).crash_time_s, 0.3, 0.005);
+  EXPECT_EQ(world.status(bystander).status, FlightStatus::kFlying);
+}
+
+// Runs a fixed scenario and returns every state bit.
+std::vector<double> RunScenario(World& world) {
+  std::vector<double> out;
+  for (int k = 0; k < 300; ++k) {
+    for (VehicleId id = 0; id < world.num_vehicles(); ++id) {
+      const double phase = 0.05 * k + id;
+      world.SetWrenchCommand(id, Wrench(0.02 * std::sin(phase), 0.02 * std::cos(phase), 0.001 * id,
+                                        1.5 * kG * (1.0 + 0.01 * std::sin(0.3 * phase))));
+    }
+    world.Step();
+  }
+  for (VehicleId id = 0; id < world.num_vehicles(); ++id) {
+    const VehicleState& s = world.state(id);
+    for (double v : {s.p_W_m.x(), s.p_W_m.y(), s.p_W_m.z(), s.v_W_mps.x(), s.v_W_mps.y(), s.v_W_mps.z(),
+                     s.q_WB.w(), s.q_WB.x(), s.q_WB.y(), s.q_WB.z(), s.omega_B_radps.x(), s.omega_B_radps.y(),
+                     s.omega_B_radps.z()})
+      out.push_back(v);
+  }
+  return out;
+}
+
+std::unique_ptr<World> MakeScenarioWorld() {
+  auto world = std::make_unique<World>(WorldParams{});
+  for (int i = 0; i < 3; ++i) {
+    InitialState init;
+    init.p_W_m = {1.5 * i, 0.3 * i, 1.0 + 0.2 * i};
+    init.omega_B_radps = {0.1 * i, -0.05, 0.02};
+    world->AddVehicle(VehicleParams{}, init);
+  }
+  return world;
+}
+
+TEST(WorldTest, SameInputsGiveBitIdenticalTrajectoriesWhateverOtherWorldsExist) {
+  // Monte Carlo trials must be reproducible from their seed alone.
+  auto first = MakeScenarioWorld();
+  const std::vector<double> a = RunScenario(*first);
+  // A second world created while the first still lives, with an unrelated world stepped in between.
+  World unrelated(WorldParams{});
+  unrelated.AddVehicle(VehicleParams{}, InitialState{});
+  for (int k = 0; k < 37; ++k) unrelated.Step();
+  auto second = MakeScenarioWorld();
+  const std::vector<double> b = RunScenario(*second);
+  first.reset();
+  auto third = MakeScenarioWorld();
+  const std::vector<double> c = RunScenario(*third);
+  ASSERT_EQ(a.size(), b.size());
+  EXPECT_EQ(0, std::memcmp(a.data(), b.data(), a.size() * sizeof(double)));
+  EXPECT_EQ(0, std::memcmp(a.data(), c.data(), a.size() * sizeof(double)));
+}
+
+TEST(WorldTest, TimeIsTickTimesControlPeriod) {
+  World world(WorldParams{});
+  for (int k = 0; k < 1000; ++k) world.Step();
+  EXPECT_EQ(world.tick(), 1000);
+  EXPECT_DOUBLE_EQ(world.time_s(), 1000 * 0.01);
+}
+
+}  // namespace
+}  // namespace servobench::physics
