@@ -17,7 +17,7 @@ constexpr int kStateRows = 6;  // per stage k = 1..N
 constexpr double kInf = std::numeric_limits<double>::infinity();
 // Quadratic regularization of the soft-terminal slacks (G-I needs a strictly
 // convex problem); negligible next to the L1 weight rho.
-constexpr double kSlackRegularization = 1e-3;
+constexpr double kSlackRegularization = 1e-6;
 
 template <typename T>
 std::string FieldError(const char* field, const char* reason, const T& value) {
@@ -546,7 +546,7 @@ const MpcSolution& MpcQp::Solve(const State& x0, std::span<const State> x_ref, M
         if (ratio < t1) t1 = ratio, l = j;
       }
       const double ztn = z.dot(n_p);
-      const double t2 = ztn > 1e-12 * d.squaredNorm() ? -g_p / ztn : kInf;
+      const double t2 = ztn > 1e-20 * d.squaredNorm() ? -g_p / ztn : kInf;
       if (t1 == kInf && t2 == kInf) {
         status = MpcSolution::Status::kInfeasible;
         message = "the constraints admit no solution (dual step unbounded)";
