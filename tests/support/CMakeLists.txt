@@ -1,0 +1,15 @@
+# Test-only support code. servobench_test_support holds the Ipopt reference
+# solver for the MPC QP (reference_qp.h): an independent, general-purpose
+# interior-point solve of the same problem, used to check the structured
+# solver in controllers/. Nothing outside tests/ may link it.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
+
+add_library(servobench_test_support STATIC reference_qp.cc)
+target_include_directories(servobench_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+# Ipopt stays PRIVATE: reference_qp.h does not include any Ipopt header.
+target_link_libraries(servobench_test_support
+  PUBLIC servobench::controllers
+  PRIVATE PkgConfig::IPOPT)
+
+servobench_add_test(support reference_qp LIBS servobench_test_support)
