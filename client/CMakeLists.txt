@@ -5,7 +5,7 @@ find_package(nlohmann_json 3.10 REQUIRED)
 add_library(servobench_client src/mpc_bench.cc)
 add_library(servobench::client ALIAS servobench_client)
 target_include_directories(servobench_client PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
-target_link_libraries(servobench_client PUBLIC servobench::controllers)
+target_link_libraries(servobench_client PUBLIC servobench::controllers nlohmann_json::nlohmann_json)
 
 add_executable(servobench src/main.cc)
 target_link_libraries(servobench PRIVATE servobench::client CLI11::CLI11 nlohmann_json::nlohmann_json)

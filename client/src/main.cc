@@ -19,30 +19,6 @@ namespace {
 
 using servobench::client::MpcBenchConfig;
 using servobench::client::MpcBenchReport;
-using servobench::client::SolveStats;
-
-nlohmann::json StatsJson(const SolveStats& s) {
-  return {{"min", s.min}, {"p50", s.p50}, {"mean", s.mean}, {"p99", s.p99}, {"max", s.max}};
-}
-
-nlohmann::json ReportJson(const MpcBenchReport& r) {
-  nlohmann::json j;
-  j["horizon"] = r.config.horizon;
-  j["terminal"] = std::string(servobench::controllers::ToString(r.config.terminal));
-  j["seeds"] = r.config.seeds;
-  j["steps"] = r.config.steps;
-  j["repeat"] = r.config.repeat;
-  j["warm_start"] = r.config.warm_start;
-  j["solves"] = r.solves;
-  j["solve_us"] = StatsJson(r.solve_us);
-  j["iterations_mean"] = r.iterations_mean;
-  j["status_counts"] = r.status_counts;
-  j["constrained_solves"] = r.constrained_solves;
-  j["fallbacks"] = r.fallbacks;
-  j["solve_us_feasible"] = StatsJson(r.solve_us_feasible);
-  j["solve_us_infeasible"] = StatsJson(r.solve_us_infeasible);
-  return j;
-}
 
 void PrintReport(const MpcBenchReport& r, bool header) {
   if (header) {
@@ -89,7 +65,7 @@ int RunBenchMpc(MpcBenchConfig config, const std::string& terminal, bool sweep, 
     if (tty) std::fprintf(stderr, "\r\033[K");
     PrintReport(report, first);
     first = false;
-    sweep_json.push_back(ReportJson(report));
+    sweep_json.push_back(servobench::client::ToJson(report));
     if (report.status_counts["infeasible"] > 0) {
       std::printf("     infeasible: %.1f%% of solves; time infeasible p50 %.2f us / max %.2f us vs feasible p50 "
                   "%.2f us / max %.2f us (ratio of p50 %.2f)\n",

@@ -107,6 +107,7 @@ bool RunMpcBench(const MpcBenchConfig& config, bool keep_records, MpcBenchReport
         rec.status = sol.status;
         rec.iterations = sol.iterations;
         rec.active_rows = static_cast<int>(sol.active.size());
+        rec.objective = sol.objective;
         Input du;
         if (sol.status == MpcSolution::Status::kSolved) {
           du = sol.du[0];
@@ -156,6 +157,31 @@ bool RunMpcBench(const MpcBenchConfig& config, bool keep_records, MpcBenchReport
   out.solve_us_infeasible = ComputeStats(infeasible);
   if (keep_records) out.records = std::move(records);
   return true;
+}
+
+namespace {
+nlohmann::json StatsJson(const SolveStats& s) {
+  return {{"min", s.min}, {"p50", s.p50}, {"mean", s.mean}, {"p99", s.p99}, {"max", s.max}};
+}
+}  // namespace
+
+nlohmann::json ToJson(const MpcBenchReport& r) {
+  nlohmann::json j;
+  j["horizon"] = r.config.horizon;
+  j["terminal"] = std::string(controllers::ToString(r.config.terminal));
+  j["seeds"] = r.config.seeds;
+  j["steps"] = r.config.steps;
+  j["repeat"] = r.config.repeat;
+  j["warm_start"] = r.config.warm_start;
+  j["solves"] = r.solves;
+  j["solve_us"] = StatsJson(r.solve_us);
+  j["iterations_mean"] = r.iterations_mean;
+  j["status_counts"] = r.status_counts;
+  j["constrained_solves"] = r.constrained_solves;
+  j["fallbacks"] = r.fallbacks;
+  j["solve_us_feasible"] = StatsJson(r.solve_us_feasible);
+  j["solve_us_infeasible"] = StatsJson(r.solve_us_infeasible);
+  return j;
 }
 
 }  // namespace servobench::client

@@ -18,6 +18,8 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "servobench/controllers/mpc_qp.h"
 
 namespace servobench::client {
@@ -47,7 +49,8 @@ struct MpcBenchRecord {  // one solve of the set (its fastest repeat)
   controllers::MpcSolution::Status status;
   int iterations;
   double solve_us;
-  controllers::Input du0;
+  controllers::Input du0;      // the plan's first input (the fallback's, if the solve failed)
+  double objective;
   int active_rows;
 };
 
@@ -68,5 +71,9 @@ struct MpcBenchReport {
 // Returns false with *error set when the configuration is invalid.
 bool RunMpcBench(const MpcBenchConfig& config, bool keep_records, MpcBenchReport* report, std::string* error,
                  const std::function<void(int, int)>& progress = {});
+
+// The report as JSON: horizon, terminal, solve_us.{min,p50,mean,p99,max},
+// iterations_mean, status_counts, and the configuration and extra counts.
+nlohmann::json ToJson(const MpcBenchReport& report);
 
 }  // namespace servobench::client
