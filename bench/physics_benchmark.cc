@@ -32,6 +32,28 @@ Eigen::Vector3d GridPosition(int i) {
   return {2.0 * (i % 10), 2.0 * (i / 10), 2.0};
 }
 
+// A stabilising PD law on the truth (a stand-in for the controller, not
+// timed separately): keeps every vehicle level at 2 m for as long as the
+// benchmark runs, so that no vehicle crashes and leaves the simulation.
+Wrench HoldLevel(const VehicleState& s) {
+  const Eigen::Vector3d rpy = s.EulerRpy();
+  Wrench w;
+  w.head<3>() = -0.6 * rpy - 0.12 * s.omega_B_radps;
+  w[3] = 1.5 * 9.81 - 4.0 * (s.p_W_m.z() - 2.0) - 3.0 * s.v_W_mps.z();
+  return w;
+}
+
+// Fails the benchmark if any vehicle crashed: its cost would no longer be counted.
+bool AllFlying(benchmark::State& state, const World& world) {
+  for (VehicleId id = 0; id < world.num_vehicles(); ++id) {
+    if (world.status(id).status != FlightStatus::kFlying) {
+      state.SkipWithError("a vehicle crashed during the benchmark");
+      return false;
+    }
+  }
+  return true;
+}
+
 void SetCounters(benchmark::State& state, int vehicles) {
   const double vehicle_steps = static_cast<double>(state.iterations()) * vehicles * kSubsteps;
   state.counters["us_per_vehicle_step"] =
@@ -71,14 +93,24 @@ void BM_BareBullet(benchmark::State& state) {
       for (auto& body : bodies) {
         const btMatrix3x3& R = body->getWorldTransform().getBasis();
         const btVector3 z = R.getColumn(2);
-        for (int i = 0; i < 4; ++i) body->applyForce(z * (f + 0.001 * i), R * rotor_p[i]);
+        for (int i = 0; i < 4; ++i) body->applyForce(z * f, R * rotor_p[i]);
       }
       world.stepSimulation(kStep, 0, kStep);
     }
     benchmark::ClobberMemory();
   }
-  for (auto& body : bodies) world.removeRigidBody(body.get());
+  // Exact hover keeps every body aloft and contact-free; a body on the ground
+  // would add contact solving and make the baseline incomparable.
+  bool aloft = true;
+  for (auto& body : bodies) {
+    aloft = aloft && std::abs(body->getWorldTransform().getOrigin().z() - 2.0) < 0.1;
+    world.removeRigidBody(body.get());
+  }
   world.removeRigidBody(&ground);
+  if (!aloft) {
+    state.SkipWithError("a bare Bullet body left its hover altitude");
+    return;
+  }
   SetCounters(state, n);
 }
 
@@ -92,12 +124,12 @@ void BM_WorldStep(benchmark::State& state) {
     init.p_W_m = GridPosition(i);
     world.AddVehicle(model, init);
   }
-  const Wrench hover(0.001, -0.001, 0.0005, 1.5 * 9.81);
   for (auto _ : state) {
-    for (VehicleId id = 0; id < n; ++id) world.SetWrenchCommand(id, hover);
+    for (VehicleId id = 0; id < n; ++id) world.SetWrenchCommand(id, HoldLevel(world.state(id)));
     world.Step();
     benchmark::ClobberMemory();
   }
+  if (!AllFlying(state, world)) return;
   SetCounters(state, n);
 }
 
@@ -126,10 +158,9 @@ void BM_WorldStepEstimateCamera(benchmark::State& state) {
     estimators.emplace_back(noise, 1000 + i);
     cameras.emplace_back(camera, 0.01, 2000 + i);
   }
-  const Wrench hover(0.001, -0.001, 0.0005, 1.5 * 9.81);
   int visible = 0;
   for (auto _ : state) {
-    for (VehicleId id = 0; id < n; ++id) world.SetWrenchCommand(id, hover);
+    for (VehicleId id = 0; id < n; ++id) world.SetWrenchCommand(id, HoldLevel(world.state(id)));
     world.Step();
     for (VehicleId id = 0; id < n; ++id) {
       const StateEstimate e = estimators[static_cast<size_t>(id)].Estimate(world.state(id), world.imu(id));
@@ -140,9 +171,43 @@ void BM_WorldStepEstimateCamera(benchmark::State& state) {
     }
   }
   benchmark::DoNotOptimize(visible);
+  if (!AllFlying(state, world)) return;
+  if (visible == 0 && state.iterations() > 10) {
+    state.SkipWithError("no feature was ever visible: the camera path was not exercised");
+    return;
+  }
   SetCounters(state, n);
 }
 
+// Parts of the per-tick cost, per vehicle per control tick.
+void BM_CameraTick(benchmark::State& state) {
+  CameraParams camera;
+  camera.pixel_noise_px = 0.5;
+  camera.disparity_noise_px = 0.2;
+  camera.latency_ticks = 2;
+  CameraSensor sensor(camera, 0.01, 1);
+  VehicleState truth;
+  truth.p_W_m = {0, 0, 2};
+  const auto points = MakeSquareTarget(0.3, {1.3, 0, 2}, FacingOrientation(Eigen::Vector3d::UnitX())).PointsW();
+  std::int64_t tick = 0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(sensor.Tick(tick, 0.01 * static_cast<double>(tick), truth, points));
+    ++tick;
+  }
+}
+
+void BM_EstimatorEstimate(benchmark::State& state) {
+  EstimateNoiseParams noise;
+  noise.velocity_sigma_mps = 0.01;
+  noise.attitude_sigma_rad = 0.002;
+  noise.body_rate_sigma_radps = 0.005;
+  StateEstimator estimator(noise, 1);
+  VehicleState truth;
+  for (auto _ : state) benchmark::DoNotOptimize(estimator.Estimate(truth, ImuSample{}));
+}
+
+BENCHMARK(BM_CameraTick);
+BENCHMARK(BM_EstimatorEstimate);
 BENCHMARK(BM_BareBullet)->Arg(1)->Arg(10)->Arg(100)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_WorldStep)->Arg(1)->Arg(10)->Arg(100)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_WorldStepEstimateCamera)->Arg(1)->Arg(10)->Arg(100)->Unit(benchmark::kMicrosecond);

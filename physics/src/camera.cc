@@ -121,6 +121,8 @@ std::vector<Eigen::Vector2d> PixelsToNormalized(const CameraIntrinsics& intrinsi
 CameraModel::CameraModel(const CameraParams& params) : params_(params) {
   if (auto err = params.Validate()) throw std::invalid_argument(*err);
   const auto& in = params.intrinsics;
+  camera_matrix_ = cv::Mat(CameraMatrix(in), true);
+  distortion_coeffs_ = DistortionMat(in);
   std::vector<Eigen::Vector2d> border;
   constexpr int kSamples = 16;
   for (int i = 0; i <= kSamples; ++i) {
@@ -157,12 +159,33 @@ void CameraModel::Observe(const VehicleState& truth, std::span<const Eigen::Vect
   const Eigen::Matrix3d R_CW = (R_WB * params_.R_BC).transpose();
   const Eigen::Vector3d p_WC = truth.p_W_m + R_WB * params_.p_BC_m;
 
-  std::array<Eigen::Vector3d, 16> front_small;
-  std::vector<Eigen::Vector3d> front_large;
-  std::array<size_t, 16> index_small;
-  std::vector<size_t> index_large;
-  const bool small = points_W.size() <= front_small.size();
-  size_t n_front = 0;
+  // Points in front of the camera, projected in chunks through stack buffers
+  // wrapped as cv::Mat headers, so a frame costs no heap allocation.
+  constexpr size_t kChunk = 32;
+  std::array<cv::Point3d, kChunk> object;
+  std::array<cv::Point2d, kChunk> image;
+  std::array<size_t, kChunk> index;
+  size_t n = 0;
+  const auto& in = params_.intrinsics;
+  auto flush = [&] {
+    if (n == 0) return;
+    cv::Mat object_mat(static_cast<int>(n), 1, CV_64FC3, object.data());
+    cv::Mat image_mat(static_cast<int>(n), 1, CV_64FC2, image.data());
+    static const cv::Mat kZero = cv::Mat::zeros(3, 1, CV_64F);
+    cv::projectPoints(object_mat, kZero, kZero, camera_matrix_, distortion_coeffs_, image_mat);
+    for (size_t k = 0; k < n; ++k) {
+      FeatureObservation& f = out[index[k]];
+      const cv::Point2d& px = image[k];
+      if (px.x >= 0.0 && px.x < in.width_px && px.y >= 0.0 && px.y < in.height_px) {
+        f.status = FeatureStatus::kVisible;
+        f.pixel_px = {px.x, px.y};
+      } else {
+        f.status = FeatureStatus::kOutOfImage;
+        f.depth_m = 0.0;
+      }
+    }
+    n = 0;
+  };
   for (size_t i = 0; i < points_W.size(); ++i) {
     const Eigen::Vector3d p_C = R_CW * (points_W[i] - p_WC);
     FeatureObservation& f = out[i];
@@ -176,31 +199,11 @@ void CameraModel::Observe(const VehicleState& truth, std::span<const Eigen::Vect
       continue;
     }
     f.depth_m = p_C.z();
-    if (small) {
-      front_small[n_front] = p_C;
-      index_small[n_front] = i;
-    } else {
-      front_large.push_back(p_C);
-      index_large.push_back(i);
-    }
-    ++n_front;
+    object[n] = {p_C.x(), p_C.y(), p_C.z()};
+    index[n] = i;
+    if (++n == kChunk) flush();
   }
-  if (n_front == 0) return;
-  const std::span<const Eigen::Vector3d> front =
-      small ? std::span<const Eigen::Vector3d>(front_small.data(), n_front) : std::span<const Eigen::Vector3d>(front_large);
-  const auto pixels = ProjectPoints(params_.intrinsics, front);
-  const auto& in = params_.intrinsics;
-  for (size_t k = 0; k < n_front; ++k) {
-    FeatureObservation& f = out[small ? index_small[k] : index_large[k]];
-    const Eigen::Vector2d& px = pixels[k];
-    if (px.x() >= 0.0 && px.x() < in.width_px && px.y() >= 0.0 && px.y() < in.height_px) {
-      f.status = FeatureStatus::kVisible;
-      f.pixel_px = px;
-    } else {
-      f.status = FeatureStatus::kOutOfImage;
-      f.depth_m = 0.0;
-    }
-  }
+  flush();
 }
 
 CameraSensor::CameraSensor(const CameraParams& params, double control_period_s, std::uint64_t seed)
@@ -213,8 +216,15 @@ const CameraFrame* CameraSensor::Tick(std::int64_t tick, double time_s, const Ve
                                       std::span<const Eigen::Vector3d> points_W) {
   const CameraParams& p = model_.params();
   if (tick % ticks_per_frame_ == 0) {
-    model_.Observe(truth, points_W, scratch_);
-    for (FeatureObservation& f : scratch_) {
+    CameraFrame frame;
+    frame.capture_tick = tick;
+    frame.capture_time_s = time_s;
+    if (!spare_.empty()) {
+      frame.features = std::move(spare_.back());
+      spare_.pop_back();
+    }
+    model_.Observe(truth, points_W, frame.features);
+    for (FeatureObservation& f : frame.features) {
       // Fixed number of draws per feature, whatever its status, so that the
       // noise stream does not depend on visibility.
       const double nu = unit_normal_(rng_);
@@ -229,14 +239,11 @@ const CameraFrame* CameraSensor::Tick(std::int64_t tick, double time_s, const Ve
       f.pixel_px += p.pixel_noise_px * Eigen::Vector2d(nu, nv);
       f.depth_m += p.DepthSigmaM(f.depth_m) * nz;
     }
-    CameraFrame frame;
-    frame.capture_tick = tick;
-    frame.capture_time_s = time_s;
-    frame.features = scratch_;
     in_flight_.push_back(std::move(frame));
   }
   const CameraFrame* delivered = nullptr;
   while (!in_flight_.empty() && in_flight_.front().capture_tick + p.latency_ticks <= tick) {
+    if (latest_) spare_.push_back(std::move(latest_->features));
     latest_ = std::move(in_flight_.front());
     in_flight_.pop_front();
     delivered = &*latest_;

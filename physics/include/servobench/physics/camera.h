@@ -39,6 +39,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <opencv2/core/mat.hpp>
 
 #include "servobench/physics/vehicle.h"
 
@@ -119,6 +120,8 @@ class CameraModel {
 
  private:
   CameraParams params_;
+  cv::Mat camera_matrix_;      // cached for cv::projectPoints (no per-call conversion)
+  cv::Mat distortion_coeffs_;
   Eigen::Vector2d normalized_min_;  // culling box on the undistorted ray
   Eigen::Vector2d normalized_max_;
 };
@@ -147,7 +150,7 @@ class CameraSensor {
   std::uniform_real_distribution<double> unit_uniform_{0.0, 1.0};
   std::deque<CameraFrame> in_flight_;
   std::optional<CameraFrame> latest_;
-  std::vector<FeatureObservation> scratch_;
+  std::vector<std::vector<FeatureObservation>> spare_;  // recycled feature buffers: no allocation per frame
 };
 
 }  // namespace servobench::physics
