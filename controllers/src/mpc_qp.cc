@@ -292,6 +292,20 @@ std::shared_ptr<const MpcQp> MpcQp::Create(const DiscreteLinearModel& model, con
       qp->initial_active_.push_back(t0 + 3 * i);
     }
   }
+  if (equality) {
+    // Box of the inputs for the certificate in TerminalUnreachable().
+    qp->box_lo_.resize(nu);
+    qp->box_hi_.resize(nu);
+    const double tau_xy = qp->max_thrust_n_ * c;
+    for (int k = 0; k < N; ++k) {
+      qp->box_lo_.segment<kNu>(kNu * k) << -tau_xy, -tau_xy, -options.yaw_torque_limit_nm, options.min_thrust_n - hover;
+      qp->box_hi_.segment<kNu>(kNu * k) << tau_xy, tau_xy, options.yaw_torque_limit_nm, qp->max_thrust_n_ - hover;
+    }
+    qp->gamma_N_ = Gamma[N];
+    const Eigen::VectorXd half = 0.5 * (qp->box_hi_ - qp->box_lo_);
+    const Eigen::MatrixXd M = Gamma[N] * half.cwiseAbs2().asDiagonal() * Gamma[N].transpose();
+    qp->certificate_inverse_ = M.ldlt().solve(MatrixA::Identity());
+  }
   // Factor the initial working set once: its normals do not depend on x0.
   qp->R_init_ = Eigen::MatrixXd::Zero(nv, nv);
   Eigen::VectorXd d(nv);
@@ -415,6 +429,23 @@ void MpcQp::RowValues(const State& x0, const Eigen::VectorXd& v, std::span<const
   }
 }
 
+bool MpcQp::TerminalUnreachable(const Eigen::VectorXd& v, MpcWorkspace& ws) const {
+  const int N = horizon_, t0 = (kInputRows + kStateRows) * N;
+  // Row values g = x_N(v) - x*_N = Gamma_N v - b.
+  State b = gamma_N_ * v.head(num_inputs_);
+  for (int i = 0; i < kNx; ++i) b[i] -= ws.row_values_[t0 + i];
+  const State y = certificate_inverse_ * b;
+  const double demand = y.dot(b);
+  auto c = ws.z_.head(num_inputs_);
+  c.noalias() = gamma_N_.transpose() * y;
+  double reach = 0.0, scale = 0.0;
+  for (int j = 0; j < num_inputs_; ++j) {
+    reach += c[j] > 0.0 ? c[j] * box_hi_[j] : c[j] * box_lo_[j];
+    scale += std::abs(c[j]) * std::max(std::abs(box_hi_[j]), std::abs(box_lo_[j]));
+  }
+  return demand > reach + 1e-9 * (1.0 + scale);
+}
+
 const MpcSolution& MpcQp::Solve(const State& x0, std::span<const State> x_ref, MpcWorkspace& ws) const {
   const auto start = std::chrono::steady_clock::now();
   MpcSolution& sol = ws.solution_;
@@ -472,8 +503,25 @@ const MpcSolution& MpcQp::Solve(const State& x0, std::span<const State> x_ref, M
   }
   Eigen::VectorXd& u = ws.multipliers_;
   if (options_.terminal == TerminalConstraint::kEquality) {
-    // Minimizer on {x_N = x*_N}: v += J1 R^-T delta, multipliers R^-1 R^-T delta.
     RowValues(x0, v, x_ref, ws);
+    // Farkas certificate on a relaxation: the terminal equality needs
+    // Gamma_N du = b with b = x*_N - A^N x0. Relax the inputs to their box
+    // (|tau_xy| <= nu_max a_l / 4, thrust and yaw-torque boxes; tilt rows
+    // dropped). For any y, y^T b <= max_{du in box} (Gamma_N^T y)^T du is
+    // necessary; with y the box-weighted least-squares multiplier of b its
+    // failure proves infeasibility in O(N), before any active-set work.
+    if (TerminalUnreachable(v, ws)) {
+      sol.iterations = 0;
+      RowValues(x0, v, x_ref, ws);
+      for (int k = 0; k <= N; ++k) sol.x[k] = ws.x_scratch_[k];
+      for (int k = 0; k < N; ++k) sol.du[k] = v.segment<kNu>(kNu * k);
+      sol.objective = 0.0;
+      sol.terminal_violation = (ws.x_scratch_[N] - ref(N)).cwiseAbs().maxCoeff();
+      ws.has_previous_ = false;
+      return finish(MpcSolution::Status::kInfeasible,
+                    "terminal equality unreachable within the input bounds (Farkas certificate)");
+    }
+    // Minimizer on {x_N = x*_N}: v += J1 R^-T delta, multipliers R^-1 R^-T delta.
     auto delta = ws.r_.head(q);
     for (int i = 0; i < q; ++i) delta[i] = -ws.row_values_[initial_active_[i]];
     ws.R_.topLeftCorner(q, q).triangularView<Eigen::Upper>().transpose().solveInPlace(delta);

@@ -37,7 +37,9 @@
 // starting point, and proves infeasibility exactly (the dual step is
 // unbounded), which an interior-point method can only suspect. Warm start:
 // the shifted active set of the previous solve is tried first when choosing
-// which violated constraint to add. Its cost per active-set change is
+// which violated constraint to add. For the terminal equality an O(N) Farkas
+// certificate on the input box is tried before any active-set work, so most
+// infeasible steps are rejected at the cost of an unconstrained solve. Its cost per active-set change is
 // O((4N)^2), so it suits the short horizons of this paper; long horizons with
 // many active constraints pay that quadratic term.
 //
@@ -154,6 +156,10 @@ class MpcQp {
   friend class MpcWorkspace;
   MpcQp() = default;
 
+  // Terminal equality only: an O(N) proof that x_N = x*_N is out of reach
+  // of the input box (see Solve()); false means "not proven", not "feasible".
+  bool TerminalUnreachable(const Eigen::VectorXd& v, MpcWorkspace& ws) const;
+
   // Slack of every row, g_r >= 0 feasible, from a rollout of the input vector.
   void RowValues(const State& x0, const Eigen::VectorXd& v, std::span<const State> x_ref, MpcWorkspace& ws) const;
 
@@ -181,6 +187,10 @@ class MpcQp {
   Eigen::MatrixXd J_init_;
   Eigen::MatrixXd R_init_;
   std::vector<int> initial_active_;
+  // Terminal-equality certificate: Gamma_N, the input box, (Gamma_N W Gamma_N^T)^-1.
+  Eigen::Matrix<double, kNx, Eigen::Dynamic> gamma_N_;
+  Eigen::VectorXd box_lo_, box_hi_;
+  MatrixA certificate_inverse_;
   std::vector<bool> row_is_equality_;
 };
 
