@@ -250,6 +250,26 @@ TEST(MpcQp, EqualityTerminalReportsInfeasibleAndSolvesTinyErrors) {
   ExpectKkt(BuildDense(s, qp->terminal_weight(), x0, {hover}), Stack(good.du), true, 1e-8);
 }
 
+// Far from the target the equality is out of reach of the input box; the
+// O(N) certificate must prove it with no active-set work, and the verdict
+// must be a real one (Ipopt agrees: mpc_qp_reference_test).
+TEST(MpcQp, EqualityInfeasibilityIsProvenByCertificateWithoutIterations) {
+  auto qp = Make(PaperSetup(10, TerminalConstraint::kEquality));
+  MpcWorkspace ws(*qp);
+  const State hover = State::Zero();
+  for (int axis = 0; axis < 3; ++axis) {
+    State x0 = State::Zero();
+    // Lateral: tilt must come and go within 0.1 s; vertical: climbing at
+    // 2 m/s cannot stop in 0.1 s even at zero thrust (-g).
+    x0[axis] = axis < 2 ? 0.5 : 2.0;
+    const MpcSolution& sol = qp->Solve(x0, {&hover, 1}, ws);
+    EXPECT_EQ(sol.status, MpcSolution::Status::kInfeasible);
+    EXPECT_EQ(sol.iterations, 0);
+    EXPECT_NE(std::string(sol.message).find("Farkas"), std::string::npos);
+    for (const Input& du : sol.du) EXPECT_TRUE(du.allFinite());
+  }
+}
+
 // An exact penalty reproduces the equality solution whenever that is feasible.
 TEST(MpcQp, SoftTerminalEqualsEqualityWhenFeasible) {
   const QpSetup se = PaperSetup(10, TerminalConstraint::kEquality);
