@@ -115,6 +115,7 @@ int main(int argc, char** argv) {
   mpc->add_option("--terminal", terminal,
                   "Terminal formulation: riccati (cost Q_f only), equality (the paper's x_N = x*, Eq. 29; mostly "
                   "infeasible at N = 10), soft (exact L1 penalty on x_N - x*)")
+      ->check(CLI::IsMember({"riccati", "equality", "soft"}))
       ->capture_default_str();
   mpc->add_option("--seeds", config.seeds, "Number of closed-loop runs (initial velocity errors)")
       ->check(CLI::Range(1, 100000))
