@@ -106,7 +106,6 @@ bool RunMpcBench(const MpcBenchConfig& config, bool keep_records, MpcBenchReport
         rec.x0 = x;
         rec.status = sol.status;
         rec.iterations = sol.iterations;
-        rec.active_rows = static_cast<int>(sol.active.size());
         rec.objective = sol.objective;
         Input du;
         if (sol.status == MpcSolution::Status::kSolved) {

@@ -3,10 +3,10 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
-#include <sstream>
 
 #include <Eigen/Cholesky>
 
+#include "field_error.h"
 #include "servobench/controllers/riccati.h"
 
 namespace servobench::controllers {
@@ -19,11 +19,10 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 // convex problem); negligible next to the L1 weight rho.
 constexpr double kSlackRegularization = 1e-6;
 
+// Options are reported under their scenario section, `mpc.`.
 template <typename T>
-std::string FieldError(const char* field, const char* reason, const T& value) {
-  std::ostringstream os;
-  os << "mpc." << field << ": " << reason << ", got " << value;
-  return os.str();
+std::string FieldError(std::string_view field, std::string_view reason, const T& value) {
+  return internal::FieldError("mpc." + std::string(field), reason, value);
 }
 
 // Rotation (c, s) with [c s; -s c] [a; b] = [rho; 0].
@@ -141,18 +140,12 @@ std::string_view ToString(MpcSolution::Status status) {
 std::optional<std::string> MpcOptions::Validate() const {
   if (horizon < 1 || horizon > 1000) return FieldError("horizon", "must be in [1, 1000]", horizon);
   for (int i = 0; i < kNx; ++i) {
-    if (!(q_x[i] > 0.0) || !std::isfinite(q_x[i])) {
-      std::ostringstream f;
-      f << "q_x[" << i << "]";
-      return FieldError(f.str().c_str(), "must be > 0 and finite (Q_x positive definite)", q_x[i]);
-    }
+    if (!(q_x[i] > 0.0) || !std::isfinite(q_x[i]))
+      return FieldError("q_x[" + std::to_string(i) + "]", "must be > 0 and finite (Q_x positive definite)", q_x[i]);
   }
   for (int i = 0; i < kNu; ++i) {
-    if (!(q_u[i] > 0.0) || !std::isfinite(q_u[i])) {
-      std::ostringstream f;
-      f << "q_u[" << i << "]";
-      return FieldError(f.str().c_str(), "must be > 0 and finite (Q_u positive definite)", q_u[i]);
-    }
+    if (!(q_u[i] > 0.0) || !std::isfinite(q_u[i]))
+      return FieldError("q_u[" + std::to_string(i) + "]", "must be > 0 and finite (Q_u positive definite)", q_u[i]);
   }
   if (!(tilt_limit_rad > 0.0) || !(tilt_limit_rad < 1.5))
     return FieldError("tilt_limit_rad", "must be in (0, 1.5)", tilt_limit_rad);
@@ -512,7 +505,6 @@ const MpcSolution& MpcQp::Solve(const State& x0, std::span<const State> x_ref, M
     // failure proves infeasibility in O(N), before any active-set work.
     if (TerminalUnreachable(v, ws)) {
       sol.iterations = 0;
-      RowValues(x0, v, x_ref, ws);
       for (int k = 0; k <= N; ++k) sol.x[k] = ws.x_scratch_[k];
       for (int k = 0; k < N; ++k) sol.du[k] = v.segment<kNu>(kNu * k);
       sol.objective = 0.0;
@@ -555,6 +547,7 @@ const MpcSolution& MpcQp::Solve(const State& x0, std::span<const State> x_ref, M
   Eigen::VectorXd& rr = ws.r_;
   MpcSolution::Status status = MpcSolution::Status::kSolved;
   std::string_view message;
+  bool rows_current = false;  // row values and rollout belong to the final v
   for (;;) {
     RowValues(x0, v, x_ref, ws);
     int p_row = -1;
@@ -567,7 +560,10 @@ const MpcSolution& MpcQp::Solve(const State& x0, std::span<const State> x_ref, M
       if (ws.predicted_[r] && g < worst_predicted) worst_predicted = g, p_pred = r;
     }
     if (p_pred >= 0) p_row = p_pred;
-    if (p_row < 0) break;  // primal feasible and dual feasible: optimal
+    if (p_row < 0) {  // primal feasible and dual feasible: optimal
+      rows_current = true;
+      break;
+    }
     double g_p = ws.row_values_[p_row];
     if (!factor_copied) {
       ws.J_ = J_init_;
@@ -629,7 +625,7 @@ const MpcSolution& MpcQp::Solve(const State& x0, std::span<const State> x_ref, M
   }
 
   // 4. Trajectory, objective, active set.
-  RowValues(x0, v, x_ref, ws);
+  if (!rows_current) RowValues(x0, v, x_ref, ws);
   const std::vector<State>& x = ws.x_scratch_;
   double objective = 0.0;
   for (int k = 0; k <= N; ++k) {

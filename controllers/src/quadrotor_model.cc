@@ -1,30 +1,24 @@
 #include "servobench/controllers/quadrotor_model.h"
 
 #include <cmath>
-#include <sstream>
 
 #include <Eigen/Geometry>
 
+#include "field_error.h"
+
 namespace servobench::controllers {
-namespace {
 
-std::string Got(const char* field, const char* reason, double value) {
-  std::ostringstream os;
-  os << field << ": " << reason << ", got " << value;
-  return os.str();
-}
-
-}  // namespace
+using internal::FieldError;
 
 std::optional<std::string> QuadrotorParams::Validate() const {
-  if (!(mass_kg > 0.0) || !std::isfinite(mass_kg)) return Got("mass_kg", "must be > 0 and finite", mass_kg);
+  if (!(mass_kg > 0.0) || !std::isfinite(mass_kg)) return FieldError("mass_kg", "must be > 0 and finite", mass_kg);
   const char* names[3] = {"inertia_kgm2[0]", "inertia_kgm2[1]", "inertia_kgm2[2]"};
   for (int i = 0; i < 3; ++i) {
     if (!(inertia_kgm2[i] > 0.0) || !std::isfinite(inertia_kgm2[i]))
-      return Got(names[i], "must be > 0 and finite", inertia_kgm2[i]);
+      return FieldError(names[i], "must be > 0 and finite", inertia_kgm2[i]);
   }
   if (!(gravity_mps2 > 0.0) || !std::isfinite(gravity_mps2))
-    return Got("gravity_mps2", "must be > 0 and finite", gravity_mps2);
+    return FieldError("gravity_mps2", "must be > 0 and finite", gravity_mps2);
   return std::nullopt;
 }
 

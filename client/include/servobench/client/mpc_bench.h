@@ -51,7 +51,6 @@ struct MpcBenchRecord {  // one solve of the set (its fastest repeat)
   double solve_us;
   controllers::Input du0;      // the plan's first input (the fallback's, if the solve failed)
   double objective;
-  int active_rows;
 };
 
 struct MpcBenchReport {
