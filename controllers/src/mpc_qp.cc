@@ -5,6 +5,7 @@
 #include <limits>
 
 #include <Eigen/Cholesky>
+#include <Eigen/Jacobi>
 
 #include "field_error.h"
 #include "servobench/controllers/riccati.h"
@@ -25,63 +26,34 @@ std::string FieldError(std::string_view field, std::string_view reason, const T&
   return internal::FieldError("mpc." + std::string(field), reason, value);
 }
 
-// Rotation (c, s) with [c s; -s c] [a; b] = [rho; 0].
-inline void Givens(double a, double b, double* c, double* s, double* rho) {
-  const double h = std::hypot(a, b);
-  *rho = h;
-  if (h == 0.0) {
-    *c = 1.0;
-    *s = 0.0;
-  } else {
-    *c = a / h;
-    *s = b / h;
-  }
-}
-
-// Columns (i, j) of M <- (c M_i + s M_j, -s M_i + c M_j).
-inline void RotateColumns(Eigen::MatrixXd& M, Eigen::Index i, Eigen::Index j, double c, double s) {
-  const Eigen::Index n = M.rows();
-  double* mi = M.col(i).data();
-  double* mj = M.col(j).data();
-  for (Eigen::Index r = 0; r < n; ++r) {
-    const double a = mi[r], b = mj[r];
-    mi[r] = c * a + s * b;
-    mj[r] = -s * a + c * b;
-  }
-}
+// Givens rotations are Eigen's: makeGivens(p, q, &r) gives G with
+// G^T [p; q] = [r; 0], and J <- J G rotates J^T n (= d) the same way, so
+// J^T N_active = [R; 0] is kept while J J^T = H^-1 is unchanged.
 
 // Appends the row with d = J^T n (n the row's normal) to the factorization
 // J^T N_active = [R; 0] of size q, rotating columns q..end of J.
 void AddToFactor(Eigen::MatrixXd& J, Eigen::MatrixXd& R, Eigen::VectorXd& d, int q) {
   const Eigen::Index n = J.cols();
+  Eigen::JacobiRotation<double> G;
   for (Eigen::Index i = n - 1; i > q; --i) {
     if (d[i] == 0.0) continue;
-    double c, s, rho;
-    Givens(d[i - 1], d[i], &c, &s, &rho);
-    RotateColumns(J, i - 1, i, c, s);
-    d[i - 1] = rho;
+    G.makeGivens(d[i - 1], d[i], &d[i - 1]);
     d[i] = 0.0;
+    J.applyOnTheRight(i - 1, i, G);
   }
-  for (int r = 0; r <= q; ++r) R(r, q) = d[r];
+  R.col(q).head(q + 1) = d.head(q + 1);
 }
 
 // Removes working-set position l of q, restoring R to triangular form.
 void DropFromFactor(Eigen::MatrixXd& J, Eigen::MatrixXd& R, int l, int q) {
+  for (int j = l; j < q - 1; ++j) R.col(j).head(j + 2) = R.col(j + 1).head(j + 2);
+  R.col(q - 1).head(q).setZero();
+  Eigen::JacobiRotation<double> G;
   for (int j = l; j < q - 1; ++j) {
-    for (int r = 0; r <= j + 1; ++r) R(r, j) = R(r, j + 1);
-  }
-  for (int r = 0; r < q; ++r) R(r, q - 1) = 0.0;
-  for (int j = l; j < q - 1; ++j) {
-    double c, s, rho;
-    Givens(R(j, j), R(j + 1, j), &c, &s, &rho);
-    R(j, j) = rho;
+    G.makeGivens(R(j, j), R(j + 1, j), &R(j, j));
     R(j + 1, j) = 0.0;
-    for (int k = j + 1; k < q - 1; ++k) {
-      const double a = R(j, k), b = R(j + 1, k);
-      R(j, k) = c * a + s * b;
-      R(j + 1, k) = -s * a + c * b;
-    }
-    RotateColumns(J, j, j + 1, c, s);
+    R.block(j, j + 1, 2, q - 2 - j).applyOnTheLeft(0, 1, G.adjoint());
+    J.applyOnTheRight(j, j + 1, G);
   }
 }
 
