@@ -4,6 +4,10 @@ add_library(servobench_controllers
   src/discretization.cc
   src/riccati.cc
   src/mpc_qp.cc
+  src/ibvs.cc
+  src/velocity_reference.cc
+  src/pid.cc
+  src/visual_servo_controller.cc
 )
 add_library(servobench::controllers ALIAS servobench_controllers)
 target_include_directories(servobench_controllers PUBLIC

@@ -1,0 +1,20 @@
+# servobench::server: scenario schema (yaml-cpp), episode runner, metrics,
+# outputs (CSV, flight log, plots). Later: Monte Carlo engine, Asio service.
+#   -> controllers, physics, yaml-cpp, nlohmann-json, OpenCV (imgproc, imgcodecs for image-plane plots)
+find_package(yaml-cpp REQUIRED)
+find_package(nlohmann_json 3.10 REQUIRED)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+find_package(Threads REQUIRED)
+
+add_library(servobench_server
+  src/scenario.cc
+  src/episode.cc
+  src/metrics.cc
+  src/outputs.cc
+  src/plots.cc
+)
+add_library(servobench::server ALIAS servobench_server)
+target_include_directories(servobench_server PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+target_link_libraries(servobench_server
+  PUBLIC servobench::controllers servobench::physics nlohmann_json::nlohmann_json
+  PRIVATE yaml-cpp ${OpenCV_LIBS} Threads::Threads)

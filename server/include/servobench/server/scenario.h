@@ -1,0 +1,143 @@
+// Scenario: everything one run needs, loaded from YAML (schema and every
+// field's unit, default and range: scenarios/README.md).
+//
+// A vehicle's `body`, `rotors`, `camera` describe the truth the world
+// simulates; its `controller.model` describes what the controller believes
+// (every believed field defaults to the truth). That is how model mismatch
+// is written.
+//
+// Missions: a sequence of segments, each a goal pose relative to the
+// vehicle's target held for a duration. The goal pose is written in the
+// target's *view frame* V: origin at the target centre, x_V along the
+// target normal towards the viewer... see SegmentGoal.
+//
+// Loading is strict: unknown keys are errors, every error names the path of
+// the offending field and the accepted range, e.g.
+//   vehicles[1].body.mass_kg: must be > 0, got -1
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include "servobench/controllers/ibvs.h"
+#include "servobench/controllers/mpc_qp.h"
+#include "servobench/controllers/pid.h"
+#include "servobench/controllers/velocity_reference.h"
+#include "servobench/physics/camera.h"
+#include "servobench/physics/estimator.h"
+#include "servobench/physics/target.h"
+#include "servobench/physics/vehicle.h"
+#include "servobench/physics/world.h"
+
+namespace servobench::server {
+
+// Goal pose of the vehicle's body relative to its target: `distance_m` in
+// front of the target along its normal, `left_m` / `up_m` as seen by a
+// vehicle facing the target (left = its body +y, up = world +z), body level,
+// facing the target, then yawed by yaw_deg (positive = counter-clockwise seen from above).
+struct SegmentGoal {
+  double distance_m = 1.3;
+  double left_m = 0.0;
+  double up_m = 0.0;
+  double yaw_deg = 0.0;
+};
+
+struct MissionSegment {
+  std::string name;       // default "segment<i>"
+  SegmentGoal goal;
+  double duration_s = 20.0;
+};
+
+struct TargetSpec {
+  std::string name;       // default "target<i>"
+  physics::Target target; // points in the target frame, pose in the world
+};
+
+enum class VehicleKind { kQuadrotor, kKinematic };
+enum class ControllerType { kIbvsMpc, kIbvsPid };
+// What the controller does when the MPC returns anything but kSolved:
+//   kTerminalCost: re-solve with the cost-only (riccati) terminal; if that
+//                  fails too, apply the shifted previous plan, then hover.
+//   kShiftedPlan:  apply the shifted previous plan, then hover.
+enum class MpcFallback { kTerminalCost, kShiftedPlan };
+
+// What the controller believes. Defaults: the truth of the same vehicle.
+struct BelievedModel {
+  double mass_kg = 1.5;
+  Eigen::Vector3d inertia_kgm2{0.034, 0.046, 0.098};
+  physics::MixerParams mixer;              // geometry and per-rotor limits for the mixer
+  physics::CameraIntrinsics intrinsics;    // for pixels -> normalised
+  controllers::CameraMount mount;          // R_BC, p_BC
+  std::string source;                      // "truth", or the file it came from
+};
+
+struct ControllerSpec {
+  ControllerType type = ControllerType::kIbvsMpc;
+  controllers::IbvsOptions ibvs;
+  controllers::ReferenceOptions reference;
+  controllers::MpcOptions mpc;
+  MpcFallback fallback = MpcFallback::kTerminalCost;
+  controllers::CascadedPidOptions pid;
+  BelievedModel model;
+};
+
+struct VehicleSpec {
+  std::string name;                     // default "vehicle<i>"
+  int target_index = 0;                 // into Scenario::targets
+  VehicleKind kind = VehicleKind::kQuadrotor;
+  physics::VehicleParams truth;         // body, rotor geometry, rotor actuator (mixer = believed)
+  physics::CameraParams camera;         // true camera
+  physics::EstimateNoiseParams estimate_noise;
+  physics::InitialState initial;
+  ControllerSpec controller;
+  std::vector<MissionSegment> mission;  // >= 1 segment
+};
+
+struct MetricsSpec {
+  double settle_tolerance_px = 2.0;     // settle_time_s threshold on feature_rms_px
+  double steady_state_window_s = 1.0;   // steady_state_px averaging window at the segment end
+  double converged_px = 2.0;            // segment `converged` when settled and steady_state_px below this
+};
+
+struct Scenario {
+  std::string name;
+  std::string description;
+  std::uint64_t seed = 1;               // base seed; `servobench run --seed` overrides
+  physics::WorldParams world;
+  std::vector<TargetSpec> targets;      // >= 1
+  std::vector<VehicleSpec> vehicles;    // >= 1
+  MetricsSpec metrics;
+  int threads = 0;                      // worker threads for perception + control (0: hardware)
+  std::string source_text;              // the YAML as given
+  std::filesystem::path source_path;    // empty when parsed from text
+
+  // Sum of the longest mission (s).
+  [[nodiscard]] double DurationS() const;
+};
+
+struct ScenarioLoad {
+  std::optional<Scenario> scenario;     // set on success
+  std::string error;                    // "path.to.field: reason, got value" otherwise
+};
+
+// Parses and validates YAML text. base_dir resolves relative file references
+// (e.g. a controller model file).
+[[nodiscard]] ScenarioLoad ParseScenario(const std::string& yaml_text,
+                                         const std::filesystem::path& base_dir = {});
+// Reads a file and parses it; unreadable files are an error naming the path.
+[[nodiscard]] ScenarioLoad LoadScenarioFile(const std::filesystem::path& path);
+
+// World pose of the vehicle body for a goal relative to a target.
+struct GoalPose {
+  Eigen::Vector3d p_W_m;
+  Eigen::Quaterniond q_WB;
+};
+[[nodiscard]] GoalPose GoalPoseFor(const physics::Target& target, const SegmentGoal& goal);
+
+}  // namespace servobench::server
