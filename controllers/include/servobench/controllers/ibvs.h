@@ -9,9 +9,17 @@
 // s holds the normalised image coordinates (x, y) = (X/Z, Y/Z) of k >= 4
 // points in the camera frame C (OpenCV: x right, y down, z optical axis),
 // stacked [x_0, y_0, x_1, y_1, ...]; v_c = [v; omega] is the camera's
-// twist in C (m/s, rad/s). L_s^+ is the Moore-Penrose pseudo-inverse,
-// computed from a rank-revealing decomposition (not (L^T L)^-1 L^T, which
-// squares the condition number).
+// twist in C (m/s, rad/s). L_s^+ is the Moore-Penrose pseudo-inverse. It is
+// computed without forming L^T L (which would square the condition number):
+// the 2k x 6 rows are folded one by one into a 6x6 triangular factor R by
+// Givens rotations (L = Q [R; 0], so L^+ s~ = R^+ (Q^T s~)), and R^+ comes
+// from a fixed-size 6x6 Jacobi SVD with singular values below
+// kIbvsRankTolerance * sigma_max treated as zero (ViSP's default 1e-6).
+// Everything is fixed-size: no heap, whatever the number of points.
+// Departure from the paper: when L_s has rank < 6 (degenerate feature
+// configuration) the law reports ok = false and commands nothing, rather
+// than applying a pseudo-inverse that leaves some DoF uncontrolled; the
+// caller treats it like feature loss.
 //
 // Depth in L_s (the classic choices of the visual-servoing literature):
 //   kCurrent: the measured Z of each point (what the sensor reports now);
@@ -27,10 +35,13 @@
 // i.e. eta_0 at zero error (fast final convergence), eta_inf for large
 // errors (gentle start), eta'(0) = -eta_slope_0.
 //
+// Errors: a point counts only if valid, finite, with measured depth > 0 (not
+// needed in kDesired) and goal depth > 0 (not needed in kCurrent); s~ and its
+// norms are taken over the usable points only.
+//
 // Limits: point features only; no visibility or joint-limit tasks.
 #pragma once
 
-#include <memory>
 #include <optional>
 #include <span>
 #include <string>
@@ -89,6 +100,26 @@ struct FeatureGoal {
 
 // Stateless law with a preallocated workspace: Compute() allocates nothing
 // for up to options.max_features points. One instance per vehicle.
+// Singular values of L_s below this fraction of the largest count as zero.
+inline constexpr double kIbvsRankTolerance = 1e-6;
+
+// Least squares in 6 unknowns, row by row, without heap: min ||L x - e||
+// with minimum ||x|| (x = L^+ e, Moore-Penrose), for any number of rows.
+// AddRow() applies Givens rotations that keep R upper triangular with
+// R^T R = L^T L and R^T z = L^T e; Solve() takes the SVD of the fixed 6x6 R.
+class LeastSquares6 {
+ public:
+  void Reset();
+  void AddRow(const Eigen::Matrix<double, 1, 6>& a, double b);
+  // x = L^+ e with singular values <= relative_tolerance * sigma_max dropped;
+  // returns the numerical rank (0 for no rows or L = 0, then x = 0).
+  int Solve(double relative_tolerance, Twist* x) const;
+
+ private:
+  Eigen::Matrix<double, 6, 6> R_ = Eigen::Matrix<double, 6, 6>::Zero();
+  Twist z_ = Twist::Zero();  // first 6 entries of Q^T e
+};
+
 class IbvsLaw {
  public:
   // Precondition: options.Validate() is nullopt (throws std::invalid_argument otherwise).
@@ -96,6 +127,7 @@ class IbvsLaw {
 
   // measured.size() == goal.size() <= max_features (throws std::invalid_argument otherwise).
   // Points with !valid (or non-finite values, or depth <= 0) are skipped.
+  // The returned reference stays valid until the next call.
   const IbvsResult& Compute(std::span<const FeatureMeasurement> measured, std::span<const FeatureGoal> goal);
 
   [[nodiscard]] const IbvsOptions& options() const { return options_; }
@@ -105,11 +137,7 @@ class IbvsLaw {
  private:
   IbvsOptions options_;
   IbvsResult result_;
-  Eigen::MatrixXd L_;        // 2 max_features x 6
-  Eigen::VectorXd error_;    // 2 max_features
-  // Decomposition workspace (e.g. Eigen::JacobiSVD / CompleteOrthogonalDecomposition preallocated)
-  struct Workspace;
-  std::shared_ptr<Workspace> workspace_;
+  LeastSquares6 least_squares_;  // fixed-size workspace: no heap in Compute()
 };
 
 }  // namespace servobench::controllers
