@@ -6,6 +6,12 @@ add_library(servobench_client src/mpc_bench.cc)
 add_library(servobench::client ALIAS servobench_client)
 target_include_directories(servobench_client PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(servobench_client PUBLIC servobench::controllers nlohmann_json::nlohmann_json)
+if(TARGET servobench::server)
+  # `run` and `bench run` need the episode runner (built with physics).
+  target_sources(servobench_client PRIVATE src/run_command.cc)
+  target_link_libraries(servobench_client PUBLIC servobench::server)
+  target_compile_definitions(servobench_client PUBLIC SERVOBENCH_HAVE_SERVER=1)
+endif()
 
 add_executable(servobench src/main.cc)
 target_link_libraries(servobench PRIVATE servobench::client CLI11::CLI11 nlohmann_json::nlohmann_json)

@@ -1,7 +1,10 @@
 // servobench: the command-line front end.
 //
+//   servobench run SCENARIO.yaml [--json FILE] [--csv DIR] [--plots DIR] [--log FILE] [--seed N] [--threads K]
+//   servobench bench run SCENARIO.yaml [--repeat R] [--threads K] [--json FILE]
 //   servobench bench mpc [--horizon N] [--terminal riccati|equality|soft]
 //                        [--seeds K] [--repeat R] [--json FILE] [--horizon-sweep]
+#include <cstdint>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
@@ -14,6 +17,9 @@
 #include <nlohmann/json.hpp>
 
 #include "servobench/client/mpc_bench.h"
+#ifdef SERVOBENCH_HAVE_SERVER
+#include "servobench/client/run_command.h"
+#endif
 
 namespace {
 
@@ -130,6 +136,53 @@ int main(int argc, char** argv) {
   mpc->add_flag("--no-warm-start", no_warm_start, "Do not use the previous solution's active set");
 
   int rc = 0;
+#ifdef SERVOBENCH_HAVE_SERVER
+  servobench::client::RunCommandOptions run_options;
+  std::uint64_t seed = 0;
+  int run_threads = 0;
+  auto* run = app.add_subcommand(
+      "run",
+      "Fly a scenario in-process: every vehicle's camera, IBVS law, MPC (or PID) and Bullet physics, tick by tick.\n"
+      "Prints per vehicle and per mission segment: status, settle time, steady-state image error, max tilt and the\n"
+      "MPC solve times. Exit 0 when the run completed (a vehicle that failed is a result), 2 on bad input.\n"
+      "Example: servobench run scenarios/paper_sim.yaml --json out.json --plots plots/\n"
+      "Scenario schema: scenarios/README.md");
+  run->add_option("scenario", run_options.scenario, "Scenario YAML file")->required()->check(CLI::ExistingFile);
+  run->add_option("--json", run_options.json, "Write the metrics (DESIGN.md contract names) as JSON to FILE");
+  run->add_option("--csv", run_options.csv_dir, "Write the time series, one CSV per vehicle, into DIR");
+  run->add_option("--plots", run_options.plots_dir,
+                  "Write PNG plots into DIR: feature errors, velocity vs reference, image-plane tracks, path");
+  run->add_option("--log", run_options.log,
+                  "Write the flight log CSV (DESIGN.md format) to FILE; with several vehicles FILE_<vehicle>.csv");
+  auto* seed_option = run->add_option("--seed", seed, "Override the scenario's seed (noise, dropout)");
+  auto* threads_option = run->add_option("--threads", run_threads,
+                                         "Worker threads for perception and control (0: all cores; default: the "
+                                         "scenario's). Results do not depend on it")
+                             ->check(CLI::Range(0, 256));
+  run->add_flag("--quiet,-q", run_options.quiet, "Do not print the table");
+  run->callback([&] {
+    if (seed_option->count() > 0) run_options.seed = seed;
+    if (threads_option->count() > 0) run_options.threads = run_threads;
+    rc = servobench::client::RunScenarioCommand(run_options);
+  });
+
+  servobench::client::BenchRunOptions bench_run_options;
+  int bench_threads = 0;
+  auto* bench_run = bench->add_subcommand(
+      "run",
+      "Realtime factor of a whole scenario (physics, camera, perception, control, recording; no output files): the "
+      "loop runs R times with the same seed and the fastest and median wall times are reported. Pin it for stable "
+      "numbers: taskset -c 0 servobench bench run scenarios/paper_sim.yaml --threads 1");
+  bench_run->add_option("scenario", bench_run_options.scenario, "Scenario YAML file")->required()->check(CLI::ExistingFile);
+  bench_run->add_option("--repeat", bench_run_options.repeat, "Number of runs")->check(CLI::Range(1, 1000))->capture_default_str();
+  auto* bench_threads_option = bench_run->add_option("--threads", bench_threads, "Worker threads (0: all cores)")
+                                   ->check(CLI::Range(0, 256));
+  bench_run->add_option("--json", bench_run_options.json, "Also write the figures as JSON to FILE");
+  bench_run->callback([&] {
+    if (bench_threads_option->count() > 0) bench_run_options.threads = bench_threads;
+    rc = servobench::client::BenchRunCommand(bench_run_options);
+  });
+#endif
   mpc->callback([&] {
     config.warm_start = !no_warm_start;
     rc = RunBenchMpc(config, terminal, sweep, json_path);

@@ -1,1 +1,209 @@
-// placeholder: being written (issue 4)
+#include "servobench/controllers/visual_servo_controller.h"
+
+#include <cmath>
+#include <numbers>
+#include <stdexcept>
+
+#include "servobench/controllers/discretization.h"
+
+namespace servobench::controllers {
+namespace {
+
+double WrapAngle(double angle_rad) {
+  return std::remainder(angle_rad, 2.0 * std::numbers::pi);
+}
+
+Eigen::Matrix3d RotationZ(double yaw_rad) {
+  const double c = std::cos(yaw_rad);
+  const double s = std::sin(yaw_rad);
+  Eigen::Matrix3d R;
+  R << c, -s, 0, s, c, 0, 0, 0, 1;
+  return R;
+}
+
+}  // namespace
+
+std::string_view ToString(VisualServoType type) {
+  switch (type) {
+    case VisualServoType::kIbvsMpc: return "ibvs_mpc";
+    case VisualServoType::kIbvsPid: return "ibvs_pid";
+  }
+  return "unknown";
+}
+
+std::string_view ToString(FallbackPolicy policy) {
+  switch (policy) {
+    case FallbackPolicy::kTerminalCost: return "terminal_cost";
+    case FallbackPolicy::kShiftedPlan: return "shifted_plan";
+  }
+  return "unknown";
+}
+
+std::string_view ToString(ControlMode mode) {
+  switch (mode) {
+    case ControlMode::kServo: return "servo";
+    case ControlMode::kFallback: return "fallback";
+    case ControlMode::kLostPlan: return "lost_plan";
+    case ControlMode::kLostHover: return "lost_hover";
+  }
+  return "unknown";
+}
+
+std::unique_ptr<VisualServoController> VisualServoController::Create(const VisualServoOptions& options,
+                                                                      std::string* error) {
+  auto fail = [&](std::string message) -> std::unique_ptr<VisualServoController> {
+    if (error != nullptr) *error = std::move(message);
+    return nullptr;
+  };
+  if (!(options.control_period_s > 0.0) || !std::isfinite(options.control_period_s)) {
+    return fail("control_period_s: must be > 0, got " + std::to_string(options.control_period_s));
+  }
+  if (auto e = options.believed.Validate()) return fail("model." + *e);
+  if (auto e = options.ibvs.Validate()) return fail(*e);
+  if (auto e = options.reference.Validate()) return fail(*e);
+
+  std::unique_ptr<VisualServoController> c(new VisualServoController());
+  c->options_ = options;
+  c->ibvs_ = std::make_unique<IbvsLaw>(options.ibvs);
+  c->goal_.reserve(static_cast<std::size_t>(options.ibvs.max_features));
+
+  if (options.type == VisualServoType::kIbvsMpc) {
+    const ContinuousLinearModel continuous = LinearizeAtHover(options.believed);
+    const DiscreteLinearModel model = DiscretizeZoh(continuous.A_c, continuous.B_c, options.control_period_s);
+    std::string qp_error;
+    c->qp_ = MpcQp::Create(model, options.believed, options.mpc, &qp_error);
+    if (!c->qp_) return fail(qp_error);
+    c->workspace_ = std::make_unique<MpcWorkspace>(*c->qp_);
+    if (options.fallback == FallbackPolicy::kTerminalCost && options.mpc.terminal != TerminalConstraint::kRiccati) {
+      MpcOptions fallback_options = options.mpc;
+      fallback_options.terminal = TerminalConstraint::kRiccati;
+      c->fallback_qp_ = MpcQp::Create(model, options.believed, fallback_options, &qp_error);
+      if (!c->fallback_qp_) return fail(qp_error);
+      c->fallback_workspace_ = std::make_unique<MpcWorkspace>(*c->fallback_qp_);
+    }
+    c->plan_.assign(static_cast<std::size_t>(options.mpc.horizon), Input::Zero());
+    c->plan_next_ = options.mpc.horizon;  // no plan yet
+  } else {
+    if (auto e = options.pid.Validate()) return fail(*e);
+    c->pid_ = std::make_unique<CascadedPid>(options.pid, options.believed, options.control_period_s);
+  }
+  c->output_.wrench = Eigen::Vector4d(0, 0, 0, options.believed.HoverThrustN());
+  return c;
+}
+
+void VisualServoController::SetGoal(std::span<const FeatureGoal> goal) {
+  if (goal.size() > static_cast<std::size_t>(options_.ibvs.max_features)) {
+    throw std::invalid_argument("VisualServoController::SetGoal: more points than ibvs.max_features");
+  }
+  goal_.assign(goal.begin(), goal.end());
+}
+
+void VisualServoController::SetHeading(double yaw_rad) {
+  heading_rad_ = yaw_rad;
+  R_WH_ = RotationZ(yaw_rad);
+}
+
+State VisualServoController::HeadingState(const EstimateInput& estimate) const {
+  State x;
+  x.segment<3>(0) = R_WH_.transpose() * estimate.v_W_mps;
+  x(3) = estimate.rpy_rad(0);
+  x(4) = estimate.rpy_rad(1);
+  x(5) = WrapAngle(estimate.rpy_rad(2) - heading_rad_);
+  x.segment<3>(6) = estimate.omega_B_radps;
+  return x;
+}
+
+void VisualServoController::ApplyDeviation(const Input& du) {
+  output_.wrench = du;
+  output_.wrench(3) += options_.believed.HoverThrustN();
+}
+
+void VisualServoController::StorePlan(const MpcSolution& solution) {
+  for (std::size_t k = 0; k < plan_.size(); ++k) plan_[k] = solution.du[k];
+  plan_next_ = 1;  // du_0 is applied now
+}
+
+bool VisualServoController::SolveAndApply(const MpcQp& qp, MpcWorkspace& ws, const State& x0, const State& x_ref,
+                                          bool is_primary) {
+  const MpcSolution& solution = qp.Solve(x0, std::span<const State>(&x_ref, 1), ws);
+  output_.solve_us += solution.solve_time_us;
+  output_.iterations += solution.iterations;
+  if (is_primary) {
+    output_.mpc_ran = true;
+    output_.primary_status = solution.status;
+  }
+  if (solution.status != MpcSolution::Status::kSolved) return false;
+  ApplyDeviation(solution.du[0]);
+  StorePlan(solution);
+  output_.mpc_solved = true;
+  return true;
+}
+
+void VisualServoController::HoldHover(const State& x0) {
+  output_.x_ref.setZero();
+  output_.v_ref_W_mps.setZero();
+  if (pid_) {
+    output_.wrench = pid_->Update(x0, output_.x_ref);
+    return;
+  }
+  // The hover QP: x* = 0. With large body rates even this can be infeasible
+  // (tilt box at k = 1); then the cost-only QP, then plain hover thrust.
+  if (SolveAndApply(*qp_, *workspace_, x0, output_.x_ref, /*is_primary=*/false)) return;
+  if (fallback_qp_ && SolveAndApply(*fallback_qp_, *fallback_workspace_, x0, output_.x_ref, false)) return;
+  ApplyDeviation(Input::Zero());
+  plan_next_ = static_cast<int>(plan_.size());
+}
+
+const ControlOutput& VisualServoController::Update(std::span<const FeatureMeasurement> features,
+                                                   const EstimateInput& estimate) {
+  output_.mpc_ran = false;
+  output_.mpc_solved = false;
+  output_.fallback = false;
+  output_.features_lost = false;
+  output_.solve_us = 0.0;
+  output_.iterations = 0;
+  output_.primary_status = MpcSolution::Status::kSolved;
+
+  const State x0 = HeadingState(estimate);
+  const IbvsResult& ibvs = features.size() == goal_.size() && !goal_.empty()
+                               ? ibvs_->Compute(features, goal_)
+                               : ibvs_->Compute({}, {});
+  output_.num_features = ibvs.num_features;
+
+  if (!ibvs.ok) {
+    // Feature loss: the rest of the last plan, then hover.
+    output_.features_lost = true;
+    output_.v_c.setZero();
+    if (qp_ && plan_next_ < static_cast<int>(plan_.size())) {
+      output_.mode = ControlMode::kLostPlan;
+      ApplyDeviation(plan_[static_cast<std::size_t>(plan_next_++)]);
+    } else {
+      output_.mode = ControlMode::kLostHover;
+      HoldHover(x0);
+    }
+    return output_;
+  }
+
+  output_.v_c = ibvs.v_c;
+  output_.x_ref = VelocityReference(ibvs.v_c, options_.mount, x0.segment<3>(3), options_.reference);
+  output_.v_ref_W_mps = R_WH_ * output_.x_ref.segment<3>(0);
+  output_.mode = ControlMode::kServo;
+
+  if (pid_) {
+    output_.wrench = pid_->Update(x0, output_.x_ref);
+    return output_;
+  }
+  if (SolveAndApply(*qp_, *workspace_, x0, output_.x_ref, /*is_primary=*/true)) return output_;
+
+  output_.mode = ControlMode::kFallback;
+  output_.fallback = true;
+  if (fallback_qp_ && SolveAndApply(*fallback_qp_, *fallback_workspace_, x0, output_.x_ref, false)) return output_;
+  if (plan_next_ < static_cast<int>(plan_.size())) {
+    ApplyDeviation(plan_[static_cast<std::size_t>(plan_next_++)]);
+    return output_;
+  }
+  HoldHover(x0);
+  return output_;
+}
+
+}  // namespace servobench::controllers

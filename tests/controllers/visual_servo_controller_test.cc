@@ -1,1 +1,218 @@
-// placeholder: being written (issue 4)
+// The per-vehicle controller: IBVS -> x* -> MPC/PID, heading frame,
+// fallback on infeasible QPs, feature-loss replay and hover.
+#include "servobench/controllers/visual_servo_controller.h"
+
+#include <cmath>
+#include <numbers>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+namespace servobench::controllers {
+namespace {
+
+// Forward-looking camera: z_C = x_B, x_C = -y_B, y_C = -z_B.
+Eigen::Matrix3d ForwardR_BC() {
+  Eigen::Matrix3d R;
+  R << 0, 0, 1, -1, 0, 0, 0, -1, 0;
+  return R;
+}
+
+// A 0.3 m square facing the camera, `distance` ahead along body x, seen from
+// a body displaced by `offset_B` (body frame, level). Returns s and Z.
+std::vector<FeatureMeasurement> Observe(double distance, const Eigen::Vector3d& offset_B) {
+  const Eigen::Matrix3d R_BC = ForwardR_BC();
+  std::vector<FeatureMeasurement> out;
+  for (const auto& [dy, dz] : std::vector<std::pair<double, double>>{{0.15, 0.15}, {-0.15, 0.15}, {-0.15, -0.15}, {0.15, -0.15}}) {
+    const Eigen::Vector3d p_B = Eigen::Vector3d(distance, dy, dz) - offset_B;
+    const Eigen::Vector3d p_C = R_BC.transpose() * p_B;
+    FeatureMeasurement m;
+    m.s = {p_C.x() / p_C.z(), p_C.y() / p_C.z()};
+    m.depth_m = p_C.z();
+    m.valid = true;
+    out.push_back(m);
+  }
+  return out;
+}
+
+std::vector<FeatureGoal> Goal(double distance) {
+  std::vector<FeatureGoal> g;
+  for (const auto& m : Observe(distance, Eigen::Vector3d::Zero())) g.push_back({m.s, m.depth_m});
+  return g;
+}
+
+VisualServoOptions Options() {
+  VisualServoOptions o;
+  o.mount.R_BC = ForwardR_BC();
+  return o;
+}
+
+TEST(VisualServoControllerTest, AtTheGoalItHovers) {
+  std::string error;
+  auto c = VisualServoController::Create(Options(), &error);
+  ASSERT_TRUE(c) << error;
+  c->SetGoal(Goal(1.3));
+  const ControlOutput& out = c->Update(Observe(1.3, Eigen::Vector3d::Zero()), EstimateInput{});
+  EXPECT_EQ(out.mode, ControlMode::kServo);
+  EXPECT_TRUE(out.mpc_solved);
+  EXPECT_NEAR(out.wrench(3), 1.5 * 9.81, 1e-9);
+  EXPECT_NEAR(out.wrench.head<3>().norm(), 0.0, 1e-9);
+  EXPECT_NEAR(out.v_c.norm(), 0.0, 1e-12);
+}
+
+TEST(VisualServoControllerTest, TargetAheadAndFartherAwayAsksToMoveForward) {
+  auto c = VisualServoController::Create(Options(), nullptr);
+  ASSERT_TRUE(c);
+  c->SetGoal(Goal(1.3));
+  // The vehicle is 0.2 m too far back: the target looks smaller than s*.
+  const ControlOutput& out = c->Update(Observe(1.5, Eigen::Vector3d::Zero()), EstimateInput{});
+  ASSERT_EQ(out.mode, ControlMode::kServo);
+  EXPECT_GT(out.x_ref(0), 0.05);                 // forward (heading x)
+  EXPECT_NEAR(out.x_ref(1), 0.0, 1e-9);
+  EXPECT_NEAR(out.x_ref(2), 0.0, 1e-9);
+  EXPECT_GT(out.wrench(1), 0.0);                 // pitch torque to tilt forward (positive pitch accelerates +x)
+}
+
+TEST(VisualServoControllerTest, HeadingFrameMakesTheControlYawInvariant) {
+  // The same situation rotated by a held yaw of 1 rad must give the same
+  // body wrench, and the world-frame reference rotated by that yaw.
+  auto a = VisualServoController::Create(Options(), nullptr);
+  auto b = VisualServoController::Create(Options(), nullptr);
+  ASSERT_TRUE(a && b);
+  a->SetGoal(Goal(1.3));
+  b->SetGoal(Goal(1.3));
+  const double yaw = 1.0;
+  b->SetHeading(yaw);
+  EstimateInput ea;
+  ea.v_W_mps = {0.1, -0.05, 0.02};
+  ea.rpy_rad = {0.02, -0.01, 0.0};
+  ea.omega_B_radps = {0.1, 0.0, -0.05};
+  EstimateInput eb = ea;
+  const Eigen::Matrix3d Rz = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  eb.v_W_mps = Rz * ea.v_W_mps;
+  eb.rpy_rad(2) = yaw;
+  const auto features = Observe(1.4, Eigen::Vector3d(0, 0.05, 0));
+  const ControlOutput oa = a->Update(features, ea);
+  const ControlOutput& ob = b->Update(features, eb);
+  EXPECT_LT((oa.wrench - ob.wrench).norm(), 1e-9);
+  EXPECT_LT((Rz * oa.v_ref_W_mps - ob.v_ref_W_mps).norm(), 1e-12);
+}
+
+TEST(VisualServoControllerTest, FeatureLossReplaysThePlanThenHovers) {
+  VisualServoOptions o = Options();
+  auto c = VisualServoController::Create(o, nullptr);
+  ASSERT_TRUE(c);
+  c->SetGoal(Goal(1.3));
+  EstimateInput e;
+  const ControlOutput first = c->Update(Observe(1.6, Eigen::Vector3d(0, 0.1, 0)), e);
+  ASSERT_TRUE(first.mpc_solved);
+  // The whole plan of that solve, recomputed on the controller's QP with a
+  // fresh workspace: x0 = 0 (the estimate above), x* from the first output.
+  MpcWorkspace ws(*c->qp());
+  const MpcSolution& sol = c->qp()->Solve(State::Zero(), std::span<const State>(&first.x_ref, 1), ws);
+  ASSERT_EQ(sol.status, MpcSolution::Status::kSolved);
+  EXPECT_LT((sol.du[0] + Input(0, 0, 0, 1.5 * 9.81) - first.wrench).norm(), 1e-9);
+
+  std::vector<FeatureMeasurement> lost = Observe(1.6, Eigen::Vector3d(0, 0.1, 0));
+  lost[2].valid = false;  // 3 points left < min_features = 4
+  for (int k = 1; k < o.mpc.horizon; ++k) {
+    const ControlOutput& out = c->Update(lost, e);
+    ASSERT_EQ(out.mode, ControlMode::kLostPlan) << "tick " << k;
+    EXPECT_TRUE(out.features_lost);
+    EXPECT_LT((sol.du[static_cast<std::size_t>(k)] + Input(0, 0, 0, 1.5 * 9.81) - out.wrench).norm(), 1e-9);
+  }
+  // Plan used up: hold hover from the estimate (here at rest: the hover wrench).
+  const ControlOutput& hover = c->Update(lost, e);
+  EXPECT_EQ(hover.mode, ControlMode::kLostHover);
+  EXPECT_TRUE(hover.mpc_solved);
+  EXPECT_NEAR(hover.wrench(3), 1.5 * 9.81, 1e-9);
+  EXPECT_NEAR(hover.wrench.head<3>().norm(), 0.0, 1e-9);
+  // Moving while lost: hover-hold brakes (negative pitch torque against +x velocity).
+  EstimateInput moving;
+  moving.v_W_mps = {0.5, 0, 0};
+  const ControlOutput& brake = c->Update(lost, moving);
+  EXPECT_EQ(brake.mode, ControlMode::kLostHover);
+  EXPECT_LT(brake.wrench(1), 0.0);
+  // Features back: servoing resumes.
+  const ControlOutput& back = c->Update(Observe(1.6, Eigen::Vector3d(0, 0.1, 0)), e);
+  EXPECT_EQ(back.mode, ControlMode::kServo);
+  EXPECT_FALSE(back.features_lost);
+}
+
+TEST(VisualServoControllerTest, InfeasibleEqualityTerminalFallsBackToTheCostOnlyQp) {
+  VisualServoOptions o = Options();
+  o.mpc.terminal = TerminalConstraint::kEquality;
+  o.fallback = FallbackPolicy::kTerminalCost;
+  auto c = VisualServoController::Create(o, nullptr);
+  ASSERT_TRUE(c);
+  c->SetGoal(Goal(1.3));
+  EstimateInput e;
+  e.v_W_mps = {0.0, 0.6, 0.0};  // far from reachable within 0.1 s: (29) infeasible
+  const ControlOutput& out = c->Update(Observe(1.3, Eigen::Vector3d::Zero()), e);
+  EXPECT_TRUE(out.mpc_ran);
+  EXPECT_EQ(out.primary_status, MpcSolution::Status::kInfeasible);
+  EXPECT_EQ(out.mode, ControlMode::kFallback);
+  EXPECT_TRUE(out.fallback);
+  EXPECT_TRUE(out.mpc_solved);
+  EXPECT_TRUE(out.wrench.allFinite());
+  EXPECT_GT(out.wrench(0), 0.0);  // roll torque: positive roll accelerates -y, against +y velocity
+}
+
+TEST(VisualServoControllerTest, ShiftedPlanFallbackUsesTheLastPlanThenHovers) {
+  VisualServoOptions o = Options();
+  o.mpc.terminal = TerminalConstraint::kEquality;
+  o.fallback = FallbackPolicy::kShiftedPlan;
+  auto c = VisualServoController::Create(o, nullptr);
+  ASSERT_TRUE(c);
+  c->SetGoal(Goal(1.3));
+  // Feasible first (at the goal, at rest), then infeasible.
+  const ControlOutput first = c->Update(Observe(1.3, Eigen::Vector3d::Zero()), EstimateInput{});
+  ASSERT_TRUE(first.mpc_solved);
+  EstimateInput e;
+  e.v_W_mps = {0.0, 0.6, 0.0};
+  for (int k = 1; k < o.mpc.horizon; ++k) {
+    const ControlOutput& out = c->Update(Observe(1.3, Eigen::Vector3d::Zero()), e);
+    ASSERT_EQ(out.mode, ControlMode::kFallback);
+    EXPECT_FALSE(out.mpc_solved);
+    EXPECT_NEAR(out.wrench(3), 1.5 * 9.81, 1e-9);  // the hover plan's inputs
+  }
+  // Plan used up: hover-hold QP from the estimate (x* = 0, still infeasible
+  // with the equality terminal and 0.6 m/s; no cost-only QP configured): hover thrust, finite.
+  const ControlOutput& out = c->Update(Observe(1.3, Eigen::Vector3d::Zero()), e);
+  EXPECT_EQ(out.mode, ControlMode::kFallback);
+  EXPECT_TRUE(out.wrench.allFinite());
+}
+
+TEST(VisualServoControllerTest, PidVariantServoesTheSameReference) {
+  VisualServoOptions o = Options();
+  o.type = VisualServoType::kIbvsPid;
+  auto c = VisualServoController::Create(o, nullptr);
+  ASSERT_TRUE(c);
+  EXPECT_EQ(c->qp(), nullptr);
+  c->SetGoal(Goal(1.3));
+  const ControlOutput& out = c->Update(Observe(1.5, Eigen::Vector3d::Zero()), EstimateInput{});
+  EXPECT_EQ(out.mode, ControlMode::kServo);
+  EXPECT_FALSE(out.mpc_ran);
+  EXPECT_GT(out.x_ref(0), 0.05);
+  EXPECT_TRUE(out.wrench.allFinite());
+  EXPECT_GT(out.wrench(1), 0.0);
+}
+
+TEST(VisualServoControllerTest, InvalidOptionsNameTheField) {
+  VisualServoOptions o = Options();
+  o.mpc.horizon = 0;
+  std::string error;
+  EXPECT_EQ(VisualServoController::Create(o, &error), nullptr);
+  EXPECT_NE(error.find("mpc.horizon"), std::string::npos) << error;
+  o = Options();
+  o.ibvs.gain = -1;
+  EXPECT_EQ(VisualServoController::Create(o, &error), nullptr);
+  EXPECT_NE(error.find("ibvs.gain"), std::string::npos) << error;
+  o = Options();
+  o.believed.mass_kg = 0;
+  EXPECT_EQ(VisualServoController::Create(o, &error), nullptr);
+  EXPECT_NE(error.find("mass_kg"), std::string::npos) << error;
+}
+
+}  // namespace
+}  // namespace servobench::controllers

@@ -1,0 +1,42 @@
+// `servobench run` and `servobench bench run`: load a scenario, run it
+// in-process with the episode runner (server/episode.h), print the
+// per-vehicle, per-segment table and write the requested files.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <string>
+
+namespace servobench::client {
+
+struct RunCommandOptions {
+  std::filesystem::path scenario;
+  std::filesystem::path json;        // metrics JSON (empty: none)
+  std::filesystem::path csv_dir;     // time series, one CSV per vehicle
+  std::filesystem::path plots_dir;   // PNG plots
+  std::filesystem::path log;         // flight log CSV; several vehicles: <stem>_<vehicle><ext>
+  std::optional<std::uint64_t> seed;
+  std::optional<int> threads;
+  bool quiet = false;                // no table
+};
+
+// Returns the process exit code: 0 when the run completed (failed vehicles
+// are results), 2 on bad input (message on stderr naming the field), 1 when
+// an output cannot be written.
+int RunScenarioCommand(const RunCommandOptions& options);
+
+struct BenchRunOptions {
+  std::filesystem::path scenario;
+  int repeat = 3;
+  std::optional<int> threads;
+  std::filesystem::path json;
+};
+// Runs the scenario `repeat` times (same seed) and reports the fastest and
+// median wall time of the loop and the realtime factor.
+int BenchRunCommand(const BenchRunOptions& options);
+
+// Flight-log path of one vehicle for --log FILE.
+std::filesystem::path FlightLogPath(const std::filesystem::path& log, const std::string& vehicle, int num_vehicles);
+
+}  // namespace servobench::client

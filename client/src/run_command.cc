@@ -1,0 +1,146 @@
+#include "servobench/client/run_command.h"
+
+#include <algorithm>
+#include <cstdio>
+#include <fstream>
+#include <vector>
+
+#include <unistd.h>
+
+#include <nlohmann/json.hpp>
+
+#include "servobench/server/episode.h"
+#include "servobench/server/metrics.h"
+#include "servobench/server/outputs.h"
+#include "servobench/server/scenario.h"
+
+namespace servobench::client {
+namespace {
+
+// Progress on stderr while the loop runs: a rewritten line on a terminal,
+// nothing otherwise (logs stay clean; the summary follows anyway).
+std::function<void(double, double)> ProgressPrinter(const std::string& label) {
+  if (!isatty(STDERR_FILENO)) return {};
+  return [label](double done_s, double total_s) {
+    std::fprintf(stderr, "\r  %s: %.1f / %.1f s simulated (%3.0f%%)", label.c_str(), done_s, total_s,
+                 100.0 * done_s / std::max(total_s, 1e-9));
+    if (done_s >= total_s) std::fprintf(stderr, "\r\033[K");
+  };
+}
+
+std::optional<server::Scenario> Load(const std::filesystem::path& path) {
+  server::ScenarioLoad load = server::LoadScenarioFile(path);
+  if (!load.scenario) {
+    std::fprintf(stderr, "error: %s: %s\n", path.string().c_str(), load.error.c_str());
+    return std::nullopt;
+  }
+  return std::move(load.scenario);
+}
+
+bool WriteJson(const std::filesystem::path& path, const nlohmann::json& j) {
+  std::ofstream out(path);
+  out << j.dump(2) << "\n";
+  if (!out) {
+    std::fprintf(stderr, "error: --json: cannot write '%s'\n", path.string().c_str());
+    return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+std::filesystem::path FlightLogPath(const std::filesystem::path& log, const std::string& vehicle, int num_vehicles) {
+  if (num_vehicles <= 1) return log;
+  std::filesystem::path p = log;
+  p.replace_filename(log.stem().string() + "_" + vehicle + log.extension().string());
+  return p;
+}
+
+int RunScenarioCommand(const RunCommandOptions& options) {
+  std::optional<server::Scenario> scenario = Load(options.scenario);
+  if (!scenario) return 2;
+
+  server::EpisodeOptions episode_options;
+  episode_options.seed = options.seed;
+  episode_options.threads = options.threads;
+  episode_options.progress = ProgressPrinter(scenario->name);
+  server::EpisodeRecording recording;
+  try {
+    recording = server::RunEpisode(*scenario, episode_options);
+  } catch (const std::invalid_argument& e) {
+    std::fprintf(stderr, "error: %s: %s\n", options.scenario.string().c_str(), e.what());
+    return 2;
+  }
+  const server::RunMetrics metrics = server::ComputeMetrics(recording, scenario->metrics);
+  if (!options.quiet) std::printf("%s", server::FormatTable(metrics).c_str());
+
+  int rc = 0;
+  if (!options.json.empty() && !WriteJson(options.json, server::ToJson(metrics))) rc = 1;
+  if (!options.csv_dir.empty()) {
+    if (auto e = server::WriteTimeSeriesCsv(recording, options.csv_dir)) {
+      std::fprintf(stderr, "error: --csv: %s\n", e->c_str());
+      rc = 1;
+    }
+  }
+  if (!options.log.empty()) {
+    const int n = static_cast<int>(recording.vehicles.size());
+    for (const auto& v : recording.vehicles) {
+      if (auto e = server::WriteFlightLogCsv(v, FlightLogPath(options.log, v.name, n))) {
+        std::fprintf(stderr, "error: --log: %s\n", e->c_str());
+        rc = 1;
+      }
+    }
+  }
+  if (!options.plots_dir.empty()) {
+    if (auto e = server::WritePlots(recording, metrics, options.plots_dir)) {
+      std::fprintf(stderr, "error: --plots: %s\n", e->c_str());
+      rc = 1;
+    }
+  }
+  return rc;
+}
+
+int BenchRunCommand(const BenchRunOptions& options) {
+  std::optional<server::Scenario> scenario = Load(options.scenario);
+  if (!scenario) return 2;
+  server::EpisodeOptions episode_options;
+  episode_options.threads = options.threads;
+  std::vector<double> wall;
+  double sim = 0.0;
+  int threads = 1;
+  std::vector<double> solver_p50;
+  for (int r = 0; r < options.repeat; ++r) {
+    if (isatty(STDERR_FILENO)) std::fprintf(stderr, "\r  run %d / %d", r + 1, options.repeat);
+    server::EpisodeRecording rec;
+    try {
+      rec = server::RunEpisode(*scenario, episode_options);
+    } catch (const std::invalid_argument& e) {
+      std::fprintf(stderr, "error: %s: %s\n", options.scenario.string().c_str(), e.what());
+      return 2;
+    }
+    wall.push_back(rec.wall_time_s);
+    sim = rec.sim_time_s;
+    threads = rec.threads;
+  }
+  if (isatty(STDERR_FILENO)) std::fprintf(stderr, "\r\033[K");
+  std::vector<double> sorted = wall;
+  std::sort(sorted.begin(), sorted.end());
+  const double fastest = sorted.front();
+  const double median = sorted[sorted.size() / 2];
+  const std::size_t vehicles = scenario->vehicles.size();
+  std::printf("servobench bench run %s: %zu vehicle(s), %.1f s simulated, %d thread(s), %d repeat(s)\n",
+              scenario->name.c_str(), vehicles, sim, threads, options.repeat);
+  std::printf("  loop wall time: fastest %.3f s, median %.3f s\n", fastest, median);
+  std::printf("  realtime factor: fastest %.1fx, median %.1fx  (%.2f us per vehicle-tick, fastest)\n", sim / fastest,
+              sim / median, 1e6 * fastest / (sim / scenario->world.control_period_s) / static_cast<double>(vehicles));
+  if (!options.json.empty()) {
+    nlohmann::json j{{"scenario", scenario->name},       {"vehicles", vehicles},
+                     {"sim_time_s", sim},                {"threads", threads},
+                     {"repeat", options.repeat},         {"wall_time_s", {{"fastest", fastest}, {"median", median}}},
+                     {"realtime_factor", {{"fastest", sim / fastest}, {"median", sim / median}}}};
+    if (!WriteJson(options.json, j)) return 1;
+  }
+  return 0;
+}
+
+}  // namespace servobench::client
