@@ -148,9 +148,11 @@ void VisualServoController::HoldHover(const State& x0) {
   }
   // The hover QP: x* = 0. With large body rates even this can be infeasible
   // (tilt box at k = 1); then the cost-only QP, then plain hover thrust.
-  if (SolveAndApply(*qp_, *workspace_, x0, output_.x_ref, /*is_primary=*/false)) return;
-  if (fallback_qp_ && SolveAndApply(*fallback_qp_, *fallback_workspace_, x0, output_.x_ref, false)) return;
-  ApplyDeviation(Input::Zero());
+  // Hover is held in closed loop, re-solved every tick: its plan is never replayed.
+  if (!SolveAndApply(*qp_, *workspace_, x0, output_.x_ref, /*is_primary=*/false) &&
+      !(fallback_qp_ && SolveAndApply(*fallback_qp_, *fallback_workspace_, x0, output_.x_ref, false))) {
+    ApplyDeviation(Input::Zero());
+  }
   plan_next_ = static_cast<int>(plan_.size());
 }
 

@@ -337,8 +337,12 @@ void CheckEnvelope(VehicleRun& v, const phy::World& world, double t) {
 
 }  // namespace
 
-std::uint64_t VehicleSeed(std::uint64_t run_seed, int index, int stream) {
-  return SplitMix64(SplitMix64(run_seed) ^ SplitMix64(static_cast<std::uint64_t>(index) * 2 + static_cast<std::uint64_t>(stream) + 1));
+std::uint64_t VehicleSeed(std::uint64_t run_seed, std::string_view vehicle_name, int stream) {
+  std::uint64_t name_hash = 0xCBF29CE484222325ULL;  // FNV-1a
+  for (const char c : vehicle_name) {
+    name_hash = (name_hash ^ static_cast<unsigned char>(c)) * 0x100000001B3ULL;
+  }
+  return SplitMix64(SplitMix64(run_seed) ^ SplitMix64(name_hash + static_cast<std::uint64_t>(stream)));
 }
 
 EpisodeRecording RunEpisode(const Scenario& scenario, const EpisodeOptions& options) {
@@ -376,14 +380,14 @@ EpisodeRecording RunEpisode(const Scenario& scenario, const EpisodeOptions& opti
     v.points_W = &world.target_points_W(target_ids.at(static_cast<std::size_t>(spec.target_index)));
     const int points = static_cast<int>(v.points_W->size());
     try {
-      v.camera = std::make_unique<phy::CameraSensor>(spec.camera, h, VehicleSeed(seed, i, 0));
+      v.camera = std::make_unique<phy::CameraSensor>(spec.camera, h, VehicleSeed(seed, spec.name, 0));
       if (v.kinematic) {
         v.kinematic_ibvs = std::make_unique<ctl::IbvsLaw>(spec.controller.ibvs);
         v.kinematic_state.p_W_m = spec.initial.p_W_m;
         v.kinematic_state.q_WB = spec.initial.q_WB;
       } else {
         v.id = world.AddVehicle(spec.truth, spec.initial);
-        v.estimator = std::make_unique<phy::StateEstimator>(spec.estimate_noise, VehicleSeed(seed, i, 1));
+        v.estimator = std::make_unique<phy::StateEstimator>(spec.estimate_noise, VehicleSeed(seed, spec.name, 1));
         std::string error;
         v.controller = ctl::VisualServoController::Create(ControllerOptions(spec, wp), &error);
         if (!v.controller) throw std::invalid_argument(error);

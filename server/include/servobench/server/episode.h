@@ -36,14 +36,16 @@
 // (physics/world.h).
 //
 // Seeds: each vehicle's camera and estimator generators are seeded from the
-// run seed and the vehicle index (SplitMix64), so adding a vehicle does not
-// change the noise of the others.
+// run seed and the vehicle's name (FNV-1a + SplitMix64), so adding,
+// removing or reordering vehicles does not change the noise of the others,
+// and a vehicle run alone reproduces its run among others.
 #pragma once
 
 #include <atomic>
 #include <cstdint>
 #include <functional>
 #include <optional>
+#include <string_view>
 
 #include "servobench/server/recording.h"
 #include "servobench/server/scenario.h"
@@ -63,7 +65,7 @@ struct EpisodeOptions {
 // (validated) scenario does not throw.
 [[nodiscard]] EpisodeRecording RunEpisode(const Scenario& scenario, const EpisodeOptions& options = {});
 
-// The seed of vehicle `index`'s generator `stream` (0 camera, 1 estimator).
-[[nodiscard]] std::uint64_t VehicleSeed(std::uint64_t run_seed, int index, int stream);
+// The seed of a vehicle's generator `stream` (0 camera, 1 estimator).
+[[nodiscard]] std::uint64_t VehicleSeed(std::uint64_t run_seed, std::string_view vehicle_name, int stream);
 
 }  // namespace servobench::server
