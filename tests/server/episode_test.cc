@@ -1,1 +1,226 @@
-// placeholder: being written (issue 4)
+// The episode runner end to end: kinematic IBVS decay, thread and vehicle
+// independence, the paper_sim acceptance, crashes and feature loss.
+#include "servobench/server/episode.h"
+
+#include <cmath>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "servobench/server/metrics.h"
+#include "servobench/server/scenario.h"
+
+namespace servobench::server {
+namespace {
+
+Scenario Parse(const std::string& yaml) {
+  ScenarioLoad load = ParseScenario(yaml);
+  EXPECT_TRUE(load.scenario.has_value()) << load.error;
+  if (!load.scenario) throw std::runtime_error(load.error);
+  return *load.scenario;
+}
+
+Scenario LoadShipped(const std::string& name) {
+  ScenarioLoad load = LoadScenarioFile(std::string(SERVOBENCH_SOURCE_DIR) + "/scenarios/" + name);
+  EXPECT_TRUE(load.scenario.has_value()) << load.error;
+  if (!load.scenario) throw std::runtime_error(load.error);
+  return *load.scenario;
+}
+
+const char* kTarget = R"(
+world: {physics_rate_hz: 1000, control_rate_hz: 100}
+targets:
+  - {name: t0, type: square, side_m: 0.3, position_m: [1.3, 0, 1.5], normal_yaw_deg: 180}
+  - {name: t1, type: square, side_m: 0.3, position_m: [1.3, 5, 1.5], normal_yaw_deg: 180}
+  - {name: t2, type: square, side_m: 0.3, position_m: [1.3, 10, 1.5], normal_yaw_deg: 180}
+)";
+
+// With the desired depth, L_s* is constant and an ideal camera that follows
+// v_c exactly over h makes e_{k+1} = (1 - eta h) e_k + O(h |e|^2 + h^2 |e|):
+// the first-order decay the issue asks for. From a 2 cm / 1 cm / 0.5 cm
+// offset the second-order terms stay below 1% of the error over 4 s.
+TEST(EpisodeTest, KinematicCameraDecaysAsOneMinusEtaHToTheK) {
+  const Scenario s = Parse(std::string("name: kinematic_decay\n") + kTarget + R"(
+vehicles:
+  - name: cam
+    target: t0
+    model: kinematic
+    initial: {goal: {distance_m: 1.32, left_m: 0.01, up_m: 0.005}}
+    controller: {ibvs: {gain: 0.5, depth: desired}}
+    mission: [{name: converge, duration_s: 4, goal: {distance_m: 1.3}}]
+)");
+  const EpisodeRecording rec = RunEpisode(s);
+  ASSERT_EQ(rec.vehicles.size(), 1u);
+  const auto& ticks = rec.vehicles[0].ticks;
+  ASSERT_EQ(ticks.size(), 400u);
+  const double e0 = ticks[0].feature_rms_px;
+  ASSERT_GT(e0, 5.0);  // a real error to decay
+  double worst = 0.0;
+  for (std::size_t k = 0; k < ticks.size(); ++k) {
+    const double predicted = e0 * std::pow(1.0 - 0.5 * 0.01, static_cast<double>(k));
+    worst = std::max(worst, std::abs(ticks[k].feature_rms_px / predicted - 1.0));
+  }
+  EXPECT_LT(worst, 0.01) << "largest relative departure from (1 - eta h)^k";
+  // The law itself, not the metric: the error after 4 s is 13.5% of e0.
+  EXPECT_NEAR(ticks.back().feature_rms_px / e0, std::pow(0.995, 399.0), 0.002);
+}
+
+TEST(EpisodeTest, ShippedKinematicScenarioConverges) {
+  const Scenario s = LoadShipped("kinematic.yaml");
+  const RunMetrics m = ComputeMetrics(RunEpisode(s), s.metrics);
+  for (const auto& v : m.vehicles) {
+    for (const auto& seg : v.segments) {
+      EXPECT_EQ(seg.status, "converged") << v.name << "/" << seg.name << ": " << seg.reason;
+      EXPECT_LT(seg.steady_state_px, 0.5) << v.name << "/" << seg.name;
+    }
+  }
+}
+
+std::string NoisyVehicle(const std::string& name, const std::string& target, double left) {
+  return "  - name: " + name + "\n    target: " + target +
+         "\n    initial: {goal: {distance_m: 1.5, left_m: " + std::to_string(left) +
+         "}}\n    camera: {pixel_noise_px: 0.5, disparity_noise_px: 0.2, dropout_probability: 0.05}\n"
+         "    estimate_noise: {velocity_mps: 0.01, attitude_deg: 0.2, body_rates_dps: 0.5}\n"
+         "    mission: [{name: m, duration_s: 3, goal: {distance_m: 1.3}}]\n";
+}
+
+void ExpectSameTicks(const VehicleRecording& a, const VehicleRecording& b) {
+  ASSERT_EQ(a.ticks.size(), b.ticks.size());
+  for (std::size_t k = 0; k < a.ticks.size(); ++k) {
+    ASSERT_EQ(a.ticks[k].p_W_m, b.ticks[k].p_W_m) << a.name << " tick " << k;
+    ASSERT_EQ(a.ticks[k].v_W_mps, b.ticks[k].v_W_mps) << a.name << " tick " << k;
+    ASSERT_EQ(a.ticks[k].wrench_cmd, b.ticks[k].wrench_cmd) << a.name << " tick " << k;
+    ASSERT_EQ(a.ticks[k].v_c, b.ticks[k].v_c) << a.name << " tick " << k;
+    ASSERT_EQ(a.ticks[k].num_used, b.ticks[k].num_used) << a.name << " tick " << k;
+  }
+}
+
+TEST(EpisodeTest, ResultsDoNotDependOnTheNumberOfThreads) {
+  const Scenario s = Parse(std::string("name: threads\n") + kTarget + "vehicles:\n" + NoisyVehicle("a", "t0", 0.1) +
+                           NoisyVehicle("b", "t1", -0.1) + NoisyVehicle("c", "t2", 0.2));
+  EpisodeOptions one;
+  one.threads = 1;
+  EpisodeOptions two;
+  two.threads = 2;
+  const EpisodeRecording r1 = RunEpisode(s, one);
+  const EpisodeRecording r2 = RunEpisode(s, two);
+  EXPECT_EQ(r1.threads, 1);
+  EXPECT_EQ(r2.threads, 2);
+  ASSERT_EQ(r1.vehicles.size(), 3u);
+  for (std::size_t i = 0; i < 3; ++i) ExpectSameTicks(r1.vehicles[i], r2.vehicles[i]);
+  // The noise is real: the commands differ between vehicles and from a noise-free run.
+  EXPECT_NE(r1.vehicles[0].ticks[50].wrench_cmd, r1.vehicles[1].ticks[50].wrench_cmd);
+}
+
+TEST(EpisodeTest, AVehicleAloneFliesExactlyAsAmongOthers) {
+  const Scenario all = Parse(std::string("name: all\n") + kTarget + "vehicles:\n" + NoisyVehicle("a", "t0", 0.1) +
+                             NoisyVehicle("b", "t1", -0.1) + NoisyVehicle("c", "t2", 0.2));
+  const Scenario alone = Parse(std::string("name: alone\n") + kTarget + "vehicles:\n" + NoisyVehicle("b", "t1", -0.1));
+  const EpisodeRecording r_all = RunEpisode(all);
+  const EpisodeRecording r_alone = RunEpisode(alone);
+  ExpectSameTicks(r_all.vehicles[1], r_alone.vehicles[0]);
+}
+
+TEST(EpisodeTest, SeedChangesTheNoiseAndOnlyTheNoise) {
+  const Scenario s = Parse(std::string("name: seeds\n") + kTarget + "vehicles:\n" + NoisyVehicle("a", "t0", 0.1));
+  EpisodeOptions o1;
+  o1.seed = 1;
+  EpisodeOptions o2;
+  o2.seed = 2;
+  const EpisodeRecording a = RunEpisode(s, o1);
+  const EpisodeRecording b = RunEpisode(s, o1);
+  const EpisodeRecording c = RunEpisode(s, o2);
+  ExpectSameTicks(a.vehicles[0], b.vehicles[0]);
+  EXPECT_NE(a.vehicles[0].ticks[10].wrench_cmd, c.vehicles[0].ticks[10].wrench_cmd);
+  EXPECT_EQ(a.vehicles[0].ticks[0].p_W_m, c.vehicles[0].ticks[0].p_W_m);
+}
+
+// Sec. IV-A: every segment converges below 0.5 px, within the tilt bound,
+// no crash, no infeasible QP (DESIGN.md "What to expect").
+TEST(EpisodeTest, PaperSimAcceptance) {
+  const Scenario s = LoadShipped("paper_sim.yaml");
+  const EpisodeRecording rec = RunEpisode(s);
+  const RunMetrics m = ComputeMetrics(rec, s.metrics);
+  ASSERT_EQ(m.vehicles.size(), 1u);
+  const VehicleMetrics& v = m.vehicles[0];
+  EXPECT_EQ(v.status, "converged") << v.reason;
+  ASSERT_EQ(v.segments.size(), 4u);
+  for (const auto& seg : v.segments) {
+    EXPECT_EQ(seg.status, "converged") << seg.name << ": " << seg.reason;
+    EXPECT_LT(seg.steady_state_px, 0.5) << seg.name;
+    EXPECT_LT(seg.max_tilt_deg, 20.0) << seg.name;
+    EXPECT_EQ(seg.constraint_violations, 0) << seg.name;
+    EXPECT_EQ(seg.features_lost_steps, 0) << seg.name;
+  }
+  EXPECT_FALSE(rec.vehicles[0].crashed);
+  EXPECT_EQ(v.solver.infeasible, 0);
+  EXPECT_EQ(v.solver.count, static_cast<std::int64_t>(rec.vehicles[0].ticks.size()));
+  EXPECT_GT(v.solver.solve_us.p50, 0.0);
+}
+
+TEST(EpisodeTest, ContactCrashesTheVehicleAndItsCommandsStayFinite) {
+  const Scenario s = Parse(std::string("name: crash\n") + kTarget + R"(
+vehicles:
+  - name: low
+    target: t0
+    initial: {position_m: [0, 0, 0.02]}
+    mission: [{name: m, duration_s: 1, goal: {distance_m: 1.3}}]
+)");
+  const EpisodeRecording rec = RunEpisode(s);
+  const VehicleRecording& v = rec.vehicles[0];
+  EXPECT_TRUE(v.crashed);
+  EXPECT_LT(v.crash_time_s, 0.05);
+  EXPECT_NE(v.crash_cause.find("ground"), std::string::npos) << v.crash_cause;
+  for (const auto& t : v.ticks) ASSERT_TRUE(t.wrench_cmd.allFinite() && t.rotor_cmd_n.allFinite());
+  const RunMetrics m = ComputeMetrics(rec, s.metrics);
+  EXPECT_EQ(m.vehicles[0].status, "crashed");
+}
+
+// A goal whose image lies far outside the view: the target leaves the image
+// on the way, the controller replays its plan and then holds hover; the
+// vehicle neither crashes nor produces a NaN, and the segment says lost_target.
+TEST(EpisodeTest, LosingTheTargetReplaysThePlanThenHovers) {
+  const Scenario s = Parse(std::string("name: lost\n") + kTarget + R"(
+vehicles:
+  - name: v
+    target: t0
+    initial: {goal: {distance_m: 1.3}}
+    mission: [{name: m, duration_s: 12, goal: {distance_m: 1.3, left_m: 2.5}}]
+)");
+  const EpisodeRecording rec = RunEpisode(s);
+  const VehicleRecording& v = rec.vehicles[0];
+  EXPECT_FALSE(v.crashed);
+  EXPECT_FALSE(v.diverged);
+  std::int64_t lost = 0;
+  for (const auto& t : v.ticks) {
+    ASSERT_TRUE(t.wrench_cmd.allFinite());
+    lost += t.features_lost ? 1 : 0;
+  }
+  EXPECT_GT(lost, 100);
+  // Holding hover: at the end it is nearly at rest, near its starting height.
+  EXPECT_LT(v.ticks.back().v_W_mps.norm(), 0.05);
+  EXPECT_NEAR(v.ticks.back().p_W_m.z(), v.ticks.front().p_W_m.z(), 0.3);
+  const RunMetrics m = ComputeMetrics(rec, s.metrics);
+  EXPECT_EQ(m.vehicles[0].segments[0].status, "lost_target") << m.vehicles[0].segments[0].reason;
+  EXPECT_EQ(m.vehicles[0].segments[0].features_lost_steps, lost);
+}
+
+TEST(EpisodeTest, ProgressAndCancel) {
+  const Scenario s = Parse(std::string("name: progress\n") + kTarget + "vehicles:\n" + NoisyVehicle("a", "t0", 0.1));
+  std::atomic<bool> cancel{false};
+  int calls = 0;
+  EpisodeOptions o;
+  o.cancel = &cancel;
+  o.progress = [&](double done, double total) {
+    ++calls;
+    EXPECT_NEAR(total, 3.0, 1e-9);
+    if (done >= 1.0) cancel = true;
+  };
+  const EpisodeRecording rec = RunEpisode(s, o);
+  EXPECT_GE(calls, 30);
+  EXPECT_NEAR(rec.sim_time_s, 1.0, 0.02);
+  EXPECT_EQ(rec.vehicles[0].ticks.size(), static_cast<std::size_t>(std::llround(rec.sim_time_s / 0.01)));
+}
+
+}  // namespace
+}  // namespace servobench::server
