@@ -1,1 +1,473 @@
-// placeholder: being written (issue 4)
+// PNG plots of a run, drawn by gnuplot (DESIGN.md "Dependency notes": axes,
+// legends and labels come for free; no hand-rolled axis code).
+//
+// One gnuplot process renders the plots of several vehicles: the script and
+// the data (inline datablocks) go through a pipe; with many vehicles up to
+// four processes run in parallel (gnuplot's rendering, not our formatting,
+// dominates). Each process's stderr goes to a temporary file in the output
+// directory that is read on failure and always deleted.
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <csignal>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <string_view>
+#include <system_error>
+#include <thread>
+#include <vector>
+
+#include <pthread.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "servobench/server/outputs.h"
+
+namespace servobench::server {
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr std::size_t kMaxPointsPerCurve = 2000;
+constexpr int kMaxProcesses = 4;
+
+bool IsExecutable(const fs::path& p) { return ::access(p.c_str(), X_OK) == 0 && !fs::is_directory(p); }
+
+bool GnuplotOnPath() {
+  const char* path = std::getenv("PATH");
+  if (path == nullptr) return false;
+  std::string_view rest(path);
+  while (true) {
+    const std::size_t colon = rest.find(':');
+    const std::string_view dir = rest.substr(0, colon);
+    if (!dir.empty() && IsExecutable(fs::path(std::string(dir)) / "gnuplot")) return true;
+    if (colon == std::string_view::npos) return false;
+    rest.remove_prefix(colon + 1);
+  }
+}
+
+// sh single-quoted word.
+std::string ShellQuote(const std::string& s) {
+  std::string out = "'";
+  for (char c : s) {
+    if (c == '\'') {
+      out += "'\\''";
+    } else {
+      out += c;
+    }
+  }
+  return out + "'";
+}
+// gnuplot single-quoted string: no escapes, '' is a quote.
+std::string GpQuote(const std::string& s) {
+  std::string out = "'";
+  for (char c : s) {
+    if (c == '\'') out += '\'';
+    out += c;
+  }
+  return out + "'";
+}
+
+// Plot data: 7 significant digits are plenty for a picture; NaN breaks a line.
+void Num(std::string& out, double x) {
+  if (!std::isfinite(x)) {
+    out += "NaN";
+    return;
+  }
+  char tmp[32];
+  const auto r = std::to_chars(tmp, tmp + sizeof tmp, x, std::chars_format::general, 7);
+  out.append(tmp, r.ptr);
+}
+
+// Tick indices to plot: every k-th plus the last, at most kMaxPointsPerCurve (+1).
+std::vector<std::size_t> Decimate(std::size_t n) {
+  std::vector<std::size_t> idx;
+  if (n == 0) return idx;
+  const std::size_t stride = (n + kMaxPointsPerCurve - 1) / kMaxPointsPerCurve;
+  idx.reserve(n / stride + 2);
+  for (std::size_t k = 0; k < n; k += stride) idx.push_back(k);
+  if (idx.back() != n - 1) idx.push_back(n - 1);
+  return idx;
+}
+
+struct Datablock {
+  std::string name;   // "$fe"
+  std::string text;
+  bool any_finite = false;
+  void Begin(std::string n) {
+    name = std::move(n);
+    text = name + " << EOD\n";
+    any_finite = false;
+  }
+  void Value(double x, bool first_in_row) {
+    if (!first_in_row) text += ' ';
+    Num(text, x);
+    any_finite = any_finite || std::isfinite(x);
+  }
+  void EndRow() { text += '\n'; }
+  void End() { text += "EOD\n"; }
+};
+
+const VehicleMetrics* MetricsFor(const RunMetrics& metrics, std::size_t index, const std::string& name) {
+  if (index < metrics.vehicles.size() && metrics.vehicles[index].name == name) return &metrics.vehicles[index];
+  for (const VehicleMetrics& v : metrics.vehicles) {
+    if (v.name == name) return &v;
+  }
+  return nullptr;
+}
+
+// An empty frame with a message, for a plot without data (gnuplot refuses to
+// autoscale an empty range).
+void NoData(std::string& s, const std::string& message) {
+  s += "set xrange [0:1]\nset yrange [0:1]\nset label 99 " + GpQuote(message) +
+       " at graph 0.5, graph 0.5 center\nplot NaN notitle\nunset label 99\n";
+}
+
+// Segment starts as dashed vertical lines with the segment name (and status).
+void SegmentMarks(std::string& s, const VehicleRecording& v, const VehicleMetrics* vm) {
+  int tag = 1;
+  for (std::size_t i = 0; i < v.segments.size(); ++i) {
+    const SegmentRecord& seg = v.segments[i];
+    std::string t;
+    Num(t, seg.start_time_s);
+    if (i > 0) {
+      s += "set arrow " + std::to_string(tag) + " from " + t + ", graph 0 to " + t +
+           ", graph 1 nohead dt 2 lc rgb 'gray40'\n";
+    }
+    std::string label = seg.name;
+    if (vm != nullptr && i < vm->segments.size()) label += " (" + vm->segments[i].status + ")";
+    s += "set label " + std::to_string(tag) + " " + GpQuote(label) + " at " + t +
+         ", graph 0.96 left offset 0.5, 0 font ',8' tc rgb 'gray20'\n";
+    ++tag;
+  }
+}
+
+std::string Title(const VehicleRecording& v, const VehicleMetrics* vm, const std::string& what) {
+  std::string t = v.name + ": " + what;
+  if (vm != nullptr) t += "  [" + vm->status + "]";
+  return GpQuote(t);
+}
+
+void FeatureErrorPlot(std::string& s, const VehicleRecording& v, const VehicleMetrics* vm, const fs::path& png,
+                      const std::vector<std::size_t>& idx) {
+  s += "reset\nset output " + GpQuote(png.string()) + "\nset title " + Title(v, vm, "feature pixel error") +
+       "\nset xlabel 't (s)'\nset ylabel 'pixel error (px)'\nset grid\nset key outside right top\n";
+  const bool has_pixels = v.num_points > 0 && v.feature_px.size() >= v.ticks.size() * static_cast<std::size_t>(v.num_points);
+  Datablock d;
+  d.Begin("$fe");
+  for (std::size_t k : idx) {
+    const TickRecord& r = v.ticks[k];
+    d.Value(r.t_s, true);
+    const SegmentRecord* seg = (r.segment >= 0 && static_cast<std::size_t>(r.segment) < v.segments.size())
+                                   ? &v.segments[static_cast<std::size_t>(r.segment)]
+                                   : nullptr;
+    for (int i = 0; i < v.num_points; ++i) {
+      double err = std::nan("");
+      if (has_pixels && seg != nullptr && static_cast<std::size_t>(i) < seg->goal_px.size()) {
+        err = (v.pixel(static_cast<std::int64_t>(k), i) - seg->goal_px[static_cast<std::size_t>(i)]).norm();
+      }
+      d.Value(err, false);
+    }
+    d.Value(r.feature_rms_px, false);
+    d.EndRow();
+  }
+  d.End();
+  if (idx.empty() || !d.any_finite) {
+    NoData(s, idx.empty() ? "no ticks recorded" : "no feature in view");
+    return;
+  }
+  s += d.text;
+  std::string t0, t1;
+  Num(t0, v.ticks[idx.front()].t_s);
+  Num(t1, v.ticks[idx.back()].t_s);
+  if (v.ticks[idx.front()].t_s < v.ticks[idx.back()].t_s) s += "set xrange [" + t0 + ":" + t1 + "]\n";
+  s += "set yrange [0:*]\n";
+  SegmentMarks(s, v, vm);
+  s += "plot ";
+  for (int i = 0; i < v.num_points; ++i) {
+    s += "$fe using 1:" + std::to_string(i + 2) + " with lines lw 1.5 title 'feature " + std::to_string(i) + "', ";
+  }
+  s += "$fe using 1:" + std::to_string(v.num_points + 2) + " with lines lw 2 lc rgb 'black' dt 3 title 'rms'\n";
+}
+
+void VelocityPlot(std::string& s, const VehicleRecording& v, const VehicleMetrics* vm, const fs::path& png,
+                  const std::vector<std::size_t>& idx) {
+  s += "reset\nset output " + GpQuote(png.string()) + "\nset title " + Title(v, vm, "velocity vs reference (world)") +
+       "\nset xlabel 't (s)'\nset ylabel 'velocity (m/s)'\nset grid\nset key outside right top\n";
+  Datablock d;
+  d.Begin("$vel");
+  for (std::size_t k : idx) {
+    const TickRecord& r = v.ticks[k];
+    d.Value(r.t_s, true);
+    for (int i = 0; i < 3; ++i) d.Value(r.v_W_mps[i], false);
+    for (int i = 0; i < 3; ++i) d.Value(r.v_ref_W_mps[i], false);
+    d.EndRow();
+  }
+  d.End();
+  if (idx.empty() || !d.any_finite) {
+    NoData(s, "no ticks recorded");
+    return;
+  }
+  s += d.text;
+  if (v.ticks[idx.front()].t_s < v.ticks[idx.back()].t_s) {
+    std::string t0, t1;
+    Num(t0, v.ticks[idx.front()].t_s);
+    Num(t1, v.ticks[idx.back()].t_s);
+    s += "set xrange [" + t0 + ":" + t1 + "]\n";
+  }
+  SegmentMarks(s, v, vm);
+  const char* axis[3] = {"x", "y", "z"};
+  const char* color[3] = {"'#1f77b4'", "'#d62728'", "'#2ca02c'"};
+  s += "plot ";
+  for (int i = 0; i < 3; ++i) {
+    s += std::string("$vel using 1:") + std::to_string(i + 2) + " with lines lw 1.5 lc rgb " + color[i] +
+         " title 'v_" + axis[i] + "', ";
+    s += std::string("$vel using 1:") + std::to_string(i + 5) + " with lines lw 1.5 dt 2 lc rgb " + color[i] +
+         " title 'v_ref_" + axis[i] + "'" + (i < 2 ? ", " : "\n");
+  }
+}
+
+void ImagePlanePlot(std::string& s, const VehicleRecording& v, const VehicleMetrics* vm, const fs::path& png,
+                    const std::vector<std::size_t>& idx) {
+  const int w = v.image_width_px > 0 ? v.image_width_px : 1280;
+  const int h = v.image_height_px > 0 ? v.image_height_px : 720;
+  s += "reset\nset output " + GpQuote(png.string()) + "\nset title " +
+       Title(v, vm, "image-plane feature tracks (" + std::to_string(w) + "x" + std::to_string(h) + ")") +
+       "\nset xlabel 'u (px)'\nset ylabel 'v (px)'\nset grid\nset key outside right top\nset size ratio -1\n"
+       "set xrange [0:" + std::to_string(w) + "]\nset yrange [" + std::to_string(h) + ":0]\n";
+  const bool has_pixels = v.num_points > 0 && v.feature_px.size() >= v.ticks.size() * static_cast<std::size_t>(v.num_points);
+  Datablock tracks;
+  tracks.Begin("$img");
+  std::vector<Eigen::Vector2d> start(static_cast<std::size_t>(std::max(v.num_points, 0)),
+                                     Eigen::Vector2d::Constant(std::nan("")));
+  if (has_pixels) {
+    for (std::size_t k : idx) {
+      for (int i = 0; i < v.num_points; ++i) {
+        const Eigen::Vector2d& px = v.pixel(static_cast<std::int64_t>(k), i);
+        tracks.Value(px.x(), i == 0);
+        tracks.Value(px.y(), false);
+      }
+      tracks.EndRow();
+    }
+    // The start marker is each feature's first pixel in view (not decimated).
+    for (int i = 0; i < v.num_points; ++i) {
+      for (std::size_t k = 0; k < v.ticks.size(); ++k) {
+        const Eigen::Vector2d& px = v.pixel(static_cast<std::int64_t>(k), i);
+        if (px.allFinite()) {
+          start[static_cast<std::size_t>(i)] = px;
+          break;
+        }
+      }
+    }
+  }
+  tracks.End();
+  Datablock marks;  // index 0: starts; index 1 + j: goals of segment j
+  marks.Begin("$marks");
+  for (const Eigen::Vector2d& p : start) {
+    marks.Value(p.x(), true);
+    marks.Value(p.y(), false);
+    marks.EndRow();
+  }
+  if (start.empty()) marks.text += "NaN NaN\n";
+  for (const SegmentRecord& seg : v.segments) {
+    marks.text += "\n\n";
+    for (const Eigen::Vector2d& g : seg.goal_px) {
+      marks.Value(g.x(), true);
+      marks.Value(g.y(), false);
+      marks.EndRow();
+    }
+    if (seg.goal_px.empty()) marks.text += "NaN NaN\n";
+  }
+  marks.End();
+  if (!tracks.any_finite && !marks.any_finite) {
+    s += "set label 99 'no feature in view' at graph 0.5, graph 0.5 center\nplot NaN notitle\n";
+    return;
+  }
+  s += tracks.text;
+  s += marks.text;
+  std::vector<std::string> clauses;
+  if (tracks.any_finite) {
+    for (int i = 0; i < v.num_points; ++i) {
+      clauses.push_back("$img using " + std::to_string(2 * i + 1) + ":" + std::to_string(2 * i + 2) +
+                        " with lines lw 1.5 title 'feature " + std::to_string(i) + "'");
+    }
+    clauses.push_back("$marks index 0 using 1:2 with points pt 7 ps 1.5 lc rgb 'black' title 'start'");
+  }
+  static const char* kGoalColors[] = {"'#9467bd'", "'#8c564b'", "'#e377c2'", "'#7f7f7f'", "'#bcbd22'", "'#17becf'"};
+  for (std::size_t j = 0; j < v.segments.size(); ++j) {
+    clauses.push_back("$marks index " + std::to_string(j + 1) + " using 1:2 with points pt 2 ps 2.5 lw 2 lc rgb " +
+                      kGoalColors[j % 6] + " title " + GpQuote("goal: " + v.segments[j].name));
+  }
+  s += "plot ";
+  for (std::size_t c = 0; c < clauses.size(); ++c) s += clauses[c] + (c + 1 < clauses.size() ? ", " : "\n");
+}
+
+void PathPlot(std::string& s, const VehicleRecording& v, const VehicleMetrics* vm, const fs::path& png,
+              const std::vector<std::size_t>& idx) {
+  s += "reset\nset output " + GpQuote(png.string()) + "\n";
+  if (idx.empty()) {
+    s += "set title " + Title(v, vm, "path") + "\n";
+    NoData(s, "no ticks recorded");
+    return;
+  }
+  Datablock d;
+  d.Begin("$path");
+  for (std::size_t k : idx) {
+    const Eigen::Vector3d& p = v.ticks[k].p_W_m;
+    d.Value(p.x(), true);
+    d.Value(p.y(), false);
+    d.Value(p.z(), false);
+    d.EndRow();
+  }
+  d.End();
+  Datablock g;  // index 0: start; then one goal per segment
+  g.Begin("$goals");
+  const Eigen::Vector3d& p0 = v.ticks.front().p_W_m;
+  g.Value(p0.x(), true);
+  g.Value(p0.y(), false);
+  g.Value(p0.z(), false);
+  g.EndRow();
+  for (const SegmentRecord& seg : v.segments) {
+    g.text += "\n\n";
+    g.Value(seg.goal_p_W_m.x(), true);
+    g.Value(seg.goal_p_W_m.y(), false);
+    g.Value(seg.goal_p_W_m.z(), false);
+    g.EndRow();
+  }
+  g.End();
+  s += d.text + g.text;
+  s += "set multiplot layout 1,2 title " + Title(v, vm, "path (world frame)") + "\n";
+  static const char* kGoalColors[] = {"'#9467bd'", "'#8c564b'", "'#e377c2'", "'#7f7f7f'", "'#bcbd22'", "'#17becf'"};
+  const char* panels[2][3] = {{"from above (x-y)", "y (m)", "2"}, {"from the side (x-z)", "z (m)", "3"}};
+  for (int p = 0; p < 2; ++p) {
+    s += std::string("set title '") + panels[p][0] + "'\nset xlabel 'x (m)'\nset ylabel '" + panels[p][1] +
+         "'\nset grid\nset size ratio -1\nset key below\n";
+    const std::string col = panels[p][2];
+    s += "plot $path using 1:" + col + " with lines lw 1.5 lc rgb '#1f77b4' title 'path', "
+         "$goals index 0 using 1:" + col + " with points pt 7 ps 1.5 lc rgb 'black' title 'start'";
+    for (std::size_t j = 0; j < v.segments.size(); ++j) {
+      s += ", $goals index " + std::to_string(j + 1) + " using 1:" + col + " with points pt 2 ps 2.5 lw 2 lc rgb " +
+           kGoalColors[j % 6] + " title " + GpQuote("goal: " + v.segments[j].name);
+    }
+    s += "\n";
+  }
+  s += "unset multiplot\n";
+}
+
+struct PlotFiles {
+  fs::path feature_error, velocity, image_plane, path;
+};
+
+PlotFiles FilesFor(const fs::path& dir, const VehicleRecording& v) {
+  const std::string base = FileSafeName(v.name);
+  return {dir / (base + "_feature_error.png"), dir / (base + "_velocity.png"), dir / (base + "_image_plane.png"),
+          dir / (base + "_path.png")};
+}
+
+std::string VehicleScript(const VehicleRecording& v, const VehicleMetrics* vm, const PlotFiles& files) {
+  const std::vector<std::size_t> idx = Decimate(v.ticks.size());
+  std::string s;
+  s.reserve(idx.size() * 200 + 8192);
+  s += "set terminal pngcairo size 1100,650 noenhanced font 'sans,10'\n";
+  FeatureErrorPlot(s, v, vm, files.feature_error, idx);
+  VelocityPlot(s, v, vm, files.velocity, idx);
+  s += "set terminal pngcairo size 1100,700 noenhanced font 'sans,10'\n";
+  ImagePlanePlot(s, v, vm, files.image_plane, idx);
+  s += "set terminal pngcairo size 1300,650 noenhanced font 'sans,10'\n";
+  PathPlot(s, v, vm, files.path, idx);
+  s += "set output\nundefine $*\n";
+  return s;
+}
+
+// Runs one gnuplot process over vehicles [begin, end). Runs on its own thread
+// with SIGPIPE blocked, so a gnuplot that dies early gives EPIPE, not a signal
+// that would kill the process.
+std::string RunGnuplot(const EpisodeRecording& rec, const RunMetrics& metrics, const fs::path& dir, std::size_t begin,
+                       std::size_t end, int worker) {
+  sigset_t set;
+  sigemptyset(&set);
+  sigaddset(&set, SIGPIPE);
+  pthread_sigmask(SIG_BLOCK, &set, nullptr);
+
+  const fs::path err_file = dir / (".gnuplot_" + std::to_string(::getpid()) + "_" + std::to_string(worker) + ".err");
+  const std::string cmd = "exec gnuplot >/dev/null 2>" + ShellQuote(err_file.string());
+  std::FILE* pipe = ::popen(cmd.c_str(), "w");
+  if (pipe == nullptr) return "plots: cannot start gnuplot";
+  bool write_failed = false;
+  for (std::size_t i = begin; i < end && !write_failed; ++i) {
+    const VehicleRecording& v = rec.vehicles[i];
+    const std::string script = VehicleScript(v, MetricsFor(metrics, i, v.name), FilesFor(dir, v));
+    write_failed = std::fwrite(script.data(), 1, script.size(), pipe) != script.size();
+  }
+  const int status = ::pclose(pipe);
+  std::string err_text;
+  {
+    std::ifstream in(err_file);
+    std::ostringstream ss;
+    ss << in.rdbuf();
+    err_text = ss.str();
+  }
+  std::error_code ec;
+  fs::remove(err_file, ec);
+  const bool exited_ok = status != -1 && WIFEXITED(status) && WEXITSTATUS(status) == 0;
+  if (exited_ok && !write_failed) return {};
+  if (err_text.size() > 600) err_text = err_text.substr(0, 600) + "...";
+  std::string msg = "plots: gnuplot failed";
+  if (status != -1 && WIFEXITED(status)) msg += " (exit " + std::to_string(WEXITSTATUS(status)) + ")";
+  if (status != -1 && WIFEXITED(status) && WEXITSTATUS(status) == 127) msg += "; install gnuplot-nox";
+  if (!err_text.empty()) msg += ": " + err_text;
+  return msg;
+}
+
+}  // namespace
+
+std::optional<std::string> WritePlots(const EpisodeRecording& recording, const RunMetrics& metrics,
+                                      const fs::path& dir) {
+  if (!GnuplotOnPath()) return "plots: gnuplot not found; install gnuplot-nox";
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec || !fs::is_directory(dir)) {
+    return "plots: cannot create directory '" + dir.string() + "'" + (ec ? ": " + ec.message() : std::string());
+  }
+  // Probe that the directory is writable before starting gnuplot, for a clear message.
+  {
+    const fs::path probe = dir / (".servobench_probe_" + std::to_string(::getpid()));
+    std::FILE* f = std::fopen(probe.c_str(), "wb");
+    if (f == nullptr) return "plots: cannot write to directory '" + dir.string() + "'";
+    std::fclose(f);
+    fs::remove(probe, ec);
+  }
+  const std::size_t n = recording.vehicles.size();
+  if (n == 0) return std::nullopt;
+  const unsigned hw = std::max(1u, std::thread::hardware_concurrency());
+  const std::size_t workers = std::min<std::size_t>({n, static_cast<std::size_t>(kMaxProcesses), hw});
+  std::vector<std::string> errors(workers);
+  {
+    std::vector<std::thread> threads;
+    threads.reserve(workers);
+    for (std::size_t w = 0; w < workers; ++w) {
+      const std::size_t begin = n * w / workers, end = n * (w + 1) / workers;
+      threads.emplace_back([&, w, begin, end] {
+        errors[w] = RunGnuplot(recording, metrics, dir, begin, end, static_cast<int>(w));
+      });
+    }
+    for (std::thread& t : threads) t.join();
+  }
+  for (const std::string& e : errors) {
+    if (!e.empty()) return e;
+  }
+  for (const VehicleRecording& v : recording.vehicles) {
+    const PlotFiles f = FilesFor(dir, v);
+    for (const fs::path* p : {&f.feature_error, &f.velocity, &f.image_plane, &f.path}) {
+      if (!fs::exists(*p, ec) || fs::file_size(*p, ec) == 0) {
+        return "plots: gnuplot did not write '" + p->string() + "'";
+      }
+    }
+  }
+  return std::nullopt;
+}
+
+}  // namespace servobench::server

@@ -66,6 +66,8 @@ struct VehicleRecording {
   std::string kind;                // "quadrotor", "kinematic"
   int num_points = 0;              // target points
   double tilt_limit_rad = 0.0;     // the controller's bound (for constraint_violations)
+  int image_width_px = 1280;       // true camera resolution (for the image-plane plot)
+  int image_height_px = 720;
   std::vector<TickRecord> ticks;
   // Row-major [tick][point]: true pixel (NaN, NaN when not in view).
   std::vector<Eigen::Vector2d> feature_px;
