@@ -108,7 +108,22 @@ void LeastSquares6::AddRow(const Eigen::Matrix<double, 1, 6>& a_in, double b) {
 
 int LeastSquares6::Solve(double relative_tolerance, Twist* x) const {
   // L = Q [R; 0] with Q orthogonal, hence L^+ = [R^+ 0] Q^T and
-  // L^+ e = R^+ z. A fixed-size JacobiSVD lives on the stack.
+  // L^+ e = R^+ z.
+  //
+  // Fast path (the normal case, about 10x cheaper than the SVD): sigma_max <=
+  // ||R||_F and sigma_min >= 1 / ||R^-1||_F, so when ||R||_F ||R^-1||_F <
+  // 1 / relative_tolerance every singular value is above the cutoff, the rank
+  // is 6, and R^+ = R^-1 (backward-stable triangular solve).
+  using Matrix6 = Eigen::Matrix<double, 6, 6>;
+  if ((R_.diagonal().array() != 0.0).all()) {
+    const Matrix6 R_inv = R_.triangularView<Eigen::Upper>().solve(Matrix6::Identity());
+    const double condition_bound = R_.norm() * R_inv.norm();
+    if (std::isfinite(condition_bound) && condition_bound * relative_tolerance < 1.0) {
+      *x = R_inv.triangularView<Eigen::Upper>() * z_;
+      return 6;
+    }
+  }
+  // Possibly rank-deficient: a fixed-size JacobiSVD (on the stack) reveals the rank.
   const Eigen::JacobiSVD<Eigen::Matrix<double, 6, 6>> svd(R_, Eigen::ComputeFullU | Eigen::ComputeFullV);
   const auto& sigma = svd.singularValues();  // sorted, descending
   x->setZero();

@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include <Eigen/Geometry>
+
 #include "field_error.h"
 
 namespace servobench::controllers {

@@ -12,8 +12,10 @@
 // twist in C (m/s, rad/s). L_s^+ is the Moore-Penrose pseudo-inverse. It is
 // computed without forming L^T L (which would square the condition number):
 // the 2k x 6 rows are folded one by one into a 6x6 triangular factor R by
-// Givens rotations (L = Q [R; 0], so L^+ s~ = R^+ (Q^T s~)), and R^+ comes
-// from a fixed-size 6x6 Jacobi SVD with singular values below
+// Givens rotations (L = Q [R; 0], so L^+ s~ = R^+ (Q^T s~)). When a cheap
+// bound (||R||_F ||R^-1||_F) proves sigma_min / sigma_max above
+// kIbvsRankTolerance, R^+ = R^-1 (triangular solve); otherwise R^+ comes from
+// a fixed-size 6x6 Jacobi SVD with singular values below
 // kIbvsRankTolerance * sigma_max treated as zero (ViSP's default 1e-6).
 // Everything is fixed-size: no heap, whatever the number of points.
 // Departure from the paper: when L_s has rank < 6 (degenerate feature
@@ -106,7 +108,8 @@ inline constexpr double kIbvsRankTolerance = 1e-6;
 // Least squares in 6 unknowns, row by row, without heap: min ||L x - e||
 // with minimum ||x|| (x = L^+ e, Moore-Penrose), for any number of rows.
 // AddRow() applies Givens rotations that keep R upper triangular with
-// R^T R = L^T L and R^T z = L^T e; Solve() takes the SVD of the fixed 6x6 R.
+// R^T R = L^T L and R^T z = L^T e; Solve() back-substitutes when R is
+// provably well conditioned, else takes the SVD of the fixed 6x6 R.
 class LeastSquares6 {
  public:
   void Reset();
