@@ -13,15 +13,20 @@
 // Lever arm (the paper ignores it, an option here): v_c is the velocity of
 // the camera centre. The body origin then moves with
 //   v_B = R_BC v - omega_B x p_BC,   omega_B = R_BC omega_c,
-// which the option `lever_arm` uses instead of v_B = R_BC v.
+// which the option `lever_arm` uses instead of v_B = R_BC v. It uses all of
+// omega_c, including the yaw rate that the MPC then does not track (yaw is
+// held), so it is exact only as far as the commanded rotation happens.
 //
 // Known problem 3 of DESIGN.md: (19) asks for body rates while (18) asks for
 // zero attitude, which a quadrotor cannot do at once (a roll rate held for
 // the horizon means a growing roll angle). The default kZero asks for zero
 // rates, consistent with the zero attitude; kPaper reproduces (19).
 //
-// max_speed_mps > 0 scales v* down to that norm (off by default; the paper
-// has no such limit).
+// max_speed_mps > 0 scales v* down to that norm, keeping its direction (off
+// by default; the paper has no such limit). The kPaper rates are not limited.
+//
+// R_HB is RotationWB(alpha_H) of quadrotor_model.h (the same ZYX convention).
+// Cost: about 0.05 us per call.
 #pragma once
 
 #include <optional>
