@@ -21,13 +21,13 @@ vehicles:
     model: kinematic
     # Start off the goal in every translational axis and in yaw, so all six
     # twist components are excited: 0.2 m further, 0.15 m left, 0.1 m up,
-    # yawed 5 degrees. Corners then lie at u in [~720, ~870], v in [~370, ~500].
+    # yawed 5 degrees. Corners then lie at u in [701, 845], v in [336, 479].
     initial: {goal: {distance_m: 1.5, left_m: 0.15, up_m: 0.1, yaw_deg: 5}}
     camera: {fx_px: 700, fy_px: 700, cx_px: 640, cy_px: 360, width_px: 1280, height_px: 720}
     controller:
       ibvs: {gain: 0.5, depth: desired}
     mission:
-      # e(0) ~ 130 px; 130 (1 - 0.005)^k < 0.01 px after ~1900 ticks.
+      # e(0) ~ 150 px per feature; 150 (1 - 0.005)^k < 0.01 px after ~1920 ticks (19.2 s).
       - {name: converge, duration_s: 20, goal: {distance_m: 1.3, left_m: 0, up_m: 0, yaw_deg: 0}}
       # A second setpoint, the paper's lateral move, from rest at the first.
       - {name: y_left_0.3m, duration_s: 20, goal: {distance_m: 1.3, left_m: 0.3, up_m: 0, yaw_deg: 0}}

@@ -746,6 +746,15 @@ void ParseVehicle(const YAML::Node& node, const std::string& path, std::size_t i
         {{"gain_at_zero", "adaptive_gain.at_zero"},
          {"gain_at_infinity", "adaptive_gain.at_infinity"},
          {"gain_slope_at_zero", "adaptive_gain.slope_at_zero"}});
+  {
+    const int points = static_cast<int>(targets[static_cast<std::size_t>(v.target_index)].target.points_T_m.size());
+    if (c.ibvs.max_features < points)
+      Fail(cm.Path("ibvs") + ".max_features", "must be >= the number of target points (" + std::to_string(points) +
+                                                  "), got " + std::to_string(c.ibvs.max_features));
+    if (c.ibvs.min_features > points)
+      Fail(cm.Path("ibvs") + ".min_features", "must be <= the number of target points (" + std::to_string(points) +
+                                                  "), got " + std::to_string(c.ibvs.min_features));
+  }
   if (cm.Has("reference")) ParseReference(cm.Get("reference"), cm.Path("reference"), c.reference);
   Check(c.reference.Validate(), "reference.", cm.Path("reference"));
   LimitOverrides mpc_given, pid_given;

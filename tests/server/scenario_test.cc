@@ -9,6 +9,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <numbers>
 #include <set>
 #include <string>
@@ -351,6 +352,34 @@ TEST(ScenarioTest, AnglesAreDegreesInYamlAndRadiansInside) {
   EXPECT_TRUE(v.camera.p_BC_m.isApprox(Eigen::Vector3d(0.1, 0, 0)));
   // No rotation: the forward-looking default.
   EXPECT_TRUE(s.vehicles[1].camera.R_BC.isApprox(physics::ForwardLookingR_BC()));
+}
+
+TEST(ScenarioTest, FeatureCountsMustFitTheTarget) {
+  EXPECT_EQ(LoadError(Minimal("    controller: {ibvs: {min_features: 5}}\n")),
+            "vehicles[0].controller.ibvs.min_features: must be <= the number of target points (4), got 5");
+  EXPECT_EQ(LoadError(Minimal("    controller: {ibvs: {min_features: 2}}\n")),
+            "vehicles[0].controller.ibvs.min_features: must be >= 3 (6 DoF need at least 3 points), got 2");
+  const Scenario s = LoadOk(Minimal("    controller: {ibvs: {adaptive_gain: {at_zero: 2, at_infinity: 0.4}}}\n"));
+  EXPECT_TRUE(s.vehicles[0].controller.ibvs.adaptive_gain);
+  EXPECT_DOUBLE_EQ(s.vehicles[0].controller.ibvs.gain_at_zero, 2.0);
+  EXPECT_FALSE(s.vehicles[1].controller.ibvs.adaptive_gain);
+}
+
+// The README's complete example is documentation users copy: it must load.
+TEST(ScenarioTest, ReadmeExampleLoads) {
+  std::ifstream in(ScenarioDir() / "README.md");
+  ASSERT_TRUE(in);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::size_t heading = text.find("## A complete small example");
+  ASSERT_NE(heading, std::string::npos);
+  const std::size_t begin = text.find("```yaml\n", heading);
+  ASSERT_NE(begin, std::string::npos);
+  const std::size_t end = text.find("```", begin + 8);
+  ASSERT_NE(end, std::string::npos);
+  const Scenario s = LoadOk(text.substr(begin + 8, end - begin - 8));
+  ASSERT_EQ(s.vehicles.size(), 1u);
+  EXPECT_DOUBLE_EQ(s.vehicles[0].controller.model.mass_kg, 1.55);
+  EXPECT_EQ(s.vehicles[0].camera.latency_ticks, 2);
 }
 
 // --------------------------------------------------------------- belief
