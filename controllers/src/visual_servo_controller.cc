@@ -1,10 +1,12 @@
 #include "servobench/controllers/visual_servo_controller.h"
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <stdexcept>
 
 #include "servobench/controllers/discretization.h"
+#include "servobench/controllers/riccati.h"
 
 namespace servobench::controllers {
 namespace {
@@ -81,6 +83,10 @@ std::unique_ptr<VisualServoController> VisualServoController::Create(const Visua
       if (!c->fallback_qp_) return fail(qp_error);
       c->fallback_workspace_ = std::make_unique<MpcWorkspace>(*c->fallback_qp_);
     }
+    const DareResult dare = SolveDare(model.A, model.B, Eigen::MatrixXd(options.mpc.q_x.asDiagonal()),
+                                      Eigen::MatrixXd(options.mpc.q_u.asDiagonal()));
+    if (dare.status != DareResult::Status::kConverged) return fail("mpc: the LQR fallback gain: " + dare.message);
+    c->lqr_gain_ = dare.K;
     c->plan_.assign(static_cast<std::size_t>(options.mpc.horizon), Input::Zero());
     c->plan_next_ = options.mpc.horizon;  // no plan yet
   } else {
@@ -139,6 +145,18 @@ bool VisualServoController::SolveAndApply(const MpcQp& qp, MpcWorkspace& ws, con
   return true;
 }
 
+void VisualServoController::ApplySaturatedLqr(const State& x0, const State& x_ref) {
+  const MpcOptions& o = options_.mpc;
+  const double hover = options_.believed.HoverThrustN();
+  Input du = lqr_gain_ * (x0 - x_ref);
+  const double thrust = std::clamp(hover + du(3), o.min_thrust_n, o.max_thrust_to_weight * hover);
+  const double tau_xy = thrust * o.arm_length_m / 4.0;
+  output_.wrench << std::clamp(du(0), -tau_xy, tau_xy), std::clamp(du(1), -tau_xy, tau_xy),
+      std::clamp(du(2), -o.yaw_torque_limit_nm, o.yaw_torque_limit_nm), thrust;
+  if (!output_.wrench.allFinite()) output_.wrench << 0, 0, 0, hover;
+  plan_next_ = static_cast<int>(plan_.size());
+}
+
 void VisualServoController::HoldHover(const State& x0) {
   output_.x_ref.setZero();
   output_.v_ref_W_mps.setZero();
@@ -151,7 +169,7 @@ void VisualServoController::HoldHover(const State& x0) {
   // Hover is held in closed loop, re-solved every tick: its plan is never replayed.
   if (!SolveAndApply(*qp_, *workspace_, x0, output_.x_ref, /*is_primary=*/false) &&
       !(fallback_qp_ && SolveAndApply(*fallback_qp_, *fallback_workspace_, x0, output_.x_ref, false))) {
-    ApplyDeviation(Input::Zero());
+    ApplySaturatedLqr(x0, output_.x_ref);
   }
   plan_next_ = static_cast<int>(plan_.size());
 }
@@ -200,11 +218,11 @@ const ControlOutput& VisualServoController::Update(std::span<const FeatureMeasur
   output_.mode = ControlMode::kFallback;
   output_.fallback = true;
   if (fallback_qp_ && SolveAndApply(*fallback_qp_, *fallback_workspace_, x0, output_.x_ref, false)) return output_;
-  if (plan_next_ < static_cast<int>(plan_.size())) {
+  if (options_.fallback == FallbackPolicy::kShiftedPlan && plan_next_ < static_cast<int>(plan_.size())) {
     ApplyDeviation(plan_[static_cast<std::size_t>(plan_next_++)]);
     return output_;
   }
-  HoldHover(x0);
+  ApplySaturatedLqr(x0, output_.x_ref);
   return output_;
 }
 

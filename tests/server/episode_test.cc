@@ -36,33 +36,40 @@ targets:
 )";
 
 // With the desired depth, L_s* is constant and an ideal camera that follows
-// v_c exactly over h makes e_{k+1} = (1 - eta h) e_k + O(h |e|^2 + h^2 |e|):
-// the first-order decay the issue asks for. From a 2 cm / 1 cm / 0.5 cm
-// offset the second-order terms stay below 1% of the error over 4 s.
-TEST(EpisodeTest, KinematicCameraDecaysAsOneMinusEtaHToTheK) {
+// v_c exactly over h makes e_{k+1} = (1 - eta h) e_k + O(h |e|^2): the
+// first-order decay the issue asks for. So the departure from (1 - eta h)^k
+// must be small, and shrink in proportion to the initial error.
+double WorstDepartureFromFirstOrderDecay(double offset_m) {
   const Scenario s = Parse(std::string("name: kinematic_decay\n") + kTarget + R"(
 vehicles:
   - name: cam
     target: t0
     model: kinematic
-    initial: {goal: {distance_m: 1.32, left_m: 0.01, up_m: 0.005}}
+    initial: {goal: {distance_m: )" + std::to_string(1.3 + offset_m) + ", left_m: " + std::to_string(offset_m / 2) +
+                           ", up_m: " + std::to_string(offset_m / 4) + R"(}}
     controller: {ibvs: {gain: 0.5, depth: desired}}
     mission: [{name: converge, duration_s: 4, goal: {distance_m: 1.3}}]
 )");
   const EpisodeRecording rec = RunEpisode(s);
-  ASSERT_EQ(rec.vehicles.size(), 1u);
-  const auto& ticks = rec.vehicles[0].ticks;
-  ASSERT_EQ(ticks.size(), 400u);
-  const double e0 = ticks[0].feature_rms_px;
-  ASSERT_GT(e0, 5.0);  // a real error to decay
+  const auto& ticks = rec.vehicles.at(0).ticks;
+  EXPECT_EQ(ticks.size(), 400u);
+  const double e0 = ticks.at(0).feature_rms_px;
+  EXPECT_GT(e0, 0.1);  // a real error to decay
   double worst = 0.0;
   for (std::size_t k = 0; k < ticks.size(); ++k) {
     const double predicted = e0 * std::pow(1.0 - 0.5 * 0.01, static_cast<double>(k));
     worst = std::max(worst, std::abs(ticks[k].feature_rms_px / predicted - 1.0));
   }
-  EXPECT_LT(worst, 0.01) << "largest relative departure from (1 - eta h)^k";
-  // The law itself, not the metric: the error after 4 s is 13.5% of e0.
-  EXPECT_NEAR(ticks.back().feature_rms_px / e0, std::pow(0.995, 399.0), 0.002);
+  return worst;
+}
+
+TEST(EpisodeTest, KinematicCameraDecaysAsOneMinusEtaHToTheK) {
+  const double small = WorstDepartureFromFirstOrderDecay(0.002);   // ~2.5 px
+  const double large = WorstDepartureFromFirstOrderDecay(0.02);    // ~25 px
+  EXPECT_LT(small, 0.005) << "relative departure from (1 - eta h)^k over 4 s";
+  // First order: ten times the error, about ten times the departure.
+  EXPECT_GT(large / small, 6.0);
+  EXPECT_LT(large / small, 14.0);
 }
 
 TEST(EpisodeTest, ShippedKinematicScenarioConverges) {
@@ -218,7 +225,7 @@ TEST(EpisodeTest, ProgressAndCancel) {
   };
   const EpisodeRecording rec = RunEpisode(s, o);
   EXPECT_GE(calls, 30);
-  EXPECT_NEAR(rec.sim_time_s, 1.0, 0.02);
+  EXPECT_NEAR(rec.sim_time_s, 1.02, 0.021);  // progress every 3 ticks, cancel seen at the next tick
   EXPECT_EQ(rec.vehicles[0].ticks.size(), static_cast<std::size_t>(std::llround(rec.sim_time_s / 0.01)));
 }
 

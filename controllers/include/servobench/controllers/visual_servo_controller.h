@@ -18,16 +18,22 @@
 // When the primary QP is not solved (infeasible, iteration limit, numerical
 // error; DESIGN.md known problem 2), the fallback policy applies:
 //   kTerminalCost: re-solve the same step with the cost-only (`riccati`)
-//                  terminal, then, if that fails too, the shifted plan;
-//   kShiftedPlan:  apply the next input of the last solved plan;
-// and once the plan is used up, hold hover (below). Every such tick counts
-// as a fallback.
+//                  terminal (when the primary has another terminal);
+//   kShiftedPlan:  apply the next input of the last solved plan, open loop;
+// and when that is not available either, the last resort: the saturated
+// LQR du = K (x - x*), K the infinite-horizon gain of the same Q_x, Q_u
+// (the DARE (26)), clipped to the input set U of (8) and the yaw-torque box.
+// It is always defined and closes the loop, which matters because every
+// QP, even the cost-only one, is infeasible once the state itself is out of
+// the attitude box (e.g. a roll overshoot past pi/9 through the rotor lag the
+// model ignores): no input keeps x_1 inside it. Every such tick counts as a
+// fallback.
 //
 // Feature loss (the paper's Sec. I): with fewer than min_features usable
 // points, the controller applies the remaining inputs of the last predicted
 // plan, one per tick, then holds hover: the QP with x* = 0 (zero velocity,
-// level, held yaw) from the state estimate, or the PID with zero velocity
-// reference. It resumes IBVS as soon as features return. The runner counts
+// level, held yaw) from the state estimate (re-solved every tick; if no QP
+// is feasible, the saturated LQR), or the PID with zero velocity reference. It resumes IBVS as soon as features return. The runner counts
 // the lost ticks.
 //
 // Limits: one target per vehicle; yaw is held (not servoed).
@@ -126,6 +132,8 @@ class VisualServoController {
   bool SolveAndApply(const MpcQp& qp, MpcWorkspace& ws, const State& x0, const State& x_ref, bool is_primary);
   void StorePlan(const MpcSolution& solution);
   void HoldHover(const State& x0);
+  // Last resort: saturated LQR towards x_ref.
+  void ApplySaturatedLqr(const State& x0, const State& x_ref);
 
   VisualServoOptions options_;
   std::unique_ptr<IbvsLaw> ibvs_;
@@ -139,6 +147,7 @@ class VisualServoController {
   std::unique_ptr<MpcWorkspace> fallback_workspace_;
   std::vector<Input> plan_;   // du of the last solved plan
   int plan_next_ = 0;         // next unused input of plan_ (plan_.size(): used up)
+  Eigen::Matrix<double, kNu, kNx> lqr_gain_ = Eigen::Matrix<double, kNu, kNx>::Zero();  // du = K (x - x*)
   // ibvs_pid
   std::unique_ptr<CascadedPid> pid_;
   ControlOutput output_;
