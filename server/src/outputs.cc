@@ -5,6 +5,7 @@
 // into one buffer that is flushed to a FILE* in 1 MiB chunks.
 #include "servobench/server/outputs.h"
 
+#include <algorithm>
 #include <cerrno>
 #include <charconv>
 #include <cmath>
@@ -13,6 +14,7 @@
 #include <string>
 #include <string_view>
 #include <system_error>
+#include <thread>
 #include <vector>
 
 namespace servobench::server {
@@ -196,6 +198,32 @@ std::optional<std::string> WriteVehicleTimeSeries(const VehicleRecording& v, con
   return out.Close();
 }
 
+// Runs job(i) for i in [0, n) on up to 8 threads (one file per job, no
+// shared state); returns the error of the lowest failing index, so the
+// message does not depend on the thread count.
+template <class Job>
+std::optional<std::string> ForEachVehicle(std::size_t n, const Job& job) {
+  std::vector<std::optional<std::string>> errors(n);
+  const std::size_t threads =
+      std::min<std::size_t>({n, 8, static_cast<std::size_t>(std::max(1u, std::thread::hardware_concurrency()))});
+  if (threads <= 1) {
+    for (std::size_t i = 0; i < n; ++i) errors[i] = job(i);
+  } else {
+    std::vector<std::thread> pool;
+    pool.reserve(threads);
+    for (std::size_t w = 0; w < threads; ++w) {
+      pool.emplace_back([&, w] {
+        for (std::size_t i = w; i < n; i += threads) errors[i] = job(i);
+      });
+    }
+    for (std::thread& t : pool) t.join();
+  }
+  for (auto& e : errors) {
+    if (e) return e;
+  }
+  return std::nullopt;
+}
+
 }  // namespace
 
 std::string FileSafeName(const std::string& name) {
@@ -211,10 +239,11 @@ std::string FileSafeName(const std::string& name) {
 
 std::optional<std::string> WriteTimeSeriesCsv(const EpisodeRecording& recording, const fs::path& dir) {
   if (auto err = MakeDirectory(dir)) return "time series: " + *err;
-  for (const VehicleRecording& v : recording.vehicles) {
+  return ForEachVehicle(recording.vehicles.size(), [&](std::size_t i) -> std::optional<std::string> {
+    const VehicleRecording& v = recording.vehicles[i];
     if (auto err = WriteVehicleTimeSeries(v, dir / (FileSafeName(v.name) + ".csv"))) return "time series: " + *err;
-  }
-  return std::nullopt;
+    return std::nullopt;
+  });
 }
 
 std::optional<std::string> WriteFlightLogCsv(const VehicleRecording& vehicle, const fs::path& file) {
@@ -253,10 +282,12 @@ fs::path FlightLogPath(const fs::path& file, const std::string& vehicle_name, st
 }
 
 std::optional<std::string> WriteFlightLogs(const EpisodeRecording& recording, const fs::path& file) {
-  for (const VehicleRecording& v : recording.vehicles) {
-    if (auto err = WriteFlightLogCsv(v, FlightLogPath(file, v.name, recording.vehicles.size()))) return err;
-  }
-  return std::nullopt;
+  // Create the directory once, before the threads race to do it.
+  if (auto err = MakeDirectory(file.parent_path())) return "flight log: " + *err;
+  return ForEachVehicle(recording.vehicles.size(), [&](std::size_t i) {
+    const VehicleRecording& v = recording.vehicles[i];
+    return WriteFlightLogCsv(v, FlightLogPath(file, v.name, recording.vehicles.size()));
+  });
 }
 
 }  // namespace servobench::server

@@ -13,6 +13,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <limits>
 #include <sstream>
 #include <string>
 #include <string_view>
@@ -107,6 +108,8 @@ struct Datablock {
     Num(text, x);
     any_finite = any_finite || std::isfinite(x);
   }
+  // An abscissa (time): does not count as data.
+  void Key(double x) { Num(text, x); }
   void EndRow() { text += '\n'; }
   void End() { text += "EOD\n"; }
 };
@@ -160,7 +163,7 @@ void FeatureErrorPlot(std::string& s, const VehicleRecording& v, const VehicleMe
   d.Begin("$fe");
   for (std::size_t k : idx) {
     const TickRecord& r = v.ticks[k];
-    d.Value(r.t_s, true);
+    d.Key(r.t_s);
     const SegmentRecord* seg = (r.segment >= 0 && static_cast<std::size_t>(r.segment) < v.segments.size())
                                    ? &v.segments[static_cast<std::size_t>(r.segment)]
                                    : nullptr;
@@ -201,7 +204,7 @@ void VelocityPlot(std::string& s, const VehicleRecording& v, const VehicleMetric
   d.Begin("$vel");
   for (std::size_t k : idx) {
     const TickRecord& r = v.ticks[k];
-    d.Value(r.t_s, true);
+    d.Key(r.t_s);
     for (int i = 0; i < 3; ++i) d.Value(r.v_W_mps[i], false);
     for (int i = 0; i < 3; ++i) d.Value(r.v_ref_W_mps[i], false);
     d.EndRow();
@@ -342,9 +345,40 @@ void PathPlot(std::string& s, const VehicleRecording& v, const VehicleMetrics* v
   s += "set multiplot layout 1,2 title " + Title(v, vm, "path (world frame)") + "\n";
   static const char* kGoalColors[] = {"'#9467bd'", "'#8c564b'", "'#e377c2'", "'#7f7f7f'", "'#bcbd22'", "'#17becf'"};
   const char* panels[2][3] = {{"from above (x-y)", "y (m)", "2"}, {"from the side (x-z)", "z (m)", "3"}};
+  // Equal scale (true geometry), but each axis spans at least half the other
+  // and 0.2 m, so a straight move does not collapse the panel to a line.
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
+  Eigen::Vector3d hi = -lo;
+  auto extend = [&](const Eigen::Vector3d& p) {
+    if (!p.allFinite()) return;
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  };
+  for (std::size_t k : idx) extend(v.ticks[k].p_W_m);
+  for (const SegmentRecord& seg : v.segments) extend(seg.goal_p_W_m);
+  if (!(lo.array() <= hi.array()).all()) {
+    lo.setZero();
+    hi.setOnes();
+  }
   for (int p = 0; p < 2; ++p) {
+    const int a = 0, b = p == 0 ? 1 : 2;
+    double ca = 0.5 * (lo[a] + hi[a]), cb = 0.5 * (lo[b] + hi[b]);
+    double sa = hi[a] - lo[a], sb = hi[b] - lo[b];
+    const double big = std::max({sa, sb, 0.2});
+    sa = std::max(sa, 0.5 * big) * 1.15;
+    sb = std::max(sb, 0.5 * big) * 1.15;
+    std::string r;
+    r += "set xrange [";
+    Num(r, ca - 0.5 * sa);
+    r += ":";
+    Num(r, ca + 0.5 * sa);
+    r += "]\nset yrange [";
+    Num(r, cb - 0.5 * sb);
+    r += ":";
+    Num(r, cb + 0.5 * sb);
+    r += "]\n";
     s += std::string("set title '") + panels[p][0] + "'\nset xlabel 'x (m)'\nset ylabel '" + panels[p][1] +
-         "'\nset grid\nset size ratio -1\nset key below\n";
+         "'\nset grid\nset size ratio -1\nset key below\n" + r;
     const std::string col = panels[p][2];
     s += "plot $path using 1:" + col + " with lines lw 1.5 lc rgb '#1f77b4' title 'path', "
          "$goals index 0 using 1:" + col + " with points pt 7 ps 1.5 lc rgb 'black' title 'start'";
@@ -414,7 +448,18 @@ std::string RunGnuplot(const EpisodeRecording& rec, const RunMetrics& metrics, c
   fs::remove(err_file, ec);
   const bool exited_ok = status != -1 && WIFEXITED(status) && WEXITSTATUS(status) == 0;
   if (exited_ok && !write_failed) return {};
-  if (err_text.size() > 600) err_text = err_text.substr(0, 600) + "...";
+  // gnuplot echoes the failing command and a caret line; keep the messages.
+  {
+    std::istringstream lines(err_text);
+    std::string kept;
+    for (std::string l; std::getline(lines, l);) {
+      const std::size_t b = l.find_first_not_of(" \t^");
+      if (b == std::string::npos || l.compare(b, 8, "gnuplot>") == 0) continue;
+      if (!kept.empty()) kept += "; ";
+      kept += l.substr(b);
+    }
+    err_text = kept.size() > 600 ? kept.substr(0, 600) + "..." : kept;
+  }
   std::string msg = "plots: gnuplot failed";
   if (status != -1 && WIFEXITED(status)) msg += " (exit " + std::to_string(WEXITSTATUS(status)) + ")";
   if (status != -1 && WIFEXITED(status) && WEXITSTATUS(status) == 127) msg += "; install gnuplot-nox";

@@ -66,7 +66,8 @@
 
 namespace servobench::server {
 
-// One CSV per vehicle, `<dir>/<vehicle>.csv`; creates dir.
+// One CSV per vehicle, `<dir>/<vehicle>.csv`; creates dir. Vehicles are
+// written in parallel (up to 8 threads, one file each).
 [[nodiscard]] std::optional<std::string> WriteTimeSeriesCsv(const EpisodeRecording& recording,
                                                            const std::filesystem::path& dir);
 
@@ -75,7 +76,8 @@ namespace servobench::server {
                                                           const std::filesystem::path& file);
 
 // The flight logs of a run: with one vehicle exactly `file`; with several,
-// `<stem>_<vehicle><extension>` beside it (e.g. log_quad0.csv, log_quad1.csv).
+// `<stem>_<vehicle><extension>` beside it (e.g. log_quad0.csv, log_quad1.csv);
+// written in parallel like the time series.
 [[nodiscard]] std::optional<std::string> WriteFlightLogs(const EpisodeRecording& recording,
                                                         const std::filesystem::path& file);
 // The path WriteFlightLogs uses for vehicle `vehicle_name` of a run with `num_vehicles`.
