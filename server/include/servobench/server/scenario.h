@@ -7,9 +7,13 @@
 // is written.
 //
 // Missions: a sequence of segments, each a goal pose relative to the
-// vehicle's target held for a duration. The goal pose is written in the
-// target's *view frame* V: origin at the target centre, x_V along the
-// target normal towards the viewer... see SegmentGoal.
+// vehicle's target held for a duration. With n the target normal (horizontal)
+// and f = -n the viewer's facing direction (GoalPoseFor):
+//   p_WB = p_WT + distance n + left (z_W x f) + up z_W,   q_WB = Rz(atan2(f_y, f_x) + yaw)
+//
+// A vehicle entry with `replicate` expands at load time into a grid of
+// (vehicle, own target) pairs; Scenario::vehicles / targets hold the
+// expanded lists, so consumers never see the template.
 //
 // Loading is strict: unknown keys are errors, every error names the path of
 // the offending field and the accepted range, e.g.
@@ -74,7 +78,7 @@ struct BelievedModel {
   physics::MixerParams mixer;              // geometry and per-rotor limits for the mixer
   physics::CameraIntrinsics intrinsics;    // for pixels -> normalised
   controllers::CameraMount mount;          // R_BC, p_BC
-  std::string source;                      // "truth", or the file it came from
+  std::string source;                      // "truth" (no overrides), "scenario" (inline model:), or the model file path
 };
 
 struct ControllerSpec {
@@ -117,7 +121,7 @@ struct Scenario {
   std::string source_text;              // the YAML as given
   std::filesystem::path source_path;    // empty when parsed from text
 
-  // Sum of the longest mission (s).
+  // Length of the longest mission (s): max over vehicles of the sum of its segment durations.
   [[nodiscard]] double DurationS() const;
 };
 
