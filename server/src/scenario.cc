@@ -544,13 +544,14 @@ void ParsePid(const YAML::Node& node, const std::string& path, controllers::Casc
               LimitOverrides& given) {
   const MapReader m(node, path,
                     {"velocity_kp", "velocity_ki", "velocity_integral_limit_mps2", "integral_on_model_error",
-                     "attitude_kp", "rate_kp", "rate_ki", "rate_kd", "rate_integral_limit_dps2",
+                     "model_lag_s", "attitude_kp", "rate_kp", "rate_ki", "rate_kd", "rate_integral_limit_dps2",
                      "gyroscopic_compensation", "max_rate_dps", "tilt_limit_deg", "min_thrust_n", "max_thrust_to_weight",
                      "arm_length_m", "yaw_torque_limit_nm"});
   m.Vector<3>("velocity_kp", pid.velocity_kp);
   m.Vector<3>("velocity_ki", pid.velocity_ki);
   m.Number("velocity_integral_limit_mps2", pid.velocity_integral_limit_mps2);
   m.Bool("integral_on_model_error", pid.integral_on_model_error);
+  m.Vector<3>("model_lag_s", pid.model_lag_s);
   m.Vector<3>("attitude_kp", pid.attitude_kp);
   m.Vector<3>("rate_kp", pid.rate_kp);
   m.Vector<3>("rate_ki", pid.rate_ki);

@@ -365,6 +365,22 @@ TEST(ScenarioTest, FeatureCountsMustFitTheTarget) {
   EXPECT_FALSE(s.vehicles[1].controller.ibvs.adaptive_gain);
 }
 
+TEST(ScenarioTest, PidOptionsAreReadWithDegreesConverted) {
+  const Scenario s = LoadOk(Minimal(
+      "    controller:\n"
+      "      type: ibvs_pid\n"
+      "      pid: {velocity_kp: [3, 3, 5], model_lag_s: [0.05, 0.05, 0.02], max_rate_dps: 90, tilt_limit_deg: 15}\n"));
+  const controllers::CascadedPidOptions& pid = s.vehicles[0].controller.pid;
+  EXPECT_EQ(s.vehicles[0].controller.type, ControllerType::kIbvsPid);
+  EXPECT_TRUE(pid.velocity_kp.isApprox(Eigen::Vector3d(3, 3, 5)));
+  EXPECT_TRUE(pid.model_lag_s.isApprox(Eigen::Vector3d(0.05, 0.05, 0.02)));
+  EXPECT_NEAR(pid.max_rate_radps, kPi / 2, 1e-12);
+  EXPECT_NEAR(pid.tilt_limit_rad, 15 * kPi / 180, 1e-12);
+  EXPECT_EQ(LoadError(Minimal("    controller: {pid: {velocity_kd: [1, 1, 1]}}\n")).rfind(
+                "vehicles[0].controller.pid.velocity_kd: unknown key; accepted: velocity_kp,", 0),
+            0u);
+}
+
 // The README's complete example is documentation users copy: it must load.
 TEST(ScenarioTest, ReadmeExampleLoads) {
   std::ifstream in(ScenarioDir() / "README.md");
