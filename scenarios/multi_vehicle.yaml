@@ -59,6 +59,14 @@ vehicles:
       type: ibvs_mpc
       ibvs: {gain: 0.7, depth: current}
       mpc: {yaw_torque_limit_nm: 0.1}
+    # Its own first segment: it starts 0.2 m back, 0.1 m right and 0.1 m up
+    # of the first goal (about 60 px of error), which 5 s of `hold` do not
+    # remove below 2 px at eta = 0.7; 12 s do (e^(-0.7 t) 60 px < 0.5 px at t ~ 7 s).
+    mission:
+      - {name: approach, duration_s: 12, goal: {distance_m: 1.3}}
+      - {name: x_away_0.5m, duration_s: 25, goal: {distance_m: 1.8}}
+      - {name: y_left_0.5m, duration_s: 25, goal: {distance_m: 1.8, left_m: 0.5}}
+      - {name: z_up_0.5m, duration_s: 25, goal: {distance_m: 1.8, left_m: 0.5, up_m: 0.5}}
 
   - name: uav_pid                      # the classic cascaded PID baseline, same limits
     target: tag_pid

@@ -91,9 +91,14 @@ std::string NoisyVehicle(const std::string& name, const std::string& target, dou
          "    mission: [{name: m, duration_s: 3, goal: {distance_m: 1.3}}]\n";
 }
 
-void ExpectSameTicks(const VehicleRecording& a, const VehicleRecording& b) {
-  ASSERT_EQ(a.ticks.size(), b.ticks.size());
-  for (std::size_t k = 0; k < a.ticks.size(); ++k) {
+// Bit-identical rows over the first b.ticks.size() ticks (a run among
+// vehicles with longer missions goes on after this vehicle's mission ends).
+void ExpectSameTicks(const VehicleRecording& a, const VehicleRecording& b, bool same_length = true) {
+  if (same_length) {
+    ASSERT_EQ(a.ticks.size(), b.ticks.size());
+  }
+  ASSERT_GE(a.ticks.size(), b.ticks.size());
+  for (std::size_t k = 0; k < b.ticks.size(); ++k) {
     ASSERT_EQ(a.ticks[k].p_W_m, b.ticks[k].p_W_m) << a.name << " tick " << k;
     ASSERT_EQ(a.ticks[k].v_W_mps, b.ticks[k].v_W_mps) << a.name << " tick " << k;
     ASSERT_EQ(a.ticks[k].wrench_cmd, b.ticks[k].wrench_cmd) << a.name << " tick " << k;
@@ -227,6 +232,42 @@ TEST(EpisodeTest, ProgressAndCancel) {
   EXPECT_GE(calls, 30);
   EXPECT_NEAR(rec.sim_time_s, 1.02, 0.021);  // progress every 3 ticks, cancel seen at the next tick
   EXPECT_EQ(rec.vehicles[0].ticks.size(), static_cast<std::size_t>(std::llround(rec.sim_time_s / 0.01)));
+}
+
+}  // namespace
+}  // namespace servobench::server
+
+namespace servobench::server {
+namespace {
+
+// Every vehicle of multi_vehicle converges, and each one flies exactly as it
+// does alone in the same world (they are far apart: no physical interaction).
+TEST(EpisodeTest, MultiVehicleConvergesAndVehiclesAreIndependent) {
+  const Scenario s = LoadShipped("multi_vehicle.yaml");
+  ASSERT_GE(s.vehicles.size(), 4u);
+  const EpisodeRecording all = RunEpisode(s);
+  const RunMetrics m = ComputeMetrics(all, s.metrics);
+  for (const auto& v : m.vehicles) EXPECT_EQ(v.status, "converged") << v.name << ": " << v.reason;
+  for (std::size_t i = 0; i < s.vehicles.size(); ++i) {
+    Scenario alone = s;
+    alone.vehicles = {s.vehicles[i]};
+    const EpisodeRecording one = RunEpisode(alone);
+    ExpectSameTicks(all.vehicles[i], one.vehicles[0], /*same_length=*/false);
+  }
+}
+
+// Sec. IV-B: a 3% weaker thrust mapping and a rough inertia leave a visible
+// steady-state image error (no integral action), with the target in view.
+TEST(EpisodeTest, PaperRealShowsTheSteadyStateError) {
+  const Scenario s = LoadShipped("paper_real.yaml");
+  const RunMetrics m = ComputeMetrics(RunEpisode(s), s.metrics);
+  ASSERT_EQ(m.vehicles.size(), 1u);
+  for (const auto& seg : m.vehicles[0].segments) {
+    EXPECT_GT(seg.steady_state_px, 10.0) << seg.name;
+    EXPECT_LT(seg.steady_state_px, 150.0) << seg.name;
+    EXPECT_EQ(seg.features_lost_steps, 0) << seg.name;
+    EXPECT_NE(seg.status, "crashed");
+  }
 }
 
 }  // namespace
