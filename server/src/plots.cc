@@ -1,17 +1,19 @@
 // PNG plots of a run, drawn by gnuplot (DESIGN.md "Dependency notes": axes,
 // legends and labels come for free; no hand-rolled axis code).
 //
-// One gnuplot process renders the plots of several vehicles: the script and
-// the data (inline datablocks) go through a pipe; with many vehicles up to
-// four processes run in parallel (gnuplot's rendering, not our formatting,
-// dominates). Each process's stderr goes to a temporary file in the output
-// directory that is read on failure and always deleted.
+// One gnuplot process renders the plots of several vehicles from one script
+// with inline datablocks (a temporary file in the output directory, deleted
+// after); with many vehicles up to four processes run in parallel
+// (gnuplot's PNG rendering, not our formatting, dominates: ~25 ms a plot).
+// Each process's stderr goes to a temporary file that is read on failure and
+// always deleted.
 #include <algorithm>
 #include <charconv>
 #include <cmath>
-#include <csignal>
+#include <cerrno>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <fstream>
 #include <limits>
 #include <sstream>
@@ -21,7 +23,8 @@
 #include <thread>
 #include <vector>
 
-#include <pthread.h>
+#include <fcntl.h>
+#include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -50,18 +53,6 @@ bool GnuplotOnPath() {
   }
 }
 
-// sh single-quoted word.
-std::string ShellQuote(const std::string& s) {
-  std::string out = "'";
-  for (char c : s) {
-    if (c == '\'') {
-      out += "'\\''";
-    } else {
-      out += c;
-    }
-  }
-  return out + "'";
-}
 // gnuplot single-quoted string: no escapes, '' is a quote.
 std::string GpQuote(const std::string& s) {
   std::string out = "'";
@@ -416,27 +407,48 @@ std::string VehicleScript(const VehicleRecording& v, const VehicleMetrics* vm, c
   return s;
 }
 
-// Runs one gnuplot process over vehicles [begin, end). Runs on its own thread
-// with SIGPIPE blocked, so a gnuplot that dies early gives EPIPE, not a signal
-// that would kill the process.
+// Runs one gnuplot process over vehicles [begin, end): the script (commands
+// and inline datablocks) goes to a temporary file in the output directory,
+// gnuplot runs on it, stderr to a second temporary file; both are deleted.
+// Not a pipe: gnuplot reads a piped stdin one byte per read() (measured:
+// 304 k syscalls for a 304 kB script, 4x slower than the same script as a file).
 std::string RunGnuplot(const EpisodeRecording& rec, const RunMetrics& metrics, const fs::path& dir, std::size_t begin,
                        std::size_t end, int worker) {
-  sigset_t set;
-  sigemptyset(&set);
-  sigaddset(&set, SIGPIPE);
-  pthread_sigmask(SIG_BLOCK, &set, nullptr);
-
-  const fs::path err_file = dir / (".gnuplot_" + std::to_string(::getpid()) + "_" + std::to_string(worker) + ".err");
-  const std::string cmd = "exec gnuplot >/dev/null 2>" + ShellQuote(err_file.string());
-  std::FILE* pipe = ::popen(cmd.c_str(), "w");
-  if (pipe == nullptr) return "plots: cannot start gnuplot";
+  const std::string stem = ".servobench_plots_" + std::to_string(::getpid()) + "_" + std::to_string(worker);
+  const fs::path script_file = dir / (stem + ".gp");
+  const fs::path err_file = dir / (stem + ".err");
+  std::error_code ec;
   bool write_failed = false;
-  for (std::size_t i = begin; i < end && !write_failed; ++i) {
-    const VehicleRecording& v = rec.vehicles[i];
-    const std::string script = VehicleScript(v, MetricsFor(metrics, i, v.name), FilesFor(dir, v));
-    write_failed = std::fwrite(script.data(), 1, script.size(), pipe) != script.size();
+  {
+    std::FILE* f = std::fopen(script_file.c_str(), "wb");
+    if (f == nullptr) return "plots: cannot write '" + script_file.string() + "'";
+    for (std::size_t i = begin; i < end && !write_failed; ++i) {
+      const VehicleRecording& v = rec.vehicles[i];
+      const std::string script = VehicleScript(v, MetricsFor(metrics, i, v.name), FilesFor(dir, v));
+      write_failed = std::fwrite(script.data(), 1, script.size(), f) != script.size();
+    }
+    write_failed = (std::fclose(f) != 0) || write_failed;
   }
-  const int status = ::pclose(pipe);
+  if (write_failed) {
+    fs::remove(script_file, ec);
+    return "plots: cannot write '" + script_file.string() + "'";
+  }
+
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_addopen(&actions, STDIN_FILENO, "/dev/null", O_RDONLY, 0);
+  posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, "/dev/null", O_WRONLY, 0);
+  posix_spawn_file_actions_addopen(&actions, STDERR_FILENO, err_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  std::string arg0 = "gnuplot", arg1 = script_file.string();
+  char* argv[] = {arg0.data(), arg1.data(), nullptr};
+  pid_t pid = -1;
+  const int spawn_rc = ::posix_spawnp(&pid, "gnuplot", &actions, nullptr, argv, environ);
+  posix_spawn_file_actions_destroy(&actions);
+  int status = -1;
+  if (spawn_rc == 0) {
+    while (::waitpid(pid, &status, 0) == -1 && errno == EINTR) {
+    }
+  }
   std::string err_text;
   {
     std::ifstream in(err_file);
@@ -444,10 +456,13 @@ std::string RunGnuplot(const EpisodeRecording& rec, const RunMetrics& metrics, c
     ss << in.rdbuf();
     err_text = ss.str();
   }
-  std::error_code ec;
   fs::remove(err_file, ec);
+  fs::remove(script_file, ec);
+  if (spawn_rc != 0) {
+    return "plots: cannot run gnuplot: " + std::string(std::strerror(spawn_rc)) + "; install gnuplot-nox";
+  }
   const bool exited_ok = status != -1 && WIFEXITED(status) && WEXITSTATUS(status) == 0;
-  if (exited_ok && !write_failed) return {};
+  if (exited_ok) return {};
   // gnuplot echoes the failing command and a caret line; keep the messages.
   {
     std::istringstream lines(err_text);

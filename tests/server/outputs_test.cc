@@ -303,6 +303,29 @@ TEST(OutputsTest, MissingGnuplotIsAClearError) {
   EXPECT_EQ(*err, "plots: gnuplot not found; install gnuplot-nox");
 }
 
+TEST(OutputsTest, FailingGnuplotIsReportedWithItsMessage) {
+  // A gnuplot that fails (old version, broken fonts) must surface its own
+  // message, and leave no temporary files behind.
+  const fs::path bin = FreshDir("fake_gnuplot_bin");
+  fs::create_directories(bin);
+  {
+    std::ofstream script(bin / "gnuplot");
+    script << "#!/bin/sh\necho 'line 3: unknown terminal pngcairo' >&2\nexit 3\n";
+  }
+  fs::permissions(bin / "gnuplot", fs::perms::owner_all);
+  const char* old = std::getenv("PATH");
+  const std::string saved = old != nullptr ? old : "";
+  ::setenv("PATH", (bin.string() + ":/bin:/usr/bin").c_str(), 1);
+  const EpisodeRecording rec = MakeRun(1, 10);
+  const fs::path dir = FreshDir("plots_failing");
+  const auto err = WritePlots(rec, ComputeMetrics(rec, MetricsSpec{}), dir);
+  ::setenv("PATH", saved.c_str(), 1);
+  ASSERT_TRUE(err.has_value());
+  EXPECT_NE(err->find("exit 3"), std::string::npos) << *err;
+  EXPECT_NE(err->find("unknown terminal pngcairo"), std::string::npos) << *err;
+  EXPECT_TRUE(fs::is_empty(dir));
+}
+
 TEST(OutputsTest, FileSafeNames) {
   EXPECT_EQ(FileSafeName("quad-0.a_b"), "quad-0.a_b");
   EXPECT_EQ(FileSafeName("a/b c"), "a_b_c");

@@ -51,9 +51,11 @@
 //   <vehicle>_path.png           path from above (x-y) and from the side (x-z),
 //                                start and segment goals marked.
 // Curves are decimated to at most 2000 points (every k-th tick plus the last).
-// gnuplot (`gnuplot-nox`, terminal pngcairo) draws them, fed through a pipe
-// with inline datablocks; several gnuplot processes run in parallel for many
-// vehicles. Without gnuplot on PATH the result is the error
+// gnuplot (`gnuplot-nox`, terminal pngcairo) draws them from a script with
+// inline datablocks, written to a temporary file in <dir> and deleted after
+// (not a pipe: gnuplot reads a pipe one byte per syscall, 4x slower); up to
+// four gnuplot processes run in parallel for many vehicles, about 25-30 ms of
+// CPU per plot. Without gnuplot on PATH the result is the error
 // "plots: gnuplot not found; install gnuplot-nox".
 #pragma once
 
