@@ -90,7 +90,8 @@ void LeastSquares6::AddRow(const Eigen::Matrix<double, 1, 6>& a_in, double b) {
   Eigen::Matrix<double, 1, 6> a = a_in;
   for (int j = 0; j < 6; ++j) {
     if (a[j] == 0.0) continue;
-    const double r = std::hypot(R_(j, j), a[j]);
+    // sqrt instead of std::hypot (5x slower in glibc): entries are O(1 / min_depth) at most, far from overflow.
+    const double r = std::sqrt(R_(j, j) * R_(j, j) + a[j] * a[j]);
     const double c = R_(j, j) / r;
     const double s = a[j] / r;
     R_(j, j) = r;

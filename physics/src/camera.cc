@@ -214,6 +214,17 @@ CameraSensor::CameraSensor(const CameraParams& params, double control_period_s, 
 
 const CameraFrame* CameraSensor::Tick(std::int64_t tick, double time_s, const VehicleState& truth,
                                       std::span<const Eigen::Vector3d> points_W) {
+  return Capture(tick, time_s, &truth, points_W, {});
+}
+
+const CameraFrame* CameraSensor::TickObserved(std::int64_t tick, double time_s,
+                                              std::span<const FeatureObservation> noise_free) {
+  return Capture(tick, time_s, nullptr, {}, noise_free);
+}
+
+const CameraFrame* CameraSensor::Capture(std::int64_t tick, double time_s, const VehicleState* truth,
+                                         std::span<const Eigen::Vector3d> points_W,
+                                         std::span<const FeatureObservation> noise_free_in) {
   const CameraParams& p = model_.params();
   if (tick % ticks_per_frame_ == 0) {
     CameraFrame frame;
@@ -223,10 +234,16 @@ const CameraFrame* CameraSensor::Tick(std::int64_t tick, double time_s, const Ve
       frame.features = std::move(spare_.back());
       spare_.pop_back();
     }
-    model_.Observe(truth, points_W, frame.features);
-    for (FeatureObservation& f : frame.features) {
+    if (truth != nullptr) {
+      model_.Observe(*truth, points_W, frame.features);
+    } else {
+      frame.features.assign(noise_free_in.begin(), noise_free_in.end());
+    }
+    const bool noise_free = p.pixel_noise_px == 0.0 && p.disparity_noise_px == 0.0 && p.dropout_probability == 0.0;
+    for (FeatureObservation& f : noise_free ? std::span<FeatureObservation>() : std::span<FeatureObservation>(frame.features)) {
       // Fixed number of draws per feature, whatever its status, so that the
-      // noise stream does not depend on visibility.
+      // noise stream does not depend on visibility. (A noise-free camera
+      // draws nothing: nothing random can depend on it.)
       const double nu = unit_normal_(rng_);
       const double nv = unit_normal_(rng_);
       const double nz = unit_normal_(rng_);

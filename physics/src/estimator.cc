@@ -26,6 +26,8 @@ std::optional<std::string> EstimateNoiseParams::Validate(std::string_view prefix
 
 StateEstimator::StateEstimator(const EstimateNoiseParams& noise, std::uint64_t seed) : noise_(noise), rng_(seed) {
   if (auto err = noise.Validate()) throw std::invalid_argument(*err);
+  noise_free_ = noise.velocity_sigma_mps == 0.0 && noise.attitude_sigma_rad == 0.0 &&
+                noise.body_rate_sigma_radps == 0.0 && noise.specific_force_sigma_mps2 == 0.0;
 }
 
 Eigen::Vector3d StateEstimator::Draw(double sigma) {
@@ -38,6 +40,15 @@ Eigen::Vector3d StateEstimator::Draw(double sigma) {
 
 StateEstimate StateEstimator::Estimate(const VehicleState& truth, const ImuSample& imu) {
   StateEstimate e;
+  if (noise_free_) {
+    // No noise at all: no draws either (nothing random can depend on them).
+    e.v_W_mps = truth.v_W_mps;
+    e.q_WB = truth.q_WB.normalized();
+    e.euler_rpy_rad = EulerZyxFromQuaternion(e.q_WB);
+    e.omega_B_radps = truth.omega_B_radps;
+    e.specific_force_B_mps2 = imu.specific_force_B_mps2;
+    return e;
+  }
   e.v_W_mps = truth.v_W_mps + Draw(noise_.velocity_sigma_mps);
   e.q_WB = (truth.q_WB * QuaternionFromRotationVector(Draw(noise_.attitude_sigma_rad))).normalized();
   e.euler_rpy_rad = EulerZyxFromQuaternion(e.q_WB);

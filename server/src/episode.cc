@@ -217,7 +217,7 @@ void ControlTick(VehicleRun& v, std::int64_t k, double t, const phy::World& worl
   row.feature_rms_px = visible > 0 ? std::sqrt(sum_sq / visible) : kNaN;
 
   // 2. Camera sensor and perception.
-  v.camera->Tick(k, t, truth, *v.points_W);
+  v.camera->TickObserved(k, t, v.truth_obs);  // the observation above: one projection per tick
   const auto& latest = v.camera->latest();
   if (latest && latest->capture_tick != v.last_capture_tick) {
     v.last_capture_tick = latest->capture_tick;

@@ -137,12 +137,19 @@ class CameraSensor {
   // delivered at this tick (captured latency_ticks earlier), or nullptr.
   const CameraFrame* Tick(std::int64_t tick, double time_s, const VehicleState& truth,
                           std::span<const Eigen::Vector3d> points_W);
+  // The same, given the noise-free observation of this tick (model().Observe
+  // of the same truth and points), for a caller that needs the true pixels
+  // anyway: saves the second projection. Identical results.
+  const CameraFrame* TickObserved(std::int64_t tick, double time_s, std::span<const FeatureObservation> noise_free);
   // Most recently delivered frame, if any (what the controller currently sees).
   [[nodiscard]] const std::optional<CameraFrame>& latest() const { return latest_; }
   [[nodiscard]] const CameraModel& model() const { return model_; }
   [[nodiscard]] int ticks_per_frame() const { return ticks_per_frame_; }
 
  private:
+  const CameraFrame* Capture(std::int64_t tick, double time_s, const VehicleState* truth,
+                             std::span<const Eigen::Vector3d> points_W, std::span<const FeatureObservation> noise_free);
+
   CameraModel model_;
   int ticks_per_frame_;
   std::mt19937_64 rng_;

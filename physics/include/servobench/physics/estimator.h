@@ -53,6 +53,7 @@ class StateEstimator {
   Eigen::Vector3d Draw(double sigma);
 
   EstimateNoiseParams noise_;
+  bool noise_free_ = false;  // every sigma zero: Estimate() draws nothing
   std::mt19937_64 rng_;
   std::normal_distribution<double> unit_normal_{0.0, 1.0};
 };
