@@ -6,3 +6,11 @@ target_link_libraries(mpc_benchmark PRIVATE servobench::controllers benchmark::b
 if(TARGET servobench::physics AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/physics.cmake)
   include(${CMAKE_CURRENT_SOURCE_DIR}/physics.cmake)
 endif()
+
+# The closed loop end to end: realtime factor of the shipped scenarios
+# (the same loop `servobench bench run` times).
+if(TARGET servobench::server)
+  add_executable(episode_benchmark episode_benchmark.cc)
+  target_link_libraries(episode_benchmark PRIVATE servobench::server benchmark::benchmark)
+  target_compile_definitions(episode_benchmark PRIVATE SERVOBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+endif()

@@ -31,7 +31,7 @@ std::function<void(double, double)> ProgressPrinter(const std::string& label) {
 std::optional<server::Scenario> Load(const std::filesystem::path& path) {
   server::ScenarioLoad load = server::LoadScenarioFile(path);
   if (!load.scenario) {
-    std::fprintf(stderr, "error: %s: %s\n", path.string().c_str(), load.error.c_str());
+    std::fprintf(stderr, "error: %s\n", load.error.c_str());  // the loader names the file
     return std::nullopt;
   }
   return std::move(load.scenario);
