@@ -156,7 +156,7 @@ int main(int argc, char** argv) {
                   "Write the flight log CSV (DESIGN.md format) to FILE; with several vehicles FILE_<vehicle>.csv");
   auto* seed_option = run->add_option("--seed", seed, "Override the scenario's seed (noise, dropout)");
   auto* threads_option = run->add_option("--threads", run_threads,
-                                         "Worker threads for perception and control (0: all cores; default: the "
+                                         "Worker threads for perception and control (0: automatic, one per 16 vehicles up to the cores; default: the "
                                          "scenario's). Results do not depend on it")
                              ->check(CLI::Range(0, 256));
   run->add_flag("--quiet,-q", run_options.quiet, "Do not print the table");

@@ -348,8 +348,14 @@ std::uint64_t VehicleSeed(std::uint64_t run_seed, std::string_view vehicle_name,
 EpisodeRecording RunEpisode(const Scenario& scenario, const EpisodeOptions& options) {
   const std::uint64_t seed = options.seed.value_or(scenario.seed);
   int threads = options.threads.value_or(scenario.threads);
-  if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   const int num_vehicles = static_cast<int>(scenario.vehicles.size());
+  if (threads <= 0) {
+    // Automatic: one worker per 16 vehicles up to the core count. With a few
+    // vehicles the two barriers per tick cost more than the work they split
+    // (measured: 5 vehicles run 5% slower on 2 threads than on 1).
+    const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+    threads = std::min(cores, std::max(1, num_vehicles / 16));
+  }
   threads = std::max(1, std::min(threads, num_vehicles));
 
   const phy::WorldParams& wp = scenario.world;

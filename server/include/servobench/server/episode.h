@@ -54,7 +54,7 @@ namespace servobench::server {
 
 struct EpisodeOptions {
   std::optional<std::uint64_t> seed;  // overrides Scenario::seed
-  std::optional<int> threads;         // overrides Scenario::threads (0: hardware concurrency)
+  std::optional<int> threads;         // overrides Scenario::threads; 0: automatic (one per 16 vehicles, at most the cores)
   // Called on the calling thread about every 1% of the run: (simulated s, total s).
   std::function<void(double, double)> progress;
   const std::atomic<bool>* cancel = nullptr;  // checked every tick; a cancelled run returns what it has

@@ -117,7 +117,7 @@ struct Scenario {
   std::vector<TargetSpec> targets;      // >= 1
   std::vector<VehicleSpec> vehicles;    // >= 1
   MetricsSpec metrics;
-  int threads = 0;                      // worker threads for perception + control (0: hardware)
+  int threads = 0;                      // worker threads for perception + control (0: automatic, see episode.h)
   std::string source_text;              // the YAML as given
   std::filesystem::path source_path;    // empty when parsed from text
 
