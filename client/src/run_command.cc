@@ -49,13 +49,6 @@ bool WriteJson(const std::filesystem::path& path, const nlohmann::json& j) {
 
 }  // namespace
 
-std::filesystem::path FlightLogPath(const std::filesystem::path& log, const std::string& vehicle, int num_vehicles) {
-  if (num_vehicles <= 1) return log;
-  std::filesystem::path p = log;
-  p.replace_filename(log.stem().string() + "_" + vehicle + log.extension().string());
-  return p;
-}
-
 int RunScenarioCommand(const RunCommandOptions& options) {
   std::optional<server::Scenario> scenario = Load(options.scenario);
   if (!scenario) return 2;
@@ -83,12 +76,9 @@ int RunScenarioCommand(const RunCommandOptions& options) {
     }
   }
   if (!options.log.empty()) {
-    const int n = static_cast<int>(recording.vehicles.size());
-    for (const auto& v : recording.vehicles) {
-      if (auto e = server::WriteFlightLogCsv(v, FlightLogPath(options.log, v.name, n))) {
-        std::fprintf(stderr, "error: --log: %s\n", e->c_str());
-        rc = 1;
-      }
+    if (auto e = server::WriteFlightLogs(recording, options.log)) {
+      std::fprintf(stderr, "error: --log: %s\n", e->c_str());
+      rc = 1;
     }
   }
   if (!options.plots_dir.empty()) {

@@ -415,6 +415,8 @@ EpisodeRecording RunEpisode(const Scenario& scenario, const EpisodeOptions& opti
     rec.kind = v.kinematic ? "kinematic" : "quadrotor";
     rec.controller = v.kinematic ? "ibvs" : std::string(spec.controller.type == ControllerType::kIbvsMpc ? "ibvs_mpc" : "ibvs_pid");
     rec.num_points = points;
+    rec.image_width_px = spec.camera.intrinsics.width_px;
+    rec.image_height_px = spec.camera.intrinsics.height_px;
     rec.tilt_limit_rad = spec.controller.type == ControllerType::kIbvsMpc ? spec.controller.mpc.tilt_limit_rad
                                                                          : spec.controller.pid.tilt_limit_rad;
     for (const MissionSegment& m : spec.mission) {

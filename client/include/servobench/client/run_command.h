@@ -36,7 +36,4 @@ struct BenchRunOptions {
 // median wall time of the loop and the realtime factor.
 int BenchRunCommand(const BenchRunOptions& options);
 
-// Flight-log path of one vehicle for --log FILE.
-std::filesystem::path FlightLogPath(const std::filesystem::path& log, const std::string& vehicle, int num_vehicles);
-
 }  // namespace servobench::client
