@@ -12,20 +12,8 @@
 #include <Eigen/Dense>
 #include <gtest/gtest.h>
 
-// GCC cannot see that these replacements pair malloc with free.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+#include "allocation_counter.h"
 
-// Counts heap allocations in this process, to prove Compute() allocates nothing.
-namespace {
-std::atomic<long> g_allocations{0};
-}
-void* operator new(std::size_t n) {
-  ++g_allocations;
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 namespace servobench::controllers {
 namespace {
@@ -421,11 +409,11 @@ TEST(Ibvs, ComputeDoesNotAllocate) {
     o.depth = mode;
     o.adaptive_gain = mode == DepthMode::kMean;
     IbvsLaw law(o);
-    const long before = g_allocations.load();
+    const long before = servobench::testing::HeapAllocations();
     bool all_ok = law.Compute(meas4, goal4).ok;
     all_ok = law.Compute(meas16, goal16).ok && all_ok;
     all_ok = !law.Compute(std::span(meas4).first(2), std::span(goal4).first(2)).ok && all_ok;
-    EXPECT_EQ(g_allocations.load() - before, 0) << ToString(mode);
+    EXPECT_EQ(servobench::testing::HeapAllocations() - before, 0) << ToString(mode);
     EXPECT_TRUE(all_ok);
   }
 }

@@ -8,20 +8,8 @@
 #include <Eigen/Dense>
 #include <gtest/gtest.h>
 
-// GCC cannot see that these replacements pair malloc with free.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+#include "allocation_counter.h"
 
-// Counts heap allocations in this process, to prove Solve() allocates nothing.
-namespace {
-std::atomic<long> g_allocations{0};
-}
-void* operator new(std::size_t n) {
-  ++g_allocations;
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 namespace servobench::controllers {
 namespace {
@@ -337,11 +325,11 @@ TEST(MpcQp, SolveDoesNotAllocate) {
     const State hover = State::Zero();
     State x0 = State::Zero();
     x0.head<3>().setConstant(1.0);
-    const long before = g_allocations.load();
+    const long before = servobench::testing::HeapAllocations();
     qp->Solve(x0, {&hover, 1}, ws);
     x0.head<3>().setConstant(0.001);
     qp->Solve(x0, {&hover, 1}, ws);
-    EXPECT_EQ(g_allocations.load() - before, 0) << ToString(t);
+    EXPECT_EQ(servobench::testing::HeapAllocations() - before, 0) << ToString(t);
   }
 }
 

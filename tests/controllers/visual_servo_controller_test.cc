@@ -9,6 +9,8 @@
 #include <Eigen/Geometry>
 #include <gtest/gtest.h>
 
+#include "allocation_counter.h"
+
 namespace servobench::controllers {
 namespace {
 
@@ -197,6 +199,34 @@ TEST(VisualServoControllerTest, PidVariantServoesTheSameReference) {
   EXPECT_GT(out.x_ref(0), 0.05);
   EXPECT_TRUE(out.wrench.allFinite());
   EXPECT_GT(out.wrench(1), 0.0);
+}
+
+TEST(VisualServoControllerTest, UpdateAllocatesNothingInAnyMode) {
+  // The counter itself counts (else the check below could not fail).
+  const long probe = servobench::testing::HeapAllocations();
+  auto* p = new std::vector<int>(3);
+  delete p;
+  ASSERT_GE(servobench::testing::HeapAllocations() - probe, 1);
+
+  VisualServoOptions o = Options();
+  o.mpc.terminal = TerminalConstraint::kEquality;  // exercises primary, fallback QP and the LQR
+  auto c = VisualServoController::Create(o, nullptr);
+  ASSERT_TRUE(c);
+  c->SetGoal(Goal(1.3));
+  const auto seen = Observe(1.6, Eigen::Vector3d(0, 0.1, 0.05));
+  auto lost = seen;
+  lost[0].valid = false;
+  EstimateInput fast;
+  fast.v_W_mps = {0.0, 0.8, 0.0};
+  fast.omega_B_radps = {3.0, 0.0, 0.0};
+  c->Update(seen, EstimateInput{});  // first call
+  const long before = servobench::testing::HeapAllocations();
+  for (int k = 0; k < 30; ++k) {
+    c->Update(seen, EstimateInput{});
+    c->Update(seen, fast);
+    c->Update(lost, fast);
+  }
+  EXPECT_EQ(servobench::testing::HeapAllocations() - before, 0);
 }
 
 TEST(VisualServoControllerTest, InvalidOptionsNameTheField) {

@@ -2,6 +2,11 @@
 # solver for the MPC QP (reference_qp.h): an independent, general-purpose
 # interior-point solve of the same problem, used to check the structured
 # solver in controllers/. Nothing outside tests/ may link it.
+# servobench_allocation_counter replaces operator new in the binary that
+# links it (allocation_counter.h), for the "allocates nothing" tests.
+add_library(servobench_allocation_counter OBJECT allocation_counter.cc)
+target_include_directories(servobench_allocation_counter PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
 
