@@ -89,6 +89,13 @@ class CsvFile {
   void CVec4(const Eigen::Vector4d& v) {
     for (int i = 0; i < 4; ++i) CNum(v[i]);
   }
+  // w, x, y, z (the order of both headers).
+  void CQuat(const Eigen::Quaterniond& q) {
+    CNum(q.w());
+    CNum(q.x());
+    CNum(q.y());
+    CNum(q.z());
+  }
 
   // Flushes and closes; the error names the path.
   std::optional<std::string> Close() {
@@ -157,10 +164,7 @@ std::optional<std::string> WriteVehicleTimeSeries(const VehicleRecording& v, con
     out.CInt(r.segment);
     out.CVec3(r.p_W_m);
     out.CVec3(r.v_W_mps);
-    out.CNum(r.q_WB.w());
-    out.CNum(r.q_WB.x());
-    out.CNum(r.q_WB.y());
-    out.CNum(r.q_WB.z());
+    out.CQuat(r.q_WB);
     out.CVec3(r.rpy_rad);
     out.CVec3(r.omega_B_radps);
     out.CVec3(r.specific_force_B_mps2);
@@ -256,10 +260,7 @@ std::optional<std::string> WriteFlightLogCsv(const VehicleRecording& vehicle, co
     out.Num(r.t_s);
     out.CVec3(r.p_W_m);
     out.CVec3(r.v_W_mps);
-    out.CNum(r.q_WB.w());
-    out.CNum(r.q_WB.x());
-    out.CNum(r.q_WB.y());
-    out.CNum(r.q_WB.z());
+    out.CQuat(r.q_WB);
     out.CVec3(r.omega_B_radps);
     out.CVec3(r.specific_force_B_mps2);
     out.CNum(r.wrench_cmd[3]);  // thrust first in the flight log
