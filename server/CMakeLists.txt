@@ -5,6 +5,9 @@ find_package(yaml-cpp REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 find_package(Threads REQUIRED)
+find_package(SQLite3 REQUIRED)
+find_package(Boost 1.74 REQUIRED COMPONENTS system)
+find_package(CLI11 REQUIRED)
 
 add_library(servobench_server
   src/scenario.cc
@@ -12,9 +15,11 @@ add_library(servobench_server
   src/metrics.cc
   src/outputs.cc
   src/plots.cc
+  src/result_store.cc
+  src/job.cc
 )
 add_library(servobench::server ALIAS servobench_server)
 target_include_directories(servobench_server PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(servobench_server
   PUBLIC servobench::controllers servobench::physics nlohmann_json::nlohmann_json
-  PRIVATE yaml-cpp ${OpenCV_LIBS} Threads::Threads)
+  PRIVATE yaml-cpp ${OpenCV_LIBS} Threads::Threads Boost::system SQLite::SQLite3)
