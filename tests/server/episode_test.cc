@@ -272,3 +272,26 @@ TEST(EpisodeTest, PaperRealShowsTheSteadyStateError) {
 
 }  // namespace
 }  // namespace servobench::server
+
+namespace servobench::server {
+namespace {
+
+// What a server returns is the metrics JSON; the client prints its table
+// from it. The round trip must lose nothing the JSON carries.
+TEST(EpisodeTest, MetricsJsonRoundTripsThroughMetricsFromJson) {
+  const Scenario s = LoadShipped("multi_vehicle.yaml");
+  Scenario short_run = s;
+  for (auto& v : short_run.vehicles) {
+    for (auto& m : v.mission) m.duration_s = 2.0;
+  }
+  const RunMetrics m = ComputeMetrics(RunEpisode(short_run), short_run.metrics);
+  const nlohmann::json j = ToJson(m);
+  const RunMetrics back = MetricsFromJson(j);
+  EXPECT_EQ(ToJson(back), j);
+  ASSERT_EQ(back.vehicles.size(), m.vehicles.size());
+  EXPECT_EQ(back.vehicles[0].segments.size(), m.vehicles[0].segments.size());
+  EXPECT_EQ(MetricsFromJson(nlohmann::json::parse("[1, 2]")).vehicles.size(), 0u);  // garbage in: empty, no throw
+}
+
+}  // namespace
+}  // namespace servobench::server

@@ -124,6 +124,12 @@ struct RunMetrics {
 // The contract's JSON (names as in DESIGN.md); non-finite numbers are null.
 [[nodiscard]] nlohmann::json ToJson(const RunMetrics& metrics);
 
+// The inverse of ToJson (for metrics that came back from a server or a
+// stored result): ToJson(MetricsFromJson(j)) == j for any j ToJson wrote,
+// except num_ticks, which the JSON does not carry. Missing or mistyped
+// fields read as 0 / NaN / empty rather than throwing.
+[[nodiscard]] RunMetrics MetricsFromJson(const nlohmann::json& json);
+
 // Readable table: per vehicle a summary row (status, max tilt, features lost,
 // solver p50/p99) followed by one row per segment, aligned columns, the
 // deciding reason last; then one run line (sim time, wall time, realtime factor).
