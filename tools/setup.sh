@@ -18,6 +18,7 @@ PACKAGES=(
   libbenchmark-dev
   coinor-libipopt-dev
   gnuplot-nox
+  libsqlite3-dev
 )
 
 missing=()
