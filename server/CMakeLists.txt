@@ -15,6 +15,7 @@ add_library(servobench_server
   src/metrics.cc
   src/outputs.cc
   src/plots.cc
+  src/protocol.cc
   src/result_store.cc
   src/job.cc
 )
