@@ -18,9 +18,14 @@ add_library(servobench_server
   src/protocol.cc
   src/result_store.cc
   src/job.cc
+  src/service.cc
 )
 add_library(servobench::server ALIAS servobench_server)
 target_include_directories(servobench_server PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(servobench_server
   PUBLIC servobench::controllers servobench::physics nlohmann_json::nlohmann_json
   PRIVATE yaml-cpp ${OpenCV_LIBS} Threads::Threads Boost::system SQLite::SQLite3)
+
+# The service executable (server/PROTOCOL.md, service.h).
+add_executable(servobench-server src/server_main.cc)
+target_link_libraries(servobench-server PRIVATE servobench::server CLI11::CLI11)

@@ -2,6 +2,9 @@
 //
 //   servobench run SCENARIO.yaml [--json FILE] [--csv DIR] [--plots DIR] [--log FILE] [--seed N] [--threads K]
 //   servobench bench run SCENARIO.yaml [--repeat R] [--threads K] [--json FILE]
+//   servobench submit SCENARIO.yaml [--server HOST:PORT] [--json FILE] [--detach] [--seed N] [--token-file F]
+//   servobench status|cancel|result JOB --server HOST:PORT
+//   servobench results list|show JOB|compare JOB JOB --server HOST:PORT
 //   servobench bench mpc [--horizon N] [--terminal riccati|equality|soft]
 //                        [--seeds K] [--repeat R] [--json FILE] [--horizon-sweep]
 #include <cstdint>
@@ -18,6 +21,7 @@
 
 #include "servobench/client/mpc_bench.h"
 #ifdef SERVOBENCH_HAVE_SERVER
+#include "servobench/client/remote.h"
 #include "servobench/client/run_command.h"
 #endif
 
@@ -164,6 +168,101 @@ int main(int argc, char** argv) {
     if (seed_option->count() > 0) run_options.seed = seed;
     if (threads_option->count() > 0) run_options.threads = run_threads;
     rc = servobench::client::RunScenarioCommand(run_options);
+  });
+
+  // The service (server/PROTOCOL.md).
+  servobench::client::SubmitCommandOptions submit_options;
+  std::string token_file;
+  std::uint64_t submit_seed = 0;
+  auto read_token = [&](std::string* token) -> bool {
+    if (token_file.empty()) return true;
+    std::ifstream in(token_file);
+    if (!in) {
+      std::fprintf(stderr, "error: --token-file: cannot read '%s'\n", token_file.c_str());
+      return false;
+    }
+    std::getline(in, *token);
+    while (!token->empty() && (token->back() == '\r' || token->back() == ' ')) token->pop_back();
+    return true;
+  };
+  auto* submit = app.add_subcommand(
+      "submit",
+      "Run a scenario on a servobench-server and print the same table and metrics JSON as `servobench run`.\n"
+      "Progress is shown on stderr; Ctrl-C cancels the remote job. Without --server it runs in-process.\n"
+      "Example: servobench submit scenarios/paper_sim.yaml --server 127.0.0.1:7878 --json out.json");
+  submit->add_option("scenario", submit_options.scenario, "Scenario YAML file")->required()->check(CLI::ExistingFile);
+  submit->add_option("--server", submit_options.server, "HOST:PORT of a servobench-server (default: in-process)");
+  submit->add_option("--json", submit_options.json, "Write the metrics JSON to FILE");
+  submit->add_flag("--detach", submit_options.detach,
+                   "Print the job id and return at once; the job keeps running when this client goes away");
+  auto* submit_seed_option = submit->add_option("--seed", submit_seed, "Override the scenario's seed");
+  submit->add_option("--token-file", token_file, "File whose first line is the server's token");
+  submit->add_flag("--quiet,-q", submit_options.quiet, "Do not print the table");
+  submit->callback([&] {
+    if (submit_seed_option->count() > 0) submit_options.seed = submit_seed;
+    if (submit_options.server.empty()) {
+      if (submit_options.detach) {
+        std::fprintf(stderr, "error: --detach needs --server (an in-process run ends with this process)\n");
+        rc = 2;
+        return;
+      }
+      servobench::client::RunCommandOptions local;
+      local.scenario = submit_options.scenario;
+      local.json = submit_options.json;
+      local.seed = submit_options.seed;
+      local.quiet = submit_options.quiet;
+      rc = servobench::client::RunScenarioCommand(local);
+      return;
+    }
+    if (!read_token(&submit_options.token)) {
+      rc = 2;
+      return;
+    }
+    rc = servobench::client::SubmitCommand(submit_options);
+  });
+
+  servobench::client::JobCommandOptions job_options;
+  auto add_job_command = [&](const char* name, const char* help, int (*fn)(const servobench::client::JobCommandOptions&)) {
+    auto* cmd = app.add_subcommand(name, help);
+    cmd->add_option("job", job_options.job_id, "Job id (as `submit` printed it)")->required();
+    cmd->add_option("--server", job_options.server, "HOST:PORT of the servobench-server")->required();
+    cmd->add_option("--token-file", token_file, "File whose first line is the server's token");
+    if (std::string(name) == "result") cmd->add_option("--json", job_options.json, "Write the metrics JSON to FILE");
+    cmd->callback([&, fn] {
+      if (!read_token(&job_options.token)) {
+        rc = 2;
+        return;
+      }
+      rc = fn(job_options);
+    });
+  };
+  add_job_command("status", "State and progress of a job on a server", servobench::client::StatusCommand);
+  add_job_command("cancel", "Cancel a queued or running job on a server", servobench::client::CancelCommand);
+  add_job_command("result", "The stored result of a job (works after reconnects and server restarts)",
+                  servobench::client::ResultCommand);
+
+  servobench::client::ResultsCommandOptions results_options;
+  auto* results = app.add_subcommand("results", "Stored results on a server: list, show ID, compare ID ID");
+  results->add_option("action", results_options.action, "list | show | compare")
+      ->required()
+      ->check(CLI::IsMember({"list", "show", "compare"}));
+  results->add_option("jobs", results_options.job_ids, "Job id(s): one for show, two for compare");
+  results->add_option("--server", results_options.server, "HOST:PORT of the servobench-server")->required();
+  results->add_option("--limit", results_options.limit, "list: newest N jobs")->check(CLI::Range(1, 1000))->capture_default_str();
+  results->add_option("--token-file", token_file, "File whose first line is the server's token");
+  results->callback([&] {
+    const std::size_t want = results_options.action == "show" ? 1 : results_options.action == "compare" ? 2 : 0;
+    if (results_options.job_ids.size() != want) {
+      std::fprintf(stderr, "error: results %s: needs %zu job id(s), got %zu\n", results_options.action.c_str(), want,
+                   results_options.job_ids.size());
+      rc = 2;
+      return;
+    }
+    if (!read_token(&results_options.token)) {
+      rc = 2;
+      return;
+    }
+    rc = servobench::client::ResultsCommand(results_options);
   });
 
   servobench::client::BenchRunOptions bench_run_options;

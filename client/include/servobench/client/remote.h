@@ -1,0 +1,86 @@
+// The client side of the service (server/PROTOCOL.md): `servobench submit`,
+// `status`, `cancel`, `result` and `results` against a servobench-server.
+//
+// A connection is blocking Boost.Asio with a poll() before each read, so a
+// read can be interrupted (Ctrl-C cancels the remote job) and times out
+// instead of hanging when the server goes away.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+namespace servobench::client {
+
+struct ServerAddress {
+  std::string host;
+  std::uint16_t port = 7878;
+};
+// "HOST:PORT" or "HOST" (port 7878); false + *error naming --server otherwise.
+bool ParseServerAddress(const std::string& text, ServerAddress* address, std::string* error);
+
+class RemoteConnection {
+ public:
+  // Connects and says hello (with the token, if any). nullptr + *error on failure.
+  static std::unique_ptr<RemoteConnection> Open(const ServerAddress& address, const std::string& token,
+                                                std::string* error);
+  ~RemoteConnection();
+  RemoteConnection(const RemoteConnection&) = delete;
+  RemoteConnection& operator=(const RemoteConnection&) = delete;
+
+  bool Send(const nlohmann::json& request, std::string* error);
+  // The next message from the server; nullopt + *error on EOF, a broken
+  // line, or no data for timeout_s. `interrupt` (if set) is polled about
+  // every 100 ms; when it returns true, Read returns nullopt with *error = "interrupted".
+  std::optional<nlohmann::json> Read(std::string* error, double timeout_s = 3600.0,
+                                     const std::function<bool()>& interrupt = {});
+  // Send + read until the reply with this id (skipping events of other requests).
+  std::optional<nlohmann::json> Call(const nlohmann::json& request, std::string* error, double timeout_s = 60.0);
+
+ private:
+  RemoteConnection();
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+struct SubmitCommandOptions {
+  std::filesystem::path scenario;
+  std::string server;          // HOST:PORT; empty: run in-process (the embedded default)
+  std::string token;           // from --token-file
+  std::filesystem::path json;  // metrics JSON
+  bool detach = false;
+  std::optional<std::uint64_t> seed;
+  bool quiet = false;
+};
+// Exit codes: 0 done (the job finished; failed vehicles are results), 1 the
+// job failed / was cancelled or an output could not be written, 2 bad input
+// (the server's error message is printed), 3 connection problems, 130 Ctrl-C
+// (the remote job was cancelled).
+int SubmitCommand(const SubmitCommandOptions& options);
+
+struct JobCommandOptions {
+  std::string server;
+  std::string token;
+  std::string job_id;
+  std::filesystem::path json;  // result: metrics JSON
+};
+int StatusCommand(const JobCommandOptions& options);
+int CancelCommand(const JobCommandOptions& options);
+int ResultCommand(const JobCommandOptions& options);
+
+struct ResultsCommandOptions {
+  std::string server;
+  std::string token;
+  std::string action;                 // list | show | compare
+  std::vector<std::string> job_ids;   // show: 1, compare: 2
+  int limit = 50;
+};
+int ResultsCommand(const ResultsCommandOptions& options);
+
+}  // namespace servobench::client

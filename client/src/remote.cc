@@ -1,0 +1,402 @@
+#include "servobench/client/remote.h"
+
+#include <poll.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+#include <boost/asio.hpp>
+
+#include "servobench/server/metrics.h"
+#include "servobench/server/protocol.h"
+
+namespace servobench::client {
+namespace {
+
+namespace asio = boost::asio;
+using tcp = asio::ip::tcp;
+using nlohmann::json;
+namespace proto = servobench::server::protocol;
+
+std::atomic<bool> g_interrupted{false};
+extern "C" void OnSigint(int) { g_interrupted = true; }
+
+std::optional<std::string> ReadFile(const std::filesystem::path& path, std::string* error) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    *error = "cannot read '" + path.string() + "'";
+    return std::nullopt;
+  }
+  std::ostringstream os;
+  os << in.rdbuf();
+  return os.str();
+}
+
+bool WriteJson(const std::filesystem::path& path, const json& j) {
+  std::ofstream out(path);
+  out << j.dump(2) << "\n";
+  if (!out) {
+    std::fprintf(stderr, "error: --json: cannot write '%s'\n", path.string().c_str());
+    return false;
+  }
+  return true;
+}
+
+std::unique_ptr<RemoteConnection> Connect(const std::string& server, const std::string& token) {
+  ServerAddress address;
+  std::string error;
+  if (!ParseServerAddress(server, &address, &error)) {
+    std::fprintf(stderr, "error: %s\n", error.c_str());
+    return nullptr;
+  }
+  auto c = RemoteConnection::Open(address, token, &error);
+  if (!c) std::fprintf(stderr, "error: --server %s: %s\n", server.c_str(), error.c_str());
+  return c;
+}
+
+// Prints a server error reply; returns the exit code for it.
+int PrintError(const json& reply) {
+  std::fprintf(stderr, "error: %s (%s)\n", reply.value("message", std::string("?")).c_str(),
+               reply.value("code", std::string("?")).c_str());
+  return 2;
+}
+
+void ProgressLine(bool tty, std::int64_t done, std::int64_t total, int* last_decile) {
+  const double f = total > 0 ? static_cast<double>(done) / static_cast<double>(total) : 0.0;
+  if (tty) {
+    const int width = 30;
+    const int filled = static_cast<int>(f * width);
+    std::fprintf(stderr, "\r  [%s%s] %3.0f%%", std::string(static_cast<std::size_t>(filled), '#').c_str(),
+                 std::string(static_cast<std::size_t>(width - filled), '.').c_str(), 100.0 * f);
+    std::fflush(stderr);
+  } else if (static_cast<int>(f * 10) > *last_decile) {
+    *last_decile = static_cast<int>(f * 10);
+    std::fprintf(stderr, "  progress: %.0f%%\n", 100.0 * f);
+  }
+}
+
+}  // namespace
+
+bool ParseServerAddress(const std::string& text, ServerAddress* address, std::string* error) {
+  const auto colon = text.rfind(':');
+  address->host = colon == std::string::npos ? text : text.substr(0, colon);
+  if (address->host.empty()) {
+    *error = "--server " + text + ": expected HOST:PORT";
+    return false;
+  }
+  if (colon != std::string::npos) {
+    const std::string p = text.substr(colon + 1);
+    char* end = nullptr;
+    const long v = std::strtol(p.c_str(), &end, 10);
+    if (p.empty() || *end != '\0' || v < 1 || v > 65535) {
+      *error = "--server " + text + ": port must be in [1, 65535], got '" + p + "'";
+      return false;
+    }
+    address->port = static_cast<std::uint16_t>(v);
+  }
+  return true;
+}
+
+struct RemoteConnection::Impl {
+  asio::io_context io;
+  tcp::socket socket{io};
+  proto::LineFramer framer;
+  std::int64_t next_id = 1;
+};
+
+RemoteConnection::RemoteConnection() : impl_(std::make_unique<Impl>()) {}
+RemoteConnection::~RemoteConnection() = default;
+
+std::unique_ptr<RemoteConnection> RemoteConnection::Open(const ServerAddress& address, const std::string& token,
+                                                         std::string* error) {
+  std::unique_ptr<RemoteConnection> c(new RemoteConnection());
+  boost::system::error_code ec;
+  tcp::resolver resolver(c->impl_->io);
+  const auto endpoints = resolver.resolve(address.host, std::to_string(address.port), ec);
+  if (!ec) asio::connect(c->impl_->socket, endpoints, ec);
+  if (ec) {
+    *error = "cannot connect: " + ec.message();
+    return nullptr;
+  }
+  json hello = {{"type", "hello"}, {"id", "hello"}, {"version", proto::kProtocolVersion}, {"client", "servobench-cli"}};
+  if (!token.empty()) hello["token"] = token;
+  const auto reply = c->Call(hello, error, 30.0);
+  if (!reply) return nullptr;
+  if (reply->value("type", "") == "error") {
+    *error = reply->value("message", std::string("hello refused")) + " (" + reply->value("code", std::string("?")) + ")";
+    return nullptr;
+  }
+  return c;
+}
+
+bool RemoteConnection::Send(const json& request, std::string* error) {
+  boost::system::error_code ec;
+  asio::write(impl_->socket, asio::buffer(proto::Serialize(request)), ec);
+  if (ec) {
+    *error = "send failed: " + ec.message();
+    return false;
+  }
+  return true;
+}
+
+std::optional<json> RemoteConnection::Read(std::string* error, double timeout_s,
+                                           const std::function<bool()>& interrupt) {
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+  std::string line;
+  for (;;) {
+    const auto next = impl_->framer.Pop(&line);
+    if (next == proto::LineFramer::Next::kTooLong) {
+      *error = "the server sent a line above the size limit";
+      return std::nullopt;
+    }
+    if (next == proto::LineFramer::Next::kLine) {
+      if (line.empty()) continue;
+      auto parsed = proto::ParseReply(line);
+      if (auto* e = std::get_if<proto::RequestError>(&parsed)) {
+        *error = "unreadable reply from the server: " + e->message;
+        return std::nullopt;
+      }
+      return std::get<json>(std::move(parsed));
+    }
+    if (interrupt && interrupt()) {
+      *error = "interrupted";
+      return std::nullopt;
+    }
+    if (std::chrono::steady_clock::now() > deadline) {
+      *error = "no reply from the server within " + std::to_string(static_cast<int>(timeout_s)) + " s";
+      return std::nullopt;
+    }
+    pollfd pfd{impl_->socket.native_handle(), POLLIN, 0};
+    const int ready = ::poll(&pfd, 1, 100);
+    if (ready <= 0) continue;  // timeout or EINTR (Ctrl-C): check interrupt/deadline again
+    char buffer[65536];
+    boost::system::error_code ec;
+    const std::size_t n = impl_->socket.read_some(asio::buffer(buffer), ec);
+    if (ec) {
+      *error = ec == asio::error::eof ? "the server closed the connection" : "read failed: " + ec.message();
+      return std::nullopt;
+    }
+    impl_->framer.Append(std::string_view(buffer, n));
+  }
+}
+
+std::optional<json> RemoteConnection::Call(const json& request, std::string* error, double timeout_s) {
+  if (!Send(request, error)) return std::nullopt;
+  for (;;) {
+    auto reply = Read(error, timeout_s);
+    if (!reply) return std::nullopt;
+    if (!reply->contains("id") || (*reply)["id"] == request["id"] || (*reply)["id"].is_null()) return reply;
+  }
+}
+
+int SubmitCommand(const SubmitCommandOptions& options) {
+  std::string error;
+  const auto yaml = ReadFile(options.scenario, &error);
+  if (!yaml) {
+    std::fprintf(stderr, "error: %s\n", error.c_str());
+    return 2;
+  }
+  auto c = Connect(options.server, options.token);
+  if (!c) return 3;
+  json submit = {{"type", "submit"}, {"id", "submit"}, {"kind", "run"}, {"scenario", *yaml}};
+  json opts = {{"detach", options.detach}};
+  if (options.seed) opts["seed"] = *options.seed;
+  submit["options"] = opts;
+  const auto accepted = c->Call(submit, &error);
+  if (!accepted) {
+    std::fprintf(stderr, "error: --server %s: %s\n", options.server.c_str(), error.c_str());
+    return 3;
+  }
+  if (accepted->value("type", "") == "error") return PrintError(*accepted);
+  const std::string job_id = accepted->value("job_id", "");
+  std::fprintf(stderr, "job %s accepted by %s\n", job_id.c_str(), options.server.c_str());
+  if (options.detach) {
+    std::printf("%s\n", job_id.c_str());
+    return 0;
+  }
+  g_interrupted = false;
+  struct sigaction sa {};
+  sa.sa_handler = OnSigint;
+  sigemptyset(&sa.sa_mask);
+  struct sigaction previous {};
+  sigaction(SIGINT, &sa, &previous);
+  const bool tty = isatty(STDERR_FILENO);
+  int last_decile = 0;
+  bool cancel_sent = false;
+  int rc = 0;
+  for (;;) {
+    auto message = c->Read(&error, 24 * 3600.0, [] { return g_interrupted.load(); });
+    if (!message) {
+      if (error == "interrupted" && !cancel_sent) {
+        if (tty) std::fprintf(stderr, "\r\033[K");
+        std::fprintf(stderr, "interrupted: cancelling job %s\n", job_id.c_str());
+        c->Send({{"type", "cancel"}, {"id", "cancel"}, {"job_id", job_id}}, &error);
+        cancel_sent = true;
+        g_interrupted = false;
+        continue;
+      }
+      std::fprintf(stderr, "error: --server %s: %s (job %s; `servobench result %s --server %s` may still have it)\n",
+                   options.server.c_str(), error.c_str(), job_id.c_str(), job_id.c_str(), options.server.c_str());
+      rc = 3;
+      break;
+    }
+    const std::string type = message->value("type", "");
+    if (type == "progress") {
+      ProgressLine(tty, message->value("done", std::int64_t{0}), message->value("total", std::int64_t{1}), &last_decile);
+    } else if (type == "result") {
+      if (tty) std::fprintf(stderr, "\r\033[K");
+      const std::string state = message->value("state", "");
+      if (state != "finished") {
+        std::fprintf(stderr, "job %s %s%s%s\n", job_id.c_str(), state.c_str(),
+                     message->contains("error") ? ": " : "", message->value("error", std::string()).c_str());
+        rc = cancel_sent ? 130 : 1;
+        break;
+      }
+      const json& metrics = (*message)["metrics"];
+      if (!options.quiet) std::printf("%s", servobench::server::FormatTable(servobench::server::MetricsFromJson(metrics)).c_str());
+      if (!options.json.empty() && !WriteJson(options.json, metrics)) rc = 1;
+      break;
+    } else if (type == "error") {
+      rc = PrintError(*message);
+      if (message->value("id", json()) == json("submit")) break;
+    }
+  }
+  sigaction(SIGINT, &previous, nullptr);
+  return rc;
+}
+
+int StatusCommand(const JobCommandOptions& options) {
+  auto c = Connect(options.server, options.token);
+  if (!c) return 3;
+  std::string error;
+  const auto reply = c->Call({{"type", "status"}, {"id", 1}, {"job_id", options.job_id}}, &error);
+  if (!reply) {
+    std::fprintf(stderr, "error: %s\n", error.c_str());
+    return 3;
+  }
+  if (reply->value("type", "") == "error") return PrintError(*reply);
+  for (const auto& j : reply->value("jobs", json::array())) {
+    std::printf("%s  %s", j.value("job_id", "").c_str(), j.value("state", "").c_str());
+    if (j.contains("done") && j.contains("total")) {
+      std::printf("  %lld / %lld %s", static_cast<long long>(j.value("done", 0LL)),
+                  static_cast<long long>(j.value("total", 0LL)), j.value("unit", "").c_str());
+    }
+    if (!j.value("error", std::string()).empty()) std::printf("  (%s)", j.value("error", std::string()).c_str());
+    std::printf("\n");
+  }
+  return 0;
+}
+
+int CancelCommand(const JobCommandOptions& options) {
+  auto c = Connect(options.server, options.token);
+  if (!c) return 3;
+  std::string error;
+  const auto reply = c->Call({{"type", "cancel"}, {"id", 1}, {"job_id", options.job_id}}, &error);
+  if (!reply) {
+    std::fprintf(stderr, "error: %s\n", error.c_str());
+    return 3;
+  }
+  if (reply->value("type", "") == "error") return PrintError(*reply);
+  std::printf("cancelled %s\n", options.job_id.c_str());
+  return 0;
+}
+
+int ResultCommand(const JobCommandOptions& options) {
+  auto c = Connect(options.server, options.token);
+  if (!c) return 3;
+  std::string error;
+  const auto reply = c->Call({{"type", "result"}, {"id", 1}, {"job_id", options.job_id}}, &error);
+  if (!reply) {
+    std::fprintf(stderr, "error: %s\n", error.c_str());
+    return 3;
+  }
+  if (reply->value("type", "") == "error") return PrintError(*reply);
+  const std::string state = reply->value("state", "");
+  if (state != "finished") {
+    std::printf("job %s: %s%s%s\n", options.job_id.c_str(), state.c_str(), reply->contains("error") ? ": " : "",
+                reply->value("error", std::string()).c_str());
+    return state == "queued" || state == "running" ? 0 : 1;
+  }
+  std::printf("%s", servobench::server::FormatTable(servobench::server::MetricsFromJson((*reply)["metrics"])).c_str());
+  if (!options.json.empty() && !WriteJson(options.json, (*reply)["metrics"])) return 1;
+  return 0;
+}
+
+int ResultsCommand(const ResultsCommandOptions& options) {
+  auto c = Connect(options.server, options.token);
+  if (!c) return 3;
+  std::string error;
+  if (options.action == "list") {
+    const auto reply = c->Call({{"type", "list"}, {"id", 1}, {"limit", options.limit}}, &error);
+    if (!reply) {
+      std::fprintf(stderr, "error: %s\n", error.c_str());
+      return 3;
+    }
+    if (reply->value("type", "") == "error") return PrintError(*reply);
+    std::printf("%-24s %-12s %-22s %s\n", "job", "state", "scenario", "scenario sha256");
+    for (const auto& j : reply->value("jobs", json::array())) {
+      std::printf("%-24s %-12s %-22s %.16s\n", j.value("job_id", "").c_str(), j.value("state", "").c_str(),
+                  j.value("scenario", "").c_str(), j.value("scenario_hash", "").c_str());
+    }
+    return 0;
+  }
+  std::vector<servobench::server::RunMetrics> runs;
+  for (const auto& id : options.job_ids) {
+    const auto reply = c->Call({{"type", "result"}, {"id", id}, {"job_id", id}}, &error);
+    if (!reply) {
+      std::fprintf(stderr, "error: %s\n", error.c_str());
+      return 3;
+    }
+    if (reply->value("type", "") == "error") return PrintError(*reply);
+    if (reply->value("state", "") != "finished") {
+      std::fprintf(stderr, "error: job %s is %s, not finished\n", id.c_str(), reply->value("state", "").c_str());
+      return 1;
+    }
+    runs.push_back(servobench::server::MetricsFromJson((*reply)["metrics"]));
+  }
+  if (options.action == "show") {
+    std::printf("%s", servobench::server::FormatTable(runs.at(0)).c_str());
+    return 0;
+  }
+  // compare: the same vehicles and segments side by side, B - A.
+  const auto& a = runs.at(0);
+  const auto& b = runs.at(1);
+  std::printf("compare %s (A, %s) with %s (B, %s)\n", options.job_ids[0].c_str(), a.scenario.c_str(),
+              options.job_ids[1].c_str(), b.scenario.c_str());
+  std::printf("%-12s %-14s %-14s %-14s %10s %10s %10s %10s %10s %10s\n", "vehicle", "segment", "status A", "status B",
+              "settle A", "settle B", "steady A", "steady B", "tilt A", "tilt B");
+  for (const auto& va : a.vehicles) {
+    const servobench::server::VehicleMetrics* vb = nullptr;
+    for (const auto& v : b.vehicles) {
+      if (v.name == va.name) vb = &v;
+    }
+    if (vb == nullptr) {
+      std::printf("%-12s only in A\n", va.name.c_str());
+      continue;
+    }
+    for (std::size_t s = 0; s < va.segments.size() && s < vb->segments.size(); ++s) {
+      const auto& sa = va.segments[s];
+      const auto& sb = vb->segments[s];
+      auto settle = [](const std::optional<double>& t) { return t ? *t : std::nan(""); };
+      std::printf("%-12s %-14s %-14s %-14s %10.2f %10.2f %10.3g %10.3g %10.2f %10.2f\n", va.name.c_str(),
+                  sa.name.c_str(), sa.status.c_str(), sb.status.c_str(), settle(sa.settle_time_s),
+                  settle(sb.settle_time_s), sa.steady_state_px, sb.steady_state_px, sa.max_tilt_deg, sb.max_tilt_deg);
+    }
+    std::printf("%-12s solver p50 %.2f -> %.2f us, p99 %.2f -> %.2f us, fallbacks %lld -> %lld\n", va.name.c_str(),
+                va.solver.solve_us.p50, vb->solver.solve_us.p50, va.solver.solve_us.p99, vb->solver.solve_us.p99,
+                static_cast<long long>(va.solver.fallbacks), static_cast<long long>(vb->solver.fallbacks));
+  }
+  for (const auto& vb : b.vehicles) {
+    bool found = false;
+    for (const auto& va : a.vehicles) found = found || va.name == vb.name;
+    if (!found) std::printf("%-12s only in B\n", vb.name.c_str());
+  }
+  return 0;
+}
+
+}  // namespace servobench::client

@@ -1,0 +1,405 @@
+// The service end to end over loopback: a Service on a free port, raw
+// socket clients speaking the line protocol (server/PROTOCOL.md).
+#include "servobench/server/service.h"
+
+#include <poll.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <sstream>
+#include <string>
+#include <thread>
+
+#include <boost/asio.hpp>
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "servobench/server/job.h"
+#include "servobench/server/result_store.h"
+
+namespace servobench::server {
+namespace {
+
+namespace asio = boost::asio;
+using tcp = asio::ip::tcp;
+using nlohmann::json;
+
+std::string ReadText(const std::string& path) {
+  std::ifstream in(path);
+  std::ostringstream os;
+  os << in.rdbuf();
+  return os.str();
+}
+
+// paper_sim with every segment shortened to `segment_s` (a quick job).
+std::string ShortPaperSim(double segment_s) {
+  std::string yaml = ReadText(std::string(SERVOBENCH_SOURCE_DIR) + "/scenarios/paper_sim.yaml");
+  std::string out;
+  std::istringstream in(yaml);
+  std::string line;
+  while (std::getline(in, line)) {
+    const auto pos = line.find("duration_s: ");
+    if (pos != std::string::npos) {
+      const auto end = line.find(',', pos);
+      line = line.substr(0, pos) + "duration_s: " + std::to_string(segment_s) + line.substr(end);
+    }
+    out += line + "\n";
+  }
+  return out;
+}
+
+std::filesystem::path FreshDir(const std::string& name) {
+  const auto dir = std::filesystem::temp_directory_path() /
+                   ("servobench_service_test_" + name + "_" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  return dir;
+}
+
+class RunningService {
+ public:
+  explicit RunningService(ServiceOptions options) : service_(std::make_unique<Service>(options)) {
+    std::string error;
+    started_ = service_->Start(&error);
+    EXPECT_TRUE(started_) << error;
+    if (started_) thread_ = std::thread([this] { service_->Run(); });
+  }
+  ~RunningService() { Stop(); }
+  void Stop() {
+    if (thread_.joinable()) {
+      service_->Stop();
+      thread_.join();
+    }
+  }
+  std::uint16_t port() const { return service_->port(); }
+  Service& service() { return *service_; }
+
+ private:
+  std::unique_ptr<Service> service_;
+  bool started_ = false;
+  std::thread thread_;
+};
+
+ServiceOptions Options(const std::filesystem::path& dir) {
+  ServiceOptions o;
+  o.port = 0;
+  o.workers = 2;
+  o.data_dir = dir;
+  return o;
+}
+
+class Client {
+ public:
+  explicit Client(std::uint16_t port) : socket_(io_) {
+    socket_.connect(tcp::endpoint(asio::ip::make_address("127.0.0.1"), port));
+  }
+  void SendRaw(const std::string& bytes) { asio::write(socket_, asio::buffer(bytes)); }
+  void Send(const json& j) { SendRaw(j.dump() + "\n"); }
+  // Next line (without '\n'); empty optional on EOF or timeout.
+  std::optional<std::string> ReadLine(double timeout_s = 60.0) {
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+    for (;;) {
+      const auto nl = buffer_.find('\n');
+      if (nl != std::string::npos) {
+        std::string line = buffer_.substr(0, nl);
+        buffer_.erase(0, nl + 1);
+        return line;
+      }
+      if (std::chrono::steady_clock::now() > deadline) return std::nullopt;
+      pollfd pfd{socket_.native_handle(), POLLIN, 0};
+      if (::poll(&pfd, 1, 50) <= 0) continue;
+      char data[65536];
+      boost::system::error_code ec;
+      const std::size_t n = socket_.read_some(asio::buffer(data), ec);
+      if (ec) return std::nullopt;
+      buffer_.append(data, n);
+    }
+  }
+  std::optional<json> Read(double timeout_s = 60.0) {
+    auto line = ReadLine(timeout_s);
+    if (!line) return std::nullopt;
+    return json::parse(*line);
+  }
+  // Reads until a message of `type` (collecting progress events on the way).
+  std::optional<json> ReadUntil(const std::string& type, int* progress_events = nullptr, double timeout_s = 120.0) {
+    for (;;) {
+      auto m = Read(timeout_s);
+      if (!m) return std::nullopt;
+      if ((*m)["type"] == type) return m;
+      if (progress_events != nullptr && (*m)["type"] == "progress") ++*progress_events;
+    }
+  }
+  bool Closed(double timeout_s = 10.0) {
+    // Drains until EOF.
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+    while (std::chrono::steady_clock::now() < deadline) {
+      pollfd pfd{socket_.native_handle(), POLLIN, 0};
+      if (::poll(&pfd, 1, 50) <= 0) continue;
+      char data[65536];
+      boost::system::error_code ec;
+      socket_.read_some(asio::buffer(data), ec);
+      if (ec) return true;
+    }
+    return false;
+  }
+  void Close() {
+    boost::system::error_code ec;
+    socket_.close(ec);
+  }
+
+ private:
+  asio::io_context io_;
+  tcp::socket socket_;
+  std::string buffer_;
+};
+
+json Submit(const std::string& yaml, const std::string& id, bool detach = false) {
+  return {{"type", "submit"}, {"id", id}, {"kind", "run"}, {"scenario", yaml}, {"options", {{"detach", detach}}}};
+}
+
+// Everything but what measures the machine (wall clock, solve times).
+json Deterministic(json metrics) {
+  metrics.erase("wall_time_s");
+  metrics.erase("realtime_factor");
+  metrics.erase("threads");
+  for (auto& v : metrics["vehicles"]) v["solver"].erase("solve_us");
+  return metrics;
+}
+
+TEST(ServiceTest, SubmitGivesTheSameMetricsAsAnInProcessRun) {
+  const auto dir = FreshDir("same");
+  RunningService server(Options(dir));
+  Client c(server.port());
+  c.Send({{"type", "hello"}, {"id", 1}, {"version", 1}});
+  auto hello = c.Read();
+  ASSERT_TRUE(hello);
+  EXPECT_EQ((*hello)["type"], "hello");
+  const std::string yaml = ShortPaperSim(3.0);
+  c.Send(Submit(yaml, "job-a"));
+  auto accepted = c.Read();
+  ASSERT_TRUE(accepted);
+  ASSERT_EQ((*accepted)["type"], "accepted") << accepted->dump();
+  EXPECT_EQ((*accepted)["id"], "job-a");
+  int progress = 0;
+  auto result = c.ReadUntil("result", &progress);
+  ASSERT_TRUE(result);
+  EXPECT_EQ((*result)["id"], "job-a");
+  EXPECT_EQ((*result)["state"], "finished") << result->dump();
+  EXPECT_GE(progress, 10);
+
+  JobCheck check = CheckScenario(yaml, JobLimits{});
+  ASSERT_TRUE(check.scenario) << check.error;
+  const json local = RunToMetrics(*check.scenario, EpisodeOptions{});
+  EXPECT_EQ(Deterministic((*result)["metrics"]), Deterministic(local));
+
+  // `result` later, from another connection, reads the store.
+  Client d(server.port());
+  d.Send({{"type", "result"}, {"id", 7}, {"job_id", (*accepted)["job_id"]}});
+  auto stored = d.Read();
+  ASSERT_TRUE(stored);
+  EXPECT_EQ((*stored)["metrics"], (*result)["metrics"]);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(ServiceTest, TwoClientsAtOnceBothGetTheirResults) {
+  const auto dir = FreshDir("two");
+  RunningService server(Options(dir));
+  Client a(server.port());
+  Client b(server.port());
+  a.Send(Submit(ShortPaperSim(1.0), "a"));
+  b.Send(Submit(ShortPaperSim(1.0), "b"));
+  auto ra = a.ReadUntil("result");
+  auto rb = b.ReadUntil("result");
+  ASSERT_TRUE(ra && rb);
+  EXPECT_EQ((*ra)["id"], "a");
+  EXPECT_EQ((*rb)["id"], "b");
+  EXPECT_EQ((*ra)["state"], "finished");
+  EXPECT_EQ((*rb)["state"], "finished");
+  EXPECT_NE((*ra)["job_id"], (*rb)["job_id"]);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(ServiceTest, DisconnectCancelsButADetachedJobSurvivesClientAndRestart) {
+  const auto dir = FreshDir("detach");
+  std::string cancelled_id;
+  std::string detached_id;
+  {
+    RunningService server(Options(dir));
+    {
+      Client c(server.port());
+      c.Send(Submit(ShortPaperSim(200.0), "long"));  // 800 s simulated: still running when we leave
+      auto accepted = c.Read();
+      ASSERT_TRUE(accepted);
+      cancelled_id = (*accepted)["job_id"];
+      c.Send(Submit(ShortPaperSim(1.0), "kept", /*detach=*/true));
+      auto accepted2 = c.Read();
+      ASSERT_TRUE(accepted2);
+      detached_id = (*accepted2)["job_id"];
+      c.ReadUntil("progress");
+      c.Close();
+    }
+    // The detached job finishes on its own; the other one is cancelled.
+    Client watcher(server.port());
+    for (int attempt = 0; attempt < 600; ++attempt) {
+      watcher.Send({{"type", "status"}, {"id", attempt}, {"job_id", detached_id}});
+      auto s = watcher.Read();
+      ASSERT_TRUE(s);
+      if ((*s)["jobs"][0]["state"] == "finished") break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    // The cancelled one stops within a tick of the flag; poll until it is stored.
+    json r;
+    for (int attempt = 0; attempt < 600; ++attempt) {
+      watcher.Send({{"type", "result"}, {"id", "c"}, {"job_id", cancelled_id}});
+      auto reply = watcher.Read();
+      ASSERT_TRUE(reply);
+      r = *reply;
+      if (r["state"] != "running" && r["state"] != "queued") break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    EXPECT_EQ(r["state"], "cancelled") << r.dump();
+  }
+  // A new server on the same data directory still has the detached result.
+  RunningService restarted(Options(dir));
+  Client c(restarted.port());
+  c.Send({{"type", "result"}, {"id", "d"}, {"job_id", detached_id}});
+  auto r = c.Read();
+  ASSERT_TRUE(r);
+  EXPECT_EQ((*r)["state"], "finished") << r->dump();
+  EXPECT_TRUE((*r)["metrics"].is_object());
+  std::filesystem::remove_all(dir);
+}
+
+TEST(ServiceTest, ShutdownInterruptsTheRunningJobAndStoresIt) {
+  const auto dir = FreshDir("shutdown");
+  std::string job_id;
+  {
+    RunningService server(Options(dir));
+    Client c(server.port());
+    c.Send(Submit(ShortPaperSim(200.0), "long", /*detach=*/true));
+    auto accepted = c.Read();
+    ASSERT_TRUE(accepted);
+    job_id = (*accepted)["job_id"];
+    c.ReadUntil("progress");
+    server.Stop();
+    EXPECT_TRUE(c.Closed());
+  }
+  std::string error;
+  auto store = ResultStore::Open(dir, &error);
+  ASSERT_TRUE(store) << error;
+  const auto record = store->Get(job_id);
+  ASSERT_TRUE(record);
+  EXPECT_EQ(record->state, JobState::kInterrupted);
+  store.reset();
+  std::filesystem::remove_all(dir);
+}
+
+TEST(ServiceTest, WrongTokenIsRejectedAndTheConnectionClosed) {
+  const auto dir = FreshDir("token");
+  ServiceOptions o = Options(dir);
+  o.token = "s3cret";
+  RunningService server(o);
+  {
+    Client c(server.port());
+    c.Send({{"type", "hello"}, {"id", 1}, {"version", 1}, {"token", "wrong"}});
+    auto e = c.Read();
+    ASSERT_TRUE(e);
+    EXPECT_EQ((*e)["type"], "error");
+    EXPECT_EQ((*e)["code"], "unauthorized");
+    EXPECT_TRUE(c.Closed());
+  }
+  {
+    Client c(server.port());  // no hello at all
+    c.Send({{"type", "list"}, {"id", 1}});
+    auto e = c.Read();
+    ASSERT_TRUE(e);
+    EXPECT_EQ((*e)["code"], "unauthorized");
+    EXPECT_TRUE(c.Closed());
+  }
+  Client ok(server.port());
+  ok.Send({{"type", "hello"}, {"id", 1}, {"version", 1}, {"token", "s3cret"}});
+  auto h = ok.Read();
+  ASSERT_TRUE(h);
+  EXPECT_EQ((*h)["type"], "hello");
+  ok.Send({{"type", "list"}, {"id", 2}});
+  auto l = ok.Read();
+  ASSERT_TRUE(l);
+  EXPECT_EQ((*l)["type"], "list");
+  std::filesystem::remove_all(dir);
+}
+
+TEST(ServiceTest, BadInputGetsErrorsAndTheServerKeepsServing) {
+  const auto dir = FreshDir("bad");
+  ServiceOptions o = Options(dir);
+  o.max_line_bytes = 64 * 1024;
+  o.max_queued_per_connection = 1;
+  o.limits.max_vehicles = 2;
+  RunningService server(o);
+  Client c(server.port());
+  auto expect_error = [&](const std::string& raw, const std::string& code) {
+    c.SendRaw(raw);
+    auto e = c.Read();
+    ASSERT_TRUE(e) << raw.substr(0, 60);
+    EXPECT_EQ((*e)["type"], "error") << e->dump();
+    EXPECT_EQ((*e)["code"], code) << raw.substr(0, 60) << " -> " << e->dump();
+  };
+  expect_error("{not json\n", "bad_json");
+  expect_error("{\"type\": \"submit\", \"id\": 3, \"scenario\": \"name: x\n", "bad_json");  // truncated
+  expect_error("{\"type\": \"fly\", \"id\": 4}\n", "unknown_type");
+  expect_error("{\"type\": \"submit\", \"id\": 5, \"kind\": \"run\", \"scenario\": \"x\", \"options\": {\"seed\": 1e400}}\n",
+               "bad_json");  // a number JSON cannot hold
+  expect_error("{\"type\": \"submit\", \"id\": 5, \"kind\": \"run\", \"scenario\": \"x\", \"options\": {\"seed\": -3}}\n",
+               "bad_field");
+  expect_error("\xff\xfe\x80garbage\n", "bad_utf8");
+  expect_error(std::string(2000, '[') + "\n", "bad_json");
+  expect_error(Submit("name: x\nvehicles: []\n", "6").dump() + "\n", "scenario_invalid");
+  // Too many vehicles for this server.
+  std::string three = ShortPaperSim(1.0);
+  const auto pos = three.find("vehicles:");
+  ASSERT_NE(pos, std::string::npos);
+  three.replace(pos, 9, "vehicles:\n  - {name: extra1, target: tag0}\n  - {name: extra2, target: tag0}");
+  expect_error(Submit(three, "7").dump() + "\n", "limit_exceeded");
+  // One job at a time on this connection.
+  c.Send(Submit(ShortPaperSim(50.0), "8"));
+  auto accepted = c.Read();
+  ASSERT_TRUE(accepted);
+  EXPECT_EQ((*accepted)["type"], "accepted");
+  expect_error(Submit(ShortPaperSim(1.0), "9").dump() + "\n", "queue_full");
+  c.Send({{"type", "cancel"}, {"id", 10}, {"job_id", (*accepted)["job_id"]}});
+  auto cancelled = c.ReadUntil("cancelled");
+  ASSERT_TRUE(cancelled);
+  // Oversize line: an error, then the connection is closed.
+  c.SendRaw(std::string(100 * 1024, 'x'));
+  auto e = c.ReadUntil("error");
+  ASSERT_TRUE(e);
+  EXPECT_EQ((*e)["code"], "line_too_long");
+  EXPECT_TRUE(c.Closed());
+  // ... and the next client is served.
+  Client next(server.port());
+  next.Send({{"type", "list"}, {"id", 11}});
+  auto l = next.Read();
+  ASSERT_TRUE(l);
+  EXPECT_EQ((*l)["type"], "list");
+  std::filesystem::remove_all(dir);
+}
+
+TEST(ServiceTest, NonLoopbackWithoutTokenAndUnwritableDataDirAreStartErrors) {
+  ServiceOptions o = Options(FreshDir("start"));
+  o.listen_address = "0.0.0.0";
+  Service a(o);
+  std::string error;
+  EXPECT_FALSE(a.Start(&error));
+  EXPECT_NE(error.find("token"), std::string::npos) << error;
+
+  const auto file = FreshDir("start_file");
+  std::ofstream(file.string()) << "x";
+  ServiceOptions b_options = Options(file / "sub");
+  Service b(b_options);
+  EXPECT_FALSE(b.Start(&error));
+  EXPECT_NE(error.find("--data-dir"), std::string::npos) << error;
+  std::filesystem::remove(file);
+}
+
+}  // namespace
+}  // namespace servobench::server
