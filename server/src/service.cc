@@ -392,14 +392,13 @@ void Service::Impl::OnDisconnect(std::uint64_t session_id) {
 void Service::Impl::OnRequest(const std::shared_ptr<Session>& s, proto::Request request) {
   const json& id = request.id;
   if (auto* hello = std::get_if<proto::Hello>(&request.body)) {
-    if (!options_.token.empty() && hello->token != options_.token) {
-      s->SendAndClose(proto::Error(id, proto::ErrorCode::kUnauthorized, "hello.token: wrong or missing token"));
-      return;
-    }
-    if (hello->version != proto::kProtocolVersion) {
-      s->Send(proto::Error(id, proto::ErrorCode::kBadField,
-                           "hello.version: this server speaks protocol " + std::to_string(proto::kProtocolVersion) +
-                               ", got " + std::to_string(hello->version)));
+    // Version and token (compared in constant time); a bad token ends the connection.
+    if (auto refused = proto::CheckHello(id, *hello, options_.token)) {
+      if (proto::ClosesConnection(refused->code)) {
+        s->SendAndClose(proto::Error(*refused));
+      } else {
+        s->Send(proto::Error(*refused));
+      }
       return;
     }
     s->set_authorized();
