@@ -85,6 +85,7 @@ void ProgressLine(bool tty, std::int64_t done, std::int64_t total, int* last_dec
 bool ParseServerAddress(const std::string& text, ServerAddress* address, std::string* error) {
   const auto colon = text.rfind(':');
   address->host = colon == std::string::npos ? text : text.substr(0, colon);
+  address->port = ServerAddress{}.port;
   if (address->host.empty()) {
     *error = "--server " + text + ": expected HOST:PORT";
     return false;

@@ -1,3 +1,7 @@
 if(TARGET servobench_test_support)
   servobench_add_test(client mpc_bench LIBS servobench::client servobench_test_support)
 endif()
+if(TARGET servobench::server)
+  servobench_add_test(client remote LIBS servobench::client)
+  target_compile_definitions(client_remote_test PRIVATE SERVOBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+endif()

@@ -1,0 +1,92 @@
+// The CLI's remote commands against an in-process server: `submit` writes
+// the same metrics as `run` (every field that does not measure the
+// machine), and addresses are checked with clear messages.
+#include "servobench/client/remote.h"
+
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <thread>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "servobench/client/run_command.h"
+#include "servobench/server/service.h"
+
+namespace servobench::client {
+namespace {
+
+using nlohmann::json;
+
+json ReadJson(const std::filesystem::path& p) {
+  std::ifstream in(p);
+  return json::parse(in);
+}
+
+json Deterministic(json metrics) {
+  metrics.erase("wall_time_s");
+  metrics.erase("realtime_factor");
+  metrics.erase("threads");
+  for (auto& v : metrics["vehicles"]) v["solver"].erase("solve_us");
+  return metrics;
+}
+
+TEST(RemoteTest, ServerAddressParsing) {
+  ServerAddress a;
+  std::string error;
+  ASSERT_TRUE(ParseServerAddress("127.0.0.1:9000", &a, &error));
+  EXPECT_EQ(a.host, "127.0.0.1");
+  EXPECT_EQ(a.port, 9000);
+  ASSERT_TRUE(ParseServerAddress("lab-box", &a, &error));
+  EXPECT_EQ(a.host, "lab-box");
+  EXPECT_EQ(a.port, 7878);
+  EXPECT_FALSE(ParseServerAddress("host:0", &a, &error));
+  EXPECT_EQ(error, "--server host:0: port must be in [1, 65535], got '0'");
+  EXPECT_FALSE(ParseServerAddress("host:http", &a, &error));
+  EXPECT_FALSE(ParseServerAddress(":7878", &a, &error));
+  EXPECT_EQ(error, "--server :7878: expected HOST:PORT");
+}
+
+TEST(RemoteTest, SubmitWritesTheSameMetricsAsRun) {
+  const auto dir = std::filesystem::temp_directory_path() / ("servobench_remote_test_" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  server::ServiceOptions options;
+  options.port = 0;
+  options.workers = 1;
+  options.data_dir = dir / "data";
+  server::Service service(options);
+  std::string error;
+  ASSERT_TRUE(service.Start(&error)) << error;
+  std::thread thread([&] { service.Run(); });
+
+  const std::string scenario = std::string(SERVOBENCH_SOURCE_DIR) + "/scenarios/kinematic.yaml";
+  SubmitCommandOptions submit;
+  submit.scenario = scenario;
+  submit.server = "127.0.0.1:" + std::to_string(service.port());
+  submit.json = dir / "remote.json";
+  submit.quiet = true;
+  EXPECT_EQ(SubmitCommand(submit), 0);
+
+  RunCommandOptions run;
+  run.scenario = scenario;
+  run.json = dir / "local.json";
+  run.quiet = true;
+  EXPECT_EQ(RunScenarioCommand(run), 0);
+  EXPECT_EQ(Deterministic(ReadJson(submit.json)), Deterministic(ReadJson(run.json)));
+
+  // A scenario the server rejects: exit code 2 (bad input).
+  std::ofstream(dir / "bad.yaml") << "name: bad\nvehicles: []\n";
+  submit.scenario = dir / "bad.yaml";
+  EXPECT_EQ(SubmitCommand(submit), 2);
+  // Nobody listening: exit code 3.
+  service.Stop();
+  thread.join();
+  submit.scenario = scenario;
+  EXPECT_EQ(SubmitCommand(submit), 3);
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace servobench::client
