@@ -11,6 +11,7 @@
 #include <sstream>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include <boost/asio.hpp>
 #include <gtest/gtest.h>
@@ -153,6 +154,13 @@ class Client {
   tcp::socket socket_;
   std::string buffer_;
 };
+
+// "a3": built in steps, because GCC 12 warns falsely (-Wrestrict) on "a" + std::to_string(i).
+std::string Id(char prefix, int i) {
+  std::string id(1, prefix);
+  id += std::to_string(i);
+  return id;
+}
 
 json Submit(const std::string& yaml, const std::string& id, bool detach = false) {
   return {{"type", "submit"}, {"id", id}, {"kind", "run"}, {"scenario", yaml}, {"options", {{"detach", detach}}}};
@@ -381,6 +389,48 @@ TEST(ServiceTest, BadInputGetsErrorsAndTheServerKeepsServing) {
   auto l = next.Read();
   ASSERT_TRUE(l);
   EXPECT_EQ((*l)["type"], "list");
+  std::filesystem::remove_all(dir);
+}
+
+// One worker, A queues six jobs, then B one: B's job runs second (round
+// robin between connections), not seventh.
+TEST(ServiceTest, QueuesAreFairBetweenConnections) {
+  const auto dir = FreshDir("fair");
+  ServiceOptions o = Options(dir);
+  o.workers = 1;
+  RunningService server(o);
+  Client a(server.port());
+  Client b(server.port());
+  std::vector<std::string> a_jobs;
+  int a_results = 0;  // results that arrive while A is still submitting
+  for (int i = 0; i < 6; ++i) {
+    a.Send(Submit(ShortPaperSim(10.0), Id('a', i)));  // 40 s flights: ~0.1 s each
+    for (;;) {
+      auto m = a.Read();
+      ASSERT_TRUE(m);
+      if ((*m)["type"] == "result") ++a_results;
+      if ((*m)["type"] == "accepted") {
+        a_jobs.push_back((*m)["job_id"]);
+        break;
+      }
+    }
+  }
+  b.Send(Submit(ShortPaperSim(0.5), "b0"));
+  auto b_acc = b.ReadUntil("accepted");
+  ASSERT_TRUE(b_acc);
+  auto b_result = b.ReadUntil("result");
+  ASSERT_TRUE(b_result);
+  // When B's result is out, most of A's queue must still be waiting.
+  Client watcher(server.port());
+  int a_finished = 0;
+  for (const auto& id : a_jobs) {
+    watcher.Send({{"type", "status"}, {"id", id}, {"job_id", id}});
+    auto st = watcher.Read();
+    ASSERT_TRUE(st);
+    a_finished += (*st)["jobs"][0]["state"] == "finished" ? 1 : 0;
+  }
+  EXPECT_LE(a_finished, 2) << "B waited behind most of A's queue";
+  for (; a_results < 6; ++a_results) ASSERT_TRUE(a.ReadUntil("result"));
   std::filesystem::remove_all(dir);
 }
 
