@@ -79,6 +79,17 @@ struct Job {
 class Service::Impl {
  public:
   explicit Impl(const ServiceOptions& options) : options_(options), acceptor_(io_), signals_(io_) {}
+  ~Impl() {
+    // Started but never run (or Run() left early): do not leave workers behind.
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      workers_stop_ = true;
+    }
+    cv_.notify_all();
+    for (auto& t : workers_) {
+      if (t.joinable()) t.join();
+    }
+  }
 
   bool Start(std::string* error);
   void Run();
