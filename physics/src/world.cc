@@ -82,7 +82,15 @@ struct World::Impl {
   explicit Impl(const WorldParams& p) : params(p) {
     if (auto err = p.Validate()) throw std::invalid_argument(*err);
     substeps = p.SubstepsPerControlPeriod();
-    collision_config = std::make_unique<btDefaultCollisionConfiguration>();
+    // Bullet's default pools (4096 manifolds and 4096 collision algorithms)
+    // are memset at construction: ~13 ms per World, which a Monte Carlo run
+    // or a server job pays every time. A quadrotor world has one pair per
+    // vehicle and the ground, and the pools fall back to the heap when full,
+    // so small pools change nothing but the start-up cost.
+    btDefaultCollisionConstructionInfo construction;
+    construction.m_defaultMaxPersistentManifoldPoolSize = 256;
+    construction.m_defaultMaxCollisionAlgorithmPoolSize = 256;
+    collision_config = std::make_unique<btDefaultCollisionConfiguration>(construction);
     dispatcher = std::make_unique<btCollisionDispatcher>(collision_config.get());
     broadphase = std::make_unique<btDbvtBroadphase>();
     solver = std::make_unique<btSequentialImpulseConstraintSolver>();
