@@ -12,6 +12,7 @@
 
 #include <boost/asio.hpp>
 
+#include "servobench/client/run_command.h"
 #include "servobench/server/metrics.h"
 #include "servobench/server/protocol.h"
 
@@ -37,15 +38,6 @@ std::optional<std::string> ReadFile(const std::filesystem::path& path, std::stri
   return os.str();
 }
 
-bool WriteJson(const std::filesystem::path& path, const json& j) {
-  std::ofstream out(path);
-  out << j.dump(2) << "\n";
-  if (!out) {
-    std::fprintf(stderr, "error: --json: cannot write '%s'\n", path.string().c_str());
-    return false;
-  }
-  return true;
-}
 
 std::unique_ptr<RemoteConnection> Connect(const std::string& server, const std::string& token) {
   ServerAddress address;
@@ -260,7 +252,7 @@ int SubmitCommand(const SubmitCommandOptions& options) {
       }
       const json& metrics = (*message)["metrics"];
       if (!options.quiet) std::printf("%s", servobench::server::FormatTable(servobench::server::MetricsFromJson(metrics)).c_str());
-      if (!options.json.empty() && !WriteJson(options.json, metrics)) rc = 1;
+      if (!options.json.empty() && !WriteJsonFile(options.json, metrics)) rc = 1;
       break;
     } else if (type == "error") {
       rc = PrintError(*message);
@@ -324,7 +316,7 @@ int ResultCommand(const JobCommandOptions& options) {
     return state == "queued" || state == "running" ? 0 : 1;
   }
   std::printf("%s", servobench::server::FormatTable(servobench::server::MetricsFromJson((*reply)["metrics"])).c_str());
-  if (!options.json.empty() && !WriteJson(options.json, (*reply)["metrics"])) return 1;
+  if (!options.json.empty() && !WriteJsonFile(options.json, (*reply)["metrics"])) return 1;
   return 0;
 }
 

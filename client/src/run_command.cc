@@ -37,17 +37,18 @@ std::optional<server::Scenario> Load(const std::filesystem::path& path) {
   return std::move(load.scenario);
 }
 
-bool WriteJson(const std::filesystem::path& path, const nlohmann::json& j) {
+
+}  // namespace
+
+bool WriteJsonFile(const std::filesystem::path& path, const nlohmann::json& json, const char* option) {
   std::ofstream out(path);
-  out << j.dump(2) << "\n";
+  out << json.dump(2) << "\n";
   if (!out) {
-    std::fprintf(stderr, "error: --json: cannot write '%s'\n", path.string().c_str());
+    std::fprintf(stderr, "error: %s: cannot write '%s'\n", option, path.string().c_str());
     return false;
   }
   return true;
 }
-
-}  // namespace
 
 int RunScenarioCommand(const RunCommandOptions& options) {
   std::optional<server::Scenario> scenario = Load(options.scenario);
@@ -68,7 +69,7 @@ int RunScenarioCommand(const RunCommandOptions& options) {
   if (!options.quiet) std::printf("%s", server::FormatTable(metrics).c_str());
 
   int rc = 0;
-  if (!options.json.empty() && !WriteJson(options.json, server::ToJson(metrics))) rc = 1;
+  if (!options.json.empty() && !WriteJsonFile(options.json, server::ToJson(metrics))) rc = 1;
   if (!options.csv_dir.empty()) {
     if (auto e = server::WriteTimeSeriesCsv(recording, options.csv_dir)) {
       std::fprintf(stderr, "error: --csv: %s\n", e->c_str());
@@ -128,7 +129,7 @@ int BenchRunCommand(const BenchRunOptions& options) {
                      {"sim_time_s", sim},                {"threads", threads},
                      {"repeat", options.repeat},         {"wall_time_s", {{"fastest", fastest}, {"median", median}}},
                      {"realtime_factor", {{"fastest", sim / fastest}, {"median", sim / median}}}};
-    if (!WriteJson(options.json, j)) return 1;
+    if (!WriteJsonFile(options.json, j)) return 1;
   }
   return 0;
 }

@@ -57,4 +57,17 @@ nlohmann::json RunToMetrics(const Scenario& scenario, const EpisodeOptions& opti
   return ToJson(ComputeMetrics(recording, scenario.metrics));
 }
 
+nlohmann::json DeterministicMetrics(nlohmann::json metrics) {
+  if (!metrics.is_object()) return metrics;
+  metrics.erase("wall_time_s");
+  metrics.erase("realtime_factor");
+  metrics.erase("threads");
+  if (metrics.contains("vehicles") && metrics["vehicles"].is_array()) {
+    for (auto& v : metrics["vehicles"]) {
+      if (v.contains("solver") && v["solver"].is_object()) v["solver"].erase("solve_us");
+    }
+  }
+  return metrics;
+}
+
 }  // namespace servobench::server

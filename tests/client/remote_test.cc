@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "servobench/client/run_command.h"
+#include "servobench/server/job.h"
 #include "servobench/server/service.h"
 
 namespace servobench::client {
@@ -24,13 +25,6 @@ json ReadJson(const std::filesystem::path& p) {
   return json::parse(in);
 }
 
-json Deterministic(json metrics) {
-  metrics.erase("wall_time_s");
-  metrics.erase("realtime_factor");
-  metrics.erase("threads");
-  for (auto& v : metrics["vehicles"]) v["solver"].erase("solve_us");
-  return metrics;
-}
 
 TEST(RemoteTest, ServerAddressParsing) {
   ServerAddress a;
@@ -74,7 +68,7 @@ TEST(RemoteTest, SubmitWritesTheSameMetricsAsRun) {
   run.json = dir / "local.json";
   run.quiet = true;
   EXPECT_EQ(RunScenarioCommand(run), 0);
-  EXPECT_EQ(Deterministic(ReadJson(submit.json)), Deterministic(ReadJson(run.json)));
+  EXPECT_EQ(server::DeterministicMetrics(ReadJson(submit.json)), server::DeterministicMetrics(ReadJson(run.json)));
 
   // A scenario the server rejects: exit code 2 (bad input).
   std::ofstream(dir / "bad.yaml") << "name: bad\nvehicles: []\n";

@@ -167,13 +167,6 @@ json Submit(const std::string& yaml, const std::string& id, bool detach = false)
 }
 
 // Everything but what measures the machine (wall clock, solve times).
-json Deterministic(json metrics) {
-  metrics.erase("wall_time_s");
-  metrics.erase("realtime_factor");
-  metrics.erase("threads");
-  for (auto& v : metrics["vehicles"]) v["solver"].erase("solve_us");
-  return metrics;
-}
 
 TEST(ServiceTest, SubmitGivesTheSameMetricsAsAnInProcessRun) {
   const auto dir = FreshDir("same");
@@ -199,7 +192,7 @@ TEST(ServiceTest, SubmitGivesTheSameMetricsAsAnInProcessRun) {
   JobCheck check = CheckScenario(yaml, JobLimits{});
   ASSERT_TRUE(check.scenario) << check.error;
   const json local = RunToMetrics(*check.scenario, EpisodeOptions{});
-  EXPECT_EQ(Deterministic((*result)["metrics"]), Deterministic(local));
+  EXPECT_EQ(DeterministicMetrics((*result)["metrics"]), DeterministicMetrics(local));
 
   // `result` later, from another connection, reads the store.
   Client d(server.port());
@@ -404,7 +397,7 @@ TEST(ServiceTest, QueuesAreFairBetweenConnections) {
   std::vector<std::string> a_jobs;
   int a_results = 0;  // results that arrive while A is still submitting
   for (int i = 0; i < 6; ++i) {
-    a.Send(Submit(ShortPaperSim(10.0), Id('a', i)));  // 40 s flights: ~0.1 s each
+    a.Send(Submit(ShortPaperSim(100.0), Id('a', i)));  // 400 s flights: ~0.5 s each, longer than submitting all six
     for (;;) {
       auto m = a.Read();
       ASSERT_TRUE(m);
@@ -430,6 +423,8 @@ TEST(ServiceTest, QueuesAreFairBetweenConnections) {
     a_finished += (*st)["jobs"][0]["state"] == "finished" ? 1 : 0;
   }
   EXPECT_LE(a_finished, 2) << "B waited behind most of A's queue";
+  // Done: cancel the rest of A's queue rather than fly it.
+  for (const auto& id : a_jobs) a.Send({{"type", "cancel"}, {"id", "x" + id}, {"job_id", id}});
   for (; a_results < 6; ++a_results) ASSERT_TRUE(a.ReadUntil("result"));
   std::filesystem::remove_all(dir);
 }

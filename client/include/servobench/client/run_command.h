@@ -8,6 +8,8 @@
 #include <optional>
 #include <string>
 
+#include <nlohmann/json.hpp>
+
 namespace servobench::client {
 
 struct RunCommandOptions {
@@ -35,5 +37,9 @@ struct BenchRunOptions {
 // Runs the scenario `repeat` times (same seed) and reports the fastest and
 // median wall time of the loop and the realtime factor.
 int BenchRunCommand(const BenchRunOptions& options);
+
+// Writes JSON (indented) to a file; false + a message on stderr naming the
+// option and the path when it cannot.
+bool WriteJsonFile(const std::filesystem::path& path, const nlohmann::json& json, const char* option = "--json");
 
 }  // namespace servobench::client

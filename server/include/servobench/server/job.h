@@ -47,4 +47,9 @@ struct JobCheck {
 [[nodiscard]] nlohmann::json RunToMetrics(const Scenario& scenario, const EpisodeOptions& options,
                                           bool* cancelled = nullptr);
 
+// The metrics without the fields that measure the machine rather than the
+// flight (wall_time_s, realtime_factor, threads, every solver.solve_us):
+// what must be identical between a local run, a server job and a rerun.
+[[nodiscard]] nlohmann::json DeterministicMetrics(nlohmann::json metrics);
+
 }  // namespace servobench::server
