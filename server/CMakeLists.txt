@@ -19,6 +19,8 @@ add_library(servobench_server
   src/result_store.cc
   src/job.cc
   src/service.cc
+  src/montecarlo.cc
+  src/mc_stats.cc
 )
 add_library(servobench::server ALIAS servobench_server)
 target_include_directories(servobench_server PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
