@@ -12,9 +12,10 @@ description: >-
 seed: 1
 threads: 1                             # one trial per worker; the Monte Carlo runs trials in parallel
 world: {physics_rate_hz: 1000, control_rate_hz: 100, gravity_mps2: 9.81, ground: true, ground_height_m: 0}
-# The noise above leaves ~1.5-2.5 px of feature_rms_px jitter at rest: 4 px
-# separates "holds the goal" from "does not".
-metrics: {settle_tolerance_px: 4, steady_state_window_s: 1, converged_px: 4}
+# The sensing noise (vehicles[0].camera, estimate_noise) leaves ~1.5 px of feature_rms_px at rest, with single-tick
+# spikes to ~4.5 px: settled = below 6 px to the segment end, converged =
+# the mean over the last second below 4 px (success_px below).
+metrics: {settle_tolerance_px: 6, steady_state_window_s: 1, converged_px: 4}
 
 targets:
   - {name: tag0, type: square, side_m: 0.3, position_m: [1.3, 0, 1.5], normal_yaw_deg: 180}
@@ -112,7 +113,8 @@ vehicles:
     estimate_noise: {velocity_mps: 0.01, attitude_deg: 0.2, body_rates_dps: 0.5, specific_force_mps2: 0.05}
     controller:
       type: ibvs_mpc
-      ibvs: {gain: 0.5, depth: current, min_features: 4}
+      # 3 of the 4 points suffice (a 6 x 6 L_s): one dropped feature is not a lost target.
+      ibvs: {gain: 0.5, depth: current, min_features: 3}
       # Known problem 3: (19) asks for body rates, (18) for zero attitude;
       # zero rates keep the reference consistent.
       reference: {lever_arm: false, body_rates: zero, max_speed_mps: 0}
