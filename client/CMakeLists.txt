@@ -8,7 +8,7 @@ target_include_directories(servobench_client PUBLIC $<BUILD_INTERFACE:${CMAKE_CU
 target_link_libraries(servobench_client PUBLIC servobench::controllers nlohmann_json::nlohmann_json)
 if(TARGET servobench::server)
   # `run` and `bench run` need the episode runner (built with physics).
-  target_sources(servobench_client PRIVATE src/run_command.cc src/remote.cc)
+  target_sources(servobench_client PRIVATE src/run_command.cc src/remote.cc src/mc_command.cc)
   find_package(Boost 1.74 REQUIRED COMPONENTS system)
   target_link_libraries(servobench_client PRIVATE Boost::system)
   target_link_libraries(servobench_client PUBLIC servobench::server)

@@ -21,6 +21,7 @@ add_library(servobench_server
   src/service.cc
   src/montecarlo.cc
   src/mc_stats.cc
+  src/mc_runner.cc
 )
 add_library(servobench::server ALIAS servobench_server)
 target_include_directories(servobench_server PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
@@ -31,3 +32,10 @@ target_link_libraries(servobench_server
 # The service executable (server/PROTOCOL.md, service.h).
 add_executable(servobench-server src/server_main.cc)
 target_link_libraries(servobench-server PRIVATE servobench::server CLI11::CLI11)
+
+# Monte Carlo over MPI ranks (OpenMPI from Debian), when MPI is there.
+find_package(MPI COMPONENTS CXX)
+if(MPI_CXX_FOUND)
+  add_executable(servobench-mc src/mc_mpi_main.cc)
+  target_link_libraries(servobench-mc PRIVATE servobench::server CLI11::CLI11 MPI::MPI_CXX)
+endif()

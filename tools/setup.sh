@@ -19,6 +19,7 @@ PACKAGES=(
   coinor-libipopt-dev
   gnuplot-nox
   libsqlite3-dev
+  libopenmpi-dev openmpi-bin
 )
 
 missing=()

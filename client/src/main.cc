@@ -21,6 +21,7 @@
 
 #include "servobench/client/mpc_bench.h"
 #ifdef SERVOBENCH_HAVE_SERVER
+#include "servobench/client/mc_command.h"
 #include "servobench/client/remote.h"
 #include "servobench/client/run_command.h"
 #endif
@@ -164,10 +165,42 @@ int main(int argc, char** argv) {
                                          "scenario's). Results do not depend on it")
                              ->check(CLI::Range(0, 256));
   run->add_flag("--quiet,-q", run_options.quiet, "Do not print the table");
+  int trial = 0;
+  auto* trial_option = run->add_option("--trial", trial,
+                                       "Run trial I of the scenario's montecarlo section exactly as `servobench mc` "
+                                       "ran it (seed base_seed + I, the same sampled values), with full outputs")
+                           ->check(CLI::Range(0, 100000000));
+  run->add_option("--variant", run_options.variant, "With --trial: the variant (default: the first)");
   run->callback([&] {
+    if (trial_option->count() > 0) run_options.trial = trial;
     if (seed_option->count() > 0) run_options.seed = seed;
     if (threads_option->count() > 0) run_options.threads = run_threads;
     rc = servobench::client::RunScenarioCommand(run_options);
+  });
+
+  servobench::client::McCommandOptions mc_options;
+  int mc_trials = 0;
+  auto* mc = app.add_subcommand(
+      "mc",
+      "Monte Carlo robustness: every trial of the scenario's montecarlo section for every variant, in parallel.\n"
+      "Trial i uses seed base_seed + i for every draw, the same for every variant (paired comparison), so any\n"
+      "trial can be replayed alone: servobench run SCENARIO --trial i [--variant NAME]. Results do not depend on\n"
+      "--jobs. Prints per variant the success rate with its 95% interval, p5/p50/p95 of settle time, steady-state\n"
+      "error, max tilt and solve times, the failures by status, the 5 worst trials, and paired comparisons.\n"
+      "Example: servobench mc scenarios/mc_robustness.yaml --trials 200 --jobs 2 --json mc.json --plots mc/");
+  mc->add_option("scenario", mc_options.scenario, "Scenario YAML with a montecarlo section")
+      ->required()
+      ->check(CLI::ExistingFile);
+  auto* mc_trials_option = mc->add_option("--trials", mc_trials, "Number of trials (default: the scenario's)")
+                               ->check(CLI::Range(1, 10000000));
+  mc->add_option("--jobs", mc_options.jobs, "Worker threads (0: all cores)")->check(CLI::Range(0, 1024))->capture_default_str();
+  mc->add_option("--json", mc_options.json, "Write the summary JSON to FILE");
+  mc->add_option("--csv", mc_options.csv, "Write one row per trial and variant (with the sampled values) to FILE");
+  mc->add_option("--plots", mc_options.plots_dir, "Write box plots and success-rate plots into DIR");
+  mc->add_flag("--quiet,-q", mc_options.quiet, "Do not print the summary");
+  mc->callback([&] {
+    if (mc_trials_option->count() > 0) mc_options.trials = mc_trials;
+    rc = servobench::client::McCommand(mc_options);
   });
 
   // The service (server/PROTOCOL.md).
@@ -198,8 +231,23 @@ int main(int argc, char** argv) {
   auto* submit_seed_option = submit->add_option("--seed", submit_seed, "Override the scenario's seed");
   submit->add_option("--token-file", token_file, "File whose first line is the server's token");
   submit->add_flag("--quiet,-q", submit_options.quiet, "Do not print the table");
+  submit->add_flag("--mc", submit_options.montecarlo,
+                   "Submit as kind montecarlo: the scenario's trials and variants (see `servobench mc`)");
+  int submit_trials = 0;
+  auto* submit_trials_option =
+      submit->add_option("--trials", submit_trials, "With --mc: number of trials")->check(CLI::Range(1, 10000000));
   submit->callback([&] {
     if (submit_seed_option->count() > 0) submit_options.seed = submit_seed;
+    if (submit_trials_option->count() > 0) submit_options.trials = submit_trials;
+    if (submit_options.server.empty() && submit_options.montecarlo) {
+      servobench::client::McCommandOptions local;
+      local.scenario = submit_options.scenario;
+      local.json = submit_options.json;
+      local.trials = submit_options.trials;
+      local.quiet = submit_options.quiet;
+      rc = servobench::client::McCommand(local);
+      return;
+    }
     if (submit_options.server.empty()) {
       if (submit_options.detach) {
         std::fprintf(stderr, "error: --detach needs --server (an in-process run ends with this process)\n");

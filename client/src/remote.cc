@@ -196,9 +196,10 @@ int SubmitCommand(const SubmitCommandOptions& options) {
   }
   auto c = Connect(options.server, options.token);
   if (!c) return 3;
-  json submit = {{"type", "submit"}, {"id", "submit"}, {"kind", "run"}, {"scenario", *yaml}};
+  json submit = {{"type", "submit"}, {"id", "submit"}, {"kind", options.montecarlo ? "montecarlo" : "run"}, {"scenario", *yaml}};
   json opts = {{"detach", options.detach}};
   if (options.seed) opts["seed"] = *options.seed;
+  if (options.montecarlo && options.trials) opts["trials"] = *options.trials;
   submit["options"] = opts;
   const auto accepted = c->Call(submit, &error);
   if (!accepted) {
@@ -251,7 +252,20 @@ int SubmitCommand(const SubmitCommandOptions& options) {
         break;
       }
       const json& metrics = (*message)["metrics"];
-      if (!options.quiet) std::printf("%s", servobench::server::FormatTable(servobench::server::MetricsFromJson(metrics)).c_str());
+      if (options.montecarlo) {
+        // The Monte Carlo summary: one line per variant (the full summary is the JSON).
+        if (!options.quiet) {
+          for (const auto& v : metrics.value("per_variant", json::array())) {
+            const json ci = v.value("success_ci95", json::array());
+            std::printf("%-16s success %d / %d (95%% CI %.3f-%.3f)\n", v.value("name", "").c_str(),
+                        v.value("successes", 0), v.value("trials", 0),
+                        ci.size() == 2 && ci[0].is_number() ? ci[0].get<double>() : 0.0,
+                        ci.size() == 2 && ci[1].is_number() ? ci[1].get<double>() : 0.0);
+          }
+        }
+      } else if (!options.quiet) {
+        std::printf("%s", servobench::server::FormatTable(servobench::server::MetricsFromJson(metrics)).c_str());
+      }
       if (!options.json.empty() && !WriteJsonFile(options.json, metrics)) rc = 1;
       break;
     } else if (type == "error") {

@@ -9,6 +9,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "servobench/client/mc_command.h"
 #include "servobench/server/episode.h"
 #include "servobench/server/metrics.h"
 #include "servobench/server/outputs.h"
@@ -50,8 +51,31 @@ bool WriteJsonFile(const std::filesystem::path& path, const nlohmann::json& json
   return true;
 }
 
+// Whether a YAML text has a top-level `montecarlo:` or `variants:` section.
+bool HasMonteCarloSections(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.rfind("montecarlo:", 0) == 0 || line.rfind("variants:", 0) == 0) return true;
+  }
+  return false;
+}
+
 int RunScenarioCommand(const RunCommandOptions& options) {
-  std::optional<server::Scenario> scenario = Load(options.scenario);
+  std::optional<server::Scenario> scenario;
+  if (options.trial || HasMonteCarloSections(options.scenario)) {
+    // A Monte Carlo scenario: its base, or exactly trial I of a variant.
+    std::string yaml;
+    if (!ScenarioTextForRun(options.scenario, options.trial, options.variant, &yaml)) return 2;
+    server::ScenarioLoad load = server::ParseScenario(yaml, options.scenario.parent_path());
+    if (!load.scenario) {
+      std::fprintf(stderr, "error: %s: %s\n", options.scenario.string().c_str(), load.error.c_str());
+      return 2;
+    }
+    scenario = std::move(load.scenario);
+  } else {
+    scenario = Load(options.scenario);
+  }
   if (!scenario) return 2;
 
   server::EpisodeOptions episode_options;

@@ -86,6 +86,9 @@ int main(int argc, char** argv) {
   app.add_option("--max-vehicles", options.limits.max_vehicles, "Most vehicles in one scenario")
       ->check(CLI::Range(1, 100000))
       ->capture_default_str();
+  app.add_option("--max-trials", options.limits.max_trials, "Most Monte Carlo trials in one job")
+      ->check(CLI::Range(1, 10000000))
+      ->capture_default_str();
   app.add_option("--max-duration-s", options.limits.max_duration_s, "Longest mission (simulated seconds)")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();

@@ -17,6 +17,7 @@
 
 #include <boost/asio.hpp>
 
+#include "servobench/server/mc_runner.h"
 #include "servobench/server/protocol.h"
 #include "servobench/server/result_store.h"
 
@@ -71,9 +72,12 @@ struct Job {
   std::weak_ptr<Session> session;
   std::atomic<bool> cancel{false};
   std::atomic<bool> shutdown{false};  // cancelled by a server shutdown (stored as interrupted)
-  std::atomic<std::int64_t> done_ticks{0};
+  std::atomic<std::int64_t> done_ticks{0};  // run: control ticks; montecarlo: trials
   std::int64_t total_ticks = 0;
   std::atomic<bool> running{false};
+  // kind montecarlo: the spec and the scenario without its montecarlo/variants sections.
+  std::optional<MonteCarloSpec> montecarlo;
+  std::string base_yaml;
 };
 
 class Service::Impl {
@@ -471,12 +475,31 @@ void Service::Impl::OnRequest(const std::shared_ptr<Session>& s, proto::Request 
 }
 
 void Service::Impl::HandleSubmit(const std::shared_ptr<Session>& s, const json& id, proto::Submit submit) {
+  std::optional<MonteCarloSpec> montecarlo;
+  std::string scenario_yaml = submit.scenario_yaml;
   if (submit.kind == proto::JobKind::kMonteCarlo) {
-    s->Send(proto::Error(id, proto::ErrorCode::kBadField,
-                         "submit.kind: montecarlo is not available yet (the Monte Carlo engine is issue 6); use run"));
-    return;
+    if (submit.scenario_yaml.size() > options_.limits.max_scenario_bytes) {
+      s->Send(proto::Error(id, proto::ErrorCode::kLimitExceeded,
+                           "scenario: " + std::to_string(submit.scenario_yaml.size()) + " bytes, the limit is " +
+                               std::to_string(options_.limits.max_scenario_bytes) + " (--max-scenario-bytes)"));
+      return;
+    }
+    MonteCarloLoad mc = ParseMonteCarlo(submit.scenario_yaml);
+    if (!mc.spec) {
+      s->Send(proto::Error(id, proto::ErrorCode::kScenarioInvalid, mc.error));
+      return;
+    }
+    if (submit.options.trials) mc.spec->trials = *submit.options.trials;
+    if (mc.spec->trials > options_.limits.max_trials) {
+      s->Send(proto::Error(id, proto::ErrorCode::kLimitExceeded,
+                           "montecarlo.trials: " + std::to_string(mc.spec->trials) + ", the limit is " +
+                               std::to_string(options_.limits.max_trials) + " (--max-trials)"));
+      return;
+    }
+    montecarlo = std::move(mc.spec);
+    scenario_yaml = std::move(mc.base_yaml);  // the limits below apply to the base scenario
   }
-  JobCheck check = CheckScenario(submit.scenario_yaml, options_.limits);
+  JobCheck check = CheckScenario(scenario_yaml, options_.limits);
   if (!check.scenario) {
     s->Send(proto::Error(id,
                          check.error_kind == JobCheckError::kLimitExceeded ? proto::ErrorCode::kLimitExceeded
@@ -491,6 +514,12 @@ void Service::Impl::HandleSubmit(const std::shared_ptr<Session>& s, const json& 
   job->session_id = s->id();
   job->session = s;
   job->total_ticks = std::llround(job->scenario.DurationS() / job->scenario.world.control_period_s);
+  if (montecarlo) {
+    const int variants = std::max<int>(1, static_cast<int>(montecarlo->variants.size()));
+    job->total_ticks = static_cast<std::int64_t>(montecarlo->trials) * variants;
+    job->base_yaml = scenario_yaml;
+    job->montecarlo = std::move(montecarlo);
+  }
   {
     std::lock_guard<std::mutex> lock(mutex_);
     int mine = 0;
@@ -504,7 +533,7 @@ void Service::Impl::HandleSubmit(const std::shared_ptr<Session>& s, const json& 
   }
   JobRecord record;
   record.job_id = store_->NextJobId();
-  record.kind = "run";
+  record.kind = job->montecarlo ? "montecarlo" : "run";
   record.state = JobState::kQueued;
   record.scenario_name = job->scenario.name;
   record.scenario_yaml = submit.scenario_yaml;
@@ -512,6 +541,7 @@ void Service::Impl::HandleSubmit(const std::shared_ptr<Session>& s, const json& 
   record.software_version = std::string(kSoftwareVersion);
   json options_json = {{"detach", submit.options.detach}};
   if (submit.options.seed) options_json["seed"] = *submit.options.seed;
+  if (submit.options.trials) options_json["trials"] = *submit.options.trials;
   record.options_json = options_json.dump();
   record.client = s->peer();
   record.detached = submit.options.detach;
@@ -582,7 +612,7 @@ json Service::Impl::JobStatus(const std::string& job_id) {
               {"state", j.running ? "running" : "queued"},
               {"done", j.done_ticks.load()},
               {"total", j.total_ticks},
-              {"unit", "ticks"}};
+              {"unit", j.montecarlo ? "trials" : "ticks"}};
     }
   }
   const auto record = store_->Get(job_id);
@@ -630,7 +660,23 @@ void Service::Impl::RunJob(const std::shared_ptr<Job>& job) {
   std::string error_text;
   try {
     bool cancelled = false;
-    metrics = RunToMetrics(job->scenario, episode, &cancelled);
+    if (job->montecarlo) {
+      // Monte Carlo: the trials on this worker alone (parallelism is across jobs), progress in trials.
+      McRunOptions mc;
+      mc.jobs = 1;
+      mc.cancel = &job->cancel;
+      mc.progress = [this, job](int done, int total, int) {
+        job->done_ticks = done;
+        asio::post(io_, [job, done, total] {
+          if (auto s = job->session.lock()) s->Send(proto::Progress(job->request_id, job->id, done, total, "trials"));
+        });
+      };
+      const McRunResult r = RunMonteCarlo(*job->montecarlo, job->base_yaml, job->scenario.name, mc);
+      metrics = ToJson(r.summary);
+      cancelled = r.cancelled;
+    } else {
+      metrics = RunToMetrics(job->scenario, episode, &cancelled);
+    }
     if (cancelled) {
       state = job->shutdown ? JobState::kInterrupted : JobState::kCancelled;
       error_text = job->shutdown ? "server shut down while the job ran" : "cancelled while running";

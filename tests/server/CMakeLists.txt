@@ -6,11 +6,20 @@ servobench_add_test(server result_store LIBS servobench::server)
 servobench_add_test(server protocol LIBS servobench::server)
 servobench_add_test(server montecarlo LIBS servobench::server)
 servobench_add_test(server mc_stats LIBS servobench::server)
+servobench_add_test(server mc_runner LIBS servobench::server)
+if(TARGET servobench-mc AND MPIEXEC_EXECUTABLE)
+  # Two ranks on this machine (CI runs as root: --allow-run-as-root --oversubscribe in the test).
+  servobench_add_test(server mc_mpi LIBS servobench::server)
+  target_compile_definitions(server_mc_mpi_test PRIVATE SERVOBENCH_MPIEXEC="${MPIEXEC_EXECUTABLE}"
+                             SERVOBENCH_MC_EXECUTABLE="$<TARGET_FILE:servobench-mc>" SERVOBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  add_dependencies(server_mc_mpi_test servobench-mc)
+  # OpenMPI's own allocations are not ours to leak-check.
+endif()
 # End to end over loopback: raw sockets (Asio) against a Service on a free port.
 find_package(Boost 1.74 REQUIRED COMPONENTS system)
 servobench_add_test(server service LIBS servobench::server Boost::system)
 servobench_add_test(server service_load LIBS servobench::server Boost::system)
 # Tests that load the shipped scenarios find them here.
-foreach(t server_scenario_test server_episode_test server_service_test server_montecarlo_test)
+foreach(t server_scenario_test server_episode_test server_service_test server_montecarlo_test server_mc_runner_test)
   target_compile_definitions(${t} PRIVATE SERVOBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endforeach()

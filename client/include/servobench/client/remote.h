@@ -56,6 +56,8 @@ struct SubmitCommandOptions {
   std::filesystem::path json;  // metrics JSON
   bool detach = false;
   std::optional<std::uint64_t> seed;
+  bool montecarlo = false;     // kind montecarlo: the scenario's trials and variants (issue 6)
+  std::optional<int> trials;   // with montecarlo: overrides the scenario's
   bool quiet = false;
 };
 // Exit codes: 0 done (the job finished; failed vehicles are results), 1 the

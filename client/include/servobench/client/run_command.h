@@ -20,6 +20,8 @@ struct RunCommandOptions {
   std::filesystem::path log;         // flight log CSV; several vehicles: <stem>_<vehicle><ext>
   std::optional<std::uint64_t> seed;
   std::optional<int> threads;
+  std::optional<int> trial;          // a Monte Carlo scenario's trial I (its seed and sampled values)
+  std::string variant;               // ... of this variant (default: the first)
   bool quiet = false;                // no table
 };
 

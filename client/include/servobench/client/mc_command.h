@@ -1,0 +1,29 @@
+// `servobench mc`: a scenario's Monte Carlo trials and variants
+// (server/mc_runner.h), in-process on K threads, with progress (trials done,
+// success so far, ETA) and the summary, JSON, per-trial CSV and plots.
+#pragma once
+
+#include <filesystem>
+#include <optional>
+
+namespace servobench::client {
+
+struct McCommandOptions {
+  std::filesystem::path scenario;
+  std::optional<int> trials;
+  int jobs = 0;                       // 0: all cores
+  std::filesystem::path json;
+  std::filesystem::path csv;
+  std::filesystem::path plots_dir;
+  bool quiet = false;
+};
+// 0 when the trials ran (failed trials are results), 2 on bad input, 1 when an output cannot be written.
+int McCommand(const McCommandOptions& options);
+
+// For `servobench run SCENARIO --trial I [--variant NAME]`: the YAML of that
+// trial (or of the scenario without its montecarlo/variants sections when
+// trial is empty). false + message on stderr on bad input.
+bool ScenarioTextForRun(const std::filesystem::path& scenario, std::optional<int> trial, const std::string& variant,
+                        std::string* yaml);
+
+}  // namespace servobench::client

@@ -1,0 +1,117 @@
+#include "servobench/client/mc_command.h"
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+#include "servobench/client/run_command.h"
+#include "servobench/server/mc_runner.h"
+#include "servobench/server/montecarlo.h"
+
+namespace servobench::client {
+namespace {
+
+std::optional<std::string> ReadText(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return std::nullopt;
+  std::ostringstream os;
+  os << in.rdbuf();
+  return os.str();
+}
+
+}  // namespace
+
+bool ScenarioTextForRun(const std::filesystem::path& scenario, std::optional<int> trial, const std::string& variant,
+                        std::string* yaml) {
+  const auto text = ReadText(scenario);
+  if (!text) {
+    std::fprintf(stderr, "error: %s: cannot read the file\n", scenario.string().c_str());
+    return false;
+  }
+  server::MonteCarloLoad mc = server::ParseMonteCarlo(*text, scenario.parent_path());
+  if (!mc.spec) {
+    std::fprintf(stderr, "error: %s: %s\n", scenario.string().c_str(), mc.error.c_str());
+    return false;
+  }
+  if (!trial) {
+    *yaml = mc.base_yaml;
+    return true;
+  }
+  int v = 0;
+  if (!variant.empty()) {
+    v = -1;
+    std::string names;
+    for (std::size_t i = 0; i < mc.spec->variants.size(); ++i) {
+      if (mc.spec->variants[i].name == variant) v = static_cast<int>(i);
+      names += (i ? ", " : "") + mc.spec->variants[i].name;
+    }
+    if (v < 0) {
+      std::fprintf(stderr, "error: --variant: no variant '%s' in %s; variants: %s\n", variant.c_str(),
+                   scenario.string().c_str(), names.empty() ? "(none)" : names.c_str());
+      return false;
+    }
+  }
+  *yaml = server::ExpandTrial(*mc.spec, mc.base_yaml, *trial, v).yaml;
+  return true;
+}
+
+int McCommand(const McCommandOptions& options) {
+  const auto text = ReadText(options.scenario);
+  if (!text) {
+    std::fprintf(stderr, "error: %s: cannot read the file\n", options.scenario.string().c_str());
+    return 2;
+  }
+  server::MonteCarloLoad mc = server::ParseMonteCarlo(*text, options.scenario.parent_path());
+  if (!mc.spec) {
+    std::fprintf(stderr, "error: %s: %s\n", options.scenario.string().c_str(), mc.error.c_str());
+    return 2;
+  }
+  server::ScenarioLoad base = server::ParseScenario(mc.base_yaml);
+  if (!base.scenario) {
+    std::fprintf(stderr, "error: %s: %s\n", options.scenario.string().c_str(), base.error.c_str());
+    return 2;
+  }
+  std::string name = base.scenario->name.empty() ? options.scenario.stem().string() : base.scenario->name;
+  server::McRunOptions run;
+  run.trials = options.trials;
+  run.jobs = options.jobs;
+  const bool tty = isatty(STDERR_FILENO);
+  const auto start = std::chrono::steady_clock::now();
+  int last_decile = 0;
+  run.progress = [&](int done, int total, int successes) {
+    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    const double eta = done > 0 ? elapsed * (total - done) / done : 0.0;
+    if (tty) {
+      std::fprintf(stderr, "\r  %d / %d trials, %d succeeded (%.0f%%), ETA %.0f s   ", done, total, successes,
+                   100.0 * successes / std::max(done, 1), eta);
+      if (done == total) std::fprintf(stderr, "\r\033[K");
+    } else if (done * 10 / total > last_decile) {
+      last_decile = done * 10 / total;
+      std::fprintf(stderr, "  %d / %d trials, %d succeeded, ETA %.0f s\n", done, total, successes, eta);
+    }
+  };
+  const server::McRunResult result = server::RunMonteCarlo(*mc.spec, mc.base_yaml, name, run);
+  if (!options.quiet) std::printf("%s", server::FormatSummary(result.summary).c_str());
+  int rc = 0;
+  if (!options.json.empty() && !WriteJsonFile(options.json, server::ToJson(result.summary))) rc = 1;
+  std::vector<std::string> names;
+  for (const auto& v : result.summary.variants) names.push_back(v);
+  if (!options.csv.empty()) {
+    if (auto e = server::WriteTrialsCsv(result.outcomes, names, options.csv)) {
+      std::fprintf(stderr, "error: --csv: %s\n", e->c_str());
+      rc = 1;
+    }
+  }
+  if (!options.plots_dir.empty()) {
+    if (auto e = server::WriteMonteCarloPlots(result.summary, result.outcomes, options.plots_dir)) {
+      std::fprintf(stderr, "error: --plots: %s\n", e->c_str());
+      rc = 1;
+    }
+  }
+  return rc;
+}
+
+}  // namespace servobench::client
