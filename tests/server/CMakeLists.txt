@@ -7,7 +7,9 @@ servobench_add_test(server protocol LIBS servobench::server)
 servobench_add_test(server montecarlo LIBS servobench::server)
 servobench_add_test(server mc_stats LIBS servobench::server)
 servobench_add_test(server mc_runner LIBS servobench::server)
-if(TARGET servobench-mc AND MPIEXEC_EXECUTABLE)
+# Not in the sanitizer tree: OpenMPI's allocator hooks and LeakSanitizer do
+# not mix, and the MPI code path is the same as the Release one.
+if(TARGET servobench-mc AND MPIEXEC_EXECUTABLE AND NOT SERVOBENCH_SANITIZE)
   # Two ranks on this machine (CI runs as root: --allow-run-as-root --oversubscribe in the test).
   servobench_add_test(server mc_mpi LIBS servobench::server)
   target_compile_definitions(server_mc_mpi_test PRIVATE SERVOBENCH_MPIEXEC="${MPIEXEC_EXECUTABLE}"
