@@ -1,13 +1,13 @@
 # Throughput benchmark for `servobench mc` (issue 6): 1000 trials of a 40 s
 # flight of the paper_sim vehicle (hold, 0.5 m away, 0.5 m left), with a
-# small spread in mass, thrust mapping and start. Not a shipped scenario:
+# small spread in mass and start. Not a shipped scenario:
 #   time ./build/client/servobench mc bench/mc_throughput.yaml --jobs 2 -q
 # Schema: scenarios/README.md.
 name: mc_throughput
 description: >-
   Throughput benchmark: the Sec. IV-A vehicle and controller (paper_sim),
-  a 40 s flight (hold, 0.5 m away, 0.5 m left), 1000 trials with +-10% mass,
-  +-0.2% thrust mapping and a 2 cm start spread.
+  a 40 s flight (hold, 0.5 m away, 0.5 m left), 1000 trials with +-10% mass
+  (believed = truth) and a 2 cm start spread.
 seed: 1
 threads: 0
 world: {physics_rate_hz: 1000, control_rate_hz: 100, gravity_mps2: 9.81, ground: true, ground_height_m: 0}
@@ -43,7 +43,6 @@ montecarlo:
   base_seed: 1
   parameters:
     - {path: "vehicles[*].body.mass_kg", distribution: uniform, relative: true, low: -0.1, high: 0.1}
-    - {path: "vehicles[*].rotors.thrust_scale", distribution: uniform, low: -0.002, high: 0.002}
     - {path: "vehicles[*].initial.goal.left_m", distribution: normal, sigma: 0.02, min: -0.05, max: 0.05}
 
 vehicles:
