@@ -1,0 +1,5 @@
+# --- flight-log CSV ---
+
+# --- identification ---
+
+# --- PX4 ULog ---
