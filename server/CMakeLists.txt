@@ -28,6 +28,14 @@ target_include_directories(servobench_server PUBLIC $<BUILD_INTERFACE:${CMAKE_CU
 target_link_libraries(servobench_server
   PUBLIC servobench::controllers servobench::physics nlohmann_json::nlohmann_json
   PRIVATE yaml-cpp ${OpenCV_LIBS} Threads::Threads Boost::system SQLite::SQLite3)
+if(SERVOBENCH_TSAN)
+  # ThreadSanitizer does not model std::atomic_thread_fence (GCC: -Wtsan), which
+  # Asio's std_fenced_block uses around handler upcalls. Asio's handler queues
+  # are mutex-protected (TSan sees those), so the fence adds nothing it could
+  # check: use Asio's null fenced block in every TU that sees Asio (PUBLIC:
+  # the tests and the client include Asio too; one definition for all, ODR).
+  target_compile_definitions(servobench_server PUBLIC BOOST_ASIO_DISABLE_FENCED_BLOCK)
+endif()
 
 # The service executable (server/PROTOCOL.md, service.h).
 add_executable(servobench-server src/server_main.cc)

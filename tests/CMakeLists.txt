@@ -4,12 +4,20 @@ include(GoogleTest)
 # servobench_add_test(<folder> <unit> LIBS ...): builds tests/<folder>/<unit>_test.cc
 # into <folder>_<unit>_test and registers every TEST with ctest, labelled with
 # the folder name (so `ctest -L controllers` runs one folder's tests).
+# TSAN marks a unit whose tests exercise threads (server, worker pool): it is
+# also labelled `tsan` and built by the `tsan_tests` target, which is what
+# tools/test.sh builds and runs in the ThreadSanitizer tree.
 function(servobench_add_test folder unit)
-  cmake_parse_arguments(ARG "" "" "LIBS" ${ARGN})
+  cmake_parse_arguments(ARG "TSAN" "" "LIBS" ${ARGN})
   set(target ${folder}_${unit}_test)
   add_executable(${target} ${PROJECT_SOURCE_DIR}/tests/${folder}/${unit}_test.cc)
   target_link_libraries(${target} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main)
-  gtest_discover_tests(${target} PROPERTIES LABELS ${folder} DISCOVERY_TIMEOUT 60)
+  set(labels ${folder})
+  if(ARG_TSAN)
+    set(labels "${folder}\\;tsan")
+    set_property(GLOBAL APPEND PROPERTY SERVOBENCH_TSAN_TARGETS ${target})
+  endif()
+  gtest_discover_tests(${target} PROPERTIES LABELS ${labels} DISCOVERY_TIMEOUT 60)
 endfunction()
 
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/support/CMakeLists.txt)
@@ -26,3 +34,7 @@ endif()
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/client/CMakeLists.txt)
   add_subdirectory(client)
 endif()
+
+# Everything labelled tsan (servobench_add_test(... TSAN)), for the ThreadSanitizer tree.
+get_property(servobench_tsan_targets GLOBAL PROPERTY SERVOBENCH_TSAN_TARGETS)
+add_custom_target(tsan_tests DEPENDS ${servobench_tsan_targets})

@@ -314,6 +314,7 @@ std::string_view ToString(ErrorCode code) {
     case ErrorCode::kUnknownJob: return "unknown_job";
     case ErrorCode::kQueueFull: return "queue_full";
     case ErrorCode::kShuttingDown: return "shutting_down";
+    case ErrorCode::kTimeout: return "timeout";
     case ErrorCode::kInternal: return "internal";
   }
   return "internal";
@@ -327,7 +328,7 @@ std::optional<ErrorCode> ErrorCodeFromString(std::string_view text) {
 }
 
 bool ClosesConnection(ErrorCode code) {
-  return code == ErrorCode::kLineTooLong || code == ErrorCode::kUnauthorized;
+  return code == ErrorCode::kLineTooLong || code == ErrorCode::kUnauthorized || code == ErrorCode::kTimeout;
 }
 
 std::string_view ToString(JobKind kind) { return kind == JobKind::kMonteCarlo ? "montecarlo" : "run"; }

@@ -80,6 +80,21 @@ int main(int argc, char** argv) {
   app.add_option("--max-queued", options.max_queued_per_connection, "Queued + running jobs per connection")
       ->check(CLI::Range(1, 100000))
       ->capture_default_str();
+  app.add_option("--line-timeout-s", options.line_timeout_s,
+                 "Seconds a client may take to finish a line it started; a client that sends half a line and\n"
+                 "stalls gets a `timeout` error and is disconnected (0: no limit)")
+      ->check(CLI::Range(0.0, 86400.0))
+      ->capture_default_str();
+  app.add_option("--idle-timeout-s", options.idle_timeout_s,
+                 "Seconds a connection with no queued or running job may stay silent before it is closed with a\n"
+                 "`timeout` error (0: no limit); a client waiting for its job's result is never idle")
+      ->check(CLI::Range(0.0, 86400.0 * 365))
+      ->capture_default_str();
+  app.add_option("--max-output-bytes", options.max_output_bytes,
+                 "Replies and events a client may leave unread in the server (beyond the kernel's socket buffers);\n"
+                 "a client that reads nothing back is disconnected when it exceeds this")
+      ->check(CLI::Range(std::size_t{65536}, std::size_t{1} << 34))
+      ->capture_default_str();
   app.add_option("--max-scenario-bytes", options.limits.max_scenario_bytes, "Largest scenario YAML")
       ->check(CLI::Range(std::size_t{1}, std::size_t{1} << 30))
       ->capture_default_str();

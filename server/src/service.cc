@@ -9,6 +9,7 @@
 #include <map>
 #include <mutex>
 #include <set>
+#include <sstream>
 #include <thread>
 #include <variant>
 #include <vector>
@@ -29,10 +30,6 @@ using tcp = asio::ip::tcp;
 using nlohmann::json;
 namespace proto = protocol;
 
-// Output a slow reader may leave unread before the server disconnects it:
-// output buffering stays bounded whatever the client does.
-constexpr std::size_t kMaxPendingOutputBytes = 64u << 20;
-
 std::int64_t NowUnixMs() {
   return std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::system_clock::now().time_since_epoch())
       .count();
@@ -52,6 +49,16 @@ std::optional<std::string> ServiceOptions::Validate() const {
   if (max_line_bytes < 1024) return "--max-line-bytes: must be >= 1024, got " + std::to_string(max_line_bytes);
   if (max_queued_per_connection < 1) {
     return "--max-queued: must be >= 1, got " + std::to_string(max_queued_per_connection);
+  }
+  // !(x >= 0) also rejects NaN.
+  if (!(line_timeout_s >= 0.0) || line_timeout_s > 86400.0) {
+    return "--line-timeout-s: must be in [0, 86400] (0: none), got " + std::to_string(line_timeout_s);
+  }
+  if (!(idle_timeout_s >= 0.0) || idle_timeout_s > 86400.0 * 365) {
+    return "--idle-timeout-s: must be in [0, 31536000] (0: none), got " + std::to_string(idle_timeout_s);
+  }
+  if (max_output_bytes < (64u << 10)) {
+    return "--max-output-bytes: must be >= 65536, got " + std::to_string(max_output_bytes);
   }
   if (!IsLoopbackAddress(listen_address) && token.empty()) {
     return "--listen " + listen_address + ": a non-loopback address needs a token (--token-file)";
@@ -104,6 +111,8 @@ class Service::Impl {
   // Called on the I/O thread by sessions.
   void OnRequest(const std::shared_ptr<Session>& session, proto::Request request);
   void OnDisconnect(std::uint64_t session_id);
+  // Whether a connection has a job queued or running (it is then not idle).
+  bool HasActiveJobs(const std::set<std::string>& jobs);
 
   std::uint16_t port() const { return port_; }
   int interrupted_on_start() const { return interrupted_on_start_; }
@@ -147,13 +156,21 @@ class Service::Impl {
 class Session : public std::enable_shared_from_this<Session> {
  public:
   Session(Service::Impl& service, tcp::socket socket, std::uint64_t id)
-      : service_(service), socket_(std::move(socket)), framer_(service.options().max_line_bytes), id_(id) {
+      : service_(service),
+        socket_(std::move(socket)),
+        timer_(socket_.get_executor()),
+        framer_(service.options().max_line_bytes),
+        id_(id),
+        last_request_(Clock::now()) {
     boost::system::error_code ec;
     const auto peer = socket_.remote_endpoint(ec);
     peer_ = ec ? std::string("unknown") : peer.address().to_string() + ":" + std::to_string(peer.port());
   }
 
-  void Start() { Read(); }
+  void Start() {
+    Read();
+    ArmTimer();
+  }
   std::uint64_t id() const { return id_; }
   const std::string& peer() const { return peer_; }
   bool authorized() const { return authorized_ || service_.options().token.empty(); }
@@ -164,8 +181,9 @@ class Session : public std::enable_shared_from_this<Session> {
     if (closed_) return;
     std::string line = proto::Serialize(message);
     pending_bytes_ += line.size();
-    if (pending_bytes_ > kMaxPendingOutputBytes) {
-      // The client reads nothing back: do not buffer without bound.
+    if (pending_bytes_ > service_.options().max_output_bytes) {
+      // The client reads nothing back: do not buffer without bound. No
+      // error reply: it would only queue behind what was not read.
       Close();
       return;
     }
@@ -183,13 +201,74 @@ class Session : public std::enable_shared_from_this<Session> {
   void Close() {
     if (closed_) return;
     closed_ = true;
+    timer_.cancel();
     boost::system::error_code ec;
     socket_.shutdown(tcp::socket::shutdown_both, ec);
     socket_.close(ec);
+    if (!writing_) {
+      out_.clear();  // a write in flight still uses out_.front(); its handler clears
+      pending_bytes_ = 0;
+    }
     service_.OnDisconnect(id_);
   }
 
  private:
+  using Clock = std::chrono::steady_clock;
+
+  // One timer per connection, set to the earliest of: the line deadline
+  // (first byte of an unfinished line + line_timeout_s) and the idle
+  // deadline (last request + idle_timeout_s). When it fires, the deadline
+  // that passed closes the connection with a `timeout` error; an idle
+  // deadline reached while a job of this connection is queued or running
+  // only moves on (waiting for a result is not idleness).
+  void ArmTimer() {
+    if (closed_ || close_after_write_) return;
+    const ServiceOptions& o = service_.options();
+    std::optional<Clock::time_point> deadline;
+    if (line_started_ && o.line_timeout_s > 0) deadline = *line_started_ + ToDuration(o.line_timeout_s);
+    if (o.idle_timeout_s > 0) {
+      const auto idle = last_request_ + ToDuration(o.idle_timeout_s);
+      if (!deadline || idle < *deadline) deadline = idle;
+    }
+    if (!deadline) return;
+    timer_.expires_at(*deadline);  // cancels a pending wait (its handler sees operation_aborted)
+    timer_.async_wait([this, self = shared_from_this()](boost::system::error_code ec) {
+      if (ec || closed_ || close_after_write_) return;
+      OnTimer();
+    });
+  }
+
+  void OnTimer() {
+    const ServiceOptions& o = service_.options();
+    const auto now = Clock::now();
+    if (line_started_ && o.line_timeout_s > 0 && now >= *line_started_ + ToDuration(o.line_timeout_s)) {
+      SendAndClose(proto::Error(nullptr, proto::ErrorCode::kTimeout,
+                                "a line was started " + FormatSeconds(o.line_timeout_s) +
+                                    " s ago and not finished (--line-timeout-s); closing the connection"));
+      return;
+    }
+    if (o.idle_timeout_s > 0 && now >= last_request_ + ToDuration(o.idle_timeout_s)) {
+      if (service_.HasActiveJobs(jobs_)) {
+        last_request_ = now;
+      } else {
+        SendAndClose(proto::Error(nullptr, proto::ErrorCode::kTimeout,
+                                  "no request for " + FormatSeconds(o.idle_timeout_s) +
+                                      " s and no job queued or running (--idle-timeout-s); closing the connection"));
+        return;
+      }
+    }
+    ArmTimer();
+  }
+
+  static Clock::duration ToDuration(double seconds) {
+    return std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds));
+  }
+  static std::string FormatSeconds(double seconds) {
+    std::ostringstream os;
+    os << seconds;
+    return os.str();
+  }
+
   void Read() {
     auto self = shared_from_this();
     socket_.async_read_some(asio::buffer(buffer_), [this, self](boost::system::error_code ec, std::size_t n) {
@@ -199,10 +278,12 @@ class Session : public std::enable_shared_from_this<Session> {
       }
       framer_.Append(std::string_view(buffer_.data(), n));
       std::string line;
+      bool popped = false;
       for (;;) {
         if (closed_ || close_after_write_) return;
         const auto next = framer_.Pop(&line);
         if (next == proto::LineFramer::Next::kNeedMore) break;
+        popped = true;
         if (next == proto::LineFramer::Next::kTooLong) {
           SendAndClose(proto::Error(nullptr, proto::ErrorCode::kLineTooLong,
                                     "line longer than " + std::to_string(service_.options().max_line_bytes) +
@@ -221,7 +302,17 @@ class Session : public std::enable_shared_from_this<Session> {
         }
         service_.OnRequest(self, std::move(std::get<proto::Request>(parsed)));
       }
-      if (!closed_ && !close_after_write_) Read();
+      if (closed_ || close_after_write_) return;
+      // The line clock runs from the first byte of the line still unfinished.
+      const auto now = Clock::now();
+      if (popped) last_request_ = now;
+      if (framer_.buffered() == 0) {
+        line_started_.reset();
+      } else if (popped || !line_started_) {
+        line_started_ = now;
+      }
+      ArmTimer();
+      Read();
     });
   }
 
@@ -232,7 +323,9 @@ class Session : public std::enable_shared_from_this<Session> {
       pending_bytes_ -= out_.front().size();
       out_.pop_front();
       writing_ = false;
-      if (ec) {
+      if (ec || closed_) {
+        out_.clear();
+        pending_bytes_ = 0;
         Close();
         return;
       }
@@ -246,8 +339,11 @@ class Session : public std::enable_shared_from_this<Session> {
 
   Service::Impl& service_;
   tcp::socket socket_;
+  asio::steady_timer timer_;
   proto::LineFramer framer_;
   std::uint64_t id_;
+  Clock::time_point last_request_;                 // last complete line (or the connection)
+  std::optional<Clock::time_point> line_started_;  // first byte of the unfinished line
   std::string peer_;
   std::array<char, 64 * 1024> buffer_{};
   std::deque<std::string> out_;
@@ -402,6 +498,14 @@ void Service::Impl::OnDisconnect(std::uint64_t session_id) {
   for (auto& j : dropped) {
     store_->Finish(j->id, JobState::kCancelled, "", "the client disconnected before the job ran", NowUnixMs(), &err);
   }
+}
+
+bool Service::Impl::HasActiveJobs(const std::set<std::string>& jobs) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  for (const auto& jid : jobs) {
+    if (active_.count(jid) > 0) return true;
+  }
+  return false;
 }
 
 void Service::Impl::OnRequest(const std::shared_ptr<Session>& s, proto::Request request) {

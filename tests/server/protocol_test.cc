@@ -391,6 +391,7 @@ TEST(ProtocolErrors, EveryCodeHasAStableDistinctName) {
       {ErrorCode::kUnknownJob, "unknown_job"},
       {ErrorCode::kQueueFull, "queue_full"},
       {ErrorCode::kShuttingDown, "shutting_down"},
+      {ErrorCode::kTimeout, "timeout"},
       {ErrorCode::kInternal, "internal"},
   };
   ASSERT_EQ(std::size(expected), kAllErrorCodes.size());
@@ -401,6 +402,7 @@ TEST(ProtocolErrors, EveryCodeHasAStableDistinctName) {
   EXPECT_FALSE(ErrorCodeFromString("nope").has_value());
   EXPECT_TRUE(ClosesConnection(ErrorCode::kLineTooLong));
   EXPECT_TRUE(ClosesConnection(ErrorCode::kUnauthorized));
+  EXPECT_TRUE(ClosesConnection(ErrorCode::kTimeout));
   EXPECT_FALSE(ClosesConnection(ErrorCode::kBadJson));
   EXPECT_FALSE(ClosesConnection(ErrorCode::kBadUtf8));
 }

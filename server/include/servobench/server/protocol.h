@@ -70,22 +70,23 @@ enum class ErrorCode {
   kUnknownJob,          // no job with this job_id
   kQueueFull,           // too many queued jobs for this connection (or in total)
   kShuttingDown,        // the server is stopping and accepts no new jobs
+  kTimeout,             // a line left unfinished or a connection left idle too long; the connection is closed
   kInternal,            // a server bug; the message says what failed
 };
 inline constexpr std::array kAllErrorCodes = {
     ErrorCode::kBadJson,       ErrorCode::kBadUtf8,         ErrorCode::kLineTooLong,   ErrorCode::kUnknownType,
     ErrorCode::kUnknownField,  ErrorCode::kMissingField,    ErrorCode::kBadField,      ErrorCode::kUnauthorized,
     ErrorCode::kHelloRequired, ErrorCode::kScenarioInvalid, ErrorCode::kLimitExceeded, ErrorCode::kUnknownJob,
-    ErrorCode::kQueueFull,     ErrorCode::kShuttingDown,    ErrorCode::kInternal,
+    ErrorCode::kQueueFull,     ErrorCode::kShuttingDown,    ErrorCode::kTimeout,       ErrorCode::kInternal,
 };
 
 // "bad_json", "bad_utf8", "line_too_long", "unknown_type", "unknown_field", "missing_field", "bad_field",
 // "unauthorized", "hello_required", "scenario_invalid", "limit_exceeded",
-// "unknown_job", "queue_full", "shutting_down", "internal".
+// "unknown_job", "queue_full", "shutting_down", "timeout", "internal".
 [[nodiscard]] std::string_view ToString(ErrorCode code);
 [[nodiscard]] std::optional<ErrorCode> ErrorCodeFromString(std::string_view text);
 // The server closes the connection after sending an error with this code
-// (line_too_long, unauthorized); after any other error
+// (line_too_long, unauthorized, timeout); after any other error
 // the connection keeps serving.
 [[nodiscard]] bool ClosesConnection(ErrorCode code);
 

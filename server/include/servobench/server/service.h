@@ -50,6 +50,18 @@ struct ServiceOptions {
   std::string token;                        // empty: none (loopback only)
   std::size_t max_line_bytes = 4u << 20;
   int max_queued_per_connection = 16;       // queued + running jobs of one connection
+  // A line must be complete (its '\n' received) within this many seconds of
+  // its first byte; a client that sends half a line and stalls gets a
+  // `timeout` error and is disconnected. 0: no limit.
+  double line_timeout_s = 30.0;
+  // A connection with no queued or running job that sends nothing for this
+  // long gets a `timeout` error and is disconnected (a client waiting for its
+  // job's result is never idle). 0: no limit.
+  double idle_timeout_s = 600.0;
+  // Replies and events a client has not read yet (the server's own buffer,
+  // beyond the kernel's socket buffers); a client that reads nothing back is
+  // disconnected when it exceeds this, so memory stays bounded per connection.
+  std::size_t max_output_bytes = 64u << 20;
   bool handle_signals = false;              // SIGINT/SIGTERM shut the service down (the executable sets it)
   JobLimits limits;
 

@@ -1,0 +1,510 @@
+// Fault injection against the service (issue 8): clients that misbehave on
+// purpose, a server killed with SIGKILL in the middle of a job, a data
+// directory the server cannot write. The promise under test is the one in
+// service.h and PROTOCOL.md: one bad client never stops the others from
+// being served, the server's memory stays bounded whatever a client does,
+// and a result that was announced is never lost.
+#include "servobench/server/service.h"
+
+#include <fcntl.h>
+#include <poll.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <utility>
+
+#include <boost/asio.hpp>
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "servobench/server/job.h"
+#include "servobench/server/result_store.h"
+
+extern char** environ;
+
+namespace servobench::server {
+namespace {
+
+namespace asio = boost::asio;
+using tcp = asio::ip::tcp;
+using nlohmann::json;
+using Clock = std::chrono::steady_clock;
+
+double SecondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+std::string ReadText(const std::string& path) {
+  std::ifstream in(path);
+  std::ostringstream os;
+  os << in.rdbuf();
+  return os.str();
+}
+
+// paper_sim with every segment shortened to `segment_s` (as in service_test.cc).
+std::string ShortPaperSim(double segment_s) {
+  std::string yaml = ReadText(std::string(SERVOBENCH_SOURCE_DIR) + "/scenarios/paper_sim.yaml");
+  std::string out;
+  std::istringstream in(yaml);
+  std::string line;
+  while (std::getline(in, line)) {
+    const auto pos = line.find("duration_s: ");
+    if (pos != std::string::npos) {
+      const auto end = line.find(',', pos);
+      line = line.substr(0, pos) + "duration_s: " + std::to_string(segment_s) + line.substr(end);
+    }
+    out += line + "\n";
+  }
+  return out;
+}
+
+std::filesystem::path FreshDir(const std::string& name) {
+  std::string leaf = "servobench_fault_test_";
+  leaf += name;
+  leaf += "_";
+  leaf += std::to_string(::getpid());
+  const auto dir = std::filesystem::temp_directory_path() / leaf;
+  std::filesystem::remove_all(dir);
+  return dir;
+}
+
+json Submit(const std::string& yaml, const std::string& id, bool detach) {
+  return {{"type", "submit"}, {"id", id}, {"kind", "run"}, {"scenario", yaml}, {"options", {{"detach", detach}}}};
+}
+
+class RunningService {
+ public:
+  explicit RunningService(const ServiceOptions& options) : service_(std::make_unique<Service>(options)) {
+    std::string error;
+    started_ = service_->Start(&error);
+    EXPECT_TRUE(started_) << error;
+    if (started_) thread_ = std::thread([this] { service_->Run(); });
+  }
+  ~RunningService() {
+    if (thread_.joinable()) {
+      service_->Stop();
+      thread_.join();
+    }
+  }
+  std::uint16_t port() const { return service_->port(); }
+
+ private:
+  std::unique_ptr<Service> service_;
+  bool started_ = false;
+  std::thread thread_;
+};
+
+ServiceOptions Options(const std::filesystem::path& dir) {
+  ServiceOptions o;
+  o.port = 0;
+  o.workers = 2;
+  o.data_dir = dir;
+  return o;
+}
+
+// A raw line-protocol client. receive_buffer_bytes > 0 shrinks the kernel's
+// receive buffer before connecting (a client that reads nothing then holds
+// little in the kernel, and the server's own buffer is what fills).
+class Client {
+ public:
+  explicit Client(std::uint16_t port, int receive_buffer_bytes = 0) : socket_(io_) {
+    socket_.open(tcp::v4());
+    if (receive_buffer_bytes > 0) socket_.set_option(asio::socket_base::receive_buffer_size(receive_buffer_bytes));
+    socket_.connect(tcp::endpoint(asio::ip::make_address("127.0.0.1"), port));
+  }
+  // false once the server has closed the connection.
+  bool SendRaw(const std::string& bytes) {
+    boost::system::error_code ec;
+    asio::write(socket_, asio::buffer(bytes), ec);
+    return !ec;
+  }
+  bool Send(const json& j) { return SendRaw(j.dump() + "\n"); }
+  std::optional<std::string> ReadLine(double timeout_s = 60.0) {
+    const auto deadline = Clock::now() + std::chrono::duration<double>(timeout_s);
+    for (;;) {
+      const auto nl = buffer_.find('\n');
+      if (nl != std::string::npos) {
+        std::string line = buffer_.substr(0, nl);
+        buffer_.erase(0, nl + 1);
+        return line;
+      }
+      if (Clock::now() > deadline || eof_) return std::nullopt;
+      Fill(50);
+    }
+  }
+  std::optional<json> Read(double timeout_s = 60.0) {
+    auto line = ReadLine(timeout_s);
+    if (!line) return std::nullopt;
+    return json::parse(*line);
+  }
+  // The next message of `type`, or an error reply, whichever comes first.
+  std::optional<json> ReadUntil(const std::string& type, double timeout_s = 300.0) {
+    for (;;) {
+      auto m = Read(timeout_s);
+      if (!m || (*m)["type"] == type || (*m)["type"] == "error") return m;
+    }
+  }
+  // Reads everything until EOF (true) or the timeout (false); the bytes read
+  // are counted in received_bytes().
+  bool DrainUntilClosed(double timeout_s) {
+    const auto deadline = Clock::now() + std::chrono::duration<double>(timeout_s);
+    while (!eof_ && Clock::now() < deadline) {
+      Fill(50);
+      buffer_.clear();
+    }
+    return eof_;
+  }
+  std::size_t received_bytes() const { return received_; }
+
+ private:
+  void Fill(int poll_ms) {
+    pollfd pfd{socket_.native_handle(), POLLIN, 0};
+    if (::poll(&pfd, 1, poll_ms) <= 0) return;
+    char data[65536];
+    boost::system::error_code ec;
+    const std::size_t n = socket_.read_some(asio::buffer(data), ec);
+    if (ec) {
+      eof_ = true;
+      return;
+    }
+    received_ += n;
+    buffer_.append(data, n);
+  }
+
+  asio::io_context io_;
+  tcp::socket socket_;
+  std::string buffer_;
+  std::size_t received_ = 0;
+  bool eof_ = false;
+};
+
+TEST(ServiceFault, HalfALineThatStallsIsTimedOutWhileOthersAreServed) {
+  // A client that opens a line and never finishes it (or trickles a byte at a
+  // time, "slowloris") would otherwise hold a connection and its buffer forever.
+  const auto dir = FreshDir("stall");
+  ServiceOptions o = Options(dir);
+  o.line_timeout_s = 0.5;
+  o.idle_timeout_s = 0;
+  RunningService server(o);
+  Client stalled(server.port());
+  Client trickle(server.port());
+  const auto t0 = Clock::now();
+  ASSERT_TRUE(stalled.SendRaw(R"({"type":"status","id":)"));
+  ASSERT_TRUE(trickle.SendRaw("{"));
+
+  // Meanwhile another client is served at once, several times over.
+  Client other(server.port());
+  for (int i = 0; i < 5; ++i) {
+    ASSERT_TRUE(other.Send({{"type", "status"}, {"id", i}}));
+    auto reply = other.Read(10.0);
+    ASSERT_TRUE(reply);
+    EXPECT_EQ((*reply)["type"], "status") << reply->dump();
+    EXPECT_EQ((*reply)["id"], i);
+    // Bytes without a newline do not move the line's deadline.
+    trickle.SendRaw("\"");
+  }
+
+  auto error = stalled.Read(30.0);
+  const double waited_s = SecondsSince(t0);
+  ASSERT_TRUE(error);
+  EXPECT_EQ((*error)["type"], "error") << error->dump();
+  EXPECT_EQ((*error)["code"], "timeout") << error->dump();
+  EXPECT_TRUE((*error)["id"].is_null());
+  EXPECT_NE((*error)["message"].get<std::string>().find("--line-timeout-s"), std::string::npos) << error->dump();
+  EXPECT_GE(waited_s, 0.45);
+  EXPECT_TRUE(stalled.DrainUntilClosed(10.0));
+  for (int i = 0; i < 40 && trickle.SendRaw("a"); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  auto trickle_error = trickle.Read(30.0);
+  ASSERT_TRUE(trickle_error);
+  EXPECT_EQ((*trickle_error)["code"], "timeout") << trickle_error->dump();
+  EXPECT_TRUE(trickle.DrainUntilClosed(10.0));
+
+  // A complete line, even a slow one, is fine, and the server still serves.
+  Client slow(server.port());
+  ASSERT_TRUE(slow.SendRaw(R"({"type":"status",)"));
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  ASSERT_TRUE(slow.SendRaw("\"id\":9}\n"));
+  auto ok = slow.Read(10.0);
+  ASSERT_TRUE(ok);
+  EXPECT_EQ((*ok)["type"], "status") << ok->dump();
+  std::filesystem::remove_all(dir);
+}
+
+TEST(ServiceFault, IdleConnectionIsClosedButOneWaitingForItsJobIsNot) {
+  // Silent connections cost a socket each; a client waiting for its result
+  // is silent too, and must not be cut off.
+  const auto dir = FreshDir("idle");
+  ServiceOptions o = Options(dir);
+  o.idle_timeout_s = 0.2;
+  RunningService server(o);
+  Client idle(server.port());
+  Client waiting(server.port());
+  const auto t0 = Clock::now();
+  ASSERT_TRUE(waiting.Send(Submit(ShortPaperSim(200.0), "w", /*detach=*/false)));
+  auto error = idle.Read(30.0);
+  ASSERT_TRUE(error);
+  EXPECT_EQ((*error)["code"], "timeout") << error->dump();
+  EXPECT_NE((*error)["message"].get<std::string>().find("--idle-timeout-s"), std::string::npos) << error->dump();
+  EXPECT_TRUE(idle.DrainUntilClosed(10.0));
+
+  auto result = waiting.ReadUntil("result");
+  ASSERT_TRUE(result);
+  EXPECT_EQ((*result)["state"], "finished") << result->dump().substr(0, 300);
+  // Otherwise the job was too quick to test anything.
+  EXPECT_GT(SecondsSince(t0), 3 * o.idle_timeout_s);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(ServiceFault, ClientThatReadsNothingIsDisconnectedAndOthersAreServed) {
+  // Every `result` request is answered with the full metrics; a client that
+  // sends many and reads none would make the server buffer them all.
+  const auto dir = FreshDir("noread");
+  ServiceOptions o = Options(dir);
+  o.max_output_bytes = 64u << 10;
+  RunningService server(o);
+  Client submitter(server.port());
+  ASSERT_TRUE(submitter.Send(Submit(ShortPaperSim(1.0), "s", /*detach=*/true)));
+  auto finished = submitter.ReadUntil("result");
+  ASSERT_TRUE(finished);
+  ASSERT_EQ((*finished)["state"], "finished");
+  const std::string job_id = (*finished)["job_id"];
+  const std::size_t reply_bytes = (*finished).dump().size();
+  ASSERT_GT(reply_bytes, 1000u);
+
+  Client deaf(server.port(), /*receive_buffer_bytes=*/4096);
+  const json request = {{"type", "result"}, {"id", 1}, {"job_id", job_id}};
+  constexpr int kRequests = 20000;  // replies: kRequests * reply_bytes, tens of MB
+  std::string batch;
+  for (int i = 0; i < kRequests; ++i) batch += request.dump() + "\n";
+  // The server closes the connection part-way; a failed write ends the flood.
+  std::size_t sent_bytes = 0;
+  while (sent_bytes < batch.size() && deaf.SendRaw(batch.substr(sent_bytes, 4096))) sent_bytes += 4096;
+  ASSERT_GT(sent_bytes, 0u);
+
+  // Served meanwhile.
+  Client other(server.port());
+  ASSERT_TRUE(other.Send({{"type", "result"}, {"id", 2}, {"job_id", job_id}}));
+  auto reply = other.Read(30.0);
+  ASSERT_TRUE(reply);
+  EXPECT_EQ((*reply)["state"], "finished");
+
+  // The deaf client was cut off: it gets EOF having received far less than
+  // what it asked for (what the kernel buffers held plus at most the limit).
+  ASSERT_TRUE(deaf.DrainUntilClosed(60.0));
+  EXPECT_LT(deaf.received_bytes(), static_cast<std::size_t>(kRequests) * reply_bytes / 2)
+      << "received " << deaf.received_bytes();
+  std::filesystem::remove_all(dir);
+}
+
+// ---- the servobench-server executable, as a child process
+
+struct ChildOutput {
+  pid_t pid = -1;
+  int out_fd = -1;
+  int err_fd = -1;
+};
+
+ChildOutput Spawn(const std::vector<std::string>& args) {
+  int out[2];
+  int err[2];
+  EXPECT_EQ(::pipe(out), 0);
+  EXPECT_EQ(::pipe(err), 0);
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_adddup2(&actions, out[1], 1);
+  posix_spawn_file_actions_adddup2(&actions, err[1], 2);
+  posix_spawn_file_actions_addclose(&actions, out[0]);
+  posix_spawn_file_actions_addclose(&actions, err[0]);
+  std::vector<char*> argv;
+  argv.push_back(const_cast<char*>(SERVOBENCH_SERVER_EXECUTABLE));
+  for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+  argv.push_back(nullptr);
+  ChildOutput child;
+  EXPECT_EQ(posix_spawn(&child.pid, SERVOBENCH_SERVER_EXECUTABLE, &actions, nullptr, argv.data(), environ), 0);
+  posix_spawn_file_actions_destroy(&actions);
+  ::close(out[1]);
+  ::close(err[1]);
+  child.out_fd = out[0];
+  child.err_fd = err[0];
+  return child;
+}
+
+// Reads fd until a full line, EOF or the timeout.
+std::string ReadLineFrom(int fd, double timeout_s) {
+  std::string line;
+  const auto deadline = Clock::now() + std::chrono::duration<double>(timeout_s);
+  while (Clock::now() < deadline) {
+    pollfd pfd{fd, POLLIN, 0};
+    if (::poll(&pfd, 1, 50) <= 0) continue;
+    char c;
+    if (::read(fd, &c, 1) != 1) break;
+    if (c == '\n') return line;
+    line += c;
+  }
+  return line;
+}
+
+std::string ReadAllFrom(int fd) {
+  std::string text;
+  char data[4096];
+  ssize_t n;
+  while ((n = ::read(fd, data, sizeof data)) > 0) text.append(data, static_cast<std::size_t>(n));
+  return text;
+}
+
+// Exit status of a child, -1 when it did not exit within the timeout.
+int WaitExit(pid_t pid, double timeout_s, int* signal_number = nullptr) {
+  const auto deadline = Clock::now() + std::chrono::duration<double>(timeout_s);
+  while (Clock::now() < deadline) {
+    int status = 0;
+    const pid_t r = ::waitpid(pid, &status, WNOHANG);
+    if (r == pid) {
+      if (WIFSIGNALED(status) && signal_number != nullptr) *signal_number = WTERMSIG(status);
+      return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return -1;
+}
+
+// "servobench-server listening on 127.0.0.1:PORT (...)": the port.
+std::uint16_t PortFrom(const std::string& banner) {
+  const auto colon = banner.find("127.0.0.1:");
+  if (colon == std::string::npos) return 0;
+  return static_cast<std::uint16_t>(std::stoi(banner.substr(colon + 10)));
+}
+
+TEST(ServiceFault, KillDashNineKeepsFinishedResultsAndMarksTheRunningJobInterrupted) {
+  // SIGKILL runs no destructor and no shutdown: only what the store made
+  // durable before announcing survives, and the job that was running must
+  // not look queued or running forever after a restart.
+  const auto dir = FreshDir("kill9");
+  std::filesystem::create_directories(dir);
+  const std::vector<std::string> args = {"--listen", "127.0.0.1:0", "--workers", "1", "--data-dir", dir.string()};
+  ChildOutput first = Spawn(args);
+  const std::string banner = ReadLineFrom(first.out_fd, 60.0);
+  const std::uint16_t port = PortFrom(banner);
+  ASSERT_NE(port, 0) << "banner: '" << banner << "'";
+
+  json finished_metrics;
+  std::string finished_id;
+  std::string running_id;
+  {
+    Client c(port);
+    ASSERT_TRUE(c.Send(Submit(ShortPaperSim(1.0), "done", /*detach=*/true)));
+    auto result = c.ReadUntil("result");
+    ASSERT_TRUE(result);
+    ASSERT_EQ((*result)["state"], "finished") << result->dump().substr(0, 300);
+    finished_id = (*result)["job_id"];
+    finished_metrics = (*result)["metrics"];
+    ASSERT_TRUE(c.Send(Submit(ShortPaperSim(900.0), "long", /*detach=*/true)));
+    auto accepted = c.ReadUntil("accepted");
+    ASSERT_TRUE(accepted);
+    ASSERT_EQ((*accepted)["type"], "accepted") << accepted->dump();
+    running_id = (*accepted)["job_id"];
+    ASSERT_TRUE(c.ReadUntil("progress"));  // it runs
+    ASSERT_EQ(::kill(first.pid, SIGKILL), 0);
+    int sig = 0;
+    EXPECT_EQ(WaitExit(first.pid, 30.0, &sig), 128 + SIGKILL);
+    EXPECT_EQ(sig, SIGKILL);
+  }
+  ::close(first.out_fd);
+  ::close(first.err_fd);
+
+  ChildOutput second = Spawn(args);
+  const std::string banner2 = ReadLineFrom(second.out_fd, 60.0);
+  const std::uint16_t port2 = PortFrom(banner2);
+  ASSERT_NE(port2, 0) << "banner: '" << banner2 << "'";
+  const std::string recovered = ReadLineFrom(second.out_fd, 10.0);
+  EXPECT_NE(recovered.find("1 job(s) left unfinished by a previous server are marked interrupted"), std::string::npos)
+      << recovered;
+  {
+    Client c(port2);
+    ASSERT_TRUE(c.Send({{"type", "result"}, {"id", 1}, {"job_id", finished_id}}));
+    auto stored = c.Read();
+    ASSERT_TRUE(stored);
+    EXPECT_EQ((*stored)["state"], "finished");
+    EXPECT_EQ((*stored)["metrics"], finished_metrics);  // every field, as announced before the kill
+
+    ASSERT_TRUE(c.Send({{"type", "status"}, {"id", 2}, {"job_id", running_id}}));
+    auto status = c.Read();
+    ASSERT_TRUE(status);
+    ASSERT_EQ((*status)["type"], "status") << status->dump();
+    ASSERT_EQ((*status)["jobs"].size(), 1u) << status->dump();
+    EXPECT_EQ((*status)["jobs"][0]["state"], "interrupted") << status->dump();
+    EXPECT_EQ((*status)["jobs"][0]["error"], std::string(kInterruptedError)) << status->dump();
+
+    ASSERT_TRUE(c.Send({{"type", "result"}, {"id", 3}, {"job_id", running_id}}));
+    auto interrupted = c.Read();
+    ASSERT_TRUE(interrupted);
+    EXPECT_EQ((*interrupted)["state"], "interrupted") << interrupted->dump();
+    EXPECT_TRUE((*interrupted)["metrics"].is_null()) << interrupted->dump();
+  }
+  ASSERT_EQ(::kill(second.pid, SIGTERM), 0);
+  EXPECT_EQ(WaitExit(second.pid, 60.0), 0) << ReadAllFrom(second.err_fd);
+  ::close(second.out_fd);
+  ::close(second.err_fd);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(ServiceFault, UnwritableDataDirIsAStartErrorNamingThePath) {
+  // The operator must learn at start-up, not at the first submit, that
+  // results cannot be stored, and which path is at fault.
+  const auto file = FreshDir("datafile");
+  std::ofstream(file.string()) << "not a directory";
+  std::vector<std::filesystem::path> bad = {file / "sub"};
+  const auto ro = FreshDir("readonly");
+  if (::geteuid() != 0) {
+    // Permission bits bind everybody but root (CI runs as root: a path under
+    // a regular file fails for root too, so that case is always tested).
+    std::filesystem::create_directories(ro);
+    ::chmod(ro.c_str(), 0500);
+    bad.push_back(ro);
+  }
+  for (const auto& path : bad) {
+    ChildOutput child = Spawn({"--listen", "127.0.0.1:0", "--data-dir", path.string()});
+    const int code = WaitExit(child.pid, 60.0);
+    const std::string err = ReadAllFrom(child.err_fd);
+    const std::string out = ReadAllFrom(child.out_fd);
+    EXPECT_EQ(code, 2) << err;
+    EXPECT_NE(err.find("error: --data-dir: data dir " + path.string()), std::string::npos) << err;
+    EXPECT_EQ(out.find("listening"), std::string::npos) << out;
+    ::close(child.out_fd);
+    ::close(child.err_fd);
+  }
+  ::chmod(ro.c_str(), 0700);
+  std::filesystem::remove_all(ro);
+  std::filesystem::remove(file);
+}
+
+TEST(ServiceFault, NewLimitsAreValidatedNamingTheOption) {
+  ServiceOptions o = Options(FreshDir("limits"));
+  o.line_timeout_s = -1;
+  ASSERT_TRUE(o.Validate());
+  EXPECT_NE(o.Validate()->find("--line-timeout-s"), std::string::npos) << *o.Validate();
+  o.line_timeout_s = std::nan("");
+  ASSERT_TRUE(o.Validate());
+  o = Options(FreshDir("limits"));
+  o.idle_timeout_s = -0.5;
+  ASSERT_TRUE(o.Validate());
+  EXPECT_NE(o.Validate()->find("--idle-timeout-s"), std::string::npos) << *o.Validate();
+  o = Options(FreshDir("limits"));
+  o.max_output_bytes = 100;
+  ASSERT_TRUE(o.Validate());
+  EXPECT_NE(o.Validate()->find("--max-output-bytes: must be >= 65536, got 100"), std::string::npos) << *o.Validate();
+  o = Options(FreshDir("limits"));
+  EXPECT_FALSE(o.Validate()) << *o.Validate();
+}
+
+}  // namespace
+}  // namespace servobench::server
