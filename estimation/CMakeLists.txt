@@ -6,7 +6,7 @@ find_package(Ceres 2.0 REQUIRED)
 set(SERVOBENCH_ESTIMATION_SOURCES)
 
 # --- flight-log CSV (flight_log.h) ---
-# (list(APPEND SERVOBENCH_ESTIMATION_SOURCES src/flight_log.cc) once it lands)
+list(APPEND SERVOBENCH_ESTIMATION_SOURCES src/flight_log.cc)
 
 # --- identification (identification.h) ---
 

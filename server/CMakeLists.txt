@@ -26,7 +26,7 @@ add_library(servobench_server
 add_library(servobench::server ALIAS servobench_server)
 target_include_directories(servobench_server PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(servobench_server
-  PUBLIC servobench::controllers servobench::physics nlohmann_json::nlohmann_json
+  PUBLIC servobench::controllers servobench::physics servobench::estimation nlohmann_json::nlohmann_json
   PRIVATE yaml-cpp ${OpenCV_LIBS} Threads::Threads Boost::system SQLite::SQLite3)
 
 # The service executable (server/PROTOCOL.md, service.h).

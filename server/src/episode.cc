@@ -197,6 +197,9 @@ void ControlTick(VehicleRun& v, std::int64_t k, double t, const phy::World& worl
   row.q_WB = truth.q_WB;
   row.rpy_rad = truth.EulerRpy();
   row.omega_B_radps = truth.omega_B_radps;
+  row.est_v_W_mps = truth.v_W_mps;  // replaced by the estimate below (quadrotors)
+  row.est_q_WB = truth.q_WB;
+  row.est_omega_B_radps = truth.omega_B_radps;
 
   // True (noise-free) pixels for the metrics.
   const phy::CameraModel& true_camera = v.camera->model();
@@ -270,6 +273,10 @@ void ControlTick(VehicleRun& v, std::int64_t k, double t, const phy::World& worl
   // 3. State estimate. 4. Controller.
   const phy::StateEstimate estimate = v.estimator->Estimate(truth, world.imu(v.id));
   row.specific_force_B_mps2 = world.imu(v.id).specific_force_B_mps2;
+  row.est_v_W_mps = estimate.v_W_mps;
+  row.est_q_WB = estimate.q_WB;
+  row.est_omega_B_radps = estimate.omega_B_radps;
+  row.est_specific_force_B_mps2 = estimate.specific_force_B_mps2;
   row.rotor_thrust_n = world.rotor_thrusts_n(v.id);
   if (v.switched_off || world.status(v.id).status == phy::FlightStatus::kCrashed) {
     v.wrench.setZero();

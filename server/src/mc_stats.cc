@@ -1,6 +1,8 @@
 // Monte Carlo statistics; see mc_stats.h for the definitions and formats.
 #include "servobench/server/mc_stats.h"
 
+#include "gnuplot.h"
+
 #include <algorithm>
 #include <charconv>
 #include <cerrno>
@@ -15,9 +17,6 @@
 #include <system_error>
 #include <tuple>
 
-#include <fcntl.h>
-#include <spawn.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 namespace servobench::server {
@@ -872,7 +871,6 @@ std::optional<std::string> WriteMonteCarloPlots(const MonteCarloSummary& summary
   }
   const std::string stem = ".servobench_mc_plots_" + std::to_string(::getpid());
   const fs::path script_file = dir / (stem + ".gp");
-  const fs::path err_file = dir / (stem + ".err");
   const std::vector<fs::path> files = PlotFiles(dir);
   {
     const std::string script = PlotScript(summary, outcomes, files);
@@ -884,39 +882,7 @@ std::optional<std::string> WriteMonteCarloPlots(const MonteCarloSummary& summary
       return "plots: cannot write '" + script_file.string() + "'";
     }
   }
-  posix_spawn_file_actions_t actions;
-  posix_spawn_file_actions_init(&actions);
-  posix_spawn_file_actions_addopen(&actions, STDIN_FILENO, "/dev/null", O_RDONLY, 0);
-  posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, "/dev/null", O_WRONLY, 0);
-  posix_spawn_file_actions_addopen(&actions, STDERR_FILENO, err_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  std::string arg0 = "gnuplot", arg1 = script_file.string();
-  char* argv[] = {arg0.data(), arg1.data(), nullptr};
-  pid_t pid = -1;
-  const int spawn_rc = ::posix_spawnp(&pid, "gnuplot", &actions, nullptr, argv, environ);
-  posix_spawn_file_actions_destroy(&actions);
-  int status = -1;
-  if (spawn_rc == 0) {
-    while (::waitpid(pid, &status, 0) == -1 && errno == EINTR) {
-    }
-  }
-  std::string err_text;
-  {
-    std::ifstream in(err_file);
-    std::ostringstream ss;
-    ss << in.rdbuf();
-    err_text = ss.str();
-  }
-  fs::remove(err_file, ec);
-  fs::remove(script_file, ec);
-  if (spawn_rc != 0) return "plots: cannot run gnuplot: " + std::string(std::strerror(spawn_rc)) + "; install gnuplot-nox";
-  if (!(status != -1 && WIFEXITED(status) && WEXITSTATUS(status) == 0)) {
-    std::string msg = "plots: gnuplot failed for '" + dir.string() + "'";
-    if (status != -1 && WIFEXITED(status)) msg += " (exit " + std::to_string(WEXITSTATUS(status)) + ")";
-    if (status != -1 && WIFEXITED(status) && WEXITSTATUS(status) == 127) msg += "; install gnuplot-nox";
-    if (err_text.size() > 600) err_text = err_text.substr(0, 600) + "...";
-    if (!err_text.empty()) msg += ": " + err_text;
-    return msg;
-  }
+  if (std::string err = internal::RunGnuplotScript(script_file); !err.empty()) return err;
   for (const fs::path& p : files) {
     if (!fs::exists(p, ec) || fs::file_size(p, ec) == 0) return "plots: gnuplot did not write '" + p.string() + "'";
   }

@@ -5,6 +5,8 @@
 // into one buffer that is flushed to a FILE* in 1 MiB chunks.
 #include "servobench/server/outputs.h"
 
+#include "servobench/estimation/flight_log.h"
+
 #include <algorithm>
 #include <cerrno>
 #include <charconv>
@@ -138,12 +140,6 @@ constexpr std::string_view kTimeSeriesHeader =
     "feature_rms_px,num_visible,num_used,"
     "solve_us,iterations,mpc_status,mpc_solved,fallback,features_lost,mixer_saturated";
 
-constexpr std::string_view kFlightLogHeader =
-    "t_s,p_x_m,p_y_m,p_z_m,v_x_mps,v_y_mps,v_z_mps,q_w,q_x,q_y,q_z,"
-    "omega_x_radps,omega_y_radps,omega_z_radps,f_x_mps2,f_y_mps2,f_z_mps2,"
-    "thrust_cmd_n,tau_x_cmd_nm,tau_y_cmd_nm,tau_z_cmd_nm,"
-    "rotor0_cmd_n,rotor1_cmd_n,rotor2_cmd_n,rotor3_cmd_n,"
-    "rotor0_thrust_n,rotor1_thrust_n,rotor2_thrust_n,rotor3_thrust_n";
 
 std::optional<std::string> WriteVehicleTimeSeries(const VehicleRecording& v, const fs::path& file) {
   CsvFile out(file);
@@ -252,26 +248,28 @@ std::optional<std::string> WriteTimeSeriesCsv(const EpisodeRecording& recording,
 
 std::optional<std::string> WriteFlightLogCsv(const VehicleRecording& vehicle, const fs::path& file) {
   if (auto err = MakeDirectory(file.parent_path())) return "flight log: " + *err;
-  CsvFile out(file);
-  if (!out.ok()) return "flight log: " + *out.Close();
-  out.Text(kFlightLogHeader);
-  out.EndRow();
+  estimation::FlightLog log;
+  log.columns.position = true;
+  log.columns.velocity = true;
+  log.columns.wrench_cmd = true;
+  log.columns.rotor_cmd = true;
+  log.columns.rotor_thrust = true;
+  log.samples.reserve(vehicle.ticks.size());
   for (const TickRecord& r : vehicle.ticks) {
-    out.Num(r.t_s);
-    out.CVec3(r.p_W_m);
-    out.CVec3(r.v_W_mps);
-    out.CQuat(r.q_WB);
-    out.CVec3(r.omega_B_radps);
-    out.CVec3(r.specific_force_B_mps2);
-    out.CNum(r.wrench_cmd[3]);  // thrust first in the flight log
-    out.CNum(r.wrench_cmd[0]);
-    out.CNum(r.wrench_cmd[1]);
-    out.CNum(r.wrench_cmd[2]);
-    out.CVec4(r.rotor_cmd_n);
-    out.CVec4(r.rotor_thrust_n);
-    out.EndRow();
+    estimation::FlightLogSample s;
+    s.t_s = r.t_s;
+    s.p_W_m = r.p_W_m;  // the truth: the simulated estimator has no position
+    s.v_W_mps = r.est_v_W_mps;
+    s.q_WB = r.est_q_WB;
+    s.omega_B_radps = r.est_omega_B_radps;
+    s.specific_force_B_mps2 = r.est_specific_force_B_mps2;
+    s.thrust_cmd_n = r.wrench_cmd[3];
+    s.tau_cmd_nm = r.wrench_cmd.head<3>();
+    s.rotor_cmd_n = r.rotor_cmd_n;
+    s.rotor_thrust_n = r.rotor_thrust_n;
+    log.samples.push_back(s);
   }
-  if (auto err = out.Close()) return "flight log: " + *err;
+  if (auto err = estimation::WriteFlightLogCsv(log, file)) return "flight log: " + *err;
   return std::nullopt;
 }
 

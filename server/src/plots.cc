@@ -29,6 +29,7 @@
 #include <unistd.h>
 
 #include "servobench/server/outputs.h"
+#include "gnuplot.h"
 
 namespace servobench::server {
 namespace {
@@ -409,14 +410,13 @@ std::string VehicleScript(const VehicleRecording& v, const VehicleMetrics* vm, c
 
 // Runs one gnuplot process over vehicles [begin, end): the script (commands
 // and inline datablocks) goes to a temporary file in the output directory,
-// gnuplot runs on it, stderr to a second temporary file; both are deleted.
+// gnuplot runs on it (internal::RunGnuplotScript, which deletes it).
 // Not a pipe: gnuplot reads a piped stdin one byte per read() (measured:
 // 304 k syscalls for a 304 kB script, 4x slower than the same script as a file).
 std::string RunGnuplot(const EpisodeRecording& rec, const RunMetrics& metrics, const fs::path& dir, std::size_t begin,
                        std::size_t end, int worker) {
   const std::string stem = ".servobench_plots_" + std::to_string(::getpid()) + "_" + std::to_string(worker);
   const fs::path script_file = dir / (stem + ".gp");
-  const fs::path err_file = dir / (stem + ".err");
   std::error_code ec;
   bool write_failed = false;
   {
@@ -434,52 +434,7 @@ std::string RunGnuplot(const EpisodeRecording& rec, const RunMetrics& metrics, c
     return "plots: cannot write '" + script_file.string() + "'";
   }
 
-  posix_spawn_file_actions_t actions;
-  posix_spawn_file_actions_init(&actions);
-  posix_spawn_file_actions_addopen(&actions, STDIN_FILENO, "/dev/null", O_RDONLY, 0);
-  posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, "/dev/null", O_WRONLY, 0);
-  posix_spawn_file_actions_addopen(&actions, STDERR_FILENO, err_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  std::string arg0 = "gnuplot", arg1 = script_file.string();
-  char* argv[] = {arg0.data(), arg1.data(), nullptr};
-  pid_t pid = -1;
-  const int spawn_rc = ::posix_spawnp(&pid, "gnuplot", &actions, nullptr, argv, environ);
-  posix_spawn_file_actions_destroy(&actions);
-  int status = -1;
-  if (spawn_rc == 0) {
-    while (::waitpid(pid, &status, 0) == -1 && errno == EINTR) {
-    }
-  }
-  std::string err_text;
-  {
-    std::ifstream in(err_file);
-    std::ostringstream ss;
-    ss << in.rdbuf();
-    err_text = ss.str();
-  }
-  fs::remove(err_file, ec);
-  fs::remove(script_file, ec);
-  if (spawn_rc != 0) {
-    return "plots: cannot run gnuplot: " + std::string(std::strerror(spawn_rc)) + "; install gnuplot-nox";
-  }
-  const bool exited_ok = status != -1 && WIFEXITED(status) && WEXITSTATUS(status) == 0;
-  if (exited_ok) return {};
-  // gnuplot echoes the failing command and a caret line; keep the messages.
-  {
-    std::istringstream lines(err_text);
-    std::string kept;
-    for (std::string l; std::getline(lines, l);) {
-      const std::size_t b = l.find_first_not_of(" \t^");
-      if (b == std::string::npos || l.compare(b, 8, "gnuplot>") == 0) continue;
-      if (!kept.empty()) kept += "; ";
-      kept += l.substr(b);
-    }
-    err_text = kept.size() > 600 ? kept.substr(0, 600) + "..." : kept;
-  }
-  std::string msg = "plots: gnuplot failed";
-  if (status != -1 && WIFEXITED(status)) msg += " (exit " + std::to_string(WEXITSTATUS(status)) + ")";
-  if (status != -1 && WIFEXITED(status) && WEXITSTATUS(status) == 127) msg += "; install gnuplot-nox";
-  if (!err_text.empty()) msg += ": " + err_text;
-  return msg;
+  return internal::RunGnuplotScript(script_file);
 }
 
 }  // namespace
@@ -529,5 +484,62 @@ std::optional<std::string> WritePlots(const EpisodeRecording& recording, const R
   }
   return std::nullopt;
 }
+
+
+namespace internal {
+
+std::string RunGnuplotScript(const fs::path& script_file) {
+  fs::path err_file = script_file;
+  err_file.replace_extension(".err");
+  std::error_code ec;
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_addopen(&actions, STDIN_FILENO, "/dev/null", O_RDONLY, 0);
+  posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, "/dev/null", O_WRONLY, 0);
+  posix_spawn_file_actions_addopen(&actions, STDERR_FILENO, err_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  std::string arg0 = "gnuplot", arg1 = script_file.string();
+  char* argv[] = {arg0.data(), arg1.data(), nullptr};
+  pid_t pid = -1;
+  const int spawn_rc = ::posix_spawnp(&pid, "gnuplot", &actions, nullptr, argv, environ);
+  posix_spawn_file_actions_destroy(&actions);
+  int status = -1;
+  if (spawn_rc == 0) {
+    while (::waitpid(pid, &status, 0) == -1 && errno == EINTR) {
+    }
+  }
+  std::string err_text;
+  {
+    std::ifstream in(err_file);
+    std::ostringstream ss;
+    ss << in.rdbuf();
+    err_text = ss.str();
+  }
+  fs::remove(err_file, ec);
+  fs::remove(script_file, ec);
+  if (spawn_rc != 0) {
+    return "plots: cannot run gnuplot: " + std::string(std::strerror(spawn_rc)) + "; install gnuplot-nox";
+  }
+  const bool exited_ok = status != -1 && WIFEXITED(status) && WEXITSTATUS(status) == 0;
+  if (exited_ok) return {};
+  // gnuplot echoes the failing command and a caret line; keep the messages.
+  {
+    std::istringstream lines(err_text);
+    std::string kept;
+    for (std::string l; std::getline(lines, l);) {
+      const std::size_t b = l.find_first_not_of(" \t^");
+      if (b == std::string::npos || l.compare(b, 8, "gnuplot>") == 0) continue;
+      if (!kept.empty()) kept += "; ";
+      kept += l.substr(b);
+    }
+    err_text = kept.size() > 600 ? kept.substr(0, 600) + "..." : kept;
+  }
+  std::string msg = "plots: gnuplot failed";
+  if (status != -1 && WIFEXITED(status)) msg += " (exit " + std::to_string(WEXITSTATUS(status)) + ")";
+  if (status != -1 && WIFEXITED(status) && WEXITSTATUS(status) == 127) msg += "; install gnuplot-nox";
+  if (!err_text.empty()) msg += ": " + err_text;
+  return msg;
+}
+
+}  // namespace internal
 
 }  // namespace servobench::server

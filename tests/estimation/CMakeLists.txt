@@ -1,4 +1,5 @@
 # --- flight-log CSV ---
+servobench_add_test(estimation flight_log LIBS servobench::estimation)
 
 # --- identification ---
 

@@ -4,6 +4,8 @@
 // plots must be real PNGs and a missing gnuplot a clear error, not a crash.
 #include "servobench/server/outputs.h"
 
+#include "servobench/estimation/flight_log.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -77,6 +79,11 @@ VehicleRecording MakeVehicle(const std::string& name, std::int64_t n_ticks, int 
     r.rpy_rad = Eigen::Vector3d(0.1 * std::sin(t), 0.0, 0.0);
     r.omega_B_radps = Eigen::Vector3d(Awkward(k, 3), -Awkward(k, 4), 1e-300 * k);
     r.specific_force_B_mps2 = Eigen::Vector3d(0.0, 0.0, 9.81 + Awkward(k, 5));
+    // The estimator's view (what the flight log holds) differs from the truth.
+    r.est_v_W_mps = r.v_W_mps + Eigen::Vector3d(Awkward(k, 14), 0.0, -Awkward(k, 15));
+    r.est_q_WB = Eigen::Quaterniond(Eigen::AngleAxisd(0.1 * std::sin(t) + 1e-3, Eigen::Vector3d::UnitX()));
+    r.est_omega_B_radps = r.omega_B_radps + Eigen::Vector3d::Constant(Awkward(k, 16));
+    r.est_specific_force_B_mps2 = r.specific_force_B_mps2 + Eigen::Vector3d(Awkward(k, 17), 0.0, 0.0);
     r.v_c(0) = Awkward(k, 6);
     r.v_ref_W_mps = Eigen::Vector3d(0.0, 0.2 * std::exp(-t / 2.0), 0.0);
     r.wrench_cmd = Eigen::Vector4d(Awkward(k, 7), Awkward(k, 8), Awkward(k, 9), 14.715 + Awkward(k, 10));
@@ -169,16 +176,36 @@ TEST(OutputsTest, FlightLogHasDocumentedColumnsAndRoundTripsExactly) {
     ASSERT_EQ(f.size(), 29u);
     std::vector<double> expect = {r.t_s};
     for (int i = 0; i < 3; ++i) expect.push_back(r.p_W_m[i]);
-    for (int i = 0; i < 3; ++i) expect.push_back(r.v_W_mps[i]);
-    expect.insert(expect.end(), {r.q_WB.w(), r.q_WB.x(), r.q_WB.y(), r.q_WB.z()});
-    for (int i = 0; i < 3; ++i) expect.push_back(r.omega_B_radps[i]);
-    for (int i = 0; i < 3; ++i) expect.push_back(r.specific_force_B_mps2[i]);
+    for (int i = 0; i < 3; ++i) expect.push_back(r.est_v_W_mps[i]);
+    expect.insert(expect.end(), {r.est_q_WB.w(), r.est_q_WB.x(), r.est_q_WB.y(), r.est_q_WB.z()});
+    for (int i = 0; i < 3; ++i) expect.push_back(r.est_omega_B_radps[i]);
+    for (int i = 0; i < 3; ++i) expect.push_back(r.est_specific_force_B_mps2[i]);
     expect.insert(expect.end(), {r.wrench_cmd[3], r.wrench_cmd[0], r.wrench_cmd[1], r.wrench_cmd[2]});
     for (int i = 0; i < 4; ++i) expect.push_back(r.rotor_cmd_n[i]);
     for (int i = 0; i < 4; ++i) expect.push_back(r.rotor_thrust_n[i]);
     for (std::size_t c = 0; c < expect.size(); ++c) {
       ASSERT_EQ(Parse(f[c]), expect[c]) << "row " << k << " column " << c << ": " << f[c];
     }
+  }
+  // And the reader identification uses gives the same numbers back.
+  const estimation::FlightLogRead read = estimation::ReadFlightLogCsv(file);
+  ASSERT_TRUE(read.log) << read.error;
+  ASSERT_EQ(read.log->samples.size(), v.ticks.size());
+  EXPECT_TRUE(read.log->columns.position && read.log->columns.velocity && read.log->columns.wrench_cmd &&
+              read.log->columns.rotor_cmd && read.log->columns.rotor_thrust && !read.log->columns.motor_u);
+  for (std::size_t k = 0; k < v.ticks.size(); ++k) {
+    const TickRecord& r = v.ticks[k];
+    const estimation::FlightLogSample& s = read.log->samples[k];
+    ASSERT_EQ(s.t_s, r.t_s);
+    ASSERT_EQ(s.p_W_m, r.p_W_m);
+    ASSERT_EQ(s.v_W_mps, r.est_v_W_mps);
+    ASSERT_NEAR((s.q_WB.coeffs() - r.est_q_WB.coeffs()).norm(), 0.0, 1e-15);
+    ASSERT_EQ(s.omega_B_radps, r.est_omega_B_radps);
+    ASSERT_EQ(s.specific_force_B_mps2, r.est_specific_force_B_mps2);
+    ASSERT_EQ(s.thrust_cmd_n, r.wrench_cmd[3]);
+    ASSERT_EQ(s.tau_cmd_nm, r.wrench_cmd.head<3>());
+    ASSERT_EQ(s.rotor_cmd_n, r.rotor_cmd_n);
+    ASSERT_EQ(s.rotor_thrust_n, r.rotor_thrust_n);
   }
 }
 

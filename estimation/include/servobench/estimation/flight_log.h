@@ -8,7 +8,7 @@
 //
 //   required
 //     t_s                                   time (s), strictly increasing
-//     q_w, q_x, q_y, q_z                    attitude quaternion body -> world (R_WB), normalised on read
+//     q_w, q_x, q_y, q_z                    attitude quaternion body -> world (R_WB), normalised on read (when not already unit to 1e-12)
 //     omega_x_radps, omega_y_radps, omega_z_radps   body rates, body frame (rad/s)
 //     f_x_mps2, f_y_mps2, f_z_mps2          specific force (IMU), body frame (m/s^2)
 //   and at least one actuator signal

@@ -27,19 +27,15 @@
 //   f<i>_u_px, f<i>_v_px   true pixel (nan when not in view),
 //   f<i>_err_px            |pixel - goal pixel of the tick's segment| (nan when not in view).
 //
-// Flight log, one file per vehicle, one row per control tick, SI units
-// (the reader of issue 7 relies on these names; unknown columns are ignored
-// by it, so columns may be added at the end):
-//   t_s                                   time (s)
-//   p_x_m, p_y_m, p_z_m                   position, world (m)
-//   v_x_mps, v_y_mps, v_z_mps             velocity, world (m/s)
-//   q_w, q_x, q_y, q_z                    attitude quaternion body -> world (R_WB)
-//   omega_x_radps, omega_y_radps, omega_z_radps   body rates, body frame (rad/s)
-//   f_x_mps2, f_y_mps2, f_z_mps2          specific force (IMU), body frame (m/s^2)
-//   thrust_cmd_n                          commanded total thrust nu_z (N)
-//   tau_x_cmd_nm, tau_y_cmd_nm, tau_z_cmd_nm      commanded torques, body (N m)
-//   rotor0_cmd_n .. rotor3_cmd_n          mixer thrust commands (N)
-//   rotor0_thrust_n .. rotor3_thrust_n    true rotor thrusts (N), simulated logs only
+// Flight log, one file per vehicle, one row per control tick: the format of
+// estimation/flight_log.h (written by estimation::WriteFlightLogCsv, read back
+// by `servobench identify`). Row k holds what a real vehicle would log at t_k:
+// the ESTIMATOR's velocity, attitude, body rates and specific force (with the
+// scenario's estimate_noise; the truth for a kinematic vehicle), the true
+// position (the simulated estimator has none), the wrench commanded at t_k
+// (thrust_cmd_n, tau_*_cmd_nm), the mixer's rotor commands rotor<i>_cmd_n
+// applied over [t_k, t_k + h], and the true rotor thrusts rotor<i>_thrust_n
+// at t_k. The time series CSV above keeps the true state.
 //
 // Plots (WritePlots), per vehicle in <dir>:
 //   <vehicle>_feature_error.png  each feature's pixel error vs time (the

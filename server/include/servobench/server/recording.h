@@ -27,6 +27,13 @@ struct TickRecord {
   Eigen::Vector3d rpy_rad = Eigen::Vector3d::Zero();
   Eigen::Vector3d omega_B_radps = Eigen::Vector3d::Zero();
   Eigen::Vector3d specific_force_B_mps2 = Eigen::Vector3d::Zero();  // IMU (true)
+  // What the vehicle's estimator reported at the start of the tick (with the
+  // scenario's estimate_noise): the signals of the flight log, as a real log
+  // holds measurements, not the truth. Kinematic vehicles: the truth.
+  Eigen::Vector3d est_v_W_mps = Eigen::Vector3d::Zero();
+  Eigen::Quaterniond est_q_WB = Eigen::Quaterniond::Identity();
+  Eigen::Vector3d est_omega_B_radps = Eigen::Vector3d::Zero();
+  Eigen::Vector3d est_specific_force_B_mps2 = Eigen::Vector3d::Zero();
   // Controller side, computed at the start of the tick.
   Eigen::Matrix<double, 6, 1> v_c = Eigen::Matrix<double, 6, 1>::Zero();  // IBVS twist (camera frame)
   Eigen::Vector3d v_ref_W_mps = Eigen::Vector3d::Zero();   // x* velocity, world frame
