@@ -8,6 +8,8 @@ add_library(servobench_controllers
   src/velocity_reference.cc
   src/pid.cc
   src/visual_servo_controller.cc
+  src/excitation.cc
+  src/offset_free.cc
 )
 add_library(servobench::controllers ALIAS servobench_controllers)
 target_include_directories(servobench_controllers PUBLIC

@@ -29,6 +29,7 @@ std::string_view ToString(VisualServoType type) {
   switch (type) {
     case VisualServoType::kIbvsMpc: return "ibvs_mpc";
     case VisualServoType::kIbvsPid: return "ibvs_pid";
+    case VisualServoType::kIbvsMpcOffsetFree: return "ibvs_mpc_offset_free";
   }
   return "unknown";
 }
@@ -69,7 +70,7 @@ std::unique_ptr<VisualServoController> VisualServoController::Create(const Visua
   c->ibvs_ = std::make_unique<IbvsLaw>(options.ibvs);
   c->goal_.reserve(static_cast<std::size_t>(options.ibvs.max_features));
 
-  if (options.type == VisualServoType::kIbvsMpc) {
+  if (options.type != VisualServoType::kIbvsPid) {
     const ContinuousLinearModel continuous = LinearizeAtHover(options.believed);
     const DiscreteLinearModel model = DiscretizeZoh(continuous.A_c, continuous.B_c, options.control_period_s);
     std::string qp_error;
@@ -89,6 +90,11 @@ std::unique_ptr<VisualServoController> VisualServoController::Create(const Visua
     c->lqr_gain_ = dare.K;
     c->plan_.assign(static_cast<std::size_t>(options.mpc.horizon), Input::Zero());
     c->plan_next_ = options.mpc.horizon;  // no plan yet
+    if (options.type == VisualServoType::kIbvsMpcOffsetFree) {
+      std::string observer_error;
+      c->observer_ = DisturbanceObserver::Create(continuous, model, options.offset_free, &observer_error);
+      if (!c->observer_) return fail(observer_error);
+    }
   } else {
     if (auto e = options.pid.Validate()) return fail(*e);
     c->pid_ = std::make_unique<CascadedPid>(options.pid, options.believed, options.control_period_s);
@@ -105,6 +111,11 @@ void VisualServoController::SetGoal(std::span<const FeatureGoal> goal) {
 }
 
 void VisualServoController::SetHeading(double yaw_rad) {
+  if (observer_) {
+    observer_->RotateHeading(WrapAngle(yaw_rad - heading_rad_));
+    previous_x_.head<3>() = RotationZ(-(yaw_rad - heading_rad_)) * previous_x_.head<3>();
+    previous_x_(5) = WrapAngle(previous_x_(5) - (yaw_rad - heading_rad_));
+  }
   heading_rad_ = yaw_rad;
   R_WH_ = RotationZ(yaw_rad);
 }
@@ -120,8 +131,13 @@ State VisualServoController::HeadingState(const EstimateInput& estimate) const {
 }
 
 void VisualServoController::ApplyDeviation(const Input& du) {
-  output_.wrench = du;
+  output_.wrench = du + input_offset_;
   output_.wrench(3) += options_.believed.HoverThrustN();
+  if (observer_) {
+    // The QP bounded the effective thrust; bound the commanded one too (offset_free.h).
+    const MpcOptions& o = options_.mpc;
+    output_.wrench(3) = std::clamp(output_.wrench(3), o.min_thrust_n, o.max_thrust_to_weight * qp_->hover_thrust_n());
+  }
 }
 
 void VisualServoController::StorePlan(const MpcSolution& solution) {
@@ -148,7 +164,7 @@ bool VisualServoController::SolveAndApply(const MpcQp& qp, MpcWorkspace& ws, con
 void VisualServoController::ApplySaturatedLqr(const State& x0, const State& x_ref) {
   const MpcOptions& o = options_.mpc;
   const double hover = options_.believed.HoverThrustN();
-  Input du = lqr_gain_ * (x0 - x_ref);
+  Input du = lqr_gain_ * (x0 - x_ref) + input_offset_;
   const double thrust = std::clamp(hover + du(3), o.min_thrust_n, o.max_thrust_to_weight * hover);
   const double tau_xy = thrust * o.arm_length_m / 4.0;
   output_.wrench << std::clamp(du(0), -tau_xy, tau_xy), std::clamp(du(1), -tau_xy, tau_xy),
@@ -176,6 +192,31 @@ void VisualServoController::HoldHover(const State& x0) {
 
 const ControlOutput& VisualServoController::Update(std::span<const FeatureMeasurement> features,
                                                    const EstimateInput& estimate) {
+  const State x = HeadingState(estimate);
+  if (observer_) {
+    if (has_previous_) {
+      observer_->Update(previous_x_, previous_du_, x.head<3>());
+    } else {
+      observer_->Reset(x.head<3>());
+    }
+    state_offset_ = observer_->state_offset();
+    input_offset_ = observer_->input_offset();
+    output_.disturbance_mps2 = observer_->disturbance_mps2();
+  }
+  UpdateControl(features, x, x - state_offset_);
+  if (observer_) {
+    previous_x_ = x;
+    previous_du_ = output_.wrench;
+    previous_du_(3) -= options_.believed.HoverThrustN();
+    has_previous_ = output_.wrench.allFinite();
+  }
+  return output_;
+}
+
+// One tick of the control law. x: the heading state; x0: the state the QP
+// sees (x minus the disturbance target for ibvs_mpc_offset_free, else x).
+void VisualServoController::UpdateControl(std::span<const FeatureMeasurement> features, const State& x,
+                                          const State& x0) {
   output_.mpc_ran = false;
   output_.mpc_solved = false;
   output_.fallback = false;
@@ -184,7 +225,6 @@ const ControlOutput& VisualServoController::Update(std::span<const FeatureMeasur
   output_.iterations = 0;
   output_.primary_status = MpcSolution::Status::kSolved;
 
-  const State x0 = HeadingState(estimate);
   const IbvsResult& ibvs = features.size() == goal_.size() && !goal_.empty()
                                ? ibvs_->Compute(features, goal_)
                                : ibvs_->Compute({}, {});
@@ -201,29 +241,28 @@ const ControlOutput& VisualServoController::Update(std::span<const FeatureMeasur
       output_.mode = ControlMode::kLostHover;
       HoldHover(x0);
     }
-    return output_;
+    return;
   }
 
   output_.v_c = ibvs.v_c;
-  output_.x_ref = VelocityReference(ibvs.v_c, options_.mount, x0.segment<3>(3), options_.reference);
+  output_.x_ref = VelocityReference(ibvs.v_c, options_.mount, x.segment<3>(3), options_.reference);
   output_.v_ref_W_mps = R_WH_ * output_.x_ref.segment<3>(0);
   output_.mode = ControlMode::kServo;
 
   if (pid_) {
     output_.wrench = pid_->Update(x0, output_.x_ref);
-    return output_;
+    return;
   }
-  if (SolveAndApply(*qp_, *workspace_, x0, output_.x_ref, /*is_primary=*/true)) return output_;
+  if (SolveAndApply(*qp_, *workspace_, x0, output_.x_ref, /*is_primary=*/true)) return;
 
   output_.mode = ControlMode::kFallback;
   output_.fallback = true;
-  if (fallback_qp_ && SolveAndApply(*fallback_qp_, *fallback_workspace_, x0, output_.x_ref, false)) return output_;
+  if (fallback_qp_ && SolveAndApply(*fallback_qp_, *fallback_workspace_, x0, output_.x_ref, false)) return;
   if (options_.fallback == FallbackPolicy::kShiftedPlan && plan_next_ < static_cast<int>(plan_.size())) {
     ApplyDeviation(plan_[static_cast<std::size_t>(plan_next_++)]);
-    return output_;
+    return;
   }
   ApplySaturatedLqr(x0, output_.x_ref);
-  return output_;
 }
 
 }  // namespace servobench::controllers

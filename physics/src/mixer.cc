@@ -38,6 +38,15 @@ std::optional<std::string> MixerParams::Validate(std::string_view prefix) const 
        << max_rotor_thrust_n;
     return os.str();
   }
+  if (!(thrust_scale > 0.2 && thrust_scale <= 5.0)) {
+    os << prefix << "thrust_scale: must be in (0.2, 5], got " << thrust_scale;
+    return os.str();
+  }
+  if (!std::isfinite(thrust_offset_n) || !(std::abs(thrust_offset_n) < max_rotor_thrust_n)) {
+    os << prefix << "thrust_offset_n: must be finite with |offset| < max_rotor_thrust_n = " << max_rotor_thrust_n
+       << ", got " << thrust_offset_n;
+    return os.str();
+  }
   return std::nullopt;
 }
 
@@ -65,6 +74,7 @@ MixResult Mixer::Mix(const Wrench& command) const {
   // Round-off can leave a rotor 1 ulp outside when a scale is binding.
   r.thrusts_n = r.thrusts_n.cwiseMax(lo).cwiseMin(hi);
   r.achieved = allocation_ * r.thrusts_n;
+  r.commands_n = (r.thrusts_n.array() - params_.thrust_offset_n) / params_.thrust_scale;
   return r;
 }
 

@@ -267,7 +267,7 @@ void World::SetRotorCommands(VehicleId id, const RotorThrusts& commands_n) { imp
 MixResult World::SetWrenchCommand(VehicleId id, const Wrench& command) {
   VehicleData& v = impl_->At(id);
   MixResult r = v.model->mixer().Mix(command);
-  v.command_n = r.thrusts_n;
+  v.command_n = r.commands_n;
   return r;
 }
 

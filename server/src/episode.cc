@@ -11,6 +11,7 @@
 #include <thread>
 #include <vector>
 
+#include "servobench/controllers/excitation.h"
 #include "servobench/controllers/ibvs.h"
 #include "servobench/controllers/visual_servo_controller.h"
 #include "servobench/physics/attitude.h"
@@ -101,6 +102,7 @@ struct VehicleRun {
   std::unique_ptr<phy::StateEstimator> estimator;
   std::unique_ptr<ctl::VisualServoController> controller;
   std::unique_ptr<ctl::IbvsLaw> kinematic_ibvs;
+  std::unique_ptr<ctl::Multisine> excitation;  // identification flights: added to the commanded wrench
   bool believed_distortion_free = true;
   std::vector<SegmentPlan> segments;
   int segment = -1;
@@ -121,8 +123,12 @@ struct VehicleRun {
 
 ctl::VisualServoOptions ControllerOptions(const VehicleSpec& v, const phy::WorldParams& world) {
   ctl::VisualServoOptions o;
-  o.type = v.controller.type == ControllerType::kIbvsMpc ? ctl::VisualServoType::kIbvsMpc
-                                                          : ctl::VisualServoType::kIbvsPid;
+  switch (v.controller.type) {
+    case ControllerType::kIbvsMpc: o.type = ctl::VisualServoType::kIbvsMpc; break;
+    case ControllerType::kIbvsPid: o.type = ctl::VisualServoType::kIbvsPid; break;
+    case ControllerType::kIbvsMpcOffsetFree: o.type = ctl::VisualServoType::kIbvsMpcOffsetFree; break;
+  }
+  o.offset_free = v.controller.offset_free;
   o.ibvs = v.controller.ibvs;
   o.reference = v.controller.reference;
   o.mpc = v.controller.mpc;
@@ -283,9 +289,11 @@ void ControlTick(VehicleRun& v, std::int64_t k, double t, const phy::World& worl
   in.omega_B_radps = estimate.omega_B_radps;
   const ctl::ControlOutput& out = v.controller->Update(v.measured, in);
   v.wrench = out.wrench;
+  // The excitation enters at the plant input; the log records the sum (what the mixer got).
+  if (v.excitation) v.wrench += v.excitation->Evaluate(t);
   row.v_c = out.v_c;
   row.v_ref_W_mps = out.v_ref_W_mps;
-  row.wrench_cmd = out.wrench;
+  row.wrench_cmd = v.wrench;
   row.num_used = out.num_features;
   row.features_lost = out.features_lost;
   row.solve_us = out.solve_us;
@@ -397,6 +405,10 @@ EpisodeRecording RunEpisode(const Scenario& scenario, const EpisodeOptions& opti
         std::string error;
         v.controller = ctl::VisualServoController::Create(ControllerOptions(spec, wp), &error);
         if (!v.controller) throw std::invalid_argument(error);
+        if (spec.controller.excitation) {
+          v.excitation = ctl::Multisine::Create(*spec.controller.excitation, h, &error);
+          if (!v.excitation) throw std::invalid_argument("controller." + error);
+        }
       }
     } catch (const std::invalid_argument& e) {
       throw std::invalid_argument(where + ": " + e.what());
@@ -413,12 +425,12 @@ EpisodeRecording RunEpisode(const Scenario& scenario, const EpisodeOptions& opti
     VehicleRecording& rec = *v.recording;
     rec.name = spec.name;
     rec.kind = v.kinematic ? "kinematic" : "quadrotor";
-    rec.controller = v.kinematic ? "ibvs" : std::string(spec.controller.type == ControllerType::kIbvsMpc ? "ibvs_mpc" : "ibvs_pid");
+    rec.controller = v.kinematic ? "ibvs" : std::string(ctl::ToString(v.controller->options().type));
     rec.num_points = points;
     rec.image_width_px = spec.camera.intrinsics.width_px;
     rec.image_height_px = spec.camera.intrinsics.height_px;
-    rec.tilt_limit_rad = spec.controller.type == ControllerType::kIbvsMpc ? spec.controller.mpc.tilt_limit_rad
-                                                                         : spec.controller.pid.tilt_limit_rad;
+    rec.tilt_limit_rad = spec.controller.type == ControllerType::kIbvsPid ? spec.controller.pid.tilt_limit_rad
+                                                                         : spec.controller.mpc.tilt_limit_rad;
     for (const MissionSegment& m : spec.mission) {
       SegmentPlan plan;
       plan.first_tick = tick;
@@ -460,7 +472,7 @@ EpisodeRecording RunEpisode(const Scenario& scenario, const EpisodeOptions& opti
       if (v.kinematic) continue;
       if (world.status(v.id).status == phy::FlightStatus::kCrashed) continue;
       const phy::MixResult mix = world.SetWrenchCommand(v.id, v.switched_off ? Eigen::Vector4d::Zero() : v.wrench);
-      v.recording->ticks.back().rotor_cmd_n = mix.thrusts_n;
+      v.recording->ticks.back().rotor_cmd_n = mix.commands_n;
       v.recording->ticks.back().mixer_saturated = mix.saturated();
     }
     world.Step();

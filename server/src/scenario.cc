@@ -433,18 +433,32 @@ void ParseEstimateNoise(const YAML::Node& node, const std::string& path, physics
 
 // `model:` inline map or the contents of a model file.
 void ParseBelievedMap(const YAML::Node& node, const std::string& path, BelievedModel& model) {
-  const MapReader m(node, path, {"description", "mass_kg", "inertia_kgm2", "rotors", "camera"});
+  const MapReader m(node, path, {"description", "mass_kg", "inertia_kgm2", "rotors", "camera", "identification"});
+  m.String("description", model.description);
   m.Number("mass_kg", model.mass_kg);
   m.Vector<3>("inertia_kgm2", model.inertia_kgm2);
   if (m.Has("rotors")) {
     const MapReader r(m.Get("rotors"), m.Path("rotors"),
-                      {"layout", "arm_length_m", "yaw_moment_per_thrust_m", "min_thrust_n", "max_thrust_n"});
+                      {"layout", "arm_length_m", "yaw_moment_per_thrust_m", "min_thrust_n", "max_thrust_n",
+                       "thrust_scale", "thrust_offset_n", "time_constant_s"});
     r.EnumValue("layout", model.mixer.geometry.layout, kLayouts);
     r.Number("arm_length_m", model.mixer.geometry.arm_length_m);
     r.Number("yaw_moment_per_thrust_m", model.mixer.geometry.yaw_moment_per_thrust_m);
     r.Number("min_thrust_n", model.mixer.min_rotor_thrust_n);
     r.Number("max_thrust_n", model.mixer.max_rotor_thrust_n);
+    // The believed thrust mapping (issue 7): ranges checked by MixerParams::Validate.
+    r.Number("thrust_scale", model.mixer.thrust_scale);
+    r.Number("thrust_offset_n", model.mixer.thrust_offset_n);
+    double time_constant_s = 0.0;
+    if (r.Number("time_constant_s", time_constant_s)) {
+      RequireInRange(r.Path("time_constant_s"), time_constant_s, 0.0, 1.0);
+      model.rotor_time_constant_s = time_constant_s;
+    }
   }
+  // Provenance written by `servobench identify`: must be a map, otherwise ignored.
+  if (m.Has("identification") && !m.Get("identification").IsMap())
+    Fail(m.Path("identification"), "expected a map (provenance of an identified model), got " +
+                                       Describe(m.Get("identification")));
   if (m.Has("camera")) {
     std::vector<std::string> keys = kIntrinsicKeys;
     keys.push_back("mount");
@@ -677,7 +691,10 @@ void ParseVehicle(const YAML::Node& node, const std::string& path, std::size_t i
   {
     // The true rotors must lift the true body (the mixer is set further down).
     physics::VehicleParams truth_alone = v.truth;
-    truth_alone.mixer = {v.truth.rotor_geometry, v.truth.rotor.min_thrust_n, v.truth.rotor.max_thrust_n};
+    truth_alone.mixer = physics::MixerParams{};
+    truth_alone.mixer.geometry = v.truth.rotor_geometry;
+    truth_alone.mixer.min_rotor_thrust_n = v.truth.rotor.min_thrust_n;
+    truth_alone.mixer.max_rotor_thrust_n = v.truth.rotor.max_thrust_n;
     Check(truth_alone.Validate(g), "", path, {{"rotor.", "rotors."}});
   }
   v.camera.frame_rate_hz = 1.0 / ctx.world.control_period_s;  // default: one frame per control tick
@@ -710,8 +727,11 @@ void ParseVehicle(const YAML::Node& node, const std::string& path, std::size_t i
 
   const std::string cpath = m.Path("controller");
   const MapReader cm(m.Has("controller") ? m.Get("controller") : YAML::Node(YAML::NodeType::Null), cpath,
-                     {"type", "ibvs", "reference", "mpc", "pid", "model"});
-  cm.EnumValue("type", c.type, {{"ibvs_mpc", ControllerType::kIbvsMpc}, {"ibvs_pid", ControllerType::kIbvsPid}});
+                     {"type", "ibvs", "reference", "mpc", "pid", "offset_free", "excitation", "model"});
+  cm.EnumValue("type", c.type,
+               {{"ibvs_mpc", ControllerType::kIbvsMpc},
+                {"ibvs_pid", ControllerType::kIbvsPid},
+                {"ibvs_mpc_offset_free", ControllerType::kIbvsMpcOffsetFree}});
   if (cm.Has("model")) ParseBelieved(cm.Get("model"), cm.Path("model"), ctx.base_dir, c.model);
   const std::string model_path = cm.Path("model");
   {
@@ -724,7 +744,9 @@ void ParseVehicle(const YAML::Node& node, const std::string& path, std::size_t i
   Check(c.model.mixer.Validate(""), "", model_path,
         {{"geometry.", "rotors."},
          {"min_rotor_thrust_n", "rotors.min_thrust_n"},
-         {"max_rotor_thrust_n", "rotors.max_thrust_n"}});
+         {"max_rotor_thrust_n", "rotors.max_thrust_n"},
+         {"thrust_scale", "rotors.thrust_scale"},
+         {"thrust_offset_n", "rotors.thrust_offset_n"}});
   Check(c.model.intrinsics.Validate(""), "", model_path + ".camera");
   {
     physics::CameraParams believed_camera;
@@ -769,6 +791,31 @@ void ParseVehicle(const YAML::Node& node, const std::string& path, std::size_t i
   if (cm.Has("pid")) ParsePid(cm.Get("pid"), cm.Path("pid"), c.pid, pid_given);
   DefaultLimitsFromBelief(c.model, g, pid_given, c.pid);
   Check(c.pid.Validate(), "pid.", cm.Path("pid"), kPidRenames);
+  if (cm.Has("offset_free")) {
+    if (c.type != ControllerType::kIbvsMpcOffsetFree)
+      Fail(cm.Path("offset_free"), "only for type ibvs_mpc_offset_free");
+    const MapReader o(cm.Get("offset_free"), cm.Path("offset_free"),
+                      {"observer_time_constant_s", "max_disturbance_mps2"});
+    o.Number("observer_time_constant_s", c.offset_free.observer_time_constant_s);
+    o.Number("max_disturbance_mps2", c.offset_free.max_disturbance_mps2);
+  }
+  Check(c.offset_free.Validate(ctx.world.control_period_s), "offset_free.", cm.Path("offset_free"));
+  if (cm.Has("excitation")) {
+    const MapReader e(cm.Get("excitation"), cm.Path("excitation"),
+                      {"torque_rms_nm", "thrust_rms_n", "min_frequency_hz", "max_frequency_hz", "components",
+                       "start_s", "end_s", "ramp_s"});
+    controllers::ExcitationOptions x;
+    e.Vector<3>("torque_rms_nm", x.torque_rms_nm);
+    e.Number("thrust_rms_n", x.thrust_rms_n);
+    e.Number("min_frequency_hz", x.min_frequency_hz);
+    e.Number("max_frequency_hz", x.max_frequency_hz);
+    e.Integer("components", x.components);
+    e.Number("start_s", x.start_s);
+    e.Number("end_s", x.end_s);
+    e.Number("ramp_s", x.ramp_s);
+    Check(x.Validate(ctx.world.control_period_s), "excitation.", cm.Path("excitation"));
+    c.excitation = x;
+  }
 
   // Mission.
   if (m.Has("mission")) {

@@ -9,3 +9,5 @@ servobench_add_test(controllers ibvs LIBS servobench::controllers servobench_all
 servobench_add_test(controllers velocity_reference LIBS servobench::controllers)
 servobench_add_test(controllers pid LIBS servobench::controllers)
 servobench_add_test(controllers visual_servo_controller LIBS servobench::controllers servobench_allocation_counter)
+servobench_add_test(controllers excitation LIBS servobench::controllers)
+servobench_add_test(controllers offset_free LIBS servobench::controllers servobench_allocation_counter)

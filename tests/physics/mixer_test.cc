@@ -86,6 +86,47 @@ TEST_P(MixerLayoutTest, TotalThrustIsClampedToFourTimesRotorLimits) {
   EXPECT_NEAR(low.achieved[3], 0.0, 1e-12);
 }
 
+TEST_P(MixerLayoutTest, BelievedMappingThatMatchesTheTruthDeliversTheDesiredThrust) {
+  // Issue 7: a flight-control layer that knows the true thrust mapping must
+  // make the rotors deliver what the mixer allocated, so an identified model
+  // removes the thrust error instead of moving it elsewhere.
+  MixerParams params = Params(GetParam());
+  params.thrust_scale = 0.97;
+  params.thrust_offset_n = 0.12;
+  const Mixer mixer(params);
+  RotorParams truth;
+  truth.max_thrust_n = 20.0;  // above the believed 9 N: no true clamp in the way
+  truth.thrust_scale = 0.97;
+  truth.thrust_offset_n = 0.12;
+  const MixResult r = mixer.Mix(Wrench(0.1, -0.05, 0.01, 17.0));
+  ASSERT_FALSE(r.saturated());
+  for (int i = 0; i < kNumRotors; ++i) {
+    EXPECT_NEAR(r.commands_n[i], (r.thrusts_n[i] - 0.12) / 0.97, 1e-12);
+    EXPECT_NEAR(TrueThrustTarget(truth, r.commands_n[i]), r.thrusts_n[i], 1e-12);
+  }
+  // The default belief is 1:1: commands are the thrusts.
+  const MixResult one = Mixer(Params(GetParam())).Mix(Wrench(0.1, -0.05, 0.01, 17.0));
+  EXPECT_EQ(one.commands_n, one.thrusts_n);
+}
+
+TEST(MixerParamsTest, RejectsAnImplausibleBelievedMapping) {
+  // A scale outside (0.2, 5] or an offset as large as a rotor's thrust is a
+  // typo or a broken identification, never a vehicle; it must be an error.
+  MixerParams p = Params(RotorLayout::kX);
+  p.thrust_scale = 0.2;
+  ASSERT_TRUE(p.Validate("").has_value());
+  EXPECT_NE(p.Validate("").value().find("thrust_scale: must be in (0.2, 5], got 0.2"), std::string::npos);
+  p.thrust_scale = 5.5;
+  EXPECT_TRUE(p.Validate().has_value());
+  p.thrust_scale = 5.0;
+  EXPECT_FALSE(p.Validate().has_value());
+  p.thrust_offset_n = -9.0;
+  ASSERT_TRUE(p.Validate("").has_value());
+  EXPECT_NE(p.Validate("").value().find("thrust_offset_n"), std::string::npos);
+  p.thrust_offset_n = 0.5;
+  EXPECT_FALSE(p.Validate().has_value());
+}
+
 INSTANTIATE_TEST_SUITE_P(Layouts, MixerLayoutTest, ::testing::Values(RotorLayout::kX, RotorLayout::kPlus));
 
 }  // namespace

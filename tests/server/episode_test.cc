@@ -270,6 +270,76 @@ TEST(EpisodeTest, PaperRealShowsTheSteadyStateError) {
   }
 }
 
+// Issue 7: the steady-state error of paper_real is the thrust mapping. A
+// controller whose flight-control layer believes the true mapping (0.97)
+// must fly it with a near-zero steady state (what the noise leaves, ~1.5 px),
+// and the offset-free MPC must get there with the nominal (1:1) belief.
+TEST(EpisodeTest, PaperRealWithTheTrueThrustMappingOrOffsetFreeHasNoSteadyStateError) {
+  const Scenario nominal = LoadShipped("paper_real.yaml");
+  Scenario believed = nominal;
+  believed.vehicles[0].controller.model.mixer.thrust_scale = 0.97;
+  believed.vehicles[0].truth.mixer.thrust_scale = 0.97;  // what the loader does with controller.model.rotors
+  Scenario offset_free = nominal;
+  offset_free.vehicles[0].controller.type = ControllerType::kIbvsMpcOffsetFree;
+  const RunMetrics a = ComputeMetrics(RunEpisode(nominal), nominal.metrics);
+  const RunMetrics b = ComputeMetrics(RunEpisode(believed), believed.metrics);
+  const RunMetrics c = ComputeMetrics(RunEpisode(offset_free), offset_free.metrics);
+  ASSERT_EQ(b.vehicles.at(0).segments.size(), 4u);
+  for (std::size_t i = 0; i < 4; ++i) {
+    const double ss_a = a.vehicles[0].segments[i].steady_state_px;
+    const double ss_b = b.vehicles[0].segments[i].steady_state_px;
+    const double ss_c = c.vehicles[0].segments[i].steady_state_px;
+    EXPECT_GT(ss_a, 30.0) << i;
+    EXPECT_LT(ss_b, 3.0) << i;
+    EXPECT_LT(ss_c, 3.0) << i;
+    EXPECT_LT(10.0 * ss_b, ss_a) << i;
+    EXPECT_EQ(b.vehicles[0].segments[i].features_lost_steps, 0) << i;
+    EXPECT_EQ(c.vehicles[0].segments[i].features_lost_steps, 0) << i;
+  }
+  EXPECT_EQ(c.vehicles[0].controller, "ibvs_mpc_offset_free");
+}
+
+// The believed mapping is applied between the mixer and the rotors, and
+// the excitation is part of the logged commands (identification reads them).
+TEST(EpisodeTest, LoggedCommandsIncludeTheExcitationAndTheBelievedMapping) {
+  Scenario s = LoadShipped("paper_real.yaml");
+  for (auto& m : s.vehicles[0].mission) m.duration_s = 3.0;
+  s.vehicles[0].controller.model.mixer.thrust_scale = 0.95;
+  s.vehicles[0].truth.mixer.thrust_scale = 0.95;
+  s.vehicles[0].truth.mixer.thrust_offset_n = 0.05;
+  controllers::ExcitationOptions x;
+  x.torque_rms_nm = {0.02, 0.02, 0.005};
+  x.thrust_rms_n = 0.5;
+  x.start_s = 1.0;
+  x.end_s = 9.0;
+  x.ramp_s = 0.5;
+  s.vehicles[0].controller.excitation = x;
+  Scenario plain = s;
+  plain.vehicles[0].controller.excitation.reset();
+  const EpisodeRecording rec = RunEpisode(s);
+  const EpisodeRecording ref = RunEpisode(plain);
+  const auto& ticks = rec.vehicles.at(0).ticks;
+  const auto& ref_ticks = ref.vehicles.at(0).ticks;
+  std::string error;
+  const auto multisine = controllers::Multisine::Create(x, 0.01, &error);
+  ASSERT_TRUE(multisine) << error;
+  // Before the window both runs are identical; the first excited tick differs by exactly the excitation.
+  const std::size_t first = 101;  // t = 1.01 s: inside the ramp, nonzero
+  for (std::size_t k = 0; k < first - 1; ++k) ASSERT_EQ(ticks[k].wrench_cmd, ref_ticks[k].wrench_cmd) << k;
+  double max_thrust_dev = 0.0;
+  for (std::size_t k = 0; k < ticks.size(); ++k) {
+    const auto& r = ticks[k];
+    // rotor commands = (mixer thrusts - offset) / scale; the mixer thrusts sum to the thrust command.
+    if (!r.mixer_saturated) {
+      EXPECT_NEAR((r.rotor_cmd_n.array() * 0.95 + 0.05).sum(), r.wrench_cmd[3], 1e-9) << k;
+    }
+    max_thrust_dev = std::max(max_thrust_dev, std::abs(r.wrench_cmd[3] - ticks[0].wrench_cmd[3]));
+  }
+  EXPECT_GT(max_thrust_dev, 0.5);  // the total thrust varies: scale and offset can be told apart
+  EXPECT_NE(ticks[first].wrench_cmd, ref_ticks[first].wrench_cmd);
+  EXPECT_EQ(rec.vehicles[0].crashed, false);
+}
+
 }  // namespace
 }  // namespace servobench::server
 

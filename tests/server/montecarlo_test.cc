@@ -101,7 +101,7 @@ TEST(MonteCarloParse, ErrorsNameThePath) {
 TEST(MonteCarloParse, BadVariantOverrideIsCaughtByTheLoaderAndNamesTheVariant) {
   EXPECT_EQ(ErrorOf(Tiny("variants:\n  - {name: ok}\n  - name: lqr\n    controller: {type: ibvs_lqr}\n")),
             "variants[1] 'lqr', trial 0: vehicles[0].controller.type: unknown value 'ibvs_lqr'; accepted: "
-            "ibvs_mpc, ibvs_pid");
+            "ibvs_mpc, ibvs_pid, ibvs_mpc_offset_free");
   EXPECT_EQ(ErrorOf(Tiny("variants:\n  - name: typo\n    controller: {mpc: {horizn: 20}}\n")).substr(0, 57),
             "variants[0] 'typo', trial 0: vehicles[0].controller.mpc.h");
 }

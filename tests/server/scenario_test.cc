@@ -258,7 +258,7 @@ TEST(ScenarioTest, RejectsOutOfRangeValuesFromTheStructsValidate) {
 
 TEST(ScenarioTest, RejectsBadEnumListingAcceptedValues) {
   EXPECT_EQ(LoadError(Minimal("    controller: {type: ibvs_lqr}\n")),
-            "vehicles[0].controller.type: unknown value 'ibvs_lqr'; accepted: ibvs_mpc, ibvs_pid");
+            "vehicles[0].controller.type: unknown value 'ibvs_lqr'; accepted: ibvs_mpc, ibvs_pid, ibvs_mpc_offset_free");
   EXPECT_EQ(LoadError(Minimal("    controller: {mpc: {terminal: hard}}\n")),
             "vehicles[0].controller.mpc.terminal: unknown value 'hard'; accepted: riccati, equality, soft");
   EXPECT_EQ(LoadError(Minimal("    controller: {ibvs: {depth: median}}\n")),
@@ -508,10 +508,100 @@ TEST(ScenarioTest, ModelFileIsResolvedRelativeToTheScenario) {
   const ScenarioLoad bad = ParseScenario(Minimal("    controller: {model: bad.yaml}\n"), dir.path());
   EXPECT_EQ(bad.error,
             "vehicles[0].controller.model(bad.yaml).mas_kg: unknown key; accepted: description, mass_kg, "
-            "inertia_kgm2, rotors, camera");
+            "inertia_kgm2, rotors, camera, identification");
   const ScenarioLoad missing = ParseScenario(Minimal("    controller: {model: none.yaml}\n"), dir.path());
   EXPECT_EQ(missing.error, "vehicles[0].controller.model: cannot read file '" + (dir.path() / "none.yaml").string() +
                                "'");
+}
+
+// Issue 7: the file `servobench identify` writes (contract: thrust mapping,
+// rotor lag, provenance) is accepted as a model, and its believed thrust
+// mapping reaches the mixer; without it the belief stays 1:1 whatever the truth.
+TEST(ScenarioTest, IdentifiedModelFileSetsTheBelievedThrustMapping) {
+  const TempDir dir;
+  dir.Write("model.yaml",
+            "description: identified by servobench identify from flights/excitation.csv\n"
+            "mass_kg: 1.73\n"
+            "inertia_kgm2: [0.0451, 0.0439, 0.0881]\n"
+            "rotors:\n"
+            "  thrust_scale: 0.9702\n"
+            "  thrust_offset_n: 0.001\n"
+            "  time_constant_s: 0.0301\n"
+            "  yaw_moment_per_thrust_m: 0.016\n"
+            "identification:\n"
+            "  log: flights/excitation.csv\n"
+            "  parameters: {thrust_scale: {value: 0.9702, std: 0.0004, identifiable: true}}\n"
+            "  validation: {segment_s: [48, 60], r2_specific_force: 0.99}\n");
+  dir.Write("scenario.yaml", Minimal("    rotors: {thrust_scale: 0.97, max_thrust_n: 9}\n"
+                                     "    controller: {model: model.yaml}\n",
+                                     "    rotors: {thrust_scale: 0.97}\n"));
+  const ScenarioLoad load = LoadScenarioFile(dir.path() / "scenario.yaml");
+  ASSERT_TRUE(load.scenario) << load.error;
+  const VehicleSpec& v = load.scenario->vehicles[0];
+  EXPECT_EQ(v.controller.model.description, "identified by servobench identify from flights/excitation.csv");
+  EXPECT_DOUBLE_EQ(v.controller.model.mixer.thrust_scale, 0.9702);
+  EXPECT_DOUBLE_EQ(v.controller.model.mixer.thrust_offset_n, 0.001);
+  EXPECT_DOUBLE_EQ(v.truth.mixer.thrust_scale, 0.9702);  // the world's mixer inverts the belief
+  ASSERT_TRUE(v.controller.model.rotor_time_constant_s.has_value());
+  EXPECT_DOUBLE_EQ(*v.controller.model.rotor_time_constant_s, 0.0301);
+  EXPECT_DOUBLE_EQ(v.truth.rotor.thrust_scale, 0.97);
+  // No model: the belief is 1:1, not the truth's 0.97.
+  const VehicleSpec& w = load.scenario->vehicles[1];
+  EXPECT_DOUBLE_EQ(w.truth.rotor.thrust_scale, 0.97);
+  EXPECT_DOUBLE_EQ(w.controller.model.mixer.thrust_scale, 1.0);
+  EXPECT_DOUBLE_EQ(w.controller.model.mixer.thrust_offset_n, 0.0);
+  EXPECT_FALSE(w.controller.model.rotor_time_constant_s.has_value());
+}
+
+TEST(ScenarioTest, ImplausibleBelievedThrustMappingIsAnErrorNamingTheField) {
+  EXPECT_EQ(LoadError(Minimal("    controller: {model: {rotors: {thrust_scale: 0.1}}}\n")),
+            "vehicles[0].controller.model.rotors.thrust_scale: must be in (0.2, 5], got 0.1");
+  EXPECT_EQ(LoadError(Minimal("    controller: {model: {rotors: {thrust_scale: 6}}}\n")),
+            "vehicles[0].controller.model.rotors.thrust_scale: must be in (0.2, 5], got 6");
+  EXPECT_EQ(LoadError(Minimal("    controller: {model: {rotors: {thrust_offset_n: -12}}}\n")),
+            "vehicles[0].controller.model.rotors.thrust_offset_n: must be finite with |offset| < "
+            "max_rotor_thrust_n = 9, got -12");
+  EXPECT_EQ(LoadError(Minimal("    controller: {model: {rotors: {time_constant_s: -0.01}}}\n")),
+            "vehicles[0].controller.model.rotors.time_constant_s: must be in [0, 1], got -0.01");
+  EXPECT_EQ(LoadError(Minimal("    controller: {model: {identification: 3}}\n")),
+            "vehicles[0].controller.model.identification: expected a map (provenance of an identified model), "
+            "got '3'");
+}
+
+// The offset-free MPC and the excitation are controller options with
+// strict ranges, like every other option.
+TEST(ScenarioTest, OffsetFreeAndExcitationOptionsAreParsedAndChecked) {
+  const Scenario s = LoadOk(Minimal(
+      "    controller:\n"
+      "      type: ibvs_mpc_offset_free\n"
+      "      offset_free: {observer_time_constant_s: 0.5, max_disturbance_mps2: 2}\n"
+      "      excitation: {torque_rms_nm: [0.03, 0.03, 0.01], thrust_rms_n: 0.8, min_frequency_hz: 0.3,\n"
+      "                   max_frequency_hz: 6, components: 5, start_s: 2, end_s: 40, ramp_s: 1.5}\n"));
+  const ControllerSpec& c = s.vehicles[0].controller;
+  EXPECT_EQ(c.type, ControllerType::kIbvsMpcOffsetFree);
+  EXPECT_DOUBLE_EQ(c.offset_free.observer_time_constant_s, 0.5);
+  EXPECT_DOUBLE_EQ(c.offset_free.max_disturbance_mps2, 2.0);
+  ASSERT_TRUE(c.excitation.has_value());
+  EXPECT_TRUE(c.excitation->torque_rms_nm.isApprox(Eigen::Vector3d(0.03, 0.03, 0.01)));
+  EXPECT_DOUBLE_EQ(c.excitation->thrust_rms_n, 0.8);
+  EXPECT_EQ(c.excitation->components, 5);
+  EXPECT_DOUBLE_EQ(c.excitation->end_s, 40.0);
+  EXPECT_FALSE(s.vehicles[1].controller.excitation.has_value());
+
+  EXPECT_EQ(LoadError(Minimal("    controller: {offset_free: {observer_time_constant_s: 0.5}}\n")),
+            "vehicles[0].controller.offset_free: only for type ibvs_mpc_offset_free");
+  EXPECT_EQ(LoadError(Minimal("    controller: {type: ibvs_mpc_offset_free, offset_free: "
+                              "{observer_time_constant_s: 0.01}}\n")),
+            "vehicles[0].controller.offset_free.observer_time_constant_s: must be in [2 h = 0.02, 100] s, got 0.01");
+  EXPECT_EQ(LoadError(Minimal("    controller: {excitation: {max_frequency_hz: 40}}\n")),
+            "vehicles[0].controller.excitation.max_frequency_hz: must be in (min_frequency_hz = 0.2, 25] (a quarter "
+            "of the control rate), got 40");
+  EXPECT_EQ(LoadError(Minimal("    controller: {excitation: {torque_rms_nm: [0.1, -1, 0]}}\n")),
+            "vehicles[0].controller.excitation.torque_rms_nm[1]: must be >= 0, got -1");
+  EXPECT_EQ(LoadError(Minimal("    controller: {excitation: {start_s: 10, end_s: 11, ramp_s: 1}}\n")),
+            "vehicles[0].controller.excitation.ramp_s: must be <= (end_s - start_s) / 2, got 1");
+  EXPECT_EQ(LoadError(Minimal("    controller: {excitation: {amplitude: 1}}\n")).substr(0, 52),
+            "vehicles[0].controller.excitation.amplitude: unknown");
 }
 
 TEST(ScenarioTest, UnreadableScenarioFileIsAnErrorNamingThePath) {

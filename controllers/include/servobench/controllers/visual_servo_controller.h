@@ -5,7 +5,9 @@
 //   ii)  IBVS (ibvs.h): s~ = s - s* (1), v_c = -eta L_s^+ s~ (4);
 //   iii) x* from v_c (velocity_reference.h, Eq. (18)-(19)), x~ = x - x* (20);
 //   iv)  `ibvs_mpc`: the QP (28) (mpc_qp.h) from the state estimate, apply
-//        du_0 and keep the predicted plan; `ibvs_pid`: the cascaded PID (pid.h).
+//        du_0 and keep the predicted plan; `ibvs_pid`: the cascaded PID (pid.h);
+//        `ibvs_mpc_offset_free`: the same QP around the steady state of an
+//        estimated constant disturbance (offset_free.h, DESIGN.md known problem 4).
 // The output is the absolute wrench [tau_x, tau_y, tau_z, nu_z] for the
 // mixer ("hardware-level controller").
 //
@@ -50,13 +52,14 @@
 
 #include "servobench/controllers/ibvs.h"
 #include "servobench/controllers/mpc_qp.h"
+#include "servobench/controllers/offset_free.h"
 #include "servobench/controllers/pid.h"
 #include "servobench/controllers/quadrotor_model.h"
 #include "servobench/controllers/velocity_reference.h"
 
 namespace servobench::controllers {
 
-enum class VisualServoType { kIbvsMpc, kIbvsPid };
+enum class VisualServoType { kIbvsMpc, kIbvsPid, kIbvsMpcOffsetFree };
 enum class FallbackPolicy { kTerminalCost, kShiftedPlan };
 std::string_view ToString(VisualServoType type);
 std::string_view ToString(FallbackPolicy policy);
@@ -68,6 +71,7 @@ struct VisualServoOptions {
   MpcOptions mpc;
   FallbackPolicy fallback = FallbackPolicy::kTerminalCost;
   CascadedPidOptions pid;
+  OffsetFreeOptions offset_free;  // kIbvsMpcOffsetFree only
   QuadrotorParams believed;      // mass, inertia, gravity the controller believes
   CameraMount mount;             // believed camera extrinsics
   double control_period_s = 0.01;
@@ -103,6 +107,8 @@ struct ControlOutput {
   bool fallback = false;                 // mode == kFallback
   double solve_us = 0.0;                 // sum of the QP solves of this tick
   int iterations = 0;
+  // ibvs_mpc_offset_free: the disturbance estimate d^ (heading frame, m/s^2); zero otherwise.
+  Eigen::Vector3d disturbance_mps2 = Eigen::Vector3d::Zero();
 };
 
 class VisualServoController {
@@ -123,9 +129,11 @@ class VisualServoController {
   [[nodiscard]] const VisualServoOptions& options() const { return options_; }
   [[nodiscard]] double hover_thrust_n() const { return options_.believed.HoverThrustN(); }
   [[nodiscard]] const MpcQp* qp() const { return qp_.get(); }
+  [[nodiscard]] const DisturbanceObserver* observer() const { return observer_.get(); }
 
  private:
   VisualServoController() = default;
+  void UpdateControl(std::span<const FeatureMeasurement> features, const State& x, const State& x0);
   State HeadingState(const EstimateInput& estimate) const;
   // Applies du (deviation) as the output wrench.
   void ApplyDeviation(const Input& du);
@@ -148,6 +156,15 @@ class VisualServoController {
   std::vector<Input> plan_;   // du of the last solved plan
   int plan_next_ = 0;         // next unused input of plan_ (plan_.size(): used up)
   Eigen::Matrix<double, kNu, kNx> lqr_gain_ = Eigen::Matrix<double, kNu, kNx>::Zero();  // du = K (x - x*)
+  // ibvs_mpc_offset_free: the observer, and the target it gives (zero for
+  // ibvs_mpc): the QP runs on x - state_offset_, and input_offset_ is added
+  // to every applied input deviation.
+  std::unique_ptr<DisturbanceObserver> observer_;
+  State state_offset_ = State::Zero();
+  Input input_offset_ = Input::Zero();
+  State previous_x_ = State::Zero();
+  Input previous_du_ = Input::Zero();
+  bool has_previous_ = false;
   // ibvs_pid
   std::unique_ptr<CascadedPid> pid_;
   ControlOutput output_;

@@ -15,6 +15,12 @@
 //      d_yaw has no thrust and no roll/pitch component, so yaw is what gives.
 // Unlike PX4 "airmode" the thrust is never raised to make room for torque:
 // the MPC owns the thrust, and a silent thrust change would bias altitude.
+//   4. Believed thrust mapping: the flight-control layer believes a rotor
+//      delivers thrust_scale * command + thrust_offset_n (issue 7's model
+//      file), so it sends command_i = (f_i - offset) / scale. The limits of
+//      steps 1-3 stay in thrust (N); only the last step turns thrust into
+//      commands. The default belief is 1:1 (command = thrust), whatever the
+//      truth is (rotor.h): that is how paper_real's thrust error is written.
 //
 // Limits: the allocation assumes thrust along +z_B only (no tilted rotors).
 #pragma once
@@ -33,12 +39,15 @@ struct MixerParams {
   RotorGeometryParams geometry;   // believed geometry
   double min_rotor_thrust_n = 0.0;  // believed per-rotor limits
   double max_rotor_thrust_n = 9.0;
+  double thrust_scale = 1.0;        // believed mapping thrust = scale * command + offset, scale in (0.2, 5]
+  double thrust_offset_n = 0.0;     // |offset| < max_rotor_thrust_n
 
   [[nodiscard]] std::optional<std::string> Validate(std::string_view prefix = "mixer.") const;
 };
 
 struct MixResult {
-  RotorThrusts thrusts_n = RotorThrusts::Zero();  // rotor commands
+  RotorThrusts thrusts_n = RotorThrusts::Zero();   // desired rotor thrusts (N), within the believed limits
+  RotorThrusts commands_n = RotorThrusts::Zero();  // what is sent to the rotors: (thrusts_n - offset) / scale
   Wrench achieved = Wrench::Zero();   // A thrusts: what the believed geometry delivers
   double roll_pitch_scale = 1.0;      // a of step 2 (1 = roll/pitch met in full)
   double yaw_scale = 1.0;             // b of step 3

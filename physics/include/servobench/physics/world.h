@@ -76,8 +76,8 @@ class World {
 
   // Rotor thrust commands (N), held until changed; go through the true mapping.
   void SetRotorCommands(VehicleId id, const RotorThrusts& commands_n);
-  // Mixes [tau_x, tau_y, tau_z, nu_z] with the believed geometry (mixer.h)
-  // and sets the resulting rotor commands.
+  // Mixes [tau_x, tau_y, tau_z, nu_z] with the believed geometry and thrust
+  // mapping (mixer.h) and sets the resulting rotor commands (MixResult::commands_n).
   MixResult SetWrenchCommand(VehicleId id, const Wrench& command);
 
   // Advances one control period (SubstepsPerControlPeriod() physics steps).

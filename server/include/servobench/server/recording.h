@@ -62,7 +62,7 @@ struct SegmentRecord {
 
 struct VehicleRecording {
   std::string name;
-  std::string controller;          // "ibvs_mpc", "ibvs_pid"
+  std::string controller;          // "ibvs_mpc", "ibvs_pid", "ibvs_mpc_offset_free"
   std::string kind;                // "quadrotor", "kinematic"
   int num_points = 0;              // target points
   double tilt_limit_rad = 0.0;     // the controller's bound (for constraint_violations)

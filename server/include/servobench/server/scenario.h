@@ -29,8 +29,10 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include "servobench/controllers/excitation.h"
 #include "servobench/controllers/ibvs.h"
 #include "servobench/controllers/mpc_qp.h"
+#include "servobench/controllers/offset_free.h"
 #include "servobench/controllers/pid.h"
 #include "servobench/controllers/velocity_reference.h"
 #include "servobench/physics/camera.h"
@@ -64,7 +66,7 @@ struct TargetSpec {
 };
 
 enum class VehicleKind { kQuadrotor, kKinematic };
-enum class ControllerType { kIbvsMpc, kIbvsPid };
+enum class ControllerType { kIbvsMpc, kIbvsPid, kIbvsMpcOffsetFree };
 // What the controller does when the MPC returns anything but kSolved:
 //   kTerminalCost: re-solve with the cost-only (riccati) terminal; if that
 //                  fails too, apply the shifted previous plan, then hover.
@@ -75,7 +77,10 @@ enum class MpcFallback { kTerminalCost, kShiftedPlan };
 struct BelievedModel {
   double mass_kg = 1.5;
   Eigen::Vector3d inertia_kgm2{0.034, 0.046, 0.098};
-  physics::MixerParams mixer;              // geometry and per-rotor limits for the mixer
+  physics::MixerParams mixer;              // geometry, per-rotor limits and the believed thrust mapping
+                                           // (thrust_scale, thrust_offset_n: default 1:1, NOT the truth)
+  std::optional<double> rotor_time_constant_s;  // believed rotor lag; recorded, no controller models it yet
+  std::string description;                 // the model's `description:` (provenance)
   physics::CameraIntrinsics intrinsics;    // for pixels -> normalised
   controllers::CameraMount mount;          // R_BC, p_BC
   std::string source;                      // "truth" (no overrides), "scenario" (inline model:), or the model file path
@@ -88,6 +93,10 @@ struct ControllerSpec {
   controllers::MpcOptions mpc;
   MpcFallback fallback = MpcFallback::kTerminalCost;
   controllers::CascadedPidOptions pid;
+  controllers::OffsetFreeOptions offset_free;  // ibvs_mpc_offset_free only
+  // Identification flights: a multisine added to the commanded wrench
+  // (controllers/excitation.h); absent = none.
+  std::optional<controllers::ExcitationOptions> excitation;
   BelievedModel model;
 };
 
