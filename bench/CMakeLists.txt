@@ -14,3 +14,8 @@ if(TARGET servobench::server)
   target_link_libraries(episode_benchmark PRIVATE servobench::server benchmark::benchmark)
   target_compile_definitions(episode_benchmark PRIVATE SERVOBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()
+
+# Identification of a 60 s flight log (issue 7: <= 1 s on one core).
+add_executable(identification_benchmark identification_benchmark.cc)
+target_link_libraries(identification_benchmark PRIVATE servobench::estimation benchmark::benchmark)
+target_include_directories(identification_benchmark PRIVATE ${PROJECT_SOURCE_DIR}/tests/estimation)

@@ -9,6 +9,7 @@ set(SERVOBENCH_ESTIMATION_SOURCES)
 # (list(APPEND SERVOBENCH_ESTIMATION_SOURCES src/flight_log.cc) once it lands)
 
 # --- identification (identification.h) ---
+list(APPEND SERVOBENCH_ESTIMATION_SOURCES src/identification.cc)
 
 # --- PX4 ULog (ulog.h) ---
 

@@ -1,0 +1,790 @@
+#include "servobench/estimation/identification.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <memory>
+#include <numeric>
+#include <sstream>
+
+#include <Eigen/Dense>
+#include <ceres/ceres.h>
+
+namespace servobench::estimation {
+namespace {
+
+constexpr int kP = kNumParameters;
+constexpr double kGravity = 9.81;
+constexpr double kMinTimeConstant = 1e-4;
+
+int Idx(ParameterId id) { return static_cast<int>(id); }
+
+// Expendability: on a failed identifiability test the first of these that
+// fails is fixed at its prior (header).
+constexpr std::array<ParameterId, kP> kExpendable = {
+    ParameterId::kThrustQuad,  ParameterId::kThrustOffset, ParameterId::kYawMomentPerThrust,
+    ParameterId::kTimeConstant, ParameterId::kLinearDrag,  ParameterId::kInertiaZ,
+    ParameterId::kInertiaY,    ParameterId::kInertiaX,     ParameterId::kThrustScale};
+
+// Basis of the rotor target g = sum_b theta_b phi_b(u): b = 0 -> u (scale),
+// 1 -> 1 (offset), 2 -> u^2 (quad).
+constexpr int kBases = 3;
+
+// Everything the residuals read, precomputed from the log; the T-dependent
+// part is refreshed by the evaluation callback.
+struct Data {
+  double mass_kg = 0.0;
+  std::vector<double> t;                      // row times
+  std::array<std::vector<double>, 4> u;       // per rotor command
+  std::array<Eigen::Vector3d, 4> p_B;         // rotor positions
+  std::array<double, 4> sigma{};              // spin signs
+  bool quadratic = false;
+  double u_center = 0.0;                      // throttle logs: the basis is centred here
+  bool use_drag = false;
+
+  // Translational rows.
+  struct Row {
+    int k = 0;
+    Eigen::Vector3d f_meas = Eigen::Vector3d::Zero();
+    Eigen::Vector3d drag_regressor = Eigen::Vector3d::Zero();  // R^T v (0 if unknown)
+  };
+  std::vector<Row> rows_train, rows_valid;
+
+  // Rotational windows [a, b].
+  struct Window {
+    int a = 0, b = 0;
+    Eigen::Vector3d w_dot = Eigen::Vector3d::Zero();  // (w_b - w_a) / (t_b - t_a)
+    Eigen::Vector3d gyro = Eigen::Vector3d::Zero();   // window means of w_y w_z, w_z w_x, w_x w_y
+    int index = 0;                                    // into the cache
+  };
+  std::vector<Window> win_train, win_valid;
+
+  // Cache at time constant cache_T.
+  double cache_T = -1.0;
+  // S[b][k] = sum_i lagged phi_b(u_i)(k) and d/dT.
+  std::array<std::vector<double>, kBases> S, dS;
+  // G[b][axis][window] = window mean of sum_i a_axis,i z_ib (axis 2: sigma_i instead of c sigma_i).
+  std::array<std::array<std::vector<double>, 3>, kBases> G, dG;
+  std::vector<Window> all_windows;  // train then valid, `index` refers to it
+};
+
+double Phi(int b, double u, double center) {
+  const double x = u - center;
+  return b == 0 ? x : (b == 1 ? 1.0 : x * x);
+}
+
+void RefreshCache(Data& d, double T) {
+  if (T == d.cache_T) return;
+  d.cache_T = T;
+  const std::size_t n = d.t.size();
+  const std::size_t nw = d.all_windows.size();
+  std::vector<double> target(n);
+  for (int b = 0; b < kBases; ++b) {
+    d.S[b].assign(n, 0.0);
+    d.dS[b].assign(n, 0.0);
+    for (int axis = 0; axis < 3; ++axis) {
+      d.G[b][axis].assign(nw, 0.0);
+      d.dG[b][axis].assign(nw, 0.0);
+    }
+    if (b == 2 && !d.quadratic) continue;
+    for (int i = 0; i < 4; ++i) {
+      const std::array<double, 3> a = {d.p_B[i].y(), -d.p_B[i].x(), d.sigma[i]};
+      LagResponse r;
+      if (b == 1) {  // constant target: the lag keeps it constant
+        r.y.assign(n, 1.0);
+        r.z.assign(n, 1.0);
+        r.dy_dT.assign(n, 0.0);
+        r.dz_dT.assign(n, 0.0);
+      } else {
+        for (std::size_t k = 0; k < n; ++k) target[k] = Phi(b, d.u[i][k], d.u_center);
+        r = LagFilter(d.t, target, T);
+      }
+      for (std::size_t k = 0; k < n; ++k) {
+        d.S[b][k] += r.y[k];
+        d.dS[b][k] += r.dy_dT[k];
+      }
+      for (std::size_t w = 0; w < nw; ++w) {
+        const auto& win = d.all_windows[w];
+        double mz = 0.0, mdz = 0.0;
+        for (int k = win.a; k < win.b; ++k) {
+          const double dt = d.t[k + 1] - d.t[k];
+          mz += r.z[k] * dt;
+          mdz += r.dz_dT[k] * dt;
+        }
+        const double span = d.t[win.b] - d.t[win.a];
+        for (int axis = 0; axis < 3; ++axis) {
+          d.G[b][axis][w] += a[axis] * mz / span;
+          d.dG[b][axis][w] += a[axis] * mdz / span;
+        }
+      }
+    }
+  }
+}
+
+class Cache : public ceres::EvaluationCallback {
+ public:
+  Cache(Data* data, const double* T) : data_(data), T_(T) {}
+  void PrepareForEvaluation(bool, bool) override { RefreshCache(*data_, *T_); }
+
+ private:
+  Data* data_;
+  const double* T_;
+};
+
+// Linearisation at the cache point: exact value and exact first derivative
+// in T (the cache is at the current T when Ceres evaluates).
+template <typename J>
+J AtT(double value, double derivative, const J& T, double T0) {
+  return value + derivative * (T - T0);
+}
+
+// (6a): weighted specific-force residual of row `row` (3 components, or 1: z).
+template <int kResiduals>
+struct TranslationalResidual {
+  const Data* d;
+  const Data::Row* row;
+  Eigen::Vector3d inv_sigma;
+
+  template <typename J>
+  bool operator()(const J* scale, const J* offset, const J* quad, const J* T, const J* drag, J* r) const {
+    const int k = row->k;
+    const J thrust = scale[0] * AtT(d->S[0][k], d->dS[0][k], T[0], d->cache_T) +
+                     offset[0] * AtT(d->S[1][k], d->dS[1][k], T[0], d->cache_T) +
+                     quad[0] * AtT(d->S[2][k], d->dS[2][k], T[0], d->cache_T);
+    const J inv_m = J(1.0 / d->mass_kg);
+    const J fz = thrust * inv_m - drag[0] * inv_m * row->drag_regressor.z();
+    if constexpr (kResiduals == 1) {
+      r[0] = (row->f_meas.z() - fz) * inv_sigma.z();
+    } else {
+      r[0] = (row->f_meas.x() + drag[0] * inv_m * row->drag_regressor.x()) * inv_sigma.x();
+      r[1] = (row->f_meas.y() + drag[0] * inv_m * row->drag_regressor.y()) * inv_sigma.y();
+      r[2] = (row->f_meas.z() - fz) * inv_sigma.z();
+    }
+    return true;
+  }
+};
+
+// (6c): weighted angular-acceleration residual of one window.
+struct RotationalResidual {
+  const Data* d;
+  const Data::Window* win;
+  Eigen::Vector3d inv_sigma;
+
+  template <typename J>
+  bool operator()(const J* scale, const J* offset, const J* quad, const J* T, const J* Jx, const J* Jy,
+                  const J* Jz, const J* c, J* r) const {
+    const int w = win->index;
+    J tau[3];
+    for (int axis = 0; axis < 3; ++axis) {
+      tau[axis] = scale[0] * AtT(d->G[0][axis][w], d->dG[0][axis][w], T[0], d->cache_T) +
+                  offset[0] * AtT(d->G[1][axis][w], d->dG[1][axis][w], T[0], d->cache_T) +
+                  quad[0] * AtT(d->G[2][axis][w], d->dG[2][axis][w], T[0], d->cache_T);
+    }
+    tau[2] = tau[2] * c[0];
+    const Eigen::Vector3d& g = win->gyro;
+    r[0] = (win->w_dot.x() - (tau[0] + (Jy[0] - Jz[0]) * g.x()) / Jx[0]) * inv_sigma.x();
+    r[1] = (win->w_dot.y() - (tau[1] + (Jz[0] - Jx[0]) * g.y()) / Jy[0]) * inv_sigma.y();
+    r[2] = (win->w_dot.z() - (tau[2] + (Jx[0] - Jy[0]) * g.z()) / Jz[0]) * inv_sigma.z();
+    return true;
+  }
+};
+
+std::string Num(double v) {
+  std::ostringstream os;
+  os << v;
+  return os.str();
+}
+
+// Residuals in physical units (unit weights) over a set of rows / windows.
+struct Residuals {
+  std::vector<Eigen::Vector3d> f, f_meas;   // per row
+  std::vector<Eigen::Vector3d> w, w_meas;   // per window
+};
+
+Residuals Evaluate(const Data& d, const std::vector<Data::Row>& rows, const std::vector<Data::Window>& wins,
+                   const std::array<double, kP>& v) {
+  Residuals out;
+  const Eigen::Vector3d one = Eigen::Vector3d::Ones();
+  const double* p = v.data();
+  for (const auto& row : rows) {
+    TranslationalResidual<3> fn{&d, &row, one};
+    Eigen::Vector3d r;
+    fn(p + Idx(ParameterId::kThrustScale), p + Idx(ParameterId::kThrustOffset), p + Idx(ParameterId::kThrustQuad),
+       p + Idx(ParameterId::kTimeConstant), p + Idx(ParameterId::kLinearDrag), r.data());
+    out.f.push_back(r);
+    out.f_meas.push_back(row.f_meas);
+  }
+  for (const auto& win : wins) {
+    RotationalResidual fn{&d, &win, one};
+    Eigen::Vector3d r;
+    fn(p + Idx(ParameterId::kThrustScale), p + Idx(ParameterId::kThrustOffset), p + Idx(ParameterId::kThrustQuad),
+       p + Idx(ParameterId::kTimeConstant), p + Idx(ParameterId::kInertiaX), p + Idx(ParameterId::kInertiaY),
+       p + Idx(ParameterId::kInertiaZ), p + Idx(ParameterId::kYawMomentPerThrust), r.data());
+    out.w.push_back(r);
+    out.w_meas.push_back(win.w_dot);
+  }
+  return out;
+}
+
+double MadSigma(std::vector<double> x) {
+  if (x.empty()) return 1.0;
+  const auto mid = x.begin() + static_cast<std::ptrdiff_t>(x.size() / 2);
+  std::nth_element(x.begin(), mid, x.end());
+  return 1.4826 * *mid;
+}
+
+// RMS and R^2 over the components in `use`.
+void Quality(const std::vector<Eigen::Vector3d>& res, const std::vector<Eigen::Vector3d>& meas,
+             const std::array<bool, 3>& use, double& rms, double& r2) {
+  double ss_res = 0.0, ss_tot = 0.0;
+  int count = 0;
+  for (int c = 0; c < 3; ++c) {
+    if (!use[c] || meas.empty()) continue;
+    double mean = 0.0;
+    for (const auto& m : meas) mean += m[c];
+    mean /= static_cast<double>(meas.size());
+    for (std::size_t i = 0; i < meas.size(); ++i) {
+      ss_res += res[i][c] * res[i][c];
+      ss_tot += (meas[i][c] - mean) * (meas[i][c] - mean);
+      ++count;
+    }
+  }
+  rms = count > 0 ? std::sqrt(ss_res / count) : 0.0;
+  r2 = ss_tot > 0.0 ? 1.0 - ss_res / ss_tot : 0.0;
+}
+
+}  // namespace
+
+// --- geometry ----------------------------------------------------------------
+
+std::optional<std::string> RotorGeometry::Validate(std::string_view prefix) const {
+  std::ostringstream os;
+  if (!(arm_length_m > 0.0) || !std::isfinite(arm_length_m)) {
+    os << prefix << "arm_length_m: must be > 0, got " << arm_length_m;
+    return os.str();
+  }
+  if (!(yaw_moment_per_thrust_m > 0.0) || !std::isfinite(yaw_moment_per_thrust_m)) {
+    os << prefix << "yaw_moment_per_thrust_m: must be > 0, got " << yaw_moment_per_thrust_m;
+    return os.str();
+  }
+  return std::nullopt;
+}
+
+std::array<Eigen::Vector3d, 4> RotorPositions(const RotorGeometry& geometry) {
+  const double a = geometry.arm_length_m;
+  if (geometry.layout == RotorLayout::kX) {
+    const double q = a / std::sqrt(2.0);
+    return {Eigen::Vector3d(q, -q, 0), Eigen::Vector3d(-q, q, 0), Eigen::Vector3d(q, q, 0),
+            Eigen::Vector3d(-q, -q, 0)};
+  }
+  return {Eigen::Vector3d(0, -a, 0), Eigen::Vector3d(0, a, 0), Eigen::Vector3d(a, 0, 0), Eigen::Vector3d(-a, 0, 0)};
+}
+
+std::array<double, 4> RotorSpinSigns() { return {-1.0, -1.0, 1.0, 1.0}; }
+
+Eigen::Matrix4d Allocation(const RotorGeometry& geometry) {
+  const auto p = RotorPositions(geometry);
+  const auto s = RotorSpinSigns();
+  Eigen::Matrix4d A;
+  for (int i = 0; i < 4; ++i) {
+    A(0, i) = p[i].y();
+    A(1, i) = -p[i].x();
+    A(2, i) = s[i] * geometry.yaw_moment_per_thrust_m;
+    A(3, i) = 1.0;
+  }
+  return A;
+}
+
+// --- names -------------------------------------------------------------------
+
+std::string_view ToString(ParameterId id) {
+  switch (id) {
+    case ParameterId::kThrustScale: return "thrust_scale";
+    case ParameterId::kThrustOffset: return "thrust_offset_n";
+    case ParameterId::kThrustQuad: return "thrust_quad_n";
+    case ParameterId::kTimeConstant: return "time_constant_s";
+    case ParameterId::kLinearDrag: return "linear_drag_ns_per_m";
+    case ParameterId::kInertiaX: return "inertia_x_kgm2";
+    case ParameterId::kInertiaY: return "inertia_y_kgm2";
+    case ParameterId::kInertiaZ: return "inertia_z_kgm2";
+    case ParameterId::kYawMomentPerThrust: return "yaw_moment_per_thrust_m";
+  }
+  return "?";
+}
+
+std::string_view ToString(IdentificationResult::Status status) {
+  switch (status) {
+    case IdentificationResult::Status::kConverged: return "converged";
+    case IdentificationResult::Status::kNoConvergence: return "no_convergence";
+    case IdentificationResult::Status::kInvalidInput: return "invalid_input";
+    case IdentificationResult::Status::kNoExcitation: return "no_excitation";
+  }
+  return "?";
+}
+
+std::string_view ToString(ActuatorSignal signal) {
+  switch (signal) {
+    case ActuatorSignal::kAuto: return "auto";
+    case ActuatorSignal::kRotorCommand: return "rotor_cmd_n";
+    case ActuatorSignal::kMotorThrottle: return "motor_u";
+    case ActuatorSignal::kWrenchCommand: return "wrench_cmd";
+  }
+  return "?";
+}
+
+std::optional<std::string> IdentificationOptions::Validate() const {
+  std::ostringstream os;
+  auto fail = [&](std::string_view field, std::string_view reason, double got) {
+    os << field << ": " << reason << ", got " << got;
+    return os.str();
+  };
+  if (!(mass_kg > 0.0) || !std::isfinite(mass_kg)) return fail("mass_kg", "must be > 0 (weigh the vehicle)", mass_kg);
+  if (auto err = geometry.Validate()) return err;
+  if (!(prior_thrust_scale > 0.0) || !std::isfinite(prior_thrust_scale))
+    return fail("prior_thrust_scale", "must be > 0", prior_thrust_scale);
+  if (!std::isfinite(prior_thrust_offset_n)) return fail("prior_thrust_offset_n", "must be finite", prior_thrust_offset_n);
+  if (!(prior_time_constant_s >= 0.0) || !(prior_time_constant_s <= 1.0))
+    return fail("prior_time_constant_s", "must be in [0, 1]", prior_time_constant_s);
+  if (!(prior_linear_drag_ns_per_m >= 0.0) || !std::isfinite(prior_linear_drag_ns_per_m))
+    return fail("prior_linear_drag_ns_per_m", "must be >= 0", prior_linear_drag_ns_per_m);
+  for (int i = 0; i < 3; ++i) {
+    if (!(prior_inertia_kgm2[i] > 0.0) || !std::isfinite(prior_inertia_kgm2[i]))
+      return fail(i == 0 ? "prior_inertia_kgm2.x" : (i == 1 ? "prior_inertia_kgm2.y" : "prior_inertia_kgm2.z"),
+                  "must be > 0", prior_inertia_kgm2[i]);
+  }
+  if (window_rows < 1 || window_rows > 100) return fail("window_rows", "must be in [1, 100]", window_rows);
+  if (!(burn_in_s >= 0.0) || !std::isfinite(burn_in_s)) return fail("burn_in_s", "must be >= 0", burn_in_s);
+  if (!(validation_fraction >= 0.0) || !(validation_fraction <= 0.5))
+    return fail("validation_fraction", "must be in [0, 0.5]", validation_fraction);
+  if (!(huber_sigmas > 0.0)) return fail("huber_sigmas", "must be > 0", huber_sigmas);
+  if (!(max_relative_std > 0.0)) return fail("max_relative_std", "must be > 0", max_relative_std);
+  if (!(max_condition > 1.0)) return fail("max_condition", "must be > 1", max_condition);
+  if (max_iterations < 1) return fail("max_iterations", "must be >= 1", max_iterations);
+  return std::nullopt;
+}
+
+// --- the lag filter ------------------------------------------------------------
+
+LagResponse LagFilter(const std::vector<double>& t, const std::vector<double>& g, double T) {
+  const std::size_t n = t.size();
+  LagResponse r;
+  r.y.resize(n);
+  r.dy_dT.resize(n);
+  r.z.resize(n);
+  r.dz_dT.resize(n);
+  if (n == 0) return r;
+  r.y[0] = g[0];
+  r.dy_dT[0] = 0.0;
+  for (std::size_t k = 0; k + 1 < n; ++k) {
+    const double dt = t[k + 1] - t[k];
+    double a = 0.0, da = 0.0, m = 0.0, dm = 0.0;  // a = exp(-dt/T); m = T (1 - a) / dt
+    if (T > 0.0) {
+      a = std::exp(-dt / T);
+      da = a * dt / (T * T);
+      m = T * (1.0 - a) / dt;
+      dm = (1.0 - a) / dt - a / T;
+    }
+    const double e = r.y[k] - g[k];
+    r.y[k + 1] = g[k] + e * a;
+    r.dy_dT[k + 1] = r.dy_dT[k] * a + e * da;
+    r.z[k] = g[k] + e * m;
+    r.dz_dT[k] = r.dy_dT[k] * m + e * dm;
+  }
+  r.z[n - 1] = r.y[n - 1];
+  r.dz_dT[n - 1] = r.dy_dT[n - 1];
+  return r;
+}
+
+// --- Identify ------------------------------------------------------------------
+
+IdentificationResult Identify(const FlightLog& log, const IdentificationOptions& options) {
+  const auto wall_start = std::chrono::steady_clock::now();
+  IdentificationResult result;
+  auto invalid = [&](std::string message) {
+    result.status = IdentificationResult::Status::kInvalidInput;
+    result.message = std::move(message);
+    return result;
+  };
+  if (auto err = options.Validate()) return invalid("options." + *err);
+
+  const auto& s = log.samples;
+  const std::size_t n = s.size();
+  // Actuator signal.
+  ActuatorSignal actuator = options.actuator;
+  if (actuator == ActuatorSignal::kAuto) {
+    actuator = log.columns.rotor_cmd  ? ActuatorSignal::kRotorCommand
+               : log.columns.motor_u  ? ActuatorSignal::kMotorThrottle
+               : log.columns.wrench_cmd ? ActuatorSignal::kWrenchCommand
+                                        : ActuatorSignal::kAuto;
+    if (actuator == ActuatorSignal::kAuto)
+      return invalid(
+          "flight log has no actuator signal: need rotor0_cmd_n..rotor3_cmd_n, motor0_u..motor3_u, or thrust_cmd_n + "
+          "tau_x_cmd_nm, tau_y_cmd_nm, tau_z_cmd_nm");
+  }
+  const bool have = actuator == ActuatorSignal::kRotorCommand    ? log.columns.rotor_cmd
+                    : actuator == ActuatorSignal::kMotorThrottle ? log.columns.motor_u
+                                                                 : log.columns.wrench_cmd;
+  if (!have) return invalid("flight log: the requested actuator signal " + std::string(ToString(actuator)) + " is not in the log");
+  result.actuator = actuator;
+
+  const double duration = n >= 2 ? s.back().t_s - s.front().t_s : 0.0;
+  const double min_duration = options.burn_in_s + 2.0;
+  if (n < 50 || duration < min_duration) {
+    std::ostringstream os;
+    os << "flight log too short: " << n << " rows over " << duration << " s; need >= 50 rows and >= "
+       << min_duration << " s (burn-in " << options.burn_in_s << " s + 2 s)";
+    return invalid(os.str());
+  }
+
+  Data d;
+  d.mass_kg = options.mass_kg;
+  d.p_B = RotorPositions(options.geometry);
+  d.sigma = RotorSpinSigns();
+  d.quadratic = actuator == ActuatorSignal::kMotorThrottle;
+  d.use_drag = options.estimate_linear_drag && log.columns.velocity;
+  d.t.resize(n);
+  for (auto& u : d.u) u.resize(n);
+  const Eigen::Matrix4d A_inv = Allocation(options.geometry).inverse();
+  double u_sum = 0.0;
+  for (std::size_t k = 0; k < n; ++k) {
+    const FlightLogSample& x = s[k];
+    d.t[k] = x.t_s;
+    if (k > 0 && !(x.t_s > s[k - 1].t_s)) return invalid("flight log: row " + std::to_string(k) + ": t_s not increasing");
+    Eigen::Vector4d u;
+    if (actuator == ActuatorSignal::kRotorCommand) u = x.rotor_cmd_n;
+    else if (actuator == ActuatorSignal::kMotorThrottle) u = x.motor_u;
+    else u = A_inv * Eigen::Vector4d(x.tau_cmd_nm.x(), x.tau_cmd_nm.y(), x.tau_cmd_nm.z(), x.thrust_cmd_n);
+    if (!u.allFinite() || !x.omega_B_radps.allFinite() || !x.specific_force_B_mps2.allFinite())
+      return invalid("flight log: row " + std::to_string(k) + " (t_s = " + Num(x.t_s) +
+                     "): non-finite actuator, body rate or specific force");
+    for (int i = 0; i < 4; ++i) d.u[i][k] = u[i];
+    u_sum += u.sum();
+  }
+
+  // Segments: burn-in, training, validation (by time).
+  const double t0 = s.front().t_s;
+  const double t_fit = t0 + options.burn_in_s;
+  const double t_split = t0 + (1.0 - options.validation_fraction) * duration;
+  for (std::size_t k = 0; k < n; ++k) {
+    if (s[k].t_s < t_fit) continue;
+    Data::Row row;
+    row.k = static_cast<int>(k);
+    row.f_meas = s[k].specific_force_B_mps2;
+    if (d.use_drag && s[k].v_W_mps.allFinite()) row.drag_regressor = s[k].q_WB.normalized().inverse() * s[k].v_W_mps;
+    (s[k].t_s < t_split ? d.rows_train : d.rows_valid).push_back(row);
+  }
+  const int nwin = options.window_rows;
+  std::size_t first = 0;
+  while (first < n && s[first].t_s < t_fit) ++first;
+  for (std::size_t a = first; a + static_cast<std::size_t>(nwin) < n; a += static_cast<std::size_t>(nwin) + 1) {
+    const std::size_t b = a + static_cast<std::size_t>(nwin);
+    Data::Window w;
+    w.a = static_cast<int>(a);
+    w.b = static_cast<int>(b);
+    const double span = s[b].t_s - s[a].t_s;
+    w.w_dot = (s[b].omega_B_radps - s[a].omega_B_radps) / span;
+    Eigen::Vector3d g = Eigen::Vector3d::Zero();
+    for (std::size_t k = a; k < b; ++k) {
+      auto prod = [](const Eigen::Vector3d& o) { return Eigen::Vector3d(o.y() * o.z(), o.z() * o.x(), o.x() * o.y()); };
+      g += 0.5 * (prod(s[k].omega_B_radps) + prod(s[k + 1].omega_B_radps)) * (s[k + 1].t_s - s[k].t_s);
+    }
+    w.gyro = g / span;
+    if (s[b].t_s <= t_split) d.win_train.push_back(w);
+    else if (s[a].t_s >= t_split) d.win_valid.push_back(w);
+  }
+  if (d.rows_train.size() < 20 || d.win_train.size() < 10) {
+    return invalid("flight log too short after the burn-in: " + std::to_string(d.rows_train.size()) +
+                   " training rows and " + std::to_string(d.win_train.size()) +
+                   " rotational windows, need >= 20 and >= 10");
+  }
+  for (auto* set : {&d.win_train, &d.win_valid}) {
+    for (auto& w : *set) {
+      w.index = static_cast<int>(d.all_windows.size());
+      d.all_windows.push_back(w);
+    }
+  }
+
+  // Parameters: priors, scales, candidates.
+  const double hover_per_rotor = options.mass_kg * kGravity / 4.0;
+  const double mean_u = u_sum / (4.0 * static_cast<double>(n));
+  std::array<double, kP> prior{}, scale{};
+  std::array<bool, kP> candidate{};
+  if (d.quadratic) {
+    if (!(mean_u > 0.0)) return invalid("flight log: motor<i>_u: mean throttle must be > 0, got " + Num(mean_u));
+    d.u_center = mean_u;
+    result.throttle_center = mean_u;
+  }
+  // Throttle: thrust = offset + scale (u - u0) + quad (u - u0)^2, starting from
+  // the hover thrust at the mean throttle and a line through the origin.
+  prior[Idx(ParameterId::kThrustScale)] = d.quadratic ? hover_per_rotor / mean_u : options.prior_thrust_scale;
+  prior[Idx(ParameterId::kThrustOffset)] = d.quadratic ? hover_per_rotor : options.prior_thrust_offset_n;
+  prior[Idx(ParameterId::kThrustQuad)] = 0.0;
+  prior[Idx(ParameterId::kTimeConstant)] = std::max(options.prior_time_constant_s, kMinTimeConstant);
+  prior[Idx(ParameterId::kLinearDrag)] = options.prior_linear_drag_ns_per_m;
+  for (int i = 0; i < 3; ++i) prior[Idx(ParameterId::kInertiaX) + i] = options.prior_inertia_kgm2[i];
+  prior[Idx(ParameterId::kYawMomentPerThrust)] = options.geometry.yaw_moment_per_thrust_m;
+  scale = prior;
+  scale[Idx(ParameterId::kThrustScale)] = std::abs(prior[Idx(ParameterId::kThrustScale)]);
+  scale[Idx(ParameterId::kThrustOffset)] = hover_per_rotor;
+  scale[Idx(ParameterId::kThrustQuad)] = d.quadratic && mean_u > 0 ? hover_per_rotor / (mean_u * mean_u) : hover_per_rotor;
+  scale[Idx(ParameterId::kTimeConstant)] = std::max(prior[Idx(ParameterId::kTimeConstant)], 0.01);
+  scale[Idx(ParameterId::kLinearDrag)] = 0.1 * options.mass_kg;
+  candidate.fill(true);
+  candidate[Idx(ParameterId::kThrustQuad)] = d.quadratic;
+  candidate[Idx(ParameterId::kTimeConstant)] = options.estimate_time_constant;
+  candidate[Idx(ParameterId::kLinearDrag)] = d.use_drag;
+  candidate[Idx(ParameterId::kYawMomentPerThrust)] = options.estimate_yaw_moment;
+  std::array<std::string, kP> notes;
+  if (!candidate[Idx(ParameterId::kTimeConstant)]) notes[Idx(ParameterId::kTimeConstant)] = "not estimated (option)";
+  if (!candidate[Idx(ParameterId::kLinearDrag)])
+    notes[Idx(ParameterId::kLinearDrag)] =
+        options.estimate_linear_drag ? "not estimated: no velocity columns in the log" : "not estimated (option)";
+  if (!candidate[Idx(ParameterId::kYawMomentPerThrust)])
+    notes[Idx(ParameterId::kYawMomentPerThrust)] = "not estimated (option): geometry value";
+  if (!candidate[Idx(ParameterId::kThrustQuad)]) notes[Idx(ParameterId::kThrustQuad)] = "not estimated: linear mapping";
+
+  // Parameters that must stay positive, with their lower bounds.
+  std::array<bool, kP> positive{};
+  std::array<double, kP> lower{};
+  for (ParameterId id : {ParameterId::kThrustScale, ParameterId::kTimeConstant, ParameterId::kInertiaX,
+                         ParameterId::kInertiaY, ParameterId::kInertiaZ, ParameterId::kYawMomentPerThrust}) {
+    positive[Idx(id)] = true;
+    lower[Idx(id)] = id == ParameterId::kTimeConstant ? kMinTimeConstant : 1e-3 * scale[Idx(id)];
+  }
+  std::array<double, kP> value = prior;
+  std::array<bool, kP> free = candidate;
+
+  // The problem, rebuilt for each set of weights.
+  Eigen::Vector3d inv_sigma_f = Eigen::Vector3d::Ones(), inv_sigma_w = Eigen::Vector3d::Ones();
+  std::vector<ceres::ResidualBlockId> blocks;
+  auto solve = [&](bool robust, std::array<bool, kP> free_now, std::unique_ptr<ceres::Problem>& problem,
+                   std::unique_ptr<Cache>& cache) {
+    cache = std::make_unique<Cache>(&d, &value[Idx(ParameterId::kTimeConstant)]);
+    ceres::Problem::Options po;
+    po.evaluation_callback = cache.get();
+    problem = std::make_unique<ceres::Problem>(po);
+    blocks.clear();
+    double* v = value.data();
+    for (int p = 0; p < kP; ++p) problem->AddParameterBlock(v + p, 1);
+    auto loss = [&]() -> ceres::LossFunction* { return robust ? new ceres::HuberLoss(options.huber_sigmas) : nullptr; };
+    for (const auto& row : d.rows_train) {
+      ceres::CostFunction* cost;
+      if (d.use_drag) {
+        cost = new ceres::AutoDiffCostFunction<TranslationalResidual<3>, 3, 1, 1, 1, 1, 1>(
+            new TranslationalResidual<3>{&d, &row, inv_sigma_f});
+      } else {
+        cost = new ceres::AutoDiffCostFunction<TranslationalResidual<1>, 1, 1, 1, 1, 1, 1>(
+            new TranslationalResidual<1>{&d, &row, inv_sigma_f});
+      }
+      blocks.push_back(problem->AddResidualBlock(cost, loss(), v + Idx(ParameterId::kThrustScale),
+                                                 v + Idx(ParameterId::kThrustOffset), v + Idx(ParameterId::kThrustQuad),
+                                                 v + Idx(ParameterId::kTimeConstant), v + Idx(ParameterId::kLinearDrag)));
+    }
+    for (const auto& win : d.win_train) {
+      auto* cost = new ceres::AutoDiffCostFunction<RotationalResidual, 3, 1, 1, 1, 1, 1, 1, 1, 1>(
+          new RotationalResidual{&d, &win, inv_sigma_w});
+      blocks.push_back(problem->AddResidualBlock(
+          cost, loss(), v + Idx(ParameterId::kThrustScale), v + Idx(ParameterId::kThrustOffset),
+          v + Idx(ParameterId::kThrustQuad), v + Idx(ParameterId::kTimeConstant), v + Idx(ParameterId::kInertiaX),
+          v + Idx(ParameterId::kInertiaY), v + Idx(ParameterId::kInertiaZ), v + Idx(ParameterId::kYawMomentPerThrust)));
+    }
+    for (int p = 0; p < kP; ++p) {
+      if (!free_now[p]) problem->SetParameterBlockConstant(v + p);
+    }
+    for (int p = 0; p < kP; ++p) {
+      if (positive[p]) problem->SetParameterLowerBound(v + p, 0, lower[p]);
+    }
+    problem->SetParameterUpperBound(v + Idx(ParameterId::kTimeConstant), 0, 1.0);
+    ceres::Solver::Options so;
+    so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
+    so.max_num_iterations = options.max_iterations;
+    so.num_threads = 1;
+    so.function_tolerance = 1e-12;
+    so.parameter_tolerance = 1e-12;
+    so.gradient_tolerance = 1e-14;
+    so.logging_type = ceres::SILENT;
+    ceres::Solver::Summary summary;
+    ceres::Solve(so, problem.get(), &summary);
+    ++result.solves;
+    result.iterations += static_cast<int>(summary.iterations.size());
+    return summary.termination_type == ceres::CONVERGENCE;
+  };
+
+  std::unique_ptr<ceres::Problem> problem;
+  std::unique_ptr<Cache> cache;
+  // Stage 1: unit weights, no loss, c and T at their priors: only for the noise levels.
+  {
+    std::array<bool, kP> stage1 = free;
+    stage1[Idx(ParameterId::kYawMomentPerThrust)] = false;
+    stage1[Idx(ParameterId::kTimeConstant)] = false;
+    stage1[Idx(ParameterId::kThrustQuad)] = false;
+    solve(false, stage1, problem, cache);
+    RefreshCache(d, value[Idx(ParameterId::kTimeConstant)]);
+    const Residuals res = Evaluate(d, d.rows_train, d.win_train, value);
+    for (int c = 0; c < 3; ++c) {
+      std::vector<double> af, aw;
+      for (const auto& r : res.f) af.push_back(std::abs(r[c]));
+      for (const auto& r : res.w) aw.push_back(std::abs(r[c]));
+      result.channel_sigma[c] = std::max(MadSigma(af), 1e-6);
+      result.channel_sigma[3 + c] = std::max(MadSigma(aw), 1e-6);
+    }
+    inv_sigma_f = result.channel_sigma.head<3>().cwiseInverse();
+    inv_sigma_w = result.channel_sigma.tail<3>().cwiseInverse();
+  }
+
+  // Stage 2: weighted, robust; fix what the data do not identify, refit.
+  bool converged = false;
+  Eigen::MatrixXd Fn;
+  std::vector<int> free_ids;
+  for (int round = 0; round <= kP; ++round) {
+    converged = solve(true, free, problem, cache);
+    RefreshCache(d, value[Idx(ParameterId::kTimeConstant)]);
+    free_ids.clear();
+    for (int p = 0; p < kP; ++p)
+      if (free[p]) free_ids.push_back(p);
+    if (free_ids.empty()) break;
+    // Jacobian of the (robustified) training residuals in the free parameters.
+    ceres::Problem::EvaluateOptions eo;
+    for (int p : free_ids) eo.parameter_blocks.push_back(value.data() + p);
+    eo.residual_blocks = blocks;
+    eo.apply_loss_function = true;
+    eo.num_threads = 1;
+    ceres::CRSMatrix jac;
+    problem->Evaluate(eo, nullptr, nullptr, nullptr, &jac);
+    const int m = static_cast<int>(free_ids.size());
+    Eigen::MatrixXd F = Eigen::MatrixXd::Zero(m, m);
+    for (int r = 0; r < jac.num_rows; ++r) {
+      for (int i = jac.rows[r]; i < jac.rows[r + 1]; ++i) {
+        for (int j = jac.rows[r]; j < jac.rows[r + 1]; ++j) {
+          F(jac.cols[i], jac.cols[j]) += jac.values[i] * jac.values[j];
+        }
+      }
+    }
+    Eigen::VectorXd D(m);
+    for (int i = 0; i < m; ++i) D[i] = scale[free_ids[i]];
+    Fn = D.asDiagonal() * F * D.asDiagonal();
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(Fn);
+    const double lmin = eig.eigenvalues()[0], lmax = eig.eigenvalues()[m - 1];
+    result.condition = lmin > 0.0 ? lmax / lmin : std::numeric_limits<double>::infinity();
+    std::vector<bool> fails(m, false);
+    bool any = false;
+    if (!(result.condition <= options.max_condition)) {
+      const Eigen::VectorXd v = eig.eigenvectors().col(0).cwiseAbs();
+      for (int i = 0; i < m; ++i) fails[i] = v[i] >= 0.3 * v.maxCoeff();
+      any = true;
+    } else {
+      const Eigen::MatrixXd inv = Fn.inverse();
+      for (int i = 0; i < m; ++i) {
+        // Positive (scale-like) parameters: relative to the estimate itself,
+        // so a value run off towards its bound cannot look precise.
+        const int p = free_ids[i];
+        double rel = std::sqrt(std::max(inv(i, i), 0.0));
+        if (positive[p]) rel *= scale[p] / std::max(std::abs(value[p]), 1e-12);
+        const bool at_bound = positive[p] && value[p] <= lower[p] * (1.0 + 1e-6);
+        if (!(rel <= options.max_relative_std) || at_bound) {
+          fails[i] = true;
+          any = true;
+        }
+      }
+    }
+    if (!any) break;
+    for (ParameterId id : kExpendable) {
+      const int p = Idx(id);
+      const auto it = std::find(free_ids.begin(), free_ids.end(), p);
+      if (it == free_ids.end() || !fails[static_cast<std::size_t>(it - free_ids.begin())]) continue;
+      free[p] = false;
+      value[p] = prior[p];
+      std::ostringstream os;
+      os << "not identifiable from this log (relative std > " << options.max_relative_std
+         << " or the information matrix is singular): kept the prior";
+      notes[p] = os.str();
+      break;
+    }
+  }
+
+  // Covariance of the free parameters (ceres::Covariance, on the weighted problem).
+  free_ids.clear();
+  for (int p = 0; p < kP; ++p)
+    if (free[p]) free_ids.push_back(p);
+  if (!free_ids.empty()) {
+    RefreshCache(d, value[Idx(ParameterId::kTimeConstant)]);
+    ceres::Covariance::Options co;
+    co.algorithm_type = ceres::DENSE_SVD;
+    co.num_threads = 1;
+    co.apply_loss_function = true;
+    ceres::Covariance cov(co);
+    std::vector<const double*> ptrs;
+    for (int p : free_ids) ptrs.push_back(value.data() + p);
+    const int m = static_cast<int>(free_ids.size());
+    result.covariance = Eigen::MatrixXd::Zero(m, m);
+    if (cov.Compute(ptrs, problem.get())) {
+      cov.GetCovarianceMatrix(ptrs, result.covariance.data());
+    } else {
+      result.covariance.setConstant(std::numeric_limits<double>::quiet_NaN());
+    }
+    for (int p : free_ids) result.covariance_ids.push_back(static_cast<ParameterId>(p));
+  }
+
+  // Report.
+  for (int p = 0; p < kP; ++p) {
+    IdentifiedParameter& out = result.parameters[static_cast<std::size_t>(p)];
+    out.id = static_cast<ParameterId>(p);
+    out.prior = prior[p];
+    out.scale = scale[p];
+    out.estimated = candidate[p];
+    out.identifiable = free[p];
+    out.value = value[p];
+    out.note = notes[p];
+    const auto it = std::find(free_ids.begin(), free_ids.end(), p);
+    if (it != free_ids.end()) {
+      const auto i = it - free_ids.begin();
+      out.std = std::sqrt(std::max(result.covariance(i, i), 0.0));
+    }
+  }
+  auto conditional = [&](ParameterId of, ParameterId on, std::string_view why) {
+    IdentifiedParameter& a = result.parameters[static_cast<std::size_t>(Idx(of))];
+    const IdentifiedParameter& b = result.at(on);
+    if (a.identifiable && !b.identifiable && a.note.empty()) {
+      a.note = "conditional on " + std::string(ToString(on)) + " = " + Num(b.value) + std::string(why);
+    }
+  };
+  conditional(ParameterId::kThrustScale, ParameterId::kThrustOffset, " (scale and offset not separable here)");
+  conditional(ParameterId::kInertiaZ, ParameterId::kYawMomentPerThrust, " (yaw identifies only c / M_z)");
+  for (ParameterId j : {ParameterId::kInertiaX, ParameterId::kInertiaY, ParameterId::kInertiaZ})
+    conditional(j, ParameterId::kThrustScale, " (the torques identify M / scale)");
+
+  // Fit quality.
+  RefreshCache(d, value[Idx(ParameterId::kTimeConstant)]);
+  const std::array<bool, 3> use_f = {d.use_drag, d.use_drag, true};
+  const std::array<bool, 3> use_w = {true, true, true};
+  auto quality = [&](const std::vector<Data::Row>& rows, const std::vector<Data::Window>& wins, FitQuality& q) {
+    const Residuals r = Evaluate(d, rows, wins, value);
+    q.rows = static_cast<int>(rows.size());
+    q.windows = static_cast<int>(wins.size());
+    if (!rows.empty()) {
+      q.start_s = d.t[rows.front().k];
+      q.end_s = d.t[rows.back().k];
+    }
+    Quality(r.f, r.f_meas, use_f, q.rms_specific_force_mps2, q.r2_specific_force);
+    Quality(r.w, r.w_meas, use_w, q.rms_angular_accel_radps2, q.r2_angular_accel);
+  };
+  quality(d.rows_train, d.win_train, result.training);
+  quality(d.rows_valid, d.win_valid, result.validation);
+
+  bool any_identified = false;
+  for (const auto& p : result.parameters) any_identified = any_identified || p.identifiable;
+  if (!any_identified) {
+    result.status = IdentificationResult::Status::kNoExcitation;
+    result.message = "no parameter is identifiable from this log: it does not excite the vehicle (fly climbs, sinks "
+                     "and roll/pitch/yaw manoeuvres)";
+  } else {
+    result.status = converged ? IdentificationResult::Status::kConverged : IdentificationResult::Status::kNoConvergence;
+    std::ostringstream os;
+    os << result.solves << " solves, " << result.iterations << " iterations, condition " << result.condition;
+    result.message = os.str();
+  }
+  result.solve_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
+  return result;
+}
+
+}  // namespace servobench::estimation
