@@ -25,3 +25,6 @@ servobench_add_test(server service_load LIBS servobench::server Boost::system)
 foreach(t server_scenario_test server_episode_test server_service_test server_montecarlo_test server_mc_runner_test)
   target_compile_definitions(${t} PRIVATE SERVOBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endforeach()
+# Issue 7 end to end: excitation flight -> identification (estimation/) -> paper_real with the model.
+servobench_add_test(server identified_closed_loop LIBS servobench::server servobench::estimation)
+target_compile_definitions(server_identified_closed_loop_test PRIVATE SERVOBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

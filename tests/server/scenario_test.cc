@@ -26,7 +26,8 @@ std::filesystem::path ScenarioDir() {
   return std::filesystem::path(__FILE__).parent_path().parent_path().parent_path() / "scenarios";
 }
 
-const char* const kShipped[] = {"paper_sim", "paper_real", "multi_vehicle", "kinematic", "swarm_100"};
+const char* const kShipped[] = {"paper_sim",  "paper_real",         "multi_vehicle",          "kinematic",
+                                "swarm_100", "identify_excitation", "paper_real_offset_free"};
 
 Scenario LoadOk(const std::string& yaml, const std::filesystem::path& base_dir = {}) {
   ScenarioLoad load = ParseScenario(yaml, base_dir);
@@ -70,6 +71,33 @@ TEST(ScenarioTest, EveryShippedScenarioLoads) {
     EXPECT_FALSE(load.scenario->vehicles.empty());
     EXPECT_GT(load.scenario->DurationS(), 0.0);
   }
+}
+
+// Issue 7: the identification flight is the paper_real vehicle (the model
+// identified from it is meant for paper_real), with an excitation on every
+// channel; the offset-free variant changes only the controller type.
+TEST(ScenarioTest, IdentificationAndOffsetFreeScenariosFlyThePaperRealVehicle) {
+  const auto load = [](const char* name) {
+    ScenarioLoad l = LoadScenarioFile(ScenarioDir() / name);
+    EXPECT_TRUE(l.scenario) << name << ": " << l.error;
+    return l.scenario ? l.scenario->vehicles.at(0) : VehicleSpec{};
+  };
+  const VehicleSpec real = load("paper_real.yaml");
+  for (const char* name : {"identify_excitation.yaml", "paper_real_offset_free.yaml"}) {
+    const VehicleSpec v = load(name);
+    EXPECT_DOUBLE_EQ(v.truth.body.mass_kg, real.truth.body.mass_kg) << name;
+    EXPECT_EQ(v.truth.body.inertia_kgm2, real.truth.body.inertia_kgm2) << name;
+    EXPECT_DOUBLE_EQ(v.truth.rotor.thrust_scale, 0.97) << name;
+    EXPECT_DOUBLE_EQ(v.truth.rotor.time_constant_s, real.truth.rotor.time_constant_s) << name;
+    EXPECT_EQ(v.controller.model.inertia_kgm2, real.controller.model.inertia_kgm2) << name;
+    EXPECT_DOUBLE_EQ(v.controller.model.mixer.thrust_scale, 1.0) << name;  // the nominal belief
+  }
+  const VehicleSpec x = load("identify_excitation.yaml");
+  ASSERT_TRUE(x.controller.excitation.has_value());
+  EXPECT_GT(x.controller.excitation->thrust_rms_n, 0.0);
+  EXPECT_GT(x.controller.excitation->torque_rms_nm.minCoeff(), 0.0);
+  EXPECT_EQ(load("paper_real_offset_free.yaml").controller.type, ControllerType::kIbvsMpcOffsetFree);
+  EXPECT_FALSE(real.controller.excitation.has_value());
 }
 
 // Sec. IV-A: the paper's vehicle, verbatim, and a controller that knows it.
