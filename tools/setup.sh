@@ -18,6 +18,7 @@ PACKAGES=(
   libbenchmark-dev
   coinor-libipopt-dev
   gnuplot-nox
+  jq
   libsqlite3-dev
   libopenmpi-dev openmpi-bin
 )
