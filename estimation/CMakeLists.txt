@@ -6,9 +6,10 @@ find_package(Ceres 2.0 REQUIRED)
 set(SERVOBENCH_ESTIMATION_SOURCES)
 
 # --- flight-log CSV (flight_log.h) ---
-# (list(APPEND SERVOBENCH_ESTIMATION_SOURCES src/flight_log.cc) once it lands)
+list(APPEND SERVOBENCH_ESTIMATION_SOURCES src/flight_log.cc)
 
 # --- identification (identification.h) ---
+list(APPEND SERVOBENCH_ESTIMATION_SOURCES src/identification.cc)
 
 # --- PX4 ULog (ulog.h) ---
 
