@@ -18,6 +18,7 @@
 #include "servobench/estimation/identification.h"
 #include "servobench/server/episode.h"
 #include "servobench/server/metrics.h"
+#include "servobench/server/outputs.h"
 #include "servobench/server/scenario.h"
 
 namespace servobench::server {
@@ -41,29 +42,6 @@ std::string ReadText(const std::filesystem::path& path) {
   return s.str();
 }
 
-// The flight log of one vehicle, as `servobench run --log` writes it
-// (columns of server/outputs.h), held in memory.
-se::FlightLog ToFlightLog(const VehicleRecording& v) {
-  se::FlightLog log;
-  log.columns = {true, true, true, true, false, true};
-  log.source = v.name;
-  for (const TickRecord& r : v.ticks) {
-    se::FlightLogSample s;
-    s.t_s = r.t_s;
-    s.p_W_m = r.p_W_m;
-    s.v_W_mps = r.v_W_mps;
-    s.q_WB = r.q_WB;
-    s.omega_B_radps = r.omega_B_radps;
-    s.specific_force_B_mps2 = r.specific_force_B_mps2;
-    s.thrust_cmd_n = r.wrench_cmd[3];
-    s.tau_cmd_nm = r.wrench_cmd.head<3>();
-    s.rotor_cmd_n = r.rotor_cmd_n;
-    s.rotor_thrust_n = r.rotor_thrust_n;
-    log.samples.push_back(s);
-  }
-  return log;
-}
-
 // The contract's model file (what `servobench identify -o` writes).
 std::string ModelYaml(const se::IdentificationResult& r, double mass_kg) {
   using se::ParameterId;
@@ -80,7 +58,7 @@ std::string ModelYaml(const se::IdentificationResult& r, double mass_kg) {
     y << "  time_constant_s: " << r.at(ParameterId::kTimeConstant).value << "\n";
   if (r.at(ParameterId::kYawMomentPerThrust).identifiable)
     y << "  yaw_moment_per_thrust_m: " << r.at(ParameterId::kYawMomentPerThrust).value << "\n";
-  y << "identification:\n  log: identify_excitation (in memory)\n";
+  y << "identification:\n  log: excitation.csv\n";
   return y.str();
 }
 
@@ -93,13 +71,22 @@ TEST(IdentifiedClosedLoopTest, IdentifiedModelShrinksPaperRealSteadyStateTenfold
   const RunMetrics flown = ComputeMetrics(flight, excitation.metrics);
   for (const auto& seg : flown.vehicles[0].segments) EXPECT_EQ(seg.features_lost_steps, 0) << seg.name;
 
-  // 2. Identification with the true mass and the known geometry.
+  // 2. Its flight log, written and read back as `servobench run --log` and
+  // `servobench identify` do (the estimator's noisy signals, not the truth),
+  // identified with the true mass and the known geometry.
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() /
+      ("servobench_identified_closed_loop_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()));
+  std::filesystem::create_directories(dir);
+  ASSERT_EQ(WriteFlightLogCsv(flight.vehicles[0], dir / "excitation.csv"), std::nullopt);
+  const se::FlightLogRead read = se::ReadFlightLogCsv(dir / "excitation.csv");
+  ASSERT_TRUE(read.log.has_value()) << read.error;
   se::IdentificationOptions options;
   options.mass_kg = 1.73;
   options.geometry.layout = se::RotorLayout::kX;
   options.geometry.arm_length_m = 0.25;
   options.geometry.yaw_moment_per_thrust_m = 0.016;
-  const se::IdentificationResult id = se::Identify(ToFlightLog(flight.vehicles[0]), options);
+  const se::IdentificationResult id = se::Identify(*read.log, options);
   ASSERT_TRUE(id.ok()) << id.message;
   for (const auto& p : id.parameters) {
     std::printf("%-28s %12.6g  std %10.3g  %s %s\n", std::string(se::ToString(p.id)).c_str(), p.value, p.std,
@@ -128,10 +115,6 @@ TEST(IdentifiedClosedLoopTest, IdentifiedModelShrinksPaperRealSteadyStateTenfold
   }
 
   // 3. paper_real flown with the identified model file vs the nominal belief.
-  const std::filesystem::path dir =
-      std::filesystem::temp_directory_path() /
-      ("servobench_identified_closed_loop_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()));
-  std::filesystem::create_directories(dir);
   std::ofstream(dir / "model.yaml") << ModelYaml(id, 1.73);
   std::string text = ReadText(Scenarios() / "paper_real.yaml");
   const std::string inline_model = "      model:\n";
