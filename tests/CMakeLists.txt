@@ -4,20 +4,24 @@ include(GoogleTest)
 # servobench_add_test(<folder> <unit> LIBS ...): builds tests/<folder>/<unit>_test.cc
 # into <folder>_<unit>_test and registers every TEST with ctest, labelled with
 # the folder name (so `ctest -L controllers` runs one folder's tests).
-# TSAN marks a unit whose tests exercise threads (server, worker pool): it is
-# also labelled `tsan` and built by the `tsan_tests` target, which is what
-# tools/test.sh builds and runs in the ThreadSanitizer tree.
+# TSAN marks a unit whose tests exercise threads (server, worker pool): the
+# `tsan_tests` target builds them, and in a -DSERVOBENCH_TSAN=ON tree they are
+# labelled `tsan` (tools/test.sh builds that target there and runs ctest -L tsan).
 function(servobench_add_test folder unit)
   cmake_parse_arguments(ARG "TSAN" "" "LIBS" ${ARGN})
   set(target ${folder}_${unit}_test)
   add_executable(${target} ${PROJECT_SOURCE_DIR}/tests/${folder}/${unit}_test.cc)
   target_link_libraries(${target} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main)
-  set(labels ${folder})
+  set(label ${folder})
   if(ARG_TSAN)
-    set(labels "${folder}\\;tsan")
     set_property(GLOBAL APPEND PROPERTY SERVOBENCH_TSAN_TARGETS ${target})
+    # One label only: gtest_discover_tests splits a list-valued LABELS into
+    # separate properties. In the ThreadSanitizer tree these units are `tsan`.
+    if(SERVOBENCH_TSAN)
+      set(label tsan)
+    endif()
   endif()
-  gtest_discover_tests(${target} PROPERTIES LABELS ${labels} DISCOVERY_TIMEOUT 60)
+  gtest_discover_tests(${target} PROPERTIES LABELS ${label} DISCOVERY_TIMEOUT 60)
 endfunction()
 
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/support/CMakeLists.txt)

@@ -2,7 +2,9 @@
 # The test command (README, command 2; .ci/run calls exactly this):
 # set up, build Release with warnings as errors, run every test; then build
 # the tests again with AddressSanitizer + UndefinedBehaviorSanitizer in a
-# separate tree and run them there too.
+# separate tree and run them there too; then build only the server and
+# worker-pool tests (label tsan) with ThreadSanitizer in a third tree and run
+# those.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 jobs=$(nproc 2>/dev/null || echo 2)
@@ -20,3 +22,11 @@ cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSERVOBENCH
 cmake --build build-asan -j"$jobs"
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
   ctest --test-dir build-asan --output-on-failure -j"$jobs"
+
+echo "== ThreadSanitizer build (server and worker-pool tests, label tsan) =="
+cmake -S . -B build-tsan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSERVOBENCH_WERROR=ON \
+  -DSERVOBENCH_TSAN=ON -DSERVOBENCH_BUILD_BENCH=OFF >/dev/null
+cmake --build build-tsan -j"$jobs" --target tsan_tests
+# Suppressions: only proven third-party false positives, each justified in the file.
+TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$PWD/tools/tsan.supp" \
+  ctest --test-dir build-tsan --output-on-failure -j"$jobs" -L tsan

@@ -166,7 +166,10 @@ std::shared_ptr<const MpcQp> MpcQp::Create(const DiscreteLinearModel& model, con
 
   const DareResult dare = SolveDare(A, B, qp->Q_x_, qp->Q_u_);
   if (dare.status != DareResult::Status::kConverged || dare.relative_residual > 1e-9)
-    return fail("mpc: terminal weight Q_f from the Riccati equation (26) did not converge: " + dare.message);
+    return fail("mpc: terminal weight Q_f from the Riccati equation (26) did not converge: " +
+                (dare.message.empty() ? "relative residual " + std::to_string(dare.relative_residual) +
+                                            " > 1e-9 (an ill-conditioned model, e.g. an inertia near singular)"
+                                      : dare.message));
   qp->Q_f_ = 0.5 * (dare.P + dare.P.transpose());
 
   // Riccati factorization of the unconstrained problem (stage k uses P_{k+1}).

@@ -190,8 +190,36 @@ void VisualServoController::HoldHover(const State& x0) {
   plan_next_ = static_cast<int>(plan_.size());
 }
 
+const ControlOutput& VisualServoController::NumericalFault(std::string_view cause) {
+  output_.numerical_error = true;
+  output_.numerical_cause = cause;
+  output_.wrench = Eigen::Vector4d(0, 0, 0, options_.believed.HoverThrustN());
+  output_.mpc_solved = false;
+  output_.v_c.setZero();
+  output_.x_ref.setZero();
+  output_.v_ref_W_mps.setZero();
+  plan_next_ = static_cast<int>(plan_.size());  // never replay a plan made from bad numbers
+  has_previous_ = false;                         // the observer restarts from the next good state
+  return output_;
+}
+
 const ControlOutput& VisualServoController::Update(std::span<const FeatureMeasurement> features,
                                                    const EstimateInput& estimate) {
+  output_.numerical_error = false;
+  output_.numerical_cause = {};
+  // NaN/Inf in: every comparison with NaN is false, so the IBVS validity
+  // checks, the QP's active-set tests and the clamps would let it through.
+  if (!estimate.v_W_mps.allFinite()) return NumericalFault("state estimate: velocity is not finite");
+  if (!estimate.rpy_rad.allFinite()) return NumericalFault("state estimate: attitude is not finite");
+  if (!estimate.omega_B_radps.allFinite()) return NumericalFault("state estimate: body rates are not finite");
+  for (const FeatureMeasurement& f : features) {
+    if (f.valid && (!f.s.allFinite() || !std::isfinite(f.depth_m))) {
+      return NumericalFault("features: a measured point (s or Z) is not finite");
+    }
+  }
+  for (const FeatureGoal& g : goal_) {
+    if (!g.s.allFinite() || !std::isfinite(g.depth_m)) return NumericalFault("goal: a point of s* or Z* is not finite");
+  }
   const State x = HeadingState(estimate);
   if (observer_) {
     if (has_previous_) {
@@ -203,7 +231,11 @@ const ControlOutput& VisualServoController::Update(std::span<const FeatureMeasur
     input_offset_ = observer_->input_offset();
     output_.disturbance_mps2 = observer_->disturbance_mps2();
   }
+  if (observer_ && (!state_offset_.allFinite() || !input_offset_.allFinite())) {
+    return NumericalFault("offset_free: the disturbance estimate is not finite");
+  }
   UpdateControl(features, x, x - state_offset_);
+  if (!output_.wrench.allFinite()) return NumericalFault("the control law produced a non-finite wrench");
   if (observer_) {
     previous_x_ = x;
     previous_du_ = output_.wrench;

@@ -100,7 +100,8 @@ struct VehicleRun {
   const std::vector<Eigen::Vector3d>* points_W = nullptr;
   std::unique_ptr<phy::CameraSensor> camera;
   std::unique_ptr<phy::StateEstimator> estimator;
-  std::unique_ptr<ctl::VisualServoController> controller;
+  std::unique_ptr<ctl::VisualServoController> controller;  // null when it cannot be built (numerical_error)
+  std::string controller_name;
   std::unique_ptr<ctl::IbvsLaw> kinematic_ibvs;
   std::unique_ptr<ctl::Multisine> excitation;  // identification flights: added to the commanded wrench
   bool believed_distortion_free = true;
@@ -310,16 +311,28 @@ void ControlTick(VehicleRun& v, std::int64_t k, double t, const phy::World& worl
   row.fallback = out.fallback;
   if (out.mpc_ran && out.primary_status == ctl::MpcSolution::Status::kInfeasible) ++rec.infeasible;
   if (out.fallback) ++rec.fallbacks;
-  if (!out.wrench.allFinite()) {
+  // A NaN/Inf met by the controller (it then gave a finite hover wrench) or
+  // one in the sum with the excitation: switched off, reported numerical_error.
+  if (out.numerical_error || !v.wrench.allFinite()) {
     v.switched_off = true;
     v.wrench.setZero();
-    if (!rec.diverged) {
-      rec.diverged = true;
-      rec.diverge_time_s = t;
-      rec.diverge_cause = "controller produced a non-finite wrench (numerical_error)";
+    row.wrench_cmd = v.wrench;
+    if (!rec.numerical_error) {
+      rec.numerical_error = true;
+      rec.numerical_error_time_s = t;
+      rec.numerical_error_cause = out.numerical_error ? std::string(out.numerical_cause)
+                                                      : std::string("the commanded wrench is not finite");
     }
   }
   rec.ticks.push_back(row);
+}
+
+// Whether VisualServoController::Create failed on the numbers of a valid
+// model (the DARE (26) for Q_f or for the LQR fallback gain) rather than on
+// an option (mpc_qp.cc, visual_servo_controller.cc word these failures so).
+bool IsNumericalModelFailure(const std::string& error) {
+  return error.find("Riccati equation (26) did not converge") != std::string::npos ||
+         error.find("the LQR fallback gain") != std::string::npos;
 }
 
 // Envelope check after a world step.
@@ -410,8 +423,21 @@ EpisodeRecording RunEpisode(const Scenario& scenario, const EpisodeOptions& opti
         v.id = world.AddVehicle(spec.truth, spec.initial);
         v.estimator = std::make_unique<phy::StateEstimator>(spec.estimate_noise, VehicleSeed(seed, spec.name, 1));
         std::string error;
-        v.controller = ctl::VisualServoController::Create(ControllerOptions(spec, wp), &error);
-        if (!v.controller) throw std::invalid_argument(error);
+        const ctl::VisualServoOptions controller_options = ControllerOptions(spec, wp);
+        v.controller_name = std::string(ctl::ToString(controller_options.type));
+        v.controller = ctl::VisualServoController::Create(controller_options, &error);
+        if (!v.controller && IsNumericalModelFailure(error)) {
+          // The believed model is valid field by field but too ill-conditioned
+          // for the Riccati equation (e.g. an inertia near singular): a result
+          // of the run (the vehicle never flies), not bad input, so that a
+          // Monte Carlo trial that samples such a model is counted, not fatal.
+          v.switched_off = true;
+          out.vehicles[static_cast<std::size_t>(i)].numerical_error = true;
+          out.vehicles[static_cast<std::size_t>(i)].numerical_error_time_s = 0.0;
+          out.vehicles[static_cast<std::size_t>(i)].numerical_error_cause = "the controller cannot be built: " + error;
+        } else if (!v.controller) {
+          throw std::invalid_argument(error);
+        }
         if (spec.controller.excitation) {
           v.excitation = ctl::Multisine::Create(*spec.controller.excitation, h, &error);
           if (!v.excitation) throw std::invalid_argument("controller." + error);
@@ -432,7 +458,7 @@ EpisodeRecording RunEpisode(const Scenario& scenario, const EpisodeOptions& opti
     VehicleRecording& rec = *v.recording;
     rec.name = spec.name;
     rec.kind = v.kinematic ? "kinematic" : "quadrotor";
-    rec.controller = v.kinematic ? "ibvs" : std::string(ctl::ToString(v.controller->options().type));
+    rec.controller = v.kinematic ? "ibvs" : v.controller_name;
     rec.num_points = points;
     rec.image_width_px = spec.camera.intrinsics.width_px;
     rec.image_height_px = spec.camera.intrinsics.height_px;

@@ -130,7 +130,8 @@ int StatusSeverity(const std::string& status) {
   if (status == "lost_target") return 2;
   if (status == "diverged") return 3;
   if (status == "crashed") return 4;
-  return 5;
+  if (status == "numerical_error") return 5;
+  return 6;
 }
 
 TrialOutcome OutcomeFromMetrics(const RunMetrics& m, int trial, int variant, std::uint64_t seed) {

@@ -25,8 +25,10 @@ constexpr std::string_view kNotConverged = "not_converged";
 constexpr std::string_view kLostTarget = "lost_target";
 constexpr std::string_view kDiverged = "diverged";
 constexpr std::string_view kCrashed = "crashed";
+constexpr std::string_view kNumericalError = "numerical_error";
 
 int Severity(std::string_view status) {
+  if (status == kNumericalError) return 5;
   if (status == kCrashed) return 4;
   if (status == kDiverged) return 3;
   if (status == kLostTarget) return 2;
@@ -129,7 +131,10 @@ SegmentMetrics ComputeSegment(const VehicleRecording& v, const SegmentRecord& se
 
   // Status, first rule that applies.
   const double seg_end_s = seg.end_time_s;
-  if (v.crashed && v.crash_time_s <= seg_end_s + 1e-9) {
+  if (v.numerical_error && v.numerical_error_time_s <= seg_end_s + 1e-9) {
+    m.status = kNumericalError;
+    m.reason = "numerical_error at t = " + Fixed(v.numerical_error_time_s, 2) + " s: " + v.numerical_error_cause;
+  } else if (v.crashed && v.crash_time_s <= seg_end_s + 1e-9) {
     m.status = kCrashed;
     m.reason = "crashed at t = " + Fixed(v.crash_time_s, 2) + " s" +
                (v.crash_cause.empty() ? std::string() : ": " + v.crash_cause);
@@ -257,7 +262,10 @@ RunMetrics ComputeMetrics(const EpisodeRecording& recording, const MetricsSpec& 
     for (const SegmentMetrics& s : vm.segments) {
       if (worst == nullptr || Severity(s.status) > Severity(worst->status)) worst = &s;
     }
-    if (v.crashed && (worst == nullptr || Severity(worst->status) < Severity(kCrashed))) {
+    if (v.numerical_error && (worst == nullptr || Severity(worst->status) < Severity(kNumericalError))) {
+      vm.status = kNumericalError;
+      vm.reason = "numerical_error at t = " + Fixed(v.numerical_error_time_s, 2) + " s: " + v.numerical_error_cause;
+    } else if (v.crashed && (worst == nullptr || Severity(worst->status) < Severity(kCrashed))) {
       vm.status = kCrashed;
       vm.reason = "crashed at t = " + Fixed(v.crash_time_s, 2) + " s" +
                   (v.crash_cause.empty() ? std::string() : ": " + v.crash_cause);

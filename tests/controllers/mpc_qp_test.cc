@@ -343,5 +343,37 @@ TEST(MpcQp, NonFiniteStateIsNumericalError) {
   EXPECT_EQ(qp->Solve(x0, {&hover, 1}, ws).status, MpcSolution::Status::kNumericalError);
 }
 
+// NaN and Inf anywhere in the state or the reference (one stage or all N + 1):
+// a status, no NaN in the returned plan, and the next good solve is unharmed.
+TEST(MpcQp, NonFiniteStateOrReferenceIsNumericalErrorAndLeavesNoNaN) {
+  auto qp = Make(PaperSetup());
+  MpcWorkspace ws(*qp);
+  const int N = qp->horizon();
+  const State good = State::Constant(0.01);
+  const double bad_values[] = {std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity(),
+                               -std::numeric_limits<double>::infinity()};
+  const MpcSolution reference_solution = qp->Solve(good, {&good, 1}, ws);
+  ASSERT_EQ(reference_solution.status, MpcSolution::Status::kSolved);
+  const Input du0 = reference_solution.du[0];
+  for (const double bad : bad_values) {
+    for (int i = 0; i < kNx; ++i) {
+      State x0 = good;
+      x0[i] = bad;
+      const MpcSolution& a = qp->Solve(x0, {&good, 1}, ws);
+      EXPECT_EQ(a.status, MpcSolution::Status::kNumericalError) << "x0[" << i << "] = " << bad;
+      for (const Input& u : a.du) EXPECT_TRUE(u.allFinite()) << "x0[" << i << "] = " << bad;
+      State r = good;
+      r[i] = bad;
+      EXPECT_EQ(qp->Solve(good, {&r, 1}, ws).status, MpcSolution::Status::kNumericalError) << "x_ref[" << i << "]";
+      std::vector<State> refs(static_cast<std::size_t>(N + 1), good);
+      refs[static_cast<std::size_t>(N)] = r;
+      EXPECT_EQ(qp->Solve(good, refs, ws).status, MpcSolution::Status::kNumericalError) << "x_ref[N][" << i << "]";
+    }
+  }
+  const MpcSolution& again = qp->Solve(good, {&good, 1}, ws);
+  ASSERT_EQ(again.status, MpcSolution::Status::kSolved);
+  EXPECT_EQ(again.du[0], du0);
+}
+
 }  // namespace
 }  // namespace servobench::controllers

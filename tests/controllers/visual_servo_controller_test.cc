@@ -3,6 +3,8 @@
 #include "servobench/controllers/visual_servo_controller.h"
 
 #include <cmath>
+#include <limits>
+#include <string>
 #include <numbers>
 #include <vector>
 
@@ -243,6 +245,115 @@ TEST(VisualServoControllerTest, InvalidOptionsNameTheField) {
   o.believed.mass_kg = 0;
   EXPECT_EQ(VisualServoController::Create(o, &error), nullptr);
   EXPECT_NE(error.find("mass_kg"), std::string::npos) << error;
+}
+
+// NaN or Inf in what the controller is given (a broken estimator, a sensor
+// glitch, a corrupted goal) must never reach the mixer: the tick reports a
+// numerical fault naming the input, the wrench is hover thrust, and the next
+// good tick servoes again. Every variant, every input, NaN and both infinities.
+TEST(VisualServoControllerTest, NonFiniteInputIsANumericalFaultWithAFiniteWrench) {
+  const double bad_values[] = {std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity(),
+                               -std::numeric_limits<double>::infinity()};
+  for (const VisualServoType type :
+       {VisualServoType::kIbvsMpc, VisualServoType::kIbvsPid, VisualServoType::kIbvsMpcOffsetFree}) {
+    VisualServoOptions o = Options();
+    o.type = type;
+    std::string error;
+    auto c = VisualServoController::Create(o, &error);
+    ASSERT_TRUE(c) << error;
+    c->SetGoal(Goal(1.3));
+    const auto good_features = Observe(1.5, Eigen::Vector3d(0, 0.1, 0));
+    const double hover = c->hover_thrust_n();
+    for (const double bad : bad_values) {
+      struct Case {
+        std::string what;
+        std::string cause;
+        EstimateInput estimate;
+        std::vector<FeatureMeasurement> features;
+        bool bad_goal = false;
+      };
+      std::vector<Case> cases;
+      for (int i = 0; i < 3; ++i) {
+        Case v{"v_W[" + std::to_string(i) + "]", "velocity", {}, good_features};
+        v.estimate.v_W_mps[i] = bad;
+        cases.push_back(v);
+        Case a{"rpy[" + std::to_string(i) + "]", "attitude", {}, good_features};
+        a.estimate.rpy_rad[i] = bad;
+        cases.push_back(a);
+        Case w{"omega[" + std::to_string(i) + "]", "body rates", {}, good_features};
+        w.estimate.omega_B_radps[i] = bad;
+        cases.push_back(w);
+      }
+      Case s{"feature s", "features", {}, good_features};
+      s.features[2].s.y() = bad;
+      cases.push_back(s);
+      Case z{"feature Z", "features", {}, good_features};
+      z.features[1].depth_m = bad;
+      cases.push_back(z);
+      Case g{"goal", "goal", {}, good_features};
+      g.bad_goal = true;
+      cases.push_back(g);
+      for (const Case& k : cases) {
+        const std::string label = std::string(ToString(type)) + " " + k.what + " = " + std::to_string(bad);
+        if (k.bad_goal) {
+          auto goal = Goal(1.3);
+          goal[3].depth_m = bad;
+          c->SetGoal(goal);
+        }
+        const ControlOutput& out = c->Update(k.features, k.estimate);
+        EXPECT_TRUE(out.numerical_error) << label;
+        EXPECT_NE(out.numerical_cause.find(k.cause), std::string_view::npos) << label << ": " << out.numerical_cause;
+        ASSERT_TRUE(out.wrench.allFinite()) << label;
+        EXPECT_EQ(out.wrench, Eigen::Vector4d(0, 0, 0, hover)) << label;
+        if (k.bad_goal) c->SetGoal(Goal(1.3));
+        // The next good tick is a normal one.
+        const ControlOutput& next = c->Update(good_features, EstimateInput{});
+        EXPECT_FALSE(next.numerical_error) << label;
+        EXPECT_TRUE(next.numerical_cause.empty()) << label;
+        EXPECT_EQ(next.mode, ControlMode::kServo) << label;
+        EXPECT_TRUE(next.wrench.allFinite()) << label;
+        EXPECT_GT(next.v_c.norm(), 0.0) << label;
+      }
+    }
+    // An invalid (lost) point may hold anything: it is not used.
+    auto lost = good_features;
+    lost[0].valid = false;
+    lost[0].s.x() = std::numeric_limits<double>::quiet_NaN();
+    EXPECT_FALSE(c->Update(lost, EstimateInput{}).numerical_error) << ToString(type);
+  }
+}
+
+// A believed inertia near singular (1e-9 kg m^2 on one axis, or a 1e6 ratio
+// between axes) makes 1/J huge in B_c. Either the controller refuses it with
+// an error naming the model, or every tick of a flight-like sequence gives a
+// finite wrench (or a numerical fault, which is finite too): never NaN.
+TEST(VisualServoControllerTest, NearSingularBelievedInertiaNeverGivesANonFiniteWrench) {
+  const Eigen::Vector3d inertias[] = {{1e-9, 0.046, 0.098}, {0.034, 1e-9, 0.098}, {0.034, 0.046, 1e-9},
+                                      {1e3, 1e-3, 0.098}, {1e-6, 1e-6, 1e-6}};
+  for (const VisualServoType type : {VisualServoType::kIbvsMpc, VisualServoType::kIbvsMpcOffsetFree}) {
+    for (const Eigen::Vector3d& J : inertias) {
+      VisualServoOptions o = Options();
+      o.type = type;
+      o.believed.inertia_kgm2 = J;
+      std::string error;
+      auto c = VisualServoController::Create(o, &error);
+      const std::string label = std::string(ToString(type)) + " J = " + std::to_string(J[0]) + ", " +
+                                std::to_string(J[1]) + ", " + std::to_string(J[2]);
+      if (!c) {
+        EXPECT_FALSE(error.empty()) << label;
+        continue;
+      }
+      c->SetGoal(Goal(1.3));
+      EstimateInput estimate;
+      for (int k = 0; k < 200; ++k) {
+        estimate.omega_B_radps = Eigen::Vector3d(0.3 * std::sin(0.1 * k), 0.2 * std::cos(0.07 * k), 0.1);
+        estimate.rpy_rad = Eigen::Vector3d(0.1 * std::sin(0.05 * k), -0.1 * std::cos(0.05 * k), 0.0);
+        estimate.v_W_mps = Eigen::Vector3d(0.2, -0.1, 0.05);
+        const ControlOutput& out = c->Update(Observe(1.3 + 0.002 * k, Eigen::Vector3d(0, 0.001 * k, 0)), estimate);
+        ASSERT_TRUE(out.wrench.allFinite()) << label << " tick " << k;
+      }
+    }
+  }
 }
 
 }  // namespace

@@ -3,6 +3,7 @@
 #include "servobench/server/episode.h"
 
 #include <cmath>
+#include <cstdio>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -186,6 +187,80 @@ vehicles:
   for (const auto& t : v.ticks) ASSERT_TRUE(t.wrench_cmd.allFinite() && t.rotor_cmd_n.allFinite());
   const RunMetrics m = ComputeMetrics(rec, s.metrics);
   EXPECT_EQ(m.vehicles[0].status, "crashed");
+}
+
+// A state estimator that returns Inf/NaN (here: an absurd noise sigma whose
+// samples overflow) must not abort the run or put a NaN on a rotor: the
+// vehicle is reported numerical_error with the time and the cause, in the
+// segment, the vehicle, the JSON and the table.
+TEST(EpisodeTest, NonFiniteEstimateIsANumericalErrorAndNoNaNReachesARotor) {
+  const Scenario s = Parse(std::string("name: nan_estimate\n") + kTarget + R"(
+vehicles:
+  - name: broken
+    target: t0
+    estimate_noise: {velocity_mps: 1.0e308}
+    mission: [{name: hold, duration_s: 1, goal: {distance_m: 1.3}}]
+)");
+  const EpisodeRecording rec = RunEpisode(s);
+  const VehicleRecording& v = rec.vehicles[0];
+  ASSERT_TRUE(v.numerical_error);
+  EXPECT_GE(v.numerical_error_time_s, 0.0);
+  EXPECT_LT(v.numerical_error_time_s, 1.0);
+  EXPECT_NE(v.numerical_error_cause.find("state estimate"), std::string::npos) << v.numerical_error_cause;
+  for (const auto& t : v.ticks) {
+    ASSERT_TRUE(t.wrench_cmd.allFinite()) << t.t_s;
+    ASSERT_TRUE(t.rotor_cmd_n.allFinite()) << t.t_s;
+  }
+  const RunMetrics m = ComputeMetrics(rec, s.metrics);
+  EXPECT_EQ(m.vehicles[0].status, "numerical_error");
+  EXPECT_NE(m.vehicles[0].reason.find("numerical_error at t = "), std::string::npos) << m.vehicles[0].reason;
+  EXPECT_NE(m.vehicles[0].reason.find("state estimate"), std::string::npos) << m.vehicles[0].reason;
+  EXPECT_EQ(m.vehicles[0].segments.at(0).status, "numerical_error");
+  const nlohmann::json j = ToJson(m);
+  EXPECT_EQ(j["vehicles"][0]["status"], "numerical_error");
+  EXPECT_EQ(j["vehicles"][0]["reason"], m.vehicles[0].reason);
+  EXPECT_NE(FormatTable(m).find("numerical_error at t = "), std::string::npos) << FormatTable(m);
+}
+
+// A believed inertia near singular (1e-9 kg m^2 about x, or a 1e6 ratio):
+// the run ends normally with a status, and every command stays finite. The
+// same for a true body that near-singular (Bullet integrates it).
+TEST(EpisodeTest, NearSingularInertiaEndsWithAStatusAndFiniteCommands) {
+  const char* cases[] = {
+      "controller: {model: {inertia_kgm2: [1.0e-9, 0.046, 0.098]}}",
+      "controller: {model: {inertia_kgm2: [1.0e3, 1.0e-3, 0.098]}}",
+      "body: {inertia_kgm2: [1.0e-9, 0.046, 0.098], allow_nonphysical_inertia: true}\n"
+      "    controller: {model: {inertia_kgm2: [0.034, 0.046, 0.098]}}",
+  };
+  for (const char* c : cases) {
+    const Scenario s = Parse(std::string("name: singular\n") + kTarget + R"(
+vehicles:
+  - name: v
+    target: t0
+    initial: {goal: {distance_m: 1.4, left_m: 0.05}}
+    )" + c + R"(
+    mission: [{name: m, duration_s: 2, goal: {distance_m: 1.3}}]
+)");
+    EpisodeRecording rec;
+    ASSERT_NO_THROW(rec = RunEpisode(s)) << c;
+    const VehicleRecording& v = rec.vehicles[0];
+    for (const auto& t : v.ticks) {
+      ASSERT_TRUE(t.wrench_cmd.allFinite()) << c << " t = " << t.t_s;
+      ASSERT_TRUE(t.rotor_cmd_n.allFinite()) << c << " t = " << t.t_s;
+    }
+    const RunMetrics m = ComputeMetrics(rec, s.metrics);
+    const std::string& status = m.vehicles[0].status;
+    EXPECT_TRUE(status == "converged" || status == "not_converged" || status == "diverged" ||
+                status == "numerical_error" || status == "crashed" || status == "lost_target")
+        << c << ": " << status;
+    if (std::string(c).find("1.0e-9, 0.046, 0.098]}}") != std::string::npos && c[0] == 'c') {
+      // The DARE (26) cannot be solved for it: the vehicle never flies.
+      EXPECT_EQ(status, "numerical_error") << m.vehicles[0].reason;
+      EXPECT_NE(m.vehicles[0].reason.find("at t = 0.00 s: the controller cannot be built: mpc: "), std::string::npos)
+          << m.vehicles[0].reason;
+    }
+    std::printf("  %s -> %s (%s)\n", c, status.c_str(), m.vehicles[0].reason.c_str());
+  }
 }
 
 // A goal whose image lies far outside the view: the target leaves the image

@@ -109,6 +109,14 @@ struct ControlOutput {
   int iterations = 0;
   // ibvs_mpc_offset_free: the disturbance estimate d^ (heading frame, m/s^2); zero otherwise.
   Eigen::Vector3d disturbance_mps2 = Eigen::Vector3d::Zero();
+  // Numerical fault this tick: a non-finite state estimate, feature, goal or
+  // disturbance estimate, or a control law that produced a non-finite wrench.
+  // The wrench is then the believed hover thrust with zero torque (finite by
+  // construction, so no NaN reaches the mixer), the plan is dropped, and the
+  // cause names what was not finite. The caller decides what a fault means
+  // for the run (the episode runner reports `numerical_error`).
+  bool numerical_error = false;
+  std::string_view numerical_cause;  // static text; empty without a fault
 };
 
 class VisualServoController {
@@ -134,6 +142,8 @@ class VisualServoController {
  private:
   VisualServoController() = default;
   void UpdateControl(std::span<const FeatureMeasurement> features, const State& x, const State& x0);
+  // Sets the numerical fault of this tick (see ControlOutput::numerical_error).
+  const ControlOutput& NumericalFault(std::string_view cause);
   State HeadingState(const EstimateInput& estimate) const;
   // Applies du (deviation) as the output wrench.
   void ApplyDeviation(const Input& du);

@@ -30,10 +30,12 @@
 // the loop.
 //
 // Envelope: a vehicle is `diverged` when its state turns non-finite, it
-// turns upside down (body z below the horizon), its speed exceeds 30 m/s or
-// the controller emits a non-finite wrench; it is then switched off (rotor
-// commands 0, never NaN) and keeps being recorded; contacts crash it
-// (physics/world.h).
+// turns upside down (body z below the horizon) or its speed exceeds 30 m/s;
+// it has a `numerical_error` when its controller meets a NaN/Inf in its
+// input (estimate, features, goal) or its output (ControlOutput::
+// numerical_error), or the commanded wrench is not finite. Either way it is
+// switched off (rotor commands 0, never NaN) and keeps being recorded, with
+// the time and the cause; contacts crash it (physics/world.h).
 //
 // Seeds: each vehicle's camera and estimator generators are seeded from the
 // run seed and the vehicle's name (FNV-1a + SplitMix64), so adding,

@@ -30,6 +30,8 @@
 //   duration_s           end_time_s - start_time_s of the SegmentRecord.
 //
 // Segment status, first rule that applies:
+//   numerical_error the controller met a NaN/Inf before the end of this
+//                 segment (reason: "numerical_error at t = 1.23 s: <cause>");
 //   crashed       the vehicle crashed before the end of this segment;
 //   diverged      likewise for divergence (left the flight envelope);
 //   lost_target   features lost at the segment's last tick, or for more
@@ -39,7 +41,7 @@
 // The reason names the number that decided, e.g.
 //   "steady_state_px 3.1 >= converged_px 2".
 // Vehicle status: the worst segment status, severity
-//   crashed > diverged > lost_target > not_converged > converged,
+//   numerical_error > crashed > diverged > lost_target > not_converged > converged,
 // and the reason of the first segment with that status.
 //
 // Solver (ibvs_mpc): over the ticks with mpc_solved. count = 0 for other
@@ -67,7 +69,7 @@ namespace servobench::server {
 
 struct SegmentMetrics {
   std::string name;
-  std::string status;   // "converged", "not_converged", "diverged", "crashed", "lost_target"
+  std::string status;   // "converged", "not_converged", "diverged", "crashed", "lost_target", "numerical_error"
   std::string reason;
   double duration_s = 0.0;
   double initial_feature_rms_px = 0.0;   // first tick of the segment (NaN if nothing in view)

@@ -86,6 +86,11 @@ struct VehicleRecording {
   bool diverged = false;           // left the flight envelope (see episode.h)
   double diverge_time_s = 0.0;
   std::string diverge_cause;
+  // The controller met a NaN/Inf (its input or its own output) at this time;
+  // the vehicle is switched off like a diverged one (episode.h).
+  bool numerical_error = false;
+  double numerical_error_time_s = 0.0;
+  std::string numerical_error_cause;
   std::int64_t infeasible = 0;     // primary solves with status infeasible
   std::int64_t fallbacks = 0;      // ticks whose input came from a fallback
 
