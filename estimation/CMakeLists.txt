@@ -11,6 +11,7 @@ set(SERVOBENCH_ESTIMATION_SOURCES)
 # --- identification (identification.h) ---
 
 # --- PX4 ULog (ulog.h) ---
+list(APPEND SERVOBENCH_ESTIMATION_SOURCES src/ulog.cc src/ulog_export.cc)
 
 if(SERVOBENCH_ESTIMATION_SOURCES)
   add_library(servobench_estimation ${SERVOBENCH_ESTIMATION_SOURCES})

@@ -1,0 +1,507 @@
+// PX4 ULog -> flight log: see ulog_export.h.
+#include "servobench/estimation/ulog_export.h"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <memory>
+#include <numeric>
+#include <unordered_map>
+#include <utility>
+
+#include <Eigen/Geometry>
+
+namespace servobench::estimation {
+
+namespace {
+
+constexpr double kUsToS = 1e-6;
+constexpr std::size_t kMaxTicks = 100'000'000;
+
+enum Signal { kAngularVelocity, kSpecificForce, kAttitude, kVelocity, kPosition, kMotors, kThrust, kTorque, kNumSignals };
+constexpr std::array<const char*, kNumSignals> kSignalNames = {"angular_velocity", "specific_force", "attitude",
+                                                               "velocity",         "position",       "motors",
+                                                               "thrust",           "torque"};
+constexpr std::array<std::size_t, kNumSignals> kSignalDims = {3, 3, 4, 3, 3, 4, 1, 3};
+bool IsHeld(int signal) { return signal == kMotors || signal == kThrust || signal == kTorque; }
+
+struct Series {
+  std::vector<double> t_us;
+  std::vector<double> values;  // dim per sample
+};
+
+struct Candidate {
+  const UlogSignalSource* source = nullptr;
+  UlogMotorKind motor_kind = UlogMotorKind::kNormalized;
+  bool in_log = false;
+  std::string field_error;
+  Series series;
+};
+
+struct Binding {
+  int signal = 0;
+  std::size_t candidate = 0;
+  std::shared_ptr<const UlogTopicLayout> layout;  // keeps the field pointers alive
+  std::vector<std::pair<const UlogField*, std::uint32_t>> fields;
+  std::vector<double> scale;
+};
+
+class ExportVisitor final : public UlogVisitor {
+ public:
+  explicit ExportVisitor(const UlogExportMapping& m) {
+    auto add = [&](int signal, const std::vector<UlogSignalSource>& sources) {
+      for (const UlogSignalSource& s : sources) {
+        Candidate c;
+        c.source = &s;
+        candidates_[signal].push_back(std::move(c));
+      }
+    };
+    add(kAngularVelocity, m.angular_velocity);
+    add(kSpecificForce, m.specific_force);
+    add(kAttitude, m.attitude);
+    add(kVelocity, m.velocity);
+    add(kPosition, m.position);
+    for (const UlogMotorSource& s : m.motors) {
+      Candidate c;
+      c.source = &s.signal;
+      c.motor_kind = s.kind;
+      candidates_[kMotors].push_back(std::move(c));
+    }
+    add(kThrust, m.thrust);
+    add(kTorque, m.torque);
+  }
+
+  void OnParameter(const UlogParameter& p) override {
+    if (p.is_default || p.in_data_section) return;
+    if (auto v = UlogScalarValue(p.type, p.value)) params_[p.name] = *v;
+  }
+
+  bool OnSubscription(const UlogSubscription& sub) override {
+    auto& bindings = bindings_[sub.msg_id];
+    bindings.clear();
+    for (int signal = 0; signal < kNumSignals; ++signal) {
+      for (std::size_t ci = 0; ci < candidates_[signal].size(); ++ci) {
+        Candidate& c = candidates_[signal][ci];
+        if (c.source->topic != sub.name || c.source->multi_id != sub.multi_id) continue;
+        c.in_log = true;
+        Binding b;
+        b.signal = signal;
+        b.candidate = ci;
+        b.layout = sub.layout;
+        for (const std::string& name : c.source->fields) {
+          std::uint32_t element = 0;
+          const UlogField* f = sub.layout->FindField(name, &element);
+          if (f == nullptr) {
+            c.field_error = "topic '" + sub.name + "' has no field '" + name + "'";
+            b.fields.clear();
+            break;
+          }
+          b.fields.emplace_back(f, element);
+        }
+        if (b.fields.empty()) continue;
+        b.scale = c.source->scale;
+        b.scale.resize(b.fields.size(), 1.0);
+        bindings.push_back(std::move(b));
+      }
+    }
+    return !bindings.empty();
+  }
+
+  void OnUnsubscription(const UlogSubscription& sub) override { bindings_.erase(sub.msg_id); }
+
+  void OnData(const UlogSample& sample) override {
+    auto it = bindings_.find(sample.subscription->msg_id);
+    if (it == bindings_.end()) return;
+    for (const Binding& b : it->second) {
+      Series& s = candidates_[b.signal][b.candidate].series;
+      s.t_us.push_back(static_cast<double>(sample.timestamp_us));
+      for (std::size_t i = 0; i < b.fields.size(); ++i) {
+        s.values.push_back(sample.Value(*b.fields[i].first, b.fields[i].second) * b.scale[i]);
+      }
+    }
+  }
+
+  std::array<std::vector<Candidate>, kNumSignals> candidates_;
+  std::map<std::string, double> params_;
+
+ private:
+  std::unordered_map<std::uint16_t, std::vector<Binding>> bindings_;
+};
+
+// Sorts a series by time (logs are nearly always ordered already).
+void SortByTime(Series* s, std::size_t dim) {
+  if (std::is_sorted(s->t_us.begin(), s->t_us.end())) return;
+  std::vector<std::size_t> order(s->t_us.size());
+  std::iota(order.begin(), order.end(), 0);
+  // (time, index) keeps equal timestamps in file order.
+  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+    return s->t_us[a] < s->t_us[b] || (s->t_us[a] == s->t_us[b] && a < b);
+  });
+  Series sorted;
+  sorted.t_us.reserve(order.size());
+  sorted.values.reserve(s->values.size());
+  for (std::size_t i : order) {
+    sorted.t_us.push_back(s->t_us[i]);
+    sorted.values.insert(sorted.values.end(), s->values.begin() + static_cast<std::ptrdiff_t>(i * dim),
+                         s->values.begin() + static_cast<std::ptrdiff_t>((i + 1) * dim));
+  }
+  *s = std::move(sorted);
+}
+
+// Walks one series forward in time.
+class Cursor {
+ public:
+  Cursor(const Series* s, std::size_t dim) : s_(s), dim_(dim) {}
+  // Index of the newest sample at or before t (t >= first sample).
+  std::size_t Seek(double t_us) {
+    while (i_ + 1 < s_->t_us.size() && s_->t_us[i_ + 1] <= t_us) ++i_;
+    return i_;
+  }
+  [[nodiscard]] const double* At(std::size_t i) const { return s_->values.data() + i * dim_; }
+  [[nodiscard]] const Series& series() const { return *s_; }
+
+ private:
+  const Series* s_;
+  std::size_t dim_;
+  std::size_t i_ = 0;
+};
+
+Eigen::Vector3d FrdToFlu(const double* v, bool convert) {
+  return convert ? Eigen::Vector3d(v[0], -v[1], -v[2]) : Eigen::Vector3d(v[0], v[1], v[2]);
+}
+
+std::optional<FlightLog> Export(ExportVisitor& visitor, const UlogExportMapping& mapping, const std::string& source,
+                                std::string* error, UlogExportReport* report) {
+  auto& cands = visitor.candidates_;
+  std::array<int, kNumSignals> chosen;
+  chosen.fill(-1);
+  std::array<std::string*, kNumSignals> report_fields = {&report->angular_velocity, &report->specific_force,
+                                                          &report->attitude,         &report->velocity,
+                                                          &report->position,         &report->motors,
+                                                          &report->thrust,           &report->torque};
+  auto tried = [&](int signal) {
+    std::string out;
+    for (const Candidate& c : cands[signal]) {
+      if (!out.empty()) out += "; ";
+      out += c.source->Describe() + ": ";
+      if (!c.in_log) out += "not in the log";
+      else if (!c.field_error.empty()) out += c.field_error;
+      else out += std::to_string(c.series.t_us.size()) + " sample(s)";
+    }
+    return out.empty() ? std::string("no candidate topics mapped") : out;
+  };
+  for (int signal = 0; signal < kNumSignals; ++signal) {
+    const std::size_t need = IsHeld(signal) ? 1 : 2;
+    for (std::size_t ci = 0; ci < cands[signal].size(); ++ci) {
+      if (cands[signal][ci].series.t_us.size() >= need) {
+        chosen[signal] = static_cast<int>(ci);
+        break;
+      }
+    }
+  }
+  for (int signal : {kAngularVelocity, kSpecificForce, kAttitude}) {
+    if (chosen[signal] < 0) {
+      *error = std::string("no ") + kSignalNames[signal] + " in the log (tried " + tried(signal) +
+               "); name the topic in a mapping file (--mapping)";
+      return std::nullopt;
+    }
+  }
+  const bool wrench_scaled = std::isfinite(mapping.thrust_n_per_unit) &&
+                             std::all_of(mapping.torque_nm_per_unit.begin(), mapping.torque_nm_per_unit.end(),
+                                         [](double v) { return std::isfinite(v); });
+  const bool use_wrench = wrench_scaled && chosen[kThrust] >= 0 && chosen[kTorque] >= 0;
+  if (!use_wrench) {
+    if (chosen[kThrust] >= 0 && chosen[kTorque] >= 0) {
+      report->notes.push_back("thrust/torque setpoints found but not written: set thrust_n_per_unit and "
+                              "torque_nm_per_unit in the mapping (PX4 logs them normalised)");
+    }
+    chosen[kThrust] = chosen[kTorque] = -1;
+  }
+  if (chosen[kMotors] < 0 && !use_wrench) {
+    *error = "no actuator signal in the log: motors (tried " + tried(kMotors) + ")" +
+             (wrench_scaled ? ", thrust (tried " + tried(kThrust) + "), torque (tried " + tried(kTorque) + ")"
+                            : std::string(", and thrust/torque setpoints need thrust_n_per_unit and torque_nm_per_unit "
+                                          "in the mapping"));
+    return std::nullopt;
+  }
+  for (int signal = 0; signal < kNumSignals; ++signal) {
+    if (chosen[signal] < 0) continue;
+    Candidate& c = cands[signal][static_cast<std::size_t>(chosen[signal])];
+    SortByTime(&c.series, kSignalDims[signal]);
+    *report_fields[signal] = c.source->Describe();
+  }
+
+  // PWM -> [0, 1] per PX4 motor.
+  const Candidate* motors = chosen[kMotors] >= 0 ? &cands[kMotors][static_cast<std::size_t>(chosen[kMotors])] : nullptr;
+  std::array<double, 4> pwm_min{}, pwm_max{};
+  if (motors != nullptr && motors->motor_kind == UlogMotorKind::kPwm) {
+    // Per-channel PWM_MAIN_MIN<i> (PX4 >= 1.12; -1 there means "use the global one"), then
+    // PWM_MAIN_MIN (1.12), then PWM_MIN (<= 1.11); likewise for MAX.
+    auto param = [&](std::initializer_list<std::string> names, std::optional<double> override_value, double fallback,
+                     bool* defaulted) {
+      if (override_value) return *override_value;
+      for (const std::string& name : names) {
+        if (auto it = visitor.params_.find(name); it != visitor.params_.end() && it->second >= 0) return it->second;
+      }
+      *defaulted = true;
+      return fallback;
+    };
+    bool defaulted = false;
+    for (int j = 0; j < 4; ++j) {
+      const std::string n = std::to_string(j + 1);
+      pwm_min[j] = param({"PWM_MAIN_MIN" + n, "PWM_MAIN_MIN", "PWM_MIN"}, mapping.pwm_min_us, 1000.0, &defaulted);
+      pwm_max[j] = param({"PWM_MAIN_MAX" + n, "PWM_MAIN_MAX", "PWM_MAX"}, mapping.pwm_max_us, 2000.0, &defaulted);
+      if (!(pwm_max[j] > pwm_min[j])) {
+        *error = "PWM range of motor " + n + ": max " + std::to_string(pwm_max[j]) + " us must exceed min " +
+                 std::to_string(pwm_min[j]) + " us (set pwm_min_us / pwm_max_us in the mapping)";
+        return std::nullopt;
+      }
+    }
+    if (defaulted) report->notes.push_back("PWM range not in the log's parameters: 1000-2000 us assumed");
+    report->pwm_min_us = pwm_min;
+    report->pwm_max_us = pwm_max;
+  }
+
+  // The interval where every used signal has data.
+  double t0 = -std::numeric_limits<double>::infinity();
+  double t1 = std::numeric_limits<double>::infinity();
+  for (int signal = 0; signal < kNumSignals; ++signal) {
+    if (chosen[signal] < 0) continue;
+    const Series& s = cands[signal][static_cast<std::size_t>(chosen[signal])].series;
+    t0 = std::max(t0, s.t_us.front());
+    t1 = std::min(t1, s.t_us.back());
+  }
+  if (!(t1 > t0)) {
+    *error = "the mapped topics have no common time interval (latest start " + std::to_string(t0 * kUsToS) +
+             " s, earliest end " + std::to_string(t1 * kUsToS) + " s)";
+    return std::nullopt;
+  }
+  const double step_us = 1e6 / mapping.rate_hz;
+  const double n_ticks = std::floor((t1 - t0) / step_us) + 1;
+  if (n_ticks > static_cast<double>(kMaxTicks)) {
+    *error = "the common interval (" + std::to_string((t1 - t0) * kUsToS) + " s) at " +
+             std::to_string(mapping.rate_hz) + " Hz gives more than 1e8 rows; lower --rate-hz";
+    return std::nullopt;
+  }
+
+  std::array<std::optional<Cursor>, kNumSignals> cursors;
+  for (int signal = 0; signal < kNumSignals; ++signal) {
+    if (chosen[signal] >= 0) {
+      cursors[signal].emplace(&cands[signal][static_cast<std::size_t>(chosen[signal])].series, kSignalDims[signal]);
+    }
+  }
+  const bool convert = mapping.convert_frames;
+  const double max_gap_us = mapping.max_gap_s * 1e6;
+  const double max_hold_us = mapping.max_hold_s * 1e6;
+
+  FlightLog log;
+  log.source = source + " (PX4 ULog; t_s = 0 at log time " + std::to_string(t0 * kUsToS) + " s)";
+  log.columns.velocity = chosen[kVelocity] >= 0;
+  log.columns.position = chosen[kPosition] >= 0;
+  log.columns.motor_u = chosen[kMotors] >= 0;
+  log.columns.wrench_cmd = use_wrench;
+  log.samples.reserve(static_cast<std::size_t>(n_ticks));
+
+  for (std::size_t k = 0; k < static_cast<std::size_t>(n_ticks); ++k) {
+    const double t = t0 + static_cast<double>(k) * step_us;
+    // Interpolated signals: (value at i, value at i+1, alpha).
+    std::array<Eigen::Vector4d, kNumSignals> value;
+    bool drop_gap = false, drop_hold = false;
+    std::array<bool, kNumSignals> missing{};  // an optional signal in a gap: NaN in this row
+    for (int signal = 0; signal < kNumSignals; ++signal) {
+      if (!cursors[signal]) continue;
+      Cursor& c = *cursors[signal];
+      const std::size_t dim = kSignalDims[signal];
+      const std::size_t i = c.Seek(t);
+      const Series& s = c.series();
+      if (IsHeld(signal)) {
+        if (t - s.t_us[i] > max_hold_us) drop_hold = true;
+        value[signal].setZero();
+        for (std::size_t d = 0; d < dim; ++d) value[signal][static_cast<Eigen::Index>(d)] = c.At(i)[d];
+        continue;
+      }
+      const std::size_t j = std::min(i + 1, s.t_us.size() - 1);
+      const double dt = s.t_us[j] - s.t_us[i];
+      if (dt > max_gap_us) {
+        if (signal == kVelocity || signal == kPosition) {
+          missing[signal] = true;
+        } else {
+          drop_gap = true;
+        }
+      }
+      const double alpha = dt > 0 ? std::clamp((t - s.t_us[i]) / dt, 0.0, 1.0) : 1.0;
+      const double* a = c.At(i);
+      const double* b = c.At(j);
+      if (signal == kAttitude) {
+        Eigen::Quaterniond qa(a[0], a[1], a[2], a[3]), qb(b[0], b[1], b[2], b[3]);
+        const double na = qa.norm(), nb = qb.norm();
+        if (!(na > 0.5 && na < 2.0 && nb > 0.5 && nb < 2.0)) {
+          value[signal].setConstant(std::numeric_limits<double>::quiet_NaN());
+          continue;
+        }
+        const Eigen::Quaterniond q = qa.normalized().slerp(alpha, qb.normalized());
+        value[signal] = Eigen::Vector4d(q.w(), q.x(), q.y(), q.z());
+        continue;
+      }
+      value[signal].setZero();
+      for (std::size_t d = 0; d < dim; ++d) {
+        value[signal][static_cast<Eigen::Index>(d)] = a[d] + alpha * (b[d] - a[d]);
+      }
+    }
+    if (drop_gap) {
+      ++report->dropped_gap;
+      continue;
+    }
+    if (drop_hold) {
+      ++report->dropped_hold;
+      continue;
+    }
+    FlightLogSample row;
+    row.t_s = (t - t0) * kUsToS;
+    const Eigen::Vector4d& q = value[kAttitude];
+    row.q_WB = convert ? Eigen::Quaterniond(q[0], q[1], -q[2], -q[3]) : Eigen::Quaterniond(q[0], q[1], q[2], q[3]);
+    row.omega_B_radps = FrdToFlu(value[kAngularVelocity].data(), convert);
+    row.specific_force_B_mps2 = FrdToFlu(value[kSpecificForce].data(), convert);
+    if (log.columns.velocity && !missing[kVelocity]) row.v_W_mps = FrdToFlu(value[kVelocity].data(), convert);
+    if (log.columns.position && !missing[kPosition]) row.p_W_m = FrdToFlu(value[kPosition].data(), convert);
+    if (log.columns.motor_u) {
+      for (int r = 0; r < 4; ++r) {
+        const int px4 = mapping.motor_order[static_cast<std::size_t>(r)];
+        double u = value[kMotors][px4];
+        if (motors->motor_kind == UlogMotorKind::kPwm) u = (u - pwm_min[px4]) / (pwm_max[px4] - pwm_min[px4]);
+        row.motor_u[r] = std::isfinite(u) ? std::clamp(u, 0.0, 1.0) : 0.0;
+      }
+    }
+    if (use_wrench) {
+      row.thrust_cmd_n = value[kThrust][0] * mapping.thrust_n_per_unit;
+      const Eigen::Vector3d tau = FrdToFlu(value[kTorque].data(), convert);
+      for (int a = 0; a < 3; ++a) row.tau_cmd_nm[a] = tau[a] * mapping.torque_nm_per_unit[static_cast<std::size_t>(a)];
+    }
+    const bool finite = row.q_WB.coeffs().allFinite() && row.omega_B_radps.allFinite() &&
+                        row.specific_force_B_mps2.allFinite() &&
+                        (!use_wrench || (std::isfinite(row.thrust_cmd_n) && row.tau_cmd_nm.allFinite()));
+    if (!finite) {
+      ++report->dropped_nonfinite;
+      continue;
+    }
+    log.samples.push_back(row);
+  }
+  if (log.samples.empty()) {
+    *error = "no row survived the resampling (" + std::to_string(report->dropped_gap) + " dropped for gaps > " +
+             std::to_string(mapping.max_gap_s) + " s, " + std::to_string(report->dropped_hold) +
+             " for commands older than " + std::to_string(mapping.max_hold_s) + " s, " +
+             std::to_string(report->dropped_nonfinite) + " for non-finite values)";
+    return std::nullopt;
+  }
+  report->t0_log_s = t0 * kUsToS;
+  report->t1_log_s = t1 * kUsToS;
+  report->ticks = log.samples.size();
+  return log;
+}
+
+template <typename ParseFn>
+std::optional<FlightLog> Run(ParseFn parse, const std::string& source, const UlogExportMapping& mapping,
+                             std::string* error, UlogExportReport* report) {
+  UlogExportReport local;
+  if (report == nullptr) report = &local;
+  *report = UlogExportReport{};
+  if (auto invalid = mapping.Validate()) {
+    *error = "mapping: " + *invalid;
+    return std::nullopt;
+  }
+  ExportVisitor visitor(mapping);
+  report->parse = parse(visitor);
+  if (!report->parse.ok()) {
+    *error = report->parse.error;
+    return std::nullopt;
+  }
+  if (report->parse.status == UlogParseStatus::kTruncated) report->notes.push_back(report->parse.error);
+  return Export(visitor, mapping, source, error, report);
+}
+
+}  // namespace
+
+std::string UlogSignalSource::Describe() const {
+  std::string out = topic + "[" + std::to_string(multi_id) + "].{";
+  for (std::size_t i = 0; i < fields.size(); ++i) {
+    if (i > 0) out += ',';
+    if (i < scale.size() && scale[i] != 1.0) {
+      char buf[32];
+      std::snprintf(buf, sizeof buf, "%g*", scale[i]);
+      out += buf;
+    }
+    out += fields[i];
+  }
+  return out + "}";
+}
+
+std::string_view ToString(UlogMotorKind kind) { return kind == UlogMotorKind::kPwm ? "pwm" : "normalized"; }
+
+std::optional<std::string> UlogExportMapping::Validate() const {
+  auto check = [](const char* name, const std::vector<UlogSignalSource>& sources, std::size_t dim,
+                  bool required) -> std::optional<std::string> {
+    if (required && sources.empty()) return std::string(name) + ": needs at least one topic";
+    for (std::size_t i = 0; i < sources.size(); ++i) {
+      const UlogSignalSource& s = sources[i];
+      const std::string where = std::string(name) + "[" + std::to_string(i) + "]";
+      if (s.topic.empty()) return where + ".topic: must not be empty";
+      if (s.fields.size() != dim) {
+        return where + ".fields: needs " + std::to_string(dim) + " field(s), got " + std::to_string(s.fields.size());
+      }
+      for (const std::string& f : s.fields) {
+        if (f.empty()) return where + ".fields: a field name is empty";
+      }
+      if (!s.scale.empty() && s.scale.size() != dim) {
+        return where + ".scale: needs " + std::to_string(dim) + " value(s), got " + std::to_string(s.scale.size());
+      }
+      for (double v : s.scale) {
+        if (!std::isfinite(v)) return where + ".scale: must be finite";
+      }
+    }
+    return std::nullopt;
+  };
+  for (auto r : {check("angular_velocity", angular_velocity, 3, true), check("specific_force", specific_force, 3, true),
+                 check("attitude", attitude, 4, true), check("velocity", velocity, 3, false),
+                 check("position", position, 3, false), check("thrust", thrust, 1, false),
+                 check("torque", torque, 3, false)}) {
+    if (r) return r;
+  }
+  std::vector<UlogSignalSource> motor_signals;
+  for (const UlogMotorSource& m : motors) motor_signals.push_back(m.signal);
+  if (auto r = check("motors", motor_signals, 4, false)) return r;
+  std::array<int, 4> sorted = motor_order;
+  std::sort(sorted.begin(), sorted.end());
+  if (sorted != std::array<int, 4>{0, 1, 2, 3}) return std::string("motor_order: must be a permutation of 0, 1, 2, 3");
+  if (!(rate_hz > 0 && rate_hz <= 10000)) return "rate_hz: must be in (0, 10000], got " + std::to_string(rate_hz);
+  if (!(max_gap_s > 0)) return "max_gap_s: must be > 0, got " + std::to_string(max_gap_s);
+  if (!(max_hold_s > 0)) return "max_hold_s: must be > 0, got " + std::to_string(max_hold_s);
+  if (!std::isnan(thrust_n_per_unit) && !(thrust_n_per_unit > 0 && std::isfinite(thrust_n_per_unit))) {
+    return "thrust_n_per_unit: must be > 0, got " + std::to_string(thrust_n_per_unit);
+  }
+  for (int a = 0; a < 3; ++a) {
+    const double v = torque_nm_per_unit[static_cast<std::size_t>(a)];
+    if (!std::isnan(v) && !(v > 0 && std::isfinite(v))) {
+      return "torque_nm_per_unit[" + std::to_string(a) + "]: must be > 0, got " + std::to_string(v);
+    }
+  }
+  if (pwm_min_us && !std::isfinite(*pwm_min_us)) return std::string("pwm_min_us: must be finite");
+  if (pwm_max_us && !std::isfinite(*pwm_max_us)) return std::string("pwm_max_us: must be finite");
+  if (pwm_min_us && pwm_max_us && !(*pwm_max_us > *pwm_min_us)) {
+    return "pwm_max_us: must exceed pwm_min_us (" + std::to_string(*pwm_min_us) + "), got " +
+           std::to_string(*pwm_max_us);
+  }
+  return std::nullopt;
+}
+
+std::optional<FlightLog> ExportUlog(const std::filesystem::path& path, const UlogExportMapping& mapping,
+                                    std::string* error, UlogExportReport* report, const UlogParseOptions& options) {
+  return Run([&](UlogVisitor& v) { return ParseUlogFile(path, v, options); }, path.filename().string(), mapping,
+             error, report);
+}
+
+std::optional<FlightLog> ExportUlog(std::span<const std::uint8_t> bytes, const UlogExportMapping& mapping,
+                                    std::string* error, UlogExportReport* report, const UlogParseOptions& options) {
+  return Run([&](UlogVisitor& v) { return ParseUlog(bytes, v, options); }, "ULog bytes", mapping, error, report);
+}
+
+}  // namespace servobench::estimation

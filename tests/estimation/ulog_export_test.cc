@@ -1,0 +1,237 @@
+// ULog -> flight log (estimation/ulog_export.h): a synthetic PX4 log of
+// known analytic signals checks the frame conversions (NED/FRD -> NWU/FLU),
+// the resampling (linear, slerp, hold) and its interval, the PWM mapping and
+// the motor order; the two shipped real logs must export with sane values.
+#include "servobench/estimation/ulog_export.h"
+
+#include <cmath>
+#include <filesystem>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "ulog_writer.h"
+
+namespace servobench::estimation {
+namespace {
+
+using testing::UlogWriter;
+const std::filesystem::path kDataDir = SERVOBENCH_PX4_ULOG_DIR;
+
+std::span<const std::uint8_t> Bytes(const std::string& s) {
+  return {reinterpret_cast<const std::uint8_t*>(s.data()), s.size()};
+}
+std::string F(float v) { return UlogWriter::Pod(v); }
+std::string T(double t_s) { return UlogWriter::Pod(static_cast<std::uint64_t>(std::llround(t_s * 1e6))); }
+double Yaw(double t) { return 0.5 * (t - 1.0); }  // NED yaw, rad
+
+// PX4-like topics with analytic values:
+//   angular velocity (FRD)  (1 + t, 2, 3)         100 Hz on [1.0, 2.0] s
+//   accelerometer (FRD)     (0.1, 0.2, -9.81)     200 Hz on [0.9, 2.1] s
+//   attitude (NED/FRD)      yaw 0.5 (t - 1)        50 Hz on [1.0, 2.2] s
+//   local position velocity (t, 1, -2) (NED)       10 Hz on [1.05, 2.25] s
+//   actuator outputs (PWM)  1000 + 100 (j + 1) + k (k-th sample), 20 Hz on [1.0, 2.2] s
+std::string SyntheticLog(bool gap = false, bool motors_normalized = false) {
+  UlogWriter w;
+  w.Header(0).FlagBits(0, 0);
+  w.Format("vehicle_angular_velocity:uint64_t timestamp;uint64_t timestamp_sample;float[3] xyz;");
+  w.Format("sensor_combined:uint64_t timestamp;float[3] gyro_rad;uint32_t gyro_integral_dt;float[3] accelerometer_m_s2;"
+           "uint8_t[4] _padding0;");
+  w.Format("vehicle_attitude:uint64_t timestamp;float[4] q;");
+  w.Format("vehicle_local_position:uint64_t timestamp;float x;float y;float z;float vx;float vy;float vz;");
+  w.Format("actuator_outputs:uint64_t timestamp;uint32_t noutputs;float[16] output;");
+  w.Format("actuator_motors:uint64_t timestamp;float[12] control;");
+  w.ParamInt("PWM_MAIN_MIN", 1000);
+  w.ParamInt("PWM_MAIN_MAX", 2000);
+  w.Subscribe(0, 0, "vehicle_angular_velocity").Subscribe(0, 1, "sensor_combined").Subscribe(0, 2, "vehicle_attitude");
+  w.Subscribe(0, 3, "vehicle_local_position").Subscribe(0, 4, motors_normalized ? "actuator_motors" : "actuator_outputs");
+  for (int i = 0; i <= 250; ++i) {  // 0.9 .. 2.25 s in 1 / 200 s steps
+    const double t = 0.9 + i * 0.005;
+    auto on_grid = [&](double start, double end, double rate) {
+      const double k = (t - start) * rate;
+      return t >= start - 1e-9 && t <= end + 1e-9 && std::abs(k - std::round(k)) < 1e-6;
+    };
+    if (on_grid(1.0, 2.0, 100) && !(gap && t > 1.3 && t < 1.6)) {
+      w.Data(0, T(t) + T(t) + F(static_cast<float>(1 + t)) + F(2) + F(3));
+    }
+    if (on_grid(0.9, 2.1, 200)) w.Data(1, T(t) + F(0) + F(0) + F(0) + UlogWriter::Pod(0u) + F(0.1f) + F(0.2f) + F(-9.81f));
+    if (on_grid(1.0, 2.2, 50)) {
+      const double y = Yaw(t);
+      w.Data(2, T(t) + F(static_cast<float>(std::cos(y / 2))) + F(0) + F(0) + F(static_cast<float>(std::sin(y / 2))));
+    }
+    if (on_grid(1.05, 2.25, 10)) w.Data(3, T(t) + F(0) + F(0) + F(0) + F(static_cast<float>(t)) + F(1) + F(-2));
+    if (on_grid(1.0, 2.2, 20)) {
+      const int k = static_cast<int>(std::lround((t - 1.0) * 20));
+      std::string d = T(t);
+      if (motors_normalized) {
+        for (int j = 0; j < 12; ++j) d += F(j == 1 ? std::nanf("") : 0.1f * static_cast<float>(j + 1));
+      } else {
+        d += UlogWriter::Pod(4u);
+        for (int j = 0; j < 16; ++j) d += F(static_cast<float>(1000 + 100 * (j + 1) + k));
+      }
+      w.Data(4, d);
+    }
+  }
+  return w.bytes();
+}
+
+// The frames of DESIGN.md (world z up, body FLU) from PX4's NED/FRD, and the
+// resampling rules of the header, checked against the analytic signals.
+TEST(UlogExport, ConvertsFramesAndResamplesAnalyticSignals) {
+  const std::string log = SyntheticLog();
+  std::string error;
+  UlogExportReport report;
+  const auto out = ExportUlog(Bytes(log), UlogExportMapping{}, &error, &report);
+  ASSERT_TRUE(out) << error;
+  // Interval: latest start 1.05 s (local position), earliest end 2.0 s (angular velocity).
+  EXPECT_NEAR(report.t0_log_s, 1.05, 1e-9);
+  EXPECT_NEAR(report.t1_log_s, 2.0, 1e-9);
+  ASSERT_EQ(out->samples.size(), 96u);
+  EXPECT_TRUE(out->columns.velocity && out->columns.position && out->columns.motor_u);
+  EXPECT_FALSE(out->columns.wrench_cmd);
+  EXPECT_EQ(report.motors, "actuator_outputs[0].{output[0],output[1],output[2],output[3]}");
+  for (std::size_t k = 0; k < out->samples.size(); ++k) {
+    const FlightLogSample& s = out->samples[k];
+    const double t = 1.05 + s.t_s;
+    EXPECT_NEAR(s.t_s, 0.01 * static_cast<double>(k), 1e-9);
+    EXPECT_NEAR(s.omega_B_radps.x(), 1 + t, 2e-6);
+    EXPECT_NEAR(s.omega_B_radps.y(), -2, 1e-6);
+    EXPECT_NEAR(s.omega_B_radps.z(), -3, 1e-6);
+    EXPECT_NEAR(s.specific_force_B_mps2.x(), 0.1, 1e-6);
+    EXPECT_NEAR(s.specific_force_B_mps2.y(), -0.2, 1e-6);
+    EXPECT_NEAR(s.specific_force_B_mps2.z(), 9.81, 1e-5);
+    // Yaw psi in NED is -psi about the NWU z axis; slerp of two yaw rotations is linear in yaw.
+    EXPECT_NEAR(s.q_WB.w(), std::cos(Yaw(t) / 2), 1e-6);
+    EXPECT_NEAR(s.q_WB.z(), -std::sin(Yaw(t) / 2), 1e-6);
+    EXPECT_NEAR(s.q_WB.norm(), 1.0, 1e-12);
+    EXPECT_NEAR(s.v_W_mps.x(), t, 1e-5);
+    EXPECT_NEAR(s.v_W_mps.y(), -1, 1e-6);
+    EXPECT_NEAR(s.v_W_mps.z(), 2, 1e-6);  // climbing
+    // Hold: the newest 20 Hz PWM sample at or before t, mapped with PWM_MAIN_MIN/MAX.
+    const int held = static_cast<int>(std::floor((t - 1.0) * 20 + 1e-6));
+    for (int r = 0; r < 4; ++r) EXPECT_NEAR(s.motor_u[r], (100.0 * (r + 1) + held) / 1000.0, 1e-6) << k;
+  }
+}
+
+TEST(UlogExport, MotorOrderAndNormalizedMotors) {
+  UlogExportMapping m;
+  m.motor_order = {3, 2, 1, 0};
+  std::string error;
+  const auto out = ExportUlog(Bytes(SyntheticLog(false, true)), m, &error);
+  ASSERT_TRUE(out) << error;
+  const FlightLogSample& s = out->samples.front();
+  // actuator_motors control[j] = 0.1 (j + 1), control[1] NaN (disarmed) -> 0; rotor i <- motor order[i].
+  EXPECT_NEAR(s.motor_u[0], 0.4, 1e-6);
+  EXPECT_NEAR(s.motor_u[1], 0.3, 1e-6);
+  EXPECT_EQ(s.motor_u[2], 0.0);
+  EXPECT_NEAR(s.motor_u[3], 0.1, 1e-6);
+}
+
+TEST(UlogExport, DropsTicksInsideDataGaps) {
+  UlogExportMapping m;
+  m.max_gap_s = 0.05;
+  std::string error;
+  UlogExportReport report;
+  const auto out = ExportUlog(Bytes(SyntheticLog(true)), m, &error, &report);
+  ASSERT_TRUE(out) << error;
+  EXPECT_GT(report.dropped_gap, 25u);
+  EXPECT_EQ(out->samples.size() + report.dropped_gap, 96u);
+  for (std::size_t i = 1; i < out->samples.size(); ++i) EXPECT_GT(out->samples[i].t_s, out->samples[i - 1].t_s);
+  for (const FlightLogSample& s : out->samples) EXPECT_FALSE(s.t_s > 0.25 && s.t_s < 0.549) << s.t_s;
+}
+
+TEST(UlogExport, WrenchOnlyWithUnits) {
+  UlogWriter w;
+  w.Header(0);
+  w.Format("vehicle_angular_velocity:uint64_t timestamp;float[3] xyz;");
+  w.Format("vehicle_acceleration:uint64_t timestamp;float[3] xyz;");
+  w.Format("vehicle_attitude:uint64_t timestamp;float[4] q;");
+  w.Format("vehicle_thrust_setpoint:uint64_t timestamp;float[3] xyz;");
+  w.Format("vehicle_torque_setpoint:uint64_t timestamp;float[3] xyz;");
+  const char* names[] = {"vehicle_angular_velocity", "vehicle_acceleration", "vehicle_attitude",
+                         "vehicle_thrust_setpoint", "vehicle_torque_setpoint"};
+  for (std::uint16_t i = 0; i < 5; ++i) w.Subscribe(0, i, names[i]);
+  for (int k = 0; k <= 10; ++k) {
+    const double t = 1.0 + 0.1 * k;
+    w.Data(0, T(t) + F(0) + F(0) + F(0)).Data(1, T(t) + F(0) + F(0) + F(-9.8f));
+    w.Data(2, T(t) + F(1) + F(0) + F(0) + F(0));
+    w.Data(3, T(t) + F(0) + F(0) + F(-0.5f)).Data(4, T(t) + F(0.1f) + F(0.2f) + F(0.3f));
+  }
+  std::string error;
+  EXPECT_FALSE(ExportUlog(Bytes(w.bytes()), UlogExportMapping{}, &error));
+  EXPECT_NE(error.find("thrust_n_per_unit"), std::string::npos) << error;
+  UlogExportMapping m;
+  m.thrust_n_per_unit = 40;
+  m.torque_nm_per_unit = {2, 2, 1};
+  const auto out = ExportUlog(Bytes(w.bytes()), m, &error);
+  ASSERT_TRUE(out) << error;
+  EXPECT_TRUE(out->columns.wrench_cmd);
+  EXPECT_FALSE(out->columns.motor_u);
+  EXPECT_NEAR(out->samples[3].thrust_cmd_n, 20.0, 1e-5);  // -(-0.5) * 40, up
+  EXPECT_NEAR(out->samples[3].tau_cmd_nm.x(), 0.2, 1e-6);
+  EXPECT_NEAR(out->samples[3].tau_cmd_nm.y(), -0.4, 1e-6);
+  EXPECT_NEAR(out->samples[3].tau_cmd_nm.z(), -0.3, 1e-6);
+}
+
+TEST(UlogExport, MissingSignalNamesTheCandidates) {
+  UlogWriter w;
+  w.Header(0).Format("vehicle_attitude:uint64_t timestamp;float[4] quat;").Subscribe(0, 1, "vehicle_attitude");
+  w.Data(1, T(1) + F(1) + F(0) + F(0) + F(0)).Data(1, T(2) + F(1) + F(0) + F(0) + F(0));
+  std::string error;
+  EXPECT_FALSE(ExportUlog(Bytes(w.bytes()), UlogExportMapping{}, &error));
+  EXPECT_NE(error.find("no angular_velocity in the log"), std::string::npos) << error;
+  EXPECT_NE(error.find("vehicle_angular_velocity[0].{xyz[0],xyz[1],xyz[2]}: not in the log"), std::string::npos)
+      << error;
+  UlogExportMapping m;
+  m.angular_velocity = {{"vehicle_attitude", 0, {"quat[0]", "quat[1]", "quat[2]"}, {}}};
+  m.specific_force = m.angular_velocity;
+  EXPECT_FALSE(ExportUlog(Bytes(w.bytes()), m, &error));
+  EXPECT_NE(error.find("topic 'vehicle_attitude' has no field 'q[0]'"), std::string::npos) << error;
+}
+
+TEST(UlogExport, ValidateNamesTheField) {
+  UlogExportMapping m;
+  m.motor_order = {0, 1, 1, 2};
+  EXPECT_NE(m.Validate().value_or("").find("motor_order"), std::string::npos);
+  m = {};
+  m.attitude[0].fields.pop_back();
+  EXPECT_NE(m.Validate().value_or("").find("attitude[0].fields: needs 4 field(s), got 3"), std::string::npos);
+  m = {};
+  m.rate_hz = 0;
+  EXPECT_NE(m.Validate().value_or("").find("rate_hz"), std::string::npos);
+  m = {};
+  m.angular_velocity.clear();
+  EXPECT_NE(m.Validate().value_or("").find("angular_velocity: needs at least one topic"), std::string::npos);
+  EXPECT_FALSE(UlogExportMapping{}.Validate());
+}
+
+// Both shipped real logs export: increasing time, unit quaternions, about 1 g
+// of specific force along body z up (on the ground and in hover), motor
+// commands in [0, 1].
+TEST(UlogExport, ShippedLogsExportWithSaneMagnitudes) {
+  for (const char* name : {"sample_log_small", "sample_px4_events"}) {
+    SCOPED_TRACE(name);
+    std::string error;
+    UlogExportReport report;
+    const auto out = ExportUlog(kDataDir / (std::string(name) + ".ulg"), UlogExportMapping{}, &error, &report);
+    ASSERT_TRUE(out) << error;
+    ASSERT_GT(out->samples.size(), 500u);
+    EXPECT_TRUE(out->columns.motor_u);
+    double fz = 0;
+    for (std::size_t i = 0; i < out->samples.size(); ++i) {
+      const FlightLogSample& s = out->samples[i];
+      if (i > 0) {
+        EXPECT_GT(s.t_s, out->samples[i - 1].t_s);
+      }
+      EXPECT_NEAR(s.q_WB.norm(), 1.0, 1e-9);
+      EXPECT_LT(s.omega_B_radps.norm(), 10.0);
+      EXPECT_NEAR(s.specific_force_B_mps2.norm(), 9.81, 3.0);
+      for (int r = 0; r < 4; ++r) EXPECT_TRUE(s.motor_u[r] >= 0 && s.motor_u[r] <= 1);
+      fz += s.specific_force_B_mps2.z();
+    }
+    EXPECT_NEAR(fz / static_cast<double>(out->samples.size()), 9.81, 0.4);
+  }
+}
+
+}  // namespace
+}  // namespace servobench::estimation
