@@ -1,6 +1,8 @@
 # --- flight-log CSV ---
+servobench_add_test(estimation flight_log LIBS servobench::estimation)
 
 # --- identification ---
+servobench_add_test(estimation identification LIBS servobench::estimation)
 
 # --- PX4 ULog ---
 # ulog_writer.h (a test-only ULog writer) lives beside the tests; the real logs in ../shared/data/px4-ulog.
