@@ -246,14 +246,14 @@ std::optional<std::string> WriteTimeSeriesCsv(const EpisodeRecording& recording,
   });
 }
 
-std::optional<std::string> WriteFlightLogCsv(const VehicleRecording& vehicle, const fs::path& file) {
-  if (auto err = MakeDirectory(file.parent_path())) return "flight log: " + *err;
+estimation::FlightLog ToFlightLog(const VehicleRecording& vehicle) {
   estimation::FlightLog log;
   log.columns.position = true;
   log.columns.velocity = true;
   log.columns.wrench_cmd = true;
   log.columns.rotor_cmd = true;
   log.columns.rotor_thrust = true;
+  log.source = vehicle.name;
   log.samples.reserve(vehicle.ticks.size());
   for (const TickRecord& r : vehicle.ticks) {
     estimation::FlightLogSample s;
@@ -269,7 +269,12 @@ std::optional<std::string> WriteFlightLogCsv(const VehicleRecording& vehicle, co
     s.rotor_thrust_n = r.rotor_thrust_n;
     log.samples.push_back(s);
   }
-  if (auto err = estimation::WriteFlightLogCsv(log, file)) return "flight log: " + *err;
+  return log;
+}
+
+std::optional<std::string> WriteFlightLogCsv(const VehicleRecording& vehicle, const fs::path& file) {
+  if (auto err = MakeDirectory(file.parent_path())) return "flight log: " + *err;
+  if (auto err = estimation::WriteFlightLogCsv(ToFlightLog(vehicle), file)) return "flight log: " + *err;
   return std::nullopt;
 }
 

@@ -18,6 +18,7 @@
 #include "servobench/estimation/identification.h"
 #include "servobench/server/episode.h"
 #include "servobench/server/metrics.h"
+#include "servobench/server/outputs.h"
 #include "servobench/server/scenario.h"
 
 namespace servobench::server {
@@ -39,29 +40,6 @@ std::string ReadText(const std::filesystem::path& path) {
   std::stringstream s;
   s << in.rdbuf();
   return s.str();
-}
-
-// The flight log of one vehicle, as `servobench run --log` writes it
-// (columns of server/outputs.h), held in memory.
-se::FlightLog ToFlightLog(const VehicleRecording& v) {
-  se::FlightLog log;
-  log.columns = {true, true, true, true, false, true};
-  log.source = v.name;
-  for (const TickRecord& r : v.ticks) {
-    se::FlightLogSample s;
-    s.t_s = r.t_s;
-    s.p_W_m = r.p_W_m;
-    s.v_W_mps = r.v_W_mps;
-    s.q_WB = r.q_WB;
-    s.omega_B_radps = r.omega_B_radps;
-    s.specific_force_B_mps2 = r.specific_force_B_mps2;
-    s.thrust_cmd_n = r.wrench_cmd[3];
-    s.tau_cmd_nm = r.wrench_cmd.head<3>();
-    s.rotor_cmd_n = r.rotor_cmd_n;
-    s.rotor_thrust_n = r.rotor_thrust_n;
-    log.samples.push_back(s);
-  }
-  return log;
 }
 
 // The contract's model file (what `servobench identify -o` writes).

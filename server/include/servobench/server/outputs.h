@@ -59,6 +59,7 @@
 #include <optional>
 #include <string>
 
+#include "servobench/estimation/flight_log.h"
 #include "servobench/server/metrics.h"
 #include "servobench/server/recording.h"
 
@@ -69,6 +70,8 @@ namespace servobench::server {
 [[nodiscard]] std::optional<std::string> WriteTimeSeriesCsv(const EpisodeRecording& recording,
                                                            const std::filesystem::path& dir);
 
+// The flight log of one vehicle in memory (what WriteFlightLogCsv writes).
+[[nodiscard]] estimation::FlightLog ToFlightLog(const VehicleRecording& vehicle);
 // The flight log of one vehicle; creates the parent directory.
 [[nodiscard]] std::optional<std::string> WriteFlightLogCsv(const VehicleRecording& vehicle,
                                                           const std::filesystem::path& file);
