@@ -58,7 +58,7 @@ std::string ModelYaml(const se::IdentificationResult& r, double mass_kg) {
     y << "  time_constant_s: " << r.at(ParameterId::kTimeConstant).value << "\n";
   if (r.at(ParameterId::kYawMomentPerThrust).identifiable)
     y << "  yaw_moment_per_thrust_m: " << r.at(ParameterId::kYawMomentPerThrust).value << "\n";
-  y << "identification:\n  log: identify_excitation (in memory)\n";
+  y << "identification:\n  log: excitation.csv\n";
   return y.str();
 }
 
@@ -71,13 +71,22 @@ TEST(IdentifiedClosedLoopTest, IdentifiedModelShrinksPaperRealSteadyStateTenfold
   const RunMetrics flown = ComputeMetrics(flight, excitation.metrics);
   for (const auto& seg : flown.vehicles[0].segments) EXPECT_EQ(seg.features_lost_steps, 0) << seg.name;
 
-  // 2. Identification with the true mass and the known geometry.
+  // 2. Its flight log, written and read back as `servobench run --log` and
+  // `servobench identify` do (the estimator's noisy signals, not the truth),
+  // identified with the true mass and the known geometry.
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() /
+      ("servobench_identified_closed_loop_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()));
+  std::filesystem::create_directories(dir);
+  ASSERT_EQ(WriteFlightLogCsv(flight.vehicles[0], dir / "excitation.csv"), std::nullopt);
+  const se::FlightLogRead read = se::ReadFlightLogCsv(dir / "excitation.csv");
+  ASSERT_TRUE(read.log.has_value()) << read.error;
   se::IdentificationOptions options;
   options.mass_kg = 1.73;
   options.geometry.layout = se::RotorLayout::kX;
   options.geometry.arm_length_m = 0.25;
   options.geometry.yaw_moment_per_thrust_m = 0.016;
-  const se::IdentificationResult id = se::Identify(ToFlightLog(flight.vehicles[0]), options);
+  const se::IdentificationResult id = se::Identify(*read.log, options);
   ASSERT_TRUE(id.ok()) << id.message;
   for (const auto& p : id.parameters) {
     std::printf("%-28s %12.6g  std %10.3g  %s %s\n", std::string(se::ToString(p.id)).c_str(), p.value, p.std,
@@ -106,10 +115,6 @@ TEST(IdentifiedClosedLoopTest, IdentifiedModelShrinksPaperRealSteadyStateTenfold
   }
 
   // 3. paper_real flown with the identified model file vs the nominal belief.
-  const std::filesystem::path dir =
-      std::filesystem::temp_directory_path() /
-      ("servobench_identified_closed_loop_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()));
-  std::filesystem::create_directories(dir);
   std::ofstream(dir / "model.yaml") << ModelYaml(id, 1.73);
   std::string text = ReadText(Scenarios() / "paper_real.yaml");
   const std::string inline_model = "      model:\n";
