@@ -8,7 +8,7 @@ description: >-
   noise, 10-20 ms camera latency, 1-2% feature dropout; truth mass, inertia,
   rotor time constant +-15-20%, thrust mapping +-1%, start pose scattered;
   a 0.5 m lateral move. Variants: ibvs_mpc N = 10 (default), N = 20, soft
-  terminal, ibvs_pid.
+  terminal, ibvs_pid, ibvs_mpc_offset_free.
 seed: 1
 threads: 1                             # one trial per worker; the Monte Carlo runs trials in parallel
 world: {physics_rate_hz: 1000, control_rate_hz: 100, gravity_mps2: 9.81, ground: true, ground_height_m: 0}
@@ -66,6 +66,9 @@ variants:
   - name: pid
     description: IBVS velocity tracked by the cascaded PID (integral action on the model error)
     controller: {type: ibvs_pid}
+  - name: mpc_offset_free
+    description: the paper's MPC with a disturbance estimate (ibvs_mpc_offset_free, DESIGN.md known problem 4)
+    controller: {type: ibvs_mpc_offset_free}
 
 vehicles:
   - name: uav0
