@@ -20,6 +20,7 @@ PACKAGES=(
   gnuplot-nox
   libsqlite3-dev
   libopenmpi-dev openmpi-bin
+  clang libclang-rt-14-dev  # libFuzzer for tests/fuzz/run.sh (libclang_rt.fuzzer*.a)
 )
 
 missing=()

@@ -18,6 +18,7 @@
 #include <system_error>
 
 #include "servobench/server/scenario.h"
+#include "yaml_limits.h"
 
 namespace servobench::server {
 namespace {
@@ -572,6 +573,10 @@ MonteCarloLoad ParseImpl(const std::string& yaml_text, const std::filesystem::pa
     return load;
   } catch (const YAML::Exception& e) {
     load.error = std::string("YAML error: ") + e.what();
+    return load;
+  }
+  if (!YamlWithinNodeLimit(root)) {  // before Emit() writes every alias out
+    load.error = YamlNodeLimitError();
     return load;
   }
   if (!root.IsMap()) {

@@ -14,7 +14,9 @@
 
 #include <algorithm>
 #include <charconv>
+#include <cerrno>
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <limits>
 #include <map>
@@ -26,11 +28,16 @@
 #include <system_error>
 
 #include "servobench/physics/attitude.h"
+#include "yaml_limits.h"
 
 namespace servobench::server {
 namespace {
 
 constexpr double kDegToRad = std::numbers::pi / 180.0;
+// Vehicles in one scenario after `replicate` expansion (a grid of 100 x 100).
+// Checked before anything is expanded, so a few lines of YAML cannot ask for
+// millions of vehicles.
+constexpr std::size_t kMaxVehicles = 10000;
 
 struct ParseError : std::runtime_error {
   using std::runtime_error::runtime_error;
@@ -84,7 +91,15 @@ double ReadNumber(const YAML::Node& node, const std::string& path) {
   double value = 0.0;
   // yaml-cpp's conversion also understands .inf / .nan; reject text that is
   // not a number at all (e.g. 'abc', '1.5kg').
-  if (!YAML::convert<double>::decode(node, value)) Fail(path, "expected a number, got '" + text + "'");
+  if (!YAML::convert<double>::decode(node, value)) {
+    // yaml-cpp refuses a number beyond double range (1e400) like a word; tell them apart.
+    char* end = nullptr;
+    errno = 0;
+    const double parsed = std::strtod(text.c_str(), &end);
+    if (!text.empty() && end == text.c_str() + text.size() && errno == ERANGE && std::abs(parsed) > 1.0)
+      Fail(path, "must be finite, got " + text + " (beyond the range of a double, about 1.8e308)");
+    Fail(path, "expected a number, got '" + text + "'");
+  }
   if (!std::isfinite(value)) Fail(path, "must be finite, got " + text);
   return value;
 }
@@ -94,6 +109,9 @@ std::int64_t ReadInteger(const YAML::Node& node, const std::string& path) {
   const std::string& text = node.Scalar();
   std::int64_t value = 0;
   const auto [ptr, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
+  if (ec == std::errc::result_out_of_range && ptr == text.data() + text.size())
+    Fail(path, "must be an integer in [" + Str(std::numeric_limits<std::int64_t>::min()) + ", " +
+                   Str(std::numeric_limits<std::int64_t>::max()) + "], got " + text);
   if (ec != std::errc() || ptr != text.data() + text.size()) Fail(path, "expected an integer, got '" + text + "'");
   return value;
 }
@@ -180,7 +198,8 @@ class MapReader {
     if (!Has(key)) return false;
     const std::int64_t v = ReadInteger(Get(key), Path(key));
     if (v < std::numeric_limits<int>::min() || v > std::numeric_limits<int>::max())
-      Fail(Path(key), "out of range, got " + Str(v));
+      Fail(Path(key), "must be an integer in [" + Str(std::numeric_limits<int>::min()) + ", " +
+                          Str(std::numeric_limits<int>::max()) + "], got " + Str(v));
     out = static_cast<int>(v);
     return true;
   }
@@ -223,6 +242,17 @@ void RequireNonNegative(const std::string& path, double value) {
 }
 void RequireInRange(const std::string& path, double value, double lo, double hi) {
   if (!(value >= lo && value <= hi)) Fail(path, "must be in [" + Str(lo) + ", " + Str(hi) + "], got " + Str(value));
+}
+// tilt_limit_deg, checked in the unit the user wrote. The bound is that of
+// MpcOptions / CascadedPidOptions::Validate() (0 < tilt < 1.5 rad), which
+// still runs after this and would otherwise report radians.
+constexpr double kMaxTiltRad = 1.5;
+void RequireTiltDeg(const MapReader& m) {
+  double deg = 0.0;
+  if (!m.Has("tilt_limit_deg") || !m.Number("tilt_limit_deg", deg)) return;
+  const double max_deg = kMaxTiltRad / kDegToRad;
+  if (!(deg > 0.0 && deg < max_deg))
+    Fail(m.Path("tilt_limit_deg"), "must be in (0, " + Str(max_deg) + ") degrees (1.5 rad), got " + Str(deg));
 }
 
 // ------------------------------------------------- Validate() translation
@@ -454,17 +484,32 @@ void ParseBelievedMap(const YAML::Node& node, const std::string& path, BelievedM
   }
 }
 
+// A model file is a small regular file: a device or FIFO (/dev/zero,
+// /dev/stdin) would never end, and a huge file is not a model.
+constexpr std::uintmax_t kMaxModelFileBytes = 1u << 20;
+
 YAML::Node LoadYamlFile(const std::filesystem::path& file, const std::string& path_for_errors) {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(file, ec)) {
+    Fail(path_for_errors, std::filesystem::exists(file, ec) ? "'" + file.string() + "' is not a regular file"
+                                                            : "cannot read file '" + file.string() + "'");
+  }
+  if (std::filesystem::file_size(file, ec) > kMaxModelFileBytes)
+    Fail(path_for_errors, "model file '" + file.string() + "' is larger than " + std::to_string(kMaxModelFileBytes) +
+                              " bytes");
   std::ifstream in(file);
   if (!in) Fail(path_for_errors, "cannot read file '" + file.string() + "'");
   std::stringstream buffer;
   buffer << in.rdbuf();
+  YAML::Node root;
   try {
-    return YAML::Load(buffer.str());
+    root = YAML::Load(buffer.str());
   } catch (const YAML::ParserException& e) {
     Fail(path_for_errors, "YAML syntax error in '" + file.string() + "' at line " + std::to_string(e.mark.line + 1) +
                               ", column " + std::to_string(e.mark.column + 1) + ": " + e.msg);
   }
+  if (!YamlWithinNodeLimit(root)) Fail(path_for_errors, "model file '" + file.string() + "': " + YamlNodeLimitError());
+  return root;
 }
 
 void ParseBelieved(const YAML::Node& node, const std::string& path, const std::filesystem::path& base_dir,
@@ -472,7 +517,12 @@ void ParseBelieved(const YAML::Node& node, const std::string& path, const std::f
   if (node.IsScalar()) {
     const std::filesystem::path file = base_dir / node.Scalar();
     const YAML::Node root = LoadYamlFile(file, path);
-    if (!root.IsMap()) Fail(path, "model file '" + file.string() + "' must hold a map, got " + Describe(root));
+    // The kind of node only, never its text: a scenario submitted to a
+    // server could name any file the server can read.
+    if (!root.IsMap()) {
+      const std::string kind = root.IsSequence() ? "a list" : root.IsNull() ? "nothing" : "a scalar";
+      Fail(path, "model file '" + file.string() + "' must hold a map, got " + kind);
+    }
     ParseBelievedMap(root, path + "(" + node.Scalar() + ")", model);
     model.source = file.lexically_normal().string();
   } else {
@@ -522,6 +572,7 @@ void ParseMpc(const YAML::Node& node, const std::string& path, controllers::MpcO
   m.Integer("horizon", mpc.horizon);
   m.Vector<controllers::kNx>("q_x", mpc.q_x);
   m.Vector<controllers::kNu>("q_u", mpc.q_u);
+  RequireTiltDeg(m);
   m.Degrees("tilt_limit_deg", mpc.tilt_limit_rad);
   m.Degrees("yaw_limit_deg", mpc.yaw_limit_rad);
   given.min_thrust = m.Number("min_thrust_n", mpc.min_thrust_n);
@@ -559,6 +610,7 @@ void ParsePid(const YAML::Node& node, const std::string& path, controllers::Casc
   m.Degrees("rate_integral_limit_dps2", pid.rate_integral_limit_radps2);
   m.Bool("gyroscopic_compensation", pid.gyroscopic_compensation);
   m.Degrees("max_rate_dps", pid.max_rate_radps);
+  RequireTiltDeg(m);
   m.Degrees("tilt_limit_deg", pid.tilt_limit_rad);
   given.min_thrust = m.Number("min_thrust_n", pid.min_thrust_n);
   given.max_thrust_to_weight = m.Number("max_thrust_to_weight", pid.max_thrust_to_weight);
@@ -820,6 +872,10 @@ void ParseVehicle(const YAML::Node& node, const std::string& path, std::size_t i
   // replicate: this entry and its target stand for a grid of (vehicle, own
   // target) pairs, instance (i, j, k) offset by (i sx, j sy, k sz) in world.
   const Replicate r = ParseReplicate(m.Get("replicate"), m.Path("replicate"));
+  if (out.size() + static_cast<std::size_t>(r.Total()) > kMaxVehicles)
+    Fail(m.Path("replicate") + ".count", "the scenario would have " + std::to_string(out.size() + r.Total()) +
+                                             " vehicles with this entry; at most " + std::to_string(kMaxVehicles) +
+                                             " in all");
   const TargetSpec templ = targets[static_cast<std::size_t>(v.target_index)];
   const int total = r.Total();
   int k = 0;
@@ -843,6 +899,8 @@ void ParseVehicle(const YAML::Node& node, const std::string& path, std::size_t i
 }
 
 Scenario ParseRoot(const YAML::Node& root, const std::filesystem::path& base_dir, const std::string& default_name) {
+  if (root.IsNull())
+    Fail("", "the scenario is empty; it must be a YAML map with at least `targets` and `vehicles` (scenarios/README.md)");
   if (!root.IsMap()) Fail("", "a scenario must be a YAML map, got " + Describe(root));
   const MapReader m(root, "",
                     {"name", "description", "seed", "threads", "world", "metrics", "targets", "mission", "vehicles"});
@@ -910,6 +968,8 @@ Scenario ParseRoot(const YAML::Node& root, const std::filesystem::path& base_dir
   const YAML::Node vehicles = m.Require("vehicles");
   if (!vehicles.IsSequence()) Fail("vehicles", "expected a list of vehicles, got " + Describe(vehicles));
   if (vehicles.size() == 0) Fail("vehicles", "must have at least 1 vehicle, got 0");
+  if (vehicles.size() > kMaxVehicles)
+    Fail("vehicles", "at most " + std::to_string(kMaxVehicles) + " vehicles, got " + std::to_string(vehicles.size()));
   std::map<std::string, std::string> vehicle_names;  // name -> path
   for (std::size_t i = 0; i < vehicles.size(); ++i) {
     const std::string path = Index("vehicles", i);
@@ -937,6 +997,21 @@ double Scenario::DurationS() const {
 
 namespace {
 
+// yaml-cpp's message for a tab in the indentation ("end of sequence not
+// found", "illegal map value", ...) does not mention the tab.
+std::string TabHint(const std::string& text) {
+  std::size_t line = 1;
+  for (std::size_t i = 0; i < text.size(); ++line) {
+    std::size_t j = i;
+    while (j < text.size() && (text[j] == ' ' || text[j] == '\t')) ++j;
+    if (text.find('\t', i) < j) return " (line " + std::to_string(line) + " is indented with a tab; YAML allows only spaces)";
+    const std::size_t nl = text.find('\n', i);
+    if (nl == std::string::npos) break;
+    i = nl + 1;
+  }
+  return {};
+}
+
 ScenarioLoad ParseImpl(const std::string& yaml_text, const std::filesystem::path& base_dir,
                        const std::string& default_name) {
   ScenarioLoad load;
@@ -945,10 +1020,14 @@ ScenarioLoad ParseImpl(const std::string& yaml_text, const std::filesystem::path
     root = YAML::Load(yaml_text);
   } catch (const YAML::ParserException& e) {
     load.error = "YAML syntax error at line " + std::to_string(e.mark.line + 1) + ", column " +
-                 std::to_string(e.mark.column + 1) + ": " + e.msg;
+                 std::to_string(e.mark.column + 1) + ": " + e.msg + TabHint(yaml_text);
     return load;
   } catch (const YAML::Exception& e) {
     load.error = std::string("YAML error: ") + e.what();
+    return load;
+  }
+  if (!YamlWithinNodeLimit(root)) {
+    load.error = YamlNodeLimitError();
     return load;
   }
   try {

@@ -13,6 +13,7 @@
 #include <numbers>
 #include <set>
 #include <string>
+#include <unistd.h>
 
 #include "servobench/physics/attitude.h"
 #include "servobench/physics/camera.h"
@@ -35,8 +36,8 @@ Scenario LoadOk(const std::string& yaml, const std::filesystem::path& base_dir =
   return *load.scenario;
 }
 
-std::string LoadError(const std::string& yaml) {
-  ScenarioLoad load = ParseScenario(yaml);
+std::string LoadError(const std::string& yaml, const std::filesystem::path& base_dir = {}) {
+  ScenarioLoad load = ParseScenario(yaml, base_dir);
   EXPECT_FALSE(load.scenario.has_value()) << "expected an error for:\n" << yaml;
   return load.error;
 }
@@ -247,7 +248,7 @@ TEST(ScenarioTest, RejectsOutOfRangeValuesFromTheStructsValidate) {
   EXPECT_EQ(LoadError(Minimal("    camera: {dropout_probability: 2}\n")),
             "vehicles[0].camera.dropout_probability: must be in [0, 1], got 2");
   const std::string tilt = LoadError(Minimal("    controller: {mpc: {tilt_limit_deg: 90}}\n"));
-  EXPECT_EQ(tilt.rfind("vehicles[0].controller.mpc.tilt_limit_deg: must be in (0, 1.5)", 0), 0u) << tilt;
+  EXPECT_EQ(tilt, "vehicles[0].controller.mpc.tilt_limit_deg: must be in (0, 85.9437) degrees (1.5 rad), got 90");
   const std::string triangle = LoadError(Minimal("    body: {inertia_kgm2: [0.034, 0.046, 0.098]}\n"));
   EXPECT_EQ(triangle.rfind("vehicles[0].body.inertia_kgm2: violates the triangle inequality", 0), 0u) << triangle;
   const std::string hover = LoadError(Minimal("    rotors: {max_thrust_n: 3}\n"));
@@ -313,7 +314,8 @@ TEST(ScenarioTest, RejectsEmptyLists) {
   EXPECT_EQ(LoadError("targets:\n  - {side_m: 0.3, position_m: [1, 0, 1]}\nvehicles: []\n"),
             "vehicles: must have at least 1 vehicle, got 0");
   EXPECT_EQ(LoadError("targets: []\nvehicles: []\n"), "targets: must have at least 1 target, got 0");
-  EXPECT_EQ(LoadError(""), "a scenario must be a YAML map, got null");
+  EXPECT_EQ(LoadError(""),
+            "the scenario is empty; it must be a YAML map with at least `targets` and `vehicles` (scenarios/README.md)");
 }
 
 TEST(ScenarioTest, RejectsDuplicateKeysAndNames) {
@@ -626,6 +628,65 @@ TEST(ScenarioTest, ReplicateExpandsAGridOfVehiclesWithOwnTargets) {
             "vehicles[0].replicate.spacing_m[0]: must be > 0 where count > 1 (vehicles would coincide), got 0");
   EXPECT_EQ(LoadError(Minimal("    replicate: {count: [0, 1, 1], spacing_m: [1, 1, 1]}\n")),
             "vehicles[0].replicate.count[0]: must be an integer in [1, 1000], got 0");
+}
+
+// Found by fuzzing / the bad-input catalogue (issue 8): inputs of a few
+// hundred bytes that made the loader (and a server that loads submitted
+// scenarios on its I/O thread) spend minutes and gigabytes.
+TEST(ScenarioTest, RejectsAliasesThatExpandBeyondTheNodeLimit) {
+  // "Billion laughs": eight levels of ten aliases each are 10^8 nodes.
+  std::string yaml = "l0: &l0 [x, x, x, x, x, x, x, x, x, x]\n";
+  for (int i = 1; i < 8; ++i) {
+    std::string prev = "*l";
+    prev += std::to_string(i - 1);
+    std::string line = "l";
+    line += std::to_string(i);
+    line += ": &l";
+    line += std::to_string(i);
+    line += " [";
+    for (int k = 0; k < 10; ++k) {
+      if (k > 0) line += ", ";
+      line += prev;
+    }
+    yaml += line;
+    yaml += "]\n";
+  }
+  EXPECT_EQ(LoadError(yaml),
+            "the YAML expands to more than 1000000 nodes (an alias *name counts as a full copy of its anchor); "
+            "write the content out or use replicate");
+}
+
+TEST(ScenarioTest, RejectsMoreThanTenThousandVehiclesBeforeExpandingThem) {
+  // Each entry alone is within replicate's own cap; together they are not.
+  std::string yaml =
+      "targets:\n  - {name: tag, side_m: 0.3, position_m: [1.3, 0, 1.5]}\n"
+      "mission: [{duration_s: 1}]\n"
+      "vehicles:\n  - &v {target: tag, replicate: {count: [100, 100, 1], spacing_m: [2, 2, 0]}}\n";
+  for (int i = 0; i < 9; ++i) yaml += "  - *v\n";
+  EXPECT_EQ(LoadError(yaml),
+            "vehicles[1].replicate.count: the scenario would have 20000 vehicles with this entry; at most 10000 in all");
+}
+
+TEST(ScenarioTest, ModelFileMustBeASmallRegularFileAndIsNeverQuoted) {
+  // A scenario sent to a server may name any path the server can read: a
+  // device must not hang the loader, and the error must not echo the file.
+  EXPECT_EQ(LoadError(Minimal("    controller: {model: /dev/zero}\n")),
+            "vehicles[0].controller.model: '/dev/zero' is not a regular file");
+  const auto dir = std::filesystem::temp_directory_path() / ("scenario_test_model_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  { std::ofstream(dir / "secret.yaml") << "hunter2\n"; }
+  const std::string error = LoadError(Minimal("    controller: {model: secret.yaml}\n"), dir);
+  EXPECT_EQ(error, "vehicles[0].controller.model: model file '" + (dir / "secret.yaml").string() +
+                       "' must hold a map, got a scalar");
+  EXPECT_EQ(error.find("hunter2"), std::string::npos);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(ScenarioTest, HugeNumbersNameTheRange) {
+  EXPECT_EQ(LoadError(Minimal("    body: {mass_kg: 1e400}\n")),
+            "vehicles[0].body.mass_kg: must be finite, got 1e400 (beyond the range of a double, about 1.8e308)");
+  EXPECT_EQ(LoadError(Minimal("    controller: {mpc: {horizon: 99999999999}}\n")),
+            "vehicles[0].controller.mpc.horizon: must be an integer in [-2147483648, 2147483647], got 99999999999");
 }
 
 }  // namespace

@@ -1,0 +1,7 @@
+// libFuzzer entry point: one protocol request line / a byte stream of lines (server/protocol.h).
+// The properties checked are in fuzz_checks.h; run with tests/fuzz/run.sh.
+#include "fuzz_checks.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  return servobench::fuzz::RunOrAbort(&servobench::fuzz::CheckProtocol, data, size);
+}
