@@ -18,6 +18,7 @@ PACKAGES=(
   libbenchmark-dev
   coinor-libipopt-dev
   gnuplot-nox
+  jq
   libsqlite3-dev
   libopenmpi-dev openmpi-bin
   clang libclang-rt-14-dev  # libFuzzer for tests/fuzz/run.sh (libclang_rt.fuzzer*.a)
