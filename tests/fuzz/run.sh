@@ -33,8 +33,9 @@ cmake -S "$root" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COM
   -DSERVOBENCH_FUZZ=ON -DSERVOBENCH_BUILD_TESTS=OFF -DSERVOBENCH_BUILD_BENCH=OFF \
   ${CMAKE_CXX_COMPILER_LAUNCHER:+-DCMAKE_CXX_COMPILER_LAUNCHER=$CMAKE_CXX_COMPILER_LAUNCHER} >/dev/null
 available=()
+all_targets=$(ninja -C "$build" -t targets all 2>/dev/null || true)
 for t in protocol scenario flight_log ulog; do
-  if ninja -C "$build" -t targets all 2>/dev/null | grep -q "^fuzz_$t:"; then available+=("$t"); fi
+  if grep -q "^fuzz_$t:" <<<"$all_targets"; then available+=("$t"); fi
 done
 targets=("$@")
 if [ ${#targets[@]} -eq 0 ]; then targets=("${available[@]}"); fi
@@ -98,10 +99,12 @@ for t in "${targets[@]}"; do
   echo "== fuzz_$t for $seconds s (corpus $(ls "$build/corpus/$t" | wc -l) files) =="
   # -timeout: one input taking 10 s is a hang; -rss_limit_mb: 2 GB is an
   # out-of-memory. One process on one core (the machine is shared).
+  dict=""
+  if [ -f "tests/fuzz/$t.dict" ]; then dict="-dict=tests/fuzz/$t.dict"; fi
   set +e
   taskset -c "${FUZZ_CPU:-0}" "$build/tests/fuzz/fuzz_$t" "$build/corpus/$t" -max_total_time="$seconds" \
     -timeout=10 -rss_limit_mb=2048 -max_len="${FUZZ_MAX_LEN:-65536}" -print_final_stats=1 \
-    -artifact_prefix="$art/" > "$build/logs/$t.log" 2>&1
+    -artifact_prefix="$art/" $dict > "$build/logs/$t.log" 2>&1
   rc=$?
   set -e
   found=0

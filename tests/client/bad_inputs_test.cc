@@ -1,0 +1,312 @@
+// The bad-input catalogue (tests/bad_inputs/, README there): every malformed
+// scenario, request line and flight log, each with the exact error the user
+// must see. The promise is that bad input gets a clear error naming what is
+// wrong, the same through every door: so each scenario goes through the
+// `servobench run` binary (exit code and stderr line) and through a running
+// service (the error reply's code and message), and each request line
+// through the service, which must keep serving afterwards unless the code is
+// one that closes the connection.
+#include <poll.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <utility>
+#include <vector>
+
+#include <boost/asio.hpp>
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "servobench/server/service.h"
+#ifdef SERVOBENCH_HAVE_FLIGHT_LOG
+#include "servobench/estimation/flight_log.h"
+#endif
+
+namespace servobench {
+namespace {
+
+namespace fs = std::filesystem;
+namespace asio = boost::asio;
+using tcp = asio::ip::tcp;
+using nlohmann::json;
+
+const fs::path kCatalogue = fs::path(SERVOBENCH_SOURCE_DIR) / "tests" / "bad_inputs";
+constexpr std::size_t kMaxLineBytes = 1024;  // the catalogue's servers (README: oversized_line)
+constexpr const char* kToken = "s3cret";
+
+std::string ReadAll(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
+// NAME.expected: "key: value" lines, '#' comments.
+using Expected = std::map<std::string, std::string>;
+Expected ReadExpected(const fs::path& path) {
+  Expected out;
+  std::istringstream in(ReadAll(path));
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    const auto colon = line.find(": ");
+    if (colon == std::string::npos) {
+      ADD_FAILURE() << path << ": not 'key: value': " << line;
+      continue;
+    }
+    out[line.substr(0, colon)] = line.substr(colon + 2);
+  }
+  return out;
+}
+
+// The inputs of one kind, each with its .expected (a missing one is a failure).
+std::vector<std::pair<fs::path, Expected>> Cases(const std::string& kind, const std::string& ext) {
+  std::vector<std::pair<fs::path, Expected>> cases;
+  const fs::path dir = kCatalogue / kind;
+  if (!fs::is_directory(dir)) return cases;
+  for (const auto& entry : fs::directory_iterator(dir)) {
+    if (entry.path().extension() != ext) continue;
+    fs::path expected = entry.path();
+    expected.replace_extension(".expected");
+    if (!fs::exists(expected)) {
+      ADD_FAILURE() << entry.path() << " has no " << expected.filename();
+      continue;
+    }
+    cases.emplace_back(entry.path(), ReadExpected(expected));
+  }
+  std::sort(cases.begin(), cases.end());
+  return cases;
+}
+
+bool HasLine(const std::string& text, const std::string& line) {
+  std::istringstream in(text);
+  std::string l;
+  while (std::getline(in, l))
+    if (l == line) return true;
+  return false;
+}
+
+// ------------------------------------------------------------ the CLI
+
+struct CliResult {
+  int exit_code = -1;
+  std::string stderr_text;
+};
+
+// `servobench ARGS` in `dir`, stdout discarded, stderr captured.
+CliResult RunCli(const fs::path& dir, const std::string& args) {
+  const std::string command =
+      "cd '" + dir.string() + "' && timeout 120 '" + std::string(SERVOBENCH_CLI) + "' " + args + " 2>&1 >/dev/null";
+  CliResult result;
+  FILE* pipe = ::popen(command.c_str(), "r");
+  if (pipe == nullptr) return result;
+  char buffer[4096];
+  std::size_t n = 0;
+  while ((n = std::fread(buffer, 1, sizeof buffer, pipe)) > 0) result.stderr_text.append(buffer, n);
+  const int status = ::pclose(pipe);
+  result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return result;
+}
+
+// ------------------------------------------------------------ the service
+
+class RunningService {
+ public:
+  RunningService(const fs::path& data_dir, std::string token) {
+    server::ServiceOptions options;
+    options.port = 0;
+    options.workers = 1;
+    options.data_dir = data_dir;
+    options.token = std::move(token);
+    options.max_line_bytes = kMaxLineBytes;
+    service_ = std::make_unique<server::Service>(options);
+    std::string error;
+    started_ = service_->Start(&error);
+    EXPECT_TRUE(started_) << error;
+    if (started_) thread_ = std::thread([this] { service_->Run(); });
+  }
+  ~RunningService() {
+    if (thread_.joinable()) {
+      service_->Stop();
+      thread_.join();
+    }
+  }
+  std::uint16_t port() const { return service_->port(); }
+  bool started() const { return started_; }
+
+ private:
+  std::unique_ptr<server::Service> service_;
+  bool started_ = false;
+  std::thread thread_;
+};
+
+class Connection {
+ public:
+  explicit Connection(std::uint16_t port) : socket_(io_) {
+    socket_.connect(tcp::endpoint(asio::ip::make_address("127.0.0.1"), port));
+  }
+  void Send(const std::string& bytes) { asio::write(socket_, asio::buffer(bytes)); }
+  // The next line; nullopt on EOF (closed) or after timeout_s.
+  std::optional<std::string> ReadLine(double timeout_s, bool* closed = nullptr) {
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+    for (;;) {
+      const auto nl = buffer_.find('\n');
+      if (nl != std::string::npos) {
+        std::string line = buffer_.substr(0, nl);
+        buffer_.erase(0, nl + 1);
+        return line;
+      }
+      if (std::chrono::steady_clock::now() > deadline) return std::nullopt;
+      pollfd pfd{socket_.native_handle(), POLLIN, 0};
+      if (::poll(&pfd, 1, 50) <= 0) continue;
+      char data[65536];
+      boost::system::error_code ec;
+      const std::size_t n = socket_.read_some(asio::buffer(data), ec);
+      if (ec) {
+        if (closed != nullptr) *closed = true;
+        return std::nullopt;
+      }
+      buffer_.append(data, n);
+    }
+  }
+
+ private:
+  asio::io_context io_;
+  tcp::socket socket_;
+  std::string buffer_;
+};
+
+class BadInputs : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    data_dir_ = new fs::path(fs::temp_directory_path() / ("servobench_bad_inputs_" + std::to_string(::getpid())));
+    fs::remove_all(*data_dir_);
+    open_ = new RunningService(*data_dir_ / "open", "");
+    token_ = new RunningService(*data_dir_ / "token", kToken);
+  }
+  static void TearDownTestSuite() {
+    delete open_;
+    delete token_;
+    fs::remove_all(*data_dir_);
+    delete data_dir_;
+  }
+  static fs::path* data_dir_;
+  static RunningService* open_;
+  static RunningService* token_;
+};
+fs::path* BadInputs::data_dir_ = nullptr;
+RunningService* BadInputs::open_ = nullptr;
+RunningService* BadInputs::token_ = nullptr;
+
+bool HasMonteCarloSections(const std::string& yaml) {
+  std::istringstream in(yaml);
+  std::string line;
+  while (std::getline(in, line))
+    if (line.rfind("montecarlo:", 0) == 0 || line.rfind("variants:", 0) == 0) return true;
+  return false;
+}
+
+// ------------------------------------------------------------ scenarios
+
+TEST_F(BadInputs, CatalogueHasAtLeastFortyEntries) {
+  // The issue's floor, and a guard against a catalogue that silently shrinks.
+  const std::size_t total =
+      Cases("scenario", ".yaml").size() + Cases("request", ".jsonl").size() + Cases("log", ".csv").size();
+  EXPECT_GE(total, 40u);
+}
+
+TEST_F(BadInputs, EveryScenarioIsRejectedByTheCliWithItsMessage) {
+  const auto cases = Cases("scenario", ".yaml");
+  ASSERT_FALSE(cases.empty());
+  for (const auto& [path, expected] : cases) {
+    SCOPED_TRACE(path.filename().string());
+    const CliResult r = RunCli(path.parent_path(), "run '" + path.filename().string() + "' -q");
+    EXPECT_EQ(std::to_string(r.exit_code), expected.at("exit"));
+    EXPECT_TRUE(HasLine(r.stderr_text, expected.at("stderr")))
+        << "expected the line\n  " << expected.at("stderr") << "\ngot\n  " << r.stderr_text;
+  }
+}
+
+TEST_F(BadInputs, EveryScenarioIsRejectedByTheServerWithItsMessage) {
+  ASSERT_TRUE(open_->started());
+  Connection c(open_->port());
+  for (const auto& [path, expected] : Cases("scenario", ".yaml")) {
+    SCOPED_TRACE(path.filename().string());
+    const std::string yaml = ReadAll(path);
+    json submit = {{"type", "submit"}, {"id", path.stem().string()}, {"scenario", yaml}};
+    if (HasMonteCarloSections(yaml)) submit["kind"] = "montecarlo";
+    c.Send(submit.dump() + "\n");
+    const auto line = c.ReadLine(60.0);
+    ASSERT_TRUE(line.has_value()) << "no reply (the server stalled or closed)";
+    const json reply = json::parse(*line);
+    EXPECT_EQ(reply.value("type", ""), "error") << *line;
+    EXPECT_EQ(reply.value("id", json()), json(path.stem().string()));
+    EXPECT_EQ(reply.value("code", ""), expected.at("code"));
+    EXPECT_EQ(reply.value("message", ""), expected.at("message"));
+  }
+}
+
+// ------------------------------------------------------------ requests
+
+TEST_F(BadInputs, EveryRequestGetsItsErrorAndTheServerKeepsServing) {
+  ASSERT_TRUE(open_->started() && token_->started());
+  const auto cases = Cases("request", ".jsonl");
+  ASSERT_FALSE(cases.empty());
+  for (const auto& [path, expected] : cases) {
+    SCOPED_TRACE(path.filename().string());
+    const bool with_token = expected.count("server") && expected.at("server") == "token";
+    Connection c(with_token ? token_->port() : open_->port());
+    c.Send(ReadAll(path) + "\n");
+    const auto line = c.ReadLine(30.0);
+    ASSERT_TRUE(line.has_value()) << "no reply";
+    const json reply = json::parse(*line);
+    EXPECT_EQ(reply.value("type", ""), "error") << *line;
+    EXPECT_EQ(reply.value("code", ""), expected.at("code"));
+    EXPECT_EQ(reply.value("message", ""), expected.at("message"));
+    EXPECT_EQ(reply.value("id", json()).dump(), expected.at("id"));
+    // Closing codes close; after any other error the same connection serves on.
+    if (expected.at("closes") == "true") {
+      bool closed = false;
+      EXPECT_FALSE(c.ReadLine(10.0, &closed).has_value());
+      EXPECT_TRUE(closed) << "the connection stayed open";
+    } else {
+      c.Send(R"({"type":"list","id":"still-there","limit":1})" "\n");
+      const auto next = c.ReadLine(30.0);
+      ASSERT_TRUE(next.has_value()) << "the connection does not serve after the error";
+      const json j = json::parse(*next);
+      EXPECT_EQ(j.value("id", json()), json("still-there")) << *next;
+      EXPECT_EQ(j.value("type", ""), "list") << *next;
+    }
+  }
+}
+
+// ------------------------------------------------------------ flight logs
+
+#ifdef SERVOBENCH_HAVE_FLIGHT_LOG
+TEST_F(BadInputs, EveryFlightLogIsRejectedWithItsMessage) {
+  // Until a CLI command reads logs (`servobench identify`, `log info`), the
+  // reader itself, named as the command would name the file.
+  const auto cases = Cases("log", ".csv");
+  ASSERT_FALSE(cases.empty());
+  for (const auto& [path, expected] : cases) {
+    SCOPED_TRACE(path.filename().string());
+    const auto read = estimation::ParseFlightLogCsv(ReadAll(path), path.filename().string());
+    EXPECT_FALSE(read.log.has_value());
+    EXPECT_EQ(read.error, expected.at("message"));
+  }
+}
+#endif
+
+}  // namespace
+}  // namespace servobench
