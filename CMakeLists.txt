@@ -22,6 +22,7 @@ option(SERVOBENCH_TSAN "Build with ThreadSanitizer (not with SERVOBENCH_SANITIZE
 option(SERVOBENCH_NATIVE "Compile for the host CPU (-march=native)" OFF)
 option(SERVOBENCH_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(SERVOBENCH_BUILD_BENCH "Build the Google Benchmark micro-benchmarks" ON)
+option(SERVOBENCH_FUZZ "libFuzzer targets for the parsers (clang only, own tree: tests/fuzz/run.sh)" OFF)
 option(SERVOBENCH_BUILD_PHYSICS "Build physics/ (needs Bullet and OpenCV); OFF builds the controller core alone" ON)
 
 add_compile_options(-Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor)
@@ -43,6 +44,10 @@ if(SERVOBENCH_SANITIZE)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
+if(SERVOBENCH_FUZZ AND NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  message(FATAL_ERROR "SERVOBENCH_FUZZ needs clang (libFuzzer): -DCMAKE_CXX_COMPILER=clang++")
+endif()
+
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 
 add_subdirectory(controllers)
@@ -58,6 +63,9 @@ add_subdirectory(client)
 if(SERVOBENCH_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(SERVOBENCH_FUZZ AND NOT SERVOBENCH_BUILD_TESTS AND TARGET servobench::physics)
+  add_subdirectory(tests/fuzz)   # the libFuzzer targets alone (tests/fuzz/run.sh)
 endif()
 if(SERVOBENCH_BUILD_BENCH)
   add_subdirectory(bench)
