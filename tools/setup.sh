@@ -21,6 +21,7 @@ PACKAGES=(
   jq
   libsqlite3-dev
   libopenmpi-dev openmpi-bin
+  clang libclang-rt-14-dev  # libFuzzer for tests/fuzz/run.sh (libclang_rt.fuzzer*.a)
 )
 
 missing=()
