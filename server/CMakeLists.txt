@@ -19,6 +19,7 @@ add_library(servobench_server
   src/result_store.cc
   src/job.cc
   src/service.cc
+  src/text_file.cc
   src/montecarlo.cc
   src/mc_stats.cc
   src/mc_runner.cc

@@ -24,6 +24,7 @@
 #include "servobench/client/mc_command.h"
 #include "servobench/client/remote.h"
 #include "servobench/client/run_command.h"
+#include "servobench/server/text_file.h"
 #endif
 
 namespace {
@@ -209,13 +210,12 @@ int main(int argc, char** argv) {
   std::uint64_t submit_seed = 0;
   auto read_token = [&](std::string* token) -> bool {
     if (token_file.empty()) return true;
-    std::ifstream in(token_file);
-    if (!in) {
+    std::optional<std::string> line = servobench::server::ReadFirstLine(token_file);
+    if (!line) {
       std::fprintf(stderr, "error: --token-file: cannot read '%s'\n", token_file.c_str());
       return false;
     }
-    std::getline(in, *token);
-    while (!token->empty() && (token->back() == '\r' || token->back() == ' ')) token->pop_back();
+    *token = std::move(*line);
     return true;
   };
   auto* submit = app.add_subcommand(

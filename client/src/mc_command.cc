@@ -10,17 +10,12 @@
 #include "servobench/client/run_command.h"
 #include "servobench/server/mc_runner.h"
 #include "servobench/server/montecarlo.h"
+#include "servobench/server/text_file.h"
 
 namespace servobench::client {
 namespace {
 
-std::optional<std::string> ReadText(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return std::nullopt;
-  std::ostringstream os;
-  os << in.rdbuf();
-  return os.str();
-}
+std::optional<std::string> ReadText(const std::filesystem::path& path) { return server::ReadTextFile(path); }
 
 }  // namespace
 

@@ -15,6 +15,7 @@
 #include "servobench/client/run_command.h"
 #include "servobench/server/metrics.h"
 #include "servobench/server/protocol.h"
+#include "servobench/server/text_file.h"
 
 namespace servobench::client {
 namespace {
@@ -28,14 +29,9 @@ std::atomic<bool> g_interrupted{false};
 extern "C" void OnSigint(int) { g_interrupted = true; }
 
 std::optional<std::string> ReadFile(const std::filesystem::path& path, std::string* error) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    *error = "cannot read '" + path.string() + "'";
-    return std::nullopt;
-  }
-  std::ostringstream os;
-  os << in.rdbuf();
-  return os.str();
+  std::optional<std::string> text = servobench::server::ReadTextFile(path);
+  if (!text) *error = "cannot read '" + path.string() + "'";
+  return text;
 }
 
 

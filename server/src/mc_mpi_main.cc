@@ -19,6 +19,7 @@
 
 #include "servobench/server/mc_runner.h"
 #include "servobench/server/scenario.h"
+#include "servobench/server/text_file.h"
 
 namespace {
 
@@ -26,11 +27,9 @@ using nlohmann::json;
 using servobench::server::TrialOutcome;
 
 std::string ReadText(const std::string& path, bool* ok) {
-  std::ifstream in(path, std::ios::binary);
-  *ok = static_cast<bool>(in);
-  std::ostringstream os;
-  os << in.rdbuf();
-  return os.str();
+  std::optional<std::string> text = servobench::server::ReadTextFile(path);
+  *ok = text.has_value();
+  return text.value_or(std::string());
 }
 
 }  // namespace

@@ -18,6 +18,7 @@
 #include <system_error>
 
 #include "servobench/server/scenario.h"
+#include "servobench/server/text_file.h"
 
 namespace servobench::server {
 namespace {
@@ -616,15 +617,13 @@ MonteCarloLoad ParseMonteCarlo(const std::string& yaml_text, const std::filesyst
 }
 
 MonteCarloLoad LoadMonteCarloFile(const std::filesystem::path& path) {
-  std::ifstream in(path);
-  if (!in) {
+  const std::optional<std::string> text = ReadTextFile(path);
+  if (!text) {
     MonteCarloLoad load;
     load.error = path.string() + ": cannot read file";
     return load;
   }
-  std::stringstream buffer;
-  buffer << in.rdbuf();
-  MonteCarloLoad load = ParseImpl(buffer.str(), path.parent_path(), path.stem().string());
+  MonteCarloLoad load = ParseImpl(*text, path.parent_path(), path.stem().string());
   if (!load.spec) load.error = path.string() + ": " + load.error;
   return load;
 }

@@ -9,6 +9,7 @@
 // is re-prefixed with the YAML path, field names translated where the YAML
 // spells a field differently (rate_hz vs frame_rate_hz, *_deg vs *_rad).
 #include "servobench/server/scenario.h"
+#include "servobench/server/text_file.h"
 
 #include <yaml-cpp/yaml.h>
 
@@ -469,12 +470,10 @@ void ParseBelievedMap(const YAML::Node& node, const std::string& path, BelievedM
 }
 
 YAML::Node LoadYamlFile(const std::filesystem::path& file, const std::string& path_for_errors) {
-  std::ifstream in(file);
-  if (!in) Fail(path_for_errors, "cannot read file '" + file.string() + "'");
-  std::stringstream buffer;
-  buffer << in.rdbuf();
+  const std::optional<std::string> text = ReadTextFile(file);
+  if (!text) Fail(path_for_errors, "cannot read file '" + file.string() + "'");
   try {
-    return YAML::Load(buffer.str());
+    return YAML::Load(*text);
   } catch (const YAML::ParserException& e) {
     Fail(path_for_errors, "YAML syntax error in '" + file.string() + "' at line " + std::to_string(e.mark.line + 1) +
                               ", column " + std::to_string(e.mark.column + 1) + ": " + e.msg);
@@ -1017,15 +1016,13 @@ ScenarioLoad ParseScenario(const std::string& yaml_text, const std::filesystem::
 }
 
 ScenarioLoad LoadScenarioFile(const std::filesystem::path& path) {
-  std::ifstream in(path);
-  if (!in) {
+  const std::optional<std::string> text = ReadTextFile(path);
+  if (!text) {
     ScenarioLoad load;
     load.error = path.string() + ": cannot read file";
     return load;
   }
-  std::stringstream buffer;
-  buffer << in.rdbuf();
-  ScenarioLoad load = ParseImpl(buffer.str(), path.parent_path(), path.stem().string());
+  ScenarioLoad load = ParseImpl(*text, path.parent_path(), path.stem().string());
   if (load.scenario) {
     load.scenario->source_path = path;
   } else {

@@ -10,6 +10,7 @@
 #include <CLI/CLI.hpp>
 
 #include "servobench/server/service.h"
+#include "servobench/server/text_file.h"
 
 namespace {
 
@@ -119,9 +120,13 @@ int main(int argc, char** argv) {
   }
   options.data_dir = data_dir;
   if (!token_file.empty()) {
-    std::ifstream in(token_file);
-    std::getline(in, options.token);
-    while (!options.token.empty() && (options.token.back() == '\r' || options.token.back() == ' ')) options.token.pop_back();
+    std::string reason;
+    const std::optional<std::string> line = servobench::server::ReadFirstLine(token_file, &reason);
+    if (!line) {
+      std::fprintf(stderr, "error: --token-file %s: cannot read: %s\n", token_file.c_str(), reason.c_str());
+      return 2;
+    }
+    options.token = *line;
     if (options.token.empty()) {
       std::fprintf(stderr, "error: --token-file %s: the first line (the token) is empty\n", token_file.c_str());
       return 2;

@@ -1,6 +1,7 @@
 servobench_add_test(server scenario LIBS servobench::server)
 servobench_add_test(server metrics LIBS servobench::server)
 servobench_add_test(server outputs LIBS servobench::server)
+servobench_add_test(server text_file LIBS servobench::server)
 servobench_add_test(server episode TSAN LIBS servobench::server)
 servobench_add_test(server result_store TSAN LIBS servobench::server)
 servobench_add_test(server protocol LIBS servobench::server)
