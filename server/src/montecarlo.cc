@@ -19,6 +19,7 @@
 
 #include "servobench/server/scenario.h"
 #include "servobench/server/text_file.h"
+#include "yaml_limits.h"
 
 namespace servobench::server {
 namespace {
@@ -573,6 +574,10 @@ MonteCarloLoad ParseImpl(const std::string& yaml_text, const std::filesystem::pa
     return load;
   } catch (const YAML::Exception& e) {
     load.error = std::string("YAML error: ") + e.what();
+    return load;
+  }
+  if (!YamlWithinNodeLimit(root)) {  // before Emit() writes every alias out
+    load.error = YamlNodeLimitError();
     return load;
   }
   if (!root.IsMap()) {
