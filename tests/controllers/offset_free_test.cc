@@ -6,6 +6,7 @@
 #include "servobench/controllers/offset_free.h"
 
 #include <cmath>
+#include <numbers>
 #include <random>
 #include <span>
 #include <vector>
@@ -190,6 +191,32 @@ TEST(OffsetFreeTest, UpdateAllocatesNothing) {
   // Creation and the first Update may allocate; the helper counts the ticks after those.
   SteadyVelocity(VisualServoType::kIbvsMpcOffsetFree, 200, &allocations);
   EXPECT_EQ(allocations, 0);
+}
+
+TEST(OffsetFreeTest, EstimateFollowsTheHeadingFrameWhenTheHeldYawChanges) {
+  // A new mission segment may hold another yaw; the disturbance is a world
+  // force (e.g. the thrust deficit, a wind), so its estimate must turn with
+  // the heading frame instead of being learnt again.
+  const BelievedSetup s = MakeSetup();
+  const auto obs = DisturbanceObserver::Create(s.continuous, s.model, OffsetFreeOptions{}, nullptr);
+  ASSERT_TRUE(obs);
+  State x = State::Zero();
+  obs->Reset(x.head<3>());
+  const Eigen::Vector3d d(0.3, -0.1, -0.29);
+  for (int k = 0; k < 1000; ++k) {
+    const State x_next = s.model.A * x + obs->disturbance_input() * d;
+    obs->Update(x, Input::Zero(), x_next.head<3>());
+    x = x_next;
+  }
+  const Eigen::Vector3d before = obs->disturbance_mps2();
+  obs->RotateHeading(std::numbers::pi / 2);  // H turns +90 deg: old +x is new -y
+  const Eigen::Vector3d after = obs->disturbance_mps2();
+  EXPECT_NEAR(after.x(), before.y(), 1e-12);
+  EXPECT_NEAR(after.y(), -before.x(), 1e-12);
+  EXPECT_NEAR(after.z(), before.z(), 1e-12);
+  // And the target follows: the tilt now cancels the rotated force.
+  EXPECT_NEAR(obs->state_offset()(4), -after.x() / 9.81, 1e-9);
+  EXPECT_NEAR(obs->state_offset()(3), after.y() / 9.81, 1e-9);
 }
 
 TEST(OffsetFreeTest, InvalidOptionsNameTheField) {
