@@ -17,3 +17,8 @@ endif()
 
 add_executable(servobench src/main.cc)
 target_link_libraries(servobench PRIVATE servobench::client CLI11::CLI11 nlohmann_json::nlohmann_json)
+
+# `servobench identify` (issue 7): estimation/ identification, model file as YAML.
+find_package(yaml-cpp REQUIRED)
+target_sources(servobench_client PRIVATE src/identify_command.cc)
+target_link_libraries(servobench_client PUBLIC servobench::estimation PRIVATE yaml-cpp)

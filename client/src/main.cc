@@ -5,6 +5,7 @@
 //   servobench submit SCENARIO.yaml [--server HOST:PORT] [--json FILE] [--detach] [--seed N] [--token-file F]
 //   servobench status|cancel|result JOB --server HOST:PORT
 //   servobench results list|show JOB|compare JOB JOB --server HOST:PORT
+//   servobench identify LOG.(csv|ulg) --mass-kg M [--geometry FILE] [--json FILE] -o MODEL.yaml
 //   servobench bench mpc [--horizon N] [--terminal riccati|equality|soft]
 //                        [--seeds K] [--repeat R] [--json FILE] [--horizon-sweep]
 #include <cstdint>
@@ -19,6 +20,7 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include "servobench/client/identify_command.h"
 #include "servobench/client/mpc_bench.h"
 #ifdef SERVOBENCH_HAVE_SERVER
 #include "servobench/client/mc_command.h"
@@ -141,6 +143,49 @@ int main(int argc, char** argv) {
   mpc->add_flag("--no-warm-start", no_warm_start, "Do not use the previous solution's active set");
 
   int rc = 0;
+  servobench::client::IdentifyCommandOptions identify_options;
+  std::vector<double> prior_inertia;
+  auto* identify = app.add_subcommand(
+      "identify",
+      "Identify the thrust mapping, diagonal inertia, rotor time constant, yaw moment coefficient and linear drag\n"
+      "from a flight log (Ceres; residuals on the specific force (6a) and the angular acceleration (6c)).\n"
+      "Prints each parameter with its standard deviation, whether the log identifies it (else its prior is kept),\n"
+      "and the fit on the held-out last part of the log. -o writes a model file a scenario accepts as a vehicle's\n"
+      "controller.model (inline or `model: MODEL.yaml`). Exit 0 identified, 2 bad input or no excitation.\n"
+      "Example: servobench run scenarios/identify_excitation.yaml --log flights/excitation.csv\n"
+      "         servobench identify flights/excitation.csv --mass-kg 1.73 -o flights/model.yaml");
+  identify->add_option("log", identify_options.log, "Flight log: servobench CSV (DESIGN.md) or PX4 .ulg")
+      ->required()
+      ->check(CLI::ExistingFile);
+  identify->add_option("--mass-kg", identify_options.mass_kg, "The vehicle's mass (kg), weighed: it is not identified")
+      ->required();
+  identify->add_option("--geometry", identify_options.geometry,
+                       "YAML with the rotor geometry (the scenario's rotors: keys layout, arm_length_m, "
+                       "yaw_moment_per_thrust_m; top level or under rotors:). Default: x, 0.25 m, 0.016 m")
+      ->check(CLI::ExistingFile);
+  identify->add_option("-o,--output", identify_options.model, "Write the identified model YAML to FILE");
+  identify->add_option("--json", identify_options.json, "Write the same as JSON to FILE");
+  identify->add_option("--prior-inertia", prior_inertia,
+                       "Ixx,Iyy,Izz (kg m^2): start of the fit and the value kept when the log does not identify "
+                       "it (default 0.04,0.04,0.1, the paper's Sec. IV-B guess)")
+      ->expected(3)
+      ->delimiter(',');
+  identify->add_option("--actuator", identify_options.actuator,
+                       "Actuator signal: auto (rotor_cmd_n, else motor_u, else wrench_cmd), rotor_cmd_n, motor_u, "
+                       "wrench_cmd")
+      ->capture_default_str();
+  identify->add_option("--validation-fraction", identify_options.validation_fraction,
+                       "Last part of the log held out for validation")
+      ->check(CLI::Range(0.0, 0.5))
+      ->capture_default_str();
+  identify->add_flag("--quiet,-q", identify_options.quiet, "Do not print the table");
+  identify->callback([&] {
+    if (!prior_inertia.empty()) {
+      identify_options.prior_inertia_kgm2 = Eigen::Vector3d(prior_inertia[0], prior_inertia[1], prior_inertia[2]);
+    }
+    rc = servobench::client::IdentifyCommand(identify_options);
+  });
+
 #ifdef SERVOBENCH_HAVE_SERVER
   servobench::client::RunCommandOptions run_options;
   std::uint64_t seed = 0;

@@ -5,3 +5,11 @@ if(TARGET servobench::server)
   servobench_add_test(client remote LIBS servobench::client)
   target_compile_definitions(client_remote_test PRIVATE SERVOBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()
+
+# `servobench identify` (issue 7); the simulated logs come from tests/estimation/simulated_flight.h.
+find_package(yaml-cpp REQUIRED)
+servobench_add_test(client identify_command LIBS servobench::client yaml-cpp)
+target_include_directories(client_identify_command_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/estimation)
+if(TARGET servobench::server)
+  target_compile_definitions(client_identify_command_test PRIVATE SERVOBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+endif()

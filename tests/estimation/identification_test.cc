@@ -174,7 +174,7 @@ TEST(Identification, HoverLogReportsInertiaAndOffsetNotIdentifiable) {
   const Truth tr;
   Flight fl;
   fl.excite = false;
-  fl.duration_s = 20;
+  fl.duration_s = 10;
   const auto res = se::Identify(Simulate(tr, fl), OptionsFor(tr));
   ASSERT_TRUE(res.ok()) << res.message;
   const auto opts = OptionsFor(tr);

@@ -1,0 +1,65 @@
+// `servobench identify LOG.(csv|ulg) --mass-kg M [--geometry FILE] [--json FILE] -o MODEL.yaml`:
+// identify the thrust mapping, inertia, rotor time constant, yaw moment
+// coefficient and drag from a flight log (estimation/identification.h), print
+// each parameter with its standard deviation and whether the log identifies
+// it, and the fit quality on the training and the held-out segment; write the
+// identified model in the format a scenario accepts as a vehicle's
+// `controller.model` (scenarios/README.md), and optionally the same as JSON.
+//
+// The model file (contract of issue 7):
+//   description, mass_kg (the given mass), inertia_kgm2 (identified, else the
+//   prior), rotors: {thrust_scale, thrust_offset_n (rotor-command logs only;
+//   a throttle log's quadratic mapping is reported only under identification),
+//   time_constant_s and yaw_moment_per_thrust_m (only when identified)},
+//   identification: {log, actuator, parameters: {name: {value, std,
+//   identifiable, note}}, training and validation: {segment_s, rms_*, r2_*},
+//   channel_sigma, ...}.
+//
+// Geometry file (--geometry): YAML with the scenario's rotor keys, either at
+// the top level or under `rotors:` (a scenario vehicle's block works):
+//   layout: x | plus, arm_length_m, yaw_moment_per_thrust_m (the prior of c).
+// The scenario's other rotor keys (time_constant_s, min/max_thrust_n,
+// thrust_scale, thrust_offset_n) are accepted and ignored. Default: x layout,
+// 0.25 m arms, c = 0.016 m (DESIGN.md, paper_real).
+#pragma once
+
+#include <filesystem>
+#include <optional>
+#include <string>
+
+#include <Eigen/Core>
+#include <nlohmann/json.hpp>
+
+#include "servobench/estimation/identification.h"
+
+namespace servobench::client {
+
+struct IdentifyCommandOptions {
+  std::filesystem::path log;
+  double mass_kg = 0.0;
+  std::filesystem::path geometry;  // empty: the default geometry
+  std::filesystem::path json;      // empty: none
+  std::filesystem::path model;     // -o; empty: none (print only)
+  std::optional<Eigen::Vector3d> prior_inertia_kgm2;
+  std::string actuator = "auto";   // auto | rotor_cmd_n | motor_u | wrench_cmd
+  double validation_fraction = 0.2;
+  bool quiet = false;
+};
+
+// Reads a geometry file; nullopt + *error naming the file and key otherwise.
+[[nodiscard]] std::optional<estimation::RotorGeometry> ReadGeometryFile(const std::filesystem::path& path,
+                                                                      std::string* error);
+
+// The model document (the YAML's and the JSON's content).
+[[nodiscard]] nlohmann::json IdentifiedModelJson(const estimation::IdentificationResult& result,
+                                                 const estimation::IdentificationOptions& options,
+                                                 const std::string& log_name);
+// The same as YAML text (numbers in shortest round-trip form).
+[[nodiscard]] std::string IdentifiedModelYaml(const nlohmann::json& model);
+
+// Exit code: 0 identified (some parameters may be not identifiable: listed),
+// 2 bad input (unreadable log, missing columns, too short, no excitation,
+// bad options), 1 an output could not be written.
+int IdentifyCommand(const IdentifyCommandOptions& options);
+
+}  // namespace servobench::client

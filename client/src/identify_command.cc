@@ -1,0 +1,282 @@
+#include "servobench/client/identify_command.h"
+
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+#include <yaml-cpp/yaml.h>
+
+#include "servobench/estimation/flight_log.h"
+
+namespace servobench::client {
+namespace {
+
+namespace se = servobench::estimation;
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+std::string Shortest(double v) {
+  if (std::isnan(v)) return ".nan";
+  if (std::isinf(v)) return v > 0 ? ".inf" : "-.inf";
+  char buf[64];
+  const auto res = std::to_chars(buf, buf + sizeof(buf), v);
+  return std::string(buf, res.ptr);
+}
+
+void EmitYaml(YAML::Emitter& out, const json& j, bool flow) {
+  if (j.is_object()) {
+    if (flow) out << YAML::Flow;
+    out << YAML::BeginMap;
+    for (const auto& [key, value] : j.items()) {
+      out << YAML::Key << key << YAML::Value;
+      // Small leaves inline: parameters and number lists.
+      const bool leaf_map = value.is_object() && std::all_of(value.begin(), value.end(), [](const json& x) {
+                              return x.is_primitive();
+                            });
+      EmitYaml(out, value, flow || (leaf_map && key != "rotors" && value.size() <= 6));
+    }
+    out << YAML::EndMap;
+  } else if (j.is_array()) {
+    out << YAML::Flow << YAML::BeginSeq;
+    for (const auto& x : j) EmitYaml(out, x, true);
+    out << YAML::EndSeq;
+  } else if (j.is_number_float()) {
+    out << Shortest(j.get<double>());
+  } else if (j.is_number()) {
+    out << j.dump();
+  } else if (j.is_boolean()) {
+    out << (j.get<bool>() ? "true" : "false");
+  } else if (j.is_null()) {
+    out << YAML::Null;
+  } else {
+    out << YAML::DoubleQuoted << j.get<std::string>();
+  }
+}
+
+json Quality(const se::FitQuality& q) {
+  return {{"segment_s", {q.start_s, q.end_s}},
+          {"rows", q.rows},
+          {"windows", q.windows},
+          {"rms_specific_force_mps2", q.rms_specific_force_mps2},
+          {"r2_specific_force", q.r2_specific_force},
+          {"rms_angular_accel_radps2", q.rms_angular_accel_radps2},
+          {"r2_angular_accel", q.r2_angular_accel}};
+}
+
+// JSON cannot hold NaN/inf: null there.
+json Finite(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+
+}  // namespace
+
+std::optional<se::RotorGeometry> ReadGeometryFile(const fs::path& path, std::string* error) {
+  se::RotorGeometry g;
+  auto fail = [&](const std::string& message) -> std::optional<se::RotorGeometry> {
+    *error = "--geometry " + path.string() + ": " + message;
+    return std::nullopt;
+  };
+  YAML::Node root;
+  try {
+    root = YAML::LoadFile(path.string());
+  } catch (const YAML::Exception& e) {
+    return fail(e.what());
+  }
+  if (!root.IsMap()) return fail("must be a map with the scenario's rotor keys (layout, arm_length_m, yaw_moment_per_thrust_m)");
+  YAML::Node rotors = root["rotors"] ? root["rotors"] : root;
+  const std::string prefix = root["rotors"] ? "rotors." : "";
+  if (!rotors.IsMap()) return fail(prefix + ": must be a map");
+  static const std::set<std::string> kIgnored = {"time_constant_s", "min_thrust_n", "max_thrust_n", "thrust_scale",
+                                                 "thrust_offset_n"};
+  try {
+    for (const auto& kv : rotors) {
+      const std::string key = kv.first.as<std::string>();
+      if (key == "layout") {
+        const std::string v = kv.second.as<std::string>();
+        if (v == "x") g.layout = se::RotorLayout::kX;
+        else if (v == "plus" || v == "+") g.layout = se::RotorLayout::kPlus;
+        else return fail(prefix + "layout: must be x or plus, got '" + v + "'");
+      } else if (key == "arm_length_m") {
+        g.arm_length_m = kv.second.as<double>();
+      } else if (key == "yaw_moment_per_thrust_m") {
+        g.yaw_moment_per_thrust_m = kv.second.as<double>();
+      } else if (!kIgnored.count(key) && !(prefix.empty() && key == "rotors")) {
+        return fail(prefix + key + ": unknown key (accepted: layout, arm_length_m, yaw_moment_per_thrust_m)");
+      }
+    }
+  } catch (const YAML::Exception& e) {
+    return fail(prefix + ": " + e.what());
+  }
+  if (auto err = g.Validate(prefix)) return fail(*err);
+  return g;
+}
+
+json IdentifiedModelJson(const se::IdentificationResult& r, const se::IdentificationOptions& options,
+                         const std::string& log_name) {
+  json model;
+  model["description"] = "identified by servobench identify from " + log_name;
+  model["mass_kg"] = options.mass_kg;
+  model["inertia_kgm2"] = {r.at(se::ParameterId::kInertiaX).value, r.at(se::ParameterId::kInertiaY).value,
+                           r.at(se::ParameterId::kInertiaZ).value};
+  json rotors = json::object();
+  if (r.actuator != se::ActuatorSignal::kMotorThrottle) {
+    rotors["thrust_scale"] = r.at(se::ParameterId::kThrustScale).value;
+    rotors["thrust_offset_n"] = r.at(se::ParameterId::kThrustOffset).value;
+  }
+  if (r.at(se::ParameterId::kTimeConstant).identifiable)
+    rotors["time_constant_s"] = r.at(se::ParameterId::kTimeConstant).value;
+  if (r.at(se::ParameterId::kYawMomentPerThrust).identifiable)
+    rotors["yaw_moment_per_thrust_m"] = r.at(se::ParameterId::kYawMomentPerThrust).value;
+  if (!rotors.empty()) model["rotors"] = rotors;
+
+  json id;
+  id["log"] = log_name;
+  id["status"] = std::string(se::ToString(r.status));
+  id["actuator"] = std::string(se::ToString(r.actuator));
+  if (r.actuator == se::ActuatorSignal::kMotorThrottle) {
+    id["throttle_mapping"] = "thrust_n = thrust_offset_n + thrust_scale (u - u0) + thrust_quad_n (u - u0)^2";
+    id["throttle_center_u0"] = r.throttle_center;
+  }
+  json params = json::object();
+  for (const auto& p : r.parameters) {
+    if (!p.estimated && p.id == se::ParameterId::kThrustQuad) continue;
+    json e = {{"value", p.value}, {"std", p.std}, {"identifiable", p.identifiable}, {"prior", p.prior}};
+    if (!p.note.empty()) e["note"] = p.note;
+    params[std::string(se::ToString(p.id))] = e;
+  }
+  id["parameters"] = params;
+  id["training"] = Quality(r.training);
+  id["validation"] = Quality(r.validation);
+  id["channel_sigma"] = {{"specific_force_mps2", {r.channel_sigma[0], r.channel_sigma[1], r.channel_sigma[2]}},
+                         {"angular_accel_radps2", {r.channel_sigma[3], r.channel_sigma[4], r.channel_sigma[5]}}};
+  id["information_condition"] = Finite(r.condition);
+  id["geometry"] = {{"layout", options.geometry.layout == se::RotorLayout::kX ? "x" : "plus"},
+                    {"arm_length_m", options.geometry.arm_length_m},
+                    {"yaw_moment_per_thrust_m", options.geometry.yaw_moment_per_thrust_m}};
+  id["solve_time_s"] = r.solve_time_s;
+  model["identification"] = id;
+  return model;
+}
+
+std::string IdentifiedModelYaml(const json& model) {
+  YAML::Emitter out;
+  EmitYaml(out, model, false);
+  return std::string(out.c_str()) + "\n";
+}
+
+int IdentifyCommand(const IdentifyCommandOptions& o) {
+  se::IdentificationOptions options;
+  options.mass_kg = o.mass_kg;
+  options.validation_fraction = o.validation_fraction;
+  if (o.prior_inertia_kgm2) options.prior_inertia_kgm2 = *o.prior_inertia_kgm2;
+  if (o.actuator == "auto") options.actuator = se::ActuatorSignal::kAuto;
+  else if (o.actuator == "rotor_cmd_n") options.actuator = se::ActuatorSignal::kRotorCommand;
+  else if (o.actuator == "motor_u") options.actuator = se::ActuatorSignal::kMotorThrottle;
+  else if (o.actuator == "wrench_cmd") options.actuator = se::ActuatorSignal::kWrenchCommand;
+  else {
+    std::fprintf(stderr, "error: --actuator: must be auto, rotor_cmd_n, motor_u or wrench_cmd; got '%s'\n",
+                 o.actuator.c_str());
+    return 2;
+  }
+  if (!o.geometry.empty()) {
+    std::string error;
+    auto g = ReadGeometryFile(o.geometry, &error);
+    if (!g) {
+      std::fprintf(stderr, "error: %s\n", error.c_str());
+      return 2;
+    }
+    options.geometry = *g;
+  }
+  if (auto err = options.Validate()) {
+    std::string msg = *err;
+    if (msg.rfind("mass_kg", 0) == 0) msg = "--mass-kg" + msg.substr(7);
+    std::fprintf(stderr, "error: %s\n", msg.c_str());
+    return 2;
+  }
+
+  std::string ext = o.log.extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  se::FlightLog log;
+  if (ext == ".ulg") {
+    std::fprintf(stderr,
+                 "error: %s: PX4 ULog input is not available in this build yet; convert it with "
+                 "`servobench log export %s --csv LOG.csv` and identify the CSV\n",
+                 o.log.string().c_str(), o.log.string().c_str());
+    return 2;
+  }
+  {
+    se::FlightLogRead read = se::ReadFlightLogCsv(o.log);
+    if (!read.log) {
+      std::fprintf(stderr, "error: %s\n", read.error.c_str());
+      return 2;
+    }
+    log = std::move(*read.log);
+  }
+
+  const se::IdentificationResult r = se::Identify(log, options);
+  if (r.status == se::IdentificationResult::Status::kInvalidInput ||
+      r.status == se::IdentificationResult::Status::kNoExcitation) {
+    std::fprintf(stderr, "error: %s: %s\n", o.log.string().c_str(), r.message.c_str());
+    return 2;
+  }
+
+  if (!o.quiet) {
+    std::printf("servobench identify: %s (%zu rows, %.1f s), mass %.4g kg, actuator %s, %s\n", o.log.string().c_str(),
+                log.samples.size(), log.samples.back().t_s - log.samples.front().t_s, options.mass_kg,
+                std::string(se::ToString(r.actuator)).c_str(), std::string(se::ToString(r.status)).c_str());
+    if (r.actuator == se::ActuatorSignal::kMotorThrottle)
+      std::printf("throttle mapping: thrust = offset + scale (u - %.4f) + quad (u - %.4f)^2\n", r.throttle_center,
+                  r.throttle_center);
+    std::printf("\n%-26s %14s %12s %9s  %s\n", "parameter", "value", "std", "rel_std", "identifiable");
+    for (const auto& p : r.parameters) {
+      if (!p.estimated && p.id == se::ParameterId::kThrustQuad) continue;
+      const std::string name(se::ToString(p.id));
+      if (p.identifiable) {
+        std::printf("%-26s %14.6g %12.3g %8.3f%%  yes%s%s\n", name.c_str(), p.value, p.std,
+                    100.0 * p.std / std::max(std::abs(p.value), 1e-12 * p.scale), p.note.empty() ? "" : ", ",
+                    p.note.c_str());
+      } else {
+        std::printf("%-26s %14.6g %12s %9s  no: %s\n", name.c_str(), p.value, "-", "-",
+                    p.note.empty() ? "kept the prior" : p.note.c_str());
+      }
+    }
+    std::printf("\n%-11s %16s %7s %8s %7s %17s %8s\n", "fit", "segment_s", "rows", "rms_f", "r2_f", "rms_wdot", "r2_wdot");
+    for (const auto& [name, q] : {std::pair<const char*, const se::FitQuality&>{"training", r.training},
+                                  std::pair<const char*, const se::FitQuality&>{"validation", r.validation}}) {
+      std::printf("%-11s [%6.1f, %6.1f] %7d %8.4f %7.4f %17.4f %8.4f\n", name, q.start_s, q.end_s, q.rows,
+                  q.rms_specific_force_mps2, q.r2_specific_force, q.rms_angular_accel_radps2, q.r2_angular_accel);
+    }
+    std::printf("(rms_f in m/s^2, rms_wdot in rad/s^2; %d Ceres solves, %d iterations, %.0f ms)\n", r.solves,
+                r.iterations, 1e3 * r.solve_time_s);
+    bool any_missing = false;
+    for (const auto& p : r.parameters) any_missing = any_missing || (p.estimated && !p.identifiable);
+    if (any_missing)
+      std::printf("note: parameters this log does not identify keep their prior in the model; fly a manoeuvre "
+                  "that excites them (scenarios/identify_excitation.yaml shows one)\n");
+  }
+
+  const json model = IdentifiedModelJson(r, options, o.log.string());
+  auto write = [](const fs::path& path, const std::string& text, const char* option) {
+    std::error_code ec;
+    if (path.has_parent_path()) fs::create_directories(path.parent_path(), ec);
+    std::ofstream f(path);
+    f << text;
+    f.close();
+    if (!f) {
+      std::fprintf(stderr, "error: %s %s: cannot write the file\n", option, path.string().c_str());
+      return false;
+    }
+    return true;
+  };
+  if (!o.model.empty()) {
+    if (!write(o.model, IdentifiedModelYaml(model), "-o")) return 1;
+    if (!o.quiet) std::printf("model: %s\n", o.model.string().c_str());
+  }
+  if (!o.json.empty()) {
+    if (!write(o.json, model.dump(2) + "\n", "--json")) return 1;
+  }
+  return 0;
+}
+
+}  // namespace servobench::client

@@ -1,0 +1,210 @@
+// `servobench identify` (client/identify_command.h): the model file it writes
+// is the contract the scenario loader reads (issue 7), so its keys and values
+// are checked on a log of known truth; bad input must be exit code 2 with a
+// message, never a crash; and end to end on a log of the real simulator.
+#include "servobench/client/identify_command.h"
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <unistd.h>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <yaml-cpp/yaml.h>
+
+#include "servobench/estimation/flight_log.h"
+#include "simulated_flight.h"
+#ifdef SERVOBENCH_HAVE_SERVER
+#include "servobench/client/run_command.h"
+#endif
+
+namespace fs = std::filesystem;
+namespace sc = servobench::client;
+namespace se = servobench::estimation;
+
+namespace {
+
+fs::path TempDir(const std::string& name) {
+  fs::path dir = fs::temp_directory_path() / ("servobench_identify_test_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir;
+}
+
+double Rel(double est, double truth) { return std::abs(est / truth - 1.0); }
+
+}  // namespace
+
+TEST(IdentifyCommand, WritesModelFileWithContractKeys) {
+  const fs::path dir = TempDir("model");
+  servobench::testing::Truth truth;
+  servobench::testing::Flight flight;
+  flight.duration_s = 30;
+  const se::FlightLog log = servobench::testing::Simulate(truth, flight);
+  ASSERT_FALSE(se::WriteFlightLogCsv(log, dir / "log.csv").has_value());
+
+  sc::IdentifyCommandOptions o;
+  o.log = dir / "log.csv";
+  o.mass_kg = truth.mass_kg;
+  o.model = dir / "out" / "model.yaml";
+  o.json = dir / "model.json";
+  o.quiet = true;
+  ASSERT_EQ(sc::IdentifyCommand(o), 0);
+
+  const YAML::Node m = YAML::LoadFile(o.model.string());
+  EXPECT_EQ(m["mass_kg"].as<double>(), truth.mass_kg);
+  ASSERT_EQ(m["inertia_kgm2"].size(), 3u);
+  for (int a = 0; a < 3; ++a) EXPECT_LT(Rel(m["inertia_kgm2"][a].as<double>(), truth.inertia[a]), 0.05) << a;
+  EXPECT_LT(Rel(m["rotors"]["thrust_scale"].as<double>(), truth.scale), 0.003);
+  EXPECT_NEAR(m["rotors"]["thrust_offset_n"].as<double>(), truth.offset_n, 0.02);
+  EXPECT_LT(Rel(m["rotors"]["time_constant_s"].as<double>(), truth.time_constant_s), 0.15);
+  EXPECT_TRUE(m["description"].IsScalar());
+  const YAML::Node id = m["identification"];
+  ASSERT_TRUE(id.IsMap());
+  EXPECT_EQ(id["log"].as<std::string>(), o.log.string());
+  EXPECT_TRUE(id["parameters"]["thrust_scale"]["identifiable"].as<bool>());
+  EXPECT_GT(id["parameters"]["thrust_scale"]["std"].as<double>(), 0.0);
+  ASSERT_EQ(id["validation"]["segment_s"].size(), 2u);
+  EXPECT_GT(id["validation"]["r2_specific_force"].as<double>(), 0.9);
+  EXPECT_GT(id["validation"]["r2_angular_accel"].as<double>(), 0.9);
+  // The yaw coefficient is not separable from M_z in this flight: omitted from rotors.
+  EXPECT_FALSE(id["parameters"]["yaw_moment_per_thrust_m"]["identifiable"].as<bool>());
+  EXPECT_FALSE(m["rotors"]["yaw_moment_per_thrust_m"]);
+
+  // --json holds the same document.
+  std::ifstream jf(o.json);
+  const nlohmann::json j = nlohmann::json::parse(jf);
+  EXPECT_EQ(j["rotors"]["thrust_scale"].get<double>(), m["rotors"]["thrust_scale"].as<double>());
+  EXPECT_EQ(j["inertia_kgm2"][1].get<double>(), m["inertia_kgm2"][1].as<double>());
+  fs::remove_all(dir);
+}
+
+TEST(IdentifyCommand, BadInputIsExitCode2) {
+  const fs::path dir = TempDir("bad");
+  servobench::testing::Truth truth;
+  servobench::testing::Flight flight;
+  flight.duration_s = 1.5;
+  ASSERT_FALSE(se::WriteFlightLogCsv(servobench::testing::Simulate(truth, flight), dir / "short.csv").has_value());
+  sc::IdentifyCommandOptions o;
+  o.mass_kg = 1.73;
+  o.quiet = true;
+  o.model = dir / "model.yaml";
+
+  o.log = dir / "short.csv";  // too short
+  EXPECT_EQ(sc::IdentifyCommand(o), 2);
+  EXPECT_FALSE(fs::exists(o.model));
+
+  {
+    std::ofstream f(dir / "missing.csv");  // no specific force columns
+    f << "t_s,q_w,q_x,q_y,q_z,omega_x_radps,omega_y_radps,omega_z_radps\n0,1,0,0,0,0,0,0\n";
+  }
+  o.log = dir / "missing.csv";
+  EXPECT_EQ(sc::IdentifyCommand(o), 2);
+
+  {
+    std::ofstream f(dir / "flight.ulg");
+    f << "not a ulog";
+  }
+  o.log = dir / "flight.ulg";
+  EXPECT_EQ(sc::IdentifyCommand(o), 2);
+
+  o.log = dir / "short.csv";
+  o.mass_kg = 0.0;
+  EXPECT_EQ(sc::IdentifyCommand(o), 2);
+  o.mass_kg = 1.73;
+
+  {
+    std::ofstream f(dir / "geometry.yaml");
+    f << "rotors: {layout: h, arm_length_m: 0.25}\n";
+  }
+  std::string error;
+  EXPECT_FALSE(sc::ReadGeometryFile(dir / "geometry.yaml", &error).has_value());
+  EXPECT_NE(error.find("rotors.layout"), std::string::npos) << error;
+  o.geometry = dir / "geometry.yaml";
+  EXPECT_EQ(sc::IdentifyCommand(o), 2);
+  fs::remove_all(dir);
+}
+
+TEST(IdentifyCommand, ReadsGeometryFromScenarioRotorKeys) {
+  const fs::path dir = TempDir("geometry");
+  {
+    std::ofstream f(dir / "g.yaml");
+    f << "rotors: {layout: plus, arm_length_m: 0.2, yaw_moment_per_thrust_m: 0.02, time_constant_s: 0.03}\n";
+  }
+  std::string error;
+  const auto g = sc::ReadGeometryFile(dir / "g.yaml", &error);
+  ASSERT_TRUE(g.has_value()) << error;
+  EXPECT_EQ(g->layout, se::RotorLayout::kPlus);
+  EXPECT_EQ(g->arm_length_m, 0.2);
+  EXPECT_EQ(g->yaw_moment_per_thrust_m, 0.02);
+  {
+    std::ofstream f(dir / "bad.yaml");
+    f << "layout: x\narm_lenght_m: 0.2\n";
+  }
+  EXPECT_FALSE(sc::ReadGeometryFile(dir / "bad.yaml", &error).has_value());
+  EXPECT_NE(error.find("arm_lenght_m"), std::string::npos) << error;
+  fs::remove_all(dir);
+}
+
+#ifdef SERVOBENCH_HAVE_SERVER
+// End to end on the real simulator (Bullet, the mixer, the episode's log
+// timing): paper_real's vehicle flown by its IBVS-MPC, logged, identified.
+// scenarios/identify_excitation.yaml when it exists, else a short stand-in
+// written here (setpoint steps up/down, left/right and yaw).
+TEST(IdentifyCommand, EndToEndOnTheSimulatorsLog) {
+  const fs::path dir = TempDir("e2e");
+  fs::path scenario = fs::path(SERVOBENCH_SOURCE_DIR) / "scenarios" / "identify_excitation.yaml";
+  if (!fs::exists(scenario)) {
+    std::ifstream in(fs::path(SERVOBENCH_SOURCE_DIR) / "scenarios" / "paper_real.yaml");
+    std::stringstream ss;
+    ss << in.rdbuf();
+    std::string text = ss.str();
+    const auto a = text.find("\nmission:");
+    const auto b = text.find("\nvehicles:");
+    ASSERT_NE(a, std::string::npos);
+    ASSERT_NE(b, std::string::npos);
+    const std::string mission = R"(
+mission:
+  - {name: hold, duration_s: 2, goal: {distance_m: 1.3, left_m: 0, up_m: 0, yaw_deg: 0}}
+  - {name: up, duration_s: 3, goal: {distance_m: 1.3, left_m: 0, up_m: 0.3, yaw_deg: 0}}
+  - {name: left, duration_s: 3, goal: {distance_m: 1.3, left_m: 0.3, up_m: 0.3, yaw_deg: 10}}
+  - {name: down, duration_s: 3, goal: {distance_m: 1.3, left_m: 0.3, up_m: -0.1, yaw_deg: -10}}
+  - {name: right, duration_s: 3, goal: {distance_m: 1.3, left_m: -0.2, up_m: 0.1, yaw_deg: 10}}
+  - {name: back, duration_s: 3, goal: {distance_m: 1.3, left_m: 0, up_m: 0, yaw_deg: 0}}
+  - {name: up2, duration_s: 3, goal: {distance_m: 1.3, left_m: 0.2, up_m: 0.3, yaw_deg: -10}}
+)";
+    text = text.substr(0, a) + mission + text.substr(b);
+    scenario = dir / "excitation.yaml";
+    std::ofstream(scenario) << text;
+  }
+  sc::RunCommandOptions run;
+  run.scenario = scenario;
+  run.log = dir / "log.csv";
+  run.quiet = true;
+  ASSERT_EQ(sc::RunScenarioCommand(run), 0);
+
+  sc::IdentifyCommandOptions o;
+  o.log = run.log;
+  o.mass_kg = 1.73;
+  o.model = dir / "model.yaml";
+  o.quiet = false;  // the table goes to the test log
+  ASSERT_EQ(sc::IdentifyCommand(o), 0);
+  const YAML::Node m = YAML::LoadFile(o.model.string());
+  // paper_real's truth: scale 0.97, offset 0, inertia [0.045, 0.044, 0.088].
+  EXPECT_LT(Rel(m["rotors"]["thrust_scale"].as<double>(), 0.97), 0.003) << m["rotors"]["thrust_scale"];
+  const double truth_J[3] = {0.045, 0.044, 0.088};
+  const YAML::Node params = m["identification"]["parameters"];
+  const char* names[3] = {"inertia_x_kgm2", "inertia_y_kgm2", "inertia_z_kgm2"};
+  for (int a = 0; a < 3; ++a) {
+    // Identified within 5%, or honestly reported not identifiable (at the prior).
+    if (params[names[a]]["identifiable"].as<bool>()) {
+      EXPECT_LT(Rel(m["inertia_kgm2"][a].as<double>(), truth_J[a]), 0.05) << names[a];
+    } else {
+      EXPECT_EQ(m["inertia_kgm2"][a].as<double>(), params[names[a]]["prior"].as<double>());
+    }
+  }
+  fs::remove_all(dir);
+}
+#endif
