@@ -612,13 +612,18 @@ IdentificationResult Identify(const FlightLog& log, const IdentificationOptions&
 
   std::unique_ptr<ceres::Problem> problem;
   std::unique_ptr<Cache> cache;
-  // Stage 1: unit weights, no loss, c and T at their priors: only for the noise levels.
-  {
+  // Stage 1, only for the noise levels of the six channels: (a) unit weights,
+  // no loss, c, T and quad at their priors; (b) weighted by (a)'s levels,
+  // robust, T and quad free (a wrong T would otherwise inflate the levels and
+  // with them every reported std); c stays at its prior (collinear with M_z).
+  for (int pass = 0; pass < 2; ++pass) {
     std::array<bool, kP> stage1 = free;
     stage1[Idx(ParameterId::kYawMomentPerThrust)] = false;
-    stage1[Idx(ParameterId::kTimeConstant)] = false;
-    stage1[Idx(ParameterId::kThrustQuad)] = false;
-    solve(false, stage1, problem, cache);
+    if (pass == 0) {
+      stage1[Idx(ParameterId::kTimeConstant)] = false;
+      stage1[Idx(ParameterId::kThrustQuad)] = false;
+    }
+    solve(pass == 1, stage1, problem, cache);
     RefreshCache(d, value[Idx(ParameterId::kTimeConstant)]);
     const Residuals res = Evaluate(d, d.rows_train, d.win_train, value);
     for (int c = 0; c < 3; ++c) {
