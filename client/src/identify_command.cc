@@ -141,7 +141,11 @@ json IdentifiedModelJson(const se::IdentificationResult& r, const se::Identifica
   json params = json::object();
   for (const auto& p : r.parameters) {
     if (!p.estimated && p.id == se::ParameterId::kThrustQuad) continue;
-    json e = {{"value", p.value}, {"std", p.std}, {"identifiable", p.identifiable}, {"prior", p.prior}};
+    json e = {{"value", p.value},
+              {"std", p.std},
+              {"relative_std", p.relative_std},
+              {"identifiable", p.identifiable},
+              {"prior", p.prior}};
     if (!p.note.empty()) e["note"] = p.note;
     params[std::string(se::ToString(p.id))] = e;
   }
@@ -151,6 +155,7 @@ json IdentifiedModelJson(const se::IdentificationResult& r, const se::Identifica
   id["channel_sigma"] = {{"specific_force_mps2", {r.channel_sigma[0], r.channel_sigma[1], r.channel_sigma[2]}},
                          {"angular_accel_radps2", {r.channel_sigma[3], r.channel_sigma[4], r.channel_sigma[5]}}};
   id["information_condition"] = Finite(r.condition);
+  id["covariance_inflation"] = r.covariance_inflation;
   id["geometry"] = {{"layout", options.geometry.layout == se::RotorLayout::kX ? "x" : "plus"},
                     {"arm_length_m", options.geometry.arm_length_m},
                     {"yaw_moment_per_thrust_m", options.geometry.yaw_moment_per_thrust_m}};
@@ -233,8 +238,8 @@ int IdentifyCommand(const IdentifyCommandOptions& o) {
       if (!p.estimated && p.id == se::ParameterId::kThrustQuad) continue;
       const std::string name(se::ToString(p.id));
       if (p.identifiable) {
-        std::printf("%-26s %14.6g %12.3g %8.3f%%  yes%s%s\n", name.c_str(), p.value, p.std,
-                    100.0 * p.std / std::max(std::abs(p.value), 1e-12 * p.scale), p.note.empty() ? "" : ", ",
+        std::printf("%-26s %14.6g %12.3g %8.3f%%  yes%s%s\n", name.c_str(), p.value, p.std, 100.0 * p.relative_std,
+                    p.note.empty() ? "" : ", ",
                     p.note.c_str());
       } else {
         std::printf("%-26s %14.6g %12s %9s  no: %s\n", name.c_str(), p.value, "-", "-",
@@ -247,6 +252,9 @@ int IdentifyCommand(const IdentifyCommandOptions& o) {
       std::printf("%-11s [%6.1f, %6.1f] %7d %8.4f %7.4f %17.4f %8.4f\n", name, q.start_s, q.end_s, q.rows,
                   q.rms_specific_force_mps2, q.r2_specific_force, q.rms_angular_accel_radps2, q.r2_angular_accel);
     }
+    std::printf("(rel_std: std / |value|, for thrust_offset_n and linear_drag_ns_per_m std / (m g / 4) and "
+                "std / (0.1 m); identifiable when <= %.0f%%)\n",
+                100.0 * options.max_relative_std);
     std::printf("(rms_f in m/s^2, rms_wdot in rad/s^2; %d Ceres solves, %d iterations, %.0f ms)\n", r.solves,
                 r.iterations, 1e3 * r.solve_time_s);
     bool any_missing = false;

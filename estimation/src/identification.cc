@@ -233,6 +233,21 @@ double MadSigma(std::vector<double> x) {
   return 1.4826 * *mid;
 }
 
+// (1 + rho) / (1 - rho) of component c's lag-1 autocorrelation, rho clamped to [0, 0.98].
+double Ar1Inflation(const std::vector<Eigen::Vector3d>& r, int c) {
+  if (r.size() < 3) return 1.0;
+  double mean = 0.0;
+  for (const auto& x : r) mean += x[c];
+  mean /= static_cast<double>(r.size());
+  double num = 0.0, den = 0.0;
+  for (std::size_t i = 0; i < r.size(); ++i) {
+    den += (r[i][c] - mean) * (r[i][c] - mean);
+    if (i > 0) num += (r[i][c] - mean) * (r[i - 1][c] - mean);
+  }
+  const double rho = den > 0.0 ? std::clamp(num / den, 0.0, 0.98) : 0.0;
+  return (1.0 + rho) / (1.0 - rho);
+}
+
 // RMS and R^2 over the components in `use`.
 void Quality(const std::vector<Eigen::Vector3d>& res, const std::vector<Eigen::Vector3d>& meas,
              const std::array<bool, 3>& use, double& rms, double& r2) {
@@ -632,6 +647,14 @@ IdentificationResult Identify(const FlightLog& log, const IdentificationOptions&
       for (const auto& r : res.w) aw.push_back(std::abs(r[c]));
       result.channel_sigma[c] = std::max(MadSigma(af), 1e-6);
       result.channel_sigma[3 + c] = std::max(MadSigma(aw), 1e-6);
+      if (pass == 1) {
+        // Residuals dominated by unmodelled dynamics are correlated in time,
+        // and (J^T J)^-1 would then be far too confident: the covariance is
+        // inflated by the largest AR(1) variance factor over the channels
+        // that carry parameters (1 for white noise).
+        if (c == 2 || d.use_drag) result.covariance_inflation = std::max(result.covariance_inflation, Ar1Inflation(res.f, c));
+        result.covariance_inflation = std::max(result.covariance_inflation, Ar1Inflation(res.w, c));
+      }
     }
     inv_sigma_f = result.channel_sigma.head<3>().cwiseInverse();
     inv_sigma_w = result.channel_sigma.tail<3>().cwiseInverse();
@@ -683,7 +706,7 @@ IdentificationResult Identify(const FlightLog& log, const IdentificationOptions&
         // Positive (scale-like) parameters: relative to the estimate itself,
         // so a value run off towards its bound cannot look precise.
         const int p = free_ids[i];
-        double rel = std::sqrt(std::max(inv(i, i), 0.0));
+        double rel = std::sqrt(std::max(inv(i, i), 0.0) * result.covariance_inflation);
         if (positive[p]) rel *= scale[p] / std::max(std::abs(value[p]), 1e-12);
         const bool at_bound = positive[p] && value[p] <= lower[p] * (1.0 + 1e-6);
         if (!(rel <= options.max_relative_std) || at_bound) {
@@ -724,6 +747,7 @@ IdentificationResult Identify(const FlightLog& log, const IdentificationOptions&
     result.covariance = Eigen::MatrixXd::Zero(m, m);
     if (cov.Compute(ptrs, problem.get())) {
       cov.GetCovarianceMatrix(ptrs, result.covariance.data());
+      result.covariance *= result.covariance_inflation;
     } else {
       result.covariance.setConstant(std::numeric_limits<double>::quiet_NaN());
     }
@@ -744,6 +768,7 @@ IdentificationResult Identify(const FlightLog& log, const IdentificationOptions&
     if (it != free_ids.end()) {
       const auto i = it - free_ids.begin();
       out.std = std::sqrt(std::max(result.covariance(i, i), 0.0));
+      out.relative_std = out.std / (positive[p] ? std::max(std::abs(out.value), 1e-12) : scale[p]);
     }
   }
   auto conditional = [&](ParameterId of, ParameterId on, std::string_view why) {

@@ -193,13 +193,22 @@ mission:
   ASSERT_EQ(sc::IdentifyCommand(o), 0);
   const YAML::Node m = YAML::LoadFile(o.model.string());
   // paper_real's truth: scale 0.97, offset 0, inertia [0.045, 0.044, 0.088].
-  EXPECT_LT(Rel(m["rotors"]["thrust_scale"].as<double>(), 0.97), 0.003) << m["rotors"]["thrust_scale"];
-  const double truth_J[3] = {0.045, 0.044, 0.088};
+  // The steady state depends on the thrust at the hover command (DESIGN.md):
+  // within 0.3%; the scale itself within 3 reported sigma.
   const YAML::Node params = m["identification"]["parameters"];
+  const double scale = m["rotors"]["thrust_scale"].as<double>();
+  const double offset = m["rotors"]["thrust_offset_n"].as<double>();
+  const double hover_cmd = 1.73 * 9.81 / 4;
+  EXPECT_LT(Rel(scale * hover_cmd + offset, 0.97 * hover_cmd), 0.003) << scale << " " << offset;
+  EXPECT_LE(std::abs(scale - 0.97), 3 * params["thrust_scale"]["std"].as<double>()) << scale;
+  const double truth_J[3] = {0.045, 0.044, 0.088};
   const char* names[3] = {"inertia_x_kgm2", "inertia_y_kgm2", "inertia_z_kgm2"};
+  const bool excitation = scenario.filename() == "identify_excitation.yaml";
   for (int a = 0; a < 3; ++a) {
-    // Identified within 5%, or honestly reported not identifiable (at the prior).
-    if (params[names[a]]["identifiable"].as<bool>()) {
+    // The shipped excitation flight must identify every inertia within 5%;
+    // the stand-in may honestly report one not identifiable (at its prior).
+    if (excitation || params[names[a]]["identifiable"].as<bool>()) {
+      EXPECT_TRUE(params[names[a]]["identifiable"].as<bool>()) << names[a];
       EXPECT_LT(Rel(m["inertia_kgm2"][a].as<double>(), truth_J[a]), 0.05) << names[a];
     } else {
       EXPECT_EQ(m["inertia_kgm2"][a].as<double>(), params[names[a]]["prior"].as<double>());

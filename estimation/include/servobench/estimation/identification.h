@@ -41,8 +41,13 @@
 // w_dot_x, w_dot_y, w_dot_z) are estimated from a first unweighted fit (1.4826
 // x median absolute residual) and become the weights of the final fit, so the
 // covariance (J^T J)^-1 of ceres::Covariance is in parameter units. The
-// covariance assumes white residuals: unmodelled dynamics (saturation,
-// aerodynamics) make it optimistic.
+// levels come from a second, weighted fit with T free (a wrong prior T would
+// inflate them). The covariance is then multiplied by the largest AR(1)
+// variance factor (1 + rho) / (1 - rho) over the channels, rho the lag-1
+// autocorrelation of a channel's residuals: white noise gives 1, while
+// residuals dominated by unmodelled dynamics (a noise-free log, saturation,
+// aerodynamics) are correlated and would otherwise make the covariance far too
+// confident. This correction is approximate and conservative.
 //
 // What identifies what (and what not):
 //   - from the specific force alone: only the total thrust mapping relative to
@@ -59,9 +64,11 @@
 //   - the offset cancels in roll and pitch (sum_i p_i = 0 for x and + layouts).
 // Identifiability test: at the fitted point the Fisher information F = J^T J
 // of the weighted residuals is normalised by each parameter's scale
-// (Parameter::scale). A parameter is identifiable when its relative standard
-// deviation sqrt((F^-1)_pp) / scale <= max_relative_std and F is numerically
-// regular (condition <= max_condition). Otherwise the parameter most involved
+// (IdentifiedParameter::scale). A parameter is identifiable when its relative
+// standard deviation <= max_relative_std (std / |value| for the positive
+// parameters scale, T, M, c, so that an estimate run off towards zero cannot
+// look precise; std / scale for offset, quad and drag), it is not at its lower
+// bound, and F is numerically regular (condition <= max_condition). Otherwise the parameter most involved
 // in the weakest direction (largest component of F's smallest eigenvector; on
 // near ties the most expendable one, in the order quad, offset, c, T, drag,
 // M_z, M_y, M_x, scale) is fixed at its prior and the fit repeated. A fixed
@@ -161,6 +168,7 @@ struct IdentifiedParameter {
   ParameterId id = ParameterId::kThrustScale;
   double value = 0.0;
   double std = 0.0;          // 0 when not identifiable or not estimated
+  double relative_std = 0.0; // what the identifiability test compared (see above)
   double prior = 0.0;
   double scale = 1.0;        // what "relative" means in the identifiability test
   bool estimated = false;    // a candidate for this log (signal present, option on)
@@ -185,7 +193,9 @@ struct IdentificationResult {
   ActuatorSignal actuator = ActuatorSignal::kRotorCommand;  // the one used
   double throttle_center = 0.0;  // u0 of the throttle mapping (kMotorThrottle), else 0
   std::array<IdentifiedParameter, kNumParameters> parameters{};
-  Eigen::Matrix<double, 6, 1> channel_sigma = Eigen::Matrix<double, 6, 1>::Zero();  // f_xyz, w_dot_xyz
+  // Residual levels used as weights: f_xyz (m/s^2), w_dot_xyz (rad/s^2).
+  Eigen::Matrix<double, 6, 1> channel_sigma = Eigen::Matrix<double, 6, 1>::Zero();
+  double covariance_inflation = 1.0;       // the AR(1) factor applied to the covariance
   Eigen::MatrixXd covariance;              // of the identifiable parameters, in `covariance_ids` order
   std::vector<ParameterId> covariance_ids;
   double condition = 0.0;                  // of the final normalised information matrix
