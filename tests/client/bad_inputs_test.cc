@@ -32,6 +32,11 @@
 #ifdef SERVOBENCH_HAVE_FLIGHT_LOG
 #include "servobench/estimation/flight_log.h"
 #endif
+#ifdef SERVOBENCH_HAVE_ULOG
+#include <span>
+
+#include "servobench/estimation/ulog.h"
+#endif
 
 namespace servobench {
 namespace {
@@ -222,7 +227,8 @@ bool HasMonteCarloSections(const std::string& yaml) {
 TEST_F(BadInputs, CatalogueHasAtLeastFortyEntries) {
   // The floor, and a guard against a catalogue that silently shrinks.
   const std::size_t total =
-      Cases("scenario", ".yaml").size() + Cases("request", ".jsonl").size() + Cases("log", ".csv").size();
+      Cases("scenario", ".yaml").size() + Cases("request", ".jsonl").size() + Cases("log", ".csv").size() +
+      Cases("ulog", ".ulg").size();
   EXPECT_GE(total, 40u);
 }
 
@@ -304,6 +310,30 @@ TEST_F(BadInputs, EveryFlightLogIsRejectedWithItsMessage) {
     const auto read = estimation::ParseFlightLogCsv(ReadAll(path), path.filename().string());
     EXPECT_FALSE(read.log.has_value());
     EXPECT_EQ(read.error, expected.at("message"));
+  }
+}
+#endif
+
+#ifdef SERVOBENCH_HAVE_ULOG
+TEST_F(BadInputs, EveryUlogIsRejectedWithItsMessage) {
+  // The reader's own message (it names the file offset), and, where the
+  // case says so, what `servobench log info` prints and its exit code.
+  const auto cases = Cases("ulog", ".ulg");
+  ASSERT_FALSE(cases.empty());
+  for (const auto& [path, expected] : cases) {
+    SCOPED_TRACE(path.filename().string());
+    const std::string bytes = ReadAll(path);
+    estimation::UlogVisitor visitor;
+    const estimation::UlogParseResult r = estimation::ParseUlog(
+        std::span<const std::uint8_t>(reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size()), visitor);
+    EXPECT_FALSE(r.ok());
+    EXPECT_EQ(r.error, expected.at("message"));
+    if (expected.count("stderr")) {
+      const CliResult cli = RunCli(path.parent_path(), "log info '" + path.filename().string() + "'");
+      EXPECT_EQ(std::to_string(cli.exit_code), expected.at("exit"));
+      EXPECT_TRUE(HasLine(cli.stderr_text, expected.at("stderr")))
+          << "expected the line\n  " << expected.at("stderr") << "\ngot\n  " << cli.stderr_text;
+    }
   }
 }
 #endif

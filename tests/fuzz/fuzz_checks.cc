@@ -16,7 +16,12 @@
 #include "servobench/estimation/flight_log.h"
 #endif
 #ifdef SERVOBENCH_FUZZ_HAVE_ULOG
+#include <span>
+
 #include "servobench/estimation/ulog.h"
+#endif
+#ifdef SERVOBENCH_FUZZ_HAVE_ULOG_EXPORT
+#include "servobench/estimation/ulog_export.h"
 #endif
 
 namespace servobench::fuzz {
@@ -265,6 +270,97 @@ CheckResult CheckFlightLog(std::string_view input) {
                       (!log.columns.rotor_thrust || SameBits(x.rotor_thrust_n, y.rotor_thrust_n));
     if (!same) return "sample " + std::to_string(i) + " changes in a write/read round trip";
   }
+  return std::nullopt;
+}
+#endif
+
+#ifdef SERVOBENCH_FUZZ_HAVE_ULOG
+namespace {
+
+// Subscribes to everything and reads every element of every field of every
+// sample, so that each byte the reader hands out is touched (ASan sees any
+// span that points outside the input).
+class ReadEverything : public estimation::UlogVisitor {
+ public:
+  bool OnSubscription(const estimation::UlogSubscription& subscription) override {
+    if (!subscription.layout) violation = "a subscription without a layout: " + subscription.name;
+    return true;
+  }
+  void OnData(const estimation::UlogSample& sample) override {
+    ++samples;
+    if (sample.subscription == nullptr || !sample.subscription->layout) {
+      violation = "a sample without its subscription";
+      return;
+    }
+    const estimation::UlogTopicLayout& layout = *sample.subscription->layout;
+    if (sample.data.size() < layout.min_size_bytes || sample.data.size() > layout.size_bytes)
+      violation = "sample of " + std::to_string(sample.data.size()) + " bytes for a layout of [" +
+                  std::to_string(layout.min_size_bytes) + ", " + std::to_string(layout.size_bytes) + "]";
+    for (const auto& field : layout.fields)
+      for (std::uint32_t e = 0; e < field.count && e < 64; ++e) checksum += sample.Value(field, e) != 0.0;
+  }
+  void OnInfo(const estimation::UlogInfo& info) override {
+    checksum += estimation::UlogValueToString(info.type, info.value).size();
+  }
+  void OnParameter(const estimation::UlogParameter& parameter) override {
+    checksum += estimation::UlogValueToString(parameter.type, parameter.value).size();
+  }
+  std::uint64_t samples = 0;
+  std::uint64_t checksum = 0;
+  std::optional<std::string> violation;
+};
+
+CheckResult CheckUlogResult(const estimation::UlogParseResult& r, std::size_t size, const std::string& what) {
+  if (r.bytes != size) return what + ": bytes " + std::to_string(r.bytes) + " for an input of " + std::to_string(size);
+  if (r.status != estimation::UlogParseStatus::kOk && r.error.empty()) return what + ": not ok without an error";
+  if (r.status != estimation::UlogParseStatus::kOk && r.error_offset > size)
+    return what + ": error offset " + std::to_string(r.error_offset) + " past the end (" + std::to_string(size) + ")";
+  return std::nullopt;
+}
+
+}  // namespace
+
+CheckResult CheckUlog(std::string_view input) {
+  const std::span<const std::uint8_t> bytes(reinterpret_cast<const std::uint8_t*>(input.data()), input.size());
+  ReadEverything visitor;
+  const estimation::UlogParseResult strict = estimation::ParseUlog(bytes, visitor);
+  if (visitor.violation) return visitor.violation;
+  if (auto r = CheckUlogResult(strict, input.size(), "ParseUlog")) return r;
+  if (strict.status == estimation::UlogParseStatus::kTruncated)
+    return "ParseUlog reports kTruncated without allow_truncated_end";
+  if (strict.ok() && visitor.samples != strict.data_messages)
+    return "every data message was subscribed, yet " + std::to_string(visitor.samples) + " samples for " +
+           std::to_string(strict.data_messages) + " data messages";
+
+  // A log that reads cleanly, cut anywhere after its header, reads as
+  // kOk or kTruncated with allow_truncated_end (what a power loss leaves).
+  estimation::UlogParseOptions tolerant;
+  tolerant.allow_truncated_end = true;
+  if (strict.ok() && input.size() > 16) {
+    const std::size_t cut = 16 + (input.size() * 7919u + static_cast<unsigned char>(input.back())) % (input.size() - 16);
+    ReadEverything v2;
+    const estimation::UlogParseResult r2 = estimation::ParseUlog(bytes.first(cut), v2, tolerant);
+    if (v2.violation) return v2.violation;
+    if (auto r = CheckUlogResult(r2, cut, "ParseUlog(cut)")) return r;
+    if (!r2.ok())
+      return "a clean log cut at byte " + std::to_string(cut) + " is an error with allow_truncated_end: " + r2.error;
+  }
+
+  const estimation::UlogSummary summary = estimation::SummarizeUlog(bytes, tolerant);
+  if (auto r = CheckUlogResult(summary.parse, input.size(), "SummarizeUlog")) return r;
+#ifdef SERVOBENCH_FUZZ_HAVE_ULOG_EXPORT
+  std::string error;
+  const std::optional<estimation::FlightLog> log =
+      estimation::ExportUlog(bytes, estimation::UlogExportMapping{}, &error, nullptr, tolerant);
+  if (!log && error.empty()) return "ExportUlog failed without an error";
+#ifdef SERVOBENCH_FUZZ_HAVE_FLIGHT_LOG
+  // What the exporter produces, identification reads: it must be a valid log.
+  if (log && !log->samples.empty()) {
+    const estimation::FlightLogRead back = estimation::ParseFlightLogCsv(estimation::FormatFlightLogCsv(*log), "export");
+    if (!back.log) return "ExportUlog wrote a flight log its reader rejects: " + back.error;
+  }
+#endif
+#endif
   return std::nullopt;
 }
 #endif

@@ -20,6 +20,14 @@
 //               accepted log has strictly increasing finite times and unit
 //               quaternions, and FormatFlightLogCsv -> ParseFlightLogCsv gives
 //               it back bit for bit (flight_log.h promises round trips).
+//   ulog        ParseUlog never reads outside the input (every field of every
+//               sample is read through UlogSample::Value), reports its size and
+//               an error offset inside it, delivers every data message to a
+//               visitor that subscribes to all; a log that reads cleanly, cut
+//               anywhere after its header, is kOk or kTruncated (never an
+//               error) with allow_truncated_end; SummarizeUlog and ExportUlog
+//               never fail silently, and an exported flight log is one the
+//               CSV reader accepts.
 //
 // A check returns nullopt when every property holds, else what broke. The
 // fuzzers turn a violation into a crash (so libFuzzer keeps the input); the
