@@ -301,8 +301,8 @@ TEST_F(BadInputs, EveryRequestGetsItsErrorAndTheServerKeepsServing) {
 
 #ifdef SERVOBENCH_HAVE_FLIGHT_LOG
 TEST_F(BadInputs, EveryFlightLogIsRejectedWithItsMessage) {
-  // Until a CLI command reads logs (`servobench identify`, `log info`), the
-  // reader itself, named as the command would name the file.
+  // The reader itself (named as the command names the file), and
+  // `servobench identify NAME.csv`, the command that reads logs.
   const auto cases = Cases("log", ".csv");
   ASSERT_FALSE(cases.empty());
   for (const auto& [path, expected] : cases) {
@@ -310,6 +310,13 @@ TEST_F(BadInputs, EveryFlightLogIsRejectedWithItsMessage) {
     const auto read = estimation::ParseFlightLogCsv(ReadAll(path), path.filename().string());
     EXPECT_FALSE(read.log.has_value());
     EXPECT_EQ(read.error, expected.at("message"));
+    if (expected.count("stderr")) {
+      const CliResult cli =
+          RunCli(path.parent_path(), "identify '" + path.filename().string() + "' --mass-kg 1.5 -q");
+      EXPECT_EQ(std::to_string(cli.exit_code), expected.at("exit"));
+      EXPECT_TRUE(HasLine(cli.stderr_text, expected.at("stderr")))
+          << "expected the line\n  " << expected.at("stderr") << "\ngot\n  " << cli.stderr_text;
+    }
   }
 }
 #endif
