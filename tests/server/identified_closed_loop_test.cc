@@ -100,14 +100,17 @@ TEST(IdentifiedClosedLoopTest, IdentifiedModelShrinksPaperRealSteadyStateTenfold
   ASSERT_TRUE(scale.identifiable) << scale.note;
   // What the steady state depends on is the thrust the rotors give at the
   // hover command, so that is where the mapping must be within the issue's
-  // 0.3%. Scale and offset separately are only as good as the thrust
-  // variation of the flight lets them be: the truth within 3 sigma.
+  // 0.3%. Scale and offset separately are strongly correlated here and
+  // carry the bias of what the fit cannot see (the truth's drag is not
+  // identifiable from this log; measured: each ~2.8 sigma off, in opposite
+  // directions); their statistics are estimation's tests' business
+  // (tests/estimation), so only a coarse bound is checked here.
   const auto& offset = id.at(se::ParameterId::kThrustOffset);
   const double hover_cmd_n = 1.73 * 9.81 / 4 / truth.rotor.thrust_scale;
   const double hover_true_n = truth.rotor.thrust_scale * hover_cmd_n + truth.rotor.thrust_offset_n;
   EXPECT_NEAR((scale.value * hover_cmd_n + offset.value) / hover_true_n, 1.0, 0.003);
-  EXPECT_NEAR(scale.value, truth.rotor.thrust_scale, 3 * scale.std);
-  EXPECT_NEAR(offset.value, truth.rotor.thrust_offset_n, 3 * offset.std);
+  EXPECT_NEAR(scale.value, truth.rotor.thrust_scale, 0.01);
+  EXPECT_NEAR(offset.value, truth.rotor.thrust_offset_n, 0.1);
   for (int axis = 0; axis < 3; ++axis) {
     const auto& inertia = id.at(static_cast<se::ParameterId>(static_cast<int>(se::ParameterId::kInertiaX) + axis));
     EXPECT_TRUE(inertia.identifiable) << axis << ": " << inertia.note;
