@@ -12,6 +12,7 @@ list(APPEND SERVOBENCH_ESTIMATION_SOURCES src/flight_log.cc)
 list(APPEND SERVOBENCH_ESTIMATION_SOURCES src/identification.cc)
 
 # --- PX4 ULog (ulog.h) ---
+list(APPEND SERVOBENCH_ESTIMATION_SOURCES src/ulog.cc src/ulog_export.cc)
 
 if(SERVOBENCH_ESTIMATION_SOURCES)
   add_library(servobench_estimation ${SERVOBENCH_ESTIMATION_SOURCES})
