@@ -22,3 +22,8 @@ target_link_libraries(servobench PRIVATE servobench::client CLI11::CLI11 nlohman
 find_package(yaml-cpp REQUIRED)
 target_sources(servobench_client PRIVATE src/identify_command.cc)
 target_link_libraries(servobench_client PUBLIC servobench::estimation PRIVATE yaml-cpp)
+
+# `servobench log info|messages|export` (issue 7): PX4 ULog (estimation/ulog*.h); the mapping YAML is read here.
+find_package(yaml-cpp REQUIRED)
+target_sources(servobench_client PRIVATE src/log_command.cc)
+target_link_libraries(servobench_client PUBLIC servobench::estimation PRIVATE yaml-cpp)

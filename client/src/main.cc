@@ -6,6 +6,8 @@
 //   servobench status|cancel|result JOB --server HOST:PORT
 //   servobench results list|show JOB|compare JOB JOB --server HOST:PORT
 //   servobench identify LOG.(csv|ulg) --mass-kg M [--geometry FILE] [--json FILE] -o MODEL.yaml
+//   servobench log info FILE.ulg [--json] | log messages FILE.ulg
+//   servobench log export FILE.ulg --csv OUT.csv [--mapping MAP.yaml] [--rate-hz R]
 //   servobench bench mpc [--horizon N] [--terminal riccati|equality|soft]
 //                        [--seeds K] [--repeat R] [--json FILE] [--horizon-sweep]
 #include <cstdint>
@@ -21,6 +23,7 @@
 #include <nlohmann/json.hpp>
 
 #include "servobench/client/identify_command.h"
+#include "servobench/client/log_command.h"
 #include "servobench/client/mpc_bench.h"
 #ifdef SERVOBENCH_HAVE_SERVER
 #include "servobench/client/mc_command.h"
@@ -187,6 +190,68 @@ int main(int argc, char** argv) {
     rc = servobench::client::IdentifyCommand(identify_options);
   });
 
+
+  // PX4 ULog flight logs (client/log_command.h, estimation/ulog.h, estimation/ulog_export.h).
+  auto* log = app.add_subcommand("log", "PX4 ULog flight logs: show what a .ulg holds, or convert it to servobench's "
+                                        "flight-log CSV for `servobench identify`");
+  log->require_subcommand(1);
+  servobench::client::LogInfoOptions log_info_options;
+  auto* log_info = log->add_subcommand(
+      "info",
+      "What a ULog holds, printed exactly as pyulog's `ulog_info`: logging start time and duration, dropouts, the\n"
+      "info messages, the info-multiple counts, and per topic instance its multi id, message size in bytes, number\n"
+      "of data points and total bytes. Exit 2 when the file is not a readable ULog (the message names the offset).\n"
+      "Example: servobench log info flight.ulg --json > flight_info.json");
+  log_info->add_option("file", log_info_options.file, "ULog file (.ulg)")->required()->check(CLI::ExistingFile);
+  log_info->add_flag("--json", log_info_options.json,
+                     "Print JSON instead: the same content plus msg ids, first/last timestamps, flags, logged messages");
+  log_info->add_flag("--allow-truncated", log_info_options.allow_truncated,
+                     "A log cut inside its last message (power loss) is read up to the cut instead of rejected");
+  log_info->callback([&] { rc = servobench::client::LogInfoCommand(log_info_options); });
+  auto* log_messages = log->add_subcommand(
+      "messages", "The logged text messages ('L'), as pyulog's `ulog_messages` prints them (PX4 events not decoded)");
+  log_messages->add_option("file", log_info_options.file, "ULog file (.ulg)")->required()->check(CLI::ExistingFile);
+  log_messages->add_flag("--allow-truncated", log_info_options.allow_truncated, "Read a cut log up to the cut");
+  log_messages->callback([&] { rc = servobench::client::LogMessagesCommand(log_info_options); });
+
+  servobench::client::LogExportOptions log_export_options;
+  double export_rate_hz = 100.0;
+  auto* log_export = log->add_subcommand(
+      "export",
+      "Convert a PX4 ULog into servobench's flight-log CSV (the input of `servobench identify`).\n"
+      "Signals and default topics (the first one present is used; --mapping overrides, see README \"Flight logs\"):\n"
+      "  angular velocity  vehicle_angular_velocity.xyz | sensor_combined.gyro_rad\n"
+      "  specific force    sensor_combined.accelerometer_m_s2 | vehicle_acceleration.xyz\n"
+      "  attitude          vehicle_attitude.q\n"
+      "  velocity          vehicle_local_position.vx/vy/vz (optional), position .x/y/z (optional)\n"
+      "  motors            actuator_motors.control[0..3] | actuator_outputs.output[0..3] (PWM, scaled to [0, 1] with\n"
+      "                    the log's PWM_MAIN_MIN/MAX parameters) -> motor<i>_u\n"
+      "  thrust, torque    vehicle_thrust/torque_setpoint | actuator_controls_0, only with thrust_n_per_unit and\n"
+      "                    torque_nm_per_unit in the mapping (PX4 logs them normalised)\n"
+      "Frames: PX4 is NED world / FRD body, servobench z-up: both turn by pi about x (world NWU, body FLU):\n"
+      "vectors (x, y, z) -> (x, -y, -z), quaternion (w, x, y, z) -> (w, x, -y, -z); hover reads f_z = +9.81.\n"
+      "Rotors: servobench's order is PX4's quad-x order (front-right, rear-left, front-left, rear-right), so\n"
+      "motor_order defaults to the identity; set it in the mapping for other airframes.\n"
+      "Resampling onto t = t0 + k / R over the interval where every used topic has data: linear for vectors,\n"
+      "slerp for the attitude, zero-order hold for commands; ticks inside a data gap (> max_gap_s) or with a\n"
+      "command older than max_hold_s are dropped. t_s starts at 0 (the log time of t0 is printed).\n"
+      "Example: servobench log export flight.ulg --csv flight.csv --rate-hz 200");
+  log_export->add_option("file", log_export_options.file, "ULog file (.ulg)")->required()->check(CLI::ExistingFile);
+  log_export->add_option("--csv", log_export_options.csv, "Flight-log CSV to write")->required();
+  log_export->add_option("--mapping", log_export_options.mapping,
+                         "YAML mapping over the defaults: per signal {topic, multi_id, fields, scale}, motors.kind "
+                         "normalized|pwm, motor_order, pwm_min_us/pwm_max_us, thrust_n_per_unit, torque_nm_per_unit, "
+                         "rate_hz, max_gap_s, max_hold_s")
+      ->check(CLI::ExistingFile);
+  auto* export_rate_option = log_export->add_option("--rate-hz", export_rate_hz,
+                                                    "Output rate (default 100 Hz, the control tick, or the mapping's)")
+                                 ->check(CLI::Range(0.001, 10000.0));
+  log_export->add_flag("--allow-truncated", log_export_options.allow_truncated, "Read a cut log up to the cut");
+  log_export->add_flag("--quiet,-q", log_export_options.quiet, "No summary, no progress");
+  log_export->callback([&] {
+    if (export_rate_option->count() > 0) log_export_options.rate_hz = export_rate_hz;
+    rc = servobench::client::LogExportCommand(log_export_options);
+  });
 #ifdef SERVOBENCH_HAVE_SERVER
   servobench::client::RunCommandOptions run_options;
   std::uint64_t seed = 0;

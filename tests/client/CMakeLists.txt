@@ -29,3 +29,8 @@ target_include_directories(client_identify_command_test PRIVATE ${PROJECT_SOURCE
 if(TARGET servobench::server)
   target_compile_definitions(client_identify_command_test PRIVATE SERVOBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()
+
+# `servobench log info|messages|export` (issue 7); the real logs are in ../shared/data/px4-ulog.
+servobench_add_test(client log_command LIBS servobench::client)
+target_compile_definitions(client_log_command_test PRIVATE
+  SERVOBENCH_PX4_ULOG_DIR="${PROJECT_SOURCE_DIR}/../shared/data/px4-ulog")
