@@ -490,28 +490,35 @@ std::string ResultStore::NextJobId() {
   return id;
 }
 
-bool ResultStore::Insert(const JobRecord& job, std::string* error) {
+namespace {
+
+// The checks Insert() makes before touching the database; the hash to store.
+std::optional<std::string> CheckNewJob(const JobRecord& job, std::string* error) {
   if (job.job_id.empty()) {
     SetError(error, "insert: job_id is empty");
-    return false;
+    return std::nullopt;
   }
   if (job.kind.empty()) {
     SetError(error, "insert " + job.job_id + ": kind is empty");
-    return false;
+    return std::nullopt;
   }
   if (IsTerminal(job.state)) {
     SetError(error, "insert " + job.job_id + ": state " + std::string(ToString(job.state)) +
                         " (a new job is queued or running; Finish() sets the rest)");
-    return false;
+    return std::nullopt;
   }
-  const std::string hash = Sha256Hex(job.scenario_yaml);
+  std::string hash = Sha256Hex(job.scenario_yaml);
   if (!job.scenario_hash.empty() && job.scenario_hash != hash) {
     SetError(error, "insert " + job.job_id + ": scenario_hash " + job.scenario_hash +
                         " is not the SHA-256 of scenario_yaml (" + hash + ")");
-    return false;
+    return std::nullopt;
   }
+  return hash;
+}
 
-  std::lock_guard<std::mutex> lock(mutex_);
+}  // namespace
+
+bool ResultStore::InsertLocked(const JobRecord& job, const std::string& hash, std::string* error) {
   StatementUse use(insert_);
   sqlite3_stmt* s = insert_;
   BindText(s, 1, job.job_id);
@@ -537,6 +544,45 @@ bool ResultStore::Insert(const JobRecord& job, std::string* error) {
     SetError(error, DbError("insert " + job.job_id + " failed"));
   }
   return false;
+}
+
+bool ResultStore::Insert(const JobRecord& job, std::string* error) {
+  const auto hash = CheckNewJob(job, error);
+  if (!hash) return false;
+  std::lock_guard<std::mutex> lock(mutex_);
+  return InsertLocked(job, *hash, error);
+}
+
+std::vector<bool> ResultStore::InsertBatch(const std::vector<JobRecord>& jobs, std::vector<std::string>* errors) {
+  std::vector<bool> ok(jobs.size(), false);
+  errors->assign(jobs.size(), std::string());
+  std::vector<std::optional<std::string>> hashes;
+  hashes.reserve(jobs.size());
+  for (std::size_t i = 0; i < jobs.size(); ++i) hashes.push_back(CheckNewJob(jobs[i], &(*errors)[i]));
+  std::lock_guard<std::mutex> lock(mutex_);
+  char* message = nullptr;
+  if (sqlite3_exec(db_, "BEGIN IMMEDIATE", nullptr, nullptr, &message) != SQLITE_OK) {
+    sqlite3_free(message);
+    const std::string e = DbError("insert: begin failed");
+    for (std::size_t i = 0; i < jobs.size(); ++i) {
+      if (hashes[i]) (*errors)[i] = e;
+    }
+    return ok;
+  }
+  // A failed row (duplicate id) undoes only its own statement.
+  for (std::size_t i = 0; i < jobs.size(); ++i) {
+    if (hashes[i]) ok[i] = InsertLocked(jobs[i], *hashes[i], &(*errors)[i]);
+  }
+  if (sqlite3_exec(db_, "COMMIT", nullptr, nullptr, &message) != SQLITE_OK) {
+    sqlite3_free(message);
+    const std::string e = DbError("insert: commit failed");
+    sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
+    for (std::size_t i = 0; i < jobs.size(); ++i) {
+      if (ok[i]) (*errors)[i] = e;
+      ok[i] = false;
+    }
+  }
+  return ok;
 }
 
 bool ResultStore::MarkRunning(const std::string& job_id, std::int64_t started_unix_ms, std::string* error) {

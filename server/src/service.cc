@@ -100,6 +100,7 @@ class Service::Impl {
     for (auto& t : workers_) {
       if (t.joinable()) t.join();
     }
+    StopStoreThread();
   }
 
   bool Start(std::string* error);
@@ -128,6 +129,21 @@ class Service::Impl {
   json JobStatus(const std::string& job_id);
 
   void HandleSubmit(const std::shared_ptr<Session>& s, const json& id, proto::Submit submit);
+
+  // Group commit of accepted jobs: the I/O thread hands new rows to the
+  // store thread, which inserts all that are waiting in one transaction (one
+  // fsync) and posts them back; only then is a job queued and `accepted`
+  // sent, so "accepted means stored" holds while the I/O thread never waits
+  // for the disk on a submit.
+  struct PendingInsert {
+    JobRecord record;
+    std::shared_ptr<Job> job;
+    std::weak_ptr<Session> session;
+    json request_id;
+  };
+  void StoreLoop();
+  void StopStoreThread();
+  void OnStored(PendingInsert& item, bool ok, const std::string& error);
   void HandleCancel(const std::shared_ptr<Session>& s, const json& id, const std::string& job_id);
 
   ServiceOptions options_;
@@ -149,6 +165,13 @@ class Service::Impl {
   std::map<std::string, std::shared_ptr<Job>> active_;  // queued or running
   bool workers_stop_ = false;
   std::vector<std::thread> workers_;
+
+  // Store thread (group commit).
+  std::mutex insert_mutex_;
+  std::condition_variable insert_cv_;
+  std::vector<PendingInsert> inserts_;
+  bool inserts_stop_ = false;
+  std::thread store_thread_;
 };
 
 // One connection: reads lines, hands requests to the service, writes replies
@@ -176,6 +199,8 @@ class Session : public std::enable_shared_from_this<Session> {
   bool authorized() const { return authorized_ || service_.options().token.empty(); }
   void set_authorized() { authorized_ = true; }
   std::set<std::string>& jobs() { return jobs_; }
+  int& pending_inserts() { return pending_inserts_; }  // submits waiting for the store thread
+  bool closed() const { return closed_; }
 
   void Send(const json& message) {
     if (closed_) return;
@@ -352,6 +377,7 @@ class Session : public std::enable_shared_from_this<Session> {
   bool closed_ = false;
   bool close_after_write_ = false;
   bool authorized_ = false;
+  int pending_inserts_ = 0;
   std::set<std::string> jobs_;
 };
 
@@ -393,6 +419,7 @@ bool Service::Impl::Start(std::string* error) {
   }
   int workers = options_.workers > 0 ? options_.workers : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   for (int w = 0; w < workers; ++w) workers_.emplace_back([this] { WorkerLoop(); });
+  store_thread_ = std::thread([this] { StoreLoop(); });
   Accept();
   return true;
 }
@@ -406,7 +433,69 @@ void Service::Impl::Run() {
   cv_.notify_all();
   for (auto& t : workers_) t.join();
   workers_.clear();
+  // Rows the store thread committed after the loop stopped: their OnStored
+  // (posted, not run) marks them interrupted; everything else left in the
+  // loop belongs to closed connections and finds nothing to do.
+  StopStoreThread();
+  io_.restart();
+  io_.poll();
   store_.reset();  // closes the database
+}
+
+void Service::Impl::StopStoreThread() {
+  {
+    std::lock_guard<std::mutex> lock(insert_mutex_);
+    inserts_stop_ = true;
+  }
+  insert_cv_.notify_all();
+  if (store_thread_.joinable()) store_thread_.join();
+}
+
+void Service::Impl::StoreLoop() {
+  for (;;) {
+    auto batch = std::make_shared<std::vector<PendingInsert>>();
+    {
+      std::unique_lock<std::mutex> lock(insert_mutex_);
+      insert_cv_.wait(lock, [this] { return inserts_stop_ || !inserts_.empty(); });
+      if (inserts_.empty()) return;  // stopping, and nothing left to store
+      batch->swap(inserts_);
+    }
+    std::vector<JobRecord> records;
+    records.reserve(batch->size());
+    for (const auto& item : *batch) records.push_back(item.record);
+    auto errors = std::make_shared<std::vector<std::string>>();
+    auto ok = std::make_shared<std::vector<bool>>(store_->InsertBatch(records, errors.get()));
+    asio::post(io_, [this, batch, ok, errors] {
+      for (std::size_t i = 0; i < batch->size(); ++i) OnStored((*batch)[i], (*ok)[i], (*errors)[i]);
+    });
+  }
+}
+
+void Service::Impl::OnStored(PendingInsert& item, bool ok, const std::string& error) {
+  const std::shared_ptr<Session> s = item.session.lock();
+  if (s) --s->pending_inserts();
+  const std::shared_ptr<Job>& job = item.job;
+  if (!ok) {
+    if (s) s->Send(proto::Error(item.request_id, proto::ErrorCode::kInternal, "submit: cannot store the job: " + error));
+    return;
+  }
+  std::string err;
+  if (stopping_) {
+    store_->Finish(job->id, JobState::kInterrupted, "", "server shut down before the job ran", NowUnixMs(), &err);
+    return;
+  }
+  if ((!s || s->closed()) && !job->options.detach) {
+    store_->Finish(job->id, JobState::kCancelled, "", "the client disconnected before the job ran", NowUnixMs(), &err);
+    return;
+  }
+  if (s) s->jobs().insert(job->id);
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    queues_[job->session_id].push_back(job);
+    active_[job->id] = job;
+  }
+  if (s) s->Send(proto::Accepted(item.request_id, job->id));
+  cv_.notify_one();
 }
 
 void Service::Impl::Accept() {
@@ -628,6 +717,7 @@ void Service::Impl::HandleSubmit(const std::shared_ptr<Session>& s, const json& 
     std::lock_guard<std::mutex> lock(mutex_);
     int mine = 0;
     for (const auto& jid : s->jobs()) mine += active_.count(jid) > 0 ? 1 : 0;
+    mine += s->pending_inserts();
     if (mine >= options_.max_queued_per_connection) {
       s->Send(proto::Error(id, proto::ErrorCode::kQueueFull,
                            "submit: this connection has " + std::to_string(mine) + " queued or running jobs, the limit is " +
@@ -650,20 +740,13 @@ void Service::Impl::HandleSubmit(const std::shared_ptr<Session>& s, const json& 
   record.client = s->peer();
   record.detached = submit.options.detach;
   record.submitted_unix_ms = NowUnixMs();
-  std::string err;
-  if (!store_->Insert(record, &err)) {
-    s->Send(proto::Error(id, proto::ErrorCode::kInternal, "submit: cannot store the job: " + err));
-    return;
-  }
   job->id = record.job_id;
-  s->jobs().insert(job->id);
+  ++s->pending_inserts();
   {
-    std::lock_guard<std::mutex> lock(mutex_);
-    queues_[s->id()].push_back(job);
-    active_[job->id] = job;
+    std::lock_guard<std::mutex> lock(insert_mutex_);
+    inserts_.push_back(PendingInsert{std::move(record), job, s, id});
   }
-  s->Send(proto::Accepted(id, job->id));
-  cv_.notify_one();
+  insert_cv_.notify_one();  // queued and `accepted` in OnStored, once the row is durable
 }
 
 void Service::Impl::HandleCancel(const std::shared_ptr<Session>& s, const json& id, const std::string& job_id) {

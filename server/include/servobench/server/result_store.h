@@ -119,6 +119,11 @@ class ResultStore {
   // kind non-empty, state queued or running; scenario_hash, if given, must be
   // Sha256Hex(scenario_yaml).
   bool Insert(const JobRecord& job, std::string* error);
+  // Several new rows in one transaction (one WAL fsync for all: the
+  // service's group commit of accepted jobs). Per row: true when it is
+  // stored, else (*errors)[i] says why (the checks of Insert(), or the
+  // commit failed, which fails every row). Durable when it returns.
+  std::vector<bool> InsertBatch(const std::vector<JobRecord>& jobs, std::vector<std::string>* errors);
   // queued -> running. Fails (naming the state) if the job is not queued,
   // e.g. cancelled in the meantime, and if there is no such job.
   bool MarkRunning(const std::string& job_id, std::int64_t started_unix_ms, std::string* error);
@@ -140,6 +145,7 @@ class ResultStore {
   static std::unique_ptr<ResultStore> OpenImpl(const std::filesystem::path& data_dir, bool read_only,
                                                std::string* error);
   bool Prepare(std::string* error);
+  bool InsertLocked(const JobRecord& job, const std::string& hash, std::string* error);  // mutex_ held
   std::string DbError(std::string_view what) const;  // "results file <path>: <what> (<sqlite message>)"
   // Why an UPDATE touched no row: "no job <id>" or "job <id> is <state>, not <expected>".
   std::string DescribeMissing(const std::string& job_id, std::string_view expected) const;

@@ -2,17 +2,21 @@
 // server/PROTOCOL.md (one JSON object per line, protocol.h).
 //
 // Threads: one I/O thread runs the io_context (accept, read, parse, write:
-// every session is touched only there, so sessions need no locks); N worker
-// threads run jobs (RunToMetrics, job.h), one job per worker, and hand their
+// every session is touched only there, so sessions need no locks); one store
+// thread commits accepted jobs (below); N worker threads run jobs (RunToMetrics, job.h), one job per worker, and hand their
 // events (progress, result) back to the I/O thread with asio::post.
 //
 // Scheduling: each connection has its own queue; a free worker takes the
 // next job round-robin over the connections that have one (fair: a client
 // with 100 queued jobs does not starve one with 1).
 //
-// Durability: a job is stored (result_store.h) when accepted and again with
-// its metrics when finished, and the store commits before the result is
-// announced, so a result is never announced and then lost. `result` reads the
+// Durability: a job is stored (result_store.h) before it is accepted and
+// again with its metrics when finished, and the store commits before the
+// result is announced, so a result is never announced and then lost. The
+// accepting insert runs on a store thread that commits every submit waiting
+// at that moment in one transaction (group commit, one fsync), so the I/O
+// thread never waits for the disk on a submit; `accepted` is sent when the
+// row is durable. `result` reads the
 // store: it works after the client reconnects and after the server restarts.
 //
 // Disconnects: a client that disconnects cancels its queued and running jobs
