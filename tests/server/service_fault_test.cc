@@ -18,6 +18,8 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <memory>
+#include <set>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -303,6 +305,53 @@ TEST(ServiceFault, ClientThatReadsNothingIsDisconnectedAndOthersAreServed) {
   ASSERT_TRUE(deaf.DrainUntilClosed(60.0));
   EXPECT_LT(deaf.received_bytes(), static_cast<std::size_t>(kRequests) * reply_bytes / 2)
       << "received " << deaf.received_bytes();
+  std::filesystem::remove_all(dir);
+}
+
+TEST(ServiceFault, AcceptedMeansStoredUnderABurstOfSubmits) {
+  // The accepting insert is committed off the I/O thread in groups; the
+  // promise is unchanged: once `accepted` is on the wire, the row is on disk
+  // (a reader of the data directory sees it, a crash right now keeps it).
+  const auto dir = FreshDir("burst");
+  ServiceOptions o = Options(dir);
+  o.workers = 1;
+  RunningService server(o);
+  constexpr int kClients = 5;
+  constexpr int kJobs = 4;
+  std::vector<std::unique_ptr<Client>> clients;
+  const std::string yaml = ShortPaperSim(0.5);
+  for (int c = 0; c < kClients; ++c) {
+    clients.push_back(std::make_unique<Client>(server.port()));
+    std::string burst;
+    for (int j = 0; j < kJobs; ++j) burst += Submit(yaml, std::to_string(c * 10 + j), /*detach=*/false).dump() + "\n";
+    ASSERT_TRUE(clients.back()->SendRaw(burst));  // pipelined: all at once
+  }
+  std::string error;
+  auto reader = ResultStore::OpenReadOnly(dir, &error);
+  ASSERT_TRUE(reader) << error;
+  std::set<std::string> ids;
+  for (auto& c : clients) {
+    int accepted = 0;
+    int results = 0;
+    while (accepted < kJobs || results < kJobs) {
+      auto m = c->Read(300.0);
+      ASSERT_TRUE(m) << "accepted " << accepted << ", results " << results;
+      ASSERT_NE((*m)["type"], "error") << m->dump();
+      if ((*m)["type"] == "accepted") {
+        ++accepted;
+        const std::string id = (*m)["job_id"];
+        const auto row = reader->Get(id);
+        ASSERT_TRUE(row) << id << " was accepted but is not in the store";
+        EXPECT_EQ(row->scenario_yaml, yaml);
+        ids.insert(id);
+      } else if ((*m)["type"] == "result") {
+        ++results;
+        EXPECT_EQ((*m)["state"], "finished") << m->dump().substr(0, 200);
+        EXPECT_EQ(ids.count((*m)["job_id"].get<std::string>()), 1u) << "a result before its accepted";
+      }
+    }
+  }
+  EXPECT_EQ(ids.size(), static_cast<std::size_t>(kClients * kJobs));
   std::filesystem::remove_all(dir);
 }
 
