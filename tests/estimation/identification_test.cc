@@ -216,6 +216,22 @@ TEST(Identification, RecoversQuadraticThrottleMapping) {
   EXPECT_LT(Rel(res.at(ParameterId::kInertiaX).value, tr.inertia.x()), 0.05);
 }
 
+// Logs with only the commanded wrench (thrust_cmd_n + tau_*_cmd_nm): the
+// rotor commands are recovered with the known allocation, same accuracy.
+TEST(Identification, WrenchOnlyLogUsesTheAllocation) {
+  const Truth tr;
+  Flight fl;
+  fl.duration_s = 30;
+  auto log = Simulate(tr, fl);
+  log.columns.rotor_cmd = false;
+  const auto res = se::Identify(log, OptionsFor(tr));
+  ASSERT_TRUE(res.ok()) << res.message;
+  EXPECT_EQ(res.actuator, se::ActuatorSignal::kWrenchCommand);
+  EXPECT_LT(Rel(res.at(ParameterId::kThrustScale).value, tr.scale), 0.003);
+  EXPECT_LT(Rel(res.at(ParameterId::kInertiaX).value, tr.inertia.x()), 0.05);
+  EXPECT_LT(Rel(res.at(ParameterId::kInertiaY).value, tr.inertia.y()), 0.05);
+}
+
 TEST(Identification, RejectsBadInputWithClearErrors) {
   const Truth tr;
   Flight fl;
@@ -232,11 +248,13 @@ TEST(Identification, RejectsBadInputWithClearErrors) {
   EXPECT_NE(res.message.find("mass_kg"), std::string::npos) << res.message;
 
   log.columns.rotor_cmd = false;
+  log.columns.wrench_cmd = false;
   res = se::Identify(log, OptionsFor(tr));
   EXPECT_EQ(res.status, se::IdentificationResult::Status::kInvalidInput);
   EXPECT_NE(res.message.find("rotor0_cmd_n"), std::string::npos) << res.message;
 
   log.columns.rotor_cmd = true;
+  log.columns.wrench_cmd = true;
   log.samples[100].specific_force_B_mps2.x() = std::nan("");
   res = se::Identify(log, OptionsFor(tr));
   EXPECT_NE(res.message.find("row 100"), std::string::npos) << res.message;

@@ -96,6 +96,7 @@ inline se::FlightLog Simulate(const Truth& truth, const Flight& flight) {
   log.columns.position = true;
   log.columns.rotor_cmd = !flight.throttle;
   log.columns.motor_u = flight.throttle;
+  log.columns.wrench_cmd = true;
   const int ticks = static_cast<int>(std::lround(flight.duration_s / h));
   // Random phases per log, fixed frequencies (0.4 .. 4.7 Hz).
   std::uniform_real_distribution<double> phase(0.0, 2 * M_PI);
@@ -151,6 +152,8 @@ inline se::FlightLog Simulate(const Truth& truth, const Flight& flight) {
     row.omega_B_radps = w + noise(flight.rate_sigma);
     row.specific_force_B_mps2 = f_imu + noise(flight.force_sigma);
     row.rotor_cmd_n = cmd;
+    row.thrust_cmd_n = thrust;
+    row.tau_cmd_nm = tau;
     row.motor_u = throttle;
     row.rotor_thrust_n = f;
     log.samples.push_back(row);
