@@ -16,6 +16,10 @@ if(TARGET servobench::server)
     target_link_libraries(client_bad_inputs_test PRIVATE servobench::estimation)
     target_compile_definitions(client_bad_inputs_test PRIVATE SERVOBENCH_HAVE_FLIGHT_LOG=1)
   endif()
+  if(EXISTS ${PROJECT_SOURCE_DIR}/estimation/src/ulog.cc)
+    target_link_libraries(client_bad_inputs_test PRIVATE servobench::estimation)
+    target_compile_definitions(client_bad_inputs_test PRIVATE SERVOBENCH_HAVE_ULOG=1)
+  endif()
 endif()
 
 # `servobench identify` (issue 7); the simulated logs come from tests/estimation/simulated_flight.h.
