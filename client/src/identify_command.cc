@@ -231,7 +231,8 @@ int IdentifyCommand(const IdentifyCommandOptions& o) {
 
   const se::IdentificationResult r = se::Identify(log, options);
   if (r.status == se::IdentificationResult::Status::kInvalidInput ||
-      r.status == se::IdentificationResult::Status::kNoExcitation) {
+      r.status == se::IdentificationResult::Status::kNoExcitation ||
+      r.status == se::IdentificationResult::Status::kModelMismatch) {
     std::fprintf(stderr, "error: %s: %s\n", o.log.string().c_str(), r.message.c_str());
     return 2;
   }

@@ -333,6 +333,7 @@ std::string_view ToString(IdentificationResult::Status status) {
     case IdentificationResult::Status::kNoConvergence: return "no_convergence";
     case IdentificationResult::Status::kInvalidInput: return "invalid_input";
     case IdentificationResult::Status::kNoExcitation: return "no_excitation";
+    case IdentificationResult::Status::kModelMismatch: return "model_mismatch";
   }
   return "?";
 }
@@ -375,6 +376,7 @@ std::optional<std::string> IdentificationOptions::Validate() const {
   if (!(max_relative_std > 0.0)) return fail("max_relative_std", "must be > 0", max_relative_std);
   if (!(max_condition > 1.0)) return fail("max_condition", "must be > 1", max_condition);
   if (max_iterations < 1) return fail("max_iterations", "must be >= 1", max_iterations);
+  if (!(min_r2 <= 1.0)) return fail("min_r2", "must be <= 1", min_r2);
   return std::nullopt;
 }
 
@@ -801,9 +803,60 @@ IdentificationResult Identify(const FlightLog& log, const IdentificationOptions&
   quality(d.rows_train, d.win_train, result.training);
   quality(d.rows_valid, d.win_valid, result.validation);
 
+  // Fit gate: a model that explains less of the log than its mean does
+  // (ground contact, a wrong mass, unmodelled airframe) gives precise-looking
+  // but meaningless numbers; those parameters are withdrawn.
+  std::string mismatch_why;
+  auto withdraw = [&](std::initializer_list<ParameterId> ids, const std::string& why) {
+    mismatch_why = why;
+    for (ParameterId id : ids) {
+      IdentifiedParameter& p = result.parameters[static_cast<std::size_t>(Idx(id))];
+      if (!p.identifiable) continue;
+      p.identifiable = false;
+      p.value = p.prior;
+      p.std = p.relative_std = 0.0;
+      p.note = why;
+    }
+  };
+  bool mismatch = false;
+  if (!(result.training.r2_specific_force >= options.min_r2)) {
+    mismatch = true;
+    withdraw({ParameterId::kThrustScale, ParameterId::kThrustOffset, ParameterId::kThrustQuad,
+              ParameterId::kTimeConstant, ParameterId::kLinearDrag, ParameterId::kInertiaX, ParameterId::kInertiaY,
+              ParameterId::kInertiaZ, ParameterId::kYawMomentPerThrust},
+             "the model does not explain this log's specific force (training R^2 = " +
+                 Num(result.training.r2_specific_force) + " < " + Num(options.min_r2) +
+                 "; ground contact, a wrong mass or a wrong actuator signal?): kept the prior");
+  } else if (!(result.training.r2_angular_accel >= options.min_r2)) {
+    mismatch = true;
+    withdraw({ParameterId::kInertiaX, ParameterId::kInertiaY, ParameterId::kInertiaZ,
+              ParameterId::kYawMomentPerThrust},
+             "the model does not explain this log's angular acceleration (training R^2 = " +
+                 Num(result.training.r2_angular_accel) + " < " + Num(options.min_r2) +
+                 "; wrong geometry or rotor order?): kept the prior");
+  }
+  if (mismatch) {  // keep the covariance of what is still reported
+    std::vector<ParameterId> ids;
+    std::vector<Eigen::Index> keep;
+    for (std::size_t i = 0; i < result.covariance_ids.size(); ++i) {
+      if (result.at(result.covariance_ids[i]).identifiable) {
+        ids.push_back(result.covariance_ids[i]);
+        keep.push_back(static_cast<Eigen::Index>(i));
+      }
+    }
+    Eigen::MatrixXd c(keep.size(), keep.size());
+    for (std::size_t i = 0; i < keep.size(); ++i)
+      for (std::size_t j = 0; j < keep.size(); ++j) c(i, j) = result.covariance(keep[i], keep[j]);
+    result.covariance = c;
+    result.covariance_ids = ids;
+  }
+
   bool any_identified = false;
   for (const auto& p : result.parameters) any_identified = any_identified || p.identifiable;
-  if (!any_identified) {
+  if (!any_identified && mismatch) {
+    result.status = IdentificationResult::Status::kModelMismatch;
+    result.message = mismatch_why;
+  } else if (!any_identified) {
     result.status = IdentificationResult::Status::kNoExcitation;
     result.message = "no parameter is identifiable from this log: it does not excite the vehicle (fly climbs, sinks "
                      "and roll/pitch/yaw manoeuvres)";

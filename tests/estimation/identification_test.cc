@@ -232,6 +232,24 @@ TEST(Identification, WrenchOnlyLogUsesTheAllocation) {
   EXPECT_LT(Rel(res.at(ParameterId::kInertiaY).value, tr.inertia.y()), 0.05);
 }
 
+// A log the model cannot explain (here: the specific force of a vehicle
+// standing on the ground, +g plus noise, while the commands vary) must not
+// yield precise-looking numbers: everything is withdrawn.
+TEST(Identification, LogTheModelDoesNotExplainIsModelMismatch) {
+  const Truth tr;
+  Flight fl;
+  fl.duration_s = 10;
+  auto log = Simulate(tr, fl);
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> n(0.0, 0.05);
+  for (auto& s : log.samples) s.specific_force_B_mps2 = Eigen::Vector3d(n(rng), n(rng), 9.81 + n(rng));
+  const auto res = se::Identify(log, OptionsFor(tr));
+  EXPECT_EQ(res.status, se::IdentificationResult::Status::kModelMismatch) << res.message;
+  EXPECT_NE(res.message.find("R^2"), std::string::npos) << res.message;
+  for (const auto& p : res.parameters) EXPECT_FALSE(p.identifiable) << se::ToString(p.id);
+  EXPECT_TRUE(res.covariance_ids.empty());
+}
+
 TEST(Identification, RejectsBadInputWithClearErrors) {
   const Truth tr;
   Flight fl;

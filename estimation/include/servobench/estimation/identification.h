@@ -74,6 +74,10 @@
 // M_z, M_y, M_x, scale) is fixed at its prior and the fit repeated. A fixed
 // parameter is reported "not identifiable" with its prior value and no std.
 //
+// Fit gate: when the fitted model explains the training part worse than
+// min_r2 (R^2 of the specific force; of the angular acceleration for the
+// inertia), the affected parameters are withdrawn (not identifiable, prior).
+//
 // Validation: the last `validation_fraction` of the log (by time) is held out;
 // its RMS residual and R^2 = 1 - SS_res / SS_tot are reported for the specific
 // force (all used components) and the angular acceleration (window means).
@@ -160,6 +164,12 @@ struct IdentificationOptions {
   double max_relative_std = 0.05;    // identifiability: std <= 5% of the parameter's scale
   double max_condition = 1e10;       // of the normalised information matrix
   int max_iterations = 50;           // per Ceres solve
+  // Fit gate: below this training R^2 of the specific force (of the angular
+  // acceleration) every parameter (the inertia and c) is withdrawn as not
+  // identifiable: a model that explains the log worse than its mean yields
+  // precise but meaningless numbers (e.g. a log with ground contact). Not
+  // higher by default: an unexcited (hover) log has R^2 near 0 with a sound model.
+  double min_r2 = 0.0;
 
   [[nodiscard]] std::optional<std::string> Validate() const;
 };
@@ -187,7 +197,9 @@ struct FitQuality {
 };
 
 struct IdentificationResult {
-  enum class Status { kConverged, kNoConvergence, kInvalidInput, kNoExcitation };
+  // kModelMismatch: the fit explains the log worse than options.min_r2 (every
+  // parameter withdrawn); kNoExcitation: nothing is identifiable.
+  enum class Status { kConverged, kNoConvergence, kInvalidInput, kNoExcitation, kModelMismatch };
   Status status = Status::kInvalidInput;
   std::string message;  // the error for kInvalidInput / kNoExcitation, a summary otherwise
   ActuatorSignal actuator = ActuatorSignal::kRotorCommand;  // the one used
