@@ -3,6 +3,7 @@
 // field the loader knows keeps its own parsing and range checks.
 #include "servobench/server/montecarlo.h"
 
+#include <yaml-cpp/depthguard.h>
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
@@ -568,6 +569,11 @@ MonteCarloLoad ParseImpl(const std::string& yaml_text, const std::filesystem::pa
   YAML::Node root;
   try {
     root = YAML::Load(yaml_text);
+  } catch (const YAML::DeepRecursion& e) {  // yaml-cpp says only "bad file"
+    load.error = "YAML syntax error at line " + std::to_string(e.mark.line + 1) + ", column " +
+                 std::to_string(e.mark.column + 1) + ": lists/maps nested deeper than " + std::to_string(e.depth()) +
+                 " levels (the YAML reader's limit)";
+    return load;
   } catch (const YAML::ParserException& e) {
     load.error = "YAML syntax error at line " + std::to_string(e.mark.line + 1) + ", column " +
                  std::to_string(e.mark.column + 1) + ": " + e.msg;

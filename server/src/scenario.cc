@@ -11,6 +11,7 @@
 #include "servobench/server/scenario.h"
 #include "servobench/server/text_file.h"
 
+#include <yaml-cpp/depthguard.h>
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
@@ -517,6 +518,10 @@ YAML::Node LoadYamlFile(const std::filesystem::path& file, const std::string& pa
   YAML::Node root;
   try {
     root = YAML::Load(*text);
+  } catch (const YAML::DeepRecursion& e) {
+    Fail(path_for_errors, "YAML syntax error in '" + file.string() + "' at line " + std::to_string(e.mark.line + 1) +
+                              ": lists/maps nested deeper than " + std::to_string(e.depth()) +
+                              " levels (the YAML reader's limit)");
   } catch (const YAML::ParserException& e) {
     Fail(path_for_errors, "YAML syntax error in '" + file.string() + "' at line " + std::to_string(e.mark.line + 1) +
                               ", column " + std::to_string(e.mark.column + 1) + ": " + e.msg);
@@ -1064,6 +1069,11 @@ ScenarioLoad ParseImpl(const std::string& yaml_text, const std::filesystem::path
   YAML::Node root;
   try {
     root = YAML::Load(yaml_text);
+  } catch (const YAML::DeepRecursion& e) {  // yaml-cpp says only "bad file"
+    load.error = "YAML syntax error at line " + std::to_string(e.mark.line + 1) + ", column " +
+                 std::to_string(e.mark.column + 1) + ": lists/maps nested deeper than " + std::to_string(e.depth()) +
+                 " levels (the YAML reader's limit)";
+    return load;
   } catch (const YAML::ParserException& e) {
     load.error = "YAML syntax error at line " + std::to_string(e.mark.line + 1) + ", column " +
                  std::to_string(e.mark.column + 1) + ": " + e.msg + TabHint(yaml_text);

@@ -28,6 +28,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "servobench/server/protocol.h"
 #include "servobench/server/service.h"
 #ifdef SERVOBENCH_HAVE_FLIGHT_LOG
 #include "servobench/estimation/flight_log.h"
@@ -128,13 +129,13 @@ CliResult RunCli(const fs::path& dir, const std::string& args) {
 
 class RunningService {
  public:
-  RunningService(const fs::path& data_dir, std::string token) {
+  RunningService(const fs::path& data_dir, std::string token, std::size_t max_line_bytes) {
     server::ServiceOptions options;
     options.port = 0;
     options.workers = 1;
     options.data_dir = data_dir;
     options.token = std::move(token);
-    options.max_line_bytes = kMaxLineBytes;
+    options.max_line_bytes = max_line_bytes;
     service_ = std::make_unique<server::Service>(options);
     std::string error;
     started_ = service_->Start(&error);
@@ -197,22 +198,28 @@ class BadInputs : public ::testing::Test {
   static void SetUpTestSuite() {
     data_dir_ = new fs::path(fs::temp_directory_path() / ("servobench_bad_inputs_" + std::to_string(::getpid())));
     fs::remove_all(*data_dir_);
-    open_ = new RunningService(*data_dir_ / "open", "");
-    token_ = new RunningService(*data_dir_ / "token", kToken);
+    open_ = new RunningService(*data_dir_ / "open", "", kMaxLineBytes);
+    token_ = new RunningService(*data_dir_ / "token", kToken, kMaxLineBytes);
+    // Scenarios are submitted with the default line limit (a scenario line is
+    // easily longer than the 1024 bytes of the request cases).
+    scenarios_ = new RunningService(*data_dir_ / "scenarios", "", server::protocol::kDefaultMaxLineBytes);
   }
   static void TearDownTestSuite() {
     delete open_;
     delete token_;
+    delete scenarios_;
     fs::remove_all(*data_dir_);
     delete data_dir_;
   }
   static fs::path* data_dir_;
   static RunningService* open_;
   static RunningService* token_;
+  static RunningService* scenarios_;
 };
 fs::path* BadInputs::data_dir_ = nullptr;
 RunningService* BadInputs::open_ = nullptr;
 RunningService* BadInputs::token_ = nullptr;
+RunningService* BadInputs::scenarios_ = nullptr;
 
 bool HasMonteCarloSections(const std::string& yaml) {
   std::istringstream in(yaml);
@@ -245,8 +252,8 @@ TEST_F(BadInputs, EveryScenarioIsRejectedByTheCliWithItsMessage) {
 }
 
 TEST_F(BadInputs, EveryScenarioIsRejectedByTheServerWithItsMessage) {
-  ASSERT_TRUE(open_->started());
-  Connection c(open_->port());
+  ASSERT_TRUE(scenarios_->started());
+  Connection c(scenarios_->port());
   for (const auto& [path, expected] : Cases("scenario", ".yaml")) {
     SCOPED_TRACE(path.filename().string());
     const std::string yaml = ReadAll(path);

@@ -800,6 +800,13 @@ TEST(ScenarioTest, ModelFileMustBeASmallRegularFileAndIsNeverQuoted) {
   std::filesystem::remove_all(dir);
 }
 
+TEST(ScenarioTest, DeepNestingSaysSoInsteadOfBadFile) {
+  // yaml-cpp stops at 500 levels with the message "bad file".
+  const std::string yaml = "a: " + std::string(600, '[') + std::string(600, ']') + "\n";
+  EXPECT_EQ(LoadError(yaml),
+            "YAML syntax error at line 1, column 1204: lists/maps nested deeper than 500 levels (the YAML reader's limit)");
+}
+
 TEST(ScenarioTest, HugeNumbersNameTheRange) {
   EXPECT_EQ(LoadError(Minimal("    body: {mass_kg: 1e400}\n")),
             "vehicles[0].body.mass_kg: must be finite, got 1e400 (beyond the range of a double, about 1.8e308)");
