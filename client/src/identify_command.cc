@@ -10,6 +10,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include "servobench/estimation/flight_log.h"
+#include "servobench/estimation/ulog_export.h"
 
 namespace servobench::client {
 namespace {
@@ -204,13 +205,22 @@ int IdentifyCommand(const IdentifyCommandOptions& o) {
   for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   se::FlightLog log;
   if (ext == ".ulg") {
-    std::fprintf(stderr,
-                 "error: %s: PX4 ULog input is not available in this build yet; convert it with "
-                 "`servobench log export %s --csv LOG.csv` and identify the CSV\n",
-                 o.log.string().c_str(), o.log.string().c_str());
-    return 2;
-  }
-  {
+    // The default mapping (current PX4 topic names; estimation/ulog_export.h).
+    // For another mapping: `servobench log export --mapping`, then identify the CSV.
+    std::string error;
+    se::UlogExportReport report;
+    auto exported = se::ExportUlog(o.log, se::UlogExportMapping{}, &error, &report);
+    if (!exported) {
+      std::fprintf(stderr, "error: %s\n", error.c_str());
+      return 2;
+    }
+    log = std::move(*exported);
+    if (!o.quiet) {
+      std::printf("PX4 ULog %s: %zu ticks (motors: %s, angular velocity: %s, specific force: %s)\n",
+                  o.log.string().c_str(), report.ticks, report.motors.empty() ? "-" : report.motors.c_str(),
+                  report.angular_velocity.c_str(), report.specific_force.c_str());
+    }
+  } else {
     se::FlightLogRead read = se::ReadFlightLogCsv(o.log);
     if (!read.log) {
       std::fprintf(stderr, "error: %s\n", read.error.c_str());
@@ -221,7 +231,8 @@ int IdentifyCommand(const IdentifyCommandOptions& o) {
 
   const se::IdentificationResult r = se::Identify(log, options);
   if (r.status == se::IdentificationResult::Status::kInvalidInput ||
-      r.status == se::IdentificationResult::Status::kNoExcitation) {
+      r.status == se::IdentificationResult::Status::kNoExcitation ||
+      r.status == se::IdentificationResult::Status::kModelMismatch) {
     std::fprintf(stderr, "error: %s: %s\n", o.log.string().c_str(), r.message.c_str());
     return 2;
   }
