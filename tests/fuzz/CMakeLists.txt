@@ -13,6 +13,12 @@ set(SERVOBENCH_FUZZ_DEFS SERVOBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 set(SERVOBENCH_FUZZ_TARGETS protocol scenario)
 set(SERVOBENCH_FUZZ_PARSERS ${PROJECT_SOURCE_DIR}/server/src/protocol.cc ${PROJECT_SOURCE_DIR}/server/src/scenario.cc
                             ${PROJECT_SOURCE_DIR}/server/src/montecarlo.cc)
+# Small helpers the parsers call (present once they exist).
+foreach(helper text_file)
+  if(EXISTS ${PROJECT_SOURCE_DIR}/server/src/${helper}.cc)
+    list(APPEND SERVOBENCH_FUZZ_PARSERS ${PROJECT_SOURCE_DIR}/server/src/${helper}.cc)
+  endif()
+endforeach()
 set(SERVOBENCH_FUZZ_REPLAY_LIBS servobench::server)
 get_target_property(_fuzz_estimation_type servobench_estimation TYPE)
 if(NOT _fuzz_estimation_type STREQUAL "INTERFACE_LIBRARY")
