@@ -216,6 +216,40 @@ TEST(Identification, RecoversQuadraticThrottleMapping) {
   EXPECT_LT(Rel(res.at(ParameterId::kInertiaX).value, tr.inertia.x()), 0.05);
 }
 
+// Logs with only the commanded wrench (thrust_cmd_n + tau_*_cmd_nm): the
+// rotor commands are recovered with the known allocation, same accuracy.
+TEST(Identification, WrenchOnlyLogUsesTheAllocation) {
+  const Truth tr;
+  Flight fl;
+  fl.duration_s = 30;
+  auto log = Simulate(tr, fl);
+  log.columns.rotor_cmd = false;
+  const auto res = se::Identify(log, OptionsFor(tr));
+  ASSERT_TRUE(res.ok()) << res.message;
+  EXPECT_EQ(res.actuator, se::ActuatorSignal::kWrenchCommand);
+  EXPECT_LT(Rel(res.at(ParameterId::kThrustScale).value, tr.scale), 0.003);
+  EXPECT_LT(Rel(res.at(ParameterId::kInertiaX).value, tr.inertia.x()), 0.05);
+  EXPECT_LT(Rel(res.at(ParameterId::kInertiaY).value, tr.inertia.y()), 0.05);
+}
+
+// A log the model cannot explain (here: the specific force of a vehicle
+// standing on the ground, +g plus noise, while the commands vary) must not
+// yield precise-looking numbers: everything is withdrawn.
+TEST(Identification, LogTheModelDoesNotExplainIsModelMismatch) {
+  const Truth tr;
+  Flight fl;
+  fl.duration_s = 10;
+  auto log = Simulate(tr, fl);
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> n(0.0, 0.05);
+  for (auto& s : log.samples) s.specific_force_B_mps2 = Eigen::Vector3d(n(rng), n(rng), 9.81 + n(rng));
+  const auto res = se::Identify(log, OptionsFor(tr));
+  EXPECT_EQ(res.status, se::IdentificationResult::Status::kModelMismatch) << res.message;
+  EXPECT_NE(res.message.find("R^2"), std::string::npos) << res.message;
+  for (const auto& p : res.parameters) EXPECT_FALSE(p.identifiable) << se::ToString(p.id);
+  EXPECT_TRUE(res.covariance_ids.empty());
+}
+
 TEST(Identification, RejectsBadInputWithClearErrors) {
   const Truth tr;
   Flight fl;
@@ -232,11 +266,13 @@ TEST(Identification, RejectsBadInputWithClearErrors) {
   EXPECT_NE(res.message.find("mass_kg"), std::string::npos) << res.message;
 
   log.columns.rotor_cmd = false;
+  log.columns.wrench_cmd = false;
   res = se::Identify(log, OptionsFor(tr));
   EXPECT_EQ(res.status, se::IdentificationResult::Status::kInvalidInput);
   EXPECT_NE(res.message.find("rotor0_cmd_n"), std::string::npos) << res.message;
 
   log.columns.rotor_cmd = true;
+  log.columns.wrench_cmd = true;
   log.samples[100].specific_force_B_mps2.x() = std::nan("");
   res = se::Identify(log, OptionsFor(tr));
   EXPECT_NE(res.message.find("row 100"), std::string::npos) << res.message;
