@@ -173,6 +173,38 @@ TEST(UlogExport, WrenchOnlyWithUnits) {
   EXPECT_NEAR(out->samples[3].tau_cmd_nm.z(), -0.3, 1e-6);
 }
 
+// Samples logged out of time order (PX4 writes topics from several threads)
+// are put back in order before resampling.
+TEST(UlogExport, SortsSamplesLoggedOutOfOrder) {
+  UlogWriter w;
+  w.Header(0);
+  w.Format("vehicle_angular_velocity:uint64_t timestamp;float[3] xyz;");
+  w.Format("vehicle_acceleration:uint64_t timestamp;float[3] xyz;");
+  w.Format("vehicle_attitude:uint64_t timestamp;float[4] q;");
+  w.Format("actuator_motors:uint64_t timestamp;float[12] control;");
+  const char* names[] = {"vehicle_angular_velocity", "vehicle_acceleration", "vehicle_attitude", "actuator_motors"};
+  for (std::uint16_t i = 0; i < 4; ++i) w.Subscribe(0, i, names[i]);
+  for (int k = 10; k >= 0; --k) {  // newest first
+    const double t = 1.0 + 0.1 * k;
+    w.Data(0, T(t) + F(static_cast<float>(t)) + F(0) + F(0)).Data(1, T(t) + F(0) + F(0) + F(-9.8f));
+    const double y = Yaw(t);
+    w.Data(2, T(t) + F(static_cast<float>(std::cos(y / 2))) + F(0) + F(0) + F(static_cast<float>(std::sin(y / 2))));
+    std::string m = T(t);
+    for (int j = 0; j < 12; ++j) m += F(static_cast<float>(0.05 * k));
+    w.Data(3, m);
+  }
+  std::string error;
+  const auto out = ExportUlog(Bytes(w.bytes()), UlogExportMapping{}, &error);
+  ASSERT_TRUE(out) << error;
+  ASSERT_EQ(out->samples.size(), 101u);
+  for (const FlightLogSample& s : out->samples) {
+    const double t = 1.0 + s.t_s;
+    EXPECT_NEAR(s.omega_B_radps.x(), t, 1e-6);
+    EXPECT_NEAR(s.q_WB.z(), -std::sin(Yaw(t) / 2), 1e-6);
+    EXPECT_NEAR(s.motor_u[0], 0.05 * std::floor(s.t_s * 10 + 1e-6), 1e-6);
+  }
+}
+
 TEST(UlogExport, MissingSignalNamesTheCandidates) {
   UlogWriter w;
   w.Header(0).Format("vehicle_attitude:uint64_t timestamp;float[4] quat;").Subscribe(0, 1, "vehicle_attitude");
