@@ -1,6 +1,7 @@
 // `servobench identify LOG.(csv|ulg) --mass-kg M [--geometry FILE] [--json FILE] -o MODEL.yaml`:
 // identify the thrust mapping, inertia, rotor time constant, yaw moment
-// coefficient and drag from a flight log (estimation/identification.h), print
+// coefficient and drag from a flight log (estimation/identification.h; a
+// PX4 .ulg is converted with ExportUlog's default mapping), print
 // each parameter with its standard deviation and whether the log identifies
 // it, and the fit quality on the training and the held-out segment; write the
 // identified model in the format a scenario accepts as a vehicle's
