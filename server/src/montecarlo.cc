@@ -440,6 +440,11 @@ MonteCarloSpec ParseSections(const YAML::Node& root, const YAML::Node& base) {
   if (const auto section = Find(root, "variants")) {
     if (!section->IsSequence() || section->size() == 0)
       Fail("variants", "expected a non-empty list of variants, got " + Describe(*section));
+    // Each variant's trial 0 is expanded and loaded here (and each trial of
+    // each variant runs later): a bound keeps one submit from costing minutes.
+    constexpr std::size_t kMaxVariants = 100;
+    if (section->size() > kMaxVariants)
+      Fail("variants", "at most " + std::to_string(kMaxVariants) + " variants, got " + std::to_string(section->size()));
     const std::optional<YAML::Node> vehicles = Find(base, "vehicles");
     const std::size_t entries = vehicles && vehicles->IsSequence() ? vehicles->size() : 0;
     if (entries == 0) Fail("vehicles", "missing required field (variants override vehicles[i].controller)");

@@ -15,9 +15,12 @@
 
 namespace servobench::server {
 
-// A flat 1 MiB scenario (the server's default --max-scenario-bytes) holds
-// well under 300000 nodes; no real scenario comes near the bound.
-inline constexpr std::size_t kMaxYamlNodes = 1'000'000;
+// Shipped scenarios hold a few hundred nodes; an explicit list of 5000
+// vehicles stays below the bound. The Monte Carlo expansion costs about
+// 30 us per node (copy, emit, parse again: measured 3 s in Release for
+// 112000 nodes, found by fuzz_scenario), so the bound also bounds the time a
+// server's I/O thread spends on one submit.
+inline constexpr std::size_t kMaxYamlNodes = 100'000;
 
 // Whether the tree, counting an alias as a full copy of its anchor, has at
 // most `limit` nodes. Iterative and stops at the limit: O(limit) time and

@@ -770,7 +770,7 @@ TEST(ScenarioTest, RejectsAliasesThatExpandBeyondTheNodeLimit) {
     yaml += "]\n";
   }
   EXPECT_EQ(LoadError(yaml),
-            "the YAML expands to more than 1000000 nodes (an alias *name counts as a full copy of its anchor); "
+            "the YAML expands to more than 100000 nodes (an alias *name counts as a full copy of its anchor); "
             "write the content out or use replicate");
 }
 

@@ -1,0 +1,114 @@
+name: bad
+targets:
+  - {name: tag0, side_m: 0.3, position_m: [1.3, 0, 1.5]}
+vehicles:
+  - name: v0
+    body: {mass_kg: 1.5}
+    mission:
+      - {duration_s: 1, goal: {distance_m: 1.3}}
+montecarlo:
+  trials: 2
+  parameters:
+    - {path: 'vehicles[0].body.mass_kg', distribution: uniform, low: -0.1, high: 0.1}
+variants:
+  - {name: v0, controller: {ibvs: {gain: 0.5}}}
+  - {name: v1, controller: {ibvs: {gain: 0.5}}}
+  - {name: v2, controller: {ibvs: {gain: 0.5}}}
+  - {name: v3, controller: {ibvs: {gain: 0.5}}}
+  - {name: v4, controller: {ibvs: {gain: 0.5}}}
+  - {name: v5, controller: {ibvs: {gain: 0.5}}}
+  - {name: v6, controller: {ibvs: {gain: 0.5}}}
+  - {name: v7, controller: {ibvs: {gain: 0.5}}}
+  - {name: v8, controller: {ibvs: {gain: 0.5}}}
+  - {name: v9, controller: {ibvs: {gain: 0.5}}}
+  - {name: v10, controller: {ibvs: {gain: 0.5}}}
+  - {name: v11, controller: {ibvs: {gain: 0.5}}}
+  - {name: v12, controller: {ibvs: {gain: 0.5}}}
+  - {name: v13, controller: {ibvs: {gain: 0.5}}}
+  - {name: v14, controller: {ibvs: {gain: 0.5}}}
+  - {name: v15, controller: {ibvs: {gain: 0.5}}}
+  - {name: v16, controller: {ibvs: {gain: 0.5}}}
+  - {name: v17, controller: {ibvs: {gain: 0.5}}}
+  - {name: v18, controller: {ibvs: {gain: 0.5}}}
+  - {name: v19, controller: {ibvs: {gain: 0.5}}}
+  - {name: v20, controller: {ibvs: {gain: 0.5}}}
+  - {name: v21, controller: {ibvs: {gain: 0.5}}}
+  - {name: v22, controller: {ibvs: {gain: 0.5}}}
+  - {name: v23, controller: {ibvs: {gain: 0.5}}}
+  - {name: v24, controller: {ibvs: {gain: 0.5}}}
+  - {name: v25, controller: {ibvs: {gain: 0.5}}}
+  - {name: v26, controller: {ibvs: {gain: 0.5}}}
+  - {name: v27, controller: {ibvs: {gain: 0.5}}}
+  - {name: v28, controller: {ibvs: {gain: 0.5}}}
+  - {name: v29, controller: {ibvs: {gain: 0.5}}}
+  - {name: v30, controller: {ibvs: {gain: 0.5}}}
+  - {name: v31, controller: {ibvs: {gain: 0.5}}}
+  - {name: v32, controller: {ibvs: {gain: 0.5}}}
+  - {name: v33, controller: {ibvs: {gain: 0.5}}}
+  - {name: v34, controller: {ibvs: {gain: 0.5}}}
+  - {name: v35, controller: {ibvs: {gain: 0.5}}}
+  - {name: v36, controller: {ibvs: {gain: 0.5}}}
+  - {name: v37, controller: {ibvs: {gain: 0.5}}}
+  - {name: v38, controller: {ibvs: {gain: 0.5}}}
+  - {name: v39, controller: {ibvs: {gain: 0.5}}}
+  - {name: v40, controller: {ibvs: {gain: 0.5}}}
+  - {name: v41, controller: {ibvs: {gain: 0.5}}}
+  - {name: v42, controller: {ibvs: {gain: 0.5}}}
+  - {name: v43, controller: {ibvs: {gain: 0.5}}}
+  - {name: v44, controller: {ibvs: {gain: 0.5}}}
+  - {name: v45, controller: {ibvs: {gain: 0.5}}}
+  - {name: v46, controller: {ibvs: {gain: 0.5}}}
+  - {name: v47, controller: {ibvs: {gain: 0.5}}}
+  - {name: v48, controller: {ibvs: {gain: 0.5}}}
+  - {name: v49, controller: {ibvs: {gain: 0.5}}}
+  - {name: v50, controller: {ibvs: {gain: 0.5}}}
+  - {name: v51, controller: {ibvs: {gain: 0.5}}}
+  - {name: v52, controller: {ibvs: {gain: 0.5}}}
+  - {name: v53, controller: {ibvs: {gain: 0.5}}}
+  - {name: v54, controller: {ibvs: {gain: 0.5}}}
+  - {name: v55, controller: {ibvs: {gain: 0.5}}}
+  - {name: v56, controller: {ibvs: {gain: 0.5}}}
+  - {name: v57, controller: {ibvs: {gain: 0.5}}}
+  - {name: v58, controller: {ibvs: {gain: 0.5}}}
+  - {name: v59, controller: {ibvs: {gain: 0.5}}}
+  - {name: v60, controller: {ibvs: {gain: 0.5}}}
+  - {name: v61, controller: {ibvs: {gain: 0.5}}}
+  - {name: v62, controller: {ibvs: {gain: 0.5}}}
+  - {name: v63, controller: {ibvs: {gain: 0.5}}}
+  - {name: v64, controller: {ibvs: {gain: 0.5}}}
+  - {name: v65, controller: {ibvs: {gain: 0.5}}}
+  - {name: v66, controller: {ibvs: {gain: 0.5}}}
+  - {name: v67, controller: {ibvs: {gain: 0.5}}}
+  - {name: v68, controller: {ibvs: {gain: 0.5}}}
+  - {name: v69, controller: {ibvs: {gain: 0.5}}}
+  - {name: v70, controller: {ibvs: {gain: 0.5}}}
+  - {name: v71, controller: {ibvs: {gain: 0.5}}}
+  - {name: v72, controller: {ibvs: {gain: 0.5}}}
+  - {name: v73, controller: {ibvs: {gain: 0.5}}}
+  - {name: v74, controller: {ibvs: {gain: 0.5}}}
+  - {name: v75, controller: {ibvs: {gain: 0.5}}}
+  - {name: v76, controller: {ibvs: {gain: 0.5}}}
+  - {name: v77, controller: {ibvs: {gain: 0.5}}}
+  - {name: v78, controller: {ibvs: {gain: 0.5}}}
+  - {name: v79, controller: {ibvs: {gain: 0.5}}}
+  - {name: v80, controller: {ibvs: {gain: 0.5}}}
+  - {name: v81, controller: {ibvs: {gain: 0.5}}}
+  - {name: v82, controller: {ibvs: {gain: 0.5}}}
+  - {name: v83, controller: {ibvs: {gain: 0.5}}}
+  - {name: v84, controller: {ibvs: {gain: 0.5}}}
+  - {name: v85, controller: {ibvs: {gain: 0.5}}}
+  - {name: v86, controller: {ibvs: {gain: 0.5}}}
+  - {name: v87, controller: {ibvs: {gain: 0.5}}}
+  - {name: v88, controller: {ibvs: {gain: 0.5}}}
+  - {name: v89, controller: {ibvs: {gain: 0.5}}}
+  - {name: v90, controller: {ibvs: {gain: 0.5}}}
+  - {name: v91, controller: {ibvs: {gain: 0.5}}}
+  - {name: v92, controller: {ibvs: {gain: 0.5}}}
+  - {name: v93, controller: {ibvs: {gain: 0.5}}}
+  - {name: v94, controller: {ibvs: {gain: 0.5}}}
+  - {name: v95, controller: {ibvs: {gain: 0.5}}}
+  - {name: v96, controller: {ibvs: {gain: 0.5}}}
+  - {name: v97, controller: {ibvs: {gain: 0.5}}}
+  - {name: v98, controller: {ibvs: {gain: 0.5}}}
+  - {name: v99, controller: {ibvs: {gain: 0.5}}}
+  - {name: v100, controller: {ibvs: {gain: 0.5}}}
