@@ -1,4 +1,5 @@
 servobench_add_test(server scenario LIBS servobench::server)
+target_compile_definitions(server_scenario_test PRIVATE SERVOBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 servobench_add_test(server metrics LIBS servobench::server)
 servobench_add_test(server outputs LIBS servobench::server)
 servobench_add_test(server text_file LIBS servobench::server)

@@ -23,9 +23,9 @@ namespace {
 
 constexpr double kPi = std::numbers::pi;
 
-std::filesystem::path ScenarioDir() {
-  return std::filesystem::path(__FILE__).parent_path().parent_path().parent_path() / "scenarios";
-}
+// SERVOBENCH_SOURCE_DIR, not __FILE__: a compiler cache with a base
+// directory makes __FILE__ relative to the build tree.
+std::filesystem::path ScenarioDir() { return std::filesystem::path(SERVOBENCH_SOURCE_DIR) / "scenarios"; }
 
 const char* const kShipped[] = {"paper_sim",  "paper_real",         "multi_vehicle",          "kinematic",
                                 "swarm_100", "identify_excitation", "paper_real_offset_free"};
