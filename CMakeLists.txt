@@ -42,6 +42,14 @@ endif()
 if(SERVOBENCH_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
+  # Eigen allocates through glibc's malloc, which is 16-byte aligned, except
+  # under -fsanitize=address, where it falls back to its own offset scheme.
+  # Debian's libceres.a is built without ASan and links into the same
+  # binaries: one matrix could then be allocated one way (an out-of-line
+  # Eigen::internal::aligned_malloc taken from libceres.a) and freed the other
+  # (found by ASan as a heap-buffer-overflow in handmade_aligned_free). ASan's
+  # malloc is 16-byte aligned too, so every translation unit uses malloc.
+  add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
 endif()
 
 if(SERVOBENCH_FUZZ AND NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")

@@ -16,16 +16,22 @@ cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release -DSERVOBENCH_WERROR=ON >
 cmake --build build -j"$jobs"
 ctest --test-dir build --output-on-failure -j"$jobs"
 
+# The sanitizer trees compile with -O1 -g1 (line tables only): what the
+# sanitizers' documentation recommends, and 2.4x faster to compile than
+# RelWithDebInfo's -O2 -g (mpc_qp.cc under ASan: 73 s against 177 s), with
+# file:line in every report still.
+sanitizer_flags="-O1 -g1 -DNDEBUG"
+
 echo "== AddressSanitizer + UndefinedBehaviorSanitizer build =="
-cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSERVOBENCH_WERROR=ON \
-  -DSERVOBENCH_SANITIZE=ON -DSERVOBENCH_BUILD_BENCH=OFF >/dev/null
+cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$sanitizer_flags" \
+  -DSERVOBENCH_WERROR=ON -DSERVOBENCH_SANITIZE=ON -DSERVOBENCH_BUILD_BENCH=OFF >/dev/null
 cmake --build build-asan -j"$jobs"
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
   ctest --test-dir build-asan --output-on-failure -j"$jobs"
 
 echo "== ThreadSanitizer build (server and worker-pool tests, label tsan) =="
-cmake -S . -B build-tsan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSERVOBENCH_WERROR=ON \
-  -DSERVOBENCH_TSAN=ON -DSERVOBENCH_BUILD_BENCH=OFF >/dev/null
+cmake -S . -B build-tsan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$sanitizer_flags" \
+  -DSERVOBENCH_WERROR=ON -DSERVOBENCH_TSAN=ON -DSERVOBENCH_BUILD_BENCH=OFF >/dev/null
 cmake --build build-tsan -j"$jobs" --target tsan_tests
 # Suppressions: only proven third-party false positives, each justified in the file.
 TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$PWD/tools/tsan.supp" \
