@@ -332,6 +332,8 @@ int main(int argc, char** argv) {
       "submit",
       "Run a scenario on a servobench-server and print the same table and metrics JSON as `servobench run`.\n"
       "Progress is shown on stderr; Ctrl-C cancels the remote job. Without --server it runs in-process.\n"
+      "The scenario is checked here first; model files it names (controller.model: FILE) are read here and\n"
+      "sent inline, since the server opens no file a client names.\n"
       "Example: servobench submit scenarios/paper_sim.yaml --server 127.0.0.1:7878 --json out.json");
   submit->add_option("scenario", submit_options.scenario, "Scenario YAML file")->required()->check(CLI::ExistingFile);
   submit->add_option("--server", submit_options.server, "HOST:PORT of a servobench-server (default: in-process)");

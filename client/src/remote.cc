@@ -14,7 +14,9 @@
 
 #include "servobench/client/run_command.h"
 #include "servobench/server/metrics.h"
+#include "servobench/server/montecarlo.h"
 #include "servobench/server/protocol.h"
+#include "servobench/server/scenario.h"
 #include "servobench/server/text_file.h"
 
 namespace servobench::client {
@@ -190,9 +192,25 @@ int SubmitCommand(const SubmitCommandOptions& options) {
     std::fprintf(stderr, "error: %s\n", error.c_str());
     return 2;
   }
+  // Checked here first, where an error inside a model file can name the
+  // file; then sent with the model files' content in it, because the server
+  // opens no file a client names.
+  const std::filesystem::path dir = options.scenario.parent_path();
+  const std::string local_error = options.montecarlo ? servobench::server::ParseMonteCarlo(*yaml, dir).error
+                                                     : servobench::server::ParseScenario(*yaml, dir).error;
+  if (!local_error.empty()) {
+    std::fprintf(stderr, "error: %s: %s\n", options.scenario.string().c_str(), local_error.c_str());
+    return 2;
+  }
+  const servobench::server::InlinedScenario inlined = servobench::server::InlineFileReferences(*yaml, dir);
+  if (!inlined.yaml) {
+    std::fprintf(stderr, "error: %s: %s\n", options.scenario.string().c_str(), inlined.error.c_str());
+    return 2;
+  }
   auto c = Connect(options.server, options.token);
   if (!c) return 3;
-  json submit = {{"type", "submit"}, {"id", "submit"}, {"kind", options.montecarlo ? "montecarlo" : "run"}, {"scenario", *yaml}};
+  json submit = {{"type", "submit"}, {"id", "submit"}, {"kind", options.montecarlo ? "montecarlo" : "run"},
+                 {"scenario", *inlined.yaml}};
   json opts = {{"detach", options.detach}};
   if (options.seed) opts["seed"] = *options.seed;
   if (options.montecarlo && options.trials) opts["trials"] = *options.trials;

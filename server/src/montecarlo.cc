@@ -3,7 +3,6 @@
 // field the loader knows keeps its own parsing and range checks.
 #include "servobench/server/montecarlo.h"
 
-#include <yaml-cpp/depthguard.h>
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
@@ -21,6 +20,7 @@
 #include "servobench/server/scenario.h"
 #include "servobench/server/text_file.h"
 #include "yaml_limits.h"
+#include "yaml_load.h"
 
 namespace servobench::server {
 namespace {
@@ -568,25 +568,12 @@ namespace {
 
 // default_name: the file stem, written as `name:` when the scenario has none,
 // so that trials keep the name LoadScenarioFile would have given.
-MonteCarloLoad ParseImpl(const std::string& yaml_text, const std::filesystem::path& base_dir,
+MonteCarloLoad ParseImpl(const std::string& yaml_text, const std::optional<std::filesystem::path>& file_dir,
                          const std::string& default_name) {
   MonteCarloLoad load;
-  YAML::Node root;
-  try {
-    root = YAML::Load(yaml_text);
-  } catch (const YAML::DeepRecursion& e) {  // yaml-cpp says only "bad file"
-    load.error = "YAML syntax error at line " + std::to_string(e.mark.line + 1) + ", column " +
-                 std::to_string(e.mark.column + 1) + ": lists/maps nested deeper than " + std::to_string(e.depth()) +
-                 " levels (the YAML reader's limit)";
-    return load;
-  } catch (const YAML::ParserException& e) {
-    load.error = "YAML syntax error at line " + std::to_string(e.mark.line + 1) + ", column " +
-                 std::to_string(e.mark.column + 1) + ": " + e.msg;
-    return load;
-  } catch (const YAML::Exception& e) {
-    load.error = std::string("YAML error: ") + e.what();
-    return load;
-  }
+  const std::optional<YAML::Node> loaded = LoadYaml(yaml_text, "", &load.error);
+  if (!loaded) return load;
+  const YAML::Node root = *loaded;
   if (!YamlWithinNodeLimit(root)) {  // before Emit() writes every alias out
     load.error = YamlNodeLimitError();
     return load;
@@ -605,7 +592,7 @@ MonteCarloLoad ParseImpl(const std::string& yaml_text, const std::filesystem::pa
     MonteCarloSpec spec = ParseSections(root, base);
     for (int v = 0; v < spec.VariantCount(); ++v) {
       const TrialScenario t = ExpandTrial(spec, load.base_yaml, 0, v);
-      const ScenarioLoad s = ParseScenario(t.yaml, base_dir);
+      const ScenarioLoad s = ParseScenario(t.yaml, file_dir);
       if (!s.scenario) {
         const std::string who = spec.variants.empty()
                                     ? std::string("trial 0")
@@ -626,10 +613,27 @@ MonteCarloLoad ParseImpl(const std::string& yaml_text, const std::filesystem::pa
   return load;
 }
 
+// Parses with file access (so that an error inside a model file names the
+// file), then again with the files' content inlined: the trials are expanded
+// and parsed later, perhaps by a server, where no file may be read.
+MonteCarloLoad ParseWithFiles(const std::string& yaml_text, const std::optional<std::filesystem::path>& file_dir,
+                              const std::string& default_name) {
+  MonteCarloLoad load = ParseImpl(yaml_text, file_dir, default_name);
+  if (!load.spec || !file_dir) return load;
+  const InlinedScenario inlined = InlineFileReferences(yaml_text, *file_dir);
+  if (!inlined.yaml) {
+    MonteCarloLoad failed;
+    failed.error = inlined.error;
+    return failed;
+  }
+  if (inlined.files == 0) return load;
+  return ParseImpl(*inlined.yaml, std::nullopt, default_name);
+}
+
 }  // namespace
 
-MonteCarloLoad ParseMonteCarlo(const std::string& yaml_text, const std::filesystem::path& base_dir) {
-  return ParseImpl(yaml_text, base_dir, "");
+MonteCarloLoad ParseMonteCarlo(const std::string& yaml_text, const std::optional<std::filesystem::path>& file_dir) {
+  return ParseWithFiles(yaml_text, file_dir, "");
 }
 
 MonteCarloLoad LoadMonteCarloFile(const std::filesystem::path& path) {
@@ -639,7 +643,7 @@ MonteCarloLoad LoadMonteCarloFile(const std::filesystem::path& path) {
     load.error = path.string() + ": cannot read file";
     return load;
   }
-  MonteCarloLoad load = ParseImpl(*text, path.parent_path(), path.stem().string());
+  MonteCarloLoad load = ParseWithFiles(*text, path.parent_path(), path.stem().string());
   if (!load.spec) load.error = path.string() + ": " + load.error;
   return load;
 }

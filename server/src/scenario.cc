@@ -11,7 +11,6 @@
 #include "servobench/server/scenario.h"
 #include "servobench/server/text_file.h"
 
-#include <yaml-cpp/depthguard.h>
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
@@ -31,6 +30,7 @@
 
 #include "servobench/physics/attitude.h"
 #include "yaml_limits.h"
+#include "yaml_load.h"
 
 namespace servobench::server {
 namespace {
@@ -515,33 +515,35 @@ YAML::Node LoadYamlFile(const std::filesystem::path& file, const std::string& pa
                               " bytes");
   const std::optional<std::string> text = ReadTextFile(file);
   if (!text) Fail(path_for_errors, "cannot read file '" + file.string() + "'");
-  YAML::Node root;
-  try {
-    root = YAML::Load(*text);
-  } catch (const YAML::DeepRecursion& e) {
-    Fail(path_for_errors, "YAML syntax error in '" + file.string() + "' at line " + std::to_string(e.mark.line + 1) +
-                              ": lists/maps nested deeper than " + std::to_string(e.depth()) +
-                              " levels (the YAML reader's limit)");
-  } catch (const YAML::ParserException& e) {
-    Fail(path_for_errors, "YAML syntax error in '" + file.string() + "' at line " + std::to_string(e.mark.line + 1) +
-                              ", column " + std::to_string(e.mark.column + 1) + ": " + e.msg);
+  std::string error;
+  const std::optional<YAML::Node> root = LoadYaml(*text, file.string(), &error);
+  if (!root) Fail(path_for_errors, error);
+  if (!YamlWithinNodeLimit(*root)) Fail(path_for_errors, "model file '" + file.string() + "': " + YamlNodeLimitError());
+  return *root;
+}
+
+// A model file's tree, checked to be a map. The error gives the kind of
+// node only, never its text: the file could be any file the reader can open.
+YAML::Node LoadModelFile(const std::filesystem::path& file, const std::string& path) {
+  const YAML::Node root = LoadYamlFile(file, path);
+  if (!root.IsMap()) {
+    const std::string kind = root.IsSequence() ? "a list" : root.IsNull() ? "nothing" : "a scalar";
+    Fail(path, "model file '" + file.string() + "' must hold a map, got " + kind);
   }
-  if (!YamlWithinNodeLimit(root)) Fail(path_for_errors, "model file '" + file.string() + "': " + YamlNodeLimitError());
   return root;
 }
 
-void ParseBelieved(const YAML::Node& node, const std::string& path, const std::filesystem::path& base_dir,
-                   BelievedModel& model) {
+// Where file references are read from; nullopt: nowhere (ParseScenario).
+using FileDir = std::optional<std::filesystem::path>;
+
+void ParseBelieved(const YAML::Node& node, const std::string& path, const FileDir& file_dir, BelievedModel& model) {
   if (node.IsScalar()) {
-    const std::filesystem::path file = base_dir / node.Scalar();
-    const YAML::Node root = LoadYamlFile(file, path);
-    // The kind of node only, never its text: a scenario submitted to a
-    // server could name any file the server can read.
-    if (!root.IsMap()) {
-      const std::string kind = root.IsSequence() ? "a list" : root.IsNull() ? "nothing" : "a scalar";
-      Fail(path, "model file '" + file.string() + "' must hold a map, got " + kind);
+    if (!file_dir) {
+      Fail(path, "expected a map here, got the file name '" + node.Scalar() +
+                     "' (a server opens no file a client names; `servobench submit` sends model files inline)");
     }
-    ParseBelievedMap(root, path + "(" + node.Scalar() + ")", model);
+    const std::filesystem::path file = *file_dir / node.Scalar();
+    ParseBelievedMap(LoadModelFile(file, path), path + "(" + node.Scalar() + ")", model);
     model.source = file.lexically_normal().string();
   } else {
     ParseBelievedMap(node, path, model);
@@ -667,7 +669,7 @@ struct Context {
   physics::WorldParams world;
   std::vector<TargetSpec>* targets = nullptr;
   std::optional<std::vector<MissionSegment>> default_mission;
-  std::filesystem::path base_dir;
+  FileDir file_dir;
 };
 
 int ResolveTarget(const YAML::Node& node, const std::string& path, const std::vector<TargetSpec>& targets) {
@@ -788,7 +790,7 @@ void ParseVehicle(const YAML::Node& node, const std::string& path, std::size_t i
                {{"ibvs_mpc", ControllerType::kIbvsMpc},
                 {"ibvs_pid", ControllerType::kIbvsPid},
                 {"ibvs_mpc_offset_free", ControllerType::kIbvsMpcOffsetFree}});
-  if (cm.Has("model")) ParseBelieved(cm.Get("model"), cm.Path("model"), ctx.base_dir, c.model);
+  if (cm.Has("model")) ParseBelieved(cm.Get("model"), cm.Path("model"), ctx.file_dir, c.model);
   const std::string model_path = cm.Path("model");
   {
     controllers::QuadrotorParams believed;
@@ -949,7 +951,7 @@ void ParseVehicle(const YAML::Node& node, const std::string& path, std::size_t i
   }
 }
 
-Scenario ParseRoot(const YAML::Node& root, const std::filesystem::path& base_dir, const std::string& default_name) {
+Scenario ParseRoot(const YAML::Node& root, const FileDir& file_dir, const std::string& default_name) {
   if (root.IsNull())
     Fail("", "the scenario is empty; it must be a YAML map with at least `targets` and `vehicles` (scenarios/README.md)");
   if (!root.IsMap()) Fail("", "a scenario must be a YAML map, got " + Describe(root));
@@ -1013,7 +1015,7 @@ Scenario ParseRoot(const YAML::Node& root, const std::filesystem::path& base_dir
   Context ctx;
   ctx.world = s.world;
   ctx.targets = &s.targets;
-  ctx.base_dir = base_dir;
+  ctx.file_dir = file_dir;
   if (m.Has("mission")) ctx.default_mission = ParseMission(m.Get("mission"), "mission");
 
   const YAML::Node vehicles = m.Require("vehicles");
@@ -1048,46 +1050,16 @@ double Scenario::DurationS() const {
 
 namespace {
 
-// yaml-cpp's message for a tab in the indentation ("end of sequence not
-// found", "illegal map value", ...) does not mention the tab.
-std::string TabHint(const std::string& text) {
-  std::size_t line = 1;
-  for (std::size_t i = 0; i < text.size(); ++line) {
-    std::size_t j = i;
-    while (j < text.size() && (text[j] == ' ' || text[j] == '\t')) ++j;
-    if (text.find('\t', i) < j) return " (line " + std::to_string(line) + " is indented with a tab; YAML allows only spaces)";
-    const std::size_t nl = text.find('\n', i);
-    if (nl == std::string::npos) break;
-    i = nl + 1;
-  }
-  return {};
-}
-
-ScenarioLoad ParseImpl(const std::string& yaml_text, const std::filesystem::path& base_dir,
-                       const std::string& default_name) {
+ScenarioLoad ParseImpl(const std::string& yaml_text, const FileDir& file_dir, const std::string& default_name) {
   ScenarioLoad load;
-  YAML::Node root;
-  try {
-    root = YAML::Load(yaml_text);
-  } catch (const YAML::DeepRecursion& e) {  // yaml-cpp says only "bad file"
-    load.error = "YAML syntax error at line " + std::to_string(e.mark.line + 1) + ", column " +
-                 std::to_string(e.mark.column + 1) + ": lists/maps nested deeper than " + std::to_string(e.depth()) +
-                 " levels (the YAML reader's limit)";
-    return load;
-  } catch (const YAML::ParserException& e) {
-    load.error = "YAML syntax error at line " + std::to_string(e.mark.line + 1) + ", column " +
-                 std::to_string(e.mark.column + 1) + ": " + e.msg + TabHint(yaml_text);
-    return load;
-  } catch (const YAML::Exception& e) {
-    load.error = std::string("YAML error: ") + e.what();
-    return load;
-  }
-  if (!YamlWithinNodeLimit(root)) {
+  const std::optional<YAML::Node> root = LoadYaml(yaml_text, "", &load.error);
+  if (!root) return load;
+  if (!YamlWithinNodeLimit(*root)) {
     load.error = YamlNodeLimitError();
     return load;
   }
   try {
-    Scenario s = ParseRoot(root, base_dir, default_name);
+    Scenario s = ParseRoot(*root, file_dir, default_name);
     s.source_text = yaml_text;
     load.scenario = std::move(s);
   } catch (const ParseError& e) {
@@ -1098,10 +1070,69 @@ ScenarioLoad ParseImpl(const std::string& yaml_text, const std::filesystem::path
   return load;
 }
 
+// The value under `key` of a map node, or nullopt (yaml-cpp's operator[]
+// gives an invalid node that throws when asked anything but IsDefined).
+std::optional<YAML::Node> Child(const YAML::Node& map, const char* key) {
+  if (!map.IsMap()) return std::nullopt;
+  const YAML::Node child = map[key];
+  if (!child.IsDefined()) return std::nullopt;
+  return child;
+}
+
+// Replaces `owner.controller.model: FILE` by the file's tree; returns
+// whether it did.
+bool InlineModel(const YAML::Node& owner, const std::string& path, const std::filesystem::path& base_dir) {
+  const std::optional<YAML::Node> controller = Child(owner, "controller");
+  if (!controller) return false;
+  const std::optional<YAML::Node> model = Child(*controller, "model");
+  if (!model || !model->IsScalar()) return false;
+  YAML::Node target = *controller;  // a handle on the same map
+  target["model"] = LoadModelFile(base_dir / model->Scalar(), path + ".controller.model");
+  return true;
+}
+
 }  // namespace
 
-ScenarioLoad ParseScenario(const std::string& yaml_text, const std::filesystem::path& base_dir) {
-  return ParseImpl(yaml_text, base_dir, "scenario");
+ScenarioLoad ParseScenario(const std::string& yaml_text, const std::optional<std::filesystem::path>& file_dir) {
+  return ParseImpl(yaml_text, file_dir, "scenario");
+}
+
+InlinedScenario InlineFileReferences(const std::string& yaml_text, const std::filesystem::path& base_dir) {
+  InlinedScenario out;
+  std::string error;
+  const std::optional<YAML::Node> root = LoadYaml(yaml_text, "", &error);
+  // Text that is not a scenario is left to the parser to explain.
+  if (!root || !YamlWithinNodeLimit(*root) || !root->IsMap()) {
+    out.yaml = yaml_text;
+    return out;
+  }
+  try {
+    for (const char* section : {"vehicles", "variants"}) {
+      const std::optional<YAML::Node> list = Child(*root, section);
+      if (!list || !list->IsSequence()) continue;
+      for (std::size_t i = 0; i < list->size(); ++i)
+        out.files += InlineModel((*list)[i], Index(section, i), base_dir) ? 1 : 0;
+    }
+  } catch (const ParseError& e) {
+    out.error = e.what();
+    return out;
+  } catch (const YAML::Exception& e) {
+    out.error = std::string("YAML error: ") + e.what();
+    return out;
+  }
+  if (out.files == 0) {
+    out.yaml = yaml_text;  // as written, comments and all
+    return out;
+  }
+  YAML::Emitter emitter;
+  emitter << *root;
+  if (!emitter.good()) {
+    out.error = "cannot write the scenario with its model files inlined: " + emitter.GetLastError();
+    return out;
+  }
+  out.yaml = emitter.c_str();
+  out.yaml->push_back('\n');
+  return out;
 }
 
 ScenarioLoad LoadScenarioFile(const std::filesystem::path& path) {

@@ -25,6 +25,10 @@ json ReadJson(const std::filesystem::path& p) {
   return json::parse(in);
 }
 
+std::string Replace(std::string text, const std::string& from, const std::string& to) {
+  text.replace(text.find(from), from.size(), to);
+  return text;
+}
 
 TEST(RemoteTest, ServerAddressParsing) {
   ServerAddress a;
@@ -69,6 +73,35 @@ TEST(RemoteTest, SubmitWritesTheSameMetricsAsRun) {
   run.quiet = true;
   EXPECT_EQ(RunScenarioCommand(run), 0);
   EXPECT_EQ(server::DeterministicMetrics(ReadJson(submit.json)), server::DeterministicMetrics(ReadJson(run.json)));
+
+  // A scenario that names a model file (as `servobench identify -o` writes
+  // it) flies on the server as it does here: submit reads the file and sends
+  // it inline, since the server opens no file a client names.
+  std::filesystem::create_directories(dir / "models");
+  std::ofstream(dir / "models/believed.yaml") << "mass_kg: 1.6\nrotors: {thrust_scale: 0.98}\n";
+  const std::string with_model =
+      "name: with_model_file\nseed: 4\ntargets:\n  - {name: tag0, side_m: 0.3, position_m: [1.3, 0, 1.5]}\n"
+      "vehicles:\n  - name: v0\n    body: {mass_kg: 1.5}\n    controller: {model: models/believed.yaml}\n"
+      "    mission:\n      - {duration_s: 2, goal: {distance_m: 1.3}}\n";
+  std::ofstream(dir / "with_model.yaml") << with_model;
+  submit.scenario = dir / "with_model.yaml";
+  submit.json = dir / "remote_model.json";
+  EXPECT_EQ(SubmitCommand(submit), 0);
+  run.scenario = submit.scenario;
+  run.json = dir / "local_model.json";
+  EXPECT_EQ(RunScenarioCommand(run), 0);
+  const json remote_model = server::DeterministicMetrics(ReadJson(submit.json));
+  EXPECT_EQ(remote_model, server::DeterministicMetrics(ReadJson(run.json)));
+  // ... and the belief made a difference: without it the flight is another.
+  std::ofstream(dir / "no_model.yaml") << Replace(with_model, "    controller: {model: models/believed.yaml}\n", "");
+  run.scenario = dir / "no_model.yaml";
+  run.json = dir / "local_no_model.json";
+  EXPECT_EQ(RunScenarioCommand(run), 0);
+  EXPECT_NE(remote_model["vehicles"], server::DeterministicMetrics(ReadJson(run.json))["vehicles"]);
+  // A model file that is missing is the client's error (exit 2, nothing sent).
+  std::ofstream(dir / "missing_model.yaml") << Replace(with_model, "models/believed.yaml", "models/none.yaml");
+  submit.scenario = dir / "missing_model.yaml";
+  EXPECT_EQ(SubmitCommand(submit), 2);
 
   // A scenario the server rejects: exit code 2 (bad input).
   std::ofstream(dir / "bad.yaml") << "name: bad\nvehicles: []\n";

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <random>
 #include <set>
 #include <string>
@@ -348,6 +349,46 @@ TEST(MonteCarloExpand, VariantOverrideMergesIntoTheNamedVehicles) {
     EXPECT_EQ(v.controller.mpc.horizon, 10);  // merged, not replaced
   }
   EXPECT_THROW((void)ExpandTrial(spec, base, 0, 2), std::invalid_argument);
+}
+
+// A Monte Carlo scenario's trials are expanded and parsed later, on a worker
+// or a server, where no file may be read: the loader reads the model files
+// (of vehicles and of variants) once and the trials carry their content.
+TEST(MonteCarloScenario, ModelFilesAreInlinedIntoTheTrials) {
+  const auto dir = std::filesystem::temp_directory_path() /
+                   ("servobench_mc_model_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()));
+  std::filesystem::create_directories(dir);
+  std::ofstream(dir / "base.yaml") << "mass_kg: 1.55\n";
+  std::ofstream(dir / "identified.yaml") << "mass_kg: 1.45\nrotors: {thrust_scale: 0.97}\n";
+  std::string text = Tiny(R"(variants:
+  - {name: base_model}
+  - {name: identified, controller: {model: identified.yaml}}
+montecarlo:
+  trials: 4
+  parameters:
+    - {path: "vehicles[0].body.mass_kg", distribution: uniform, low: 1.4, high: 1.6}
+)");
+  text.replace(text.find("      type: ibvs_mpc\n"), 0, "      model: base.yaml\n");
+  EXPECT_NE(ParseMonteCarlo(text).error.find("got the file name 'base.yaml'"), std::string::npos)
+      << ParseMonteCarlo(text).error;
+  const MonteCarloLoad load = ParseMonteCarlo(text, dir);
+  ASSERT_TRUE(load.spec) << load.error;
+  EXPECT_EQ(load.base_yaml.find("base.yaml"), std::string::npos) << load.base_yaml;
+  const double mass[] = {1.55, 1.45};
+  for (int v = 0; v < 2; ++v) {
+    for (int trial : {0, 3}) {
+      const ScenarioLoad s = ParseScenario(ExpandTrial(*load.spec, load.base_yaml, trial, v).yaml);  // no file access
+      ASSERT_TRUE(s.scenario) << v << " " << trial << ": " << s.error;
+      EXPECT_DOUBLE_EQ(s.scenario->vehicles[0].controller.model.mass_kg, mass[v]);
+      EXPECT_DOUBLE_EQ(s.scenario->vehicles[0].controller.model.mixer.thrust_scale, v == 0 ? 1.0 : 0.97);
+    }
+  }
+  // An error inside a model file still names the file.
+  std::ofstream(dir / "identified.yaml") << "mas_kg: 1.45\n";
+  EXPECT_NE(ParseMonteCarlo(text, dir).error.find("controller.model(identified.yaml).mas_kg: unknown key"),
+            std::string::npos)
+      << ParseMonteCarlo(text, dir).error;
+  std::filesystem::remove_all(dir);
 }
 
 // The shipped scenario is a test input: it must parse and every variant must load.

@@ -544,6 +544,64 @@ TEST(ScenarioTest, ModelFileIsResolvedRelativeToTheScenario) {
                                "'");
 }
 
+// A server opens no file a client names (issue 8): parsed without a file
+// directory, a model file name is refused without touching the file system;
+// InlineFileReferences gives the self-contained text, which parses to the
+// same belief as the scenario with its file.
+TEST(ScenarioTest, FileReferencesAreRefusedWithoutADirectoryAndInlinedForIt) {
+  const TempDir dir;
+  std::filesystem::create_directories(dir.path() / "models");
+  dir.Write("models/identified.yaml",
+            "description: identified\nmass_kg: 1.7\ninertia_kgm2: [0.041, 0.039, 0.09]\n"
+            "rotors: {thrust_scale: 0.97, thrust_offset_n: 0.01, time_constant_s: 0.03}\n"
+            "identification: {log: flight.csv}\n");
+  const std::string yaml = "# with a model file\n" + Minimal("    controller: {model: models/identified.yaml}\n",
+                                                             "    controller: {model: {mass_kg: 1.6}}\n");
+  EXPECT_EQ(ParseScenario(yaml).error,
+            "vehicles[0].controller.model: expected a map here, got the file name 'models/identified.yaml' (a server "
+            "opens no file a client names; `servobench submit` sends model files inline)");
+  EXPECT_EQ(ParseScenario(Minimal("    controller: {model: /dev/zero}\n")).error.rfind(
+                "vehicles[0].controller.model: expected a map here, got the file name '/dev/zero'", 0),
+            0u);
+
+  const InlinedScenario inlined = InlineFileReferences(yaml, dir.path());
+  ASSERT_TRUE(inlined.yaml) << inlined.error;
+  EXPECT_EQ(inlined.files, 1);
+  const ScenarioLoad self_contained = ParseScenario(*inlined.yaml);
+  ASSERT_TRUE(self_contained.scenario) << self_contained.error << "\n" << *inlined.yaml;
+  const ScenarioLoad with_file = ParseScenario(yaml, dir.path());
+  ASSERT_TRUE(with_file.scenario) << with_file.error;
+  ASSERT_EQ(self_contained.scenario->vehicles.size(), 2u);
+  for (std::size_t i = 0; i < 2; ++i) {
+    const BelievedModel& a = self_contained.scenario->vehicles[i].controller.model;
+    const BelievedModel& b = with_file.scenario->vehicles[i].controller.model;
+    EXPECT_EQ(a.description, b.description) << i;
+    EXPECT_EQ(a.mass_kg, b.mass_kg) << i;
+    EXPECT_EQ(a.inertia_kgm2, b.inertia_kgm2) << i;
+    EXPECT_EQ(a.mixer.thrust_scale, b.mixer.thrust_scale) << i;
+    EXPECT_EQ(a.mixer.thrust_offset_n, b.mixer.thrust_offset_n) << i;
+    EXPECT_EQ(a.rotor_time_constant_s, b.rotor_time_constant_s) << i;
+  }
+  EXPECT_DOUBLE_EQ(self_contained.scenario->vehicles[0].controller.model.mixer.thrust_scale, 0.97);
+  EXPECT_DOUBLE_EQ(self_contained.scenario->vehicles[1].controller.model.mass_kg, 1.6);
+
+  // Without references the text comes back as written, comments and all.
+  const std::string plain = "# no files\n" + Minimal();
+  const InlinedScenario same = InlineFileReferences(plain, dir.path());
+  ASSERT_TRUE(same.yaml);
+  EXPECT_EQ(same.files, 0);
+  EXPECT_EQ(*same.yaml, plain);
+  // A file that cannot be read names the entry and the path.
+  const InlinedScenario missing = InlineFileReferences(Minimal("", "    controller: {model: none.yaml}\n"), dir.path());
+  EXPECT_FALSE(missing.yaml);
+  EXPECT_EQ(missing.error, "vehicles[1].controller.model: cannot read file '" + (dir.path() / "none.yaml").string() +
+                               "'");
+  dir.Write("list.yaml", "[1, 2]\n");
+  EXPECT_EQ(InlineFileReferences(Minimal("    controller: {model: list.yaml}\n"), dir.path()).error,
+            "vehicles[0].controller.model: model file '" + (dir.path() / "list.yaml").string() +
+                "' must hold a map, got a list");
+}
+
 // Issue 7: the file `servobench identify` writes (contract: thrust mapping,
 // rotor lag, provenance) is accepted as a model, and its believed thrust
 // mapping reaches the mixer; without it the belief stays 1:1 whatever the truth.

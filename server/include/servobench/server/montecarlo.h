@@ -92,9 +92,11 @@ struct MonteCarloLoad {
 // checks every parameter path against the scenario (it must exist and be a
 // number; '*' resolved against the list), and validates every variant by
 // expanding its trial 0 and running ParseScenario on it (errors name the
-// variant). base_dir resolves relative file references as in ParseScenario.
+// variant). File references are read relative to file_dir, as in
+// ParseScenario (refused without it), and base_yaml and the variants hold
+// the files' content: the trials parse without file access.
 [[nodiscard]] MonteCarloLoad ParseMonteCarlo(const std::string& yaml_text,
-                                             const std::filesystem::path& base_dir = {});
+                                             const std::optional<std::filesystem::path>& file_dir = std::nullopt);
 // Reads a file and parses it; errors are prefixed with the file path. A
 // scenario without `name:` gets the file stem written into base_yaml (as
 // LoadScenarioFile names it).

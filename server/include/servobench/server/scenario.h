@@ -139,10 +139,27 @@ struct ScenarioLoad {
   std::string error;                    // "path.to.field: reason, got value" otherwise
 };
 
-// Parses and validates YAML text. base_dir resolves relative file references
-// (e.g. a controller model file).
+// Parses and validates YAML text. A scenario may name files (a vehicle's
+// `controller.model: FILE`); relative names resolve against file_dir. Without
+// file_dir, a file reference is an error: a scenario that came over the
+// network must not make the server open files (`servobench submit` sends
+// them inlined, see InlineFileReferences). Pass an empty path for the
+// working directory.
 [[nodiscard]] ScenarioLoad ParseScenario(const std::string& yaml_text,
-                                         const std::filesystem::path& base_dir = {});
+                                         const std::optional<std::filesystem::path>& file_dir = std::nullopt);
+
+struct InlinedScenario {
+  std::optional<std::string> yaml;      // set on success
+  std::string error;                    // "vehicles[0].controller.model: cannot read file '...'" otherwise
+  int files = 0;                        // references replaced
+};
+// The scenario text with every file reference (`controller.model: FILE` of
+// a vehicle or of a Monte Carlo variant, relative to base_dir) replaced by
+// the file's content, so that it parses where no file may be read. Text
+// without references (or that is no scenario at all: the parser explains
+// that) comes back as written; otherwise re-emitted, without its comments.
+[[nodiscard]] InlinedScenario InlineFileReferences(const std::string& yaml_text,
+                                                   const std::filesystem::path& base_dir);
 // Reads a file and parses it; unreadable files are an error naming the path.
 [[nodiscard]] ScenarioLoad LoadScenarioFile(const std::filesystem::path& path);
 
