@@ -100,6 +100,7 @@ class Service::Impl {
     for (auto& t : workers_) {
       if (t.joinable()) t.join();
     }
+    StopCheckThread();
     StopStoreThread();
   }
 
@@ -128,7 +129,31 @@ class Service::Impl {
   void RunJob(const std::shared_ptr<Job>& job);
   json JobStatus(const std::string& job_id);
 
+  // A submit goes through three threads. The I/O thread applies the cheap
+  // checks (connection's queue, sizes) and hands it to the check thread,
+  // which parses and validates the scenario: a scenario can take seconds to
+  // check (100000 YAML nodes, 100 Monte Carlo variants, 10000 vehicles) and
+  // the I/O thread must keep serving every other connection meanwhile. The
+  // check thread posts the job back (OnChecked), the I/O thread hands its row
+  // to the store thread, and the job is queued once stored (OnStored). One
+  // check thread keeps one connection's submits in order.
   void HandleSubmit(const std::shared_ptr<Session>& s, const json& id, proto::Submit submit);
+  struct PendingCheck {
+    proto::Submit submit;
+    std::weak_ptr<Session> session;
+    std::uint64_t session_id = 0;
+    std::string peer;
+    json request_id;
+  };
+  struct CheckedSubmit {
+    std::shared_ptr<Job> job;  // null when the scenario was refused
+    JobRecord record;          // job_id still empty
+    json error;                // the error reply otherwise
+  };
+  CheckedSubmit Check(const PendingCheck& item) const;  // check thread; touches no shared state
+  void CheckLoop();
+  void StopCheckThread();
+  void OnChecked(const PendingCheck& item, CheckedSubmit checked);
 
   // Group commit of accepted jobs: the I/O thread hands new rows to the
   // store thread, which inserts all that are waiting in one transaction (one
@@ -166,6 +191,13 @@ class Service::Impl {
   bool workers_stop_ = false;
   std::vector<std::thread> workers_;
 
+  // Check thread (scenario parsing off the I/O thread).
+  std::mutex check_mutex_;
+  std::condition_variable check_cv_;
+  std::deque<PendingCheck> checks_;
+  bool checks_stop_ = false;
+  std::thread check_thread_;
+
   // Store thread (group commit).
   std::mutex insert_mutex_;
   std::condition_variable insert_cv_;
@@ -199,7 +231,7 @@ class Session : public std::enable_shared_from_this<Session> {
   bool authorized() const { return authorized_ || service_.options().token.empty(); }
   void set_authorized() { authorized_ = true; }
   std::set<std::string>& jobs() { return jobs_; }
-  int& pending_inserts() { return pending_inserts_; }  // submits waiting for the store thread
+  int& pending_submits() { return pending_submits_; }  // submits being checked or stored, not yet queued
   bool closed() const { return closed_; }
 
   void Send(const json& message) {
@@ -273,7 +305,7 @@ class Session : public std::enable_shared_from_this<Session> {
       return;
     }
     if (o.idle_timeout_s > 0 && now >= last_request_ + ToDuration(o.idle_timeout_s)) {
-      if (service_.HasActiveJobs(jobs_)) {
+      if (pending_submits_ > 0 || service_.HasActiveJobs(jobs_)) {
         last_request_ = now;
       } else {
         SendAndClose(proto::Error(nullptr, proto::ErrorCode::kTimeout,
@@ -377,7 +409,7 @@ class Session : public std::enable_shared_from_this<Session> {
   bool closed_ = false;
   bool close_after_write_ = false;
   bool authorized_ = false;
-  int pending_inserts_ = 0;
+  int pending_submits_ = 0;
   std::set<std::string> jobs_;
 };
 
@@ -420,6 +452,7 @@ bool Service::Impl::Start(std::string* error) {
   int workers = options_.workers > 0 ? options_.workers : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   for (int w = 0; w < workers; ++w) workers_.emplace_back([this] { WorkerLoop(); });
   store_thread_ = std::thread([this] { StoreLoop(); });
+  check_thread_ = std::thread([this] { CheckLoop(); });
   Accept();
   return true;
 }
@@ -435,7 +468,9 @@ void Service::Impl::Run() {
   workers_.clear();
   // Rows the store thread committed after the loop stopped: their OnStored
   // (posted, not run) marks them interrupted; everything else left in the
-  // loop belongs to closed connections and finds nothing to do.
+  // loop belongs to closed connections and finds nothing to do (OnChecked
+  // drops what the check thread posts: nothing of it was stored).
+  StopCheckThread();
   StopStoreThread();
   io_.restart();
   io_.poll();
@@ -449,6 +484,30 @@ void Service::Impl::StopStoreThread() {
   }
   insert_cv_.notify_all();
   if (store_thread_.joinable()) store_thread_.join();
+}
+
+void Service::Impl::StopCheckThread() {
+  {
+    std::lock_guard<std::mutex> lock(check_mutex_);
+    checks_stop_ = true;
+  }
+  check_cv_.notify_all();
+  if (check_thread_.joinable()) check_thread_.join();
+}
+
+void Service::Impl::CheckLoop() {
+  for (;;) {
+    auto item = std::make_shared<PendingCheck>();
+    {
+      std::unique_lock<std::mutex> lock(check_mutex_);
+      check_cv_.wait(lock, [this] { return checks_stop_ || !checks_.empty(); });
+      if (checks_stop_) return;  // what is left belongs to connections being closed
+      *item = std::move(checks_.front());
+      checks_.pop_front();
+    }
+    auto checked = std::make_shared<CheckedSubmit>(Check(*item));
+    asio::post(io_, [this, item, checked] { OnChecked(*item, std::move(*checked)); });
+  }
 }
 
 void Service::Impl::StoreLoop() {
@@ -473,7 +532,7 @@ void Service::Impl::StoreLoop() {
 
 void Service::Impl::OnStored(PendingInsert& item, bool ok, const std::string& error) {
   const std::shared_ptr<Session> s = item.session.lock();
-  if (s) --s->pending_inserts();
+  if (s) --s->pending_submits();
   const std::shared_ptr<Job>& job = item.job;
   if (!ok) {
     if (s) s->Send(proto::Error(item.request_id, proto::ErrorCode::kInternal, "submit: cannot store the job: " + error));
@@ -668,56 +727,11 @@ void Service::Impl::OnRequest(const std::shared_ptr<Session>& s, proto::Request 
 }
 
 void Service::Impl::HandleSubmit(const std::shared_ptr<Session>& s, const json& id, proto::Submit submit) {
-  std::optional<MonteCarloSpec> montecarlo;
-  std::string scenario_yaml = submit.scenario_yaml;
-  if (submit.kind == proto::JobKind::kMonteCarlo) {
-    if (submit.scenario_yaml.size() > options_.limits.max_scenario_bytes) {
-      s->Send(proto::Error(id, proto::ErrorCode::kLimitExceeded,
-                           "scenario: " + std::to_string(submit.scenario_yaml.size()) + " bytes, the limit is " +
-                               std::to_string(options_.limits.max_scenario_bytes) + " (--max-scenario-bytes)"));
-      return;
-    }
-    MonteCarloLoad mc = ParseMonteCarlo(submit.scenario_yaml);
-    if (!mc.spec) {
-      s->Send(proto::Error(id, proto::ErrorCode::kScenarioInvalid, mc.error));
-      return;
-    }
-    if (submit.options.trials) mc.spec->trials = *submit.options.trials;
-    if (mc.spec->trials > options_.limits.max_trials) {
-      s->Send(proto::Error(id, proto::ErrorCode::kLimitExceeded,
-                           "montecarlo.trials: " + std::to_string(mc.spec->trials) + ", the limit is " +
-                               std::to_string(options_.limits.max_trials) + " (--max-trials)"));
-      return;
-    }
-    montecarlo = std::move(mc.spec);
-    scenario_yaml = std::move(mc.base_yaml);  // the limits below apply to the base scenario
-  }
-  JobCheck check = CheckScenario(scenario_yaml, options_.limits);
-  if (!check.scenario) {
-    s->Send(proto::Error(id,
-                         check.error_kind == JobCheckError::kLimitExceeded ? proto::ErrorCode::kLimitExceeded
-                                                                           : proto::ErrorCode::kScenarioInvalid,
-                         check.error));
-    return;
-  }
-  auto job = std::make_shared<Job>();
-  job->request_id = id;
-  job->scenario = std::move(*check.scenario);
-  job->options = submit.options;
-  job->session_id = s->id();
-  job->session = s;
-  job->total_ticks = std::llround(job->scenario.DurationS() / job->scenario.world.control_period_s);
-  if (montecarlo) {
-    const int variants = std::max<int>(1, static_cast<int>(montecarlo->variants.size()));
-    job->total_ticks = static_cast<std::int64_t>(montecarlo->trials) * variants;
-    job->base_yaml = scenario_yaml;
-    job->montecarlo = std::move(montecarlo);
-  }
   {
     std::lock_guard<std::mutex> lock(mutex_);
     int mine = 0;
     for (const auto& jid : s->jobs()) mine += active_.count(jid) > 0 ? 1 : 0;
-    mine += s->pending_inserts();
+    mine += s->pending_submits();
     if (mine >= options_.max_queued_per_connection) {
       s->Send(proto::Error(id, proto::ErrorCode::kQueueFull,
                            "submit: this connection has " + std::to_string(mine) + " queued or running jobs, the limit is " +
@@ -725,8 +739,64 @@ void Service::Impl::HandleSubmit(const std::shared_ptr<Session>& s, const json& 
       return;
     }
   }
-  JobRecord record;
-  record.job_id = store_->NextJobId();
+  ++s->pending_submits();
+  {
+    std::lock_guard<std::mutex> lock(check_mutex_);
+    checks_.push_back(PendingCheck{std::move(submit), s, s->id(), s->peer(), id});
+  }
+  check_cv_.notify_one();
+}
+
+Service::Impl::CheckedSubmit Service::Impl::Check(const PendingCheck& item) const {
+  const proto::Submit& submit = item.submit;
+  const json& id = item.request_id;
+  CheckedSubmit out;
+  std::optional<MonteCarloSpec> montecarlo;
+  std::string scenario_yaml = submit.scenario_yaml;
+  if (submit.kind == proto::JobKind::kMonteCarlo) {
+    if (submit.scenario_yaml.size() > options_.limits.max_scenario_bytes) {
+      out.error = proto::Error(id, proto::ErrorCode::kLimitExceeded,
+                               "scenario: " + std::to_string(submit.scenario_yaml.size()) + " bytes, the limit is " +
+                                   std::to_string(options_.limits.max_scenario_bytes) + " (--max-scenario-bytes)");
+      return out;
+    }
+    MonteCarloLoad mc = ParseMonteCarlo(submit.scenario_yaml);
+    if (!mc.spec) {
+      out.error = proto::Error(id, proto::ErrorCode::kScenarioInvalid, mc.error);
+      return out;
+    }
+    if (submit.options.trials) mc.spec->trials = *submit.options.trials;
+    if (mc.spec->trials > options_.limits.max_trials) {
+      out.error = proto::Error(id, proto::ErrorCode::kLimitExceeded,
+                               "montecarlo.trials: " + std::to_string(mc.spec->trials) + ", the limit is " +
+                                   std::to_string(options_.limits.max_trials) + " (--max-trials)");
+      return out;
+    }
+    montecarlo = std::move(mc.spec);
+    scenario_yaml = std::move(mc.base_yaml);  // the limits below apply to the base scenario
+  }
+  JobCheck check = CheckScenario(scenario_yaml, options_.limits);
+  if (!check.scenario) {
+    out.error = proto::Error(id,
+                             check.error_kind == JobCheckError::kLimitExceeded ? proto::ErrorCode::kLimitExceeded
+                                                                               : proto::ErrorCode::kScenarioInvalid,
+                             check.error);
+    return out;
+  }
+  auto job = std::make_shared<Job>();
+  job->request_id = id;
+  job->scenario = std::move(*check.scenario);
+  job->options = submit.options;
+  job->session_id = item.session_id;
+  job->session = item.session;
+  job->total_ticks = std::llround(job->scenario.DurationS() / job->scenario.world.control_period_s);
+  if (montecarlo) {
+    const int variants = std::max<int>(1, static_cast<int>(montecarlo->variants.size()));
+    job->total_ticks = static_cast<std::int64_t>(montecarlo->trials) * variants;
+    job->base_yaml = scenario_yaml;
+    job->montecarlo = std::move(montecarlo);
+  }
+  JobRecord& record = out.record;
   record.kind = job->montecarlo ? "montecarlo" : "run";
   record.state = JobState::kQueued;
   record.scenario_name = job->scenario.name;
@@ -737,14 +807,34 @@ void Service::Impl::HandleSubmit(const std::shared_ptr<Session>& s, const json& 
   if (submit.options.seed) options_json["seed"] = *submit.options.seed;
   if (submit.options.trials) options_json["trials"] = *submit.options.trials;
   record.options_json = options_json.dump();
-  record.client = s->peer();
+  record.client = item.peer;
   record.detached = submit.options.detach;
+  out.job = std::move(job);
+  return out;
+}
+
+void Service::Impl::OnChecked(const PendingCheck& item, CheckedSubmit checked) {
+  const std::shared_ptr<Session> s = item.session.lock();
+  const bool gone = !s || s->closed();
+  if (!checked.job) {  // refused
+    if (s) --s->pending_submits();
+    if (!gone && !stopping_) s->Send(checked.error);
+    return;
+  }
+  // Nothing is stored yet: a stopping server (it has closed every
+  // connection) drops the submit, and so does a connection that is gone,
+  // unless the job was to outlive it (detach), as in OnStored.
+  if (stopping_ || (gone && !checked.job->options.detach)) {
+    if (s) --s->pending_submits();
+    return;
+  }
+  JobRecord record = std::move(checked.record);
+  record.job_id = store_->NextJobId();
   record.submitted_unix_ms = NowUnixMs();
-  job->id = record.job_id;
-  ++s->pending_inserts();
+  checked.job->id = record.job_id;
   {
     std::lock_guard<std::mutex> lock(insert_mutex_);
-    inserts_.push_back(PendingInsert{std::move(record), job, s, id});
+    inserts_.push_back(PendingInsert{std::move(record), checked.job, s, item.request_id});
   }
   insert_cv_.notify_one();  // queued and `accepted` in OnStored, once the row is durable
 }

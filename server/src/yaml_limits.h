@@ -19,7 +19,7 @@ namespace servobench::server {
 // vehicles stays below the bound. The Monte Carlo expansion costs about
 // 30 us per node (copy, emit, parse again: measured 3 s in Release for
 // 112000 nodes, found by fuzz_scenario), so the bound also bounds the time a
-// server's I/O thread spends on one submit.
+// server's check thread spends on one submit.
 inline constexpr std::size_t kMaxYamlNodes = 100'000;
 
 // Whether the tree, counting an alias as a full copy of its anchor, has at

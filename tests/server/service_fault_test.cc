@@ -16,6 +16,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <memory>
@@ -431,6 +432,61 @@ std::uint16_t PortFrom(const std::string& banner) {
   const auto colon = banner.find("127.0.0.1:");
   if (colon == std::string::npos) return 0;
   return static_cast<std::uint16_t>(std::stoi(banner.substr(colon + 10)));
+}
+
+// A scenario can take long to check (a Monte Carlo scenario expands and
+// parses trial 0 of each of up to 100 variants; a document may hold 100000
+// YAML nodes). The check runs off the I/O thread, so meanwhile every other
+// connection is served: here a `list` sent while a heavy submit is being
+// checked is answered long before that submit is accepted. (When the I/O
+// thread did the check, the list waited for all of it and came back a disk
+// flush before the `accepted`.)
+TEST(ServiceFault, ASlowScenarioCheckDoesNotHoldUpOtherConnections) {
+  const auto dir = FreshDir("slow_check");
+  RunningService server(Options(dir));
+  constexpr int kVehicles = 100;
+  constexpr int kVariants = 30;
+  std::string yaml =
+      "name: heavy_check\ntargets:\n  - {name: tag0, side_m: 0.3, position_m: [1.3, 0, 1.5]}\n"
+      "mission:\n  - {duration_s: 0.05, goal: {distance_m: 1.3}}\nvehicles:\n";
+  for (int i = 0; i < kVehicles; ++i) {
+    std::string v = "  - {name: v";
+    v += std::to_string(i);
+    v += ", initial: {position_m: [0, ";
+    v += std::to_string(2 * i);
+    v += ", 1.5]}, controller: {mpc: {horizon: 10}}}\n";
+    yaml += v;
+  }
+  yaml += "variants:\n";
+  for (int k = 0; k < kVariants; ++k) {
+    std::string v = "  - {name: h";
+    v += std::to_string(k);
+    v += ", controller: {mpc: {horizon: ";
+    v += std::to_string(5 + k);
+    v += "}}}\n";
+    yaml += v;
+  }
+  json submit = Submit(yaml, "heavy", /*detach=*/false);
+  submit["kind"] = "montecarlo";
+  submit["options"]["trials"] = 1;
+  Client a(server.port());
+  Client b(server.port());
+  const auto t0 = Clock::now();
+  ASSERT_TRUE(a.Send(submit));
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));  // the server has A's line
+  const auto t1 = Clock::now();
+  ASSERT_TRUE(b.Send({{"type", "list"}, {"id", "b"}}));
+  const auto listed = b.Read();
+  const double list_s = SecondsSince(t1);
+  ASSERT_TRUE(listed);
+  EXPECT_EQ((*listed)["type"], "list") << listed->dump();
+  const auto accepted = a.ReadUntil("accepted");
+  const double accept_s = SecondsSince(t0);
+  ASSERT_TRUE(accepted);
+  ASSERT_EQ((*accepted)["type"], "accepted") << accepted->dump();
+  std::printf("  list answered after %.4f s, the heavy submit accepted after %.3f s\n", list_s, accept_s);
+  EXPECT_LT(list_s, accept_s / 4) << "list answered after " << list_s << " s, the submit accepted after " << accept_s
+                                  << " s";
 }
 
 TEST(ServiceFault, KillDashNineKeepsFinishedResultsAndMarksTheRunningJobInterrupted) {

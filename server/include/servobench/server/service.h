@@ -1,10 +1,14 @@
 // servobench-server: the scenario service over TCP (Boost.Asio), protocol in
 // server/PROTOCOL.md (one JSON object per line, protocol.h).
 //
-// Threads: one I/O thread runs the io_context (accept, read, parse, write:
-// every session is touched only there, so sessions need no locks); one store
-// thread commits accepted jobs (below); N worker threads run jobs (RunToMetrics, job.h), one job per worker, and hand their
-// events (progress, result) back to the I/O thread with asio::post.
+// Threads: one I/O thread runs the io_context (accept, read, parse the
+// request lines, write: every session is touched only there, so sessions
+// need no locks); one check thread parses and validates submitted scenarios
+// (which can take seconds: the I/O thread keeps serving meanwhile); one store
+// thread commits accepted jobs (below); N worker threads run jobs
+// (RunToMetrics, job.h), one job per worker. The check, store and worker
+// threads hand their results (checked job, stored row, progress, result)
+// back to the I/O thread with asio::post.
 //
 // Scheduling: each connection has its own queue; a free worker takes the
 // next job round-robin over the connections that have one (fair: a client
