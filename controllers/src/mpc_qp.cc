@@ -140,9 +140,11 @@ std::optional<std::string> MpcOptions::Validate() const {
 }
 
 std::shared_ptr<const MpcQp> MpcQp::Create(const DiscreteLinearModel& model, const QuadrotorParams& params,
-                                           const MpcOptions& options, std::string* error) {
-  auto fail = [&](std::string message) -> std::shared_ptr<const MpcQp> {
+                                           const MpcOptions& options, std::string* error, SetupFailure* failure) {
+  auto fail = [&](std::string message,
+                  SetupFailure why = SetupFailure::kInvalidOptions) -> std::shared_ptr<const MpcQp> {
     if (error) *error = std::move(message);
+    if (failure) *failure = why;
     return nullptr;
   };
   if (auto e = options.Validate()) return fail(*e);
@@ -169,7 +171,8 @@ std::shared_ptr<const MpcQp> MpcQp::Create(const DiscreteLinearModel& model, con
     return fail("mpc: terminal weight Q_f from the Riccati equation (26) did not converge: " +
                 (dare.message.empty() ? "relative residual " + std::to_string(dare.relative_residual) +
                                             " > 1e-9 (an ill-conditioned model, e.g. an inertia near singular)"
-                                      : dare.message));
+                                      : dare.message),
+                SetupFailure::kIllConditioned);
   qp->Q_f_ = 0.5 * (dare.P + dare.P.transpose());
 
   // Riccati factorization of the unconstrained problem (stage k uses P_{k+1}).

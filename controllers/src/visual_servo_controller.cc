@@ -53,9 +53,11 @@ std::string_view ToString(ControlMode mode) {
 }
 
 std::unique_ptr<VisualServoController> VisualServoController::Create(const VisualServoOptions& options,
-                                                                      std::string* error) {
-  auto fail = [&](std::string message) -> std::unique_ptr<VisualServoController> {
+                                                                      std::string* error, SetupFailure* failure) {
+  auto fail = [&](std::string message,
+                  SetupFailure why = SetupFailure::kInvalidOptions) -> std::unique_ptr<VisualServoController> {
     if (error != nullptr) *error = std::move(message);
+    if (failure != nullptr) *failure = why;
     return nullptr;
   };
   if (!(options.control_period_s > 0.0) || !std::isfinite(options.control_period_s)) {
@@ -74,19 +76,21 @@ std::unique_ptr<VisualServoController> VisualServoController::Create(const Visua
     const ContinuousLinearModel continuous = LinearizeAtHover(options.believed);
     const DiscreteLinearModel model = DiscretizeZoh(continuous.A_c, continuous.B_c, options.control_period_s);
     std::string qp_error;
-    c->qp_ = MpcQp::Create(model, options.believed, options.mpc, &qp_error);
-    if (!c->qp_) return fail(qp_error);
+    SetupFailure qp_failure = SetupFailure::kInvalidOptions;
+    c->qp_ = MpcQp::Create(model, options.believed, options.mpc, &qp_error, &qp_failure);
+    if (!c->qp_) return fail(qp_error, qp_failure);
     c->workspace_ = std::make_unique<MpcWorkspace>(*c->qp_);
     if (options.fallback == FallbackPolicy::kTerminalCost && options.mpc.terminal != TerminalConstraint::kRiccati) {
       MpcOptions fallback_options = options.mpc;
       fallback_options.terminal = TerminalConstraint::kRiccati;
-      c->fallback_qp_ = MpcQp::Create(model, options.believed, fallback_options, &qp_error);
-      if (!c->fallback_qp_) return fail(qp_error);
+      c->fallback_qp_ = MpcQp::Create(model, options.believed, fallback_options, &qp_error, &qp_failure);
+      if (!c->fallback_qp_) return fail(qp_error, qp_failure);
       c->fallback_workspace_ = std::make_unique<MpcWorkspace>(*c->fallback_qp_);
     }
     const DareResult dare = SolveDare(model.A, model.B, Eigen::MatrixXd(options.mpc.q_x.asDiagonal()),
                                       Eigen::MatrixXd(options.mpc.q_u.asDiagonal()));
-    if (dare.status != DareResult::Status::kConverged) return fail("mpc: the LQR fallback gain: " + dare.message);
+    if (dare.status != DareResult::Status::kConverged)
+      return fail("mpc: the LQR fallback gain: " + dare.message, SetupFailure::kIllConditioned);
     c->lqr_gain_ = dare.K;
     c->plan_.assign(static_cast<std::size_t>(options.mpc.horizon), Input::Zero());
     c->plan_next_ = options.mpc.horizon;  // no plan yet

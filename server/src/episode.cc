@@ -330,11 +330,6 @@ void ControlTick(VehicleRun& v, std::int64_t k, double t, const phy::World& worl
 // Whether VisualServoController::Create failed on the numbers of a valid
 // model (the DARE (26) for Q_f or for the LQR fallback gain) rather than on
 // an option (mpc_qp.cc, visual_servo_controller.cc word these failures so).
-bool IsNumericalModelFailure(const std::string& error) {
-  return error.find("Riccati equation (26) did not converge") != std::string::npos ||
-         error.find("the LQR fallback gain") != std::string::npos;
-}
-
 // Envelope check after a world step.
 void CheckEnvelope(VehicleRun& v, const phy::World& world, double t) {
   VehicleRecording& rec = *v.recording;
@@ -425,8 +420,9 @@ EpisodeRecording RunEpisode(const Scenario& scenario, const EpisodeOptions& opti
         std::string error;
         const ctl::VisualServoOptions controller_options = ControllerOptions(spec, wp);
         v.controller_name = std::string(ctl::ToString(controller_options.type));
-        v.controller = ctl::VisualServoController::Create(controller_options, &error);
-        if (!v.controller && IsNumericalModelFailure(error)) {
+        ctl::SetupFailure failure = ctl::SetupFailure::kInvalidOptions;
+        v.controller = ctl::VisualServoController::Create(controller_options, &error, &failure);
+        if (!v.controller && failure == ctl::SetupFailure::kIllConditioned) {
           // The believed model is valid field by field but too ill-conditioned
           // for the Riccati equation (e.g. an inertia near singular): a result
           // of the run (the vehicle never flies), not bad input, so that a

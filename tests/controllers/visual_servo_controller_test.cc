@@ -243,8 +243,10 @@ TEST(VisualServoControllerTest, InvalidOptionsNameTheField) {
   EXPECT_NE(error.find("ibvs.gain"), std::string::npos) << error;
   o = Options();
   o.believed.mass_kg = 0;
-  EXPECT_EQ(VisualServoController::Create(o, &error), nullptr);
+  SetupFailure failure = SetupFailure::kIllConditioned;
+  EXPECT_EQ(VisualServoController::Create(o, &error, &failure), nullptr);
   EXPECT_NE(error.find("mass_kg"), std::string::npos) << error;
+  EXPECT_EQ(failure, SetupFailure::kInvalidOptions);
 }
 
 // NaN or Inf in what the controller is given (a broken estimator, a sensor
@@ -336,11 +338,15 @@ TEST(VisualServoControllerTest, NearSingularBelievedInertiaNeverGivesANonFiniteW
       o.type = type;
       o.believed.inertia_kgm2 = J;
       std::string error;
-      auto c = VisualServoController::Create(o, &error);
+      SetupFailure failure = SetupFailure::kInvalidOptions;
+      auto c = VisualServoController::Create(o, &error, &failure);
       const std::string label = std::string(ToString(type)) + " J = " + std::to_string(J[0]) + ", " +
                                 std::to_string(J[1]) + ", " + std::to_string(J[2]);
       if (!c) {
-        EXPECT_FALSE(error.empty()) << label;
+        // Valid field by field: a refusal is the Riccati equation's, which the
+        // episode reports as numerical_error rather than as bad input.
+        EXPECT_EQ(failure, SetupFailure::kIllConditioned) << label << ": " << error;
+        EXPECT_NE(error.find("mpc: "), std::string::npos) << label << ": " << error;
         continue;
       }
       c->SetGoal(Goal(1.3));

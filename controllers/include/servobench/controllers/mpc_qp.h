@@ -124,13 +124,21 @@ std::string_view ToString(MpcSolution::Status status);
 
 class MpcWorkspace;
 
+// Why a Create() returned nullptr.
+enum class SetupFailure {
+  kInvalidOptions,  // a field out of range: bad input; the error names the field
+  kIllConditioned,  // every field valid, but the model too ill-conditioned for the Riccati equation (26)
+                    // (e.g. an inertia near singular): a numerical fault, not bad input
+};
+
 class MpcQp {
  public:
   // Builds the problem for the discrete model and the hover thrust m g of
-  // `params`. Returns nullptr and sets *error (naming the bad field) on
-  // invalid options or a DARE that does not converge.
+  // `params`. Returns nullptr and sets *error (naming the bad field) and
+  // *failure (when given) on invalid options or a DARE that does not converge.
   static std::shared_ptr<const MpcQp> Create(const DiscreteLinearModel& model, const QuadrotorParams& params,
-                                             const MpcOptions& options, std::string* error);
+                                             const MpcOptions& options, std::string* error,
+                                             SetupFailure* failure = nullptr);
 
   // Solves from x0 for the reference x_ref: either one state (held over the
   // horizon) or N + 1 states x*_0..x*_N. Allocation-free. The returned

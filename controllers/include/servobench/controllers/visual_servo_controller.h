@@ -122,8 +122,11 @@ struct ControlOutput {
 class VisualServoController {
  public:
   // Builds the IBVS law, the QP(s) or the PID for the believed model.
-  // Returns nullptr and sets *error (naming the field) on invalid options.
-  static std::unique_ptr<VisualServoController> Create(const VisualServoOptions& options, std::string* error);
+  // Returns nullptr and sets *error (naming the field) and *failure (when
+  // given) on invalid options or a believed model too ill-conditioned for
+  // the Riccati equation (SetupFailure::kIllConditioned).
+  static std::unique_ptr<VisualServoController> Create(const VisualServoOptions& options, std::string* error,
+                                                       SetupFailure* failure = nullptr);
 
   // The goal features s*, Z* of the current mission segment (size <= ibvs.max_features).
   void SetGoal(std::span<const FeatureGoal> goal);
