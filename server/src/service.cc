@@ -130,7 +130,7 @@ class Service::Impl {
   json JobStatus(const std::string& job_id);
 
   // A submit goes through three threads. The I/O thread applies the cheap
-  // checks (connection's queue, sizes) and hands it to the check thread,
+  // check (the connection's queue limit) and hands it to the check thread,
   // which parses and validates the scenario: a scenario can take seconds to
   // check (100000 YAML nodes, 100 Monte Carlo variants, 10000 vehicles) and
   // the I/O thread must keep serving every other connection meanwhile. The
