@@ -968,13 +968,18 @@ void Service::Impl::RunJob(const std::shared_ptr<Job>& job) {
     state = JobState::kFailed;
     error_text = "the result could not be stored: " + err;
   }
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    active_.erase(job->id);
-  }
   json reply = proto::ResultReply(job->request_id, job->id, ToString(state), state == JobState::kFinished ? metrics : json());
   if (!error_text.empty()) reply["error"] = error_text;
-  asio::post(io_, [job, reply = std::move(reply)] {
+  // The job stays active until its result is on its way, in the same I/O
+  // handler: a connection waiting for it is never idle in between (the idle
+  // timer could otherwise close it after the job ended and before the result
+  // was sent). A cancel or status in that instant still sees the job
+  // running; the result event that follows is what counts.
+  asio::post(io_, [this, job, reply = std::move(reply)] {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      active_.erase(job->id);
+    }
     if (auto s = job->session.lock()) s->Send(reply);
   });
 }
