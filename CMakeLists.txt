@@ -2,12 +2,13 @@ cmake_minimum_required(VERSION 3.22)
 project(servobench VERSION 0.1.0 LANGUAGES CXX)
 
 # servobench: IBVS-MPC benchmarking for quadrotors. One library per folder;
-# the link graph below is the architecture (see ../shared/DESIGN.md):
+# the link graph is the architecture (docs/architecture.md):
 #   controllers -> Eigen                      (flight-computer code, no middleware)
 #   physics     -> Eigen, Bullet, OpenCV      (never a controller)
 #   estimation  -> Eigen, Ceres               (flight logs, identification)
-#   server      -> controllers, physics, yaml-cpp, nlohmann-json, OpenCV (scenario, episode runner, metrics, outputs)
-#   client      -> server (when physics is built), controllers (bench)
+#   server/     scenario, engine, report, protocol, service and the two
+#               executables; its own graph is in server/CMakeLists.txt
+#   client      -> scenario, engine, report, protocol, estimation (never service)
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)

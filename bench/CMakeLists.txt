@@ -9,13 +9,13 @@ endif()
 
 # The closed loop end to end: realtime factor of the shipped scenarios
 # (the same loop `servobench bench run` times).
-if(TARGET servobench::server)
+if(TARGET servobench::engine)
   add_executable(episode_benchmark episode_benchmark.cc)
-  target_link_libraries(episode_benchmark PRIVATE servobench::server benchmark::benchmark)
-  target_compile_definitions(episode_benchmark PRIVATE SERVOBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  target_link_libraries(episode_benchmark PRIVATE servobench::engine benchmark::benchmark)
+  target_include_directories(episode_benchmark PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 endif()
 
-# Identification of a 60 s flight log (issue 7: <= 1 s on one core).
+# Identification of a 60 s flight log (<= 1 s on one core).
 add_executable(identification_benchmark identification_benchmark.cc)
 target_link_libraries(identification_benchmark PRIVATE servobench::estimation benchmark::benchmark)
 target_include_directories(identification_benchmark PRIVATE ${PROJECT_SOURCE_DIR}/tests/estimation)

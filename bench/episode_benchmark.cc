@@ -10,8 +10,9 @@
 
 #include <benchmark/benchmark.h>
 
-#include "servobench/server/episode.h"
-#include "servobench/server/scenario.h"
+#include "servobench/server/engine/episode.h"
+#include "servobench/server/scenario/scenario.h"
+#include "test_paths.h"
 
 namespace {
 
@@ -21,7 +22,7 @@ const Scenario& Shipped(const std::string& name) {
   static std::map<std::string, Scenario> cache;
   auto it = cache.find(name);
   if (it == cache.end()) {
-    auto load = servobench::server::LoadScenarioFile(std::string(SERVOBENCH_SOURCE_DIR) + "/scenarios/" + name);
+    auto load = servobench::server::LoadScenarioFile(servobench::testing::SourceDir() / "scenarios" / name);
     if (!load.scenario) throw std::runtime_error(load.error);
     it = cache.emplace(name, std::move(*load.scenario)).first;
   }

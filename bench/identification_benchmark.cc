@@ -1,4 +1,4 @@
-// Identification speed (issue 7: a 60 s log at 100 Hz in <= 1 s on one
+// Identification speed (a 60 s log at 100 Hz in <= 1 s on one
 // core). The log comes from the tests' independent simulator
 // (tests/estimation/simulated_flight.h): paper_real's vehicle, multisine and
 // step excitation, paper_real's sensor noise. Ceres runs single-threaded.

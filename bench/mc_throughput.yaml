@@ -1,4 +1,4 @@
-# Throughput benchmark for `servobench mc` (issue 6): 1000 trials of a 40 s
+# Throughput benchmark for `servobench mc`: 1000 trials of a 40 s
 # flight of the paper_sim vehicle (hold, 0.5 m away, 0.5 m left), with a
 # small spread in mass and start. Not a shipped scenario:
 #   time ./build/client/servobench mc bench/mc_throughput.yaml --jobs 2 -q
@@ -19,7 +19,7 @@ targets:
   - {name: tag0, type: square, side_m: 0.3, position_m: [1.3, 0, 1.5], normal_yaw_deg: 180}
 
 # The excitation of Sec. IV: 0.5 m along x, y and z, one after the other.
-# Order and sign keep the target in view (DESIGN.md, "Mission geometry"):
+# Order and sign keep the target in view (docs/architecture.md, "Mission geometry"):
 # first move *away* (1.3 -> 1.8 m, so the marker shrinks from ~160 px to
 # ~117 px across), then left and up from there. Target corners at each goal
 # with fx = 700 px, 1280 x 720 (centre 640, 360):
@@ -62,7 +62,7 @@ vehicles:
       linear_drag_ns_per_m: 0          # no disturbance
     rotors:
       layout: x
-      arm_length_m: 0.25               # a_l, not given by the paper (DESIGN.md)
+      arm_length_m: 0.25               # a_l, not given by the paper (docs/architecture.md)
       yaw_moment_per_thrust_m: 0.016
       time_constant_s: 0.02
       min_thrust_n: 0
@@ -71,7 +71,7 @@ vehicles:
       thrust_scale: 1.0                # exact force-to-thrust mapping
       thrust_offset_n: 0
     camera:
-      # ZED-like (DESIGN.md): the paper gives no camera.
+      # ZED-like (docs/architecture.md): the paper gives no camera.
       fx_px: 700
       fy_px: 700
       cx_px: 640

@@ -1,6 +1,7 @@
 # servobench::physics: Bullet (float64) rigid-body world, quadrotor bodies,
 # rotors + mixer, state estimate, camera sensor, targets.
-#   -> Eigen, Bullet float64, OpenCV (core, calib3d). Never a controller.
+#   -> Eigen, Bullet float64, OpenCV (core, calib3d; private: no public header
+#      includes OpenCV, so the rest of the tree compiles without it). Never a controller.
 find_package(OpenCV REQUIRED COMPONENTS core calib3d)
 
 add_library(servobench_physics
@@ -11,6 +12,7 @@ add_library(servobench_physics
   src/estimator.cc
   src/target.cc
   src/camera.cc
+  src/kinematic_body.cc
   src/world.cc
 )
 add_library(servobench::physics ALIAS servobench_physics)
@@ -18,10 +20,13 @@ target_include_directories(servobench_physics PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 # Debian's BulletConfig.cmake lists BulletInverseDynamics, which is not
 # installed: link the float64 libraries by name. BT_USE_DOUBLE_PRECISION must
-# reach every target that includes a Bullet header (PUBLIC), or btScalar
-# layouts disagree and memory is corrupted silently.
-target_include_directories(servobench_physics SYSTEM PUBLIC /usr/include/bullet ${OpenCV_INCLUDE_DIRS})
-target_compile_definitions(servobench_physics PUBLIC BT_USE_DOUBLE_PRECISION)
+# reach every target that includes a Bullet header, or btScalar layouts
+# disagree and memory is corrupted silently. No public header of physics/
+# includes Bullet or OpenCV (world.h hides the Bullet world behind a pointer),
+# so both stay private: a target that includes Bullet itself (the physics
+# benchmark) sets the define on its own.
+target_include_directories(servobench_physics SYSTEM PRIVATE /usr/include/bullet ${OpenCV_INCLUDE_DIRS})
+target_compile_definitions(servobench_physics PRIVATE BT_USE_DOUBLE_PRECISION)
 target_link_libraries(servobench_physics
-  PUBLIC Eigen3::Eigen ${OpenCV_LIBS}
-  PRIVATE BulletDynamics-float64 BulletCollision-float64 LinearMath-float64)
+  PUBLIC Eigen3::Eigen
+  PRIVATE ${OpenCV_LIBS} BulletDynamics-float64 BulletCollision-float64 LinearMath-float64)

@@ -1,4 +1,4 @@
-# Identification flight for issue 7: the paper_real vehicle (same truth:
+# Identification flight: the paper_real vehicle (same truth:
 # 1.73 kg, inertia diag(0.045, 0.044, 0.088), rotors 3% weaker than
 # commanded, 30 ms rotor lag, a little drag), flown by the same controller
 # with the same rough belief, through ~60 s of setpoint steps with a small
@@ -53,7 +53,7 @@ vehicles:
       min_thrust_n: 0
       max_thrust_n: 17.0               # ~4 g m in total, as in (8)
       # The paper's force-to-thrust error: every rotor delivers 3% less
-      # than commanded. Each 1% gives roughly 20 px at 1.3 m (issue 4).
+      # than commanded. Each 1% gives roughly 20 px at 1.3 m.
       thrust_scale: 0.97
       thrust_offset_n: 0
     camera:

@@ -1,7 +1,7 @@
 # Five quadrotors with different bodies and controllers in one world, each
 # servoing on its own target. Vehicles stand >= 6 m apart and their moves
 # are 0.5 m, so they never come near each other: every vehicle's result
-# must equal running it alone (issue 4, independence). Schema: scenarios/README.md.
+# must equal running it alone (independence). Schema: scenarios/README.md.
 name: multi_vehicle
 description: >-
   Five vehicles (paper model, heavy, light + layout, yawed target, cascaded PID

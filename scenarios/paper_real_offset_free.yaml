@@ -2,7 +2,7 @@
 # (`ibvs_mpc_offset_free`, controllers/offset_free.h): the same truth, the
 # same rough belief (nominal 1:1 thrust mapping, diag(0.04, 0.04, 0.1)), the
 # same MPC weights, plus a disturbance observer whose estimate the MPC
-# compensates (DESIGN.md known problem 4). Compare with paper_real.yaml (no
+# compensates (docs/architecture.md, "No integral action"). Compare with paper_real.yaml (no
 # integral action: 41-59 px of steady-state error) and with paper_real flown
 # with an identified model (README.md, "Identification closes the loop").
 # Schema: scenarios/README.md.
@@ -23,7 +23,7 @@ targets:
   - {name: tag0, type: square, side_m: 0.3, position_m: [1.3, 0, 1.5], normal_yaw_deg: 180}
 
 # Same moves as paper_sim (away, left, up; target in view at every goal
-# with > 100 px margin). Expected steady state (DESIGN.md): the thrust
+# with > 100 px margin). Expected steady state (docs/architecture.md, "No integral action"): the thrust
 # error turns into a vertical velocity offset, which the IBVS loop balances
 # with a feature offset e = f m g (1/s - 1) / (K_vz eta Z) ~ 76 px m / Z, i.e.
 # ~58 px at 1.3 m and ~42 px at 1.8 m (the vehicle sags below its goal, so
@@ -54,7 +54,7 @@ vehicles:
       min_thrust_n: 0
       max_thrust_n: 17.0               # ~4 g m in total, as in (8)
       # The paper's force-to-thrust error: every rotor delivers 3% less
-      # than commanded. Each 1% gives roughly 20 px at 1.3 m (issue 4).
+      # than commanded. Each 1% gives roughly 20 px at 1.3 m.
       thrust_scale: 0.97
       thrust_offset_n: 0
     camera:

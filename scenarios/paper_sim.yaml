@@ -17,7 +17,7 @@ targets:
   - {name: tag0, type: square, side_m: 0.3, position_m: [1.3, 0, 1.5], normal_yaw_deg: 180}
 
 # The excitation of Sec. IV: 0.5 m along x, y and z, one after the other.
-# Order and sign keep the target in view (DESIGN.md, "Mission geometry"):
+# Order and sign keep the target in view (docs/architecture.md, "Mission geometry"):
 # first move *away* (1.3 -> 1.8 m, so the marker shrinks from ~160 px to
 # ~117 px across), then left and up from there. Target corners at each goal
 # with fx = 700 px, 1280 x 720 (centre 640, 360):
@@ -54,7 +54,7 @@ vehicles:
       linear_drag_ns_per_m: 0          # no disturbance
     rotors:
       layout: x
-      arm_length_m: 0.25               # a_l, not given by the paper (DESIGN.md)
+      arm_length_m: 0.25               # a_l, not given by the paper (docs/architecture.md)
       yaw_moment_per_thrust_m: 0.016
       time_constant_s: 0.02
       min_thrust_n: 0
@@ -63,7 +63,7 @@ vehicles:
       thrust_scale: 1.0                # exact force-to-thrust mapping
       thrust_offset_n: 0
     camera:
-      # ZED-like (DESIGN.md): the paper gives no camera.
+      # ZED-like (docs/architecture.md): the paper gives no camera.
       fx_px: 700
       fy_px: 700
       cx_px: 640

@@ -1,5 +1,5 @@
 # 100 quadrotors, each with its own target and its own IBVS-MPC, in one
-# world (issue 4, scale). One vehicle entry with `replicate` stands for a
+# world (scale). One vehicle entry with `replicate` stands for a
 # 10 x 10 grid of (vehicle, own target) pairs 4 m apart in world x and y:
 # instance (i, j) is the template shifted by (4 i, 4 j, 0) m, named
 # uav_<k> / tag_<k> with k = 10 i + j (00..99). Each vehicle hovers 1.3 m

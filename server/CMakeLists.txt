@@ -1,50 +1,56 @@
-# servobench::server: scenario schema (yaml-cpp), episode runner, metrics,
-# outputs (CSV, flight log, plots). Later: Monte Carlo engine, Asio service.
-#   -> controllers, physics, yaml-cpp, nlohmann-json, OpenCV (imgproc, imgcodecs for image-plane plots)
+# server/: one target per part. The link graph is the architecture
+# (docs/architecture.md); a part may use only what it links here.
+#
+#   scenario  -> controllers, physics (parameter structs); yaml-cpp private
+#   engine    -> scenario, controllers, physics          (no YAML, JSON, files or sockets)
+#   report    -> engine, estimation, nlohmann-json       (the result contract, tables, CSV, logs, plots)
+#   protocol  -> nlohmann-json                           (the wire protocol)
+#   service   -> protocol, report, engine, scenario; Boost.Asio, SQLite private
+#   apps/     servobench-server (service), servobench-mc (engine, report, MPI)
+#
+# The client (client/) links scenario, engine, report and protocol, never service.
 find_package(yaml-cpp REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
-find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 find_package(Threads REQUIRED)
+
+function(servobench_server_part name)
+  target_include_directories(servobench_${name} PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/${name}/include>)
+  add_library(servobench::${name} ALIAS servobench_${name})
+endfunction()
+
+add_library(servobench_scenario scenario/src/scenario.cc scenario/src/montecarlo.cc scenario/src/text_file.cc)
+servobench_server_part(scenario)
+target_link_libraries(servobench_scenario PUBLIC servobench::controllers servobench::physics PRIVATE yaml-cpp)
+
+add_library(servobench_engine engine/src/episode.cc engine/src/metrics.cc engine/src/mc_stats.cc engine/src/mc_runner.cc)
+servobench_server_part(engine)
+target_link_libraries(servobench_engine PUBLIC servobench::scenario servobench::controllers servobench::physics
+                                         PRIVATE Threads::Threads)
+
+add_library(servobench_report
+  report/src/metrics_json.cc report/src/mc_json.cc report/src/tables.cc
+  report/src/outputs.cc report/src/plots.cc report/src/mc_csv.cc report/src/mc_plots.cc report/src/gnuplot.cc)
+servobench_server_part(report)
+target_link_libraries(servobench_report PUBLIC servobench::engine servobench::estimation nlohmann_json::nlohmann_json
+                                         PRIVATE Threads::Threads)
+
+add_library(servobench_protocol protocol/src/protocol.cc)
+servobench_server_part(protocol)
+target_link_libraries(servobench_protocol PUBLIC nlohmann_json::nlohmann_json)
+
 find_package(SQLite3 REQUIRED)
 find_package(Boost 1.74 REQUIRED COMPONENTS system)
-find_package(CLI11 REQUIRED)
-
-add_library(servobench_server
-  src/scenario.cc
-  src/episode.cc
-  src/metrics.cc
-  src/outputs.cc
-  src/plots.cc
-  src/protocol.cc
-  src/result_store.cc
-  src/job.cc
-  src/service.cc
-  src/text_file.cc
-  src/montecarlo.cc
-  src/mc_stats.cc
-  src/mc_runner.cc
-)
-add_library(servobench::server ALIAS servobench_server)
-target_include_directories(servobench_server PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
-target_link_libraries(servobench_server
-  PUBLIC servobench::controllers servobench::physics servobench::estimation nlohmann_json::nlohmann_json
-  PRIVATE yaml-cpp ${OpenCV_LIBS} Threads::Threads Boost::system SQLite::SQLite3)
+add_library(servobench_service service/src/job.cc service/src/result_store.cc service/src/service.cc)
+servobench_server_part(service)
+target_link_libraries(servobench_service PUBLIC servobench::protocol servobench::report servobench::engine servobench::scenario
+                                          PRIVATE Boost::system SQLite::SQLite3 Threads::Threads)
 if(SERVOBENCH_TSAN)
   # ThreadSanitizer does not model std::atomic_thread_fence (GCC: -Wtsan), which
   # Asio's std_fenced_block uses around handler upcalls. Asio's handler queues
   # are mutex-protected (TSan sees those), so the fence adds nothing it could
   # check: use Asio's null fenced block in every TU that sees Asio (PUBLIC:
   # the tests and the client include Asio too; one definition for all, ODR).
-  target_compile_definitions(servobench_server PUBLIC BOOST_ASIO_DISABLE_FENCED_BLOCK)
+  target_compile_definitions(servobench_service PUBLIC BOOST_ASIO_DISABLE_FENCED_BLOCK)
 endif()
 
-# The service executable (server/PROTOCOL.md, service.h).
-add_executable(servobench-server src/server_main.cc)
-target_link_libraries(servobench-server PRIVATE servobench::server CLI11::CLI11)
-
-# Monte Carlo over MPI ranks (OpenMPI from Debian), when MPI is there.
-find_package(MPI COMPONENTS CXX)
-if(MPI_CXX_FOUND)
-  add_executable(servobench-mc src/mc_mpi_main.cc)
-  target_link_libraries(servobench-mc PRIVATE servobench::server CLI11::CLI11 MPI::MPI_CXX)
-endif()
+add_subdirectory(apps)

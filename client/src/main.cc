@@ -29,7 +29,7 @@
 #include "servobench/client/mc_command.h"
 #include "servobench/client/remote.h"
 #include "servobench/client/run_command.h"
-#include "servobench/server/text_file.h"
+#include "servobench/server/scenario/text_file.h"
 #endif
 
 namespace {
@@ -158,7 +158,7 @@ int main(int argc, char** argv) {
       "controller.model (inline or `model: MODEL.yaml`). Exit 0 identified, 2 bad input or no excitation.\n"
       "Example: servobench run scenarios/identify_excitation.yaml --log flights/excitation.csv\n"
       "         servobench identify flights/excitation.csv --mass-kg 1.73 -o flights/model.yaml");
-  identify->add_option("log", identify_options.log, "Flight log: servobench CSV (DESIGN.md) or PX4 .ulg")
+  identify->add_option("log", identify_options.log, "Flight log: servobench CSV (docs/identification.md) or PX4 .ulg")
       ->required()
       ->check(CLI::ExistingFile);
   identify->add_option("--mass-kg", identify_options.mass_kg, "The vehicle's mass (kg), weighed: it is not identified")
@@ -264,12 +264,12 @@ int main(int argc, char** argv) {
       "Example: servobench run scenarios/paper_sim.yaml --json out.json --plots plots/\n"
       "Scenario schema: scenarios/README.md");
   run->add_option("scenario", run_options.scenario, "Scenario YAML file")->required()->check(CLI::ExistingFile);
-  run->add_option("--json", run_options.json, "Write the metrics (DESIGN.md contract names) as JSON to FILE");
+  run->add_option("--json", run_options.json, "Write the metrics (the result contract, docs/architecture.md) as JSON to FILE");
   run->add_option("--csv", run_options.csv_dir, "Write the time series, one CSV per vehicle, into DIR");
   run->add_option("--plots", run_options.plots_dir,
                   "Write PNG plots into DIR: feature errors, velocity vs reference, image-plane tracks, path");
   run->add_option("--log", run_options.log,
-                  "Write the flight log CSV (DESIGN.md format) to FILE; with several vehicles FILE_<vehicle>.csv");
+                  "Write the flight log CSV (docs/identification.md) to FILE; with several vehicles FILE_<vehicle>.csv");
   auto* seed_option = run->add_option("--seed", seed, "Override the scenario's seed (noise, dropout)");
   auto* threads_option = run->add_option("--threads", run_threads,
                                          "Worker threads for perception and control (0: automatic, one per 16 vehicles up to the cores; default: the "

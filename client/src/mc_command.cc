@@ -8,9 +8,12 @@
 #include <sstream>
 
 #include "servobench/client/run_command.h"
-#include "servobench/server/mc_runner.h"
-#include "servobench/server/montecarlo.h"
-#include "servobench/server/text_file.h"
+#include "servobench/server/engine/mc_runner.h"
+#include "servobench/server/scenario/montecarlo.h"
+#include "servobench/server/scenario/text_file.h"
+#include "servobench/server/report/metrics_json.h"
+#include "servobench/server/report/tables.h"
+#include "servobench/server/report/mc_outputs.h"
 
 namespace servobench::client {
 namespace {

@@ -13,11 +13,13 @@
 #include <boost/asio.hpp>
 
 #include "servobench/client/run_command.h"
-#include "servobench/server/metrics.h"
-#include "servobench/server/montecarlo.h"
-#include "servobench/server/protocol.h"
-#include "servobench/server/scenario.h"
-#include "servobench/server/text_file.h"
+#include "servobench/server/engine/metrics.h"
+#include "servobench/server/scenario/montecarlo.h"
+#include "servobench/server/protocol/protocol.h"
+#include "servobench/server/scenario/scenario.h"
+#include "servobench/server/scenario/text_file.h"
+#include "servobench/server/report/metrics_json.h"
+#include "servobench/server/report/tables.h"
 
 namespace servobench::client {
 namespace {

@@ -10,10 +10,12 @@
 #include <nlohmann/json.hpp>
 
 #include "servobench/client/mc_command.h"
-#include "servobench/server/episode.h"
-#include "servobench/server/metrics.h"
-#include "servobench/server/outputs.h"
-#include "servobench/server/scenario.h"
+#include "servobench/server/engine/episode.h"
+#include "servobench/server/engine/metrics.h"
+#include "servobench/server/report/outputs.h"
+#include "servobench/server/scenario/scenario.h"
+#include "servobench/server/report/metrics_json.h"
+#include "servobench/server/report/tables.h"
 
 namespace servobench::client {
 namespace {

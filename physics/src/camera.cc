@@ -118,11 +118,27 @@ std::vector<Eigen::Vector2d> PixelsToNormalized(const CameraIntrinsics& intrinsi
   return out;
 }
 
+bool IsDistortionFree(const CameraIntrinsics& intrinsics) {
+  return std::all_of(intrinsics.distortion.begin(), intrinsics.distortion.end(), [](double d) { return d == 0.0; });
+}
+
+void PixelsToNormalized(const CameraIntrinsics& intrinsics, std::span<const Eigen::Vector2d> pixels_px,
+                        std::vector<Eigen::Vector2d>& out) {
+  if (!IsDistortionFree(intrinsics)) {
+    out = PixelsToNormalized(intrinsics, pixels_px);
+    return;
+  }
+  out.resize(pixels_px.size());
+  for (std::size_t i = 0; i < pixels_px.size(); ++i) {
+    out[i] = {(pixels_px[i].x() - intrinsics.cx_px) / intrinsics.fx_px,
+              (pixels_px[i].y() - intrinsics.cy_px) / intrinsics.fy_px};
+  }
+}
+
 CameraModel::CameraModel(const CameraParams& params) : params_(params) {
   if (auto err = params.Validate()) throw std::invalid_argument(*err);
   const auto& in = params.intrinsics;
-  camera_matrix_ = cv::Mat(CameraMatrix(in), true);
-  distortion_coeffs_ = DistortionMat(in);
+  camera_matrix_ = {in.fx_px, 0, in.cx_px, 0, in.fy_px, in.cy_px, 0, 0, 1};
   std::vector<Eigen::Vector2d> border;
   constexpr int kSamples = 16;
   for (int i = 0; i <= kSamples; ++i) {
@@ -172,7 +188,9 @@ void CameraModel::Observe(const VehicleState& truth, std::span<const Eigen::Vect
     cv::Mat object_mat(static_cast<int>(n), 1, CV_64FC3, object.data());
     cv::Mat image_mat(static_cast<int>(n), 1, CV_64FC2, image.data());
     static const cv::Mat kZero = cv::Mat::zeros(3, 1, CV_64F);
-    cv::projectPoints(object_mat, kZero, kZero, camera_matrix_, distortion_coeffs_, image_mat);
+    const cv::Mat camera_matrix(3, 3, CV_64F, const_cast<double*>(camera_matrix_.data()));
+    const cv::Mat distortion(1, 5, CV_64F, const_cast<double*>(in.distortion.data()));
+    cv::projectPoints(object_mat, kZero, kZero, camera_matrix, distortion, image_mat);
     for (size_t k = 0; k < n; ++k) {
       FeatureObservation& f = out[index[k]];
       const cv::Point2d& px = image[k];

@@ -28,16 +28,13 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "servobench/server/protocol.h"
-#include "servobench/server/service.h"
-#ifdef SERVOBENCH_HAVE_FLIGHT_LOG
+#include "servobench/server/protocol/protocol.h"
+#include "servobench/server/service/service.h"
 #include "servobench/estimation/flight_log.h"
-#endif
-#ifdef SERVOBENCH_HAVE_ULOG
 #include <span>
 
 #include "servobench/estimation/ulog.h"
-#endif
+#include "test_paths.h"
 
 namespace servobench {
 namespace {
@@ -47,7 +44,7 @@ namespace asio = boost::asio;
 using tcp = asio::ip::tcp;
 using nlohmann::json;
 
-const fs::path kCatalogue = fs::path(SERVOBENCH_SOURCE_DIR) / "tests" / "bad_inputs";
+const fs::path kCatalogue = servobench::testing::SourceDir() / "tests" / "bad_inputs";
 constexpr std::size_t kMaxLineBytes = 1024;  // the catalogue's servers (README: oversized_line)
 constexpr const char* kToken = "s3cret";
 
@@ -113,7 +110,7 @@ struct CliResult {
 // `servobench ARGS` in `dir`, stdout discarded, stderr captured.
 CliResult RunCli(const fs::path& dir, const std::string& args) {
   const std::string command =
-      "cd '" + dir.string() + "' && timeout 120 '" + std::string(SERVOBENCH_CLI) + "' " + args + " 2>&1 >/dev/null";
+      "cd '" + dir.string() + "' && timeout 120 '" + servobench::testing::BuiltExecutable("client/servobench") + "' " + args + " 2>&1 >/dev/null";
   CliResult result;
   FILE* pipe = ::popen(command.c_str(), "r");
   if (pipe == nullptr) return result;
@@ -306,7 +303,6 @@ TEST_F(BadInputs, EveryRequestGetsItsErrorAndTheServerKeepsServing) {
 
 // ------------------------------------------------------------ flight logs
 
-#ifdef SERVOBENCH_HAVE_FLIGHT_LOG
 TEST_F(BadInputs, EveryFlightLogIsRejectedWithItsMessage) {
   // The reader itself (named as the command names the file), and
   // `servobench identify NAME.csv`, the command that reads logs.
@@ -326,9 +322,7 @@ TEST_F(BadInputs, EveryFlightLogIsRejectedWithItsMessage) {
     }
   }
 }
-#endif
 
-#ifdef SERVOBENCH_HAVE_ULOG
 TEST_F(BadInputs, EveryUlogIsRejectedWithItsMessage) {
   // The reader's own message (it names the file offset), and, where the
   // case says so, what `servobench log info` prints and its exit code.
@@ -350,7 +344,6 @@ TEST_F(BadInputs, EveryUlogIsRejectedWithItsMessage) {
     }
   }
 }
-#endif
 
 }  // namespace
 }  // namespace servobench

@@ -1,5 +1,5 @@
 // `servobench identify` (client/identify_command.h): the model file it writes
-// is the contract the scenario loader reads (issue 7), so its keys and values
+// is the contract the scenario loader reads, so its keys and values
 // are checked on a log of known truth; bad input must be exit code 2 with a
 // message, never a crash; and end to end on a log of the real simulator.
 #include "servobench/client/identify_command.h"
@@ -16,9 +16,8 @@
 
 #include "servobench/estimation/flight_log.h"
 #include "simulated_flight.h"
-#ifdef SERVOBENCH_HAVE_SERVER
 #include "servobench/client/run_command.h"
-#endif
+#include "test_paths.h"
 
 namespace fs = std::filesystem;
 namespace sc = servobench::client;
@@ -148,16 +147,15 @@ TEST(IdentifyCommand, ReadsGeometryFromScenarioRotorKeys) {
   fs::remove_all(dir);
 }
 
-#ifdef SERVOBENCH_HAVE_SERVER
 // End to end on the real simulator (Bullet, the mixer, the episode's log
 // timing): paper_real's vehicle flown by its IBVS-MPC, logged, identified.
 // scenarios/identify_excitation.yaml when it exists, else a short stand-in
 // written here (setpoint steps up/down, left/right and yaw).
 TEST(IdentifyCommand, EndToEndOnTheSimulatorsLog) {
   const fs::path dir = TempDir("e2e");
-  fs::path scenario = fs::path(SERVOBENCH_SOURCE_DIR) / "scenarios" / "identify_excitation.yaml";
+  fs::path scenario = servobench::testing::SourceDir() / "scenarios" / "identify_excitation.yaml";
   if (!fs::exists(scenario)) {
-    std::ifstream in(fs::path(SERVOBENCH_SOURCE_DIR) / "scenarios" / "paper_real.yaml");
+    std::ifstream in(servobench::testing::SourceDir() / "scenarios" / "paper_real.yaml");
     std::stringstream ss;
     ss << in.rdbuf();
     std::string text = ss.str();
@@ -193,7 +191,7 @@ mission:
   ASSERT_EQ(sc::IdentifyCommand(o), 0);
   const YAML::Node m = YAML::LoadFile(o.model.string());
   // paper_real's truth: scale 0.97, offset 0, inertia [0.045, 0.044, 0.088].
-  // The steady state depends on the thrust at the hover command (DESIGN.md):
+  // The steady state depends on the thrust at the hover command (docs/architecture.md, "No integral action"):
   // within 0.3%; the scale itself within 3 reported sigma.
   const YAML::Node params = m["identification"]["parameters"];
   const double scale = m["rotors"]["thrust_scale"].as<double>();
@@ -216,4 +214,3 @@ mission:
   }
   fs::remove_all(dir);
 }
-#endif

@@ -12,12 +12,13 @@
 #include <gtest/gtest.h>
 
 #include "servobench/estimation/flight_log.h"
+#include "test_paths.h"
 
 namespace servobench::client {
 namespace {
 
 namespace est = servobench::estimation;
-const std::filesystem::path kDataDir = SERVOBENCH_PX4_ULOG_DIR;
+const std::filesystem::path kDataDir = servobench::testing::SourceDir() / "tests" / "data" / "px4-ulog";
 
 std::string ReadText(const std::filesystem::path& path) {
   std::ifstream in(path, std::ios::binary);
@@ -48,6 +49,8 @@ TEST(LogInfo, TextEqualsPyulogByteForByteForBothShippedLogs) {
 
 TEST(LogInfo, JsonCarriesTheSameTable) {
   const est::UlogSummary s = est::SummarizeUlogFile(kDataDir / "sample_log_small.ulg");
+  ASSERT_TRUE(s.parse.ok()) << s.parse.error;
+  ASSERT_GE(s.topics.size(), 2u);  // topic [1] is read below
   const nlohmann::json j = UlogInfoJson(s);
   ASSERT_EQ(j["topics"].size(), s.topics.size());
   EXPECT_EQ(j["topics"][1]["name"], "actuator_controls_0");

@@ -12,8 +12,9 @@
 #include <nlohmann/json.hpp>
 
 #include "servobench/client/run_command.h"
-#include "servobench/server/job.h"
-#include "servobench/server/service.h"
+#include "servobench/server/service/job.h"
+#include "servobench/server/service/service.h"
+#include "test_paths.h"
 
 namespace servobench::client {
 namespace {
@@ -59,7 +60,7 @@ TEST(RemoteTest, SubmitWritesTheSameMetricsAsRun) {
   ASSERT_TRUE(service.Start(&error)) << error;
   std::thread thread([&] { service.Run(); });
 
-  const std::string scenario = std::string(SERVOBENCH_SOURCE_DIR) + "/scenarios/kinematic.yaml";
+  const std::string scenario = (servobench::testing::SourceDir() / "scenarios/kinematic.yaml").string();
   SubmitCommandOptions submit;
   submit.scenario = scenario;
   submit.server = "127.0.0.1:" + std::to_string(service.port());

@@ -1,4 +1,4 @@
-// Offset-free MPC (DESIGN.md known problem 4): the observer's poles are
+// Offset-free MPC (docs/architecture.md, "No integral action"): the observer's poles are
 // where the header says, its estimate converges to a constant disturbance,
 // the target calculation is an exact steady state, and in closed loop a
 // constant force is rejected with zero steady-state velocity error where

@@ -9,7 +9,7 @@
 namespace servobench::controllers {
 namespace {
 
-// The default forward-looking camera of DESIGN.md: z_C = x_B (optical axis
+// The default forward-looking camera (docs/architecture.md): z_C = x_B (optical axis
 // forward), x_C = -y_B (right), y_C = -z_B (down). Columns are C's axes in B.
 Eigen::Matrix3d ForwardMount() {
   Eigen::Matrix3d R_BC;

@@ -5,10 +5,8 @@ servobench_add_test(estimation flight_log LIBS servobench::estimation)
 servobench_add_test(estimation identification LIBS servobench::estimation)
 
 # --- PX4 ULog ---
-# ulog_writer.h (a test-only ULog writer) lives beside the tests; the real logs in ../shared/data/px4-ulog.
+# ulog_writer.h (a test-only ULog writer) lives beside the tests; the real PX4 logs are in tests/data/px4-ulog.
 foreach(unit ulog ulog_export)
   servobench_add_test(estimation ${unit} LIBS servobench::estimation servobench_allocation_counter)
   target_include_directories(estimation_${unit}_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-  target_compile_definitions(estimation_${unit}_test PRIVATE
-    SERVOBENCH_PX4_ULOG_DIR="${PROJECT_SOURCE_DIR}/../shared/data/px4-ulog")
 endforeach()

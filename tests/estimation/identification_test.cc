@@ -82,7 +82,7 @@ TEST(LagFilter, IntervalMeanMatchesFineIntegration) {
   }
 }
 
-// The headline accuracy (issue 7): thrust mapping within 0.3%, inertia within
+// The headline accuracy: thrust mapping within 0.3%, inertia within
 // 5%, for several true vehicles, with the default sensor noise.
 TEST(Identification, RecoversThrustMappingAndInertiaForSeveralVehicles) {
   std::vector<Truth> truths(3);

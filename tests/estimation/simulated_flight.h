@@ -3,7 +3,7 @@
 // 1 kHz, rigid body (6a), (6c) with linear drag by semi-implicit Euler at
 // 1 kHz, the IMU specific force averaged over the last physics step), written
 // without physics/ or estimation/ code, the log rows and their timing as
-// server/src/episode.cc writes them, and white noise of paper_real's
+// server/engine/src/episode.cc writes them, and white noise of paper_real's
 // estimate_noise on rates, specific force and velocity. A cascaded PD holds
 // position; multisines on torques and thrust and position steps excite it.
 #pragma once

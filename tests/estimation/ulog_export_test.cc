@@ -11,12 +11,13 @@
 #include <gtest/gtest.h>
 
 #include "ulog_writer.h"
+#include "test_paths.h"
 
 namespace servobench::estimation {
 namespace {
 
 using testing::UlogWriter;
-const std::filesystem::path kDataDir = SERVOBENCH_PX4_ULOG_DIR;
+const std::filesystem::path kDataDir = servobench::testing::SourceDir() / "tests" / "data" / "px4-ulog";
 
 std::span<const std::uint8_t> Bytes(const std::string& s) {
   return {reinterpret_cast<const std::uint8_t*>(s.data()), s.size()};
@@ -75,7 +76,7 @@ std::string SyntheticLog(bool gap = false, bool motors_normalized = false) {
   return w.bytes();
 }
 
-// The frames of DESIGN.md (world z up, body FLU) from PX4's NED/FRD, and the
+// The frames of docs/architecture.md (world z up, body FLU) from PX4's NED/FRD, and the
 // resampling rules of the header, checked against the analytic signals.
 TEST(UlogExport, ConvertsFramesAndResamplesAnalyticSignals) {
   const std::string log = SyntheticLog();

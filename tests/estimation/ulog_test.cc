@@ -18,13 +18,14 @@
 
 #include "allocation_counter.h"
 #include "ulog_writer.h"
+#include "test_paths.h"
 
 namespace servobench::estimation {
 namespace {
 
 using testing::UlogWriter;
 
-const std::filesystem::path kDataDir = SERVOBENCH_PX4_ULOG_DIR;
+const std::filesystem::path kDataDir = servobench::testing::SourceDir() / "tests" / "data" / "px4-ulog";
 
 std::span<const std::uint8_t> Bytes(const std::string& s) {
   return {reinterpret_cast<const std::uint8_t*>(s.data()), s.size()};

@@ -9,20 +9,15 @@
 #include <filesystem>
 #include <variant>
 
-#include "servobench/server/montecarlo.h"
-#include "servobench/server/protocol.h"
-#include "servobench/server/scenario.h"
-#ifdef SERVOBENCH_FUZZ_HAVE_FLIGHT_LOG
+#include "servobench/server/scenario/montecarlo.h"
+#include "servobench/server/protocol/protocol.h"
+#include "servobench/server/scenario/scenario.h"
 #include "servobench/estimation/flight_log.h"
-#endif
-#ifdef SERVOBENCH_FUZZ_HAVE_ULOG
 #include <span>
 
 #include "servobench/estimation/ulog.h"
-#endif
-#ifdef SERVOBENCH_FUZZ_HAVE_ULOG_EXPORT
 #include "servobench/estimation/ulog_export.h"
-#endif
+#include "test_paths.h"
 
 namespace servobench::fuzz {
 namespace {
@@ -134,13 +129,7 @@ CheckResult CheckFramer(std::string_view stream, std::size_t max_line_bytes, std
 
 // ------------------------------------------------------------- scenario
 
-std::filesystem::path ScenarioBaseDir() {
-#ifdef SERVOBENCH_SOURCE_DIR
-  return std::filesystem::path(SERVOBENCH_SOURCE_DIR) / "scenarios";
-#else
-  return {};
-#endif
-}
+std::filesystem::path ScenarioBaseDir() { return servobench::testing::SourceDir() / "scenarios"; }
 
 CheckResult CheckLoadedScenario(const server::ScenarioLoad& load, std::string_view what) {
   const std::string prefix(what);
@@ -169,7 +158,6 @@ CheckResult CheckLoadedScenario(const server::ScenarioLoad& load, std::string_vi
 
 // ------------------------------------------------------------ flight log
 
-#ifdef SERVOBENCH_FUZZ_HAVE_FLIGHT_LOG
 bool SameBits(double a, double b) {
   return (std::isnan(a) && std::isnan(b)) || std::bit_cast<std::uint64_t>(a) == std::bit_cast<std::uint64_t>(b);
 }
@@ -183,7 +171,6 @@ bool SameColumns(const estimation::FlightLogColumns& a, const estimation::Flight
   return a.position == b.position && a.velocity == b.velocity && a.wrench_cmd == b.wrench_cmd &&
          a.rotor_cmd == b.rotor_cmd && a.motor_u == b.motor_u && a.rotor_thrust == b.rotor_thrust;
 }
-#endif
 
 }  // namespace
 
@@ -232,7 +219,6 @@ CheckResult CheckScenario(std::string_view input) {
   return std::nullopt;
 }
 
-#ifdef SERVOBENCH_FUZZ_HAVE_FLIGHT_LOG
 CheckResult CheckFlightLog(std::string_view input) {
   const estimation::FlightLogRead read = estimation::ParseFlightLogCsv(input, "fuzz.csv");
   if (!read.log) {
@@ -272,9 +258,7 @@ CheckResult CheckFlightLog(std::string_view input) {
   }
   return std::nullopt;
 }
-#endif
 
-#ifdef SERVOBENCH_FUZZ_HAVE_ULOG
 namespace {
 
 // Subscribes to everything and reads every element of every field of every
@@ -348,31 +332,22 @@ CheckResult CheckUlog(std::string_view input) {
 
   const estimation::UlogSummary summary = estimation::SummarizeUlog(bytes, tolerant);
   if (auto r = CheckUlogResult(summary.parse, input.size(), "SummarizeUlog")) return r;
-#ifdef SERVOBENCH_FUZZ_HAVE_ULOG_EXPORT
   std::string error;
   const std::optional<estimation::FlightLog> log =
       estimation::ExportUlog(bytes, estimation::UlogExportMapping{}, &error, nullptr, tolerant);
   if (!log && error.empty()) return "ExportUlog failed without an error";
-#ifdef SERVOBENCH_FUZZ_HAVE_FLIGHT_LOG
   // What the exporter produces, identification reads: it must be a valid log.
   if (log && !log->samples.empty()) {
     const estimation::FlightLogRead back = estimation::ParseFlightLogCsv(estimation::FormatFlightLogCsv(*log), "export");
     if (!back.log) return "ExportUlog wrote a flight log its reader rejects: " + back.error;
   }
-#endif
-#endif
   return std::nullopt;
 }
-#endif
 
 std::vector<Target> Targets() {
   std::vector<Target> targets = {{"protocol", &CheckProtocol}, {"scenario", &CheckScenario}};
-#ifdef SERVOBENCH_FUZZ_HAVE_FLIGHT_LOG
   targets.push_back({"flight_log", &CheckFlightLog});
-#endif
-#ifdef SERVOBENCH_FUZZ_HAVE_ULOG
   targets.push_back({"ulog", &CheckUlog});
-#endif
   return targets;
 }
 

@@ -47,12 +47,8 @@ using CheckResult = std::optional<std::string>;
 
 CheckResult CheckProtocol(std::string_view input);
 CheckResult CheckScenario(std::string_view input);
-#ifdef SERVOBENCH_FUZZ_HAVE_FLIGHT_LOG
 CheckResult CheckFlightLog(std::string_view input);
-#endif
-#ifdef SERVOBENCH_FUZZ_HAVE_ULOG
 CheckResult CheckUlog(std::string_view input);
-#endif
 
 struct Target {
   std::string_view name;  // the corpus / seeds / regressions folder name

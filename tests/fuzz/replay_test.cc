@@ -14,13 +14,14 @@
 #include <gtest/gtest.h>
 
 #include "fuzz_checks.h"
+#include "test_paths.h"
 
 namespace servobench::fuzz {
 namespace {
 
 namespace fs = std::filesystem;
 
-const fs::path kFuzzDir = fs::path(SERVOBENCH_SOURCE_DIR) / "tests" / "fuzz";
+const fs::path kFuzzDir = servobench::testing::SourceDir() / "tests" / "fuzz";
 
 std::vector<fs::path> FilesUnder(const fs::path& dir) {
   std::vector<fs::path> files;
@@ -59,9 +60,11 @@ TEST_P(Replay, SeedsPassEveryProperty) {
 }
 
 TEST_P(Replay, RegressionsPassEveryProperty) {
-  // Inputs that once crashed or broke a property: each must now give a
-  // result or an error, and never abort.
-  ReplayDir(GetParam(), kFuzzDir / "regressions" / GetParam().name);
+  // Inputs that once crashed or broke a property, or hostile inputs a parser
+  // must refuse cleanly: each must now give a result or an error, and never
+  // abort. An empty corpus would make this test pass while checking nothing.
+  const int count = ReplayDir(GetParam(), kFuzzDir / "regressions" / GetParam().name);
+  EXPECT_GT(count, 0) << "no regression inputs for " << GetParam().name << " under " << kFuzzDir / "regressions";
 }
 
 INSTANTIATE_TEST_SUITE_P(Fuzz, Replay, ::testing::ValuesIn(Targets()),

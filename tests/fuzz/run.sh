@@ -14,7 +14,7 @@
 #   server/PROTOCOL.md '>' lines        protocol
 #   `servobench run --log` flight logs  flight_log (needs build/client/servobench,
 #                                       override with SERVOBENCH_BIN)
-#   ../shared/data/px4-ulog/*.ulg       ulog
+#   tests/data/px4-ulog/*.ulg          ulog
 # TARGET defaults to every target the tree has (protocol, scenario,
 # flight_log, ulog; the last two once their readers are built).
 # Each run's libFuzzer log is build-fuzz/logs/<target>.log; the script prints
@@ -85,7 +85,7 @@ seed_corpus() {
       fi
       ;;
     ulog)
-      for f in ../shared/data/px4-ulog/*.ulg; do [ -e "$f" ] && cp -n "$f" "$dir/"; done
+      for f in tests/data/px4-ulog/*.ulg; do [ -e "$f" ] && cp -n "$f" "$dir/"; done
       ;;
   esac
 }

@@ -224,3 +224,38 @@ TEST(CameraTest, SquareTargetFacingCameraProjectsAsCentredSquare) {
 
 }  // namespace
 }  // namespace servobench::physics
+
+namespace servobench::physics {
+namespace {
+
+// The per-tick pixels -> normalised path: the pinhole inverse for
+// distortion-free intrinsics must equal cv::undistortPoints (the
+// vector-returning PixelsToNormalized) to rounding; with distortion it must
+// be cv::undistortPoints itself.
+TEST(CameraTest, PerTickNormalizationEqualsUndistortPoints) {
+  CameraIntrinsics in;
+  in.fx_px = 712.5;
+  in.fy_px = 698.25;
+  in.cx_px = 640.3;
+  in.cy_px = 361.9;
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> u(0.0, 1280.0), v(0.0, 720.0);
+  std::vector<Eigen::Vector2d> px;
+  for (int i = 0; i < 200; ++i) px.push_back({u(rng), v(rng)});
+  ASSERT_TRUE(IsDistortionFree(in));
+  std::vector<Eigen::Vector2d> fast;
+  PixelsToNormalized(in, px, fast);
+  const std::vector<Eigen::Vector2d> reference = PixelsToNormalized(in, std::span<const Eigen::Vector2d>(px));
+  ASSERT_EQ(fast.size(), reference.size());
+  for (std::size_t i = 0; i < px.size(); ++i) EXPECT_LT((fast[i] - reference[i]).norm(), 1e-12) << i;
+
+  in.distortion = {-0.28, 0.07, 1e-4, -2e-4, 0.0};
+  ASSERT_FALSE(IsDistortionFree(in));
+  PixelsToNormalized(in, px, fast);
+  const std::vector<Eigen::Vector2d> distorted = PixelsToNormalized(in, std::span<const Eigen::Vector2d>(px));
+  ASSERT_EQ(fast.size(), distorted.size());
+  for (std::size_t i = 0; i < px.size(); ++i) EXPECT_EQ(fast[i], distorted[i]) << i;
+}
+
+}  // namespace
+}  // namespace servobench::physics

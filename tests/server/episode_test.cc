@@ -1,6 +1,8 @@
 // The episode runner end to end: kinematic IBVS decay, thread and vehicle
 // independence, the paper_sim acceptance, crashes and feature loss.
-#include "servobench/server/episode.h"
+#include <nlohmann/json.hpp>
+
+#include "servobench/server/engine/episode.h"
 
 #include <cmath>
 #include <cstdio>
@@ -8,8 +10,11 @@
 
 #include <gtest/gtest.h>
 
-#include "servobench/server/metrics.h"
-#include "servobench/server/scenario.h"
+#include "servobench/server/engine/metrics.h"
+#include "servobench/server/scenario/scenario.h"
+#include "servobench/server/report/metrics_json.h"
+#include "servobench/server/report/tables.h"
+#include "test_paths.h"
 
 namespace servobench::server {
 namespace {
@@ -22,7 +27,7 @@ Scenario Parse(const std::string& yaml) {
 }
 
 Scenario LoadShipped(const std::string& name) {
-  ScenarioLoad load = LoadScenarioFile(std::string(SERVOBENCH_SOURCE_DIR) + "/scenarios/" + name);
+  ScenarioLoad load = LoadScenarioFile(servobench::testing::SourceDir() / "scenarios" / name);
   EXPECT_TRUE(load.scenario.has_value()) << load.error;
   if (!load.scenario) throw std::runtime_error(load.error);
   return *load.scenario;
@@ -149,7 +154,7 @@ TEST(EpisodeTest, SeedChangesTheNoiseAndOnlyTheNoise) {
 }
 
 // Sec. IV-A: every segment converges below 0.5 px, within the tilt bound,
-// no crash, no infeasible QP (DESIGN.md "What to expect").
+// no crash, no infeasible QP (docs/performance.md "Closed loop").
 TEST(EpisodeTest, PaperSimAcceptance) {
   const Scenario s = LoadShipped("paper_sim.yaml");
   const EpisodeRecording rec = RunEpisode(s);

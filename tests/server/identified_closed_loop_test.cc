@@ -4,7 +4,7 @@
 // model in the contract's file format, fly scenarios/paper_real.yaml with
 // that file as controller.model, and compare the steady-state image error
 // with the nominal belief: the identified model must shrink it >= 10x in
-// every segment (each 1% of thrust error is worth ~20 px, DESIGN.md).
+// every segment (each 1% of thrust error is worth ~20 px, docs/architecture.md, "No integral action").
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -16,17 +16,18 @@
 
 #include "servobench/estimation/flight_log.h"
 #include "servobench/estimation/identification.h"
-#include "servobench/server/episode.h"
-#include "servobench/server/metrics.h"
-#include "servobench/server/outputs.h"
-#include "servobench/server/scenario.h"
+#include "servobench/server/engine/episode.h"
+#include "servobench/server/engine/metrics.h"
+#include "servobench/server/report/outputs.h"
+#include "servobench/server/scenario/scenario.h"
+#include "test_paths.h"
 
 namespace servobench::server {
 namespace {
 
 namespace se = servobench::estimation;
 
-std::filesystem::path Scenarios() { return std::filesystem::path(SERVOBENCH_SOURCE_DIR) / "scenarios"; }
+std::filesystem::path Scenarios() { return servobench::testing::SourceDir() / "scenarios"; }
 
 Scenario Load(const std::filesystem::path& path) {
   ScenarioLoad load = LoadScenarioFile(path);

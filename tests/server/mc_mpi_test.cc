@@ -10,8 +10,10 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "servobench/server/mc_runner.h"
-#include "servobench/server/montecarlo.h"
+#include "servobench/server/report/metrics_json.h"
+#include "servobench/server/engine/mc_runner.h"
+#include "servobench/server/scenario/montecarlo.h"
+#include "test_paths.h"
 
 namespace servobench::server {
 namespace {
@@ -41,13 +43,13 @@ json WithoutMachineFields(json j) {
 }
 
 TEST(McMpiTest, TwoRanksGiveTheSingleProcessSummary) {
-  const std::string scenario = std::string(SERVOBENCH_SOURCE_DIR) + "/scenarios/mc_robustness.yaml";
+  const std::string scenario = (servobench::testing::SourceDir() / "scenarios/mc_robustness.yaml").string();
   const auto dir = std::filesystem::temp_directory_path() / ("servobench_mc_mpi_" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   const auto out = dir / "mpi.json";
   const int trials = 6;
-  const std::string command = std::string(SERVOBENCH_MPIEXEC) + " -n 2 --allow-run-as-root --oversubscribe " +
-                              SERVOBENCH_MC_EXECUTABLE + " " + scenario + " --trials " + std::to_string(trials) +
+  const std::string command = servobench::testing::CMakeCacheValue("MPIEXEC_EXECUTABLE") + " -n 2 --allow-run-as-root --oversubscribe " +
+                              servobench::testing::BuiltExecutable("server/apps/servobench-mc") + " " + scenario + " --trials " + std::to_string(trials) +
                               " --quiet --json " + out.string() + " > " + (dir / "mpi.log").string() + " 2>&1";
   ASSERT_EQ(std::system(command.c_str()), 0) << command;
   std::ifstream in(out);

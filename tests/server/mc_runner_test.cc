@@ -1,7 +1,9 @@
 // The Monte Carlo runner: outcomes independent of the number of jobs, a
 // trial replayed alone equals its run inside the batch, memory per trial
 // small (outcomes only), cancellation.
-#include "servobench/server/mc_runner.h"
+#include <nlohmann/json.hpp>
+
+#include "servobench/server/engine/mc_runner.h"
 
 #include <atomic>
 #include <cmath>
@@ -11,15 +13,16 @@
 
 #include <gtest/gtest.h>
 
-#include "servobench/server/episode.h"
-#include "servobench/server/metrics.h"
-#include "servobench/server/scenario.h"
+#include "servobench/server/engine/episode.h"
+#include "servobench/server/engine/metrics.h"
+#include "servobench/server/scenario/scenario.h"
+#include "test_paths.h"
 
 namespace servobench::server {
 namespace {
 
 std::string Shipped(const std::string& name) {
-  std::ifstream in(std::string(SERVOBENCH_SOURCE_DIR) + "/scenarios/" + name);
+  std::ifstream in(servobench::testing::SourceDir() / "scenarios" / name);
   std::ostringstream os;
   os << in.rdbuf();
   return os.str();

@@ -2,7 +2,12 @@
 // intervals and paired tests are what users pick a controller by, so each
 // formula is checked on a case worked out by hand (the Wilson values were
 // evaluated from the formula in mc_stats.h with Python's math module).
-#include "servobench/server/mc_stats.h"
+#include <nlohmann/json.hpp>
+
+#include "servobench/server/engine/mc_stats.h"
+#include "servobench/server/report/metrics_json.h"
+#include "servobench/server/report/tables.h"
+#include "servobench/server/report/mc_outputs.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,7 +1,11 @@
 // Metrics against synthetic recordings with known analytic answers: the
 // numbers in the metrics JSON are what users compare controllers by, so each
 // one is checked against a value computed by hand.
-#include "servobench/server/metrics.h"
+#include <nlohmann/json.hpp>
+
+#include "servobench/server/engine/metrics.h"
+#include "servobench/server/report/metrics_json.h"
+#include "servobench/server/report/tables.h"
 
 #include <algorithm>
 #include <cmath>

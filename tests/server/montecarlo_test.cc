@@ -1,5 +1,5 @@
 // Monte Carlo sections and trial expansion (server/montecarlo.h).
-#include "servobench/server/montecarlo.h"
+#include "servobench/server/scenario/montecarlo.h"
 
 #include <gtest/gtest.h>
 
@@ -12,7 +12,8 @@
 #include <string>
 #include <vector>
 
-#include "servobench/server/scenario.h"
+#include "servobench/server/scenario/scenario.h"
+#include "test_paths.h"
 
 namespace servobench::server {
 namespace {
@@ -393,7 +394,7 @@ montecarlo:
 
 // The shipped scenario is a test input: it must parse and every variant must load.
 TEST(MonteCarloScenario, ShippedRobustnessScenarioLoadsForEveryVariant) {
-  const std::filesystem::path file = std::filesystem::path(SERVOBENCH_SOURCE_DIR) / "scenarios/mc_robustness.yaml";
+  const std::filesystem::path file = servobench::testing::SourceDir() / "scenarios/mc_robustness.yaml";
   const MonteCarloLoad load = LoadMonteCarloFile(file);
   ASSERT_TRUE(load.spec) << load.error;
   const MonteCarloSpec& spec = *load.spec;

@@ -1,8 +1,8 @@
 // Output files of `servobench run`: the flight log is read back by the
-// identification (issue 7), so its columns and its numbers must round-trip
+// identification, so its columns and its numbers must round-trip
 // exactly; the time series is what users load into their own tools; the
 // plots must be real PNGs and a missing gnuplot a clear error, not a crash.
-#include "servobench/server/outputs.h"
+#include "servobench/server/report/outputs.h"
 
 #include "servobench/estimation/flight_log.h"
 

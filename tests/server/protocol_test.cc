@@ -2,7 +2,7 @@
 // the network, so every malformed or hostile line must come back as a typed
 // error naming the bad field (never a throw, a crash or unbounded memory),
 // and every well-formed request must come back with exactly its fields.
-#include "servobench/server/protocol.h"
+#include "servobench/server/protocol/protocol.h"
 
 #include <cstdint>
 #include <random>

@@ -2,7 +2,7 @@
 // a finished result must be on disk before it is announced, survive the
 // process (exit, crash, SIGKILL) and a reopen, and jobs a dead server left
 // behind must show up as interrupted, not as forever running.
-#include "servobench/server/result_store.h"
+#include "servobench/server/service/result_store.h"
 
 #include <algorithm>
 #include <csignal>

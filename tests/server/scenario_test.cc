@@ -2,7 +2,7 @@
 // view, every kind of bad input is an error naming the YAML path, the
 // believed model defaults to the truth (mismatch is an explicit override),
 // and the goal-pose convention is the one the README documents.
-#include "servobench/server/scenario.h"
+#include "servobench/server/scenario/scenario.h"
 
 #include <gtest/gtest.h>
 
@@ -17,15 +17,16 @@
 
 #include "servobench/physics/attitude.h"
 #include "servobench/physics/camera.h"
+#include "test_paths.h"
 
 namespace servobench::server {
 namespace {
 
 constexpr double kPi = std::numbers::pi;
 
-// SERVOBENCH_SOURCE_DIR, not __FILE__: a compiler cache with a base
-// directory makes __FILE__ relative to the build tree.
-std::filesystem::path ScenarioDir() { return std::filesystem::path(SERVOBENCH_SOURCE_DIR) / "scenarios"; }
+// SourceDir(), not __FILE__: a compiler cache with a base directory makes
+// __FILE__ relative to the build tree.
+std::filesystem::path ScenarioDir() { return servobench::testing::SourceDir() / "scenarios"; }
 
 const char* const kShipped[] = {"paper_sim",  "paper_real",         "multi_vehicle",          "kinematic",
                                 "swarm_100", "identify_excitation", "paper_real_offset_free"};
@@ -192,7 +193,7 @@ TEST(ScenarioTest, Swarm100HasOneHundredSeparatedVehicles) {
   EXPECT_EQ(s.vehicles[99].name, "uav_99");
 }
 
-// DESIGN.md, mission geometry: every goal of every shipped scenario, and the
+// docs/architecture.md, "Mission geometry": every goal of every shipped scenario, and the
 // initial pose, must see all target points inside the image with a margin,
 // or s* is undefined and the vehicle loses its target.
 TEST(ScenarioTest, ShippedGoalsKeepTheTargetInsideTheImage) {
@@ -229,7 +230,7 @@ TEST(ScenarioTest, ShippedGoalsKeepTheTargetInsideTheImage) {
 
 // --------------------------------------------------------------- errors
 // A typo must never fall back to a default, and every error names the YAML
-// path the user wrote (issue 4).
+// path the user wrote.
 
 TEST(ScenarioTest, MinimalScenarioLoadsWithDefaults) {
   const Scenario s = LoadOk(Minimal());
@@ -544,7 +545,7 @@ TEST(ScenarioTest, ModelFileIsResolvedRelativeToTheScenario) {
                                "'");
 }
 
-// A server opens no file a client names (issue 8): parsed without a file
+// A server opens no file a client names: parsed without a file
 // directory, a model file name is refused without touching the file system;
 // InlineFileReferences gives the self-contained text, which parses to the
 // same belief as the scenario with its file.
@@ -806,7 +807,7 @@ TEST(ScenarioTest, ReplicateExpandsAGridOfVehiclesWithOwnTargets) {
             "vehicles[0].replicate.count[0]: must be an integer in [1, 1000], got 0");
 }
 
-// Found by fuzzing / the bad-input catalogue (issue 8): inputs of a few
+// Found by fuzzing / the bad-input catalogue: inputs of a few
 // hundred bytes that made the loader (and a server that loads submitted
 // scenarios on its I/O thread) spend minutes and gigabytes.
 TEST(ScenarioTest, RejectsAliasesThatExpandBeyondTheNodeLimit) {

@@ -1,10 +1,10 @@
-// Fault injection against the service (issue 8): clients that misbehave on
+// Fault injection against the service: clients that misbehave on
 // purpose, a server killed with SIGKILL in the middle of a job, a data
 // directory the server cannot write. The promise under test is the one in
 // service.h and PROTOCOL.md: one bad client never stops the others from
 // being served, the server's memory stays bounded whatever a client does,
 // and a result that was announced is never lost.
-#include "servobench/server/service.h"
+#include "servobench/server/service/service.h"
 
 #include <fcntl.h>
 #include <poll.h>
@@ -32,8 +32,9 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "servobench/server/job.h"
-#include "servobench/server/result_store.h"
+#include "servobench/server/service/job.h"
+#include "servobench/server/service/result_store.h"
+#include "test_paths.h"
 
 extern char** environ;
 
@@ -56,7 +57,7 @@ std::string ReadText(const std::string& path) {
 
 // paper_sim with every segment shortened to `segment_s` (as in service_test.cc).
 std::string ShortPaperSim(double segment_s) {
-  std::string yaml = ReadText(std::string(SERVOBENCH_SOURCE_DIR) + "/scenarios/paper_sim.yaml");
+  std::string yaml = ReadText((servobench::testing::SourceDir() / "scenarios/paper_sim.yaml").string());
   std::string out;
   std::istringstream in(yaml);
   std::string line;
@@ -376,11 +377,12 @@ ChildOutput Spawn(const std::vector<std::string>& args) {
   posix_spawn_file_actions_addclose(&actions, out[0]);
   posix_spawn_file_actions_addclose(&actions, err[0]);
   std::vector<char*> argv;
-  argv.push_back(const_cast<char*>(SERVOBENCH_SERVER_EXECUTABLE));
+  const std::string server = servobench::testing::BuiltExecutable("server/apps/servobench-server");
+  argv.push_back(const_cast<char*>(server.c_str()));
   for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
   argv.push_back(nullptr);
   ChildOutput child;
-  EXPECT_EQ(posix_spawn(&child.pid, SERVOBENCH_SERVER_EXECUTABLE, &actions, nullptr, argv.data(), environ), 0);
+  EXPECT_EQ(posix_spawn(&child.pid, server.c_str(), &actions, nullptr, argv.data(), environ), 0);
   posix_spawn_file_actions_destroy(&actions);
   ::close(out[1]);
   ::close(err[1]);

@@ -25,7 +25,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "servobench/server/service.h"
+#include "servobench/server/service/service.h"
 
 namespace servobench::server {
 namespace {

@@ -1,6 +1,6 @@
 // The service end to end over loopback: a Service on a free port, raw
 // socket clients speaking the line protocol (server/PROTOCOL.md).
-#include "servobench/server/service.h"
+#include "servobench/server/service/service.h"
 
 #include <poll.h>
 
@@ -17,8 +17,9 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "servobench/server/job.h"
-#include "servobench/server/result_store.h"
+#include "servobench/server/service/job.h"
+#include "servobench/server/service/result_store.h"
+#include "test_paths.h"
 
 namespace servobench::server {
 namespace {
@@ -36,7 +37,7 @@ std::string ReadText(const std::string& path) {
 
 // paper_sim with every segment shortened to `segment_s` (a quick job).
 std::string ShortPaperSim(double segment_s) {
-  std::string yaml = ReadText(std::string(SERVOBENCH_SOURCE_DIR) + "/scenarios/paper_sim.yaml");
+  std::string yaml = ReadText((servobench::testing::SourceDir() / "scenarios/paper_sim.yaml").string());
   std::string out;
   std::istringstream in(yaml);
   std::string line;

@@ -1,4 +1,4 @@
-#include "servobench/server/text_file.h"
+#include "servobench/server/scenario/text_file.h"
 
 #include <gtest/gtest.h>
 

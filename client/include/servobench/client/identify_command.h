@@ -7,7 +7,7 @@
 // identified model in the format a scenario accepts as a vehicle's
 // `controller.model` (scenarios/README.md), and optionally the same as JSON.
 //
-// The model file (contract of issue 7):
+// The model file :
 //   description, mass_kg (the given mass), inertia_kgm2 (identified, else the
 //   prior), rotors: {thrust_scale, thrust_offset_n (rotor-command logs only;
 //   a throttle log's quadratic mapping is reported only under identification),
@@ -21,7 +21,7 @@
 //   layout: x | plus, arm_length_m, yaw_moment_per_thrust_m (the prior of c).
 // The scenario's other rotor keys (time_constant_s, min/max_thrust_n,
 // thrust_scale, thrust_offset_n) are accepted and ignored. Default: x layout,
-// 0.25 m arms, c = 0.016 m (DESIGN.md, paper_real).
+// 0.25 m arms, c = 0.016 m (paper_real).
 #pragma once
 
 #include <filesystem>

@@ -56,7 +56,7 @@ struct SubmitCommandOptions {
   std::filesystem::path json;  // metrics JSON
   bool detach = false;
   std::optional<std::uint64_t> seed;
-  bool montecarlo = false;     // kind montecarlo: the scenario's trials and variants (issue 6)
+  bool montecarlo = false;     // kind montecarlo: the scenario's trials and variants
   std::optional<int> trials;   // with montecarlo: overrides the scenario's
   bool quiet = false;
 };

@@ -3,7 +3,7 @@
 //   [A  B]         ( [A_c  B_c]     )
 //   [0  I]  =  exp ( [ 0    0 ] * h )        (augmented matrix exponential)
 //
-// Departure from the paper (DESIGN.md, known problem 1): the A, B printed
+// Departure from the paper (docs/architecture.md, "Discrete model"): the A, B printed
 // in (16)-(17) are not a consistent ZOH of (11)-(12) (a 1/2 M^-1 block lacks
 // a factor h; r and H are unexplained). We compute the exponential instead
 // and test it against fine-step integration of the continuous model.

@@ -1,4 +1,4 @@
-// Multisine excitation for identification flights (issue 7): a small,
+// Multisine excitation for identification flights: a small,
 // known signal added to the commanded wrench so that a recorded flight
 // excites what identification must estimate (inertia from the torques,
 // thrust scale vs offset from a varying total thrust, the rotor lag from

@@ -20,7 +20,7 @@
 // - Terminal `riccati` (cost only, the default) and `soft` (exact L1 penalty
 //   on x_N - x*_N) next to the paper's `equality` (29): with N = 10 and
 //   h = 0.01 s the equality is infeasible for all but tiny velocity errors
-//   (DESIGN.md, known problem 2). Infeasibility is detected exactly and
+//   (docs/architecture.md, "Terminal equality"). Infeasibility is detected exactly and
 //   reported as kInfeasible; the caller decides the fallback.
 // - A yaw-torque box, which (8) lacks: rotor drag bounds the yaw torque.
 //

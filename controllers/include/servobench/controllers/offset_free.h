@@ -1,5 +1,5 @@
 // Offset-free MPC (`ibvs_mpc_offset_free`): a disturbance estimate in the
-// MPC, the controller variant DESIGN.md's known problem 4 asks to compare
+// MPC, the controller variant the "No integral action" problem of docs/architecture.md, asks to compare
 // with model identification. The paper's MPC (28) has no integral action,
 // so a constant force error (the paper's inaccurate force-to-thrust mapping,
 // a wrong mass, a steady wind) leaves a steady-state velocity error, which

@@ -9,7 +9,7 @@
 //   alpha_dot = T(alpha) omega_B                                     (6b)
 //   omega_dot = M^-1 (tau - omega_B x M omega_B)                     (6c)
 //
-// Departure from the paper (DESIGN.md, known problem 1): the signs of
+// Departure from the paper (docs/architecture.md, "Discrete model"): the signs of
 // [g]_x in (11) fit a z-down frame. Here the linearization is derived for
 // z up: d(v_dot)/d(alpha) = [[0, g, 0], [-g, 0, 0], [0, 0, 0]] (pitch forward
 // accelerates +x, roll right accelerates -y), and the input is the deviation

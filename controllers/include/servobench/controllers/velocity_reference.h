@@ -17,7 +17,7 @@
 // omega_c, including the yaw rate that the MPC then does not track (yaw is
 // held), so it is exact only as far as the commanded rotation happens.
 //
-// Known problem 3 of DESIGN.md: (19) asks for body rates while (18) asks for
+// The "Reference attitude and body rates" problem of docs/architecture.md: (19) asks for body rates while (18) asks for
 // zero attitude, which a quadrotor cannot do at once (a roll rate held for
 // the horizon means a growing roll angle). The default kZero asks for zero
 // rates, consistent with the zero attitude; kPaper reproduces (19).

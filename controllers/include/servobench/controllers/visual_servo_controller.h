@@ -7,7 +7,7 @@
 //   iv)  `ibvs_mpc`: the QP (28) (mpc_qp.h) from the state estimate, apply
 //        du_0 and keep the predicted plan; `ibvs_pid`: the cascaded PID (pid.h);
 //        `ibvs_mpc_offset_free`: the same QP around the steady state of an
-//        estimated constant disturbance (offset_free.h, DESIGN.md known problem 4).
+//        estimated constant disturbance (offset_free.h, docs/architecture.md, "No integral action").
 // The output is the absolute wrench [tau_x, tau_y, tau_z, nu_z] for the
 // mixer ("hardware-level controller").
 //
@@ -18,7 +18,7 @@
 // and its bounds hold for any heading.
 //
 // When the primary QP is not solved (infeasible, iteration limit, numerical
-// error; DESIGN.md known problem 2), the fallback policy applies:
+// error; docs/architecture.md, "Terminal equality"), the fallback policy applies:
 //   kTerminalCost: re-solve the same step with the cost-only (`riccati`)
 //                  terminal (when the primary has another terminal);
 //   kShiftedPlan:  apply the next input of the last solved plan, open loop;

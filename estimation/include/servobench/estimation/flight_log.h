@@ -1,5 +1,5 @@
-// The flight log: servobench's recorded-flight format (DESIGN.md "Flight
-// log"), read and written as CSV. Logs recorded by the simulator
+// The flight log: servobench's recorded-flight format (docs/identification.md
+// "Flight-log CSV"), read and written as CSV. Logs recorded by the simulator
 // (`servobench run --log`) and logs converted from real flights
 // (`servobench log export`, PX4 ULog) share it; identification reads it.
 //

@@ -16,7 +16,7 @@
 // Departure from the paper: (6a) gets the linear drag -c_d v_W of the
 // simulator (paper_real has 0.1 N s/m), and (6c) the rotor lag.
 //
-// Timing convention (server/src/episode.cc): a command logged in row k acts
+// Timing convention (server/engine/src/episode.cc): a command logged in row k acts
 // during [t_k, t_k+1); the specific force of row k is measured at t_k, i.e. the
 // result of the commands of rows < k. Rotor states start at the steady state of
 // the first command; the first `burn_in_s` are not fitted (the unknown initial

@@ -20,7 +20,7 @@
 //                      PX4 logs them without units.
 // At least one actuator signal (motors or thrust/torque) is required.
 //
-// Frames. PX4: world NED, body FRD. servobench (DESIGN.md): world z up, body
+// Frames. PX4: world NED, body FRD. servobench (docs/architecture.md): world z up, body
 // x forward, y left, z up (FLU). Both conversions are the rotation by pi
 // about x, T = diag(1, -1, -1): the servobench world is NWU (x north, y west,
 // z up), vectors become T v = (x, -y, -z), and R_WB = T R_NED,FRD T, i.e. the

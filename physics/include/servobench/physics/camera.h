@@ -1,4 +1,4 @@
-// Camera sensor rigidly mounted on a vehicle (DESIGN.md "Camera sensor").
+// Camera sensor rigidly mounted on a vehicle (docs/architecture.md "The control tick").
 //
 // Geometry: R_WC = R_WB R_BC, p_WC = p_WB + R_WB p_BC; a world point p_W has
 // camera coordinates p_C = R_WC^T (p_W - p_WC), depth Z = z_C (along the
@@ -39,14 +39,13 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
-#include <opencv2/core/mat.hpp>
 
 #include "servobench/physics/vehicle.h"
 
 namespace servobench::physics {
 
 struct CameraIntrinsics {
-  double fx_px = 700.0;  // ZED-like default (DESIGN.md)
+  double fx_px = 700.0;  // ZED-like default (docs/architecture.md)
   double fy_px = 700.0;
   double cx_px = 640.0;
   double cy_px = 360.0;
@@ -105,6 +104,18 @@ struct CameraFrame {
 [[nodiscard]] std::vector<Eigen::Vector2d> PixelsToNormalized(const CameraIntrinsics& intrinsics,
                                                               std::span<const Eigen::Vector2d> pixels_px);
 
+// True when every distortion coefficient is zero: pixels <-> normalised
+// coordinates is then the pinhole map alone.
+[[nodiscard]] bool IsDistortionFree(const CameraIntrinsics& intrinsics);
+
+// The per-tick form of PixelsToNormalized, into `out` (resized, so a
+// reserved vector costs no allocation). Distortion-free intrinsics take the
+// pinhole inverse [(u - c_x) / f_x, (v - c_y) / f_y] with no OpenCV call
+// (equal to cv::undistortPoints to rounding: camera_test); otherwise
+// cv::undistortPoints as above.
+void PixelsToNormalized(const CameraIntrinsics& intrinsics, std::span<const Eigen::Vector2d> pixels_px,
+                        std::vector<Eigen::Vector2d>& out);
+
 // Const, shareable: geometry of one camera model (no noise, no timing).
 class CameraModel {
  public:
@@ -120,8 +131,7 @@ class CameraModel {
 
  private:
   CameraParams params_;
-  cv::Mat camera_matrix_;      // cached for cv::projectPoints (no per-call conversion)
-  cv::Mat distortion_coeffs_;
+  std::array<double, 9> camera_matrix_;  // K, row-major, wrapped (not copied) for cv::projectPoints
   Eigen::Vector2d normalized_min_;  // culling box on the undistorted ray
   Eigen::Vector2d normalized_max_;
 };

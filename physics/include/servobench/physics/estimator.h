@@ -1,6 +1,6 @@
 // State estimate handed to the controller: what a flight controller's
 // estimator would provide, modelled as truth plus independent Gaussian noise
-// drawn from a seeded per-vehicle generator (DESIGN.md "One control tick"):
+// drawn from a seeded per-vehicle generator (docs/architecture.md "The control tick"):
 //   v_hat = v_W + n_v,  q_hat = q_WB * exp([n_theta]_x) (body-frame tilt error),
 //   w_hat = w_B + n_w,  f_hat = f_B + n_f,  each n ~ N(0, sigma^2 I).
 // The Euler angles are derived from q_hat, so they stay consistent with it.

@@ -16,7 +16,7 @@
 // Unlike PX4 "airmode" the thrust is never raised to make room for torque:
 // the MPC owns the thrust, and a silent thrust change would bias altitude.
 //   4. Believed thrust mapping: the flight-control layer believes a rotor
-//      delivers thrust_scale * command + thrust_offset_n (issue 7's model
+//      delivers thrust_scale * command + thrust_offset_n (the identified model
 //      file), so it sends command_i = (f_i - offset) / scale. The limits of
 //      steps 1-3 stay in thrust (N); only the last step turns thrust into
 //      commands. The default belief is 1:1 (command = thrust), whatever the

@@ -39,7 +39,7 @@ enum class RotorLayout { kX, kPlus };
 
 struct RotorGeometryParams {
   RotorLayout layout = RotorLayout::kX;
-  double arm_length_m = 0.25;             // a_l, centre to rotor axis (DESIGN.md default)
+  double arm_length_m = 0.25;             // a_l, centre to rotor axis (default: docs/architecture.md)
   double yaw_moment_per_thrust_m = 0.016; // c: |tau_z| per N of thrust (N m / N)
 
   // nullopt when valid, else "<prefix>field: reason, got value".

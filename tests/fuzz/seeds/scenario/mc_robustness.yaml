@@ -85,7 +85,7 @@ vehicles:
       linear_drag_ns_per_m: 0          # no disturbance
     rotors:
       layout: x
-      arm_length_m: 0.25               # a_l, not given by the paper (DESIGN.md)
+      arm_length_m: 0.25               # a_l, not given by the paper (docs/architecture.md)
       yaw_moment_per_thrust_m: 0.016
       time_constant_s: 0.02
       min_thrust_n: 0
@@ -94,7 +94,7 @@ vehicles:
       thrust_scale: 1.0                # randomized: +-1% force-to-thrust error
       thrust_offset_n: 0
     camera:
-      # ZED-like (DESIGN.md): the paper gives no camera.
+      # ZED-like (docs/architecture.md): the paper gives no camera.
       fx_px: 700
       fy_px: 700
       cx_px: 640
@@ -140,7 +140,7 @@ vehicles:
       # Belief: the nominal inertia, while the truth's is drawn +-15% (model
       # mismatch). The believed mass and rotors follow the sampled truth
       # (not written): a believed mass off by 15% would leave ~170 px of
-      # steady-state error for an MPC without integral action (DESIGN.md:
+      # steady-state error for an MPC without integral action (docs/architecture.md, "No integral action":
       # ~17 px per 1% thrust error), the same for every trial.
       model:
         description: nominal paper_sim inertia

@@ -17,7 +17,7 @@ targets:
   - {name: tag0, type: square, side_m: 0.3, position_m: [1.3, 0, 1.5], normal_yaw_deg: 180}
 
 # Same moves as paper_sim (away, left, up; target in view at every goal
-# with > 100 px margin). Expected steady state (DESIGN.md): the thrust
+# with > 100 px margin). Expected steady state (docs/architecture.md, "No integral action"): the thrust
 # error turns into a vertical velocity offset, which the IBVS loop balances
 # with a feature offset e = f m g (1/s - 1) / (K_vz eta Z) ~ 76 px m / Z, i.e.
 # ~58 px at 1.3 m and ~42 px at 1.8 m (the vehicle sags below its goal, so
@@ -48,7 +48,7 @@ vehicles:
       min_thrust_n: 0
       max_thrust_n: 17.0               # ~4 g m in total, as in (8)
       # The paper's force-to-thrust error: every rotor delivers 3% less
-      # than commanded. Each 1% gives roughly 20 px at 1.3 m (issue 4).
+      # than commanded. Each 1% gives roughly 20 px at 1.3 m.
       thrust_scale: 0.97
       thrust_offset_n: 0
     camera:

@@ -1,0 +1,12 @@
+find_package(CLI11 REQUIRED)
+
+# The service executable (server/PROTOCOL.md, docs/service.md).
+add_executable(servobench-server server_main.cc)
+target_link_libraries(servobench-server PRIVATE servobench::service CLI11::CLI11)
+
+# Monte Carlo over MPI ranks (OpenMPI from Debian), when MPI is there.
+find_package(MPI COMPONENTS CXX)
+if(MPI_CXX_FOUND)
+  add_executable(servobench-mc mc_mpi_main.cc)
+  target_link_libraries(servobench-mc PRIVATE servobench::report servobench::scenario CLI11::CLI11 MPI::MPI_CXX)
+endif()

@@ -1,0 +1,142 @@
+// servobench-mc: the Monte Carlo trials of a scenario spread over MPI ranks.
+//   mpirun -n R servobench-mc SCENARIO.yaml [--trials N] [--jobs K] [--json FILE] [--csv FILE]
+// Rank r runs the trials [r N / R, (r + 1) N / R) (every variant of each) with
+// K threads (default 1: one rank per core), then rank 0 gathers every
+// outcome and writes. Each trial is the same deterministic computation
+// wherever it runs (server/mc_runner.h), so the summary equals the
+// single-process `servobench mc` one (except the wall-clock solve times).
+#include <mpi.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "servobench/server/engine/mc_runner.h"
+#include "servobench/server/scenario/scenario.h"
+#include "servobench/server/scenario/text_file.h"
+#include "servobench/server/report/metrics_json.h"
+#include "servobench/server/report/tables.h"
+#include "servobench/server/report/mc_outputs.h"
+
+namespace {
+
+using nlohmann::json;
+using servobench::server::TrialOutcome;
+
+std::string ReadText(const std::string& path, bool* ok) {
+  std::optional<std::string> text = servobench::server::ReadTextFile(path);
+  *ok = text.has_value();
+  return text.value_or(std::string());
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  MPI_Init(&argc, &argv);
+  int rank = 0;
+  int ranks = 1;
+  MPI_Comm_rank(MPI_COMM_WORLD, &rank);
+  MPI_Comm_size(MPI_COMM_WORLD, &ranks);
+
+  CLI::App app{"servobench-mc: Monte Carlo trials over MPI ranks (mpirun -n R servobench-mc SCENARIO.yaml ...).\n"
+               "Same trials, same results as `servobench mc`; rank 0 gathers and writes."};
+  std::string scenario_path;
+  int trials = 0;
+  int jobs = 1;
+  std::string json_path;
+  std::string csv_path;
+  bool quiet = false;
+  app.add_option("scenario", scenario_path, "Scenario YAML with a montecarlo section")->required()->check(CLI::ExistingFile);
+  auto* trials_option = app.add_option("--trials", trials, "Number of trials (default: the scenario's)")->check(CLI::Range(1, 10000000));
+  app.add_option("--jobs", jobs, "Threads per rank")->check(CLI::Range(1, 1024))->capture_default_str();
+  app.add_option("--json", json_path, "Summary JSON (written by rank 0)");
+  app.add_option("--csv", csv_path, "Per-trial CSV (written by rank 0)");
+  app.add_flag("--quiet,-q", quiet, "Do not print the summary");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = rank == 0 ? app.exit(e) : 0;
+    MPI_Finalize();
+    return code == 0 ? 0 : 2;
+  }
+
+  bool ok = false;
+  const std::string text = ReadText(scenario_path, &ok);
+  servobench::server::MonteCarloLoad mc =
+      servobench::server::ParseMonteCarlo(text, std::filesystem::path(scenario_path).parent_path());
+  if (!ok || !mc.spec) {
+    if (rank == 0) std::fprintf(stderr, "error: %s: %s\n", scenario_path.c_str(), ok ? mc.error.c_str() : "cannot read");
+    MPI_Finalize();
+    return 2;
+  }
+  servobench::server::ScenarioLoad base = servobench::server::ParseScenario(mc.base_yaml);
+  const std::string name = base.scenario && !base.scenario->name.empty() ? base.scenario->name : scenario_path;
+  const int total = trials_option->count() > 0 ? trials : mc.spec->trials;
+  const int first = static_cast<int>(static_cast<long long>(total) * rank / ranks);
+  const int last = static_cast<int>(static_cast<long long>(total) * (rank + 1) / ranks);
+
+  const double t0 = MPI_Wtime();
+  servobench::server::McRunOptions options;
+  options.first_trial = first;
+  options.trials = last - first;
+  options.jobs = jobs;
+  std::vector<TrialOutcome> mine;
+  if (last > first) mine = servobench::server::RunMonteCarlo(*mc.spec, mc.base_yaml, name, options).outcomes;
+
+  json encoded = json::array();
+  for (const auto& o : mine) encoded.push_back(servobench::server::ToJson(o));  // exact: shortest round-trip doubles
+  const std::string payload = encoded.dump();
+  const int length = static_cast<int>(payload.size());
+  std::vector<int> lengths(static_cast<std::size_t>(ranks));
+  MPI_Gather(&length, 1, MPI_INT, lengths.data(), 1, MPI_INT, 0, MPI_COMM_WORLD);
+  std::vector<int> offsets(static_cast<std::size_t>(ranks), 0);
+  std::string all;
+  if (rank == 0) {
+    long long sum = 0;
+    for (int r = 0; r < ranks; ++r) {
+      offsets[static_cast<std::size_t>(r)] = static_cast<int>(sum);
+      sum += lengths[static_cast<std::size_t>(r)];
+    }
+    all.resize(static_cast<std::size_t>(sum));
+  }
+  MPI_Gatherv(payload.data(), length, MPI_CHAR, rank == 0 ? all.data() : nullptr, lengths.data(), offsets.data(),
+              MPI_CHAR, 0, MPI_COMM_WORLD);
+  int rc = 0;
+  if (rank == 0) {
+    std::vector<std::string> names;
+    for (const auto& v : mc.spec->variants) names.push_back(v.name);
+    if (names.empty()) names.push_back("baseline");
+    servobench::server::MonteCarloAccumulator accumulator(name, names, total);
+    for (int r = 0; r < ranks; ++r) {
+      const json part = json::parse(all.substr(static_cast<std::size_t>(offsets[static_cast<std::size_t>(r)]),
+                                               static_cast<std::size_t>(lengths[static_cast<std::size_t>(r)])));
+      for (const auto& j : part) accumulator.Add(servobench::server::TrialOutcomeFromJson(j));
+    }
+    servobench::server::MonteCarloSummary summary = accumulator.Summarize();
+    summary.wall_time_s = MPI_Wtime() - t0;
+    summary.trials_per_second = summary.wall_time_s > 0 ? total * static_cast<double>(names.size()) / summary.wall_time_s : 0;
+    if (!quiet) std::printf("%s(%d ranks)\n", servobench::server::FormatSummary(summary).c_str(), ranks);
+    if (!json_path.empty()) {
+      std::ofstream out(json_path);
+      out << servobench::server::ToJson(summary).dump(2) << "\n";
+      if (!out) {
+        std::fprintf(stderr, "error: --json: cannot write '%s'\n", json_path.c_str());
+        rc = 1;
+      }
+    }
+    if (!csv_path.empty()) {
+      if (auto e = servobench::server::WriteTrialsCsv(accumulator.Outcomes(), names, csv_path)) {
+        std::fprintf(stderr, "error: --csv: %s\n", e->c_str());
+        rc = 1;
+      }
+    }
+  }
+  MPI_Finalize();
+  return rc;
+}

@@ -1,0 +1,151 @@
+// servobench-server: serves scenario runs to `servobench submit` clients.
+//   servobench-server [--listen ADDR:PORT] [--workers N] [--data-dir DIR] [--token-file FILE] [limits...]
+// Protocol: server/PROTOCOL.md. Behaviour (scheduling, durability,
+// shutdown): server/service/include/servobench/server/service/service.h.
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include <CLI/CLI.hpp>
+
+#include "servobench/server/service/service.h"
+#include "servobench/server/scenario/text_file.h"
+
+namespace {
+
+// "HOST:PORT", "[v6]:PORT" or "HOST" (default port).
+bool SplitListen(const std::string& text, std::string* host, std::uint16_t* port, std::string* error) {
+  std::string h = text;
+  std::string p;
+  if (!text.empty() && text.front() == '[') {
+    const auto close = text.find(']');
+    if (close == std::string::npos) {
+      *error = "--listen " + text + ": missing ']'";
+      return false;
+    }
+    h = text.substr(1, close - 1);
+    if (close + 1 < text.size()) {
+      if (text[close + 1] != ':') {
+        *error = "--listen " + text + ": expected ':' after ']'";
+        return false;
+      }
+      p = text.substr(close + 2);
+    }
+  } else if (const auto colon = text.rfind(':'); colon != std::string::npos) {
+    h = text.substr(0, colon);
+    p = text.substr(colon + 1);
+  }
+  if (!p.empty()) {
+    char* end = nullptr;
+    const long v = std::strtol(p.c_str(), &end, 10);
+    if (*end != '\0' || v < 0 || v > 65535) {
+      *error = "--listen " + text + ": port must be in [0, 65535], got '" + p + "'";
+      return false;
+    }
+    *port = static_cast<std::uint16_t>(v);
+  }
+  *host = h;
+  return true;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "servobench-server: runs servobench scenarios for `servobench submit` clients over TCP.\n"
+      "One JSON object per line (server/PROTOCOL.md). Jobs run on one worker pool shared by all clients, queued\n"
+      "fairly between connections; every result is stored (SQLite, --data-dir) before it is announced, so\n"
+      "`servobench result ID` works after a reconnect or a restart. SIGINT/SIGTERM: stop accepting, interrupt\n"
+      "the running and queued jobs (stored as interrupted), close the store, exit 0."};
+  app.set_version_flag("--version", std::string(servobench::server::kSoftwareVersion));
+  servobench::server::ServiceOptions options;
+  options.handle_signals = true;
+  std::string listen = "127.0.0.1:7878";
+  std::string token_file;
+  std::string data_dir = options.data_dir.string();
+  app.add_option("--listen", listen,
+                 "ADDR:PORT to listen on; port 0 picks a free one (printed). A non-loopback address needs --token-file")
+      ->capture_default_str();
+  app.add_option("--workers", options.workers, "Worker threads running jobs (0: one per core)")
+      ->check(CLI::Range(0, 1024))
+      ->capture_default_str();
+  app.add_option("--data-dir", data_dir, "Directory of the result store (results.sqlite3); created if missing")
+      ->capture_default_str();
+  app.add_option("--token-file", token_file,
+                 "File whose first line is the token clients must send in hello (required off loopback)")
+      ->check(CLI::ExistingFile);
+  app.add_option("--max-line-bytes", options.max_line_bytes, "Longest request line; longer: error and disconnect")
+      ->check(CLI::Range(std::size_t{1024}, std::size_t{1} << 30))
+      ->capture_default_str();
+  app.add_option("--max-queued", options.max_queued_per_connection, "Queued + running jobs per connection")
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
+  app.add_option("--line-timeout-s", options.line_timeout_s,
+                 "Seconds a client may take to finish a line it started; a client that sends half a line and\n"
+                 "stalls gets a `timeout` error and is disconnected (0: no limit)")
+      ->check(CLI::Range(0.0, 86400.0))
+      ->capture_default_str();
+  app.add_option("--idle-timeout-s", options.idle_timeout_s,
+                 "Seconds a connection with no queued or running job may stay silent before it is closed with a\n"
+                 "`timeout` error (0: no limit); a client waiting for its job's result is never idle")
+      ->check(CLI::Range(0.0, 86400.0 * 365))
+      ->capture_default_str();
+  app.add_option("--max-output-bytes", options.max_output_bytes,
+                 "Replies and events a client may leave unread in the server (beyond the kernel's socket buffers);\n"
+                 "a client that reads nothing back is disconnected when it exceeds this")
+      ->check(CLI::Range(std::size_t{65536}, std::size_t{1} << 34))
+      ->capture_default_str();
+  app.add_option("--max-scenario-bytes", options.limits.max_scenario_bytes, "Largest scenario YAML")
+      ->check(CLI::Range(std::size_t{1}, std::size_t{1} << 30))
+      ->capture_default_str();
+  app.add_option("--max-vehicles", options.limits.max_vehicles, "Most vehicles in one scenario")
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
+  app.add_option("--max-trials", options.limits.max_trials, "Most Monte Carlo trials in one job")
+      ->check(CLI::Range(1, 10000000))
+      ->capture_default_str();
+  app.add_option("--max-duration-s", options.limits.max_duration_s, "Longest mission (simulated seconds)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+  std::string error;
+  if (!SplitListen(listen, &options.listen_address, &options.port, &error)) {
+    std::fprintf(stderr, "error: %s\n", error.c_str());
+    return 2;
+  }
+  options.data_dir = data_dir;
+  if (!token_file.empty()) {
+    std::string reason;
+    const std::optional<std::string> line = servobench::server::ReadFirstLine(token_file, &reason);
+    if (!line) {
+      std::fprintf(stderr, "error: --token-file %s: cannot read: %s\n", token_file.c_str(), reason.c_str());
+      return 2;
+    }
+    options.token = *line;
+    if (options.token.empty()) {
+      std::fprintf(stderr, "error: --token-file %s: the first line (the token) is empty\n", token_file.c_str());
+      return 2;
+    }
+  }
+  servobench::server::Service service(options);
+  if (!service.Start(&error)) {
+    std::fprintf(stderr, "error: %s\n", error.c_str());
+    return 2;
+  }
+  std::printf("servobench-server listening on %s:%u (data dir %s%s)\n", options.listen_address.c_str(),
+              static_cast<unsigned>(service.port()), options.data_dir.string().c_str(),
+              options.token.empty() ? "" : ", token required");
+  if (service.interrupted_on_start() > 0) {
+    std::printf("  %d job(s) left unfinished by a previous server are marked interrupted\n",
+                service.interrupted_on_start());
+  }
+  std::fflush(stdout);
+  service.Run();
+  std::printf("servobench-server: stopped\n");
+  return 0;
+}

@@ -1,0 +1,73 @@
+// The episode runner: one scenario, every vehicle, tick by tick, as in
+// docs/architecture.md "The control tick".
+//
+// Per control tick k (t_k = k h, h = 1 / control_rate_hz), for each vehicle:
+//   1. segment bookkeeping: at a segment's first tick the goal pose gives the
+//      taught image: s*_px = projection of the target from the goal pose with
+//      the TRUE camera (what a teach-and-repeat image would record), Z* its
+//      depths; the controller gets s* through its BELIEVED intrinsics, like s.
+//   2. camera sensor (rate, latency, noise, FOV, dropout; physics/camera.h)
+//      on the true state at t_k; a delivered frame's pixels are converted to
+//      normalised coordinates with the believed intrinsics (cv::undistortPoints,
+//      or the pinhole inverse when the believed distortion is zero);
+//   3. state estimate = truth + noise (physics/estimator.h);
+//   4. controller (controllers/visual_servo_controller.h) -> wrench;
+//   then, serially, the mixer and rotors of every vehicle and one control
+//   period of Bullet physics (1 kHz substeps by default) for the whole world.
+// Steps 1-4 of different vehicles are independent (own sensor, estimator,
+// controller, seeded generators), so they run on `threads` workers; the
+// world steps on the calling thread. Results do not depend on the number of
+// threads (each vehicle's work is the same sequence of operations whichever
+// thread does it).
+//
+// Vehicle model `kinematic`: no rigid body; an ideal 6-DoF camera follows
+// the IBVS twist v_c exactly (exact SE(3) exponential over each tick), the
+// textbook IBVS simulation that isolates the law.
+//
+// Recording (recording.h), one row per vehicle per tick at t_k: the true
+// state at t_k, the true (noise-free) feature pixels, and the command
+// computed at t_k (held over [t_k, t_k + h)). Buffers are reserved before
+// the loop.
+//
+// Envelope: a vehicle is `diverged` when its state turns non-finite, it
+// turns upside down (body z below the horizon) or its speed exceeds 30 m/s;
+// it has a `numerical_error` when its controller meets a NaN/Inf in its
+// input (estimate, features, goal) or its output (ControlOutput::
+// numerical_error), or the commanded wrench is not finite. Either way it is
+// switched off (rotor commands 0, never NaN) and keeps being recorded, with
+// the time and the cause; contacts crash it (physics/world.h).
+//
+// Seeds: each vehicle's camera and estimator generators are seeded from the
+// run seed and the vehicle's name (FNV-1a + SplitMix64), so adding,
+// removing or reordering vehicles does not change the noise of the others,
+// and a vehicle run alone reproduces its run among others.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <string_view>
+
+#include "servobench/server/engine/recording.h"
+#include "servobench/server/scenario/scenario.h"
+
+namespace servobench::server {
+
+struct EpisodeOptions {
+  std::optional<std::uint64_t> seed;  // overrides Scenario::seed
+  std::optional<int> threads;         // overrides Scenario::threads; 0: automatic (one per 16 vehicles, at most the cores)
+  // Called on the calling thread about every 1% of the run: (simulated s, total s).
+  std::function<void(double, double)> progress;
+  const std::atomic<bool>* cancel = nullptr;  // checked every tick; a cancelled run returns what it has
+};
+
+// Throws std::invalid_argument when a component rejects the scenario (the
+// message names the vehicle, e.g. "vehicles[2].controller: ..."); a loaded
+// (validated) scenario does not throw.
+[[nodiscard]] EpisodeRecording RunEpisode(const Scenario& scenario, const EpisodeOptions& options = {});
+
+// The seed of a vehicle's generator `stream` (0 camera, 1 estimator).
+[[nodiscard]] std::uint64_t VehicleSeed(std::uint64_t run_seed, std::string_view vehicle_name, int stream);
+
+}  // namespace servobench::server

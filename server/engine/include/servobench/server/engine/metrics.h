@@ -1,0 +1,133 @@
+// Metrics of a run: the result contract (docs/architecture.md "Metrics"), computed from an
+// EpisodeRecording after the loop (never inside it).
+//
+// Per vehicle and per mission segment (ticks [first_tick, end_tick)):
+//   feature_rms_px       RMS over time of the per-tick feature_rms_px
+//                        (itself the RMS over visible features of the true
+//                        pixel distance to s*); ticks with no visible feature
+//                        (NaN) are left out of the time average.
+//   settle_time_s        from the segment start to the first tick after which
+//                        feature_rms_px stays < settle_tolerance_px up to and
+//                        including the segment's last tick; none (JSON null)
+//                        if the last tick is not below. A NaN tick (nothing in
+//                        view) counts as not settled.
+//   steady_state_px      mean feature_rms_px over the last
+//                        round(steady_state_window_s / control_period_s) ticks
+//                        (at least 1, at most the segment); NaN ticks are left
+//                        out; NaN (JSON null) if all of them are NaN.
+//   overshoot_m          max over the segment of (p - p_goal) . d_hat, d_hat the
+//                        unit step direction (goal - start position), clamped
+//                        >= 0; 0 when the step is shorter than 1 mm.
+//   max_tilt_deg         max of the tilt angle acos(R_WB(2,2)), the angle
+//                        between body z and world z (one number that does not
+//                        depend on yaw or on the Euler order).
+//   min_altitude_m       min of p_W.z.
+//   constraint_violations ticks with |roll| or |pitch| > tilt_limit_rad + 1e-3
+//                        (the bound the MPC is given is on roll and pitch);
+//                        0 when the vehicle has no limit (tilt_limit_rad <= 0).
+//   features_lost_steps, mixer_saturated_steps: ticks with the flag set.
+//   max_speed_mps        max |v_W| (an addition to the contract).
+//   duration_s           end_time_s - start_time_s of the SegmentRecord.
+//
+// Segment status, first rule that applies:
+//   numerical_error the controller met a NaN/Inf before the end of this
+//                 segment (reason: "numerical_error at t = 1.23 s: <cause>");
+//   crashed       the vehicle crashed before the end of this segment;
+//   diverged      likewise for divergence (left the flight envelope);
+//   lost_target   features lost at the segment's last tick, or for more
+//                 than half its ticks;
+//   converged     settle_time_s exists and steady_state_px < converged_px;
+//   not_converged otherwise (also: a segment without ticks).
+// The reason names the number that decided, e.g.
+//   "steady_state_px 3.1 >= converged_px 2".
+// Vehicle status: the worst segment status, severity
+//   numerical_error > crashed > diverged > lost_target > not_converged > converged,
+// and the reason of the first segment with that status.
+//
+// Solver (ibvs_mpc): over the ticks with mpc_solved. count = 0 for other
+// controllers (and for an MPC vehicle that never solved); then ToJson writes
+// solve_us and iterations_mean as null. infeasible = ticks whose primary
+// solve returned kInfeasible, fallbacks = ticks with `fallback` set (both
+// counted from the ticks, so they agree with the time series CSV).
+//
+// Percentiles use the nearest-rank method: the p-th percentile of n values
+// is the k-th smallest, k = ceil(p/100 * n) (k >= 1). It is always one of the
+// data and needs no interpolation; computed with nth_element on a copy.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+
+#include "servobench/server/engine/recording.h"
+#include "servobench/server/scenario/scenario.h"
+
+namespace servobench::server {
+
+struct SegmentMetrics {
+  std::string name;
+  std::string status;   // "converged", "not_converged", "diverged", "crashed", "lost_target", "numerical_error"
+  std::string reason;
+  double duration_s = 0.0;
+  double initial_feature_rms_px = 0.0;   // first tick of the segment (NaN if nothing in view)
+  double final_feature_rms_px = 0.0;     // last tick of the segment
+  double feature_rms_px = 0.0;           // RMS over time
+  std::optional<double> settle_time_s;   // from the segment start; none if never settled
+  double steady_state_px = 0.0;
+  double overshoot_m = 0.0;
+  double max_tilt_deg = 0.0;
+  double min_altitude_m = 0.0;
+  std::int64_t constraint_violations = 0;
+  std::int64_t features_lost_steps = 0;
+  double max_speed_mps = 0.0;
+  std::int64_t mixer_saturated_steps = 0;
+  std::int64_t num_ticks = 0;            // not in the JSON; for tables and tests
+};
+
+struct SolveTimeStats {
+  double min = 0.0, p50 = 0.0, mean = 0.0, p99 = 0.0, max = 0.0;  // microseconds
+};
+
+struct SolverMetrics {
+  std::int64_t count = 0;                // ticks with mpc_solved
+  SolveTimeStats solve_us;               // meaningful only when count > 0
+  double iterations_mean = 0.0;          // meaningful only when count > 0
+  std::int64_t infeasible = 0;
+  std::int64_t fallbacks = 0;
+};
+
+struct VehicleMetrics {
+  std::string name;
+  std::string controller;
+  std::string kind;
+  std::string status;
+  std::string reason;
+  std::vector<SegmentMetrics> segments;
+  SolverMetrics solver;
+  std::int64_t features_lost_steps = 0;
+  double max_tilt_deg = 0.0;
+};
+
+struct RunMetrics {
+  std::string scenario;
+  std::uint64_t seed = 0;
+  double sim_time_s = 0.0;
+  double wall_time_s = 0.0;
+  double realtime_factor = 0.0;          // sim / wall; NaN (JSON null) when wall is 0
+  int threads = 1;
+  std::vector<VehicleMetrics> vehicles;
+};
+
+[[nodiscard]] RunMetrics ComputeMetrics(const EpisodeRecording& recording, const MetricsSpec& spec);
+
+// Nearest-rank percentile (see above), p in [0, 100]; p = 0 gives the minimum.
+// NaN for an empty input. Takes a copy: the caller's order is kept.
+[[nodiscard]] double Percentile(std::vector<double> values, double p);
+
+// min / p50 / mean / p99 / max of the values in one pass plus two nth_element
+// calls (the p50 one only over the part below p99). All NaN when empty.
+[[nodiscard]] SolveTimeStats ComputeStats(std::vector<double> values);
+
+}  // namespace servobench::server

@@ -1,0 +1,478 @@
+#include "servobench/server/engine/episode.h"
+
+#include <algorithm>
+#include <barrier>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "servobench/controllers/excitation.h"
+#include "servobench/controllers/ibvs.h"
+#include "servobench/controllers/visual_servo_controller.h"
+#include "servobench/physics/attitude.h"
+#include "servobench/physics/camera.h"
+#include "servobench/physics/estimator.h"
+#include "servobench/physics/kinematic_body.h"
+#include "servobench/physics/world.h"
+
+namespace servobench::server {
+namespace {
+
+namespace ctl = servobench::controllers;
+namespace phy = servobench::physics;
+
+constexpr double kMaxSpeedMps = 30.0;
+const double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+std::uint64_t SplitMix64(std::uint64_t x) {
+  x += 0x9E3779B97F4A7C15ULL;
+  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ULL;
+  x = (x ^ (x >> 27)) * 0x94D049BB133111EBULL;
+  return x ^ (x >> 31);
+}
+
+// Persistent workers that run one function per worker index once per call
+// of Run(); the calling thread is worker 0.
+class TickPool {
+ public:
+  TickPool(int workers, std::function<void(int)> work)
+      : workers_(workers), work_(std::move(work)), start_(workers), done_(workers) {
+    for (int w = 1; w < workers_; ++w) {
+      threads_.emplace_back([this, w] {
+        for (;;) {
+          start_.arrive_and_wait();
+          if (stop_) return;
+          work_(w);
+          done_.arrive_and_wait();
+        }
+      });
+    }
+  }
+  ~TickPool() {
+    stop_ = true;
+    if (workers_ > 1) start_.arrive_and_wait();
+    for (auto& t : threads_) t.join();
+  }
+  TickPool(const TickPool&) = delete;
+  TickPool& operator=(const TickPool&) = delete;
+
+  void Run() {
+    if (workers_ == 1) {
+      work_(0);
+      return;
+    }
+    start_.arrive_and_wait();
+    work_(0);
+    done_.arrive_and_wait();
+  }
+
+ private:
+  int workers_;
+  std::function<void(int)> work_;
+  std::barrier<> start_;
+  std::barrier<> done_;
+  std::atomic<bool> stop_{false};
+  std::vector<std::thread> threads_;
+};
+
+struct SegmentPlan {
+  std::int64_t first_tick = 0;
+  std::int64_t end_tick = 0;
+  GoalPose goal;
+};
+
+// Everything one vehicle needs during the loop.
+struct VehicleRun {
+  const VehicleSpec* spec = nullptr;
+  int index = 0;
+  bool kinematic = false;
+  phy::VehicleId id = -1;
+  const std::vector<Eigen::Vector3d>* points_W = nullptr;
+  std::unique_ptr<phy::CameraSensor> camera;
+  std::unique_ptr<phy::StateEstimator> estimator;
+  std::unique_ptr<ctl::VisualServoController> controller;  // null when it cannot be built (numerical_error)
+  std::string controller_name;
+  std::unique_ptr<ctl::IbvsLaw> kinematic_ibvs;
+  std::unique_ptr<ctl::Multisine> excitation;  // identification flights: added to the commanded wrench
+  std::vector<SegmentPlan> segments;
+  int segment = -1;
+  // Per-tick buffers (sized before the loop).
+  std::vector<ctl::FeatureMeasurement> measured;
+  std::vector<ctl::FeatureGoal> goal;
+  std::vector<phy::FeatureObservation> truth_obs;
+  std::vector<Eigen::Vector2d> pixel_scratch;
+  std::vector<Eigen::Vector2d> normalized_scratch;
+  std::int64_t last_capture_tick = -1;
+  // Kinematic vehicles integrate their own state.
+  phy::VehicleState kinematic_state;
+  // Output of steps 1-4 for the serial phase.
+  Eigen::Vector4d wrench = Eigen::Vector4d::Zero();
+  bool switched_off = false;
+  VehicleRecording* recording = nullptr;
+};
+
+ctl::VisualServoOptions ControllerOptions(const VehicleSpec& v, const phy::WorldParams& world) {
+  ctl::VisualServoOptions o;
+  switch (v.controller.type) {
+    case ControllerType::kIbvsMpc: o.type = ctl::VisualServoType::kIbvsMpc; break;
+    case ControllerType::kIbvsPid: o.type = ctl::VisualServoType::kIbvsPid; break;
+    case ControllerType::kIbvsMpcOffsetFree: o.type = ctl::VisualServoType::kIbvsMpcOffsetFree; break;
+  }
+  o.offset_free = v.controller.offset_free;
+  o.ibvs = v.controller.ibvs;
+  o.reference = v.controller.reference;
+  o.mpc = v.controller.mpc;
+  o.fallback = v.controller.fallback == MpcFallback::kTerminalCost ? ctl::FallbackPolicy::kTerminalCost
+                                                                    : ctl::FallbackPolicy::kShiftedPlan;
+  o.pid = v.controller.pid;
+  o.believed.mass_kg = v.controller.model.mass_kg;
+  o.believed.inertia_kgm2 = v.controller.model.inertia_kgm2;
+  o.believed.gravity_mps2 = world.gravity_mps2;
+  o.mount = v.controller.model.mount;
+  o.control_period_s = world.control_period_s;
+  return o;
+}
+
+// Starts segment s of vehicle v: goal image, controller goal and heading.
+void StartSegment(VehicleRun& v, int s, std::int64_t tick, double time_s, const phy::VehicleState& truth) {
+  v.segment = s;
+  const SegmentPlan& plan = v.segments[static_cast<std::size_t>(s)];
+  const phy::CameraModel& true_camera = v.camera->model();
+  SegmentRecord& rec = v.recording->segments[static_cast<std::size_t>(s)];
+  rec.first_tick = tick;
+  rec.start_time_s = time_s;
+  rec.start_p_W_m = truth.p_W_m;
+  // A goal point outside the image still defines s*: its projection.
+  const phy::VehicleState at_goal{plan.goal.p_W_m, Eigen::Vector3d::Zero(), plan.goal.q_WB, Eigen::Vector3d::Zero()};
+  std::vector<Eigen::Vector3d> points_C;
+  for (const auto& p_W : *v.points_W) points_C.push_back(true_camera.PointInCamera(at_goal, p_W));
+  rec.goal_px = phy::ProjectPoints(true_camera.params().intrinsics, points_C);
+  std::vector<Eigen::Vector2d> normalized;
+  phy::PixelsToNormalized(v.spec->controller.model.intrinsics, rec.goal_px, normalized);
+  for (std::size_t i = 0; i < normalized.size(); ++i) {
+    v.goal[i].s = normalized[i];
+    v.goal[i].depth_m = points_C[i].z();
+  }
+  const double yaw = phy::EulerZyxFromQuaternion(plan.goal.q_WB)(2);
+  if (v.controller) {
+    v.controller->SetGoal(v.goal);
+    v.controller->SetHeading(yaw);
+  }
+}
+
+// Steps 1-4 for one vehicle at tick k. Writes v.wrench and the tick's record.
+void ControlTick(VehicleRun& v, std::int64_t k, double t, const phy::World& world, double h) {
+  const phy::VehicleState& truth = v.kinematic ? v.kinematic_state : world.state(v.id);
+  VehicleRecording& rec = *v.recording;
+
+  // 1. Segment bookkeeping.
+  while (v.segment + 1 < static_cast<int>(v.segments.size()) &&
+         k >= v.segments[static_cast<std::size_t>(v.segment + 1)].first_tick) {
+    StartSegment(v, v.segment + 1, k, t, truth);
+  }
+  const int segment = std::max(v.segment, 0);
+  const SegmentRecord& seg = rec.segments[static_cast<std::size_t>(segment)];
+
+  TickRecord row;
+  row.t_s = t;
+  row.segment = segment;
+  row.p_W_m = truth.p_W_m;
+  row.v_W_mps = truth.v_W_mps;
+  row.q_WB = truth.q_WB;
+  row.rpy_rad = truth.EulerRpy();
+  row.omega_B_radps = truth.omega_B_radps;
+  row.est_v_W_mps = truth.v_W_mps;  // replaced by the estimate below (quadrotors)
+  row.est_q_WB = truth.q_WB;
+  row.est_omega_B_radps = truth.omega_B_radps;
+
+  // True (noise-free) pixels for the metrics.
+  const phy::CameraModel& true_camera = v.camera->model();
+  true_camera.Observe(truth, *v.points_W, v.truth_obs);
+  double sum_sq = 0.0;
+  int visible = 0;
+  for (std::size_t i = 0; i < v.truth_obs.size(); ++i) {
+    const auto& o = v.truth_obs[i];
+    if (o.visible()) {
+      rec.feature_px.push_back(o.pixel_px);
+      sum_sq += (o.pixel_px - seg.goal_px[i]).squaredNorm();
+      ++visible;
+    } else {
+      rec.feature_px.push_back({kNaN, kNaN});
+    }
+  }
+  row.num_visible = visible;
+  row.feature_rms_px = visible > 0 ? std::sqrt(sum_sq / visible) : kNaN;
+
+  // 2. Camera sensor and perception.
+  v.camera->TickObserved(k, t, v.truth_obs);  // the observation above: one projection per tick
+  const auto& latest = v.camera->latest();
+  if (latest && latest->capture_tick != v.last_capture_tick) {
+    v.last_capture_tick = latest->capture_tick;
+    v.pixel_scratch.clear();
+    for (const auto& f : latest->features) v.pixel_scratch.push_back(f.pixel_px);
+    std::vector<Eigen::Vector2d>& normalized = v.normalized_scratch;
+    phy::PixelsToNormalized(v.spec->controller.model.intrinsics, v.pixel_scratch, normalized);
+    for (std::size_t i = 0; i < latest->features.size(); ++i) {
+      v.measured[i].valid = latest->features[i].visible();
+      v.measured[i].s = normalized[i];
+      v.measured[i].depth_m = latest->features[i].depth_m;
+    }
+  } else if (!latest) {
+    for (auto& m : v.measured) m.valid = false;
+  }
+
+  if (v.kinematic) {
+    const ctl::IbvsResult& r = v.kinematic_ibvs->Compute(v.measured, v.goal);
+    row.num_used = r.num_features;
+    row.features_lost = !r.ok;
+    row.v_c = r.v_c;
+    // The camera follows v_c exactly over the tick (physics/kinematic_body.h).
+    v.kinematic_state = phy::StepKinematicBody(truth, true_camera.params().R_BC, true_camera.params().p_BC_m, r.v_c, h);
+    row.v_ref_W_mps = v.kinematic_state.v_W_mps;
+    rec.ticks.push_back(row);
+    return;
+  }
+
+  // 3. State estimate. 4. Controller.
+  const phy::StateEstimate estimate = v.estimator->Estimate(truth, world.imu(v.id));
+  row.specific_force_B_mps2 = world.imu(v.id).specific_force_B_mps2;
+  row.est_v_W_mps = estimate.v_W_mps;
+  row.est_q_WB = estimate.q_WB;
+  row.est_omega_B_radps = estimate.omega_B_radps;
+  row.est_specific_force_B_mps2 = estimate.specific_force_B_mps2;
+  row.rotor_thrust_n = world.rotor_thrusts_n(v.id);
+  if (v.switched_off || world.status(v.id).status == phy::FlightStatus::kCrashed) {
+    v.wrench.setZero();
+    row.wrench_cmd = v.wrench;
+    rec.ticks.push_back(row);
+    return;
+  }
+  ctl::EstimateInput in;
+  in.v_W_mps = estimate.v_W_mps;
+  in.rpy_rad = estimate.euler_rpy_rad;
+  in.omega_B_radps = estimate.omega_B_radps;
+  const ctl::ControlOutput& out = v.controller->Update(v.measured, in);
+  v.wrench = out.wrench;
+  // The excitation enters at the plant input; the log records the sum (what the mixer got).
+  if (v.excitation) v.wrench += v.excitation->Evaluate(t);
+  row.v_c = out.v_c;
+  row.v_ref_W_mps = out.v_ref_W_mps;
+  row.wrench_cmd = v.wrench;
+  row.num_used = out.num_features;
+  row.features_lost = out.features_lost;
+  row.solve_us = out.solve_us;
+  row.iterations = out.iterations;
+  row.mpc_status = static_cast<std::uint8_t>(out.primary_status);
+  row.mpc_solved = out.mpc_solved;
+  row.fallback = out.fallback;
+  if (out.mpc_ran && out.primary_status == ctl::MpcSolution::Status::kInfeasible) ++rec.infeasible;
+  if (out.fallback) ++rec.fallbacks;
+  // A NaN/Inf met by the controller (it then gave a finite hover wrench) or
+  // one in the sum with the excitation: switched off, reported numerical_error.
+  if (out.numerical_error || !v.wrench.allFinite()) {
+    v.switched_off = true;
+    v.wrench.setZero();
+    row.wrench_cmd = v.wrench;
+    if (!rec.numerical_error) {
+      rec.numerical_error = true;
+      rec.numerical_error_time_s = t;
+      rec.numerical_error_cause = out.numerical_error ? std::string(out.numerical_cause)
+                                                      : std::string("the commanded wrench is not finite");
+    }
+  }
+  rec.ticks.push_back(row);
+}
+
+// Whether VisualServoController::Create failed on the numbers of a valid
+// model (the DARE (26) for Q_f or for the LQR fallback gain) rather than on
+// an option (mpc_qp.cc, visual_servo_controller.cc word these failures so).
+// Envelope check after a world step.
+void CheckEnvelope(VehicleRun& v, const phy::World& world, double t) {
+  VehicleRecording& rec = *v.recording;
+  if (v.kinematic) return;
+  const phy::VehicleStatus& status = world.status(v.id);
+  if (status.status == phy::FlightStatus::kCrashed && !rec.crashed) {
+    rec.crashed = true;
+    rec.crash_time_s = status.crash_time_s;
+    rec.crash_cause = status.cause;
+  }
+  if (rec.diverged || rec.crashed) return;
+  const phy::VehicleState& s = world.state(v.id);
+  std::string cause;
+  if (!s.p_W_m.allFinite() || !s.v_W_mps.allFinite() || !s.omega_B_radps.allFinite() || !s.q_WB.coeffs().allFinite()) {
+    cause = "non-finite state";
+  } else if (s.q_WB.toRotationMatrix()(2, 2) < 0.0) {
+    cause = "flipped (body z below the horizon)";
+  } else if (s.v_W_mps.norm() > kMaxSpeedMps) {
+    cause = "speed above 30 m/s";
+  }
+  if (!cause.empty()) {
+    rec.diverged = true;
+    rec.diverge_time_s = t;
+    rec.diverge_cause = cause;
+    v.switched_off = true;
+  }
+}
+
+}  // namespace
+
+std::uint64_t VehicleSeed(std::uint64_t run_seed, std::string_view vehicle_name, int stream) {
+  std::uint64_t name_hash = 0xCBF29CE484222325ULL;  // FNV-1a
+  for (const char c : vehicle_name) {
+    name_hash = (name_hash ^ static_cast<unsigned char>(c)) * 0x100000001B3ULL;
+  }
+  return SplitMix64(SplitMix64(run_seed) ^ SplitMix64(name_hash + static_cast<std::uint64_t>(stream)));
+}
+
+EpisodeRecording RunEpisode(const Scenario& scenario, const EpisodeOptions& options) {
+  const std::uint64_t seed = options.seed.value_or(scenario.seed);
+  int threads = options.threads.value_or(scenario.threads);
+  const int num_vehicles = static_cast<int>(scenario.vehicles.size());
+  if (threads <= 0) {
+    // Automatic: one worker per 16 vehicles up to the core count. With a few
+    // vehicles the two barriers per tick cost more than the work they split
+    // (measured: 5 vehicles run 5% slower on 2 threads than on 1).
+    const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+    threads = std::min(cores, std::max(1, num_vehicles / 16));
+  }
+  threads = std::max(1, std::min(threads, num_vehicles));
+
+  const phy::WorldParams& wp = scenario.world;
+  const double h = wp.control_period_s;
+  phy::World world(wp);
+  std::vector<phy::TargetId> target_ids;
+  for (const auto& t : scenario.targets) target_ids.push_back(world.AddTarget(t.target));
+
+  EpisodeRecording out;
+  out.scenario_name = scenario.name;
+  out.seed = seed;
+  out.control_period_s = h;
+  out.physics_step_s = wp.physics_step_s;
+  out.threads = threads;
+  out.vehicles.resize(static_cast<std::size_t>(num_vehicles));
+
+  std::vector<VehicleRun> runs(static_cast<std::size_t>(num_vehicles));
+  std::int64_t total_ticks = 0;
+  for (int i = 0; i < num_vehicles; ++i) {
+    const VehicleSpec& spec = scenario.vehicles[static_cast<std::size_t>(i)];
+    const std::string where = "vehicles[" + std::to_string(i) + "]";
+    VehicleRun& v = runs[static_cast<std::size_t>(i)];
+    v.spec = &spec;
+    v.index = i;
+    v.kinematic = spec.kind == VehicleKind::kKinematic;
+    v.recording = &out.vehicles[static_cast<std::size_t>(i)];
+    const phy::Target& target = scenario.targets.at(static_cast<std::size_t>(spec.target_index)).target;
+    v.points_W = &world.target_points_W(target_ids.at(static_cast<std::size_t>(spec.target_index)));
+    const int points = static_cast<int>(v.points_W->size());
+    try {
+      v.camera = std::make_unique<phy::CameraSensor>(spec.camera, h, VehicleSeed(seed, spec.name, 0));
+      if (v.kinematic) {
+        v.kinematic_ibvs = std::make_unique<ctl::IbvsLaw>(spec.controller.ibvs);
+        v.kinematic_state.p_W_m = spec.initial.p_W_m;
+        v.kinematic_state.q_WB = spec.initial.q_WB;
+      } else {
+        v.id = world.AddVehicle(spec.truth, spec.initial);
+        v.estimator = std::make_unique<phy::StateEstimator>(spec.estimate_noise, VehicleSeed(seed, spec.name, 1));
+        std::string error;
+        const ctl::VisualServoOptions controller_options = ControllerOptions(spec, wp);
+        v.controller_name = std::string(ctl::ToString(controller_options.type));
+        ctl::SetupFailure failure = ctl::SetupFailure::kInvalidOptions;
+        v.controller = ctl::VisualServoController::Create(controller_options, &error, &failure);
+        if (!v.controller && failure == ctl::SetupFailure::kIllConditioned) {
+          // The believed model is valid field by field but too ill-conditioned
+          // for the Riccati equation (e.g. an inertia near singular): a result
+          // of the run (the vehicle never flies), not bad input, so that a
+          // Monte Carlo trial that samples such a model is counted, not fatal.
+          v.switched_off = true;
+          out.vehicles[static_cast<std::size_t>(i)].numerical_error = true;
+          out.vehicles[static_cast<std::size_t>(i)].numerical_error_time_s = 0.0;
+          out.vehicles[static_cast<std::size_t>(i)].numerical_error_cause = "the controller cannot be built: " + error;
+        } else if (!v.controller) {
+          throw std::invalid_argument(error);
+        }
+        if (spec.controller.excitation) {
+          v.excitation = ctl::Multisine::Create(*spec.controller.excitation, h, &error);
+          if (!v.excitation) throw std::invalid_argument("controller." + error);
+        }
+      }
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(where + ": " + e.what());
+    }
+    v.measured.assign(static_cast<std::size_t>(points), {});
+    v.goal.assign(static_cast<std::size_t>(points), {});
+    v.truth_obs.reserve(static_cast<std::size_t>(points));
+    v.pixel_scratch.reserve(static_cast<std::size_t>(points));
+    v.normalized_scratch.reserve(static_cast<std::size_t>(points));
+
+    std::int64_t tick = 0;
+    VehicleRecording& rec = *v.recording;
+    rec.name = spec.name;
+    rec.kind = v.kinematic ? "kinematic" : "quadrotor";
+    rec.controller = v.kinematic ? "ibvs" : v.controller_name;
+    rec.num_points = points;
+    rec.image_width_px = spec.camera.intrinsics.width_px;
+    rec.image_height_px = spec.camera.intrinsics.height_px;
+    rec.tilt_limit_rad = spec.controller.type == ControllerType::kIbvsPid ? spec.controller.pid.tilt_limit_rad
+                                                                         : spec.controller.mpc.tilt_limit_rad;
+    for (const MissionSegment& m : spec.mission) {
+      SegmentPlan plan;
+      plan.first_tick = tick;
+      tick += std::max<std::int64_t>(1, std::llround(m.duration_s / h));
+      plan.end_tick = tick;
+      plan.goal = GoalPoseFor(target, m.goal);
+      v.segments.push_back(plan);
+      SegmentRecord sr;
+      sr.name = m.name;
+      sr.first_tick = plan.first_tick;
+      sr.end_tick = plan.end_tick;
+      sr.start_time_s = static_cast<double>(plan.first_tick) * h;
+      sr.end_time_s = static_cast<double>(plan.end_tick) * h;
+      sr.goal_p_W_m = plan.goal.p_W_m;
+      sr.goal_q_WB = plan.goal.q_WB;
+      rec.segments.push_back(sr);
+    }
+    total_ticks = std::max(total_ticks, tick);
+  }
+  for (auto& v : runs) v.recording->Reserve(total_ticks, static_cast<int>(v.points_W->size()));
+
+  std::int64_t current_tick = 0;
+  double current_time = 0.0;
+  TickPool pool(threads, [&](int worker) {
+    for (int i = worker; i < num_vehicles; i += threads) {
+      ControlTick(runs[static_cast<std::size_t>(i)], current_tick, current_time, world, h);
+    }
+  });
+
+  const auto wall_start = std::chrono::steady_clock::now();
+  const std::int64_t progress_every = std::max<std::int64_t>(1, total_ticks / 100);
+  std::int64_t k = 0;
+  for (; k < total_ticks; ++k) {
+    if (options.cancel != nullptr && options.cancel->load(std::memory_order_relaxed)) break;
+    current_tick = k;
+    current_time = static_cast<double>(k) * h;
+    pool.Run();
+    for (auto& v : runs) {
+      if (v.kinematic) continue;
+      if (world.status(v.id).status == phy::FlightStatus::kCrashed) continue;
+      const phy::MixResult mix = world.SetWrenchCommand(v.id, v.switched_off ? Eigen::Vector4d::Zero() : v.wrench);
+      v.recording->ticks.back().rotor_cmd_n = mix.commands_n;
+      v.recording->ticks.back().mixer_saturated = mix.saturated();
+    }
+    world.Step();
+    for (auto& v : runs) CheckEnvelope(v, world, current_time + h);
+    if (options.progress && (k + 1) % progress_every == 0) {
+      options.progress(static_cast<double>(k + 1) * h, static_cast<double>(total_ticks) * h);
+    }
+  }
+  const auto wall_end = std::chrono::steady_clock::now();
+  out.sim_time_s = static_cast<double>(k) * h;
+  out.wall_time_s = std::chrono::duration<double>(wall_end - wall_start).count();
+  return out;
+}
+
+}  // namespace servobench::server

@@ -1,0 +1,117 @@
+#include "servobench/server/engine/mc_runner.h"
+
+#include <algorithm>
+#include <chrono>
+#include <condition_variable>
+#include <mutex>
+#include <thread>
+
+#include "servobench/server/engine/episode.h"
+#include "servobench/server/engine/metrics.h"
+#include "servobench/server/scenario/scenario.h"
+
+namespace servobench::server {
+
+TrialOutcome RunTrial(const MonteCarloSpec& spec, const std::string& base_yaml, int trial, int variant) {
+  const TrialScenario expanded = ExpandTrial(spec, base_yaml, trial, variant);
+  TrialOutcome outcome;
+  ScenarioLoad load = ParseScenario(expanded.yaml);
+  if (!load.scenario) {
+    outcome.trial = trial;
+    outcome.variant = variant;
+    outcome.seed = expanded.seed;
+    outcome.status = "error";
+    outcome.reason = load.error;
+  } else {
+    try {
+      EpisodeOptions episode;
+      episode.threads = 1;
+      const EpisodeRecording recording = RunEpisode(*load.scenario, episode);
+      outcome = OutcomeFromMetrics(ComputeMetrics(recording, load.scenario->metrics), trial, variant, expanded.seed);
+    } catch (const std::exception& e) {
+      outcome.trial = trial;
+      outcome.variant = variant;
+      outcome.seed = expanded.seed;
+      outcome.status = "error";
+      outcome.reason = e.what();
+    }
+  }
+  for (const auto& s : expanded.sampled) outcome.sampled.emplace_back(s.path, s.value);
+  return outcome;
+}
+
+McRunResult RunMonteCarlo(const MonteCarloSpec& spec, const std::string& base_yaml, const std::string& scenario_name,
+                          const McRunOptions& options) {
+  const int trials = options.trials.value_or(spec.trials);
+  const int variants = std::max<int>(1, static_cast<int>(spec.variants.size()));
+  std::vector<std::string> names;
+  for (const auto& v : spec.variants) names.push_back(v.name);
+  if (names.empty()) names.push_back("baseline");
+  int jobs = options.jobs > 0 ? options.jobs : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const int total = trials * variants;
+  jobs = std::max(1, std::min(jobs, total));
+
+  MonteCarloAccumulator accumulator(scenario_name, names, trials);
+  std::mutex mutex;
+  std::condition_variable cv;
+  int next = 0;
+  int done = 0;
+  int successes = 0;
+  bool cancelled = false;
+  const auto start = std::chrono::steady_clock::now();
+  auto worker = [&] {
+    for (;;) {
+      int item = 0;
+      {
+        std::lock_guard<std::mutex> lock(mutex);
+        if (next >= total || cancelled) return;
+        if (options.cancel != nullptr && options.cancel->load()) {
+          cancelled = true;
+          return;
+        }
+        item = next++;
+      }
+      // Trial-major order: all variants of a trial run close together.
+      const int trial = options.first_trial + item / variants;
+      const int variant = item % variants;
+      TrialOutcome outcome = RunTrial(spec, base_yaml, trial, variant);
+      const bool ok = outcome.success;
+      accumulator.Add(std::move(outcome));
+      {
+        std::lock_guard<std::mutex> lock(mutex);
+        ++done;
+        successes += ok ? 1 : 0;
+      }
+      cv.notify_one();
+    }
+  };
+  // `jobs` workers; the calling thread only reports progress.
+  std::vector<std::thread> threads;
+  for (int j = 0; j < jobs; ++j) threads.emplace_back(worker);
+  {
+    std::unique_lock<std::mutex> lock(mutex);
+    int reported = 0;
+    while (done < total && !(cancelled && done == next)) {
+      cv.wait_for(lock, std::chrono::milliseconds(200));
+      if (options.progress && done != reported) {
+        reported = done;
+        const int d = done;
+        const int s = successes;
+        lock.unlock();
+        options.progress(d, total, s);
+        lock.lock();
+      }
+    }
+  }
+  for (auto& t : threads) t.join();
+  McRunResult result;
+  result.cancelled = cancelled;
+  result.summary = accumulator.Summarize();
+  result.summary.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  result.summary.trials_per_second =
+      result.summary.wall_time_s > 0 ? static_cast<double>(done) / result.summary.wall_time_s : 0.0;
+  result.outcomes = accumulator.Outcomes();
+  return result;
+}
+
+}  // namespace servobench::server

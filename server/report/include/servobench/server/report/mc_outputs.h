@@ -1,0 +1,23 @@
+// Files a Monte Carlo run writes: the per-trial CSV and the summary plots
+// (gnuplot, like the run plots of outputs.h).
+#pragma once
+
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "servobench/server/engine/mc_stats.h"
+
+namespace servobench::server {
+
+// Creates the parent directory. nullopt on success, else an error naming the path.
+[[nodiscard]] std::optional<std::string> WriteTrialsCsv(const std::vector<TrialOutcome>& outcomes,
+                                                       const std::vector<std::string>& variant_names,
+                                                       const std::filesystem::path& file);
+
+[[nodiscard]] std::optional<std::string> WriteMonteCarloPlots(const MonteCarloSummary& summary,
+                                                             const std::vector<TrialOutcome>& outcomes,
+                                                             const std::filesystem::path& dir);
+
+}  // namespace servobench::server

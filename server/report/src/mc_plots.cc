@@ -1,0 +1,223 @@
+// Box plots and success-rate plots of a Monte Carlo run, drawn by gnuplot (report/mc_outputs.h).
+
+#include "servobench/server/report/mc_outputs.h"
+
+#include "gnuplot.h"
+
+#include <algorithm>
+#include <charconv>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <set>
+#include <sstream>
+#include <stdexcept>
+#include <system_error>
+#include <tuple>
+
+#include <unistd.h>
+
+namespace servobench::server {
+namespace {
+
+using internal::GnuplotOnPath;
+using internal::GpNum;
+using internal::GpQuote;
+using internal::NoData;
+using internal::RunGnuplotScript;
+
+namespace fs = std::filesystem;
+constexpr double kNaN = TrialOutcome::kNaN;
+
+bool Finite(double x) { return std::isfinite(x); }
+
+}  // namespace
+
+// ----------------------------------------------------------------- plots
+
+namespace {
+
+// Nearest-rank percentile of sorted finite values.
+double Rank(const std::vector<double>& sorted, double p) {
+  if (sorted.empty()) return kNaN;
+  std::size_t k = static_cast<std::size_t>(std::ceil(p / 100.0 * static_cast<double>(sorted.size())));
+  k = std::clamp<std::size_t>(k, 1, sorted.size());
+  return sorted[k - 1];
+}
+
+std::string XTics(const std::vector<std::string>& names) {
+  std::string s = "set xtics (";
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    s += (i ? ", " : "") + GpQuote(names[i]) + " " + std::to_string(i + 1);
+  }
+  return s + ")\n";
+}
+
+struct MetricDef {
+  const char* name;
+  const char* label;
+  double TrialOutcome::*field;
+};
+
+constexpr MetricDef kMetrics[] = {
+    {"settle_time_s", "settle time (s)", &TrialOutcome::settle_time_s},
+    {"steady_state_px", "steady-state error (px)", &TrialOutcome::steady_state_px},
+    {"max_tilt_deg", "max tilt (deg)", &TrialOutcome::max_tilt_deg},
+    {"solve_p50_us", "solve time p50 (us)", &TrialOutcome::solve_p50_us},
+    {"solve_p99_us", "solve time p99 (us)", &TrialOutcome::solve_p99_us},
+    {"solve_max_us", "solve time max (us)", &TrialOutcome::solve_max_us},
+};
+
+constexpr int kBins = 10;
+
+std::vector<fs::path> PlotFiles(const fs::path& dir) {
+  std::vector<fs::path> files;
+  for (const MetricDef& m : kMetrics) files.push_back(dir / (std::string("mc_box_") + m.name + ".png"));
+  files.push_back(dir / "mc_success_rate.png");
+  files.push_back(dir / "mc_success_vs_parameter.png");
+  return files;
+}
+
+std::string PlotScript(const MonteCarloSummary& summary, const std::vector<TrialOutcome>& outcomes,
+                       const std::vector<fs::path>& files) {
+  const std::size_t nv = summary.variants.size();
+  std::string s = "set terminal pngcairo size 900,550 noenhanced font 'sans,10'\n";
+  const std::string xr = "set xrange [0.4:" + std::to_string(nv) + ".6]\n";
+  for (std::size_t m = 0; m < std::size(kMetrics); ++m) {
+    const MetricDef& def = kMetrics[m];
+    s += "reset\nset output " + GpQuote(files[m].string()) + "\nset title " +
+         GpQuote(summary.scenario + ": " + def.label + " per variant (box p25-p75, whiskers p5-p95)") +
+         "\nset ylabel " + GpQuote(def.label) + "\nset grid ytics\nset key off\n";
+    std::string data = "$box" + std::to_string(m) + " << EOD\n";
+    bool any = false;
+    for (std::size_t v = 0; v < nv; ++v) {
+      std::vector<double> x;
+      for (const TrialOutcome& o : outcomes) {
+        if (o.variant == static_cast<int>(v) && Finite(o.*def.field)) x.push_back(o.*def.field);
+      }
+      std::sort(x.begin(), x.end());
+      any = any || !x.empty();
+      data += std::to_string(v + 1);
+      for (double p : {25.0, 5.0, 95.0, 75.0, 50.0}) {
+        data += ' ';
+        GpNum(data, Rank(x, p));
+      }
+      data += '\n';
+    }
+    data += "EOD\n";
+    if (!any || nv == 0) {
+      NoData(s, "no finite values");
+      continue;
+    }
+    s += data + xr + XTics(summary.variants) + "set boxwidth 0.5\nset style fill solid 0.3\n";
+    const std::string d = "$box" + std::to_string(m);
+    s += "plot " + d + " using 1:2:3:4:5 with candlesticks lc rgb '#1f77b4' lw 1.5 whiskerbars, " + d +
+         " using 1:6:6:6:6 with candlesticks lc rgb 'black' lw 2\n";
+  }
+
+  // Success rate with the Wilson interval.
+  s += "reset\nset output " + GpQuote(files[std::size(kMetrics)].string()) + "\nset title " +
+       GpQuote(summary.scenario + ": success rate per variant (95% Wilson interval)") +
+       "\nset ylabel 'success rate'\nset grid ytics\nset key off\n";
+  if (nv == 0) {
+    NoData(s, "no variants");
+  } else {
+    s += "$rate << EOD\n";
+    for (std::size_t v = 0; v < summary.per_variant.size(); ++v) {
+      const VariantSummary& vs = summary.per_variant[v];
+      s += std::to_string(v + 1) + ' ';
+      GpNum(s, vs.success_rate);
+      s += ' ';
+      GpNum(s, vs.success_ci_low);
+      s += ' ';
+      GpNum(s, vs.success_ci_high);
+      s += '\n';
+    }
+    s += "EOD\n" + xr + XTics(summary.variants) +
+         "set yrange [0:1.05]\nset boxwidth 0.5\nset style fill solid 0.4\n"
+         "plot $rate using 1:2 with boxes lc rgb '#2ca02c', $rate using 1:2:3:4 with yerrorbars lc rgb 'black' pt 7 lw 1.5\n";
+  }
+
+  // Success rate against the most influential parameter, binned.
+  const std::string& param = summary.most_influential_parameter;
+  s += "reset\nset output " + GpQuote(files[std::size(kMetrics) + 1].string()) + "\nset title " +
+       GpQuote(summary.scenario + ": success rate vs " + (param.empty() ? std::string("(no parameter)") : param)) +
+       "\nset xlabel " + GpQuote(param.empty() ? std::string("parameter") : param) +
+       "\nset ylabel 'success rate'\nset grid\nset key outside right top\n";
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+  std::vector<std::pair<int, std::pair<double, bool>>> pts;  // variant, (value, success)
+  if (!param.empty()) {
+    for (const TrialOutcome& o : outcomes) {
+      if (o.variant < 0 || static_cast<std::size_t>(o.variant) >= nv) continue;
+      for (const auto& [path, x] : o.sampled) {
+        if (path == param && Finite(x)) {
+          pts.push_back({o.variant, {x, o.success}});
+          lo = std::min(lo, x);
+          hi = std::max(hi, x);
+        }
+      }
+    }
+  }
+  if (pts.empty()) {
+    NoData(s, "no sampled parameter separates success from failure");
+  } else {
+    const double width = hi > lo ? (hi - lo) / kBins : 1.0;
+    std::vector<std::vector<int>> n(nv, std::vector<int>(kBins, 0)), ok(nv, std::vector<int>(kBins, 0));
+    for (const auto& [v, p] : pts) {
+      const int b = std::clamp(static_cast<int>(std::floor((p.first - lo) / width)), 0, kBins - 1);
+      ++n[static_cast<std::size_t>(v)][static_cast<std::size_t>(b)];
+      if (p.second) ++ok[static_cast<std::size_t>(v)][static_cast<std::size_t>(b)];
+    }
+    s += "$bins << EOD\n";
+    for (int b = 0; b < kBins; ++b) {
+      GpNum(s, lo + (b + 0.5) * width);
+      for (std::size_t v = 0; v < nv; ++v) {
+        s += ' ';
+        const int nb = n[v][static_cast<std::size_t>(b)];
+        GpNum(s, nb > 0 ? static_cast<double>(ok[v][static_cast<std::size_t>(b)]) / nb : kNaN);
+      }
+      s += '\n';
+    }
+    s += "EOD\nset yrange [0:1.05]\nplot ";
+    for (std::size_t v = 0; v < nv; ++v) {
+      s += "$bins using 1:" + std::to_string(v + 2) + " with linespoints lw 1.5 pt 7 title " +
+           GpQuote(summary.variants[v]) + (v + 1 < nv ? ", " : "\n");
+    }
+  }
+  s += "set output\n";
+  return s;
+}
+
+}  // namespace
+
+std::optional<std::string> WriteMonteCarloPlots(const MonteCarloSummary& summary,
+                                                const std::vector<TrialOutcome>& outcomes, const fs::path& dir) {
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec || !fs::is_directory(dir)) {
+    return "plots: cannot create directory '" + dir.string() + "'" + (ec ? ": " + ec.message() : std::string());
+  }
+  const std::string stem = ".servobench_mc_plots_" + std::to_string(::getpid());
+  const fs::path script_file = dir / (stem + ".gp");
+  const std::vector<fs::path> files = PlotFiles(dir);
+  {
+    const std::string script = PlotScript(summary, outcomes, files);
+    std::FILE* f = std::fopen(script_file.c_str(), "wb");
+    if (f == nullptr) return "plots: cannot write to directory '" + dir.string() + "'";
+    const bool ok = std::fwrite(script.data(), 1, script.size(), f) == script.size();
+    if (std::fclose(f) != 0 || !ok) {
+      fs::remove(script_file, ec);
+      return "plots: cannot write '" + script_file.string() + "'";
+    }
+  }
+  if (std::string err = internal::RunGnuplotScript(script_file); !err.empty()) return err;
+  for (const fs::path& p : files) {
+    if (!fs::exists(p, ec) || fs::file_size(p, ec) == 0) return "plots: gnuplot did not write '" + p.string() + "'";
+  }
+  return std::nullopt;
+}
+
+}  // namespace servobench::server

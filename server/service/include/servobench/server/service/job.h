@@ -1,0 +1,55 @@
+// One job of the service, independent of sockets: check a submitted
+// scenario against the server's limits, and run it to the metrics JSON.
+// `servobench run --json` and a `submit` to the server produce their
+// metrics through the same RunToMetrics(), which is what makes a remote
+// result identical to a local one for the same scenario and seed (every
+// field but the wall-clock ones: wall_time_s, realtime_factor and the
+// solver's solve_us timings, which measure the machine).
+#pragma once
+
+#include <atomic>
+#include <cstddef>
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "servobench/server/engine/episode.h"
+#include "servobench/server/scenario/scenario.h"
+
+namespace servobench::server {
+
+struct JobLimits {
+  std::size_t max_scenario_bytes = 1u << 20;  // YAML text
+  int max_vehicles = 200;
+  double max_duration_s = 3600.0;             // longest mission, simulated seconds
+  int max_trials = 100000;                    // Monte Carlo
+
+  [[nodiscard]] std::optional<std::string> Validate() const;
+};
+
+enum class JobCheckError { kNone, kScenarioInvalid, kLimitExceeded };
+
+struct JobCheck {
+  std::optional<Scenario> scenario;
+  JobCheckError error_kind = JobCheckError::kNone;
+  std::string error;  // names the field or the limit, e.g. "scenario: 250 vehicles, the limit is 200 (--max-vehicles)"
+};
+
+// Parses (strictly, see scenario.h) and checks the limits.
+[[nodiscard]] JobCheck CheckScenario(const std::string& yaml_text, const JobLimits& limits);
+
+// Runs the episode and returns ToJson(ComputeMetrics(...)). *cancelled is
+// set when options.cancel stopped it early (the metrics then cover the part
+// that ran). Throws std::invalid_argument like RunEpisode.
+[[nodiscard]] nlohmann::json RunToMetrics(const Scenario& scenario, const EpisodeOptions& options,
+                                          bool* cancelled = nullptr);
+
+// The metrics without the fields that measure the machine rather than the
+// flight (wall_time_s, realtime_factor, threads, every solver.solve_us):
+// what must be identical between a local run, a server job and a rerun.
+[[nodiscard]] nlohmann::json DeterministicMetrics(nlohmann::json metrics);
+
+}  // namespace servobench::server

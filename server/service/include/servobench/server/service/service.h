@@ -1,0 +1,108 @@
+// servobench-server: the scenario service over TCP (Boost.Asio), protocol in
+// server/PROTOCOL.md (one JSON object per line, protocol.h).
+//
+// Threads: one I/O thread runs the io_context (accept, read, parse the
+// request lines, write: every session is touched only there, so sessions
+// need no locks); one check thread parses and validates submitted scenarios
+// (which can take seconds: the I/O thread keeps serving meanwhile); one store
+// thread commits accepted jobs (below); N worker threads run jobs
+// (RunToMetrics, job.h), one job per worker. The check, store and worker
+// threads hand their results (checked job, stored row, progress, result)
+// back to the I/O thread with asio::post.
+//
+// Scheduling: each connection has its own queue; a free worker takes the
+// next job round-robin over the connections that have one (fair: a client
+// with 100 queued jobs does not starve one with 1).
+//
+// Durability: a job is stored (result_store.h) before it is accepted and
+// again with its metrics when finished, and the store commits before the
+// result is announced, so a result is never announced and then lost. The
+// accepting insert runs on a store thread that commits every submit waiting
+// at that moment in one transaction (group commit, one fsync), so the I/O
+// thread never waits for the disk on a submit; `accepted` is sent when the
+// row is durable. `result` reads the
+// store: it works after the client reconnects and after the server restarts.
+//
+// Disconnects: a client that disconnects cancels its queued and running jobs
+// (stored as `cancelled`), except those it submitted with `detach: true`.
+//
+// Shutdown (Stop(), SIGINT/SIGTERM in the executable): stop accepting, cancel
+// the queued and running jobs (stored as `interrupted`, error "server shut
+// down"), flush and close the store, return from Run(). A server killed
+// without a shutdown leaves queued/running rows behind; the next start marks
+// them `interrupted`.
+//
+// Security: listening on a non-loopback address requires a token; clients
+// send it in `hello` as their first request (wrong or missing: an
+// `unauthorized` error and the connection closed). On loopback without a
+// token, `hello` is optional.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "servobench/server/service/job.h"
+
+namespace servobench::server {
+
+inline constexpr std::string_view kSoftwareVersion = "servobench 0.1.0";
+
+struct ServiceOptions {
+  std::string listen_address = "127.0.0.1";
+  std::uint16_t port = 7878;                // 0: any free port (see Service::port())
+  int workers = 0;                          // 0: hardware concurrency
+  std::filesystem::path data_dir = "servobench-data";
+  std::string token;                        // empty: none (loopback only)
+  std::size_t max_line_bytes = 4u << 20;
+  int max_queued_per_connection = 16;       // queued + running jobs of one connection
+  // A line must be complete (its '\n' received) within this many seconds of
+  // its first byte; a client that sends half a line and stalls gets a
+  // `timeout` error and is disconnected. 0: no limit.
+  double line_timeout_s = 30.0;
+  // A connection with no queued or running job that sends nothing for this
+  // long gets a `timeout` error and is disconnected (a client waiting for its
+  // job's result is never idle). 0: no limit.
+  double idle_timeout_s = 600.0;
+  // Replies and events a client has not read yet (the server's own buffer,
+  // beyond the kernel's socket buffers); a client that reads nothing back is
+  // disconnected when it exceeds this, so memory stays bounded per connection.
+  std::size_t max_output_bytes = 64u << 20;
+  bool handle_signals = false;              // SIGINT/SIGTERM shut the service down (the executable sets it)
+  JobLimits limits;
+
+  [[nodiscard]] std::optional<std::string> Validate() const;
+};
+
+class Service {
+ public:
+  explicit Service(const ServiceOptions& options);
+  ~Service();
+  Service(const Service&) = delete;
+  Service& operator=(const Service&) = delete;
+
+  // Opens the store and binds the socket. false + *error (naming the option
+  // or the path) when it cannot: bad options, data dir not writable, address
+  // in use, non-loopback address without a token.
+  bool Start(std::string* error);
+  // Serves until Stop(). Call after Start(), on any one thread.
+  void Run();
+  // Thread-safe and signal-safe to call from another thread: asks Run() to
+  // shut down as described above.
+  void Stop();
+
+  [[nodiscard]] std::uint16_t port() const;         // the bound port (after Start)
+  [[nodiscard]] int interrupted_on_start() const;   // jobs a previous server left unfinished
+
+  class Impl;  // internal (service.cc); public only so that its sessions can name it
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+// Whether an address is loopback (127.0.0.0/8, ::1, "localhost").
+[[nodiscard]] bool IsLoopbackAddress(const std::string& address);
+
+}  // namespace servobench::server
