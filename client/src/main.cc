@@ -14,6 +14,7 @@
 #include <cstdio>
 #include <fstream>
 #include <iostream>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -105,14 +106,16 @@ int RunBenchMpc(MpcBenchConfig config, const std::string& terminal, bool sweep, 
   return 0;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  CLI::App app{"servobench: image-based visual servoing of quadrotors with linear MPC, benchmarked.\n"
-               "Implements Roque et al., \"Fast Model Predictive Image-Based Visual Servoing for Quadrotors\"."};
-  app.require_subcommand(1);
-  app.set_version_flag("--version", "servobench 0.1.0");
-
+// `bench mpc`: solve times of the MPC on the standard set. Returns `bench`, for `bench run`.
+CLI::App* AddBenchMpcCommand(CLI::App& app, int& rc) {
+  struct Options {
+    MpcBenchConfig config;
+    std::string terminal = "riccati";
+    std::string json_path;
+    bool sweep = false;
+    bool no_warm_start = false;
+  };
+  const auto o = std::make_shared<Options>();
   auto* bench = app.add_subcommand("bench", "Measure the speed of servobench's components");
   bench->require_subcommand(1);
   auto* mpc = bench->add_subcommand(
@@ -121,34 +124,40 @@ int main(int argc, char** argv) {
       "300 steps of the linear model from velocity errors in [-1, 1] m/s, warm-started, one thread. Tells whether "
       "the controller holds 100 Hz (10000 us per step) on this computer. Pin it to a core for stable numbers: "
       "taskset -c 0 servobench bench mpc --repeat 5");
-  MpcBenchConfig config;
-  std::string terminal = "riccati";
-  std::string json_path;
-  bool sweep = false;
-  bool no_warm_start = false;
-  mpc->add_option("--horizon,-N", config.horizon, "MPC horizon N (steps of h = 0.01 s)")
+  mpc->add_option("--horizon,-N", o->config.horizon, "MPC horizon N (steps of h = 0.01 s)")
       ->check(CLI::Range(1, 1000))
       ->capture_default_str();
-  mpc->add_option("--terminal", terminal,
+  mpc->add_option("--o->terminal", o->terminal,
                   "Terminal formulation: riccati (cost Q_f only), equality (the paper's x_N = x*, Eq. 29; mostly "
                   "infeasible at N = 10), soft (exact L1 penalty on x_N - x*)")
       ->check(CLI::IsMember({"riccati", "equality", "soft"}))
       ->capture_default_str();
-  mpc->add_option("--seeds", config.seeds, "Number of closed-loop runs (initial velocity errors)")
+  mpc->add_option("--seeds", o->config.seeds, "Number of closed-loop runs (initial velocity errors)")
       ->check(CLI::Range(1, 100000))
       ->capture_default_str();
-  mpc->add_option("--steps", config.steps, "Solves per closed-loop run")->check(CLI::Range(1, 1000000))->capture_default_str();
-  mpc->add_option("--repeat", config.repeat,
+  mpc->add_option("--steps", o->config.steps, "Solves per closed-loop run")->check(CLI::Range(1, 1000000))->capture_default_str();
+  mpc->add_option("--repeat", o->config.repeat,
                   "Run the whole set R times and keep each solve's fastest time (removes the host's random stalls)")
       ->check(CLI::Range(1, 1000))
       ->capture_default_str();
-  mpc->add_option("--json", json_path, "Also write the statistics as JSON to FILE");
-  mpc->add_flag("--horizon-sweep", sweep, "Run N = 10, 20, 40, 80 and print one row each");
-  mpc->add_flag("--no-warm-start", no_warm_start, "Do not use the previous solution's active set");
+  mpc->add_option("--json", o->json_path, "Also write the statistics as JSON to FILE");
+  mpc->add_flag("--horizon-o->sweep", o->sweep, "Run N = 10, 20, 40, 80 and print one row each");
+  mpc->add_flag("--no-warm-start", o->no_warm_start, "Do not use the previous solution's active set");
 
-  int rc = 0;
-  servobench::client::IdentifyCommandOptions identify_options;
-  std::vector<double> prior_inertia;
+  mpc->callback([=, &rc] {
+    o->config.warm_start = !o->no_warm_start;
+    rc = RunBenchMpc(o->config, o->terminal, o->sweep, o->json_path);
+  });
+  return bench;
+}
+
+// `identify`: thrust mapping, inertia, rotor lag, drag from a flight log.
+void AddIdentifyCommand(CLI::App& app, int& rc) {
+  struct Options {
+    servobench::client::IdentifyCommandOptions identify_options;
+    std::vector<double> prior_inertia;
+  };
+  const auto o = std::make_shared<Options>();
   auto* identify = app.add_subcommand(
       "identify",
       "Identify the thrust mapping, diagonal inertia, rotor time constant, yaw moment coefficient and linear drag\n"
@@ -158,68 +167,72 @@ int main(int argc, char** argv) {
       "controller.model (inline or `model: MODEL.yaml`). Exit 0 identified, 2 bad input or no excitation.\n"
       "Example: servobench run scenarios/identify_excitation.yaml --log flights/excitation.csv\n"
       "         servobench identify flights/excitation.csv --mass-kg 1.73 -o flights/model.yaml");
-  identify->add_option("log", identify_options.log, "Flight log: servobench CSV (docs/identification.md) or PX4 .ulg")
+  identify->add_option("log", o->identify_options.log, "Flight log: servobench CSV (docs/identification.md) or PX4 .ulg")
       ->required()
       ->check(CLI::ExistingFile);
-  identify->add_option("--mass-kg", identify_options.mass_kg, "The vehicle's mass (kg), weighed: it is not identified")
+  identify->add_option("--mass-kg", o->identify_options.mass_kg, "The vehicle's mass (kg), weighed: it is not identified")
       ->required();
-  identify->add_option("--geometry", identify_options.geometry,
+  identify->add_option("--geometry", o->identify_options.geometry,
                        "YAML with the rotor geometry (the scenario's rotors: keys layout, arm_length_m, "
                        "yaw_moment_per_thrust_m; top level or under rotors:). Default: x, 0.25 m, 0.016 m")
       ->check(CLI::ExistingFile);
-  identify->add_option("-o,--output", identify_options.model, "Write the identified model YAML to FILE");
-  identify->add_option("--json", identify_options.json, "Write the same as JSON to FILE");
-  identify->add_option("--prior-inertia", prior_inertia,
+  identify->add_option("-o,--output", o->identify_options.model, "Write the identified model YAML to FILE");
+  identify->add_option("--json", o->identify_options.json, "Write the same as JSON to FILE");
+  identify->add_option("--prior-inertia", o->prior_inertia,
                        "Ixx,Iyy,Izz (kg m^2): start of the fit and the value kept when the log does not identify "
                        "it (default 0.04,0.04,0.1, the paper's Sec. IV-B guess)")
       ->expected(3)
       ->delimiter(',');
-  identify->add_option("--actuator", identify_options.actuator,
+  identify->add_option("--actuator", o->identify_options.actuator,
                        "Actuator signal: auto (rotor_cmd_n, else motor_u, else wrench_cmd), rotor_cmd_n, motor_u, "
                        "wrench_cmd")
       ->capture_default_str();
-  identify->add_option("--validation-fraction", identify_options.validation_fraction,
+  identify->add_option("--validation-fraction", o->identify_options.validation_fraction,
                        "Last part of the log held out for validation")
       ->check(CLI::Range(0.0, 0.5))
       ->capture_default_str();
-  identify->add_flag("--quiet,-q", identify_options.quiet, "Do not print the table");
-  identify->callback([&] {
-    if (!prior_inertia.empty()) {
-      identify_options.prior_inertia_kgm2 = Eigen::Vector3d(prior_inertia[0], prior_inertia[1], prior_inertia[2]);
+  identify->add_flag("--quiet,-q", o->identify_options.quiet, "Do not print the table");
+  identify->callback([=, &rc] {
+    if (!o->prior_inertia.empty()) {
+      o->identify_options.prior_inertia_kgm2 = Eigen::Vector3d(o->prior_inertia[0], o->prior_inertia[1], o->prior_inertia[2]);
     }
-    rc = servobench::client::IdentifyCommand(identify_options);
+    rc = servobench::client::IdentifyCommand(o->identify_options);
   });
+}
 
-
-  // PX4 ULog flight logs (client/log_command.h, estimation/ulog.h, estimation/ulog_export.h).
+// `log info|messages|export`: PX4 ULog flight logs (client/log_command.h).
+void AddLogCommands(CLI::App& app, int& rc) {
+  struct Options {
+    servobench::client::LogInfoOptions log_info_options;
+    servobench::client::LogExportOptions log_export_options;
+    double export_rate_hz = 100.0;
+  };
+  const auto o = std::make_shared<Options>();
   auto* log = app.add_subcommand("log", "PX4 ULog flight logs: show what a .ulg holds, or convert it to servobench's "
                                         "flight-log CSV for `servobench identify`");
   log->require_subcommand(1);
-  servobench::client::LogInfoOptions log_info_options;
   auto* log_info = log->add_subcommand(
       "info",
       "What a ULog holds, printed exactly as pyulog's `ulog_info`: logging start time and duration, dropouts, the\n"
       "info messages, the info-multiple counts, and per topic instance its multi id, message size in bytes, number\n"
       "of data points and total bytes. Exit 2 when the file is not a readable ULog (the message names the offset).\n"
       "Example: servobench log info flight.ulg --json > flight_info.json");
-  log_info->add_option("file", log_info_options.file, "ULog file (.ulg)")->required()->check(CLI::ExistingFile);
-  log_info->add_flag("--json", log_info_options.json,
+  log_info->add_option("file", o->log_info_options.file, "ULog file (.ulg)")->required()->check(CLI::ExistingFile);
+  log_info->add_flag("--json", o->log_info_options.json,
                      "Print JSON instead: the same content plus msg ids, first/last timestamps, flags, logged messages");
-  log_info->add_flag("--allow-truncated", log_info_options.allow_truncated,
+  log_info->add_flag("--allow-truncated", o->log_info_options.allow_truncated,
                      "A log cut inside its last message (power loss) is read up to the cut instead of rejected");
-  log_info->callback([&] { rc = servobench::client::LogInfoCommand(log_info_options); });
+  log_info->callback([=, &rc] { rc = servobench::client::LogInfoCommand(o->log_info_options); });
   auto* log_messages = log->add_subcommand(
       "messages", "The logged text messages ('L'), as pyulog's `ulog_messages` prints them (PX4 events not decoded)");
-  log_messages->add_option("file", log_info_options.file, "ULog file (.ulg)")->required()->check(CLI::ExistingFile);
-  log_messages->add_flag("--allow-truncated", log_info_options.allow_truncated, "Read a cut log up to the cut");
-  log_messages->callback([&] { rc = servobench::client::LogMessagesCommand(log_info_options); });
+  log_messages->add_option("file", o->log_info_options.file, "ULog file (.ulg)")->required()->check(CLI::ExistingFile);
+  log_messages->add_flag("--allow-truncated", o->log_info_options.allow_truncated, "Read a cut log up to the cut");
+  log_messages->callback([=, &rc] { rc = servobench::client::LogMessagesCommand(o->log_info_options); });
 
-  servobench::client::LogExportOptions log_export_options;
-  double export_rate_hz = 100.0;
   auto* log_export = log->add_subcommand(
       "export",
       "Convert a PX4 ULog into servobench's flight-log CSV (the input of `servobench identify`).\n"
-      "Signals and default topics (the first one present is used; --mapping overrides, see README \"Flight logs\"):\n"
+      "Signals and default topics (the first one present is used; --mapping overrides, see docs/identification.md):\n"
       "  angular velocity  vehicle_angular_velocity.xyz | sensor_combined.gyro_rad\n"
       "  specific force    sensor_combined.accelerometer_m_s2 | vehicle_acceleration.xyz\n"
       "  attitude          vehicle_attitude.q\n"
@@ -236,26 +249,34 @@ int main(int argc, char** argv) {
       "slerp for the attitude, zero-order hold for commands; ticks inside a data gap (> max_gap_s) or with a\n"
       "command older than max_hold_s are dropped. t_s starts at 0 (the log time of t0 is printed).\n"
       "Example: servobench log export flight.ulg --csv flight.csv --rate-hz 200");
-  log_export->add_option("file", log_export_options.file, "ULog file (.ulg)")->required()->check(CLI::ExistingFile);
-  log_export->add_option("--csv", log_export_options.csv, "Flight-log CSV to write")->required();
-  log_export->add_option("--mapping", log_export_options.mapping,
+  log_export->add_option("file", o->log_export_options.file, "ULog file (.ulg)")->required()->check(CLI::ExistingFile);
+  log_export->add_option("--csv", o->log_export_options.csv, "Flight-log CSV to write")->required();
+  log_export->add_option("--mapping", o->log_export_options.mapping,
                          "YAML mapping over the defaults: per signal {topic, multi_id, fields, scale}, motors.kind "
                          "normalized|pwm, motor_order, pwm_min_us/pwm_max_us, thrust_n_per_unit, torque_nm_per_unit, "
                          "rate_hz, max_gap_s, max_hold_s")
       ->check(CLI::ExistingFile);
-  auto* export_rate_option = log_export->add_option("--rate-hz", export_rate_hz,
+  auto* export_rate_option = log_export->add_option("--rate-hz", o->export_rate_hz,
                                                     "Output rate (default 100 Hz, the control tick, or the mapping's)")
                                  ->check(CLI::Range(0.001, 10000.0));
-  log_export->add_flag("--allow-truncated", log_export_options.allow_truncated, "Read a cut log up to the cut");
-  log_export->add_flag("--quiet,-q", log_export_options.quiet, "No summary, no progress");
-  log_export->callback([&] {
-    if (export_rate_option->count() > 0) log_export_options.rate_hz = export_rate_hz;
-    rc = servobench::client::LogExportCommand(log_export_options);
+  log_export->add_flag("--allow-truncated", o->log_export_options.allow_truncated, "Read a cut log up to the cut");
+  log_export->add_flag("--quiet,-q", o->log_export_options.quiet, "No summary, no progress");
+  log_export->callback([=, &rc] {
+    if (export_rate_option->count() > 0) o->log_export_options.rate_hz = o->export_rate_hz;
+    rc = servobench::client::LogExportCommand(o->log_export_options);
   });
+}
+
 #ifdef SERVOBENCH_HAVE_SERVER
-  servobench::client::RunCommandOptions run_options;
-  std::uint64_t seed = 0;
-  int run_threads = 0;
+// `run`: fly a scenario in-process.
+void AddRunCommand(CLI::App& app, int& rc) {
+  struct Options {
+    servobench::client::RunCommandOptions run_options;
+    std::uint64_t seed = 0;
+    int run_threads = 0;
+    int trial = 0;
+  };
+  const auto o = std::make_shared<Options>();
   auto* run = app.add_subcommand(
       "run",
       "Fly a scenario in-process: every vehicle's camera, IBVS law, MPC (or PID) and Bullet physics, tick by tick.\n"
@@ -263,34 +284,39 @@ int main(int argc, char** argv) {
       "MPC solve times. Exit 0 when the run completed (a vehicle that failed is a result), 2 on bad input.\n"
       "Example: servobench run scenarios/paper_sim.yaml --json out.json --plots plots/\n"
       "Scenario schema: scenarios/README.md");
-  run->add_option("scenario", run_options.scenario, "Scenario YAML file")->required()->check(CLI::ExistingFile);
-  run->add_option("--json", run_options.json, "Write the metrics (the result contract, docs/architecture.md) as JSON to FILE");
-  run->add_option("--csv", run_options.csv_dir, "Write the time series, one CSV per vehicle, into DIR");
-  run->add_option("--plots", run_options.plots_dir,
+  run->add_option("scenario", o->run_options.scenario, "Scenario YAML file")->required()->check(CLI::ExistingFile);
+  run->add_option("--json", o->run_options.json, "Write the metrics (the result contract, docs/architecture.md) as JSON to FILE");
+  run->add_option("--csv", o->run_options.csv_dir, "Write the time series, one CSV per vehicle, into DIR");
+  run->add_option("--plots", o->run_options.plots_dir,
                   "Write PNG plots into DIR: feature errors, velocity vs reference, image-plane tracks, path");
-  run->add_option("--log", run_options.log,
+  run->add_option("--log", o->run_options.log,
                   "Write the flight log CSV (docs/identification.md) to FILE; with several vehicles FILE_<vehicle>.csv");
-  auto* seed_option = run->add_option("--seed", seed, "Override the scenario's seed (noise, dropout)");
-  auto* threads_option = run->add_option("--threads", run_threads,
+  auto* seed_option = run->add_option("--o->seed", o->seed, "Override the scenario's o->seed (noise, dropout)");
+  auto* threads_option = run->add_option("--threads", o->run_threads,
                                          "Worker threads for perception and control (0: automatic, one per 16 vehicles up to the cores; default: the "
                                          "scenario's). Results do not depend on it")
                              ->check(CLI::Range(0, 256));
-  run->add_flag("--quiet,-q", run_options.quiet, "Do not print the table");
-  int trial = 0;
-  auto* trial_option = run->add_option("--trial", trial,
-                                       "Run trial I of the scenario's montecarlo section exactly as `servobench mc` "
-                                       "ran it (seed base_seed + I, the same sampled values), with full outputs")
+  run->add_flag("--quiet,-q", o->run_options.quiet, "Do not print the table");
+  auto* trial_option = run->add_option("--o->trial", o->trial,
+                                       "Run o->trial I of the scenario's montecarlo section exactly as `servobench mc` "
+                                       "ran it (o->seed base_seed + I, the same sampled values), with full outputs")
                            ->check(CLI::Range(0, 100000000));
-  run->add_option("--variant", run_options.variant, "With --trial: the variant (default: the first)");
-  run->callback([&] {
-    if (trial_option->count() > 0) run_options.trial = trial;
-    if (seed_option->count() > 0) run_options.seed = seed;
-    if (threads_option->count() > 0) run_options.threads = run_threads;
-    rc = servobench::client::RunScenarioCommand(run_options);
+  run->add_option("--variant", o->run_options.variant, "With --o->trial: the variant (default: the first)");
+  run->callback([=, &rc] {
+    if (trial_option->count() > 0) o->run_options.trial = o->trial;
+    if (seed_option->count() > 0) o->run_options.seed = o->seed;
+    if (threads_option->count() > 0) o->run_options.threads = o->run_threads;
+    rc = servobench::client::RunScenarioCommand(o->run_options);
   });
+}
 
-  servobench::client::McCommandOptions mc_options;
-  int mc_trials = 0;
+// `mc`: Monte Carlo robustness, in parallel.
+void AddMcCommand(CLI::App& app, int& rc) {
+  struct Options {
+    servobench::client::McCommandOptions mc_options;
+    int mc_trials = 0;
+  };
+  const auto o = std::make_shared<Options>();
   auto* mc = app.add_subcommand(
       "mc",
       "Monte Carlo robustness: every trial of the scenario's montecarlo section for every variant, in parallel.\n"
@@ -299,30 +325,38 @@ int main(int argc, char** argv) {
       "--jobs. Prints per variant the success rate with its 95% interval, p5/p50/p95 of settle time, steady-state\n"
       "error, max tilt and solve times, the failures by status, the 5 worst trials, and paired comparisons.\n"
       "Example: servobench mc scenarios/mc_robustness.yaml --trials 200 --jobs 2 --json mc.json --plots mc/");
-  mc->add_option("scenario", mc_options.scenario, "Scenario YAML with a montecarlo section")
+  mc->add_option("scenario", o->mc_options.scenario, "Scenario YAML with a montecarlo section")
       ->required()
       ->check(CLI::ExistingFile);
-  auto* mc_trials_option = mc->add_option("--trials", mc_trials, "Number of trials (default: the scenario's)")
+  auto* mc_trials_option = mc->add_option("--trials", o->mc_trials, "Number of trials (default: the scenario's)")
                                ->check(CLI::Range(1, 10000000));
-  mc->add_option("--jobs", mc_options.jobs, "Worker threads (0: all cores)")->check(CLI::Range(0, 1024))->capture_default_str();
-  mc->add_option("--json", mc_options.json, "Write the summary JSON to FILE");
-  mc->add_option("--csv", mc_options.csv, "Write one row per trial and variant (with the sampled values) to FILE");
-  mc->add_option("--plots", mc_options.plots_dir, "Write box plots and success-rate plots into DIR");
-  mc->add_flag("--quiet,-q", mc_options.quiet, "Do not print the summary");
-  mc->callback([&] {
-    if (mc_trials_option->count() > 0) mc_options.trials = mc_trials;
-    rc = servobench::client::McCommand(mc_options);
+  mc->add_option("--jobs", o->mc_options.jobs, "Worker threads (0: all cores)")->check(CLI::Range(0, 1024))->capture_default_str();
+  mc->add_option("--json", o->mc_options.json, "Write the summary JSON to FILE");
+  mc->add_option("--csv", o->mc_options.csv, "Write one row per trial and variant (with the sampled values) to FILE");
+  mc->add_option("--plots", o->mc_options.plots_dir, "Write box plots and success-rate plots into DIR");
+  mc->add_flag("--quiet,-q", o->mc_options.quiet, "Do not print the summary");
+  mc->callback([=, &rc] {
+    if (mc_trials_option->count() > 0) o->mc_options.trials = o->mc_trials;
+    rc = servobench::client::McCommand(o->mc_options);
   });
+}
 
-  // The service (server/PROTOCOL.md).
-  servobench::client::SubmitCommandOptions submit_options;
-  std::string token_file;
-  std::uint64_t submit_seed = 0;
-  auto read_token = [&](std::string* token) -> bool {
-    if (token_file.empty()) return true;
-    std::optional<std::string> line = servobench::server::ReadFirstLine(token_file);
+// `submit`, `status`, `cancel`, `result`, `results`: the service (server/PROTOCOL.md).
+void AddServiceCommands(CLI::App& app, int& rc) {
+  struct Options {
+    servobench::client::SubmitCommandOptions submit_options;
+    std::string token_file;
+    std::uint64_t submit_seed = 0;
+    int submit_trials = 0;
+    servobench::client::JobCommandOptions job_options;
+    servobench::client::ResultsCommandOptions results_options;
+  };
+  const auto o = std::make_shared<Options>();
+  auto read_token = [o](std::string* token) -> bool {
+    if (o->token_file.empty()) return true;
+    std::optional<std::string> line = servobench::server::ReadFirstLine(o->token_file);
     if (!line) {
-      std::fprintf(stderr, "error: --token-file: cannot read '%s'\n", token_file.c_str());
+      std::fprintf(stderr, "error: --token-file: cannot read '%s'\n", o->token_file.c_str());
       return false;
     }
     *token = std::move(*line);
@@ -335,65 +369,63 @@ int main(int argc, char** argv) {
       "The scenario is checked here first; model files it names (controller.model: FILE) are read here and\n"
       "sent inline, since the server opens no file a client names.\n"
       "Example: servobench submit scenarios/paper_sim.yaml --server 127.0.0.1:7878 --json out.json");
-  submit->add_option("scenario", submit_options.scenario, "Scenario YAML file")->required()->check(CLI::ExistingFile);
-  submit->add_option("--server", submit_options.server, "HOST:PORT of a servobench-server (default: in-process)");
-  submit->add_option("--json", submit_options.json, "Write the metrics JSON to FILE");
-  submit->add_flag("--detach", submit_options.detach,
+  submit->add_option("scenario", o->submit_options.scenario, "Scenario YAML file")->required()->check(CLI::ExistingFile);
+  submit->add_option("--server", o->submit_options.server, "HOST:PORT of a servobench-server (default: in-process)");
+  submit->add_option("--json", o->submit_options.json, "Write the metrics JSON to FILE");
+  submit->add_flag("--detach", o->submit_options.detach,
                    "Print the job id and return at once; the job keeps running when this client goes away");
-  auto* submit_seed_option = submit->add_option("--seed", submit_seed, "Override the scenario's seed");
-  submit->add_option("--token-file", token_file, "File whose first line is the server's token");
-  submit->add_flag("--quiet,-q", submit_options.quiet, "Do not print the table");
-  submit->add_flag("--mc", submit_options.montecarlo,
+  auto* submit_seed_option = submit->add_option("--seed", o->submit_seed, "Override the scenario's seed");
+  submit->add_option("--token-file", o->token_file, "File whose first line is the server's token");
+  submit->add_flag("--quiet,-q", o->submit_options.quiet, "Do not print the table");
+  submit->add_flag("--mc", o->submit_options.montecarlo,
                    "Submit as kind montecarlo: the scenario's trials and variants (see `servobench mc`)");
-  int submit_trials = 0;
   auto* submit_trials_option =
-      submit->add_option("--trials", submit_trials, "With --mc: number of trials")->check(CLI::Range(1, 10000000));
-  submit->callback([&] {
-    if (submit_seed_option->count() > 0) submit_options.seed = submit_seed;
-    if (submit_trials_option->count() > 0) submit_options.trials = submit_trials;
-    if (submit_options.server.empty() && submit_options.montecarlo) {
+      submit->add_option("--trials", o->submit_trials, "With --mc: number of trials")->check(CLI::Range(1, 10000000));
+  submit->callback([=, &rc] {
+    if (submit_seed_option->count() > 0) o->submit_options.seed = o->submit_seed;
+    if (submit_trials_option->count() > 0) o->submit_options.trials = o->submit_trials;
+    if (o->submit_options.server.empty() && o->submit_options.montecarlo) {
       servobench::client::McCommandOptions local;
-      local.scenario = submit_options.scenario;
-      local.json = submit_options.json;
-      local.trials = submit_options.trials;
-      local.quiet = submit_options.quiet;
+      local.scenario = o->submit_options.scenario;
+      local.json = o->submit_options.json;
+      local.trials = o->submit_options.trials;
+      local.quiet = o->submit_options.quiet;
       rc = servobench::client::McCommand(local);
       return;
     }
-    if (submit_options.server.empty()) {
-      if (submit_options.detach) {
+    if (o->submit_options.server.empty()) {
+      if (o->submit_options.detach) {
         std::fprintf(stderr, "error: --detach needs --server (an in-process run ends with this process)\n");
         rc = 2;
         return;
       }
       servobench::client::RunCommandOptions local;
-      local.scenario = submit_options.scenario;
-      local.json = submit_options.json;
-      local.seed = submit_options.seed;
-      local.quiet = submit_options.quiet;
+      local.scenario = o->submit_options.scenario;
+      local.json = o->submit_options.json;
+      local.seed = o->submit_options.seed;
+      local.quiet = o->submit_options.quiet;
       rc = servobench::client::RunScenarioCommand(local);
       return;
     }
-    if (!read_token(&submit_options.token)) {
+    if (!read_token(&o->submit_options.token)) {
       rc = 2;
       return;
     }
-    rc = servobench::client::SubmitCommand(submit_options);
+    rc = servobench::client::SubmitCommand(o->submit_options);
   });
 
-  servobench::client::JobCommandOptions job_options;
   auto add_job_command = [&](const char* name, const char* help, int (*fn)(const servobench::client::JobCommandOptions&)) {
     auto* cmd = app.add_subcommand(name, help);
-    cmd->add_option("job", job_options.job_id, "Job id (as `submit` printed it)")->required();
-    cmd->add_option("--server", job_options.server, "HOST:PORT of the servobench-server")->required();
-    cmd->add_option("--token-file", token_file, "File whose first line is the server's token");
-    if (std::string(name) == "result") cmd->add_option("--json", job_options.json, "Write the metrics JSON to FILE");
-    cmd->callback([&, fn] {
-      if (!read_token(&job_options.token)) {
+    cmd->add_option("job", o->job_options.job_id, "Job id (as `submit` printed it)")->required();
+    cmd->add_option("--server", o->job_options.server, "HOST:PORT of the servobench-server")->required();
+    cmd->add_option("--token-file", o->token_file, "File whose first line is the server's token");
+    if (std::string(name) == "result") cmd->add_option("--json", o->job_options.json, "Write the metrics JSON to FILE");
+    cmd->callback([=, &rc] {
+      if (!read_token(&o->job_options.token)) {
         rc = 2;
         return;
       }
-      rc = fn(job_options);
+      rc = fn(o->job_options);
     });
   };
   add_job_command("status", "State and progress of a job on a server", servobench::client::StatusCommand);
@@ -401,51 +433,75 @@ int main(int argc, char** argv) {
   add_job_command("result", "The stored result of a job (works after reconnects and server restarts)",
                   servobench::client::ResultCommand);
 
-  servobench::client::ResultsCommandOptions results_options;
   auto* results = app.add_subcommand("results", "Stored results on a server: list, show ID, compare ID ID");
-  results->add_option("action", results_options.action, "list | show | compare")
+  results->add_option("action", o->results_options.action, "list | show | compare")
       ->required()
       ->check(CLI::IsMember({"list", "show", "compare"}));
-  results->add_option("jobs", results_options.job_ids, "Job id(s): one for show, two for compare");
-  results->add_option("--server", results_options.server, "HOST:PORT of the servobench-server")->required();
-  results->add_option("--limit", results_options.limit, "list: newest N jobs")->check(CLI::Range(1, 1000))->capture_default_str();
-  results->add_option("--token-file", token_file, "File whose first line is the server's token");
-  results->callback([&] {
-    const std::size_t want = results_options.action == "show" ? 1 : results_options.action == "compare" ? 2 : 0;
-    if (results_options.job_ids.size() != want) {
-      std::fprintf(stderr, "error: results %s: needs %zu job id(s), got %zu\n", results_options.action.c_str(), want,
-                   results_options.job_ids.size());
+  results->add_option("jobs", o->results_options.job_ids, "Job id(s): one for show, two for compare");
+  results->add_option("--server", o->results_options.server, "HOST:PORT of the servobench-server")->required();
+  results->add_option("--limit", o->results_options.limit, "list: newest N jobs")->check(CLI::Range(1, 1000))->capture_default_str();
+  results->add_option("--token-file", o->token_file, "File whose first line is the server's token");
+  results->callback([=, &rc] {
+    const std::size_t want = o->results_options.action == "show" ? 1 : o->results_options.action == "compare" ? 2 : 0;
+    if (o->results_options.job_ids.size() != want) {
+      std::fprintf(stderr, "error: results %s: needs %zu job id(s), got %zu\n", o->results_options.action.c_str(), want,
+                   o->results_options.job_ids.size());
       rc = 2;
       return;
     }
-    if (!read_token(&results_options.token)) {
+    if (!read_token(&o->results_options.token)) {
       rc = 2;
       return;
     }
-    rc = servobench::client::ResultsCommand(results_options);
+    rc = servobench::client::ResultsCommand(o->results_options);
   });
+}
 
-  servobench::client::BenchRunOptions bench_run_options;
-  int bench_threads = 0;
+// `bench run`: the realtime factor of a whole scenario.
+void AddBenchRunCommand(CLI::App* bench, int& rc) {
+  struct Options {
+    servobench::client::BenchRunOptions bench_run_options;
+    int bench_threads = 0;
+  };
+  const auto o = std::make_shared<Options>();
   auto* bench_run = bench->add_subcommand(
       "run",
       "Realtime factor of a whole scenario (physics, camera, perception, control, recording; no output files): the "
       "loop runs R times with the same seed and the fastest and median wall times are reported. Pin it for stable "
       "numbers: taskset -c 0 servobench bench run scenarios/paper_sim.yaml --threads 1");
-  bench_run->add_option("scenario", bench_run_options.scenario, "Scenario YAML file")->required()->check(CLI::ExistingFile);
-  bench_run->add_option("--repeat", bench_run_options.repeat, "Number of runs")->check(CLI::Range(1, 1000))->capture_default_str();
-  auto* bench_threads_option = bench_run->add_option("--threads", bench_threads, "Worker threads (0: all cores)")
+  bench_run->add_option("scenario", o->bench_run_options.scenario, "Scenario YAML file")->required()->check(CLI::ExistingFile);
+  bench_run->add_option("--repeat", o->bench_run_options.repeat, "Number of runs")->check(CLI::Range(1, 1000))->capture_default_str();
+  auto* bench_threads_option = bench_run->add_option("--threads", o->bench_threads, "Worker threads (0: all cores)")
                                    ->check(CLI::Range(0, 256));
-  bench_run->add_option("--json", bench_run_options.json, "Also write the figures as JSON to FILE");
-  bench_run->callback([&] {
-    if (bench_threads_option->count() > 0) bench_run_options.threads = bench_threads;
-    rc = servobench::client::BenchRunCommand(bench_run_options);
+  bench_run->add_option("--json", o->bench_run_options.json, "Also write the figures as JSON to FILE");
+  bench_run->callback([=, &rc] {
+    if (bench_threads_option->count() > 0) o->bench_run_options.threads = o->bench_threads;
+    rc = servobench::client::BenchRunCommand(o->bench_run_options);
   });
+}
+
 #endif
-  mpc->callback([&] {
-    config.warm_start = !no_warm_start;
-    rc = RunBenchMpc(config, terminal, sweep, json_path);
-  });
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"servobench: image-based visual servoing of quadrotors with linear MPC, benchmarked.\n"
+               "Implements Roque et al., \"Fast Model Predictive Image-Based Visual Servoing for Quadrotors\".\n"
+               "Documentation: docs/cli.md; scenario schema: scenarios/README.md."};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", "servobench 0.1.0");
+  int rc = 0;
+  CLI::App* bench = AddBenchMpcCommand(app, rc);
+  AddIdentifyCommand(app, rc);
+  AddLogCommands(app, rc);
+#ifdef SERVOBENCH_HAVE_SERVER
+  AddRunCommand(app, rc);
+  AddMcCommand(app, rc);
+  AddServiceCommands(app, rc);
+  AddBenchRunCommand(bench, rc);
+#else
+  (void)bench;
+#endif
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

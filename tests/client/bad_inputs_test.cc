@@ -6,7 +6,6 @@
 // service (the error reply's code and message), and each request line
 // through the service, which must keep serving afterwards unless the code is
 // one that closes the connection.
-#include <poll.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -24,7 +23,6 @@
 #include <utility>
 #include <vector>
 
-#include <boost/asio.hpp>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -34,32 +32,30 @@
 #include <span>
 
 #include "servobench/estimation/ulog.h"
+#include "files.h"
+#include "loopback_client.h"
+#include "running_service.h"
 #include "test_paths.h"
 
 namespace servobench {
 namespace {
 
 namespace fs = std::filesystem;
-namespace asio = boost::asio;
-using tcp = asio::ip::tcp;
 using nlohmann::json;
+using servobench::testing::Client;
+using servobench::testing::FreshDir;
+using servobench::testing::ReadText;
+using servobench::testing::RunningService;
 
 const fs::path kCatalogue = servobench::testing::SourceDir() / "tests" / "bad_inputs";
 constexpr std::size_t kMaxLineBytes = 1024;  // the catalogue's servers (README: oversized_line)
 constexpr const char* kToken = "s3cret";
 
-std::string ReadAll(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
-
 // NAME.expected: "key: value" lines, '#' comments.
 using Expected = std::map<std::string, std::string>;
 Expected ReadExpected(const fs::path& path) {
   Expected out;
-  std::istringstream in(ReadAll(path));
+  std::istringstream in(ReadText(path));
   std::string line;
   while (std::getline(in, line)) {
     if (line.empty() || line[0] == '#') continue;
@@ -124,82 +120,27 @@ CliResult RunCli(const fs::path& dir, const std::string& args) {
 
 // ------------------------------------------------------------ the service
 
-class RunningService {
- public:
-  RunningService(const fs::path& data_dir, std::string token, std::size_t max_line_bytes) {
-    server::ServiceOptions options;
-    options.port = 0;
-    options.workers = 1;
-    options.data_dir = data_dir;
-    options.token = std::move(token);
-    options.max_line_bytes = max_line_bytes;
-    service_ = std::make_unique<server::Service>(options);
-    std::string error;
-    started_ = service_->Start(&error);
-    EXPECT_TRUE(started_) << error;
-    if (started_) thread_ = std::thread([this] { service_->Run(); });
-  }
-  ~RunningService() {
-    if (thread_.joinable()) {
-      service_->Stop();
-      thread_.join();
-    }
-  }
-  std::uint16_t port() const { return service_->port(); }
-  bool started() const { return started_; }
-
- private:
-  std::unique_ptr<server::Service> service_;
-  bool started_ = false;
-  std::thread thread_;
-};
-
-class Connection {
- public:
-  explicit Connection(std::uint16_t port) : socket_(io_) {
-    socket_.connect(tcp::endpoint(asio::ip::make_address("127.0.0.1"), port));
-  }
-  void Send(const std::string& bytes) { asio::write(socket_, asio::buffer(bytes)); }
-  // The next line; nullopt on EOF (closed) or after timeout_s.
-  std::optional<std::string> ReadLine(double timeout_s, bool* closed = nullptr) {
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
-    for (;;) {
-      const auto nl = buffer_.find('\n');
-      if (nl != std::string::npos) {
-        std::string line = buffer_.substr(0, nl);
-        buffer_.erase(0, nl + 1);
-        return line;
-      }
-      if (std::chrono::steady_clock::now() > deadline) return std::nullopt;
-      pollfd pfd{socket_.native_handle(), POLLIN, 0};
-      if (::poll(&pfd, 1, 50) <= 0) continue;
-      char data[65536];
-      boost::system::error_code ec;
-      const std::size_t n = socket_.read_some(asio::buffer(data), ec);
-      if (ec) {
-        if (closed != nullptr) *closed = true;
-        return std::nullopt;
-      }
-      buffer_.append(data, n);
-    }
-  }
-
- private:
-  asio::io_context io_;
-  tcp::socket socket_;
-  std::string buffer_;
-};
+// The catalogue's servers: one worker on a free port.
+server::ServiceOptions CatalogueServer(const fs::path& data_dir, std::string token, std::size_t max_line_bytes) {
+  server::ServiceOptions options;
+  options.port = 0;
+  options.workers = 1;
+  options.data_dir = data_dir;
+  options.token = std::move(token);
+  options.max_line_bytes = max_line_bytes;
+  return options;
+}
 
 class BadInputs : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    data_dir_ = new fs::path(fs::temp_directory_path() / ("servobench_bad_inputs_" + std::to_string(::getpid())));
-    fs::remove_all(*data_dir_);
-    open_ = new RunningService(*data_dir_ / "open", "", kMaxLineBytes);
-    token_ = new RunningService(*data_dir_ / "token", kToken, kMaxLineBytes);
+    data_dir_ = new fs::path(FreshDir("bad_inputs"));
+    open_ = new RunningService(CatalogueServer(*data_dir_ / "open", "", kMaxLineBytes));
+    token_ = new RunningService(CatalogueServer(*data_dir_ / "token", kToken, kMaxLineBytes));
     // Scenarios are submitted with the default line limit (a scenario line is
     // easily longer than the 1024 bytes of the request cases).
-    scenarios_ = new RunningService(*data_dir_ / "scenarios", "", server::protocol::kDefaultMaxLineBytes);
+    scenarios_ = new RunningService(
+        CatalogueServer(*data_dir_ / "scenarios", "", server::protocol::kDefaultMaxLineBytes));
   }
   static void TearDownTestSuite() {
     delete open_;
@@ -250,13 +191,13 @@ TEST_F(BadInputs, EveryScenarioIsRejectedByTheCliWithItsMessage) {
 
 TEST_F(BadInputs, EveryScenarioIsRejectedByTheServerWithItsMessage) {
   ASSERT_TRUE(scenarios_->started());
-  Connection c(scenarios_->port());
+  Client c(scenarios_->port());
   for (const auto& [path, expected] : Cases("scenario", ".yaml")) {
     SCOPED_TRACE(path.filename().string());
-    const std::string yaml = ReadAll(path);
+    const std::string yaml = ReadText(path);
     json submit = {{"type", "submit"}, {"id", path.stem().string()}, {"scenario", yaml}};
     if (HasMonteCarloSections(yaml)) submit["kind"] = "montecarlo";
-    c.Send(submit.dump() + "\n");
+    c.SendRaw(submit.dump() + "\n");
     const auto line = c.ReadLine(60.0);
     ASSERT_TRUE(line.has_value()) << "no reply (the server stalled or closed)";
     const json reply = json::parse(*line);
@@ -276,8 +217,8 @@ TEST_F(BadInputs, EveryRequestGetsItsErrorAndTheServerKeepsServing) {
   for (const auto& [path, expected] : cases) {
     SCOPED_TRACE(path.filename().string());
     const bool with_token = expected.count("server") && expected.at("server") == "token";
-    Connection c(with_token ? token_->port() : open_->port());
-    c.Send(ReadAll(path) + "\n");
+    Client c(with_token ? token_->port() : open_->port());
+    c.SendRaw(ReadText(path) + "\n");
     const auto line = c.ReadLine(30.0);
     ASSERT_TRUE(line.has_value()) << "no reply";
     const json reply = json::parse(*line);
@@ -291,7 +232,7 @@ TEST_F(BadInputs, EveryRequestGetsItsErrorAndTheServerKeepsServing) {
       EXPECT_FALSE(c.ReadLine(10.0, &closed).has_value());
       EXPECT_TRUE(closed) << "the connection stayed open";
     } else {
-      c.Send(R"({"type":"list","id":"still-there","limit":1})" "\n");
+      c.SendRaw(R"({"type":"list","id":"still-there","limit":1})" "\n");
       const auto next = c.ReadLine(30.0);
       ASSERT_TRUE(next.has_value()) << "the connection does not serve after the error";
       const json j = json::parse(*next);
@@ -310,7 +251,7 @@ TEST_F(BadInputs, EveryFlightLogIsRejectedWithItsMessage) {
   ASSERT_FALSE(cases.empty());
   for (const auto& [path, expected] : cases) {
     SCOPED_TRACE(path.filename().string());
-    const auto read = estimation::ParseFlightLogCsv(ReadAll(path), path.filename().string());
+    const auto read = estimation::ParseFlightLogCsv(ReadText(path), path.filename().string());
     EXPECT_FALSE(read.log.has_value());
     EXPECT_EQ(read.error, expected.at("message"));
     if (expected.count("stderr")) {
@@ -330,7 +271,7 @@ TEST_F(BadInputs, EveryUlogIsRejectedWithItsMessage) {
   ASSERT_FALSE(cases.empty());
   for (const auto& [path, expected] : cases) {
     SCOPED_TRACE(path.filename().string());
-    const std::string bytes = ReadAll(path);
+    const std::string bytes = ReadText(path);
     estimation::UlogVisitor visitor;
     const estimation::UlogParseResult r = estimation::ParseUlog(
         std::span<const std::uint8_t>(reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size()), visitor);

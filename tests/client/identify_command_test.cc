@@ -17,6 +17,7 @@
 #include "servobench/estimation/flight_log.h"
 #include "simulated_flight.h"
 #include "servobench/client/run_command.h"
+#include "files.h"
 #include "test_paths.h"
 
 namespace fs = std::filesystem;
@@ -25,19 +26,14 @@ namespace se = servobench::estimation;
 
 namespace {
 
-fs::path TempDir(const std::string& name) {
-  fs::path dir = fs::temp_directory_path() / ("servobench_identify_test_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
+using servobench::testing::FreshDir;
 
 double Rel(double est, double truth) { return std::abs(est / truth - 1.0); }
 
 }  // namespace
 
 TEST(IdentifyCommand, WritesModelFileWithContractKeys) {
-  const fs::path dir = TempDir("model");
+  const fs::path dir = FreshDir("model", /*create=*/true);
   servobench::testing::Truth truth;
   servobench::testing::Flight flight;
   flight.duration_s = 30;
@@ -81,7 +77,7 @@ TEST(IdentifyCommand, WritesModelFileWithContractKeys) {
 }
 
 TEST(IdentifyCommand, BadInputIsExitCode2) {
-  const fs::path dir = TempDir("bad");
+  const fs::path dir = FreshDir("bad", /*create=*/true);
   servobench::testing::Truth truth;
   servobench::testing::Flight flight;
   flight.duration_s = 1.5;
@@ -127,7 +123,7 @@ TEST(IdentifyCommand, BadInputIsExitCode2) {
 }
 
 TEST(IdentifyCommand, ReadsGeometryFromScenarioRotorKeys) {
-  const fs::path dir = TempDir("geometry");
+  const fs::path dir = FreshDir("geometry", /*create=*/true);
   {
     std::ofstream f(dir / "g.yaml");
     f << "rotors: {layout: plus, arm_length_m: 0.2, yaw_moment_per_thrust_m: 0.02, time_constant_s: 0.03}\n";
@@ -152,7 +148,7 @@ TEST(IdentifyCommand, ReadsGeometryFromScenarioRotorKeys) {
 // scenarios/identify_excitation.yaml when it exists, else a short stand-in
 // written here (setpoint steps up/down, left/right and yaw).
 TEST(IdentifyCommand, EndToEndOnTheSimulatorsLog) {
-  const fs::path dir = TempDir("e2e");
+  const fs::path dir = FreshDir("e2e", /*create=*/true);
   fs::path scenario = servobench::testing::SourceDir() / "scenarios" / "identify_excitation.yaml";
   if (!fs::exists(scenario)) {
     std::ifstream in(servobench::testing::SourceDir() / "scenarios" / "paper_real.yaml");

@@ -12,20 +12,15 @@
 #include <gtest/gtest.h>
 
 #include "servobench/estimation/flight_log.h"
+#include "files.h"
 #include "test_paths.h"
 
 namespace servobench::client {
 namespace {
 
 namespace est = servobench::estimation;
+using servobench::testing::ReadText;
 const std::filesystem::path kDataDir = servobench::testing::SourceDir() / "tests" / "data" / "px4-ulog";
-
-std::string ReadText(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
 std::vector<std::string> Lines(const std::string& text) {
   std::vector<std::string> out;

@@ -2,21 +2,78 @@
 // something only if every solve of the set is right. This test runs the
 // standard set (20 seeds x 300 steps, riccati terminal) and checks each
 // solution against Ipopt at tight tolerance.
+//
+// Ipopt takes about 20 ms a solve (2 minutes for the set, 10x that under the
+// sanitizers), so its solutions are kept in tests/data/mpc_bench_ipopt.csv:
+// every solve of the set is compared with the stored one, and a spot check
+// of every 100th solve (and of the first constrained ones) runs Ipopt live, so
+// the file cannot drift from what Ipopt says. tools/regenerate_mpc_reference.sh
+// writes the file anew (after a change of the standard set or of the QP).
 #include "servobench/client/mpc_bench.h"
+
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
 #include "reference_qp.h"
+#include "test_paths.h"
 
 namespace servobench::client {
 namespace {
 
-bool UnderSanitizer() {
-#if defined(__SANITIZE_ADDRESS__)
-  return true;
-#else
-  return false;
-#endif
+// One stored Ipopt solution: a fingerprint of the initial state (so that a
+// changed standard set is caught), the first input and the objective.
+struct StoredSolve {
+  double x0_fingerprint = 0.0;
+  controllers::Input du0 = controllers::Input::Zero();
+  double objective = 0.0;
+};
+
+double Fingerprint(const controllers::State& x0) {
+  double f = 0.0;
+  for (int k = 0; k < x0.size(); ++k) f += (k + 1) * x0[k];
+  return f;
+}
+
+std::filesystem::path StoredFile() { return servobench::testing::SourceDir() / "tests" / "data" / "mpc_bench_ipopt.csv"; }
+
+// Columns: solve, x0_fingerprint, du0_0..du0_3, objective (shortest round-trip numbers).
+std::vector<StoredSolve> ReadStored() {
+  std::vector<StoredSolve> rows;
+  std::ifstream in(StoredFile());
+  std::string line;
+  std::getline(in, line);  // header
+  while (std::getline(in, line)) {
+    std::istringstream fields(line);
+    std::string cell;
+    std::vector<double> v;
+    while (std::getline(fields, cell, ',')) v.push_back(std::strtod(cell.c_str(), nullptr));
+    if (v.size() != 7) return {};
+    rows.push_back({v[1], controllers::Input(v[2], v[3], v[4], v[5]), v[6]});
+  }
+  return rows;
+}
+
+struct IpoptSetup {
+  controllers::DiscreteLinearModel model;
+  std::shared_ptr<const controllers::MpcQp> qp;
+  double hover_thrust_n = 0.0;
+};
+
+testing::ReferenceQpSolution SolveWithIpopt(const IpoptSetup& setup, const controllers::State& x0) {
+  testing::ReferenceQpProblem p;
+  p.A = setup.model.A;
+  p.B = setup.model.B;
+  p.Q_f = setup.qp->terminal_weight();
+  p.hover_thrust_n = setup.hover_thrust_n;
+  p.options = setup.qp->options();
+  p.x0 = x0;
+  p.x_ref = {controllers::State::Zero()};
+  return testing::SolveReferenceQp(p);
 }
 
 TEST(MpcBench, EverySolveOfTheStandardSetMatchesIpopt) {
@@ -30,33 +87,51 @@ TEST(MpcBench, EverySolveOfTheStandardSetMatchesIpopt) {
 
   const auto params = MpcBenchConfig::Vehicle();
   const auto lin = controllers::LinearizeAtHover(params);
-  const auto model = controllers::DiscretizeZoh(lin.A_c, lin.B_c, 0.01);
-  auto qp = controllers::MpcQp::Create(model, params, MpcBenchConfig::Options(config), &error);
-  ASSERT_TRUE(qp) << error;
-  // Under the sanitizers (10x slower) every constrained solve and every 25th other one.
-  const bool subset = UnderSanitizer();
+  IpoptSetup setup;
+  setup.model = controllers::DiscretizeZoh(lin.A_c, lin.B_c, 0.01);
+  setup.qp = controllers::MpcQp::Create(setup.model, params, MpcBenchConfig::Options(config), &error);
+  ASSERT_TRUE(setup.qp) << error;
+  setup.hover_thrust_n = params.HoverThrustN();
+
+  if (std::getenv("SERVOBENCH_REGENERATE_MPC_REFERENCE") != nullptr) {
+    std::ofstream out(StoredFile());
+    out.precision(17);
+    out << "solve,x0_fingerprint,du0_0,du0_1,du0_2,du0_3,objective\n";
+    for (std::size_t i = 0; i < report.records.size(); ++i) {
+      const testing::ReferenceQpSolution ref = SolveWithIpopt(setup, report.records[i].x0);
+      ASSERT_EQ(ref.status, testing::ReferenceQpSolution::Status::kSolved) << "solve " << i << ": " << ref.message;
+      out << i << ',' << Fingerprint(report.records[i].x0) << ',' << ref.du[0][0] << ',' << ref.du[0][1] << ','
+          << ref.du[0][2] << ',' << ref.du[0][3] << ',' << ref.objective << '\n';
+    }
+    ASSERT_TRUE(out.good()) << StoredFile();
+    std::printf("wrote %zu Ipopt solutions to %s\n", report.records.size(), StoredFile().c_str());
+  }
+
+  const std::vector<StoredSolve> stored = ReadStored();
+  ASSERT_EQ(stored.size(), report.records.size()) << "read " << StoredFile();
   double worst = 0.0;
-  int compared = 0;
-  for (size_t i = 0; i < report.records.size(); ++i) {
+  int live = 0, constrained_live = 0;
+  for (std::size_t i = 0; i < report.records.size(); ++i) {
     const MpcBenchRecord& rec = report.records[i];
-    if (subset && rec.iterations == 0 && i % 25 != 0) continue;
-    testing::ReferenceQpProblem p;
-    p.A = model.A;
-    p.B = model.B;
-    p.Q_f = qp->terminal_weight();
-    p.hover_thrust_n = params.HoverThrustN();
-    p.options = qp->options();
-    p.x0 = rec.x0;
-    p.x_ref = {controllers::State::Zero()};
-    const testing::ReferenceQpSolution ref = testing::SolveReferenceQp(p);
-    ASSERT_EQ(ref.status, testing::ReferenceQpSolution::Status::kSolved) << "solve " << i << ": " << ref.message;
-    const double err = (rec.du0 - ref.du[0]).cwiseAbs().maxCoeff();
+    const StoredSolve& ref = stored[i];
+    ASSERT_NEAR(Fingerprint(rec.x0), ref.x0_fingerprint, 1e-12 * (1.0 + std::abs(ref.x0_fingerprint)))
+        << "solve " << i << ": the standard set changed; run tools/regenerate_mpc_reference.sh";
+    const double err = (rec.du0 - ref.du0).cwiseAbs().maxCoeff();
     worst = std::max(worst, err);
-    ++compared;
     EXPECT_LT(err, 1e-6) << "solve " << i << " (seed " << i / 300 << ", step " << i % 300 << ")";
     EXPECT_NEAR(rec.objective, ref.objective, 1e-8 * (1.0 + ref.objective)) << "solve " << i;
+    // Live: every 100th solve and the first 20 constrained ones.
+    const bool spot = i % 100 == 0 || (rec.iterations > 0 && constrained_live < 20);
+    if (!spot) continue;
+    const testing::ReferenceQpSolution now = SolveWithIpopt(setup, rec.x0);
+    ASSERT_EQ(now.status, testing::ReferenceQpSolution::Status::kSolved) << "solve " << i << ": " << now.message;
+    EXPECT_LT((now.du[0] - ref.du0).cwiseAbs().maxCoeff(), 1e-7) << "stored solution " << i << " is not Ipopt's";
+    ++live;
+    if (rec.iterations > 0) ++constrained_live;
   }
-  std::printf("compared %d solves with Ipopt, max |du0 - du0_ipopt| = %.2e\n", compared, worst);
+  EXPECT_GE(constrained_live, 20);  // every 100th solve may be constrained too
+  std::printf("compared %zu solves with stored Ipopt solutions (max |du0 - du0_ipopt| = %.2e), %d of them live\n",
+              report.records.size(), worst, live);
 }
 
 // The JSON contract of `--json`: these names are what users' scripts read.

@@ -14,12 +14,16 @@
 #include "servobench/client/run_command.h"
 #include "servobench/server/service/job.h"
 #include "servobench/server/service/service.h"
+#include "files.h"
+#include "running_service.h"
 #include "test_paths.h"
 
 namespace servobench::client {
 namespace {
 
 using nlohmann::json;
+using servobench::testing::FreshDir;
+using servobench::testing::RunningService;
 
 json ReadJson(const std::filesystem::path& p) {
   std::ifstream in(p);
@@ -48,17 +52,13 @@ TEST(RemoteTest, ServerAddressParsing) {
 }
 
 TEST(RemoteTest, SubmitWritesTheSameMetricsAsRun) {
-  const auto dir = std::filesystem::temp_directory_path() / ("servobench_remote_test_" + std::to_string(::getpid()));
-  std::filesystem::remove_all(dir);
-  std::filesystem::create_directories(dir);
+  const auto dir = FreshDir("remote", /*create=*/true);
   server::ServiceOptions options;
   options.port = 0;
   options.workers = 1;
   options.data_dir = dir / "data";
-  server::Service service(options);
-  std::string error;
-  ASSERT_TRUE(service.Start(&error)) << error;
-  std::thread thread([&] { service.Run(); });
+  RunningService service(options);
+  ASSERT_TRUE(service.started());
 
   const std::string scenario = (servobench::testing::SourceDir() / "scenarios/kinematic.yaml").string();
   SubmitCommandOptions submit;
@@ -110,7 +110,6 @@ TEST(RemoteTest, SubmitWritesTheSameMetricsAsRun) {
   EXPECT_EQ(SubmitCommand(submit), 2);
   // Nobody listening: exit code 3.
   service.Stop();
-  thread.join();
   submit.scenario = scenario;
   EXPECT_EQ(SubmitCommand(submit), 3);
   std::filesystem::remove_all(dir);

@@ -17,6 +17,7 @@
 #include <gtest/gtest.h>
 
 #include "allocation_counter.h"
+#include "files.h"
 #include "ulog_writer.h"
 #include "test_paths.h"
 
@@ -24,18 +25,12 @@ namespace servobench::estimation {
 namespace {
 
 using testing::UlogWriter;
+using servobench::testing::ReadText;
 
 const std::filesystem::path kDataDir = servobench::testing::SourceDir() / "tests" / "data" / "px4-ulog";
 
 std::span<const std::uint8_t> Bytes(const std::string& s) {
   return {reinterpret_cast<const std::uint8_t*>(s.data()), s.size()};
-}
-
-std::string ReadFile(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
 }
 
 // The topic with nested types and trailing padding used by the synthetic logs:
@@ -173,7 +168,7 @@ TEST(UlogReference, TopicTablesEqualPyulogForBothShippedLogs) {
 
 // The in-memory entry point (the fuzz target) sees the same file as the streaming one.
 TEST(UlogReference, SpanAndFileParsingAgree) {
-  const std::string bytes = ReadFile(kDataDir / "sample_px4_events.ulg");
+  const std::string bytes = ReadText(kDataDir / "sample_px4_events.ulg");
   ASSERT_FALSE(bytes.empty());
   const UlogSummary a = SummarizeUlog(Bytes(bytes));
   const UlogSummary b = SummarizeUlogFile(kDataDir / "sample_px4_events.ulg");
@@ -352,7 +347,7 @@ TEST(UlogErrors, EveryCutPointIsATruncationErrorOrAValidShorterLog) {
 
 // The real log cut at 20 places: always a clean error or a valid prefix, never a crash.
 TEST(UlogErrors, RealLogCutAnywhereFailsCleanly) {
-  const std::string log = ReadFile(kDataDir / "sample_log_small.ulg");
+  const std::string log = ReadText(kDataDir / "sample_log_small.ulg");
   ASSERT_FALSE(log.empty());
   std::mt19937_64 rng(7);
   for (int i = 0; i < 20; ++i) {

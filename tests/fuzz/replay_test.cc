@@ -13,6 +13,7 @@
 
 #include <gtest/gtest.h>
 
+#include "files.h"
 #include "fuzz_checks.h"
 #include "test_paths.h"
 
@@ -20,6 +21,7 @@ namespace servobench::fuzz {
 namespace {
 
 namespace fs = std::filesystem;
+using servobench::testing::ReadText;
 
 const fs::path kFuzzDir = servobench::testing::SourceDir() / "tests" / "fuzz";
 
@@ -32,18 +34,11 @@ std::vector<fs::path> FilesUnder(const fs::path& dir) {
   return files;
 }
 
-std::string ReadAll(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
-
 int ReplayDir(const Target& target, const fs::path& dir) {
   int count = 0;
   for (const fs::path& file : FilesUnder(dir)) {
     SCOPED_TRACE(file.string());
-    const CheckResult violation = target.check(ReadAll(file));
+    const CheckResult violation = target.check(ReadText(file));
     EXPECT_FALSE(violation.has_value()) << file << ": " << violation.value_or("");
     ++count;
   }

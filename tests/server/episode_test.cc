@@ -270,15 +270,19 @@ vehicles:
 
 // A goal whose image lies far outside the view: the target leaves the image
 // on the way, the controller replays its plan and then holds hover; the
-// vehicle neither crashes nor produces a NaN, and the segment says lost_target.
+// vehicle neither crashes nor produces a NaN, and the segment says
+// lost_target. The loader refuses such a goal (scenario_test), so the goal is
+// moved on the parsed scenario: the runner must still cope with a target
+// that leaves the view (a sampled start, a gust).
 TEST(EpisodeTest, LosingTheTargetReplaysThePlanThenHovers) {
-  const Scenario s = Parse(std::string("name: lost\n") + kTarget + R"(
+  Scenario s = Parse(std::string("name: lost\n") + kTarget + R"(
 vehicles:
   - name: v
     target: t0
     initial: {goal: {distance_m: 1.3}}
-    mission: [{name: m, duration_s: 12, goal: {distance_m: 1.3, left_m: 2.5}}]
+    mission: [{name: m, duration_s: 12, goal: {distance_m: 1.3}}]
 )");
+  s.vehicles[0].mission[0].goal.left_m = 2.5;
   const EpisodeRecording rec = RunEpisode(s);
   const VehicleRecording& v = rec.vehicles[0];
   EXPECT_FALSE(v.crashed);
@@ -360,7 +364,7 @@ TEST(EpisodeTest, PaperRealWithTheTrueThrustMappingOrOffsetFreeHasNoSteadyStateE
   believed.vehicles[0].controller.model.mixer.thrust_scale = 0.97;
   believed.vehicles[0].truth.mixer.thrust_scale = 0.97;  // what the loader does with controller.model.rotors
   Scenario offset_free = nominal;
-  offset_free.vehicles[0].controller.type = ControllerType::kIbvsMpcOffsetFree;
+  offset_free.vehicles[0].controller.options.type = controllers::VisualServoType::kIbvsMpcOffsetFree;
   const RunMetrics a = ComputeMetrics(RunEpisode(nominal), nominal.metrics);
   const RunMetrics b = ComputeMetrics(RunEpisode(believed), believed.metrics);
   const RunMetrics c = ComputeMetrics(RunEpisode(offset_free), offset_free.metrics);

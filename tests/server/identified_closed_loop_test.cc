@@ -20,12 +20,15 @@
 #include "servobench/server/engine/metrics.h"
 #include "servobench/server/report/outputs.h"
 #include "servobench/server/scenario/scenario.h"
+#include "files.h"
 #include "test_paths.h"
 
 namespace servobench::server {
 namespace {
 
 namespace se = servobench::estimation;
+using servobench::testing::FreshDir;
+using servobench::testing::ReadText;
 
 std::filesystem::path Scenarios() { return servobench::testing::SourceDir() / "scenarios"; }
 
@@ -34,13 +37,6 @@ Scenario Load(const std::filesystem::path& path) {
   EXPECT_TRUE(load.scenario.has_value()) << load.error;
   if (!load.scenario) throw std::runtime_error(load.error);
   return *load.scenario;
-}
-
-std::string ReadText(const std::filesystem::path& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
 }
 
 // The contract's model file (what `servobench identify -o` writes).
@@ -75,10 +71,7 @@ TEST(IdentifiedClosedLoopTest, IdentifiedModelShrinksPaperRealSteadyStateTenfold
   // 2. Its flight log, written and read back as `servobench run --log` and
   // `servobench identify` do (the estimator's noisy signals, not the truth),
   // identified with the true mass and the known geometry.
-  const std::filesystem::path dir =
-      std::filesystem::temp_directory_path() /
-      ("servobench_identified_closed_loop_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()));
-  std::filesystem::create_directories(dir);
+  const std::filesystem::path dir = FreshDir("identified_closed_loop", /*create=*/true);
   ASSERT_EQ(WriteFlightLogCsv(flight.vehicles[0], dir / "excitation.csv"), std::nullopt);
   const se::FlightLogRead read = se::ReadFlightLogCsv(dir / "excitation.csv");
   ASSERT_TRUE(read.log.has_value()) << read.error;

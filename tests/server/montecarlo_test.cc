@@ -157,8 +157,8 @@ variants:
   ASSERT_TRUE(la.scenario) << la.error;
   ASSERT_TRUE(lb.scenario) << lb.error;
   EXPECT_EQ(la.scenario->seed, 103u);
-  EXPECT_EQ(la.scenario->vehicles[0].controller.mpc.horizon, 10);
-  EXPECT_EQ(lb.scenario->vehicles[0].controller.mpc.horizon, 20);
+  EXPECT_EQ(la.scenario->vehicles[0].controller.options.mpc.horizon, 10);
+  EXPECT_EQ(lb.scenario->vehicles[0].controller.options.mpc.horizon, 20);
   // The sampled value is in the scenario bit for bit (the text round-trips).
   EXPECT_EQ(a.sampled[0].path, "vehicles[0].body.mass_kg");
   EXPECT_EQ(a.sampled[0].nominal, 1.5);
@@ -341,13 +341,13 @@ TEST(MonteCarloExpand, VariantOverrideMergesIntoTheNamedVehicles) {
                                      &base);
   const ScenarioLoad pid = ParseScenario(ExpandTrial(spec, base, 0, 0).yaml);
   ASSERT_TRUE(pid.scenario) << pid.error;
-  EXPECT_EQ(pid.scenario->vehicles[0].controller.type, ControllerType::kIbvsMpc);
-  EXPECT_EQ(pid.scenario->vehicles[1].controller.type, ControllerType::kIbvsPid);
+  EXPECT_EQ(pid.scenario->vehicles[0].controller.options.type, controllers::VisualServoType::kIbvsMpc);
+  EXPECT_EQ(pid.scenario->vehicles[1].controller.options.type, controllers::VisualServoType::kIbvsPid);
   const ScenarioLoad soft = ParseScenario(ExpandTrial(spec, base, 0, 1).yaml);
   ASSERT_TRUE(soft.scenario) << soft.error;
   for (const auto& v : soft.scenario->vehicles) {
-    EXPECT_EQ(v.controller.mpc.terminal, controllers::TerminalConstraint::kSoft);
-    EXPECT_EQ(v.controller.mpc.horizon, 10);  // merged, not replaced
+    EXPECT_EQ(v.controller.options.mpc.terminal, controllers::TerminalConstraint::kSoft);
+    EXPECT_EQ(v.controller.options.mpc.horizon, 10);  // merged, not replaced
   }
   EXPECT_THROW((void)ExpandTrial(spec, base, 0, 2), std::invalid_argument);
 }
@@ -422,7 +422,7 @@ TEST(MonteCarloScenario, ShippedRobustnessScenarioLoadsForEveryVariant) {
   }
   const ScenarioLoad pid = ParseScenario(ExpandTrial(spec, load.base_yaml, 0, 3).yaml);
   ASSERT_TRUE(pid.scenario) << pid.error;
-  EXPECT_EQ(pid.scenario->vehicles[0].controller.type, ControllerType::kIbvsPid);
+  EXPECT_EQ(pid.scenario->vehicles[0].controller.options.type, controllers::VisualServoType::kIbvsPid);
 }
 
 }  // namespace

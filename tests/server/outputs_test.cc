@@ -21,28 +21,14 @@
 
 #include <gtest/gtest.h>
 
+#include "files.h"
+
 namespace servobench::server {
 namespace {
 
 namespace fs = std::filesystem;
-
-fs::path TestRoot() { return fs::path(::testing::TempDir()) / ("servobench_outputs_" + std::to_string(::getpid())); }
-
-fs::path FreshDir(const std::string& name) {
-  const fs::path dir = TestRoot() / name;
-  fs::remove_all(dir);
-  return dir;
-}
-
-// Removes this process's output files after the last test.
-class CleanUp : public ::testing::Environment {
- public:
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(TestRoot(), ec);
-  }
-};
-const auto* const kCleanUp = ::testing::AddGlobalTestEnvironment(new CleanUp);
+using servobench::testing::FreshDir;  // under this process's scratch root, removed after the last test
+using servobench::testing::ReadLines;
 
 // Values that need all 17 digits to round-trip.
 double Awkward(std::int64_t k, int c) { return std::sqrt(2.0 + k) * (c + 1) / 3.0 + 1e-9 * k; }
@@ -115,13 +101,6 @@ EpisodeRecording MakeRun(int vehicles, std::int64_t ticks, int points = 4) {
   rec.wall_time_s = 0.1;
   for (int i = 0; i < vehicles; ++i) rec.vehicles.push_back(MakeVehicle("quad" + std::to_string(i), ticks, points));
   return rec;
-}
-
-std::vector<std::string> ReadLines(const fs::path& p) {
-  std::ifstream in(p);
-  std::vector<std::string> lines;
-  for (std::string l; std::getline(in, l);) lines.push_back(l);
-  return lines;
 }
 
 std::vector<std::string> Split(const std::string& line) {

@@ -20,29 +20,13 @@
 
 #include <gtest/gtest.h>
 
+#include "files.h"
+
 namespace servobench::server {
 namespace {
 
 namespace fs = std::filesystem;
-
-fs::path TestRoot() {
-  return fs::path(::testing::TempDir()) / ("servobench_result_store_" + std::to_string(::getpid()));
-}
-
-fs::path FreshDir(const std::string& name) {
-  const fs::path dir = TestRoot() / name;
-  fs::remove_all(dir);
-  return dir;
-}
-
-class CleanUp : public ::testing::Environment {
- public:
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(TestRoot(), ec);
-  }
-};
-const auto* const kCleanUp = ::testing::AddGlobalTestEnvironment(new CleanUp);
+using servobench::testing::FreshDir;  // under this process's scratch root, removed after the last test
 
 std::unique_ptr<ResultStore> OpenOrFail(const fs::path& dir) {
   std::string error;

@@ -98,7 +98,7 @@ TEST(ScenarioTest, IdentificationAndOffsetFreeScenariosFlyThePaperRealVehicle) {
   ASSERT_TRUE(x.controller.excitation.has_value());
   EXPECT_GT(x.controller.excitation->thrust_rms_n, 0.0);
   EXPECT_GT(x.controller.excitation->torque_rms_nm.minCoeff(), 0.0);
-  EXPECT_EQ(load("paper_real_offset_free.yaml").controller.type, ControllerType::kIbvsMpcOffsetFree);
+  EXPECT_EQ(load("paper_real_offset_free.yaml").controller.options.type, controllers::VisualServoType::kIbvsMpcOffsetFree);
   EXPECT_FALSE(real.controller.excitation.has_value());
 }
 
@@ -116,15 +116,15 @@ TEST(ScenarioTest, PaperSimIsThePapersSimulation) {
   EXPECT_DOUBLE_EQ(v.truth.rotor.thrust_scale, 1.0);
   EXPECT_EQ(v.camera.pixel_noise_px, 0.0);
   EXPECT_EQ(v.camera.latency_ticks, 0);
-  EXPECT_EQ(v.controller.type, ControllerType::kIbvsMpc);
-  EXPECT_EQ(v.controller.mpc.horizon, 10);
-  EXPECT_EQ(v.controller.mpc.terminal, controllers::TerminalConstraint::kRiccati);
-  EXPECT_NEAR(v.controller.mpc.tilt_limit_rad, kPi / 9, 1e-12);
-  EXPECT_DOUBLE_EQ(v.controller.ibvs.gain, 0.5);
-  EXPECT_EQ(v.controller.ibvs.depth, controllers::DepthMode::kCurrent);
+  EXPECT_EQ(v.controller.options.type, controllers::VisualServoType::kIbvsMpc);
+  EXPECT_EQ(v.controller.options.mpc.horizon, 10);
+  EXPECT_EQ(v.controller.options.mpc.terminal, controllers::TerminalConstraint::kRiccati);
+  EXPECT_NEAR(v.controller.options.mpc.tilt_limit_rad, kPi / 9, 1e-12);
+  EXPECT_DOUBLE_EQ(v.controller.options.ibvs.gain, 0.5);
+  EXPECT_EQ(v.controller.options.ibvs.depth, controllers::DepthMode::kCurrent);
   EXPECT_EQ(v.controller.model.source, "truth");
   EXPECT_DOUBLE_EQ(v.controller.model.mass_kg, 1.5);
-  EXPECT_NEAR(v.controller.mpc.max_thrust_to_weight, 4.0, 1e-9);
+  EXPECT_NEAR(v.controller.options.mpc.max_thrust_to_weight, 4.0, 1e-9);
   ASSERT_EQ(v.mission.size(), 4u);
   EXPECT_DOUBLE_EQ(s.DurationS(), 80.0);
   // Starts at the first goal: 1.3 m in front of the target.
@@ -151,7 +151,7 @@ TEST(ScenarioTest, KinematicUsesDesiredDepth) {
   const ScenarioLoad load = LoadScenarioFile(ScenarioDir() / "kinematic.yaml");
   ASSERT_TRUE(load.scenario) << load.error;
   EXPECT_EQ(load.scenario->vehicles.at(0).kind, VehicleKind::kKinematic);
-  EXPECT_EQ(load.scenario->vehicles.at(0).controller.ibvs.depth, controllers::DepthMode::kDesired);
+  EXPECT_EQ(load.scenario->vehicles.at(0).controller.options.ibvs.depth, controllers::DepthMode::kDesired);
 }
 
 // Issue 4: >= 4 vehicles with different parameters and their own targets.
@@ -226,6 +226,28 @@ TEST(ScenarioTest, ShippedGoalsKeepTheTargetInsideTheImage) {
       }
     }
   }
+}
+
+// A goal from which the target is not fully in view has no goal image: the
+// loader refuses it and names the segment (the mission-geometry mistake of
+// moving towards the target first, then sideways).
+TEST(ScenarioTest, AGoalWithTheTargetOutOfViewIsALoadError) {
+  const std::string mission_top =
+      "mission:\n"
+      "  - {name: closer, duration_s: 5, goal: {distance_m: 0.5}}\n"
+      "  - {name: left, duration_s: 5, goal: {distance_m: 0.5, left_m: 0.5}}\n";
+  std::string yaml = Minimal();
+  yaml.replace(yaml.find("mission:\n  - {duration_s: 5, goal: {distance_m: 1.3}}\n"),
+               std::string("mission:\n  - {duration_s: 5, goal: {distance_m: 1.3}}\n").size(), mission_top);
+  const std::string error = LoadError(yaml);
+  EXPECT_EQ(error.rfind("mission[1].goal: segment 'left' of vehicle 'a': target point ", 0), 0u) << error;
+  EXPECT_NE(error.find("every point must be at least 20 px inside the 1280 x 720 image"), std::string::npos) << error;
+  // Behind the camera (the target is 1.3 m ahead; the goal 2 m to the side and closer).
+  const std::string behind = LoadError(Minimal("    mission: [{name: far_left, duration_s: 5, goal: {distance_m: 0.2, left_m: 3}}]\n"));
+  EXPECT_EQ(behind.rfind("vehicles[0].mission[0].goal: segment 'far_left' of vehicle 'a': target point ", 0), 0u)
+      << behind;
+  // 25 px from the border is accepted, so a margin is what is checked, not "anything near the edge".
+  EXPECT_TRUE(ParseScenario(Minimal()).scenario.has_value());
 }
 
 // --------------------------------------------------------------- errors
@@ -374,7 +396,7 @@ TEST(ScenarioTest, AnglesAreDegreesInYamlAndRadiansInside) {
       "    estimate_noise: {attitude_deg: 1, body_rates_dps: 2}\n"
       "    controller: {mpc: {tilt_limit_deg: 15}}\n"));
   const VehicleSpec& v = s.vehicles[0];
-  EXPECT_NEAR(v.controller.mpc.tilt_limit_rad, 15 * kPi / 180, 1e-12);
+  EXPECT_NEAR(v.controller.options.mpc.tilt_limit_rad, 15 * kPi / 180, 1e-12);
   EXPECT_NEAR(v.estimate_noise.attitude_sigma_rad, kPi / 180, 1e-12);
   EXPECT_NEAR(v.estimate_noise.body_rate_sigma_radps, 2 * kPi / 180, 1e-12);
   // Positive mount pitch tilts the optical axis (z_C) down: z_C in B = (cos 10, 0, -sin 10).
@@ -391,9 +413,9 @@ TEST(ScenarioTest, FeatureCountsMustFitTheTarget) {
   EXPECT_EQ(LoadError(Minimal("    controller: {ibvs: {min_features: 2}}\n")),
             "vehicles[0].controller.ibvs.min_features: must be >= 3 (6 DoF need at least 3 points), got 2");
   const Scenario s = LoadOk(Minimal("    controller: {ibvs: {adaptive_gain: {at_zero: 2, at_infinity: 0.4}}}\n"));
-  EXPECT_TRUE(s.vehicles[0].controller.ibvs.adaptive_gain);
-  EXPECT_DOUBLE_EQ(s.vehicles[0].controller.ibvs.gain_at_zero, 2.0);
-  EXPECT_FALSE(s.vehicles[1].controller.ibvs.adaptive_gain);
+  EXPECT_TRUE(s.vehicles[0].controller.options.ibvs.adaptive_gain);
+  EXPECT_DOUBLE_EQ(s.vehicles[0].controller.options.ibvs.gain_at_zero, 2.0);
+  EXPECT_FALSE(s.vehicles[1].controller.options.ibvs.adaptive_gain);
 }
 
 TEST(ScenarioTest, PidOptionsAreReadWithDegreesConverted) {
@@ -401,8 +423,8 @@ TEST(ScenarioTest, PidOptionsAreReadWithDegreesConverted) {
       "    controller:\n"
       "      type: ibvs_pid\n"
       "      pid: {velocity_kp: [3, 3, 5], model_lag_s: [0.05, 0.05, 0.02], max_rate_dps: 90, tilt_limit_deg: 15}\n"));
-  const controllers::CascadedPidOptions& pid = s.vehicles[0].controller.pid;
-  EXPECT_EQ(s.vehicles[0].controller.type, ControllerType::kIbvsPid);
+  const controllers::CascadedPidOptions& pid = s.vehicles[0].controller.options.pid;
+  EXPECT_EQ(s.vehicles[0].controller.options.type, controllers::VisualServoType::kIbvsPid);
   EXPECT_TRUE(pid.velocity_kp.isApprox(Eigen::Vector3d(3, 3, 5)));
   EXPECT_TRUE(pid.model_lag_s.isApprox(Eigen::Vector3d(0.05, 0.05, 0.02)));
   EXPECT_NEAR(pid.max_rate_radps, kPi / 2, 1e-12);
@@ -455,12 +477,12 @@ TEST(ScenarioTest, BelievedModelDefaultsToTheTruth) {
   EXPECT_TRUE(b.mount.R_BC.isApprox(v.camera.R_BC));
   // The world mixes with the believed geometry; the MPC's limits follow the belief.
   EXPECT_DOUBLE_EQ(v.truth.mixer.geometry.arm_length_m, 0.2);
-  EXPECT_DOUBLE_EQ(v.controller.mpc.arm_length_m, 0.2);
-  EXPECT_DOUBLE_EQ(v.controller.mpc.min_thrust_n, 2.0);
-  EXPECT_NEAR(v.controller.mpc.max_thrust_to_weight, 4 * 7.0 / (1.2 * 9.81), 1e-12);
-  EXPECT_DOUBLE_EQ(v.controller.pid.arm_length_m, 0.2);
+  EXPECT_DOUBLE_EQ(v.controller.options.mpc.arm_length_m, 0.2);
+  EXPECT_DOUBLE_EQ(v.controller.options.mpc.min_thrust_n, 2.0);
+  EXPECT_NEAR(v.controller.options.mpc.max_thrust_to_weight, 4 * 7.0 / (1.2 * 9.81), 1e-12);
+  EXPECT_DOUBLE_EQ(v.controller.options.pid.arm_length_m, 0.2);
   // Capped at the MPC default when the rotors could do more.
-  EXPECT_DOUBLE_EQ(s.vehicles[1].controller.mpc.max_thrust_to_weight, 4.0 * 9.0 / (1.5 * 9.81) < 4.0
+  EXPECT_DOUBLE_EQ(s.vehicles[1].controller.options.mpc.max_thrust_to_weight, 4.0 * 9.0 / (1.5 * 9.81) < 4.0
                                                                           ? 4.0 * 9.0 / (1.5 * 9.81)
                                                                           : 4.0);
 }
@@ -490,8 +512,8 @@ TEST(ScenarioTest, BelievedModelOverridesWriteMismatch) {
   EXPECT_TRUE(b.mount.p_BC_m.isApprox(Eigen::Vector3d(0.05, 0, 0)));
   EXPECT_TRUE(v.camera.p_BC_m.isZero());
   // Explicit MPC limits win over the belief-derived defaults.
-  EXPECT_DOUBLE_EQ(v.controller.mpc.max_thrust_to_weight, 3.0);
-  EXPECT_DOUBLE_EQ(v.controller.mpc.arm_length_m, 0.22);
+  EXPECT_DOUBLE_EQ(v.controller.options.mpc.max_thrust_to_weight, 3.0);
+  EXPECT_DOUBLE_EQ(v.controller.options.mpc.arm_length_m, 0.22);
   EXPECT_EQ(LoadError(Minimal("    controller: {model: {mass_kg: 5}}\n"))
                 .rfind("vehicles[0].controller.model.rotors.max_thrust_n: the believed rotors cannot hover", 0),
             0u);
@@ -667,9 +689,9 @@ TEST(ScenarioTest, OffsetFreeAndExcitationOptionsAreParsedAndChecked) {
       "      excitation: {torque_rms_nm: [0.03, 0.03, 0.01], thrust_rms_n: 0.8, min_frequency_hz: 0.3,\n"
       "                   max_frequency_hz: 6, components: 5, start_s: 2, end_s: 40, ramp_s: 1.5}\n"));
   const ControllerSpec& c = s.vehicles[0].controller;
-  EXPECT_EQ(c.type, ControllerType::kIbvsMpcOffsetFree);
-  EXPECT_DOUBLE_EQ(c.offset_free.observer_time_constant_s, 0.5);
-  EXPECT_DOUBLE_EQ(c.offset_free.max_disturbance_mps2, 2.0);
+  EXPECT_EQ(c.options.type, controllers::VisualServoType::kIbvsMpcOffsetFree);
+  EXPECT_DOUBLE_EQ(c.options.offset_free.observer_time_constant_s, 0.5);
+  EXPECT_DOUBLE_EQ(c.options.offset_free.max_disturbance_mps2, 2.0);
   ASSERT_TRUE(c.excitation.has_value());
   EXPECT_TRUE(c.excitation->torque_rms_nm.isApprox(Eigen::Vector3d(0.03, 0.03, 0.01)));
   EXPECT_DOUBLE_EQ(c.excitation->thrust_rms_n, 0.8);

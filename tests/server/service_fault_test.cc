@@ -24,16 +24,17 @@
 #include <sstream>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
-#include <utility>
-
-#include <boost/asio.hpp>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
 #include "servobench/server/service/job.h"
 #include "servobench/server/service/result_store.h"
+#include "files.h"
+#include "loopback_client.h"
+#include "running_service.h"
 #include "test_paths.h"
 
 extern char** environ;
@@ -41,19 +42,14 @@ extern char** environ;
 namespace servobench::server {
 namespace {
 
-namespace asio = boost::asio;
-using tcp = asio::ip::tcp;
 using nlohmann::json;
+using servobench::testing::Client;
+using servobench::testing::FreshDir;
+using servobench::testing::ReadText;
+using servobench::testing::RunningService;
 using Clock = std::chrono::steady_clock;
 
 double SecondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
-
-std::string ReadText(const std::string& path) {
-  std::ifstream in(path);
-  std::ostringstream os;
-  os << in.rdbuf();
-  return os.str();
-}
 
 // paper_sim with every segment shortened to `segment_s` (as in service_test.cc).
 std::string ShortPaperSim(double segment_s) {
@@ -72,41 +68,9 @@ std::string ShortPaperSim(double segment_s) {
   return out;
 }
 
-std::filesystem::path FreshDir(const std::string& name) {
-  std::string leaf = "servobench_fault_test_";
-  leaf += name;
-  leaf += "_";
-  leaf += std::to_string(::getpid());
-  const auto dir = std::filesystem::temp_directory_path() / leaf;
-  std::filesystem::remove_all(dir);
-  return dir;
-}
-
 json Submit(const std::string& yaml, const std::string& id, bool detach) {
   return {{"type", "submit"}, {"id", id}, {"kind", "run"}, {"scenario", yaml}, {"options", {{"detach", detach}}}};
 }
-
-class RunningService {
- public:
-  explicit RunningService(const ServiceOptions& options) : service_(std::make_unique<Service>(options)) {
-    std::string error;
-    started_ = service_->Start(&error);
-    EXPECT_TRUE(started_) << error;
-    if (started_) thread_ = std::thread([this] { service_->Run(); });
-  }
-  ~RunningService() {
-    if (thread_.joinable()) {
-      service_->Stop();
-      thread_.join();
-    }
-  }
-  std::uint16_t port() const { return service_->port(); }
-
- private:
-  std::unique_ptr<Service> service_;
-  bool started_ = false;
-  std::thread thread_;
-};
 
 ServiceOptions Options(const std::filesystem::path& dir) {
   ServiceOptions o;
@@ -115,82 +79,6 @@ ServiceOptions Options(const std::filesystem::path& dir) {
   o.data_dir = dir;
   return o;
 }
-
-// A raw line-protocol client. receive_buffer_bytes > 0 shrinks the kernel's
-// receive buffer before connecting (a client that reads nothing then holds
-// little in the kernel, and the server's own buffer is what fills).
-class Client {
- public:
-  explicit Client(std::uint16_t port, int receive_buffer_bytes = 0) : socket_(io_) {
-    socket_.open(tcp::v4());
-    if (receive_buffer_bytes > 0) socket_.set_option(asio::socket_base::receive_buffer_size(receive_buffer_bytes));
-    socket_.connect(tcp::endpoint(asio::ip::make_address("127.0.0.1"), port));
-  }
-  // false once the server has closed the connection.
-  bool SendRaw(const std::string& bytes) {
-    boost::system::error_code ec;
-    asio::write(socket_, asio::buffer(bytes), ec);
-    return !ec;
-  }
-  bool Send(const json& j) { return SendRaw(j.dump() + "\n"); }
-  std::optional<std::string> ReadLine(double timeout_s = 60.0) {
-    const auto deadline = Clock::now() + std::chrono::duration<double>(timeout_s);
-    for (;;) {
-      const auto nl = buffer_.find('\n');
-      if (nl != std::string::npos) {
-        std::string line = buffer_.substr(0, nl);
-        buffer_.erase(0, nl + 1);
-        return line;
-      }
-      if (Clock::now() > deadline || eof_) return std::nullopt;
-      Fill(50);
-    }
-  }
-  std::optional<json> Read(double timeout_s = 60.0) {
-    auto line = ReadLine(timeout_s);
-    if (!line) return std::nullopt;
-    return json::parse(*line);
-  }
-  // The next message of `type`, or an error reply, whichever comes first.
-  std::optional<json> ReadUntil(const std::string& type, double timeout_s = 300.0) {
-    for (;;) {
-      auto m = Read(timeout_s);
-      if (!m || (*m)["type"] == type || (*m)["type"] == "error") return m;
-    }
-  }
-  // Reads everything until EOF (true) or the timeout (false); the bytes read
-  // are counted in received_bytes().
-  bool DrainUntilClosed(double timeout_s) {
-    const auto deadline = Clock::now() + std::chrono::duration<double>(timeout_s);
-    while (!eof_ && Clock::now() < deadline) {
-      Fill(50);
-      buffer_.clear();
-    }
-    return eof_;
-  }
-  std::size_t received_bytes() const { return received_; }
-
- private:
-  void Fill(int poll_ms) {
-    pollfd pfd{socket_.native_handle(), POLLIN, 0};
-    if (::poll(&pfd, 1, poll_ms) <= 0) return;
-    char data[65536];
-    boost::system::error_code ec;
-    const std::size_t n = socket_.read_some(asio::buffer(data), ec);
-    if (ec) {
-      eof_ = true;
-      return;
-    }
-    received_ += n;
-    buffer_.append(data, n);
-  }
-
-  asio::io_context io_;
-  tcp::socket socket_;
-  std::string buffer_;
-  std::size_t received_ = 0;
-  bool eof_ = false;
-};
 
 TEST(ServiceFault, HalfALineThatStallsIsTimedOutWhileOthersAreServed) {
   // A client that opens a line and never finishes it (or trickles a byte at a
@@ -261,7 +149,7 @@ TEST(ServiceFault, IdleConnectionIsClosedButOneWaitingForItsJobIsNot) {
   EXPECT_NE((*error)["message"].get<std::string>().find("--idle-timeout-s"), std::string::npos) << error->dump();
   EXPECT_TRUE(idle.DrainUntilClosed(10.0));
 
-  auto result = waiting.ReadUntil("result");
+  auto result = waiting.ReadUntilOrError("result");
   ASSERT_TRUE(result);
   EXPECT_EQ((*result)["state"], "finished") << result->dump().substr(0, 300);
   // Otherwise the job was too quick to test anything.
@@ -278,7 +166,7 @@ TEST(ServiceFault, ClientThatReadsNothingIsDisconnectedAndOthersAreServed) {
   RunningService server(o);
   Client submitter(server.port());
   ASSERT_TRUE(submitter.Send(Submit(ShortPaperSim(1.0), "s", /*detach=*/true)));
-  auto finished = submitter.ReadUntil("result");
+  auto finished = submitter.ReadUntilOrError("result");
   ASSERT_TRUE(finished);
   ASSERT_EQ((*finished)["state"], "finished");
   const std::string job_id = (*finished)["job_id"];
@@ -482,7 +370,7 @@ TEST(ServiceFault, ASlowScenarioCheckDoesNotHoldUpOtherConnections) {
   const double list_s = SecondsSince(t1);
   ASSERT_TRUE(listed);
   EXPECT_EQ((*listed)["type"], "list") << listed->dump();
-  const auto accepted = a.ReadUntil("accepted");
+  const auto accepted = a.ReadUntilOrError("accepted");
   const double accept_s = SecondsSince(t0);
   ASSERT_TRUE(accepted);
   ASSERT_EQ((*accepted)["type"], "accepted") << accepted->dump();
@@ -509,17 +397,17 @@ TEST(ServiceFault, KillDashNineKeepsFinishedResultsAndMarksTheRunningJobInterrup
   {
     Client c(port);
     ASSERT_TRUE(c.Send(Submit(ShortPaperSim(1.0), "done", /*detach=*/true)));
-    auto result = c.ReadUntil("result");
+    auto result = c.ReadUntilOrError("result");
     ASSERT_TRUE(result);
     ASSERT_EQ((*result)["state"], "finished") << result->dump().substr(0, 300);
     finished_id = (*result)["job_id"];
     finished_metrics = (*result)["metrics"];
     ASSERT_TRUE(c.Send(Submit(ShortPaperSim(900.0), "long", /*detach=*/true)));
-    auto accepted = c.ReadUntil("accepted");
+    auto accepted = c.ReadUntilOrError("accepted");
     ASSERT_TRUE(accepted);
     ASSERT_EQ((*accepted)["type"], "accepted") << accepted->dump();
     running_id = (*accepted)["job_id"];
-    ASSERT_TRUE(c.ReadUntil("progress"));  // it runs
+    ASSERT_TRUE(c.ReadUntilOrError("progress"));  // it runs
     ASSERT_EQ(::kill(first.pid, SIGKILL), 0);
     int sig = 0;
     EXPECT_EQ(WaitExit(first.pid, 30.0, &sig), 128 + SIGKILL);

@@ -3,8 +3,6 @@
 // (none lost, none duplicated, each on the connection that submitted it).
 // It prints the throughput and the p50/p99 time from submit to `accepted`;
 // those are measurements, not pass/fail criteria.
-#include <poll.h>
-
 #include <algorithm>
 #include <cmath>
 #include <atomic>
@@ -13,26 +11,29 @@
 #include <filesystem>
 #include <fstream>
 #include <mutex>
+#include <optional>
 #include <set>
 #include <sstream>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
-#include <utility>  // before Asio: Boost 1.74's awaitable.hpp uses std::exchange without it
-
-#include <boost/asio.hpp>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
 #include "servobench/server/service/service.h"
+#include "files.h"
+#include "loopback_client.h"
+#include "running_service.h"
 
 namespace servobench::server {
 namespace {
 
-namespace asio = boost::asio;
-using tcp = asio::ip::tcp;
 using nlohmann::json;
+using servobench::testing::Client;
+using servobench::testing::FreshDir;
+using servobench::testing::RunningService;
 using Clock = std::chrono::steady_clock;
 
 constexpr int kClients = 50;
@@ -60,32 +61,18 @@ struct ClientOutcome {
 };
 
 void RunClient(std::uint16_t port, int client, ClientOutcome* out) {
-  asio::io_context io;
-  tcp::socket socket(io);
   boost::system::error_code ec;
-  socket.connect(tcp::endpoint(asio::ip::make_address("127.0.0.1"), port), ec);
+  Client connection(port, /*receive_buffer_bytes=*/0, &ec);  // no throw: this runs on its own thread
   if (ec) {
     out->failure = "connect: " + ec.message();
     return;
   }
-  std::string buffer;
+  // The next line within 120 s; false on EOF or timeout.
   auto read_line = [&](std::string* line) -> bool {
-    const auto deadline = Clock::now() + std::chrono::seconds(120);
-    for (;;) {
-      const auto nl = buffer.find('\n');
-      if (nl != std::string::npos) {
-        *line = buffer.substr(0, nl);
-        buffer.erase(0, nl + 1);
-        return true;
-      }
-      if (Clock::now() > deadline) return false;
-      pollfd pfd{socket.native_handle(), POLLIN, 0};
-      if (::poll(&pfd, 1, 50) <= 0) continue;
-      char data[65536];
-      const std::size_t n = socket.read_some(asio::buffer(data), ec);
-      if (ec) return false;
-      buffer.append(data, n);
-    }
+    std::optional<std::string> next = connection.ReadLine(120.0);
+    if (!next) return false;
+    *line = std::move(*next);
+    return true;
   };
   int results = 0;
   std::string line;
@@ -93,7 +80,7 @@ void RunClient(std::uint16_t port, int client, ClientOutcome* out) {
     const std::string id = "c" + std::to_string(client) + "-" + std::to_string(j);
     const json submit = {{"type", "submit"}, {"id", id}, {"kind", "run"}, {"scenario", kShortScenario}};
     const auto t0 = Clock::now();
-    asio::write(socket, asio::buffer(submit.dump() + "\n"), ec);
+    connection.Send(submit);  // a failed write shows as a missing `accepted`
     // Read until this submit's `accepted`, keeping any result that arrives first.
     for (;;) {
       if (!read_line(&line)) {
@@ -138,16 +125,13 @@ double Percentile(std::vector<double> v, double p) {
 }
 
 TEST(ServiceLoadTest, FiftyClientsFourJobsEachEveryJobExactlyOneResult) {
-  const auto dir = std::filesystem::temp_directory_path() / ("servobench_load_" + std::to_string(::getpid()));
-  std::filesystem::remove_all(dir);
+  const auto dir = FreshDir("load");
   ServiceOptions options;
   options.port = 0;
   options.workers = 2;
   options.data_dir = dir;
-  Service service(options);
-  std::string error;
-  ASSERT_TRUE(service.Start(&error)) << error;
-  std::thread server([&] { service.Run(); });
+  RunningService service(options);
+  ASSERT_TRUE(service.started());
 
   std::vector<ClientOutcome> outcomes(kClients);
   const auto t0 = Clock::now();
@@ -158,7 +142,6 @@ TEST(ServiceLoadTest, FiftyClientsFourJobsEachEveryJobExactlyOneResult) {
   }
   const double wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
   service.Stop();
-  server.join();
 
   std::set<std::string> accepted;
   std::set<std::string> resulted;

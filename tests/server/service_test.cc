@@ -2,8 +2,6 @@
 // socket clients speaking the line protocol (server/PROTOCOL.md).
 #include "servobench/server/service/service.h"
 
-#include <poll.h>
-
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -13,27 +11,24 @@
 #include <thread>
 #include <vector>
 
-#include <boost/asio.hpp>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
 #include "servobench/server/service/job.h"
 #include "servobench/server/service/result_store.h"
+#include "files.h"
+#include "loopback_client.h"
+#include "running_service.h"
 #include "test_paths.h"
 
 namespace servobench::server {
 namespace {
 
-namespace asio = boost::asio;
-using tcp = asio::ip::tcp;
 using nlohmann::json;
-
-std::string ReadText(const std::string& path) {
-  std::ifstream in(path);
-  std::ostringstream os;
-  os << in.rdbuf();
-  return os.str();
-}
+using servobench::testing::Client;
+using servobench::testing::FreshDir;
+using servobench::testing::ReadText;
+using servobench::testing::RunningService;
 
 // paper_sim with every segment shortened to `segment_s` (a quick job).
 std::string ShortPaperSim(double segment_s) {
@@ -52,37 +47,6 @@ std::string ShortPaperSim(double segment_s) {
   return out;
 }
 
-std::filesystem::path FreshDir(const std::string& name) {
-  const auto dir = std::filesystem::temp_directory_path() /
-                   ("servobench_service_test_" + name + "_" + std::to_string(::getpid()));
-  std::filesystem::remove_all(dir);
-  return dir;
-}
-
-class RunningService {
- public:
-  explicit RunningService(ServiceOptions options) : service_(std::make_unique<Service>(options)) {
-    std::string error;
-    started_ = service_->Start(&error);
-    EXPECT_TRUE(started_) << error;
-    if (started_) thread_ = std::thread([this] { service_->Run(); });
-  }
-  ~RunningService() { Stop(); }
-  void Stop() {
-    if (thread_.joinable()) {
-      service_->Stop();
-      thread_.join();
-    }
-  }
-  std::uint16_t port() const { return service_->port(); }
-  Service& service() { return *service_; }
-
- private:
-  std::unique_ptr<Service> service_;
-  bool started_ = false;
-  std::thread thread_;
-};
-
 ServiceOptions Options(const std::filesystem::path& dir) {
   ServiceOptions o;
   o.port = 0;
@@ -90,71 +54,6 @@ ServiceOptions Options(const std::filesystem::path& dir) {
   o.data_dir = dir;
   return o;
 }
-
-class Client {
- public:
-  explicit Client(std::uint16_t port) : socket_(io_) {
-    socket_.connect(tcp::endpoint(asio::ip::make_address("127.0.0.1"), port));
-  }
-  void SendRaw(const std::string& bytes) { asio::write(socket_, asio::buffer(bytes)); }
-  void Send(const json& j) { SendRaw(j.dump() + "\n"); }
-  // Next line (without '\n'); empty optional on EOF or timeout.
-  std::optional<std::string> ReadLine(double timeout_s = 60.0) {
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
-    for (;;) {
-      const auto nl = buffer_.find('\n');
-      if (nl != std::string::npos) {
-        std::string line = buffer_.substr(0, nl);
-        buffer_.erase(0, nl + 1);
-        return line;
-      }
-      if (std::chrono::steady_clock::now() > deadline) return std::nullopt;
-      pollfd pfd{socket_.native_handle(), POLLIN, 0};
-      if (::poll(&pfd, 1, 50) <= 0) continue;
-      char data[65536];
-      boost::system::error_code ec;
-      const std::size_t n = socket_.read_some(asio::buffer(data), ec);
-      if (ec) return std::nullopt;
-      buffer_.append(data, n);
-    }
-  }
-  std::optional<json> Read(double timeout_s = 60.0) {
-    auto line = ReadLine(timeout_s);
-    if (!line) return std::nullopt;
-    return json::parse(*line);
-  }
-  // Reads until a message of `type` (collecting progress events on the way).
-  std::optional<json> ReadUntil(const std::string& type, int* progress_events = nullptr, double timeout_s = 120.0) {
-    for (;;) {
-      auto m = Read(timeout_s);
-      if (!m) return std::nullopt;
-      if ((*m)["type"] == type) return m;
-      if (progress_events != nullptr && (*m)["type"] == "progress") ++*progress_events;
-    }
-  }
-  bool Closed(double timeout_s = 10.0) {
-    // Drains until EOF.
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
-    while (std::chrono::steady_clock::now() < deadline) {
-      pollfd pfd{socket_.native_handle(), POLLIN, 0};
-      if (::poll(&pfd, 1, 50) <= 0) continue;
-      char data[65536];
-      boost::system::error_code ec;
-      socket_.read_some(asio::buffer(data), ec);
-      if (ec) return true;
-    }
-    return false;
-  }
-  void Close() {
-    boost::system::error_code ec;
-    socket_.close(ec);
-  }
-
- private:
-  asio::io_context io_;
-  tcp::socket socket_;
-  std::string buffer_;
-};
 
 // "a3": built in steps, because GCC 12 warns falsely (-Wrestrict) on "a" + std::to_string(i).
 std::string Id(char prefix, int i) {

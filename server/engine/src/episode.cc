@@ -116,28 +116,6 @@ struct VehicleRun {
   VehicleRecording* recording = nullptr;
 };
 
-ctl::VisualServoOptions ControllerOptions(const VehicleSpec& v, const phy::WorldParams& world) {
-  ctl::VisualServoOptions o;
-  switch (v.controller.type) {
-    case ControllerType::kIbvsMpc: o.type = ctl::VisualServoType::kIbvsMpc; break;
-    case ControllerType::kIbvsPid: o.type = ctl::VisualServoType::kIbvsPid; break;
-    case ControllerType::kIbvsMpcOffsetFree: o.type = ctl::VisualServoType::kIbvsMpcOffsetFree; break;
-  }
-  o.offset_free = v.controller.offset_free;
-  o.ibvs = v.controller.ibvs;
-  o.reference = v.controller.reference;
-  o.mpc = v.controller.mpc;
-  o.fallback = v.controller.fallback == MpcFallback::kTerminalCost ? ctl::FallbackPolicy::kTerminalCost
-                                                                    : ctl::FallbackPolicy::kShiftedPlan;
-  o.pid = v.controller.pid;
-  o.believed.mass_kg = v.controller.model.mass_kg;
-  o.believed.inertia_kgm2 = v.controller.model.inertia_kgm2;
-  o.believed.gravity_mps2 = world.gravity_mps2;
-  o.mount = v.controller.model.mount;
-  o.control_period_s = world.control_period_s;
-  return o;
-}
-
 // Starts segment s of vehicle v: goal image, controller goal and heading.
 void StartSegment(VehicleRun& v, int s, std::int64_t tick, double time_s, const phy::VehicleState& truth) {
   v.segment = s;
@@ -166,33 +144,31 @@ void StartSegment(VehicleRun& v, int s, std::int64_t tick, double time_s, const 
 }
 
 // Steps 1-4 for one vehicle at tick k. Writes v.wrench and the tick's record.
-void ControlTick(VehicleRun& v, std::int64_t k, double t, const phy::World& world, double h) {
-  const phy::VehicleState& truth = v.kinematic ? v.kinematic_state : world.state(v.id);
-  VehicleRecording& rec = *v.recording;
-
-  // 1. Segment bookkeeping.
+// 1. Segment bookkeeping, and the row with the tick's true state.
+TickRecord BeginTick(VehicleRun& v, std::int64_t k, double t, const phy::VehicleState& truth) {
   while (v.segment + 1 < static_cast<int>(v.segments.size()) &&
          k >= v.segments[static_cast<std::size_t>(v.segment + 1)].first_tick) {
     StartSegment(v, v.segment + 1, k, t, truth);
   }
-  const int segment = std::max(v.segment, 0);
-  const SegmentRecord& seg = rec.segments[static_cast<std::size_t>(segment)];
-
   TickRecord row;
   row.t_s = t;
-  row.segment = segment;
+  row.segment = std::max(v.segment, 0);
   row.p_W_m = truth.p_W_m;
   row.v_W_mps = truth.v_W_mps;
   row.q_WB = truth.q_WB;
   row.rpy_rad = truth.EulerRpy();
   row.omega_B_radps = truth.omega_B_radps;
-  row.est_v_W_mps = truth.v_W_mps;  // replaced by the estimate below (quadrotors)
+  row.est_v_W_mps = truth.v_W_mps;  // replaced by the estimate (quadrotors)
   row.est_q_WB = truth.q_WB;
   row.est_omega_B_radps = truth.omega_B_radps;
+  return row;
+}
 
-  // True (noise-free) pixels for the metrics.
-  const phy::CameraModel& true_camera = v.camera->model();
-  true_camera.Observe(truth, *v.points_W, v.truth_obs);
+// True (noise-free) pixels for the metrics, against the segment's goal image.
+void RecordTruePixels(VehicleRun& v, const phy::VehicleState& truth, TickRecord& row) {
+  VehicleRecording& rec = *v.recording;
+  const SegmentRecord& seg = rec.segments[static_cast<std::size_t>(row.segment)];
+  v.camera->model().Observe(truth, *v.points_W, v.truth_obs);
   double sum_sq = 0.0;
   int visible = 0;
   for (std::size_t i = 0; i < v.truth_obs.size(); ++i) {
@@ -207,38 +183,61 @@ void ControlTick(VehicleRun& v, std::int64_t k, double t, const phy::World& worl
   }
   row.num_visible = visible;
   row.feature_rms_px = visible > 0 ? std::sqrt(sum_sq / visible) : kNaN;
+}
 
-  // 2. Camera sensor and perception.
+// 2. Camera sensor and perception: a new frame becomes the controller's
+// measured features, normalised with the intrinsics the controller believes.
+void Perceive(VehicleRun& v, std::int64_t k, double t) {
   v.camera->TickObserved(k, t, v.truth_obs);  // the observation above: one projection per tick
   const auto& latest = v.camera->latest();
-  if (latest && latest->capture_tick != v.last_capture_tick) {
-    v.last_capture_tick = latest->capture_tick;
-    v.pixel_scratch.clear();
-    for (const auto& f : latest->features) v.pixel_scratch.push_back(f.pixel_px);
-    std::vector<Eigen::Vector2d>& normalized = v.normalized_scratch;
-    phy::PixelsToNormalized(v.spec->controller.model.intrinsics, v.pixel_scratch, normalized);
-    for (std::size_t i = 0; i < latest->features.size(); ++i) {
-      v.measured[i].valid = latest->features[i].visible();
-      v.measured[i].s = normalized[i];
-      v.measured[i].depth_m = latest->features[i].depth_m;
-    }
-  } else if (!latest) {
+  if (!latest) {
     for (auto& m : v.measured) m.valid = false;
-  }
-
-  if (v.kinematic) {
-    const ctl::IbvsResult& r = v.kinematic_ibvs->Compute(v.measured, v.goal);
-    row.num_used = r.num_features;
-    row.features_lost = !r.ok;
-    row.v_c = r.v_c;
-    // The camera follows v_c exactly over the tick (physics/kinematic_body.h).
-    v.kinematic_state = phy::StepKinematicBody(truth, true_camera.params().R_BC, true_camera.params().p_BC_m, r.v_c, h);
-    row.v_ref_W_mps = v.kinematic_state.v_W_mps;
-    rec.ticks.push_back(row);
     return;
   }
+  if (latest->capture_tick == v.last_capture_tick) return;
+  v.last_capture_tick = latest->capture_tick;
+  v.pixel_scratch.clear();
+  for (const auto& f : latest->features) v.pixel_scratch.push_back(f.pixel_px);
+  std::vector<Eigen::Vector2d>& normalized = v.normalized_scratch;
+  phy::PixelsToNormalized(v.spec->controller.model.intrinsics, v.pixel_scratch, normalized);
+  for (std::size_t i = 0; i < latest->features.size(); ++i) {
+    v.measured[i].valid = latest->features[i].visible();
+    v.measured[i].s = normalized[i];
+    v.measured[i].depth_m = latest->features[i].depth_m;
+  }
+}
 
-  // 3. State estimate. 4. Controller.
+// A kinematic vehicle: the camera follows the IBVS twist exactly over the
+// tick (physics/kinematic_body.h).
+void KinematicTick(VehicleRun& v, double h, TickRecord& row) {
+  const ctl::IbvsResult& r = v.kinematic_ibvs->Compute(v.measured, v.goal);
+  row.num_used = r.num_features;
+  row.features_lost = !r.ok;
+  row.v_c = r.v_c;
+  const phy::CameraParams& camera = v.camera->model().params();
+  v.kinematic_state = phy::StepKinematicBody(v.kinematic_state, camera.R_BC, camera.p_BC_m, r.v_c, h);
+  row.v_ref_W_mps = v.kinematic_state.v_W_mps;
+}
+
+// A NaN/Inf met by the controller (it then gave a finite hover wrench) or
+// one in the sum with the excitation: the vehicle is switched off and the
+// run reports numerical_error with the first time and cause.
+void SwitchOffOnNumericalError(VehicleRun& v, const ctl::ControlOutput& out, double t, TickRecord& row) {
+  if (!out.numerical_error && v.wrench.allFinite()) return;
+  VehicleRecording& rec = *v.recording;
+  v.switched_off = true;
+  v.wrench.setZero();
+  row.wrench_cmd = v.wrench;
+  if (rec.numerical_error) return;
+  rec.numerical_error = true;
+  rec.numerical_error_time_s = t;
+  rec.numerical_error_cause =
+      out.numerical_error ? std::string(out.numerical_cause) : std::string("the commanded wrench is not finite");
+}
+
+// 3. State estimate. 4. Controller: the wrench for the mixer.
+void ControllerTick(VehicleRun& v, double t, const phy::World& world, const phy::VehicleState& truth, TickRecord& row) {
+  VehicleRecording& rec = *v.recording;
   const phy::StateEstimate estimate = v.estimator->Estimate(truth, world.imu(v.id));
   row.specific_force_B_mps2 = world.imu(v.id).specific_force_B_mps2;
   row.est_v_W_mps = estimate.v_W_mps;
@@ -249,7 +248,6 @@ void ControlTick(VehicleRun& v, std::int64_t k, double t, const phy::World& worl
   if (v.switched_off || world.status(v.id).status == phy::FlightStatus::kCrashed) {
     v.wrench.setZero();
     row.wrench_cmd = v.wrench;
-    rec.ticks.push_back(row);
     return;
   }
   ctl::EstimateInput in;
@@ -272,20 +270,21 @@ void ControlTick(VehicleRun& v, std::int64_t k, double t, const phy::World& worl
   row.fallback = out.fallback;
   if (out.mpc_ran && out.primary_status == ctl::MpcSolution::Status::kInfeasible) ++rec.infeasible;
   if (out.fallback) ++rec.fallbacks;
-  // A NaN/Inf met by the controller (it then gave a finite hover wrench) or
-  // one in the sum with the excitation: switched off, reported numerical_error.
-  if (out.numerical_error || !v.wrench.allFinite()) {
-    v.switched_off = true;
-    v.wrench.setZero();
-    row.wrench_cmd = v.wrench;
-    if (!rec.numerical_error) {
-      rec.numerical_error = true;
-      rec.numerical_error_time_s = t;
-      rec.numerical_error_cause = out.numerical_error ? std::string(out.numerical_cause)
-                                                      : std::string("the commanded wrench is not finite");
-    }
+  SwitchOffOnNumericalError(v, out, t, row);
+}
+
+// One control tick of one vehicle, recorded as one row.
+void ControlTick(VehicleRun& v, std::int64_t k, double t, const phy::World& world, double h) {
+  const phy::VehicleState& truth = v.kinematic ? v.kinematic_state : world.state(v.id);
+  TickRecord row = BeginTick(v, k, t, truth);
+  RecordTruePixels(v, truth, row);
+  Perceive(v, k, t);
+  if (v.kinematic) {
+    KinematicTick(v, h, row);
+  } else {
+    ControllerTick(v, t, world, truth, row);
   }
-  rec.ticks.push_back(row);
+  v.recording->ticks.push_back(row);
 }
 
 // Whether VisualServoController::Create failed on the numbers of a valid
@@ -329,18 +328,134 @@ std::uint64_t VehicleSeed(std::uint64_t run_seed, std::string_view vehicle_name,
   return SplitMix64(SplitMix64(run_seed) ^ SplitMix64(name_hash + static_cast<std::uint64_t>(stream)));
 }
 
-EpisodeRecording RunEpisode(const Scenario& scenario, const EpisodeOptions& options) {
-  const std::uint64_t seed = options.seed.value_or(scenario.seed);
-  int threads = options.threads.value_or(scenario.threads);
-  const int num_vehicles = static_cast<int>(scenario.vehicles.size());
+namespace {
+
+// Worker threads for perception and control: the scenario's or the caller's
+// choice, else one worker per 16 vehicles up to the core count. With a few
+// vehicles the two barriers per tick cost more than the work they split
+// (measured: 5 vehicles run 5% slower on 2 threads than on 1).
+int ResolveThreads(int requested, int num_vehicles) {
+  int threads = requested;
   if (threads <= 0) {
-    // Automatic: one worker per 16 vehicles up to the core count. With a few
-    // vehicles the two barriers per tick cost more than the work they split
-    // (measured: 5 vehicles run 5% slower on 2 threads than on 1).
     const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
     threads = std::min(cores, std::max(1, num_vehicles / 16));
   }
-  threads = std::max(1, std::min(threads, num_vehicles));
+  return std::max(1, std::min(threads, num_vehicles));
+}
+
+// The dynamic vehicle's body, estimator and controller. A believed model too
+// ill-conditioned for the Riccati equation (valid field by field, e.g. an
+// inertia near singular) is a result of the run, not bad input: the vehicle
+// never flies and reports numerical_error, so that a Monte Carlo trial that
+// samples such a model is counted, not fatal. Other setup failures throw
+// std::invalid_argument (bad input).
+void SetUpQuadrotor(VehicleRun& v, std::uint64_t seed, double h, phy::World& world) {
+  const VehicleSpec& spec = *v.spec;
+  v.id = world.AddVehicle(spec.truth, spec.initial);
+  v.estimator = std::make_unique<phy::StateEstimator>(spec.estimate_noise, VehicleSeed(seed, spec.name, 1));
+  std::string error;
+  const ctl::VisualServoOptions& controller_options = spec.controller.options;
+  v.controller_name = std::string(ctl::ToString(controller_options.type));
+  ctl::SetupFailure failure = ctl::SetupFailure::kInvalidOptions;
+  v.controller = ctl::VisualServoController::Create(controller_options, &error, &failure);
+  if (!v.controller && failure == ctl::SetupFailure::kIllConditioned) {
+    v.switched_off = true;
+    v.recording->numerical_error = true;
+    v.recording->numerical_error_time_s = 0.0;
+    v.recording->numerical_error_cause = "the controller cannot be built: " + error;
+  } else if (!v.controller) {
+    throw std::invalid_argument(error);
+  }
+  if (spec.controller.excitation) {
+    v.excitation = ctl::Multisine::Create(*spec.controller.excitation, h, &error);
+    if (!v.excitation) throw std::invalid_argument("controller." + error);
+  }
+}
+
+// The mission as tick ranges with their goal poses (plan and recording);
+// returns the mission's length in ticks.
+std::int64_t PlanMission(VehicleRun& v, const phy::Target& target, double h) {
+  VehicleRecording& rec = *v.recording;
+  std::int64_t tick = 0;
+  for (const MissionSegment& m : v.spec->mission) {
+    SegmentPlan plan;
+    plan.first_tick = tick;
+    tick += std::max<std::int64_t>(1, std::llround(m.duration_s / h));
+    plan.end_tick = tick;
+    plan.goal = GoalPoseFor(target, m.goal);
+    v.segments.push_back(plan);
+    SegmentRecord sr;
+    sr.name = m.name;
+    sr.first_tick = plan.first_tick;
+    sr.end_tick = plan.end_tick;
+    sr.start_time_s = static_cast<double>(plan.first_tick) * h;
+    sr.end_time_s = static_cast<double>(plan.end_tick) * h;
+    sr.goal_p_W_m = plan.goal.p_W_m;
+    sr.goal_q_WB = plan.goal.q_WB;
+    rec.segments.push_back(sr);
+  }
+  return tick;
+}
+
+// Vehicle i of the scenario, ready to fly: sensors, controller, buffers and
+// mission plan. Returns its mission length in ticks. Bad input throws
+// std::invalid_argument naming vehicles[i].
+std::int64_t SetUpVehicle(VehicleRun& v, const Scenario& scenario, int i, std::uint64_t seed, phy::World& world,
+                          const std::vector<phy::TargetId>& target_ids) {
+  const double h = scenario.world.control_period_s;
+  const VehicleSpec& spec = *v.spec;
+  v.index = i;
+  v.kinematic = spec.kind == VehicleKind::kKinematic;
+  v.points_W = &world.target_points_W(target_ids.at(static_cast<std::size_t>(spec.target_index)));
+  const std::size_t points = v.points_W->size();
+  try {
+    v.camera = std::make_unique<phy::CameraSensor>(spec.camera, h, VehicleSeed(seed, spec.name, 0));
+    if (v.kinematic) {
+      v.kinematic_ibvs = std::make_unique<ctl::IbvsLaw>(spec.controller.options.ibvs);
+      v.kinematic_state.p_W_m = spec.initial.p_W_m;
+      v.kinematic_state.q_WB = spec.initial.q_WB;
+    } else {
+      SetUpQuadrotor(v, seed, h, world);
+    }
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument("vehicles[" + std::to_string(i) + "]: " + e.what());
+  }
+  v.measured.assign(points, {});
+  v.goal.assign(points, {});
+  v.truth_obs.reserve(points);
+  v.pixel_scratch.reserve(points);
+  v.normalized_scratch.reserve(points);
+
+  VehicleRecording& rec = *v.recording;
+  rec.name = spec.name;
+  rec.kind = v.kinematic ? "kinematic" : "quadrotor";
+  rec.controller = v.kinematic ? "ibvs" : v.controller_name;
+  rec.num_points = static_cast<int>(points);
+  rec.image_width_px = spec.camera.intrinsics.width_px;
+  rec.image_height_px = spec.camera.intrinsics.height_px;
+  const ctl::VisualServoOptions& o = spec.controller.options;
+  rec.tilt_limit_rad = o.type == ctl::VisualServoType::kIbvsPid ? o.pid.tilt_limit_rad : o.mpc.tilt_limit_rad;
+  return PlanMission(v, scenario.targets.at(static_cast<std::size_t>(spec.target_index)).target, h);
+}
+
+// The wrenches of this tick to the world's mixers (a crashed or kinematic
+// vehicle has none); the mixer's rotor commands go into the tick's row.
+void ApplyWrenches(std::vector<VehicleRun>& runs, phy::World& world) {
+  for (auto& v : runs) {
+    if (v.kinematic) continue;
+    if (world.status(v.id).status == phy::FlightStatus::kCrashed) continue;
+    const phy::MixResult mix = world.SetWrenchCommand(v.id, v.switched_off ? Eigen::Vector4d::Zero() : v.wrench);
+    v.recording->ticks.back().rotor_cmd_n = mix.commands_n;
+    v.recording->ticks.back().mixer_saturated = mix.saturated();
+  }
+}
+
+}  // namespace
+
+EpisodeRecording RunEpisode(const Scenario& scenario, const EpisodeOptions& options) {
+  const std::uint64_t seed = options.seed.value_or(scenario.seed);
+  const int num_vehicles = static_cast<int>(scenario.vehicles.size());
+  const int threads = ResolveThreads(options.threads.value_or(scenario.threads), num_vehicles);
 
   const phy::WorldParams& wp = scenario.world;
   const double h = wp.control_period_s;
@@ -359,84 +474,10 @@ EpisodeRecording RunEpisode(const Scenario& scenario, const EpisodeOptions& opti
   std::vector<VehicleRun> runs(static_cast<std::size_t>(num_vehicles));
   std::int64_t total_ticks = 0;
   for (int i = 0; i < num_vehicles; ++i) {
-    const VehicleSpec& spec = scenario.vehicles[static_cast<std::size_t>(i)];
-    const std::string where = "vehicles[" + std::to_string(i) + "]";
     VehicleRun& v = runs[static_cast<std::size_t>(i)];
-    v.spec = &spec;
-    v.index = i;
-    v.kinematic = spec.kind == VehicleKind::kKinematic;
+    v.spec = &scenario.vehicles[static_cast<std::size_t>(i)];
     v.recording = &out.vehicles[static_cast<std::size_t>(i)];
-    const phy::Target& target = scenario.targets.at(static_cast<std::size_t>(spec.target_index)).target;
-    v.points_W = &world.target_points_W(target_ids.at(static_cast<std::size_t>(spec.target_index)));
-    const int points = static_cast<int>(v.points_W->size());
-    try {
-      v.camera = std::make_unique<phy::CameraSensor>(spec.camera, h, VehicleSeed(seed, spec.name, 0));
-      if (v.kinematic) {
-        v.kinematic_ibvs = std::make_unique<ctl::IbvsLaw>(spec.controller.ibvs);
-        v.kinematic_state.p_W_m = spec.initial.p_W_m;
-        v.kinematic_state.q_WB = spec.initial.q_WB;
-      } else {
-        v.id = world.AddVehicle(spec.truth, spec.initial);
-        v.estimator = std::make_unique<phy::StateEstimator>(spec.estimate_noise, VehicleSeed(seed, spec.name, 1));
-        std::string error;
-        const ctl::VisualServoOptions controller_options = ControllerOptions(spec, wp);
-        v.controller_name = std::string(ctl::ToString(controller_options.type));
-        ctl::SetupFailure failure = ctl::SetupFailure::kInvalidOptions;
-        v.controller = ctl::VisualServoController::Create(controller_options, &error, &failure);
-        if (!v.controller && failure == ctl::SetupFailure::kIllConditioned) {
-          // The believed model is valid field by field but too ill-conditioned
-          // for the Riccati equation (e.g. an inertia near singular): a result
-          // of the run (the vehicle never flies), not bad input, so that a
-          // Monte Carlo trial that samples such a model is counted, not fatal.
-          v.switched_off = true;
-          out.vehicles[static_cast<std::size_t>(i)].numerical_error = true;
-          out.vehicles[static_cast<std::size_t>(i)].numerical_error_time_s = 0.0;
-          out.vehicles[static_cast<std::size_t>(i)].numerical_error_cause = "the controller cannot be built: " + error;
-        } else if (!v.controller) {
-          throw std::invalid_argument(error);
-        }
-        if (spec.controller.excitation) {
-          v.excitation = ctl::Multisine::Create(*spec.controller.excitation, h, &error);
-          if (!v.excitation) throw std::invalid_argument("controller." + error);
-        }
-      }
-    } catch (const std::invalid_argument& e) {
-      throw std::invalid_argument(where + ": " + e.what());
-    }
-    v.measured.assign(static_cast<std::size_t>(points), {});
-    v.goal.assign(static_cast<std::size_t>(points), {});
-    v.truth_obs.reserve(static_cast<std::size_t>(points));
-    v.pixel_scratch.reserve(static_cast<std::size_t>(points));
-    v.normalized_scratch.reserve(static_cast<std::size_t>(points));
-
-    std::int64_t tick = 0;
-    VehicleRecording& rec = *v.recording;
-    rec.name = spec.name;
-    rec.kind = v.kinematic ? "kinematic" : "quadrotor";
-    rec.controller = v.kinematic ? "ibvs" : v.controller_name;
-    rec.num_points = points;
-    rec.image_width_px = spec.camera.intrinsics.width_px;
-    rec.image_height_px = spec.camera.intrinsics.height_px;
-    rec.tilt_limit_rad = spec.controller.type == ControllerType::kIbvsPid ? spec.controller.pid.tilt_limit_rad
-                                                                         : spec.controller.mpc.tilt_limit_rad;
-    for (const MissionSegment& m : spec.mission) {
-      SegmentPlan plan;
-      plan.first_tick = tick;
-      tick += std::max<std::int64_t>(1, std::llround(m.duration_s / h));
-      plan.end_tick = tick;
-      plan.goal = GoalPoseFor(target, m.goal);
-      v.segments.push_back(plan);
-      SegmentRecord sr;
-      sr.name = m.name;
-      sr.first_tick = plan.first_tick;
-      sr.end_tick = plan.end_tick;
-      sr.start_time_s = static_cast<double>(plan.first_tick) * h;
-      sr.end_time_s = static_cast<double>(plan.end_tick) * h;
-      sr.goal_p_W_m = plan.goal.p_W_m;
-      sr.goal_q_WB = plan.goal.q_WB;
-      rec.segments.push_back(sr);
-    }
-    total_ticks = std::max(total_ticks, tick);
+    total_ticks = std::max(total_ticks, SetUpVehicle(v, scenario, i, seed, world, target_ids));
   }
   for (auto& v : runs) v.recording->Reserve(total_ticks, static_cast<int>(v.points_W->size()));
 
@@ -456,13 +497,7 @@ EpisodeRecording RunEpisode(const Scenario& scenario, const EpisodeOptions& opti
     current_tick = k;
     current_time = static_cast<double>(k) * h;
     pool.Run();
-    for (auto& v : runs) {
-      if (v.kinematic) continue;
-      if (world.status(v.id).status == phy::FlightStatus::kCrashed) continue;
-      const phy::MixResult mix = world.SetWrenchCommand(v.id, v.switched_off ? Eigen::Vector4d::Zero() : v.wrench);
-      v.recording->ticks.back().rotor_cmd_n = mix.commands_n;
-      v.recording->ticks.back().mixer_saturated = mix.saturated();
-    }
+    ApplyWrenches(runs, world);
     world.Step();
     for (auto& v : runs) CheckEnvelope(v, world, current_time + h);
     if (options.progress && (k + 1) % progress_every == 0) {

@@ -21,116 +21,12 @@
 #include "servobench/server/scenario/text_file.h"
 #include "yaml_limits.h"
 #include "yaml_load.h"
+#include "yaml_reader.h"
 
 namespace servobench::server {
 namespace {
 
-struct ParseError : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
-
-[[noreturn]] void Fail(const std::string& path, const std::string& reason) {
-  throw ParseError(path.empty() ? reason : path + ": " + reason);
-}
-
-std::string Child(const std::string& path, std::string_view key) {
-  return path.empty() ? std::string(key) : path + "." + std::string(key);
-}
-std::string Index(const std::string& path, std::size_t i) { return path + "[" + std::to_string(i) + "]"; }
-
-// Shortest text that reads back to exactly the same double.
-std::string NumberText(double value) {
-  if (value == 0.0) value = 0.0;  // no "-0"
-  std::array<char, 64> buf{};
-  const auto [ptr, ec] = std::to_chars(buf.data(), buf.data() + buf.size(), value);
-  return std::string(buf.data(), ptr);
-}
-
-std::string Join(const std::vector<std::string>& names) {
-  std::string out;
-  for (std::size_t i = 0; i < names.size(); ++i) out += (i > 0 ? ", " : "") + names[i];
-  return out;
-}
-
-std::string Describe(const YAML::Node& node) {
-  switch (node.Type()) {
-    case YAML::NodeType::Null: return "null";
-    case YAML::NodeType::Sequence: return "a list";
-    case YAML::NodeType::Map: return "a map";
-    case YAML::NodeType::Scalar: return "'" + node.Scalar() + "'";
-    case YAML::NodeType::Undefined: break;
-  }
-  return "nothing";
-}
-
-std::optional<double> AsNumber(const YAML::Node& node) {
-  if (!node.IsScalar()) return std::nullopt;
-  double value = 0.0;
-  if (!YAML::convert<double>::decode(node, value) || !std::isfinite(value)) return std::nullopt;
-  return value;
-}
-
-double ReadNumber(const YAML::Node& node, const std::string& path) {
-  const auto value = AsNumber(node);
-  if (!value) Fail(path, "expected a finite number, got " + Describe(node));
-  return *value;
-}
-
-std::int64_t ReadInteger(const YAML::Node& node, const std::string& path) {
-  const std::string text = node.IsScalar() ? node.Scalar() : std::string();
-  std::int64_t value = 0;
-  const auto [ptr, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
-  if (!node.IsScalar() || text.empty() || ec != std::errc() || ptr != text.data() + text.size())
-    Fail(path, "expected an integer, got " + Describe(node));
-  return value;
-}
-
-std::uint64_t ReadUnsigned(const YAML::Node& node, const std::string& path) {
-  const std::string text = node.IsScalar() ? node.Scalar() : std::string();
-  std::uint64_t value = 0;
-  const auto [ptr, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
-  if (!node.IsScalar() || text.empty() || ec != std::errc() || ptr != text.data() + text.size())
-    Fail(path, "expected an integer in [0, 2^64 - 1], got " + Describe(node));
-  return value;
-}
-
-bool ReadBool(const YAML::Node& node, const std::string& path) {
-  bool value = false;
-  if (!node.IsScalar() || !YAML::convert<bool>::decode(node, value))
-    Fail(path, "expected true or false, got " + Describe(node));
-  return value;
-}
-
-std::string ReadString(const YAML::Node& node, const std::string& path) {
-  if (!node.IsScalar()) Fail(path, "expected a string, got " + Describe(node));
-  return node.Scalar();
-}
-
-// A map with a fixed set of keys: type, duplicate and unknown keys checked
-// on construction (the loader's rule).
-class MapReader {
- public:
-  MapReader(const YAML::Node& node, std::string path, std::vector<std::string> accepted)
-      : node_(node), path_(std::move(path)) {
-    if (node_.IsNull()) return;
-    if (!node_.IsMap()) Fail(path_, "expected a map, got " + Describe(node_));
-    std::set<std::string> seen;
-    for (const auto& kv : node_) {
-      if (!kv.first.IsScalar()) Fail(path_, "keys must be strings, got " + Describe(kv.first));
-      const std::string key = kv.first.Scalar();
-      if (!seen.insert(key).second) Fail(Child(path_, key), "duplicate key");
-      if (std::find(accepted.begin(), accepted.end(), key) == accepted.end())
-        Fail(Child(path_, key), "unknown key; accepted: " + Join(accepted));
-    }
-  }
-  [[nodiscard]] bool Has(std::string_view key) const { return node_.IsMap() && node_[std::string(key)].IsDefined(); }
-  [[nodiscard]] YAML::Node Get(std::string_view key) const { return node_[std::string(key)]; }
-  [[nodiscard]] std::string Path(std::string_view key) const { return Child(path_, key); }
-
- private:
-  YAML::Node node_;
-  std::string path_;
-};
+using namespace yaml;  // the one YAML field reader (yaml_reader.h)
 
 // ------------------------------------------------------------ YAML tree
 

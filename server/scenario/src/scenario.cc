@@ -31,220 +31,18 @@
 #include "servobench/physics/attitude.h"
 #include "yaml_limits.h"
 #include "yaml_load.h"
+#include "yaml_reader.h"
 
 namespace servobench::server {
 namespace {
 
-constexpr double kDegToRad = std::numbers::pi / 180.0;
+using namespace yaml;  // the one YAML field reader (yaml_reader.h)
+
 // Vehicles in one scenario after `replicate` expansion (a grid of 100 x 100).
 // Checked before anything is expanded, so a few lines of YAML cannot ask for
 // millions of vehicles.
 constexpr std::size_t kMaxVehicles = 10000;
 
-struct ParseError : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
-
-[[noreturn]] void Fail(const std::string& path, const std::string& reason) {
-  throw ParseError(path.empty() ? reason : path + ": " + reason);
-}
-
-template <typename T>
-std::string Str(const T& value) {
-  std::ostringstream os;
-  os << value;
-  return os.str();
-}
-
-std::string Join(const std::vector<std::string>& names, std::size_t max_names = 0) {
-  std::string out;
-  for (std::size_t i = 0; i < names.size(); ++i) {
-    if (max_names > 0 && i == max_names) {
-      out += ", ... (" + std::to_string(names.size() - max_names) + " more)";
-      break;
-    }
-    if (i > 0) out += ", ";
-    out += names[i];
-  }
-  return out;
-}
-
-std::string Describe(const YAML::Node& node) {
-  switch (node.Type()) {
-    case YAML::NodeType::Null: return "null";
-    case YAML::NodeType::Sequence: return "a list";
-    case YAML::NodeType::Map: return "a map";
-    case YAML::NodeType::Scalar: return "'" + node.Scalar() + "'";
-    case YAML::NodeType::Undefined: break;
-  }
-  return "nothing";
-}
-
-std::string Child(const std::string& path, std::string_view key) {
-  return path.empty() ? std::string(key) : path + "." + std::string(key);
-}
-std::string Index(const std::string& path, std::size_t i) { return path + "[" + std::to_string(i) + "]"; }
-
-// ---------------------------------------------------------------- scalars
-
-double ReadNumber(const YAML::Node& node, const std::string& path) {
-  if (!node.IsScalar()) Fail(path, "expected a number, got " + Describe(node));
-  const std::string& text = node.Scalar();
-  double value = 0.0;
-  // yaml-cpp's conversion also understands .inf / .nan; reject text that is
-  // not a number at all (e.g. 'abc', '1.5kg').
-  if (!YAML::convert<double>::decode(node, value)) {
-    // yaml-cpp refuses a number beyond double range (1e400) like a word; tell them apart.
-    char* end = nullptr;
-    errno = 0;
-    const double parsed = std::strtod(text.c_str(), &end);
-    if (!text.empty() && end == text.c_str() + text.size() && errno == ERANGE && std::abs(parsed) > 1.0)
-      Fail(path, "must be finite, got " + text + " (beyond the range of a double, about 1.8e308)");
-    Fail(path, "expected a number, got '" + text + "'");
-  }
-  if (!std::isfinite(value)) Fail(path, "must be finite, got " + text);
-  return value;
-}
-
-std::int64_t ReadInteger(const YAML::Node& node, const std::string& path) {
-  if (!node.IsScalar()) Fail(path, "expected an integer, got " + Describe(node));
-  const std::string& text = node.Scalar();
-  std::int64_t value = 0;
-  const auto [ptr, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
-  if (ec == std::errc::result_out_of_range && ptr == text.data() + text.size())
-    Fail(path, "must be an integer in [" + Str(std::numeric_limits<std::int64_t>::min()) + ", " +
-                   Str(std::numeric_limits<std::int64_t>::max()) + "], got " + text);
-  if (ec != std::errc() || ptr != text.data() + text.size()) Fail(path, "expected an integer, got '" + text + "'");
-  return value;
-}
-
-bool ReadBool(const YAML::Node& node, const std::string& path) {
-  if (!node.IsScalar()) Fail(path, "expected true or false, got " + Describe(node));
-  bool value = false;
-  if (!YAML::convert<bool>::decode(node, value)) Fail(path, "expected true or false, got '" + node.Scalar() + "'");
-  return value;
-}
-
-std::string ReadString(const YAML::Node& node, const std::string& path) {
-  if (!node.IsScalar()) Fail(path, "expected a string, got " + Describe(node));
-  return node.Scalar();
-}
-
-template <typename Enum>
-Enum ReadEnum(const YAML::Node& node, const std::string& path,
-              const std::vector<std::pair<std::string, Enum>>& values) {
-  const std::string text = ReadString(node, path);
-  std::vector<std::string> names;
-  for (const auto& [name, value] : values) {
-    if (name == text) return value;
-    names.push_back(name);
-  }
-  Fail(path, "unknown value '" + text + "'; accepted: " + Join(names));
-}
-
-template <int N>
-Eigen::Matrix<double, N, 1> ReadVector(const YAML::Node& node, const std::string& path) {
-  if (!node.IsSequence()) Fail(path, "expected a list of " + std::to_string(N) + " numbers, got " + Describe(node));
-  if (node.size() != static_cast<std::size_t>(N)) {
-    Fail(path, "expected a list of " + std::to_string(N) + " numbers, got " + std::to_string(node.size()) +
-                   (node.size() == 1 ? " element" : " elements"));
-  }
-  Eigen::Matrix<double, N, 1> out;
-  for (int i = 0; i < N; ++i) out[i] = ReadNumber(node[i], Index(path, static_cast<std::size_t>(i)));
-  return out;
-}
-
-// ---------------------------------------------------------------- maps
-
-// A map node with a fixed set of accepted keys. Construction checks the type,
-// duplicate keys and unknown keys, so a typo never falls back to a default.
-class MapReader {
- public:
-  MapReader(const YAML::Node& node, std::string path, std::vector<std::string> accepted)
-      : node_(node), path_(std::move(path)), accepted_(std::move(accepted)) {
-    if (node_.IsNull()) return;  // `key:` with nothing, or `{}`: all defaults
-    if (!node_.IsMap()) Fail(path_, "expected a map, got " + Describe(node_));
-    std::set<std::string> seen;
-    for (const auto& kv : node_) {
-      if (!kv.first.IsScalar()) Fail(path_, "keys must be strings, got " + Describe(kv.first));
-      const std::string key = kv.first.Scalar();
-      if (!seen.insert(key).second) Fail(Child(path_, key), "duplicate key");
-      if (std::find(accepted_.begin(), accepted_.end(), key) == accepted_.end())
-        Fail(Child(path_, key), "unknown key; accepted: " + Join(accepted_));
-    }
-  }
-
-  [[nodiscard]] bool Has(std::string_view key) const { return node_.IsMap() && node_[std::string(key)].IsDefined(); }
-  [[nodiscard]] YAML::Node Get(std::string_view key) const { return node_[std::string(key)]; }
-  [[nodiscard]] YAML::Node Require(std::string_view key) const {
-    if (!Has(key)) Fail(Child(path_, key), "missing required field");
-    return Get(key);
-  }
-  [[nodiscard]] std::string Path(std::string_view key) const { return Child(path_, key); }
-  [[nodiscard]] const std::string& path() const { return path_; }
-
-  // Optional readers: leave `out` unchanged when the key is absent.
-  bool Number(std::string_view key, double& out) const {
-    if (!Has(key)) return false;
-    out = ReadNumber(Get(key), Path(key));
-    return true;
-  }
-  // Degrees in the YAML, radians in `out`.
-  bool Degrees(std::string_view key, double& out_rad) const {
-    double deg = 0.0;
-    if (!Number(key, deg)) return false;
-    out_rad = deg * kDegToRad;
-    return true;
-  }
-  bool Integer(std::string_view key, int& out) const {
-    if (!Has(key)) return false;
-    const std::int64_t v = ReadInteger(Get(key), Path(key));
-    if (v < std::numeric_limits<int>::min() || v > std::numeric_limits<int>::max())
-      Fail(Path(key), "must be an integer in [" + Str(std::numeric_limits<int>::min()) + ", " +
-                          Str(std::numeric_limits<int>::max()) + "], got " + Str(v));
-    out = static_cast<int>(v);
-    return true;
-  }
-  bool Bool(std::string_view key, bool& out) const {
-    if (!Has(key)) return false;
-    out = ReadBool(Get(key), Path(key));
-    return true;
-  }
-  bool String(std::string_view key, std::string& out) const {
-    if (!Has(key)) return false;
-    out = ReadString(Get(key), Path(key));
-    return true;
-  }
-  template <int N, typename Vec>
-  bool Vector(std::string_view key, Vec& out) const {
-    if (!Has(key)) return false;
-    out = ReadVector<N>(Get(key), Path(key));
-    return true;
-  }
-  template <typename Enum>
-  bool EnumValue(std::string_view key, Enum& out, const std::vector<std::pair<std::string, Enum>>& values) const {
-    if (!Has(key)) return false;
-    out = ReadEnum(Get(key), Path(key), values);
-    return true;
-  }
-
- private:
-  YAML::Node node_;
-  std::string path_;
-  std::vector<std::string> accepted_;
-};
-
-// Range checks for fields that exist only in the YAML (the structs' own
-// fields are checked by their Validate()).
-void RequirePositive(const std::string& path, double value) {
-  if (!(value > 0.0)) Fail(path, "must be > 0, got " + Str(value));
-}
-void RequireNonNegative(const std::string& path, double value) {
-  if (!(value >= 0.0)) Fail(path, "must be >= 0, got " + Str(value));
-}
-void RequireInRange(const std::string& path, double value, double lo, double hi) {
-  if (!(value >= lo && value <= hi)) Fail(path, "must be in [" + Str(lo) + ", " + Str(hi) + "], got " + Str(value));
-}
 // tilt_limit_deg, checked in the unit the user wrote. The bound is that of
 // MpcOptions / CascadedPidOptions::Validate() (0 < tilt < 1.5 rad), which
 // still runs after this and would otherwise report radians.
@@ -255,44 +53,6 @@ void RequireTiltDeg(const MapReader& m) {
   const double max_deg = kMaxTiltRad / kDegToRad;
   if (!(deg > 0.0 && deg < max_deg))
     Fail(m.Path("tilt_limit_deg"), "must be in (0, " + Str(max_deg) + ") degrees (1.5 rad), got " + Str(deg));
-}
-
-// ------------------------------------------------- Validate() translation
-
-// Maps a struct's field name to the YAML spelling. `from` matches the field
-// exactly or as a prefix ending at '.', '[' (or `from` itself ending in '.').
-struct Rename {
-  std::string_view from;
-  std::string_view to;
-  std::string_view note = {};  // appended, e.g. when the struct's unit differs from the YAML's
-};
-
-// msg is "field: reason, got value" (optionally starting with `strip`, e.g. "mpc.").
-std::string Translate(const std::string& msg, std::string_view strip, const std::string& yaml_prefix,
-                      std::initializer_list<Rename> renames = {}) {
-  const std::size_t colon = msg.find(": ");
-  std::string field = colon == std::string::npos ? std::string() : msg.substr(0, colon);
-  std::string rest = colon == std::string::npos ? msg : msg.substr(colon + 2);
-  if (!strip.empty() && field.starts_with(strip)) field.erase(0, strip.size());
-  std::string note;
-  for (const Rename& r : renames) {
-    if (!field.starts_with(r.from)) continue;
-    const bool boundary = field.size() == r.from.size() || r.from.back() == '.' || field[r.from.size()] == '.' ||
-                          field[r.from.size()] == '[';
-    if (!boundary) continue;
-    field = std::string(r.to) + field.substr(r.from.size());
-    note = r.note;
-    break;
-  }
-  if (!field.empty() && field.front() == '.') field.erase(0, 1);
-  std::string path = yaml_prefix;
-  if (!field.empty()) path = path.empty() ? field : path + "." + field;
-  return path + ": " + rest + note;
-}
-
-void Check(const std::optional<std::string>& error, std::string_view strip, const std::string& yaml_prefix,
-           std::initializer_list<Rename> renames = {}) {
-  if (error) throw ParseError(Translate(*error, strip, yaml_prefix, renames));
 }
 
 // ---------------------------------------------------------------- pieces
@@ -583,7 +343,7 @@ struct LimitOverrides {
   bool arm_length = false, min_thrust = false, max_thrust_to_weight = false;
 };
 
-void ParseMpc(const YAML::Node& node, const std::string& path, controllers::MpcOptions& mpc, MpcFallback& fallback,
+void ParseMpc(const YAML::Node& node, const std::string& path, controllers::MpcOptions& mpc, controllers::FallbackPolicy& fallback,
               LimitOverrides& given) {
   const MapReader m(node, path,
                     {"horizon", "q_x", "q_u", "tilt_limit_deg", "yaw_limit_deg", "min_thrust_n",
@@ -608,7 +368,8 @@ void ParseMpc(const YAML::Node& node, const std::string& path, controllers::MpcO
   m.Number("feasibility_tolerance", mpc.feasibility_tolerance);
   m.Bool("warm_start", mpc.warm_start);
   m.EnumValue("fallback", fallback,
-              {{"terminal_cost", MpcFallback::kTerminalCost}, {"shifted_plan", MpcFallback::kShiftedPlan}});
+              {{"terminal_cost", controllers::FallbackPolicy::kTerminalCost},
+               {"shifted_plan", controllers::FallbackPolicy::kShiftedPlan}});
 }
 
 void ParsePid(const YAML::Node& node, const std::string& path, controllers::CascadedPidOptions& pid,
@@ -721,26 +482,42 @@ std::string Padded(int k, int total) {
   return std::string(width > s.size() ? width - s.size() : 0, '0') + s;
 }
 
-void ParseVehicle(const YAML::Node& node, const std::string& path, std::size_t index, Context& ctx,
-                  std::vector<VehicleSpec>& out) {
-  const MapReader m(node, path,
-                    {"name", "target", "model", "initial", "body", "rotors", "camera", "estimate_noise", "controller",
-                     "mission", "replicate"});
-  std::vector<TargetSpec>& targets = *ctx.targets;
-  const double g = ctx.world.gravity_mps2;
-  VehicleSpec v;
-  v.name = "vehicle" + std::to_string(index);
-  m.String("name", v.name);
+// Every goal of the mission must show the whole target to the vehicle's true
+// camera, kGoalMarginPx inside the image: the goal image is taken there, and
+// without every point there is no s* (scenarios/README.md, "Missions"). A
+// replicated vehicle has the same geometry relative to its own target, so
+// the template is checked once.
+constexpr double kGoalMarginPx = 20.0;
 
-  if (m.Has("target")) {
-    v.target_index = ResolveTarget(m.Get("target"), m.Path("target"), targets);
-  } else if (targets.size() != 1) {
-    Fail(m.Path("target"), "missing required field (the scenario has " + std::to_string(targets.size()) +
-                               " targets; name one)");
+void CheckGoalsInView(const VehicleSpec& v, const physics::Target& target, const std::string& mission_path) {
+  const physics::CameraModel camera(v.camera);
+  const std::vector<Eigen::Vector3d> points = target.PointsW();
+  const physics::CameraIntrinsics& in = v.camera.intrinsics;
+  std::vector<physics::FeatureObservation> obs;
+  for (std::size_t j = 0; j < v.mission.size(); ++j) {
+    const GoalPose pose = GoalPoseFor(target, v.mission[j].goal);
+    physics::VehicleState state;
+    state.p_W_m = pose.p_W_m;
+    state.q_WB = pose.q_WB;
+    camera.Observe(state, points, obs);
+    for (std::size_t i = 0; i < obs.size(); ++i) {
+      const Eigen::Vector2d& px = obs[i].pixel_px;
+      const bool inside = obs[i].visible() && px.x() >= kGoalMarginPx && px.x() <= in.width_px - kGoalMarginPx &&
+                          px.y() >= kGoalMarginPx && px.y() <= in.height_px - kGoalMarginPx;
+      if (inside) continue;
+      const std::string where = obs[i].visible() ? "at (" + Str(px.x()) + ", " + Str(px.y()) + ") px" : "out of view";
+      Fail(Index(mission_path, j) + ".goal",
+           "segment '" + v.mission[j].name + "' of vehicle '" + v.name + "': target point " + std::to_string(i) +
+               " is " + where + " from this goal; every point must be at least " + Str(kGoalMarginPx) +
+               " px inside the " + std::to_string(in.width_px) + " x " + std::to_string(in.height_px) +
+               " image (move away from the target first, or move less)");
+    }
   }
-  m.EnumValue("model", v.kind, {{"quadrotor", VehicleKind::kQuadrotor}, {"kinematic", VehicleKind::kKinematic}});
+}
 
-  // Truth.
+// The vehicle's truth: body, rotors, camera and the estimator's noise.
+void ParseTruth(const MapReader& m, const std::string& path, const Context& ctx, VehicleSpec& v) {
+  const double g = ctx.world.gravity_mps2;
   if (m.Has("body")) ParseBody(m.Get("body"), m.Path("body"), v.truth.body);
   Check(v.truth.body.Validate(""), "", m.Path("body"), kAxisRenames);
   if (m.Has("rotors")) ParseRotors(m.Get("rotors"), m.Path("rotors"), v.truth.rotor_geometry, v.truth.rotor);
@@ -770,8 +547,10 @@ void ParseVehicle(const YAML::Node& node, const std::string& path, std::size_t i
          {"attitude_sigma_rad", "attitude_deg", " (checked in rad)"},
          {"body_rate_sigma_radps", "body_rates_dps", " (checked in rad/s)"},
          {"specific_force_sigma_mps2", "specific_force_mps2"}});
+}
 
-  // Belief: the truth, then whatever controller.model overrides.
+// What the controller believes before controller.model overrides it: the truth.
+void BeliefFromTruth(VehicleSpec& v) {
   ControllerSpec& c = v.controller;
   c.model.mass_kg = v.truth.body.mass_kg;
   c.model.inertia_kgm2 = v.truth.body.inertia_kgm2;
@@ -782,14 +561,13 @@ void ParseVehicle(const YAML::Node& node, const std::string& path, std::size_t i
   c.model.mount.R_BC = v.camera.R_BC;
   c.model.mount.p_BC_m = v.camera.p_BC_m;
   c.model.source = "truth";
+}
 
-  const std::string cpath = m.Path("controller");
-  const MapReader cm(m.Has("controller") ? m.Get("controller") : YAML::Node(YAML::NodeType::Null), cpath,
-                     {"type", "ibvs", "reference", "mpc", "pid", "offset_free", "excitation", "model"});
-  cm.EnumValue("type", c.type,
-               {{"ibvs_mpc", ControllerType::kIbvsMpc},
-                {"ibvs_pid", ControllerType::kIbvsPid},
-                {"ibvs_mpc_offset_free", ControllerType::kIbvsMpcOffsetFree}});
+// controller.model (inline or a model file) and the checks that need the
+// belief and the truth together; the world mixes with the believed mixer.
+void ParseBelief(const MapReader& cm, const std::string& path, const Context& ctx, VehicleSpec& v) {
+  const double g = ctx.world.gravity_mps2;
+  ControllerSpec& c = v.controller;
   if (cm.Has("model")) ParseBelieved(cm.Get("model"), cm.Path("model"), ctx.file_dir, c.model);
   const std::string model_path = cm.Path("model");
   {
@@ -821,43 +599,60 @@ void ParseVehicle(const YAML::Node& node, const std::string& path, std::size_t i
   v.truth.mixer = c.model.mixer;  // the world mixes with what the controller believes
   Check(v.truth.Validate(g), "", path,
         {{"rotor_geometry.", "rotors."}, {"rotor.", "rotors."}, {"mixer.", "controller.model.rotors."}});
+}
 
-  if (cm.Has("ibvs")) ParseIbvs(cm.Get("ibvs"), cm.Path("ibvs"), c.ibvs);
-  Check(c.ibvs.Validate(), "ibvs.", cm.Path("ibvs"),
+// The controller's own options (controllers::VisualServoOptions), read in
+// place; limits not given default from the belief.
+void ParseServoOptions(const MapReader& cm, const Context& ctx, VehicleSpec& v) {
+  const double g = ctx.world.gravity_mps2;
+  const std::vector<TargetSpec>& targets = *ctx.targets;
+  ControllerSpec& c = v.controller;
+  controllers::VisualServoOptions& o = c.options;
+  if (cm.Has("ibvs")) ParseIbvs(cm.Get("ibvs"), cm.Path("ibvs"), o.ibvs);
+  Check(o.ibvs.Validate(), "ibvs.", cm.Path("ibvs"),
         {{"gain_at_zero", "adaptive_gain.at_zero"},
          {"gain_at_infinity", "adaptive_gain.at_infinity"},
          {"gain_slope_at_zero", "adaptive_gain.slope_at_zero"}});
   {
     const int points = static_cast<int>(targets[static_cast<std::size_t>(v.target_index)].target.points_T_m.size());
-    if (c.ibvs.max_features < points)
+    if (o.ibvs.max_features < points)
       Fail(cm.Path("ibvs") + ".max_features", "must be >= the number of target points (" + std::to_string(points) +
-                                                  "), got " + std::to_string(c.ibvs.max_features));
-    if (c.ibvs.min_features > points)
+                                                  "), got " + std::to_string(o.ibvs.max_features));
+    if (o.ibvs.min_features > points)
       Fail(cm.Path("ibvs") + ".min_features", "must be <= the number of target points (" + std::to_string(points) +
-                                                  "), got " + std::to_string(c.ibvs.min_features));
+                                                  "), got " + std::to_string(o.ibvs.min_features));
   }
-  if (cm.Has("reference")) ParseReference(cm.Get("reference"), cm.Path("reference"), c.reference);
-  Check(c.reference.Validate(), "reference.", cm.Path("reference"));
+  if (cm.Has("reference")) ParseReference(cm.Get("reference"), cm.Path("reference"), o.reference);
+  Check(o.reference.Validate(), "reference.", cm.Path("reference"));
   LimitOverrides mpc_given, pid_given;
-  if (cm.Has("mpc")) ParseMpc(cm.Get("mpc"), cm.Path("mpc"), c.mpc, c.fallback, mpc_given);
-  DefaultLimitsFromBelief(c.model, g, mpc_given, c.mpc);
-  Check(c.mpc.Validate(), "mpc.", cm.Path("mpc"), kMpcRenames);
-  if (c.mpc.min_thrust_n >= c.model.mass_kg * g)
+  if (cm.Has("mpc")) ParseMpc(cm.Get("mpc"), cm.Path("mpc"), o.mpc, o.fallback, mpc_given);
+  DefaultLimitsFromBelief(c.model, g, mpc_given, o.mpc);
+  Check(o.mpc.Validate(), "mpc.", cm.Path("mpc"), kMpcRenames);
+  if (o.mpc.min_thrust_n >= c.model.mass_kg * g)
     Fail(cm.Path("mpc") + ".min_thrust_n",
          "must be below the believed hover thrust m g = " + Str(c.model.mass_kg * g) + ", got " +
-             Str(c.mpc.min_thrust_n));
-  if (cm.Has("pid")) ParsePid(cm.Get("pid"), cm.Path("pid"), c.pid, pid_given);
-  DefaultLimitsFromBelief(c.model, g, pid_given, c.pid);
-  Check(c.pid.Validate(), "pid.", cm.Path("pid"), kPidRenames);
+             Str(o.mpc.min_thrust_n));
+  if (cm.Has("pid")) ParsePid(cm.Get("pid"), cm.Path("pid"), o.pid, pid_given);
+  DefaultLimitsFromBelief(c.model, g, pid_given, o.pid);
+  Check(o.pid.Validate(), "pid.", cm.Path("pid"), kPidRenames);
   if (cm.Has("offset_free")) {
-    if (c.type != ControllerType::kIbvsMpcOffsetFree)
+    if (o.type != controllers::VisualServoType::kIbvsMpcOffsetFree)
       Fail(cm.Path("offset_free"), "only for type ibvs_mpc_offset_free");
-    const MapReader o(cm.Get("offset_free"), cm.Path("offset_free"),
-                      {"observer_time_constant_s", "max_disturbance_mps2"});
-    o.Number("observer_time_constant_s", c.offset_free.observer_time_constant_s);
-    o.Number("max_disturbance_mps2", c.offset_free.max_disturbance_mps2);
+    const MapReader of(cm.Get("offset_free"), cm.Path("offset_free"),
+                       {"observer_time_constant_s", "max_disturbance_mps2"});
+    of.Number("observer_time_constant_s", o.offset_free.observer_time_constant_s);
+    of.Number("max_disturbance_mps2", o.offset_free.max_disturbance_mps2);
   }
-  Check(c.offset_free.Validate(ctx.world.control_period_s), "offset_free.", cm.Path("offset_free"));
+  Check(o.offset_free.Validate(ctx.world.control_period_s), "offset_free.", cm.Path("offset_free"));
+  o.believed.mass_kg = c.model.mass_kg;
+  o.believed.inertia_kgm2 = c.model.inertia_kgm2;
+  o.believed.gravity_mps2 = ctx.world.gravity_mps2;
+  o.mount = c.model.mount;
+  o.control_period_s = ctx.world.control_period_s;
+}
+
+// controller.excitation: the identification multisine (controllers/excitation.h).
+void ParseExcitation(const MapReader& cm, const Context& ctx, ControllerSpec& c) {
   if (cm.Has("excitation")) {
     const MapReader e(cm.Get("excitation"), cm.Path("excitation"),
                       {"torque_rms_nm", "thrust_rms_n", "min_frequency_hz", "max_frequency_hz", "components",
@@ -874,56 +669,54 @@ void ParseVehicle(const YAML::Node& node, const std::string& path, std::size_t i
     Check(x.Validate(ctx.world.control_period_s), "excitation.", cm.Path("excitation"));
     c.excitation = x;
   }
+}
 
-  // Mission.
-  if (m.Has("mission")) {
-    v.mission = ParseMission(m.Get("mission"), m.Path("mission"));
-  } else if (ctx.default_mission) {
-    v.mission = *ctx.default_mission;
-  } else {
-    Fail(m.Path("mission"), "missing required field (give a top-level `mission` or one per vehicle)");
-  }
+// Where a vehicle starts: an explicit position (and attitude), a goal
+// relative to its target, or (neither) hovering at the first segment's goal.
+struct InitialPlacement {
+  std::optional<SegmentGoal> goal;  // place at this goal (GoalPoseFor) once the target is known
+  bool explicit_position = false;   // initial.position_m given (replicas are offset with their target)
+};
 
-  // Initial state: explicit position, a goal relative to the target, or
-  // (neither) hovering at the first segment's goal.
-  std::optional<SegmentGoal> initial_goal;
-  bool explicit_position = false;
-  {
-    const MapReader im(m.Has("initial") ? m.Get("initial") : YAML::Node(YAML::NodeType::Null), m.Path("initial"),
-                       {"position_m", "velocity_mps", "rpy_deg", "body_rates_dps", "goal"});
-    if (im.Has("goal") && im.Has("position_m"))
-      Fail(im.Path("goal"), "give either goal or position_m, not both");
-    if (im.Has("goal") && im.Has("rpy_deg"))
-      Fail(im.Path("rpy_deg"), "the attitude comes from goal (level, yaw from goal.yaw_deg); drop rpy_deg");
-    if (im.Has("goal")) initial_goal = ParseGoal(im.Get("goal"), im.Path("goal"));
-    explicit_position = im.Vector<3>("position_m", v.initial.p_W_m);
-    if (!explicit_position && !initial_goal) initial_goal = v.mission.front().goal;
-    im.Vector<3>("velocity_mps", v.initial.v_W_mps);
-    Eigen::Vector3d rpy_deg = Eigen::Vector3d::Zero();
-    if (im.Vector<3>("rpy_deg", rpy_deg)) {
-      RequireInRange(Index(im.Path("rpy_deg"), 0), rpy_deg[0], -90.0, 90.0);
-      RequireInRange(Index(im.Path("rpy_deg"), 1), rpy_deg[1], -90.0, 90.0);
-      RequireInRange(Index(im.Path("rpy_deg"), 2), rpy_deg[2], -180.0, 180.0);
-    }
-    v.initial.q_WB = physics::QuaternionFromEulerZyx(rpy_deg * kDegToRad);
-    Eigen::Vector3d rates_dps = Eigen::Vector3d::Zero();
-    im.Vector<3>("body_rates_dps", rates_dps);
-    v.initial.omega_B_radps = rates_dps * kDegToRad;
+InitialPlacement ParseInitial(const MapReader& m, VehicleSpec& v) {
+  InitialPlacement place;
+  std::optional<SegmentGoal>& initial_goal = place.goal;
+  bool& explicit_position = place.explicit_position;
+  const MapReader im(m.Has("initial") ? m.Get("initial") : YAML::Node(YAML::NodeType::Null), m.Path("initial"),
+                     {"position_m", "velocity_mps", "rpy_deg", "body_rates_dps", "goal"});
+  if (im.Has("goal") && im.Has("position_m"))
+    Fail(im.Path("goal"), "give either goal or position_m, not both");
+  if (im.Has("goal") && im.Has("rpy_deg"))
+    Fail(im.Path("rpy_deg"), "the attitude comes from goal (level, yaw from goal.yaw_deg); drop rpy_deg");
+  if (im.Has("goal")) initial_goal = ParseGoal(im.Get("goal"), im.Path("goal"));
+  explicit_position = im.Vector<3>("position_m", v.initial.p_W_m);
+  if (!explicit_position && !initial_goal) initial_goal = v.mission.front().goal;
+  im.Vector<3>("velocity_mps", v.initial.v_W_mps);
+  Eigen::Vector3d rpy_deg = Eigen::Vector3d::Zero();
+  if (im.Vector<3>("rpy_deg", rpy_deg)) {
+    RequireInRange(Index(im.Path("rpy_deg"), 0), rpy_deg[0], -90.0, 90.0);
+    RequireInRange(Index(im.Path("rpy_deg"), 1), rpy_deg[1], -90.0, 90.0);
+    RequireInRange(Index(im.Path("rpy_deg"), 2), rpy_deg[2], -180.0, 180.0);
   }
-  auto place_from_goal = [&](VehicleSpec& spec) {
-    if (!initial_goal) return;
-    const GoalPose pose = GoalPoseFor(targets[static_cast<std::size_t>(spec.target_index)].target, *initial_goal);
-    spec.initial.p_W_m = pose.p_W_m;
-    spec.initial.q_WB = pose.q_WB;
-  };
+  v.initial.q_WB = physics::QuaternionFromEulerZyx(rpy_deg * kDegToRad);
+  Eigen::Vector3d rates_dps = Eigen::Vector3d::Zero();
+  im.Vector<3>("body_rates_dps", rates_dps);
+  v.initial.omega_B_radps = rates_dps * kDegToRad;
+  return place;
+}
 
-  if (!m.Has("replicate")) {
-    place_from_goal(v);
-    out.push_back(std::move(v));
-    return;
-  }
-  // replicate: this entry and its target stand for a grid of (vehicle, own
-  // target) pairs, instance (i, j, k) offset by (i sx, j sy, k sz) in world.
+// Puts a vehicle at its initial goal, relative to its own target.
+void PlaceAtInitialGoal(const InitialPlacement& place, const std::vector<TargetSpec>& targets, VehicleSpec& spec) {
+  if (!place.goal) return;
+  const GoalPose pose = GoalPoseFor(targets[static_cast<std::size_t>(spec.target_index)].target, *place.goal);
+  spec.initial.p_W_m = pose.p_W_m;
+  spec.initial.q_WB = pose.q_WB;
+}
+
+// replicate: this entry and its target stand for a grid of (vehicle, own
+// target) pairs, instance (i, j, k) offset by (i sx, j sy, k sz) in world.
+void ExpandReplicate(const MapReader& m, const VehicleSpec& v, const InitialPlacement& place,
+                     std::vector<TargetSpec>& targets, std::vector<VehicleSpec>& out) {
   const Replicate r = ParseReplicate(m.Get("replicate"), m.Path("replicate"));
   if (out.size() + static_cast<std::size_t>(r.Total()) > kMaxVehicles)
     Fail(m.Path("replicate") + ".count", "the scenario would have " + std::to_string(out.size() + r.Total()) +
@@ -943,12 +736,60 @@ void ParseVehicle(const YAML::Node& node, const std::string& path, std::size_t i
         VehicleSpec copy = v;
         copy.name = v.name + "_" + Padded(k, total);
         copy.target_index = static_cast<int>(targets.size()) - 1;
-        if (explicit_position) copy.initial.p_W_m += offset;
-        place_from_goal(copy);
+        if (place.explicit_position) copy.initial.p_W_m += offset;
+        PlaceAtInitialGoal(place, targets, copy);
         out.push_back(std::move(copy));
       }
     }
   }
+}
+
+void ParseVehicle(const YAML::Node& node, const std::string& path, std::size_t index, Context& ctx,
+                  std::vector<VehicleSpec>& out) {
+  const MapReader m(node, path,
+                    {"name", "target", "model", "initial", "body", "rotors", "camera", "estimate_noise", "controller",
+                     "mission", "replicate"});
+  std::vector<TargetSpec>& targets = *ctx.targets;
+  VehicleSpec v;
+  v.name = "vehicle" + std::to_string(index);
+  m.String("name", v.name);
+  if (m.Has("target")) {
+    v.target_index = ResolveTarget(m.Get("target"), m.Path("target"), targets);
+  } else if (targets.size() != 1) {
+    Fail(m.Path("target"), "missing required field (the scenario has " + std::to_string(targets.size()) +
+                               " targets; name one)");
+  }
+  m.EnumValue("model", v.kind, {{"quadrotor", VehicleKind::kQuadrotor}, {"kinematic", VehicleKind::kKinematic}});
+
+  ParseTruth(m, path, ctx, v);
+  BeliefFromTruth(v);
+  const MapReader cm(m.Has("controller") ? m.Get("controller") : YAML::Node(YAML::NodeType::Null),
+                     m.Path("controller"), {"type", "ibvs", "reference", "mpc", "pid", "offset_free", "excitation", "model"});
+  cm.EnumValue("type", v.controller.options.type,
+               {{"ibvs_mpc", controllers::VisualServoType::kIbvsMpc},
+                {"ibvs_pid", controllers::VisualServoType::kIbvsPid},
+                {"ibvs_mpc_offset_free", controllers::VisualServoType::kIbvsMpcOffsetFree}});
+  ParseBelief(cm, path, ctx, v);
+  ParseServoOptions(cm, ctx, v);
+  ParseExcitation(cm, ctx, v.controller);
+
+  if (m.Has("mission")) {
+    v.mission = ParseMission(m.Get("mission"), m.Path("mission"));
+  } else if (ctx.default_mission) {
+    v.mission = *ctx.default_mission;
+  } else {
+    Fail(m.Path("mission"), "missing required field (give a top-level `mission` or one per vehicle)");
+  }
+  CheckGoalsInView(v, targets[static_cast<std::size_t>(v.target_index)].target,
+                   m.Has("mission") ? m.Path("mission") : std::string("mission"));
+
+  const InitialPlacement place = ParseInitial(m, v);
+  if (!m.Has("replicate")) {
+    PlaceAtInitialGoal(place, targets, v);
+    out.push_back(std::move(v));
+    return;
+  }
+  ExpandReplicate(m, v, place, targets, out);
 }
 
 Scenario ParseRoot(const YAML::Node& root, const FileDir& file_dir, const std::string& default_name) {
@@ -961,13 +802,7 @@ Scenario ParseRoot(const YAML::Node& root, const FileDir& file_dir, const std::s
   s.name = default_name;
   m.String("name", s.name);
   m.String("description", s.description);
-  if (m.Has("seed")) {
-    const YAML::Node node = m.Get("seed");
-    const std::string text = node.IsScalar() ? node.Scalar() : std::string();
-    const auto [ptr, ec] = std::from_chars(text.data(), text.data() + text.size(), s.seed);
-    if (!node.IsScalar() || ec != std::errc() || ptr != text.data() + text.size() || text.empty())
-      Fail("seed", "expected an integer in [0, 2^64 - 1], got " + Describe(node));
-  }
+  if (m.Has("seed")) s.seed = ReadUnsigned(m.Get("seed"), "seed");
   if (m.Integer("threads", s.threads)) RequireInRange("threads", s.threads, 0, 1024);
 
   {

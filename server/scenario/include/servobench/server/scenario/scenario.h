@@ -30,11 +30,7 @@
 #include <Eigen/Geometry>
 
 #include "servobench/controllers/excitation.h"
-#include "servobench/controllers/ibvs.h"
-#include "servobench/controllers/mpc_qp.h"
-#include "servobench/controllers/offset_free.h"
-#include "servobench/controllers/pid.h"
-#include "servobench/controllers/velocity_reference.h"
+#include "servobench/controllers/visual_servo_controller.h"
 #include "servobench/physics/camera.h"
 #include "servobench/physics/estimator.h"
 #include "servobench/physics/target.h"
@@ -66,13 +62,6 @@ struct TargetSpec {
 };
 
 enum class VehicleKind { kQuadrotor, kKinematic };
-enum class ControllerType { kIbvsMpc, kIbvsPid, kIbvsMpcOffsetFree };
-// What the controller does when the MPC returns anything but kSolved:
-//   kTerminalCost: re-solve with the cost-only (riccati) terminal; if that
-//                  fails too, apply the shifted previous plan, then hover.
-//   kShiftedPlan:  apply the shifted previous plan, then hover.
-enum class MpcFallback { kTerminalCost, kShiftedPlan };
-
 // What the controller believes. Defaults: the truth of the same vehicle.
 struct BelievedModel {
   double mass_kg = 1.5;
@@ -86,14 +75,14 @@ struct BelievedModel {
   std::string source;                      // "truth" (no overrides), "scenario" (inline model:), or the model file path
 };
 
+// A vehicle's controller as the scenario gives it: the controller's own
+// options (controllers/visual_servo_controller.h: type, IBVS, reference, MPC,
+// fallback, PID, offset-free), read straight into that struct, so a new
+// option is declared once, in controllers/, and read once, in the scenario
+// reader. The loader also fills options.believed (mass, inertia, gravity),
+// options.mount and options.control_period_s from `model` and the world.
 struct ControllerSpec {
-  ControllerType type = ControllerType::kIbvsMpc;
-  controllers::IbvsOptions ibvs;
-  controllers::ReferenceOptions reference;
-  controllers::MpcOptions mpc;
-  MpcFallback fallback = MpcFallback::kTerminalCost;
-  controllers::CascadedPidOptions pid;
-  controllers::OffsetFreeOptions offset_free;  // ibvs_mpc_offset_free only
+  controllers::VisualServoOptions options;
   // Identification flights: a multisine added to the commanded wrench
   // (controllers/excitation.h); absent = none.
   std::optional<controllers::ExcitationOptions> excitation;
