@@ -1,3 +1,11 @@
+# servobench::common: header-only pieces every library may use (Result<T>,
+# the one error idiom: common/include/servobench/common/result.h). It lives
+# here because controllers/ is the dependency-free core; estimation/ links it
+# too without linking the controllers.
+add_library(servobench_common INTERFACE)
+add_library(servobench::common ALIAS servobench_common)
+target_include_directories(servobench_common INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/common/include>)
+
 # servobench::controllers: plain Eigen, no sockets, YAML, Bullet or OpenCV.
 add_library(servobench_controllers
   src/quadrotor_model.cc
@@ -14,4 +22,4 @@ add_library(servobench_controllers
 add_library(servobench::controllers ALIAS servobench_controllers)
 target_include_directories(servobench_controllers PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
-target_link_libraries(servobench_controllers PUBLIC Eigen3::Eigen)
+target_link_libraries(servobench_controllers PUBLIC Eigen3::Eigen servobench::common)

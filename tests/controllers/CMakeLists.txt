@@ -1,3 +1,4 @@
+servobench_add_test(controllers result LIBS servobench::common)
 servobench_add_test(controllers quadrotor_model LIBS servobench::controllers)
 servobench_add_test(controllers discretization LIBS servobench::controllers)
 servobench_add_test(controllers riccati LIBS servobench::controllers)
