@@ -36,19 +36,6 @@ int Severity(std::string_view status) {
   return 0;
 }
 
-// Compact number for reasons: 3 significant digits ("3.1", "0.000412", "230").
-std::string Num(double x) {
-  if (std::isnan(x)) return "none";
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.3g", x);
-  return buf;
-}
-std::string Fixed(double x, int decimals) {
-  char buf[48];
-  std::snprintf(buf, sizeof buf, "%.*f", decimals, x);
-  return buf;
-}
-
 // Tilt of body z from world z: acos(R_WB(2,2)), R(2,2) = 1 - 2 (qx^2 + qy^2) / |q|^2.
 double TiltRad(const Eigen::Quaterniond& q) {
   const double n2 = q.squaredNorm();
@@ -133,14 +120,14 @@ SegmentMetrics ComputeSegment(const VehicleRecording& v, const SegmentRecord& se
   const double seg_end_s = seg.end_time_s;
   if (v.numerical_error && v.numerical_error_time_s <= seg_end_s + 1e-9) {
     m.status = kNumericalError;
-    m.reason = "numerical_error at t = " + Fixed(v.numerical_error_time_s, 2) + " s: " + v.numerical_error_cause;
+    m.reason = "numerical_error at t = " + FixedNumber(v.numerical_error_time_s, 2) + " s: " + v.numerical_error_cause;
   } else if (v.crashed && v.crash_time_s <= seg_end_s + 1e-9) {
     m.status = kCrashed;
-    m.reason = "crashed at t = " + Fixed(v.crash_time_s, 2) + " s" +
+    m.reason = "crashed at t = " + FixedNumber(v.crash_time_s, 2) + " s" +
                (v.crash_cause.empty() ? std::string() : ": " + v.crash_cause);
   } else if (v.diverged && v.diverge_time_s <= seg_end_s + 1e-9) {
     m.status = kDiverged;
-    m.reason = "diverged at t = " + Fixed(v.diverge_time_s, 2) + " s" +
+    m.reason = "diverged at t = " + FixedNumber(v.diverge_time_s, 2) + " s" +
                (v.diverge_cause.empty() ? std::string() : ": " + v.diverge_cause);
   } else if (n == 0) {
     m.status = kNotConverged;
@@ -155,17 +142,17 @@ SegmentMetrics ComputeSegment(const VehicleRecording& v, const SegmentRecord& se
                " ticks (more than half)";
   } else if (!m.settle_time_s) {
     m.status = kNotConverged;
-    m.reason = "never settled below settle_tolerance_px " + Num(spec.settle_tolerance_px) +
+    m.reason = "never settled below settle_tolerance_px " + CompactNumber(spec.settle_tolerance_px) +
                (std::isfinite(m.final_feature_rms_px)
-                    ? " (final_feature_rms_px " + Num(m.final_feature_rms_px) + ")"
+                    ? " (final_feature_rms_px " + CompactNumber(m.final_feature_rms_px) + ")"
                     : std::string(" (no feature in view at the segment end)"));
   } else if (!(m.steady_state_px < spec.converged_px)) {
     m.status = kNotConverged;
-    m.reason = "steady_state_px " + Num(m.steady_state_px) + " >= converged_px " + Num(spec.converged_px);
+    m.reason = "steady_state_px " + CompactNumber(m.steady_state_px) + " >= converged_px " + CompactNumber(spec.converged_px);
   } else {
     m.status = kConverged;
-    m.reason = "settled after " + Fixed(*m.settle_time_s, 2) + " s, steady_state_px " + Num(m.steady_state_px) +
-               " < converged_px " + Num(spec.converged_px);
+    m.reason = "settled after " + FixedNumber(*m.settle_time_s, 2) + " s, steady_state_px " + CompactNumber(m.steady_state_px) +
+               " < converged_px " + CompactNumber(spec.converged_px);
   }
   return m;
 }
@@ -190,6 +177,19 @@ SolverMetrics ComputeSolver(const VehicleRecording& v) {
 
 
 }  // namespace
+
+std::string CompactNumber(double x) {
+  if (std::isnan(x)) return "none";
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.3g", x);
+  return buf;
+}
+
+std::string FixedNumber(double x, int decimals) {
+  char buf[48];
+  std::snprintf(buf, sizeof buf, "%.*f", decimals, x);
+  return buf;
+}
 
 double Percentile(std::vector<double> values, double p) {
   if (values.empty()) return kNaN;
@@ -263,14 +263,14 @@ RunMetrics ComputeMetrics(const EpisodeRecording& recording, const MetricsSpec& 
     }
     if (v.numerical_error && (worst == nullptr || Severity(worst->status) < Severity(kNumericalError))) {
       vm.status = kNumericalError;
-      vm.reason = "numerical_error at t = " + Fixed(v.numerical_error_time_s, 2) + " s: " + v.numerical_error_cause;
+      vm.reason = "numerical_error at t = " + FixedNumber(v.numerical_error_time_s, 2) + " s: " + v.numerical_error_cause;
     } else if (v.crashed && (worst == nullptr || Severity(worst->status) < Severity(kCrashed))) {
       vm.status = kCrashed;
-      vm.reason = "crashed at t = " + Fixed(v.crash_time_s, 2) + " s" +
+      vm.reason = "crashed at t = " + FixedNumber(v.crash_time_s, 2) + " s" +
                   (v.crash_cause.empty() ? std::string() : ": " + v.crash_cause);
     } else if (v.diverged && (worst == nullptr || Severity(worst->status) < Severity(kDiverged))) {
       vm.status = kDiverged;
-      vm.reason = "diverged at t = " + Fixed(v.diverge_time_s, 2) + " s" +
+      vm.reason = "diverged at t = " + FixedNumber(v.diverge_time_s, 2) + " s" +
                   (v.diverge_cause.empty() ? std::string() : ": " + v.diverge_cause);
     } else if (worst == nullptr) {
       vm.status = kNotConverged;

@@ -12,19 +12,6 @@
 namespace servobench::server {
 namespace {
 
-// Compact number for reasons: 3 significant digits ("3.1", "0.000412", "230").
-std::string Num(double x) {
-  if (std::isnan(x)) return "none";
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.3g", x);
-  return buf;
-}
-std::string Fixed(double x, int decimals) {
-  char buf[48];
-  std::snprintf(buf, sizeof buf, "%.*f", decimals, x);
-  return buf;
-}
-
 std::string FormatNum(double x, int digits = 4) {
   if (!std::isfinite(x)) return "-";
   char buf[64];
@@ -40,8 +27,8 @@ std::string FormatTable(const RunMetrics& metrics) {
                       "rms_px", "max_tilt_deg", "lost", "solve_p50_us", "solve_p99_us", "reason"};
   // Columns 4..10 are numbers: right-aligned. The reason (last) is not padded.
   auto is_numeric = [](std::size_t c) { return c >= 4 && c <= 10; };
-  auto num = [](double x, int decimals) { return std::isfinite(x) ? Fixed(x, decimals) : std::string("-"); };
-  auto sig = [](double x) { return std::isfinite(x) ? Num(x) : std::string("-"); };
+  auto num = [](double x, int decimals) { return std::isfinite(x) ? FixedNumber(x, decimals) : std::string("-"); };
+  auto sig = [](double x) { return std::isfinite(x) ? CompactNumber(x) : std::string("-"); };
 
   std::vector<Row> rows;
   rows.push_back(header);
@@ -81,8 +68,8 @@ std::string FormatTable(const RunMetrics& metrics) {
     out += '\n';
   }
   out += "run: scenario '" + metrics.scenario + "', seed " + std::to_string(metrics.seed) + ", sim " +
-         Fixed(metrics.sim_time_s, 2) + " s, wall " + Fixed(metrics.wall_time_s, 3) + " s, realtime factor " +
-         (std::isfinite(metrics.realtime_factor) ? Fixed(metrics.realtime_factor, 1) + "x" : std::string("-")) +
+         FixedNumber(metrics.sim_time_s, 2) + " s, wall " + FixedNumber(metrics.wall_time_s, 3) + " s, realtime factor " +
+         (std::isfinite(metrics.realtime_factor) ? FixedNumber(metrics.realtime_factor, 1) + "x" : std::string("-")) +
          ", threads " + std::to_string(metrics.threads) + "\n";
   return out;
 }

@@ -122,6 +122,11 @@ struct RunMetrics {
 
 [[nodiscard]] RunMetrics ComputeMetrics(const EpisodeRecording& recording, const MetricsSpec& spec);
 
+// Numbers in reasons and tables: 3 significant digits ("3.1", "0.000412",
+// "230"; "none" for NaN), and a fixed number of decimals.
+[[nodiscard]] std::string CompactNumber(double x);
+[[nodiscard]] std::string FixedNumber(double x, int decimals);
+
 // Nearest-rank percentile (see above), p in [0, 100]; p = 0 gives the minimum.
 // NaN for an empty input. Takes a copy: the caller's order is kept.
 [[nodiscard]] double Percentile(std::vector<double> values, double p);
