@@ -127,7 +127,7 @@ CLI::App* AddBenchMpcCommand(CLI::App& app, int& rc) {
   mpc->add_option("--horizon,-N", o->config.horizon, "MPC horizon N (steps of h = 0.01 s)")
       ->check(CLI::Range(1, 1000))
       ->capture_default_str();
-  mpc->add_option("--o->terminal", o->terminal,
+  mpc->add_option("--terminal", o->terminal,
                   "Terminal formulation: riccati (cost Q_f only), equality (the paper's x_N = x*, Eq. 29; mostly "
                   "infeasible at N = 10), soft (exact L1 penalty on x_N - x*)")
       ->check(CLI::IsMember({"riccati", "equality", "soft"}))
@@ -141,7 +141,7 @@ CLI::App* AddBenchMpcCommand(CLI::App& app, int& rc) {
       ->check(CLI::Range(1, 1000))
       ->capture_default_str();
   mpc->add_option("--json", o->json_path, "Also write the statistics as JSON to FILE");
-  mpc->add_flag("--horizon-o->sweep", o->sweep, "Run N = 10, 20, 40, 80 and print one row each");
+  mpc->add_flag("--horizon-sweep", o->sweep, "Run N = 10, 20, 40, 80 and print one row each");
   mpc->add_flag("--no-warm-start", o->no_warm_start, "Do not use the previous solution's active set");
 
   mpc->callback([=, &rc] {
@@ -291,17 +291,17 @@ void AddRunCommand(CLI::App& app, int& rc) {
                   "Write PNG plots into DIR: feature errors, velocity vs reference, image-plane tracks, path");
   run->add_option("--log", o->run_options.log,
                   "Write the flight log CSV (docs/identification.md) to FILE; with several vehicles FILE_<vehicle>.csv");
-  auto* seed_option = run->add_option("--o->seed", o->seed, "Override the scenario's o->seed (noise, dropout)");
+  auto* seed_option = run->add_option("--seed", o->seed, "Override the scenario's seed (noise, dropout)");
   auto* threads_option = run->add_option("--threads", o->run_threads,
                                          "Worker threads for perception and control (0: automatic, one per 16 vehicles up to the cores; default: the "
                                          "scenario's). Results do not depend on it")
                              ->check(CLI::Range(0, 256));
   run->add_flag("--quiet,-q", o->run_options.quiet, "Do not print the table");
-  auto* trial_option = run->add_option("--o->trial", o->trial,
-                                       "Run o->trial I of the scenario's montecarlo section exactly as `servobench mc` "
-                                       "ran it (o->seed base_seed + I, the same sampled values), with full outputs")
+  auto* trial_option = run->add_option("--trial", o->trial,
+                                       "Run trial I of the scenario's montecarlo section exactly as `servobench mc` "
+                                       "ran it (seed base_seed + I, the same sampled values), with full outputs")
                            ->check(CLI::Range(0, 100000000));
-  run->add_option("--variant", o->run_options.variant, "With --o->trial: the variant (default: the first)");
+  run->add_option("--variant", o->run_options.variant, "With --trial: the variant (default: the first)");
   run->callback([=, &rc] {
     if (trial_option->count() > 0) o->run_options.trial = o->trial;
     if (seed_option->count() > 0) o->run_options.seed = o->seed;
