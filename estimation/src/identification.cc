@@ -10,6 +10,8 @@
 #include <Eigen/Dense>
 #include <ceres/ceres.h>
 
+#include "servobench/common/result.h"
+
 namespace servobench::estimation {
 namespace {
 
@@ -414,46 +416,78 @@ LagResponse LagFilter(const std::vector<double>& t, const std::vector<double>& g
 
 // --- Identify ------------------------------------------------------------------
 
-IdentificationResult Identify(const FlightLog& log, const IdentificationOptions& options) {
-  const auto wall_start = std::chrono::steady_clock::now();
-  IdentificationResult result;
-  auto invalid = [&](std::string message) {
-    result.status = IdentificationResult::Status::kInvalidInput;
-    result.message = std::move(message);
-    return result;
-  };
-  if (auto err = options.Validate()) return invalid("options." + *err);
+namespace {
 
-  const auto& s = log.samples;
-  const std::size_t n = s.size();
-  // Actuator signal.
-  ActuatorSignal actuator = options.actuator;
+// The state of one identification: the log's data, the parameter vectors and
+// the Ceres problem of the latest solve (the cache points into `d` and
+// `value`, so a Fit stays where it was made).
+struct Fit {
+  const IdentificationOptions& options;
+  IdentificationResult& result;
+  Data d;
+  std::array<double, kP> prior{}, scale{};
+  std::array<bool, kP> candidate{};
+  std::array<std::string, kP> notes;
+  std::array<bool, kP> positive{};  // must stay positive, with a lower bound
+  std::array<double, kP> lower{};
+  std::array<double, kP> value{};
+  std::array<bool, kP> free{};
+  Eigen::Vector3d inv_sigma_f = Eigen::Vector3d::Ones(), inv_sigma_w = Eigen::Vector3d::Ones();
+  std::vector<ceres::ResidualBlockId> blocks;
+  std::unique_ptr<ceres::Problem> problem;
+  std::unique_ptr<Cache> cache;
+
+  Fit(const IdentificationOptions& o, IdentificationResult& r) : options(o), result(r) {}
+  Fit(const Fit&) = delete;
+  Fit& operator=(const Fit&) = delete;
+
+  [[nodiscard]] double T() const { return value[Idx(ParameterId::kTimeConstant)]; }
+};
+
+// The actuator signal to fit: the requested one, or under kAuto the first the log holds.
+Result<ActuatorSignal> ChooseActuator(const FlightLog& log, ActuatorSignal requested) {
+  ActuatorSignal actuator = requested;
   if (actuator == ActuatorSignal::kAuto) {
     actuator = log.columns.rotor_cmd  ? ActuatorSignal::kRotorCommand
                : log.columns.motor_u  ? ActuatorSignal::kMotorThrottle
                : log.columns.wrench_cmd ? ActuatorSignal::kWrenchCommand
                                         : ActuatorSignal::kAuto;
     if (actuator == ActuatorSignal::kAuto)
-      return invalid(
+      return Error(
           "flight log has no actuator signal: need rotor0_cmd_n..rotor3_cmd_n, motor0_u..motor3_u, or thrust_cmd_n + "
           "tau_x_cmd_nm, tau_y_cmd_nm, tau_z_cmd_nm");
   }
   const bool have = actuator == ActuatorSignal::kRotorCommand    ? log.columns.rotor_cmd
                     : actuator == ActuatorSignal::kMotorThrottle ? log.columns.motor_u
                                                                  : log.columns.wrench_cmd;
-  if (!have) return invalid("flight log: the requested actuator signal " + std::string(ToString(actuator)) + " is not in the log");
-  result.actuator = actuator;
+  if (!have) return Error("flight log: the requested actuator signal " + std::string(ToString(actuator)) + " is not in the log");
+  return actuator;
+}
 
-  const double duration = n >= 2 ? s.back().t_s - s.front().t_s : 0.0;
+double Duration(const FlightLog& log) {
+  const auto& s = log.samples;
+  return s.size() >= 2 ? s.back().t_s - s.front().t_s : 0.0;
+}
+
+Status CheckLength(const FlightLog& log, const IdentificationOptions& options) {
+  const std::size_t n = log.samples.size();
+  const double duration = Duration(log);
   const double min_duration = options.burn_in_s + 2.0;
   if (n < 50 || duration < min_duration) {
     std::ostringstream os;
     os << "flight log too short: " << n << " rows over " << duration << " s; need >= 50 rows and >= "
        << min_duration << " s (burn-in " << options.burn_in_s << " s + 2 s)";
-    return invalid(os.str());
+    return Error(os.str());
   }
+  return {};
+}
 
-  Data d;
+// Fills d's times and rotor commands (the wrench through the inverse
+// allocation); the sum of all commands, or an error naming the first bad row.
+Result<double> LoadCommands(const FlightLog& log, ActuatorSignal actuator, const IdentificationOptions& options,
+                            Data& d) {
+  const auto& s = log.samples;
+  const std::size_t n = s.size();
   d.mass_kg = options.mass_kg;
   d.p_B = RotorPositions(options.geometry);
   d.sigma = RotorSpinSigns();
@@ -466,33 +500,51 @@ IdentificationResult Identify(const FlightLog& log, const IdentificationOptions&
   for (std::size_t k = 0; k < n; ++k) {
     const FlightLogSample& x = s[k];
     d.t[k] = x.t_s;
-    if (k > 0 && !(x.t_s > s[k - 1].t_s)) return invalid("flight log: row " + std::to_string(k) + ": t_s not increasing");
+    if (k > 0 && !(x.t_s > s[k - 1].t_s)) return Error("flight log: row " + std::to_string(k) + ": t_s not increasing");
     Eigen::Vector4d u;
     if (actuator == ActuatorSignal::kRotorCommand) u = x.rotor_cmd_n;
     else if (actuator == ActuatorSignal::kMotorThrottle) u = x.motor_u;
     else u = A_inv * Eigen::Vector4d(x.tau_cmd_nm.x(), x.tau_cmd_nm.y(), x.tau_cmd_nm.z(), x.thrust_cmd_n);
     if (!u.allFinite() || !x.omega_B_radps.allFinite() || !x.specific_force_B_mps2.allFinite())
-      return invalid("flight log: row " + std::to_string(k) + " (t_s = " + Num(x.t_s) +
-                     "): non-finite actuator, body rate or specific force");
+      return Error("flight log: row " + std::to_string(k) + " (t_s = " + Num(x.t_s) +
+                   "): non-finite actuator, body rate or specific force");
     for (int i = 0; i < 4; ++i) d.u[i][k] = u[i];
     u_sum += u.sum();
   }
+  return u_sum;
+}
 
-  // Segments: burn-in, training, validation (by time).
-  const double t0 = s.front().t_s;
-  const double t_fit = t0 + options.burn_in_s;
-  const double t_split = t0 + (1.0 - options.validation_fraction) * duration;
-  for (std::size_t k = 0; k < n; ++k) {
-    if (s[k].t_s < t_fit) continue;
+// Segment bounds by time: burn-in before t_fit, validation from t_split.
+struct Segments {
+  double t_fit = 0.0, t_split = 0.0;
+};
+
+Segments SegmentsOf(const FlightLog& log, const IdentificationOptions& options) {
+  const double t0 = log.samples.front().t_s;
+  return {t0 + options.burn_in_s, t0 + (1.0 - options.validation_fraction) * Duration(log)};
+}
+
+// The translational rows after the burn-in, split into training and validation.
+void CollectRows(const FlightLog& log, const Segments& seg, Data& d) {
+  const auto& s = log.samples;
+  for (std::size_t k = 0; k < s.size(); ++k) {
+    if (s[k].t_s < seg.t_fit) continue;
     Data::Row row;
     row.k = static_cast<int>(k);
     row.f_meas = s[k].specific_force_B_mps2;
     if (d.use_drag && s[k].v_W_mps.allFinite()) row.drag_regressor = s[k].q_WB.normalized().inverse() * s[k].v_W_mps;
-    (s[k].t_s < t_split ? d.rows_train : d.rows_valid).push_back(row);
+    (s[k].t_s < seg.t_split ? d.rows_train : d.rows_valid).push_back(row);
   }
-  const int nwin = options.window_rows;
+}
+
+// The rotational windows of `window_rows` rows after the burn-in; a window
+// across the split is used for neither segment.
+void CollectWindows(const FlightLog& log, const Segments& seg, int window_rows, Data& d) {
+  const auto& s = log.samples;
+  const std::size_t n = s.size();
+  const int nwin = window_rows;
   std::size_t first = 0;
-  while (first < n && s[first].t_s < t_fit) ++first;
+  while (first < n && s[first].t_s < seg.t_fit) ++first;
   for (std::size_t a = first; a + static_cast<std::size_t>(nwin) < n; a += static_cast<std::size_t>(nwin) + 1) {
     const std::size_t b = a + static_cast<std::size_t>(nwin);
     Data::Window w;
@@ -506,13 +558,20 @@ IdentificationResult Identify(const FlightLog& log, const IdentificationOptions&
       g += 0.5 * (prod(s[k].omega_B_radps) + prod(s[k + 1].omega_B_radps)) * (s[k + 1].t_s - s[k].t_s);
     }
     w.gyro = g / span;
-    if (s[b].t_s <= t_split) d.win_train.push_back(w);
-    else if (s[a].t_s >= t_split) d.win_valid.push_back(w);
+    if (s[b].t_s <= seg.t_split) d.win_train.push_back(w);
+    else if (s[a].t_s >= seg.t_split) d.win_valid.push_back(w);
   }
+}
+
+// Rows and windows of both segments; an error when training has too few.
+Status CollectSegments(const FlightLog& log, const IdentificationOptions& options, Data& d) {
+  const Segments seg = SegmentsOf(log, options);
+  CollectRows(log, seg, d);
+  CollectWindows(log, seg, options.window_rows, d);
   if (d.rows_train.size() < 20 || d.win_train.size() < 10) {
-    return invalid("flight log too short after the burn-in: " + std::to_string(d.rows_train.size()) +
-                   " training rows and " + std::to_string(d.win_train.size()) +
-                   " rotational windows, need >= 20 and >= 10");
+    return Error("flight log too short after the burn-in: " + std::to_string(d.rows_train.size()) +
+                 " training rows and " + std::to_string(d.win_train.size()) +
+                 " rotational windows, need >= 20 and >= 10");
   }
   for (auto* set : {&d.win_train, &d.win_valid}) {
     for (auto& w : *set) {
@@ -520,19 +579,22 @@ IdentificationResult Identify(const FlightLog& log, const IdentificationOptions&
       d.all_windows.push_back(w);
     }
   }
+  return {};
+}
 
-  // Parameters: priors, scales, candidates.
+// Priors and scales. Throttle: thrust = offset + scale (u - u0) + quad (u - u0)^2,
+// starting from the hover thrust at the mean throttle and a line through the origin.
+Status SetPriors(Fit& fit, double mean_u) {
+  const IdentificationOptions& options = fit.options;
+  const Data& d = fit.d;
+  auto& prior = fit.prior;
+  auto& scale = fit.scale;
   const double hover_per_rotor = options.mass_kg * kGravity / 4.0;
-  const double mean_u = u_sum / (4.0 * static_cast<double>(n));
-  std::array<double, kP> prior{}, scale{};
-  std::array<bool, kP> candidate{};
   if (d.quadratic) {
-    if (!(mean_u > 0.0)) return invalid("flight log: motor<i>_u: mean throttle must be > 0, got " + Num(mean_u));
-    d.u_center = mean_u;
-    result.throttle_center = mean_u;
+    if (!(mean_u > 0.0)) return Error("flight log: motor<i>_u: mean throttle must be > 0, got " + Num(mean_u));
+    fit.d.u_center = mean_u;
+    fit.result.throttle_center = mean_u;
   }
-  // Throttle: thrust = offset + scale (u - u0) + quad (u - u0)^2, starting from
-  // the hover thrust at the mean throttle and a line through the origin.
   prior[Idx(ParameterId::kThrustScale)] = d.quadratic ? hover_per_rotor / mean_u : options.prior_thrust_scale;
   prior[Idx(ParameterId::kThrustOffset)] = d.quadratic ? hover_per_rotor : options.prior_thrust_offset_n;
   prior[Idx(ParameterId::kThrustQuad)] = 0.0;
@@ -546,12 +608,20 @@ IdentificationResult Identify(const FlightLog& log, const IdentificationOptions&
   scale[Idx(ParameterId::kThrustQuad)] = d.quadratic && mean_u > 0 ? hover_per_rotor / (mean_u * mean_u) : hover_per_rotor;
   scale[Idx(ParameterId::kTimeConstant)] = std::max(prior[Idx(ParameterId::kTimeConstant)], 0.01);
   scale[Idx(ParameterId::kLinearDrag)] = 0.1 * options.mass_kg;
+  return {};
+}
+
+// Which parameters are candidates (with a note for those that are not), the
+// bounds of the positive ones; the values start at the priors, every candidate free.
+void SetCandidates(Fit& fit) {
+  const IdentificationOptions& options = fit.options;
+  auto& candidate = fit.candidate;
+  auto& notes = fit.notes;
   candidate.fill(true);
-  candidate[Idx(ParameterId::kThrustQuad)] = d.quadratic;
+  candidate[Idx(ParameterId::kThrustQuad)] = fit.d.quadratic;
   candidate[Idx(ParameterId::kTimeConstant)] = options.estimate_time_constant;
-  candidate[Idx(ParameterId::kLinearDrag)] = d.use_drag;
+  candidate[Idx(ParameterId::kLinearDrag)] = fit.d.use_drag;
   candidate[Idx(ParameterId::kYawMomentPerThrust)] = options.estimate_yaw_moment;
-  std::array<std::string, kP> notes;
   if (!candidate[Idx(ParameterId::kTimeConstant)]) notes[Idx(ParameterId::kTimeConstant)] = "not estimated (option)";
   if (!candidate[Idx(ParameterId::kLinearDrag)])
     notes[Idx(ParameterId::kLinearDrag)] =
@@ -560,302 +630,380 @@ IdentificationResult Identify(const FlightLog& log, const IdentificationOptions&
     notes[Idx(ParameterId::kYawMomentPerThrust)] = "not estimated (option): geometry value";
   if (!candidate[Idx(ParameterId::kThrustQuad)]) notes[Idx(ParameterId::kThrustQuad)] = "not estimated: linear mapping";
 
-  // Parameters that must stay positive, with their lower bounds.
-  std::array<bool, kP> positive{};
-  std::array<double, kP> lower{};
   for (ParameterId id : {ParameterId::kThrustScale, ParameterId::kTimeConstant, ParameterId::kInertiaX,
                          ParameterId::kInertiaY, ParameterId::kInertiaZ, ParameterId::kYawMomentPerThrust}) {
-    positive[Idx(id)] = true;
-    lower[Idx(id)] = id == ParameterId::kTimeConstant ? kMinTimeConstant : 1e-3 * scale[Idx(id)];
+    fit.positive[Idx(id)] = true;
+    fit.lower[Idx(id)] = id == ParameterId::kTimeConstant ? kMinTimeConstant : 1e-3 * fit.scale[Idx(id)];
   }
-  std::array<double, kP> value = prior;
-  std::array<bool, kP> free = candidate;
+  fit.value = fit.prior;
+  fit.free = candidate;
+}
 
-  // The problem, rebuilt for each set of weights.
-  Eigen::Vector3d inv_sigma_f = Eigen::Vector3d::Ones(), inv_sigma_w = Eigen::Vector3d::Ones();
-  std::vector<ceres::ResidualBlockId> blocks;
-  auto solve = [&](bool robust, std::array<bool, kP> free_now, std::unique_ptr<ceres::Problem>& problem,
-                   std::unique_ptr<Cache>& cache) {
-    cache = std::make_unique<Cache>(&d, &value[Idx(ParameterId::kTimeConstant)]);
-    ceres::Problem::Options po;
-    po.evaluation_callback = cache.get();
-    problem = std::make_unique<ceres::Problem>(po);
-    blocks.clear();
-    double* v = value.data();
-    for (int p = 0; p < kP; ++p) problem->AddParameterBlock(v + p, 1);
-    auto loss = [&]() -> ceres::LossFunction* { return robust ? new ceres::HuberLoss(options.huber_sigmas) : nullptr; };
-    for (const auto& row : d.rows_train) {
-      ceres::CostFunction* cost;
-      if (d.use_drag) {
-        cost = new ceres::AutoDiffCostFunction<TranslationalResidual<3>, 3, 1, 1, 1, 1, 1>(
-            new TranslationalResidual<3>{&d, &row, inv_sigma_f});
-      } else {
-        cost = new ceres::AutoDiffCostFunction<TranslationalResidual<1>, 1, 1, 1, 1, 1, 1>(
-            new TranslationalResidual<1>{&d, &row, inv_sigma_f});
-      }
-      blocks.push_back(problem->AddResidualBlock(cost, loss(), v + Idx(ParameterId::kThrustScale),
-                                                 v + Idx(ParameterId::kThrustOffset), v + Idx(ParameterId::kThrustQuad),
-                                                 v + Idx(ParameterId::kTimeConstant), v + Idx(ParameterId::kLinearDrag)));
-    }
-    for (const auto& win : d.win_train) {
-      auto* cost = new ceres::AutoDiffCostFunction<RotationalResidual, 3, 1, 1, 1, 1, 1, 1, 1, 1>(
-          new RotationalResidual{&d, &win, inv_sigma_w});
-      blocks.push_back(problem->AddResidualBlock(
-          cost, loss(), v + Idx(ParameterId::kThrustScale), v + Idx(ParameterId::kThrustOffset),
-          v + Idx(ParameterId::kThrustQuad), v + Idx(ParameterId::kTimeConstant), v + Idx(ParameterId::kInertiaX),
-          v + Idx(ParameterId::kInertiaY), v + Idx(ParameterId::kInertiaZ), v + Idx(ParameterId::kYawMomentPerThrust)));
-    }
-    for (int p = 0; p < kP; ++p) {
-      if (!free_now[p]) problem->SetParameterBlockConstant(v + p);
-    }
-    for (int p = 0; p < kP; ++p) {
-      if (positive[p]) problem->SetParameterLowerBound(v + p, 0, lower[p]);
-    }
-    problem->SetParameterUpperBound(v + Idx(ParameterId::kTimeConstant), 0, 1.0);
-    ceres::Solver::Options so;
-    so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
-    so.max_num_iterations = options.max_iterations;
-    so.num_threads = 1;
-    so.function_tolerance = 1e-12;
-    so.parameter_tolerance = 1e-12;
-    so.gradient_tolerance = 1e-14;
-    so.logging_type = ceres::SILENT;
-    ceres::Solver::Summary summary;
-    ceres::Solve(so, problem.get(), &summary);
-    ++result.solves;
-    result.iterations += static_cast<int>(summary.iterations.size());
-    return summary.termination_type == ceres::CONVERGENCE;
-  };
+// Everything before the first solve; an error for Identify's kInvalidInput.
+Status Prepare(const FlightLog& log, Fit& fit) {
+  const IdentificationOptions& options = fit.options;
+  if (auto err = options.Validate()) return Error("options." + *err);
+  const Result<ActuatorSignal> actuator = ChooseActuator(log, options.actuator);
+  if (!actuator) return actuator.error();
+  fit.result.actuator = *actuator;
+  if (Status length = CheckLength(log, options); !length) return length;
+  const Result<double> u_sum = LoadCommands(log, *actuator, options, fit.d);
+  if (!u_sum) return u_sum.error();
+  if (Status segments = CollectSegments(log, options, fit.d); !segments) return segments;
+  const double mean_u = *u_sum / (4.0 * static_cast<double>(log.samples.size()));
+  if (Status priors = SetPriors(fit, mean_u); !priors) return priors;
+  SetCandidates(fit);
+  return {};
+}
 
-  std::unique_ptr<ceres::Problem> problem;
-  std::unique_ptr<Cache> cache;
-  // Stage 1, only for the noise levels of the six channels: (a) unit weights,
-  // no loss, c, T and quad at their priors; (b) weighted by (a)'s levels,
-  // robust, T and quad free (a wrong T would otherwise inflate the levels and
-  // with them every reported std); c stays at its prior (collinear with M_z).
+// A new problem over the training residuals with the current weights (Huber
+// loss when `robust`); fit.blocks lists its residual blocks.
+void BuildProblem(Fit& fit, bool robust) {
+  Data& d = fit.d;
+  fit.cache = std::make_unique<Cache>(&d, &fit.value[Idx(ParameterId::kTimeConstant)]);
+  ceres::Problem::Options po;
+  po.evaluation_callback = fit.cache.get();
+  fit.problem = std::make_unique<ceres::Problem>(po);
+  ceres::Problem& problem = *fit.problem;
+  fit.blocks.clear();
+  double* v = fit.value.data();
+  for (int p = 0; p < kP; ++p) problem.AddParameterBlock(v + p, 1);
+  const double huber = fit.options.huber_sigmas;
+  auto loss = [&]() -> ceres::LossFunction* { return robust ? new ceres::HuberLoss(huber) : nullptr; };
+  for (const auto& row : d.rows_train) {
+    ceres::CostFunction* cost;
+    if (d.use_drag) {
+      cost = new ceres::AutoDiffCostFunction<TranslationalResidual<3>, 3, 1, 1, 1, 1, 1>(
+          new TranslationalResidual<3>{&d, &row, fit.inv_sigma_f});
+    } else {
+      cost = new ceres::AutoDiffCostFunction<TranslationalResidual<1>, 1, 1, 1, 1, 1, 1>(
+          new TranslationalResidual<1>{&d, &row, fit.inv_sigma_f});
+    }
+    fit.blocks.push_back(problem.AddResidualBlock(cost, loss(), v + Idx(ParameterId::kThrustScale),
+                                                  v + Idx(ParameterId::kThrustOffset), v + Idx(ParameterId::kThrustQuad),
+                                                  v + Idx(ParameterId::kTimeConstant), v + Idx(ParameterId::kLinearDrag)));
+  }
+  for (const auto& win : d.win_train) {
+    auto* cost = new ceres::AutoDiffCostFunction<RotationalResidual, 3, 1, 1, 1, 1, 1, 1, 1, 1>(
+        new RotationalResidual{&d, &win, fit.inv_sigma_w});
+    fit.blocks.push_back(problem.AddResidualBlock(
+        cost, loss(), v + Idx(ParameterId::kThrustScale), v + Idx(ParameterId::kThrustOffset),
+        v + Idx(ParameterId::kThrustQuad), v + Idx(ParameterId::kTimeConstant), v + Idx(ParameterId::kInertiaX),
+        v + Idx(ParameterId::kInertiaY), v + Idx(ParameterId::kInertiaZ), v + Idx(ParameterId::kYawMomentPerThrust)));
+  }
+}
+
+// Rebuilds the problem and solves it with the parameters of `free_now` free;
+// whether Ceres converged.
+bool Solve(Fit& fit, bool robust, const std::array<bool, kP>& free_now) {
+  BuildProblem(fit, robust);
+  ceres::Problem& problem = *fit.problem;
+  double* v = fit.value.data();
+  for (int p = 0; p < kP; ++p) {
+    if (!free_now[p]) problem.SetParameterBlockConstant(v + p);
+  }
+  for (int p = 0; p < kP; ++p) {
+    if (fit.positive[p]) problem.SetParameterLowerBound(v + p, 0, fit.lower[p]);
+  }
+  problem.SetParameterUpperBound(v + Idx(ParameterId::kTimeConstant), 0, 1.0);
+  ceres::Solver::Options so;
+  so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
+  so.max_num_iterations = fit.options.max_iterations;
+  so.num_threads = 1;
+  so.function_tolerance = 1e-12;
+  so.parameter_tolerance = 1e-12;
+  so.gradient_tolerance = 1e-14;
+  so.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  ceres::Solve(so, &problem, &summary);
+  ++fit.result.solves;
+  fit.result.iterations += static_cast<int>(summary.iterations.size());
+  return summary.termination_type == ceres::CONVERGENCE;
+}
+
+// The six channel levels (MAD of the unit-weight training residuals) and,
+// when `inflate`, the covariance inflation; then the weights from the levels.
+void UpdateChannelSigma(Fit& fit, bool inflate) {
+  IdentificationResult& result = fit.result;
+  const Residuals res = Evaluate(fit.d, fit.d.rows_train, fit.d.win_train, fit.value);
+  for (int c = 0; c < 3; ++c) {
+    std::vector<double> af, aw;
+    for (const auto& r : res.f) af.push_back(std::abs(r[c]));
+    for (const auto& r : res.w) aw.push_back(std::abs(r[c]));
+    result.channel_sigma[c] = std::max(MadSigma(af), 1e-6);
+    result.channel_sigma[3 + c] = std::max(MadSigma(aw), 1e-6);
+    if (inflate) {
+      // Residuals dominated by unmodelled dynamics are correlated in time,
+      // and (J^T J)^-1 would then be far too confident: the covariance is
+      // inflated by the largest AR(1) variance factor over the channels
+      // that carry parameters (1 for white noise).
+      if (c == 2 || fit.d.use_drag)
+        result.covariance_inflation = std::max(result.covariance_inflation, Ar1Inflation(res.f, c));
+      result.covariance_inflation = std::max(result.covariance_inflation, Ar1Inflation(res.w, c));
+    }
+  }
+  fit.inv_sigma_f = result.channel_sigma.head<3>().cwiseInverse();
+  fit.inv_sigma_w = result.channel_sigma.tail<3>().cwiseInverse();
+}
+
+// Stage 1, only for the noise levels of the six channels: (a) unit weights,
+// no loss, c, T and quad at their priors; (b) weighted by (a)'s levels,
+// robust, T and quad free (a wrong T would otherwise inflate the levels and
+// with them every reported std); c stays at its prior (collinear with M_z).
+void EstimateNoiseLevels(Fit& fit) {
   for (int pass = 0; pass < 2; ++pass) {
-    std::array<bool, kP> stage1 = free;
+    std::array<bool, kP> stage1 = fit.free;
     stage1[Idx(ParameterId::kYawMomentPerThrust)] = false;
     if (pass == 0) {
       stage1[Idx(ParameterId::kTimeConstant)] = false;
       stage1[Idx(ParameterId::kThrustQuad)] = false;
     }
-    solve(pass == 1, stage1, problem, cache);
-    RefreshCache(d, value[Idx(ParameterId::kTimeConstant)]);
-    const Residuals res = Evaluate(d, d.rows_train, d.win_train, value);
-    for (int c = 0; c < 3; ++c) {
-      std::vector<double> af, aw;
-      for (const auto& r : res.f) af.push_back(std::abs(r[c]));
-      for (const auto& r : res.w) aw.push_back(std::abs(r[c]));
-      result.channel_sigma[c] = std::max(MadSigma(af), 1e-6);
-      result.channel_sigma[3 + c] = std::max(MadSigma(aw), 1e-6);
-      if (pass == 1) {
-        // Residuals dominated by unmodelled dynamics are correlated in time,
-        // and (J^T J)^-1 would then be far too confident: the covariance is
-        // inflated by the largest AR(1) variance factor over the channels
-        // that carry parameters (1 for white noise).
-        if (c == 2 || d.use_drag) result.covariance_inflation = std::max(result.covariance_inflation, Ar1Inflation(res.f, c));
-        result.covariance_inflation = std::max(result.covariance_inflation, Ar1Inflation(res.w, c));
-      }
-    }
-    inv_sigma_f = result.channel_sigma.head<3>().cwiseInverse();
-    inv_sigma_w = result.channel_sigma.tail<3>().cwiseInverse();
+    Solve(fit, pass == 1, stage1);
+    RefreshCache(fit.d, fit.T());
+    UpdateChannelSigma(fit, pass == 1);
   }
+}
 
-  // Stage 2: weighted, robust; fix what the data do not identify, refit.
-  bool converged = false;
-  Eigen::MatrixXd Fn;
-  std::vector<int> free_ids;
-  for (int round = 0; round <= kP; ++round) {
-    converged = solve(true, free, problem, cache);
-    RefreshCache(d, value[Idx(ParameterId::kTimeConstant)]);
-    free_ids.clear();
-    for (int p = 0; p < kP; ++p)
-      if (free[p]) free_ids.push_back(p);
-    if (free_ids.empty()) break;
-    // Jacobian of the (robustified) training residuals in the free parameters.
-    ceres::Problem::EvaluateOptions eo;
-    for (int p : free_ids) eo.parameter_blocks.push_back(value.data() + p);
-    eo.residual_blocks = blocks;
-    eo.apply_loss_function = true;
-    eo.num_threads = 1;
-    ceres::CRSMatrix jac;
-    problem->Evaluate(eo, nullptr, nullptr, nullptr, &jac);
-    const int m = static_cast<int>(free_ids.size());
-    Eigen::MatrixXd F = Eigen::MatrixXd::Zero(m, m);
-    for (int r = 0; r < jac.num_rows; ++r) {
-      for (int i = jac.rows[r]; i < jac.rows[r + 1]; ++i) {
-        for (int j = jac.rows[r]; j < jac.rows[r + 1]; ++j) {
-          F(jac.cols[i], jac.cols[j]) += jac.values[i] * jac.values[j];
-        }
-      }
-    }
-    Eigen::VectorXd D(m);
-    for (int i = 0; i < m; ++i) D[i] = scale[free_ids[i]];
-    Fn = D.asDiagonal() * F * D.asDiagonal();
-    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(Fn);
-    const double lmin = eig.eigenvalues()[0], lmax = eig.eigenvalues()[m - 1];
-    result.condition = lmin > 0.0 ? lmax / lmin : std::numeric_limits<double>::infinity();
-    std::vector<bool> fails(m, false);
-    bool any = false;
-    if (!(result.condition <= options.max_condition)) {
-      const Eigen::VectorXd v = eig.eigenvectors().col(0).cwiseAbs();
-      for (int i = 0; i < m; ++i) fails[i] = v[i] >= 0.3 * v.maxCoeff();
-      any = true;
-    } else {
-      const Eigen::MatrixXd inv = Fn.inverse();
-      for (int i = 0; i < m; ++i) {
-        // Positive (scale-like) parameters: relative to the estimate itself,
-        // so a value run off towards its bound cannot look precise.
-        const int p = free_ids[i];
-        double rel = std::sqrt(std::max(inv(i, i), 0.0) * result.covariance_inflation);
-        if (positive[p]) rel *= scale[p] / std::max(std::abs(value[p]), 1e-12);
-        const bool at_bound = positive[p] && value[p] <= lower[p] * (1.0 + 1e-6);
-        if (!(rel <= options.max_relative_std) || at_bound) {
-          fails[i] = true;
-          any = true;
-        }
-      }
-    }
-    if (!any) break;
-    for (ParameterId id : kExpendable) {
-      const int p = Idx(id);
-      const auto it = std::find(free_ids.begin(), free_ids.end(), p);
-      if (it == free_ids.end() || !fails[static_cast<std::size_t>(it - free_ids.begin())]) continue;
-      free[p] = false;
-      value[p] = prior[p];
-      std::ostringstream os;
-      os << "not identifiable from this log (relative std > " << options.max_relative_std
-         << " or the information matrix is singular): kept the prior";
-      notes[p] = os.str();
-      break;
-    }
-  }
-
-  // Covariance of the free parameters (ceres::Covariance, on the weighted problem).
-  free_ids.clear();
+std::vector<int> FreeIds(const std::array<bool, kP>& free) {
+  std::vector<int> ids;
   for (int p = 0; p < kP; ++p)
-    if (free[p]) free_ids.push_back(p);
-  if (!free_ids.empty()) {
-    RefreshCache(d, value[Idx(ParameterId::kTimeConstant)]);
-    ceres::Covariance::Options co;
-    co.algorithm_type = ceres::DENSE_SVD;
-    co.num_threads = 1;
-    co.apply_loss_function = true;
-    ceres::Covariance cov(co);
-    std::vector<const double*> ptrs;
-    for (int p : free_ids) ptrs.push_back(value.data() + p);
-    const int m = static_cast<int>(free_ids.size());
-    result.covariance = Eigen::MatrixXd::Zero(m, m);
-    if (cov.Compute(ptrs, problem.get())) {
-      cov.GetCovarianceMatrix(ptrs, result.covariance.data());
-      result.covariance *= result.covariance_inflation;
-    } else {
-      result.covariance.setConstant(std::numeric_limits<double>::quiet_NaN());
-    }
-    for (int p : free_ids) result.covariance_ids.push_back(static_cast<ParameterId>(p));
-  }
+    if (free[p]) ids.push_back(p);
+  return ids;
+}
 
-  // Report.
+// The information matrix J^T J of the (robustified) training residuals in
+// the free parameters, normalised by their scales.
+Eigen::MatrixXd NormalisedInformation(Fit& fit, const std::vector<int>& free_ids) {
+  ceres::Problem::EvaluateOptions eo;
+  for (int p : free_ids) eo.parameter_blocks.push_back(fit.value.data() + p);
+  eo.residual_blocks = fit.blocks;
+  eo.apply_loss_function = true;
+  eo.num_threads = 1;
+  ceres::CRSMatrix jac;
+  fit.problem->Evaluate(eo, nullptr, nullptr, nullptr, &jac);
+  const int m = static_cast<int>(free_ids.size());
+  Eigen::MatrixXd F = Eigen::MatrixXd::Zero(m, m);
+  for (int r = 0; r < jac.num_rows; ++r) {
+    for (int i = jac.rows[r]; i < jac.rows[r + 1]; ++i) {
+      for (int j = jac.rows[r]; j < jac.rows[r + 1]; ++j) {
+        F(jac.cols[i], jac.cols[j]) += jac.values[i] * jac.values[j];
+      }
+    }
+  }
+  Eigen::VectorXd D(m);
+  for (int i = 0; i < m; ++i) D[i] = fit.scale[free_ids[i]];
+  return D.asDiagonal() * F * D.asDiagonal();
+}
+
+// The identifiability test of the free parameters (in free_ids order);
+// sets result.condition. `any`: some parameter failed.
+struct TestOutcome {
+  std::vector<bool> fails;
+  bool any = false;
+};
+
+TestOutcome TestIdentifiability(Fit& fit, const std::vector<int>& free_ids, const Eigen::MatrixXd& Fn) {
+  IdentificationResult& result = fit.result;
+  const int m = static_cast<int>(free_ids.size());
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(Fn);
+  const double lmin = eig.eigenvalues()[0], lmax = eig.eigenvalues()[m - 1];
+  result.condition = lmin > 0.0 ? lmax / lmin : std::numeric_limits<double>::infinity();
+  TestOutcome out;
+  out.fails.assign(m, false);
+  if (!(result.condition <= fit.options.max_condition)) {
+    const Eigen::VectorXd v = eig.eigenvectors().col(0).cwiseAbs();
+    for (int i = 0; i < m; ++i) out.fails[i] = v[i] >= 0.3 * v.maxCoeff();
+    out.any = true;
+    return out;
+  }
+  const Eigen::MatrixXd inv = Fn.inverse();
+  for (int i = 0; i < m; ++i) {
+    // Positive (scale-like) parameters: relative to the estimate itself,
+    // so a value run off towards its bound cannot look precise.
+    const int p = free_ids[i];
+    double rel = std::sqrt(std::max(inv(i, i), 0.0) * result.covariance_inflation);
+    if (fit.positive[p]) rel *= fit.scale[p] / std::max(std::abs(fit.value[p]), 1e-12);
+    const bool at_bound = fit.positive[p] && fit.value[p] <= fit.lower[p] * (1.0 + 1e-6);
+    if (!(rel <= fit.options.max_relative_std) || at_bound) {
+      out.fails[i] = true;
+      out.any = true;
+    }
+  }
+  return out;
+}
+
+// Fixes the first expendable parameter that failed at its prior, with a note.
+void FixFirstExpendable(Fit& fit, const std::vector<int>& free_ids, const std::vector<bool>& fails) {
+  for (ParameterId id : kExpendable) {
+    const int p = Idx(id);
+    const auto it = std::find(free_ids.begin(), free_ids.end(), p);
+    if (it == free_ids.end() || !fails[static_cast<std::size_t>(it - free_ids.begin())]) continue;
+    fit.free[p] = false;
+    fit.value[p] = fit.prior[p];
+    std::ostringstream os;
+    os << "not identifiable from this log (relative std > " << fit.options.max_relative_std
+       << " or the information matrix is singular): kept the prior";
+    fit.notes[p] = os.str();
+    break;
+  }
+}
+
+// Stage 2: weighted, robust; fix what the data do not identify, refit.
+// Whether the last solve converged.
+bool FitIdentifiable(Fit& fit) {
+  bool converged = false;
+  for (int round = 0; round <= kP; ++round) {
+    converged = Solve(fit, true, fit.free);
+    RefreshCache(fit.d, fit.T());
+    const std::vector<int> free_ids = FreeIds(fit.free);
+    if (free_ids.empty()) break;
+    const TestOutcome test = TestIdentifiability(fit, free_ids, NormalisedInformation(fit, free_ids));
+    if (!test.any) break;
+    FixFirstExpendable(fit, free_ids, test.fails);
+  }
+  return converged;
+}
+
+// Covariance of the free parameters (ceres::Covariance, on the weighted problem).
+void ComputeCovariance(Fit& fit, const std::vector<int>& free_ids) {
+  IdentificationResult& result = fit.result;
+  if (free_ids.empty()) return;
+  RefreshCache(fit.d, fit.T());
+  ceres::Covariance::Options co;
+  co.algorithm_type = ceres::DENSE_SVD;
+  co.num_threads = 1;
+  co.apply_loss_function = true;
+  ceres::Covariance cov(co);
+  std::vector<const double*> ptrs;
+  for (int p : free_ids) ptrs.push_back(fit.value.data() + p);
+  const int m = static_cast<int>(free_ids.size());
+  result.covariance = Eigen::MatrixXd::Zero(m, m);
+  if (cov.Compute(ptrs, fit.problem.get())) {
+    cov.GetCovarianceMatrix(ptrs, result.covariance.data());
+    result.covariance *= result.covariance_inflation;
+  } else {
+    result.covariance.setConstant(std::numeric_limits<double>::quiet_NaN());
+  }
+  for (int p : free_ids) result.covariance_ids.push_back(static_cast<ParameterId>(p));
+}
+
+// Notes an identified parameter as conditional on one that is not.
+void NoteConditional(IdentificationResult& result, ParameterId of, ParameterId on, std::string_view why) {
+  IdentifiedParameter& a = result.parameters[static_cast<std::size_t>(Idx(of))];
+  const IdentifiedParameter& b = result.at(on);
+  if (a.identifiable && !b.identifiable && a.note.empty()) {
+    a.note = "conditional on " + std::string(ToString(on)) + " = " + Num(b.value) + std::string(why);
+  }
+}
+
+void ReportParameters(const Fit& fit, const std::vector<int>& free_ids) {
+  IdentificationResult& result = fit.result;
   for (int p = 0; p < kP; ++p) {
     IdentifiedParameter& out = result.parameters[static_cast<std::size_t>(p)];
     out.id = static_cast<ParameterId>(p);
-    out.prior = prior[p];
-    out.scale = scale[p];
-    out.estimated = candidate[p];
-    out.identifiable = free[p];
-    out.value = value[p];
-    out.note = notes[p];
+    out.prior = fit.prior[p];
+    out.scale = fit.scale[p];
+    out.estimated = fit.candidate[p];
+    out.identifiable = fit.free[p];
+    out.value = fit.value[p];
+    out.note = fit.notes[p];
     const auto it = std::find(free_ids.begin(), free_ids.end(), p);
     if (it != free_ids.end()) {
       const auto i = it - free_ids.begin();
       out.std = std::sqrt(std::max(result.covariance(i, i), 0.0));
-      out.relative_std = out.std / (positive[p] ? std::max(std::abs(out.value), 1e-12) : scale[p]);
+      out.relative_std = out.std / (fit.positive[p] ? std::max(std::abs(out.value), 1e-12) : fit.scale[p]);
     }
   }
-  auto conditional = [&](ParameterId of, ParameterId on, std::string_view why) {
-    IdentifiedParameter& a = result.parameters[static_cast<std::size_t>(Idx(of))];
-    const IdentifiedParameter& b = result.at(on);
-    if (a.identifiable && !b.identifiable && a.note.empty()) {
-      a.note = "conditional on " + std::string(ToString(on)) + " = " + Num(b.value) + std::string(why);
-    }
-  };
-  conditional(ParameterId::kThrustScale, ParameterId::kThrustOffset, " (scale and offset not separable here)");
-  conditional(ParameterId::kInertiaZ, ParameterId::kYawMomentPerThrust, " (yaw identifies only c / M_z)");
+  NoteConditional(result, ParameterId::kThrustScale, ParameterId::kThrustOffset, " (scale and offset not separable here)");
+  NoteConditional(result, ParameterId::kInertiaZ, ParameterId::kYawMomentPerThrust, " (yaw identifies only c / M_z)");
   for (ParameterId j : {ParameterId::kInertiaX, ParameterId::kInertiaY, ParameterId::kInertiaZ})
-    conditional(j, ParameterId::kThrustScale, " (the torques identify M / scale)");
+    NoteConditional(result, j, ParameterId::kThrustScale, " (the torques identify M / scale)");
+}
 
-  // Fit quality.
-  RefreshCache(d, value[Idx(ParameterId::kTimeConstant)]);
-  const std::array<bool, 3> use_f = {d.use_drag, d.use_drag, true};
+void AssessSegment(const Fit& fit, const std::vector<Data::Row>& rows, const std::vector<Data::Window>& wins,
+                   FitQuality& q) {
+  const std::array<bool, 3> use_f = {fit.d.use_drag, fit.d.use_drag, true};
   const std::array<bool, 3> use_w = {true, true, true};
-  auto quality = [&](const std::vector<Data::Row>& rows, const std::vector<Data::Window>& wins, FitQuality& q) {
-    const Residuals r = Evaluate(d, rows, wins, value);
-    q.rows = static_cast<int>(rows.size());
-    q.windows = static_cast<int>(wins.size());
-    if (!rows.empty()) {
-      q.start_s = d.t[rows.front().k];
-      q.end_s = d.t[rows.back().k];
-    }
-    Quality(r.f, r.f_meas, use_f, q.rms_specific_force_mps2, q.r2_specific_force);
-    Quality(r.w, r.w_meas, use_w, q.rms_angular_accel_radps2, q.r2_angular_accel);
-  };
-  quality(d.rows_train, d.win_train, result.training);
-  quality(d.rows_valid, d.win_valid, result.validation);
+  const Residuals r = Evaluate(fit.d, rows, wins, fit.value);
+  q.rows = static_cast<int>(rows.size());
+  q.windows = static_cast<int>(wins.size());
+  if (!rows.empty()) {
+    q.start_s = fit.d.t[rows.front().k];
+    q.end_s = fit.d.t[rows.back().k];
+  }
+  Quality(r.f, r.f_meas, use_f, q.rms_specific_force_mps2, q.r2_specific_force);
+  Quality(r.w, r.w_meas, use_w, q.rms_angular_accel_radps2, q.r2_angular_accel);
+}
 
-  // Fit gate: a model that explains less of the log than its mean does
-  // (ground contact, a wrong mass, unmodelled airframe) gives precise-looking
-  // but meaningless numbers; those parameters are withdrawn.
-  std::string mismatch_why;
-  auto withdraw = [&](std::initializer_list<ParameterId> ids, const std::string& why) {
-    mismatch_why = why;
-    for (ParameterId id : ids) {
-      IdentifiedParameter& p = result.parameters[static_cast<std::size_t>(Idx(id))];
-      if (!p.identifiable) continue;
-      p.identifiable = false;
-      p.value = p.prior;
-      p.std = p.relative_std = 0.0;
-      p.note = why;
+// Fit quality on the training and the validation segment.
+void AssessFit(Fit& fit) {
+  RefreshCache(fit.d, fit.T());
+  AssessSegment(fit, fit.d.rows_train, fit.d.win_train, fit.result.training);
+  AssessSegment(fit, fit.d.rows_valid, fit.d.win_valid, fit.result.validation);
+}
+
+void Withdraw(IdentificationResult& result, std::initializer_list<ParameterId> ids, const std::string& why) {
+  for (ParameterId id : ids) {
+    IdentifiedParameter& p = result.parameters[static_cast<std::size_t>(Idx(id))];
+    if (!p.identifiable) continue;
+    p.identifiable = false;
+    p.value = p.prior;
+    p.std = p.relative_std = 0.0;
+    p.note = why;
+  }
+}
+
+// Keeps the covariance of what is still identifiable.
+void KeepIdentifiedCovariance(IdentificationResult& result) {
+  std::vector<ParameterId> ids;
+  std::vector<Eigen::Index> keep;
+  for (std::size_t i = 0; i < result.covariance_ids.size(); ++i) {
+    if (result.at(result.covariance_ids[i]).identifiable) {
+      ids.push_back(result.covariance_ids[i]);
+      keep.push_back(static_cast<Eigen::Index>(i));
     }
-  };
-  bool mismatch = false;
+  }
+  Eigen::MatrixXd c(keep.size(), keep.size());
+  for (std::size_t i = 0; i < keep.size(); ++i)
+    for (std::size_t j = 0; j < keep.size(); ++j) c(i, j) = result.covariance(keep[i], keep[j]);
+  result.covariance = c;
+  result.covariance_ids = ids;
+}
+
+// Fit gate: a model that explains less of the log than its mean does
+// (ground contact, a wrong mass, unmodelled airframe) gives precise-looking
+// but meaningless numbers; those parameters are withdrawn. The reason, when
+// the gate closed.
+std::optional<std::string> ApplyFitGate(IdentificationResult& result, const IdentificationOptions& options) {
+  std::optional<std::string> why;
   if (!(result.training.r2_specific_force >= options.min_r2)) {
-    mismatch = true;
-    withdraw({ParameterId::kThrustScale, ParameterId::kThrustOffset, ParameterId::kThrustQuad,
+    why = "the model does not explain this log's specific force (training R^2 = " +
+          Num(result.training.r2_specific_force) + " < " + Num(options.min_r2) +
+          "; ground contact, a wrong mass or a wrong actuator signal?): kept the prior";
+    Withdraw(result,
+             {ParameterId::kThrustScale, ParameterId::kThrustOffset, ParameterId::kThrustQuad,
               ParameterId::kTimeConstant, ParameterId::kLinearDrag, ParameterId::kInertiaX, ParameterId::kInertiaY,
               ParameterId::kInertiaZ, ParameterId::kYawMomentPerThrust},
-             "the model does not explain this log's specific force (training R^2 = " +
-                 Num(result.training.r2_specific_force) + " < " + Num(options.min_r2) +
-                 "; ground contact, a wrong mass or a wrong actuator signal?): kept the prior");
+             *why);
   } else if (!(result.training.r2_angular_accel >= options.min_r2)) {
-    mismatch = true;
-    withdraw({ParameterId::kInertiaX, ParameterId::kInertiaY, ParameterId::kInertiaZ,
+    why = "the model does not explain this log's angular acceleration (training R^2 = " +
+          Num(result.training.r2_angular_accel) + " < " + Num(options.min_r2) +
+          "; wrong geometry or rotor order?): kept the prior";
+    Withdraw(result,
+             {ParameterId::kInertiaX, ParameterId::kInertiaY, ParameterId::kInertiaZ,
               ParameterId::kYawMomentPerThrust},
-             "the model does not explain this log's angular acceleration (training R^2 = " +
-                 Num(result.training.r2_angular_accel) + " < " + Num(options.min_r2) +
-                 "; wrong geometry or rotor order?): kept the prior");
+             *why);
   }
-  if (mismatch) {  // keep the covariance of what is still reported
-    std::vector<ParameterId> ids;
-    std::vector<Eigen::Index> keep;
-    for (std::size_t i = 0; i < result.covariance_ids.size(); ++i) {
-      if (result.at(result.covariance_ids[i]).identifiable) {
-        ids.push_back(result.covariance_ids[i]);
-        keep.push_back(static_cast<Eigen::Index>(i));
-      }
-    }
-    Eigen::MatrixXd c(keep.size(), keep.size());
-    for (std::size_t i = 0; i < keep.size(); ++i)
-      for (std::size_t j = 0; j < keep.size(); ++j) c(i, j) = result.covariance(keep[i], keep[j]);
-    result.covariance = c;
-    result.covariance_ids = ids;
-  }
+  if (why) KeepIdentifiedCovariance(result);
+  return why;
+}
 
+void SetStatus(IdentificationResult& result, bool converged, const std::optional<std::string>& mismatch) {
   bool any_identified = false;
   for (const auto& p : result.parameters) any_identified = any_identified || p.identifiable;
   if (!any_identified && mismatch) {
     result.status = IdentificationResult::Status::kModelMismatch;
-    result.message = mismatch_why;
+    result.message = *mismatch;
   } else if (!any_identified) {
     result.status = IdentificationResult::Status::kNoExcitation;
     result.message = "no parameter is identifiable from this log: it does not excite the vehicle (fly climbs, sinks "
@@ -866,6 +1014,27 @@ IdentificationResult Identify(const FlightLog& log, const IdentificationOptions&
     os << result.solves << " solves, " << result.iterations << " iterations, condition " << result.condition;
     result.message = os.str();
   }
+}
+
+}  // namespace
+
+IdentificationResult Identify(const FlightLog& log, const IdentificationOptions& options) {
+  const auto wall_start = std::chrono::steady_clock::now();
+  IdentificationResult result;
+  Fit fit(options, result);
+  if (Status prepared = Prepare(log, fit); !prepared) {
+    result.status = IdentificationResult::Status::kInvalidInput;
+    result.message = prepared.error().message;
+    return result;
+  }
+  EstimateNoiseLevels(fit);
+  const bool converged = FitIdentifiable(fit);
+  const std::vector<int> free_ids = FreeIds(fit.free);
+  ComputeCovariance(fit, free_ids);
+  ReportParameters(fit, free_ids);
+  AssessFit(fit);
+  const std::optional<std::string> mismatch = ApplyFitGate(result, options);
+  SetStatus(result, converged, mismatch);
   result.solve_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
   return result;
 }
