@@ -72,11 +72,10 @@ json Finite(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 
 }  // namespace
 
-std::optional<se::RotorGeometry> ReadGeometryFile(const fs::path& path, std::string* error) {
+Result<se::RotorGeometry> ReadGeometryFile(const fs::path& path) {
   se::RotorGeometry g;
-  auto fail = [&](const std::string& message) -> std::optional<se::RotorGeometry> {
-    *error = "--geometry " + path.string() + ": " + message;
-    return std::nullopt;
+  auto fail = [&](const std::string& message) -> Result<se::RotorGeometry> {
+    return Error("--geometry " + path.string() + ": " + message);
   };
   YAML::Node root;
   try {
@@ -186,10 +185,9 @@ int IdentifyCommand(const IdentifyCommandOptions& o) {
     return 2;
   }
   if (!o.geometry.empty()) {
-    std::string error;
-    auto g = ReadGeometryFile(o.geometry, &error);
+    auto g = ReadGeometryFile(o.geometry);
     if (!g) {
-      std::fprintf(stderr, "error: %s\n", error.c_str());
+      std::fprintf(stderr, "error: %s\n", g.error().message.c_str());
       return 2;
     }
     options.geometry = *g;
@@ -207,11 +205,10 @@ int IdentifyCommand(const IdentifyCommandOptions& o) {
   if (ext == ".ulg") {
     // The default mapping (current PX4 topic names; estimation/ulog_export.h).
     // For another mapping: `servobench log export --mapping`, then identify the CSV.
-    std::string error;
     se::UlogExportReport report;
-    auto exported = se::ExportUlog(o.log, se::UlogExportMapping{}, &error, &report);
+    auto exported = se::ExportUlog(o.log, se::UlogExportMapping{}, &report);
     if (!exported) {
-      std::fprintf(stderr, "error: %s\n", error.c_str());
+      std::fprintf(stderr, "error: %s\n", exported.error().message.c_str());
       return 2;
     }
     log = std::move(*exported);

@@ -301,89 +301,92 @@ int LogMessagesCommand(const LogInfoOptions& options) {
   return 0;
 }
 
-std::optional<est::UlogExportMapping> ParseUlogExportMappingYaml(std::string_view text, std::string_view name,
-                                                                 std::string* error) {
+namespace {
+
+void ReadTorqueUnits(const YAML::Node& t, est::UlogExportMapping& m) {
+  if (t.IsScalar()) {
+    m.torque_nm_per_unit.fill(Number(t, "torque_nm_per_unit"));
+  } else if (t.IsSequence() && t.size() == 3) {
+    for (std::size_t i = 0; i < 3; ++i) {
+      m.torque_nm_per_unit[i] = Number(t[i], "torque_nm_per_unit[" + std::to_string(i) + "]");
+    }
+  } else {
+    Bad("torque_nm_per_unit", "must be a number or a list of 3 numbers (x, y, z)");
+  }
+}
+
+void ReadMotorOrder(const YAML::Node& o, est::UlogExportMapping& m) {
+  if (!o.IsSequence() || o.size() != 4) Bad("motor_order", "must be a list of 4 PX4 motor indices (0-based)");
+  for (std::size_t i = 0; i < 4; ++i) {
+    const double v = Number(o[i], "motor_order[" + std::to_string(i) + "]");
+    if (!(v >= 0 && v <= 3 && v == std::floor(v))) {
+      Bad("motor_order[" + std::to_string(i) + "]", "must be an integer in [0, 3]");
+    }
+    m.motor_order[i] = static_cast<int>(v);
+  }
+}
+
+// The keys of a mapping document over m's values; throws MappingError or YAML::Exception.
+void ReadMapping(const YAML::Node& root, est::UlogExportMapping& m) {
+  CheckKeys(root, "", {"angular_velocity", "specific_force", "attitude", "velocity", "position", "motors", "thrust",
+                       "torque", "thrust_n_per_unit", "torque_nm_per_unit", "motor_order", "pwm_min_us",
+                       "pwm_max_us", "rate_hz", "max_gap_s", "max_hold_s", "convert_frames"});
+  Signal(root, "angular_velocity", &m.angular_velocity, false);
+  Signal(root, "specific_force", &m.specific_force, false);
+  Signal(root, "attitude", &m.attitude, false);
+  Signal(root, "velocity", &m.velocity, false);
+  Signal(root, "position", &m.position, false);
+  Signal(root, "motors", &m.motors, true);
+  Signal(root, "thrust", &m.thrust, false);
+  Signal(root, "torque", &m.torque, false);
+  if (root["thrust_n_per_unit"]) m.thrust_n_per_unit = Number(root["thrust_n_per_unit"], "thrust_n_per_unit");
+  if (const YAML::Node t = root["torque_nm_per_unit"]) ReadTorqueUnits(t, m);
+  if (const YAML::Node o = root["motor_order"]) ReadMotorOrder(o, m);
+  if (root["pwm_min_us"]) m.pwm_min_us = Number(root["pwm_min_us"], "pwm_min_us");
+  if (root["pwm_max_us"]) m.pwm_max_us = Number(root["pwm_max_us"], "pwm_max_us");
+  if (root["rate_hz"]) m.rate_hz = Number(root["rate_hz"], "rate_hz");
+  if (root["max_gap_s"]) m.max_gap_s = Number(root["max_gap_s"], "max_gap_s");
+  if (root["max_hold_s"]) m.max_hold_s = Number(root["max_hold_s"], "max_hold_s");
+  if (const YAML::Node c = root["convert_frames"]) {
+    try {
+      m.convert_frames = c.as<bool>();
+    } catch (const YAML::Exception&) {
+      Bad("convert_frames", "must be true or false");
+    }
+  }
+}
+
+}  // namespace
+
+Result<est::UlogExportMapping> ParseUlogExportMappingYaml(std::string_view text, std::string_view name) {
   est::UlogExportMapping m;
   try {
     const YAML::Node root = YAML::Load(std::string(text));
     if (!root || root.IsNull()) return m;  // empty file: the defaults
-    CheckKeys(root, "", {"angular_velocity", "specific_force", "attitude", "velocity", "position", "motors", "thrust",
-                         "torque", "thrust_n_per_unit", "torque_nm_per_unit", "motor_order", "pwm_min_us",
-                         "pwm_max_us", "rate_hz", "max_gap_s", "max_hold_s", "convert_frames"});
-    Signal(root, "angular_velocity", &m.angular_velocity, false);
-    Signal(root, "specific_force", &m.specific_force, false);
-    Signal(root, "attitude", &m.attitude, false);
-    Signal(root, "velocity", &m.velocity, false);
-    Signal(root, "position", &m.position, false);
-    Signal(root, "motors", &m.motors, true);
-    Signal(root, "thrust", &m.thrust, false);
-    Signal(root, "torque", &m.torque, false);
-    if (root["thrust_n_per_unit"]) m.thrust_n_per_unit = Number(root["thrust_n_per_unit"], "thrust_n_per_unit");
-    if (const YAML::Node t = root["torque_nm_per_unit"]) {
-      if (t.IsScalar()) {
-        m.torque_nm_per_unit.fill(Number(t, "torque_nm_per_unit"));
-      } else if (t.IsSequence() && t.size() == 3) {
-        for (std::size_t i = 0; i < 3; ++i) {
-          m.torque_nm_per_unit[i] = Number(t[i], "torque_nm_per_unit[" + std::to_string(i) + "]");
-        }
-      } else {
-        Bad("torque_nm_per_unit", "must be a number or a list of 3 numbers (x, y, z)");
-      }
-    }
-    if (const YAML::Node o = root["motor_order"]) {
-      if (!o.IsSequence() || o.size() != 4) Bad("motor_order", "must be a list of 4 PX4 motor indices (0-based)");
-      for (std::size_t i = 0; i < 4; ++i) {
-        const double v = Number(o[i], "motor_order[" + std::to_string(i) + "]");
-        if (!(v >= 0 && v <= 3 && v == std::floor(v))) {
-          Bad("motor_order[" + std::to_string(i) + "]", "must be an integer in [0, 3]");
-        }
-        m.motor_order[i] = static_cast<int>(v);
-      }
-    }
-    if (root["pwm_min_us"]) m.pwm_min_us = Number(root["pwm_min_us"], "pwm_min_us");
-    if (root["pwm_max_us"]) m.pwm_max_us = Number(root["pwm_max_us"], "pwm_max_us");
-    if (root["rate_hz"]) m.rate_hz = Number(root["rate_hz"], "rate_hz");
-    if (root["max_gap_s"]) m.max_gap_s = Number(root["max_gap_s"], "max_gap_s");
-    if (root["max_hold_s"]) m.max_hold_s = Number(root["max_hold_s"], "max_hold_s");
-    if (const YAML::Node c = root["convert_frames"]) {
-      try {
-        m.convert_frames = c.as<bool>();
-      } catch (const YAML::Exception&) {
-        Bad("convert_frames", "must be true or false");
-      }
-    }
+    ReadMapping(root, m);
   } catch (const MappingError& e) {
-    *error = std::string(name) + ": " + e.message;
-    return std::nullopt;
+    return Error(std::string(name) + ": " + e.message);
   } catch (const YAML::Exception& e) {
-    *error = std::string(name) + ": " + e.what();
-    return std::nullopt;
+    return Error(std::string(name) + ": " + e.what());
   }
-  if (auto invalid = m.Validate()) {
-    *error = std::string(name) + ": " + *invalid;
-    return std::nullopt;
-  }
+  if (auto invalid = m.Validate()) return Error(std::string(name) + ": " + *invalid);
   return m;
 }
 
-std::optional<est::UlogExportMapping> LoadUlogExportMapping(const std::filesystem::path& path, std::string* error) {
+Result<est::UlogExportMapping> LoadUlogExportMapping(const std::filesystem::path& path) {
   std::ifstream in(path);
-  if (!in) {
-    *error = path.string() + ": cannot read the file";
-    return std::nullopt;
-  }
+  if (!in) return Error(path.string() + ": cannot read the file");
   std::stringstream text;
   text << in.rdbuf();
-  return ParseUlogExportMappingYaml(text.str(), path.string(), error);
+  return ParseUlogExportMappingYaml(text.str(), path.string());
 }
 
 int LogExportCommand(const LogExportOptions& options) {
   est::UlogExportMapping mapping;
   if (!options.mapping.empty()) {
-    std::string error;
-    auto loaded = LoadUlogExportMapping(options.mapping, &error);
+    auto loaded = LoadUlogExportMapping(options.mapping);
     if (!loaded) {
-      std::fprintf(stderr, "error: --mapping %s\n", error.c_str());
+      std::fprintf(stderr, "error: --mapping %s\n", loaded.error().message.c_str());
       return 2;
     }
     mapping = *loaded;
@@ -392,11 +395,10 @@ int LogExportCommand(const LogExportOptions& options) {
   est::UlogParseOptions parse;
   parse.allow_truncated_end = options.allow_truncated;
   if (!options.quiet && isatty(STDERR_FILENO)) parse.progress = PrintProgress;
-  std::string error;
   est::UlogExportReport report;
-  auto log = est::ExportUlog(options.file, mapping, &error, &report, parse);
+  auto log = est::ExportUlog(options.file, mapping, &report, parse);
   if (!log) {
-    std::fprintf(stderr, "error: %s\n", error.c_str());
+    std::fprintf(stderr, "error: %s\n", log.error().message.c_str());
     return 2;
   }
   if (auto write_error = est::WriteFlightLogCsv(*log, options.csv)) {

@@ -170,26 +170,35 @@ Eigen::Vector3d FrdToFlu(const double* v, bool convert) {
   return convert ? Eigen::Vector3d(v[0], -v[1], -v[2]) : Eigen::Vector3d(v[0], v[1], v[2]);
 }
 
-std::optional<FlightLog> Export(ExportVisitor& visitor, const UlogExportMapping& mapping, const std::string& source,
-                                std::string* error, UlogExportReport* report) {
-  auto& cands = visitor.candidates_;
+// What the export uses: the chosen candidate per signal (-1: none), the PWM
+// mapping and the resampling time base.
+struct Plan {
+  std::array<int, kNumSignals> chosen{};
+  bool use_wrench = false;
+  const Candidate* motors = nullptr;
+  std::array<double, 4> pwm_min{}, pwm_max{};
+  double t0 = 0.0, t1 = 0.0;  // log time (us)
+  double step_us = 0.0;
+  double n_ticks = 0.0;
+};
+
+// "topic[0].{...}: not in the log; ..." for an error naming the candidates tried.
+std::string Tried(const std::vector<Candidate>& candidates) {
+  std::string out;
+  for (const Candidate& c : candidates) {
+    if (!out.empty()) out += "; ";
+    out += c.source->Describe() + ": ";
+    if (!c.in_log) out += "not in the log";
+    else if (!c.field_error.empty()) out += c.field_error;
+    else out += std::to_string(c.series.t_us.size()) + " sample(s)";
+  }
+  return out.empty() ? std::string("no candidate topics mapped") : out;
+}
+
+// Per signal the first candidate with enough samples (2 to interpolate, 1 to hold).
+std::array<int, kNumSignals> FirstWithData(const std::array<std::vector<Candidate>, kNumSignals>& cands) {
   std::array<int, kNumSignals> chosen;
   chosen.fill(-1);
-  std::array<std::string*, kNumSignals> report_fields = {&report->angular_velocity, &report->specific_force,
-                                                          &report->attitude,         &report->velocity,
-                                                          &report->position,         &report->motors,
-                                                          &report->thrust,           &report->torque};
-  auto tried = [&](int signal) {
-    std::string out;
-    for (const Candidate& c : cands[signal]) {
-      if (!out.empty()) out += "; ";
-      out += c.source->Describe() + ": ";
-      if (!c.in_log) out += "not in the log";
-      else if (!c.field_error.empty()) out += c.field_error;
-      else out += std::to_string(c.series.t_us.size()) + " sample(s)";
-    }
-    return out.empty() ? std::string("no candidate topics mapped") : out;
-  };
   for (int signal = 0; signal < kNumSignals; ++signal) {
     const std::size_t need = IsHeld(signal) ? 1 : 2;
     for (std::size_t ci = 0; ci < cands[signal].size(); ++ci) {
@@ -199,224 +208,282 @@ std::optional<FlightLog> Export(ExportVisitor& visitor, const UlogExportMapping&
       }
     }
   }
+  return chosen;
+}
+
+// Chooses the candidates (an error when a required signal or every actuator
+// signal is missing), sorts their series and names them in the report.
+Status ChooseSignals(ExportVisitor& visitor, const UlogExportMapping& mapping, Plan& plan, UlogExportReport* report) {
+  auto& cands = visitor.candidates_;
+  auto& chosen = plan.chosen;
+  chosen = FirstWithData(cands);
   for (int signal : {kAngularVelocity, kSpecificForce, kAttitude}) {
     if (chosen[signal] < 0) {
-      *error = std::string("no ") + kSignalNames[signal] + " in the log (tried " + tried(signal) +
-               "); name the topic in a mapping file (--mapping)";
-      return std::nullopt;
+      return Error(std::string("no ") + kSignalNames[signal] + " in the log (tried " + Tried(cands[signal]) +
+                   "); name the topic in a mapping file (--mapping)");
     }
   }
   const bool wrench_scaled = std::isfinite(mapping.thrust_n_per_unit) &&
                              std::all_of(mapping.torque_nm_per_unit.begin(), mapping.torque_nm_per_unit.end(),
                                          [](double v) { return std::isfinite(v); });
-  const bool use_wrench = wrench_scaled && chosen[kThrust] >= 0 && chosen[kTorque] >= 0;
-  if (!use_wrench) {
+  plan.use_wrench = wrench_scaled && chosen[kThrust] >= 0 && chosen[kTorque] >= 0;
+  if (!plan.use_wrench) {
     if (chosen[kThrust] >= 0 && chosen[kTorque] >= 0) {
       report->notes.push_back("thrust/torque setpoints found but not written: set thrust_n_per_unit and "
                               "torque_nm_per_unit in the mapping (PX4 logs them normalised)");
     }
     chosen[kThrust] = chosen[kTorque] = -1;
   }
-  if (chosen[kMotors] < 0 && !use_wrench) {
-    *error = "no actuator signal in the log: motors (tried " + tried(kMotors) + ")" +
-             (wrench_scaled ? ", thrust (tried " + tried(kThrust) + "), torque (tried " + tried(kTorque) + ")"
-                            : std::string(", and thrust/torque setpoints need thrust_n_per_unit and torque_nm_per_unit "
-                                          "in the mapping"));
-    return std::nullopt;
+  if (chosen[kMotors] < 0 && !plan.use_wrench) {
+    return Error("no actuator signal in the log: motors (tried " + Tried(cands[kMotors]) + ")" +
+                 (wrench_scaled ? ", thrust (tried " + Tried(cands[kThrust]) + "), torque (tried " +
+                                      Tried(cands[kTorque]) + ")"
+                                : std::string(", and thrust/torque setpoints need thrust_n_per_unit and "
+                                              "torque_nm_per_unit in the mapping")));
   }
+  const std::array<std::string*, kNumSignals> report_fields = {
+      &report->angular_velocity, &report->specific_force, &report->attitude, &report->velocity,
+      &report->position,         &report->motors,         &report->thrust,   &report->torque};
   for (int signal = 0; signal < kNumSignals; ++signal) {
     if (chosen[signal] < 0) continue;
     Candidate& c = cands[signal][static_cast<std::size_t>(chosen[signal])];
     SortByTime(&c.series, kSignalDims[signal]);
     *report_fields[signal] = c.source->Describe();
   }
+  plan.motors = chosen[kMotors] >= 0 ? &cands[kMotors][static_cast<std::size_t>(chosen[kMotors])] : nullptr;
+  return {};
+}
 
-  // PWM -> [0, 1] per PX4 motor.
-  const Candidate* motors = chosen[kMotors] >= 0 ? &cands[kMotors][static_cast<std::size_t>(chosen[kMotors])] : nullptr;
-  std::array<double, 4> pwm_min{}, pwm_max{};
-  if (motors != nullptr && motors->motor_kind == UlogMotorKind::kPwm) {
-    // Per-channel PWM_MAIN_MIN<i> (PX4 >= 1.12; -1 there means "use the global one"), then
-    // PWM_MAIN_MIN (1.12), then PWM_MIN (<= 1.11); likewise for MAX.
-    auto param = [&](std::initializer_list<std::string> names, std::optional<double> override_value, double fallback,
-                     bool* defaulted) {
-      if (override_value) return *override_value;
-      for (const std::string& name : names) {
-        if (auto it = visitor.params_.find(name); it != visitor.params_.end() && it->second >= 0) return it->second;
-      }
-      *defaulted = true;
-      return fallback;
-    };
-    bool defaulted = false;
-    for (int j = 0; j < 4; ++j) {
-      const std::string n = std::to_string(j + 1);
-      pwm_min[j] = param({"PWM_MAIN_MIN" + n, "PWM_MAIN_MIN", "PWM_MIN"}, mapping.pwm_min_us, 1000.0, &defaulted);
-      pwm_max[j] = param({"PWM_MAIN_MAX" + n, "PWM_MAIN_MAX", "PWM_MAX"}, mapping.pwm_max_us, 2000.0, &defaulted);
-      if (!(pwm_max[j] > pwm_min[j])) {
-        *error = "PWM range of motor " + n + ": max " + std::to_string(pwm_max[j]) + " us must exceed min " +
-                 std::to_string(pwm_min[j]) + " us (set pwm_min_us / pwm_max_us in the mapping)";
-        return std::nullopt;
-      }
+// PWM -> [0, 1] per PX4 motor, when the motors are PWM outputs.
+Status MapPwm(const ExportVisitor& visitor, const UlogExportMapping& mapping, Plan& plan, UlogExportReport* report) {
+  if (plan.motors == nullptr || plan.motors->motor_kind != UlogMotorKind::kPwm) return {};
+  // Per-channel PWM_MAIN_MIN<i> (PX4 >= 1.12; -1 there means "use the global one"), then
+  // PWM_MAIN_MIN (1.12), then PWM_MIN (<= 1.11); likewise for MAX.
+  auto param = [&](std::initializer_list<std::string> names, std::optional<double> override_value, double fallback,
+                   bool* defaulted) {
+    if (override_value) return *override_value;
+    for (const std::string& name : names) {
+      if (auto it = visitor.params_.find(name); it != visitor.params_.end() && it->second >= 0) return it->second;
     }
-    if (defaulted) report->notes.push_back("PWM range not in the log's parameters: 1000-2000 us assumed");
-    report->pwm_min_us = pwm_min;
-    report->pwm_max_us = pwm_max;
+    *defaulted = true;
+    return fallback;
+  };
+  auto& pwm_min = plan.pwm_min;
+  auto& pwm_max = plan.pwm_max;
+  bool defaulted = false;
+  for (int j = 0; j < 4; ++j) {
+    const std::string n = std::to_string(j + 1);
+    pwm_min[j] = param({"PWM_MAIN_MIN" + n, "PWM_MAIN_MIN", "PWM_MIN"}, mapping.pwm_min_us, 1000.0, &defaulted);
+    pwm_max[j] = param({"PWM_MAIN_MAX" + n, "PWM_MAIN_MAX", "PWM_MAX"}, mapping.pwm_max_us, 2000.0, &defaulted);
+    if (!(pwm_max[j] > pwm_min[j])) {
+      return Error("PWM range of motor " + n + ": max " + std::to_string(pwm_max[j]) + " us must exceed min " +
+                   std::to_string(pwm_min[j]) + " us (set pwm_min_us / pwm_max_us in the mapping)");
+    }
   }
+  if (defaulted) report->notes.push_back("PWM range not in the log's parameters: 1000-2000 us assumed");
+  report->pwm_min_us = pwm_min;
+  report->pwm_max_us = pwm_max;
+  return {};
+}
 
-  // The interval where every used signal has data.
+// The interval where every used signal has data, and its ticks.
+Status FindTimeBase(const std::array<std::vector<Candidate>, kNumSignals>& cands, const UlogExportMapping& mapping,
+                    Plan& plan) {
   double t0 = -std::numeric_limits<double>::infinity();
   double t1 = std::numeric_limits<double>::infinity();
   for (int signal = 0; signal < kNumSignals; ++signal) {
-    if (chosen[signal] < 0) continue;
-    const Series& s = cands[signal][static_cast<std::size_t>(chosen[signal])].series;
+    if (plan.chosen[signal] < 0) continue;
+    const Series& s = cands[signal][static_cast<std::size_t>(plan.chosen[signal])].series;
     t0 = std::max(t0, s.t_us.front());
     t1 = std::min(t1, s.t_us.back());
   }
   if (!(t1 > t0)) {
-    *error = "the mapped topics have no common time interval (latest start " + std::to_string(t0 * kUsToS) +
-             " s, earliest end " + std::to_string(t1 * kUsToS) + " s)";
-    return std::nullopt;
+    return Error("the mapped topics have no common time interval (latest start " + std::to_string(t0 * kUsToS) +
+                 " s, earliest end " + std::to_string(t1 * kUsToS) + " s)");
   }
   const double step_us = 1e6 / mapping.rate_hz;
   const double n_ticks = std::floor((t1 - t0) / step_us) + 1;
   if (n_ticks > static_cast<double>(kMaxTicks)) {
-    *error = "the common interval (" + std::to_string((t1 - t0) * kUsToS) + " s) at " +
-             std::to_string(mapping.rate_hz) + " Hz gives more than 1e8 rows; lower --rate-hz";
-    return std::nullopt;
+    return Error("the common interval (" + std::to_string((t1 - t0) * kUsToS) + " s) at " +
+                 std::to_string(mapping.rate_hz) + " Hz gives more than 1e8 rows; lower --rate-hz");
   }
+  plan.t0 = t0;
+  plan.t1 = t1;
+  plan.step_us = step_us;
+  plan.n_ticks = n_ticks;
+  return {};
+}
 
-  std::array<std::optional<Cursor>, kNumSignals> cursors;
+// The signals at one tick: held commands, interpolated vectors, slerped attitude.
+struct Tick {
+  std::array<Eigen::Vector4d, kNumSignals> value;
+  std::array<bool, kNumSignals> missing{};  // an optional signal in a gap: NaN in this row
+  bool drop_gap = false, drop_hold = false;
+};
+
+// Linear interpolation between samples a and b (slerp for the attitude; NaN
+// when a quaternion is far from unit).
+Eigen::Vector4d Interpolate(int signal, const double* a, const double* b, double alpha) {
+  Eigen::Vector4d out;
+  if (signal == kAttitude) {
+    Eigen::Quaterniond qa(a[0], a[1], a[2], a[3]), qb(b[0], b[1], b[2], b[3]);
+    const double na = qa.norm(), nb = qb.norm();
+    if (!(na > 0.5 && na < 2.0 && nb > 0.5 && nb < 2.0)) {
+      out.setConstant(std::numeric_limits<double>::quiet_NaN());
+      return out;
+    }
+    const Eigen::Quaterniond q = qa.normalized().slerp(alpha, qb.normalized());
+    return Eigen::Vector4d(q.w(), q.x(), q.y(), q.z());
+  }
+  out.setZero();
+  for (std::size_t d = 0; d < kSignalDims[signal]; ++d) {
+    out[static_cast<Eigen::Index>(d)] = a[d] + alpha * (b[d] - a[d]);
+  }
+  return out;
+}
+
+Tick SampleTick(std::array<std::optional<Cursor>, kNumSignals>& cursors, double t, double max_gap_us,
+                double max_hold_us) {
+  Tick tick;
   for (int signal = 0; signal < kNumSignals; ++signal) {
-    if (chosen[signal] >= 0) {
-      cursors[signal].emplace(&cands[signal][static_cast<std::size_t>(chosen[signal])].series, kSignalDims[signal]);
+    if (!cursors[signal]) continue;
+    Cursor& c = *cursors[signal];
+    const std::size_t dim = kSignalDims[signal];
+    const std::size_t i = c.Seek(t);
+    const Series& s = c.series();
+    if (IsHeld(signal)) {
+      if (t - s.t_us[i] > max_hold_us) tick.drop_hold = true;
+      tick.value[signal].setZero();
+      for (std::size_t d = 0; d < dim; ++d) tick.value[signal][static_cast<Eigen::Index>(d)] = c.At(i)[d];
+      continue;
+    }
+    const std::size_t j = std::min(i + 1, s.t_us.size() - 1);
+    const double dt = s.t_us[j] - s.t_us[i];
+    if (dt > max_gap_us) {
+      if (signal == kVelocity || signal == kPosition) {
+        tick.missing[signal] = true;
+      } else {
+        tick.drop_gap = true;
+      }
+    }
+    const double alpha = dt > 0 ? std::clamp((t - s.t_us[i]) / dt, 0.0, 1.0) : 1.0;
+    tick.value[signal] = Interpolate(signal, c.At(i), c.At(j), alpha);
+  }
+  return tick;
+}
+
+// One flight-log row from a tick's values, in servobench's frames.
+FlightLogSample MakeRow(const Tick& tick, double t, const Plan& plan, const UlogExportMapping& mapping,
+                        const FlightLogColumns& columns) {
+  const bool convert = mapping.convert_frames;
+  const auto& value = tick.value;
+  FlightLogSample row;
+  row.t_s = (t - plan.t0) * kUsToS;
+  const Eigen::Vector4d& q = value[kAttitude];
+  row.q_WB = convert ? Eigen::Quaterniond(q[0], q[1], -q[2], -q[3]) : Eigen::Quaterniond(q[0], q[1], q[2], q[3]);
+  row.omega_B_radps = FrdToFlu(value[kAngularVelocity].data(), convert);
+  row.specific_force_B_mps2 = FrdToFlu(value[kSpecificForce].data(), convert);
+  if (columns.velocity && !tick.missing[kVelocity]) row.v_W_mps = FrdToFlu(value[kVelocity].data(), convert);
+  if (columns.position && !tick.missing[kPosition]) row.p_W_m = FrdToFlu(value[kPosition].data(), convert);
+  if (columns.motor_u) {
+    for (int r = 0; r < 4; ++r) {
+      const int px4 = mapping.motor_order[static_cast<std::size_t>(r)];
+      double u = value[kMotors][px4];
+      if (plan.motors->motor_kind == UlogMotorKind::kPwm) {
+        u = (u - plan.pwm_min[px4]) / (plan.pwm_max[px4] - plan.pwm_min[px4]);
+      }
+      row.motor_u[r] = std::isfinite(u) ? std::clamp(u, 0.0, 1.0) : 0.0;
     }
   }
-  const bool convert = mapping.convert_frames;
+  if (plan.use_wrench) {
+    row.thrust_cmd_n = value[kThrust][0] * mapping.thrust_n_per_unit;
+    const Eigen::Vector3d tau = FrdToFlu(value[kTorque].data(), convert);
+    for (int a = 0; a < 3; ++a) row.tau_cmd_nm[a] = tau[a] * mapping.torque_nm_per_unit[static_cast<std::size_t>(a)];
+  }
+  return row;
+}
+
+bool RowFinite(const FlightLogSample& row, bool use_wrench) {
+  return row.q_WB.coeffs().allFinite() && row.omega_B_radps.allFinite() && row.specific_force_B_mps2.allFinite() &&
+         (!use_wrench || (std::isfinite(row.thrust_cmd_n) && row.tau_cmd_nm.allFinite()));
+}
+
+// The resampled log; ticks in a gap, with a stale command or a non-finite
+// value are dropped and counted in the report.
+Result<FlightLog> Resample(ExportVisitor& visitor, const Plan& plan, const UlogExportMapping& mapping,
+                           const std::string& source, UlogExportReport* report) {
+  auto& cands = visitor.candidates_;
+  std::array<std::optional<Cursor>, kNumSignals> cursors;
+  for (int signal = 0; signal < kNumSignals; ++signal) {
+    if (plan.chosen[signal] >= 0) {
+      cursors[signal].emplace(&cands[signal][static_cast<std::size_t>(plan.chosen[signal])].series,
+                              kSignalDims[signal]);
+    }
+  }
   const double max_gap_us = mapping.max_gap_s * 1e6;
   const double max_hold_us = mapping.max_hold_s * 1e6;
 
   FlightLog log;
-  log.source = source + " (PX4 ULog; t_s = 0 at log time " + std::to_string(t0 * kUsToS) + " s)";
-  log.columns.velocity = chosen[kVelocity] >= 0;
-  log.columns.position = chosen[kPosition] >= 0;
-  log.columns.motor_u = chosen[kMotors] >= 0;
-  log.columns.wrench_cmd = use_wrench;
-  log.samples.reserve(static_cast<std::size_t>(n_ticks));
+  log.source = source + " (PX4 ULog; t_s = 0 at log time " + std::to_string(plan.t0 * kUsToS) + " s)";
+  log.columns.velocity = plan.chosen[kVelocity] >= 0;
+  log.columns.position = plan.chosen[kPosition] >= 0;
+  log.columns.motor_u = plan.chosen[kMotors] >= 0;
+  log.columns.wrench_cmd = plan.use_wrench;
+  log.samples.reserve(static_cast<std::size_t>(plan.n_ticks));
 
-  for (std::size_t k = 0; k < static_cast<std::size_t>(n_ticks); ++k) {
-    const double t = t0 + static_cast<double>(k) * step_us;
-    // Interpolated signals: (value at i, value at i+1, alpha).
-    std::array<Eigen::Vector4d, kNumSignals> value;
-    bool drop_gap = false, drop_hold = false;
-    std::array<bool, kNumSignals> missing{};  // an optional signal in a gap: NaN in this row
-    for (int signal = 0; signal < kNumSignals; ++signal) {
-      if (!cursors[signal]) continue;
-      Cursor& c = *cursors[signal];
-      const std::size_t dim = kSignalDims[signal];
-      const std::size_t i = c.Seek(t);
-      const Series& s = c.series();
-      if (IsHeld(signal)) {
-        if (t - s.t_us[i] > max_hold_us) drop_hold = true;
-        value[signal].setZero();
-        for (std::size_t d = 0; d < dim; ++d) value[signal][static_cast<Eigen::Index>(d)] = c.At(i)[d];
-        continue;
-      }
-      const std::size_t j = std::min(i + 1, s.t_us.size() - 1);
-      const double dt = s.t_us[j] - s.t_us[i];
-      if (dt > max_gap_us) {
-        if (signal == kVelocity || signal == kPosition) {
-          missing[signal] = true;
-        } else {
-          drop_gap = true;
-        }
-      }
-      const double alpha = dt > 0 ? std::clamp((t - s.t_us[i]) / dt, 0.0, 1.0) : 1.0;
-      const double* a = c.At(i);
-      const double* b = c.At(j);
-      if (signal == kAttitude) {
-        Eigen::Quaterniond qa(a[0], a[1], a[2], a[3]), qb(b[0], b[1], b[2], b[3]);
-        const double na = qa.norm(), nb = qb.norm();
-        if (!(na > 0.5 && na < 2.0 && nb > 0.5 && nb < 2.0)) {
-          value[signal].setConstant(std::numeric_limits<double>::quiet_NaN());
-          continue;
-        }
-        const Eigen::Quaterniond q = qa.normalized().slerp(alpha, qb.normalized());
-        value[signal] = Eigen::Vector4d(q.w(), q.x(), q.y(), q.z());
-        continue;
-      }
-      value[signal].setZero();
-      for (std::size_t d = 0; d < dim; ++d) {
-        value[signal][static_cast<Eigen::Index>(d)] = a[d] + alpha * (b[d] - a[d]);
-      }
-    }
-    if (drop_gap) {
+  for (std::size_t k = 0; k < static_cast<std::size_t>(plan.n_ticks); ++k) {
+    const double t = plan.t0 + static_cast<double>(k) * plan.step_us;
+    const Tick tick = SampleTick(cursors, t, max_gap_us, max_hold_us);
+    if (tick.drop_gap) {
       ++report->dropped_gap;
       continue;
     }
-    if (drop_hold) {
+    if (tick.drop_hold) {
       ++report->dropped_hold;
       continue;
     }
-    FlightLogSample row;
-    row.t_s = (t - t0) * kUsToS;
-    const Eigen::Vector4d& q = value[kAttitude];
-    row.q_WB = convert ? Eigen::Quaterniond(q[0], q[1], -q[2], -q[3]) : Eigen::Quaterniond(q[0], q[1], q[2], q[3]);
-    row.omega_B_radps = FrdToFlu(value[kAngularVelocity].data(), convert);
-    row.specific_force_B_mps2 = FrdToFlu(value[kSpecificForce].data(), convert);
-    if (log.columns.velocity && !missing[kVelocity]) row.v_W_mps = FrdToFlu(value[kVelocity].data(), convert);
-    if (log.columns.position && !missing[kPosition]) row.p_W_m = FrdToFlu(value[kPosition].data(), convert);
-    if (log.columns.motor_u) {
-      for (int r = 0; r < 4; ++r) {
-        const int px4 = mapping.motor_order[static_cast<std::size_t>(r)];
-        double u = value[kMotors][px4];
-        if (motors->motor_kind == UlogMotorKind::kPwm) u = (u - pwm_min[px4]) / (pwm_max[px4] - pwm_min[px4]);
-        row.motor_u[r] = std::isfinite(u) ? std::clamp(u, 0.0, 1.0) : 0.0;
-      }
-    }
-    if (use_wrench) {
-      row.thrust_cmd_n = value[kThrust][0] * mapping.thrust_n_per_unit;
-      const Eigen::Vector3d tau = FrdToFlu(value[kTorque].data(), convert);
-      for (int a = 0; a < 3; ++a) row.tau_cmd_nm[a] = tau[a] * mapping.torque_nm_per_unit[static_cast<std::size_t>(a)];
-    }
-    const bool finite = row.q_WB.coeffs().allFinite() && row.omega_B_radps.allFinite() &&
-                        row.specific_force_B_mps2.allFinite() &&
-                        (!use_wrench || (std::isfinite(row.thrust_cmd_n) && row.tau_cmd_nm.allFinite()));
-    if (!finite) {
+    const FlightLogSample row = MakeRow(tick, t, plan, mapping, log.columns);
+    if (!RowFinite(row, plan.use_wrench)) {
       ++report->dropped_nonfinite;
       continue;
     }
     log.samples.push_back(row);
   }
   if (log.samples.empty()) {
-    *error = "no row survived the resampling (" + std::to_string(report->dropped_gap) + " dropped for gaps > " +
-             std::to_string(mapping.max_gap_s) + " s, " + std::to_string(report->dropped_hold) +
-             " for commands older than " + std::to_string(mapping.max_hold_s) + " s, " +
-             std::to_string(report->dropped_nonfinite) + " for non-finite values)";
-    return std::nullopt;
+    return Error("no row survived the resampling (" + std::to_string(report->dropped_gap) + " dropped for gaps > " +
+                 std::to_string(mapping.max_gap_s) + " s, " + std::to_string(report->dropped_hold) +
+                 " for commands older than " + std::to_string(mapping.max_hold_s) + " s, " +
+                 std::to_string(report->dropped_nonfinite) + " for non-finite values)");
   }
-  report->t0_log_s = t0 * kUsToS;
-  report->t1_log_s = t1 * kUsToS;
-  report->ticks = log.samples.size();
+  return log;
+}
+
+Result<FlightLog> Export(ExportVisitor& visitor, const UlogExportMapping& mapping, const std::string& source,
+                         UlogExportReport* report) {
+  Plan plan;
+  if (Status chosen = ChooseSignals(visitor, mapping, plan, report); !chosen) return chosen.error();
+  if (Status pwm = MapPwm(visitor, mapping, plan, report); !pwm) return pwm.error();
+  if (Status base = FindTimeBase(visitor.candidates_, mapping, plan); !base) return base.error();
+  Result<FlightLog> log = Resample(visitor, plan, mapping, source, report);
+  if (!log) return log;
+  report->t0_log_s = plan.t0 * kUsToS;
+  report->t1_log_s = plan.t1 * kUsToS;
+  report->ticks = log->samples.size();
   return log;
 }
 
 template <typename ParseFn>
-std::optional<FlightLog> Run(ParseFn parse, const std::string& source, const UlogExportMapping& mapping,
-                             std::string* error, UlogExportReport* report) {
+Result<FlightLog> Run(ParseFn parse, const std::string& source, const UlogExportMapping& mapping,
+                      UlogExportReport* report) {
   UlogExportReport local;
   if (report == nullptr) report = &local;
   *report = UlogExportReport{};
-  if (auto invalid = mapping.Validate()) {
-    *error = "mapping: " + *invalid;
-    return std::nullopt;
-  }
+  if (auto invalid = mapping.Validate()) return Error("mapping: " + *invalid);
   ExportVisitor visitor(mapping);
   report->parse = parse(visitor);
-  if (!report->parse.ok()) {
-    *error = report->parse.error;
-    return std::nullopt;
-  }
+  if (!report->parse.ok()) return Error(report->parse.error);
   if (report->parse.status == UlogParseStatus::kTruncated) report->notes.push_back(report->parse.error);
-  return Export(visitor, mapping, source, error, report);
+  return Export(visitor, mapping, source, report);
 }
 
 }  // namespace
@@ -493,15 +560,15 @@ std::optional<std::string> UlogExportMapping::Validate() const {
   return std::nullopt;
 }
 
-std::optional<FlightLog> ExportUlog(const std::filesystem::path& path, const UlogExportMapping& mapping,
-                                    std::string* error, UlogExportReport* report, const UlogParseOptions& options) {
+Result<FlightLog> ExportUlog(const std::filesystem::path& path, const UlogExportMapping& mapping,
+                             UlogExportReport* report, const UlogParseOptions& options) {
   return Run([&](UlogVisitor& v) { return ParseUlogFile(path, v, options); }, path.filename().string(), mapping,
-             error, report);
+             report);
 }
 
-std::optional<FlightLog> ExportUlog(std::span<const std::uint8_t> bytes, const UlogExportMapping& mapping,
-                                    std::string* error, UlogExportReport* report, const UlogParseOptions& options) {
-  return Run([&](UlogVisitor& v) { return ParseUlog(bytes, v, options); }, "ULog bytes", mapping, error, report);
+Result<FlightLog> ExportUlog(std::span<const std::uint8_t> bytes, const UlogExportMapping& mapping,
+                             UlogExportReport* report, const UlogParseOptions& options) {
+  return Run([&](UlogVisitor& v) { return ParseUlog(bytes, v, options); }, "ULog bytes", mapping, report);
 }
 
 }  // namespace servobench::estimation

@@ -114,9 +114,9 @@ TEST(IdentifyCommand, BadInputIsExitCode2) {
     std::ofstream f(dir / "geometry.yaml");
     f << "rotors: {layout: h, arm_length_m: 0.25}\n";
   }
-  std::string error;
-  EXPECT_FALSE(sc::ReadGeometryFile(dir / "geometry.yaml", &error).has_value());
-  EXPECT_NE(error.find("rotors.layout"), std::string::npos) << error;
+  const auto bad_layout = sc::ReadGeometryFile(dir / "geometry.yaml");
+  ASSERT_FALSE(bad_layout.ok());
+  EXPECT_NE(bad_layout.error().message.find("rotors.layout"), std::string::npos) << bad_layout.error().message;
   o.geometry = dir / "geometry.yaml";
   EXPECT_EQ(sc::IdentifyCommand(o), 2);
   fs::remove_all(dir);
@@ -128,9 +128,8 @@ TEST(IdentifyCommand, ReadsGeometryFromScenarioRotorKeys) {
     std::ofstream f(dir / "g.yaml");
     f << "rotors: {layout: plus, arm_length_m: 0.2, yaw_moment_per_thrust_m: 0.02, time_constant_s: 0.03}\n";
   }
-  std::string error;
-  const auto g = sc::ReadGeometryFile(dir / "g.yaml", &error);
-  ASSERT_TRUE(g.has_value()) << error;
+  const auto g = sc::ReadGeometryFile(dir / "g.yaml");
+  ASSERT_TRUE(g.ok()) << g.error().message;
   EXPECT_EQ(g->layout, se::RotorLayout::kPlus);
   EXPECT_EQ(g->arm_length_m, 0.2);
   EXPECT_EQ(g->yaw_moment_per_thrust_m, 0.02);
@@ -138,8 +137,9 @@ TEST(IdentifyCommand, ReadsGeometryFromScenarioRotorKeys) {
     std::ofstream f(dir / "bad.yaml");
     f << "layout: x\narm_lenght_m: 0.2\n";
   }
-  EXPECT_FALSE(sc::ReadGeometryFile(dir / "bad.yaml", &error).has_value());
-  EXPECT_NE(error.find("arm_lenght_m"), std::string::npos) << error;
+  const auto bad = sc::ReadGeometryFile(dir / "bad.yaml");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.error().message.find("arm_lenght_m"), std::string::npos) << bad.error().message;
   fs::remove_all(dir);
 }
 

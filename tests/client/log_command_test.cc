@@ -78,7 +78,6 @@ TEST(LogMessages, LoggedMessagesEqualPyulog) {
 }
 
 TEST(LogExportMapping, YamlOverridesTheDefaults) {
-  std::string error;
   const auto m = ParseUlogExportMappingYaml(R"(
 rate_hz: 250
 motor_order: [1, 0, 3, 2]
@@ -92,8 +91,8 @@ angular_velocity:
   - {topic: vehicle_angular_velocity, fields: ["xyz[0]", "xyz[1]", "xyz[2]"]}
   - {topic: sensor_gyro, multi_id: 2, fields: [x, y, z], scale: [1, 1, 1]}
 )",
-                                            "map.yaml", &error);
-  ASSERT_TRUE(m) << error;
+                                            "map.yaml");
+  ASSERT_TRUE(m) << m.error().message;
   EXPECT_EQ(m->rate_hz, 250);
   EXPECT_EQ(m->motor_order, (std::array<int, 4>{1, 0, 3, 2}));
   ASSERT_EQ(m->motors.size(), 1u);
@@ -108,7 +107,7 @@ angular_velocity:
   ASSERT_EQ(m->angular_velocity.size(), 2u);
   EXPECT_EQ(m->angular_velocity[1].topic, "sensor_gyro");
   EXPECT_EQ(m->angular_velocity[1].multi_id, 2);
-  EXPECT_TRUE(ParseUlogExportMappingYaml("", "empty.yaml", &error));
+  EXPECT_TRUE(ParseUlogExportMappingYaml("", "empty.yaml"));
 }
 
 TEST(LogExportMapping, BadYamlNamesTheKey) {
@@ -124,9 +123,9 @@ TEST(LogExportMapping, BadYamlNamesTheKey) {
                         Case{"motor_order: [0, 1, 2, 7]", "motor_order[3]: must be an integer in [0, 3]"},
                         Case{"angular_velocity: ~", "angular_velocity: needs at least one topic"},
                         Case{"rate_hz: [1", "map.yaml: "}}) {
-    std::string error;
-    EXPECT_FALSE(ParseUlogExportMappingYaml(c.yaml, "map.yaml", &error)) << c.yaml;
-    EXPECT_NE(error.find(c.expect), std::string::npos) << c.yaml << " -> " << error;
+    const auto m = ParseUlogExportMappingYaml(c.yaml, "map.yaml");
+    ASSERT_FALSE(m) << c.yaml;
+    EXPECT_NE(m.error().message.find(c.expect), std::string::npos) << c.yaml << " -> " << m.error().message;
   }
 }
 

@@ -80,10 +80,9 @@ std::string SyntheticLog(bool gap = false, bool motors_normalized = false) {
 // resampling rules of the header, checked against the analytic signals.
 TEST(UlogExport, ConvertsFramesAndResamplesAnalyticSignals) {
   const std::string log = SyntheticLog();
-  std::string error;
   UlogExportReport report;
-  const auto out = ExportUlog(Bytes(log), UlogExportMapping{}, &error, &report);
-  ASSERT_TRUE(out) << error;
+  const auto out = ExportUlog(Bytes(log), UlogExportMapping{}, &report);
+  ASSERT_TRUE(out) << out.error().message;
   // Interval: latest start 1.05 s (local position), earliest end 2.0 s (angular velocity).
   EXPECT_NEAR(report.t0_log_s, 1.05, 1e-9);
   EXPECT_NEAR(report.t1_log_s, 2.0, 1e-9);
@@ -117,9 +116,8 @@ TEST(UlogExport, ConvertsFramesAndResamplesAnalyticSignals) {
 TEST(UlogExport, MotorOrderAndNormalizedMotors) {
   UlogExportMapping m;
   m.motor_order = {3, 2, 1, 0};
-  std::string error;
-  const auto out = ExportUlog(Bytes(SyntheticLog(false, true)), m, &error);
-  ASSERT_TRUE(out) << error;
+  const auto out = ExportUlog(Bytes(SyntheticLog(false, true)), m);
+  ASSERT_TRUE(out) << out.error().message;
   const FlightLogSample& s = out->samples.front();
   // actuator_motors control[j] = 0.1 (j + 1), control[1] NaN (disarmed) -> 0; rotor i <- motor order[i].
   EXPECT_NEAR(s.motor_u[0], 0.4, 1e-6);
@@ -131,10 +129,9 @@ TEST(UlogExport, MotorOrderAndNormalizedMotors) {
 TEST(UlogExport, DropsTicksInsideDataGaps) {
   UlogExportMapping m;
   m.max_gap_s = 0.05;
-  std::string error;
   UlogExportReport report;
-  const auto out = ExportUlog(Bytes(SyntheticLog(true)), m, &error, &report);
-  ASSERT_TRUE(out) << error;
+  const auto out = ExportUlog(Bytes(SyntheticLog(true)), m, &report);
+  ASSERT_TRUE(out) << out.error().message;
   EXPECT_GT(report.dropped_gap, 25u);
   EXPECT_EQ(out->samples.size() + report.dropped_gap, 96u);
   for (std::size_t i = 1; i < out->samples.size(); ++i) EXPECT_GT(out->samples[i].t_s, out->samples[i - 1].t_s);
@@ -158,14 +155,14 @@ TEST(UlogExport, WrenchOnlyWithUnits) {
     w.Data(2, T(t) + F(1) + F(0) + F(0) + F(0));
     w.Data(3, T(t) + F(0) + F(0) + F(-0.5f)).Data(4, T(t) + F(0.1f) + F(0.2f) + F(0.3f));
   }
-  std::string error;
-  EXPECT_FALSE(ExportUlog(Bytes(w.bytes()), UlogExportMapping{}, &error));
-  EXPECT_NE(error.find("thrust_n_per_unit"), std::string::npos) << error;
+  const auto unscaled = ExportUlog(Bytes(w.bytes()), UlogExportMapping{});
+  ASSERT_FALSE(unscaled);
+  EXPECT_NE(unscaled.error().message.find("thrust_n_per_unit"), std::string::npos) << unscaled.error().message;
   UlogExportMapping m;
   m.thrust_n_per_unit = 40;
   m.torque_nm_per_unit = {2, 2, 1};
-  const auto out = ExportUlog(Bytes(w.bytes()), m, &error);
-  ASSERT_TRUE(out) << error;
+  const auto out = ExportUlog(Bytes(w.bytes()), m);
+  ASSERT_TRUE(out) << out.error().message;
   EXPECT_TRUE(out->columns.wrench_cmd);
   EXPECT_FALSE(out->columns.motor_u);
   EXPECT_NEAR(out->samples[3].thrust_cmd_n, 20.0, 1e-5);  // -(-0.5) * 40, up
@@ -194,9 +191,8 @@ TEST(UlogExport, SortsSamplesLoggedOutOfOrder) {
     for (int j = 0; j < 12; ++j) m += F(static_cast<float>(0.05 * k));
     w.Data(3, m);
   }
-  std::string error;
-  const auto out = ExportUlog(Bytes(w.bytes()), UlogExportMapping{}, &error);
-  ASSERT_TRUE(out) << error;
+  const auto out = ExportUlog(Bytes(w.bytes()), UlogExportMapping{});
+  ASSERT_TRUE(out) << out.error().message;
   ASSERT_EQ(out->samples.size(), 101u);
   for (const FlightLogSample& s : out->samples) {
     const double t = 1.0 + s.t_s;
@@ -210,16 +206,19 @@ TEST(UlogExport, MissingSignalNamesTheCandidates) {
   UlogWriter w;
   w.Header(0).Format("vehicle_attitude:uint64_t timestamp;float[4] quat;").Subscribe(0, 1, "vehicle_attitude");
   w.Data(1, T(1) + F(1) + F(0) + F(0) + F(0)).Data(1, T(2) + F(1) + F(0) + F(0) + F(0));
-  std::string error;
-  EXPECT_FALSE(ExportUlog(Bytes(w.bytes()), UlogExportMapping{}, &error));
+  const auto missing = ExportUlog(Bytes(w.bytes()), UlogExportMapping{});
+  ASSERT_FALSE(missing);
+  const std::string& error = missing.error().message;
   EXPECT_NE(error.find("no angular_velocity in the log"), std::string::npos) << error;
   EXPECT_NE(error.find("vehicle_angular_velocity[0].{xyz[0],xyz[1],xyz[2]}: not in the log"), std::string::npos)
       << error;
   UlogExportMapping m;
   m.angular_velocity = {{"vehicle_attitude", 0, {"quat[0]", "quat[1]", "quat[2]"}, {}}};
   m.specific_force = m.angular_velocity;
-  EXPECT_FALSE(ExportUlog(Bytes(w.bytes()), m, &error));
-  EXPECT_NE(error.find("topic 'vehicle_attitude' has no field 'q[0]'"), std::string::npos) << error;
+  const auto no_field = ExportUlog(Bytes(w.bytes()), m);
+  ASSERT_FALSE(no_field);
+  EXPECT_NE(no_field.error().message.find("topic 'vehicle_attitude' has no field 'q[0]'"), std::string::npos)
+      << no_field.error().message;
 }
 
 TEST(UlogExport, ValidateNamesTheField) {
@@ -244,10 +243,9 @@ TEST(UlogExport, ValidateNamesTheField) {
 TEST(UlogExport, ShippedLogsExportWithSaneMagnitudes) {
   for (const char* name : {"sample_log_small", "sample_px4_events"}) {
     SCOPED_TRACE(name);
-    std::string error;
     UlogExportReport report;
-    const auto out = ExportUlog(kDataDir / (std::string(name) + ".ulg"), UlogExportMapping{}, &error, &report);
-    ASSERT_TRUE(out) << error;
+    const auto out = ExportUlog(kDataDir / (std::string(name) + ".ulg"), UlogExportMapping{}, &report);
+    ASSERT_TRUE(out) << out.error().message;
     ASSERT_GT(out->samples.size(), 500u);
     EXPECT_TRUE(out->columns.motor_u);
     double fz = 0;

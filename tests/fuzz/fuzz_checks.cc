@@ -332,10 +332,9 @@ CheckResult CheckUlog(std::string_view input) {
 
   const estimation::UlogSummary summary = estimation::SummarizeUlog(bytes, tolerant);
   if (auto r = CheckUlogResult(summary.parse, input.size(), "SummarizeUlog")) return r;
-  std::string error;
-  const std::optional<estimation::FlightLog> log =
-      estimation::ExportUlog(bytes, estimation::UlogExportMapping{}, &error, nullptr, tolerant);
-  if (!log && error.empty()) return "ExportUlog failed without an error";
+  const Result<estimation::FlightLog> log =
+      estimation::ExportUlog(bytes, estimation::UlogExportMapping{}, nullptr, tolerant);
+  if (!log && log.error().message.empty()) return "ExportUlog failed without an error";
   // What the exporter produces, identification reads: it must be a valid log.
   if (log && !log->samples.empty()) {
     const estimation::FlightLogRead back = estimation::ParseFlightLogCsv(estimation::FormatFlightLogCsv(*log), "export");

@@ -31,6 +31,7 @@
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
 
+#include "servobench/common/result.h"
 #include "servobench/estimation/identification.h"
 
 namespace servobench::client {
@@ -47,9 +48,8 @@ struct IdentifyCommandOptions {
   bool quiet = false;
 };
 
-// Reads a geometry file; nullopt + *error naming the file and key otherwise.
-[[nodiscard]] std::optional<estimation::RotorGeometry> ReadGeometryFile(const std::filesystem::path& path,
-                                                                      std::string* error);
+// Reads a geometry file; an error naming the file and key otherwise.
+[[nodiscard]] Result<estimation::RotorGeometry> ReadGeometryFile(const std::filesystem::path& path);
 
 // The model document (the YAML's and the JSON's content).
 [[nodiscard]] nlohmann::json IdentifiedModelJson(const estimation::IdentificationResult& result,

@@ -21,6 +21,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "servobench/common/result.h"
 #include "servobench/estimation/ulog.h"
 #include "servobench/estimation/ulog_export.h"
 
@@ -45,11 +46,9 @@ int LogMessagesCommand(const LogInfoOptions& options);
 // A mapping YAML over the defaults (UlogExportMapping{}): every key is
 // optional; an unknown key, a wrong type or an invalid value is an error
 // naming it ("mapping.yaml: motors.kind: must be normalized or pwm, got 'x'").
-[[nodiscard]] std::optional<estimation::UlogExportMapping> ParseUlogExportMappingYaml(std::string_view text,
-                                                                                       std::string_view name,
-                                                                                       std::string* error);
-[[nodiscard]] std::optional<estimation::UlogExportMapping> LoadUlogExportMapping(const std::filesystem::path& path,
-                                                                                 std::string* error);
+[[nodiscard]] Result<estimation::UlogExportMapping> ParseUlogExportMappingYaml(std::string_view text,
+                                                                              std::string_view name);
+[[nodiscard]] Result<estimation::UlogExportMapping> LoadUlogExportMapping(const std::filesystem::path& path);
 
 struct LogExportOptions {
   std::filesystem::path file;

@@ -57,6 +57,7 @@
 #include <string_view>
 #include <vector>
 
+#include "servobench/common/result.h"
 #include "servobench/estimation/flight_log.h"
 #include "servobench/estimation/ulog.h"
 
@@ -128,15 +129,13 @@ struct UlogExportReport {
   UlogParseResult parse;
 };
 
-// The log as a FlightLog, or nullopt with *error naming what is missing
-// (the signal, the candidates tried, a topic's missing field) or why the file
-// cannot be read. `options` carries progress and allow_truncated_end.
-[[nodiscard]] std::optional<FlightLog> ExportUlog(const std::filesystem::path& path, const UlogExportMapping& mapping,
-                                                  std::string* error, UlogExportReport* report = nullptr,
-                                                  const UlogParseOptions& options = {});
-[[nodiscard]] std::optional<FlightLog> ExportUlog(std::span<const std::uint8_t> bytes,
-                                                  const UlogExportMapping& mapping, std::string* error,
-                                                  UlogExportReport* report = nullptr,
-                                                  const UlogParseOptions& options = {});
+// The log as a FlightLog, or an error naming what is missing (the signal,
+// the candidates tried, a topic's missing field) or why the file cannot be
+// read. `report` (optional) is filled as far as the export got, also on an
+// error. `options` carries progress and allow_truncated_end.
+[[nodiscard]] Result<FlightLog> ExportUlog(const std::filesystem::path& path, const UlogExportMapping& mapping,
+                                           UlogExportReport* report = nullptr, const UlogParseOptions& options = {});
+[[nodiscard]] Result<FlightLog> ExportUlog(std::span<const std::uint8_t> bytes, const UlogExportMapping& mapping,
+                                           UlogExportReport* report = nullptr, const UlogParseOptions& options = {});
 
 }  // namespace servobench::estimation
