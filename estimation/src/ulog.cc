@@ -413,156 +413,178 @@ class Parser {
                  std::to_string(have) + " payload bytes, at least " + std::to_string(need) + " expected (" + layout + ")");
   }
 
+  // One message; false (with result_ set) on an error.
   bool Dispatch(std::uint64_t offset, std::uint8_t type, std::span<const std::uint8_t> p) {
     const bool first = first_message_;
     first_message_ = false;
     switch (type) {
       case 'B': return FlagBits(offset, type, p, first);
-      case 'F': {
-        UlogFormat format;
-        std::string_view text(reinterpret_cast<const char*>(p.data()), p.size());
-        if (auto error = ParseFormat(text, &format)) return Error(offset, type, *error);
-        visitor_.OnFormat(format);
-        formats_.Add(std::move(format));
-        return true;
-      }
+      case 'F': return FormatMessage(offset, type, p);
       case 'I':
-      case 'M': {
-        UlogInfo info;
-        info.multiple = type == 'M';
-        info.in_data_section = in_data_;
-        info.file_offset = offset;
-        std::span<const std::uint8_t> kv = p;
-        if (info.multiple) {
-          if (!NeedSize(offset, type, p.size(), 2, "is_continued, key_len, key, value")) return false;
-          info.continued = p[0] != 0;
-          kv = p.subspan(1);
-        }
-        std::string error;
-        if (!SplitKeyValue(kv, &info.type, &info.key, &info.value, &error)) return Error(offset, type, error);
-        visitor_.OnInfo(info);
-        return true;
-      }
+      case 'M': return InfoMessage(offset, type, p);
       case 'P':
-      case 'Q': {
-        UlogParameter param;
-        param.is_default = type == 'Q';
-        param.in_data_section = in_data_;
-        param.last_timestamp_us = last_timestamp_us_;
-        param.file_offset = offset;
-        std::span<const std::uint8_t> kv = p;
-        if (param.is_default) {
-          if (!NeedSize(offset, type, p.size(), 2, "default_types, key_len, key, value")) return false;
-          param.default_types = p[0];
-          kv = p.subspan(1);
-        }
-        std::string error;
-        if (!SplitKeyValue(kv, &param.type, &param.name, &param.value, &error)) return Error(offset, type, error);
-        visitor_.OnParameter(param);
-        return true;
-      }
-      case 'A': {
-        in_data_ = true;
-        if (!NeedSize(offset, type, p.size(), 4, "multi_id, msg_id, message_name")) return false;
-        UlogSubscription sub;
-        sub.multi_id = p[0];
-        sub.msg_id = Load<std::uint16_t>(p.data() + 1);
-        sub.name.assign(reinterpret_cast<const char*>(p.data() + 3), p.size() - 3);
-        sub.file_offset = offset;
-        std::string error;
-        sub.layout = formats_.Layout(sub.name, &error);
-        if (!sub.layout) {
-          return Error(offset, type, "subscription to '" + sub.name + "' (msg_id " + std::to_string(sub.msg_id) +
-                                         "): " + error);
-        }
-        auto& slot = subscriptions_[sub.msg_id];
-        slot.sub = std::move(sub);
-        slot.wanted = visitor_.OnSubscription(slot.sub);
-        return true;
-      }
-      case 'R': {
-        in_data_ = true;
-        if (!NeedSize(offset, type, p.size(), 2, "msg_id")) return false;
-        const std::uint16_t id = Load<std::uint16_t>(p.data());
-        auto it = subscriptions_.find(id);
-        if (it == subscriptions_.end()) {
-          return Error(offset, type, "removes msg_id " + std::to_string(id) + ", which has no subscription");
-        }
-        visitor_.OnUnsubscription(it->second.sub);
-        subscriptions_.erase(it);
-        return true;
-      }
-      case 'D': {
-        in_data_ = true;
-        if (!NeedSize(offset, type, p.size(), 2, "msg_id, data")) return false;
-        const std::uint16_t id = Load<std::uint16_t>(p.data());
-        auto it = subscriptions_.find(id);
-        if (it == subscriptions_.end()) {
-          return Error(offset, type, "data for msg_id " + std::to_string(id) +
-                                         ", which has no subscription (no 'A' message before it)");
-        }
-        const UlogTopicLayout& layout = *it->second.sub.layout;
-        const std::size_t n = p.size() - 2;
-        if (n < layout.min_size_bytes || n > layout.size_bytes) {
-          return Error(offset, type,
-                       "data for '" + it->second.sub.name + "' (msg_id " + std::to_string(id) + ") has " +
-                           std::to_string(n) + " bytes, its format needs " +
-                           (layout.min_size_bytes == layout.size_bytes
-                                ? std::to_string(layout.size_bytes)
-                                : "between " + std::to_string(layout.min_size_bytes) + " and " +
-                                      std::to_string(layout.size_bytes)));
-        }
-        ++result_.data_messages;
-        UlogSample sample;
-        sample.subscription = &it->second.sub;
-        sample.data = p.subspan(2);
-        sample.timestamp_us = Load<std::uint64_t>(sample.data.data() + layout.timestamp_offset);
-        sample.file_offset = offset;
-        last_timestamp_us_ = std::max(last_timestamp_us_, sample.timestamp_us);
-        if (it->second.wanted) visitor_.OnData(sample);
-        return true;
-      }
+      case 'Q': return ParameterMessage(offset, type, p);
+      case 'A': return Subscribe(offset, type, p);
+      case 'R': return Unsubscribe(offset, type, p);
+      case 'D': return DataMessage(offset, type, p);
       case 'L':
-      case 'C': {
-        in_data_ = true;
-        UlogLogging log;
-        log.tagged = type == 'C';
-        log.file_offset = offset;
-        const std::size_t head = log.tagged ? 11 : 9;
-        if (!NeedSize(offset, type, p.size(), head,
-                      log.tagged ? "log_level, tag, timestamp, message" : "log_level, timestamp, message")) {
-          return false;
-        }
-        log.log_level = p[0];
-        if (log.tagged) log.tag = Load<std::uint16_t>(p.data() + 1);
-        log.timestamp_us = Load<std::uint64_t>(p.data() + (log.tagged ? 3 : 1));
-        log.message.assign(reinterpret_cast<const char*>(p.data() + head), p.size() - head);
-        visitor_.OnLogging(log);
-        return true;
-      }
-      case 'S': {
-        in_data_ = true;
-        if (!NeedSize(offset, type, p.size(), kSyncMagic.size(), "sync_magic[8]")) return false;
-        if (!std::equal(kSyncMagic.begin(), kSyncMagic.end(), p.begin())) {
-          return Error(offset, type, "sync magic is '" + Hex(p.first(8)) + "', expected '" + Hex(kSyncMagic) + "'");
-        }
-        visitor_.OnSync(offset);
-        return true;
-      }
-      case 'O': {
-        in_data_ = true;
-        if (!NeedSize(offset, type, p.size(), 2, "duration (uint16, ms)")) return false;
-        UlogDropout d;
-        d.duration_ms = Load<std::uint16_t>(p.data());
-        d.last_timestamp_us = last_timestamp_us_;
-        d.file_offset = offset;
-        visitor_.OnDropout(d);
-        return true;
-      }
+      case 'C': return LoggingMessage(offset, type, p);
+      case 'S': return SyncMessage(offset, type, p);
+      case 'O': return DropoutMessage(offset, type, p);
       default:
         ++result_.unknown_messages;
         return true;
     }
+  }
+
+  bool FormatMessage(std::uint64_t offset, std::uint8_t type, std::span<const std::uint8_t> p) {
+    UlogFormat format;
+    std::string_view text(reinterpret_cast<const char*>(p.data()), p.size());
+    if (auto error = ParseFormat(text, &format)) return Error(offset, type, *error);
+    visitor_.OnFormat(format);
+    formats_.Add(std::move(format));
+    return true;
+  }
+
+  // 'I' (info) and 'M' (info multiple).
+  bool InfoMessage(std::uint64_t offset, std::uint8_t type, std::span<const std::uint8_t> p) {
+    UlogInfo info;
+    info.multiple = type == 'M';
+    info.in_data_section = in_data_;
+    info.file_offset = offset;
+    std::span<const std::uint8_t> kv = p;
+    if (info.multiple) {
+      if (!NeedSize(offset, type, p.size(), 2, "is_continued, key_len, key, value")) return false;
+      info.continued = p[0] != 0;
+      kv = p.subspan(1);
+    }
+    std::string error;
+    if (!SplitKeyValue(kv, &info.type, &info.key, &info.value, &error)) return Error(offset, type, error);
+    visitor_.OnInfo(info);
+    return true;
+  }
+
+  // 'P' (parameter) and 'Q' (default parameter).
+  bool ParameterMessage(std::uint64_t offset, std::uint8_t type, std::span<const std::uint8_t> p) {
+    UlogParameter param;
+    param.is_default = type == 'Q';
+    param.in_data_section = in_data_;
+    param.last_timestamp_us = last_timestamp_us_;
+    param.file_offset = offset;
+    std::span<const std::uint8_t> kv = p;
+    if (param.is_default) {
+      if (!NeedSize(offset, type, p.size(), 2, "default_types, key_len, key, value")) return false;
+      param.default_types = p[0];
+      kv = p.subspan(1);
+    }
+    std::string error;
+    if (!SplitKeyValue(kv, &param.type, &param.name, &param.value, &error)) return Error(offset, type, error);
+    visitor_.OnParameter(param);
+    return true;
+  }
+
+  bool Subscribe(std::uint64_t offset, std::uint8_t type, std::span<const std::uint8_t> p) {
+    in_data_ = true;
+    if (!NeedSize(offset, type, p.size(), 4, "multi_id, msg_id, message_name")) return false;
+    UlogSubscription sub;
+    sub.multi_id = p[0];
+    sub.msg_id = Load<std::uint16_t>(p.data() + 1);
+    sub.name.assign(reinterpret_cast<const char*>(p.data() + 3), p.size() - 3);
+    sub.file_offset = offset;
+    std::string error;
+    sub.layout = formats_.Layout(sub.name, &error);
+    if (!sub.layout) {
+      return Error(offset, type, "subscription to '" + sub.name + "' (msg_id " + std::to_string(sub.msg_id) +
+                                     "): " + error);
+    }
+    auto& slot = subscriptions_[sub.msg_id];
+    slot.sub = std::move(sub);
+    slot.wanted = visitor_.OnSubscription(slot.sub);
+    return true;
+  }
+
+  bool Unsubscribe(std::uint64_t offset, std::uint8_t type, std::span<const std::uint8_t> p) {
+    in_data_ = true;
+    if (!NeedSize(offset, type, p.size(), 2, "msg_id")) return false;
+    const std::uint16_t id = Load<std::uint16_t>(p.data());
+    auto it = subscriptions_.find(id);
+    if (it == subscriptions_.end()) {
+      return Error(offset, type, "removes msg_id " + std::to_string(id) + ", which has no subscription");
+    }
+    visitor_.OnUnsubscription(it->second.sub);
+    subscriptions_.erase(it);
+    return true;
+  }
+
+  bool DataMessage(std::uint64_t offset, std::uint8_t type, std::span<const std::uint8_t> p) {
+    in_data_ = true;
+    if (!NeedSize(offset, type, p.size(), 2, "msg_id, data")) return false;
+    const std::uint16_t id = Load<std::uint16_t>(p.data());
+    auto it = subscriptions_.find(id);
+    if (it == subscriptions_.end()) {
+      return Error(offset, type, "data for msg_id " + std::to_string(id) +
+                                     ", which has no subscription (no 'A' message before it)");
+    }
+    const UlogTopicLayout& layout = *it->second.sub.layout;
+    const std::size_t n = p.size() - 2;
+    if (n < layout.min_size_bytes || n > layout.size_bytes) {
+      return Error(offset, type,
+                   "data for '" + it->second.sub.name + "' (msg_id " + std::to_string(id) + ") has " +
+                       std::to_string(n) + " bytes, its format needs " +
+                       (layout.min_size_bytes == layout.size_bytes
+                            ? std::to_string(layout.size_bytes)
+                            : "between " + std::to_string(layout.min_size_bytes) + " and " +
+                                  std::to_string(layout.size_bytes)));
+    }
+    ++result_.data_messages;
+    UlogSample sample;
+    sample.subscription = &it->second.sub;
+    sample.data = p.subspan(2);
+    sample.timestamp_us = Load<std::uint64_t>(sample.data.data() + layout.timestamp_offset);
+    sample.file_offset = offset;
+    last_timestamp_us_ = std::max(last_timestamp_us_, sample.timestamp_us);
+    if (it->second.wanted) visitor_.OnData(sample);
+    return true;
+  }
+
+  // 'L' (logged string) and 'C' (tagged logged string).
+  bool LoggingMessage(std::uint64_t offset, std::uint8_t type, std::span<const std::uint8_t> p) {
+    in_data_ = true;
+    UlogLogging log;
+    log.tagged = type == 'C';
+    log.file_offset = offset;
+    const std::size_t head = log.tagged ? 11 : 9;
+    if (!NeedSize(offset, type, p.size(), head,
+                  log.tagged ? "log_level, tag, timestamp, message" : "log_level, timestamp, message")) {
+      return false;
+    }
+    log.log_level = p[0];
+    if (log.tagged) log.tag = Load<std::uint16_t>(p.data() + 1);
+    log.timestamp_us = Load<std::uint64_t>(p.data() + (log.tagged ? 3 : 1));
+    log.message.assign(reinterpret_cast<const char*>(p.data() + head), p.size() - head);
+    visitor_.OnLogging(log);
+    return true;
+  }
+
+  bool SyncMessage(std::uint64_t offset, std::uint8_t type, std::span<const std::uint8_t> p) {
+    in_data_ = true;
+    if (!NeedSize(offset, type, p.size(), kSyncMagic.size(), "sync_magic[8]")) return false;
+    if (!std::equal(kSyncMagic.begin(), kSyncMagic.end(), p.begin())) {
+      return Error(offset, type, "sync magic is '" + Hex(p.first(8)) + "', expected '" + Hex(kSyncMagic) + "'");
+    }
+    visitor_.OnSync(offset);
+    return true;
+  }
+
+  bool DropoutMessage(std::uint64_t offset, std::uint8_t type, std::span<const std::uint8_t> p) {
+    in_data_ = true;
+    if (!NeedSize(offset, type, p.size(), 2, "duration (uint16, ms)")) return false;
+    UlogDropout d;
+    d.duration_ms = Load<std::uint16_t>(p.data());
+    d.last_timestamp_us = last_timestamp_us_;
+    d.file_offset = offset;
+    visitor_.OnDropout(d);
+    return true;
   }
 
   bool FlagBits(std::uint64_t offset, std::uint8_t type, std::span<const std::uint8_t> p, bool first) {
