@@ -10,6 +10,8 @@
 #include <system_error>
 #include <unordered_map>
 
+#include "servobench/common/result.h"
+
 namespace servobench::estimation {
 namespace {
 
@@ -193,61 +195,56 @@ void AppendRow(const std::vector<const Group*>& groups, const FlightLogSample& s
   out.push_back('\n');
 }
 
-}  // namespace
-
-FlightLogRead ParseFlightLogCsv(std::string_view text, std::string_view name) {
-  FlightLogRead result;
-  const std::string prefix = std::string(name) + ": ";
-  auto fail = [&](std::string message) {
-    result.error = prefix + std::move(message);
-    return result;
-  };
-
-  // Header: the first non-empty line.
-  std::size_t pos = 0;
-  std::size_t line_no = 0;
-  auto next_line = [&](std::string_view& line) {
-    if (pos >= text.size()) return false;
-    std::size_t end = text.find('\n', pos);
-    if (end == std::string_view::npos) end = text.size();
-    line = text.substr(pos, end - pos);
+// The lines of a text, '\r\n' or '\n' terminated, with their 1-based numbers.
+class LineReader {
+ public:
+  explicit LineReader(std::string_view text) : text_(text) {}
+  bool Next(std::string_view& line) {
+    if (pos_ >= text_.size()) return false;
+    std::size_t end = text_.find('\n', pos_);
+    if (end == std::string_view::npos) end = text_.size();
+    line = text_.substr(pos_, end - pos_);
     if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
-    pos = end + 1;
-    ++line_no;
+    pos_ = end + 1;
+    ++line_no_;
     return true;
-  };
-  std::string_view line;
-  bool have_header = false;
-  while (next_line(line)) {
-    if (!Trim(line).empty()) {
-      have_header = true;
-      break;
-    }
   }
-  if (!have_header) return fail("empty file: no header row (expected a CSV header such as t_s,q_w,...)");
+  [[nodiscard]] std::size_t line_no() const { return line_no_; }
 
-  std::vector<std::string_view> fields;
-  SplitFields(line, fields);
-  const std::size_t header_line = line_no;
-  std::unordered_map<std::string_view, std::size_t> index;
+ private:
+  std::string_view text_;
+  std::size_t pos_ = 0;
+  std::size_t line_no_ = 0;
+};
+
+using ColumnIndex = std::unordered_map<std::string_view, std::size_t>;
+
+// Header name -> field index; a name given twice is an error.
+Result<ColumnIndex> IndexHeader(const std::vector<std::string_view>& fields, std::size_t header_line) {
+  ColumnIndex index;
   for (std::size_t i = 0; i < fields.size(); ++i) {
     if (fields[i].empty()) continue;
     if (!index.emplace(fields[i], i).second) {
-      return fail("line " + std::to_string(header_line) + ": column " + std::string(fields[i]) +
-                  " appears twice in the header");
+      return Error("line " + std::to_string(header_line) + ": column " + std::string(fields[i]) +
+                   " appears twice in the header");
     }
   }
-  const std::size_t num_fields = fields.size();
+  return index;
+}
 
-  // Which groups are present; complete groups only.
-  struct Bound {
-    const Group* group;
-    std::vector<std::size_t> cells;  // one per column
-  };
+// A group present in the header, and the field of each of its columns.
+struct Bound {
+  const Group* group;
+  std::vector<std::size_t> cells;  // one per column
+};
+
+// The complete groups (their flags set in `columns`); an error for a missing
+// required column, an incomplete optional group or no actuator signal.
+Result<std::vector<Bound>> BindGroups(const ColumnIndex& index, const std::vector<std::string_view>& fields,
+                                      FlightLogColumns& columns) {
   std::vector<Bound> bound;
   std::vector<std::string> missing_required;
   std::string incomplete;  // the first group with some but not all columns
-  FlightLog log;
   for (const Group& g : Groups()) {
     std::vector<std::size_t> cells;
     std::vector<std::string> absent;
@@ -261,7 +258,7 @@ FlightLogRead ParseFlightLogCsv(std::string_view text, std::string_view name) {
     }
     if (absent.empty()) {
       bound.push_back({&g, std::move(cells)});
-      if (g.flag != nullptr) log.columns.*(g.flag) = true;
+      if (g.flag != nullptr) columns.*(g.flag) = true;
     } else if (g.required) {
       missing_required.insert(missing_required.end(), absent.begin(), absent.end());
     } else if (!cells.empty() && incomplete.empty()) {
@@ -270,54 +267,99 @@ FlightLogRead ParseFlightLogCsv(std::string_view text, std::string_view name) {
     }
   }
   if (!missing_required.empty()) {
-    return fail("missing required columns: " + JoinNames(missing_required) +
-                " (a flight log needs t_s, q_w, q_x, q_y, q_z, omega_{x,y,z}_radps, f_{x,y,z}_mps2)");
+    return Error("missing required columns: " + JoinNames(missing_required) +
+                 " (a flight log needs t_s, q_w, q_x, q_y, q_z, omega_{x,y,z}_radps, f_{x,y,z}_mps2)");
   }
-  if (!incomplete.empty()) return fail(incomplete);
-  if (!log.columns.rotor_cmd && !log.columns.motor_u && !log.columns.wrench_cmd) {
-    return fail(
+  if (!incomplete.empty()) return Error(incomplete);
+  if (!columns.rotor_cmd && !columns.motor_u && !columns.wrench_cmd) {
+    return Error(
         "no actuator columns: need rotor0_cmd_n..rotor3_cmd_n, motor0_u..motor3_u, or thrust_cmd_n with "
         "tau_x_cmd_nm, tau_y_cmd_nm, tau_z_cmd_nm");
   }
+  return bound;
+}
+
+// One data row (`at`: "line 12"), the quaternion normalised.
+Result<FlightLogSample> ParseRow(const std::vector<std::string_view>& fields, const std::vector<Bound>& bound,
+                                 const std::string& at) {
+  FlightLogSample s;
+  for (const Bound& b : bound) {
+    for (std::size_t k = 0; k < b.cells.size(); ++k) {
+      const Column& c = b.group->columns[k];
+      const std::string_view cell = fields[b.cells[k]];
+      double value = 0.0;
+      if (!ParseDouble(cell, value)) {
+        return Error(at + ", column " + c.name + ": not a number, got " + Shown(cell));
+      }
+      if (b.group->finite && !std::isfinite(value)) {
+        return Error(at + ", column " + c.name + ": must be finite, got " + Shown(cell));
+      }
+      *c.field(s) = value;
+    }
+  }
+  const double qn = s.q_WB.norm();
+  if (!(qn > 1e-6)) return Error(at + ": the quaternion q_w, q_x, q_y, q_z has norm " + std::to_string(qn) + ", not a rotation");
+  if (std::abs(qn - 1.0) > 1e-12) s.q_WB.coeffs() /= qn;  // a written unit quaternion stays bit-identical
+  return s;
+}
+
+// The log of a CSV text; errors without the file-name prefix.
+Result<FlightLog> ParseLog(std::string_view text) {
+  // Header: the first non-empty line.
+  LineReader lines(text);
+  std::string_view line;
+  bool have_header = false;
+  while (lines.Next(line)) {
+    if (!Trim(line).empty()) {
+      have_header = true;
+      break;
+    }
+  }
+  if (!have_header) return Error("empty file: no header row (expected a CSV header such as t_s,q_w,...)");
+
+  std::vector<std::string_view> fields;
+  SplitFields(line, fields);
+  const Result<ColumnIndex> index = IndexHeader(fields, lines.line_no());
+  if (!index) return index.error();
+  const std::size_t num_fields = fields.size();
+  FlightLog log;
+  const Result<std::vector<Bound>> bound = BindGroups(*index, fields, log.columns);
+  if (!bound) return bound.error();
 
   // Rows.
-  while (next_line(line)) {
+  while (lines.Next(line)) {
     if (Trim(line).empty()) continue;
     SplitFields(line, fields);
-    const std::string at = "line " + std::to_string(line_no);
+    const std::string at = "line " + std::to_string(lines.line_no());
     if (fields.size() != num_fields) {
-      return fail(at + ": " + std::to_string(fields.size()) + " fields, the header has " +
-                  std::to_string(num_fields));
+      return Error(at + ": " + std::to_string(fields.size()) + " fields, the header has " +
+                   std::to_string(num_fields));
     }
-    FlightLogSample s;
-    for (const Bound& b : bound) {
-      for (std::size_t k = 0; k < b.cells.size(); ++k) {
-        const Column& c = b.group->columns[k];
-        const std::string_view cell = fields[b.cells[k]];
-        double value = 0.0;
-        if (!ParseDouble(cell, value)) {
-          return fail(at + ", column " + c.name + ": not a number, got " + Shown(cell));
-        }
-        if (b.group->finite && !std::isfinite(value)) {
-          return fail(at + ", column " + c.name + ": must be finite, got " + Shown(cell));
-        }
-        *c.field(s) = value;
-      }
-    }
-    const double qn = s.q_WB.norm();
-    if (!(qn > 1e-6)) return fail(at + ": the quaternion q_w, q_x, q_y, q_z has norm " + std::to_string(qn) + ", not a rotation");
-    if (std::abs(qn - 1.0) > 1e-12) s.q_WB.coeffs() /= qn;  // a written unit quaternion stays bit-identical
-    if (!log.samples.empty() && !(s.t_s > log.samples.back().t_s)) {
+    Result<FlightLogSample> s = ParseRow(fields, *bound, at);
+    if (!s) return s.error();
+    if (!log.samples.empty() && !(s->t_s > log.samples.back().t_s)) {
       char buf[96];
-      std::snprintf(buf, sizeof buf, ", column t_s: time must increase, got %.9g after %.9g", s.t_s,
+      std::snprintf(buf, sizeof buf, ", column t_s: time must increase, got %.9g after %.9g", s->t_s,
                     log.samples.back().t_s);
-      return fail(at + buf);
+      return Error(at + buf);
     }
-    log.samples.push_back(s);
+    log.samples.push_back(*s);
   }
-  if (log.samples.empty()) return fail("no data rows after the header");
-  log.source = std::string(name);
-  result.log = std::move(log);
+  if (log.samples.empty()) return Error("no data rows after the header");
+  return log;
+}
+
+}  // namespace
+
+FlightLogRead ParseFlightLogCsv(std::string_view text, std::string_view name) {
+  FlightLogRead result;
+  Result<FlightLog> log = ParseLog(text);
+  if (!log) {
+    result.error = std::string(name) + ": " + log.error().message;
+    return result;
+  }
+  log->source = std::string(name);
+  result.log = std::move(*log);
   return result;
 }
 
