@@ -1,6 +1,8 @@
 // PX4 ULog reader: see ulog.h.
 #include "servobench/estimation/ulog.h"
 
+#include "servobench/common/result.h"
+
 #include <algorithm>
 #include <bit>
 #include <charconv>
@@ -63,16 +65,16 @@ class Source {
   virtual ~Source() = default;
   [[nodiscard]] virtual std::uint64_t size() const = 0;
   // Bytes [pos, pos + n), fewer only at the end of the input; valid until
-  // the next call. An I/O error sets *error and returns an empty span.
-  virtual std::span<const std::uint8_t> Read(std::uint64_t pos, std::size_t n, std::string* error) = 0;
+  // the next call. An I/O error is an error.
+  virtual Result<std::span<const std::uint8_t>> Read(std::uint64_t pos, std::size_t n) = 0;
 };
 
 class SpanSource final : public Source {
  public:
   explicit SpanSource(std::span<const std::uint8_t> bytes) : bytes_(bytes) {}
   [[nodiscard]] std::uint64_t size() const override { return bytes_.size(); }
-  std::span<const std::uint8_t> Read(std::uint64_t pos, std::size_t n, std::string*) override {
-    if (pos >= bytes_.size()) return {};
+  Result<std::span<const std::uint8_t>> Read(std::uint64_t pos, std::size_t n) override {
+    if (pos >= bytes_.size()) return std::span<const std::uint8_t>();
     return bytes_.subspan(static_cast<std::size_t>(pos), std::min<std::uint64_t>(n, bytes_.size() - pos));
   }
 
@@ -86,20 +88,18 @@ class FileSource final : public Source {
  public:
   FileSource(std::FILE* file, std::uint64_t size) : file_(file), size_(size), buffer_(kFileChunkBytes) {}
   [[nodiscard]] std::uint64_t size() const override { return size_; }
-  std::span<const std::uint8_t> Read(std::uint64_t pos, std::size_t n, std::string* error) override {
-    if (pos >= size_) return {};
+  Result<std::span<const std::uint8_t>> Read(std::uint64_t pos, std::size_t n) override {
+    if (pos >= size_) return std::span<const std::uint8_t>();
     const std::uint64_t want = std::min<std::uint64_t>(n, size_ - pos);
     if (pos < window_start_ || pos + want > window_start_ + window_size_) {
       if (fseeko(file_, static_cast<off_t>(pos), SEEK_SET) != 0) {
-        *error = "cannot seek to offset " + std::to_string(pos);
-        return {};
+        return Error("cannot seek to offset " + std::to_string(pos));
       }
       window_start_ = pos;
       window_size_ = std::fread(buffer_.data(), 1, buffer_.size(), file_);
       if (window_size_ < std::min<std::uint64_t>(buffer_.size(), size_ - pos)) {
-        *error = "read error at offset " + std::to_string(pos) + " (the file changed or the device failed)";
         window_size_ = 0;
-        return {};
+        return Error("read error at offset " + std::to_string(pos) + " (the file changed or the device failed)");
       }
     }
     return std::span<const std::uint8_t>(buffer_.data() + (pos - window_start_), static_cast<std::size_t>(want));
@@ -116,11 +116,11 @@ class FileSource final : public Source {
 // --- formats -----------------------------------------------------------------
 
 // Parses "name:type field;type[n] field;..." (the trailing ';' optional).
-std::optional<std::string> ParseFormat(std::string_view text, UlogFormat* out) {
+Status ParseFormat(std::string_view text, UlogFormat* out) {
   const std::size_t colon = text.find(':');
-  if (colon == std::string_view::npos) return "no ':' between the format name and its fields";
+  if (colon == std::string_view::npos) return Error("no ':' between the format name and its fields");
   out->name = std::string(text.substr(0, colon));
-  if (out->name.empty()) return "empty format name before ':'";
+  if (out->name.empty()) return Error("empty format name before ':'");
   std::string_view rest = text.substr(colon + 1);
   while (!rest.empty()) {
     const std::size_t semi = rest.find(';');
@@ -129,7 +129,7 @@ std::optional<std::string> ParseFormat(std::string_view text, UlogFormat* out) {
     if (item.empty()) continue;
     const std::size_t space = item.find(' ');
     if (space == std::string_view::npos || space == 0 || space + 1 >= item.size()) {
-      return "field '" + std::string(item) + "' of format '" + out->name + "' is not 'type name'";
+      return Error("field '" + std::string(item) + "' of format '" + out->name + "' is not 'type name'");
     }
     UlogFormatField field;
     std::string_view type = item.substr(0, space);
@@ -137,19 +137,19 @@ std::optional<std::string> ParseFormat(std::string_view text, UlogFormat* out) {
     const std::size_t bracket = type.find('[');
     if (bracket != std::string_view::npos) {
       if (type.back() != ']' || bracket == 0) {
-        return "field '" + field.name + "' of format '" + out->name + "': malformed array type '" + std::string(type) +
-               "' (expected type[n])";
+        return Error("field '" + field.name + "' of format '" + out->name + "': malformed array type '" +
+                     std::string(type) + "' (expected type[n])");
       }
       std::string_view digits = type.substr(bracket + 1, type.size() - bracket - 2);
       std::uint64_t n = 0;
       auto [ptr, ec] = std::from_chars(digits.data(), digits.data() + digits.size(), n);
       if (digits.empty() || ec != std::errc() || ptr != digits.data() + digits.size()) {
-        return "field '" + field.name + "' of format '" + out->name + "': array length '" + std::string(digits) +
-               "' is not a number";
+        return Error("field '" + field.name + "' of format '" + out->name + "': array length '" +
+                     std::string(digits) + "' is not a number");
       }
       if (n == 0 || n > kMaxArraySize) {
-        return "field '" + field.name + "' of format '" + out->name + "': array length " + std::string(digits) +
-               " outside [1, " + std::to_string(kMaxArraySize) + "]";
+        return Error("field '" + field.name + "' of format '" + out->name + "': array length " +
+                     std::string(digits) + " outside [1, " + std::to_string(kMaxArraySize) + "]");
       }
       field.array_size = static_cast<std::uint32_t>(n);
       field.is_array = true;
@@ -159,7 +159,7 @@ std::optional<std::string> ParseFormat(std::string_view text, UlogFormat* out) {
     field.type = ParseUlogPrimitive(type).value_or(UlogType::kNested);
     out->fields.push_back(std::move(field));
   }
-  return std::nullopt;
+  return {};
 }
 
 class FormatTable {
@@ -172,10 +172,11 @@ class FormatTable {
   }
 
   // The layout of `name`, built once and shared by all its instances.
-  std::shared_ptr<const UlogTopicLayout> Layout(const std::string& name, std::string* error) {
+  Result<std::shared_ptr<const UlogTopicLayout>> Layout(const std::string& name) {
     if (auto it = layouts_.find(name); it != layouts_.end()) return it->second;
-    std::uint32_t size = 0;
-    if (!Size(name, 0, &size, error)) return nullptr;
+    const Result<std::uint32_t> sized = Size(name, 0);
+    if (!sized) return sized.error();
+    const std::uint32_t size = *sized;
     auto layout = std::make_shared<UlogTopicLayout>();
     layout->format_name = name;
     layout->size_bytes = size;
@@ -193,62 +194,46 @@ class FormatTable {
       }
     }
     if (ts == nullptr || ts->type != UlogType::kUInt64 || ts->count != 1) {
-      *error = "format '" + name + "' has no 'uint64_t timestamp' field (every logged topic needs one)";
-      return nullptr;
+      return Error("format '" + name + "' has no 'uint64_t timestamp' field (every logged topic needs one)");
     }
     if (ts->offset + 8 > layout->min_size_bytes) {
-      *error = "format '" + name + "': its timestamp lies in the trailing padding";
-      return nullptr;
+      return Error("format '" + name + "': its timestamp lies in the trailing padding");
     }
     layout->timestamp_offset = ts->offset;
     layouts_[name] = layout;
-    return layout;
+    return std::shared_ptr<const UlogTopicLayout>(layout);
   }
 
  private:
   // Size of a format in bytes, with cycle detection and the 65533-byte cap
   // checked before every multiplication can overflow.
-  bool Size(const std::string& name, int depth, std::uint32_t* size, std::string* error) {
+  Result<std::uint32_t> Size(const std::string& name, int depth) {
     if (auto it = sizes_.find(name); it != sizes_.end()) {
-      if (it->second < 0) {
-        *error = "format '" + name + "' contains itself (recursive nested type)";
-        return false;
-      }
-      *size = static_cast<std::uint32_t>(it->second);
-      return true;
+      if (it->second < 0) return Error("format '" + name + "' contains itself (recursive nested type)");
+      return static_cast<std::uint32_t>(it->second);
     }
     auto fit = formats_.find(name);
-    if (fit == formats_.end()) {
-      *error = "no format definition ('F' message) named '" + name + "'";
-      return false;
-    }
-    if (depth > 64) {
-      *error = "format '" + name + "': nested deeper than 64 levels";
-      return false;
-    }
+    if (fit == formats_.end()) return Error("no format definition ('F' message) named '" + name + "'");
+    if (depth > 64) return Error("format '" + name + "': nested deeper than 64 levels");
     sizes_[name] = -1;
     std::uint64_t total = 0;
     for (const UlogFormatField& f : fit->second.fields) {
       std::uint32_t element = 0;
       if (f.type == UlogType::kNested) {
-        std::string sub_error;
-        if (!Size(f.type_name, depth + 1, &element, &sub_error)) {
-          *error = "format '" + name + "', field '" + f.name + "': " + sub_error;
-          return false;
-        }
+        const Result<std::uint32_t> sub = Size(f.type_name, depth + 1);
+        if (!sub) return Error("format '" + name + "', field '" + f.name + "': " + sub.error().message);
+        element = *sub;
       } else {
         element = static_cast<std::uint32_t>(UlogTypeSize(f.type));
       }
       total += static_cast<std::uint64_t>(element) * f.array_size;
       if (total > kMaxTopicBytes) {
-        *error = "format '" + name + "' is larger than " + std::to_string(kMaxTopicBytes) +
-                 " bytes (at field '" + f.name + "'); no data message can carry it";
-        return false;
+        return Error("format '" + name + "' is larger than " + std::to_string(kMaxTopicBytes) + " bytes (at field '" +
+                     f.name + "'); no data message can carry it");
       }
     }
     sizes_[name] = static_cast<std::int64_t>(total);
-    *size = static_cast<std::uint32_t>(total);
-    return true;
+    return static_cast<std::uint32_t>(total);
   }
 
   // Sizes are known (and bounded) here; zero-size nested types produce no
@@ -285,33 +270,26 @@ class FormatTable {
 };
 
 // Splits an info/parameter payload "key_len key value" with key "type name".
-bool SplitKeyValue(std::span<const std::uint8_t> p, std::string* type, std::string* key, std::string* value,
-                   std::string* error) {
-  if (p.empty()) {
-    *error = "empty payload, expected key_len (1 byte), key and value";
-    return false;
-  }
+Status SplitKeyValue(std::span<const std::uint8_t> p, std::string* type, std::string* key, std::string* value) {
+  if (p.empty()) return Error("empty payload, expected key_len (1 byte), key and value");
   const std::size_t key_len = p[0];
   if (1 + key_len > p.size()) {
-    *error = "key_len " + std::to_string(key_len) + " runs past the message (" + std::to_string(p.size() - 1) +
-             " bytes left)";
-    return false;
+    return Error("key_len " + std::to_string(key_len) + " runs past the message (" + std::to_string(p.size() - 1) +
+                 " bytes left)");
   }
   std::string_view k(reinterpret_cast<const char*>(p.data() + 1), key_len);
   const std::size_t space = k.find(' ');
   if (space == std::string_view::npos || space == 0 || space + 1 >= k.size()) {
-    *error = "key '" + std::string(k) + "' is not 'type name'";
-    return false;
+    return Error("key '" + std::string(k) + "' is not 'type name'");
   }
   *type = std::string(k.substr(0, space));
   *key = std::string(k.substr(space + 1));
   value->assign(reinterpret_cast<const char*>(p.data() + 1 + key_len), p.size() - 1 - key_len);
   if (auto prim = ParseUlogPrimitive(*type); prim && value->size() != static_cast<std::size_t>(UlogTypeSize(*prim))) {
-    *error = "value of '" + *key + "' has " + std::to_string(value->size()) + " bytes, type " + *type + " needs " +
-             std::to_string(UlogTypeSize(*prim));
-    return false;
+    return Error("value of '" + *key + "' has " + std::to_string(value->size()) + " bytes, type " + *type +
+                 " needs " + std::to_string(UlogTypeSize(*prim)));
   }
-  return true;
+  return {};
 }
 
 // --- the parser --------------------------------------------------------------
@@ -323,9 +301,9 @@ class Parser {
 
   UlogParseResult Run() {
     result_.bytes = src_.size();
-    std::string io_error;
-    auto header = src_.Read(0, kHeaderBytes, &io_error);
-    if (!io_error.empty()) return Fail(0, io_error);
+    const auto read_header = src_.Read(0, kHeaderBytes);
+    if (!read_header) return Fail(0, read_header.error().message);
+    const std::span<const std::uint8_t> header = *read_header;
     if (header.size() < kMagic.size() ||
         !std::equal(kMagic.begin(), kMagic.end(), header.begin())) {
       return Fail(0, "not a ULog file: the first bytes are '" + Hex(header.first(std::min<std::size_t>(header.size(), 7))) +
@@ -346,8 +324,9 @@ class Parser {
         options_.progress(pos, src_.size());
         next_progress = pos + std::max<std::uint64_t>(options_.progress_interval_bytes, 1);
       }
-      auto mh = src_.Read(pos, kMessageHeaderBytes, &io_error);
-      if (!io_error.empty()) return Fail(pos, io_error);
+      const auto read_mh = src_.Read(pos, kMessageHeaderBytes);
+      if (!read_mh) return Fail(pos, read_mh.error().message);
+      const std::span<const std::uint8_t> mh = *read_mh;
       if (mh.size() < kMessageHeaderBytes) {
         if (JumpToAppended(pos, &pos)) continue;
         return Truncated(pos, "message header: 3 bytes expected, the file ends after " + std::to_string(mh.size()));
@@ -366,8 +345,9 @@ class Parser {
                                   " payload bytes, the file ends after " +
                                   std::to_string(src_.size() - pos - kMessageHeaderBytes));
       }
-      auto whole = src_.Read(pos, kMessageHeaderBytes + msg_size, &io_error);
-      if (!io_error.empty()) return Fail(pos, io_error);
+      const auto read_whole = src_.Read(pos, kMessageHeaderBytes + msg_size);
+      if (!read_whole) return Fail(pos, read_whole.error().message);
+      const std::span<const std::uint8_t> whole = *read_whole;
       if (whole.size() != kMessageHeaderBytes + msg_size) return Fail(pos, "short read");
       if (!Dispatch(pos, msg_type, whole.subspan(kMessageHeaderBytes))) return result_;
       ++result_.messages;
@@ -440,7 +420,7 @@ class Parser {
   bool FormatMessage(std::uint64_t offset, std::uint8_t type, std::span<const std::uint8_t> p) {
     UlogFormat format;
     std::string_view text(reinterpret_cast<const char*>(p.data()), p.size());
-    if (auto error = ParseFormat(text, &format)) return Error(offset, type, *error);
+    if (Status parsed = ParseFormat(text, &format); !parsed) return Error(offset, type, parsed.error().message);
     visitor_.OnFormat(format);
     formats_.Add(std::move(format));
     return true;
@@ -458,8 +438,9 @@ class Parser {
       info.continued = p[0] != 0;
       kv = p.subspan(1);
     }
-    std::string error;
-    if (!SplitKeyValue(kv, &info.type, &info.key, &info.value, &error)) return Error(offset, type, error);
+    if (Status split = SplitKeyValue(kv, &info.type, &info.key, &info.value); !split) {
+      return Error(offset, type, split.error().message);
+    }
     visitor_.OnInfo(info);
     return true;
   }
@@ -477,8 +458,9 @@ class Parser {
       param.default_types = p[0];
       kv = p.subspan(1);
     }
-    std::string error;
-    if (!SplitKeyValue(kv, &param.type, &param.name, &param.value, &error)) return Error(offset, type, error);
+    if (Status split = SplitKeyValue(kv, &param.type, &param.name, &param.value); !split) {
+      return Error(offset, type, split.error().message);
+    }
     visitor_.OnParameter(param);
     return true;
   }
@@ -491,12 +473,12 @@ class Parser {
     sub.msg_id = Load<std::uint16_t>(p.data() + 1);
     sub.name.assign(reinterpret_cast<const char*>(p.data() + 3), p.size() - 3);
     sub.file_offset = offset;
-    std::string error;
-    sub.layout = formats_.Layout(sub.name, &error);
-    if (!sub.layout) {
+    const auto layout = formats_.Layout(sub.name);
+    if (!layout) {
       return Error(offset, type, "subscription to '" + sub.name + "' (msg_id " + std::to_string(sub.msg_id) +
-                                     "): " + error);
+                                     "): " + layout.error().message);
     }
+    sub.layout = *layout;
     auto& slot = subscriptions_[sub.msg_id];
     slot.sub = std::move(sub);
     slot.wanted = visitor_.OnSubscription(slot.sub);
