@@ -170,7 +170,11 @@ std::string IdentifiedModelYaml(const json& model) {
   return std::string(out.c_str()) + "\n";
 }
 
-int IdentifyCommand(const IdentifyCommandOptions& o) {
+namespace {
+
+// The identification options of the command line; an error (already
+// printed) on a bad option or geometry file.
+Result<se::IdentificationOptions> MakeOptions(const IdentifyCommandOptions& o) {
   se::IdentificationOptions options;
   options.mass_kg = o.mass_kg;
   options.validation_fraction = o.validation_fraction;
@@ -182,13 +186,13 @@ int IdentifyCommand(const IdentifyCommandOptions& o) {
   else {
     std::fprintf(stderr, "error: --actuator: must be auto, rotor_cmd_n, motor_u or wrench_cmd; got '%s'\n",
                  o.actuator.c_str());
-    return 2;
+    return Error("--actuator");
   }
   if (!o.geometry.empty()) {
     auto g = ReadGeometryFile(o.geometry);
     if (!g) {
       std::fprintf(stderr, "error: %s\n", g.error().message.c_str());
-      return 2;
+      return g.error();
     }
     options.geometry = *g;
   }
@@ -196,12 +200,16 @@ int IdentifyCommand(const IdentifyCommandOptions& o) {
     std::string msg = *err;
     if (msg.rfind("mass_kg", 0) == 0) msg = "--mass-kg" + msg.substr(7);
     std::fprintf(stderr, "error: %s\n", msg.c_str());
-    return 2;
+    return Error(msg);
   }
+  return options;
+}
 
+// The flight log (a .ulg through the default export mapping); an error
+// (already printed) when it cannot be read.
+Result<se::FlightLog> LoadLog(const IdentifyCommandOptions& o) {
   std::string ext = o.log.extension().string();
   for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  se::FlightLog log;
   if (ext == ".ulg") {
     // The default mapping (current PX4 topic names; estimation/ulog_export.h).
     // For another mapping: `servobench log export --mapping`, then identify the CSV.
@@ -209,88 +217,103 @@ int IdentifyCommand(const IdentifyCommandOptions& o) {
     auto exported = se::ExportUlog(o.log, se::UlogExportMapping{}, &report);
     if (!exported) {
       std::fprintf(stderr, "error: %s\n", exported.error().message.c_str());
-      return 2;
+      return exported;
     }
-    log = std::move(*exported);
     if (!o.quiet) {
       std::printf("PX4 ULog %s: %zu ticks (motors: %s, angular velocity: %s, specific force: %s)\n",
                   o.log.string().c_str(), report.ticks, report.motors.empty() ? "-" : report.motors.c_str(),
                   report.angular_velocity.c_str(), report.specific_force.c_str());
     }
-  } else {
-    se::FlightLogRead read = se::ReadFlightLogCsv(o.log);
-    if (!read.log) {
-      std::fprintf(stderr, "error: %s\n", read.error.c_str());
-      return 2;
-    }
-    log = std::move(*read.log);
+    return exported;
   }
+  se::FlightLogRead read = se::ReadFlightLogCsv(o.log);
+  if (!read.log) {
+    std::fprintf(stderr, "error: %s\n", read.error.c_str());
+    return Error(read.error);
+  }
+  return std::move(*read.log);
+}
 
-  const se::IdentificationResult r = se::Identify(log, options);
+void PrintParameters(const se::IdentificationResult& r) {
+  std::printf("\n%-26s %14s %12s %9s  %s\n", "parameter", "value", "std", "rel_std", "identifiable");
+  for (const auto& p : r.parameters) {
+    if (!p.estimated && p.id == se::ParameterId::kThrustQuad) continue;
+    const std::string name(se::ToString(p.id));
+    if (p.identifiable) {
+      std::printf("%-26s %14.6g %12.3g %8.3f%%  yes%s%s\n", name.c_str(), p.value, p.std, 100.0 * p.relative_std,
+                  p.note.empty() ? "" : ", ",
+                  p.note.c_str());
+    } else {
+      std::printf("%-26s %14.6g %12s %9s  no: %s\n", name.c_str(), p.value, "-", "-",
+                  p.note.empty() ? "kept the prior" : p.note.c_str());
+    }
+  }
+}
+
+void PrintReport(const IdentifyCommandOptions& o, const se::FlightLog& log, const se::IdentificationOptions& options,
+                 const se::IdentificationResult& r) {
+  std::printf("servobench identify: %s (%zu rows, %.1f s), mass %.4g kg, actuator %s, %s\n", o.log.string().c_str(),
+              log.samples.size(), log.samples.back().t_s - log.samples.front().t_s, options.mass_kg,
+              std::string(se::ToString(r.actuator)).c_str(), std::string(se::ToString(r.status)).c_str());
+  if (r.actuator == se::ActuatorSignal::kMotorThrottle)
+    std::printf("throttle mapping: thrust = offset + scale (u - %.4f) + quad (u - %.4f)^2\n", r.throttle_center,
+                r.throttle_center);
+  PrintParameters(r);
+  std::printf("\n%-11s %16s %7s %8s %7s %17s %8s\n", "fit", "segment_s", "rows", "rms_f", "r2_f", "rms_wdot", "r2_wdot");
+  for (const auto& [name, q] : {std::pair<const char*, const se::FitQuality&>{"training", r.training},
+                                std::pair<const char*, const se::FitQuality&>{"validation", r.validation}}) {
+    std::printf("%-11s [%6.1f, %6.1f] %7d %8.4f %7.4f %17.4f %8.4f\n", name, q.start_s, q.end_s, q.rows,
+                q.rms_specific_force_mps2, q.r2_specific_force, q.rms_angular_accel_radps2, q.r2_angular_accel);
+  }
+  std::printf("(rel_std: std / |value|, for thrust_offset_n and linear_drag_ns_per_m std / (m g / 4) and "
+              "std / (0.1 m); identifiable when <= %.0f%%)\n",
+              100.0 * options.max_relative_std);
+  std::printf("(rms_f in m/s^2, rms_wdot in rad/s^2; %d Ceres solves, %d iterations, %.0f ms)\n", r.solves,
+              r.iterations, 1e3 * r.solve_time_s);
+  bool any_missing = false;
+  for (const auto& p : r.parameters) any_missing = any_missing || (p.estimated && !p.identifiable);
+  if (any_missing)
+    std::printf("note: parameters this log does not identify keep their prior in the model; fly a manoeuvre "
+                "that excites them (scenarios/identify_excitation.yaml shows one)\n");
+}
+
+bool WriteText(const fs::path& path, const std::string& text, const char* option) {
+  std::error_code ec;
+  if (path.has_parent_path()) fs::create_directories(path.parent_path(), ec);
+  std::ofstream f(path);
+  f << text;
+  f.close();
+  if (!f) {
+    std::fprintf(stderr, "error: %s %s: cannot write the file\n", option, path.string().c_str());
+    return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+int IdentifyCommand(const IdentifyCommandOptions& o) {
+  const Result<se::IdentificationOptions> options = MakeOptions(o);
+  if (!options) return 2;
+  const Result<se::FlightLog> log = LoadLog(o);
+  if (!log) return 2;
+
+  const se::IdentificationResult r = se::Identify(*log, *options);
   if (r.status == se::IdentificationResult::Status::kInvalidInput ||
       r.status == se::IdentificationResult::Status::kNoExcitation ||
       r.status == se::IdentificationResult::Status::kModelMismatch) {
     std::fprintf(stderr, "error: %s: %s\n", o.log.string().c_str(), r.message.c_str());
     return 2;
   }
+  if (!o.quiet) PrintReport(o, *log, *options, r);
 
-  if (!o.quiet) {
-    std::printf("servobench identify: %s (%zu rows, %.1f s), mass %.4g kg, actuator %s, %s\n", o.log.string().c_str(),
-                log.samples.size(), log.samples.back().t_s - log.samples.front().t_s, options.mass_kg,
-                std::string(se::ToString(r.actuator)).c_str(), std::string(se::ToString(r.status)).c_str());
-    if (r.actuator == se::ActuatorSignal::kMotorThrottle)
-      std::printf("throttle mapping: thrust = offset + scale (u - %.4f) + quad (u - %.4f)^2\n", r.throttle_center,
-                  r.throttle_center);
-    std::printf("\n%-26s %14s %12s %9s  %s\n", "parameter", "value", "std", "rel_std", "identifiable");
-    for (const auto& p : r.parameters) {
-      if (!p.estimated && p.id == se::ParameterId::kThrustQuad) continue;
-      const std::string name(se::ToString(p.id));
-      if (p.identifiable) {
-        std::printf("%-26s %14.6g %12.3g %8.3f%%  yes%s%s\n", name.c_str(), p.value, p.std, 100.0 * p.relative_std,
-                    p.note.empty() ? "" : ", ",
-                    p.note.c_str());
-      } else {
-        std::printf("%-26s %14.6g %12s %9s  no: %s\n", name.c_str(), p.value, "-", "-",
-                    p.note.empty() ? "kept the prior" : p.note.c_str());
-      }
-    }
-    std::printf("\n%-11s %16s %7s %8s %7s %17s %8s\n", "fit", "segment_s", "rows", "rms_f", "r2_f", "rms_wdot", "r2_wdot");
-    for (const auto& [name, q] : {std::pair<const char*, const se::FitQuality&>{"training", r.training},
-                                  std::pair<const char*, const se::FitQuality&>{"validation", r.validation}}) {
-      std::printf("%-11s [%6.1f, %6.1f] %7d %8.4f %7.4f %17.4f %8.4f\n", name, q.start_s, q.end_s, q.rows,
-                  q.rms_specific_force_mps2, q.r2_specific_force, q.rms_angular_accel_radps2, q.r2_angular_accel);
-    }
-    std::printf("(rel_std: std / |value|, for thrust_offset_n and linear_drag_ns_per_m std / (m g / 4) and "
-                "std / (0.1 m); identifiable when <= %.0f%%)\n",
-                100.0 * options.max_relative_std);
-    std::printf("(rms_f in m/s^2, rms_wdot in rad/s^2; %d Ceres solves, %d iterations, %.0f ms)\n", r.solves,
-                r.iterations, 1e3 * r.solve_time_s);
-    bool any_missing = false;
-    for (const auto& p : r.parameters) any_missing = any_missing || (p.estimated && !p.identifiable);
-    if (any_missing)
-      std::printf("note: parameters this log does not identify keep their prior in the model; fly a manoeuvre "
-                  "that excites them (scenarios/identify_excitation.yaml shows one)\n");
-  }
-
-  const json model = IdentifiedModelJson(r, options, o.log.string());
-  auto write = [](const fs::path& path, const std::string& text, const char* option) {
-    std::error_code ec;
-    if (path.has_parent_path()) fs::create_directories(path.parent_path(), ec);
-    std::ofstream f(path);
-    f << text;
-    f.close();
-    if (!f) {
-      std::fprintf(stderr, "error: %s %s: cannot write the file\n", option, path.string().c_str());
-      return false;
-    }
-    return true;
-  };
+  const json model = IdentifiedModelJson(r, *options, o.log.string());
   if (!o.model.empty()) {
-    if (!write(o.model, IdentifiedModelYaml(model), "-o")) return 1;
+    if (!WriteText(o.model, IdentifiedModelYaml(model), "-o")) return 1;
     if (!o.quiet) std::printf("model: %s\n", o.model.string().c_str());
   }
   if (!o.json.empty()) {
-    if (!write(o.json, model.dump(2) + "\n", "--json")) return 1;
+    if (!WriteText(o.json, model.dump(2) + "\n", "--json")) return 1;
   }
   return 0;
 }
