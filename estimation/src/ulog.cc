@@ -301,22 +301,7 @@ class Parser {
 
   UlogParseResult Run() {
     result_.bytes = src_.size();
-    const auto read_header = src_.Read(0, kHeaderBytes);
-    if (!read_header) return Fail(0, read_header.error().message);
-    const std::span<const std::uint8_t> header = *read_header;
-    if (header.size() < kMagic.size() ||
-        !std::equal(kMagic.begin(), kMagic.end(), header.begin())) {
-      return Fail(0, "not a ULog file: the first bytes are '" + Hex(header.first(std::min<std::size_t>(header.size(), 7))) +
-                         "', expected the magic '" + Hex(kMagic) + "'");
-    }
-    if (header.size() < kHeaderBytes) {
-      return Truncated(0, "file header: 16 bytes expected, the file has " + std::to_string(header.size()));
-    }
-    UlogFileHeader h;
-    h.version = header[7];
-    h.start_timestamp_us = Load<std::uint64_t>(header.data() + 8);
-    visitor_.OnHeader(h);
-
+    if (!ReadFileHeader()) return result_;
     std::uint64_t pos = kHeaderBytes;
     std::uint64_t next_progress = options_.progress_interval_bytes;
     while (pos < src_.size()) {
@@ -362,6 +347,32 @@ class Parser {
   }
 
  private:
+  // The 16-byte file header (magic, version, start time); false with result_
+  // set when the file is not a ULog or too short.
+  bool ReadFileHeader() {
+    const auto read_header = src_.Read(0, kHeaderBytes);
+    if (!read_header) {
+      Fail(0, read_header.error().message);
+      return false;
+    }
+    const std::span<const std::uint8_t> header = *read_header;
+    if (header.size() < kMagic.size() ||
+        !std::equal(kMagic.begin(), kMagic.end(), header.begin())) {
+      Fail(0, "not a ULog file: the first bytes are '" + Hex(header.first(std::min<std::size_t>(header.size(), 7))) +
+                  "', expected the magic '" + Hex(kMagic) + "'");
+      return false;
+    }
+    if (header.size() < kHeaderBytes) {
+      Truncated(0, "file header: 16 bytes expected, the file has " + std::to_string(header.size()));
+      return false;
+    }
+    UlogFileHeader h;
+    h.version = header[7];
+    h.start_timestamp_us = Load<std::uint64_t>(header.data() + 8);
+    visitor_.OnHeader(h);
+    return true;
+  }
+
   // A file cut before an appended offset continues there.
   bool JumpToAppended(std::uint64_t pos, std::uint64_t* next) {
     if (next_appended_ < appended_.size() && appended_[next_appended_] > pos) {
