@@ -1,6 +1,8 @@
 // PX4 ULog reader: see ulog.h.
 #include "servobench/estimation/ulog.h"
 
+#include "servobench/common/result.h"
+
 #include <algorithm>
 #include <bit>
 #include <charconv>
@@ -63,16 +65,16 @@ class Source {
   virtual ~Source() = default;
   [[nodiscard]] virtual std::uint64_t size() const = 0;
   // Bytes [pos, pos + n), fewer only at the end of the input; valid until
-  // the next call. An I/O error sets *error and returns an empty span.
-  virtual std::span<const std::uint8_t> Read(std::uint64_t pos, std::size_t n, std::string* error) = 0;
+  // the next call. An I/O error is an error.
+  virtual Result<std::span<const std::uint8_t>> Read(std::uint64_t pos, std::size_t n) = 0;
 };
 
 class SpanSource final : public Source {
  public:
   explicit SpanSource(std::span<const std::uint8_t> bytes) : bytes_(bytes) {}
   [[nodiscard]] std::uint64_t size() const override { return bytes_.size(); }
-  std::span<const std::uint8_t> Read(std::uint64_t pos, std::size_t n, std::string*) override {
-    if (pos >= bytes_.size()) return {};
+  Result<std::span<const std::uint8_t>> Read(std::uint64_t pos, std::size_t n) override {
+    if (pos >= bytes_.size()) return std::span<const std::uint8_t>();
     return bytes_.subspan(static_cast<std::size_t>(pos), std::min<std::uint64_t>(n, bytes_.size() - pos));
   }
 
@@ -86,20 +88,18 @@ class FileSource final : public Source {
  public:
   FileSource(std::FILE* file, std::uint64_t size) : file_(file), size_(size), buffer_(kFileChunkBytes) {}
   [[nodiscard]] std::uint64_t size() const override { return size_; }
-  std::span<const std::uint8_t> Read(std::uint64_t pos, std::size_t n, std::string* error) override {
-    if (pos >= size_) return {};
+  Result<std::span<const std::uint8_t>> Read(std::uint64_t pos, std::size_t n) override {
+    if (pos >= size_) return std::span<const std::uint8_t>();
     const std::uint64_t want = std::min<std::uint64_t>(n, size_ - pos);
     if (pos < window_start_ || pos + want > window_start_ + window_size_) {
       if (fseeko(file_, static_cast<off_t>(pos), SEEK_SET) != 0) {
-        *error = "cannot seek to offset " + std::to_string(pos);
-        return {};
+        return Error("cannot seek to offset " + std::to_string(pos));
       }
       window_start_ = pos;
       window_size_ = std::fread(buffer_.data(), 1, buffer_.size(), file_);
       if (window_size_ < std::min<std::uint64_t>(buffer_.size(), size_ - pos)) {
-        *error = "read error at offset " + std::to_string(pos) + " (the file changed or the device failed)";
         window_size_ = 0;
-        return {};
+        return Error("read error at offset " + std::to_string(pos) + " (the file changed or the device failed)");
       }
     }
     return std::span<const std::uint8_t>(buffer_.data() + (pos - window_start_), static_cast<std::size_t>(want));
@@ -116,11 +116,11 @@ class FileSource final : public Source {
 // --- formats -----------------------------------------------------------------
 
 // Parses "name:type field;type[n] field;..." (the trailing ';' optional).
-std::optional<std::string> ParseFormat(std::string_view text, UlogFormat* out) {
+Status ParseFormat(std::string_view text, UlogFormat* out) {
   const std::size_t colon = text.find(':');
-  if (colon == std::string_view::npos) return "no ':' between the format name and its fields";
+  if (colon == std::string_view::npos) return Error("no ':' between the format name and its fields");
   out->name = std::string(text.substr(0, colon));
-  if (out->name.empty()) return "empty format name before ':'";
+  if (out->name.empty()) return Error("empty format name before ':'");
   std::string_view rest = text.substr(colon + 1);
   while (!rest.empty()) {
     const std::size_t semi = rest.find(';');
@@ -129,7 +129,7 @@ std::optional<std::string> ParseFormat(std::string_view text, UlogFormat* out) {
     if (item.empty()) continue;
     const std::size_t space = item.find(' ');
     if (space == std::string_view::npos || space == 0 || space + 1 >= item.size()) {
-      return "field '" + std::string(item) + "' of format '" + out->name + "' is not 'type name'";
+      return Error("field '" + std::string(item) + "' of format '" + out->name + "' is not 'type name'");
     }
     UlogFormatField field;
     std::string_view type = item.substr(0, space);
@@ -137,19 +137,19 @@ std::optional<std::string> ParseFormat(std::string_view text, UlogFormat* out) {
     const std::size_t bracket = type.find('[');
     if (bracket != std::string_view::npos) {
       if (type.back() != ']' || bracket == 0) {
-        return "field '" + field.name + "' of format '" + out->name + "': malformed array type '" + std::string(type) +
-               "' (expected type[n])";
+        return Error("field '" + field.name + "' of format '" + out->name + "': malformed array type '" +
+                     std::string(type) + "' (expected type[n])");
       }
       std::string_view digits = type.substr(bracket + 1, type.size() - bracket - 2);
       std::uint64_t n = 0;
       auto [ptr, ec] = std::from_chars(digits.data(), digits.data() + digits.size(), n);
       if (digits.empty() || ec != std::errc() || ptr != digits.data() + digits.size()) {
-        return "field '" + field.name + "' of format '" + out->name + "': array length '" + std::string(digits) +
-               "' is not a number";
+        return Error("field '" + field.name + "' of format '" + out->name + "': array length '" +
+                     std::string(digits) + "' is not a number");
       }
       if (n == 0 || n > kMaxArraySize) {
-        return "field '" + field.name + "' of format '" + out->name + "': array length " + std::string(digits) +
-               " outside [1, " + std::to_string(kMaxArraySize) + "]";
+        return Error("field '" + field.name + "' of format '" + out->name + "': array length " +
+                     std::string(digits) + " outside [1, " + std::to_string(kMaxArraySize) + "]");
       }
       field.array_size = static_cast<std::uint32_t>(n);
       field.is_array = true;
@@ -159,7 +159,7 @@ std::optional<std::string> ParseFormat(std::string_view text, UlogFormat* out) {
     field.type = ParseUlogPrimitive(type).value_or(UlogType::kNested);
     out->fields.push_back(std::move(field));
   }
-  return std::nullopt;
+  return {};
 }
 
 class FormatTable {
@@ -172,10 +172,11 @@ class FormatTable {
   }
 
   // The layout of `name`, built once and shared by all its instances.
-  std::shared_ptr<const UlogTopicLayout> Layout(const std::string& name, std::string* error) {
+  Result<std::shared_ptr<const UlogTopicLayout>> Layout(const std::string& name) {
     if (auto it = layouts_.find(name); it != layouts_.end()) return it->second;
-    std::uint32_t size = 0;
-    if (!Size(name, 0, &size, error)) return nullptr;
+    const Result<std::uint32_t> sized = Size(name, 0);
+    if (!sized) return sized.error();
+    const std::uint32_t size = *sized;
     auto layout = std::make_shared<UlogTopicLayout>();
     layout->format_name = name;
     layout->size_bytes = size;
@@ -193,62 +194,46 @@ class FormatTable {
       }
     }
     if (ts == nullptr || ts->type != UlogType::kUInt64 || ts->count != 1) {
-      *error = "format '" + name + "' has no 'uint64_t timestamp' field (every logged topic needs one)";
-      return nullptr;
+      return Error("format '" + name + "' has no 'uint64_t timestamp' field (every logged topic needs one)");
     }
     if (ts->offset + 8 > layout->min_size_bytes) {
-      *error = "format '" + name + "': its timestamp lies in the trailing padding";
-      return nullptr;
+      return Error("format '" + name + "': its timestamp lies in the trailing padding");
     }
     layout->timestamp_offset = ts->offset;
     layouts_[name] = layout;
-    return layout;
+    return std::shared_ptr<const UlogTopicLayout>(layout);
   }
 
  private:
   // Size of a format in bytes, with cycle detection and the 65533-byte cap
   // checked before every multiplication can overflow.
-  bool Size(const std::string& name, int depth, std::uint32_t* size, std::string* error) {
+  Result<std::uint32_t> Size(const std::string& name, int depth) {
     if (auto it = sizes_.find(name); it != sizes_.end()) {
-      if (it->second < 0) {
-        *error = "format '" + name + "' contains itself (recursive nested type)";
-        return false;
-      }
-      *size = static_cast<std::uint32_t>(it->second);
-      return true;
+      if (it->second < 0) return Error("format '" + name + "' contains itself (recursive nested type)");
+      return static_cast<std::uint32_t>(it->second);
     }
     auto fit = formats_.find(name);
-    if (fit == formats_.end()) {
-      *error = "no format definition ('F' message) named '" + name + "'";
-      return false;
-    }
-    if (depth > 64) {
-      *error = "format '" + name + "': nested deeper than 64 levels";
-      return false;
-    }
+    if (fit == formats_.end()) return Error("no format definition ('F' message) named '" + name + "'");
+    if (depth > 64) return Error("format '" + name + "': nested deeper than 64 levels");
     sizes_[name] = -1;
     std::uint64_t total = 0;
     for (const UlogFormatField& f : fit->second.fields) {
       std::uint32_t element = 0;
       if (f.type == UlogType::kNested) {
-        std::string sub_error;
-        if (!Size(f.type_name, depth + 1, &element, &sub_error)) {
-          *error = "format '" + name + "', field '" + f.name + "': " + sub_error;
-          return false;
-        }
+        const Result<std::uint32_t> sub = Size(f.type_name, depth + 1);
+        if (!sub) return Error("format '" + name + "', field '" + f.name + "': " + sub.error().message);
+        element = *sub;
       } else {
         element = static_cast<std::uint32_t>(UlogTypeSize(f.type));
       }
       total += static_cast<std::uint64_t>(element) * f.array_size;
       if (total > kMaxTopicBytes) {
-        *error = "format '" + name + "' is larger than " + std::to_string(kMaxTopicBytes) +
-                 " bytes (at field '" + f.name + "'); no data message can carry it";
-        return false;
+        return Error("format '" + name + "' is larger than " + std::to_string(kMaxTopicBytes) + " bytes (at field '" +
+                     f.name + "'); no data message can carry it");
       }
     }
     sizes_[name] = static_cast<std::int64_t>(total);
-    *size = static_cast<std::uint32_t>(total);
-    return true;
+    return static_cast<std::uint32_t>(total);
   }
 
   // Sizes are known (and bounded) here; zero-size nested types produce no
@@ -285,33 +270,26 @@ class FormatTable {
 };
 
 // Splits an info/parameter payload "key_len key value" with key "type name".
-bool SplitKeyValue(std::span<const std::uint8_t> p, std::string* type, std::string* key, std::string* value,
-                   std::string* error) {
-  if (p.empty()) {
-    *error = "empty payload, expected key_len (1 byte), key and value";
-    return false;
-  }
+Status SplitKeyValue(std::span<const std::uint8_t> p, std::string* type, std::string* key, std::string* value) {
+  if (p.empty()) return Error("empty payload, expected key_len (1 byte), key and value");
   const std::size_t key_len = p[0];
   if (1 + key_len > p.size()) {
-    *error = "key_len " + std::to_string(key_len) + " runs past the message (" + std::to_string(p.size() - 1) +
-             " bytes left)";
-    return false;
+    return Error("key_len " + std::to_string(key_len) + " runs past the message (" + std::to_string(p.size() - 1) +
+                 " bytes left)");
   }
   std::string_view k(reinterpret_cast<const char*>(p.data() + 1), key_len);
   const std::size_t space = k.find(' ');
   if (space == std::string_view::npos || space == 0 || space + 1 >= k.size()) {
-    *error = "key '" + std::string(k) + "' is not 'type name'";
-    return false;
+    return Error("key '" + std::string(k) + "' is not 'type name'");
   }
   *type = std::string(k.substr(0, space));
   *key = std::string(k.substr(space + 1));
   value->assign(reinterpret_cast<const char*>(p.data() + 1 + key_len), p.size() - 1 - key_len);
   if (auto prim = ParseUlogPrimitive(*type); prim && value->size() != static_cast<std::size_t>(UlogTypeSize(*prim))) {
-    *error = "value of '" + *key + "' has " + std::to_string(value->size()) + " bytes, type " + *type + " needs " +
-             std::to_string(UlogTypeSize(*prim));
-    return false;
+    return Error("value of '" + *key + "' has " + std::to_string(value->size()) + " bytes, type " + *type +
+                 " needs " + std::to_string(UlogTypeSize(*prim)));
   }
-  return true;
+  return {};
 }
 
 // --- the parser --------------------------------------------------------------
@@ -323,22 +301,7 @@ class Parser {
 
   UlogParseResult Run() {
     result_.bytes = src_.size();
-    std::string io_error;
-    auto header = src_.Read(0, kHeaderBytes, &io_error);
-    if (!io_error.empty()) return Fail(0, io_error);
-    if (header.size() < kMagic.size() ||
-        !std::equal(kMagic.begin(), kMagic.end(), header.begin())) {
-      return Fail(0, "not a ULog file: the first bytes are '" + Hex(header.first(std::min<std::size_t>(header.size(), 7))) +
-                         "', expected the magic '" + Hex(kMagic) + "'");
-    }
-    if (header.size() < kHeaderBytes) {
-      return Truncated(0, "file header: 16 bytes expected, the file has " + std::to_string(header.size()));
-    }
-    UlogFileHeader h;
-    h.version = header[7];
-    h.start_timestamp_us = Load<std::uint64_t>(header.data() + 8);
-    visitor_.OnHeader(h);
-
+    if (!ReadFileHeader()) return result_;
     std::uint64_t pos = kHeaderBytes;
     std::uint64_t next_progress = options_.progress_interval_bytes;
     while (pos < src_.size()) {
@@ -346,8 +309,9 @@ class Parser {
         options_.progress(pos, src_.size());
         next_progress = pos + std::max<std::uint64_t>(options_.progress_interval_bytes, 1);
       }
-      auto mh = src_.Read(pos, kMessageHeaderBytes, &io_error);
-      if (!io_error.empty()) return Fail(pos, io_error);
+      const auto read_mh = src_.Read(pos, kMessageHeaderBytes);
+      if (!read_mh) return Fail(pos, read_mh.error().message);
+      const std::span<const std::uint8_t> mh = *read_mh;
       if (mh.size() < kMessageHeaderBytes) {
         if (JumpToAppended(pos, &pos)) continue;
         return Truncated(pos, "message header: 3 bytes expected, the file ends after " + std::to_string(mh.size()));
@@ -366,8 +330,9 @@ class Parser {
                                   " payload bytes, the file ends after " +
                                   std::to_string(src_.size() - pos - kMessageHeaderBytes));
       }
-      auto whole = src_.Read(pos, kMessageHeaderBytes + msg_size, &io_error);
-      if (!io_error.empty()) return Fail(pos, io_error);
+      const auto read_whole = src_.Read(pos, kMessageHeaderBytes + msg_size);
+      if (!read_whole) return Fail(pos, read_whole.error().message);
+      const std::span<const std::uint8_t> whole = *read_whole;
       if (whole.size() != kMessageHeaderBytes + msg_size) return Fail(pos, "short read");
       if (!Dispatch(pos, msg_type, whole.subspan(kMessageHeaderBytes))) return result_;
       ++result_.messages;
@@ -382,6 +347,32 @@ class Parser {
   }
 
  private:
+  // The 16-byte file header (magic, version, start time); false with result_
+  // set when the file is not a ULog or too short.
+  bool ReadFileHeader() {
+    const auto read_header = src_.Read(0, kHeaderBytes);
+    if (!read_header) {
+      Fail(0, read_header.error().message);
+      return false;
+    }
+    const std::span<const std::uint8_t> header = *read_header;
+    if (header.size() < kMagic.size() ||
+        !std::equal(kMagic.begin(), kMagic.end(), header.begin())) {
+      Fail(0, "not a ULog file: the first bytes are '" + Hex(header.first(std::min<std::size_t>(header.size(), 7))) +
+                  "', expected the magic '" + Hex(kMagic) + "'");
+      return false;
+    }
+    if (header.size() < kHeaderBytes) {
+      Truncated(0, "file header: 16 bytes expected, the file has " + std::to_string(header.size()));
+      return false;
+    }
+    UlogFileHeader h;
+    h.version = header[7];
+    h.start_timestamp_us = Load<std::uint64_t>(header.data() + 8);
+    visitor_.OnHeader(h);
+    return true;
+  }
+
   // A file cut before an appended offset continues there.
   bool JumpToAppended(std::uint64_t pos, std::uint64_t* next) {
     if (next_appended_ < appended_.size() && appended_[next_appended_] > pos) {
@@ -413,156 +404,180 @@ class Parser {
                  std::to_string(have) + " payload bytes, at least " + std::to_string(need) + " expected (" + layout + ")");
   }
 
+  // One message; false (with result_ set) on an error.
   bool Dispatch(std::uint64_t offset, std::uint8_t type, std::span<const std::uint8_t> p) {
     const bool first = first_message_;
     first_message_ = false;
     switch (type) {
       case 'B': return FlagBits(offset, type, p, first);
-      case 'F': {
-        UlogFormat format;
-        std::string_view text(reinterpret_cast<const char*>(p.data()), p.size());
-        if (auto error = ParseFormat(text, &format)) return Error(offset, type, *error);
-        visitor_.OnFormat(format);
-        formats_.Add(std::move(format));
-        return true;
-      }
+      case 'F': return FormatMessage(offset, type, p);
       case 'I':
-      case 'M': {
-        UlogInfo info;
-        info.multiple = type == 'M';
-        info.in_data_section = in_data_;
-        info.file_offset = offset;
-        std::span<const std::uint8_t> kv = p;
-        if (info.multiple) {
-          if (!NeedSize(offset, type, p.size(), 2, "is_continued, key_len, key, value")) return false;
-          info.continued = p[0] != 0;
-          kv = p.subspan(1);
-        }
-        std::string error;
-        if (!SplitKeyValue(kv, &info.type, &info.key, &info.value, &error)) return Error(offset, type, error);
-        visitor_.OnInfo(info);
-        return true;
-      }
+      case 'M': return InfoMessage(offset, type, p);
       case 'P':
-      case 'Q': {
-        UlogParameter param;
-        param.is_default = type == 'Q';
-        param.in_data_section = in_data_;
-        param.last_timestamp_us = last_timestamp_us_;
-        param.file_offset = offset;
-        std::span<const std::uint8_t> kv = p;
-        if (param.is_default) {
-          if (!NeedSize(offset, type, p.size(), 2, "default_types, key_len, key, value")) return false;
-          param.default_types = p[0];
-          kv = p.subspan(1);
-        }
-        std::string error;
-        if (!SplitKeyValue(kv, &param.type, &param.name, &param.value, &error)) return Error(offset, type, error);
-        visitor_.OnParameter(param);
-        return true;
-      }
-      case 'A': {
-        in_data_ = true;
-        if (!NeedSize(offset, type, p.size(), 4, "multi_id, msg_id, message_name")) return false;
-        UlogSubscription sub;
-        sub.multi_id = p[0];
-        sub.msg_id = Load<std::uint16_t>(p.data() + 1);
-        sub.name.assign(reinterpret_cast<const char*>(p.data() + 3), p.size() - 3);
-        sub.file_offset = offset;
-        std::string error;
-        sub.layout = formats_.Layout(sub.name, &error);
-        if (!sub.layout) {
-          return Error(offset, type, "subscription to '" + sub.name + "' (msg_id " + std::to_string(sub.msg_id) +
-                                         "): " + error);
-        }
-        auto& slot = subscriptions_[sub.msg_id];
-        slot.sub = std::move(sub);
-        slot.wanted = visitor_.OnSubscription(slot.sub);
-        return true;
-      }
-      case 'R': {
-        in_data_ = true;
-        if (!NeedSize(offset, type, p.size(), 2, "msg_id")) return false;
-        const std::uint16_t id = Load<std::uint16_t>(p.data());
-        auto it = subscriptions_.find(id);
-        if (it == subscriptions_.end()) {
-          return Error(offset, type, "removes msg_id " + std::to_string(id) + ", which has no subscription");
-        }
-        visitor_.OnUnsubscription(it->second.sub);
-        subscriptions_.erase(it);
-        return true;
-      }
-      case 'D': {
-        in_data_ = true;
-        if (!NeedSize(offset, type, p.size(), 2, "msg_id, data")) return false;
-        const std::uint16_t id = Load<std::uint16_t>(p.data());
-        auto it = subscriptions_.find(id);
-        if (it == subscriptions_.end()) {
-          return Error(offset, type, "data for msg_id " + std::to_string(id) +
-                                         ", which has no subscription (no 'A' message before it)");
-        }
-        const UlogTopicLayout& layout = *it->second.sub.layout;
-        const std::size_t n = p.size() - 2;
-        if (n < layout.min_size_bytes || n > layout.size_bytes) {
-          return Error(offset, type,
-                       "data for '" + it->second.sub.name + "' (msg_id " + std::to_string(id) + ") has " +
-                           std::to_string(n) + " bytes, its format needs " +
-                           (layout.min_size_bytes == layout.size_bytes
-                                ? std::to_string(layout.size_bytes)
-                                : "between " + std::to_string(layout.min_size_bytes) + " and " +
-                                      std::to_string(layout.size_bytes)));
-        }
-        ++result_.data_messages;
-        UlogSample sample;
-        sample.subscription = &it->second.sub;
-        sample.data = p.subspan(2);
-        sample.timestamp_us = Load<std::uint64_t>(sample.data.data() + layout.timestamp_offset);
-        sample.file_offset = offset;
-        last_timestamp_us_ = std::max(last_timestamp_us_, sample.timestamp_us);
-        if (it->second.wanted) visitor_.OnData(sample);
-        return true;
-      }
+      case 'Q': return ParameterMessage(offset, type, p);
+      case 'A': return Subscribe(offset, type, p);
+      case 'R': return Unsubscribe(offset, type, p);
+      case 'D': return DataMessage(offset, type, p);
       case 'L':
-      case 'C': {
-        in_data_ = true;
-        UlogLogging log;
-        log.tagged = type == 'C';
-        log.file_offset = offset;
-        const std::size_t head = log.tagged ? 11 : 9;
-        if (!NeedSize(offset, type, p.size(), head,
-                      log.tagged ? "log_level, tag, timestamp, message" : "log_level, timestamp, message")) {
-          return false;
-        }
-        log.log_level = p[0];
-        if (log.tagged) log.tag = Load<std::uint16_t>(p.data() + 1);
-        log.timestamp_us = Load<std::uint64_t>(p.data() + (log.tagged ? 3 : 1));
-        log.message.assign(reinterpret_cast<const char*>(p.data() + head), p.size() - head);
-        visitor_.OnLogging(log);
-        return true;
-      }
-      case 'S': {
-        in_data_ = true;
-        if (!NeedSize(offset, type, p.size(), kSyncMagic.size(), "sync_magic[8]")) return false;
-        if (!std::equal(kSyncMagic.begin(), kSyncMagic.end(), p.begin())) {
-          return Error(offset, type, "sync magic is '" + Hex(p.first(8)) + "', expected '" + Hex(kSyncMagic) + "'");
-        }
-        visitor_.OnSync(offset);
-        return true;
-      }
-      case 'O': {
-        in_data_ = true;
-        if (!NeedSize(offset, type, p.size(), 2, "duration (uint16, ms)")) return false;
-        UlogDropout d;
-        d.duration_ms = Load<std::uint16_t>(p.data());
-        d.last_timestamp_us = last_timestamp_us_;
-        d.file_offset = offset;
-        visitor_.OnDropout(d);
-        return true;
-      }
+      case 'C': return LoggingMessage(offset, type, p);
+      case 'S': return SyncMessage(offset, type, p);
+      case 'O': return DropoutMessage(offset, type, p);
       default:
         ++result_.unknown_messages;
         return true;
     }
+  }
+
+  bool FormatMessage(std::uint64_t offset, std::uint8_t type, std::span<const std::uint8_t> p) {
+    UlogFormat format;
+    std::string_view text(reinterpret_cast<const char*>(p.data()), p.size());
+    if (Status parsed = ParseFormat(text, &format); !parsed) return Error(offset, type, parsed.error().message);
+    visitor_.OnFormat(format);
+    formats_.Add(std::move(format));
+    return true;
+  }
+
+  // 'I' (info) and 'M' (info multiple).
+  bool InfoMessage(std::uint64_t offset, std::uint8_t type, std::span<const std::uint8_t> p) {
+    UlogInfo info;
+    info.multiple = type == 'M';
+    info.in_data_section = in_data_;
+    info.file_offset = offset;
+    std::span<const std::uint8_t> kv = p;
+    if (info.multiple) {
+      if (!NeedSize(offset, type, p.size(), 2, "is_continued, key_len, key, value")) return false;
+      info.continued = p[0] != 0;
+      kv = p.subspan(1);
+    }
+    if (Status split = SplitKeyValue(kv, &info.type, &info.key, &info.value); !split) {
+      return Error(offset, type, split.error().message);
+    }
+    visitor_.OnInfo(info);
+    return true;
+  }
+
+  // 'P' (parameter) and 'Q' (default parameter).
+  bool ParameterMessage(std::uint64_t offset, std::uint8_t type, std::span<const std::uint8_t> p) {
+    UlogParameter param;
+    param.is_default = type == 'Q';
+    param.in_data_section = in_data_;
+    param.last_timestamp_us = last_timestamp_us_;
+    param.file_offset = offset;
+    std::span<const std::uint8_t> kv = p;
+    if (param.is_default) {
+      if (!NeedSize(offset, type, p.size(), 2, "default_types, key_len, key, value")) return false;
+      param.default_types = p[0];
+      kv = p.subspan(1);
+    }
+    if (Status split = SplitKeyValue(kv, &param.type, &param.name, &param.value); !split) {
+      return Error(offset, type, split.error().message);
+    }
+    visitor_.OnParameter(param);
+    return true;
+  }
+
+  bool Subscribe(std::uint64_t offset, std::uint8_t type, std::span<const std::uint8_t> p) {
+    in_data_ = true;
+    if (!NeedSize(offset, type, p.size(), 4, "multi_id, msg_id, message_name")) return false;
+    UlogSubscription sub;
+    sub.multi_id = p[0];
+    sub.msg_id = Load<std::uint16_t>(p.data() + 1);
+    sub.name.assign(reinterpret_cast<const char*>(p.data() + 3), p.size() - 3);
+    sub.file_offset = offset;
+    const auto layout = formats_.Layout(sub.name);
+    if (!layout) {
+      return Error(offset, type, "subscription to '" + sub.name + "' (msg_id " + std::to_string(sub.msg_id) +
+                                     "): " + layout.error().message);
+    }
+    sub.layout = *layout;
+    auto& slot = subscriptions_[sub.msg_id];
+    slot.sub = std::move(sub);
+    slot.wanted = visitor_.OnSubscription(slot.sub);
+    return true;
+  }
+
+  bool Unsubscribe(std::uint64_t offset, std::uint8_t type, std::span<const std::uint8_t> p) {
+    in_data_ = true;
+    if (!NeedSize(offset, type, p.size(), 2, "msg_id")) return false;
+    const std::uint16_t id = Load<std::uint16_t>(p.data());
+    auto it = subscriptions_.find(id);
+    if (it == subscriptions_.end()) {
+      return Error(offset, type, "removes msg_id " + std::to_string(id) + ", which has no subscription");
+    }
+    visitor_.OnUnsubscription(it->second.sub);
+    subscriptions_.erase(it);
+    return true;
+  }
+
+  bool DataMessage(std::uint64_t offset, std::uint8_t type, std::span<const std::uint8_t> p) {
+    in_data_ = true;
+    if (!NeedSize(offset, type, p.size(), 2, "msg_id, data")) return false;
+    const std::uint16_t id = Load<std::uint16_t>(p.data());
+    auto it = subscriptions_.find(id);
+    if (it == subscriptions_.end()) {
+      return Error(offset, type, "data for msg_id " + std::to_string(id) +
+                                     ", which has no subscription (no 'A' message before it)");
+    }
+    const UlogTopicLayout& layout = *it->second.sub.layout;
+    const std::size_t n = p.size() - 2;
+    if (n < layout.min_size_bytes || n > layout.size_bytes) {
+      return Error(offset, type,
+                   "data for '" + it->second.sub.name + "' (msg_id " + std::to_string(id) + ") has " +
+                       std::to_string(n) + " bytes, its format needs " +
+                       (layout.min_size_bytes == layout.size_bytes
+                            ? std::to_string(layout.size_bytes)
+                            : "between " + std::to_string(layout.min_size_bytes) + " and " +
+                                  std::to_string(layout.size_bytes)));
+    }
+    ++result_.data_messages;
+    UlogSample sample;
+    sample.subscription = &it->second.sub;
+    sample.data = p.subspan(2);
+    sample.timestamp_us = Load<std::uint64_t>(sample.data.data() + layout.timestamp_offset);
+    sample.file_offset = offset;
+    last_timestamp_us_ = std::max(last_timestamp_us_, sample.timestamp_us);
+    if (it->second.wanted) visitor_.OnData(sample);
+    return true;
+  }
+
+  // 'L' (logged string) and 'C' (tagged logged string).
+  bool LoggingMessage(std::uint64_t offset, std::uint8_t type, std::span<const std::uint8_t> p) {
+    in_data_ = true;
+    UlogLogging log;
+    log.tagged = type == 'C';
+    log.file_offset = offset;
+    const std::size_t head = log.tagged ? 11 : 9;
+    if (!NeedSize(offset, type, p.size(), head,
+                  log.tagged ? "log_level, tag, timestamp, message" : "log_level, timestamp, message")) {
+      return false;
+    }
+    log.log_level = p[0];
+    if (log.tagged) log.tag = Load<std::uint16_t>(p.data() + 1);
+    log.timestamp_us = Load<std::uint64_t>(p.data() + (log.tagged ? 3 : 1));
+    log.message.assign(reinterpret_cast<const char*>(p.data() + head), p.size() - head);
+    visitor_.OnLogging(log);
+    return true;
+  }
+
+  bool SyncMessage(std::uint64_t offset, std::uint8_t type, std::span<const std::uint8_t> p) {
+    in_data_ = true;
+    if (!NeedSize(offset, type, p.size(), kSyncMagic.size(), "sync_magic[8]")) return false;
+    if (!std::equal(kSyncMagic.begin(), kSyncMagic.end(), p.begin())) {
+      return Error(offset, type, "sync magic is '" + Hex(p.first(8)) + "', expected '" + Hex(kSyncMagic) + "'");
+    }
+    visitor_.OnSync(offset);
+    return true;
+  }
+
+  bool DropoutMessage(std::uint64_t offset, std::uint8_t type, std::span<const std::uint8_t> p) {
+    in_data_ = true;
+    if (!NeedSize(offset, type, p.size(), 2, "duration (uint16, ms)")) return false;
+    UlogDropout d;
+    d.duration_ms = Load<std::uint16_t>(p.data());
+    d.last_timestamp_us = last_timestamp_us_;
+    d.file_offset = offset;
+    visitor_.OnDropout(d);
+    return true;
   }
 
   bool FlagBits(std::uint64_t offset, std::uint8_t type, std::span<const std::uint8_t> p, bool first) {
