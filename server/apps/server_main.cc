@@ -9,44 +9,42 @@
 
 #include <CLI/CLI.hpp>
 
+#include "servobench/common/result.h"
 #include "servobench/server/service/service.h"
 #include "servobench/server/scenario/text_file.h"
 
 namespace {
 
-// "HOST:PORT", "[v6]:PORT" or "HOST" (default port).
-bool SplitListen(const std::string& text, std::string* host, std::uint16_t* port, std::string* error) {
-  std::string h = text;
+struct ListenAddress {
+  std::string host;
+  std::uint16_t port = 0;
+};
+
+// "HOST:PORT", "[v6]:PORT" or "HOST" (default_port).
+servobench::Result<ListenAddress> SplitListen(const std::string& text, std::uint16_t default_port) {
+  ListenAddress out{text, default_port};
   std::string p;
   if (!text.empty() && text.front() == '[') {
     const auto close = text.find(']');
-    if (close == std::string::npos) {
-      *error = "--listen " + text + ": missing ']'";
-      return false;
-    }
-    h = text.substr(1, close - 1);
+    if (close == std::string::npos) return servobench::Error("--listen " + text + ": missing ']'");
+    out.host = text.substr(1, close - 1);
     if (close + 1 < text.size()) {
-      if (text[close + 1] != ':') {
-        *error = "--listen " + text + ": expected ':' after ']'";
-        return false;
-      }
+      if (text[close + 1] != ':') return servobench::Error("--listen " + text + ": expected ':' after ']'");
       p = text.substr(close + 2);
     }
   } else if (const auto colon = text.rfind(':'); colon != std::string::npos) {
-    h = text.substr(0, colon);
+    out.host = text.substr(0, colon);
     p = text.substr(colon + 1);
   }
   if (!p.empty()) {
     char* end = nullptr;
     const long v = std::strtol(p.c_str(), &end, 10);
     if (*end != '\0' || v < 0 || v > 65535) {
-      *error = "--listen " + text + ": port must be in [0, 65535], got '" + p + "'";
-      return false;
+      return servobench::Error("--listen " + text + ": port must be in [0, 65535], got '" + p + "'");
     }
-    *port = static_cast<std::uint16_t>(v);
+    out.port = static_cast<std::uint16_t>(v);
   }
-  *host = h;
-  return true;
+  return out;
 }
 
 }  // namespace
@@ -113,11 +111,13 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : 2;
   }
-  std::string error;
-  if (!SplitListen(listen, &options.listen_address, &options.port, &error)) {
-    std::fprintf(stderr, "error: %s\n", error.c_str());
+  const servobench::Result<ListenAddress> address = SplitListen(listen, options.port);
+  if (!address) {
+    std::fprintf(stderr, "error: %s\n", address.error().message.c_str());
     return 2;
   }
+  options.listen_address = address->host;
+  options.port = address->port;
   options.data_dir = data_dir;
   if (!token_file.empty()) {
     std::string reason;
@@ -133,8 +133,8 @@ int main(int argc, char** argv) {
     }
   }
   servobench::server::Service service(options);
-  if (!service.Start(&error)) {
-    std::fprintf(stderr, "error: %s\n", error.c_str());
+  if (const servobench::Status started = service.Start(); !started) {
+    std::fprintf(stderr, "error: %s\n", started.error().message.c_str());
     return 2;
   }
   std::printf("servobench-server listening on %s:%u (data dir %s%s)\n", options.listen_address.c_str(),

@@ -29,10 +29,20 @@ namespace fs = std::filesystem;
 using servobench::testing::FreshDir;  // under this process's scratch root, removed after the last test
 
 std::unique_ptr<ResultStore> OpenOrFail(const fs::path& dir) {
-  std::string error;
-  auto store = ResultStore::Open(dir, &error);
-  EXPECT_NE(store, nullptr) << error;
-  return store;
+  auto store = ResultStore::Open(dir);
+  EXPECT_TRUE(store) << store.error().message;
+  return store ? std::move(store).value() : nullptr;
+}
+
+::testing::AssertionResult Ok(const Status& status) {
+  if (status) return ::testing::AssertionSuccess();
+  return ::testing::AssertionFailure() << status.error().message;
+}
+
+// The message of a failed call; empty when it succeeded.
+template <typename T>
+std::string FailureOf(const Result<T>& result) {
+  return result ? std::string() : result.error().message;
 }
 
 JobRecord SampleJob(const std::string& id) {
@@ -126,8 +136,7 @@ TEST(ResultStore, InsertGetRoundTripsEveryField) {
   job.client = "[::1]:40000 alice";
   job.detached = true;
   job.submitted_unix_ms = 1712345678901;
-  std::string error;
-  ASSERT_TRUE(store->Insert(job, &error)) << error;
+  ASSERT_TRUE(Ok(store->Insert(job)));
 
   const auto got = store->Get(job.job_id);
   ASSERT_TRUE(got.has_value());
@@ -140,12 +149,12 @@ TEST(ResultStore, InsertFillsInTheHashAndRejectsAWrongOne) {
   ASSERT_NE(store, nullptr);
   JobRecord job = SampleJob("j-1");
   std::string error;
-  ASSERT_TRUE(store->Insert(job, &error)) << error;
+  ASSERT_TRUE(Ok(store->Insert(job)));
   EXPECT_EQ(store->Get("j-1")->scenario_hash, Sha256Hex(job.scenario_yaml));
 
   JobRecord wrong = SampleJob("j-2");
   wrong.scenario_hash = Sha256Hex("something else");
-  EXPECT_FALSE(store->Insert(wrong, &error));
+  error = FailureOf(store->Insert(wrong));
   EXPECT_NE(error.find("scenario_hash"), std::string::npos) << error;
 }
 
@@ -154,8 +163,8 @@ TEST(ResultStore, RejectsDuplicateJobId) {
   auto store = OpenOrFail(FreshDir("dup"));
   ASSERT_NE(store, nullptr);
   std::string error;
-  ASSERT_TRUE(store->Insert(SampleJob("j-same"), &error)) << error;
-  EXPECT_FALSE(store->Insert(SampleJob("j-same"), &error));
+  ASSERT_TRUE(Ok(store->Insert(SampleJob("j-same"))));
+  error = FailureOf(store->Insert(SampleJob("j-same")));
   EXPECT_NE(error.find("j-same"), std::string::npos) << error;
   EXPECT_NE(error.find("already exists"), std::string::npos) << error;
 }
@@ -166,13 +175,12 @@ TEST(ResultStore, ListIsNewestFirstLimitedAndOmitsBigFields) {
   auto store = OpenOrFail(FreshDir("list"));
   ASSERT_NE(store, nullptr);
   std::vector<std::string> ids;
-  std::string error;
   for (int i = 0; i < 5; ++i) {
     JobRecord job = SampleJob(store->NextJobId());
     job.submitted_unix_ms = 1000 + i;
     ids.push_back(job.job_id);
-    ASSERT_TRUE(store->Insert(job, &error)) << error;
-    ASSERT_TRUE(store->Finish(job.job_id, JobState::kFinished, R"({"ok":true})", "", 2000 + i, &error)) << error;
+    ASSERT_TRUE(Ok(store->Insert(job)));
+    ASSERT_TRUE(Ok(store->Finish(job.job_id, JobState::kFinished, R"({"ok":true})", "", 2000 + i)));
   }
   const auto all = store->List(100);
   ASSERT_EQ(all.size(), 5u);
@@ -198,19 +206,19 @@ TEST(ResultStore, MarkRunningAndFinishFollowTheStateMachine) {
   auto store = OpenOrFail(FreshDir("transitions"));
   ASSERT_NE(store, nullptr);
   std::string error;
-  ASSERT_TRUE(store->Insert(SampleJob("j-a"), &error)) << error;
-  ASSERT_TRUE(store->MarkRunning("j-a", 1700000000500, &error)) << error;
+  ASSERT_TRUE(Ok(store->Insert(SampleJob("j-a"))));
+  ASSERT_TRUE(Ok(store->MarkRunning("j-a", 1700000000500)));
   auto got = store->Get("j-a");
   ASSERT_TRUE(got);
   EXPECT_EQ(got->state, JobState::kRunning);
   EXPECT_EQ(got->started_unix_ms, 1700000000500);
   EXPECT_EQ(got->finished_unix_ms, 0);
 
-  EXPECT_FALSE(store->MarkRunning("j-a", 1, &error));
+  error = FailureOf(store->MarkRunning("j-a", 1));
   EXPECT_NE(error.find("is running, not queued"), std::string::npos) << error;
 
   const std::string metrics = R"({"vehicles":[{"name":"uav","feature_rms_px":0.5}]})";
-  ASSERT_TRUE(store->Finish("j-a", JobState::kFinished, metrics, "", 1700000009000, &error)) << error;
+  ASSERT_TRUE(Ok(store->Finish("j-a", JobState::kFinished, metrics, "", 1700000009000)));
   got = store->Get("j-a");
   ASSERT_TRUE(got);
   EXPECT_EQ(got->state, JobState::kFinished);
@@ -219,33 +227,33 @@ TEST(ResultStore, MarkRunningAndFinishFollowTheStateMachine) {
   EXPECT_EQ(got->finished_unix_ms, 1700000009000);
 
   // Terminal: no second result, no restart.
-  EXPECT_FALSE(store->Finish("j-a", JobState::kFailed, "", "late", 1700000010000, &error));
+  error = FailureOf(store->Finish("j-a", JobState::kFailed, "", "late", 1700000010000));
   EXPECT_NE(error.find("is finished"), std::string::npos) << error;
   EXPECT_EQ(store->Get("j-a")->metrics_json, metrics);
-  EXPECT_FALSE(store->MarkRunning("j-a", 1, &error));
+  EXPECT_FALSE(store->MarkRunning("j-a", 1));
 
   // A queued job may be cancelled directly and then never runs.
-  ASSERT_TRUE(store->Insert(SampleJob("j-b"), &error)) << error;
-  ASSERT_TRUE(store->Finish("j-b", JobState::kCancelled, "", "client disconnected", 1700000001000, &error)) << error;
+  ASSERT_TRUE(Ok(store->Insert(SampleJob("j-b"))));
+  ASSERT_TRUE(Ok(store->Finish("j-b", JobState::kCancelled, "", "client disconnected", 1700000001000)));
   got = store->Get("j-b");
   EXPECT_EQ(got->state, JobState::kCancelled);
   EXPECT_EQ(got->error, "client disconnected");
   EXPECT_EQ(got->started_unix_ms, 0);
-  EXPECT_FALSE(store->MarkRunning("j-b", 1, &error));
+  error = FailureOf(store->MarkRunning("j-b", 1));
   EXPECT_NE(error.find("cancelled"), std::string::npos) << error;
 
   // Misuse is an error that says what is wrong.
-  EXPECT_FALSE(store->MarkRunning("j-missing", 1, &error));
+  error = FailureOf(store->MarkRunning("j-missing", 1));
   EXPECT_EQ(error, "mark running: no job j-missing");
-  EXPECT_FALSE(store->Finish("j-missing", JobState::kFailed, "", "x", 1, &error));
+  error = FailureOf(store->Finish("j-missing", JobState::kFailed, "", "x", 1));
   EXPECT_NE(error.find("no job j-missing"), std::string::npos) << error;
-  ASSERT_TRUE(store->Insert(SampleJob("j-c"), &error)) << error;
-  EXPECT_FALSE(store->Finish("j-c", JobState::kRunning, "", "", 1, &error));
-  EXPECT_FALSE(store->Finish("j-c", JobState::kFinished, "", "", 1, &error));
+  ASSERT_TRUE(Ok(store->Insert(SampleJob("j-c"))));
+  EXPECT_FALSE(store->Finish("j-c", JobState::kRunning, "", "", 1));
+  error = FailureOf(store->Finish("j-c", JobState::kFinished, "", "", 1));
   EXPECT_NE(error.find("metrics_json"), std::string::npos) << error;
   JobRecord terminal = SampleJob("j-d");
   terminal.state = JobState::kFinished;
-  EXPECT_FALSE(store->Insert(terminal, &error));
+  EXPECT_FALSE(store->Insert(terminal));
 }
 
 // `result` must work after a server restart.
@@ -256,10 +264,9 @@ TEST(ResultStore, FinishedRecordSurvivesReopen) {
     auto store = OpenOrFail(dir);
     ASSERT_NE(store, nullptr);
     job = SampleJob(store->NextJobId());
-    std::string error;
-    ASSERT_TRUE(store->Insert(job, &error)) << error;
-    ASSERT_TRUE(store->MarkRunning(job.job_id, 1700000000100, &error)) << error;
-    ASSERT_TRUE(store->Finish(job.job_id, JobState::kFinished, R"({"m":1})", "", 1700000000200, &error)) << error;
+    ASSERT_TRUE(Ok(store->Insert(job)));
+    ASSERT_TRUE(Ok(store->MarkRunning(job.job_id, 1700000000100)));
+    ASSERT_TRUE(Ok(store->Finish(job.job_id, JobState::kFinished, R"({"m":1})", "", 1700000000200)));
   }
   job.state = JobState::kFinished;
   job.scenario_hash = Sha256Hex(job.scenario_yaml);
@@ -282,12 +289,11 @@ TEST(ResultStore, UnfinishedJobsAreMarkedInterruptedOnReopen) {
   {
     auto store = OpenOrFail(dir);
     ASSERT_NE(store, nullptr);
-    std::string error;
-    ASSERT_TRUE(store->Insert(SampleJob("j-queued"), &error)) << error;
-    ASSERT_TRUE(store->Insert(SampleJob("j-running"), &error)) << error;
-    ASSERT_TRUE(store->MarkRunning("j-running", 1700000000100, &error)) << error;
-    ASSERT_TRUE(store->Insert(SampleJob("j-done"), &error)) << error;
-    ASSERT_TRUE(store->Finish("j-done", JobState::kFinished, "{}", "", 1700000000300, &error)) << error;
+    ASSERT_TRUE(Ok(store->Insert(SampleJob("j-queued"))));
+    ASSERT_TRUE(Ok(store->Insert(SampleJob("j-running"))));
+    ASSERT_TRUE(Ok(store->MarkRunning("j-running", 1700000000100)));
+    ASSERT_TRUE(Ok(store->Insert(SampleJob("j-done"))));
+    ASSERT_TRUE(Ok(store->Finish("j-done", JobState::kFinished, "{}", "", 1700000000300)));
   }
   const std::int64_t before_ms = UnixMsNow();
   auto store = OpenOrFail(dir);
@@ -355,8 +361,7 @@ TEST(ResultStore, UnwritableDataDirGivesAClearError) {
     ::chmod(dir.c_str(), 0500);
     expected = "data dir " + dir.string() + ": not writable (Permission denied)";
   }
-  std::string error;
-  EXPECT_EQ(ResultStore::Open(dir, &error), nullptr);
+  const std::string error = FailureOf(ResultStore::Open(dir));
   EXPECT_EQ(error, expected);
   ::chmod(dir.c_str(), 0700);
 }
@@ -365,8 +370,7 @@ TEST(ResultStore, DataDirThatIsAFileGivesAClearError) {
   const fs::path root = FreshDir("isfile");
   fs::create_directories(root);
   std::ofstream(root / "plain") << "x";
-  std::string error;
-  EXPECT_EQ(ResultStore::Open(root / "plain", &error), nullptr);
+  const std::string error = FailureOf(ResultStore::Open(root / "plain"));
   EXPECT_EQ(error, "data dir " + (root / "plain").string() + ": not a directory");
 }
 
@@ -377,8 +381,7 @@ TEST(ResultStore, NonDatabaseFileGivesAClearError) {
   std::string junk;
   for (int i = 0; i < 100; ++i) junk += "this is a text file, not an SQLite database\n";
   std::ofstream(dir / "results.sqlite3") << junk;
-  std::string error;
-  EXPECT_EQ(ResultStore::Open(dir, &error), nullptr);
+  const std::string error = FailureOf(ResultStore::Open(dir));
   EXPECT_EQ(error, "results file " + (dir / "results.sqlite3").string() +
                        ": not an SQLite database (file is not a database)");
   std::ifstream in(dir / "results.sqlite3");
@@ -391,18 +394,18 @@ TEST(ResultStore, SecondWriterOnTheSameDirIsRefused) {
   const fs::path dir = FreshDir("twowriters");
   auto first = OpenOrFail(dir);
   ASSERT_NE(first, nullptr);
-  std::string error;
-  EXPECT_EQ(ResultStore::Open(dir, &error), nullptr);
+  const std::string error = FailureOf(ResultStore::Open(dir));
   EXPECT_NE(error.find("in use by another servobench-server"), std::string::npos) << error;
 
   // A reader may look while the server runs, and changes nothing.
-  ASSERT_TRUE(first->Insert(SampleJob("j-live"), &error)) << error;
-  auto reader = ResultStore::OpenReadOnly(dir, &error);
-  ASSERT_NE(reader, nullptr) << error;
+  ASSERT_TRUE(Ok(first->Insert(SampleJob("j-live"))));
+  auto opened = ResultStore::OpenReadOnly(dir);
+  ASSERT_TRUE(opened) << opened.error().message;
+  const std::unique_ptr<ResultStore> reader = std::move(opened).value();
   EXPECT_EQ(reader->interrupted_on_open(), 0);
   ASSERT_TRUE(reader->Get("j-live"));
   EXPECT_EQ(reader->Get("j-live")->state, JobState::kQueued);
-  EXPECT_FALSE(reader->Insert(SampleJob("j-reader"), &error));
+  EXPECT_FALSE(reader->Insert(SampleJob("j-reader")));
 
   first.reset();
   EXPECT_NE(OpenOrFail(dir), nullptr);
@@ -419,14 +422,13 @@ TEST(ResultStore, ConcurrentInsertAndFinishKeepEveryJob) {
   std::vector<std::thread> threads;
   for (int t = 0; t < kThreads; ++t) {
     threads.emplace_back([&, t] {
-      std::string error;
       for (int i = 0; i < kJobsPerThread; ++i) {
         JobRecord job = SampleJob(store->NextJobId());
         job.client = "thread " + std::to_string(t);
         ids[static_cast<std::size_t>(t)].push_back(job.job_id);
         const std::string metrics = "{\"thread\":" + std::to_string(t) + ",\"i\":" + std::to_string(i) + "}";
-        if (!store->Insert(job, &error) || !store->MarkRunning(job.job_id, 1, &error) ||
-            !store->Finish(job.job_id, JobState::kFinished, metrics, "", 2, &error)) {
+        if (!store->Insert(job) || !store->MarkRunning(job.job_id, 1) ||
+            !store->Finish(job.job_id, JobState::kFinished, metrics, "", 2)) {
           ++failures[static_cast<std::size_t>(t)];
         }
         (void)store->Get(job.job_id);
@@ -469,13 +471,13 @@ TEST(ResultStore, SurvivesExitWithoutDestructorsAndSigkill) {
 
   // Child 1: insert + finish, then _exit(0) with the store still open.
   const pid_t first = RunInChild([&] {
-    std::string error;
-    auto store = ResultStore::Open(dir, &error);
-    if (!store) ::_exit(10);
+    auto opened = ResultStore::Open(dir);
+    if (!opened) ::_exit(10);
+    std::unique_ptr<ResultStore> store = std::move(opened).value();
     JobRecord job = SampleJob("j-exited");
-    if (!store->Insert(job, &error)) ::_exit(11);
-    if (!store->MarkRunning("j-exited", 1700000000100, &error)) ::_exit(12);
-    if (!store->Finish("j-exited", JobState::kFinished, metrics, "", 1700000000200, &error)) ::_exit(13);
+    if (!store->Insert(job)) ::_exit(11);
+    if (!store->MarkRunning("j-exited", 1700000000100)) ::_exit(12);
+    if (!store->Finish("j-exited", JobState::kFinished, metrics, "", 1700000000200)) ::_exit(13);
     (void)store.release();  // never closed: no checkpoint, no unlock by us
     ::_exit(0);
   });
@@ -490,11 +492,11 @@ TEST(ResultStore, SurvivesExitWithoutDestructorsAndSigkill) {
   ASSERT_EQ(::pipe(ready), 0);
   const pid_t second = RunInChild([&] {
     ::close(ready[0]);
-    std::string error;
-    auto store = ResultStore::Open(dir, &error);
-    if (!store) ::_exit(20);
-    if (!store->Insert(SampleJob("j-killed"), &error)) ::_exit(21);
-    if (!store->MarkRunning("j-killed", 1700000000300, &error)) ::_exit(22);
+    auto opened = ResultStore::Open(dir);
+    if (!opened) ::_exit(20);
+    std::unique_ptr<ResultStore> store = std::move(opened).value();
+    if (!store->Insert(SampleJob("j-killed"))) ::_exit(21);
+    if (!store->MarkRunning("j-killed", 1700000000300)) ::_exit(22);
     const char byte = 'r';
     if (::write(ready[1], &byte, 1) != 1) ::_exit(23);
     for (;;) ::pause();

@@ -216,9 +216,9 @@ TEST(ServiceFault, AcceptedMeansStoredUnderABurstOfSubmits) {
     for (int j = 0; j < kJobs; ++j) burst += Submit(yaml, std::to_string(c * 10 + j), /*detach=*/false).dump() + "\n";
     ASSERT_TRUE(clients.back()->SendRaw(burst));  // pipelined: all at once
   }
-  std::string error;
-  auto reader = ResultStore::OpenReadOnly(dir, &error);
-  ASSERT_TRUE(reader) << error;
+  auto opened = ResultStore::OpenReadOnly(dir);
+  ASSERT_TRUE(opened) << opened.error().message;
+  const std::unique_ptr<ResultStore> reader = std::move(opened).value();
   std::set<std::string> ids;
   for (auto& c : clients) {
     int accepted = 0;

@@ -186,9 +186,9 @@ TEST(ServiceTest, ShutdownInterruptsTheRunningJobAndStoresIt) {
     server.Stop();
     EXPECT_TRUE(c.Closed());
   }
-  std::string error;
-  auto store = ResultStore::Open(dir, &error);
-  ASSERT_TRUE(store) << error;
+  auto opened = ResultStore::Open(dir);
+  ASSERT_TRUE(opened) << opened.error().message;
+  std::unique_ptr<ResultStore> store = std::move(opened).value();
   const auto record = store->Get(job_id);
   ASSERT_TRUE(record);
   EXPECT_EQ(record->state, JobState::kInterrupted);
@@ -333,16 +333,17 @@ TEST(ServiceTest, NonLoopbackWithoutTokenAndUnwritableDataDirAreStartErrors) {
   ServiceOptions o = Options(FreshDir("start"));
   o.listen_address = "0.0.0.0";
   Service a(o);
-  std::string error;
-  EXPECT_FALSE(a.Start(&error));
-  EXPECT_NE(error.find("token"), std::string::npos) << error;
+  const Status a_start = a.Start();
+  ASSERT_FALSE(a_start);
+  EXPECT_NE(a_start.error().message.find("token"), std::string::npos) << a_start.error().message;
 
   const auto file = FreshDir("start_file");
   std::ofstream(file.string()) << "x";
   ServiceOptions b_options = Options(file / "sub");
   Service b(b_options);
-  EXPECT_FALSE(b.Start(&error));
-  EXPECT_NE(error.find("--data-dir"), std::string::npos) << error;
+  const Status b_start = b.Start();
+  ASSERT_FALSE(b_start);
+  EXPECT_NE(b_start.error().message.find("--data-dir"), std::string::npos) << b_start.error().message;
   std::filesystem::remove(file);
 }
 

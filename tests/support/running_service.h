@@ -21,9 +21,9 @@ class RunningService {
  public:
   explicit RunningService(const server::ServiceOptions& options)
       : service_(std::make_unique<server::Service>(options)) {
-    std::string error;
-    started_ = service_->Start(&error);
-    EXPECT_TRUE(started_) << error;
+    const Status start = service_->Start();
+    started_ = start.ok();
+    EXPECT_TRUE(started_) << start.error().message;
     if (started_) thread_ = std::thread([this] { service_->Run(); });
   }
   ~RunningService() { Stop(); }

@@ -197,10 +197,6 @@ JobRecord ReadRow(sqlite3_stmt* stmt) {
   return job;
 }
 
-void SetError(std::string* error, std::string message) {
-  if (error) *error = std::move(message);
-}
-
 std::string ErrnoText(int err) { return std::error_code(err, std::generic_category()).message(); }
 
 }  // namespace
@@ -247,185 +243,173 @@ std::int64_t UnixMsNow() {
 
 // ---------------------------------------------------------------- ResultStore
 
-std::unique_ptr<ResultStore> ResultStore::Open(const fs::path& data_dir, std::string* error) {
-  return OpenImpl(data_dir, /*read_only=*/false, error);
+Result<std::unique_ptr<ResultStore>> ResultStore::Open(const fs::path& data_dir) {
+  return OpenImpl(data_dir, /*read_only=*/false);
 }
 
-std::unique_ptr<ResultStore> ResultStore::OpenReadOnly(const fs::path& data_dir, std::string* error) {
-  return OpenImpl(data_dir, /*read_only=*/true, error);
+Result<std::unique_ptr<ResultStore>> ResultStore::OpenReadOnly(const fs::path& data_dir) {
+  return OpenImpl(data_dir, /*read_only=*/true);
 }
 
-std::unique_ptr<ResultStore> ResultStore::OpenImpl(const fs::path& data_dir, bool read_only, std::string* error) {
+Result<std::unique_ptr<ResultStore>> ResultStore::OpenImpl(const fs::path& data_dir, bool read_only) {
   std::unique_ptr<ResultStore> store(new ResultStore());
   store->data_dir_ = data_dir;
   store->db_path_ = data_dir / "results.sqlite3";
   store->read_only_ = read_only;
-  const std::string dir = data_dir.string();
-  const std::string file = store->db_path_.string();
-
-  // The directory: create it, and prove it writable by creating the lock
-  // file in it (access(2) says yes to root even where writes fail, e.g. on a
-  // read-only mount).
-  std::error_code ec;
-  if (read_only) {
-    if (!fs::exists(store->db_path_, ec)) {
-      SetError(error, "data dir " + dir + ": no results.sqlite3 (nothing stored there yet)");
-      return nullptr;
-    }
-  } else {
-    if (!fs::exists(data_dir, ec)) {
-      fs::create_directories(data_dir, ec);
-      if (ec) {
-        SetError(error, "data dir " + dir + ": cannot create (" + ec.message() + ")");
-        return nullptr;
-      }
-    }
-    if (!fs::is_directory(data_dir, ec)) {
-      SetError(error, "data dir " + dir + ": not a directory");
-      return nullptr;
-    }
-    const std::string lock_path = (data_dir / "results.lock").string();
-    store->lock_fd_ = ::open(lock_path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
-    if (store->lock_fd_ < 0) {
-      SetError(error, "data dir " + dir + ": not writable (" + ErrnoText(errno) + ")");
-      return nullptr;
-    }
-    if (::flock(store->lock_fd_, LOCK_EX | LOCK_NB) != 0) {
-      if (errno == EWOULDBLOCK) {
-        SetError(error, "data dir " + dir + ": in use by another servobench-server (results.lock is locked)");
-      } else {
-        SetError(error, "data dir " + dir + ": cannot lock results.lock (" + ErrnoText(errno) + ")");
-      }
-      return nullptr;
-    }
-  }
-
-  // The connection. Our mutex serializes all use, so SQLite's own is off.
-  const int flags = (read_only ? SQLITE_OPEN_READONLY : SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE) |
-                    SQLITE_OPEN_NOMUTEX;
-  if (sqlite3_open_v2(file.c_str(), &store->db_, flags, nullptr) != SQLITE_OK) {
-    SetError(error, store->db_ ? store->DbError("cannot open")
-                               : "results file " + file + ": cannot open (out of memory)");
-    return nullptr;
-  }
-  sqlite3_extended_result_codes(store->db_, 1);
-  sqlite3_busy_timeout(store->db_, kBusyTimeoutMs);
-
-  // First read: this is where a file that is not a database shows.
-  sqlite3_stmt* stmt = nullptr;
-  std::int64_t num_objects = -1;
-  if (sqlite3_prepare_v2(store->db_, "SELECT count(*) FROM sqlite_master", -1, &stmt, nullptr) == SQLITE_OK &&
-      sqlite3_step(stmt) == SQLITE_ROW) {
-    num_objects = sqlite3_column_int64(stmt, 0);
-  }
-  sqlite3_finalize(stmt);
-  if (num_objects < 0) {
-    const int code = sqlite3_errcode(store->db_) & 0xff;
-    SetError(error, store->DbError(code == SQLITE_NOTADB ? "not an SQLite database" : "cannot read"));
-    return nullptr;
-  }
-  if (!read_only && sqlite3_db_readonly(store->db_, "main") == 1) {
-    SetError(error, "results file " + file + ": not writable");
-    return nullptr;
-  }
-
-  auto exec = [&](const char* sql, std::string_view what) {
-    char* message = nullptr;
-    if (sqlite3_exec(store->db_, sql, nullptr, nullptr, &message) == SQLITE_OK) return true;
-    SetError(error, "results file " + file + ": " + std::string(what) + " (" +
-                        (message ? message : sqlite3_errmsg(store->db_)) + ")");
-    sqlite3_free(message);
-    return false;
-  };
-  auto pragma_int = [&](const char* sql) -> std::int64_t {
-    sqlite3_stmt* s = nullptr;
-    std::int64_t value = -1;
-    if (sqlite3_prepare_v2(store->db_, sql, -1, &s, nullptr) == SQLITE_OK && sqlite3_step(s) == SQLITE_ROW) {
-      value = sqlite3_column_int64(s, 0);
-    }
-    sqlite3_finalize(s);
-    return value;
-  };
-
+  if (Status s = store->OpenDataDir(); !s) return s.error();
+  if (Status s = store->OpenConnection(); !s) return s.error();
+  const Result<std::int64_t> num_objects = store->CountSchemaObjects();
+  if (!num_objects) return num_objects.error();
   if (!read_only) {
-    // WAL: readers never block the writer; FULL: the WAL is fsynced at every
-    // commit, so a returned Finish() survives power loss, not just a crash.
-    sqlite3_stmt* s = nullptr;
-    std::string mode;
-    if (sqlite3_prepare_v2(store->db_, "PRAGMA journal_mode=WAL", -1, &s, nullptr) == SQLITE_OK &&
-        sqlite3_step(s) == SQLITE_ROW) {
-      mode = ColumnText(s, 0);
-    }
-    sqlite3_finalize(s);
-    if (mode != "wal") {
-      SetError(error, store->DbError("cannot switch to WAL journal (journal_mode is '" + mode + "')"));
-      return nullptr;
-    }
-    if (!exec("PRAGMA synchronous=FULL", "cannot set synchronous=FULL")) return nullptr;
+    if (Status s = store->ConfigureJournal(); !s) return s.error();
   }
-
-  if (num_objects == 0) {
-    if (read_only) {
-      SetError(error, "results file " + file + ": empty (no servobench results schema)");
-      return nullptr;
-    }
-    const std::string create = std::string("BEGIN IMMEDIATE;") + kSchemaV1 + "PRAGMA application_id=" +
-                               std::to_string(kApplicationId) + ";PRAGMA user_version=" +
-                               std::to_string(kSchemaVersion) + ";COMMIT;";
-    if (!exec(create.c_str(), "cannot create the schema")) {
-      sqlite3_exec(store->db_, "ROLLBACK", nullptr, nullptr, nullptr);
-      return nullptr;
-    }
-  } else {
-    const std::int64_t app_id = pragma_int("PRAGMA application_id");
-    const std::int64_t version = pragma_int("PRAGMA user_version");
-    if (app_id != kApplicationId) {
-      SetError(error, "results file " + file + ": not a servobench results database (application_id " +
-                          std::to_string(app_id) + ")");
-      return nullptr;
-    }
-    if (version < 1 || version > kSchemaVersion) {
-      SetError(error, "results file " + file + ": schema version " + std::to_string(version) +
-                          " (this servobench reads versions 1 to " + std::to_string(kSchemaVersion) +
-                          "; a newer servobench wrote it?)");
-      return nullptr;
-    }
-    // Migrations from older versions go here, one step per version.
-  }
-
+  if (Status s = *num_objects == 0 ? store->CreateSchema() : store->CheckSchema(); !s) return s.error();
   if (!read_only) {
-    // Recovery. We hold the writer lock, so nothing queued or running has a
-    // live server behind it.
-    sqlite3_stmt* s = nullptr;
-    const char* sql =
-        "UPDATE jobs SET state = 'interrupted', error = ?1, finished_unix_ms = ?2 "
-        "WHERE state IN ('queued', 'running')";
-    if (sqlite3_prepare_v2(store->db_, sql, -1, &s, nullptr) != SQLITE_OK) {
-      SetError(error, store->DbError("cannot mark unfinished jobs"));
-      return nullptr;
-    }
-    BindText(s, 1, kInterruptedError);
-    sqlite3_bind_int64(s, 2, UnixMsNow());
-    const int rc = sqlite3_step(s);
-    sqlite3_finalize(s);
-    if (rc != SQLITE_DONE) {
-      SetError(error, store->DbError("cannot mark unfinished jobs"));
-      return nullptr;
-    }
-    store->interrupted_on_open_ = sqlite3_changes(store->db_);
+    if (Status s = store->RecoverUnfinished(); !s) return s.error();
   }
-
-  const std::int64_t reserved = pragma_int("SELECT value FROM meta WHERE key = 'job_seq_reserved'");
-  store->reserved_seq_ = std::max<std::int64_t>(reserved, 1);
-  store->next_seq_ = store->reserved_seq_;
-  std::random_device device;
-  store->rng_.seed((std::uint64_t{device()} << 32) ^ device() ^ static_cast<std::uint64_t>(UnixMsNow()));
-
-  if (!store->Prepare(error)) return nullptr;
+  store->InitJobIds();
+  if (Status s = store->Prepare(); !s) return s.error();
   return store;
 }
 
-bool ResultStore::Prepare(std::string* error) {
+// The directory: create it, and prove it writable by creating the lock file
+// in it (access(2) says yes to root even where writes fail, e.g. on a
+// read-only mount). A reader only needs the file to exist.
+Status ResultStore::OpenDataDir() {
+  const std::string dir = data_dir_.string();
+  std::error_code ec;
+  if (read_only_) {
+    if (!fs::exists(db_path_, ec)) return Error("data dir " + dir + ": no results.sqlite3 (nothing stored there yet)");
+    return {};
+  }
+  if (!fs::exists(data_dir_, ec)) {
+    fs::create_directories(data_dir_, ec);
+    if (ec) return Error("data dir " + dir + ": cannot create (" + ec.message() + ")");
+  }
+  if (!fs::is_directory(data_dir_, ec)) return Error("data dir " + dir + ": not a directory");
+  const std::string lock_path = (data_dir_ / "results.lock").string();
+  lock_fd_ = ::open(lock_path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (lock_fd_ < 0) return Error("data dir " + dir + ": not writable (" + ErrnoText(errno) + ")");
+  if (::flock(lock_fd_, LOCK_EX | LOCK_NB) != 0) {
+    if (errno == EWOULDBLOCK) {
+      return Error("data dir " + dir + ": in use by another servobench-server (results.lock is locked)");
+    }
+    return Error("data dir " + dir + ": cannot lock results.lock (" + ErrnoText(errno) + ")");
+  }
+  return {};
+}
+
+// The connection. Our mutex serializes all use, so SQLite's own is off.
+Status ResultStore::OpenConnection() {
+  const int flags = (read_only_ ? SQLITE_OPEN_READONLY : SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE) |
+                    SQLITE_OPEN_NOMUTEX;
+  if (sqlite3_open_v2(db_path_.string().c_str(), &db_, flags, nullptr) != SQLITE_OK) {
+    return Error(db_ ? DbError("cannot open") : "results file " + db_path_.string() + ": cannot open (out of memory)");
+  }
+  sqlite3_extended_result_codes(db_, 1);
+  sqlite3_busy_timeout(db_, kBusyTimeoutMs);
+  return {};
+}
+
+// The first read: this is where a file that is not a database shows.
+Result<std::int64_t> ResultStore::CountSchemaObjects() const {
+  const std::int64_t num_objects = QueryInt("SELECT count(*) FROM sqlite_master");
+  if (num_objects < 0) {
+    const int code = sqlite3_errcode(db_) & 0xff;
+    return Error(DbError(code == SQLITE_NOTADB ? "not an SQLite database" : "cannot read"));
+  }
+  if (!read_only_ && sqlite3_db_readonly(db_, "main") == 1) {
+    return Error("results file " + db_path_.string() + ": not writable");
+  }
+  return num_objects;
+}
+
+// WAL: readers never block the writer; FULL: the WAL is fsynced at every
+// commit, so a returned Finish() survives power loss, not just a crash.
+Status ResultStore::ConfigureJournal() {
+  sqlite3_stmt* s = nullptr;
+  std::string mode;
+  if (sqlite3_prepare_v2(db_, "PRAGMA journal_mode=WAL", -1, &s, nullptr) == SQLITE_OK &&
+      sqlite3_step(s) == SQLITE_ROW) {
+    mode = ColumnText(s, 0);
+  }
+  sqlite3_finalize(s);
+  if (mode != "wal") return Error(DbError("cannot switch to WAL journal (journal_mode is '" + mode + "')"));
+  return Exec("PRAGMA synchronous=FULL", "cannot set synchronous=FULL");
+}
+
+Status ResultStore::CreateSchema() {
+  if (read_only_) return Error("results file " + db_path_.string() + ": empty (no servobench results schema)");
+  const std::string create = std::string("BEGIN IMMEDIATE;") + kSchemaV1 + "PRAGMA application_id=" +
+                             std::to_string(kApplicationId) + ";PRAGMA user_version=" +
+                             std::to_string(kSchemaVersion) + ";COMMIT;";
+  Status created = Exec(create.c_str(), "cannot create the schema");
+  if (!created) sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
+  return created;
+}
+
+Status ResultStore::CheckSchema() const {
+  const std::string file = db_path_.string();
+  const std::int64_t app_id = QueryInt("PRAGMA application_id");
+  const std::int64_t version = QueryInt("PRAGMA user_version");
+  if (app_id != kApplicationId) {
+    return Error("results file " + file + ": not a servobench results database (application_id " +
+                 std::to_string(app_id) + ")");
+  }
+  if (version < 1 || version > kSchemaVersion) {
+    return Error("results file " + file + ": schema version " + std::to_string(version) +
+                 " (this servobench reads versions 1 to " + std::to_string(kSchemaVersion) +
+                 "; a newer servobench wrote it?)");
+  }
+  // Migrations from older versions go here, one step per version.
+  return {};
+}
+
+// Recovery. We hold the writer lock, so nothing queued or running has a live
+// server behind it.
+Status ResultStore::RecoverUnfinished() {
+  sqlite3_stmt* s = nullptr;
+  const char* sql =
+      "UPDATE jobs SET state = 'interrupted', error = ?1, finished_unix_ms = ?2 "
+      "WHERE state IN ('queued', 'running')";
+  if (sqlite3_prepare_v2(db_, sql, -1, &s, nullptr) != SQLITE_OK) return Error(DbError("cannot mark unfinished jobs"));
+  BindText(s, 1, kInterruptedError);
+  sqlite3_bind_int64(s, 2, UnixMsNow());
+  const int rc = sqlite3_step(s);
+  sqlite3_finalize(s);
+  if (rc != SQLITE_DONE) return Error(DbError("cannot mark unfinished jobs"));
+  interrupted_on_open_ = sqlite3_changes(db_);
+  return {};
+}
+
+void ResultStore::InitJobIds() {
+  const std::int64_t reserved = QueryInt("SELECT value FROM meta WHERE key = 'job_seq_reserved'");
+  reserved_seq_ = std::max<std::int64_t>(reserved, 1);
+  next_seq_ = reserved_seq_;
+  std::random_device device;
+  rng_.seed((std::uint64_t{device()} << 32) ^ device() ^ static_cast<std::uint64_t>(UnixMsNow()));
+}
+
+Status ResultStore::Exec(const char* sql, std::string_view what) const {
+  char* message = nullptr;
+  if (sqlite3_exec(db_, sql, nullptr, nullptr, &message) == SQLITE_OK) return {};
+  Error error("results file " + db_path_.string() + ": " + std::string(what) + " (" +
+              (message ? message : sqlite3_errmsg(db_)) + ")");
+  sqlite3_free(message);
+  return error;
+}
+
+std::int64_t ResultStore::QueryInt(const char* sql) const {
+  sqlite3_stmt* s = nullptr;
+  std::int64_t value = -1;
+  if (sqlite3_prepare_v2(db_, sql, -1, &s, nullptr) == SQLITE_OK && sqlite3_step(s) == SQLITE_ROW) {
+    value = sqlite3_column_int64(s, 0);
+  }
+  sqlite3_finalize(s);
+  return value;
+}
+
+Status ResultStore::Prepare() {
   struct Entry {
     sqlite3_stmt** stmt;
     const char* sql;
@@ -446,11 +430,10 @@ bool ResultStore::Prepare(std::string* error) {
   };
   for (const Entry& e : entries) {
     if (sqlite3_prepare_v3(db_, e.sql, -1, SQLITE_PREPARE_PERSISTENT, e.stmt, nullptr) != SQLITE_OK) {
-      SetError(error, DbError("cannot prepare statements"));
-      return false;
+      return Error(DbError("cannot prepare statements"));
     }
   }
-  return true;
+  return {};
 }
 
 ResultStore::~ResultStore() {
@@ -493,32 +476,24 @@ std::string ResultStore::NextJobId() {
 namespace {
 
 // The checks Insert() makes before touching the database; the hash to store.
-std::optional<std::string> CheckNewJob(const JobRecord& job, std::string* error) {
-  if (job.job_id.empty()) {
-    SetError(error, "insert: job_id is empty");
-    return std::nullopt;
-  }
-  if (job.kind.empty()) {
-    SetError(error, "insert " + job.job_id + ": kind is empty");
-    return std::nullopt;
-  }
+Result<std::string> CheckNewJob(const JobRecord& job) {
+  if (job.job_id.empty()) return Error("insert: job_id is empty");
+  if (job.kind.empty()) return Error("insert " + job.job_id + ": kind is empty");
   if (IsTerminal(job.state)) {
-    SetError(error, "insert " + job.job_id + ": state " + std::string(ToString(job.state)) +
-                        " (a new job is queued or running; Finish() sets the rest)");
-    return std::nullopt;
+    return Error("insert " + job.job_id + ": state " + std::string(ToString(job.state)) +
+                 " (a new job is queued or running; Finish() sets the rest)");
   }
   std::string hash = Sha256Hex(job.scenario_yaml);
   if (!job.scenario_hash.empty() && job.scenario_hash != hash) {
-    SetError(error, "insert " + job.job_id + ": scenario_hash " + job.scenario_hash +
-                        " is not the SHA-256 of scenario_yaml (" + hash + ")");
-    return std::nullopt;
+    return Error("insert " + job.job_id + ": scenario_hash " + job.scenario_hash +
+                 " is not the SHA-256 of scenario_yaml (" + hash + ")");
   }
   return hash;
 }
 
 }  // namespace
 
-bool ResultStore::InsertLocked(const JobRecord& job, const std::string& hash, std::string* error) {
+Status ResultStore::InsertLocked(const JobRecord& job, const std::string& hash) {
   StatementUse use(insert_);
   sqlite3_stmt* s = insert_;
   BindText(s, 1, job.job_id);
@@ -537,80 +512,72 @@ bool ResultStore::InsertLocked(const JobRecord& job, const std::string& hash, st
   sqlite3_bind_int64(s, 14, job.started_unix_ms);
   sqlite3_bind_int64(s, 15, job.finished_unix_ms);
   const int rc = sqlite3_step(s);
-  if (rc == SQLITE_DONE) return true;
+  if (rc == SQLITE_DONE) return {};
   if (rc == SQLITE_CONSTRAINT_UNIQUE || rc == SQLITE_CONSTRAINT_PRIMARYKEY) {
-    SetError(error, "insert " + job.job_id + ": a job with this id already exists");
-  } else {
-    SetError(error, DbError("insert " + job.job_id + " failed"));
+    return Error("insert " + job.job_id + ": a job with this id already exists");
   }
-  return false;
+  return Error(DbError("insert " + job.job_id + " failed"));
 }
 
-bool ResultStore::Insert(const JobRecord& job, std::string* error) {
-  const auto hash = CheckNewJob(job, error);
-  if (!hash) return false;
+Status ResultStore::Insert(const JobRecord& job) {
+  const Result<std::string> hash = CheckNewJob(job);
+  if (!hash) return hash.error();
   std::lock_guard<std::mutex> lock(mutex_);
-  return InsertLocked(job, *hash, error);
+  return InsertLocked(job, *hash);
 }
 
-std::vector<bool> ResultStore::InsertBatch(const std::vector<JobRecord>& jobs, std::vector<std::string>* errors) {
-  std::vector<bool> ok(jobs.size(), false);
-  errors->assign(jobs.size(), std::string());
-  std::vector<std::optional<std::string>> hashes;
+std::vector<Status> ResultStore::InsertBatch(const std::vector<JobRecord>& jobs) {
+  std::vector<Result<std::string>> hashes;
   hashes.reserve(jobs.size());
-  for (std::size_t i = 0; i < jobs.size(); ++i) hashes.push_back(CheckNewJob(jobs[i], &(*errors)[i]));
+  for (const JobRecord& job : jobs) hashes.push_back(CheckNewJob(job));
+  std::vector<Status> stored;
+  stored.reserve(jobs.size());
+  for (const auto& hash : hashes) stored.push_back(hash ? Status() : Status(hash.error()));
   std::lock_guard<std::mutex> lock(mutex_);
   char* message = nullptr;
   if (sqlite3_exec(db_, "BEGIN IMMEDIATE", nullptr, nullptr, &message) != SQLITE_OK) {
     sqlite3_free(message);
-    const std::string e = DbError("insert: begin failed");
-    for (std::size_t i = 0; i < jobs.size(); ++i) {
-      if (hashes[i]) (*errors)[i] = e;
+    const Error e(DbError("insert: begin failed"));
+    for (Status& row : stored) {
+      if (row) row = e;
     }
-    return ok;
+    return stored;
   }
   // A failed row (duplicate id) undoes only its own statement.
   for (std::size_t i = 0; i < jobs.size(); ++i) {
-    if (hashes[i]) ok[i] = InsertLocked(jobs[i], *hashes[i], &(*errors)[i]);
+    if (hashes[i]) stored[i] = InsertLocked(jobs[i], *hashes[i]);
   }
   if (sqlite3_exec(db_, "COMMIT", nullptr, nullptr, &message) != SQLITE_OK) {
     sqlite3_free(message);
-    const std::string e = DbError("insert: commit failed");
+    const Error e(DbError("insert: commit failed"));
     sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
-    for (std::size_t i = 0; i < jobs.size(); ++i) {
-      if (ok[i]) (*errors)[i] = e;
-      ok[i] = false;
+    for (Status& row : stored) {
+      if (row) row = e;
     }
   }
-  return ok;
+  return stored;
 }
 
-bool ResultStore::MarkRunning(const std::string& job_id, std::int64_t started_unix_ms, std::string* error) {
+Status ResultStore::MarkRunning(const std::string& job_id, std::int64_t started_unix_ms) {
   std::lock_guard<std::mutex> lock(mutex_);
   {
     StatementUse use(mark_running_);
     BindText(mark_running_, 1, job_id);
     sqlite3_bind_int64(mark_running_, 2, started_unix_ms);
-    if (sqlite3_step(mark_running_) != SQLITE_DONE) {
-      SetError(error, DbError("mark " + job_id + " running failed"));
-      return false;
-    }
+    if (sqlite3_step(mark_running_) != SQLITE_DONE) return Error(DbError("mark " + job_id + " running failed"));
   }
-  if (sqlite3_changes(db_) == 1) return true;
-  SetError(error, "mark running: " + DescribeMissing(job_id, "queued"));
-  return false;
+  if (sqlite3_changes(db_) == 1) return {};
+  return Error("mark running: " + DescribeMissing(job_id, "queued"));
 }
 
-bool ResultStore::Finish(const std::string& job_id, JobState state, const std::string& metrics_json,
-                         const std::string& error_text, std::int64_t finished_unix_ms, std::string* error) {
+Status ResultStore::Finish(const std::string& job_id, JobState state, const std::string& metrics_json,
+                           const std::string& error_text, std::int64_t finished_unix_ms) {
   if (!IsTerminal(state)) {
-    SetError(error, "finish " + job_id + ": state " + std::string(ToString(state)) +
-                        " is not final (finished, failed, cancelled or interrupted)");
-    return false;
+    return Error("finish " + job_id + ": state " + std::string(ToString(state)) +
+                 " is not final (finished, failed, cancelled or interrupted)");
   }
   if (state == JobState::kFinished && metrics_json.empty()) {
-    SetError(error, "finish " + job_id + ": finished without metrics_json");
-    return false;
+    return Error("finish " + job_id + ": finished without metrics_json");
   }
   std::lock_guard<std::mutex> lock(mutex_);
   {
@@ -622,14 +589,10 @@ bool ResultStore::Finish(const std::string& job_id, JobState state, const std::s
     sqlite3_bind_int64(finish_, 5, finished_unix_ms);
     // An autocommit statement: SQLITE_DONE means committed and, with
     // synchronous=FULL, the WAL fsynced.
-    if (sqlite3_step(finish_) != SQLITE_DONE) {
-      SetError(error, DbError("finish " + job_id + " failed"));
-      return false;
-    }
+    if (sqlite3_step(finish_) != SQLITE_DONE) return Error(DbError("finish " + job_id + " failed"));
   }
-  if (sqlite3_changes(db_) == 1) return true;
-  SetError(error, "finish: " + DescribeMissing(job_id, "queued or running"));
-  return false;
+  if (sqlite3_changes(db_) == 1) return {};
+  return Error("finish: " + DescribeMissing(job_id, "queued or running"));
 }
 
 std::optional<JobRecord> ResultStore::Get(const std::string& job_id) const {

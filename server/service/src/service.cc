@@ -105,7 +105,7 @@ class Service::Impl {
     StopStoreThread();
   }
 
-  bool Start(std::string* error);
+  Status Start();
   void Run();
   void Stop() {
     asio::post(io_, [this] { Shutdown(); });
@@ -128,6 +128,10 @@ class Service::Impl {
   void WorkerLoop();
   std::shared_ptr<Job> NextJob();  // blocks; nullptr on shutdown
   void RunJob(const std::shared_ptr<Job>& job);
+  // Stores a job that did not run as ended (cancelled or interrupted, `why`
+  // in its error). Best effort: there is nobody to tell when the store
+  // fails, and a row left queued is marked interrupted by the next start.
+  void FinishUnrun(const std::string& job_id, JobState state, const std::string& why);
   json JobStatus(const std::string& job_id);
 
   // A submit goes through three threads. The I/O thread applies the cheap
@@ -169,8 +173,11 @@ class Service::Impl {
   };
   void StoreLoop();
   void StopStoreThread();
-  void OnStored(PendingInsert& item, bool ok, const std::string& error);
+  void OnStored(PendingInsert& item, const Status& stored);
   void HandleCancel(const std::shared_ptr<Session>& s, const json& id, const std::string& job_id);
+  void HandleStatus(const std::shared_ptr<Session>& s, const json& id, const proto::StatusRequest& status);
+  void HandleResult(const std::shared_ptr<Session>& s, const json& id, const std::string& job_id);
+  void HandleList(const std::shared_ptr<Session>& s, const json& id, int limit);
 
   ServiceOptions options_;
   asio::io_context io_;
@@ -414,34 +421,22 @@ class Session : public std::enable_shared_from_this<Session> {
   std::set<std::string> jobs_;
 };
 
-bool Service::Impl::Start(std::string* error) {
-  if (auto e = options_.Validate()) {
-    *error = *e;
-    return false;
-  }
-  std::string store_error;
-  store_ = ResultStore::Open(options_.data_dir, &store_error);
-  if (!store_) {
-    *error = "--data-dir: " + store_error;
-    return false;
-  }
+Status Service::Impl::Start() {
+  if (auto e = options_.Validate()) return Error(*e);
+  Result<std::unique_ptr<ResultStore>> store = ResultStore::Open(options_.data_dir);
+  if (!store) return Error("--data-dir: " + store.error().message);
+  store_ = std::move(store).value();
   interrupted_on_start_ = store_->interrupted_on_open();
   boost::system::error_code ec;
   const std::string host = options_.listen_address == "localhost" ? "127.0.0.1" : options_.listen_address;
   const auto address = asio::ip::make_address(host, ec);
-  if (ec) {
-    *error = "--listen " + options_.listen_address + ": not an IP address (" + ec.message() + ")";
-    return false;
-  }
+  if (ec) return Error("--listen " + options_.listen_address + ": not an IP address (" + ec.message() + ")");
   const tcp::endpoint endpoint(address, options_.port);
   acceptor_.open(endpoint.protocol(), ec);
   if (!ec) acceptor_.set_option(tcp::acceptor::reuse_address(true), ec);
   if (!ec) acceptor_.bind(endpoint, ec);
   if (!ec) acceptor_.listen(asio::socket_base::max_listen_connections, ec);
-  if (ec) {
-    *error = "--listen " + options_.listen_address + ":" + std::to_string(options_.port) + ": " + ec.message();
-    return false;
-  }
+  if (ec) return Error("--listen " + options_.listen_address + ":" + std::to_string(options_.port) + ": " + ec.message());
   port_ = acceptor_.local_endpoint().port();
   if (options_.handle_signals) {
     signals_.add(SIGINT);
@@ -455,7 +450,7 @@ bool Service::Impl::Start(std::string* error) {
   store_thread_ = std::thread([this] { StoreLoop(); });
   check_thread_ = std::thread([this] { CheckLoop(); });
   Accept();
-  return true;
+  return {};
 }
 
 void Service::Impl::Run() {
@@ -523,29 +518,30 @@ void Service::Impl::StoreLoop() {
     std::vector<JobRecord> records;
     records.reserve(batch->size());
     for (const auto& item : *batch) records.push_back(item.record);
-    auto errors = std::make_shared<std::vector<std::string>>();
-    auto ok = std::make_shared<std::vector<bool>>(store_->InsertBatch(records, errors.get()));
-    asio::post(io_, [this, batch, ok, errors] {
-      for (std::size_t i = 0; i < batch->size(); ++i) OnStored((*batch)[i], (*ok)[i], (*errors)[i]);
+    auto stored = std::make_shared<std::vector<Status>>(store_->InsertBatch(records));
+    asio::post(io_, [this, batch, stored] {
+      for (std::size_t i = 0; i < batch->size(); ++i) OnStored((*batch)[i], (*stored)[i]);
     });
   }
 }
 
-void Service::Impl::OnStored(PendingInsert& item, bool ok, const std::string& error) {
+void Service::Impl::OnStored(PendingInsert& item, const Status& stored) {
   const std::shared_ptr<Session> s = item.session.lock();
   if (s) --s->pending_submits();
   const std::shared_ptr<Job>& job = item.job;
-  if (!ok) {
-    if (s) s->Send(proto::Error(item.request_id, proto::ErrorCode::kInternal, "submit: cannot store the job: " + error));
+  if (!stored) {
+    if (s) {
+      s->Send(proto::Error(item.request_id, proto::ErrorCode::kInternal,
+                           "submit: cannot store the job: " + stored.error().message));
+    }
     return;
   }
-  std::string err;
   if (stopping_) {
-    store_->Finish(job->id, JobState::kInterrupted, "", "server shut down before the job ran", NowUnixMs(), &err);
+    FinishUnrun(job->id, JobState::kInterrupted, "server shut down before the job ran");
     return;
   }
   if ((!s || s->closed()) && !job->options.detach) {
-    store_->Finish(job->id, JobState::kCancelled, "", "the client disconnected before the job ran", NowUnixMs(), &err);
+    FinishUnrun(job->id, JobState::kCancelled, "the client disconnected before the job ran");
     return;
   }
   if (s) s->jobs().insert(job->id);
@@ -593,9 +589,8 @@ void Service::Impl::Shutdown() {
     workers_stop_ = true;
   }
   cv_.notify_all();
-  std::string err;
   for (auto& j : queued) {
-    store_->Finish(j->id, JobState::kInterrupted, "", "server shut down before the job ran", NowUnixMs(), &err);
+    FinishUnrun(j->id, JobState::kInterrupted, "server shut down before the job ran");
     std::lock_guard<std::mutex> lock(mutex_);
     active_.erase(j->id);
   }
@@ -643,10 +638,7 @@ void Service::Impl::OnDisconnect(std::uint64_t session_id) {
     }
     for (auto& j : dropped) active_.erase(j->id);
   }
-  std::string err;
-  for (auto& j : dropped) {
-    store_->Finish(j->id, JobState::kCancelled, "", "the client disconnected before the job ran", NowUnixMs(), &err);
-  }
+  for (auto& j : dropped) FinishUnrun(j->id, JobState::kCancelled, "the client disconnected before the job ran");
 }
 
 bool Service::Impl::HasActiveJobs(const std::set<std::string>& jobs) {
@@ -686,45 +678,57 @@ void Service::Impl::OnRequest(const std::shared_ptr<Session>& s, proto::Request 
   } else if (auto* cancel = std::get_if<proto::CancelRequest>(&request.body)) {
     HandleCancel(s, id, cancel->job_id);
   } else if (auto* status = std::get_if<proto::StatusRequest>(&request.body)) {
-    json jobs = json::array();
-    if (status->job_id) {
-      json one = JobStatus(*status->job_id);
-      if (one.is_null()) {
-        s->Send(proto::Error(id, proto::ErrorCode::kUnknownJob, "status.job_id: no job '" + *status->job_id + "'"));
-        return;
-      }
-      jobs.push_back(one);
-    } else {
-      for (const auto& jid : s->jobs()) {
-        json one = JobStatus(jid);
-        if (!one.is_null()) jobs.push_back(one);
-      }
-    }
-    s->Send(proto::StatusReply(id, jobs));
+    HandleStatus(s, id, *status);
   } else if (auto* result = std::get_if<proto::ResultRequest>(&request.body)) {
-    const auto record = store_->Get(result->job_id);
-    if (!record) {
-      s->Send(proto::Error(id, proto::ErrorCode::kUnknownJob, "result.job_id: no job '" + result->job_id + "'"));
+    HandleResult(s, id, result->job_id);
+  } else if (auto* list = std::get_if<proto::ListRequest>(&request.body)) {
+    HandleList(s, id, list->limit);
+  }
+}
+
+void Service::Impl::HandleStatus(const std::shared_ptr<Session>& s, const json& id, const proto::StatusRequest& status) {
+  json jobs = json::array();
+  if (status.job_id) {
+    json one = JobStatus(*status.job_id);
+    if (one.is_null()) {
+      s->Send(proto::Error(id, proto::ErrorCode::kUnknownJob, "status.job_id: no job '" + *status.job_id + "'"));
       return;
     }
-    json metrics = nullptr;
-    if (!record->metrics_json.empty()) metrics = json::parse(record->metrics_json, nullptr, false);
-    json reply = proto::ResultReply(id, record->job_id, ToString(record->state), metrics);
-    if (!record->error.empty()) reply["error"] = record->error;
-    s->Send(reply);
-  } else if (auto* list = std::get_if<proto::ListRequest>(&request.body)) {
-    json jobs = json::array();
-    for (const auto& r : store_->List(list->limit)) {
-      jobs.push_back({{"job_id", r.job_id},
-                      {"kind", r.kind},
-                      {"state", ToString(r.state)},
-                      {"scenario", r.scenario_name},
-                      {"scenario_hash", r.scenario_hash},
-                      {"submitted_unix_ms", r.submitted_unix_ms},
-                      {"finished_unix_ms", r.finished_unix_ms}});
+    jobs.push_back(one);
+  } else {
+    for (const auto& jid : s->jobs()) {
+      json one = JobStatus(jid);
+      if (!one.is_null()) jobs.push_back(one);
     }
-    s->Send(proto::ListReply(id, jobs));
   }
+  s->Send(proto::StatusReply(id, jobs));
+}
+
+void Service::Impl::HandleResult(const std::shared_ptr<Session>& s, const json& id, const std::string& job_id) {
+  const auto record = store_->Get(job_id);
+  if (!record) {
+    s->Send(proto::Error(id, proto::ErrorCode::kUnknownJob, "result.job_id: no job '" + job_id + "'"));
+    return;
+  }
+  json metrics = nullptr;
+  if (!record->metrics_json.empty()) metrics = json::parse(record->metrics_json, nullptr, false);
+  json reply = proto::ResultReply(id, record->job_id, ToString(record->state), metrics);
+  if (!record->error.empty()) reply["error"] = record->error;
+  s->Send(reply);
+}
+
+void Service::Impl::HandleList(const std::shared_ptr<Session>& s, const json& id, int limit) {
+  json jobs = json::array();
+  for (const auto& r : store_->List(limit)) {
+    jobs.push_back({{"job_id", r.job_id},
+                    {"kind", r.kind},
+                    {"state", ToString(r.state)},
+                    {"scenario", r.scenario_name},
+                    {"scenario_hash", r.scenario_hash},
+                    {"submitted_unix_ms", r.submitted_unix_ms},
+                    {"finished_unix_ms", r.finished_unix_ms}});
+  }
+  s->Send(proto::ListReply(id, jobs));
 }
 
 void Service::Impl::HandleSubmit(const std::shared_ptr<Session>& s, const json& id, proto::Submit submit) {
@@ -860,8 +864,7 @@ void Service::Impl::HandleCancel(const std::shared_ptr<Session>& s, const json& 
     }
   }
   if (queued) {
-    std::string err;
-    store_->Finish(job_id, JobState::kCancelled, "", "cancelled before it ran", NowUnixMs(), &err);
+    FinishUnrun(job_id, JobState::kCancelled, "cancelled before it ran");
     s->Send(proto::CancelledReply(id, job_id));
     // The submitter's result event, as for a job cancelled while running.
     if (auto owner = queued->session.lock()) owner->Send(proto::ResultReply(queued->request_id, job_id, "cancelled", nullptr));
@@ -898,6 +901,10 @@ json Service::Impl::JobStatus(const std::string& job_id) {
   return {{"job_id", record->job_id}, {"state", ToString(record->state)}, {"error", record->error}};
 }
 
+void Service::Impl::FinishUnrun(const std::string& job_id, JobState state, const std::string& why) {
+  static_cast<void>(store_->Finish(job_id, state, "", why, NowUnixMs()));
+}
+
 std::shared_ptr<Job> Service::Impl::NextJob() {
   std::unique_lock<std::mutex> lock(mutex_);
   cv_.wait(lock, [this] { return workers_stop_ || !queues_.empty(); });
@@ -918,8 +925,9 @@ void Service::Impl::WorkerLoop() {
 }
 
 void Service::Impl::RunJob(const std::shared_ptr<Job>& job) {
-  std::string err;
-  store_->MarkRunning(job->id, NowUnixMs(), &err);
+  // Best effort: a job the store cannot mark running still runs, and its
+  // Finish() below reports what the store says.
+  static_cast<void>(store_->MarkRunning(job->id, NowUnixMs()));
   EpisodeOptions episode;
   episode.threads = 1;  // parallelism is across jobs
   episode.seed = job->options.seed;
@@ -964,10 +972,11 @@ void Service::Impl::RunJob(const std::shared_ptr<Job>& job) {
     error_text = e.what();
   }
   // Stored (and committed) before it is announced.
-  if (!store_->Finish(job->id, state, state == JobState::kFinished ? metrics.dump() : "", error_text, NowUnixMs(),
-                      &err)) {
+  if (Status stored = store_->Finish(job->id, state, state == JobState::kFinished ? metrics.dump() : "", error_text,
+                                     NowUnixMs());
+      !stored) {
     state = JobState::kFailed;
-    error_text = "the result could not be stored: " + err;
+    error_text = "the result could not be stored: " + stored.error().message;
   }
   json reply = proto::ResultReply(job->request_id, job->id, ToString(state), state == JobState::kFinished ? metrics : json());
   if (!error_text.empty()) reply["error"] = error_text;
@@ -987,7 +996,7 @@ void Service::Impl::RunJob(const std::shared_ptr<Job>& job) {
 
 Service::Service(const ServiceOptions& options) : impl_(std::make_unique<Impl>(options)) {}
 Service::~Service() = default;
-bool Service::Start(std::string* error) { return impl_->Start(error); }
+Status Service::Start() { return impl_->Start(); }
 void Service::Run() { impl_->Run(); }
 void Service::Stop() { impl_->Stop(); }
 std::uint16_t Service::port() const { return impl_->port(); }

@@ -5,7 +5,7 @@
 //
 // File: <data_dir>/results.sqlite3, WAL journal, synchronous=FULL: every
 // write is its own transaction and is on disk (WAL fsynced) when the call
-// returns true, so the server may announce a result only after Finish()
+// returns success, so the server may announce a result only after Finish()
 // returned. A process killed at any point leaves either the old or the new
 // row, never a torn one.
 //
@@ -47,6 +47,8 @@
 #include <string>
 #include <string_view>
 #include <vector>
+
+#include "servobench/common/result.h"
 
 struct sqlite3;
 struct sqlite3_stmt;
@@ -94,16 +96,16 @@ class ResultStore {
   // Creates data_dir if needed, opens/creates <data_dir>/results.sqlite3,
   // creates the schema, WAL journal, synchronous=FULL, and marks every job
   // found queued or running as interrupted (error kInterruptedError,
-  // finished_unix_ms = now); their count is interrupted_on_open(). Returns
-  // nullptr and sets *error to a message naming the path on failure, e.g.
+  // finished_unix_ms = now); their count is interrupted_on_open(). On
+  // failure, an Error whose message names the path, e.g.
   //   "data dir /x: not writable (Permission denied)"
   //   "data dir /x/afile/sub: cannot create (Not a directory)"
   //   "results file /x/results.sqlite3: not an SQLite database (file is not a database)"
   //   "data dir /x: in use by another servobench-server (results.lock is locked)"
-  static std::unique_ptr<ResultStore> Open(const std::filesystem::path& data_dir, std::string* error);
+  static Result<std::unique_ptr<ResultStore>> Open(const std::filesystem::path& data_dir);
   // Reads an existing store without the writer lock, recovery or schema
   // creation; every write method fails on it. For tools that inspect results.
-  static std::unique_ptr<ResultStore> OpenReadOnly(const std::filesystem::path& data_dir, std::string* error);
+  static Result<std::unique_ptr<ResultStore>> OpenReadOnly(const std::filesystem::path& data_dir);
 
   ResultStore(const ResultStore&) = delete;
   ResultStore& operator=(const ResultStore&) = delete;
@@ -118,21 +120,21 @@ class ResultStore {
   // A new row. job_id must be new (a duplicate is an error naming it),
   // kind non-empty, state queued or running; scenario_hash, if given, must be
   // Sha256Hex(scenario_yaml).
-  bool Insert(const JobRecord& job, std::string* error);
+  Status Insert(const JobRecord& job);
   // Several new rows in one transaction (one WAL fsync for all: the
-  // service's group commit of accepted jobs). Per row: true when it is
-  // stored, else (*errors)[i] says why (the checks of Insert(), or the
-  // commit failed, which fails every row). Durable when it returns.
-  std::vector<bool> InsertBatch(const std::vector<JobRecord>& jobs, std::vector<std::string>* errors);
+  // service's group commit of accepted jobs). Per row: success when it is
+  // stored, else an Error saying why (the checks of Insert(), or the commit
+  // failed, which fails every row). Durable when it returns.
+  std::vector<Status> InsertBatch(const std::vector<JobRecord>& jobs);
   // queued -> running. Fails (naming the state) if the job is not queued,
   // e.g. cancelled in the meantime, and if there is no such job.
-  bool MarkRunning(const std::string& job_id, std::int64_t started_unix_ms, std::string* error);
+  Status MarkRunning(const std::string& job_id, std::int64_t started_unix_ms);
   // queued|running -> a terminal state: finished (metrics_json must not be
   // empty) or failed/cancelled/interrupted (error_text says why). Durable
-  // when it returns true. A job already in a terminal state is not changed
+  // when it returns success. A job already in a terminal state is not changed
   // (an error), so a result is never overwritten or announced twice.
-  bool Finish(const std::string& job_id, JobState state, const std::string& metrics_json,
-              const std::string& error_text, std::int64_t finished_unix_ms, std::string* error);
+  Status Finish(const std::string& job_id, JobState state, const std::string& metrics_json,
+                const std::string& error_text, std::int64_t finished_unix_ms);
 
   // The full record; nullopt if there is no such job (or the read failed).
   std::optional<JobRecord> Get(const std::string& job_id) const;
@@ -142,10 +144,22 @@ class ResultStore {
 
  private:
   ResultStore() = default;
-  static std::unique_ptr<ResultStore> OpenImpl(const std::filesystem::path& data_dir, bool read_only,
-                                               std::string* error);
-  bool Prepare(std::string* error);
-  bool InsertLocked(const JobRecord& job, const std::string& hash, std::string* error);  // mutex_ held
+  static Result<std::unique_ptr<ResultStore>> OpenImpl(const std::filesystem::path& data_dir, bool read_only);
+  // The steps of OpenImpl, in order (read_only_ decides which apply).
+  Status OpenDataDir();                    // writer: create the directory, take the lock
+  Status OpenConnection();                 // sqlite3_open_v2, busy timeout
+  Result<std::int64_t> CountSchemaObjects() const;  // first read; a writer also checks the file is writable
+  Status ConfigureJournal();               // writer: WAL, synchronous=FULL
+  Status CreateSchema();                   // an empty file
+  Status CheckSchema() const;              // application_id and user_version
+  Status RecoverUnfinished();              // writer: queued/running -> interrupted
+  void InitJobIds();
+  Status Prepare();
+  // sqlite3_exec; the error is "results file <path>: <what> (<sqlite message>)".
+  Status Exec(const char* sql, std::string_view what) const;
+  // The first column of the first row, -1 when there is none.
+  std::int64_t QueryInt(const char* sql) const;
+  Status InsertLocked(const JobRecord& job, const std::string& hash);  // mutex_ held
   std::string DbError(std::string_view what) const;  // "results file <path>: <what> (<sqlite message>)"
   // Why an UPDATE touched no row: "no job <id>" or "job <id> is <state>, not <expected>".
   std::string DescribeMissing(const std::string& job_id, std::string_view expected) const;

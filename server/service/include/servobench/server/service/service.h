@@ -44,6 +44,7 @@
 #include <optional>
 #include <string>
 
+#include "servobench/common/result.h"
 #include "servobench/server/service/job.h"
 
 namespace servobench::server {
@@ -83,10 +84,10 @@ class Service {
   Service(const Service&) = delete;
   Service& operator=(const Service&) = delete;
 
-  // Opens the store and binds the socket. false + *error (naming the option
-  // or the path) when it cannot: bad options, data dir not writable, address
+  // Opens the store and binds the socket. An Error (naming the option or
+  // the path) when it cannot: bad options, data dir not writable, address
   // in use, non-loopback address without a token.
-  bool Start(std::string* error);
+  Status Start();
   // Serves until Stop(). Call after Start(), on any one thread.
   void Run();
   // Thread-safe and signal-safe to call from another thread: asks Run() to
