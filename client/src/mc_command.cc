@@ -7,6 +7,8 @@
 #include <fstream>
 #include <sstream>
 
+#include <nlohmann/json.hpp>
+
 #include "servobench/client/run_command.h"
 #include "servobench/server/engine/mc_runner.h"
 #include "servobench/server/scenario/montecarlo.h"
@@ -22,22 +24,13 @@ std::optional<std::string> ReadText(const std::filesystem::path& path) { return 
 
 }  // namespace
 
-bool ScenarioTextForRun(const std::filesystem::path& scenario, std::optional<int> trial, const std::string& variant,
-                        std::string* yaml) {
+Result<std::string> ScenarioTextForRun(const std::filesystem::path& scenario, std::optional<int> trial,
+                                       const std::string& variant) {
   const auto text = ReadText(scenario);
-  if (!text) {
-    std::fprintf(stderr, "error: %s: cannot read the file\n", scenario.string().c_str());
-    return false;
-  }
+  if (!text) return Error(scenario.string() + ": cannot read the file");
   server::MonteCarloLoad mc = server::ParseMonteCarlo(*text, scenario.parent_path());
-  if (!mc.spec) {
-    std::fprintf(stderr, "error: %s: %s\n", scenario.string().c_str(), mc.error.c_str());
-    return false;
-  }
-  if (!trial) {
-    *yaml = mc.base_yaml;
-    return true;
-  }
+  if (!mc.spec) return Error(scenario.string() + ": " + mc.error);
+  if (!trial) return std::move(mc.base_yaml);
   int v = 0;
   if (!variant.empty()) {
     v = -1;
@@ -47,13 +40,11 @@ bool ScenarioTextForRun(const std::filesystem::path& scenario, std::optional<int
       names += (i ? ", " : "") + mc.spec->variants[i].name;
     }
     if (v < 0) {
-      std::fprintf(stderr, "error: --variant: no variant '%s' in %s; variants: %s\n", variant.c_str(),
-                   scenario.string().c_str(), names.empty() ? "(none)" : names.c_str());
-      return false;
+      return Error("--variant: no variant '" + variant + "' in " + scenario.string() +
+                   "; variants: " + (names.empty() ? std::string("(none)") : names));
     }
   }
-  *yaml = server::ExpandTrial(*mc.spec, mc.base_yaml, *trial, v).yaml;
-  return true;
+  return server::ExpandTrial(*mc.spec, mc.base_yaml, *trial, v).yaml;
 }
 
 int McCommand(const McCommandOptions& options) {

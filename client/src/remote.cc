@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include <boost/asio.hpp>
+#include <nlohmann/json.hpp>
 
 #include "servobench/client/run_command.h"
 #include "servobench/server/engine/metrics.h"
@@ -32,23 +33,25 @@ namespace proto = servobench::server::protocol;
 std::atomic<bool> g_interrupted{false};
 extern "C" void OnSigint(int) { g_interrupted = true; }
 
-std::optional<std::string> ReadFile(const std::filesystem::path& path, std::string* error) {
+Result<std::string> ReadFile(const std::filesystem::path& path) {
   std::optional<std::string> text = servobench::server::ReadTextFile(path);
-  if (!text) *error = "cannot read '" + path.string() + "'";
-  return text;
+  if (!text) return Error("cannot read '" + path.string() + "'");
+  return std::move(*text);
 }
 
-
+// Parses the address and connects; nullptr after printing why.
 std::unique_ptr<RemoteConnection> Connect(const std::string& server, const std::string& token) {
-  ServerAddress address;
-  std::string error;
-  if (!ParseServerAddress(server, &address, &error)) {
-    std::fprintf(stderr, "error: %s\n", error.c_str());
+  const Result<ServerAddress> address = ParseServerAddress(server);
+  if (!address) {
+    std::fprintf(stderr, "error: %s\n", address.error().message.c_str());
     return nullptr;
   }
-  auto c = RemoteConnection::Open(address, token, &error);
-  if (!c) std::fprintf(stderr, "error: --server %s: %s\n", server.c_str(), error.c_str());
-  return c;
+  Result<std::unique_ptr<RemoteConnection>> c = RemoteConnection::Open(*address, token);
+  if (!c) {
+    std::fprintf(stderr, "error: --server %s: %s\n", server.c_str(), c.error().message.c_str());
+    return nullptr;
+  }
+  return std::move(c).value();
 }
 
 // Prints a server error reply; returns the exit code for it.
@@ -74,25 +77,21 @@ void ProgressLine(bool tty, std::int64_t done, std::int64_t total, int* last_dec
 
 }  // namespace
 
-bool ParseServerAddress(const std::string& text, ServerAddress* address, std::string* error) {
+Result<ServerAddress> ParseServerAddress(const std::string& text) {
   const auto colon = text.rfind(':');
-  address->host = colon == std::string::npos ? text : text.substr(0, colon);
-  address->port = ServerAddress{}.port;
-  if (address->host.empty()) {
-    *error = "--server " + text + ": expected HOST:PORT";
-    return false;
-  }
+  ServerAddress address;
+  address.host = colon == std::string::npos ? text : text.substr(0, colon);
+  if (address.host.empty()) return Error("--server " + text + ": expected HOST:PORT");
   if (colon != std::string::npos) {
     const std::string p = text.substr(colon + 1);
     char* end = nullptr;
     const long v = std::strtol(p.c_str(), &end, 10);
     if (p.empty() || *end != '\0' || v < 1 || v > 65535) {
-      *error = "--server " + text + ": port must be in [1, 65535], got '" + p + "'";
-      return false;
+      return Error("--server " + text + ": port must be in [1, 65535], got '" + p + "'");
     }
-    address->port = static_cast<std::uint16_t>(v);
+    address.port = static_cast<std::uint16_t>(v);
   }
-  return true;
+  return address;
 }
 
 struct RemoteConnection::Impl {
@@ -105,64 +104,49 @@ struct RemoteConnection::Impl {
 RemoteConnection::RemoteConnection() : impl_(std::make_unique<Impl>()) {}
 RemoteConnection::~RemoteConnection() = default;
 
-std::unique_ptr<RemoteConnection> RemoteConnection::Open(const ServerAddress& address, const std::string& token,
-                                                         std::string* error) {
+Result<std::unique_ptr<RemoteConnection>> RemoteConnection::Open(const ServerAddress& address,
+                                                                 const std::string& token) {
   std::unique_ptr<RemoteConnection> c(new RemoteConnection());
   boost::system::error_code ec;
   tcp::resolver resolver(c->impl_->io);
   const auto endpoints = resolver.resolve(address.host, std::to_string(address.port), ec);
   if (!ec) asio::connect(c->impl_->socket, endpoints, ec);
-  if (ec) {
-    *error = "cannot connect: " + ec.message();
-    return nullptr;
-  }
+  if (ec) return Error("cannot connect: " + ec.message());
   json hello = {{"type", "hello"}, {"id", "hello"}, {"version", proto::kProtocolVersion}, {"client", "servobench-cli"}};
   if (!token.empty()) hello["token"] = token;
-  const auto reply = c->Call(hello, error, 30.0);
-  if (!reply) return nullptr;
+  const Result<json> reply = c->Call(hello, 30.0);
+  if (!reply) return reply.error();
   if (reply->value("type", "") == "error") {
-    *error = reply->value("message", std::string("hello refused")) + " (" + reply->value("code", std::string("?")) + ")";
-    return nullptr;
+    return Error(reply->value("message", std::string("hello refused")) + " (" + reply->value("code", std::string("?")) +
+                 ")");
   }
   return c;
 }
 
-bool RemoteConnection::Send(const json& request, std::string* error) {
+Status RemoteConnection::Send(const json& request) {
   boost::system::error_code ec;
   asio::write(impl_->socket, asio::buffer(proto::Serialize(request)), ec);
-  if (ec) {
-    *error = "send failed: " + ec.message();
-    return false;
-  }
-  return true;
+  if (ec) return Error("send failed: " + ec.message());
+  return {};
 }
 
-std::optional<json> RemoteConnection::Read(std::string* error, double timeout_s,
-                                           const std::function<bool()>& interrupt) {
+Result<json> RemoteConnection::Read(double timeout_s, const std::function<bool()>& interrupt) {
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
   std::string line;
   for (;;) {
     const auto next = impl_->framer.Pop(&line);
-    if (next == proto::LineFramer::Next::kTooLong) {
-      *error = "the server sent a line above the size limit";
-      return std::nullopt;
-    }
+    if (next == proto::LineFramer::Next::kTooLong) return Error("the server sent a line above the size limit");
     if (next == proto::LineFramer::Next::kLine) {
       if (line.empty()) continue;
       auto parsed = proto::ParseReply(line);
       if (auto* e = std::get_if<proto::RequestError>(&parsed)) {
-        *error = "unreadable reply from the server: " + e->message;
-        return std::nullopt;
+        return Error("unreadable reply from the server: " + e->message);
       }
       return std::get<json>(std::move(parsed));
     }
-    if (interrupt && interrupt()) {
-      *error = "interrupted";
-      return std::nullopt;
-    }
+    if (interrupt && interrupt()) return Error("interrupted", ReadError::kInterrupted);
     if (std::chrono::steady_clock::now() > deadline) {
-      *error = "no reply from the server within " + std::to_string(static_cast<int>(timeout_s)) + " s";
-      return std::nullopt;
+      return Error("no reply from the server within " + std::to_string(static_cast<int>(timeout_s)) + " s");
     }
     pollfd pfd{impl_->socket.native_handle(), POLLIN, 0};
     const int ready = ::poll(&pfd, 1, 100);
@@ -170,28 +154,24 @@ std::optional<json> RemoteConnection::Read(std::string* error, double timeout_s,
     char buffer[65536];
     boost::system::error_code ec;
     const std::size_t n = impl_->socket.read_some(asio::buffer(buffer), ec);
-    if (ec) {
-      *error = ec == asio::error::eof ? "the server closed the connection" : "read failed: " + ec.message();
-      return std::nullopt;
-    }
+    if (ec) return Error(ec == asio::error::eof ? "the server closed the connection" : "read failed: " + ec.message());
     impl_->framer.Append(std::string_view(buffer, n));
   }
 }
 
-std::optional<json> RemoteConnection::Call(const json& request, std::string* error, double timeout_s) {
-  if (!Send(request, error)) return std::nullopt;
+Result<json> RemoteConnection::Call(const json& request, double timeout_s) {
+  if (Status sent = Send(request); !sent) return sent.error();
   for (;;) {
-    auto reply = Read(error, timeout_s);
-    if (!reply) return std::nullopt;
+    Result<json> reply = Read(timeout_s);
+    if (!reply) return reply;
     if (!reply->contains("id") || (*reply)["id"] == request["id"] || (*reply)["id"].is_null()) return reply;
   }
 }
 
 int SubmitCommand(const SubmitCommandOptions& options) {
-  std::string error;
-  const auto yaml = ReadFile(options.scenario, &error);
+  const Result<std::string> yaml = ReadFile(options.scenario);
   if (!yaml) {
-    std::fprintf(stderr, "error: %s\n", error.c_str());
+    std::fprintf(stderr, "error: %s\n", yaml.error().message.c_str());
     return 2;
   }
   // Checked here first, where an error inside a model file can name the
@@ -217,9 +197,9 @@ int SubmitCommand(const SubmitCommandOptions& options) {
   if (options.seed) opts["seed"] = *options.seed;
   if (options.montecarlo && options.trials) opts["trials"] = *options.trials;
   submit["options"] = opts;
-  const auto accepted = c->Call(submit, &error);
+  const Result<json> accepted = c->Call(submit);
   if (!accepted) {
-    std::fprintf(stderr, "error: --server %s: %s\n", options.server.c_str(), error.c_str());
+    std::fprintf(stderr, "error: --server %s: %s\n", options.server.c_str(), accepted.error().message.c_str());
     return 3;
   }
   if (accepted->value("type", "") == "error") return PrintError(*accepted);
@@ -240,18 +220,21 @@ int SubmitCommand(const SubmitCommandOptions& options) {
   bool cancel_sent = false;
   int rc = 0;
   for (;;) {
-    auto message = c->Read(&error, 24 * 3600.0, [] { return g_interrupted.load(); });
+    Result<json> message = c->Read(24 * 3600.0, [] { return g_interrupted.load(); });
     if (!message) {
-      if (error == "interrupted" && !cancel_sent) {
+      const Error& error = message.error();
+      if (error.code_as<RemoteConnection::ReadError>() == RemoteConnection::ReadError::kInterrupted && !cancel_sent) {
         if (tty) std::fprintf(stderr, "\r\033[K");
         std::fprintf(stderr, "interrupted: cancelling job %s\n", job_id.c_str());
-        c->Send({{"type", "cancel"}, {"id", "cancel"}, {"job_id", job_id}}, &error);
+        // A failed send shows as the connection's next read error.
+        static_cast<void>(c->Send({{"type", "cancel"}, {"id", "cancel"}, {"job_id", job_id}}));
         cancel_sent = true;
         g_interrupted = false;
         continue;
       }
       std::fprintf(stderr, "error: --server %s: %s (job %s; `servobench result %s --server %s` may still have it)\n",
-                   options.server.c_str(), error.c_str(), job_id.c_str(), job_id.c_str(), options.server.c_str());
+                   options.server.c_str(), error.message.c_str(), job_id.c_str(), job_id.c_str(),
+                   options.server.c_str());
       rc = 3;
       break;
     }
@@ -296,10 +279,9 @@ int SubmitCommand(const SubmitCommandOptions& options) {
 int StatusCommand(const JobCommandOptions& options) {
   auto c = Connect(options.server, options.token);
   if (!c) return 3;
-  std::string error;
-  const auto reply = c->Call({{"type", "status"}, {"id", 1}, {"job_id", options.job_id}}, &error);
+  const Result<json> reply = c->Call({{"type", "status"}, {"id", 1}, {"job_id", options.job_id}});
   if (!reply) {
-    std::fprintf(stderr, "error: %s\n", error.c_str());
+    std::fprintf(stderr, "error: %s\n", reply.error().message.c_str());
     return 3;
   }
   if (reply->value("type", "") == "error") return PrintError(*reply);
@@ -318,10 +300,9 @@ int StatusCommand(const JobCommandOptions& options) {
 int CancelCommand(const JobCommandOptions& options) {
   auto c = Connect(options.server, options.token);
   if (!c) return 3;
-  std::string error;
-  const auto reply = c->Call({{"type", "cancel"}, {"id", 1}, {"job_id", options.job_id}}, &error);
+  const Result<json> reply = c->Call({{"type", "cancel"}, {"id", 1}, {"job_id", options.job_id}});
   if (!reply) {
-    std::fprintf(stderr, "error: %s\n", error.c_str());
+    std::fprintf(stderr, "error: %s\n", reply.error().message.c_str());
     return 3;
   }
   if (reply->value("type", "") == "error") return PrintError(*reply);
@@ -332,10 +313,9 @@ int CancelCommand(const JobCommandOptions& options) {
 int ResultCommand(const JobCommandOptions& options) {
   auto c = Connect(options.server, options.token);
   if (!c) return 3;
-  std::string error;
-  const auto reply = c->Call({{"type", "result"}, {"id", 1}, {"job_id", options.job_id}}, &error);
+  const Result<json> reply = c->Call({{"type", "result"}, {"id", 1}, {"job_id", options.job_id}});
   if (!reply) {
-    std::fprintf(stderr, "error: %s\n", error.c_str());
+    std::fprintf(stderr, "error: %s\n", reply.error().message.c_str());
     return 3;
   }
   if (reply->value("type", "") == "error") return PrintError(*reply);
@@ -353,11 +333,10 @@ int ResultCommand(const JobCommandOptions& options) {
 int ResultsCommand(const ResultsCommandOptions& options) {
   auto c = Connect(options.server, options.token);
   if (!c) return 3;
-  std::string error;
   if (options.action == "list") {
-    const auto reply = c->Call({{"type", "list"}, {"id", 1}, {"limit", options.limit}}, &error);
+    const Result<json> reply = c->Call({{"type", "list"}, {"id", 1}, {"limit", options.limit}});
     if (!reply) {
-      std::fprintf(stderr, "error: %s\n", error.c_str());
+      std::fprintf(stderr, "error: %s\n", reply.error().message.c_str());
       return 3;
     }
     if (reply->value("type", "") == "error") return PrintError(*reply);
@@ -370,9 +349,9 @@ int ResultsCommand(const ResultsCommandOptions& options) {
   }
   std::vector<servobench::server::RunMetrics> runs;
   for (const auto& id : options.job_ids) {
-    const auto reply = c->Call({{"type", "result"}, {"id", id}, {"job_id", id}}, &error);
+    const Result<json> reply = c->Call({{"type", "result"}, {"id", id}, {"job_id", id}});
     if (!reply) {
-      std::fprintf(stderr, "error: %s\n", error.c_str());
+      std::fprintf(stderr, "error: %s\n", reply.error().message.c_str());
       return 3;
     }
     if (reply->value("type", "") == "error") return PrintError(*reply);

@@ -67,9 +67,12 @@ int RunScenarioCommand(const RunCommandOptions& options) {
   std::optional<server::Scenario> scenario;
   if (options.trial || HasMonteCarloSections(options.scenario)) {
     // A Monte Carlo scenario: its base, or exactly trial I of a variant.
-    std::string yaml;
-    if (!ScenarioTextForRun(options.scenario, options.trial, options.variant, &yaml)) return 2;
-    server::ScenarioLoad load = server::ParseScenario(yaml, options.scenario.parent_path());
+    const Result<std::string> yaml = ScenarioTextForRun(options.scenario, options.trial, options.variant);
+    if (!yaml) {
+      std::fprintf(stderr, "error: %s\n", yaml.error().message.c_str());
+      return 2;
+    }
+    server::ScenarioLoad load = server::ParseScenario(*yaml, options.scenario.parent_path());
     if (!load.scenario) {
       std::fprintf(stderr, "error: %s: %s\n", options.scenario.string().c_str(), load.error.c_str());
       return 2;

@@ -36,19 +36,21 @@ std::string Replace(std::string text, const std::string& from, const std::string
 }
 
 TEST(RemoteTest, ServerAddressParsing) {
-  ServerAddress a;
-  std::string error;
-  ASSERT_TRUE(ParseServerAddress("127.0.0.1:9000", &a, &error));
-  EXPECT_EQ(a.host, "127.0.0.1");
-  EXPECT_EQ(a.port, 9000);
-  ASSERT_TRUE(ParseServerAddress("lab-box", &a, &error));
-  EXPECT_EQ(a.host, "lab-box");
-  EXPECT_EQ(a.port, 7878);
-  EXPECT_FALSE(ParseServerAddress("host:0", &a, &error));
-  EXPECT_EQ(error, "--server host:0: port must be in [1, 65535], got '0'");
-  EXPECT_FALSE(ParseServerAddress("host:http", &a, &error));
-  EXPECT_FALSE(ParseServerAddress(":7878", &a, &error));
-  EXPECT_EQ(error, "--server :7878: expected HOST:PORT");
+  Result<ServerAddress> a = ParseServerAddress("127.0.0.1:9000");
+  ASSERT_TRUE(a) << a.error().message;
+  EXPECT_EQ(a->host, "127.0.0.1");
+  EXPECT_EQ(a->port, 9000);
+  a = ParseServerAddress("lab-box");
+  ASSERT_TRUE(a) << a.error().message;
+  EXPECT_EQ(a->host, "lab-box");
+  EXPECT_EQ(a->port, 7878);
+  a = ParseServerAddress("host:0");
+  ASSERT_FALSE(a);
+  EXPECT_EQ(a.error().message, "--server host:0: port must be in [1, 65535], got '0'");
+  EXPECT_FALSE(ParseServerAddress("host:http"));
+  a = ParseServerAddress(":7878");
+  ASSERT_FALSE(a);
+  EXPECT_EQ(a.error().message, "--server :7878: expected HOST:PORT");
 }
 
 TEST(RemoteTest, SubmitWritesTheSameMetricsAsRun) {

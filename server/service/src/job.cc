@@ -2,6 +2,8 @@
 
 #include <sstream>
 
+#include <nlohmann/json.hpp>
+
 #include "servobench/server/engine/metrics.h"
 #include "servobench/server/report/metrics_json.h"
 

@@ -17,6 +17,7 @@
 #include <csignal>
 
 #include <boost/asio.hpp>
+#include <nlohmann/json.hpp>
 
 #include "servobench/server/engine/mc_runner.h"
 #include "servobench/server/report/metrics_json.h"

@@ -5,6 +5,9 @@
 
 #include <filesystem>
 #include <optional>
+#include <string>
+
+#include "servobench/common/result.h"
 
 namespace servobench::client {
 
@@ -22,8 +25,8 @@ int McCommand(const McCommandOptions& options);
 
 // For `servobench run SCENARIO --trial I [--variant NAME]`: the YAML of that
 // trial (or of the scenario without its montecarlo/variants sections when
-// trial is empty). false + message on stderr on bad input.
-bool ScenarioTextForRun(const std::filesystem::path& scenario, std::optional<int> trial, const std::string& variant,
-                        std::string* yaml);
+// trial is empty). On bad input, an Error naming the file or --variant.
+Result<std::string> ScenarioTextForRun(const std::filesystem::path& scenario, std::optional<int> trial,
+                                       const std::string& variant);
 
 }  // namespace servobench::client

@@ -14,7 +14,9 @@
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
+#include <nlohmann/json_fwd.hpp>
+
+#include "servobench/common/result.h"
 
 namespace servobench::client {
 
@@ -22,26 +24,27 @@ struct ServerAddress {
   std::string host;
   std::uint16_t port = 7878;
 };
-// "HOST:PORT" or "HOST" (port 7878); false + *error naming --server otherwise.
-bool ParseServerAddress(const std::string& text, ServerAddress* address, std::string* error);
+// "HOST:PORT" or "HOST" (port 7878); an Error naming --server otherwise.
+Result<ServerAddress> ParseServerAddress(const std::string& text);
 
 class RemoteConnection {
  public:
-  // Connects and says hello (with the token, if any). nullptr + *error on failure.
-  static std::unique_ptr<RemoteConnection> Open(const ServerAddress& address, const std::string& token,
-                                                std::string* error);
+  // Connects and says hello (with the token, if any).
+  static Result<std::unique_ptr<RemoteConnection>> Open(const ServerAddress& address, const std::string& token);
   ~RemoteConnection();
   RemoteConnection(const RemoteConnection&) = delete;
   RemoteConnection& operator=(const RemoteConnection&) = delete;
 
-  bool Send(const nlohmann::json& request, std::string* error);
-  // The next message from the server; nullopt + *error on EOF, a broken
-  // line, or no data for timeout_s. `interrupt` (if set) is polled about
-  // every 100 ms; when it returns true, Read returns nullopt with *error = "interrupted".
-  std::optional<nlohmann::json> Read(std::string* error, double timeout_s = 3600.0,
-                                     const std::function<bool()>& interrupt = {});
+  // Error codes of Read (and Call).
+  enum class ReadError { kFailed = 0, kInterrupted = 1 };
+
+  Status Send(const nlohmann::json& request);
+  // The next message from the server; an Error on EOF, a broken line, or no
+  // data for timeout_s. `interrupt` (if set) is polled about every 100 ms;
+  // when it returns true, Read returns Error("interrupted", ReadError::kInterrupted).
+  Result<nlohmann::json> Read(double timeout_s = 3600.0, const std::function<bool()>& interrupt = {});
   // Send + read until the reply with this id (skipping events of other requests).
-  std::optional<nlohmann::json> Call(const nlohmann::json& request, std::string* error, double timeout_s = 60.0);
+  Result<nlohmann::json> Call(const nlohmann::json& request, double timeout_s = 60.0);
 
  private:
   RemoteConnection();

@@ -14,7 +14,7 @@
 #include <optional>
 #include <string>
 
-#include <nlohmann/json.hpp>
+#include <nlohmann/json_fwd.hpp>
 
 #include "servobench/server/engine/episode.h"
 #include "servobench/server/scenario/scenario.h"
