@@ -129,6 +129,15 @@ class Service::Impl {
   void WorkerLoop();
   std::shared_ptr<Job> NextJob();  // blocks; nullptr on shutdown
   void RunJob(const std::shared_ptr<Job>& job);
+  // What a run ended as: its metrics, and the state and error to store.
+  struct JobOutcome {
+    json metrics;
+    JobState state = JobState::kFinished;
+    std::string error_text;
+  };
+  JobOutcome Execute(const std::shared_ptr<Job>& job);  // worker thread; progress events go to the I/O thread
+  EpisodeOptions EpisodeOptionsFor(const std::shared_ptr<Job>& job);
+  McRunResult RunMonteCarloJob(const std::shared_ptr<Job>& job);
   // Stores a job that did not run as ended (cancelled or interrupted, `why`
   // in its error). Best effort: there is nobody to tell when the store
   // fails, and a row left queued is marked interrupted by the next start.
@@ -753,6 +762,28 @@ void Service::Impl::HandleSubmit(const std::shared_ptr<Session>& s, const json& 
   check_cv_.notify_one();
 }
 
+namespace {
+
+// The row of a checked submit (job_id and submitted_unix_ms still unset).
+JobRecord NewJobRecord(const proto::Submit& submit, const Job& job, const std::string& peer) {
+  JobRecord record;
+  record.kind = job.montecarlo ? "montecarlo" : "run";
+  record.state = JobState::kQueued;
+  record.scenario_name = job.scenario.name;
+  record.scenario_yaml = submit.scenario_yaml;
+  record.scenario_hash = Sha256Hex(submit.scenario_yaml);
+  record.software_version = std::string(kSoftwareVersion);
+  json options_json = {{"detach", submit.options.detach}};
+  if (submit.options.seed) options_json["seed"] = *submit.options.seed;
+  if (submit.options.trials) options_json["trials"] = *submit.options.trials;
+  record.options_json = options_json.dump();
+  record.client = peer;
+  record.detached = submit.options.detach;
+  return record;
+}
+
+}  // namespace
+
 Service::Impl::CheckedSubmit Service::Impl::Check(const PendingCheck& item) const {
   const proto::Submit& submit = item.submit;
   const json& id = item.request_id;
@@ -802,19 +833,7 @@ Service::Impl::CheckedSubmit Service::Impl::Check(const PendingCheck& item) cons
     job->base_yaml = scenario_yaml;
     job->montecarlo = std::move(montecarlo);
   }
-  JobRecord& record = out.record;
-  record.kind = job->montecarlo ? "montecarlo" : "run";
-  record.state = JobState::kQueued;
-  record.scenario_name = job->scenario.name;
-  record.scenario_yaml = submit.scenario_yaml;
-  record.scenario_hash = Sha256Hex(submit.scenario_yaml);
-  record.software_version = std::string(kSoftwareVersion);
-  json options_json = {{"detach", submit.options.detach}};
-  if (submit.options.seed) options_json["seed"] = *submit.options.seed;
-  if (submit.options.trials) options_json["trials"] = *submit.options.trials;
-  record.options_json = options_json.dump();
-  record.client = item.peer;
-  record.detached = submit.options.detach;
+  out.record = NewJobRecord(submit, *job, item.peer);
   out.job = std::move(job);
   return out;
 }
@@ -929,49 +948,7 @@ void Service::Impl::RunJob(const std::shared_ptr<Job>& job) {
   // Best effort: a job the store cannot mark running still runs, and its
   // Finish() below reports what the store says.
   static_cast<void>(store_->MarkRunning(job->id, NowUnixMs()));
-  EpisodeOptions episode;
-  episode.threads = 1;  // parallelism is across jobs
-  episode.seed = job->options.seed;
-  episode.cancel = &job->cancel;
-  const double h = job->scenario.world.control_period_s;
-  episode.progress = [this, job, h](double done_s, double total_s) {
-    job->done_ticks = std::llround(done_s / h);
-    const std::int64_t done = job->done_ticks;
-    const std::int64_t total = std::llround(total_s / h);
-    asio::post(io_, [job, done, total] {
-      if (auto s = job->session.lock()) s->Send(proto::Progress(job->request_id, job->id, done, total, "ticks"));
-    });
-  };
-  json metrics;
-  JobState state = JobState::kFinished;
-  std::string error_text;
-  try {
-    bool cancelled = false;
-    if (job->montecarlo) {
-      // Monte Carlo: the trials on this worker alone (parallelism is across jobs), progress in trials.
-      McRunOptions mc;
-      mc.jobs = 1;
-      mc.cancel = &job->cancel;
-      mc.progress = [this, job](int done, int total, int) {
-        job->done_ticks = done;
-        asio::post(io_, [job, done, total] {
-          if (auto s = job->session.lock()) s->Send(proto::Progress(job->request_id, job->id, done, total, "trials"));
-        });
-      };
-      const McRunResult r = RunMonteCarlo(*job->montecarlo, job->base_yaml, job->scenario.name, mc);
-      metrics = ToJson(r.summary);
-      cancelled = r.cancelled;
-    } else {
-      metrics = RunToMetrics(job->scenario, episode, &cancelled);
-    }
-    if (cancelled) {
-      state = job->shutdown ? JobState::kInterrupted : JobState::kCancelled;
-      error_text = job->shutdown ? "server shut down while the job ran" : "cancelled while running";
-    }
-  } catch (const std::exception& e) {
-    state = JobState::kFailed;
-    error_text = e.what();
-  }
+  auto [metrics, state, error_text] = Execute(job);
   // Stored (and committed) before it is announced.
   if (Status stored = store_->Finish(job->id, state, state == JobState::kFinished ? metrics.dump() : "", error_text,
                                      NowUnixMs());
@@ -993,6 +970,59 @@ void Service::Impl::RunJob(const std::shared_ptr<Job>& job) {
     }
     if (auto s = job->session.lock()) s->Send(reply);
   });
+}
+
+Service::Impl::JobOutcome Service::Impl::Execute(const std::shared_ptr<Job>& job) {
+  JobOutcome out;
+  try {
+    bool cancelled = false;
+    if (job->montecarlo) {
+      const McRunResult r = RunMonteCarloJob(job);
+      out.metrics = ToJson(r.summary);
+      cancelled = r.cancelled;
+    } else {
+      out.metrics = RunToMetrics(job->scenario, EpisodeOptionsFor(job), &cancelled);
+    }
+    if (cancelled) {
+      out.state = job->shutdown ? JobState::kInterrupted : JobState::kCancelled;
+      out.error_text = job->shutdown ? "server shut down while the job ran" : "cancelled while running";
+    }
+  } catch (const std::exception& e) {
+    out.state = JobState::kFailed;
+    out.error_text = e.what();
+  }
+  return out;
+}
+
+EpisodeOptions Service::Impl::EpisodeOptionsFor(const std::shared_ptr<Job>& job) {
+  EpisodeOptions episode;
+  episode.threads = 1;  // parallelism is across jobs
+  episode.seed = job->options.seed;
+  episode.cancel = &job->cancel;
+  const double h = job->scenario.world.control_period_s;
+  episode.progress = [this, job, h](double done_s, double total_s) {
+    job->done_ticks = std::llround(done_s / h);
+    const std::int64_t done = job->done_ticks;
+    const std::int64_t total = std::llround(total_s / h);
+    asio::post(io_, [job, done, total] {
+      if (auto s = job->session.lock()) s->Send(proto::Progress(job->request_id, job->id, done, total, "ticks"));
+    });
+  };
+  return episode;
+}
+
+// Monte Carlo: the trials on this worker alone (parallelism is across jobs), progress in trials.
+McRunResult Service::Impl::RunMonteCarloJob(const std::shared_ptr<Job>& job) {
+  McRunOptions mc;
+  mc.jobs = 1;
+  mc.cancel = &job->cancel;
+  mc.progress = [this, job](int done, int total, int) {
+    job->done_ticks = done;
+    asio::post(io_, [job, done, total] {
+      if (auto s = job->session.lock()) s->Send(proto::Progress(job->request_id, job->id, done, total, "trials"));
+    });
+  };
+  return RunMonteCarlo(*job->montecarlo, job->base_yaml, job->scenario.name, mc);
 }
 
 Service::Service(const ServiceOptions& options) : impl_(std::make_unique<Impl>(options)) {}
