@@ -168,47 +168,56 @@ Result<json> RemoteConnection::Call(const json& request, double timeout_s) {
   }
 }
 
-int SubmitCommand(const SubmitCommandOptions& options) {
+namespace {
+
+// The scenario as it is sent: checked here first, where an error inside a
+// model file can name the file; then with the model files' content in it,
+// because the server opens no file a client names.
+Result<std::string> ScenarioToSubmit(const SubmitCommandOptions& options) {
   const Result<std::string> yaml = ReadFile(options.scenario);
-  if (!yaml) {
-    std::fprintf(stderr, "error: %s\n", yaml.error().message.c_str());
-    return 2;
-  }
-  // Checked here first, where an error inside a model file can name the
-  // file; then sent with the model files' content in it, because the server
-  // opens no file a client names.
+  if (!yaml) return yaml;
   const std::filesystem::path dir = options.scenario.parent_path();
   const std::string local_error = options.montecarlo ? servobench::server::ParseMonteCarlo(*yaml, dir).error
                                                      : servobench::server::ParseScenario(*yaml, dir).error;
-  if (!local_error.empty()) {
-    std::fprintf(stderr, "error: %s: %s\n", options.scenario.string().c_str(), local_error.c_str());
-    return 2;
-  }
-  const servobench::server::InlinedScenario inlined = servobench::server::InlineFileReferences(*yaml, dir);
-  if (!inlined.yaml) {
-    std::fprintf(stderr, "error: %s: %s\n", options.scenario.string().c_str(), inlined.error.c_str());
-    return 2;
-  }
-  auto c = Connect(options.server, options.token);
-  if (!c) return 3;
+  if (!local_error.empty()) return Error(options.scenario.string() + ": " + local_error);
+  servobench::server::InlinedScenario inlined = servobench::server::InlineFileReferences(*yaml, dir);
+  if (!inlined.yaml) return Error(options.scenario.string() + ": " + inlined.error);
+  return std::move(*inlined.yaml);
+}
+
+json SubmitRequest(const SubmitCommandOptions& options, const std::string& scenario_yaml) {
   json submit = {{"type", "submit"}, {"id", "submit"}, {"kind", options.montecarlo ? "montecarlo" : "run"},
-                 {"scenario", *inlined.yaml}};
+                 {"scenario", scenario_yaml}};
   json opts = {{"detach", options.detach}};
   if (options.seed) opts["seed"] = *options.seed;
   if (options.montecarlo && options.trials) opts["trials"] = *options.trials;
   submit["options"] = opts;
-  const Result<json> accepted = c->Call(submit);
-  if (!accepted) {
-    std::fprintf(stderr, "error: --server %s: %s\n", options.server.c_str(), accepted.error().message.c_str());
-    return 3;
+  return submit;
+}
+
+// A finished job's result event: the table (or the Monte Carlo summary
+// lines) and the JSON file; false when the file could not be written.
+bool PrintFinishedJob(const SubmitCommandOptions& options, const json& metrics) {
+  if (options.montecarlo) {
+    // The Monte Carlo summary: one line per variant (the full summary is the JSON).
+    if (!options.quiet) {
+      for (const auto& v : metrics.value("per_variant", json::array())) {
+        const json ci = v.value("success_ci95", json::array());
+        std::printf("%-16s success %d / %d (95%% CI %.3f-%.3f)\n", v.value("name", "").c_str(),
+                    v.value("successes", 0), v.value("trials", 0),
+                    ci.size() == 2 && ci[0].is_number() ? ci[0].get<double>() : 0.0,
+                    ci.size() == 2 && ci[1].is_number() ? ci[1].get<double>() : 0.0);
+      }
+    }
+  } else if (!options.quiet) {
+    std::printf("%s", servobench::server::FormatTable(servobench::server::MetricsFromJson(metrics)).c_str());
   }
-  if (accepted->value("type", "") == "error") return PrintError(*accepted);
-  const std::string job_id = accepted->value("job_id", "");
-  std::fprintf(stderr, "job %s accepted by %s\n", job_id.c_str(), options.server.c_str());
-  if (options.detach) {
-    std::printf("%s\n", job_id.c_str());
-    return 0;
-  }
+  return options.json.empty() || WriteJsonFile(options.json, metrics);
+}
+
+// Reads the job's events until its result: progress on stderr, Ctrl-C
+// cancels the job (once; the result event then ends the wait). The exit code.
+int FollowJob(RemoteConnection& c, const SubmitCommandOptions& options, const std::string& job_id) {
   g_interrupted = false;
   struct sigaction sa {};
   sa.sa_handler = OnSigint;
@@ -220,14 +229,14 @@ int SubmitCommand(const SubmitCommandOptions& options) {
   bool cancel_sent = false;
   int rc = 0;
   for (;;) {
-    Result<json> message = c->Read(24 * 3600.0, [] { return g_interrupted.load(); });
+    Result<json> message = c.Read(24 * 3600.0, [] { return g_interrupted.load(); });
     if (!message) {
       const Error& error = message.error();
       if (error.code_as<RemoteConnection::ReadError>() == RemoteConnection::ReadError::kInterrupted && !cancel_sent) {
         if (tty) std::fprintf(stderr, "\r\033[K");
         std::fprintf(stderr, "interrupted: cancelling job %s\n", job_id.c_str());
         // A failed send shows as the connection's next read error.
-        static_cast<void>(c->Send({{"type", "cancel"}, {"id", "cancel"}, {"job_id", job_id}}));
+        static_cast<void>(c.Send({{"type", "cancel"}, {"id", "cancel"}, {"job_id", job_id}}));
         cancel_sent = true;
         g_interrupted = false;
         continue;
@@ -250,22 +259,7 @@ int SubmitCommand(const SubmitCommandOptions& options) {
         rc = cancel_sent ? 130 : 1;
         break;
       }
-      const json& metrics = (*message)["metrics"];
-      if (options.montecarlo) {
-        // The Monte Carlo summary: one line per variant (the full summary is the JSON).
-        if (!options.quiet) {
-          for (const auto& v : metrics.value("per_variant", json::array())) {
-            const json ci = v.value("success_ci95", json::array());
-            std::printf("%-16s success %d / %d (95%% CI %.3f-%.3f)\n", v.value("name", "").c_str(),
-                        v.value("successes", 0), v.value("trials", 0),
-                        ci.size() == 2 && ci[0].is_number() ? ci[0].get<double>() : 0.0,
-                        ci.size() == 2 && ci[1].is_number() ? ci[1].get<double>() : 0.0);
-          }
-        }
-      } else if (!options.quiet) {
-        std::printf("%s", servobench::server::FormatTable(servobench::server::MetricsFromJson(metrics)).c_str());
-      }
-      if (!options.json.empty() && !WriteJsonFile(options.json, metrics)) rc = 1;
+      if (!PrintFinishedJob(options, (*message)["metrics"])) rc = 1;
       break;
     } else if (type == "error") {
       rc = PrintError(*message);
@@ -274,6 +268,31 @@ int SubmitCommand(const SubmitCommandOptions& options) {
   }
   sigaction(SIGINT, &previous, nullptr);
   return rc;
+}
+
+}  // namespace
+
+int SubmitCommand(const SubmitCommandOptions& options) {
+  const Result<std::string> scenario_yaml = ScenarioToSubmit(options);
+  if (!scenario_yaml) {
+    std::fprintf(stderr, "error: %s\n", scenario_yaml.error().message.c_str());
+    return 2;
+  }
+  auto c = Connect(options.server, options.token);
+  if (!c) return 3;
+  const Result<json> accepted = c->Call(SubmitRequest(options, *scenario_yaml));
+  if (!accepted) {
+    std::fprintf(stderr, "error: --server %s: %s\n", options.server.c_str(), accepted.error().message.c_str());
+    return 3;
+  }
+  if (accepted->value("type", "") == "error") return PrintError(*accepted);
+  const std::string job_id = accepted->value("job_id", "");
+  std::fprintf(stderr, "job %s accepted by %s\n", job_id.c_str(), options.server.c_str());
+  if (options.detach) {
+    std::printf("%s\n", job_id.c_str());
+    return 0;
+  }
+  return FollowJob(*c, options, job_id);
 }
 
 int StatusCommand(const JobCommandOptions& options) {

@@ -446,7 +446,9 @@ Status Service::Impl::Start() {
   if (!ec) acceptor_.set_option(tcp::acceptor::reuse_address(true), ec);
   if (!ec) acceptor_.bind(endpoint, ec);
   if (!ec) acceptor_.listen(asio::socket_base::max_listen_connections, ec);
-  if (ec) return Error("--listen " + options_.listen_address + ":" + std::to_string(options_.port) + ": " + ec.message());
+  if (ec) {
+    return Error("--listen " + options_.listen_address + ":" + std::to_string(options_.port) + ": " + ec.message());
+  }
   port_ = acceptor_.local_endpoint().port();
   if (options_.handle_signals) {
     signals_.add(SIGINT);
@@ -696,7 +698,8 @@ void Service::Impl::OnRequest(const std::shared_ptr<Session>& s, proto::Request 
   }
 }
 
-void Service::Impl::HandleStatus(const std::shared_ptr<Session>& s, const json& id, const proto::StatusRequest& status) {
+void Service::Impl::HandleStatus(const std::shared_ptr<Session>& s, const json& id,
+                                 const proto::StatusRequest& status) {
   json jobs = json::array();
   if (status.job_id) {
     json one = JobStatus(*status.job_id);
