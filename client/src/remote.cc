@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include <boost/asio.hpp>
+#include <nlohmann/json.hpp>
 
 #include "servobench/client/run_command.h"
 #include "servobench/server/engine/metrics.h"
@@ -32,23 +33,25 @@ namespace proto = servobench::server::protocol;
 std::atomic<bool> g_interrupted{false};
 extern "C" void OnSigint(int) { g_interrupted = true; }
 
-std::optional<std::string> ReadFile(const std::filesystem::path& path, std::string* error) {
+Result<std::string> ReadFile(const std::filesystem::path& path) {
   std::optional<std::string> text = servobench::server::ReadTextFile(path);
-  if (!text) *error = "cannot read '" + path.string() + "'";
-  return text;
+  if (!text) return Error("cannot read '" + path.string() + "'");
+  return std::move(*text);
 }
 
-
+// Parses the address and connects; nullptr after printing why.
 std::unique_ptr<RemoteConnection> Connect(const std::string& server, const std::string& token) {
-  ServerAddress address;
-  std::string error;
-  if (!ParseServerAddress(server, &address, &error)) {
-    std::fprintf(stderr, "error: %s\n", error.c_str());
+  const Result<ServerAddress> address = ParseServerAddress(server);
+  if (!address) {
+    std::fprintf(stderr, "error: %s\n", address.error().message.c_str());
     return nullptr;
   }
-  auto c = RemoteConnection::Open(address, token, &error);
-  if (!c) std::fprintf(stderr, "error: --server %s: %s\n", server.c_str(), error.c_str());
-  return c;
+  Result<std::unique_ptr<RemoteConnection>> c = RemoteConnection::Open(*address, token);
+  if (!c) {
+    std::fprintf(stderr, "error: --server %s: %s\n", server.c_str(), c.error().message.c_str());
+    return nullptr;
+  }
+  return std::move(c).value();
 }
 
 // Prints a server error reply; returns the exit code for it.
@@ -74,25 +77,21 @@ void ProgressLine(bool tty, std::int64_t done, std::int64_t total, int* last_dec
 
 }  // namespace
 
-bool ParseServerAddress(const std::string& text, ServerAddress* address, std::string* error) {
+Result<ServerAddress> ParseServerAddress(const std::string& text) {
   const auto colon = text.rfind(':');
-  address->host = colon == std::string::npos ? text : text.substr(0, colon);
-  address->port = ServerAddress{}.port;
-  if (address->host.empty()) {
-    *error = "--server " + text + ": expected HOST:PORT";
-    return false;
-  }
+  ServerAddress address;
+  address.host = colon == std::string::npos ? text : text.substr(0, colon);
+  if (address.host.empty()) return Error("--server " + text + ": expected HOST:PORT");
   if (colon != std::string::npos) {
     const std::string p = text.substr(colon + 1);
     char* end = nullptr;
     const long v = std::strtol(p.c_str(), &end, 10);
     if (p.empty() || *end != '\0' || v < 1 || v > 65535) {
-      *error = "--server " + text + ": port must be in [1, 65535], got '" + p + "'";
-      return false;
+      return Error("--server " + text + ": port must be in [1, 65535], got '" + p + "'");
     }
-    address->port = static_cast<std::uint16_t>(v);
+    address.port = static_cast<std::uint16_t>(v);
   }
-  return true;
+  return address;
 }
 
 struct RemoteConnection::Impl {
@@ -105,64 +104,49 @@ struct RemoteConnection::Impl {
 RemoteConnection::RemoteConnection() : impl_(std::make_unique<Impl>()) {}
 RemoteConnection::~RemoteConnection() = default;
 
-std::unique_ptr<RemoteConnection> RemoteConnection::Open(const ServerAddress& address, const std::string& token,
-                                                         std::string* error) {
+Result<std::unique_ptr<RemoteConnection>> RemoteConnection::Open(const ServerAddress& address,
+                                                                 const std::string& token) {
   std::unique_ptr<RemoteConnection> c(new RemoteConnection());
   boost::system::error_code ec;
   tcp::resolver resolver(c->impl_->io);
   const auto endpoints = resolver.resolve(address.host, std::to_string(address.port), ec);
   if (!ec) asio::connect(c->impl_->socket, endpoints, ec);
-  if (ec) {
-    *error = "cannot connect: " + ec.message();
-    return nullptr;
-  }
+  if (ec) return Error("cannot connect: " + ec.message());
   json hello = {{"type", "hello"}, {"id", "hello"}, {"version", proto::kProtocolVersion}, {"client", "servobench-cli"}};
   if (!token.empty()) hello["token"] = token;
-  const auto reply = c->Call(hello, error, 30.0);
-  if (!reply) return nullptr;
+  const Result<json> reply = c->Call(hello, 30.0);
+  if (!reply) return reply.error();
   if (reply->value("type", "") == "error") {
-    *error = reply->value("message", std::string("hello refused")) + " (" + reply->value("code", std::string("?")) + ")";
-    return nullptr;
+    return Error(reply->value("message", std::string("hello refused")) + " (" + reply->value("code", std::string("?")) +
+                 ")");
   }
   return c;
 }
 
-bool RemoteConnection::Send(const json& request, std::string* error) {
+Status RemoteConnection::Send(const json& request) {
   boost::system::error_code ec;
   asio::write(impl_->socket, asio::buffer(proto::Serialize(request)), ec);
-  if (ec) {
-    *error = "send failed: " + ec.message();
-    return false;
-  }
-  return true;
+  if (ec) return Error("send failed: " + ec.message());
+  return {};
 }
 
-std::optional<json> RemoteConnection::Read(std::string* error, double timeout_s,
-                                           const std::function<bool()>& interrupt) {
+Result<json> RemoteConnection::Read(double timeout_s, const std::function<bool()>& interrupt) {
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
   std::string line;
   for (;;) {
     const auto next = impl_->framer.Pop(&line);
-    if (next == proto::LineFramer::Next::kTooLong) {
-      *error = "the server sent a line above the size limit";
-      return std::nullopt;
-    }
+    if (next == proto::LineFramer::Next::kTooLong) return Error("the server sent a line above the size limit");
     if (next == proto::LineFramer::Next::kLine) {
       if (line.empty()) continue;
       auto parsed = proto::ParseReply(line);
       if (auto* e = std::get_if<proto::RequestError>(&parsed)) {
-        *error = "unreadable reply from the server: " + e->message;
-        return std::nullopt;
+        return Error("unreadable reply from the server: " + e->message);
       }
       return std::get<json>(std::move(parsed));
     }
-    if (interrupt && interrupt()) {
-      *error = "interrupted";
-      return std::nullopt;
-    }
+    if (interrupt && interrupt()) return Error("interrupted", ReadError::kInterrupted);
     if (std::chrono::steady_clock::now() > deadline) {
-      *error = "no reply from the server within " + std::to_string(static_cast<int>(timeout_s)) + " s";
-      return std::nullopt;
+      return Error("no reply from the server within " + std::to_string(static_cast<int>(timeout_s)) + " s");
     }
     pollfd pfd{impl_->socket.native_handle(), POLLIN, 0};
     const int ready = ::poll(&pfd, 1, 100);
@@ -170,65 +154,70 @@ std::optional<json> RemoteConnection::Read(std::string* error, double timeout_s,
     char buffer[65536];
     boost::system::error_code ec;
     const std::size_t n = impl_->socket.read_some(asio::buffer(buffer), ec);
-    if (ec) {
-      *error = ec == asio::error::eof ? "the server closed the connection" : "read failed: " + ec.message();
-      return std::nullopt;
-    }
+    if (ec) return Error(ec == asio::error::eof ? "the server closed the connection" : "read failed: " + ec.message());
     impl_->framer.Append(std::string_view(buffer, n));
   }
 }
 
-std::optional<json> RemoteConnection::Call(const json& request, std::string* error, double timeout_s) {
-  if (!Send(request, error)) return std::nullopt;
+Result<json> RemoteConnection::Call(const json& request, double timeout_s) {
+  if (Status sent = Send(request); !sent) return sent.error();
   for (;;) {
-    auto reply = Read(error, timeout_s);
-    if (!reply) return std::nullopt;
+    Result<json> reply = Read(timeout_s);
+    if (!reply) return reply;
     if (!reply->contains("id") || (*reply)["id"] == request["id"] || (*reply)["id"].is_null()) return reply;
   }
 }
 
-int SubmitCommand(const SubmitCommandOptions& options) {
-  std::string error;
-  const auto yaml = ReadFile(options.scenario, &error);
-  if (!yaml) {
-    std::fprintf(stderr, "error: %s\n", error.c_str());
-    return 2;
-  }
-  // Checked here first, where an error inside a model file can name the
-  // file; then sent with the model files' content in it, because the server
-  // opens no file a client names.
+namespace {
+
+// The scenario as it is sent: checked here first, where an error inside a
+// model file can name the file; then with the model files' content in it,
+// because the server opens no file a client names.
+Result<std::string> ScenarioToSubmit(const SubmitCommandOptions& options) {
+  const Result<std::string> yaml = ReadFile(options.scenario);
+  if (!yaml) return yaml;
   const std::filesystem::path dir = options.scenario.parent_path();
   const std::string local_error = options.montecarlo ? servobench::server::ParseMonteCarlo(*yaml, dir).error
                                                      : servobench::server::ParseScenario(*yaml, dir).error;
-  if (!local_error.empty()) {
-    std::fprintf(stderr, "error: %s: %s\n", options.scenario.string().c_str(), local_error.c_str());
-    return 2;
-  }
-  const servobench::server::InlinedScenario inlined = servobench::server::InlineFileReferences(*yaml, dir);
-  if (!inlined.yaml) {
-    std::fprintf(stderr, "error: %s: %s\n", options.scenario.string().c_str(), inlined.error.c_str());
-    return 2;
-  }
-  auto c = Connect(options.server, options.token);
-  if (!c) return 3;
+  if (!local_error.empty()) return Error(options.scenario.string() + ": " + local_error);
+  servobench::server::InlinedScenario inlined = servobench::server::InlineFileReferences(*yaml, dir);
+  if (!inlined.yaml) return Error(options.scenario.string() + ": " + inlined.error);
+  return std::move(*inlined.yaml);
+}
+
+json SubmitRequest(const SubmitCommandOptions& options, const std::string& scenario_yaml) {
   json submit = {{"type", "submit"}, {"id", "submit"}, {"kind", options.montecarlo ? "montecarlo" : "run"},
-                 {"scenario", *inlined.yaml}};
+                 {"scenario", scenario_yaml}};
   json opts = {{"detach", options.detach}};
   if (options.seed) opts["seed"] = *options.seed;
   if (options.montecarlo && options.trials) opts["trials"] = *options.trials;
   submit["options"] = opts;
-  const auto accepted = c->Call(submit, &error);
-  if (!accepted) {
-    std::fprintf(stderr, "error: --server %s: %s\n", options.server.c_str(), error.c_str());
-    return 3;
+  return submit;
+}
+
+// A finished job's result event: the table (or the Monte Carlo summary
+// lines) and the JSON file; false when the file could not be written.
+bool PrintFinishedJob(const SubmitCommandOptions& options, const json& metrics) {
+  if (options.montecarlo) {
+    // The Monte Carlo summary: one line per variant (the full summary is the JSON).
+    if (!options.quiet) {
+      for (const auto& v : metrics.value("per_variant", json::array())) {
+        const json ci = v.value("success_ci95", json::array());
+        std::printf("%-16s success %d / %d (95%% CI %.3f-%.3f)\n", v.value("name", "").c_str(),
+                    v.value("successes", 0), v.value("trials", 0),
+                    ci.size() == 2 && ci[0].is_number() ? ci[0].get<double>() : 0.0,
+                    ci.size() == 2 && ci[1].is_number() ? ci[1].get<double>() : 0.0);
+      }
+    }
+  } else if (!options.quiet) {
+    std::printf("%s", servobench::server::FormatTable(servobench::server::MetricsFromJson(metrics)).c_str());
   }
-  if (accepted->value("type", "") == "error") return PrintError(*accepted);
-  const std::string job_id = accepted->value("job_id", "");
-  std::fprintf(stderr, "job %s accepted by %s\n", job_id.c_str(), options.server.c_str());
-  if (options.detach) {
-    std::printf("%s\n", job_id.c_str());
-    return 0;
-  }
+  return options.json.empty() || WriteJsonFile(options.json, metrics);
+}
+
+// Reads the job's events until its result: progress on stderr, Ctrl-C
+// cancels the job (once; the result event then ends the wait). The exit code.
+int FollowJob(RemoteConnection& c, const SubmitCommandOptions& options, const std::string& job_id) {
   g_interrupted = false;
   struct sigaction sa {};
   sa.sa_handler = OnSigint;
@@ -240,18 +229,21 @@ int SubmitCommand(const SubmitCommandOptions& options) {
   bool cancel_sent = false;
   int rc = 0;
   for (;;) {
-    auto message = c->Read(&error, 24 * 3600.0, [] { return g_interrupted.load(); });
+    Result<json> message = c.Read(24 * 3600.0, [] { return g_interrupted.load(); });
     if (!message) {
-      if (error == "interrupted" && !cancel_sent) {
+      const Error& error = message.error();
+      if (error.code_as<RemoteConnection::ReadError>() == RemoteConnection::ReadError::kInterrupted && !cancel_sent) {
         if (tty) std::fprintf(stderr, "\r\033[K");
         std::fprintf(stderr, "interrupted: cancelling job %s\n", job_id.c_str());
-        c->Send({{"type", "cancel"}, {"id", "cancel"}, {"job_id", job_id}}, &error);
+        // A failed send shows as the connection's next read error.
+        static_cast<void>(c.Send({{"type", "cancel"}, {"id", "cancel"}, {"job_id", job_id}}));
         cancel_sent = true;
         g_interrupted = false;
         continue;
       }
       std::fprintf(stderr, "error: --server %s: %s (job %s; `servobench result %s --server %s` may still have it)\n",
-                   options.server.c_str(), error.c_str(), job_id.c_str(), job_id.c_str(), options.server.c_str());
+                   options.server.c_str(), error.message.c_str(), job_id.c_str(), job_id.c_str(),
+                   options.server.c_str());
       rc = 3;
       break;
     }
@@ -267,22 +259,7 @@ int SubmitCommand(const SubmitCommandOptions& options) {
         rc = cancel_sent ? 130 : 1;
         break;
       }
-      const json& metrics = (*message)["metrics"];
-      if (options.montecarlo) {
-        // The Monte Carlo summary: one line per variant (the full summary is the JSON).
-        if (!options.quiet) {
-          for (const auto& v : metrics.value("per_variant", json::array())) {
-            const json ci = v.value("success_ci95", json::array());
-            std::printf("%-16s success %d / %d (95%% CI %.3f-%.3f)\n", v.value("name", "").c_str(),
-                        v.value("successes", 0), v.value("trials", 0),
-                        ci.size() == 2 && ci[0].is_number() ? ci[0].get<double>() : 0.0,
-                        ci.size() == 2 && ci[1].is_number() ? ci[1].get<double>() : 0.0);
-          }
-        }
-      } else if (!options.quiet) {
-        std::printf("%s", servobench::server::FormatTable(servobench::server::MetricsFromJson(metrics)).c_str());
-      }
-      if (!options.json.empty() && !WriteJsonFile(options.json, metrics)) rc = 1;
+      if (!PrintFinishedJob(options, (*message)["metrics"])) rc = 1;
       break;
     } else if (type == "error") {
       rc = PrintError(*message);
@@ -293,13 +270,37 @@ int SubmitCommand(const SubmitCommandOptions& options) {
   return rc;
 }
 
+}  // namespace
+
+int SubmitCommand(const SubmitCommandOptions& options) {
+  const Result<std::string> scenario_yaml = ScenarioToSubmit(options);
+  if (!scenario_yaml) {
+    std::fprintf(stderr, "error: %s\n", scenario_yaml.error().message.c_str());
+    return 2;
+  }
+  auto c = Connect(options.server, options.token);
+  if (!c) return 3;
+  const Result<json> accepted = c->Call(SubmitRequest(options, *scenario_yaml));
+  if (!accepted) {
+    std::fprintf(stderr, "error: --server %s: %s\n", options.server.c_str(), accepted.error().message.c_str());
+    return 3;
+  }
+  if (accepted->value("type", "") == "error") return PrintError(*accepted);
+  const std::string job_id = accepted->value("job_id", "");
+  std::fprintf(stderr, "job %s accepted by %s\n", job_id.c_str(), options.server.c_str());
+  if (options.detach) {
+    std::printf("%s\n", job_id.c_str());
+    return 0;
+  }
+  return FollowJob(*c, options, job_id);
+}
+
 int StatusCommand(const JobCommandOptions& options) {
   auto c = Connect(options.server, options.token);
   if (!c) return 3;
-  std::string error;
-  const auto reply = c->Call({{"type", "status"}, {"id", 1}, {"job_id", options.job_id}}, &error);
+  const Result<json> reply = c->Call({{"type", "status"}, {"id", 1}, {"job_id", options.job_id}});
   if (!reply) {
-    std::fprintf(stderr, "error: %s\n", error.c_str());
+    std::fprintf(stderr, "error: %s\n", reply.error().message.c_str());
     return 3;
   }
   if (reply->value("type", "") == "error") return PrintError(*reply);
@@ -318,10 +319,9 @@ int StatusCommand(const JobCommandOptions& options) {
 int CancelCommand(const JobCommandOptions& options) {
   auto c = Connect(options.server, options.token);
   if (!c) return 3;
-  std::string error;
-  const auto reply = c->Call({{"type", "cancel"}, {"id", 1}, {"job_id", options.job_id}}, &error);
+  const Result<json> reply = c->Call({{"type", "cancel"}, {"id", 1}, {"job_id", options.job_id}});
   if (!reply) {
-    std::fprintf(stderr, "error: %s\n", error.c_str());
+    std::fprintf(stderr, "error: %s\n", reply.error().message.c_str());
     return 3;
   }
   if (reply->value("type", "") == "error") return PrintError(*reply);
@@ -332,10 +332,9 @@ int CancelCommand(const JobCommandOptions& options) {
 int ResultCommand(const JobCommandOptions& options) {
   auto c = Connect(options.server, options.token);
   if (!c) return 3;
-  std::string error;
-  const auto reply = c->Call({{"type", "result"}, {"id", 1}, {"job_id", options.job_id}}, &error);
+  const Result<json> reply = c->Call({{"type", "result"}, {"id", 1}, {"job_id", options.job_id}});
   if (!reply) {
-    std::fprintf(stderr, "error: %s\n", error.c_str());
+    std::fprintf(stderr, "error: %s\n", reply.error().message.c_str());
     return 3;
   }
   if (reply->value("type", "") == "error") return PrintError(*reply);
@@ -353,11 +352,10 @@ int ResultCommand(const JobCommandOptions& options) {
 int ResultsCommand(const ResultsCommandOptions& options) {
   auto c = Connect(options.server, options.token);
   if (!c) return 3;
-  std::string error;
   if (options.action == "list") {
-    const auto reply = c->Call({{"type", "list"}, {"id", 1}, {"limit", options.limit}}, &error);
+    const Result<json> reply = c->Call({{"type", "list"}, {"id", 1}, {"limit", options.limit}});
     if (!reply) {
-      std::fprintf(stderr, "error: %s\n", error.c_str());
+      std::fprintf(stderr, "error: %s\n", reply.error().message.c_str());
       return 3;
     }
     if (reply->value("type", "") == "error") return PrintError(*reply);
@@ -370,9 +368,9 @@ int ResultsCommand(const ResultsCommandOptions& options) {
   }
   std::vector<servobench::server::RunMetrics> runs;
   for (const auto& id : options.job_ids) {
-    const auto reply = c->Call({{"type", "result"}, {"id", id}, {"job_id", id}}, &error);
+    const Result<json> reply = c->Call({{"type", "result"}, {"id", id}, {"job_id", id}});
     if (!reply) {
-      std::fprintf(stderr, "error: %s\n", error.c_str());
+      std::fprintf(stderr, "error: %s\n", reply.error().message.c_str());
       return 3;
     }
     if (reply->value("type", "") == "error") return PrintError(*reply);
