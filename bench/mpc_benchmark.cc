@@ -16,8 +16,9 @@ std::shared_ptr<const MpcQp> MakeQp(int horizon, TerminalConstraint terminal) {
   MpcOptions options;
   options.horizon = horizon;
   options.terminal = terminal;
-  std::string error;
-  return MpcQp::Create(DiscretizeZoh(lin.A_c, lin.B_c, 0.01), params, options, &error);
+  servobench::Result<std::shared_ptr<const MpcQp>> qp =
+      MpcQp::Create(DiscretizeZoh(lin.A_c, lin.B_c, 0.01), params, options);
+  return qp ? std::move(qp).value() : nullptr;
 }
 
 // No active constraint: the precomputed Riccati pass and the constraint check.

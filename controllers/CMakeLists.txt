@@ -11,7 +11,8 @@ add_library(servobench_controllers
   src/quadrotor_model.cc
   src/discretization.cc
   src/riccati.cc
-  src/mpc_qp.cc
+  src/mpc_qp_setup.cc
+  src/mpc_qp_solve.cc
   src/ibvs.cc
   src/velocity_reference.cc
   src/pid.cc

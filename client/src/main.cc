@@ -72,14 +72,15 @@ int RunBenchMpc(MpcBenchConfig config, const std::string& terminal, bool sweep, 
   bool first = true;
   for (int N : horizons) {
     config.horizon = N;
-    std::string error;
     auto progress = [&](int done, int total) {
       if (tty) std::fprintf(stderr, "\r  N = %d: %d / %d solves", N, done, total);
     };
-    if (!servobench::client::RunMpcBench(config, false, &report, &error, progress)) {
-      std::fprintf(stderr, "error: %s\n", error.c_str());
+    servobench::Result<MpcBenchReport> run = servobench::client::RunMpcBench(config, false, progress);
+    if (!run) {
+      std::fprintf(stderr, "error: %s\n", run.error().message.c_str());
       return 2;
     }
+    report = std::move(run).value();
     if (tty) std::fprintf(stderr, "\r\033[K");
     PrintReport(report, first);
     first = false;

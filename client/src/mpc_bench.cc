@@ -64,34 +64,32 @@ SolveStats ComputeStats(std::vector<double> values) {
   return s;
 }
 
-bool RunMpcBench(const MpcBenchConfig& config, bool keep_records, MpcBenchReport* report, std::string* error,
-                 const std::function<void(int, int)>& progress) {
-  if (auto e = config.Validate()) {
-    *error = *e;
-    return false;
-  }
-  const controllers::QuadrotorParams params = MpcBenchConfig::Vehicle();
-  const auto lin = controllers::LinearizeAtHover(params);
-  const auto model = controllers::DiscretizeZoh(lin.A_c, lin.B_c, 0.01);
-  const MpcOptions options = MpcBenchConfig::Options(config);
-  auto qp = MpcQp::Create(model, params, options, error);
-  if (!qp) return false;
-  MpcOptions soft_options = options;
-  soft_options.terminal = controllers::TerminalConstraint::kSoft;
-  auto soft_qp = MpcQp::Create(model, params, soft_options, error);
-  if (!soft_qp) return false;
+namespace {
 
+// Per solve of the set: the fastest of the repeats and the last repeat's record.
+struct ClosedLoopRuns {
+  std::vector<double> best_us;
+  std::vector<MpcBenchRecord> records;
+  int fallbacks = 0;  // of the last repeat
+};
+
+ClosedLoopRuns RunClosedLoops(const MpcBenchConfig& config, const controllers::DiscreteLinearModel& model,
+                              const MpcQp& qp, const MpcQp& soft_qp,
+                              const std::function<void(int, int)>& progress) {
   const int total = config.seeds * config.steps;
-  std::vector<double> best_us(total, 1e300);
-  std::vector<MpcBenchRecord> records(total);
-  int fallbacks = 0;
+  ClosedLoopRuns runs;
+  runs.best_us.assign(total, 1e300);
+  runs.records.resize(total);
+  std::vector<double>& best_us = runs.best_us;
+  std::vector<MpcBenchRecord>& records = runs.records;
+  int& fallbacks = runs.fallbacks;
   const State hover = State::Zero();
   const std::span<const State> ref(&hover, 1);
   for (int rep = 0; rep < config.repeat; ++rep) {
     fallbacks = 0;
     for (int seed = 0; seed < config.seeds; ++seed) {
-      MpcWorkspace ws(*qp);
-      MpcWorkspace soft_ws(*soft_qp);
+      MpcWorkspace ws(qp);
+      MpcWorkspace soft_ws(soft_qp);
       std::mt19937_64 rng(static_cast<uint64_t>(seed));
       std::uniform_real_distribution<double> uniform(-config.max_velocity_error_mps, config.max_velocity_error_mps);
       State x = State::Zero();
@@ -100,7 +98,7 @@ bool RunMpcBench(const MpcBenchConfig& config, bool keep_records, MpcBenchReport
       int plan_age = config.horizon;  // no plan yet
       for (int step = 0; step < config.steps; ++step) {
         const int idx = seed * config.steps + step;
-        const MpcSolution& sol = qp->Solve(x, ref, ws);
+        const MpcSolution& sol = qp.Solve(x, ref, ws);
         best_us[idx] = std::min(best_us[idx], sol.solve_time_us);
         MpcBenchRecord& rec = records[idx];
         rec.x0 = x;
@@ -114,7 +112,7 @@ bool RunMpcBench(const MpcBenchConfig& config, bool keep_records, MpcBenchReport
           plan_age = 0;
         } else {
           ++fallbacks;
-          const MpcSolution& fb = soft_qp->Solve(x, ref, soft_ws);
+          const MpcSolution& fb = soft_qp.Solve(x, ref, soft_ws);
           if (fb.status == MpcSolution::Status::kSolved) {
             du = fb.du[0];
             std::copy(fb.du.begin(), fb.du.end(), plan.begin());
@@ -131,9 +129,15 @@ bool RunMpcBench(const MpcBenchConfig& config, bool keep_records, MpcBenchReport
       if (progress) progress(rep * total + (seed + 1) * config.steps, config.repeat * total);
     }
   }
+  return runs;
+}
 
-  MpcBenchReport& out = *report;
-  out = MpcBenchReport{};
+MpcBenchReport Summarize(const MpcBenchConfig& config, bool keep_records, ClosedLoopRuns runs) {
+  const int total = config.seeds * config.steps;
+  std::vector<double>& best_us = runs.best_us;
+  std::vector<MpcBenchRecord>& records = runs.records;
+  const int fallbacks = runs.fallbacks;
+  MpcBenchReport out;
   out.config = config;
   out.solves = total;
   out.fallbacks = fallbacks;
@@ -155,7 +159,25 @@ bool RunMpcBench(const MpcBenchConfig& config, bool keep_records, MpcBenchReport
   out.solve_us_feasible = ComputeStats(feasible);
   out.solve_us_infeasible = ComputeStats(infeasible);
   if (keep_records) out.records = std::move(records);
-  return true;
+  return out;
+}
+
+}  // namespace
+
+Result<MpcBenchReport> RunMpcBench(const MpcBenchConfig& config, bool keep_records,
+                                   const std::function<void(int, int)>& progress) {
+  if (auto e = config.Validate()) return Error(*e);
+  const controllers::QuadrotorParams params = MpcBenchConfig::Vehicle();
+  const auto lin = controllers::LinearizeAtHover(params);
+  const auto model = controllers::DiscretizeZoh(lin.A_c, lin.B_c, 0.01);
+  const MpcOptions options = MpcBenchConfig::Options(config);
+  auto qp = MpcQp::Create(model, params, options);
+  if (!qp) return qp.error();
+  MpcOptions soft_options = options;
+  soft_options.terminal = controllers::TerminalConstraint::kSoft;
+  auto soft_qp = MpcQp::Create(model, params, soft_options);
+  if (!soft_qp) return soft_qp.error();
+  return Summarize(config, keep_records, RunClosedLoops(config, model, **qp, **soft_qp, progress));
 }
 
 namespace {

@@ -57,12 +57,8 @@ std::optional<std::string> ExcitationOptions::Validate(double control_period_s) 
   return std::nullopt;
 }
 
-std::unique_ptr<Multisine> Multisine::Create(const ExcitationOptions& options, double control_period_s,
-                                             std::string* error) {
-  if (auto e = options.Validate(control_period_s)) {
-    if (error != nullptr) *error = *e;
-    return nullptr;
-  }
+Result<std::unique_ptr<Multisine>> Multisine::Create(const ExcitationOptions& options, double control_period_s) {
+  if (auto e = options.Validate(control_period_s)) return Error(*e);
   std::unique_ptr<Multisine> m(new Multisine());
   m->options_ = options;
   const int K = options.components;

@@ -22,14 +22,10 @@ std::optional<std::string> OffsetFreeOptions::Validate(double control_period_s) 
   return std::nullopt;
 }
 
-std::unique_ptr<DisturbanceObserver> DisturbanceObserver::Create(const ContinuousLinearModel& continuous,
-                                                                 const DiscreteLinearModel& model,
-                                                                 const OffsetFreeOptions& options,
-                                                                 std::string* error) {
-  auto fail = [&](std::string message) -> std::unique_ptr<DisturbanceObserver> {
-    if (error != nullptr) *error = std::move(message);
-    return nullptr;
-  };
+Result<std::unique_ptr<DisturbanceObserver>> DisturbanceObserver::Create(const ContinuousLinearModel& continuous,
+                                                                         const DiscreteLinearModel& model,
+                                                                         const OffsetFreeOptions& options) {
+  auto fail = [](std::string message) { return Error(std::move(message)); };
   if (auto e = options.Validate(model.period_s)) return fail(*e);
   std::unique_ptr<DisturbanceObserver> o(new DisturbanceObserver());
   o->options_ = options;

@@ -52,13 +52,9 @@ std::string_view ToString(ControlMode mode) {
   return "unknown";
 }
 
-std::unique_ptr<VisualServoController> VisualServoController::Create(const VisualServoOptions& options,
-                                                                      std::string* error, SetupFailure* failure) {
-  auto fail = [&](std::string message,
-                  SetupFailure why = SetupFailure::kInvalidOptions) -> std::unique_ptr<VisualServoController> {
-    if (error != nullptr) *error = std::move(message);
-    if (failure != nullptr) *failure = why;
-    return nullptr;
+Result<std::unique_ptr<VisualServoController>> VisualServoController::Create(const VisualServoOptions& options) {
+  auto fail = [](std::string message, SetupFailure why = SetupFailure::kInvalidOptions) {
+    return Error(std::move(message), why);
   };
   if (!(options.control_period_s > 0.0) || !std::isfinite(options.control_period_s)) {
     return fail("control_period_s: must be > 0, got " + std::to_string(options.control_period_s));
@@ -75,16 +71,16 @@ std::unique_ptr<VisualServoController> VisualServoController::Create(const Visua
   if (options.type != VisualServoType::kIbvsPid) {
     const ContinuousLinearModel continuous = LinearizeAtHover(options.believed);
     const DiscreteLinearModel model = DiscretizeZoh(continuous.A_c, continuous.B_c, options.control_period_s);
-    std::string qp_error;
-    SetupFailure qp_failure = SetupFailure::kInvalidOptions;
-    c->qp_ = MpcQp::Create(model, options.believed, options.mpc, &qp_error, &qp_failure);
-    if (!c->qp_) return fail(qp_error, qp_failure);
+    Result<std::shared_ptr<const MpcQp>> qp = MpcQp::Create(model, options.believed, options.mpc);
+    if (!qp) return qp.error();
+    c->qp_ = std::move(qp).value();
     c->workspace_ = std::make_unique<MpcWorkspace>(*c->qp_);
     if (options.fallback == FallbackPolicy::kTerminalCost && options.mpc.terminal != TerminalConstraint::kRiccati) {
       MpcOptions fallback_options = options.mpc;
       fallback_options.terminal = TerminalConstraint::kRiccati;
-      c->fallback_qp_ = MpcQp::Create(model, options.believed, fallback_options, &qp_error, &qp_failure);
-      if (!c->fallback_qp_) return fail(qp_error, qp_failure);
+      Result<std::shared_ptr<const MpcQp>> fallback_qp = MpcQp::Create(model, options.believed, fallback_options);
+      if (!fallback_qp) return fallback_qp.error();
+      c->fallback_qp_ = std::move(fallback_qp).value();
       c->fallback_workspace_ = std::make_unique<MpcWorkspace>(*c->fallback_qp_);
     }
     const DareResult dare = SolveDare(model.A, model.B, Eigen::MatrixXd(options.mpc.q_x.asDiagonal()),
@@ -95,9 +91,10 @@ std::unique_ptr<VisualServoController> VisualServoController::Create(const Visua
     c->plan_.assign(static_cast<std::size_t>(options.mpc.horizon), Input::Zero());
     c->plan_next_ = options.mpc.horizon;  // no plan yet
     if (options.type == VisualServoType::kIbvsMpcOffsetFree) {
-      std::string observer_error;
-      c->observer_ = DisturbanceObserver::Create(continuous, model, options.offset_free, &observer_error);
-      if (!c->observer_) return fail(observer_error);
+      Result<std::unique_ptr<DisturbanceObserver>> observer =
+          DisturbanceObserver::Create(continuous, model, options.offset_free);
+      if (!observer) return fail(observer.error().message);
+      c->observer_ = std::move(observer).value();
     }
   } else {
     if (auto e = options.pid.Validate()) return fail(*e);

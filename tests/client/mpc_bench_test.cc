@@ -21,6 +21,7 @@
 
 #include "reference_qp.h"
 #include "test_paths.h"
+#include "result_value.h"
 
 namespace servobench::client {
 namespace {
@@ -78,9 +79,9 @@ testing::ReferenceQpSolution SolveWithIpopt(const IpoptSetup& setup, const contr
 
 TEST(MpcBench, EverySolveOfTheStandardSetMatchesIpopt) {
   MpcBenchConfig config;  // the standard set
-  MpcBenchReport report;
-  std::string error;
-  ASSERT_TRUE(RunMpcBench(config, true, &report, &error)) << error;
+  auto run = RunMpcBench(config, true);
+  ASSERT_TRUE(run) << run.error().message;
+  MpcBenchReport report = std::move(run).value();
   ASSERT_EQ(report.records.size(), 6000u);
   EXPECT_EQ(report.status_counts["solved"], 6000);
   EXPECT_GT(report.constrained_solves, 100) << "the set must exercise the constraints";
@@ -89,8 +90,8 @@ TEST(MpcBench, EverySolveOfTheStandardSetMatchesIpopt) {
   const auto lin = controllers::LinearizeAtHover(params);
   IpoptSetup setup;
   setup.model = controllers::DiscretizeZoh(lin.A_c, lin.B_c, 0.01);
-  setup.qp = controllers::MpcQp::Create(setup.model, params, MpcBenchConfig::Options(config), &error);
-  ASSERT_TRUE(setup.qp) << error;
+  setup.qp = testing::ValueOrFail(controllers::MpcQp::Create(setup.model, params, MpcBenchConfig::Options(config)));
+  ASSERT_TRUE(setup.qp);
   setup.hover_thrust_n = params.HoverThrustN();
 
   if (std::getenv("SERVOBENCH_REGENERATE_MPC_REFERENCE") != nullptr) {
@@ -140,10 +141,9 @@ TEST(MpcBench, JsonCarriesTheDocumentedFields) {
   config.seeds = 2;
   config.steps = 50;
   config.terminal = controllers::TerminalConstraint::kEquality;
-  MpcBenchReport report;
-  std::string error;
-  ASSERT_TRUE(RunMpcBench(config, false, &report, &error)) << error;
-  const nlohmann::json j = ToJson(report);
+  auto run = RunMpcBench(config, false);
+  ASSERT_TRUE(run) << run.error().message;
+  const nlohmann::json j = ToJson(*run);
   for (const char* key : {"min", "p50", "mean", "p99", "max"}) {
     ASSERT_TRUE(j["solve_us"].contains(key)) << key;
     EXPECT_GT(j["solve_us"][key].get<double>(), 0.0) << key;
@@ -164,10 +164,9 @@ TEST(MpcBench, JsonCarriesTheDocumentedFields) {
 TEST(MpcBench, RejectsBadConfigurationNamingTheOption) {
   MpcBenchConfig config;
   config.seeds = 0;
-  MpcBenchReport report;
-  std::string error;
-  EXPECT_FALSE(RunMpcBench(config, false, &report, &error));
-  EXPECT_EQ(error, "--seeds: must be in [1, 100000], got 0");
+  auto run = RunMpcBench(config, false);
+  ASSERT_FALSE(run);
+  EXPECT_EQ(run.error().message, "--seeds: must be in [1, 100000], got 0");
 }
 
 TEST(MpcBench, QuantilesUseNearestRank) {

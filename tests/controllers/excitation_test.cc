@@ -7,6 +7,7 @@
 #include <numbers>
 
 #include <gtest/gtest.h>
+#include "result_value.h"
 
 namespace servobench::controllers {
 namespace {
@@ -25,9 +26,8 @@ ExcitationOptions Options() {
 }
 
 TEST(ExcitationTest, ChannelsHaveTheirRmsDistinctLinesAndAreUncorrelated) {
-  std::string error;
-  const auto m = Multisine::Create(Options(), 0.01, &error);
-  ASSERT_TRUE(m) << error;
+  const auto m = testing::ValueOrFail(Multisine::Create(Options(), 0.01));
+  ASSERT_TRUE(m);
   // Disjoint frequency sets, inside the band.
   for (int c = 0; c < 4; ++c) {
     for (int k = 0; k < 6; ++k) {
@@ -60,7 +60,7 @@ TEST(ExcitationTest, ChannelsHaveTheirRmsDistinctLinesAndAreUncorrelated) {
 }
 
 TEST(ExcitationTest, WindowIsZeroOutsideAndRampsSmoothly) {
-  const auto m = Multisine::Create(Options(), 0.01, nullptr);
+  const auto m = testing::ValueOrFail(Multisine::Create(Options(), 0.01));
   ASSERT_TRUE(m);
   EXPECT_EQ(m->Evaluate(4.99), Eigen::Vector4d::Zero());
   EXPECT_EQ(m->Evaluate(65.01), Eigen::Vector4d::Zero());
@@ -76,7 +76,7 @@ TEST(ExcitationTest, WindowIsZeroOutsideAndRampsSmoothly) {
   one.components = 1;
   one.torque_rms_nm.setZero();
   one.thrust_rms_n = 1.0;
-  const auto s = Multisine::Create(one, 0.01, nullptr);
+  const auto s = testing::ValueOrFail(Multisine::Create(one, 0.01));
   ASSERT_TRUE(s);
   const double f = s->frequency_hz(3, 0);
   EXPECT_NEAR(s->Evaluate(10.013)[3], std::sqrt(2.0) * std::sin(2 * std::numbers::pi * f * 5.013), 1e-12);
@@ -97,9 +97,9 @@ TEST(ExcitationTest, InvalidOptionsNameTheField) {
   o = Options();
   o.end_s = 4;
   EXPECT_EQ(o.Validate(0.01).value(), "excitation.end_s: must be > start_s, got 4");
-  std::string error;
-  EXPECT_FALSE(Multisine::Create(o, 0.01, &error));
-  EXPECT_EQ(error, "excitation.end_s: must be > start_s, got 4");
+  const auto refused = Multisine::Create(o, 0.01);
+  ASSERT_FALSE(refused);
+  EXPECT_EQ(refused.error().message, "excitation.end_s: must be > start_s, got 4");
 }
 
 }  // namespace

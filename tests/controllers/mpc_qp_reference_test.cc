@@ -7,6 +7,7 @@
 
 #include "reference_qp.h"
 #include "servobench/controllers/mpc_qp.h"
+#include "result_value.h"
 
 namespace servobench::controllers {
 namespace {
@@ -81,10 +82,7 @@ std::shared_ptr<const MpcQp> Make(int N, TerminalConstraint terminal, QuadrotorP
   MpcOptions options;
   options.horizon = N;
   options.terminal = terminal;
-  std::string error;
-  auto qp = MpcQp::Create(DiscretizeZoh(lin.A_c, lin.B_c, 0.01), *params, options, &error);
-  EXPECT_TRUE(qp) << error;
-  return qp;
+  return testing::ValueOrFail(MpcQp::Create(DiscretizeZoh(lin.A_c, lin.B_c, 0.01), *params, options));
 }
 
 // 240 instances with the cost-only terminal, most with active torque,

@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 
 #include "allocation_counter.h"
+#include "result_value.h"
 
 
 namespace servobench::controllers {
@@ -30,10 +31,7 @@ QpSetup PaperSetup(int horizon = 10, TerminalConstraint terminal = TerminalConst
 }
 
 std::shared_ptr<const MpcQp> Make(const QpSetup& s) {
-  std::string error;
-  auto qp = MpcQp::Create(s.model, s.params, s.options, &error);
-  EXPECT_TRUE(qp) << error;
-  return qp;
+  return testing::ValueOrFail(MpcQp::Create(s.model, s.params, s.options));
 }
 
 // An independent dense formulation of (27)-(28) in the stacked inputs U,
@@ -157,15 +155,16 @@ TEST(MpcQp, RejectsInvalidOptionsNamingTheField) {
   for (const Case& c : cases) {
     QpSetup s = PaperSetup();
     c.mutate(s.options);
-    std::string error;
-    EXPECT_EQ(MpcQp::Create(s.model, s.params, s.options, &error), nullptr) << c.field;
-    EXPECT_EQ(error.rfind(c.field, 0), 0u) << "got: " << error;
+    const auto refused = MpcQp::Create(s.model, s.params, s.options);
+    ASSERT_FALSE(refused) << c.field;
+    EXPECT_EQ(refused.error().message.rfind(c.field, 0), 0u) << "got: " << refused.error().message;
+    EXPECT_EQ(refused.error().code_as<SetupFailure>(), SetupFailure::kInvalidOptions) << c.field;
   }
   QpSetup s = PaperSetup();
   s.params.mass_kg = -1.0;
-  std::string error;
-  EXPECT_EQ(MpcQp::Create(s.model, s.params, s.options, &error), nullptr);
-  EXPECT_EQ(error, "mass_kg: must be > 0 and finite, got -1");
+  const auto refused = MpcQp::Create(s.model, s.params, s.options);
+  ASSERT_FALSE(refused);
+  EXPECT_EQ(refused.error().message, "mass_kg: must be > 0 and finite, got -1");
 }
 
 // With no active constraint the answer is the unconstrained least-squares

@@ -17,6 +17,7 @@
 #include "allocation_counter.h"
 #include "servobench/controllers/mpc_qp.h"
 #include "servobench/controllers/visual_servo_controller.h"
+#include "result_value.h"
 
 namespace servobench::controllers {
 namespace {
@@ -40,9 +41,8 @@ TEST(OffsetFreeTest, ObserverPolesAreBothAtExpMinusHOverT) {
   const BelievedSetup s = MakeSetup();
   OffsetFreeOptions o;
   o.observer_time_constant_s = 0.4;
-  std::string error;
-  const auto obs = DisturbanceObserver::Create(s.continuous, s.model, o, &error);
-  ASSERT_TRUE(obs) << error;
+  const auto obs = testing::ValueOrFail(DisturbanceObserver::Create(s.continuous, s.model, o));
+  ASSERT_TRUE(obs);
   const double h = 0.01;
   Eigen::Matrix2d F;
   F << 1, h, 0, 1;
@@ -65,7 +65,7 @@ TEST(OffsetFreeTest, ObserverErrorFollowsItsAnalyticDecay) {
   const BelievedSetup s = MakeSetup();
   OffsetFreeOptions o;
   o.observer_time_constant_s = 0.3;
-  const auto obs = DisturbanceObserver::Create(s.continuous, s.model, o, nullptr);
+  const auto obs = testing::ValueOrFail(DisturbanceObserver::Create(s.continuous, s.model, o));
   ASSERT_TRUE(obs);
   const Eigen::Vector3d d(0.25, -0.1, -0.29);  // ~3% thrust deficit on z, a breeze on x, y
   std::mt19937_64 rng(3);
@@ -94,7 +94,7 @@ TEST(OffsetFreeTest, ObserverErrorFollowsItsAnalyticDecay) {
 
 TEST(OffsetFreeTest, TargetIsAnExactSteadyStateOfTheDisturbedModel) {
   const BelievedSetup s = MakeSetup();
-  const auto obs = DisturbanceObserver::Create(s.continuous, s.model, OffsetFreeOptions{}, nullptr);
+  const auto obs = testing::ValueOrFail(DisturbanceObserver::Create(s.continuous, s.model, OffsetFreeOptions{}));
   ASSERT_TRUE(obs);
   // Feed a constant velocity offset until d^ is what it is; then check the target.
   State x = State::Zero();
@@ -145,7 +145,7 @@ Eigen::Vector3d SteadyVelocity(VisualServoType type, int ticks, long* allocation
   o.mount.R_BC << 0, 0, 1, -1, 0, 0, 0, -1, 0;
   o.mpc.min_thrust_n = 0.0;
   o.mpc.max_thrust_to_weight = 2.0;
-  auto c = VisualServoController::Create(o, nullptr);
+  auto c = testing::ValueOrFail(VisualServoController::Create(o));
   EXPECT_TRUE(c);
   const auto features = AtGoal();
   std::vector<FeatureGoal> goal;
@@ -198,7 +198,7 @@ TEST(OffsetFreeTest, EstimateFollowsTheHeadingFrameWhenTheHeldYawChanges) {
   // force (e.g. the thrust deficit, a wind), so its estimate must turn with
   // the heading frame instead of being learnt again.
   const BelievedSetup s = MakeSetup();
-  const auto obs = DisturbanceObserver::Create(s.continuous, s.model, OffsetFreeOptions{}, nullptr);
+  const auto obs = testing::ValueOrFail(DisturbanceObserver::Create(s.continuous, s.model, OffsetFreeOptions{}));
   ASSERT_TRUE(obs);
   State x = State::Zero();
   obs->Reset(x.head<3>());
@@ -228,11 +228,11 @@ TEST(OffsetFreeTest, InvalidOptionsNameTheField) {
   o.max_disturbance_mps2 = 0;
   EXPECT_EQ(o.Validate(0.01).value(), "offset_free.max_disturbance_mps2: must be in (0, 20], got 0");
   const BelievedSetup s = MakeSetup();
-  std::string error;
   o = OffsetFreeOptions{};
   o.observer_time_constant_s = -1;
-  EXPECT_FALSE(DisturbanceObserver::Create(s.continuous, s.model, o, &error));
-  EXPECT_EQ(error.rfind("offset_free.observer_time_constant_s", 0), 0u);
+  const auto refused = DisturbanceObserver::Create(s.continuous, s.model, o);
+  ASSERT_FALSE(refused);
+  EXPECT_EQ(refused.error().message.rfind("offset_free.observer_time_constant_s", 0), 0u);
 }
 
 }  // namespace

@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 
 #include "allocation_counter.h"
+#include "result_value.h"
 
 namespace servobench::controllers {
 namespace {
@@ -53,9 +54,8 @@ VisualServoOptions Options() {
 }
 
 TEST(VisualServoControllerTest, AtTheGoalItHovers) {
-  std::string error;
-  auto c = VisualServoController::Create(Options(), &error);
-  ASSERT_TRUE(c) << error;
+  auto c = testing::ValueOrFail(VisualServoController::Create(Options()));
+  ASSERT_TRUE(c);
   c->SetGoal(Goal(1.3));
   const ControlOutput& out = c->Update(Observe(1.3, Eigen::Vector3d::Zero()), EstimateInput{});
   EXPECT_EQ(out.mode, ControlMode::kServo);
@@ -66,7 +66,7 @@ TEST(VisualServoControllerTest, AtTheGoalItHovers) {
 }
 
 TEST(VisualServoControllerTest, TargetAheadAndFartherAwayAsksToMoveForward) {
-  auto c = VisualServoController::Create(Options(), nullptr);
+  auto c = testing::ValueOrFail(VisualServoController::Create(Options()));
   ASSERT_TRUE(c);
   c->SetGoal(Goal(1.3));
   // The vehicle is 0.2 m too far back: the target looks smaller than s*.
@@ -81,8 +81,8 @@ TEST(VisualServoControllerTest, TargetAheadAndFartherAwayAsksToMoveForward) {
 TEST(VisualServoControllerTest, HeadingFrameMakesTheControlYawInvariant) {
   // The same situation rotated by a held yaw of 1 rad must give the same
   // body wrench, and the world-frame reference rotated by that yaw.
-  auto a = VisualServoController::Create(Options(), nullptr);
-  auto b = VisualServoController::Create(Options(), nullptr);
+  auto a = testing::ValueOrFail(VisualServoController::Create(Options()));
+  auto b = testing::ValueOrFail(VisualServoController::Create(Options()));
   ASSERT_TRUE(a && b);
   a->SetGoal(Goal(1.3));
   b->SetGoal(Goal(1.3));
@@ -105,7 +105,7 @@ TEST(VisualServoControllerTest, HeadingFrameMakesTheControlYawInvariant) {
 
 TEST(VisualServoControllerTest, FeatureLossReplaysThePlanThenHovers) {
   VisualServoOptions o = Options();
-  auto c = VisualServoController::Create(o, nullptr);
+  auto c = testing::ValueOrFail(VisualServoController::Create(o));
   ASSERT_TRUE(c);
   c->SetGoal(Goal(1.3));
   EstimateInput e;
@@ -148,7 +148,7 @@ TEST(VisualServoControllerTest, InfeasibleEqualityTerminalFallsBackToTheCostOnly
   VisualServoOptions o = Options();
   o.mpc.terminal = TerminalConstraint::kEquality;
   o.fallback = FallbackPolicy::kTerminalCost;
-  auto c = VisualServoController::Create(o, nullptr);
+  auto c = testing::ValueOrFail(VisualServoController::Create(o));
   ASSERT_TRUE(c);
   c->SetGoal(Goal(1.3));
   EstimateInput e;
@@ -167,7 +167,7 @@ TEST(VisualServoControllerTest, ShiftedPlanFallbackUsesTheLastPlanThenHovers) {
   VisualServoOptions o = Options();
   o.mpc.terminal = TerminalConstraint::kEquality;
   o.fallback = FallbackPolicy::kShiftedPlan;
-  auto c = VisualServoController::Create(o, nullptr);
+  auto c = testing::ValueOrFail(VisualServoController::Create(o));
   ASSERT_TRUE(c);
   c->SetGoal(Goal(1.3));
   // Feasible first (at the goal, at rest), then infeasible.
@@ -191,7 +191,7 @@ TEST(VisualServoControllerTest, ShiftedPlanFallbackUsesTheLastPlanThenHovers) {
 TEST(VisualServoControllerTest, PidVariantServoesTheSameReference) {
   VisualServoOptions o = Options();
   o.type = VisualServoType::kIbvsPid;
-  auto c = VisualServoController::Create(o, nullptr);
+  auto c = testing::ValueOrFail(VisualServoController::Create(o));
   ASSERT_TRUE(c);
   EXPECT_EQ(c->qp(), nullptr);
   c->SetGoal(Goal(1.3));
@@ -212,7 +212,7 @@ TEST(VisualServoControllerTest, UpdateAllocatesNothingInAnyMode) {
 
   VisualServoOptions o = Options();
   o.mpc.terminal = TerminalConstraint::kEquality;  // exercises primary, fallback QP and the LQR
-  auto c = VisualServoController::Create(o, nullptr);
+  auto c = testing::ValueOrFail(VisualServoController::Create(o));
   ASSERT_TRUE(c);
   c->SetGoal(Goal(1.3));
   const auto seen = Observe(1.6, Eigen::Vector3d(0, 0.1, 0.05));
@@ -234,19 +234,21 @@ TEST(VisualServoControllerTest, UpdateAllocatesNothingInAnyMode) {
 TEST(VisualServoControllerTest, InvalidOptionsNameTheField) {
   VisualServoOptions o = Options();
   o.mpc.horizon = 0;
-  std::string error;
-  EXPECT_EQ(VisualServoController::Create(o, &error), nullptr);
-  EXPECT_NE(error.find("mpc.horizon"), std::string::npos) << error;
+  auto refused = VisualServoController::Create(o);
+  ASSERT_FALSE(refused);
+  EXPECT_NE(refused.error().message.find("mpc.horizon"), std::string::npos) << refused.error().message;
+  EXPECT_EQ(refused.error().code_as<SetupFailure>(), SetupFailure::kInvalidOptions);
   o = Options();
   o.ibvs.gain = -1;
-  EXPECT_EQ(VisualServoController::Create(o, &error), nullptr);
-  EXPECT_NE(error.find("ibvs.gain"), std::string::npos) << error;
+  refused = VisualServoController::Create(o);
+  ASSERT_FALSE(refused);
+  EXPECT_NE(refused.error().message.find("ibvs.gain"), std::string::npos) << refused.error().message;
   o = Options();
   o.believed.mass_kg = 0;
-  SetupFailure failure = SetupFailure::kIllConditioned;
-  EXPECT_EQ(VisualServoController::Create(o, &error, &failure), nullptr);
-  EXPECT_NE(error.find("mass_kg"), std::string::npos) << error;
-  EXPECT_EQ(failure, SetupFailure::kInvalidOptions);
+  refused = VisualServoController::Create(o);
+  ASSERT_FALSE(refused);
+  EXPECT_NE(refused.error().message.find("mass_kg"), std::string::npos) << refused.error().message;
+  EXPECT_EQ(refused.error().code_as<SetupFailure>(), SetupFailure::kInvalidOptions);
 }
 
 // NaN or Inf in what the controller is given (a broken estimator, a sensor
@@ -260,9 +262,8 @@ TEST(VisualServoControllerTest, NonFiniteInputIsANumericalFaultWithAFiniteWrench
        {VisualServoType::kIbvsMpc, VisualServoType::kIbvsPid, VisualServoType::kIbvsMpcOffsetFree}) {
     VisualServoOptions o = Options();
     o.type = type;
-    std::string error;
-    auto c = VisualServoController::Create(o, &error);
-    ASSERT_TRUE(c) << error;
+    auto c = testing::ValueOrFail(VisualServoController::Create(o));
+    ASSERT_TRUE(c);
     c->SetGoal(Goal(1.3));
     const auto good_features = Observe(1.5, Eigen::Vector3d(0, 0.1, 0));
     const double hover = c->hover_thrust_n();
@@ -337,18 +338,18 @@ TEST(VisualServoControllerTest, NearSingularBelievedInertiaNeverGivesANonFiniteW
       VisualServoOptions o = Options();
       o.type = type;
       o.believed.inertia_kgm2 = J;
-      std::string error;
-      SetupFailure failure = SetupFailure::kInvalidOptions;
-      auto c = VisualServoController::Create(o, &error, &failure);
+      auto created = VisualServoController::Create(o);
       const std::string label = std::string(ToString(type)) + " J = " + std::to_string(J[0]) + ", " +
                                 std::to_string(J[1]) + ", " + std::to_string(J[2]);
-      if (!c) {
+      if (!created) {
         // Valid field by field: a refusal is the Riccati equation's, which the
         // episode reports as numerical_error rather than as bad input.
-        EXPECT_EQ(failure, SetupFailure::kIllConditioned) << label << ": " << error;
+        const std::string& error = created.error().message;
+        EXPECT_EQ(created.error().code_as<SetupFailure>(), SetupFailure::kIllConditioned) << label << ": " << error;
         EXPECT_NE(error.find("mpc: "), std::string::npos) << label << ": " << error;
         continue;
       }
+      const auto& c = created.value();
       c->SetGoal(Goal(1.3));
       EstimateInput estimate;
       for (int k = 0; k < 200; ++k) {

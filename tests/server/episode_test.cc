@@ -15,6 +15,7 @@
 #include "servobench/server/report/metrics_json.h"
 #include "servobench/server/report/tables.h"
 #include "test_paths.h"
+#include "result_value.h"
 
 namespace servobench::server {
 namespace {
@@ -404,9 +405,8 @@ TEST(EpisodeTest, LoggedCommandsIncludeTheExcitationAndTheBelievedMapping) {
   const EpisodeRecording ref = RunEpisode(plain);
   const auto& ticks = rec.vehicles.at(0).ticks;
   const auto& ref_ticks = ref.vehicles.at(0).ticks;
-  std::string error;
-  const auto multisine = controllers::Multisine::Create(x, 0.01, &error);
-  ASSERT_TRUE(multisine) << error;
+  const auto multisine = testing::ValueOrFail(controllers::Multisine::Create(x, 0.01));
+  ASSERT_TRUE(multisine);
   // Before the window both runs are identical; the first excited tick differs by exactly the excitation.
   const std::size_t first = 101;  // t = 1.01 s: inside the ramp, nonzero
   for (std::size_t k = 0; k < first - 1; ++k) ASSERT_EQ(ticks[k].wrench_cmd, ref_ticks[k].wrench_cmd) << k;

@@ -353,22 +353,24 @@ void SetUpQuadrotor(VehicleRun& v, std::uint64_t seed, double h, phy::World& wor
   const VehicleSpec& spec = *v.spec;
   v.id = world.AddVehicle(spec.truth, spec.initial);
   v.estimator = std::make_unique<phy::StateEstimator>(spec.estimate_noise, VehicleSeed(seed, spec.name, 1));
-  std::string error;
   const ctl::VisualServoOptions& controller_options = spec.controller.options;
   v.controller_name = std::string(ctl::ToString(controller_options.type));
-  ctl::SetupFailure failure = ctl::SetupFailure::kInvalidOptions;
-  v.controller = ctl::VisualServoController::Create(controller_options, &error, &failure);
-  if (!v.controller && failure == ctl::SetupFailure::kIllConditioned) {
+  Result<std::unique_ptr<ctl::VisualServoController>> controller =
+      ctl::VisualServoController::Create(controller_options);
+  if (controller) {
+    v.controller = std::move(controller).value();
+  } else if (controller.error().code_as<ctl::SetupFailure>() == ctl::SetupFailure::kIllConditioned) {
     v.switched_off = true;
     v.recording->numerical_error = true;
     v.recording->numerical_error_time_s = 0.0;
-    v.recording->numerical_error_cause = "the controller cannot be built: " + error;
-  } else if (!v.controller) {
-    throw std::invalid_argument(error);
+    v.recording->numerical_error_cause = "the controller cannot be built: " + controller.error().message;
+  } else {
+    throw std::invalid_argument(controller.error().message);
   }
   if (spec.controller.excitation) {
-    v.excitation = ctl::Multisine::Create(*spec.controller.excitation, h, &error);
-    if (!v.excitation) throw std::invalid_argument("controller." + error);
+    Result<std::unique_ptr<ctl::Multisine>> excitation = ctl::Multisine::Create(*spec.controller.excitation, h);
+    if (!excitation) throw std::invalid_argument("controller." + excitation.error().message);
+    v.excitation = std::move(excitation).value();
   }
 }
 

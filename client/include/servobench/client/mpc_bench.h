@@ -20,6 +20,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "servobench/common/result.h"
 #include "servobench/controllers/mpc_qp.h"
 
 namespace servobench::client {
@@ -67,9 +68,9 @@ struct MpcBenchReport {
 };
 
 // Runs the set. `progress(done, total)` is called now and then (may be empty).
-// Returns false with *error set when the configuration is invalid.
-bool RunMpcBench(const MpcBenchConfig& config, bool keep_records, MpcBenchReport* report, std::string* error,
-                 const std::function<void(int, int)>& progress = {});
+// Fails with an Error naming the option when the configuration is invalid.
+Result<MpcBenchReport> RunMpcBench(const MpcBenchConfig& config, bool keep_records,
+                                   const std::function<void(int, int)>& progress = {});
 
 // The report as JSON: horizon, terminal, solve_us.{min,p50,mean,p99,max},
 // iterations_mean, status_counts, and the configuration and extra counts.

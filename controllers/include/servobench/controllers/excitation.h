@@ -32,6 +32,8 @@
 
 #include <Eigen/Core>
 
+#include "servobench/common/result.h"
+
 namespace servobench::controllers {
 
 struct ExcitationOptions {
@@ -52,9 +54,8 @@ struct ExcitationOptions {
 
 class Multisine {
  public:
-  // Returns nullptr and sets *error on invalid options.
-  static std::unique_ptr<Multisine> Create(const ExcitationOptions& options, double control_period_s,
-                                           std::string* error);
+  // Fails on invalid options (the Error names the field).
+  static Result<std::unique_ptr<Multisine>> Create(const ExcitationOptions& options, double control_period_s);
 
   // [tau_x, tau_y, tau_z (N m), nu_z (N)] at time t_s. Allocation-free.
   [[nodiscard]] Eigen::Vector4d Evaluate(double t_s) const;

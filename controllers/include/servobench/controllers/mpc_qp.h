@@ -58,6 +58,7 @@
 
 #include <Eigen/Core>
 
+#include "servobench/common/result.h"
 #include "servobench/controllers/discretization.h"
 #include "servobench/controllers/quadrotor_model.h"
 
@@ -124,7 +125,7 @@ std::string_view ToString(MpcSolution::Status status);
 
 class MpcWorkspace;
 
-// Why a Create() returned nullptr.
+// Why a Create() failed: the code of its Error (error().code_as<SetupFailure>()).
 enum class SetupFailure {
   kInvalidOptions,  // a field out of range: bad input; the error names the field
   kIllConditioned,  // every field valid, but the model too ill-conditioned for the Riccati equation (26)
@@ -134,11 +135,11 @@ enum class SetupFailure {
 class MpcQp {
  public:
   // Builds the problem for the discrete model and the hover thrust m g of
-  // `params`. Returns nullptr and sets *error (naming the bad field) and
-  // *failure (when given) on invalid options or a DARE that does not converge.
-  static std::shared_ptr<const MpcQp> Create(const DiscreteLinearModel& model, const QuadrotorParams& params,
-                                             const MpcOptions& options, std::string* error,
-                                             SetupFailure* failure = nullptr);
+  // `params`. Fails with an Error naming the bad field (code
+  // SetupFailure::kInvalidOptions) on invalid options, or with code
+  // SetupFailure::kIllConditioned when the DARE (26) does not converge.
+  static Result<std::shared_ptr<const MpcQp>> Create(const DiscreteLinearModel& model, const QuadrotorParams& params,
+                                                     const MpcOptions& options);
 
   // Solves from x0 for the reference x_ref: either one state (held over the
   // horizon) or N + 1 states x*_0..x*_N. Allocation-free. The returned
@@ -162,7 +163,33 @@ class MpcQp {
 
  private:
   friend class MpcWorkspace;
+  struct ActiveSetState;  // the working set of one Solve() (mpc_qp_solve.cc)
   MpcQp() = default;
+
+  // Setup phases of Create() (mpc_qp_setup.cc), in call order. `Gamma` is
+  // the prediction x_k = A^k x_0 + Gamma[k] v, k = 0..N.
+  void FactorUnconstrained();
+  void SizeProblem();
+  [[nodiscard]] Status FactorCondensedHessian(const std::vector<Eigen::MatrixXd>& Gamma);
+  void BuildRowNormals(const std::vector<Eigen::MatrixXd>& Gamma);
+  void BuildTerminalCertificate(const std::vector<Eigen::MatrixXd>& Gamma);
+  [[nodiscard]] Status FactorInitialWorkingSet();
+
+  // Phases of Solve() (mpc_qp_solve.cc), numbered as there.
+  // 1. The unconstrained optimum into ws.v_.
+  void UnconstrainedOptimum(const State& x0, std::span<const State> x_ref, MpcWorkspace& ws) const;
+  // 2. The initial working set; false when the terminal equality is proven
+  // unreachable (the solution then holds the unconstrained rollout).
+  bool InitialWorkingSet(const State& x0, std::span<const State> x_ref, MpcWorkspace& ws,
+                         ActiveSetState& state) const;
+  void PredictWorkingSet(MpcWorkspace& ws) const;
+  // 3. Goldfarb-Idnani iterations until optimal, infeasible or out of iterations.
+  void DualActiveSet(const State& x0, std::span<const State> x_ref, MpcWorkspace& ws, ActiveSetState& state) const;
+  // Adds the violated row p_row, dropping rows from the working set as needed.
+  void AddViolatedRow(int p_row, MpcWorkspace& ws, ActiveSetState& state) const;
+  // 4. Trajectory, objective and active set of the solution.
+  void ReportSolution(const State& x0, std::span<const State> x_ref, MpcWorkspace& ws,
+                      ActiveSetState& state) const;
 
   // Terminal equality only: an O(N) proof that x_N = x*_N is out of reach
   // of the input box (see Solve()); false means "not proven", not "feasible".

@@ -51,6 +51,7 @@
 
 #include <Eigen/Core>
 
+#include "servobench/common/result.h"
 #include "servobench/controllers/discretization.h"
 #include "servobench/controllers/quadrotor_model.h"
 
@@ -67,11 +68,11 @@ struct OffsetFreeOptions {
 class DisturbanceObserver {
  public:
   // For the believed continuous model (the discrete one must be its ZOH
-  // with period_s). Returns nullptr and sets *error on invalid options or a
-  // model whose velocity block is not the hover model's (A_vv = I, G_v = h I).
-  static std::unique_ptr<DisturbanceObserver> Create(const ContinuousLinearModel& continuous,
-                                                     const DiscreteLinearModel& model,
-                                                     const OffsetFreeOptions& options, std::string* error);
+  // with period_s). Fails on invalid options or a model whose velocity
+  // block is not the hover model's (A_vv = I, G_v = h I).
+  static Result<std::unique_ptr<DisturbanceObserver>> Create(const ContinuousLinearModel& continuous,
+                                                             const DiscreteLinearModel& model,
+                                                             const OffsetFreeOptions& options);
 
   // Starts from the measured velocity with d^ = 0.
   void Reset(const Eigen::Vector3d& v_H_mps);

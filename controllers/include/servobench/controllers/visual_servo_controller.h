@@ -122,11 +122,10 @@ struct ControlOutput {
 class VisualServoController {
  public:
   // Builds the IBVS law, the QP(s) or the PID for the believed model.
-  // Returns nullptr and sets *error (naming the field) and *failure (when
-  // given) on invalid options or a believed model too ill-conditioned for
-  // the Riccati equation (SetupFailure::kIllConditioned).
-  static std::unique_ptr<VisualServoController> Create(const VisualServoOptions& options, std::string* error,
-                                                       SetupFailure* failure = nullptr);
+  // Fails with an Error naming the field (code SetupFailure::kInvalidOptions)
+  // on invalid options, or with code SetupFailure::kIllConditioned for a
+  // believed model too ill-conditioned for the Riccati equation.
+  static Result<std::unique_ptr<VisualServoController>> Create(const VisualServoOptions& options);
 
   // The goal features s*, Z* of the current mission segment (size <= ibvs.max_features).
   void SetGoal(std::span<const FeatureGoal> goal);
