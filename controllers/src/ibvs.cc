@@ -1,6 +1,7 @@
 #include "servobench/controllers/ibvs.h"
 
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -160,10 +161,12 @@ double IbvsLaw::GainFor(double error_inf) const {
 }
 
 const IbvsResult& IbvsLaw::Compute(std::span<const FeatureMeasurement> measured, std::span<const FeatureGoal> goal) {
-  if (measured.size() != goal.size())
-    throw std::invalid_argument("IbvsLaw::Compute: measured and goal differ in size");
-  if (measured.size() > static_cast<std::size_t>(options_.max_features))
-    throw std::invalid_argument("IbvsLaw::Compute: more points than options.max_features");
+  // Preconditions (the caller's, checked in debug builds): per-tick code does
+  // not throw. VisualServoController::SetGoal() bounds the goal and Update()
+  // passes equal sizes.
+  assert(measured.size() == goal.size() && "IbvsLaw::Compute: measured and goal differ in size");
+  assert(measured.size() <= static_cast<std::size_t>(options_.max_features) &&
+         "IbvsLaw::Compute: more points than options.max_features");
 
   const DepthMode mode = options_.depth;
   const bool need_measured_depth = mode != DepthMode::kDesired;

@@ -257,6 +257,21 @@ void MpcQp::DualActiveSet(const State& x0, std::span<const State> x_ref, MpcWork
   }
 }
 
+// The largest dual step that keeps the multipliers of the working set's
+// inequality rows >= 0 (the G-I partial step t1, kInf if none limits it),
+// and the position *l of the row that limits it (-1 if none).
+double MpcQp::PartialStepLength(const MpcWorkspace& ws, int q, int* l) const {
+  const Eigen::VectorXd& u = ws.multipliers_;
+  const Eigen::VectorXd& rr = ws.r_;
+  double t1 = kInf;
+  for (int j = 0; j < q; ++j) {
+    if (row_is_equality_[ws.active_[j]] || !(rr[j] > 0.0)) continue;
+    const double ratio = u[j] / rr[j];
+    if (ratio < t1) t1 = ratio, *l = j;
+  }
+  return t1;
+}
+
 // One G-I step sequence: full steps add p_row; partial steps drop the
 // blocking row of the working set and retry.
 void MpcQp::AddViolatedRow(int p_row, MpcWorkspace& ws, ActiveSetState& state) const {
@@ -282,13 +297,8 @@ void MpcQp::AddViolatedRow(int p_row, MpcWorkspace& ws, ActiveSetState& state) c
     z.noalias() = ws.J_.rightCols(nv - q) * d.tail(nv - q);
     rr.head(q) = d.head(q);
     ws.R_.topLeftCorner(q, q).triangularView<Eigen::Upper>().solveInPlace(rr.head(q));
-    double t1 = kInf;
     int l = -1;
-    for (int j = 0; j < q; ++j) {
-      if (row_is_equality_[ws.active_[j]] || !(rr[j] > 0.0)) continue;
-      const double ratio = u[j] / rr[j];
-      if (ratio < t1) t1 = ratio, l = j;
-    }
+    const double t1 = PartialStepLength(ws, q, &l);
     const double ztn = z.dot(n_p);
     const double t2 = ztn > 1e-20 * d.squaredNorm() ? -g_p / ztn : kInf;
     if (t1 == kInf && t2 == kInf) {

@@ -107,7 +107,6 @@ Eigen::Vector4d CascadedPid::Update(const State& x, const State& x_ref) {
   const CascadedPidOptions& o = options_;
   const double m = params_.mass_kg;
   const double g = params_.gravity_mps2;
-  const Eigen::Vector3d M = params_.inertia_kgm2;
   const Eigen::Vector3d v = x.head<3>();
   const Eigen::Vector3d alpha = x.segment<3>(3);
   const Eigen::Vector3d omega = x.segment<3>(6);
@@ -145,6 +144,29 @@ Eigen::Vector4d CascadedPid::Update(const State& x, const State& x_ref) {
   // measured attitude: where the nominal response restarts after saturation.
   const Eigen::Vector3d a_now = RotationWB(alpha).col(2) * (nu / m) - Eigen::Vector3d(0.0, 0.0, g);
   const bool saturated[3] = {saturated_x, saturated_y, saturated_z};
+  UpdateVelocityLoopState(saturated, v, v_ref, error, a_now);
+
+  // --- attitude loop -> body-rate reference
+  Eigen::Vector3d alpha_error = alpha_ref - alpha;
+  alpha_error[2] = WrapAngle(alpha_error[2]);
+  const Eigen::Vector3d euler_rate_ref = o.attitude_kp.cwiseProduct(alpha_error);
+  const Eigen::Vector3d omega_ref =
+      (EulerRateToBodyRate(alpha) * euler_rate_ref).cwiseMax(-o.max_rate_radps).cwiseMin(o.max_rate_radps);
+
+  // --- rate loop -> torque
+  const Eigen::Vector3d tau = RateLoop(omega_ref, omega, nu);
+  previous_rate_ = omega;
+  has_previous_ = true;
+
+  return Eigen::Vector4d(tau[0], tau[1], tau[2], nu);
+}
+
+// Anti-windup and the velocity integrator (for the next period), and one
+// step of the nominal response the integrator compares with.
+void CascadedPid::UpdateVelocityLoopState(const bool saturated[3], const Eigen::Vector3d& v,
+                                          const Eigen::Vector3d& v_ref, const Eigen::Vector3d& error,
+                                          const Eigen::Vector3d& a_now) {
+  const CascadedPidOptions& o = options_;
   for (int i = 0; i < 3; ++i) {
     if (saturated[i] || !has_previous_) {
       model_velocity_[i] = v[i];
@@ -165,15 +187,13 @@ Eigen::Vector4d CascadedPid::Update(const State& x, const State& x_ref) {
       model_velocity_[i] += (1.0 - std::exp(-o.velocity_kp[i] * h_)) * (v_ref[i] - model_velocity_[i]);
     }
   }
+}
 
-  // --- attitude loop -> body-rate reference
-  Eigen::Vector3d alpha_error = alpha_ref - alpha;
-  alpha_error[2] = WrapAngle(alpha_error[2]);
-  const Eigen::Vector3d euler_rate_ref = o.attitude_kp.cwiseProduct(alpha_error);
-  const Eigen::Vector3d omega_ref =
-      (EulerRateToBodyRate(alpha) * euler_rate_ref).cwiseMax(-o.max_rate_radps).cwiseMin(o.max_rate_radps);
-
-  // --- rate loop -> torque
+// The rate loop: torque for the body-rate reference, clamped to what the
+// thrust nu allows; the rate integrator freezes while the torque saturates.
+Eigen::Vector3d CascadedPid::RateLoop(const Eigen::Vector3d& omega_ref, const Eigen::Vector3d& omega, double nu) {
+  const CascadedPidOptions& o = options_;
+  const Eigen::Vector3d M = params_.inertia_kgm2;
   const Eigen::Vector3d rate_error = omega_ref - omega;
   const Eigen::Vector3d omega_dot =
       has_previous_ ? Eigen::Vector3d((omega - previous_rate_) / h_) : Eigen::Vector3d::Zero();
@@ -189,10 +209,7 @@ Eigen::Vector4d CascadedPid::Update(const State& x, const State& x_ref) {
     rate_integral_[i] = std::clamp(rate_integral_[i] + o.rate_ki[i] * rate_error[i] * h_,
                                    -o.rate_integral_limit_radps2, o.rate_integral_limit_radps2);
   }
-  previous_rate_ = omega;
-  has_previous_ = true;
-
-  return Eigen::Vector4d(tau[0], tau[1], tau[2], nu);
+  return tau;
 }
 
 }  // namespace servobench::controllers

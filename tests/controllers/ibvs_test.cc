@@ -357,8 +357,11 @@ TEST(Ibvs, RejectsMismatchedOrTooManyPoints) {
   IbvsLaw law(o);
   std::vector<FeatureMeasurement> m(6);
   std::vector<FeatureGoal> g(6);
-  EXPECT_THROW(law.Compute(m, g), std::invalid_argument);
-  EXPECT_THROW(law.Compute(std::span(m).first(4), std::span(g).first(3)), std::invalid_argument);
+  // A precondition of the per-tick Compute(): asserted in debug builds, not thrown.
+#ifndef NDEBUG
+  EXPECT_DEATH(law.Compute(m, g), "more points than options.max_features");
+  EXPECT_DEATH(law.Compute(std::span(m).first(4), std::span(g).first(3)), "measured and goal differ in size");
+#endif
   EXPECT_NO_THROW(law.Compute(std::span(m).first(5), std::span(g).first(5)));
 }
 

@@ -128,7 +128,8 @@ class IbvsLaw {
   // Precondition: options.Validate() is nullopt (throws std::invalid_argument otherwise).
   explicit IbvsLaw(const IbvsOptions& options);
 
-  // measured.size() == goal.size() <= max_features (throws std::invalid_argument otherwise).
+  // Precondition: measured.size() == goal.size() <= max_features (asserted in debug builds;
+  // per-tick code does not throw).
   // Points with !valid (or non-finite values, or depth <= 0) are skipped.
   // The returned reference stays valid until the next call.
   const IbvsResult& Compute(std::span<const FeatureMeasurement> measured, std::span<const FeatureGoal> goal);

@@ -187,6 +187,7 @@ class MpcQp {
   void DualActiveSet(const State& x0, std::span<const State> x_ref, MpcWorkspace& ws, ActiveSetState& state) const;
   // Adds the violated row p_row, dropping rows from the working set as needed.
   void AddViolatedRow(int p_row, MpcWorkspace& ws, ActiveSetState& state) const;
+  double PartialStepLength(const MpcWorkspace& ws, int q, int* l) const;
   // 4. Trajectory, objective and active set of the solution.
   void ReportSolution(const State& x0, std::span<const State> x_ref, MpcWorkspace& ws,
                       ActiveSetState& state) const;

@@ -112,6 +112,11 @@ class CascadedPid {
   [[nodiscard]] const Eigen::Vector3d& velocity_integral() const { return velocity_integral_; }
 
  private:
+  // The pieces of Update() (pid.cc), in call order.
+  void UpdateVelocityLoopState(const bool saturated[3], const Eigen::Vector3d& v, const Eigen::Vector3d& v_ref,
+                               const Eigen::Vector3d& error, const Eigen::Vector3d& a_now);
+  Eigen::Vector3d RateLoop(const Eigen::Vector3d& omega_ref, const Eigen::Vector3d& omega, double nu);
+
   CascadedPidOptions options_;
   QuadrotorParams params_;
   double h_;
