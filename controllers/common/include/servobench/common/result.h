@@ -4,8 +4,9 @@
 // for a program). No `bool f(..., std::string* error)` out-parameters.
 //
 //   Result<std::shared_ptr<const MpcQp>> qp = MpcQp::Create(model, params, options);
-//   if (!qp) return Error(qp.error().message);
-//   qp->Solve(...);            // operator-> reaches the value
+//   if (!qp) return qp.error();
+//   qp.value()->Solve(...);    // value() (or *qp) is the shared_ptr; operator-> reaches
+//                              // members of the value itself (a struct result)
 //
 // Status is Result<void>: success, or an Error. Hot per-tick code does not
 // use this (it cannot fail on input the factories accepted); it asserts in
