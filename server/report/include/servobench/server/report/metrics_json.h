@@ -11,7 +11,7 @@
 
 namespace servobench::server {
 
-// The contract's JSON (names as in DESIGN.md); non-finite numbers are null.
+// The run metrics as JSON (names: docs/architecture.md, "Metrics"); non-finite numbers are null.
 [[nodiscard]] nlohmann::json ToJson(const RunMetrics& metrics);
 
 // The inverse of ToJson (for metrics that came back from a server or a
