@@ -34,12 +34,6 @@ constexpr double kNaN = TrialOutcome::kNaN;
 
 bool Finite(double x) { return std::isfinite(x); }
 
-}  // namespace
-
-// ----------------------------------------------------------------- plots
-
-namespace {
-
 // Nearest-rank percentile of sorted finite values.
 double Rank(const std::vector<double>& sorted, double p) {
   if (sorted.empty()) return kNaN;
