@@ -19,6 +19,9 @@ add_library(servobench_controllers
   src/visual_servo_controller.cc
   src/excitation.cc
   src/offset_free.cc
+  src/params.cc
+  src/controller.cc
+  src/command_tracker.cc
 )
 add_library(servobench::controllers ALIAS servobench_controllers)
 target_include_directories(servobench_controllers PUBLIC

@@ -161,6 +161,25 @@ Eigen::Vector4d CascadedPid::Update(const State& x, const State& x_ref) {
   return Eigen::Vector4d(tau[0], tau[1], tau[2], nu);
 }
 
+Eigen::Vector4d CascadedPid::TrackAttitude(const State& x, double roll_rad, double pitch_rad, double yaw_rate_radps,
+                                           double thrust_n) {
+  const CascadedPidOptions& o = options_;
+  const Eigen::Vector3d alpha = x.segment<3>(3);
+  const Eigen::Vector3d omega = x.segment<3>(6);
+  assert(x.allFinite());
+  if (!has_previous_) previous_rate_ = omega;
+  const double nu = std::clamp(thrust_n, o.min_thrust_n, o.max_thrust_to_weight * params_.HoverThrustN());
+  const double tilt = o.tilt_limit_rad;
+  Eigen::Vector3d euler_rate_ref(o.attitude_kp[0] * (std::clamp(roll_rad, -tilt, tilt) - alpha[0]),
+                                 o.attitude_kp[1] * (std::clamp(pitch_rad, -tilt, tilt) - alpha[1]), yaw_rate_radps);
+  const Eigen::Vector3d omega_ref =
+      (EulerRateToBodyRate(alpha) * euler_rate_ref).cwiseMax(-o.max_rate_radps).cwiseMin(o.max_rate_radps);
+  const Eigen::Vector3d tau = RateLoop(omega_ref, omega, nu);
+  previous_rate_ = omega;
+  has_previous_ = true;
+  return Eigen::Vector4d(tau[0], tau[1], tau[2], nu);
+}
+
 // Anti-windup and the velocity integrator (for the next period), and one
 // step of the nominal response the integrator compares with.
 void CascadedPid::UpdateVelocityLoopState(const bool saturated[3], const Eigen::Vector3d& v,

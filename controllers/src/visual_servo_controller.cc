@@ -34,6 +34,13 @@ std::string_view ToString(VisualServoType type) {
   return "unknown";
 }
 
+std::optional<VisualServoType> ParseVisualServoType(std::string_view name) {
+  for (const VisualServoType t : {VisualServoType::kIbvsMpc, VisualServoType::kIbvsPid, VisualServoType::kIbvsMpcOffsetFree}) {
+    if (ToString(t) == name) return t;
+  }
+  return std::nullopt;
+}
+
 std::string_view ToString(FallbackPolicy policy) {
   switch (policy) {
     case FallbackPolicy::kTerminalCost: return "terminal_cost";
@@ -246,6 +253,19 @@ const ControlOutput& VisualServoController::Update(std::span<const FeatureMeasur
   return output_;
 }
 
+const ControlOutput& VisualServoController::TrackVelocity(const Eigen::Vector3d& v_ref_W_mps,
+                                                          const EstimateInput& estimate) {
+  if (!v_ref_W_mps.allFinite()) {
+    output_.numerical_error = false;
+    return NumericalFault("velocity command is not finite");
+  }
+  tracking_velocity_ = true;
+  velocity_command_W_ = v_ref_W_mps;
+  const ControlOutput& out = Update({}, estimate);
+  tracking_velocity_ = false;
+  return out;
+}
+
 // One tick of the control law. x: the heading state; x0: the state the QP
 // sees (x minus the disturbance target for ibvs_mpc_offset_free, else x).
 void VisualServoController::UpdateControl(std::span<const FeatureMeasurement> features, const State& x,
@@ -258,6 +278,16 @@ void VisualServoController::UpdateControl(std::span<const FeatureMeasurement> fe
   output_.iterations = 0;
   output_.primary_status = MpcSolution::Status::kSolved;
 
+  if (tracking_velocity_) {
+    output_.num_features = 0;
+    output_.v_c.setZero();
+    output_.x_ref.setZero();
+    output_.x_ref.head<3>() = R_WH_.transpose() * velocity_command_W_;
+    output_.v_ref_W_mps = velocity_command_W_;
+    output_.mode = ControlMode::kServo;
+    TrackReference(x0);
+    return;
+  }
   const IbvsResult& ibvs = features.size() == goal_.size() && !goal_.empty()
                                ? ibvs_->Compute(features, goal_)
                                : ibvs_->Compute({}, {});
@@ -281,7 +311,10 @@ void VisualServoController::UpdateControl(std::span<const FeatureMeasurement> fe
   output_.x_ref = VelocityReference(ibvs.v_c, options_.mount, x.segment<3>(3), options_.reference);
   output_.v_ref_W_mps = R_WH_ * output_.x_ref.segment<3>(0);
   output_.mode = ControlMode::kServo;
+  TrackReference(x0);
+}
 
+void VisualServoController::TrackReference(const State& x0) {
   if (pid_) {
     output_.wrench = pid_->Update(x0, output_.x_ref);
     return;

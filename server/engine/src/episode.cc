@@ -11,6 +11,8 @@
 #include <thread>
 #include <vector>
 
+#include "servobench/controllers/command_tracker.h"
+#include "servobench/controllers/controller.h"
 #include "servobench/controllers/excitation.h"
 #include "servobench/controllers/ibvs.h"
 #include "servobench/controllers/visual_servo_controller.h"
@@ -95,15 +97,22 @@ struct VehicleRun {
   const std::vector<Eigen::Vector3d>* points_W = nullptr;
   std::unique_ptr<phy::CameraSensor> camera;
   std::unique_ptr<phy::StateEstimator> estimator;
-  std::unique_ptr<ctl::VisualServoController> controller;  // null when it cannot be built (numerical_error)
-  std::string controller_name;
+  std::unique_ptr<ctl::Controller> controller;  // null when it cannot be built (numerical_error) or remote
+  std::unique_ptr<ctl::CommandTracker> tracker;  // the command's checks, clipping and inner loops
+  bool remote = false;                           // commanded by options.remote (type remote)
+  ctl::ControllerSetup setup;                    // filled at tick 0 (Reset)
   std::unique_ptr<ctl::IbvsLaw> kinematic_ibvs;
   std::unique_ptr<ctl::Multisine> excitation;  // identification flights: added to the commanded wrench
   std::vector<SegmentPlan> segments;
   int segment = -1;
   // Per-tick buffers (sized before the loop).
-  std::vector<ctl::FeatureMeasurement> measured;
+  std::vector<ctl::FeatureSample> features;  // the controller's view of the last frame
+  std::vector<ctl::FeatureMeasurement> kinematic_measured;
   std::vector<ctl::FeatureGoal> goal;
+  double goal_yaw_rad = 0.0;
+  bool goal_changed = false;
+  ctl::Observation observation;  // this tick's (spans into features and goal)
+  ctl::Command last_command;
   std::vector<phy::FeatureObservation> truth_obs;
   std::vector<Eigen::Vector2d> pixel_scratch;
   std::vector<Eigen::Vector2d> normalized_scratch;
@@ -111,7 +120,8 @@ struct VehicleRun {
   // Kinematic vehicles integrate their own state.
   phy::VehicleState kinematic_state;
   // Output of steps 1-4 for the serial phase.
-  Eigen::Vector4d wrench = Eigen::Vector4d::Zero();
+  Eigen::Vector4d wrench = Eigen::Vector4d::Zero();  // or rotor thrusts when to_rotors
+  bool to_rotors = false;
   bool switched_off = false;
   VehicleRecording* recording = nullptr;
 };
@@ -136,11 +146,9 @@ void StartSegment(VehicleRun& v, int s, std::int64_t tick, double time_s, const 
     v.goal[i].s = normalized[i];
     v.goal[i].depth_m = points_C[i].z();
   }
-  const double yaw = phy::EulerZyxFromQuaternion(plan.goal.q_WB)(2);
-  if (v.controller) {
-    v.controller->SetGoal(v.goal);
-    v.controller->SetHeading(yaw);
-  }
+  v.goal_yaw_rad = phy::EulerZyxFromQuaternion(plan.goal.q_WB)(2);
+  v.goal_changed = true;
+  if (v.tracker) v.tracker->SetHeading(v.goal_yaw_rad);
 }
 
 // Steps 1-4 for one vehicle at tick k. Writes v.wrench and the tick's record.
@@ -191,7 +199,7 @@ void Perceive(VehicleRun& v, std::int64_t k, double t) {
   v.camera->TickObserved(k, t, v.truth_obs);  // the observation above: one projection per tick
   const auto& latest = v.camera->latest();
   if (!latest) {
-    for (auto& m : v.measured) m.valid = false;
+    for (auto& f : v.features) f.valid = false;
     return;
   }
   if (latest->capture_tick == v.last_capture_tick) return;
@@ -201,16 +209,22 @@ void Perceive(VehicleRun& v, std::int64_t k, double t) {
   std::vector<Eigen::Vector2d>& normalized = v.normalized_scratch;
   phy::PixelsToNormalized(v.spec->controller.model.intrinsics, v.pixel_scratch, normalized);
   for (std::size_t i = 0; i < latest->features.size(); ++i) {
-    v.measured[i].valid = latest->features[i].visible();
-    v.measured[i].s = normalized[i];
-    v.measured[i].depth_m = latest->features[i].depth_m;
+    v.features[i].valid = latest->features[i].visible();
+    v.features[i].pixel_px = latest->features[i].pixel_px;
+    v.features[i].normalized = normalized[i];
+    v.features[i].depth_m = latest->features[i].depth_m;
   }
 }
 
 // A kinematic vehicle: the camera follows the IBVS twist exactly over the
 // tick (physics/kinematic_body.h).
 void KinematicTick(VehicleRun& v, double h, TickRecord& row) {
-  const ctl::IbvsResult& r = v.kinematic_ibvs->Compute(v.measured, v.goal);
+  for (std::size_t i = 0; i < v.features.size(); ++i) {
+    v.kinematic_measured[i].s = v.features[i].normalized;
+    v.kinematic_measured[i].depth_m = v.features[i].depth_m;
+    v.kinematic_measured[i].valid = v.features[i].valid;
+  }
+  const ctl::IbvsResult& r = v.kinematic_ibvs->Compute(v.kinematic_measured, v.goal);
   row.num_used = r.num_features;
   row.features_lost = !r.ok;
   row.v_c = r.v_c;
@@ -222,8 +236,8 @@ void KinematicTick(VehicleRun& v, double h, TickRecord& row) {
 // A NaN/Inf met by the controller (it then gave a finite hover wrench) or
 // one in the sum with the excitation: the vehicle is switched off and the
 // run reports numerical_error with the first time and cause.
-void SwitchOffOnNumericalError(VehicleRun& v, const ctl::ControlOutput& out, double t, TickRecord& row) {
-  if (!out.numerical_error && v.wrench.allFinite()) return;
+void SwitchOffOnNumericalError(VehicleRun& v, const ctl::StepReport& report, double t, TickRecord& row) {
+  if (!report.numerical_error && v.wrench.allFinite()) return;
   VehicleRecording& rec = *v.recording;
   v.switched_off = true;
   v.wrench.setZero();
@@ -232,12 +246,101 @@ void SwitchOffOnNumericalError(VehicleRun& v, const ctl::ControlOutput& out, dou
   rec.numerical_error = true;
   rec.numerical_error_time_s = t;
   rec.numerical_error_cause =
-      out.numerical_error ? std::string(out.numerical_cause) : std::string("the commanded wrench is not finite");
+      report.numerical_error ? std::string(report.numerical_cause) : std::string("the commanded wrench is not finite");
 }
 
-// 3. State estimate. 4. Controller: the wrench for the mixer.
-void ControllerTick(VehicleRun& v, double t, const phy::World& world, const phy::VehicleState& truth, TickRecord& row) {
+// The controller failed (a rejected command, a failed Reset, a remote
+// controller that timed out or left): switched off from this tick on.
+void ControllerFault(VehicleRun& v, std::string_view status, double t, std::int64_t k, const std::string& message) {
   VehicleRecording& rec = *v.recording;
+  v.switched_off = true;
+  v.wrench.setZero();
+  v.to_rotors = false;
+  if (!rec.controller_fault.empty()) return;
+  rec.controller_fault = std::string(status);
+  rec.controller_fault_time_s = t;
+  rec.controller_fault_message = message + " (tick " + std::to_string(k) + ")";
+}
+
+// The controller's view of this tick (controller.h).
+void Observe(VehicleRun& v, std::int64_t k, double t, const phy::VehicleState& truth,
+             const phy::StateEstimate& estimate) {
+  ctl::Observation& o = v.observation;
+  o.tick = k;
+  o.time_s = t;
+  o.features = v.features;
+  o.desired = v.goal;
+  o.segment = std::max(v.segment, 0);
+  o.goal_changed = v.goal_changed;
+  o.goal_yaw_rad = v.goal_yaw_rad;
+  o.p_W_m = truth.p_W_m;
+  o.v_W_mps = estimate.v_W_mps;
+  o.q_WB = estimate.q_WB;
+  o.rpy_rad = estimate.euler_rpy_rad;
+  o.omega_B_radps = estimate.omega_B_radps;
+  o.specific_force_B_mps2 = estimate.specific_force_B_mps2;
+  o.last_command = v.last_command;
+  v.goal_changed = false;
+}
+
+// The first tick: the controller learns the believed model, the camera and
+// the first segment's goal.
+Status ResetController(VehicleRun& v) {
+  const ControllerSpec& c = v.spec->controller;
+  const phy::CameraIntrinsics& in = c.model.intrinsics;
+  ctl::ControllerSetup& setup = v.setup;
+  setup.believed = c.options.believed;
+  setup.mount = c.options.mount;
+  setup.intrinsics = {in.fx_px, in.fy_px, in.cx_px, in.cy_px, in.width_px, in.height_px};
+  setup.control_period_s = c.options.control_period_s;
+  setup.num_points = static_cast<int>(v.points_W->size());
+  setup.goal = v.goal;
+  setup.goal_yaw_rad = v.goal_yaw_rad;
+  if (!v.controller) return {};
+  return v.controller->Reset(setup);
+}
+
+// The controller's command through the tracker (checks, clipping, inner
+// loops) into v.wrench, and the tick's diagnostics into the row.
+void ApplyCommand(VehicleRun& v, const ctl::Command& command, const ctl::StepReport& report, double t,
+                  TickRecord& row) {
+  VehicleRecording& rec = *v.recording;
+  Result<const ctl::TrackedCommand*> tracked = v.tracker->Track(command, v.observation);
+  if (!tracked) {
+    ControllerFault(v, "controller_error", t, v.observation.tick, tracked.error().message);
+    row.wrench_cmd = v.wrench;
+    return;
+  }
+  const ctl::TrackedCommand& tc = *tracked.value();
+  v.to_rotors = tc.to_rotors;
+  v.wrench = tc.value;
+  v.last_command = tc.applied;
+  if (tc.clipped) ++rec.commands_clipped;
+  // The excitation enters at the plant input; the log records the sum (what the mixer got).
+  if (v.excitation && !v.to_rotors) v.wrench += v.excitation->Evaluate(t);
+  // The velocity level's inner loop reports the solver; the controller the rest.
+  const bool inner = v.tracker->level() == ctl::CommandLevel::kVelocity;
+  const ctl::StepReport& solver = inner ? tc.inner : report;
+  row.v_c = report.v_c;
+  row.v_ref_W_mps = inner ? tc.inner.v_ref_W_mps : report.v_ref_W_mps;
+  row.wrench_cmd = v.to_rotors ? Eigen::Vector4d::Zero() : v.wrench;
+  row.num_used = report.num_features;
+  row.features_lost = report.features_lost;
+  row.solve_us = solver.solve_us;
+  row.iterations = solver.iterations;
+  row.mpc_status = solver.solver_status;
+  row.mpc_solved = solver.solved;
+  row.fallback = solver.fallback;
+  if (solver.solver_infeasible) ++rec.infeasible;
+  if (solver.fallback) ++rec.fallbacks;
+  const bool inner_fault = inner && tc.inner.numerical_error && !report.numerical_error;
+  SwitchOffOnNumericalError(v, inner_fault ? tc.inner : report, t, row);
+}
+
+// 3. State estimate. 4. Controller: the command (remote vehicles: after the
+// parallel phase, RemoteExchange).
+void ControllerTick(VehicleRun& v, std::int64_t k, double t, const phy::World& world, const phy::VehicleState& truth,
+                    TickRecord& row) {
   const phy::StateEstimate estimate = v.estimator->Estimate(truth, world.imu(v.id));
   row.specific_force_B_mps2 = world.imu(v.id).specific_force_B_mps2;
   row.est_v_W_mps = estimate.v_W_mps;
@@ -245,32 +348,20 @@ void ControllerTick(VehicleRun& v, double t, const phy::World& world, const phy:
   row.est_omega_B_radps = estimate.omega_B_radps;
   row.est_specific_force_B_mps2 = estimate.specific_force_B_mps2;
   row.rotor_thrust_n = world.rotor_thrusts_n(v.id);
+  if (k == 0 && !v.switched_off) {
+    const Status reset = ResetController(v);
+    if (!reset) ControllerFault(v, "controller_error", t, k, "Reset: " + reset.error().message);
+  }
   if (v.switched_off || world.status(v.id).status == phy::FlightStatus::kCrashed) {
     v.wrench.setZero();
+    v.to_rotors = false;
     row.wrench_cmd = v.wrench;
     return;
   }
-  ctl::EstimateInput in;
-  in.v_W_mps = estimate.v_W_mps;
-  in.rpy_rad = estimate.euler_rpy_rad;
-  in.omega_B_radps = estimate.omega_B_radps;
-  const ctl::ControlOutput& out = v.controller->Update(v.measured, in);
-  v.wrench = out.wrench;
-  // The excitation enters at the plant input; the log records the sum (what the mixer got).
-  if (v.excitation) v.wrench += v.excitation->Evaluate(t);
-  row.v_c = out.v_c;
-  row.v_ref_W_mps = out.v_ref_W_mps;
-  row.wrench_cmd = v.wrench;
-  row.num_used = out.num_features;
-  row.features_lost = out.features_lost;
-  row.solve_us = out.solve_us;
-  row.iterations = out.iterations;
-  row.mpc_status = static_cast<std::uint8_t>(out.primary_status);
-  row.mpc_solved = out.mpc_solved;
-  row.fallback = out.fallback;
-  if (out.mpc_ran && out.primary_status == ctl::MpcSolution::Status::kInfeasible) ++rec.infeasible;
-  if (out.fallback) ++rec.fallbacks;
-  SwitchOffOnNumericalError(v, out, t, row);
+  Observe(v, k, t, truth, estimate);
+  if (v.remote) return;
+  const ctl::Command& command = v.controller->Step(v.observation);
+  ApplyCommand(v, command, v.controller->report(), t, row);
 }
 
 // One control tick of one vehicle, recorded as one row.
@@ -282,7 +373,7 @@ void ControlTick(VehicleRun& v, std::int64_t k, double t, const phy::World& worl
   if (v.kinematic) {
     KinematicTick(v, h, row);
   } else {
-    ControllerTick(v, t, world, truth, row);
+    ControllerTick(v, k, t, world, truth, row);
   }
   v.recording->ticks.push_back(row);
 }
@@ -351,24 +442,41 @@ int ResolveThreads(int requested, int num_vehicles) {
 // std::invalid_argument (bad input).
 void SetUpQuadrotor(VehicleRun& v, std::uint64_t seed, double h, phy::World& world) {
   const VehicleSpec& spec = *v.spec;
+  const ControllerSpec& c = spec.controller;
   v.id = world.AddVehicle(spec.truth, spec.initial);
   v.estimator = std::make_unique<phy::StateEstimator>(spec.estimate_noise, VehicleSeed(seed, spec.name, 1));
-  const ctl::VisualServoOptions& controller_options = spec.controller.options;
-  v.controller_name = std::string(ctl::ToString(controller_options.type));
-  Result<std::unique_ptr<ctl::VisualServoController>> controller =
-      ctl::VisualServoController::Create(controller_options);
-  if (controller) {
-    v.controller = std::move(controller).value();
-  } else if (controller.error().code_as<ctl::SetupFailure>() == ctl::SetupFailure::kIllConditioned) {
+  auto ill_conditioned = [&v](const Error& e) {
+    if (e.code_as<ctl::SetupFailure>() != ctl::SetupFailure::kIllConditioned) throw std::invalid_argument(e.message);
     v.switched_off = true;
     v.recording->numerical_error = true;
     v.recording->numerical_error_time_s = 0.0;
-    v.recording->numerical_error_cause = "the controller cannot be built: " + controller.error().message;
+    v.recording->numerical_error_cause = "the controller cannot be built: " + e.message;
+  };
+  ctl::CommandLevel level = ctl::CommandLevel::kWrench;
+  if (c.type == ctl::kRemoteControllerType) {
+    v.remote = true;
+    level = c.remote_command.value_or(ctl::CommandLevel::kWrench);
   } else {
-    throw std::invalid_argument(controller.error().message);
+    const ctl::ControllerType* type = ctl::ControllerRegistry::Global().Find(c.type);
+    if (type == nullptr) throw std::invalid_argument("controller.type: unknown controller type '" + c.type + "'");
+    level = type->level;
+    Result<std::unique_ptr<ctl::Controller>> controller = type->create({c.params, c.options});
+    if (controller) {
+      v.controller = std::move(controller).value();
+    } else {
+      ill_conditioned(controller.error());
+    }
   }
-  if (spec.controller.excitation) {
-    Result<std::unique_ptr<ctl::Multisine>> excitation = ctl::Multisine::Create(*spec.controller.excitation, h);
+  v.recording->command_level = std::string(ctl::ToString(level));
+  const ctl::RotorRange rotors{c.model.mixer.min_rotor_thrust_n, c.model.mixer.max_rotor_thrust_n};
+  Result<std::unique_ptr<ctl::CommandTracker>> tracker = ctl::CommandTracker::Create(level, c.options, rotors);
+  if (tracker) {
+    v.tracker = std::move(tracker).value();
+  } else if (!v.switched_off) {
+    ill_conditioned(tracker.error());
+  }
+  if (c.excitation) {
+    Result<std::unique_ptr<ctl::Multisine>> excitation = ctl::Multisine::Create(*c.excitation, h);
     if (!excitation) throw std::invalid_argument("controller." + excitation.error().message);
     v.excitation = std::move(excitation).value();
   }
@@ -422,7 +530,8 @@ std::int64_t SetUpVehicle(VehicleRun& v, const Scenario& scenario, int i, std::u
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument("vehicles[" + std::to_string(i) + "]: " + e.what());
   }
-  v.measured.assign(points, {});
+  v.features.assign(points, {});
+  v.kinematic_measured.assign(points, {});
   v.goal.assign(points, {});
   v.truth_obs.reserve(points);
   v.pixel_scratch.reserve(points);
@@ -431,7 +540,7 @@ std::int64_t SetUpVehicle(VehicleRun& v, const Scenario& scenario, int i, std::u
   VehicleRecording& rec = *v.recording;
   rec.name = spec.name;
   rec.kind = v.kinematic ? "kinematic" : "quadrotor";
-  rec.controller = v.kinematic ? "ibvs" : v.controller_name;
+  rec.controller = v.kinematic ? "ibvs" : spec.controller.type;
   rec.num_points = static_cast<int>(points);
   rec.image_width_px = spec.camera.intrinsics.width_px;
   rec.image_height_px = spec.camera.intrinsics.height_px;
@@ -446,10 +555,61 @@ void ApplyWrenches(std::vector<VehicleRun>& runs, phy::World& world) {
   for (auto& v : runs) {
     if (v.kinematic) continue;
     if (world.status(v.id).status == phy::FlightStatus::kCrashed) continue;
+    TickRecord& row = v.recording->ticks.back();
+    if (v.to_rotors && !v.switched_off) {
+      // Thrusts (clipped to the believed range by the tracker) through the believed mapping, as the mixer does.
+      const phy::MixerParams& mixer = v.spec->controller.model.mixer;
+      const Eigen::Vector4d commands = ((v.wrench.array() - mixer.thrust_offset_n) / mixer.thrust_scale).matrix();
+      world.SetRotorCommands(v.id, commands);
+      row.rotor_cmd_n = commands;
+      continue;
+    }
     const phy::MixResult mix = world.SetWrenchCommand(v.id, v.switched_off ? Eigen::Vector4d::Zero() : v.wrench);
-    v.recording->ticks.back().rotor_cmd_n = mix.commands_n;
-    v.recording->ticks.back().mixer_saturated = mix.saturated();
+    row.rotor_cmd_n = mix.commands_n;
+    row.mixer_saturated = mix.saturated();
   }
+}
+
+// The remote vehicles' commands of this tick, in one exchange with the
+// client. Returns false when the exchange failed: every remote vehicle then
+// ends with the failure's status and the episode stops.
+bool RemoteExchange(std::vector<VehicleRun>& runs, RemoteControllers& remote, bool& started, double t,
+                    std::int64_t k) {
+  std::vector<RemoteControllers::Vehicle> active;
+  std::vector<const ctl::Observation*> observations;
+  for (VehicleRun& v : runs) {
+    if (!v.remote || v.switched_off || v.observation.tick != k || v.recording->crashed) continue;
+    active.push_back({v.index, v.spec->name, v.tracker->level(), &v.setup});
+    observations.push_back(&v.observation);
+  }
+  Status status;
+  if (!started) {
+    std::vector<RemoteControllers::Vehicle> all;
+    for (VehicleRun& v : runs) {
+      if (v.remote) all.push_back({v.index, v.spec->name, v.tracker->level(), &v.setup});
+    }
+    status = remote.Start(all);
+    started = true;
+  }
+  std::vector<ctl::Command> commands(active.size());
+  if (status && !active.empty()) status = remote.Exchange(active, observations, commands);
+  if (!status) {
+    const auto failure = status.error().code_as<RemoteControllers::Failure>();
+    const std::string_view name = failure == RemoteControllers::Failure::kTimeout        ? "controller_timeout"
+                                  : failure == RemoteControllers::Failure::kDisconnected ? "controller_disconnected"
+                                                                                         : "controller_error";
+    for (VehicleRun& v : runs) {
+      if (v.remote) ControllerFault(v, name, t, k, status.error().message);
+    }
+    return false;
+  }
+  std::size_t next = 0;
+  for (VehicleRun& v : runs) {
+    if (next < active.size() && active[next].index == v.index) {
+      ApplyCommand(v, commands[next++], ctl::StepReport{}, t, v.recording->ticks.back());
+    }
+  }
+  return true;
 }
 
 }  // namespace
@@ -482,6 +642,15 @@ EpisodeRecording RunEpisode(const Scenario& scenario, const EpisodeOptions& opti
     total_ticks = std::max(total_ticks, SetUpVehicle(v, scenario, i, seed, world, target_ids));
   }
   for (auto& v : runs) v.recording->Reserve(total_ticks, static_cast<int>(v.points_W->size()));
+  bool has_remote = false;
+  for (const auto& v : runs) {
+    if (v.remote && options.remote == nullptr)
+      throw std::invalid_argument("vehicles[" + std::to_string(v.index) +
+                                  "].controller.type: remote controllers fly only on servobench-server, driven by a "
+                                  "client (docs/controllers.md)");
+    has_remote = has_remote || v.remote;
+  }
+  bool remote_started = false;
 
   std::int64_t current_tick = 0;
   double current_time = 0.0;
@@ -499,6 +668,10 @@ EpisodeRecording RunEpisode(const Scenario& scenario, const EpisodeOptions& opti
     current_tick = k;
     current_time = static_cast<double>(k) * h;
     pool.Run();
+    if (has_remote && !RemoteExchange(runs, *options.remote, remote_started, current_time, k)) {
+      ++k;  // this tick is recorded
+      break;
+    }
     ApplyWrenches(runs, world);
     world.Step();
     for (auto& v : runs) CheckEnvelope(v, world, current_time + h);

@@ -27,13 +27,21 @@ constexpr std::string_view kDiverged = "diverged";
 constexpr std::string_view kCrashed = "crashed";
 constexpr std::string_view kNumericalError = "numerical_error";
 
+// controller_error, controller_timeout, controller_disconnected (recording.h).
+bool IsControllerFault(std::string_view status) { return status.starts_with("controller_"); }
+
 int Severity(std::string_view status) {
+  if (IsControllerFault(status)) return 6;
   if (status == kNumericalError) return 5;
   if (status == kCrashed) return 4;
   if (status == kDiverged) return 3;
   if (status == kLostTarget) return 2;
   if (status == kNotConverged) return 1;
   return 0;
+}
+
+std::string ControllerFaultReason(const VehicleRecording& v) {
+  return v.controller_fault + " at t = " + FixedNumber(v.controller_fault_time_s, 2) + " s: " + v.controller_fault_message;
 }
 
 // Tilt of body z from world z: acos(R_WB(2,2)), R(2,2) = 1 - 2 (qx^2 + qy^2) / |q|^2.
@@ -118,7 +126,10 @@ SegmentMetrics ComputeSegment(const VehicleRecording& v, const SegmentRecord& se
 
   // Status, first rule that applies.
   const double seg_end_s = seg.end_time_s;
-  if (v.numerical_error && v.numerical_error_time_s <= seg_end_s + 1e-9) {
+  if (!v.controller_fault.empty() && v.controller_fault_time_s <= seg_end_s + 1e-9) {
+    m.status = v.controller_fault;
+    m.reason = ControllerFaultReason(v);
+  } else if (v.numerical_error && v.numerical_error_time_s <= seg_end_s + 1e-9) {
     m.status = kNumericalError;
     m.reason = "numerical_error at t = " + FixedNumber(v.numerical_error_time_s, 2) + " s: " + v.numerical_error_cause;
   } else if (v.crashed && v.crash_time_s <= seg_end_s + 1e-9) {
@@ -261,7 +272,10 @@ RunMetrics ComputeMetrics(const EpisodeRecording& recording, const MetricsSpec& 
     for (const SegmentMetrics& s : vm.segments) {
       if (worst == nullptr || Severity(s.status) > Severity(worst->status)) worst = &s;
     }
-    if (v.numerical_error && (worst == nullptr || Severity(worst->status) < Severity(kNumericalError))) {
+    if (!v.controller_fault.empty()) {
+      vm.status = v.controller_fault;
+      vm.reason = ControllerFaultReason(v);
+    } else if (v.numerical_error && (worst == nullptr || Severity(worst->status) < Severity(kNumericalError))) {
       vm.status = kNumericalError;
       vm.reason = "numerical_error at t = " + FixedNumber(v.numerical_error_time_s, 2) + " s: " + v.numerical_error_cause;
     } else if (v.crashed && (worst == nullptr || Severity(worst->status) < Severity(kCrashed))) {

@@ -601,6 +601,74 @@ void ParseBelief(const MapReader& cm, const std::string& path, const Context& ct
         {{"rotor_geometry.", "rotors."}, {"rotor.", "rotors."}, {"mixer.", "controller.model.rotors."}});
 }
 
+// A YAML node as a controllers::Params tree (scalars keep their text).
+controllers::Params ToParams(const YAML::Node& node, const std::string& path) {
+  switch (node.Type()) {
+    case YAML::NodeType::Scalar: return controllers::Params::Scalar(node.Scalar());
+    case YAML::NodeType::Sequence: {
+      std::vector<controllers::Params> items;
+      for (std::size_t i = 0; i < node.size(); ++i) items.push_back(ToParams(node[i], Index(path, i)));
+      return controllers::Params::List(std::move(items));
+    }
+    case YAML::NodeType::Map: {
+      std::vector<std::pair<std::string, controllers::Params>> entries;
+      for (const auto& kv : node) {
+        if (!kv.first.IsScalar()) Fail(path, "keys must be strings, got " + Describe(kv.first));
+        const std::string key = kv.first.Scalar();
+        for (const auto& e : entries) {
+          if (e.first == key) Fail(Child(path, key), "duplicate key");
+        }
+        entries.emplace_back(key, ToParams(kv.second, Child(path, key)));
+      }
+      return controllers::Params::Map(std::move(entries));
+    }
+    case YAML::NodeType::Null:
+    case YAML::NodeType::Undefined: break;
+  }
+  return {};
+}
+
+// controller.type (a registry name or `remote`), its params, and for
+// non-built-in types the command level (`remote`) and the inner loop.
+void ParseControllerType(const MapReader& cm, ControllerSpec& c) {
+  cm.String("type", c.type);
+  const std::optional<controllers::VisualServoType> builtin = controllers::ParseVisualServoType(c.type);
+  const std::string type_path = cm.Path("type");
+  if (builtin) c.options.type = *builtin;
+  if (cm.Has("params")) c.params = ToParams(cm.Get("params"), cm.Path("params"));
+  if (c.type == controllers::kRemoteControllerType) {
+    std::string level;
+    cm.String("command", level);
+    if (!cm.Has("command"))
+      Fail(cm.Path("command"), "missing required field for type remote; accepted: wrench, rotor_thrusts, "
+                               "attitude_thrust, velocity");
+    c.remote_command = controllers::ParseCommandLevel(level);
+    if (!c.remote_command)
+      Fail(cm.Path("command"), "unknown value '" + level +
+                                   "'; accepted: wrench, rotor_thrusts, attitude_thrust, velocity");
+    if (cm.Has("params")) Fail(cm.Path("params"), "type remote takes no params (the client has its own)");
+  } else {
+    if (cm.Has("command"))
+      Fail(cm.Path("command"), "only for type remote (a controller type declares its own command level)");
+    const controllers::ControllerType* type = controllers::ControllerRegistry::Global().Find(c.type);
+    if (type == nullptr)
+      Fail(type_path, "unknown controller type '" + c.type + "'; registered: " +
+                          Join(controllers::ControllerRegistry::Global().Names()) +
+                          ", remote (a plugin's types need --plugin LIB.so, or --plugin-dir on the server)");
+    if (type->validate) {
+      const Status ok = type->validate(c.params);
+      if (!ok) throw ParseError(Translate(ok.error().message, "", cm.Path("params")));
+    } else if (!c.params.is_null()) {
+      Fail(cm.Path("params"), "type " + c.type + " takes no params");
+    }
+  }
+  if (cm.Has("inner_loop")) {
+    if (builtin) Fail(cm.Path("inner_loop"), "only for plugin and remote controllers (" + c.type + " is its own loop)");
+    cm.EnumValue("inner_loop", c.options.type,
+                 {{"mpc", controllers::VisualServoType::kIbvsMpc}, {"pid", controllers::VisualServoType::kIbvsPid}});
+  }
+}
+
 // The controller's own options (controllers::VisualServoOptions), read in
 // place; limits not given default from the belief.
 void ParseServoOptions(const MapReader& cm, const Context& ctx, VehicleSpec& v) {
@@ -764,11 +832,10 @@ void ParseVehicle(const YAML::Node& node, const std::string& path, std::size_t i
   ParseTruth(m, path, ctx, v);
   BeliefFromTruth(v);
   const MapReader cm(m.Has("controller") ? m.Get("controller") : YAML::Node(YAML::NodeType::Null),
-                     m.Path("controller"), {"type", "ibvs", "reference", "mpc", "pid", "offset_free", "excitation", "model"});
-  cm.EnumValue("type", v.controller.options.type,
-               {{"ibvs_mpc", controllers::VisualServoType::kIbvsMpc},
-                {"ibvs_pid", controllers::VisualServoType::kIbvsPid},
-                {"ibvs_mpc_offset_free", controllers::VisualServoType::kIbvsMpcOffsetFree}});
+                     m.Path("controller"),
+                     {"type", "params", "command", "inner_loop", "ibvs", "reference", "mpc", "pid", "offset_free",
+                      "excitation", "model"});
+  ParseControllerType(cm, v.controller);
   ParseBelief(cm, path, ctx, v);
   ParseServoOptions(cm, ctx, v);
   ParseExcitation(cm, ctx, v.controller);

@@ -105,6 +105,13 @@ class CascadedPid {
   // One control period: state estimate x and reference x* (only the velocity
   // part of x* is tracked; attitude and rate references come from the cascade).
   [[nodiscard]] Eigen::Vector4d Update(const State& x, const State& x_ref);
+  // The attitude and rate loops alone (the `attitude_thrust` command level of
+  // controller.h): roll*, pitch* (clamped to +-tilt_limit), a yaw-rate
+  // reference in place of the yaw loop, and the thrust nu (clamped to
+  // [min_thrust_n, max_thrust_to_weight m g]). x = [v, alpha, omega_B]; only
+  // alpha and omega are used. Returns the wrench [tau; nu].
+  [[nodiscard]] Eigen::Vector4d TrackAttitude(const State& x, double roll_rad, double pitch_rad, double yaw_rate_radps,
+                                              double thrust_n);
   void Reset();  // integrators, reference model and derivative memory
 
   [[nodiscard]] const CascadedPidOptions& options() const { return options_; }

@@ -61,7 +61,8 @@ namespace servobench::controllers {
 
 enum class VisualServoType { kIbvsMpc, kIbvsPid, kIbvsMpcOffsetFree };
 enum class FallbackPolicy { kTerminalCost, kShiftedPlan };
-std::string_view ToString(VisualServoType type);
+std::string_view ToString(VisualServoType type);  // "ibvs_mpc", "ibvs_pid", "ibvs_mpc_offset_free"
+std::optional<VisualServoType> ParseVisualServoType(std::string_view name);
 std::string_view ToString(FallbackPolicy policy);
 
 struct VisualServoOptions {
@@ -135,6 +136,10 @@ class VisualServoController {
   // One control tick. `features` is what the camera last delivered (same
   // order and size as the goal). Allocation-free after the first call.
   const ControlOutput& Update(std::span<const FeatureMeasurement> features, const EstimateInput& estimate);
+  // The same tick with a given velocity reference instead of the IBVS law
+  // (the `velocity` command level of controller.h): x* = [R_HW v_ref_W; 0; 0],
+  // tracked by the QP (or the PID) with the same fallbacks.
+  const ControlOutput& TrackVelocity(const Eigen::Vector3d& v_ref_W_mps, const EstimateInput& estimate);
 
   [[nodiscard]] const VisualServoOptions& options() const { return options_; }
   [[nodiscard]] double hover_thrust_n() const { return options_.believed.HoverThrustN(); }
@@ -144,6 +149,8 @@ class VisualServoController {
  private:
   VisualServoController() = default;
   void UpdateControl(std::span<const FeatureMeasurement> features, const State& x, const State& x0);
+  // Applies the input that tracks output_.x_ref (PID, QP, fallbacks).
+  void TrackReference(const State& x0);
   // Sets the numerical fault of this tick (see ControlOutput::numerical_error).
   const ControlOutput& NumericalFault(std::string_view cause);
   State HeadingState(const EstimateInput& estimate) const;
@@ -180,6 +187,9 @@ class VisualServoController {
   // ibvs_pid
   std::unique_ptr<CascadedPid> pid_;
   ControlOutput output_;
+  // TrackVelocity: the reference replaces the IBVS law for one Update.
+  bool tracking_velocity_ = false;
+  Eigen::Vector3d velocity_command_W_ = Eigen::Vector3d::Zero();
 };
 
 }  // namespace servobench::controllers

@@ -11,7 +11,10 @@
 //      normalised coordinates with the believed intrinsics (cv::undistortPoints,
 //      or the pinhole inverse when the believed distortion is zero);
 //   3. state estimate = truth + noise (physics/estimator.h);
-//   4. controller (controllers/visual_servo_controller.h) -> wrench;
+//   4. controller (controllers/controller.h, found by name in the registry)
+//      -> a command, checked, clipped and turned into a wrench or rotor
+//      thrusts (controllers/command_tracker.h); remote vehicles get theirs
+//      in one exchange with the client after the others (RemoteControllers);
 //   then, serially, the mixer and rotors of every vehicle and one control
 //   period of Bullet physics (1 kHz substeps by default) for the whole world.
 // Steps 1-4 of different vehicles are independent (own sensor, estimator,
@@ -47,12 +50,40 @@
 #include <cstdint>
 #include <functional>
 #include <optional>
+#include <span>
 #include <string_view>
+
+#include "servobench/common/result.h"
+#include "servobench/controllers/controller.h"
 
 #include "servobench/server/engine/recording.h"
 #include "servobench/server/scenario/scenario.h"
 
 namespace servobench::server {
+
+// The controllers of `type: remote` vehicles, driven by a client (the
+// service's lockstep connection, PROTOCOL.md). Called on the runner's
+// thread: Start once before the first tick, then one Exchange per tick with
+// the observations of the remote vehicles still flying, after the other
+// vehicles' controllers ran. The simulation waits for it (lockstep), so a
+// run does not depend on how fast the client answers. A failed call ends
+// every remote vehicle with the status of its code (controller_error,
+// controller_timeout, controller_disconnected) and stops the episode.
+class RemoteControllers {
+ public:
+  enum class Failure { kError = 1, kTimeout = 2, kDisconnected = 3 };  // Error::code
+  struct Vehicle {
+    int index = 0;                       // in Scenario::vehicles
+    std::string_view name;
+    controllers::CommandLevel level = controllers::CommandLevel::kWrench;
+    const controllers::ControllerSetup* setup = nullptr;  // complete at Exchange time (tick 0)
+  };
+  virtual ~RemoteControllers() = default;
+  virtual Status Start(std::span<const Vehicle> vehicles) = 0;
+  // commands[i] for vehicles[i] (observations[i]); same sizes.
+  virtual Status Exchange(std::span<const Vehicle> vehicles, std::span<const controllers::Observation* const> observations,
+                          std::span<controllers::Command> commands) = 0;
+};
 
 struct EpisodeOptions {
   std::optional<std::uint64_t> seed;  // overrides Scenario::seed
@@ -60,6 +91,7 @@ struct EpisodeOptions {
   // Called on the calling thread about every 1% of the run: (simulated s, total s).
   std::function<void(double, double)> progress;
   const std::atomic<bool>* cancel = nullptr;  // checked every tick; a cancelled run returns what it has
+  RemoteControllers* remote = nullptr;        // required when a vehicle has controller type remote
 };
 
 // Throws std::invalid_argument when a component rejects the scenario (the

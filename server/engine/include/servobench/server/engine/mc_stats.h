@@ -130,7 +130,7 @@ struct TrialOutcome {
 [[nodiscard]] TrialOutcome OutcomeFromMetrics(const RunMetrics& m, int trial, int variant, std::uint64_t seed);
 
 // Severity for ordering: converged 0, not_converged 1, lost_target 2,
-// diverged 3, crashed 4, numerical_error 5, error 6; an unknown status counts as error.
+// diverged 3, crashed 4, numerical_error 5, error and controller_* 6; an unknown status counts as error.
 [[nodiscard]] int StatusSeverity(const std::string& status);
 
 struct Quantiles {

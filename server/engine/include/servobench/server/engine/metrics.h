@@ -30,6 +30,10 @@
 //   duration_s           end_time_s - start_time_s of the SegmentRecord.
 //
 // Segment status, first rule that applies:
+//   controller_error, controller_timeout, controller_disconnected
+//                 the controller failed before the end of this segment (a
+//                 command rejected, a remote client that did not answer in
+//                 time or left; reason: "<status> at t = 1.23 s: <message> (tick k)");
 //   numerical_error the controller met a NaN/Inf before the end of this
 //                 segment (reason: "numerical_error at t = 1.23 s: <cause>");
 //   crashed       the vehicle crashed before the end of this segment;
@@ -41,7 +45,7 @@
 // The reason names the number that decided, e.g.
 //   "steady_state_px 3.1 >= converged_px 2".
 // Vehicle status: the worst segment status, severity
-//   numerical_error > crashed > diverged > lost_target > not_converged > converged,
+//   controller_* > numerical_error > crashed > diverged > lost_target > not_converged > converged,
 // and the reason of the first segment with that status.
 //
 // Solver (ibvs_mpc): over the ticks with mpc_solved. count = 0 for other

@@ -69,7 +69,8 @@ struct SegmentRecord {
 
 struct VehicleRecording {
   std::string name;
-  std::string controller;          // "ibvs_mpc", "ibvs_pid", "ibvs_mpc_offset_free"
+  std::string controller;          // the controller type: "ibvs_mpc", "ibvs_pid", a plugin's, "remote"
+  std::string command_level;       // "wrench", "rotor_thrusts", "attitude_thrust", "velocity" (kinematic: "")
   std::string kind;                // "quadrotor", "kinematic"
   int num_points = 0;              // target points
   double tilt_limit_rad = 0.0;     // the controller's bound (for constraint_violations)
@@ -91,6 +92,14 @@ struct VehicleRecording {
   bool numerical_error = false;
   double numerical_error_time_s = 0.0;
   std::string numerical_error_cause;
+  // The controller failed the run (controller.h, episode.h): status is
+  // "controller_error" (a command rejected, a Reset that failed),
+  // "controller_timeout" or "controller_disconnected" (remote controllers);
+  // the vehicle is switched off from then on.
+  std::string controller_fault;    // empty: none
+  double controller_fault_time_s = 0.0;
+  std::string controller_fault_message;
+  std::int64_t commands_clipped = 0;  // ticks whose command was clipped to the limits (command_tracker.h)
   std::int64_t infeasible = 0;     // primary solves with status infeasible
   std::int64_t fallbacks = 0;      // ticks whose input came from a fallback
 

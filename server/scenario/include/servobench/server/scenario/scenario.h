@@ -29,6 +29,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include "servobench/controllers/controller.h"
 #include "servobench/controllers/excitation.h"
 #include "servobench/controllers/visual_servo_controller.h"
 #include "servobench/physics/camera.h"
@@ -75,13 +76,22 @@ struct BelievedModel {
   std::string source;                      // "truth" (no overrides), "scenario" (inline model:), or the model file path
 };
 
-// A vehicle's controller as the scenario gives it: the controller's own
-// options (controllers/visual_servo_controller.h: type, IBVS, reference, MPC,
-// fallback, PID, offset-free), read straight into that struct, so a new
-// option is declared once, in controllers/, and read once, in the scenario
-// reader. The loader also fills options.believed (mass, inertia, gravity),
+// A vehicle's controller as the scenario gives it. `type` names a
+// controllers::ControllerRegistry entry (the built-ins, or a plugin's) or
+// "remote" (a client drives it over the protocol, at `remote_command`).
+// `options` are servobench's own loops, read straight into the controllers'
+// own option struct (controllers/visual_servo_controller.h: IBVS, reference,
+// MPC, fallback, PID, offset-free), so a new option is declared once, in
+// controllers/, and read once, in the scenario reader: the built-in types
+// are these loops; for a plugin or remote type they are the inner loops of
+// the attitude_thrust and velocity command levels (options.type: the
+// scenario's `inner_loop`, mpc or pid) and the limits commands are clipped
+// to. The loader also fills options.believed (mass, inertia, gravity),
 // options.mount and options.control_period_s from `model` and the world.
 struct ControllerSpec {
+  std::string type = "ibvs_mpc";
+  controllers::Params params;  // `params`, accepted by the type's validate (null when absent)
+  std::optional<controllers::CommandLevel> remote_command;  // type remote only
   controllers::VisualServoOptions options;
   // Identification flights: a multisine added to the commanded wrench
   // (controllers/excitation.h); absent = none.
