@@ -365,7 +365,7 @@ TEST(EpisodeTest, PaperRealWithTheTrueThrustMappingOrOffsetFreeHasNoSteadyStateE
   believed.vehicles[0].controller.model.mixer.thrust_scale = 0.97;
   believed.vehicles[0].truth.mixer.thrust_scale = 0.97;  // what the loader does with controller.model.rotors
   Scenario offset_free = nominal;
-  offset_free.vehicles[0].controller.options.type = controllers::VisualServoType::kIbvsMpcOffsetFree;
+  offset_free.vehicles[0].controller.type = "ibvs_mpc_offset_free";
   const RunMetrics a = ComputeMetrics(RunEpisode(nominal), nominal.metrics);
   const RunMetrics b = ComputeMetrics(RunEpisode(believed), believed.metrics);
   const RunMetrics c = ComputeMetrics(RunEpisode(offset_free), offset_free.metrics);

@@ -308,9 +308,41 @@ TEST(ScenarioTest, RejectsOutOfRangeValuesFromTheStructsValidate) {
   EXPECT_EQ(rate.rfind("vehicles[0].camera.rate_hz: the frame period must be a whole number", 0), 0u) << rate;
 }
 
+// controller.type names a registry entry or `remote`; the keys that belong
+// to other kinds of controller are refused with the reason.
+TEST(ScenarioTest, ControllerTypeParamsCommandAndInnerLoop) {
+  EXPECT_EQ(LoadError(Minimal("    controller: {type: remote}\n")),
+            "vehicles[0].controller.command: missing required field for type remote; accepted: wrench, "
+            "rotor_thrusts, attitude_thrust, velocity");
+  EXPECT_EQ(LoadError(Minimal("    controller: {type: remote, command: torque}\n")),
+            "vehicles[0].controller.command: unknown value 'torque'; accepted: wrench, rotor_thrusts, "
+            "attitude_thrust, velocity");
+  EXPECT_EQ(LoadError(Minimal("    controller: {type: remote, command: wrench, params: {gain: 1}}\n")),
+            "vehicles[0].controller.params: type remote takes no params (the client has its own)");
+  EXPECT_EQ(LoadError(Minimal("    controller: {type: ibvs_mpc, command: wrench}\n")),
+            "vehicles[0].controller.command: only for type remote (a controller type declares its own command level)");
+  EXPECT_EQ(LoadError(Minimal("    controller: {type: ibvs_mpc, params: {gain: 1}}\n")),
+            "vehicles[0].controller.params: the built-in type ibvs_mpc takes no params; its options are the "
+            "controller's ibvs, reference, mpc, pid and offset_free sections");
+  EXPECT_EQ(LoadError(Minimal("    controller: {type: ibvs_pid, inner_loop: mpc}\n")),
+            "vehicles[0].controller.inner_loop: only for plugin and remote controllers (ibvs_pid is its own loop)");
+  EXPECT_EQ(LoadError(Minimal("    controller: {type: remote, command: velocity, inner_loop: lqr}\n")),
+            "vehicles[0].controller.inner_loop: unknown value 'lqr'; accepted: mpc, pid");
+  const Scenario s = LoadOk(Minimal("    controller: {type: remote, command: velocity, inner_loop: pid}\n"));
+  const ControllerSpec& c = s.vehicles[0].controller;
+  EXPECT_EQ(c.type, "remote");
+  EXPECT_EQ(c.remote_command, controllers::CommandLevel::kVelocity);
+  EXPECT_EQ(c.options.type, controllers::VisualServoType::kIbvsPid);
+  EXPECT_EQ(s.vehicles[1].controller.type, "ibvs_mpc");
+  EXPECT_FALSE(s.vehicles[1].controller.remote_command);
+  EXPECT_TRUE(s.vehicles[1].controller.params.is_null());
+}
+
 TEST(ScenarioTest, RejectsBadEnumListingAcceptedValues) {
   EXPECT_EQ(LoadError(Minimal("    controller: {type: ibvs_lqr}\n")),
-            "vehicles[0].controller.type: unknown value 'ibvs_lqr'; accepted: ibvs_mpc, ibvs_pid, ibvs_mpc_offset_free");
+            "vehicles[0].controller.type: unknown controller type 'ibvs_lqr'; registered: ibvs_mpc, "
+            "ibvs_mpc_offset_free, ibvs_pid, remote (a plugin's types need --plugin LIB.so, or --plugin-dir on the "
+            "server)");
   EXPECT_EQ(LoadError(Minimal("    controller: {mpc: {terminal: hard}}\n")),
             "vehicles[0].controller.mpc.terminal: unknown value 'hard'; accepted: riccati, equality, soft");
   EXPECT_EQ(LoadError(Minimal("    controller: {ibvs: {depth: median}}\n")),
