@@ -255,6 +255,8 @@ RunMetrics ComputeMetrics(const EpisodeRecording& recording, const MetricsSpec& 
     VehicleMetrics vm;
     vm.name = v.name;
     vm.controller = v.controller;
+    vm.command_level = v.command_level;
+    vm.commands_clipped = v.commands_clipped;
     vm.kind = v.kind;
     vm.segments.reserve(v.segments.size());
     for (const SegmentRecord& seg : v.segments) {

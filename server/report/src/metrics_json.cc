@@ -27,10 +27,12 @@ constexpr JsonField<RunMetrics> kRunFields[] = {
 constexpr JsonField<VehicleMetrics> kVehicleFields[] = {
     {"name", &VehicleMetrics::name},
     {"controller", &VehicleMetrics::controller},
+    {"command_level", &VehicleMetrics::command_level},
     {"kind", &VehicleMetrics::kind},
     {"status", &VehicleMetrics::status},
     {"reason", &VehicleMetrics::reason},
     {"features_lost_steps", &VehicleMetrics::features_lost_steps},
+    {"commands_clipped", &VehicleMetrics::commands_clipped},
     {"max_tilt_deg", &VehicleMetrics::max_tilt_deg},
 };
 // solve_us and iterations_mean are null without a solve (count 0): below.

@@ -104,13 +104,15 @@ struct SolverMetrics {
 
 struct VehicleMetrics {
   std::string name;
-  std::string controller;
+  std::string controller;     // the controller type
+  std::string command_level;  // "wrench", "rotor_thrusts", "attitude_thrust", "velocity" ("" for kinematic)
   std::string kind;
   std::string status;
   std::string reason;
   std::vector<SegmentMetrics> segments;
   SolverMetrics solver;
   std::int64_t features_lost_steps = 0;
+  std::int64_t commands_clipped = 0;  // ticks whose command was clipped to the limits (command_tracker.h)
   double max_tilt_deg = 0.0;
 };
 
