@@ -362,8 +362,9 @@ TEST(MetricsTest, JsonHasContractNamesAndNullForNonFinite) {
   EXPECT_EQ(keys(back), (std::set<std::string>{"scenario", "seed", "sim_time_s", "wall_time_s", "realtime_factor",
                                                "threads", "vehicles"}));
   const nlohmann::json& v = back["vehicles"][0];
-  EXPECT_EQ(keys(v), (std::set<std::string>{"name", "controller", "kind", "status", "reason", "features_lost_steps",
-                                            "max_tilt_deg", "solver", "segments"}));
+  EXPECT_EQ(keys(v), (std::set<std::string>{"name", "controller", "command_level", "kind", "status", "reason",
+                                            "features_lost_steps", "commands_clipped", "max_tilt_deg", "solver",
+                                            "segments"}));
   EXPECT_EQ(keys(v["solver"]),
             (std::set<std::string>{"count", "solve_us", "iterations_mean", "infeasible", "fallbacks"}));
   const nlohmann::json& s = v["segments"][0];
