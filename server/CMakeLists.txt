@@ -18,18 +18,22 @@ function(servobench_server_part name)
   add_library(servobench::${name} ALIAS servobench_${name})
 endfunction()
 
-add_library(servobench_scenario scenario/src/scenario.cc scenario/src/montecarlo.cc scenario/src/text_file.cc)
+add_library(servobench_scenario scenario/src/scenario.cc scenario/src/montecarlo.cc scenario/src/text_file.cc
+  scenario/src/sobol_sequence.cc scenario/src/saltelli_design.cc scenario/src/inverse_normal.cc)
 servobench_server_part(scenario)
 target_link_libraries(servobench_scenario PUBLIC servobench::controllers servobench::physics PRIVATE yaml-cpp)
 
-add_library(servobench_engine engine/src/episode.cc engine/src/metrics.cc engine/src/mc_stats.cc engine/src/mc_runner.cc)
+add_library(servobench_engine engine/src/episode.cc engine/src/metrics.cc engine/src/mc_stats.cc engine/src/mc_runner.cc
+  engine/src/sobol_indices.cc engine/src/correlation_ratio.cc engine/src/effect_shape.cc
+  engine/src/mc_sensitivity.cc engine/src/findings.cc)
 servobench_server_part(engine)
 target_link_libraries(servobench_engine PUBLIC servobench::scenario servobench::controllers servobench::physics
                                          PRIVATE Threads::Threads)
 
 add_library(servobench_report
   report/src/metrics_json.cc report/src/mc_json.cc report/src/tables.cc
-  report/src/outputs.cc report/src/plots.cc report/src/mc_csv.cc report/src/mc_plots.cc report/src/gnuplot.cc)
+  report/src/outputs.cc report/src/plots.cc report/src/mc_csv.cc report/src/mc_plots.cc report/src/gnuplot.cc
+  report/src/sensitivity_json.cc report/src/mc_sensitivity_plots.cc)
 servobench_server_part(report)
 target_link_libraries(servobench_report PUBLIC servobench::engine servobench::estimation nlohmann_json::nlohmann_json
                                          PRIVATE Threads::Threads)

@@ -300,7 +300,7 @@ void AddRunCommand(CLI::App& app, int& rc) {
   run->add_flag("--quiet,-q", o->run_options.quiet, "Do not print the table");
   auto* trial_option = run->add_option("--trial", o->trial,
                                        "Run trial I of the scenario's montecarlo section exactly as `servobench mc` "
-                                       "ran it (seed base_seed + I, the same sampled values), with full outputs")
+                                       "ran it (the same seed and sampled values, either design), with full outputs")
                            ->check(CLI::Range(0, 100000000));
   run->add_option("--variant", o->run_options.variant, "With --trial: the variant (default: the first)");
   run->callback([=, &rc] {
@@ -324,7 +324,8 @@ void AddMcCommand(CLI::App& app, int& rc) {
       "Trial i uses seed base_seed + i for every draw, the same for every variant (paired comparison), so any\n"
       "trial can be replayed alone: servobench run SCENARIO --trial i [--variant NAME]. Results do not depend on\n"
       "--jobs. Prints per variant the success rate with its 95% interval, p5/p50/p95 of settle time, steady-state\n"
-      "error, max tilt and solve times, the failures by status, the 5 worst trials, and paired comparisons.\n"
+      "error, max tilt and solve times, the failures by status, the 5 worst trials, paired comparisons, and\n"
+      "which sampled field explains each metric (design random: correlation ratio; sobol_saltelli: Sobol' indices).\n"
       "Example: servobench mc scenarios/mc_robustness.yaml --trials 200 --jobs 2 --json mc.json --plots mc/");
   mc->add_option("scenario", o->mc_options.scenario, "Scenario YAML with a montecarlo section")
       ->required()
@@ -334,7 +335,10 @@ void AddMcCommand(CLI::App& app, int& rc) {
   mc->add_option("--jobs", o->mc_options.jobs, "Worker threads (0: all cores)")->check(CLI::Range(0, 1024))->capture_default_str();
   mc->add_option("--json", o->mc_options.json, "Write the summary JSON to FILE");
   mc->add_option("--csv", o->mc_options.csv, "Write one row per trial and variant (with the sampled values) to FILE");
-  mc->add_option("--plots", o->mc_options.plots_dir, "Write box plots and success-rate plots into DIR");
+  mc->add_option("--sensitivity-csv", o->mc_options.sensitivity_csv,
+                 "Write the sensitivity indices (one row per variant, metric and sampled field) to FILE");
+  mc->add_option("--plots", o->mc_options.plots_dir,
+                 "Write box plots, success rates, sensitivity bars and scatter plots into DIR");
   mc->add_flag("--quiet,-q", o->mc_options.quiet, "Do not print the summary");
   mc->callback([=, &rc] {
     if (mc_trials_option->count() > 0) o->mc_options.trials = o->mc_trials;

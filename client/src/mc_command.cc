@@ -67,6 +67,8 @@ int McCommand(const McCommandOptions& options) {
   server::McRunOptions run;
   run.trials = options.trials;
   run.jobs = options.jobs;
+  // The cost, before the run (a Saltelli design multiplies the trials by k + 2).
+  if (!options.quiet) std::fprintf(stderr, "%s\n", server::DescribeDesign(*mc.spec, run.trials.value_or(mc.spec->trials)).c_str());
   const bool tty = isatty(STDERR_FILENO);
   const auto start = std::chrono::steady_clock::now();
   int last_decile = 0;
@@ -91,6 +93,12 @@ int McCommand(const McCommandOptions& options) {
   if (!options.csv.empty()) {
     if (auto e = server::WriteTrialsCsv(result.outcomes, names, options.csv)) {
       std::fprintf(stderr, "error: --csv: %s\n", e->c_str());
+      rc = 1;
+    }
+  }
+  if (!options.sensitivity_csv.empty()) {
+    if (auto e = server::WriteSensitivityCsv(result.summary, options.sensitivity_csv)) {
+      std::fprintf(stderr, "error: --sensitivity-csv: %s\n", e->c_str());
       rc = 1;
     }
   }

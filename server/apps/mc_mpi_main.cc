@@ -1,5 +1,5 @@
 // servobench-mc: the Monte Carlo trials of a scenario spread over MPI ranks.
-//   mpirun -n R servobench-mc SCENARIO.yaml [--trials N] [--jobs K] [--json FILE] [--csv FILE]
+//   mpirun -n R servobench-mc SCENARIO.yaml [--trials N] [--jobs K] [--json FILE] [--csv FILE] [--sensitivity-csv FILE]
 // Rank r runs the trials [r N / R, (r + 1) N / R) (every variant of each) with
 // K threads (default 1: one rank per core), then rank 0 gathers every
 // outcome and writes. Each trial is the same deterministic computation
@@ -51,12 +51,14 @@ int main(int argc, char** argv) {
   int jobs = 1;
   std::string json_path;
   std::string csv_path;
+  std::string sensitivity_csv_path;
   bool quiet = false;
   app.add_option("scenario", scenario_path, "Scenario YAML with a montecarlo section")->required()->check(CLI::ExistingFile);
   auto* trials_option = app.add_option("--trials", trials, "Number of trials (default: the scenario's)")->check(CLI::Range(1, 10000000));
   app.add_option("--jobs", jobs, "Threads per rank")->check(CLI::Range(1, 1024))->capture_default_str();
   app.add_option("--json", json_path, "Summary JSON (written by rank 0)");
   app.add_option("--csv", csv_path, "Per-trial CSV (written by rank 0)");
+  app.add_option("--sensitivity-csv", sensitivity_csv_path, "Sensitivity indices CSV (written by rank 0)");
   app.add_flag("--quiet,-q", quiet, "Do not print the summary");
   try {
     app.parse(argc, argv);
@@ -81,6 +83,7 @@ int main(int argc, char** argv) {
   const int first = static_cast<int>(static_cast<long long>(total) * rank / ranks);
   const int last = static_cast<int>(static_cast<long long>(total) * (rank + 1) / ranks);
 
+  if (rank == 0 && !quiet) std::fprintf(stderr, "%s\n", servobench::server::DescribeDesign(*mc.spec, total).c_str());
   const double t0 = MPI_Wtime();
   servobench::server::McRunOptions options;
   options.first_trial = first;
@@ -112,7 +115,7 @@ int main(int argc, char** argv) {
     std::vector<std::string> names;
     for (const auto& v : mc.spec->variants) names.push_back(v.name);
     if (names.empty()) names.push_back("baseline");
-    servobench::server::MonteCarloAccumulator accumulator(name, names, total);
+    servobench::server::MonteCarloAccumulator accumulator(name, names, total, servobench::server::AnalysisOf(*mc.spec));
     for (int r = 0; r < ranks; ++r) {
       const json part = json::parse(all.substr(static_cast<std::size_t>(offsets[static_cast<std::size_t>(r)]),
                                                static_cast<std::size_t>(lengths[static_cast<std::size_t>(r)])));
@@ -127,6 +130,12 @@ int main(int argc, char** argv) {
       out << servobench::server::ToJson(summary).dump(2) << "\n";
       if (!out) {
         std::fprintf(stderr, "error: --json: cannot write '%s'\n", json_path.c_str());
+        rc = 1;
+      }
+    }
+    if (!sensitivity_csv_path.empty()) {
+      if (auto e = servobench::server::WriteSensitivityCsv(summary, sensitivity_csv_path)) {
+        std::fprintf(stderr, "error: --sensitivity-csv: %s\n", e->c_str());
         rc = 1;
       }
     }

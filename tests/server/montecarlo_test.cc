@@ -61,7 +61,7 @@ MonteCarloSpec SpecOf(const std::string& yaml, std::string* base = nullptr) {
 // Errors are the user's only guide to a typo in a long file: they must name the field.
 TEST(MonteCarloParse, ErrorsNameThePath) {
   EXPECT_EQ(ErrorOf(Tiny("montecarlo: {trails: 3}\n")),
-            "montecarlo.trails: unknown key; accepted: trials, base_seed, success_px, parameters");
+            "montecarlo.trails: unknown key; accepted: design, base_samples, trials, base_seed, success_px, parameters");
   EXPECT_EQ(ErrorOf(Tiny("montecarlo:\n  parameters:\n    - {path: 'vehicles[0].body.mass_kg', distribution: uniform, "
                          "low: 0, high: 1}\n    - {path: 'vehicles[0].body.mass_kg', distribution: uniform, low: 0, "
                          "high: 1}\n    - {path: 'vehicles[0].body.mass_kg', distribution: gauss, sigma: 1}\n")),

@@ -51,7 +51,7 @@ McRunResult RunMonteCarlo(const MonteCarloSpec& spec, const std::string& base_ya
   const int total = trials * variants;
   jobs = std::max(1, std::min(jobs, total));
 
-  MonteCarloAccumulator accumulator(scenario_name, names, trials);
+  MonteCarloAccumulator accumulator(scenario_name, names, trials, AnalysisOf(spec));
   std::mutex mutex;
   std::condition_variable cv;
   int next = 0;

@@ -17,6 +17,8 @@
 
 #include <unistd.h>
 
+#include "servobench/server/scenario/saltelli_design.h"
+
 namespace servobench::server {
 namespace {
 
@@ -237,7 +239,7 @@ double WilcoxonSignedRankP(const std::vector<double>& differences) {
 }
 
 MonteCarloSummary Summarize(std::string scenario, std::vector<std::string> variant_names, int trials,
-                            std::vector<TrialOutcome> outcomes) {
+                            std::vector<TrialOutcome> outcomes, const McAnalysis& analysis) {
   std::sort(outcomes.begin(), outcomes.end(), ByVariantTrial);
   MonteCarloSummary s;
   s.scenario = std::move(scenario);
@@ -327,46 +329,31 @@ MonteCarloSummary Summarize(std::string scenario, std::vector<std::string> varia
     s.comparisons.push_back(std::move(c));
   }
 
-  // Parameter influence: AUC of each parameter between successes and failures.
-  std::map<std::string, std::vector<std::pair<double, bool>>> values;
-  for (const TrialOutcome& o : outcomes) {
-    if (o.variant < 0 || static_cast<std::size_t>(o.variant) >= nv) continue;
-    for (const auto& [path, x] : o.sampled) {
-      if (Finite(x)) values[path].emplace_back(x, o.success);
-    }
+  // Sensitivity per variant (over the trials of that variant only: a
+  // variant changes how the fields act).
+  s.design = DesignName(analysis.design);
+  s.success_px = analysis.success_px;
+  if (analysis.design == McDesign::kSobolSaltelli && !analysis.parameters.empty())
+    s.base_samples = trials / static_cast<int>(SaltelliTrialsPerSample(static_cast<int>(analysis.parameters.size())));
+  s.parameters = analysis.parameters;
+  if (s.parameters.empty()) {  // in the order the trials first name them
+    std::set<std::string> seen;
+    for (const TrialOutcome& o : outcomes)
+      for (const auto& kv : o.sampled)
+        if (seen.insert(kv.first).second) s.parameters.push_back(kv.first);
   }
-  for (const auto& [path, vals] : values) {
-    ParameterInfluence pi;
-    pi.parameter = path;
-    pi.trials = static_cast<int>(vals.size());
-    std::vector<double> x(vals.size());
-    double n_succ = 0;
-    for (std::size_t i = 0; i < vals.size(); ++i) {
-      x[i] = vals[i].first;
-      if (vals[i].second) ++n_succ;
-    }
-    const double n_fail = static_cast<double>(vals.size()) - n_succ;
-    if (n_succ > 0 && n_fail > 0) {
-      const std::vector<double> r = AverageRanks(x, nullptr);
-      double rank_sum = 0.0;
-      for (std::size_t i = 0; i < vals.size(); ++i) {
-        if (vals[i].second) rank_sum += r[i];
-      }
-      pi.auc = (rank_sum - n_succ * (n_succ + 1.0) / 2.0) / (n_succ * n_fail);
-      pi.separation = std::fabs(pi.auc - 0.5);
-    }
-    s.parameter_influence.push_back(std::move(pi));
-  }
-  std::stable_sort(s.parameter_influence.begin(), s.parameter_influence.end(),
-                   [](const ParameterInfluence& x, const ParameterInfluence& y) { return x.separation > y.separation; });
-  if (!s.parameter_influence.empty() && Finite(s.parameter_influence.front().auc)) {
-    s.most_influential_parameter = s.parameter_influence.front().parameter;
-  }
+  McAnalysis fields = analysis;
+  fields.parameters = s.parameters;
+  for (std::size_t v = 0; v < nv; ++v) s.per_variant[v].sensitivity = AnalyzeSensitivity(by_variant[v], fields, v);
   return s;
 }
 
-MonteCarloAccumulator::MonteCarloAccumulator(std::string scenario, std::vector<std::string> variant_names, int trials)
-    : scenario_(std::move(scenario)), variant_names_(std::move(variant_names)), trials_(trials) {
+MonteCarloAccumulator::MonteCarloAccumulator(std::string scenario, std::vector<std::string> variant_names, int trials,
+                                             McAnalysis analysis)
+    : scenario_(std::move(scenario)),
+      variant_names_(std::move(variant_names)),
+      trials_(trials),
+      analysis_(std::move(analysis)) {
   if (trials_ > 0) outcomes_.reserve(static_cast<std::size_t>(trials_) * variant_names_.size());
 }
 
@@ -381,7 +368,7 @@ void MonteCarloAccumulator::Add(TrialOutcome outcome) {
 }
 
 MonteCarloSummary MonteCarloAccumulator::Summarize() const {
-  return server::Summarize(scenario_, variant_names_, trials_, Outcomes());
+  return server::Summarize(scenario_, variant_names_, trials_, Outcomes(), analysis_);
 }
 
 std::vector<TrialOutcome> MonteCarloAccumulator::Outcomes() const {

@@ -1,4 +1,5 @@
-// The per-trial CSV of a Monte Carlo run (report/mc_outputs.h).
+// The CSV files of a Monte Carlo run: one row per trial, one row per
+// sensitivity index (report/mc_outputs.h).
 
 #include "servobench/server/report/mc_outputs.h"
 
@@ -52,6 +53,20 @@ void CsvField(std::string& out, const std::string& s) {
   out += '"';
 }
 
+// Creates the parent directory, writes the text.
+std::optional<std::string> WriteCsvFile(const std::string& text, const fs::path& file) {
+  std::error_code ec;
+  if (file.has_parent_path()) {
+    fs::create_directories(file.parent_path(), ec);
+    if (ec) return "csv: cannot create directory '" + file.parent_path().string() + "': " + ec.message();
+  }
+  std::FILE* f = std::fopen(file.c_str(), "wb");
+  if (f == nullptr) return "csv: cannot write '" + file.string() + "': " + std::strerror(errno);
+  const bool ok = std::fwrite(text.data(), 1, text.size(), f) == text.size();
+  if (std::fclose(f) != 0 || !ok) return "csv: cannot write '" + file.string() + "'";
+  return std::nullopt;
+}
+
 }  // namespace
 
 std::optional<std::string> WriteTrialsCsv(const std::vector<TrialOutcome>& outcomes,
@@ -100,16 +115,43 @@ std::optional<std::string> WriteTrialsCsv(const std::vector<TrialOutcome>& outco
     CsvField(text, o->reason);
     text += '\n';
   }
-  std::error_code ec;
-  if (file.has_parent_path()) {
-    fs::create_directories(file.parent_path(), ec);
-    if (ec) return "csv: cannot create directory '" + file.parent_path().string() + "': " + ec.message();
+  return WriteCsvFile(text, file);
+}
+
+std::optional<std::string> WriteSensitivityCsv(const MonteCarloSummary& summary, const fs::path& file) {
+  std::string text =
+      "variant,metric,method,samples,left_out,explained,explained_low,explained_high,rank,parameter,first_order,"
+      "first_order_low,first_order_high,total,total_low,total_high,p_value,shape,finding\n";
+  for (const VariantSummary& v : summary.per_variant) {
+    for (const MetricSensitivity& m : v.sensitivity) {
+      // One row per field; a metric without indices gets one row with the fields empty.
+      const std::size_t rows = std::max<std::size_t>(m.ranking.size(), 1);
+      for (std::size_t r = 0; r < rows; ++r) {
+        CsvField(text, v.name);
+        text += ',' + m.metric + ',' + m.method + ',' + std::to_string(m.samples) + ',' + std::to_string(m.left_out);
+        for (double x : {m.explained.value, m.explained.low, m.explained.high}) {
+          text += ',';
+          CsvNum(text, x);
+        }
+        if (r < m.ranking.size()) {
+          const ParameterSensitivity& p = m.ranking[r];
+          text += ',' + std::to_string(r + 1) + ',';
+          CsvField(text, p.parameter);
+          for (double x : {p.first_order.value, p.first_order.low, p.first_order.high, p.total.value, p.total.low,
+                           p.total.high, p.p_value}) {
+            text += ',';
+            CsvNum(text, x);
+          }
+          text += std::string(",") + EffectShapeName(p.shape) + ',';
+        } else {
+          text += ",,,nan,nan,nan,nan,nan,nan,nan,,";
+        }
+        CsvField(text, m.finding);
+        text += '\n';
+      }
+    }
   }
-  std::FILE* f = std::fopen(file.c_str(), "wb");
-  if (f == nullptr) return "csv: cannot write '" + file.string() + "': " + std::strerror(errno);
-  const bool ok = std::fwrite(text.data(), 1, text.size(), f) == text.size();
-  if (std::fclose(f) != 0 || !ok) return "csv: cannot write '" + file.string() + "'";
-  return std::nullopt;
+  return WriteCsvFile(text, file);
 }
 
 }  // namespace servobench::server

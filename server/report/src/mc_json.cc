@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "json_fields.h"
+#include "sensitivity_json.h"
 
 namespace servobench::server {
 namespace {
@@ -65,13 +66,10 @@ nlohmann::json ToJson(const MonteCarloSummary& s) {
   j["variants"] = s.variants;
   j["wall_time_s"] = internal::JsonNumber(s.wall_time_s);
   j["trials_per_second"] = internal::JsonNumber(s.trials_per_second);
-  j["most_influential_parameter"] =
-      s.most_influential_parameter.empty() ? nlohmann::json(nullptr) : nlohmann::json(s.most_influential_parameter);
-  nlohmann::json infl = nlohmann::json::array();
-  for (const ParameterInfluence& p : s.parameter_influence) {
-    infl.push_back({{"parameter", p.parameter}, {"auc", internal::JsonNumber(p.auc)}, {"separation", internal::JsonNumber(p.separation)}, {"trials", p.trials}});
-  }
-  j["parameter_influence"] = std::move(infl);
+  j["design"] = s.design;
+  j["base_samples"] = s.base_samples;
+  j["success_px"] = internal::JsonNumber(s.success_px);
+  j["parameters"] = s.parameters;
   nlohmann::json pv = nlohmann::json::array();
   for (const VariantSummary& v : s.per_variant) {
     nlohmann::json x;
@@ -95,6 +93,9 @@ nlohmann::json ToJson(const MonteCarloSummary& s) {
     nlohmann::json w = nlohmann::json::array();
     for (const TrialOutcome& o : v.worst) w.push_back(ToJson(o));
     x["worst"] = std::move(w);
+    nlohmann::json sens = nlohmann::json::array();
+    for (const MetricSensitivity& m : v.sensitivity) sens.push_back(internal::SensitivityJson(m));
+    x["sensitivity"] = std::move(sens);
     pv.push_back(std::move(x));
   }
   j["per_variant"] = std::move(pv);

@@ -1,8 +1,9 @@
-// Box plots and success-rate plots of a Monte Carlo run, drawn by gnuplot (report/mc_outputs.h).
+// Box plots, success-rate and sensitivity plots of a Monte Carlo run, drawn by gnuplot (report/mc_outputs.h).
 
 #include "servobench/server/report/mc_outputs.h"
 
 #include "gnuplot.h"
+#include "mc_sensitivity_plots.h"
 
 #include <algorithm>
 #include <charconv>
@@ -65,13 +66,10 @@ constexpr MetricDef kMetrics[] = {
     {"solve_max_us", "solve time max (us)", &TrialOutcome::solve_max_us},
 };
 
-constexpr int kBins = 10;
-
 std::vector<fs::path> PlotFiles(const fs::path& dir) {
   std::vector<fs::path> files;
   for (const MetricDef& m : kMetrics) files.push_back(dir / (std::string("mc_box_") + m.name + ".png"));
   files.push_back(dir / "mc_success_rate.png");
-  files.push_back(dir / "mc_success_vs_parameter.png");
   return files;
 }
 
@@ -135,52 +133,6 @@ std::string PlotScript(const MonteCarloSummary& summary, const std::vector<Trial
          "plot $rate using 1:2 with boxes lc rgb '#2ca02c', $rate using 1:2:3:4 with yerrorbars lc rgb 'black' pt 7 lw 1.5\n";
   }
 
-  // Success rate against the most influential parameter, binned.
-  const std::string& param = summary.most_influential_parameter;
-  s += "reset\nset output " + GpQuote(files[std::size(kMetrics) + 1].string()) + "\nset title " +
-       GpQuote(summary.scenario + ": success rate vs " + (param.empty() ? std::string("(no parameter)") : param)) +
-       "\nset xlabel " + GpQuote(param.empty() ? std::string("parameter") : param) +
-       "\nset ylabel 'success rate'\nset grid\nset key outside right top\n";
-  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-  std::vector<std::pair<int, std::pair<double, bool>>> pts;  // variant, (value, success)
-  if (!param.empty()) {
-    for (const TrialOutcome& o : outcomes) {
-      if (o.variant < 0 || static_cast<std::size_t>(o.variant) >= nv) continue;
-      for (const auto& [path, x] : o.sampled) {
-        if (path == param && Finite(x)) {
-          pts.push_back({o.variant, {x, o.success}});
-          lo = std::min(lo, x);
-          hi = std::max(hi, x);
-        }
-      }
-    }
-  }
-  if (pts.empty()) {
-    NoData(s, "no sampled parameter separates success from failure");
-  } else {
-    const double width = hi > lo ? (hi - lo) / kBins : 1.0;
-    std::vector<std::vector<int>> n(nv, std::vector<int>(kBins, 0)), ok(nv, std::vector<int>(kBins, 0));
-    for (const auto& [v, p] : pts) {
-      const int b = std::clamp(static_cast<int>(std::floor((p.first - lo) / width)), 0, kBins - 1);
-      ++n[static_cast<std::size_t>(v)][static_cast<std::size_t>(b)];
-      if (p.second) ++ok[static_cast<std::size_t>(v)][static_cast<std::size_t>(b)];
-    }
-    s += "$bins << EOD\n";
-    for (int b = 0; b < kBins; ++b) {
-      GpNum(s, lo + (b + 0.5) * width);
-      for (std::size_t v = 0; v < nv; ++v) {
-        s += ' ';
-        const int nb = n[v][static_cast<std::size_t>(b)];
-        GpNum(s, nb > 0 ? static_cast<double>(ok[v][static_cast<std::size_t>(b)]) / nb : kNaN);
-      }
-      s += '\n';
-    }
-    s += "EOD\nset yrange [0:1.05]\nplot ";
-    for (std::size_t v = 0; v < nv; ++v) {
-      s += "$bins using 1:" + std::to_string(v + 2) + " with linespoints lw 1.5 pt 7 title " +
-           GpQuote(summary.variants[v]) + (v + 1 < nv ? ", " : "\n");
-    }
-  }
   s += "set output\n";
   return s;
 }
@@ -196,9 +148,11 @@ std::optional<std::string> WriteMonteCarloPlots(const MonteCarloSummary& summary
   }
   const std::string stem = ".servobench_mc_plots_" + std::to_string(::getpid());
   const fs::path script_file = dir / (stem + ".gp");
-  const std::vector<fs::path> files = PlotFiles(dir);
+  std::vector<fs::path> files = PlotFiles(dir);
   {
-    const std::string script = PlotScript(summary, outcomes, files);
+    const internal::PlotPart sensitivity = internal::SensitivityPlots(summary, outcomes, dir);
+    const std::string script = PlotScript(summary, outcomes, files) + sensitivity.script + "set output\n";
+    files.insert(files.end(), sensitivity.files.begin(), sensitivity.files.end());
     std::FILE* f = std::fopen(script_file.c_str(), "wb");
     if (f == nullptr) return "plots: cannot write to directory '" + dir.string() + "'";
     const bool ok = std::fwrite(script.data(), 1, script.size(), f) == script.size();

@@ -19,6 +19,40 @@ std::string FormatNum(double x, int digits = 4) {
   return buf;
 }
 
+std::string Interval(const IndexEstimate& e) {
+  return FormatNum(e.value, 2) + " [" + FormatNum(e.low, 2) + ", " + FormatNum(e.high, 2) + "]";
+}
+
+// A variant's sensitivity: per metric the finding, then its top fields.
+void FormatSensitivity(std::ostringstream& out, const VariantSummary& v, const std::vector<std::string>& parameters) {
+  constexpr std::size_t kTop = 3;
+  if (v.sensitivity.empty()) return;
+  const bool sobol = v.sensitivity.front().method == "sobol_saltelli";
+  out << "    sensitivity ("
+      << (sobol ? "Sobol' indices: total [95% CI], first order [95% CI]"
+                : "correlation ratio: share of variance [95% CI], permutation p")
+      << "; top " << kTop << " per metric):\n";
+  for (const MetricSensitivity& m : v.sensitivity) {
+    out << "      " << m.finding << "\n";
+    if (!m.skipped.empty()) continue;
+    out << "        " << m.samples << (sobol ? " base samples" : " trials");
+    if (m.left_out > 0) out << " (" << m.left_out << " left out: non-finite" << (sobol ? " or incomplete" : "") << ")";
+    out << ", single fields explain " << Interval(m.explained) << "\n";
+    for (std::size_t i = 0; i < std::min(kTop, m.ranking.size()); ++i) {
+      const ParameterSensitivity& p = m.ranking[i];
+      char name[64];
+      std::snprintf(name, sizeof name, "%-36s", ShortParameterName(p.parameter, parameters).c_str());
+      out << "        " << name << " ";
+      if (sobol) {
+        out << "total " << Interval(p.total) << "  first " << Interval(p.first_order);
+      } else {
+        out << Interval(p.first_order) << "  p " << FormatNum(p.p_value, 2);
+      }
+      out << "  " << EffectShapeName(p.shape) << "\n";
+    }
+  }
+}
+
 }  // namespace
 
 std::string FormatTable(const RunMetrics& metrics) {
@@ -76,7 +110,9 @@ std::string FormatTable(const RunMetrics& metrics) {
 
 std::string FormatSummary(const MonteCarloSummary& s) {
   std::ostringstream out;
-  out << "Monte Carlo: " << s.scenario << ", " << s.trials << " trials x " << s.variants.size() << " variants";
+  out << "Monte Carlo: " << s.scenario << ", " << s.trials << " trials x " << s.variants.size() << " variants, design "
+      << s.design;
+  if (s.base_samples > 0) out << " (" << s.base_samples << " base samples x " << s.parameters.size() + 2 << ")";
   if (s.wall_time_s > 0) out << ", " << FormatNum(s.wall_time_s) << " s wall, " << FormatNum(s.trials_per_second) << " trials/s";
   out << "\n";
   auto q = [&](const char* name, const Quantiles& x) {
@@ -117,6 +153,7 @@ std::string FormatSummary(const MonteCarloSummary& s) {
       }
       out << "\n";
     }
+    FormatSensitivity(out, v, s.parameters);
   }
   if (!s.comparisons.empty()) out << "\npaired comparisons (same trials):\n";
   for (const PairedComparison& c : s.comparisons) {
@@ -125,9 +162,12 @@ std::string FormatSummary(const MonteCarloSummary& s) {
         << FormatNum(c.mcnemar_p) << "; median steady diff " << FormatNum(c.median_steady_diff_px) << " px, Wilcoxon p "
         << FormatNum(c.wilcoxon_p) << "\n";
   }
-  if (!s.most_influential_parameter.empty()) {
-    out << "\nmost influential parameter: " << s.most_influential_parameter << " (AUC "
-        << FormatNum(s.parameter_influence.front().auc, 3) << ")\n";
+  bool header = false;
+  for (const VariantSummary& v : s.per_variant) {
+    if (v.sensitivity.empty()) continue;
+    if (!header) out << "\nfindings:\n";
+    header = true;
+    out << "  " << v.name << ": " << v.sensitivity.front().finding << "\n";
   }
   return out.str();
 }

@@ -17,6 +17,8 @@
 #include <string_view>
 #include <system_error>
 
+#include "servobench/server/scenario/inverse_normal.h"
+#include "servobench/server/scenario/saltelli_design.h"
 #include "servobench/server/scenario/scenario.h"
 #include "servobench/server/scenario/text_file.h"
 #include "yaml_limits.h"
@@ -306,6 +308,37 @@ VariantSpec ParseVariant(const YAML::Node& node, const std::string& path, std::s
   return v;
 }
 
+McDesign ParseDesign(const YAML::Node& node, const std::string& path) {
+  const std::string name = ReadString(node, path);
+  if (name == "random") return McDesign::kRandom;
+  if (name == "sobol_saltelli") return McDesign::kSobolSaltelli;
+  Fail(path, "unknown value '" + name + "'; accepted: random, sobol_saltelli");
+}
+
+// The Saltelli design's keys: base_samples N (default 64) instead of
+// trials, which it derives as N (k + 2).
+void ApplySaltelliDesign(const MapReader& m, MonteCarloSpec& spec) {
+  const std::int64_t k = static_cast<std::int64_t>(spec.sampled_paths.size());
+  if (m.Has("trials")) {
+    Fail(m.Path("trials"), "not used with design sobol_saltelli, which runs base_samples (k + 2) trials for k sampled "
+                           "fields; set base_samples instead");
+  }
+  if (k == 0) Fail(m.Path("design"), "sobol_saltelli needs at least one parameter");
+  if (k > kSobolMaxDimensions / 2) {
+    Fail(m.Path("parameters"), "sobol_saltelli handles at most " + std::to_string(kSobolMaxDimensions / 2) +
+                                   " sampled fields ('*' expanded), got " + std::to_string(k));
+  }
+  std::int64_t n = 64;
+  if (m.Has("base_samples")) n = ReadInteger(m.Get("base_samples"), m.Path("base_samples"));
+  const std::int64_t max_n = 100'000'000 / (k + 2);
+  if (n < 2 || n > max_n) {
+    Fail(m.Path("base_samples"), "must be in [2, " + std::to_string(max_n) + "] (base_samples (k + 2) <= 1e8 trials, k = " +
+                                     std::to_string(k) + "), got " + std::to_string(n));
+  }
+  spec.base_samples = static_cast<int>(n);
+  spec.trials = static_cast<int>(n * (k + 2));
+}
+
 MonteCarloSpec ParseSections(const YAML::Node& root, const YAML::Node& base) {
   MonteCarloSpec spec;
   if (const auto seed = Find(root, "seed")) spec.base_seed = ReadUnsigned(*seed, "seed");
@@ -314,7 +347,11 @@ MonteCarloSpec ParseSections(const YAML::Node& root, const YAML::Node& base) {
       if (const auto value = AsNumber(*px)) spec.success_px = *value;
 
   if (const auto section = Find(root, "montecarlo")) {
-    const MapReader m(*section, "montecarlo", {"trials", "base_seed", "success_px", "parameters"});
+    const MapReader m(*section, "montecarlo",
+                      {"design", "base_samples", "trials", "base_seed", "success_px", "parameters"});
+    if (m.Has("design")) spec.design = ParseDesign(m.Get("design"), m.Path("design"));
+    if (m.Has("base_samples") && spec.design != McDesign::kSobolSaltelli)
+      Fail(m.Path("base_samples"), "only with design: sobol_saltelli");
     if (m.Has("trials")) {
       const std::int64_t trials = ReadInteger(m.Get("trials"), m.Path("trials"));
       if (trials < 1 || trials > 100'000'000)
@@ -332,6 +369,9 @@ MonteCarloSpec ParseSections(const YAML::Node& root, const YAML::Node& base) {
       for (std::size_t i = 0; i < list.size(); ++i)
         spec.parameters.push_back(ParseParameter(list[i], Index(m.Path("parameters"), i), base));
     }
+    for (const ParameterSpec& p : spec.parameters)
+      for (const Resolved& r : ResolveAll(base, p.path, p.path)) spec.sampled_paths.push_back(r.path);
+    if (spec.design == McDesign::kSobolSaltelli) ApplySaltelliDesign(m, spec);
   }
   if (const auto section = Find(root, "variants")) {
     if (!section->IsSequence() || section->size() == 0)
@@ -382,26 +422,95 @@ double StandardNormal(std::mt19937_64& rng) {
   return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * std::numbers::pi * u2);
 }
 
-double DrawParameter(const ParameterSpec& p, double nominal, std::mt19937_64& rng) {
+const char* DesignName(McDesign design) {
+  return design == McDesign::kSobolSaltelli ? "sobol_saltelli" : "random";
+}
+
+namespace {
+
+// The value from the standardized draw s (uniform: in [0, 1); normal and
+// lognormal: a standard normal deviate), clamped and rounded.
+double ValueOfDraw(const ParameterSpec& p, double nominal, double s) {
   double value = nominal;
   switch (p.distribution) {
     case Distribution::kUniform: {
-      const double d = p.a + (p.b - p.a) * Uniform01(rng);
+      const double d = p.a + (p.b - p.a) * s;
       value = p.relative ? nominal * (1.0 + d) : nominal + d;
       break;
     }
     case Distribution::kNormal: {
-      const double d = p.a + p.b * StandardNormal(rng);
+      const double d = p.a + p.b * s;
       value = p.relative ? nominal * (1.0 + d) : nominal + d;
       break;
     }
-    case Distribution::kLogNormal: value = nominal * std::exp(p.a + p.b * StandardNormal(rng)); break;
+    case Distribution::kLogNormal: value = nominal * std::exp(p.a + p.b * s); break;
   }
   if (p.min) value = std::max(value, *p.min);
   if (p.max) value = std::min(value, *p.max);
   if (p.step) value = std::round(value / *p.step) * *p.step;
   return value;
 }
+
+}  // namespace
+
+double DrawParameter(const ParameterSpec& p, double nominal, std::mt19937_64& rng) {
+  return ValueOfDraw(p, nominal, p.distribution == Distribution::kUniform ? Uniform01(rng) : StandardNormal(rng));
+}
+
+double ParameterAtQuantile(const ParameterSpec& p, double nominal, double u) {
+  return ValueOfDraw(p, nominal, p.distribution == Distribution::kUniform ? u : InverseStandardNormal(u));
+}
+
+std::string DescribeDesign(const MonteCarloSpec& spec, int trials) {
+  const long long variants = spec.VariantCount();
+  const std::string tail = " trials x " + std::to_string(variants) + (variants == 1 ? " variant" : " variants") +
+                           " = " + std::to_string(static_cast<long long>(trials) * variants) + " runs";
+  if (spec.design == McDesign::kRandom) return "design random: " + std::to_string(trials) + tail;
+  const long long k = static_cast<long long>(spec.sampled_paths.size());
+  const long long per = k + 2;
+  std::string text = "design sobol_saltelli: " + std::to_string(trials / per) + " base samples x (k + 2) = " +
+                     std::to_string(trials / per) + " x " + std::to_string(per) + " (k = " + std::to_string(k) +
+                     " sampled fields): " + std::to_string(trials) + tail;
+  if (trials % per != 0)
+    text += "; the last " + std::to_string(trials % per) + " trials complete no base sample and do not enter the indices";
+  return text;
+}
+
+namespace {
+
+// The sampled fields of one trial, in draw order, on the base nominals.
+std::vector<SampledValue> DrawFields(const MonteCarloSpec& spec, const YAML::Node& root, int trial) {
+  std::vector<SampledValue> sampled;
+  if (spec.design == McDesign::kRandom) {
+    std::mt19937_64 rng(spec.base_seed + static_cast<std::uint64_t>(trial));
+    for (const ParameterSpec& p : spec.parameters) {
+      for (const Resolved& r : ResolveAll(root, p.path, p.path)) {
+        const double nominal = *AsNumber(r.node);
+        sampled.push_back(SampledValue{r.path, nominal, DrawParameter(p, nominal, rng)});
+      }
+    }
+    return sampled;
+  }
+  std::vector<std::pair<const ParameterSpec*, Resolved>> fields;
+  for (const ParameterSpec& p : spec.parameters)
+    for (Resolved& r : ResolveAll(root, p.path, p.path)) fields.emplace_back(&p, std::move(r));
+  Result<SaltelliDesign> design = SaltelliDesign::Create(static_cast<int>(fields.size()), spec.base_seed);
+  if (!design) throw std::invalid_argument(design.error().message);
+  const std::vector<double> u = design->UnitPoint(trial);
+  for (std::size_t i = 0; i < fields.size(); ++i) {
+    const double nominal = *AsNumber(fields[i].second.node);
+    sampled.push_back(SampledValue{fields[i].second.path, nominal, ParameterAtQuantile(*fields[i].first, nominal, u[i])});
+  }
+  return sampled;
+}
+
+// k: the number of sampled fields.
+std::uint64_t TrialSeed(const MonteCarloSpec& spec, int trial, std::size_t k) {
+  if (spec.design == McDesign::kRandom) return spec.base_seed + static_cast<std::uint64_t>(trial);
+  return SaltelliSeed(spec.base_seed, trial, static_cast<int>(k));
+}
+
+}  // namespace
 
 TrialScenario ExpandTrial(const MonteCarloSpec& spec, const std::string& base_yaml, int trial, int variant) {
   if (trial < 0) throw std::invalid_argument("trial must be >= 0, got " + std::to_string(trial));
@@ -412,16 +521,9 @@ TrialScenario ExpandTrial(const MonteCarloSpec& spec, const std::string& base_ya
     YAML::Node root = DeepCopy(YAML::Load(base_yaml));
     if (!root.IsMap()) throw std::invalid_argument("base scenario is not a YAML map");
     TrialScenario out;
-    out.seed = spec.base_seed + static_cast<std::uint64_t>(trial);
-
     // Draws in a fixed order, on the base (variant-independent) nominals.
-    std::mt19937_64 rng(out.seed);
-    for (const ParameterSpec& p : spec.parameters) {
-      for (const Resolved& r : ResolveAll(root, p.path, p.path)) {
-        const double nominal = *AsNumber(r.node);
-        out.sampled.push_back(SampledValue{r.path, nominal, DrawParameter(p, nominal, rng)});
-      }
-    }
+    out.sampled = DrawFields(spec, root, trial);
+    out.seed = TrialSeed(spec, trial, out.sampled.size());
 
     if (!spec.variants.empty()) {
       const VariantSpec& v = spec.variants[static_cast<std::size_t>(variant)];

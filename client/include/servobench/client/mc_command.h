@@ -1,6 +1,6 @@
 // `servobench mc`: a scenario's Monte Carlo trials and variants
 // (server/mc_runner.h), in-process on K threads, with progress (trials done,
-// success so far, ETA) and the summary, JSON, per-trial CSV and plots.
+// success so far, ETA) and the summary, JSON, per-trial and sensitivity CSVs and plots.
 #pragma once
 
 #include <filesystem>
@@ -17,6 +17,7 @@ struct McCommandOptions {
   int jobs = 0;                       // 0: all cores
   std::filesystem::path json;
   std::filesystem::path csv;
+  std::filesystem::path sensitivity_csv;  // the indices of every variant and metric (WriteSensitivityCsv)
   std::filesystem::path plots_dir;
   bool quiet = false;
 };

@@ -37,29 +37,28 @@
 //                    - sum(t^3 - t)/48), p = erfc(|z| / sqrt 2). NaN when fewer
 //                    than 10 non-zero finite differences remain (the normal
 //                    approximation is poor there) or when every |d| ties.
-//   most influential parameter: for each sampled parameter, over the trials
-//                  of all variants that sampled it, the AUC (Mann-Whitney, ties
-//                  count 1/2) of its value between successes and failures;
-//                  the parameter with the largest |AUC - 0.5| wins (ties: the
-//                  first name in sorted order). Empty when no parameter has
-//                  both successes and failures. AUC is rank based, so it does
-//                  not care about a parameter's units or a log-normal spread;
-//                  its limit: a parameter that fails at both extremes scores
-//                  near 0.5.
+//   sensitivity    per variant and metric, which sampled field explains the
+//                  spread (mc_sensitivity.h: the correlation ratio for the
+//                  random design, Sobol' indices for sobol_saltelli), with a
+//                  one-line finding.
 //
 // JSON (ToJson(MonteCarloSummary)); names are stable, non-finite numbers are null:
 //   { "scenario", "trials", "variants": [name...],
 //     "wall_time_s", "trials_per_second",
-//     "most_influential_parameter": name | null,
-//     "parameter_influence": [{"parameter", "auc", "separation" (= |auc-0.5|),
-//                              "trials"}...]   (sorted by separation, descending),
+//     "design": "random" | "sobol_saltelli", "base_samples" (0 for random),
+//     "success_px", "parameters": [path...]  (the sampled fields, draw order),
 //     "per_variant": [{ "name", "trials", "successes", "success_rate",
 //         "success_ci95": [low, high],
 //         "settle_time_s" | "steady_state_px" | "max_tilt_deg" | "solve_p50_us" |
 //         "solve_p99_us" | "solve_max_us": {"p5", "p50", "p95", "count", "non_finite"},
 //         "never_settled", "infeasible", "fallbacks",
 //         "failures_by_status": {status: count},
-//         "worst": [trial...] }],
+//         "worst": [trial...],
+//         "sensitivity": [{ "metric", "method", "samples", "left_out", "mean",
+//             "variance", "explained", "explained_ci95": [low, high],
+//             "skipped", "finding",
+//             "ranking": [{ "parameter", "first_order", "first_order_ci95",
+//                 "total", "total_ci95", "p_value", "shape" }...] }...] }],
 //     "comparisons": [{ "a", "b", "pairs", "both_success", "only_a", "only_b",
 //         "neither", "mcnemar_p", "median_steady_diff_px", "wilcoxon_p" }] }
 //   trial (ToJson(TrialOutcome)): { "trial", "variant", "seed", "success",
@@ -84,9 +83,14 @@
 //     solve_p50_us, solve_p99_us, solve_max_us: one box per variant, box
 //     p25..p75, whiskers p5..p95, median line (finite values only);
 //   mc_success_rate.png: success rate per variant with the Wilson interval;
-//   mc_success_vs_parameter.png: success rate per variant against the most
-//     influential parameter in 10 equal-width bins (a "no data" frame when
-//     there is none).
+//   mc_sensitivity_<metric>.png for steady_state_px, settle_time_s,
+//     max_tilt_deg, success: one panel per variant side by side, one bar per
+//     sampled field (draw order) with its 95% interval: the total index
+//     (sobol_saltelli, first order as a dot) or the correlation ratio;
+//   mc_scatter_<metric>.png for steady_state_px, settle_time_s, max_tilt_deg:
+//     one row per variant, one panel per top-3 field of that variant's
+//     ranking, every trial a point (successes and failures apart), the
+//     success threshold (success_px) drawn on the steady-state error.
 // Errors name the path; none throws.
 #pragma once
 
@@ -100,6 +104,7 @@
 #include <utility>
 #include <vector>
 
+#include "servobench/server/engine/mc_sensitivity.h"
 #include "servobench/server/engine/metrics.h"
 
 namespace servobench::server {
@@ -163,6 +168,7 @@ struct VariantSummary {
   std::int64_t infeasible = 0, fallbacks = 0;
   std::map<std::string, int> failures_by_status;  // over the trials that did not succeed
   std::vector<TrialOutcome> worst;  // up to 5, ordered as above
+  std::vector<MetricSensitivity> sensitivity;  // per metric (mc_sensitivity.h)
 };
 
 struct PairedComparison {           // variant b against variant a on the same trials
@@ -174,34 +180,32 @@ struct PairedComparison {           // variant b against variant a on the same t
   double wilcoxon_p = TrialOutcome::kNaN;
 };
 
-struct ParameterInfluence {
-  std::string parameter;
-  double auc = TrialOutcome::kNaN;  // P(value of a success > value of a failure), ties 1/2
-  double separation = 0.0;          // |auc - 0.5|
-  int trials = 0;
-};
-
 struct MonteCarloSummary {
   std::string scenario;
   int trials = 0;                   // trials per variant requested
   std::vector<std::string> variants;
   std::vector<VariantSummary> per_variant;
   std::vector<PairedComparison> comparisons;  // every variant against variant 0
-  std::string most_influential_parameter;     // empty when none separates
-  std::vector<ParameterInfluence> parameter_influence;  // by separation, descending
+  std::string design = "random";    // DesignName
+  int base_samples = 0;             // sobol_saltelli: complete base samples of the trials requested
+  double success_px = TrialOutcome::kNaN;
+  std::vector<std::string> parameters;  // the sampled fields the sensitivity is over
   double wall_time_s = 0;           // set by the runner (Summarize leaves 0: the summary is deterministic)
   double trials_per_second = 0;
 };
 
 // Summary of outcomes in any order (sorted by (variant, trial) inside);
-// outcomes whose variant is out of range are ignored.
+// outcomes whose variant is out of range are ignored. `analysis` says the
+// design and the sampled fields (AnalysisOf(spec); the default: random,
+// the fields as the trials name them).
 [[nodiscard]] MonteCarloSummary Summarize(std::string scenario, std::vector<std::string> variant_names, int trials,
-                                          std::vector<TrialOutcome> outcomes);
+                                          std::vector<TrialOutcome> outcomes, const McAnalysis& analysis = {});
 
 // Streaming accumulator; memory O(trials) small records.
 class MonteCarloAccumulator {
  public:
-  MonteCarloAccumulator(std::string scenario, std::vector<std::string> variant_names, int trials);
+  MonteCarloAccumulator(std::string scenario, std::vector<std::string> variant_names, int trials,
+                        McAnalysis analysis = {});
   // Thread-safe. Throws std::invalid_argument for a variant index out of
   // range (a runner bug, not a trial outcome).
   void Add(TrialOutcome outcome);
@@ -215,6 +219,7 @@ class MonteCarloAccumulator {
   std::string scenario_;
   std::vector<std::string> variant_names_;
   int trials_;
+  McAnalysis analysis_;
   mutable std::mutex mutex_;
   std::vector<TrialOutcome> outcomes_;
   int successes_ = 0;

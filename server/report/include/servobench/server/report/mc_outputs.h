@@ -1,4 +1,4 @@
-// Files a Monte Carlo run writes: the per-trial CSV and the summary plots
+// Files a Monte Carlo run writes: the per-trial and sensitivity CSVs and the summary plots
 // (gnuplot, like the run plots of outputs.h).
 #pragma once
 
@@ -15,6 +15,11 @@ namespace servobench::server {
 [[nodiscard]] std::optional<std::string> WriteTrialsCsv(const std::vector<TrialOutcome>& outcomes,
                                                        const std::vector<std::string>& variant_names,
                                                        const std::filesystem::path& file);
+
+// The sensitivity of every variant and metric, one row per field in rank
+// order (docs/montecarlo.md, "Outputs"); creates the parent directory.
+[[nodiscard]] std::optional<std::string> WriteSensitivityCsv(const MonteCarloSummary& summary,
+                                                            const std::filesystem::path& file);
 
 [[nodiscard]] std::optional<std::string> WriteMonteCarloPlots(const MonteCarloSummary& summary,
                                                              const std::vector<TrialOutcome>& outcomes,

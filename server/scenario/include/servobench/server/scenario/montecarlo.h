@@ -21,6 +21,15 @@
 // library's distribution code: each uniform draw consumes exactly one 64-bit
 // output, each normal / lognormal draw exactly two.
 //
+// design: sobol_saltelli replaces the draws by the Saltelli design of
+// saltelli_design.h (a digitally shifted Sobol' sequence; base_samples N,
+// N (k + 2) trials for k sampled fields): trial t's fields are the
+// quantiles of their distributions at the design's unit values (uniform:
+// low + (high - low) u; normal / lognormal through InverseStandardNormal),
+// then clamped and rounded as above, and its seed is SaltelliSeed (noise
+// shared by the A side of a base sample). The trial number alone still
+// fixes everything, so any trial replays alone.
+//
 // Variants are named controller overrides applied on exactly the same trials
 // (paired comparison): the sampled values of trial i are the same for every
 // variant. The override is merged into `vehicles[j].controller` (map keys
@@ -45,6 +54,12 @@ namespace servobench::server {
 
 enum class Distribution { kUniform, kNormal, kLogNormal };
 
+// How the trials sample the fields: independent draws (random) or the
+// Saltelli design for Sobol' indices (sobol_saltelli).
+enum class McDesign { kRandom, kSobolSaltelli };
+[[nodiscard]] const char* DesignName(McDesign design);  // "random", "sobol_saltelli"
+
+
 // One randomized field. `path` is the scenario YAML path as the loader prints
 // it: "vehicles[0].body.mass_kg", "vehicles[0].initial.position_m[1]",
 // "vehicles[*].rotors.thrust_scale" ('*' = every element, each drawn
@@ -67,7 +82,9 @@ struct VariantSpec {
 };
 
 struct MonteCarloSpec {
-  int trials = 100;             // >= 1
+  McDesign design = McDesign::kRandom;
+  int base_samples = 0;         // sobol_saltelli: N (trials = N (k + 2)); 0 for random
+  int trials = 100;             // >= 1; sobol_saltelli: N (k + 2), not written in the file
   std::uint64_t base_seed = 1;  // trial i uses base_seed + i for every random draw
   // A trial succeeds when every segment of every vehicle is `converged`.
   // Written into every trial as metrics.converged_px (default: the
@@ -75,6 +92,9 @@ struct MonteCarloSpec {
   double success_px = 2.0;
   std::vector<ParameterSpec> parameters;
   std::vector<VariantSpec> variants;  // empty: one variant "baseline" (the scenario as written)
+  // The concrete fields ('*' resolved) in draw order, k of them: set by
+  // ParseMonteCarlo. The Sobol' design and the sensitivity analysis use it.
+  std::vector<std::string> sampled_paths;
 
   // Number of variants ExpandTrial accepts (>= 1) and their names.
   [[nodiscard]] int VariantCount() const;
@@ -121,10 +141,19 @@ struct TrialScenario {
 [[nodiscard]] TrialScenario ExpandTrial(const MonteCarloSpec& spec, const std::string& base_yaml, int trial,
                                         int variant);
 
+// What a run of `trials` trials per variant costs, printed before it runs:
+//   "design random: 100 trials x 5 variants = 500 runs"
+//   "design sobol_saltelli: 64 base samples x (k + 2) = 64 x 16 (k = 14 sampled fields): 1024 trials x 5 variants = 5120 runs"
+// and, for a Saltelli design cut short, which trials the indices cannot use.
+[[nodiscard]] std::string DescribeDesign(const MonteCarloSpec& spec, int trials);
+
 // The sampler, exposed for tests: the uniform in [0, 1) with 53 random bits,
 // a standard normal (Box-Muller, two uniforms), and one parameter's value.
 [[nodiscard]] double Uniform01(std::mt19937_64& rng);
 [[nodiscard]] double StandardNormal(std::mt19937_64& rng);
 [[nodiscard]] double DrawParameter(const ParameterSpec& parameter, double nominal, std::mt19937_64& rng);
+// The value at probability u in (0, 1) of the parameter's distribution (the
+// Saltelli design's sampler), clamped and rounded like DrawParameter.
+[[nodiscard]] double ParameterAtQuantile(const ParameterSpec& parameter, double nominal, double u);
 
 }  // namespace servobench::server
