@@ -13,6 +13,9 @@ if(TARGET servobench::engine)
   add_executable(episode_benchmark episode_benchmark.cc)
   target_link_libraries(episode_benchmark PRIVATE servobench::engine benchmark::benchmark)
   target_include_directories(episode_benchmark PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
+  # The sensitivity analysis of 10,000 trials x 14 fields (<= 1 s on one core).
+  add_executable(sensitivity_benchmark sensitivity_benchmark.cc)
+  target_link_libraries(sensitivity_benchmark PRIVATE servobench::engine benchmark::benchmark)
 endif()
 
 # Identification of a 60 s flight log (<= 1 s on one core).

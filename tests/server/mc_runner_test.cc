@@ -75,6 +75,41 @@ TEST(McRunnerTest, OutcomesDoNotDependOnJobsAndATrialReplaysAlone) {
   EXPECT_NE(r1.outcomes[0].sampled, r1.outcomes[1].sampled);
 }
 
+// `servobench run --trial t` must replay a trial of the Saltelli design
+// too: the batch and the trial alone agree, seeds and values follow the
+// design (the A side of a base sample shares its noise seed).
+TEST(McRunnerTest, SaltelliTrialsReplayAlone) {
+  std::string yaml = Shipped("mc_robustness.yaml");
+  const std::string trials = "  trials: 200\n";
+  ASSERT_NE(yaml.find(trials), std::string::npos);
+  yaml.replace(yaml.find(trials), trials.size(), "  design: sobol_saltelli\n  base_samples: 2\n");
+  MonteCarloLoad mc = ParseMonteCarlo(yaml);
+  ASSERT_TRUE(mc.spec) << mc.error;
+  ASSERT_EQ(mc.spec->sampled_paths.size(), 14u);
+  EXPECT_EQ(mc.spec->trials, 2 * 16);
+  // The design: trial 1 is AB_0^(1), field 0 from B_0, the rest and the noise seed from A_0.
+  const TrialScenario a0 = ExpandTrial(*mc.spec, mc.base_yaml, 0, 0), ab = ExpandTrial(*mc.spec, mc.base_yaml, 1, 0);
+  const TrialScenario b0 = ExpandTrial(*mc.spec, mc.base_yaml, 15, 0);
+  EXPECT_EQ(a0.seed, mc.spec->base_seed);
+  EXPECT_EQ(ab.seed, mc.spec->base_seed);
+  EXPECT_EQ(b0.seed, mc.spec->base_seed + 1);
+  EXPECT_EQ(ab.sampled[0].value, b0.sampled[0].value);
+  for (std::size_t i = 1; i < 14; ++i) EXPECT_EQ(ab.sampled[i].value, a0.sampled[i].value) << i;
+  McRunOptions o;
+  o.first_trial = 1;
+  o.trials = 1;
+  o.jobs = 2;
+  const McRunResult r = RunMonteCarlo(*mc.spec, mc.base_yaml, "mc", o);
+  EXPECT_EQ(r.summary.design, "sobol_saltelli");
+  const int variants = static_cast<int>(mc.spec->variants.size());
+  ASSERT_EQ(r.outcomes.size(), static_cast<std::size_t>(variants));
+  EXPECT_EQ(r.outcomes[0].trial, 1);
+  EXPECT_EQ(r.outcomes[0].seed, ab.seed);
+  ExpectSameOutcomes({r.outcomes.back()}, {RunTrial(*mc.spec, mc.base_yaml, 1, variants - 1)});
+  // One trial completes no base sample: no indices, and the summary says why.
+  EXPECT_EQ(r.summary.per_variant[0].sensitivity[0].skipped, "too_few");
+}
+
 TEST(McRunnerTest, CancelStopsEarly) {
   MonteCarloLoad mc = ParseMonteCarlo(Shipped("mc_robustness.yaml"));
   ASSERT_TRUE(mc.spec) << mc.error;

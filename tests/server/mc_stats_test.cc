@@ -201,7 +201,11 @@ TEST(McStats, SummaryIsIndependentOfAddOrder) {
   EXPECT_THROW(shuffled.Add(Make(3, 0, true, "converged", 1)), std::invalid_argument);
 }
 
+std::vector<std::string> SplitCsv(const std::string& line);
+
 // Success depends on the mass alone; the noise parameter is irrelevant.
+// Each variant gets its own ranking, in the summary, its JSON, the text
+// and the sensitivity CSV.
 TEST(McStats, FindsTheParameterThatDecidesSuccess) {
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> u(0.0, 1.0);
@@ -211,23 +215,60 @@ TEST(McStats, FindsTheParameterThatDecidesSuccess) {
       const double mass = 0.8 + 0.4 * u(rng);
       const double noise = u(rng);
       const bool ok = mass < 1.05;
-      TrialOutcome o = Make(v, t, ok, ok ? "converged" : "crashed", 1.0);
+      TrialOutcome o = Make(v, t, ok, ok ? "converged" : "crashed", 1.0 + (v == 0 ? 10 * noise : 0.0));
       o.sampled = {{"camera.pixel_noise_px", noise}, {"vehicle.mass_kg", mass}, {"controller.horizon", 10.0}};
       all.push_back(o);
     }
   }
   const MonteCarloSummary s = Summarize("sc", {"a", "b"}, 200, all);
-  EXPECT_EQ(s.most_influential_parameter, "vehicle.mass_kg");
-  ASSERT_EQ(s.parameter_influence.size(), 3u);
-  EXPECT_NEAR(s.parameter_influence[0].auc, 0.0, 1e-12);  // successes all have the smaller mass
-  EXPECT_LT(s.parameter_influence[1].separation, 0.1);
-  // No failure at all: nothing separates.
-  std::vector<TrialOutcome> ok_only = {Make(0, 0, true, "converged", 1), Make(0, 1, true, "converged", 1)};
-  ok_only[0].sampled = {{"x", 1.0}};
-  ok_only[1].sampled = {{"x", 2.0}};
-  const MonteCarloSummary none = Summarize("sc", {"a"}, 2, ok_only);
-  EXPECT_TRUE(none.most_influential_parameter.empty());
-  EXPECT_TRUE(ToJson(none)["most_influential_parameter"].is_null());
+  EXPECT_EQ(s.design, "random");
+  EXPECT_EQ(s.parameters, (std::vector<std::string>{"camera.pixel_noise_px", "vehicle.mass_kg", "controller.horizon"}));
+  for (const VariantSummary& v : s.per_variant) {
+    ASSERT_EQ(v.sensitivity.size(), 4u);
+    const MetricSensitivity& success = v.sensitivity[3];
+    EXPECT_EQ(success.metric, "success");
+    EXPECT_EQ(success.ranking[0].parameter, "vehicle.mass_kg");
+    EXPECT_EQ(success.ranking[0].shape, EffectShape::kFalling);
+    EXPECT_LT(success.ranking[0].p_value, 0.01);
+    EXPECT_LT(success.ranking[0].p_family, 0.01);
+    EXPECT_EQ(success.finding.rfind("success: ", 0), 0u);
+    EXPECT_NE(success.finding.find("from vehicle.mass_kg (fails more as it grows)"), std::string::npos) << success.finding;
+  }
+  // The steady-state error of variant a follows the noise; b's does not vary.
+  EXPECT_EQ(s.per_variant[0].sensitivity[0].ranking[0].parameter, "camera.pixel_noise_px");
+  EXPECT_EQ(s.per_variant[1].sensitivity[0].skipped, "no_variance");
+  const nlohmann::json j = ToJson(s);
+  const nlohmann::json& js = j["per_variant"][0]["sensitivity"][3];
+  EXPECT_EQ(js["metric"], "success");
+  EXPECT_EQ(js["method"], "correlation_ratio");
+  EXPECT_EQ(js["samples"], 200);
+  EXPECT_EQ(js["ranking"][0]["parameter"], "vehicle.mass_kg");
+  EXPECT_EQ(js["ranking"][0]["shape"], "falling");
+  EXPECT_TRUE(js["ranking"][0]["total"].is_null());
+  EXPECT_EQ(js["ranking"][0]["first_order_ci95"].size(), 2u);
+  EXPECT_EQ(js["finding"], s.per_variant[0].sensitivity[3].finding);
+  EXPECT_EQ(j["design"], "random");
+  EXPECT_EQ(j["parameters"].size(), 3u);
+  EXPECT_NE(FormatSummary(s).find("findings:\n  a: steady_state_px: "), std::string::npos) << FormatSummary(s);
+
+  TempDir tmp;
+  const fs::path file = tmp.path / "sens" / "sensitivity.csv";
+  ASSERT_EQ(WriteSensitivityCsv(s, file), std::nullopt);
+  std::ifstream in(file);
+  std::string header, first;
+  std::getline(in, header);
+  std::getline(in, first);
+  EXPECT_EQ(header,
+            "variant,metric,method,samples,left_out,explained,explained_low,explained_high,rank,parameter,first_order,"
+            "first_order_low,first_order_high,total,total_low,total_high,p_value,p_family,shape,finding");
+  EXPECT_EQ(SplitCsv(first).size(), 20u);
+  EXPECT_EQ(SplitCsv(first)[0], "a");
+  EXPECT_EQ(SplitCsv(first)[9], "camera.pixel_noise_px");
+  int rows = 0;
+  for (std::string line; std::getline(in, line);) ++rows;
+  // One row per field, one for a metric without indices (settle time does not vary here).
+  EXPECT_EQ(s.per_variant[0].sensitivity[1].skipped, "no_variance");
+  EXPECT_EQ(rows + 1, (3 + 1 + 3 + 3) + (1 + 1 + 3 + 3));
 }
 
 // NaN is not a valid JSON number; it must come out as null.
@@ -360,8 +401,9 @@ TEST(McStats, PlotsAreWrittenAsPngs) {
     EXPECT_TRUE(IsPng(e.path())) << e.path();
     ++pngs;
   }
-  EXPECT_EQ(pngs, 8);
-  EXPECT_TRUE(IsPng(tmp.path / "plots" / "mc_success_vs_parameter.png"));
+  EXPECT_EQ(pngs, 14);  // 6 boxes, the success rate, 4 sensitivity bar charts, 3 scatter grids
+  EXPECT_TRUE(IsPng(tmp.path / "plots" / "mc_sensitivity_success.png"));
+  EXPECT_TRUE(IsPng(tmp.path / "plots" / "mc_scatter_steady_state_px.png"));
   EXPECT_TRUE(IsPng(tmp.path / "plots" / "mc_box_steady_state_px.png"));
 
   // No sampled parameters and no data at all still gives frames, not an error.

@@ -351,7 +351,7 @@ TEST(McSensitivity, FindingLines) {
   ParameterSensitivity thrust;
   thrust.parameter = "vehicles[0].rotors.thrust_scale";
   thrust.first_order = {0.87, 0.8, 0.91};
-  thrust.p_value = 0.005;
+  thrust.p_value = thrust.p_family = 0.005;
   thrust.shape = EffectShape::kValley;
   ParameterSensitivity lag = thrust;
   lag.parameter = "vehicles[0].rotors.time_constant_s";
@@ -364,13 +364,13 @@ TEST(McSensitivity, FindingLines) {
   EXPECT_EQ(FindingLine(m, fields),
             "steady_state_px: 87% from rotors.thrust_scale (both directions), 12% from rotors.time_constant_s (grows with "
             "it); nothing else above 5%");
-  m.ranking[1].p_value = 0.2;  // not sure: not named
+  m.ranking[1].p_family = 0.2;  // not sure: not named
   EXPECT_EQ(FindingLine(m, fields),
-            "steady_state_px: 87% from rotors.thrust_scale (both directions); nothing else above 5% (p < 0.05)");
+            "steady_state_px: 87% from rotors.thrust_scale (both directions); nothing else clearly above 5%");
   m.ranking[0].first_order.value = 0.02;
   m.explained.value = 0.1;
   EXPECT_EQ(FindingLine(m, fields),
-            "steady_state_px: no field explains 5% or more (p < 0.05); 90% not explained by single fields (noise, "
+            "steady_state_px: no field clearly explains 5% or more; 90% not explained by single fields (noise, "
             "interactions)");
   // Two vehicles: the paths keep their index.
   EXPECT_EQ(ShortParameterName("vehicles[0].body.mass_kg", {"vehicles[0].body.mass_kg", "vehicles[1].body.mass_kg"}),

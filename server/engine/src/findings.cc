@@ -9,7 +9,7 @@ namespace servobench::server {
 namespace {
 
 constexpr double kNamed = 0.05;        // an index worth naming
-constexpr double kSignificant = 0.05;  // permutation p (random design)
+constexpr double kSignificant = 0.05;  // family-wise permutation p (random design)
 constexpr double kUnexplained = 0.20;  // say what single fields leave unexplained from here
 constexpr std::size_t kMaxNamed = 3;
 constexpr const char* kVehiclePrefix = "vehicles[0].";
@@ -23,7 +23,8 @@ std::string Percent(double share) {
 // The share that names a field: the total index where there is one.
 double Share(const ParameterSensitivity& p) { return std::isfinite(p.total.value) ? p.total.value : p.first_order.value; }
 
-bool Sure(const ParameterSensitivity& p) { return !std::isfinite(p.p_value) || p.p_value < kSignificant; }
+// Family-wise: with 14 fields, a single p < 0.05 comes by chance one time in two.
+bool Sure(const ParameterSensitivity& p) { return !std::isfinite(p.p_family) || p.p_family < kSignificant; }
 
 // The shape in words; success grows the other way round (1 is good).
 std::string ShapeWords(EffectShape shape, bool success) {
@@ -77,12 +78,12 @@ std::string FindingLine(const MetricSensitivity& m, const std::vector<std::strin
       ++count;
     }
   }
-  // Fields above 5% whose permutation p is 0.05 or more are not named: chance can do that.
-  const std::string sure = unsure > 0 ? " (p < 0.05)" : "";
+  // A field above 5% whose family-wise p is 0.05 or more is not named (chance can do that): "clearly".
+  const std::string clearly = unsure > 0 ? "clearly " : "";
   if (count == 0) {
-    text = "no field explains 5% or more" + sure;
+    text = "no field " + clearly + "explains 5% or more";
   } else {
-    text = named + (more > 0 ? "; " + std::to_string(more) + " more above 5%" : "; nothing else above 5%") + sure;
+    text = named + (more > 0 ? "; " + std::to_string(more) + " more above 5%" : "; nothing else " + clearly + "above 5%");
   }
   const double unexplained = 1.0 - m.explained.value;
   if (std::isfinite(unexplained) && unexplained >= kUnexplained)

@@ -125,6 +125,7 @@ MetricSensitivity AnalyzeRandom(const std::vector<const TrialOutcome*>& trials, 
     p.parameter = fields[i];
     p.first_order = r->per_input[i].index;
     p.p_value = r->per_input[i].p_value;
+    p.p_family = r->per_input[i].p_family;
     p.shape = ShapeOfEffect(xs[i], y);
     m.ranking.push_back(std::move(p));
   }
@@ -214,8 +215,10 @@ std::vector<MetricSensitivity> AnalyzeSensitivity(const std::vector<const TrialO
   const std::vector<std::vector<double>> x = Columns(trials, fields);
   std::vector<MetricSensitivity> out;
   for (std::size_t i = 0; i < std::size(kMetrics); ++i) {
-    ResamplingOptions resampling = analysis.resampling;
-    resampling.seed = analysis.resampling.seed + 16 * seed + i;
+    ResamplingOptions resampling;
+    resampling.bootstrap = analysis.design == McDesign::kSobolSaltelli ? analysis.sobol_bootstrap : analysis.ratio_bootstrap;
+    resampling.permutations = analysis.permutations;
+    resampling.seed = analysis.seed + 16 * seed + i;
     MetricSensitivity m = analysis.design == McDesign::kSobolSaltelli
                               ? AnalyzeSaltelli(trials, kMetrics[i], fields, x, resampling)
                               : AnalyzeRandom(trials, kMetrics[i], fields, x, resampling);

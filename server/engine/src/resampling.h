@@ -11,13 +11,22 @@
 
 namespace servobench::server::internal {
 
-// Uniform in [0, n), n >= 1: rejection of the low (2^64 mod n) outputs, then modulo.
+__extension__ using Uint128 = unsigned __int128;  // GCC and Clang
+
+// Uniform in [0, n), n >= 1, without bias: Lemire's multiply-and-shift
+// with rejection (D. Lemire, "Fast random integer generation in an
+// interval", ACM TOMACS 29 (2019)); a division only on the rare rejection path.
 inline std::uint64_t UniformBelow(std::mt19937_64& rng, std::uint64_t n) {
-  const std::uint64_t threshold = (0 - n) % n;
-  for (;;) {
-    const std::uint64_t x = rng();
-    if (x >= threshold) return x % n;
+  Uint128 m = static_cast<Uint128>(rng()) * n;
+  auto low = static_cast<std::uint64_t>(m);
+  if (low < n) {
+    const std::uint64_t threshold = (0 - n) % n;
+    while (low < threshold) {
+      m = static_cast<Uint128>(rng()) * n;
+      low = static_cast<std::uint64_t>(m);
+    }
   }
+  return static_cast<std::uint64_t>(m >> 64);
 }
 
 // n indices drawn with replacement from [0, n).

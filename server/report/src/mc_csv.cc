@@ -121,7 +121,7 @@ std::optional<std::string> WriteTrialsCsv(const std::vector<TrialOutcome>& outco
 std::optional<std::string> WriteSensitivityCsv(const MonteCarloSummary& summary, const fs::path& file) {
   std::string text =
       "variant,metric,method,samples,left_out,explained,explained_low,explained_high,rank,parameter,first_order,"
-      "first_order_low,first_order_high,total,total_low,total_high,p_value,shape,finding\n";
+      "first_order_low,first_order_high,total,total_low,total_high,p_value,p_family,shape,finding\n";
   for (const VariantSummary& v : summary.per_variant) {
     for (const MetricSensitivity& m : v.sensitivity) {
       // One row per field; a metric without indices gets one row with the fields empty.
@@ -138,13 +138,13 @@ std::optional<std::string> WriteSensitivityCsv(const MonteCarloSummary& summary,
           text += ',' + std::to_string(r + 1) + ',';
           CsvField(text, p.parameter);
           for (double x : {p.first_order.value, p.first_order.low, p.first_order.high, p.total.value, p.total.low,
-                           p.total.high, p.p_value}) {
+                           p.total.high, p.p_value, p.p_family}) {
             text += ',';
             CsvNum(text, x);
           }
           text += std::string(",") + EffectShapeName(p.shape) + ',';
         } else {
-          text += ",,,nan,nan,nan,nan,nan,nan,nan,,";
+          text += ",,,nan,nan,nan,nan,nan,nan,nan,nan,,";
         }
         CsvField(text, m.finding);
         text += '\n';

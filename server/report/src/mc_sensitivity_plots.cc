@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 
 #include "gnuplot.h"
 
@@ -148,9 +149,10 @@ std::string IndexNote(const MonteCarloSummary& s, const MetricSensitivity* m, co
   for (const ParameterSensitivity& p : m->ranking) {
     if (p.parameter != path) continue;
     std::string note;
-    note += s.design == "sobol_saltelli" ? " (total " : " (share ";
-    GpNum(note, s.design == "sobol_saltelli" ? p.total.value : p.first_order.value);
-    return note + ")";
+    char buf[48];
+    std::snprintf(buf, sizeof buf, " (%s %.2f)", s.design == "sobol_saltelli" ? "total" : "share",
+                  s.design == "sobol_saltelli" ? p.total.value : p.first_order.value);
+    return buf;
   }
   return "";
 }
@@ -178,7 +180,7 @@ std::string ScatterGrid(const MonteCarloSummary& s, const std::vector<TrialOutco
   }
   out += "set multiplot layout " + std::to_string(nv) + "," + std::to_string(columns) + " title " +
          GpQuote(s.scenario + ": " + metric.label + " against the top fields of each variant (green: success, red: failure)") +
-         "\nset grid\nset key off\nset ylabel " + GpQuote(metric.label) + "\n";
+         "\nset grid\nset key off\nset xtics rotate by 30 right\nset ylabel " + GpQuote(metric.label) + "\n";
   for (int v = 0; v < nv; ++v) {
     const MetricSensitivity* m = Find(s.per_variant[static_cast<std::size_t>(v)], metric.name);
     const std::vector<std::size_t> top = TopFields(s, m);
@@ -187,23 +189,23 @@ std::string ScatterGrid(const MonteCarloSummary& s, const std::vector<TrialOutco
       const std::string& path = s.parameters[field];
       out += "set title " + GpQuote(s.per_variant[static_cast<std::size_t>(v)].name + ": " +
                                     ShortParameterName(path, s.parameters) + IndexNote(s, m, path)) + "\n";
-      out += "unset arrow\nset autoscale\n";
+      out += "set autoscale\n";
       if (!AnyPoint(outcomes, v, metric, path)) {
         NoData(out, "no trial with a finite value");
         continue;
-      }
-      if (std::string(metric.name) == "steady_state_px" && std::isfinite(s.success_px)) {
-        out += "set arrow 1 from graph 0, first ";
-        GpNum(out, s.success_px);
-        out += " to graph 1, first ";
-        GpNum(out, s.success_px);
-        out += " nohead dt 2 lw 1.5 lc rgb 'black'\n";
       }
       const std::string d = "$trials_" + std::to_string(v);
       const std::string x = "(column(" + std::to_string(kScatterColumns + 2 + static_cast<int>(field)) + "))";
       const std::string y = std::to_string(metric.column);
       out += "plot " + d + " using " + x + ":($1 == 1 ? column(" + y + ") : NaN) with points pt 6 ps 0.6 lc rgb '#2ca02c', " +
-             d + " using " + x + ":($1 == 0 ? column(" + y + ") : NaN) with points pt 2 ps 0.6 lc rgb '#d62728'\n";
+             d + " using " + x + ":($1 == 0 ? column(" + y + ") : NaN) with points pt 2 ps 0.6 lc rgb '#d62728'";
+      // The threshold as a plotted line (an arrow outside a panel's range would be drawn in the next panel).
+      if (std::string(metric.name) == "steady_state_px" && std::isfinite(s.success_px)) {
+        out += ", ";
+        GpNum(out, s.success_px);
+        out += " with lines dt 2 lw 1.5 lc rgb 'black'";
+      }
+      out += "\n";
     }
   }
   return out + "unset multiplot\n";

@@ -19,6 +19,7 @@ nlohmann::json SensitivityJson(const MetricSensitivity& m) {
                        {"total", JsonNumber(p.total.value)},
                        {"total_ci95", Interval(p.total)},
                        {"p_value", JsonNumber(p.p_value)},
+                       {"p_family", JsonNumber(p.p_family)},
                        {"shape", EffectShapeName(p.shape)}});
   }
   return {{"metric", m.metric},

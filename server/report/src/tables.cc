@@ -30,7 +30,7 @@ void FormatSensitivity(std::ostringstream& out, const VariantSummary& v, const s
   const bool sobol = v.sensitivity.front().method == "sobol_saltelli";
   out << "    sensitivity ("
       << (sobol ? "Sobol' indices: total [95% CI], first order [95% CI]"
-                : "correlation ratio: share of variance [95% CI], permutation p")
+                : "correlation ratio: share of variance [95% CI], permutation p alone and family-wise over the fields")
       << "; top " << kTop << " per metric):\n";
   for (const MetricSensitivity& m : v.sensitivity) {
     out << "      " << m.finding << "\n";
@@ -46,7 +46,7 @@ void FormatSensitivity(std::ostringstream& out, const VariantSummary& v, const s
       if (sobol) {
         out << "total " << Interval(p.total) << "  first " << Interval(p.first_order);
       } else {
-        out << Interval(p.first_order) << "  p " << FormatNum(p.p_value, 2);
+        out << Interval(p.first_order) << "  p " << FormatNum(p.p_value, 2) << ", family-wise " << FormatNum(p.p_family, 2);
       }
       out << "  " << EffectShapeName(p.shape) << "\n";
     }

@@ -38,7 +38,13 @@ struct McAnalysis {
   McDesign design = McDesign::kRandom;
   std::vector<std::string> parameters;  // sampled fields in draw order; empty: in the order the trials first name them
   double success_px = std::numeric_limits<double>::quiet_NaN();  // the success threshold, for the reports
-  ResamplingOptions resampling;
+  // Resampling: Sobol' indices cost O(N k) per resample, the correlation
+  // ratio O(n k): 200 resamples keep 10,000 trials x 14 fields under a
+  // second (bench/sensitivity_benchmark.cc).
+  int sobol_bootstrap = 500;
+  int ratio_bootstrap = 200;
+  int permutations = 199;
+  std::uint64_t seed = 1;
 };
 [[nodiscard]] McAnalysis AnalysisOf(const MonteCarloSpec& spec);
 
@@ -46,7 +52,8 @@ struct ParameterSensitivity {
   std::string parameter;       // concrete path, e.g. vehicles[0].rotors.thrust_scale
   IndexEstimate first_order;   // S_i (sobol_saltelli) or the correlation ratio (random)
   IndexEstimate total;         // ST_i (sobol_saltelli); NaN for random
-  double p_value = std::numeric_limits<double>::quiet_NaN();  // random: permutation p; NaN for sobol_saltelli
+  double p_value = std::numeric_limits<double>::quiet_NaN();   // random: permutation p; NaN for sobol_saltelli
+  double p_family = std::numeric_limits<double>::quiet_NaN();  // random: family-wise over the fields (max-T)
   EffectShape shape = EffectShape::kFlat;
 };
 
@@ -71,9 +78,9 @@ struct MetricSensitivity {
 // The finding of one metric (findings.cc), e.g.
 //   "steady_state_px: 87% from rotors.thrust_scale (both directions); nothing else above 5%"
 // Named: up to three fields with an index of at least 5% (the total index
-// for sobol_saltelli, the correlation ratio with p < 0.05 for random), with
-// the shape in words; then what is left ("(p < 0.05)" when a field above
-// 5% is left out for its p), and the share no single field
+// for sobol_saltelli, the correlation ratio with family-wise p < 0.05 for random), with
+// the shape in words; then what is left ("clearly" when a field above 5%
+// is left out for its p), and the share no single field
 // explains when it is 20% or more. Paths lose a "vehicles[0]." that all
 // fields share.
 [[nodiscard]] std::string FindingLine(const MetricSensitivity& metric, const std::vector<std::string>& parameters);

@@ -58,7 +58,7 @@
 //             "variance", "explained", "explained_ci95": [low, high],
 //             "skipped", "finding",
 //             "ranking": [{ "parameter", "first_order", "first_order_ci95",
-//                 "total", "total_ci95", "p_value", "shape" }...] }...] }],
+//                 "total", "total_ci95", "p_value", "p_family", "shape" }...] }...] }],
 //     "comparisons": [{ "a", "b", "pairs", "both_success", "only_a", "only_b",
 //         "neither", "mcnemar_p", "median_steady_diff_px", "wilcoxon_p" }] }
 //   trial (ToJson(TrialOutcome)): { "trial", "variant", "seed", "success",

@@ -25,17 +25,25 @@
 // the first-order index estimated from given data (Plischke, Borgonovo &
 // Smith 2013), corrected for its bias under no effect, (M - 1) / (n - 1),
 // as the adjusted R^2 of a one-way analysis of variance:
-//   index = max(0, 1 - (1 - eta^2) (n - 1) / (n - M)).
+//   index = 1 - (1 - eta^2) (n - 1) / (n - M), reported in [0, 1]
+// (the sum over inputs adds the unclamped values, so that inputs without
+// effect do not add up to a share).
 // It sees an effect of any shape (bad on both sides of the nominal, a
 // step) but not interactions. How sure: a permutation test (y permuted P
 // times, bins kept; p = (1 + #{eta^2_perm >= eta^2}) / (1 + P)). Its null
 // is independence, so a field that acts only through an interaction (it
 // changes the spread of y, not its mean) can have a small p and an index
-// near zero.
+// near zero. With many inputs some p < 0.05 come by chance: p_family
+// holds the family-wise error over all inputs (max-T of Westfall & Young
+// 1993 on each input's eta^2 standardized by its permutation mean and sd:
+// the share of permutations whose largest standardized value over the
+// inputs reaches the input's).
 //
 // Intervals (both): 95% percentile bootstrap, B resamples of the rows
 // (base samples, or trials) with replacement, the same resampled rows for
-// every input, nearest-rank percentiles 2.5 and 97.5. All resampling draws
+// every input, nearest-rank percentiles 2.5 and 97.5. A resample of the
+// correlation ratio is bias-corrected with its own chance level (its
+// duplicated trials make bin means noisier; correlation_ratio.cc). All resampling draws
 // from std::mt19937_64(options.seed) through UniformBelow (no standard
 // library distribution), so results are the same on every platform and
 // for any scheduling of the trials.
@@ -77,7 +85,8 @@ struct SobolIndices {
 
 struct CorrelationRatio {
   IndexEstimate index;  // bias-corrected eta^2
-  double p_value = std::numeric_limits<double>::quiet_NaN();
+  double p_value = std::numeric_limits<double>::quiet_NaN();   // this input alone
+  double p_family = std::numeric_limits<double>::quiet_NaN();  // family-wise over all inputs (max-T)
   int bins = 0;
 };
 
