@@ -3,8 +3,8 @@
 // trial reduced to a TrialOutcome as soon as it ends (no time series kept:
 // memory stays flat in the number of trials).
 //
-// Determinism: trial i of variant v is ExpandTrial(spec, base, i, v) (seed
-// base_seed + i for every draw) run with one thread, so its outcome is the
+// Determinism: trial i of variant v is ExpandTrial(spec, base, i, v) (its
+// seed and draws fixed by i, in either design) run with one thread, so its outcome is the
 // same for any `jobs`, on the server, and for `servobench run --trial i`;
 // the accumulator sorts before summarizing, so the summary is too (except
 // the wall-clock solve times, which measure the machine).

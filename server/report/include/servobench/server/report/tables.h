@@ -14,9 +14,10 @@ namespace servobench::server {
 // deciding reason last; then one run line (sim time, wall time, realtime factor).
 [[nodiscard]] std::string FormatTable(const RunMetrics& metrics);
 
-// Readable text: per variant success rate [CI], p5/p50/p95s, failures, worst
-// trials with seeds and sampled values; then the paired comparisons and the
-// most influential parameter.
+// Readable text: the design; per variant success rate [CI], p5/p50/p95s,
+// failures, worst trials with seeds and sampled values, and the sensitivity
+// (per metric the finding and the top fields); then the paired comparisons
+// and one finding line per variant.
 [[nodiscard]] std::string FormatSummary(const MonteCarloSummary& summary);
 
 }  // namespace servobench::server
