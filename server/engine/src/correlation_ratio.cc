@@ -151,9 +151,9 @@ void PermutationTest(const std::vector<BinnedInput>& inputs, const std::vector<d
   }
 }
 
-// Percentile intervals of each index and of their sum over bootstrap resamples of the trials.
-void Bootstrap(const std::vector<BinnedInput>& inputs, const std::vector<double>& y, double total, int resamples,
-               std::mt19937_64& rng, CorrelationRatios& out) {
+// Percentile intervals of each index and of the sum of those `in_sum` over bootstrap resamples of the trials.
+void Bootstrap(const std::vector<BinnedInput>& inputs, const std::vector<double>& y, double total,
+               const std::vector<bool>& in_sum, int resamples, std::mt19937_64& rng, CorrelationRatios& out) {
   const std::size_t n = y.size();
   std::vector<std::vector<double>> boot(inputs.size());
   std::vector<double> boot_sum;
@@ -185,7 +185,7 @@ void Bootstrap(const std::vector<BinnedInput>& inputs, const std::vector<double>
         value = Adjusted(eta2, e0);
       }
       boot[i].push_back(Clamped(value));
-      s += value;
+      if (in_sum[i]) s += value;
     }
     boot_sum.push_back(Clamped(s));
   }
@@ -243,20 +243,26 @@ Result<CorrelationRatios> EstimateCorrelationRatios(const std::vector<std::vecto
   CorrelationRatios out;
   out.variance = total / dn;
   std::vector<double> eta2(inputs.size());
-  double sum = 0.0;
+  std::vector<double> adjusted(inputs.size());
   for (std::size_t i = 0; i < inputs.size(); ++i) {
     eta2[i] = BetweenSum(inputs[i], y) / total;
     CorrelationRatio c;
     c.bins = inputs[i].bins;
-    const double adjusted = Adjusted(eta2[i], SampleChance(dn, inputs[i].bins));
-    c.index.value = Clamped(adjusted);
-    sum += adjusted;
+    adjusted[i] = Adjusted(eta2[i], SampleChance(dn, inputs[i].bins));
+    c.index.value = Clamped(adjusted[i]);
     out.per_input.push_back(c);
   }
-  out.sum.value = Clamped(sum);
   std::mt19937_64 rng(options.seed);
   PermutationTest(inputs, y, total, eta2, options.permutations, rng, out);
-  Bootstrap(inputs, y, total, options.bootstrap, rng, out);
+  // The sum over the inputs the test keeps: the others would add nothing but their noise.
+  std::vector<bool> in_sum(inputs.size());
+  double sum = 0.0;
+  for (std::size_t i = 0; i < inputs.size(); ++i) {
+    in_sum[i] = options.permutations <= 0 || out.per_input[i].p_family < options.sum_alpha;
+    if (in_sum[i]) sum += adjusted[i];
+  }
+  out.sum.value = Clamped(sum);
+  Bootstrap(inputs, y, total, in_sum, options.bootstrap, rng, out);
   return out;
 }
 

@@ -25,9 +25,10 @@
 // the first-order index estimated from given data (Plischke, Borgonovo &
 // Smith 2013), corrected for its bias under no effect, (M - 1) / (n - 1),
 // as the adjusted R^2 of a one-way analysis of variance:
-//   index = 1 - (1 - eta^2) (n - 1) / (n - M), reported in [0, 1]
-// (the sum over inputs adds the unclamped values, so that inputs without
-// effect do not add up to a share).
+//   index = 1 - (1 - eta^2) (n - 1) / (n - M), reported in [0, 1].
+// The share single inputs explain sums the unclamped indices of the inputs
+// the permutation test keeps (p_family below sum_alpha): with 14 inputs and
+// 100 trials, the noise of the others would swamp the sum.
 // It sees an effect of any shape (bad on both sides of the nominal, a
 // step) but not interactions. How sure: a permutation test (y permuted P
 // times, bins kept; p = (1 + #{eta^2_perm >= eta^2}) / (1 + P)). Its null
@@ -67,6 +68,7 @@ struct IndexEstimate {
 struct ResamplingOptions {
   int bootstrap = 500;      // resamples for the intervals (>= 0; 0: no interval)
   int permutations = 199;   // correlation ratio: permutations for p (>= 0; 0: p = NaN)
+  double sum_alpha = 0.05;  // correlation ratio: the sum takes the inputs with p_family below this
   std::uint64_t seed = 1;
 };
 
@@ -92,7 +94,7 @@ struct CorrelationRatio {
 
 struct CorrelationRatios {
   std::vector<CorrelationRatio> per_input;
-  IndexEstimate sum;    // sum of the indices
+  IndexEstimate sum;    // sum of the indices of the inputs with p_family < sum_alpha (all without permutations)
   double variance = std::numeric_limits<double>::quiet_NaN();
 };
 
