@@ -18,7 +18,8 @@ function(servobench_server_part name)
   add_library(servobench::${name} ALIAS servobench_${name})
 endfunction()
 
-add_library(servobench_scenario scenario/src/scenario.cc scenario/src/montecarlo.cc scenario/src/text_file.cc)
+add_library(servobench_scenario scenario/src/scenario.cc scenario/src/montecarlo.cc scenario/src/text_file.cc
+  scenario/src/controller_override.cc scenario/src/suite.cc)   # `servobench suite`: --controller, suite files
 servobench_server_part(scenario)
 target_link_libraries(servobench_scenario PUBLIC servobench::controllers servobench::physics PRIVATE yaml-cpp)
 

@@ -2,6 +2,8 @@
 //
 //   servobench run SCENARIO.yaml [--json FILE] [--csv DIR] [--plots DIR] [--log FILE] [--seed N] [--threads K]
 //   servobench bench run SCENARIO.yaml [--repeat R] [--threads K] [--json FILE]
+//   servobench suite [SUITE.yaml] [--controller TYPE[:PARAMS]]... [--server HOST:PORT] [--token-file F]
+//                    [--trials N] [--jobs K] [--json FILE] [-q]
 //   servobench submit SCENARIO.yaml [--server HOST:PORT] [--json FILE] [--detach] [--seed N] [--token-file F]
 //   servobench status|cancel|result JOB --server HOST:PORT
 //   servobench results list|show JOB|compare JOB JOB --server HOST:PORT
@@ -30,6 +32,7 @@
 #include "servobench/client/mc_command.h"
 #include "servobench/client/remote.h"
 #include "servobench/client/run_command.h"
+#include "servobench/client/suite_command.h"
 #include "servobench/server/scenario/text_file.h"
 #endif
 
@@ -342,6 +345,67 @@ void AddMcCommand(CLI::App& app, int& rc) {
   });
 }
 
+// `suite`: a standard set of scenarios flown with each controller, one table.
+void AddSuiteCommand(CLI::App& app, int& rc) {
+  struct Options {
+    servobench::client::SuiteCommandOptions suite_options;
+    std::string token_file;
+    int trials = 0;
+  };
+  const auto o = std::make_shared<Options>();
+  auto* suite = app.add_subcommand(
+      "suite",
+      "Fly a standard set of scenarios with each controller and print one table: per scenario and controller the\n"
+      "success rate, settle time p50 (s), steady-state error p50 (px), max tilt (deg) and solve time p99 (us).\n"
+      "Every quadrotor vehicle of every scenario flies the controller (controller.type = TYPE, controller.params =\n"
+      "PARAMS; its other controller keys stay); a Monte Carlo scenario keeps its montecarlo: trials and drops its\n"
+      "variants:. A scenario with kinematic vehicles only is flown once, as controller \"(kinematic)\".\n"
+      "Cells: a run counts converged vehicles / vehicles, settle and steady are p50 over the segments, max tilt and\n"
+      "solve p99 the max over the vehicles; a Monte Carlo counts successful trials / trials [95% Wilson interval]\n"
+      "and every other cell is the p50 over the trials that `servobench mc` prints.\n"
+      "Suite file (YAML; paths relative to it; default scenarios/suites/default.yaml):\n"
+      "  name: NAME                       (default: the file stem)\n"
+      "  description: TEXT\n"
+      "  controllers: [ibvs_mpc, \"ibvs_pd:{gain: 0.8}\", {type: T, params: {...}}]   (when no --controller)\n"
+      "  scenarios: [../paper_sim.yaml, {file: ../mc_robustness.yaml, trials: 200, name: mc}]\n"
+      "With --server each (scenario, controller) is a job on the server (kind run or montecarlo): results are\n"
+      "stored there (servobench results list|compare); the job ids are in the table. Progress on stderr.\n"
+      "Exit 0 when everything ran, 2 bad input (all errors printed before anything flies), 1 a job failed or\n"
+      "--json cannot be written, 3 connection problem. Details: docs/suite.md\n"
+      "Example: servobench suite --controller ibvs_mpc --controller \"ibvs_mpc:{}\" --trials 50 --json suite.json");
+  suite->add_option("suite", o->suite_options.suite, "Suite YAML file (default: scenarios/suites/default.yaml)")
+      ->check(CLI::ExistingFile);
+  suite->add_option("--controller", o->suite_options.controllers,
+                    "TYPE[:PARAMS]: a controller type (servobench's registry) and optional params as a YAML flow "
+                    "map, e.g. ibvs_pd:{gain: 0.8}; repeatable (default: the suite file's controllers)")
+      ->type_name("TYPE[:PARAMS]")
+      ->allow_extra_args(false);
+  suite->add_option("--server", o->suite_options.server, "HOST:PORT of a servobench-server (default: in-process)");
+  suite->add_option("--token-file", o->token_file, "File whose first line is the server's token");
+  auto* trials_option = suite->add_option("--trials", o->trials, "Trials of every Monte Carlo scenario (default: the suite's, else the scenario's)")
+                            ->check(CLI::Range(1, 10000000));
+  suite->add_option("--jobs", o->suite_options.jobs, "Monte Carlo worker threads in-process (0: all cores)")
+      ->check(CLI::Range(0, 1024))
+      ->capture_default_str();
+  suite->add_option("--json", o->suite_options.json,
+                    "Write the table as JSON to FILE: per controller and scenario the printed cells and the numbers "
+                    "(vehicles or trials, successes, Wilson bounds, p50s, job ids)");
+  suite->add_flag("--quiet,-q", o->suite_options.quiet, "No progress on stderr (the table is still printed)");
+  suite->callback([=, &rc] {
+    if (trials_option->count() > 0) o->suite_options.trials = o->trials;
+    if (!o->token_file.empty()) {
+      std::optional<std::string> line = servobench::server::ReadFirstLine(o->token_file);
+      if (!line) {
+        std::fprintf(stderr, "error: --token-file: cannot read '%s'\n", o->token_file.c_str());
+        rc = 2;
+        return;
+      }
+      o->suite_options.token = std::move(*line);
+    }
+    rc = servobench::client::SuiteCommand(o->suite_options);
+  });
+}
+
 // `submit`, `status`, `cancel`, `result`, `results`: the service (server/PROTOCOL.md).
 void AddServiceCommands(CLI::App& app, int& rc) {
   struct Options {
@@ -498,6 +562,7 @@ int main(int argc, char** argv) {
 #ifdef SERVOBENCH_HAVE_SERVER
   AddRunCommand(app, rc);
   AddMcCommand(app, rc);
+  AddSuiteCommand(app, rc);
   AddServiceCommands(app, rc);
   AddBenchRunCommand(bench, rc);
 #else

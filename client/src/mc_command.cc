@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cstdio>
 #include <fstream>
+#include <memory>
 #include <sstream>
 
 #include <nlohmann/json.hpp>
@@ -47,6 +48,24 @@ Result<std::string> ScenarioTextForRun(const std::filesystem::path& scenario, st
   return server::ExpandTrial(*mc.spec, mc.base_yaml, *trial, v).yaml;
 }
 
+std::function<void(int, int, int)> McProgressPrinter() {
+  const bool tty = isatty(STDERR_FILENO);
+  const auto start = std::chrono::steady_clock::now();
+  auto last_decile = std::make_shared<int>(0);
+  return [tty, start, last_decile](int done, int total, int successes) {
+    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    const double eta = done > 0 ? elapsed * (total - done) / done : 0.0;
+    if (tty) {
+      std::fprintf(stderr, "\r  %d / %d trials, %d succeeded (%.0f%%), ETA %.0f s   ", done, total, successes,
+                   100.0 * successes / std::max(done, 1), eta);
+      if (done == total) std::fprintf(stderr, "\r\033[K");
+    } else if (done * 10 / total > *last_decile) {
+      *last_decile = done * 10 / total;
+      std::fprintf(stderr, "  %d / %d trials, %d succeeded, ETA %.0f s\n", done, total, successes, eta);
+    }
+  };
+}
+
 int McCommand(const McCommandOptions& options) {
   const auto text = ReadText(options.scenario);
   if (!text) {
@@ -67,21 +86,7 @@ int McCommand(const McCommandOptions& options) {
   server::McRunOptions run;
   run.trials = options.trials;
   run.jobs = options.jobs;
-  const bool tty = isatty(STDERR_FILENO);
-  const auto start = std::chrono::steady_clock::now();
-  int last_decile = 0;
-  run.progress = [&](int done, int total, int successes) {
-    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    const double eta = done > 0 ? elapsed * (total - done) / done : 0.0;
-    if (tty) {
-      std::fprintf(stderr, "\r  %d / %d trials, %d succeeded (%.0f%%), ETA %.0f s   ", done, total, successes,
-                   100.0 * successes / std::max(done, 1), eta);
-      if (done == total) std::fprintf(stderr, "\r\033[K");
-    } else if (done * 10 / total > last_decile) {
-      last_decile = done * 10 / total;
-      std::fprintf(stderr, "  %d / %d trials, %d succeeded, ETA %.0f s\n", done, total, successes, eta);
-    }
-  };
+  run.progress = McProgressPrinter();
   const server::McRunResult result = server::RunMonteCarlo(*mc.spec, mc.base_yaml, name, run);
   if (!options.quiet) std::printf("%s", server::FormatSummary(result.summary).c_str());
   int rc = 0;

@@ -295,6 +295,108 @@ int SubmitCommand(const SubmitCommandOptions& options) {
   return FollowJob(*c, options, job_id);
 }
 
+Result<RemoteJobsResult> RunRemoteJobs(const std::string& server, const std::string& token,
+                                       const std::vector<RemoteJobRequest>& requests,
+                                       const RemoteJobsCallbacks& callbacks, std::size_t window) {
+  const Result<ServerAddress> address = ParseServerAddress(server);
+  if (!address) return address.error();
+  Result<std::unique_ptr<RemoteConnection>> opened = RemoteConnection::Open(*address, token);
+  if (!opened) return Error("--server " + server + ": " + opened.error().message);
+  RemoteConnection& c = **opened;
+
+  RemoteJobsResult out;
+  out.jobs.resize(requests.size());
+  std::vector<bool> ended(requests.size(), false);
+  const std::string submit_prefix = "suite-";
+  auto index_of = [&](const json& id) -> std::optional<std::size_t> {
+    if (!id.is_string()) return std::nullopt;
+    const std::string text = id.get<std::string>();
+    if (text.rfind(submit_prefix, 0) != 0) return std::nullopt;
+    const std::size_t i = std::strtoull(text.c_str() + submit_prefix.size(), nullptr, 10);
+    return i < requests.size() ? std::optional<std::size_t>(i) : std::nullopt;
+  };
+  auto end = [&](std::size_t i, RemoteJobOutcome outcome) {
+    if (outcome.job_id.empty()) outcome.job_id = out.jobs[i].job_id;
+    out.jobs[i] = std::move(outcome);
+    ended[i] = true;
+    if (callbacks.ended) callbacks.ended(i, out.jobs[i]);
+  };
+  auto cancel = [&](std::size_t i) {
+    // A failed send shows as the connection's next read error.
+    static_cast<void>(c.Send({{"type", "cancel"}, {"id", "cancel-" + std::to_string(i)}, {"job_id", out.jobs[i].job_id}}));
+  };
+
+  g_interrupted = false;
+  struct sigaction sa {};
+  sa.sa_handler = OnSigint;
+  sigemptyset(&sa.sa_mask);
+  struct sigaction previous {};
+  sigaction(SIGINT, &sa, &previous);
+  struct RestoreSigint {
+    struct sigaction* previous;
+    ~RestoreSigint() { sigaction(SIGINT, previous, nullptr); }
+  } restore{&previous};
+
+  std::size_t next = 0, waiting = 0, done = 0;
+  while (done < requests.size()) {
+    while (!out.interrupted && next < requests.size() && waiting < std::max<std::size_t>(window, 1)) {
+      SubmitCommandOptions kind;
+      kind.montecarlo = requests[next].montecarlo;
+      kind.trials = requests[next].trials;
+      json submit = SubmitRequest(kind, requests[next].scenario_yaml);
+      submit["id"] = submit_prefix + std::to_string(next);
+      if (Status sent = c.Send(submit); !sent) return Error("--server " + server + ": " + sent.error().message);
+      ++next;
+      ++waiting;
+    }
+    Result<json> message = c.Read(24 * 3600.0, [] { return g_interrupted.load(); });
+    if (!message) {
+      if (message.error().code_as<RemoteConnection::ReadError>() == RemoteConnection::ReadError::kInterrupted &&
+          !out.interrupted) {
+        out.interrupted = true;
+        g_interrupted = false;
+        for (std::size_t i = next; i < requests.size(); ++i) {
+          end(i, RemoteJobOutcome{"", "not_submitted", "interrupted before it was submitted", json()});
+          ++done;
+        }
+        next = requests.size();
+        for (std::size_t i = 0; i < next; ++i)
+          if (!ended[i] && !out.jobs[i].job_id.empty()) cancel(i);
+        continue;
+      }
+      return Error("--server " + server + ": " + message.error().message, message.error().code);
+    }
+    const std::optional<std::size_t> i = index_of(message->value("id", json()));
+    if (!i || ended[*i]) continue;  // a cancel's reply, or something this client did not ask for
+    const std::string type = message->value("type", "");
+    if (type == "accepted") {
+      out.jobs[*i].job_id = message->value("job_id", "");
+      if (callbacks.accepted) callbacks.accepted(*i, out.jobs[*i].job_id);
+      if (out.interrupted) cancel(*i);
+    } else if (type == "progress") {
+      if (callbacks.progress)
+        callbacks.progress(*i, message->value("done", std::int64_t{0}), message->value("total", std::int64_t{1}));
+    } else if (type == "result") {
+      RemoteJobOutcome outcome;
+      outcome.job_id = message->value("job_id", out.jobs[*i].job_id);
+      outcome.state = message->value("state", "");
+      outcome.error = message->value("error", std::string());
+      if (outcome.state == "finished") outcome.metrics = (*message)["metrics"];
+      end(*i, std::move(outcome));
+      --waiting;
+      ++done;
+    } else if (type == "error") {
+      end(*i, RemoteJobOutcome{"", "refused",
+                               message->value("message", std::string("?")) + " (" +
+                                   message->value("code", std::string("?")) + ")",
+                               json()});
+      --waiting;
+      ++done;
+    }
+  }
+  return out;
+}
+
 int StatusCommand(const JobCommandOptions& options) {
   auto c = Connect(options.server, options.token);
   if (!c) return 3;

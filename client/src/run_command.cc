@@ -20,17 +20,6 @@
 namespace servobench::client {
 namespace {
 
-// Progress on stderr while the loop runs: a rewritten line on a terminal,
-// nothing otherwise (logs stay clean; the summary follows anyway).
-std::function<void(double, double)> ProgressPrinter(const std::string& label) {
-  if (!isatty(STDERR_FILENO)) return {};
-  return [label](double done_s, double total_s) {
-    std::fprintf(stderr, "\r  %s: %.1f / %.1f s simulated (%3.0f%%)", label.c_str(), done_s, total_s,
-                 100.0 * done_s / std::max(total_s, 1e-9));
-    if (done_s >= total_s) std::fprintf(stderr, "\r\033[K");
-  };
-}
-
 std::optional<server::Scenario> Load(const std::filesystem::path& path) {
   server::ScenarioLoad load = server::LoadScenarioFile(path);
   if (!load.scenario) {
@@ -42,6 +31,17 @@ std::optional<server::Scenario> Load(const std::filesystem::path& path) {
 
 
 }  // namespace
+
+// Progress on stderr while the loop runs: a rewritten line on a terminal,
+// nothing otherwise (logs stay clean; the summary follows anyway).
+std::function<void(double, double)> RunProgressPrinter(const std::string& label) {
+  if (!isatty(STDERR_FILENO)) return {};
+  return [label](double done_s, double total_s) {
+    std::fprintf(stderr, "\r  %s: %.1f / %.1f s simulated (%3.0f%%)", label.c_str(), done_s, total_s,
+                 100.0 * done_s / std::max(total_s, 1e-9));
+    if (done_s >= total_s) std::fprintf(stderr, "\r\033[K");
+  };
+}
 
 bool WriteJsonFile(const std::filesystem::path& path, const nlohmann::json& json, const char* option) {
   std::ofstream out(path);
@@ -86,7 +86,7 @@ int RunScenarioCommand(const RunCommandOptions& options) {
   server::EpisodeOptions episode_options;
   episode_options.seed = options.seed;
   episode_options.threads = options.threads;
-  episode_options.progress = ProgressPrinter(scenario->name);
+  episode_options.progress = RunProgressPrinter(scenario->name);
   server::EpisodeRecording recording;
   try {
     recording = server::RunEpisode(*scenario, episode_options);

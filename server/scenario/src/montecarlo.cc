@@ -22,6 +22,7 @@
 #include "yaml_limits.h"
 #include "yaml_load.h"
 #include "yaml_reader.h"
+#include "yaml_tree.h"
 
 namespace servobench::server {
 namespace {
@@ -29,54 +30,6 @@ namespace {
 using namespace yaml;  // the one YAML field reader (yaml_reader.h)
 
 // ------------------------------------------------------------ YAML tree
-
-// A fresh tree: no node shared with the source, so an anchor/alias pair
-// (`&body` / `*body`) becomes two independent copies that draw independently.
-// force_insert keeps duplicate keys for ParseScenario to report.
-YAML::Node DeepCopy(const YAML::Node& node) {
-  switch (node.Type()) {
-    case YAML::NodeType::Scalar: {
-      return YAML::Node(node.Scalar());
-    }
-    case YAML::NodeType::Sequence: {
-      YAML::Node out(YAML::NodeType::Sequence);
-      for (const auto& child : node) out.push_back(DeepCopy(child));
-      out.SetStyle(node.Style());
-      return out;
-    }
-    case YAML::NodeType::Map: {
-      YAML::Node out(YAML::NodeType::Map);
-      for (const auto& kv : node) out.force_insert(DeepCopy(kv.first), DeepCopy(kv.second));
-      out.SetStyle(node.Style());
-      return out;
-    }
-    case YAML::NodeType::Null:
-    case YAML::NodeType::Undefined: break;
-  }
-  return YAML::Node(YAML::NodeType::Null);
-}
-
-// The value of a map key without creating it (operator[] on a non-const node would).
-std::optional<YAML::Node> Find(const YAML::Node& map, std::string_view key) {
-  if (!map.IsMap()) return std::nullopt;
-  for (const auto& kv : map)
-    if (kv.first.IsScalar() && kv.first.Scalar() == key) return kv.second;
-  return std::nullopt;
-}
-
-YAML::Node WithoutKeys(const YAML::Node& root, const std::set<std::string>& drop) {
-  YAML::Node out(YAML::NodeType::Map);
-  for (const auto& kv : root)
-    if (!(kv.first.IsScalar() && drop.contains(kv.first.Scalar())))
-      out.force_insert(DeepCopy(kv.first), DeepCopy(kv.second));
-  return out;
-}
-
-std::string Emit(const YAML::Node& root) {
-  YAML::Emitter out;
-  out << root;
-  return std::string(out.c_str()) + "\n";
-}
 
 // Map keys of `over` replace those of `base` recursively; anything else
 // replaces whole.

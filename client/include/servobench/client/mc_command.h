@@ -4,6 +4,7 @@
 #pragma once
 
 #include <filesystem>
+#include <functional>
 #include <optional>
 #include <string>
 
@@ -22,6 +23,10 @@ struct McCommandOptions {
 };
 // 0 when the trials ran (failed trials are results), 2 on bad input, 1 when an output cannot be written.
 int McCommand(const McCommandOptions& options);
+
+// The progress of `mc` on stderr (trials done, successes, ETA): a rewritten
+// line on a terminal, a line per 10% otherwise. For McRunOptions::progress.
+std::function<void(int, int, int)> McProgressPrinter();
 
 // For `servobench run SCENARIO --trial I [--variant NAME]`: the YAML of that
 // trial (or of the scenario without its montecarlo/variants sections when

@@ -14,7 +14,7 @@
 #include <string>
 #include <vector>
 
-#include <nlohmann/json_fwd.hpp>
+#include <nlohmann/json.hpp>
 
 #include "servobench/common/result.h"
 
@@ -68,6 +68,37 @@ struct SubmitCommandOptions {
 // (the server's error message is printed), 3 connection problems, 130 Ctrl-C
 // (the remote job was cancelled).
 int SubmitCommand(const SubmitCommandOptions& options);
+
+// Several jobs on one connection (`servobench suite --server`): each
+// submitted (at most `window` waiting at a time: the server caps a
+// connection's queued and running jobs) and followed to its result.
+struct RemoteJobRequest {
+  std::string scenario_yaml;  // self-contained: checked and with its files inlined by the caller
+  bool montecarlo = false;    // kind montecarlo (the scenario's montecarlo: trials)
+  std::optional<int> trials;  // with montecarlo: overrides the scenario's
+};
+struct RemoteJobOutcome {
+  std::string job_id;         // empty when the server refused the submit
+  std::string state;          // finished, failed, cancelled, interrupted; "refused"; "not_submitted" (Ctrl-C first)
+  std::string error;          // the job's error, or the server's "message (code)" for a refused submit
+  nlohmann::json metrics;     // finished: the run metrics or the Monte Carlo summary JSON
+};
+struct RemoteJobsCallbacks {
+  std::function<void(std::size_t, const std::string&)> accepted;                // (request index, job id)
+  std::function<void(std::size_t, std::int64_t, std::int64_t)> progress;        // (index, done, total)
+  std::function<void(std::size_t, const RemoteJobOutcome&)> ended;
+};
+struct RemoteJobsResult {
+  std::vector<RemoteJobOutcome> jobs;  // one per request, in request order
+  bool interrupted = false;            // Ctrl-C: the jobs still running were cancelled
+};
+// Connects (HOST:PORT, the token), submits and follows. Ctrl-C cancels the
+// jobs not ended yet and submits no more. An Error on a connection problem
+// (its message names --server; code: ReadError of the connection when it
+// broke while reading).
+Result<RemoteJobsResult> RunRemoteJobs(const std::string& server, const std::string& token,
+                                       const std::vector<RemoteJobRequest>& requests,
+                                       const RemoteJobsCallbacks& callbacks = {}, std::size_t window = 8);
 
 struct JobCommandOptions {
   std::string server;

@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <optional>
 #include <string>
 
@@ -39,6 +40,10 @@ struct BenchRunOptions {
 // Runs the scenario `repeat` times (same seed) and reports the fastest and
 // median wall time of the loop and the realtime factor.
 int BenchRunCommand(const BenchRunOptions& options);
+
+// The progress of `run` on stderr ("LABEL: 12.3 / 80.0 s simulated"), a
+// rewritten line on a terminal; empty (no progress) otherwise. For EpisodeOptions::progress.
+std::function<void(double, double)> RunProgressPrinter(const std::string& label);
 
 // Writes JSON (indented) to a file; false + a message on stderr naming the
 // option and the path when it cannot.
