@@ -372,7 +372,7 @@ void AddSuiteCommand(CLI::App& app, int& rc) {
       "stored there (servobench results list|compare); the job ids are in the table. Progress on stderr.\n"
       "Exit 0 when everything ran, 2 bad input (all errors printed before anything flies), 1 a job failed or\n"
       "--json cannot be written, 3 connection problem. Details: docs/suite.md\n"
-      "Example: servobench suite --controller ibvs_mpc --controller \"ibvs_mpc:{}\" --trials 50 --json suite.json");
+      "Example: servobench suite --controller ibvs_mpc --controller ibvs_pid --trials 50 --json suite.json");
   suite->add_option("suite", o->suite_options.suite, "Suite YAML file (default: scenarios/suites/default.yaml)")
       ->check(CLI::ExistingFile);
   suite->add_option("--controller", o->suite_options.controllers,

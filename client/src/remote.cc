@@ -6,6 +6,7 @@
 #include <atomic>
 #include <chrono>
 #include <csignal>
+#include <deque>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
@@ -337,16 +338,23 @@ Result<RemoteJobsResult> RunRemoteJobs(const std::string& server, const std::str
     ~RestoreSigint() { sigaction(SIGINT, previous, nullptr); }
   } restore{&previous};
 
-  std::size_t next = 0, waiting = 0, done = 0;
+  // Submitted in request order, at most `window` waiting at a time; a
+  // server whose per-connection cap is lower answers queue_full: the window
+  // shrinks to what it holds and the request is sent again later.
+  std::deque<std::size_t> pending;
+  for (std::size_t i = 0; i < requests.size(); ++i) pending.push_back(i);
+  window = std::max<std::size_t>(window, 1);
+  std::size_t waiting = 0, done = 0;
   while (done < requests.size()) {
-    while (!out.interrupted && next < requests.size() && waiting < std::max<std::size_t>(window, 1)) {
+    while (!out.interrupted && !pending.empty() && waiting < window) {
+      const std::size_t i = pending.front();
+      pending.pop_front();
       SubmitCommandOptions kind;
-      kind.montecarlo = requests[next].montecarlo;
-      kind.trials = requests[next].trials;
-      json submit = SubmitRequest(kind, requests[next].scenario_yaml);
-      submit["id"] = submit_prefix + std::to_string(next);
+      kind.montecarlo = requests[i].montecarlo;
+      kind.trials = requests[i].trials;
+      json submit = SubmitRequest(kind, requests[i].scenario_yaml);
+      submit["id"] = submit_prefix + std::to_string(i);
       if (Status sent = c.Send(submit); !sent) return Error("--server " + server + ": " + sent.error().message);
-      ++next;
       ++waiting;
     }
     Result<json> message = c.Read(24 * 3600.0, [] { return g_interrupted.load(); });
@@ -355,12 +363,12 @@ Result<RemoteJobsResult> RunRemoteJobs(const std::string& server, const std::str
           !out.interrupted) {
         out.interrupted = true;
         g_interrupted = false;
-        for (std::size_t i = next; i < requests.size(); ++i) {
+        for (const std::size_t i : pending) {
           end(i, RemoteJobOutcome{"", "not_submitted", "interrupted before it was submitted", json()});
           ++done;
         }
-        next = requests.size();
-        for (std::size_t i = 0; i < next; ++i)
+        pending.clear();
+        for (std::size_t i = 0; i < requests.size(); ++i)
           if (!ended[i] && !out.jobs[i].job_id.empty()) cancel(i);
         continue;
       }
@@ -385,6 +393,10 @@ Result<RemoteJobsResult> RunRemoteJobs(const std::string& server, const std::str
       end(*i, std::move(outcome));
       --waiting;
       ++done;
+    } else if (type == "error" && message->value("code", "") == "queue_full" && waiting > 1 && !out.interrupted) {
+      --waiting;
+      window = waiting;
+      pending.push_front(*i);
     } else if (type == "error") {
       end(*i, RemoteJobOutcome{"", "refused",
                                message->value("message", std::string("?")) + " (" +

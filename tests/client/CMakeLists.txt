@@ -8,6 +8,9 @@ if(TARGET servobench::engine)
   servobench_add_test(client identify_command LIBS servobench::client yaml-cpp)
   target_include_directories(client_identify_command_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/estimation)
   servobench_add_test(client remote E2E LIBS servobench::client servobench::service)
+  # `servobench suite`: in-process against `run` / `mc` (tests/data/suite/), and against a loopback server.
+  servobench_add_test(client suite_command LIBS servobench::client)
+  servobench_add_test(client suite_remote E2E LIBS servobench::client servobench::service)
   # The bad-input catalogue (tests/bad_inputs/): through the servobench binary and a loopback Service.
   find_package(Boost 1.74 REQUIRED COMPONENTS system)
   servobench_add_test(client bad_inputs E2E LIBS servobench::service servobench::estimation Boost::system)

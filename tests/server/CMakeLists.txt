@@ -2,6 +2,8 @@
 servobench_add_test(server scenario LIBS servobench::scenario)
 servobench_add_test(server text_file LIBS servobench::scenario)
 servobench_add_test(server montecarlo LIBS servobench::scenario)
+# `servobench suite`: --controller on the scenario YAML, suite files.
+servobench_add_test(server controller_override LIBS servobench::scenario)
 servobench_add_test(server metrics LIBS servobench::engine servobench::report)
 servobench_add_test(server episode TSAN LIBS servobench::engine servobench::report)
 servobench_add_test(server controller_levels LIBS servobench::engine)

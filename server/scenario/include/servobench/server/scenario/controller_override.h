@@ -33,7 +33,7 @@ struct ControllerChoice {
 
 // "TYPE" or "TYPE:PARAMS", split at the first ':'. Errors name the text:
 //   'ibvs pd': TYPE must be a controller type name ([a-z0-9_], starting with a letter), got 'ibvs pd'
-//   'ibvs_pd:{gain: 0.8': params '{gain: 0.8': YAML syntax error at line 1, column 11: end of map flow not found
+//   'ibvs_pd:{gain: 0.8': params '{gain: 0.8': YAML syntax error at line 1, column 1: end of map flow not found
 //   'ibvs_pd:[1]': params '[1]': expected a YAML map such as {gain: 0.8}, got a list
 //   'ibvs_pd:': params '': empty; write TYPE alone or TYPE:{key: value, ...}
 [[nodiscard]] Result<ControllerChoice> ParseControllerChoice(std::string_view text);
@@ -43,7 +43,7 @@ struct ControllerChoice {
 // LoadScenarioFile names a file by its stem. Re-emitted without comments.
 // Text that does not parse as a YAML map comes back unchanged (the scenario
 // loader explains it). Errors name the controller and the bad PARAMS:
-//   controller ibvs_pd: params '{gain: 0.8': YAML syntax error at line 1, column 11: end of map flow not found
+//   controller ibvs_pd: params '{gain: 0.8': YAML syntax error at line 1, column 1: end of map flow not found
 [[nodiscard]] Result<std::string> OverrideController(const std::string& yaml_text, const ControllerChoice& controller,
                                                      const std::string& default_name = {});
 
