@@ -8,7 +8,8 @@ project(servobench VERSION 0.1.0 LANGUAGES CXX)
 #   estimation  -> Eigen, Ceres               (flight logs, identification)
 #   server/     scenario, engine, report, protocol, service and the two
 #               executables; its own graph is in server/CMakeLists.txt
-#   client      -> scenario, engine, report, protocol, estimation (never service)
+#   client      -> scenario, engine, report, protocol, plugin, estimation (never service)
+#   examples/   controller plugins against the headers alone (servobench::plugin_api)
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
@@ -68,6 +69,7 @@ if(TARGET servobench::physics)
   add_subdirectory(server)
 endif()
 add_subdirectory(client)
+add_subdirectory(examples)
 
 if(SERVOBENCH_BUILD_TESTS)
   enable_testing()

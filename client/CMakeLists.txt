@@ -1,6 +1,7 @@
 # servobench::client: the commands behind the `servobench` CLI (testable
 # without a process). Links scenario, engine, report, protocol and
 # estimation, never server/service: `servobench run` has no SQLite in it.
+# With the episode runner it links server/plugin too (`--plugin LIB.so`).
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(yaml-cpp REQUIRED)
@@ -16,11 +17,14 @@ target_link_libraries(servobench_client PUBLIC servobench::controllers servobenc
 if(TARGET servobench::engine)
   # `run`, `mc`, `bench run` and the remote commands need the episode runner (built with physics).
   find_package(Boost 1.74 REQUIRED COMPONENTS system)
-  target_sources(servobench_client PRIVATE src/run_command.cc src/remote.cc src/mc_command.cc)
+  target_sources(servobench_client PRIVATE src/run_command.cc src/remote.cc src/mc_command.cc src/plugins.cc)
   target_link_libraries(servobench_client PUBLIC servobench::scenario servobench::engine servobench::report
-                                                 servobench::protocol PRIVATE Boost::system)
+                                                 servobench::protocol PRIVATE servobench::plugin Boost::system)
   target_compile_definitions(servobench_client PUBLIC SERVOBENCH_HAVE_SERVER=1)
 endif()
 
 add_executable(servobench src/main.cc)
 target_link_libraries(servobench PRIVATE servobench::client CLI11::CLI11 nlohmann_json::nlohmann_json)
+if(TARGET servobench::plugin)
+  servobench_plugin_host(servobench)   # --plugin LIB.so
+endif()

@@ -27,3 +27,13 @@ add_library(servobench::controllers ALIAS servobench_controllers)
 target_include_directories(servobench_controllers PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(servobench_controllers PUBLIC Eigen3::Eigen servobench::common)
+
+# servobench::plugin_api: what a controller plugin compiles against
+# (servobench/controllers/plugin.h, docs/controllers.md): these headers and
+# Eigen, and no library. A plugin's calls into servobench resolve at load
+# time against the executable that loads it (servobench_plugin_host in
+# server/CMakeLists.txt).
+add_library(servobench_plugin_api INTERFACE)
+add_library(servobench::plugin_api ALIAS servobench_plugin_api)
+target_include_directories(servobench_plugin_api INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+target_link_libraries(servobench_plugin_api INTERFACE Eigen3::Eigen servobench::common)

@@ -5,10 +5,11 @@
 #   engine    -> scenario, controllers, physics          (no YAML, JSON, files or sockets)
 #   report    -> engine, estimation, nlohmann-json       (the result contract, tables, CSV, logs, plots)
 #   protocol  -> nlohmann-json                           (the wire protocol)
+#   plugin    -> controllers; dlopen private             (controller plugins, --plugin / --plugin-dir)
 #   service   -> protocol, report, engine, scenario; Boost.Asio, SQLite private
-#   apps/     servobench-server (service), servobench-mc (engine, report, MPI)
+#   apps/     servobench-server (service, plugin), servobench-mc (engine, report, MPI)
 #
-# The client (client/) links scenario, engine, report and protocol, never service.
+# The client (client/) links scenario, engine, report, protocol and plugin, never service.
 find_package(yaml-cpp REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(Threads REQUIRED)
@@ -37,6 +38,23 @@ target_link_libraries(servobench_report PUBLIC servobench::engine servobench::es
 add_library(servobench_protocol protocol/src/protocol.cc)
 servobench_server_part(protocol)
 target_link_libraries(servobench_protocol PUBLIC nlohmann_json::nlohmann_json)
+
+add_library(servobench_plugin plugin/src/plugin_loader.cc)
+servobench_server_part(plugin)
+target_link_libraries(servobench_plugin PUBLIC servobench::controllers PRIVATE ${CMAKE_DL_LIBS})
+
+# servobench_plugin_host(<executable>): an executable that loads controller
+# plugins. A plugin links no servobench library (servobench::plugin_api):
+# its calls into servobench (ParamReader, ControllerRegistry::Register, the
+# Controller base class) resolve against the executable, so the executable
+# exports its symbols and holds the whole of servobench::controllers, not
+# only the objects it uses itself.
+function(servobench_plugin_host target)
+  set_target_properties(${target} PROPERTIES ENABLE_EXPORTS ON)
+  target_link_libraries(${target} PRIVATE servobench::plugin)
+  target_link_options(${target} PRIVATE
+    "LINKER:--whole-archive" "$<TARGET_FILE:servobench_controllers>" "LINKER:--no-whole-archive")
+endfunction()
 
 find_package(SQLite3 REQUIRED)
 find_package(Boost 1.74 REQUIRED COMPONENTS system)

@@ -1,6 +1,9 @@
 // servobench: the command-line front end.
 //
 //   servobench run SCENARIO.yaml [--json FILE] [--csv DIR] [--plots DIR] [--log FILE] [--seed N] [--threads K]
+//                  [--plugin LIB.so ...]
+//   servobench mc SCENARIO.yaml [--trials N] [--jobs K] [--json FILE] [--plugin LIB.so ...]
+//   servobench controllers [--plugin LIB.so ...]
 //   servobench bench run SCENARIO.yaml [--repeat R] [--threads K] [--json FILE]
 //   servobench submit SCENARIO.yaml [--server HOST:PORT] [--json FILE] [--detach] [--seed N] [--token-file F]
 //   servobench status|cancel|result JOB --server HOST:PORT
@@ -12,6 +15,7 @@
 //                        [--seeds K] [--repeat R] [--json FILE] [--horizon-sweep]
 #include <cstdint>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <memory>
@@ -28,6 +32,7 @@
 #include "servobench/client/mpc_bench.h"
 #ifdef SERVOBENCH_HAVE_SERVER
 #include "servobench/client/mc_command.h"
+#include "servobench/client/plugins.h"
 #include "servobench/client/remote.h"
 #include "servobench/client/run_command.h"
 #include "servobench/server/scenario/text_file.h"
@@ -269,6 +274,36 @@ void AddLogCommands(CLI::App& app, int& rc) {
 }
 
 #ifdef SERVOBENCH_HAVE_SERVER
+// `--plugin LIB.so` (repeatable) of the commands that read a scenario.
+void AddPluginOption(CLI::App* command, std::vector<std::filesystem::path>& plugins) {
+  command->add_option("--plugin", plugins,
+                      "Load controller types from a plugin (a .so built against this servobench's headers) before "
+                      "the scenario is read; repeatable. A scenario then names a type as controller: {type: NAME, "
+                      "params: {...}}. `servobench controllers --plugin LIB.so` lists the types; docs/controllers.md")
+      ->type_name("LIB.so")
+      ->allow_extra_args(false);
+}
+
+// `controllers`: the controller types a scenario can name.
+void AddControllersCommand(CLI::App& app, int& rc) {
+  const auto plugins = std::make_shared<std::vector<std::filesystem::path>>();
+  auto* controllers = app.add_subcommand(
+      "controllers",
+      "List the controller types a scenario can name (controller: {type: NAME}): the built-ins, those of the\n"
+      "plugins given with --plugin, and `remote`, with the command level each outputs and a one-line summary.\n"
+      "Writing a controller: docs/controllers.md.\n"
+      "Example: servobench controllers --plugin build/examples/plugin_ibvs_pd/libservobench_ibvs_pd.so");
+  AddPluginOption(controllers, *plugins);
+  controllers->callback([plugins, &rc] {
+    if (const servobench::Status loaded = servobench::client::LoadPlugins(*plugins); !loaded) {
+      std::fprintf(stderr, "error: %s\n", loaded.error().message.c_str());
+      rc = 2;
+      return;
+    }
+    std::printf("%s", servobench::client::FormatControllerTypes().c_str());
+  });
+}
+
 // `run`: fly a scenario in-process.
 void AddRunCommand(CLI::App& app, int& rc) {
   struct Options {
@@ -303,6 +338,7 @@ void AddRunCommand(CLI::App& app, int& rc) {
                                        "ran it (seed base_seed + I, the same sampled values), with full outputs")
                            ->check(CLI::Range(0, 100000000));
   run->add_option("--variant", o->run_options.variant, "With --trial: the variant (default: the first)");
+  AddPluginOption(run, o->run_options.plugins);
   run->callback([=, &rc] {
     if (trial_option->count() > 0) o->run_options.trial = o->trial;
     if (seed_option->count() > 0) o->run_options.seed = o->seed;
@@ -336,6 +372,7 @@ void AddMcCommand(CLI::App& app, int& rc) {
   mc->add_option("--csv", o->mc_options.csv, "Write one row per trial and variant (with the sampled values) to FILE");
   mc->add_option("--plots", o->mc_options.plots_dir, "Write box plots and success-rate plots into DIR");
   mc->add_flag("--quiet,-q", o->mc_options.quiet, "Do not print the summary");
+  AddPluginOption(mc, o->mc_options.plugins);
   mc->callback([=, &rc] {
     if (mc_trials_option->count() > 0) o->mc_options.trials = o->mc_trials;
     rc = servobench::client::McCommand(o->mc_options);
@@ -368,7 +405,8 @@ void AddServiceCommands(CLI::App& app, int& rc) {
       "Run a scenario on a servobench-server and print the same table and metrics JSON as `servobench run`.\n"
       "Progress is shown on stderr; Ctrl-C cancels the remote job. Without --server it runs in-process.\n"
       "The scenario is checked here first; model files it names (controller.model: FILE) are read here and\n"
-      "sent inline, since the server opens no file a client names.\n"
+      "sent inline, since the server opens no file a client names. A scenario naming a plugin's controller type\n"
+      "needs the plugin here too (--plugin, for that check) and in the server's --plugin-dir.\n"
       "Example: servobench submit scenarios/paper_sim.yaml --server 127.0.0.1:7878 --json out.json");
   submit->add_option("scenario", o->submit_options.scenario, "Scenario YAML file")->required()->check(CLI::ExistingFile);
   submit->add_option("--server", o->submit_options.server, "HOST:PORT of a servobench-server (default: in-process)");
@@ -382,6 +420,7 @@ void AddServiceCommands(CLI::App& app, int& rc) {
                    "Submit as kind montecarlo: the scenario's trials and variants (see `servobench mc`)");
   auto* submit_trials_option =
       submit->add_option("--trials", o->submit_trials, "With --mc: number of trials")->check(CLI::Range(1, 10000000));
+  AddPluginOption(submit, o->submit_options.plugins);
   submit->callback([=, &rc] {
     if (submit_seed_option->count() > 0) o->submit_options.seed = o->submit_seed;
     if (submit_trials_option->count() > 0) o->submit_options.trials = o->submit_trials;
@@ -391,6 +430,7 @@ void AddServiceCommands(CLI::App& app, int& rc) {
       local.json = o->submit_options.json;
       local.trials = o->submit_options.trials;
       local.quiet = o->submit_options.quiet;
+      local.plugins = o->submit_options.plugins;
       rc = servobench::client::McCommand(local);
       return;
     }
@@ -405,6 +445,7 @@ void AddServiceCommands(CLI::App& app, int& rc) {
       local.json = o->submit_options.json;
       local.seed = o->submit_options.seed;
       local.quiet = o->submit_options.quiet;
+      local.plugins = o->submit_options.plugins;
       rc = servobench::client::RunScenarioCommand(local);
       return;
     }
@@ -475,6 +516,7 @@ void AddBenchRunCommand(CLI::App* bench, int& rc) {
   auto* bench_threads_option = bench_run->add_option("--threads", o->bench_threads, "Worker threads (0: all cores)")
                                    ->check(CLI::Range(0, 256));
   bench_run->add_option("--json", o->bench_run_options.json, "Also write the figures as JSON to FILE");
+  AddPluginOption(bench_run, o->bench_run_options.plugins);
   bench_run->callback([=, &rc] {
     if (bench_threads_option->count() > 0) o->bench_run_options.threads = o->bench_threads;
     rc = servobench::client::BenchRunCommand(o->bench_run_options);
@@ -499,6 +541,7 @@ int main(int argc, char** argv) {
   AddRunCommand(app, rc);
   AddMcCommand(app, rc);
   AddServiceCommands(app, rc);
+  AddControllersCommand(app, rc);
   AddBenchRunCommand(bench, rc);
 #else
   (void)bench;

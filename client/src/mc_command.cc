@@ -9,6 +9,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "servobench/client/plugins.h"
 #include "servobench/client/run_command.h"
 #include "servobench/server/engine/mc_runner.h"
 #include "servobench/server/scenario/montecarlo.h"
@@ -48,6 +49,10 @@ Result<std::string> ScenarioTextForRun(const std::filesystem::path& scenario, st
 }
 
 int McCommand(const McCommandOptions& options) {
+  if (const Status loaded = LoadPlugins(options.plugins); !loaded) {
+    std::fprintf(stderr, "error: %s\n", loaded.error().message.c_str());
+    return 2;
+  }
   const auto text = ReadText(options.scenario);
   if (!text) {
     std::fprintf(stderr, "error: %s: cannot read the file\n", options.scenario.string().c_str());

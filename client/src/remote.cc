@@ -13,6 +13,7 @@
 #include <boost/asio.hpp>
 #include <nlohmann/json.hpp>
 
+#include "servobench/client/plugins.h"
 #include "servobench/client/run_command.h"
 #include "servobench/server/engine/metrics.h"
 #include "servobench/server/scenario/montecarlo.h"
@@ -273,6 +274,10 @@ int FollowJob(RemoteConnection& c, const SubmitCommandOptions& options, const st
 }  // namespace
 
 int SubmitCommand(const SubmitCommandOptions& options) {
+  if (const Status loaded = LoadPlugins(options.plugins); !loaded) {
+    std::fprintf(stderr, "error: %s\n", loaded.error().message.c_str());
+    return 2;
+  }
   const Result<std::string> scenario_yaml = ScenarioToSubmit(options);
   if (!scenario_yaml) {
     std::fprintf(stderr, "error: %s\n", scenario_yaml.error().message.c_str());

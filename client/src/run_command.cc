@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "servobench/client/mc_command.h"
+#include "servobench/client/plugins.h"
 #include "servobench/server/engine/episode.h"
 #include "servobench/server/engine/metrics.h"
 #include "servobench/server/report/outputs.h"
@@ -64,6 +65,10 @@ bool HasMonteCarloSections(const std::filesystem::path& path) {
 }
 
 int RunScenarioCommand(const RunCommandOptions& options) {
+  if (const Status loaded = LoadPlugins(options.plugins); !loaded) {
+    std::fprintf(stderr, "error: %s\n", loaded.error().message.c_str());
+    return 2;
+  }
   std::optional<server::Scenario> scenario;
   if (options.trial || HasMonteCarloSections(options.scenario)) {
     // A Monte Carlo scenario: its base, or exactly trial I of a variant.
@@ -121,6 +126,10 @@ int RunScenarioCommand(const RunCommandOptions& options) {
 }
 
 int BenchRunCommand(const BenchRunOptions& options) {
+  if (const Status loaded = LoadPlugins(options.plugins); !loaded) {
+    std::fprintf(stderr, "error: %s\n", loaded.error().message.c_str());
+    return 2;
+  }
   std::optional<server::Scenario> scenario = Load(options.scenario);
   if (!scenario) return 2;
   server::EpisodeOptions episode_options;

@@ -1,5 +1,6 @@
 // servobench-server: serves scenario runs to `servobench submit` clients.
-//   servobench-server [--listen ADDR:PORT] [--workers N] [--data-dir DIR] [--token-file FILE] [limits...]
+//   servobench-server [--listen ADDR:PORT] [--workers N] [--data-dir DIR] [--token-file FILE]
+//                     [--plugin-dir DIR] [limits...]
 // Protocol: server/PROTOCOL.md. Behaviour (scheduling, durability,
 // shutdown): server/service/include/servobench/server/service/service.h.
 #include <cstdio>
@@ -10,6 +11,8 @@
 #include <CLI/CLI.hpp>
 
 #include "servobench/common/result.h"
+#include "servobench/controllers/controller.h"
+#include "servobench/server/plugin/plugin_loader.h"
 #include "servobench/server/service/service.h"
 #include "servobench/server/scenario/text_file.h"
 
@@ -55,13 +58,17 @@ int main(int argc, char** argv) {
       "One JSON object per line (server/PROTOCOL.md). Jobs run on one worker pool shared by all clients, queued\n"
       "fairly between connections; every result is stored (SQLite, --data-dir) before it is announced, so\n"
       "`servobench result ID` works after a reconnect or a restart. SIGINT/SIGTERM: stop accepting, interrupt\n"
-      "the running and queued jobs (stored as interrupted), close the store, exit 0."};
+      "the running and queued jobs (stored as interrupted), close the store, exit 0.\n"
+      "Controller types: the built-ins, `remote` (a client's own controller, server/PROTOCOL.md) and those of the\n"
+      "plugins in --plugin-dir (docs/controllers.md). A scenario names a type; the server opens no file a client\n"
+      "names, so only the operator adds types."};
   app.set_version_flag("--version", std::string(servobench::server::kSoftwareVersion));
   servobench::server::ServiceOptions options;
   options.handle_signals = true;
   std::string listen = "127.0.0.1:7878";
   std::string token_file;
   std::string data_dir = options.data_dir.string();
+  std::string plugin_dir;
   app.add_option("--listen", listen,
                  "ADDR:PORT to listen on; port 0 picks a free one (printed). A non-loopback address needs --token-file")
       ->capture_default_str();
@@ -73,6 +80,10 @@ int main(int argc, char** argv) {
   app.add_option("--token-file", token_file,
                  "File whose first line is the token clients must send in hello (required off loopback)")
       ->check(CLI::ExistingFile);
+  app.add_option("--plugin-dir", plugin_dir,
+                 "Load every *.so in DIR (sorted) at start-up: controller plugins built against this servobench's\n"
+                 "headers (docs/controllers.md). Each plugin and the types it registered are printed; a plugin that\n"
+                 "fails to load stops the server (exit 2). Example: --plugin-dir /opt/servobench/plugins");
   app.add_option("--max-line-bytes", options.max_line_bytes, "Longest request line; longer: error and disconnect")
       ->check(CLI::Range(std::size_t{1024}, std::size_t{1} << 30))
       ->capture_default_str();
@@ -130,6 +141,20 @@ int main(int argc, char** argv) {
     if (options.token.empty()) {
       std::fprintf(stderr, "error: --token-file %s: the first line (the token) is empty\n", token_file.c_str());
       return 2;
+    }
+  }
+  if (!plugin_dir.empty()) {
+    auto& registry = servobench::controllers::ControllerRegistry::Global();
+    const auto plugins = servobench::server::LoadPluginDir(plugin_dir, registry);
+    if (!plugins) {
+      std::fprintf(stderr, "error: --plugin-dir: %s\n", plugins.error().message.c_str());
+      return 2;
+    }
+    if (plugins->empty()) std::printf("servobench-server: no plugins in %s\n", plugin_dir.c_str());
+    for (const auto& plugin : *plugins) {
+      std::string types;
+      for (const auto& name : plugin.types) types += (types.empty() ? "" : ", ") + name;
+      std::printf("servobench-server: plugin %s: controller types %s\n", plugin.path.string().c_str(), types.c_str());
     }
   }
   servobench::server::Service service(options);

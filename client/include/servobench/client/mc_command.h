@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "servobench/common/result.h"
 
@@ -19,6 +20,7 @@ struct McCommandOptions {
   std::filesystem::path csv;
   std::filesystem::path plots_dir;
   bool quiet = false;
+  std::vector<std::filesystem::path> plugins;  // --plugin: loaded before the scenario is read (plugins.h)
 };
 // 0 when the trials ran (failed trials are results), 2 on bad input, 1 when an output cannot be written.
 int McCommand(const McCommandOptions& options);

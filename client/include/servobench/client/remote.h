@@ -62,6 +62,9 @@ struct SubmitCommandOptions {
   bool montecarlo = false;     // kind montecarlo: the scenario's trials and variants
   std::optional<int> trials;   // with montecarlo: overrides the scenario's
   bool quiet = false;
+  // --plugin: loaded here before the scenario is checked (plugins.h); a
+  // server has its own (--plugin-dir), this process sends only the scenario.
+  std::vector<std::filesystem::path> plugins;
 };
 // Exit codes: 0 done (the job finished; failed vehicles are results), 1 the
 // job failed / was cancelled or an output could not be written, 2 bad input

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json_fwd.hpp>
 
@@ -23,11 +24,12 @@ struct RunCommandOptions {
   std::optional<int> trial;          // a Monte Carlo scenario's trial I (its seed and sampled values)
   std::string variant;               // ... of this variant (default: the first)
   bool quiet = false;                // no table
+  std::vector<std::filesystem::path> plugins;  // --plugin: loaded before the scenario is read (plugins.h)
 };
 
 // Returns the process exit code: 0 when the run completed (failed vehicles
-// are results), 2 on bad input (message on stderr naming the field), 1 when
-// an output cannot be written.
+// are results), 2 on bad input (message on stderr naming the field) or a
+// plugin that does not load, 1 when an output cannot be written.
 int RunScenarioCommand(const RunCommandOptions& options);
 
 struct BenchRunOptions {
@@ -35,6 +37,7 @@ struct BenchRunOptions {
   int repeat = 3;
   std::optional<int> threads;
   std::filesystem::path json;
+  std::vector<std::filesystem::path> plugins;
 };
 // Runs the scenario `repeat` times (same seed) and reports the fastest and
 // median wall time of the loop and the realtime factor.
