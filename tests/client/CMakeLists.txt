@@ -11,5 +11,6 @@ if(TARGET servobench::engine)
   # The bad-input catalogue (tests/bad_inputs/): through the servobench binary and a loopback Service.
   find_package(Boost 1.74 REQUIRED COMPONENTS system)
   servobench_add_test(client bad_inputs E2E LIBS servobench::service servobench::estimation Boost::system)
-  add_dependencies(client_bad_inputs_test servobench)
+  # Cases with `plugin:` run servobench-server with the example plugin (README there).
+  add_dependencies(client_bad_inputs_test servobench servobench-server servobench_ibvs_pd)
 endif()

@@ -35,6 +35,7 @@
 #include "files.h"
 #include "loopback_client.h"
 #include "running_service.h"
+#include "server_process.h"
 #include "test_paths.h"
 
 namespace servobench {
@@ -46,6 +47,7 @@ using servobench::testing::Client;
 using servobench::testing::FreshDir;
 using servobench::testing::ReadText;
 using servobench::testing::RunningService;
+using servobench::testing::ServerProcess;
 
 const fs::path kCatalogue = servobench::testing::SourceDir() / "tests" / "bad_inputs";
 constexpr std::size_t kMaxLineBytes = 1024;  // the catalogue's servers (README: oversized_line)
@@ -177,12 +179,17 @@ TEST_F(BadInputs, CatalogueHasAtLeastFortyEntries) {
   EXPECT_GE(total, 40u);
 }
 
+// A case's `plugin: PATH` (a controller plugin, PATH in the build tree):
+// the CLI loads it with --plugin, the server from its --plugin-dir.
+fs::path CasePlugin(const Expected& expected) { return servobench::testing::BuildDir() / expected.at("plugin"); }
+
 TEST_F(BadInputs, EveryScenarioIsRejectedByTheCliWithItsMessage) {
   const auto cases = Cases("scenario", ".yaml");
   ASSERT_FALSE(cases.empty());
   for (const auto& [path, expected] : cases) {
     SCOPED_TRACE(path.filename().string());
-    const CliResult r = RunCli(path.parent_path(), "run '" + path.filename().string() + "' -q");
+    const std::string plugin = expected.count("plugin") ? "--plugin '" + CasePlugin(expected).string() + "' " : "";
+    const CliResult r = RunCli(path.parent_path(), "run " + plugin + "'" + path.filename().string() + "' -q");
     EXPECT_EQ(std::to_string(r.exit_code), expected.at("exit"));
     EXPECT_TRUE(HasLine(r.stderr_text, expected.at("stderr")))
         << "expected the line\n  " << expected.at("stderr") << "\ngot\n  " << r.stderr_text;
@@ -191,9 +198,28 @@ TEST_F(BadInputs, EveryScenarioIsRejectedByTheCliWithItsMessage) {
 
 TEST_F(BadInputs, EveryScenarioIsRejectedByTheServerWithItsMessage) {
   ASSERT_TRUE(scenarios_->started());
-  Client c(scenarios_->port());
-  for (const auto& [path, expected] : Cases("scenario", ".yaml")) {
+  Client plain(scenarios_->port());
+  // The cases that need a plugin go to a servobench-server process that
+  // loaded it (--plugin-dir): this process's registry has the built-ins only.
+  const auto cases = Cases("scenario", ".yaml");
+  const fs::path plugin_dir = *data_dir_ / "plugins";
+  for (const auto& [path, expected] : cases) {
+    if (!expected.count("plugin")) continue;
+    fs::create_directories(plugin_dir);
+    const fs::path link = plugin_dir / CasePlugin(expected).filename();
+    if (!fs::exists(link)) fs::create_symlink(CasePlugin(expected), link);
+  }
+  std::unique_ptr<ServerProcess> with_plugins;
+  std::unique_ptr<Client> plugin_client;
+  if (fs::exists(plugin_dir)) {
+    with_plugins = std::make_unique<ServerProcess>(std::vector<std::string>{
+        "--plugin-dir", plugin_dir.string(), "--data-dir", (*data_dir_ / "with_plugins").string(), "--workers", "1"});
+    ASSERT_TRUE(with_plugins->started()) << with_plugins->stderr_text();
+    plugin_client = std::make_unique<Client>(with_plugins->port());
+  }
+  for (const auto& [path, expected] : cases) {
     SCOPED_TRACE(path.filename().string());
+    Client& c = expected.count("plugin") ? *plugin_client : plain;
     const std::string yaml = ReadText(path);
     json submit = {{"type", "submit"}, {"id", path.stem().string()}, {"scenario", yaml}};
     if (HasMonteCarloSections(yaml)) submit["kind"] = "montecarlo";

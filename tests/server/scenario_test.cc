@@ -310,7 +310,9 @@ TEST(ScenarioTest, RejectsOutOfRangeValuesFromTheStructsValidate) {
 
 TEST(ScenarioTest, RejectsBadEnumListingAcceptedValues) {
   EXPECT_EQ(LoadError(Minimal("    controller: {type: ibvs_lqr}\n")),
-            "vehicles[0].controller.type: unknown value 'ibvs_lqr'; accepted: ibvs_mpc, ibvs_pid, ibvs_mpc_offset_free");
+            "vehicles[0].controller.type: unknown controller type 'ibvs_lqr'; registered: ibvs_mpc, "
+            "ibvs_mpc_offset_free, ibvs_pid, remote (a plugin's types need --plugin LIB.so, or --plugin-dir on the "
+            "server)");
   EXPECT_EQ(LoadError(Minimal("    controller: {mpc: {terminal: hard}}\n")),
             "vehicles[0].controller.mpc.terminal: unknown value 'hard'; accepted: riccati, equality, soft");
   EXPECT_EQ(LoadError(Minimal("    controller: {ibvs: {depth: median}}\n")),
