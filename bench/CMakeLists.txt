@@ -19,3 +19,15 @@ endif()
 add_executable(identification_benchmark identification_benchmark.cc)
 target_link_libraries(identification_benchmark PRIVATE servobench::estimation benchmark::benchmark)
 target_include_directories(identification_benchmark PRIVATE ${PROJECT_SOURCE_DIR}/tests/estimation)
+
+# A controller plugin per tick: the example law of examples/plugin_ibvs_pd
+# through the plugin (loaded, virtual Step) against the same law compiled in.
+if(TARGET servobench::plugin)
+  add_executable(plugin_benchmark plugin_benchmark.cc)
+  target_link_libraries(plugin_benchmark PRIVATE benchmark::benchmark)
+  servobench_plugin_host(plugin_benchmark)
+  target_include_directories(plugin_benchmark PRIVATE ${PROJECT_SOURCE_DIR}/examples/plugin_ibvs_pd
+                                                     ${PROJECT_SOURCE_DIR}/tests/support)
+  target_compile_options(plugin_benchmark PRIVATE -ffp-contract=off)  # as the plugin (ibvs_pd_law.h)
+  add_dependencies(plugin_benchmark servobench_ibvs_pd)
+endif()
