@@ -378,9 +378,6 @@ void ControlTick(VehicleRun& v, std::int64_t k, double t, const phy::World& worl
   v.recording->ticks.push_back(row);
 }
 
-// Whether VisualServoController::Create failed on the numbers of a valid
-// model (the DARE (26) for Q_f or for the LQR fallback gain) rather than on
-// an option (mpc_qp.cc, visual_servo_controller.cc word these failures so).
 // Envelope check after a world step.
 void CheckEnvelope(VehicleRun& v, const phy::World& world, double t) {
   VehicleRecording& rec = *v.recording;
