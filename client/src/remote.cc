@@ -195,23 +195,32 @@ json SubmitRequest(const SubmitCommandOptions& options, const std::string& scena
   return submit;
 }
 
+// A stored result is a run's metrics or a Monte Carlo summary (per_variant).
+bool IsMonteCarloSummary(const json& metrics) { return metrics.contains("per_variant"); }
+
+// The Monte Carlo summary: one line per variant (the full summary is the JSON).
+void PrintMonteCarloSummary(const json& metrics) {
+  for (const auto& v : metrics.value("per_variant", json::array())) {
+    const json ci = v.value("success_ci95", json::array());
+    std::printf("%-16s success %d / %d (95%% CI %.3f-%.3f)\n", v.value("name", "").c_str(), v.value("successes", 0),
+                v.value("trials", 0), ci.size() == 2 && ci[0].is_number() ? ci[0].get<double>() : 0.0,
+                ci.size() == 2 && ci[1].is_number() ? ci[1].get<double>() : 0.0);
+  }
+}
+
+// A stored result as people read it: the run's table or the summary lines.
+void PrintStoredResult(const json& metrics) {
+  if (IsMonteCarloSummary(metrics)) {
+    PrintMonteCarloSummary(metrics);
+  } else {
+    std::printf("%s", servobench::server::FormatTable(servobench::server::MetricsFromJson(metrics)).c_str());
+  }
+}
+
 // A finished job's result event: the table (or the Monte Carlo summary
 // lines) and the JSON file; false when the file could not be written.
 bool PrintFinishedJob(const SubmitCommandOptions& options, const json& metrics) {
-  if (options.montecarlo) {
-    // The Monte Carlo summary: one line per variant (the full summary is the JSON).
-    if (!options.quiet) {
-      for (const auto& v : metrics.value("per_variant", json::array())) {
-        const json ci = v.value("success_ci95", json::array());
-        std::printf("%-16s success %d / %d (95%% CI %.3f-%.3f)\n", v.value("name", "").c_str(),
-                    v.value("successes", 0), v.value("trials", 0),
-                    ci.size() == 2 && ci[0].is_number() ? ci[0].get<double>() : 0.0,
-                    ci.size() == 2 && ci[1].is_number() ? ci[1].get<double>() : 0.0);
-      }
-    }
-  } else if (!options.quiet) {
-    std::printf("%s", servobench::server::FormatTable(servobench::server::MetricsFromJson(metrics)).c_str());
-  }
+  if (!options.quiet) PrintStoredResult(metrics);
   return options.json.empty() || WriteJsonFile(options.json, metrics);
 }
 
@@ -344,7 +353,7 @@ int ResultCommand(const JobCommandOptions& options) {
                 reply->value("error", std::string()).c_str());
     return state == "queued" || state == "running" ? 0 : 1;
   }
-  std::printf("%s", servobench::server::FormatTable(servobench::server::MetricsFromJson((*reply)["metrics"])).c_str());
+  PrintStoredResult((*reply)["metrics"]);
   if (!options.json.empty() && !WriteJsonFile(options.json, (*reply)["metrics"])) return 1;
   return 0;
 }
@@ -367,6 +376,7 @@ int ResultsCommand(const ResultsCommandOptions& options) {
     return 0;
   }
   std::vector<servobench::server::RunMetrics> runs;
+  std::vector<json> stored;
   for (const auto& id : options.job_ids) {
     const Result<json> reply = c->Call({{"type", "result"}, {"id", id}, {"job_id", id}});
     if (!reply) {
@@ -378,10 +388,22 @@ int ResultsCommand(const ResultsCommandOptions& options) {
       std::fprintf(stderr, "error: job %s is %s, not finished\n", id.c_str(), reply->value("state", "").c_str());
       return 1;
     }
-    runs.push_back(servobench::server::MetricsFromJson((*reply)["metrics"]));
+    stored.push_back((*reply)["metrics"]);
+    runs.push_back(servobench::server::MetricsFromJson(stored.back()));
   }
   if (options.action == "show") {
-    std::printf("%s", servobench::server::FormatTable(runs.at(0)).c_str());
+    PrintStoredResult(stored.at(0));
+    return 0;
+  }
+  if (IsMonteCarloSummary(stored.at(0)) || IsMonteCarloSummary(stored.at(1))) {
+    if (IsMonteCarloSummary(stored[0]) != IsMonteCarloSummary(stored[1])) {
+      std::fprintf(stderr, "error: cannot compare a Monte Carlo summary with a run\n");
+      return 2;
+    }
+    for (std::size_t i = 0; i < 2; ++i) {
+      std::printf("%s (%s):\n", i == 0 ? "A" : "B", options.job_ids[i].c_str());
+      PrintMonteCarloSummary(stored[i]);
+    }
     return 0;
   }
   // compare: the same vehicles and segments side by side, B - A.

@@ -3,6 +3,7 @@
 // machine), and addresses are checked with clear messages.
 #include "servobench/client/remote.h"
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -114,6 +115,70 @@ TEST(RemoteTest, SubmitWritesTheSameMetricsAsRun) {
   service.Stop();
   submit.scenario = scenario;
   EXPECT_EQ(SubmitCommand(submit), 3);
+  std::filesystem::remove_all(dir);
+}
+
+// A stored Monte Carlo job reads back as its summary lines (one per
+// variant) through `result`, `results show` and `results compare`.
+TEST(RemoteTest, MonteCarloResultsShowTheirSummary) {
+  const auto dir = FreshDir("remote_mc", /*create=*/true);
+  server::ServiceOptions options;
+  options.port = 0;
+  options.workers = 2;
+  options.data_dir = dir / "data";
+  RunningService service(options);
+  ASSERT_TRUE(service.started());
+  const std::string address = "127.0.0.1:" + std::to_string(service.port());
+  SubmitCommandOptions submit;
+  submit.scenario = servobench::testing::SourceDir() / "scenarios/mc_robustness.yaml";
+  submit.server = address;
+  submit.montecarlo = true;
+  submit.trials = 1;
+  submit.json = dir / "mc.json";
+  submit.quiet = true;
+  ASSERT_EQ(SubmitCommand(submit), 0);
+  ASSERT_EQ(SubmitCommand(submit), 0);
+  const json summary = ReadJson(submit.json);
+  ASSERT_EQ(summary["per_variant"].size(), 5u);
+
+  ResultsCommandOptions results;
+  results.server = address;
+  results.action = "list";
+  ::testing::internal::CaptureStdout();
+  ASSERT_EQ(ResultsCommand(results), 0);
+  const std::string listing = ::testing::internal::GetCapturedStdout();
+  std::vector<std::string> ids;
+  for (std::size_t at = listing.find("j-"); at != std::string::npos; at = listing.find("j-", at + 1)) {
+    ids.push_back(listing.substr(at, listing.find(' ', at) - at));
+  }
+  ASSERT_EQ(ids.size(), 2u) << listing;
+
+  std::string expected;
+  for (const auto& v : summary["per_variant"]) {
+    expected += v["name"].get<std::string>() + " ";
+    expected.resize(std::max<std::size_t>(expected.size(), 17), ' ');
+    expected += "success " + std::to_string(v["successes"].get<int>()) + " / 1";
+    break;  // the first variant's line is enough to check the layout
+  }
+  JobCommandOptions result;
+  result.server = address;
+  result.job_id = ids[0];
+  ::testing::internal::CaptureStdout();
+  EXPECT_EQ(ResultCommand(result), 0);
+  const std::string shown = ::testing::internal::GetCapturedStdout();
+  EXPECT_EQ(shown.rfind(expected, 0), 0u) << shown;
+  EXPECT_EQ(std::count(shown.begin(), shown.end(), '\n'), 5) << shown;
+
+  results.action = "show";
+  results.job_ids = {ids[0]};
+  ::testing::internal::CaptureStdout();
+  EXPECT_EQ(ResultsCommand(results), 0);
+  EXPECT_EQ(::testing::internal::GetCapturedStdout(), shown);
+  results.action = "compare";
+  results.job_ids = {ids[0], ids[1]};
+  ::testing::internal::CaptureStdout();
+  EXPECT_EQ(ResultsCommand(results), 0);
+  EXPECT_EQ(::testing::internal::GetCapturedStdout(), "A (" + ids[0] + "):\n" + shown + "B (" + ids[1] + "):\n" + shown);
   std::filesystem::remove_all(dir);
 }
 
