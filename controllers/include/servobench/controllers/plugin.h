@@ -10,14 +10,15 @@
 //     ...
 //     return registry.Register(std::move(t));
 //   }
-//   SERVOBENCH_PLUGIN(RegisterMyTypes)
+//   SERVOBENCH_PLUGIN(RegisterMyTypes);
 //
 // The macro defines the three extern "C" functions the host looks up, in
 // this order (server/plugin/plugin_loader.h loads them):
 //
 //   int servobench_plugin_abi_version(void)
 //       SERVOBENCH_PLUGIN_ABI_VERSION as the plugin was compiled. The host
-//       refuses a plugin of another version before calling anything else.
+//       refuses a plugin of another version before calling anything else
+//       (this function keeps its name and signature in every version).
 //   const char* servobench_plugin_build_signature(void)
 //       BuildSignature() as the plugin was compiled: compiler, standard
 //       library, Eigen and the sizes of the types that cross the boundary.
@@ -122,7 +123,7 @@ inline const char* BuildSignatureText() {
 
 // Defines the plugin's entry points around `register_fn`, a function
 // `servobench::Status (servobench::controllers::ControllerRegistry&)`.
-// Exactly once per plugin, at namespace scope.
+// Exactly once per plugin, at namespace scope, followed by a semicolon.
 #define SERVOBENCH_PLUGIN(register_fn)                                                                       \
   SERVOBENCH_PLUGIN_EXPORT int servobench_plugin_abi_version(void) { return SERVOBENCH_PLUGIN_ABI_VERSION; } \
   SERVOBENCH_PLUGIN_EXPORT const char* servobench_plugin_build_signature(void) {                             \
@@ -132,4 +133,4 @@ inline const char* BuildSignatureText() {
       ::servobench::controllers::ControllerRegistry* registry, ::servobench::Status* status) {                \
     ::servobench::controllers::plugin_detail::CallRegister(&(register_fn), registry, status);                \
   }                                                                                                           \
-  static_assert(true, "SERVOBENCH_PLUGIN(fn) is followed by nothing or a semicolon")
+  static_assert(true, "SERVOBENCH_PLUGIN(fn) takes a semicolon")
