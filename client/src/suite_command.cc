@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "servobench/client/mc_command.h"
+#include "servobench/client/plugins.h"
 #include "servobench/client/remote.h"
 #include "servobench/client/run_command.h"
 #include "servobench/server/engine/episode.h"
@@ -422,6 +423,10 @@ SuiteCellText FormatCell(const SuiteCell& c) {
 }
 
 int SuiteCommand(const SuiteCommandOptions& options) {
+  if (const Status loaded = LoadPlugins(options.plugins); !loaded) {
+    std::fprintf(stderr, "error: %s\n", loaded.error().message.c_str());
+    return 2;
+  }
   const std::filesystem::path path = options.suite.empty() ? std::filesystem::path(kDefaultSuite) : options.suite;
   if (options.suite.empty() && !std::filesystem::exists(path)) {
     std::fprintf(stderr, "error: no SUITE.yaml given and no %s here (run from the repository root, or name a suite "

@@ -357,6 +357,57 @@ TEST_F(SuiteCliTest, BadInputIsReportedBeforeAnythingFlies) {
   EXPECT_EQ(err, "error: " + bad.string() + ": scenarios: missing required field\n");
 }
 
+// --plugin: a plugin's type with PARAMS, as `servobench run --plugin` flies
+// the scenario with that controller written in.
+TEST_F(SuiteCliTest, PluginControllerWithParams) {
+  const std::filesystem::path plugin =
+      servobench::testing::BuildDir() / "examples" / "plugin_ibvs_pd" / "libservobench_ibvs_pd.so";
+  SuiteCommandOptions options;
+  options.suite = kData / "suite.yaml";
+  options.plugins = {plugin};
+  options.controllers = {"ibvs_pd:{gain: 0.8, kv: 3}"};
+  options.trials = 1;
+  options.json = dir_ / "suite.json";
+  options.quiet = true;
+  ::testing::internal::CaptureStdout();
+  ::testing::internal::CaptureStderr();
+  const int rc = SuiteCommand(options);
+  const std::string table = ::testing::internal::GetCapturedStdout();
+  const std::string err = ::testing::internal::GetCapturedStderr();
+  ASSERT_EQ(rc, 0) << err;
+  const json suite = ReadJson(options.json);
+  EXPECT_EQ(suite["controllers"][0]["controller"], "ibvs_pd:{gain: 0.8, kv: 3}");
+  EXPECT_EQ(suite["controllers"][0]["type"], "ibvs_pd");
+  EXPECT_EQ(suite["controllers"][0]["params"], "{gain: 0.8, kv: 3}");
+  const json* cell = Find(suite, "ibvs_pd:{gain: 0.8, kv: 3}", "short_run");
+  ASSERT_NE(cell, nullptr) << suite.dump(1);
+
+  // The same scenario with the controller written in, flown by `run --plugin`.
+  std::string text = ReadText(kData / "short_run.yaml");
+  for (std::size_t at = 0; (at = text.find("      type: ibvs_mpc\n", at)) != std::string::npos;)
+    text.replace(at, 21, "      type: ibvs_pd\n      params: {gain: 0.8, kv: 3}\n");
+  std::ofstream(dir_ / "pd.yaml") << text;
+  RunCommandOptions run;
+  run.scenario = dir_ / "pd.yaml";
+  run.json = dir_ / "pd.json";
+  run.quiet = true;
+  run.plugins = {plugin};
+  ASSERT_EQ(RunScenarioCommand(run), 0);
+  const json metrics = ReadJson(run.json);
+  ASSERT_EQ(metrics["vehicles"][0]["controller"], "ibvs_pd");
+  // The row: the label has spaces, so the cells are the tokens after it.
+  const std::string label = "ibvs_pd:{gain: 0.8, kv: 3}";
+  std::vector<std::string> row;
+  std::istringstream in(table);
+  for (std::string line; std::getline(in, line);) {
+    const std::size_t at = line.find(label);
+    if (line.rfind("short_run ", 0) != 0 || at == std::string::npos) continue;
+    row = {"short_run", label};
+    for (const std::string& t : Tokens(line.substr(at + label.size()))) row.push_back(t);
+  }
+  ExpectRunCell(*cell, row, FromRunJson(metrics));
+}
+
 TEST(SuiteCellTest, Formats) {
   SuiteCell run;
   run.count = 5;

@@ -48,10 +48,13 @@ struct SuiteCommandOptions {
   int jobs = 0;                           // --jobs: Monte Carlo worker threads in-process (0: all cores)
   std::filesystem::path json;             // --json: the table as JSON
   bool quiet = false;                     // -q: no progress on stderr (the table is still printed)
+  // --plugin: loaded before the suite is read (plugins.h); with --server, for
+  // the local check only (the server has its own, --plugin-dir).
+  std::vector<std::filesystem::path> plugins;
 };
 
 // Exit codes: 0 every (scenario, controller) ran (failed vehicles and
-// trials are results), 2 bad input (the suite, a --controller, a scenario
+// trials are results), 2 bad input (a plugin, the suite, a --controller, a scenario
 // that does not load with a controller: every such error is printed before
 // anything runs) or a job the server refused, 1 a job failed on the server
 // or --json cannot be written, 3 connection problem, 130 Ctrl-C (remote
