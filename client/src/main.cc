@@ -407,6 +407,7 @@ void AddSuiteCommand(CLI::App& app, int& rc) {
       "  scenarios: [../paper_sim.yaml, {file: ../mc_robustness.yaml, trials: 200, name: mc}]\n"
       "With --server each (scenario, controller) is a job on the server (kind run or montecarlo): results are\n"
       "stored there (servobench results list|compare); the job ids are in the table. Progress on stderr.\n"
+      "A plugin's type needs --plugin LIB.so here (and, with --server, the plugin in the server's --plugin-dir).\n"
       "Exit 0 when everything ran, 2 bad input (all errors printed before anything flies), 1 a job failed or\n"
       "--json cannot be written, 3 connection problem. Details: docs/suite.md\n"
       "Example: servobench suite --controller ibvs_mpc --controller ibvs_pid --trials 50 --json suite.json");
