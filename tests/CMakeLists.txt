@@ -54,6 +54,7 @@ if(TARGET servobench::physics)
   add_subdirectory(fuzz)
 endif()
 add_subdirectory(client)
+add_subdirectory(python)
 
 # Everything labelled tsan (servobench_add_test(... TSAN)), for the ThreadSanitizer tree.
 get_property(servobench_tsan_targets GLOBAL PROPERTY SERVOBENCH_TSAN_TARGETS)

@@ -22,6 +22,9 @@ PACKAGES=(
   libsqlite3-dev
   libopenmpi-dev openmpi-bin
   clang libclang-rt-14-dev  # libFuzzer for tests/fuzz/run.sh (libclang_rt.fuzzer*.a)
+  # client/python: its tests, the offline `pip install --no-build-isolation`
+  # check (pip, setuptools, wheel) and the optional numpy paths.
+  python3 python3-pip python3-setuptools python3-wheel python3-venv python3-numpy
 )
 
 missing=()
