@@ -37,19 +37,26 @@ episode from what it is given:
   ``command``, ``trial``, ...), returning a RemoteController (or any object
   with ``command``, ``reset`` and ``step``).
 
-Then ``reset(setup)`` is called once before its first ``step``. Monte
-Carlo trials may run concurrently on the server, so observations of several
-trials can interleave; each goes to its own trial's controller.
+Then ``reset(setup)`` is called once before its first ``step``. A Monte
+Carlo job has one episode per (trial, variant); the server runs them one
+after another, each opened by its own ``controller_start`` (fresh
+controllers), and every ``observe`` goes to the controllers of its trial.
+The controllers of the 64 most recently started episodes are kept (older
+ones are dropped, so a long study does not accumulate them).
 """
 
 from __future__ import annotations
 
+import collections
 import copy
-from typing import Any, Callable, Dict, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Dict, Optional, Sequence, Union
 
 from .errors import ProtocolError, ServobenchError
 from .messages import (COMMAND_LEVELS, Observation, Setup, parse_controller_start, parse_observe)
 from ._wire import finite_numbers
+
+
+MAX_EPISODES = 64  # controllers kept per job (see the module docstring)
 
 
 class RemoteController:
@@ -100,7 +107,8 @@ class Driver:
         self.job = job
         self.spec = controller
         self.numpy = numpy
-        self.controllers: Dict[Tuple[int, int], Any] = {}   # (trial, vehicle index) -> controller
+        # trial -> {vehicle index: controller}, most recently started last
+        self.controllers: "collections.OrderedDict[int, Dict[int, Any]]" = collections.OrderedDict()
         self.episodes = 0
         self.ticks = 0
 
@@ -110,15 +118,20 @@ class Driver:
         if t == "controller_start":
             start = parse_controller_start(event, self.numpy)
             self.episodes += 1
+            episode: Dict[int, Any] = {}
             for setup in start.vehicles:
                 ctl = make_controller(self.spec, setup)
                 ctl.reset(setup)
-                self.controllers[(start.trial, setup.index)] = ctl
+                episode[setup.index] = ctl
+            self.controllers.pop(start.trial, None)
+            self.controllers[start.trial] = episode
+            while len(self.controllers) > MAX_EPISODES:
+                self.controllers.popitem(last=False)
         elif t == "observe":
             obs = parse_observe(event, self.numpy)
             commands = []
             for o in obs.vehicles:
-                ctl = self.controllers.get((obs.trial, o.index))
+                ctl = self.controllers.get(obs.trial, {}).get(o.index)
                 if ctl is None:
                     raise ProtocolError(f"observe: trial {obs.trial} vehicle {o.index} was never started "
                                         "(no controller_start for it)")

@@ -7,6 +7,10 @@ are lists of floats, or ``numpy.ndarray`` (float64) when parsed with
 (x forward, y left, z up), C camera (OpenCV: x right, y down, z optical
 axis); SI units, angles in rad, quaternions ``[w, x, y, z]``.
 
+The server writes a non-finite number as ``null`` (JSON has no NaN or Inf,
+e.g. the pixels of a feature out of view): it is read as ``nan``. Every
+other number arrives bit-exact (shortest round-trip text both ways).
+
 Malformed messages raise :class:`~servobench.errors.ProtocolError` naming the
 field, e.g. ``observe.vehicles[0].p_W_m: expected 3 numbers, got 2``.
 """
@@ -52,7 +56,7 @@ class _Reader:
         return _Reader(self.get(key), f"{self.path}.{key}", self.np is not None)
 
     def get(self, key: str) -> Any:
-        if key not in self.obj or self.obj[key] is None:
+        if key not in self.obj:
             raise ProtocolError(f"{self.path}.{key}: missing required field")
         return self.obj[key]
 
@@ -105,12 +109,11 @@ def _kind(v: Any) -> str:
 
 
 def _number(v: Any, path: str) -> float:
+    if v is None:
+        return math.nan  # a non-finite value, sent as null
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise ProtocolError(f"{path}: expected a number, got {_kind(v)}")
-    v = float(v)
-    if not math.isfinite(v):
-        raise ProtocolError(f"{path}: expected a finite number, got {v}")
-    return v
+    return float(v)
 
 
 def _vector(v: Any, n: int, path: str) -> List[float]:
@@ -164,6 +167,7 @@ class Setup:
     goal: List[Goal]           # s*, Z* of the first mission segment
     goal_yaw_rad: float
     raw: dict = field(repr=False, default_factory=dict)  # the vehicle's JSON as received
+    variant: Optional[int] = None  # Monte Carlo variant (None for a run)
 
 
 @dataclass
@@ -196,7 +200,8 @@ def _goals(r: _Reader, key: str) -> List[Goal]:
     return [_goal(_Reader(g, f"{r.path}.{key}[{i}]", r.np is not None)) for i, g in enumerate(r.array(key))]
 
 
-def parse_setup(vehicle: Any, trial: int, path: str, as_numpy: bool = False) -> Setup:
+def parse_setup(vehicle: Any, trial: int, path: str, as_numpy: bool = False,
+                variant: Optional[int] = None) -> Setup:
     """One element of ``controller_start.vehicles``."""
     v = _Reader(vehicle, path, as_numpy)
     command = v.string("command")
@@ -220,13 +225,14 @@ def parse_setup(vehicle: Any, trial: int, path: str, as_numpy: bool = False) -> 
         R_BC=s.np.array(rows, dtype=float) if s.np is not None else rows,
         p_BC_m=s.vector("p_BC_m", 3),
         intrinsics=Intrinsics(fx_px=i.number("fx_px"), fy_px=i.number("fy_px"), cx_px=i.number("cx_px"),
-                              cy_px=i.number("cy_px"), width_px=int(i.number("width_px")),
-                              height_px=int(i.number("height_px"))),
+                              cy_px=i.number("cy_px"), width_px=i.integer("width_px"),
+                              height_px=i.integer("height_px")),
         control_period_s=s.number("control_period_s"),
         num_points=s.integer("num_points"),
         goal=_goals(s, "goal"),
         goal_yaw_rad=s.number("goal_yaw_rad"),
         raw=vehicle,
+        variant=variant,
     )
 
 
@@ -256,6 +262,7 @@ class ControllerStart:
     job_id: str
     trial: int
     vehicles: List[Setup]
+    variant: Optional[int] = None
 
 
 @dataclass
@@ -270,9 +277,10 @@ class Observe:
 def parse_controller_start(event: dict, as_numpy: bool = False) -> ControllerStart:
     r = _Reader(event, "controller_start", False)
     trial = r.integer("trial")
-    vehicles = [parse_setup(v, trial, f"controller_start.vehicles[{k}]", as_numpy)
+    variant = r.integer("variant") if event.get("variant") is not None else None
+    vehicles = [parse_setup(v, trial, f"controller_start.vehicles[{k}]", as_numpy, variant)
                 for k, v in enumerate(r.array("vehicles"))]
-    return ControllerStart(job_id=r.string("job_id"), trial=trial, vehicles=vehicles)
+    return ControllerStart(job_id=r.string("job_id"), trial=trial, vehicles=vehicles, variant=variant)
 
 
 def parse_observe(event: dict, as_numpy: bool = False) -> Observe:

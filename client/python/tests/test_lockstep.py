@@ -156,6 +156,30 @@ class FlyTest(unittest.TestCase):
         self.assertEqual((t0.setup.trial, t1.setup.trial), (0, 1))
         self.assertEqual([o.tick for o in t1.steps], [0, 1, 2])
 
+    def test_nulls_are_nan_and_variants_get_fresh_controllers(self):
+        def script(peer):
+            s = peer.expect("submit", kind="montecarlo")
+            peer.reply(s, "accepted", job_id="mc")
+            for variant, mass in ((0, 1.0), (1, 2.0)):   # trial 0 of two variants, one after the other
+                start = controller_start(s["id"], "mc", [setup_vehicle(mass=mass)], trial=0)
+                start["variant"] = variant
+                peer.send(start)
+                v = observe_vehicle(0, 0)
+                v["features"][2].update({"pixel_px": [None, None], "depth_m": None, "valid": False})
+                peer.send(observe(s["id"], "mc", 0, [v]))
+                c = peer.expect("command", trial=0, tick=0)
+                assert c["commands"][0][3] == mass * 9.81 + v["v_W_mps"][0], c
+            peer.reply(s, "result", job_id="mc", state="finished", metrics={"per_variant": []})
+            peer.wait_closed()
+        with FakeServer(script) as server, Client("127.0.0.1", server.port) as c:
+            c.fly(SCENARIO, Recorder, kind="montecarlo")
+        a, b = Recorder.created
+        self.assertEqual((a.setup.variant, b.setup.variant), (0, 1))
+        self.assertEqual((len(a.steps), len(b.steps)), (1, 1))
+        f = a.steps[0].features[2]
+        self.assertTrue(math.isnan(f.pixel_px[0]) and math.isnan(f.depth_m))
+        self.assertFalse(f.valid)
+
     def test_attach(self):
         def script(peer):
             s = peer.expect("submit")
@@ -254,6 +278,16 @@ class FailureTest(unittest.TestCase):
         v = observe_vehicle()
         v["features"][0]["valid"] = 1
         self.assertIn("expected a boolean", self.fly_failing(Recorder, vehicle_json=v, exc=ProtocolError).message)
+
+    def test_null_where_an_integer_or_array_belongs(self):
+        v = observe_vehicle()
+        v["segment"] = None
+        self.assertIn("segment: expected an integer, got null",
+                      self.fly_failing(Recorder, vehicle_json=v, exc=ProtocolError).message)
+        v = observe_vehicle()
+        v["features"] = None
+        self.assertIn("features: expected an array, got null",
+                      self.fly_failing(Recorder, vehicle_json=v, exc=ProtocolError).message)
 
     def test_malformed_controller_start(self):
         v = setup_vehicle()
