@@ -220,7 +220,7 @@ class Client:
         self.port = port
         self.timeout = timeout
         self._ids = itertools.count(1)
-        self._jobs: Dict[str, Job] = {}            # job_id -> Job
+        self._jobs: Dict[str, List[Job]] = {}      # job_id -> its Jobs here (submitted, attached)
         self._job_requests: Dict[Any, Job] = {}    # submit/attach id -> Job
         self._command_ids: Dict[str, Job] = {}     # a job's command id -> Job
         self._conn = Connection.open(host, port, connect_timeout, max_line_bytes)
@@ -356,7 +356,7 @@ class Client:
         return next(self._ids)
 
     def _register(self, job: Job) -> Job:
-        self._jobs[job.job_id] = job
+        self._jobs.setdefault(job.job_id, []).append(job)
         self._job_requests[job.request_id] = job
         return job
 
@@ -393,14 +393,23 @@ class Client:
         t = m["type"]
         if want_id is not None and mid == want_id:
             return m
-        job = None
-        if t in _JOB_EVENTS and isinstance(m.get("job_id"), str):
-            job = self._jobs.get(m["job_id"])
-        if job is None and mid is not None:
+        # A job's events go to its Job by job_id, preferring the one whose
+        # request (submit or attach) has the event's id; a job submitted and
+        # attached on this same connection has two Jobs, and its result
+        # reaches both. Errors go by id (submit, attach or command).
+        targets: List[Job] = []
+        jobs = self._jobs.get(m["job_id"], []) if t in _JOB_EVENTS and isinstance(m.get("job_id"), str) else []
+        if t == "result":
+            targets = list(jobs)
+        elif jobs:
+            targets = [next((j for j in jobs if j.request_id == mid), jobs[-1])]
+        elif mid is not None:
             job = self._job_requests.get(mid) or (self._command_ids.get(mid) if isinstance(mid, str) else None)
-        if job is not None:
-            if job.final is None:
-                job._deliver(m)
+            targets = [job] if job is not None else []
+        if targets:
+            for job in targets:
+                if job.final is None:
+                    job._deliver(m)
             return None
         if t == "error" and mid is None:
             # About a line whose id the server could not read; the closing

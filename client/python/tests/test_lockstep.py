@@ -187,16 +187,19 @@ class FlyTest(unittest.TestCase):
             peer.reply(s, "accepted", job_id="j-a")
             a = peer.expect("attach", job_id="j-a")
             peer.reply(a, "attached", job_id="j-a")
+            peer.send({"type": "progress", "id": s["id"], "job_id": "j-a", "done": 0, "total": 3, "unit": "ticks"})
             peer.send(controller_start(a["id"], "j-a", [setup_vehicle()]))
             for k in range(3):
                 peer.send(observe(a["id"], "j-a", k, [observe_vehicle(0, k)]))
                 peer.expect("command", job_id="j-a", tick=k)
-            peer.reply(a, "result", job_id="j-a", state="finished", metrics=metrics())
+            peer.reply(s, "result", job_id="j-a", state="finished", metrics=metrics())
             peer.wait_closed()
         with FakeServer(script) as server, Client("127.0.0.1", server.port) as c:
             job = c.submit(SCENARIO, controller="attach", detach=True)
             attached = c.attach(job.job_id)
             self.assertEqual(c.drive(attached, Recorder)["scenario"], "fake")
+            # The result reached the submitted Job too (same connection, same job).
+            self.assertEqual(job.result()["scenario"], "fake")
 
     def test_progress_of_a_job_waiting_for_commands_says_so(self):
         def script(peer):
