@@ -65,3 +65,12 @@ if(EXISTS ${ibvs_pd_law_dir}/ibvs_pd_law.h)
   set_tests_properties(PythonIbvsPdLaw PROPERTIES LABELS python
                        ENVIRONMENT "IBVS_PD_LAW_CHECK=$<TARGET_FILE:python_ibvs_pd_law_check>")
 endif()
+
+# The same flight: paper_sim_ibvs_pd by the plugin in-process and by the
+# Python law through the server, every deterministic metric equal.
+if(TARGET servobench_ibvs_pd AND TARGET servobench-server AND TARGET servobench)
+  add_test(NAME PythonIbvsMatchesPlugin COMMAND ${Python3_EXECUTABLE} -m unittest -v test_matches_plugin
+           WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+  set_tests_properties(PythonIbvsMatchesPlugin PROPERTIES LABELS python_e2e TIMEOUT 1200
+                       ENVIRONMENT "SERVOBENCH_SERVER=$<TARGET_FILE:servobench-server>;SERVOBENCH_CLI=$<TARGET_FILE:servobench>;IBVS_PD_PLUGIN=$<TARGET_FILE:servobench_ibvs_pd>")
+endif()
