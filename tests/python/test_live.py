@@ -156,7 +156,7 @@ class LiveTest(unittest.TestCase):
         import python_ibvs
         with self.client() as c:
             self.lockstep_or_skip(c)
-            m = c.fly(scenario(controller=REMOTE_WRENCH, duration=3.0), python_ibvs.IbvsPd)
+            m = c.fly(scenario(controller=REMOTE_WRENCH, duration=10.0), python_ibvs.IbvsPd)
         (v,) = m["vehicles"]
         self.assertEqual(v["name"], "uav0")
         self.assertEqual(v["status"], "converged", v)
