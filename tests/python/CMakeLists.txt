@@ -38,11 +38,17 @@ add_test(NAME PythonClientInstall COMMAND ${SERVOBENCH_PIP_PYTHON} ${CMAKE_CURRE
 set_tests_properties(PythonClientInstall PROPERTIES LABELS python)
 
 if(TARGET servobench-server)
+  # A tree whose server has the lockstep (server/lockstep) must run the
+  # lockstep tests: a skip there would hide a broken server.
+  set(lockstep_env "SERVOBENCH_REQUIRE_LOCKSTEP=0")
+  if(TARGET servobench_lockstep)
+    set(lockstep_env "SERVOBENCH_REQUIRE_LOCKSTEP=1")
+  endif()
   add_test(NAME PythonClientLive
            COMMAND ${Python3_EXECUTABLE} -m unittest -v test_live
            WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
   set_tests_properties(PythonClientLive PROPERTIES LABELS python_e2e TIMEOUT 900
-                       ENVIRONMENT "SERVOBENCH_SERVER=$<TARGET_FILE:servobench-server>")
+                       ENVIRONMENT "SERVOBENCH_SERVER=$<TARGET_FILE:servobench-server>;${lockstep_env}")
   # paper_sim (80 s simulated) flown by the Python ibvs_pd through a server
   # this test starts; exit 0 only when the vehicle converged. Skipped (77)
   # when the server has no remote controllers.
@@ -50,7 +56,8 @@ if(TARGET servobench-server)
            COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/with_server.py $<TARGET_FILE:servobench-server>
                    --skip-without-lockstep --
                    ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/examples/python_ibvs.py --server 127.0.0.1:{port})
-  set_tests_properties(PythonIbvsExample PROPERTIES LABELS python_e2e TIMEOUT 1200 SKIP_RETURN_CODE 77)
+  set_tests_properties(PythonIbvsExample PROPERTIES LABELS python_e2e TIMEOUT 1200 SKIP_RETURN_CODE 77
+                       ENVIRONMENT "${lockstep_env}")
 endif()
 
 # The Python ibvs_pd law against the C++ header, bit for bit.
@@ -72,5 +79,5 @@ if(TARGET servobench_ibvs_pd AND TARGET servobench-server AND TARGET servobench)
   add_test(NAME PythonIbvsMatchesPlugin COMMAND ${Python3_EXECUTABLE} -m unittest -v test_matches_plugin
            WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
   set_tests_properties(PythonIbvsMatchesPlugin PROPERTIES LABELS python_e2e TIMEOUT 1200
-                       ENVIRONMENT "SERVOBENCH_SERVER=$<TARGET_FILE:servobench-server>;SERVOBENCH_CLI=$<TARGET_FILE:servobench>;IBVS_PD_PLUGIN=$<TARGET_FILE:servobench_ibvs_pd>")
+                       ENVIRONMENT "SERVOBENCH_SERVER=$<TARGET_FILE:servobench-server>;SERVOBENCH_CLI=$<TARGET_FILE:servobench>;IBVS_PD_PLUGIN=$<TARGET_FILE:servobench_ibvs_pd>;${lockstep_env}")
 endif()

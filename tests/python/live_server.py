@@ -63,3 +63,10 @@ def server_path():
     """The server under test: $SERVOBENCH_SERVER (ctest sets it)."""
     path = os.environ.get("SERVOBENCH_SERVER")
     return path if path and os.access(path, os.X_OK) else None
+
+
+def lockstep_required():
+    """True when the build's server must speak the lockstep (ctest sets
+    SERVOBENCH_REQUIRE_LOCKSTEP=1 when the tree has it): a server without
+    it is then a failure, not a skip."""
+    return os.environ.get("SERVOBENCH_REQUIRE_LOCKSTEP") == "1"

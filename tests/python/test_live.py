@@ -3,7 +3,8 @@
 SERVOBENCH_SERVER names the server executable (ctest sets it). The lockstep
 tests (remote controllers, the env) need a server that speaks them; against
 one that does not (it refuses ``submit.options.controller``) they are
-skipped, saying so.
+skipped, saying so, unless SERVOBENCH_REQUIRE_LOCKSTEP=1 (ctest sets it when
+the tree has the lockstep: there a server without it fails the tests).
 """
 
 import math
@@ -19,7 +20,7 @@ sys.path.insert(0, HERE)
 
 import servobench  # noqa: E402
 from servobench import Client, JobFailed, RemoteController, ServobenchEnv, ServobenchError  # noqa: E402
-from live_server import LiveServer, server_path  # noqa: E402
+from live_server import LiveServer, lockstep_required, server_path  # noqa: E402
 
 SERVER = server_path()
 
@@ -73,7 +74,7 @@ class LiveTest(unittest.TestCase):
         try:
             job = c.submit(scenario(controller=REMOTE_WRENCH, duration=0.05), controller="submitter")
         except ServobenchError as e:
-            if e.code == "unknown_field" and "controller" in e.message:
+            if e.code == "unknown_field" and "controller" in e.message and not lockstep_required():
                 self.skipTest(f"this servobench-server has no lockstep remote controllers ({e.message})")
             raise
         c.drive(job, Hover)

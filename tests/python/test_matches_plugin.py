@@ -25,7 +25,7 @@ sys.path.insert(0, os.path.join(REPO, "examples"))
 sys.path.insert(0, HERE)
 
 import servobench  # noqa: E402
-from live_server import LiveServer, server_path  # noqa: E402
+from live_server import LiveServer, lockstep_required, server_path  # noqa: E402
 
 SERVER = server_path()
 CLI = os.environ.get("SERVOBENCH_CLI")
@@ -62,7 +62,7 @@ class MatchesPluginTest(unittest.TestCase):
             try:
                 job = c.submit(text, controller="submitter")
             except servobench.ServobenchError as e:
-                if e.code == "unknown_field" and "controller" in e.message:
+                if e.code == "unknown_field" and "controller" in e.message and not lockstep_required():
                     self.skipTest(f"this servobench-server has no lockstep remote controllers ({e.message})")
                 raise
             remote = c.drive(job, python_ibvs.IbvsPd)   # the defaults = the scenario's params

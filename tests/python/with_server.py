@@ -7,7 +7,8 @@ stopped afterwards); exits with COMMAND's exit code.
 
 --skip-without-lockstep: first asks the server whether it drives remote
 controllers (a submit with options.controller); a server that refuses the
-field as unknown has none, and the script exits 77 (ctest: skipped) saying so.
+field as unknown has none, and the script exits 77 (ctest: skipped) saying
+so; with SERVOBENCH_REQUIRE_LOCKSTEP=1 it fails (exit 1) instead.
 """
 
 import os
@@ -17,7 +18,7 @@ import sys
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 sys.path.insert(0, os.path.join(HERE, "..", "..", "client", "python"))
-from live_server import LiveServer  # noqa: E402
+from live_server import LiveServer, lockstep_required  # noqa: E402
 
 SKIP = 77
 
@@ -32,6 +33,10 @@ def has_lockstep(port):
             job = c.submit(probe, controller="submitter")
         except servobench.ServobenchError as e:
             if e.code == "unknown_field" and "controller" in e.message:
+                if lockstep_required():
+                    print(f"error: this servobench-server has no lockstep remote controllers ({e.message}), "
+                          "but SERVOBENCH_REQUIRE_LOCKSTEP=1", file=sys.stderr)
+                    sys.exit(1)
                 print(f"skipped: this servobench-server has no lockstep remote controllers ({e.message})")
                 return False
             raise
