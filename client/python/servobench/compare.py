@@ -8,6 +8,8 @@ their mission segments by position, and returns plain data (JSON-ready)::
        {"name": "uav0",
         "status": {"a": "converged", "b": "crashed", "same": False},
         "reason": {"a": ..., "b": ..., "same": ...},
+        "labels": {"controller": {"a": "ibvs_mpc", "b": "remote", "same": False},
+                   "kind": ..., "command_level": ...},
         "metrics": {"max_tilt_deg": {"a": 4.1, "b": 9.0, "delta": 4.9}, ...},
         "solver":  {"solve_us.p50": {...}, "fallbacks": {...}, ...},
         "segments": [
@@ -27,7 +29,8 @@ from __future__ import annotations
 import math
 from typing import Any, Dict, List, Optional
 
-VEHICLE_METRICS = ("features_lost_steps", "max_tilt_deg")
+VEHICLE_METRICS = ("features_lost_steps", "max_tilt_deg", "commands_clipped")
+VEHICLE_LABELS = ("controller", "kind", "command_level")
 SOLVER_METRICS = ("count", "infeasible", "fallbacks", "iterations_mean", "solve_us.min", "solve_us.p50",
                   "solve_us.mean", "solve_us.p99", "solve_us.max")
 SEGMENT_METRICS = ("duration_s", "settle_time_s", "steady_state_px", "feature_rms_px", "initial_feature_rms_px",
@@ -85,6 +88,7 @@ def compare_metrics(a: dict, b: dict, a_job_id: Optional[str] = None, b_job_id: 
             "name": x.get("name"),
             "status": _same(x.get("status"), y.get("status")),
             "reason": _same(x.get("reason"), y.get("reason")),
+            "labels": {k: _same(x.get(k), y.get(k)) for k in VEHICLE_LABELS},
             "metrics": {k: _pair(x.get(k), y.get(k)) for k in VEHICLE_METRICS},
             "solver": {k: _pair(_lookup(x.get("solver"), k), _lookup(y.get("solver"), k)) for k in SOLVER_METRICS},
             "segments": [{

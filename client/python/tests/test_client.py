@@ -256,6 +256,8 @@ class RequestsTest(unittest.TestCase):
         (v,) = cmp["vehicles"]
         self.assertEqual(v["status"], {"a": "converged", "b": "crashed", "same": False})
         self.assertEqual(v["metrics"]["max_tilt_deg"], {"a": 3.0, "b": 5.5, "delta": 2.5})
+        self.assertEqual(v["metrics"]["commands_clipped"], {"a": None, "b": None, "delta": None})  # absent
+        self.assertEqual(v["labels"]["controller"], {"a": "remote", "b": "remote", "same": True})
         self.assertEqual(v["solver"]["solve_us.p50"], {"a": 10.0, "b": None, "delta": None})
         self.assertEqual(len(v["segments"]), 1)
         self.assertEqual(v["unpaired_segments"], {"a": 1, "b": 0})
