@@ -76,8 +76,7 @@ endif()
 # The same flight: paper_sim_ibvs_pd by the plugin in-process and by the
 # Python law through the server, every deterministic metric equal.
 if(TARGET servobench_ibvs_pd AND TARGET servobench-server AND TARGET servobench)
-  add_test(NAME PythonIbvsMatchesPlugin COMMAND ${Python3_EXECUTABLE} -m unittest -v test_matches_plugin
-           WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
-  set_tests_properties(PythonIbvsMatchesPlugin PROPERTIES LABELS python_e2e TIMEOUT 1200
+  add_test(NAME PythonIbvsMatchesPlugin COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test_matches_plugin.py)
+  set_tests_properties(PythonIbvsMatchesPlugin PROPERTIES LABELS python_e2e TIMEOUT 1200 SKIP_RETURN_CODE 77
                        ENVIRONMENT "SERVOBENCH_SERVER=$<TARGET_FILE:servobench-server>;SERVOBENCH_CLI=$<TARGET_FILE:servobench>;IBVS_PD_PLUGIN=$<TARGET_FILE:servobench_ibvs_pd>;${lockstep_env}")
 endif()

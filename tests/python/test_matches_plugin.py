@@ -72,4 +72,9 @@ class MatchesPluginTest(unittest.TestCase):
 
 
 if __name__ == "__main__":
-    unittest.main()
+    # Exit 77 (ctest: skipped, SKIP_RETURN_CODE) when the test was skipped.
+    program = unittest.main(exit=False, verbosity=2)
+    result = program.result
+    if not result.wasSuccessful():
+        sys.exit(1)
+    sys.exit(77 if result.skipped and len(result.skipped) == result.testsRun else 0)
