@@ -1,7 +1,12 @@
 // servobench: the command-line front end.
 //
 //   servobench run SCENARIO.yaml [--json FILE] [--csv DIR] [--plots DIR] [--log FILE] [--seed N] [--threads K]
+//                  [--plugin LIB.so ...]
+//   servobench mc SCENARIO.yaml [--trials N] [--jobs K] [--json FILE] [--plugin LIB.so ...]
+//   servobench controllers [--plugin LIB.so ...]
 //   servobench bench run SCENARIO.yaml [--repeat R] [--threads K] [--json FILE]
+//   servobench suite [SUITE.yaml] [--controller TYPE[:PARAMS]]... [--plugin LIB.so]... [--server HOST:PORT]
+//                    [--token-file F] [--trials N] [--jobs K] [--json FILE] [-q]
 //   servobench submit SCENARIO.yaml [--server HOST:PORT] [--json FILE] [--detach] [--seed N] [--token-file F]
 //   servobench status|cancel|result JOB --server HOST:PORT
 //   servobench results list|show JOB|compare JOB JOB --server HOST:PORT
@@ -12,6 +17,7 @@
 //                        [--seeds K] [--repeat R] [--json FILE] [--horizon-sweep]
 #include <cstdint>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <memory>
@@ -28,8 +34,10 @@
 #include "servobench/client/mpc_bench.h"
 #ifdef SERVOBENCH_HAVE_SERVER
 #include "servobench/client/mc_command.h"
+#include "servobench/client/plugins.h"
 #include "servobench/client/remote.h"
 #include "servobench/client/run_command.h"
+#include "servobench/client/suite_command.h"
 #include "servobench/server/scenario/text_file.h"
 #endif
 
@@ -269,6 +277,36 @@ void AddLogCommands(CLI::App& app, int& rc) {
 }
 
 #ifdef SERVOBENCH_HAVE_SERVER
+// `--plugin LIB.so` (repeatable) of the commands that read a scenario.
+void AddPluginOption(CLI::App* command, std::vector<std::filesystem::path>& plugins) {
+  command->add_option("--plugin", plugins,
+                      "Load controller types from a plugin (a .so built against this servobench's headers) before "
+                      "the scenario is read; repeatable. A scenario then names a type as controller: {type: NAME, "
+                      "params: {...}}. `servobench controllers --plugin LIB.so` lists the types; docs/controllers.md")
+      ->type_name("LIB.so")
+      ->allow_extra_args(false);
+}
+
+// `controllers`: the controller types a scenario can name.
+void AddControllersCommand(CLI::App& app, int& rc) {
+  const auto plugins = std::make_shared<std::vector<std::filesystem::path>>();
+  auto* controllers = app.add_subcommand(
+      "controllers",
+      "List the controller types a scenario can name (controller: {type: NAME}): the built-ins, those of the\n"
+      "plugins given with --plugin, and `remote`, with the command level each outputs and a one-line summary.\n"
+      "Writing a controller: docs/controllers.md.\n"
+      "Example: servobench controllers --plugin build/examples/plugin_ibvs_pd/libservobench_ibvs_pd.so");
+  AddPluginOption(controllers, *plugins);
+  controllers->callback([plugins, &rc] {
+    if (const servobench::Status loaded = servobench::client::LoadPlugins(*plugins); !loaded) {
+      std::fprintf(stderr, "error: %s\n", loaded.error().message.c_str());
+      rc = 2;
+      return;
+    }
+    std::printf("%s", servobench::client::FormatControllerTypes().c_str());
+  });
+}
+
 // `run`: fly a scenario in-process.
 void AddRunCommand(CLI::App& app, int& rc) {
   struct Options {
@@ -303,6 +341,7 @@ void AddRunCommand(CLI::App& app, int& rc) {
                                        "ran it (the same seed and sampled values, either design), with full outputs")
                            ->check(CLI::Range(0, 100000000));
   run->add_option("--variant", o->run_options.variant, "With --trial: the variant (default: the first)");
+  AddPluginOption(run, o->run_options.plugins);
   run->callback([=, &rc] {
     if (trial_option->count() > 0) o->run_options.trial = o->trial;
     if (seed_option->count() > 0) o->run_options.seed = o->seed;
@@ -340,9 +379,73 @@ void AddMcCommand(CLI::App& app, int& rc) {
   mc->add_option("--plots", o->mc_options.plots_dir,
                  "Write box plots, success rates, sensitivity bars and scatter plots into DIR");
   mc->add_flag("--quiet,-q", o->mc_options.quiet, "Do not print the summary");
+  AddPluginOption(mc, o->mc_options.plugins);
   mc->callback([=, &rc] {
     if (mc_trials_option->count() > 0) o->mc_options.trials = o->mc_trials;
     rc = servobench::client::McCommand(o->mc_options);
+  });
+}
+
+// `suite`: a standard set of scenarios flown with each controller, one table.
+void AddSuiteCommand(CLI::App& app, int& rc) {
+  struct Options {
+    servobench::client::SuiteCommandOptions suite_options;
+    std::string token_file;
+    int trials = 0;
+  };
+  const auto o = std::make_shared<Options>();
+  auto* suite = app.add_subcommand(
+      "suite",
+      "Fly a standard set of scenarios with each controller and print one table: per scenario and controller the\n"
+      "success rate, settle time p50 (s), steady-state error p50 (px), max tilt (deg) and solve time p99 (us).\n"
+      "Every quadrotor vehicle of every scenario flies the controller (controller.type = TYPE, controller.params =\n"
+      "PARAMS; its other controller keys stay); a Monte Carlo scenario keeps its montecarlo: trials and drops its\n"
+      "variants:. A scenario with kinematic vehicles only is flown once, as controller \"(kinematic)\".\n"
+      "Cells: a run counts converged vehicles / vehicles, settle and steady are p50 over the segments, max tilt and\n"
+      "solve p99 the max over the vehicles; a Monte Carlo counts successful trials / trials [95% Wilson interval]\n"
+      "and every other cell is the p50 over the trials that `servobench mc` prints.\n"
+      "Suite file (YAML; paths relative to it; default scenarios/suites/default.yaml):\n"
+      "  name: NAME                       (default: the file stem)\n"
+      "  description: TEXT\n"
+      "  controllers: [ibvs_mpc, \"ibvs_pd:{gain: 0.8}\", {type: T, params: {...}}]   (when no --controller)\n"
+      "  scenarios: [../paper_sim.yaml, {file: ../mc_robustness.yaml, trials: 200, name: mc}]\n"
+      "With --server each (scenario, controller) is a job on the server (kind run or montecarlo): results are\n"
+      "stored there (servobench results list|compare); the job ids are in the table. Progress on stderr.\n"
+      "A plugin's type needs --plugin LIB.so here (and, with --server, the plugin in the server's --plugin-dir).\n"
+      "Exit 0 when everything ran, 2 bad input (all errors printed before anything flies), 1 a job failed or\n"
+      "--json cannot be written, 3 connection problem. Details: docs/suite.md\n"
+      "Example: servobench suite --controller ibvs_mpc --controller ibvs_pid --trials 50 --json suite.json");
+  suite->add_option("suite", o->suite_options.suite, "Suite YAML file (default: scenarios/suites/default.yaml)")
+      ->check(CLI::ExistingFile);
+  suite->add_option("--controller", o->suite_options.controllers,
+                    "TYPE[:PARAMS]: a controller type (servobench's registry) and optional params as a YAML flow "
+                    "map, e.g. ibvs_pd:{gain: 0.8}; repeatable (default: the suite file's controllers)")
+      ->type_name("TYPE[:PARAMS]")
+      ->allow_extra_args(false);
+  suite->add_option("--server", o->suite_options.server, "HOST:PORT of a servobench-server (default: in-process)");
+  suite->add_option("--token-file", o->token_file, "File whose first line is the server's token");
+  auto* trials_option = suite->add_option("--trials", o->trials, "Trials of every Monte Carlo scenario (default: the suite's, else the scenario's)")
+                            ->check(CLI::Range(1, 10000000));
+  suite->add_option("--jobs", o->suite_options.jobs, "Monte Carlo worker threads in-process (0: all cores)")
+      ->check(CLI::Range(0, 1024))
+      ->capture_default_str();
+  suite->add_option("--json", o->suite_options.json,
+                    "Write the table as JSON to FILE: per controller and scenario the printed cells and the numbers "
+                    "(vehicles or trials, successes, Wilson bounds, p50s, job ids)");
+  suite->add_flag("--quiet,-q", o->suite_options.quiet, "No progress on stderr (the table is still printed)");
+  AddPluginOption(suite, o->suite_options.plugins);
+  suite->callback([=, &rc] {
+    if (trials_option->count() > 0) o->suite_options.trials = o->trials;
+    if (!o->token_file.empty()) {
+      std::optional<std::string> line = servobench::server::ReadFirstLine(o->token_file);
+      if (!line) {
+        std::fprintf(stderr, "error: --token-file: cannot read '%s'\n", o->token_file.c_str());
+        rc = 2;
+        return;
+      }
+      o->suite_options.token = std::move(*line);
+    }
+    rc = servobench::client::SuiteCommand(o->suite_options);
   });
 }
 
@@ -372,7 +475,8 @@ void AddServiceCommands(CLI::App& app, int& rc) {
       "Run a scenario on a servobench-server and print the same table and metrics JSON as `servobench run`.\n"
       "Progress is shown on stderr; Ctrl-C cancels the remote job. Without --server it runs in-process.\n"
       "The scenario is checked here first; model files it names (controller.model: FILE) are read here and\n"
-      "sent inline, since the server opens no file a client names.\n"
+      "sent inline, since the server opens no file a client names. A scenario naming a plugin's controller type\n"
+      "needs the plugin here too (--plugin, for that check) and in the server's --plugin-dir.\n"
       "Example: servobench submit scenarios/paper_sim.yaml --server 127.0.0.1:7878 --json out.json");
   submit->add_option("scenario", o->submit_options.scenario, "Scenario YAML file")->required()->check(CLI::ExistingFile);
   submit->add_option("--server", o->submit_options.server, "HOST:PORT of a servobench-server (default: in-process)");
@@ -386,6 +490,7 @@ void AddServiceCommands(CLI::App& app, int& rc) {
                    "Submit as kind montecarlo: the scenario's trials and variants (see `servobench mc`)");
   auto* submit_trials_option =
       submit->add_option("--trials", o->submit_trials, "With --mc: number of trials")->check(CLI::Range(1, 10000000));
+  AddPluginOption(submit, o->submit_options.plugins);
   submit->callback([=, &rc] {
     if (submit_seed_option->count() > 0) o->submit_options.seed = o->submit_seed;
     if (submit_trials_option->count() > 0) o->submit_options.trials = o->submit_trials;
@@ -395,6 +500,7 @@ void AddServiceCommands(CLI::App& app, int& rc) {
       local.json = o->submit_options.json;
       local.trials = o->submit_options.trials;
       local.quiet = o->submit_options.quiet;
+      local.plugins = o->submit_options.plugins;
       rc = servobench::client::McCommand(local);
       return;
     }
@@ -409,6 +515,7 @@ void AddServiceCommands(CLI::App& app, int& rc) {
       local.json = o->submit_options.json;
       local.seed = o->submit_options.seed;
       local.quiet = o->submit_options.quiet;
+      local.plugins = o->submit_options.plugins;
       rc = servobench::client::RunScenarioCommand(local);
       return;
     }
@@ -479,6 +586,7 @@ void AddBenchRunCommand(CLI::App* bench, int& rc) {
   auto* bench_threads_option = bench_run->add_option("--threads", o->bench_threads, "Worker threads (0: all cores)")
                                    ->check(CLI::Range(0, 256));
   bench_run->add_option("--json", o->bench_run_options.json, "Also write the figures as JSON to FILE");
+  AddPluginOption(bench_run, o->bench_run_options.plugins);
   bench_run->callback([=, &rc] {
     if (bench_threads_option->count() > 0) o->bench_run_options.threads = o->bench_threads;
     rc = servobench::client::BenchRunCommand(o->bench_run_options);
@@ -502,7 +610,9 @@ int main(int argc, char** argv) {
 #ifdef SERVOBENCH_HAVE_SERVER
   AddRunCommand(app, rc);
   AddMcCommand(app, rc);
+  AddSuiteCommand(app, rc);
   AddServiceCommands(app, rc);
+  AddControllersCommand(app, rc);
   AddBenchRunCommand(bench, rc);
 #else
   (void)bench;

@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "servobench/client/mc_command.h"
+#include "servobench/client/plugins.h"
 #include "servobench/server/engine/episode.h"
 #include "servobench/server/engine/metrics.h"
 #include "servobench/server/report/outputs.h"
@@ -19,17 +20,6 @@
 
 namespace servobench::client {
 namespace {
-
-// Progress on stderr while the loop runs: a rewritten line on a terminal,
-// nothing otherwise (logs stay clean; the summary follows anyway).
-std::function<void(double, double)> ProgressPrinter(const std::string& label) {
-  if (!isatty(STDERR_FILENO)) return {};
-  return [label](double done_s, double total_s) {
-    std::fprintf(stderr, "\r  %s: %.1f / %.1f s simulated (%3.0f%%)", label.c_str(), done_s, total_s,
-                 100.0 * done_s / std::max(total_s, 1e-9));
-    if (done_s >= total_s) std::fprintf(stderr, "\r\033[K");
-  };
-}
 
 std::optional<server::Scenario> Load(const std::filesystem::path& path) {
   server::ScenarioLoad load = server::LoadScenarioFile(path);
@@ -42,6 +32,17 @@ std::optional<server::Scenario> Load(const std::filesystem::path& path) {
 
 
 }  // namespace
+
+// Progress on stderr while the loop runs: a rewritten line on a terminal,
+// nothing otherwise (logs stay clean; the summary follows anyway).
+std::function<void(double, double)> RunProgressPrinter(const std::string& label) {
+  if (!isatty(STDERR_FILENO)) return {};
+  return [label](double done_s, double total_s) {
+    std::fprintf(stderr, "\r  %s: %.1f / %.1f s simulated (%3.0f%%)", label.c_str(), done_s, total_s,
+                 100.0 * done_s / std::max(total_s, 1e-9));
+    if (done_s >= total_s) std::fprintf(stderr, "\r\033[K");
+  };
+}
 
 bool WriteJsonFile(const std::filesystem::path& path, const nlohmann::json& json, const char* option) {
   std::ofstream out(path);
@@ -64,6 +65,10 @@ bool HasMonteCarloSections(const std::filesystem::path& path) {
 }
 
 int RunScenarioCommand(const RunCommandOptions& options) {
+  if (const Status loaded = LoadPlugins(options.plugins); !loaded) {
+    std::fprintf(stderr, "error: %s\n", loaded.error().message.c_str());
+    return 2;
+  }
   std::optional<server::Scenario> scenario;
   if (options.trial || HasMonteCarloSections(options.scenario)) {
     // A Monte Carlo scenario: its base, or exactly trial I of a variant.
@@ -86,7 +91,7 @@ int RunScenarioCommand(const RunCommandOptions& options) {
   server::EpisodeOptions episode_options;
   episode_options.seed = options.seed;
   episode_options.threads = options.threads;
-  episode_options.progress = ProgressPrinter(scenario->name);
+  episode_options.progress = RunProgressPrinter(scenario->name);
   server::EpisodeRecording recording;
   try {
     recording = server::RunEpisode(*scenario, episode_options);
@@ -121,6 +126,10 @@ int RunScenarioCommand(const RunCommandOptions& options) {
 }
 
 int BenchRunCommand(const BenchRunOptions& options) {
+  if (const Status loaded = LoadPlugins(options.plugins); !loaded) {
+    std::fprintf(stderr, "error: %s\n", loaded.error().message.c_str());
+    return 2;
+  }
   std::optional<server::Scenario> scenario = Load(options.scenario);
   if (!scenario) return 2;
   server::EpisodeOptions episode_options;
