@@ -383,6 +383,14 @@ TEST(McSensitivity, FindingLines) {
   all_ok.skipped = "too_few";
   all_ok.samples = 3;
   EXPECT_EQ(FindingLine(all_ok, fields), "success: too few trials with a finite value (3) to analyse");
+  all_ok.method = "sobol_saltelli";
+  EXPECT_EQ(FindingLine(all_ok, fields), "success: too few whole base samples with a finite value (3) to analyse");
+  // An estimate above 1 reads as 100%; a negative sum leaves everything unexplained.
+  m.ranking[0].first_order.value = 1.2;
+  m.explained.value = -0.1;
+  EXPECT_EQ(FindingLine(m, fields),
+            "steady_state_px: 100% from rotors.thrust_scale (both directions); nothing else clearly above 5%; 100% not "
+            "explained by single fields (noise, interactions)");
 }
 
 }  // namespace

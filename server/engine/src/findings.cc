@@ -1,4 +1,5 @@
 // One line in plain words per metric (engine/mc_sensitivity.h, FindingLine).
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <string>
@@ -14,9 +15,11 @@ constexpr double kUnexplained = 0.20;  // say what single fields leave unexplain
 constexpr std::size_t kMaxNamed = 3;
 constexpr const char* kVehiclePrefix = "vehicles[0].";
 
+// A share in words: estimates can stray outside [0, 1] (a total index of
+// 1.2 with its interval [0.97, 1.4]); the words say at most 100%.
 std::string Percent(double share) {
   char buf[32];
-  std::snprintf(buf, sizeof buf, "%.0f%%", 100.0 * share);
+  std::snprintf(buf, sizeof buf, "%.0f%%", 100.0 * std::clamp(share, 0.0, 1.0));
   return buf;
 }
 
@@ -40,8 +43,10 @@ std::string ShapeWords(EffectShape shape, bool success) {
 }
 
 std::string Skipped(const MetricSensitivity& m) {
-  if (m.skipped == "too_few")
-    return "too few trials with a finite value (" + std::to_string(m.samples) + ") to analyse";
+  if (m.skipped == "too_few") {
+    return std::string("too few ") + (m.method == "sobol_saltelli" ? "whole base samples" : "trials") +
+           " with a finite value (" + std::to_string(m.samples) + ") to analyse";
+  }
   if (m.metric == "success") {
     if (m.mean == 1.0) return "every trial succeeded, nothing to explain";
     if (m.mean == 0.0) return "no trial succeeded, nothing to explain";
@@ -85,7 +90,7 @@ std::string FindingLine(const MetricSensitivity& m, const std::vector<std::strin
   } else {
     text = named + (more > 0 ? "; " + std::to_string(more) + " more above 5%" : "; nothing else " + clearly + "above 5%");
   }
-  const double unexplained = 1.0 - m.explained.value;
+  const double unexplained = 1.0 - std::clamp(m.explained.value, 0.0, 1.0);
   if (std::isfinite(unexplained) && unexplained >= kUnexplained)
     text += "; " + Percent(unexplained) + " not explained by single fields (noise, interactions)";
   return head + text;

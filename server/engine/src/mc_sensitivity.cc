@@ -13,6 +13,9 @@ namespace servobench::server {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+// Below these, an index is mostly noise: the metric is reported "too_few".
+constexpr std::size_t kMinTrials = 10;        // random design
+constexpr int kMinBaseSamples = 8;            // Saltelli design
 
 struct MetricDef {
   const char* name;
@@ -106,7 +109,7 @@ MetricSensitivity AnalyzeRandom(const std::vector<const TrialOutcome*>& trials, 
   m.left_out = static_cast<int>(trials.size() - keep.size());
   SetMoments(m, y);
   const std::vector<std::vector<double>> xs = Select(x, keep);
-  if (y.size() < 4) {
+  if (y.size() < kMinTrials) {
     m.skipped = "too_few";
     return m;
   }
@@ -172,7 +175,7 @@ MetricSensitivity AnalyzeSaltelli(const std::vector<const TrialOutcome*>& trials
   std::vector<double> y;
   for (std::size_t t : independent) y.push_back(metric.of(*trials[t]));
   SetMoments(m, y);
-  if (m.samples < 2) {
+  if (m.samples < kMinBaseSamples) {
     m.skipped = "too_few";
     return m;
   }

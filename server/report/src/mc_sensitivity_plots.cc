@@ -66,7 +66,7 @@ std::string BarChart(const MonteCarloSummary& s, const std::string& metric, cons
   out += "set multiplot layout 1," + std::to_string(nv) + " title " +
          GpQuote(s.scenario + ": " + metric + (sobol ? ", total Sobol' index (bar, 95% CI) and first order (dot)"
                                                     : ", correlation ratio = first-order share of variance (95% CI)")) +
-         "\nset xrange [0:1.05]\nset yrange [" + std::to_string(k) + ".6:0.4]\nset grid xtics\nset key off\n"
+         "\nset xrange [-0.1:1.1]\nset yrange [" + std::to_string(k) + ".6:0.4]\nset grid xtics\nset key off\n"
          "set style fill solid 0.5\nset xlabel 'share of variance'\n";
   for (int v = 0; v < nv; ++v) {
     const VariantSummary& vs = s.per_variant[static_cast<std::size_t>(v)];

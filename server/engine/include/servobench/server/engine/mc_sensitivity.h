@@ -14,6 +14,8 @@
 //                          k + 2 trials all ran with a finite metric (an
 //                          incomplete or non-finite base sample is left out);
 //                          ranked by the total index.
+// Fewer than 10 trials (random) or 8 base samples (sobol_saltelli) with a
+// finite metric: no indices, skipped "too_few".
 // Both: the shape of each field's effect (ShapeOfEffect; for the Saltelli
 // design over its A and B trials, which are independent draws), and the
 // share of variance that single fields explain (sum of first-order indices).
