@@ -5,10 +5,11 @@
 #   engine    -> scenario, controllers, physics          (no YAML, JSON, files or sockets)
 #   report    -> engine, estimation, nlohmann-json       (the result contract, tables, CSV, logs, plots)
 #   protocol  -> nlohmann-json                           (the wire protocol)
-#   service   -> protocol, report, engine, scenario; Boost.Asio, SQLite private
+#   lockstep  -> protocol, controllers                   (remote controllers' messages, both ways)
+#   service   -> lockstep, protocol, report, engine, scenario; Boost.Asio, SQLite private
 #   apps/     servobench-server (service), servobench-mc (engine, report, MPI)
 #
-# The client (client/) links scenario, engine, report and protocol, never service.
+# The client (client/) links scenario, engine, report, protocol and lockstep, never service.
 find_package(yaml-cpp REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(Threads REQUIRED)
@@ -38,11 +39,15 @@ add_library(servobench_protocol protocol/src/protocol.cc)
 servobench_server_part(protocol)
 target_link_libraries(servobench_protocol PUBLIC nlohmann_json::nlohmann_json)
 
+add_library(servobench_lockstep lockstep/src/lockstep.cc)
+servobench_server_part(lockstep)
+target_link_libraries(servobench_lockstep PUBLIC servobench::protocol servobench::controllers)
+
 find_package(SQLite3 REQUIRED)
 find_package(Boost 1.74 REQUIRED COMPONENTS system)
 add_library(servobench_service service/src/job.cc service/src/result_store.cc service/src/service.cc)
 servobench_server_part(service)
-target_link_libraries(servobench_service PUBLIC servobench::protocol servobench::report servobench::engine servobench::scenario
+target_link_libraries(servobench_service PUBLIC servobench::lockstep servobench::protocol servobench::report servobench::engine servobench::scenario
                                           PRIVATE Boost::system SQLite::SQLite3 Threads::Threads)
 if(SERVOBENCH_TSAN)
   # ThreadSanitizer does not model std::atomic_thread_fence (GCC: -Wtsan), which

@@ -260,6 +260,17 @@ Submit ReadSubmit(Fields& f) {
     s.options.seed = o.OptionalUnsigned("seed", 0, std::numeric_limits<std::uint64_t>::max());
     s.options.trials = o.OptionalInt("trials", kMinTrials, kMaxTrials);
     if (const auto d = o.OptionalBool("detach")) s.options.detach = *d;
+    if (const json* c = o.Find("controller")) {
+      const std::string_view text = c->is_string() ? std::string_view(c->get_ref<const std::string&>()) : "";
+      if (text == "submitter") {
+        s.options.controller = ControllerMode::kSubmitter;
+      } else if (text == "attach") {
+        s.options.controller = ControllerMode::kAttach;
+      } else {
+        Fail(ErrorCode::kBadField, o.Path("controller") + ": expected \"submitter\" or \"attach\", got " + Describe(*c));
+      }
+      s.options.controller_given = true;
+    }
     o.RejectUnknown();
     if (s.options.trials && s.kind != JobKind::kMonteCarlo) {
       Fail(ErrorCode::kBadField,
@@ -268,6 +279,45 @@ Submit ReadSubmit(Fields& f) {
     }
   }
   return s;
+}
+
+// An integer in [0, 2^63 - 1] that must be there.
+std::int64_t RequiredCount(Fields& f, const char* key) {
+  f.Required(key);
+  return static_cast<std::int64_t>(*f.OptionalUnsigned(key, 0, std::numeric_limits<std::int64_t>::max()));
+}
+
+CommandRequest ReadCommand(Fields& f) {
+  CommandRequest c;
+  c.job_id = f.RequiredNonEmptyString("job_id", kMaxJobIdBytes);
+  c.trial = RequiredCount(f, "trial");
+  c.tick = RequiredCount(f, "tick");
+  const json& commands = f.Required("commands");
+  const std::string path = f.Path("commands");
+  if (!commands.is_array()) Fail(ErrorCode::kBadField, path + ": expected an array, got " + Describe(commands));
+  c.commands.resize(commands.size());
+  for (std::size_t i = 0; i < commands.size(); ++i) {
+    const json& values = commands[i];
+    const std::string item = path + "[" + std::to_string(i) + "]";
+    if (!values.is_array()) {
+      Fail(ErrorCode::kBadField, item + ": expected an array of 4 numbers, got " + Describe(values));
+    }
+    if (values.size() != 4) {
+      Fail(ErrorCode::kBadField,
+           item + ": expected an array of 4 numbers, got " + std::to_string(values.size()) + " values");
+    }
+    for (std::size_t k = 0; k < 4; ++k) {
+      const json& x = values[k];
+      // JSON has no NaN or Inf, and 1e400 fails as a number overflow: a
+      // number here is finite; the check stays for what a library may add.
+      if (!x.is_number() || !std::isfinite(x.get<double>())) {
+        Fail(ErrorCode::kBadField,
+             item + "[" + std::to_string(k) + "]: expected a number, got " + Describe(x));
+      }
+      c.commands[i][k] = x.get<double>();
+    }
+  }
+  return c;
 }
 
 RequestBody ReadBody(std::string_view type, Fields& f) {
@@ -281,8 +331,10 @@ RequestBody ReadBody(std::string_view type, Fields& f) {
     if (const auto v = f.OptionalInt("limit", kMinListLimit, kMaxListLimit)) l.limit = *v;
     return l;
   }
-  Fail(ErrorCode::kUnknownType,
-       "type: unknown request type " + Quote(type) + "; accepted: hello, submit, status, cancel, result, list");
+  if (type == "attach") return AttachRequest{f.RequiredNonEmptyString("job_id", kMaxJobIdBytes)};
+  if (type == "command") return ReadCommand(f);
+  Fail(ErrorCode::kUnknownType, "type: unknown request type " + Quote(type) +
+                                    "; accepted: hello, submit, status, cancel, result, list, attach, command");
 }
 
 // The id of a parsed object if it is a valid one, else null.
@@ -333,6 +385,8 @@ bool ClosesConnection(ErrorCode code) {
 
 std::string_view ToString(JobKind kind) { return kind == JobKind::kMonteCarlo ? "montecarlo" : "run"; }
 
+std::string_view ToString(ControllerMode mode) { return mode == ControllerMode::kAttach ? "attach" : "submitter"; }
+
 std::optional<JobKind> JobKindFromString(std::string_view text) {
   if (text == "run") return JobKind::kRun;
   if (text == "montecarlo") return JobKind::kMonteCarlo;
@@ -340,7 +394,8 @@ std::optional<JobKind> JobKindFromString(std::string_view text) {
 }
 
 std::string_view TypeName(const RequestBody& body) {
-  static constexpr std::string_view kNames[] = {"hello", "submit", "status", "cancel", "result", "list"};
+  static constexpr std::string_view kNames[] = {"hello",  "submit", "status", "cancel",
+                                                "result", "list",   "attach", "command"};
   return kNames[body.index()];
 }
 
@@ -393,10 +448,19 @@ std::variant<json, RequestError> ParseJsonLine(std::string_view line) {
 
 std::variant<Request, RequestError> ParseRequest(std::string_view line) {
   json id = nullptr;
+  std::string type_read;
+  std::optional<std::string> job_id_read;
   try {
     const json object = ParseJsonOrFail(line);
     if (!object.is_object()) Fail(ErrorCode::kBadJson, "request: expected a JSON object, got " + Describe(object));
     id = ReadableId(object);
+    if (const auto t = object.find("type"); t != object.end() && t->is_string()) {
+      type_read = t->get_ref<const std::string&>();
+    }
+    if (const auto j = object.find("job_id"); j != object.end() && j->is_string() &&
+                                              j->get_ref<const std::string&>().size() <= kMaxJobIdBytes) {
+      job_id_read = j->get_ref<const std::string&>();
+    }
     // id first: every later error can then echo it.
     const auto raw_id = object.find("id");
     if (raw_id == object.end()) Fail(ErrorCode::kMissingField, "id: missing required field");
@@ -420,9 +484,9 @@ std::variant<Request, RequestError> ParseRequest(std::string_view line) {
     fields.RejectUnknown();
     return Request{id, std::move(body)};
   } catch (const Failure& f) {
-    return RequestError{id, f.code, f.message};
+    return RequestError{id, f.code, f.message, std::move(type_read), std::move(job_id_read)};
   } catch (const std::exception& e) {
-    return RequestError{id, ErrorCode::kInternal, Truncate(e.what(), 240)};
+    return RequestError{id, ErrorCode::kInternal, Truncate(e.what(), 240), std::move(type_read), std::move(job_id_read)};
   }
 }
 
@@ -459,6 +523,7 @@ json ToJson(const Request& request) {
           if (b.options.seed) options["seed"] = *b.options.seed;
           if (b.options.trials) options["trials"] = *b.options.trials;
           if (b.options.detach) options["detach"] = true;
+          if (b.options.controller_given) options["controller"] = std::string(ToString(b.options.controller));
           if (!options.empty()) j["options"] = std::move(options);
         } else if constexpr (std::is_same_v<T, StatusRequest>) {
           if (b.job_id) j["job_id"] = *b.job_id;
@@ -466,6 +531,15 @@ json ToJson(const Request& request) {
           j["job_id"] = b.job_id;
         } else if constexpr (std::is_same_v<T, ListRequest>) {
           j["limit"] = b.limit;
+        } else if constexpr (std::is_same_v<T, AttachRequest>) {
+          j["job_id"] = b.job_id;
+        } else if constexpr (std::is_same_v<T, CommandRequest>) {
+          j["job_id"] = b.job_id;
+          j["trial"] = b.trial;
+          j["tick"] = b.tick;
+          json commands = json::array();
+          for (const auto& c : b.commands) commands.push_back({c[0], c[1], c[2], c[3]});
+          j["commands"] = std::move(commands);
         }
       },
       request.body);
@@ -592,6 +666,10 @@ json ListReply(const json& id, const json& jobs) { return {{"type", "list"}, {"i
 
 json CancelledReply(const json& id, std::string_view job_id) {
   return {{"type", "cancelled"}, {"id", id}, {"job_id", std::string(job_id)}};
+}
+
+json AttachedReply(const json& id, std::string_view job_id) {
+  return {{"type", "attached"}, {"id", id}, {"job_id", std::string(job_id)}};
 }
 
 json Error(const json& id, ErrorCode code, std::string_view message) {

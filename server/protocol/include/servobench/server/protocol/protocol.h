@@ -36,6 +36,7 @@
 #include <string>
 #include <string_view>
 #include <variant>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -102,10 +103,17 @@ enum class JobKind { kRun, kMonteCarlo };
 [[nodiscard]] std::string_view ToString(JobKind kind);   // "run", "montecarlo"
 [[nodiscard]] std::optional<JobKind> JobKindFromString(std::string_view text);
 
+// Who drives a job's remote vehicles (controller type remote): the
+// submitting connection, or one that sends `attach` later.
+enum class ControllerMode { kSubmitter, kAttach };
+[[nodiscard]] std::string_view ToString(ControllerMode mode);   // "submitter", "attach"
+
 struct SubmitOptions {
   std::optional<std::uint64_t> seed;   // none: the scenario's seed
   std::optional<int> trials;           // montecarlo only, [kMinTrials, kMaxTrials]; none: the scenario's
   bool detach = false;                 // true: the job survives this connection
+  ControllerMode controller = ControllerMode::kSubmitter;  // wire "controller"; only set when given
+  bool controller_given = false;       // "controller" was in the request (ToJson writes it back)
 };
 struct Submit {
   std::string scenario_yaml;   // wire field "scenario": the YAML text itself (not a path)
@@ -116,8 +124,19 @@ struct StatusRequest { std::optional<std::string> job_id; };   // none: all jobs
 struct CancelRequest { std::string job_id; };
 struct ResultRequest { std::string job_id; };
 struct ListRequest { int limit = kDefaultListLimit; };
+// This connection becomes the controller connection of the job (its remote vehicles).
+struct AttachRequest { std::string job_id; };
+// The remote vehicles' commands of one lockstep tick: commands[i] for the
+// i-th vehicle of the observe (trial, tick). No reply on success.
+struct CommandRequest {
+  std::string job_id;
+  std::int64_t trial = 0;
+  std::int64_t tick = 0;
+  std::vector<std::array<double, 4>> commands;
+};
 
-using RequestBody = std::variant<Hello, Submit, StatusRequest, CancelRequest, ResultRequest, ListRequest>;
+using RequestBody = std::variant<Hello, Submit, StatusRequest, CancelRequest, ResultRequest, ListRequest, AttachRequest,
+                                 CommandRequest>;
 struct Request {
   nlohmann::json id;   // string or integer, echoed in every reply
   RequestBody body;
@@ -126,9 +145,14 @@ struct RequestError {
   nlohmann::json id;   // null when it could not be read
   ErrorCode code = ErrorCode::kInternal;
   std::string message;
+  // What could be read of the failed request, for routing: its "type" when
+  // it was a string, its "job_id" when it was a string of at most
+  // kMaxJobIdBytes (a malformed `command` ends its job's lockstep).
+  std::string type{};
+  std::optional<std::string> job_id{};
 };
 
-// "hello", "submit", "status", "cancel", "result", "list".
+// "hello", "submit", "status", "cancel", "result", "list", "attach", "command".
 [[nodiscard]] std::string_view TypeName(const RequestBody& body);
 
 // One line without its '\n' (a trailing '\r' is tolerated as JSON
@@ -199,6 +223,10 @@ class LineFramer {
 [[nodiscard]] nlohmann::json ListReply(const nlohmann::json& id, const nlohmann::json& jobs);
 // {"type":"cancelled","id":..,"job_id":..}
 [[nodiscard]] nlohmann::json CancelledReply(const nlohmann::json& id, std::string_view job_id);
+// {"type":"attached","id":..,"job_id":..}
+[[nodiscard]] nlohmann::json AttachedReply(const nlohmann::json& id, std::string_view job_id);
+// The lockstep events controller_start and observe are built by lockstep.h
+// (servobench::lockstep), which knows the controllers' types.
 // {"type":"error","id":..,"code":"bad_field","message":".."}
 [[nodiscard]] nlohmann::json Error(const nlohmann::json& id, ErrorCode code, std::string_view message);
 [[nodiscard]] nlohmann::json Error(const RequestError& error);

@@ -1,0 +1,416 @@
+#include "servobench/server/lockstep/lockstep.h"
+
+#include <charconv>
+#include <cmath>
+#include <limits>
+#include <utility>
+
+#include <nlohmann/json.hpp>
+
+namespace servobench::server::lockstep {
+namespace {
+
+using nlohmann::json;
+namespace ctl = servobench::controllers;
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+std::string JsonText(const json& value) { return value.dump(-1, ' ', false, json::error_handler_t::replace); }
+
+void AppendVector(std::string& out, const double* values, int n) {
+  out += '[';
+  for (int i = 0; i < n; ++i) {
+    if (i > 0) out += ',';
+    AppendNumber(out, values[i]);
+  }
+  out += ']';
+}
+void Append(std::string& out, const Eigen::Vector2d& v) { AppendVector(out, v.data(), 2); }
+void Append(std::string& out, const Eigen::Vector3d& v) { AppendVector(out, v.data(), 3); }
+void Append(std::string& out, const Eigen::Vector4d& v) { AppendVector(out, v.data(), 4); }
+void AppendInt(std::string& out, std::int64_t x) {
+  char buf[24];
+  const auto r = std::to_chars(buf, buf + sizeof buf, x);
+  out.append(buf, r.ptr);
+}
+
+void AppendGoal(std::string& out, std::span<const ctl::FeatureGoal> goal) {
+  out += '[';
+  for (std::size_t i = 0; i < goal.size(); ++i) {
+    if (i > 0) out += ',';
+    out += "{\"normalized\":";
+    Append(out, goal[i].s);
+    out += ",\"depth_m\":";
+    AppendNumber(out, goal[i].depth_m);
+    out += '}';
+  }
+  out += ']';
+}
+
+void AppendSetup(std::string& out, const ctl::ControllerSetup& s) {
+  out += "{\"mass_kg\":";
+  AppendNumber(out, s.believed.mass_kg);
+  out += ",\"inertia_kgm2\":";
+  Append(out, s.believed.inertia_kgm2);
+  out += ",\"gravity_mps2\":";
+  AppendNumber(out, s.believed.gravity_mps2);
+  out += ",\"R_BC\":[";
+  for (int r = 0; r < 3; ++r) {
+    if (r > 0) out += ',';
+    const Eigen::Vector3d row = s.mount.R_BC.row(r).transpose();
+    Append(out, row);
+  }
+  out += "],\"p_BC_m\":";
+  Append(out, s.mount.p_BC_m);
+  out += ",\"intrinsics\":{\"fx_px\":";
+  AppendNumber(out, s.intrinsics.fx_px);
+  out += ",\"fy_px\":";
+  AppendNumber(out, s.intrinsics.fy_px);
+  out += ",\"cx_px\":";
+  AppendNumber(out, s.intrinsics.cx_px);
+  out += ",\"cy_px\":";
+  AppendNumber(out, s.intrinsics.cy_px);
+  out += ",\"width_px\":";
+  AppendInt(out, s.intrinsics.width_px);
+  out += ",\"height_px\":";
+  AppendInt(out, s.intrinsics.height_px);
+  out += "},\"control_period_s\":";
+  AppendNumber(out, s.control_period_s);
+  out += ",\"num_points\":";
+  AppendInt(out, s.num_points);
+  out += ",\"goal\":";
+  AppendGoal(out, s.goal);
+  out += ",\"goal_yaw_rad\":";
+  AppendNumber(out, s.goal_yaw_rad);
+  out += '}';
+}
+
+void AppendObservation(std::string& out, int index, const ctl::Observation& o) {
+  out += "{\"index\":";
+  AppendInt(out, index);
+  out += ",\"features\":[";
+  for (std::size_t i = 0; i < o.features.size(); ++i) {
+    const ctl::FeatureSample& f = o.features[i];
+    if (i > 0) out += ',';
+    out += "{\"pixel_px\":";
+    Append(out, f.pixel_px);
+    out += ",\"normalized\":";
+    Append(out, f.normalized);
+    out += ",\"depth_m\":";
+    AppendNumber(out, f.depth_m);
+    out += f.valid ? ",\"valid\":true}" : ",\"valid\":false}";
+  }
+  out += "],\"desired\":";
+  AppendGoal(out, o.desired);
+  out += ",\"segment\":";
+  AppendInt(out, o.segment);
+  out += o.goal_changed ? ",\"goal_changed\":true" : ",\"goal_changed\":false";
+  out += ",\"goal_yaw_rad\":";
+  AppendNumber(out, o.goal_yaw_rad);
+  out += ",\"p_W_m\":";
+  Append(out, o.p_W_m);
+  out += ",\"v_W_mps\":";
+  Append(out, o.v_W_mps);
+  const Eigen::Vector4d q(o.q_WB.w(), o.q_WB.x(), o.q_WB.y(), o.q_WB.z());
+  out += ",\"q_WB\":";
+  Append(out, q);
+  out += ",\"rpy_rad\":";
+  Append(out, o.rpy_rad);
+  out += ",\"omega_B_radps\":";
+  Append(out, o.omega_B_radps);
+  out += ",\"specific_force_B_mps2\":";
+  Append(out, o.specific_force_B_mps2);
+  out += ",\"last_command\":";
+  Append(out, o.last_command.value);
+  out += '}';
+}
+
+// ---------------------------------------------------------------- reading
+
+struct ReadFailure {
+  std::string message;
+};
+[[noreturn]] void Fail(const std::string& path, const std::string& reason) { throw ReadFailure{path + ": " + reason}; }
+
+std::string Describe(const json& v) {
+  if (v.is_object()) return "an object";
+  if (v.is_array()) return "an array";
+  std::string text = JsonText(v);
+  if (text.size() > 64) text = text.substr(0, 64) + "...";
+  return text;
+}
+
+const json& Field(const json& object, const char* key, const std::string& path) {
+  if (!object.is_object()) Fail(path, "expected an object, got " + Describe(object));
+  const auto it = object.find(key);
+  if (it == object.end()) Fail(path + "." + key, "missing required field");
+  return *it;
+}
+
+// A number; null is a non-finite value sent as null (read as NaN).
+double Number(const json& v, const std::string& path) {
+  if (v.is_null()) return kNaN;
+  if (!v.is_number()) Fail(path, "expected a number, got " + Describe(v));
+  return v.get<double>();
+}
+double NumberField(const json& o, const char* key, const std::string& path) {
+  return Number(Field(o, key, path), path + "." + key);
+}
+std::int64_t IntegerField(const json& o, const char* key, const std::string& path, std::int64_t lo, std::int64_t hi) {
+  const json& v = Field(o, key, path);
+  const std::string p = path + "." + key;
+  if (!v.is_number_integer()) Fail(p, "expected an integer, got " + Describe(v));
+  if (v.is_number_unsigned() && v.get<std::uint64_t>() > static_cast<std::uint64_t>(hi)) {
+    Fail(p, "must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got " + Describe(v));
+  }
+  const auto x = v.get<std::int64_t>();
+  if (x < lo || x > hi) Fail(p, "must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got " + Describe(v));
+  return x;
+}
+bool BoolField(const json& o, const char* key, const std::string& path) {
+  const json& v = Field(o, key, path);
+  if (!v.is_boolean()) Fail(path + "." + key, "expected true or false, got " + Describe(v));
+  return v.get<bool>();
+}
+const json& ArrayField(const json& o, const char* key, const std::string& path) {
+  const json& v = Field(o, key, path);
+  if (!v.is_array()) Fail(path + "." + key, "expected an array, got " + Describe(v));
+  return v;
+}
+template <int N>
+Eigen::Matrix<double, N, 1> VectorField(const json& o, const char* key, const std::string& path) {
+  const json& v = Field(o, key, path);
+  const std::string p = path + "." + key;
+  if (!v.is_array() || v.size() != static_cast<std::size_t>(N)) {
+    Fail(p, "expected an array of " + std::to_string(N) + " numbers, got " +
+                (v.is_array() ? std::to_string(v.size()) + " values" : Describe(v)));
+  }
+  Eigen::Matrix<double, N, 1> out;
+  for (int i = 0; i < N; ++i) out(i) = Number(v[static_cast<std::size_t>(i)], p + "[" + std::to_string(i) + "]");
+  return out;
+}
+
+std::string Index(const std::string& path, std::size_t i) { return path + "[" + std::to_string(i) + "]"; }
+
+void ReadGoal(const json& list, const std::string& path, std::vector<ctl::FeatureGoal>& out) {
+  out.resize(list.size());
+  for (std::size_t i = 0; i < list.size(); ++i) {
+    const std::string p = Index(path, i);
+    out[i].s = VectorField<2>(list[i], "normalized", p);
+    out[i].depth_m = NumberField(list[i], "depth_m", p);
+  }
+}
+
+ctl::ControllerSetup ReadSetup(const json& s, const std::string& path) {
+  ctl::ControllerSetup setup;
+  setup.believed.mass_kg = NumberField(s, "mass_kg", path);
+  setup.believed.inertia_kgm2 = VectorField<3>(s, "inertia_kgm2", path);
+  setup.believed.gravity_mps2 = NumberField(s, "gravity_mps2", path);
+  const json& rows = Field(s, "R_BC", path);
+  if (!rows.is_array() || rows.size() != 3) Fail(path + ".R_BC", "expected 3 rows of 3 numbers, got " + Describe(rows));
+  for (int r = 0; r < 3; ++r) {
+    const json& row = rows[static_cast<std::size_t>(r)];
+    const std::string p = Index(path + ".R_BC", static_cast<std::size_t>(r));
+    if (!row.is_array() || row.size() != 3) Fail(p, "expected an array of 3 numbers, got " + Describe(row));
+    for (int c = 0; c < 3; ++c) setup.mount.R_BC(r, c) = Number(row[static_cast<std::size_t>(c)], Index(p, static_cast<std::size_t>(c)));
+  }
+  setup.mount.p_BC_m = VectorField<3>(s, "p_BC_m", path);
+  const std::string ip = path + ".intrinsics";
+  const json& in = Field(s, "intrinsics", path);
+  setup.intrinsics.fx_px = NumberField(in, "fx_px", ip);
+  setup.intrinsics.fy_px = NumberField(in, "fy_px", ip);
+  setup.intrinsics.cx_px = NumberField(in, "cx_px", ip);
+  setup.intrinsics.cy_px = NumberField(in, "cy_px", ip);
+  setup.intrinsics.width_px = static_cast<int>(IntegerField(in, "width_px", ip, 1, 1 << 20));
+  setup.intrinsics.height_px = static_cast<int>(IntegerField(in, "height_px", ip, 1, 1 << 20));
+  setup.control_period_s = NumberField(s, "control_period_s", path);
+  setup.num_points = static_cast<int>(IntegerField(s, "num_points", path, 0, 1 << 20));
+  ReadGoal(ArrayField(s, "goal", path), path + ".goal", setup.goal);
+  setup.goal_yaw_rad = NumberField(s, "goal_yaw_rad", path);
+  return setup;
+}
+
+}  // namespace
+
+void AppendNumber(std::string& out, double x) {
+  if (!std::isfinite(x)) {
+    out += "null";
+    return;
+  }
+  char buf[32];
+  const auto r = std::to_chars(buf, buf + sizeof buf, x);  // shortest round trip
+  bool integral_text = true;
+  for (const char* c = buf; c < r.ptr; ++c) {
+    if (*c == '.' || *c == 'e') {
+      integral_text = false;
+      break;
+    }
+  }
+  out.append(buf, r.ptr);
+  if (integral_text) out += ".0";  // stays a JSON float; keeps the sign of -0.0
+}
+
+EventWriter::EventWriter(const json& id, std::string_view job_id) {
+  id_and_job_ = ",\"id\":" + JsonText(id) + ",\"job_id\":" + JsonText(json(std::string(job_id)));
+}
+
+void EventWriter::ControllerStart(std::string& out, std::int64_t trial, std::optional<int> variant,
+                                  std::span<const StartVehicle> vehicles) const {
+  out += "{\"type\":\"controller_start\"";
+  out += id_and_job_;
+  out += ",\"trial\":";
+  AppendInt(out, trial);
+  if (variant) {
+    out += ",\"variant\":";
+    AppendInt(out, *variant);
+  }
+  out += ",\"vehicles\":[";
+  for (std::size_t i = 0; i < vehicles.size(); ++i) {
+    const StartVehicle& v = vehicles[i];
+    if (i > 0) out += ',';
+    out += "{\"index\":";
+    AppendInt(out, v.index);
+    out += ",\"name\":";
+    out += JsonText(json(std::string(v.name)));
+    out += ",\"command\":\"";
+    out += ctl::ToString(v.level);
+    out += "\",\"setup\":";
+    AppendSetup(out, *v.setup);
+    out += '}';
+  }
+  out += "]}\n";
+}
+
+void EventWriter::Observe(std::string& out, std::int64_t trial, std::int64_t tick, double time_s,
+                          std::span<const int> indices, std::span<const ctl::Observation* const> observations) const {
+  out += "{\"type\":\"observe\"";
+  out += id_and_job_;
+  out += ",\"trial\":";
+  AppendInt(out, trial);
+  out += ",\"tick\":";
+  AppendInt(out, tick);
+  out += ",\"time_s\":";
+  AppendNumber(out, time_s);
+  out += ",\"vehicles\":[";
+  for (std::size_t i = 0; i < observations.size(); ++i) {
+    if (i > 0) out += ',';
+    AppendObservation(out, indices[i], *observations[i]);
+  }
+  out += "]}\n";
+}
+
+Result<ControllerStart> ReadControllerStart(const json& message) {
+  const std::string path = "controller_start";
+  try {
+    ControllerStart start;
+    const json& job = Field(message, "job_id", path);
+    if (!job.is_string()) Fail(path + ".job_id", "expected a string, got " + Describe(job));
+    start.job_id = job.get<std::string>();
+    start.trial = IntegerField(message, "trial", path, 0, std::numeric_limits<std::int64_t>::max());
+    if (message.contains("variant")) {
+      start.variant = static_cast<int>(IntegerField(message, "variant", path, 0, std::numeric_limits<int>::max()));
+    }
+    const json& vehicles = ArrayField(message, "vehicles", path);
+    for (std::size_t i = 0; i < vehicles.size(); ++i) {
+      const std::string p = Index(path + ".vehicles", i);
+      ControllerStart::Vehicle v;
+      v.index = static_cast<int>(IntegerField(vehicles[i], "index", p, 0, std::numeric_limits<int>::max()));
+      const json& name = Field(vehicles[i], "name", p);
+      if (!name.is_string()) Fail(p + ".name", "expected a string, got " + Describe(name));
+      v.name = name.get<std::string>();
+      const json& command = Field(vehicles[i], "command", p);
+      const auto level = command.is_string() ? ctl::ParseCommandLevel(command.get_ref<const std::string&>())
+                                             : std::optional<ctl::CommandLevel>();
+      if (!level) {
+        Fail(p + ".command", "expected wrench, rotor_thrusts, attitude_thrust or velocity, got " + Describe(command));
+      }
+      v.level = *level;
+      v.setup = ReadSetup(Field(vehicles[i], "setup", p), p + ".setup");
+      start.vehicles.push_back(std::move(v));
+    }
+    return start;
+  } catch (const ReadFailure& f) {
+    return Error(f.message);
+  } catch (const json::exception& e) {
+    return Error(path + ": " + e.what());
+  }
+}
+
+void ObserveReader::SetLevels(const ControllerStart& start) {
+  levels_.clear();
+  for (const auto& v : start.vehicles) levels_.emplace_back(v.index, v.level);
+}
+
+Status ObserveReader::Read(const json& message) {
+  const std::string path = "observe";
+  try {
+    trial_ = IntegerField(message, "trial", path, 0, std::numeric_limits<std::int64_t>::max());
+    tick_ = IntegerField(message, "tick", path, 0, std::numeric_limits<std::int64_t>::max());
+    time_s_ = NumberField(message, "time_s", path);
+    const json& vehicles = ArrayField(message, "vehicles", path);
+    count_ = vehicles.size();
+    if (vehicles_.size() < count_) vehicles_.resize(count_);
+    for (std::size_t i = 0; i < count_; ++i) {
+      const json& jv = vehicles[i];
+      const std::string p = Index(path + ".vehicles", i);
+      Vehicle& v = vehicles_[i];
+      v.index = static_cast<int>(IntegerField(jv, "index", p, 0, std::numeric_limits<int>::max()));
+      const json& features = ArrayField(jv, "features", p);
+      v.features.resize(features.size());
+      for (std::size_t k = 0; k < features.size(); ++k) {
+        const std::string fp = Index(p + ".features", k);
+        ctl::FeatureSample& f = v.features[k];
+        f.pixel_px = VectorField<2>(features[k], "pixel_px", fp);
+        f.normalized = VectorField<2>(features[k], "normalized", fp);
+        f.depth_m = NumberField(features[k], "depth_m", fp);
+        f.valid = BoolField(features[k], "valid", fp);
+      }
+      ReadGoal(ArrayField(jv, "desired", p), p + ".desired", v.desired);
+      ctl::Observation& o = v.observation;
+      o.tick = tick_;
+      o.time_s = time_s_;
+      o.features = v.features;
+      o.desired = v.desired;
+      o.segment = static_cast<int>(IntegerField(jv, "segment", p, 0, std::numeric_limits<int>::max()));
+      o.goal_changed = BoolField(jv, "goal_changed", p);
+      o.goal_yaw_rad = NumberField(jv, "goal_yaw_rad", p);
+      o.p_W_m = VectorField<3>(jv, "p_W_m", p);
+      o.v_W_mps = VectorField<3>(jv, "v_W_mps", p);
+      const Eigen::Vector4d q = VectorField<4>(jv, "q_WB", p);
+      o.q_WB = Eigen::Quaterniond(q(0), q(1), q(2), q(3));
+      o.rpy_rad = VectorField<3>(jv, "rpy_rad", p);
+      o.omega_B_radps = VectorField<3>(jv, "omega_B_radps", p);
+      o.specific_force_B_mps2 = VectorField<3>(jv, "specific_force_B_mps2", p);
+      o.last_command.value = VectorField<4>(jv, "last_command", p);
+      o.last_command.level = ctl::CommandLevel::kWrench;
+      for (const auto& [index, level] : levels_) {
+        if (index == v.index) o.last_command.level = level;
+      }
+    }
+    return {};
+  } catch (const ReadFailure& f) {
+    return Error(f.message);
+  } catch (const json::exception& e) {
+    return Error(path + ": " + e.what());
+  }
+}
+
+void AppendCommand(std::string& out, const json& id, std::string_view job_id, std::int64_t trial, std::int64_t tick,
+                   std::span<const ctl::Command> commands) {
+  out += "{\"type\":\"command\",\"id\":";
+  out += JsonText(id);
+  out += ",\"job_id\":";
+  out += JsonText(json(std::string(job_id)));
+  out += ",\"trial\":";
+  AppendInt(out, trial);
+  out += ",\"tick\":";
+  AppendInt(out, tick);
+  out += ",\"commands\":[";
+  for (std::size_t i = 0; i < commands.size(); ++i) {
+    if (i > 0) out += ',';
+    Append(out, commands[i].value);
+  }
+  out += "]}\n";
+}
+
+}  // namespace servobench::server::lockstep
