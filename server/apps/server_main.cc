@@ -53,7 +53,8 @@ int main(int argc, char** argv) {
   CLI::App app{
       "servobench-server: runs servobench scenarios for `servobench submit` clients over TCP.\n"
       "One JSON object per line (server/PROTOCOL.md). Jobs run on one worker pool shared by all clients, queued\n"
-      "fairly between connections; every result is stored (SQLite, --data-dir) before it is announced, so\n"
+      "fairly between connections (jobs with remote controllers run on a thread of their own, in lockstep with\n"
+      "their client); every result is stored (SQLite, --data-dir) before it is announced, so\n"
       "`servobench result ID` works after a reconnect or a restart. SIGINT/SIGTERM: stop accepting, interrupt\n"
       "the running and queued jobs (stored as interrupted), close the store, exit 0."};
   app.set_version_flag("--version", std::string(servobench::server::kSoftwareVersion));
@@ -93,6 +94,11 @@ int main(int argc, char** argv) {
                  "Replies and events a client may leave unread in the server (beyond the kernel's socket buffers);\n"
                  "a client that reads nothing back is disconnected when it exceeds this")
       ->check(CLI::Range(std::size_t{65536}, std::size_t{1} << 34))
+      ->capture_default_str();
+  app.add_option("--controller-timeout-ms", options.controller_timeout_ms,
+                 "Remote controllers (controller type remote, PROTOCOL.md): milliseconds the server waits for the\n"
+                 "command of one lockstep tick; past it the job's remote vehicles end with controller_timeout")
+      ->check(CLI::Range(1, 3600000))
       ->capture_default_str();
   app.add_option("--max-scenario-bytes", options.limits.max_scenario_bytes, "Largest scenario YAML")
       ->check(CLI::Range(std::size_t{1}, std::size_t{1} << 30))

@@ -12,7 +12,8 @@
 
 namespace servobench::server {
 
-TrialOutcome RunTrial(const MonteCarloSpec& spec, const std::string& base_yaml, int trial, int variant) {
+TrialOutcome RunTrial(const MonteCarloSpec& spec, const std::string& base_yaml, int trial, int variant,
+                      RemoteControllers* remote) {
   const TrialScenario expanded = ExpandTrial(spec, base_yaml, trial, variant);
   TrialOutcome outcome;
   ScenarioLoad load = ParseScenario(expanded.yaml);
@@ -26,6 +27,7 @@ TrialOutcome RunTrial(const MonteCarloSpec& spec, const std::string& base_yaml, 
     try {
       EpisodeOptions episode;
       episode.threads = 1;
+      episode.remote = remote;
       const EpisodeRecording recording = RunEpisode(*load.scenario, episode);
       outcome = OutcomeFromMetrics(ComputeMetrics(recording, load.scenario->metrics), trial, variant, expanded.seed);
     } catch (const std::exception& e) {
@@ -48,6 +50,7 @@ McRunResult RunMonteCarlo(const MonteCarloSpec& spec, const std::string& base_ya
   for (const auto& v : spec.variants) names.push_back(v.name);
   if (names.empty()) names.push_back("baseline");
   int jobs = options.jobs > 0 ? options.jobs : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  if (options.remote) jobs = 1;  // one client connection: one trial at a time
   const int total = trials * variants;
   jobs = std::max(1, std::min(jobs, total));
 
@@ -74,7 +77,8 @@ McRunResult RunMonteCarlo(const MonteCarloSpec& spec, const std::string& base_ya
       // Trial-major order: all variants of a trial run close together.
       const int trial = options.first_trial + item / variants;
       const int variant = item % variants;
-      TrialOutcome outcome = RunTrial(spec, base_yaml, trial, variant);
+      RemoteControllers* remote = options.remote ? options.remote(trial, variant) : nullptr;
+      TrialOutcome outcome = RunTrial(spec, base_yaml, trial, variant, remote);
       const bool ok = outcome.success;
       accumulator.Add(std::move(outcome));
       {

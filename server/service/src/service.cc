@@ -19,6 +19,8 @@
 #include <boost/asio.hpp>
 #include <nlohmann/json.hpp>
 
+#include "remote_link.h"
+#include "servobench/controllers/controller.h"
 #include "servobench/server/engine/mc_runner.h"
 #include "servobench/server/report/metrics_json.h"
 #include "servobench/server/protocol/protocol.h"
@@ -59,6 +61,9 @@ std::optional<std::string> ServiceOptions::Validate() const {
   if (!(idle_timeout_s >= 0.0) || idle_timeout_s > 86400.0 * 365) {
     return "--idle-timeout-s: must be in [0, 31536000] (0: none), got " + std::to_string(idle_timeout_s);
   }
+  if (controller_timeout_ms < 1 || controller_timeout_ms > 3600000) {
+    return "--controller-timeout-ms: must be in [1, 3600000], got " + std::to_string(controller_timeout_ms);
+  }
   if (max_output_bytes < (64u << 10)) {
     return "--max-output-bytes: must be >= 65536, got " + std::to_string(max_output_bytes);
   }
@@ -87,6 +92,13 @@ struct Job {
   // kind montecarlo: the spec and the scenario without its montecarlo/variants sections.
   std::optional<MonteCarloSpec> montecarlo;
   std::string base_yaml;
+  // Remote vehicles (controller type remote): the job runs on its own thread
+  // with this lockstep to its controller connection (I/O thread fields).
+  bool remote = false;
+  std::unique_ptr<RemoteLink> link;
+  std::uint64_t controller_session_id = 0;   // 0: none yet (options.controller "attach")
+  std::weak_ptr<Session> controller;
+  json controller_request_id;                // the attach's id
 };
 
 class Service::Impl {
@@ -115,6 +127,8 @@ class Service::Impl {
   // Called on the I/O thread by sessions.
   void OnRequest(const std::shared_ptr<Session>& session, proto::Request request);
   void OnDisconnect(std::uint64_t session_id);
+  // A `command` the parser refused: the error is sent; its job's lockstep fails.
+  void OnBadCommand(const std::shared_ptr<Session>& s, const proto::RequestError& error);
   // Whether a connection has a job queued or running (it is then not idle).
   bool HasActiveJobs(const std::set<std::string>& jobs);
 
@@ -185,6 +199,15 @@ class Service::Impl {
   void StopStoreThread();
   void OnStored(PendingInsert& item, const Status& stored);
   void HandleCancel(const std::shared_ptr<Session>& s, const json& id, const std::string& job_id);
+  // Remote controllers: attach, a command, a command the parser refused.
+  void HandleAttach(const std::shared_ptr<Session>& s, const json& id, const std::string& job_id);
+  void HandleCommand(const std::shared_ptr<Session>& s, const json& id, proto::CommandRequest command);
+  // A remote job's controller connection is known: start its thread.
+  void ConnectController(const std::shared_ptr<Job>& job, const std::shared_ptr<Session>& s, const json& event_id);
+  void StartRemoteJob(const std::shared_ptr<Job>& job);
+  // The job of `command`/`attach` while it is queued or running, or the error reply.
+  std::shared_ptr<Job> FindActive(const std::string& job_id, const char* field, const std::shared_ptr<Session>& s,
+                                  const json& id);
   void HandleStatus(const std::shared_ptr<Session>& s, const json& id, const proto::StatusRequest& status);
   void HandleResult(const std::shared_ptr<Session>& s, const json& id, const std::string& job_id);
   void HandleList(const std::shared_ptr<Session>& s, const json& id, int limit);
@@ -208,6 +231,9 @@ class Service::Impl {
   std::map<std::string, std::shared_ptr<Job>> active_;  // queued or running
   bool workers_stop_ = false;
   std::vector<std::thread> workers_;
+  // Remote jobs, one thread each outside the worker pool (a job waiting on
+  // its client must not hold a worker); joined when they end or in Run().
+  std::map<std::string, std::thread> remote_threads_;
 
   // Check thread (scenario parsing off the I/O thread).
   std::mutex check_mutex_;
@@ -249,6 +275,7 @@ class Session : public std::enable_shared_from_this<Session> {
   bool authorized() const { return authorized_ || service_.options().token.empty(); }
   void set_authorized() { authorized_ = true; }
   std::set<std::string>& jobs() { return jobs_; }
+  std::set<std::string>& controlled() { return controlled_; }  // jobs this connection is the controller of
   int& pending_submits() { return pending_submits_; }  // submits being checked or stored, not yet queued
   bool closed() const { return closed_; }
 
@@ -259,6 +286,18 @@ class Session : public std::enable_shared_from_this<Session> {
     if (pending_bytes_ > service_.options().max_output_bytes) {
       // The client reads nothing back: do not buffer without bound. No
       // error reply: it would only queue behind what was not read.
+      Close();
+      return;
+    }
+    out_.push_back(std::move(line));
+    if (!writing_) Write();
+  }
+
+  // A line built elsewhere (the lockstep events), with its '\n'.
+  void SendLine(std::string line) {
+    if (closed_) return;
+    pending_bytes_ += line.size();
+    if (pending_bytes_ > service_.options().max_output_bytes) {
       Close();
       return;
     }
@@ -323,7 +362,7 @@ class Session : public std::enable_shared_from_this<Session> {
       return;
     }
     if (o.idle_timeout_s > 0 && now >= last_request_ + ToDuration(o.idle_timeout_s)) {
-      if (pending_submits_ > 0 || service_.HasActiveJobs(jobs_)) {
+      if (pending_submits_ > 0 || service_.HasActiveJobs(jobs_) || service_.HasActiveJobs(controlled_)) {
         last_request_ = now;
       } else {
         SendAndClose(proto::Error(nullptr, proto::ErrorCode::kTimeout,
@@ -373,6 +412,7 @@ class Session : public std::enable_shared_from_this<Session> {
             return;
           }
           Send(proto::Error(err->id, err->code, err->message));
+          if (err->type == "command") service_.OnBadCommand(self, *err);
           continue;
         }
         service_.OnRequest(self, std::move(std::get<proto::Request>(parsed)));
@@ -429,6 +469,7 @@ class Session : public std::enable_shared_from_this<Session> {
   bool authorized_ = false;
   int pending_submits_ = 0;
   std::set<std::string> jobs_;
+  std::set<std::string> controlled_;
 };
 
 Status Service::Impl::Start() {
@@ -474,6 +515,13 @@ void Service::Impl::Run() {
   cv_.notify_all();
   for (auto& t : workers_) t.join();
   workers_.clear();
+  // Remote jobs: cancelled by Shutdown (their lockstep wait wakes on the flag).
+  std::map<std::string, std::thread> remote;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    remote.swap(remote_threads_);
+  }
+  for (auto& [jid, t] : remote) t.join();
   // Rows the store thread committed after the loop stopped: their OnStored
   // (posted, not run) marks them interrupted; everything else left in the
   // loop belongs to closed connections and finds nothing to do (OnChecked
@@ -557,6 +605,23 @@ void Service::Impl::OnStored(PendingInsert& item, const Status& stored) {
     return;
   }
   if (s) s->jobs().insert(job->id);
+  if (job->remote) {
+    job->link = std::make_unique<RemoteLink>(job->id, std::chrono::milliseconds(options_.controller_timeout_ms),
+                                             &job->cancel);
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      active_[job->id] = job;  // queued until its controller connection is known
+    }
+    if (s) s->Send(proto::Accepted(item.request_id, job->id));
+    if (job->options.controller == proto::ControllerMode::kSubmitter) {
+      if (s && !s->closed()) {
+        ConnectController(job, s, item.request_id);
+      } else {  // detached, and the submitter is already gone: nobody drives it
+        StartRemoteJob(job);
+      }
+    }
+    return;
+  }
   {
     std::lock_guard<std::mutex> lock(mutex_);
     queues_[job->session_id].push_back(job);
@@ -566,11 +631,122 @@ void Service::Impl::OnStored(PendingInsert& item, const Status& stored) {
   cv_.notify_one();
 }
 
+void Service::Impl::ConnectController(const std::shared_ptr<Job>& job, const std::shared_ptr<Session>& s,
+                                      const json& event_id) {
+  job->controller_session_id = s->id();
+  job->controller = s;
+  job->controller_request_id = event_id;
+  s->controlled().insert(job->id);
+  std::weak_ptr<Session> weak = s;
+  job->link->Connect(
+      [this, weak](std::string line) {
+        asio::post(io_, [weak, line = std::move(line)]() mutable {
+          if (auto session = weak.lock()) session->SendLine(std::move(line));
+        });
+      },
+      event_id);
+  StartRemoteJob(job);
+}
+
+void Service::Impl::StartRemoteJob(const std::shared_ptr<Job>& job) {
+  if (!job->controller_session_id) {
+    // Nobody to drive it (a detached job whose submitter left before it was
+    // stored): the lockstep fails at its first tick.
+    job->link->Connect([](std::string) {}, nullptr);
+    job->link->Fail(RemoteControllers::Failure::kDisconnected, "the controller connection closed");
+  }
+  std::lock_guard<std::mutex> lock(mutex_);
+  job->running = true;
+  const std::string id = job->id;
+  remote_threads_[id] = std::thread([this, job, id] {
+    RunJob(job);
+    // Joined on the I/O thread (in Run() when the loop has stopped).
+    asio::post(io_, [this, id] {
+      std::thread t;
+      {
+        std::lock_guard<std::mutex> inner(mutex_);
+        auto it = remote_threads_.find(id);
+        if (it == remote_threads_.end()) return;
+        t = std::move(it->second);
+        remote_threads_.erase(it);
+      }
+      t.join();
+    });
+  });
+}
+
+std::shared_ptr<Job> Service::Impl::FindActive(const std::string& job_id, const char* field,
+                                               const std::shared_ptr<Session>& s, const json& id) {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    auto a = active_.find(job_id);
+    if (a != active_.end()) return a->second;
+  }
+  const auto record = store_->Get(job_id);
+  if (!record) {
+    s->Send(proto::Error(id, proto::ErrorCode::kUnknownJob, std::string(field) + ": no job '" + job_id + "'"));
+  } else {
+    s->Send(proto::Error(id, proto::ErrorCode::kBadField,
+                         std::string(field) + ": job '" + job_id + "' has ended (" + std::string(ToString(record->state)) +
+                             ")"));
+  }
+  return nullptr;
+}
+
+void Service::Impl::HandleAttach(const std::shared_ptr<Session>& s, const json& id, const std::string& job_id) {
+  const std::shared_ptr<Job> job = FindActive(job_id, "attach.job_id", s, id);
+  if (!job) return;
+  std::string refused;
+  if (!job->remote) {
+    refused = "job '" + job_id + "' has no remote vehicles (controller type remote)";
+  } else if (job->controller_session_id != 0) {
+    refused = "job '" + job_id + "' already has a controller connection";
+  } else if (job->options.controller != proto::ControllerMode::kAttach) {
+    refused = "job '" + job_id + "' is driven by its submitting connection (options.controller \"submitter\")";
+  }
+  if (!refused.empty()) {
+    s->Send(proto::Error(id, proto::ErrorCode::kBadField, "attach.job_id: " + refused));
+    return;
+  }
+  s->Send(proto::AttachedReply(id, job_id));
+  ConnectController(job, s, id);
+}
+
+void Service::Impl::HandleCommand(const std::shared_ptr<Session>& s, const json& id, proto::CommandRequest command) {
+  const std::shared_ptr<Job> job = FindActive(command.job_id, "command.job_id", s, id);
+  if (!job) return;
+  if (!job->remote || job->controller_session_id != s->id()) {
+    s->Send(proto::Error(id, proto::ErrorCode::kBadField,
+                         "command.job_id: this connection is not the controller connection of job '" + command.job_id +
+                             "'"));
+    return;
+  }
+  if (const auto refused = job->link->Deliver(std::move(command))) {
+    s->Send(proto::Error(id, proto::ErrorCode::kBadField, *refused));
+  }
+}
+
+void Service::Impl::OnBadCommand(const std::shared_ptr<Session>& s, const proto::RequestError& error) {
+  // The job named by the line, else every job this connection drives.
+  std::vector<std::shared_ptr<Job>> jobs;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    for (const auto& jid : s->controlled()) {
+      if (error.job_id && *error.job_id != jid) continue;
+      auto a = active_.find(jid);
+      if (a != active_.end() && a->second->link) jobs.push_back(a->second);
+    }
+  }
+  for (const auto& job : jobs) job->link->Fail(RemoteControllers::Failure::kError, error.message);
+}
+
 void Service::Impl::Accept() {
   acceptor_.async_accept([this](boost::system::error_code ec, tcp::socket socket) {
     if (stopping_) return;
     if (!ec) {
       const std::uint64_t id = next_session_id_++;
+      boost::system::error_code nodelay_ec;  // lockstep ticks are small lines both ways: no Nagle delay
+      socket.set_option(tcp::no_delay(true), nodelay_ec);
       auto session = std::make_shared<Session>(*this, std::move(socket), id);
       sessions_[id] = session;
       session->Start();
@@ -597,6 +773,9 @@ void Service::Impl::Shutdown() {
     for (auto& [jid, j] : active_) {
       j->shutdown = true;
       j->cancel = true;
+      if (j->link) j->link->Wake();
+      // A remote job still waiting for its controller to attach never ran.
+      if (j->remote && !j->running) queued.push_back(j);
     }
     workers_stop_ = true;
   }
@@ -622,8 +801,34 @@ void Service::Impl::OnDisconnect(std::uint64_t session_id) {
   auto it = sessions_.find(session_id);
   if (it == sessions_.end()) return;
   std::set<std::string> jobs;
-  if (auto s = it->second.lock()) jobs = s->jobs();
+  std::set<std::string> controlled;
+  if (auto s = it->second.lock()) {
+    jobs = s->jobs();
+    controlled = s->controlled();
+  }
   sessions_.erase(it);
+  // The jobs this connection drove end with controller_disconnected (stored
+  // as finished, with the metrics), also when it submitted them: the
+  // controller leaving is a result of the flight, not a cancel.
+  std::vector<std::shared_ptr<Job>> waiting;  // remote jobs of this submitter that never got a controller
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    for (const auto& jid : controlled) {
+      auto a = active_.find(jid);
+      if (a != active_.end() && a->second->link) {
+        a->second->link->Fail(RemoteControllers::Failure::kDisconnected, "the controller connection closed");
+      }
+    }
+    for (const auto& jid : jobs) {
+      auto a = active_.find(jid);
+      if (a == active_.end() || !a->second->remote || a->second->options.detach) continue;
+      if (!a->second->running) {
+        waiting.push_back(a->second);
+        active_.erase(a);
+      }
+    }
+  }
+  for (auto& j : waiting) FinishUnrun(j->id, JobState::kCancelled, "the client disconnected before the job ran");
   // Cancel this connection's jobs unless detached.
   std::vector<std::shared_ptr<Job>> dropped;
   {
@@ -646,7 +851,10 @@ void Service::Impl::OnDisconnect(std::uint64_t session_id) {
     }
     for (const auto& jid : jobs) {
       auto a = active_.find(jid);
-      if (a != active_.end() && a->second->running && !a->second->options.detach) a->second->cancel = true;
+      if (a == active_.end() || !a->second->running || a->second->options.detach) continue;
+      if (a->second->controller_session_id == session_id) continue;  // controller_disconnected above
+      a->second->cancel = true;
+      if (a->second->link) a->second->link->Wake();
     }
     for (auto& j : dropped) active_.erase(j->id);
   }
@@ -695,6 +903,10 @@ void Service::Impl::OnRequest(const std::shared_ptr<Session>& s, proto::Request 
     HandleResult(s, id, result->job_id);
   } else if (auto* list = std::get_if<proto::ListRequest>(&request.body)) {
     HandleList(s, id, list->limit);
+  } else if (auto* attach = std::get_if<proto::AttachRequest>(&request.body)) {
+    HandleAttach(s, id, attach->job_id);
+  } else if (auto* command = std::get_if<proto::CommandRequest>(&request.body)) {
+    HandleCommand(s, id, std::move(*command));
   }
 }
 
@@ -779,6 +991,7 @@ JobRecord NewJobRecord(const proto::Submit& submit, const Job& job, const std::s
   json options_json = {{"detach", submit.options.detach}};
   if (submit.options.seed) options_json["seed"] = *submit.options.seed;
   if (submit.options.trials) options_json["trials"] = *submit.options.trials;
+  if (job.remote) options_json["controller"] = std::string(proto::ToString(submit.options.controller));
   record.options_json = options_json.dump();
   record.client = peer;
   record.detached = submit.options.detach;
@@ -823,7 +1036,18 @@ Service::Impl::CheckedSubmit Service::Impl::Check(const PendingCheck& item) cons
                              check.error);
     return out;
   }
+  bool remote = false;
+  for (const VehicleSpec& v : check.scenario->vehicles) {
+    remote = remote || v.controller.type == controllers::kRemoteControllerType;
+  }
+  if (!remote && submit.options.controller == proto::ControllerMode::kAttach) {
+    out.error = proto::Error(id, proto::ErrorCode::kBadField,
+                             "submit.options.controller: \"attach\" needs a vehicle with controller type remote; the "
+                             "scenario has none");
+    return out;
+  }
   auto job = std::make_shared<Job>();
+  job->remote = remote;
   job->request_id = id;
   job->scenario = std::move(*check.scenario);
   job->options = submit.options;
@@ -876,6 +1100,7 @@ void Service::Impl::HandleCancel(const std::shared_ptr<Session>& s, const json& 
     if (a != active_.end()) {
       if (a->second->running) {
         a->second->cancel = true;
+        if (a->second->link) a->second->link->Wake();
         running = true;
       } else {
         queued = a->second;
@@ -972,6 +1197,14 @@ void Service::Impl::RunJob(const std::shared_ptr<Job>& job) {
       active_.erase(job->id);
     }
     if (auto s = job->session.lock()) s->Send(reply);
+    // An attached controller connection learns the end of its job too (with the attach's id).
+    if (job->remote && job->controller_session_id != 0 && job->controller_session_id != job->session_id) {
+      if (auto c = job->controller.lock()) {
+        json copy = reply;
+        copy["id"] = job->controller_request_id;
+        c->Send(copy);
+      }
+    }
   });
 }
 
@@ -1002,6 +1235,10 @@ EpisodeOptions Service::Impl::EpisodeOptionsFor(const std::shared_ptr<Job>& job)
   episode.threads = 1;  // parallelism is across jobs
   episode.seed = job->options.seed;
   episode.cancel = &job->cancel;
+  if (job->link) {
+    job->link->BeginEpisode(0, std::nullopt);
+    episode.remote = job->link.get();
+  }
   const double h = job->scenario.world.control_period_s;
   episode.progress = [this, job, h](double done_s, double total_s) {
     job->done_ticks = std::llround(done_s / h);
@@ -1019,6 +1256,13 @@ McRunResult Service::Impl::RunMonteCarloJob(const std::shared_ptr<Job>& job) {
   McRunOptions mc;
   mc.jobs = 1;
   mc.cancel = &job->cancel;
+  if (job->link) {
+    RemoteLink* link = job->link.get();
+    mc.remote = [link](int trial, int variant) -> RemoteControllers* {
+      link->BeginEpisode(trial, variant);
+      return link;
+    };
+  }
   mc.progress = [this, job](int done, int total, int) {
     job->done_ticks = done;
     asio::post(io_, [job, done, total] {

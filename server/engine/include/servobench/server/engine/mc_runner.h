@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "servobench/server/engine/episode.h"
 #include "servobench/server/engine/mc_stats.h"
 #include "servobench/server/scenario/montecarlo.h"
 
@@ -28,6 +29,11 @@ struct McRunOptions {
   // Called on the calling thread after each finished trial: (done, total, successes so far).
   std::function<void(int, int, int)> progress;
   const std::atomic<bool>* cancel = nullptr;
+  // Scenarios with remote vehicles (controller type remote): the controllers
+  // of trial (trial, variant), asked for just before it runs. When set, the
+  // trials run one after another on one worker, in trial-major order (one
+  // client serves them on one connection); results do not depend on it.
+  std::function<RemoteControllers*(int trial, int variant)> remote;
 };
 
 struct McRunResult {
@@ -42,6 +48,8 @@ struct McRunResult {
                                         const std::string& scenario_name, const McRunOptions& options);
 
 // One trial alone (what a worker does), for `run --trial` and tests.
-[[nodiscard]] TrialOutcome RunTrial(const MonteCarloSpec& spec, const std::string& base_yaml, int trial, int variant);
+// `remote` drives the trial's remote vehicles (null: such a trial is an "error" outcome).
+[[nodiscard]] TrialOutcome RunTrial(const MonteCarloSpec& spec, const std::string& base_yaml, int trial, int variant,
+                                    RemoteControllers* remote = nullptr);
 
 }  // namespace servobench::server

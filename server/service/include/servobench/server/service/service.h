@@ -71,6 +71,10 @@ struct ServiceOptions {
   // beyond the kernel's socket buffers); a client that reads nothing back is
   // disconnected when it exceeds this, so memory stays bounded per connection.
   std::size_t max_output_bytes = 64u << 20;
+  // Remote controllers (PROTOCOL.md): the longest wait for the command of
+  // one lockstep tick; past it the job's remote vehicles end with
+  // controller_timeout.
+  int controller_timeout_ms = 1000;
   bool handle_signals = false;              // SIGINT/SIGTERM shut the service down (the executable sets it)
   JobLimits limits;
 
