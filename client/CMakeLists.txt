@@ -16,9 +16,9 @@ target_link_libraries(servobench_client PUBLIC servobench::controllers servobenc
 if(TARGET servobench::engine)
   # `run`, `mc`, `bench run` and the remote commands need the episode runner (built with physics).
   find_package(Boost 1.74 REQUIRED COMPONENTS system)
-  target_sources(servobench_client PRIVATE src/run_command.cc src/remote.cc src/mc_command.cc)
+  target_sources(servobench_client PRIVATE src/run_command.cc src/remote.cc src/mc_command.cc src/fly.cc)
   target_link_libraries(servobench_client PUBLIC servobench::scenario servobench::engine servobench::report
-                                                 servobench::protocol PRIVATE Boost::system)
+                                                 servobench::protocol servobench::lockstep PRIVATE Boost::system)
   target_compile_definitions(servobench_client PUBLIC SERVOBENCH_HAVE_SERVER=1)
 endif()
 

@@ -3,6 +3,7 @@
 //   servobench run SCENARIO.yaml [--json FILE] [--csv DIR] [--plots DIR] [--log FILE] [--seed N] [--threads K]
 //   servobench bench run SCENARIO.yaml [--repeat R] [--threads K] [--json FILE]
 //   servobench submit SCENARIO.yaml [--server HOST:PORT] [--json FILE] [--detach] [--seed N] [--token-file F]
+//   servobench fly SCENARIO.yaml --server HOST:PORT --controller TYPE [--params YAML] [--json FILE] [--mc]
 //   servobench status|cancel|result JOB --server HOST:PORT
 //   servobench results list|show JOB|compare JOB JOB --server HOST:PORT
 //   servobench identify LOG.(csv|ulg) --mass-kg M [--geometry FILE] [--json FILE] -o MODEL.yaml
@@ -27,6 +28,7 @@
 #include "servobench/client/log_command.h"
 #include "servobench/client/mpc_bench.h"
 #ifdef SERVOBENCH_HAVE_SERVER
+#include "servobench/client/fly.h"
 #include "servobench/client/mc_command.h"
 #include "servobench/client/remote.h"
 #include "servobench/client/run_command.h"
@@ -458,6 +460,64 @@ void AddServiceCommands(CLI::App& app, int& rc) {
   });
 }
 
+// `fly`: the scenario's remote vehicles driven from here (client/fly.h).
+void AddFlyCommand(CLI::App& app, int& rc) {
+  struct Options {
+    servobench::client::FlyCommandOptions fly;
+    std::string token_file;
+    std::uint64_t seed = 0;
+    int trials = 0;
+  };
+  const auto o = std::make_shared<Options>();
+  auto* fly = app.add_subcommand(
+      "fly",
+      "Fly a scenario on a servobench-server with its remote vehicles driven by a controller running here.\n"
+      "A vehicle is remote when the scenario gives it `controller: {type: remote, command: LEVEL}` (LEVEL: wrench,\n"
+      "rotor_thrusts, attitude_thrust, velocity; the attitude_thrust and velocity levels are tracked by the\n"
+      "server's inner loop, `inner_loop: mpc|pid`). The server simulates; at every control tick it sends each\n"
+      "remote vehicle's observation (features, goal, state estimate) and waits for the commands (lockstep), so\n"
+      "the flight does not depend on the network or on this computer's speed. --controller names the controller\n"
+      "type (a built-in: ibvs_mpc, ibvs_mpc_offset_free, ibvs_pid); it is created per vehicle with --params and\n"
+      "the vehicle's controller options of the scenario (ibvs, mpc, pid, limits), exactly as `servobench run`\n"
+      "would create it, and its command level must be the scenario's `command`. The result is printed and\n"
+      "written like `servobench submit` (a Monte Carlo job with --mc: every trial in turn).\n"
+      "Numbers cross the wire exactly: ibvs_mpc flown remotely gives the metrics of ibvs_mpc in-process, but for\n"
+      "the controller's own diagnostics (solver block, features_lost_steps) and `controller: remote`.\n"
+      "Example: servobench-server &\n"
+      "         servobench fly scenarios/paper_sim_remote.yaml --server 127.0.0.1:7878 --controller ibvs_mpc\n"
+      "Exit 0 the job finished (failed vehicles are results), 1 it did not, 2 bad input, 3 connection, 130 Ctrl-C.");
+  fly->add_option("scenario", o->fly.scenario, "Scenario YAML file with remote vehicles")
+      ->required()
+      ->check(CLI::ExistingFile);
+  fly->add_option("--server", o->fly.remote.server, "HOST:PORT of the servobench-server")->required();
+  fly->add_option("--controller", o->fly.controller,
+                  "Controller type that drives every remote vehicle (ibvs_mpc, ibvs_mpc_offset_free, ibvs_pid)")
+      ->required();
+  fly->add_option("--params", o->fly.params_yaml,
+                  "The type's params as a YAML map, e.g. '{gain: 0.5}' (what a scenario's controller.params holds)");
+  fly->add_option("--token-file", o->token_file, "File whose first line is the server's token");
+  fly->add_option("--json", o->fly.json, "Write the result metrics JSON to FILE");
+  auto* seed_option = fly->add_option("--seed", o->seed, "Override the scenario's seed");
+  fly->add_flag("--mc", o->fly.remote.montecarlo,
+                "Fly the scenario's montecarlo section: every trial of every variant, one after another");
+  auto* trials_option = fly->add_option("--trials", o->trials, "With --mc: number of trials")->check(CLI::Range(1, 10000000));
+  fly->add_flag("--quiet,-q", o->fly.quiet, "Do not print the table or progress");
+  fly->callback([=, &rc] {
+    if (seed_option->count() > 0) o->fly.remote.seed = o->seed;
+    if (trials_option->count() > 0) o->fly.remote.trials = o->trials;
+    if (!o->token_file.empty()) {
+      std::optional<std::string> line = servobench::server::ReadFirstLine(o->token_file);
+      if (!line) {
+        std::fprintf(stderr, "error: --token-file: cannot read '%s'\n", o->token_file.c_str());
+        rc = 2;
+        return;
+      }
+      o->fly.remote.token = std::move(*line);
+    }
+    rc = servobench::client::FlyCommand(o->fly);
+  });
+}
+
 // `bench run`: the realtime factor of a whole scenario.
 void AddBenchRunCommand(CLI::App* bench, int& rc) {
   struct Options {
@@ -499,6 +559,7 @@ int main(int argc, char** argv) {
   AddRunCommand(app, rc);
   AddMcCommand(app, rc);
   AddServiceCommands(app, rc);
+  AddFlyCommand(app, rc);
   AddBenchRunCommand(bench, rc);
 #else
   (void)bench;

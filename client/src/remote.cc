@@ -112,6 +112,8 @@ Result<std::unique_ptr<RemoteConnection>> RemoteConnection::Open(const ServerAdd
   const auto endpoints = resolver.resolve(address.host, std::to_string(address.port), ec);
   if (!ec) asio::connect(c->impl_->socket, endpoints, ec);
   if (ec) return Error("cannot connect: " + ec.message());
+  boost::system::error_code nodelay_ec;  // lockstep commands are small lines: no Nagle delay
+  c->impl_->socket.set_option(tcp::no_delay(true), nodelay_ec);
   json hello = {{"type", "hello"}, {"id", "hello"}, {"version", proto::kProtocolVersion}, {"client", "servobench-cli"}};
   if (!token.empty()) hello["token"] = token;
   const Result<json> reply = c->Call(hello, 30.0);
@@ -126,6 +128,13 @@ Result<std::unique_ptr<RemoteConnection>> RemoteConnection::Open(const ServerAdd
 Status RemoteConnection::Send(const json& request) {
   boost::system::error_code ec;
   asio::write(impl_->socket, asio::buffer(proto::Serialize(request)), ec);
+  if (ec) return Error("send failed: " + ec.message());
+  return {};
+}
+
+Status RemoteConnection::SendLine(std::string_view line) {
+  boost::system::error_code ec;
+  asio::write(impl_->socket, asio::buffer(line.data(), line.size()), ec);
   if (ec) return Error("send failed: " + ec.message());
   return {};
 }
@@ -174,15 +183,7 @@ namespace {
 // model file can name the file; then with the model files' content in it,
 // because the server opens no file a client names.
 Result<std::string> ScenarioToSubmit(const SubmitCommandOptions& options) {
-  const Result<std::string> yaml = ReadFile(options.scenario);
-  if (!yaml) return yaml;
-  const std::filesystem::path dir = options.scenario.parent_path();
-  const std::string local_error = options.montecarlo ? servobench::server::ParseMonteCarlo(*yaml, dir).error
-                                                     : servobench::server::ParseScenario(*yaml, dir).error;
-  if (!local_error.empty()) return Error(options.scenario.string() + ": " + local_error);
-  servobench::server::InlinedScenario inlined = servobench::server::InlineFileReferences(*yaml, dir);
-  if (!inlined.yaml) return Error(options.scenario.string() + ": " + inlined.error);
-  return std::move(*inlined.yaml);
+  return ScenarioTextForServer(options.scenario, options.montecarlo);
 }
 
 json SubmitRequest(const SubmitCommandOptions& options, const std::string& scenario_yaml) {
@@ -198,9 +199,27 @@ json SubmitRequest(const SubmitCommandOptions& options, const std::string& scena
 // A finished job's result event: the table (or the Monte Carlo summary
 // lines) and the JSON file; false when the file could not be written.
 bool PrintFinishedJob(const SubmitCommandOptions& options, const json& metrics) {
-  if (options.montecarlo) {
+  return PrintJobMetrics(metrics, options.montecarlo, options.quiet, options.json);
+}
+
+}  // namespace
+
+Result<std::string> ScenarioTextForServer(const std::filesystem::path& scenario, bool montecarlo) {
+  const Result<std::string> yaml = ReadFile(scenario);
+  if (!yaml) return yaml;
+  const std::filesystem::path dir = scenario.parent_path();
+  const std::string local_error = montecarlo ? servobench::server::ParseMonteCarlo(*yaml, dir).error
+                                             : servobench::server::ParseScenario(*yaml, dir).error;
+  if (!local_error.empty()) return Error(scenario.string() + ": " + local_error);
+  servobench::server::InlinedScenario inlined = servobench::server::InlineFileReferences(*yaml, dir);
+  if (!inlined.yaml) return Error(scenario.string() + ": " + inlined.error);
+  return std::move(*inlined.yaml);
+}
+
+bool PrintJobMetrics(const json& metrics, bool montecarlo, bool quiet, const std::filesystem::path& json_path) {
+  if (montecarlo) {
     // The Monte Carlo summary: one line per variant (the full summary is the JSON).
-    if (!options.quiet) {
+    if (!quiet) {
       for (const auto& v : metrics.value("per_variant", json::array())) {
         const json ci = v.value("success_ci95", json::array());
         std::printf("%-16s success %d / %d (95%% CI %.3f-%.3f)\n", v.value("name", "").c_str(),
@@ -209,11 +228,13 @@ bool PrintFinishedJob(const SubmitCommandOptions& options, const json& metrics) 
                     ci.size() == 2 && ci[1].is_number() ? ci[1].get<double>() : 0.0);
       }
     }
-  } else if (!options.quiet) {
+  } else if (!quiet) {
     std::printf("%s", servobench::server::FormatTable(servobench::server::MetricsFromJson(metrics)).c_str());
   }
-  return options.json.empty() || WriteJsonFile(options.json, metrics);
+  return json_path.empty() || WriteJsonFile(json_path, metrics);
 }
+
+namespace {
 
 // Reads the job's events until its result: progress on stderr, Ctrl-C
 // cancels the job (once; the result event then ends the wait). The exit code.

@@ -23,6 +23,8 @@ find_package(Boost 1.74 REQUIRED COMPONENTS system)
 servobench_add_test(server service TSAN E2E LIBS servobench::service Boost::system
                     SERIAL ServiceTest.QueuesAreFairBetweenConnections)
 servobench_add_test(server service_load TSAN E2E LIBS servobench::service Boost::system)
+# Remote controllers in lockstep: raw clients as the controller connection.
+servobench_add_test(server service_remote TSAN E2E LIBS servobench::service Boost::system)
 # Fault injection: misbehaving clients in-process; kill -9 and an unwritable
 # data dir against the servobench-server executable.
 servobench_add_test(server service_fault TSAN E2E LIBS servobench::service Boost::system

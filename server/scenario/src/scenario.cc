@@ -999,6 +999,20 @@ ScenarioLoad ParseScenario(const std::string& yaml_text, const std::optional<std
   return ParseImpl(yaml_text, file_dir, "scenario");
 }
 
+Result<controllers::Params> ParseControllerParams(const std::string& yaml_text, const std::string& what) {
+  std::string error;
+  const std::optional<YAML::Node> root = LoadYaml(yaml_text, "", &error);
+  if (!root) return Error(what + ": " + error);
+  if (!YamlWithinNodeLimit(*root)) return Error(what + ": " + YamlNodeLimitError());
+  if (root->IsNull()) return controllers::Params();
+  if (!root->IsMap()) return Error(what + ": expected a YAML map (key: value, ...), got " + Describe(*root));
+  try {
+    return ToParams(*root, what);
+  } catch (const ParseError& e) {
+    return Error(e.what());
+  }
+}
+
 InlinedScenario InlineFileReferences(const std::string& yaml_text, const std::filesystem::path& base_dir) {
   InlinedScenario out;
   std::string error;

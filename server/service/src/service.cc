@@ -699,10 +699,10 @@ void Service::Impl::HandleAttach(const std::shared_ptr<Session>& s, const json& 
   std::string refused;
   if (!job->remote) {
     refused = "job '" + job_id + "' has no remote vehicles (controller type remote)";
-  } else if (job->controller_session_id != 0) {
-    refused = "job '" + job_id + "' already has a controller connection";
   } else if (job->options.controller != proto::ControllerMode::kAttach) {
     refused = "job '" + job_id + "' is driven by its submitting connection (options.controller \"submitter\")";
+  } else if (job->controller_session_id != 0) {
+    refused = "job '" + job_id + "' already has a controller connection";
   }
   if (!refused.empty()) {
     s->Send(proto::Error(id, proto::ErrorCode::kBadField, "attach.job_id: " + refused));
@@ -1036,9 +1036,17 @@ Service::Impl::CheckedSubmit Service::Impl::Check(const PendingCheck& item) cons
                              check.error);
     return out;
   }
-  bool remote = false;
-  for (const VehicleSpec& v : check.scenario->vehicles) {
-    remote = remote || v.controller.type == controllers::kRemoteControllerType;
+  const auto has_remote = [](const Scenario& scenario) {
+    for (const VehicleSpec& v : scenario.vehicles) {
+      if (v.controller.type == controllers::kRemoteControllerType) return true;
+    }
+    return false;
+  };
+  bool remote = has_remote(*check.scenario);
+  // A Monte Carlo variant may make a vehicle remote (its controller override).
+  for (int v = 0; montecarlo && !remote && !montecarlo->variants.empty() && v < montecarlo->VariantCount(); ++v) {
+    const ScenarioLoad trial = ParseScenario(ExpandTrial(*montecarlo, scenario_yaml, 0, v).yaml);
+    remote = trial.scenario && has_remote(*trial.scenario);
   }
   if (!remote && submit.options.controller == proto::ControllerMode::kAttach) {
     out.error = proto::Error(id, proto::ErrorCode::kBadField,

@@ -12,6 +12,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <nlohmann/json_fwd.hpp>
@@ -39,6 +40,8 @@ class RemoteConnection {
   enum class ReadError { kFailed = 0, kInterrupted = 1 };
 
   Status Send(const nlohmann::json& request);
+  // One line as it is (it must end in '\n'): the lockstep's prebuilt commands.
+  Status SendLine(std::string_view line);
   // The next message from the server; an Error on EOF, a broken line, or no
   // data for timeout_s. `interrupt` (if set) is polled about every 100 ms;
   // when it returns true, Read returns Error("interrupted", ReadError::kInterrupted).
@@ -51,6 +54,17 @@ class RemoteConnection {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+// The scenario file as it is sent to a server: checked here first (where an
+// error inside a model file can name the file; `montecarlo`: as a Monte
+// Carlo scenario), then with its model files inlined, because the server
+// opens no file a client names. Errors start with the file name.
+Result<std::string> ScenarioTextForServer(const std::filesystem::path& scenario, bool montecarlo);
+
+// A finished job's metrics as `submit` prints them: the table (or the Monte
+// Carlo summary lines) unless quiet, and the JSON file when json_path is
+// set; false when the file could not be written.
+bool PrintJobMetrics(const nlohmann::json& metrics, bool montecarlo, bool quiet, const std::filesystem::path& json_path);
 
 struct SubmitCommandOptions {
   std::filesystem::path scenario;

@@ -29,6 +29,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include "servobench/common/result.h"
 #include "servobench/controllers/controller.h"
 #include "servobench/controllers/excitation.h"
 #include "servobench/controllers/visual_servo_controller.h"
@@ -159,6 +160,11 @@ struct InlinedScenario {
 // that) comes back as written; otherwise re-emitted, without its comments.
 [[nodiscard]] InlinedScenario InlineFileReferences(const std::string& yaml_text,
                                                    const std::filesystem::path& base_dir);
+// A controller's `params` given as YAML text on its own (`servobench fly
+// --params`), as the scenario reader turns a vehicle's `controller.params`
+// into a Params tree: a map (or empty: no params). Errors start with `what`.
+[[nodiscard]] Result<controllers::Params> ParseControllerParams(const std::string& yaml_text, const std::string& what);
+
 // Reads a file and parses it; unreadable files are an error naming the path.
 [[nodiscard]] ScenarioLoad LoadScenarioFile(const std::filesystem::path& path);
 
