@@ -8,6 +8,8 @@ if(TARGET servobench::engine)
   servobench_add_test(client identify_command LIBS servobench::client yaml-cpp)
   target_include_directories(client_identify_command_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/estimation)
   servobench_add_test(client remote E2E LIBS servobench::client servobench::service)
+  # `servobench fly`: remote controllers driven from the client, in lockstep with an in-process server.
+  servobench_add_test(client fly E2E LIBS servobench::client servobench::service)
   # The bad-input catalogue (tests/bad_inputs/): through the servobench binary and a loopback Service.
   find_package(Boost 1.74 REQUIRED COMPONENTS system)
   servobench_add_test(client bad_inputs E2E LIBS servobench::service servobench::estimation Boost::system)
