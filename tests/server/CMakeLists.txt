@@ -8,6 +8,7 @@ servobench_add_test(server mc_stats LIBS servobench::engine servobench::report)
 servobench_add_test(server mc_runner TSAN LIBS servobench::engine servobench::report)
 servobench_add_test(server outputs LIBS servobench::report)
 servobench_add_test(server protocol LIBS servobench::protocol)
+servobench_add_test(server lockstep LIBS servobench::lockstep)
 servobench_add_test(server result_store TSAN LIBS servobench::service)
 # Not in the sanitizer tree: OpenMPI's allocator hooks and LeakSanitizer do
 # not mix, and the MPI code path is the same as the Release one.

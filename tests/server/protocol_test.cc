@@ -4,6 +4,7 @@
 // and every well-formed request must come back with exactly its fields.
 #include "servobench/server/protocol/protocol.h"
 
+#include <cmath>
 #include <cstdint>
 #include <random>
 #include <string>
@@ -93,6 +94,78 @@ TEST(ProtocolParse, StatusCancelResultList) {
   EXPECT_EQ(std::get<ListRequest>(MustParse(R"({"type":"list","id":6,"limit":1})").body).limit, 1);
 }
 
+TEST(ProtocolParse, AttachCommandAndTheControllerOption) {
+  EXPECT_EQ(std::get<AttachRequest>(MustParse(R"({"type":"attach","id":1,"job_id":"j7"})").body).job_id, "j7");
+  const Request c = MustParse(
+      R"({"type":"command","id":2,"job_id":"j7","trial":3,"tick":9223372036854775807,)"
+      R"("commands":[[0,-0.0,1.5e-300,14.715],[1,2,3,4]]})");
+  EXPECT_EQ(TypeName(c.body), "command");
+  const auto& command = std::get<CommandRequest>(c.body);
+  EXPECT_EQ(command.job_id, "j7");
+  EXPECT_EQ(command.trial, 3);
+  EXPECT_EQ(command.tick, INT64_MAX);
+  ASSERT_EQ(command.commands.size(), 2u);
+  EXPECT_EQ(command.commands[0][2], 1.5e-300);
+  EXPECT_EQ(command.commands[0][3], 14.715);
+  EXPECT_TRUE(std::signbit(command.commands[0][1]));
+  EXPECT_EQ(command.commands[1][3], 4.0);
+  EXPECT_TRUE(std::get<CommandRequest>(MustParse(R"({"type":"command","id":2,"job_id":"j","trial":0,"tick":0,"commands":[]})").body)
+                  .commands.empty());
+  const Submit attach = std::get<Submit>(MustParse(R"({"type":"submit","id":3,"scenario":"a","options":{"controller":"attach"}})").body);
+  EXPECT_EQ(attach.options.controller, ControllerMode::kAttach);
+  EXPECT_TRUE(attach.options.controller_given);
+  const Submit plain = std::get<Submit>(MustParse(R"({"type":"submit","id":3,"scenario":"a"})").body);
+  EXPECT_EQ(plain.options.controller, ControllerMode::kSubmitter);
+  EXPECT_FALSE(plain.options.controller_given);
+}
+
+TEST(ProtocolParse, AMalformedCommandNamesTheValueAndCarriesItsJob) {
+  struct Case {
+    const char* line;
+    ErrorCode code;
+    const char* message;
+  };
+  const Case cases[] = {
+      {R"({"type":"command","id":1,"job_id":"j","trial":0,"tick":0,"commands":[[0,0,0,"x"]]})", ErrorCode::kBadField,
+       R"(command.commands[0][3]: expected a number, got "x")"},
+      {R"({"type":"command","id":1,"job_id":"j","trial":0,"tick":0,"commands":[[1,2,3,4],[0,0,0]]})",
+       ErrorCode::kBadField, "command.commands[1]: expected an array of 4 numbers, got 3 values"},
+      {R"({"type":"command","id":1,"job_id":"j","trial":0,"tick":0,"commands":[{"a":1}]})", ErrorCode::kBadField,
+       "command.commands[0]: expected an array of 4 numbers, got an object"},
+      {R"({"type":"command","id":1,"job_id":"j","trial":0,"tick":0,"commands":{}})", ErrorCode::kBadField,
+       "command.commands: expected an array, got an object"},
+      {R"({"type":"command","id":1,"job_id":"j","trial":0,"tick":0,"commands":[[true,0,0,0]]})", ErrorCode::kBadField,
+       "command.commands[0][0]: expected a number, got true"},
+      {R"({"type":"command","id":1,"job_id":"j","trial":0,"tick":-1,"commands":[]})", ErrorCode::kBadField,
+       "command.tick: must be in [0, 9223372036854775807], got -1"},
+      {R"({"type":"command","id":1,"job_id":"j","trial":0.5,"tick":0,"commands":[]})", ErrorCode::kBadField,
+       "command.trial: expected an integer, got 0.5"},
+      {R"({"type":"command","id":1,"job_id":"j","tick":0,"commands":[]})", ErrorCode::kMissingField,
+       "command.trial: missing required field"},
+      {R"({"type":"command","id":1,"job_id":"j","trial":0,"tick":0})", ErrorCode::kMissingField,
+       "command.commands: missing required field"},
+      {R"({"type":"command","id":1,"job_id":"j","trial":0,"tick":0,"commands":[],"x":1})", ErrorCode::kUnknownField,
+       R"(command: unknown field "x")"},
+      {R"({"type":"submit","id":1,"scenario":"a","options":{"controller":"client"}})", ErrorCode::kBadField,
+       R"(submit.options.controller: expected "submitter" or "attach", got "client")"},
+      {R"({"type":"attach","id":1,"job_id":""})", ErrorCode::kBadField, "attach.job_id: must not be empty"},
+  };
+  for (const Case& c : cases) {
+    const RequestError e = MustFail(c.line);
+    EXPECT_EQ(e.code, c.code) << c.line;
+    EXPECT_EQ(e.message, c.message) << c.line;
+    EXPECT_EQ(e.id, json(1)) << c.line;
+  }
+  // What the service routes a refused command by.
+  RequestError e = MustFail(R"({"type":"command","id":1,"job_id":"j-7","trial":0,"tick":0,"commands":[[0]]})");
+  EXPECT_EQ(e.type, "command");
+  EXPECT_EQ(e.job_id, std::optional<std::string>("j-7"));
+  e = MustFail(R"({"type":"command","id":1,"job_id":5,"trial":0,"tick":0,"commands":[]})");
+  EXPECT_EQ(e.type, "command");
+  EXPECT_FALSE(e.job_id.has_value());
+  EXPECT_EQ(MustFail("{\"type\":\"command\"").type, "");  // unreadable line: nothing to route by
+}
+
 TEST(ProtocolParse, WhitespaceAndCarriageReturnAreAccepted) {
   const Request r = MustParse(" \t{ \"type\" : \"status\" , \"id\" : 9 }\r");
   EXPECT_EQ(r.id, json(9));
@@ -110,6 +183,9 @@ TEST(ProtocolParse, RoundTripThroughToJson) {
       {json(1), Hello{1, "tok", "cli"}}, {json("s"), s},           {json(-3), StatusRequest{}},
       {json(4), StatusRequest{"j"}},     {json(5), CancelRequest{"j"}}, {json(6), ResultRequest{"j"}},
       {json(7), ListRequest{17}},        {json(8), Submit{"x: 1", JobKind::kRun, {}}},
+      {json(9), AttachRequest{"j"}},
+      {json(10), CommandRequest{"j", 2, 77, {{0.1, -0.0, 1e-310, 14.715}, {1, 2, 3, 4}}}},
+      {json(11), Submit{"x: 1", JobKind::kRun, {std::nullopt, std::nullopt, false, ControllerMode::kAttach, true}}},
   };
   for (const Request& in : requests) {
     const std::string line = Serialize(ToJson(in));
@@ -194,7 +270,9 @@ TEST(ProtocolErrors, MissingOrWrongType) {
   e = MustFail(R"({"id":7,"type":"frobnicate"})");
   EXPECT_EQ(e.code, ErrorCode::kUnknownType);
   EXPECT_EQ(e.id, json(7));
-  EXPECT_EQ(e.message, "type: unknown request type \"frobnicate\"; accepted: hello, submit, status, cancel, result, list");
+  EXPECT_EQ(e.message,
+            "type: unknown request type \"frobnicate\"; accepted: hello, submit, status, cancel, result, list, attach, "
+            "command");
 }
 
 TEST(ProtocolErrors, UnknownFieldsAreNamed) {
