@@ -10,6 +10,7 @@
 set(SERVOBENCH_FUZZ_TARGETS protocol scenario flight_log ulog)
 set(SERVOBENCH_FUZZ_PARSERS
   ${PROJECT_SOURCE_DIR}/server/protocol/src/protocol.cc
+  ${PROJECT_SOURCE_DIR}/server/lockstep/src/lockstep.cc
   ${PROJECT_SOURCE_DIR}/server/scenario/src/scenario.cc
   ${PROJECT_SOURCE_DIR}/server/scenario/src/montecarlo.cc
   ${PROJECT_SOURCE_DIR}/server/scenario/src/text_file.cc
@@ -24,6 +25,7 @@ if(SERVOBENCH_FUZZ)
   add_library(servobench_fuzz_parsers STATIC ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_checks.cc ${SERVOBENCH_FUZZ_PARSERS})
   target_include_directories(servobench_fuzz_parsers PUBLIC
     ${PROJECT_SOURCE_DIR}/server/scenario/include ${PROJECT_SOURCE_DIR}/server/protocol/include
+    ${PROJECT_SOURCE_DIR}/server/lockstep/include
     ${PROJECT_SOURCE_DIR}/estimation/include ${PROJECT_SOURCE_DIR}/tests/support)
   target_compile_options(servobench_fuzz_parsers PUBLIC ${_fuzz_flags})
   target_link_libraries(servobench_fuzz_parsers PUBLIC servobench::controllers servobench::physics
@@ -36,6 +38,6 @@ if(SERVOBENCH_FUZZ)
 endif()
 
 if(COMMAND servobench_add_test)
-  servobench_add_test(fuzz replay LIBS servobench::scenario servobench::protocol servobench::estimation)
+  servobench_add_test(fuzz replay LIBS servobench::scenario servobench::protocol servobench::lockstep servobench::estimation)
   target_sources(fuzz_replay_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_checks.cc)
 endif()

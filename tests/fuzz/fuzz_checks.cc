@@ -10,6 +10,7 @@
 #include <variant>
 
 #include "servobench/server/scenario/montecarlo.h"
+#include "servobench/server/lockstep/lockstep.h"
 #include "servobench/server/protocol/protocol.h"
 #include "servobench/server/scenario/scenario.h"
 #include "servobench/estimation/flight_log.h"
@@ -32,7 +33,45 @@ std::string Clip(std::string_view text, std::size_t max = 160) {
 
 // ------------------------------------------------------------- protocol
 
+// The line as a lockstep event a client reads (a hostile server): the
+// readers never throw, and an accepted controller_start written back and
+// read again is written the same (the encoding is exact).
+CheckResult CheckLockstepEvent(std::string_view line) {
+  auto reply = protocol::ParseReply(line);
+  const auto* event = std::get_if<nlohmann::json>(&reply);
+  if (event == nullptr) return std::nullopt;
+  const std::string type = event->value("type", "");
+  if (type == "observe") {
+    server::lockstep::ObserveReader reader;
+    const Status read = reader.Read(*event);
+    if (!read && read.error().message.empty()) return "ObserveReader: rejected without a message";
+    return std::nullopt;
+  }
+  if (type != "controller_start") return std::nullopt;
+  const Result<server::lockstep::ControllerStart> start = server::lockstep::ReadControllerStart(*event);
+  if (!start) {
+    if (start.error().message.empty()) return "ReadControllerStart: rejected without a message";
+    return std::nullopt;
+  }
+  const auto write = [](const server::lockstep::ControllerStart& s) {
+    std::vector<server::lockstep::StartVehicle> vehicles;
+    for (const auto& v : s.vehicles) vehicles.push_back({v.index, v.name, v.level, &v.setup});
+    std::string out;
+    server::lockstep::EventWriter(nullptr, s.job_id).ControllerStart(out, s.trial, s.variant, vehicles);
+    return out;
+  };
+  const std::string first = write(*start);
+  const auto again = protocol::ParseReply(std::string_view(first).substr(0, first.size() - 1));
+  if (!std::holds_alternative<nlohmann::json>(again)) return "a written controller_start does not parse: " + Clip(first);
+  const Result<server::lockstep::ControllerStart> reread =
+      server::lockstep::ReadControllerStart(std::get<nlohmann::json>(again));
+  if (!reread) return "a written controller_start does not read back: " + reread.error().message;
+  if (write(*reread) != first) return "controller_start changes in a round trip: " + Clip(first);
+  return std::nullopt;
+}
+
 CheckResult CheckRequestLine(std::string_view line) {
+  if (auto r = CheckLockstepEvent(line)) return r;
   auto parsed = protocol::ParseRequest(line);
   if (const auto* request = std::get_if<protocol::Request>(&parsed)) {
     const nlohmann::json wire = protocol::ToJson(*request);
