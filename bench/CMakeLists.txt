@@ -15,6 +15,13 @@ if(TARGET servobench::engine)
   target_include_directories(episode_benchmark PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 endif()
 
+# Remote controllers in lockstep on loopback: ticks/s of a server driven by the C++ client.
+if(TARGET servobench::service)
+  add_executable(lockstep_benchmark lockstep_benchmark.cc)
+  target_link_libraries(lockstep_benchmark PRIVATE servobench::client servobench::service benchmark::benchmark)
+  target_include_directories(lockstep_benchmark PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
+endif()
+
 # Identification of a 60 s flight log (<= 1 s on one core).
 add_executable(identification_benchmark identification_benchmark.cc)
 target_link_libraries(identification_benchmark PRIVATE servobench::estimation benchmark::benchmark)
