@@ -483,8 +483,10 @@ void AddFlyCommand(CLI::App& app, int& rc) {
       "written like `servobench submit` (a Monte Carlo job with --mc: every trial in turn).\n"
       "Numbers cross the wire exactly: ibvs_mpc flown remotely gives the metrics of ibvs_mpc in-process, but for\n"
       "the controller's own diagnostics (solver block, features_lost_steps) and `controller: remote`.\n"
-      "Example: servobench-server &\n"
-      "         servobench fly scenarios/paper_sim_remote.yaml --server 127.0.0.1:7878 --controller ibvs_mpc\n"
+      "Example (paper_sim with its vehicle's `type: ibvs_mpc` made `type: remote` + `command: wrench`):\n"
+      "  sed 's/      type: ibvs_mpc/      type: remote\\n      command: wrench/' scenarios/paper_sim.yaml > remote.yaml\n"
+      "  servobench-server & servobench fly remote.yaml --server 127.0.0.1:7878 --controller ibvs_mpc\n"
+      "Protocol and faults: server/PROTOCOL.md (remote controllers), docs/service.md.\n"
       "Exit 0 the job finished (failed vehicles are results), 1 it did not, 2 bad input, 3 connection, 130 Ctrl-C.");
   fly->add_option("scenario", o->fly.scenario, "Scenario YAML file with remote vehicles")
       ->required()
