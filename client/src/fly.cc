@@ -340,7 +340,7 @@ int FlyCommand(const FlyCommandOptions& options) {
     const int code = metrics.error().code;
     return code == 0 ? 1 : code;
   }
-  return PrintJobMetrics(json::parse(*metrics), options.remote.montecarlo, options.quiet, options.json) ? 0 : 1;
+  return PrintJobMetrics(json::parse(*metrics), options.quiet, options.json) ? 0 : 1;
 }
 
 }  // namespace servobench::client

@@ -61,10 +61,10 @@ class RemoteConnection {
 // opens no file a client names. Errors start with the file name.
 Result<std::string> ScenarioTextForServer(const std::filesystem::path& scenario, bool montecarlo);
 
-// A finished job's metrics as `submit` prints them: the table (or the Monte
-// Carlo summary lines) unless quiet, and the JSON file when json_path is
-// set; false when the file could not be written.
-bool PrintJobMetrics(const nlohmann::json& metrics, bool montecarlo, bool quiet, const std::filesystem::path& json_path);
+// A finished job's metrics as `submit` prints them: the table (or, for a
+// Monte Carlo summary, one line per variant) unless quiet, and the JSON
+// file when json_path is set; false when the file could not be written.
+bool PrintJobMetrics(const nlohmann::json& metrics, bool quiet, const std::filesystem::path& json_path);
 
 struct SubmitCommandOptions {
   std::filesystem::path scenario;
