@@ -111,12 +111,9 @@ Status StartEpisode(const json& message, LocalScenario& local, const ControllerF
   return {};
 }
 
-// One observe: every vehicle's Step, one command line back.
-Status AnswerObserve(const json& message, Episode& episode, lockstep::ObserveReader& reader,
-                     std::vector<ctl::Command>& commands, std::string& line, RemoteConnection& connection) {
-  if (Status read = reader.Read(message); !read) {
-    return Error("the server sent a bad observe: " + read.error().message, FlyFailure::kConnection);
-  }
+// One observe (decoded into `reader`): every vehicle's Step, one command line back.
+Status AnswerObserve(Episode& episode, lockstep::ObserveReader& reader, std::vector<ctl::Command>& commands,
+                     std::string& line, RemoteConnection& connection) {
   commands.resize(reader.size());
   for (std::size_t i = 0; i < reader.size(); ++i) {
     const int index = reader.index(i);
@@ -221,8 +218,17 @@ Result<std::string> FlyRemote(const RemoteOptions& options, const std::string& s
   const auto interrupted = [&options, &cancel_sent] {
     return !cancel_sent && options.interrupt != nullptr && options.interrupt->load();
   };
+  std::string raw;
   for (;;) {
-    Result<json> message = connection.Read(24 * 3600.0, interrupted);
+    Status got = connection.ReadLine(raw, 24 * 3600.0, interrupted);
+    // The fast path: an observe exactly as servobench-server writes it (no JSON tree).
+    if (got && raw.starts_with("{\"type\":\"observe\",") && reader.ReadLine(raw)) {
+      if (Status answered = AnswerObserve(episode, reader, commands, line, connection); !answered) {
+        return answered.error();  // the connection closes: the server ends the job (controller_disconnected)
+      }
+      continue;
+    }
+    Result<json> message = got ? RemoteConnection::ParseLine(raw) : Result<json>(got.error());
     if (!message) {
       if (message.error().code_as<RemoteConnection::ReadError>() == RemoteConnection::ReadError::kInterrupted) {
         cancel_sent = true;
@@ -238,7 +244,10 @@ Result<std::string> FlyRemote(const RemoteOptions& options, const std::string& s
     }
     const std::string type = message->value("type", "");
     if (type == "observe") {
-      if (Status answered = AnswerObserve(*message, episode, reader, commands, line, connection); !answered) {
+      if (Status read = reader.Read(*message); !read) {
+        return Error("the server sent a bad observe: " + read.error().message, FlyFailure::kConnection);
+      }
+      if (Status answered = AnswerObserve(episode, reader, commands, line, connection); !answered) {
         return answered.error();  // the connection closes: the server ends the job (controller_disconnected)
       }
     } else if (type == "controller_start") {

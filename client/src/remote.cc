@@ -140,18 +140,27 @@ Status RemoteConnection::SendLine(std::string_view line) {
 }
 
 Result<json> RemoteConnection::Read(double timeout_s, const std::function<bool()>& interrupt) {
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
   std::string line;
+  if (Status read = ReadLine(line, timeout_s, interrupt); !read) return read.error();
+  return ParseLine(line);
+}
+
+Result<json> RemoteConnection::ParseLine(std::string_view line) {
+  auto parsed = proto::ParseReply(line);
+  if (auto* e = std::get_if<proto::RequestError>(&parsed)) {
+    return Error("unreadable reply from the server: " + e->message);
+  }
+  return std::get<json>(std::move(parsed));
+}
+
+Status RemoteConnection::ReadLine(std::string& line, double timeout_s, const std::function<bool()>& interrupt) {
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
   for (;;) {
     const auto next = impl_->framer.Pop(&line);
     if (next == proto::LineFramer::Next::kTooLong) return Error("the server sent a line above the size limit");
     if (next == proto::LineFramer::Next::kLine) {
       if (line.empty()) continue;
-      auto parsed = proto::ParseReply(line);
-      if (auto* e = std::get_if<proto::RequestError>(&parsed)) {
-        return Error("unreadable reply from the server: " + e->message);
-      }
-      return std::get<json>(std::move(parsed));
+      return {};
     }
     if (interrupt && interrupt()) return Error("interrupted", ReadError::kInterrupted);
     if (std::chrono::steady_clock::now() > deadline) {

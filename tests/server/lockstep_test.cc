@@ -218,6 +218,135 @@ TEST(LockstepMessages, ObserveReadsBackExactly) {
   }
 }
 
+// Every field of two readers' observations, bit for bit.
+void ExpectSame(const ObserveReader& a, const ObserveReader& b) {
+  ASSERT_EQ(a.size(), b.size());
+  EXPECT_EQ(a.trial(), b.trial());
+  EXPECT_EQ(a.tick(), b.tick());
+  EXPECT_EQ(Bits(a.time_s()), Bits(b.time_s()));
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    EXPECT_EQ(a.index(i), b.index(i));
+    const ctl::Observation& x = a.observation(i);
+    const ctl::Observation& y = b.observation(i);
+    ASSERT_EQ(x.features.size(), y.features.size());
+    for (std::size_t k = 0; k < x.features.size(); ++k) {
+      for (int j = 0; j < 2; ++j) {
+        EXPECT_EQ(Bits(x.features[k].pixel_px(j)), Bits(y.features[k].pixel_px(j)));
+        EXPECT_EQ(Bits(x.features[k].normalized(j)), Bits(y.features[k].normalized(j)));
+      }
+      EXPECT_EQ(Bits(x.features[k].depth_m), Bits(y.features[k].depth_m));
+      EXPECT_EQ(x.features[k].valid, y.features[k].valid);
+    }
+    ASSERT_EQ(x.desired.size(), y.desired.size());
+    for (std::size_t k = 0; k < x.desired.size(); ++k) {
+      EXPECT_EQ(Bits(x.desired[k].s.x()), Bits(y.desired[k].s.x()));
+      EXPECT_EQ(Bits(x.desired[k].depth_m), Bits(y.desired[k].depth_m));
+    }
+    EXPECT_EQ(x.segment, y.segment);
+    EXPECT_EQ(x.goal_changed, y.goal_changed);
+    EXPECT_EQ(Bits(x.goal_yaw_rad), Bits(y.goal_yaw_rad));
+    for (int j = 0; j < 3; ++j) {
+      EXPECT_EQ(Bits(x.p_W_m(j)), Bits(y.p_W_m(j)));
+      EXPECT_EQ(Bits(x.v_W_mps(j)), Bits(y.v_W_mps(j)));
+      EXPECT_EQ(Bits(x.rpy_rad(j)), Bits(y.rpy_rad(j)));
+      EXPECT_EQ(Bits(x.omega_B_radps(j)), Bits(y.omega_B_radps(j)));
+      EXPECT_EQ(Bits(x.specific_force_B_mps2(j)), Bits(y.specific_force_B_mps2(j)));
+    }
+    for (int j = 0; j < 4; ++j) {
+      EXPECT_EQ(Bits(x.q_WB.coeffs()(j)), Bits(y.q_WB.coeffs()(j)));
+      EXPECT_EQ(Bits(x.last_command.value(j)), Bits(y.last_command.value(j)));
+    }
+    EXPECT_EQ(x.last_command.level, y.last_command.level);
+  }
+}
+
+TEST(LockstepMessages, TheFastObservePathReadsWhatTheServerWritesAsTheJsonPathDoes) {
+  std::mt19937_64 rng(7);
+  const std::vector<double> hard = HardDoubles();
+  std::uniform_int_distribution<std::size_t> pick(0, hard.size() - 1);
+  const auto any = [&] { return hard[pick(rng)]; };
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  for (int round = 0; round < 50; ++round) {
+    const int vehicles = 1 + round % 4;
+    std::vector<std::vector<ctl::FeatureSample>> features(static_cast<std::size_t>(vehicles));
+    std::vector<std::vector<ctl::FeatureGoal>> desired(static_cast<std::size_t>(vehicles));
+    std::vector<ctl::Observation> obs(static_cast<std::size_t>(vehicles));
+    std::vector<const ctl::Observation*> pointers;
+    std::vector<int> indices;
+    for (int v = 0; v < vehicles; ++v) {
+      const auto u = static_cast<std::size_t>(v);
+      for (int k = 0; k < round % 5; ++k) {
+        const bool valid = k % 3 != 2;
+        features[u].push_back({{valid ? any() : nan, any()}, {any(), any()}, valid ? any() : nan, valid});
+        desired[u].push_back({{any(), any()}, any()});
+      }
+      ctl::Observation& o = obs[u];
+      o.tick = round;
+      o.time_s = any();
+      o.features = features[u];
+      o.desired = desired[u];
+      o.segment = round % 3;
+      o.goal_changed = round % 2 == 0;
+      o.goal_yaw_rad = any();
+      o.p_W_m = {any(), any(), any()};
+      o.v_W_mps = {any(), -0.0, any()};
+      o.q_WB = Eigen::Quaterniond(any(), any(), any(), any());
+      o.rpy_rad = {any(), any(), any()};
+      o.omega_B_radps = {any(), any(), any()};
+      o.specific_force_B_mps2 = {any(), any(), any()};
+      o.last_command.value = {any(), any(), any(), any()};
+      pointers.push_back(&o);
+      indices.push_back(2 * v + 1);
+    }
+    std::string line;
+    EventWriter(round % 2 ? json("s\"x") : json(-5), "j-\u00e9").Observe(line, round, round, obs[0].time_s, indices,
+                                                                     pointers);
+    line.pop_back();
+    ObserveReader fast;
+    ObserveReader slow;
+    ASSERT_TRUE(fast.ReadLine(line)) << line.substr(0, 300);
+    ASSERT_TRUE(slow.Read(json::parse(line)));
+    ExpectSame(fast, slow);
+  }
+}
+
+TEST(LockstepMessages, TheFastObservePathLeavesAnyOtherLayoutToTheJsonPath) {
+  ctl::Observation o;
+  const ctl::Observation* pointers[] = {&o};
+  const int indices[] = {0};
+  std::string line;
+  EventWriter(json(1), "j").Observe(line, 0, 3, 0.03, indices, pointers);
+  line.pop_back();
+  ObserveReader reader;
+  ASSERT_TRUE(reader.ReadLine(line));
+  const auto replaced = [&line](const std::string& from, const std::string& to) {
+    std::string s = line;
+    s.replace(s.find(from), from.size(), to);
+    return s;
+  };
+  for (const std::string& other : {
+           replaced("\"tick\":3", "\"tick\": 3"),                    // whitespace
+           replaced("\"tick\":3", "\"tick\":03"),                    // not JSON
+           replaced("\"tick\":3", "\"tick\":3.0"),                   // not an integer
+           replaced("\"time_s\":0.03", "\"time_s\":.03"),            // not JSON
+           replaced("\"time_s\":0.03", "\"time_s\":inf"),            // not JSON
+           replaced("\"time_s\":0.03", "\"time_s\":1e999"),          // out of range: the JSON path reports it
+           replaced("\"segment\":0", "\"segment\":-1"),              // out of range
+           line + " ",                                                // trailing bytes
+           line.substr(0, line.size() - 1),                           // truncated
+       }) {
+    ObserveReader r;
+    EXPECT_FALSE(r.ReadLine(other)) << other;
+  }
+  // Another key order is still an observe: the JSON path reads it.
+  json reordered = json::parse(line);
+  const std::string dumped = reordered.dump();  // nlohmann sorts the keys
+  ObserveReader r;
+  EXPECT_FALSE(r.ReadLine(dumped));
+  EXPECT_TRUE(r.Read(reordered));
+  EXPECT_EQ(r.tick(), 3);
+}
+
 TEST(LockstepMessages, TheClientsCommandParsesOnTheServer) {
   const ctl::Command commands[] = {{ctl::CommandLevel::kWrench, {0.1, -0.0, 5e-324, 14.715}},
                                    {ctl::CommandLevel::kWrench, {1.0 / 3.0, 2, 3, 4}}};

@@ -2,6 +2,7 @@
 
 #include <charconv>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <utility>
 
@@ -230,6 +231,132 @@ ctl::ControllerSetup ReadSetup(const json& s, const std::string& path) {
   return setup;
 }
 
+// ------------------------------------------------- the fast observe path
+
+// A cursor over one line in exactly the layout of EventWriter::Observe;
+// every method returns false (and the line is left to the JSON parser) at
+// the first byte that does not fit.
+class Cursor {
+ public:
+  explicit Cursor(std::string_view line) : p_(line.data()), end_(line.data() + line.size()) {}
+  bool Lit(std::string_view text) {
+    if (static_cast<std::size_t>(end_ - p_) < text.size() || std::memcmp(p_, text.data(), text.size()) != 0) return false;
+    p_ += text.size();
+    return true;
+  }
+  bool Peek(char c) const { return p_ < end_ && *p_ == c; }
+  bool AtEnd() const { return p_ == end_; }
+  // A JSON number (RFC 8259 grammar, checked here: from_chars alone would
+  // take "01", "1." or "inf"), or null for a non-finite value.
+  bool Number(double& x) {
+    if (Lit("null")) {
+      x = kNaN;
+      return true;
+    }
+    const char* q = p_;
+    if (q < end_ && *q == '-') ++q;
+    if (q >= end_) return false;
+    if (*q == '0') {
+      ++q;
+    } else if (*q >= '1' && *q <= '9') {
+      while (q < end_ && Digit(*q)) ++q;
+    } else {
+      return false;
+    }
+    if (q < end_ && *q == '.') {
+      const char* digits = ++q;
+      while (q < end_ && Digit(*q)) ++q;
+      if (q == digits) return false;
+    }
+    if (q < end_ && (*q == 'e' || *q == 'E')) {
+      ++q;
+      if (q < end_ && (*q == '+' || *q == '-')) ++q;
+      const char* digits = q;
+      while (q < end_ && Digit(*q)) ++q;
+      if (q == digits) return false;
+    }
+    const auto r = std::from_chars(p_, q, x);  // correctly rounded; out of range: the JSON parser says so
+    if (r.ec != std::errc() || r.ptr != q) return false;
+    p_ = q;
+    return true;
+  }
+  bool Integer(std::int64_t& x, std::int64_t lo, std::int64_t hi) {
+    const char* q = p_;
+    if (q < end_ && *q == '-') ++q;
+    if (q >= end_ || !Digit(*q) || (*q == '0' && q + 1 < end_ && Digit(q[1]))) return false;
+    while (q < end_ && Digit(*q)) ++q;
+    if (q < end_ && (*q == '.' || *q == 'e' || *q == 'E')) return false;
+    const auto r = std::from_chars(p_, q, x);
+    if (r.ec != std::errc() || r.ptr != q || x < lo || x > hi) return false;
+    p_ = q;
+    return true;
+  }
+  bool Bool(bool& b) {
+    if (Lit("true")) {
+      b = true;
+      return true;
+    }
+    b = false;
+    return Lit("false");
+  }
+  // A string (skipped): escapes are stepped over, control bytes refused.
+  bool SkipString() {
+    if (!Lit("\"")) return false;
+    while (p_ < end_) {
+      const char c = *p_++;
+      if (c == '"') return true;
+      if (static_cast<unsigned char>(c) < 0x20) return false;
+      if (c == '\\') {
+        if (p_ >= end_) return false;
+        ++p_;
+      }
+    }
+    return false;
+  }
+  // The id: a string or an integer.
+  bool SkipId() {
+    if (Peek('"')) return SkipString();
+    std::int64_t ignored = 0;
+    return Integer(ignored, std::numeric_limits<std::int64_t>::min(), std::numeric_limits<std::int64_t>::max());
+  }
+  template <int N>
+  bool Vector(Eigen::Matrix<double, N, 1>& v) {
+    if (!Lit("[")) return false;
+    for (int i = 0; i < N; ++i) {
+      if ((i > 0 && !Lit(",")) || !Number(v(i))) return false;
+    }
+    return Lit("]");
+  }
+  // "[" item ("," item)* "]" or "[]"; item(i) reads the i-th.
+  template <typename F>
+  bool List(F&& item) {
+    if (!Lit("[")) return false;
+    if (Lit("]")) return true;
+    for (std::size_t i = 0;; ++i) {
+      if (!item(i)) return false;
+      if (Lit("]")) return true;
+      if (!Lit(",")) return false;
+    }
+  }
+
+ private:
+  static bool Digit(char c) { return c >= '0' && c <= '9'; }
+  const char* p_;
+  const char* end_;
+};
+
+bool ReadGoalFast(Cursor& c, std::vector<ctl::FeatureGoal>& out) {
+  std::size_t n = 0;
+  const bool ok = c.List([&](std::size_t i) {
+    if (out.size() <= i) out.resize(i + 1);
+    n = i + 1;
+    return c.Lit("{\"normalized\":") && c.Vector<2>(out[i].s) && c.Lit(",\"depth_m\":") && c.Number(out[i].depth_m) &&
+           c.Lit("}");
+  });
+  out.resize(n);
+  return ok;
+}
+
 }  // namespace
 
 void AppendNumber(std::string& out, double x) {
@@ -336,6 +463,69 @@ Result<ControllerStart> ReadControllerStart(const json& message) {
   }
 }
 
+ctl::CommandLevel ObserveReader::LevelOf(int index) const {
+  for (const auto& [i, level] : levels_) {
+    if (i == index) return level;
+  }
+  return ctl::CommandLevel::kWrench;
+}
+
+bool ObserveReader::ReadLine(std::string_view line) {
+  Cursor c(line);
+  constexpr std::int64_t kMax = std::numeric_limits<std::int64_t>::max();
+  constexpr std::int64_t kMaxInt = std::numeric_limits<int>::max();
+  if (!c.Lit("{\"type\":\"observe\",\"id\":") || !c.SkipId() || !c.Lit(",\"job_id\":") || !c.SkipString() ||
+      !c.Lit(",\"trial\":") || !c.Integer(trial_, 0, kMax) || !c.Lit(",\"tick\":") || !c.Integer(tick_, 0, kMax) ||
+      !c.Lit(",\"time_s\":") || !c.Number(time_s_) || !c.Lit(",\"vehicles\":")) {
+    return false;
+  }
+  std::size_t count = 0;
+  const bool ok = c.List([&](std::size_t i) {
+    if (vehicles_.size() <= i) vehicles_.resize(i + 1);
+    count = i + 1;
+    Vehicle& v = vehicles_[i];
+    ctl::Observation& o = v.observation;
+    std::int64_t index = 0;
+    std::int64_t segment = 0;
+    std::size_t features = 0;
+    Eigen::Vector4d q;
+    if (!c.Lit("{\"index\":") || !c.Integer(index, 0, kMaxInt) || !c.Lit(",\"features\":")) return false;
+    if (!c.List([&](std::size_t k) {
+          if (v.features.size() <= k) v.features.resize(k + 1);
+          features = k + 1;
+          ctl::FeatureSample& f = v.features[k];
+          return c.Lit("{\"pixel_px\":") && c.Vector<2>(f.pixel_px) && c.Lit(",\"normalized\":") &&
+                 c.Vector<2>(f.normalized) && c.Lit(",\"depth_m\":") && c.Number(f.depth_m) && c.Lit(",\"valid\":") &&
+                 c.Bool(f.valid) && c.Lit("}");
+        })) {
+      return false;
+    }
+    v.features.resize(features);
+    if (!c.Lit(",\"desired\":") || !ReadGoalFast(c, v.desired) || !c.Lit(",\"segment\":") ||
+        !c.Integer(segment, 0, kMaxInt) || !c.Lit(",\"goal_changed\":") || !c.Bool(o.goal_changed) ||
+        !c.Lit(",\"goal_yaw_rad\":") || !c.Number(o.goal_yaw_rad) || !c.Lit(",\"p_W_m\":") || !c.Vector<3>(o.p_W_m) ||
+        !c.Lit(",\"v_W_mps\":") || !c.Vector<3>(o.v_W_mps) || !c.Lit(",\"q_WB\":") || !c.Vector<4>(q) ||
+        !c.Lit(",\"rpy_rad\":") || !c.Vector<3>(o.rpy_rad) || !c.Lit(",\"omega_B_radps\":") ||
+        !c.Vector<3>(o.omega_B_radps) || !c.Lit(",\"specific_force_B_mps2\":") ||
+        !c.Vector<3>(o.specific_force_B_mps2) || !c.Lit(",\"last_command\":") || !c.Vector<4>(o.last_command.value) ||
+        !c.Lit("}")) {
+      return false;
+    }
+    v.index = static_cast<int>(index);
+    o.tick = tick_;
+    o.time_s = time_s_;
+    o.features = v.features;
+    o.desired = v.desired;
+    o.segment = static_cast<int>(segment);
+    o.q_WB = Eigen::Quaterniond(q(0), q(1), q(2), q(3));
+    o.last_command.level = LevelOf(v.index);
+    return true;
+  });
+  if (!ok || !c.Lit("}") || !c.AtEnd()) return false;
+  count_ = count;
+  return true;
+}
+
 void ObserveReader::SetLevels(const ControllerStart& start) {
   levels_.clear();
   for (const auto& v : start.vehicles) levels_.emplace_back(v.index, v.level);
@@ -382,10 +572,7 @@ Status ObserveReader::Read(const json& message) {
       o.omega_B_radps = VectorField<3>(jv, "omega_B_radps", p);
       o.specific_force_B_mps2 = VectorField<3>(jv, "specific_force_B_mps2", p);
       o.last_command.value = VectorField<4>(jv, "last_command", p);
-      o.last_command.level = ctl::CommandLevel::kWrench;
-      for (const auto& [index, level] : levels_) {
-        if (index == v.index) o.last_command.level = level;
-      }
+      o.last_command.level = LevelOf(v.index);
     }
     return {};
   } catch (const ReadFailure& f) {

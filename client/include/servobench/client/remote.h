@@ -46,6 +46,10 @@ class RemoteConnection {
   // data for timeout_s. `interrupt` (if set) is polled about every 100 ms;
   // when it returns true, Read returns Error("interrupted", ReadError::kInterrupted).
   Result<nlohmann::json> Read(double timeout_s = 3600.0, const std::function<bool()>& interrupt = {});
+  // The same, in two steps: the next non-empty line as it came (into a
+  // buffer the caller reuses), and a line parsed as Read parses it.
+  Status ReadLine(std::string& line, double timeout_s = 3600.0, const std::function<bool()>& interrupt = {});
+  static Result<nlohmann::json> ParseLine(std::string_view line);
   // Send + read until the reply with this id (skipping events of other requests).
   Result<nlohmann::json> Call(const nlohmann::json& request, double timeout_s = 60.0);
 

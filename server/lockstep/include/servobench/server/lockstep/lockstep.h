@@ -85,6 +85,12 @@ class ObserveReader {
   // Reads one observe event; levels[i] is the command level of the i-th
   // vehicle of the last controller_start (for Observation::last_command).
   Status Read(const nlohmann::json& message);
+  // The fast path for a line exactly as EventWriter::Observe writes it
+  // (its key order, no whitespace): decodes it without a JSON tree and
+  // returns true. Anything else (another layout, a number out of range)
+  // returns false, and the caller reads the line with Read, which accepts
+  // any layout and names what is wrong.
+  bool ReadLine(std::string_view line);
   void SetLevels(const ControllerStart& start);
 
   [[nodiscard]] std::int64_t trial() const { return trial_; }
@@ -108,6 +114,8 @@ class ObserveReader {
   std::size_t count_ = 0;
   std::vector<Vehicle> vehicles_;
   std::vector<std::pair<int, controllers::CommandLevel>> levels_;  // scenario index -> level
+
+  controllers::CommandLevel LevelOf(int index) const;
 };
 
 // {"type":"command","id":..,"job_id":..,"trial":T,"tick":k,"commands":[[4 numbers],...]}\n appended to `out`.
