@@ -31,6 +31,17 @@ std::string Clip(std::string_view text, std::size_t max = 160) {
   return out;
 }
 
+// Doubles and Eigen vectors equal bit for bit (NaN equals NaN).
+bool SameBits(double a, double b) {
+  return (std::isnan(a) && std::isnan(b)) || std::bit_cast<std::uint64_t>(a) == std::bit_cast<std::uint64_t>(b);
+}
+template <typename M>
+bool SameBits(const M& a, const M& b) {
+  for (Eigen::Index i = 0; i < a.size(); ++i)
+    if (!SameBits(a.data()[i], b.data()[i])) return false;
+  return true;
+}
+
 // ------------------------------------------------------------- protocol
 
 // The line as a lockstep event a client reads (a hostile server): the
@@ -70,8 +81,58 @@ CheckResult CheckLockstepEvent(std::string_view line) {
   return std::nullopt;
 }
 
+// The fast paths (lockstep.h) accept only what the general readers accept,
+// with the same values bit for bit.
+CheckResult CheckLockstepFastPaths(std::string_view line) {
+  protocol::Request fast;
+  if (server::lockstep::ReadCommandLine(line, fast)) {
+    auto parsed = protocol::ParseRequest(line);
+    const auto* general = std::get_if<protocol::Request>(&parsed);
+    if (general == nullptr)
+      return "ReadCommandLine accepts a line ParseRequest refuses: " + std::get<protocol::RequestError>(parsed).message;
+    if (protocol::ToJson(*general) != protocol::ToJson(fast)) return "ReadCommandLine reads another command: " + Clip(line);
+    const auto& a = std::get<protocol::CommandRequest>(fast.body).commands;
+    const auto& b = std::get<protocol::CommandRequest>(general->body).commands;
+    for (std::size_t i = 0; i < a.size(); ++i)
+      for (std::size_t k = 0; k < 4; ++k)
+        if (!SameBits(a[i][k], b[i][k])) return "ReadCommandLine reads another number: " + Clip(line);
+  }
+  server::lockstep::ObserveReader fast_reader;
+  if (fast_reader.ReadLine(line)) {
+    auto reply = protocol::ParseReply(line);
+    const auto* event = std::get_if<nlohmann::json>(&reply);
+    if (event == nullptr) return "ObserveReader::ReadLine accepts a line ParseReply refuses: " + Clip(line);
+    server::lockstep::ObserveReader general;
+    const Status read = general.Read(*event);
+    if (!read) return "ObserveReader::ReadLine accepts an observe Read refuses: " + read.error().message;
+    if (fast_reader.size() != general.size() || fast_reader.tick() != general.tick() ||
+        fast_reader.trial() != general.trial() || !SameBits(fast_reader.time_s(), general.time_s()))
+      return "ObserveReader::ReadLine reads another tick: " + Clip(line);
+    for (std::size_t i = 0; i < general.size(); ++i) {
+      const controllers::Observation& x = fast_reader.observation(i);
+      const controllers::Observation& y = general.observation(i);
+      bool same = fast_reader.index(i) == general.index(i) && x.features.size() == y.features.size() &&
+                  x.desired.size() == y.desired.size() && x.segment == y.segment && x.goal_changed == y.goal_changed &&
+                  SameBits(x.goal_yaw_rad, y.goal_yaw_rad) && SameBits(x.p_W_m, y.p_W_m) &&
+                  SameBits(x.v_W_mps, y.v_W_mps) && SameBits(x.q_WB.coeffs(), y.q_WB.coeffs()) &&
+                  SameBits(x.rpy_rad, y.rpy_rad) && SameBits(x.omega_B_radps, y.omega_B_radps) &&
+                  SameBits(x.specific_force_B_mps2, y.specific_force_B_mps2) &&
+                  SameBits(x.last_command.value, y.last_command.value);
+      for (std::size_t k = 0; same && k < x.features.size(); ++k)
+        same = SameBits(x.features[k].pixel_px, y.features[k].pixel_px) &&
+               SameBits(x.features[k].normalized, y.features[k].normalized) &&
+               SameBits(x.features[k].depth_m, y.features[k].depth_m) && x.features[k].valid == y.features[k].valid;
+      for (std::size_t k = 0; same && k < x.desired.size(); ++k)
+        same = SameBits(x.desired[k].s, y.desired[k].s) && SameBits(x.desired[k].depth_m, y.desired[k].depth_m);
+      if (!same) return "ObserveReader::ReadLine reads another vehicle " + std::to_string(i) + ": " + Clip(line);
+    }
+  }
+  return std::nullopt;
+}
+
 CheckResult CheckRequestLine(std::string_view line) {
   if (auto r = CheckLockstepEvent(line)) return r;
+  if (auto r = CheckLockstepFastPaths(line)) return r;
   auto parsed = protocol::ParseRequest(line);
   if (const auto* request = std::get_if<protocol::Request>(&parsed)) {
     const nlohmann::json wire = protocol::ToJson(*request);
@@ -197,15 +258,6 @@ CheckResult CheckLoadedScenario(const server::ScenarioLoad& load, std::string_vi
 
 // ------------------------------------------------------------ flight log
 
-bool SameBits(double a, double b) {
-  return (std::isnan(a) && std::isnan(b)) || std::bit_cast<std::uint64_t>(a) == std::bit_cast<std::uint64_t>(b);
-}
-template <typename M>
-bool SameBits(const M& a, const M& b) {
-  for (Eigen::Index i = 0; i < a.size(); ++i)
-    if (!SameBits(a.data()[i], b.data()[i])) return false;
-  return true;
-}
 bool SameColumns(const estimation::FlightLogColumns& a, const estimation::FlightLogColumns& b) {
   return a.position == b.position && a.velocity == b.velocity && a.wrench_cmd == b.wrench_cmd &&
          a.rotor_cmd == b.rotor_cmd && a.motor_u == b.motor_u && a.rotor_thrust == b.rotor_thrust;

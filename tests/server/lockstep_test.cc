@@ -369,6 +369,54 @@ TEST(LockstepMessages, TheClientsCommandParsesOnTheServer) {
   }
 }
 
+TEST(LockstepMessages, TheServersFastCommandPathReadsWhatParseRequestReads) {
+  const std::vector<double> hard = HardDoubles();
+  for (std::size_t start = 0; start + 8 <= 4000; start += 8) {
+    const ctl::Command commands[] = {{ctl::CommandLevel::kWrench, {hard[start], hard[start + 1], hard[start + 2], hard[start + 3]}},
+                                     {ctl::CommandLevel::kWrench, {hard[start + 4], hard[start + 5], hard[start + 6], hard[start + 7]}}};
+    std::string line;
+    AppendCommand(line, start % 16 ? json(static_cast<std::int64_t>(start) - 100) : json("c-1"), "j-000001-ab", 2,
+                  static_cast<std::int64_t>(start), commands);
+    line.pop_back();
+    protocol::Request fast;
+    ASSERT_TRUE(ReadCommandLine(line, fast)) << line;
+    auto parsed = protocol::ParseRequest(line);
+    ASSERT_TRUE(std::holds_alternative<protocol::Request>(parsed));
+    const auto& general = std::get<protocol::Request>(parsed);
+    EXPECT_EQ(protocol::ToJson(fast), protocol::ToJson(general));
+    const auto& a = std::get<protocol::CommandRequest>(fast.body).commands;
+    const auto& b = std::get<protocol::CommandRequest>(general.body).commands;
+    ASSERT_EQ(a.size(), 2u);
+    for (std::size_t i = 0; i < 2; ++i)
+      for (std::size_t k = 0; k < 4; ++k) ASSERT_EQ(Bits(a[i][k]), Bits(b[i][k])) << line;
+  }
+  // An integer token is an integer to the JSON parser: "-0" is +0.0 on both paths.
+  protocol::Request zero;
+  ASSERT_TRUE(ReadCommandLine(R"({"type":"command","id":1,"job_id":"j","trial":0,"tick":0,"commands":[[-0,0,-0.0,1]]})", zero));
+  const auto& z = std::get<protocol::CommandRequest>(zero.body).commands[0];
+  EXPECT_FALSE(std::signbit(z[0]));
+  EXPECT_TRUE(std::signbit(z[2]));
+  // Everything else is left to ParseRequest (and its messages).
+  for (const char* other : {
+           R"({"type":"command","id":1,"job_id":"j","trial":0,"tick":0,"commands":[[0,0,0,null]]})",
+           R"({"type":"command","id":1,"job_id":"j","trial":0,"tick":0,"commands":[[0,0,0,"x"]]})",
+           R"({"type":"command","id":1,"job_id":"j","trial":0,"tick":0,"commands":[[0,0,0]]})",
+           R"({"type":"command","id":1,"job_id":"j","trial":0,"tick":0,"commands":[[0,0,0,1,2]]})",
+           R"({"type":"command","id":1,"job_id":"j","tick":0,"trial":0,"commands":[]})",
+           R"({"type":"command","id":1,"job_id":"j","trial":0,"tick":0,"commands":[],"x":1})",
+           R"({"type":"command","id":1,"job_id":"","trial":0,"tick":0,"commands":[]})",
+           R"({"type":"command","id":1,"job_id":"j\\n","trial":0,"tick":0,"commands":[]})",
+           R"({"type":"command","id":1.5,"job_id":"j","trial":0,"tick":0,"commands":[]})",
+           R"({"type":"command","id":1,"job_id":"j","trial":-1,"tick":0,"commands":[]})",
+           R"({"type":"command","id":1,"job_id":"j","trial":0,"tick":0,"commands":[[1e400,0,0,0]]})",
+           R"({"type":"command", "id":1,"job_id":"j","trial":0,"tick":0,"commands":[]})",
+           R"({"type":"command","id":1,"job_id":"j","trial":0,"tick":0,"commands":[]} )",
+       }) {
+    protocol::Request r;
+    EXPECT_FALSE(ReadCommandLine(other, r)) << other;
+  }
+}
+
 TEST(LockstepMessages, BadEventsAreErrorsNamingTheField) {
   const ctl::ControllerSetup setup = OddSetup();
   const StartVehicle vehicles[] = {{0, "uav0", ctl::CommandLevel::kWrench, &setup}};

@@ -1,5 +1,6 @@
 #include "servobench/server/lockstep/lockstep.h"
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <cstring>
@@ -277,6 +278,8 @@ class Cursor {
     }
     const auto r = std::from_chars(p_, q, x);  // correctly rounded; out of range: the JSON parser says so
     if (r.ec != std::errc() || r.ptr != q) return false;
+    // As the JSON parser reads it: an integer token is an integer, so "-0" is +0.0.
+    if (x == 0.0 && std::find_if(p_, q, [](char ch) { return ch == '.' || ch == 'e' || ch == 'E'; }) == q) x = 0.0;
     p_ = q;
     return true;
   }
@@ -312,6 +315,20 @@ class Cursor {
       }
     }
     return false;
+  }
+  // A string of printable ASCII without escapes (the fast path's job_id and id).
+  bool PlainString(std::string_view& out, std::size_t max_bytes) {
+    if (!Lit("\"")) return false;
+    const char* start = p_;
+    while (p_ < end_ && *p_ != '"') {
+      const auto c = static_cast<unsigned char>(*p_);
+      if (c < 0x20 || c >= 0x7F || c == '\\') return false;
+      ++p_;
+    }
+    if (p_ >= end_) return false;
+    out = std::string_view(start, static_cast<std::size_t>(p_ - start));
+    ++p_;
+    return out.size() <= max_bytes;
   }
   // The id: a string or an integer.
   bool SkipId() {
@@ -580,6 +597,43 @@ Status ObserveReader::Read(const json& message) {
   } catch (const json::exception& e) {
     return Error(path + ": " + e.what());
   }
+}
+
+bool ReadCommandLine(std::string_view line, protocol::Request& request) {
+  Cursor c(line);
+  constexpr std::int64_t kMax = std::numeric_limits<std::int64_t>::max();
+  if (!c.Lit("{\"type\":\"command\",\"id\":")) return false;
+  json id;
+  if (c.Peek('"')) {
+    std::string_view text;
+    if (!c.PlainString(text, protocol::kMaxIdBytes)) return false;
+    id = std::string(text);
+  } else {
+    std::int64_t number = 0;
+    if (!c.Integer(number, std::numeric_limits<std::int64_t>::min(), kMax)) return false;
+    id = number;
+  }
+  protocol::CommandRequest command;
+  std::string_view job_id;
+  if (!c.Lit(",\"job_id\":") || !c.PlainString(job_id, protocol::kMaxJobIdBytes) || job_id.empty() ||
+      !c.Lit(",\"trial\":") || !c.Integer(command.trial, 0, kMax) || !c.Lit(",\"tick\":") ||
+      !c.Integer(command.tick, 0, kMax) || !c.Lit(",\"commands\":")) {
+    return false;
+  }
+  const bool ok = c.List([&](std::size_t i) {
+    command.commands.resize(i + 1);
+    std::array<double, 4>& v = command.commands[i];
+    if (!c.Lit("[")) return false;
+    for (std::size_t k = 0; k < 4; ++k) {
+      if ((k > 0 && !c.Lit(",")) || c.Peek('n') || !c.Number(v[k])) return false;  // null: the parser's message
+    }
+    return c.Lit("]");
+  });
+  if (!ok || !c.Lit("}") || !c.AtEnd()) return false;
+  command.job_id = std::string(job_id);
+  request.id = std::move(id);
+  request.body = std::move(command);
+  return true;
 }
 
 void AppendCommand(std::string& out, const json& id, std::string_view job_id, std::int64_t trial, std::int64_t tick,

@@ -22,6 +22,7 @@
 #include "remote_link.h"
 #include "servobench/controllers/controller.h"
 #include "servobench/server/engine/mc_runner.h"
+#include "servobench/server/lockstep/lockstep.h"
 #include "servobench/server/report/metrics_json.h"
 #include "servobench/server/protocol/protocol.h"
 #include "servobench/server/service/result_store.h"
@@ -405,6 +406,14 @@ class Session : public std::enable_shared_from_this<Session> {
           return;
         }
         if (line.empty()) continue;
+        // Lockstep commands in the layout the C++ client writes skip the JSON tree.
+        if (authorized() && line.starts_with("{\"type\":\"command\",")) {
+          proto::Request command;
+          if (lockstep::ReadCommandLine(line, command)) {
+            service_.OnRequest(self, std::move(command));
+            continue;
+          }
+        }
         auto parsed = proto::ParseRequest(line);
         if (auto* err = std::get_if<proto::RequestError>(&parsed)) {
           if (!authorized()) {

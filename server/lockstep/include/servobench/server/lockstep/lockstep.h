@@ -27,6 +27,7 @@
 
 #include "servobench/common/result.h"
 #include "servobench/controllers/controller.h"
+#include "servobench/server/protocol/protocol.h"
 
 namespace servobench::server::lockstep {
 
@@ -117,6 +118,14 @@ class ObserveReader {
 
   controllers::CommandLevel LevelOf(int index) const;
 };
+
+// The server's fast path for a command line exactly as AppendCommand
+// writes it (key order type, id, job_id, trial, tick, commands; no
+// whitespace; ASCII strings without escapes; an integer id in int64 range):
+// fills `request` and returns true; any other line returns false and goes
+// to protocol::ParseRequest, which reads any layout and names what is wrong.
+// What it accepts, ParseRequest accepts with the same values (fuzz-checked).
+bool ReadCommandLine(std::string_view line, protocol::Request& request);
 
 // {"type":"command","id":..,"job_id":..,"trial":T,"tick":k,"commands":[[4 numbers],...]}\n appended to `out`.
 void AppendCommand(std::string& out, const nlohmann::json& id, std::string_view job_id, std::int64_t trial,
