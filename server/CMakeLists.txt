@@ -6,10 +6,11 @@
 #   report    -> engine, estimation, nlohmann-json       (the result contract, tables, CSV, logs, plots)
 #   protocol  -> nlohmann-json                           (the wire protocol)
 #   plugin    -> controllers; dlopen private             (controller plugins, --plugin / --plugin-dir)
-#   service   -> protocol, report, engine, scenario; Boost.Asio, SQLite private
+#   lockstep  -> protocol, controllers                   (remote controllers' messages, both ways)
+#   service   -> lockstep, protocol, report, engine, scenario; Boost.Asio, SQLite private
 #   apps/     servobench-server (service, plugin), servobench-mc (engine, report, MPI)
 #
-# The client (client/) links scenario, engine, report, protocol and plugin, never service.
+# The client (client/) links scenario, engine, report, protocol, lockstep and plugin, never service.
 find_package(yaml-cpp REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(Threads REQUIRED)
@@ -57,11 +58,16 @@ function(servobench_plugin_host target)
     "LINKER:--whole-archive" "$<TARGET_FILE:servobench_controllers>" "LINKER:--no-whole-archive")
 endfunction()
 
+add_library(servobench_lockstep lockstep/src/lockstep.cc)
+servobench_server_part(lockstep)
+target_link_libraries(servobench_lockstep PUBLIC servobench::protocol servobench::controllers)
+
 find_package(SQLite3 REQUIRED)
 find_package(Boost 1.74 REQUIRED COMPONENTS system)
-add_library(servobench_service service/src/job.cc service/src/result_store.cc service/src/service.cc)
+add_library(servobench_service service/src/job.cc service/src/result_store.cc service/src/service.cc
+  service/src/remote_link.cc)
 servobench_server_part(service)
-target_link_libraries(servobench_service PUBLIC servobench::protocol servobench::report servobench::engine servobench::scenario
+target_link_libraries(servobench_service PUBLIC servobench::lockstep servobench::protocol servobench::report servobench::engine servobench::scenario
                                           PRIVATE Boost::system SQLite::SQLite3 Threads::Threads)
 if(SERVOBENCH_TSAN)
   # ThreadSanitizer does not model std::atomic_thread_fence (GCC: -Wtsan), which

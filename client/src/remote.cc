@@ -114,6 +114,8 @@ Result<std::unique_ptr<RemoteConnection>> RemoteConnection::Open(const ServerAdd
   const auto endpoints = resolver.resolve(address.host, std::to_string(address.port), ec);
   if (!ec) asio::connect(c->impl_->socket, endpoints, ec);
   if (ec) return Error("cannot connect: " + ec.message());
+  boost::system::error_code nodelay_ec;  // lockstep commands are small lines: no Nagle delay
+  c->impl_->socket.set_option(tcp::no_delay(true), nodelay_ec);
   json hello = {{"type", "hello"}, {"id", "hello"}, {"version", proto::kProtocolVersion}, {"client", "servobench-cli"}};
   if (!token.empty()) hello["token"] = token;
   const Result<json> reply = c->Call(hello, 30.0);
@@ -132,19 +134,35 @@ Status RemoteConnection::Send(const json& request) {
   return {};
 }
 
+Status RemoteConnection::SendLine(std::string_view line) {
+  boost::system::error_code ec;
+  asio::write(impl_->socket, asio::buffer(line.data(), line.size()), ec);
+  if (ec) return Error("send failed: " + ec.message());
+  return {};
+}
+
 Result<json> RemoteConnection::Read(double timeout_s, const std::function<bool()>& interrupt) {
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
   std::string line;
+  if (Status read = ReadLine(line, timeout_s, interrupt); !read) return read.error();
+  return ParseLine(line);
+}
+
+Result<json> RemoteConnection::ParseLine(std::string_view line) {
+  auto parsed = proto::ParseReply(line);
+  if (auto* e = std::get_if<proto::RequestError>(&parsed)) {
+    return Error("unreadable reply from the server: " + e->message);
+  }
+  return std::get<json>(std::move(parsed));
+}
+
+Status RemoteConnection::ReadLine(std::string& line, double timeout_s, const std::function<bool()>& interrupt) {
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
   for (;;) {
     const auto next = impl_->framer.Pop(&line);
     if (next == proto::LineFramer::Next::kTooLong) return Error("the server sent a line above the size limit");
     if (next == proto::LineFramer::Next::kLine) {
       if (line.empty()) continue;
-      auto parsed = proto::ParseReply(line);
-      if (auto* e = std::get_if<proto::RequestError>(&parsed)) {
-        return Error("unreadable reply from the server: " + e->message);
-      }
-      return std::get<json>(std::move(parsed));
+      return {};
     }
     if (interrupt && interrupt()) return Error("interrupted", ReadError::kInterrupted);
     if (std::chrono::steady_clock::now() > deadline) {
@@ -176,15 +194,7 @@ namespace {
 // model file can name the file; then with the model files' content in it,
 // because the server opens no file a client names.
 Result<std::string> ScenarioToSubmit(const SubmitCommandOptions& options) {
-  const Result<std::string> yaml = ReadFile(options.scenario);
-  if (!yaml) return yaml;
-  const std::filesystem::path dir = options.scenario.parent_path();
-  const std::string local_error = options.montecarlo ? servobench::server::ParseMonteCarlo(*yaml, dir).error
-                                                     : servobench::server::ParseScenario(*yaml, dir).error;
-  if (!local_error.empty()) return Error(options.scenario.string() + ": " + local_error);
-  servobench::server::InlinedScenario inlined = servobench::server::InlineFileReferences(*yaml, dir);
-  if (!inlined.yaml) return Error(options.scenario.string() + ": " + inlined.error);
-  return std::move(*inlined.yaml);
+  return ScenarioTextForServer(options.scenario, options.montecarlo);
 }
 
 json SubmitRequest(const SubmitCommandOptions& options, const std::string& scenario_yaml) {
@@ -222,9 +232,29 @@ void PrintStoredResult(const json& metrics) {
 // A finished job's result event: the table (or the Monte Carlo summary
 // lines) and the JSON file; false when the file could not be written.
 bool PrintFinishedJob(const SubmitCommandOptions& options, const json& metrics) {
-  if (!options.quiet) PrintStoredResult(metrics);
-  return options.json.empty() || WriteJsonFile(options.json, metrics);
+  return PrintJobMetrics(metrics, options.quiet, options.json);
 }
+
+}  // namespace
+
+Result<std::string> ScenarioTextForServer(const std::filesystem::path& scenario, bool montecarlo) {
+  const Result<std::string> yaml = ReadFile(scenario);
+  if (!yaml) return yaml;
+  const std::filesystem::path dir = scenario.parent_path();
+  const std::string local_error = montecarlo ? servobench::server::ParseMonteCarlo(*yaml, dir).error
+                                             : servobench::server::ParseScenario(*yaml, dir).error;
+  if (!local_error.empty()) return Error(scenario.string() + ": " + local_error);
+  servobench::server::InlinedScenario inlined = servobench::server::InlineFileReferences(*yaml, dir);
+  if (!inlined.yaml) return Error(scenario.string() + ": " + inlined.error);
+  return std::move(*inlined.yaml);
+}
+
+bool PrintJobMetrics(const json& metrics, bool quiet, const std::filesystem::path& json_path) {
+  if (!quiet) PrintStoredResult(metrics);
+  return json_path.empty() || WriteJsonFile(json_path, metrics);
+}
+
+namespace {
 
 // Reads the job's events until its result: progress on stderr, Ctrl-C
 // cancels the job (once; the result event then ends the wait). The exit code.

@@ -11,6 +11,7 @@ servobench_add_test(server mc_stats LIBS servobench::engine servobench::report)
 servobench_add_test(server mc_runner TSAN LIBS servobench::engine servobench::report)
 servobench_add_test(server outputs LIBS servobench::report)
 servobench_add_test(server protocol LIBS servobench::protocol)
+servobench_add_test(server lockstep LIBS servobench::lockstep)
 servobench_add_test(server result_store TSAN LIBS servobench::service)
 # Not in the sanitizer tree: OpenMPI's allocator hooks and LeakSanitizer do
 # not mix, and the MPI code path is the same as the Release one.
@@ -26,6 +27,8 @@ find_package(Boost 1.74 REQUIRED COMPONENTS system)
 servobench_add_test(server service TSAN E2E LIBS servobench::service Boost::system
                     SERIAL ServiceTest.QueuesAreFairBetweenConnections)
 servobench_add_test(server service_load TSAN E2E LIBS servobench::service Boost::system)
+# Remote controllers in lockstep: raw clients as the controller connection.
+servobench_add_test(server service_remote TSAN E2E LIBS servobench::service Boost::system)
 # Fault injection: misbehaving clients in-process; kill -9 and an unwritable
 # data dir against the servobench-server executable.
 servobench_add_test(server service_fault TSAN E2E LIBS servobench::service Boost::system
