@@ -18,9 +18,11 @@ if(TARGET servobench::engine)
   # `run`, `mc`, `bench run` and the remote commands need the episode runner (built with physics).
   find_package(Boost 1.74 REQUIRED COMPONENTS system)
   target_sources(servobench_client PRIVATE src/run_command.cc src/remote.cc src/mc_command.cc src/plugins.cc
-                                           src/suite_command.cc)   # `suite`: run + mc + remote per controller
+                                           src/suite_command.cc   # `suite`: run + mc + remote per controller
+                                           src/fly.cc)            # `fly`: registry controllers driven in lockstep
   target_link_libraries(servobench_client PUBLIC servobench::scenario servobench::engine servobench::report
-                                                 servobench::protocol PRIVATE servobench::plugin Boost::system)
+                                                 servobench::protocol servobench::lockstep
+                                          PRIVATE servobench::plugin Boost::system)
   target_compile_definitions(servobench_client PUBLIC SERVOBENCH_HAVE_SERVER=1)
 endif()
 

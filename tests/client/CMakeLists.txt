@@ -13,6 +13,8 @@ if(TARGET servobench::engine)
   servobench_plugin_host(client_suite_command_test)   # --plugin: the example plugin ibvs_pd
   add_dependencies(client_suite_command_test servobench_ibvs_pd)
   servobench_add_test(client suite_remote E2E LIBS servobench::client servobench::service)
+  # `servobench fly`: remote controllers driven from the client, in lockstep with an in-process server.
+  servobench_add_test(client fly E2E LIBS servobench::client servobench::service)
   # The bad-input catalogue (tests/bad_inputs/): through the servobench binary and a loopback Service.
   find_package(Boost 1.74 REQUIRED COMPONENTS system)
   servobench_add_test(client bad_inputs E2E LIBS servobench::service servobench::estimation Boost::system)

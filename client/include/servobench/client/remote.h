@@ -12,6 +12,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -39,10 +40,16 @@ class RemoteConnection {
   enum class ReadError { kFailed = 0, kInterrupted = 1 };
 
   Status Send(const nlohmann::json& request);
+  // One line as it is (it must end in '\n'): the lockstep's prebuilt commands.
+  Status SendLine(std::string_view line);
   // The next message from the server; an Error on EOF, a broken line, or no
   // data for timeout_s. `interrupt` (if set) is polled about every 100 ms;
   // when it returns true, Read returns Error("interrupted", ReadError::kInterrupted).
   Result<nlohmann::json> Read(double timeout_s = 3600.0, const std::function<bool()>& interrupt = {});
+  // The same, in two steps: the next non-empty line as it came (into a
+  // buffer the caller reuses), and a line parsed as Read parses it.
+  Status ReadLine(std::string& line, double timeout_s = 3600.0, const std::function<bool()>& interrupt = {});
+  static Result<nlohmann::json> ParseLine(std::string_view line);
   // Send + read until the reply with this id (skipping events of other requests).
   Result<nlohmann::json> Call(const nlohmann::json& request, double timeout_s = 60.0);
 
@@ -51,6 +58,17 @@ class RemoteConnection {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+// The scenario file as it is sent to a server: checked here first (where an
+// error inside a model file can name the file; `montecarlo`: as a Monte
+// Carlo scenario), then with its model files inlined, because the server
+// opens no file a client names. Errors start with the file name.
+Result<std::string> ScenarioTextForServer(const std::filesystem::path& scenario, bool montecarlo);
+
+// A finished job's metrics as `submit` prints them: the table (or, for a
+// Monte Carlo summary, one line per variant) unless quiet, and the JSON
+// file when json_path is set; false when the file could not be written.
+bool PrintJobMetrics(const nlohmann::json& metrics, bool quiet, const std::filesystem::path& json_path);
 
 struct SubmitCommandOptions {
   std::filesystem::path scenario;
