@@ -311,10 +311,39 @@ int FollowJob(RemoteConnection& c, const SubmitCommandOptions& options, const st
 
 }  // namespace
 
+namespace {
+
+// A remote vehicle's controller runs in a client that answers the lockstep:
+// `submit` does not, so it points to `fly` instead of letting the job time out.
+Status NoRemoteVehicles(const std::string& scenario_yaml, bool montecarlo) {
+  std::optional<servobench::server::Scenario> scenario;
+  if (montecarlo) {
+    servobench::server::MonteCarloLoad mc = servobench::server::ParseMonteCarlo(scenario_yaml);
+    if (mc.spec) scenario = servobench::server::ParseScenario(mc.base_yaml).scenario;
+  } else {
+    scenario = servobench::server::ParseScenario(scenario_yaml).scenario;
+  }
+  if (!scenario) return {};  // the server explains
+  for (std::size_t i = 0; i < scenario->vehicles.size(); ++i) {
+    if (scenario->vehicles[i].controller.type == servobench::controllers::kRemoteControllerType) {
+      return Error("vehicles[" + std::to_string(i) +
+                   "].controller.type: remote; its controller runs in a client that answers the server every tick: "
+                   "fly it with `servobench fly SCENARIO --server HOST:PORT --controller TYPE`");
+    }
+  }
+  return {};
+}
+
+}  // namespace
+
 int SubmitCommand(const SubmitCommandOptions& options) {
   const Result<std::string> scenario_yaml = ScenarioToSubmit(options);
   if (!scenario_yaml) {
     std::fprintf(stderr, "error: %s\n", scenario_yaml.error().message.c_str());
+    return 2;
+  }
+  if (Status ok = NoRemoteVehicles(*scenario_yaml, options.montecarlo); !ok) {
+    std::fprintf(stderr, "error: %s: %s\n", options.scenario.string().c_str(), ok.error().message.c_str());
     return 2;
   }
   auto c = Connect(options.server, options.token);

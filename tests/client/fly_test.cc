@@ -4,6 +4,7 @@
 // Monte Carlo job; the fields that only the controller's own diagnostics
 // feed are the documented exceptions (docs/service.md, "Remote controllers").
 #include "servobench/client/fly.h"
+#include "servobench/client/remote.h"
 
 #include <filesystem>
 #include <fstream>
@@ -206,6 +207,24 @@ TEST(FlyCommand, FliesTheScenarioFileAndWritesTheMetrics) {
   EXPECT_EQ(FlyCommand(options), 2);
   EXPECT_EQ(::testing::internal::GetCapturedStderr(),
             "error: --params: expected a YAML map (key: value, ...), got a list\n");
+}
+
+TEST(FlyCommand, SubmitPointsARemoteScenarioToFly) {
+  // `submit` answers no lockstep: it refuses before the job would time out.
+  const auto dir = FreshDir("fly_submit", /*create=*/true);
+  RunningService server(Options(dir / "data"));
+  const std::filesystem::path scenario = dir / "remote.yaml";
+  std::ofstream(scenario) << Replace(Shortened(PaperSim(), 1.0), kLocal, kRemote);
+  SubmitCommandOptions options;
+  options.scenario = scenario;
+  options.server = "127.0.0.1:" + std::to_string(server.port());
+  options.quiet = true;
+  ::testing::internal::CaptureStderr();
+  EXPECT_EQ(SubmitCommand(options), 2);
+  EXPECT_EQ(::testing::internal::GetCapturedStderr(),
+            "error: " + scenario.string() +
+                ": vehicles[0].controller.type: remote; its controller runs in a client that answers the server every "
+                "tick: fly it with `servobench fly SCENARIO --server HOST:PORT --controller TYPE`\n");
 }
 
 }  // namespace
