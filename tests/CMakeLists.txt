@@ -51,9 +51,11 @@ add_subdirectory(estimation)
 if(TARGET servobench::physics)
   add_subdirectory(physics)
   add_subdirectory(server)
+  add_subdirectory(plugin)
   add_subdirectory(fuzz)
 endif()
 add_subdirectory(client)
+add_subdirectory(python)
 
 # Everything labelled tsan (servobench_add_test(... TSAN)), for the ThreadSanitizer tree.
 get_property(servobench_tsan_targets GLOBAL PROPERTY SERVOBENCH_TSAN_TARGETS)

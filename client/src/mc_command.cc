@@ -5,10 +5,12 @@
 #include <chrono>
 #include <cstdio>
 #include <fstream>
+#include <memory>
 #include <sstream>
 
 #include <nlohmann/json.hpp>
 
+#include "servobench/client/plugins.h"
 #include "servobench/client/run_command.h"
 #include "servobench/server/engine/mc_runner.h"
 #include "servobench/server/scenario/montecarlo.h"
@@ -47,7 +49,29 @@ Result<std::string> ScenarioTextForRun(const std::filesystem::path& scenario, st
   return server::ExpandTrial(*mc.spec, mc.base_yaml, *trial, v).yaml;
 }
 
+std::function<void(int, int, int)> McProgressPrinter() {
+  const bool tty = isatty(STDERR_FILENO);
+  const auto start = std::chrono::steady_clock::now();
+  auto last_decile = std::make_shared<int>(0);
+  return [tty, start, last_decile](int done, int total, int successes) {
+    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    const double eta = done > 0 ? elapsed * (total - done) / done : 0.0;
+    if (tty) {
+      std::fprintf(stderr, "\r  %d / %d trials, %d succeeded (%.0f%%), ETA %.0f s   ", done, total, successes,
+                   100.0 * successes / std::max(done, 1), eta);
+      if (done == total) std::fprintf(stderr, "\r\033[K");
+    } else if (done * 10 / total > *last_decile) {
+      *last_decile = done * 10 / total;
+      std::fprintf(stderr, "  %d / %d trials, %d succeeded, ETA %.0f s\n", done, total, successes, eta);
+    }
+  };
+}
+
 int McCommand(const McCommandOptions& options) {
+  if (const Status loaded = LoadPlugins(options.plugins); !loaded) {
+    std::fprintf(stderr, "error: %s\n", loaded.error().message.c_str());
+    return 2;
+  }
   const auto text = ReadText(options.scenario);
   if (!text) {
     std::fprintf(stderr, "error: %s: cannot read the file\n", options.scenario.string().c_str());
@@ -67,21 +91,7 @@ int McCommand(const McCommandOptions& options) {
   server::McRunOptions run;
   run.trials = options.trials;
   run.jobs = options.jobs;
-  const bool tty = isatty(STDERR_FILENO);
-  const auto start = std::chrono::steady_clock::now();
-  int last_decile = 0;
-  run.progress = [&](int done, int total, int successes) {
-    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    const double eta = done > 0 ? elapsed * (total - done) / done : 0.0;
-    if (tty) {
-      std::fprintf(stderr, "\r  %d / %d trials, %d succeeded (%.0f%%), ETA %.0f s   ", done, total, successes,
-                   100.0 * successes / std::max(done, 1), eta);
-      if (done == total) std::fprintf(stderr, "\r\033[K");
-    } else if (done * 10 / total > last_decile) {
-      last_decile = done * 10 / total;
-      std::fprintf(stderr, "  %d / %d trials, %d succeeded, ETA %.0f s\n", done, total, successes, eta);
-    }
-  };
+  run.progress = McProgressPrinter();
   const server::McRunResult result = server::RunMonteCarlo(*mc.spec, mc.base_yaml, name, run);
   if (!options.quiet) std::printf("%s", server::FormatSummary(result.summary).c_str());
   int rc = 0;

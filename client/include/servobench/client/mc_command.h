@@ -4,8 +4,10 @@
 #pragma once
 
 #include <filesystem>
+#include <functional>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "servobench/common/result.h"
 
@@ -19,9 +21,14 @@ struct McCommandOptions {
   std::filesystem::path csv;
   std::filesystem::path plots_dir;
   bool quiet = false;
+  std::vector<std::filesystem::path> plugins;  // --plugin: loaded before the scenario is read (plugins.h)
 };
 // 0 when the trials ran (failed trials are results), 2 on bad input, 1 when an output cannot be written.
 int McCommand(const McCommandOptions& options);
+
+// The progress of `mc` on stderr (trials done, successes, ETA): a rewritten
+// line on a terminal, a line per 10% otherwise. For McRunOptions::progress.
+std::function<void(int, int, int)> McProgressPrinter();
 
 // For `servobench run SCENARIO --trial I [--variant NAME]`: the YAML of that
 // trial (or of the scenario without its montecarlo/variants sections when
