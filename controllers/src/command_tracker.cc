@@ -102,15 +102,7 @@ void CommandTracker::TrackVelocity(const Eigen::Vector4d& value, const Observati
   in.omega_B_radps = observation.omega_B_radps;
   const ControlOutput& o = velocity_loop_->TrackVelocity(value.head<3>(), in);
   out_.value = o.wrench;
-  out_.inner.v_ref_W_mps = o.v_ref_W_mps;
-  out_.inner.solve_us = o.solve_us;
-  out_.inner.iterations = o.iterations;
-  out_.inner.solver_status = static_cast<std::uint8_t>(o.primary_status);
-  out_.inner.solver_infeasible = o.mpc_ran && o.primary_status == MpcSolution::Status::kInfeasible;
-  out_.inner.solved = o.mpc_solved;
-  out_.inner.fallback = o.fallback;
-  out_.inner.numerical_error = o.numerical_error;
-  out_.inner.numerical_cause = o.numerical_cause;
+  out_.inner = ToStepReport(o);
   // The held yaw turns at the commanded rate (the next tick's heading).
   SetHeading(heading_rad_ + value[3] * servo_.control_period_s);
 }

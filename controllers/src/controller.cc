@@ -55,18 +55,7 @@ class BuiltinServo final : public Controller {
     in.omega_B_radps = obs.omega_B_radps;
     const ControlOutput& out = law_->Update(measured_, in);
     command_.value = out.wrench;
-    report_.num_features = out.num_features;
-    report_.features_lost = out.features_lost;
-    report_.v_c = out.v_c;
-    report_.v_ref_W_mps = out.v_ref_W_mps;
-    report_.solve_us = out.solve_us;
-    report_.iterations = out.iterations;
-    report_.solver_status = static_cast<std::uint8_t>(out.primary_status);
-    report_.solver_infeasible = out.mpc_ran && out.primary_status == MpcSolution::Status::kInfeasible;
-    report_.solved = out.mpc_solved;
-    report_.fallback = out.fallback;
-    report_.numerical_error = out.numerical_error;
-    report_.numerical_cause = out.numerical_cause;
+    report_ = ToStepReport(out);
     return command_;
   }
 
@@ -119,6 +108,23 @@ std::span<const std::string_view> CommandFieldNames(CommandLevel level) {
     case CommandLevel::kVelocity: break;
   }
   return kVelocityFields;
+}
+
+StepReport ToStepReport(const ControlOutput& out) {
+  StepReport r;
+  r.num_features = out.num_features;
+  r.features_lost = out.features_lost;
+  r.v_c = out.v_c;
+  r.v_ref_W_mps = out.v_ref_W_mps;
+  r.solve_us = out.solve_us;
+  r.iterations = out.iterations;
+  r.solver_status = static_cast<std::uint8_t>(out.primary_status);
+  r.solver_infeasible = out.mpc_ran && out.primary_status == MpcSolution::Status::kInfeasible;
+  r.solved = out.mpc_solved;
+  r.fallback = out.fallback;
+  r.numerical_error = out.numerical_error;
+  r.numerical_cause = out.numerical_cause;
+  return r;
 }
 
 const StepReport& Controller::report() const {

@@ -126,6 +126,10 @@ struct StepReport {
   std::string_view numerical_cause;   // static text
 };
 
+// The diagnostics of one tick of VisualServoController (the built-ins, and
+// the velocity level's inner loop).
+[[nodiscard]] StepReport ToStepReport(const ControlOutput& out);
+
 class Controller {
  public:
   virtual ~Controller() = default;
