@@ -9,7 +9,8 @@ find_package(yaml-cpp REQUIRED)
 add_library(servobench_client
   src/mpc_bench.cc
   src/identify_command.cc   # identification (estimation/), model file as YAML
-  src/log_command.cc)       # PX4 ULog info/messages/export; the mapping YAML is read here
+  src/log_command.cc        # PX4 ULog info/messages/export; the mapping YAML is read here
+  src/log_params.cc)        # `log params`: pyulog's ulog_params
 add_library(servobench::client ALIAS servobench_client)
 target_include_directories(servobench_client PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(servobench_client PUBLIC servobench::controllers servobench::estimation nlohmann_json::nlohmann_json

@@ -42,22 +42,6 @@ void Appendf(std::string* out, const char* fmt, auto... args) {
   *out += big;
 }
 
-std::optional<est::UlogSummary> Summarize(const LogInfoOptions& options) {
-  est::UlogParseOptions parse;
-  parse.allow_truncated_end = options.allow_truncated;
-  est::UlogSummary summary = est::SummarizeUlogFile(options.file, parse);
-  if (!summary.parse.ok()) {
-    std::fprintf(stderr, "error: %s\n", summary.parse.error.c_str());
-    if (summary.parse.error.find("truncated file") != std::string::npos) {
-      std::fprintf(stderr, "       (--allow-truncated reads everything before the cut)\n");
-    }
-    return std::nullopt;
-  }
-  if (summary.parse.status == est::UlogParseStatus::kTruncated) {
-    std::fprintf(stderr, "warning: %s; everything before the cut is shown\n", summary.parse.error.c_str());
-  }
-  return summary;
-}
 
 // --- mapping YAML ------------------------------------------------------------
 
@@ -162,7 +146,60 @@ void PrintProgress(std::uint64_t done, std::uint64_t total) {
 
 }  // namespace
 
-std::string FormatUlogInfoText(const est::UlogSummary& s) {
+std::optional<est::UlogSummary> ReadUlogSummary(const LogInfoOptions& options) {
+  est::UlogParseOptions parse;
+  parse.allow_truncated_end = options.allow_truncated;
+  est::UlogSummary summary = est::SummarizeUlogFile(options.file, parse);
+  if (!summary.parse.ok()) {
+    std::fprintf(stderr, "error: %s\n", summary.parse.error.c_str());
+    if (summary.parse.error.find("truncated file") != std::string::npos) {
+      std::fprintf(stderr, "       (--allow-truncated reads everything before the cut)\n");
+    }
+    return std::nullopt;
+  }
+  if (summary.parse.status == est::UlogParseStatus::kTruncated) {
+    std::fprintf(stderr, "warning: %s; everything before the cut is shown\n", summary.parse.error.c_str());
+  }
+  return summary;
+}
+
+namespace {
+
+// pyulog -v: str() of the list of lists, i.e. repr() of each value.
+std::string PythonListRepr(const std::vector<std::vector<est::UlogInfoValue>>& messages) {
+  std::string out = "[";
+  for (std::size_t m = 0; m < messages.size(); ++m) {
+    out += m == 0 ? "[" : ", [";
+    for (std::size_t v = 0; v < messages[m].size(); ++v) {
+      if (v > 0) out += ", ";
+      const est::UlogInfoValue& value = messages[m][v];
+      out += value.text ? est::PythonStrRepr(value.value) : value.value;
+    }
+    out += "]";
+  }
+  return out + "]";
+}
+
+void AppendInfoMultiple(const est::UlogSummary& s, bool verbose, std::string* out) {
+  if (s.info_multiple.empty()) return;
+  if (verbose) {
+    *out += "Info Multiple Messages:\n";
+    for (const auto& [key, messages] : s.info_multiple) *out += " " + key + ": " + PythonListRepr(messages) + "\n";
+    return;
+  }
+  *out += "Info Multiple Messages: ";
+  bool first = true;
+  for (const auto& [key, messages] : s.info_multiple) {
+    if (!first) *out += ", ";
+    first = false;
+    *out += "[" + key + ": " + std::to_string(messages.size()) + "]";
+  }
+  *out += "\n";
+}
+
+}  // namespace
+
+std::string FormatUlogInfoText(const est::UlogSummary& s, bool verbose) {
   std::string out;
   const double start = static_cast<double>(s.header.start_timestamp_us);
   const double duration = static_cast<double>(s.last_timestamp_us - s.header.start_timestamp_us);
@@ -182,19 +219,10 @@ std::string FormatUlogInfoText(const est::UlogSummary& s) {
   }
   out += "Info Messages:\n";
   for (const auto& [key, value] : s.info) {
-    if (key.rfind("perf_", 0) == 0) continue;
+    if (!verbose && key.rfind("perf_", 0) == 0) continue;
     out += " " + key + ": " + value + "\n";
   }
-  if (!s.info_multiple.empty()) {
-    out += "Info Multiple Messages: ";
-    bool first = true;
-    for (const auto& [key, values] : s.info_multiple) {
-      if (!first) out += ", ";
-      first = false;
-      out += "[" + key + ": " + std::to_string(values.size()) + "]";
-    }
-    out += "\n";
-  }
+  AppendInfoMultiple(s, verbose, &out);
   out += "\n";
   Appendf(&out, "%-41s %-7s, %-10s\n", "Name (multi id, message size in bytes)", "number of data points", "total bytes");
   for (const est::UlogTopicSummary& t : s.topics) {
@@ -202,6 +230,26 @@ std::string FormatUlogInfoText(const est::UlogSummary& s) {
         t.name + " (" + std::to_string(t.multi_id) + ", " + std::to_string(t.message_size_bytes) + ")";
     Appendf(&out, " %-40s %7llu %10llu\n", name_id.c_str(), static_cast<unsigned long long>(t.data_points),
             static_cast<unsigned long long>(t.data_points * t.message_size_bytes));
+  }
+  return out;
+}
+
+Result<std::string> FormatUlogInfoMultipleMessage(const est::UlogSummary& s, std::string_view key, bool newline) {
+  const auto it = s.info_multiple.find(std::string(key));
+  if (it == s.info_multiple.end()) {
+    std::string known;
+    for (const auto& [k, messages] : s.info_multiple) known += (known.empty() ? "" : ", ") + k;
+    return Error("no info-multiple message '" + std::string(key) + "' in this log" +
+                 (known.empty() ? std::string(" (it has none)") : "; it has: " + known));
+  }
+  std::string out;
+  for (std::size_t i = 0; i < it->second.size(); ++i) {
+    out += "# " + it->first + " " + std::to_string(i) + ":\n";
+    for (std::size_t v = 0; v < it->second[i].size(); ++v) {
+      if (newline && v > 0) out += "\n";
+      out += it->second[i][v].value;
+    }
+    out += "\n";
   }
   return out;
 }
@@ -229,7 +277,7 @@ nlohmann::json UlogInfoJson(const est::UlogSummary& s) {
   nlohmann::json multiple = nlohmann::json::object();
   for (const auto& [k, v] : s.info_multiple) multiple[k] = v.size();
   j["info_multiple"] = multiple;
-  j["parameters"] = s.parameters.size();
+  j["parameters"] = UlogParametersJson(s);
   j["flags"] = {{"compat_flags", s.flags.compat_flags},
                 {"incompat_flags", s.flags.incompat_flags},
                 {"appended_offsets", s.flags.appended_offsets}};
@@ -271,7 +319,6 @@ std::string FormatUlogMessagesText(const est::UlogSummary& s) {
   auto sys = s.info.find("sys_name");
   const bool px4 = sys != s.info.end() && sys->second == "PX4";
   for (const est::UlogLogging& m : s.logged_messages) {
-    if (m.tagged) continue;
     if (px4 && !m.message.empty() && m.message.back() == '\t') continue;
     out += HoursMinutesSeconds(static_cast<double>(m.timestamp_us)) + " " +
            std::string(est::UlogLogLevelName(m.log_level)) + ": " + m.message + "\n";
@@ -280,21 +327,30 @@ std::string FormatUlogMessagesText(const est::UlogSummary& s) {
 }
 
 int LogInfoCommand(const LogInfoOptions& options) {
-  auto summary = Summarize(options);
+  auto summary = ReadUlogSummary(options);
   if (!summary) return 2;
+  if (!options.message.empty()) {
+    Result<std::string> text = FormatUlogInfoMultipleMessage(*summary, options.message, options.newline);
+    if (!text.ok()) {
+      std::fprintf(stderr, "error: %s: %s\n", options.file.string().c_str(), text.error().message.c_str());
+      return 2;
+    }
+    std::fwrite(text->data(), 1, text->size(), stdout);
+    return 0;
+  }
   if (options.json) {
     std::string text = UlogInfoJson(*summary).dump(2, ' ', false, nlohmann::json::error_handler_t::replace);
     std::fwrite(text.data(), 1, text.size(), stdout);
     std::fputc('\n', stdout);
   } else {
-    const std::string text = FormatUlogInfoText(*summary);
+    const std::string text = FormatUlogInfoText(*summary, options.verbose);
     std::fwrite(text.data(), 1, text.size(), stdout);
   }
   return 0;
 }
 
 int LogMessagesCommand(const LogInfoOptions& options) {
-  auto summary = Summarize(options);
+  auto summary = ReadUlogSummary(options);
   if (!summary) return 2;
   const std::string text = FormatUlogMessagesText(*summary);
   std::fwrite(text.data(), 1, text.size(), stdout);

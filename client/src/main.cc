@@ -211,11 +211,35 @@ void AddIdentifyCommand(CLI::App& app, int& rc) {
   });
 }
 
-// `log info|messages|export`: PX4 ULog flight logs (client/log_command.h).
+// `log params`: pyulog's ulog_params.
+void AddLogParamsCommand(CLI::App& log, servobench::client::LogParamsOptions& o, int& rc) {
+  auto* params = log.add_subcommand(
+      "params",
+      "The parameters of a ULog, as pyulog's `ulog_params` prints them. csv (default): one line per parameter,\n"
+      "sorted by name: NAME,initial value, then each value it was changed to in flight (--initial: not those);\n"
+      "--timestamps adds a line 'timestamp,0,t1_us,...' under each. octave: '# name NAME' and '# type: scalar'\n"
+      "or a 1 x N matrix. qgc: a QGroundControl parameter file (1, 1, NAME, value, 9 float | 6 int; tabs).\n"
+      "--default system|current_setup prints the defaults the log carries instead (implies --initial).\n"
+      "Example: servobench log params flight.ulg --format qgc --output flight.params");
+  params->add_option("file", o.log.file, "ULog file (.ulg)")->required()->check(CLI::ExistingFile);
+  params->add_option("--format,-f", o.format, "csv | octave | qgc (default csv)")
+      ->check(CLI::IsMember({"csv", "octave", "qgc"}));
+  params->add_option("--delimiter,-l", o.delimiter, "csv delimiter (default ,)");
+  params->add_flag("--initial,-i", o.initial, "Only the initial values, not the in-flight changes");
+  params->add_flag("--timestamps,-t", o.timestamps, "csv: under each parameter, the times (us) of its changes");
+  params->add_option("--default,-d", o.defaults, "system | current_setup: the log's default values instead")
+      ->check(CLI::IsMember({"system", "current_setup"}));
+  params->add_option("--output,-o", o.output, "Write to this file instead of stdout");
+  params->add_flag("--allow-truncated", o.log.allow_truncated, "Read a cut log up to the cut");
+  params->callback([&o, &rc] { rc = servobench::client::LogParamsCommand(o); });
+}
+
+// `log info|messages|params|export`: PX4 ULog flight logs (client/log_command.h).
 void AddLogCommands(CLI::App& app, int& rc) {
   struct Options {
     servobench::client::LogInfoOptions log_info_options;
     servobench::client::LogExportOptions log_export_options;
+    servobench::client::LogParamsOptions log_params_options;
     double export_rate_hz = 100.0;
   };
   const auto o = std::make_shared<Options>();
@@ -233,12 +257,22 @@ void AddLogCommands(CLI::App& app, int& rc) {
                      "Print JSON instead: the same content plus msg ids, first/last timestamps, flags, logged messages");
   log_info->add_flag("--allow-truncated", o->log_info_options.allow_truncated,
                      "A log cut inside its last message (power loss) is read up to the cut instead of rejected");
+  log_info->add_flag("--verbose,-v", o->log_info_options.verbose,
+                     "pyulog's -v: also the perf_* info messages, and every info-multiple key with all its values");
+  auto* message_option = log_info->add_option(
+      "--message,-m", o->log_info_options.message,
+      "pyulog's -m: print the values of one info-multiple key (e.g. boot_console_output), message by message");
+  log_info->add_flag("--newline,-n", o->log_info_options.newline, "With --message: one value per line (pyulog's -n)")
+      ->needs(message_option);
   log_info->callback([=, &rc] { rc = servobench::client::LogInfoCommand(o->log_info_options); });
   auto* log_messages = log->add_subcommand(
-      "messages", "The logged text messages ('L'), as pyulog's `ulog_messages` prints them (PX4 events not decoded)");
+      "messages", "The logged text messages ('L') and tagged logged messages ('C') in log order, as pyulog's\n"
+                  "`ulog_messages` prints them: h:mm:ss LEVEL: text (PX4 events not decoded)");
   log_messages->add_option("file", o->log_info_options.file, "ULog file (.ulg)")->required()->check(CLI::ExistingFile);
   log_messages->add_flag("--allow-truncated", o->log_info_options.allow_truncated, "Read a cut log up to the cut");
   log_messages->callback([=, &rc] { rc = servobench::client::LogMessagesCommand(o->log_info_options); });
+
+  AddLogParamsCommand(*log, o->log_params_options, rc);
 
   auto* log_export = log->add_subcommand(
       "export",

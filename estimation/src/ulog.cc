@@ -2,6 +2,7 @@
 #include "servobench/estimation/ulog.h"
 
 #include "servobench/common/result.h"
+#include "ulog_bytes.h"
 
 #include <algorithm>
 #include <bit>
@@ -28,13 +29,6 @@ constexpr std::size_t kFlagBitsBytes = 8 + 8 + 3 * 8;
 constexpr std::uint32_t kMaxTopicBytes = 65535 - 2;
 constexpr std::uint32_t kMaxArraySize = 65535;
 constexpr std::size_t kFileChunkBytes = 1u << 20;
-
-template <typename T>
-T Load(const std::uint8_t* p) {
-  T value;
-  std::memcpy(&value, p, sizeof(T));
-  return value;
-}
 
 std::string Hex(std::span<const std::uint8_t> bytes) {
   std::string out;
@@ -639,34 +633,6 @@ class Parser {
   std::uint64_t last_timestamp_us_ = 0;
 };
 
-std::string PythonBytesRepr(std::string_view raw) {
-  const bool has_single = raw.find('\'') != std::string_view::npos;
-  const bool has_double = raw.find('"') != std::string_view::npos;
-  const char quote = has_single && !has_double ? '"' : '\'';
-  std::string out = "b";
-  out += quote;
-  char buf[8];
-  for (unsigned char c : raw) {
-    if (c == static_cast<unsigned char>(quote) || c == '\\') {
-      out += '\\';
-      out += static_cast<char>(c);
-    } else if (c == '\t') {
-      out += "\\t";
-    } else if (c == '\n') {
-      out += "\\n";
-    } else if (c == '\r') {
-      out += "\\r";
-    } else if (c < 0x20 || c >= 0x7f) {
-      std::snprintf(buf, sizeof buf, "\\x%02x", c);
-      out += buf;
-    } else {
-      out += static_cast<char>(c);
-    }
-  }
-  out += quote;
-  return out;
-}
-
 // Visitor behind SummarizeUlog*.
 class SummaryVisitor final : public UlogVisitor {
  public:
@@ -683,16 +649,28 @@ class SummaryVisitor final : public UlogVisitor {
       s_->info[info.key] = std::move(value);
       return;
     }
+    UlogInfoValue v{info.type.rfind("char[", 0) == 0, std::move(value)};
     auto [it, inserted] = s_->info_multiple.try_emplace(info.key);
     if (!inserted && info.continued && !it->second.empty()) {
-      it->second.back().push_back(std::move(value));
+      it->second.back().push_back(std::move(v));
     } else {
-      it->second.push_back({std::move(value)});
+      it->second.push_back({std::move(v)});
     }
   }
+  // pyulog: 'P' before the data section -> initial, after -> changed (with
+  // the newest data timestamp); 'Q' -> one map per default_types bit.
   void OnParameter(const UlogParameter& p) override {
-    if (p.is_default || p.in_data_section) return;
-    if (auto v = UlogScalarValue(p.type, p.value)) s_->parameters[p.name] = *v;
+    std::optional<UlogParamValue> v = UlogParameterValue(p.type, p.value);
+    if (!v) return;
+    if (p.is_default) {
+      for (std::size_t bit = 0; bit < s_->default_parameters.size(); ++bit) {
+        if ((p.default_types >> bit) & 1u) s_->default_parameters[bit][p.name] = *v;
+      }
+    } else if (p.in_data_section) {
+      s_->changed_parameters.push_back({p.last_timestamp_us, p.name, std::move(*v)});
+    } else {
+      s_->initial_parameters[p.name] = std::move(*v);
+    }
   }
   bool OnSubscription(const UlogSubscription& sub) override {
     index_[sub.msg_id] = s_->topics.size();
@@ -861,77 +839,6 @@ UlogParseResult ParseUlogFile(const std::filesystem::path& path, UlogVisitor& vi
   std::fclose(file);
   if (!result.error.empty()) result.error = path.string() + ": " + result.error;
   return result;
-}
-
-std::string PythonFloatRepr(double value) {
-  if (std::isnan(value)) return "nan";
-  if (std::isinf(value)) return value > 0 ? "inf" : "-inf";
-  char buf[64];
-  auto [ptr, ec] = std::to_chars(buf, buf + sizeof buf, value, std::chars_format::scientific);
-  std::string s(buf, ptr);
-  std::string sign;
-  if (s[0] == '-') {
-    sign = "-";
-    s.erase(0, 1);
-  }
-  const std::size_t e = s.find('e');
-  std::string digits = s.substr(0, e);
-  digits.erase(std::remove(digits.begin(), digits.end(), '.'), digits.end());
-  const int exponent = std::stoi(s.substr(e + 1));
-  std::string out;
-  if (exponent >= -4 && exponent < 16) {
-    if (exponent >= 0) {
-      const std::size_t int_digits = static_cast<std::size_t>(exponent) + 1;
-      if (digits.size() <= int_digits) {
-        out = digits + std::string(int_digits - digits.size(), '0') + ".0";
-      } else {
-        out = digits.substr(0, int_digits) + "." + digits.substr(int_digits);
-      }
-    } else {
-      out = "0." + std::string(static_cast<std::size_t>(-exponent - 1), '0') + digits;
-    }
-  } else {
-    out = digits.substr(0, 1);
-    if (digits.size() > 1) out += "." + digits.substr(1);
-    char exp_buf[16];
-    std::snprintf(exp_buf, sizeof exp_buf, "e%c%02d", exponent < 0 ? '-' : '+', std::abs(exponent));
-    out += exp_buf;
-  }
-  return sign + out;
-}
-
-std::optional<double> UlogScalarValue(std::string_view type, std::string_view raw) {
-  auto prim = ParseUlogPrimitive(type);
-  if (!prim || *prim == UlogType::kChar || raw.size() != static_cast<std::size_t>(UlogTypeSize(*prim))) {
-    return std::nullopt;
-  }
-  UlogField field{"", *prim, 0, 1};
-  UlogSample sample;
-  sample.data = std::span<const std::uint8_t>(reinterpret_cast<const std::uint8_t*>(raw.data()), raw.size());
-  return sample.Value(field);
-}
-
-std::string UlogValueToString(std::string_view type, std::string_view raw) {
-  if (type.rfind("char[", 0) == 0) return std::string(raw);
-  auto prim = ParseUlogPrimitive(type);
-  if (!prim || raw.size() != static_cast<std::size_t>(UlogTypeSize(*prim))) return PythonBytesRepr(raw);
-  const auto* p = reinterpret_cast<const std::uint8_t*>(raw.data());
-  switch (*prim) {
-    case UlogType::kInt8: return std::to_string(Load<std::int8_t>(p));
-    case UlogType::kUInt8: return std::to_string(Load<std::uint8_t>(p));
-    case UlogType::kInt16: return std::to_string(Load<std::int16_t>(p));
-    case UlogType::kUInt16: return std::to_string(Load<std::uint16_t>(p));
-    case UlogType::kInt32: return std::to_string(Load<std::int32_t>(p));
-    case UlogType::kUInt32: return std::to_string(Load<std::uint32_t>(p));
-    case UlogType::kInt64: return std::to_string(Load<std::int64_t>(p));
-    case UlogType::kUInt64: return std::to_string(Load<std::uint64_t>(p));
-    case UlogType::kFloat: return PythonFloatRepr(static_cast<double>(Load<float>(p)));
-    case UlogType::kDouble: return PythonFloatRepr(Load<double>(p));
-    case UlogType::kBool: return Load<std::uint8_t>(p) != 0 ? "True" : "False";
-    case UlogType::kChar: return PythonBytesRepr(raw);
-    case UlogType::kNested: break;
-  }
-  return PythonBytesRepr(raw);
 }
 
 UlogSummary SummarizeUlogFile(const std::filesystem::path& path, const UlogParseOptions& options) {

@@ -1,7 +1,9 @@
 # The CLI's commands, in-process (servobench::client) and through the binary.
 servobench_add_test(client mpc_bench LIBS servobench::client servobench_test_support)
-# `servobench log info|messages|export` on the real PX4 logs of tests/data/px4-ulog.
+# `servobench log info|messages|params|export` on the real PX4 logs of tests/data/px4-ulog and on
+# synthetic ones (the test ULog writer).
 servobench_add_test(client log_command LIBS servobench::client)
+target_include_directories(client_log_command_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/estimation)  # ulog_writer.h
 if(TARGET servobench::engine)
   # `servobench identify`; the simulated logs come from tests/estimation/simulated_flight.h.
   find_package(yaml-cpp REQUIRED)

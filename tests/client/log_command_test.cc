@@ -14,6 +14,7 @@
 #include "servobench/estimation/flight_log.h"
 #include "files.h"
 #include "test_paths.h"
+#include "ulog_writer.h"
 
 namespace servobench::client {
 namespace {
@@ -75,6 +76,115 @@ TEST(LogMessages, LoggedMessagesEqualPyulog) {
     ASSERT_LT(at, reference.size()) << "not in the reference (in order): " << line;
     ++at;
   }
+}
+
+// A log with what pyulog's -v, -m, ulog_params and tagged messages show:
+// info-multiple values with a continued one and escapes, a perf_ info,
+// parameters changed in flight at two data timestamps, defaults of both
+// kinds, a plain and a tagged logged message.
+est::UlogSummary ParamsLog(bool default_flag = true) {
+  servobench::testing::UlogWriter w;
+  w.Header(1'000'000).FlagBits(default_flag ? 1 : 0, 0);
+  w.Format("t:uint64_t timestamp;float x;");
+  w.InfoString("ver_hw", "TEST").Info("int32_t perf_x", servobench::testing::UlogWriter::Pod(std::int32_t{5}));
+  w.InfoMultiple(false, "char[6] boot", "line1\n").InfoMultiple(true, "char[4] boot", "it's");
+  w.InfoMultiple(false, "char[3] boot", "x\ty").InfoMultiple(false, "char[3] perf_top", "top");
+  w.ParamFloat("MC_ROLL_P", 6.5f).ParamInt("SYS_AUTOSTART", 4001).ParamFloat("A_GAIN", 0.1f);
+  w.DefaultParamFloat(1, "MC_ROLL_P", 6.5f).DefaultParamFloat(2, "MC_ROLL_P", 7.0f);
+  const auto sample = [](std::uint64_t t) {
+    return servobench::testing::UlogWriter::Pod(t) + servobench::testing::UlogWriter::Pod(1.0f);
+  };
+  w.Subscribe(0, 1, "t").Data(1, sample(2'000'000));
+  w.Logging('6', 2'100'000, "plain").TaggedLogging('4', 7, 2'200'000, "tagged one");
+  w.ParamFloat("MC_ROLL_P", 7.25f).Data(1, sample(3'000'000));
+  w.ParamFloat("MC_ROLL_P", 8.0f).ParamInt("SYS_AUTOSTART", 4002);
+  const std::string& b = w.bytes();
+  est::UlogSummary s = est::SummarizeUlog(std::span(reinterpret_cast<const std::uint8_t*>(b.data()), b.size()));
+  EXPECT_TRUE(s.parse.ok()) << s.parse.error;
+  return s;
+}
+
+// pyulog info.py: -v shows perf_ info and str() of each key's list of lists.
+TEST(LogInfo, VerboseShowsEveryInfoMultipleValueAsPyulog) {
+  const std::string text = FormatUlogInfoText(ParamsLog(), /*verbose=*/true);
+  EXPECT_NE(text.find("Info Messages:\n perf_x: 5\n ver_hw: TEST\n"), std::string::npos) << text;
+  EXPECT_NE(text.find("Info Multiple Messages:\n boot: [['line1\\n', \"it's\"], ['x\\ty']]\n perf_top: [['top']]\n\n"),
+            std::string::npos)
+      << text;
+  const std::string brief = FormatUlogInfoText(ParamsLog());
+  EXPECT_EQ(brief.find("perf_x"), std::string::npos);
+  EXPECT_NE(brief.find("Info Multiple Messages: [boot: 2], [perf_top: 1]\n"), std::string::npos) << brief;
+}
+
+// pyulog info.py -m KEY [-n]: "# KEY i:" then the values joined.
+TEST(LogInfo, MessageOptionPrintsOneKeyAsPyulog) {
+  const est::UlogSummary s = ParamsLog();
+  Result<std::string> joined = FormatUlogInfoMultipleMessage(s, "boot", false);
+  ASSERT_TRUE(joined.ok());
+  EXPECT_EQ(*joined, "# boot 0:\nline1\nit's\n# boot 1:\nx\ty\n");
+  Result<std::string> lines = FormatUlogInfoMultipleMessage(s, "boot", true);
+  ASSERT_TRUE(lines.ok());
+  EXPECT_EQ(*lines, "# boot 0:\nline1\n\nit's\n# boot 1:\nx\ty\n");
+  Result<std::string> missing = FormatUlogInfoMultipleMessage(s, "nope", false);
+  ASSERT_FALSE(missing.ok());
+  EXPECT_EQ(missing.error().message, "no info-multiple message 'nope' in this log; it has: boot, perf_top");
+}
+
+// pyulog messages.py prints 'L' only; ours adds the tagged 'C' ones in log order, same format.
+TEST(LogMessages, TaggedMessagesAppearInLogOrder) {
+  EXPECT_EQ(FormatUlogMessagesText(ParamsLog()), "0:00:02 INFO: plain\n0:00:02 WARNING: tagged one\n");
+}
+
+std::string Params(const est::UlogSummary& s, LogParamsOptions o) {
+  Result<std::string> text = FormatUlogParams(s, o);
+  EXPECT_TRUE(text.ok()) << (text.ok() ? "" : text.error().message);
+  return text.ok() ? *text : "";
+}
+
+// Expected texts written from pyulog's params.py for this log: sorted names,
+// str() of int and float values, changes in file order.
+TEST(LogParams, EveryFormatEqualsPyulog) {
+  const est::UlogSummary s = ParamsLog();
+  LogParamsOptions o;
+  EXPECT_EQ(Params(s, o), "A_GAIN,0.10000000149011612\nMC_ROLL_P,6.5,7.25,8.0\nSYS_AUTOSTART,4001,4002\n");
+  o.initial = true;
+  EXPECT_EQ(Params(s, o), "A_GAIN,0.10000000149011612\nMC_ROLL_P,6.5\nSYS_AUTOSTART,4001\n");
+  o = {};
+  o.timestamps = true;
+  o.delimiter = ";";
+  EXPECT_EQ(Params(s, o),
+            "A_GAIN;0.10000000149011612\ntimestamp;0\nMC_ROLL_P;6.5;7.25;8.0\ntimestamp;0;2000000;3000000\n"
+            "SYS_AUTOSTART;4001;4002\ntimestamp;0;3000000\n");
+  o = {};
+  o.format = "octave";
+  EXPECT_EQ(Params(s, o),
+            "# name A_GAIN\n# type: scalar\n0.10000000149011612\n"
+            "# name MC_ROLL_P\n# type: matrix\n# rows: 1\n# columns: 3\n6.5 7.25 8.0 \n"
+            "# name SYS_AUTOSTART\n# type: matrix\n# rows: 1\n# columns: 2\n4001 4002 \n");
+  o.format = "qgc";
+  EXPECT_EQ(Params(s, o), "1\t1\tA_GAIN\t0.10000000149011612\t9\n1\t1\tMC_ROLL_P\t6.5\t9\n1\t1\tSYS_AUTOSTART\t4001\t6\n");
+}
+
+TEST(LogParams, DefaultsComeFromTheirOwnBitAndNeedTheFlag) {
+  LogParamsOptions o;
+  o.defaults = "system";
+  EXPECT_EQ(Params(ParamsLog(), o), "MC_ROLL_P,6.5\n");
+  o.defaults = "current_setup";
+  EXPECT_EQ(Params(ParamsLog(), o), "MC_ROLL_P,7.0\n");
+  Result<std::string> no_flag = FormatUlogParams(ParamsLog(/*default_flag=*/false), o);
+  ASSERT_FALSE(no_flag.ok());
+  EXPECT_NE(no_flag.error().message.find("no default parameters"), std::string::npos);
+}
+
+TEST(LogInfo, JsonCarriesTheParameters) {
+  const nlohmann::json j = UlogInfoJson(ParamsLog())["parameters"];
+  EXPECT_EQ(j["initial"]["SYS_AUTOSTART"], 4001);
+  EXPECT_EQ(j["initial"]["MC_ROLL_P"], 6.5);
+  ASSERT_EQ(j["changed"].size(), 3u);
+  EXPECT_EQ(j["changed"][0]["timestamp_us"], 2'000'000);
+  EXPECT_EQ(j["changed"][0]["value"], 7.25);
+  EXPECT_EQ(j["changed"][2]["name"], "SYS_AUTOSTART");
+  EXPECT_EQ(j["defaults"]["current_setup"]["MC_ROLL_P"], 7.0);
 }
 
 TEST(LogExportMapping, YamlOverridesTheDefaults) {

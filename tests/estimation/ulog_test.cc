@@ -254,9 +254,48 @@ TEST(UlogReader, SummaryCountsLikePyulog) {
   EXPECT_EQ(s.info.at("ratio"), "0.10000000149011612");  // Python's repr of float32(0.1)
   EXPECT_EQ(s.info.at("blob"), "b\"a\\x01'\"");
   ASSERT_EQ(s.info_multiple.at("boot").size(), 2u);
-  EXPECT_EQ(s.info_multiple.at("boot")[0], (std::vector<std::string>{"abc", "def"}));
-  EXPECT_EQ(s.parameters.at("PWM_MAIN_MIN"), 1100.0);  // the initial value
+  ASSERT_EQ(s.info_multiple.at("boot")[0].size(), 2u);  // 'def' continues 'abc'; 'ghi' starts the second
+  EXPECT_EQ(s.info_multiple.at("boot")[0][1].value, "def");
+  EXPECT_TRUE(s.info_multiple.at("boot")[0][1].text);
+  EXPECT_EQ(s.info_multiple.at("boot")[1][0].value, "ghi");
   EXPECT_EQ(s.dropouts_ms.size(), 2u);
+}
+
+// pyulog's split: 'P' before the first data message is initial (the last
+// wins), after it a change stamped with the newest data timestamp; 'Q' goes
+// to the default map of each of its default_types bits.
+TEST(UlogReader, SummarySplitsParametersLikePyulog) {
+  const UlogSummary s = SummarizeUlog(Bytes(SmallLog()));
+  ASSERT_EQ(s.parse.status, UlogParseStatus::kOk) << s.parse.error;
+  ASSERT_EQ(s.initial_parameters.size(), 2u);
+  EXPECT_EQ(s.initial_parameters.at("PWM_MAIN_MIN").text, "1100.0");
+  EXPECT_TRUE(s.initial_parameters.at("PWM_MAIN_MIN").is_float);
+  EXPECT_EQ(s.initial_parameters.at("SYS_AUTOSTART").text, "4001");
+  EXPECT_FALSE(s.initial_parameters.at("SYS_AUTOSTART").is_float);
+  ASSERT_EQ(s.changed_parameters.size(), 1u);
+  EXPECT_EQ(s.changed_parameters[0].name, "PWM_MAIN_MIN");
+  EXPECT_EQ(s.changed_parameters[0].value.value, 1200.0);
+  EXPECT_EQ(s.changed_parameters[0].timestamp_us, 2'500'000u);
+  for (const auto& defaults : s.default_parameters) {  // default_types = 3: both
+    ASSERT_EQ(defaults.size(), 1u);
+    EXPECT_EQ(defaults.at("PWM_MAIN_MIN").text, "1000.0");
+  }
+}
+
+// The cases of Python's repr(str) that a log can hold; the expected strings
+// are what CPython 3 prints for the same text.
+TEST(UlogReader, PythonStrReprMatchesPython) {
+  EXPECT_EQ(PythonStrRepr("abc"), "'abc'");
+  EXPECT_EQ(PythonStrRepr(""), "''");
+  EXPECT_EQ(PythonStrRepr("it's"), "\"it's\"");
+  EXPECT_EQ(PythonStrRepr("'\""), "'\\'\"'");  // both quotes: single, the single escaped
+  EXPECT_EQ(PythonStrRepr("a\nb\tc\rd\\"), "'a\\nb\\tc\\rd\\\\'");
+  EXPECT_EQ(PythonStrRepr(std::string("\x01\x1b\x7f", 3)), "'\\x01\\x1b\\x7f'");
+  EXPECT_EQ(PythonStrRepr("\xc3\xa9t\xc3\xa9"), "'\xc3\xa9t\xc3\xa9'");  // 'été' stays as it is
+  EXPECT_EQ(PythonStrRepr("\xc2\xa0"), "'\\xa0'");                    // no-break space is not printable
+  EXPECT_EQ(PythonStrRepr("\xe2\x80\x8b"), "'\\u200b'");             // zero-width space
+  EXPECT_EQ(PythonStrRepr("a\xff" "b"), "'a\xef\xbf\xbd" "b'");             // invalid UTF-8 -> U+FFFD
+  EXPECT_EQ(PythonStrRepr("\xc0\x80"), "'\xef\xbf\xbd\xef\xbf\xbd'");  // overlong: two bad bytes
 }
 
 TEST(UlogReader, PythonFloatReprMatchesPython) {
@@ -295,6 +334,47 @@ TEST(UlogReader, FollowsAppendedDataOffsets) {
   EXPECT_EQ(r.samples[1].second[0], 30.0);
   ASSERT_EQ(r.flags.appended_offsets.size(), 1u);
   EXPECT_EQ(r.flags.appended_offsets[0], appended);
+}
+
+// All three appended offsets, each after a message the crash cut: pyulog's
+// reading (core.py: read up to each offset, dropping a message that crosses
+// it, then seek to the offset; after the last, read to the end) keeps the
+// six whole samples, and the summary counts exactly those.
+TEST(UlogReader, FollowsEveryAppendedOffsetAsPyulog) {
+  UlogWriter w;
+  w.Header(0);
+  const std::uint64_t flags_at = w.size();
+  w.FlagBits(0, 1, 0);
+  w.Format("t:uint64_t timestamp;float v;");
+  w.Subscribe(0, 1, "t");
+  const auto data = [&](std::uint64_t t) { w.Data(1, UlogWriter::Pod(t) + UlogWriter::Pod(static_cast<float>(t))); };
+  const std::string cut("\x0e\x00\x44\x01\x00\x14\x00", 7);  // a 'D' cut after 4 of its 14 bytes
+  std::array<std::uint64_t, 3> offsets{};
+  data(10);
+  w.Raw(cut);
+  offsets[0] = w.size();
+  data(20);
+  data(30);
+  w.Raw(cut);
+  offsets[1] = w.size();
+  data(40);
+  w.Raw(cut);
+  offsets[2] = w.size();
+  data(50);
+  data(60);
+  std::string log = w.bytes();
+  std::memcpy(log.data() + flags_at + 3 + 16, offsets.data(), 24);  // appended_offsets[0..2]
+  Recorder r;
+  const UlogParseResult res = ParseUlog(Bytes(log), r);
+  ASSERT_EQ(res.status, UlogParseStatus::kOk) << res.error;
+  EXPECT_EQ(res.appended_jumps, 3u);
+  ASSERT_EQ(r.samples.size(), 6u);
+  for (std::size_t i = 0; i < 6; ++i) EXPECT_EQ(r.samples[i].second[0], 10.0 * static_cast<double>(i + 1));
+  const UlogSummary s = SummarizeUlog(Bytes(log));
+  ASSERT_EQ(s.topics.size(), 1u);
+  EXPECT_EQ(s.topics[0].data_points, 6u);
+  EXPECT_EQ(s.last_timestamp_us, 60u);
+  EXPECT_EQ(s.flags.appended_offsets, std::vector<std::uint64_t>(offsets.begin(), offsets.end()));
 }
 
 // --- errors ----------------------------------------------------------------------

@@ -233,12 +233,40 @@ struct UlogParseResult {
 [[nodiscard]] UlogParseResult ParseUlogFile(const std::filesystem::path& path, UlogVisitor& visitor,
                                             const UlogParseOptions& options = {});
 
+// One value of an info-multiple ('M') message: `text` for a char array (a
+// Python str in pyulog), otherwise formatted by UlogValueToString.
+struct UlogInfoValue {
+  bool text = false;
+  std::string value;
+};
+
+// A parameter value as pyulog holds it: int32_t as an int, float as a float.
+struct UlogParamValue {
+  bool is_float = false;
+  double value = 0.0;  // exact for both types
+  std::string text;    // as Python's str() prints it ("5", "0.10000000149011612")
+};
+
+// A 'P' message in the data section: a parameter changed in flight.
+struct UlogParameterChange {
+  std::uint64_t timestamp_us = 0;  // newest data timestamp before it (pyulog's)
+  std::string name;
+  UlogParamValue value;
+};
+
 // A value of an info or parameter message as pyulog prints it: strings as
 // they are, integers in decimal, float/double as Python's repr, bool as
 // True/False, other arrays as a Python bytes literal (b'\x01...').
 [[nodiscard]] std::string UlogValueToString(std::string_view type, std::string_view raw);
 // A numeric scalar value (int*, uint*, float, double, bool), nullopt otherwise.
 [[nodiscard]] std::optional<double> UlogScalarValue(std::string_view type, std::string_view raw);
+// Python's repr of a str given as UTF-8 ('abc', "it's", 'a\n'): the quote
+// Python picks, backslash escapes for \t \n \r and other control characters
+// (\xNN), non-ASCII text kept; a byte that is not valid UTF-8 becomes U+FFFD
+// (pyulog's --ignore decoding).
+[[nodiscard]] std::string PythonStrRepr(std::string_view utf8);
+// A numeric 'P'/'Q' value (int32_t or float) as pyulog holds it; nullopt for another type.
+[[nodiscard]] std::optional<UlogParamValue> UlogParameterValue(std::string_view type, std::string_view raw);
 // Python's repr of a double ("0.1", "1e-05", "1.0", "inf").
 [[nodiscard]] std::string PythonFloatRepr(double value);
 
@@ -260,8 +288,14 @@ struct UlogSummary {
   std::uint64_t last_timestamp_us = 0;  // newest data timestamp (the header's when there is none)
   std::vector<std::uint16_t> dropouts_ms;
   std::map<std::string, std::string> info;                     // key -> formatted value (the last one wins)
-  std::map<std::string, std::vector<std::vector<std::string>>> info_multiple;  // key -> values, continued joined
-  std::map<std::string, double> parameters;                    // initial values (numeric)
+  // key -> messages -> values: a continued message ('M' with is_continued)
+  // adds to the previous message of its key, as pyulog does.
+  std::map<std::string, std::vector<std::vector<UlogInfoValue>>> info_multiple;
+  std::map<std::string, UlogParamValue> initial_parameters;  // 'P' in the definitions section (the last wins)
+  std::vector<UlogParameterChange> changed_parameters;       // 'P' in the data section, in file order
+  // 'Q' messages: [0] the system defaults (default_types bit 0), [1] the
+  // current setup's (bit 1); a message with both bits set goes to both.
+  std::array<std::map<std::string, UlogParamValue>, 2> default_parameters;
   std::vector<UlogTopicSummary> topics;  // pyulog's order: sorted by name + multi id as text; topics without data omitted
   std::vector<UlogLogging> logged_messages;
   std::uint64_t formats = 0;
