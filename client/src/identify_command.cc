@@ -72,6 +72,23 @@ json Finite(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 
 }  // namespace
 
+Result<se::TimeInterval> ParseWindow(std::string_view text) {
+  const auto fail = [&] {
+    return Error("--window " + std::string(text) + ": must be T0:T1, two times in seconds of the log's t_s with T0 < T1");
+  };
+  const std::size_t colon = text.find(':');
+  if (colon == std::string_view::npos) return fail();
+  se::TimeInterval w;
+  const std::string_view a = text.substr(0, colon), b = text.substr(colon + 1);
+  const auto ra = std::from_chars(a.data(), a.data() + a.size(), w.start_s);
+  const auto rb = std::from_chars(b.data(), b.data() + b.size(), w.end_s);
+  if (a.empty() || b.empty() || ra.ec != std::errc() || ra.ptr != a.data() + a.size() || rb.ec != std::errc() ||
+      rb.ptr != b.data() + b.size() || !std::isfinite(w.start_s) || !std::isfinite(w.end_s) || !(w.end_s > w.start_s)) {
+    return fail();
+  }
+  return w;
+}
+
 Result<se::RotorGeometry> ReadGeometryFile(const fs::path& path) {
   se::RotorGeometry g;
   auto fail = [&](const std::string& message) -> Result<se::RotorGeometry> {
@@ -152,6 +169,11 @@ json IdentifiedModelJson(const se::IdentificationResult& r, const se::Identifica
   id["parameters"] = params;
   id["training"] = Quality(r.training);
   id["validation"] = Quality(r.validation);
+  json intervals = json::array();
+  for (const se::TimeInterval& i : r.intervals.intervals) intervals.push_back({i.start_s, i.end_s});
+  id["intervals"] = {{"source", std::string(se::ToString(r.intervals.source))},
+                     {"fitted_s", intervals},
+                     {"excluded_s", r.intervals.excluded_s}};
   id["channel_sigma"] = {{"specific_force_mps2", {r.channel_sigma[0], r.channel_sigma[1], r.channel_sigma[2]}},
                          {"angular_accel_radps2", {r.channel_sigma[3], r.channel_sigma[4], r.channel_sigma[5]}}};
   id["information_condition"] = Finite(r.condition);
@@ -178,6 +200,14 @@ Result<se::IdentificationOptions> MakeOptions(const IdentifyCommandOptions& o) {
   se::IdentificationOptions options;
   options.mass_kg = o.mass_kg;
   options.validation_fraction = o.validation_fraction;
+  for (const std::string& text : o.windows) {
+    Result<se::TimeInterval> window = ParseWindow(text);
+    if (!window) {
+      std::fprintf(stderr, "error: %s\n", window.error().message.c_str());
+      return window.error();
+    }
+    options.interval.windows.push_back(*window);
+  }
   if (o.prior_inertia_kgm2) options.prior_inertia_kgm2 = *o.prior_inertia_kgm2;
   if (o.actuator == "auto") options.actuator = se::ActuatorSignal::kAuto;
   else if (o.actuator == "rotor_cmd_n") options.actuator = se::ActuatorSignal::kRotorCommand;
@@ -234,6 +264,13 @@ Result<se::FlightLog> LoadLog(const IdentifyCommandOptions& o) {
   return std::move(*read.log);
 }
 
+void PrintIntervals(const se::FlightIntervals& f) {
+  std::printf("fitted intervals (%s):", std::string(se::ToString(f.source)).c_str());
+  for (const se::TimeInterval& i : f.intervals) std::printf(" [%.2f, %.2f]", i.start_s, i.end_s);
+  if (f.excluded_s > 0.0) std::printf("; %.2f s of the log left out (on the ground or outside --window)", f.excluded_s);
+  std::printf("\n");
+}
+
 void PrintParameters(const se::IdentificationResult& r) {
   std::printf("\n%-26s %14s %12s %9s  %s\n", "parameter", "value", "std", "rel_std", "identifiable");
   for (const auto& p : r.parameters) {
@@ -258,6 +295,7 @@ void PrintReport(const IdentifyCommandOptions& o, const se::FlightLog& log, cons
   if (r.actuator == se::ActuatorSignal::kMotorThrottle)
     std::printf("throttle mapping: thrust = offset + scale (u - %.4f) + quad (u - %.4f)^2\n", r.throttle_center,
                 r.throttle_center);
+  PrintIntervals(r.intervals);
   PrintParameters(r);
   std::printf("\n%-11s %16s %7s %8s %7s %17s %8s\n", "fit", "segment_s", "rows", "rms_f", "r2_f", "rms_wdot", "r2_wdot");
   for (const auto& [name, q] : {std::pair<const char*, const se::FitQuality&>{"training", r.training},

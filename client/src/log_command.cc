@@ -385,7 +385,7 @@ void ReadMotorOrder(const YAML::Node& o, est::UlogExportMapping& m) {
 // The keys of a mapping document over m's values; throws MappingError or YAML::Exception.
 void ReadMapping(const YAML::Node& root, est::UlogExportMapping& m) {
   CheckKeys(root, "", {"angular_velocity", "specific_force", "attitude", "velocity", "position", "motors", "thrust",
-                       "torque", "thrust_n_per_unit", "torque_nm_per_unit", "motor_order", "pwm_min_us",
+                       "torque", "land_detected", "thrust_n_per_unit", "torque_nm_per_unit", "motor_order", "pwm_min_us",
                        "pwm_max_us", "rate_hz", "max_gap_s", "max_hold_s", "convert_frames"});
   Signal(root, "angular_velocity", &m.angular_velocity, false);
   Signal(root, "specific_force", &m.specific_force, false);
@@ -395,6 +395,7 @@ void ReadMapping(const YAML::Node& root, est::UlogExportMapping& m) {
   Signal(root, "motors", &m.motors, true);
   Signal(root, "thrust", &m.thrust, false);
   Signal(root, "torque", &m.torque, false);
+  Signal(root, "land_detected", &m.land_detected, false);
   if (root["thrust_n_per_unit"]) m.thrust_n_per_unit = Number(root["thrust_n_per_unit"], "thrust_n_per_unit");
   if (const YAML::Node t = root["torque_nm_per_unit"]) ReadTorqueUnits(t, m);
   if (const YAML::Node o = root["motor_order"]) ReadMotorOrder(o, m);
@@ -476,6 +477,7 @@ int LogExportCommand(const LogExportOptions& options) {
     line("motors", report.motors, "hold, -> motor<i>_u");
     line("thrust", report.thrust, "hold, -> thrust_cmd_n");
     line("torque", report.torque, "hold, FRD -> FLU, -> tau_*_cmd_nm");
+    line("ground contact", report.land_detected, "hold from each change, -> on_ground");
     if (!report.motors.empty() && report.pwm_max_us[0] > 0) {
       std::printf("  PWM range (us)    ");
       for (int j = 0; j < 4; ++j) std::printf(" m%d %g-%g", j + 1, report.pwm_min_us[static_cast<std::size_t>(j)], report.pwm_max_us[static_cast<std::size_t>(j)]);

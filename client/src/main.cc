@@ -202,6 +202,11 @@ void AddIdentifyCommand(CLI::App& app, int& rc) {
                        "Last part of the log held out for validation")
       ->check(CLI::Range(0.0, 0.5))
       ->capture_default_str();
+  identify->add_option("--window", o->identify_options.windows,
+                       "Fit only T0:T1 (seconds of the log's t_s; repeatable). Default: the airborne part, from the\n"
+                       "log's on_ground column (PX4 vehicle_land_detected) or, without it, from the actuator command\n"
+                       "(on the ground below 60% of the flight's median); the report lists the intervals used")
+      ->type_name("T0:T1");
   identify->add_flag("--quiet,-q", o->identify_options.quiet, "Do not print the table");
   identify->callback([=, &rc] {
     if (!o->prior_inertia.empty()) {
@@ -286,6 +291,8 @@ void AddLogCommands(CLI::App& app, int& rc) {
       "                    the log's PWM_MAIN_MIN/MAX parameters) -> motor<i>_u\n"
       "  thrust, torque    vehicle_thrust/torque_setpoint | actuator_controls_0, only with thrust_n_per_unit and\n"
       "                    torque_nm_per_unit in the mapping (PX4 logs them normalised)\n"
+      "  ground contact    vehicle_land_detected.landed/ground_contact/maybe_landed -> on_ground (optional; identify\n"
+      "                    then uses only the airborne part)\n"
       "Frames: PX4 is NED world / FRD body, servobench z-up: both turn by pi about x (world NWU, body FLU):\n"
       "vectors (x, y, z) -> (x, -y, -z), quaternion (w, x, y, z) -> (w, x, -y, -z); hover reads f_z = +9.81.\n"
       "Rotors: servobench's order is PX4's quad-x order (front-right, rear-left, front-left, rear-right), so\n"

@@ -85,6 +85,7 @@ const std::vector<Group>& Groups() {
         {"rotor2_thrust_n", SB_FIELD(s.rotor_thrust_n[2])},
         {"rotor3_thrust_n", SB_FIELD(s.rotor_thrust_n[3])}},
        false, false, &FlightLogColumns::rotor_thrust},
+      {"ground contact", {{"on_ground", SB_FIELD(s.on_ground)}}, false, false, &FlightLogColumns::on_ground},
   };
   return groups;
 }

@@ -43,6 +43,7 @@ struct Data {
   bool quadratic = false;
   double u_center = 0.0;                      // throttle logs: the basis is centred here
   bool use_drag = false;
+  std::vector<TimeInterval> intervals;        // the fitted parts of the log
 
   // Translational rows.
   struct Row {
@@ -379,7 +380,7 @@ std::optional<std::string> IdentificationOptions::Validate() const {
   if (!(max_condition > 1.0)) return fail("max_condition", "must be > 1", max_condition);
   if (max_iterations < 1) return fail("max_iterations", "must be >= 1", max_iterations);
   if (!(min_r2 <= 1.0)) return fail("min_r2", "must be <= 1", min_r2);
-  return std::nullopt;
+  return interval.Validate();
 }
 
 // --- the lag filter ------------------------------------------------------------
@@ -483,8 +484,8 @@ Status CheckLength(const FlightLog& log, const IdentificationOptions& options) {
 }
 
 // Fills d's times and rotor commands (the wrench through the inverse
-// allocation); the sum of all commands, or an error naming the first bad row.
-Result<double> LoadCommands(const FlightLog& log, ActuatorSignal actuator, const IdentificationOptions& options,
+// allocation); per row the sum of its commands, or an error naming the first bad row.
+Result<std::vector<double>> LoadCommands(const FlightLog& log, ActuatorSignal actuator, const IdentificationOptions& options,
                             Data& d) {
   const auto& s = log.samples;
   const std::size_t n = s.size();
@@ -496,7 +497,7 @@ Result<double> LoadCommands(const FlightLog& log, ActuatorSignal actuator, const
   d.t.resize(n);
   for (auto& u : d.u) u.resize(n);
   const Eigen::Matrix4d A_inv = Allocation(options.geometry).inverse();
-  double u_sum = 0.0;
+  std::vector<double> row_sum(n);
   for (std::size_t k = 0; k < n; ++k) {
     const FlightLogSample& x = s[k];
     d.t[k] = x.t_s;
@@ -509,9 +510,25 @@ Result<double> LoadCommands(const FlightLog& log, ActuatorSignal actuator, const
       return Error("flight log: row " + std::to_string(k) + " (t_s = " + Num(x.t_s) +
                    "): non-finite actuator, body rate or specific force");
     for (int i = 0; i < 4; ++i) d.u[i][k] = u[i];
-    u_sum += u.sum();
+    row_sum[k] = u.sum();
   }
-  return u_sum;
+  return row_sum;
+}
+
+bool InAny(const std::vector<TimeInterval>& intervals, double t) {
+  return std::any_of(intervals.begin(), intervals.end(), [t](const TimeInterval& i) { return i.Contains(t); });
+}
+
+// The mean rotor command over the rows of the intervals (for the throttle prior).
+double MeanCommand(const FlightLog& log, const std::vector<double>& row_sum, const std::vector<TimeInterval>& intervals) {
+  double sum = 0.0;
+  std::size_t rows = 0;
+  for (std::size_t k = 0; k < row_sum.size(); ++k) {
+    if (!InAny(intervals, log.samples[k].t_s)) continue;
+    sum += row_sum[k];
+    ++rows;
+  }
+  return rows > 0 ? sum / (4.0 * static_cast<double>(rows)) : 0.0;
 }
 
 // Segment bounds by time: burn-in before t_fit, validation from t_split.
@@ -519,16 +536,28 @@ struct Segments {
   double t_fit = 0.0, t_split = 0.0;
 };
 
-Segments SegmentsOf(const FlightLog& log, const IdentificationOptions& options) {
+// t_split: where (1 - validation_fraction) of the intervals' total time has passed.
+Segments SegmentsOf(const FlightLog& log, const IdentificationOptions& options, const std::vector<TimeInterval>& intervals) {
   const double t0 = log.samples.front().t_s;
-  return {t0 + options.burn_in_s, t0 + (1.0 - options.validation_fraction) * Duration(log)};
+  double total = 0.0;
+  for (const TimeInterval& i : intervals) total += i.end_s - i.start_s;
+  double remaining = (1.0 - options.validation_fraction) * total;
+  double t_split = intervals.back().end_s;
+  for (const TimeInterval& i : intervals) {
+    if (remaining <= i.end_s - i.start_s) {
+      t_split = i.start_s + remaining;
+      break;
+    }
+    remaining -= i.end_s - i.start_s;
+  }
+  return {t0 + options.burn_in_s, t_split};
 }
 
 // The translational rows after the burn-in, split into training and validation.
 void CollectRows(const FlightLog& log, const Segments& seg, Data& d) {
   const auto& s = log.samples;
   for (std::size_t k = 0; k < s.size(); ++k) {
-    if (s[k].t_s < seg.t_fit) continue;
+    if (s[k].t_s < seg.t_fit || !InAny(d.intervals, s[k].t_s)) continue;
     Data::Row row;
     row.k = static_cast<int>(k);
     row.f_meas = s[k].specific_force_B_mps2;
@@ -537,35 +566,43 @@ void CollectRows(const FlightLog& log, const Segments& seg, Data& d) {
   }
 }
 
-// The rotational windows of `window_rows` rows after the burn-in; a window
-// across the split is used for neither segment.
+// The window [a, b]: its mean angular acceleration and mean gyroscopic products.
+Data::Window MakeWindow(const FlightLog& log, std::size_t a, std::size_t b) {
+  const auto& s = log.samples;
+  Data::Window w;
+  w.a = static_cast<int>(a);
+  w.b = static_cast<int>(b);
+  const double span = s[b].t_s - s[a].t_s;
+  w.w_dot = (s[b].omega_B_radps - s[a].omega_B_radps) / span;
+  Eigen::Vector3d g = Eigen::Vector3d::Zero();
+  for (std::size_t k = a; k < b; ++k) {
+    auto prod = [](const Eigen::Vector3d& o) { return Eigen::Vector3d(o.y() * o.z(), o.z() * o.x(), o.x() * o.y()); };
+    g += 0.5 * (prod(s[k].omega_B_radps) + prod(s[k + 1].omega_B_radps)) * (s[k + 1].t_s - s[k].t_s);
+  }
+  w.gyro = g / span;
+  return w;
+}
+
+// The rotational windows of `window_rows` rows after the burn-in, each inside
+// one interval; a window across the split is used for neither segment.
 void CollectWindows(const FlightLog& log, const Segments& seg, int window_rows, Data& d) {
   const auto& s = log.samples;
   const std::size_t n = s.size();
-  const int nwin = window_rows;
+  const auto nwin = static_cast<std::size_t>(window_rows);
   std::size_t first = 0;
-  while (first < n && s[first].t_s < seg.t_fit) ++first;
-  for (std::size_t a = first; a + static_cast<std::size_t>(nwin) < n; a += static_cast<std::size_t>(nwin) + 1) {
-    const std::size_t b = a + static_cast<std::size_t>(nwin);
-    Data::Window w;
-    w.a = static_cast<int>(a);
-    w.b = static_cast<int>(b);
-    const double span = s[b].t_s - s[a].t_s;
-    w.w_dot = (s[b].omega_B_radps - s[a].omega_B_radps) / span;
-    Eigen::Vector3d g = Eigen::Vector3d::Zero();
-    for (std::size_t k = a; k < b; ++k) {
-      auto prod = [](const Eigen::Vector3d& o) { return Eigen::Vector3d(o.y() * o.z(), o.z() * o.x(), o.x() * o.y()); };
-      g += 0.5 * (prod(s[k].omega_B_radps) + prod(s[k + 1].omega_B_radps)) * (s[k + 1].t_s - s[k].t_s);
+  for (const TimeInterval& interval : d.intervals) {
+    while (first < n && (s[first].t_s < seg.t_fit || s[first].t_s < interval.start_s)) ++first;
+    for (std::size_t a = first; a + nwin < n && s[a + nwin].t_s <= interval.end_s; a += nwin + 1) {
+      const Data::Window w = MakeWindow(log, a, a + nwin);
+      if (s[a + nwin].t_s <= seg.t_split) d.win_train.push_back(w);
+      else if (s[a].t_s >= seg.t_split) d.win_valid.push_back(w);
     }
-    w.gyro = g / span;
-    if (s[b].t_s <= seg.t_split) d.win_train.push_back(w);
-    else if (s[a].t_s >= seg.t_split) d.win_valid.push_back(w);
   }
 }
 
 // Rows and windows of both segments; an error when training has too few.
 Status CollectSegments(const FlightLog& log, const IdentificationOptions& options, Data& d) {
-  const Segments seg = SegmentsOf(log, options);
+  const Segments seg = SegmentsOf(log, options, d.intervals);
   CollectRows(log, seg, d);
   CollectWindows(log, seg, options.window_rows, d);
   if (d.rows_train.size() < 20 || d.win_train.size() < 10) {
@@ -647,10 +684,14 @@ Status Prepare(const FlightLog& log, Fit& fit) {
   if (!actuator) return actuator.error();
   fit.result.actuator = *actuator;
   if (Status length = CheckLength(log, options); !length) return length;
-  const Result<double> u_sum = LoadCommands(log, *actuator, options, fit.d);
-  if (!u_sum) return u_sum.error();
+  const Result<std::vector<double>> row_sum = LoadCommands(log, *actuator, options, fit.d);
+  if (!row_sum) return row_sum.error();
+  Result<FlightIntervals> intervals = SelectFlightIntervals(log, *row_sum, options.interval);
+  if (!intervals) return intervals.error();
+  fit.result.intervals = *intervals;
+  fit.d.intervals = intervals->intervals;
   if (Status segments = CollectSegments(log, options, fit.d); !segments) return segments;
-  const double mean_u = *u_sum / (4.0 * static_cast<double>(log.samples.size()));
+  const double mean_u = MeanCommand(log, *row_sum, fit.d.intervals);
   if (Status priors = SetPriors(fit, mean_u); !priors) return priors;
   SetCandidates(fit);
   return {};

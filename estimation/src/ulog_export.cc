@@ -18,12 +18,18 @@ namespace {
 constexpr double kUsToS = 1e-6;
 constexpr std::size_t kMaxTicks = 100'000'000;
 
-enum Signal { kAngularVelocity, kSpecificForce, kAttitude, kVelocity, kPosition, kMotors, kThrust, kTorque, kNumSignals };
-constexpr std::array<const char*, kNumSignals> kSignalNames = {"angular_velocity", "specific_force", "attitude",
-                                                               "velocity",         "position",       "motors",
-                                                               "thrust",           "torque"};
-constexpr std::array<std::size_t, kNumSignals> kSignalDims = {3, 3, 4, 3, 3, 4, 1, 3};
+enum Signal {
+  kAngularVelocity, kSpecificForce, kAttitude, kVelocity, kPosition, kMotors, kThrust, kTorque, kLandDetected,
+  kNumSignals
+};
+constexpr std::array<const char*, kNumSignals> kSignalNames = {
+    "angular_velocity", "specific_force", "attitude", "velocity", "position",
+    "motors",           "thrust",         "torque",   "land_detected"};
+constexpr std::array<std::size_t, kNumSignals> kSignalDims = {3, 3, 4, 3, 3, 4, 1, 3, 3};
 bool IsHeld(int signal) { return signal == kMotors || signal == kThrust || signal == kTorque; }
+// Published on change only: held without an age limit, not part of the time
+// base, unknown (NaN) before its first sample.
+bool IsEvent(int signal) { return signal == kLandDetected; }
 
 struct Series {
   std::vector<double> t_us;
@@ -69,6 +75,7 @@ class ExportVisitor final : public UlogVisitor {
     }
     add(kThrust, m.thrust);
     add(kTorque, m.torque);
+    add(kLandDetected, m.land_detected);
   }
 
   void OnParameter(const UlogParameter& p) override {
@@ -200,7 +207,7 @@ std::array<int, kNumSignals> FirstWithData(const std::array<std::vector<Candidat
   std::array<int, kNumSignals> chosen;
   chosen.fill(-1);
   for (int signal = 0; signal < kNumSignals; ++signal) {
-    const std::size_t need = IsHeld(signal) ? 1 : 2;
+    const std::size_t need = IsHeld(signal) || IsEvent(signal) ? 1 : 2;
     for (std::size_t ci = 0; ci < cands[signal].size(); ++ci) {
       if (cands[signal][ci].series.t_us.size() >= need) {
         chosen[signal] = static_cast<int>(ci);
@@ -243,7 +250,8 @@ Status ChooseSignals(ExportVisitor& visitor, const UlogExportMapping& mapping, P
   }
   const std::array<std::string*, kNumSignals> report_fields = {
       &report->angular_velocity, &report->specific_force, &report->attitude, &report->velocity,
-      &report->position,         &report->motors,         &report->thrust,   &report->torque};
+      &report->position,         &report->motors,         &report->thrust,   &report->torque,
+      &report->land_detected};
   for (int signal = 0; signal < kNumSignals; ++signal) {
     if (chosen[signal] < 0) continue;
     Candidate& c = cands[signal][static_cast<std::size_t>(chosen[signal])];
@@ -292,7 +300,7 @@ Status FindTimeBase(const std::array<std::vector<Candidate>, kNumSignals>& cands
   double t0 = -std::numeric_limits<double>::infinity();
   double t1 = std::numeric_limits<double>::infinity();
   for (int signal = 0; signal < kNumSignals; ++signal) {
-    if (plan.chosen[signal] < 0) continue;
+    if (plan.chosen[signal] < 0 || IsEvent(signal)) continue;
     const Series& s = cands[signal][static_cast<std::size_t>(plan.chosen[signal])].series;
     t0 = std::max(t0, s.t_us.front());
     t1 = std::min(t1, s.t_us.back());
@@ -351,6 +359,12 @@ Tick SampleTick(std::array<std::optional<Cursor>, kNumSignals>& cursors, double 
     const std::size_t dim = kSignalDims[signal];
     const std::size_t i = c.Seek(t);
     const Series& s = c.series();
+    if (IsEvent(signal)) {
+      tick.missing[signal] = t < s.t_us.front();
+      tick.value[signal].setZero();
+      for (std::size_t d = 0; d < dim; ++d) tick.value[signal][static_cast<Eigen::Index>(d)] = c.At(i)[d];
+      continue;
+    }
     if (IsHeld(signal)) {
       if (t - s.t_us[i] > max_hold_us) tick.drop_hold = true;
       tick.value[signal].setZero();
@@ -395,6 +409,10 @@ FlightLogSample MakeRow(const Tick& tick, double t, const Plan& plan, const Ulog
       row.motor_u[r] = std::isfinite(u) ? std::clamp(u, 0.0, 1.0) : 0.0;
     }
   }
+  if (columns.on_ground && !tick.missing[kLandDetected]) {
+    const Eigen::Vector4d& l = value[kLandDetected];  // landed, ground_contact, maybe_landed
+    row.on_ground = l[0] != 0.0 || l[1] != 0.0 || l[2] != 0.0 ? 1.0 : 0.0;
+  }
   if (plan.use_wrench) {
     row.thrust_cmd_n = value[kThrust][0] * mapping.thrust_n_per_unit;
     const Eigen::Vector3d tau = FrdToFlu(value[kTorque].data(), convert);
@@ -429,6 +447,7 @@ Result<FlightLog> Resample(ExportVisitor& visitor, const Plan& plan, const UlogE
   log.columns.position = plan.chosen[kPosition] >= 0;
   log.columns.motor_u = plan.chosen[kMotors] >= 0;
   log.columns.wrench_cmd = plan.use_wrench;
+  log.columns.on_ground = plan.chosen[kLandDetected] >= 0;
   log.samples.reserve(static_cast<std::size_t>(plan.n_ticks));
 
   for (std::size_t k = 0; k < static_cast<std::size_t>(plan.n_ticks); ++k) {
@@ -530,7 +549,7 @@ std::optional<std::string> UlogExportMapping::Validate() const {
   for (auto r : {check("angular_velocity", angular_velocity, 3, true), check("specific_force", specific_force, 3, true),
                  check("attitude", attitude, 4, true), check("velocity", velocity, 3, false),
                  check("position", position, 3, false), check("thrust", thrust, 1, false),
-                 check("torque", torque, 3, false)}) {
+                 check("torque", torque, 3, false), check("land_detected", land_detected, 3, false)}) {
     if (r) return r;
   }
   std::vector<UlogSignalSource> motor_signals;

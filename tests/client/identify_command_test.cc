@@ -76,6 +76,57 @@ TEST(IdentifyCommand, WritesModelFileWithContractKeys) {
   fs::remove_all(dir);
 }
 
+// A real PX4 SITL log with time on the ground before take-off and after
+// landing (tests/data/px4-ulog): identification fits only the airborne part
+// its vehicle_land_detected marks (the whole log gave training R^2 = -284
+// and exit 2), says so, identifies the thrust mapping and honestly not the
+// inertia of this barely excited flight.
+TEST(IdentifyCommand, PX4LogWithGroundTimeUsesTheAirbornePart) {
+  const fs::path dir = FreshDir("px4_events", /*create=*/true);
+  sc::IdentifyCommandOptions o;
+  o.log = servobench::testing::SourceDir() / "tests" / "data" / "px4-ulog" / "sample_px4_events.ulg";
+  o.mass_kg = 1.5;
+  o.json = dir / "model.json";
+  o.quiet = true;
+  ASSERT_EQ(sc::IdentifyCommand(o), 0);
+  std::ifstream jf(o.json);
+  const nlohmann::json id = nlohmann::json::parse(jf)["identification"];
+  EXPECT_EQ(id["intervals"]["source"], "on_ground column");
+  ASSERT_EQ(id["intervals"]["fitted_s"].size(), 1u);
+  const double start = id["intervals"]["fitted_s"][0][0], end = id["intervals"]["fitted_s"][0][1];
+  EXPECT_GT(start, 17.0);  // the detector reports take-off at 16.8 s, at spin-up; lift-off is later
+  EXPECT_LT(end, 27.4);    // touch-down at 27.4 s
+  EXPECT_GT(id["intervals"]["excluded_s"].get<double>(), 20.0);
+  EXPECT_TRUE(id["parameters"]["thrust_scale"]["identifiable"].get<bool>());
+  EXPECT_TRUE(id["parameters"]["thrust_offset_n"]["identifiable"].get<bool>());
+  EXPECT_FALSE(id["parameters"]["inertia_x_kgm2"]["identifiable"].get<bool>());
+  EXPECT_GT(id["training"]["r2_specific_force"].get<double>(), 0.9);
+  // --window by hand: exactly that interval.
+  o.windows = {"19:26"};
+  ASSERT_EQ(sc::IdentifyCommand(o), 0);
+  std::ifstream jw(o.json);
+  const nlohmann::json w = nlohmann::json::parse(jw)["identification"]["intervals"];
+  EXPECT_EQ(w["source"], "--window");
+  EXPECT_EQ(w["fitted_s"][0][0], 19.0);
+  EXPECT_EQ(w["fitted_s"][0][1], 26.0);
+  o.windows = {"26"};
+  EXPECT_EQ(sc::IdentifyCommand(o), 2);
+  fs::remove_all(dir);
+}
+
+TEST(IdentifyCommand, ParseWindowNamesTheBadText) {
+  const auto ok = sc::ParseWindow("1.5:20");
+  ASSERT_TRUE(ok.ok());
+  EXPECT_EQ(ok->start_s, 1.5);
+  EXPECT_EQ(ok->end_s, 20.0);
+  for (const char* bad : {"20", "5:1", "a:2", "1:", ":2", "1:2x", "nan:3"}) {
+    const auto r = sc::ParseWindow(bad);
+    ASSERT_FALSE(r.ok()) << bad;
+    EXPECT_EQ(r.error().message,
+              "--window " + std::string(bad) + ": must be T0:T1, two times in seconds of the log's t_s with T0 < T1");
+  }
+}
+
 TEST(IdentifyCommand, BadInputIsExitCode2) {
   const fs::path dir = FreshDir("bad", /*create=*/true);
   servobench::testing::Truth truth;

@@ -3,6 +3,8 @@ servobench_add_test(estimation flight_log LIBS servobench::estimation)
 
 # --- identification ---
 servobench_add_test(estimation identification LIBS servobench::estimation)
+# The airborne intervals it fits (hand-made logs, and a simulated flight with time on the ground).
+servobench_add_test(estimation flight_intervals LIBS servobench::estimation)
 
 # --- PX4 ULog ---
 # ulog_writer.h (a test-only ULog writer) lives beside the tests; the real PX4 logs are in tests/data/px4-ulog.

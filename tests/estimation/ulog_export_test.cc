@@ -264,5 +264,34 @@ TEST(UlogExport, ShippedLogsExportWithSaneMagnitudes) {
   }
 }
 
+// vehicle_land_detected becomes the on_ground column, held from each change:
+// the SITL flight of sample_px4_events is on the ground until the detector's
+// take-off at 16.77 s and again from its landing at 27.36 s.
+TEST(UlogExport, LandDetectedBecomesTheOnGroundColumn) {
+  UlogExportReport report;
+  const auto out = ExportUlog(kDataDir / "sample_px4_events.ulg", UlogExportMapping{}, &report);
+  ASSERT_TRUE(out) << out.error().message;
+  ASSERT_TRUE(out->columns.on_ground);
+  EXPECT_EQ(report.land_detected, "vehicle_land_detected[0].{landed,ground_contact,maybe_landed}");
+  int changes = 0;
+  for (std::size_t i = 0; i < out->samples.size(); ++i) {
+    const FlightLogSample& s = out->samples[i];
+    ASSERT_TRUE(s.on_ground == 0.0 || s.on_ground == 1.0) << i;
+    if (i > 0 && s.on_ground != out->samples[i - 1].on_ground) ++changes;
+    if (s.t_s < 16.7 || s.t_s > 27.4) {
+      EXPECT_EQ(s.on_ground, 1.0) << s.t_s;
+    }
+    if (s.t_s > 16.8 && s.t_s < 27.3) {
+      EXPECT_EQ(s.on_ground, 0.0) << s.t_s;
+    }
+  }
+  EXPECT_EQ(changes, 2);
+  // Written and read back with the CSV.
+  const auto read = ParseFlightLogCsv(FormatFlightLogCsv(*out));
+  ASSERT_TRUE(read.log) << read.error;
+  EXPECT_TRUE(read.log->columns.on_ground);
+  EXPECT_EQ(read.log->samples[2000].on_ground, out->samples[2000].on_ground);
+}
+
 }  // namespace
 }  // namespace servobench::estimation

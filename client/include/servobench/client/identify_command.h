@@ -27,6 +27,8 @@
 #include <filesystem>
 #include <optional>
 #include <string>
+#include <string_view>
+#include <vector>
 
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
@@ -45,8 +47,12 @@ struct IdentifyCommandOptions {
   std::optional<Eigen::Vector3d> prior_inertia_kgm2;
   std::string actuator = "auto";   // auto | rotor_cmd_n | motor_u | wrench_cmd
   double validation_fraction = 0.2;
+  std::vector<std::string> windows;  // --window T0:T1 (t_s of the log), repeatable; empty: automatic
   bool quiet = false;
 };
+
+// "T0:T1" -> the interval; an error naming the text otherwise.
+[[nodiscard]] Result<estimation::TimeInterval> ParseWindow(std::string_view text);
 
 // Reads a geometry file; an error naming the file and key otherwise.
 [[nodiscard]] Result<estimation::RotorGeometry> ReadGeometryFile(const std::filesystem::path& path);

@@ -21,6 +21,8 @@
 //     p_x_m, p_y_m, p_z_m                   position, world (m)
 //     v_x_mps, v_y_mps, v_z_mps             velocity, world (m/s)
 //     rotor0_thrust_n .. rotor3_thrust_n    true rotor thrusts (N), simulated logs only
+//     on_ground                             1 on the ground (landed or in contact), 0 airborne,
+//                                           nan unknown (PX4 vehicle_land_detected, by log export)
 //
 // Rotor order and layout are those of physics/rotor.h (the same geometry the
 // identification takes as known). A column group is present only when all of
@@ -56,6 +58,7 @@ struct FlightLogSample {
   Eigen::Vector4d rotor_cmd_n = Eigen::Vector4d::Constant(kNaN);
   Eigen::Vector4d motor_u = Eigen::Vector4d::Constant(kNaN);
   Eigen::Vector4d rotor_thrust_n = Eigen::Vector4d::Constant(kNaN);
+  double on_ground = kNaN;  // 1 on the ground, 0 airborne, NaN unknown (any non-zero value counts as ground)
 };
 
 // Which column groups a log holds (the writer writes exactly these).
@@ -66,6 +69,7 @@ struct FlightLogColumns {
   bool rotor_cmd = false;    // rotor<i>_cmd_n
   bool motor_u = false;      // motor<i>_u
   bool rotor_thrust = false; // rotor<i>_thrust_n
+  bool on_ground = false;    // on_ground
 };
 
 struct FlightLog {

@@ -97,6 +97,7 @@
 
 #include <Eigen/Core>
 
+#include "servobench/estimation/flight_intervals.h"
 #include "servobench/estimation/flight_log.h"
 
 namespace servobench::estimation {
@@ -157,6 +158,13 @@ struct IdentificationOptions {
   bool estimate_linear_drag = true;         // needs the velocity columns
   bool estimate_yaw_moment = true;
 
+  // Which parts of the log are fitted: the airborne ones (flight_intervals.h).
+  // The rotor lag runs through the whole log; residual rows and rotational
+  // windows come only from the intervals (a window never spans two), the
+  // burn-in counts from the log's start, and validation is the last
+  // validation_fraction of the intervals' total time.
+  IntervalOptions interval;
+
   int window_rows = 5;               // rotational window n (rows)
   double burn_in_s = 0.3;
   double validation_fraction = 0.2;  // last part of the log held out, in [0, 0.5]
@@ -212,6 +220,7 @@ struct IdentificationResult {
   std::vector<ParameterId> covariance_ids;
   double condition = 0.0;                  // of the final normalised information matrix
   FitQuality training, validation;
+  FlightIntervals intervals;               // the parts of the log that were fitted
   int solves = 0, iterations = 0;
   double solve_time_s = 0.0;               // wall time of Identify()
 

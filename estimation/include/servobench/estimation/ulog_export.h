@@ -18,6 +18,9 @@
 //                      actuator_controls_0.control[3] / control[0..2] (normalised); written only
 //                      when the mapping gives thrust_n_per_unit and torque_nm_per_unit, because
 //                      PX4 logs them without units.
+//   ground contact     vehicle_land_detected.landed/ground_contact/maybe_landed -> on_ground (1 when
+//                      any is set), held from each sample (PX4 publishes it on change), optional;
+//                      identification uses it to keep only the airborne part of the log
 // At least one actuator signal (motors or thrust/torque) is required.
 //
 // Frames. PX4: world NED, body FRD. servobench (docs/architecture.md): world z up, body
@@ -98,6 +101,9 @@ struct UlogExportMapping {
                                           {"actuator_controls_0", 0, {"control[3]"}, {}}};
   std::vector<UlogSignalSource> torque = {{"vehicle_torque_setpoint", 0, {"xyz[0]", "xyz[1]", "xyz[2]"}, {}},
                                           {"actuator_controls_0", 0, {"control[0]", "control[1]", "control[2]"}, {}}};
+  // Three flags; any non-zero one means on the ground (column on_ground).
+  std::vector<UlogSignalSource> land_detected = {
+      {"vehicle_land_detected", 0, {"landed", "ground_contact", "maybe_landed"}, {}}};
   // Units of the normalised setpoints; NaN: thrust/torque are not written.
   double thrust_n_per_unit = std::numeric_limits<double>::quiet_NaN();
   std::array<double, 3> torque_nm_per_unit = {std::numeric_limits<double>::quiet_NaN(),
@@ -117,7 +123,7 @@ struct UlogExportMapping {
 
 struct UlogExportReport {
   // The candidate used per signal ("" when none).
-  std::string angular_velocity, specific_force, attitude, velocity, position, motors, thrust, torque;
+  std::string angular_velocity, specific_force, attitude, velocity, position, motors, thrust, torque, land_detected;
   double t0_log_s = 0.0;  // log time (s since boot) of t_s = 0
   double t1_log_s = 0.0;
   std::size_t ticks = 0;
