@@ -89,6 +89,69 @@ Result<se::TimeInterval> ParseWindow(std::string_view text) {
   return w;
 }
 
+json GeometryJson(const se::RotorGeometry& g) {
+  json out = {{"yaw_moment_per_thrust_m", g.yaw_moment_per_thrust_m}};
+  if (g.layout == se::RotorLayout::kList) {
+    out["list"] = json::array();
+    for (std::size_t i = 0; i < 4; ++i) {
+      out["list"].push_back({{"position_m", {g.positions_m[i].x(), g.positions_m[i].y(), g.positions_m[i].z()}},
+                             {"spin", g.spin[i] > 0 ? "cw" : "ccw"}});
+    }
+  } else {
+    out["layout"] = g.layout == se::RotorLayout::kX ? "x" : "plus";
+    out["arm_length_m"] = g.arm_length_m;
+  }
+  return out;
+}
+
+namespace {
+
+// One rotor of `list:`: {position_m: [x, y, z], spin: cw|ccw, yaw_moment_per_thrust_m: c}.
+Result<double> ReadListRotor(const YAML::Node& node, const std::string& where, se::RotorGeometry& g, std::size_t i) {
+  if (!node.IsMap()) return Error(where + ": must be a map {position_m: [x, y, z], spin: cw|ccw, yaw_moment_per_thrust_m: c}");
+  double c = std::nan("");
+  for (const auto& kv : node) {
+    const std::string key = kv.first.as<std::string>();
+    if (key == "position_m") {
+      if (!kv.second.IsSequence() || kv.second.size() != 3) return Error(where + ".position_m: must be [x, y, z] (m, body FLU)");
+      for (int a = 0; a < 3; ++a) g.positions_m[i][a] = kv.second[static_cast<std::size_t>(a)].as<double>();
+    } else if (key == "spin") {
+      const std::string v = kv.second.as<std::string>();
+      if (v != "cw" && v != "ccw") return Error(where + ".spin: must be cw or ccw (seen from above), got '" + v + "'");
+      g.spin[i] = v == "cw" ? 1.0 : -1.0;
+    } else if (key == "yaw_moment_per_thrust_m") {
+      c = kv.second.as<double>();
+    } else if (key != "max_thrust_n" && key != "min_thrust_n") {
+      return Error(where + "." + key + ": unknown key (accepted: position_m, spin, yaw_moment_per_thrust_m)");
+    }
+  }
+  if (!node["position_m"] || !node["spin"]) return Error(where + ": needs position_m and spin");
+  return c;
+}
+
+// `list:` of exactly 4 rotors; the common c is their mean when they give one.
+Status ReadRotorList(const YAML::Node& list, const std::string& prefix, se::RotorGeometry& g) {
+  if (!list.IsSequence() || list.size() != 4) {
+    return Error(prefix + "list: must be a list of 4 rotors (identification models quadrotors), got " +
+                 std::to_string(list.IsSequence() ? list.size() : 0));
+  }
+  g.layout = se::RotorLayout::kList;
+  double c_sum = 0.0;
+  int c_count = 0;
+  for (std::size_t i = 0; i < 4; ++i) {
+    Result<double> c = ReadListRotor(list[i], prefix + "list[" + std::to_string(i) + "]", g, i);
+    if (!c) return c.error();
+    if (!std::isnan(*c)) {
+      c_sum += *c;
+      ++c_count;
+    }
+  }
+  if (c_count > 0) g.yaw_moment_per_thrust_m = c_sum / c_count;
+  return {};
+}
+
+}  // namespace
+
 Result<se::RotorGeometry> ReadGeometryFile(const fs::path& path) {
   se::RotorGeometry g;
   auto fail = [&](const std::string& message) -> Result<se::RotorGeometry> {
@@ -100,12 +163,12 @@ Result<se::RotorGeometry> ReadGeometryFile(const fs::path& path) {
   } catch (const YAML::Exception& e) {
     return fail(e.what());
   }
-  if (!root.IsMap()) return fail("must be a map with the scenario's rotor keys (layout, arm_length_m, yaw_moment_per_thrust_m)");
+  if (!root.IsMap()) return fail("must be a map with the scenario's rotor keys (layout, arm_length_m, yaw_moment_per_thrust_m, list)");
   YAML::Node rotors = root["rotors"] ? root["rotors"] : root;
   const std::string prefix = root["rotors"] ? "rotors." : "";
   if (!rotors.IsMap()) return fail(prefix + ": must be a map");
   static const std::set<std::string> kIgnored = {"time_constant_s", "min_thrust_n", "max_thrust_n", "thrust_scale",
-                                                 "thrust_offset_n"};
+                                                 "thrust_offset_n", "source"};
   try {
     for (const auto& kv : rotors) {
       const std::string key = kv.first.as<std::string>();
@@ -113,20 +176,47 @@ Result<se::RotorGeometry> ReadGeometryFile(const fs::path& path) {
         const std::string v = kv.second.as<std::string>();
         if (v == "x") g.layout = se::RotorLayout::kX;
         else if (v == "plus" || v == "+") g.layout = se::RotorLayout::kPlus;
-        else return fail(prefix + "layout: must be x or plus, got '" + v + "'");
+        else return fail(prefix + "layout: must be x or plus (or give list:), got '" + v + "'");
       } else if (key == "arm_length_m") {
         g.arm_length_m = kv.second.as<double>();
       } else if (key == "yaw_moment_per_thrust_m") {
         g.yaw_moment_per_thrust_m = kv.second.as<double>();
+      } else if (key == "list") {
+        continue;  // read below, after the common c
       } else if (!kIgnored.count(key) && !(prefix.empty() && key == "rotors")) {
-        return fail(prefix + key + ": unknown key (accepted: layout, arm_length_m, yaw_moment_per_thrust_m)");
+        return fail(prefix + key + ": unknown key (accepted: layout, arm_length_m, yaw_moment_per_thrust_m, list)");
       }
+    }
+    if (rotors["list"]) {
+      if (rotors["layout"]) return fail(prefix + "list: give either layout or list, not both");
+      if (Status list = ReadRotorList(rotors["list"], prefix, g); !list) return fail(list.error().message);
     }
   } catch (const YAML::Exception& e) {
     return fail(prefix + ": " + e.what());
   }
   if (auto err = g.Validate(prefix)) return fail(*err);
   return g;
+}
+
+std::string GeometryYaml(const se::RotorGeometry& g, std::string_view source) {
+  YAML::Emitter out;
+  out << YAML::BeginMap << YAML::Key << "rotors" << YAML::Value << YAML::BeginMap;
+  if (!source.empty()) out << YAML::Key << "source" << YAML::Value << std::string(source);
+  if (g.layout == se::RotorLayout::kList) {
+    out << YAML::Key << "list" << YAML::Value << YAML::BeginSeq;
+    for (std::size_t i = 0; i < 4; ++i) {
+      out << YAML::Flow << YAML::BeginMap << YAML::Key << "position_m" << YAML::Value << YAML::Flow << YAML::BeginSeq;
+      for (int a = 0; a < 3; ++a) out << Shortest(g.positions_m[i][a]);
+      out << YAML::EndSeq << YAML::Key << "spin" << YAML::Value << (g.spin[i] > 0 ? "cw" : "ccw") << YAML::EndMap;
+    }
+    out << YAML::EndSeq;
+  } else {
+    out << YAML::Key << "layout" << YAML::Value << (g.layout == se::RotorLayout::kX ? "x" : "plus");
+    out << YAML::Key << "arm_length_m" << YAML::Value << Shortest(g.arm_length_m);
+  }
+  out << YAML::Key << "yaw_moment_per_thrust_m" << YAML::Value << Shortest(g.yaw_moment_per_thrust_m);
+  out << YAML::EndMap << YAML::EndMap;
+  return std::string(out.c_str()) + "\n";
 }
 
 json IdentifiedModelJson(const se::IdentificationResult& r, const se::IdentificationOptions& options,
@@ -178,9 +268,7 @@ json IdentifiedModelJson(const se::IdentificationResult& r, const se::Identifica
                          {"angular_accel_radps2", {r.channel_sigma[3], r.channel_sigma[4], r.channel_sigma[5]}}};
   id["information_condition"] = Finite(r.condition);
   id["covariance_inflation"] = r.covariance_inflation;
-  id["geometry"] = {{"layout", options.geometry.layout == se::RotorLayout::kX ? "x" : "plus"},
-                    {"arm_length_m", options.geometry.arm_length_m},
-                    {"yaw_moment_per_thrust_m", options.geometry.yaw_moment_per_thrust_m}};
+  id["geometry"] = GeometryJson(options.geometry);
   id["solve_time_s"] = r.solve_time_s;
   model["identification"] = id;
   return model;
@@ -236,8 +324,10 @@ Result<se::IdentificationOptions> MakeOptions(const IdentifyCommandOptions& o) {
 }
 
 // The flight log (a .ulg through the default export mapping); an error
-// (already printed) when it cannot be read.
-Result<se::FlightLog> LoadLog(const IdentifyCommandOptions& o) {
+// (already printed) when it cannot be read. A .ulg's CA_ROTOR* geometry goes
+// to *log_geometry (nullopt otherwise), with where it came from in *note.
+Result<se::FlightLog> LoadLog(const IdentifyCommandOptions& o, std::optional<se::RotorGeometry>* log_geometry,
+                              std::string* note) {
   std::string ext = o.log.extension().string();
   for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   if (ext == ".ulg") {
@@ -254,6 +344,8 @@ Result<se::FlightLog> LoadLog(const IdentifyCommandOptions& o) {
                   o.log.string().c_str(), report.ticks, report.motors.empty() ? "-" : report.motors.c_str(),
                   report.angular_velocity.c_str(), report.specific_force.c_str());
     }
+    *log_geometry = report.geometry;
+    *note = report.geometry_note;
     return exported;
   }
   se::FlightLogRead read = se::ReadFlightLogCsv(o.log);
@@ -331,10 +423,21 @@ bool WriteText(const fs::path& path, const std::string& text, const char* option
 }  // namespace
 
 int IdentifyCommand(const IdentifyCommandOptions& o) {
-  const Result<se::IdentificationOptions> options = MakeOptions(o);
+  Result<se::IdentificationOptions> options = MakeOptions(o);
   if (!options) return 2;
-  const Result<se::FlightLog> log = LoadLog(o);
+  std::optional<se::RotorGeometry> log_geometry;
+  std::string geometry_note;
+  const Result<se::FlightLog> log = LoadLog(o, &log_geometry, &geometry_note);
   if (!log) return 2;
+  // The geometry: --geometry, else the log's (a .ulg with CA_ROTOR*), else the default x frame.
+  if (o.geometry.empty() && log_geometry) options->geometry = *log_geometry;
+  if (!o.quiet) {
+    const std::string from = !o.geometry.empty() ? "--geometry " + o.geometry.string()
+                             : log_geometry      ? geometry_note
+                                                 : "the default x frame, 0.25 m arms" +
+                                                       (geometry_note.empty() ? std::string() : " (" + geometry_note + ")");
+    std::printf("rotor geometry: %s\n", from.c_str());
+  }
 
   const se::IdentificationResult r = se::Identify(*log, *options);
   if (r.status == se::IdentificationResult::Status::kInvalidInput ||

@@ -12,6 +12,7 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include "servobench/client/identify_command.h"
 #include "servobench/estimation/flight_log.h"
 
 namespace servobench::client {
@@ -278,6 +279,11 @@ nlohmann::json UlogInfoJson(const est::UlogSummary& s) {
   for (const auto& [k, v] : s.info_multiple) multiple[k] = v.size();
   j["info_multiple"] = multiple;
   j["parameters"] = UlogParametersJson(s);
+  std::map<std::string, double> numeric;
+  for (const auto& [name, value] : s.initial_parameters) numeric[name] = value.value;
+  const est::Px4Geometry geometry = est::GeometryFromPx4Parameters(numeric);
+  j["geometry"] = {{"source", geometry.note}};
+  if (geometry.geometry) j["geometry"]["rotors"] = GeometryJson(*geometry.geometry);
   j["flags"] = {{"compat_flags", s.flags.compat_flags},
                 {"incompat_flags", s.flags.incompat_flags},
                 {"appended_offsets", s.flags.appended_offsets}};
@@ -462,6 +468,17 @@ int LogExportCommand(const LogExportOptions& options) {
     std::fprintf(stderr, "error: %s\n", write_error->c_str());
     return 1;
   }
+  // The rotor geometry next to the CSV, for `identify --geometry` (identify FILE.ulg reads it itself).
+  std::filesystem::path geometry_file = options.csv;
+  geometry_file.replace_extension(".geometry.yaml");
+  if (report.geometry) {
+    std::ofstream g(geometry_file);
+    g << GeometryYaml(*report.geometry, options.file.filename().string() + ": " + report.geometry_note);
+    if (!g.flush()) {
+      std::fprintf(stderr, "error: %s: cannot write\n", geometry_file.string().c_str());
+      return 1;
+    }
+  }
   if (!options.quiet) {
     std::printf("%s -> %s: %zu rows at %g Hz over log time [%.3f, %.3f] s (%.3f s)\n", options.file.string().c_str(),
                 options.csv.string().c_str(), report.ticks, mapping.rate_hz, report.t0_log_s, report.t1_log_s,
@@ -489,6 +506,11 @@ int LogExportCommand(const LogExportOptions& options) {
                   report.dropped_nonfinite);
     }
     for (const std::string& note : report.notes) std::printf("  note: %s\n", note.c_str());
+    if (report.geometry) {
+      std::printf("  rotor geometry    %s -> %s\n", report.geometry_note.c_str(), geometry_file.string().c_str());
+    } else {
+      std::printf("  rotor geometry    not written: %s\n", report.geometry_note.c_str());
+    }
   }
   return 0;
 }

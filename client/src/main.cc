@@ -184,8 +184,10 @@ void AddIdentifyCommand(CLI::App& app, int& rc) {
   identify->add_option("--mass-kg", o->identify_options.mass_kg, "The vehicle's mass (kg), weighed: it is not identified")
       ->required();
   identify->add_option("--geometry", o->identify_options.geometry,
-                       "YAML with the rotor geometry (the scenario's rotors: keys layout, arm_length_m, "
-                       "yaw_moment_per_thrust_m; top level or under rotors:). Default: x, 0.25 m, 0.016 m")
+                       "YAML with the rotor geometry (top level or under rotors:): layout x|plus + arm_length_m, or\n"
+                       "list: [{position_m: [x, y, z], spin: cw|ccw} x 4] (body FLU, m); yaw_moment_per_thrust_m.\n"
+                       "Default: a .ulg's CA_ROTOR* parameters (log export writes them as FILE.geometry.yaml), else\n"
+                       "x, 0.25 m, 0.016 m")
       ->check(CLI::ExistingFile);
   identify->add_option("-o,--output", o->identify_options.model, "Write the identified model YAML to FILE");
   identify->add_option("--json", o->identify_options.json, "Write the same as JSON to FILE");

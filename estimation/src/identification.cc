@@ -277,7 +277,7 @@ void Quality(const std::vector<Eigen::Vector3d>& res, const std::vector<Eigen::V
 
 std::optional<std::string> RotorGeometry::Validate(std::string_view prefix) const {
   std::ostringstream os;
-  if (!(arm_length_m > 0.0) || !std::isfinite(arm_length_m)) {
+  if (layout != RotorLayout::kList && (!(arm_length_m > 0.0) || !std::isfinite(arm_length_m))) {
     os << prefix << "arm_length_m: must be > 0, got " << arm_length_m;
     return os.str();
   }
@@ -285,11 +285,45 @@ std::optional<std::string> RotorGeometry::Validate(std::string_view prefix) cons
     os << prefix << "yaw_moment_per_thrust_m: must be > 0, got " << yaw_moment_per_thrust_m;
     return os.str();
   }
+  if (layout != RotorLayout::kList) return std::nullopt;
+  for (std::size_t i = 0; i < 4; ++i) {
+    if (!positions_m[i].allFinite()) {
+      os << prefix << "list[" << i << "].position_m: must be finite";
+      return os.str();
+    }
+    if (spin[i] != 1.0 && spin[i] != -1.0) {
+      os << prefix << "list[" << i << "].spin: must be cw or ccw";
+      return os.str();
+    }
+    for (std::size_t j = 0; j < i; ++j) {
+      if ((positions_m[i] - positions_m[j]).norm() < 0.01) {
+        os << prefix << "list[" << i << "].position_m: within 1 cm of rotor " << j << " (coincident rotors)";
+        return os.str();
+      }
+    }
+  }
+  // Roll, pitch and thrust from the positions, then yaw from the spins.
+  Eigen::Matrix<double, 3, 4> rpt;
+  for (std::size_t i = 0; i < 4; ++i) rpt.col(static_cast<Eigen::Index>(i)) << positions_m[i].y(), -positions_m[i].x(), 1.0;
+  const double scale = std::max(1.0, rpt.topRows<2>().cwiseAbs().maxCoeff());
+  if (Eigen::JacobiSVD<Eigen::Matrix<double, 3, 4>>(rpt).singularValues()(2) < 1e-3 * scale) {
+    os << prefix << "list: the rotors cannot produce roll and pitch torque independently of thrust "
+       << "(they lie on one line through the frame)";
+    return os.str();
+  }
+  RotorGeometry unit = *this;
+  unit.yaw_moment_per_thrust_m = 1.0;
+  if (std::abs(Allocation(unit).determinant()) < 1e-6 * scale * scale) {
+    os << prefix << "list: spin: the yaw torque is not independent of roll, pitch and thrust "
+       << "(e.g. every rotor spins the same way)";
+    return os.str();
+  }
   return std::nullopt;
 }
 
 std::array<Eigen::Vector3d, 4> RotorPositions(const RotorGeometry& geometry) {
   const double a = geometry.arm_length_m;
+  if (geometry.layout == RotorLayout::kList) return geometry.positions_m;
   if (geometry.layout == RotorLayout::kX) {
     const double q = a / std::sqrt(2.0);
     return {Eigen::Vector3d(q, -q, 0), Eigen::Vector3d(-q, q, 0), Eigen::Vector3d(q, q, 0),
@@ -298,11 +332,14 @@ std::array<Eigen::Vector3d, 4> RotorPositions(const RotorGeometry& geometry) {
   return {Eigen::Vector3d(0, -a, 0), Eigen::Vector3d(0, a, 0), Eigen::Vector3d(a, 0, 0), Eigen::Vector3d(-a, 0, 0)};
 }
 
-std::array<double, 4> RotorSpinSigns() { return {-1.0, -1.0, 1.0, 1.0}; }
+std::array<double, 4> RotorSpinSigns(const RotorGeometry& geometry) {
+  if (geometry.layout == RotorLayout::kList) return geometry.spin;
+  return {-1.0, -1.0, 1.0, 1.0};
+}
 
 Eigen::Matrix4d Allocation(const RotorGeometry& geometry) {
   const auto p = RotorPositions(geometry);
-  const auto s = RotorSpinSigns();
+  const auto s = RotorSpinSigns(geometry);
   Eigen::Matrix4d A;
   for (int i = 0; i < 4; ++i) {
     A(0, i) = p[i].y();
@@ -491,7 +528,7 @@ Result<std::vector<double>> LoadCommands(const FlightLog& log, ActuatorSignal ac
   const std::size_t n = s.size();
   d.mass_kg = options.mass_kg;
   d.p_B = RotorPositions(options.geometry);
-  d.sigma = RotorSpinSigns();
+  d.sigma = RotorSpinSigns(options.geometry);
   d.quadratic = actuator == ActuatorSignal::kMotorThrottle;
   d.use_drag = options.estimate_linear_drag && log.columns.velocity;
   d.t.resize(n);

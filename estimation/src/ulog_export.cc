@@ -485,6 +485,9 @@ Result<FlightLog> Export(ExportVisitor& visitor, const UlogExportMapping& mappin
   if (Status base = FindTimeBase(visitor.candidates_, mapping, plan); !base) return base.error();
   Result<FlightLog> log = Resample(visitor, plan, mapping, source, report);
   if (!log) return log;
+  const Px4Geometry geometry = GeometryFromPx4Parameters(visitor.params_, mapping.motor_order);
+  report->geometry = geometry.geometry;
+  report->geometry_note = geometry.note;
   report->t0_log_s = plan.t0 * kUsToS;
   report->t1_log_s = plan.t1 * kUsToS;
   report->ticks = log->samples.size();
@@ -506,6 +509,40 @@ Result<FlightLog> Run(ParseFn parse, const std::string& source, const UlogExport
 }
 
 }  // namespace
+
+Px4Geometry GeometryFromPx4Parameters(const std::map<std::string, double>& parameters,
+                                      const std::array<int, 4>& motor_order) {
+  const auto get = [&](const std::string& name) -> std::optional<double> {
+    const auto it = parameters.find(name);
+    return it == parameters.end() ? std::nullopt : std::optional<double>(it->second);
+  };
+  const std::optional<double> count = get("CA_ROTOR_COUNT");
+  if (!count) return {std::nullopt, "the log has no CA_ROTOR_COUNT (PX4 < 1.13 logs only SYS_AUTOSTART / MAV_TYPE)"};
+  if (*count != 4.0) {
+    return {std::nullopt, "CA_ROTOR_COUNT = " + std::to_string(static_cast<int>(*count)) +
+                              ": identification models quadrotors (4 rotors)"};
+  }
+  RotorGeometry g;
+  g.layout = RotorLayout::kList;
+  double km_sum = 0.0, km_min = 1e9, km_max = 0.0;
+  for (std::size_t i = 0; i < 4; ++i) {
+    const std::string p = "CA_ROTOR" + std::to_string(motor_order[i]) + "_";
+    const std::optional<double> px = get(p + "PX"), py = get(p + "PY"), pz = get(p + "PZ"), km = get(p + "KM");
+    if (!px || !py || !km) return {std::nullopt, "CA_ROTOR_COUNT = 4 but " + p + "PX/PY/KM are missing"};
+    if (*km == 0.0) return {std::nullopt, p + "KM = 0: no spin direction"};
+    g.positions_m[i] = Eigen::Vector3d(*px, -*py, pz && *pz != 0.0 ? -*pz : 0.0);
+    g.spin[i] = *km < 0.0 ? 1.0 : -1.0;
+    km_sum += std::abs(*km);
+    km_min = std::min(km_min, std::abs(*km));
+    km_max = std::max(km_max, std::abs(*km));
+  }
+  g.yaw_moment_per_thrust_m = km_sum / 4.0;
+  if (auto err = g.Validate("CA_ROTOR*: ")) return {std::nullopt, *err};
+  std::string note = "from the log's CA_ROTOR* parameters";
+  if (km_max > km_min * 1.0001) note += " (the rotors' |KM| differ, " + std::to_string(km_min) + " to " +
+                                        std::to_string(km_max) + " m; their mean is used)";
+  return {g, note};
+}
 
 std::string UlogSignalSource::Describe() const {
   std::string out = topic + "[" + std::to_string(multi_id) + "].{";

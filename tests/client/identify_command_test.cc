@@ -127,6 +127,42 @@ TEST(IdentifyCommand, ParseWindowNamesTheBadText) {
   }
 }
 
+// A rotor list in a geometry file reads back what GeometryYaml wrote.
+TEST(IdentifyCommand, GeometryFileRotorListRoundTrips) {
+  se::RotorGeometry g;
+  g.layout = se::RotorLayout::kList;
+  g.positions_m = {Eigen::Vector3d(0.15, -0.25, 0), Eigen::Vector3d(-0.15, 0.19, 0.01), Eigen::Vector3d(0.15, 0.25, 0),
+                   Eigen::Vector3d(-0.15, -0.19, 0)};
+  g.yaw_moment_per_thrust_m = 0.05;
+  const fs::path dir = FreshDir("geometry_list", /*create=*/true);
+  {
+    std::ofstream f(dir / "g.yaml");
+    f << sc::GeometryYaml(g, "test");
+  }
+  const auto back = sc::ReadGeometryFile(dir / "g.yaml");
+  ASSERT_TRUE(back.ok()) << back.error().message;
+  EXPECT_EQ(back->layout, se::RotorLayout::kList);
+  for (std::size_t i = 0; i < 4; ++i) EXPECT_EQ(back->positions_m[i], g.positions_m[i]) << i;
+  EXPECT_EQ(back->spin, g.spin);
+  EXPECT_EQ(back->yaw_moment_per_thrust_m, 0.05);
+  {
+    std::ofstream f(dir / "three.yaml");
+    f << "rotors: {list: [{position_m: [0.1, 0, 0], spin: cw}, {position_m: [0, 0.1, 0], spin: ccw}, "
+         "{position_m: [-0.1, 0, 0], spin: cw}]}\n";
+  }
+  const auto three = sc::ReadGeometryFile(dir / "three.yaml");
+  ASSERT_FALSE(three.ok());
+  EXPECT_NE(three.error().message.find("rotors.list: must be a list of 4 rotors"), std::string::npos)
+      << three.error().message;
+  {
+    std::ofstream f(dir / "spin.yaml");
+    f << "list: [{position_m: [0.1, 0, 0], spin: up}]\n";
+  }
+  const auto spin = sc::ReadGeometryFile(dir / "spin.yaml");
+  ASSERT_FALSE(spin.ok());
+  fs::remove_all(dir);
+}
+
 TEST(IdentifyCommand, BadInputIsExitCode2) {
   const fs::path dir = FreshDir("bad", /*create=*/true);
   servobench::testing::Truth truth;

@@ -277,3 +277,77 @@ TEST(Identification, RejectsBadInputWithClearErrors) {
   res = se::Identify(log, OptionsFor(tr));
   EXPECT_NE(res.message.find("row 100"), std::string::npos) << res.message;
 }
+
+namespace {
+
+// PX4 SITL's Iris as its CA_ROTOR* parameters give it (FRD -> FLU, the rotor
+// order of physics/rotor.h): front pair at x = 0.1515, y = -/+0.245, rear pair
+// at x = -0.1515, y = +/-0.1875; yaw moment 0.05 m per N, three times ours.
+Eigen::Matrix<double, 3, 4> IrisPositions() {
+  Eigen::Matrix<double, 3, 4> P;
+  P << 0.1515, -0.1515, 0.1515, -0.1515,  //
+      -0.245, 0.1875, 0.245, -0.1875,     //
+      0, 0, 0, 0;
+  return P;
+}
+
+se::RotorGeometry ListGeometry(const Eigen::Matrix<double, 3, 4>& P, double c) {
+  se::RotorGeometry g;
+  g.layout = se::RotorLayout::kList;
+  for (int i = 0; i < 4; ++i) g.positions_m[static_cast<std::size_t>(i)] = P.col(i);
+  g.yaw_moment_per_thrust_m = c;
+  return g;
+}
+
+}  // namespace
+
+// An asymmetric frame: with its own geometry the inertia comes out within
+// 5% on every axis; with the symmetric default x frame the lever arms are
+// wrong and so is the roll/pitch inertia (what identification did before
+// rotor lists existed).
+TEST(Identification, AsymmetricFrameNeedsItsOwnGeometry) {
+  Truth tr;
+  tr.mass_kg = 1.5;
+  tr.inertia = {0.029, 0.029, 0.055};
+  tr.c_m = 0.05;
+  tr.positions_m = IrisPositions();
+  Flight fl;
+  fl.duration_s = 40;
+  fl.seed = 31;
+  const auto log = Simulate(tr, fl);
+  se::IdentificationOptions o;
+  o.mass_kg = tr.mass_kg;
+  o.geometry = ListGeometry(IrisPositions(), 0.05);
+  ASSERT_FALSE(o.geometry.Validate().has_value()) << *o.geometry.Validate();
+  const auto res = se::Identify(log, o);
+  ASSERT_TRUE(res.ok()) << res.message;
+  for (int a = 0; a < 3; ++a) {
+    const auto& J = res.at(static_cast<ParameterId>(static_cast<int>(ParameterId::kInertiaX) + a));
+    EXPECT_TRUE(J.identifiable) << a;
+    EXPECT_LT(Rel(J.value, tr.inertia[a]), 0.05) << a << ": " << J.value;
+  }
+  EXPECT_GT(res.validation.r2_angular_accel, 0.9);
+
+  se::IdentificationOptions symmetric;
+  symmetric.mass_kg = tr.mass_kg;
+  symmetric.geometry.yaw_moment_per_thrust_m = 0.05;
+  const auto wrong = se::Identify(log, symmetric);
+  const auto& Jx = wrong.at(ParameterId::kInertiaX);
+  EXPECT_TRUE(!Jx.identifiable || Rel(Jx.value, tr.inertia.x()) > 0.05) << Jx.value;
+}
+
+TEST(Identification, BadRotorListsAreClearErrors) {
+  auto message = [](const se::RotorGeometry& g) { return g.Validate().value_or("(valid)"); };
+  se::RotorGeometry coincident = ListGeometry(IrisPositions(), 0.05);
+  coincident.positions_m[3] = coincident.positions_m[1];
+  EXPECT_EQ(message(coincident), "geometry.list[3].position_m: within 1 cm of rotor 1 (coincident rotors)");
+  Eigen::Matrix<double, 3, 4> line;
+  line << 0.1, 0.2, -0.1, -0.2, 0, 0, 0, 0, 0, 0, 0, 0;  // all on the x axis: no roll torque
+  EXPECT_NE(message(ListGeometry(line, 0.05)).find("cannot produce roll and pitch torque"), std::string::npos);
+  se::RotorGeometry same_spin = ListGeometry(IrisPositions(), 0.05);
+  same_spin.spin = {1, 1, 1, 1};
+  EXPECT_NE(message(same_spin).find("yaw torque is not independent"), std::string::npos) << message(same_spin);
+  se::RotorGeometry nan = ListGeometry(IrisPositions(), 0.05);
+  nan.positions_m[2].y() = std::nan("");
+  EXPECT_EQ(message(nan), "geometry.list[2].position_m: must be finite");
+}

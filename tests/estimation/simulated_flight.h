@@ -12,6 +12,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <optional>
 #include <random>
 
 #include <Eigen/Dense>
@@ -33,6 +34,9 @@ struct Truth {
   double arm_m = 0.25;
   double c_m = 0.016;
   bool plus_layout = false;
+  // Set: four rotors at these body positions (FLU, columns; physics/rotor.h's
+  // order and spins), e.g. an asymmetric Iris-type frame; arm_m is then unused.
+  std::optional<Eigen::Matrix<double, 3, 4>> positions_m;
 };
 
 struct Flight {
@@ -65,7 +69,9 @@ inline se::FlightLog Simulate(const Truth& truth, const Flight& flight) {
   geom.yaw_moment_per_thrust_m = truth.c_m;
   // Independent allocation: written out here, not taken from the library.
   Eigen::Matrix<double, 3, 4> P;  // rotor positions (columns)
-  if (!truth.plus_layout) {
+  if (truth.positions_m) {
+    P = *truth.positions_m;
+  } else if (!truth.plus_layout) {
     const double q = truth.arm_m / std::sqrt(2.0);
     P << q, -q, q, -q, -q, q, q, -q, 0, 0, 0, 0;
   } else {

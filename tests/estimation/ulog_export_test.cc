@@ -295,3 +295,58 @@ TEST(UlogExport, LandDetectedBecomesTheOnGroundColumn) {
 
 }  // namespace
 }  // namespace servobench::estimation
+
+namespace servobench::estimation {
+namespace {
+
+// PX4's CA_ROTOR* parameters -> servobench's geometry: FRD -> FLU, spin from
+// the sign of KM, the rotor order through motor_order; the refusals name why.
+TEST(UlogGeometry, ControlAllocationParametersBecomeARotorList) {
+  std::map<std::string, double> p = {{"CA_ROTOR_COUNT", 4}};
+  const double px[4] = {0.15, -0.15, 0.15, -0.15}, py[4] = {0.25, -0.19, -0.25, 0.19}, km[4] = {0.05, 0.05, -0.05, -0.05};
+  for (int i = 0; i < 4; ++i) {
+    const std::string r = "CA_ROTOR" + std::to_string(i) + "_";
+    p[r + "PX"] = px[i];
+    p[r + "PY"] = py[i];
+    p[r + "PZ"] = -0.02;
+    p[r + "KM"] = km[i];
+  }
+  const Px4Geometry g = GeometryFromPx4Parameters(p);
+  ASSERT_TRUE(g.geometry) << g.note;
+  EXPECT_EQ(g.geometry->layout, RotorLayout::kList);
+  EXPECT_EQ(g.geometry->positions_m[0], Eigen::Vector3d(0.15, -0.25, 0.02));  // front-right in FLU
+  EXPECT_EQ(g.geometry->spin[0], -1.0);                                      // KM > 0: counter-clockwise
+  EXPECT_EQ(g.geometry->spin[2], 1.0);
+  EXPECT_DOUBLE_EQ(g.geometry->yaw_moment_per_thrust_m, 0.05);
+  const Px4Geometry swapped = GeometryFromPx4Parameters(p, {1, 0, 2, 3});
+  ASSERT_TRUE(swapped.geometry);
+  EXPECT_EQ(swapped.geometry->positions_m[0], Eigen::Vector3d(-0.15, 0.19, 0.02));
+
+  auto refused = [&](std::map<std::string, double> q) { return GeometryFromPx4Parameters(q).note; };
+  EXPECT_NE(refused({}).find("no CA_ROTOR_COUNT"), std::string::npos);
+  auto hexa = p;
+  hexa["CA_ROTOR_COUNT"] = 6;
+  EXPECT_NE(refused(hexa).find("CA_ROTOR_COUNT = 6"), std::string::npos);
+  auto no_spin = p;
+  no_spin["CA_ROTOR1_KM"] = 0;
+  EXPECT_EQ(refused(no_spin), "CA_ROTOR1_KM = 0: no spin direction");
+  auto coincident = p;
+  coincident["CA_ROTOR3_PX"] = 0.15;
+  coincident["CA_ROTOR3_PY"] = -0.25;
+  EXPECT_NE(refused(coincident).find("coincident"), std::string::npos) << refused(coincident);
+}
+
+// The shipped SITL log carries the Iris geometry; the export reports it.
+TEST(UlogGeometry, ShippedSitlLogHasTheIrisGeometry) {
+  UlogExportReport report;
+  ASSERT_TRUE(ExportUlog(kDataDir / "sample_px4_events.ulg", UlogExportMapping{}, &report));
+  ASSERT_TRUE(report.geometry) << report.geometry_note;
+  EXPECT_NEAR(report.geometry->positions_m[1].y(), 0.1875, 1e-7);  // rear-left, shorter arm
+  EXPECT_NEAR(report.geometry->positions_m[0].y(), -0.245, 1e-7);
+  UlogExportReport old;
+  ASSERT_TRUE(ExportUlog(kDataDir / "sample_log_small.ulg", UlogExportMapping{}, &old));
+  EXPECT_FALSE(old.geometry);
+}
+
+}  // namespace
+}  // namespace servobench::estimation

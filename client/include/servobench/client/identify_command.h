@@ -54,8 +54,15 @@ struct IdentifyCommandOptions {
 // "T0:T1" -> the interval; an error naming the text otherwise.
 [[nodiscard]] Result<estimation::TimeInterval> ParseWindow(std::string_view text);
 
-// Reads a geometry file; an error naming the file and key otherwise.
+// Reads a geometry file; an error naming the file and key otherwise. Keys
+// (top level or under rotors:): layout x|plus + arm_length_m, or
+// list: [{position_m: [x, y, z], spin: cw|ccw, yaw_moment_per_thrust_m: c} x 4];
+// yaw_moment_per_thrust_m (common; the mean of the rotors' when they give one).
 [[nodiscard]] Result<estimation::RotorGeometry> ReadGeometryFile(const std::filesystem::path& path);
+// The same keys as a file ReadGeometryFile reads back (`source` is a comment-like key it ignores).
+[[nodiscard]] std::string GeometryYaml(const estimation::RotorGeometry& geometry, std::string_view source = "");
+// The geometry as JSON (the identification report's `geometry`).
+[[nodiscard]] nlohmann::json GeometryJson(const estimation::RotorGeometry& geometry);
 
 // The model document (the YAML's and the JSON's content).
 [[nodiscard]] nlohmann::json IdentifiedModelJson(const estimation::IdentificationResult& result,

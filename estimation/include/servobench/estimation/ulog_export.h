@@ -54,6 +54,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <limits>
+#include <map>
 #include <optional>
 #include <span>
 #include <string>
@@ -62,6 +63,7 @@
 
 #include "servobench/common/result.h"
 #include "servobench/estimation/flight_log.h"
+#include "servobench/estimation/identification.h"
 #include "servobench/estimation/ulog.h"
 
 namespace servobench::estimation {
@@ -132,8 +134,28 @@ struct UlogExportReport {
   std::size_t dropped_nonfinite = 0;
   std::array<double, 4> pwm_min_us{}, pwm_max_us{};  // PWM mapping used (per PX4 motor), when motors are PWM
   std::vector<std::string> notes;   // fallbacks taken (PWM defaults, ...)
+  // The rotor geometry of the log's CA_ROTOR* parameters, in the CSV's rotor
+  // order; nullopt when the log has none (geometry_note says why).
+  std::optional<RotorGeometry> geometry;
+  std::string geometry_note;
   UlogParseResult parse;
 };
+
+// PX4's control-allocation geometry (PX4 >= 1.13): CA_ROTOR_COUNT and per
+// rotor i CA_ROTOR{i}_PX/PY/PZ (m, body FRD) and CA_ROTOR{i}_KM (yaw moment
+// per thrust, m; > 0 turning counter-clockwise seen from above). Converted to
+// servobench's FLU body, (x, y, z) -> (x, -y, -z), with spin cw when KM < 0
+// (sigma = -sign(KM)) and c = the mean |KM|; servobench rotor i is PX4
+// rotor motor_order[i]. nullopt with a note when the log has no CA_ROTOR_COUNT
+// (older logs: only SYS_AUTOSTART / MAV_TYPE), a count other than 4, a
+// rotor with KM = 0 (no spin direction) or a geometry RotorGeometry::Validate
+// refuses; the note also says when the rotors' KM differ.
+struct Px4Geometry {
+  std::optional<RotorGeometry> geometry;
+  std::string note;
+};
+[[nodiscard]] Px4Geometry GeometryFromPx4Parameters(const std::map<std::string, double>& parameters,
+                                                    const std::array<int, 4>& motor_order = {0, 1, 2, 3});
 
 // The log as a FlightLog, or an error naming what is missing (the signal,
 // the candidates tried, a topic's missing field) or why the file cannot be
