@@ -49,20 +49,24 @@ Result<std::string> ScenarioTextForRun(const std::filesystem::path& scenario, st
   return server::ExpandTrial(*mc.spec, mc.base_yaml, *trial, v).yaml;
 }
 
-std::function<void(int, int, int)> McProgressPrinter() {
+std::function<void(int, int, int)> McProgressPrinter(int variants) {
   const bool tty = isatty(STDERR_FILENO);
   const auto start = std::chrono::steady_clock::now();
   auto last_decile = std::make_shared<int>(0);
-  return [tty, start, last_decile](int done, int total, int successes) {
+  return [tty, start, last_decile, variants](int done, int total, int successes) {
     const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     const double eta = done > 0 ? elapsed * (total - done) / done : 0.0;
+    // The runs are trials x variants; with one variant they are the trials.
+    const std::string unit = variants > 1 ? "runs (" + std::to_string(total / variants) + " trials x " +
+                                                std::to_string(variants) + " variants)"
+                                          : std::string("trials");
     if (tty) {
-      std::fprintf(stderr, "\r  %d / %d trials, %d succeeded (%.0f%%), ETA %.0f s   ", done, total, successes,
-                   100.0 * successes / std::max(done, 1), eta);
+      std::fprintf(stderr, "\r  %d / %d %s, %d succeeded (%.0f%%), ETA %.0f s   ", done, total, unit.c_str(),
+                   successes, 100.0 * successes / std::max(done, 1), eta);
       if (done == total) std::fprintf(stderr, "\r\033[K");
     } else if (done * 10 / total > *last_decile) {
       *last_decile = done * 10 / total;
-      std::fprintf(stderr, "  %d / %d trials, %d succeeded, ETA %.0f s\n", done, total, successes, eta);
+      std::fprintf(stderr, "  %d / %d %s, %d succeeded, ETA %.0f s\n", done, total, unit.c_str(), successes, eta);
     }
   };
 }
@@ -93,7 +97,7 @@ int McCommand(const McCommandOptions& options) {
   run.jobs = options.jobs;
   // The cost, before the run (a Saltelli design multiplies the trials by k + 2).
   if (!options.quiet) std::fprintf(stderr, "%s\n", server::DescribeDesign(*mc.spec, run.trials.value_or(mc.spec->trials)).c_str());
-  run.progress = McProgressPrinter();
+  run.progress = McProgressPrinter(std::max<int>(1, static_cast<int>(mc.spec->variants.size())));
   const server::McRunResult result = server::RunMonteCarlo(*mc.spec, mc.base_yaml, name, run);
   if (!options.quiet) std::printf("%s", server::FormatSummary(result.summary).c_str());
   int rc = 0;

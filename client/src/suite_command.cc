@@ -165,7 +165,7 @@ bool RunInProcess(SuiteJob& job, const SuiteCommandOptions& options) {
     server::McRunOptions run;
     run.trials = job.trials;
     run.jobs = options.jobs;
-    if (progress) run.progress = McProgressPrinter();
+    if (progress) run.progress = McProgressPrinter(std::max<int>(1, static_cast<int>(job.spec->variants.size())));
     const server::McRunResult result = server::RunMonteCarlo(*job.spec, job.base_yaml, job.scenario_label, run);
     job.cell = CellFromMonteCarloJson(server::ToJson(result.summary));
     return true;

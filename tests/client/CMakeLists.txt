@@ -11,6 +11,8 @@ if(TARGET servobench::engine)
   target_include_directories(client_identify_command_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/estimation)
   servobench_add_test(client remote E2E LIBS servobench::client servobench::service)
   # `servobench suite`: in-process against `run` / `mc` (tests/data/suite/), and against a loopback server.
+  # `servobench mc` progress lines: runs of trials x variants.
+  servobench_add_test(client mc_progress LIBS servobench::client)
   servobench_add_test(client suite_command LIBS servobench::client)
   servobench_plugin_host(client_suite_command_test)   # --plugin: the example plugin ibvs_pd
   add_dependencies(client_suite_command_test servobench_ibvs_pd)

@@ -27,9 +27,11 @@ struct McCommandOptions {
 // 0 when the trials ran (failed trials are results), 2 on bad input, 1 when an output cannot be written.
 int McCommand(const McCommandOptions& options);
 
-// The progress of `mc` on stderr (trials done, successes, ETA): a rewritten
-// line on a terminal, a line per 10% otherwise. For McRunOptions::progress.
-std::function<void(int, int, int)> McProgressPrinter();
+// The progress of `mc` on stderr (runs done, successes, ETA): a rewritten
+// line on a terminal, a line per 10% otherwise. With several variants a run
+// is one trial of one variant, and the line says so ("120 / 200 runs (40
+// trials x 5 variants)"). For McRunOptions::progress.
+std::function<void(int, int, int)> McProgressPrinter(int variants = 1);
 
 // For `servobench run SCENARIO --trial I [--variant NAME]`: the YAML of that
 // trial (or of the scenario without its montecarlo/variants sections when
