@@ -20,7 +20,9 @@ function(servobench_server_part name)
   add_library(servobench::${name} ALIAS servobench_${name})
 endfunction()
 
-add_library(servobench_scenario scenario/src/scenario.cc scenario/src/montecarlo.cc scenario/src/text_file.cc
+add_library(servobench_scenario scenario/src/scenario.cc scenario/src/vehicle_spec.cc scenario/src/controller_spec.cc
+  scenario/src/model_file.cc scenario/src/schema.cc scenario/src/schema_tables.cc   # the field tables (servobench schema)
+  scenario/src/montecarlo.cc scenario/src/text_file.cc
   scenario/src/controller_override.cc scenario/src/suite.cc   # `servobench suite`: --controller, suite files
   scenario/src/sobol_sequence.cc scenario/src/saltelli_design.cc scenario/src/inverse_normal.cc)   # the Saltelli design
 servobench_server_part(scenario)

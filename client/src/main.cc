@@ -4,6 +4,7 @@
 //                  [--plugin LIB.so ...]
 //   servobench mc SCENARIO.yaml [--trials N] [--jobs K] [--json FILE] [--plugin LIB.so ...]
 //   servobench controllers [--plugin LIB.so ...]
+//   servobench schema [--block NAME] [--update FILE.md]
 //   servobench bench run SCENARIO.yaml [--repeat R] [--threads K] [--json FILE]
 //   servobench suite [SUITE.yaml] [--controller TYPE[:PARAMS]]... [--plugin LIB.so]... [--server HOST:PORT]
 //                    [--token-file F] [--trials N] [--jobs K] [--json FILE] [-q]
@@ -40,6 +41,7 @@
 #include "servobench/client/remote.h"
 #include "servobench/client/run_command.h"
 #include "servobench/client/suite_command.h"
+#include "servobench/server/scenario/schema.h"
 #include "servobench/server/scenario/text_file.h"
 #endif
 
@@ -307,6 +309,66 @@ void AddControllersCommand(CLI::App& app, int& rc) {
     }
     std::printf("%s", servobench::client::FormatControllerTypes().c_str());
   });
+}
+
+// `schema`: the field tables of scenario, Monte Carlo, model and suite files.
+int SchemaCommand(const std::string& block_name, const std::string& update) {
+  namespace schema = servobench::server::schema;
+  if (!update.empty()) {
+    const std::optional<std::string> text = servobench::server::ReadTextFile(update);
+    if (!text) {
+      std::fprintf(stderr, "error: --update: cannot read '%s'\n", update.c_str());
+      return 2;
+    }
+    const servobench::Result<std::string> updated = schema::UpdateSchemaSections(*text);
+    if (!updated) {
+      std::fprintf(stderr, "error: %s: %s\n", update.c_str(), updated.error().message.c_str());
+      return 2;
+    }
+    if (*updated == *text) return 0;
+    std::ofstream out(update, std::ios::binary);
+    out << *updated;
+    if (!out) {
+      std::fprintf(stderr, "error: --update: cannot write '%s'\n", update.c_str());
+      return 1;
+    }
+    std::fprintf(stderr, "updated the schema tables of %s\n", update.c_str());
+    return 0;
+  }
+  if (block_name.empty()) {
+    std::printf("%s", schema::SchemaMarkdown().c_str());
+    return 0;
+  }
+  const schema::Block* block = schema::FindBlock(block_name);
+  if (block == nullptr) {
+    std::string names;
+    for (const auto* list : {&schema::SchemaBlocks(), &schema::SuiteBlocks()})
+      for (const schema::Block* b : *list) names += (names.empty() ? "" : ", ") + std::string(b->name);
+    std::fprintf(stderr, "error: --block: unknown block '%s'; blocks: %s\n", block_name.c_str(), names.c_str());
+    return 2;
+  }
+  std::printf("%s", schema::BlockMarkdown(*block).c_str());
+  return 0;
+}
+
+void AddSchemaCommand(CLI::App& app, int& rc) {
+  struct Options {
+    std::string block;
+    std::string update;
+  };
+  const auto o = std::make_shared<Options>();
+  auto* schema = app.add_subcommand(
+      "schema",
+      "Print the keys of every map of a scenario, its montecarlo/variants sections, a model file and a suite file\n"
+      "as Markdown tables: key, type, unit, default, accepted range or values, meaning. These tables are the ones\n"
+      "the loader reads against (an unknown key, a value out of range are errors that quote them), and the ones\n"
+      "scenarios/README.md and docs/suite.md show between <!-- schema:NAME --> markers.\n"
+      "Example: servobench schema --block vehicles[i].camera\n"
+      "         servobench schema --update scenarios/README.md   (after changing a table)");
+  schema->add_option("--block", o->block, "Print one block's table only (its name as in the headings)");
+  schema->add_option("--update", o->update, "Rewrite the marked tables of this Markdown file instead of printing")
+      ->check(CLI::ExistingFile);
+  schema->callback([o, &rc] { rc = SchemaCommand(o->block, o->update); });
 }
 
 // `run`: fly a scenario in-process.
@@ -684,6 +746,7 @@ int main(int argc, char** argv) {
   AddSuiteCommand(app, rc);
   AddServiceCommands(app, rc);
   AddControllersCommand(app, rc);
+  AddSchemaCommand(app, rc);
   AddFlyCommand(app, rc);
   AddBenchRunCommand(bench, rc);
 #else

@@ -1,6 +1,8 @@
 # One test unit per server part; each links only the part it tests.
 servobench_add_test(server scenario LIBS servobench::scenario)
 servobench_add_test(server text_file LIBS servobench::scenario)
+# The field tables: loader messages and scenarios/README.md, docs/suite.md come from them.
+servobench_add_test(server schema LIBS servobench::scenario)
 servobench_add_test(server montecarlo LIBS servobench::scenario)
 # `servobench suite`: --controller on the scenario YAML, suite files.
 servobench_add_test(server controller_override LIBS servobench::scenario)

@@ -159,8 +159,7 @@ bool ValidName(const std::string& name) {
 }
 
 ParameterSpec ParseParameter(const YAML::Node& node, const std::string& path, const YAML::Node& scenario) {
-  const MapReader m(node, path,
-                    {"path", "distribution", "relative", "low", "high", "mean", "sigma", "mu", "min", "max", "step"});
+  const MapReader m(node, path, schema::McParameter());
   if (!node.IsMap()) Fail(path, "expected a map, got " + Describe(node));
   ParameterSpec p;
   if (!m.Has("path")) Fail(m.Path("path"), "missing required field");
@@ -228,7 +227,7 @@ ParameterSpec ParseParameter(const YAML::Node& node, const std::string& path, co
 }
 
 VariantSpec ParseVariant(const YAML::Node& node, const std::string& path, std::size_t vehicle_entries) {
-  const MapReader m(node, path, {"name", "description", "vehicles", "controller"});
+  const MapReader m(node, path, schema::Variant());
   if (!node.IsMap()) Fail(path, "expected a map, got " + Describe(node));
   VariantSpec v;
   if (!m.Has("name")) Fail(m.Path("name"), "missing required field");
@@ -300,8 +299,7 @@ MonteCarloSpec ParseSections(const YAML::Node& root, const YAML::Node& base) {
       if (const auto value = AsNumber(*px)) spec.success_px = *value;
 
   if (const auto section = Find(root, "montecarlo")) {
-    const MapReader m(*section, "montecarlo",
-                      {"design", "base_samples", "trials", "base_seed", "success_px", "parameters"});
+    const MapReader m(*section, "montecarlo", schema::MonteCarlo());
     if (m.Has("design")) spec.design = ParseDesign(m.Get("design"), m.Path("design"));
     if (m.Has("base_samples") && spec.design != McDesign::kSobolSaltelli)
       Fail(m.Path("base_samples"), "only with design: sobol_saltelli");

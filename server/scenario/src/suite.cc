@@ -23,7 +23,7 @@ ControllerChoice ReadController(const YAML::Node& node, const std::string& path)
   if (node.IsScalar()) {
     text = node.Scalar();
   } else if (node.IsMap()) {
-    const MapReader m(node, path, {"type", "params"});
+    const MapReader m(node, path, schema::SuiteController());
     m.String("type", text);
     if (!m.Has("type")) Fail(m.Path("type"), "missing required field");
     if (m.Has("params")) {
@@ -45,7 +45,7 @@ SuiteScenario ReadScenario(const YAML::Node& node, const std::string& path, cons
   if (node.IsScalar()) {
     file = node.Scalar();
   } else if (node.IsMap()) {
-    const MapReader m(node, path, {"file", "name", "trials"});
+    const MapReader m(node, path, schema::SuiteScenario());
     m.String("file", file);
     if (!m.Has("file")) Fail(m.Path("file"), "missing required field");
     m.String("name", s.name);
@@ -74,7 +74,7 @@ Result<Suite> ParseSuite(const std::string& yaml_text, const std::filesystem::pa
   if (!YamlWithinNodeLimit(*root)) return Error(YamlNodeLimitError());
   try {
     if (!root->IsMap()) Fail("", "a suite must be a YAML map, got " + Describe(*root));
-    const MapReader m(*root, "", {"name", "description", "controllers", "scenarios"});
+    const MapReader m(*root, "", schema::Suite());
     Suite suite;
     suite.name = default_name;
     m.String("name", suite.name);

@@ -34,6 +34,8 @@
 
 #include <Eigen/Core>
 
+#include "schema_blocks.h"
+
 namespace servobench::server::yaml {
 
 constexpr double kDegToRad = std::numbers::pi / 180.0;
@@ -153,12 +155,16 @@ Eigen::Matrix<double, N, 1> ReadVector(const YAML::Node& node, const std::string
 
 // ---------------------------------------------------------------- maps
 
-// A map node with a fixed set of accepted keys. Construction checks the type,
-// duplicate keys and unknown keys, so a typo never falls back to a default.
+// A map node read against its block of the schema (schema.h). Construction
+// checks the type, duplicate keys and unknown keys (the block's keys are the
+// accepted ones), so a typo never falls back to a default. Asking for a key
+// the block does not declare is a programming error (std::logic_error); a
+// field with bounds or values is checked against them as it is read.
 class MapReader {
  public:
-  MapReader(const YAML::Node& node, std::string path, std::vector<std::string> accepted)
-      : node_(node), path_(std::move(path)), accepted_(std::move(accepted)) {
+  MapReader(const YAML::Node& node, std::string path, const schema::Block& block)
+      : node_(node), path_(std::move(path)), block_(&block) {
+    const std::vector<std::string> accepted = block.Keys();
     if (node_.IsNull()) return;  // `key:` with nothing, or `{}`: all defaults
     if (!node_.IsMap()) Fail(path_, "expected a map, got " + Describe(node_));
     std::set<std::string> seen;
@@ -166,13 +172,24 @@ class MapReader {
       if (!kv.first.IsScalar()) Fail(path_, "keys must be strings, got " + Describe(kv.first));
       const std::string key = kv.first.Scalar();
       if (!seen.insert(key).second) Fail(Child(path_, key), "duplicate key");
-      if (std::find(accepted_.begin(), accepted_.end(), key) == accepted_.end())
-        Fail(Child(path_, key), "unknown key; accepted: " + Join(accepted_));
+      if (std::find(accepted.begin(), accepted.end(), key) == accepted.end())
+        Fail(Child(path_, key), "unknown key; accepted: " + Join(accepted));
     }
   }
+  // The block of a node that may be absent (reads as all defaults).
+  MapReader(const std::optional<YAML::Node>& node, std::string path, const schema::Block& block)
+      : MapReader(node ? *node : YAML::Node(YAML::NodeType::Null), std::move(path), block) {}
 
-  [[nodiscard]] bool Has(std::string_view key) const { return node_.IsMap() && node_[std::string(key)].IsDefined(); }
+  [[nodiscard]] bool Has(std::string_view key) const {
+    (void)Declared(key);
+    return node_.IsMap() && node_[std::string(key)].IsDefined();
+  }
   [[nodiscard]] YAML::Node Get(std::string_view key) const { return node_[std::string(key)]; }
+  // The value under `key`, or nullopt when absent.
+  [[nodiscard]] std::optional<YAML::Node> Find(std::string_view key) const {
+    if (!Has(key)) return std::nullopt;
+    return Get(key);
+  }
   [[nodiscard]] YAML::Node Require(std::string_view key) const {
     if (!Has(key)) Fail(Child(path_, key), "missing required field");
     return Get(key);
@@ -180,13 +197,21 @@ class MapReader {
   [[nodiscard]] std::string Path(std::string_view key) const { return Child(path_, key); }
   [[nodiscard]] const std::string& path() const { return path_; }
 
+  // A required number, checked against the field's bounds.
+  [[nodiscard]] double RequiredNumber(std::string_view key) const {
+    const double value = ReadNumber(Require(key), Path(key));
+    CheckBounds(key, Path(key), value);
+    return value;
+  }
+
   // Optional readers: leave `out` unchanged when the key is absent.
   bool Number(std::string_view key, double& out) const {
     if (!Has(key)) return false;
     out = ReadNumber(Get(key), Path(key));
+    CheckBounds(key, Path(key), out);
     return true;
   }
-  // Degrees in the YAML, radians in `out`.
+  // Degrees in the YAML (bounds in degrees), radians in `out`.
   bool Degrees(std::string_view key, double& out_rad) const {
     double deg = 0.0;
     if (!Number(key, deg)) return false;
@@ -199,6 +224,7 @@ class MapReader {
     if (v < std::numeric_limits<int>::min() || v > std::numeric_limits<int>::max())
       Fail(Path(key), "must be an integer in [" + Str(std::numeric_limits<int>::min()) + ", " +
                           Str(std::numeric_limits<int>::max()) + "], got " + Str(v));
+    CheckBounds(key, Path(key), static_cast<double>(v));
     out = static_cast<int>(v);
     return true;
   }
@@ -212,23 +238,47 @@ class MapReader {
     out = ReadString(Get(key), Path(key));
     return true;
   }
+  // Each element checked against the field's bounds.
   template <int N, typename Vec>
   bool Vector(std::string_view key, Vec& out) const {
     if (!Has(key)) return false;
-    out = ReadVector<N>(Get(key), Path(key));
+    const Eigen::Matrix<double, N, 1> v = ReadVector<N>(Get(key), Path(key));
+    for (int i = 0; i < N; ++i) CheckBounds(key, Index(Path(key), static_cast<std::size_t>(i)), v[i]);
+    out = v;
     return true;
   }
+  // `values` maps the field's declared names (in their order) to the enum.
   template <typename Enum>
   bool EnumValue(std::string_view key, Enum& out, const std::vector<std::pair<std::string, Enum>>& values) const {
+    const schema::Field& field = Declared(key);
+    const bool same = field.values.size() == values.size() &&
+                      std::equal(values.begin(), values.end(), field.values.begin(),
+                                 [](const auto& pair, std::string_view name) { return pair.first == name; });
+    if (!same) throw std::logic_error("schema: the values of " + std::string(block_->name) + "." + std::string(key) +
+                                      " differ from its reader's");
     if (!Has(key)) return false;
     out = ReadEnum(Get(key), Path(key), values);
     return true;
   }
 
  private:
+  const schema::Field& Declared(std::string_view key) const {
+    const schema::Field* field = block_->Find(key);
+    if (field == nullptr)
+      throw std::logic_error("schema: key '" + std::string(key) + "' is not declared in block " +
+                             std::string(block_->name));
+    return *field;
+  }
+  void CheckBounds(std::string_view key, const std::string& path, double value) const {
+    const schema::Field& field = Declared(key);
+    if (!field.bounds || field.bounds->Contains(value)) return;
+    const bool two_sided = std::isfinite(field.bounds->lo) && std::isfinite(field.bounds->hi);
+    Fail(path, std::string("must be ") + (two_sided ? "in " : "") + field.bounds->Text() + ", got " + Str(value));
+  }
+
   YAML::Node node_;
   std::string path_;
-  std::vector<std::string> accepted_;
+  const schema::Block* block_;
 };
 
 // Range checks for fields that exist only in the YAML (the structs' own
