@@ -8,7 +8,7 @@
 #   plugin    -> controllers; dlopen private             (controller plugins, --plugin / --plugin-dir)
 #   lockstep  -> protocol, controllers                   (remote controllers' messages, both ways)
 #   service   -> lockstep, protocol, report, engine, scenario; Boost.Asio, SQLite private
-#   apps/     servobench-server (service, plugin), servobench-mc (engine, report, MPI)
+#   apps/     servobench-server (service, plugin), servobench-mc (engine, report, plugin, MPI)
 #
 # The client (client/) links scenario, engine, report, protocol, lockstep and plugin, never service.
 find_package(yaml-cpp REQUIRED)

@@ -424,9 +424,11 @@ void AddMcCommand(CLI::App& app, int& rc) {
   auto* mc = app.add_subcommand(
       "mc",
       "Monte Carlo robustness: every trial of the scenario's montecarlo section for every variant, in parallel.\n"
-      "Trial i uses seed base_seed + i for every draw, the same for every variant (paired comparison), so any\n"
-      "trial can be replayed alone: servobench run SCENARIO --trial i [--variant NAME]. Results do not depend on\n"
-      "--jobs. Prints per variant the success rate with its 95% interval, p5/p50/p95 of settle time, steady-state\n"
+      "Trial i is the same for every variant (paired comparison). Design random: trial i uses seed base_seed + i\n"
+      "for every draw. Design sobol_saltelli: its sampled values are its point of the Saltelli design (scrambled\n"
+      "Sobol' points, matrices A, B, AB_j) and its noise seed is base_seed + 2 s (+ 1 in matrix B) for its base\n"
+      "sample s, so the trials of one base sample share their noise. Any trial can be replayed alone:\n"
+      "servobench run SCENARIO --trial i [--variant NAME]. Results do not depend on --jobs. Prints per variant the success rate with its 95% interval, p5/p50/p95 of settle time, steady-state\n"
       "error, max tilt and solve times, the failures by status, the 5 worst trials, paired comparisons, and\n"
       "which sampled field explains each metric (design random: correlation ratio; sobol_saltelli: Sobol' indices).\n"
       "Example: servobench mc scenarios/mc_robustness.yaml --trials 200 --jobs 2 --json mc.json --plots mc/");
@@ -448,6 +450,20 @@ void AddMcCommand(CLI::App& app, int& rc) {
     if (mc_trials_option->count() > 0) o->mc_options.trials = o->mc_trials;
     rc = servobench::client::McCommand(o->mc_options);
   });
+}
+
+// `--token-file FILE` of the service commands: the token is the file's first
+// line; no file, no token (token unchanged). False, with the error printed,
+// when the file cannot be read.
+bool ReadTokenFile(const std::string& file, std::string* token) {
+  if (file.empty()) return true;
+  std::optional<std::string> line = servobench::server::ReadFirstLine(file);
+  if (!line) {
+    std::fprintf(stderr, "error: --token-file: cannot read '%s'\n", file.c_str());
+    return false;
+  }
+  *token = std::move(*line);
+  return true;
 }
 
 // `suite`: a standard set of scenarios flown with each controller, one table.
@@ -500,14 +516,9 @@ void AddSuiteCommand(CLI::App& app, int& rc) {
   AddPluginOption(suite, o->suite_options.plugins);
   suite->callback([=, &rc] {
     if (trials_option->count() > 0) o->suite_options.trials = o->trials;
-    if (!o->token_file.empty()) {
-      std::optional<std::string> line = servobench::server::ReadFirstLine(o->token_file);
-      if (!line) {
-        std::fprintf(stderr, "error: --token-file: cannot read '%s'\n", o->token_file.c_str());
-        rc = 2;
-        return;
-      }
-      o->suite_options.token = std::move(*line);
+    if (!ReadTokenFile(o->token_file, &o->suite_options.token)) {
+      rc = 2;
+      return;
     }
     rc = servobench::client::SuiteCommand(o->suite_options);
   });
@@ -524,16 +535,7 @@ void AddServiceCommands(CLI::App& app, int& rc) {
     servobench::client::ResultsCommandOptions results_options;
   };
   const auto o = std::make_shared<Options>();
-  auto read_token = [o](std::string* token) -> bool {
-    if (o->token_file.empty()) return true;
-    std::optional<std::string> line = servobench::server::ReadFirstLine(o->token_file);
-    if (!line) {
-      std::fprintf(stderr, "error: --token-file: cannot read '%s'\n", o->token_file.c_str());
-      return false;
-    }
-    *token = std::move(*line);
-    return true;
-  };
+  auto read_token = [o](std::string* token) { return ReadTokenFile(o->token_file, token); };
   auto* submit = app.add_subcommand(
       "submit",
       "Run a scenario on a servobench-server and print the same table and metrics JSON as `servobench run`.\n"
@@ -684,14 +686,9 @@ void AddFlyCommand(CLI::App& app, int& rc) {
   fly->callback([=, &rc] {
     if (seed_option->count() > 0) o->fly.remote.seed = o->seed;
     if (trials_option->count() > 0) o->fly.remote.trials = o->trials;
-    if (!o->token_file.empty()) {
-      std::optional<std::string> line = servobench::server::ReadFirstLine(o->token_file);
-      if (!line) {
-        std::fprintf(stderr, "error: --token-file: cannot read '%s'\n", o->token_file.c_str());
-        rc = 2;
-        return;
-      }
-      o->fly.remote.token = std::move(*line);
+    if (!ReadTokenFile(o->token_file, &o->fly.remote.token)) {
+      rc = 2;
+      return;
     }
     if (const servobench::Status loaded = servobench::client::LoadPlugins(o->plugins); !loaded) {
       std::fprintf(stderr, "error: %s\n", loaded.error().message.c_str());

@@ -10,4 +10,5 @@ find_package(MPI COMPONENTS CXX)
 if(MPI_CXX_FOUND)
   add_executable(servobench-mc mc_mpi_main.cc)
   target_link_libraries(servobench-mc PRIVATE servobench::report servobench::scenario CLI11::CLI11 MPI::MPI_CXX)
+  servobench_plugin_host(servobench-mc)   # --plugin, as `servobench mc --plugin`
 endif()

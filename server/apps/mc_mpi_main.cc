@@ -17,7 +17,9 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include "servobench/controllers/controller.h"
 #include "servobench/server/engine/mc_runner.h"
+#include "servobench/server/plugin/plugin_loader.h"
 #include "servobench/server/scenario/scenario.h"
 #include "servobench/server/scenario/text_file.h"
 #include "servobench/server/report/metrics_json.h"
@@ -60,12 +62,28 @@ int main(int argc, char** argv) {
   app.add_option("--csv", csv_path, "Per-trial CSV (written by rank 0)");
   app.add_option("--sensitivity-csv", sensitivity_csv_path, "Sensitivity indices CSV (written by rank 0)");
   app.add_flag("--quiet,-q", quiet, "Do not print the summary");
+  std::vector<std::filesystem::path> plugins;
+  app.add_option("--plugin", plugins,
+                 "Load controller types from a plugin (.so) before the scenario is read, on every rank; repeatable "
+                 "(as `servobench mc --plugin`, docs/controllers.md)")
+      ->type_name("LIB.so")
+      ->allow_extra_args(false);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     const int code = rank == 0 ? app.exit(e) : 0;
     MPI_Finalize();
     return code == 0 ? 0 : 2;
+  }
+
+  for (const std::filesystem::path& plugin : plugins) {
+    const servobench::Result<servobench::server::LoadedPlugin> loaded =
+        servobench::server::LoadPlugin(plugin, servobench::controllers::ControllerRegistry::Global());
+    if (!loaded) {
+      if (rank == 0) std::fprintf(stderr, "error: --plugin: %s\n", loaded.error().message.c_str());
+      MPI_Finalize();
+      return 2;
+    }
   }
 
   bool ok = false;

@@ -32,6 +32,7 @@
 #include <span>
 
 #include "servobench/estimation/ulog.h"
+#include "servobench/server/scenario/suite.h"
 #include "files.h"
 #include "loopback_client.h"
 #include "running_service.h"
@@ -175,7 +176,7 @@ TEST_F(BadInputs, CatalogueHasAtLeastFortyEntries) {
   // The floor, and a guard against a catalogue that silently shrinks.
   const std::size_t total =
       Cases("scenario", ".yaml").size() + Cases("request", ".jsonl").size() + Cases("log", ".csv").size() +
-      Cases("ulog", ".ulg").size();
+      Cases("ulog", ".ulg").size() + Cases("suite", ".yaml").size();
   EXPECT_GE(total, 40u);
 }
 
@@ -309,6 +310,29 @@ TEST_F(BadInputs, EveryUlogIsRejectedWithItsMessage) {
       EXPECT_TRUE(HasLine(cli.stderr_text, expected.at("stderr")))
           << "expected the line\n  " << expected.at("stderr") << "\ngot\n  " << cli.stderr_text;
     }
+  }
+}
+
+TEST_F(BadInputs, EverySuiteFileIsRejectedWithItsMessage) {
+  // `servobench suite NAME.yaml` prints the error and exits 2 before
+  // anything flies; where the case has a `message`, it is the suite
+  // reader's own (ParseSuite), else the file parses and the error is the
+  // command's (a scenario it names).
+  const auto cases = Cases("suite", ".yaml");
+  ASSERT_FALSE(cases.empty());
+  for (const auto& [path, expected] : cases) {
+    SCOPED_TRACE(path.filename().string());
+    const Result<server::Suite> parsed = server::ParseSuite(ReadText(path), path.parent_path(), path.stem().string());
+    if (expected.count("message")) {
+      ASSERT_FALSE(parsed);
+      EXPECT_EQ(parsed.error().message, expected.at("message"));
+    } else {
+      EXPECT_TRUE(parsed) << parsed.error().message;
+    }
+    const CliResult cli = RunCli(path.parent_path(), "suite -q '" + path.filename().string() + "'");
+    EXPECT_EQ(std::to_string(cli.exit_code), expected.at("exit"));
+    EXPECT_TRUE(HasLine(cli.stderr_text, expected.at("stderr")))
+        << "expected the line\n  " << expected.at("stderr") << "\ngot\n  " << cli.stderr_text;
   }
 }
 

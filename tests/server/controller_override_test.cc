@@ -270,7 +270,7 @@ TEST(SuiteFileTest, FormsAndErrors) {
   };
   EXPECT_EQ(error("scenarios: [a.yaml]\n"), "controllers: missing required field");
   EXPECT_EQ(error("controllers: []\nscenarios: [a.yaml]\n"),
-            "controllers: expected a non-empty list of controllers, got a list");
+            "controllers: must have at least 1 controller, got 0");
   EXPECT_EQ(error("controllers: [ibvs_mpc]\nscenarios: [a.yaml]\nvariants: []\n"),
             "variants: unknown key; accepted: name, description, controllers, scenarios");
   EXPECT_EQ(error("controllers: [ibvs_mpc, ibvs_mpc]\nscenarios: [a.yaml]\n"),
@@ -286,7 +286,7 @@ TEST(SuiteFileTest, FormsAndErrors) {
   EXPECT_EQ(error("controllers: [ibvs_mpc]\nscenarios: [{trials: 3}]\n"), "scenarios[0].file: missing required field");
   EXPECT_EQ(error("controllers: [ibvs_mpc]\nscenarios: [{file: a.yaml, seed: 3}]\n"),
             "scenarios[0].seed: unknown key; accepted: file, name, trials");
-  EXPECT_EQ(error("controllers: [ibvs_mpc]\nscenarios:\n"), "scenarios: expected a non-empty list of scenario files, got null");
+  EXPECT_EQ(error("controllers: [ibvs_mpc]\nscenarios:\n"), "scenarios: expected a list of scenario files, got null");
   EXPECT_EQ(error("controllers: [ibvs_mpc\n"), "YAML syntax error at line 2, column 1: end of sequence flow not found");
   const Result<Suite> missing = LoadSuiteFile("/nonexistent/s.yaml");
   ASSERT_FALSE(missing);

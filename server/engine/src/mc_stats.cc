@@ -74,16 +74,6 @@ std::vector<double> AverageRanks(const std::vector<double>& values, double* tie_
 
 }  // namespace
 
-int StatusSeverity(const std::string& status) {
-  if (status == "converged") return 0;
-  if (status == "not_converged") return 1;
-  if (status == "lost_target") return 2;
-  if (status == "diverged") return 3;
-  if (status == "crashed") return 4;
-  if (status == "numerical_error") return 5;
-  return 6;
-}
-
 TrialOutcome OutcomeFromMetrics(const RunMetrics& m, int trial, int variant, std::uint64_t seed) {
   TrialOutcome o;
   o.trial = trial;

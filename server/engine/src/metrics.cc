@@ -1,4 +1,5 @@
 #include "servobench/server/engine/metrics.h"
+#include "servobench/server/engine/status.h"
 
 #include <algorithm>
 #include <cmath>
@@ -19,7 +20,7 @@ constexpr double kTiltSlackRad = 1e-3;   // constraint_violations tolerance
 constexpr double kMinStepM = 1e-3;       // overshoot is 0 for shorter steps
 constexpr auto kInfeasibleStatus = static_cast<std::uint8_t>(controllers::MpcSolution::Status::kInfeasible);
 
-// Severity order of the status strings (index = severity).
+// The status strings (their order: StatusSeverity, status.h).
 constexpr std::string_view kConverged = "converged";
 constexpr std::string_view kNotConverged = "not_converged";
 constexpr std::string_view kLostTarget = "lost_target";
@@ -27,18 +28,6 @@ constexpr std::string_view kDiverged = "diverged";
 constexpr std::string_view kCrashed = "crashed";
 constexpr std::string_view kNumericalError = "numerical_error";
 
-// controller_error, controller_timeout, controller_disconnected (recording.h).
-bool IsControllerFault(std::string_view status) { return status.starts_with("controller_"); }
-
-int Severity(std::string_view status) {
-  if (IsControllerFault(status)) return 6;
-  if (status == kNumericalError) return 5;
-  if (status == kCrashed) return 4;
-  if (status == kDiverged) return 3;
-  if (status == kLostTarget) return 2;
-  if (status == kNotConverged) return 1;
-  return 0;
-}
 
 std::string ControllerFaultReason(const VehicleRecording& v) {
   return v.controller_fault + " at t = " + FixedNumber(v.controller_fault_time_s, 2) + " s: " + v.controller_fault_message;
@@ -272,19 +261,19 @@ RunMetrics ComputeMetrics(const EpisodeRecording& recording, const MetricsSpec& 
 
     const SegmentMetrics* worst = nullptr;
     for (const SegmentMetrics& s : vm.segments) {
-      if (worst == nullptr || Severity(s.status) > Severity(worst->status)) worst = &s;
+      if (worst == nullptr || StatusSeverity(s.status) > StatusSeverity(worst->status)) worst = &s;
     }
     if (!v.controller_fault.empty()) {
       vm.status = v.controller_fault;
       vm.reason = ControllerFaultReason(v);
-    } else if (v.numerical_error && (worst == nullptr || Severity(worst->status) < Severity(kNumericalError))) {
+    } else if (v.numerical_error && (worst == nullptr || StatusSeverity(worst->status) < StatusSeverity(kNumericalError))) {
       vm.status = kNumericalError;
       vm.reason = "numerical_error at t = " + FixedNumber(v.numerical_error_time_s, 2) + " s: " + v.numerical_error_cause;
-    } else if (v.crashed && (worst == nullptr || Severity(worst->status) < Severity(kCrashed))) {
+    } else if (v.crashed && (worst == nullptr || StatusSeverity(worst->status) < StatusSeverity(kCrashed))) {
       vm.status = kCrashed;
       vm.reason = "crashed at t = " + FixedNumber(v.crash_time_s, 2) + " s" +
                   (v.crash_cause.empty() ? std::string() : ": " + v.crash_cause);
-    } else if (v.diverged && (worst == nullptr || Severity(worst->status) < Severity(kDiverged))) {
+    } else if (v.diverged && (worst == nullptr || StatusSeverity(worst->status) < StatusSeverity(kDiverged))) {
       vm.status = kDiverged;
       vm.reason = "diverged at t = " + FixedNumber(v.diverge_time_s, 2) + " s" +
                   (v.diverge_cause.empty() ? std::string() : ": " + v.diverge_cause);

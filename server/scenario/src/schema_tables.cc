@@ -531,8 +531,8 @@ const Block& MonteCarlo() {
        .meaning = "number of trials (`random` only: `sobol_saltelli` derives it from `base_samples`)"},
       {.key = "base_seed", .type = "integer", .default_text = "the top-level `seed` (else 1)",
        .range = "[0, 2^64 - 1]",
-       .meaning = "`random`: trial i uses seed `base_seed + i`; `sobol_saltelli`: every trial uses `base_seed` for "
-                  "its noise, the design points come from the Sobol' sequence"},
+       .meaning = "`random`: trial i uses seed `base_seed + i`; `sobol_saltelli`: the noise seed of a trial of base "
+                  "sample s is `base_seed + 2 s` (+ 1 in matrix B), and `base_seed` also scrambles the Sobol' points"},
       {.key = "success_px", .type = "number", .default_text = "`metrics.converged_px` (else 2)", .range = "> 0",
        .meaning = "a trial succeeds when every segment of every vehicle is `converged`; written into every trial as "
                   "`metrics.converged_px`"},

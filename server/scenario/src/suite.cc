@@ -80,8 +80,8 @@ Result<Suite> ParseSuite(const std::string& yaml_text, const std::filesystem::pa
     m.String("name", suite.name);
     m.String("description", suite.description);
     const YAML::Node controllers = m.Require("controllers");
-    if (!controllers.IsSequence() || controllers.size() == 0)
-      Fail("controllers", "expected a non-empty list of controllers, got " + Describe(controllers));
+    if (!controllers.IsSequence()) Fail("controllers", "expected a list of controllers, got " + Describe(controllers));
+    if (controllers.size() == 0) Fail("controllers", "must have at least 1 controller, got 0");
     std::set<std::string> labels;
     for (std::size_t i = 0; i < controllers.size(); ++i) {
       const std::string path = Index("controllers", i);
@@ -90,8 +90,8 @@ Result<Suite> ParseSuite(const std::string& yaml_text, const std::filesystem::pa
       suite.controllers.push_back(std::move(c));
     }
     const YAML::Node scenarios = m.Require("scenarios");
-    if (!scenarios.IsSequence() || scenarios.size() == 0)
-      Fail("scenarios", "expected a non-empty list of scenario files, got " + Describe(scenarios));
+    if (!scenarios.IsSequence()) Fail("scenarios", "expected a list of scenario files, got " + Describe(scenarios));
+    if (scenarios.size() == 0) Fail("scenarios", "must have at least 1 scenario, got 0");
     for (std::size_t i = 0; i < scenarios.size(); ++i)
       suite.scenarios.push_back(ReadScenario(scenarios[i], Index("scenarios", i), base_dir));
     return suite;

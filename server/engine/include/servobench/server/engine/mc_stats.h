@@ -105,6 +105,7 @@
 #include <vector>
 
 #include "servobench/server/engine/mc_sensitivity.h"
+#include "servobench/server/engine/status.h"
 #include "servobench/server/engine/metrics.h"
 
 namespace servobench::server {
@@ -134,9 +135,7 @@ struct TrialOutcome {
 // without segments) is not a success: status "error" / "not_converged".
 [[nodiscard]] TrialOutcome OutcomeFromMetrics(const RunMetrics& m, int trial, int variant, std::uint64_t seed);
 
-// Severity for ordering: converged 0, not_converged 1, lost_target 2,
-// diverged 3, crashed 4, numerical_error 5, error and controller_* 6; an unknown status counts as error.
-[[nodiscard]] int StatusSeverity(const std::string& status);
+// StatusSeverity (status.h) orders the outcomes' statuses.
 
 struct Quantiles {
   double p5 = TrialOutcome::kNaN, p50 = TrialOutcome::kNaN, p95 = TrialOutcome::kNaN;

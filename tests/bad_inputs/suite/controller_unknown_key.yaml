@@ -1,0 +1,2 @@
+controllers: [{type: ibvs_mpc, parms: {}}]
+scenarios: [../../../scenarios/paper_sim.yaml]

@@ -1,0 +1,2 @@
+controllers: [ibvs_mpc, ibvs_mpc]
+scenarios: [../../../scenarios/paper_sim.yaml]

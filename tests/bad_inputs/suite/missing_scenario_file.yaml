@@ -1,0 +1,2 @@
+controllers: [ibvs_mpc]
+scenarios: [does_not_exist.yaml]

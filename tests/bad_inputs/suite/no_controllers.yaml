@@ -1,0 +1,2 @@
+controllers: []
+scenarios: [../../../scenarios/paper_sim.yaml]

@@ -1,0 +1,2 @@
+- ibvs_mpc
+- ../../../scenarios/paper_sim.yaml

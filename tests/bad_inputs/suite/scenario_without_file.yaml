@@ -1,0 +1,2 @@
+controllers: [ibvs_mpc]
+scenarios: [{name: sim}]

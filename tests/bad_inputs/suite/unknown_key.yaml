@@ -1,0 +1,3 @@
+controllers: [ibvs_mpc]
+scenarios: [../../../scenarios/paper_sim.yaml]
+trails: 5
