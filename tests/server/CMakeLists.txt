@@ -1,5 +1,7 @@
 # One test unit per server part; each links only the part it tests.
 servobench_add_test(server scenario LIBS servobench::scenario)
+servobench_add_test(server scenario_belief LIBS servobench::scenario)
+servobench_add_test(server scenario_geometry LIBS servobench::scenario)
 servobench_add_test(server text_file LIBS servobench::scenario)
 # The field tables: loader messages and scenarios/README.md, docs/suite.md come from them.
 servobench_add_test(server schema LIBS servobench::scenario)
@@ -13,6 +15,8 @@ servobench_add_test(server mc_stats LIBS servobench::engine servobench::report)
 servobench_add_test(server mc_runner TSAN LIBS servobench::engine servobench::report)
 servobench_add_test(server outputs LIBS servobench::report)
 servobench_add_test(server protocol LIBS servobench::protocol)
+servobench_add_test(server protocol_errors LIBS servobench::protocol)
+servobench_add_test(server protocol_framing LIBS servobench::protocol)
 servobench_add_test(server lockstep LIBS servobench::lockstep)
 servobench_add_test(server result_store TSAN LIBS servobench::service)
 # Not in the sanitizer tree: OpenMPI's allocator hooks and LeakSanitizer do
@@ -26,16 +30,15 @@ if(TARGET servobench-mc AND MPIEXEC_EXECUTABLE AND NOT SERVOBENCH_SANITIZE)
 endif()
 # End to end over loopback: raw sockets (Asio) against a Service on a free port.
 find_package(Boost 1.74 REQUIRED COMPONENTS system)
-servobench_add_test(server service TSAN E2E LIBS servobench::service Boost::system
-                    SERIAL ServiceTest.QueuesAreFairBetweenConnections)
+servobench_add_test(server service TSAN E2E LIBS servobench::service Boost::system)
 servobench_add_test(server service_load TSAN E2E LIBS servobench::service Boost::system)
 # Remote controllers in lockstep: raw clients as the controller connection.
 servobench_add_test(server service_remote TSAN E2E LIBS servobench::service Boost::system)
 # Fault injection: misbehaving clients in-process; kill -9 and an unwritable
 # data dir against the servobench-server executable.
-servobench_add_test(server service_fault TSAN E2E LIBS servobench::service Boost::system
-                    SERIAL ServiceFault.IdleConnectionIsClosedButOneWaitingForItsJobIsNot
-                           ServiceFault.ASlowScenarioCheckDoesNotHoldUpOtherConnections)
+# The timing-sensitive ones hold a check or a job with the service's test
+# hooks (ServiceOptions::before_check, before_job), so none needs RUN_SERIAL.
+servobench_add_test(server service_fault TSAN E2E LIBS servobench::service Boost::system)
 target_compile_definitions(server_service_fault_test PRIVATE SERVOBENCH_SERVER_EXECUTABLE="$<TARGET_FILE:servobench-server>")
 add_dependencies(server_service_fault_test servobench-server)
 # Excitation flight -> identification (estimation/) -> paper_real flown with the identified model.
