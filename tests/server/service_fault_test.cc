@@ -33,6 +33,7 @@
 #include "servobench/server/service/job.h"
 #include "servobench/server/service/result_store.h"
 #include "files.h"
+#include "gate.h"
 #include "loopback_client.h"
 #include "running_service.h"
 #include "test_paths.h"
@@ -44,6 +45,8 @@ namespace {
 
 using nlohmann::json;
 using servobench::testing::Client;
+using servobench::testing::Gate;
+using servobench::testing::OpenOnExit;
 using servobench::testing::FreshDir;
 using servobench::testing::ReadText;
 using servobench::testing::RunningService;
@@ -134,26 +137,32 @@ TEST(ServiceFault, HalfALineThatStallsIsTimedOutWhileOthersAreServed) {
 
 TEST(ServiceFault, IdleConnectionIsClosedButOneWaitingForItsJobIsNot) {
   // Silent connections cost a socket each; a client waiting for its result
-  // is silent too, and must not be cut off.
+  // is silent too, and must not be cut off. The waiting client's job is held
+  // at the worker (before_job) until the idle one has been closed and three
+  // more idle timeouts have passed, so the property does not depend on how
+  // long the flight takes.
   const auto dir = FreshDir("idle");
+  Gate job_gate;
   ServiceOptions o = Options(dir);
   o.idle_timeout_s = 0.2;
+  o.before_job = [&](const std::string&) { job_gate.Pass(); };
   RunningService server(o);
+  const OpenOnExit release{job_gate};
   Client idle(server.port());
   Client waiting(server.port());
-  const auto t0 = Clock::now();
-  ASSERT_TRUE(waiting.Send(Submit(ShortPaperSim(200.0), "w", /*detach=*/false)));
+  ASSERT_TRUE(waiting.Send(Submit(ShortPaperSim(1.0), "w", /*detach=*/false)));
+  ASSERT_TRUE(job_gate.WaitForArrivals(1, 60.0));  // the job is held: `waiting` has a job, and is silent
   auto error = idle.Read(30.0);
   ASSERT_TRUE(error);
   EXPECT_EQ((*error)["code"], "timeout") << error->dump();
   EXPECT_NE((*error)["message"].get<std::string>().find("--idle-timeout-s"), std::string::npos) << error->dump();
   EXPECT_TRUE(idle.DrainUntilClosed(10.0));
-
+  // Silent for at least three more idle timeouts (a loaded machine makes it longer, never shorter).
+  std::this_thread::sleep_for(std::chrono::duration<double>(3 * o.idle_timeout_s));
+  job_gate.Open();
   auto result = waiting.ReadUntilOrError("result");
   ASSERT_TRUE(result);
   EXPECT_EQ((*result)["state"], "finished") << result->dump().substr(0, 300);
-  // Otherwise the job was too quick to test anything.
-  EXPECT_GT(SecondsSince(t0), 3 * o.idle_timeout_s);
   std::filesystem::remove_all(dir);
 }
 
@@ -332,51 +341,31 @@ std::uint16_t PortFrom(const std::string& banner) {
 // thread did the check, the list waited for all of it and came back a disk
 // flush before the `accepted`.)
 TEST(ServiceFault, ASlowScenarioCheckDoesNotHoldUpOtherConnections) {
+  // A submit's scenario is checked (parsed, expanded) off the I/O thread: a
+  // heavy one (thousands of vehicles, many variants) must not stall every
+  // other connection. The check is held at the check thread (before_check)
+  // for as long as the test likes; another connection's request must be
+  // answered meanwhile, and the submit accepted once the check goes on.
   const auto dir = FreshDir("slow_check");
-  RunningService server(Options(dir));
-  constexpr int kVehicles = 100;
-  constexpr int kVariants = 30;
-  std::string yaml =
-      "name: heavy_check\ntargets:\n  - {name: tag0, side_m: 0.3, position_m: [1.3, 0, 1.5]}\n"
-      "mission:\n  - {duration_s: 0.05, goal: {distance_m: 1.3}}\nvehicles:\n";
-  for (int i = 0; i < kVehicles; ++i) {
-    std::string v = "  - {name: v";
-    v += std::to_string(i);
-    v += ", initial: {position_m: [0, ";
-    v += std::to_string(2 * i);
-    v += ", 1.5]}, controller: {mpc: {horizon: 10}}}\n";
-    yaml += v;
-  }
-  yaml += "variants:\n";
-  for (int k = 0; k < kVariants; ++k) {
-    std::string v = "  - {name: h";
-    v += std::to_string(k);
-    v += ", controller: {mpc: {horizon: ";
-    v += std::to_string(5 + k);
-    v += "}}}\n";
-    yaml += v;
-  }
-  json submit = Submit(yaml, "heavy", /*detach=*/false);
-  submit["kind"] = "montecarlo";
-  submit["options"]["trials"] = 1;
+  Gate check_gate;
+  ServiceOptions o = Options(dir);
+  o.before_check = [&] { check_gate.Pass(); };
+  RunningService server(o);
+  const OpenOnExit release{check_gate};
   Client a(server.port());
   Client b(server.port());
-  const auto t0 = Clock::now();
-  ASSERT_TRUE(a.Send(submit));
-  std::this_thread::sleep_for(std::chrono::milliseconds(20));  // the server has A's line
-  const auto t1 = Clock::now();
+  ASSERT_TRUE(a.Send(Submit(ShortPaperSim(0.5), "heavy", /*detach=*/false)));
+  ASSERT_TRUE(check_gate.WaitForArrivals(1, 60.0));  // A's check is in progress, and stays so
   ASSERT_TRUE(b.Send({{"type", "list"}, {"id", "b"}}));
-  const auto listed = b.Read();
-  const double list_s = SecondsSince(t1);
+  const auto listed = b.Read(60.0);
   ASSERT_TRUE(listed);
   EXPECT_EQ((*listed)["type"], "list") << listed->dump();
+  EXPECT_EQ(check_gate.arrived(), 1);
+  check_gate.Open();
   const auto accepted = a.ReadUntilOrError("accepted");
-  const double accept_s = SecondsSince(t0);
   ASSERT_TRUE(accepted);
-  ASSERT_EQ((*accepted)["type"], "accepted") << accepted->dump();
-  std::printf("  list answered after %.4f s, the heavy submit accepted after %.3f s\n", list_s, accept_s);
-  EXPECT_LT(list_s, accept_s / 4) << "list answered after " << list_s << " s, the submit accepted after " << accept_s
-                                  << " s";
+  EXPECT_EQ((*accepted)["type"], "accepted") << accepted->dump();
+  std::filesystem::remove_all(dir);
 }
 
 TEST(ServiceFault, KillDashNineKeepsFinishedResultsAndMarksTheRunningJobInterrupted) {

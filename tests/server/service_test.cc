@@ -5,6 +5,7 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <mutex>
 #include <random>
 #include <sstream>
 #include <string>
@@ -17,6 +18,7 @@
 #include "servobench/server/service/job.h"
 #include "servobench/server/service/result_store.h"
 #include "files.h"
+#include "gate.h"
 #include "loopback_client.h"
 #include "running_service.h"
 #include "test_paths.h"
@@ -27,6 +29,8 @@ namespace {
 using nlohmann::json;
 using servobench::testing::Client;
 using servobench::testing::FreshDir;
+using servobench::testing::Gate;
+using servobench::testing::OpenOnExit;
 using servobench::testing::ReadText;
 using servobench::testing::RunningService;
 
@@ -288,44 +292,53 @@ TEST(ServiceTest, BadInputGetsErrorsAndTheServerKeepsServing) {
 // One worker, A queues six jobs, then B one: B's job runs second (round
 // robin between connections), not seventh.
 TEST(ServiceTest, QueuesAreFairBetweenConnections) {
+  // One connection's long queue must not starve another's: with one worker,
+  // a job B submits after A queued six starts right after the job A had
+  // running. The worker is held at A's first job (before_job) until both
+  // queues are in place, and the hook records the order jobs start in, so
+  // nothing depends on how long a flight takes.
   const auto dir = FreshDir("fair");
+  Gate first_job;
+  std::mutex order_mutex;
+  std::vector<std::string> started;
   ServiceOptions o = Options(dir);
   o.workers = 1;
+  o.before_job = [&](const std::string& job_id) {
+    bool first = false;
+    {
+      const std::lock_guard<std::mutex> lock(order_mutex);
+      started.push_back(job_id);
+      first = started.size() == 1;
+    }
+    if (first) first_job.Pass();
+  };
   RunningService server(o);
+  const OpenOnExit release{first_job};
   Client a(server.port());
   Client b(server.port());
   std::vector<std::string> a_jobs;
-  int a_results = 0;  // results that arrive while A is still submitting
   for (int i = 0; i < 6; ++i) {
-    a.Send(Submit(ShortPaperSim(100.0), Id('a', i)));  // 400 s flights: ~0.5 s each, longer than submitting all six
-    for (;;) {
-      auto m = a.Read();
-      ASSERT_TRUE(m);
-      if ((*m)["type"] == "result") ++a_results;
-      if ((*m)["type"] == "accepted") {
-        a_jobs.push_back((*m)["job_id"]);
-        break;
-      }
-    }
+    ASSERT_TRUE(a.Send(Submit(ShortPaperSim(0.5), Id('a', i))));
+    auto accepted = a.ReadUntil("accepted");
+    ASSERT_TRUE(accepted);
+    a_jobs.push_back((*accepted)["job_id"]);
   }
-  b.Send(Submit(ShortPaperSim(0.5), "b0"));
+  ASSERT_TRUE(first_job.WaitForArrivals(1, 60.0));  // A's first job holds the worker; five wait
+  ASSERT_TRUE(b.Send(Submit(ShortPaperSim(0.5), "b0")));
   auto b_acc = b.ReadUntil("accepted");
   ASSERT_TRUE(b_acc);
-  auto b_result = b.ReadUntil("result");
-  ASSERT_TRUE(b_result);
-  // When B's result is out, most of A's queue must still be waiting.
-  Client watcher(server.port());
-  int a_finished = 0;
-  for (const auto& id : a_jobs) {
-    watcher.Send({{"type", "status"}, {"id", id}, {"job_id", id}});
-    auto st = watcher.Read();
-    ASSERT_TRUE(st);
-    a_finished += (*st)["jobs"][0]["state"] == "finished" ? 1 : 0;
+  const std::string b_job = (*b_acc)["job_id"];
+  first_job.Open();
+  ASSERT_TRUE(b.ReadUntil("result"));
+  {
+    const std::lock_guard<std::mutex> lock(order_mutex);
+    ASSERT_GE(started.size(), 2u);
+    EXPECT_EQ(started[0], a_jobs[0]);
+    EXPECT_EQ(started[1], b_job) << "B waited behind A's queue";
   }
-  EXPECT_LE(a_finished, 2) << "B waited behind most of A's queue";
   // Done: cancel the rest of A's queue rather than fly it.
   for (const auto& id : a_jobs) a.Send({{"type", "cancel"}, {"id", "x" + id}, {"job_id", id}});
-  for (; a_results < 6; ++a_results) ASSERT_TRUE(a.ReadUntil("result"));
+  for (int results = 0; results < 6; ++results) ASSERT_TRUE(a.ReadUntil("result"));
   std::filesystem::remove_all(dir);
 }
 

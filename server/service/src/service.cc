@@ -570,6 +570,7 @@ void Service::Impl::CheckLoop() {
       *item = std::move(checks_.front());
       checks_.pop_front();
     }
+    if (options_.before_check) options_.before_check();
     auto checked = std::make_shared<CheckedSubmit>(Check(*item));
     asio::post(io_, [this, item, checked] { OnChecked(*item, std::move(*checked)); });
   }
@@ -1190,6 +1191,7 @@ void Service::Impl::WorkerLoop() {
 }
 
 void Service::Impl::RunJob(const std::shared_ptr<Job>& job) {
+  if (options_.before_job) options_.before_job(job->id);
   // Best effort: a job the store cannot mark running still runs, and its
   // Finish() below reports what the store says.
   static_cast<void>(store_->MarkRunning(job->id, NowUnixMs()));

@@ -40,6 +40,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -77,6 +78,13 @@ struct ServiceOptions {
   int controller_timeout_ms = 1000;
   bool handle_signals = false;              // SIGINT/SIGTERM shut the service down (the executable sets it)
   JobLimits limits;
+  // Test hooks, unset outside the tests: called on the check thread before a
+  // submit's scenario is checked, and on a worker before a queued job runs
+  // (with its id). A test that blocks in one holds a check or a job at a
+  // known point, so what it asserts does not depend on how long a check or a
+  // flight takes on a loaded machine (tests/server/service*_test.cc).
+  std::function<void()> before_check;
+  std::function<void(const std::string& job_id)> before_job;
 
   [[nodiscard]] std::optional<std::string> Validate() const;
 };
