@@ -260,13 +260,6 @@ VariantSpec ParseVariant(const YAML::Node& node, const std::string& path, std::s
   return v;
 }
 
-McDesign ParseDesign(const YAML::Node& node, const std::string& path) {
-  const std::string name = ReadString(node, path);
-  if (name == "random") return McDesign::kRandom;
-  if (name == "sobol_saltelli") return McDesign::kSobolSaltelli;
-  Fail(path, "unknown value '" + name + "'; accepted: random, sobol_saltelli");
-}
-
 // The Saltelli design's keys: base_samples N (default 64) instead of
 // trials, which it derives as N (k + 2).
 void ApplySaltelliDesign(const MapReader& m, MonteCarloSpec& spec) {
@@ -300,7 +293,7 @@ MonteCarloSpec ParseSections(const YAML::Node& root, const YAML::Node& base) {
 
   if (const auto section = Find(root, "montecarlo")) {
     const MapReader m(*section, "montecarlo", schema::MonteCarlo());
-    if (m.Has("design")) spec.design = ParseDesign(m.Get("design"), m.Path("design"));
+    m.EnumValue("design", spec.design, {{"random", McDesign::kRandom}, {"sobol_saltelli", McDesign::kSobolSaltelli}});
     if (m.Has("base_samples") && spec.design != McDesign::kSobolSaltelli)
       Fail(m.Path("base_samples"), "only with design: sobol_saltelli");
     if (m.Has("trials")) {
