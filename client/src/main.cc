@@ -4,6 +4,7 @@
 //                  [--plugin LIB.so ...]
 //   servobench mc SCENARIO.yaml [--trials N] [--jobs K] [--json FILE] [--plugin LIB.so ...]
 //   servobench controllers [--plugin LIB.so ...]
+//   servobench schema [--block NAME] [--update FILE.md]
 //   servobench bench run SCENARIO.yaml [--repeat R] [--threads K] [--json FILE]
 //   servobench suite [SUITE.yaml] [--controller TYPE[:PARAMS]]... [--plugin LIB.so]... [--server HOST:PORT]
 //                    [--token-file F] [--trials N] [--jobs K] [--json FILE] [-q]
@@ -40,6 +41,7 @@
 #include "servobench/client/remote.h"
 #include "servobench/client/run_command.h"
 #include "servobench/client/suite_command.h"
+#include "servobench/server/scenario/schema.h"
 #include "servobench/server/scenario/text_file.h"
 #endif
 
@@ -352,6 +354,66 @@ void AddControllersCommand(CLI::App& app, int& rc) {
   });
 }
 
+// `schema`: the field tables of scenario, Monte Carlo, model and suite files.
+int SchemaCommand(const std::string& block_name, const std::string& update) {
+  namespace schema = servobench::server::schema;
+  if (!update.empty()) {
+    const std::optional<std::string> text = servobench::server::ReadTextFile(update);
+    if (!text) {
+      std::fprintf(stderr, "error: --update: cannot read '%s'\n", update.c_str());
+      return 2;
+    }
+    const servobench::Result<std::string> updated = schema::UpdateSchemaSections(*text);
+    if (!updated) {
+      std::fprintf(stderr, "error: %s: %s\n", update.c_str(), updated.error().message.c_str());
+      return 2;
+    }
+    if (*updated == *text) return 0;
+    std::ofstream out(update, std::ios::binary);
+    out << *updated;
+    if (!out) {
+      std::fprintf(stderr, "error: --update: cannot write '%s'\n", update.c_str());
+      return 1;
+    }
+    std::fprintf(stderr, "updated the schema tables of %s\n", update.c_str());
+    return 0;
+  }
+  if (block_name.empty()) {
+    std::printf("%s", schema::SchemaMarkdown().c_str());
+    return 0;
+  }
+  const schema::Block* block = schema::FindBlock(block_name);
+  if (block == nullptr) {
+    std::string names;
+    for (const auto* list : {&schema::SchemaBlocks(), &schema::SuiteBlocks()})
+      for (const schema::Block* b : *list) names += (names.empty() ? "" : ", ") + std::string(b->name);
+    std::fprintf(stderr, "error: --block: unknown block '%s'; blocks: %s\n", block_name.c_str(), names.c_str());
+    return 2;
+  }
+  std::printf("%s", schema::BlockMarkdown(*block).c_str());
+  return 0;
+}
+
+void AddSchemaCommand(CLI::App& app, int& rc) {
+  struct Options {
+    std::string block;
+    std::string update;
+  };
+  const auto o = std::make_shared<Options>();
+  auto* schema = app.add_subcommand(
+      "schema",
+      "Print the keys of every map of a scenario, its montecarlo/variants sections, a model file and a suite file\n"
+      "as Markdown tables: key, type, unit, default, accepted range or values, meaning. These tables are the ones\n"
+      "the loader reads against (an unknown key, a value out of range are errors that quote them), and the ones\n"
+      "scenarios/README.md and docs/suite.md show between <!-- schema:NAME --> markers.\n"
+      "Example: servobench schema --block vehicles[i].camera\n"
+      "         servobench schema --update scenarios/README.md   (after changing a table)");
+  schema->add_option("--block", o->block, "Print one block's table only (its name as in the headings)");
+  schema->add_option("--update", o->update, "Rewrite the marked tables of this Markdown file instead of printing")
+      ->check(CLI::ExistingFile);
+  schema->callback([o, &rc] { rc = SchemaCommand(o->block, o->update); });
+}
+
 // `run`: fly a scenario in-process.
 void AddRunCommand(CLI::App& app, int& rc) {
   struct Options {
@@ -405,9 +467,11 @@ void AddMcCommand(CLI::App& app, int& rc) {
   auto* mc = app.add_subcommand(
       "mc",
       "Monte Carlo robustness: every trial of the scenario's montecarlo section for every variant, in parallel.\n"
-      "Trial i uses seed base_seed + i for every draw, the same for every variant (paired comparison), so any\n"
-      "trial can be replayed alone: servobench run SCENARIO --trial i [--variant NAME]. Results do not depend on\n"
-      "--jobs. Prints per variant the success rate with its 95% interval, p5/p50/p95 of settle time, steady-state\n"
+      "Trial i is the same for every variant (paired comparison). Design random: trial i uses seed base_seed + i\n"
+      "for every draw. Design sobol_saltelli: its sampled values are its point of the Saltelli design (scrambled\n"
+      "Sobol' points, matrices A, B, AB_j) and its noise seed is base_seed + 2 s (+ 1 in matrix B) for its base\n"
+      "sample s, so the trials of one base sample share their noise. Any trial can be replayed alone:\n"
+      "servobench run SCENARIO --trial i [--variant NAME]. Results do not depend on --jobs. Prints per variant the success rate with its 95% interval, p5/p50/p95 of settle time, steady-state\n"
       "error, max tilt and solve times, the failures by status, the 5 worst trials, paired comparisons, and\n"
       "which sampled field explains each metric (design random: correlation ratio; sobol_saltelli: Sobol' indices).\n"
       "Example: servobench mc scenarios/mc_robustness.yaml --trials 200 --jobs 2 --json mc.json --plots mc/");
@@ -429,6 +493,20 @@ void AddMcCommand(CLI::App& app, int& rc) {
     if (mc_trials_option->count() > 0) o->mc_options.trials = o->mc_trials;
     rc = servobench::client::McCommand(o->mc_options);
   });
+}
+
+// `--token-file FILE` of the service commands: the token is the file's first
+// line; no file, no token (token unchanged). False, with the error printed,
+// when the file cannot be read.
+bool ReadTokenFile(const std::string& file, std::string* token) {
+  if (file.empty()) return true;
+  std::optional<std::string> line = servobench::server::ReadFirstLine(file);
+  if (!line) {
+    std::fprintf(stderr, "error: --token-file: cannot read '%s'\n", file.c_str());
+    return false;
+  }
+  *token = std::move(*line);
+  return true;
 }
 
 // `suite`: a standard set of scenarios flown with each controller, one table.
@@ -481,14 +559,9 @@ void AddSuiteCommand(CLI::App& app, int& rc) {
   AddPluginOption(suite, o->suite_options.plugins);
   suite->callback([=, &rc] {
     if (trials_option->count() > 0) o->suite_options.trials = o->trials;
-    if (!o->token_file.empty()) {
-      std::optional<std::string> line = servobench::server::ReadFirstLine(o->token_file);
-      if (!line) {
-        std::fprintf(stderr, "error: --token-file: cannot read '%s'\n", o->token_file.c_str());
-        rc = 2;
-        return;
-      }
-      o->suite_options.token = std::move(*line);
+    if (!ReadTokenFile(o->token_file, &o->suite_options.token)) {
+      rc = 2;
+      return;
     }
     rc = servobench::client::SuiteCommand(o->suite_options);
   });
@@ -505,16 +578,7 @@ void AddServiceCommands(CLI::App& app, int& rc) {
     servobench::client::ResultsCommandOptions results_options;
   };
   const auto o = std::make_shared<Options>();
-  auto read_token = [o](std::string* token) -> bool {
-    if (o->token_file.empty()) return true;
-    std::optional<std::string> line = servobench::server::ReadFirstLine(o->token_file);
-    if (!line) {
-      std::fprintf(stderr, "error: --token-file: cannot read '%s'\n", o->token_file.c_str());
-      return false;
-    }
-    *token = std::move(*line);
-    return true;
-  };
+  auto read_token = [o](std::string* token) { return ReadTokenFile(o->token_file, token); };
   auto* submit = app.add_subcommand(
       "submit",
       "Run a scenario on a servobench-server and print the same table and metrics JSON as `servobench run`.\n"
@@ -665,14 +729,9 @@ void AddFlyCommand(CLI::App& app, int& rc) {
   fly->callback([=, &rc] {
     if (seed_option->count() > 0) o->fly.remote.seed = o->seed;
     if (trials_option->count() > 0) o->fly.remote.trials = o->trials;
-    if (!o->token_file.empty()) {
-      std::optional<std::string> line = servobench::server::ReadFirstLine(o->token_file);
-      if (!line) {
-        std::fprintf(stderr, "error: --token-file: cannot read '%s'\n", o->token_file.c_str());
-        rc = 2;
-        return;
-      }
-      o->fly.remote.token = std::move(*line);
+    if (!ReadTokenFile(o->token_file, &o->fly.remote.token)) {
+      rc = 2;
+      return;
     }
     if (const servobench::Status loaded = servobench::client::LoadPlugins(o->plugins); !loaded) {
       std::fprintf(stderr, "error: %s\n", loaded.error().message.c_str());
@@ -727,6 +786,7 @@ int main(int argc, char** argv) {
   AddSuiteCommand(app, rc);
   AddServiceCommands(app, rc);
   AddControllersCommand(app, rc);
+  AddSchemaCommand(app, rc);
   AddFlyCommand(app, rc);
   AddBenchRunCommand(bench, rc);
 #else
