@@ -15,6 +15,7 @@ add_library(servobench_controllers
   src/mpc_qp_solve.cc
   src/ibvs.cc
   src/image_dynamics.cc
+  src/ltv_qp.cc
   src/velocity_reference.cc
   src/pid.cc
   src/visual_servo_controller.cc

@@ -1,0 +1,172 @@
+// A linear time-varying (LTV) MPC quadratic program and its structured
+// solver, for the `ibvs_ltv_mpc` controller (ltv_mpc.h).
+//
+//   min  sum_{k=0}^{N-1} [ 1/2 z_k^T Q_k z_k + q_k^T z_k + 1/2 u_k^T R_k u_k + r_k^T u_k ]
+//        + 1/2 z_N^T Q_N z_N + q_N^T z_N  +  rho * sum_{soft rows} max(0, -g_r)
+//   s.t. z_{k+1} = A_k z_k + B_k u_k + c_k,  z_0 given
+//        g_r(z, u) = a_r^T (z_k or u_k) + e_r >= 0   for the hard rows
+//
+// Every row touches one stage, and at most two entries of z_k or of u_k
+// (a state box, an input box, |tau_xy| <= nu_z a_l / 4, a feature's image
+// bound): enough for the constraints of the controller, and O(1) to evaluate.
+// The soft rows carry the exact L1 penalty: when the hard problem is feasible
+// and rho exceeds its multipliers, the solution is the hard one; otherwise the
+// QP still has a solution, which violates the soft rows as little as the
+// weight rho makes worthwhile.
+//
+// Solver (the structure of mpc_qp.h, extended to time-varying stages):
+// 1. A time-varying Riccati recursion factors the unconstrained problem
+//    (P_k, K_k for every stage: O(N n^3)); its affine pass gives the
+//    unconstrained optimum in O(N n^2). If no row is violated, that is the
+//    answer (KKT holds with zero multipliers).
+// 2. Otherwise a dual active-set method (Goldfarb & Idnani 1983) in range-
+//    space form adds the most violated row. The products H^-1 n_r it needs
+//    (H the Hessian of the problem in the inputs, n_r a row's normal) are
+//    affine Riccati passes with the row as the only linear term: O(N n^2)
+//    each, from the same factorization, so nothing of size (4N)^2 is ever
+//    formed. The working set's Gram matrix N^T H^-1 N (size = active rows) is
+//    factored by Cholesky at each step. A soft row's multiplier is capped at
+//    rho (the dual of the L1 penalty is the box 0 <= lambda <= rho); a row
+//    that reaches the cap stays at it ("elastic": allowed to be violated);
+//    an elastic row that later becomes satisfied enters as its mirror
+//    (-g >= 0, multiplier mu = rho - lambda), which brings lambda back down.
+//
+// Sizes: up to kLtvMaxStates states. All matrices are Eigen types with that
+// compile-time bound (storage inside the object), and every buffer is sized
+// in the constructor: Solve() allocates nothing.
+#pragma once
+
+#include <array>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "servobench/controllers/quadrotor_model.h"
+
+namespace servobench::controllers {
+
+inline constexpr int kLtvMaxPoints = 8;
+inline constexpr int kLtvMaxStates = kNx + 2 * kLtvMaxPoints;
+
+using LtvVector = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kLtvMaxStates, 1>;
+using LtvMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kLtvMaxStates, kLtvMaxStates>;
+using LtvInputMatrix = Eigen::Matrix<double, Eigen::Dynamic, kNu, 0, kLtvMaxStates, kNu>;
+using LtvGain = Eigen::Matrix<double, kNu, Eigen::Dynamic, 0, kNu, kLtvMaxStates>;
+
+// Stage k of the problem. A, B, c, R, r are unused at k = N; the k = 0 state
+// cost is a constant (z_0 is given) and does not change the minimiser.
+struct LtvStage {
+  LtvMatrix A;
+  LtvInputMatrix B;
+  LtvVector c;
+  LtvMatrix Q;  // symmetric positive semidefinite
+  LtvVector q;
+  Eigen::Matrix<double, kNu, kNu> R = Eigen::Matrix<double, kNu, kNu>::Identity();  // positive definite
+  Input r = Input::Zero();
+};
+
+// g = coef[0] var[index[0]] (+ coef[1] var[index[1]]) + constant >= 0, with
+// var = u_k (on_input) or z_k. State rows need stage >= 1.
+struct LtvRow {
+  int stage = 0;
+  bool on_input = false;
+  int count = 1;  // entries used: 1 or 2
+  std::array<int, 2> index{0, 0};
+  std::array<double, 2> coef{0.0, 0.0};
+  double constant = 0.0;
+  bool soft = false;  // exact L1 penalty instead of a hard constraint
+  int tag = 0;        // the caller's row kind, for reporting
+};
+
+struct LtvQpOptions {
+  double soft_weight = 1e3;             // rho of the L1 penalty
+  int max_iterations = 500;             // active-set steps per solve
+  int max_working_set = 64;             // rows in the working set at once
+  double feasibility_tolerance = 1e-9;  // on row values
+};
+
+struct LtvSolution {
+  enum class Status { kSolved, kMaxIterations, kInfeasible, kNumericalError };
+  Status status = Status::kSolved;
+  std::vector<LtvVector> z;  // z_0..z_N
+  std::vector<Input> u;      // u_0..u_{N-1}
+  int iterations = 0;        // active-set steps
+  double objective = 0.0;    // the cost above, penalty included
+  // Rows in the working set (active, multiplier > 0 allowed) and the elastic
+  // soft rows, as row indices into LtvQp::rows() with their multipliers.
+  std::vector<int> active_rows;
+  std::vector<double> active_multipliers;
+  std::vector<int> elastic_rows;        // soft rows at lambda = rho
+  double max_soft_violation = 0.0;      // max over soft rows of max(0, -g)
+  int kkt_elastic_slack = 0;            // elastic rows left with g > tolerance (0 unless the solve stopped early)
+};
+std::string_view ToString(LtvSolution::Status status);
+
+class LtvQp {
+ public:
+  // num_states <= kLtvMaxStates, horizon >= 1; rows() may hold up to max_rows.
+  LtvQp(int num_states, int horizon, int max_rows, const LtvQpOptions& options);
+
+  [[nodiscard]] int num_states() const { return nz_; }
+  [[nodiscard]] int horizon() const { return N_; }
+  // The problem data, filled by the caller before each Solve (sizes are set).
+  std::vector<LtvStage>& stages() { return stages_; }  // N + 1
+  LtvVector& z0() { return z0_; }
+  // Rows: clear() and push_back() up to max_rows (no allocation).
+  std::vector<LtvRow>& rows() { return rows_; }
+  [[nodiscard]] const std::vector<LtvStage>& stages() const { return stages_; }
+  [[nodiscard]] const LtvVector& z0() const { return z0_; }
+  [[nodiscard]] const std::vector<LtvRow>& rows() const { return rows_; }
+  [[nodiscard]] const LtvQpOptions& options() const { return options_; }
+
+  const LtvSolution& Solve();
+  [[nodiscard]] const LtvSolution& solution() const { return sol_; }
+  // Row value g_r on the last solution (tests, reporting).
+  [[nodiscard]] double RowValue(int row) const { return g_[static_cast<std::size_t>(row)]; }
+
+ private:
+  struct Trajectory {
+    Eigen::MatrixXd u;  // kNu x N
+    Eigen::MatrixXd z;  // nz x (N + 1)
+  };
+  bool Factor();
+  void AffinePass(Trajectory& out);
+  void DirectionPass(int row, Trajectory& out);
+  [[nodiscard]] double RowLinear(const LtvRow& row, const Trajectory& t) const;
+  void EvaluateRows();
+  int MostViolatedRow(double* sign) const;
+  bool AddRow(int p, double sign);  // false: stop (status set)
+  double PartialStep(const Eigen::VectorXd& r, int m, int* l, bool* to_cap) const;
+  bool SolveGram(int m, const Eigen::VectorXd& a, Eigen::VectorXd& r);
+  void DropRow(int l);
+  void Finish();
+
+  int nz_, N_;
+  LtvQpOptions options_;
+  std::vector<LtvStage> stages_;
+  LtvVector z0_;
+  std::vector<LtvRow> rows_;
+  // Riccati factorization: u_k = K_k z_k + kff_k.
+  std::vector<LtvGain> K_;
+  std::vector<Eigen::Matrix<double, kNu, kNu>> Sinv_;
+  std::vector<LtvMatrix> P_;          // P_0..P_N
+  std::vector<LtvMatrix> Acl_;        // A_k + B_k K_k
+  std::vector<LtvInputMatrix> PB_;    // P_{k+1} B_k
+  std::vector<LtvVector> p_;          // affine pass: linear value-function term
+  std::vector<Input> kff_;
+  // Active set.
+  Trajectory x_;                      // current primal iterate
+  Trajectory w_new_, dir_;            // H^-1 n_p, step direction
+  std::vector<Trajectory> w_;         // H^-1 n_j of the working set
+  std::vector<int> active_;           // row index per working-set position
+  std::vector<double> sign_;          // +1: the row; -1: the mirror of an elastic row
+  Eigen::VectorXd lambda_;            // multipliers per position
+  Eigen::MatrixXd gram_, chol_;       // N_A^T H^-1 N_A and its Cholesky factor
+  Eigen::VectorXd a_, r_;
+  std::vector<double> g_;
+  std::vector<char> in_set_, elastic_;
+  int m_ = 0;
+  LtvSolution sol_;
+};
+
+}  // namespace servobench::controllers
