@@ -3,6 +3,7 @@
 #include <array>
 #include <cctype>
 
+#include "servobench/controllers/ltv_mpc.h"
 #include "servobench/controllers/mpc_qp.h"
 
 namespace servobench::controllers {
@@ -138,6 +139,7 @@ std::vector<ControllerType> BuiltinControllerTypes() {
       Builtin(VisualServoType::kIbvsMpcOffsetFree,
               "IBVS-MPC with a disturbance observer and offset-free targets (no steady-state error)"),
       Builtin(VisualServoType::kIbvsPid, "IBVS with the cascaded PID baseline (velocity, attitude, rate loops)"),
+      LtvMpcControllerType(),
   };
 }
 

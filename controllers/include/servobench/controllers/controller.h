@@ -120,6 +120,11 @@ struct StepReport {
   bool solver_infeasible = false;     // the primary problem was infeasible this tick
   bool solved = false;                // the applied command came from a solved problem
   bool fallback = false;              // a fallback policy produced the command
+  // Controllers with a field-of-view constraint (ibvs_ltv_mpc) set
+  // reports_fov, and fov_active when a feature's image bound was active in
+  // the solution this tick (in the working set, or violated at its penalty).
+  bool reports_fov = false;
+  bool fov_active = false;
   // A NaN/Inf the controller met (the command is then a safe hover); the
   // vehicle is switched off and the run reports numerical_error with `cause`.
   bool numerical_error = false;
@@ -186,7 +191,7 @@ class ControllerRegistry {
   std::map<std::string, ControllerType, std::less<>> types_;
 };
 
-// The built-in types (ibvs_mpc, ibvs_mpc_offset_free, ibvs_pid), as the
+// The built-in types (ibvs_mpc, ibvs_mpc_offset_free, ibvs_pid, ibvs_ltv_mpc), as the
 // registry holds them; `servo.type` is overridden by the type's name.
 std::vector<ControllerType> BuiltinControllerTypes();
 
