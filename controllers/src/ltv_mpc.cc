@@ -35,12 +35,13 @@ LtvRow StateRow(int k, int index, double coef, double constant, LtvRowKind kind)
 
 Status ReadLtvMpcParams(const Params& params, LtvMpcOptions& o) {
   ParamReader r(params, {"horizon", "gain", "feature_weight", "decay_weight", "q_velocity", "q_attitude", "q_rate",
-                         "q_u", "terminal_factor", "hold_velocity_weight", "fov_margin_px", "fov_weight",
+                         "q_u", "terminal_factor", "hold_velocity_weight", "fov_margin_px", "fov_weight", "track_weight",
                          "max_iterations"});
   if (r.Integer("horizon", o.horizon)) r.Require(o.horizon >= 1 && o.horizon <= 200, "horizon", "must be in [1, 200], got " + std::to_string(o.horizon));
   if (r.Number("gain", o.gain)) r.Positive("gain", o.gain);
   if (r.Number("feature_weight", o.feature_weight)) r.NonNegative("feature_weight", o.feature_weight);
   if (r.Number("decay_weight", o.decay_weight)) r.NonNegative("decay_weight", o.decay_weight);
+  if (r.Number("track_weight", o.track_weight)) r.NonNegative("track_weight", o.track_weight);
   auto nonneg3 = [&](std::string_view key, Eigen::Vector3d& v) {
     if (r.Vector<3>(key, v)) r.Require((v.array() >= 0.0).all(), key, "entries must be >= 0");
   };
@@ -54,8 +55,8 @@ Status ReadLtvMpcParams(const Params& params, LtvMpcOptions& o) {
   if (r.Number("fov_weight", o.fov_weight)) r.Positive("fov_weight", o.fov_weight);
   if (r.Integer("max_iterations", o.max_iterations))
     r.Require(o.max_iterations >= 1, "max_iterations", "must be >= 1, got " + std::to_string(o.max_iterations));
-  if (r.ok() && o.feature_weight == 0.0 && o.decay_weight == 0.0)
-    r.Require(false, "feature_weight", "feature_weight and decay_weight are both 0: nothing servos the image");
+  if (r.ok() && o.feature_weight == 0.0 && o.decay_weight == 0.0 && o.track_weight == 0.0)
+    r.Require(false, "feature_weight", "feature_weight, decay_weight and track_weight are all 0: nothing servos the image");
   return r.status();
 }
 
@@ -73,6 +74,7 @@ ControllerType LtvMpcControllerType() {
     if (Status s = ReadLtvMpcParams(c.params, o); !s) return Error(s.error().message, SetupFailure::kInvalidOptions);
     if (auto e = c.servo.mpc.Validate()) return Error(*e, SetupFailure::kInvalidOptions);
     if (auto e = c.servo.believed.Validate()) return Error(*e, SetupFailure::kInvalidOptions);
+    if (auto e = c.servo.ibvs.Validate()) return Error(*e, SetupFailure::kInvalidOptions);
     return std::unique_ptr<Controller>(std::make_unique<IbvsLtvMpc>(o, c.servo));
   };
   return t;
@@ -104,6 +106,12 @@ Status IbvsLtvMpc::Reset(const ControllerSetup& setup) {
   qp_ = std::make_unique<LtvQp>(nz_, N_, rows, qo);
   goal_ = setup.goal;
   heading_rad_ = setup.goal_yaw_rad;
+  IbvsOptions ibvs = servo_.ibvs;
+  ibvs.gain = eta_, ibvs.adaptive_gain = false, ibvs.min_features = std::min(ibvs.min_features, n_);
+  ibvs.max_features = std::max(ibvs.max_features, n_);
+  ibvs_ = std::make_unique<IbvsLaw>(ibvs);
+  measured_.assign(n_, FeatureMeasurement{});
+  v_star_.assign(N_ + 1, Eigen::Vector3d::Zero());
   s0_ = LtvVector::Zero(2 * n_), depth0_ = LtvVector::Ones(n_);
   x_bar_.assign(N_ + 1, State::Zero());
   s_bar_.assign(N_ + 1, s0_), depth_bar_.assign(N_ + 1, depth0_), s_dot_bar_.assign(N_ + 1, s0_);
@@ -194,6 +202,10 @@ void IbvsLtvMpc::RollOutNominal() {
   s_bar_[0] = s0_;
   depth_bar_[0] = depth0_;
   for (int k = 0; k <= N_; ++k) {
+    for (int i = 0; i < n_; ++i) measured_[i] = {s_bar_[k].segment<2>(2 * i), depth_bar_[k][i], true};
+    const IbvsResult& ib = ibvs_->Compute(measured_, goal_);
+    v_star_[k].setZero();
+    if (ib.ok) v_star_[k] = VelocityReference(ib.v_c, setup_.mount, x_bar_[k].segment<3>(3), servo_.reference).head<3>();
     for (int i = 0; i < n_; ++i) {
       const PointLinearization lin =
           LinearizePoint(setup_.mount, x_bar_[k], s_bar_[k].segment<2>(2 * i), depth_bar_[k][i]);
@@ -225,7 +237,8 @@ void IbvsLtvMpc::AddStageCost(int k, double factor) {
     Qxx.diagonal().head<3>().setConstant(factor * options_.hold_velocity_weight);
     return;
   }
-  Qxx.diagonal().head<3>() = factor * options_.q_velocity;
+  Qxx.diagonal().head<3>() = factor * (options_.q_velocity.array() + options_.track_weight).matrix();
+  st.q.head<3>() = -factor * options_.track_weight * v_star_[k];
   LtvVector s_star(ns);
   for (int i = 0; i < n_; ++i) s_star.segment<2>(2 * i) = goal_[i].s;
   const double ws = factor * options_.feature_weight, wd = factor * options_.decay_weight;

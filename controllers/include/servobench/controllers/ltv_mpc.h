@@ -17,11 +17,17 @@
 // Cost per stage k = 1..N (terminal stage: times terminal_factor):
 //   feature_weight |s_k - s*|^2                      the predicted feature error
 //   + decay_weight |s_dot_k + eta (s_k - s*)|^2      the IBVS decay (4) as a cost
+//   + track_weight |v_k - v*_k|^2                    v*_k: the IBVS twist (4), (18) at
+//                                                    the nominal predicted features of stage k
 //   + x_k^T diag(q_velocity, q_attitude, q_rate) x_k + u_k^T diag(q_u) u_k
 // (all halved; s in normalised units, s_dot linearised as the dynamics). The
 // decay term asks the predicted image motion to be the one the IBVS law (4)
 // wants, and, unlike the cascade, it sees the image motion that tilting
-// causes: the paper's known problem of the transient rise.
+// causes: the paper's known problem of the transient rise. The tracking term
+// is the cascade's velocity reference, but evaluated along the predicted
+// image trajectory instead of held from the current frame: with a 0.2 s
+// horizon, image-space terms alone cannot see the seconds the translation
+// takes (measured: without it the vehicle overshoots the goal and drifts).
 //
 // Constraints per stage: the input set (8) and the yaw-torque box (hard, as
 // ibvs_mpc: the hover input always satisfies them), the attitude boxes
@@ -51,7 +57,8 @@ struct LtvMpcOptions {
   int horizon = 20;
   double gain = -1.0;               // eta (1/s); < 0: the scenario's ibvs.gain
   double feature_weight = 1.0;
-  double decay_weight = 200.0;
+  double decay_weight = 1.0;
+  double track_weight = 100.0;       // on v_k - v*_k, v* from the IBVS law (4) at the predicted features
   Eigen::Vector3d q_velocity = Eigen::Vector3d::Constant(0.0);
   Eigen::Vector3d q_attitude = Eigen::Vector3d::Constant(1.0);
   Eigen::Vector3d q_rate = Eigen::Vector3d::Constant(1.0);
@@ -99,6 +106,9 @@ class IbvsLtvMpc final : public Controller {
   MatrixA A_v_;
   MatrixB B_v_;
   std::unique_ptr<LtvQp> qp_;
+  std::unique_ptr<IbvsLaw> ibvs_;
+  std::vector<FeatureMeasurement> measured_;  // the nominal features of one stage
+  std::vector<Eigen::Vector3d> v_star_;       // v*_k, heading frame
   std::vector<FeatureGoal> goal_;
   // This tick: state and features; the nominal trajectory and its linearisation.
   State x0_ = State::Zero();
