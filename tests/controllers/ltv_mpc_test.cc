@@ -97,7 +97,8 @@ TEST(LtvMpc, ParamsAreValidatedWithTheFieldAndRange) {
   EXPECT_NE(message({{"fov_margin_px", "-1"}}).find("fov_margin_px"), std::string::npos);
   EXPECT_NE(message({{"fov_weight", "0"}}).find("fov_weight: must be > 0"), std::string::npos);
   EXPECT_NE(message({{"horizn", "3"}}).find("horizn"), std::string::npos);
-  EXPECT_NE(message({{"feature_weight", "0"}, {"decay_weight", "0"}}).find("nothing servos"), std::string::npos);
+  EXPECT_NE(message({{"feature_weight", "0"}, {"decay_weight", "0"}, {"track_weight", "0"}}).find("nothing servos"),
+            std::string::npos);
   EXPECT_EQ(message({{"horizon", "15"}, {"fov_margin_px", "30"}}), "ok");
 }
 

@@ -331,6 +331,8 @@ void ApplyCommand(VehicleRun& v, const ctl::Command& command, const ctl::StepRep
   row.mpc_status = solver.solver_status;
   row.mpc_solved = solver.solved;
   row.fallback = solver.fallback;
+  row.fov_reported = report.reports_fov;
+  row.fov_active = report.fov_active;
   if (solver.solver_infeasible) ++rec.infeasible;
   if (solver.fallback) ++rec.fallbacks;
   const bool inner_fault = inner && tc.inner.numerical_error && !report.numerical_error;

@@ -175,6 +175,7 @@ SolverMetrics ComputeSolver(const VehicleRecording& v) {
   double iter_sum = 0.0;
   for (const TickRecord& r : v.ticks) {
     if (r.fallback) ++s.fallbacks;
+    if (r.fov_reported) s.fov_active_steps = std::max<std::int64_t>(s.fov_active_steps, 0) + (r.fov_active ? 1 : 0);
     if (!r.mpc_solved) continue;
     times.push_back(r.solve_us);
     iter_sum += r.iterations;

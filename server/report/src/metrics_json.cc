@@ -67,6 +67,7 @@ constexpr JsonField<SegmentMetrics> kSegmentFields[] = {
 nlohmann::json ToJson(const SolverMetrics& sv) {
   nlohmann::json j;
   WriteJsonFields<SolverMetrics>(sv, kSolverFields, j);
+  if (sv.fov_active_steps >= 0) j["fov_active_steps"] = sv.fov_active_steps;
   j["solve_us"] = nullptr;
   j["iterations_mean"] = nullptr;
   if (sv.count > 0) {
@@ -80,6 +81,9 @@ SolverMetrics SolverFromJson(const nlohmann::json& j) {
   SolverMetrics sv;
   ReadJsonFields<SolverMetrics>(j, kSolverFields, sv);
   ReadJsonFields<SolverMetrics>(j, std::span<const JsonField<SolverMetrics>>(), sv);
+  if (const auto f = j.find("fov_active_steps"); f != j.end() && f->is_number_integer()) {
+    sv.fov_active_steps = f->get<std::int64_t>();
+  }
   const auto it = j.find("iterations_mean");
   sv.iterations_mean = it != j.end() && it->is_number() ? it->get<double>() : std::numeric_limits<double>::quiet_NaN();
   if (const auto u = j.find("solve_us"); u != j.end() && u->is_object()) {

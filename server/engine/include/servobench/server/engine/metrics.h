@@ -100,6 +100,9 @@ struct SolverMetrics {
   double iterations_mean = 0.0;          // meaningful only when count > 0
   std::int64_t infeasible = 0;
   std::int64_t fallbacks = 0;
+  // Ticks whose field-of-view constraint was active (ibvs_ltv_mpc); -1 for
+  // controllers without one, and then absent from the JSON.
+  std::int64_t fov_active_steps = -1;
 };
 
 struct VehicleMetrics {

@@ -49,6 +49,8 @@ struct TickRecord {
   std::uint8_t mpc_status = 0;   // controllers::MpcSolution::Status of the primary solve
   bool mpc_solved = false;       // a QP was solved this tick (primary or fallback)
   bool fallback = false;         // the applied input did not come from the primary QP
+  bool fov_reported = false;     // the controller has a field-of-view constraint (StepReport::reports_fov)
+  bool fov_active = false;       // ... and it was active this tick
   bool features_lost = false;    // fewer than min_features: replayed plan or hover
   bool mixer_saturated = false;
 };
