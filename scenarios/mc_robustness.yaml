@@ -69,6 +69,9 @@ variants:
   - name: mpc_offset_free
     description: the paper's MPC with a disturbance estimate (ibvs_mpc_offset_free, docs/architecture.md, "No integral action")
     controller: {type: ibvs_mpc_offset_free}
+  - name: ltv_mpc
+    description: the LTV MPC with the image dynamics and a field-of-view constraint (ibvs_ltv_mpc, docs/ltv_mpc.md)
+    controller: {type: ibvs_ltv_mpc}
 
 vehicles:
   - name: uav0

@@ -589,7 +589,7 @@ void AddFlyCommand(CLI::App& app, int& rc) {
       "server's inner loop, `inner_loop: mpc|pid`). The server simulates; at every control tick it sends each\n"
       "remote vehicle's observation (features, goal, state estimate) and waits for the commands (lockstep), so\n"
       "the flight does not depend on the network or on this computer's speed. --controller names the controller\n"
-      "type (a built-in: ibvs_mpc, ibvs_mpc_offset_free, ibvs_pid, or a plugin's with --plugin LIB.so); it is\n"
+      "type (a built-in: ibvs_ltv_mpc, ibvs_mpc, ibvs_mpc_offset_free, ibvs_pid, or a plugin's with --plugin LIB.so); it is\n"
       "created per vehicle with --params and\n"
       "the vehicle's controller options of the scenario (ibvs, mpc, pid, limits), exactly as `servobench run`\n"
       "would create it, and its command level must be the scenario's `command`. The result is printed and\n"
@@ -606,7 +606,7 @@ void AddFlyCommand(CLI::App& app, int& rc) {
       ->check(CLI::ExistingFile);
   fly->add_option("--server", o->fly.remote.server, "HOST:PORT of the servobench-server")->required();
   fly->add_option("--controller", o->fly.controller,
-                  "Controller type that drives every remote vehicle (ibvs_mpc, ibvs_mpc_offset_free, ibvs_pid, or a "
+                  "Controller type that drives every remote vehicle (ibvs_ltv_mpc, ibvs_mpc, ibvs_mpc_offset_free, ibvs_pid, or a "
                   "plugin's type)")
       ->required();
   AddPluginOption(fly, o->plugins);

@@ -5,13 +5,14 @@ name: default
 description: >-
   The paper's simulation and real-vehicle cases, five different vehicles in
   one world, the ideal kinematic camera, and the Monte Carlo robustness set
-  (200 trials) with each controller.
+  (200 trials) with each controller, the LTV MPC (docs/ltv_mpc.md) included.
 
 # Flown when the command line names no --controller: the built-ins.
 controllers:
   - ibvs_mpc
   - ibvs_pid
   - ibvs_mpc_offset_free
+  - ibvs_ltv_mpc
 
 scenarios:
   - ../paper_sim.yaml

@@ -171,7 +171,7 @@ TEST(FlyRemote, TheCommandLevelMustBeTheTypesAndTheScenarioMustHaveARemoteVehicl
   Result<ControllerFactory> f = RegistryControllerFactory("ibvs_mcp", controllers::Params());
   ASSERT_FALSE(f);
   EXPECT_EQ(f.error().message,
-            "--controller: unknown controller type 'ibvs_mcp'; registered: ibvs_mpc, ibvs_mpc_offset_free, ibvs_pid");
+            "--controller: unknown controller type 'ibvs_mcp'; registered: ibvs_ltv_mpc, ibvs_mpc, ibvs_mpc_offset_free, ibvs_pid");
   Result<controllers::Params> params = server::ParseControllerParams("{gain: 0.5}", "--params");
   ASSERT_TRUE(params) << params.error().message;
   f = RegistryControllerFactory("ibvs_mpc", *params);

@@ -84,7 +84,7 @@ TEST(Params, ErrorsNameTheFieldAndWhatWasGiven) {
 
 TEST(Registry, HoldsTheBuiltinsAndRefusesClashes) {
   ControllerRegistry& r = ControllerRegistry::Global();
-  for (const char* name : {"ibvs_mpc", "ibvs_mpc_offset_free", "ibvs_pid"}) {
+  for (const char* name : {"ibvs_ltv_mpc", "ibvs_mpc", "ibvs_mpc_offset_free", "ibvs_pid"}) {
     const ControllerType* t = r.Find(name);
     ASSERT_NE(t, nullptr) << name;
     EXPECT_EQ(t->level, CommandLevel::kWrench);

@@ -128,7 +128,7 @@ TEST(PluginCli, ServerWithoutThePluginRejectsTheType) {
   const CliResult r = Servobench("submit --plugin " + Quote(ExamplePlugin().string()) + " " +
                                  Quote(ExampleScenario().string()) + " --server " + server.address() + " -q");
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_NE(r.err.find("vehicles[0].controller.type: unknown controller type 'ibvs_pd'; registered: ibvs_mpc, "
+  EXPECT_NE(r.err.find("vehicles[0].controller.type: unknown controller type 'ibvs_pd'; registered: ibvs_ltv_mpc, ibvs_mpc, "
                        "ibvs_mpc_offset_free, ibvs_pid, remote (a plugin's types need --plugin LIB.so, or --plugin-dir "
                        "on the server)"),
             std::string::npos)
@@ -195,7 +195,7 @@ void ExpectStderr(const CliResult& r, const std::string& line) {
 TEST(PluginCli, UnknownTypeWithoutThePlugin) {
   const CliResult r = Servobench("run " + Quote(ExampleScenario().string()) + " -q");
   ExpectStderr(r, "error: " + ExampleScenario().string() +
-                      ": vehicles[0].controller.type: unknown controller type 'ibvs_pd'; registered: ibvs_mpc, "
+                      ": vehicles[0].controller.type: unknown controller type 'ibvs_pd'; registered: ibvs_ltv_mpc, ibvs_mpc, "
                       "ibvs_mpc_offset_free, ibvs_pid, remote (a plugin's types need --plugin LIB.so, or --plugin-dir "
                       "on the server)");
 }

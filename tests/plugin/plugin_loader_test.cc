@@ -62,7 +62,7 @@ TEST(PluginLoader, LoadsTheExamplePlugin) {
   EXPECT_EQ(type->level, ctl::CommandLevel::kWrench);
   EXPECT_EQ(type->summary.rfind("example plugin: IBVS velocity law", 0), 0u) << type->summary;
   EXPECT_EQ(registry->Names(),
-            (std::vector<std::string>{"ibvs_mpc", "ibvs_mpc_offset_free", "ibvs_pd", "ibvs_pid"}));
+            (std::vector<std::string>{"ibvs_ltv_mpc", "ibvs_mpc", "ibvs_mpc_offset_free", "ibvs_pd", "ibvs_pid"}));
 }
 
 TEST(PluginLoader, TheExampleValidatesItsParamsNamingTheField) {

@@ -232,10 +232,11 @@ TEST(SuiteFileTest, DefaultSuiteLoads) {
   const Result<Suite> suite = LoadSuiteFile(file);
   ASSERT_TRUE(suite) << suite.error().message;
   EXPECT_EQ(suite->name, "default");
-  ASSERT_EQ(suite->controllers.size(), 3u);
+  ASSERT_EQ(suite->controllers.size(), 4u);
   EXPECT_EQ(suite->controllers[0].label, "ibvs_mpc");
   EXPECT_EQ(suite->controllers[1].label, "ibvs_pid");
   EXPECT_EQ(suite->controllers[2].label, "ibvs_mpc_offset_free");
+  EXPECT_EQ(suite->controllers[3].label, "ibvs_ltv_mpc");
   ASSERT_EQ(suite->scenarios.size(), 5u);
   const std::filesystem::path scenarios = (file.parent_path() / "..").lexically_normal();
   const char* names[] = {"paper_sim", "paper_real", "multi_vehicle", "kinematic", "mc_robustness"};

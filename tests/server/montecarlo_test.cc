@@ -103,7 +103,7 @@ TEST(MonteCarloParse, ErrorsNameThePath) {
 TEST(MonteCarloParse, BadVariantOverrideIsCaughtByTheLoaderAndNamesTheVariant) {
   EXPECT_EQ(ErrorOf(Tiny("variants:\n  - {name: ok}\n  - name: lqr\n    controller: {type: ibvs_lqr}\n")),
             "variants[1] 'lqr', trial 0: vehicles[0].controller.type: unknown controller type 'ibvs_lqr'; "
-            "registered: ibvs_mpc, ibvs_mpc_offset_free, ibvs_pid, remote (a plugin's types need --plugin LIB.so, "
+            "registered: ibvs_ltv_mpc, ibvs_mpc, ibvs_mpc_offset_free, ibvs_pid, remote (a plugin's types need --plugin LIB.so, "
             "or --plugin-dir on the server)");
   EXPECT_EQ(ErrorOf(Tiny("variants:\n  - name: typo\n    controller: {mpc: {horizn: 20}}\n")).substr(0, 57),
             "variants[0] 'typo', trial 0: vehicles[0].controller.mpc.h");

@@ -340,7 +340,7 @@ TEST(ScenarioTest, ControllerTypeParamsCommandAndInnerLoop) {
 
 TEST(ScenarioTest, RejectsBadEnumListingAcceptedValues) {
   EXPECT_EQ(LoadError(Minimal("    controller: {type: ibvs_lqr}\n")),
-            "vehicles[0].controller.type: unknown controller type 'ibvs_lqr'; registered: ibvs_mpc, "
+            "vehicles[0].controller.type: unknown controller type 'ibvs_lqr'; registered: ibvs_ltv_mpc, ibvs_mpc, "
             "ibvs_mpc_offset_free, ibvs_pid, remote (a plugin's types need --plugin LIB.so, or --plugin-dir on the "
             "server)");
   EXPECT_EQ(LoadError(Minimal("    controller: {mpc: {terminal: hard}}\n")),
