@@ -2,7 +2,10 @@
 // come from `servobench bench mpc`; these isolate the pieces.
 #include <benchmark/benchmark.h>
 
+#include <Eigen/Geometry>
+
 #include "servobench/controllers/discretization.h"
+#include "servobench/controllers/ltv_mpc.h"
 #include "servobench/controllers/mpc_qp.h"
 #include "servobench/controllers/riccati.h"
 
@@ -73,6 +76,57 @@ void BM_Setup(benchmark::State& st) {
   }
 }
 BENCHMARK(BM_Setup)->Arg(10)->Arg(80)->Unit(benchmark::kMicrosecond);
+
+// ibvs_ltv_mpc: one whole control tick (roll-out, linearisation, the LTV QP)
+// with the 4-point target 1.3 m ahead (arg 0: horizon N) and the goal seen
+// from 0.3 m to the left, the vehicle moving at 0.2 m/s. Arg 1 = 1 puts the
+// vehicle 0.45 m from the target with a 150 px margin, so that the
+// field-of-view rows are active.
+void BM_LtvMpcStep(benchmark::State& st) {
+  const int horizon = static_cast<int>(st.range(0));
+  const bool near_border = st.range(1) != 0;
+  ControllerSetup setup;
+  setup.mount.R_BC.col(0) = -Eigen::Vector3d::UnitY();
+  setup.mount.R_BC.col(1) = -Eigen::Vector3d::UnitZ();
+  setup.mount.R_BC.col(2) = Eigen::Vector3d::UnitX();
+  setup.num_points = 4;
+  std::vector<Eigen::Vector3d> target;
+  for (double dy : {-0.15, 0.15})
+    for (double dz : {-0.15, 0.15}) target.emplace_back(1.3, dy, 1.5 + dz);
+  auto camera = [&](const Eigen::Vector3d& p_B, const Eigen::Vector3d& p_W) {
+    return Eigen::Vector3d(setup.mount.R_BC.transpose() * (p_W - p_B));
+  };
+  std::vector<FeatureGoal> goal;
+  for (const auto& p : target) {
+    const Eigen::Vector3d c = camera({0.0, 0.3, 1.5}, p);
+    goal.push_back({c.head<2>() / c.z(), c.z()});
+  }
+  setup.goal = goal;
+  const Eigen::Vector3d p_B(near_border ? 0.85 : 0.0, 0.0, 1.5);
+  std::vector<FeatureSample> features(4);
+  for (int i = 0; i < 4; ++i) {
+    const Eigen::Vector3d c = camera(p_B, target[i]);
+    features[i].normalized = c.head<2>() / c.z();
+    features[i].depth_m = c.z();
+    features[i].valid = true;
+  }
+  std::vector<std::pair<std::string, Params>> params = {{"horizon", Params::Scalar(std::to_string(horizon))}};
+  if (near_border) params.emplace_back("fov_margin_px", Params::Scalar("150"));
+  const Params p = Params::Map(std::move(params));
+  VisualServoOptions servo;
+  auto controller = LtvMpcControllerType().create({p, servo});
+  if (!controller || !(*controller)->Reset(setup)) {
+    st.SkipWithError("ibvs_ltv_mpc: create or reset failed");
+    return;
+  }
+  Observation obs;
+  obs.features = features;
+  obs.desired = goal;
+  obs.v_W_mps = {0.0, 0.2, 0.0};
+  (*controller)->Step(obs);
+  for (auto _ : st) benchmark::DoNotOptimize((*controller)->Step(obs).value);
+}
+BENCHMARK(BM_LtvMpcStep)->Args({10, 0})->Args({20, 0})->Args({20, 1})->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 

@@ -184,7 +184,7 @@ TEST(ControllerOverrideTest, MonteCarloKeepsItsTrialsAndDropsItsVariants) {
   ASSERT_TRUE(text);
   const MonteCarloLoad original = ParseMonteCarlo(*text, file.parent_path());
   ASSERT_TRUE(original.spec) << original.error;
-  ASSERT_EQ(original.spec->variants.size(), 5u);
+  ASSERT_EQ(original.spec->variants.size(), 6u);
   EXPECT_TRUE(HasMonteCarloSection(*text));
 
   const Result<std::string> yaml = OverrideController(*text, Choice("ibvs_mpc_offset_free"));
