@@ -177,6 +177,41 @@ TEST(EpisodeTest, PaperSimAcceptance) {
   EXPECT_GT(v.solver.solve_us.p50, 0.0);
 }
 
+// paper_sim flown by ibvs_ltv_mpc (docs/ltv_mpc.md): every segment converges,
+// the FOV counter is reported.
+TEST(EpisodeTest, PaperSimLtvConverges) {
+  const Scenario s = LoadShipped("paper_sim_ltv.yaml");
+  const RunMetrics m = ComputeMetrics(RunEpisode(s), s.metrics);
+  ASSERT_EQ(m.vehicles.size(), 1u);
+  const VehicleMetrics& v = m.vehicles[0];
+  EXPECT_EQ(v.controller, "ibvs_ltv_mpc");
+  for (const auto& seg : v.segments) {
+    EXPECT_EQ(seg.status, "converged") << seg.name << ": " << seg.reason;
+    EXPECT_LT(seg.steady_state_px, 0.5) << seg.name;
+    EXPECT_EQ(seg.features_lost_steps, 0) << seg.name;
+  }
+  EXPECT_EQ(v.solver.fallbacks, 0);
+  EXPECT_GE(v.solver.fov_active_steps, 0);
+}
+
+// ltv_fov: the paper's IBVS-MPC loses image features on the close fast
+// approach; ibvs_ltv_mpc keeps every feature in view, with its image bounds
+// active on some ticks.
+TEST(EpisodeTest, LtvFovKeepsTheTargetInView) {
+  const Scenario s = LoadShipped("ltv_fov.yaml");
+  const RunMetrics m = ComputeMetrics(RunEpisode(s), s.metrics);
+  ASSERT_EQ(m.vehicles.size(), 2u);
+  const VehicleMetrics& paper = m.vehicles[0];
+  const VehicleMetrics& ltv = m.vehicles[1];
+  ASSERT_EQ(paper.controller, "ibvs_mpc");
+  ASSERT_EQ(ltv.controller, "ibvs_ltv_mpc");
+  EXPECT_GT(paper.features_lost_steps, 0);
+  EXPECT_EQ(paper.solver.fov_active_steps, -1);  // no FOV constraint: not reported
+  EXPECT_EQ(ltv.features_lost_steps, 0);
+  EXPECT_GT(ltv.solver.fov_active_steps, 0);
+  EXPECT_EQ(ltv.status, "converged") << ltv.reason;
+}
+
 TEST(EpisodeTest, ContactCrashesTheVehicleAndItsCommandsStayFinite) {
   const Scenario s = Parse(std::string("name: crash\n") + kTarget + R"(
 vehicles:
