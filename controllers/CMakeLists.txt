@@ -14,6 +14,9 @@ add_library(servobench_controllers
   src/mpc_qp_setup.cc
   src/mpc_qp_solve.cc
   src/ibvs.cc
+  src/image_dynamics.cc
+  src/ltv_qp.cc
+  src/ltv_mpc.cc
   src/velocity_reference.cc
   src/pid.cc
   src/visual_servo_controller.cc
