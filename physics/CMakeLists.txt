@@ -1,8 +1,8 @@
 # servobench::physics: Bullet (float64) rigid-body world, quadrotor bodies,
 # rotors + mixer, state estimate, camera sensor, targets.
-#   -> Eigen, Bullet float64, OpenCV (core, calib3d; private: no public header
+#   -> Eigen, Bullet float64, OpenCV (core, calib3d, imgproc, aruco from contrib; private: no public header
 #      includes OpenCV, so the rest of the tree compiles without it). Never a controller.
-find_package(OpenCV REQUIRED COMPONENTS core calib3d)
+find_package(OpenCV REQUIRED COMPONENTS core calib3d imgproc aruco)
 
 add_library(servobench_physics
   src/attitude.cc
@@ -12,6 +12,8 @@ add_library(servobench_physics
   src/estimator.cc
   src/target.cc
   src/camera.cc
+  src/marker_camera.cc
+  src/marker_renderer.cc
   src/kinematic_body.cc
   src/world.cc
 )

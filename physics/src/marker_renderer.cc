@@ -1,0 +1,451 @@
+// MarkerRenderer: rendering, noise and detection of marker_camera.h.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <numeric>
+#include <stdexcept>
+
+#include <opencv2/aruco.hpp>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core.hpp>
+
+#include "servobench/physics/marker_camera.h"
+
+namespace servobench::physics {
+namespace {
+
+std::uint64_t Mix64(std::uint64_t x) {
+  x += 0x9E3779B97F4A7C15ULL;
+  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ULL;
+  x = (x ^ (x >> 27)) * 0x94D049BB133111EBULL;
+  return x ^ (x >> 31);
+}
+
+// Standard normal quantiles at (i + 0.5) / N (Newton on erfc): a noise
+// sample is the entry a hash of (seed, frame, pixel) picks, so it does not
+// depend on which region is rendered. N = 65536 truncates at 4.3 sigma.
+constexpr int kNoiseTableBits = 16;
+const std::vector<float>& NormalTable() {
+  static const std::vector<float> table = [] {
+    const int n = 1 << kNoiseTableBits;
+    std::vector<float> t(static_cast<std::size_t>(n));
+    for (int i = 0; i < n; ++i) {
+      const double p = (i + 0.5) / n;
+      double x = 0.0;
+      for (int it = 0; it < 100; ++it) {
+        const double cdf = 0.5 * std::erfc(-x / std::sqrt(2.0));
+        const double pdf = std::exp(-0.5 * x * x) / std::sqrt(2.0 * M_PI);
+        const double step = std::clamp((cdf - p) / pdf, -1.0, 1.0);
+        x -= step;
+        if (std::abs(step) < 1e-12) break;
+      }
+      t[static_cast<std::size_t>(i)] = static_cast<float>(x);
+    }
+    return t;
+  }();
+  return table;
+}
+
+double MicrosSince(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start).count();
+}
+
+cv::aruco::PREDEFINED_DICTIONARY_NAME DictionaryName(MarkerFamily family) {
+  switch (family) {
+    case MarkerFamily::kAruco4x4_50: return cv::aruco::DICT_4X4_50;
+    case MarkerFamily::kAruco6x6_250: return cv::aruco::DICT_6X6_250;
+    case MarkerFamily::kAprilTag36h11: return cv::aruco::DICT_APRILTAG_36h11;
+  }
+  return cv::aruco::DICT_4X4_50;
+}
+
+// Rotation exp([w]x) (Rodrigues).
+Eigen::Matrix3d ExpSo3(const Eigen::Vector3d& w) {
+  const double angle = w.norm();
+  if (angle < 1e-15) return Eigen::Matrix3d::Identity();
+  return Eigen::AngleAxisd(angle, w / angle).toRotationMatrix();
+}
+
+// ArUco reports corners top-left, top-right, bottom-right, bottom-left of the
+// texture; texture top-left is (-x, +y) of T. Target point i is ArUco corner kToAruco[i].
+constexpr std::array<int, 4> kToAruco = {1, 0, 3, 2};
+
+}  // namespace
+
+struct MarkerRenderer::Impl {
+  MarkerTexture texture;
+  cv::Ptr<cv::aruco::Dictionary> dictionary;
+  cv::Ptr<cv::aruco::DetectorParameters> detector;
+  bool pinhole = true;
+  // Normalised ray (x, y) at every pixel centre, row-major (distorted cameras only).
+  std::vector<Eigen::Vector2f> rays;
+  double corner_radius_sq_px = 1.0;
+
+  // The undistorted ray through image point (u, v) (pixel units, centres at integers).
+  Eigen::Vector2d Ray(const CameraIntrinsics& in, double u, double v) const {
+    if (pinhole) return {(u - in.cx_px) / in.fx_px, (v - in.cy_px) / in.fy_px};
+    const double uc = std::clamp(u, 0.0, in.width_px - 1.0);
+    const double vc = std::clamp(v, 0.0, in.height_px - 1.0);
+    const int iu = std::min(static_cast<int>(uc), in.width_px - 2 < 0 ? 0 : in.width_px - 2);
+    const int iv = std::min(static_cast<int>(vc), in.height_px - 2 < 0 ? 0 : in.height_px - 2);
+    const double a = uc - iu;
+    const double b = vc - iv;
+    const auto at = [&](int x, int y) {
+      const int xx = std::min(x, in.width_px - 1);
+      const int yy = std::min(y, in.height_px - 1);
+      return rays[static_cast<std::size_t>(yy) * static_cast<std::size_t>(in.width_px) + static_cast<std::size_t>(xx)]
+          .cast<double>();
+    };
+    Eigen::Vector2d r = (1 - a) * (1 - b) * at(iu, iv) + a * (1 - b) * at(iu + 1, iv) + (1 - a) * b * at(iu, iv + 1) +
+                        a * b * at(iu + 1, iv + 1);
+    // Outside the table (a sample beyond the border pixel centre): extrapolate linearly.
+    if (u != uc || v != vc) r += Eigen::Vector2d((u - uc) / in.fx_px, (v - vc) / in.fy_px);
+    return r;
+  }
+};
+
+MarkerRenderer::MarkerRenderer(const CameraParams& camera, const RenderParams& params)
+    : camera_(camera), params_(params), impl_(std::make_unique<Impl>()) {
+  if (auto e = camera.Validate()) throw std::invalid_argument(*e);
+  if (auto e = params.Validate()) throw std::invalid_argument(*e);
+  const CameraIntrinsics& in = camera.intrinsics;
+  impl_->texture = MakeMarkerTexture(params.marker);
+  impl_->dictionary = cv::aruco::getPredefinedDictionary(DictionaryName(params.marker.family));
+  impl_->detector = cv::aruco::DetectorParameters::create();
+  cv::aruco::DetectorParameters& d = *impl_->detector;
+  const DetectorParams& p = params.detector;
+  d.adaptiveThreshWinSizeMin = p.adaptive_thresh_win_size_min;
+  d.adaptiveThreshWinSizeMax = p.adaptive_thresh_win_size_max;
+  d.adaptiveThreshWinSizeStep = p.adaptive_thresh_win_size_step;
+  d.adaptiveThreshConstant = p.adaptive_thresh_constant;
+  d.minMarkerPerimeterRate = p.min_marker_perimeter_rate;
+  d.maxMarkerPerimeterRate = p.max_marker_perimeter_rate;
+  d.polygonalApproxAccuracyRate = p.polygonal_approx_accuracy_rate;
+  switch (p.corner_refinement) {
+    case CornerRefinement::kNone: d.cornerRefinementMethod = cv::aruco::CORNER_REFINE_NONE; break;
+    case CornerRefinement::kSubpix: d.cornerRefinementMethod = cv::aruco::CORNER_REFINE_SUBPIX; break;
+    case CornerRefinement::kContour: d.cornerRefinementMethod = cv::aruco::CORNER_REFINE_CONTOUR; break;
+    case CornerRefinement::kAprilTag: d.cornerRefinementMethod = cv::aruco::CORNER_REFINE_APRILTAG; break;
+  }
+  d.cornerRefinementWinSize = p.corner_refinement_win_size;
+  d.cornerRefinementMaxIterations = p.corner_refinement_max_iterations;
+  d.cornerRefinementMinAccuracy = p.corner_refinement_min_accuracy;
+  d.markerBorderBits = params.marker.border_bits;
+  impl_->pinhole = IsDistortionFree(in);
+  if (!impl_->pinhole) {
+    std::vector<Eigen::Vector2d> centres;
+    centres.reserve(static_cast<std::size_t>(in.width_px) * static_cast<std::size_t>(in.height_px));
+    for (int v = 0; v < in.height_px; ++v) {
+      for (int u = 0; u < in.width_px; ++u) centres.push_back({double(u), double(v)});
+    }
+    const std::vector<Eigen::Vector2d> rays = PixelsToNormalized(in, centres);
+    impl_->rays.reserve(rays.size());
+    for (const auto& r : rays) impl_->rays.push_back(r.cast<float>());
+  }
+  const double cu = std::max(in.cx_px, in.width_px - in.cx_px);
+  const double cv_ = std::max(in.cy_px, in.height_px - in.cy_px);
+  impl_->corner_radius_sq_px = std::max(1.0, cu * cu + cv_ * cv_);
+  (void)NormalTable();
+}
+
+MarkerRenderer::~MarkerRenderer() = default;
+
+std::vector<TargetInCamera> MarkerRenderer::ExposurePoses(const VehicleState& truth, const Target& target) const {
+  const int n = params_.blur_samples;
+  const double exposure_s = params_.photometric.exposure_ms * 1e-3;
+  const Eigen::Matrix3d R_WB = truth.q_WB.toRotationMatrix();
+  const Eigen::Matrix3d R_WT = target.q_WT.toRotationMatrix();
+  std::vector<TargetInCamera> poses(static_cast<std::size_t>(n));
+  for (int j = 0; j < n; ++j) {
+    // Midpoints of n equal parts of [t - exposure, t]; one sample: the instant t.
+    const double tau_s = n == 1 ? 0.0 : -exposure_s + exposure_s * (j + 0.5) / n;
+    const Eigen::Matrix3d R_WB_tau = R_WB * ExpSo3(truth.omega_B_radps * tau_s);
+    const Eigen::Vector3d p_WB_tau = truth.p_W_m + truth.v_W_mps * tau_s;
+    const Eigen::Matrix3d R_WC = R_WB_tau * camera_.R_BC;
+    const Eigen::Vector3d p_WC = p_WB_tau + R_WB_tau * camera_.p_BC_m;
+    poses[static_cast<std::size_t>(j)].R_CT = R_WC.transpose() * R_WT;
+    poses[static_cast<std::size_t>(j)].p_CT_m = R_WC.transpose() * (target.p_WT_m - p_WC);
+  }
+  return poses;
+}
+
+std::array<int, 4> MarkerRenderer::SheetRegion(std::span<const TargetInCamera> poses, int margin_px) const {
+  const CameraIntrinsics& in = camera_.intrinsics;
+  const std::array<int, 4> full = {0, 0, in.width_px, in.height_px};
+  const double half = 0.5 * params_.marker.size_m + params_.marker.quiet_zone_m;
+  constexpr int kPerEdge = 8;  // the edges bow under distortion: sample them, not only the corners
+  std::vector<Eigen::Vector3d> points_C;
+  for (const TargetInCamera& pose : poses) {
+    for (int e = 0; e < 4; ++e) {
+      for (int k = 0; k < kPerEdge; ++k) {
+        const double s = -half + 2.0 * half * k / kPerEdge;
+        const Eigen::Vector3d p_T = e == 0 ? Eigen::Vector3d(s, half, 0)
+                                    : e == 1 ? Eigen::Vector3d(half, -s, 0)
+                                    : e == 2 ? Eigen::Vector3d(-s, -half, 0)
+                                             : Eigen::Vector3d(-half, s, 0);
+        const Eigen::Vector3d p_C = pose.R_CT * p_T + pose.p_CT_m;
+        if (!(p_C.z() > camera_.min_depth_m)) return full;
+        // Far off-axis rays can fold back under a radial polynomial: be conservative.
+        if (std::abs(p_C.x()) > 2.0 * p_C.z() || std::abs(p_C.y()) > 2.0 * p_C.z()) return full;
+        points_C.push_back(p_C);
+      }
+    }
+  }
+  const std::vector<Eigen::Vector2d> px = ProjectPoints(in, points_C);
+  Eigen::Vector2d lo = px.front();
+  Eigen::Vector2d hi = px.front();
+  for (const auto& p : px) {
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
+  const int x0 = std::max(0, static_cast<int>(std::floor(lo.x())) - margin_px);
+  const int y0 = std::max(0, static_cast<int>(std::floor(lo.y())) - margin_px);
+  const int x1 = std::min(in.width_px, static_cast<int>(std::ceil(hi.x())) + 1 + margin_px);
+  const int y1 = std::min(in.height_px, static_cast<int>(std::ceil(hi.y())) + 1 + margin_px);
+  if (x1 <= x0 || y1 <= y0) return {0, 0, 0, 0};
+  return {x0, y0, x1 - x0, y1 - y0};
+}
+
+namespace {
+
+struct PoseTC {
+  Eigen::Matrix3d R_TC;
+  Eigen::Vector3d p_TC_m;  // camera centre in T
+};
+
+// What a ray hits: a marker cell (>= 0, row-major), or one of these.
+constexpr int kBackground = -1;
+constexpr int kQuietZone = -2;
+constexpr int kSheetBack = -3;
+
+}  // namespace
+
+// The sheet as seen along rays: cell ids and their reflectance.
+struct SheetSampler {
+  const MarkerTexture& tex;
+  const PhotometricParams& ph;
+  double half;
+  double sheet_half;
+  double cell_m;
+
+  [[nodiscard]] int Hit(const PoseTC& p, const Eigen::Vector2d& ray) const {
+    const Eigen::Vector3d a = p.R_TC * Eigen::Vector3d(ray.x(), ray.y(), 1.0);
+    const double lambda = -p.p_TC_m.z() / a.z();
+    if (!(lambda > 0.0)) return kBackground;
+    const double x = p.p_TC_m.x() + lambda * a.x();
+    const double y = p.p_TC_m.y() + lambda * a.y();
+    if (std::abs(x) > sheet_half || std::abs(y) > sheet_half) return kBackground;
+    if (!(p.p_TC_m.z() > 0.0)) return kSheetBack;
+    if (std::abs(x) >= half || std::abs(y) >= half) return kQuietZone;
+    const int col = std::clamp(static_cast<int>((x + half) / cell_m), 0, tex.cells - 1);
+    const int row = std::clamp(static_cast<int>((half - y) / cell_m), 0, tex.cells - 1);
+    return row * tex.cells + col;
+  }
+  [[nodiscard]] double Reflectance(int hit) const {
+    if (hit == kBackground) return ph.background_level;
+    if (hit < 0) return ph.white_level;
+    return tex.white[static_cast<std::size_t>(hit)] ? ph.white_level : ph.black_level;
+  }
+};
+
+// Radiance (mean reflectance) of each pixel of `rect` (a part of the image
+// rectangle `img`), over the poses. A pixel whose four corners hit the same
+// convex piece (one marker cell, or all background / quiet zone away from
+// the sheet's and marker's corners) in every pose is uniform; any other
+// pixel is integrated with N samples in an N-rooks pattern (every sample on
+// its own row and column of an N x N grid), so an axis-aligned edge is
+// resolved to 1/N of a pixel.
+void MarkerRenderer::RenderSheet(std::span<const TargetInCamera> poses, const std::array<int, 4>& rect,
+                                 std::vector<float>& radiance, const std::array<int, 4>& img) const {
+  const CameraIntrinsics& in = camera_.intrinsics;
+  const SheetSampler sheet{impl_->texture, params_.photometric, 0.5 * params_.marker.size_m,
+                           0.5 * params_.marker.size_m + params_.marker.quiet_zone_m,
+                           params_.marker.size_m / impl_->texture.cells};
+  std::vector<PoseTC> tc;
+  for (const TargetInCamera& p : poses) tc.push_back({p.R_CT.transpose(), -(p.R_CT.transpose() * p.p_CT_m)});
+  const int w = rect[2];
+  const int h = rect[3];
+  const std::size_t cw = static_cast<std::size_t>(w) + 1;
+  // Hits at the pixel corners (u - 1/2, v - 1/2), per pose.
+  std::vector<int> corner_hits(tc.size() * cw * (static_cast<std::size_t>(h) + 1));
+  for (std::size_t j = 0; j < tc.size(); ++j) {
+    for (int y = 0; y <= h; ++y) {
+      for (int x = 0; x <= w; ++x) {
+        const Eigen::Vector2d ray = impl_->Ray(in, rect[0] + x - 0.5, rect[1] + y - 0.5);
+        corner_hits[(j * (static_cast<std::size_t>(h) + 1) + static_cast<std::size_t>(y)) * cw + static_cast<std::size_t>(x)] =
+            sheet.Hit(tc[j], ray);
+      }
+    }
+  }
+  // Pixels near a projected corner of the marker or the sheet (non-convex pieces meet there): always integrated.
+  std::vector<std::uint8_t> forced(static_cast<std::size_t>(w) * static_cast<std::size_t>(h), 0);
+  MarkForcedPixels(poses, rect, forced);
+  const int n = params_.supersampling;
+  // Row of sample k: k * stride mod n, stride coprime with n and near sqrt(n) (16: 5), spreading the samples.
+  int stride = std::max(1, static_cast<int>(std::lround(std::sqrt(double(n)))));
+  while (std::gcd(stride, n) != 1) ++stride;
+  const double weight = 1.0 / (double(n) * double(tc.size()));
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      const int u = rect[0] + x;
+      const int v = rect[1] + y;
+      double sum = 0.0;
+      bool uniform = forced[static_cast<std::size_t>(y) * static_cast<std::size_t>(w) + static_cast<std::size_t>(x)] == 0;
+      for (std::size_t j = 0; j < tc.size() && uniform; ++j) {
+        const int* row0 = &corner_hits[(j * (static_cast<std::size_t>(h) + 1) + static_cast<std::size_t>(y)) * cw];
+        const int* row1 = row0 + cw;
+        const int hit = row0[x];
+        uniform = row0[x + 1] == hit && row1[x] == hit && row1[x + 1] == hit;
+        sum += sheet.Reflectance(hit);
+      }
+      if (uniform) {
+        sum /= double(tc.size());
+      } else {
+        sum = 0.0;
+        for (int k = 0; k < n; ++k) {
+          const double du = (k + 0.5) / n - 0.5;
+          const double dv = ((k * stride) % n + 0.5) / n - 0.5;
+          const Eigen::Vector2d ray = impl_->Ray(in, u + du, v + dv);
+          for (const PoseTC& p : tc) sum += sheet.Reflectance(sheet.Hit(p, ray));
+        }
+        sum *= weight;
+      }
+      radiance[static_cast<std::size_t>(v - img[1]) * static_cast<std::size_t>(img[2]) +
+               static_cast<std::size_t>(u - img[0])] = static_cast<float>(sum);
+    }
+  }
+}
+
+void MarkerRenderer::MarkForcedPixels(std::span<const TargetInCamera> poses, const std::array<int, 4>& rect,
+                                      std::vector<std::uint8_t>& forced) const {
+  std::vector<Eigen::Vector3d> points_C;
+  for (const TargetInCamera& p : poses) {
+    for (const double half : {0.5 * params_.marker.size_m, 0.5 * params_.marker.size_m + params_.marker.quiet_zone_m}) {
+      for (const auto& c : {Eigen::Vector2d(half, half), Eigen::Vector2d(-half, half), Eigen::Vector2d(-half, -half),
+                            Eigen::Vector2d(half, -half)}) {
+        const Eigen::Vector3d p_C = p.R_CT * Eigen::Vector3d(c.x(), c.y(), 0.0) + p.p_CT_m;
+        if (p_C.z() > camera_.min_depth_m) points_C.push_back(p_C);
+      }
+    }
+  }
+  for (const Eigen::Vector2d& px : ProjectPoints(camera_.intrinsics, points_C)) {
+    const int cu = static_cast<int>(std::lround(px.x()));
+    const int cv_ = static_cast<int>(std::lround(px.y()));
+    for (int y = std::max(cv_ - 2, rect[1]); y <= std::min(cv_ + 2, rect[1] + rect[3] - 1); ++y) {
+      for (int x = std::max(cu - 2, rect[0]); x <= std::min(cu + 2, rect[0] + rect[2] - 1); ++x) {
+        forced[static_cast<std::size_t>(y - rect[1]) * static_cast<std::size_t>(rect[2]) + static_cast<std::size_t>(x - rect[0])] = 1;
+      }
+    }
+  }
+}
+
+// Radiance -> electrons (vignetting, exposure) -> noise -> DN (gain, gamma, 8 bits).
+void MarkerRenderer::Expose(const std::vector<float>& radiance, std::uint64_t seed, std::uint64_t frame_index,
+                            GrayImage& image) const {
+  const CameraIntrinsics& in = camera_.intrinsics;
+  const PhotometricParams& ph = params_.photometric;
+  const std::vector<float>& normal = NormalTable();
+  const std::uint64_t frame_key = Mix64(seed ^ Mix64(frame_index + 0x51ED27A3ULL));
+  const bool noisy = ph.shot_noise || ph.read_noise_e > 0.0;
+  const double read_var = ph.read_noise_e * ph.read_noise_e;
+  const double e_per_level = ph.electrons_per_ms * ph.exposure_ms;
+  const double inv_gamma = 1.0 / ph.gamma;
+  for (int y = 0; y < image.height; ++y) {
+    const int v = image.y0 + y;
+    for (int x = 0; x < image.width; ++x) {
+      const int u = image.x0 + x;
+      const std::size_t i = static_cast<std::size_t>(y) * static_cast<std::size_t>(image.width) + static_cast<std::size_t>(x);
+      double vignette = 1.0;
+      if (ph.vignetting > 0.0) {
+        const double du = u - in.cx_px;
+        const double dv = v - in.cy_px;
+        vignette = 1.0 - ph.vignetting * (du * du + dv * dv) / impl_->corner_radius_sq_px;
+      }
+      double e = radiance[i] * vignette * e_per_level;
+      if (noisy) {
+        const std::uint64_t pixel = static_cast<std::uint64_t>(v) * static_cast<std::uint64_t>(in.width_px) +
+                                    static_cast<std::uint64_t>(u);
+        const float n = normal[Mix64(frame_key + pixel) >> (64 - kNoiseTableBits)];
+        e += std::sqrt((ph.shot_noise ? std::max(e, 0.0) : 0.0) + read_var) * n;
+      }
+      double level = std::clamp(ph.gain_dn_per_e * e / 255.0, 0.0, 1.0);
+      if (inv_gamma != 1.0) level = std::pow(level, inv_gamma);
+      image.pixels[i] = static_cast<std::uint8_t>(std::lround(255.0 * level));
+    }
+  }
+}
+
+GrayImage MarkerRenderer::Render(std::span<const TargetInCamera> poses, const std::array<int, 4>& region,
+                                 std::uint64_t seed, std::uint64_t frame_index) const {
+  GrayImage image;
+  image.x0 = region[0];
+  image.y0 = region[1];
+  image.width = region[2];
+  image.height = region[3];
+  const std::size_t n = static_cast<std::size_t>(image.width) * static_cast<std::size_t>(image.height);
+  image.pixels.assign(n, 0);
+  std::vector<float> radiance(n, static_cast<float>(params_.photometric.background_level));
+  // Outside the sheet's own box every sample is background: supersample only inside it.
+  const std::array<int, 4> sheet = SheetRegion(poses, 1);
+  const int x0 = std::max(region[0], sheet[0]);
+  const int y0 = std::max(region[1], sheet[1]);
+  const int x1 = std::min(region[0] + region[2], sheet[0] + sheet[2]);
+  const int y1 = std::min(region[1] + region[3], sheet[1] + sheet[3]);
+  if (x1 > x0 && y1 > y0) RenderSheet(poses, {x0, y0, x1 - x0, y1 - y0}, radiance, region);
+  Expose(radiance, seed, frame_index, image);
+  return image;
+}
+
+std::optional<std::array<Eigen::Vector2d, 4>> MarkerRenderer::Detect(const GrayImage& image) const {
+  if (image.width <= 0 || image.height <= 0) return std::nullopt;
+  const cv::Mat mat(image.height, image.width, CV_8UC1, const_cast<std::uint8_t*>(image.pixels.data()));
+  std::vector<std::vector<cv::Point2f>> corners;
+  std::vector<std::vector<cv::Point2f>> rejected;
+  std::vector<int> ids;
+  cv::aruco::detectMarkers(mat, impl_->dictionary, corners, ids, impl_->detector, rejected);
+  for (std::size_t m = 0; m < ids.size(); ++m) {
+    if (ids[m] != params_.marker.id || corners[m].size() != 4) continue;
+    std::array<Eigen::Vector2d, 4> out;
+    for (std::size_t i = 0; i < 4; ++i) {
+      const cv::Point2f& c = corners[m][static_cast<std::size_t>(kToAruco[i])];
+      out[i] = {c.x + image.x0, c.y + image.y0};
+    }
+    return out;
+  }
+  return std::nullopt;
+}
+
+Detection MarkerRenderer::Capture(const VehicleState& truth, const Target& target, std::uint64_t seed,
+                                  std::uint64_t frame_index, GrayImage* image_out) const {
+  Detection d;
+  const std::vector<TargetInCamera> poses = ExposurePoses(truth, target);
+  const CameraIntrinsics& in = camera_.intrinsics;
+  const std::array<int, 4> full = {0, 0, in.width_px, in.height_px};
+  const auto attempt = [&](const std::array<int, 4>& region) {
+    auto start = std::chrono::steady_clock::now();
+    GrayImage image = Render(poses, region, seed, frame_index);
+    d.render_us += MicrosSince(start);
+    start = std::chrono::steady_clock::now();
+    const auto corners = Detect(image);
+    d.detect_us += MicrosSince(start);
+    if (corners) {
+      d.detected = true;
+      d.corners_px = *corners;
+    }
+    if (image_out != nullptr) *image_out = std::move(image);
+  };
+  if (params_.roi) {
+    const std::array<int, 4> roi = SheetRegion(poses, params_.roi_margin_px);
+    if (roi[2] == 0) {
+      if (image_out != nullptr) *image_out = Render(poses, full, seed, frame_index);
+      return d;  // nothing of the sheet in view: a uniform frame has no marker
+    }
+    attempt(roi);
+    if (d.detected || roi == full) return d;
+    d.used_fallback = true;
+  }
+  attempt(full);
+  return d;
+}
+
+}  // namespace servobench::physics
