@@ -41,3 +41,9 @@ if(TARGET servobench::plugin)
   target_compile_options(plugin_benchmark PRIVATE -ffp-contract=off)  # as the plugin (ibvs_pd_law.h)
   add_dependencies(plugin_benchmark servobench_ibvs_pd)
 endif()
+
+# The rendered camera per frame: render + detect, ROI vs full frame, blur.
+if(TARGET servobench::physics)
+  add_executable(render_benchmark render_benchmark.cc)
+  target_link_libraries(render_benchmark PRIVATE servobench::physics benchmark::benchmark)
+endif()

@@ -21,6 +21,7 @@ function(servobench_server_part name)
 endfunction()
 
 add_library(servobench_scenario scenario/src/scenario.cc scenario/src/montecarlo.cc scenario/src/text_file.cc
+  scenario/src/render_reader.cc   # camera.render
   scenario/src/controller_override.cc scenario/src/suite.cc   # `servobench suite`: --controller, suite files
   scenario/src/sobol_sequence.cc scenario/src/saltelli_design.cc scenario/src/inverse_normal.cc)   # the Saltelli design
 servobench_server_part(scenario)

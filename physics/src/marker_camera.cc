@@ -113,6 +113,8 @@ std::optional<std::string> DetectorParams::Validate(std::string_view prefix) con
     return Fail(prefix, "max_marker_perimeter_rate", "must be <= 8", max_marker_perimeter_rate);
   if (!(polygonal_approx_accuracy_rate > 0.0 && polygonal_approx_accuracy_rate < 1.0))
     return Fail(prefix, "polygonal_approx_accuracy_rate", "must be in (0, 1)", polygonal_approx_accuracy_rate);
+  if (!(min_marker_distance_rate >= 0.0 && min_marker_distance_rate < 1.0))
+    return Fail(prefix, "min_marker_distance_rate", "must be in [0, 1)", min_marker_distance_rate);
   if (corner_refinement_win_size < 1 || corner_refinement_win_size > 32)
     return Fail(prefix, "corner_refinement_win_size", "must be in [1, 32]", corner_refinement_win_size);
   if (corner_refinement_max_iterations < 1)

@@ -70,6 +70,9 @@ Eigen::Matrix3d ExpSo3(const Eigen::Vector3d& w) {
 // texture; texture top-left is (-x, +y) of T. Target point i is ArUco corner kToAruco[i].
 constexpr std::array<int, 4> kToAruco = {1, 0, 3, 2};
 
+// The display curve as a table over 2^16 linear levels (pow per pixel costs more than the rest of Expose).
+constexpr int kGammaLutMax = 65535;
+
 }  // namespace
 
 struct MarkerRenderer::Impl {
@@ -80,6 +83,7 @@ struct MarkerRenderer::Impl {
   // Normalised ray (x, y) at every pixel centre, row-major (distorted cameras only).
   std::vector<Eigen::Vector2f> rays;
   double corner_radius_sq_px = 1.0;
+  std::vector<std::uint8_t> gamma_lut;  // 8-bit output of the linear level i / kGammaLutMax (gamma != 1)
 
   // The undistorted ray through image point (u, v) (pixel units, centres at integers).
   Eigen::Vector2d Ray(const CameraIntrinsics& in, double u, double v) const {
@@ -130,6 +134,7 @@ MarkerRenderer::MarkerRenderer(const CameraParams& camera, const RenderParams& p
   d.cornerRefinementWinSize = p.corner_refinement_win_size;
   d.cornerRefinementMaxIterations = p.corner_refinement_max_iterations;
   d.cornerRefinementMinAccuracy = p.corner_refinement_min_accuracy;
+  d.minMarkerDistanceRate = p.min_marker_distance_rate;
   d.markerBorderBits = params.marker.border_bits;
   impl_->pinhole = IsDistortionFree(in);
   if (!impl_->pinhole) {
@@ -145,6 +150,13 @@ MarkerRenderer::MarkerRenderer(const CameraParams& camera, const RenderParams& p
   const double cu = std::max(in.cx_px, in.width_px - in.cx_px);
   const double cv_ = std::max(in.cy_px, in.height_px - in.cy_px);
   impl_->corner_radius_sq_px = std::max(1.0, cu * cu + cv_ * cv_);
+  if (params.photometric.gamma != 1.0) {
+    impl_->gamma_lut.resize(kGammaLutMax + 1);
+    for (int i = 0; i <= kGammaLutMax; ++i) {
+      impl_->gamma_lut[static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(
+          std::lround(255.0 * std::pow(double(i) / kGammaLutMax, 1.0 / params.photometric.gamma)));
+    }
+  }
   (void)NormalTable();
 }
 
@@ -368,9 +380,9 @@ void MarkerRenderer::Expose(const std::vector<float>& radiance, std::uint64_t se
         const float n = normal[Mix64(frame_key + pixel) >> (64 - kNoiseTableBits)];
         e += std::sqrt((ph.shot_noise ? std::max(e, 0.0) : 0.0) + read_var) * n;
       }
-      double level = std::clamp(ph.gain_dn_per_e * e / 255.0, 0.0, 1.0);
-      if (inv_gamma != 1.0) level = std::pow(level, inv_gamma);
-      image.pixels[i] = static_cast<std::uint8_t>(std::lround(255.0 * level));
+      const double level = std::clamp(ph.gain_dn_per_e * e / 255.0, 0.0, 1.0);
+      image.pixels[i] = inv_gamma == 1.0 ? static_cast<std::uint8_t>(std::lround(255.0 * level))
+                                         : impl_->gamma_lut[static_cast<std::size_t>(std::lround(level * kGammaLutMax))];
     }
   }
 }

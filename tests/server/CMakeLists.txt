@@ -43,3 +43,4 @@ servobench_add_test(server identified_closed_loop E2E LIBS servobench::engine se
 servobench_add_test(server sobol_sequence LIBS servobench::scenario Boost::headers)
 servobench_add_test(server montecarlo_design LIBS servobench::scenario)
 servobench_add_test(server sensitivity LIBS servobench::engine)
+servobench_add_test(server rendered_camera LIBS servobench::engine servobench::scenario)

@@ -29,7 +29,8 @@ constexpr double kPi = std::numbers::pi;
 std::filesystem::path ScenarioDir() { return servobench::testing::SourceDir() / "scenarios"; }
 
 const char* const kShipped[] = {"paper_sim",  "paper_real",         "multi_vehicle",          "kinematic",
-                                "swarm_100", "identify_excitation", "paper_real_offset_free"};
+                                "swarm_100", "identify_excitation", "paper_real_offset_free",
+                                "paper_real_rendered"};
 
 Scenario LoadOk(const std::string& yaml, const std::filesystem::path& base_dir = {}) {
   ScenarioLoad load = ParseScenario(yaml, base_dir);

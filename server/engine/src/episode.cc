@@ -20,6 +20,7 @@
 #include "servobench/physics/camera.h"
 #include "servobench/physics/estimator.h"
 #include "servobench/physics/kinematic_body.h"
+#include "servobench/physics/marker_camera.h"
 #include "servobench/physics/world.h"
 
 namespace servobench::server {
@@ -96,6 +97,11 @@ struct VehicleRun {
   phy::VehicleId id = -1;
   const std::vector<Eigen::Vector3d>* points_W = nullptr;
   std::unique_ptr<phy::CameraSensor> camera;
+  // camera.render: the marker is drawn and detected at each capture tick.
+  std::unique_ptr<phy::MarkerRenderer> renderer;
+  const phy::Target* target = nullptr;
+  std::uint64_t render_seed = 0;
+  std::vector<phy::FeatureObservation> rendered_obs;
   std::unique_ptr<phy::StateEstimator> estimator;
   std::unique_ptr<ctl::Controller> controller;  // null when it cannot be built (numerical_error) or remote
   std::unique_ptr<ctl::CommandTracker> tracker;  // the command's checks, clipping and inner loops
@@ -193,10 +199,54 @@ void RecordTruePixels(VehicleRun& v, const phy::VehicleState& truth, TickRecord&
   row.feature_rms_px = visible > 0 ? std::sqrt(sum_sq / visible) : kNaN;
 }
 
+// A rendered camera's capture: the marker drawn from the true pose and
+// detected; the detected corners replace the projected pixels (depth stays
+// the true one, the stereo noise is the sensor's), an undetected marker
+// loses all four features. The frame's detection quality is recorded.
+void RenderFrame(VehicleRun& v, std::int64_t k, const phy::VehicleState& truth, int segment) {
+  const phy::Detection d = v.renderer->Capture(truth, *v.target, v.render_seed, static_cast<std::uint64_t>(k));
+  const phy::CameraModel& model = v.camera->model();
+  RenderedFrameRecord f;
+  f.tick = k;
+  f.segment = segment;
+  f.detected = d.detected;
+  f.used_fallback = d.used_fallback;
+  f.render_us = d.render_us;
+  f.detect_us = d.detect_us;
+  f.corners_px = d.corners_px;
+  const Eigen::Vector3d p_CT = model.PointInCamera(truth, v.target->p_WT_m);
+  f.distance_m = p_CT.norm();
+  const Eigen::Matrix3d R_WB = truth.q_WB.toRotationMatrix();
+  const Eigen::Vector3d to_camera_W = truth.p_W_m + R_WB * model.params().p_BC_m - v.target->p_WT_m;
+  const Eigen::Vector3d normal_W = v.target->q_WT * Eigen::Vector3d::UnitZ();
+  f.view_angle_deg = std::acos(std::clamp(normal_W.dot(to_camera_W.normalized()), -1.0, 1.0)) * 180.0 / M_PI;
+  v.rendered_obs.assign(v.truth_obs.begin(), v.truth_obs.end());
+  double sum_sq = 0.0;
+  for (std::size_t i = 0; i < v.rendered_obs.size(); ++i) {
+    phy::FeatureObservation& o = v.rendered_obs[i];
+    if (!d.detected) {
+      f.corner_error_px[i] = kNaN;
+      o = {phy::FeatureStatus::kNotDetected, Eigen::Vector2d::Zero(), 0.0};
+      continue;
+    }
+    const double err = (d.corners_px[i] - o.pixel_px).norm();  // a detected corner is in view: o is visible
+    sum_sq += err * err;
+    f.corner_error_px[i] = err;
+    o = {phy::FeatureStatus::kVisible, d.corners_px[i], model.PointInCamera(truth, (*v.points_W)[i]).z()};
+  }
+  f.corner_rms_px = d.detected ? std::sqrt(sum_sq / 4.0) : kNaN;
+  v.recording->rendered_frames.push_back(f);
+}
+
 // 2. Camera sensor and perception: a new frame becomes the controller's
 // measured features, normalised with the intrinsics the controller believes.
-void Perceive(VehicleRun& v, std::int64_t k, double t) {
-  v.camera->TickObserved(k, t, v.truth_obs);  // the observation above: one projection per tick
+void Perceive(VehicleRun& v, std::int64_t k, double t, const phy::VehicleState& truth, int segment) {
+  if (v.renderer && k % v.camera->ticks_per_frame() == 0) {
+    RenderFrame(v, k, truth, segment);
+    v.camera->TickObserved(k, t, v.rendered_obs);
+  } else {
+    v.camera->TickObserved(k, t, v.truth_obs);  // the observation above: one projection per tick
+  }
   const auto& latest = v.camera->latest();
   if (!latest) {
     for (auto& f : v.features) f.valid = false;
@@ -369,7 +419,7 @@ void ControlTick(VehicleRun& v, std::int64_t k, double t, const phy::World& worl
   const phy::VehicleState& truth = v.kinematic ? v.kinematic_state : world.state(v.id);
   TickRecord row = BeginTick(v, k, t, truth);
   RecordTruePixels(v, truth, row);
-  Perceive(v, k, t);
+  Perceive(v, k, t, truth, row.segment);
   if (v.kinematic) {
     KinematicTick(v, h, row);
   } else {
@@ -517,6 +567,11 @@ std::int64_t SetUpVehicle(VehicleRun& v, const Scenario& scenario, int i, std::u
   const std::size_t points = v.points_W->size();
   try {
     v.camera = std::make_unique<phy::CameraSensor>(spec.camera, h, VehicleSeed(seed, spec.name, 0));
+    if (spec.render) {
+      v.renderer = std::make_unique<phy::MarkerRenderer>(spec.camera, *spec.render);
+      v.target = &scenario.targets.at(static_cast<std::size_t>(spec.target_index)).target;
+      v.render_seed = VehicleSeed(seed, spec.name, 2);
+    }
     if (v.kinematic) {
       v.kinematic_ibvs = std::make_unique<ctl::IbvsLaw>(spec.controller.options.ibvs);
       v.kinematic_state.p_W_m = spec.initial.p_W_m;
@@ -534,7 +589,9 @@ std::int64_t SetUpVehicle(VehicleRun& v, const Scenario& scenario, int i, std::u
   v.pixel_scratch.reserve(points);
   v.normalized_scratch.reserve(points);
 
+  v.rendered_obs.reserve(points);
   VehicleRecording& rec = *v.recording;
+  rec.rendered = v.renderer != nullptr;
   rec.name = spec.name;
   rec.kind = v.kinematic ? "kinematic" : "quadrotor";
   rec.controller = v.kinematic ? "ibvs" : spec.controller.type;

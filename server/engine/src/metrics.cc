@@ -242,6 +242,34 @@ SolveTimeStats ComputeStats(std::vector<double> values) {
   return s;
 }
 
+DetectionMetrics ComputeDetection(const VehicleRecording& v, int segment) {
+  DetectionMetrics d;
+  std::vector<double> errors;
+  double sum_sq = 0.0;
+  double render_us = 0.0;
+  double detect_us = 0.0;
+  for (const RenderedFrameRecord& f : v.rendered_frames) {
+    if (segment >= 0 && f.segment != segment) continue;
+    ++d.frames;
+    render_us += f.render_us;
+    detect_us += f.detect_us;
+    if (f.used_fallback) ++d.fallback_searches;
+    if (!f.detected) continue;
+    ++d.detected;
+    for (const double e : f.corner_error_px) {
+      sum_sq += e * e;
+      errors.push_back(e);
+    }
+  }
+  d.frames_lost = d.frames - d.detected;
+  d.detection_rate = d.frames > 0 ? static_cast<double>(d.detected) / static_cast<double>(d.frames) : kNaN;
+  d.corner_rms_px = d.detected > 0 ? std::sqrt(sum_sq / (4.0 * static_cast<double>(d.detected))) : kNaN;
+  d.corner_p95_px = errors.empty() ? kNaN : Percentile(std::move(errors), 95.0);
+  d.render_us_mean = d.frames > 0 ? render_us / static_cast<double>(d.frames) : kNaN;
+  d.detect_us_mean = d.frames > 0 ? detect_us / static_cast<double>(d.frames) : kNaN;
+  return d;
+}
+
 RunMetrics ComputeMetrics(const EpisodeRecording& recording, const MetricsSpec& spec) {
   RunMetrics run;
   run.scenario = recording.scenario_name;
@@ -261,7 +289,9 @@ RunMetrics ComputeMetrics(const EpisodeRecording& recording, const MetricsSpec& 
     vm.segments.reserve(v.segments.size());
     for (const SegmentRecord& seg : v.segments) {
       vm.segments.push_back(ComputeSegment(v, seg, recording.control_period_s, spec));
+      if (v.rendered) vm.segments.back().detection = ComputeDetection(v, static_cast<int>(vm.segments.size()) - 1);
     }
+    if (v.rendered) vm.detection = ComputeDetection(v, -1);
     vm.solver = ComputeSolver(v);
     double max_tilt = kNaN;
     for (const TickRecord& r : v.ticks) {

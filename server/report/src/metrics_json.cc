@@ -64,6 +64,29 @@ constexpr JsonField<SegmentMetrics> kSegmentFields[] = {
     {"mixer_saturated_steps", &SegmentMetrics::mixer_saturated_steps},
 };
 
+constexpr JsonField<DetectionMetrics> kDetectionFields[] = {
+    {"frames", &DetectionMetrics::frames},
+    {"detected", &DetectionMetrics::detected},
+    {"frames_lost", &DetectionMetrics::frames_lost},
+    {"fallback_searches", &DetectionMetrics::fallback_searches},
+    {"detection_rate", &DetectionMetrics::detection_rate},
+    {"corner_rms_px", &DetectionMetrics::corner_rms_px},
+    {"corner_p95_px", &DetectionMetrics::corner_p95_px},
+    {"render_us_mean", &DetectionMetrics::render_us_mean},
+    {"detect_us_mean", &DetectionMetrics::detect_us_mean},
+};
+
+// "detection" only for a rendered camera: point-camera results keep their shape.
+void WriteDetection(const std::optional<DetectionMetrics>& d, nlohmann::json& j) {
+  if (d) WriteJsonFields<DetectionMetrics>(*d, kDetectionFields, j["detection"]);
+}
+void ReadDetection(const nlohmann::json& j, std::optional<DetectionMetrics>& d) {
+  const auto it = j.find("detection");
+  if (it == j.end() || !it->is_object()) return;
+  d.emplace();
+  ReadJsonFields<DetectionMetrics>(*it, kDetectionFields, *d);
+}
+
 nlohmann::json ToJson(const SolverMetrics& sv) {
   nlohmann::json j;
   WriteJsonFields<SolverMetrics>(sv, kSolverFields, j);
@@ -98,10 +121,12 @@ nlohmann::json ToJson(const RunMetrics& metrics) {
     nlohmann::json jv;
     WriteJsonFields<VehicleMetrics>(v, kVehicleFields, jv);
     jv["solver"] = ToJson(v.solver);
+    WriteDetection(v.detection, jv);
     nlohmann::json& segments = jv["segments"] = nlohmann::json::array();
     for (const SegmentMetrics& s : v.segments) {
       nlohmann::json js;
       WriteJsonFields<SegmentMetrics>(s, kSegmentFields, js);
+      WriteDetection(s.detection, js);
       segments.push_back(std::move(js));
     }
     vehicles.push_back(std::move(jv));
@@ -119,10 +144,12 @@ RunMetrics MetricsFromJson(const nlohmann::json& j) {
     VehicleMetrics v;
     ReadJsonFields<VehicleMetrics>(jv, kVehicleFields, v);
     if (const auto js = jv.find("solver"); js != jv.end() && js->is_object()) v.solver = SolverFromJson(*js);
+    ReadDetection(jv, v.detection);
     if (const auto segments = jv.find("segments"); segments != jv.end() && segments->is_array()) {
       for (const nlohmann::json& jg : *segments) {
         SegmentMetrics g;
         ReadJsonFields<SegmentMetrics>(jg, kSegmentFields, g);
+        ReadDetection(jg, g.detection);
         v.segments.push_back(std::move(g));
       }
     }

@@ -29,6 +29,7 @@
 #include <system_error>
 
 #include "servobench/physics/attitude.h"
+#include "render_reader.h"
 #include "yaml_limits.h"
 #include "yaml_load.h"
 #include "yaml_reader.h"
@@ -188,11 +189,13 @@ void ParseIntrinsics(const MapReader& m, physics::CameraIntrinsics& in) {
   }
 }
 
+// `render` (render_reader.h) switches the camera to the rendered marker mode.
 void ParseCamera(const YAML::Node& node, const std::string& path, double control_period_s,
-                 physics::CameraParams& camera) {
+                 const physics::Target& target, physics::CameraParams& camera,
+                 std::optional<physics::RenderParams>& render) {
   std::vector<std::string> keys = kIntrinsicKeys;
   keys.insert(keys.end(), {"mount", "rate_hz", "latency_ms", "pixel_noise_px", "disparity_noise_px", "baseline_m",
-                           "dropout_probability", "min_depth_m"});
+                           "dropout_probability", "min_depth_m", "render"});
   const MapReader m(node, path, keys);
   ParseIntrinsics(m, camera.intrinsics);
   if (m.Has("mount")) ParseMount(m.Get("mount"), m.Path("mount"), camera.R_BC, camera.p_BC_m);
@@ -213,6 +216,13 @@ void ParseCamera(const YAML::Node& node, const std::string& path, double control
   m.Number("baseline_m", camera.baseline_m);
   m.Number("dropout_probability", camera.dropout_probability);
   m.Number("min_depth_m", camera.min_depth_m);
+  if (m.Has("render")) {
+    if (camera.pixel_noise_px != 0.0)
+      Fail(m.Path("pixel_noise_px"), "must be 0 with a rendered camera (the image carries its own sensor noise), got " +
+                                         Str(camera.pixel_noise_px));
+    render.emplace();
+    ParseRender(m.Get("render"), m.Path("render"), target, *render);
+  }
 }
 
 void ParseEstimateNoise(const YAML::Node& node, const std::string& path, physics::EstimateNoiseParams& noise) {
@@ -533,7 +543,10 @@ void ParseTruth(const MapReader& m, const std::string& path, const Context& ctx,
     Check(truth_alone.Validate(g), "", path, {{"rotor.", "rotors."}});
   }
   v.camera.frame_rate_hz = 1.0 / ctx.world.control_period_s;  // default: one frame per control tick
-  if (m.Has("camera")) ParseCamera(m.Get("camera"), m.Path("camera"), ctx.world.control_period_s, v.camera);
+  if (m.Has("camera")) {
+    ParseCamera(m.Get("camera"), m.Path("camera"), ctx.world.control_period_s,
+                ctx.targets->at(static_cast<std::size_t>(v.target_index)).target, v.camera, v.render);
+  }
   Check(v.camera.ValidateTiming(ctx.world.control_period_s, ""), "", m.Path("camera"),
         {{"intrinsics.", ""},
          {"R_BC", "mount.rpy_deg"},

@@ -81,7 +81,8 @@ struct CameraParams {
   }
 };
 
-enum class FeatureStatus { kVisible, kBehindCamera, kOutOfImage, kDropped };
+// kNotDetected: a rendered camera's detector did not find the marker (marker_camera.h).
+enum class FeatureStatus { kVisible, kBehindCamera, kOutOfImage, kDropped, kNotDetected };
 
 struct FeatureObservation {
   FeatureStatus status = FeatureStatus::kOutOfImage;

@@ -115,6 +115,10 @@ struct DetectorParams {
   double min_marker_perimeter_rate = 0.03;
   double max_marker_perimeter_rate = 4.0;
   double polygonal_approx_accuracy_rate = 0.03;
+  // Candidates whose corners are closer than this times the perimeter are
+  // merged (the larger kept): a quiet zone narrower than about 0.05 x the
+  // marker's perimeter / sqrt(2) makes the sheet's outline swallow the marker.
+  double min_marker_distance_rate = 0.05;
   int corner_refinement_win_size = 5;
   int corner_refinement_max_iterations = 30;
   double corner_refinement_min_accuracy = 0.01;

@@ -70,6 +70,23 @@
 
 namespace servobench::server {
 
+// A rendered camera's frames (recording.h RenderedFrameRecord): detection
+// rate = detected / frames; corner error of the detected corners against the
+// analytic projection of the true corners, RMS and nearest-rank p95 over
+// every detected corner (px, NaN without a detection); mean render and
+// detect time per frame (us; they measure the machine).
+struct DetectionMetrics {
+  std::int64_t frames = 0;
+  std::int64_t detected = 0;
+  std::int64_t frames_lost = 0;
+  std::int64_t fallback_searches = 0;   // frames whose ROI search failed and the full frame was searched
+  double detection_rate = 0.0;
+  double corner_rms_px = 0.0;
+  double corner_p95_px = 0.0;
+  double render_us_mean = 0.0;
+  double detect_us_mean = 0.0;
+};
+
 struct SegmentMetrics {
   std::string name;
   std::string status;   // "converged", "not_converged", "diverged", "crashed", "lost_target", "numerical_error"
@@ -88,6 +105,7 @@ struct SegmentMetrics {
   double max_speed_mps = 0.0;
   std::int64_t mixer_saturated_steps = 0;
   std::int64_t num_ticks = 0;            // not in the JSON; for tables and tests
+  std::optional<DetectionMetrics> detection;  // rendered cameras only
 };
 
 struct SolveTimeStats {
@@ -114,7 +132,12 @@ struct VehicleMetrics {
   std::int64_t features_lost_steps = 0;
   std::int64_t commands_clipped = 0;  // ticks whose command was clipped to the limits (command_tracker.h)
   double max_tilt_deg = 0.0;
+  std::optional<DetectionMetrics> detection;  // rendered cameras only (JSON "detection")
 };
+
+// The detection metrics of the frames of `v` with segment == `segment`
+// (all frames when segment < 0).
+[[nodiscard]] DetectionMetrics ComputeDetection(const VehicleRecording& v, int segment);
 
 struct RunMetrics {
   std::string scenario;

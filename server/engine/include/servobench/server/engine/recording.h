@@ -7,6 +7,7 @@
 // metrics judge), `measured_px` is what the sensor delivered to the controller.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -55,6 +56,23 @@ struct TickRecord {
 
 // Mode string of a tick for logs: "mpc", "fallback", "lost", "pid", "kinematic".
 
+// One captured frame of a rendered camera (physics/marker_camera.h).
+struct RenderedFrameRecord {
+  std::int64_t tick = 0;          // capture tick
+  int segment = 0;
+  bool detected = false;
+  bool used_fallback = false;     // the ROI search failed and the full frame was searched
+  // Detected corners against the analytic projection of the true corners at
+  // the capture instant (true intrinsics), per corner and RMS over the four; NaN when not detected.
+  std::array<double, 4> corner_error_px{};
+  double corner_rms_px = 0.0;
+  double distance_m = 0.0;        // camera centre to marker centre
+  double view_angle_deg = 0.0;    // between the marker's normal and the direction to the camera
+  double render_us = 0.0;
+  double detect_us = 0.0;
+  std::array<Eigen::Vector2d, 4> corners_px{};  // detected (meaningful when detected)
+};
+
 struct SegmentRecord {
   std::string name;
   std::int64_t first_tick = 0;    // index into VehicleRecording::ticks
@@ -102,10 +120,13 @@ struct VehicleRecording {
   std::int64_t commands_clipped = 0;  // ticks whose command was clipped to the limits (command_tracker.h)
   std::int64_t infeasible = 0;     // primary solves with status infeasible
   std::int64_t fallbacks = 0;      // ticks whose input came from a fallback
+  bool rendered = false;           // camera.render: frames below
+  std::vector<RenderedFrameRecord> rendered_frames;
 
   void Reserve(std::int64_t num_ticks, int points) {
     ticks.reserve(static_cast<std::size_t>(num_ticks));
     feature_px.reserve(static_cast<std::size_t>(num_ticks) * static_cast<std::size_t>(points));
+    if (rendered) rendered_frames.reserve(static_cast<std::size_t>(num_ticks));
   }
   [[nodiscard]] const Eigen::Vector2d& pixel(std::int64_t tick, int point) const {
     return feature_px[static_cast<std::size_t>(tick) * static_cast<std::size_t>(num_points) + static_cast<std::size_t>(point)];

@@ -34,6 +34,7 @@
 #include "servobench/controllers/excitation.h"
 #include "servobench/controllers/visual_servo_controller.h"
 #include "servobench/physics/camera.h"
+#include "servobench/physics/marker_camera.h"
 #include "servobench/physics/estimator.h"
 #include "servobench/physics/target.h"
 #include "servobench/physics/vehicle.h"
@@ -106,6 +107,7 @@ struct VehicleSpec {
   VehicleKind kind = VehicleKind::kQuadrotor;
   physics::VehicleParams truth;         // body, rotor geometry, rotor actuator (mixer = believed)
   physics::CameraParams camera;         // true camera
+  std::optional<physics::RenderParams> render;  // camera.render: the rendered marker camera (absent: point camera)
   physics::EstimateNoiseParams estimate_noise;
   physics::InitialState initial;
   ControllerSpec controller;

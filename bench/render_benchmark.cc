@@ -1,0 +1,68 @@
+// Rendered camera cost per frame (physics/marker_camera.h): render and
+// detect a 0.3 m ArUco marker at 1.3 m in a 1280 x 720 ZED-like image, with
+// the ROI (the default) and with the full frame, with and without motion
+// blur. Counters: frames_per_s, and realtime_x = frames_per_s / 100 (a
+// 100 Hz camera; the loop's other work is not included).
+// Run pinned to one core on an idle machine:  taskset -c 0 ./render_benchmark
+#include <cmath>
+
+#include <benchmark/benchmark.h>
+
+#include "servobench/physics/attitude.h"
+#include "servobench/physics/marker_camera.h"
+#include "servobench/physics/target.h"
+
+namespace {
+
+using namespace servobench::physics;
+
+RenderParams ZedLike(bool roi, int blur_samples) {
+  RenderParams r;
+  r.marker.size_m = 0.3;
+  r.marker.quiet_zone_m = 0.06;
+  r.photometric.background_level = 0.35;
+  r.photometric.white_level = 0.85;
+  r.photometric.electrons_per_ms = 2400;
+  r.photometric.gamma = 2.2;
+  r.photometric.read_noise_e = 5;
+  r.photometric.shot_noise = true;
+  r.photometric.vignetting = 0.15;
+  r.blur_samples = blur_samples;
+  r.roi = roi;
+  return r;
+}
+
+void BM_RenderAndDetect(benchmark::State& state) {
+  const bool roi = state.range(0) != 0;
+  const int blur = static_cast<int>(state.range(1));
+  const CameraParams camera;
+  const MarkerRenderer renderer(camera, ZedLike(roi, blur));
+  const Target target = MakeSquareTarget(0.3, {1.3, 0.0, 1.5}, FacingOrientation({1, 0, 0}));
+  VehicleState truth;
+  truth.p_W_m = {0.0, 0.05, 1.47};
+  truth.v_W_mps = {0.1, 0.05, 0.0};
+  truth.omega_B_radps = {0.05, 0.1, 0.2};
+  std::uint64_t frame = 0;
+  double render_us = 0.0;
+  double detect_us = 0.0;
+  std::int64_t detected = 0;
+  for (auto _ : state) {
+    const Detection d = renderer.Capture(truth, target, 1, frame++);
+    render_us += d.render_us;
+    detect_us += d.detect_us;
+    detected += d.detected ? 1 : 0;
+    benchmark::DoNotOptimize(d.corners_px);
+  }
+  const double n = static_cast<double>(state.iterations());
+  state.counters["frames_per_s"] = benchmark::Counter(n, benchmark::Counter::kIsRate);
+  state.counters["realtime_x"] = benchmark::Counter(n / 100.0, benchmark::Counter::kIsRate);
+  state.counters["render_us"] = render_us / n;
+  state.counters["detect_us"] = detect_us / n;
+  state.counters["detection_rate"] = static_cast<double>(detected) / n;
+}
+// Args: {roi, blur_samples}.
+BENCHMARK(BM_RenderAndDetect)->Args({1, 1})->Args({1, 4})->Args({0, 1})->Args({0, 4})->Unit(benchmark::kMillisecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();
