@@ -47,3 +47,8 @@ if(TARGET servobench::physics)
   add_executable(render_benchmark render_benchmark.cc)
   target_link_libraries(render_benchmark PRIVATE servobench::physics benchmark::benchmark)
 endif()
+if(TARGET servobench::physics)
+  # Not a benchmark: prints the detection-range table of docs/rendered_camera.md.
+  add_executable(detection_range detection_range.cc)
+  target_link_libraries(detection_range PRIVATE servobench::physics)
+endif()
