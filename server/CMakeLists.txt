@@ -35,6 +35,7 @@ target_link_libraries(servobench_engine PUBLIC servobench::scenario servobench::
                                          PRIVATE Threads::Threads)
 
 add_library(servobench_report
+  report/src/detection_plot.cc   # rendered cameras: detection vs distance and angle
   report/src/metrics_json.cc report/src/mc_json.cc report/src/tables.cc
   report/src/outputs.cc report/src/plots.cc report/src/mc_csv.cc report/src/mc_plots.cc report/src/gnuplot.cc
   report/src/sensitivity_json.cc report/src/mc_sensitivity_plots.cc)

@@ -30,7 +30,7 @@ std::filesystem::path ScenarioDir() { return servobench::testing::SourceDir() / 
 
 const char* const kShipped[] = {"paper_sim",  "paper_real",         "multi_vehicle",          "kinematic",
                                 "swarm_100", "identify_excitation", "paper_real_offset_free",
-                                "paper_real_rendered"};
+                                "paper_real_rendered", "detection_range"};
 
 Scenario LoadOk(const std::string& yaml, const std::filesystem::path& base_dir = {}) {
   ScenarioLoad load = ParseScenario(yaml, base_dir);

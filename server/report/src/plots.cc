@@ -30,6 +30,7 @@
 #include <unistd.h>
 
 #include "servobench/server/report/outputs.h"
+#include "detection_plot.h"
 #include "gnuplot.h"
 
 namespace servobench::server {
@@ -363,13 +364,13 @@ void PathPlot(std::string& s, const VehicleRecording& v, const VehicleMetrics* v
 }
 
 struct PlotFiles {
-  fs::path feature_error, velocity, image_plane, path;
+  fs::path feature_error, velocity, image_plane, path, detection;
 };
 
 PlotFiles FilesFor(const fs::path& dir, const VehicleRecording& v) {
   const std::string base = FileSafeName(v.name);
   return {dir / (base + "_feature_error.png"), dir / (base + "_velocity.png"), dir / (base + "_image_plane.png"),
-          dir / (base + "_path.png")};
+          dir / (base + "_path.png"), dir / (base + "_detection.png")};
 }
 
 std::string VehicleScript(const VehicleRecording& v, const VehicleMetrics* vm, const PlotFiles& files) {
@@ -383,6 +384,7 @@ std::string VehicleScript(const VehicleRecording& v, const VehicleMetrics* vm, c
   ImagePlanePlot(s, v, vm, files.image_plane, idx);
   s += "set terminal pngcairo size 1300,650 noenhanced font 'sans,10'\n";
   PathPlot(s, v, vm, files.path, idx);
+  if (v.rendered) internal::DetectionPlot(s, v, files.detection);
   s += "set output\nundefine $*\n";
   return s;
 }
