@@ -22,6 +22,7 @@
 #include "servobench/physics/kinematic_body.h"
 #include "servobench/physics/marker_camera.h"
 #include "servobench/physics/world.h"
+#include "rendered_frame.h"
 
 namespace servobench::server {
 namespace {
@@ -199,43 +200,11 @@ void RecordTruePixels(VehicleRun& v, const phy::VehicleState& truth, TickRecord&
   row.feature_rms_px = visible > 0 ? std::sqrt(sum_sq / visible) : kNaN;
 }
 
-// A rendered camera's capture: the marker drawn from the true pose and
-// detected; the detected corners replace the projected pixels (depth stays
-// the true one, the stereo noise is the sensor's), an undetected marker
-// loses all four features. The frame's detection quality is recorded.
+// A rendered camera's capture (rendered_frame.h): its observation replaces the projection.
 void RenderFrame(VehicleRun& v, std::int64_t k, const phy::VehicleState& truth, int segment) {
-  const phy::Detection d = v.renderer->Capture(truth, *v.target, v.render_seed, static_cast<std::uint64_t>(k));
-  const phy::CameraModel& model = v.camera->model();
-  RenderedFrameRecord f;
-  f.tick = k;
-  f.segment = segment;
-  f.detected = d.detected;
-  f.used_fallback = d.used_fallback;
-  f.render_us = d.render_us;
-  f.detect_us = d.detect_us;
-  f.corners_px = d.corners_px;
-  const Eigen::Vector3d p_CT = model.PointInCamera(truth, v.target->p_WT_m);
-  f.distance_m = p_CT.norm();
-  const Eigen::Matrix3d R_WB = truth.q_WB.toRotationMatrix();
-  const Eigen::Vector3d to_camera_W = truth.p_W_m + R_WB * model.params().p_BC_m - v.target->p_WT_m;
-  const Eigen::Vector3d normal_W = v.target->q_WT * Eigen::Vector3d::UnitZ();
-  f.view_angle_deg = std::acos(std::clamp(normal_W.dot(to_camera_W.normalized()), -1.0, 1.0)) * 180.0 / M_PI;
-  v.rendered_obs.assign(v.truth_obs.begin(), v.truth_obs.end());
-  double sum_sq = 0.0;
-  for (std::size_t i = 0; i < v.rendered_obs.size(); ++i) {
-    phy::FeatureObservation& o = v.rendered_obs[i];
-    if (!d.detected) {
-      f.corner_error_px[i] = kNaN;
-      o = {phy::FeatureStatus::kNotDetected, Eigen::Vector2d::Zero(), 0.0};
-      continue;
-    }
-    const double err = (d.corners_px[i] - o.pixel_px).norm();  // a detected corner is in view: o is visible
-    sum_sq += err * err;
-    f.corner_error_px[i] = err;
-    o = {phy::FeatureStatus::kVisible, d.corners_px[i], model.PointInCamera(truth, (*v.points_W)[i]).z()};
-  }
-  f.corner_rms_px = d.detected ? std::sqrt(sum_sq / 4.0) : kNaN;
-  v.recording->rendered_frames.push_back(f);
+  v.recording->rendered_frames.push_back(CaptureRenderedFrame(*v.renderer, v.camera->model(), *v.target, *v.points_W,
+                                                              truth, v.truth_obs, v.render_seed, k, segment,
+                                                              v.rendered_obs));
 }
 
 // 2. Camera sensor and perception: a new frame becomes the controller's

@@ -257,13 +257,14 @@ DetectionMetrics ComputeDetection(const VehicleRecording& v, int segment) {
     if (!f.detected) continue;
     ++d.detected;
     for (const double e : f.corner_error_px) {
+      if (!std::isfinite(e)) continue;  // no reference (rendered_frame.cc)
       sum_sq += e * e;
       errors.push_back(e);
     }
   }
   d.frames_lost = d.frames - d.detected;
   d.detection_rate = d.frames > 0 ? static_cast<double>(d.detected) / static_cast<double>(d.frames) : kNaN;
-  d.corner_rms_px = d.detected > 0 ? std::sqrt(sum_sq / (4.0 * static_cast<double>(d.detected))) : kNaN;
+  d.corner_rms_px = errors.empty() ? kNaN : std::sqrt(sum_sq / static_cast<double>(errors.size()));
   d.corner_p95_px = errors.empty() ? kNaN : Percentile(std::move(errors), 95.0);
   d.render_us_mean = d.frames > 0 ? render_us / static_cast<double>(d.frames) : kNaN;
   d.detect_us_mean = d.frames > 0 ? detect_us / static_cast<double>(d.frames) : kNaN;

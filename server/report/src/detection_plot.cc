@@ -20,7 +20,7 @@ std::string BinnedBlock(const VehicleRecording& v, const std::string& name, doub
     hi = std::max(hi, f.*x);
   }
   const double width = hi > lo ? (hi - lo) / kBins : 1.0;
-  std::vector<int> frames(kBins, 0), detected(kBins, 0);
+  std::vector<int> frames(kBins, 0), detected(kBins, 0), with_error(kBins, 0);
   std::vector<double> sum_sq(kBins, 0.0);
   std::string dots = "$" + name + "_dots << EOD\n";
   for (const RenderedFrameRecord& f : v.rendered_frames) {
@@ -28,6 +28,8 @@ std::string BinnedBlock(const VehicleRecording& v, const std::string& name, doub
     ++frames[static_cast<std::size_t>(b)];
     if (!f.detected) continue;
     ++detected[static_cast<std::size_t>(b)];
+    if (!std::isfinite(f.corner_rms_px)) continue;  // no reference corner (rendered_frame.cc)
+    ++with_error[static_cast<std::size_t>(b)];
     sum_sq[static_cast<std::size_t>(b)] += f.corner_rms_px * f.corner_rms_px;
     GpNum(dots, f.*x);
     dots += ' ';
@@ -42,7 +44,7 @@ std::string BinnedBlock(const VehicleRecording& v, const std::string& name, doub
     bins += ' ';
     GpNum(bins, static_cast<double>(detected[i]) / frames[i]);
     bins += ' ';
-    GpNum(bins, detected[i] > 0 ? std::sqrt(sum_sq[i] / detected[i]) : NAN);
+    GpNum(bins, with_error[i] > 0 ? std::sqrt(sum_sq[i] / with_error[i]) : NAN);
     bins += '\n';
   }
   return dots + "EOD\n" + bins + "EOD\n";
