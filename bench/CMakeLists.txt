@@ -41,3 +41,14 @@ if(TARGET servobench::plugin)
   target_compile_options(plugin_benchmark PRIVATE -ffp-contract=off)  # as the plugin (ibvs_pd_law.h)
   add_dependencies(plugin_benchmark servobench_ibvs_pd)
 endif()
+
+# The rendered camera per frame: render + detect, ROI vs full frame, blur.
+if(TARGET servobench::physics)
+  add_executable(render_benchmark render_benchmark.cc)
+  target_link_libraries(render_benchmark PRIVATE servobench::physics benchmark::benchmark)
+endif()
+if(TARGET servobench::physics)
+  # Not a benchmark: prints the detection-range table of docs/rendered_camera.md.
+  add_executable(detection_range detection_range.cc)
+  target_link_libraries(detection_range PRIVATE servobench::physics)
+endif()

@@ -23,12 +23,13 @@ endfunction()
 add_library(servobench_scenario scenario/src/scenario.cc scenario/src/vehicle_spec.cc scenario/src/controller_spec.cc
   scenario/src/model_file.cc scenario/src/schema.cc scenario/src/schema_tables.cc   # the field tables (servobench schema)
   scenario/src/montecarlo.cc scenario/src/text_file.cc
+  scenario/src/render_reader.cc   # camera.render
   scenario/src/controller_override.cc scenario/src/suite.cc   # `servobench suite`: --controller, suite files
   scenario/src/sobol_sequence.cc scenario/src/saltelli_design.cc scenario/src/inverse_normal.cc)   # the Saltelli design
 servobench_server_part(scenario)
 target_link_libraries(servobench_scenario PUBLIC servobench::controllers servobench::physics PRIVATE yaml-cpp)
 
-add_library(servobench_engine engine/src/episode.cc engine/src/metrics.cc engine/src/mc_stats.cc engine/src/mc_runner.cc
+add_library(servobench_engine engine/src/episode.cc engine/src/rendered_frame.cc engine/src/metrics.cc engine/src/mc_stats.cc engine/src/mc_runner.cc
   engine/src/sobol_indices.cc engine/src/correlation_ratio.cc engine/src/effect_shape.cc
   engine/src/mc_sensitivity.cc engine/src/findings.cc)
 servobench_server_part(engine)
@@ -36,6 +37,7 @@ target_link_libraries(servobench_engine PUBLIC servobench::scenario servobench::
                                          PRIVATE Threads::Threads)
 
 add_library(servobench_report
+  report/src/detection_plot.cc   # rendered cameras: detection vs distance and angle
   report/src/metrics_json.cc report/src/mc_json.cc report/src/tables.cc
   report/src/outputs.cc report/src/plots.cc report/src/mc_csv.cc report/src/mc_plots.cc report/src/gnuplot.cc
   report/src/sensitivity_json.cc report/src/mc_sensitivity_plots.cc)

@@ -20,7 +20,9 @@
 #include "servobench/physics/camera.h"
 #include "servobench/physics/estimator.h"
 #include "servobench/physics/kinematic_body.h"
+#include "servobench/physics/marker_camera.h"
 #include "servobench/physics/world.h"
+#include "rendered_frame.h"
 
 namespace servobench::server {
 namespace {
@@ -96,6 +98,11 @@ struct VehicleRun {
   phy::VehicleId id = -1;
   const std::vector<Eigen::Vector3d>* points_W = nullptr;
   std::unique_ptr<phy::CameraSensor> camera;
+  // camera.render: the marker is drawn and detected at each capture tick.
+  std::unique_ptr<phy::MarkerRenderer> renderer;
+  const phy::Target* target = nullptr;
+  std::uint64_t render_seed = 0;
+  std::vector<phy::FeatureObservation> rendered_obs;
   std::unique_ptr<phy::StateEstimator> estimator;
   std::unique_ptr<ctl::Controller> controller;  // null when it cannot be built (numerical_error) or remote
   std::unique_ptr<ctl::CommandTracker> tracker;  // the command's checks, clipping and inner loops
@@ -193,10 +200,22 @@ void RecordTruePixels(VehicleRun& v, const phy::VehicleState& truth, TickRecord&
   row.feature_rms_px = visible > 0 ? std::sqrt(sum_sq / visible) : kNaN;
 }
 
+// A rendered camera's capture (rendered_frame.h): its observation replaces the projection.
+void RenderFrame(VehicleRun& v, std::int64_t k, const phy::VehicleState& truth, int segment) {
+  v.recording->rendered_frames.push_back(CaptureRenderedFrame(*v.renderer, v.camera->model(), *v.target, *v.points_W,
+                                                              truth, v.truth_obs, v.render_seed, k, segment,
+                                                              v.rendered_obs));
+}
+
 // 2. Camera sensor and perception: a new frame becomes the controller's
 // measured features, normalised with the intrinsics the controller believes.
-void Perceive(VehicleRun& v, std::int64_t k, double t) {
-  v.camera->TickObserved(k, t, v.truth_obs);  // the observation above: one projection per tick
+void Perceive(VehicleRun& v, std::int64_t k, double t, const phy::VehicleState& truth, int segment) {
+  if (v.renderer && k % v.camera->ticks_per_frame() == 0) {
+    RenderFrame(v, k, truth, segment);
+    v.camera->TickObserved(k, t, v.rendered_obs);
+  } else {
+    v.camera->TickObserved(k, t, v.truth_obs);  // the observation above: one projection per tick
+  }
   const auto& latest = v.camera->latest();
   if (!latest) {
     for (auto& f : v.features) f.valid = false;
@@ -371,7 +390,7 @@ void ControlTick(VehicleRun& v, std::int64_t k, double t, const phy::World& worl
   const phy::VehicleState& truth = v.kinematic ? v.kinematic_state : world.state(v.id);
   TickRecord row = BeginTick(v, k, t, truth);
   RecordTruePixels(v, truth, row);
-  Perceive(v, k, t);
+  Perceive(v, k, t, truth, row.segment);
   if (v.kinematic) {
     KinematicTick(v, h, row);
   } else {
@@ -519,6 +538,11 @@ std::int64_t SetUpVehicle(VehicleRun& v, const Scenario& scenario, int i, std::u
   const std::size_t points = v.points_W->size();
   try {
     v.camera = std::make_unique<phy::CameraSensor>(spec.camera, h, VehicleSeed(seed, spec.name, 0));
+    if (spec.render) {
+      v.renderer = std::make_unique<phy::MarkerRenderer>(spec.camera, *spec.render);
+      v.target = &scenario.targets.at(static_cast<std::size_t>(spec.target_index)).target;
+      v.render_seed = VehicleSeed(seed, spec.name, 2);
+    }
     if (v.kinematic) {
       v.kinematic_ibvs = std::make_unique<ctl::IbvsLaw>(spec.controller.options.ibvs);
       v.kinematic_state.p_W_m = spec.initial.p_W_m;
@@ -536,7 +560,9 @@ std::int64_t SetUpVehicle(VehicleRun& v, const Scenario& scenario, int i, std::u
   v.pixel_scratch.reserve(points);
   v.normalized_scratch.reserve(points);
 
+  v.rendered_obs.reserve(points);
   VehicleRecording& rec = *v.recording;
+  rec.rendered = v.renderer != nullptr;
   rec.name = spec.name;
   rec.kind = v.kinematic ? "kinematic" : "quadrotor";
   rec.controller = v.kinematic ? "ibvs" : spec.controller.type;

@@ -20,6 +20,9 @@ const Block& Body();
 const Block& Rotors();
 const Block& Camera();
 const Block& Mount();
+const Block& Render();          // render_reader.cc
+const Block& RenderMarker();
+const Block& RenderDetector();
 const Block& EstimateNoise();
 const Block& Replicate();
 // Controller (controller_spec.cc).

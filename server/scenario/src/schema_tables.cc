@@ -231,7 +231,89 @@ const Block& Camera() {
        .meaning = "per feature per frame"},
       {.key = "min_depth_m", .type = "number", .unit = "m", .default_text = "0.001", .range = "> 0",
        .meaning = "nearer (or behind) is lost"},
+      {.key = "render", .type = "map", .default_text = "absent (point camera)",
+       .range = "a `square` target; `pixel_noise_px: 0`",
+       .meaning = "the rendered marker camera, see `vehicles[i].camera.render` and docs/rendered_camera.md"},
   })};
+  return b;
+}
+
+const Block& Render() {
+  static const Block b{"vehicles[i].camera.render", {
+      {.key = "marker", .type = "map", .default_text = "aruco_4x4_50 id 0",
+       .meaning = "the printed marker, see `vehicles[i].camera.render.marker`"},
+      {.key = "detector", .type = "map", .default_text = "cv::aruco's defaults, SUBPIX",
+       .meaning = "detector parameters, see `vehicles[i].camera.render.detector`"},
+      {.key = "supersampling", .type = "integer", .default_text = "16", .range = "[1, 256]",
+       .meaning = "samples per edge pixel (N-rooks pattern)"},
+      {.key = "blur_samples", .type = "integer", .default_text = "1", .range = "[1, 64]",
+       .meaning = "sub-frame poses over the exposure (1: no motion blur)"},
+      {.key = "roi", .type = "bool", .default_text = "true",
+       .meaning = "render and search the marker's region first, the full frame when it is not found"},
+      {.key = "roi_margin_px", .type = "integer", .unit = "px", .default_text = "24", .range = ">= 0",
+       .meaning = "around the projected sheet"},
+      {.key = "background_level", .type = "number", .default_text = "0.5", .range = "[0, 1]",
+       .meaning = "reflectance of the background"},
+      {.key = "white_level", .type = "number", .default_text = "0.9", .range = "[0, 1]", .meaning = "paper"},
+      {.key = "black_level", .type = "number", .default_text = "0.05", .range = "[0, 1]", .meaning = "ink"},
+      {.key = "vignetting", .type = "number", .default_text = "0", .range = "[0, 1)",
+       .meaning = "relative loss at the image corner"},
+      {.key = "exposure_ms", .type = "number", .unit = "ms", .default_text = "5", .range = "> 0",
+       .meaning = "exposure, also the motion-blur window"},
+      {.key = "electrons_per_ms", .type = "number", .unit = "e/ms", .default_text = "2000", .range = "> 0",
+       .meaning = "for reflectance 1 at the image centre"},
+      {.key = "gain_dn_per_e", .type = "number", .unit = "DN/e", .default_text = "0.02", .range = "> 0",
+       .meaning = "sensor gain"},
+      {.key = "gamma", .type = "number", .default_text = "1", .range = "> 0", .meaning = "output gamma (1: linear)"},
+      {.key = "read_noise_e", .type = "number", .unit = "e", .default_text = "0", .range = ">= 0",
+       .meaning = "read noise sigma"},
+      {.key = "shot_noise", .type = "bool", .default_text = "false", .meaning = "Poisson shot noise"},
+  }};
+  return b;
+}
+
+const Block& RenderMarker() {
+  static const Block b{"vehicles[i].camera.render.marker", {
+      {.key = "family", .type = "enum", .default_text = "aruco_4x4_50",
+       .meaning = "marker dictionary (AprilTag through cv::aruco's dictionary)",
+       .values = {"aruco_4x4_50", "aruco_6x6_250", "apriltag_36h11"}},
+      {.key = "id", .type = "integer", .default_text = "0", .range = "an id of the family", .meaning = "marker id"},
+      {.key = "size_m", .type = "number", .unit = "m", .default_text = "the target's `side_m`",
+       .range = "= the target's `side_m`", .meaning = "side of the black outer border"},
+      {.key = "border_bits", .type = "integer", .default_text = "1", .range = ">= 1",
+       .meaning = "black border width in cells"},
+      {.key = "quiet_zone_m", .type = "number", .unit = "m", .default_text = "0.05", .range = ">= 0",
+       .meaning = "white margin around the marker (below about 0.14 x size_m it is never detected)"},
+  }};
+  return b;
+}
+
+const Block& RenderDetector() {
+  static const Block b{"vehicles[i].camera.render.detector", {
+      {.key = "corner_refinement", .type = "enum", .default_text = "subpix", .meaning = "cv::aruco CORNER_REFINE_*",
+       .values = {"subpix", "contour", "apriltag", "none"}},
+      {.key = "adaptive_thresh_win_size_min", .type = "integer", .unit = "px", .default_text = "3", .range = ">= 3",
+       .meaning = "cv::aruco::DetectorParameters, same name"},
+      {.key = "adaptive_thresh_win_size_max", .type = "integer", .unit = "px", .default_text = "23",
+       .range = ">= the min", .meaning = "same"},
+      {.key = "adaptive_thresh_win_size_step", .type = "integer", .unit = "px", .default_text = "10", .range = "> 0",
+       .meaning = "same"},
+      {.key = "adaptive_thresh_constant", .type = "number", .default_text = "7", .meaning = "same"},
+      {.key = "min_marker_perimeter_rate", .type = "number", .default_text = "0.03", .range = "> 0",
+       .meaning = "same"},
+      {.key = "max_marker_perimeter_rate", .type = "number", .default_text = "4", .range = "> the min",
+       .meaning = "same"},
+      {.key = "polygonal_approx_accuracy_rate", .type = "number", .default_text = "0.03", .range = "> 0",
+       .meaning = "same"},
+      {.key = "min_marker_distance_rate", .type = "number", .default_text = "0.05", .range = ">= 0",
+       .meaning = "same (candidates closer are merged)"},
+      {.key = "corner_refinement_win_size", .type = "integer", .unit = "px", .default_text = "5", .range = ">= 1",
+       .meaning = "same"},
+      {.key = "corner_refinement_max_iterations", .type = "integer", .default_text = "30", .range = ">= 1",
+       .meaning = "same"},
+      {.key = "corner_refinement_min_accuracy", .type = "number", .unit = "px", .default_text = "0.01",
+       .range = "> 0", .meaning = "same"},
+  }};
   return b;
 }
 
@@ -591,6 +673,7 @@ const std::vector<const Block*>& SchemaBlocks() {
   static const std::vector<const Block*> blocks = {
       &ScenarioRoot(), &World(),        &Metrics(),     &TargetEntry(),   &MissionSegment(), &Goal(),
       &VehicleEntry(), &Initial(),      &Body(),        &Rotors(),        &Camera(),         &Mount(),
+      &Render(),       &RenderMarker(), &RenderDetector(),
       &EstimateNoise(), &Controller(),  &Ibvs(),        &AdaptiveGain(),  &Reference(),      &Mpc(),
       &Pid(),          &OffsetFree(),   &Excitation(),  &Model(),         &ModelRotors(),    &ModelCamera(),
       &Replicate(),    &MonteCarlo(),   &McParameter(), &Variant()};
