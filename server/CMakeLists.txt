@@ -8,7 +8,8 @@
 #   plugin    -> controllers; dlopen private             (controller plugins, --plugin / --plugin-dir)
 #   lockstep  -> protocol, controllers                   (remote controllers' messages, both ways)
 #   service   -> lockstep, protocol, report, engine, scenario; Boost.Asio, SQLite private
-#   apps/     servobench-server (service, plugin), servobench-mc (engine, report, MPI)
+#   http      -> service, protocol, engine, scenario; Boost.Beast (the web dashboard)
+#   apps/     servobench-server (service, http, plugin), servobench-mc (engine, report, MPI)
 #
 # The client (client/) links scenario, engine, report, protocol, lockstep and plugin, never service.
 find_package(yaml-cpp REQUIRED)
@@ -81,5 +82,14 @@ if(SERVOBENCH_TSAN)
   # the tests and the client include Asio too; one definition for all, ODR).
   target_compile_definitions(servobench_service PUBLIC BOOST_ASIO_DISABLE_FENCED_BLOCK)
 endif()
+
+# The web dashboard (`servobench-server --http`): Boost.Beast on the service's
+# io_context; writes go through the protocol over loopback (http_server.h).
+add_library(servobench_http http/src/http_server.cc http/src/dashboard_api.cc http/src/pages.cc http/src/compare.cc
+  http/src/assets.cc http/src/svg.cc http/src/replay.cc http/src/protocol_call.cc http/src/http_util.cc)
+servobench_server_part(http)
+target_link_libraries(servobench_http PUBLIC servobench::service
+                                       PRIVATE servobench::protocol servobench::engine servobench::scenario
+                                               Boost::system Threads::Threads)
 
 add_subdirectory(apps)

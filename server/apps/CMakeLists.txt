@@ -2,7 +2,7 @@ find_package(CLI11 REQUIRED)
 
 # The service executable (server/PROTOCOL.md, docs/service.md).
 add_executable(servobench-server server_main.cc)
-target_link_libraries(servobench-server PRIVATE servobench::service CLI11::CLI11)
+target_link_libraries(servobench-server PRIVATE servobench::service servobench::http CLI11::CLI11)
 servobench_plugin_host(servobench-server)   # --plugin-dir
 
 # Monte Carlo over MPI ranks (OpenMPI from Debian), when MPI is there.

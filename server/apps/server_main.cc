@@ -1,10 +1,11 @@
 // servobench-server: serves scenario runs to `servobench submit` clients.
 //   servobench-server [--listen ADDR:PORT] [--workers N] [--data-dir DIR] [--token-file FILE]
-//                     [--plugin-dir DIR] [limits...]
+//                     [--plugin-dir DIR] [--http ADDR:PORT] [limits...]
 // Protocol: server/PROTOCOL.md. Behaviour (scheduling, durability,
 // shutdown): server/service/include/servobench/server/service/service.h.
 #include <cstdio>
 #include <fstream>
+#include <memory>
 #include <sstream>
 #include <string>
 
@@ -12,6 +13,7 @@
 
 #include "servobench/common/result.h"
 #include "servobench/controllers/controller.h"
+#include "servobench/server/http/http_server.h"
 #include "servobench/server/plugin/plugin_loader.h"
 #include "servobench/server/service/service.h"
 #include "servobench/server/scenario/text_file.h"
@@ -70,6 +72,7 @@ int main(int argc, char** argv) {
   std::string token_file;
   std::string data_dir = options.data_dir.string();
   std::string plugin_dir;
+  std::string http_listen;
   app.add_option("--listen", listen,
                  "ADDR:PORT to listen on; port 0 picks a free one (printed). A non-loopback address needs --token-file")
       ->capture_default_str();
@@ -85,6 +88,10 @@ int main(int argc, char** argv) {
                  "Load every *.so in DIR (sorted) at start-up: controller plugins built against this servobench's\n"
                  "headers (docs/controllers.md). Each plugin and the types it registered are printed; a plugin that\n"
                  "fails to load stops the server (exit 2). Example: --plugin-dir /opt/servobench/plugins");
+  app.add_option("--http", http_listen,
+                 "Also serve the web dashboard and its JSON API on ADDR:PORT (HTTP; docs/service.md, \"Web\n"
+                 "dashboard\"), on the same store. Loopback needs no login; any other address needs --token-file\n"
+                 "(a login page, or Authorization: Bearer TOKEN). Example: --http 127.0.0.1:8080");
   app.add_option("--max-line-bytes", options.max_line_bytes, "Longest request line; longer: error and disconnect")
       ->check(CLI::Range(std::size_t{1024}, std::size_t{1} << 30))
       ->capture_default_str();
@@ -167,6 +174,24 @@ int main(int argc, char** argv) {
   if (const servobench::Status started = service.Start(); !started) {
     std::fprintf(stderr, "error: %s\n", started.error().message.c_str());
     return 2;
+  }
+  std::unique_ptr<servobench::server::HttpServer> http;
+  if (!http_listen.empty()) {
+    const servobench::Result<ListenAddress> http_address = SplitListen(http_listen, 8080);
+    if (!http_address) {
+      std::fprintf(stderr, "error: --http: %s\n", http_address.error().message.c_str());
+      return 2;
+    }
+    servobench::server::HttpOptions http_options;
+    http_options.listen_address = http_address->host;
+    http_options.port = http_address->port;
+    http = std::make_unique<servobench::server::HttpServer>(service, http_options);
+    if (const servobench::Status started = http->Start(); !started) {
+      std::fprintf(stderr, "error: %s\n", started.error().message.c_str());
+      return 2;
+    }
+    std::printf("servobench-server dashboard on http://%s:%u/\n", http_options.listen_address.c_str(),
+                static_cast<unsigned>(http->port()));
   }
   std::printf("servobench-server listening on %s:%u (data dir %s%s)\n", options.listen_address.c_str(),
               static_cast<unsigned>(service.port()), options.data_dir.string().c_str(),

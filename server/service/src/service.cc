@@ -137,6 +137,9 @@ class Service::Impl {
   int interrupted_on_start() const { return interrupted_on_start_; }
   const ServiceOptions& options() const { return options_; }
   asio::io_context& io() { return io_; }
+  const ResultStore& store() const { return *store_; }
+  json ActiveJobs();
+  void OnShutdown(std::function<void()> hook) { shutdown_hooks_.push_back(std::move(hook)); }
 
  private:
   void Accept();
@@ -223,6 +226,7 @@ class Service::Impl {
   std::uint64_t next_session_id_ = 1;
   std::map<std::uint64_t, std::weak_ptr<Session>> sessions_;  // I/O thread only
   bool stopping_ = false;                                      // I/O thread only
+  std::vector<std::function<void()>> shutdown_hooks_;          // Service::OnShutdown
 
   // Scheduling state, shared with the workers.
   std::mutex mutex_;
@@ -770,6 +774,7 @@ void Service::Impl::Shutdown() {
   boost::system::error_code ec;
   acceptor_.close(ec);
   signals_.cancel(ec);
+  for (auto& hook : shutdown_hooks_) hook();
   // Cancel every job: queued ones are stored now, running ones when their
   // worker returns (it sees the flag within one control tick).
   std::vector<std::shared_ptr<Job>> queued;
@@ -1296,5 +1301,23 @@ void Service::Run() { impl_->Run(); }
 void Service::Stop() { impl_->Stop(); }
 std::uint16_t Service::port() const { return impl_->port(); }
 int Service::interrupted_on_start() const { return impl_->interrupted_on_start(); }
+const ServiceOptions& Service::options() const { return impl_->options(); }
+boost::asio::io_context& Service::io_context() { return impl_->io(); }
+const ResultStore& Service::store() const { return impl_->store(); }
+json Service::ActiveJobs() const { return impl_->ActiveJobs(); }
+void Service::OnShutdown(std::function<void()> hook) { impl_->OnShutdown(std::move(hook)); }
+
+json Service::Impl::ActiveJobs() {
+  json jobs = json::array();
+  std::lock_guard<std::mutex> lock(mutex_);
+  for (const auto& [jid, j] : active_) {
+    jobs.push_back({{"job_id", j->id},
+                    {"state", j->running ? "running" : "queued"},
+                    {"done", j->done_ticks.load()},
+                    {"total", j->total_ticks},
+                    {"unit", j->montecarlo ? "trials" : "ticks"}});
+  }
+  return jobs;
+}
 
 }  // namespace servobench::server

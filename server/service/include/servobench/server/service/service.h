@@ -40,14 +40,23 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
 
+#include <nlohmann/json_fwd.hpp>
+
 #include "servobench/common/result.h"
 #include "servobench/server/service/job.h"
 
+namespace boost::asio {
+class io_context;
+}  // namespace boost::asio
+
 namespace servobench::server {
+
+class ResultStore;
 
 inline constexpr std::string_view kSoftwareVersion = "servobench 0.1.0";
 
@@ -100,6 +109,18 @@ class Service {
 
   [[nodiscard]] std::uint16_t port() const;         // the bound port (after Start)
   [[nodiscard]] int interrupted_on_start() const;   // jobs a previous server left unfinished
+  [[nodiscard]] const ServiceOptions& options() const;
+
+  // For a front end on the same loop and store (the HTTP dashboard,
+  // server/http), valid between Start() and the end of Run(): the I/O
+  // thread's io_context, the result store (thread-safe), the queued and
+  // running jobs as `status` job objects (thread-safe snapshot), and a hook
+  // called on the I/O thread when the service shuts down (the front end
+  // closes its sockets there, so that Run() can return).
+  [[nodiscard]] boost::asio::io_context& io_context();
+  [[nodiscard]] const ResultStore& store() const;
+  [[nodiscard]] nlohmann::json ActiveJobs() const;
+  void OnShutdown(std::function<void()> hook);
 
   class Impl;  // internal (service.cc); public only so that its sessions can name it
 
