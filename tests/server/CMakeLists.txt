@@ -43,3 +43,5 @@ servobench_add_test(server identified_closed_loop E2E LIBS servobench::engine se
 servobench_add_test(server sobol_sequence LIBS servobench::scenario Boost::headers)
 servobench_add_test(server montecarlo_design LIBS servobench::scenario)
 servobench_add_test(server sensitivity LIBS servobench::engine)
+# The web dashboard (server/http) over loopback: API routes, pages, auth, limits, live events.
+servobench_add_test(server http E2E LIBS servobench::http servobench::service Boost::system)

@@ -40,7 +40,7 @@ class HttpServer::Impl : public std::enable_shared_from_this<HttpServer::Impl> {
   std::uint16_t port() const { return port_; }
 
   class Connection;
-  void Subscribe(const std::shared_ptr<Connection>& c);
+  void Subscribe(std::uint64_t id, const std::shared_ptr<Connection>& c);
   void Forget(std::uint64_t id) {
     connections_.erase(id);
     subscribers_.erase(id);
@@ -56,10 +56,11 @@ class HttpServer::Impl : public std::enable_shared_from_this<HttpServer::Impl> {
   std::unique_ptr<http::Dashboard> dashboard_;
   std::uint64_t next_id_ = 1;
   std::map<std::uint64_t, std::weak_ptr<Connection>> connections_;
-  std::map<std::uint64_t, std::weak_ptr<Connection>> subscribers_;
+  std::map<std::uint64_t, std::shared_ptr<Connection>> subscribers_;  // SSE streams (they own their connection)
 
  private:
   void Accept();
+  void ArmEvents();
   void Tick();
 };
 
@@ -98,7 +99,7 @@ class HttpServer::Impl::Connection : public std::enable_shared_from_this<Connect
   void OnRead(beast::error_code ec) {
     if (ec == bhttp::error::body_limit) return Fail(413, "request body over " + std::to_string(server_->options_.max_body_bytes) + " bytes");
     if (ec == bhttp::error::header_limit) return Fail(431, "request header over " + std::to_string(server_->options_.max_header_bytes) + " bytes");
-    if (ec == beast::error::timeout) return Fail(408, "request not complete within the read timeout");
+    // A request not complete within the read timeout: beast has closed the socket already.
     if (ec == bhttp::error::end_of_stream || ec == asio::error::eof || ec == asio::error::operation_aborted ||
         ec == asio::error::connection_reset || server_->stopping_) {
       return Finish();
@@ -141,7 +142,9 @@ class HttpServer::Impl::Connection : public std::enable_shared_from_this<Connect
   }
 
   void StartEvents() {
-    server_->Subscribe(shared_from_this());
+    server_->Subscribe(id_, shared_from_this());
+    // Nothing more is read from an event stream but its end (the client leaving).
+    stream_.socket().async_wait(tcp::socket::wait_read, [self = shared_from_this()](beast::error_code) { self->Finish(); });
     SendEvent("HTTP/1.1 200 OK\r\nContent-Type: text/event-stream\r\nCache-Control: no-store\r\n"
               "X-Content-Type-Options: nosniff\r\nConnection: close\r\n\r\nretry: 2000\n\nevent: jobs\ndata: " +
               server_->dashboard_->ActiveJobsJson() + "\n\n");
@@ -167,7 +170,7 @@ class HttpServer::Impl::Connection : public std::enable_shared_from_this<Connect
   std::shared_ptr<Impl> server_;
   beast::tcp_stream stream_;
   std::uint64_t id_;
-  beast::flat_buffer buffer_{8192};
+  beast::flat_buffer buffer_;  // headers are capped by the parser's header_limit, bodies by its body_limit
   std::optional<bhttp::request_parser<bhttp::string_body>> parser_;
   http::Request request_;
   bool close_after_ = false;
@@ -220,11 +223,13 @@ void HttpServer::Impl::Accept() {
   });
 }
 
-void HttpServer::Impl::Subscribe(const std::shared_ptr<Connection>& c) {
-  for (auto& [id, weak] : connections_) {
-    if (weak.lock() == c) subscribers_[id] = c;
-  }
-  if (events_armed_ || stopping_) return;
+void HttpServer::Impl::Subscribe(std::uint64_t id, const std::shared_ptr<Connection>& c) {
+  subscribers_[id] = c;
+  ArmEvents();
+}
+
+void HttpServer::Impl::ArmEvents() {
+  if (events_armed_ || stopping_ || subscribers_.empty()) return;
   events_armed_ = true;
   events_timer_.expires_after(kEventPeriod);
   events_timer_.async_wait([self = shared_from_this()](boost::system::error_code ec) {
@@ -239,19 +244,11 @@ void HttpServer::Impl::Tick() {
   if (stopping_ || subscribers_.empty()) return;
   const std::string event = "event: jobs\ndata: " + dashboard_->ActiveJobsJson() + "\n\n";
   std::vector<std::shared_ptr<Connection>> slow;
-  std::shared_ptr<Connection> any;
-  for (auto it = subscribers_.begin(); it != subscribers_.end();) {
-    auto c = it->second.lock();
-    if (!c) {
-      it = subscribers_.erase(it);
-      continue;
-    }
+  for (const auto& [id, c] : subscribers_) {
     if (!c->SendEvent(event)) slow.push_back(c);
-    any = c;
-    ++it;
   }
-  for (auto& c : slow) c->Close();
-  if (any) Subscribe(any);
+  for (auto& c : slow) c->Close();  // its pending wait ends in Finish(), which unsubscribes it
+  ArmEvents();
 }
 
 void HttpServer::Impl::Shutdown() {
@@ -263,6 +260,7 @@ void HttpServer::Impl::Shutdown() {
   for (auto& [id, weak] : connections_) {
     if (auto c = weak.lock()) c->Close();
   }
+  subscribers_.clear();
   if (dashboard_) dashboard_->Stop();
 }
 

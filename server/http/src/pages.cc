@@ -115,7 +115,8 @@ std::string MonteCarloBody(const std::string& id, const json& mc) {
     const double rate = v.value("success_rate", 0.0);
     const json ci = v.value("success_ci95", json::array());
     std::string failures;
-    for (const auto& [status, n] : v.value("failures_by_status", json::object()).items()) {
+    const json by_status = v.value("failures_by_status", json::object());
+    for (const auto& [status, n] : by_status.items()) {
       failures += HtmlEscape(status) + " " + Num(n) + " ";
     }
     s += "<tr><td>" + HtmlEscape(name) + "</td><td class=\"num\">" + Num(v.value("trials", json())) +
