@@ -68,6 +68,8 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", std::string(servobench::server::kSoftwareVersion));
   servobench::server::ServiceOptions options;
   options.handle_signals = true;
+  options.resume = true;
+  bool no_resume = false;
   std::string listen = "127.0.0.1:7878";
   std::string token_file;
   std::string data_dir = options.data_dir.string();
@@ -92,6 +94,15 @@ int main(int argc, char** argv) {
                  "Also serve the web dashboard and its JSON API on ADDR:PORT (HTTP; docs/service.md, \"Web\n"
                  "dashboard\"), on the same store. Loopback needs no login; any other address needs --token-file\n"
                  "(a login page, or Authorization: Bearer TOKEN). Example: --http 127.0.0.1:8080");
+  app.add_flag("--no-resume", no_resume,
+               "Do not run again the detached jobs a previous server left queued or running (killed, crashed or\n"
+               "shut down): mark them interrupted instead. Default: they are queued again at start-up, in their\n"
+               "submission order, and rerun from the start (runs are deterministic: the same result)");
+  app.add_option("--max-attempts", options.max_attempts,
+                 "Resumed jobs: a job that was running when the server stopped this many times is failed instead\n"
+                 "of started again (a job that crashes its server is not retried forever)")
+      ->check(CLI::Range(1, 1000))
+      ->capture_default_str();
   app.add_option("--max-line-bytes", options.max_line_bytes, "Longest request line; longer: error and disconnect")
       ->check(CLI::Range(std::size_t{1024}, std::size_t{1} << 30))
       ->capture_default_str();
@@ -140,6 +151,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "error: %s\n", address.error().message.c_str());
     return 2;
   }
+  options.resume = !no_resume;
   options.listen_address = address->host;
   options.port = address->port;
   options.data_dir = data_dir;
@@ -199,6 +211,13 @@ int main(int argc, char** argv) {
   if (service.interrupted_on_start() > 0) {
     std::printf("  %d job(s) left unfinished by a previous server are marked interrupted\n",
                 service.interrupted_on_start());
+  }
+  if (service.resumed_on_start() > 0) {
+    std::printf("  %d job(s) left unfinished by a previous server are queued again\n", service.resumed_on_start());
+  }
+  if (service.given_up_on_start() > 0) {
+    std::printf("  %d job(s) failed: the server stopped while they ran %d times\n", service.given_up_on_start(),
+                options.max_attempts);
   }
   std::fflush(stdout);
   service.Run();

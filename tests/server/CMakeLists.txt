@@ -45,3 +45,6 @@ servobench_add_test(server montecarlo_design LIBS servobench::scenario)
 servobench_add_test(server sensitivity LIBS servobench::engine)
 # The web dashboard (server/http) over loopback: API routes, pages, auth, limits, live events.
 servobench_add_test(server http E2E LIBS servobench::http servobench::service Boost::system)
+# Accepted jobs survive a killed or stopped server (resume, --max-attempts, --no-resume): the executable.
+servobench_add_test(server service_resume E2E LIBS servobench::service Boost::system)
+add_dependencies(server_service_resume_test servobench-server)

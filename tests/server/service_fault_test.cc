@@ -385,7 +385,9 @@ TEST(ServiceFault, KillDashNineKeepsFinishedResultsAndMarksTheRunningJobInterrup
   // not look queued or running forever after a restart.
   const auto dir = FreshDir("kill9");
   std::filesystem::create_directories(dir);
-  const std::vector<std::string> args = {"--listen", "127.0.0.1:0", "--workers", "1", "--data-dir", dir.string()};
+  // --no-resume: the unfinished job is marked interrupted (the resuming default: http_resume_test.cc).
+  const std::vector<std::string> args = {"--listen", "127.0.0.1:0", "--workers", "1", "--data-dir", dir.string(),
+                                         "--no-resume"};
   ChildOutput first = Spawn(args);
   const std::string banner = ReadLineFrom(first.out_fd, 60.0);
   const std::uint16_t port = PortFrom(banner);

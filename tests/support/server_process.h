@@ -101,6 +101,13 @@ class ServerProcess {
   }
   // Its exit code once it exited (-1 while running or when killed by a signal).
   int exit_code() const { return exit_code_; }
+  // Sends `signal` (SIGKILL: a crash; SIGTERM: a shutdown) and waits for the process to end.
+  void Kill(int signal) {
+    if (pid_ > 0 && !exited_) {
+      ::kill(pid_, signal);
+      Wait();
+    }
+  }
 
  private:
   void Wait() {

@@ -243,15 +243,16 @@ std::int64_t UnixMsNow() {
 
 // ---------------------------------------------------------------- ResultStore
 
-Result<std::unique_ptr<ResultStore>> ResultStore::Open(const fs::path& data_dir) {
-  return OpenImpl(data_dir, /*read_only=*/false);
+Result<std::unique_ptr<ResultStore>> ResultStore::Open(const fs::path& data_dir, const StoreRecovery& recovery) {
+  return OpenImpl(data_dir, /*read_only=*/false, recovery);
 }
 
 Result<std::unique_ptr<ResultStore>> ResultStore::OpenReadOnly(const fs::path& data_dir) {
   return OpenImpl(data_dir, /*read_only=*/true);
 }
 
-Result<std::unique_ptr<ResultStore>> ResultStore::OpenImpl(const fs::path& data_dir, bool read_only) {
+Result<std::unique_ptr<ResultStore>> ResultStore::OpenImpl(const fs::path& data_dir, bool read_only,
+                                                           const StoreRecovery& recovery) {
   std::unique_ptr<ResultStore> store(new ResultStore());
   store->data_dir_ = data_dir;
   store->db_path_ = data_dir / "results.sqlite3";
@@ -265,7 +266,7 @@ Result<std::unique_ptr<ResultStore>> ResultStore::OpenImpl(const fs::path& data_
   }
   if (Status s = *num_objects == 0 ? store->CreateSchema() : store->CheckSchema(); !s) return s.error();
   if (!read_only) {
-    if (Status s = store->RecoverUnfinished(); !s) return s.error();
+    if (Status s = store->RecoverUnfinished(recovery); !s) return s.error();
   }
   store->InitJobIds();
   if (Status s = store->Prepare(); !s) return s.error();
@@ -367,11 +368,16 @@ Status ResultStore::CheckSchema() const {
 
 // Recovery. We hold the writer lock, so nothing queued or running has a live
 // server behind it.
-Status ResultStore::RecoverUnfinished() {
+Status ResultStore::RecoverUnfinished(const StoreRecovery& recovery) {
+  if (recovery.resume) {
+    if (Status resumed = ResumeUnfinished(recovery); !resumed) return resumed;
+  }
   sqlite3_stmt* s = nullptr;
-  const char* sql =
-      "UPDATE jobs SET state = 'interrupted', error = ?1, finished_unix_ms = ?2 "
-      "WHERE state IN ('queued', 'running')";
+  // With resume, the detached ones are queued for a rerun by now: only the others.
+  const char* sql = recovery.resume ? "UPDATE jobs SET state = 'interrupted', error = ?1, finished_unix_ms = ?2 "
+                                      "WHERE state IN ('queued', 'running') AND detached = 0"
+                                    : "UPDATE jobs SET state = 'interrupted', error = ?1, finished_unix_ms = ?2 "
+                                      "WHERE state IN ('queued', 'running')";
   if (sqlite3_prepare_v2(db_, sql, -1, &s, nullptr) != SQLITE_OK) return Error(DbError("cannot mark unfinished jobs"));
   BindText(s, 1, kInterruptedError);
   sqlite3_bind_int64(s, 2, UnixMsNow());
@@ -380,6 +386,86 @@ Status ResultStore::RecoverUnfinished() {
   if (rc != SQLITE_DONE) return Error(DbError("cannot mark unfinished jobs"));
   interrupted_on_open_ = sqlite3_changes(db_);
   return {};
+}
+
+// Detached jobs: running -> queued with one more attempt, or failed at
+// max_attempts; queued ones stay. What is left unfinished after this (jobs
+// of a client connection) RecoverUnfinished marks interrupted.
+Status ResultStore::ResumeUnfinished(const StoreRecovery& recovery) {
+  if (Status begin = Exec("BEGIN IMMEDIATE", "cannot resume unfinished jobs"); !begin) return begin;
+  const char* sql =
+      "SELECT job_id, state FROM jobs WHERE detached = 1 AND state IN ('queued', 'running') ORDER BY seq";
+  sqlite3_stmt* s = nullptr;
+  std::vector<std::pair<std::string, bool>> jobs;  // id, was running
+  if (sqlite3_prepare_v2(db_, sql, -1, &s, nullptr) == SQLITE_OK) {
+    while (sqlite3_step(s) == SQLITE_ROW) {
+      jobs.emplace_back(reinterpret_cast<const char*>(sqlite3_column_text(s, 0)),
+                        std::string_view(reinterpret_cast<const char*>(sqlite3_column_text(s, 1))) == "running");
+    }
+  }
+  sqlite3_finalize(s);
+  bool ok = true;
+  for (const auto& [id, running] : jobs) {
+    if (!running) {
+      ++resumed_on_open_;
+      continue;
+    }
+    sqlite3_stmt* u = nullptr;
+    sqlite3_prepare_v2(db_,
+                       "INSERT INTO meta(key, value) VALUES ('attempts:' || ?1, 1) "
+                       "ON CONFLICT(key) DO UPDATE SET value = value + 1 RETURNING value",
+                       -1, &u, nullptr);
+    BindText(u, 1, id);
+    const std::int64_t attempts = sqlite3_step(u) == SQLITE_ROW ? sqlite3_column_int64(u, 0) : -1;
+    sqlite3_finalize(u);
+    ok = ok && attempts > 0;
+    const bool give_up = attempts >= recovery.max_attempts;
+    sqlite3_prepare_v2(db_,
+                       give_up ? "UPDATE jobs SET state = 'failed', error = ?2, finished_unix_ms = ?3 WHERE job_id = ?1"
+                               : "UPDATE jobs SET state = 'queued', started_unix_ms = 0 WHERE job_id = ?1",
+                       -1, &u, nullptr);
+    BindText(u, 1, id);
+    const std::string why = "the server stopped while the job ran, " + std::to_string(attempts) +
+                            " times: given up after " + std::to_string(attempts) + " attempts";
+    if (give_up) {
+      BindText(u, 2, why);
+      sqlite3_bind_int64(u, 3, UnixMsNow());
+    }
+    ok = ok && sqlite3_step(u) == SQLITE_DONE;
+    sqlite3_finalize(u);
+    ++(give_up ? given_up_on_open_ : resumed_on_open_);
+  }
+  if (!ok) {
+    static_cast<void>(Exec("ROLLBACK", "cannot resume unfinished jobs"));
+    return Error(DbError("cannot resume unfinished jobs"));
+  }
+  return Exec("COMMIT", "cannot resume unfinished jobs");
+}
+
+Status ResultStore::Requeue(const std::string& job_id) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  sqlite3_stmt* s = nullptr;
+  sqlite3_prepare_v2(db_, "UPDATE jobs SET state = 'queued', started_unix_ms = 0 WHERE job_id = ?1 AND state = 'running'",
+                     -1, &s, nullptr);
+  BindText(s, 1, job_id);
+  const int rc = sqlite3_step(s);
+  sqlite3_finalize(s);
+  if (rc != SQLITE_DONE) return Error(DbError("requeue " + job_id + " failed"));
+  if (sqlite3_changes(db_) == 1) return {};
+  return Error("requeue: " + DescribeMissing(job_id, "running"));
+}
+
+std::vector<JobRecord> ResultStore::Queued() const {
+  std::vector<JobRecord> jobs;
+  std::lock_guard<std::mutex> lock(mutex_);
+  sqlite3_stmt* s = nullptr;
+  const std::string sql = std::string(kSelectFull).replace(std::string(kSelectFull).find("WHERE job_id = ?1"),
+                                                           std::string("WHERE job_id = ?1").size(),
+                                                           "WHERE state = 'queued' ORDER BY seq");
+  if (sqlite3_prepare_v2(db_, sql.c_str(), -1, &s, nullptr) != SQLITE_OK) return jobs;
+  while (sqlite3_step(s) == SQLITE_ROW) jobs.push_back(ReadRow(s));
+  sqlite3_finalize(s);
+  return jobs;
 }
 
 void ResultStore::InitJobIds() {

@@ -135,6 +135,8 @@ class Service::Impl {
 
   std::uint16_t port() const { return port_; }
   int interrupted_on_start() const { return interrupted_on_start_; }
+  int resumed_on_start() const { return store_ ? store_->resumed_on_open() : 0; }
+  int given_up_on_start() const { return store_ ? store_->given_up_on_open() : 0; }
   const ServiceOptions& options() const { return options_; }
   asio::io_context& io() { return io_; }
   const ResultStore& store() const { return *store_; }
@@ -144,6 +146,11 @@ class Service::Impl {
  private:
   void Accept();
   void Shutdown();
+  // Start with options_.resume: the stored queued jobs, checked again and
+  // queued in submission order, round-robin between their clients.
+  void RequeueStored();
+  // Whether a stopping server leaves this job queued in the store for the next start.
+  bool Resumable(const Job& job) const { return options_.resume && job.options.detach && !job.remote; }
   void WorkerLoop();
   std::shared_ptr<Job> NextJob();  // blocks; nullptr on shutdown
   void RunJob(const std::shared_ptr<Job>& job);
@@ -487,10 +494,12 @@ class Session : public std::enable_shared_from_this<Session> {
 
 Status Service::Impl::Start() {
   if (auto e = options_.Validate()) return Error(*e);
-  Result<std::unique_ptr<ResultStore>> store = ResultStore::Open(options_.data_dir);
+  Result<std::unique_ptr<ResultStore>> store =
+      ResultStore::Open(options_.data_dir, StoreRecovery{options_.resume, options_.max_attempts});
   if (!store) return Error("--data-dir: " + store.error().message);
   store_ = std::move(store).value();
   interrupted_on_start_ = store_->interrupted_on_open();
+  if (options_.resume) RequeueStored();
   boost::system::error_code ec;
   const std::string host = options_.listen_address == "localhost" ? "127.0.0.1" : options_.listen_address;
   const auto address = asio::ip::make_address(host, ec);
@@ -610,7 +619,7 @@ void Service::Impl::OnStored(PendingInsert& item, const Status& stored) {
     return;
   }
   if (stopping_) {
-    FinishUnrun(job->id, JobState::kInterrupted, "server shut down before the job ran");
+    if (!Resumable(*job)) FinishUnrun(job->id, JobState::kInterrupted, "server shut down before the job ran");
     return;
   }
   if ((!s || s->closed()) && !job->options.detach) {
@@ -795,7 +804,7 @@ void Service::Impl::Shutdown() {
   }
   cv_.notify_all();
   for (auto& j : queued) {
-    FinishUnrun(j->id, JobState::kInterrupted, "server shut down before the job ran");
+    if (!Resumable(*j)) FinishUnrun(j->id, JobState::kInterrupted, "server shut down before the job ran");
     std::lock_guard<std::mutex> lock(mutex_);
     active_.erase(j->id);
   }
@@ -1199,6 +1208,7 @@ void Service::Impl::RunJob(const std::shared_ptr<Job>& job) {
   // Finish() below reports what the store says.
   static_cast<void>(store_->MarkRunning(job->id, NowUnixMs()));
   auto [metrics, state, error_text] = Execute(job);
+  if (job->shutdown && Resumable(*job) && store_->Requeue(job->id)) return;  // runs again after the restart
   // Stored (and committed) before it is announced.
   if (Status stored = store_->Finish(job->id, state, state == JobState::kFinished ? metrics.dump() : "", error_text,
                                      NowUnixMs());
@@ -1301,6 +1311,38 @@ void Service::Run() { impl_->Run(); }
 void Service::Stop() { impl_->Stop(); }
 std::uint16_t Service::port() const { return impl_->port(); }
 int Service::interrupted_on_start() const { return impl_->interrupted_on_start(); }
+int Service::resumed_on_start() const { return impl_->resumed_on_start(); }
+int Service::given_up_on_start() const { return impl_->given_up_on_start(); }
+
+void Service::Impl::RequeueStored() {
+  std::map<std::string, std::uint64_t> client_queue;  // fairness between the stored jobs' clients
+  for (const JobRecord& record : store_->Queued()) {
+    proto::Submit submit;
+    submit.scenario_yaml = record.scenario_yaml;
+    submit.kind = record.kind == "montecarlo" ? proto::JobKind::kMonteCarlo : proto::JobKind::kRun;
+    const json stored = json::parse(record.options_json.empty() ? "{}" : record.options_json, nullptr, false);
+    if (stored.is_object() && stored.contains("seed") && stored["seed"].is_number_unsigned()) {
+      submit.options.seed = stored["seed"].get<std::uint64_t>();
+    }
+    if (stored.is_object() && stored.contains("trials") && stored["trials"].is_number_integer()) {
+      submit.options.trials = stored["trials"].get<int>();
+    }
+    submit.options.detach = true;
+    auto& queue = client_queue[record.client];
+    if (queue == 0) queue = next_session_id_++;
+    CheckedSubmit checked = Check(PendingCheck{std::move(submit), {}, queue, record.client, json(record.job_id)});
+    if (!checked.job || checked.job->remote) {
+      FinishUnrun(record.job_id, JobState::kInterrupted,
+                  checked.job ? "server stopped before the job finished (remote controllers cannot be resumed)"
+                              : "cannot resume: " + checked.error.value("message", std::string()));
+      continue;
+    }
+    checked.job->id = record.job_id;
+    std::lock_guard<std::mutex> lock(mutex_);
+    queues_[queue].push_back(checked.job);
+    active_[record.job_id] = checked.job;
+  }
+}
 const ServiceOptions& Service::options() const { return impl_->options(); }
 boost::asio::io_context& Service::io_context() { return impl_->io(); }
 const ResultStore& Service::store() const { return impl_->store(); }

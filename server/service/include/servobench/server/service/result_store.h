@@ -89,6 +89,19 @@ std::int64_t UnixMsNow();
 
 inline constexpr std::string_view kInterruptedError = "server stopped before the job finished";
 
+// What Open() does with the jobs a previous server left queued or running.
+// Default: mark them interrupted. With resume: detached jobs (those meant to
+// outlive their client) stay queued, a running one back to queued
+// (started_unix_ms 0) with one more attempt counted in meta
+// ('attempts:<job_id>'); a job that was running at max_attempts stops is
+// failed instead ("...: given up after N attempts"), so a job that kills its
+// server is not retried forever. Jobs of a client connection (not detached)
+// are interrupted as before: their client is gone.
+struct StoreRecovery {
+  bool resume = false;
+  int max_attempts = 3;
+};
+
 class ResultStore {
  public:
   static constexpr int kSchemaVersion = 1;
@@ -102,7 +115,8 @@ class ResultStore {
   //   "data dir /x/afile/sub: cannot create (Not a directory)"
   //   "results file /x/results.sqlite3: not an SQLite database (file is not a database)"
   //   "data dir /x: in use by another servobench-server (results.lock is locked)"
-  static Result<std::unique_ptr<ResultStore>> Open(const std::filesystem::path& data_dir);
+  static Result<std::unique_ptr<ResultStore>> Open(const std::filesystem::path& data_dir,
+                                                   const StoreRecovery& recovery = {});
   // Reads an existing store without the writer lock, recovery or schema
   // creation; every write method fails on it. For tools that inspect results.
   static Result<std::unique_ptr<ResultStore>> OpenReadOnly(const std::filesystem::path& data_dir);
@@ -113,6 +127,8 @@ class ResultStore {
 
   const std::filesystem::path& database_path() const { return db_path_; }
   int interrupted_on_open() const { return interrupted_on_open_; }
+  int resumed_on_open() const { return resumed_on_open_; }     // left queued for a rerun (StoreRecovery)
+  int given_up_on_open() const { return given_up_on_open_; }   // failed after max_attempts
 
   // Unique across calls, threads and restarts of a writer store.
   std::string NextJobId();
@@ -136,6 +152,12 @@ class ResultStore {
   Status Finish(const std::string& job_id, JobState state, const std::string& metrics_json,
                 const std::string& error_text, std::int64_t finished_unix_ms);
 
+  // running -> queued (started_unix_ms 0): a job a stopping server will run
+  // again after its restart (StoreRecovery::resume).
+  Status Requeue(const std::string& job_id);
+  // The full records of the queued jobs, oldest first (submission order).
+  std::vector<JobRecord> Queued() const;
+
   // The full record; nullopt if there is no such job (or the read failed).
   std::optional<JobRecord> Get(const std::string& job_id) const;
   // Newest first (insertion order), at most `limit` (none for limit <= 0);
@@ -144,7 +166,8 @@ class ResultStore {
 
  private:
   ResultStore() = default;
-  static Result<std::unique_ptr<ResultStore>> OpenImpl(const std::filesystem::path& data_dir, bool read_only);
+  static Result<std::unique_ptr<ResultStore>> OpenImpl(const std::filesystem::path& data_dir, bool read_only,
+                                                       const StoreRecovery& recovery = {});
   // The steps of OpenImpl, in order (read_only_ decides which apply).
   Status OpenDataDir();                    // writer: create the directory, take the lock
   Status OpenConnection();                 // sqlite3_open_v2, busy timeout
@@ -152,7 +175,8 @@ class ResultStore {
   Status ConfigureJournal();               // writer: WAL, synchronous=FULL
   Status CreateSchema();                   // an empty file
   Status CheckSchema() const;              // application_id and user_version
-  Status RecoverUnfinished();              // writer: queued/running -> interrupted
+  Status RecoverUnfinished(const StoreRecovery& recovery);  // writer: queued/running -> interrupted (or resumed)
+  Status ResumeUnfinished(const StoreRecovery& recovery);   // the resume part of it, in one transaction
   void InitJobIds();
   Status Prepare();
   // sqlite3_exec; the error is "results file <path>: <what> (<sqlite message>)".
@@ -169,6 +193,8 @@ class ResultStore {
   bool read_only_ = false;
   int lock_fd_ = -1;
   int interrupted_on_open_ = 0;
+  int resumed_on_open_ = 0;
+  int given_up_on_open_ = 0;
   std::int64_t next_seq_ = 1;
   std::int64_t reserved_seq_ = 1;  // ids below this may have been handed out
   std::mt19937_64 rng_;

@@ -85,6 +85,12 @@ struct ServiceOptions {
   // controller_timeout.
   int controller_timeout_ms = 1000;
   bool handle_signals = false;              // SIGINT/SIGTERM shut the service down (the executable sets it)
+  // Detached jobs left queued or running by a crash or a shutdown run again
+  // at the next start, in their submission order (result_store.h,
+  // StoreRecovery); false: they are marked interrupted. The executable sets
+  // it unless --no-resume.
+  bool resume = false;
+  int max_attempts = 3;                     // with resume: runs a job may start before it is failed
   JobLimits limits;
 
   [[nodiscard]] std::optional<std::string> Validate() const;
@@ -109,6 +115,8 @@ class Service {
 
   [[nodiscard]] std::uint16_t port() const;         // the bound port (after Start)
   [[nodiscard]] int interrupted_on_start() const;   // jobs a previous server left unfinished
+  [[nodiscard]] int resumed_on_start() const;       // of those, queued again (ServiceOptions::resume)
+  [[nodiscard]] int given_up_on_start() const;      // failed after max_attempts
   [[nodiscard]] const ServiceOptions& options() const;
 
   // For a front end on the same loop and store (the HTTP dashboard,

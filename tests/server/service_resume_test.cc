@@ -1,0 +1,164 @@
+// Accepted (detached) jobs survive the server: killed with SIGKILL or shut
+// down with SIGTERM, the next servobench-server on the same data dir runs
+// them again, in submission order, to the same metrics as an uninterrupted
+// run; a job that was running at every one of --max-attempts stops is failed
+// with the reason instead of being retried forever.
+#include <signal.h>
+
+#include <chrono>
+#include <sstream>
+#include <thread>
+#include <string>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "files.h"
+#include "loopback_client.h"
+#include "server_process.h"
+#include "servobench/server/service/job.h"
+#include "servobench/server/service/result_store.h"
+#include "test_paths.h"
+
+namespace {
+
+using nlohmann::json;
+using servobench::testing::Client;
+using servobench::testing::FreshDir;
+using servobench::testing::ServerProcess;
+
+// paper_sim with every segment segment_s long (how long the job runs).
+std::string PaperSim(double segment_s) {
+  std::istringstream in(servobench::testing::ReadText((servobench::testing::SourceDir() / "scenarios/paper_sim.yaml").string()));
+  std::string out;
+  for (std::string line; std::getline(in, line);) {
+    if (const auto pos = line.find("duration_s: "); pos != std::string::npos) {
+      line = line.substr(0, pos) + "duration_s: " + std::to_string(segment_s) + line.substr(line.find(',', pos));
+    }
+    out += line + "\n";
+  }
+  return out;
+}
+
+// Submits detached; the job id.
+std::string Submit(Client& c, const std::string& yaml) {
+  EXPECT_TRUE(c.Send({{"type", "submit"}, {"id", "s"}, {"scenario", yaml}, {"options", {{"detach", true}}}}));
+  const auto accepted = c.ReadUntilOrError("accepted");
+  EXPECT_TRUE(accepted && (*accepted)["type"] == "accepted") << (accepted ? accepted->dump() : "nothing");
+  return accepted ? accepted->value("job_id", "") : "";
+}
+
+// Polls `status` until the job is in `state` (or 120 s); the last status object.
+json WaitState(std::uint16_t port, const std::string& job_id, const std::string& state) {
+  Client c(port);
+  json last;
+  for (int i = 0; i < 1200; ++i) {
+    EXPECT_TRUE(c.Send({{"type", "status"}, {"id", i}, {"job_id", job_id}}));
+    const auto reply = c.ReadUntilOrError("status");
+    if (!reply || (*reply)["type"] != "status") return reply ? *reply : json();
+    last = (*reply)["jobs"][0];
+    if (last["state"] == state) return last;
+    if (last["state"] != "queued" && last["state"] != "running") break;  // ended otherwise
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  ADD_FAILURE() << job_id << " never became " << state << ": " << last.dump();
+  return last;
+}
+
+json Result(std::uint16_t port, const std::string& job_id) {
+  Client c(port);
+  EXPECT_TRUE(c.Send({{"type", "result"}, {"id", 1}, {"job_id", job_id}}));
+  const auto r = c.ReadUntilOrError("result");
+  return r ? *r : json();
+}
+
+TEST(ServiceResume, JobsLeftByAKilledServerRunAgainInOrderWithTheSameMetrics) {
+  const auto dir = FreshDir("resume_kill");
+  const std::vector<std::string> args = {"--workers", "1", "--data-dir", dir.string()};
+  const std::string long_yaml = PaperSim(120.0);
+  std::vector<std::string> ids;
+  {
+    ServerProcess first(args);
+    ASSERT_TRUE(first.started()) << first.stderr_text();
+    Client c(first.port());
+    ids.push_back(Submit(c, long_yaml));
+    ids.push_back(Submit(c, PaperSim(2.0)));
+    ids.push_back(Submit(c, PaperSim(3.0)));
+    WaitState(first.port(), ids[0], "running");
+    first.Kill(SIGKILL);
+  }
+  {
+    ServerProcess second(args);
+    ASSERT_TRUE(second.started()) << second.stderr_text();
+    for (const std::string& id : ids) EXPECT_EQ(WaitState(second.port(), id, "finished")["state"], "finished") << id;
+    const json rerun = Result(second.port(), ids[0]);
+    ASSERT_EQ(rerun["state"], "finished") << rerun.dump().substr(0, 300);
+    // Every metric but the wall-clock ones, against an uninterrupted local run.
+    const auto check = servobench::server::CheckScenario(long_yaml, {});
+    ASSERT_TRUE(check.scenario.has_value());
+    EXPECT_EQ(servobench::server::DeterministicMetrics(rerun["metrics"]),
+              servobench::server::DeterministicMetrics(servobench::server::RunToMetrics(*check.scenario, {})));
+  }
+  auto store = servobench::server::ResultStore::OpenReadOnly(dir);
+  ASSERT_TRUE(store) << store.error().message;
+  std::int64_t previous = 0;
+  for (const std::string& id : ids) {  // submission order
+    const auto record = (*store)->Get(id);
+    ASSERT_TRUE(record.has_value());
+    EXPECT_GE(record->started_unix_ms, previous) << id;
+    previous = record->started_unix_ms;
+  }
+}
+
+TEST(ServiceResume, AShutDownServerResumesToo_AndAJobThatKeepsDyingIsFailed) {
+  const auto dir = FreshDir("resume_term");
+  const std::vector<std::string> args = {"--workers", "1", "--data-dir", dir.string(), "--max-attempts", "2"};
+  std::string resumed, doomed;
+  {
+    ServerProcess first(args);
+    ASSERT_TRUE(first.started());
+    Client c(first.port());
+    resumed = Submit(c, PaperSim(60.0));
+    WaitState(first.port(), resumed, "running");
+    first.Kill(SIGTERM);
+    EXPECT_EQ(first.exit_code(), 0);
+  }
+  {
+    ServerProcess second(args);
+    ASSERT_TRUE(second.started());
+    EXPECT_EQ(WaitState(second.port(), resumed, "finished")["state"], "finished");
+    Client c(second.port());
+    doomed = Submit(c, PaperSim(900.0));
+    WaitState(second.port(), doomed, "running");
+    second.Kill(SIGKILL);  // attempt 1
+  }
+  {
+    ServerProcess third(args);
+    ASSERT_TRUE(third.started());
+    WaitState(third.port(), doomed, "running");
+    third.Kill(SIGKILL);  // attempt 2 = --max-attempts
+  }
+  ServerProcess fourth(args);
+  ASSERT_TRUE(fourth.started());
+  const json r = Result(fourth.port(), doomed);
+  EXPECT_EQ(r["state"], "failed") << r.dump();
+  EXPECT_EQ(r.value("error", ""), "the server stopped while the job ran, 2 times: given up after 2 attempts");
+}
+
+TEST(ServiceResume, NoResumeMarksThemInterrupted) {
+  const auto dir = FreshDir("resume_off");
+  std::string id;
+  {
+    ServerProcess first({"--workers", "1", "--data-dir", dir.string()});
+    ASSERT_TRUE(first.started());
+    Client c(first.port());
+    id = Submit(c, PaperSim(900.0));
+    WaitState(first.port(), id, "running");
+    first.Kill(SIGKILL);
+  }
+  ServerProcess second({"--workers", "1", "--data-dir", dir.string(), "--no-resume"});
+  ASSERT_TRUE(second.started());
+  EXPECT_EQ(Result(second.port(), id)["state"], "interrupted");
+}
+
+}  // namespace
