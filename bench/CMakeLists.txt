@@ -41,3 +41,12 @@ if(TARGET servobench::plugin)
   target_compile_options(plugin_benchmark PRIVATE -ffp-contract=off)  # as the plugin (ibvs_pd_law.h)
   add_dependencies(plugin_benchmark servobench_ibvs_pd)
 endif()
+
+# The web dashboard under load: API/page p99 latency with 50 clients and the
+# simulation's throughput with and without them (docs/performance.md).
+if(TARGET servobench::http)
+  find_package(Boost 1.74 REQUIRED COMPONENTS system)
+  add_executable(dashboard_load dashboard_load.cc)
+  target_link_libraries(dashboard_load PRIVATE servobench::http servobench::service Boost::system)
+  target_include_directories(dashboard_load PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
+endif()

@@ -19,6 +19,7 @@ PACKAGES=(
   coinor-libipopt-dev
   gnuplot-nox
   jq
+  chromium  # the dashboard's browser test (tests/server/http_browser_test.sh) and its screenshots
   libsqlite3-dev
   libopenmpi-dev openmpi-bin
   clang libclang-rt-14-dev  # libFuzzer for tests/fuzz/run.sh (libclang_rt.fuzzer*.a)
