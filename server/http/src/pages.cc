@@ -103,7 +103,10 @@ Box QuantileBox(const std::string& label, const json& q) {
 }
 
 std::string MonteCarloBody(const std::string& id, const json& mc) {
-  std::string s = "<p>" + Num(mc.value("trials", json())) + " trials × " + Num(mc.value("variants", json())) +
+  const json variant_names = mc.value("variants", json());
+  std::string s = "<p>" + Num(mc.value("trials", json())) + " trials × " +
+                  (variant_names.is_array() ? std::to_string(std::max<std::size_t>(1, variant_names.size()))
+                                            : Num(variant_names)) +
                   " variant(s), design " + HtmlEscape(mc.value("design", "")) + ", success: steady-state < " +
                   Num(mc.value("success_px", json())) + " px.</p>";
   s += "<table class=\"metrics\"><thead><tr><th>variant</th><th>trials</th><th>successes</th><th>success rate</th>"
@@ -294,7 +297,7 @@ void Dashboard::PlotsFragment(const std::string& job_id, const Target& target, R
                       img.series.push_back(std::move(t));
                     }
                     std::string html = "<div class=\"grid\">" + LinePlot(err) + LinePlot(vel) + LinePlot(img);
-                    if (!s.solve_us.empty()) html += Histogram("MPC solve time", "µs", s.solve_us, 30);
+                    if (!s.solve_us.empty()) html += Histogram("MPC solve time (up to p99)", "µs", s.solve_us, 30);
                     return respond(HtmlResponse(200, html + "</div>"));
                   }
                   respond(HtmlResponse(404, "<p>No vehicle " + HtmlEscape(vehicle) + ".</p>"));

@@ -53,7 +53,7 @@ std::string Open(const Frame& f, const std::string& title) {
   return s;
 }
 
-std::string Axes(const Frame& f, const std::string& x_label, const std::string& y_label) {
+std::string Axes(const Frame& f, const std::string& x_label, const std::string& y_label, bool y_ticks = true) {
   std::string s;
   const std::string plot_box = "<rect x=\"" + std::to_string(kLeft) + "\" y=\"" + std::to_string(kTop) + "\" width=\"" +
                                std::to_string(f.w - kLeft - kRight) + "\" height=\"" +
@@ -65,7 +65,7 @@ std::string Axes(const Frame& f, const std::string& x_label, const std::string& 
     s += "<text x=\"" + Fmt(f.X(t)) + "\" y=\"" + std::to_string(f.h - kBottom + 14) +
          "\" class=\"tick\" text-anchor=\"middle\">" + Label(t) + "</text>";
   }
-  for (double t : NiceTicks(f.y0, f.y1, 5)) {
+  for (double t : y_ticks ? NiceTicks(f.y0, f.y1, 5) : std::vector<double>()) {
     s += "<line x1=\"" + std::to_string(kLeft) + "\" x2=\"" + std::to_string(f.w - kRight) + "\" y1=\"" + Fmt(f.Y(t)) +
          "\" y2=\"" + Fmt(f.Y(t)) + "\" class=\"grid\"/>";
     s += "<text x=\"" + std::to_string(kLeft - 4) + "\" y=\"" + Fmt(f.Y(t) + 4) +
@@ -155,13 +155,15 @@ std::string Histogram(const std::string& title, const std::string& x_label, cons
   for (double v : values) {
     if (std::isfinite(v)) finite.push_back(v);
   }
-  double lo = finite.empty() ? 0.0 : *std::min_element(finite.begin(), finite.end());
-  double hi = finite.empty() ? 1.0 : *std::max_element(finite.begin(), finite.end());
+  std::sort(finite.begin(), finite.end());
+  // Up to the 99th percentile: a few outliers would squeeze the rest into one bar; they count in the last bin.
+  double lo = finite.empty() ? 0.0 : finite.front();
+  double hi = finite.empty() ? 1.0 : finite[std::min(finite.size() - 1, finite.size() * 99 / 100)];
   Widen(lo, hi);
   bins = std::max(1, bins);
   std::vector<int> counts(static_cast<std::size_t>(bins), 0);
   for (double v : finite) {
-    const int b = std::min(bins - 1, static_cast<int>((v - lo) / (hi - lo) * bins));
+    const int b = std::clamp(static_cast<int>((v - lo) / (hi - lo) * bins), 0, bins - 1);
     ++counts[static_cast<std::size_t>(b)];
   }
   const int top = std::max(1, *std::max_element(counts.begin(), counts.end()));
@@ -190,19 +192,19 @@ std::string BoxPlot(const std::string& title, const std::string& x_label, const 
   const int row = 28;
   Frame f{lo, hi, 0.0, static_cast<double>(boxes.size()), 560, kTop + kBottom + row * static_cast<int>(boxes.size()),
           true};
-  std::string s = Open(f, title) + Axes(f, x_label, "");
+  std::string s = Open(f, title) + Axes(f, x_label, "", /*y_ticks=*/false);
   for (std::size_t i = 0; i < boxes.size(); ++i) {
     const Box& b = boxes[i];
-    const double y = kTop + row * static_cast<double>(i) + 6;
-    s += "<text x=\"" + std::to_string(kLeft + 4) + "\" y=\"" + Fmt(y + 11) + "\" class=\"legend\">" +
+    const double y = kTop + row * static_cast<double>(i) + 12;  // the label above its box
+    s += "<text x=\"" + std::to_string(kLeft + 4) + "\" y=\"" + Fmt(y - 2) + "\" class=\"legend\">" +
          HtmlEscape(b.label) + "</text>";
     if (!std::isfinite(b.low) || !std::isfinite(b.high)) continue;
     s += "<rect class=\"box\" x=\"" + Fmt(f.X(b.low)) + "\" y=\"" + Fmt(y) + "\" width=\"" +
-         Fmt(std::max(1.0, f.X(b.high) - f.X(b.low))) + "\" height=\"16\"><title>p5 " + Label(b.low) + ", p50 " +
+         Fmt(std::max(1.0, f.X(b.high) - f.X(b.low))) + "\" height=\"12\"><title>p5 " + Label(b.low) + ", p50 " +
          Label(b.mid) + ", p95 " + Label(b.high) + "</title></rect>";
     if (std::isfinite(b.mid)) {
       s += "<line class=\"median\" x1=\"" + Fmt(f.X(b.mid)) + "\" x2=\"" + Fmt(f.X(b.mid)) + "\" y1=\"" + Fmt(y) +
-           "\" y2=\"" + Fmt(y + 16) + "\"/>";
+           "\" y2=\"" + Fmt(y + 12) + "\"/>";
     }
   }
   return s + "</svg>";

@@ -1,0 +1,58 @@
+#!/usr/bin/env bash
+# The dashboard in a real browser (headless Chromium): a server with stored
+# jobs (paper_sim, a Monte Carlo job, one cancelled), each page loaded with
+# its script run (--dump-dom after the page's fetches), the DOM checked for
+# the expected tables and values, and a screenshot of each page kept in
+# ARTIFACTS (default: build/browser-artifacts). Exit 77 (skipped) without Chromium.
+#   tests/server/http_browser_test.sh SERVER_EXE SOURCE_DIR [ARTIFACTS]
+set -euo pipefail
+server=$1 src=$2 out=${3:-$(pwd)/browser-artifacts}
+browser=$(command -v chromium || command -v chromium-browser || true)
+if [ -z "$browser" ]; then
+  echo "SKIP: no chromium (tools/setup.sh installs Debian's chromium)"; exit 77
+fi
+mkdir -p "$out"
+data=$(mktemp -d)
+log="$data/server.log"
+"$server" --listen 127.0.0.1:0 --http 127.0.0.1:0 --workers 2 --data-dir "$data/store" >"$log" 2>&1 &
+pid=$!
+trap 'kill $pid 2>/dev/null; wait $pid 2>/dev/null; rm -rf "$data"' EXIT
+for _ in $(seq 100); do grep -q "dashboard on" "$log" && break; sleep 0.1; done
+base=$(grep -o 'http://127.0.0.1:[0-9]*' "$log" | head -1)
+submit() { jq -Rs "$2" "$1" | curl -sf -H 'Content-Type: application/json' --data @- "$base/api/jobs" | jq -r .job_id; }
+run=$(submit "$src/scenarios/paper_sim.yaml" '{scenario: .}')
+mc=$(submit "$src/scenarios/mc_robustness.yaml" '{scenario: ., kind: "montecarlo", options: {trials: 4}}')
+long=$(submit "$src/scenarios/mc_robustness.yaml" '{scenario: ., kind: "montecarlo", options: {trials: 2000}}')
+wait_state() { for _ in $(seq 1200); do s=$(curl -sf "$base/api/jobs/$1" | jq -r .state); [ "$s" = "$2" ] && return 0; sleep 0.1; done; echo "FAIL: $1 never $2"; exit 1; }
+wait_state "$run" finished
+wait_state "$mc" finished
+wait_state "$long" running
+fails=0
+page() {  # name path expected-strings...
+  local name=$1 path=$2; shift 2
+  "$browser" --headless --no-sandbox --disable-gpu --hide-scrollbars --timeout=6000 --window-size=1280,1700 \
+    --screenshot="$out/$name.png" "$base$path" >/dev/null 2>&1 || true
+  "$browser" --headless --no-sandbox --disable-gpu --timeout=6000 --dump-dom "$base$path" >"$out/$name.html" 2>/dev/null || true
+  for want in "$@"; do
+    if ! grep -qF -- "$want" "$out/$name.html"; then echo "FAIL: $name: no '$want' in the DOM"; fails=$((fails + 1)); fi
+  done
+  echo "page $name: $(wc -c <"$out/$name.html") bytes of DOM, screenshot $out/$name.png"
+}
+page jobs /jobs "data-job=\"$run\"" "<progress" "mc_robustness"
+page job "/jobs/$run" 'class="metrics"' 'converged' 'data-src="/jobs/'
+# The plots the job page's script fetches (--dump-dom reads the DOM at load,
+# before fetches; the screenshot above shows them drawn in place).
+page plots "/jobs/$run/plots?vehicle=uav0" '<svg' 'Feature error' 'Image-plane tracks' 'MPC solve time'
+page montecarlo "/jobs/$mc" 'Monte Carlo job' '95% interval' 'Settle time' '--trial '
+page compare "/compare?ids=$run,$run" 'Same scenario' 'class="metrics"'
+page submit /submit 'submit-form' 'textarea'
+# Progress moves: the running job's percentage between two loads a few seconds apart
+# (the live SSE update of an open page shows in the screenshot's "live updates: on (time)").
+p1=$(grep -o "data-job=\"$long\".*" "$out/jobs.html" | grep -o '[0-9]*%' | head -1)
+sleep 4
+"$browser" --headless --no-sandbox --disable-gpu --timeout=3000 --dump-dom "$base/jobs" >"$out/jobs_later.html" 2>/dev/null || true
+p2=$(grep -o "data-job=\"$long\".*" "$out/jobs_later.html" | grep -o '[0-9]*%' | head -1)
+echo "live progress of $long: $p1 then $p2"
+[ -n "$p1" ] && [ "$p1" != "$p2" ] || { echo "FAIL: progress did not move ($p1 -> $p2)"; fails=$((fails + 1)); }
+curl -sf -X POST -H 'Content-Type: application/json' -d '{}' "$base/api/jobs/$long/cancel" >/dev/null
+[ $fails -eq 0 ] && echo "browser test passed" || exit 1
