@@ -52,3 +52,11 @@ if(TARGET servobench::physics)
   add_executable(detection_range detection_range.cc)
   target_link_libraries(detection_range PRIVATE servobench::physics)
 endif()
+# The web dashboard under load: API/page p99 latency with 50 clients and the
+# simulation's throughput with and without them (docs/performance.md).
+if(TARGET servobench::http)
+  find_package(Boost 1.74 REQUIRED COMPONENTS system)
+  add_executable(dashboard_load dashboard_load.cc)
+  target_link_libraries(dashboard_load PRIVATE servobench::http servobench::service Boost::system)
+  target_include_directories(dashboard_load PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
+endif()

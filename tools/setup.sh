@@ -1,6 +1,9 @@
 #!/usr/bin/env bash
 # Installs every Debian package servobench needs. Non-interactive, idempotent,
 # quiet when everything is already present. Run as root (or with sudo).
+#   tools/setup.sh             what the build and `ctest` need
+#   tools/setup.sh --browser   also Chromium, for the opt-in dashboard browser test
+#                              (-DSERVOBENCH_BROWSER_TESTS=ON, docs/testing.md)
 set -euo pipefail
 
 PACKAGES=(
@@ -26,6 +29,10 @@ PACKAGES=(
   # check (pip, setuptools, wheel) and the optional numpy paths.
   python3 python3-pip python3-setuptools python3-wheel python3-venv python3-numpy
 )
+
+if [ "${1:-}" = "--browser" ]; then
+  PACKAGES+=(chromium)  # tests/server/http_browser_test.sh and its screenshots
+fi
 
 missing=()
 for p in "${PACKAGES[@]}"; do

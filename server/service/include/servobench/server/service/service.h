@@ -45,10 +45,18 @@
 #include <optional>
 #include <string>
 
+#include <nlohmann/json_fwd.hpp>
+
 #include "servobench/common/result.h"
 #include "servobench/server/service/job.h"
 
+namespace boost::asio {
+class io_context;
+}  // namespace boost::asio
+
 namespace servobench::server {
+
+class ResultStore;
 
 inline constexpr std::string_view kSoftwareVersion = "servobench 0.1.0";
 
@@ -77,6 +85,12 @@ struct ServiceOptions {
   // controller_timeout.
   int controller_timeout_ms = 1000;
   bool handle_signals = false;              // SIGINT/SIGTERM shut the service down (the executable sets it)
+  // Detached jobs left queued or running by a crash or a shutdown run again
+  // at the next start, in their submission order (result_store.h,
+  // StoreRecovery); false: they are marked interrupted. The executable sets
+  // it unless --no-resume.
+  bool resume = false;
+  int max_attempts = 3;                     // with resume: runs a job may start before it is failed
   JobLimits limits;
   // Test hooks, unset outside the tests: called on the check thread before a
   // submit's scenario is checked, and on a worker before a queued job runs
@@ -108,6 +122,20 @@ class Service {
 
   [[nodiscard]] std::uint16_t port() const;         // the bound port (after Start)
   [[nodiscard]] int interrupted_on_start() const;   // jobs a previous server left unfinished
+  [[nodiscard]] int resumed_on_start() const;       // of those, queued again (ServiceOptions::resume)
+  [[nodiscard]] int given_up_on_start() const;      // failed after max_attempts
+  [[nodiscard]] const ServiceOptions& options() const;
+
+  // For a front end on the same loop and store (the HTTP dashboard,
+  // server/http), valid between Start() and the end of Run(): the I/O
+  // thread's io_context, the result store (thread-safe), the queued and
+  // running jobs as `status` job objects (thread-safe snapshot), and a hook
+  // called on the I/O thread when the service shuts down (the front end
+  // closes its sockets there, so that Run() can return).
+  [[nodiscard]] boost::asio::io_context& io_context();
+  [[nodiscard]] const ResultStore& store() const;
+  [[nodiscard]] nlohmann::json ActiveJobs() const;
+  void OnShutdown(std::function<void()> hook);
 
   class Impl;  // internal (service.cc); public only so that its sessions can name it
 
