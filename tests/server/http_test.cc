@@ -2,7 +2,6 @@
 // API route, the pages, auth, CSRF checks, limits, escaping, live events.
 #include <atomic>
 #include <chrono>
-#include <regex>
 #include <thread>
 #include <vector>
 
@@ -93,6 +92,30 @@ class Dashboard {
 };
 
 json Body(const HttpReply& r) { return json::parse(r.body, nullptr, false); }
+
+
+// The first "KEY VALUE" in `text` with VALUE (up to the next space, comma,
+// brace or newline) replaced. (No <regex>: GCC 12 warns inside it under the
+// sanitizer trees' -O1.)
+std::string ReplaceValue(std::string text, const std::string& key, const std::string& value) {
+  const std::size_t at = text.find(key);
+  if (at == std::string::npos) return text;
+  const std::size_t from = at + key.size();
+  const std::size_t to = text.find_first_of(" ,}\n", from);
+  return text.replace(from, (to == std::string::npos ? text.size() : to) - from, value);
+}
+
+// The first line that starts with `prefix` replaced by `line`.
+std::string ReplaceLine(std::string text, const std::string& prefix, const std::string& line) {
+  std::size_t at = 0;
+  if (text.rfind(prefix, 0) != 0) {
+    at = text.find("\n" + prefix);
+    if (at == std::string::npos) return text;
+    ++at;  // past the newline
+  }
+  const std::size_t end = text.find('\n', at);
+  return text.replace(at, (end == std::string::npos ? text.size() : end) - at, line);
+}
 
 TEST(HttpUtil, EscapingTargetsAndParameters) {
   EXPECT_EQ(http::HtmlEscape("<script>alert('x') & \"y\"</script>"),
@@ -211,7 +234,7 @@ TEST(HttpApi, SubmitErrorsAreTheProtocolsWithHttpStatuses) {
   EXPECT_EQ(Body(r)["message"].get<std::string>().rfind("submit.options.seed:", 0), 0u) << r.body;
   // The scenario loader's message, word for word.
   std::string bad = Scenario("paper_sim.yaml");
-  bad = std::regex_replace(bad, std::regex("mass_kg: [0-9.]+"), "mass_kg: -1");
+  bad = ReplaceValue(bad, "mass_kg: ", "-1");
   const auto expected = servobench::server::CheckScenario(bad, {});
   ASSERT_FALSE(expected.scenario.has_value());
   r = d.Post("/api/jobs", {{"scenario", bad}});
@@ -319,7 +342,7 @@ TEST(HttpApi, CancelCompareResubmitAndConcurrentReadsDuringARunningJob) {
 TEST(HttpPages, ScenarioNamesAreEscaped) {
   Dashboard d("http_xss");
   std::string yaml = Scenario("paper_sim.yaml");
-  yaml = std::regex_replace(yaml, std::regex("(^|\n)name: [^\n]*"), "$1name: \"<script>alert(1)</script>\"");
+  yaml = ReplaceLine(yaml, "name: ", "name: \"<script>alert(1)</script>\"");
   const std::string id = d.Submit(yaml);
   ASSERT_EQ(d.WaitEnded(id)["state"], "finished");
   for (const std::string& target : {std::string("/jobs"), "/jobs/" + id, "/compare?ids=" + id + "," + id}) {
