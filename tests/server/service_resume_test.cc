@@ -49,6 +49,11 @@ std::string Submit(Client& c, const std::string& yaml) {
 }
 
 // Polls `status` until the job is in `state` (or 120 s); the last status object.
+// Running with ticks done: the store's row says running by then (the worker
+// marks it before the episode starts; the in-memory state turns "running" a
+// moment earlier, and a kill in between would not count as an attempt).
+void WaitRunningInStore(std::uint16_t port, const std::string& job_id);
+
 json WaitState(std::uint16_t port, const std::string& job_id, const std::string& state) {
   Client c(port);
   json last;
@@ -70,6 +75,20 @@ json Result(std::uint16_t port, const std::string& job_id) {
   EXPECT_TRUE(c.Send({{"type", "result"}, {"id", 1}, {"job_id", job_id}}));
   const auto r = c.ReadUntilOrError("result");
   return r ? *r : json();
+}
+
+
+void WaitRunningInStore(std::uint16_t port, const std::string& job_id) {
+  Client c(port);
+  for (int i = 0; i < 1200; ++i) {
+    ASSERT_TRUE(c.Send({{"type", "status"}, {"id", i}, {"job_id", job_id}}));
+    const auto reply = c.ReadUntilOrError("status");
+    ASSERT_TRUE(reply && (*reply)["type"] == "status");
+    const json& job = (*reply)["jobs"][0];
+    if (job["state"] == "running" && job.value("done", 0) > 0) return;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  ADD_FAILURE() << job_id << " never ran a tick";
 }
 
 TEST(ServiceResume, JobsLeftByAKilledServerRunAgainInOrderWithTheSameMetrics) {
@@ -129,13 +148,13 @@ TEST(ServiceResume, AShutDownServerResumesToo_AndAJobThatKeepsDyingIsFailed) {
     EXPECT_EQ(WaitState(second.port(), resumed, "finished")["state"], "finished");
     Client c(second.port());
     doomed = Submit(c, PaperSim(900.0));
-    WaitState(second.port(), doomed, "running");
+    WaitRunningInStore(second.port(), doomed);
     second.Kill(SIGKILL);  // attempt 1
   }
   {
     ServerProcess third(args);
     ASSERT_TRUE(third.started());
-    WaitState(third.port(), doomed, "running");
+    WaitRunningInStore(third.port(), doomed);
     third.Kill(SIGKILL);  // attempt 2 = --max-attempts
   }
   ServerProcess fourth(args);
