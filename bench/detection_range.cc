@@ -13,24 +13,11 @@
 #include "servobench/physics/camera.h"
 #include "servobench/physics/marker_camera.h"
 #include "servobench/physics/target.h"
+#include "zed_like_render.h"
 
 namespace {
 
 using namespace servobench::physics;
-
-RenderParams ZedLike() {
-  RenderParams r;
-  r.marker.size_m = 0.3;
-  r.marker.quiet_zone_m = 0.06;
-  r.photometric.background_level = 0.35;
-  r.photometric.white_level = 0.85;
-  r.photometric.electrons_per_ms = 2400;
-  r.photometric.gamma = 2.2;
-  r.photometric.read_noise_e = 5;
-  r.photometric.shot_noise = true;
-  r.photometric.vignetting = 0.15;
-  return r;
-}
 
 struct Point {
   double rate = 0.0;
@@ -67,7 +54,7 @@ Point Measure(const MarkerRenderer& renderer, double distance_m, double angle_de
 
 int main(int argc, char** argv) {
   const int frames = argc > 1 ? std::atoi(argv[1]) : 20;
-  const MarkerRenderer renderer(CameraParams{}, ZedLike());
+  const MarkerRenderer renderer(CameraParams{}, servobench::bench::ZedLikeRender());
   std::printf("| distance (m), fronto | marker (px) | detection rate | corner RMS (px) |\n|---|---|---|---|\n");
   for (const double d : {1.0, 1.3, 2.0, 3.0, 4.0, 6.0, 8.0, 10.0, 12.0, 14.0, 16.0, 20.0}) {
     const Point p = Measure(renderer, d, 0.0, frames);

@@ -10,6 +10,7 @@
 
 #include "servobench/physics/attitude.h"
 #include "servobench/physics/marker_camera.h"
+#include "zed_like_render.h"
 #include "servobench/physics/target.h"
 
 namespace {
@@ -17,16 +18,7 @@ namespace {
 using namespace servobench::physics;
 
 RenderParams ZedLike(bool roi, int blur_samples) {
-  RenderParams r;
-  r.marker.size_m = 0.3;
-  r.marker.quiet_zone_m = 0.06;
-  r.photometric.background_level = 0.35;
-  r.photometric.white_level = 0.85;
-  r.photometric.electrons_per_ms = 2400;
-  r.photometric.gamma = 2.2;
-  r.photometric.read_noise_e = 5;
-  r.photometric.shot_noise = true;
-  r.photometric.vignetting = 0.15;
+  RenderParams r = servobench::bench::ZedLikeRender();
   r.blur_samples = blur_samples;
   r.roi = roi;
   return r;

@@ -9,7 +9,7 @@
 #
 # Numbers are printed by nlohmann-json in shortest round-trip form, so equal
 # text means equal doubles. Dropped: wall_time_s, realtime_factor,
-# solver.solve_us (run); wall_time_s, trials_per_second and the solve-time
+# solver.solve_us, the rendered camera's render_us_mean and detect_us_mean (run); wall_time_s, trials_per_second and the solve-time
 # quantiles (Monte Carlo).
 set -euo pipefail
 if [ $# -ne 2 ]; then
@@ -23,7 +23,8 @@ mkdir -p "$out"
 for f in "$root"/scenarios/*.yaml; do
   name=$(basename "$f" .yaml)
   "$bin" run "$f" --json "$out/$name.raw.json" -q
-  jq -S 'del(.wall_time_s, .realtime_factor) | .vehicles |= map(del(.solver.solve_us))' \
+  jq -S 'del(.wall_time_s, .realtime_factor) | .vehicles |= map(del(.solver.solve_us))
+         | walk(if type == "object" then del(.render_us_mean, .detect_us_mean) else . end)' \
     "$out/$name.raw.json" > "$out/$name.json"
   rm "$out/$name.raw.json"
 done

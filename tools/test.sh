@@ -18,6 +18,10 @@ bash tools/setup.sh
 # checkout (tests find the source tree at run time: tests/support/test_paths.h).
 export CCACHE_BASEDIR="$PWD"
 export CCACHE_NOHASHDIR=true
+# The tests' precompiled header (tests/CMakeLists.txt) is cacheable only
+# with these two: ccache cannot see __DATE__/__TIME__ or #defines through a
+# precompiled header.
+export CCACHE_SLOPPINESS=pch_defines,time_macros
 export CCACHE_MAXSIZE="${CCACHE_MAXSIZE:-8G}"
 cache=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
 ccache --zero-stats >/dev/null

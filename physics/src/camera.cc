@@ -91,16 +91,31 @@ int CameraFrame::NumVisible() const {
                                         [](const FeatureObservation& f) { return f.visible(); }));
 }
 
+Eigen::Vector2d ProjectPoint(const CameraIntrinsics& in, const Eigen::Vector3d& p_C) {
+  // OpenCV's cvProjectPoints2Internal (calib3d) with rvec = tvec = 0 and the
+  // five coefficients k1 k2 p1 p2 k3, term by term in its order: the terms
+  // it adds for the other eight coefficients and the tilt are exact zeros
+  // and ones here, so the result has the same bits.
+  const double inv_z = p_C.z() != 0.0 ? 1.0 / p_C.z() : 1.0;
+  const double x = p_C.x() * inv_z;
+  const double y = p_C.y() * inv_z;
+  const std::array<double, 5>& k = in.distortion;
+  const double r2 = x * x + y * y;
+  const double r4 = r2 * r2;
+  const double r6 = r4 * r2;
+  const double a1 = 2 * x * y;
+  const double a2 = r2 + 2 * x * x;
+  const double a3 = r2 + 2 * y * y;
+  const double radial = 1 + k[0] * r2 + k[1] * r4 + k[4] * r6;
+  const double xd = x * radial + k[2] * a1 + k[3] * a2;
+  const double yd = y * radial + k[2] * a3 + k[3] * a1;
+  return {xd * in.fx_px + in.cx_px, yd * in.fy_px + in.cy_px};
+}
+
 std::vector<Eigen::Vector2d> ProjectPoints(const CameraIntrinsics& intrinsics,
                                            std::span<const Eigen::Vector3d> points_C) {
   std::vector<Eigen::Vector2d> out(points_C.size());
-  if (points_C.empty()) return out;
-  std::vector<cv::Point3d> object(points_C.size());
-  for (size_t i = 0; i < points_C.size(); ++i) object[i] = {points_C[i].x(), points_C[i].y(), points_C[i].z()};
-  std::vector<cv::Point2d> image;
-  const cv::Vec3d zero(0, 0, 0);
-  cv::projectPoints(object, zero, zero, CameraMatrix(intrinsics), DistortionMat(intrinsics), image);
-  for (size_t i = 0; i < image.size(); ++i) out[i] = {image[i].x, image[i].y};
+  for (size_t i = 0; i < points_C.size(); ++i) out[i] = ProjectPoint(intrinsics, points_C[i]);
   return out;
 }
 
@@ -138,7 +153,6 @@ void PixelsToNormalized(const CameraIntrinsics& intrinsics, std::span<const Eige
 CameraModel::CameraModel(const CameraParams& params) : params_(params) {
   if (auto err = params.Validate()) throw std::invalid_argument(*err);
   const auto& in = params.intrinsics;
-  camera_matrix_ = {in.fx_px, 0, in.cx_px, 0, in.fy_px, in.cy_px, 0, 0, 1};
   std::vector<Eigen::Vector2d> border;
   constexpr int kSamples = 16;
   for (int i = 0; i <= kSamples; ++i) {
@@ -175,35 +189,7 @@ void CameraModel::Observe(const VehicleState& truth, std::span<const Eigen::Vect
   const Eigen::Matrix3d R_CW = (R_WB * params_.R_BC).transpose();
   const Eigen::Vector3d p_WC = truth.p_W_m + R_WB * params_.p_BC_m;
 
-  // Points in front of the camera, projected in chunks through stack buffers
-  // wrapped as cv::Mat headers, so a frame costs no heap allocation.
-  constexpr size_t kChunk = 32;
-  std::array<cv::Point3d, kChunk> object;
-  std::array<cv::Point2d, kChunk> image;
-  std::array<size_t, kChunk> index;
-  size_t n = 0;
   const auto& in = params_.intrinsics;
-  auto flush = [&] {
-    if (n == 0) return;
-    cv::Mat object_mat(static_cast<int>(n), 1, CV_64FC3, object.data());
-    cv::Mat image_mat(static_cast<int>(n), 1, CV_64FC2, image.data());
-    static const cv::Mat kZero = cv::Mat::zeros(3, 1, CV_64F);
-    const cv::Mat camera_matrix(3, 3, CV_64F, const_cast<double*>(camera_matrix_.data()));
-    const cv::Mat distortion(1, 5, CV_64F, const_cast<double*>(in.distortion.data()));
-    cv::projectPoints(object_mat, kZero, kZero, camera_matrix, distortion, image_mat);
-    for (size_t k = 0; k < n; ++k) {
-      FeatureObservation& f = out[index[k]];
-      const cv::Point2d& px = image[k];
-      if (px.x >= 0.0 && px.x < in.width_px && px.y >= 0.0 && px.y < in.height_px) {
-        f.status = FeatureStatus::kVisible;
-        f.pixel_px = {px.x, px.y};
-      } else {
-        f.status = FeatureStatus::kOutOfImage;
-        f.depth_m = 0.0;
-      }
-    }
-    n = 0;
-  };
   for (size_t i = 0; i < points_W.size(); ++i) {
     const Eigen::Vector3d p_C = R_CW * (points_W[i] - p_WC);
     FeatureObservation& f = out[i];
@@ -216,12 +202,15 @@ void CameraModel::Observe(const VehicleState& truth, std::span<const Eigen::Vect
       f.status = FeatureStatus::kOutOfImage;
       continue;
     }
-    f.depth_m = p_C.z();
-    object[n] = {p_C.x(), p_C.y(), p_C.z()};
-    index[n] = i;
-    if (++n == kChunk) flush();
+    const Eigen::Vector2d px = ProjectPoint(in, p_C);
+    if (px.x() >= 0.0 && px.x() < in.width_px && px.y() >= 0.0 && px.y() < in.height_px) {
+      f.status = FeatureStatus::kVisible;
+      f.pixel_px = px;
+      f.depth_m = p_C.z();
+    } else {
+      f.status = FeatureStatus::kOutOfImage;
+    }
   }
-  flush();
 }
 
 CameraSensor::CameraSensor(const CameraParams& params, double control_period_s, std::uint64_t seed)

@@ -3,7 +3,7 @@ servobench_add_test(physics rotor LIBS servobench::physics)
 servobench_add_test(physics mixer LIBS servobench::physics)
 servobench_add_test(physics world LIBS servobench::physics)
 servobench_add_test(physics estimator LIBS servobench::physics)
-# camera_test compares with cv::projectPoints directly.
+# camera_test compares ProjectPoint with cv::projectPoints directly.
 find_package(OpenCV REQUIRED COMPONENTS core calib3d)
 servobench_add_test(physics camera LIBS servobench::physics ${OpenCV_LIBS})
 target_include_directories(physics_camera_test SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})

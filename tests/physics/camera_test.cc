@@ -2,11 +2,14 @@
 // culling, noise statistics and timing are checked against hand formulas.
 #include "servobench/physics/camera.h"
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <vector>
 
 #include <gtest/gtest.h>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core.hpp>
 
 #include "servobench/physics/attitude.h"
 #include "servobench/physics/target.h"
@@ -255,6 +258,41 @@ TEST(CameraTest, PerTickNormalizationEqualsUndistortPoints) {
   const std::vector<Eigen::Vector2d> distorted = PixelsToNormalized(in, std::span<const Eigen::Vector2d>(px));
   ASSERT_EQ(fast.size(), distorted.size());
   for (std::size_t i = 0; i < px.size(); ++i) EXPECT_EQ(fast[i], distorted[i]) << i;
+}
+
+// ProjectPoint is cv::projectPoints written out: on random points in front
+// of the camera, across the image and beyond it, with no distortion, the
+// paper_real-like barrel distortion and random coefficients of each sign,
+// it must give cv::projectPoints' pixel to 1e-9 px (it is written to give the
+// same bits; the tolerance is what the per-tick path needs).
+TEST(CameraTest, ProjectPointEqualsCvProjectPoints) {
+  std::mt19937_64 rng(2026);
+  std::uniform_real_distribution<double> lateral(-1.5, 1.5), depth(0.2, 8.0), coefficient(-0.3, 0.3);
+  std::vector<CameraIntrinsics> cameras(3);
+  cameras[1].distortion = {-0.28, 0.07, 1e-4, -2e-4, 0.01};
+  cameras[2].fx_px = 655.5;
+  cameras[2].fy_px = 701.25;
+  cameras[2].cx_px = 633.7;
+  cameras[2].cy_px = 371.1;
+  for (double& k : cameras[2].distortion) k = coefficient(rng);
+  const cv::Vec3d zero(0, 0, 0);
+  for (const CameraIntrinsics& in : cameras) {
+    std::vector<cv::Point3d> object;
+    for (int i = 0; i < 2000; ++i) {
+      const double z = depth(rng);
+      object.push_back({lateral(rng) * z, lateral(rng) * z, z});
+    }
+    const cv::Matx33d K(in.fx_px, 0, in.cx_px, 0, in.fy_px, in.cy_px, 0, 0, 1);
+    std::vector<cv::Point2d> expected;
+    cv::projectPoints(object, zero, zero, K, std::vector<double>(in.distortion.begin(), in.distortion.end()), expected);
+    ASSERT_EQ(expected.size(), object.size());
+    double worst = 0.0;
+    for (std::size_t i = 0; i < object.size(); ++i) {
+      const Eigen::Vector2d px = ProjectPoint(in, {object[i].x, object[i].y, object[i].z});
+      worst = std::max(worst, (px - Eigen::Vector2d(expected[i].x, expected[i].y)).norm());
+    }
+    EXPECT_LE(worst, 1e-9) << "k1 = " << in.distortion[0];
+  }
 }
 
 }  // namespace

@@ -3,7 +3,7 @@
 // Geometry: R_WC = R_WB R_BC, p_WC = p_WB + R_WB p_BC; a world point p_W has
 // camera coordinates p_C = R_WC^T (p_W - p_WC), depth Z = z_C (along the
 // optical axis, what stereo measures), and pixel
-//   [u v] = K * distort(x_C / Z, y_C / Z)      (cv::projectPoints, true intrinsics)
+//   [u v] = K * distort(x_C / Z, y_C / Z)      (ProjectPoint = cv::projectPoints, true intrinsics)
 // Camera frame C is OpenCV's: x right, y down, z optical axis. The default
 // R_BC looks forward along body x: z_C = x_B, x_C = -y_B, y_C = -z_B.
 //
@@ -98,7 +98,14 @@ struct CameraFrame {
   [[nodiscard]] int NumVisible() const;
 };
 
-// cv::projectPoints of camera-frame points (Z > 0 assumed) with intrinsics.
+// The pixel of a camera-frame point (Z > 0 assumed): the pinhole and the
+// Brown-Conrady distortion of cv::projectPoints (camera at the origin),
+// computed in OpenCV's order of operations without its cv::Mat set-up, so
+// it gives cv::projectPoints' bits (camera_test compares the two on random
+// points, with and without distortion). The per-tick camera uses it; OpenCV
+// stays for undistortion (no closed form) and the rendered camera.
+[[nodiscard]] Eigen::Vector2d ProjectPoint(const CameraIntrinsics& intrinsics, const Eigen::Vector3d& p_C);
+// ProjectPoint of each point.
 [[nodiscard]] std::vector<Eigen::Vector2d> ProjectPoints(const CameraIntrinsics& intrinsics,
                                                          std::span<const Eigen::Vector3d> points_C);
 // cv::undistortPoints: pixels -> normalised coordinates [x/Z, y/Z] with these intrinsics.
@@ -132,7 +139,6 @@ class CameraModel {
 
  private:
   CameraParams params_;
-  std::array<double, 9> camera_matrix_;  // K, row-major, wrapped (not copied) for cv::projectPoints
   Eigen::Vector2d normalized_min_;  // culling box on the undistorted ray
   Eigen::Vector2d normalized_max_;
 };
