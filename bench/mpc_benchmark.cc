@@ -125,6 +125,10 @@ void BM_LtvMpcStep(benchmark::State& st) {
   obs.v_W_mps = {0.0, 0.2, 0.0};
   (*controller)->Step(obs);
   for (auto _ : st) benchmark::DoNotOptimize((*controller)->Step(obs).value);
+  const auto* ltv = dynamic_cast<const IbvsLtvMpc*>(controller->get());
+  st.counters["iterations"] = (*controller)->report().iterations;
+  st.counters["working_set"] = static_cast<double>(ltv->qp()->solution().active_rows.size());
+  st.counters["elastic"] = static_cast<double>(ltv->qp()->solution().elastic_rows.size());
 }
 BENCHMARK(BM_LtvMpcStep)->Args({10, 0})->Args({20, 0})->Args({20, 1})->Unit(benchmark::kMicrosecond);
 

@@ -63,14 +63,21 @@ Eigen::Matrix2d PointRateJacobianS(const Eigen::Vector2d& s, double depth_m, con
   return J;
 }
 
+CameraTwistLinearization LinearizeCameraTwist(const CameraMount& mount, const State& x) {
+  return {CameraTwist(mount, x), CameraTwistJacobian(mount, x)};
+}
+
+PointLinearization LinearizePoint(const CameraTwistLinearization& twist, const Eigen::Vector2d& s, double depth_m) {
+  PointLinearization lin;
+  lin.rate = PointFeatureRate(s, depth_m, twist.v_c);
+  lin.J_x.noalias() = InteractionMatrix(s.x(), s.y(), depth_m) * twist.J;
+  lin.J_s = PointRateJacobianS(s, depth_m, twist.v_c);
+  return lin;
+}
+
 PointLinearization LinearizePoint(const CameraMount& mount, const State& x, const Eigen::Vector2d& s,
                                   double depth_m) {
-  const Twist v_c = CameraTwist(mount, x);
-  PointLinearization lin;
-  lin.rate = PointFeatureRate(s, depth_m, v_c);
-  lin.J_x = InteractionMatrix(s.x(), s.y(), depth_m) * CameraTwistJacobian(mount, x);
-  lin.J_s = PointRateJacobianS(s, depth_m, v_c);
-  return lin;
+  return LinearizePoint(LinearizeCameraTwist(mount, x), s, depth_m);
 }
 
 }  // namespace servobench::controllers

@@ -103,6 +103,7 @@ Status IbvsLtvMpc::Reset(const ControllerSetup& setup) {
   qo.soft_weight = options_.fov_weight;
   qo.max_iterations = options_.max_iterations;
   qo.max_working_set = std::min(kNu * N_, 96);
+  qo.driven_states = kNx;  // the inputs drive the vehicle; the features do not feed back (FillStages)
   qp_ = std::make_unique<LtvQp>(nz_, N_, rows, qo);
   goal_ = setup.goal;
   heading_rad_ = setup.goal_yaw_rad;
@@ -206,9 +207,9 @@ void IbvsLtvMpc::RollOutNominal() {
     const IbvsResult& ib = ibvs_->Compute(measured_, goal_);
     v_star_[k].setZero();
     if (ib.ok) v_star_[k] = VelocityReference(ib.v_c, setup_.mount, x_bar_[k].segment<3>(3), servo_.reference).head<3>();
+    const CameraTwistLinearization twist = LinearizeCameraTwist(setup_.mount, x_bar_[k]);
     for (int i = 0; i < n_; ++i) {
-      const PointLinearization lin =
-          LinearizePoint(setup_.mount, x_bar_[k], s_bar_[k].segment<2>(2 * i), depth_bar_[k][i]);
+      const PointLinearization lin = LinearizePoint(twist, s_bar_[k].segment<2>(2 * i), depth_bar_[k][i]);
       s_dot_bar_[k].segment<2>(2 * i) = lin.rate.s_dot;
       J_x_[k].middleRows<2>(2 * i) = lin.J_x;
       J_s_[k].block<2, 2>(2 * i, 2 * i) = lin.J_s;

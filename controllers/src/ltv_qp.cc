@@ -24,7 +24,10 @@ std::string_view ToString(LtvSolution::Status status) {
 }
 
 LtvQp::LtvQp(int num_states, int horizon, int max_rows, const LtvQpOptions& options)
-    : nz_(num_states), N_(horizon), options_(options) {
+    : nz_(num_states),
+      N_(horizon),
+      nb_(options.driven_states > 0 && options.driven_states < num_states ? options.driven_states : num_states),
+      options_(options) {
   stages_.resize(N_ + 1);
   for (LtvStage& s : stages_) {
     s.A = LtvMatrix::Identity(nz_, nz_);
@@ -40,6 +43,8 @@ LtvQp::LtvQp(int num_states, int horizon, int max_rows, const LtvQpOptions& opti
   P_.assign(N_ + 1, LtvMatrix::Zero(nz_, nz_));
   Acl_.assign(N_, LtvMatrix::Zero(nz_, nz_));
   PB_.assign(N_, LtvInputMatrix::Zero(nz_, kNu));
+  PA_ = LtvMatrix::Zero(nz_, nz_);
+  BtPA_ = LtvGain::Zero(kNu, nz_);
   p_.assign(N_ + 1, LtvVector::Zero(nz_));
   kff_.assign(N_, Input::Zero());
   auto traj = [&] { return Trajectory{Eigen::MatrixXd::Zero(kNu, N_), Eigen::MatrixXd::Zero(nz_, N_ + 1)}; };
@@ -68,28 +73,41 @@ LtvQp::LtvQp(int num_states, int horizon, int max_rows, const LtvQpOptions& opti
 
 // Backward Riccati recursion of the time-varying problem (stage k uses P_{k+1}):
 //   S = R + B^T P B, K = -S^-1 B^T P A, P_k = Q + A^T P A + A^T P B K.
+// With the block structure of LtvQpOptions::driven_states (b driven states,
+// f = nz - b others), the products skip the zero blocks:
+//   P B = P.leftCols(b) B1,  P A = [P.left(b) A11 + P.right(f) A21, P.right(f) A22],
+//   A^T M = [A11^T M.top(b) + A21^T M.bottom(f); A22^T M.bottom(f)],  B^T M = B1^T M.top(b).
+// With b = nz these are the dense products.
 bool LtvQp::Factor() {
+  const int b = nb_, f = nz_ - nb_;
   P_[N_] = 0.5 * (stages_[N_].Q + stages_[N_].Q.transpose());
   for (int k = N_ - 1; k >= 0; --k) {
     const LtvStage& s = stages_[k];
     const LtvMatrix& P = P_[k + 1];
-    PB_[k].noalias() = P * s.B;
+    const auto B1 = s.B.topRows(b);
+    PB_[k].noalias() = P.leftCols(b) * B1;
     Eigen::Matrix<double, kNu, kNu> S = s.R;
-    S.noalias() += s.B.transpose() * PB_[k];
+    S.noalias() += B1.transpose() * PB_[k].topRows(b);
     const Eigen::LLT<Eigen::Matrix<double, kNu, kNu>> llt(S);
     if (llt.info() != Eigen::Success) return false;
     Sinv_[k] = llt.solve(Eigen::Matrix<double, kNu, kNu>::Identity());
-    LtvGain BtPA(kNu, nz_);
-    BtPA.noalias() = PB_[k].transpose() * s.A;
-    K_[k].noalias() = -Sinv_[k] * BtPA;
+    PA_.leftCols(b).noalias() = P.leftCols(b) * s.A.topLeftCorner(b, b);
+    if (f > 0) {
+      PA_.leftCols(b).noalias() += P.rightCols(f) * s.A.bottomLeftCorner(f, b);
+      PA_.rightCols(f).noalias() = P.rightCols(f) * s.A.bottomRightCorner(f, f);
+    }
+    BtPA_.noalias() = B1.transpose() * PA_.topRows(b);
+    K_[k].noalias() = -Sinv_[k] * BtPA_;
     Acl_[k] = s.A;
-    Acl_[k].noalias() += s.B * K_[k];
-    LtvMatrix PA(nz_, nz_);
-    PA.noalias() = P * s.A;
+    Acl_[k].topRows(b).noalias() += B1 * K_[k];
     LtvMatrix& Pk = P_[k];
     Pk = s.Q;
-    Pk.noalias() += s.A.transpose() * PA;
-    Pk.noalias() += BtPA.transpose() * K_[k];
+    Pk.topRows(b).noalias() += s.A.topLeftCorner(b, b).transpose() * PA_.topRows(b);
+    if (f > 0) {
+      Pk.topRows(b).noalias() += s.A.bottomLeftCorner(f, b).transpose() * PA_.bottomRows(f);
+      Pk.bottomRows(f).noalias() += s.A.bottomRightCorner(f, f).transpose() * PA_.bottomRows(f);
+    }
+    Pk.noalias() += BtPA_.transpose() * K_[k];
     Pk = 0.5 * (Pk + Pk.transpose()).eval();
   }
   return P_[0].allFinite();

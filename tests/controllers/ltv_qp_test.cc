@@ -5,6 +5,7 @@
 // QP, with the multipliers the solver reports).
 #include "servobench/controllers/ltv_qp.h"
 
+#include <array>
 #include <random>
 
 #include <Eigen/Dense>
@@ -33,8 +34,21 @@ void RandomProblem(LtvQp& qp, std::mt19937& rng) {
     const Eigen::MatrixXd W = rnd(kNu, kNu);
     s.R = W.transpose() * W / kNu + Eigen::Matrix4d::Identity();
     s.r = 0.5 * rnd(kNu, 1);
+    // The block structure LtvQpOptions::driven_states promises (as ltv_mpc's
+    // vehicle and features): A = [[A11, 0], [A21, A22]], B = [B1; 0].
+    if (const int b = qp.options().driven_states; b > 0) {
+      s.A.topRightCorner(b, nz - b).setZero();
+      s.B.bottomRows(nz - b).setZero();
+    }
   }
   qp.z0() = rnd(nz, 1);
+}
+
+// Every solver test runs on dense stages and on the block structure.
+constexpr std::array<int, 2> kDrivenStates = {0, 9};
+LtvQpOptions WithStructure(LtvQpOptions options, int driven_states) {
+  options.driven_states = driven_states;
+  return options;
 }
 
 struct Dense {
@@ -100,8 +114,8 @@ void RowAffine(const LtvRow& row, const Dense& d, Eigen::VectorXd& n, double& e)
 
 TEST(LtvQp, UnconstrainedMatchesDenseSolve) {
   std::mt19937 rng(1);
-  for (int trial = 0; trial < 20; ++trial) {
-    LtvQp qp(kNz, kN, 0, {});
+  for (int trial = 0; trial < 40; ++trial) {
+    LtvQp qp(kNz, kN, 0, WithStructure({}, kDrivenStates[trial % 2]));
     RandomProblem(qp, rng);
     const LtvSolution& sol = qp.Solve();
     ASSERT_EQ(sol.status, LtvSolution::Status::kSolved);
@@ -183,7 +197,7 @@ TEST(LtvQp, HardRowsSatisfyDenseKkt) {
   std::mt19937 rng(2);
   int with_active = 0;
   for (int trial = 0; trial < 30; ++trial) {
-    LtvQp qp(kNz, kN, 400, {});
+    LtvQp qp(kNz, kN, 400, WithStructure({}, kDrivenStates[trial % 2]));
     RandomProblem(qp, rng);
     AddBoxRows(qp, 0.6, 3.0, false);
     const LtvSolution& sol = qp.Solve();
@@ -201,7 +215,7 @@ TEST(LtvQp, SoftRowsAreAnExactL1Penalty) {
   for (int trial = 0; trial < 30; ++trial) {
     LtvQpOptions options;
     options.soft_weight = 5.0;
-    LtvQp qp(kNz, kN, 400, options);
+    LtvQp qp(kNz, kN, 400, WithStructure(options, kDrivenStates[trial % 2]));
     RandomProblem(qp, rng);
     AddBoxRows(qp, 1.0, 0.5, true);
     const LtvSolution& sol = qp.Solve();

@@ -53,4 +53,14 @@ struct PointLinearization {
 [[nodiscard]] PointLinearization LinearizePoint(const CameraMount& mount, const State& x, const Eigen::Vector2d& s,
                                                 double depth_m);
 
+// The camera twist and its Jacobian at one vehicle state, shared by every
+// point of that state (LinearizePoint below, per point, from these).
+struct CameraTwistLinearization {
+  Twist v_c = Twist::Zero();
+  Eigen::Matrix<double, 6, kNx> J = Eigen::Matrix<double, 6, kNx>::Zero();
+};
+[[nodiscard]] CameraTwistLinearization LinearizeCameraTwist(const CameraMount& mount, const State& x);
+[[nodiscard]] PointLinearization LinearizePoint(const CameraTwistLinearization& twist, const Eigen::Vector2d& s,
+                                                double depth_m);
+
 }  // namespace servobench::controllers

@@ -83,6 +83,12 @@ struct LtvQpOptions {
   int max_iterations = 500;             // active-set steps per solve
   int max_working_set = 64;             // rows in the working set at once
   double feasibility_tolerance = 1e-9;  // on row values
+  // Structure the factorization may use: with b = driven_states in [1, nz),
+  // the caller promises that every A_k is block lower triangular,
+  // A_k = [[A11 (b x b), 0], [A21, A22]], and that B_k's rows b.. are zero
+  // (the inputs drive the first b states, which the others do not feed back
+  // into: the vehicle and the image features of ltv_mpc.h). 0: dense A_k, B_k.
+  int driven_states = 0;
 };
 
 struct LtvSolution {
@@ -142,6 +148,7 @@ class LtvQp {
   void Finish();
 
   int nz_, N_;
+  int nb_;  // driven states (LtvQpOptions::driven_states; nz_ when dense)
   LtvQpOptions options_;
   std::vector<LtvStage> stages_;
   LtvVector z0_;
@@ -152,6 +159,8 @@ class LtvQp {
   std::vector<LtvMatrix> P_;          // P_0..P_N
   std::vector<LtvMatrix> Acl_;        // A_k + B_k K_k
   std::vector<LtvInputMatrix> PB_;    // P_{k+1} B_k
+  LtvMatrix PA_;                      // P_{k+1} A_k (scratch)
+  LtvGain BtPA_;                      // B_k^T P_{k+1} A_k (scratch)
   std::vector<LtvVector> p_;          // affine pass: linear value-function term
   std::vector<Input> kff_;
   // Active set.
