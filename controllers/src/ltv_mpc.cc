@@ -155,6 +155,8 @@ void IbvsLtvMpc::BuildRows() {
   }
   const PinholeIntrinsics& in = setup_.intrinsics;
   const double m = options_.fov_margin_px;
+  state_rows_begin_ = static_cast<int>(rows.size());
+  state_rows_per_stage_ = 6 + 4 * n_;
   for (int k = 1; k <= N_; ++k) {
     for (int a = 0; a < 3; ++a) {
       const double limit = a < 2 ? mpc.tilt_limit_rad : mpc.yaw_limit_rad;
@@ -281,6 +283,7 @@ const Command& IbvsLtvMpc::Step(const Observation& obs) {
     for (int i = 0; i < n_ && i < static_cast<int>(obs.desired.size()); ++i) goal_[i] = obs.desired[i];
     heading_rad_ = obs.goal_yaw_rad;
     has_plan_ = false;  // the plan was for the old goal and heading
+    std::fill(qp_->initial_elastic().begin(), qp_->initial_elastic().end(), 0);
   }
   report_ = StepReport{};
   report_.reports_fov = true;
@@ -290,6 +293,7 @@ const Command& IbvsLtvMpc::Step(const Observation& obs) {
     report_.numerical_error = true;
     report_.numerical_cause = "ibvs_ltv_mpc: a non-finite state estimate or feature";
     has_plan_ = false;
+    std::fill(qp_->initial_elastic().begin(), qp_->initial_elastic().end(), 0);
     return command_;
   }
   RollOutNominal();
@@ -300,6 +304,23 @@ const Command& IbvsLtvMpc::Step(const Observation& obs) {
   Apply(sol);
   report_.solve_us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start).count();
   return command_;
+}
+
+// The next tick's QP starts with this solution's elastic rows shifted one
+// stage earlier (stage k takes stage k + 1's; the last stage keeps its own),
+// as the plan's inputs are: the soft rows a close pass violates stay
+// violated from tick to tick, and each one found again costs a Riccati pass.
+void IbvsLtvMpc::WarmStartElastic(const LtvSolution& sol) {
+  std::vector<char>& next = qp_->initial_elastic();
+  std::fill(next.begin(), next.end(), 0);
+  if (!has_plan_ || lost_) return;
+  for (int r : sol.elastic_rows) {
+    const int offset = r - state_rows_begin_;
+    if (offset < 0) continue;
+    const int stage = 1 + offset / state_rows_per_stage_;
+    next[static_cast<std::size_t>(stage > 1 ? r - state_rows_per_stage_ : r)] = 1;
+    if (stage == N_) next[static_cast<std::size_t>(r)] = 1;
+  }
 }
 
 // u_0 of the solution (clipped to (8) if the solve stopped early), the plan
@@ -329,6 +350,7 @@ void IbvsLtvMpc::Apply(const LtvSolution& sol) {
     for (int k = 0; k < N_; ++k) plan_u_[k] = sol.u[k];
     for (int k = 0; k <= N_; ++k) plan_z_[k] = sol.z[k];
   }
+  WarmStartElastic(sol);
   fov_active_rows_ = 0;
   const auto fov = [&](int r) { return qp_->rows()[r].tag == static_cast<int>(LtvRowKind::kFieldOfView); };
   for (int r : sol.active_rows) fov_active_rows_ += fov(r);

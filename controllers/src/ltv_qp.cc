@@ -47,23 +47,26 @@ LtvQp::LtvQp(int num_states, int horizon, int max_rows, const LtvQpOptions& opti
   BtPA_ = LtvGain::Zero(kNu, nz_);
   p_.assign(N_ + 1, LtvVector::Zero(nz_));
   kff_.assign(N_, Input::Zero());
+  q_rows_.assign(N_ + 1, LtvVector::Zero(nz_));
+  r_rows_.assign(N_, Input::Zero());
   auto traj = [&] { return Trajectory{Eigen::MatrixXd::Zero(kNu, N_), Eigen::MatrixXd::Zero(nz_, N_ + 1)}; };
   x_ = traj();
+  x_base_ = traj();
   w_new_ = traj();
-  dir_ = traj();
   const int W = options_.max_working_set;
   w_.resize(W);
   for (Trajectory& t : w_) t = traj();
   active_.assign(W, -1);
   sign_.assign(W, 1.0);
   lambda_ = Eigen::VectorXd::Zero(W + 1);
-  gram_ = Eigen::MatrixXd::Zero(W, W);
-  chol_ = Eigen::MatrixXd::Zero(W, W);
+  chol_ = Eigen::MatrixXd::Zero(W + 1, W + 1);
   a_ = Eigen::VectorXd::Zero(W);
+  y_ = Eigen::VectorXd::Zero(W);
   r_ = Eigen::VectorXd::Zero(W);
   g_.assign(max_rows, 0.0);
   in_set_.assign(max_rows, 0);
   elastic_.assign(max_rows, 0);
+  initial_elastic_.assign(max_rows, 0);
   sol_.z.assign(N_ + 1, LtvVector::Zero(nz_));
   sol_.u.assign(N_, Input::Zero());
   sol_.active_rows.reserve(W);
@@ -113,18 +116,20 @@ bool LtvQp::Factor() {
   return P_[0].allFinite();
 }
 
-// Affine pass with the problem's own linear terms: V_k(z) = 1/2 z^T P_k z + p_k^T z,
+// Affine pass with the problem's linear terms plus those of the multipliers
+// (q_rows_, r_rows_): V_k(z) = 1/2 z^T P_k z + p_k^T z,
 //   kff = -S^-1 (r + B^T (P c + p')),  p_k = q + K^T (R kff + r) + Acl^T (P (B kff + c) + p').
 void LtvQp::AffinePass(Trajectory& out) {
-  p_[N_] = stages_[N_].q;
+  p_[N_] = stages_[N_].q + q_rows_[N_];
   for (int k = N_ - 1; k >= 0; --k) {
     const LtvStage& s = stages_[k];
+    const Input r = s.r + r_rows_[k];
     LtvVector w = p_[k + 1];
     w.noalias() += P_[k + 1] * s.c;
-    kff_[k].noalias() = -Sinv_[k] * (s.r + s.B.transpose() * w);
+    kff_[k].noalias() = -Sinv_[k] * (r + s.B.transpose() * w);
     w.noalias() += PB_[k] * kff_[k];
-    const Input Rk = s.R * kff_[k] + s.r;
-    p_[k] = s.q;
+    const Input Rk = s.R * kff_[k] + r;
+    p_[k] = s.q + q_rows_[k];
     p_[k].noalias() += K_[k].transpose() * Rk;
     p_[k].noalias() += Acl_[k].transpose() * w;
   }
@@ -207,22 +212,53 @@ int LtvQp::MostViolatedRow(double* sign) const {
   return best;
 }
 
-// r = Gram^-1 a on the working set of size m (Cholesky of the m x m block,
-// in place in chol_; no allocation). False: the Gram matrix is singular.
-bool LtvQp::SolveGram(int m, const Eigen::VectorXd& a, Eigen::VectorXd& r) {
-  auto L = chol_.topLeftCorner(m, m);
-  L = gram_.topLeftCorner(m, m);
-  for (int j = 0; j < m; ++j) {
-    double d = L(j, j) - L.row(j).head(j).squaredNorm();
-    if (!(d > 1e-14 * (1.0 + std::abs(gram_(j, j))))) return false;
-    d = std::sqrt(d);
-    L(j, j) = d;
-    for (int i = j + 1; i < m; ++i) L(i, j) = (L(i, j) - L.row(i).head(j).dot(L.row(j).head(j))) / d;
-  }
-  r.head(m) = a.head(m);
-  L.triangularView<Eigen::Lower>().solveInPlace(r.head(m));
+// r = (N_A^T H^-1 N_A)^-1 a on the working set of size m, by the factor L
+// kept up to date by AddRow and DropRow: y = L^-1 a, r = L^-T y (O(m^2)).
+void LtvQp::SolveGram(int m, const Eigen::VectorXd& a, Eigen::VectorXd& r) {
+  const auto L = chol_.topLeftCorner(m, m);
+  y_.head(m) = a.head(m);
+  L.triangularView<Eigen::Lower>().solveInPlace(y_.head(m));
+  r.head(m) = y_.head(m);
   L.triangularView<Eigen::Lower>().transpose().solveInPlace(r.head(m));
-  return true;
+}
+
+// The linear cost term of a row with multiplier `multiplier`: -multiplier a_r.
+void LtvQp::AddRowTerm(int row, double multiplier) {
+  const LtvRow& rw = rows_[row];
+  for (int i = 0; i < rw.count; ++i) {
+    if (rw.on_input) {
+      r_rows_[rw.stage][rw.index[i]] -= multiplier * rw.coef[i];
+    } else {
+      q_rows_[rw.stage][rw.index[i]] -= multiplier * rw.coef[i];
+    }
+  }
+}
+
+// The primal point of the elastic rows alone, x_base = H^-1 (rho N_E - q):
+// one affine pass with their linear terms (the warm start's elastic rows).
+void LtvQp::ElasticBasePass() {
+  for (LtvVector& q : q_rows_) q.setZero();
+  for (Input& r : r_rows_) r.setZero();
+  for (std::size_t r = 0; r < rows_.size(); ++r)
+    if (elastic_[r]) AddRowTerm(static_cast<int>(r), options_.soft_weight);
+  AffinePass(x_base_);
+}
+
+// The primal iterate of the current multipliers: x = H^-1 (N lambda - q) =
+// x_base + sum_j lambda_j w_j, plus lambda_p w_new for a row whose step was
+// cut short (lambda_p = 0 otherwise). A row turning elastic (or a mirror
+// releasing one) moves rho w into x_base, so the sum stays exact.
+void LtvQp::AssemblePrimal(double lambda_p) {
+  x_.u = x_base_.u;
+  x_.z = x_base_.z;
+  for (int j = 0; j < m_; ++j) {
+    x_.u.noalias() += lambda_[j] * w_[j].u;
+    x_.z.noalias() += lambda_[j] * w_[j].z;
+  }
+  if (lambda_p != 0.0) {
+    x_.u.noalias() += lambda_p * w_new_.u;
+    x_.z.noalias() += lambda_p * w_new_.z;
+  }
 }
 
 // The largest dual step that keeps the working set's multipliers in their
@@ -242,17 +278,28 @@ double LtvQp::PartialStep(const Eigen::VectorXd& r, int m, int* l, bool* to_cap)
   return t1;
 }
 
+// Removes position l. L loses row l; the rows below it then reach one
+// column past the diagonal, which Givens rotations of columns (i, i+1) clear
+// (L Q Q^T L^T = L L^T: the factor of the reduced Gram matrix, O(m^2)).
 void LtvQp::DropRow(int l) {
   in_set_[active_[l]] = 0;
   for (int j = l; j < m_ - 1; ++j) {
     active_[j] = active_[j + 1];
     sign_[j] = sign_[j + 1];
     lambda_[j] = lambda_[j + 1];
+    chol_.row(j).head(j + 2) = chol_.row(j + 1).head(j + 2);
     std::swap(w_[j], w_[j + 1]);
   }
-  // Remove row and column l of the Gram matrix.
-  for (int j = l; j < m_ - 1; ++j) gram_.col(j).head(m_) = gram_.col(j + 1).head(m_);
-  for (int i = l; i < m_ - 1; ++i) gram_.row(i).head(m_ - 1) = gram_.row(i + 1).head(m_ - 1);
+  for (int i = l; i < m_ - 1; ++i) {
+    const double a = chol_(i, i), b = chol_(i, i + 1), h = std::hypot(a, b);
+    const double c = a / h, sn = b / h;
+    for (int q = i; q < m_ - 1; ++q) {
+      const double li = chol_(q, i), lj = chol_(q, i + 1);
+      chol_(q, i) = c * li + sn * lj;
+      chol_(q, i + 1) = -sn * li + c * lj;
+    }
+    chol_(i, i + 1) = 0.0;
+  }
   --m_;
 }
 
@@ -272,24 +319,17 @@ bool LtvQp::AddRow(int p, double sign) {
   const double npw = RowLinear(row, w_new_) * sign;
   double g_p = g_[p] * sign;
   double lambda_p = 0.0;
+  bool ok = true;
   for (;;) {
     if (sol_.iterations >= options_.max_iterations) {
       sol_.status = LtvSolution::Status::kMaxIterations;
-      return false;
+      ok = false;
+      break;
     }
     ++sol_.iterations;
     for (int j = 0; j < m_; ++j) a_[j] = sign_[j] * RowLinear(rows_[active_[j]], w_new_);
-    if (m_ > 0 && !SolveGram(m_, a_, r_)) {
-      sol_.status = LtvSolution::Status::kNumericalError;
-      return false;
-    }
-    dir_.u = w_new_.u;
-    dir_.z = w_new_.z;
-    for (int j = 0; j < m_; ++j) {
-      dir_.u.noalias() -= r_[j] * w_[j].u;
-      dir_.z.noalias() -= r_[j] * w_[j].z;
-    }
-    const double ztn = npw - a_.head(m_).dot(r_.head(m_));
+    SolveGram(m_, a_, r_);
+    const double ztn = npw - y_.head(m_).squaredNorm();  // n_p^T (I - N r) direction: |z|^2_H
     int l = -1;
     bool to_cap = false;
     const double t1 = PartialStep(r_, m_, &l, &to_cap);
@@ -298,39 +338,47 @@ bool LtvQp::AddRow(int p, double sign) {
     const double t = std::min({t1, t2, t3});
     if (t == kInf) {
       sol_.status = LtvSolution::Status::kInfeasible;
-      return false;
+      ok = false;
+      break;
     }
-    if (t2 < kInf || t3 < kInf) {
-      x_.u.noalias() += t * dir_.u;
-      x_.z.noalias() += t * dir_.z;
-      g_p += t * ztn;
-    }
+    if (t2 < kInf || t3 < kInf) g_p += t * ztn;
     lambda_.head(m_).noalias() -= t * r_.head(m_);
     lambda_p += t;
     if (t2 <= t1 && t2 <= t3) {
       if (m_ >= options_.max_working_set) {
         sol_.status = LtvSolution::Status::kMaxIterations;
-        return false;
+        ok = false;
+        break;
       }
-      for (int j = 0; j < m_; ++j) gram_(j, m_) = gram_(m_, j) = a_[j];
-      gram_(m_, m_) = npw;
+      chol_.row(m_).head(m_) = y_.head(m_);
+      chol_(m_, m_) = std::sqrt(ztn);
       std::swap(w_[m_], w_new_);
       active_[m_] = p;
       sign_[m_] = sign;
       lambda_[m_] = lambda_p;
       in_set_[p] = 1;
       ++m_;
-      return true;
+      lambda_p = 0.0;
+      break;
     }
     if (t3 <= t1) {
       elastic_[p] = sign > 0.0;  // a row turns elastic; a mirror releases its row
-      return true;
+      x_base_.u.noalias() += options_.soft_weight * w_new_.u;  // either way: + rho w_new
+      x_base_.z.noalias() += options_.soft_weight * w_new_.z;
+      lambda_p = 0.0;
+      break;
     }
     // A soft row leaves the working set at lambda = rho (elastic); a mirror
     // at mu = rho releases its row; at 0 a mirror's row stays elastic.
-    if (to_cap) elastic_[active_[l]] = sign_[l] > 0.0;
+    if (to_cap) {
+      elastic_[active_[l]] = sign_[l] > 0.0;
+      x_base_.u.noalias() += options_.soft_weight * w_[l].u;
+      x_base_.z.noalias() += options_.soft_weight * w_[l].z;
+    }
     DropRow(l);
   }
+  AssemblePrimal(lambda_p);
+  return ok;
 }
 
 const LtvSolution& LtvQp::Solve() {
@@ -338,13 +386,14 @@ const LtvSolution& LtvQp::Solve() {
   sol_.iterations = 0;
   m_ = 0;
   std::fill(in_set_.begin(), in_set_.end(), 0);
-  std::fill(elastic_.begin(), elastic_.end(), 0);
+  for (std::size_t r = 0; r < rows_.size(); ++r) elastic_[r] = initial_elastic_[r] && rows_[r].soft;
   if (!Factor()) {
     sol_.status = LtvSolution::Status::kNumericalError;
     Finish();
     return sol_;
   }
-  AffinePass(x_);
+  ElasticBasePass();
+  AssemblePrimal(0.0);
   for (;;) {
     EvaluateRows();
     double sign = 1.0;

@@ -97,6 +97,7 @@ class IbvsLtvMpc final : public Controller {
   void FillStages();
   void AddStageCost(int k, double factor);
   void Apply(const LtvSolution& sol);
+  void WarmStartElastic(const LtvSolution& sol);
 
   LtvMpcOptions options_;
   VisualServoOptions servo_;
@@ -121,6 +122,7 @@ class IbvsLtvMpc final : public Controller {
   std::vector<LtvVector> plan_z_;
   bool has_plan_ = false, lost_ = false;
   int valid_ = 0, fov_active_rows_ = 0;
+  int state_rows_begin_ = 0, state_rows_per_stage_ = 0;  // BuildRows' layout
   Command command_;
   StepReport report_;
 };

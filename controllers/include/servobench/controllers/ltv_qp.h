@@ -125,6 +125,13 @@ class LtvQp {
   [[nodiscard]] const std::vector<LtvRow>& rows() const { return rows_; }
   [[nodiscard]] const LtvQpOptions& options() const { return options_; }
 
+  // Warm start: soft rows flagged here (size: max_rows; the caller sets them
+  // before Solve, e.g. the last solve's elastic rows shifted one stage) start
+  // elastic, at lambda = rho, as a linear cost term. A wrong guess costs
+  // iterations, not optimality: a flagged row that is satisfied enters as its
+  // mirror and leaves. Solve() clears nothing here; all zero: a cold start.
+  std::vector<char>& initial_elastic() { return initial_elastic_; }
+
   const LtvSolution& Solve();
   [[nodiscard]] const LtvSolution& solution() const { return sol_; }
   // Row value g_r on the last solution (tests, reporting).
@@ -138,12 +145,15 @@ class LtvQp {
   bool Factor();
   void AffinePass(Trajectory& out);
   void DirectionPass(int row, Trajectory& out);
+  void AddRowTerm(int row, double multiplier);
+  void ElasticBasePass();
+  void AssemblePrimal(double lambda_p);
   [[nodiscard]] double RowLinear(const LtvRow& row, const Trajectory& t) const;
   void EvaluateRows();
   int MostViolatedRow(double* sign) const;
   bool AddRow(int p, double sign);  // false: stop (status set)
   double PartialStep(const Eigen::VectorXd& r, int m, int* l, bool* to_cap) const;
-  bool SolveGram(int m, const Eigen::VectorXd& a, Eigen::VectorXd& r);
+  void SolveGram(int m, const Eigen::VectorXd& a, Eigen::VectorXd& r);
   void DropRow(int l);
   void Finish();
 
@@ -163,17 +173,21 @@ class LtvQp {
   LtvGain BtPA_;                      // B_k^T P_{k+1} A_k (scratch)
   std::vector<LtvVector> p_;          // affine pass: linear value-function term
   std::vector<Input> kff_;
+  // Linear terms the multipliers add to the cost: -sum lambda_r a_r (AffinePass).
+  std::vector<LtvVector> q_rows_;
+  std::vector<Input> r_rows_;
   // Active set.
-  Trajectory x_;                      // current primal iterate
-  Trajectory w_new_, dir_;            // H^-1 n_p, step direction
+  Trajectory x_;                      // current primal iterate: x_base_ + sum lambda_j w_j
+  Trajectory x_base_;                 // H^-1 (N_elastic rho - q): no working-set row
+  Trajectory w_new_;                  // H^-1 n_p of the row being added
   std::vector<Trajectory> w_;         // H^-1 n_j of the working set
   std::vector<int> active_;           // row index per working-set position
   std::vector<double> sign_;          // +1: the row; -1: the mirror of an elastic row
   Eigen::VectorXd lambda_;            // multipliers per position
-  Eigen::MatrixXd gram_, chol_;       // N_A^T H^-1 N_A and its Cholesky factor
-  Eigen::VectorXd a_, r_;
+  Eigen::MatrixXd chol_;              // Cholesky factor L of N_A^T H^-1 N_A, updated per add/drop
+  Eigen::VectorXd a_, y_, r_;         // a = N_A^T H^-1 n_p, y = L^-1 a, r = L^-T y
   std::vector<double> g_;
-  std::vector<char> in_set_, elastic_;
+  std::vector<char> in_set_, elastic_, initial_elastic_;
   int m_ = 0;
   LtvSolution sol_;
 };
