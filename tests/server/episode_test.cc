@@ -194,22 +194,29 @@ TEST(EpisodeTest, PaperSimLtvConverges) {
   EXPECT_GE(v.solver.fov_active_steps, 0);
 }
 
-// ltv_fov: the paper's IBVS-MPC loses image features on the close fast
-// approach; ibvs_ltv_mpc keeps every feature in view, with its image bounds
-// active on some ticks.
-TEST(EpisodeTest, LtvFovKeepsTheTargetInView) {
+// ltv_fov: the paper's IBVS-MPC loses the target on the close fast approach
+// (lost_target); ibvs_ltv_mpc converges with every feature in view on every
+// tick (its soft image bounds, 20 px inside the border, were never violated
+// by more than that margin), with those bounds active on some ticks.
+TEST(EpisodeTest, LtvFovKeepsTheTargetInViewWhereTheCascadeLosesIt) {
   const Scenario s = LoadShipped("ltv_fov.yaml");
-  const RunMetrics m = ComputeMetrics(RunEpisode(s), s.metrics);
+  const EpisodeRecording rec = RunEpisode(s);
+  const RunMetrics m = ComputeMetrics(rec, s.metrics);
   ASSERT_EQ(m.vehicles.size(), 2u);
   const VehicleMetrics& paper = m.vehicles[0];
   const VehicleMetrics& ltv = m.vehicles[1];
   ASSERT_EQ(paper.controller, "ibvs_mpc");
   ASSERT_EQ(ltv.controller, "ibvs_ltv_mpc");
-  EXPECT_GT(paper.features_lost_steps, 0);
+  EXPECT_EQ(paper.status, "lost_target") << paper.reason;
+  EXPECT_EQ(paper.segments.back().status, "lost_target") << paper.segments.back().reason;
   EXPECT_EQ(paper.solver.fov_active_steps, -1);  // no FOV constraint: not reported
+  EXPECT_EQ(ltv.status, "converged") << ltv.reason;
   EXPECT_EQ(ltv.features_lost_steps, 0);
   EXPECT_GT(ltv.solver.fov_active_steps, 0);
-  EXPECT_EQ(ltv.status, "converged") << ltv.reason;
+  EXPECT_EQ(ltv.solver.fallbacks, 0);
+  const VehicleRecording& flown = rec.vehicles[1];
+  ASSERT_FALSE(flown.ticks.empty());
+  for (const auto& t : flown.ticks) ASSERT_EQ(t.num_visible, 4) << "t = " << t.t_s;
 }
 
 TEST(EpisodeTest, ContactCrashesTheVehicleAndItsCommandsStayFinite) {
