@@ -36,7 +36,7 @@ LtvRow StateRow(int k, int index, double coef, double constant, LtvRowKind kind)
 Status ReadLtvMpcParams(const Params& params, LtvMpcOptions& o) {
   ParamReader r(params, {"horizon", "gain", "feature_weight", "decay_weight", "q_velocity", "q_attitude", "q_rate",
                          "q_u", "terminal_factor", "hold_velocity_weight", "fov_margin_px", "fov_weight", "track_weight",
-                         "max_iterations"});
+                         "max_iterations", "iterations"});
   if (r.Integer("horizon", o.horizon)) r.Require(o.horizon >= 1 && o.horizon <= 200, "horizon", "must be in [1, 200], got " + std::to_string(o.horizon));
   if (r.Number("gain", o.gain)) r.Positive("gain", o.gain);
   if (r.Number("feature_weight", o.feature_weight)) r.NonNegative("feature_weight", o.feature_weight);
@@ -53,6 +53,8 @@ Status ReadLtvMpcParams(const Params& params, LtvMpcOptions& o) {
   if (r.Number("hold_velocity_weight", o.hold_velocity_weight)) r.Positive("hold_velocity_weight", o.hold_velocity_weight);
   if (r.Number("fov_margin_px", o.fov_margin_px)) r.InRange("fov_margin_px", o.fov_margin_px, 0.0, 200.0);
   if (r.Number("fov_weight", o.fov_weight)) r.Positive("fov_weight", o.fov_weight);
+  if (r.Integer("iterations", o.iterations))
+    r.Require(o.iterations >= 1 && o.iterations <= 10, "iterations", "must be in [1, 10], got " + std::to_string(o.iterations));
   if (r.Integer("max_iterations", o.max_iterations))
     r.Require(o.max_iterations >= 1, "max_iterations", "must be >= 1, got " + std::to_string(o.max_iterations));
   if (r.ok() && o.feature_weight == 0.0 && o.decay_weight == 0.0 && o.track_weight == 0.0)
@@ -197,9 +199,10 @@ void IbvsLtvMpc::ReadState(const Observation& obs) {
   lost_ = valid_ < std::min(servo_.ibvs.min_features, n_);
 }
 
-// Nominal trajectory: the last plan's inputs shifted one tick, rolled out from
+// Nominal trajectory: the last plan's inputs shifted by `shift` ticks (1: the
+// previous tick's plan; 0: this tick's previous iteration), rolled out from
 // (x0, s0, Z0); the linearisation of the feature rates at every stage.
-void IbvsLtvMpc::RollOutNominal() {
+void IbvsLtvMpc::RollOutNominal(int shift) {
   const double h = setup_.control_period_s;
   x_bar_[0] = x0_;
   s_bar_[0] = s0_;
@@ -221,7 +224,7 @@ void IbvsLtvMpc::RollOutNominal() {
       }
     }
     if (k < N_) {
-      const Input u = has_plan_ ? plan_u_[std::min(k + 1, N_ - 1)] : Input::Zero();
+      const Input u = has_plan_ ? plan_u_[std::min(k + shift, N_ - 1)] : Input::Zero();
       x_bar_[k + 1] = A_v_ * x_bar_[k] + B_v_ * u;
     }
   }
@@ -296,12 +299,26 @@ const Command& IbvsLtvMpc::Step(const Observation& obs) {
     std::fill(qp_->initial_elastic().begin(), qp_->initial_elastic().end(), 0);
     return command_;
   }
-  RollOutNominal();
-  FillStages();
-  qp_->z0().head<kNx>() = x0_;
-  qp_->z0().tail(2 * n_) = s0_;
-  const LtvSolution& sol = qp_->Solve();
-  Apply(sol);
+  // Real-time iterations: the first linearises about the previous tick's plan;
+  // each further one (options.iterations > 1) about this tick's last solution.
+  const LtvSolution* sol = nullptr;
+  int qp_iterations = 0;
+  for (int it = 0; it < options_.iterations; ++it) {
+    RollOutNominal(it == 0 ? 1 : 0);
+    FillStages();
+    qp_->z0().head<kNx>() = x0_;
+    qp_->z0().tail(2 * n_) = s0_;
+    sol = &qp_->Solve();
+    qp_iterations += sol->iterations;
+    if (it + 1 == options_.iterations || sol->status != LtvSolution::Status::kSolved) break;
+    for (int k = 0; k < N_; ++k) plan_u_[k] = sol->u[k];
+    has_plan_ = true;
+    std::vector<char>& next = qp_->initial_elastic();
+    std::fill(next.begin(), next.end(), 0);
+    for (int r : sol->elastic_rows) next[static_cast<std::size_t>(r)] = 1;
+  }
+  Apply(*sol);
+  report_.iterations = qp_iterations;
   report_.solve_us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start).count();
   return command_;
 }

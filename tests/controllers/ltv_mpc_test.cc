@@ -100,6 +100,38 @@ TEST(LtvMpc, ParamsAreValidatedWithTheFieldAndRange) {
   EXPECT_NE(message({{"feature_weight", "0"}, {"decay_weight", "0"}, {"track_weight", "0"}}).find("nothing servos"),
             std::string::npos);
   EXPECT_EQ(message({{"horizon", "15"}, {"fov_margin_px", "30"}}), "ok");
+  EXPECT_EQ(message({{"iterations", "0"}}), "iterations: must be in [1, 10], got 0");
+  EXPECT_EQ(message({{"iterations", "3"}}), "ok");
+}
+
+// Further real-time iterations re-linearise about the tick's own last
+// solution. On a fixed observation they are a fixed-point iteration of the
+// linearisation: the first input changes less and less from one to the next
+// (the nonlinearity here is mild), and a tick allocates nothing.
+TEST(LtvMpc, MoreIterationsConvergeAndAllocateNothing) {
+  Fixture f;
+  f.Observe({0.1, 0.2, 0.0}, {0.05, -0.04, 0.0}, {0.3, -0.2, 0.1});
+  std::vector<Input> first_input;
+  for (int k = 1; k <= 4; ++k) {
+    auto c = Make(Map({{"iterations", std::to_string(k)}}));
+    ASSERT_TRUE(c->Reset(f.setup).ok());
+    const Command cmd = c->Step(f.obs);
+    ASSERT_TRUE(c->report().solved);
+    first_input.push_back(cmd.value);
+  }
+  const double d12 = (first_input[1] - first_input[0]).norm(), d23 = (first_input[2] - first_input[1]).norm();
+  const double d34 = (first_input[3] - first_input[2]).norm();
+  EXPECT_GT(d12, 0.0);  // the second iteration does change the plan
+  EXPECT_LT(d23, 0.5 * d12);
+  EXPECT_LT(d34, 0.5 * d23 + 1e-12);
+
+  auto c = Make(Map({{"iterations", "3"}}));
+  ASSERT_TRUE(c->Reset(f.setup).ok());
+  c->Step(f.obs);
+  f.obs.goal_changed = false;
+  const long before = testing::HeapAllocations();
+  for (int i = 0; i < 10; ++i) EXPECT_TRUE(c->Step(f.obs).value.allFinite());
+  EXPECT_EQ(testing::HeapAllocations(), before);
 }
 
 TEST(LtvMpc, ResetRejectsTooManyPoints) {

@@ -12,7 +12,8 @@
 // horizon and from tick to tick). The depths Z_k along the horizon start at
 // the measured ones and follow the roll-out (Z_dot of image_dynamics.h); they
 // are parameters of the linearisation, not states. One real-time iteration
-// per tick: linearise once, solve once (ltv_qp.h).
+// per tick by default: linearise once, solve once (ltv_qp.h); params.iterations
+// repeats both about the new solution.
 //
 // Cost per stage k = 1..N (terminal stage: times terminal_factor):
 //   feature_weight |s_k - s*|^2                      the predicted feature error
@@ -67,7 +68,8 @@ struct LtvMpcOptions {
   double hold_velocity_weight = 100.0;  // features lost: cost on the velocity
   double fov_margin_px = 20.0;
   double fov_weight = 100.0;        // rho of the soft rows
-  int max_iterations = 500;
+  int max_iterations = 500;         // active-set steps per QP
+  int iterations = 1;               // real-time iterations per tick: linearise and solve this many times
 };
 
 // Reads `controller.params` of an ibvs_ltv_mpc vehicle (every key optional).
@@ -93,7 +95,7 @@ class IbvsLtvMpc final : public Controller {
  private:
   void BuildRows();
   void ReadState(const Observation& obs);
-  void RollOutNominal();
+  void RollOutNominal(int shift);
   void FillStages();
   void AddStageCost(int k, double factor);
   void Apply(const LtvSolution& sol);
