@@ -36,7 +36,7 @@ LtvRow StateRow(int k, int index, double coef, double constant, LtvRowKind kind)
 Status ReadLtvMpcParams(const Params& params, LtvMpcOptions& o) {
   ParamReader r(params, {"horizon", "gain", "feature_weight", "decay_weight", "q_velocity", "q_attitude", "q_rate",
                          "q_u", "terminal_factor", "hold_velocity_weight", "fov_margin_px", "fov_weight", "track_weight",
-                         "max_iterations", "iterations"});
+                         "max_iterations", "iterations", "attitude_weight"});
   if (r.Integer("horizon", o.horizon)) r.Require(o.horizon >= 1 && o.horizon <= 200, "horizon", "must be in [1, 200], got " + std::to_string(o.horizon));
   if (r.Number("gain", o.gain)) r.Positive("gain", o.gain);
   if (r.Number("feature_weight", o.feature_weight)) r.NonNegative("feature_weight", o.feature_weight);
@@ -53,6 +53,7 @@ Status ReadLtvMpcParams(const Params& params, LtvMpcOptions& o) {
   if (r.Number("hold_velocity_weight", o.hold_velocity_weight)) r.Positive("hold_velocity_weight", o.hold_velocity_weight);
   if (r.Number("fov_margin_px", o.fov_margin_px)) r.InRange("fov_margin_px", o.fov_margin_px, 0.0, 200.0);
   if (r.Number("fov_weight", o.fov_weight)) r.Positive("fov_weight", o.fov_weight);
+  if (r.Number("attitude_weight", o.attitude_weight)) r.Positive("attitude_weight", o.attitude_weight);
   if (r.Integer("iterations", o.iterations))
     r.Require(o.iterations >= 1 && o.iterations <= 10, "iterations", "must be in [1, 10], got " + std::to_string(o.iterations));
   if (r.Integer("max_iterations", o.max_iterations))
@@ -162,8 +163,10 @@ void IbvsLtvMpc::BuildRows() {
   for (int k = 1; k <= N_; ++k) {
     for (int a = 0; a < 3; ++a) {
       const double limit = a < 2 ? mpc.tilt_limit_rad : mpc.yaw_limit_rad;
-      rows.push_back(StateRow(k, 3 + a, 1.0, limit, LtvRowKind::kAttitude));
-      rows.push_back(StateRow(k, 3 + a, -1.0, limit, LtvRowKind::kAttitude));
+      for (double sign : {1.0, -1.0}) {
+        rows.push_back(StateRow(k, 3 + a, sign, limit, LtvRowKind::kAttitude));
+        rows.back().weight = options_.attitude_weight;  // 0: fov_weight
+      }
     }
     for (int i = 0; i < n_; ++i) {
       const int ix = kNx + 2 * i, iy = ix + 1;

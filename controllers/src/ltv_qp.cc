@@ -240,7 +240,7 @@ void LtvQp::ElasticBasePass() {
   for (LtvVector& q : q_rows_) q.setZero();
   for (Input& r : r_rows_) r.setZero();
   for (std::size_t r = 0; r < rows_.size(); ++r)
-    if (elastic_[r]) AddRowTerm(static_cast<int>(r), options_.soft_weight);
+    if (elastic_[r]) AddRowTerm(static_cast<int>(r), Rho(static_cast<int>(r)));
   AffinePass(x_base_);
 }
 
@@ -271,7 +271,7 @@ double LtvQp::PartialStep(const Eigen::VectorXd& r, int m, int* l, bool* to_cap)
       const double ratio = lambda_[j] / r[j];
       if (ratio < t1) t1 = ratio, *l = j, *to_cap = false;
     } else if (r[j] < 0.0 && (rows_[active_[j]].soft || sign_[j] < 0.0)) {
-      const double ratio = (options_.soft_weight - lambda_[j]) / -r[j];
+      const double ratio = (Rho(active_[j]) - lambda_[j]) / -r[j];
       if (ratio < t1) t1 = ratio, *l = j, *to_cap = true;
     }
   }
@@ -334,7 +334,7 @@ bool LtvQp::AddRow(int p, double sign) {
     bool to_cap = false;
     const double t1 = PartialStep(r_, m_, &l, &to_cap);
     const double t2 = ztn > 1e-12 * std::max(npw, 1e-300) ? -g_p / ztn : kInf;
-    const double t3 = row.soft || sign < 0.0 ? options_.soft_weight - lambda_p : kInf;
+    const double t3 = row.soft || sign < 0.0 ? Rho(p) - lambda_p : kInf;
     const double t = std::min({t1, t2, t3});
     if (t == kInf) {
       sol_.status = LtvSolution::Status::kInfeasible;
@@ -363,8 +363,8 @@ bool LtvQp::AddRow(int p, double sign) {
     }
     if (t3 <= t1) {
       elastic_[p] = sign > 0.0;  // a row turns elastic; a mirror releases its row
-      x_base_.u.noalias() += options_.soft_weight * w_new_.u;  // either way: + rho w_new
-      x_base_.z.noalias() += options_.soft_weight * w_new_.z;
+      x_base_.u.noalias() += Rho(p) * w_new_.u;  // either way: + rho w_new
+      x_base_.z.noalias() += Rho(p) * w_new_.z;
       lambda_p = 0.0;
       break;
     }
@@ -372,8 +372,8 @@ bool LtvQp::AddRow(int p, double sign) {
     // at mu = rho releases its row; at 0 a mirror's row stays elastic.
     if (to_cap) {
       elastic_[active_[l]] = sign_[l] > 0.0;
-      x_base_.u.noalias() += options_.soft_weight * w_[l].u;
-      x_base_.z.noalias() += options_.soft_weight * w_[l].z;
+      x_base_.u.noalias() += Rho(active_[l]) * w_[l].u;
+      x_base_.z.noalias() += Rho(active_[l]) * w_[l].z;
     }
     DropRow(l);
   }
@@ -414,7 +414,7 @@ void LtvQp::Finish() {
   sol_.elastic_rows.clear();
   for (int j = 0; j < m_; ++j) {
     sol_.active_rows.push_back(active_[j]);
-    sol_.active_multipliers.push_back(sign_[j] > 0.0 ? lambda_[j] : options_.soft_weight - lambda_[j]);
+    sol_.active_multipliers.push_back(sign_[j] > 0.0 ? lambda_[j] : Rho(active_[j]) - lambda_[j]);
   }
   double objective = 0.0, max_soft = 0.0;
   int slack = 0;
@@ -424,7 +424,7 @@ void LtvQp::Finish() {
       if (g_[r] > options_.feasibility_tolerance) ++slack;
     }
     if (rows_[r].soft && g_[r] < 0.0) {
-      objective += options_.soft_weight * -g_[r];
+      objective += Rho(static_cast<int>(r)) * -g_[r];
       max_soft = std::max(max_soft, -g_[r]);
     }
   }

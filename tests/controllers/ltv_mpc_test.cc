@@ -102,6 +102,8 @@ TEST(LtvMpc, ParamsAreValidatedWithTheFieldAndRange) {
   EXPECT_EQ(message({{"horizon", "15"}, {"fov_margin_px", "30"}}), "ok");
   EXPECT_EQ(message({{"iterations", "0"}}), "iterations: must be in [1, 10], got 0");
   EXPECT_EQ(message({{"iterations", "3"}}), "ok");
+  EXPECT_NE(message({{"attitude_weight", "0"}}).find("attitude_weight: must be > 0"), std::string::npos);
+  EXPECT_EQ(message({{"attitude_weight", "1e4"}}), "ok");
 }
 
 // Further real-time iterations re-linearise about the tick's own last

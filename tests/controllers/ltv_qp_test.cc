@@ -132,7 +132,6 @@ void ExpectKkt(const LtvQp& qp, const LtvSolution& sol, double tol) {
   const Dense d = Condense(qp);
   const Eigen::VectorXd v = Inputs(sol);
   Eigen::VectorXd stationarity = d.H * v + d.f;
-  const double rho = qp.options().soft_weight;
   std::vector<char> active(qp.rows().size(), 0), elastic(qp.rows().size(), 0);
   for (std::size_t j = 0; j < sol.active_rows.size(); ++j) {
     Eigen::VectorXd n;
@@ -140,7 +139,7 @@ void ExpectKkt(const LtvQp& qp, const LtvSolution& sol, double tol) {
     RowAffine(qp.rows()[sol.active_rows[j]], d, n, e);
     EXPECT_GE(sol.active_multipliers[j], -tol);
     if (qp.rows()[sol.active_rows[j]].soft) {
-      EXPECT_LE(sol.active_multipliers[j], rho + tol);
+      EXPECT_LE(sol.active_multipliers[j], qp.Rho(sol.active_rows[j]) + tol);
     }
     EXPECT_NEAR(n.dot(v) + e, 0.0, tol) << "active row " << sol.active_rows[j];
     stationarity -= sol.active_multipliers[j] * n;
@@ -151,7 +150,7 @@ void ExpectKkt(const LtvQp& qp, const LtvSolution& sol, double tol) {
     double e;
     RowAffine(qp.rows()[r], d, n, e);
     EXPECT_LE(n.dot(v) + e, tol) << "elastic row " << r;
-    stationarity -= rho * n;
+    stationarity -= qp.Rho(r) * n;
     elastic[r] = 1;
   }
   EXPECT_LT(stationarity.norm(), tol * (1.0 + d.f.norm()));
@@ -218,6 +217,9 @@ TEST(LtvQp, SoftRowsAreAnExactL1Penalty) {
     LtvQp qp(kNz, kN, 400, WithStructure(options, kDrivenStates[trial % 2]));
     RandomProblem(qp, rng);
     AddBoxRows(qp, 1.0, 0.5, true);
+    // Every other soft row carries its own price (LtvRow::weight).
+    for (std::size_t r = 0; r < qp.rows().size(); r += 2)
+      if (qp.rows()[r].soft && trial % 3 != 0) qp.rows()[r].weight = 0.5 + 0.5 * static_cast<double>(r % 7);
     const LtvSolution& sol = qp.Solve();
     ASSERT_EQ(sol.status, LtvSolution::Status::kSolved) << ToString(sol.status);
     with_elastic += !sol.elastic_rows.empty();

@@ -67,7 +67,8 @@ struct LtvMpcOptions {
   double terminal_factor = 10.0;
   double hold_velocity_weight = 100.0;  // features lost: cost on the velocity
   double fov_margin_px = 20.0;
-  double fov_weight = 100.0;        // rho of the soft rows
+  double fov_weight = 100.0;        // rho of the soft rows (per px; per rad on the attitude rows unless attitude_weight)
+  double attitude_weight = 0.0;     // rho of the attitude rows (per rad); 0: fov_weight
   int max_iterations = 500;         // active-set steps per QP
   int iterations = 1;               // real-time iterations per tick: linearise and solve this many times
 };

@@ -2,7 +2,7 @@
 // solver, for the `ibvs_ltv_mpc` controller (ltv_mpc.h).
 //
 //   min  sum_{k=0}^{N-1} [ 1/2 z_k^T Q_k z_k + q_k^T z_k + 1/2 u_k^T R_k u_k + r_k^T u_k ]
-//        + 1/2 z_N^T Q_N z_N + q_N^T z_N  +  rho * sum_{soft rows} max(0, -g_r)
+//        + 1/2 z_N^T Q_N z_N + q_N^T z_N  +  sum_{soft rows} rho_r max(0, -g_r)
 //   s.t. z_{k+1} = A_k z_k + B_k u_k + c_k,  z_0 given
 //        g_r(z, u) = a_r^T (z_k or u_k) + e_r >= 0   for the hard rows
 //
@@ -75,6 +75,7 @@ struct LtvRow {
   std::array<double, 2> coef{0.0, 0.0};
   double constant = 0.0;
   bool soft = false;  // exact L1 penalty instead of a hard constraint
+  double weight = 0.0;  // the soft row's rho; 0: LtvQpOptions::soft_weight
   int tag = 0;        // the caller's row kind, for reporting
 };
 
@@ -136,6 +137,11 @@ class LtvQp {
   [[nodiscard]] const LtvSolution& solution() const { return sol_; }
   // Row value g_r on the last solution (tests, reporting).
   [[nodiscard]] double RowValue(int row) const { return g_[static_cast<std::size_t>(row)]; }
+  // The L1 price of soft row `row` (its own weight, else the options').
+  [[nodiscard]] double Rho(int row) const {
+    const double w = rows_[static_cast<std::size_t>(row)].weight;
+    return w > 0.0 ? w : options_.soft_weight;
+  }
 
  private:
   struct Trajectory {
