@@ -24,12 +24,15 @@
 //    (H the Hessian of the problem in the inputs, n_r a row's normal) are
 //    affine Riccati passes with the row as the only linear term: O(N n^2)
 //    each, from the same factorization, so nothing of size (4N)^2 is ever
-//    formed. The working set's Gram matrix N^T H^-1 N (size = active rows) is
-//    factored by Cholesky at each step. A soft row's multiplier is capped at
-//    rho (the dual of the L1 penalty is the box 0 <= lambda <= rho); a row
-//    that reaches the cap stays at it ("elastic": allowed to be violated);
-//    an elastic row that later becomes satisfied enters as its mirror
-//    (-g >= 0, multiplier mu = rho - lambda), which brings lambda back down.
+//    formed. The Cholesky factor of the working set's Gram matrix N^T H^-1 N
+//    (size = active rows) is updated per added row (one new row) and per
+//    dropped row (Givens rotations), and the primal iterate is assembled as
+//    x_base + sum_j lambda_j H^-1 n_j once per added row. A soft row's
+//    multiplier is capped at its rho (the dual of the L1 penalty is the box
+//    0 <= lambda <= rho); a row that reaches the cap stays at it ("elastic":
+//    allowed to be violated, a fixed linear cost term in x_base); an elastic
+//    row that later becomes satisfied enters as its mirror (-g >= 0,
+//    multiplier mu = rho - lambda), which brings lambda back down.
 //
 // Sizes: up to kLtvMaxStates states. All matrices are Eigen types with that
 // compile-time bound (storage inside the object), and every buffer is sized
