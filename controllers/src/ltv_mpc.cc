@@ -36,7 +36,7 @@ LtvRow StateRow(int k, int index, double coef, double constant, LtvRowKind kind)
 Status ReadLtvMpcParams(const Params& params, LtvMpcOptions& o) {
   ParamReader r(params, {"horizon", "gain", "feature_weight", "decay_weight", "q_velocity", "q_attitude", "q_rate",
                          "q_u", "terminal_factor", "hold_velocity_weight", "fov_margin_px", "fov_weight", "track_weight",
-                         "max_iterations"});
+                         "max_iterations", "iterations", "attitude_weight"});
   if (r.Integer("horizon", o.horizon)) r.Require(o.horizon >= 1 && o.horizon <= 200, "horizon", "must be in [1, 200], got " + std::to_string(o.horizon));
   if (r.Number("gain", o.gain)) r.Positive("gain", o.gain);
   if (r.Number("feature_weight", o.feature_weight)) r.NonNegative("feature_weight", o.feature_weight);
@@ -53,6 +53,9 @@ Status ReadLtvMpcParams(const Params& params, LtvMpcOptions& o) {
   if (r.Number("hold_velocity_weight", o.hold_velocity_weight)) r.Positive("hold_velocity_weight", o.hold_velocity_weight);
   if (r.Number("fov_margin_px", o.fov_margin_px)) r.InRange("fov_margin_px", o.fov_margin_px, 0.0, 200.0);
   if (r.Number("fov_weight", o.fov_weight)) r.Positive("fov_weight", o.fov_weight);
+  if (r.Number("attitude_weight", o.attitude_weight)) r.Positive("attitude_weight", o.attitude_weight);
+  if (r.Integer("iterations", o.iterations))
+    r.Require(o.iterations >= 1 && o.iterations <= 10, "iterations", "must be in [1, 10], got " + std::to_string(o.iterations));
   if (r.Integer("max_iterations", o.max_iterations))
     r.Require(o.max_iterations >= 1, "max_iterations", "must be >= 1, got " + std::to_string(o.max_iterations));
   if (r.ok() && o.feature_weight == 0.0 && o.decay_weight == 0.0 && o.track_weight == 0.0)
@@ -103,6 +106,7 @@ Status IbvsLtvMpc::Reset(const ControllerSetup& setup) {
   qo.soft_weight = options_.fov_weight;
   qo.max_iterations = options_.max_iterations;
   qo.max_working_set = std::min(kNu * N_, 96);
+  qo.driven_states = kNx;  // the inputs drive the vehicle; the features do not feed back (FillStages)
   qp_ = std::make_unique<LtvQp>(nz_, N_, rows, qo);
   goal_ = setup.goal;
   heading_rad_ = setup.goal_yaw_rad;
@@ -154,11 +158,15 @@ void IbvsLtvMpc::BuildRows() {
   }
   const PinholeIntrinsics& in = setup_.intrinsics;
   const double m = options_.fov_margin_px;
+  state_rows_begin_ = static_cast<int>(rows.size());
+  state_rows_per_stage_ = 6 + 4 * n_;
   for (int k = 1; k <= N_; ++k) {
     for (int a = 0; a < 3; ++a) {
       const double limit = a < 2 ? mpc.tilt_limit_rad : mpc.yaw_limit_rad;
-      rows.push_back(StateRow(k, 3 + a, 1.0, limit, LtvRowKind::kAttitude));
-      rows.push_back(StateRow(k, 3 + a, -1.0, limit, LtvRowKind::kAttitude));
+      for (double sign : {1.0, -1.0}) {
+        rows.push_back(StateRow(k, 3 + a, sign, limit, LtvRowKind::kAttitude));
+        rows.back().weight = options_.attitude_weight;  // 0: fov_weight
+      }
     }
     for (int i = 0; i < n_; ++i) {
       const int ix = kNx + 2 * i, iy = ix + 1;
@@ -194,9 +202,10 @@ void IbvsLtvMpc::ReadState(const Observation& obs) {
   lost_ = valid_ < std::min(servo_.ibvs.min_features, n_);
 }
 
-// Nominal trajectory: the last plan's inputs shifted one tick, rolled out from
+// Nominal trajectory: the last plan's inputs shifted by `shift` ticks (1: the
+// previous tick's plan; 0: this tick's previous iteration), rolled out from
 // (x0, s0, Z0); the linearisation of the feature rates at every stage.
-void IbvsLtvMpc::RollOutNominal() {
+void IbvsLtvMpc::RollOutNominal(int shift) {
   const double h = setup_.control_period_s;
   x_bar_[0] = x0_;
   s_bar_[0] = s0_;
@@ -206,9 +215,9 @@ void IbvsLtvMpc::RollOutNominal() {
     const IbvsResult& ib = ibvs_->Compute(measured_, goal_);
     v_star_[k].setZero();
     if (ib.ok) v_star_[k] = VelocityReference(ib.v_c, setup_.mount, x_bar_[k].segment<3>(3), servo_.reference).head<3>();
+    const CameraTwistLinearization twist = LinearizeCameraTwist(setup_.mount, x_bar_[k]);
     for (int i = 0; i < n_; ++i) {
-      const PointLinearization lin =
-          LinearizePoint(setup_.mount, x_bar_[k], s_bar_[k].segment<2>(2 * i), depth_bar_[k][i]);
+      const PointLinearization lin = LinearizePoint(twist, s_bar_[k].segment<2>(2 * i), depth_bar_[k][i]);
       s_dot_bar_[k].segment<2>(2 * i) = lin.rate.s_dot;
       J_x_[k].middleRows<2>(2 * i) = lin.J_x;
       J_s_[k].block<2, 2>(2 * i, 2 * i) = lin.J_s;
@@ -218,7 +227,7 @@ void IbvsLtvMpc::RollOutNominal() {
       }
     }
     if (k < N_) {
-      const Input u = has_plan_ ? plan_u_[std::min(k + 1, N_ - 1)] : Input::Zero();
+      const Input u = has_plan_ ? plan_u_[std::min(k + shift, N_ - 1)] : Input::Zero();
       x_bar_[k + 1] = A_v_ * x_bar_[k] + B_v_ * u;
     }
   }
@@ -280,6 +289,7 @@ const Command& IbvsLtvMpc::Step(const Observation& obs) {
     for (int i = 0; i < n_ && i < static_cast<int>(obs.desired.size()); ++i) goal_[i] = obs.desired[i];
     heading_rad_ = obs.goal_yaw_rad;
     has_plan_ = false;  // the plan was for the old goal and heading
+    std::fill(qp_->initial_elastic().begin(), qp_->initial_elastic().end(), 0);
   }
   report_ = StepReport{};
   report_.reports_fov = true;
@@ -289,16 +299,48 @@ const Command& IbvsLtvMpc::Step(const Observation& obs) {
     report_.numerical_error = true;
     report_.numerical_cause = "ibvs_ltv_mpc: a non-finite state estimate or feature";
     has_plan_ = false;
+    std::fill(qp_->initial_elastic().begin(), qp_->initial_elastic().end(), 0);
     return command_;
   }
-  RollOutNominal();
-  FillStages();
-  qp_->z0().head<kNx>() = x0_;
-  qp_->z0().tail(2 * n_) = s0_;
-  const LtvSolution& sol = qp_->Solve();
-  Apply(sol);
+  // Real-time iterations: the first linearises about the previous tick's plan;
+  // each further one (options.iterations > 1) about this tick's last solution.
+  const LtvSolution* sol = nullptr;
+  int qp_iterations = 0;
+  for (int it = 0; it < options_.iterations; ++it) {
+    RollOutNominal(it == 0 ? 1 : 0);
+    FillStages();
+    qp_->z0().head<kNx>() = x0_;
+    qp_->z0().tail(2 * n_) = s0_;
+    sol = &qp_->Solve();
+    qp_iterations += sol->iterations;
+    if (it + 1 == options_.iterations || sol->status != LtvSolution::Status::kSolved) break;
+    for (int k = 0; k < N_; ++k) plan_u_[k] = sol->u[k];
+    has_plan_ = true;
+    std::vector<char>& next = qp_->initial_elastic();
+    std::fill(next.begin(), next.end(), 0);
+    for (int r : sol->elastic_rows) next[static_cast<std::size_t>(r)] = 1;
+  }
+  Apply(*sol);
+  report_.iterations = qp_iterations;
   report_.solve_us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start).count();
   return command_;
+}
+
+// The next tick's QP starts with this solution's elastic rows shifted one
+// stage earlier (stage k takes stage k + 1's; the last stage keeps its own),
+// as the plan's inputs are: the soft rows a close pass violates stay
+// violated from tick to tick, and each one found again costs a Riccati pass.
+void IbvsLtvMpc::WarmStartElastic(const LtvSolution& sol) {
+  std::vector<char>& next = qp_->initial_elastic();
+  std::fill(next.begin(), next.end(), 0);
+  if (!has_plan_ || lost_) return;
+  for (int r : sol.elastic_rows) {
+    const int offset = r - state_rows_begin_;
+    if (offset < 0) continue;
+    const int stage = 1 + offset / state_rows_per_stage_;
+    next[static_cast<std::size_t>(stage > 1 ? r - state_rows_per_stage_ : r)] = 1;
+    if (stage == N_) next[static_cast<std::size_t>(r)] = 1;
+  }
 }
 
 // u_0 of the solution (clipped to (8) if the solve stopped early), the plan
@@ -328,6 +370,7 @@ void IbvsLtvMpc::Apply(const LtvSolution& sol) {
     for (int k = 0; k < N_; ++k) plan_u_[k] = sol.u[k];
     for (int k = 0; k <= N_; ++k) plan_z_[k] = sol.z[k];
   }
+  WarmStartElastic(sol);
   fov_active_rows_ = 0;
   const auto fov = [&](int r) { return qp_->rows()[r].tag == static_cast<int>(LtvRowKind::kFieldOfView); };
   for (int r : sol.active_rows) fov_active_rows_ += fov(r);

@@ -2,7 +2,7 @@
 // solver, for the `ibvs_ltv_mpc` controller (ltv_mpc.h).
 //
 //   min  sum_{k=0}^{N-1} [ 1/2 z_k^T Q_k z_k + q_k^T z_k + 1/2 u_k^T R_k u_k + r_k^T u_k ]
-//        + 1/2 z_N^T Q_N z_N + q_N^T z_N  +  rho * sum_{soft rows} max(0, -g_r)
+//        + 1/2 z_N^T Q_N z_N + q_N^T z_N  +  sum_{soft rows} rho_r max(0, -g_r)
 //   s.t. z_{k+1} = A_k z_k + B_k u_k + c_k,  z_0 given
 //        g_r(z, u) = a_r^T (z_k or u_k) + e_r >= 0   for the hard rows
 //
@@ -24,12 +24,15 @@
 //    (H the Hessian of the problem in the inputs, n_r a row's normal) are
 //    affine Riccati passes with the row as the only linear term: O(N n^2)
 //    each, from the same factorization, so nothing of size (4N)^2 is ever
-//    formed. The working set's Gram matrix N^T H^-1 N (size = active rows) is
-//    factored by Cholesky at each step. A soft row's multiplier is capped at
-//    rho (the dual of the L1 penalty is the box 0 <= lambda <= rho); a row
-//    that reaches the cap stays at it ("elastic": allowed to be violated);
-//    an elastic row that later becomes satisfied enters as its mirror
-//    (-g >= 0, multiplier mu = rho - lambda), which brings lambda back down.
+//    formed. The Cholesky factor of the working set's Gram matrix N^T H^-1 N
+//    (size = active rows) is updated per added row (one new row) and per
+//    dropped row (Givens rotations), and the primal iterate is assembled as
+//    x_base + sum_j lambda_j H^-1 n_j once per added row. A soft row's
+//    multiplier is capped at its rho (the dual of the L1 penalty is the box
+//    0 <= lambda <= rho); a row that reaches the cap stays at it ("elastic":
+//    allowed to be violated, a fixed linear cost term in x_base); an elastic
+//    row that later becomes satisfied enters as its mirror (-g >= 0,
+//    multiplier mu = rho - lambda), which brings lambda back down.
 //
 // Sizes: up to kLtvMaxStates states. All matrices are Eigen types with that
 // compile-time bound (storage inside the object), and every buffer is sized
@@ -75,6 +78,7 @@ struct LtvRow {
   std::array<double, 2> coef{0.0, 0.0};
   double constant = 0.0;
   bool soft = false;  // exact L1 penalty instead of a hard constraint
+  double weight = 0.0;  // the soft row's rho; 0: LtvQpOptions::soft_weight
   int tag = 0;        // the caller's row kind, for reporting
 };
 
@@ -83,6 +87,12 @@ struct LtvQpOptions {
   int max_iterations = 500;             // active-set steps per solve
   int max_working_set = 64;             // rows in the working set at once
   double feasibility_tolerance = 1e-9;  // on row values
+  // Structure the factorization may use: with b = driven_states in [1, nz),
+  // the caller promises that every A_k is block lower triangular,
+  // A_k = [[A11 (b x b), 0], [A21, A22]], and that B_k's rows b.. are zero
+  // (the inputs drive the first b states, which the others do not feed back
+  // into: the vehicle and the image features of ltv_mpc.h). 0: dense A_k, B_k.
+  int driven_states = 0;
 };
 
 struct LtvSolution {
@@ -119,10 +129,22 @@ class LtvQp {
   [[nodiscard]] const std::vector<LtvRow>& rows() const { return rows_; }
   [[nodiscard]] const LtvQpOptions& options() const { return options_; }
 
+  // Warm start: soft rows flagged here (size: max_rows; the caller sets them
+  // before Solve, e.g. the last solve's elastic rows shifted one stage) start
+  // elastic, at lambda = rho, as a linear cost term. A wrong guess costs
+  // iterations, not optimality: a flagged row that is satisfied enters as its
+  // mirror and leaves. Solve() clears nothing here; all zero: a cold start.
+  std::vector<char>& initial_elastic() { return initial_elastic_; }
+
   const LtvSolution& Solve();
   [[nodiscard]] const LtvSolution& solution() const { return sol_; }
   // Row value g_r on the last solution (tests, reporting).
   [[nodiscard]] double RowValue(int row) const { return g_[static_cast<std::size_t>(row)]; }
+  // The L1 price of soft row `row` (its own weight, else the options').
+  [[nodiscard]] double Rho(int row) const {
+    const double w = rows_[static_cast<std::size_t>(row)].weight;
+    return w > 0.0 ? w : options_.soft_weight;
+  }
 
  private:
   struct Trajectory {
@@ -132,16 +154,20 @@ class LtvQp {
   bool Factor();
   void AffinePass(Trajectory& out);
   void DirectionPass(int row, Trajectory& out);
+  void AddRowTerm(int row, double multiplier);
+  void ElasticBasePass();
+  void AssemblePrimal(double lambda_p);
   [[nodiscard]] double RowLinear(const LtvRow& row, const Trajectory& t) const;
   void EvaluateRows();
   int MostViolatedRow(double* sign) const;
   bool AddRow(int p, double sign);  // false: stop (status set)
   double PartialStep(const Eigen::VectorXd& r, int m, int* l, bool* to_cap) const;
-  bool SolveGram(int m, const Eigen::VectorXd& a, Eigen::VectorXd& r);
+  void SolveGram(int m, const Eigen::VectorXd& a, Eigen::VectorXd& r);
   void DropRow(int l);
   void Finish();
 
   int nz_, N_;
+  int nb_;  // driven states (LtvQpOptions::driven_states; nz_ when dense)
   LtvQpOptions options_;
   std::vector<LtvStage> stages_;
   LtvVector z0_;
@@ -152,19 +178,25 @@ class LtvQp {
   std::vector<LtvMatrix> P_;          // P_0..P_N
   std::vector<LtvMatrix> Acl_;        // A_k + B_k K_k
   std::vector<LtvInputMatrix> PB_;    // P_{k+1} B_k
+  LtvMatrix PA_;                      // P_{k+1} A_k (scratch)
+  LtvGain BtPA_;                      // B_k^T P_{k+1} A_k (scratch)
   std::vector<LtvVector> p_;          // affine pass: linear value-function term
   std::vector<Input> kff_;
+  // Linear terms the multipliers add to the cost: -sum lambda_r a_r (AffinePass).
+  std::vector<LtvVector> q_rows_;
+  std::vector<Input> r_rows_;
   // Active set.
-  Trajectory x_;                      // current primal iterate
-  Trajectory w_new_, dir_;            // H^-1 n_p, step direction
+  Trajectory x_;                      // current primal iterate: x_base_ + sum lambda_j w_j
+  Trajectory x_base_;                 // H^-1 (N_elastic rho - q): no working-set row
+  Trajectory w_new_;                  // H^-1 n_p of the row being added
   std::vector<Trajectory> w_;         // H^-1 n_j of the working set
   std::vector<int> active_;           // row index per working-set position
   std::vector<double> sign_;          // +1: the row; -1: the mirror of an elastic row
   Eigen::VectorXd lambda_;            // multipliers per position
-  Eigen::MatrixXd gram_, chol_;       // N_A^T H^-1 N_A and its Cholesky factor
-  Eigen::VectorXd a_, r_;
+  Eigen::MatrixXd chol_;              // Cholesky factor L of N_A^T H^-1 N_A, updated per add/drop
+  Eigen::VectorXd a_, y_, r_;         // a = N_A^T H^-1 n_p, y = L^-1 a, r = L^-T y
   std::vector<double> g_;
-  std::vector<char> in_set_, elastic_;
+  std::vector<char> in_set_, elastic_, initial_elastic_;
   int m_ = 0;
   LtvSolution sol_;
 };
