@@ -30,5 +30,5 @@ target_include_directories(servobench_physics PUBLIC
 target_include_directories(servobench_physics SYSTEM PRIVATE /usr/include/bullet ${OpenCV_INCLUDE_DIRS})
 target_compile_definitions(servobench_physics PRIVATE BT_USE_DOUBLE_PRECISION)
 target_link_libraries(servobench_physics
-  PUBLIC Eigen3::Eigen
+  PUBLIC Eigen3::Eigen servobench::common
   PRIVATE ${OpenCV_LIBS} BulletDynamics-float64 BulletCollision-float64 LinearMath-float64)

@@ -139,6 +139,11 @@ std::optional<std::string> MpcOptions::Validate() const {
     return FieldError("max_thrust_to_weight", "must be > 1 (the vehicle must be able to hover)", max_thrust_to_weight);
   if (!(arm_length_m > 0.0) || !std::isfinite(arm_length_m))
     return FieldError("arm_length_m", "must be > 0 and finite", arm_length_m);
+  for (int i = 0; torque_per_thrust_m && i < 2; ++i) {
+    const double k = (*torque_per_thrust_m)[i];
+    if (!(k > 0.0) || !std::isfinite(k))
+      return FieldError("torque_per_thrust_m[" + std::to_string(i) + "]", "must be > 0 and finite", k);
+  }
   if (!(yaw_torque_limit_nm > 0.0) || !std::isfinite(yaw_torque_limit_nm))
     return FieldError("yaw_torque_limit_nm", "must be > 0 and finite", yaw_torque_limit_nm);
   if (!(soft_terminal_weight > 0.0) || !std::isfinite(soft_terminal_weight))
@@ -233,7 +238,7 @@ void MpcQp::BuildRowNormals(const std::vector<Eigen::MatrixXd>& Gamma) {
   const int N = horizon_, nu = num_inputs_, rows = num_rows_;
   normals_ = Eigen::MatrixXd::Zero(num_variables_, rows);
   row_is_equality_.assign(rows, false);
-  const double c = options_.arm_length_m / 4.0;
+  const Eigen::Vector2d c = options_.TorquePerThrust();
   for (int k = 0; k < N; ++k) {
     const int r0 = kInputRows * k, u0 = kNu * k;
     auto n = [&](int row, int idx, double val) { normals_(u0 + idx, r0 + row) = val; };
@@ -241,10 +246,10 @@ void MpcQp::BuildRowNormals(const std::vector<Eigen::MatrixXd>& Gamma) {
     n(1, 3, -1.0);                 // thrust_max:  (nu_max - mg) - du3 >= 0
     n(2, 2, 1.0);                  // yaw_torque_min: tau_z + limit >= 0
     n(3, 2, -1.0);                 // yaw_torque_max
-    n(4, 0, -1.0), n(4, 3, c);     // roll_torque_upper: c (mg + du3) - tau_x >= 0
-    n(5, 0, 1.0), n(5, 3, c);      // roll_torque_lower: c (mg + du3) + tau_x >= 0
-    n(6, 1, -1.0), n(6, 3, c);     // pitch_torque_upper
-    n(7, 1, 1.0), n(7, 3, c);      // pitch_torque_lower
+    n(4, 0, -1.0), n(4, 3, c[0]);  // roll_torque_upper: k_x (mg + du3) - tau_x >= 0
+    n(5, 0, 1.0), n(5, 3, c[0]);   // roll_torque_lower: k_x (mg + du3) + tau_x >= 0
+    n(6, 1, -1.0), n(6, 3, c[1]);  // pitch_torque_upper
+    n(7, 1, 1.0), n(7, 3, c[1]);   // pitch_torque_lower
   }
   for (int k = 1; k <= N; ++k) {
     const int r0 = kInputRows * N + kStateRows * (k - 1);
@@ -280,10 +285,11 @@ void MpcQp::BuildTerminalCertificate(const std::vector<Eigen::MatrixXd>& Gamma) 
   const double hover = hover_thrust_n_;
   box_lo_.resize(nu);
   box_hi_.resize(nu);
-  const double tau_xy = max_thrust_n_ * (options_.arm_length_m / 4.0);
+  const Eigen::Vector2d tau_xy = max_thrust_n_ * options_.TorquePerThrust();
   for (int k = 0; k < N; ++k) {
-    box_lo_.segment<kNu>(kNu * k) << -tau_xy, -tau_xy, -options_.yaw_torque_limit_nm, options_.min_thrust_n - hover;
-    box_hi_.segment<kNu>(kNu * k) << tau_xy, tau_xy, options_.yaw_torque_limit_nm, max_thrust_n_ - hover;
+    box_lo_.segment<kNu>(kNu * k) << -tau_xy[0], -tau_xy[1], -options_.yaw_torque_limit_nm,
+        options_.min_thrust_n - hover;
+    box_hi_.segment<kNu>(kNu * k) << tau_xy[0], tau_xy[1], options_.yaw_torque_limit_nm, max_thrust_n_ - hover;
   }
   gamma_N_ = Gamma[N];
   const Eigen::VectorXd half = 0.5 * (box_hi_ - box_lo_);

@@ -50,7 +50,7 @@ void MpcQp::RowValues(const State& x0, const Eigen::VectorXd& v, std::span<const
   const MatrixA& A = model_.A;
   const MatrixB& B = model_.B;
   const double mg = hover_thrust_n_;
-  const double c = options_.arm_length_m / 4.0;
+  const Eigen::Vector2d c = options_.TorquePerThrust();
   const double tilt = options_.tilt_limit_rad, yaw = options_.yaw_limit_rad;
   std::vector<State>& x = ws.x_scratch_;
   Eigen::VectorXd& g = ws.row_values_;
@@ -63,10 +63,10 @@ void MpcQp::RowValues(const State& x0, const Eigen::VectorXd& v, std::span<const
     gr[1] = max_thrust_n_ - thrust;
     gr[2] = du[2] + options_.yaw_torque_limit_nm;
     gr[3] = options_.yaw_torque_limit_nm - du[2];
-    gr[4] = c * thrust - du[0];
-    gr[5] = c * thrust + du[0];
-    gr[6] = c * thrust - du[1];
-    gr[7] = c * thrust + du[1];
+    gr[4] = c[0] * thrust - du[0];
+    gr[5] = c[0] * thrust + du[0];
+    gr[6] = c[1] * thrust - du[1];
+    gr[7] = c[1] * thrust + du[1];
     x[k + 1].noalias() = A * x[k] + B * du;
     double* gs = g.data() + kInputRows * N + kStateRows * k;
     const State& xk = x[k + 1];
@@ -180,7 +180,7 @@ bool MpcQp::InitialWorkingSet(const State& x0, std::span<const State> x_ref, Mpc
     RowValues(x0, v, x_ref, ws);
     // Farkas certificate on a relaxation: the terminal equality needs
     // Gamma_N du = b with b = x*_N - A^N x0. Relax the inputs to their box
-    // (|tau_xy| <= nu_max a_l / 4, thrust and yaw-torque boxes; tilt rows
+    // (|tau_x|, |tau_y| <= nu_max k_x, k_y, thrust and yaw-torque boxes; tilt rows
     // dropped). For any y, y^T b <= max_{du in box} (Gamma_N^T y)^T du is
     // necessary; with y the box-weighted least-squares multiplier of b its
     // failure proves infeasibility in O(N), before any active-set work.

@@ -71,6 +71,9 @@ std::optional<std::string> CascadedPidOptions::Validate() const {
   if (!(max_thrust_to_weight > 1.0) || !std::isfinite(max_thrust_to_weight))
     return FieldError("max_thrust_to_weight", "must be > 1 (the vehicle must be able to hover)", max_thrust_to_weight);
   if (auto e = CheckPositive("arm_length_m", arm_length_m)) return e;
+  static constexpr const char* kTorquePerThrust[2] = {"torque_per_thrust_m[0]", "torque_per_thrust_m[1]"};
+  for (int i = 0; torque_per_thrust_m && i < 2; ++i)
+    if (auto e = CheckPositive(kTorquePerThrust[i], (*torque_per_thrust_m)[i])) return e;
   if (auto e = CheckPositive("yaw_torque_limit_nm", yaw_torque_limit_nm)) return e;
   return std::nullopt;
 }
@@ -221,7 +224,10 @@ Eigen::Vector3d CascadedPid::RateLoop(const Eigen::Vector3d& omega_ref, const Ei
   Eigen::Vector3d tau_raw = M.cwiseProduct(angular_accel);
   if (o.gyroscopic_compensation) tau_raw += omega.cross(M.cwiseProduct(omega));
   const double tau_xy_max = nu * o.arm_length_m / 4.0;
-  const Eigen::Vector3d tau_max(tau_xy_max, tau_xy_max, o.yaw_torque_limit_nm);
+  const Eigen::Vector3d tau_max = o.torque_per_thrust_m
+                                      ? Eigen::Vector3d(nu * (*o.torque_per_thrust_m)[0],
+                                                        nu * (*o.torque_per_thrust_m)[1], o.yaw_torque_limit_nm)
+                                      : Eigen::Vector3d(tau_xy_max, tau_xy_max, o.yaw_torque_limit_nm);
   const Eigen::Vector3d tau = tau_raw.cwiseMax(-tau_max).cwiseMin(tau_max);
   for (int i = 0; i < 3; ++i) {
     if (tau[i] != tau_raw[i]) continue;  // anti-windup: freeze while the torque saturates

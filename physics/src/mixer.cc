@@ -54,16 +54,21 @@ Mixer::Mixer(const MixerParams& params) : params_(params) {
   if (auto err = params.Validate()) throw std::invalid_argument(*err);
   allocation_ = AllocationMatrix(params.geometry);
   inverse_allocation_ = allocation_.inverse();
+  hover_shares_ = HoverShares(params.geometry);
+  // The thrust range in which h nu_z keeps every rotor within its limits
+  // (4 f_min .. 4 f_max on the x/+ frames, exactly: h_i = 1/4).
+  min_total_thrust_n_ = params.min_rotor_thrust_n / hover_shares_.minCoeff();
+  max_total_thrust_n_ = params.max_rotor_thrust_n / hover_shares_.maxCoeff();
 }
 
 MixResult Mixer::Mix(const Wrench& command) const {
   MixResult r;
   const double lo = params_.min_rotor_thrust_n;
   const double hi = params_.max_rotor_thrust_n;
-  const double nu_z = std::clamp(command[3], kNumRotors * lo, kNumRotors * hi);
+  const double nu_z = std::clamp(command[3], min_total_thrust_n_, max_total_thrust_n_);
   r.thrust_clamped = nu_z != command[3];
 
-  const RotorThrusts base = RotorThrusts::Constant(nu_z / kNumRotors);
+  const RotorThrusts base = hover_shares_ * nu_z;
   const RotorThrusts d_rp = inverse_allocation_.col(0) * command[0] + inverse_allocation_.col(1) * command[1];
   r.roll_pitch_scale = LargestFeasibleScale(base, d_rp, lo, hi);
   const RotorThrusts with_rp = base + r.roll_pitch_scale * d_rp;

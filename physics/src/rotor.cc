@@ -15,41 +15,6 @@ std::string Fail(std::string_view prefix, std::string_view field, std::string_vi
 
 }  // namespace
 
-std::optional<std::string> RotorGeometryParams::Validate(std::string_view prefix) const {
-  if (!(arm_length_m > 0.0) || !std::isfinite(arm_length_m))
-    return Fail(prefix, "arm_length_m", "must be > 0", arm_length_m);
-  if (!(yaw_moment_per_thrust_m > 0.0) || !std::isfinite(yaw_moment_per_thrust_m))
-    return Fail(prefix, "yaw_moment_per_thrust_m", "must be > 0 (else yaw is uncontrollable)",
-                yaw_moment_per_thrust_m);
-  return std::nullopt;
-}
-
-std::array<Eigen::Vector3d, kNumRotors> RotorPositionsB(const RotorGeometryParams& geometry) {
-  const double a = geometry.arm_length_m;
-  if (geometry.layout == RotorLayout::kX) {
-    const double d = a / std::sqrt(2.0);
-    return {Eigen::Vector3d(d, -d, 0), Eigen::Vector3d(-d, d, 0), Eigen::Vector3d(d, d, 0),
-            Eigen::Vector3d(-d, -d, 0)};
-  }
-  return {Eigen::Vector3d(0, -a, 0), Eigen::Vector3d(0, a, 0), Eigen::Vector3d(a, 0, 0),
-          Eigen::Vector3d(-a, 0, 0)};
-}
-
-std::array<double, kNumRotors> RotorYawSigns() { return {-1.0, -1.0, 1.0, 1.0}; }
-
-Eigen::Matrix4d AllocationMatrix(const RotorGeometryParams& geometry) {
-  const auto p = RotorPositionsB(geometry);
-  const auto sigma = RotorYawSigns();
-  Eigen::Matrix4d A;
-  for (int i = 0; i < kNumRotors; ++i) {
-    A(0, i) = p[i].y();
-    A(1, i) = -p[i].x();
-    A(2, i) = sigma[i] * geometry.yaw_moment_per_thrust_m;
-    A(3, i) = 1.0;
-  }
-  return A;
-}
-
 std::optional<std::string> RotorParams::Validate(std::string_view prefix) const {
   if (!(time_constant_s >= 0.0) || !std::isfinite(time_constant_s))
     return Fail(prefix, "time_constant_s", "must be >= 0", time_constant_s);

@@ -47,15 +47,23 @@ std::optional<std::string> BodyParams::Validate(std::string_view prefix) const {
 
 std::optional<std::string> VehicleParams::Validate(double gravity_mps2) const {
   if (auto err = body.Validate()) return err;
-  if (auto err = rotor_geometry.Validate()) return err;
+  if (auto err = rotor_geometry.Validate("rotor_geometry.")) return err;
   if (auto err = rotor.Validate()) return err;
   if (auto err = mixer.Validate()) return err;
   const double hover_n = body.mass_kg * gravity_mps2;
-  // Whatever the true mapping, a rotor never exceeds max_thrust_n.
-  if (kNumRotors * rotor.max_thrust_n < hover_n) {
+  // Whatever the true mapping, a rotor never exceeds max_thrust_n; hovering
+  // puts h_i m g on rotor i (h = HoverShares, 1/4 each on the x/+ frames).
+  const double max_share = HoverShares(rotor_geometry).maxCoeff();
+  if (rotor.max_thrust_n < max_share * hover_n) {
     std::ostringstream os;
-    os << "rotor.max_thrust_n: the vehicle cannot hover, need 4 * max_thrust_n >= m g = " << hover_n
-       << " N, i.e. max_thrust_n >= " << hover_n / kNumRotors << ", got " << rotor.max_thrust_n;
+    if (rotor_geometry.layout == RotorLayout::kList) {
+      os << "rotor.max_thrust_n: the vehicle cannot hover, its most loaded rotor carries " << max_share
+         << " of m g = " << hover_n << " N, i.e. needs max_thrust_n >= " << max_share * hover_n << ", got "
+         << rotor.max_thrust_n;
+    } else {
+      os << "rotor.max_thrust_n: the vehicle cannot hover, need 4 * max_thrust_n >= m g = " << hover_n
+         << " N, i.e. max_thrust_n >= " << hover_n / kNumRotors << ", got " << rotor.max_thrust_n;
+    }
     return os.str();
   }
   return std::nullopt;

@@ -132,7 +132,7 @@ struct World::Impl {
     m.StepRotors(v.command_n, v.thrust_n);
     const btMatrix3x3& R = v.body->getWorldTransform().getBasis();
     const btVector3 z_W = R.getColumn(2);
-    const auto sigma = RotorYawSigns();
+    const auto sigma = RotorSpinSigns(m.params().rotor_geometry);
     double yaw_moment = 0.0;
     for (int i = 0; i < kNumRotors; ++i) {
       v.body->applyForce(z_W * v.thrust_n[i], R * v.rotor_p_B[static_cast<size_t>(i)]);

@@ -16,3 +16,4 @@ servobench_add_test(controllers visual_servo_controller LIBS servobench::control
 servobench_add_test(controllers excitation LIBS servobench::controllers)
 servobench_add_test(controllers offset_free LIBS servobench::controllers servobench_allocation_counter)
 servobench_add_test(controllers controller LIBS servobench::controllers)
+servobench_add_test(controllers torque_bounds LIBS servobench::controllers)

@@ -2,6 +2,7 @@
 // wrench the MPC asked for; at the limits it must sacrifice yaw first.
 #include "servobench/physics/mixer.h"
 
+#include <array>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -9,9 +10,16 @@
 namespace servobench::physics {
 namespace {
 
+// An Iris-type frame (front rotors wider apart than the rear ones), PX4 order.
+std::array<Eigen::Vector3d, 4> IrisPositions() {
+  return {Eigen::Vector3d(0.13, -0.22, 0.02), Eigen::Vector3d(-0.13, 0.20, 0.02), Eigen::Vector3d(0.13, 0.22, 0.02),
+          Eigen::Vector3d(-0.13, -0.20, 0.02)};
+}
+
 MixerParams Params(RotorLayout layout) {
   MixerParams p;
   p.geometry.layout = layout;
+  if (layout == RotorLayout::kList) p.geometry.positions_m = IrisPositions();
   p.geometry.arm_length_m = 0.25;
   p.geometry.yaw_moment_per_thrust_m = 0.016;
   p.min_rotor_thrust_n = 0.0;
@@ -127,7 +135,40 @@ TEST(MixerParamsTest, RejectsAnImplausibleBelievedMapping) {
   EXPECT_FALSE(p.Validate().has_value());
 }
 
-INSTANTIATE_TEST_SUITE_P(Layouts, MixerLayoutTest, ::testing::Values(RotorLayout::kX, RotorLayout::kPlus));
+// A listed geometry whose centre of mass is off the rotors' centre: the
+// hover split is uneven, and the mixer must still give thrust without torque,
+// round-trip feasible thrusts, and clamp the thrust where the most loaded
+// rotor reaches its limit.
+TEST(MixerListTest, OffsetCentreOfMassRoundTripsAndHoversWithoutTorque) {
+  MixerParams p = Params(RotorLayout::kList);
+  for (auto& pos : p.geometry.positions_m) pos -= Eigen::Vector3d(0.03, -0.02, 0.0);
+  p.geometry.yaw_moment_per_thrust_m = 0.05;
+  ASSERT_FALSE(p.Validate().has_value()) << *p.Validate();
+  const Mixer mixer(p);
+  const Eigen::Vector4d h = HoverShares(p.geometry);
+  ASSERT_GT(h.maxCoeff() - h.minCoeff(), 0.02);  // really uneven
+
+  const MixResult hover = mixer.Mix(Wrench(0, 0, 0, 15.0));
+  EXPECT_FALSE(hover.saturated());
+  EXPECT_LT(hover.achieved.head<3>().norm(), 1e-12);
+  EXPECT_LT((hover.thrusts_n - 15.0 * h).norm(), 1e-12);
+
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> thrust(0.5, 8.5);
+  for (int i = 0; i < 200; ++i) {
+    const RotorThrusts f(thrust(rng), thrust(rng), thrust(rng), thrust(rng));
+    const MixResult r = mixer.Mix(mixer.Allocate(f));
+    EXPECT_LT((r.thrusts_n - f).norm(), 1e-10) << f.transpose();
+  }
+  const MixResult high = mixer.Mix(Wrench(0, 0, 0, 100.0));
+  EXPECT_TRUE(high.thrust_clamped);
+  EXPECT_NEAR(high.achieved[3], 9.0 / h.maxCoeff(), 1e-9);
+  EXPECT_NEAR(high.thrusts_n.maxCoeff(), 9.0, 1e-9);
+  EXPECT_LT(high.achieved.head<3>().norm(), 1e-9);
+}
+
+INSTANTIATE_TEST_SUITE_P(Layouts, MixerLayoutTest,
+                         ::testing::Values(RotorLayout::kX, RotorLayout::kPlus, RotorLayout::kList));
 
 }  // namespace
 }  // namespace servobench::physics

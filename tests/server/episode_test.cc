@@ -194,6 +194,27 @@ TEST(EpisodeTest, PaperSimLtvConverges) {
   EXPECT_GE(v.solver.fov_active_steps, 0);
 }
 
+// iris_asymmetric: paper_sim's mission with an Iris-type frame given as a
+// rotor list (front pair wider than the rear, c = 0.05 m): the physics, the
+// mixer and the MPC's per-axis torque bounds all follow the listed geometry,
+// and every segment converges as paper_sim's do.
+TEST(EpisodeTest, IrisAsymmetricFrameConverges) {
+  const Scenario s = LoadShipped("iris_asymmetric.yaml");
+  const auto& mpc = s.vehicles[0].controller.options.mpc;
+  ASSERT_TRUE(mpc.torque_per_thrust_m.has_value());
+  EXPECT_GT((*mpc.torque_per_thrust_m)[0], (*mpc.torque_per_thrust_m)[1]);  // the roll arm (y) is the longer one
+  const RunMetrics m = ComputeMetrics(RunEpisode(s), s.metrics);
+  ASSERT_EQ(m.vehicles.size(), 1u);
+  const VehicleMetrics& v = m.vehicles[0];
+  for (const auto& seg : v.segments) {
+    EXPECT_EQ(seg.status, "converged") << seg.name << ": " << seg.reason;
+    EXPECT_LT(seg.steady_state_px, 0.5) << seg.name;
+    EXPECT_EQ(seg.features_lost_steps, 0) << seg.name;
+  }
+  EXPECT_EQ(v.solver.infeasible, 0);
+  EXPECT_EQ(v.solver.fallbacks, 0);
+}
+
 // ltv_fov: the paper's IBVS-MPC loses image features on the close fast
 // approach; ibvs_ltv_mpc keeps every feature in view, with its image bounds
 // active on some ticks.

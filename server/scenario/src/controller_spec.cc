@@ -115,19 +115,34 @@ void ParsePid(const YAML::Node& node, const std::string& path, controllers::Casc
   m.Number("yaw_torque_limit_nm", pid.yaw_torque_limit_nm);
 }
 
-// Thrust limits consistent with the believed rotors unless given: the MPC's
-// nu_max = max_thrust_to_weight m g never exceeds what 4 believed rotors
-// deliver, nu_min = 4 f_min, a_l = the believed arm length.
+// Thrust and torque limits consistent with the believed rotors unless given:
+// the MPC's nu_max = max_thrust_to_weight m g never exceeds the largest
+// torque-free thrust the believed rotors deliver (f_max / max_i h_i, 4 f_max
+// on the x/+ frames: h = HoverShares), nu_min = f_min / min_i h_i (4 f_min).
+// Roll/pitch torque per thrust: a_l / 4 of the believed arm length on the
+// x/+ frames (the paper's (8)); for a listed geometry the per-axis inner box
+// of RollPitchTorquePerThrust, and arm_length_m = 4 min(k) for the code
+// paths that take one coefficient (still inside the rotors' limits).
 template <typename Options>
 void DefaultLimitsFromBelief(const BelievedModel& model, double gravity_mps2, const LimitOverrides& given,
                              Options& options) {
   const Options defaults;
   const double hover_n = model.mass_kg * gravity_mps2;
-  if (!given.arm_length) options.arm_length_m = model.mixer.geometry.arm_length_m;
-  if (!given.min_thrust) options.min_thrust_n = physics::kNumRotors * model.mixer.min_rotor_thrust_n;
+  const physics::RotorGeometryParams& geometry = model.mixer.geometry;
+  const Eigen::Vector4d shares = HoverShares(geometry);
+  if (!given.arm_length) {
+    if (geometry.layout == physics::RotorLayout::kList) {
+      const Eigen::Vector2d k = RollPitchTorquePerThrust(geometry);
+      options.torque_per_thrust_m = k;
+      options.arm_length_m = 4.0 * k.minCoeff();
+    } else {
+      options.arm_length_m = geometry.arm_length_m;
+    }
+  }
+  if (!given.min_thrust) options.min_thrust_n = model.mixer.min_rotor_thrust_n / shares.minCoeff();
   if (!given.max_thrust_to_weight && hover_n > 0.0) {
     options.max_thrust_to_weight =
-        std::min(defaults.max_thrust_to_weight, physics::kNumRotors * model.mixer.max_rotor_thrust_n / hover_n);
+        std::min(defaults.max_thrust_to_weight, model.mixer.max_rotor_thrust_n / shares.maxCoeff() / hover_n);
   }
 }
 

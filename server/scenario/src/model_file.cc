@@ -31,9 +31,7 @@ void ParseBelievedMap(const YAML::Node& node, const std::string& path, BelievedM
   m.Vector<3>("inertia_kgm2", model.inertia_kgm2);
   if (m.Has("rotors")) {
     const MapReader r(m.Get("rotors"), m.Path("rotors"), schema::ModelRotors());
-    r.EnumValue("layout", model.mixer.geometry.layout, RotorLayouts());
-    r.Number("arm_length_m", model.mixer.geometry.arm_length_m);
-    r.Number("yaw_moment_per_thrust_m", model.mixer.geometry.yaw_moment_per_thrust_m);
+    ParseRotorGeometry(r, model.mixer.geometry);
     r.Number("min_thrust_n", model.mixer.min_rotor_thrust_n);
     r.Number("max_thrust_n", model.mixer.max_rotor_thrust_n);
     // The believed thrust mapping: ranges checked by MixerParams::Validate.

@@ -41,7 +41,9 @@ SegmentGoal ParseGoal(const YAML::Node& node, const std::string& path);
 std::vector<MissionSegment> ParseMission(const YAML::Node& node, const std::string& path);
 
 // vehicle_spec.cc
-const std::vector<std::pair<std::string, physics::RotorLayout>>& RotorLayouts();
+// `layout` + `arm_length_m`, or `list`, and `yaw_moment_per_thrust_m` of a
+// rotors map (the truth's or the believed model's).
+void ParseRotorGeometry(const yaml::MapReader& m, physics::RotorGeometryParams& geometry);
 void ParseIntrinsics(const yaml::MapReader& m, physics::CameraIntrinsics& in);
 void ParseMount(const YAML::Node& node, const std::string& path, Eigen::Matrix3d& R_BC, Eigen::Vector3d& p_BC);
 // One `vehicles[i]` entry; appends one vehicle, or its `replicate` grid.

@@ -18,6 +18,7 @@ const Block& VehicleEntry();
 const Block& Initial();
 const Block& Body();
 const Block& Rotors();
+const Block& RotorListEntry();
 const Block& Camera();
 const Block& Mount();
 const Block& Render();          // render_reader.cc

@@ -192,10 +192,14 @@ const Block& Body() {
 
 const Block& Rotors() {
   static const Block b{"vehicles[i].rotors", {
-      {.key = "layout", .type = "enum", .default_text = "`x`", .meaning = "PX4 rotor order (physics/rotor.h)",
+      {.key = "layout", .type = "enum", .default_text = "`x`",
+       .meaning = "symmetric frame, PX4 rotor order (common/rotor_geometry.h); not with `list`",
        .values = {"x", "plus"}},
       {.key = "arm_length_m", .type = "number", .unit = "m", .default_text = "0.25", .range = "> 0",
-       .meaning = "a_l, centre to rotor axis"},
+       .meaning = "a_l, centre to rotor axis; not with `list`"},
+      {.key = "list", .type = "list", .default_text = "none (`layout`)",
+       .range = "4 rotors, see `rotors.list[j]`",
+       .meaning = "explicit geometry: each rotor's position and spin, in the order of the rotor commands"},
       {.key = "yaw_moment_per_thrust_m", .type = "number", .unit = "N m / N", .default_text = "0.016", .range = "> 0",
        .meaning = "rotor drag c"},
       {.key = "time_constant_s", .type = "number", .unit = "s", .default_text = "0.02", .range = ">= 0",
@@ -208,6 +212,19 @@ const Block& Rotors() {
        .meaning = "true thrust = scale x command + offset (the paper's force-to-thrust error)"},
       {.key = "thrust_offset_n", .type = "number", .unit = "N", .default_text = "0", .range = "finite",
        .meaning = "offset of the true thrust mapping"},
+  }};
+  return b;
+}
+
+const Block& RotorListEntry() {
+  static const Block b{"vehicles[i].rotors.list[j]", {
+      {.key = "position_m", .type = "[3]", .unit = "m", .default_text = "**required**",
+       .range = "finite; no two rotors within 1 cm; the body origin (centre of mass) inside the rotors",
+       .meaning = "p_j, body frame FLU (x forward, y left, z up; z does not change the torque)"},
+      {.key = "spin", .type = "enum", .default_text = "**required**",
+       .range = "not all the same way (yaw must be independent of roll, pitch and thrust)",
+       .meaning = "seen from above; the reaction torque of a `cw` rotor turns the body counter-clockwise (+z)",
+       .values = {"cw", "ccw"}},
   }};
   return b;
 }
@@ -569,7 +586,10 @@ const Block& Model() {
 const Block& ModelRotors() {
   static const Block b{"vehicles[i].controller.model.rotors", {
       {.key = "layout", .type = "enum", .default_text = "the true rotors",
-       .meaning = "the mixer (wrench -> rotor commands)", .values = {"x", "plus"}},
+       .meaning = "the mixer (wrench -> rotor commands); not with `list`", .values = {"x", "plus"}},
+      {.key = "list", .type = "list", .default_text = "the true rotors", .range = "4 rotors",
+       .meaning = "the believed explicit geometry (the keys of `rotors.list[j]`): the mixer and the MPC's and "
+                  "PID's torque bounds"},
       {.key = "arm_length_m", .type = "number", .unit = "m", .default_text = "the true rotors", .range = "> 0",
        .meaning = "the mixer and the MPC's a_l"},
       {.key = "yaw_moment_per_thrust_m", .type = "number", .unit = "N m / N", .default_text = "the true rotors",
@@ -672,7 +692,7 @@ const Block& Variant() {
 const std::vector<const Block*>& SchemaBlocks() {
   static const std::vector<const Block*> blocks = {
       &ScenarioRoot(), &World(),        &Metrics(),     &TargetEntry(),   &MissionSegment(), &Goal(),
-      &VehicleEntry(), &Initial(),      &Body(),        &Rotors(),        &Camera(),         &Mount(),
+      &VehicleEntry(), &Initial(),      &Body(),        &Rotors(),        &RotorListEntry(), &Camera(),         &Mount(),
       &Render(),       &RenderMarker(), &RenderDetector(),
       &EstimateNoise(), &Controller(),  &Ibvs(),        &AdaptiveGain(),  &Reference(),      &Mpc(),
       &Pid(),          &OffsetFree(),   &Excitation(),  &Model(),         &ModelRotors(),    &ModelCamera(),

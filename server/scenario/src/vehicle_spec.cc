@@ -22,10 +22,36 @@ namespace servobench::server::reader {
 
 using namespace yaml;  // the one YAML field reader (yaml_reader.h)
 
-const std::vector<std::pair<std::string, physics::RotorLayout>>& RotorLayouts() {
-  static const std::vector<std::pair<std::string, physics::RotorLayout>> layouts = {
-      {"x", physics::RotorLayout::kX}, {"plus", physics::RotorLayout::kPlus}};
-  return layouts;
+namespace {
+
+// `list`: exactly four {position_m, spin} maps (the mixer and the rotor state
+// are four-wide; rotor_geometry.h).
+void ParseRotorList(const YAML::Node& node, const std::string& path, physics::RotorGeometryParams& geometry) {
+  if (!node.IsSequence()) Fail(path, "expected a list of 4 rotors, got " + Describe(node));
+  if (node.size() != static_cast<std::size_t>(physics::kNumRotors))
+    Fail(path, "must list exactly 4 rotors (quadrotors only), got " + std::to_string(node.size()));
+  geometry.layout = physics::RotorLayout::kList;
+  for (std::size_t j = 0; j < node.size(); ++j) {
+    const MapReader r(node[j], Index(path, j), schema::RotorListEntry());
+    geometry.positions_m[j] = ReadVector<3>(r.Require("position_m"), r.Path("position_m"));
+    (void)r.Require("spin");
+    r.EnumValue("spin", geometry.spin[j], {{"cw", 1.0}, {"ccw", -1.0}});
+  }
+}
+
+}  // namespace
+
+void ParseRotorGeometry(const MapReader& m, physics::RotorGeometryParams& geometry) {
+  if (m.Has("list")) {
+    for (const std::string_view symmetric : {"layout", "arm_length_m"})
+      if (m.Has(symmetric))
+        Fail(m.Path(symmetric), "not used with `list` (the positions give the lever arms); give one or the other");
+    ParseRotorList(m.Get("list"), m.Path("list"), geometry);
+  } else {
+    m.EnumValue("layout", geometry.layout, {{"x", physics::RotorLayout::kX}, {"plus", physics::RotorLayout::kPlus}});
+  }
+  m.Number("arm_length_m", geometry.arm_length_m);
+  m.Number("yaw_moment_per_thrust_m", geometry.yaw_moment_per_thrust_m);
 }
 
 namespace {
@@ -51,9 +77,7 @@ const std::initializer_list<Rename> kAxisRenames = {
 void ParseRotors(const YAML::Node& node, const std::string& path, physics::RotorGeometryParams& geometry,
                  physics::RotorParams& rotor) {
   const MapReader m(node, path, schema::Rotors());
-  m.EnumValue("layout", geometry.layout, RotorLayouts());
-  m.Number("arm_length_m", geometry.arm_length_m);
-  m.Number("yaw_moment_per_thrust_m", geometry.yaw_moment_per_thrust_m);
+  ParseRotorGeometry(m, geometry);
   m.Number("time_constant_s", rotor.time_constant_s);
   m.Number("min_thrust_n", rotor.min_thrust_n);
   m.Number("max_thrust_n", rotor.max_thrust_n);

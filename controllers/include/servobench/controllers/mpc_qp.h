@@ -6,7 +6,9 @@
 //   s.t. x_{k+1} = A x_k + B du_k,  x_0 given                          (28b)
 //        |roll_k|, |pitch_k| <= tilt, |yaw_k| <= yaw_limit, k = 1..N   (22), (28c)
 //        nu_min <= m g + du_k[3] <= nu_max                             (8)
-//        |tau_x,k|, |tau_y,k| <= (m g + du_k[3]) a_l / 4               (8)
+//        |tau_x,k| <= (m g + du_k[3]) k_x, |tau_y,k| <= (m g + du_k[3]) k_y   (8)
+//        with k_x = k_y = a_l / 4 as in the paper, or per axis from a listed
+//        rotor geometry (MpcOptions::torque_per_thrust_m)
 //        |tau_z,k| <= yaw_torque_limit                                 (not in the paper)
 //        x_N = x*_N                       only for terminal `equality` (29)
 //
@@ -23,6 +25,11 @@
 //   (docs/architecture.md, "Terminal equality"). Infeasibility is detected exactly and
 //   reported as kInfeasible; the caller decides the fallback.
 // - A yaw-torque box, which (8) lacks: rotor drag bounds the yaw torque.
+// - (8)'s a_l / 4 holds for a symmetric frame only. For a listed (e.g.
+//   asymmetric Iris-type) geometry the scenario reader derives per-axis
+//   coefficients k_x, k_y, an inner box of the rotors' exact limits with a
+//   yaw reserve (servobench/common/rotor_geometry.h, RollPitchTorquePerThrust,
+//   which gives exactly a_l / 4 on the X frame); the rows keep the form of (8).
 //
 // Solver (why this method): in closed loop most steps have no active
 // inequality, and then the unconstrained optimum is the answer. Because
@@ -81,6 +88,13 @@ struct MpcOptions {
   double min_thrust_n = 0.0;                          // (8)
   double max_thrust_to_weight = 4.0;                  // nu_max = 4 m g, (8)
   double arm_length_m = 0.25;                         // a_l in |tau_xy| <= nu_z a_l / 4
+  // (k_x, k_y) in |tau_x| <= k_x nu_z, |tau_y| <= k_y nu_z, each > 0; nullopt:
+  // a_l / 4 on both (the paper). Controllers without per-axis rows
+  // (ibvs_ltv_mpc) use arm_length_m, which the reader then sets to 4 min(k).
+  std::optional<Eigen::Vector2d> torque_per_thrust_m;
+  [[nodiscard]] Eigen::Vector2d TorquePerThrust() const {
+    return torque_per_thrust_m.value_or(Eigen::Vector2d::Constant(arm_length_m / 4.0));
+  }
   double yaw_torque_limit_nm = 0.2;                   // ~ 0.016 m drag/thrust ratio x hover thrust
   TerminalConstraint terminal = TerminalConstraint::kRiccati;
   double soft_terminal_weight = 1e4;                  // rho

@@ -15,7 +15,8 @@
 //       clamped per axis to +-max_rate
 //   rate loop (PID, derivative on measurement, scaled by the believed inertia):
 //       tau = M (Kp_w e_w + Ki_w int e_w - Kd_w d omega/dt) [+ omega x M omega]
-//       |tau_x|, |tau_y| <= nu_z a_l / 4,  |tau_z| <= yaw_torque_limit    (the MPC's (8))
+//       |tau_x| <= nu_z k_x, |tau_y| <= nu_z k_y,  |tau_z| <= yaw_torque_limit    (the MPC's (8),
+//       k = a_l / 4 or torque_per_thrust_m, as in MpcOptions)
 //
 // Output is the absolute wrench [tau_x, tau_y, tau_z, nu_z] (N m, N).
 //
@@ -90,6 +91,7 @@ struct CascadedPidOptions {
   double min_thrust_n = 0.0;
   double max_thrust_to_weight = 4.0;
   double arm_length_m = 0.25;
+  std::optional<Eigen::Vector2d> torque_per_thrust_m;  // as in MpcOptions; nullopt: a_l / 4
   double yaw_torque_limit_nm = 0.2;
 
   [[nodiscard]] std::optional<std::string> Validate() const;  // "pid.field: reason, got value"

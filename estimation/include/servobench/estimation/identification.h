@@ -97,37 +97,22 @@
 
 #include <Eigen/Core>
 
+#include "servobench/common/rotor_geometry.h"
 #include "servobench/estimation/flight_intervals.h"
 #include "servobench/estimation/flight_log.h"
 
 namespace servobench::estimation {
 
-// kX, kPlus: symmetric frames of arm_length_m; kList: four rotors anywhere
-// (an asymmetric Iris-type frame, or the geometry a PX4 log's CA_ROTOR*
-// parameters give).
-enum class RotorLayout { kX, kPlus, kList };
-
-// The known rotor geometry (physics/rotor.h's conventions, duplicated here
-// because estimation/ does not link physics/). Body frame FLU; the thrust
-// acts along body z, so a rotor's torque is p x (0, 0, f) plus the yaw
-// reaction c sigma f. sigma = +1 for a rotor turning clockwise seen from
-// above (its reaction turns the body counter-clockwise, +z), -1 otherwise.
-struct RotorGeometry {
-  RotorLayout layout = RotorLayout::kX;
-  double arm_length_m = 0.25;              // kX, kPlus
-  std::array<Eigen::Vector3d, 4> positions_m{};  // kList, rotor order of the log's actuator columns
-  std::array<double, 4> spin{-1.0, -1.0, 1.0, 1.0};  // kList: sigma_i (the x/+ frames: physics/rotor.h's)
-  double yaw_moment_per_thrust_m = 0.016;  // c: prior, and the value used when not identifiable
-
-  // nullopt when valid, else "<prefix>field: reason": finite positions, no two
-  // rotors closer than 1 cm, roll, pitch, yaw and thrust independent.
-  [[nodiscard]] std::optional<std::string> Validate(std::string_view prefix = "geometry.") const;
-};
-// Rotor positions (body frame) and spin signs sigma_i; for kX/kPlus the rotor order of physics/rotor.h.
-[[nodiscard]] std::array<Eigen::Vector3d, 4> RotorPositions(const RotorGeometry& geometry);
-[[nodiscard]] std::array<double, 4> RotorSpinSigns(const RotorGeometry& geometry);
-// w = [tau_x, tau_y, tau_z, nu_z] = A f.
-[[nodiscard]] Eigen::Matrix4d Allocation(const RotorGeometry& geometry);
+// The known rotor geometry: servobench/common/rotor_geometry.h, the one
+// definition physics/ and the scenario reader use as well (kX, kPlus:
+// symmetric frames of arm_length_m; kList: four rotors anywhere, e.g. an
+// asymmetric Iris-type frame or what a PX4 log's CA_ROTOR* parameters give).
+// RotorPositions, RotorSpinSigns and Allocation come from there too.
+using RotorLayout = servobench::RotorLayout;
+using RotorGeometry = servobench::RotorGeometry;
+using servobench::Allocation;
+using servobench::RotorPositions;
+using servobench::RotorSpinSigns;
 
 // Which actuator signal drives the rotor model.
 enum class ActuatorSignal {

@@ -6,7 +6,9 @@
 // when every f_i lies in [min_rotor_thrust_n, max_rotor_thrust_n].
 //
 // Saturation policy (total thrust and roll/pitch first, yaw last):
-//   1. nu_z is clamped to [4 f_min, 4 f_max]; f0 = nu_z / 4 on every rotor.
+//   1. nu_z is clamped to the range where f0 = h nu_z keeps every rotor in
+//      its limits, h = HoverShares (rotor_geometry.h: the split with no
+//      torque; 1/4 each on the x/+ frames, so [4 f_min, 4 f_max] there).
 //   2. Roll/pitch: f1 = f0 + a d_rp, d_rp = A^-1 [tau_x, tau_y, 0, 0], with the
 //      largest a in [0, 1] keeping every rotor in its limits. d_rp sums to zero
 //      and has no yaw torque, so total thrust is kept exactly and the roll/pitch
@@ -69,6 +71,9 @@ class Mixer {
   MixerParams params_;
   Eigen::Matrix4d allocation_;
   Eigen::Matrix4d inverse_allocation_;
+  Eigen::Vector4d hover_shares_;
+  double min_total_thrust_n_ = 0.0;
+  double max_total_thrust_n_ = 0.0;
 };
 
 }  // namespace servobench::physics

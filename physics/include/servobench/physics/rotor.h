@@ -1,15 +1,7 @@
-// Rotor geometry, the allocation matrix, and the rotor actuator model.
-//
-// Geometry. Rotor i sits at p_i (body frame, z = 0) and pushes along +z_B
-// with thrust f_i >= 0, so its torque is p_i x [0 0 f_i] = [p_iy f_i, -p_ix f_i, 0];
-// its drag adds a yaw reaction torque sigma_i c f_i (c = yaw moment per unit
-// thrust, sigma_i = -1 for a rotor spinning counter-clockwise seen from above,
-// +1 clockwise). Stacking gives the allocation (wrench from thrusts)
-//   w = [tau_x, tau_y, tau_z, nu_z] = A f,   A = [p_y^T; -p_x^T; c sigma^T; 1^T].
-// Rotor order and spin follow PX4, so logs compare with real flights:
-//   X layout: 0 front-right (CCW), 1 rear-left (CCW), 2 front-left (CW), 3 rear-right (CW),
-//             rotors on the diagonals at distance a_l from the centre;
-//   + layout: 0 right (CCW), 1 left (CCW), 2 front (CW), 3 rear (CW), on the axes.
+// The rotor actuator model; the rotor geometry and the allocation matrix
+// are servobench/common/rotor_geometry.h (one definition for physics/, the
+// controllers' limits and estimation/), re-exported here under the names
+// physics/ has always used.
 //
 // Actuator. The *true* thrust mapping turns a thrust command f_cmd (what the
 // mixer believes it asks for, N) into a target f_tgt = clamp(scale f_cmd +
@@ -29,29 +21,25 @@
 
 #include <Eigen/Core>
 
+#include "servobench/common/rotor_geometry.h"
+
 namespace servobench::physics {
 
-inline constexpr int kNumRotors = 4;
+inline constexpr int kNumRotors = kRotorCount;
 using RotorThrusts = Eigen::Vector4d;  // N, rotor order as above
 using Wrench = Eigen::Vector4d;        // [tau_x (N m), tau_y (N m), tau_z (N m), nu_z (N)], body frame
 
-enum class RotorLayout { kX, kPlus };
+using RotorLayout = servobench::RotorLayout;
+using RotorGeometryParams = servobench::RotorGeometry;
 
-struct RotorGeometryParams {
-  RotorLayout layout = RotorLayout::kX;
-  double arm_length_m = 0.25;             // a_l, centre to rotor axis (default: docs/architecture.md)
-  double yaw_moment_per_thrust_m = 0.016; // c: |tau_z| per N of thrust (N m / N)
-
-  // nullopt when valid, else "<prefix>field: reason, got value".
-  [[nodiscard]] std::optional<std::string> Validate(std::string_view prefix = "rotor_geometry.") const;
-};
-
-// Rotor positions p_i in the body frame (m), rotor order as in the header.
-[[nodiscard]] std::array<Eigen::Vector3d, kNumRotors> RotorPositionsB(const RotorGeometryParams& geometry);
-// Spin signs sigma_i (yaw reaction torque is sigma_i c f_i).
-[[nodiscard]] std::array<double, kNumRotors> RotorYawSigns();
-// A with w = A f. Invertible for both layouts when a_l > 0 and c > 0.
-[[nodiscard]] Eigen::Matrix4d AllocationMatrix(const RotorGeometryParams& geometry);
+// Rotor positions p_i in the body frame (m), rotor order as in rotor_geometry.h.
+[[nodiscard]] inline std::array<Eigen::Vector3d, kNumRotors> RotorPositionsB(const RotorGeometryParams& geometry) {
+  return RotorPositions(geometry);
+}
+// A with w = A f.
+[[nodiscard]] inline Eigen::Matrix4d AllocationMatrix(const RotorGeometryParams& geometry) {
+  return Allocation(geometry);
+}
 
 struct RotorParams {
   double time_constant_s = 0.02;  // T of the first-order lag; 0 = instantaneous

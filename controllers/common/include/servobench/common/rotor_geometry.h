@@ -1,0 +1,202 @@
+// Rotor geometry of a four-rotor vehicle: where the rotors are, which way
+// they spin, and what that means for the wrench they can produce. The one
+// definition shared by physics/ (forces on the body, the mixer), the
+// scenario reader (the MPC's and the PID's torque bounds) and estimation/
+// (the identification's lever arms). It lives in servobench::common because
+// that is the only library all three may link: controllers/ and estimation/
+// must not depend on physics/.
+//
+// Body frame FLU (x forward, y left, z up). Rotor i sits at p_i and pushes
+// along +z_B with thrust f_i >= 0, so its torque is p_i x [0 0 f_i] =
+// [p_iy f_i, -p_ix f_i, 0] (p_iz does not matter); its drag adds the yaw
+// reaction sigma_i c f_i (c = yaw moment per unit thrust; sigma_i = +1 for a
+// rotor turning clockwise seen from above, whose reaction turns the body
+// counter-clockwise, -1 for counter-clockwise). Stacking gives the allocation
+//   w = [tau_x, tau_y, tau_z, nu_z] = A f,   A = [p_y^T; -p_x^T; c sigma^T; 1^T].
+//
+// Layouts. kX and kPlus are the symmetric frames of arm length a_l, rotor
+// order and spin as PX4's:
+//   X: 0 front-right (CCW), 1 rear-left (CCW), 2 front-left (CW), 3 rear-right (CW), on the diagonals;
+//   +: 0 right (CCW), 1 left (CCW), 2 front (CW), 3 rear (CW), on the axes.
+// kList gives the four positions and spins explicitly (an Iris-type frame,
+// or what a PX4 log's CA_ROTOR* parameters say), in the order of the rotor
+// commands. Six and eight rotors are not supported: the mixer, the rotor
+// state and the flight-log columns are four-wide throughout.
+//
+// Derived quantities:
+// - HoverShares h = A^-1 e_4: the thrust split that gives thrust without
+//   torque (1/4 each on the symmetric frames; uneven when the centre of mass
+//   is off the rotors' centre).
+// - RollPitchTorquePerThrust (k_x, k_y): the coefficients of the input
+//   constraints |tau_x| <= k_x nu_z, |tau_y| <= k_y nu_z that generalise the
+//   paper's |tau_xy| <= nu_z a_l / 4 (Eq. (8)) to any geometry; see there.
+#pragma once
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <limits>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <string_view>
+
+#include <Eigen/Core>
+#include <Eigen/LU>
+#include <Eigen/SVD>
+
+namespace servobench {
+
+inline constexpr int kRotorCount = 4;
+
+enum class RotorLayout { kX, kPlus, kList };
+
+struct RotorGeometry {
+  RotorLayout layout = RotorLayout::kX;
+  double arm_length_m = 0.25;                       // a_l, centre to rotor axis (kX, kPlus)
+  std::array<Eigen::Vector3d, kRotorCount> positions_m{};  // kList: p_i, body frame
+  std::array<double, kRotorCount> spin{-1.0, -1.0, 1.0, 1.0};  // kList: sigma_i (kX, kPlus: as above)
+  double yaw_moment_per_thrust_m = 0.016;           // c: |tau_z| per N of thrust (N m / N)
+
+  // nullopt when valid, else "<prefix>field: reason": a_l > 0 (symmetric
+  // frames), c > 0; for a list: finite positions, spins +-1, no two rotors
+  // within 1 cm, roll and pitch torque independent of thrust, yaw
+  // independent of them, and hover possible with every rotor pushing.
+  [[nodiscard]] std::optional<std::string> Validate(std::string_view prefix = "geometry.") const;
+};
+
+// Rotor positions p_i (body frame, m) in rotor order.
+[[nodiscard]] inline std::array<Eigen::Vector3d, kRotorCount> RotorPositions(const RotorGeometry& geometry) {
+  const double a = geometry.arm_length_m;
+  if (geometry.layout == RotorLayout::kList) return geometry.positions_m;
+  if (geometry.layout == RotorLayout::kX) {
+    const double d = a / std::sqrt(2.0);
+    return {Eigen::Vector3d(d, -d, 0), Eigen::Vector3d(-d, d, 0), Eigen::Vector3d(d, d, 0),
+            Eigen::Vector3d(-d, -d, 0)};
+  }
+  return {Eigen::Vector3d(0, -a, 0), Eigen::Vector3d(0, a, 0), Eigen::Vector3d(a, 0, 0), Eigen::Vector3d(-a, 0, 0)};
+}
+
+// Spin signs sigma_i: the yaw reaction torque of rotor i is sigma_i c f_i.
+[[nodiscard]] inline std::array<double, kRotorCount> RotorSpinSigns(const RotorGeometry& geometry) {
+  if (geometry.layout == RotorLayout::kList) return geometry.spin;
+  return {-1.0, -1.0, 1.0, 1.0};
+}
+
+// A with w = A f.
+[[nodiscard]] inline Eigen::Matrix4d Allocation(const RotorGeometry& geometry) {
+  const auto p = RotorPositions(geometry);
+  const auto sigma = RotorSpinSigns(geometry);
+  Eigen::Matrix4d A;
+  for (int i = 0; i < kRotorCount; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    A(0, i) = p[k].y();
+    A(1, i) = -p[k].x();
+    A(2, i) = sigma[k] * geometry.yaw_moment_per_thrust_m;
+    A(3, i) = 1.0;
+  }
+  return A;
+}
+
+// h = A^-1 e_4 (sums to 1). Exactly 1/4 on the symmetric frames (by
+// symmetry; written out so that the mixer's arithmetic there is nu_z / 4).
+[[nodiscard]] inline Eigen::Vector4d HoverShares(const RotorGeometry& geometry) {
+  if (geometry.layout != RotorLayout::kList) return Eigen::Vector4d::Constant(0.25);
+  return Allocation(geometry).partialPivLu().solve(Eigen::Vector4d::UnitW());
+}
+
+// The share of each rotor's hover thrust the roll/pitch box may use; the rest
+// (1 - 1/sqrt(2), 29%) is left for yaw torque. 1/sqrt(2) is the share the
+// paper's a_l / 4 uses on the X frame, so the rule below gives exactly
+// a_l / 4 there (tests/common checks it with the X frame written as a list).
+inline constexpr double kRollPitchShare = 0.70710678118654752440;
+
+// (k_x, k_y) of |tau_x| <= k_x nu_z, |tau_y| <= k_y nu_z (the paper's (8)
+// generalised). The rotor thrusts are f = h nu_z + r_x tau_x + r_y tau_y +
+// r_z tau_z ([r_x r_y r_z h] = A^-1). The box is an inner approximation of
+// the exact set {w : A^-1 w >= 0}: per axis the pure capacity
+// K_x = min_i h_i / |r_xi| (the largest tau_x / nu_z before a rotor reaches
+// zero), then both scaled by the largest lambda with
+//   |r_xi| lambda K_x + |r_yi| lambda K_y <= kRollPitchShare h_i   for every i,
+// so any (tau_x, tau_y) in the box leaves every rotor at least
+// (1 - kRollPitchShare) h_i nu_z for yaw. Like (8) it is a cone in nu_z:
+// it ignores the rotors' upper limit (the mixer's priorities handle that)
+// and assumes a lower limit of 0. Symmetric frames: use a_l / 4 (the paper's
+// formula) rather than this, so their numbers stay the paper's.
+// Precondition: geometry.Validate() is nullopt.
+[[nodiscard]] inline Eigen::Vector2d RollPitchTorquePerThrust(const RotorGeometry& geometry) {
+  const Eigen::Matrix4d inverse = Allocation(geometry).inverse();
+  const Eigen::Vector4d h = HoverShares(geometry);
+  Eigen::Vector2d capacity = Eigen::Vector2d::Constant(std::numeric_limits<double>::infinity());
+  for (int axis = 0; axis < 2; ++axis) {
+    for (int i = 0; i < kRotorCount; ++i) {
+      const double r = std::abs(inverse(i, axis));
+      if (r > 0.0) capacity[axis] = std::min(capacity[axis], h[i] / r);
+    }
+  }
+  double lambda = std::numeric_limits<double>::infinity();
+  for (int i = 0; i < kRotorCount; ++i) {
+    const double used = std::abs(inverse(i, 0)) * capacity[0] + std::abs(inverse(i, 1)) * capacity[1];
+    if (used > 0.0) lambda = std::min(lambda, kRollPitchShare * h[i] / used);
+  }
+  return lambda * capacity;
+}
+
+inline std::optional<std::string> RotorGeometry::Validate(std::string_view prefix) const {
+  std::ostringstream os;
+  if (layout != RotorLayout::kList && (!(arm_length_m > 0.0) || !std::isfinite(arm_length_m))) {
+    os << prefix << "arm_length_m: must be > 0, got " << arm_length_m;
+    return os.str();
+  }
+  if (!(yaw_moment_per_thrust_m > 0.0) || !std::isfinite(yaw_moment_per_thrust_m)) {
+    os << prefix << "yaw_moment_per_thrust_m: must be > 0 (else yaw is uncontrollable), got "
+       << yaw_moment_per_thrust_m;
+    return os.str();
+  }
+  if (layout != RotorLayout::kList) return std::nullopt;
+  for (std::size_t i = 0; i < positions_m.size(); ++i) {
+    if (!positions_m[i].allFinite()) {
+      os << prefix << "list[" << i << "].position_m: must be finite";
+      return os.str();
+    }
+    if (spin[i] != 1.0 && spin[i] != -1.0) {
+      os << prefix << "list[" << i << "].spin: must be cw or ccw";
+      return os.str();
+    }
+    for (std::size_t j = 0; j < i; ++j) {
+      if ((positions_m[i] - positions_m[j]).norm() < 0.01) {
+        os << prefix << "list[" << i << "].position_m: within 1 cm of rotor " << j << " (coincident rotors)";
+        return os.str();
+      }
+    }
+  }
+  // Roll, pitch and thrust from the positions, then yaw from the spins.
+  Eigen::Matrix<double, 3, 4> rpt;
+  for (std::size_t i = 0; i < positions_m.size(); ++i)
+    rpt.col(static_cast<Eigen::Index>(i)) << positions_m[i].y(), -positions_m[i].x(), 1.0;
+  const double scale = std::max(1.0, rpt.topRows<2>().cwiseAbs().maxCoeff());
+  if (Eigen::JacobiSVD<Eigen::Matrix<double, 3, 4>>(rpt).singularValues()(2) < 1e-3 * scale) {
+    os << prefix << "list: the rotors cannot produce roll and pitch torque independently of thrust "
+       << "(they lie on one line through the frame)";
+    return os.str();
+  }
+  RotorGeometry unit = *this;
+  unit.yaw_moment_per_thrust_m = 1.0;
+  if (std::abs(Allocation(unit).determinant()) < 1e-6 * scale * scale) {
+    os << prefix << "list: spin: the yaw torque is not independent of roll, pitch and thrust "
+       << "(e.g. every rotor spins the same way)";
+    return os.str();
+  }
+  const Eigen::Vector4d h = HoverShares(*this);
+  for (int i = 0; i < kRotorCount; ++i) {
+    if (!(h[i] > 1e-3)) {
+      os << prefix << "list[" << i << "]: this rotor would have to pull (thrust share " << h[i]
+         << " of the total) for the vehicle to hover without torque: the centre of mass (the body origin) must "
+         << "lie inside the rotors, with the spins balanced";
+      return os.str();
+    }
+  }
+  return std::nullopt;
+}
+
+}  // namespace servobench

@@ -1,0 +1,156 @@
+// The MPC's roll/pitch torque bounds for a listed rotor geometry
+// (RollPitchTorquePerThrust, servobench/common/rotor_geometry.h) against the
+// exact per-rotor limits: the rotors must be able to produce every input the
+// MPC may choose (else the mixer silently cuts the torque the prediction
+// relied on), the box should not be smaller than its rule says, and on the
+// X frame the rule must reduce to the paper's a_l / 4.
+#include <cmath>
+#include <random>
+
+#include <Eigen/Dense>
+#include <gtest/gtest.h>
+
+#include "result_value.h"
+#include "servobench/common/rotor_geometry.h"
+#include "servobench/controllers/discretization.h"
+#include "servobench/controllers/mpc_qp.h"
+#include "servobench/controllers/quadrotor_model.h"
+
+namespace servobench {
+namespace {
+
+// Four rotors near the X frame's diagonals: random angles (+-20 deg), arms
+// (0.1..0.35 m), heights, and a centre-of-mass offset of up to 3 cm; PX4's spins.
+RotorGeometry RandomGeometry(std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> angle(-0.35, 0.35), arm(0.1, 0.35), z(-0.03, 0.03), offset(-0.03, 0.03);
+  const double base_deg[4] = {-45.0, 135.0, 45.0, -135.0};  // front-right, rear-left, front-left, rear-right
+  RotorGeometry g;
+  g.layout = RotorLayout::kList;
+  g.yaw_moment_per_thrust_m = std::uniform_real_distribution<double>(0.01, 0.08)(rng);
+  const Eigen::Vector3d com(offset(rng), offset(rng), 0.0);
+  for (std::size_t i = 0; i < 4; ++i) {
+    const double a = base_deg[i] * M_PI / 180.0 + angle(rng), r = arm(rng);
+    g.positions_m[i] = Eigen::Vector3d(r * std::cos(a), r * std::sin(a), z(rng)) - com;
+  }
+  g.spin = {-1.0, -1.0, 1.0, 1.0};
+  return g;
+}
+
+RotorGeometry XAsList(double arm_m) {
+  RotorGeometry x;
+  x.arm_length_m = arm_m;
+  RotorGeometry g = x;
+  g.layout = RotorLayout::kList;
+  g.positions_m = RotorPositions(x);
+  g.spin = RotorSpinSigns(x);
+  return g;
+}
+
+// Rotor thrusts for wrench w (exact inverse of the allocation).
+Eigen::Vector4d Thrusts(const RotorGeometry& g, const Eigen::Vector4d& w) {
+  return Allocation(g).partialPivLu().solve(w);
+}
+
+TEST(TorqueBoundsTest, XFrameWrittenAsAListGivesThePapersArmLengthOverFour) {
+  // The rule's yaw reserve was chosen so; a mismatch would change how an X
+  // frame given by a PX4 log flies compared with `layout: x`.
+  for (const double arm : {0.1, 0.25, 0.4}) {
+    const Eigen::Vector2d k = RollPitchTorquePerThrust(XAsList(arm));
+    EXPECT_NEAR(k[0], arm / 4.0, 1e-15);
+    EXPECT_NEAR(k[1], arm / 4.0, 1e-15);
+  }
+}
+
+TEST(TorqueBoundsTest, HoverSharesGiveThrustWithoutTorque) {
+  std::mt19937_64 rng(3);
+  for (int trial = 0; trial < 200; ++trial) {
+    const RotorGeometry g = RandomGeometry(rng);
+    if (g.Validate()) continue;
+    const Eigen::Vector4d h = HoverShares(g);
+    const Eigen::Vector4d w = Allocation(g) * (10.0 * h);
+    EXPECT_NEAR(w.head<3>().norm(), 0.0, 1e-12);
+    EXPECT_NEAR(w[3], 10.0, 1e-12);
+  }
+}
+
+// The box |tau_x| <= k_x nu, |tau_y| <= k_y nu with |tau_z| within the
+// reserve keeps every rotor at or above zero thrust (sound), and at a corner
+// with tau_z = 0 some rotor sits exactly at its reserve (the box is as large
+// as the rule allows). Rotor thrusts are affine in the wrench, so the
+// corners of the box decide for all of it.
+TEST(TorqueBoundsTest, BoxIsInsideTheExactRotorLimitsForRandomGeometries) {
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> thrust(2.0, 40.0);
+  int checked = 0;
+  for (int trial = 0; trial < 500; ++trial) {
+    const RotorGeometry g = RandomGeometry(rng);
+    if (g.Validate()) continue;
+    ++checked;
+    const Eigen::Vector2d k = RollPitchTorquePerThrust(g);
+    ASSERT_TRUE(k.allFinite() && k.minCoeff() > 0.0) << trial;
+    const Eigen::Vector4d h = HoverShares(g);
+    const Eigen::Matrix4d inverse = Allocation(g).inverse();
+    const double nu = thrust(rng);
+    // The yaw torque the reserve holds: min_i (1 - share) h_i nu / |r_zi|.
+    double yaw_room = INFINITY;
+    for (int i = 0; i < 4; ++i) yaw_room = std::min(yaw_room, (1.0 - kRollPitchShare) * h[i] * nu / std::abs(inverse(i, 2)));
+    double tightest = INFINITY;  // min over corners and rotors of f_i - (1 - share) h_i nu at tau_z = 0
+    for (const double sx : {-1.0, 1.0}) {
+      for (const double sy : {-1.0, 1.0}) {
+        for (const double sz : {-1.0, 0.0, 1.0}) {
+          const Eigen::Vector4d w(sx * k[0] * nu, sy * k[1] * nu, sz * yaw_room, nu);
+          const Eigen::Vector4d f = Thrusts(g, w);
+          EXPECT_GE(f.minCoeff(), -1e-12 * nu) << "trial " << trial << " corner " << sx << sy << sz;
+          if (sz == 0.0) tightest = std::min(tightest, (f - (1.0 - kRollPitchShare) * nu * h).minCoeff());
+        }
+      }
+    }
+    EXPECT_NEAR(tightest, 0.0, 1e-12 * nu) << trial;
+    // Never beyond an axis's exact pure capacity (largest tau / nu with the other torques 0).
+    for (int axis = 0; axis < 2; ++axis) {
+      double capacity = INFINITY;
+      for (int i = 0; i < 4; ++i)
+        if (inverse(i, axis) != 0.0) capacity = std::min(capacity, h[i] / std::abs(inverse(i, axis)));
+      EXPECT_LT(k[axis], capacity) << trial;
+    }
+  }
+  EXPECT_GT(checked, 400);
+}
+
+// The MPC with these coefficients: a large attitude error drives the torque
+// rows active, and every planned input is a wrench the rotors can produce.
+TEST(TorqueBoundsTest, MpcPlansOnlyWrenchesTheRotorsCanProduce) {
+  RotorGeometry iris;
+  iris.layout = RotorLayout::kList;
+  iris.positions_m = {Eigen::Vector3d(0.13, -0.22, 0), Eigen::Vector3d(-0.13, 0.20, 0), Eigen::Vector3d(0.13, 0.22, 0),
+                      Eigen::Vector3d(-0.13, -0.20, 0)};
+  iris.yaw_moment_per_thrust_m = 0.05;
+  ASSERT_FALSE(iris.Validate());
+  controllers::QuadrotorParams params;
+  params.inertia_kgm2 = Eigen::Vector3d(0.029, 0.029, 0.055);
+  const auto lin = controllers::LinearizeAtHover(params);
+  const controllers::DiscreteLinearModel model = controllers::DiscretizeZoh(lin.A_c, lin.B_c, 0.01);
+  controllers::MpcOptions options;
+  options.torque_per_thrust_m = RollPitchTorquePerThrust(iris);
+  options.yaw_torque_limit_nm = 0.05;
+  const auto qp = testing::ValueOrFail(controllers::MpcQp::Create(model, params, options));
+  controllers::MpcWorkspace ws(*qp);
+  controllers::State x0 = controllers::State::Zero();
+  x0[3] = 0.3, x0[4] = -0.3, x0[5] = 0.1;  // roll, pitch, yaw errors (rad)
+  const controllers::State hover = controllers::State::Zero();
+  const controllers::MpcSolution& sol = qp->Solve(x0, {&hover, 1}, ws);
+  ASSERT_EQ(sol.status, controllers::MpcSolution::Status::kSolved);
+  bool torque_row_active = false;
+  for (const auto& a : sol.active)
+    torque_row_active |= a.kind >= controllers::ConstraintKind::kRollTorqueUpper &&
+                         a.kind <= controllers::ConstraintKind::kPitchTorqueLower;
+  EXPECT_TRUE(torque_row_active);
+  const double mg = params.HoverThrustN();
+  for (const controllers::Input& du : sol.du) {
+    const Eigen::Vector4d f = Thrusts(iris, Eigen::Vector4d(du[0], du[1], du[2], mg + du[3]));
+    EXPECT_GE(f.minCoeff(), -1e-9) << du.transpose();
+  }
+}
+
+}  // namespace
+}  // namespace servobench
