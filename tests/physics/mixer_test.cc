@@ -153,13 +153,19 @@ TEST(MixerListTest, OffsetCentreOfMassRoundTripsAndHoversWithoutTorque) {
   EXPECT_LT(hover.achieved.head<3>().norm(), 1e-12);
   EXPECT_LT((hover.thrusts_n - 15.0 * h).norm(), 1e-12);
 
+  // Round trip: thrusts the mixer reaches without scaling anything come back
+  // exactly (with yaw mixed last, a feasible f can still need step 2 to scale).
   std::mt19937_64 rng(5);
-  std::uniform_real_distribution<double> thrust(0.5, 8.5);
+  std::uniform_real_distribution<double> thrust(2.5, 5.5);
+  int checked = 0;
   for (int i = 0; i < 200; ++i) {
     const RotorThrusts f(thrust(rng), thrust(rng), thrust(rng), thrust(rng));
     const MixResult r = mixer.Mix(mixer.Allocate(f));
+    if (r.saturated()) continue;
+    ++checked;
     EXPECT_LT((r.thrusts_n - f).norm(), 1e-10) << f.transpose();
   }
+  EXPECT_GT(checked, 150);
   const MixResult high = mixer.Mix(Wrench(0, 0, 0, 100.0));
   EXPECT_TRUE(high.thrust_clamped);
   EXPECT_NEAR(high.achieved[3], 9.0 / h.maxCoeff(), 1e-9);

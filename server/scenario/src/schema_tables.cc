@@ -470,7 +470,9 @@ const Block& Mpc() {
        .default_text = "min(4, 4 x believed `max_thrust_n` / (believed m g))", .range = "> 1",
        .meaning = "nu_max = this x m g; the default never asks for more than the believed rotors give"},
       {.key = "arm_length_m", .type = "number", .unit = "m", .default_text = "believed `rotors.arm_length_m`",
-       .range = "> 0", .meaning = "a_l in |tau_xy| <= nu_z a_l / 4"},
+       .range = "> 0",
+       .meaning = "a_l in |tau_xy| <= nu_z a_l / 4. Not given with a believed `rotors.list`: per-axis bounds "
+                  "|tau_x| <= k_x nu_z, |tau_y| <= k_y nu_z from the geometry (docs/architecture.md, rotor geometry)"},
       {.key = "yaw_torque_limit_nm", .type = "number", .unit = "N m", .default_text = "0.2", .range = "> 0",
        .meaning = "|tau_z| (not in the paper)"},
       {.key = "terminal", .type = "enum", .default_text = "`riccati`",
@@ -524,7 +526,7 @@ const Block& Pid() {
       {.key = "min_thrust_n", .type = "number", .unit = "N", .default_text = kBelief, .meaning = "thrust range"},
       {.key = "max_thrust_to_weight", .type = "number", .default_text = kBelief, .meaning = "thrust range"},
       {.key = "arm_length_m", .type = "number", .unit = "m", .default_text = kBelief,
-       .meaning = "roll/pitch torque limit"},
+       .meaning = "roll/pitch torque limit (per axis from a believed `rotors.list` when not given)"},
       {.key = "yaw_torque_limit_nm", .type = "number", .unit = "N m", .default_text = "0.2",
        .meaning = "|tau_z|"},
   }};
