@@ -108,6 +108,31 @@ TEST(WorldTest, RollTorqueThroughMixerMatchesTauOverMxOnXLayout) {
   EXPECT_NEAR(w.z(), 0.0, 1e-9);
 }
 
+TEST(WorldTest, ListedRotorPushesWithItsOwnLeverArmAndSpin) {
+  // A listed (Iris-type) frame: one rotor above the others gives the torque
+  // p x [0 0 df] + [0 0 sigma c df] of that rotor's position and spin,
+  // computed here by hand, not through the allocation matrix. Equal
+  // moments of inertia keep omega x M omega at zero for the first steps' check.
+  World world(NoGround());
+  VehicleParams p = NoLag();
+  p.body.inertia_kgm2 = Eigen::Vector3d(0.03, 0.03, 0.05);
+  p.rotor_geometry.layout = RotorLayout::kList;
+  p.rotor_geometry.positions_m = {Eigen::Vector3d(0.13, -0.22, 0.02), Eigen::Vector3d(-0.13, 0.20, 0.02),
+                                  Eigen::Vector3d(0.13, 0.22, 0.02), Eigen::Vector3d(-0.13, -0.20, 0.02)};
+  p.rotor_geometry.spin = {-1.0, -1.0, 1.0, 1.0};
+  p.rotor_geometry.yaw_moment_per_thrust_m = 0.05;
+  p.mixer.geometry = p.rotor_geometry;
+  const double f = p.body.mass_kg * kG / 4.0, d = 0.05;
+  const RotorThrusts cmd(f, f + d, f, f);  // rotor 1: rear-left, CCW
+  const VehicleId id = world.AddVehicle(p, At(0, 0, 50, cmd));
+  world.SetRotorCommands(id, cmd);
+  world.Step();
+  const Eigen::Vector3d tau(0.20 * d, 0.13 * d, -0.05 * d);  // [p_y df, -p_x df, sigma c df]
+  const Eigen::Vector3d w = world.state(id).omega_B_radps;
+  const Eigen::Vector3d expected = tau.cwiseQuotient(p.body.inertia_kgm2) * world.time_s();
+  EXPECT_LT((w - expected).norm(), 1e-6 * expected.norm()) << w.transpose() << " vs " << expected.transpose();
+}
+
 // Torque-free Euler equations M w_dot = -w x M w, integrated with RK4 (independent of Bullet).
 Eigen::Vector3d EulerRk4(const Eigen::Vector3d& M, Eigen::Vector3d w, double t_end, double dt) {
   auto f = [&](const Eigen::Vector3d& x) -> Eigen::Vector3d {
