@@ -342,6 +342,53 @@ TEST(ServiceTest, QueuesAreFairBetweenConnections) {
   std::filesystem::remove_all(dir);
 }
 
+// The state a client sees must never run ahead of the store: the next
+// start counts an attempt only for a row that says running, so a job shown
+// running while its row is still queued would lose that attempt if the
+// server died in between. The worker is held after taking the job off its
+// queue and before the store marks it (before_job): the job must read
+// queued, in memory and in the store; once it is seen running, the store
+// must have it running (or already ended) too.
+TEST(ServiceTest, AJobIsReportedRunningOnlyOnceTheStoreHasItRunning) {
+  const auto dir = FreshDir("running_follows_store");
+  Gate taken;
+  ServiceOptions o = Options(dir);
+  o.workers = 1;
+  o.before_job = [&](const std::string&) { taken.Pass(); };
+  RunningService server(o);
+  const OpenOnExit release{taken};
+  Client submitter(server.port());
+  Client watcher(server.port());
+  ASSERT_TRUE(submitter.Send(Submit(ShortPaperSim(0.5), "s")));
+  auto accepted = submitter.ReadUntil("accepted");
+  ASSERT_TRUE(accepted);
+  const std::string job = (*accepted)["job_id"];
+  ASSERT_TRUE(taken.WaitForArrivals(1, 60.0));
+  const auto status = [&]() -> std::string {
+    watcher.Send({{"type", "status"}, {"id", "w"}, {"job_id", job}});
+    auto reply = watcher.ReadUntil("status");
+    return reply ? (*reply)["jobs"][0].value("state", "") : "no reply";
+  };
+  const auto stored = [&] {
+    const auto record = server.service().store().Get(job);
+    return record ? std::string(ToString(record->state)) : "missing";
+  };
+  EXPECT_EQ(status(), "queued") << "taken by a worker, not yet marked running in the store";
+  EXPECT_EQ(stored(), "queued");
+  EXPECT_EQ(server.service().ActiveJobs()[0].value("state", ""), "queued");
+  taken.Open();
+  for (std::string state = status(); state == "queued" || state == "running"; state = status()) {
+    if (state == "running") {
+      EXPECT_NE(stored(), "queued");
+    }
+  }
+  auto result = submitter.ReadUntil("result");
+  ASSERT_TRUE(result);
+  EXPECT_EQ((*result)["state"], "finished");
+  EXPECT_EQ(stored(), "finished");
+  std::filesystem::remove_all(dir);
+}
+
 TEST(ServiceTest, NonLoopbackWithoutTokenAndUnwritableDataDirAreStartErrors) {
   ServiceOptions o = Options(FreshDir("start"));
   o.listen_address = "0.0.0.0";

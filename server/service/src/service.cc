@@ -89,6 +89,12 @@ struct Job {
   std::atomic<bool> shutdown{false};  // cancelled by a server shutdown (stored as interrupted)
   std::atomic<std::int64_t> done_ticks{0};  // run: control ticks; montecarlo: trials
   std::int64_t total_ticks = 0;
+  // Taken off its queue by a worker (or started on a remote job's thread):
+  // from here a cancel or a shutdown stops it through `cancel`.
+  std::atomic<bool> taken{false};
+  // Running as the store says: set only once MarkRunning has committed, so
+  // `status`, the dashboard and its event stream never report a job running
+  // that the store (and hence the next start's attempt count) still has queued.
   std::atomic<bool> running{false};
   // kind montecarlo: the spec and the scenario without its montecarlo/variants sections.
   std::optional<MonteCarloSpec> montecarlo;
@@ -679,7 +685,7 @@ void Service::Impl::StartRemoteJob(const std::shared_ptr<Job>& job) {
     job->link->Fail(RemoteControllers::Failure::kDisconnected, "the controller connection closed");
   }
   std::lock_guard<std::mutex> lock(mutex_);
-  job->running = true;
+  job->taken = true;
   const std::string id = job->id;
   remote_threads_[id] = std::thread([this, job, id] {
     RunJob(job);
@@ -799,7 +805,7 @@ void Service::Impl::Shutdown() {
       j->cancel = true;
       if (j->link) j->link->Wake();
       // A remote job still waiting for its controller to attach never ran.
-      if (j->remote && !j->running) queued.push_back(j);
+      if (j->remote && !j->taken) queued.push_back(j);
     }
     workers_stop_ = true;
   }
@@ -846,7 +852,7 @@ void Service::Impl::OnDisconnect(std::uint64_t session_id) {
     for (const auto& jid : jobs) {
       auto a = active_.find(jid);
       if (a == active_.end() || !a->second->remote || a->second->options.detach) continue;
-      if (!a->second->running) {
+      if (!a->second->taken) {
         waiting.push_back(a->second);
         active_.erase(a);
       }
@@ -875,7 +881,7 @@ void Service::Impl::OnDisconnect(std::uint64_t session_id) {
     }
     for (const auto& jid : jobs) {
       auto a = active_.find(jid);
-      if (a == active_.end() || !a->second->running || a->second->options.detach) continue;
+      if (a == active_.end() || !a->second->taken || a->second->options.detach) continue;
       if (a->second->controller_session_id == session_id) continue;  // controller_disconnected above
       a->second->cancel = true;
       if (a->second->link) a->second->link->Wake();
@@ -1130,7 +1136,7 @@ void Service::Impl::HandleCancel(const std::shared_ptr<Session>& s, const json& 
     std::lock_guard<std::mutex> lock(mutex_);
     auto a = active_.find(job_id);
     if (a != active_.end()) {
-      if (a->second->running) {
+      if (a->second->taken) {
         a->second->cancel = true;
         if (a->second->link) a->second->link->Wake();
         running = true;
@@ -1196,7 +1202,7 @@ std::shared_ptr<Job> Service::Impl::NextJob() {
   it->second.pop_front();
   last_served_session_ = it->first;
   if (it->second.empty()) queues_.erase(it);
-  job->running = true;
+  job->taken = true;  // reported running once the store says so (RunJob)
   return job;
 }
 
@@ -1206,11 +1212,19 @@ void Service::Impl::WorkerLoop() {
 
 void Service::Impl::RunJob(const std::shared_ptr<Job>& job) {
   if (options_.before_job) options_.before_job(job->id);
-  // Best effort: a job the store cannot mark running still runs, and its
-  // Finish() below reports what the store says.
-  static_cast<void>(store_->MarkRunning(job->id, NowUnixMs()));
-  auto [metrics, state, error_text] = Execute(job);
-  if (job->shutdown && Resumable(*job) && store_->Requeue(job->id)) return;  // runs again after the restart
+  // The store first, then memory: a job is reported running only once its
+  // row says so, and a job the store cannot mark running is not run (its
+  // attempt could not be counted if the server died during it).
+  JobOutcome outcome;
+  if (Status marked = store_->MarkRunning(job->id, NowUnixMs()); !marked) {
+    outcome.state = JobState::kFailed;
+    outcome.error_text = "not run: the result store could not mark it running (" + marked.error().message + ")";
+  } else {
+    job->running = true;
+    outcome = Execute(job);
+    if (job->shutdown && Resumable(*job) && store_->Requeue(job->id)) return;  // runs again after the restart
+  }
+  auto& [metrics, state, error_text] = outcome;
   // Stored (and committed) before it is announced.
   if (Status stored = store_->Finish(job->id, state, state == JobState::kFinished ? metrics.dump() : "", error_text,
                                      NowUnixMs());
