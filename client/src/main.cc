@@ -11,7 +11,7 @@
 //   servobench submit SCENARIO.yaml [--server HOST:PORT] [--json FILE] [--detach] [--seed N] [--token-file F]
 //   servobench fly SCENARIO.yaml --server HOST:PORT --controller TYPE [--params YAML] [--json FILE] [--mc]
 //   servobench status|cancel|result JOB --server HOST:PORT
-//   servobench results list|show JOB|compare JOB JOB --server HOST:PORT
+//   servobench results list|show JOB|compare JOB JOB|resubmit JOB --server HOST:PORT
 //   servobench identify LOG.(csv|ulg) --mass-kg M [--geometry FILE] [--json FILE] -o MODEL.yaml
 //   servobench log info FILE.ulg [--json] | log messages FILE.ulg
 //   servobench log export FILE.ulg --csv OUT.csv [--mapping MAP.yaml] [--rate-hz R]
@@ -654,16 +654,33 @@ void AddServiceCommands(CLI::App& app, int& rc) {
   add_job_command("result", "The stored result of a job (works after reconnects and server restarts)",
                   servobench::client::ResultCommand);
 
-  auto* results = app.add_subcommand("results", "Stored results on a server: list, show ID, compare ID ID");
-  results->add_option("action", o->results_options.action, "list | show | compare")
+  auto* results = app.add_subcommand(
+      "results",
+      "Stored results on a server: list, show ID, compare ID ID, resubmit ID.\n"
+      "resubmit runs a stored job (any state) again as a new job: its stored scenario text, kind and options\n"
+      "(seed, trials), so a finished run gives the same metrics. It is followed like `submit` (progress on\n"
+      "stderr, the table, --json FILE; Ctrl-C cancels it) unless --detach, which prints the new id and returns.\n"
+      "Example: servobench results resubmit j-000001-5f3a9c1e --server 127.0.0.1:7878 --json rerun.json");
+  results->add_option("action", o->results_options.action, "list | show | compare | resubmit")
       ->required()
-      ->check(CLI::IsMember({"list", "show", "compare"}));
-  results->add_option("jobs", o->results_options.job_ids, "Job id(s): one for show, two for compare");
+      ->check(CLI::IsMember({"list", "show", "compare", "resubmit"}));
+  results->add_option("jobs", o->results_options.job_ids, "Job id(s): one for show and resubmit, two for compare");
   results->add_option("--server", o->results_options.server, "HOST:PORT of the servobench-server")->required();
   results->add_option("--limit", o->results_options.limit, "list: newest N jobs")->check(CLI::Range(1, 1000))->capture_default_str();
   results->add_option("--token-file", o->token_file, "File whose first line is the server's token");
+  auto* results_detach = results->add_flag("--detach", o->results_options.detach,
+                                           "resubmit: print the new job id and return; the job keeps running");
+  auto* results_json = results->add_option("--json", o->results_options.json, "resubmit: write the metrics JSON to FILE");
+  auto* results_quiet = results->add_flag("--quiet,-q", o->results_options.quiet, "resubmit: do not print the table");
   results->callback([=, &rc] {
-    const std::size_t want = o->results_options.action == "show" ? 1 : o->results_options.action == "compare" ? 2 : 0;
+    const std::string& action = o->results_options.action;
+    if (action != "resubmit" && results_detach->count() + results_json->count() + results_quiet->count() > 0) {
+      std::fprintf(stderr, "error: results %s: --detach, --json and --quiet are options of results resubmit\n",
+                   action.c_str());
+      rc = 2;
+      return;
+    }
+    const std::size_t want = action == "show" || action == "resubmit" ? 1 : action == "compare" ? 2 : 0;
     if (o->results_options.job_ids.size() != want) {
       std::fprintf(stderr, "error: results %s: needs %zu job id(s), got %zu\n", o->results_options.action.c_str(), want,
                    o->results_options.job_ids.size());

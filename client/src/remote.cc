@@ -258,7 +258,8 @@ namespace {
 
 // Reads the job's events until its result: progress on stderr, Ctrl-C
 // cancels the job (once; the result event then ends the wait). The exit code.
-int FollowJob(RemoteConnection& c, const SubmitCommandOptions& options, const std::string& job_id) {
+int FollowJob(RemoteConnection& c, const SubmitCommandOptions& options, const std::string& job_id,
+              const json& request_id) {
   g_interrupted = false;
   struct sigaction sa {};
   sa.sa_handler = OnSigint;
@@ -304,11 +305,29 @@ int FollowJob(RemoteConnection& c, const SubmitCommandOptions& options, const st
       break;
     } else if (type == "error") {
       rc = PrintError(*message);
-      if (message->value("id", json()) == json("submit")) break;
+      if (message->value("id", json()) == request_id) break;
     }
   }
   sigaction(SIGINT, &previous, nullptr);
   return rc;
+}
+
+// Sends a submit (or a resubmit) and, once accepted, prints the job id and
+// follows the job to its result unless detached. The exit code.
+int SubmitAndFollow(RemoteConnection& c, const SubmitCommandOptions& options, const json& request) {
+  const Result<json> accepted = c.Call(request);
+  if (!accepted) {
+    std::fprintf(stderr, "error: --server %s: %s\n", options.server.c_str(), accepted.error().message.c_str());
+    return 3;
+  }
+  if (accepted->value("type", "") == "error") return PrintError(*accepted);
+  const std::string job_id = accepted->value("job_id", "");
+  std::fprintf(stderr, "job %s accepted by %s\n", job_id.c_str(), options.server.c_str());
+  if (options.detach) {
+    std::printf("%s\n", job_id.c_str());
+    return 0;
+  }
+  return FollowJob(c, options, job_id, request["id"]);
 }
 
 }  // namespace
@@ -354,19 +373,7 @@ int SubmitCommand(const SubmitCommandOptions& options) {
   }
   auto c = Connect(options.server, options.token);
   if (!c) return 3;
-  const Result<json> accepted = c->Call(SubmitRequest(options, *scenario_yaml));
-  if (!accepted) {
-    std::fprintf(stderr, "error: --server %s: %s\n", options.server.c_str(), accepted.error().message.c_str());
-    return 3;
-  }
-  if (accepted->value("type", "") == "error") return PrintError(*accepted);
-  const std::string job_id = accepted->value("job_id", "");
-  std::fprintf(stderr, "job %s accepted by %s\n", job_id.c_str(), options.server.c_str());
-  if (options.detach) {
-    std::printf("%s\n", job_id.c_str());
-    return 0;
-  }
-  return FollowJob(*c, options, job_id);
+  return SubmitAndFollow(*c, options, SubmitRequest(options, *scenario_yaml));
 }
 
 Result<RemoteJobsResult> RunRemoteJobs(const std::string& server, const std::string& token,
@@ -539,6 +546,16 @@ int ResultCommand(const JobCommandOptions& options) {
 int ResultsCommand(const ResultsCommandOptions& options) {
   auto c = Connect(options.server, options.token);
   if (!c) return 3;
+  if (options.action == "resubmit") {
+    SubmitCommandOptions follow;
+    follow.server = options.server;
+    follow.detach = options.detach;
+    follow.quiet = options.quiet;
+    follow.json = options.json;
+    json request = {{"type", "resubmit"}, {"id", "resubmit"}, {"job_id", options.job_ids.at(0)}};
+    if (options.detach) request["options"] = {{"detach", true}};
+    return SubmitAndFollow(*c, follow, request);
+  }
   if (options.action == "list") {
     const Result<json> reply = c->Call({{"type", "list"}, {"id", 1}, {"limit", options.limit}});
     if (!reply) {

@@ -14,6 +14,7 @@
 
 #include "servobench/client/run_command.h"
 #include "servobench/server/service/job.h"
+#include "servobench/server/service/result_store.h"
 #include "servobench/server/service/service.h"
 #include "files.h"
 #include "running_service.h"
@@ -180,6 +181,63 @@ TEST(RemoteTest, MonteCarloResultsShowTheirSummary) {
   ::testing::internal::CaptureStdout();
   EXPECT_EQ(ResultsCommand(results), 0);
   EXPECT_EQ(::testing::internal::GetCapturedStdout(), "A (" + ids[0] + "):\n" + shown + "B (" + ids[1] + "):\n" + shown);
+
+  // A resubmitted Monte Carlo job runs the stored trial count (1, not the
+  // scenario's) and prints the same summary.
+  results.action = "resubmit";
+  results.job_ids = {ids[0]};
+  ::testing::internal::CaptureStdout();
+  EXPECT_EQ(ResultsCommand(results), 0);
+  EXPECT_EQ(::testing::internal::GetCapturedStdout(), shown);
+  std::filesystem::remove_all(dir);
+}
+
+// `results resubmit JOB` re-runs a stored job with its stored scenario text
+// and seed: the new job's metrics equal the original's bit for bit (all but
+// the fields that measure the machine), and an unknown id is a server error
+// (exit 2) that names the field.
+TEST(RemoteTest, ResultsResubmitGivesTheOriginalsMetricsBitForBit) {
+  const auto dir = FreshDir("remote_resubmit", /*create=*/true);
+  server::ServiceOptions options;
+  options.port = 0;
+  options.workers = 1;
+  options.data_dir = dir / "data";
+  RunningService service(options);
+  ASSERT_TRUE(service.started());
+  const std::string address = "127.0.0.1:" + std::to_string(service.port());
+  SubmitCommandOptions submit;
+  submit.scenario = servobench::testing::SourceDir() / "scenarios/kinematic.yaml";
+  submit.server = address;
+  submit.seed = 11;
+  submit.json = dir / "first.json";
+  submit.quiet = true;
+  ASSERT_EQ(SubmitCommand(submit), 0);
+  const auto listed = service.service().store().List(1);
+  ASSERT_EQ(listed.size(), 1u);
+  const std::string original = listed[0].job_id;
+
+  ResultsCommandOptions results;
+  results.server = address;
+  results.action = "resubmit";
+  results.job_ids = {original};
+  results.json = dir / "again.json";
+  results.quiet = true;
+  ::testing::internal::CaptureStderr();
+  EXPECT_EQ(ResultsCommand(results), 0);
+  const std::string said = ::testing::internal::GetCapturedStderr();
+  EXPECT_NE(said.find(" accepted by " + address), std::string::npos) << said;
+  EXPECT_EQ(said.find(original), std::string::npos) << "a new job, not the original: " << said;
+  const json first = ReadJson(submit.json);
+  const json again = ReadJson(results.json);
+  EXPECT_EQ(again["seed"], 11);
+  EXPECT_EQ(server::DeterministicMetrics(again), server::DeterministicMetrics(first));
+  EXPECT_EQ(service.service().store().List(10).size(), 2u);
+
+  results.job_ids = {"j-999999-00000000"};
+  ::testing::internal::CaptureStderr();
+  EXPECT_EQ(ResultsCommand(results), 2);
+  EXPECT_EQ(::testing::internal::GetCapturedStderr(),
+            "error: resubmit.job_id: no job 'j-999999-00000000' (unknown_job)\n");
   std::filesystem::remove_all(dir);
 }
 

@@ -64,7 +64,7 @@ TEST(ProtocolErrors, MissingOrWrongType) {
   EXPECT_EQ(e.id, json(7));
   EXPECT_EQ(e.message,
             "type: unknown request type \"frobnicate\"; accepted: hello, submit, status, cancel, result, list, attach, "
-            "command");
+            "command, resubmit");
 }
 
 TEST(ProtocolErrors, UnknownFieldsAreNamed) {

@@ -155,6 +155,27 @@ TEST(ProtocolParse, AMalformedCommandNamesTheValueAndCarriesItsJob) {
   EXPECT_EQ(MustFail("{\"type\":\"command\"").type, "");  // unreadable line: nothing to route by
 }
 
+TEST(ProtocolParse, ResubmitTakesAJobIdAndOnlyTheDetachOption) {
+  // A resubmit re-runs what is stored: seed, trials and the scenario come
+  // from the stored job, so the request must not carry them (a typo or a
+  // seed would otherwise be silently ignored).
+  const auto plain = std::get<ResubmitRequest>(MustParse(R"({"type":"resubmit","id":1,"job_id":"j7"})").body);
+  EXPECT_EQ(plain.job_id, "j7");
+  EXPECT_FALSE(plain.detach);
+  EXPECT_TRUE(std::get<ResubmitRequest>(
+                  MustParse(R"({"type":"resubmit","id":1,"job_id":"j7","options":{"detach":true}})").body)
+                  .detach);
+  auto e = MustFail(R"({"type":"resubmit","id":1})");
+  EXPECT_EQ(e.code, ErrorCode::kMissingField);
+  EXPECT_EQ(e.message, "resubmit.job_id: missing required field");
+  e = MustFail(R"({"type":"resubmit","id":1,"job_id":"j","options":{"seed":3}})");
+  EXPECT_EQ(e.code, ErrorCode::kUnknownField);
+  EXPECT_EQ(e.message, "resubmit.options: unknown field \"seed\"");
+  e = MustFail(R"({"type":"resubmit","id":1,"job_id":"j","options":{"detach":1}})");
+  EXPECT_EQ(e.code, ErrorCode::kBadField);
+  EXPECT_EQ(e.message, "resubmit.options.detach: expected true or false, got 1");
+}
+
 TEST(ProtocolParse, WhitespaceAndCarriageReturnAreAccepted) {
   const Request r = MustParse(" \t{ \"type\" : \"status\" , \"id\" : 9 }\r");
   EXPECT_EQ(r.id, json(9));
@@ -175,6 +196,8 @@ TEST(ProtocolParse, RoundTripThroughToJson) {
       {json(9), AttachRequest{"j"}},
       {json(10), CommandRequest{"j", 2, 77, {{0.1, -0.0, 1e-310, 14.715}, {1, 2, 3, 4}}}},
       {json(11), Submit{"x: 1", JobKind::kRun, {std::nullopt, std::nullopt, false, ControllerMode::kAttach, true}}},
+      {json(12), ResubmitRequest{"j", false}},
+      {json(13), ResubmitRequest{"j-000001-5f3a9c1e", true}},
   };
   for (const Request& in : requests) {
     const std::string line = Serialize(ToJson(in));

@@ -389,6 +389,48 @@ TEST(ServiceTest, AJobIsReportedRunningOnlyOnceTheStoreHasItRunning) {
   std::filesystem::remove_all(dir);
 }
 
+// A stored job must be re-runnable as it was submitted: `resubmit` takes
+// the stored scenario text, kind and seed, so the new job's metrics equal
+// the original's (runs are deterministic), and an unknown id is an error.
+TEST(ServiceTest, ResubmitRunsTheStoredScenarioAndSeedAgainBitForBit) {
+  const auto dir = FreshDir("resubmit");
+  RunningService server(Options(dir));
+  Client c(server.port());
+  json submit = Submit(ShortPaperSim(0.5), "first");
+  submit["options"]["seed"] = 7;
+  ASSERT_TRUE(c.Send(submit));
+  auto first = c.ReadUntil("result");
+  ASSERT_TRUE(first);
+  ASSERT_EQ((*first)["state"], "finished") << first->dump();
+  const std::string original = (*first)["job_id"];
+
+  ASSERT_TRUE(c.Send({{"type", "resubmit"}, {"id", "again"}, {"job_id", original}}));
+  auto accepted = c.ReadUntil("accepted");
+  ASSERT_TRUE(accepted);
+  EXPECT_EQ((*accepted)["id"], "again");
+  const std::string rerun = (*accepted)["job_id"];
+  EXPECT_NE(rerun, original);
+  auto second = c.ReadUntil("result");
+  ASSERT_TRUE(second);
+  EXPECT_EQ((*second)["id"], "again");
+  ASSERT_EQ((*second)["state"], "finished") << second->dump();
+  EXPECT_EQ((*second)["metrics"]["seed"], 7);
+  EXPECT_EQ(DeterministicMetrics((*second)["metrics"]), DeterministicMetrics((*first)["metrics"]));
+  const auto a = server.service().store().Get(original);
+  const auto b = server.service().store().Get(rerun);
+  ASSERT_TRUE(a && b);
+  EXPECT_EQ(b->scenario_yaml, a->scenario_yaml);
+  EXPECT_EQ(b->kind, "run");
+  EXPECT_EQ(json::parse(b->options_json)["seed"], 7);
+
+  ASSERT_TRUE(c.Send({{"type", "resubmit"}, {"id", "nope"}, {"job_id", "j-999999-00000000"}}));
+  auto error = c.ReadUntil("error");
+  ASSERT_TRUE(error);
+  EXPECT_EQ((*error)["code"], "unknown_job");
+  EXPECT_EQ((*error)["message"], "resubmit.job_id: no job 'j-999999-00000000'");
+  std::filesystem::remove_all(dir);
+}
+
 TEST(ServiceTest, NonLoopbackWithoutTokenAndUnwritableDataDirAreStartErrors) {
   ServiceOptions o = Options(FreshDir("start"));
   o.listen_address = "0.0.0.0";

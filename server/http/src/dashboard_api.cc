@@ -340,12 +340,14 @@ void Dashboard::Submit(const std::string& body, Respond respond) {
 }
 
 void Dashboard::Resubmit(const std::string& job_id, Respond respond) {
-  const auto record = store_.Get(job_id);
-  if (!record) return respond(ApiError(404, "unknown_job", "no job '" + job_id + "'"));
-  json options = json::parse(record->options_json.empty() ? "{}" : record->options_json, nullptr, false);
-  if (!options.is_object()) options = json::object();
-  json body = {{"scenario", record->scenario_yaml}, {"kind", record->kind}, {"options", options}};
-  Submit(body.dump(), std::move(respond));
+  // The protocol's resubmit: the stored scenario text, kind and options are
+  // read and checked by the service, as for `servobench results resubmit`.
+  ProtocolCall(service_.io_context(), protocol_endpoint_, service_.options().token,
+               {{"type", "resubmit"}, {"job_id", job_id}, {"options", {{"detach", true}}}}, kWriteTimeoutS,
+               [respond](json reply) {
+                 const std::string id = reply.value("job_id", "");
+                 respond(FromProtocol(reply, 202, {{"job_id", id}, {"state", "queued"}, {"url", "/jobs/" + id}}));
+               });
 }
 
 void Dashboard::Cancel(const std::string& job_id, Respond respond) {

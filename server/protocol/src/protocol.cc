@@ -320,6 +320,17 @@ CommandRequest ReadCommand(Fields& f) {
   return c;
 }
 
+ResubmitRequest ReadResubmit(Fields& f) {
+  ResubmitRequest r;
+  r.job_id = f.RequiredNonEmptyString("job_id", kMaxJobIdBytes);
+  if (const json* options = f.OptionalObject("options")) {
+    Fields o(*options, f.Path("options"));
+    if (const auto d = o.OptionalBool("detach")) r.detach = *d;
+    o.RejectUnknown();
+  }
+  return r;
+}
+
 RequestBody ReadBody(std::string_view type, Fields& f) {
   if (type == "hello") return ReadHello(f);
   if (type == "submit") return ReadSubmit(f);
@@ -333,8 +344,9 @@ RequestBody ReadBody(std::string_view type, Fields& f) {
   }
   if (type == "attach") return AttachRequest{f.RequiredNonEmptyString("job_id", kMaxJobIdBytes)};
   if (type == "command") return ReadCommand(f);
+  if (type == "resubmit") return ReadResubmit(f);
   Fail(ErrorCode::kUnknownType, "type: unknown request type " + Quote(type) +
-                                    "; accepted: hello, submit, status, cancel, result, list, attach, command");
+                                    "; accepted: hello, submit, status, cancel, result, list, attach, command, resubmit");
 }
 
 // The id of a parsed object if it is a valid one, else null.
@@ -394,8 +406,8 @@ std::optional<JobKind> JobKindFromString(std::string_view text) {
 }
 
 std::string_view TypeName(const RequestBody& body) {
-  static constexpr std::string_view kNames[] = {"hello",  "submit", "status", "cancel",
-                                                "result", "list",   "attach", "command"};
+  static constexpr std::string_view kNames[] = {"hello", "submit", "status",  "cancel",  "result",
+                                                "list",  "attach", "command", "resubmit"};
   return kNames[body.index()];
 }
 
@@ -540,6 +552,9 @@ json ToJson(const Request& request) {
           json commands = json::array();
           for (const auto& c : b.commands) commands.push_back({c[0], c[1], c[2], c[3]});
           j["commands"] = std::move(commands);
+        } else if constexpr (std::is_same_v<T, ResubmitRequest>) {
+          j["job_id"] = b.job_id;
+          if (b.detach) j["options"] = {{"detach", true}};
         }
       },
       request.body);

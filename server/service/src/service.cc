@@ -184,6 +184,7 @@ class Service::Impl {
   // to the store thread, and the job is queued once stored (OnStored). One
   // check thread keeps one connection's submits in order.
   void HandleSubmit(const std::shared_ptr<Session>& s, const json& id, proto::Submit submit);
+  void HandleResubmit(const std::shared_ptr<Session>& s, const json& id, const proto::ResubmitRequest& resubmit);
   struct PendingCheck {
     proto::Submit submit;
     std::weak_ptr<Session> session;
@@ -937,6 +938,8 @@ void Service::Impl::OnRequest(const std::shared_ptr<Session>& s, proto::Request 
     HandleAttach(s, id, attach->job_id);
   } else if (auto* command = std::get_if<proto::CommandRequest>(&request.body)) {
     HandleCommand(s, id, std::move(*command));
+  } else if (auto* resubmit = std::get_if<proto::ResubmitRequest>(&request.body)) {
+    HandleResubmit(s, id, *resubmit);
   }
 }
 
@@ -1028,7 +1031,39 @@ JobRecord NewJobRecord(const proto::Submit& submit, const Job& job, const std::s
   return record;
 }
 
+// The submit a stored row came from (the inverse of NewJobRecord): its
+// scenario text, kind and options. For a resumed or resubmitted job.
+proto::Submit StoredSubmit(const JobRecord& record) {
+  proto::Submit submit;
+  submit.scenario_yaml = record.scenario_yaml;
+  submit.kind = record.kind == "montecarlo" ? proto::JobKind::kMonteCarlo : proto::JobKind::kRun;
+  const json stored = json::parse(record.options_json.empty() ? "{}" : record.options_json, nullptr, false);
+  if (!stored.is_object()) return submit;
+  if (stored.contains("seed") && stored["seed"].is_number_unsigned()) submit.options.seed = stored["seed"].get<std::uint64_t>();
+  if (stored.contains("trials") && stored["trials"].is_number_integer()) submit.options.trials = stored["trials"].get<int>();
+  if (stored.contains("detach") && stored["detach"].is_boolean()) submit.options.detach = stored["detach"].get<bool>();
+  if (stored.value("controller", "") == "attach") {
+    submit.options.controller = proto::ControllerMode::kAttach;
+    submit.options.controller_given = true;
+  }
+  return submit;
+}
+
 }  // namespace
+
+// A stored job submitted again, by this connection: the same path (checks,
+// queue limit, store, `accepted`) as the submit it came from.
+void Service::Impl::HandleResubmit(const std::shared_ptr<Session>& s, const json& id,
+                                   const proto::ResubmitRequest& resubmit) {
+  const auto record = store_->Get(resubmit.job_id);
+  if (!record) {
+    s->Send(proto::Error(id, proto::ErrorCode::kUnknownJob, "resubmit.job_id: no job '" + resubmit.job_id + "'"));
+    return;
+  }
+  proto::Submit submit = StoredSubmit(*record);
+  submit.options.detach = resubmit.detach;
+  HandleSubmit(s, id, std::move(submit));
+}
 
 Service::Impl::CheckedSubmit Service::Impl::Check(const PendingCheck& item) const {
   const proto::Submit& submit = item.submit;
@@ -1333,16 +1368,7 @@ int Service::given_up_on_start() const { return impl_->given_up_on_start(); }
 void Service::Impl::RequeueStored() {
   std::map<std::string, std::uint64_t> client_queue;  // fairness between the stored jobs' clients
   for (const JobRecord& record : store_->Queued()) {
-    proto::Submit submit;
-    submit.scenario_yaml = record.scenario_yaml;
-    submit.kind = record.kind == "montecarlo" ? proto::JobKind::kMonteCarlo : proto::JobKind::kRun;
-    const json stored = json::parse(record.options_json.empty() ? "{}" : record.options_json, nullptr, false);
-    if (stored.is_object() && stored.contains("seed") && stored["seed"].is_number_unsigned()) {
-      submit.options.seed = stored["seed"].get<std::uint64_t>();
-    }
-    if (stored.is_object() && stored.contains("trials") && stored["trials"].is_number_integer()) {
-      submit.options.trials = stored["trials"].get<int>();
-    }
+    proto::Submit submit = StoredSubmit(record);
     submit.options.detach = true;
     auto& queue = client_queue[record.client];
     if (queue == 0) queue = next_session_id_++;

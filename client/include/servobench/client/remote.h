@@ -134,10 +134,17 @@ int ResultCommand(const JobCommandOptions& options);
 struct ResultsCommandOptions {
   std::string server;
   std::string token;
-  std::string action;                 // list | show | compare
-  std::vector<std::string> job_ids;   // show: 1, compare: 2
+  std::string action;                 // list | show | compare | resubmit
+  std::vector<std::string> job_ids;   // show, resubmit: 1; compare: 2
   int limit = 50;
+  // resubmit: as for submit (print the id and return; no table; the metrics JSON).
+  bool detach = false;
+  bool quiet = false;
+  std::filesystem::path json;
 };
+// `resubmit` asks the server for a new job with the stored job's scenario
+// text, kind and options (seed, trials): the protocol's `resubmit` request.
+// It is then followed and printed as `submit` does, with its exit codes.
 int ResultsCommand(const ResultsCommandOptions& options);
 
 }  // namespace servobench::client

@@ -135,8 +135,17 @@ struct CommandRequest {
   std::vector<std::array<double, 4>> commands;
 };
 
+// A new job with a stored job's scenario text, kind and options (seed,
+// trials, controller), as if this connection had submitted them: the same
+// checks, then `accepted`, `progress` and `result` with this request's id.
+// `detach` is this request's own (wire "options": {"detach": ...}).
+struct ResubmitRequest {
+  std::string job_id;
+  bool detach = false;
+};
+
 using RequestBody = std::variant<Hello, Submit, StatusRequest, CancelRequest, ResultRequest, ListRequest, AttachRequest,
-                                 CommandRequest>;
+                                 CommandRequest, ResubmitRequest>;
 struct Request {
   nlohmann::json id;   // string or integer, echoed in every reply
   RequestBody body;
@@ -152,7 +161,7 @@ struct RequestError {
   std::optional<std::string> job_id{};
 };
 
-// "hello", "submit", "status", "cancel", "result", "list", "attach", "command".
+// "hello", "submit", "status", "cancel", "result", "list", "attach", "command", "resubmit".
 [[nodiscard]] std::string_view TypeName(const RequestBody& body);
 
 // One line without its '\n' (a trailing '\r' is tolerated as JSON
