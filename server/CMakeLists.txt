@@ -90,7 +90,7 @@ endif()
 # The web dashboard (`servobench-server --http`): Boost.Beast on the service's
 # io_context; writes go through the protocol over loopback (http_server.h).
 add_library(servobench_http http/src/http_server.cc http/src/dashboard_api.cc http/src/pages.cc http/src/compare.cc
-  http/src/assets.cc http/src/svg.cc http/src/replay.cc http/src/protocol_call.cc http/src/http_util.cc)
+  http/src/assets.cc http/src/svg.cc http/src/replay.cc http/src/protocol_call.cc http/src/http_util.cc http/src/http_wire.cc)
 servobench_server_part(http)
 target_link_libraries(servobench_http PUBLIC servobench::service
                                        PRIVATE servobench::protocol servobench::engine servobench::scenario

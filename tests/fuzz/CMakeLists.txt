@@ -7,7 +7,7 @@
 #    coverage libFuzzer reports is the parsers'.
 #  - the normal build (GCC): fuzz_replay_test replays tests/fuzz/seeds/ and
 #    tests/fuzz/regressions/ through the checks (ctest -L fuzz).
-set(SERVOBENCH_FUZZ_TARGETS protocol scenario flight_log ulog)
+set(SERVOBENCH_FUZZ_TARGETS protocol scenario flight_log ulog)  # and http, below
 set(SERVOBENCH_FUZZ_PARSERS
   ${PROJECT_SOURCE_DIR}/server/protocol/src/protocol.cc
   ${PROJECT_SOURCE_DIR}/server/lockstep/src/lockstep.cc
@@ -35,9 +35,23 @@ if(SERVOBENCH_FUZZ)
     add_executable(fuzz_${t} ${CMAKE_CURRENT_SOURCE_DIR}/${t}_fuzz.cc)
     target_link_libraries(fuzz_${t} PRIVATE servobench_fuzz_parsers)
   endforeach()
+  # http: Beast's request parser, the dashboard's router and its
+  # authentication (server/http/src, instrumented) on a service whose parts
+  # (service, engine, physics, ...) are linked plain.
+  if(TARGET servobench::http)
+    get_target_property(_http_sources servobench_http SOURCES)
+    list(TRANSFORM _http_sources PREPEND ${PROJECT_SOURCE_DIR}/server/)
+    add_executable(fuzz_http ${CMAKE_CURRENT_SOURCE_DIR}/http_fuzz.cc ${CMAKE_CURRENT_SOURCE_DIR}/http_checks.cc
+                   ${_http_sources})
+    target_include_directories(fuzz_http PRIVATE ${PROJECT_SOURCE_DIR}/server/http/include)
+    target_compile_options(fuzz_http PRIVATE ${_fuzz_flags})
+    target_link_options(fuzz_http PRIVATE -fsanitize=fuzzer,address,undefined)
+    target_link_libraries(fuzz_http PRIVATE servobench::service Boost::system)
+  endif()
 endif()
 
 if(COMMAND servobench_add_test)
-  servobench_add_test(fuzz replay LIBS servobench::scenario servobench::protocol servobench::lockstep servobench::estimation)
-  target_sources(fuzz_replay_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_checks.cc)
+  servobench_add_test(fuzz replay LIBS servobench::scenario servobench::protocol servobench::lockstep servobench::estimation
+                     servobench::http)
+  target_sources(fuzz_replay_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_checks.cc ${CMAKE_CURRENT_SOURCE_DIR}/http_checks.cc)
 endif()

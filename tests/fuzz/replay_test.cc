@@ -15,6 +15,7 @@
 
 #include "files.h"
 #include "fuzz_checks.h"
+#include "http_checks.h"
 #include "test_paths.h"
 
 namespace servobench::fuzz {
@@ -45,6 +46,13 @@ int ReplayDir(const Target& target, const fs::path& dir) {
   return count;
 }
 
+// The parsers' targets and the HTTP one (built apart in the fuzz tree).
+std::vector<Target> AllTargets() {
+  std::vector<Target> targets = Targets();
+  targets.push_back(Target{"http", &CheckHttp});
+  return targets;
+}
+
 class Replay : public ::testing::TestWithParam<Target> {};
 
 TEST_P(Replay, SeedsPassEveryProperty) {
@@ -62,12 +70,12 @@ TEST_P(Replay, RegressionsPassEveryProperty) {
   EXPECT_GT(count, 0) << "no regression inputs for " << GetParam().name << " under " << kFuzzDir / "regressions";
 }
 
-INSTANTIATE_TEST_SUITE_P(Fuzz, Replay, ::testing::ValuesIn(Targets()),
+INSTANTIATE_TEST_SUITE_P(Fuzz, Replay, ::testing::ValuesIn(AllTargets()),
                          [](const ::testing::TestParamInfo<Target>& param_info) { return std::string(param_info.param.name); });
 
 TEST(ReplayCorpus, EveryFolderNamesATarget) {
   // A folder with a misspelt target name would silently never run.
-  const std::vector<std::string> names = {"protocol", "scenario", "flight_log", "ulog"};
+  const std::vector<std::string> names = {"protocol", "scenario", "flight_log", "ulog", "http"};
   for (const char* kind : {"seeds", "regressions"}) {
     const fs::path dir = kFuzzDir / kind;
     if (!fs::is_directory(dir)) continue;

@@ -16,6 +16,7 @@
 #include <boost/beast/http.hpp>
 
 #include "dashboard.h"
+#include "http_wire.h"
 #include "servobench/server/service/service.h"
 
 namespace servobench::server {
@@ -97,14 +98,13 @@ class HttpServer::Impl::Connection : public std::enable_shared_from_this<Connect
   }
 
   void OnRead(beast::error_code ec) {
-    if (ec == bhttp::error::body_limit) return Fail(413, "request body over " + std::to_string(server_->options_.max_body_bytes) + " bytes");
-    if (ec == bhttp::error::header_limit) return Fail(431, "request header over " + std::to_string(server_->options_.max_header_bytes) + " bytes");
-    // A request not complete within the read timeout: beast has closed the socket already.
-    if (ec == bhttp::error::end_of_stream || ec == asio::error::eof || ec == asio::error::operation_aborted ||
-        ec == asio::error::connection_reset || server_->stopping_) {
-      return Finish();
+    if (ec) {
+      if (server_->stopping_) return Finish();
+      std::optional<http::Response> reply = http::UnreadableRequestResponse(ec, server_->options_);
+      if (!reply) return Finish();
+      close_after_ = true;
+      return Write(std::move(*reply));
     }
-    if (ec) return Fail(400, "bad HTTP request (" + ec.message() + ")");
     request_ = parser_->release();
     stream_.expires_never();
     if (request_.method() == bhttp::verb::get && request_.target() == "/api/events" &&
@@ -114,27 +114,9 @@ class HttpServer::Impl::Connection : public std::enable_shared_from_this<Connect
     server_->dashboard_->Handle(request_, [self = shared_from_this()](http::Response r) { self->Write(std::move(r)); });
   }
 
-  void Fail(unsigned status, const std::string& why) {
-    http::Response r = http::ApiError(status, "bad_request", why);
-    close_after_ = true;
-    Write(std::move(r));
-  }
-
   void Write(http::Response r) {
-    auto res = std::make_shared<bhttp::response<bhttp::string_body>>(static_cast<bhttp::status>(r.status),
-                                                                      request_.version() ? request_.version() : 11);
-    res->set(bhttp::field::server, "servobench-dashboard");
-    res->set(bhttp::field::content_type, r.content_type);
-    res->set("X-Content-Type-Options", "nosniff");
-    res->set("X-Frame-Options", "DENY");
-    res->set("Content-Security-Policy", "default-src 'self'; img-src 'self' data:; frame-ancestors 'none'");
-    res->set(bhttp::field::cache_control, "no-store");
-    for (const auto& [k, v] : r.headers) res->set(k, v);
-    res->body() = std::move(r.body);
-    res->prepare_payload();
-    if (request_.method() == bhttp::verb::head) res->body().clear();
-    const bool keep = !close_after_ && request_.keep_alive();
-    res->keep_alive(keep);
+    auto res = std::make_shared<http::WireResponse>(http::ToWire(std::move(r), request_, !close_after_));
+    const bool keep = res->keep_alive();
     bhttp::async_write(stream_, *res, [self = shared_from_this(), res, keep](beast::error_code ec, std::size_t) {
       if (ec || !keep) return self->Finish();
       self->Read();
