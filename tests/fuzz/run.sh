@@ -15,8 +15,9 @@
 #   `servobench run --log` flight logs  flight_log (needs build/client/servobench,
 #                                       override with SERVOBENCH_BIN)
 #   tests/data/px4-ulog/*.ulg          ulog
+#   (http: its committed seeds only; the stored jobs it asks for are the harness's)
 # TARGET defaults to every target the tree has (protocol, scenario,
-# flight_log, ulog; the last two once their readers are built).
+# flight_log, ulog, http; those whose code is in the tree).
 # Each run's libFuzzer log is build-fuzz/logs/<target>.log; the script prints
 # the final executions, cov and ft per target.
 set -euo pipefail
@@ -34,7 +35,7 @@ cmake -S "$root" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COM
   ${CMAKE_CXX_COMPILER_LAUNCHER:+-DCMAKE_CXX_COMPILER_LAUNCHER=$CMAKE_CXX_COMPILER_LAUNCHER} >/dev/null
 available=()
 all_targets=$(ninja -C "$build" -t targets all 2>/dev/null || true)
-for t in protocol scenario flight_log ulog; do
+for t in protocol scenario flight_log ulog http; do
   if grep -q "^fuzz_$t:" <<<"$all_targets"; then available+=("$t"); fi
 done
 targets=("$@")
