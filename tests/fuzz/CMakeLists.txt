@@ -46,7 +46,7 @@ if(SERVOBENCH_FUZZ)
     target_include_directories(fuzz_http PRIVATE ${PROJECT_SOURCE_DIR}/server/http/include)
     target_compile_options(fuzz_http PRIVATE ${_fuzz_flags})
     target_link_options(fuzz_http PRIVATE -fsanitize=fuzzer,address,undefined)
-    target_link_libraries(fuzz_http PRIVATE servobench::service Boost::system)
+    target_link_libraries(fuzz_http PRIVATE servobench::service)
   endif()
 endif()
 
