@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Installs every Debian package servobench needs. Non-interactive, idempotent,
 # quiet when everything is already present. Run as root (or with sudo).
-#   tools/setup.sh             what the build and `ctest` need
-#   tools/setup.sh --browser   also Chromium, for the opt-in dashboard browser test
-#                              (-DSERVOBENCH_BROWSER_TESTS=ON, docs/testing.md)
+#   tools/setup.sh               what the build and `ctest` need, Chromium included
+#                                (the dashboard's browser test, label `browser`)
+#   tools/setup.sh --no-browser  all but Chromium (the browser test then skips)
+# (--browser, which used to add Chromium, is accepted and changes nothing.)
 set -euo pipefail
 
 PACKAGES=(
@@ -21,7 +22,7 @@ PACKAGES=(
   libbenchmark-dev
   coinor-libipopt-dev
   gnuplot-nox
-  jq
+  jq curl  # the dashboard's browser test drives the API with them
   libsqlite3-dev
   libopenmpi-dev openmpi-bin
   clang libclang-rt-14-dev  # libFuzzer for tests/fuzz/run.sh (libclang_rt.fuzzer*.a)
@@ -30,7 +31,15 @@ PACKAGES=(
   python3 python3-pip python3-setuptools python3-wheel python3-venv python3-numpy
 )
 
-if [ "${1:-}" = "--browser" ]; then
+browser=1
+for arg in "$@"; do
+  case $arg in
+    --browser) browser=1 ;;
+    --no-browser) browser=0 ;;
+    *) echo "setup: unknown option '$arg' (accepted: --no-browser)" >&2; exit 2 ;;
+  esac
+done
+if [ $browser -eq 1 ]; then
   PACKAGES+=(chromium)  # tests/server/http_browser_test.sh and its screenshots
 fi
 

@@ -54,10 +54,11 @@ servobench_add_test(server http E2E LIBS servobench::http servobench::service Bo
 # Accepted jobs survive a killed or stopped server (resume, --max-attempts, --no-resume): the executable.
 servobench_add_test(server service_resume E2E LIBS servobench::service Boost::system)
 add_dependencies(server_service_resume_test servobench-server)
-# The dashboard in headless Chromium (DOM checks, screenshots in build/browser-artifacts, live progress).
-# Opt-in (about 30 s): -DSERVOBENCH_BROWSER_TESTS=ON, then `ctest -L browser`. Skipped without chromium.
-option(SERVOBENCH_BROWSER_TESTS "Run the dashboard's headless-Chromium test" OFF)
-if(SERVOBENCH_BROWSER_TESTS)
+# The dashboard in headless Chromium (DOM checks, screenshots in build/browser-artifacts, live progress over
+# SSE, the XSS name), about 30 s, label `browser`: part of every ctest run but the sanitizer trees' (Chromium
+# and the server executable there would add nothing the Release run does not check). Exit 77 (skipped) only
+# where chromium is absent.
+if(NOT SERVOBENCH_SANITIZE AND NOT SERVOBENCH_TSAN)
   add_test(NAME DashboardBrowser COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/http_browser_test.sh
            $<TARGET_FILE:servobench-server> ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR}/browser-artifacts)
   set_tests_properties(DashboardBrowser PROPERTIES LABELS browser SKIP_RETURN_CODE 77 TIMEOUT 300)

@@ -3,7 +3,10 @@
 # jobs (paper_sim, a Monte Carlo job, one cancelled), each page loaded with
 # its script run (--dump-dom after the page's fetches), the DOM checked for
 # the expected tables and values, and a screenshot of each page kept in
-# ARTIFACTS (default: build/browser-artifacts). Exit 77 (skipped) without Chromium.
+# ARTIFACTS (default: build/browser-artifacts). Also: the jobs page updates a
+# running job's progress from the event stream, and a scenario named
+# <script>alert(1)</script> is shown as text. Exit 77 (skipped) only
+# without Chromium.
 #   tests/server/http_browser_test.sh SERVER_EXE SOURCE_DIR [ARTIFACTS]
 set -euo pipefail
 server=$1 src=$2 out=${3:-$(pwd)/browser-artifacts}
@@ -11,6 +14,9 @@ browser=$(command -v chromium || command -v chromium-browser || true)
 if [ -z "$browser" ]; then
   echo "SKIP: no chromium (tools/setup.sh installs Debian's chromium)"; exit 77
 fi
+for tool in curl jq; do  # installed by tools/setup.sh: their absence is a failure, not a skip
+  command -v $tool >/dev/null || { echo "FAIL: no $tool (tools/setup.sh installs it)"; exit 1; }
+done
 mkdir -p "$out"
 data=$(mktemp -d)
 log="$data/server.log"
@@ -46,13 +52,28 @@ page plots "/jobs/$run/plots?vehicle=uav0" '<svg' 'Feature error' 'Image-plane t
 page montecarlo "/jobs/$mc" 'Monte Carlo job' '95% interval' 'Settle time' '--trial '
 page compare "/compare?ids=$run,$run" 'Same scenario' 'class="metrics"'
 page submit /submit 'submit-form' 'textarea'
-# Progress moves: the running job's percentage between two loads a few seconds apart
-# (the live SSE update of an open page shows in the screenshot's "live updates: on (time)").
-p1=$(grep -o "data-job=\"$long\".*" "$out/jobs.html" | grep -o '[0-9]*%' | head -1)
-sleep 4
-"$browser" --headless --no-sandbox --disable-gpu --timeout=3000 --dump-dom "$base/jobs" >"$out/jobs_later.html" 2>/dev/null || true
-p2=$(grep -o "data-job=\"$long\".*" "$out/jobs_later.html" | grep -o '[0-9]*%' | head -1)
-echo "live progress of $long: $p1 then $p2"
-[ -n "$p1" ] && [ "$p1" != "$p2" ] || { echo "FAIL: progress did not move ($p1 -> $p2)"; fails=$((fails + 1)); }
+# Live progress over Server-Sent Events: the jobs page as the server renders
+# it, then the same page kept open in Chromium for 5 s (browser_dom.py: the
+# DOM read over the DevTools protocol; --dump-dom reads it at load). The DOM then says an event arrived ("live updates: on
+# (TIME)", written only by the event handler) and the running job's progress
+# bar (rebuilt by the handler from the event) is further along than in the
+# page as served: the page updated itself while the job ran.
+done_attr() { grep -o "data-job=\"$long\".*" "$1" | grep -o '<progress[^>]*>' | head -1 | grep -o 'value="[0-9]*"' | tr -dc 0-9; }
+curl -sf "$base/jobs" >"$out/jobs_served.html"
+v1=$(done_attr "$out/jobs_served.html")
+timeout 60 python3 "$src/tests/server/browser_dom.py" "$browser" "$base/jobs" 5 >"$out/jobs_live.html" || true
+v2=$(done_attr "$out/jobs_live.html")
+echo "live progress of $long: $v1 trials as served, $v2 after the page's events"
+grep -qF 'live updates: on (' "$out/jobs_live.html" || { echo "FAIL: no event-stream update reached the jobs page"; fails=$((fails + 1)); }
+[ -n "$v1" ] && [ -n "$v2" ] && [ "$v2" -gt "$v1" ] || { echo "FAIL: live progress did not move ($v1 -> $v2)"; fails=$((fails + 1)); }
+# A scenario named like a script is shown as text, never run (escaped in
+# the HTML; the CSP would also refuse an inline script).
+sed 's/^name: .*/name: "<script>alert(1)<\/script>"/' "$src/scenarios/paper_sim.yaml" >"$data/xss.yaml"
+xss=$(submit "$data/xss.yaml" '{scenario: .}')
+page xss "/jobs/$xss" '&lt;script&gt;alert(1)&lt;/script&gt;'
+page xss_list /jobs '&lt;script&gt;alert(1)&lt;/script&gt;'
+for f in xss xss_list; do
+  if grep -qF '<script>alert(1)</script>' "$out/$f.html"; then echo "FAIL: $f: the scenario name is a script element"; fails=$((fails + 1)); fi
+done
 curl -sf -X POST -H 'Content-Type: application/json' -d '{}' "$base/api/jobs/$long/cancel" >/dev/null
 [ $fails -eq 0 ] && echo "browser test passed" || exit 1
