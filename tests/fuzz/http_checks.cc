@@ -159,7 +159,7 @@ bool DashboardPath(const std::vector<std::string>& p) {
   if (p.size() == 2 && p[0] == "api") return is(1, {"jobs", "compare", "events"});
   if (p.size() == 3 && p[0] == "api" && p[1] == "jobs") return IsStoredJob(p[2]);
   if (p.size() == 4 && p[0] == "api" && p[1] == "jobs") {
-    return IsStoredJob(p[2]) && is(3, {"metrics", "metrics.csv", "timeseries", "timeseries.csv", "scenario.yaml"});
+    return IsStoredJob(p[2]) && is(3, {"metrics", "metrics.csv", "timeseries", "timeseries.csv", "flightlog.csv", "scenario.yaml"});
   }
   return false;
 }

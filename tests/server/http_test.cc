@@ -11,6 +11,9 @@
 #include "files.h"
 #include "http_client.h"
 #include "servobench/server/http/http_server.h"
+#include "servobench/estimation/flight_log.h"
+#include "servobench/server/engine/episode.h"
+#include "servobench/server/report/outputs.h"
 #include "servobench/server/service/job.h"
 #include "servobench/server/service/result_store.h"
 #include "servobench/server/service/service.h"
@@ -195,12 +198,22 @@ TEST(HttpApi, SubmitRunMetricsTimeSeriesAndPages) {
   EXPECT_GT(series["solve_us_count"].get<int>(), 0);
   EXPECT_EQ(d.Get("/api/jobs/" + id + "/timeseries?vehicle=nope").status, 404u);
 
+  // The flight-log download is the whole flight, every tick, as a local
+  // run of the same scenario writes it (`servobench run --log`).
+  const HttpReply log = d.Get("/api/jobs/" + id + "/flightlog.csv?vehicle=uav0");
+  ASSERT_EQ(log.status, 200u) << log.body;
+  EXPECT_EQ(log.Header("Content-Type"), "text/csv; charset=utf-8");
+  const servobench::server::EpisodeRecording local = servobench::server::RunEpisode(*check.scenario, {});
+  EXPECT_EQ(log.body, servobench::estimation::FormatFlightLogCsv(servobench::server::ToFlightLog(local.vehicles.at(0))));
+  EXPECT_EQ(d.Get("/api/jobs/" + id + "/flightlog.csv?vehicle=nope").status, 404u);
+
   const HttpReply page = d.Get("/jobs/" + id);
   ASSERT_EQ(page.status, 200u);
   EXPECT_EQ(page.Header("Content-Type"), "text/html; charset=utf-8");
   EXPECT_NE(page.body.find("<table class=\"metrics\">"), std::string::npos);
   EXPECT_NE(page.body.find("class=\"state good\""), std::string::npos);  // converged segments
   EXPECT_NE(page.body.find("/api/jobs/" + id + "/metrics.csv"), std::string::npos);
+  EXPECT_NE(page.body.find("/api/jobs/" + id + "/flightlog.csv?vehicle=uav0"), std::string::npos);
   const HttpReply plots = d.Get("/jobs/" + id + "/plots?vehicle=uav0");
   ASSERT_EQ(plots.status, 200u);
   EXPECT_EQ(std::count(plots.body.begin(), plots.body.end(), '<') > 100, true);

@@ -47,7 +47,9 @@ class Dashboard {
   Response ListJobs(const Target& target);
   Response GetJob(const std::string& job_id);
   Response GetMetrics(const std::string& job_id, bool csv);
-  void GetTimeSeries(const std::string& job_id, const Target& target, bool csv, Respond respond);
+  // The replayed flight of a run job: down-sampled series (JSON, CSV) or the full flight log (CSV).
+  enum class SeriesFormat { kJson, kCsv, kFlightLog };
+  void GetTimeSeries(const std::string& job_id, const Target& target, SeriesFormat format, Respond respond);
   Response Compare(const Target& target);
   void Submit(const std::string& body, Respond respond);
   void Resubmit(const std::string& job_id, Respond respond);

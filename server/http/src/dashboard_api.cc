@@ -137,8 +137,9 @@ void Dashboard::Api(const Request& request, const Target& target, const std::vec
   if (parts.size() == 4 && !post) {
     if (parts[3] == "metrics") return respond(GetMetrics(id, false));
     if (parts[3] == "metrics.csv") return respond(GetMetrics(id, true));
-    if (parts[3] == "timeseries") return GetTimeSeries(id, target, false, std::move(respond));
-    if (parts[3] == "timeseries.csv") return GetTimeSeries(id, target, true, std::move(respond));
+    if (parts[3] == "timeseries") return GetTimeSeries(id, target, SeriesFormat::kJson, std::move(respond));
+    if (parts[3] == "timeseries.csv") return GetTimeSeries(id, target, SeriesFormat::kCsv, std::move(respond));
+    if (parts[3] == "flightlog.csv") return GetTimeSeries(id, target, SeriesFormat::kFlightLog, std::move(respond));
     if (parts[3] == "scenario.yaml") {
       const auto record = store_.Get(id);
       if (!record) return respond(ApiError(404, "unknown_job", "no job '" + id + "'"));
@@ -280,37 +281,58 @@ Response Dashboard::GetMetrics(const std::string& job_id, bool csv) {
   return r;
 }
 
-void Dashboard::GetTimeSeries(const std::string& job_id, const Target& target, bool csv, Respond respond) {
+namespace {
+
+// The down-sampled series as CSV (GET .../timeseries.csv).
+Response SeriesCsv(const VehicleSeries& series) {
+  Response r;
+  r.content_type = "text/csv; charset=utf-8";
+  r.body = "t_s,feature_rms_px,vx,vy,vz,vx_ref,vy_ref,vz_ref\n";
+  for (std::size_t i = 0; i < series.t_s.size(); ++i) {
+    r.body += std::to_string(series.t_s[i]) + "," + std::to_string(series.feature_rms_px[i]);
+    for (const auto* row : {&series.v_W_mps[i], &series.v_ref_W_mps[i]}) {
+      for (double x : *row) {
+        r.body += ',';
+        r.body += std::to_string(x);
+      }
+    }
+    r.body += "\n";
+  }
+  return r;
+}
+
+}  // namespace
+
+void Dashboard::GetTimeSeries(const std::string& job_id, const Target& target, SeriesFormat format, Respond respond) {
   const auto record = store_.Get(job_id);
   if (!record) return respond(ApiError(404, "unknown_job", "no job '" + job_id + "'"));
   if (record->kind != "run") return respond(ApiError(409, "no_timeseries", "only run jobs have time series"));
   const auto v = target.query.find("vehicle");
   const std::string vehicle = v == target.query.end() ? std::string() : v->second;
   replayer_.Get(job_id, record->scenario_yaml, record->options_json,
-                [respond, vehicle, csv](std::shared_ptr<const Replay> replay, const std::string& error) {
+                [respond, vehicle, format, job_id](std::shared_ptr<const Replay> replay, const std::string& error) {
                   if (!replay) return respond(ApiError(409, "no_timeseries", error));
                   const VehicleSeries* series = nullptr;
-                  for (const auto& s : replay->vehicles) {
-                    if (vehicle.empty() || s.name == vehicle) {
-                      series = &s;
+                  std::size_t index = 0;
+                  for (; index < replay->vehicles.size(); ++index) {
+                    if (vehicle.empty() || replay->vehicles[index].name == vehicle) {
+                      series = &replay->vehicles[index];
                       break;
                     }
                   }
                   if (series == nullptr) return respond(ApiError(404, "not_found", "vehicle: no vehicle '" + vehicle + "'"));
-                  if (!csv) return respond(JsonResponse(200, ToJson(*series)));
+                  if (format == SeriesFormat::kJson) return respond(JsonResponse(200, ToJson(*series)));
+                  if (format == SeriesFormat::kCsv) return respond(SeriesCsv(*series));
+                  if (!series->flight_log) {
+                    return respond(ApiError(409, "no_flight_log",
+                                            "vehicle: flight logs are kept for the first " +
+                                                std::to_string(kMaxFlightLogVehicles) + " vehicles of a job"));
+                  }
                   Response r;
                   r.content_type = "text/csv; charset=utf-8";
-                  r.body = "t_s,feature_rms_px,vx,vy,vz,vx_ref,vy_ref,vz_ref\n";
-                  for (std::size_t i = 0; i < series->t_s.size(); ++i) {
-                    r.body += std::to_string(series->t_s[i]) + "," + std::to_string(series->feature_rms_px[i]);
-                    for (const auto* row : {&series->v_W_mps[i], &series->v_ref_W_mps[i]}) {
-                      for (double x : *row) {
-                        r.body += ',';
-                        r.body += std::to_string(x);
-                      }
-                    }
-                    r.body += "\n";
-                  }
+                  r.body = estimation::FormatFlightLogCsv(*series->flight_log);
+                  r.headers.emplace_back("Content-Disposition",
+                                         "attachment; filename=\"" + job_id + "-vehicle" + std::to_string(index) + ".csv\"");
                   respond(std::move(r));
                 });
 }

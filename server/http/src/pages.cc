@@ -90,7 +90,9 @@ std::string RunBody(const std::string& id, const json& metrics) {
          HtmlEscape(src) + "\">open</a>)</div>";
     s += "<p class=\"downloads\">Time series: <a href=\"/api/jobs/" + HtmlEscape(UrlEncode(id)) +
          "/timeseries.csv?vehicle=" + HtmlEscape(UrlEncode(name)) + "\">CSV</a> · <a href=\"/api/jobs/" +
-         HtmlEscape(UrlEncode(id)) + "/timeseries?vehicle=" + HtmlEscape(UrlEncode(name)) + "\">JSON</a></p></section>";
+         HtmlEscape(UrlEncode(id)) + "/timeseries?vehicle=" + HtmlEscape(UrlEncode(name)) +
+         "\">JSON</a> · <a href=\"/api/jobs/" + HtmlEscape(UrlEncode(id)) + "/flightlog.csv?vehicle=" +
+         HtmlEscape(UrlEncode(name)) + "\">flight log</a> (CSV, every tick, as <code>servobench run --log</code>)</p></section>";
   }
   return s;
 }

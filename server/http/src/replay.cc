@@ -7,6 +7,7 @@
 
 #include "servobench/controllers/controller.h"
 #include "servobench/server/engine/episode.h"
+#include "servobench/server/report/outputs.h"
 
 namespace servobench::server::http {
 namespace {
@@ -84,7 +85,12 @@ Replay ReplayJob(const std::string& scenario_yaml, const std::string& options_js
   const EpisodeRecording recording = RunEpisode(*check.scenario, options);
   Replay out;
   out.seed = recording.seed;
-  for (const VehicleRecording& v : recording.vehicles) out.vehicles.push_back(Downsample(v, max_points));
+  for (const VehicleRecording& v : recording.vehicles) {
+    out.vehicles.push_back(Downsample(v, max_points));
+    if (out.vehicles.size() <= kMaxFlightLogVehicles) {
+      out.vehicles.back().flight_log = std::make_shared<const estimation::FlightLog>(ToFlightLog(v));
+    }
+  }
   return out;
 }
 

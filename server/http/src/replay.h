@@ -31,6 +31,7 @@
 #include <boost/asio.hpp>
 #include <nlohmann/json.hpp>
 
+#include "servobench/estimation/flight_log.h"
 #include "servobench/server/service/job.h"
 
 namespace servobench::server::http {
@@ -53,7 +54,12 @@ struct VehicleSeries {
     double end_s = 0.0;
   };
   std::vector<Segment> segments;
+  // The full flight log of the replay (every tick, the columns of
+  // `servobench run --log`), for the job page's download; null beyond the
+  // first kMaxFlightLogVehicles vehicles of a job, to bound the cache.
+  std::shared_ptr<const estimation::FlightLog> flight_log;
 };
+inline constexpr int kMaxFlightLogVehicles = 8;
 
 struct Replay {
   std::uint64_t seed = 0;
