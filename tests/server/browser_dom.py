@@ -3,11 +3,14 @@
 SECONDS, with its scripts running (event streams included): what
 `chromium --dump-dom` cannot show, since it dumps at the load event.
 
-    browser_dom.py CHROMIUM URL SECONDS
+    browser_dom.py CHROMIUM URL SECONDS [SCREENSHOT.png]
+
+With SCREENSHOT.png it also writes what the page shows then (1280 x 1700).
 
 Talks the DevTools protocol over --remote-debugging-pipe (file descriptors
 3 and 4, NUL-terminated JSON messages), so it needs only the standard library.
 """
+import base64
 import json
 import os
 import subprocess
@@ -43,6 +46,7 @@ class Pipe:
 
 def main():
     browser, url, seconds = sys.argv[1], sys.argv[2], float(sys.argv[3])
+    screenshot = sys.argv[4] if len(sys.argv) > 4 else None
     to_browser_r, to_browser_w = os.pipe()
     from_browser_r, from_browser_w = os.pipe()
 
@@ -62,8 +66,14 @@ def main():
         pipe = Pipe(to_browser_w, from_browser_r)
         target = pipe.call("Target.createTarget", {"url": "about:blank"})["targetId"]
         session = pipe.call("Target.attachToTarget", {"targetId": target, "flatten": True})["sessionId"]
+        pipe.call("Emulation.setDeviceMetricsOverride",
+                  {"width": 1280, "height": 1700, "deviceScaleFactor": 1, "mobile": False}, session)
         pipe.call("Page.navigate", {"url": url}, session)
         time.sleep(seconds)
+        if screenshot:
+            shot = pipe.call("Page.captureScreenshot", {"format": "png"}, session)
+            with open(screenshot, "wb") as f:
+                f.write(base64.b64decode(shot["data"]))
         dom = pipe.call("Runtime.evaluate", {"expression": "document.documentElement.outerHTML",
                                              "returnByValue": True}, session)
         print(dom["result"]["value"])

@@ -45,9 +45,13 @@ page() {  # name path expected-strings...
   echo "page $name: $(wc -c <"$out/$name.html") bytes of DOM, screenshot $out/$name.png"
 }
 page jobs /jobs "data-job=\"$run\"" "<progress" "mc_robustness"
-page job "/jobs/$run" 'class="metrics"' 'converged' 'data-src="/jobs/'
-# The plots the job page's script fetches (--dump-dom reads the DOM at load,
-# before fetches; the screenshot above shows them drawn in place).
+page job "/jobs/$run" 'class="metrics"' 'converged' 'data-src="/jobs/' '/flightlog.csv?vehicle=uav0'
+# The job page once its script has fetched the plots into place (and its screenshot then).
+timeout 60 python3 "$src/tests/server/browser_dom.py" "$browser" "$base/jobs/$run" 4 "$out/job.png" >"$out/job_live.html" || true
+for want in '<svg' 'Feature error' 'MPC solve time'; do
+  grep -qF -- "$want" "$out/job_live.html" || { echo "FAIL: job page: no '$want' drawn in place"; fails=$((fails + 1)); }
+done
+# The plots fragment the job page's script fetches, on its own.
 page plots "/jobs/$run/plots?vehicle=uav0" '<svg' 'Feature error' 'Image-plane tracks' 'MPC solve time'
 page montecarlo "/jobs/$mc" 'Monte Carlo job' '95% interval' 'Settle time' '--trial '
 page compare "/compare?ids=$run,$run" 'Same scenario' 'class="metrics"'
@@ -61,7 +65,7 @@ page submit /submit 'submit-form' 'textarea'
 done_attr() { grep -o "data-job=\"$long\".*" "$1" | grep -o '<progress[^>]*>' | head -1 | grep -o 'value="[0-9]*"' | tr -dc 0-9; }
 curl -sf "$base/jobs" >"$out/jobs_served.html"
 v1=$(done_attr "$out/jobs_served.html")
-timeout 60 python3 "$src/tests/server/browser_dom.py" "$browser" "$base/jobs" 5 >"$out/jobs_live.html" || true
+timeout 60 python3 "$src/tests/server/browser_dom.py" "$browser" "$base/jobs" 5 "$out/jobs_live.png" >"$out/jobs_live.html" || true
 v2=$(done_attr "$out/jobs_live.html")
 echo "live progress of $long: $v1 trials as served, $v2 after the page's events"
 grep -qF 'live updates: on (' "$out/jobs_live.html" || { echo "FAIL: no event-stream update reached the jobs page"; fails=$((fails + 1)); }
