@@ -250,14 +250,16 @@ CheckResult CheckConnection(Harness& h, Dashboard& d, bool login, std::string_vi
     parser.eager(true);
     beast::error_code ec;
     std::size_t used = 0;
-    while (!ec && !parser.is_done()) {
+    while (!ec && !parser.is_done() && used < rest.size()) {
       const std::size_t n = parser.put(asio::buffer(rest.data() + used, rest.size() - used), ec);
       used += n;
       if (ec == bhttp::error::need_more) {
-        if (n == 0 || used == rest.size()) return std::nullopt;  // incomplete: the server waits (and times out)
+        if (n == 0) break;
         ec = {};
       }
     }
+    if (ec == bhttp::error::need_more) ec = {};
+    if (!ec && !parser.is_done()) return std::nullopt;  // incomplete: the server waits for the rest (and times out)
     if (ec) {
       const std::optional<Response> refused = server::http::UnreadableRequestResponse(ec, h.options);
       if (!refused) return std::nullopt;
