@@ -342,6 +342,95 @@ TEST(ServiceTest, QueuesAreFairBetweenConnections) {
   std::filesystem::remove_all(dir);
 }
 
+// The state a client sees must never run ahead of the store: the next
+// start counts an attempt only for a row that says running, so a job shown
+// running while its row is still queued would lose that attempt if the
+// server died in between. The worker is held after taking the job off its
+// queue and before the store marks it (before_job): the job must read
+// queued, in memory and in the store; once it is seen running, the store
+// must have it running (or already ended) too.
+TEST(ServiceTest, AJobIsReportedRunningOnlyOnceTheStoreHasItRunning) {
+  const auto dir = FreshDir("running_follows_store");
+  Gate taken;
+  ServiceOptions o = Options(dir);
+  o.workers = 1;
+  o.before_job = [&](const std::string&) { taken.Pass(); };
+  RunningService server(o);
+  const OpenOnExit release{taken};
+  Client submitter(server.port());
+  Client watcher(server.port());
+  ASSERT_TRUE(submitter.Send(Submit(ShortPaperSim(0.5), "s")));
+  auto accepted = submitter.ReadUntil("accepted");
+  ASSERT_TRUE(accepted);
+  const std::string job = (*accepted)["job_id"];
+  ASSERT_TRUE(taken.WaitForArrivals(1, 60.0));
+  const auto status = [&]() -> std::string {
+    watcher.Send({{"type", "status"}, {"id", "w"}, {"job_id", job}});
+    auto reply = watcher.ReadUntil("status");
+    return reply ? (*reply)["jobs"][0].value("state", "") : "no reply";
+  };
+  const auto stored = [&] {
+    const auto record = server.service().store().Get(job);
+    return record ? std::string(ToString(record->state)) : "missing";
+  };
+  EXPECT_EQ(status(), "queued") << "taken by a worker, not yet marked running in the store";
+  EXPECT_EQ(stored(), "queued");
+  EXPECT_EQ(server.service().ActiveJobs()[0].value("state", ""), "queued");
+  taken.Open();
+  for (std::string state = status(); state == "queued" || state == "running"; state = status()) {
+    if (state == "running") {
+      EXPECT_NE(stored(), "queued");
+    }
+  }
+  auto result = submitter.ReadUntil("result");
+  ASSERT_TRUE(result);
+  EXPECT_EQ((*result)["state"], "finished");
+  EXPECT_EQ(stored(), "finished");
+  std::filesystem::remove_all(dir);
+}
+
+// A stored job must be re-runnable as it was submitted: `resubmit` takes
+// the stored scenario text, kind and seed, so the new job's metrics equal
+// the original's (runs are deterministic), and an unknown id is an error.
+TEST(ServiceTest, ResubmitRunsTheStoredScenarioAndSeedAgainBitForBit) {
+  const auto dir = FreshDir("resubmit");
+  RunningService server(Options(dir));
+  Client c(server.port());
+  json submit = Submit(ShortPaperSim(0.5), "first");
+  submit["options"]["seed"] = 7;
+  ASSERT_TRUE(c.Send(submit));
+  auto first = c.ReadUntil("result");
+  ASSERT_TRUE(first);
+  ASSERT_EQ((*first)["state"], "finished") << first->dump();
+  const std::string original = (*first)["job_id"];
+
+  ASSERT_TRUE(c.Send({{"type", "resubmit"}, {"id", "again"}, {"job_id", original}}));
+  auto accepted = c.ReadUntil("accepted");
+  ASSERT_TRUE(accepted);
+  EXPECT_EQ((*accepted)["id"], "again");
+  const std::string rerun = (*accepted)["job_id"];
+  EXPECT_NE(rerun, original);
+  auto second = c.ReadUntil("result");
+  ASSERT_TRUE(second);
+  EXPECT_EQ((*second)["id"], "again");
+  ASSERT_EQ((*second)["state"], "finished") << second->dump();
+  EXPECT_EQ((*second)["metrics"]["seed"], 7);
+  EXPECT_EQ(DeterministicMetrics((*second)["metrics"]), DeterministicMetrics((*first)["metrics"]));
+  const auto a = server.service().store().Get(original);
+  const auto b = server.service().store().Get(rerun);
+  ASSERT_TRUE(a && b);
+  EXPECT_EQ(b->scenario_yaml, a->scenario_yaml);
+  EXPECT_EQ(b->kind, "run");
+  EXPECT_EQ(json::parse(b->options_json)["seed"], 7);
+
+  ASSERT_TRUE(c.Send({{"type", "resubmit"}, {"id", "nope"}, {"job_id", "j-999999-00000000"}}));
+  auto error = c.ReadUntil("error");
+  ASSERT_TRUE(error);
+  EXPECT_EQ((*error)["code"], "unknown_job");
+  EXPECT_EQ((*error)["message"], "resubmit.job_id: no job 'j-999999-00000000'");
+  std::filesystem::remove_all(dir);
+}
+
 TEST(ServiceTest, NonLoopbackWithoutTokenAndUnwritableDataDirAreStartErrors) {
   ServiceOptions o = Options(FreshDir("start"));
   o.listen_address = "0.0.0.0";
