@@ -3,7 +3,7 @@
 #
 #   scenario  -> controllers, physics (parameter structs); yaml-cpp private
 #   engine    -> scenario, controllers, physics          (no YAML, JSON, files or sockets)
-#   report    -> engine, estimation, nlohmann-json       (the result contract, tables, CSV, logs, plots)
+#   report    -> engine, estimation, nlohmann-json; OpenCV private (the result contract, tables, CSV, logs, plots, videos)
 #   protocol  -> nlohmann-json                           (the wire protocol)
 #   plugin    -> controllers; dlopen private             (controller plugins, --plugin / --plugin-dir)
 #   lockstep  -> protocol, controllers                   (remote controllers' messages, both ways)
@@ -41,10 +41,13 @@ add_library(servobench_report
   report/src/detection_plot.cc   # rendered cameras: detection vs distance and angle
   report/src/metrics_json.cc report/src/mc_json.cc report/src/tables.cc
   report/src/outputs.cc report/src/plots.cc report/src/mc_csv.cc report/src/mc_plots.cc report/src/gnuplot.cc
-  report/src/sensitivity_json.cc report/src/mc_sensitivity_plots.cc)
+  report/src/sensitivity_json.cc report/src/mc_sensitivity_plots.cc
+  report/src/video.cc)   # --video: camera videos (OpenCV videoio, private)
 servobench_server_part(report)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc videoio)
+target_include_directories(servobench_report SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(servobench_report PUBLIC servobench::engine servobench::estimation nlohmann_json::nlohmann_json
-                                         PRIVATE Threads::Threads)
+                                         PRIVATE Threads::Threads opencv_core opencv_imgproc opencv_videoio)
 
 add_library(servobench_protocol protocol/src/protocol.cc)
 servobench_server_part(protocol)

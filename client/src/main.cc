@@ -1,6 +1,6 @@
 // servobench: the command-line front end.
 //
-//   servobench run SCENARIO.yaml [--json FILE] [--csv DIR] [--plots DIR] [--log FILE] [--seed N] [--threads K]
+//   servobench run SCENARIO.yaml [--json FILE] [--csv DIR] [--plots DIR] [--video DIR] [--log FILE] [--seed N] [--threads K]
 //                  [--plugin LIB.so ...]
 //   servobench mc SCENARIO.yaml [--trials N] [--jobs K] [--json FILE] [--plugin LIB.so ...]
 //   servobench controllers [--plugin LIB.so ...]
@@ -435,6 +435,15 @@ void AddRunCommand(CLI::App& app, int& rc) {
   run->add_option("--csv", o->run_options.csv_dir, "Write the time series, one CSV per vehicle, into DIR");
   run->add_option("--plots", o->run_options.plots_dir,
                   "Write PNG plots into DIR: feature errors, velocity vs reference, image-plane tracks, path");
+  run->add_option("--video", o->run_options.video_dir,
+                  "Write one camera video per vehicle into DIR (MP4 via FFmpeg, else MJPG AVI): the rendered frames "
+                  "(camera.render) or a synthetic view of the projected points, with detected corners, goals, error "
+                  "vectors, time, segment and status");
+  run->add_option("--video-rate", o->run_options.video_rate_hz,
+                  "Video frames per simulated second (default 25; the video plays in real time)")
+      ->check(CLI::Range(1e-3, 1000.0));
+  run->add_option("--video-scale", o->run_options.video_scale, "Video size relative to the camera image, (0, 1] (default 1)")
+      ->check(CLI::Range(1e-3, 1.0));
   run->add_option("--log", o->run_options.log,
                   "Write the flight log CSV (docs/identification.md) to FILE; with several vehicles FILE_<vehicle>.csv");
   auto* seed_option = run->add_option("--seed", o->seed, "Override the scenario's seed (noise, dropout)");

@@ -17,6 +17,7 @@
 #include "servobench/server/scenario/scenario.h"
 #include "servobench/server/report/metrics_json.h"
 #include "servobench/server/report/tables.h"
+#include "servobench/server/report/video.h"
 
 namespace servobench::client {
 namespace {
@@ -30,6 +31,27 @@ std::optional<server::Scenario> Load(const std::filesystem::path& path) {
   return std::move(load.scenario);
 }
 
+
+// The videos of a finished run, with progress on a terminal and one line per file.
+bool WriteRunVideos(const server::EpisodeRecording& recording, const server::Scenario& scenario,
+                    const RunCommandOptions& options) {
+  const bool tty = isatty(STDERR_FILENO) != 0;
+  const auto progress = [tty](std::int64_t done, std::int64_t total) {
+    if (tty) std::fprintf(stderr, "\r  video: frame %lld / %lld", static_cast<long long>(done), static_cast<long long>(total));
+    if (tty && done >= total) std::fprintf(stderr, "\r\033[K");
+  };
+  const server::VideoOptions video{options.video_rate_hz, options.video_scale};
+  const auto files = server::WriteVideos(recording, scenario, video, options.video_dir, progress);
+  if (!files) {
+    std::fprintf(stderr, "error: %s\n", files.error().message.c_str());
+    return false;
+  }
+  for (const server::VideoFile& f : *files) {
+    std::fprintf(stderr, "video: %s: %s, %d frames, %dx%d, %s\n", f.vehicle.c_str(), f.path.string().c_str(), f.frames,
+                 f.width_px, f.height_px, f.codec.c_str());
+  }
+  return true;
+}
 
 }  // namespace
 
@@ -87,6 +109,14 @@ int RunScenarioCommand(const RunCommandOptions& options) {
     scenario = Load(options.scenario);
   }
   if (!scenario) return 2;
+  if (!options.video_dir.empty()) {
+    // Bad video options or an unwritable directory fail before the run, not after it.
+    const server::VideoOptions video{options.video_rate_hz, options.video_scale};
+    if (const Status ok = server::CheckVideoOutput(video, options.video_dir); !ok) {
+      std::fprintf(stderr, "error: %s\n", ok.error().message.c_str());
+      return 2;
+    }
+  }
 
   server::EpisodeOptions episode_options;
   episode_options.seed = options.seed;
@@ -122,6 +152,7 @@ int RunScenarioCommand(const RunCommandOptions& options) {
       rc = 1;
     }
   }
+  if (!options.video_dir.empty() && !WriteRunVideos(recording, *scenario, options)) rc = 1;
   return rc;
 }
 

@@ -62,3 +62,7 @@ if(SERVOBENCH_BROWSER_TESTS)
            $<TARGET_FILE:servobench-server> ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR}/browser-artifacts)
   set_tests_properties(DashboardBrowser PROPERTIES LABELS browser SKIP_RETURN_CODE 77 TIMEOUT 300)
 endif()
+# --video: the videos are read back with cv::VideoCapture.
+find_package(OpenCV REQUIRED COMPONENTS core videoio)
+servobench_add_test(server video LIBS servobench::report servobench::engine servobench::scenario opencv_core opencv_videoio)
+target_include_directories(server_video_test SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})

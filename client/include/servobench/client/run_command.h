@@ -19,6 +19,9 @@ struct RunCommandOptions {
   std::filesystem::path json;        // metrics JSON (empty: none)
   std::filesystem::path csv_dir;     // time series, one CSV per vehicle
   std::filesystem::path plots_dir;   // PNG plots
+  std::filesystem::path video_dir;   // camera videos, one per vehicle (server/report/video.h)
+  double video_rate_hz = 25.0;       // video frames per simulated second
+  double video_scale = 1.0;          // video size relative to the camera image
   std::filesystem::path log;         // flight log CSV; several vehicles: <stem>_<vehicle><ext>
   std::optional<std::uint64_t> seed;
   std::optional<int> threads;
