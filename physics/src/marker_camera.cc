@@ -46,6 +46,7 @@ std::string_view ToString(CornerRefinement method) {
     case CornerRefinement::kSubpix: return "subpix";
     case CornerRefinement::kContour: return "contour";
     case CornerRefinement::kAprilTag: return "apriltag";
+    case CornerRefinement::kLines: return "lines";
   }
   return "?";
 }

@@ -11,6 +11,8 @@
 
 #include "servobench/physics/marker_camera.h"
 
+#include "marker_edges.h"
+
 namespace servobench::physics {
 namespace {
 
@@ -84,6 +86,7 @@ struct MarkerRenderer::Impl {
   std::vector<Eigen::Vector2f> rays;
   double corner_radius_sq_px = 1.0;
   std::vector<std::uint8_t> gamma_lut;  // 8-bit output of the linear level i / kGammaLutMax (gamma != 1)
+  std::vector<float> linear;            // `lines` refinement: linear level of each 8-bit value (the inverse display curve)
 
   // The undistorted ray through image point (u, v) (pixel units, centres at integers).
   Eigen::Vector2d Ray(const CameraIntrinsics& in, double u, double v) const {
@@ -130,6 +133,10 @@ MarkerRenderer::MarkerRenderer(const CameraParams& camera, const RenderParams& p
     case CornerRefinement::kSubpix: d.cornerRefinementMethod = cv::aruco::CORNER_REFINE_SUBPIX; break;
     case CornerRefinement::kContour: d.cornerRefinementMethod = cv::aruco::CORNER_REFINE_CONTOUR; break;
     case CornerRefinement::kAprilTag: d.cornerRefinementMethod = cv::aruco::CORNER_REFINE_APRILTAG; break;
+    case CornerRefinement::kLines: d.cornerRefinementMethod = cv::aruco::CORNER_REFINE_SUBPIX; break;  // the start
+  }
+  if (p.corner_refinement == CornerRefinement::kLines) {
+    for (int i = 0; i < 256; ++i) impl_->linear.push_back(static_cast<float>(std::pow(i / 255.0, params.photometric.gamma)));
   }
   d.cornerRefinementWinSize = p.corner_refinement_win_size;
   d.cornerRefinementMaxIterations = p.corner_refinement_max_iterations;
@@ -418,9 +425,18 @@ std::optional<std::array<Eigen::Vector2d, 4>> MarkerRenderer::Detect(const GrayI
   for (std::size_t m = 0; m < ids.size(); ++m) {
     if (ids[m] != params_.marker.id || corners[m].size() != 4) continue;
     std::array<Eigen::Vector2d, 4> out;
+    if (!impl_->linear.empty()) {  // `lines`: refine cv::aruco's corners (its order, image-local), then map
+      std::array<Eigen::Vector2d, 4> aruco;
+      for (std::size_t i = 0; i < 4; ++i) aruco[i] = {corners[m][i].x, corners[m][i].y};
+      aruco = internal::RefineCornersByEdgeLines(image, camera_.intrinsics, impl_->linear, aruco, impl_->texture.cells);
+      for (std::size_t i = 0; i < 4; ++i) {
+        out[i] = aruco[static_cast<std::size_t>(kToAruco[i])] + Eigen::Vector2d(image.x0, image.y0);
+      }
+      return out;
+    }
     for (std::size_t i = 0; i < 4; ++i) {
       const cv::Point2f& c = corners[m][static_cast<std::size_t>(kToAruco[i])];
-      out[i] = {c.x + image.x0, c.y + image.y0};
+      out[i] = {c.x + image.x0, c.y + image.y0};  // float arithmetic, as the shipped results were made
     }
     return out;
   }

@@ -6,6 +6,8 @@
 
 #include <cmath>
 #include <cstdint>
+#include <tuple>
+#include <utility>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -145,6 +147,64 @@ TEST(MarkerCameraTest, DistortedCornersMatchAfterUndistortion) {
     const Eigen::Vector2d err_px((n_det[i] - n_true[i]).x() * camera.intrinsics.fx_px,
                                  (n_det[i] - n_true[i]).y() * camera.intrinsics.fy_px);
     EXPECT_LT(err_px.norm(), kSubpixCornerBiasPx + 0.05) << "corner " << i;
+  }
+}
+
+// The accuracy checks, with the `lines` refinement (each side fitted
+// as a line through sub-pixel edge points, the sides intersected): noise-free,
+// no blur, fronto-parallel at 1.3 m, every corner within 0.1 px of the
+// analytic projection; with distortion, within 0.15 px after undistortion.
+RenderParams LineFit() {
+  RenderParams r = NoiseFree();
+  r.detector.corner_refinement = CornerRefinement::kLines;
+  return r;
+}
+
+TEST(MarkerCameraTest, LineFitCornersAreWithinATenthOfAPixel) {
+  const CameraParams camera;
+  for (const auto& [left, up] : {std::pair{0.05, -0.03}, std::pair{0.0, 0.0}, std::pair{-0.11, 0.07}}) {
+    const Scene s = FacingScene(1.3, 0.0, left, up);
+    const MarkerRenderer renderer(camera, LineFit());
+    const Detection d = renderer.Capture(s.truth, s.target, 1, 0);
+    ASSERT_TRUE(d.detected);
+    EXPECT_LT(MaxCornerError(d, TruePixels(camera, s)), 0.1) << "left " << left << " up " << up;
+  }
+  // The same views with cv::aruco's subpix alone miss 0.1 px (its inward bias, above).
+  const Scene s = FacingScene(1.3, 0.0, 0.05, -0.03);
+  const Detection subpix = MarkerRenderer(camera, NoiseFree()).Capture(s.truth, s.target, 1, 0);
+  EXPECT_GT(MaxCornerError(subpix, TruePixels(camera, s)), 0.1);
+}
+
+TEST(MarkerCameraTest, LineFitCornersWithDistortionAreWithin015PxAfterUndistortion) {
+  CameraParams camera;
+  camera.intrinsics.distortion = {-0.12, 0.03, 0.0005, -0.0003, 0.0};
+  const Scene s = FacingScene(1.3, 0.0, 0.12, 0.08);
+  const MarkerRenderer renderer(camera, LineFit());
+  const Detection d = renderer.Capture(s.truth, s.target, 1, 0);
+  ASSERT_TRUE(d.detected);
+  const std::vector<Eigen::Vector2d> detected(d.corners_px.begin(), d.corners_px.end());
+  const std::vector<Eigen::Vector2d> n_det = PixelsToNormalized(camera.intrinsics, detected);
+  const std::vector<Eigen::Vector2d> n_true = PixelsToNormalized(camera.intrinsics, TruePixels(camera, s));
+  for (std::size_t i = 0; i < 4; ++i) {
+    const Eigen::Vector2d err_px((n_det[i] - n_true[i]).x() * camera.intrinsics.fx_px,
+                                 (n_det[i] - n_true[i]).y() * camera.intrinsics.fy_px);
+    EXPECT_LT(err_px.norm(), 0.15) << "corner " << i;
+  }
+}
+
+TEST(MarkerCameraTest, LineFitHoldsAtAnAngleWithGammaAndAtRange) {
+  // Off-axis (40 degrees) and a display gamma of 2.2 (the refinement
+  // linearises with it): 0.1 px; a 26 px marker at 8 m (18 edge points a
+  // side, a 1.7 px window across the edge): 0.15 px.
+  const CameraParams camera;
+  RenderParams r = LineFit();
+  r.photometric.gamma = 2.2;
+  for (const auto& [distance, angle, bound] : {std::tuple{1.3, 40.0, 0.1}, std::tuple{8.0, 0.0, 0.15}}) {
+    const Scene s = FacingScene(distance, angle);
+    const MarkerRenderer renderer(camera, r);
+    const Detection d = renderer.Capture(s.truth, s.target, 1, 0);
+    ASSERT_TRUE(d.detected) << distance << " m, " << angle << " deg";
+    EXPECT_LT(MaxCornerError(d, TruePixels(camera, s)), bound) << distance << " m, " << angle << " deg";
   }
 }
 

@@ -46,6 +46,7 @@ void ParseDetector(const YAML::Node& node, const std::string& path, physics::Det
               {{"subpix", physics::CornerRefinement::kSubpix},
                {"contour", physics::CornerRefinement::kContour},
                {"apriltag", physics::CornerRefinement::kAprilTag},
+               {"lines", physics::CornerRefinement::kLines},
                {"none", physics::CornerRefinement::kNone}});
   r.Integer("adaptive_thresh_win_size_min", d.adaptive_thresh_win_size_min);
   r.Integer("adaptive_thresh_win_size_max", d.adaptive_thresh_win_size_max);

@@ -290,8 +290,9 @@ const Block& RenderMarker() {
 
 const Block& RenderDetector() {
   static const Block b{"vehicles[i].camera.render.detector", {
-      {.key = "corner_refinement", .type = "enum", .default_text = "subpix", .meaning = "cv::aruco CORNER_REFINE_*",
-       .values = {"subpix", "contour", "apriltag", "none"}},
+      {.key = "corner_refinement", .type = "enum", .default_text = "subpix",
+       .meaning = "cv::aruco CORNER_REFINE_*, or lines: subpix, then each side fitted as a line and the sides intersected",
+       .values = {"subpix", "contour", "apriltag", "none", "lines"}},
       {.key = "adaptive_thresh_win_size_min", .type = "integer", .unit = "px", .default_text = "3", .range = ">= 3",
        .meaning = "cv::aruco::DetectorParameters, same name"},
       {.key = "adaptive_thresh_win_size_max", .type = "integer", .unit = "px", .default_text = "23",

@@ -101,8 +101,12 @@ struct PhotometricParams {
   [[nodiscard]] std::optional<std::string> Validate(std::string_view prefix = "") const;
 };
 
-// cv::aruco's corner refinement methods (CORNER_REFINE_*).
-enum class CornerRefinement { kNone, kSubpix, kContour, kAprilTag };
+// cv::aruco's corner refinement methods (CORNER_REFINE_*), and kLines:
+// cv::aruco's subpix corners refined by fitting each side of the marker as a
+// line through sub-pixel edge points and intersecting adjacent sides
+// (physics/src/marker_edges.h; undistorts the edge points with the camera's
+// intrinsics and linearises the pixel values with its gamma).
+enum class CornerRefinement { kNone, kSubpix, kContour, kAprilTag, kLines };
 [[nodiscard]] std::string_view ToString(CornerRefinement method);
 
 // The subset of cv::aruco::DetectorParameters a scenario sets (same names, in snake case).
