@@ -1,6 +1,9 @@
 // MarkerRenderer: rendering, noise and detection of marker_camera.h.
 #include <algorithm>
 #include <chrono>
+#include <list>
+#include <memory>
+#include <mutex>
 #include <cmath>
 #include <numeric>
 #include <stdexcept>
@@ -75,6 +78,38 @@ constexpr std::array<int, 4> kToAruco = {1, 0, 3, 2};
 // The display curve as a table over 2^16 linear levels (pow per pixel costs more than the rest of Expose).
 constexpr int kGammaLutMax = 65535;
 
+// The normalised ray at every pixel centre of a distorted camera, row-major:
+// one cv::undistortPoints solve per pixel (seconds for 1280 x 720), so a
+// process-wide cache keyed by the intrinsics keeps the last few tables and
+// every episode, video and benchmark with the same camera shares one.
+std::shared_ptr<const std::vector<Eigen::Vector2f>> UndistortionTable(const CameraIntrinsics& in) {
+  constexpr std::size_t kCachedTables = 4;  // 7.4 MB each at 1280 x 720
+  static std::mutex mutex;
+  static std::list<std::pair<CameraIntrinsics, std::shared_ptr<const std::vector<Eigen::Vector2f>>>> cache;
+  const auto same = [&in](const CameraIntrinsics& c) {
+    return c.fx_px == in.fx_px && c.fy_px == in.fy_px && c.cx_px == in.cx_px && c.cy_px == in.cy_px &&
+           c.width_px == in.width_px && c.height_px == in.height_px && c.distortion == in.distortion;
+  };
+  const std::lock_guard lock(mutex);  // held while building: a second episode waits instead of building it again
+  for (auto it = cache.begin(); it != cache.end(); ++it) {
+    if (same(it->first)) {
+      cache.splice(cache.begin(), cache, it);  // most recently used first
+      return cache.front().second;
+    }
+  }
+  std::vector<Eigen::Vector2d> centres;
+  centres.reserve(static_cast<std::size_t>(in.width_px) * static_cast<std::size_t>(in.height_px));
+  for (int v = 0; v < in.height_px; ++v) {
+    for (int u = 0; u < in.width_px; ++u) centres.push_back({double(u), double(v)});
+  }
+  auto table = std::make_shared<std::vector<Eigen::Vector2f>>();
+  table->reserve(centres.size());
+  for (const auto& r : PixelsToNormalized(in, centres)) table->push_back(r.cast<float>());
+  cache.emplace_front(in, std::move(table));
+  if (cache.size() > kCachedTables) cache.pop_back();
+  return cache.front().second;
+}
+
 }  // namespace
 
 struct MarkerRenderer::Impl {
@@ -83,7 +118,7 @@ struct MarkerRenderer::Impl {
   cv::Ptr<cv::aruco::DetectorParameters> detector;
   bool pinhole = true;
   // Normalised ray (x, y) at every pixel centre, row-major (distorted cameras only).
-  std::vector<Eigen::Vector2f> rays;
+  std::shared_ptr<const std::vector<Eigen::Vector2f>> rays;
   double corner_radius_sq_px = 1.0;
   std::vector<std::uint8_t> gamma_lut;  // 8-bit output of the linear level i / kGammaLutMax (gamma != 1)
   std::vector<float> linear;            // `lines` refinement: linear level of each 8-bit value (the inverse display curve)
@@ -100,7 +135,7 @@ struct MarkerRenderer::Impl {
     const auto at = [&](int x, int y) {
       const int xx = std::min(x, in.width_px - 1);
       const int yy = std::min(y, in.height_px - 1);
-      return rays[static_cast<std::size_t>(yy) * static_cast<std::size_t>(in.width_px) + static_cast<std::size_t>(xx)]
+      return (*rays)[static_cast<std::size_t>(yy) * static_cast<std::size_t>(in.width_px) + static_cast<std::size_t>(xx)]
           .cast<double>();
     };
     Eigen::Vector2d r = (1 - a) * (1 - b) * at(iu, iv) + a * (1 - b) * at(iu + 1, iv) + (1 - a) * b * at(iu, iv + 1) +
@@ -145,14 +180,7 @@ MarkerRenderer::MarkerRenderer(const CameraParams& camera, const RenderParams& p
   d.markerBorderBits = params.marker.border_bits;
   impl_->pinhole = IsDistortionFree(in);
   if (!impl_->pinhole) {
-    std::vector<Eigen::Vector2d> centres;
-    centres.reserve(static_cast<std::size_t>(in.width_px) * static_cast<std::size_t>(in.height_px));
-    for (int v = 0; v < in.height_px; ++v) {
-      for (int u = 0; u < in.width_px; ++u) centres.push_back({double(u), double(v)});
-    }
-    const std::vector<Eigen::Vector2d> rays = PixelsToNormalized(in, centres);
-    impl_->rays.reserve(rays.size());
-    for (const auto& r : rays) impl_->rays.push_back(r.cast<float>());
+    impl_->rays = UndistortionTable(in);
   }
   const double cu = std::max(in.cx_px, in.width_px - in.cx_px);
   const double cv_ = std::max(in.cy_px, in.height_px - in.cy_px);

@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <string>
 #include <tuple>
 #include <utility>
 #include <vector>
@@ -208,6 +209,25 @@ TEST(MarkerCameraTest, LineFitHoldsAtAnAngleWithGammaAndAtRange) {
   }
 }
 
+TEST(MarkerCameraTest, UndistortionTablesAreSharedOnlyBetweenEqualIntrinsics) {
+  // The per-pixel undistortion table is cached process-wide by the
+  // intrinsics: a camera differing only in p2 must get its own table (a
+  // different image), the same intrinsics again the same image.
+  CameraParams a;
+  a.intrinsics.distortion = {-0.12, 0.03, 0.0005, -0.0003, 0.0};
+  CameraParams b = a;
+  b.intrinsics.distortion[3] = 0.004;
+  const Scene s = FacingScene(1.3, 0.0, 0.12, 0.08);
+  const auto image = [&s](const CameraParams& camera) {
+    const MarkerRenderer renderer(camera, NoiseFree());
+    const auto poses = renderer.ExposurePoses(s.truth, s.target);
+    return Fnv1a(renderer.Render(poses, renderer.SheetRegion(poses, 4), 1, 0));
+  };
+  const std::uint64_t first = image(a);
+  EXPECT_NE(image(b), first);
+  EXPECT_EQ(image(a), first);
+}
+
 TEST(MarkerCameraTest, NoiseMatchesShotPlusReadModel) {
   // A uniform grey field (marker out of view): the DN mean is gain * e and
   // the spread gain * sqrt(e + read^2), the documented sensor model.
@@ -257,26 +277,30 @@ TEST(MarkerCameraTest, SameSeedSameFramesOtherSeedOtherFrames) {
 
 TEST(MarkerCameraTest, RoiAndFullFrameAgreeOnASampleOfViews) {
   // The ROI is a speed-up only: on a sample of noisy views the detection
-  // and its corners must equal the full-frame search.
-  RenderParams r = NoiseFree();
-  r.photometric.shot_noise = true;
-  r.photometric.read_noise_e = 5.0;
-  RenderParams full = r;
-  full.roi = false;
-  const CameraParams camera;
-  const MarkerRenderer with_roi(camera, r);
-  const MarkerRenderer without(camera, full);
-  int detected = 0;
-  for (int k = 0; k < 8; ++k) {
-    const Scene s = FacingScene(1.0 + 0.4 * k, -30.0 + 8.0 * k, 0.1 * (k % 3), -0.05 * (k % 2));
-    const Detection a = with_roi.Capture(s.truth, s.target, 9, static_cast<std::uint64_t>(k));
-    const Detection b = without.Capture(s.truth, s.target, 9, static_cast<std::uint64_t>(k));
-    ASSERT_EQ(a.detected, b.detected) << "view " << k;
-    if (!a.detected) continue;
-    ++detected;
-    for (std::size_t i = 0; i < 4; ++i) EXPECT_LT((a.corners_px[i] - b.corners_px[i]).norm(), 1e-3) << "view " << k;
+  // and its corners must equal the full-frame search, with either refinement.
+  for (const CornerRefinement method : {CornerRefinement::kSubpix, CornerRefinement::kLines}) {
+    SCOPED_TRACE(std::string(ToString(method)));
+    RenderParams r = NoiseFree();
+    r.detector.corner_refinement = method;
+    r.photometric.shot_noise = true;
+    r.photometric.read_noise_e = 5.0;
+    RenderParams full = r;
+    full.roi = false;
+    const CameraParams camera;
+    const MarkerRenderer with_roi(camera, r);
+    const MarkerRenderer without(camera, full);
+    int detected = 0;
+    for (int k = 0; k < 8; ++k) {
+      const Scene s = FacingScene(1.0 + 0.4 * k, -30.0 + 8.0 * k, 0.1 * (k % 3), -0.05 * (k % 2));
+      const Detection a = with_roi.Capture(s.truth, s.target, 9, static_cast<std::uint64_t>(k));
+      const Detection b = without.Capture(s.truth, s.target, 9, static_cast<std::uint64_t>(k));
+      ASSERT_EQ(a.detected, b.detected) << "view " << k;
+      if (!a.detected) continue;
+      ++detected;
+      for (std::size_t i = 0; i < 4; ++i) EXPECT_LT((a.corners_px[i] - b.corners_px[i]).norm(), 1e-3) << "view " << k;
+    }
+    EXPECT_GE(detected, 6);
   }
-  EXPECT_GE(detected, 6);
 }
 
 TEST(MarkerCameraTest, DetectionFailsFarAway) {

@@ -46,8 +46,8 @@ void ParseDetector(const YAML::Node& node, const std::string& path, physics::Det
               {{"subpix", physics::CornerRefinement::kSubpix},
                {"contour", physics::CornerRefinement::kContour},
                {"apriltag", physics::CornerRefinement::kAprilTag},
-               {"lines", physics::CornerRefinement::kLines},
-               {"none", physics::CornerRefinement::kNone}});
+               {"none", physics::CornerRefinement::kNone},
+               {"lines", physics::CornerRefinement::kLines}});
   r.Integer("adaptive_thresh_win_size_min", d.adaptive_thresh_win_size_min);
   r.Integer("adaptive_thresh_win_size_max", d.adaptive_thresh_win_size_max);
   r.Integer("adaptive_thresh_win_size_step", d.adaptive_thresh_win_size_step);
