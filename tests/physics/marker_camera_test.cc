@@ -6,6 +6,9 @@
 
 #include <cmath>
 #include <cstdint>
+#include <string>
+#include <tuple>
+#include <utility>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -148,6 +151,83 @@ TEST(MarkerCameraTest, DistortedCornersMatchAfterUndistortion) {
   }
 }
 
+// The accuracy checks, with the `lines` refinement (each side fitted
+// as a line through sub-pixel edge points, the sides intersected): noise-free,
+// no blur, fronto-parallel at 1.3 m, every corner within 0.1 px of the
+// analytic projection; with distortion, within 0.15 px after undistortion.
+RenderParams LineFit() {
+  RenderParams r = NoiseFree();
+  r.detector.corner_refinement = CornerRefinement::kLines;
+  return r;
+}
+
+TEST(MarkerCameraTest, LineFitCornersAreWithinATenthOfAPixel) {
+  const CameraParams camera;
+  for (const auto& [left, up] : {std::pair{0.05, -0.03}, std::pair{0.0, 0.0}, std::pair{-0.11, 0.07}}) {
+    const Scene s = FacingScene(1.3, 0.0, left, up);
+    const MarkerRenderer renderer(camera, LineFit());
+    const Detection d = renderer.Capture(s.truth, s.target, 1, 0);
+    ASSERT_TRUE(d.detected);
+    EXPECT_LT(MaxCornerError(d, TruePixels(camera, s)), 0.1) << "left " << left << " up " << up;
+  }
+  // The same views with cv::aruco's subpix alone miss 0.1 px (its inward bias, above).
+  const Scene s = FacingScene(1.3, 0.0, 0.05, -0.03);
+  const Detection subpix = MarkerRenderer(camera, NoiseFree()).Capture(s.truth, s.target, 1, 0);
+  EXPECT_GT(MaxCornerError(subpix, TruePixels(camera, s)), 0.1);
+}
+
+TEST(MarkerCameraTest, LineFitCornersWithDistortionAreWithin015PxAfterUndistortion) {
+  CameraParams camera;
+  camera.intrinsics.distortion = {-0.12, 0.03, 0.0005, -0.0003, 0.0};
+  const Scene s = FacingScene(1.3, 0.0, 0.12, 0.08);
+  const MarkerRenderer renderer(camera, LineFit());
+  const Detection d = renderer.Capture(s.truth, s.target, 1, 0);
+  ASSERT_TRUE(d.detected);
+  const std::vector<Eigen::Vector2d> detected(d.corners_px.begin(), d.corners_px.end());
+  const std::vector<Eigen::Vector2d> n_det = PixelsToNormalized(camera.intrinsics, detected);
+  const std::vector<Eigen::Vector2d> n_true = PixelsToNormalized(camera.intrinsics, TruePixels(camera, s));
+  for (std::size_t i = 0; i < 4; ++i) {
+    const Eigen::Vector2d err_px((n_det[i] - n_true[i]).x() * camera.intrinsics.fx_px,
+                                 (n_det[i] - n_true[i]).y() * camera.intrinsics.fy_px);
+    EXPECT_LT(err_px.norm(), 0.15) << "corner " << i;
+  }
+}
+
+TEST(MarkerCameraTest, LineFitHoldsAtAnAngleWithGammaAndAtRange) {
+  // Off-axis (40 degrees) and a display gamma of 2.2 (the refinement
+  // linearises with it): 0.1 px; a 26 px marker at 8 m (18 edge points a
+  // side, a 1.7 px window across the edge): 0.15 px.
+  const CameraParams camera;
+  RenderParams r = LineFit();
+  r.photometric.gamma = 2.2;
+  for (const auto& [distance, angle, bound] : {std::tuple{1.3, 40.0, 0.1}, std::tuple{8.0, 0.0, 0.15}}) {
+    const Scene s = FacingScene(distance, angle);
+    const MarkerRenderer renderer(camera, r);
+    const Detection d = renderer.Capture(s.truth, s.target, 1, 0);
+    ASSERT_TRUE(d.detected) << distance << " m, " << angle << " deg";
+    EXPECT_LT(MaxCornerError(d, TruePixels(camera, s)), bound) << distance << " m, " << angle << " deg";
+  }
+}
+
+TEST(MarkerCameraTest, UndistortionTablesAreSharedOnlyBetweenEqualIntrinsics) {
+  // The per-pixel undistortion table is cached process-wide by the
+  // intrinsics: a camera differing only in p2 must get its own table (a
+  // different image), the same intrinsics again the same image.
+  CameraParams a;
+  a.intrinsics.distortion = {-0.12, 0.03, 0.0005, -0.0003, 0.0};
+  CameraParams b = a;
+  b.intrinsics.distortion[3] = 0.004;
+  const Scene s = FacingScene(1.3, 0.0, 0.12, 0.08);
+  const auto image = [&s](const CameraParams& camera) {
+    const MarkerRenderer renderer(camera, NoiseFree());
+    const auto poses = renderer.ExposurePoses(s.truth, s.target);
+    return Fnv1a(renderer.Render(poses, renderer.SheetRegion(poses, 4), 1, 0));
+  };
+  const std::uint64_t first = image(a);
+  EXPECT_NE(image(b), first);
+  EXPECT_EQ(image(a), first);
+}
+
 TEST(MarkerCameraTest, NoiseMatchesShotPlusReadModel) {
   // A uniform grey field (marker out of view): the DN mean is gain * e and
   // the spread gain * sqrt(e + read^2), the documented sensor model.
@@ -197,26 +277,30 @@ TEST(MarkerCameraTest, SameSeedSameFramesOtherSeedOtherFrames) {
 
 TEST(MarkerCameraTest, RoiAndFullFrameAgreeOnASampleOfViews) {
   // The ROI is a speed-up only: on a sample of noisy views the detection
-  // and its corners must equal the full-frame search.
-  RenderParams r = NoiseFree();
-  r.photometric.shot_noise = true;
-  r.photometric.read_noise_e = 5.0;
-  RenderParams full = r;
-  full.roi = false;
-  const CameraParams camera;
-  const MarkerRenderer with_roi(camera, r);
-  const MarkerRenderer without(camera, full);
-  int detected = 0;
-  for (int k = 0; k < 8; ++k) {
-    const Scene s = FacingScene(1.0 + 0.4 * k, -30.0 + 8.0 * k, 0.1 * (k % 3), -0.05 * (k % 2));
-    const Detection a = with_roi.Capture(s.truth, s.target, 9, static_cast<std::uint64_t>(k));
-    const Detection b = without.Capture(s.truth, s.target, 9, static_cast<std::uint64_t>(k));
-    ASSERT_EQ(a.detected, b.detected) << "view " << k;
-    if (!a.detected) continue;
-    ++detected;
-    for (std::size_t i = 0; i < 4; ++i) EXPECT_LT((a.corners_px[i] - b.corners_px[i]).norm(), 1e-3) << "view " << k;
+  // and its corners must equal the full-frame search, with either refinement.
+  for (const CornerRefinement method : {CornerRefinement::kSubpix, CornerRefinement::kLines}) {
+    SCOPED_TRACE(std::string(ToString(method)));
+    RenderParams r = NoiseFree();
+    r.detector.corner_refinement = method;
+    r.photometric.shot_noise = true;
+    r.photometric.read_noise_e = 5.0;
+    RenderParams full = r;
+    full.roi = false;
+    const CameraParams camera;
+    const MarkerRenderer with_roi(camera, r);
+    const MarkerRenderer without(camera, full);
+    int detected = 0;
+    for (int k = 0; k < 8; ++k) {
+      const Scene s = FacingScene(1.0 + 0.4 * k, -30.0 + 8.0 * k, 0.1 * (k % 3), -0.05 * (k % 2));
+      const Detection a = with_roi.Capture(s.truth, s.target, 9, static_cast<std::uint64_t>(k));
+      const Detection b = without.Capture(s.truth, s.target, 9, static_cast<std::uint64_t>(k));
+      ASSERT_EQ(a.detected, b.detected) << "view " << k;
+      if (!a.detected) continue;
+      ++detected;
+      for (std::size_t i = 0; i < 4; ++i) EXPECT_LT((a.corners_px[i] - b.corners_px[i]).norm(), 1e-3) << "view " << k;
+    }
+    EXPECT_GE(detected, 6);
   }
-  EXPECT_GE(detected, 6);
 }
 
 TEST(MarkerCameraTest, DetectionFailsFarAway) {
