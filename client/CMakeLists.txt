@@ -8,6 +8,7 @@ find_package(yaml-cpp REQUIRED)
 
 add_library(servobench_client
   src/mpc_bench.cc
+  src/ltv_mpc_bench.cc      # `bench mpc --controller ibvs_ltv_mpc`
   src/identify_command.cc   # identification (estimation/), model file as YAML
   src/log_command.cc        # PX4 ULog info/messages/export; the mapping YAML is read here
   src/log_params.cc)        # `log params`: pyulog's ulog_params

@@ -17,6 +17,7 @@
 //   servobench log export FILE.ulg --csv OUT.csv [--mapping MAP.yaml] [--rate-hz R]
 //   servobench bench mpc [--horizon N] [--terminal riccati|equality|soft]
 //                        [--seeds K] [--repeat R] [--json FILE] [--horizon-sweep]
+//   servobench bench mpc --controller ibvs_ltv_mpc [--horizon N] [--seeds K] [--steps S] [--repeat R] [--json FILE]
 #include <cstdint>
 #include <cstdio>
 #include <filesystem>
@@ -33,6 +34,7 @@
 
 #include "servobench/client/identify_command.h"
 #include "servobench/client/log_command.h"
+#include "servobench/client/ltv_mpc_bench.h"
 #include "servobench/client/mpc_bench.h"
 #ifdef SERVOBENCH_HAVE_SERVER
 #include "servobench/client/fly.h"
@@ -119,6 +121,54 @@ int RunBenchMpc(MpcBenchConfig config, const std::string& terminal, bool sweep, 
   return 0;
 }
 
+void PrintStatsRow(const char* what, const servobench::client::SolveStats& s) {
+  std::printf("%-5s %8.2f %8.2f %8.2f %8.2f %8.2f\n", what, s.min, s.p50, s.mean, s.p99, s.max);
+}
+
+// `bench mpc --controller ibvs_ltv_mpc`: the LTV MPC's closed-loop set (ltv_mpc_bench.h).
+int RunBenchLtvMpc(const servobench::client::LtvMpcBenchConfig& config, const std::string& json_path) {
+  const bool tty = isatty(STDERR_FILENO);
+  std::printf("servobench bench mpc --controller ibvs_ltv_mpc: Sec. IV-A vehicle, N = %d, 2 cases (lateral: eta 0.5,\n"
+              "goal offsets up to 0.5 m; fov: eta 1.5, 1.0 m -> 0.35 m) x %d seeds x %d ticks, closed loop on the\n"
+              "linear model with the exact projection, fastest of %d repeat(s) per solve, one thread.\n\n",
+              config.horizon, config.seeds, config.steps, config.repeat);
+  auto progress = [&](int done, int total) {
+    if (tty) std::fprintf(stderr, "\r  %d / %d solves", done, total);
+  };
+  auto run = servobench::client::RunLtvMpcBench(config, false, progress);
+  if (tty) std::fprintf(stderr, "\r\033[K");
+  if (!run) {
+    std::fprintf(stderr, "error: %s\n", run.error().message.c_str());
+    return 2;
+  }
+  const servobench::client::LtvMpcBenchReport& r = *run;
+  std::printf("%-5s %8s %8s %8s %8s %8s\n", "us", "min", "p50", "mean", "p99", "max");
+  PrintStatsRow("qp", r.qp_us);
+  PrintStatsRow("tick", r.tick_us);
+  std::string statuses;
+  for (const auto& [name, count] : r.status_counts) {
+    if (count == 0 && name != "solved") continue;
+    statuses += (statuses.empty() ? "" : ", ") + name + " " + std::to_string(count);
+  }
+  std::printf("\n%d solves: %s; iterations mean %.2f; %d constrained (%.1f%%), %d with image bounds active "
+              "(%.1f%%)\n",
+              r.solves, statuses.c_str(), r.iterations_mean, r.constrained_solves,
+              100.0 * r.constrained_solves / std::max(1, r.solves), r.fov_active_solves,
+              100.0 * r.fov_active_solves / std::max(1, r.solves));
+  if (r.mismatches > 0) std::printf("warning: %d re-solves differ from the controller's solve\n", r.mismatches);
+  std::printf("\nqp = the LTV QP solve alone; tick = the controller's whole Step (roll-out, linearisation, QP).\n"
+              "iterations = active-set steps per solve. Target (N = 20): qp p50 <= 50 us, p99 <= 200 us.\n");
+  if (!json_path.empty()) {
+    std::ofstream out(json_path);
+    if (!out) {
+      std::fprintf(stderr, "error: --json: cannot write '%s'\n", json_path.c_str());
+      return 1;
+    }
+    out << servobench::client::ToJson(r).dump(2) << "\n";
+  }
+  return 0;
+}
+
 // `bench mpc`: solve times of the MPC on the standard set. Returns `bench`, for `bench run`.
 CLI::App* AddBenchMpcCommand(CLI::App& app, int& rc) {
   struct Options {
@@ -127,6 +177,7 @@ CLI::App* AddBenchMpcCommand(CLI::App& app, int& rc) {
     std::string json_path;
     bool sweep = false;
     bool no_warm_start = false;
+    std::string controller = "ibvs_mpc";
   };
   const auto o = std::make_shared<Options>();
   auto* bench = app.add_subcommand("bench", "Measure the speed of servobench's components");
@@ -156,8 +207,32 @@ CLI::App* AddBenchMpcCommand(CLI::App& app, int& rc) {
   mpc->add_option("--json", o->json_path, "Also write the statistics as JSON to FILE");
   mpc->add_flag("--horizon-sweep", o->sweep, "Run N = 10, 20, 40, 80 and print one row each");
   mpc->add_flag("--no-warm-start", o->no_warm_start, "Do not use the previous solution's active set");
+  mpc->add_option("--controller", o->controller,
+                  "ibvs_mpc: the set above. ibvs_ltv_mpc: the LTV MPC's set, 2 cases (lateral moves at eta 0.5, a "
+                  "close approach at eta 1.5 with the image bounds active) x K seeds (default 5) x S ticks "
+                  "(default 300) of the controller in closed loop, N = 20 unless --horizon; each tick's QP "
+                  "re-solved and timed alone (qp) beside the whole tick (tick). --terminal, --horizon-sweep and "
+                  "--no-warm-start are ibvs_mpc's only")
+      ->check(CLI::IsMember({"ibvs_mpc", "ibvs_ltv_mpc"}))
+      ->capture_default_str();
 
   mpc->callback([=, &rc] {
+    if (o->controller == "ibvs_ltv_mpc") {
+      for (const char* flag : {"--terminal", "--horizon-sweep", "--no-warm-start"}) {
+        if (mpc->count(flag) > 0) {
+          std::fprintf(stderr, "error: %s: not an option of --controller ibvs_ltv_mpc\n", flag);
+          rc = 2;
+          return;
+        }
+      }
+      servobench::client::LtvMpcBenchConfig ltv;
+      if (mpc->count("--horizon") > 0) ltv.horizon = o->config.horizon;
+      if (mpc->count("--seeds") > 0) ltv.seeds = o->config.seeds;
+      if (mpc->count("--steps") > 0) ltv.steps = o->config.steps;
+      ltv.repeat = o->config.repeat;
+      rc = RunBenchLtvMpc(ltv, o->json_path);
+      return;
+    }
     o->config.warm_start = !o->no_warm_start;
     rc = RunBenchMpc(o->config, o->terminal, o->sweep, o->json_path);
   });

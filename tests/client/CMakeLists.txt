@@ -1,5 +1,7 @@
 # The CLI's commands, in-process (servobench::client) and through the binary.
 servobench_add_test(client mpc_bench LIBS servobench::client servobench_test_support)
+# `bench mpc --controller ibvs_ltv_mpc`: every solve against tests/data/ltv_mpc_bench_ipopt.csv, a live Ipopt sample.
+servobench_add_test(client ltv_mpc_bench LIBS servobench::client servobench_test_support)
 # `servobench log info|messages|params|export` on the real PX4 logs of tests/data/px4-ulog and on
 # synthetic ones (the test ULog writer).
 servobench_add_test(client log_command LIBS servobench::client)
