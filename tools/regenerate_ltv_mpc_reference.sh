@@ -6,7 +6,8 @@
 # solver with. Run it after a change of the set (client/src/ltv_mpc_bench.cc),
 # of the controller's QP (controllers/ ltv_mpc.*, ltv_qp.*, image_dynamics.*)
 # or of the reference (tests/support/reference_ltv_qp.*), then check the diff
-# and commit it. Takes a few minutes (Ipopt, tens of ms a solve).
+# and commit it. Takes about 15 minutes on a loaded 2-core machine (3000
+# Ipopt solves of about 900 variables).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null

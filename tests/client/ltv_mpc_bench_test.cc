@@ -5,11 +5,11 @@
 // solution of the same QP (tests/support/reference_ltv_qp.h: the soft rows as
 // slacks with their exact penalty, the input set as hard rows).
 //
-// Ipopt takes tens of milliseconds a solve, so its solutions are kept in
-// tests/data/ltv_mpc_bench_ipopt.csv: every solve of the set is compared with
-// the stored one, and a live sample (every 150th solve and the first 10 with
-// an image bound active) runs Ipopt again, so the file cannot drift from what
-// Ipopt says. tools/regenerate_ltv_mpc_reference.sh writes the file anew.
+// Ipopt takes a tenth of a second or more a solve (minutes for the set), so
+// its solutions are kept in tests/data/ltv_mpc_bench_ipopt.csv: every solve
+// of the set is compared with the stored one, and a live sample (every 150th
+// solve and the first 10 with an image bound active) runs Ipopt again, so the
+// file cannot drift from what Ipopt says. tools/regenerate_ltv_mpc_reference.sh writes the file anew.
 #include "servobench/client/ltv_mpc_bench.h"
 
 #include <cstdlib>
