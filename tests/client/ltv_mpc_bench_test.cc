@@ -33,8 +33,8 @@ struct StoredSolve {
   double objective = 0.0;
 };
 
-constexpr double kInputTolerance = 1e-5;      // |u0 - u0_ipopt|, N m and N
-constexpr double kObjectiveTolerance = 1e-7;  // relative to 1 + |objective|
+constexpr double kInputTolerance = 1e-6;      // |u0 - u0_ipopt|, N m and N
+constexpr double kObjectiveTolerance = 1e-9;  // relative to 1 + |objective|
 
 std::filesystem::path StoredFile() {
   return servobench::testing::SourceDir() / "tests" / "data" / "ltv_mpc_bench_ipopt.csv";
