@@ -186,7 +186,8 @@ CLI::App* AddBenchMpcCommand(CLI::App& app, int& rc) {
       "mpc",
       "Solve-time statistics of the MPC QP (28) on the standard closed-loop set: the Sec. IV-A vehicle, K seeds x "
       "300 steps of the linear model from velocity errors in [-1, 1] m/s, warm-started, one thread. Tells whether "
-      "the controller holds 100 Hz (10000 us per step) on this computer. Pin it to a core for stable numbers: "
+      "the controller holds 100 Hz (10000 us per step) on this computer. With --controller ibvs_ltv_mpc: the LTV "
+      "MPC's own closed-loop set instead (see --controller). Pin it to a core for stable numbers: "
       "taskset -c 0 servobench bench mpc --repeat 5");
   mpc->add_option("--horizon,-N", o->config.horizon, "MPC horizon N (steps of h = 0.01 s)")
       ->check(CLI::Range(1, 1000))
