@@ -175,7 +175,7 @@ void VisualServoController::ApplySaturatedLqr(const State& x0, const State& x_re
   Input du = lqr_gain_ * (x0 - x_ref) + input_offset_;
   const double thrust = std::clamp(hover + du(3), o.min_thrust_n, o.max_thrust_to_weight * hover);
   // The a_l / 4 expression as it was, so the symmetric frames keep their numbers.
-  const Eigen::Vector2d tau_xy = o.torque_per_thrust_m ? Eigen::Vector2d(thrust * *o.torque_per_thrust_m)
+  const Eigen::Vector2d tau_xy = o.torque_per_thrust_m ? Eigen::Vector2d(thrust * (*o.torque_per_thrust_m)[0], thrust * (*o.torque_per_thrust_m)[1])
                                                        : Eigen::Vector2d::Constant(thrust * o.arm_length_m / 4.0);
   output_.wrench << std::clamp(du(0), -tau_xy[0], tau_xy[0]), std::clamp(du(1), -tau_xy[1], tau_xy[1]),
       std::clamp(du(2), -o.yaw_torque_limit_nm, o.yaw_torque_limit_nm), thrust;

@@ -131,7 +131,8 @@ TEST(TorqueBoundsTest, MpcPlansOnlyWrenchesTheRotorsCanProduce) {
   const auto lin = controllers::LinearizeAtHover(params);
   const controllers::DiscreteLinearModel model = controllers::DiscretizeZoh(lin.A_c, lin.B_c, 0.01);
   controllers::MpcOptions options;
-  options.torque_per_thrust_m = RollPitchTorquePerThrust(iris);
+  const Eigen::Vector2d k = RollPitchTorquePerThrust(iris);
+  options.torque_per_thrust_m = std::array<double, 2>{k.x(), k.y()};
   options.yaw_torque_limit_nm = 0.05;
   const auto qp = testing::ValueOrFail(controllers::MpcQp::Create(model, params, options));
   controllers::MpcWorkspace ws(*qp);

@@ -133,7 +133,7 @@ void DefaultLimitsFromBelief(const BelievedModel& model, double gravity_mps2, co
   if (!given.arm_length) {
     if (geometry.layout == physics::RotorLayout::kList) {
       const Eigen::Vector2d k = RollPitchTorquePerThrust(geometry);
-      options.torque_per_thrust_m = k;
+      options.torque_per_thrust_m = std::array<double, 2>{k.x(), k.y()};
       options.arm_length_m = 4.0 * k.minCoeff();
     } else {
       options.arm_length_m = geometry.arm_length_m;

@@ -56,6 +56,7 @@
 // nothing.
 #pragma once
 
+#include <array>
 #include <memory>
 #include <optional>
 #include <span>
@@ -91,9 +92,12 @@ struct MpcOptions {
   // (k_x, k_y) in |tau_x| <= k_x nu_z, |tau_y| <= k_y nu_z, each > 0; nullopt:
   // a_l / 4 on both (the paper). Controllers without per-axis rows
   // (ibvs_ltv_mpc) use arm_length_m, which the reader then sets to 4 min(k).
-  std::optional<Eigen::Vector2d> torque_per_thrust_m;
+  // (A std::array, not an Eigen vector: GCC 12 at -O1 warns that a copied
+  // std::optional<Eigen::Vector2d> may be uninitialized.)
+  std::optional<std::array<double, 2>> torque_per_thrust_m;
   [[nodiscard]] Eigen::Vector2d TorquePerThrust() const {
-    return torque_per_thrust_m.value_or(Eigen::Vector2d::Constant(arm_length_m / 4.0));
+    if (!torque_per_thrust_m) return Eigen::Vector2d::Constant(arm_length_m / 4.0);
+    return {(*torque_per_thrust_m)[0], (*torque_per_thrust_m)[1]};
   }
   double yaw_torque_limit_nm = 0.2;                   // ~ 0.016 m drag/thrust ratio x hover thrust
   TerminalConstraint terminal = TerminalConstraint::kRiccati;

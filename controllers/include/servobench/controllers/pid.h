@@ -64,6 +64,7 @@
 // removes).
 #pragma once
 
+#include <array>
 #include <optional>
 #include <string>
 
@@ -91,7 +92,7 @@ struct CascadedPidOptions {
   double min_thrust_n = 0.0;
   double max_thrust_to_weight = 4.0;
   double arm_length_m = 0.25;
-  std::optional<Eigen::Vector2d> torque_per_thrust_m;  // as in MpcOptions; nullopt: a_l / 4
+  std::optional<std::array<double, 2>> torque_per_thrust_m;  // as in MpcOptions; nullopt: a_l / 4
   double yaw_torque_limit_nm = 0.2;
 
   [[nodiscard]] std::optional<std::string> Validate() const;  // "pid.field: reason, got value"
