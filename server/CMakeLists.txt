@@ -77,6 +77,7 @@ target_link_libraries(servobench_lockstep PUBLIC servobench::protocol servobench
 find_package(SQLite3 REQUIRED)
 find_package(Boost 1.74 REQUIRED COMPONENTS system)
 add_library(servobench_service service/src/job.cc service/src/result_store.cc service/src/service.cc
+  service/src/service_submit.cc service/src/service_requests.cc service/src/service_workers.cc
   service/src/remote_link.cc)
 servobench_server_part(service)
 target_link_libraries(servobench_service PUBLIC servobench::lockstep servobench::protocol servobench::report servobench::engine servobench::scenario
