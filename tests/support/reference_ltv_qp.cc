@@ -2,13 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
-#include <exception>
 #include <string>
 #include <vector>
 
-#include <IpIpoptApplication.hpp>
-#include <IpSolveStatistics.hpp>
-#include <IpTNLP.hpp>
+#include "ipopt_qp.h"
 
 namespace servobench::testing {
 namespace {
@@ -25,7 +22,7 @@ constexpr double kInf = 2e19;  // beyond Ipopt's +-1e19: no bound
 
 // Variables: z_1..z_N (nz N), u_0..u_{N-1} (4 N), one slack per soft row.
 // Rows: dynamics (nz N), then one per LtvRow (g_r [+ t_r] >= 0).
-class LtvTnlp final : public Ipopt::TNLP {
+class LtvTnlp final : public SparseQpTnlp {
  public:
   explicit LtvTnlp(const LtvQp& qp) : qp_(qp), nz_(qp.num_states()), n_(qp.horizon()) {
     int soft = 0;
@@ -57,18 +54,6 @@ class LtvTnlp final : public Ipopt::TNLP {
     for (int e = 0; e < row.count; ++e) g += row.coef[e] * x[RowVar(row, e)];
     return g;
   }
-  const std::vector<Number>& solution() const { return solution_; }
-  bool finalized() const { return finalized_; }
-
-  bool get_nlp_info(Index& n, Index& m, Index& nnz_jac_g, Index& nnz_h_lag, IndexStyleEnum& style) override {
-    n = num_vars_;
-    m = num_rows_;
-    nnz_jac_g = static_cast<Index>(jac_val_.size());
-    nnz_h_lag = static_cast<Index>(hess_val_.size());
-    style = C_STYLE;
-    return true;
-  }
-
   bool get_bounds_info(Index, Number* x_l, Number* x_u, Index, Number* g_l, Number* g_u) override {
     for (Index i = 0; i < num_vars_; ++i) x_l[i] = -kInf, x_u[i] = kInf;
     for (Index i = (nz_ + kNu) * n_; i < num_vars_; ++i) x_l[i] = 0.0;
@@ -125,42 +110,6 @@ class LtvTnlp final : public Ipopt::TNLP {
     return true;
   }
 
-  bool eval_g(Index, const Number* x, bool, Index, Number* g) override {
-    std::fill(g, g + num_rows_, 0.0);
-    for (std::size_t e = 0; e < jac_val_.size(); ++e) g[jac_row_[e]] += jac_val_[e] * x[jac_col_[e]];
-    return true;
-  }
-
-  bool eval_jac_g(Index, const Number*, bool, Index, Index nele, Index* iRow, Index* jCol, Number* values) override {
-    for (Index e = 0; e < nele; ++e) {
-      if (values == nullptr) {
-        iRow[e] = jac_row_[e], jCol[e] = jac_col_[e];
-      } else {
-        values[e] = jac_val_[e];
-      }
-    }
-    return true;
-  }
-
-  bool eval_h(Index, const Number*, bool, Number obj_factor, Index, const Number*, bool, Index nele, Index* iRow,
-              Index* jCol, Number* values) override {
-    for (Index e = 0; e < nele; ++e) {
-      if (values == nullptr) {
-        iRow[e] = hess_row_[e], jCol[e] = hess_col_[e];
-      } else {
-        values[e] = obj_factor * hess_val_[e];
-      }
-    }
-    return true;
-  }
-
-  void finalize_solution(Ipopt::SolverReturn, Index n, const Number* x, const Number*, const Number*, Index,
-                         const Number*, const Number*, Number, const Ipopt::IpoptData*,
-                         Ipopt::IpoptCalculatedQuantities*) override {
-    finalized_ = true;
-    solution_.assign(x, x + n);
-  }
-
   // The quadratic part, with the constant k = 0 state term.
   double QuadraticCost(const Number* x) const {
     const auto& st = qp_.stages();
@@ -177,15 +126,6 @@ class LtvTnlp final : public Ipopt::TNLP {
   }
 
  private:
-  void AddJac(Index row, Index col, double v) {
-    if (v == 0.0) return;
-    jac_row_.push_back(row), jac_col_.push_back(col), jac_val_.push_back(v);
-  }
-  void AddHess(Index row, Index col, double v) {  // lower triangle
-    if (v == 0.0) return;
-    hess_row_.push_back(row), hess_col_.push_back(col), hess_val_.push_back(v);
-  }
-
   void BuildJacobian() {
     const auto& st = qp_.stages();
     Index row = 0;
@@ -220,10 +160,6 @@ class LtvTnlp final : public Ipopt::TNLP {
   const LtvQp& qp_;
   const int nz_, n_;
   std::vector<int> slack_of_;
-  Index num_vars_ = 0, num_rows_ = 0;
-  std::vector<Index> jac_row_, jac_col_, hess_row_, hess_col_;
-  std::vector<Number> jac_val_, hess_val_, solution_;
-  bool finalized_ = false;
 };
 
 std::string CheckProblem(const LtvQp& qp) {
@@ -247,60 +183,30 @@ std::string CheckProblem(const LtvQp& qp) {
   return {};
 }
 
-void SetOptions(Ipopt::OptionsList& opt) {
-  opt.SetIntegerValue("print_level", 0);
-  opt.SetStringValue("sb", "yes");
-  opt.SetStringValue("linear_solver", "mumps");
-  opt.SetStringValue("mu_strategy", "adaptive");
-  opt.SetStringValue("hessian_constant", "yes");
-  opt.SetStringValue("jac_c_constant", "yes");
-  opt.SetStringValue("jac_d_constant", "yes");
-  opt.SetNumericValue("bound_relax_factor", 0.0);
-  opt.SetStringValue("honor_original_bounds", "yes");
-  opt.SetNumericValue("tol", 1e-11);
-  opt.SetNumericValue("constr_viol_tol", 1e-11);
-  opt.SetNumericValue("dual_inf_tol", 1e-8);
-  opt.SetNumericValue("compl_inf_tol", 1e-11);
-  opt.SetIntegerValue("max_iter", 3000);
-}
-
 }  // namespace
 
 ReferenceLtvSolution SolveReferenceLtvQp(const LtvQp& qp) {
   ReferenceLtvSolution result;
   result.message = CheckProblem(qp);
   if (!result.message.empty()) return result;
-  try {
-    Ipopt::SmartPtr<LtvTnlp> tnlp = new LtvTnlp(qp);
-    Ipopt::SmartPtr<Ipopt::IpoptApplication> app = IpoptApplicationFactory();
-    SetOptions(*app->Options());
-    Ipopt::ApplicationReturnStatus status = app->Initialize();
-    if (status != Ipopt::Solve_Succeeded) {
-      result.message = "Ipopt Initialize failed";
-      return result;
-    }
-    status = app->OptimizeTNLP(Ipopt::SmartPtr<Ipopt::TNLP>(Ipopt::GetRawPtr(tnlp)));
-    result.message = status == Ipopt::Solve_Succeeded ? "Solve_Succeeded" : "Ipopt status " + std::to_string(status);
-    if (Ipopt::IsValid(app->Statistics())) result.iterations = app->Statistics()->IterationCount();
-    if (!tnlp->finalized()) return result;
-    const Number* x = tnlp->solution().data();
-    const int n = qp.horizon();
-    for (int k = 0; k <= n; ++k) result.z.push_back(tnlp->StateAt(x, k));
-    for (int k = 0; k < n; ++k) result.u.push_back(tnlp->InputAt(x, k));
-    // The objective with the exact penalty max(0, -g) (not the slacks).
-    double f = tnlp->QuadraticCost(x);
-    for (const LtvRow& row : qp.rows()) {
-      const double g = tnlp->RowValue(row, x);
-      if (row.soft) f += tnlp->Rho(row) * std::max(0.0, -g);
-      if (!row.soft) result.max_hard_violation = std::max(result.max_hard_violation, -g);
-    }
-    result.objective = f;
-    if (status == Ipopt::Solve_Succeeded) result.status = ReferenceLtvSolution::Status::kSolved;
-  } catch (const std::exception& e) {
-    result.message = std::string("exception: ") + e.what();
-  } catch (...) {
-    result.message = "unknown exception";
+  Ipopt::SmartPtr<LtvTnlp> tnlp = new LtvTnlp(qp);
+  const IpoptRun run = RunIpopt(tnlp, IpoptTolerances{1e-11, 1e-11, 1e-8, 1e-11});
+  result.message = run.message;
+  result.iterations = run.iterations;
+  if (!run.ran || !tnlp->finalized()) return result;
+  const Number* x = tnlp->solution().data();
+  const int n = qp.horizon();
+  for (int k = 0; k <= n; ++k) result.z.push_back(tnlp->StateAt(x, k));
+  for (int k = 0; k < n; ++k) result.u.push_back(tnlp->InputAt(x, k));
+  // The objective with the exact penalty max(0, -g) (not the slacks).
+  double f = tnlp->QuadraticCost(x);
+  for (const LtvRow& row : qp.rows()) {
+    const double g = tnlp->RowValue(row, x);
+    if (row.soft) f += tnlp->Rho(row) * std::max(0.0, -g);
+    if (!row.soft) result.max_hard_violation = std::max(result.max_hard_violation, -g);
   }
+  result.objective = f;
+  if (run.status == Ipopt::Solve_Succeeded) result.status = ReferenceLtvSolution::Status::kSolved;
   return result;
 }
 

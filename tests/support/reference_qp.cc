@@ -2,14 +2,11 @@
 
 #include <cmath>
 #include <cstddef>
-#include <exception>
 #include <limits>
 #include <string>
 #include <vector>
 
-#include <IpIpoptApplication.hpp>
-#include <IpSolveStatistics.hpp>
-#include <IpTNLP.hpp>
+#include "ipopt_qp.h"
 
 namespace servobench::testing {
 namespace {
@@ -24,31 +21,6 @@ constexpr int kNx = 9;
 constexpr int kNu = 4;
 constexpr double kInf = 2e19;  // beyond Ipopt's nlp_{lower,upper}_bound_inf (+-1e19): no bound
 
-const char* StatusName(Ipopt::ApplicationReturnStatus status) {
-  switch (status) {
-    case Ipopt::Solve_Succeeded: return "Solve_Succeeded";
-    case Ipopt::Solved_To_Acceptable_Level: return "Solved_To_Acceptable_Level";
-    case Ipopt::Infeasible_Problem_Detected: return "Infeasible_Problem_Detected";
-    case Ipopt::Search_Direction_Becomes_Too_Small: return "Search_Direction_Becomes_Too_Small";
-    case Ipopt::Diverging_Iterates: return "Diverging_Iterates";
-    case Ipopt::User_Requested_Stop: return "User_Requested_Stop";
-    case Ipopt::Feasible_Point_Found: return "Feasible_Point_Found";
-    case Ipopt::Maximum_Iterations_Exceeded: return "Maximum_Iterations_Exceeded";
-    case Ipopt::Restoration_Failed: return "Restoration_Failed";
-    case Ipopt::Error_In_Step_Computation: return "Error_In_Step_Computation";
-    case Ipopt::Maximum_CpuTime_Exceeded: return "Maximum_CpuTime_Exceeded";
-    case Ipopt::Not_Enough_Degrees_Of_Freedom: return "Not_Enough_Degrees_Of_Freedom";
-    case Ipopt::Invalid_Problem_Definition: return "Invalid_Problem_Definition";
-    case Ipopt::Invalid_Option: return "Invalid_Option";
-    case Ipopt::Invalid_Number_Detected: return "Invalid_Number_Detected";
-    case Ipopt::Unrecoverable_Exception: return "Unrecoverable_Exception";
-    case Ipopt::NonIpopt_Exception_Thrown: return "NonIpopt_Exception_Thrown";
-    case Ipopt::Insufficient_Memory: return "Insufficient_Memory";
-    case Ipopt::Internal_Error: return "Internal_Error";
-  }
-  return "unknown Ipopt status";
-}
-
 // Variables: x_1..x_N (9N), then du_0..du_{N-1} (4N), then s (9, kSoft only).
 // Rows (all linear, constant Jacobian):
 //   dynamics   9N  x_{k+1} - A x_k - B du_k = 0 (k = 0: x_1 - B du_0 = A x_0)
@@ -56,7 +28,7 @@ const char* StatusName(Ipopt::ApplicationReturnStatus status) {
 //   terminal    9  x_N = r_N                      (kEquality)
 //   soft       18  s - x_N >= -r_N, s + x_N >= r_N  (kSoft)
 // State, thrust and yaw-torque boxes are variable bounds.
-class QpTnlp final : public Ipopt::TNLP {
+class QpTnlp final : public SparseQpTnlp {
  public:
   explicit QpTnlp(const ReferenceQpProblem& problem)
       : p_(problem),
@@ -69,19 +41,6 @@ class QpTnlp final : public Ipopt::TNLP {
     if (terminal_ == TerminalConstraint::kSoft) num_rows_ += 2 * kNx;
     BuildJacobian();
     BuildHessian();
-  }
-
-  const std::vector<Number>& solution() const { return solution_; }
-  Ipopt::SolverReturn solver_return() const { return solver_return_; }
-  bool finalized() const { return finalized_; }
-
-  bool get_nlp_info(Index& n, Index& m, Index& nnz_jac_g, Index& nnz_h_lag, IndexStyleEnum& index_style) override {
-    n = num_vars_;
-    m = num_rows_;
-    nnz_jac_g = static_cast<Index>(jac_val_.size());
-    nnz_h_lag = static_cast<Index>(hess_val_.size());
-    index_style = C_STYLE;
-    return true;
   }
 
   bool get_bounds_info(Index, Number* x_l, Number* x_u, Index, Number* g_l, Number* g_u) override {
@@ -176,46 +135,6 @@ class QpTnlp final : public Ipopt::TNLP {
     return true;
   }
 
-  bool eval_g(Index, const Number* x, bool, Index, Number* g) override {
-    for (std::size_t r = 0; r < static_cast<std::size_t>(num_rows_); ++r) g[r] = 0.0;
-    for (std::size_t e = 0; e < jac_val_.size(); ++e) g[jac_row_[e]] += jac_val_[e] * x[jac_col_[e]];
-    return true;
-  }
-
-  bool eval_jac_g(Index, const Number*, bool, Index, Index nele_jac, Index* iRow, Index* jCol,
-                  Number* values) override {
-    for (Index e = 0; e < nele_jac; ++e) {
-      if (values == nullptr) {
-        iRow[e] = jac_row_[e];
-        jCol[e] = jac_col_[e];
-      } else {
-        values[e] = jac_val_[e];
-      }
-    }
-    return true;
-  }
-
-  bool eval_h(Index, const Number*, bool, Number obj_factor, Index, const Number*, bool, Index nele_hess,
-              Index* iRow, Index* jCol, Number* values) override {
-    for (Index e = 0; e < nele_hess; ++e) {
-      if (values == nullptr) {
-        iRow[e] = hess_row_[e];
-        jCol[e] = hess_col_[e];
-      } else {
-        values[e] = obj_factor * hess_val_[e];
-      }
-    }
-    return true;
-  }
-
-  void finalize_solution(Ipopt::SolverReturn status, Index n, const Number* x, const Number*, const Number*, Index,
-                         const Number*, const Number*, Number, const Ipopt::IpoptData*,
-                         Ipopt::IpoptCalculatedQuantities*) override {
-    solver_return_ = status;
-    finalized_ = true;
-    solution_.assign(x, x + n);
-  }
-
   int horizon() const { return n_; }
   Index Xi(int k, int i) const { return kNx * (k - 1) + i; }  // k = 1..N
   Index Ui(int k, int j) const { return kNx * n_ + kNu * k + j; }
@@ -249,19 +168,6 @@ class QpTnlp final : public Ipopt::TNLP {
   const Eigen::Matrix<double, 9, 9>& terminal_weight() const { return Qf_; }
 
  private:
-  void AddJac(Index row, Index col, double value) {
-    if (value == 0.0) return;
-    jac_row_.push_back(row);
-    jac_col_.push_back(col);
-    jac_val_.push_back(value);
-  }
-  void AddHess(Index row, Index col, double value) {  // lower triangle, row >= col
-    if (value == 0.0) return;
-    hess_row_.push_back(row);
-    hess_col_.push_back(col);
-    hess_val_.push_back(value);
-  }
-
   void BuildJacobian() {
     Index row = 0;
     for (int k = 0; k < n_; ++k) {
@@ -312,13 +218,6 @@ class QpTnlp final : public Ipopt::TNLP {
   const int n_;
   const TerminalConstraint terminal_;
   const Eigen::Matrix<double, 9, 9> Qf_;
-  Index num_vars_ = 0;
-  Index num_rows_ = 0;
-  std::vector<Index> jac_row_, jac_col_, hess_row_, hess_col_;
-  std::vector<Number> jac_val_, hess_val_;
-  std::vector<Number> solution_;
-  Ipopt::SolverReturn solver_return_ = Ipopt::UNASSIGNED;
-  bool finalized_ = false;
 };
 
 std::string CheckProblem(const ReferenceQpProblem& p) {
@@ -348,72 +247,42 @@ ReferenceQpSolution SolveReferenceQp(const ReferenceQpProblem& problem) {
   result.message = CheckProblem(problem);
   if (!result.message.empty()) return result;
 
-  try {
-    Ipopt::SmartPtr<QpTnlp> tnlp = new QpTnlp(problem);
-    Ipopt::SmartPtr<Ipopt::IpoptApplication> app = IpoptApplicationFactory();
-    Ipopt::OptionsList& opt = *app->Options();
-    opt.SetIntegerValue("print_level", 0);
-    opt.SetStringValue("sb", "yes");
-    opt.SetStringValue("linear_solver", "mumps");
-    opt.SetStringValue("mu_strategy", "adaptive");
-    opt.SetStringValue("hessian_constant", "yes");
-    opt.SetStringValue("jac_c_constant", "yes");
-    opt.SetStringValue("jac_d_constant", "yes");
-    opt.SetNumericValue("bound_relax_factor", 0.0);
-    opt.SetStringValue("honor_original_bounds", "yes");
-    opt.SetNumericValue("tol", 1e-12);
-    opt.SetNumericValue("constr_viol_tol", 1e-12);
-    opt.SetNumericValue("dual_inf_tol", 1e-9);
-    opt.SetNumericValue("compl_inf_tol", 1e-12);
-    opt.SetIntegerValue("max_iter", 3000);
+  Ipopt::SmartPtr<QpTnlp> tnlp = new QpTnlp(problem);
+  const IpoptRun run = RunIpopt(tnlp, IpoptTolerances{});
+  result.message = run.message;
+  result.iterations = run.iterations;
+  if (!run.ran) return result;
+  if (run.status == Ipopt::Solve_Succeeded) {
+    result.status = ReferenceQpSolution::Status::kSolved;
+  } else if (run.status == Ipopt::Infeasible_Problem_Detected) {
+    result.status = ReferenceQpSolution::Status::kInfeasible;
+  }
 
-    Ipopt::ApplicationReturnStatus status = app->Initialize();
-    if (status != Ipopt::Solve_Succeeded) {
-      result.message = std::string("Ipopt Initialize: ") + StatusName(status);
-      return result;
-    }
-    status = app->OptimizeTNLP(Ipopt::SmartPtr<Ipopt::TNLP>(Ipopt::GetRawPtr(tnlp)));
-    result.message = StatusName(status);
-    if (Ipopt::IsValid(app->Statistics())) result.iterations = app->Statistics()->IterationCount();
-
-    if (status == Ipopt::Solve_Succeeded) {
-      result.status = ReferenceQpSolution::Status::kSolved;
-    } else if (status == Ipopt::Infeasible_Problem_Detected) {
-      result.status = ReferenceQpSolution::Status::kInfeasible;
-    } else {
-      result.status = ReferenceQpSolution::Status::kFailed;
-    }
-
-    const int n = tnlp->horizon();
-    if (tnlp->finalized() && static_cast<int>(tnlp->solution().size()) >= (kNx + kNu) * n) {
-      const Number* z = tnlp->solution().data();
-      result.x.resize(static_cast<std::size_t>(n) + 1);
-      result.du.resize(static_cast<std::size_t>(n));
-      for (int k = 0; k <= n; ++k) result.x[static_cast<std::size_t>(k)] = tnlp->StateAt(z, k);
-      for (int k = 0; k < n; ++k) result.du[static_cast<std::size_t>(k)] = tnlp->InputAt(z, k);
-      // Objective of the returned trajectory, with the exact L1 term (not the slacks).
-      const controllers::MpcOptions& o = problem.options;
-      double f = 0.0;
-      for (int k = 0; k < n; ++k) {
-        const Vec9 e = result.x[static_cast<std::size_t>(k)] - tnlp->Ref(k);
-        const Vec4& u = result.du[static_cast<std::size_t>(k)];
-        f += e.dot(o.q_x.cwiseProduct(e)) + u.dot(o.q_u.cwiseProduct(u));
-      }
-      const Vec9 e_n = result.x[static_cast<std::size_t>(n)] - tnlp->Ref(n);
-      f += e_n.dot(tnlp->terminal_weight() * e_n);
-      if (o.terminal == TerminalConstraint::kSoft) f += o.soft_terminal_weight * e_n.lpNorm<1>();
-      result.objective = f;
-    } else if (result.status == ReferenceQpSolution::Status::kSolved) {
+  const int n = tnlp->horizon();
+  if (!tnlp->finalized() || static_cast<int>(tnlp->solution().size()) < (kNx + kNu) * n) {
+    if (result.status == ReferenceQpSolution::Status::kSolved) {
       result.status = ReferenceQpSolution::Status::kFailed;
       result.message += " (no solution returned)";
     }
-  } catch (const std::exception& e) {
-    result.status = ReferenceQpSolution::Status::kFailed;
-    result.message = std::string("exception: ") + e.what();
-  } catch (...) {
-    result.status = ReferenceQpSolution::Status::kFailed;
-    result.message = "unknown exception";
+    return result;
   }
+  const Number* z = tnlp->solution().data();
+  result.x.resize(static_cast<std::size_t>(n) + 1);
+  result.du.resize(static_cast<std::size_t>(n));
+  for (int k = 0; k <= n; ++k) result.x[static_cast<std::size_t>(k)] = tnlp->StateAt(z, k);
+  for (int k = 0; k < n; ++k) result.du[static_cast<std::size_t>(k)] = tnlp->InputAt(z, k);
+  // Objective of the returned trajectory, with the exact L1 term (not the slacks).
+  const controllers::MpcOptions& o = problem.options;
+  double f = 0.0;
+  for (int k = 0; k < n; ++k) {
+    const Vec9 e = result.x[static_cast<std::size_t>(k)] - tnlp->Ref(k);
+    const Vec4& u = result.du[static_cast<std::size_t>(k)];
+    f += e.dot(o.q_x.cwiseProduct(e)) + u.dot(o.q_u.cwiseProduct(u));
+  }
+  const Vec9 e_n = result.x[static_cast<std::size_t>(n)] - tnlp->Ref(n);
+  f += e_n.dot(tnlp->terminal_weight() * e_n);
+  if (o.terminal == TerminalConstraint::kSoft) f += o.soft_terminal_weight * e_n.lpNorm<1>();
+  result.objective = f;
   return result;
 }
 
