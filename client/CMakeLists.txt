@@ -28,7 +28,7 @@ if(TARGET servobench::engine)
   target_compile_definitions(servobench_client PUBLIC SERVOBENCH_HAVE_SERVER=1)
 endif()
 
-add_executable(servobench src/main.cc)
+add_executable(servobench src/main.cc src/cli_bench.cc src/cli_logs.cc src/cli_scenario.cc src/cli_service.cc)
 target_link_libraries(servobench PRIVATE servobench::client CLI11::CLI11 nlohmann_json::nlohmann_json)
 if(TARGET servobench::plugin)
   servobench_plugin_host(servobench)   # --plugin LIB.so
