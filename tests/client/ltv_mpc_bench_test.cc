@@ -21,6 +21,7 @@
 
 #include <gtest/gtest.h>
 
+#include "files.h"
 #include "reference_ltv_qp.h"
 #include "test_paths.h"
 
@@ -43,15 +44,7 @@ std::filesystem::path StoredFile() {
 // Columns: solve, case (0 lateral, 1 fov), seed, step, z0_fingerprint, u0_0..u0_3, objective.
 std::vector<StoredSolve> ReadStored() {
   std::vector<StoredSolve> rows;
-  std::ifstream in(StoredFile());
-  std::string line;
-  std::getline(in, line);  // header
-  while (std::getline(in, line)) {
-    std::istringstream fields(line);
-    std::string cell;
-    std::vector<double> v;
-    while (std::getline(fields, cell, ',')) v.push_back(std::strtod(cell.c_str(), nullptr));
-    if (v.size() != 10) return {};
+  for (const std::vector<double>& v : testing::ReadNumericCsv(StoredFile(), 10)) {
     rows.push_back({v[4], controllers::Input(v[5], v[6], v[7], v[8]), v[9]});
   }
   return rows;

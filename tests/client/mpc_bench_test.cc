@@ -19,6 +19,7 @@
 
 #include <gtest/gtest.h>
 
+#include "files.h"
 #include "reference_qp.h"
 #include "test_paths.h"
 #include "result_value.h"
@@ -45,15 +46,7 @@ std::filesystem::path StoredFile() { return servobench::testing::SourceDir() / "
 // Columns: solve, x0_fingerprint, du0_0..du0_3, objective (shortest round-trip numbers).
 std::vector<StoredSolve> ReadStored() {
   std::vector<StoredSolve> rows;
-  std::ifstream in(StoredFile());
-  std::string line;
-  std::getline(in, line);  // header
-  while (std::getline(in, line)) {
-    std::istringstream fields(line);
-    std::string cell;
-    std::vector<double> v;
-    while (std::getline(fields, cell, ',')) v.push_back(std::strtod(cell.c_str(), nullptr));
-    if (v.size() != 7) return {};
+  for (const std::vector<double>& v : testing::ReadNumericCsv(StoredFile(), 7)) {
     rows.push_back({v[1], controllers::Input(v[2], v[3], v[4], v[5]), v[6]});
   }
   return rows;

@@ -9,11 +9,13 @@
 
 #include <unistd.h>
 
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
 #include <system_error>
+#include <utility>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -65,6 +67,22 @@ inline std::vector<std::string> ReadLines(const std::filesystem::path& path) {
   std::vector<std::string> lines;
   for (std::string line; std::getline(in, line);) lines.push_back(line);
   return lines;
+}
+
+// The numbers of a CSV file after its header line, one vector per row
+// (strtod of each cell); empty when the file cannot be read or a row does
+// not have `columns` cells.
+inline std::vector<std::vector<double>> ReadNumericCsv(const std::filesystem::path& path, std::size_t columns) {
+  std::vector<std::string> lines = ReadLines(path);
+  std::vector<std::vector<double>> rows;
+  for (std::size_t i = 1; i < lines.size(); ++i) {
+    std::istringstream fields(lines[i]);
+    std::vector<double> v;
+    for (std::string cell; std::getline(fields, cell, ',');) v.push_back(std::strtod(cell.c_str(), nullptr));
+    if (v.size() != columns) return {};
+    rows.push_back(std::move(v));
+  }
+  return rows;
 }
 
 }  // namespace servobench::testing
