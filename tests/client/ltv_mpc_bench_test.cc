@@ -9,7 +9,7 @@
 // its solutions are kept in tests/data/ltv_mpc_bench_ipopt.csv: every solve
 // of the set is compared with the stored one, and a live sample (every 150th
 // solve and the first 10 with an image bound active) runs Ipopt again, so the
-// file cannot drift from what Ipopt says. tools/regenerate_ltv_mpc_reference.sh writes the file anew.
+// file cannot drift from what Ipopt says. tools/regenerate_ipopt_reference.sh ltv_mpc writes the file anew.
 #include "servobench/client/ltv_mpc_bench.h"
 
 #include <cstdlib>
@@ -103,7 +103,7 @@ TEST(LtvMpcBench, EverySolveOfTheStandardSetMatchesIpopt) {
   for (std::size_t i = 0; i < stored.size(); ++i) {
     const LtvMpcBenchRecord& rec = report.records[i];
     ASSERT_NEAR(rec.z0_fingerprint, stored[i].z0_fingerprint, 1e-9 * (1.0 + std::abs(stored[i].z0_fingerprint)))
-        << "solve " << i << ": the standard set changed; run tools/regenerate_ltv_mpc_reference.sh";
+        << "solve " << i << ": the standard set changed; run tools/regenerate_ipopt_reference.sh ltv_mpc";
     const double du = MaxDiff(rec.u0, stored[i].u0);
     const double dobj = std::abs(rec.objective - stored[i].objective) / (1.0 + std::abs(stored[i].objective));
     worst_u = std::max(worst_u, du);

@@ -7,7 +7,7 @@
 // sanitizers), so its solutions are kept in tests/data/mpc_bench_ipopt.csv:
 // every solve of the set is compared with the stored one, and a spot check
 // of every 100th solve (and of the first constrained ones) runs Ipopt live, so
-// the file cannot drift from what Ipopt says. tools/regenerate_mpc_reference.sh
+// the file cannot drift from what Ipopt says. tools/regenerate_ipopt_reference.sh mpc
 // writes the file anew (after a change of the standard set or of the QP).
 #include "servobench/client/mpc_bench.h"
 
@@ -109,7 +109,7 @@ TEST(MpcBench, EverySolveOfTheStandardSetMatchesIpopt) {
     const MpcBenchRecord& rec = report.records[i];
     const StoredSolve& ref = stored[i];
     ASSERT_NEAR(Fingerprint(rec.x0), ref.x0_fingerprint, 1e-12 * (1.0 + std::abs(ref.x0_fingerprint)))
-        << "solve " << i << ": the standard set changed; run tools/regenerate_mpc_reference.sh";
+        << "solve " << i << ": the standard set changed; run tools/regenerate_ipopt_reference.sh mpc";
     const double err = (rec.du0 - ref.du0).cwiseAbs().maxCoeff();
     worst = std::max(worst, err);
     EXPECT_LT(err, 1e-6) << "solve " << i << " (seed " << i / 300 << ", step " << i % 300 << ")";
