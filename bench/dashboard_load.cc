@@ -22,8 +22,6 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
-#include <sstream>
 #include <mutex>
 #include <string>
 #include <thread>
@@ -35,6 +33,7 @@
 #include <nlohmann/json.hpp>
 
 #include "http_client.h"
+#include "mission_yaml.h"
 #include "servobench/server/http/http_server.h"
 #include "servobench/server/service/service.h"
 #include "test_paths.h"
@@ -149,19 +148,6 @@ void PrintLatency(const char* what, const std::vector<double>& ms) {
               Percentile(ms, 0.5), Percentile(ms, 0.99), Percentile(ms, 1.0));
 }
 
-std::string PaperSimYaml(double segment_s) {
-  std::ifstream in(st::SourceDir() / "scenarios/paper_sim.yaml");
-  std::stringstream text;
-  text << in.rdbuf();
-  std::string yaml = text.str();
-  const std::string key = "duration_s: ";
-  for (std::size_t at = yaml.find(key); at != std::string::npos; at = yaml.find(key, at + 1)) {
-    const std::size_t end = yaml.find_first_not_of("0123456789.", at + key.size());
-    yaml.replace(at + key.size(), end - at - key.size(), std::to_string(segment_s));
-  }
-  return yaml;
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -185,7 +171,7 @@ int main(int argc, char** argv) {
   if (!http.Start()) return 2;
   std::thread io([&] { service.Run(); });
   const std::uint16_t port = http.port();
-  const std::string yaml = PaperSimYaml(segment_s);
+  const std::string yaml = st::PaperSimWithSegments(segment_s);
 
   const double idle = RunTwoJobs(port, yaml);
   Observed open;

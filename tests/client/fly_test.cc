@@ -20,6 +20,7 @@
 #include "servobench/server/service/job.h"
 #include "servobench/server/service/service.h"
 #include "files.h"
+#include "mission_yaml.h"
 #include "running_service.h"
 #include "test_paths.h"
 
@@ -42,21 +43,6 @@ std::string Replace(std::string text, const std::string& from, const std::string
 }
 
 std::string PaperSim() { return ReadText((servobench::testing::SourceDir() / "scenarios/paper_sim.yaml").string()); }
-
-// Every segment `segment_s` long.
-std::string Shortened(const std::string& yaml, double segment_s) {
-  std::string out;
-  std::istringstream in(yaml);
-  for (std::string line; std::getline(in, line);) {
-    const auto pos = line.find("duration_s: ");
-    if (pos != std::string::npos) {
-      const auto end = line.find(',', pos);
-      line = line.substr(0, pos) + "duration_s: " + std::to_string(segment_s) + line.substr(end);
-    }
-    out += line + "\n";
-  }
-  return out;
-}
 
 server::ServiceOptions Options(const std::filesystem::path& dir) {
   server::ServiceOptions o;
@@ -123,7 +109,7 @@ TEST(FlyRemote, AMonteCarloJobFlownRemotelyGivesTheInProcessSummary) {
   const std::string mc =
       "montecarlo:\n  trials: 3\n  base_seed: 5\n  parameters:\n"
       "    - {path: \"vehicles[*].body.mass_kg\", distribution: uniform, relative: true, low: -0.1, high: 0.1}\n";
-  const std::string local_yaml = Shortened(PaperSim(), 1.0) + mc;
+  const std::string local_yaml = servobench::testing::WithSegmentDuration(PaperSim(), 1.0) + mc;
   const std::string remote_yaml = Replace(local_yaml, kLocal, kRemote);
   server::MonteCarloLoad local = server::ParseMonteCarlo(local_yaml);
   ASSERT_TRUE(local.spec) << local.error;
@@ -188,7 +174,7 @@ TEST(FlyCommand, FliesTheScenarioFileAndWritesTheMetrics) {
   const auto dir = FreshDir("fly_command", /*create=*/true);
   RunningService server(Options(dir / "data"));
   const std::filesystem::path scenario = dir / "remote.yaml";
-  std::ofstream(scenario) << Replace(Shortened(PaperSim(), 1.0), kLocal, kRemote);
+  std::ofstream(scenario) << Replace(servobench::testing::WithSegmentDuration(PaperSim(), 1.0), kLocal, kRemote);
   FlyCommandOptions options;
   options.scenario = scenario;
   options.remote = At(server);
@@ -214,7 +200,7 @@ TEST(FlyCommand, SubmitPointsARemoteScenarioToFly) {
   const auto dir = FreshDir("fly_submit", /*create=*/true);
   RunningService server(Options(dir / "data"));
   const std::filesystem::path scenario = dir / "remote.yaml";
-  std::ofstream(scenario) << Replace(Shortened(PaperSim(), 1.0), kLocal, kRemote);
+  std::ofstream(scenario) << Replace(servobench::testing::WithSegmentDuration(PaperSim(), 1.0), kLocal, kRemote);
   SubmitCommandOptions options;
   options.scenario = scenario;
   options.server = "127.0.0.1:" + std::to_string(server.port());

@@ -35,6 +35,7 @@
 #include "files.h"
 #include "gate.h"
 #include "loopback_client.h"
+#include "mission_yaml.h"
 #include "running_service.h"
 #include "test_paths.h"
 
@@ -48,28 +49,12 @@ using servobench::testing::Client;
 using servobench::testing::Gate;
 using servobench::testing::OpenOnExit;
 using servobench::testing::FreshDir;
+using servobench::testing::PaperSimWithSegments;
 using servobench::testing::ReadText;
 using servobench::testing::RunningService;
 using Clock = std::chrono::steady_clock;
 
 double SecondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
-
-// paper_sim with every segment shortened to `segment_s` (as in service_test.cc).
-std::string ShortPaperSim(double segment_s) {
-  std::string yaml = ReadText((servobench::testing::SourceDir() / "scenarios/paper_sim.yaml").string());
-  std::string out;
-  std::istringstream in(yaml);
-  std::string line;
-  while (std::getline(in, line)) {
-    const auto pos = line.find("duration_s: ");
-    if (pos != std::string::npos) {
-      const auto end = line.find(',', pos);
-      line = line.substr(0, pos) + "duration_s: " + std::to_string(segment_s) + line.substr(end);
-    }
-    out += line + "\n";
-  }
-  return out;
-}
 
 json Submit(const std::string& yaml, const std::string& id, bool detach) {
   return {{"type", "submit"}, {"id", id}, {"kind", "run"}, {"scenario", yaml}, {"options", {{"detach", detach}}}};
@@ -150,7 +135,7 @@ TEST(ServiceFault, IdleConnectionIsClosedButOneWaitingForItsJobIsNot) {
   const OpenOnExit release{job_gate};
   Client idle(server.port());
   Client waiting(server.port());
-  ASSERT_TRUE(waiting.Send(Submit(ShortPaperSim(1.0), "w", /*detach=*/false)));
+  ASSERT_TRUE(waiting.Send(Submit(PaperSimWithSegments(1.0), "w", /*detach=*/false)));
   ASSERT_TRUE(job_gate.WaitForArrivals(1, 60.0));  // the job is held: `waiting` has a job, and is silent
   auto error = idle.Read(30.0);
   ASSERT_TRUE(error);
@@ -174,7 +159,7 @@ TEST(ServiceFault, ClientThatReadsNothingIsDisconnectedAndOthersAreServed) {
   o.max_output_bytes = 64u << 10;
   RunningService server(o);
   Client submitter(server.port());
-  ASSERT_TRUE(submitter.Send(Submit(ShortPaperSim(1.0), "s", /*detach=*/true)));
+  ASSERT_TRUE(submitter.Send(Submit(PaperSimWithSegments(1.0), "s", /*detach=*/true)));
   auto finished = submitter.ReadUntilOrError("result");
   ASSERT_TRUE(finished);
   ASSERT_EQ((*finished)["state"], "finished");
@@ -218,7 +203,7 @@ TEST(ServiceFault, AcceptedMeansStoredUnderABurstOfSubmits) {
   constexpr int kClients = 5;
   constexpr int kJobs = 4;
   std::vector<std::unique_ptr<Client>> clients;
-  const std::string yaml = ShortPaperSim(0.5);
+  const std::string yaml = PaperSimWithSegments(0.5);
   for (int c = 0; c < kClients; ++c) {
     clients.push_back(std::make_unique<Client>(server.port()));
     std::string burst;
@@ -354,7 +339,7 @@ TEST(ServiceFault, ASlowScenarioCheckDoesNotHoldUpOtherConnections) {
   const OpenOnExit release{check_gate};
   Client a(server.port());
   Client b(server.port());
-  ASSERT_TRUE(a.Send(Submit(ShortPaperSim(0.5), "heavy", /*detach=*/false)));
+  ASSERT_TRUE(a.Send(Submit(PaperSimWithSegments(0.5), "heavy", /*detach=*/false)));
   ASSERT_TRUE(check_gate.WaitForArrivals(1, 60.0));  // A's check is in progress, and stays so
   ASSERT_TRUE(b.Send({{"type", "list"}, {"id", "b"}}));
   const auto listed = b.Read(60.0);
@@ -387,13 +372,13 @@ TEST(ServiceFault, KillDashNineKeepsFinishedResultsAndMarksTheRunningJobInterrup
   std::string running_id;
   {
     Client c(port);
-    ASSERT_TRUE(c.Send(Submit(ShortPaperSim(1.0), "done", /*detach=*/true)));
+    ASSERT_TRUE(c.Send(Submit(PaperSimWithSegments(1.0), "done", /*detach=*/true)));
     auto result = c.ReadUntilOrError("result");
     ASSERT_TRUE(result);
     ASSERT_EQ((*result)["state"], "finished") << result->dump().substr(0, 300);
     finished_id = (*result)["job_id"];
     finished_metrics = (*result)["metrics"];
-    ASSERT_TRUE(c.Send(Submit(ShortPaperSim(900.0), "long", /*detach=*/true)));
+    ASSERT_TRUE(c.Send(Submit(PaperSimWithSegments(900.0), "long", /*detach=*/true)));
     auto accepted = c.ReadUntilOrError("accepted");
     ASSERT_TRUE(accepted);
     ASSERT_EQ((*accepted)["type"], "accepted") << accepted->dump();

@@ -12,6 +12,7 @@
 #include "servobench/server/service/service.h"
 #include "files.h"
 #include "loopback_client.h"
+#include "mission_yaml.h"
 #include "running_service.h"
 #include "test_paths.h"
 
@@ -28,19 +29,10 @@ constexpr double kHoverThrustN = 1.5 * 9.81;  // paper_sim's vehicle
 
 // paper_sim with every segment `segment_s` long and its vehicle remote at the wrench level.
 std::string RemotePaperSim(double segment_s, const std::string& extra = "") {
-  const std::string yaml = ReadText((servobench::testing::SourceDir() / "scenarios/paper_sim.yaml").string());
-  std::string out;
-  std::istringstream in(yaml);
-  for (std::string line; std::getline(in, line);) {
-    const auto pos = line.find("duration_s: ");
-    if (pos != std::string::npos) {
-      const auto end = line.find(',', pos);
-      line = line.substr(0, pos) + "duration_s: " + std::to_string(segment_s) + line.substr(end);
-    }
-    if (line == "      type: ibvs_mpc") line = "      type: remote\n      command: wrench";
-    out += line + "\n";
-  }
-  return out + extra;
+  std::string yaml = servobench::testing::PaperSimWithSegments(segment_s);
+  const std::string local = "\n      type: ibvs_mpc\n";
+  yaml.replace(yaml.find(local), local.size(), "\n      type: remote\n      command: wrench\n");
+  return yaml + extra;
 }
 // The same vehicle with its in-process controller (no remote vehicle).
 std::string LocalPaperSim(double segment_s) {

@@ -15,6 +15,7 @@
 
 #include "files.h"
 #include "loopback_client.h"
+#include "mission_yaml.h"
 #include "server_process.h"
 #include "servobench/server/service/job.h"
 #include "servobench/server/service/result_store.h"
@@ -26,19 +27,6 @@ using nlohmann::json;
 using servobench::testing::Client;
 using servobench::testing::FreshDir;
 using servobench::testing::ServerProcess;
-
-// paper_sim with every segment segment_s long (how long the job runs).
-std::string PaperSim(double segment_s) {
-  std::istringstream in(servobench::testing::ReadText((servobench::testing::SourceDir() / "scenarios/paper_sim.yaml").string()));
-  std::string out;
-  for (std::string line; std::getline(in, line);) {
-    if (const auto pos = line.find("duration_s: "); pos != std::string::npos) {
-      line = line.substr(0, pos) + "duration_s: " + std::to_string(segment_s) + line.substr(line.find(',', pos));
-    }
-    out += line + "\n";
-  }
-  return out;
-}
 
 // Submits detached; the job id.
 std::string Submit(Client& c, const std::string& yaml) {
@@ -77,7 +65,6 @@ json Result(std::uint16_t port, const std::string& job_id) {
   return r ? *r : json();
 }
 
-
 void WaitRunningInStore(std::uint16_t port, const std::string& job_id) {
   Client c(port);
   for (int i = 0; i < 1200; ++i) {
@@ -94,15 +81,15 @@ void WaitRunningInStore(std::uint16_t port, const std::string& job_id) {
 TEST(ServiceResume, JobsLeftByAKilledServerRunAgainInOrderWithTheSameMetrics) {
   const auto dir = FreshDir("resume_kill");
   const std::vector<std::string> args = {"--workers", "1", "--data-dir", dir.string()};
-  const std::string long_yaml = PaperSim(120.0);
+  const std::string long_yaml = servobench::testing::PaperSimWithSegments(120.0);
   std::vector<std::string> ids;
   {
     ServerProcess first(args);
     ASSERT_TRUE(first.started()) << first.stderr_text();
     Client c(first.port());
     ids.push_back(Submit(c, long_yaml));
-    ids.push_back(Submit(c, PaperSim(2.0)));
-    ids.push_back(Submit(c, PaperSim(3.0)));
+    ids.push_back(Submit(c, servobench::testing::PaperSimWithSegments(2.0)));
+    ids.push_back(Submit(c, servobench::testing::PaperSimWithSegments(3.0)));
     WaitState(first.port(), ids[0], "running");
     first.Kill(SIGKILL);
   }
@@ -137,7 +124,7 @@ TEST(ServiceResume, AShutDownServerResumesToo_AndAJobThatKeepsDyingIsFailed) {
     ServerProcess first(args);
     ASSERT_TRUE(first.started());
     Client c(first.port());
-    resumed = Submit(c, PaperSim(60.0));
+    resumed = Submit(c, servobench::testing::PaperSimWithSegments(60.0));
     WaitState(first.port(), resumed, "running");
     first.Kill(SIGTERM);
     EXPECT_EQ(first.exit_code(), 0);
@@ -147,7 +134,7 @@ TEST(ServiceResume, AShutDownServerResumesToo_AndAJobThatKeepsDyingIsFailed) {
     ASSERT_TRUE(second.started());
     EXPECT_EQ(WaitState(second.port(), resumed, "finished")["state"], "finished");
     Client c(second.port());
-    doomed = Submit(c, PaperSim(900.0));
+    doomed = Submit(c, servobench::testing::PaperSimWithSegments(900.0));
     WaitRunningInStore(second.port(), doomed);
     second.Kill(SIGKILL);  // attempt 1
   }
@@ -171,7 +158,7 @@ TEST(ServiceResume, NoResumeMarksThemInterrupted) {
     ServerProcess first({"--workers", "1", "--data-dir", dir.string()});
     ASSERT_TRUE(first.started());
     Client c(first.port());
-    id = Submit(c, PaperSim(900.0));
+    id = Submit(c, servobench::testing::PaperSimWithSegments(900.0));
     WaitState(first.port(), id, "running");
     first.Kill(SIGKILL);
   }

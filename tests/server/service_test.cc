@@ -20,6 +20,7 @@
 #include "files.h"
 #include "gate.h"
 #include "loopback_client.h"
+#include "mission_yaml.h"
 #include "running_service.h"
 #include "test_paths.h"
 
@@ -29,27 +30,11 @@ namespace {
 using nlohmann::json;
 using servobench::testing::Client;
 using servobench::testing::FreshDir;
+using servobench::testing::PaperSimWithSegments;
 using servobench::testing::Gate;
 using servobench::testing::OpenOnExit;
 using servobench::testing::ReadText;
 using servobench::testing::RunningService;
-
-// paper_sim with every segment shortened to `segment_s` (a quick job).
-std::string ShortPaperSim(double segment_s) {
-  std::string yaml = ReadText((servobench::testing::SourceDir() / "scenarios/paper_sim.yaml").string());
-  std::string out;
-  std::istringstream in(yaml);
-  std::string line;
-  while (std::getline(in, line)) {
-    const auto pos = line.find("duration_s: ");
-    if (pos != std::string::npos) {
-      const auto end = line.find(',', pos);
-      line = line.substr(0, pos) + "duration_s: " + std::to_string(segment_s) + line.substr(end);
-    }
-    out += line + "\n";
-  }
-  return out;
-}
 
 ServiceOptions Options(const std::filesystem::path& dir) {
   ServiceOptions o;
@@ -80,7 +65,7 @@ TEST(ServiceTest, SubmitGivesTheSameMetricsAsAnInProcessRun) {
   auto hello = c.Read();
   ASSERT_TRUE(hello);
   EXPECT_EQ((*hello)["type"], "hello");
-  const std::string yaml = ShortPaperSim(3.0);
+  const std::string yaml = PaperSimWithSegments(3.0);
   c.Send(Submit(yaml, "job-a"));
   auto accepted = c.Read();
   ASSERT_TRUE(accepted);
@@ -112,8 +97,8 @@ TEST(ServiceTest, TwoClientsAtOnceBothGetTheirResults) {
   RunningService server(Options(dir));
   Client a(server.port());
   Client b(server.port());
-  a.Send(Submit(ShortPaperSim(1.0), "a"));
-  b.Send(Submit(ShortPaperSim(1.0), "b"));
+  a.Send(Submit(PaperSimWithSegments(1.0), "a"));
+  b.Send(Submit(PaperSimWithSegments(1.0), "b"));
   auto ra = a.ReadUntil("result");
   auto rb = b.ReadUntil("result");
   ASSERT_TRUE(ra && rb);
@@ -133,11 +118,11 @@ TEST(ServiceTest, DisconnectCancelsButADetachedJobSurvivesClientAndRestart) {
     RunningService server(Options(dir));
     {
       Client c(server.port());
-      c.Send(Submit(ShortPaperSim(200.0), "long"));  // 800 s simulated: still running when we leave
+      c.Send(Submit(PaperSimWithSegments(200.0), "long"));  // 800 s simulated: still running when we leave
       auto accepted = c.Read();
       ASSERT_TRUE(accepted);
       cancelled_id = (*accepted)["job_id"];
-      c.Send(Submit(ShortPaperSim(1.0), "kept", /*detach=*/true));
+      c.Send(Submit(PaperSimWithSegments(1.0), "kept", /*detach=*/true));
       auto accepted2 = c.Read();
       ASSERT_TRUE(accepted2);
       detached_id = (*accepted2)["job_id"];
@@ -182,7 +167,7 @@ TEST(ServiceTest, ShutdownInterruptsTheRunningJobAndStoresIt) {
   {
     RunningService server(Options(dir));
     Client c(server.port());
-    c.Send(Submit(ShortPaperSim(200.0), "long", /*detach=*/true));
+    c.Send(Submit(PaperSimWithSegments(200.0), "long", /*detach=*/true));
     auto accepted = c.Read();
     ASSERT_TRUE(accepted);
     job_id = (*accepted)["job_id"];
@@ -260,17 +245,17 @@ TEST(ServiceTest, BadInputGetsErrorsAndTheServerKeepsServing) {
   expect_error(std::string(2000, '[') + "\n", "bad_json");
   expect_error(Submit("name: x\nvehicles: []\n", "6").dump() + "\n", "scenario_invalid");
   // Too many vehicles for this server.
-  std::string three = ShortPaperSim(1.0);
+  std::string three = PaperSimWithSegments(1.0);
   const auto pos = three.find("vehicles:");
   ASSERT_NE(pos, std::string::npos);
   three.replace(pos, 9, "vehicles:\n  - {name: extra1, target: tag0}\n  - {name: extra2, target: tag0}");
   expect_error(Submit(three, "7").dump() + "\n", "limit_exceeded");
   // One job at a time on this connection.
-  c.Send(Submit(ShortPaperSim(50.0), "8"));
+  c.Send(Submit(PaperSimWithSegments(50.0), "8"));
   auto accepted = c.Read();
   ASSERT_TRUE(accepted);
   EXPECT_EQ((*accepted)["type"], "accepted");
-  expect_error(Submit(ShortPaperSim(1.0), "9").dump() + "\n", "queue_full");
+  expect_error(Submit(PaperSimWithSegments(1.0), "9").dump() + "\n", "queue_full");
   c.Send({{"type", "cancel"}, {"id", 10}, {"job_id", (*accepted)["job_id"]}});
   auto cancelled = c.ReadUntil("cancelled");
   ASSERT_TRUE(cancelled);
@@ -318,13 +303,13 @@ TEST(ServiceTest, QueuesAreFairBetweenConnections) {
   Client b(server.port());
   std::vector<std::string> a_jobs;
   for (int i = 0; i < 6; ++i) {
-    ASSERT_TRUE(a.Send(Submit(ShortPaperSim(0.5), Id('a', i))));
+    ASSERT_TRUE(a.Send(Submit(PaperSimWithSegments(0.5), Id('a', i))));
     auto accepted = a.ReadUntil("accepted");
     ASSERT_TRUE(accepted);
     a_jobs.push_back((*accepted)["job_id"]);
   }
   ASSERT_TRUE(first_job.WaitForArrivals(1, 60.0));  // A's first job holds the worker; five wait
-  ASSERT_TRUE(b.Send(Submit(ShortPaperSim(0.5), "b0")));
+  ASSERT_TRUE(b.Send(Submit(PaperSimWithSegments(0.5), "b0")));
   auto b_acc = b.ReadUntil("accepted");
   ASSERT_TRUE(b_acc);
   const std::string b_job = (*b_acc)["job_id"];
@@ -359,7 +344,7 @@ TEST(ServiceTest, AJobIsReportedRunningOnlyOnceTheStoreHasItRunning) {
   const OpenOnExit release{taken};
   Client submitter(server.port());
   Client watcher(server.port());
-  ASSERT_TRUE(submitter.Send(Submit(ShortPaperSim(0.5), "s")));
+  ASSERT_TRUE(submitter.Send(Submit(PaperSimWithSegments(0.5), "s")));
   auto accepted = submitter.ReadUntil("accepted");
   ASSERT_TRUE(accepted);
   const std::string job = (*accepted)["job_id"];
@@ -396,7 +381,7 @@ TEST(ServiceTest, ResubmitRunsTheStoredScenarioAndSeedAgainBitForBit) {
   const auto dir = FreshDir("resubmit");
   RunningService server(Options(dir));
   Client c(server.port());
-  json submit = Submit(ShortPaperSim(0.5), "first");
+  json submit = Submit(PaperSimWithSegments(0.5), "first");
   submit["options"]["seed"] = 7;
   ASSERT_TRUE(c.Send(submit));
   auto first = c.ReadUntil("result");
