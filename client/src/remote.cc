@@ -9,6 +9,7 @@
 #include <deque>
 #include <cstdio>
 #include <fstream>
+#include <optional>
 #include <sstream>
 
 #include <boost/asio.hpp>
@@ -61,6 +62,23 @@ int PrintError(const json& reply) {
   std::fprintf(stderr, "error: %s (%s)\n", reply.value("message", std::string("?")).c_str(),
                reply.value("code", std::string("?")).c_str());
   return 2;
+}
+
+// A request's reply, or the exit status of the command that asked: 3 when
+// no reply came, PrintError's for an error reply (either printed here).
+struct Answer {
+  std::optional<json> reply;
+  int exit_status = 0;
+};
+
+Answer Ask(RemoteConnection& c, const json& request) {
+  Result<json> reply = c.Call(request);
+  if (!reply) {
+    std::fprintf(stderr, "error: %s\n", reply.error().message.c_str());
+    return {std::nullopt, 3};
+  }
+  if (reply->value("type", "") == "error") return {std::nullopt, PrintError(*reply)};
+  return {std::move(reply).value(), 0};
 }
 
 void ProgressLine(bool tty, std::int64_t done, std::int64_t total, int* last_decile) {
@@ -492,12 +510,9 @@ Result<RemoteJobsResult> RunRemoteJobs(const std::string& server, const std::str
 int StatusCommand(const JobCommandOptions& options) {
   auto c = Connect(options.server, options.token);
   if (!c) return 3;
-  const Result<json> reply = c->Call({{"type", "status"}, {"id", 1}, {"job_id", options.job_id}});
-  if (!reply) {
-    std::fprintf(stderr, "error: %s\n", reply.error().message.c_str());
-    return 3;
-  }
-  if (reply->value("type", "") == "error") return PrintError(*reply);
+  const Answer answer = Ask(*c, {{"type", "status"}, {"id", 1}, {"job_id", options.job_id}});
+  if (!answer.reply) return answer.exit_status;
+  const std::optional<json>& reply = answer.reply;
   for (const auto& j : reply->value("jobs", json::array())) {
     std::printf("%s  %s", j.value("job_id", "").c_str(), j.value("state", "").c_str());
     if (j.contains("done") && j.contains("total")) {
@@ -513,12 +528,9 @@ int StatusCommand(const JobCommandOptions& options) {
 int CancelCommand(const JobCommandOptions& options) {
   auto c = Connect(options.server, options.token);
   if (!c) return 3;
-  const Result<json> reply = c->Call({{"type", "cancel"}, {"id", 1}, {"job_id", options.job_id}});
-  if (!reply) {
-    std::fprintf(stderr, "error: %s\n", reply.error().message.c_str());
-    return 3;
+  if (const Answer answer = Ask(*c, {{"type", "cancel"}, {"id", 1}, {"job_id", options.job_id}}); !answer.reply) {
+    return answer.exit_status;
   }
-  if (reply->value("type", "") == "error") return PrintError(*reply);
   std::printf("cancelled %s\n", options.job_id.c_str());
   return 0;
 }
@@ -526,12 +538,9 @@ int CancelCommand(const JobCommandOptions& options) {
 int ResultCommand(const JobCommandOptions& options) {
   auto c = Connect(options.server, options.token);
   if (!c) return 3;
-  const Result<json> reply = c->Call({{"type", "result"}, {"id", 1}, {"job_id", options.job_id}});
-  if (!reply) {
-    std::fprintf(stderr, "error: %s\n", reply.error().message.c_str());
-    return 3;
-  }
-  if (reply->value("type", "") == "error") return PrintError(*reply);
+  const Answer answer = Ask(*c, {{"type", "result"}, {"id", 1}, {"job_id", options.job_id}});
+  if (!answer.reply) return answer.exit_status;
+  const std::optional<json>& reply = answer.reply;
   const std::string state = reply->value("state", "");
   if (state != "finished") {
     std::printf("job %s: %s%s%s\n", options.job_id.c_str(), state.c_str(), reply->contains("error") ? ": " : "",
@@ -557,12 +566,9 @@ int ResultsCommand(const ResultsCommandOptions& options) {
     return SubmitAndFollow(*c, follow, request);
   }
   if (options.action == "list") {
-    const Result<json> reply = c->Call({{"type", "list"}, {"id", 1}, {"limit", options.limit}});
-    if (!reply) {
-      std::fprintf(stderr, "error: %s\n", reply.error().message.c_str());
-      return 3;
-    }
-    if (reply->value("type", "") == "error") return PrintError(*reply);
+    const Answer answer = Ask(*c, {{"type", "list"}, {"id", 1}, {"limit", options.limit}});
+    if (!answer.reply) return answer.exit_status;
+    const std::optional<json>& reply = answer.reply;
     std::printf("%-24s %-12s %-22s %s\n", "job", "state", "scenario", "scenario sha256");
     for (const auto& j : reply->value("jobs", json::array())) {
       std::printf("%-24s %-12s %-22s %.16s\n", j.value("job_id", "").c_str(), j.value("state", "").c_str(),
@@ -573,12 +579,9 @@ int ResultsCommand(const ResultsCommandOptions& options) {
   std::vector<servobench::server::RunMetrics> runs;
   std::vector<json> stored;
   for (const auto& id : options.job_ids) {
-    const Result<json> reply = c->Call({{"type", "result"}, {"id", id}, {"job_id", id}});
-    if (!reply) {
-      std::fprintf(stderr, "error: %s\n", reply.error().message.c_str());
-      return 3;
-    }
-    if (reply->value("type", "") == "error") return PrintError(*reply);
+    const Answer answer = Ask(*c, {{"type", "result"}, {"id", id}, {"job_id", id}});
+    if (!answer.reply) return answer.exit_status;
+    const std::optional<json>& reply = answer.reply;
     if (reply->value("state", "") != "finished") {
       std::fprintf(stderr, "error: job %s is %s, not finished\n", id.c_str(), reply->value("state", "").c_str());
       return 1;
