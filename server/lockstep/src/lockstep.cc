@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <charconv>
+#include <concepts>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -27,104 +28,112 @@ void AppendVector(std::string& out, const double* values, int n) {
   }
   out += ']';
 }
-void Append(std::string& out, const Eigen::Vector2d& v) { AppendVector(out, v.data(), 2); }
-void Append(std::string& out, const Eigen::Vector3d& v) { AppendVector(out, v.data(), 3); }
-void Append(std::string& out, const Eigen::Vector4d& v) { AppendVector(out, v.data(), 4); }
 void AppendInt(std::string& out, std::int64_t x) {
   char buf[24];
   const auto r = std::to_chars(buf, buf + sizeof buf, x);
   out.append(buf, r.ptr);
 }
 
+// One JSON value of the wire, appended to `out` (numbers as AppendNumber).
+void Put(std::string& out, double x) { AppendNumber(out, x); }
+void Put(std::string& out, bool b) { out += b ? "true" : "false"; }
+void Put(std::string& out, std::integral auto x) { AppendInt(out, static_cast<std::int64_t>(x)); }
+void Put(std::string& out, const Eigen::Vector2d& v) { AppendVector(out, v.data(), 2); }
+void Put(std::string& out, const Eigen::Vector3d& v) { AppendVector(out, v.data(), 3); }
+void Put(std::string& out, const Eigen::Vector4d& v) { AppendVector(out, v.data(), 4); }
+void Put(std::string& out, const Eigen::Matrix3d& m) {  // row by row
+  out += '[';
+  for (int r = 0; r < 3; ++r) {
+    if (r > 0) out += ',';
+    const Eigen::Vector3d row = m.row(r).transpose();
+    Put(out, row);
+  }
+  out += ']';
+}
+
+// Appends one JSON object to `out`, a field at a time: {"key":value,...}.
+// The closing brace is written when the writer goes out of scope.
+class ObjectWriter {
+ public:
+  explicit ObjectWriter(std::string& out) : out_(out) { out_ += '{'; }
+  ~ObjectWriter() { out_ += '}'; }
+  ObjectWriter(const ObjectWriter&) = delete;
+  ObjectWriter& operator=(const ObjectWriter&) = delete;
+
+  template <typename T>
+  ObjectWriter& Field(const char* key, const T& value) {
+    Put(Key(key), value);
+    return *this;
+  }
+  // The field's key; the caller appends its value to the returned string.
+  std::string& Key(const char* key) {
+    out_ += first_ ? "\"" : ",\"";
+    first_ = false;
+    out_ += key;
+    out_ += "\":";
+    return out_;
+  }
+
+ private:
+  std::string& out_;
+  bool first_ = true;
+};
+
 void AppendGoal(std::string& out, std::span<const ctl::FeatureGoal> goal) {
   out += '[';
   for (std::size_t i = 0; i < goal.size(); ++i) {
     if (i > 0) out += ',';
-    out += "{\"normalized\":";
-    Append(out, goal[i].s);
-    out += ",\"depth_m\":";
-    AppendNumber(out, goal[i].depth_m);
-    out += '}';
+    ObjectWriter(out).Field("normalized", goal[i].s).Field("depth_m", goal[i].depth_m);
   }
   out += ']';
 }
 
 void AppendSetup(std::string& out, const ctl::ControllerSetup& s) {
-  out += "{\"mass_kg\":";
-  AppendNumber(out, s.believed.mass_kg);
-  out += ",\"inertia_kgm2\":";
-  Append(out, s.believed.inertia_kgm2);
-  out += ",\"gravity_mps2\":";
-  AppendNumber(out, s.believed.gravity_mps2);
-  out += ",\"R_BC\":[";
-  for (int r = 0; r < 3; ++r) {
-    if (r > 0) out += ',';
-    const Eigen::Vector3d row = s.mount.R_BC.row(r).transpose();
-    Append(out, row);
-  }
-  out += "],\"p_BC_m\":";
-  Append(out, s.mount.p_BC_m);
-  out += ",\"intrinsics\":{\"fx_px\":";
-  AppendNumber(out, s.intrinsics.fx_px);
-  out += ",\"fy_px\":";
-  AppendNumber(out, s.intrinsics.fy_px);
-  out += ",\"cx_px\":";
-  AppendNumber(out, s.intrinsics.cx_px);
-  out += ",\"cy_px\":";
-  AppendNumber(out, s.intrinsics.cy_px);
-  out += ",\"width_px\":";
-  AppendInt(out, s.intrinsics.width_px);
-  out += ",\"height_px\":";
-  AppendInt(out, s.intrinsics.height_px);
-  out += "},\"control_period_s\":";
-  AppendNumber(out, s.control_period_s);
-  out += ",\"num_points\":";
-  AppendInt(out, s.num_points);
-  out += ",\"goal\":";
-  AppendGoal(out, s.goal);
-  out += ",\"goal_yaw_rad\":";
-  AppendNumber(out, s.goal_yaw_rad);
-  out += '}';
+  ObjectWriter w(out);
+  w.Field("mass_kg", s.believed.mass_kg)
+      .Field("inertia_kgm2", s.believed.inertia_kgm2)
+      .Field("gravity_mps2", s.believed.gravity_mps2)
+      .Field("R_BC", s.mount.R_BC)
+      .Field("p_BC_m", s.mount.p_BC_m);
+  ObjectWriter(w.Key("intrinsics"))
+      .Field("fx_px", s.intrinsics.fx_px)
+      .Field("fy_px", s.intrinsics.fy_px)
+      .Field("cx_px", s.intrinsics.cx_px)
+      .Field("cy_px", s.intrinsics.cy_px)
+      .Field("width_px", s.intrinsics.width_px)
+      .Field("height_px", s.intrinsics.height_px);
+  w.Field("control_period_s", s.control_period_s).Field("num_points", s.num_points);
+  AppendGoal(w.Key("goal"), s.goal);
+  w.Field("goal_yaw_rad", s.goal_yaw_rad);
 }
 
 void AppendObservation(std::string& out, int index, const ctl::Observation& o) {
-  out += "{\"index\":";
-  AppendInt(out, index);
-  out += ",\"features\":[";
+  ObjectWriter w(out);
+  w.Field("index", index);
+  std::string& features = w.Key("features");
+  features += '[';
   for (std::size_t i = 0; i < o.features.size(); ++i) {
     const ctl::FeatureSample& f = o.features[i];
-    if (i > 0) out += ',';
-    out += "{\"pixel_px\":";
-    Append(out, f.pixel_px);
-    out += ",\"normalized\":";
-    Append(out, f.normalized);
-    out += ",\"depth_m\":";
-    AppendNumber(out, f.depth_m);
-    out += f.valid ? ",\"valid\":true}" : ",\"valid\":false}";
+    if (i > 0) features += ',';
+    ObjectWriter(features)
+        .Field("pixel_px", f.pixel_px)
+        .Field("normalized", f.normalized)
+        .Field("depth_m", f.depth_m)
+        .Field("valid", f.valid);
   }
-  out += "],\"desired\":";
-  AppendGoal(out, o.desired);
-  out += ",\"segment\":";
-  AppendInt(out, o.segment);
-  out += o.goal_changed ? ",\"goal_changed\":true" : ",\"goal_changed\":false";
-  out += ",\"goal_yaw_rad\":";
-  AppendNumber(out, o.goal_yaw_rad);
-  out += ",\"p_W_m\":";
-  Append(out, o.p_W_m);
-  out += ",\"v_W_mps\":";
-  Append(out, o.v_W_mps);
+  features += ']';
+  AppendGoal(w.Key("desired"), o.desired);
   const Eigen::Vector4d q(o.q_WB.w(), o.q_WB.x(), o.q_WB.y(), o.q_WB.z());
-  out += ",\"q_WB\":";
-  Append(out, q);
-  out += ",\"rpy_rad\":";
-  Append(out, o.rpy_rad);
-  out += ",\"omega_B_radps\":";
-  Append(out, o.omega_B_radps);
-  out += ",\"specific_force_B_mps2\":";
-  Append(out, o.specific_force_B_mps2);
-  out += ",\"last_command\":";
-  Append(out, o.last_command.value);
-  out += '}';
+  w.Field("segment", o.segment)
+      .Field("goal_changed", o.goal_changed)
+      .Field("goal_yaw_rad", o.goal_yaw_rad)
+      .Field("p_W_m", o.p_W_m)
+      .Field("v_W_mps", o.v_W_mps)
+      .Field("q_WB", q)
+      .Field("rpy_rad", o.rpy_rad)
+      .Field("omega_B_radps", o.omega_B_radps)
+      .Field("specific_force_B_mps2", o.specific_force_B_mps2)
+      .Field("last_command", o.last_command.value);
 }
 
 // ---------------------------------------------------------------- reading
@@ -412,15 +421,11 @@ void EventWriter::ControllerStart(std::string& out, std::int64_t trial, std::opt
   for (std::size_t i = 0; i < vehicles.size(); ++i) {
     const StartVehicle& v = vehicles[i];
     if (i > 0) out += ',';
-    out += "{\"index\":";
-    AppendInt(out, v.index);
-    out += ",\"name\":";
-    out += JsonText(json(std::string(v.name)));
-    out += ",\"command\":\"";
-    out += ctl::ToString(v.level);
-    out += "\",\"setup\":";
-    AppendSetup(out, *v.setup);
-    out += '}';
+    ObjectWriter w(out);
+    w.Field("index", v.index);
+    w.Key("name") += JsonText(json(std::string(v.name)));
+    w.Key("command") += JsonText(json(std::string(ctl::ToString(v.level))));
+    AppendSetup(w.Key("setup"), *v.setup);
   }
   out += "]}\n";
 }
@@ -649,7 +654,7 @@ void AppendCommand(std::string& out, const json& id, std::string_view job_id, st
   out += ",\"commands\":[";
   for (std::size_t i = 0; i < commands.size(); ++i) {
     if (i > 0) out += ',';
-    Append(out, commands[i].value);
+    Put(out, commands[i].value);
   }
   out += "]}\n";
 }
