@@ -14,6 +14,7 @@ add_library(servobench_physics
   src/camera.cc
   src/marker_camera.cc
   src/marker_renderer.cc
+  src/marker_raster.cc
   src/marker_edges.cc
   src/kinematic_body.cc
   src/world.cc

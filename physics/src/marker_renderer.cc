@@ -15,9 +15,11 @@
 #include "servobench/physics/marker_camera.h"
 
 #include "marker_edges.h"
+#include "marker_render_internal.h"
 
 namespace servobench::physics {
-namespace {
+
+namespace internal {
 
 std::uint64_t Mix64(std::uint64_t x) {
   x += 0x9E3779B97F4A7C15ULL;
@@ -29,7 +31,6 @@ std::uint64_t Mix64(std::uint64_t x) {
 // Standard normal quantiles at (i + 0.5) / N (Newton on erfc): a noise
 // sample is the entry a hash of (seed, frame, pixel) picks, so it does not
 // depend on which region is rendered. N = 65536 truncates at 4.3 sigma.
-constexpr int kNoiseTableBits = 16;
 const std::vector<float>& NormalTable() {
   static const std::vector<float> table = [] {
     const int n = 1 << kNoiseTableBits;
@@ -50,6 +51,17 @@ const std::vector<float>& NormalTable() {
   }();
   return table;
 }
+
+}  // namespace internal
+
+using internal::kGammaLutMax;
+using internal::kNoiseTableBits;
+using internal::Mix64;
+using internal::NormalTable;
+using internal::PoseTC;
+using internal::SheetSampler;
+
+namespace {
 
 double MicrosSince(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start).count();
@@ -74,9 +86,6 @@ Eigen::Matrix3d ExpSo3(const Eigen::Vector3d& w) {
 // ArUco reports corners top-left, top-right, bottom-right, bottom-left of the
 // texture; texture top-left is (-x, +y) of T. Target point i is ArUco corner kToAruco[i].
 constexpr std::array<int, 4> kToAruco = {1, 0, 3, 2};
-
-// The display curve as a table over 2^16 linear levels (pow per pixel costs more than the rest of Expose).
-constexpr int kGammaLutMax = 65535;
 
 // The normalised ray at every pixel centre of a distorted camera, row-major:
 // one cv::undistortPoints solve per pixel (seconds for 1280 x 720), so a
@@ -111,40 +120,6 @@ std::shared_ptr<const std::vector<Eigen::Vector2f>> UndistortionTable(const Came
 }
 
 }  // namespace
-
-struct MarkerRenderer::Impl {
-  MarkerTexture texture;
-  cv::Ptr<cv::aruco::Dictionary> dictionary;
-  cv::Ptr<cv::aruco::DetectorParameters> detector;
-  bool pinhole = true;
-  // Normalised ray (x, y) at every pixel centre, row-major (distorted cameras only).
-  std::shared_ptr<const std::vector<Eigen::Vector2f>> rays;
-  double corner_radius_sq_px = 1.0;
-  std::vector<std::uint8_t> gamma_lut;  // 8-bit output of the linear level i / kGammaLutMax (gamma != 1)
-  std::vector<float> linear;            // `lines` refinement: linear level of each 8-bit value (the inverse display curve)
-
-  // The undistorted ray through image point (u, v) (pixel units, centres at integers).
-  Eigen::Vector2d Ray(const CameraIntrinsics& in, double u, double v) const {
-    if (pinhole) return {(u - in.cx_px) / in.fx_px, (v - in.cy_px) / in.fy_px};
-    const double uc = std::clamp(u, 0.0, in.width_px - 1.0);
-    const double vc = std::clamp(v, 0.0, in.height_px - 1.0);
-    const int iu = std::min(static_cast<int>(uc), in.width_px - 2 < 0 ? 0 : in.width_px - 2);
-    const int iv = std::min(static_cast<int>(vc), in.height_px - 2 < 0 ? 0 : in.height_px - 2);
-    const double a = uc - iu;
-    const double b = vc - iv;
-    const auto at = [&](int x, int y) {
-      const int xx = std::min(x, in.width_px - 1);
-      const int yy = std::min(y, in.height_px - 1);
-      return (*rays)[static_cast<std::size_t>(yy) * static_cast<std::size_t>(in.width_px) + static_cast<std::size_t>(xx)]
-          .cast<double>();
-    };
-    Eigen::Vector2d r = (1 - a) * (1 - b) * at(iu, iv) + a * (1 - b) * at(iu + 1, iv) + (1 - a) * b * at(iu, iv + 1) +
-                        a * b * at(iu + 1, iv + 1);
-    // Outside the table (a sample beyond the border pixel centre): extrapolate linearly.
-    if (u != uc || v != vc) r += Eigen::Vector2d((u - uc) / in.fx_px, (v - vc) / in.fy_px);
-    return r;
-  }
-};
 
 MarkerRenderer::MarkerRenderer(const CameraParams& camera, const RenderParams& params)
     : camera_(camera), params_(params), impl_(std::make_unique<Impl>()) {
@@ -253,48 +228,6 @@ std::array<int, 4> MarkerRenderer::SheetRegion(std::span<const TargetInCamera> p
   return {x0, y0, x1 - x0, y1 - y0};
 }
 
-namespace {
-
-struct PoseTC {
-  Eigen::Matrix3d R_TC;
-  Eigen::Vector3d p_TC_m;  // camera centre in T
-};
-
-// What a ray hits: a marker cell (>= 0, row-major), or one of these.
-constexpr int kBackground = -1;
-constexpr int kQuietZone = -2;
-constexpr int kSheetBack = -3;
-
-}  // namespace
-
-// The sheet as seen along rays: cell ids and their reflectance.
-struct SheetSampler {
-  const MarkerTexture& tex;
-  const PhotometricParams& ph;
-  double half;
-  double sheet_half;
-  double cell_m;
-
-  [[nodiscard]] int Hit(const PoseTC& p, const Eigen::Vector2d& ray) const {
-    const Eigen::Vector3d a = p.R_TC * Eigen::Vector3d(ray.x(), ray.y(), 1.0);
-    const double lambda = -p.p_TC_m.z() / a.z();
-    if (!(lambda > 0.0)) return kBackground;
-    const double x = p.p_TC_m.x() + lambda * a.x();
-    const double y = p.p_TC_m.y() + lambda * a.y();
-    if (std::abs(x) > sheet_half || std::abs(y) > sheet_half) return kBackground;
-    if (!(p.p_TC_m.z() > 0.0)) return kSheetBack;
-    if (std::abs(x) >= half || std::abs(y) >= half) return kQuietZone;
-    const int col = std::clamp(static_cast<int>((x + half) / cell_m), 0, tex.cells - 1);
-    const int row = std::clamp(static_cast<int>((half - y) / cell_m), 0, tex.cells - 1);
-    return row * tex.cells + col;
-  }
-  [[nodiscard]] double Reflectance(int hit) const {
-    if (hit == kBackground) return ph.background_level;
-    if (hit < 0) return ph.white_level;
-    return tex.white[static_cast<std::size_t>(hit)] ? ph.white_level : ph.black_level;
-  }
-};
-
 // Radiance (mean reflectance) of each pixel of `rect` (a part of the image
 // rectangle `img`), over the poses. A pixel whose four corners hit the same
 // convex piece (one marker cell, or all background / quiet zone away from
@@ -302,7 +235,7 @@ struct SheetSampler {
 // pixel is integrated with N samples in an N-rooks pattern (every sample on
 // its own row and column of an N x N grid), so an axis-aligned edge is
 // resolved to 1/N of a pixel.
-void MarkerRenderer::RenderSheet(std::span<const TargetInCamera> poses, const std::array<int, 4>& rect,
+void MarkerRenderer::RenderSheetReference(std::span<const TargetInCamera> poses, const std::array<int, 4>& rect,
                                  std::vector<float>& radiance, const std::array<int, 4>& img) const {
   const CameraIntrinsics& in = camera_.intrinsics;
   const SheetSampler sheet{impl_->texture, params_.photometric, 0.5 * params_.marker.size_m,
@@ -387,7 +320,7 @@ void MarkerRenderer::MarkForcedPixels(std::span<const TargetInCamera> poses, con
 }
 
 // Radiance -> electrons (vignetting, exposure) -> noise -> DN (gain, gamma, 8 bits).
-void MarkerRenderer::Expose(const std::vector<float>& radiance, std::uint64_t seed, std::uint64_t frame_index,
+void MarkerRenderer::ExposeReference(const std::vector<float>& radiance, std::uint64_t seed, std::uint64_t frame_index,
                             GrayImage& image) const {
   const CameraIntrinsics& in = camera_.intrinsics;
   const PhotometricParams& ph = params_.photometric;
@@ -424,6 +357,16 @@ void MarkerRenderer::Expose(const std::vector<float>& radiance, std::uint64_t se
 
 GrayImage MarkerRenderer::Render(std::span<const TargetInCamera> poses, const std::array<int, 4>& region,
                                  std::uint64_t seed, std::uint64_t frame_index) const {
+  return RenderWith(poses, region, seed, frame_index, false);
+}
+
+GrayImage MarkerRenderer::RenderReference(std::span<const TargetInCamera> poses, const std::array<int, 4>& region,
+                                          std::uint64_t seed, std::uint64_t frame_index) const {
+  return RenderWith(poses, region, seed, frame_index, true);
+}
+
+GrayImage MarkerRenderer::RenderWith(std::span<const TargetInCamera> poses, const std::array<int, 4>& region,
+                                     std::uint64_t seed, std::uint64_t frame_index, bool reference) const {
   GrayImage image;
   image.x0 = region[0];
   image.y0 = region[1];
@@ -438,8 +381,18 @@ GrayImage MarkerRenderer::Render(std::span<const TargetInCamera> poses, const st
   const int y0 = std::max(region[1], sheet[1]);
   const int x1 = std::min(region[0] + region[2], sheet[0] + sheet[2]);
   const int y1 = std::min(region[1] + region[3], sheet[1] + sheet[3]);
-  if (x1 > x0 && y1 > y0) RenderSheet(poses, {x0, y0, x1 - x0, y1 - y0}, radiance, region);
-  Expose(radiance, seed, frame_index, image);
+  if (x1 > x0 && y1 > y0) {
+    if (reference) {
+      RenderSheetReference(poses, {x0, y0, x1 - x0, y1 - y0}, radiance, region);
+    } else {
+      RenderSheet(poses, {x0, y0, x1 - x0, y1 - y0}, radiance, region);
+    }
+  }
+  if (reference) {
+    ExposeReference(radiance, seed, frame_index, image);
+  } else {
+    Expose(radiance, seed, frame_index, image);
+  }
   return image;
 }
 

@@ -10,3 +10,4 @@ target_include_directories(physics_camera_test SYSTEM PRIVATE ${OpenCV_INCLUDE_D
 servobench_add_test(physics kinematic_body LIBS servobench::physics)
 servobench_add_test(physics validation LIBS servobench::physics)
 servobench_add_test(physics marker_camera LIBS servobench::physics)
+servobench_add_test(physics marker_raster LIBS servobench::physics)

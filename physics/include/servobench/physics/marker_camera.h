@@ -189,6 +189,11 @@ class MarkerRenderer {
   // Renders `region` of the frame. frame_index and seed select the noise.
   [[nodiscard]] GrayImage Render(std::span<const TargetInCamera> poses, const std::array<int, 4>& region,
                                  std::uint64_t seed, std::uint64_t frame_index) const;
+  // The same image by the unoptimised renderer (every pixel corner's hit
+  // computed, lround per pixel): kept as the reference the fast renderer is
+  // tested against (tests/physics/marker_raster_test.cc); not for the loop.
+  [[nodiscard]] GrayImage RenderReference(std::span<const TargetInCamera> poses, const std::array<int, 4>& region,
+                                          std::uint64_t seed, std::uint64_t frame_index) const;
   // Detects the marker in an image (a region or the full frame).
   [[nodiscard]] std::optional<std::array<Eigen::Vector2d, 4>> Detect(const GrayImage& image) const;
 
@@ -200,12 +205,19 @@ class MarkerRenderer {
 
  private:
   struct Impl;
+  [[nodiscard]] GrayImage RenderWith(std::span<const TargetInCamera> poses, const std::array<int, 4>& region,
+                                     std::uint64_t seed, std::uint64_t frame_index, bool reference) const;
+  // Fast (marker_raster.cc) and reference (marker_renderer.cc) versions of the same images.
   void RenderSheet(std::span<const TargetInCamera> poses, const std::array<int, 4>& rect, std::vector<float>& radiance,
                    const std::array<int, 4>& image_rect) const;
+  void RenderSheetReference(std::span<const TargetInCamera> poses, const std::array<int, 4>& rect,
+                            std::vector<float>& radiance, const std::array<int, 4>& image_rect) const;
   void MarkForcedPixels(std::span<const TargetInCamera> poses, const std::array<int, 4>& rect,
                         std::vector<std::uint8_t>& forced) const;
   void Expose(const std::vector<float>& radiance, std::uint64_t seed, std::uint64_t frame_index,
               GrayImage& image) const;
+  void ExposeReference(const std::vector<float>& radiance, std::uint64_t seed, std::uint64_t frame_index,
+                       GrayImage& image) const;
 
   CameraParams camera_;
   RenderParams params_;

@@ -1,0 +1,321 @@
+// MarkerRenderer::RenderSheet and Expose: the fast renderer. It computes the
+// same images as the reference (RenderSheetReference, ExposeReference in
+// marker_renderer.cc; test tests/physics/marker_raster_test.cc) with less
+// work:
+//
+// - Tiles. The pixel corners are grouped in tiles of kTile x kTile pixels.
+//   For a pinhole camera, image -> target plane is a projective map: where
+//   the ray direction keeps its side of the plane over a tile, the tile maps
+//   to the convex hull of its four corners' plane points. When those four
+//   lie, with a margin of kMarginM, inside one convex piece of the sheet's
+//   plane (a marker cell, one straight strip of the quiet zone, the half-plane
+//   beyond one sheet edge, the back of the sheet), every pixel corner and
+//   every sample inside the tile hits that piece: the reference would find
+//   the pixels uniform, and they take that piece's value without a single
+//   per-corner intersection. The margin (1e-9 m) is far above the rounding
+//   error of the intersection (about 1e-15 m), so the shortcut decides
+//   exactly as the reference does. Other tiles compute every corner's hit as
+//   the reference does.
+// - Per pose and pixel, the same test on the pixel's own corners: with motion
+//   blur, a sample of a pose whose four pixel corners lie in one piece is not
+//   intersected (its hit is known).
+// - Rays of a pinhole camera from per-column and per-row tables (the same
+//   arithmetic as the reference, computed once per frame).
+// - Expose: per-row loops, a rounding that equals std::lround on [0, 2^31).
+// Distorted cameras: the pixel -> ray map is the table interpolation, not
+// projective, so no tile shortcut (every corner is computed, as before).
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <vector>
+
+#include "servobench/physics/marker_camera.h"
+
+#include "marker_render_internal.h"
+
+namespace servobench::physics {
+namespace {
+
+using internal::kBackground;
+using internal::kQuietZone;
+using internal::kSheetBack;
+using internal::PoseTC;
+using internal::SheetSampler;
+
+// Convex pieces of the target's plane: a marker cell (>= 0, its hit id), or one of these.
+constexpr int kUnknown = std::numeric_limits<int>::min();  // within the margin of an outline, or a grazing ray
+constexpr int kBeyondRight = -10;
+constexpr int kBeyondLeft = -11;
+constexpr int kBeyondTop = -12;
+constexpr int kBeyondBottom = -13;
+constexpr int kQuietTop = -20;
+constexpr int kQuietBottom = -21;
+constexpr int kQuietRight = -22;
+constexpr int kQuietLeft = -23;
+constexpr int kBack = -30;
+constexpr double kMarginM = 1e-9;
+constexpr double kMaxLambda = 1e5;  // beyond: the plane point's rounding error could approach the margin
+
+int PieceHit(int piece) {
+  if (piece >= 0) return piece;
+  if (piece <= kBeyondRight && piece >= kBeyondBottom) return kBackground;
+  if (piece <= kQuietTop && piece >= kQuietLeft) return kQuietZone;
+  return kSheetBack;
+}
+
+// The convex piece that holds the plane point (x, y) with kMarginM to spare, or kUnknown.
+int Piece(const SheetSampler& s, const PoseTC& p, double x, double y) {
+  const double sh = s.sheet_half;
+  const double h = s.half;
+  const double e = kMarginM;
+  if (x > sh + e) return kBeyondRight;
+  if (x < -sh - e) return kBeyondLeft;
+  if (y > sh + e) return kBeyondTop;
+  if (y < -sh - e) return kBeyondBottom;
+  if (!(std::abs(x) < sh - e && std::abs(y) < sh - e)) return kUnknown;
+  if (!(p.p_TC_m.z() > 0.0)) return kBack;
+  if (y > h + e) return kQuietTop;
+  if (y < -h - e) return kQuietBottom;
+  if (x > h + e) return kQuietRight;
+  if (x < -h - e) return kQuietLeft;
+  if (!(std::abs(x) < h - e && std::abs(y) < h - e)) return kUnknown;
+  const double cu = (x + h) / s.cell_m;
+  const double cv = (h - y) / s.cell_m;
+  const double ec = e / s.cell_m;
+  const int col = static_cast<int>(cu);
+  const int row = static_cast<int>(cv);
+  if (col >= s.tex.cells || row >= s.tex.cells) return kUnknown;
+  if (cu - col < ec || col + 1 - cu < ec || cv - row < ec || row + 1 - cv < ec) return kUnknown;
+  return row * s.tex.cells + col;
+}
+
+struct Corner {
+  int hit = kBackground;  // SheetSampler::Hit, bit for bit
+  int piece = kUnknown;
+};
+
+constexpr int kTile = 4;  // pixels; distorted cameras: 2 kTile (fewer corners computed twice)
+
+Corner Classify(const SheetSampler& s, const PoseTC& p, const Eigen::Vector2d& ray, bool projective) {
+  const Eigen::Vector3d a = p.R_TC * Eigen::Vector3d(ray.x(), ray.y(), 1.0);
+  const double lambda = -p.p_TC_m.z() / a.z();
+  if (!(lambda > 0.0)) return {kBackground, kUnknown};
+  const double x = p.p_TC_m.x() + lambda * a.x();
+  const double y = p.p_TC_m.y() + lambda * a.y();
+  const bool safe = projective && lambda > 1e-9 && lambda < kMaxLambda;
+  return {s.HitAt(p, x, y), safe ? Piece(s, p, x, y) : kUnknown};
+}
+
+// The piece shared by four corners, or kUnknown.
+int Common(int a, int b, int c, int d) { return a == b && a == c && a == d ? a : kUnknown; }
+
+// Exactly std::lround(x) for x in [0, 2^31): x + 0.5 rounds up only for the
+// largest double below 0.5 (then the answer is 0).
+int RoundNonNegative(double x) { return x < 0.5 ? 0 : static_cast<int>(x + 0.5); }
+
+// Rays at pixel corners and samples, as the reference's Impl::Ray computes them.
+struct RayGrid {
+  const std::vector<Eigen::Vector2f>* table;  // null: pinhole
+  const CameraIntrinsics& in;
+  std::array<int, 4> rect;
+  int n;
+  int stride;
+  std::vector<double> corner_x, corner_y, sample_x, sample_y;  // pinhole only
+
+  RayGrid(const std::vector<Eigen::Vector2f>* t, const CameraIntrinsics& intrinsics, const std::array<int, 4>& r,
+          int samples, int s)
+      : table(t), in(intrinsics), rect(r), n(samples), stride(s) {
+    if (table != nullptr) return;
+    for (int x = 0; x <= rect[2]; ++x) corner_x.push_back(Ray(rect[0] + x - 0.5, 0.0).x());
+    for (int y = 0; y <= rect[3]; ++y) corner_y.push_back(Ray(0.0, rect[1] + y - 0.5).y());
+    for (int x = 0; x < rect[2]; ++x) {
+      for (int k = 0; k < n; ++k) sample_x.push_back(Ray((rect[0] + x) + Du(k), 0.0).x());
+    }
+    for (int y = 0; y < rect[3]; ++y) {
+      for (int k = 0; k < n; ++k) sample_y.push_back(Ray(0.0, (rect[1] + y) + Dv(k)).y());
+    }
+  }
+  [[nodiscard]] Eigen::Vector2d Ray(double u, double v) const { return internal::UndistortedRay(in, table, u, v); }
+  [[nodiscard]] double Du(int k) const { return (k + 0.5) / n - 0.5; }
+  [[nodiscard]] double Dv(int k) const { return ((k * stride) % n + 0.5) / n - 0.5; }
+  // Corner (x, y) of the rect's pixel grid: image point (rect0 + x - 1/2, rect1 + y - 1/2).
+  [[nodiscard]] Eigen::Vector2d Corner(int x, int y) const {
+    if (table == nullptr) return {corner_x[static_cast<std::size_t>(x)], corner_y[static_cast<std::size_t>(y)]};
+    return Ray(rect[0] + x - 0.5, rect[1] + y - 0.5);
+  }
+  [[nodiscard]] Eigen::Vector2d Sample(int x, int y, int k) const {
+    if (table == nullptr) {
+      return {sample_x[static_cast<std::size_t>(x * n + k)], sample_y[static_cast<std::size_t>(y * n + k)]};
+    }
+    return Ray((rect[0] + x) + Du(k), (rect[1] + y) + Dv(k));
+  }
+};
+
+struct TileScratch {
+  std::vector<Corner> corners;  // per pose, the tile's (width + 1) x (height + 1) pixel corners
+  std::vector<int> pose_piece;  // per pose: the piece of the whole tile, or kUnknown
+  std::vector<int> pixel_piece; // per pose: the piece of the whole pixel, or kUnknown
+};
+
+// One tile `t` (x, y, width, height in rect-local pixels) of RenderSheet.
+void RenderTile(const SheetSampler& sheet, std::span<const PoseTC> tc, const RayGrid& rays, const std::array<int, 4>& t,
+                const std::vector<std::uint8_t>& forced, TileScratch& scratch, std::vector<float>& radiance,
+                const std::array<int, 4>& img, bool projective) {
+  const std::array<int, 4>& rect = rays.rect;
+  const std::size_t np = tc.size();
+  const int cw = t[2] + 1;
+  const std::size_t per_pose = static_cast<std::size_t>(cw) * static_cast<std::size_t>(t[3] + 1);
+  // Corners of the poses whose piece is not known for the whole tile.
+  for (std::size_t j = 0; j < np; ++j) {
+    if (scratch.pose_piece[j] != kUnknown) continue;
+    for (int y = 0; y <= t[3]; ++y) {
+      for (int x = 0; x <= t[2]; ++x) {
+        scratch.corners[j * per_pose + static_cast<std::size_t>(y * cw + x)] =
+            Classify(sheet, tc[j], rays.Corner(t[0] + x, t[1] + y), projective);
+      }
+    }
+  }
+  const int n = rays.n;
+  const double weight = 1.0 / (double(n) * double(np));
+  std::vector<int>& known = scratch.pixel_piece;  // per pose: the piece of the whole pixel, or kUnknown
+  known.resize(np);
+  for (int y = 0; y < t[3]; ++y) {
+    for (int x = 0; x < t[2]; ++x) {
+      const int rx = t[0] + x;
+      const int ry = t[1] + y;
+      bool uniform = forced[static_cast<std::size_t>(ry) * static_cast<std::size_t>(rect[2]) + static_cast<std::size_t>(rx)] == 0;
+      double sum = 0.0;
+      for (std::size_t j = 0; j < np; ++j) {
+        if (scratch.pose_piece[j] != kUnknown) {
+          known[j] = scratch.pose_piece[j];
+          sum += sheet.Reflectance(PieceHit(known[j]));
+          continue;
+        }
+        const Corner* c0 = &scratch.corners[j * per_pose + static_cast<std::size_t>(y * cw + x)];
+        const Corner* c1 = c0 + cw;
+        known[j] = Common(c0[0].piece, c0[1].piece, c1[0].piece, c1[1].piece);
+        uniform = uniform && c0[1].hit == c0[0].hit && c1[0].hit == c0[0].hit && c1[1].hit == c0[0].hit;
+        sum += sheet.Reflectance(c0[0].hit);
+      }
+      if (uniform) {
+        sum /= double(np);
+      } else {
+        const bool all_known = std::none_of(known.begin(), known.end(), [](int p) { return p == kUnknown; });
+        sum = 0.0;
+        for (int k = 0; k < n; ++k) {
+          const Eigen::Vector2d ray = all_known ? Eigen::Vector2d::Zero() : rays.Sample(rx, ry, k);
+          for (std::size_t j = 0; j < np; ++j) {
+            sum += sheet.Reflectance(known[j] != kUnknown ? PieceHit(known[j]) : sheet.Hit(tc[j], ray));
+          }
+        }
+        sum *= weight;
+      }
+      radiance[static_cast<std::size_t>(rect[1] + ry - img[1]) * static_cast<std::size_t>(img[2]) +
+               static_cast<std::size_t>(rect[0] + rx - img[0])] = static_cast<float>(sum);
+    }
+  }
+}
+
+}  // namespace
+
+// The same radiance as RenderSheetReference (see the top of this file).
+void MarkerRenderer::RenderSheet(std::span<const TargetInCamera> poses, const std::array<int, 4>& rect,
+                                 std::vector<float>& radiance, const std::array<int, 4>& img) const {
+  const SheetSampler sheet{impl_->texture, params_.photometric, 0.5 * params_.marker.size_m,
+                           0.5 * params_.marker.size_m + params_.marker.quiet_zone_m,
+                           params_.marker.size_m / impl_->texture.cells};
+  std::vector<PoseTC> tc;
+  for (const TargetInCamera& p : poses) tc.push_back({p.R_CT.transpose(), -(p.R_CT.transpose() * p.p_CT_m)});
+  const int n = params_.supersampling;
+  int stride = std::max(1, static_cast<int>(std::lround(std::sqrt(double(n)))));
+  while (std::gcd(stride, n) != 1) ++stride;
+  const RayGrid rays(impl_->pinhole ? nullptr : impl_->rays.get(), camera_.intrinsics, rect, n, stride);
+  std::vector<std::uint8_t> forced(static_cast<std::size_t>(rect[2]) * static_cast<std::size_t>(rect[3]), 0);
+  MarkForcedPixels(poses, rect, forced);
+  const bool projective = impl_->pinhole;
+  const int tile = projective ? kTile : 2 * kTile;
+  const int tw = (rect[2] + tile - 1) / tile;
+  const int th = (rect[3] + tile - 1) / tile;
+  // Pieces at the tile corners, per pose.
+  const std::size_t tiles_row = static_cast<std::size_t>(tw) + 1;
+  std::vector<int> tile_piece(tc.size() * tiles_row * (static_cast<std::size_t>(th) + 1), kUnknown);
+  if (projective) {
+    for (std::size_t j = 0; j < tc.size(); ++j) {
+      for (int ty = 0; ty <= th; ++ty) {
+        for (int tx = 0; tx <= tw; ++tx) {
+          const Eigen::Vector2d ray = rays.Corner(std::min(tx * tile, rect[2]), std::min(ty * tile, rect[3]));
+          tile_piece[(j * (static_cast<std::size_t>(th) + 1) + static_cast<std::size_t>(ty)) * tiles_row +
+                     static_cast<std::size_t>(tx)] = Classify(sheet, tc[j], ray, true).piece;
+        }
+      }
+    }
+  }
+  TileScratch scratch;
+  scratch.corners.resize(tc.size() * static_cast<std::size_t>(tile + 1) * static_cast<std::size_t>(tile + 1));
+  scratch.pose_piece.resize(tc.size());
+  for (int ty = 0; ty < th; ++ty) {
+    for (int tx = 0; tx < tw; ++tx) {
+      for (std::size_t j = 0; j < tc.size(); ++j) {
+        const int* row0 = &tile_piece[(j * (static_cast<std::size_t>(th) + 1) + static_cast<std::size_t>(ty)) * tiles_row];
+        const int* row1 = row0 + tiles_row;
+        scratch.pose_piece[j] = Common(row0[tx], row0[tx + 1], row1[tx], row1[tx + 1]);
+      }
+      const std::array<int, 4> t = {tx * tile, ty * tile, std::min(tile, rect[2] - tx * tile),
+                                    std::min(tile, rect[3] - ty * tile)};
+      RenderTile(sheet, tc, rays, t, forced, scratch, radiance, img, projective);
+    }
+  }
+}
+
+// The same DN as ExposeReference: the same double arithmetic per pixel,
+// loops per row, the vignetting's column terms from a table, and
+// RoundNonNegative for std::lround.
+void MarkerRenderer::Expose(const std::vector<float>& radiance, std::uint64_t seed, std::uint64_t frame_index,
+                            GrayImage& image) const {
+  const CameraIntrinsics& in = camera_.intrinsics;
+  const PhotometricParams& ph = params_.photometric;
+  const std::vector<float>& normal = internal::NormalTable();
+  const std::uint64_t frame_key = internal::Mix64(seed ^ internal::Mix64(frame_index + 0x51ED27A3ULL));
+  const bool noisy = ph.shot_noise || ph.read_noise_e > 0.0;
+  const double read_var = ph.read_noise_e * ph.read_noise_e;
+  const double e_per_level = ph.electrons_per_ms * ph.exposure_ms;
+  const bool linear = 1.0 / ph.gamma == 1.0;  // as the reference decides
+  const std::size_t w = static_cast<std::size_t>(image.width);
+  std::vector<double> du2(w);
+  for (std::size_t x = 0; x < w; ++x) {
+    const double du = image.x0 + static_cast<int>(x) - in.cx_px;
+    du2[x] = du * du;
+  }
+  std::vector<double> e(w);
+  for (int y = 0; y < image.height; ++y) {
+    const int v = image.y0 + y;
+    const float* rad = &radiance[static_cast<std::size_t>(y) * w];
+    if (ph.vignetting > 0.0) {
+      const double dv = v - in.cy_px;
+      const double dv2 = dv * dv;
+      for (std::size_t x = 0; x < w; ++x) {
+        const double vignette = 1.0 - ph.vignetting * (du2[x] + dv2) / impl_->corner_radius_sq_px;
+        e[x] = rad[x] * vignette * e_per_level;
+      }
+    } else {
+      for (std::size_t x = 0; x < w; ++x) e[x] = rad[x] * 1.0 * e_per_level;
+    }
+    if (noisy) {
+      const std::uint64_t row_key = frame_key + static_cast<std::uint64_t>(v) * static_cast<std::uint64_t>(in.width_px) +
+                                    static_cast<std::uint64_t>(image.x0);
+      for (std::size_t x = 0; x < w; ++x) {
+        const float nz = normal[internal::Mix64(row_key + x) >> (64 - internal::kNoiseTableBits)];
+        e[x] += std::sqrt((ph.shot_noise ? std::max(e[x], 0.0) : 0.0) + read_var) * nz;
+      }
+    }
+    std::uint8_t* out = &image.pixels[static_cast<std::size_t>(y) * w];
+    for (std::size_t x = 0; x < w; ++x) {
+      const double level = std::clamp(ph.gain_dn_per_e * e[x] / 255.0, 0.0, 1.0);
+      out[x] = linear ? static_cast<std::uint8_t>(RoundNonNegative(255.0 * level))
+                      : impl_->gamma_lut[static_cast<std::size_t>(RoundNonNegative(level * internal::kGammaLutMax))];
+    }
+  }
+}
+
+}  // namespace servobench::physics

@@ -1,0 +1,115 @@
+// Internal to physics/: what the reference renderer (marker_renderer.cc) and
+// the fast one (marker_raster.cc) of the rendered camera share: the
+// renderer's state, the ray-to-sheet intersection, the noise table.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/aruco.hpp>
+
+#include "servobench/physics/marker_camera.h"
+
+namespace servobench::physics {
+
+namespace internal {
+
+std::uint64_t Mix64(std::uint64_t x);
+
+// Standard normal quantiles at (i + 0.5) / 2^kNoiseTableBits.
+constexpr int kNoiseTableBits = 16;
+const std::vector<float>& NormalTable();
+
+// The display curve as a table over 2^16 linear levels.
+constexpr int kGammaLutMax = 65535;
+
+struct PoseTC {
+  Eigen::Matrix3d R_TC;
+  Eigen::Vector3d p_TC_m;  // camera centre in T
+};
+
+// What a ray hits: a marker cell (>= 0, row-major), or one of these.
+constexpr int kBackground = -1;
+constexpr int kQuietZone = -2;
+constexpr int kSheetBack = -3;
+
+// The sheet as seen along rays: cell ids and their reflectance.
+struct SheetSampler {
+  const MarkerTexture& tex;
+  const PhotometricParams& ph;
+  double half;
+  double sheet_half;
+  double cell_m;
+
+  [[nodiscard]] int Hit(const PoseTC& p, const Eigen::Vector2d& ray) const {
+    const Eigen::Vector3d a = p.R_TC * Eigen::Vector3d(ray.x(), ray.y(), 1.0);
+    const double lambda = -p.p_TC_m.z() / a.z();
+    if (!(lambda > 0.0)) return kBackground;
+    const double x = p.p_TC_m.x() + lambda * a.x();
+    const double y = p.p_TC_m.y() + lambda * a.y();
+    return HitAt(p, x, y);
+  }
+  [[nodiscard]] int HitAt(const PoseTC& p, double x, double y) const {
+    if (std::abs(x) > sheet_half || std::abs(y) > sheet_half) return kBackground;
+    if (!(p.p_TC_m.z() > 0.0)) return kSheetBack;
+    if (std::abs(x) >= half || std::abs(y) >= half) return kQuietZone;
+    const int col = std::clamp(static_cast<int>((x + half) / cell_m), 0, tex.cells - 1);
+    const int row = std::clamp(static_cast<int>((half - y) / cell_m), 0, tex.cells - 1);
+    return row * tex.cells + col;
+  }
+  [[nodiscard]] double Reflectance(int hit) const {
+    if (hit == kBackground) return ph.background_level;
+    if (hit < 0) return ph.white_level;
+    return tex.white[static_cast<std::size_t>(hit)] ? ph.white_level : ph.black_level;
+  }
+};
+
+// The undistorted ray through image point (u, v) (pixel units, centres at
+// integers): pinhole when `table` is null, else `table` (the normalised ray
+// at every pixel centre, row-major) interpolated bilinearly.
+inline Eigen::Vector2d UndistortedRay(const CameraIntrinsics& in, const std::vector<Eigen::Vector2f>* table, double u,
+                                      double v) {
+  if (table == nullptr) return {(u - in.cx_px) / in.fx_px, (v - in.cy_px) / in.fy_px};
+  const double uc = std::clamp(u, 0.0, in.width_px - 1.0);
+  const double vc = std::clamp(v, 0.0, in.height_px - 1.0);
+  const int iu = std::min(static_cast<int>(uc), in.width_px - 2 < 0 ? 0 : in.width_px - 2);
+  const int iv = std::min(static_cast<int>(vc), in.height_px - 2 < 0 ? 0 : in.height_px - 2);
+  const double a = uc - iu;
+  const double b = vc - iv;
+  const auto at = [&](int x, int y) {
+    const int xx = std::min(x, in.width_px - 1);
+    const int yy = std::min(y, in.height_px - 1);
+    return (*table)[static_cast<std::size_t>(yy) * static_cast<std::size_t>(in.width_px) + static_cast<std::size_t>(xx)]
+        .cast<double>();
+  };
+  Eigen::Vector2d r = (1 - a) * (1 - b) * at(iu, iv) + a * (1 - b) * at(iu + 1, iv) + (1 - a) * b * at(iu, iv + 1) +
+                      a * b * at(iu + 1, iv + 1);
+  // Outside the table (a sample beyond the border pixel centre): extrapolate linearly.
+  if (u != uc || v != vc) r += Eigen::Vector2d((u - uc) / in.fx_px, (v - vc) / in.fy_px);
+  return r;
+}
+
+}  // namespace internal
+
+struct MarkerRenderer::Impl {
+  MarkerTexture texture;
+  cv::Ptr<cv::aruco::Dictionary> dictionary;
+  cv::Ptr<cv::aruco::DetectorParameters> detector;
+  bool pinhole = true;
+  // Normalised ray (x, y) at every pixel centre, row-major (distorted cameras only).
+  std::shared_ptr<const std::vector<Eigen::Vector2f>> rays;
+  double corner_radius_sq_px = 1.0;
+  std::vector<std::uint8_t> gamma_lut;  // 8-bit output of the linear level i / kGammaLutMax (gamma != 1)
+  std::vector<float> linear;            // `lines` refinement: linear level of each 8-bit value (the inverse display curve)
+
+  // The undistorted ray through image point (u, v) (pixel units, centres at integers).
+  Eigen::Vector2d Ray(const CameraIntrinsics& in, double u, double v) const {
+    return internal::UndistortedRay(in, pinhole ? nullptr : rays.get(), u, v);
+  }
+};
+
+}  // namespace servobench::physics

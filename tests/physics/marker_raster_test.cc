@@ -1,0 +1,165 @@
+// The fast renderer (physics/src/marker_raster.cc) against the reference one
+// it replaced (MarkerRenderer::RenderReference, which computes every pixel
+// corner's hit and rounds with std::lround): the images must be equal pixel
+// for pixel, and so the detected corners, over views that exercise every
+// shortcut: fronto-parallel and steep views, rolled views (cell edges
+// diagonal to the tiles), the sheet cut by the image border, the camera
+// behind the sheet, motion blur, distortion, gamma, vignetting, noise and
+// other sample counts.
+#include <cmath>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "servobench/physics/attitude.h"
+#include "servobench/physics/camera.h"
+#include "servobench/physics/marker_camera.h"
+#include "servobench/physics/target.h"
+
+namespace servobench::physics {
+namespace {
+
+struct View {
+  std::string name;
+  Eigen::Vector3d p_W_m;
+  Eigen::Vector3d euler_zyx;  // roll, pitch, yaw of the vehicle
+  Eigen::Vector3d v_W_mps = Eigen::Vector3d::Zero();
+  Eigen::Vector3d omega_B_radps = Eigen::Vector3d::Zero();
+};
+
+// The marker at (0, 0, 1.5) facing -x (towards a vehicle on the -x side).
+Target MarkerTarget() { return MakeSquareTarget(0.3, {0.0, 0.0, 1.5}, FacingOrientation({1, 0, 0})); }
+
+VehicleState StateOf(const View& v) {
+  VehicleState s;
+  s.p_W_m = v.p_W_m;
+  s.q_WB = QuaternionFromEulerZyx(v.euler_zyx);
+  s.v_W_mps = v.v_W_mps;
+  s.omega_B_radps = v.omega_B_radps;
+  return s;
+}
+
+std::vector<View> Views() {
+  const double deg = M_PI / 180.0;
+  return {
+      {"fronto_1.3m", {-1.3, 0.0, 1.5}, {0, 0, 0}},
+      {"fronto_offset", {-1.3, 0.05, 1.47}, {0, 0, 0}},
+      {"rolled_20deg", {-1.6, 0.1, 1.4}, {20 * deg, 0, 0}},
+      {"rolled_45deg_pitched", {-2.0, -0.2, 1.6}, {45 * deg, 3 * deg, -2 * deg}},
+      {"steep_60deg", {-2.0 * std::cos(60 * deg), -2.0 * std::sin(60 * deg), 1.5}, {0, 0, 60 * deg}},
+      {"near_fills_frame", {-0.35, 0.02, 1.5}, {0, 0, 0}},
+      {"cut_by_border", {-1.0, 0.0, 1.5}, {0, 0, 25 * deg}},
+      {"far_8m", {-8.0, 0.3, 1.2}, {0, 0, 2 * deg}},
+      {"behind_the_sheet", {1.3, 0.0, 1.5}, {0, 0, 180 * deg}},
+      {"blur_rates", {-1.3, 0.05, 1.47}, {0.1, -0.05, 0.02}, {0.4, 0.3, -0.1}, {0.5, 1.0, 2.0}},
+  };
+}
+
+int MaxAbsDifference(const GrayImage& a, const GrayImage& b) {
+  int worst = 0;
+  for (std::size_t i = 0; i < a.pixels.size(); ++i) worst = std::max(worst, std::abs(int(a.pixels[i]) - int(b.pixels[i])));
+  return worst;
+}
+
+struct Variant {
+  std::string name;
+  RenderParams render;
+  CameraParams camera;
+};
+
+std::vector<Variant> Variants() {
+  std::vector<Variant> out;
+  RenderParams plain;
+  out.push_back({"noise_free", plain, CameraParams{}});
+  RenderParams zed = plain;  // the camera of scenarios/paper_real_rendered.yaml
+  zed.marker.quiet_zone_m = 0.06;
+  zed.photometric.background_level = 0.35;
+  zed.photometric.white_level = 0.85;
+  zed.photometric.electrons_per_ms = 2400;
+  zed.photometric.gamma = 2.2;
+  zed.photometric.read_noise_e = 5;
+  zed.photometric.shot_noise = true;
+  zed.photometric.vignetting = 0.15;
+  out.push_back({"zed_like", zed, CameraParams{}});
+  RenderParams blur = zed;
+  blur.blur_samples = 4;
+  out.push_back({"zed_like_blur4", blur, CameraParams{}});
+  RenderParams odd = plain;
+  odd.supersampling = 7;
+  odd.blur_samples = 3;
+  odd.photometric.exposure_ms = 8.0;
+  out.push_back({"supersampling7_blur3", odd, CameraParams{}});
+  RenderParams one = plain;
+  one.supersampling = 1;
+  out.push_back({"supersampling1", one, CameraParams{}});
+  CameraParams distorted;
+  distorted.intrinsics.distortion = {-0.12, 0.03, 0.001, -0.0005, 0.0};
+  out.push_back({"distorted_zed_like", zed, distorted});
+  return out;
+}
+
+TEST(MarkerRasterTest, FastImagesEqualTheReferencePixelForPixel) {
+  const Target target = MarkerTarget();
+  int compared_pixels = 0;
+  int detected = 0;
+  for (const Variant& variant : Variants()) {
+    const MarkerRenderer renderer(variant.camera, variant.render);
+    const CameraIntrinsics& in = variant.camera.intrinsics;
+    for (const View& view : Views()) {
+      SCOPED_TRACE(variant.name + " / " + view.name);
+      const auto poses = renderer.ExposurePoses(StateOf(view), target);
+      // The ROI the loop renders, and the full frame (the fallback, the video).
+      for (const auto& region : {renderer.SheetRegion(poses, variant.render.roi_margin_px),
+                                 std::array<int, 4>{0, 0, in.width_px, in.height_px}}) {
+        if (region[2] == 0) continue;
+        const GrayImage fast = renderer.Render(poses, region, 7, 11);
+        const GrayImage reference = renderer.RenderReference(poses, region, 7, 11);
+        ASSERT_EQ(fast.pixels.size(), reference.pixels.size());
+        EXPECT_EQ(MaxAbsDifference(fast, reference), 0);
+        EXPECT_TRUE(fast.pixels == reference.pixels);
+        compared_pixels += static_cast<int>(fast.pixels.size());
+        const auto a = renderer.Detect(fast);
+        const auto b = renderer.Detect(reference);
+        ASSERT_EQ(a.has_value(), b.has_value());
+        if (!a) continue;
+        ++detected;
+        for (std::size_t i = 0; i < 4; ++i) EXPECT_LT(((*a)[i] - (*b)[i]).norm(), 1e-3);
+      }
+    }
+  }
+  EXPECT_GT(compared_pixels, 10'000'000);
+  EXPECT_GE(detected, 60);  // most views are detected: the corner check is not vacuous
+}
+
+TEST(MarkerRasterTest, ViewsCoverTheShortcutsCases) {
+  // The view list must contain a view with no sheet pixel in front (the back)
+  // and one where the sheet leaves the image: otherwise the test above
+  // would not exercise those pieces.
+  const RenderParams r;
+  const CameraParams camera;
+  const MarkerRenderer renderer(camera, r);
+  const Target target = MarkerTarget();
+  bool cut = false;
+  for (const View& view : Views()) {
+    const auto poses = renderer.ExposurePoses(StateOf(view), target);
+    const auto region = renderer.SheetRegion(poses, 0);
+    if (region[2] > 0 && (region[0] == 0 || region[1] == 0 || region[0] + region[2] == camera.intrinsics.width_px ||
+                          region[1] + region[3] == camera.intrinsics.height_px)) {
+      cut = true;
+    }
+  }
+  EXPECT_TRUE(cut);
+  const auto behind = renderer.ExposurePoses(StateOf(Views()[8]), target);
+  const auto region = renderer.SheetRegion(behind, 0);
+  ASSERT_GT(region[2], 0);  // the sheet is in view...
+  const GrayImage blank = renderer.Render(behind, region, 1, 0);
+  EXPECT_FALSE(renderer.Detect(blank).has_value());  // ...from behind: its blank back
+  const std::uint8_t paper = static_cast<std::uint8_t>(std::lround(r.photometric.white_level * 255.0 * r.photometric.electrons_per_ms *
+                                                                  r.photometric.exposure_ms * r.photometric.gain_dn_per_e / 255.0));
+  EXPECT_EQ(blank.at(region[0] + region[2] / 2, region[1] + region[3] / 2), paper);
+}
+
+}  // namespace
+}  // namespace servobench::physics
