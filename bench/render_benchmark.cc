@@ -17,10 +17,16 @@ namespace {
 
 using namespace servobench::physics;
 
-RenderParams ZedLike(bool roi, int blur_samples) {
+// window_px 0: cv::aruco's default adaptive-threshold windows (3, 13, 23 px);
+// otherwise that one window (detector.adaptive_thresh_win_size_min = max).
+RenderParams ZedLike(bool roi, int blur_samples, int window_px) {
   RenderParams r = servobench::bench::ZedLikeRender();
   r.blur_samples = blur_samples;
   r.roi = roi;
+  if (window_px > 0) {
+    r.detector.adaptive_thresh_win_size_min = window_px;
+    r.detector.adaptive_thresh_win_size_max = window_px;
+  }
   return r;
 }
 
@@ -28,7 +34,8 @@ void BM_RenderAndDetect(benchmark::State& state) {
   const bool roi = state.range(0) != 0;
   const int blur = static_cast<int>(state.range(1));
   const CameraParams camera;
-  const MarkerRenderer renderer(camera, ZedLike(roi, blur));
+  const int window = static_cast<int>(state.range(2));
+  const MarkerRenderer renderer(camera, ZedLike(roi, blur, window));
   const Target target = MakeSquareTarget(0.3, {1.3, 0.0, 1.5}, FacingOrientation({1, 0, 0}));
   VehicleState truth;
   truth.p_W_m = {0.0, 0.05, 1.47};
@@ -52,8 +59,15 @@ void BM_RenderAndDetect(benchmark::State& state) {
   state.counters["detect_us"] = detect_us / n;
   state.counters["detection_rate"] = static_cast<double>(detected) / n;
 }
-// Args: {roi, blur_samples}.
-BENCHMARK(BM_RenderAndDetect)->Args({1, 1})->Args({1, 4})->Args({0, 1})->Args({0, 4})->Unit(benchmark::kMillisecond);
+// Args: {roi, blur_samples, threshold window (0: the default three)}.
+BENCHMARK(BM_RenderAndDetect)
+    ->Args({1, 1, 0})
+    ->Args({1, 4, 0})
+    ->Args({0, 1, 0})
+    ->Args({0, 4, 0})
+    ->Args({1, 1, 13})
+    ->Args({1, 1, 23})
+    ->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

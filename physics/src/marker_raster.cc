@@ -18,7 +18,10 @@
 //   the reference does.
 // - Per pose and pixel, the same test on the pixel's own corners: with motion
 //   blur, a sample of a pose whose four pixel corners lie in one piece is not
-//   intersected (its hit is known).
+//   intersected (its hit is known); nor is a sample of a pixel whose corners
+//   lie in a rectangle of marker cells of one colour (an edge between two
+//   black or two white cells: the reference integrates it, but every sample
+//   has the same reflectance, added in the same order).
 // - Rays of a pinhole camera from per-column and per-row tables (the same
 //   arithmetic as the reference, computed once per frame).
 // - Expose: per-row loops, a rounding that equals std::lround on [0, 2^31).
@@ -110,6 +113,31 @@ Corner Classify(const SheetSampler& s, const PoseTC& p, const Eigen::Vector2d& r
 // The piece shared by four corners, or kUnknown.
 int Common(int a, int b, int c, int d) { return a == b && a == c && a == d ? a : kUnknown; }
 
+// The reflectance every sample of a pixel must have when its four corners lie
+// (with the margin) in marker cells whose index rectangle is all one colour:
+// that rectangle of cells is convex and holds the four corners, so it holds
+// the pixel; a sample near an inner cell edge may hit either cell, but both
+// have that colour. NaN when it cannot be decided so.
+double SameColourReflectance(const SheetSampler& s, const std::array<int, 4>& pieces) {
+  constexpr double kUndecided = std::numeric_limits<double>::quiet_NaN();
+  const int cells = s.tex.cells;
+  int c0 = cells, c1 = -1, r0 = cells, r1 = -1;
+  for (const int p : pieces) {
+    if (p < 0) return kUndecided;  // not a cell (or unknown)
+    c0 = std::min(c0, p % cells);
+    c1 = std::max(c1, p % cells);
+    r0 = std::min(r0, p / cells);
+    r1 = std::max(r1, p / cells);
+  }
+  const std::uint8_t colour = s.tex.white[static_cast<std::size_t>(r0 * cells + c0)];
+  for (int r = r0; r <= r1; ++r) {
+    for (int c = c0; c <= c1; ++c) {
+      if (s.tex.white[static_cast<std::size_t>(r * cells + c)] != colour) return kUndecided;
+    }
+  }
+  return s.Reflectance(r0 * cells + c0);
+}
+
 // Exactly std::lround(x) for x in [0, 2^31): x + 0.5 rounds up only for the
 // largest double below 0.5 (then the answer is 0).
 int RoundNonNegative(double x) { return x < 0.5 ? 0 : static_cast<int>(x + 0.5); }
@@ -156,6 +184,7 @@ struct TileScratch {
   std::vector<Corner> corners;  // per pose, the tile's (width + 1) x (height + 1) pixel corners
   std::vector<int> pose_piece;  // per pose: the piece of the whole tile, or kUnknown
   std::vector<int> pixel_piece; // per pose: the piece of the whole pixel, or kUnknown
+  std::vector<double> pixel_rho; // per pose: the reflectance of every sample of the pixel, or NaN
 };
 
 // One tile `t` (x, y, width, height in rect-local pixels) of RenderSheet.
@@ -179,7 +208,9 @@ void RenderTile(const SheetSampler& sheet, std::span<const PoseTC> tc, const Ray
   const int n = rays.n;
   const double weight = 1.0 / (double(n) * double(np));
   std::vector<int>& known = scratch.pixel_piece;  // per pose: the piece of the whole pixel, or kUnknown
+  std::vector<double>& rho = scratch.pixel_rho;
   known.resize(np);
+  rho.resize(np);
   for (int y = 0; y < t[3]; ++y) {
     for (int x = 0; x < t[2]; ++x) {
       const int rx = t[0] + x;
@@ -201,13 +232,21 @@ void RenderTile(const SheetSampler& sheet, std::span<const PoseTC> tc, const Ray
       if (uniform) {
         sum /= double(np);
       } else {
-        const bool all_known = std::none_of(known.begin(), known.end(), [](int p) { return p == kUnknown; });
+        bool all_known = true;
+        for (std::size_t j = 0; j < np; ++j) {
+          if (known[j] != kUnknown) {
+            rho[j] = sheet.Reflectance(PieceHit(known[j]));
+            continue;
+          }
+          const Corner* c0 = &scratch.corners[j * per_pose + static_cast<std::size_t>(y * cw + x)];
+          const Corner* c1 = c0 + cw;
+          rho[j] = SameColourReflectance(sheet, {c0[0].piece, c0[1].piece, c1[0].piece, c1[1].piece});
+          all_known = all_known && !std::isnan(rho[j]);
+        }
         sum = 0.0;
         for (int k = 0; k < n; ++k) {
           const Eigen::Vector2d ray = all_known ? Eigen::Vector2d::Zero() : rays.Sample(rx, ry, k);
-          for (std::size_t j = 0; j < np; ++j) {
-            sum += sheet.Reflectance(known[j] != kUnknown ? PieceHit(known[j]) : sheet.Hit(tc[j], ray));
-          }
+          for (std::size_t j = 0; j < np; ++j) sum += std::isnan(rho[j]) ? sheet.Reflectance(sheet.Hit(tc[j], ray)) : rho[j];
         }
         sum *= weight;
       }
