@@ -129,7 +129,7 @@ TEST(MarkerRasterTest, FastImagesEqualTheReferencePixelForPixel) {
       }
     }
   }
-  EXPECT_GT(compared_pixels, 10'000'000);
+  EXPECT_GT(compared_pixels, 50'000'000);  // 60 full frames plus their ROIs
   EXPECT_GE(detected, 60);  // most views are detected: the corner check is not vacuous
 }
 
