@@ -16,6 +16,7 @@ add_library(servobench_controllers
   src/ibvs.cc
   src/image_dynamics.cc
   src/ltv_qp.cc
+  src/ltv_qp_riccati.cc
   src/ltv_mpc.cc
   src/velocity_reference.cc
   src/pid.cc

@@ -12,7 +12,8 @@
 namespace servobench::controllers {
 namespace {
 
-constexpr double kMinDepthM = 0.05;  // the roll-out never lets a depth fall below this
+constexpr double kMinDepthM = 0.05;
+constexpr int kInputRowsPerStage = 8;  // BuildRows: (8) and the yaw-torque box  // the roll-out never lets a depth fall below this
 
 double WrapAngle(double a) { return std::remainder(a, 2.0 * std::numbers::pi); }
 
@@ -107,6 +108,7 @@ Status IbvsLtvMpc::Reset(const ControllerSetup& setup) {
   qo.max_iterations = options_.max_iterations;
   qo.max_working_set = std::min(kNu * N_, 96);
   qo.driven_states = kNx;  // the inputs drive the vehicle; the features do not feed back (FillStages)
+  qo.undriven_block = 2;   // a point's rate depends on its own coordinates only: I + h J_s is 2 x 2 block diagonal
   qp_ = std::make_unique<LtvQp>(nz_, N_, rows, qo);
   goal_ = setup.goal;
   heading_rad_ = setup.goal_yaw_rad;
@@ -125,6 +127,7 @@ Status IbvsLtvMpc::Reset(const ControllerSetup& setup) {
   plan_z_.assign(N_ + 1, LtvVector::Zero(nz_));
   has_plan_ = false;
   BuildRows();
+  flags_.reserve(qp_->rows().size());
   for (int k = 0; k < N_; ++k) {
     LtvStage& s = qp_->stages()[k];
     s.A.setZero();
@@ -146,7 +149,7 @@ void IbvsLtvMpc::BuildRows() {
   const MpcOptions& mpc = servo_.mpc;
   const double mg = setup_.believed.HoverThrustN(), c = mpc.arm_length_m / 4.0;
   const double nu_max = mpc.max_thrust_to_weight * mg;
-  for (int k = 0; k < N_; ++k) {
+  for (int k = 0; k < N_; ++k) {  // kInputRowsPerStage rows each
     rows.push_back(InputRow(k, 3, 1.0, 0, 0.0, mg - mpc.min_thrust_n));      // nu >= nu_min
     rows.push_back(InputRow(k, 3, -1.0, 0, 0.0, nu_max - mg));               // nu <= nu_max
     rows.push_back(InputRow(k, 2, 1.0, 0, 0.0, mpc.yaw_torque_limit_nm));
@@ -254,15 +257,24 @@ void IbvsLtvMpc::AddStageCost(int k, double factor) {
   st.Q.block(kNx, kNx, ns, ns).diagonal().array() += ws;
   st.q.segment(kNx, ns) -= ws * s_star;
   // e = C z + d, C = [J_x, J_s + eta I], d = s_dot_bar - J_x x_bar - J_s s_bar - eta s*.
-  LtvMatrix C = LtvMatrix::Zero(ns, nz_);
-  C.leftCols<kNx>() = J_x_[k].leftCols<kNx>();
-  C.block(0, kNx, ns, ns) = J_s_[k].topLeftCorner(ns, ns);
-  C.block(0, kNx, ns, ns).diagonal().array() += eta_;
+  // C's feature block Cs is 2 x 2 block diagonal (one block per point), so
+  // C^T C = [[J_x^T J_x, J_x^T Cs], [Cs^T J_x, Cs^T Cs]] is built block by block.
+  const auto Jx = J_x_[k].topLeftCorner(ns, kNx);
   LtvVector d = s_dot_bar_[k] - eta_ * s_star;
-  d.noalias() -= J_x_[k].leftCols<kNx>() * x_bar_[k];
-  d.noalias() -= J_s_[k].topLeftCorner(ns, ns) * s_bar_[k];
-  st.Q.noalias() += wd * C.transpose() * C;
-  st.q.noalias() += wd * C.transpose() * d;
+  d.noalias() -= Jx.lazyProduct(x_bar_[k]);
+  for (int i = 0; i < n_; ++i)
+    d.segment<2>(2 * i).noalias() -= J_s_[k].block<2, 2>(2 * i, 2 * i) * s_bar_[k].segment<2>(2 * i);
+  st.Q.topLeftCorner<kNx, kNx>().noalias() += wd * Jx.transpose().lazyProduct(Jx);
+  st.q.head<kNx>().noalias() += wd * Jx.transpose().lazyProduct(d);
+  for (int i = 0; i < n_; ++i) {
+    const int j = kNx + 2 * i;
+    const Eigen::Matrix2d Cs = J_s_[k].block<2, 2>(2 * i, 2 * i) + eta_ * Eigen::Matrix2d::Identity();
+    const Eigen::Matrix<double, kNx, 2> cross = wd * Jx.middleRows<2>(2 * i).transpose() * Cs;
+    st.Q.block<kNx, 2>(0, j) += cross;
+    st.Q.block<2, kNx>(j, 0) += cross.transpose();
+    st.Q.block<2, 2>(j, j).noalias() += wd * Cs.transpose() * Cs;
+    st.q.segment<2>(j).noalias() += wd * Cs.transpose() * d.segment<2>(2 * i);
+  }
 }
 
 // A_k = [[A, 0], [h J_x, I + h J_s]], c_k = s_bar_{k+1} - (I + h J_s) s_bar_k - h J_x x_bar_k.
@@ -276,8 +288,9 @@ void IbvsLtvMpc::FillStages() {
     st.A.block(kNx, kNx, ns, ns).diagonal().array() += 1.0;
     st.c.head<kNx>().setZero();
     st.c.segment(kNx, ns) = s_bar_[k + 1];
-    st.c.segment(kNx, ns).noalias() -= st.A.block(kNx, kNx, ns, ns) * s_bar_[k];
-    st.c.segment(kNx, ns).noalias() -= st.A.block(kNx, 0, ns, kNx) * x_bar_[k];
+    for (int i = 0; i < n_; ++i)
+      st.c.segment<2>(kNx + 2 * i).noalias() -= st.A.block<2, 2>(kNx + 2 * i, kNx + 2 * i) * s_bar_[k].segment<2>(2 * i);
+    st.c.segment(kNx, ns).noalias() -= st.A.block(kNx, 0, ns, kNx).lazyProduct(x_bar_[k]);
     AddStageCost(k, k == 0 ? 0.0 : 1.0);
   }
   AddStageCost(N_, options_.terminal_factor);
@@ -316,9 +329,7 @@ const Command& IbvsLtvMpc::Step(const Observation& obs) {
     if (it + 1 == options_.iterations || sol->status != LtvSolution::Status::kSolved) break;
     for (int k = 0; k < N_; ++k) plan_u_[k] = sol->u[k];
     has_plan_ = true;
-    std::vector<char>& next = qp_->initial_elastic();
-    std::fill(next.begin(), next.end(), 0);
-    for (int r : sol->elastic_rows) next[static_cast<std::size_t>(r)] = 1;
+    qp_->WarmStartFlags(qp_->initial_elastic());  // this tick's rows: no shift
   }
   Apply(*sol);
   report_.iterations = qp_iterations;
@@ -326,20 +337,25 @@ const Command& IbvsLtvMpc::Step(const Observation& obs) {
   return command_;
 }
 
-// The next tick's QP starts with this solution's elastic rows shifted one
-// stage earlier (stage k takes stage k + 1's; the last stage keeps its own),
-// as the plan's inputs are: the soft rows a close pass violates stay
-// violated from tick to tick, and each one found again costs a Riccati pass.
-void IbvsLtvMpc::WarmStartElastic(const LtvSolution& sol) {
+// The next tick's QP starts with this solution's elastic rows and working set
+// shifted one stage earlier (stage k takes stage k + 1's; the last stage keeps
+// its own), as the plan's inputs are: the rows a close pass makes active or
+// violates stay so from tick to tick, and each one found again by the active
+// set costs iterations.
+void IbvsLtvMpc::WarmStart() {
   std::vector<char>& next = qp_->initial_elastic();
   std::fill(next.begin(), next.end(), 0);
   if (!has_plan_ || lost_) return;
-  for (int r : sol.elastic_rows) {
-    const int offset = r - state_rows_begin_;
-    if (offset < 0) continue;
-    const int stage = 1 + offset / state_rows_per_stage_;
-    next[static_cast<std::size_t>(stage > 1 ? r - state_rows_per_stage_ : r)] = 1;
-    if (stage == N_) next[static_cast<std::size_t>(r)] = 1;
+  qp_->WarmStartFlags(flags_);
+  for (std::size_t r = 0; r < flags_.size(); ++r) {
+    if (flags_[r] == 0) continue;
+    const int row = static_cast<int>(r);
+    const bool state_row = row >= state_rows_begin_;
+    const int per_stage = state_row ? state_rows_per_stage_ : kInputRowsPerStage;
+    const int first_stage = state_row ? 1 : 0, last_stage = state_row ? N_ : N_ - 1;
+    const int stage = first_stage + (state_row ? row - state_rows_begin_ : row) / per_stage;
+    if (stage > first_stage) next[static_cast<std::size_t>(row - per_stage)] = flags_[r];
+    if (stage == last_stage) next[r] = flags_[r];
   }
 }
 
@@ -370,7 +386,7 @@ void IbvsLtvMpc::Apply(const LtvSolution& sol) {
     for (int k = 0; k < N_; ++k) plan_u_[k] = sol.u[k];
     for (int k = 0; k <= N_; ++k) plan_z_[k] = sol.z[k];
   }
-  WarmStartElastic(sol);
+  WarmStart();
   fov_active_rows_ = 0;
   const auto fov = [&](int r) { return qp_->rows()[r].tag == static_cast<int>(LtvRowKind::kFieldOfView); };
   for (int r : sol.active_rows) fov_active_rows_ += fov(r);

@@ -10,6 +10,10 @@ namespace servobench::controllers {
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
+// A row whose H^-1-norm is less than this fraction outside the working set's
+// span is treated as dependent on it. (1e-12 let a random test problem with
+// infeasible hard rows reach multipliers of 1e15 on rounding noise.)
+constexpr double kDependent = 1e-9;
 
 }  // namespace
 
@@ -27,6 +31,9 @@ LtvQp::LtvQp(int num_states, int horizon, int max_rows, const LtvQpOptions& opti
     : nz_(num_states),
       N_(horizon),
       nb_(options.driven_states > 0 && options.driven_states < num_states ? options.driven_states : num_states),
+      db_(nb_ < num_states && options.undriven_block > 0 && (num_states - nb_) % options.undriven_block == 0
+              ? options.undriven_block
+              : 0),
       options_(options) {
   stages_.resize(N_ + 1);
   for (LtvStage& s : stages_) {
@@ -41,7 +48,6 @@ LtvQp::LtvQp(int num_states, int horizon, int max_rows, const LtvQpOptions& opti
   K_.assign(N_, LtvGain::Zero(kNu, nz_));
   Sinv_.resize(N_);
   P_.assign(N_ + 1, LtvMatrix::Zero(nz_, nz_));
-  Acl_.assign(N_, LtvMatrix::Zero(nz_, nz_));
   PB_.assign(N_, LtvInputMatrix::Zero(nz_, kNu));
   PA_ = LtvMatrix::Zero(nz_, nz_);
   BtPA_ = LtvGain::Zero(kNu, nz_);
@@ -74,119 +80,6 @@ LtvQp::LtvQp(int num_states, int horizon, int max_rows, const LtvQpOptions& opti
   sol_.elastic_rows.reserve(max_rows);
 }
 
-// Backward Riccati recursion of the time-varying problem (stage k uses P_{k+1}):
-//   S = R + B^T P B, K = -S^-1 B^T P A, P_k = Q + A^T P A + A^T P B K.
-// With the block structure of LtvQpOptions::driven_states (b driven states,
-// f = nz - b others), the products skip the zero blocks:
-//   P B = P.leftCols(b) B1,  P A = [P.left(b) A11 + P.right(f) A21, P.right(f) A22],
-//   A^T M = [A11^T M.top(b) + A21^T M.bottom(f); A22^T M.bottom(f)],  B^T M = B1^T M.top(b).
-// With b = nz these are the dense products.
-bool LtvQp::Factor() {
-  const int b = nb_, f = nz_ - nb_;
-  P_[N_] = 0.5 * (stages_[N_].Q + stages_[N_].Q.transpose());
-  for (int k = N_ - 1; k >= 0; --k) {
-    const LtvStage& s = stages_[k];
-    const LtvMatrix& P = P_[k + 1];
-    const auto B1 = s.B.topRows(b);
-    PB_[k].noalias() = P.leftCols(b) * B1;
-    Eigen::Matrix<double, kNu, kNu> S = s.R;
-    S.noalias() += B1.transpose() * PB_[k].topRows(b);
-    const Eigen::LLT<Eigen::Matrix<double, kNu, kNu>> llt(S);
-    if (llt.info() != Eigen::Success) return false;
-    Sinv_[k] = llt.solve(Eigen::Matrix<double, kNu, kNu>::Identity());
-    PA_.leftCols(b).noalias() = P.leftCols(b) * s.A.topLeftCorner(b, b);
-    if (f > 0) {
-      PA_.leftCols(b).noalias() += P.rightCols(f) * s.A.bottomLeftCorner(f, b);
-      PA_.rightCols(f).noalias() = P.rightCols(f) * s.A.bottomRightCorner(f, f);
-    }
-    BtPA_.noalias() = B1.transpose() * PA_.topRows(b);
-    K_[k].noalias() = -Sinv_[k] * BtPA_;
-    Acl_[k] = s.A;
-    Acl_[k].topRows(b).noalias() += B1 * K_[k];
-    LtvMatrix& Pk = P_[k];
-    Pk = s.Q;
-    Pk.topRows(b).noalias() += s.A.topLeftCorner(b, b).transpose() * PA_.topRows(b);
-    if (f > 0) {
-      Pk.topRows(b).noalias() += s.A.bottomLeftCorner(f, b).transpose() * PA_.bottomRows(f);
-      Pk.bottomRows(f).noalias() += s.A.bottomRightCorner(f, f).transpose() * PA_.bottomRows(f);
-    }
-    Pk.noalias() += BtPA_.transpose() * K_[k];
-    Pk = 0.5 * (Pk + Pk.transpose()).eval();
-  }
-  return P_[0].allFinite();
-}
-
-// Affine pass with the problem's linear terms plus those of the multipliers
-// (q_rows_, r_rows_): V_k(z) = 1/2 z^T P_k z + p_k^T z,
-//   kff = -S^-1 (r + B^T (P c + p')),  p_k = q + K^T (R kff + r) + Acl^T (P (B kff + c) + p').
-void LtvQp::AffinePass(Trajectory& out) {
-  p_[N_] = stages_[N_].q + q_rows_[N_];
-  for (int k = N_ - 1; k >= 0; --k) {
-    const LtvStage& s = stages_[k];
-    const Input r = s.r + r_rows_[k];
-    LtvVector w = p_[k + 1];
-    w.noalias() += P_[k + 1] * s.c;
-    kff_[k].noalias() = -Sinv_[k] * (r + s.B.transpose() * w);
-    w.noalias() += PB_[k] * kff_[k];
-    const Input Rk = s.R * kff_[k] + r;
-    p_[k] = s.q + q_rows_[k];
-    p_[k].noalias() += K_[k].transpose() * Rk;
-    p_[k].noalias() += Acl_[k].transpose() * w;
-  }
-  out.z.col(0) = z0_;
-  for (int k = 0; k < N_; ++k) {
-    const LtvStage& s = stages_[k];
-    const LtvVector zk = out.z.col(k);
-    const Input uk = K_[k] * zk + kff_[k];
-    out.u.col(k) = uk;
-    LtvVector next = s.c;
-    next.noalias() += s.A * zk;
-    next.noalias() += s.B * uk;
-    out.z.col(k + 1) = next;
-  }
-}
-
-// H^-1 n for row `row`: the minimiser of 1/2 v^T H v - n^T v, i.e. the affine
-// pass with z_0 = 0, c = 0 and the row as the only linear term (-n at its
-// stage). Stages after the row's contribute nothing to the backward pass.
-void LtvQp::DirectionPass(int row, Trajectory& out) {
-  const LtvRow& rw = rows_[row];
-  const int kr = rw.stage;
-  LtvVector pn = LtvVector::Zero(nz_);
-  int k_top = kr - 1;  // last stage with a feedforward term
-  if (rw.on_input) {
-    Input r = Input::Zero();
-    for (int i = 0; i < rw.count; ++i) r[rw.index[i]] -= rw.coef[i];
-    const LtvStage& s = stages_[kr];
-    kff_[kr].noalias() = -Sinv_[kr] * r;
-    pn.noalias() = K_[kr].transpose() * (s.R * kff_[kr] + r);
-    pn.noalias() += Acl_[kr].transpose() * (PB_[kr] * kff_[kr]);
-    k_top = kr;
-  } else {
-    for (int i = 0; i < rw.count; ++i) pn[rw.index[i]] -= rw.coef[i];
-  }
-  for (int k = kr - 1; k >= 0; --k) {
-    const LtvStage& s = stages_[k];
-    kff_[k].noalias() = -Sinv_[k] * (s.B.transpose() * pn);
-    LtvVector w = pn;
-    w.noalias() += PB_[k] * kff_[k];
-    pn.noalias() = K_[k].transpose() * (s.R * kff_[k]);
-    pn.noalias() += Acl_[k].transpose() * w;
-  }
-  out.z.col(0).setZero();
-  for (int k = 0; k < N_; ++k) {
-    const LtvStage& s = stages_[k];
-    const LtvVector zk = out.z.col(k);
-    Input uk = K_[k] * zk;
-    if (k <= k_top) uk += kff_[k];
-    out.u.col(k) = uk;
-    LtvVector next(nz_);
-    next.noalias() = s.A * zk;
-    next.noalias() += s.B * uk;
-    out.z.col(k + 1) = next;
-  }
-}
-
 double LtvQp::RowLinear(const LtvRow& row, const Trajectory& t) const {
   double v = 0.0;
   for (int i = 0; i < row.count; ++i)
@@ -194,8 +87,10 @@ double LtvQp::RowLinear(const LtvRow& row, const Trajectory& t) const {
   return v;
 }
 
-void LtvQp::EvaluateRows() {
-  for (std::size_t r = 0; r < rows_.size(); ++r) g_[r] = RowLinear(rows_[r], x_) + rows_[r].constant;
+void LtvQp::EvaluateRows() { EvaluateRowsAt(x_); }
+
+void LtvQp::EvaluateRowsAt(const Trajectory& t) {
+  for (std::size_t r = 0; r < rows_.size(); ++r) g_[r] = RowLinear(rows_[r], t) + rows_[r].constant;
 }
 
 // The most violated row: a row with g < 0, or the mirror (-g >= 0, sign -1)
@@ -333,7 +228,9 @@ bool LtvQp::AddRow(int p, double sign) {
     int l = -1;
     bool to_cap = false;
     const double t1 = PartialStep(r_, m_, &l, &to_cap);
-    const double t2 = ztn > 1e-12 * std::max(npw, 1e-300) ? -g_p / ztn : kInf;
+    // |z|^2_H is the part of n_p's H^-1-norm outside the working set's span;
+    // below kDependent of it the row counts as dependent (no primal step).
+    const double t2 = ztn > kDependent * std::max(npw, 1e-300) ? -g_p / ztn : kInf;
     const double t3 = row.soft || sign < 0.0 ? Rho(p) - lambda_p : kInf;
     const double t = std::min({t1, t2, t3});
     if (t == kInf) {
@@ -381,18 +278,82 @@ bool LtvQp::AddRow(int p, double sign) {
   return ok;
 }
 
+// Warm working set (rows flagged kLtvWarmActive): each enters with its H^-1 n
+// pass and one new row of the Gram factor, linearly dependent ones are
+// skipped, and the multipliers that make all of them active at once solve
+// L L^T lambda = -g(x_base). Rows whose multiplier leaves its box (< 0, or >
+// rho for a soft row) are dropped and the rest solved again, so the start is
+// a point of the dual method: the minimiser on the working set, dual
+// feasible. The iterations then go on from it as from a cold start. Each
+// warm row counts as one iteration (LtvSolution::iterations: the work).
+void LtvQp::WarmWorkingSet() {
+  if (rows_.empty()) return;
+  EvaluateRowsAt(x_base_);
+  for (std::size_t r = 0; r < rows_.size() && m_ < options_.max_working_set; ++r) {
+    if (!(initial_elastic_[r] & kLtvWarmActive)) continue;
+    const double sign = elastic_[r] ? -1.0 : 1.0;  // an elastic row enters as its mirror
+    const int p = static_cast<int>(r);
+    ++sol_.iterations;  // one step of work, as an added row: its pass and its Gram row
+    DirectionPass(p, w_new_);
+    if (sign < 0.0) {
+      w_new_.u = -w_new_.u;
+      w_new_.z = -w_new_.z;
+    }
+    for (int j = 0; j < m_; ++j) a_[j] = sign_[j] * RowLinear(rows_[active_[j]], w_new_);
+    y_.head(m_) = a_.head(m_);
+    chol_.topLeftCorner(m_, m_).triangularView<Eigen::Lower>().solveInPlace(y_.head(m_));
+    const double npw = RowLinear(rows_[p], w_new_) * sign;
+    const double ztn = npw - y_.head(m_).squaredNorm();
+    if (!(ztn > kDependent * std::max(npw, 1e-300))) continue;  // dependent on the rows already in
+    chol_.row(m_).head(m_) = y_.head(m_);
+    chol_(m_, m_) = std::sqrt(ztn);
+    std::swap(w_[m_], w_new_);
+    active_[m_] = p;
+    sign_[m_] = sign;
+    in_set_[p] = 1;
+    ++m_;
+  }
+  for (int pass = 0; pass <= options_.max_working_set && m_ > 0; ++pass) {
+    for (int j = 0; j < m_; ++j) a_[j] = -sign_[j] * g_[static_cast<std::size_t>(active_[j])];
+    SolveGram(m_, a_, r_);
+    int dropped = 0;
+    for (int j = m_ - 1; j >= 0; --j) {
+      const bool capped = rows_[active_[j]].soft || sign_[j] < 0.0;
+      if (r_[j] < 0.0 || (capped && r_[j] > Rho(active_[j]))) {
+        DropRow(j);
+        ++dropped;
+      }
+    }
+    if (dropped == 0) {
+      lambda_.head(m_) = r_.head(m_);
+      return;
+    }
+    // DropRow shifted the positions above each dropped one; r_ is solved again.
+  }
+  while (m_ > 0) DropRow(m_ - 1);
+}
+
+void LtvQp::WarmStartFlags(std::vector<char>& flags) const {
+  flags.assign(rows_.size(), 0);
+  for (std::size_t r = 0; r < rows_.size(); ++r)
+    if (elastic_[r] && !in_set_[r]) flags[r] = kLtvWarmElastic;
+  for (int j = 0; j < m_; ++j)
+    flags[static_cast<std::size_t>(active_[j])] = static_cast<char>(kLtvWarmActive | (sign_[j] < 0.0 ? kLtvWarmElastic : 0));
+}
+
 const LtvSolution& LtvQp::Solve() {
   sol_.status = LtvSolution::Status::kSolved;
   sol_.iterations = 0;
   m_ = 0;
   std::fill(in_set_.begin(), in_set_.end(), 0);
-  for (std::size_t r = 0; r < rows_.size(); ++r) elastic_[r] = initial_elastic_[r] && rows_[r].soft;
+  for (std::size_t r = 0; r < rows_.size(); ++r) elastic_[r] = (initial_elastic_[r] & kLtvWarmElastic) && rows_[r].soft;
   if (!Factor()) {
     sol_.status = LtvSolution::Status::kNumericalError;
     Finish();
     return sol_;
   }
   ElasticBasePass();
+  WarmWorkingSet();
   AssemblePrimal(0.0);
   for (;;) {
     EvaluateRows();

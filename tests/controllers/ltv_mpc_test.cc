@@ -197,6 +197,16 @@ TEST(LtvMpc, FieldOfViewConstraintActivatesNearTheBorder) {
   EXPECT_TRUE(report.reports_fov);
   EXPECT_TRUE(report.fov_active);
   EXPECT_TRUE(report.solved);
+  // The next ticks start from this one's working set and elastic rows
+  // (shifted one stage): still solved, still active, and no allocation.
+  f.obs.goal_changed = false;
+  const long before = testing::HeapAllocations();
+  for (int i = 0; i < 5; ++i) {
+    c->Step(f.obs);
+    EXPECT_TRUE(c->report().solved);
+    EXPECT_TRUE(c->report().fov_active);
+  }
+  EXPECT_EQ(testing::HeapAllocations(), before);
 }
 
 TEST(LtvMpc, StepAllocatesNothing) {

@@ -39,15 +39,26 @@ void RandomProblem(LtvQp& qp, std::mt19937& rng) {
     if (const int b = qp.options().driven_states; b > 0) {
       s.A.topRightCorner(b, nz - b).setZero();
       s.B.bottomRows(nz - b).setZero();
+      // LtvQpOptions::undriven_block: A22 block diagonal (ltv_mpc's points).
+      if (const int d = qp.options().undriven_block; d > 0) {
+        const Eigen::MatrixXd A22 = s.A.bottomRightCorner(nz - b, nz - b);
+        s.A.bottomRightCorner(nz - b, nz - b).setZero();
+        for (int j = 0; j < nz - b; j += d) s.A.block(b + j, b + j, d, d) = A22.block(j, j, d, d);
+      }
     }
   }
   qp.z0() = rnd(nz, 1);
 }
 
-// Every solver test runs on dense stages and on the block structure.
-constexpr std::array<int, 2> kDrivenStates = {0, 9};
-LtvQpOptions WithStructure(LtvQpOptions options, int driven_states) {
-  options.driven_states = driven_states;
+// Every solver test runs on dense stages, on the block structure, and on the
+// block structure with a block-diagonal A22 (2 x 2 blocks, as ltv_mpc's).
+struct Structure {
+  int driven_states, undriven_block;
+};
+constexpr std::array<Structure, 3> kDrivenStates = {{{0, 0}, {9, 0}, {9, 2}}};
+LtvQpOptions WithStructure(LtvQpOptions options, Structure structure) {
+  options.driven_states = structure.driven_states;
+  options.undriven_block = structure.undriven_block;
   return options;
 }
 
@@ -115,7 +126,7 @@ void RowAffine(const LtvRow& row, const Dense& d, Eigen::VectorXd& n, double& e)
 TEST(LtvQp, UnconstrainedMatchesDenseSolve) {
   std::mt19937 rng(1);
   for (int trial = 0; trial < 40; ++trial) {
-    LtvQp qp(kNz, kN, 0, WithStructure({}, kDrivenStates[trial % 2]));
+    LtvQp qp(kNz, kN, 0, WithStructure({}, kDrivenStates[trial % 3]));
     RandomProblem(qp, rng);
     const LtvSolution& sol = qp.Solve();
     ASSERT_EQ(sol.status, LtvSolution::Status::kSolved);
@@ -196,7 +207,8 @@ TEST(LtvQp, HardRowsSatisfyDenseKkt) {
   std::mt19937 rng(2);
   int with_active = 0;
   for (int trial = 0; trial < 30; ++trial) {
-    LtvQp qp(kNz, kN, 400, WithStructure({}, kDrivenStates[trial % 2]));
+    SCOPED_TRACE(trial);
+    LtvQp qp(kNz, kN, 400, WithStructure({}, kDrivenStates[trial % 3]));
     RandomProblem(qp, rng);
     AddBoxRows(qp, 0.6, 3.0, false);
     const LtvSolution& sol = qp.Solve();
@@ -214,7 +226,7 @@ TEST(LtvQp, SoftRowsAreAnExactL1Penalty) {
   for (int trial = 0; trial < 30; ++trial) {
     LtvQpOptions options;
     options.soft_weight = 5.0;
-    LtvQp qp(kNz, kN, 400, WithStructure(options, kDrivenStates[trial % 2]));
+    LtvQp qp(kNz, kN, 400, WithStructure(options, kDrivenStates[trial % 3]));
     RandomProblem(qp, rng);
     AddBoxRows(qp, 1.0, 0.5, true);
     // Every other soft row carries its own price (LtvRow::weight).
@@ -249,9 +261,47 @@ TEST(LtvQp, LargePenaltyRecoversTheHardSolution) {
   }
 }
 
+// A warm start (LtvQp::initial_elastic) changes the iterations, not the
+// solution: the flags of a solve, on a perturbed problem, give a KKT point
+// in fewer iterations; random flags still give a KKT point.
+TEST(LtvQp, WarmStartKeepsTheSolution) {
+  std::mt19937 rng(6);
+  std::uniform_int_distribution<int> flag(0, 3);
+  int fewer = 0, with_warm_set = 0;
+  for (int trial = 0; trial < 24; ++trial) {
+    LtvQpOptions options;
+    options.soft_weight = 5.0;
+    LtvQp qp(kNz, kN, 400, WithStructure(options, kDrivenStates[trial % 3]));
+    RandomProblem(qp, rng);
+    AddBoxRows(qp, 0.8, 0.8, true);
+    const LtvSolution& cold = qp.Solve();
+    ASSERT_EQ(cold.status, LtvSolution::Status::kSolved);
+    const int cold_iterations = cold.iterations;
+    std::vector<char> flags;
+    qp.WarmStartFlags(flags);
+    for (char f : flags) with_warm_set += (f & kLtvWarmActive) != 0;
+    qp.z0() += 1e-3 * Eigen::VectorXd::Ones(kNz);
+    qp.initial_elastic() = flags;
+    const LtvSolution& warm = qp.Solve();
+    ASSERT_EQ(warm.status, LtvSolution::Status::kSolved);
+    ExpectKkt(qp, warm, 1e-7);
+    LtvQp fresh = qp;
+    std::fill(fresh.initial_elastic().begin(), fresh.initial_elastic().end(), 0);
+    const LtvSolution& reference = fresh.Solve();
+    EXPECT_LT((Inputs(warm) - Inputs(reference)).norm(), 1e-8 * (1.0 + Inputs(reference).norm())) << trial;
+    fewer += warm.iterations < cold_iterations;
+    for (char& f : qp.initial_elastic()) f = static_cast<char>(flag(rng));
+    const LtvSolution& random = qp.Solve();
+    ASSERT_EQ(random.status, LtvSolution::Status::kSolved);
+    ExpectKkt(qp, random, 1e-7);
+  }
+  EXPECT_GE(with_warm_set, 24);
+  EXPECT_GE(fewer, 18);
+}
+
 TEST(LtvQp, SolveAllocatesNothing) {
   std::mt19937 rng(5);
-  LtvQp qp(kNz, kN, 400, {});
+  LtvQp qp(kNz, kN, 400, WithStructure({}, kDrivenStates[2]));  // ltv_mpc's structure
   RandomProblem(qp, rng);
   AddBoxRows(qp, 0.6, 1.0, true);
   (void)qp.Solve();
@@ -259,6 +309,7 @@ TEST(LtvQp, SolveAllocatesNothing) {
   for (int i = 0; i < 5; ++i) {
     RandomProblem(qp, rng);  // may allocate (test data): count only Solve
     const long start = testing::HeapAllocations();
+    qp.WarmStartFlags(qp.initial_elastic());  // the last solve's working set and elastic rows
     const LtvSolution& sol = qp.Solve();
     EXPECT_EQ(testing::HeapAllocations(), start);
     EXPECT_FALSE(sol.active_rows.empty() && sol.elastic_rows.empty());

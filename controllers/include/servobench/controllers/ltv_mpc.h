@@ -100,7 +100,7 @@ class IbvsLtvMpc final : public Controller {
   void FillStages();
   void AddStageCost(int k, double factor);
   void Apply(const LtvSolution& sol);
-  void WarmStartElastic(const LtvSolution& sol);
+  void WarmStart();
 
   LtvMpcOptions options_;
   VisualServoOptions servo_;
@@ -126,6 +126,7 @@ class IbvsLtvMpc final : public Controller {
   bool has_plan_ = false, lost_ = false;
   int valid_ = 0, fov_active_rows_ = 0;
   int state_rows_begin_ = 0, state_rows_per_stage_ = 0;  // BuildRows' layout
+  std::vector<char> flags_;                                 // the last solve's warm-start flags
   Command command_;
   StepReport report_;
 };

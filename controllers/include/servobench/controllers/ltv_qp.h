@@ -82,6 +82,10 @@ struct LtvRow {
   int tag = 0;        // the caller's row kind, for reporting
 };
 
+// LtvQp::initial_elastic() flags (bits).
+inline constexpr char kLtvWarmElastic = 1;
+inline constexpr char kLtvWarmActive = 2;
+
 struct LtvQpOptions {
   double soft_weight = 1e3;             // rho of the L1 penalty
   int max_iterations = 500;             // active-set steps per solve
@@ -93,6 +97,11 @@ struct LtvQpOptions {
   // (the inputs drive the first b states, which the others do not feed back
   // into: the vehicle and the image features of ltv_mpc.h). 0: dense A_k, B_k.
   int driven_states = 0;
+  // With driven_states: the caller also promises that A22 is block diagonal
+  // with square blocks of this size (ltv_mpc.h: 2, one block per image point,
+  // whose rate depends on its own coordinates only). 0: A22 dense. Ignored
+  // unless it divides nz - driven_states.
+  int undriven_block = 0;
 };
 
 struct LtvSolution {
@@ -100,7 +109,7 @@ struct LtvSolution {
   Status status = Status::kSolved;
   std::vector<LtvVector> z;  // z_0..z_N
   std::vector<Input> u;      // u_0..u_{N-1}
-  int iterations = 0;        // active-set steps
+  int iterations = 0;        // active-set steps, each row of the warm working set counted as one
   double objective = 0.0;    // the cost above, penalty included
   // Rows in the working set (active, multiplier > 0 allowed) and the elastic
   // soft rows, as row indices into LtvQp::rows() with their multipliers.
@@ -129,12 +138,20 @@ class LtvQp {
   [[nodiscard]] const std::vector<LtvRow>& rows() const { return rows_; }
   [[nodiscard]] const LtvQpOptions& options() const { return options_; }
 
-  // Warm start: soft rows flagged here (size: max_rows; the caller sets them
-  // before Solve, e.g. the last solve's elastic rows shifted one stage) start
-  // elastic, at lambda = rho, as a linear cost term. A wrong guess costs
-  // iterations, not optimality: a flagged row that is satisfied enters as its
-  // mirror and leaves. Solve() clears nothing here; all zero: a cold start.
+  // Warm start, one entry per row (size: max_rows; the caller sets them
+  // before Solve, e.g. from the last solve shifted one stage, see
+  // WarmStartOf): kLtvWarmElastic on a soft row starts it elastic, at lambda =
+  // rho, as a linear cost term; kLtvWarmActive starts the row in the working
+  // set (with kLtvWarmElastic: its mirror), with the multipliers that make the
+  // flagged rows active together, dropping those that come out of their box.
+  // A wrong guess costs iterations, not optimality: a flagged elastic row that
+  // is satisfied enters as its mirror and leaves, a working-set row with the
+  // wrong sign is dropped. Solve() clears nothing here; all zero: a cold start.
   std::vector<char>& initial_elastic() { return initial_elastic_; }
+  // The flags above that reproduce the last solution's elastic rows and
+  // working set (flags is resized to rows().size(); no allocation once it has
+  // that capacity).
+  void WarmStartFlags(std::vector<char>& flags) const;
 
   const LtvSolution& Solve();
   [[nodiscard]] const LtvSolution& solution() const { return sol_; }
@@ -151,14 +168,32 @@ class LtvQp {
     Eigen::MatrixXd u;  // kNu x N
     Eigen::MatrixXd z;  // nz x (N + 1)
   };
+  // The Riccati passes (ltv_qp_riccati.cc), each on NZ states (Dispatch:
+  // a compile-time size for ltv_mpc.h's structure, else Eigen::Dynamic).
   bool Factor();
   void AffinePass(Trajectory& out);
   void DirectionPass(int row, Trajectory& out);
+  template <typename F>
+  decltype(auto) Dispatch(F&& f) const;
+  template <int NZ>
+  bool FactorT();
+  template <int NZ>
+  void AffinePassT(Trajectory& out);
+  template <int NZ>
+  void DirectionPassT(int row, Trajectory& out);
+  template <int NZ>
+  void ForwardPassT(bool affine, int k_top, Trajectory& out) const;
+  template <int NZ, typename In, typename Out>
+  void MulA(const LtvStage& s, const In& z, Out& out) const;
+  template <int NZ, typename In, typename Out>
+  void MulAT(const LtvStage& s, const In& w, Out& out) const;
   void AddRowTerm(int row, double multiplier);
   void ElasticBasePass();
   void AssemblePrimal(double lambda_p);
   [[nodiscard]] double RowLinear(const LtvRow& row, const Trajectory& t) const;
   void EvaluateRows();
+  void EvaluateRowsAt(const Trajectory& t);
+  void WarmWorkingSet();
   int MostViolatedRow(double* sign) const;
   bool AddRow(int p, double sign);  // false: stop (status set)
   double PartialStep(const Eigen::VectorXd& r, int m, int* l, bool* to_cap) const;
@@ -168,6 +203,7 @@ class LtvQp {
 
   int nz_, N_;
   int nb_;  // driven states (LtvQpOptions::driven_states; nz_ when dense)
+  int db_;  // block size of A22 (LtvQpOptions::undriven_block; 0: dense)
   LtvQpOptions options_;
   std::vector<LtvStage> stages_;
   LtvVector z0_;
@@ -176,7 +212,6 @@ class LtvQp {
   std::vector<LtvGain> K_;
   std::vector<Eigen::Matrix<double, kNu, kNu>> Sinv_;
   std::vector<LtvMatrix> P_;          // P_0..P_N
-  std::vector<LtvMatrix> Acl_;        // A_k + B_k K_k
   std::vector<LtvInputMatrix> PB_;    // P_{k+1} B_k
   LtvMatrix PA_;                      // P_{k+1} A_k (scratch)
   LtvGain BtPA_;                      // B_k^T P_{k+1} A_k (scratch)

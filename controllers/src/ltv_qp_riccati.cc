@@ -1,0 +1,277 @@
+// The Riccati side of LtvQp (ltv_qp.h): the backward recursion that factors
+// the unconstrained problem, the affine pass that solves it, and the
+// direction passes H^-1 n of the active set. The active set is in ltv_qp.cc.
+//
+// Every pass is one template on the number of states NZ. NZ = Eigen::Dynamic
+// takes any structure (LtvQpOptions::driven_states, undriven_block) with the
+// sizes at run time; ltv_mpc.h's structure (kNx driven states, A22 in 2 x 2
+// blocks) runs on NZ = kNx + 2 n fixed at compile time, where Eigen unrolls
+// and vectorises every product at its size. Products are coefficient-based
+// (lazyProduct): at these sizes Eigen's blocked GEMM/GEMV path costs more in
+// packing than in arithmetic. Both share the storage of the members
+// (LtvMatrix & co. store nz x nz contiguously), mapped at the compile-time size.
+#include <array>
+
+#include <Eigen/Cholesky>
+
+#include "servobench/controllers/ltv_qp.h"
+
+namespace servobench::controllers {
+namespace {
+
+// Compile-time block sizes of a pass on NZ states: B driven, F others, D
+// the size of A22's blocks (all Dynamic when NZ is).
+template <int NZ>
+struct Sizes {
+  static constexpr bool kFixed = NZ != Eigen::Dynamic;
+  static constexpr int B = kFixed ? kNx : Eigen::Dynamic;
+  static constexpr int F = kFixed ? NZ - kNx : Eigen::Dynamic;
+  static constexpr int D = kFixed ? 2 : Eigen::Dynamic;
+  static constexpr int Max = kFixed ? NZ : kLtvMaxStates;
+  using Vec = Eigen::Matrix<double, NZ, 1, 0, Max, 1>;
+  using Mat = Eigen::Matrix<double, NZ, NZ, 0, Max, Max>;
+  using Mat4 = Eigen::Matrix<double, NZ, kNu, 0, Max, kNu>;  // P B
+  using Gain = Eigen::Matrix<double, kNu, NZ, 0, kNu, Max>;  // K
+};
+
+template <typename T>
+Eigen::Map<T> MapAs(double* data, int rows, int cols) {
+  return Eigen::Map<T>(data, rows, cols);
+}
+template <typename T>
+Eigen::Map<const T> MapAs(const double* data, int rows, int cols) {
+  return Eigen::Map<const T>(data, rows, cols);
+}
+
+// The nonzero entries of a small matrix (the hover model's A11 and B1 are
+// mostly zero), for products that skip the zeros.
+template <int MaxRows, int MaxCols>
+struct Sparse {
+  std::array<int, MaxRows * MaxCols> row, col;
+  std::array<double, MaxRows * MaxCols> value;
+  int count = 0;
+  template <typename M>
+  explicit Sparse(const M& m) {
+    for (int j = 0; j < m.cols(); ++j)
+      for (int i = 0; i < m.rows(); ++i)
+        if (m(i, j) != 0.0) row[count] = i, col[count] = j, value[count] = m(i, j), ++count;
+  }
+  template <typename X, typename Out>
+  void RightMultiplyAdd(const X& x, Out&& out) const {  // out += X M
+    for (int e = 0; e < count; ++e) out.col(col[e]) += value[e] * x.col(row[e]);
+  }
+  template <typename X, typename Out>
+  void TransposeMultiplyAdd(const X& x, Out&& out) const {  // out += M^T X
+    for (int e = 0; e < count; ++e) out.row(col[e]) += value[e] * x.row(row[e]);
+  }
+};
+
+}  // namespace
+
+// out = A_k z, out = A_k^T w, A = [[A11, 0], [A21, A22]], A22 block diagonal
+// in blocks of d (d = f: one dense block; f = 0: A = A11 dense).
+template <int NZ, typename In, typename Out>
+void LtvQp::MulA(const LtvStage& s, const In& z, Out& out) const {
+  using Z = Sizes<NZ>;
+  const int b = nb_, f = nz_ - nb_, d = db_ > 0 ? db_ : f;
+  const auto A = MapAs<typename Z::Mat>(s.A.data(), nz_, nz_);
+  out.template head<Z::B>(b).noalias() = A.template topLeftCorner<Z::B, Z::B>(b, b).lazyProduct(z.template head<Z::B>(b));
+  if (f == 0) return;
+  out.template segment<Z::F>(b, f).noalias() = A.template bottomLeftCorner<Z::F, Z::B>(f, b).lazyProduct(z.template head<Z::B>(b));
+  for (int j = b; j < nz_; j += d)
+    out.template segment<Z::D>(j, d).noalias() += A.template block<Z::D, Z::D>(j, j, d, d).lazyProduct(z.template segment<Z::D>(j, d));
+}
+
+template <int NZ, typename In, typename Out>
+void LtvQp::MulAT(const LtvStage& s, const In& w, Out& out) const {
+  using Z = Sizes<NZ>;
+  const int b = nb_, f = nz_ - nb_, d = db_ > 0 ? db_ : f;
+  const auto A = MapAs<typename Z::Mat>(s.A.data(), nz_, nz_);
+  out.template head<Z::B>(b).noalias() =
+      A.template topLeftCorner<Z::B, Z::B>(b, b).transpose().lazyProduct(w.template head<Z::B>(b));
+  if (f == 0) return;
+  out.template head<Z::B>(b).noalias() +=
+      A.template bottomLeftCorner<Z::F, Z::B>(f, b).transpose().lazyProduct(w.template segment<Z::F>(b, f));
+  for (int j = b; j < nz_; j += d)
+    out.template segment<Z::D>(j, d).noalias() =
+        A.template block<Z::D, Z::D>(j, j, d, d).transpose().lazyProduct(w.template segment<Z::D>(j, d));
+}
+
+// Backward Riccati recursion of the time-varying problem (stage k uses P_{k+1}):
+//   S = R + B^T P B, K = -S^-1 B^T P A, P_k = Q + A^T P A + A^T P B K,
+// with the products on the blocks (b driven states, f = nz - b others):
+//   P B = P.left(b) B1,  P A = [P.left(b) A11 + P.right(f) A21, P.right(f) A22],
+//   A^T M = [A11^T M.top(b) + A21^T M.bottom(f); A22^T M.bottom(f)],  B^T M = B1^T M.top(b),
+// A22 block by block, and A11, B1 through their nonzero entries.
+template <int NZ>
+bool LtvQp::FactorT() {
+  using Z = Sizes<NZ>;
+  using Mat = typename Z::Mat;
+  const int b = nb_, f = nz_ - nb_, d = db_ > 0 ? db_ : f, n = nz_;
+  MapAs<Mat>(P_[N_].data(), n, n) = 0.5 * (stages_[N_].Q + stages_[N_].Q.transpose());
+  auto PA = MapAs<Mat>(PA_.data(), n, n);
+  auto BtPA = MapAs<typename Z::Gain>(BtPA_.data(), kNu, n);
+  for (int k = N_ - 1; k >= 0; --k) {
+    const LtvStage& s = stages_[k];
+    const auto P = MapAs<Mat>(P_[k + 1].data(), n, n);
+    const auto A = MapAs<Mat>(s.A.data(), n, n);
+    const Sparse<Z::Max, kNu> B1(s.B.topRows(b));
+    const Sparse<Z::kFixed ? kNx : kLtvMaxStates, Z::kFixed ? kNx : kLtvMaxStates> A11(A.template topLeftCorner<Z::B, Z::B>(b, b));
+    auto PB = MapAs<typename Z::Mat4>(PB_[k].data(), n, kNu);
+    PB.setZero();
+    B1.RightMultiplyAdd(P.template leftCols<Z::B>(b), PB);
+    Eigen::Matrix<double, kNu, kNu> S = s.R;
+    B1.TransposeMultiplyAdd(PB.template topRows<Z::B>(b), S);
+    const Eigen::LLT<Eigen::Matrix<double, kNu, kNu>> llt(S);
+    if (llt.info() != Eigen::Success) return false;
+    Sinv_[k] = llt.solve(Eigen::Matrix<double, kNu, kNu>::Identity());
+    PA.template leftCols<Z::B>(b).setZero();
+    A11.RightMultiplyAdd(P.template leftCols<Z::B>(b), PA.template leftCols<Z::B>(b));
+    if (f > 0) {
+      PA.template leftCols<Z::B>(b).noalias() +=
+          P.template rightCols<Z::F>(f).lazyProduct(A.template bottomLeftCorner<Z::F, Z::B>(f, b));
+      for (int j = b; j < n; j += d)
+        PA.template middleCols<Z::D>(j, d).noalias() =
+            P.template middleCols<Z::D>(j, d).lazyProduct(A.template block<Z::D, Z::D>(j, j, d, d));
+    }
+    BtPA.setZero();
+    B1.TransposeMultiplyAdd(PA.template topRows<Z::B>(b), BtPA);
+    auto K = MapAs<typename Z::Gain>(K_[k].data(), kNu, n);
+    K.noalias() = -Sinv_[k].lazyProduct(BtPA);
+    auto Pk = MapAs<Mat>(P_[k].data(), n, n);
+    Pk = MapAs<Mat>(s.Q.data(), n, n);
+    A11.TransposeMultiplyAdd(PA.template topRows<Z::B>(b), Pk.template topRows<Z::B>(b));
+    if (f > 0) {
+      Pk.template topRows<Z::B>(b).noalias() +=
+          A.template bottomLeftCorner<Z::F, Z::B>(f, b).transpose().lazyProduct(PA.template bottomRows<Z::F>(f));
+      for (int j = b; j < n; j += d)
+        Pk.template middleRows<Z::D>(j, d).noalias() +=
+            A.template block<Z::D, Z::D>(j, j, d, d).transpose().lazyProduct(PA.template middleRows<Z::D>(j, d));
+    }
+    Pk.noalias() += BtPA.transpose().lazyProduct(K);
+    Pk = 0.5 * (Pk + Pk.transpose()).eval();
+  }
+  return P_[0].allFinite();
+}
+
+// Affine pass with the problem's linear terms plus those of the multipliers
+// (q_rows_, r_rows_): V_k(z) = 1/2 z^T P_k z + p_k^T z,
+//   w = p' + P c,  kff = -S^-1 (r + B^T w),  p_k = q + A^T (w + P B kff).
+// (The textbook p_k = q + K^T (R kff + r) + (A + B K)^T (P (B kff + c) + p')
+// is the same: its K^T term is K^T (S kff + r + B^T w) = 0.)
+template <int NZ>
+void LtvQp::AffinePassT(Trajectory& out) {
+  using Z = Sizes<NZ>;
+  const int b = nb_, n = nz_;
+  p_[N_] = stages_[N_].q + q_rows_[N_];
+  typename Z::Vec w, next;
+  w.resize(n), next.resize(n);
+  for (int k = N_ - 1; k >= 0; --k) {
+    const LtvStage& s = stages_[k];
+    const Input r = s.r + r_rows_[k];
+    w = MapAs<typename Z::Vec>(p_[k + 1].data(), n, 1);
+    w.noalias() += MapAs<typename Z::Mat>(P_[k + 1].data(), n, n).lazyProduct(MapAs<typename Z::Vec>(s.c.data(), n, 1));
+    const auto B1 = MapAs<typename Z::Mat4>(s.B.data(), n, kNu).template topRows<Z::B>(b);
+    kff_[k].noalias() = -Sinv_[k].lazyProduct(r + B1.transpose().lazyProduct(w.template head<Z::B>(b)));
+    w.noalias() += MapAs<typename Z::Mat4>(PB_[k].data(), n, kNu).lazyProduct(kff_[k]);
+    MulAT<NZ>(s, w, next);
+    p_[k] = s.q + q_rows_[k];
+    p_[k] += next;
+  }
+  ForwardPassT<NZ>(true, N_ - 1, out);
+}
+
+// The roll-out from z_0 (affine) or 0: u_k = K_k z_k (+ kff_k for k <= k_top),
+// z_{k+1} = A_k z_k + B_k u_k (+ c_k).
+template <int NZ>
+void LtvQp::ForwardPassT(bool affine, int k_top, Trajectory& out) const {
+  using Z = Sizes<NZ>;
+  const int b = nb_, n = nz_;
+  typename Z::Vec zk, next;
+  zk.resize(n), next.resize(n);
+  if (affine) {
+    zk = MapAs<typename Z::Vec>(z0_.data(), n, 1);
+  } else {
+    zk.setZero();
+  }
+  out.z.col(0) = zk;
+  for (int k = 0; k < N_; ++k) {
+    const LtvStage& s = stages_[k];
+    Input uk;
+    uk.noalias() = MapAs<typename Z::Gain>(K_[k].data(), kNu, n).lazyProduct(zk);
+    if (k <= k_top) uk += kff_[k];
+    out.u.col(k) = uk;
+    MulA<NZ>(s, zk, next);
+    next.template head<Z::B>(b).noalias() +=
+        MapAs<typename Z::Mat4>(s.B.data(), n, kNu).template topRows<Z::B>(b).lazyProduct(uk);
+    if (affine) next += MapAs<typename Z::Vec>(s.c.data(), n, 1);
+    zk = next;
+    out.z.col(k + 1) = zk;
+  }
+}
+
+// H^-1 n for row `row`: the minimiser of 1/2 v^T H v - n^T v, i.e. the affine
+// pass with z_0 = 0, c = 0 and the row as the only linear term (-n at its
+// stage). Stages after the row's contribute nothing to the backward pass.
+template <int NZ>
+void LtvQp::DirectionPassT(int row, Trajectory& out) {
+  using Z = Sizes<NZ>;
+  const int b = nb_, n = nz_;
+  const LtvRow& rw = rows_[row];
+  const int kr = rw.stage;
+  typename Z::Vec pn = Z::Vec::Zero(n), w;
+  w.resize(n);
+  int k_top = kr - 1;  // last stage with a feedforward term
+  if (rw.on_input) {
+    Input r = Input::Zero();
+    for (int i = 0; i < rw.count; ++i) r[rw.index[i]] -= rw.coef[i];
+    kff_[kr].noalias() = -Sinv_[kr] * r;
+    w.noalias() = MapAs<typename Z::Mat4>(PB_[kr].data(), n, kNu).lazyProduct(kff_[kr]);
+    MulAT<NZ>(stages_[kr], w, pn);
+    k_top = kr;
+  } else {
+    for (int i = 0; i < rw.count; ++i) pn[rw.index[i]] -= rw.coef[i];
+  }
+  for (int k = kr - 1; k >= 0; --k) {
+    const LtvStage& s = stages_[k];
+    const auto B1 = MapAs<typename Z::Mat4>(s.B.data(), n, kNu).template topRows<Z::B>(b);
+    kff_[k].noalias() = -Sinv_[k].lazyProduct(B1.transpose().lazyProduct(pn.template head<Z::B>(b)));
+    w = pn;
+    w.noalias() += MapAs<typename Z::Mat4>(PB_[k].data(), n, kNu).lazyProduct(kff_[k]);
+    MulAT<NZ>(s, w, pn);
+  }
+  ForwardPassT<NZ>(false, k_top, out);
+}
+
+// ltv_mpc.h's structure on a compile-time size (kNx + 2 n states, n = 1..8),
+// else the run-time sizes: f(std::integral_constant<int, NZ>).
+template <typename F>
+decltype(auto) LtvQp::Dispatch(F&& f) const {
+  static_assert(kLtvMaxPoints == 8, "Dispatch covers NZ = kNx + 2 .. kNx + 16");
+  if (nb_ == kNx && db_ == 2) {
+    switch (nz_) {
+      case kNx + 2: return f(std::integral_constant<int, kNx + 2>{});
+      case kNx + 4: return f(std::integral_constant<int, kNx + 4>{});
+      case kNx + 6: return f(std::integral_constant<int, kNx + 6>{});
+      case kNx + 8: return f(std::integral_constant<int, kNx + 8>{});
+      case kNx + 10: return f(std::integral_constant<int, kNx + 10>{});
+      case kNx + 12: return f(std::integral_constant<int, kNx + 12>{});
+      case kNx + 14: return f(std::integral_constant<int, kNx + 14>{});
+      case kNx + 16: return f(std::integral_constant<int, kNx + 16>{});
+      default: break;
+    }
+  }
+  return f(std::integral_constant<int, Eigen::Dynamic>{});
+}
+
+bool LtvQp::Factor() {
+  return Dispatch([&](auto nz) { return FactorT<decltype(nz)::value>(); });
+}
+void LtvQp::AffinePass(Trajectory& out) {
+  Dispatch([&](auto nz) { AffinePassT<decltype(nz)::value>(out); });
+}
+void LtvQp::DirectionPass(int row, Trajectory& out) {
+  Dispatch([&](auto nz) { DirectionPassT<decltype(nz)::value>(row, out); });
+}
+
+}  // namespace servobench::controllers
