@@ -287,8 +287,6 @@ bool LtvQp::AddRow(int p, double sign) {
 // feasible. The iterations then go on from it as from a cold start. Each
 // warm row counts as one iteration (LtvSolution::iterations: the work).
 void LtvQp::WarmWorkingSet() {
-  if (rows_.empty()) return;
-  EvaluateRowsAt(x_base_);
   for (std::size_t r = 0; r < rows_.size() && m_ < options_.max_working_set; ++r) {
     if (!(initial_elastic_[r] & kLtvWarmActive)) continue;
     const double sign = elastic_[r] ? -1.0 : 1.0;  // an elastic row enters as its mirror
@@ -313,6 +311,8 @@ void LtvQp::WarmWorkingSet() {
     in_set_[p] = 1;
     ++m_;
   }
+  if (m_ == 0) return;
+  EvaluateRowsAt(x_base_);
   for (int pass = 0; pass <= options_.max_working_set && m_ > 0; ++pass) {
     for (int j = 0; j < m_; ++j) a_[j] = -sign_[j] * g_[static_cast<std::size_t>(active_[j])];
     SolveGram(m_, a_, r_);
@@ -359,10 +359,12 @@ const LtvSolution& LtvQp::Solve() {
     EvaluateRows();
     double sign = 1.0;
     const int p = MostViolatedRow(&sign);
-    if (p < 0) break;
-    if (!AddRow(p, sign)) break;
+    if (p < 0) break;  // g_ is that of the solution
+    if (!AddRow(p, sign)) {
+      EvaluateRows();
+      break;
+    }
   }
-  EvaluateRows();
   Finish();
   return sol_;
 }

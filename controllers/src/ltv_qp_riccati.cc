@@ -102,7 +102,8 @@ void LtvQp::MulAT(const LtvStage& s, const In& w, Out& out) const {
 // with the products on the blocks (b driven states, f = nz - b others):
 //   P B = P.left(b) B1,  P A = [P.left(b) A11 + P.right(f) A21, P.right(f) A22],
 //   A^T M = [A11^T M.top(b) + A21^T M.bottom(f); A22^T M.bottom(f)],  B^T M = B1^T M.top(b),
-// A22 block by block, and A11, B1 through their nonzero entries.
+// A22 block by block, A11 and B1 through their nonzero entries, and of P_k
+// only what its symmetry does not give.
 template <int NZ>
 bool LtvQp::FactorT() {
   using Z = Sizes<NZ>;
@@ -138,18 +139,28 @@ bool LtvQp::FactorT() {
     B1.TransposeMultiplyAdd(PA.template topRows<Z::B>(b), BtPA);
     auto K = MapAs<typename Z::Gain>(K_[k].data(), kNu, n);
     K.noalias() = -Sinv_[k].lazyProduct(BtPA);
+    // P_k is symmetric: its top-right block is the transpose of its
+    // bottom-left one, so the top rows are formed on the left b columns only.
     auto Pk = MapAs<Mat>(P_[k].data(), n, n);
-    Pk = MapAs<Mat>(s.Q.data(), n, n);
-    A11.TransposeMultiplyAdd(PA.template topRows<Z::B>(b), Pk.template topRows<Z::B>(b));
+    const auto Q = MapAs<Mat>(s.Q.data(), n, n);
+    auto P11 = Pk.template topLeftCorner<Z::B, Z::B>(b, b);
+    P11 = Q.template topLeftCorner<Z::B, Z::B>(b, b);
+    A11.TransposeMultiplyAdd(PA.template topLeftCorner<Z::B, Z::B>(b, b), P11);
+    P11.noalias() += BtPA.template leftCols<Z::B>(b).transpose().lazyProduct(K.template leftCols<Z::B>(b));
     if (f > 0) {
-      Pk.template topRows<Z::B>(b).noalias() +=
-          A.template bottomLeftCorner<Z::F, Z::B>(f, b).transpose().lazyProduct(PA.template bottomRows<Z::F>(f));
+      P11.noalias() += A.template bottomLeftCorner<Z::F, Z::B>(f, b).transpose().lazyProduct(
+          PA.template bottomLeftCorner<Z::F, Z::B>(f, b));
+      auto Pbottom = Pk.template bottomRows<Z::F>(f);
+      Pbottom = Q.template bottomRows<Z::F>(f);
       for (int j = b; j < n; j += d)
         Pk.template middleRows<Z::D>(j, d).noalias() +=
             A.template block<Z::D, Z::D>(j, j, d, d).transpose().lazyProduct(PA.template middleRows<Z::D>(j, d));
+      Pbottom.noalias() += BtPA.template rightCols<Z::F>(f).transpose().lazyProduct(K);
+      Pk.template topRightCorner<Z::B, Z::F>(b, f) = Pk.template bottomLeftCorner<Z::F, Z::B>(f, b).transpose();
+      auto P22 = Pk.template bottomRightCorner<Z::F, Z::F>(f, f);
+      P22 = 0.5 * (P22 + P22.transpose()).eval();
     }
-    Pk.noalias() += BtPA.transpose().lazyProduct(K);
-    Pk = 0.5 * (Pk + Pk.transpose()).eval();
+    P11 = 0.5 * (P11 + P11.transpose()).eval();
   }
   return P_[0].allFinite();
 }
