@@ -33,6 +33,9 @@
 //    allowed to be violated, a fixed linear cost term in x_base); an elastic
 //    row that later becomes satisfied enters as its mirror (-g >= 0,
 //    multiplier mu = rho - lambda), which brings lambda back down.
+// 3. Warm start (initial_elastic): the previous solve's elastic rows start
+//    elastic, and its working-set rows enter with their passes and the
+//    multipliers that make them active together (WarmWorkingSet in Solve).
 //
 // Sizes: up to kLtvMaxStates states. All matrices are Eigen types with that
 // compile-time bound (storage inside the object), and every buffer is sized
@@ -140,7 +143,7 @@ class LtvQp {
 
   // Warm start, one entry per row (size: max_rows; the caller sets them
   // before Solve, e.g. from the last solve shifted one stage, see
-  // WarmStartOf): kLtvWarmElastic on a soft row starts it elastic, at lambda =
+  // WarmStartFlags). The name predates kLtvWarmActive. kLtvWarmElastic on a soft row starts it elastic, at lambda =
   // rho, as a linear cost term; kLtvWarmActive starts the row in the working
   // set (with kLtvWarmElastic: its mirror), with the multipliers that make the
   // flagged rows active together, dropping those that come out of their box.
