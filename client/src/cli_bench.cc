@@ -128,7 +128,7 @@ int RunBenchLtvMpc(const servobench::client::LtvMpcBenchConfig& config, const st
               100.0 * r.fov_active_solves / std::max(1, r.solves));
   if (r.mismatches > 0) std::printf("warning: %d re-solves differ from the controller's solve\n", r.mismatches);
   std::printf("\nqp = the LTV QP solve alone; tick = the controller's whole Step (roll-out, linearisation, QP).\n"
-              "iterations = active-set steps per solve. Target (N = 20): qp p50 <= 50 us, p99 <= 200 us.\n");
+              "iterations = active-set steps per solve (a warm-started row counts as one). Target (N = 20): qp p50 <= 50 us, p99 <= 200 us.\n");
   if (!json_path.empty()) {
     std::ofstream out(json_path);
     if (!out) {
