@@ -1,5 +1,6 @@
 #include "servobench/physics/world.h"
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -27,6 +28,34 @@ struct VehicleData {
   std::array<btVector3, kNumRotors> rotor_p_B;  // cached in Bullet types
   btVector3 v_before_last_substep{0, 0, 0};
   bool in_world = false;
+  int cell = 0;                // index into World::Impl::cells
+  double radius_m = 0.0;       // bounding sphere of the collision box
+  double max_accel_mps2 = 0.0; // bound on |a| at full thrust, without drag (CellsMayTouch)
+};
+
+// Vehicles per Bullet world when they are added (a merge may grow a cell
+// beyond it). A Bullet step costs a fixed ~0.7 us plus ~0.55 us per body
+// (bench/physics_benchmark.cc BM_BareBullet/1, /10, /100), so cells of 16
+// keep almost all of one big world's economy and still give a pool of
+// workers enough independent cells to share.
+constexpr int kVehiclesPerCell = 16;
+// Extra distance, beyond the reach of both vehicles in one control period,
+// at which two cells merge: more than Bullet's contact breaking threshold
+// and collision margins (0.02 + 2 x 0.04 m).
+constexpr double kMergeMarginM = 0.25;
+
+// One Bullet world with its own ground plane: the vehicles of one cell.
+struct Cell {
+  // Declaration order = reverse destruction order: the world goes first.
+  std::unique_ptr<btDefaultCollisionConfiguration> collision_config;
+  std::unique_ptr<btCollisionDispatcher> dispatcher;
+  std::unique_ptr<btBroadphaseInterface> broadphase;
+  std::unique_ptr<btSequentialImpulseConstraintSolver> solver;
+  std::unique_ptr<btDiscreteDynamicsWorld> world;
+  std::unique_ptr<btStaticPlaneShape> ground_shape;
+  std::unique_ptr<btRigidBody> ground;
+  std::vector<int> members;  // vehicle ids, ascending
+  std::vector<std::pair<int, std::string>> crashes;  // scratch
 };
 
 }  // namespace
@@ -66,51 +95,56 @@ struct World::Impl {
   WorldParams params;
   int substeps = 1;
   std::int64_t tick = 0;
-  // Declaration order = reverse destruction order: the world goes first.
-  std::unique_ptr<btDefaultCollisionConfiguration> collision_config;
-  std::unique_ptr<btCollisionDispatcher> dispatcher;
-  std::unique_ptr<btBroadphaseInterface> broadphase;
-  std::unique_ptr<btSequentialImpulseConstraintSolver> solver;
-  std::unique_ptr<btDiscreteDynamicsWorld> world;
-  std::unique_ptr<btStaticPlaneShape> ground_shape;
-  std::unique_ptr<btRigidBody> ground;
   std::vector<VehicleData> vehicles;
+  std::vector<std::unique_ptr<Cell>> cells;  // declared after vehicles: destroyed first
   std::vector<Target> targets;
   std::vector<std::vector<Eigen::Vector3d>> target_points_W;
-  std::vector<std::pair<int, std::string>> crashes;  // scratch
 
   explicit Impl(const WorldParams& p) : params(p) {
     if (auto err = p.Validate()) throw std::invalid_argument(*err);
     substeps = p.SubstepsPerControlPeriod();
+  }
+
+  std::unique_ptr<Cell> MakeCell() const {
+    auto c = std::make_unique<Cell>();
     // Bullet's default pools (4096 manifolds and 4096 collision algorithms)
-    // are memset at construction: ~13 ms per World, which a Monte Carlo run
+    // are memset at construction: ~13 ms per world, which a Monte Carlo run
     // or a server job pays every time. A quadrotor world has one pair per
     // vehicle and the ground, and the pools fall back to the heap when full,
     // so small pools change nothing but the start-up cost.
     btDefaultCollisionConstructionInfo construction;
     construction.m_defaultMaxPersistentManifoldPoolSize = 256;
     construction.m_defaultMaxCollisionAlgorithmPoolSize = 256;
-    collision_config = std::make_unique<btDefaultCollisionConfiguration>(construction);
-    dispatcher = std::make_unique<btCollisionDispatcher>(collision_config.get());
-    broadphase = std::make_unique<btDbvtBroadphase>();
-    solver = std::make_unique<btSequentialImpulseConstraintSolver>();
-    world = std::make_unique<btDiscreteDynamicsWorld>(dispatcher.get(), broadphase.get(), solver.get(),
-                                                      collision_config.get());
-    world->setGravity(btVector3(0, 0, -p.gravity_mps2));
-    if (p.ground_enabled) {
-      ground_shape = std::make_unique<btStaticPlaneShape>(btVector3(0, 0, 1), p.ground_height_m);
-      btRigidBody::btRigidBodyConstructionInfo info(0.0, nullptr, ground_shape.get(), btVector3(0, 0, 0));
-      ground = std::make_unique<btRigidBody>(info);
-      ground->setUserIndex(kGroundIndex);
-      world->addRigidBody(ground.get());
+    c->collision_config = std::make_unique<btDefaultCollisionConfiguration>(construction);
+    c->dispatcher = std::make_unique<btCollisionDispatcher>(c->collision_config.get());
+    c->broadphase = std::make_unique<btDbvtBroadphase>();
+    c->solver = std::make_unique<btSequentialImpulseConstraintSolver>();
+    c->world = std::make_unique<btDiscreteDynamicsWorld>(c->dispatcher.get(), c->broadphase.get(), c->solver.get(),
+                                                         c->collision_config.get());
+    c->world->setGravity(btVector3(0, 0, -params.gravity_mps2));
+    if (params.ground_enabled) {
+      c->ground_shape = std::make_unique<btStaticPlaneShape>(btVector3(0, 0, 1), params.ground_height_m);
+      btRigidBody::btRigidBodyConstructionInfo info(0.0, nullptr, c->ground_shape.get(), btVector3(0, 0, 0));
+      c->ground = std::make_unique<btRigidBody>(info);
+      c->ground->setUserIndex(kGroundIndex);
+      c->world->addRigidBody(c->ground.get());
     }
+    return c;
+  }
+
+  // The cell a new vehicle joins: the last one, or a new one when it is full.
+  int CellForNewVehicle() {
+    if (cells.empty() || static_cast<int>(cells.back()->members.size()) >= kVehiclesPerCell) cells.push_back(MakeCell());
+    return static_cast<int>(cells.size()) - 1;
   }
 
   ~Impl() {
     for (auto& v : vehicles) {
-      if (v.in_world) world->removeRigidBody(v.body.get());
+      if (v.in_world) cells[static_cast<std::size_t>(v.cell)]->world->removeRigidBody(v.body.get());
     }
-    if (ground) world->removeRigidBody(ground.get());
+    for (auto& c : cells) {
+      if (c->ground) c->world->removeRigidBody(c->ground.get());
+    }
   }
 
   VehicleData& At(VehicleId id) {
@@ -143,11 +177,13 @@ struct World::Impl {
     if (drag > 0.0) v.body->applyCentralForce(-drag * v.body->getLinearVelocity());
   }
 
-  void DetectCrashes(double t_s) {
+  // Touches only the cell's own vehicles: cells run concurrently.
+  void DetectCrashes(Cell& cell, double t_s) {
+    auto& crashes = cell.crashes;
     crashes.clear();
-    const int n = dispatcher->getNumManifolds();
+    const int n = cell.dispatcher->getNumManifolds();
     for (int k = 0; k < n; ++k) {
-      const btPersistentManifold* manifold = dispatcher->getManifoldByIndexInternal(k);
+      const btPersistentManifold* manifold = cell.dispatcher->getManifoldByIndexInternal(k);
       bool touching = false;
       for (int c = 0; c < manifold->getNumContacts(); ++c) {
         if (manifold->getContactPoint(c).getDistance() <= 0.0) {
@@ -174,28 +210,30 @@ struct World::Impl {
       v.imu = ImuSample{};
       v.thrust_n.setZero();
       v.status = VehicleStatus{FlightStatus::kCrashed, t_s, cause};
-      world->removeRigidBody(v.body.get());
+      cell.world->removeRigidBody(v.body.get());
       v.in_world = false;
     }
   }
 
-  void Step() {
+  // One control period of one cell: its vehicles only.
+  void StepCell(Cell& cell) {
     const double h = params.physics_step_s;
     const double t0 = static_cast<double>(tick) * params.control_period_s;
     for (int s = 0; s < substeps; ++s) {
       const bool last = s + 1 == substeps;
-      for (auto& v : vehicles) {
+      for (const int id : cell.members) {
+        VehicleData& v = vehicles[static_cast<std::size_t>(id)];
         if (!v.in_world) continue;
         if (last) v.v_before_last_substep = v.body->getLinearVelocity();
         ApplyRotorForces(v);
       }
       // maxSubSteps = 0: exactly one internal step of h, no interpolation.
-      world->stepSimulation(h, 0, h);
-      if (params.ground_enabled || vehicles.size() > 1) DetectCrashes(t0 + (s + 1) * h);
+      cell.world->stepSimulation(h, 0, h);
+      if (params.ground_enabled || vehicles.size() > 1) DetectCrashes(cell, t0 + (s + 1) * h);
     }
-    ++tick;
     const btVector3 g_W(0, 0, -params.gravity_mps2);
-    for (auto& v : vehicles) {
+    for (const int id : cell.members) {
+      VehicleData& v = vehicles[static_cast<std::size_t>(id)];
       if (!v.in_world) continue;
       ReadState(v);
       const btVector3 a_W = (v.body->getLinearVelocity() - v.v_before_last_substep) / h;
@@ -203,7 +241,90 @@ struct World::Impl {
       v.imu.omega_B_radps = v.state.omega_B_radps;
     }
   }
+
+  void Step(const ParallelFor* parallel_for) {
+    MergeCellsThatMayTouch();
+    const int n = static_cast<int>(cells.size());
+    if (parallel_for != nullptr && *parallel_for && n > 1) {
+      (*parallel_for)(n, [this](int c) { StepCell(*cells[static_cast<std::size_t>(c)]); });
+    } else {
+      for (auto& c : cells) StepCell(*c);
+    }
+    ++tick;
+  }
+
+  // How far vehicle v can move in one control period: |v| T + a T^2 / 2,
+  // with a bound on its acceleration (full thrust of every rotor over its
+  // mass, plus gravity, plus the drag at the current speed).
+  double Reach(const VehicleData& v) const {
+    const double T = params.control_period_s;
+    const double speed = v.state.v_W_mps.norm();
+    const double drag = v.model->params().body.linear_drag_ns_per_m * speed / v.model->params().body.mass_kg;
+    return speed * T + 0.5 * (v.max_accel_mps2 + drag) * T * T;
+  }
+
+  void MergeCellsThatMayTouch();
+  void MergeCells(int into, int from);
 };
+
+// Two vehicles in different cells cannot touch during the next control
+// period while their bounding spheres, grown by their reach, stay more than
+// kMergeMarginM apart; otherwise their cells become one Bullet world before
+// the step, so the collision is found and reported as in a single world.
+// Sweep along x over the vehicles still in a world (sorted by x - radius);
+// merged cells stay merged.
+void World::Impl::MergeCellsThatMayTouch() {
+  if (cells.size() < 2) return;
+  struct Extent {
+    double lo, hi;
+    int id;
+  };
+  std::vector<Extent> extents;
+  extents.reserve(vehicles.size());
+  for (std::size_t i = 0; i < vehicles.size(); ++i) {
+    const VehicleData& v = vehicles[i];
+    if (!v.in_world) continue;
+    const double r = v.radius_m + Reach(v) + 0.5 * kMergeMarginM;
+    const double x = v.state.p_W_m.x();
+    extents.push_back({x - r, x + r, static_cast<int>(i)});
+  }
+  std::sort(extents.begin(), extents.end(),
+            [](const Extent& a, const Extent& b) { return a.lo < b.lo || (a.lo == b.lo && a.id < b.id); });
+  for (std::size_t a = 0; a < extents.size(); ++a) {
+    for (std::size_t b = a + 1; b < extents.size() && extents[b].lo <= extents[a].hi; ++b) {
+      VehicleData& va = vehicles[static_cast<std::size_t>(extents[a].id)];
+      VehicleData& vb = vehicles[static_cast<std::size_t>(extents[b].id)];
+      if (va.cell == vb.cell) continue;
+      const double reach = va.radius_m + vb.radius_m + Reach(va) + Reach(vb) + kMergeMarginM;
+      if ((va.state.p_W_m - vb.state.p_W_m).norm() > reach) continue;
+      MergeCells(std::min(va.cell, vb.cell), std::max(va.cell, vb.cell));
+    }
+  }
+}
+
+// Moves the bodies of cell `from` into cell `into` (from > into) and drops
+// `from`; later cells shift down by one. The moved bodies are not touching
+// anything (a touching vehicle has crashed and left its world), so they
+// carry no contact state.
+void World::Impl::MergeCells(int into, int from) {
+  Cell& dst = *cells[static_cast<std::size_t>(into)];
+  Cell& src = *cells[static_cast<std::size_t>(from)];
+  for (const int id : src.members) {
+    VehicleData& v = vehicles[static_cast<std::size_t>(id)];
+    if (v.in_world) {
+      src.world->removeRigidBody(v.body.get());
+      dst.world->addRigidBody(v.body.get());
+    }
+    dst.members.push_back(id);
+  }
+  std::sort(dst.members.begin(), dst.members.end());
+  if (src.ground) src.world->removeRigidBody(src.ground.get());
+  cells.erase(cells.begin() + from);
+  for (VehicleData& v : vehicles) {
+    if (v.cell == from) v.cell = into;
+    else if (v.cell > from) --v.cell;
+  }
+}
 
 World::World(const WorldParams& params) : impl_(std::make_unique<Impl>(params)) {}
 World::~World() = default;
@@ -245,8 +366,14 @@ VehicleId World::AddVehicle(std::shared_ptr<const VehicleModel> model, const Ini
   for (int i = 0; i < kNumRotors; ++i) v.rotor_p_B[static_cast<size_t>(i)] = ToBt(positions[static_cast<size_t>(i)]);
   v.thrust_n = initial.rotor_thrust_n.value_or(RotorThrusts::Constant(v.model->hover_thrust_n() / kNumRotors));
   v.command_n = v.thrust_n;
-  impl_->world->addRigidBody(v.body.get());
+  v.cell = impl_->CellForNewVehicle();
+  Cell& cell = *impl_->cells[static_cast<std::size_t>(v.cell)];
+  cell.world->addRigidBody(v.body.get());
+  cell.members.push_back(id);
   v.in_world = true;
+  v.radius_m = p.body.collision_half_extents_m.norm();
+  v.max_accel_mps2 =
+      kNumRotors * std::max(std::abs(p.rotor.max_thrust_n), std::abs(p.rotor.min_thrust_n)) / p.body.mass_kg + impl_->params.gravity_mps2;
   impl_->ReadState(v);
   // At rest in the initial state: the IMU reads the rotors' specific force.
   v.imu.specific_force_B_mps2 = Eigen::Vector3d(0, 0, v.thrust_n.sum() / p.body.mass_kg);
@@ -271,7 +398,9 @@ MixResult World::SetWrenchCommand(VehicleId id, const Wrench& command) {
   return r;
 }
 
-void World::Step() { impl_->Step(); }
+void World::Step() { impl_->Step(nullptr); }
+void World::Step(const ParallelFor& parallel_for) { impl_->Step(&parallel_for); }
+int World::num_cells() const { return static_cast<int>(impl_->cells.size()); }
 
 const VehicleState& World::state(VehicleId id) const { return impl_->At(id).state; }
 const ImuSample& World::imu(VehicleId id) const { return impl_->At(id).imu; }

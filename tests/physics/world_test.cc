@@ -5,6 +5,9 @@
 
 #include <cmath>
 #include <cstring>
+#include <functional>
+#include <memory>
+#include <thread>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -263,6 +266,80 @@ TEST(WorldTest, VehiclesCollidingCrashBothAndNameEachOther) {
   EXPECT_EQ(world.status(ib).cause, "collision with vehicle 0");
   EXPECT_NEAR(world.status(ia).crash_time_s, 0.3, 0.005);
   EXPECT_EQ(world.status(bystander).status, FlightStatus::kFlying);
+}
+
+// Vehicle 0 lives in the first cell (16 vehicles), vehicle 16 in the
+// second; they fly at each other. The cells merge before the contact, which
+// is found and reported as in one Bullet world.
+TEST(WorldTest, VehiclesOfDifferentCellsCollideAndNameEachOther) {
+  World world(NoGround());
+  const VehicleParams p = NoLag();
+  const double f = p.body.mass_kg * kG / 4.0;
+  InitialState a = At(0, 0, 5, RotorThrusts::Constant(f));
+  a.v_W_mps = {1, 0, 0};
+  world.AddVehicle(p, a);
+  for (int i = 1; i < 16; ++i) world.AddVehicle(p, At(0, 10.0 * i, 5, RotorThrusts::Constant(f)));
+  InitialState b = At(1.0, 0, 5, RotorThrusts::Constant(f));
+  b.v_W_mps = {-1, 0, 0};
+  const VehicleId ib = world.AddVehicle(p, b);
+  const VehicleId far = world.AddVehicle(p, At(100, 0, 5, RotorThrusts::Constant(f)));
+  ASSERT_EQ(world.num_cells(), 2);
+  for (VehicleId id = 0; id < world.num_vehicles(); ++id) world.SetRotorCommands(id, RotorThrusts::Constant(f));
+  world.Step();
+  EXPECT_EQ(world.num_cells(), 2);  // 1 m apart, closing at 2 m/s: not yet within reach
+  for (int k = 1; k < 50; ++k) world.Step();
+  EXPECT_EQ(world.num_cells(), 1);
+  ASSERT_EQ(world.status(0).status, FlightStatus::kCrashed);
+  ASSERT_EQ(world.status(ib).status, FlightStatus::kCrashed);
+  EXPECT_EQ(world.status(0).cause, "collision with vehicle 16");
+  EXPECT_EQ(world.status(ib).cause, "collision with vehicle 0");
+  EXPECT_NEAR(world.status(0).crash_time_s, 0.3, 0.005);  // gap 0.6 m closing at 2 m/s
+  EXPECT_EQ(world.status(far).status, FlightStatus::kFlying);
+  EXPECT_EQ(world.status(1).status, FlightStatus::kFlying);
+}
+
+// 40 vehicles in three cells: stepping the cells on threads, in reverse
+// order, gives the serial states bit for bit.
+TEST(WorldTest, CellsSteppedConcurrentlyGiveTheSerialStates) {
+  auto make = [] {
+    auto world = std::make_unique<World>(WorldParams{});
+    for (int i = 0; i < 40; ++i) {
+      InitialState init;
+      init.p_W_m = {3.0 * (i % 8), 3.0 * (i / 8), 1.0 + 0.01 * i};
+      init.omega_B_radps = {0.01 * i, -0.05, 0.02};
+      world->AddVehicle(VehicleParams{}, init);
+    }
+    return world;
+  };
+  auto serial = make();
+  auto threaded = make();
+  ASSERT_EQ(serial->num_cells(), 3);
+  const ParallelFor on_threads = [](int count, const std::function<void(int)>& task) {
+    std::vector<std::thread> threads;
+    for (int i = count - 1; i >= 0; --i) threads.emplace_back(task, i);
+    for (auto& t : threads) t.join();
+  };
+  for (int k = 0; k < 100; ++k) {
+    for (World* w : {serial.get(), threaded.get()}) {
+      for (VehicleId id = 0; id < w->num_vehicles(); ++id) {
+        const double phase = 0.05 * k + id;
+        w->SetWrenchCommand(id, Wrench(0.02 * std::sin(phase), 0.02 * std::cos(phase), 0.0, 1.5 * kG));
+      }
+    }
+    serial->Step();
+    threaded->Step(on_threads);
+  }
+  for (VehicleId id = 0; id < 40; ++id) {
+    const VehicleState& a = serial->state(id);
+    const VehicleState& b = threaded->state(id);
+    ASSERT_EQ(a.p_W_m, b.p_W_m) << id;
+    ASSERT_EQ(a.v_W_mps, b.v_W_mps) << id;
+    ASSERT_EQ(a.q_WB.coeffs(), b.q_WB.coeffs()) << id;
+    ASSERT_EQ(a.omega_B_radps, b.omega_B_radps) << id;
+    ASSERT_EQ(serial->imu(id).specific_force_B_mps2, threaded->imu(id).specific_force_B_mps2) << id;
+  }
+  EXPECT_EQ(serial->status(39).status, FlightStatus::kFlying);
+  EXPECT_EQ(serial->num_cells(), 3);  // 3 m apart: no merge
 }
 
 // Runs a fixed scenario and returns every state bit.

@@ -15,10 +15,26 @@
 // its body leaves the simulation and its state is frozen (zero velocity) at
 // the crash pose; the other vehicles go on. There is no landing.
 //
-// Determinism: each World owns a fresh Bullet world (broadphase, dispatcher,
+// Cells: the vehicles live in several Bullet worlds ("cells", each with its
+// own ground plane), at most 16 vehicles each when added, in the order they
+// are added. Before every control period, two vehicles of different cells
+// whose bounding spheres, grown by how far each can move in one period
+// (|v| T + a_max T^2 / 2, a_max from full thrust, gravity and drag), come
+// within 0.25 m have their cells merged into one Bullet world; merged cells
+// stay merged. So vehicles that can touch always share a world, and a
+// collision is found and reported as in a single world. Cells are stepped
+// independently, concurrently when Step is given a ParallelFor.
+//
+// Determinism: each World owns fresh Bullet worlds (broadphase, dispatcher,
 // solver and their caches), so the same inputs give bit-identical states,
-// whatever other worlds exist in the process. The world draws no random
-// numbers; noise lives in StateEstimator and CameraSensor, each seeded.
+// whatever other worlds exist in the process and whatever the ParallelFor
+// (the cells do not depend on it, and each cell is stepped by one thread).
+// A body with no contact point evolves in Bullet independently of the other
+// bodies of its world, so the split gives the states of one big world bit
+// for bit; it can differ only while a body holds contact points (within
+// Bullet's 4 cm margin of the ground or another body, i.e. in the substeps
+// before a crash). The world draws no random numbers; noise lives in
+// StateEstimator and CameraSensor, each seeded.
 //
 // The world knows bodies, rotors and targets only; the state estimator
 // (estimator.h) and camera sensor (camera.h) are separate per-vehicle
@@ -29,6 +45,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -54,6 +71,10 @@ struct WorldParams {
 };
 
 using VehicleId = int;
+
+// Runs task(i) for every i in [0, count), in any order and possibly
+// concurrently; returns when all are done.
+using ParallelFor = std::function<void(int count, const std::function<void(int)>& task)>;
 using TargetId = int;
 
 class World {
@@ -82,6 +103,9 @@ class World {
 
   // Advances one control period (SubstepsPerControlPeriod() physics steps).
   void Step();
+  // The same, with the cells stepped through parallel_for (the states are
+  // bit-identical to Step()'s).
+  void Step(const ParallelFor& parallel_for);
 
   [[nodiscard]] const VehicleState& state(VehicleId id) const;
   [[nodiscard]] const ImuSample& imu(VehicleId id) const;
@@ -94,6 +118,7 @@ class World {
 
   [[nodiscard]] int num_vehicles() const;
   [[nodiscard]] int num_targets() const;
+  [[nodiscard]] int num_cells() const;      // Bullet worlds the vehicles live in (see Cells above)
   [[nodiscard]] std::int64_t tick() const;  // control periods done
   [[nodiscard]] double time_s() const;      // tick() * control_period_s
   [[nodiscard]] const WorldParams& params() const;
