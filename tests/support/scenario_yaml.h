@@ -23,7 +23,7 @@ inline std::filesystem::path ScenarioDir() { return servobench::testing::SourceD
 inline const char* const kShipped[] = {"paper_sim",  "paper_real",         "multi_vehicle",          "kinematic",
                                        "swarm_100", "identify_excitation", "paper_real_offset_free", "paper_sim_ltv",
                                        "ltv_fov", "paper_real_rendered", "detection_range",
-                                       "iris_asymmetric"};
+                                       "iris_asymmetric", "swarm_1000"};
 
 inline Scenario LoadOk(const std::string& yaml, const std::filesystem::path& base_dir = {}) {
   ScenarioLoad load = ParseScenario(yaml, base_dir);
