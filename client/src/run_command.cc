@@ -122,6 +122,12 @@ int RunScenarioCommand(const RunCommandOptions& options) {
   episode_options.seed = options.seed;
   episode_options.threads = options.threads;
   episode_options.progress = RunProgressPrinter(scenario->name);
+  // Only the time-series outputs need the rows; the metrics are computed
+  // online either way, so memory stays flat in flight time without them.
+  episode_options.keep_series =
+      !options.csv_dir.empty() || !options.plots_dir.empty() || !options.log.empty() || !options.video_dir.empty();
+  server::RunMetrics metrics;
+  episode_options.metrics = &metrics;
   server::EpisodeRecording recording;
   try {
     recording = server::RunEpisode(*scenario, episode_options);
@@ -129,7 +135,6 @@ int RunScenarioCommand(const RunCommandOptions& options) {
     std::fprintf(stderr, "error: %s: %s\n", options.scenario.string().c_str(), e.what());
     return 2;
   }
-  const server::RunMetrics metrics = server::ComputeMetrics(recording, scenario->metrics);
   if (!options.quiet) std::printf("%s", server::FormatTable(metrics).c_str());
 
   int rc = 0;

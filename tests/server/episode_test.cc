@@ -6,6 +6,8 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <vector>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -129,6 +131,121 @@ TEST(EpisodeTest, ResultsDoNotDependOnTheNumberOfThreads) {
   for (std::size_t i = 0; i < 3; ++i) ExpectSameTicks(r1.vehicles[i], r2.vehicles[i]);
   // The noise is real: the commands differ between vehicles and from a noise-free run.
   EXPECT_NE(r1.vehicles[0].ticks[50].wrench_cmd, r1.vehicles[1].ticks[50].wrench_cmd);
+}
+
+// The metrics JSON without what measures the machine or the thread count.
+std::string MachineFreeJson(const RunMetrics& m) {
+  nlohmann::json j = ToJson(m);
+  j.erase("wall_time_s");
+  j.erase("realtime_factor");
+  j.erase("threads");
+  for (auto& v : j["vehicles"]) {
+    if (v.contains("solver")) v["solver"].erase("solve_us");
+  }
+  return j.dump();
+}
+
+// Every field of every row, bit for bit (NaN equals NaN of the same bits).
+bool SameBits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+template <typename M>
+bool SameBits(const M& a, const M& b) {
+  for (Eigen::Index i = 0; i < a.size(); ++i) {
+    if (!SameBits(a.data()[i], b.data()[i])) return false;
+  }
+  return true;
+}
+void ExpectSameRecording(const VehicleRecording& a, const VehicleRecording& b) {
+  ASSERT_EQ(a.ticks.size(), b.ticks.size()) << a.name;
+  for (std::size_t k = 0; k < a.ticks.size(); ++k) {
+    const TickRecord& x = a.ticks[k];
+    const TickRecord& y = b.ticks[k];
+    const bool doubles = SameBits(x.t_s, y.t_s) && SameBits(x.p_W_m, y.p_W_m) && SameBits(x.v_W_mps, y.v_W_mps) &&
+                         SameBits(x.q_WB.coeffs(), y.q_WB.coeffs()) && SameBits(x.rpy_rad, y.rpy_rad) &&
+                         SameBits(x.omega_B_radps, y.omega_B_radps) &&
+                         SameBits(x.specific_force_B_mps2, y.specific_force_B_mps2) &&
+                         SameBits(x.est_v_W_mps, y.est_v_W_mps) && SameBits(x.est_q_WB.coeffs(), y.est_q_WB.coeffs()) &&
+                         SameBits(x.est_omega_B_radps, y.est_omega_B_radps) &&
+                         SameBits(x.est_specific_force_B_mps2, y.est_specific_force_B_mps2) &&
+                         SameBits(x.v_c, y.v_c) && SameBits(x.v_ref_W_mps, y.v_ref_W_mps) &&
+                         SameBits(x.wrench_cmd, y.wrench_cmd) && SameBits(x.rotor_cmd_n, y.rotor_cmd_n) &&
+                         SameBits(x.rotor_thrust_n, y.rotor_thrust_n) && SameBits(x.feature_rms_px, y.feature_rms_px);
+    const bool rest = x.segment == y.segment && x.num_visible == y.num_visible && x.num_used == y.num_used &&
+                      x.iterations == y.iterations && x.mpc_status == y.mpc_status && x.mpc_solved == y.mpc_solved &&
+                      x.fallback == y.fallback && x.fov_reported == y.fov_reported && x.fov_active == y.fov_active &&
+                      x.features_lost == y.features_lost && x.mixer_saturated == y.mixer_saturated;
+    ASSERT_TRUE(doubles && rest) << a.name << " tick " << k;
+  }
+  ASSERT_EQ(a.feature_px.size(), b.feature_px.size());
+  for (std::size_t i = 0; i < a.feature_px.size(); ++i) ASSERT_TRUE(SameBits(a.feature_px[i], b.feature_px[i])) << i;
+  EXPECT_EQ(a.crashed, b.crashed);
+  EXPECT_EQ(a.crash_cause, b.crash_cause);
+  EXPECT_TRUE(SameBits(a.crash_time_s, b.crash_time_s));
+  EXPECT_EQ(a.diverged, b.diverged);
+  EXPECT_EQ(a.commands_clipped, b.commands_clipped);
+  EXPECT_EQ(a.infeasible, b.infeasible);
+  EXPECT_EQ(a.fallbacks, b.fallbacks);
+}
+
+// 18 noisy vehicles on a grid, each with its own target: two physics cells
+// (16 + 2, physics/world.h), stepped on 1, 2 or 4 workers.
+TEST(EpisodeTest, SwarmIsBitIdenticalOn1And2And4Threads) {
+  const Scenario s = Parse(R"(name: swarm_threads
+seed: 11
+world: {physics_rate_hz: 1000, control_rate_hz: 100}
+targets:
+  - {name: tag, type: square, side_m: 0.3, position_m: [1.3, 0, 1.5], normal_yaw_deg: 180}
+vehicles:
+  - name: uav
+    target: tag
+    replicate: {count: [6, 3, 1], spacing_m: [4, 4, 0]}
+    initial: {goal: {distance_m: 1.5, left_m: 0.1}}
+    camera: {pixel_noise_px: 0.5, disparity_noise_px: 0.2, dropout_probability: 0.05}
+    estimate_noise: {velocity_mps: 0.01, attitude_deg: 0.2, body_rates_dps: 0.5}
+    mission: [{name: m, duration_s: 1.5, goal: {distance_m: 1.3}}]
+)");
+  ASSERT_EQ(s.vehicles.size(), 18u);
+  std::vector<EpisodeRecording> runs;
+  for (const int threads : {1, 2, 4}) {
+    EpisodeOptions o;
+    o.threads = threads;
+    runs.push_back(RunEpisode(s, o));
+    EXPECT_EQ(runs.back().threads, threads);
+  }
+  for (std::size_t r = 1; r < runs.size(); ++r) {
+    for (std::size_t i = 0; i < 18; ++i) ExpectSameRecording(runs[0].vehicles[i], runs[r].vehicles[i]);
+    EXPECT_EQ(MachineFreeJson(ComputeMetrics(runs[0], s.metrics)), MachineFreeJson(ComputeMetrics(runs[r], s.metrics)));
+  }
+  // The noise is real and the vehicles fly: the rows differ between vehicles.
+  EXPECT_NE(runs[0].vehicles[0].ticks[50].wrench_cmd, runs[0].vehicles[17].ticks[50].wrench_cmd);
+  EXPECT_FALSE(runs[0].vehicles[17].crashed);
+}
+
+// The metrics computed online, row by row, without keeping the series are
+// the metrics of the kept series, bit for bit (every JSON number), on the
+// shipped paper_sim (four segments) and on multi_vehicle.
+TEST(EpisodeTest, OnlineMetricsWithoutTheSeriesEqualTheMetricsOfTheSeries) {
+  for (const char* name : {"paper_sim.yaml", "multi_vehicle.yaml"}) {
+    const Scenario s = LoadShipped(name);
+    const EpisodeRecording kept = RunEpisode(s);
+    RunMetrics online;
+    EpisodeOptions o;
+    o.keep_series = false;
+    o.metrics = &online;
+    const EpisodeRecording dropped = RunEpisode(s, o);
+    EXPECT_FALSE(dropped.series_kept);
+    for (const auto& v : dropped.vehicles) {
+      EXPECT_TRUE(v.ticks.empty()) << name;
+      EXPECT_TRUE(v.feature_px.empty()) << name;
+    }
+    EXPECT_THROW((void)ComputeMetrics(dropped, s.metrics), std::invalid_argument);
+    const RunMetrics batch = ComputeMetrics(kept, s.metrics);
+    EXPECT_EQ(MachineFreeJson(batch), MachineFreeJson(online)) << name;
+    ASSERT_EQ(batch.vehicles.size(), online.vehicles.size());
+    EXPECT_FALSE(batch.vehicles.empty());
+    for (std::size_t i = 0; i < batch.vehicles.size(); ++i) {
+      EXPECT_EQ(batch.vehicles[i].solver.count, online.vehicles[i].solver.count);
+    }
+  }
 }
 
 TEST(EpisodeTest, AVehicleAloneFliesExactlyAsAmongOthers) {

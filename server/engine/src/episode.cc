@@ -40,18 +40,17 @@ std::uint64_t SplitMix64(std::uint64_t x) {
   return x ^ (x >> 31);
 }
 
-// Persistent workers that run one function per worker index once per call
-// of Run(); the calling thread is worker 0.
+// Persistent workers: Run(work) calls work(w) once on every worker index w
+// and returns when all are done; the calling thread is worker 0.
 class TickPool {
  public:
-  TickPool(int workers, std::function<void(int)> work)
-      : workers_(workers), work_(std::move(work)), start_(workers), done_(workers) {
+  explicit TickPool(int workers) : workers_(workers), start_(workers), done_(workers) {
     for (int w = 1; w < workers_; ++w) {
       threads_.emplace_back([this, w] {
         for (;;) {
           start_.arrive_and_wait();
           if (stop_) return;
-          work_(w);
+          (*work_)(w);
           done_.arrive_and_wait();
         }
       });
@@ -65,19 +64,32 @@ class TickPool {
   TickPool(const TickPool&) = delete;
   TickPool& operator=(const TickPool&) = delete;
 
-  void Run() {
+  void Run(const std::function<void(int)>& work) {
     if (workers_ == 1) {
-      work_(0);
+      work(0);
       return;
     }
+    work_ = &work;  // published to the workers by the barrier
     start_.arrive_and_wait();
-    work_(0);
+    work(0);
     done_.arrive_and_wait();
+  }
+
+  // physics::ParallelFor on the workers: tasks are handed out one at a time
+  // (an atomic counter), so a slow cell does not hold up a whole stride.
+  void ParallelFor(int count, const std::function<void(int)>& task) {
+    std::atomic<int> next{0};
+    Run([&](int) {
+      for (int i = next.fetch_add(1, std::memory_order_relaxed); i < count;
+           i = next.fetch_add(1, std::memory_order_relaxed)) {
+        task(i);
+      }
+    });
   }
 
  private:
   int workers_;
-  std::function<void(int)> work_;
+  const std::function<void(int)>* work_ = nullptr;
   std::barrier<> start_;
   std::barrier<> done_;
   std::atomic<bool> stop_{false};
@@ -131,7 +143,20 @@ struct VehicleRun {
   bool to_rotors = false;
   bool switched_off = false;
   VehicleRecording* recording = nullptr;
+  // This tick's row, complete after ApplyWrenches; committed by CommitRow.
+  TickRecord row;
+  bool row_pending = false;
+  bool keep_series = true;
+  std::unique_ptr<VehicleMetricsAccumulator> metrics;  // online metrics (EpisodeOptions::metrics)
 };
+
+// The finished row of the previous tick: into the series and/or the online metrics.
+void CommitRow(VehicleRun& v) {
+  if (!v.row_pending) return;
+  v.row_pending = false;
+  if (v.keep_series) v.recording->ticks.push_back(v.row);
+  if (v.metrics) v.metrics->Add(v.row);
+}
 
 // Starts segment s of vehicle v: goal image, controller goal and heading.
 void StartSegment(VehicleRun& v, int s, std::int64_t tick, double time_s, const phy::VehicleState& truth) {
@@ -189,10 +214,10 @@ void RecordTruePixels(VehicleRun& v, const phy::VehicleState& truth, TickRecord&
   for (std::size_t i = 0; i < v.truth_obs.size(); ++i) {
     const auto& o = v.truth_obs[i];
     if (o.visible()) {
-      rec.feature_px.push_back(o.pixel_px);
+      if (v.keep_series) rec.feature_px.push_back(o.pixel_px);
       sum_sq += (o.pixel_px - seg.goal_px[i]).squaredNorm();
       ++visible;
-    } else {
+    } else if (v.keep_series) {
       rec.feature_px.push_back({kNaN, kNaN});
     }
   }
@@ -387,8 +412,10 @@ void ControllerTick(VehicleRun& v, std::int64_t k, double t, const phy::World& w
 
 // One control tick of one vehicle, recorded as one row.
 void ControlTick(VehicleRun& v, std::int64_t k, double t, const phy::World& world, double h) {
+  CommitRow(v);
   const phy::VehicleState& truth = v.kinematic ? v.kinematic_state : world.state(v.id);
-  TickRecord row = BeginTick(v, k, t, truth);
+  v.row = BeginTick(v, k, t, truth);
+  TickRecord& row = v.row;
   RecordTruePixels(v, truth, row);
   Perceive(v, k, t, truth, row.segment);
   if (v.kinematic) {
@@ -396,7 +423,7 @@ void ControlTick(VehicleRun& v, std::int64_t k, double t, const phy::World& worl
   } else {
     ControllerTick(v, k, t, world, truth, row);
   }
-  v.recording->ticks.push_back(row);
+  v.row_pending = true;
 }
 
 // Envelope check after a world step.
@@ -580,7 +607,7 @@ void ApplyWrenches(std::vector<VehicleRun>& runs, phy::World& world) {
   for (auto& v : runs) {
     if (v.kinematic) continue;
     if (world.status(v.id).status == phy::FlightStatus::kCrashed) continue;
-    TickRecord& row = v.recording->ticks.back();
+    TickRecord& row = v.row;
     if (v.to_rotors && !v.switched_off) {
       // Thrusts (clipped to the believed range by the tracker) through the believed mapping, as the mixer does.
       const phy::MixerParams& mixer = v.spec->controller.model.mixer;
@@ -631,7 +658,7 @@ bool RemoteExchange(std::vector<VehicleRun>& runs, RemoteControllers& remote, bo
   std::size_t next = 0;
   for (VehicleRun& v : runs) {
     if (next < active.size() && active[next].index == v.index) {
-      ApplyCommand(v, commands[next++], ctl::StepReport{}, t, v.recording->ticks.back());
+      ApplyCommand(v, commands[next++], ctl::StepReport{}, t, v.row);
     }
   }
   return true;
@@ -666,7 +693,18 @@ EpisodeRecording RunEpisode(const Scenario& scenario, const EpisodeOptions& opti
     v.recording = &out.vehicles[static_cast<std::size_t>(i)];
     total_ticks = std::max(total_ticks, SetUpVehicle(v, scenario, i, seed, world, target_ids));
   }
-  for (auto& v : runs) v.recording->Reserve(total_ticks, static_cast<int>(v.points_W->size()));
+  out.series_kept = options.keep_series;
+  for (auto& v : runs) {
+    v.keep_series = options.keep_series;
+    if (v.keep_series) {
+      v.recording->Reserve(total_ticks, static_cast<int>(v.points_W->size()));
+    } else if (v.recording->rendered) {
+      v.recording->rendered_frames.reserve(static_cast<std::size_t>(total_ticks));
+    }
+    if (options.metrics != nullptr) {
+      v.metrics = std::make_unique<VehicleMetricsAccumulator>(*v.recording, h, scenario.metrics);
+    }
+  }
   bool has_remote = false;
   for (const auto& v : runs) {
     if (v.remote && options.remote == nullptr)
@@ -679,11 +717,15 @@ EpisodeRecording RunEpisode(const Scenario& scenario, const EpisodeOptions& opti
 
   std::int64_t current_tick = 0;
   double current_time = 0.0;
-  TickPool pool(threads, [&](int worker) {
+  TickPool pool(threads);
+  const std::function<void(int)> control = [&](int worker) {
     for (int i = worker; i < num_vehicles; i += threads) {
       ControlTick(runs[static_cast<std::size_t>(i)], current_tick, current_time, world, h);
     }
-  });
+  };
+  const phy::ParallelFor cells = [&pool](int count, const std::function<void(int)>& task) {
+    pool.ParallelFor(count, task);
+  };
 
   const auto wall_start = std::chrono::steady_clock::now();
   const std::int64_t progress_every = std::max<std::int64_t>(1, total_ticks / 100);
@@ -692,21 +734,26 @@ EpisodeRecording RunEpisode(const Scenario& scenario, const EpisodeOptions& opti
     if (options.cancel != nullptr && options.cancel->load(std::memory_order_relaxed)) break;
     current_tick = k;
     current_time = static_cast<double>(k) * h;
-    pool.Run();
+    pool.Run(control);
     if (has_remote && !RemoteExchange(runs, *options.remote, remote_started, current_time, k)) {
       ++k;  // this tick is recorded
       break;
     }
     ApplyWrenches(runs, world);
-    world.Step();
+    world.Step(cells);
     for (auto& v : runs) CheckEnvelope(v, world, current_time + h);
     if (options.progress && (k + 1) % progress_every == 0) {
       options.progress(static_cast<double>(k + 1) * h, static_cast<double>(total_ticks) * h);
     }
   }
+  for (auto& v : runs) CommitRow(v);
   const auto wall_end = std::chrono::steady_clock::now();
   out.sim_time_s = static_cast<double>(k) * h;
   out.wall_time_s = std::chrono::duration<double>(wall_end - wall_start).count();
+  if (options.metrics != nullptr) {
+    *options.metrics = RunMetricsHeader(out);
+    for (const auto& v : runs) options.metrics->vehicles.push_back(v.metrics->Finish());
+  }
   return out;
 }
 

@@ -25,11 +25,15 @@ TrialOutcome RunTrial(const MonteCarloSpec& spec, const std::string& base_yaml, 
     outcome.reason = load.error;
   } else {
     try {
+      // A trial needs its metrics only: computed online, no time series kept.
+      RunMetrics metrics;
       EpisodeOptions episode;
       episode.threads = 1;
       episode.remote = remote;
-      const EpisodeRecording recording = RunEpisode(*load.scenario, episode);
-      outcome = OutcomeFromMetrics(ComputeMetrics(recording, load.scenario->metrics), trial, variant, expanded.seed);
+      episode.metrics = &metrics;
+      episode.keep_series = false;
+      (void)RunEpisode(*load.scenario, episode);
+      outcome = OutcomeFromMetrics(metrics, trial, variant, expanded.seed);
     } catch (const std::exception& e) {
       outcome.trial = trial;
       outcome.variant = variant;

@@ -15,11 +15,13 @@
 //      -> a command, checked, clipped and turned into a wrench or rotor
 //      thrusts (controllers/command_tracker.h); remote vehicles get theirs
 //      in one exchange with the client after the others (RemoteControllers);
-//   then, serially, the mixer and rotors of every vehicle and one control
-//   period of Bullet physics (1 kHz substeps by default) for the whole world.
+//   then, serially, the mixer of every vehicle; then one control period of
+//   Bullet physics (1 kHz substeps by default), the world's cells (groups of
+//   vehicles that cannot touch in that period, physics/world.h) stepped on
+//   the same workers.
 // Steps 1-4 of different vehicles are independent (own sensor, estimator,
-// controller, seeded generators), so they run on `threads` workers; the
-// world steps on the calling thread. Results do not depend on the number of
+// controller, seeded generators), so they run on `threads` workers, and so
+// do the cells. Results do not depend on the number of
 // threads (each vehicle's work is the same sequence of operations whichever
 // thread does it).
 //
@@ -29,8 +31,10 @@
 //
 // Recording (recording.h), one row per vehicle per tick at t_k: the true
 // state at t_k, the true (noise-free) feature pixels, and the command
-// computed at t_k (held over [t_k, t_k + h)). Buffers are reserved before
-// the loop.
+// computed at t_k (held over [t_k, t_k + h)). A row is complete once the
+// mixer ran; it is committed at the vehicle's next tick (and after the
+// loop): kept (EpisodeOptions::keep_series; buffers reserved before the
+// loop) and/or fed to the online metrics (EpisodeOptions::metrics).
 //
 // Envelope: a vehicle is `diverged` when its state turns non-finite, it
 // turns upside down (body z below the horizon) or its speed exceeds 30 m/s;
@@ -56,6 +60,7 @@
 #include "servobench/common/result.h"
 #include "servobench/controllers/controller.h"
 
+#include "servobench/server/engine/metrics.h"
 #include "servobench/server/engine/recording.h"
 #include "servobench/server/scenario/scenario.h"
 
@@ -92,6 +97,15 @@ struct EpisodeOptions {
   std::function<void(double, double)> progress;
   const std::atomic<bool>* cancel = nullptr;  // checked every tick; a cancelled run returns what it has
   RemoteControllers* remote = nullptr;        // required when a vehicle has controller type remote
+  // When set, the metrics (with the scenario's MetricsSpec) are computed
+  // online, row by row as the loop produces them (VehicleMetricsAccumulator),
+  // into *metrics: bit-identical to ComputeMetrics on the kept series.
+  RunMetrics* metrics = nullptr;
+  // False: no time series is kept (the vehicles' ticks and feature_px stay
+  // empty; segments, outcome and rendered frames are kept), so memory does
+  // not grow with the flight; ask for `metrics` then. True: every row is
+  // kept, preallocated, for the outputs that need it (CSV, plots, logs, video).
+  bool keep_series = true;
 };
 
 // Throws std::invalid_argument when a component rejects the scenario (the

@@ -152,7 +152,64 @@ struct RunMetrics {
   std::vector<VehicleMetrics> vehicles;
 };
 
+// Throws std::invalid_argument when the recording kept no time series
+// (EpisodeOptions::keep_series false): its metrics were computed online
+// (EpisodeOptions::online_metrics).
 [[nodiscard]] RunMetrics ComputeMetrics(const EpisodeRecording& recording, const MetricsSpec& spec);
+
+// The run-level fields of RunMetrics (scenario, seed, times, threads) from a
+// recording, with no vehicle.
+[[nodiscard]] RunMetrics RunMetricsHeader(const EpisodeRecording& recording);
+
+// One vehicle's metrics, computed one row at a time in tick order. This is
+// the only definition: ComputeMetrics feeds it the recorded rows after the
+// loop; the episode runner feeds it each row as it is produced when the time
+// series is not kept. Same rows in the same order give bit-identical
+// metrics. Memory: a fixed amount per segment (the steady-state window's
+// last values) plus one double per MPC solve (the solve-time percentiles).
+// `vehicle` must outlive the accumulator; its segments' first_tick, end_tick
+// and start_time_s must be set before the first Add, and each segment's
+// start_p_W_m and goal before the first row of that segment.
+class VehicleMetricsAccumulator {
+ public:
+  VehicleMetricsAccumulator(const VehicleRecording& vehicle, double control_period_s, const MetricsSpec& spec);
+  void Add(const TickRecord& row);
+  // The metrics of the rows added so far, with the vehicle's outcome
+  // (crash, divergence, faults) and its rendered frames.
+  [[nodiscard]] VehicleMetrics Finish() const;
+
+ private:
+  struct Segment {
+    std::int64_t n = 0;
+    double sum_sq = 0.0;
+    std::int64_t n_finite = 0;
+    double max_tilt, min_alt, max_speed, overshoot = 0.0;
+    std::int64_t last_unsettled = -1;
+    double settle_t_s = 0.0;  // t_s of the tick after the last unsettled one
+    std::int64_t violations = 0, lost = 0, saturated = 0;
+    double first_rms = 0.0, last_rms = 0.0;
+    bool last_lost = false;
+    bool has_step = false;
+    Eigen::Vector3d d_hat = Eigen::Vector3d::Zero();
+    std::vector<double> window;  // ring of the last feature_rms_px values
+  };
+  void StartSegment(std::size_t s);
+  void AddToSegment(Segment& m, const SegmentRecord& seg, const TickRecord& r);
+  [[nodiscard]] SegmentMetrics FinishSegment(const Segment& acc, const SegmentRecord& seg) const;
+
+  const VehicleRecording* v_;
+  MetricsSpec spec_;
+  std::int64_t window_ticks_ = 1;
+  std::int64_t tick_ = 0;
+  std::size_t segment_ = 0;
+  std::vector<Segment> segments_;
+  // Whole run.
+  std::int64_t features_lost_steps_ = 0;
+  double max_tilt_;
+  SolverMetrics solver_;
+  std::vector<double> solve_times_;
+  double iter_sum_ = 0.0;
+};
 
 // Numbers in reasons and tables: 3 significant digits ("3.1", "0.000412",
 // "230"; "none" for NaN), and a fixed number of decimals.

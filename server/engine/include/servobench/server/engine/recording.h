@@ -143,6 +143,9 @@ struct EpisodeRecording {
   double sim_time_s = 0.0;
   double wall_time_s = 0.0;       // the loop only (not loading or writing)
   int threads = 1;
+  // False when the run kept no time series (EpisodeOptions::keep_series):
+  // every vehicle's ticks and feature_px are empty, the rest is complete.
+  bool series_kept = true;
   std::vector<VehicleRecording> vehicles;
 };
 
