@@ -3,7 +3,8 @@
 // factor. Run pinned, with repetitions, and read the medians:
 //   taskset -c 0 ./build/bench/episode_benchmark --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 // The 1-thread and 2-thread swarm rows show how far the worker pool scales
-// (the world steps serially; perception and control run on the pool).
+// (perception and control per vehicle, and the physics cells of at most 16
+// vehicles, physics/world.h, all run on the pool).
 #include <map>
 #include <stdexcept>
 #include <string>
@@ -46,16 +47,21 @@ void RunScenario(benchmark::State& state, const std::string& name, double durati
   }
   state.counters["realtime_factor"] = sim_s / loop_s;  // loop only, as in the metrics JSON
   state.counters["vehicles"] = static_cast<double>(scenario.vehicles.size());
+  const double vehicle_ticks = sim_s / scenario.world.control_period_s * static_cast<double>(scenario.vehicles.size());
+  state.counters["us_per_vehicle_tick"] = 1e6 * loop_s / vehicle_ticks;  // wall time of the loop
 }
 
 void BM_PaperSim(benchmark::State& state) { RunScenario(state, "paper_sim.yaml", 1.0); }
 void BM_MultiVehicle(benchmark::State& state) { RunScenario(state, "multi_vehicle.yaml", 1.0); }
 // A tenth of the swarm's mission (6.5 s simulated) keeps a repetition short.
 void BM_Swarm100(benchmark::State& state) { RunScenario(state, "swarm_100.yaml", 0.1); }
+// A tenth of swarm_1000's mission: 1 s simulated, 1000 vehicle-ticks per tick.
+void BM_Swarm1000(benchmark::State& state) { RunScenario(state, "swarm_1000.yaml", 0.1); }
 
 BENCHMARK(BM_PaperSim)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_MultiVehicle)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Swarm100)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Swarm1000)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace
 
