@@ -79,12 +79,13 @@ VehicleModel::VehicleModel(const VehicleParams& params, double physics_step_s, d
       }()),
       rotor_p_B_(RotorPositionsB(params.rotor_geometry)),
       true_allocation_(AllocationMatrix(params.rotor_geometry)),
-      lag_factor_(RotorLagFactor(params.rotor.time_constant_s, physics_step_s)) {}
+      lag_factor_(RotorLagFactor(params.rotor.up_time_constant_s(), physics_step_s)),
+      down_lag_factor_(RotorLagFactor(params.rotor.down_time_constant_s(), physics_step_s)) {}
 
 void VehicleModel::StepRotors(const RotorThrusts& command_n, RotorThrusts& thrust_n) const {
   for (int i = 0; i < kNumRotors; ++i) {
     const double target = TrueThrustTarget(params_.rotor, command_n[i]);
-    thrust_n[i] = target + (thrust_n[i] - target) * lag_factor_;
+    thrust_n[i] = StepRotorLag(params_.rotor.lag, thrust_n[i], target, lag_factor_, down_lag_factor_);
   }
 }
 

@@ -212,6 +212,18 @@ const Block& Rotors() {
        .meaning = "true thrust = scale x command + offset (the paper's force-to-thrust error)"},
       {.key = "thrust_offset_n", .type = "number", .unit = "N", .default_text = "0", .range = "finite",
        .meaning = "offset of the true thrust mapping"},
+      {.key = "thrust_curve", .type = "[3]", .default_text = "[0, 1, 0] (linear)",
+       .range = "finite; k0 >= 0, k1 >= 0, k1 + 2 k2 >= 0, k0 + k1 + k2 > 0",
+       .meaning = "[k0, k1, k2]: true thrust = scale x `max_thrust_n` (k0 + k1 x + k2 x²) + offset, x = command / "
+                  "`max_thrust_n` (clamped to [0, 1] when k2 != 0); Gazebo's motor: k = [s0², 2 s0 (1-s0), (1-s0)²], "
+                  "PX4's THR_MDL_FAC a: [0, 1-a, a]"},
+      {.key = "lag", .type = "enum", .default_text = "`thrust`",
+       .meaning = "what the first-order lag acts on: the thrust, or the rotor speed (thrust = k_f speed², Gazebo)",
+       .values = {"thrust", "speed"}},
+      {.key = "time_constant_up_s", .type = "number", .unit = "s", .default_text = "`time_constant_s`",
+       .range = ">= 0", .meaning = "lag while spinning up (target above the state); Gazebo: 0.0125"},
+      {.key = "time_constant_down_s", .type = "number", .unit = "s", .default_text = "`time_constant_s`",
+       .range = ">= 0", .meaning = "lag while spinning down; Gazebo: 0.025"},
   }};
   return b;
 }

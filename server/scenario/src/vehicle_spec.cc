@@ -83,6 +83,12 @@ void ParseRotors(const YAML::Node& node, const std::string& path, physics::Rotor
   m.Number("max_thrust_n", rotor.max_thrust_n);
   m.Number("thrust_scale", rotor.thrust_scale);
   m.Number("thrust_offset_n", rotor.thrust_offset_n);
+  double t = 0.0;
+  if (m.Number("time_constant_up_s", t)) rotor.time_constant_up_s = t;
+  if (m.Number("time_constant_down_s", t)) rotor.time_constant_down_s = t;
+  m.EnumValue("lag", rotor.lag, {{"thrust", physics::RotorLag::kThrust}, {"speed", physics::RotorLag::kSpeed}});
+  Eigen::Vector3d curve(rotor.thrust_curve[0], rotor.thrust_curve[1], rotor.thrust_curve[2]);
+  if (m.Vector<3>("thrust_curve", curve)) rotor.thrust_curve = {curve[0], curve[1], curve[2]};
 }
 
 }  // namespace

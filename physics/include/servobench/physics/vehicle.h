@@ -67,12 +67,13 @@ class VehicleModel {
   [[nodiscard]] const Mixer& mixer() const { return mixer_; }
   [[nodiscard]] const std::array<Eigen::Vector3d, kNumRotors>& rotor_positions_B() const { return rotor_p_B_; }
   [[nodiscard]] const Eigen::Matrix4d& true_allocation() const { return true_allocation_; }
-  [[nodiscard]] double lag_factor() const { return lag_factor_; }
+  [[nodiscard]] double lag_factor() const { return lag_factor_; }             // spin-up exp(-h / T_up)
+  [[nodiscard]] double down_lag_factor() const { return down_lag_factor_; }   // spin-down exp(-h / T_down)
   [[nodiscard]] double physics_step_s() const { return physics_step_s_; }
   [[nodiscard]] double gravity_mps2() const { return gravity_mps2_; }
   [[nodiscard]] double hover_thrust_n() const { return params_.body.mass_kg * gravity_mps2_; }
 
-  // One physics step of the four rotors: thrust_n <- lag(thrust_n, true mapping(command_n)).
+  // One physics step of the four rotors: thrust_n <- lag(thrust_n, true mapping(command_n)) (rotor.h).
   void StepRotors(const RotorThrusts& command_n, RotorThrusts& thrust_n) const;
 
  private:
@@ -83,6 +84,7 @@ class VehicleModel {
   std::array<Eigen::Vector3d, kNumRotors> rotor_p_B_;
   Eigen::Matrix4d true_allocation_;
   double lag_factor_;
+  double down_lag_factor_;
 };
 
 // Where a vehicle starts. Rotor thrusts default to hover (m g / 4 each), so a
