@@ -3,6 +3,8 @@ servobench_add_test(estimation flight_log LIBS servobench::estimation)
 
 # --- identification ---
 servobench_add_test(estimation identification LIBS servobench::estimation)
+# The motor-model stage: two time constants, the thrust curve (estimation/motor_fit.h).
+servobench_add_test(estimation motor_fit LIBS servobench::estimation)
 # The airborne intervals it fits (hand-made logs, and a simulated flight with time on the ground).
 servobench_add_test(estimation flight_intervals LIBS servobench::estimation)
 
