@@ -43,6 +43,8 @@ target_compile_definitions(server_service_fault_test PRIVATE SERVOBENCH_SERVER_E
 add_dependencies(server_service_fault_test servobench-server)
 # Excitation flight -> identification (estimation/) -> paper_real flown with the identified model.
 servobench_add_test(server identified_closed_loop E2E LIBS servobench::engine servobench::report servobench::estimation)
+# The same with the Iris-type frame and Gazebo's motor model (two time constants, thrust ~ speed^2).
+servobench_add_test(server gazebo_iris_identification E2E LIBS servobench::engine servobench::report servobench::estimation)
 # The Saltelli design and the sensitivity analysis; the Sobol' generator is
 # checked against Boost.Random's (header-only, already a dependency).
 servobench_add_test(server sobol_sequence LIBS servobench::scenario Boost::headers)
