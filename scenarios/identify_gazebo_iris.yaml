@@ -2,13 +2,13 @@
 # motor model (PX4 SITL): thrust through rotor speed squared, speed lagging
 # the command 12.5 ms up and 25 ms down. Setpoint steps plus a multisine on
 # the torques and the total thrust, with paper_real's sensor noise. Record
-# it and identify the inertia from the log alone (the mass given):
+# it and identify it from the log alone (the mass given; iris_geometry.yaml
+# holds the `rotors:` list and yaw_moment_per_thrust_m of this file):
 #   servobench run scenarios/identify_gazebo_iris.yaml --log iris.csv
-#   servobench identify iris.csv --mass-kg 1.5 --geometry scenarios/iris_asymmetric.yaml
-# The motor stage (both time constants and the thrust curve,
-# estimation/motor_fit.h) is not in the command line yet; the ctest
-# server_gazebo_iris_identification_test runs the whole pipeline and flies
-# scenarios/iris_gazebo_real.yaml with the result (docs/identification.md).
+#   servobench identify iris.csv --mass-kg 1.5 --geometry iris_geometry.yaml --motor-lag speed -o model.yaml
+# then fly scenarios/iris_gazebo_real.yaml with `controller.model: model.yaml`
+# (docs/identification.md; the ctest server_gazebo_iris_identification_test
+# runs the whole pipeline).
 # Schema: scenarios/README.md.
 name: identify_gazebo_iris
 description: >-

@@ -10,6 +10,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include "servobench/estimation/flight_log.h"
+#include "servobench/estimation/motor_fit.h"
 #include "servobench/estimation/ulog_export.h"
 
 namespace servobench::client {
@@ -422,6 +423,47 @@ bool WriteText(const fs::path& path, const std::string& text, const char* option
 
 }  // namespace
 
+namespace {
+
+void PrintMotor(const se::MotorFitResult& m) {
+  std::printf("\n%s, thrust = offset + scale (u - %.4g) + quad (u - %.4g)^2\n", m.message.c_str(), m.command_center,
+              m.command_center);
+  for (int j = 0; j < se::kNumMotorParameters; ++j) {
+    const auto& p = m.parameters[static_cast<std::size_t>(j)];
+    const std::string name(se::ToString(static_cast<se::MotorParameterId>(j)));
+    if (p.identifiable)
+      std::printf("motor %-20s %14.6g %12.3g %8.3f%%  yes\n", name.c_str(), p.value, p.std, 100.0 * p.relative_std);
+    else
+      std::printf("motor %-20s %14.6g %12s %9s  no: %s\n", name.c_str(), p.value, "-", "-", p.note.c_str());
+  }
+}
+
+// The motor stage into the model: the believed map is linear, so the tangent
+// of the fitted curve at u0 (rotor-command and wrench logs), and the report.
+void AddMotor(const se::MotorFitResult& m, const se::IdentificationResult& r, json& model) {
+  json params = json::object();
+  for (int j = 0; j < se::kNumMotorParameters; ++j) {
+    const auto& p = m.parameters[static_cast<std::size_t>(j)];
+    json e = {{"value", p.value}, {"std", p.std}, {"relative_std", p.relative_std}, {"identifiable", p.identifiable},
+              {"prior", p.prior}};
+    if (!p.note.empty()) e["note"] = p.note;
+    params[std::string(se::ToString(static_cast<se::MotorParameterId>(j)))] = e;
+  }
+  model["identification"]["motor"] = {{"lag", m.lag == se::MotorLag::kSpeed ? "speed" : "thrust"},
+                                      {"command_center_u0", m.command_center},
+                                      {"mapping", "thrust_n = thrust_offset_n + thrust_scale (u - u0) + thrust_quad_n (u - u0)^2"},
+                                      {"parameters", params},
+                                      {"r2_specific_force_z", m.r2_specific_force_z},
+                                      {"covariance_inflation", m.covariance_inflation}};
+  if (r.actuator != se::ActuatorSignal::kMotorThrottle) {
+    const double slope = m.at(se::MotorParameterId::kScale).value;
+    model["rotors"]["thrust_scale"] = slope;
+    model["rotors"]["thrust_offset_n"] = m.hover_thrust_n - slope * m.command_center;
+  }
+}
+
+}  // namespace
+
 int IdentifyCommand(const IdentifyCommandOptions& o) {
   Result<se::IdentificationOptions> options = MakeOptions(o);
   if (!options) return 2;
@@ -448,7 +490,18 @@ int IdentifyCommand(const IdentifyCommandOptions& o) {
   }
   if (!o.quiet) PrintReport(o, *log, *options, r);
 
-  const json model = IdentifiedModelJson(r, *options, o.log.string());
+  json model = IdentifiedModelJson(r, *options, o.log.string());
+  if (o.motor_lag != "none") {
+    se::MotorFitOptions motor_options;
+    motor_options.lag = o.motor_lag == "speed" ? se::MotorLag::kSpeed : se::MotorLag::kThrust;
+    const se::MotorFitResult m = se::FitMotor(*log, *options, r, motor_options);
+    if (!m.ok()) {
+      std::fprintf(stderr, "error: %s: %s\n", o.log.string().c_str(), m.message.c_str());
+      return 2;
+    }
+    if (!o.quiet) PrintMotor(m);
+    AddMotor(m, r, model);
+  }
   if (!o.model.empty()) {
     if (!WriteText(o.model, IdentifiedModelYaml(model), "-o")) return 1;
     if (!o.quiet) std::printf("model: %s\n", o.model.string().c_str());

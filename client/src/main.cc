@@ -287,6 +287,11 @@ void AddIdentifyCommand(CLI::App& app, int& rc) {
                        "log's on_ground column (PX4 vehicle_land_detected) or, without it, from the actuator command\n"
                        "(on the ground below 60% of the flight's median); the report lists the intervals used")
       ->type_name("T0:T1");
+  identify->add_option("--motor-lag", o->identify_options.motor_lag,
+                       "Also fit the motor model (estimation/motor_fit.h): spin-up and spin-down time constants\n"
+                       "and the thrust curve, with the lag on thrust or rotor speed (Gazebo: speed); none: skip")
+      ->check(CLI::IsMember({"none", "thrust", "speed"}))
+      ->capture_default_str();
   identify->add_flag("--quiet,-q", o->identify_options.quiet, "Do not print the table");
   identify->callback([=, &rc] {
     if (!o->prior_inertia.empty()) {

@@ -48,6 +48,7 @@ struct IdentifyCommandOptions {
   std::string actuator = "auto";   // auto | rotor_cmd_n | motor_u | wrench_cmd
   double validation_fraction = 0.2;
   std::vector<std::string> windows;  // --window T0:T1 (t_s of the log), repeatable; empty: automatic
+  std::string motor_lag = "none";  // none | thrust | speed: run the motor stage (estimation/motor_fit.h)
   bool quiet = false;
 };
 
