@@ -52,12 +52,18 @@ JobCheck CheckScenario(const std::string& yaml_text, const JobLimits& limits) {
 }
 
 nlohmann::json RunToMetrics(const Scenario& scenario, const EpisodeOptions& options, bool* cancelled) {
-  const EpisodeRecording recording = RunEpisode(scenario, options);
+  // A job returns its metrics only: they are computed online and no time
+  // series is kept, so a job's memory does not grow with its flight.
+  RunMetrics metrics;
+  EpisodeOptions online = options;
+  online.metrics = &metrics;
+  online.keep_series = false;
+  const EpisodeRecording recording = RunEpisode(scenario, online);
   if (cancelled != nullptr) {
     *cancelled = options.cancel != nullptr && options.cancel->load() &&
                  recording.sim_time_s + 0.5 * scenario.world.control_period_s < scenario.DurationS();
   }
-  return ToJson(ComputeMetrics(recording, scenario.metrics));
+  return ToJson(metrics);
 }
 
 nlohmann::json DeterministicMetrics(nlohmann::json metrics) {

@@ -41,7 +41,9 @@ struct JobCheck {
 // Parses (strictly, see scenario.h) and checks the limits.
 [[nodiscard]] JobCheck CheckScenario(const std::string& yaml_text, const JobLimits& limits);
 
-// Runs the episode and returns ToJson(ComputeMetrics(...)). *cancelled is
+// Runs the episode and returns its metrics as JSON, computed online with no
+// time series kept (EpisodeOptions::metrics; the same numbers as
+// ComputeMetrics on the series, in memory flat in flight time). *cancelled is
 // set when options.cancel stopped it early (the metrics then cover the part
 // that ran). Throws std::invalid_argument like RunEpisode.
 [[nodiscard]] nlohmann::json RunToMetrics(const Scenario& scenario, const EpisodeOptions& options,
