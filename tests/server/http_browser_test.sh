@@ -19,18 +19,33 @@ for tool in curl jq; do  # installed by tools/setup.sh: their absence is a failu
 done
 mkdir -p "$out"
 data=$(mktemp -d)
-log="$data/server.log"
-"$server" --listen 127.0.0.1:0 --http 127.0.0.1:0 --workers 2 --data-dir "$data/store" >"$log" 2>&1 &
-pid=$!
+start_server() {  # log-file extra-options...; sets pid and base
+  local log=$1; shift
+  "$server" --listen 127.0.0.1:0 --http 127.0.0.1:0 --workers 2 --data-dir "$data/store" "$@" >"$log" 2>&1 &
+  pid=$!
+  for _ in $(seq 100); do grep -q "dashboard on" "$log" && break; sleep 0.1; done
+  base=$(grep -o 'http://127.0.0.1:[0-9]*' "$log" | head -1)
+}
 trap 'kill $pid 2>/dev/null; wait $pid 2>/dev/null; rm -rf "$data"' EXIT
-for _ in $(seq 100); do grep -q "dashboard on" "$log" && break; sleep 0.1; done
-base=$(grep -o 'http://127.0.0.1:[0-9]*' "$log" | head -1)
 submit() { jq -Rs "$2" "$1" | curl -sf -H 'Content-Type: application/json' --data @- "$base/api/jobs" | jq -r .job_id; }
+wait_state() { for _ in $(seq 1200); do s=$(curl -sf "$base/api/jobs/$1" | jq -r .state); [ "$s" = "$2" ] && return 0; sleep 0.1; done; echo "FAIL: $1 never $2"; exit 1; }
+# A failed job for the pages: a job running when its server is killed, on a
+# server that allows one attempt, is failed at the next start.
+start_server "$data/first.log"
+failed=$(submit "$src/scenarios/mc_robustness.yaml" '{scenario: ., kind: "montecarlo", options: {trials: 2000}}')
+wait_state "$failed" running
+kill -9 $pid
+wait $pid 2>/dev/null || true
+start_server "$data/server.log" --max-attempts 1
 run=$(submit "$src/scenarios/paper_sim.yaml" '{scenario: .}')
+run2=$(submit "$src/scenarios/paper_sim.yaml" '{scenario: ., options: {seed: 7}}')
+ltv=$(submit "$src/scenarios/paper_sim_ltv.yaml" '{scenario: .}')
 mc=$(submit "$src/scenarios/mc_robustness.yaml" '{scenario: ., kind: "montecarlo", options: {trials: 4}}')
 long=$(submit "$src/scenarios/mc_robustness.yaml" '{scenario: ., kind: "montecarlo", options: {trials: 2000}}')
-wait_state() { for _ in $(seq 1200); do s=$(curl -sf "$base/api/jobs/$1" | jq -r .state); [ "$s" = "$2" ] && return 0; sleep 0.1; done; echo "FAIL: $1 never $2"; exit 1; }
+wait_state "$failed" failed
 wait_state "$run" finished
+wait_state "$run2" finished
+wait_state "$ltv" finished
 wait_state "$mc" finished
 wait_state "$long" running
 fails=0
@@ -44,7 +59,8 @@ page() {  # name path expected-strings...
   done
   echo "page $name: $(wc -c <"$out/$name.html") bytes of DOM, screenshot $out/$name.png"
 }
-page jobs /jobs "data-job=\"$run\"" "<progress" "mc_robustness"
+page jobs /jobs "data-job=\"$run\"" "<progress" "mc_robustness" "data-job=\"$failed\""
+page failed "/jobs/$failed" 'failed' 'given up after 1 attempts' 'Resubmit'
 page job "/jobs/$run" 'class="metrics"' 'converged' 'data-src="/jobs/' '/flightlog.csv?vehicle=uav0'
 # The job page once its script has fetched the plots into place (and its screenshot then).
 timeout 60 python3 "$src/tests/server/browser_dom.py" "$browser" "$base/jobs/$run" 4 "$out/job.png" >"$out/job_live.html" || true
@@ -54,7 +70,8 @@ done
 # The plots fragment the job page's script fetches, on its own.
 page plots "/jobs/$run/plots?vehicle=uav0" '<svg' 'Feature error' 'Image-plane tracks' 'MPC solve time'
 page montecarlo "/jobs/$mc" 'Monte Carlo job' '95% interval' 'Settle time' '--trial '
-page compare "/compare?ids=$run,$run" 'Same scenario' 'class="metrics"'
+page compare "/compare?ids=$run,$run2" 'Same scenario' 'class="metrics"' "$run2"
+page compare_controllers "/compare?ids=$run,$ltv" 'Different scenarios' 'ibvs_ltv_mpc' 'paper_sim_ltv'
 page submit /submit 'submit-form' 'textarea'
 # Live progress over Server-Sent Events: the jobs page as the server renders
 # it, then the same page kept open in Chromium for 5 s (browser_dom.py: the
