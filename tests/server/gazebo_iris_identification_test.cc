@@ -24,6 +24,7 @@
 #include "servobench/server/report/outputs.h"
 #include "servobench/server/scenario/scenario.h"
 #include "files.h"
+#include "scenario_yaml.h"
 #include "test_paths.h"
 
 namespace servobench::server {
@@ -35,12 +36,7 @@ using servobench::testing::ReadText;
 
 std::filesystem::path Scenarios() { return servobench::testing::SourceDir() / "scenarios"; }
 
-Scenario Load(const std::filesystem::path& path) {
-  ScenarioLoad load = LoadScenarioFile(path);
-  EXPECT_TRUE(load.scenario.has_value()) << load.error;
-  if (!load.scenario) throw std::runtime_error(load.error);
-  return *load.scenario;
-}
+using scenario_testing::LoadFileOk;
 
 // The believed thrust map is linear (mixer.h): the tangent of the fitted
 // curve g at the flight's mean command u0, which is where it hovers.
@@ -63,7 +59,7 @@ std::string ModelYaml(const se::IdentificationResult& r, const se::MotorFitResul
 
 TEST(GazeboIrisIdentification, IdentifiedFromTheLogAloneAndShrinksSteadyStateTenfold) {
   // 1. The identification flight and its log, as `run --log` writes it.
-  const Scenario excitation = Load(Scenarios() / "identify_gazebo_iris.yaml");
+  const Scenario excitation = LoadFileOk(Scenarios() / "identify_gazebo_iris.yaml");
   const EpisodeRecording flight = RunEpisode(excitation);
   ASSERT_EQ(flight.vehicles.size(), 1u);
   ASSERT_FALSE(flight.vehicles[0].crashed);
@@ -135,10 +131,10 @@ TEST(GazeboIrisIdentification, IdentifiedFromTheLogAloneAndShrinksSteadyStateTen
   std::ofstream(dir / "nominal_noise_free.yaml") << noise_free(text);
   std::ofstream(dir / "identified_noise_free.yaml") << noise_free(identified_text);
   std::ofstream(dir / "identified.yaml") << identified_text;
-  const Scenario nominal = Load(Scenarios() / "iris_gazebo_real.yaml");
-  const Scenario identified = Load(dir / "identified.yaml");
-  const Scenario nominal_nf = Load(dir / "nominal_noise_free.yaml");
-  const Scenario identified_nf = Load(dir / "identified_noise_free.yaml");
+  const Scenario nominal = LoadFileOk(Scenarios() / "iris_gazebo_real.yaml");
+  const Scenario identified = LoadFileOk(dir / "identified.yaml");
+  const Scenario nominal_nf = LoadFileOk(dir / "nominal_noise_free.yaml");
+  const Scenario identified_nf = LoadFileOk(dir / "identified_noise_free.yaml");
   std::filesystem::remove_all(dir);
   const RunMetrics a = ComputeMetrics(RunEpisode(nominal), nominal.metrics);
   const RunMetrics b = ComputeMetrics(RunEpisode(identified), identified.metrics);

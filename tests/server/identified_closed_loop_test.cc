@@ -21,6 +21,7 @@
 #include "servobench/server/report/outputs.h"
 #include "servobench/server/scenario/scenario.h"
 #include "files.h"
+#include "scenario_yaml.h"
 #include "test_paths.h"
 
 namespace servobench::server {
@@ -32,12 +33,7 @@ using servobench::testing::ReadText;
 
 std::filesystem::path Scenarios() { return servobench::testing::SourceDir() / "scenarios"; }
 
-Scenario Load(const std::filesystem::path& path) {
-  ScenarioLoad load = LoadScenarioFile(path);
-  EXPECT_TRUE(load.scenario.has_value()) << load.error;
-  if (!load.scenario) throw std::runtime_error(load.error);
-  return *load.scenario;
-}
+using scenario_testing::LoadFileOk;
 
 // The contract's model file (what `servobench identify -o` writes).
 std::string ModelYaml(const se::IdentificationResult& r, double mass_kg) {
@@ -61,7 +57,7 @@ std::string ModelYaml(const se::IdentificationResult& r, double mass_kg) {
 
 TEST(IdentifiedClosedLoopTest, IdentifiedModelShrinksPaperRealSteadyStateTenfold) {
   // 1. The identification flight.
-  const Scenario excitation = Load(Scenarios() / "identify_excitation.yaml");
+  const Scenario excitation = LoadFileOk(Scenarios() / "identify_excitation.yaml");
   const EpisodeRecording flight = RunEpisode(excitation);
   ASSERT_EQ(flight.vehicles.size(), 1u);
   ASSERT_FALSE(flight.vehicles[0].crashed);
@@ -119,8 +115,8 @@ TEST(IdentifiedClosedLoopTest, IdentifiedModelShrinksPaperRealSteadyStateTenfold
   ASSERT_NE(at, std::string::npos);
   text = text.substr(0, at) + "      model: model.yaml\n";  // the model block ends the file
   std::ofstream(dir / "paper_real_identified.yaml") << text;
-  const Scenario nominal = Load(Scenarios() / "paper_real.yaml");
-  const Scenario identified = Load(dir / "paper_real_identified.yaml");
+  const Scenario nominal = LoadFileOk(Scenarios() / "paper_real.yaml");
+  const Scenario identified = LoadFileOk(dir / "paper_real_identified.yaml");
   std::filesystem::remove_all(dir);
   EXPECT_NEAR(identified.vehicles[0].controller.model.mixer.thrust_scale, scale.value, 1e-9);
   const RunMetrics a = ComputeMetrics(RunEpisode(nominal), nominal.metrics);

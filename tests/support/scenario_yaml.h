@@ -1,10 +1,12 @@
-// Shared by the scenario loader's tests (tests/server/scenario*_test.cc):
+// Shared by the scenario loader's tests (tests/server/scenario*_test.cc) and
+// the tests that fly shipped scenarios:
 // loading YAML text that must load or must fail, and a minimal two-vehicle
 // scenario to extend. Header-only: each test unit includes it once.
 #pragma once
 
 #include <filesystem>
 #include <numbers>
+#include <stdexcept>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -29,6 +31,15 @@ inline Scenario LoadOk(const std::string& yaml, const std::filesystem::path& bas
   ScenarioLoad load = ParseScenario(yaml, base_dir);
   EXPECT_TRUE(load.scenario.has_value()) << load.error;
   if (!load.scenario) return Scenario{};
+  return *load.scenario;
+}
+
+// The scenario file, which must load (a failure fails the test and throws,
+// so the caller stops there).
+inline Scenario LoadFileOk(const std::filesystem::path& path) {
+  ScenarioLoad load = LoadScenarioFile(path);
+  EXPECT_TRUE(load.scenario.has_value()) << load.error;
+  if (!load.scenario) throw std::runtime_error(load.error);
   return *load.scenario;
 }
 
