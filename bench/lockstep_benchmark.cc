@@ -81,7 +81,7 @@ Server& TheServer() {
 // wrench level and every segment `segment_s` long.
 std::string RemoteScenario(const std::string& name, double segment_s) {
   const auto text = servobench::server::ReadTextFile(servobench::testing::SourceDir() / "scenarios" / name);
-  if (!text) throw std::runtime_error("cannot read scenarios/" + name);
+  if (!text) throw std::runtime_error("cannot read scenarios/" + name + ": " + text.error().message);
   std::istringstream in(*text);
   std::string out;
   for (std::string line; std::getline(in, line);) {

@@ -49,7 +49,7 @@ target_include_directories(servobench_report SYSTEM PRIVATE ${OpenCV_INCLUDE_DIR
 target_link_libraries(servobench_report PUBLIC servobench::engine servobench::estimation nlohmann_json::nlohmann_json
                                          PRIVATE Threads::Threads opencv_core opencv_imgproc opencv_videoio)
 
-add_library(servobench_protocol protocol/src/protocol.cc)
+add_library(servobench_protocol protocol/src/protocol.cc protocol/src/framing.cc protocol/src/replies.cc)
 servobench_server_part(protocol)
 target_link_libraries(servobench_protocol PUBLIC nlohmann_json::nlohmann_json)
 

@@ -23,9 +23,9 @@ namespace {
 int SchemaCommand(const std::string& block_name, const std::string& update) {
   namespace schema = servobench::server::schema;
   if (!update.empty()) {
-    const std::optional<std::string> text = servobench::server::ReadTextFile(update);
+    const servobench::Result<std::string> text = servobench::server::ReadTextFile(update);
     if (!text) {
-      std::fprintf(stderr, "error: --update: cannot read '%s'\n", update.c_str());
+      std::fprintf(stderr, "error: --update: cannot read '%s': %s\n", update.c_str(), text.error().message.c_str());
       return 2;
     }
     const servobench::Result<std::string> updated = schema::UpdateSchemaSections(*text);

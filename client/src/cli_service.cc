@@ -26,9 +26,9 @@ namespace {
 // file's first line; without the option, no token.
 Result<std::string> TokenFromFile(const std::string& file) {
   if (file.empty()) return std::string();
-  std::optional<std::string> line = servobench::server::ReadFirstLine(file);
-  if (!line) return Error("--token-file: cannot read '" + file + "'");
-  return std::move(*line);
+  Result<std::string> line = servobench::server::ReadFirstLine(file);
+  if (!line) return Error("--token-file: cannot read '" + file + "': " + line.error().message);
+  return line;
 }
 
 // Bad input on the command line: the error on stderr, exit status 2.
@@ -99,15 +99,36 @@ void AddSuiteCommand(CLI::App& app, int& rc) {
   });
 }
 
-// `submit`, `status`, `cancel`, `result`, `results`: the service (server/PROTOCOL.md).
-void AddServiceCommands(CLI::App& app, int& rc) {
+// `submit` without --server: the same run in-process (`run`, or `mc` with --mc).
+int SubmitInProcess(const servobench::client::SubmitCommandOptions& submit) {
+  if (submit.montecarlo) {
+    servobench::client::McCommandOptions local;
+    local.scenario = submit.scenario;
+    local.json = submit.json;
+    local.trials = submit.trials;
+    local.quiet = submit.quiet;
+    local.plugins = submit.plugins;
+    return servobench::client::McCommand(local);
+  }
+  if (submit.detach) {
+    std::fprintf(stderr, "error: --detach needs --server (an in-process run ends with this process)\n");
+    return 2;
+  }
+  servobench::client::RunCommandOptions local;
+  local.scenario = submit.scenario;
+  local.json = submit.json;
+  local.seed = submit.seed;
+  local.quiet = submit.quiet;
+  local.plugins = submit.plugins;
+  return servobench::client::RunScenarioCommand(local);
+}
+
+void AddSubmitCommand(CLI::App& app, int& rc) {
   struct Options {
     servobench::client::SubmitCommandOptions submit_options;
     std::string token_file;
     std::uint64_t submit_seed = 0;
     int submit_trials = 0;
-    servobench::client::JobCommandOptions job_options;
-    servobench::client::ResultsCommandOptions results_options;
   };
   const auto o = std::make_shared<Options>();
   auto* submit = app.add_subcommand(
@@ -134,29 +155,8 @@ void AddServiceCommands(CLI::App& app, int& rc) {
   submit->callback([=, &rc] {
     if (submit_seed_option->count() > 0) o->submit_options.seed = o->submit_seed;
     if (submit_trials_option->count() > 0) o->submit_options.trials = o->submit_trials;
-    if (o->submit_options.server.empty() && o->submit_options.montecarlo) {
-      servobench::client::McCommandOptions local;
-      local.scenario = o->submit_options.scenario;
-      local.json = o->submit_options.json;
-      local.trials = o->submit_options.trials;
-      local.quiet = o->submit_options.quiet;
-      local.plugins = o->submit_options.plugins;
-      rc = servobench::client::McCommand(local);
-      return;
-    }
     if (o->submit_options.server.empty()) {
-      if (o->submit_options.detach) {
-        std::fprintf(stderr, "error: --detach needs --server (an in-process run ends with this process)\n");
-        rc = 2;
-        return;
-      }
-      servobench::client::RunCommandOptions local;
-      local.scenario = o->submit_options.scenario;
-      local.json = o->submit_options.json;
-      local.seed = o->submit_options.seed;
-      local.quiet = o->submit_options.quiet;
-      local.plugins = o->submit_options.plugins;
-      rc = servobench::client::RunScenarioCommand(local);
+      rc = SubmitInProcess(o->submit_options);
       return;
     }
     Result<std::string> token = TokenFromFile(o->token_file);
@@ -167,28 +167,38 @@ void AddServiceCommands(CLI::App& app, int& rc) {
     o->submit_options.token = std::move(token).value();
     rc = servobench::client::SubmitCommand(o->submit_options);
   });
+}
 
-  auto add_job_command = [&](const char* name, const char* help, int (*fn)(const servobench::client::JobCommandOptions&)) {
-    auto* cmd = app.add_subcommand(name, help);
-    cmd->add_option("job", o->job_options.job_id, "Job id (as `submit` printed it)")->required();
-    cmd->add_option("--server", o->job_options.server, "HOST:PORT of the servobench-server")->required();
-    cmd->add_option("--token-file", o->token_file, "File whose first line is the server's token");
-    if (std::string(name) == "result") cmd->add_option("--json", o->job_options.json, "Write the metrics JSON to FILE");
-    cmd->callback([=, &rc] {
-      Result<std::string> token = TokenFromFile(o->token_file);
-      if (!token) {
-        rc = BadInput(token.error());
-        return;
-      }
-      o->job_options.token = std::move(token).value();
-      rc = fn(o->job_options);
-    });
+// `status`, `cancel`, `result`: one job on a server.
+void AddJobCommand(CLI::App& app, int& rc, const char* name, const char* help,
+                   int (*fn)(const servobench::client::JobCommandOptions&)) {
+  struct Options {
+    servobench::client::JobCommandOptions job_options;
+    std::string token_file;
   };
-  add_job_command("status", "State and progress of a job on a server", servobench::client::StatusCommand);
-  add_job_command("cancel", "Cancel a queued or running job on a server", servobench::client::CancelCommand);
-  add_job_command("result", "The stored result of a job (works after reconnects and server restarts)",
-                  servobench::client::ResultCommand);
+  const auto o = std::make_shared<Options>();
+  auto* cmd = app.add_subcommand(name, help);
+  cmd->add_option("job", o->job_options.job_id, "Job id (as `submit` printed it)")->required();
+  cmd->add_option("--server", o->job_options.server, "HOST:PORT of the servobench-server")->required();
+  cmd->add_option("--token-file", o->token_file, "File whose first line is the server's token");
+  if (std::string(name) == "result") cmd->add_option("--json", o->job_options.json, "Write the metrics JSON to FILE");
+  cmd->callback([=, &rc] {
+    Result<std::string> token = TokenFromFile(o->token_file);
+    if (!token) {
+      rc = BadInput(token.error());
+      return;
+    }
+    o->job_options.token = std::move(token).value();
+    rc = fn(o->job_options);
+  });
+}
 
+void AddResultsCommand(CLI::App& app, int& rc) {
+  struct Options {
+    servobench::client::ResultsCommandOptions results_options;
+    std::string token_file;
+  };
+  const auto o = std::make_shared<Options>();
   auto* results = app.add_subcommand(
       "results",
       "Stored results on a server: list, show ID, compare ID ID, resubmit ID.\n"
@@ -230,6 +240,16 @@ void AddServiceCommands(CLI::App& app, int& rc) {
     o->results_options.token = std::move(token).value();
     rc = servobench::client::ResultsCommand(o->results_options);
   });
+}
+
+// `submit`, `status`, `cancel`, `result`, `results`: the service (server/PROTOCOL.md).
+void AddServiceCommands(CLI::App& app, int& rc) {
+  AddSubmitCommand(app, rc);
+  AddJobCommand(app, rc, "status", "State and progress of a job on a server", servobench::client::StatusCommand);
+  AddJobCommand(app, rc, "cancel", "Cancel a queued or running job on a server", servobench::client::CancelCommand);
+  AddJobCommand(app, rc, "result", "The stored result of a job (works after reconnects and server restarts)",
+                servobench::client::ResultCommand);
+  AddResultsCommand(app, rc);
 }
 
 // `fly`: the scenario's remote vehicles driven from here (client/fly.h).

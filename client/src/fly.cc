@@ -282,41 +282,63 @@ extern "C" void OnFlySigint(int) { g_fly_interrupted = true; }
 
 }  // namespace
 
+namespace {
+
+// The local controller of --controller with its --params.
+Result<ControllerFactory> FactoryFromOptions(const FlyCommandOptions& options) {
+  ctl::Params params;
+  if (!options.params_yaml.empty()) {
+    Result<ctl::Params> parsed = server::ParseControllerParams(options.params_yaml, "--params");
+    if (!parsed) return parsed.error();
+    params = std::move(parsed).value();
+  }
+  return RegistryControllerFactory(options.controller, params);
+}
+
+// The scenario as written (a Monte Carlo scenario: its base), for the level check.
+Result<server::Scenario> ScenarioAsWritten(const FlyCommandOptions& options, const std::string& text) {
+  std::optional<server::Scenario> scenario;
+  if (options.remote.montecarlo) {
+    server::MonteCarloLoad mc = server::ParseMonteCarlo(text);
+    if (mc.spec) scenario = server::ParseScenario(mc.base_yaml).scenario;
+  } else {
+    scenario = server::ParseScenario(text).scenario;
+  }
+  if (!scenario) return Error(options.scenario.string() + ": the scenario does not load after inlining its files");
+  if (Status ok = CheckRemoteVehicles(*scenario, options.controller); !ok) {
+    return Error(options.scenario.string() + ": " + ok.error().message);
+  }
+  return std::move(*scenario);
+}
+
+// Progress on stderr: a rewritten percentage on a terminal, else a line per 10%.
+std::function<void(std::int64_t, std::int64_t, std::string_view)> FlyProgress(bool tty) {
+  return [tty, last_decile = -1](std::int64_t done, std::int64_t total, std::string_view) mutable {
+    const double f = total > 0 ? static_cast<double>(done) / static_cast<double>(total) : 0.0;
+    if (tty) {
+      std::fprintf(stderr, "\r  flying: %3.0f%%", 100.0 * f);
+    } else if (static_cast<int>(f * 10) > last_decile) {
+      last_decile = static_cast<int>(f * 10);
+      std::fprintf(stderr, "  progress: %.0f%%\n", 100.0 * f);
+    }
+  };
+}
+
+}  // namespace
+
 int FlyCommand(const FlyCommandOptions& options) {
   const Result<std::string> text = ScenarioTextForServer(options.scenario, options.remote.montecarlo);
   if (!text) {
     std::fprintf(stderr, "error: %s\n", text.error().message.c_str());
     return 2;
   }
-  ctl::Params params;
-  if (!options.params_yaml.empty()) {
-    Result<ctl::Params> parsed = server::ParseControllerParams(options.params_yaml, "--params");
-    if (!parsed) {
-      std::fprintf(stderr, "error: %s\n", parsed.error().message.c_str());
-      return 2;
-    }
-    params = std::move(parsed).value();
-  }
-  Result<ControllerFactory> factory = RegistryControllerFactory(options.controller, params);
+  Result<ControllerFactory> factory = FactoryFromOptions(options);
   if (!factory) {
     std::fprintf(stderr, "error: %s\n", factory.error().message.c_str());
     return 2;
   }
-  // The levels are checked on the scenario as written (a Monte Carlo scenario: its base).
-  std::optional<server::Scenario> scenario;
-  if (options.remote.montecarlo) {
-    server::MonteCarloLoad mc = server::ParseMonteCarlo(*text);
-    if (mc.spec) scenario = server::ParseScenario(mc.base_yaml).scenario;
-  } else {
-    scenario = server::ParseScenario(*text).scenario;
-  }
-  if (!scenario) {
-    std::fprintf(stderr, "error: %s: the scenario does not load after inlining its files\n",
-                 options.scenario.string().c_str());
-    return 2;
-  }
-  if (Status ok = CheckRemoteVehicles(*scenario, options.controller); !ok) {
-    std::fprintf(stderr, "error: %s: %s\n", options.scenario.string().c_str(), ok.error().message.c_str());
+  if (const Result<server::Scenario> scenario = ScenarioAsWritten(options, *text); !scenario) {
+    std::fprintf(stderr, "error: %s\n", scenario.error().message.c_str());
     return 2;
   }
 
@@ -329,18 +351,7 @@ int FlyCommand(const FlyCommandOptions& options) {
   sigaction(SIGINT, &sa, &previous);
   remote.interrupt = &g_fly_interrupted;
   const bool tty = isatty(STDERR_FILENO);
-  int last_decile = -1;
-  if (!remote.progress && !options.quiet) {
-    remote.progress = [tty, &last_decile](std::int64_t done, std::int64_t total, std::string_view) {
-      const double f = total > 0 ? static_cast<double>(done) / static_cast<double>(total) : 0.0;
-      if (tty) {
-        std::fprintf(stderr, "\r  flying: %3.0f%%", 100.0 * f);
-      } else if (static_cast<int>(f * 10) > last_decile) {
-        last_decile = static_cast<int>(f * 10);
-        std::fprintf(stderr, "  progress: %.0f%%\n", 100.0 * f);
-      }
-    };
-  }
+  if (!remote.progress && !options.quiet) remote.progress = FlyProgress(tty);
   const Result<std::string> metrics = FlyRemote(remote, *text, *factory);
   sigaction(SIGINT, &previous, nullptr);
   if (tty && !options.quiet) std::fprintf(stderr, "\r\033[K");

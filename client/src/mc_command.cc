@@ -20,16 +20,10 @@
 #include "servobench/server/report/mc_outputs.h"
 
 namespace servobench::client {
-namespace {
-
-std::optional<std::string> ReadText(const std::filesystem::path& path) { return server::ReadTextFile(path); }
-
-}  // namespace
-
 Result<std::string> ScenarioTextForRun(const std::filesystem::path& scenario, std::optional<int> trial,
                                        const std::string& variant) {
-  const auto text = ReadText(scenario);
-  if (!text) return Error(scenario.string() + ": cannot read the file");
+  const Result<std::string> text = server::ReadTextFile(scenario);
+  if (!text) return Error(scenario.string() + ": cannot read the file: " + text.error().message);
   server::MonteCarloLoad mc = server::ParseMonteCarlo(*text, scenario.parent_path());
   if (!mc.spec) return Error(scenario.string() + ": " + mc.error);
   if (!trial) return std::move(mc.base_yaml);
@@ -76,9 +70,10 @@ int McCommand(const McCommandOptions& options) {
     std::fprintf(stderr, "error: %s\n", loaded.error().message.c_str());
     return 2;
   }
-  const auto text = ReadText(options.scenario);
+  const Result<std::string> text = server::ReadTextFile(options.scenario);
   if (!text) {
-    std::fprintf(stderr, "error: %s: cannot read the file\n", options.scenario.string().c_str());
+    std::fprintf(stderr, "error: %s: cannot read the file: %s\n", options.scenario.string().c_str(),
+                 text.error().message.c_str());
     return 2;
   }
   server::MonteCarloLoad mc = server::ParseMonteCarlo(*text, options.scenario.parent_path());

@@ -6,8 +6,9 @@
 #include <atomic>
 #include <chrono>
 #include <csignal>
-#include <deque>
 #include <cstdio>
+#include <cstring>
+#include <deque>
 #include <fstream>
 #include <optional>
 #include <sstream>
@@ -36,10 +37,29 @@ namespace proto = servobench::server::protocol;
 std::atomic<bool> g_interrupted{false};
 extern "C" void OnSigint(int) { g_interrupted = true; }
 
+// While alive, Ctrl-C sets g_interrupted (cleared at construction) instead
+// of ending the client; the previous handler comes back at destruction.
+class SigintFlag {
+ public:
+  SigintFlag() {
+    g_interrupted = false;
+    struct sigaction sa {};
+    sa.sa_handler = OnSigint;
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGINT, &sa, &previous_);
+  }
+  ~SigintFlag() { sigaction(SIGINT, &previous_, nullptr); }
+  SigintFlag(const SigintFlag&) = delete;
+  SigintFlag& operator=(const SigintFlag&) = delete;
+
+ private:
+  struct sigaction previous_ {};
+};
+
 Result<std::string> ReadFile(const std::filesystem::path& path) {
-  std::optional<std::string> text = servobench::server::ReadTextFile(path);
-  if (!text) return Error("cannot read '" + path.string() + "'");
-  return std::move(*text);
+  Result<std::string> text = servobench::server::ReadTextFile(path);
+  if (!text) return Error("cannot read '" + path.string() + "': " + text.error().message);
+  return text;
 }
 
 // Parses the address and connects; nullptr after printing why.
@@ -278,12 +298,7 @@ namespace {
 // cancels the job (once; the result event then ends the wait). The exit code.
 int FollowJob(RemoteConnection& c, const SubmitCommandOptions& options, const std::string& job_id,
               const json& request_id) {
-  g_interrupted = false;
-  struct sigaction sa {};
-  sa.sa_handler = OnSigint;
-  sigemptyset(&sa.sa_mask);
-  struct sigaction previous {};
-  sigaction(SIGINT, &sa, &previous);
+  const SigintFlag sigint;
   const bool tty = isatty(STDERR_FILENO);
   int last_decile = 0;
   bool cancel_sent = false;
@@ -326,7 +341,6 @@ int FollowJob(RemoteConnection& c, const SubmitCommandOptions& options, const st
       if (message->value("id", json()) == request_id) break;
     }
   }
-  sigaction(SIGINT, &previous, nullptr);
   return rc;
 }
 
@@ -394,6 +408,134 @@ int SubmitCommand(const SubmitCommandOptions& options) {
   return SubmitAndFollow(*c, options, SubmitRequest(options, *scenario_yaml));
 }
 
+namespace {
+
+// The jobs of RunRemoteJobs on one connection: submitted in request order,
+// at most `window` waiting at a time. A server whose per-connection cap is
+// lower answers queue_full: the window shrinks to what it holds and the
+// request is sent again later. Ctrl-C ends the requests not yet submitted
+// and cancels those the server accepted; their results still arrive.
+class JobWindow {
+ public:
+  JobWindow(RemoteConnection& c, const std::vector<RemoteJobRequest>& requests, const RemoteJobsCallbacks& callbacks,
+            std::size_t window)
+      : c_(c), requests_(requests), callbacks_(callbacks), ended_(requests.size(), false),
+        window_(std::max<std::size_t>(window, 1)) {
+    out_.jobs.resize(requests.size());
+    for (std::size_t i = 0; i < requests.size(); ++i) pending_.push_back(i);
+  }
+
+  Result<RemoteJobsResult> Run(const std::string& server) {
+    const SigintFlag sigint;
+    while (done_ < requests_.size()) {
+      if (Status sent = SubmitPending(); !sent) return Error("--server " + server + ": " + sent.error().message);
+      Result<json> message = c_.Read(24 * 3600.0, [] { return g_interrupted.load(); });
+      if (!message) {
+        if (message.error().code_as<RemoteConnection::ReadError>() == RemoteConnection::ReadError::kInterrupted &&
+            !out_.interrupted) {
+          OnInterrupt();
+          continue;
+        }
+        return Error("--server " + server + ": " + message.error().message, message.error().code);
+      }
+      OnMessage(*message);
+    }
+    return std::move(out_);
+  }
+
+ private:
+  static constexpr const char* kIdPrefix = "suite-";
+
+  Status SubmitPending() {
+    while (!out_.interrupted && !pending_.empty() && waiting_ < window_) {
+      const std::size_t i = pending_.front();
+      pending_.pop_front();
+      SubmitCommandOptions kind;
+      kind.montecarlo = requests_[i].montecarlo;
+      kind.trials = requests_[i].trials;
+      json submit = SubmitRequest(kind, requests_[i].scenario_yaml);
+      submit["id"] = kIdPrefix + std::to_string(i);
+      if (Status sent = c_.Send(submit); !sent) return sent;
+      ++waiting_;
+    }
+    return {};
+  }
+
+  void OnInterrupt() {
+    out_.interrupted = true;
+    g_interrupted = false;
+    for (const std::size_t i : pending_) End(i, RemoteJobOutcome{"", "not_submitted", "interrupted before it was submitted", json()});
+    pending_.clear();
+    for (std::size_t i = 0; i < requests_.size(); ++i)
+      if (!ended_[i] && !out_.jobs[i].job_id.empty()) Cancel(i);
+  }
+
+  void OnMessage(const json& message) {
+    const std::optional<std::size_t> i = IndexOf(message.value("id", json()));
+    if (!i || ended_[*i]) return;  // a cancel's reply, or something this client did not ask for
+    const std::string type = message.value("type", "");
+    if (type == "accepted") {
+      out_.jobs[*i].job_id = message.value("job_id", "");
+      if (callbacks_.accepted) callbacks_.accepted(*i, out_.jobs[*i].job_id);
+      if (out_.interrupted) Cancel(*i);
+    } else if (type == "progress") {
+      if (callbacks_.progress)
+        callbacks_.progress(*i, message.value("done", std::int64_t{0}), message.value("total", std::int64_t{1}));
+    } else if (type == "result") {
+      RemoteJobOutcome outcome;
+      outcome.job_id = message.value("job_id", out_.jobs[*i].job_id);
+      outcome.state = message.value("state", "");
+      outcome.error = message.value("error", std::string());
+      if (outcome.state == "finished") outcome.metrics = message["metrics"];
+      --waiting_;
+      End(*i, std::move(outcome));
+    } else if (type == "error" && message.value("code", "") == "queue_full" && waiting_ > 1 && !out_.interrupted) {
+      --waiting_;
+      window_ = waiting_;
+      pending_.push_front(*i);
+    } else if (type == "error") {
+      --waiting_;
+      End(*i, RemoteJobOutcome{"", "refused",
+                               message.value("message", std::string("?")) + " (" +
+                                   message.value("code", std::string("?")) + ")",
+                               json()});
+    }
+  }
+
+  std::optional<std::size_t> IndexOf(const json& id) const {
+    if (!id.is_string()) return std::nullopt;
+    const std::string text = id.get<std::string>();
+    if (text.rfind(kIdPrefix, 0) != 0) return std::nullopt;
+    const std::size_t i = std::strtoull(text.c_str() + std::strlen(kIdPrefix), nullptr, 10);
+    return i < requests_.size() ? std::optional<std::size_t>(i) : std::nullopt;
+  }
+
+  void End(std::size_t i, RemoteJobOutcome outcome) {
+    if (outcome.job_id.empty()) outcome.job_id = out_.jobs[i].job_id;
+    out_.jobs[i] = std::move(outcome);
+    ended_[i] = true;
+    ++done_;
+    if (callbacks_.ended) callbacks_.ended(i, out_.jobs[i]);
+  }
+
+  void Cancel(std::size_t i) {
+    // A failed send shows as the connection's next read error.
+    static_cast<void>(c_.Send({{"type", "cancel"}, {"id", "cancel-" + std::to_string(i)}, {"job_id", out_.jobs[i].job_id}}));
+  }
+
+  RemoteConnection& c_;
+  const std::vector<RemoteJobRequest>& requests_;
+  const RemoteJobsCallbacks& callbacks_;
+  RemoteJobsResult out_;
+  std::vector<bool> ended_;
+  std::deque<std::size_t> pending_;
+  std::size_t window_;
+  std::size_t waiting_ = 0;
+  std::size_t done_ = 0;
+};
+
+}  // namespace
+
 Result<RemoteJobsResult> RunRemoteJobs(const std::string& server, const std::string& token,
                                        const std::vector<RemoteJobRequest>& requests,
                                        const RemoteJobsCallbacks& callbacks, std::size_t window) {
@@ -401,110 +543,7 @@ Result<RemoteJobsResult> RunRemoteJobs(const std::string& server, const std::str
   if (!address) return address.error();
   Result<std::unique_ptr<RemoteConnection>> opened = RemoteConnection::Open(*address, token);
   if (!opened) return Error("--server " + server + ": " + opened.error().message);
-  RemoteConnection& c = **opened;
-
-  RemoteJobsResult out;
-  out.jobs.resize(requests.size());
-  std::vector<bool> ended(requests.size(), false);
-  const std::string submit_prefix = "suite-";
-  auto index_of = [&](const json& id) -> std::optional<std::size_t> {
-    if (!id.is_string()) return std::nullopt;
-    const std::string text = id.get<std::string>();
-    if (text.rfind(submit_prefix, 0) != 0) return std::nullopt;
-    const std::size_t i = std::strtoull(text.c_str() + submit_prefix.size(), nullptr, 10);
-    return i < requests.size() ? std::optional<std::size_t>(i) : std::nullopt;
-  };
-  auto end = [&](std::size_t i, RemoteJobOutcome outcome) {
-    if (outcome.job_id.empty()) outcome.job_id = out.jobs[i].job_id;
-    out.jobs[i] = std::move(outcome);
-    ended[i] = true;
-    if (callbacks.ended) callbacks.ended(i, out.jobs[i]);
-  };
-  auto cancel = [&](std::size_t i) {
-    // A failed send shows as the connection's next read error.
-    static_cast<void>(c.Send({{"type", "cancel"}, {"id", "cancel-" + std::to_string(i)}, {"job_id", out.jobs[i].job_id}}));
-  };
-
-  g_interrupted = false;
-  struct sigaction sa {};
-  sa.sa_handler = OnSigint;
-  sigemptyset(&sa.sa_mask);
-  struct sigaction previous {};
-  sigaction(SIGINT, &sa, &previous);
-  struct RestoreSigint {
-    struct sigaction* previous;
-    ~RestoreSigint() { sigaction(SIGINT, previous, nullptr); }
-  } restore{&previous};
-
-  // Submitted in request order, at most `window` waiting at a time; a
-  // server whose per-connection cap is lower answers queue_full: the window
-  // shrinks to what it holds and the request is sent again later.
-  std::deque<std::size_t> pending;
-  for (std::size_t i = 0; i < requests.size(); ++i) pending.push_back(i);
-  window = std::max<std::size_t>(window, 1);
-  std::size_t waiting = 0, done = 0;
-  while (done < requests.size()) {
-    while (!out.interrupted && !pending.empty() && waiting < window) {
-      const std::size_t i = pending.front();
-      pending.pop_front();
-      SubmitCommandOptions kind;
-      kind.montecarlo = requests[i].montecarlo;
-      kind.trials = requests[i].trials;
-      json submit = SubmitRequest(kind, requests[i].scenario_yaml);
-      submit["id"] = submit_prefix + std::to_string(i);
-      if (Status sent = c.Send(submit); !sent) return Error("--server " + server + ": " + sent.error().message);
-      ++waiting;
-    }
-    Result<json> message = c.Read(24 * 3600.0, [] { return g_interrupted.load(); });
-    if (!message) {
-      if (message.error().code_as<RemoteConnection::ReadError>() == RemoteConnection::ReadError::kInterrupted &&
-          !out.interrupted) {
-        out.interrupted = true;
-        g_interrupted = false;
-        for (const std::size_t i : pending) {
-          end(i, RemoteJobOutcome{"", "not_submitted", "interrupted before it was submitted", json()});
-          ++done;
-        }
-        pending.clear();
-        for (std::size_t i = 0; i < requests.size(); ++i)
-          if (!ended[i] && !out.jobs[i].job_id.empty()) cancel(i);
-        continue;
-      }
-      return Error("--server " + server + ": " + message.error().message, message.error().code);
-    }
-    const std::optional<std::size_t> i = index_of(message->value("id", json()));
-    if (!i || ended[*i]) continue;  // a cancel's reply, or something this client did not ask for
-    const std::string type = message->value("type", "");
-    if (type == "accepted") {
-      out.jobs[*i].job_id = message->value("job_id", "");
-      if (callbacks.accepted) callbacks.accepted(*i, out.jobs[*i].job_id);
-      if (out.interrupted) cancel(*i);
-    } else if (type == "progress") {
-      if (callbacks.progress)
-        callbacks.progress(*i, message->value("done", std::int64_t{0}), message->value("total", std::int64_t{1}));
-    } else if (type == "result") {
-      RemoteJobOutcome outcome;
-      outcome.job_id = message->value("job_id", out.jobs[*i].job_id);
-      outcome.state = message->value("state", "");
-      outcome.error = message->value("error", std::string());
-      if (outcome.state == "finished") outcome.metrics = (*message)["metrics"];
-      end(*i, std::move(outcome));
-      --waiting;
-      ++done;
-    } else if (type == "error" && message->value("code", "") == "queue_full" && waiting > 1 && !out.interrupted) {
-      --waiting;
-      window = waiting;
-      pending.push_front(*i);
-    } else if (type == "error") {
-      end(*i, RemoteJobOutcome{"", "refused",
-                               message->value("message", std::string("?")) + " (" +
-                                   message->value("code", std::string("?")) + ")",
-                               json()});
-      --waiting;
-      ++done;
-    }
-  }
-  return out;
+  return JobWindow(**opened, requests, callbacks, window).Run(server);
 }
 
 int StatusCommand(const JobCommandOptions& options) {
@@ -552,92 +591,127 @@ int ResultCommand(const JobCommandOptions& options) {
   return 0;
 }
 
-int ResultsCommand(const ResultsCommandOptions& options) {
-  auto c = Connect(options.server, options.token);
-  if (!c) return 3;
-  if (options.action == "resubmit") {
-    SubmitCommandOptions follow;
-    follow.server = options.server;
-    follow.detach = options.detach;
-    follow.quiet = options.quiet;
-    follow.json = options.json;
-    json request = {{"type", "resubmit"}, {"id", "resubmit"}, {"job_id", options.job_ids.at(0)}};
-    if (options.detach) request["options"] = {{"detach", true}};
-    return SubmitAndFollow(*c, follow, request);
+namespace {
+
+int ResubmitJob(RemoteConnection& c, const ResultsCommandOptions& options) {
+  SubmitCommandOptions follow;
+  follow.server = options.server;
+  follow.detach = options.detach;
+  follow.quiet = options.quiet;
+  follow.json = options.json;
+  json request = {{"type", "resubmit"}, {"id", "resubmit"}, {"job_id", options.job_ids.at(0)}};
+  if (options.detach) request["options"] = {{"detach", true}};
+  return SubmitAndFollow(c, follow, request);
+}
+
+int ListJobs(RemoteConnection& c, const ResultsCommandOptions& options) {
+  const Answer answer = Ask(c, {{"type", "list"}, {"id", 1}, {"limit", options.limit}});
+  if (!answer.reply) return answer.exit_status;
+  std::printf("%-24s %-12s %-22s %s\n", "job", "state", "scenario", "scenario sha256");
+  for (const auto& j : answer.reply->value("jobs", json::array())) {
+    std::printf("%-24s %-12s %-22s %.16s\n", j.value("job_id", "").c_str(), j.value("state", "").c_str(),
+                j.value("scenario", "").c_str(), j.value("scenario_hash", "").c_str());
   }
-  if (options.action == "list") {
-    const Answer answer = Ask(*c, {{"type", "list"}, {"id", 1}, {"limit", options.limit}});
-    if (!answer.reply) return answer.exit_status;
-    const std::optional<json>& reply = answer.reply;
-    std::printf("%-24s %-12s %-22s %s\n", "job", "state", "scenario", "scenario sha256");
-    for (const auto& j : reply->value("jobs", json::array())) {
-      std::printf("%-24s %-12s %-22s %.16s\n", j.value("job_id", "").c_str(), j.value("state", "").c_str(),
-                  j.value("scenario", "").c_str(), j.value("scenario_hash", "").c_str());
-    }
-    return 0;
-  }
-  std::vector<servobench::server::RunMetrics> runs;
+  return 0;
+}
+
+// The stored metrics of finished jobs, in the order asked; an exit status
+// (after printing why) when one cannot be had.
+struct FetchedResults {
   std::vector<json> stored;
-  for (const auto& id : options.job_ids) {
-    const Answer answer = Ask(*c, {{"type", "result"}, {"id", id}, {"job_id", id}});
-    if (!answer.reply) return answer.exit_status;
-    const std::optional<json>& reply = answer.reply;
-    if (reply->value("state", "") != "finished") {
-      std::fprintf(stderr, "error: job %s is %s, not finished\n", id.c_str(), reply->value("state", "").c_str());
-      return 1;
+  int exit_status = 0;
+};
+
+FetchedResults FetchFinished(RemoteConnection& c, const std::vector<std::string>& job_ids) {
+  FetchedResults out;
+  for (const auto& id : job_ids) {
+    const Answer answer = Ask(c, {{"type", "result"}, {"id", id}, {"job_id", id}});
+    if (!answer.reply) return {{}, answer.exit_status};
+    if (answer.reply->value("state", "") != "finished") {
+      std::fprintf(stderr, "error: job %s is %s, not finished\n", id.c_str(), answer.reply->value("state", "").c_str());
+      return {{}, 1};
     }
-    stored.push_back((*reply)["metrics"]);
-    runs.push_back(servobench::server::MetricsFromJson(stored.back()));
+    out.stored.push_back((*answer.reply)["metrics"]);
   }
-  if (options.action == "show") {
-    PrintStoredResult(stored.at(0));
-    return 0;
+  return out;
+}
+
+const servobench::server::VehicleMetrics* FindVehicle(const servobench::server::RunMetrics& run,
+                                                      const std::string& name) {
+  for (const auto& v : run.vehicles) {
+    if (v.name == name) return &v;
   }
-  if (IsMonteCarloSummary(stored.at(0)) || IsMonteCarloSummary(stored.at(1))) {
-    if (IsMonteCarloSummary(stored[0]) != IsMonteCarloSummary(stored[1])) {
-      std::fprintf(stderr, "error: cannot compare a Monte Carlo summary with a run\n");
-      return 2;
+  return nullptr;
+}
+
+void PrintVehicleComparison(const servobench::server::VehicleMetrics& va,
+                            const servobench::server::VehicleMetrics& vb) {
+  auto settle = [](const std::optional<double>& t) { return t ? *t : std::nan(""); };
+  for (std::size_t s = 0; s < va.segments.size() && s < vb.segments.size(); ++s) {
+    const auto& sa = va.segments[s];
+    const auto& sb = vb.segments[s];
+    std::printf("%-12s %-14s %-14s %-14s %10.2f %10.2f %10.3g %10.3g %10.2f %10.2f\n", va.name.c_str(),
+                sa.name.c_str(), sa.status.c_str(), sb.status.c_str(), settle(sa.settle_time_s),
+                settle(sb.settle_time_s), sa.steady_state_px, sb.steady_state_px, sa.max_tilt_deg, sb.max_tilt_deg);
+  }
+  std::printf("%-12s solver p50 %.2f -> %.2f us, p99 %.2f -> %.2f us, fallbacks %lld -> %lld\n", va.name.c_str(),
+              va.solver.solve_us.p50, vb.solver.solve_us.p50, va.solver.solve_us.p99, vb.solver.solve_us.p99,
+              static_cast<long long>(va.solver.fallbacks), static_cast<long long>(vb.solver.fallbacks));
+}
+
+// The same vehicles and segments of two runs side by side, A then B.
+void PrintRunComparison(const std::vector<std::string>& job_ids, const servobench::server::RunMetrics& a,
+                        const servobench::server::RunMetrics& b) {
+  std::printf("compare %s (A, %s) with %s (B, %s)\n", job_ids[0].c_str(), a.scenario.c_str(), job_ids[1].c_str(),
+              b.scenario.c_str());
+  std::printf("%-12s %-14s %-14s %-14s %10s %10s %10s %10s %10s %10s\n", "vehicle", "segment", "status A", "status B",
+              "settle A", "settle B", "steady A", "steady B", "tilt A", "tilt B");
+  for (const auto& va : a.vehicles) {
+    const servobench::server::VehicleMetrics* vb = FindVehicle(b, va.name);
+    if (vb == nullptr) {
+      std::printf("%-12s only in A\n", va.name.c_str());
+      continue;
     }
+    PrintVehicleComparison(va, *vb);
+  }
+  for (const auto& vb : b.vehicles) {
+    if (FindVehicle(a, vb.name) == nullptr) std::printf("%-12s only in B\n", vb.name.c_str());
+  }
+}
+
+int CompareResults(const ResultsCommandOptions& options, const std::vector<json>& stored) {
+  const bool a_is_mc = IsMonteCarloSummary(stored.at(0));
+  const bool b_is_mc = IsMonteCarloSummary(stored.at(1));
+  if (a_is_mc != b_is_mc) {
+    std::fprintf(stderr, "error: cannot compare a Monte Carlo summary with a run\n");
+    return 2;
+  }
+  if (a_is_mc) {
     for (std::size_t i = 0; i < 2; ++i) {
       std::printf("%s (%s):\n", i == 0 ? "A" : "B", options.job_ids[i].c_str());
       PrintMonteCarloSummary(stored[i]);
     }
     return 0;
   }
-  // compare: the same vehicles and segments side by side, B - A.
-  const auto& a = runs.at(0);
-  const auto& b = runs.at(1);
-  std::printf("compare %s (A, %s) with %s (B, %s)\n", options.job_ids[0].c_str(), a.scenario.c_str(),
-              options.job_ids[1].c_str(), b.scenario.c_str());
-  std::printf("%-12s %-14s %-14s %-14s %10s %10s %10s %10s %10s %10s\n", "vehicle", "segment", "status A", "status B",
-              "settle A", "settle B", "steady A", "steady B", "tilt A", "tilt B");
-  for (const auto& va : a.vehicles) {
-    const servobench::server::VehicleMetrics* vb = nullptr;
-    for (const auto& v : b.vehicles) {
-      if (v.name == va.name) vb = &v;
-    }
-    if (vb == nullptr) {
-      std::printf("%-12s only in A\n", va.name.c_str());
-      continue;
-    }
-    for (std::size_t s = 0; s < va.segments.size() && s < vb->segments.size(); ++s) {
-      const auto& sa = va.segments[s];
-      const auto& sb = vb->segments[s];
-      auto settle = [](const std::optional<double>& t) { return t ? *t : std::nan(""); };
-      std::printf("%-12s %-14s %-14s %-14s %10.2f %10.2f %10.3g %10.3g %10.2f %10.2f\n", va.name.c_str(),
-                  sa.name.c_str(), sa.status.c_str(), sb.status.c_str(), settle(sa.settle_time_s),
-                  settle(sb.settle_time_s), sa.steady_state_px, sb.steady_state_px, sa.max_tilt_deg, sb.max_tilt_deg);
-    }
-    std::printf("%-12s solver p50 %.2f -> %.2f us, p99 %.2f -> %.2f us, fallbacks %lld -> %lld\n", va.name.c_str(),
-                va.solver.solve_us.p50, vb->solver.solve_us.p50, va.solver.solve_us.p99, vb->solver.solve_us.p99,
-                static_cast<long long>(va.solver.fallbacks), static_cast<long long>(vb->solver.fallbacks));
-  }
-  for (const auto& vb : b.vehicles) {
-    bool found = false;
-    for (const auto& va : a.vehicles) found = found || va.name == vb.name;
-    if (!found) std::printf("%-12s only in B\n", vb.name.c_str());
-  }
+  PrintRunComparison(options.job_ids, servobench::server::MetricsFromJson(stored[0]),
+                     servobench::server::MetricsFromJson(stored[1]));
   return 0;
+}
+
+}  // namespace
+
+int ResultsCommand(const ResultsCommandOptions& options) {
+  auto c = Connect(options.server, options.token);
+  if (!c) return 3;
+  if (options.action == "resubmit") return ResubmitJob(*c, options);
+  if (options.action == "list") return ListJobs(*c, options);
+  const FetchedResults fetched = FetchFinished(*c, options.job_ids);
+  if (fetched.stored.empty()) return fetched.exit_status;
+  if (options.action == "show") {
+    PrintStoredResult(fetched.stored.at(0));
+    return 0;
+  }
+  return CompareResults(options, fetched.stored);
 }
 
 }  // namespace servobench::client

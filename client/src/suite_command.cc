@@ -74,86 +74,97 @@ struct Prepared {
   std::vector<std::string> errors;
 };
 
+// The job's scenario from its controller-rewritten text: the Monte Carlo
+// spec and base, or the run; `kinds` gets its vehicles' kinds. The error is
+// the loader's.
+Status LoadJob(const std::string& rewritten, const std::filesystem::path& dir, const server::SuiteScenario& entry,
+               const SuiteCommandOptions& options, SuiteJob& job, std::vector<server::VehicleKind>& kinds) {
+  if (job.montecarlo) {
+    server::MonteCarloLoad mc = server::ParseMonteCarlo(rewritten, dir);
+    if (!mc.spec) return Error(mc.error);
+    const server::ScenarioLoad base = server::ParseScenario(mc.base_yaml);
+    // ParseMonteCarlo checked trial 0; the base itself can still differ.
+    if (!base.scenario) return Error(base.error);
+    job.scenario_label = base.scenario->name;
+    for (const auto& v : base.scenario->vehicles) kinds.push_back(v.kind);
+    job.trials = options.trials ? options.trials : entry.trials;
+    job.spec = std::move(mc.spec);
+    job.base_yaml = std::move(mc.base_yaml);
+    return {};
+  }
+  server::ScenarioLoad load = server::ParseScenario(rewritten, dir);
+  if (!load.scenario) return Error(load.error);
+  job.scenario_label = load.scenario->name;
+  for (const auto& v : load.scenario->vehicles) kinds.push_back(v.kind);
+  job.run = std::move(load.scenario);
+  return {};
+}
+
+bool KinematicOnly(const std::vector<server::VehicleKind>& kinds) {
+  return std::none_of(kinds.begin(), kinds.end(), [](server::VehicleKind k) { return k == server::VehicleKind::kQuadrotor; });
+}
+
+// One scenario of the suite with every controller, into `out`.
+void PrepareScenario(const server::Suite& suite, std::size_t si, const std::string& where,
+                     const std::vector<server::ControllerChoice>& controllers, const SuiteCommandOptions& options,
+                     Prepared& out) {
+  const server::SuiteScenario& entry = suite.scenarios[si];
+  const Result<std::string> text = server::ReadTextFile(entry.file);
+  if (!text) {
+    out.errors.push_back(where + ": cannot read '" + entry.file.string() + "': " + text.error().message);
+    return;
+  }
+  const std::filesystem::path dir = entry.file.parent_path();
+  for (std::size_t ci = 0; ci < controllers.size(); ++ci) {
+    const server::ControllerChoice& controller = controllers[ci];
+    const std::string who = "controller " + controller.label + ", scenario " + entry.file.string() + ": ";
+    const Result<std::string> rewritten = server::OverrideController(*text, controller, entry.file.stem().string());
+    if (!rewritten) {
+      out.errors.push_back("scenario " + entry.file.string() + ": " + rewritten.error().message);
+      return;
+    }
+    SuiteJob job;
+    job.scenario = si;
+    job.controller = ci;
+    job.controller_label = controller.label;
+    job.file = entry.file;
+    job.montecarlo = server::HasMonteCarloSection(*rewritten);
+    if (!job.montecarlo && entry.trials) {
+      out.errors.push_back(where + ".trials: only for a Monte Carlo scenario (one with a montecarlo: section); " +
+                           entry.file.string() + " has none");
+      return;
+    }
+    std::vector<server::VehicleKind> kinds;
+    if (const Status loaded = LoadJob(*rewritten, dir, entry, options, job, kinds); !loaded) {
+      out.errors.push_back(who + loaded.error().message);
+      continue;
+    }
+    if (!entry.name.empty()) job.scenario_label = entry.name;
+    if (!options.server.empty()) {
+      const server::InlinedScenario inlined = server::InlineFileReferences(*rewritten, dir);
+      if (!inlined.yaml) {
+        out.errors.push_back(who + inlined.error);
+        continue;
+      }
+      job.remote_yaml = *inlined.yaml;
+    }
+    if (KinematicOnly(kinds)) {
+      // No controller applies: every controller would fly the same text. Once.
+      job.controller = kNoController;
+      job.controller_label = kKinematicController;
+      out.jobs.push_back(std::move(job));
+      return;
+    }
+    out.jobs.push_back(std::move(job));
+  }
+}
+
 Prepared Prepare(const server::Suite& suite, const std::filesystem::path& suite_path,
                  const std::vector<server::ControllerChoice>& controllers, const SuiteCommandOptions& options) {
   Prepared out;
-  const bool remote = !options.server.empty();
   for (std::size_t si = 0; si < suite.scenarios.size(); ++si) {
-    const server::SuiteScenario& entry = suite.scenarios[si];
     const std::string where = suite_path.string() + ": scenarios[" + std::to_string(si) + "]";
-    const std::optional<std::string> text = server::ReadTextFile(entry.file);
-    if (!text) {
-      out.errors.push_back(where + ": cannot read '" + entry.file.string() + "'");
-      continue;
-    }
-    const std::filesystem::path dir = entry.file.parent_path();
-    const std::string stem = entry.file.stem().string();
-    for (std::size_t ci = 0; ci < controllers.size(); ++ci) {
-      const server::ControllerChoice& controller = controllers[ci];
-      const std::string who = "controller " + controller.label + ", scenario " + entry.file.string() + ": ";
-      const Result<std::string> rewritten = server::OverrideController(*text, controller, stem);
-      if (!rewritten) {
-        out.errors.push_back("scenario " + entry.file.string() + ": " + rewritten.error().message);
-        break;
-      }
-      SuiteJob job;
-      job.scenario = si;
-      job.controller = ci;
-      job.controller_label = controller.label;
-      job.file = entry.file;
-      job.montecarlo = server::HasMonteCarloSection(*rewritten);
-      std::vector<server::VehicleKind> kinds;
-      if (job.montecarlo) {
-        server::MonteCarloLoad mc = server::ParseMonteCarlo(*rewritten, dir);
-        if (!mc.spec) {
-          out.errors.push_back(who + mc.error);
-          continue;
-        }
-        const server::ScenarioLoad base = server::ParseScenario(mc.base_yaml);
-        if (!base.scenario) {  // ParseMonteCarlo checked trial 0; the base itself can still differ
-          out.errors.push_back(who + base.error);
-          continue;
-        }
-        job.scenario_label = base.scenario->name;
-        for (const auto& v : base.scenario->vehicles) kinds.push_back(v.kind);
-        job.trials = options.trials ? options.trials : entry.trials;
-        job.spec = std::move(mc.spec);
-        job.base_yaml = std::move(mc.base_yaml);
-      } else {
-        if (entry.trials) {
-          out.errors.push_back(where + ".trials: only for a Monte Carlo scenario (one with a montecarlo: section); " +
-                               entry.file.string() + " has none");
-          break;
-        }
-        server::ScenarioLoad load = server::ParseScenario(*rewritten, dir);
-        if (!load.scenario) {
-          out.errors.push_back(who + load.error);
-          continue;
-        }
-        job.scenario_label = load.scenario->name;
-        for (const auto& v : load.scenario->vehicles) kinds.push_back(v.kind);
-        job.run = std::move(load.scenario);
-      }
-      if (!entry.name.empty()) job.scenario_label = entry.name;
-      if (remote) {
-        const server::InlinedScenario inlined = server::InlineFileReferences(*rewritten, dir);
-        if (!inlined.yaml) {
-          out.errors.push_back(who + inlined.error);
-          continue;
-        }
-        job.remote_yaml = *inlined.yaml;
-      }
-      const bool kinematic_only =
-          std::none_of(kinds.begin(), kinds.end(), [](server::VehicleKind k) { return k == server::VehicleKind::kQuadrotor; });
-      if (kinematic_only) {
-        // No controller applies: every controller would fly the same text. Once.
-        job.controller = kNoController;
-        job.controller_label = kKinematicController;
-        out.jobs.push_back(std::move(job));
-        break;
-      }
-      out.jobs.push_back(std::move(job));
-    }
+    PrepareScenario(suite, si, where, controllers, options, out);
   }
   return out;
 }

@@ -1,4 +1,6 @@
 # The CLI's commands, in-process (servobench::client) and through the binary.
+# The link graph on the binary: `servobench` has no SQLite and no service code (readelf, nm).
+add_test(NAME CliLinkGraph COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/link_graph_test.sh $<TARGET_FILE:servobench>)
 servobench_add_test(client mpc_bench LIBS servobench::client servobench_test_support)
 # `bench mpc --controller ibvs_ltv_mpc`: every solve against tests/data/ltv_mpc_bench_ipopt.csv, a live Ipopt sample.
 servobench_add_test(client ltv_mpc_bench LIBS servobench::client servobench_test_support)

@@ -349,7 +349,8 @@ TEST_F(SuiteCliTest, BadInputIsReportedBeforeAnythingFlies) {
   EXPECT_EQ(run(options, &err), 2);
   EXPECT_EQ(err, "error: " + bad.string() + ": scenarios[1].trials: only for a Monte Carlo scenario (one with a "
                  "montecarlo: section); " + (SourceDir() / kData / "short_run.yaml").string() + " has none\n" +
-                 "error: " + bad.string() + ": scenarios[2]: cannot read '" + (dir_ / "missing.yaml").string() + "'\n");
+                 "error: " + bad.string() + ": scenarios[2]: cannot read '" + (dir_ / "missing.yaml").string() +
+                 "': No such file or directory\n");
 
   // The suite file itself.
   std::ofstream(bad) << "controllers: [ibvs_mpc]\n";

@@ -180,8 +180,8 @@ TEST(ControllerOverrideTest, UnknownTypeIsTheLoadersError) {
 
 TEST(ControllerOverrideTest, MonteCarloKeepsItsTrialsAndDropsItsVariants) {
   const std::filesystem::path file = servobench::testing::SourceDir() / "scenarios/mc_robustness.yaml";
-  const std::optional<std::string> text = ReadTextFile(file);
-  ASSERT_TRUE(text);
+  const Result<std::string> text = ReadTextFile(file);
+  ASSERT_TRUE(text) << text.error().message;
   const MonteCarloLoad original = ParseMonteCarlo(*text, file.parent_path());
   ASSERT_TRUE(original.spec) << original.error;
   ASSERT_EQ(original.spec->variants.size(), 6u);
@@ -291,7 +291,7 @@ TEST(SuiteFileTest, FormsAndErrors) {
   EXPECT_EQ(error("controllers: [ibvs_mpc\n"), "YAML syntax error at line 2, column 1: end of sequence flow not found");
   const Result<Suite> missing = LoadSuiteFile("/nonexistent/s.yaml");
   ASSERT_FALSE(missing);
-  EXPECT_EQ(missing.error().message, "/nonexistent/s.yaml: cannot read file");
+  EXPECT_EQ(missing.error().message, "/nonexistent/s.yaml: cannot read file: No such file or directory");
 }
 
 }  // namespace

@@ -74,9 +74,11 @@ class Dashboard {
     EXPECT_EQ(r.status, 202u) << r.body;
     return json::parse(r.body).value("job_id", "");
   }
-  // Polls GET /api/jobs/ID until the job ended (or 120 s); its JSON.
+  // Polls GET /api/jobs/ID until the job ended; its JSON. The 900 s bound
+  // only keeps a hung job from hanging the suite: it is no timing check (a
+  // job runs many times slower under ASan on a loaded 2-core machine).
   json WaitEnded(const std::string& id) const {
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(900);
     json j;
     while (std::chrono::steady_clock::now() < deadline) {
       j = json::parse(Get("/api/jobs/" + id).body);
@@ -372,7 +374,8 @@ TEST(HttpPages, ScenarioNamesAreEscaped) {
 
 TEST(HttpPages, MonteCarloJobPage) {
   Dashboard d("http_mc");
-  const std::string mc = d.Submit(Scenario("mc_robustness.yaml"), "montecarlo", {{"trials", 4}});
+  // 2 trials x 6 variants: the page needs a summary, not statistics.
+  const std::string mc = d.Submit(Scenario("mc_robustness.yaml"), "montecarlo", {{"trials", 2}});
   ASSERT_EQ(d.WaitEnded(mc)["state"], "finished");
   const HttpReply page = d.Get("/jobs/" + mc);
   ASSERT_EQ(page.status, 200u);

@@ -138,7 +138,7 @@ TEST(ScenarioTest, ModelFileIsResolvedRelativeToTheScenario) {
             "inertia_kgm2, rotors, camera, identification");
   const ScenarioLoad missing = ParseScenario(Minimal("    controller: {model: none.yaml}\n"), dir.path());
   EXPECT_EQ(missing.error, "vehicles[0].controller.model: cannot read file '" + (dir.path() / "none.yaml").string() +
-                               "'");
+                               "': No such file or directory");
 }
 
 // A server opens no file a client names: parsed without a file
@@ -192,7 +192,7 @@ TEST(ScenarioTest, FileReferencesAreRefusedWithoutADirectoryAndInlinedForIt) {
   const InlinedScenario missing = InlineFileReferences(Minimal("", "    controller: {model: none.yaml}\n"), dir.path());
   EXPECT_FALSE(missing.yaml);
   EXPECT_EQ(missing.error, "vehicles[1].controller.model: cannot read file '" + (dir.path() / "none.yaml").string() +
-                               "'");
+                               "': No such file or directory");
   dir.Write("list.yaml", "[1, 2]\n");
   EXPECT_EQ(InlineFileReferences(Minimal("    controller: {model: list.yaml}\n"), dir.path()).error,
             "vehicles[0].controller.model: model file '" + (dir.path() / "list.yaml").string() +
@@ -292,7 +292,7 @@ TEST(ScenarioTest, OffsetFreeAndExcitationOptionsAreParsedAndChecked) {
 TEST(ScenarioTest, UnreadableScenarioFileIsAnErrorNamingThePath) {
   const ScenarioLoad load = LoadScenarioFile("/nonexistent/servobench.yaml");
   EXPECT_FALSE(load.scenario);
-  EXPECT_EQ(load.error, "/nonexistent/servobench.yaml: cannot read file");
+  EXPECT_EQ(load.error, "/nonexistent/servobench.yaml: cannot read file: No such file or directory");
 }
 
 

@@ -25,9 +25,8 @@ TEST(TextFileTest, ReadsBytesExactly) {
   content.push_back('\0');
   content += std::string(200000, 'y');  // more than one read buffer
   std::ofstream(f, std::ios::binary) << content;
-  std::string reason;
-  const auto text = ReadTextFile(f, &reason);
-  ASSERT_TRUE(text) << reason;
+  const auto text = ReadTextFile(f);
+  ASSERT_TRUE(text) << text.error().message;
   EXPECT_EQ(*text, content);
   const auto line = ReadFirstLine(f);
   ASSERT_TRUE(line);
@@ -36,17 +35,21 @@ TEST(TextFileTest, ReadsBytesExactly) {
 }
 
 TEST(TextFileTest, SaysWhyItCannotRead) {
-  std::string reason;
-  EXPECT_FALSE(ReadTextFile("/nonexistent/servobench/x.yaml", &reason));
-  EXPECT_EQ(reason, "No such file or directory");
-  EXPECT_FALSE(ReadTextFile(Dir(), &reason));
-  EXPECT_EQ(reason, "is a directory");
+  const auto missing = ReadTextFile("/nonexistent/servobench/x.yaml");
+  ASSERT_FALSE(missing);
+  EXPECT_EQ(missing.error().message, "No such file or directory");
+  const auto directory = ReadTextFile(Dir());
+  ASSERT_FALSE(directory);
+  EXPECT_EQ(directory.error().message, "is a directory");
   const fs::path big = Dir() / "big.yaml";
   { std::ofstream(big, std::ios::binary) << "x"; }
   fs::resize_file(big, kMaxTextFileBytes + 1);  // sparse: cheap to make
-  EXPECT_FALSE(ReadTextFile(big, &reason));
-  EXPECT_EQ(reason, "larger than 64 MiB");
-  EXPECT_FALSE(ReadFirstLine("/nonexistent/servobench/token", &reason));
+  const auto too_big = ReadTextFile(big);
+  ASSERT_FALSE(too_big);
+  EXPECT_EQ(too_big.error().message, "larger than 64 MiB");
+  const auto no_token = ReadFirstLine("/nonexistent/servobench/token");
+  ASSERT_FALSE(no_token);
+  EXPECT_EQ(no_token.error().message, "No such file or directory");
   fs::remove_all(Dir());
 }
 

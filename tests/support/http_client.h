@@ -44,11 +44,18 @@ inline HttpReply Http(std::uint16_t port, const std::string& method, const std::
   req.body() = body;
   req.prepare_payload();
   stream.expires_after(std::chrono::seconds(120));
-  bhttp::write(stream, req);
+  // A server may answer before it has read the whole request (413 for an
+  // oversize body) and close: the rest of the write then fails (EPIPE,
+  // ECONNRESET), but the answer is already here. As a browser or curl does,
+  // read it; only when there is none is the write's error the result.
+  beast::error_code write_error;
+  bhttp::write(stream, req, write_error);
   beast::flat_buffer buffer;
   bhttp::response_parser<bhttp::string_body> parser;
   parser.body_limit(1u << 30);
-  bhttp::read(stream, buffer, parser);
+  beast::error_code read_error;
+  bhttp::read(stream, buffer, parser, read_error);
+  if (read_error) throw beast::system_error(write_error ? write_error : read_error);
   const auto& res = parser.get();
   HttpReply out;
   out.status = res.result_int();

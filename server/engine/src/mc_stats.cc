@@ -228,99 +228,90 @@ double WilcoxonSignedRankP(const std::vector<double>& differences) {
   return std::erfc(std::fabs(z) / std::sqrt(2.0));
 }
 
-MonteCarloSummary Summarize(std::string scenario, std::vector<std::string> variant_names, int trials,
-                            std::vector<TrialOutcome> outcomes, const McAnalysis& analysis) {
-  std::sort(outcomes.begin(), outcomes.end(), ByVariantTrial);
-  MonteCarloSummary s;
-  s.scenario = std::move(scenario);
-  s.trials = trials;
-  s.variants = std::move(variant_names);
-  const std::size_t nv = s.variants.size();
-  std::vector<std::vector<const TrialOutcome*>> by_variant(nv);
-  for (const TrialOutcome& o : outcomes) {
-    if (o.variant >= 0 && static_cast<std::size_t>(o.variant) < nv) by_variant[static_cast<std::size_t>(o.variant)].push_back(&o);
-  }
+namespace {
 
-  for (std::size_t v = 0; v < nv; ++v) {
-    const auto& list = by_variant[v];
-    VariantSummary vs;
-    vs.name = s.variants[v];
-    vs.trials = static_cast<int>(list.size());
-    std::vector<double> settle, steady, tilt, p50, p99, pmax;
-    for (const TrialOutcome* o : list) {
-      if (o->success) {
-        ++vs.successes;
-      } else {
-        ++vs.failures_by_status[o->status.empty() ? std::string("error") : o->status];
-      }
-      if (!Finite(o->settle_time_s)) ++vs.never_settled;
-      settle.push_back(o->settle_time_s);
-      steady.push_back(o->steady_state_px);
-      tilt.push_back(o->max_tilt_deg);
-      p50.push_back(o->solve_p50_us);
-      p99.push_back(o->solve_p99_us);
-      pmax.push_back(o->solve_max_us);
-      vs.infeasible += o->infeasible;
-      vs.fallbacks += o->fallbacks;
+using OutcomeList = std::vector<const TrialOutcome*>;
+
+// One variant's counts, quantiles and worst trials.
+VariantSummary SummarizeVariant(std::string name, const OutcomeList& list) {
+  VariantSummary vs;
+  vs.name = std::move(name);
+  vs.trials = static_cast<int>(list.size());
+  std::vector<double> settle, steady, tilt, p50, p99, pmax;
+  for (const TrialOutcome* o : list) {
+    if (o->success) {
+      ++vs.successes;
+    } else {
+      ++vs.failures_by_status[o->status.empty() ? std::string("error") : o->status];
     }
-    if (vs.trials > 0) vs.success_rate = static_cast<double>(vs.successes) / vs.trials;
-    const WilsonInterval w = Wilson95(vs.successes, vs.trials);
-    vs.success_ci_low = w.low;
-    vs.success_ci_high = w.high;
-    vs.settle_time_s = ComputeQuantiles(settle);
-    vs.steady_state_px = ComputeQuantiles(steady);
-    vs.max_tilt_deg = ComputeQuantiles(tilt);
-    vs.solve_p50_us = ComputeQuantiles(p50);
-    vs.solve_p99_us = ComputeQuantiles(p99);
-    vs.solve_max_us = ComputeQuantiles(pmax);
-    std::vector<const TrialOutcome*> order = list;
-    const std::size_t k = std::min(kWorst, order.size());
-    std::partial_sort(order.begin(), order.begin() + static_cast<std::ptrdiff_t>(k), order.end(),
-                      [](const TrialOutcome* x, const TrialOutcome* y) { return Worse(*x, *y); });
-    for (std::size_t i = 0; i < k; ++i) vs.worst.push_back(*order[i]);
-    s.per_variant.push_back(std::move(vs));
+    if (!Finite(o->settle_time_s)) ++vs.never_settled;
+    settle.push_back(o->settle_time_s);
+    steady.push_back(o->steady_state_px);
+    tilt.push_back(o->max_tilt_deg);
+    p50.push_back(o->solve_p50_us);
+    p99.push_back(o->solve_p99_us);
+    pmax.push_back(o->solve_max_us);
+    vs.infeasible += o->infeasible;
+    vs.fallbacks += o->fallbacks;
   }
+  if (vs.trials > 0) vs.success_rate = static_cast<double>(vs.successes) / vs.trials;
+  const WilsonInterval w = Wilson95(vs.successes, vs.trials);
+  vs.success_ci_low = w.low;
+  vs.success_ci_high = w.high;
+  vs.settle_time_s = ComputeQuantiles(settle);
+  vs.steady_state_px = ComputeQuantiles(steady);
+  vs.max_tilt_deg = ComputeQuantiles(tilt);
+  vs.solve_p50_us = ComputeQuantiles(p50);
+  vs.solve_p99_us = ComputeQuantiles(p99);
+  vs.solve_max_us = ComputeQuantiles(pmax);
+  OutcomeList order = list;
+  const std::size_t k = std::min(kWorst, order.size());
+  std::partial_sort(order.begin(), order.begin() + static_cast<std::ptrdiff_t>(k), order.end(),
+                    [](const TrialOutcome* x, const TrialOutcome* y) { return Worse(*x, *y); });
+  for (std::size_t i = 0; i < k; ++i) vs.worst.push_back(*order[i]);
+  return vs;
+}
 
-  // Paired comparisons against variant 0, matched by trial index (lists are sorted by trial).
-  for (std::size_t v = 1; v < nv; ++v) {
-    PairedComparison c;
-    c.a = s.variants[0];
-    c.b = s.variants[v];
-    std::vector<double> diffs;
-    const auto& la = by_variant[0];
-    const auto& lb = by_variant[v];
-    std::size_t i = 0, j = 0;
-    while (i < la.size() && j < lb.size()) {
-      if (la[i]->trial < lb[j]->trial) {
-        ++i;
-      } else if (lb[j]->trial < la[i]->trial) {
-        ++j;
-      } else {
-        const TrialOutcome& a = *la[i];
-        const TrialOutcome& b = *lb[j];
-        ++c.pairs;
-        if (a.success && b.success) {
-          ++c.both_success;
-        } else if (a.success) {
-          ++c.only_a;
-        } else if (b.success) {
-          ++c.only_b;
-        } else {
-          ++c.neither;
-        }
-        if (Finite(a.steady_state_px) && Finite(b.steady_state_px)) diffs.push_back(b.steady_state_px - a.steady_state_px);
-        ++i;
-        ++j;
-      }
+// Variant b against variant a, matched by trial index (both lists sorted by trial).
+PairedComparison ComparePaired(std::string a_name, const OutcomeList& la, std::string b_name, const OutcomeList& lb) {
+  PairedComparison c;
+  c.a = std::move(a_name);
+  c.b = std::move(b_name);
+  std::vector<double> diffs;
+  std::size_t i = 0, j = 0;
+  while (i < la.size() && j < lb.size()) {
+    if (la[i]->trial < lb[j]->trial) {
+      ++i;
+      continue;
     }
-    c.mcnemar_p = McNemarExactP(c.only_a, c.only_b);
-    c.median_steady_diff_px = Median(diffs);
-    c.wilcoxon_p = WilcoxonSignedRankP(diffs);
-    s.comparisons.push_back(std::move(c));
+    if (lb[j]->trial < la[i]->trial) {
+      ++j;
+      continue;
+    }
+    const TrialOutcome& a = *la[i++];
+    const TrialOutcome& b = *lb[j++];
+    ++c.pairs;
+    if (a.success && b.success) {
+      ++c.both_success;
+    } else if (a.success) {
+      ++c.only_a;
+    } else if (b.success) {
+      ++c.only_b;
+    } else {
+      ++c.neither;
+    }
+    if (Finite(a.steady_state_px) && Finite(b.steady_state_px)) diffs.push_back(b.steady_state_px - a.steady_state_px);
   }
+  c.mcnemar_p = McNemarExactP(c.only_a, c.only_b);
+  c.median_steady_diff_px = Median(diffs);
+  c.wilcoxon_p = WilcoxonSignedRankP(diffs);
+  return c;
+}
 
-  // Sensitivity per variant (over the trials of that variant only: a
-  // variant changes how the fields act).
+// The design's fields and the sensitivity of each variant (over that
+// variant's trials only: a variant changes how the fields act).
+void AddSensitivity(const std::vector<TrialOutcome>& outcomes, const std::vector<OutcomeList>& by_variant,
+                    const McAnalysis& analysis, int trials, MonteCarloSummary& s) {
   s.design = DesignName(analysis.design);
   s.success_px = analysis.success_px;
   if (analysis.design == McDesign::kSobolSaltelli && !analysis.parameters.empty())
@@ -334,7 +325,28 @@ MonteCarloSummary Summarize(std::string scenario, std::vector<std::string> varia
   }
   McAnalysis fields = analysis;
   fields.parameters = s.parameters;
-  for (std::size_t v = 0; v < nv; ++v) s.per_variant[v].sensitivity = AnalyzeSensitivity(by_variant[v], fields, v);
+  for (std::size_t v = 0; v < by_variant.size(); ++v)
+    s.per_variant[v].sensitivity = AnalyzeSensitivity(by_variant[v], fields, v);
+}
+
+}  // namespace
+
+MonteCarloSummary Summarize(std::string scenario, std::vector<std::string> variant_names, int trials,
+                            std::vector<TrialOutcome> outcomes, const McAnalysis& analysis) {
+  std::sort(outcomes.begin(), outcomes.end(), ByVariantTrial);
+  MonteCarloSummary s;
+  s.scenario = std::move(scenario);
+  s.trials = trials;
+  s.variants = std::move(variant_names);
+  const std::size_t nv = s.variants.size();
+  std::vector<OutcomeList> by_variant(nv);
+  for (const TrialOutcome& o : outcomes) {
+    if (o.variant >= 0 && static_cast<std::size_t>(o.variant) < nv) by_variant[static_cast<std::size_t>(o.variant)].push_back(&o);
+  }
+  for (std::size_t v = 0; v < nv; ++v) s.per_variant.push_back(SummarizeVariant(s.variants[v], by_variant[v]));
+  for (std::size_t v = 1; v < nv; ++v)
+    s.comparisons.push_back(ComparePaired(s.variants[0], by_variant[0], s.variants[v], by_variant[v]));
+  AddSensitivity(outcomes, by_variant, analysis, trials, s);
   return s;
 }
 

@@ -205,19 +205,13 @@ void VelocityPlot(std::string& s, const VehicleRecording& v, const VehicleMetric
   }
 }
 
-void ImagePlanePlot(std::string& s, const VehicleRecording& v, const VehicleMetrics* vm, const fs::path& png,
-                    const std::vector<std::size_t>& idx) {
-  const int w = v.image_width_px > 0 ? v.image_width_px : 1280;
-  const int h = v.image_height_px > 0 ? v.image_height_px : 720;
-  s += "reset\nset output " + GpQuote(png.string()) + "\nset title " +
-       Title(v, vm, "image-plane feature tracks (" + std::to_string(w) + "x" + std::to_string(h) + ")") +
-       "\nset xlabel 'u (px)'\nset ylabel 'v (px)'\nset grid\nset key outside right top\nset size ratio -1\n"
-       "set xrange [0:" + std::to_string(w) + "]\nset yrange [" + std::to_string(h) + ":0]\n";
-  const bool has_pixels = v.num_points > 0 && v.feature_px.size() >= v.ticks.size() * static_cast<std::size_t>(v.num_points);
+// One colour per segment's goal marker, cycling.
+constexpr const char* kGoalColors[] = {"'#9467bd'", "'#8c564b'", "'#e377c2'", "'#7f7f7f'", "'#bcbd22'", "'#17becf'"};
+
+// $img: the decimated pixel tracks (u_i v_i per feature, per row).
+Datablock PixelTracks(const VehicleRecording& v, const std::vector<std::size_t>& idx, bool has_pixels) {
   Datablock tracks;
   tracks.Begin("$img");
-  std::vector<Eigen::Vector2d> start(static_cast<std::size_t>(std::max(v.num_points, 0)),
-                                     Eigen::Vector2d::Constant(std::nan("")));
   if (has_pixels) {
     for (std::size_t k : idx) {
       for (int i = 0; i < v.num_points; ++i) {
@@ -227,19 +221,31 @@ void ImagePlanePlot(std::string& s, const VehicleRecording& v, const VehicleMetr
       }
       tracks.EndRow();
     }
-    // The start marker is each feature's first pixel in view (not decimated).
-    for (int i = 0; i < v.num_points; ++i) {
-      for (std::size_t k = 0; k < v.ticks.size(); ++k) {
-        const Eigen::Vector2d& px = v.pixel(static_cast<std::int64_t>(k), i);
-        if (px.allFinite()) {
-          start[static_cast<std::size_t>(i)] = px;
-          break;
-        }
+  }
+  tracks.End();
+  return tracks;
+}
+
+// Each feature's first pixel in view (not decimated); NaN if never in view.
+std::vector<Eigen::Vector2d> FirstInView(const VehicleRecording& v, bool has_pixels) {
+  std::vector<Eigen::Vector2d> start(static_cast<std::size_t>(std::max(v.num_points, 0)),
+                                     Eigen::Vector2d::Constant(std::nan("")));
+  if (!has_pixels) return start;
+  for (int i = 0; i < v.num_points; ++i) {
+    for (std::size_t k = 0; k < v.ticks.size(); ++k) {
+      const Eigen::Vector2d& px = v.pixel(static_cast<std::int64_t>(k), i);
+      if (px.allFinite()) {
+        start[static_cast<std::size_t>(i)] = px;
+        break;
       }
     }
   }
-  tracks.End();
-  Datablock marks;  // index 0: starts; index 1 + j: goals of segment j
+  return start;
+}
+
+// $marks: index 0 the starts, index 1 + j the goals of segment j.
+Datablock StartAndGoalMarks(const VehicleRecording& v, const std::vector<Eigen::Vector2d>& start) {
+  Datablock marks;
   marks.Begin("$marks");
   for (const Eigen::Vector2d& p : start) {
     marks.Value(p.x(), true);
@@ -257,6 +263,20 @@ void ImagePlanePlot(std::string& s, const VehicleRecording& v, const VehicleMetr
     if (seg.goal_px.empty()) marks.text += "NaN NaN\n";
   }
   marks.End();
+  return marks;
+}
+
+void ImagePlanePlot(std::string& s, const VehicleRecording& v, const VehicleMetrics* vm, const fs::path& png,
+                    const std::vector<std::size_t>& idx) {
+  const int w = v.image_width_px > 0 ? v.image_width_px : 1280;
+  const int h = v.image_height_px > 0 ? v.image_height_px : 720;
+  s += "reset\nset output " + GpQuote(png.string()) + "\nset title " +
+       Title(v, vm, "image-plane feature tracks (" + std::to_string(w) + "x" + std::to_string(h) + ")") +
+       "\nset xlabel 'u (px)'\nset ylabel 'v (px)'\nset grid\nset key outside right top\nset size ratio -1\n"
+       "set xrange [0:" + std::to_string(w) + "]\nset yrange [" + std::to_string(h) + ":0]\n";
+  const bool has_pixels = v.num_points > 0 && v.feature_px.size() >= v.ticks.size() * static_cast<std::size_t>(v.num_points);
+  const Datablock tracks = PixelTracks(v, idx, has_pixels);
+  const Datablock marks = StartAndGoalMarks(v, FirstInView(v, has_pixels));
   if (!tracks.any_finite && !marks.any_finite) {
     s += "set label 99 'no feature in view' at graph 0.5, graph 0.5 center\nplot NaN notitle\n";
     return;
@@ -271,7 +291,6 @@ void ImagePlanePlot(std::string& s, const VehicleRecording& v, const VehicleMetr
     }
     clauses.push_back("$marks index 0 using 1:2 with points pt 7 ps 1.5 lc rgb 'black' title 'start'");
   }
-  static const char* kGoalColors[] = {"'#9467bd'", "'#8c564b'", "'#e377c2'", "'#7f7f7f'", "'#bcbd22'", "'#17becf'"};
   for (std::size_t j = 0; j < v.segments.size(); ++j) {
     clauses.push_back("$marks index " + std::to_string(j + 1) + " using 1:2 with points pt 2 ps 2.5 lw 2 lc rgb " +
                       kGoalColors[j % 6] + " title " + GpQuote("goal: " + v.segments[j].name));
@@ -280,45 +299,33 @@ void ImagePlanePlot(std::string& s, const VehicleRecording& v, const VehicleMetr
   for (std::size_t c = 0; c < clauses.size(); ++c) s += clauses[c] + (c + 1 < clauses.size() ? ", " : "\n");
 }
 
-void PathPlot(std::string& s, const VehicleRecording& v, const VehicleMetrics* vm, const fs::path& png,
-              const std::vector<std::size_t>& idx) {
-  s += "reset\nset output " + GpQuote(png.string()) + "\n";
-  if (idx.empty()) {
-    s += "set title " + Title(v, vm, "path") + "\n";
-    NoData(s, "no ticks recorded");
-    return;
-  }
+void AddPoint(Datablock& d, const Eigen::Vector3d& p) {
+  d.Value(p.x(), true);
+  d.Value(p.y(), false);
+  d.Value(p.z(), false);
+  d.EndRow();
+}
+
+// $path (the decimated positions) and $goals (index 0 the start, then one
+// goal per segment), as gnuplot datablocks.
+std::string PathDatablocks(const VehicleRecording& v, const std::vector<std::size_t>& idx) {
   Datablock d;
   d.Begin("$path");
-  for (std::size_t k : idx) {
-    const Eigen::Vector3d& p = v.ticks[k].p_W_m;
-    d.Value(p.x(), true);
-    d.Value(p.y(), false);
-    d.Value(p.z(), false);
-    d.EndRow();
-  }
+  for (std::size_t k : idx) AddPoint(d, v.ticks[k].p_W_m);
   d.End();
-  Datablock g;  // index 0: start; then one goal per segment
+  Datablock g;
   g.Begin("$goals");
-  const Eigen::Vector3d& p0 = v.ticks.front().p_W_m;
-  g.Value(p0.x(), true);
-  g.Value(p0.y(), false);
-  g.Value(p0.z(), false);
-  g.EndRow();
+  AddPoint(g, v.ticks.front().p_W_m);
   for (const SegmentRecord& seg : v.segments) {
     g.text += "\n\n";
-    g.Value(seg.goal_p_W_m.x(), true);
-    g.Value(seg.goal_p_W_m.y(), false);
-    g.Value(seg.goal_p_W_m.z(), false);
-    g.EndRow();
+    AddPoint(g, seg.goal_p_W_m);
   }
   g.End();
-  s += d.text + g.text;
-  s += "set multiplot layout 1,2 title " + Title(v, vm, "path (world frame)") + "\n";
-  static const char* kGoalColors[] = {"'#9467bd'", "'#8c564b'", "'#e377c2'", "'#7f7f7f'", "'#bcbd22'", "'#17becf'"};
-  const char* panels[2][3] = {{"from above (x-y)", "y (m)", "2"}, {"from the side (x-z)", "z (m)", "3"}};
-  // Equal scale (true geometry), but each axis spans at least half the other
-  // and 0.2 m, so a straight move does not collapse the panel to a line.
+  return d.text + g.text;
+}
+
+// The world-frame box of the path and the goals ([0, 1]^3 when nothing is finite).
+std::pair<Eigen::Vector3d, Eigen::Vector3d> PathBox(const VehicleRecording& v, const std::vector<std::size_t>& idx) {
   Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
   Eigen::Vector3d hi = -lo;
   auto extend = [&](const Eigen::Vector3d& p) {
@@ -332,25 +339,46 @@ void PathPlot(std::string& s, const VehicleRecording& v, const VehicleMetrics* v
     lo.setZero();
     hi.setOnes();
   }
+  return {lo, hi};
+}
+
+// The x and y ranges of a panel of world axes a and b: equal scale (true
+// geometry), but each axis spans at least half the other and 0.2 m, so a
+// straight move does not collapse the panel to a line.
+std::string PanelRanges(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, int a, int b) {
+  const double ca = 0.5 * (lo[a] + hi[a]), cb = 0.5 * (lo[b] + hi[b]);
+  double sa = hi[a] - lo[a], sb = hi[b] - lo[b];
+  const double big = std::max({sa, sb, 0.2});
+  sa = std::max(sa, 0.5 * big) * 1.15;
+  sb = std::max(sb, 0.5 * big) * 1.15;
+  std::string r;
+  r += "set xrange [";
+  GpNum(r, ca - 0.5 * sa);
+  r += ":";
+  GpNum(r, ca + 0.5 * sa);
+  r += "]\nset yrange [";
+  GpNum(r, cb - 0.5 * sb);
+  r += ":";
+  GpNum(r, cb + 0.5 * sb);
+  r += "]\n";
+  return r;
+}
+
+void PathPlot(std::string& s, const VehicleRecording& v, const VehicleMetrics* vm, const fs::path& png,
+              const std::vector<std::size_t>& idx) {
+  s += "reset\nset output " + GpQuote(png.string()) + "\n";
+  if (idx.empty()) {
+    s += "set title " + Title(v, vm, "path") + "\n";
+    NoData(s, "no ticks recorded");
+    return;
+  }
+  s += PathDatablocks(v, idx);
+  s += "set multiplot layout 1,2 title " + Title(v, vm, "path (world frame)") + "\n";
+  const char* panels[2][3] = {{"from above (x-y)", "y (m)", "2"}, {"from the side (x-z)", "z (m)", "3"}};
+  const auto [lo, hi] = PathBox(v, idx);
   for (int p = 0; p < 2; ++p) {
-    const int a = 0, b = p == 0 ? 1 : 2;
-    double ca = 0.5 * (lo[a] + hi[a]), cb = 0.5 * (lo[b] + hi[b]);
-    double sa = hi[a] - lo[a], sb = hi[b] - lo[b];
-    const double big = std::max({sa, sb, 0.2});
-    sa = std::max(sa, 0.5 * big) * 1.15;
-    sb = std::max(sb, 0.5 * big) * 1.15;
-    std::string r;
-    r += "set xrange [";
-    GpNum(r, ca - 0.5 * sa);
-    r += ":";
-    GpNum(r, ca + 0.5 * sa);
-    r += "]\nset yrange [";
-    GpNum(r, cb - 0.5 * sb);
-    r += ":";
-    GpNum(r, cb + 0.5 * sb);
-    r += "]\n";
     s += std::string("set title '") + panels[p][0] + "'\nset xlabel 'x (m)'\nset ylabel '" + panels[p][1] +
-         "'\nset grid\nset size ratio -1\nset key below\n" + r;
+         "'\nset grid\nset size ratio -1\nset key below\n" + PanelRanges(lo, hi, 0, p == 0 ? 1 : 2);
     const std::string col = panels[p][2];
     s += "plot $path using 1:" + col + " with lines lw 1.5 lc rgb '#1f77b4' title 'path', "
          "$goals index 0 using 1:" + col + " with points pt 7 ps 1.5 lc rgb 'black' title 'start'";

@@ -28,9 +28,8 @@ Result<YAML::Node> ParamsNode(const std::string& params) {
   const std::string named = "params '" + params + "': ";
   if (params.find_first_not_of(" \t\r\n") == std::string::npos)
     return Error(named + "empty; write TYPE alone or TYPE:{key: value, ...}");
-  std::string error;
-  const std::optional<YAML::Node> node = LoadYaml(params, "", &error);
-  if (!node) return Error(named + error);
+  const Result<YAML::Node> node = LoadYaml(params);
+  if (!node) return Error(named + node.error().message);
   if (!YamlWithinNodeLimit(*node)) return Error(named + YamlNodeLimitError());
   if (!node->IsMap()) return Error(named + "expected a YAML map such as {gain: 0.8}, got " + Describe(*node));
   return DeepCopy(*node);
@@ -82,8 +81,7 @@ Result<std::string> OverrideController(const std::string& yaml_text, const Contr
     if (!node) return Error(who + node.error().message);
     params = std::move(node).value();
   }
-  std::string error;
-  const std::optional<YAML::Node> loaded = LoadYaml(yaml_text, "", &error);
+  const Result<YAML::Node> loaded = LoadYaml(yaml_text);
   // Not a scenario at all: the loader's message says why.
   if (!loaded || !YamlWithinNodeLimit(*loaded) || !loaded->IsMap()) return yaml_text;
   try {
@@ -115,8 +113,7 @@ Result<std::string> OverrideController(const std::string& yaml_text, const Contr
 }
 
 bool HasMonteCarloSection(const std::string& yaml_text) {
-  std::string error;
-  const std::optional<YAML::Node> root = LoadYaml(yaml_text, "", &error);
+  const Result<YAML::Node> root = LoadYaml(yaml_text);
   return root && root->IsMap() && Find(*root, "montecarlo").has_value();
 }
 

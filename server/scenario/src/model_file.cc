@@ -59,16 +59,16 @@ YAML::Node LoadYamlFile(const std::filesystem::path& file, const std::string& pa
   std::error_code ec;
   if (!std::filesystem::is_regular_file(file, ec)) {
     Fail(path_for_errors, std::filesystem::exists(file, ec) ? "'" + file.string() + "' is not a regular file"
-                                                            : "cannot read file '" + file.string() + "'");
+                                                            : "cannot read file '" + file.string() +
+                                                                  "': No such file or directory");
   }
   if (std::filesystem::file_size(file, ec) > kMaxModelFileBytes)
     Fail(path_for_errors, "model file '" + file.string() + "' is larger than " + std::to_string(kMaxModelFileBytes) +
                               " bytes");
-  const std::optional<std::string> text = ReadTextFile(file);
-  if (!text) Fail(path_for_errors, "cannot read file '" + file.string() + "'");
-  std::string error;
-  const std::optional<YAML::Node> root = LoadYaml(*text, file.string(), &error);
-  if (!root) Fail(path_for_errors, error);
+  const Result<std::string> text = ReadTextFile(file);
+  if (!text) Fail(path_for_errors, "cannot read file '" + file.string() + "': " + text.error().message);
+  const Result<YAML::Node> root = LoadYaml(*text, file.string());
+  if (!root) Fail(path_for_errors, root.error().message);
   if (!YamlWithinNodeLimit(*root)) Fail(path_for_errors, "model file '" + file.string() + "': " + YamlNodeLimitError());
   return *root;
 }

@@ -513,8 +513,11 @@ namespace {
 MonteCarloLoad ParseImpl(const std::string& yaml_text, const std::optional<std::filesystem::path>& file_dir,
                          const std::string& default_name) {
   MonteCarloLoad load;
-  const std::optional<YAML::Node> loaded = LoadYaml(yaml_text, "", &load.error);
-  if (!loaded) return load;
+  const Result<YAML::Node> loaded = LoadYaml(yaml_text);
+  if (!loaded) {
+    load.error = loaded.error().message;
+    return load;
+  }
   const YAML::Node root = *loaded;
   if (!YamlWithinNodeLimit(root)) {  // before Emit() writes every alias out
     load.error = YamlNodeLimitError();
@@ -579,10 +582,10 @@ MonteCarloLoad ParseMonteCarlo(const std::string& yaml_text, const std::optional
 }
 
 MonteCarloLoad LoadMonteCarloFile(const std::filesystem::path& path) {
-  const std::optional<std::string> text = ReadTextFile(path);
+  const Result<std::string> text = ReadTextFile(path);
   if (!text) {
     MonteCarloLoad load;
-    load.error = path.string() + ": cannot read file";
+    load.error = path.string() + ": cannot read file: " + text.error().message;
     return load;
   }
   MonteCarloLoad load = ParseWithFiles(*text, path.parent_path(), path.stem().string());

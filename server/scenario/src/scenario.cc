@@ -197,8 +197,11 @@ namespace {
 
 ScenarioLoad ParseImpl(const std::string& yaml_text, const FileDir& file_dir, const std::string& default_name) {
   ScenarioLoad load;
-  const std::optional<YAML::Node> root = LoadYaml(yaml_text, "", &load.error);
-  if (!root) return load;
+  const Result<YAML::Node> root = LoadYaml(yaml_text);
+  if (!root) {
+    load.error = root.error().message;
+    return load;
+  }
   if (!YamlWithinNodeLimit(*root)) {
     load.error = YamlNodeLimitError();
     return load;
@@ -243,9 +246,8 @@ ScenarioLoad ParseScenario(const std::string& yaml_text, const std::optional<std
 }
 
 Result<controllers::Params> ParseControllerParams(const std::string& yaml_text, const std::string& what) {
-  std::string error;
-  const std::optional<YAML::Node> root = LoadYaml(yaml_text, "", &error);
-  if (!root) return Error(what + ": " + error);
+  const Result<YAML::Node> root = LoadYaml(yaml_text);
+  if (!root) return Error(what + ": " + root.error().message);
   if (!YamlWithinNodeLimit(*root)) return Error(what + ": " + YamlNodeLimitError());
   if (root->IsNull()) return controllers::Params();
   if (!root->IsMap()) return Error(what + ": expected a YAML map (key: value, ...), got " + Describe(*root));
@@ -258,8 +260,7 @@ Result<controllers::Params> ParseControllerParams(const std::string& yaml_text, 
 
 InlinedScenario InlineFileReferences(const std::string& yaml_text, const std::filesystem::path& base_dir) {
   InlinedScenario out;
-  std::string error;
-  const std::optional<YAML::Node> root = LoadYaml(yaml_text, "", &error);
+  const Result<YAML::Node> root = LoadYaml(yaml_text);
   // Text that is not a scenario is left to the parser to explain.
   if (!root || !YamlWithinNodeLimit(*root) || !root->IsMap()) {
     out.yaml = yaml_text;
@@ -295,10 +296,10 @@ InlinedScenario InlineFileReferences(const std::string& yaml_text, const std::fi
 }
 
 ScenarioLoad LoadScenarioFile(const std::filesystem::path& path) {
-  const std::optional<std::string> text = ReadTextFile(path);
+  const Result<std::string> text = ReadTextFile(path);
   if (!text) {
     ScenarioLoad load;
-    load.error = path.string() + ": cannot read file";
+    load.error = path.string() + ": cannot read file: " + text.error().message;
     return load;
   }
   ScenarioLoad load = ParseImpl(*text, path.parent_path(), path.stem().string());

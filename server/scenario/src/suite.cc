@@ -68,9 +68,8 @@ SuiteScenario ReadScenario(const YAML::Node& node, const std::string& path, cons
 
 Result<Suite> ParseSuite(const std::string& yaml_text, const std::filesystem::path& base_dir,
                          const std::string& default_name) {
-  std::string error;
-  const std::optional<YAML::Node> root = LoadYaml(yaml_text, "", &error);
-  if (!root) return Error(error);
+  const Result<YAML::Node> root = LoadYaml(yaml_text);
+  if (!root) return root.error();
   if (!YamlWithinNodeLimit(*root)) return Error(YamlNodeLimitError());
   try {
     if (!root->IsMap()) Fail("", "a suite must be a YAML map, got " + Describe(*root));
@@ -103,8 +102,8 @@ Result<Suite> ParseSuite(const std::string& yaml_text, const std::filesystem::pa
 }
 
 Result<Suite> LoadSuiteFile(const std::filesystem::path& path) {
-  const std::optional<std::string> text = ReadTextFile(path);
-  if (!text) return Error(path.string() + ": cannot read file");
+  const Result<std::string> text = ReadTextFile(path);
+  if (!text) return Error(path.string() + ": cannot read file: " + text.error().message);
   Result<Suite> suite = ParseSuite(*text, path.parent_path(), path.stem().string());
   if (!suite) return Error(path.string() + ": " + suite.error().message);
   return suite;

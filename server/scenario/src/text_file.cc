@@ -7,15 +7,11 @@
 
 namespace servobench::server {
 
-std::optional<std::string> ReadTextFile(const std::filesystem::path& path, std::string* reason) {
-  auto fail = [&](std::string why) -> std::optional<std::string> {
-    if (reason != nullptr) *reason = std::move(why);
-    return std::nullopt;
-  };
+Result<std::string> ReadTextFile(const std::filesystem::path& path) {
   std::error_code ec;
-  if (std::filesystem::is_directory(path, ec)) return fail("is a directory");
+  if (std::filesystem::is_directory(path, ec)) return Error("is a directory");
   std::FILE* f = std::fopen(path.c_str(), "rb");
-  if (f == nullptr) return fail(std::strerror(errno));
+  if (f == nullptr) return Error(std::strerror(errno));
   std::string text;
   char buf[1 << 16];
   bool ok = true;
@@ -24,7 +20,7 @@ std::optional<std::string> ReadTextFile(const std::filesystem::path& path, std::
     text.append(buf, n);
     if (text.size() > kMaxTextFileBytes) {
       std::fclose(f);
-      return fail("larger than 64 MiB");
+      return Error("larger than 64 MiB");
     }
     if (n < sizeof buf) {
       ok = std::ferror(f) == 0;
@@ -33,13 +29,13 @@ std::optional<std::string> ReadTextFile(const std::filesystem::path& path, std::
   }
   const int read_errno = errno;
   std::fclose(f);
-  if (!ok) return fail(std::strerror(read_errno));
+  if (!ok) return Error(std::strerror(read_errno));
   return text;
 }
 
-std::optional<std::string> ReadFirstLine(const std::filesystem::path& path, std::string* reason) {
-  std::optional<std::string> text = ReadTextFile(path, reason);
-  if (!text) return std::nullopt;
+Result<std::string> ReadFirstLine(const std::filesystem::path& path) {
+  Result<std::string> text = ReadTextFile(path);
+  if (!text) return text.error();
   std::string line = text->substr(0, text->find('\n'));
   while (!line.empty() && (line.back() == '\r' || line.back() == ' ')) line.pop_back();
   return line;

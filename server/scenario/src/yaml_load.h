@@ -6,11 +6,12 @@
 // indentation.
 #pragma once
 
-#include <optional>
 #include <string>
 
 #include <yaml-cpp/depthguard.h>
 #include <yaml-cpp/yaml.h>
+
+#include "servobench/common/result.h"
 
 namespace servobench::server {
 
@@ -29,24 +30,23 @@ inline std::string TabHint(const std::string& text) {
   return {};
 }
 
-// The document's root, or nullopt and *error = "YAML syntax error at line L,
-// column C: what" ("YAML syntax error in 'FILE' at ..." when `file` is
-// given). Bound the tree with YamlWithinNodeLimit before walking it.
-inline std::optional<YAML::Node> LoadYaml(const std::string& text, const std::string& file, std::string* error) {
+// The document's root, or the Error "YAML syntax error at line L, column C:
+// what" ("YAML syntax error in 'FILE' at ..." when `file` is given). Bound
+// the tree with YamlWithinNodeLimit before walking it.
+inline Result<YAML::Node> LoadYaml(const std::string& text, const std::string& file = "") {
   const std::string where = file.empty() ? std::string(" at line ") : " in '" + file + "' at line ";
   try {
     return YAML::Load(text);
   } catch (const YAML::DeepRecursion& e) {
-    *error = "YAML syntax error" + where + std::to_string(e.mark.line + 1) + ", column " +
-             std::to_string(e.mark.column + 1) + ": lists/maps nested deeper than " + std::to_string(e.depth()) +
-             " levels (the YAML reader's limit)";
+    return Error("YAML syntax error" + where + std::to_string(e.mark.line + 1) + ", column " +
+                 std::to_string(e.mark.column + 1) + ": lists/maps nested deeper than " + std::to_string(e.depth()) +
+                 " levels (the YAML reader's limit)");
   } catch (const YAML::ParserException& e) {
-    *error = "YAML syntax error" + where + std::to_string(e.mark.line + 1) + ", column " +
-             std::to_string(e.mark.column + 1) + ": " + e.msg + TabHint(text);
+    return Error("YAML syntax error" + where + std::to_string(e.mark.line + 1) + ", column " +
+                 std::to_string(e.mark.column + 1) + ": " + e.msg + TabHint(text));
   } catch (const YAML::Exception& e) {
-    *error = std::string("YAML error: ") + e.what();
+    return Error(std::string("YAML error: ") + e.what());
   }
-  return std::nullopt;
 }
 
 }  // namespace servobench::server
