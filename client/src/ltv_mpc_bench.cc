@@ -204,6 +204,9 @@ LtvMpcBenchReport Summarize(const LtvMpcBenchConfig& config, bool keep_records, 
     iterations += r.iterations;
     out.constrained_solves += r.iterations > 0;
     out.fov_active_solves += r.fov_active;
+    int bin = 0;
+    while (bin + 1 < static_cast<int>(out.iterations_histogram.size()) && r.iterations >= (1 << bin)) ++bin;
+    ++out.iterations_histogram[static_cast<std::size_t>(bin)];
     out.mismatches += !r.same_as_controller;
     qp_us.push_back(r.qp_us);
     tick_us.push_back(r.tick_us);
@@ -259,6 +262,15 @@ nlohmann::json ToJson(const LtvMpcBenchReport& r) {
   j["status_counts"] = r.status_counts;
   j["constrained_solves"] = r.constrained_solves;
   j["fov_active_solves"] = r.fov_active_solves;
+  nlohmann::json hist = nlohmann::json::object();
+  for (std::size_t b = 0; b < r.iterations_histogram.size(); ++b) {
+    const std::string range = b == 0 ? "0"
+                              : b + 1 == r.iterations_histogram.size()
+                                  ? std::to_string(1 << (b - 1)) + "+"
+                                  : std::to_string(1 << (b - 1)) + "-" + std::to_string((1 << b) - 1);
+    hist[range] = r.iterations_histogram[b];
+  }
+  j["iterations_histogram"] = hist;
   j["mismatches"] = r.mismatches;
   return j;
 }

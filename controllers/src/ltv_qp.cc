@@ -51,6 +51,7 @@ LtvQp::LtvQp(int num_states, int horizon, int max_rows, const LtvQpOptions& opti
   PB_.assign(N_, LtvInputMatrix::Zero(nz_, kNu));
   PA_ = LtvMatrix::Zero(nz_, nz_);
   BtPA_ = LtvGain::Zero(kNu, nz_);
+  Pc_.assign(N_, LtvVector::Zero(nz_));
   p_.assign(N_ + 1, LtvVector::Zero(nz_));
   kff_.assign(N_, Input::Zero());
   q_rows_.assign(N_ + 1, LtvVector::Zero(nz_));
@@ -143,7 +144,24 @@ void LtvQp::ElasticBasePass() {
 // x_base + sum_j lambda_j w_j, plus lambda_p w_new for a row whose step was
 // cut short (lambda_p = 0 otherwise). A row turning elastic (or a mirror
 // releasing one) moves rho w into x_base, so the sum stays exact.
+// The sum costs m (nz (N + 1) + nu N) multiply-adds; with a large working set
+// one affine pass is cheaper (about 2 nz^2 + 8 nz per stage, P c being
+// stored): the elastic rows at rho and every working-set row at its
+// multiplier (sign_j lambda_j: a mirror's term has the opposite sign) as
+// linear cost terms. Both give the same point up to rounding.
 void LtvQp::AssemblePrimal(double lambda_p) {
+  const long sum_cost = static_cast<long>(m_ + (lambda_p != 0.0)) * (nz_ * (N_ + 1) + kNu * N_);
+  const long pass_cost = static_cast<long>(N_) * (2 * nz_ * nz_ + 8 * nz_);
+  if (sum_cost > pass_cost) {
+    for (LtvVector& q : q_rows_) q.setZero();
+    for (Input& r : r_rows_) r.setZero();
+    for (std::size_t r = 0; r < rows_.size(); ++r)
+      if (elastic_[r]) AddRowTerm(static_cast<int>(r), Rho(static_cast<int>(r)));
+    for (int j = 0; j < m_; ++j) AddRowTerm(active_[j], sign_[j] * lambda_[j]);
+    if (lambda_p != 0.0) AddRowTerm(pending_row_, pending_sign_ * lambda_p);
+    AffinePass(x_);
+    return;
+  }
   x_.u = x_base_.u;
   x_.z = x_base_.z;
   for (int j = 0; j < m_; ++j) {
@@ -274,6 +292,7 @@ bool LtvQp::AddRow(int p, double sign) {
     }
     DropRow(l);
   }
+  pending_row_ = p, pending_sign_ = sign;
   AssemblePrimal(lambda_p);
   return ok;
 }

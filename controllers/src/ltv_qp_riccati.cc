@@ -139,6 +139,7 @@ bool LtvQp::FactorT() {
     B1.TransposeMultiplyAdd(PA.template topRows<Z::B>(b), BtPA);
     auto K = MapAs<typename Z::Gain>(K_[k].data(), kNu, n);
     K.noalias() = -Sinv_[k].lazyProduct(BtPA);
+    MapAs<typename Z::Vec>(Pc_[k].data(), n, 1).noalias() = P.lazyProduct(MapAs<typename Z::Vec>(s.c.data(), n, 1));
     // P_k is symmetric: its top-right block is the transpose of its
     // bottom-left one, so the top rows are formed on the left b columns only.
     auto Pk = MapAs<Mat>(P_[k].data(), n, n);
@@ -168,6 +169,8 @@ bool LtvQp::FactorT() {
 // Affine pass with the problem's linear terms plus those of the multipliers
 // (q_rows_, r_rows_): V_k(z) = 1/2 z^T P_k z + p_k^T z,
 //   w = p' + P c,  kff = -S^-1 (r + B^T w),  p_k = q + A^T (w + P B kff).
+// P_{k+1} c_k does not change within a solve: FactorT stores it (Pc_), so
+// the passes that assemble the primal point (AssemblePrimal) skip it.
 // (The textbook p_k = q + K^T (R kff + r) + (A + B K)^T (P (B kff + c) + p')
 // is the same: its K^T term is K^T (S kff + r + B^T w) = 0.)
 template <int NZ>
@@ -181,7 +184,7 @@ void LtvQp::AffinePassT(Trajectory& out) {
     const LtvStage& s = stages_[k];
     const Input r = s.r + r_rows_[k];
     w = MapAs<typename Z::Vec>(p_[k + 1].data(), n, 1);
-    w.noalias() += MapAs<typename Z::Mat>(P_[k + 1].data(), n, n).lazyProduct(MapAs<typename Z::Vec>(s.c.data(), n, 1));
+    w += MapAs<typename Z::Vec>(Pc_[k].data(), n, 1);
     const auto B1 = MapAs<typename Z::Mat4>(s.B.data(), n, kNu).template topRows<Z::B>(b);
     kff_[k].noalias() = -Sinv_[k].lazyProduct(r + B1.transpose().lazyProduct(w.template head<Z::B>(b)));
     w.noalias() += MapAs<typename Z::Mat4>(PB_[k].data(), n, kNu).lazyProduct(kff_[k]);

@@ -6,6 +6,7 @@
 #include "servobench/controllers/ltv_qp.h"
 
 #include <array>
+#include <cmath>
 #include <random>
 
 #include <Eigen/Dense>
@@ -138,6 +139,33 @@ TEST(LtvQp, UnconstrainedMatchesDenseSolve) {
   }
 }
 
+// The structured recursion (driven_states, undriven_block: zero blocks
+// skipped, A11 and B1 through their nonzeros, P_k's symmetry) against the
+// dense recursion (driven_states = 0) on the same structured problem: the
+// same arithmetic up to the order of the sums, so the same solution to
+// 1e-12 relative. On kNz = 13 and on ltv_mpc's size (17 states, N = 20),
+// both compile-time sizes of the structured passes.
+TEST(LtvQp, StructuredRecursionMatchesDenseRecursion) {
+  std::mt19937 rng(11);
+  for (int trial = 0; trial < 20; ++trial) {
+    SCOPED_TRACE(trial);
+    const int nz = trial % 2 == 0 ? kNz : kNx + 8;
+    LtvQp structured(nz, kN, 0, WithStructure({}, kDrivenStates[2]));
+    RandomProblem(structured, rng);
+    LtvQp dense(nz, kN, 0, WithStructure({}, kDrivenStates[0]));
+    dense.stages() = structured.stages();
+    dense.z0() = structured.z0();
+    const LtvSolution& a = structured.Solve();
+    const LtvSolution& b = dense.Solve();
+    ASSERT_EQ(a.status, LtvSolution::Status::kSolved);
+    ASSERT_EQ(b.status, LtvSolution::Status::kSolved);
+    EXPECT_LT((Inputs(a) - Inputs(b)).norm(), 1e-12 * Inputs(b).norm());
+    for (int k = 0; k <= kN; ++k)
+      EXPECT_LT((Eigen::VectorXd(a.z[k]) - Eigen::VectorXd(b.z[k])).norm(), 1e-12 * (1.0 + b.z[k].norm()));
+    EXPECT_LT(std::abs(a.objective - b.objective), 1e-12 * (1.0 + std::abs(b.objective)));
+  }
+}
+
 // KKT of the dense problem with the solver's working set and elastic rows.
 void ExpectKkt(const LtvQp& qp, const LtvSolution& sol, double tol) {
   const Dense d = Condense(qp);
@@ -259,6 +287,29 @@ TEST(LtvQp, LargePenaltyRecoversTheHardSolution) {
     EXPECT_TRUE(b.elastic_rows.empty());
     EXPECT_LT((Inputs(a) - Inputs(b)).norm(), 1e-8 * (1.0 + Inputs(a).norm()));
   }
+}
+
+// A working set large enough that LtvQp assembles the primal point by an
+// affine pass with the multipliers as linear terms instead of the sum of
+// the working set's directions (AssemblePrimal): still a KKT point of the
+// dense problem.
+TEST(LtvQp, LargeWorkingSetSatisfiesDenseKkt) {
+  std::mt19937 rng(12);
+  int large = 0;
+  for (int trial = 0; trial < 12; ++trial) {
+    SCOPED_TRACE(trial);
+    LtvQpOptions options;
+    options.soft_weight = trial % 2 == 0 ? 50.0 : 5.0;
+    LtvQp qp(kNz, kN, 400, WithStructure(options, kDrivenStates[trial % 3]));
+    RandomProblem(qp, rng);
+    AddBoxRows(qp, 0.05, 0.05, true);
+    const LtvSolution& sol = qp.Solve();
+    ASSERT_EQ(sol.status, LtvSolution::Status::kSolved);
+    ExpectKkt(qp, sol, 1e-7);
+    // The sum costs m (nz (N + 1) + nu N), the pass N (2 nz^2 + 8 nz).
+    large += static_cast<int>(sol.active_rows.size()) * (kNz * (kN + 1) + kNu * kN) > kN * (2 * kNz * kNz + 8 * kNz);
+  }
+  EXPECT_GE(large, 4);
 }
 
 // A warm start (LtvQp::initial_elastic) changes the iterations, not the

@@ -22,6 +22,7 @@
 // fastest time removes the host's random stalls, as for ibvs_mpc.
 #pragma once
 
+#include <array>
 #include <functional>
 #include <map>
 #include <optional>
@@ -70,6 +71,9 @@ struct LtvMpcBenchReport {
   std::map<std::string, int> status_counts;  // every status, zeros included
   int constrained_solves = 0;  // solves that needed active-set iterations
   int fov_active_solves = 0;
+  // Solves per range of active-set iterations: bin b holds iterations in
+  // [2^(b-1), 2^b) (bin 0: none), the last bin everything from 256 on.
+  std::array<int, 10> iterations_histogram{};
   int mismatches = 0;          // re-solves that differ from the controller's solve (expected 0)
   std::vector<LtvMpcBenchRecord> records;  // filled when requested
 };

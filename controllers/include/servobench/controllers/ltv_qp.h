@@ -218,6 +218,7 @@ class LtvQp {
   std::vector<LtvInputMatrix> PB_;    // P_{k+1} B_k
   LtvMatrix PA_;                      // P_{k+1} A_k (scratch)
   LtvGain BtPA_;                      // B_k^T P_{k+1} A_k (scratch)
+  std::vector<LtvVector> Pc_;         // P_{k+1} c_k (FactorT, for the affine passes)
   std::vector<LtvVector> p_;          // affine pass: linear value-function term
   std::vector<Input> kff_;
   // Linear terms the multipliers add to the cost: -sum lambda_r a_r (AffinePass).
@@ -236,6 +237,8 @@ class LtvQp {
   std::vector<double> g_;
   std::vector<char> in_set_, elastic_, initial_elastic_;
   int m_ = 0;
+  int pending_row_ = 0;          // AddRow's row p and its sign, for AssemblePrimal's lambda_p term
+  double pending_sign_ = 1.0;
   LtvSolution sol_;
 };
 
