@@ -147,6 +147,13 @@ TEST(LtvMpcBench, JsonCarriesTheDocumentedFields) {
   EXPECT_EQ(total, 80);
   for (const char* key : {"iterations_mean", "constrained_solves", "fov_active_solves", "mismatches"})
     EXPECT_TRUE(j.contains(key)) << key;
+  // The iterations histogram: every solve in one bin, the unconstrained ones in "0".
+  ASSERT_TRUE(j.contains("iterations_histogram"));
+  int binned = 0;
+  for (const auto& [range, count] : j["iterations_histogram"].items()) binned += count.get<int>();
+  EXPECT_EQ(binned, 80);
+  EXPECT_EQ(j["iterations_histogram"]["0"].get<int>(), 80 - run->constrained_solves);
+  EXPECT_TRUE(j["iterations_histogram"].contains("256+"));
 }
 
 TEST(LtvMpcBench, RejectsBadConfigurationNamingTheOption) {
