@@ -410,11 +410,14 @@ void LtvQp::Finish() {
       max_soft = std::max(max_soft, -g_[r]);
     }
   }
+  // Coefficient-based products: at these sizes the general matrix-vector
+  // product's dispatch cost more than its arithmetic (a few % of an
+  // unconstrained solve).
   for (int k = 0; k <= N_; ++k) {
     const LtvStage& s = stages_[k];
-    const LtvVector zk = sol_.z[k];
-    objective += 0.5 * zk.dot(s.Q * zk) + s.q.dot(zk);
-    if (k < N_) objective += 0.5 * sol_.u[k].dot(s.R * sol_.u[k]) + s.r.dot(sol_.u[k]);
+    const LtvVector& zk = sol_.z[k];
+    objective += 0.5 * zk.dot(s.Q.lazyProduct(zk)) + s.q.dot(zk);
+    if (k < N_) objective += 0.5 * sol_.u[k].dot(s.R.lazyProduct(sol_.u[k])) + s.r.dot(sol_.u[k]);
   }
   sol_.objective = objective;
   sol_.max_soft_violation = max_soft;
