@@ -187,6 +187,34 @@ struct TileScratch {
   std::vector<double> pixel_rho; // per pose: the reflectance of every sample of the pixel, or NaN
 };
 
+// A tile whose every pose lies in one piece and which holds no forced pixel:
+// every pixel is uniform, with the value the per-pixel loop below would
+// compute (the same sum in the same order, then the same division), written
+// once per row span. False (nothing written) for any other tile.
+bool FillUniformTile(const SheetSampler& sheet, const std::vector<int>& pose_piece, const std::array<int, 4>& t,
+                     const std::array<int, 4>& rect, const std::vector<std::uint8_t>& forced,
+                     std::vector<float>& radiance, const std::array<int, 4>& img) {
+  double sum = 0.0;
+  for (const int piece : pose_piece) {
+    if (piece == kUnknown) return false;
+    sum += sheet.Reflectance(PieceHit(piece));
+  }
+  for (int y = 0; y < t[3]; ++y) {
+    const std::uint8_t* f = &forced[static_cast<std::size_t>(t[1] + y) * static_cast<std::size_t>(rect[2]) +
+                                    static_cast<std::size_t>(t[0])];
+    for (int x = 0; x < t[2]; ++x) {
+      if (f[x] != 0) return false;
+    }
+  }
+  const float value = static_cast<float>(sum / double(pose_piece.size()));
+  for (int y = 0; y < t[3]; ++y) {
+    float* row = &radiance[static_cast<std::size_t>(rect[1] + t[1] + y - img[1]) * static_cast<std::size_t>(img[2]) +
+                           static_cast<std::size_t>(rect[0] + t[0] - img[0])];
+    std::fill(row, row + t[2], value);
+  }
+  return true;
+}
+
 // One tile `t` (x, y, width, height in rect-local pixels) of RenderSheet.
 void RenderTile(const SheetSampler& sheet, std::span<const PoseTC> tc, const RayGrid& rays, const std::array<int, 4>& t,
                 const std::vector<std::uint8_t>& forced, TileScratch& scratch, std::vector<float>& radiance,
@@ -205,6 +233,7 @@ void RenderTile(const SheetSampler& sheet, std::span<const PoseTC> tc, const Ray
       }
     }
   }
+  if (FillUniformTile(sheet, scratch.pose_piece, t, rect, forced, radiance, img)) return;
   const int n = rays.n;
   const double weight = 1.0 / (double(n) * double(np));
   std::vector<int>& known = scratch.pixel_piece;  // per pose: the piece of the whole pixel, or kUnknown
@@ -307,8 +336,10 @@ void MarkerRenderer::RenderSheet(std::span<const TargetInCamera> poses, const st
   }
 }
 
-// The same DN as ExposeReference: the same double arithmetic per pixel,
-// loops per row, the vignetting's column terms from a table, and
+// The same DN as ExposeReference: the same double operations per pixel, in
+// the same order, as whole-row Eigen array expressions (SSE2: two pixels per
+// instruction; IEEE sqrt and division are correctly rounded, so the lanes
+// give the reference's bits), the noise table look-up per pixel, and
 // RoundNonNegative for std::lround.
 void MarkerRenderer::Expose(const std::vector<float>& radiance, std::uint64_t seed, std::uint64_t frame_index,
                             GrayImage& image) const {
@@ -320,39 +351,45 @@ void MarkerRenderer::Expose(const std::vector<float>& radiance, std::uint64_t se
   const double read_var = ph.read_noise_e * ph.read_noise_e;
   const double e_per_level = ph.electrons_per_ms * ph.exposure_ms;
   const bool linear = 1.0 / ph.gamma == 1.0;  // as the reference decides
-  const std::size_t w = static_cast<std::size_t>(image.width);
-  std::vector<double> du2(w);
-  for (std::size_t x = 0; x < w; ++x) {
+  const Eigen::Index w = image.width;
+  if (w <= 0 || image.height <= 0) return;
+  Eigen::ArrayXd du2(w);
+  for (Eigen::Index x = 0; x < w; ++x) {
     const double du = image.x0 + static_cast<int>(x) - in.cx_px;
     du2[x] = du * du;
   }
-  std::vector<double> e(w);
+  Eigen::ArrayXd e(w);
+  Eigen::ArrayXf nz(w);
+  Eigen::ArrayXd level(w);
   for (int y = 0; y < image.height; ++y) {
     const int v = image.y0 + y;
-    const float* rad = &radiance[static_cast<std::size_t>(y) * w];
+    const Eigen::Map<const Eigen::ArrayXf> rad(&radiance[static_cast<std::size_t>(y) * static_cast<std::size_t>(w)], w);
     if (ph.vignetting > 0.0) {
       const double dv = v - in.cy_px;
       const double dv2 = dv * dv;
-      for (std::size_t x = 0; x < w; ++x) {
-        const double vignette = 1.0 - ph.vignetting * (du2[x] + dv2) / impl_->corner_radius_sq_px;
-        e[x] = rad[x] * vignette * e_per_level;
-      }
+      e = rad.cast<double>() * (1.0 - ph.vignetting * (du2 + dv2) / impl_->corner_radius_sq_px) * e_per_level;
     } else {
-      for (std::size_t x = 0; x < w; ++x) e[x] = rad[x] * 1.0 * e_per_level;
+      e = rad.cast<double>() * e_per_level;  // rad * 1.0 * e_per_level: the factor 1.0 is exact
     }
     if (noisy) {
       const std::uint64_t row_key = frame_key + static_cast<std::uint64_t>(v) * static_cast<std::uint64_t>(in.width_px) +
                                     static_cast<std::uint64_t>(image.x0);
-      for (std::size_t x = 0; x < w; ++x) {
-        const float nz = normal[internal::Mix64(row_key + x) >> (64 - internal::kNoiseTableBits)];
-        e[x] += std::sqrt((ph.shot_noise ? std::max(e[x], 0.0) : 0.0) + read_var) * nz;
+      for (Eigen::Index x = 0; x < w; ++x) {
+        nz[x] = normal[internal::Mix64(row_key + static_cast<std::uint64_t>(x)) >> (64 - internal::kNoiseTableBits)];
+      }
+      if (ph.shot_noise) {
+        e += (e.max(0.0) + read_var).sqrt() * nz.cast<double>();
+      } else {
+        e += std::sqrt(0.0 + read_var) * nz.cast<double>();
       }
     }
-    std::uint8_t* out = &image.pixels[static_cast<std::size_t>(y) * w];
-    for (std::size_t x = 0; x < w; ++x) {
-      const double level = std::clamp(ph.gain_dn_per_e * e[x] / 255.0, 0.0, 1.0);
-      out[x] = linear ? static_cast<std::uint8_t>(RoundNonNegative(255.0 * level))
-                      : impl_->gamma_lut[static_cast<std::size_t>(RoundNonNegative(level * internal::kGammaLutMax))];
+    level = (ph.gain_dn_per_e * e / 255.0).max(0.0).min(1.0);
+    std::uint8_t* out = &image.pixels[static_cast<std::size_t>(y) * static_cast<std::size_t>(w)];
+    if (linear) {
+      for (Eigen::Index x = 0; x < w; ++x) out[x] = static_cast<std::uint8_t>(RoundNonNegative(255.0 * level[x]));
+    } else {
+      const std::uint8_t* lut = impl_->gamma_lut.data();
+      for (Eigen::Index x = 0; x < w; ++x) out[x] = lut[RoundNonNegative(level[x] * internal::kGammaLutMax)];
     }
   }
 }

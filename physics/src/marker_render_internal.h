@@ -18,7 +18,13 @@ namespace servobench::physics {
 
 namespace internal {
 
-std::uint64_t Mix64(std::uint64_t x);
+// SplitMix64's finaliser: the noise hash (inline: Expose calls it per pixel).
+inline std::uint64_t Mix64(std::uint64_t x) {
+  x += 0x9E3779B97F4A7C15ULL;
+  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ULL;
+  x = (x ^ (x >> 27)) * 0x94D049BB133111EBULL;
+  return x ^ (x >> 31);
+}
 
 // Standard normal quantiles at (i + 0.5) / 2^kNoiseTableBits.
 constexpr int kNoiseTableBits = 16;

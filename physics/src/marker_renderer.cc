@@ -21,13 +21,6 @@ namespace servobench::physics {
 
 namespace internal {
 
-std::uint64_t Mix64(std::uint64_t x) {
-  x += 0x9E3779B97F4A7C15ULL;
-  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ULL;
-  x = (x ^ (x >> 27)) * 0x94D049BB133111EBULL;
-  return x ^ (x >> 31);
-}
-
 // Standard normal quantiles at (i + 0.5) / N (Newton on erfc): a noise
 // sample is the entry a hash of (seed, frame, pixel) picks, so it does not
 // depend on which region is rendered. N = 65536 truncates at 4.3 sigma.
