@@ -19,10 +19,19 @@ using namespace servobench::physics;
 
 // window_px 0: cv::aruco's default adaptive-threshold windows (3, 13, 23 px);
 // otherwise that one window (detector.adaptive_thresh_win_size_min = max).
-RenderParams ZedLike(bool roi, int blur_samples, int window_px) {
+// variant 1: detector.use_aruco3_detection, min_side_length_canonical_img 32,
+// min_marker_length_ratio_original_img 0.2 (with the default ratio 0 the
+// image is not downscaled and nothing is saved);
+// variant 2: roi_margin_px 4 instead of 24 (a smaller search and render region).
+RenderParams ZedLike(bool roi, int blur_samples, int window_px, int variant) {
   RenderParams r = servobench::bench::ZedLikeRender();
   r.blur_samples = blur_samples;
   r.roi = roi;
+  if (variant == 1) {
+    r.detector.use_aruco3_detection = true;
+    r.detector.min_marker_length_ratio_original_img = 0.2;
+  }
+  if (variant == 2) r.roi_margin_px = 4;
   if (window_px > 0) {
     r.detector.adaptive_thresh_win_size_min = window_px;
     r.detector.adaptive_thresh_win_size_max = window_px;
@@ -35,7 +44,7 @@ void BM_RenderAndDetect(benchmark::State& state) {
   const int blur = static_cast<int>(state.range(1));
   const CameraParams camera;
   const int window = static_cast<int>(state.range(2));
-  const MarkerRenderer renderer(camera, ZedLike(roi, blur, window));
+  const MarkerRenderer renderer(camera, ZedLike(roi, blur, window, static_cast<int>(state.range(3))));
   const Target target = MakeSquareTarget(0.3, {1.3, 0.0, 1.5}, FacingOrientation({1, 0, 0}));
   VehicleState truth;
   truth.p_W_m = {0.0, 0.05, 1.47};
@@ -59,14 +68,17 @@ void BM_RenderAndDetect(benchmark::State& state) {
   state.counters["detect_us"] = detect_us / n;
   state.counters["detection_rate"] = static_cast<double>(detected) / n;
 }
-// Args: {roi, blur_samples, threshold window (0: the default three)}.
+// Args: {roi, blur_samples, threshold window (0: the default three), variant (above)}.
 BENCHMARK(BM_RenderAndDetect)
-    ->Args({1, 1, 0})
-    ->Args({1, 4, 0})
-    ->Args({0, 1, 0})
-    ->Args({0, 4, 0})
-    ->Args({1, 1, 13})
-    ->Args({1, 1, 23})
+    ->Args({1, 1, 0, 0})
+    ->Args({1, 4, 0, 0})
+    ->Args({0, 1, 0, 0})
+    ->Args({0, 4, 0, 0})
+    ->Args({1, 1, 13, 0})
+    ->Args({1, 1, 23, 0})
+    ->Args({1, 1, 0, 1})
+    ->Args({1, 1, 0, 2})
+    ->Args({0, 1, 0, 1})
     ->Unit(benchmark::kMillisecond);
 
 }  // namespace

@@ -122,6 +122,11 @@ std::optional<std::string> DetectorParams::Validate(std::string_view prefix) con
     return Fail(prefix, "corner_refinement_max_iterations", "must be >= 1", corner_refinement_max_iterations);
   if (!(corner_refinement_min_accuracy > 0.0) || !std::isfinite(corner_refinement_min_accuracy))
     return Fail(prefix, "corner_refinement_min_accuracy", "must be > 0", corner_refinement_min_accuracy);
+  if (min_side_length_canonical_img < 1 || min_side_length_canonical_img > 4096)
+    return Fail(prefix, "min_side_length_canonical_img", "must be in [1, 4096]", min_side_length_canonical_img);
+  if (!(min_marker_length_ratio_original_img >= 0.0 && min_marker_length_ratio_original_img <= 1.0))
+    return Fail(prefix, "min_marker_length_ratio_original_img", "must be in [0, 1]",
+                min_marker_length_ratio_original_img);
   return std::nullopt;
 }
 

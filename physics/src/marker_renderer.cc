@@ -145,6 +145,9 @@ MarkerRenderer::MarkerRenderer(const CameraParams& camera, const RenderParams& p
   d.cornerRefinementMaxIterations = p.corner_refinement_max_iterations;
   d.cornerRefinementMinAccuracy = p.corner_refinement_min_accuracy;
   d.minMarkerDistanceRate = p.min_marker_distance_rate;
+  d.useAruco3Detection = p.use_aruco3_detection;
+  d.minSideLengthCanonicalImg = p.min_side_length_canonical_img;
+  d.minMarkerLengthRatioOriginalImg = static_cast<float>(p.min_marker_length_ratio_original_img);
   d.markerBorderBits = params.marker.border_bits;
   impl_->pinhole = IsDistortionFree(in);
   if (!impl_->pinhole) {

@@ -360,5 +360,19 @@ TEST(MarkerCameraTest, RejectsIdOutsideTheDictionary) {
   EXPECT_NE(ph.Validate()->find("exposure_ms: must be > 0"), std::string::npos);
 }
 
+TEST(MarkerCameraTest, RejectsBadAruco3Options) {
+  DetectorParams d;
+  EXPECT_FALSE(d.Validate().has_value());
+  d.min_side_length_canonical_img = 0;
+  ASSERT_TRUE(d.Validate().has_value());
+  EXPECT_NE(d.Validate()->find("detector.min_side_length_canonical_img: must be in [1, 4096]"), std::string::npos)
+      << *d.Validate();
+  d = DetectorParams{};
+  d.min_marker_length_ratio_original_img = 1.5;
+  ASSERT_TRUE(d.Validate().has_value());
+  EXPECT_NE(d.Validate()->find("detector.min_marker_length_ratio_original_img: must be in [0, 1]"), std::string::npos)
+      << *d.Validate();
+}
+
 }  // namespace
 }  // namespace servobench::physics

@@ -59,6 +59,9 @@ void ParseDetector(const YAML::Node& node, const std::string& path, physics::Det
   r.Integer("corner_refinement_win_size", d.corner_refinement_win_size);
   r.Integer("corner_refinement_max_iterations", d.corner_refinement_max_iterations);
   r.Number("corner_refinement_min_accuracy", d.corner_refinement_min_accuracy);
+  r.Bool("use_aruco3_detection", d.use_aruco3_detection);
+  r.Integer("min_side_length_canonical_img", d.min_side_length_canonical_img);
+  r.Number("min_marker_length_ratio_original_img", d.min_marker_length_ratio_original_img);
 }
 
 void ParsePhotometric(const MapReader& r, physics::PhotometricParams& p) {

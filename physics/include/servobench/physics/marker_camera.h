@@ -126,6 +126,13 @@ struct DetectorParams {
   int corner_refinement_win_size = 5;
   int corner_refinement_max_iterations = 30;
   double corner_refinement_min_accuracy = 0.01;
+  // OpenCV 4.6's faster search (Romero-Ramirez et al. 2021): candidates are
+  // looked for in the image scaled so that the smallest accepted marker has
+  // a side of min_side_length_canonical_img px, and only contours longer
+  // than min_marker_length_ratio_original_img x the image's longer side.
+  bool use_aruco3_detection = false;
+  int min_side_length_canonical_img = 32;
+  double min_marker_length_ratio_original_img = 0.0;
 
   [[nodiscard]] std::optional<std::string> Validate(std::string_view prefix = "detector.") const;
 };
