@@ -24,7 +24,11 @@
 //   has the same reflectance, added in the same order).
 // - Rays of a pinhole camera from per-column and per-row tables (the same
 //   arithmetic as the reference, computed once per frame).
-// - Expose: per-row loops, a rounding that equals std::lround on [0, 2^31).
+// - Uniform tiles (one piece in every pose, no forced pixel) are filled per
+//   row span with the value each of their pixels would get (FillUniformTile).
+// - Expose: whole-row Eigen array expressions (the reference's operations in
+//   its order; SSE2 sqrt and division round as the scalar ones do), a
+//   rounding that equals std::lround on [0, 2^31).
 // Distorted cameras: the pixel -> ray map is the table interpolation, not
 // projective, so no tile shortcut (every corner is computed, as before).
 #include <algorithm>
