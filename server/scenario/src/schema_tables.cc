@@ -344,7 +344,7 @@ const Block& RenderDetector() {
       {.key = "corner_refinement_min_accuracy", .type = "number", .unit = "px", .default_text = "0.01",
        .range = "> 0", .meaning = "same"},
       {.key = "use_aruco3_detection", .type = "bool", .default_text = "false",
-       .meaning = "same: search candidates in a downscaled image (faster; changes the corners, see docs/rendered_camera.md)"},
+       .meaning = "same: search candidates in a downscaled image (faster; see docs/rendered_camera.md)"},
       {.key = "min_side_length_canonical_img", .type = "integer", .unit = "px", .default_text = "32",
        .range = "[1, 4096]", .meaning = "same (aruco3: the smallest marker's side in the downscaled image)"},
       {.key = "min_marker_length_ratio_original_img", .type = "number", .default_text = "0", .range = "[0, 1]",
