@@ -363,7 +363,7 @@ void MarkerRenderer::Expose(const std::vector<float>& radiance, std::uint64_t se
     du2[x] = du * du;
   }
   Eigen::ArrayXd e(w);
-  Eigen::ArrayXf nz(w);
+  Eigen::ArrayXd nz(w);  // the table's floats, widened (exact): a double expression vectorises
   Eigen::ArrayXd level(w);
   for (int y = 0; y < image.height; ++y) {
     const int v = image.y0 + y;
@@ -382,9 +382,9 @@ void MarkerRenderer::Expose(const std::vector<float>& radiance, std::uint64_t se
         nz[x] = normal[internal::Mix64(row_key + static_cast<std::uint64_t>(x)) >> (64 - internal::kNoiseTableBits)];
       }
       if (ph.shot_noise) {
-        e += (e.max(0.0) + read_var).sqrt() * nz.cast<double>();
+        e += (e.max(0.0) + read_var).sqrt() * nz;
       } else {
-        e += std::sqrt(0.0 + read_var) * nz.cast<double>();
+        e += std::sqrt(0.0 + read_var) * nz;
       }
     }
     level = (ph.gain_dn_per_e * e / 255.0).max(0.0).min(1.0);
