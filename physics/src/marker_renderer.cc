@@ -21,13 +21,6 @@ namespace servobench::physics {
 
 namespace internal {
 
-std::uint64_t Mix64(std::uint64_t x) {
-  x += 0x9E3779B97F4A7C15ULL;
-  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ULL;
-  x = (x ^ (x >> 27)) * 0x94D049BB133111EBULL;
-  return x ^ (x >> 31);
-}
-
 // Standard normal quantiles at (i + 0.5) / N (Newton on erfc): a noise
 // sample is the entry a hash of (seed, frame, pixel) picks, so it does not
 // depend on which region is rendered. N = 65536 truncates at 4.3 sigma.
@@ -152,6 +145,9 @@ MarkerRenderer::MarkerRenderer(const CameraParams& camera, const RenderParams& p
   d.cornerRefinementMaxIterations = p.corner_refinement_max_iterations;
   d.cornerRefinementMinAccuracy = p.corner_refinement_min_accuracy;
   d.minMarkerDistanceRate = p.min_marker_distance_rate;
+  d.useAruco3Detection = p.use_aruco3_detection;
+  d.minSideLengthCanonicalImg = p.min_side_length_canonical_img;
+  d.minMarkerLengthRatioOriginalImg = static_cast<float>(p.min_marker_length_ratio_original_img);
   d.markerBorderBits = params.marker.border_bits;
   impl_->pinhole = IsDistortionFree(in);
   if (!impl_->pinhole) {
