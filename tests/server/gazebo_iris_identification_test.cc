@@ -5,12 +5,16 @@
 // given): inertia, thrust at hover and the two time constants must come out
 // of the log, and the identified model must remove the steady-state image
 // error a rough thrust belief leaves (the MPC has no integral action) --
-// asserted on the noise-free re-flight; with noise see step 3.
+// asserted on the noise-free re-flight; with noise see step 3. The second
+// test takes the same flight through a synthetic PX4 ULog (the route of a
+// real vehicle's log) and must identify the same model.
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <sstream>
+#include <span>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -18,12 +22,12 @@
 #include "servobench/estimation/flight_log.h"
 #include "servobench/estimation/identification.h"
 #include "servobench/estimation/motor_fit.h"
+#include "servobench/estimation/ulog_export.h"
 #include "servobench/physics/rotor.h"
-#include "servobench/server/engine/episode.h"
-#include "servobench/server/engine/metrics.h"
-#include "servobench/server/report/outputs.h"
 #include "servobench/server/scenario/scenario.h"
 #include "files.h"
+#include "identification_flight.h"
+#include "px4_ulog_of_flight.h"
 #include "scenario_yaml.h"
 #include "test_paths.h"
 
@@ -31,6 +35,7 @@ namespace servobench::server {
 namespace {
 
 namespace se = servobench::estimation;
+namespace st = servobench::testing;
 using servobench::testing::FreshDir;
 using servobench::testing::ReadText;
 
@@ -41,68 +46,66 @@ using scenario_testing::LoadFileOk;
 // The believed thrust map is linear (mixer.h): the tangent of the fitted
 // curve g at the flight's mean command u0, which is where it hovers.
 std::string ModelYaml(const se::IdentificationResult& r, const se::MotorFitResult& m, double mass_kg) {
-  using se::MotorParameterId;
-  using se::ParameterId;
-  const double slope = m.at(MotorParameterId::kScale).value;
-  const double offset = m.hover_thrust_n - slope * m.command_center;
-  std::ostringstream y;
-  y.precision(10);
-  y << "description: identified from identify_gazebo_iris (gazebo_iris_identification_test)\n"
-    << "mass_kg: " << mass_kg << "\n"
-    << "inertia_kgm2: [" << r.at(ParameterId::kInertiaX).value << ", " << r.at(ParameterId::kInertiaY).value << ", "
-    << r.at(ParameterId::kInertiaZ).value << "]\n"
-    << "rotors:\n"
-    << "  thrust_scale: " << slope << "\n"
-    << "  thrust_offset_n: " << offset << "\n";
-  return y.str();
+  st::ModelFile f;
+  f.description = "identified from identify_gazebo_iris (gazebo_iris_identification_test)";
+  f.mass_kg = mass_kg;
+  f.inertia_kgm2 = st::IdentifiedInertia(r);
+  f.thrust_scale = m.at(se::MotorParameterId::kScale).value;
+  f.thrust_offset_n = m.hover_thrust_n - f.thrust_scale * m.command_center;
+  return f.Yaml();
+}
+
+// Identify() then FitMotor() (speed lag), as `identify --motor-lag speed`.
+struct Identified {
+  se::IdentificationResult id;
+  se::MotorFitResult motor;
+};
+Identified IdentifyWithMotor(const se::FlightLog& log, const se::IdentificationOptions& options) {
+  Identified out;
+  out.id = se::Identify(log, options);
+  EXPECT_TRUE(out.id.ok()) << out.id.message;
+  se::MotorFitOptions motor_options;
+  motor_options.lag = se::MotorLag::kSpeed;
+  out.motor = se::FitMotor(log, options, out.id, motor_options);
+  EXPECT_TRUE(out.motor.ok()) << out.motor.message;
+  return out;
+}
+
+// The acceptance for this flight: inertia within 5%, thrust at hover
+// within 0.5%, the two time constants within 10% of the truth.
+void ExpectWithinAcceptance(const Identified& r, const physics::VehicleParams& truth) {
+  for (int axis = 0; axis < 3; ++axis) {
+    const auto& inertia = r.id.at(static_cast<se::ParameterId>(static_cast<int>(se::ParameterId::kInertiaX) + axis));
+    EXPECT_TRUE(inertia.identifiable) << axis << ": " << inertia.note;
+    EXPECT_NEAR(inertia.value / truth.body.inertia_kgm2[axis], 1.0, 0.05) << axis;
+  }
+  const auto& up = r.motor.at(se::MotorParameterId::kTimeConstantUp);
+  const auto& down = r.motor.at(se::MotorParameterId::kTimeConstantDown);
+  EXPECT_TRUE(up.identifiable) << up.note;
+  EXPECT_TRUE(down.identifiable) << down.note;
+  EXPECT_NEAR(up.value / truth.rotor.up_time_constant_s(), 1.0, 0.10);
+  EXPECT_NEAR(down.value / truth.rotor.down_time_constant_s(), 1.0, 0.10);
 }
 
 TEST(GazeboIrisIdentification, IdentifiedFromTheLogAloneAndShrinksSteadyStateTenfold) {
   // 1. The identification flight and its log, as `run --log` writes it.
   const Scenario excitation = LoadFileOk(Scenarios() / "identify_gazebo_iris.yaml");
-  const EpisodeRecording flight = RunEpisode(excitation);
-  ASSERT_EQ(flight.vehicles.size(), 1u);
-  ASSERT_FALSE(flight.vehicles[0].crashed);
   const std::filesystem::path dir = FreshDir("gazebo_iris_identification", /*create=*/true);
-  ASSERT_EQ(WriteFlightLogCsv(flight.vehicles[0], dir / "iris.csv"), std::nullopt);
-  const se::FlightLogRead read = se::ReadFlightLogCsv(dir / "iris.csv");
-  ASSERT_TRUE(read.log.has_value()) << read.error;
+  const st::LoggedFlight flight = st::FlyAndLog(excitation, dir, "iris.csv");
 
   // 2. Identification: the mass and the frame's geometry known, nothing else.
   const physics::VehicleParams& truth = excitation.vehicles[0].truth;
   se::IdentificationOptions options;
   options.mass_kg = truth.body.mass_kg;
   options.geometry = truth.rotor_geometry;
-  const se::IdentificationResult id = se::Identify(*read.log, options);
-  ASSERT_TRUE(id.ok()) << id.message;
-  se::MotorFitOptions motor_options;
-  motor_options.lag = se::MotorLag::kSpeed;
-  const se::MotorFitResult motor = se::FitMotor(*read.log, options, id, motor_options);
-  ASSERT_TRUE(motor.ok()) << motor.message;
-  for (const auto& p : id.parameters)
-    std::printf("%-28s %12.6g  std %10.3g  %s %s\n", std::string(se::ToString(p.id)).c_str(), p.value, p.std,
-                p.identifiable ? "identifiable" : "not identifiable", p.note.c_str());
-  for (int j = 0; j < se::kNumMotorParameters; ++j) {
-    const auto& p = motor.parameters[static_cast<std::size_t>(j)];
-    std::printf("motor %-22s %12.6g  std %10.3g  %s %s\n",
-                std::string(se::ToString(static_cast<se::MotorParameterId>(j))).c_str(), p.value, p.std,
-                p.identifiable ? "identifiable" : "not identifiable", p.note.c_str());
-  }
-  std::printf("%s; u0 = %.4f N\n", motor.message.c_str(), motor.command_center);
-
-  for (int axis = 0; axis < 3; ++axis) {
-    const auto& inertia = id.at(static_cast<se::ParameterId>(static_cast<int>(se::ParameterId::kInertiaX) + axis));
-    EXPECT_TRUE(inertia.identifiable) << axis << ": " << inertia.note;
-    EXPECT_NEAR(inertia.value / truth.body.inertia_kgm2[axis], 1.0, 0.05) << axis;
-  }
-  const double hover_true_n = physics::TrueThrustTarget(truth.rotor, motor.command_center);
-  EXPECT_NEAR(motor.hover_thrust_n / hover_true_n, 1.0, 0.005);
-  const auto& up = motor.at(se::MotorParameterId::kTimeConstantUp);
-  const auto& down = motor.at(se::MotorParameterId::kTimeConstantDown);
-  EXPECT_TRUE(up.identifiable) << up.note;
-  EXPECT_TRUE(down.identifiable) << down.note;
-  EXPECT_NEAR(up.value / truth.rotor.up_time_constant_s(), 1.0, 0.10);
-  EXPECT_NEAR(down.value / truth.rotor.down_time_constant_s(), 1.0, 0.10);
+  const Identified r = IdentifyWithMotor(flight.log, options);
+  ASSERT_TRUE(r.id.ok() && r.motor.ok());
+  st::PrintIdentified(r.id);
+  st::PrintMotorFit(r.motor);
+  ExpectWithinAcceptance(r, truth);
+  const se::MotorFitResult& motor = r.motor;
+  const se::IdentificationResult& id = r.id;
+  EXPECT_NEAR(motor.hover_thrust_n / physics::TrueThrustTarget(truth.rotor, motor.command_center), 1.0, 0.005);
 
   // 3. iris_gazebo_real flown with the identified model file vs its rough
   // belief: noise-free (the belief's static error alone) and with
@@ -113,10 +116,8 @@ TEST(GazeboIrisIdentification, IdentifiedFromTheLogAloneAndShrinksSteadyStateTen
   // ~1 px when the same vehicle has T_up = T_down (docs/identification.md).
   std::ofstream(dir / "model.yaml") << ModelYaml(id, motor, truth.body.mass_kg);
   const std::string text = ReadText(Scenarios() / "iris_gazebo_real.yaml");
-  const std::size_t at = text.rfind("      model:\n");
-  ASSERT_NE(at, std::string::npos);
-  const std::string identified_text = text.substr(0, at) + "      model: model.yaml\n";  // the model block ends the file
-  const auto noise_free = [](std::string t) {
+  const std::string identified_text = st::WithModelFile(text, "model.yaml");
+  const auto without_noise = [](std::string t) {
     for (const auto& [from, to] :
          {std::pair<std::string, std::string>{"velocity_mps: 0.005, attitude_deg: 0.1, body_rates_dps: 0.2, specific_force_mps2: 0.05",
                                               "velocity_mps: 0, attitude_deg: 0, body_rates_dps: 0, specific_force_mps2: 0"},
@@ -128,33 +129,115 @@ TEST(GazeboIrisIdentification, IdentifiedFromTheLogAloneAndShrinksSteadyStateTen
     }
     return t;
   };
-  std::ofstream(dir / "nominal_noise_free.yaml") << noise_free(text);
-  std::ofstream(dir / "identified_noise_free.yaml") << noise_free(identified_text);
+  std::ofstream(dir / "nominal_noise_free.yaml") << without_noise(text);
+  std::ofstream(dir / "identified_noise_free.yaml") << without_noise(identified_text);
   std::ofstream(dir / "identified.yaml") << identified_text;
   const Scenario nominal = LoadFileOk(Scenarios() / "iris_gazebo_real.yaml");
   const Scenario identified = LoadFileOk(dir / "identified.yaml");
   const Scenario nominal_nf = LoadFileOk(dir / "nominal_noise_free.yaml");
   const Scenario identified_nf = LoadFileOk(dir / "identified_noise_free.yaml");
   std::filesystem::remove_all(dir);
-  const RunMetrics a = ComputeMetrics(RunEpisode(nominal), nominal.metrics);
-  const RunMetrics b = ComputeMetrics(RunEpisode(identified), identified.metrics);
-  const RunMetrics a_nf = ComputeMetrics(RunEpisode(nominal_nf), nominal_nf.metrics);
-  const RunMetrics b_nf = ComputeMetrics(RunEpisode(identified_nf), identified_nf.metrics);
-  ASSERT_EQ(a.vehicles[0].segments.size(), b.vehicles[0].segments.size());
-  for (std::size_t i = 0; i < a.vehicles[0].segments.size(); ++i) {
-    const auto& sa = a.vehicles[0].segments[i];
-    const auto& sb = b.vehicles[0].segments[i];
-    const auto& sa_nf = a_nf.vehicles[0].segments[i];
-    const auto& sb_nf = b_nf.vehicles[0].segments[i];
+  const std::vector<st::SteadyStatePair> with_noise = st::CompareSteadyState(nominal, identified);
+  const std::vector<st::SteadyStatePair> noise_free = st::CompareSteadyState(nominal_nf, identified_nf);
+  ASSERT_EQ(with_noise.size(), noise_free.size());
+  for (std::size_t i = 0; i < with_noise.size(); ++i) {
+    const st::SteadyStatePair& n = with_noise[i];
+    const st::SteadyStatePair& c = noise_free[i];
     std::printf("%-12s steady_state_px noise-free: nominal %8.3f identified %8.3f (%.0fx); with noise: nominal %8.3f "
                 "identified %8.3f (%.1fx)\n",
-                sa.name.c_str(), sa_nf.steady_state_px, sb_nf.steady_state_px,
-                sa_nf.steady_state_px / sb_nf.steady_state_px, sa.steady_state_px, sb.steady_state_px,
-                sa.steady_state_px / sb.steady_state_px);
-    EXPECT_GE(sa_nf.steady_state_px, 10.0 * sb_nf.steady_state_px) << sa.name;
-    EXPECT_EQ(sb.features_lost_steps, 0) << sb.name;
-    EXPECT_EQ(sb_nf.features_lost_steps, 0) << sb.name;
+                n.segment.c_str(), c.nominal_px, c.identified_px, c.nominal_px / c.identified_px, n.nominal_px,
+                n.identified_px, n.nominal_px / n.identified_px);
+    EXPECT_GE(c.nominal_px, 10.0 * c.identified_px) << c.segment;
+    EXPECT_EQ(n.identified_features_lost_steps, 0) << n.segment;
+    EXPECT_EQ(c.identified_features_lost_steps, 0) << c.segment;
   }
+}
+
+// The same flight through the ULog route: written as the PX4 log a real
+// vehicle would have logged (tests/support/px4_ulog_of_flight.h: PX4's
+// topics and frames, float32 fields, the geometry as CA_ROTOR* parameters,
+// normalised actuator_motors), converted by the exporter and identified with
+// the geometry the log carries, as `servobench identify FILE.ulg` does.
+// Compared with the CSV route on the same actuator signal (the CSV's rotor
+// commands normalised the same way, in double): the ULog stores float32, a
+// relative rounding of <= 2^-24 (6e-8) per value, so the exported log agrees
+// with the CSV to that, and the identified parameters, a least-squares fit
+// over ~6000 rows of such values, to far below their own standard
+// deviations (>= 2e-4 relative here): asserted to 1e-5 relative, measured
+// <= 3e-7 (docs/identification.md).
+TEST(GazeboIrisIdentification, ThroughASyntheticPx4UlogGivesTheCsvResult) {
+  const Scenario excitation = LoadFileOk(Scenarios() / "identify_gazebo_iris.yaml");
+  const physics::VehicleParams& truth = excitation.vehicles[0].truth;
+  const std::filesystem::path dir = FreshDir("gazebo_iris_ulog", /*create=*/true);
+  const st::LoggedFlight flight = st::FlyAndLog(excitation, dir, "iris.csv");
+  std::filesystem::remove_all(dir);
+  const double full_scale_n = truth.rotor.max_thrust_n;
+  const std::string ulog = st::Px4UlogOfFlight(flight.log, truth.rotor_geometry, full_scale_n);
+
+  se::UlogExportReport report;
+  const auto exported = se::ExportUlog(
+      std::span(reinterpret_cast<const std::uint8_t*>(ulog.data()), ulog.size()), se::UlogExportMapping{}, &report);
+  ASSERT_TRUE(exported) << exported.error().message;
+  ASSERT_TRUE(report.geometry) << report.geometry_note;
+  for (int i = 0; i < kRotorCount; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    EXPECT_LT((report.geometry->positions_m[k] - truth.rotor_geometry.positions_m[k]).norm(), 1e-7) << i;
+    EXPECT_EQ(report.geometry->spin[k], truth.rotor_geometry.spin[k]) << i;
+  }
+  EXPECT_NEAR(report.geometry->yaw_moment_per_thrust_m / truth.rotor_geometry.yaw_moment_per_thrust_m, 1.0, 1e-7);
+
+  // The CSV with its rotor commands as the normalised throttle PX4 logs.
+  se::FlightLog csv = flight.log;
+  csv.columns.rotor_cmd = false;
+  csv.columns.motor_u = true;
+  for (se::FlightLogSample& s : csv.samples) {
+    s.motor_u = s.rotor_cmd_n / full_scale_n;
+    s.rotor_cmd_n.setConstant(se::kNaN);
+  }
+  ASSERT_EQ(exported->samples.size(), csv.samples.size());
+  const double f32 = 1.2e-7;  // 2^-23: a float's rounding and the export's arithmetic on it
+  for (std::size_t k = 0; k < csv.samples.size(); ++k) {
+    const se::FlightLogSample& a = csv.samples[k];
+    const se::FlightLogSample& b = exported->samples[k];
+    ASSERT_NEAR(b.t_s, a.t_s, 1e-9) << k;
+    ASSERT_LT((b.omega_B_radps - a.omega_B_radps).norm(), f32 * (1 + a.omega_B_radps.norm())) << k;
+    ASSERT_LT((b.specific_force_B_mps2 - a.specific_force_B_mps2).norm(), f32 * (1 + a.specific_force_B_mps2.norm()))
+        << k;
+    ASSERT_LT(b.q_WB.angularDistance(a.q_WB), 4 * f32) << k;
+    ASSERT_LT((b.v_W_mps - a.v_W_mps).norm(), f32 * (1 + a.v_W_mps.norm())) << k;
+    ASSERT_LT((b.p_W_m - a.p_W_m).norm(), f32 * (1 + a.p_W_m.norm())) << k;
+    ASSERT_LT((b.motor_u - a.motor_u).cwiseAbs().maxCoeff(), f32) << k;
+  }
+
+  se::IdentificationOptions csv_options;
+  csv_options.mass_kg = truth.body.mass_kg;
+  csv_options.geometry = truth.rotor_geometry;
+  se::IdentificationOptions ulog_options = csv_options;
+  ulog_options.geometry = *report.geometry;
+  const Identified from_csv = IdentifyWithMotor(csv, csv_options);
+  const Identified from_ulog = IdentifyWithMotor(*exported, ulog_options);
+  ASSERT_TRUE(from_ulog.id.ok() && from_ulog.motor.ok() && from_csv.id.ok() && from_csv.motor.ok());
+  st::PrintIdentified(from_ulog.id);
+  st::PrintMotorFit(from_ulog.motor);
+  auto same = [](const se::IdentifiedParameter& a, const se::IdentifiedParameter& b, const std::string& what) {
+    EXPECT_EQ(a.identifiable, b.identifiable) << what;
+    const double d = std::abs(b.value - a.value) / std::max(std::abs(a.value), 1e-12);
+    std::printf("%-28s csv %14.8g ulog %14.8g  relative difference %.2g (std / value %.2g)\n", what.c_str(), a.value,
+                b.value, d, a.std / std::max(std::abs(a.value), 1e-12));
+    EXPECT_LE(d, 1e-5) << what << ": csv " << a.value << ", ulog " << b.value;
+  };
+  for (std::size_t j = 0; j < from_csv.id.parameters.size(); ++j)
+    same(from_csv.id.parameters[j], from_ulog.id.parameters[j], std::string(se::ToString(from_csv.id.parameters[j].id)));
+  for (int j = 0; j < se::kNumMotorParameters; ++j)
+    same(from_csv.motor.parameters[static_cast<std::size_t>(j)], from_ulog.motor.parameters[static_cast<std::size_t>(j)],
+         "motor " + std::string(se::ToString(static_cast<se::MotorParameterId>(j))));
+  EXPECT_NEAR(from_ulog.motor.hover_thrust_n / from_csv.motor.hover_thrust_n, 1.0, 1e-5);
+  // And the truth, as the CSV route is held to (the throttle's thrust at the
+  // mean command is the truth's at that command times full scale).
+  ExpectWithinAcceptance(from_ulog, truth);
+  EXPECT_NEAR(from_ulog.motor.hover_thrust_n /
+                  physics::TrueThrustTarget(truth.rotor, from_ulog.motor.command_center * full_scale_n),
+              1.0, 0.005);
 }
 
 }  // namespace

@@ -9,18 +9,15 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <sstream>
 #include <string>
 
 #include <gtest/gtest.h>
 
 #include "servobench/estimation/flight_log.h"
 #include "servobench/estimation/identification.h"
-#include "servobench/server/engine/episode.h"
-#include "servobench/server/engine/metrics.h"
-#include "servobench/server/report/outputs.h"
 #include "servobench/server/scenario/scenario.h"
 #include "files.h"
+#include "identification_flight.h"
 #include "scenario_yaml.h"
 #include "test_paths.h"
 
@@ -28,6 +25,7 @@ namespace servobench::server {
 namespace {
 
 namespace se = servobench::estimation;
+namespace st = servobench::testing;
 using servobench::testing::FreshDir;
 using servobench::testing::ReadText;
 
@@ -38,53 +36,37 @@ using scenario_testing::LoadFileOk;
 // The contract's model file (what `servobench identify -o` writes).
 std::string ModelYaml(const se::IdentificationResult& r, double mass_kg) {
   using se::ParameterId;
-  std::ostringstream y;
-  y.precision(10);
-  y << "description: identified from identify_excitation (identified_closed_loop_test)\n"
-    << "mass_kg: " << mass_kg << "\n"
-    << "inertia_kgm2: [" << r.at(ParameterId::kInertiaX).value << ", " << r.at(ParameterId::kInertiaY).value << ", "
-    << r.at(ParameterId::kInertiaZ).value << "]\n"
-    << "rotors:\n"
-    << "  thrust_scale: " << r.at(ParameterId::kThrustScale).value << "\n"
-    << "  thrust_offset_n: " << r.at(ParameterId::kThrustOffset).value << "\n";
-  if (r.at(ParameterId::kTimeConstant).identifiable)
-    y << "  time_constant_s: " << r.at(ParameterId::kTimeConstant).value << "\n";
+  st::ModelFile f;
+  f.description = "identified from identify_excitation (identified_closed_loop_test)";
+  f.mass_kg = mass_kg;
+  f.inertia_kgm2 = st::IdentifiedInertia(r);
+  f.thrust_scale = r.at(ParameterId::kThrustScale).value;
+  f.thrust_offset_n = r.at(ParameterId::kThrustOffset).value;
+  if (r.at(ParameterId::kTimeConstant).identifiable) f.time_constant_s = r.at(ParameterId::kTimeConstant).value;
   if (r.at(ParameterId::kYawMomentPerThrust).identifiable)
-    y << "  yaw_moment_per_thrust_m: " << r.at(ParameterId::kYawMomentPerThrust).value << "\n";
-  y << "identification:\n  log: excitation.csv\n";
-  return y.str();
+    f.yaw_moment_per_thrust_m = r.at(ParameterId::kYawMomentPerThrust).value;
+  f.extra = "identification:\n  log: excitation.csv\n";
+  return f.Yaml();
 }
 
 TEST(IdentifiedClosedLoopTest, IdentifiedModelShrinksPaperRealSteadyStateTenfold) {
-  // 1. The identification flight.
+  // 1. The identification flight, and its flight log written and read back
+  // as `servobench run --log` and `servobench identify` do (the estimator's
+  // noisy signals, not the truth).
   const Scenario excitation = LoadFileOk(Scenarios() / "identify_excitation.yaml");
-  const EpisodeRecording flight = RunEpisode(excitation);
-  ASSERT_EQ(flight.vehicles.size(), 1u);
-  ASSERT_FALSE(flight.vehicles[0].crashed);
-  const RunMetrics flown = ComputeMetrics(flight, excitation.metrics);
-  for (const auto& seg : flown.vehicles[0].segments) EXPECT_EQ(seg.features_lost_steps, 0) << seg.name;
-
-  // 2. Its flight log, written and read back as `servobench run --log` and
-  // `servobench identify` do (the estimator's noisy signals, not the truth),
-  // identified with the true mass and the known geometry.
   const std::filesystem::path dir = FreshDir("identified_closed_loop", /*create=*/true);
-  ASSERT_EQ(WriteFlightLogCsv(flight.vehicles[0], dir / "excitation.csv"), std::nullopt);
-  const se::FlightLogRead read = se::ReadFlightLogCsv(dir / "excitation.csv");
-  ASSERT_TRUE(read.log.has_value()) << read.error;
+  const st::LoggedFlight flight = st::FlyAndLog(excitation, dir, "excitation.csv");
+  for (const auto& seg : flight.metrics.vehicles[0].segments) EXPECT_EQ(seg.features_lost_steps, 0) << seg.name;
+
+  // 2. Identified with the true mass and the known geometry.
   se::IdentificationOptions options;
   options.mass_kg = 1.73;
   options.geometry.layout = se::RotorLayout::kX;
   options.geometry.arm_length_m = 0.25;
   options.geometry.yaw_moment_per_thrust_m = 0.016;
-  const se::IdentificationResult id = se::Identify(*read.log, options);
+  const se::IdentificationResult id = se::Identify(flight.log, options);
   ASSERT_TRUE(id.ok()) << id.message;
-  for (const auto& p : id.parameters) {
-    std::printf("%-28s %12.6g  std %10.3g  %s %s\n", std::string(se::ToString(p.id)).c_str(), p.value, p.std,
-                p.identifiable ? "identifiable" : "not identifiable", p.note.c_str());
-  }
-  std::printf("validation: rms f %.4g m/s^2, R^2 %.4f; rms w_dot %.4g rad/s^2, R^2 %.4f\n",
-              id.validation.rms_specific_force_mps2, id.validation.r2_specific_force,
-              id.validation.rms_angular_accel_radps2, id.validation.r2_angular_accel);
+  st::PrintIdentified(id);
   const physics::VehicleParams& truth = excitation.vehicles[0].truth;
   const auto& scale = id.at(se::ParameterId::kThrustScale);
   ASSERT_TRUE(scale.identifiable) << scale.note;
@@ -109,26 +91,17 @@ TEST(IdentifiedClosedLoopTest, IdentifiedModelShrinksPaperRealSteadyStateTenfold
 
   // 3. paper_real flown with the identified model file vs the nominal belief.
   std::ofstream(dir / "model.yaml") << ModelYaml(id, 1.73);
-  std::string text = ReadText(Scenarios() / "paper_real.yaml");
-  const std::string inline_model = "      model:\n";
-  const std::size_t at = text.rfind(inline_model);
-  ASSERT_NE(at, std::string::npos);
-  text = text.substr(0, at) + "      model: model.yaml\n";  // the model block ends the file
-  std::ofstream(dir / "paper_real_identified.yaml") << text;
+  std::ofstream(dir / "paper_real_identified.yaml")
+      << st::WithModelFile(ReadText(Scenarios() / "paper_real.yaml"), "model.yaml");
   const Scenario nominal = LoadFileOk(Scenarios() / "paper_real.yaml");
   const Scenario identified = LoadFileOk(dir / "paper_real_identified.yaml");
   std::filesystem::remove_all(dir);
   EXPECT_NEAR(identified.vehicles[0].controller.model.mixer.thrust_scale, scale.value, 1e-9);
-  const RunMetrics a = ComputeMetrics(RunEpisode(nominal), nominal.metrics);
-  const RunMetrics b = ComputeMetrics(RunEpisode(identified), identified.metrics);
-  ASSERT_EQ(a.vehicles[0].segments.size(), b.vehicles[0].segments.size());
-  for (std::size_t i = 0; i < a.vehicles[0].segments.size(); ++i) {
-    const auto& sa = a.vehicles[0].segments[i];
-    const auto& sb = b.vehicles[0].segments[i];
-    std::printf("%-12s steady_state_px nominal %8.3f  identified %8.3f  (%.1fx)\n", sa.name.c_str(),
-                sa.steady_state_px, sb.steady_state_px, sa.steady_state_px / sb.steady_state_px);
-    EXPECT_GE(sa.steady_state_px, 10.0 * sb.steady_state_px) << sa.name;
-    EXPECT_EQ(sb.features_lost_steps, 0) << sb.name;
+  for (const st::SteadyStatePair& p : st::CompareSteadyState(nominal, identified)) {
+    std::printf("%-12s steady_state_px nominal %8.3f  identified %8.3f  (%.1fx)\n", p.segment.c_str(), p.nominal_px,
+                p.identified_px, p.nominal_px / p.identified_px);
+    EXPECT_GE(p.nominal_px, 10.0 * p.identified_px) << p.segment;
+    EXPECT_EQ(p.identified_features_lost_steps, 0) << p.segment;
   }
 }
 
