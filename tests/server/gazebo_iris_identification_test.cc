@@ -240,5 +240,121 @@ TEST(GazeboIrisIdentification, ThroughASyntheticPx4UlogGivesTheCsvResult) {
               1.0, 0.005);
 }
 
+// Issue 16's open item on the noisy re-flight (docs/identification.md): with
+// paper_real's noise the controller's rotor commands dither, and the
+// identified asymmetric motor (faster up than down) turns that dither into a
+// mean thrust above the static curve, which the belief's static tangent map
+// misses. Tried here: predict that bias from the identified motor model
+// alone, run over the rotor commands of a flight of the same mission with
+// the rough belief (a flight the user has anyway), and add it to the
+// believed thrust offset ("the effective static map at the dither level").
+// Nothing here uses the truth except to report how good the prediction is.
+// Step 1 re-identifies as the first test does.
+//
+// MeanLagBias: the identified speed lag run at the physics' 1 kHz over each
+// rotor's logged commands (held over each 10 ms tick), minus the belief's
+// tangent map, averaged over the rotors and the ticks from t_from_s on
+// (after the take-off transient). MeanTrueBias: the same from the log's true
+// rotor thrusts (simulated logs only), to check the prediction.
+double MeanLagBias(const se::FlightLog& log, const se::MotorFitResult& m, double t_from_s) {
+  const double T_up = m.at(se::MotorParameterId::kTimeConstantUp).value;
+  const double T_down = m.at(se::MotorParameterId::kTimeConstantDown).value;
+  const double scale = m.at(se::MotorParameterId::kScale).value;
+  const double quad = m.at(se::MotorParameterId::kQuad).value;
+  const double u0 = m.command_center, g0 = m.at(se::MotorParameterId::kOffset).value;
+  double sum = 0.0;
+  long count = 0;
+  constexpr int kSub = 10;  // the physics' 1 kHz inside each 100 Hz command interval
+  for (int i = 0; i < 4; ++i) {
+    double w = -1.0;
+    for (std::size_t k = 0; k + 1 < log.samples.size(); ++k) {
+      const double x = log.samples[k].rotor_cmd_n[i] - u0;
+      const double target = std::max(g0 + scale * x + quad * x * x, 0.0);
+      const double tangent = g0 + scale * x;  // what the belief's linear map says
+      const double w_target = std::sqrt(target);
+      if (w < 0) w = w_target;
+      const double h = (log.samples[k + 1].t_s - log.samples[k].t_s) / kSub;
+      for (int s = 0; s < kSub; ++s) {
+        w = w_target + (w - w_target) * std::exp(-h / (w_target > w ? T_up : T_down));
+        if (log.samples[k].t_s >= t_from_s) {
+          sum += w * w - tangent;
+          ++count;
+        }
+      }
+    }
+  }
+  return count > 0 ? sum / static_cast<double>(count) : 0.0;
+}
+
+double MeanTrueBias(const se::FlightLog& log, const se::MotorFitResult& m, double t_from_s) {
+  const double scale = m.at(se::MotorParameterId::kScale).value;
+  const double u0 = m.command_center, g0 = m.at(se::MotorParameterId::kOffset).value;
+  double sum = 0.0;
+  long count = 0;
+  for (const auto& s : log.samples) {
+    if (s.t_s < t_from_s) continue;
+    for (int i = 0; i < 4; ++i) {
+      sum += s.rotor_thrust_n[i] - (g0 + scale * (s.rotor_cmd_n[i] - u0));
+      ++count;
+    }
+  }
+  return sum / static_cast<double>(count);
+}
+
+TEST(GazeboIrisIdentification, NoisyReflightWithTheDitherBiasInTheBelief) {
+  const Scenario excitation = LoadFileOk(Scenarios() / "identify_gazebo_iris.yaml");
+  const physics::VehicleParams& truth = excitation.vehicles[0].truth;
+  const std::filesystem::path dir = FreshDir("gazebo_iris_noisy", /*create=*/true);
+  const st::LoggedFlight flight = st::FlyAndLog(excitation, dir, "iris.csv");
+  se::IdentificationOptions options;
+  options.mass_kg = truth.body.mass_kg;
+  options.geometry = truth.rotor_geometry;
+  const Identified r = IdentifyWithMotor(flight.log, options);
+  ASSERT_TRUE(r.id.ok() && r.motor.ok());
+
+  const Scenario nominal = LoadFileOk(Scenarios() / "iris_gazebo_real.yaml");
+  const st::LoggedFlight rough = st::FlyAndLog(nominal, dir, "rough.csv");
+  const double predicted = MeanLagBias(rough.log, r.motor, 2.0);
+  const double actual = MeanTrueBias(rough.log, r.motor, 2.0);
+  std::printf("dither bias over the rough-belief flight: predicted %.4f N per rotor, true %.4f N (hover %.3f N)\n",
+              predicted, actual, r.motor.hover_thrust_n);
+  // The explanation of docs/identification.md: the bias is what the
+  // identified lag predicts (measured 0.0396 against 0.0391 N, ~1.1% of hover).
+  EXPECT_NEAR(predicted / actual, 1.0, 0.05);
+  EXPECT_GT(actual, 0.005 * r.motor.hover_thrust_n);
+
+  const std::string text = ReadText(Scenarios() / "iris_gazebo_real.yaml");
+  const std::string plain = ModelYaml(r.id, r.motor, truth.body.mass_kg);
+  st::ModelFile f;
+  f.description = "identified, with the predicted dither bias";
+  f.mass_kg = truth.body.mass_kg;
+  f.inertia_kgm2 = st::IdentifiedInertia(r.id);
+  f.thrust_scale = r.motor.at(se::MotorParameterId::kScale).value;
+  f.thrust_offset_n = r.motor.hover_thrust_n - f.thrust_scale * r.motor.command_center + predicted;
+  std::ofstream(dir / "plain.yaml") << plain;
+  std::ofstream(dir / "dither.yaml") << f.Yaml();
+  std::ofstream(dir / "s_plain.yaml") << st::WithModelFile(text, "plain.yaml");
+  std::ofstream(dir / "s_dither.yaml") << st::WithModelFile(text, "dither.yaml");
+  const Scenario s_plain = LoadFileOk(dir / "s_plain.yaml");
+  const Scenario s_dither = LoadFileOk(dir / "s_dither.yaml");
+  const st::LoggedFlight with_dither = st::FlyAndLog(s_dither, dir, "dither.csv");
+  std::printf("dither bias over the re-flight with it: predicted %.4f N, true %.4f N\n",
+              MeanLagBias(with_dither.log, r.motor, 2.0), MeanTrueBias(with_dither.log, r.motor, 2.0));
+  std::filesystem::remove_all(dir);
+  const auto a = st::CompareSteadyState(nominal, s_plain);
+  const auto b = st::CompareSteadyState(nominal, s_dither);
+  for (std::size_t i = 0; i < a.size(); ++i)
+    std::printf("%-12s with noise: rough %8.3f identified %8.3f (%.1fx) identified + dither bias %8.3f (%.1fx)\n",
+                a[i].segment.c_str(), a[i].nominal_px, a[i].identified_px, a[i].nominal_px / a[i].identified_px,
+                b[i].identified_px, b[i].nominal_px / b[i].identified_px);
+  // Measured 2.2-10.2x against the rough belief (the issue's target is
+  // >= 10x): better than the plain identified model in every segment, not
+  // asserted beyond that.
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    EXPECT_LT(b[i].identified_px, a[i].identified_px) << a[i].segment;
+    EXPECT_EQ(b[i].identified_features_lost_steps, 0) << b[i].segment;
+  }
+}
+
 }  // namespace
 }  // namespace servobench::server
