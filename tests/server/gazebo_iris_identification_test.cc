@@ -72,8 +72,9 @@ Identified IdentifyWithMotor(const se::FlightLog& log, const se::IdentificationO
 }
 
 // The issue's acceptance for this flight: inertia within 5%, thrust at hover
-// within 0.5%, the two time constants within 10% of the truth.
-void ExpectWithinAcceptance(const Identified& r, const physics::VehicleParams& truth) {
+// within 0.5%, the two time constants within 10% of the truth. The fit's
+// command times command_to_n is the simulator's rotor command (N).
+void ExpectWithinAcceptance(const Identified& r, const physics::VehicleParams& truth, double command_to_n) {
   for (int axis = 0; axis < 3; ++axis) {
     const auto& inertia = r.id.at(static_cast<se::ParameterId>(static_cast<int>(se::ParameterId::kInertiaX) + axis));
     EXPECT_TRUE(inertia.identifiable) << axis << ": " << inertia.note;
@@ -85,6 +86,8 @@ void ExpectWithinAcceptance(const Identified& r, const physics::VehicleParams& t
   EXPECT_TRUE(down.identifiable) << down.note;
   EXPECT_NEAR(up.value / truth.rotor.up_time_constant_s(), 1.0, 0.10);
   EXPECT_NEAR(down.value / truth.rotor.down_time_constant_s(), 1.0, 0.10);
+  const double hover_true_n = physics::TrueThrustTarget(truth.rotor, r.motor.command_center * command_to_n);
+  EXPECT_NEAR(r.motor.hover_thrust_n / hover_true_n, 1.0, 0.005);
 }
 
 TEST(GazeboIrisIdentification, IdentifiedFromTheLogAloneAndShrinksSteadyStateTenfold) {
@@ -102,10 +105,9 @@ TEST(GazeboIrisIdentification, IdentifiedFromTheLogAloneAndShrinksSteadyStateTen
   ASSERT_TRUE(r.id.ok() && r.motor.ok());
   st::PrintIdentified(r.id);
   st::PrintMotorFit(r.motor);
-  ExpectWithinAcceptance(r, truth);
+  ExpectWithinAcceptance(r, truth, 1.0);
   const se::MotorFitResult& motor = r.motor;
   const se::IdentificationResult& id = r.id;
-  EXPECT_NEAR(motor.hover_thrust_n / physics::TrueThrustTarget(truth.rotor, motor.command_center), 1.0, 0.005);
 
   // 3. iris_gazebo_real flown with the identified model file vs its rough
   // belief: noise-free (the belief's static error alone) and with
@@ -232,12 +234,8 @@ TEST(GazeboIrisIdentification, ThroughASyntheticPx4UlogGivesTheCsvResult) {
     same(from_csv.motor.parameters[static_cast<std::size_t>(j)], from_ulog.motor.parameters[static_cast<std::size_t>(j)],
          "motor " + std::string(se::ToString(static_cast<se::MotorParameterId>(j))));
   EXPECT_NEAR(from_ulog.motor.hover_thrust_n / from_csv.motor.hover_thrust_n, 1.0, 1e-5);
-  // And the truth, as the CSV route is held to (the throttle's thrust at the
-  // mean command is the truth's at that command times full scale).
-  ExpectWithinAcceptance(from_ulog, truth);
-  EXPECT_NEAR(from_ulog.motor.hover_thrust_n /
-                  physics::TrueThrustTarget(truth.rotor, from_ulog.motor.command_center * full_scale_n),
-              1.0, 0.005);
+  // And the truth, as the CSV route is held to.
+  ExpectWithinAcceptance(from_ulog, truth, full_scale_n);
 }
 
 // Issue 16's open item on the noisy re-flight (docs/identification.md): with

@@ -19,6 +19,7 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Core>
 #include <gtest/gtest.h>
 
 #include "servobench/estimation/flight_log.h"
