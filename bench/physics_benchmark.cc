@@ -2,7 +2,9 @@
 // check, IMU) plus the per-vehicle estimator and 100 Hz camera, next to a bare
 // Bullet world doing the same rigid-body work (float64 boxes with the paper's
 // mass and inertia, gyroscopic term on, four applied rotor forces per body
-// per 1 kHz step, ground plane), measured in the same run.
+// per 1 kHz step, ground plane), measured in the same run. BM_BareBullet
+// keeps Bullet's built-in profiler on, as the Debian library ships it;
+// BM_BareBulletUnprofiled turns it off, as servobench's World does.
 //
 // One benchmark iteration = one 10 ms control period = 10 physics steps.
 // Counters: us_per_vehicle_step (wall time / (vehicles * physics steps)) and
@@ -12,6 +14,7 @@
 #include <memory>
 #include <vector>
 
+#include <LinearMath/btQuickprof.h>
 #include <benchmark/benchmark.h>
 #include <btBulletDynamicsCommon.h>
 
@@ -26,6 +29,19 @@ using namespace servobench::physics;
 
 constexpr double kStep = 0.001;
 constexpr int kSubsteps = 10;
+
+// Bullet's profiler hooks as the library starts, saved before any World
+// replaces them with no-ops (physics/src/world.cc). BM_BareBullet runs with
+// them (Bullet as Debian ships it), BM_BareBulletUnprofiled and the World
+// benchmarks without, whatever ran before in this process.
+btEnterProfileZoneFunc* const kBulletEnterZone = btGetCurrentEnterProfileZoneFunc();
+btLeaveProfileZoneFunc* const kBulletLeaveZone = btGetCurrentLeaveProfileZoneFunc();
+void NoZoneEnter(const char* /*name*/) {}
+void NoZoneLeave() {}
+void UseBulletProfiler(bool on) {
+  btSetCustomEnterProfileZoneFunc(on ? kBulletEnterZone : &NoZoneEnter);
+  btSetCustomLeaveProfileZoneFunc(on ? kBulletLeaveZone : &NoZoneLeave);
+}
 
 Eigen::Vector3d GridPosition(int i) {
   // 2 m spacing: no vehicle touches another.
@@ -62,7 +78,8 @@ void SetCounters(benchmark::State& state, int vehicles) {
       benchmark::Counter(static_cast<double>(state.iterations()) * kStep * kSubsteps, benchmark::Counter::kIsRate);
 }
 
-void BM_BareBullet(benchmark::State& state) {
+void BareBullet(benchmark::State& state, bool profiler) {
+  UseBulletProfiler(profiler);
   const int n = static_cast<int>(state.range(0));
   btDefaultCollisionConfiguration config;
   btCollisionDispatcher dispatcher(&config);
@@ -113,11 +130,14 @@ void BM_BareBullet(benchmark::State& state) {
   }
   SetCounters(state, n);
 }
+void BM_BareBullet(benchmark::State& state) { BareBullet(state, true); }
+void BM_BareBulletUnprofiled(benchmark::State& state) { BareBullet(state, false); }
 
 // World only: rotors, mixer, contacts, IMU; no estimator, no camera.
 void BM_WorldStep(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
   World world(WorldParams{});
+  UseBulletProfiler(false);  // as a World leaves it
   const auto model = std::make_shared<const VehicleModel>(VehicleParams{}, kStep);
   for (int i = 0; i < n; ++i) {
     InitialState init;
@@ -137,6 +157,7 @@ void BM_WorldStep(benchmark::State& state) {
 void BM_WorldStepEstimateCamera(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
   World world(WorldParams{});
+  UseBulletProfiler(false);  // as a World leaves it
   const auto model = std::make_shared<const VehicleModel>(VehicleParams{}, kStep);
   std::vector<StateEstimator> estimators;
   std::vector<CameraSensor> cameras;
@@ -209,6 +230,7 @@ void BM_EstimatorEstimate(benchmark::State& state) {
 BENCHMARK(BM_CameraTick);
 BENCHMARK(BM_EstimatorEstimate);
 BENCHMARK(BM_BareBullet)->Arg(1)->Arg(10)->Arg(100)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_BareBulletUnprofiled)->Arg(1)->Arg(10)->Arg(100)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_WorldStep)->Arg(1)->Arg(10)->Arg(100)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_WorldStepEstimateCamera)->Arg(1)->Arg(10)->Arg(100)->Unit(benchmark::kMicrosecond);
 

@@ -2,9 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <mutex>
 #include <sstream>
 #include <stdexcept>
 
+#include <LinearMath/btQuickprof.h>
 #include <btBulletDynamicsCommon.h>
 
 namespace servobench::physics {
@@ -15,6 +17,21 @@ Eigen::Vector3d FromBt(const btVector3& v) { return {v.x(), v.y(), v.z()}; }
 Eigen::Quaterniond FromBt(const btQuaternion& q) { return Eigen::Quaterniond(q.w(), q.x(), q.y(), q.z()); }
 
 constexpr int kGroundIndex = -1;
+
+// Debian's Bullet is built with its profiler on: every BT_PROFILE zone of a
+// step (about 15 per stepSimulation) reads the clock and looks its node up
+// by name (CProfileManager), about 0.5 us per substep that nothing reads.
+// The zones' hooks become no-ops, once per process, before the first world
+// exists; the physics does not change.
+void NoProfileZoneEnter(const char* /*name*/) {}
+void NoProfileZoneLeave() {}
+void SilenceBulletProfiler() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    btSetCustomEnterProfileZoneFunc(&NoProfileZoneEnter);
+    btSetCustomLeaveProfileZoneFunc(&NoProfileZoneLeave);
+  });
+}
 
 struct VehicleData {
   std::shared_ptr<const VehicleModel> model;
@@ -99,10 +116,20 @@ struct World::Impl {
   std::vector<std::unique_ptr<Cell>> cells;  // declared after vehicles: destroyed first
   std::vector<Target> targets;
   std::vector<std::vector<Eigen::Vector3d>> target_points_W;
+  // The merge sweep's extents along x, kept sorted from one period to the
+  // next (MergeCellsThatMayTouch): the vehicles move little in a period, so
+  // the order is nearly right and an insertion sort restores it cheaply.
+  struct Extent {
+    double lo, hi;
+    int id;
+  };
+  std::vector<Extent> extents;
+  std::size_t extents_vehicles = 0;  // vehicles [0, extents_vehicles) have been put into extents
 
   explicit Impl(const WorldParams& p) : params(p) {
     if (auto err = p.Validate()) throw std::invalid_argument(*err);
     substeps = p.SubstepsPerControlPeriod();
+    SilenceBulletProfiler();
   }
 
   std::unique_ptr<Cell> MakeCell() const {
@@ -253,6 +280,8 @@ struct World::Impl {
     ++tick;
   }
 
+  void SortExtents();
+
   // How far vehicle v can move in one control period: |v| T + a T^2 / 2,
   // with a bound on its acceleration (full thrust of every rotor over its
   // mass, plus gravity, plus the drag at the current speed).
@@ -275,21 +304,7 @@ struct World::Impl {
 // merged cells stay merged.
 void World::Impl::MergeCellsThatMayTouch() {
   if (cells.size() < 2) return;
-  struct Extent {
-    double lo, hi;
-    int id;
-  };
-  std::vector<Extent> extents;
-  extents.reserve(vehicles.size());
-  for (std::size_t i = 0; i < vehicles.size(); ++i) {
-    const VehicleData& v = vehicles[i];
-    if (!v.in_world) continue;
-    const double r = v.radius_m + Reach(v) + 0.5 * kMergeMarginM;
-    const double x = v.state.p_W_m.x();
-    extents.push_back({x - r, x + r, static_cast<int>(i)});
-  }
-  std::sort(extents.begin(), extents.end(),
-            [](const Extent& a, const Extent& b) { return a.lo < b.lo || (a.lo == b.lo && a.id < b.id); });
+  SortExtents();
   for (std::size_t a = 0; a < extents.size(); ++a) {
     for (std::size_t b = a + 1; b < extents.size() && extents[b].lo <= extents[a].hi; ++b) {
       VehicleData& va = vehicles[static_cast<std::size_t>(extents[a].id)];
@@ -299,6 +314,32 @@ void World::Impl::MergeCellsThatMayTouch() {
       if ((va.state.p_W_m - vb.state.p_W_m).norm() > reach) continue;
       MergeCells(std::min(va.cell, vb.cell), std::max(va.cell, vb.cell));
     }
+  }
+}
+
+// The extents of the vehicles still in a world, in ascending (lo, id): a
+// strict total order, so the sequence is the one std::sort would give. The
+// previous period's order is kept and repaired by insertion sort, O(n) when
+// few vehicles overtake one another along x.
+void World::Impl::SortExtents() {
+  for (; extents_vehicles < vehicles.size(); ++extents_vehicles) {
+    extents.push_back({0.0, 0.0, static_cast<int>(extents_vehicles)});
+  }
+  std::size_t kept = 0;
+  for (const Extent& e : extents) {
+    const VehicleData& v = vehicles[static_cast<std::size_t>(e.id)];
+    if (!v.in_world) continue;
+    const double r = v.radius_m + Reach(v) + 0.5 * kMergeMarginM;
+    const double x = v.state.p_W_m.x();
+    extents[kept++] = {x - r, x + r, e.id};
+  }
+  extents.resize(kept);
+  auto before = [](const Extent& a, const Extent& b) { return a.lo < b.lo || (a.lo == b.lo && a.id < b.id); };
+  for (std::size_t i = 1; i < extents.size(); ++i) {
+    const Extent e = extents[i];
+    std::size_t j = i;
+    for (; j > 0 && before(e, extents[j - 1]); --j) extents[j] = extents[j - 1];
+    extents[j] = e;
   }
 }
 
@@ -400,6 +441,12 @@ MixResult World::SetWrenchCommand(VehicleId id, const Wrench& command) {
 
 void World::Step() { impl_->Step(nullptr); }
 void World::Step(const ParallelFor& parallel_for) { impl_->Step(&parallel_for); }
+void World::PrepareStep() { impl_->MergeCellsThatMayTouch(); }
+void World::StepCell(int cell) {
+  if (cell < 0 || cell >= num_cells()) throw std::out_of_range("cell index out of range");
+  impl_->StepCell(*impl_->cells[static_cast<std::size_t>(cell)]);
+}
+void World::FinishStep() { ++impl_->tick; }
 int World::num_cells() const { return static_cast<int>(impl_->cells.size()); }
 
 const VehicleState& World::state(VehicleId id) const { return impl_->At(id).state; }

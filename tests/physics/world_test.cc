@@ -342,6 +342,65 @@ TEST(WorldTest, CellsSteppedConcurrentlyGiveTheSerialStates) {
   EXPECT_EQ(serial->num_cells(), 3);  // 3 m apart: no merge
 }
 
+// Step() in parts, as the episode runner schedules them: the merge sweep
+// (PrepareStep) on one thread while another sets every vehicle's wrench,
+// then the cells in reverse order on threads, then FinishStep. 20 vehicles
+// in two cells whose x order changes every few periods (the sweep's
+// insertion sort repairs it), and two of them, of different cells, on a
+// collision course (the cells merge, both crash): the states, statuses and
+// cells equal Step()'s bit for bit.
+TEST(WorldTest, StepInPartsWithWrenchesSetDuringTheMergeEqualsStep) {
+  auto make = [] {
+    auto world = std::make_unique<World>(NoGround());
+    const VehicleParams p = NoLag();
+    const double f = p.body.mass_kg * kG / 4.0;
+    for (int i = 0; i < 20; ++i) {
+      InitialState init = At(0.2 * i, i == 16 ? 0.0 : 3.0 * i, 5, RotorThrusts::Constant(f));
+      init.v_W_mps = {i % 2 == 0 ? 1.5 : -1.5, 0, 0};
+      if (i == 16) {  // vehicle 0 (cell 0, x = 0, +1.5 m/s) and 16 (cell 1) close at 3 m/s
+        init.p_W_m.x() = 1.2;
+        init.v_W_mps.x() = -1.5;
+      }
+      world->AddVehicle(p, init);
+    }
+    return world;
+  };
+  auto whole = make();
+  auto parts = make();
+  ASSERT_EQ(whole->num_cells(), 2);
+  auto wrench = [](VehicleId id, int k) {
+    const double phase = 0.05 * k + id;
+    return Wrench(0.002 * std::sin(phase), 0.002 * std::cos(phase), 0.0, NoLag().body.mass_kg * kG);
+  };
+  for (int k = 0; k < 60; ++k) {
+    for (VehicleId id = 0; id < whole->num_vehicles(); ++id) whole->SetWrenchCommand(id, wrench(id, k));
+    whole->Step();
+    std::thread merge([&] { parts->PrepareStep(); });
+    for (VehicleId id = 0; id < parts->num_vehicles(); ++id) parts->SetWrenchCommand(id, wrench(id, k));
+    merge.join();
+    std::vector<std::thread> cells;
+    for (int c = parts->num_cells() - 1; c >= 0; --c) cells.emplace_back([&parts, c] { parts->StepCell(c); });
+    for (auto& t : cells) t.join();
+    parts->FinishStep();
+    ASSERT_EQ(whole->num_cells(), parts->num_cells()) << k;
+  }
+  EXPECT_EQ(parts->tick(), 60);
+  EXPECT_EQ(whole->num_cells(), 1);
+  EXPECT_EQ(whole->status(0).cause, "collision with vehicle 16");
+  for (VehicleId id = 0; id < 20; ++id) {
+    const VehicleState& a = whole->state(id);
+    const VehicleState& b = parts->state(id);
+    ASSERT_EQ(a.p_W_m, b.p_W_m) << id;
+    ASSERT_EQ(a.v_W_mps, b.v_W_mps) << id;
+    ASSERT_EQ(a.q_WB.coeffs(), b.q_WB.coeffs()) << id;
+    ASSERT_EQ(a.omega_B_radps, b.omega_B_radps) << id;
+    ASSERT_EQ(whole->status(id).status, parts->status(id).status) << id;
+    ASSERT_EQ(whole->status(id).crash_time_s, parts->status(id).crash_time_s) << id;
+  }
+  EXPECT_EQ(whole->status(16).status, FlightStatus::kCrashed);
+  EXPECT_EQ(whole->status(19).status, FlightStatus::kFlying);
+}
+
 // Runs a fixed scenario and returns every state bit.
 std::vector<double> RunScenario(World& world) {
   std::vector<double> out;

@@ -2,10 +2,12 @@
 
 #include <algorithm>
 #include <barrier>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <limits>
 #include <memory>
+#include <span>
 #include <stdexcept>
 #include <string>
 #include <thread>
@@ -88,7 +90,7 @@ struct VehicleRun {
   bool to_rotors = false;
   bool switched_off = false;
   VehicleRecording* recording = nullptr;
-  // This tick's row, complete after ApplyWrenches; committed by CommitRow.
+  // This tick's row, complete after ApplyWrench; committed by CommitRow.
   TickRecord row;
   bool row_pending = false;
   bool keep_series = true;
@@ -411,9 +413,10 @@ std::uint64_t VehicleSeed(std::uint64_t run_seed, std::string_view vehicle_name,
 
 namespace {
 
-// Worker threads for perception and control: the scenario's or the caller's
-// choice, else one worker per 16 vehicles up to the core count. With a few
-// vehicles the two barriers per tick cost more than the work they split
+// Worker threads for perception, control and the physics cells: the
+// scenario's or the caller's choice, else one worker per 16 vehicles up to
+// the core count. With a few vehicles the barriers of a tick cost more than
+// the work they split
 // (measured: 5 vehicles run 5% slower on 2 threads than on 1).
 int ResolveThreads(int requested, int num_vehicles) {
   int threads = requested;
@@ -546,25 +549,24 @@ std::int64_t SetUpVehicle(VehicleRun& v, const Scenario& scenario, int i, std::u
   return PlanMission(v, scenario.targets.at(static_cast<std::size_t>(spec.target_index)).target, h);
 }
 
-// The wrenches of this tick to the world's mixers (a crashed or kinematic
+// The wrench of this tick to the world's mixer (a crashed or kinematic
 // vehicle has none); the mixer's rotor commands go into the tick's row.
-void ApplyWrenches(std::vector<VehicleRun>& runs, phy::World& world) {
-  for (auto& v : runs) {
-    if (v.kinematic) continue;
-    if (world.status(v.id).status == phy::FlightStatus::kCrashed) continue;
-    TickRecord& row = v.row;
-    if (v.to_rotors && !v.switched_off) {
-      // Thrusts (clipped to the believed range by the tracker) through the believed mapping, as the mixer does.
-      const phy::MixerParams& mixer = v.spec->controller.model.mixer;
-      const Eigen::Vector4d commands = ((v.wrench.array() - mixer.thrust_offset_n) / mixer.thrust_scale).matrix();
-      world.SetRotorCommands(v.id, commands);
-      row.rotor_cmd_n = commands;
-      continue;
-    }
-    const phy::MixResult mix = world.SetWrenchCommand(v.id, v.switched_off ? Eigen::Vector4d::Zero() : v.wrench);
-    row.rotor_cmd_n = mix.commands_n;
-    row.mixer_saturated = mix.saturated();
+// Touches vehicle v only, so the vehicles' calls may run concurrently.
+void ApplyWrench(VehicleRun& v, phy::World& world) {
+  if (v.kinematic) return;
+  if (world.status(v.id).status == phy::FlightStatus::kCrashed) return;
+  TickRecord& row = v.row;
+  if (v.to_rotors && !v.switched_off) {
+    // Thrusts (clipped to the believed range by the tracker) through the believed mapping, as the mixer does.
+    const phy::MixerParams& mixer = v.spec->controller.model.mixer;
+    const Eigen::Vector4d commands = ((v.wrench.array() - mixer.thrust_offset_n) / mixer.thrust_scale).matrix();
+    world.SetRotorCommands(v.id, commands);
+    row.rotor_cmd_n = commands;
+    return;
   }
+  const phy::MixResult mix = world.SetWrenchCommand(v.id, v.switched_off ? Eigen::Vector4d::Zero() : v.wrench);
+  row.rotor_cmd_n = mix.commands_n;
+  row.mixer_saturated = mix.saturated();
 }
 
 // The remote vehicles' commands of this tick, in one exchange with the
@@ -607,6 +609,75 @@ bool RemoteExchange(std::vector<VehicleRun>& runs, RemoteControllers& remote, bo
     }
   }
   return true;
+}
+
+// The ticks of the episode; returns how many were recorded. One tick is one
+// TickPool::RunPhases of two phases:
+//   1. for every vehicle (any worker): the envelope check of the last step,
+//      the control tick (steps 1-4) and the mixer (step 5); alongside, as
+//      one more task, the world's merge sweep (World::PrepareStep, which
+//      reads the states after the last step and touches no command);
+//   2. for every physics cell (any worker): its control period (6).
+// So a tick has three barriers and no serial part but World::FinishStep and
+// the progress callback. Each vehicle's work and each cell's step are done
+// by one thread in a fixed order, so the results do not depend on the
+// number of threads. With remote vehicles, the client's exchange comes
+// between the control tick and the mixers: phase 1 without the mixers, the
+// exchange, the mixers and World::Step serially.
+std::int64_t FlyTicks(std::vector<VehicleRun>& runs, phy::World& world, TickPool& pool, const EpisodeOptions& options,
+                      std::int64_t total_ticks, double h, bool has_remote) {
+  const int num_vehicles = static_cast<int>(runs.size());
+  const bool fused = !has_remote;
+  std::int64_t current_tick = 0;
+  double current_time = 0.0;
+  bool check_pending = false;  // a step not yet followed by the envelope checks
+  double check_time = 0.0;     // the end of that step
+  const TickPool::Phase control{[&] { return num_vehicles + 1; },
+                                [&](int i) {
+                                  if (i == 0) {
+                                    if (fused) world.PrepareStep();
+                                    return;
+                                  }
+                                  VehicleRun& v = runs[static_cast<std::size_t>(i - 1)];
+                                  if (check_pending) CheckEnvelope(v, world, check_time);
+                                  ControlTick(v, current_tick, current_time, world, h);
+                                  if (fused) ApplyWrench(v, world);
+                                }};
+  const TickPool::Phase cells{[&] { return world.num_cells(); }, [&](int c) { world.StepCell(c); }};
+  const std::array<TickPool::Phase, 2> tick{control, cells};
+  const phy::ParallelFor parallel_for = [&pool](int count, const std::function<void(int)>& task) {
+    pool.ParallelFor(count, task);
+  };
+  bool remote_started = false;
+  const std::int64_t progress_every = std::max<std::int64_t>(1, total_ticks / 100);
+  std::int64_t k = 0;
+  for (; k < total_ticks; ++k) {
+    if (options.cancel != nullptr && options.cancel->load(std::memory_order_relaxed)) break;
+    current_tick = k;
+    current_time = static_cast<double>(k) * h;
+    if (fused) {
+      pool.RunPhases(tick);
+      world.FinishStep();
+    } else {
+      pool.RunPhases(std::span(tick).first(1));
+      check_pending = false;
+      if (!RemoteExchange(runs, *options.remote, remote_started, current_time, k)) {
+        ++k;  // this tick is recorded
+        break;
+      }
+      for (auto& v : runs) ApplyWrench(v, world);
+      world.Step(parallel_for);
+    }
+    check_pending = true;
+    check_time = current_time + h;
+    if (options.progress && (k + 1) % progress_every == 0) {
+      options.progress(static_cast<double>(k + 1) * h, static_cast<double>(total_ticks) * h);
+    }
+  }
+  if (check_pending) {
+    for (auto& v : runs) CheckEnvelope(v, world, check_time);
+  }
+  return k;
 }
 
 }  // namespace
@@ -658,39 +729,10 @@ EpisodeRecording RunEpisode(const Scenario& scenario, const EpisodeOptions& opti
                                   "client (docs/controllers.md)");
     has_remote = has_remote || v.remote;
   }
-  bool remote_started = false;
 
-  std::int64_t current_tick = 0;
-  double current_time = 0.0;
   TickPool pool(threads);
-  const std::function<void(int)> control = [&](int worker) {
-    for (int i = worker; i < num_vehicles; i += threads) {
-      ControlTick(runs[static_cast<std::size_t>(i)], current_tick, current_time, world, h);
-    }
-  };
-  const phy::ParallelFor cells = [&pool](int count, const std::function<void(int)>& task) {
-    pool.ParallelFor(count, task);
-  };
-
   const auto wall_start = std::chrono::steady_clock::now();
-  const std::int64_t progress_every = std::max<std::int64_t>(1, total_ticks / 100);
-  std::int64_t k = 0;
-  for (; k < total_ticks; ++k) {
-    if (options.cancel != nullptr && options.cancel->load(std::memory_order_relaxed)) break;
-    current_tick = k;
-    current_time = static_cast<double>(k) * h;
-    pool.Run(control);
-    if (has_remote && !RemoteExchange(runs, *options.remote, remote_started, current_time, k)) {
-      ++k;  // this tick is recorded
-      break;
-    }
-    ApplyWrenches(runs, world);
-    world.Step(cells);
-    for (auto& v : runs) CheckEnvelope(v, world, current_time + h);
-    if (options.progress && (k + 1) % progress_every == 0) {
-      options.progress(static_cast<double>(k + 1) * h, static_cast<double>(total_ticks) * h);
-    }
-  }
+  const std::int64_t k = FlyTicks(runs, world, pool, options, total_ticks, h, has_remote);
   for (auto& v : runs) CommitRow(v);
   const auto wall_end = std::chrono::steady_clock::now();
   out.sim_time_s = static_cast<double>(k) * h;

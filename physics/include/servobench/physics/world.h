@@ -106,6 +106,16 @@ class World {
   // The same, with the cells stepped through parallel_for (the states are
   // bit-identical to Step()'s).
   void Step(const ParallelFor& parallel_for);
+  // Step() in parts, for a caller that schedules them on its own workers:
+  // PrepareStep() (merges the cells that may touch within the period, from
+  // the states after the last step; it reads and writes no command, so it
+  // may run while other threads call SetWrenchCommand/SetRotorCommands for
+  // any vehicles), then StepCell(c) once for every c in [0, num_cells()),
+  // in any order and concurrently, then FinishStep() (the tick advances).
+  // Step() is exactly these three.
+  void PrepareStep();
+  void StepCell(int cell);
+  void FinishStep();
 
   [[nodiscard]] const VehicleState& state(VehicleId id) const;
   [[nodiscard]] const ImuSample& imu(VehicleId id) const;
