@@ -20,7 +20,8 @@ constexpr int kGroundIndex = -1;
 
 // Debian's Bullet is built with its profiler on: every BT_PROFILE zone of a
 // step (about 15 per stepSimulation) reads the clock and looks its node up
-// by name (CProfileManager), about 0.5 us per substep that nothing reads.
+// by name (CProfileManager): about 0.07 us per substep, 5 % of a
+// one-vehicle tick (perf, docs/performance.md), for timings nothing reads.
 // The zones' hooks become no-ops, once per process, before the first world
 // exists; the physics does not change.
 void NoProfileZoneEnter(const char* /*name*/) {}
