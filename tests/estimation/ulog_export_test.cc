@@ -35,11 +35,7 @@ double Yaw(double t) { return 0.5 * (t - 1.0); }  // NED yaw, rad
 std::string SyntheticLog(bool gap = false, bool motors_normalized = false) {
   UlogWriter w;
   w.Header(0).FlagBits(0, 0);
-  w.Format("vehicle_angular_velocity:uint64_t timestamp;uint64_t timestamp_sample;float[3] xyz;");
-  w.Format("sensor_combined:uint64_t timestamp;float[3] gyro_rad;uint32_t gyro_integral_dt;float[3] accelerometer_m_s2;"
-           "uint8_t[4] _padding0;");
-  w.Format("vehicle_attitude:uint64_t timestamp;float[4] q;");
-  w.Format("vehicle_local_position:uint64_t timestamp;float x;float y;float z;float vx;float vy;float vz;");
+  DeclarePx4EstimatorFormats(w);
   w.Format("actuator_outputs:uint64_t timestamp;uint32_t noutputs;float[16] output;");
   w.Format("actuator_motors:uint64_t timestamp;float[12] control;");
   w.ParamInt("PWM_MAIN_MIN", 1000);

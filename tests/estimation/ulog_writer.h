@@ -125,4 +125,15 @@ class UlogWriter {
   std::vector<std::uint64_t> offsets_;
 };
 
+// The formats of PX4's estimator topics that `log export` reads by default,
+// as a PX4 v1.14 log declares them: angular velocity, sensor_combined,
+// attitude and local position.
+inline void DeclarePx4EstimatorFormats(UlogWriter& w) {
+  w.Format("vehicle_angular_velocity:uint64_t timestamp;uint64_t timestamp_sample;float[3] xyz;");
+  w.Format("sensor_combined:uint64_t timestamp;float[3] gyro_rad;uint32_t gyro_integral_dt;float[3] accelerometer_m_s2;"
+           "uint8_t[4] _padding0;");
+  w.Format("vehicle_attitude:uint64_t timestamp;float[4] q;");
+  w.Format("vehicle_local_position:uint64_t timestamp;float x;float y;float z;float vx;float vy;float vz;");
+}
+
 }  // namespace servobench::testing

@@ -37,11 +37,7 @@ inline std::string Px4UlogOfFlight(const estimation::FlightLog& log, const Rotor
   EXPECT_TRUE(log.columns.rotor_cmd) << "the flight log has no rotor commands";
   UlogWriter w;
   w.Header(0).FlagBits(0, 0);
-  w.Format("vehicle_angular_velocity:uint64_t timestamp;uint64_t timestamp_sample;float[3] xyz;");
-  w.Format("sensor_combined:uint64_t timestamp;float[3] gyro_rad;uint32_t gyro_integral_dt;float[3] accelerometer_m_s2;"
-           "uint8_t[4] _padding0;");
-  w.Format("vehicle_attitude:uint64_t timestamp;float[4] q;");
-  w.Format("vehicle_local_position:uint64_t timestamp;float x;float y;float z;float vx;float vy;float vz;");
+  DeclarePx4EstimatorFormats(w);
   w.Format("actuator_motors:uint64_t timestamp;float[12] control;");
   w.ParamInt("CA_ROTOR_COUNT", kRotorCount);
   const auto p = RotorPositions(geometry);
