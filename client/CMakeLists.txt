@@ -19,7 +19,9 @@ target_link_libraries(servobench_client PUBLIC servobench::controllers servobenc
 if(TARGET servobench::engine)
   # `run`, `mc`, `bench run` and the remote commands need the episode runner (built with physics).
   find_package(Boost 1.74 REQUIRED COMPONENTS system)
-  target_sources(servobench_client PRIVATE src/run_command.cc src/remote.cc src/mc_command.cc src/plugins.cc
+  target_sources(servobench_client PRIVATE src/run_command.cc src/mc_command.cc src/plugins.cc src/console.cc
+                                           src/remote_connection.cc src/remote_submit.cc  # the service commands
+                                           src/remote_jobs.cc src/results_command.cc
                                            src/suite_command.cc   # `suite`: run + mc + remote per controller
                                            src/fly.cc)            # `fly`: registry controllers driven in lockstep
   target_link_libraries(servobench_client PUBLIC servobench::scenario servobench::engine servobench::report

@@ -2,13 +2,14 @@
 
 #include <unistd.h>
 
-#include <csignal>
 #include <cstdio>
 #include <utility>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
+#include "console.h"
+#include "remote_internal.h"
 #include "servobench/client/remote.h"
 #include "servobench/server/lockstep/lockstep.h"
 #include "servobench/server/scenario/montecarlo.h"
@@ -277,13 +278,6 @@ Result<std::string> FlyRemote(const RemoteOptions& options, const std::string& s
 
 namespace {
 
-std::atomic<bool> g_fly_interrupted{false};
-extern "C" void OnFlySigint(int) { g_fly_interrupted = true; }
-
-}  // namespace
-
-namespace {
-
 // The local controller of --controller with its --params.
 Result<ControllerFactory> FactoryFromOptions(const FlyCommandOptions& options) {
   ctl::Params params;
@@ -297,13 +291,7 @@ Result<ControllerFactory> FactoryFromOptions(const FlyCommandOptions& options) {
 
 // The scenario as written (a Monte Carlo scenario: its base), for the level check.
 Result<server::Scenario> ScenarioAsWritten(const FlyCommandOptions& options, const std::string& text) {
-  std::optional<server::Scenario> scenario;
-  if (options.remote.montecarlo) {
-    server::MonteCarloLoad mc = server::ParseMonteCarlo(text);
-    if (mc.spec) scenario = server::ParseScenario(mc.base_yaml).scenario;
-  } else {
-    scenario = server::ParseScenario(text).scenario;
-  }
+  std::optional<server::Scenario> scenario = internal::SubmittedScenario(text, options.remote.montecarlo);
   if (!scenario) return Error(options.scenario.string() + ": the scenario does not load after inlining its files");
   if (Status ok = CheckRemoteVehicles(*scenario, options.controller); !ok) {
     return Error(options.scenario.string() + ": " + ok.error().message);
@@ -311,18 +299,6 @@ Result<server::Scenario> ScenarioAsWritten(const FlyCommandOptions& options, con
   return std::move(*scenario);
 }
 
-// Progress on stderr: a rewritten percentage on a terminal, else a line per 10%.
-std::function<void(std::int64_t, std::int64_t, std::string_view)> FlyProgress(bool tty) {
-  return [tty, last_decile = -1](std::int64_t done, std::int64_t total, std::string_view) mutable {
-    const double f = total > 0 ? static_cast<double>(done) / static_cast<double>(total) : 0.0;
-    if (tty) {
-      std::fprintf(stderr, "\r  flying: %3.0f%%", 100.0 * f);
-    } else if (static_cast<int>(f * 10) > last_decile) {
-      last_decile = static_cast<int>(f * 10);
-      std::fprintf(stderr, "  progress: %.0f%%\n", 100.0 * f);
-    }
-  };
-}
 
 }  // namespace
 
@@ -343,18 +319,16 @@ int FlyCommand(const FlyCommandOptions& options) {
   }
 
   RemoteOptions remote = options.remote;
-  g_fly_interrupted = false;
-  struct sigaction sa {};
-  sa.sa_handler = OnFlySigint;
-  sigemptyset(&sa.sa_mask);
-  struct sigaction previous {};
-  sigaction(SIGINT, &sa, &previous);
-  remote.interrupt = &g_fly_interrupted;
-  const bool tty = isatty(STDERR_FILENO);
-  if (!remote.progress && !options.quiet) remote.progress = FlyProgress(tty);
-  const Result<std::string> metrics = FlyRemote(remote, *text, *factory);
-  sigaction(SIGINT, &previous, nullptr);
-  if (tty && !options.quiet) std::fprintf(stderr, "\r\033[K");
+  ProgressLine progress(isatty(STDERR_FILENO), "flying ");
+  if (!remote.progress && !options.quiet) {
+    remote.progress = [&progress](std::int64_t done, std::int64_t total, std::string_view) { progress.Update(done, total); };
+  }
+  const Result<std::string> metrics = [&] {
+    const SigintFlag sigint;  // Ctrl-C cancels the job instead of ending the client
+    remote.interrupt = &SigintFlag::flag();
+    return FlyRemote(remote, *text, *factory);
+  }();
+  if (!options.quiet) progress.Finish();
   if (!metrics) {
     std::fprintf(stderr, "error: %s\n", metrics.error().message.c_str());
     const int code = metrics.error().code;

@@ -3,7 +3,12 @@
 // machine), and addresses are checked with clear messages.
 #include "servobench/client/remote.h"
 
+#include <signal.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <atomic>
+#include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -116,6 +121,66 @@ TEST(RemoteTest, SubmitWritesTheSameMetricsAsRun) {
   service.Stop();
   submit.scenario = scenario;
   EXPECT_EQ(SubmitCommand(submit), 3);
+  std::filesystem::remove_all(dir);
+}
+
+// Ctrl-C while `submit` follows a job cancels the job on the server and
+// exits 130 (the shell's status for SIGINT) instead of ending the client.
+TEST(RemoteTest, CtrlCWhileFollowingCancelsTheJob) {
+  const auto dir = FreshDir("remote_sigint", /*create=*/true);
+  std::atomic<bool> job_started{false};
+  server::ServiceOptions options;
+  options.port = 0;
+  options.workers = 1;
+  options.data_dir = dir / "data";
+  options.before_job = [&job_started](const std::string&) { job_started = true; };
+  RunningService service(options);
+  ASSERT_TRUE(service.started());
+
+  // A SIGINT that came before the client's own handler is in place would
+  // end the test process: the test's handler catches it meanwhile.
+  struct sigaction test_handler {};
+  test_handler.sa_handler = +[](int) {};
+  sigemptyset(&test_handler.sa_mask);
+  struct sigaction previous {};
+  sigaction(SIGINT, &test_handler, &previous);
+  std::atomic<bool> submit_returned{false};
+  std::atomic<bool> sent{false};
+  std::thread interrupter([&] {
+    while (!submit_returned) {
+      struct sigaction now {};
+      sigaction(SIGINT, nullptr, &now);
+      if (job_started && now.sa_handler != test_handler.sa_handler) {
+        sent = true;
+        kill(getpid(), SIGINT);
+        return;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+  });
+  SubmitCommandOptions submit;
+  submit.scenario = servobench::testing::SourceDir() / "scenarios/mc_robustness.yaml";
+  submit.server = "127.0.0.1:" + std::to_string(service.port());
+  submit.montecarlo = true;
+  submit.trials = 40;  // 240 flights: far longer than the cancel takes to arrive
+  submit.quiet = true;
+  const int rc = SubmitCommand(submit);
+  submit_returned = true;
+  interrupter.join();
+  struct sigaction restored {};
+  sigaction(SIGINT, &previous, &restored);
+  EXPECT_TRUE(sent);
+  EXPECT_EQ(rc, 130);
+  // The client put the test's handler back when it stopped following.
+  EXPECT_EQ(restored.sa_handler, test_handler.sa_handler);
+
+  ResultsCommandOptions results;
+  results.server = submit.server;
+  results.action = "list";
+  ::testing::internal::CaptureStdout();
+  ASSERT_EQ(ResultsCommand(results), 0);
+  const std::string listing = ::testing::internal::GetCapturedStdout();
+  EXPECT_NE(listing.find(" cancelled "), std::string::npos) << listing;
   std::filesystem::remove_all(dir);
 }
 
