@@ -39,16 +39,22 @@ void RunScenario(benchmark::State& state, const std::string& name, double durati
   options.threads = static_cast<int>(state.range(0));
   double sim_s = 0.0;
   double loop_s = 0.0;
+  double worker_s = 0.0;  // wall time times workers
+  double wait_s = 0.0;
   for (auto _ : state) {
     const auto rec = servobench::server::RunEpisode(scenario, options);
     sim_s += rec.sim_time_s;
     loop_s += rec.wall_time_s;
+    worker_s += rec.wall_time_s * rec.threads;
+    wait_s += rec.pool_wait_s;
     benchmark::DoNotOptimize(rec.vehicles.data());
   }
   state.counters["realtime_factor"] = sim_s / loop_s;  // loop only, as in the metrics JSON
   state.counters["vehicles"] = static_cast<double>(scenario.vehicles.size());
   const double vehicle_ticks = sim_s / scenario.world.control_period_s * static_cast<double>(scenario.vehicles.size());
   state.counters["us_per_vehicle_tick"] = 1e6 * loop_s / vehicle_ticks;  // wall time of the loop
+  // Share of the workers' time spent waiting at the end of a tick (zero on one thread).
+  state.counters["wait_pct"] = 100.0 * wait_s / worker_s;
 }
 
 void BM_PaperSim(benchmark::State& state) { RunScenario(state, "paper_sim.yaml", 1.0); }

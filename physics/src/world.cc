@@ -449,6 +449,11 @@ void World::StepCell(int cell) {
 }
 void World::FinishStep() { ++impl_->tick; }
 int World::num_cells() const { return static_cast<int>(impl_->cells.size()); }
+int World::cell_of(VehicleId id) const { return impl_->At(id).cell; }
+int World::cell_size(int cell) const {
+  if (cell < 0 || cell >= num_cells()) throw std::out_of_range("cell index out of range");
+  return static_cast<int>(impl_->cells[static_cast<std::size_t>(cell)]->members.size());
+}
 
 const VehicleState& World::state(VehicleId id) const { return impl_->At(id).state; }
 const ImuSample& World::imu(VehicleId id) const { return impl_->At(id).imu; }

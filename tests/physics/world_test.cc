@@ -3,10 +3,12 @@
 // integrator), never with the simulator itself.
 #include "servobench/physics/world.h"
 
+#include <atomic>
 #include <cmath>
 #include <cstring>
 #include <functional>
 #include <memory>
+#include <stdexcept>
 #include <thread>
 #include <vector>
 
@@ -399,6 +401,78 @@ TEST(WorldTest, StepInPartsWithWrenchesSetDuringTheMergeEqualsStep) {
   }
   EXPECT_EQ(whole->status(16).status, FlightStatus::kCrashed);
   EXPECT_EQ(whole->status(19).status, FlightStatus::kFlying);
+}
+
+// The episode runner's pipelined tick: after PrepareStep, two threads
+// command the vehicles (alternating ids) and whichever commands the last
+// vehicle of a cell (a countdown from cell_size, by cell_of) steps that
+// cell at once, while the other thread is still commanding vehicles of
+// other cells. The same 20 vehicles as above (two cells that merge, a
+// collision across them): states, statuses and cells equal Step()'s bit
+// for bit, and cell_of / cell_size describe a partition of the vehicles.
+TEST(WorldTest, CellSteppedOnceItsVehiclesAreCommandedEqualsStep) {
+  auto make = [] {
+    auto world = std::make_unique<World>(NoGround());
+    const VehicleParams p = NoLag();
+    const double f = p.body.mass_kg * kG / 4.0;
+    for (int i = 0; i < 20; ++i) {
+      InitialState init = At(0.2 * i, i == 16 ? 0.0 : 3.0 * i, 5, RotorThrusts::Constant(f));
+      init.v_W_mps = {i % 2 == 0 ? 1.5 : -1.5, 0, 0};
+      if (i == 16) {
+        init.p_W_m.x() = 1.2;
+        init.v_W_mps.x() = -1.5;
+      }
+      world->AddVehicle(p, init);
+    }
+    return world;
+  };
+  auto whole = make();
+  auto parts = make();
+  auto wrench = [](VehicleId id, int k) {
+    const double phase = 0.05 * k + id;
+    return Wrench(0.002 * std::sin(phase), 0.002 * std::cos(phase), 0.0, NoLag().body.mass_kg * kG);
+  };
+  for (int k = 0; k < 60; ++k) {
+    for (VehicleId id = 0; id < whole->num_vehicles(); ++id) whole->SetWrenchCommand(id, wrench(id, k));
+    whole->Step();
+    parts->PrepareStep();
+    const int cells = parts->num_cells();
+    std::vector<std::atomic<int>> remaining(static_cast<std::size_t>(cells));
+    int total = 0;
+    for (int c = 0; c < cells; ++c) {
+      remaining[static_cast<std::size_t>(c)] = parts->cell_size(c);
+      total += parts->cell_size(c);
+    }
+    ASSERT_EQ(total, parts->num_vehicles()) << k;
+    auto command = [&](int first) {
+      for (VehicleId id = first; id < parts->num_vehicles(); id += 2) {
+        parts->SetWrenchCommand(id, wrench(id, k));
+        const int c = parts->cell_of(id);
+        ASSERT_GE(c, 0);
+        ASSERT_LT(c, cells);
+        if (remaining[static_cast<std::size_t>(c)].fetch_sub(1, std::memory_order_acq_rel) == 1) parts->StepCell(c);
+      }
+    };
+    std::thread odd(command, 1);
+    command(0);
+    odd.join();
+    parts->FinishStep();
+    ASSERT_EQ(whole->num_cells(), parts->num_cells()) << k;
+  }
+  EXPECT_EQ(parts->num_cells(), 1);
+  EXPECT_EQ(parts->cell_of(0), parts->cell_of(16));
+  for (VehicleId id = 0; id < 20; ++id) {
+    const VehicleState& a = whole->state(id);
+    const VehicleState& b = parts->state(id);
+    ASSERT_EQ(a.p_W_m, b.p_W_m) << id;
+    ASSERT_EQ(a.v_W_mps, b.v_W_mps) << id;
+    ASSERT_EQ(a.q_WB.coeffs(), b.q_WB.coeffs()) << id;
+    ASSERT_EQ(a.omega_B_radps, b.omega_B_radps) << id;
+    ASSERT_EQ(whole->status(id).status, parts->status(id).status) << id;
+    ASSERT_EQ(whole->status(id).crash_time_s, parts->status(id).crash_time_s) << id;
+  }
+  EXPECT_EQ(parts->status(16).status, FlightStatus::kCrashed);
+  EXPECT_THROW((void)parts->cell_size(1), std::out_of_range);
 }
 
 // Runs a fixed scenario and returns every state bit.

@@ -1,8 +1,8 @@
 #include "servobench/server/engine/episode.h"
 
 #include <algorithm>
-#include <barrier>
 #include <array>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -90,19 +90,32 @@ struct VehicleRun {
   bool to_rotors = false;
   bool switched_off = false;
   VehicleRecording* recording = nullptr;
-  // This tick's row, complete after ApplyWrench; committed by CommitRow.
+  // This tick's row when no series is kept (else it is written in place at
+  // the end of recording->ticks, Row()); complete after ApplyWrench,
+  // committed by CommitRow.
   TickRecord row;
   bool row_pending = false;
   bool keep_series = true;
   std::unique_ptr<VehicleMetricsAccumulator> metrics;  // online metrics (EpisodeOptions::metrics)
 };
 
-// The finished row of the previous tick: into the series and/or the online metrics.
+// This tick's row: written in place at the end of the kept series (reserved
+// before the loop, so no copy and no allocation), else the vehicle's own.
+TickRecord& Row(VehicleRun& v) { return v.keep_series ? v.recording->ticks.back() : v.row; }
+
+// A fresh row for tick k (default values, as a new TickRecord).
+TickRecord& NewRow(VehicleRun& v) {
+  if (v.keep_series) return v.recording->ticks.emplace_back();
+  v.row = TickRecord{};
+  return v.row;
+}
+
+// The finished row of the previous tick: into the online metrics (it is
+// already in the series when that is kept).
 void CommitRow(VehicleRun& v) {
   if (!v.row_pending) return;
   v.row_pending = false;
-  if (v.keep_series) v.recording->ticks.push_back(v.row);
-  if (v.metrics) v.metrics->Add(v.row);
+  if (v.metrics) v.metrics->Add(Row(v));
 }
 
 // Starts segment s of vehicle v: goal image, controller goal and heading.
@@ -132,12 +145,11 @@ void StartSegment(VehicleRun& v, int s, std::int64_t tick, double time_s, const 
 
 // Steps 1-4 for one vehicle at tick k. Writes v.wrench and the tick's record.
 // 1. Segment bookkeeping, and the row with the tick's true state.
-TickRecord BeginTick(VehicleRun& v, std::int64_t k, double t, const phy::VehicleState& truth) {
+void BeginTick(VehicleRun& v, std::int64_t k, double t, const phy::VehicleState& truth, TickRecord& row) {
   while (v.segment + 1 < static_cast<int>(v.segments.size()) &&
          k >= v.segments[static_cast<std::size_t>(v.segment + 1)].first_tick) {
     StartSegment(v, v.segment + 1, k, t, truth);
   }
-  TickRecord row;
   row.t_s = t;
   row.segment = std::max(v.segment, 0);
   row.p_W_m = truth.p_W_m;
@@ -148,7 +160,6 @@ TickRecord BeginTick(VehicleRun& v, std::int64_t k, double t, const phy::Vehicle
   row.est_v_W_mps = truth.v_W_mps;  // replaced by the estimate (quadrotors)
   row.est_q_WB = truth.q_WB;
   row.est_omega_B_radps = truth.omega_B_radps;
-  return row;
 }
 
 // True (noise-free) pixels for the metrics, against the segment's goal image.
@@ -361,8 +372,8 @@ void ControllerTick(VehicleRun& v, std::int64_t k, double t, const phy::World& w
 void ControlTick(VehicleRun& v, std::int64_t k, double t, const phy::World& world, double h) {
   CommitRow(v);
   const phy::VehicleState& truth = v.kinematic ? v.kinematic_state : world.state(v.id);
-  v.row = BeginTick(v, k, t, truth);
-  TickRecord& row = v.row;
+  TickRecord& row = NewRow(v);
+  BeginTick(v, k, t, truth, row);
   RecordTruePixels(v, truth, row);
   Perceive(v, k, t, truth, row.segment);
   if (v.kinematic) {
@@ -555,7 +566,7 @@ std::int64_t SetUpVehicle(VehicleRun& v, const Scenario& scenario, int i, std::u
 void ApplyWrench(VehicleRun& v, phy::World& world) {
   if (v.kinematic) return;
   if (world.status(v.id).status == phy::FlightStatus::kCrashed) return;
-  TickRecord& row = v.row;
+  TickRecord& row = Row(v);
   if (v.to_rotors && !v.switched_off) {
     // Thrusts (clipped to the believed range by the tracker) through the believed mapping, as the mixer does.
     const phy::MixerParams& mixer = v.spec->controller.model.mixer;
@@ -605,61 +616,112 @@ bool RemoteExchange(std::vector<VehicleRun>& runs, RemoteControllers& remote, bo
   std::size_t next = 0;
   for (VehicleRun& v : runs) {
     if (next < active.size() && active[next].index == v.index) {
-      ApplyCommand(v, commands[next++], ctl::StepReport{}, t, v.row);
+      ApplyCommand(v, commands[next++], ctl::StepReport{}, t, Row(v));
     }
   }
   return true;
 }
 
-// The ticks of the episode; returns how many were recorded. One tick is one
-// TickPool::RunPhases of two phases:
-//   1. for every vehicle (any worker): the envelope check of the last step,
-//      the control tick (steps 1-4) and the mixer (step 5); alongside, as
-//      one more task, the world's merge sweep (World::PrepareStep, which
-//      reads the states after the last step and touches no command);
-//   2. for every physics cell (any worker): its control period (6).
-// So a tick has three barriers and no serial part but World::FinishStep and
-// the progress callback. Each vehicle's work and each cell's step are done
-// by one thread in a fixed order, so the results do not depend on the
-// number of threads. With remote vehicles, the client's exchange comes
-// between the control tick and the mixers: phase 1 without the mixers, the
-// exchange, the mixers and World::Step serially.
+// The fused tick's order of the vehicles and the cells' countdowns.
+struct CellSchedule {
+  int cells = -1;                                 // World::num_cells() the order was built for
+  std::vector<int> order;                         // indices into runs (see PlanCells)
+  std::vector<int> cell_of_run;                   // per run: its cell, -1 for a kinematic vehicle
+  std::unique_ptr<std::atomic<int>[]> remaining;  // per cell: its vehicles not yet commanded this tick
+};
+
+// After World::PrepareStep: the vehicles grouped by cell, the largest cells
+// first (so the last cell to become ready is a small one) and the
+// kinematic vehicles, which hold up no cell, last (they fill the other
+// workers' time while it steps); and every cell's countdown. Cells only
+// ever merge, so the grouping changes exactly when num_cells() does.
+void PlanCells(CellSchedule& s, const std::vector<VehicleRun>& runs, const phy::World& world) {
+  const int cells = world.num_cells();
+  if (cells != s.cells) {
+    s.cells = cells;
+    std::vector<int> by_size(static_cast<std::size_t>(cells));
+    for (int c = 0; c < cells; ++c) by_size[static_cast<std::size_t>(c)] = c;
+    std::stable_sort(by_size.begin(), by_size.end(),
+                     [&](int a, int b) { return world.cell_size(a) > world.cell_size(b); });
+    s.cell_of_run.assign(runs.size(), -1);
+    std::vector<std::vector<int>> members(static_cast<std::size_t>(cells));
+    for (std::size_t r = 0; r < runs.size(); ++r) {
+      if (runs[r].kinematic) continue;
+      s.cell_of_run[r] = world.cell_of(runs[r].id);
+      members[static_cast<std::size_t>(s.cell_of_run[r])].push_back(static_cast<int>(r));
+    }
+    s.order.clear();
+    for (const int c : by_size) {
+      for (const int r : members[static_cast<std::size_t>(c)]) s.order.push_back(r);
+    }
+    for (std::size_t r = 0; r < runs.size(); ++r) {
+      if (runs[r].kinematic) s.order.push_back(static_cast<int>(r));
+    }
+    s.remaining = std::make_unique<std::atomic<int>[]>(static_cast<std::size_t>(cells));
+  }
+  for (int c = 0; c < cells; ++c) s.remaining[static_cast<std::size_t>(c)].store(world.cell_size(c), std::memory_order_relaxed);
+}
+
+// The ticks of the episode; returns how many were recorded. A tick is the
+// merge sweep (World::PrepareStep, serial and short: it reads the states
+// after the last step), then one TickPool::RunPhases of one phase whose
+// tasks are the vehicles, handed out one at a time in PlanCells' order:
+// a vehicle's task does its envelope check of the last step, its control
+// tick (steps 1-4) and its mixer (step 5), and the task that commands the
+// last vehicle of a cell steps that cell's control period at once (6), while
+// the other workers go on with other vehicles. So a tick has two barriers
+// (the pool's start and end), no barrier between control and physics, and
+// nothing serial but the sweep, World::FinishStep and the progress
+// callback. Each vehicle's work and each cell's step are done by one
+// thread in a fixed order, and a cell is stepped only after all its
+// vehicles are commanded (an acq_rel countdown), so the results do not
+// depend on the number of threads. With remote vehicles, the client's
+// exchange comes between the control tick and the mixers: the control
+// ticks on the pool, the exchange, then the mixers and World::Step serially.
 std::int64_t FlyTicks(std::vector<VehicleRun>& runs, phy::World& world, TickPool& pool, const EpisodeOptions& options,
                       std::int64_t total_ticks, double h, bool has_remote) {
   const int num_vehicles = static_cast<int>(runs.size());
-  const bool fused = !has_remote;
   std::int64_t current_tick = 0;
   double current_time = 0.0;
   bool check_pending = false;  // a step not yet followed by the envelope checks
   double check_time = 0.0;     // the end of that step
-  const TickPool::Phase control{[&] { return num_vehicles + 1; },
-                                [&](int i) {
-                                  if (i == 0) {
-                                    if (fused) world.PrepareStep();
-                                    return;
-                                  }
-                                  VehicleRun& v = runs[static_cast<std::size_t>(i - 1)];
-                                  if (check_pending) CheckEnvelope(v, world, check_time);
-                                  ControlTick(v, current_tick, current_time, world, h);
-                                  if (fused) ApplyWrench(v, world);
-                                }};
-  const TickPool::Phase cells{[&] { return world.num_cells(); }, [&](int c) { world.StepCell(c); }};
-  const std::array<TickPool::Phase, 2> tick{control, cells};
+  CellSchedule schedule;
+  const std::array<TickPool::Phase, 1> fused{TickPool::Phase{
+      [&] { return num_vehicles; },
+      [&](int i) {
+        const int r = schedule.order[static_cast<std::size_t>(i)];
+        VehicleRun& v = runs[static_cast<std::size_t>(r)];
+        if (check_pending) CheckEnvelope(v, world, check_time);
+        ControlTick(v, current_tick, current_time, world, h);
+        ApplyWrench(v, world);
+        const int c = schedule.cell_of_run[static_cast<std::size_t>(r)];
+        if (c >= 0 && schedule.remaining[static_cast<std::size_t>(c)].fetch_sub(1, std::memory_order_acq_rel) == 1) {
+          world.StepCell(c);
+        }
+      }}};
+  const std::array<TickPool::Phase, 1> control{TickPool::Phase{[&] { return num_vehicles; },
+                                                               [&](int i) {
+                                                                 VehicleRun& v = runs[static_cast<std::size_t>(i)];
+                                                                 if (check_pending) CheckEnvelope(v, world, check_time);
+                                                                 ControlTick(v, current_tick, current_time, world, h);
+                                                               }}};
   const phy::ParallelFor parallel_for = [&pool](int count, const std::function<void(int)>& task) {
     pool.ParallelFor(count, task);
   };
   bool remote_started = false;
   const std::int64_t progress_every = std::max<std::int64_t>(1, total_ticks / 100);
-  std::int64_t k = 0;
+std::int64_t k = 0;
   for (; k < total_ticks; ++k) {
     if (options.cancel != nullptr && options.cancel->load(std::memory_order_relaxed)) break;
     current_tick = k;
     current_time = static_cast<double>(k) * h;
-    if (fused) {
-      pool.RunPhases(tick);
+    if (!has_remote) {
+      world.PrepareStep();
+      PlanCells(schedule, runs, world);
+      pool.RunPhases(fused);
       world.FinishStep();
     } else {
-      pool.RunPhases(std::span(tick).first(1));
+      pool.RunPhases(control);
       check_pending = false;
       if (!RemoteExchange(runs, *options.remote, remote_started, current_time, k)) {
         ++k;  // this tick is recorded
@@ -737,6 +799,7 @@ EpisodeRecording RunEpisode(const Scenario& scenario, const EpisodeOptions& opti
   const auto wall_end = std::chrono::steady_clock::now();
   out.sim_time_s = static_cast<double>(k) * h;
   out.wall_time_s = std::chrono::duration<double>(wall_end - wall_start).count();
+  out.pool_wait_s = pool.wait_times().after_phase_s[0];
   if (options.metrics != nullptr) {
     *options.metrics = RunMetricsHeader(out);
     for (const auto& v : runs) options.metrics->vehicles.push_back(v.metrics->Finish());

@@ -129,6 +129,12 @@ class World {
   [[nodiscard]] int num_vehicles() const;
   [[nodiscard]] int num_targets() const;
   [[nodiscard]] int num_cells() const;      // Bullet worlds the vehicles live in (see Cells above)
+  // The cell vehicle id lives in, and how many vehicles a cell holds
+  // (crashed ones included): fixed from one PrepareStep to the next, so a
+  // caller may start StepCell(c) as soon as the commands of the cell's
+  // vehicles are set, while other cells' vehicles are still being commanded.
+  [[nodiscard]] int cell_of(VehicleId id) const;
+  [[nodiscard]] int cell_size(int cell) const;
   [[nodiscard]] std::int64_t tick() const;  // control periods done
   [[nodiscard]] double time_s() const;      // tick() * control_period_s
   [[nodiscard]] const WorldParams& params() const;

@@ -143,6 +143,10 @@ struct EpisodeRecording {
   double sim_time_s = 0.0;
   double wall_time_s = 0.0;       // the loop only (not loading or writing)
   int threads = 1;
+  // Time the pool's workers spent waiting at the end of each tick for the
+  // others, summed over the workers (like wall_time_s, a measurement of the
+  // machine; zero on one thread).
+  double pool_wait_s = 0.0;
   // False when the run kept no time series (EpisodeOptions::keep_series):
   // every vehicle's ticks and feature_px are empty, the rest is complete.
   bool series_kept = true;
