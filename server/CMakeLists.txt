@@ -30,7 +30,7 @@ add_library(servobench_scenario scenario/src/scenario.cc scenario/src/vehicle_sp
 servobench_server_part(scenario)
 target_link_libraries(servobench_scenario PUBLIC servobench::controllers servobench::physics PRIVATE yaml-cpp)
 
-add_library(servobench_engine engine/src/episode.cc engine/src/rendered_frame.cc engine/src/metrics.cc engine/src/mc_stats.cc engine/src/mc_runner.cc
+add_library(servobench_engine engine/src/episode.cc engine/src/episode_tick.cc engine/src/rendered_frame.cc engine/src/metrics.cc engine/src/mc_stats.cc engine/src/mc_runner.cc
   engine/src/sobol_indices.cc engine/src/correlation_ratio.cc engine/src/effect_shape.cc
   engine/src/mc_sensitivity.cc engine/src/findings.cc)
 servobench_server_part(engine)
