@@ -70,6 +70,13 @@ LtvQp::LtvQp(int num_states, int horizon, int max_rows, const LtvQpOptions& opti
   a_ = Eigen::VectorXd::Zero(W);
   y_ = Eigen::VectorXd::Zero(W);
   r_ = Eigen::VectorXd::Zero(W);
+  batch_.assign(W, 0);
+  order_.assign(W, 0);
+  multi_pn_ = Eigen::MatrixXd::Zero(nz_, W);
+  multi_w_ = Eigen::MatrixXd::Zero(nz_, W);
+  multi_z_ = Eigen::MatrixXd::Zero(nz_, W);
+  multi_u_ = Eigen::MatrixXd::Zero(kNu, W);
+  multi_kff_ = Eigen::MatrixXd::Zero(kNu, static_cast<Eigen::Index>(W) * N_);
   g_.assign(max_rows, 0.0);
   in_set_.assign(max_rows, 0);
   elastic_.assign(max_rows, 0);
@@ -297,8 +304,10 @@ bool LtvQp::AddRow(int p, double sign) {
   return ok;
 }
 
-// Warm working set (rows flagged kLtvWarmActive): each enters with its H^-1 n
-// pass and one new row of the Gram factor, linearly dependent ones are
+// Warm working set (rows flagged kLtvWarmActive): their H^-1 n passes run
+// at once (DirectionPasses: one pass on a matrix of right-hand sides), then
+// each row enters with one new row of the Cholesky factor of the Gram
+// matrix (the factor built row by row), linearly dependent ones are
 // skipped, and the multipliers that make all of them active at once solve
 // L L^T lambda = -g(x_base). Rows whose multiplier leaves its box (< 0, or >
 // rho for a soft row) are dropped and the rest solved again, so the start is
@@ -306,29 +315,41 @@ bool LtvQp::AddRow(int p, double sign) {
 // feasible. The iterations then go on from it as from a cold start. Each
 // warm row counts as one iteration (LtvSolution::iterations: the work).
 void LtvQp::WarmWorkingSet() {
-  for (std::size_t r = 0; r < rows_.size() && m_ < options_.max_working_set; ++r) {
-    if (!(initial_elastic_[r] & kLtvWarmActive)) continue;
-    const double sign = elastic_[r] ? -1.0 : 1.0;  // an elastic row enters as its mirror
-    const int p = static_cast<int>(r);
-    ++sol_.iterations;  // one step of work, as an added row: its pass and its Gram row
-    DirectionPass(p, w_new_);
-    if (sign < 0.0) {
-      w_new_.u = -w_new_.u;
-      w_new_.z = -w_new_.z;
+  const int W = options_.max_working_set;
+  std::size_t r = 0;
+  while (m_ < W) {
+    // One batch: the next flagged rows, as many as may still enter; their
+    // H^-1 n passes at once into w_[m_..m_ + count).
+    int count = 0;
+    for (; r < rows_.size() && m_ + count < W; ++r)
+      if (initial_elastic_[r] & kLtvWarmActive) batch_[count++] = static_cast<int>(r);
+    if (count == 0) break;
+    sol_.iterations += count;  // one step of work each, as an added row: its pass and its Gram row
+    const int first = m_;
+    DirectionPasses(count, first);
+    for (int j = 0; j < count; ++j) {
+      const int p = batch_[j];
+      const double sign = elastic_[p] ? -1.0 : 1.0;  // an elastic row enters as its mirror
+      Trajectory& wp = w_[first + j];
+      if (sign < 0.0) {
+        wp.u = -wp.u;
+        wp.z = -wp.z;
+      }
+      // The next row of the Cholesky factor of the working set's Gram matrix.
+      for (int i = 0; i < m_; ++i) a_[i] = sign_[i] * RowLinear(rows_[active_[i]], wp);
+      y_.head(m_) = a_.head(m_);
+      chol_.topLeftCorner(m_, m_).triangularView<Eigen::Lower>().solveInPlace(y_.head(m_));
+      const double npw = RowLinear(rows_[p], wp) * sign;
+      const double ztn = npw - y_.head(m_).squaredNorm();
+      if (!(ztn > kDependent * std::max(npw, 1e-300))) continue;  // dependent on the rows already in
+      chol_.row(m_).head(m_) = y_.head(m_);
+      chol_(m_, m_) = std::sqrt(ztn);
+      std::swap(w_[m_], wp);  // m_ <= first + j: the slots between hold skipped rows
+      active_[m_] = p;
+      sign_[m_] = sign;
+      in_set_[p] = 1;
+      ++m_;
     }
-    for (int j = 0; j < m_; ++j) a_[j] = sign_[j] * RowLinear(rows_[active_[j]], w_new_);
-    y_.head(m_) = a_.head(m_);
-    chol_.topLeftCorner(m_, m_).triangularView<Eigen::Lower>().solveInPlace(y_.head(m_));
-    const double npw = RowLinear(rows_[p], w_new_) * sign;
-    const double ztn = npw - y_.head(m_).squaredNorm();
-    if (!(ztn > kDependent * std::max(npw, 1e-300))) continue;  // dependent on the rows already in
-    chol_.row(m_).head(m_) = y_.head(m_);
-    chol_(m_, m_) = std::sqrt(ztn);
-    std::swap(w_[m_], w_new_);
-    active_[m_] = p;
-    sign_[m_] = sign;
-    in_set_[p] = 1;
-    ++m_;
   }
   if (m_ == 0) return;
   EvaluateRowsAt(x_base_);

@@ -10,6 +10,7 @@
 // (lazyProduct): at these sizes Eigen's blocked GEMM/GEMV path costs more in
 // packing than in arithmetic. Both share the storage of the members
 // (LtvMatrix & co. store nz x nz contiguously), mapped at the compile-time size.
+#include <algorithm>
 #include <array>
 
 #include <Eigen/Cholesky>
@@ -69,32 +70,35 @@ struct Sparse {
 }  // namespace
 
 // out = A_k z, out = A_k^T w, A = [[A11, 0], [A21, A22]], A22 block diagonal
-// in blocks of d (d = f: one dense block; f = 0: A = A11 dense).
+// in blocks of d (d = f: one dense block; f = 0: A = A11 dense). z, w and
+// out are vectors or n x m matrices (DirectionPassesT: one column per row).
 template <int NZ, typename In, typename Out>
-void LtvQp::MulA(const LtvStage& s, const In& z, Out& out) const {
+void LtvQp::MulA(const LtvStage& s, const In& z, Out&& out) const {
   using Z = Sizes<NZ>;
   const int b = nb_, f = nz_ - nb_, d = db_ > 0 ? db_ : f;
   const auto A = MapAs<typename Z::Mat>(s.A.data(), nz_, nz_);
-  out.template head<Z::B>(b).noalias() = A.template topLeftCorner<Z::B, Z::B>(b, b).lazyProduct(z.template head<Z::B>(b));
+  out.template topRows<Z::B>(b).noalias() = A.template topLeftCorner<Z::B, Z::B>(b, b).lazyProduct(z.template topRows<Z::B>(b));
   if (f == 0) return;
-  out.template segment<Z::F>(b, f).noalias() = A.template bottomLeftCorner<Z::F, Z::B>(f, b).lazyProduct(z.template head<Z::B>(b));
+  out.template middleRows<Z::F>(b, f).noalias() =
+      A.template bottomLeftCorner<Z::F, Z::B>(f, b).lazyProduct(z.template topRows<Z::B>(b));
   for (int j = b; j < nz_; j += d)
-    out.template segment<Z::D>(j, d).noalias() += A.template block<Z::D, Z::D>(j, j, d, d).lazyProduct(z.template segment<Z::D>(j, d));
+    out.template middleRows<Z::D>(j, d).noalias() +=
+        A.template block<Z::D, Z::D>(j, j, d, d).lazyProduct(z.template middleRows<Z::D>(j, d));
 }
 
 template <int NZ, typename In, typename Out>
-void LtvQp::MulAT(const LtvStage& s, const In& w, Out& out) const {
+void LtvQp::MulAT(const LtvStage& s, const In& w, Out&& out) const {
   using Z = Sizes<NZ>;
   const int b = nb_, f = nz_ - nb_, d = db_ > 0 ? db_ : f;
   const auto A = MapAs<typename Z::Mat>(s.A.data(), nz_, nz_);
-  out.template head<Z::B>(b).noalias() =
-      A.template topLeftCorner<Z::B, Z::B>(b, b).transpose().lazyProduct(w.template head<Z::B>(b));
+  out.template topRows<Z::B>(b).noalias() =
+      A.template topLeftCorner<Z::B, Z::B>(b, b).transpose().lazyProduct(w.template topRows<Z::B>(b));
   if (f == 0) return;
-  out.template head<Z::B>(b).noalias() +=
-      A.template bottomLeftCorner<Z::F, Z::B>(f, b).transpose().lazyProduct(w.template segment<Z::F>(b, f));
+  out.template topRows<Z::B>(b).noalias() +=
+      A.template bottomLeftCorner<Z::F, Z::B>(f, b).transpose().lazyProduct(w.template middleRows<Z::F>(b, f));
   for (int j = b; j < nz_; j += d)
-    out.template segment<Z::D>(j, d).noalias() =
-        A.template block<Z::D, Z::D>(j, j, d, d).transpose().lazyProduct(w.template segment<Z::D>(j, d));
+    out.template middleRows<Z::D>(j, d).noalias() =
+        A.template block<Z::D, Z::D>(j, j, d, d).transpose().lazyProduct(w.template middleRows<Z::D>(j, d));
 }
 
 // Backward Riccati recursion of the time-varying problem (stage k uses P_{k+1}):
@@ -257,6 +261,79 @@ void LtvQp::DirectionPassT(int row, Trajectory& out) {
   ForwardPassT<NZ>(false, k_top, out);
 }
 
+// H^-1 n for the rows batch_[0..count) at once, into w_[first + j]: the
+// passes of DirectionPassT on an n x count matrix of right-hand sides, one
+// column per row, so every product is a small matrix product across the
+// columns instead of count matrix-vector products. The columns are ordered
+// by the last stage with a feedforward term (top: the row's stage for an
+// input row, one before it for a state row), latest first: at stage k the
+// columns with top >= k are a leading block, and only those are carried
+// (a column contributes nothing before its row's stage). The arithmetic per
+// column is that of DirectionPassT (the same up to the order of the sums).
+template <int NZ>
+void LtvQp::DirectionPassesT(int count, int first) {
+  using Z = Sizes<NZ>;
+  using Cols = Eigen::Matrix<double, NZ, Eigen::Dynamic>;
+  using InputCols = Eigen::Matrix<double, kNu, Eigen::Dynamic>;
+  const int b = nb_, n = nz_, W = options_.max_working_set;
+  auto top = [&](int j) { const LtvRow& r = rows_[batch_[j]]; return r.on_input ? r.stage : r.stage - 1; };
+  for (int j = 0; j < count; ++j) order_[j] = j;
+  std::sort(order_.begin(), order_.begin() + count, [&](int x, int y) { return top(x) > top(y) || (top(x) == top(y) && x < y); });
+  auto PN = MapAs<Cols>(multi_pn_.data(), n, count);
+  auto Wm = MapAs<Cols>(multi_w_.data(), n, count);
+  auto RHS = MapAs<InputCols>(multi_u_.data(), kNu, count);
+  PN.setZero();
+  int c = 0;  // columns started: top >= k
+  for (int k = top(order_[0]); k >= 0; --k) {
+    const int c0 = c;
+    while (c < count && top(order_[c]) == k) ++c;
+    const LtvStage& s = stages_[k];
+    const Sparse<Z::Max, kNu> B1(s.B.topRows(b));
+    // The rows joining here: -n as p_{k+1} (a state row at stage k + 1) or as
+    // the linear input term r_k (an input row at stage k).
+    for (int i = c0; i < c; ++i) {
+      const LtvRow& rw = rows_[batch_[order_[i]]];
+      if (!rw.on_input)
+        for (int e = 0; e < rw.count; ++e) PN(rw.index[e], i) -= rw.coef[e];
+    }
+    auto rhs = RHS.leftCols(c);
+    rhs.setZero();
+    B1.TransposeMultiplyAdd(PN.template topRows<Z::B>(b).leftCols(c), rhs);
+    for (int i = c0; i < c; ++i) {
+      const LtvRow& rw = rows_[batch_[order_[i]]];
+      if (rw.on_input)
+        for (int e = 0; e < rw.count; ++e) rhs(rw.index[e], i) -= rw.coef[e];
+    }
+    auto KFF = MapAs<InputCols>(multi_kff_.data() + static_cast<std::ptrdiff_t>(kNu) * W * k, kNu, c);
+    KFF.noalias() = -Sinv_[k].lazyProduct(rhs);
+    auto w = Wm.leftCols(c);
+    w = PN.leftCols(c);
+    w.noalias() += MapAs<typename Z::Mat4>(PB_[k].data(), n, kNu).lazyProduct(KFF);
+    MulAT<NZ>(s, w, PN.leftCols(c));
+  }
+  // Forward: U_k = K_k Z_k (+ KFF_k on the columns with top >= k), Z_{k+1} = A_k Z_k + B_k U_k.
+  auto Zk = MapAs<Cols>(multi_z_.data(), n, count);
+  auto U = MapAs<InputCols>(multi_u_.data(), kNu, count);
+  Zk.setZero();
+  for (int j = 0; j < count; ++j) w_[first + j].z.col(0).setZero();
+  c = count;
+  for (int k = 0; k < N_; ++k) {
+    const LtvStage& s = stages_[k];
+    while (c > 0 && top(order_[c - 1]) < k) --c;
+    U.noalias() = MapAs<typename Z::Gain>(K_[k].data(), kNu, n).lazyProduct(Zk);
+    U.leftCols(c) += MapAs<InputCols>(multi_kff_.data() + static_cast<std::ptrdiff_t>(kNu) * W * k, kNu, c);
+    MulA<NZ>(s, Zk, Wm);
+    Wm.template topRows<Z::B>(b).noalias() +=
+        MapAs<typename Z::Mat4>(s.B.data(), n, kNu).template topRows<Z::B>(b).lazyProduct(U);
+    Zk = Wm;
+    for (int i = 0; i < count; ++i) {
+      Trajectory& t = w_[first + order_[i]];
+      t.u.col(k) = U.col(i);
+      t.z.col(k + 1) = Zk.col(i);
+    }
+  }
+}
+
 // ltv_mpc.h's structure on a compile-time size (kNx + 2 n states, n = 1..8),
 // else the run-time sizes: f(std::integral_constant<int, NZ>).
 template <typename F>
@@ -286,6 +363,9 @@ void LtvQp::AffinePass(Trajectory& out) {
 }
 void LtvQp::DirectionPass(int row, Trajectory& out) {
   Dispatch([&](auto nz) { DirectionPassT<decltype(nz)::value>(row, out); });
+}
+void LtvQp::DirectionPasses(int count, int first) {
+  Dispatch([&](auto nz) { DirectionPassesT<decltype(nz)::value>(count, first); });
 }
 
 }  // namespace servobench::controllers

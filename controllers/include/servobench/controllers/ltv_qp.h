@@ -176,6 +176,7 @@ class LtvQp {
   bool Factor();
   void AffinePass(Trajectory& out);
   void DirectionPass(int row, Trajectory& out);
+  void DirectionPasses(int count, int first);  // H^-1 n of batch_[0..count) into w_[first..]
   template <typename F>
   decltype(auto) Dispatch(F&& f) const;
   template <int NZ>
@@ -185,11 +186,13 @@ class LtvQp {
   template <int NZ>
   void DirectionPassT(int row, Trajectory& out);
   template <int NZ>
+  void DirectionPassesT(int count, int first);
+  template <int NZ>
   void ForwardPassT(bool affine, int k_top, Trajectory& out) const;
   template <int NZ, typename In, typename Out>
-  void MulA(const LtvStage& s, const In& z, Out& out) const;
+  void MulA(const LtvStage& s, const In& z, Out&& out) const;
   template <int NZ, typename In, typename Out>
-  void MulAT(const LtvStage& s, const In& w, Out& out) const;
+  void MulAT(const LtvStage& s, const In& w, Out&& out) const;
   void AddRowTerm(int row, double multiplier);
   void ElasticBasePass();
   void AssemblePrimal(double lambda_p);
@@ -234,6 +237,10 @@ class LtvQp {
   Eigen::VectorXd lambda_;            // multipliers per position
   Eigen::MatrixXd chol_;              // Cholesky factor L of N_A^T H^-1 N_A, updated per add/drop
   Eigen::VectorXd a_, y_, r_;         // a = N_A^T H^-1 n_p, y = L^-1 a, r = L^-T y
+  // DirectionPasses: the rows of one batch, their column order, and the
+  // n x W (kNu x W) right-hand sides; kff per stage in kNu x W blocks.
+  std::vector<int> batch_, order_;
+  Eigen::MatrixXd multi_pn_, multi_w_, multi_z_, multi_u_, multi_kff_;
   std::vector<double> g_;
   std::vector<char> in_set_, elastic_, initial_elastic_;
   int m_ = 0;
