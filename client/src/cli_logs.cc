@@ -58,7 +58,8 @@ void AddIdentifyCommand(CLI::App& app, int& rc) {
       ->required();
   identify->add_option("--geometry", o->identify_options.geometry,
                        "YAML with the rotor geometry (top level or under rotors:): layout x|plus + arm_length_m, or\n"
-                       "list: [{position_m: [x, y, z], spin: cw|ccw} x 4] (body FLU, m); yaw_moment_per_thrust_m.\n"
+                       "list: [{position_m: [x, y, z], spin: cw|ccw[, yaw_moment_per_thrust_m: c_i]} x 4] (body FLU, m);\n"
+                       "yaw_moment_per_thrust_m (common; default the rotors' mean; the fit scales it, keeping c_i / c).\n"
                        "Default: a .ulg's CA_ROTOR* parameters (log export writes them as FILE.geometry.yaml), else\n"
                        "x, 0.25 m, 0.016 m")
       ->check(CLI::ExistingFile);

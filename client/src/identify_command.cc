@@ -95,8 +95,11 @@ json GeometryJson(const se::RotorGeometry& g) {
   if (g.layout == se::RotorLayout::kList) {
     out["list"] = json::array();
     for (std::size_t i = 0; i < 4; ++i) {
-      out["list"].push_back({{"position_m", {g.positions_m[i].x(), g.positions_m[i].y(), g.positions_m[i].z()}},
-                             {"spin", g.spin[i] > 0 ? "cw" : "ccw"}});
+      json rotor = {{"position_m", {g.positions_m[i].x(), g.positions_m[i].y(), g.positions_m[i].z()}},
+                    {"spin", g.spin[i] > 0 ? "cw" : "ccw"}};
+      if (g.rotor_yaw_moment_per_thrust_m[i]) rotor["yaw_moment_per_thrust_m"] = *g.rotor_yaw_moment_per_thrust_m[i];
+      if (g.rotor_max_thrust_n[i]) rotor["max_thrust_n"] = *g.rotor_max_thrust_n[i];
+      out["list"].push_back(rotor);
     }
   } else {
     out["layout"] = g.layout == se::RotorLayout::kX ? "x" : "plus";
@@ -107,10 +110,13 @@ json GeometryJson(const se::RotorGeometry& g) {
 
 namespace {
 
-// One rotor of `list:`: {position_m: [x, y, z], spin: cw|ccw, yaw_moment_per_thrust_m: c}.
+// One rotor of `list:`: {position_m: [x, y, z], spin: cw|ccw, yaw_moment_per_thrust_m: c_i, max_thrust_n: f}
+// (the scenario's rotors.list[j] keys); its c_i, or NaN when it gives none.
 Result<double> ReadListRotor(const YAML::Node& node, const std::string& where, se::RotorGeometry& g, std::size_t i) {
   if (!node.IsMap()) return Error(where + ": must be a map {position_m: [x, y, z], spin: cw|ccw, yaw_moment_per_thrust_m: c}");
   double c = std::nan("");
+  g.rotor_yaw_moment_per_thrust_m[i].reset();
+  g.rotor_max_thrust_n[i].reset();
   for (const auto& kv : node) {
     const std::string key = kv.first.as<std::string>();
     if (key == "position_m") {
@@ -122,16 +128,22 @@ Result<double> ReadListRotor(const YAML::Node& node, const std::string& where, s
       g.spin[i] = v == "cw" ? 1.0 : -1.0;
     } else if (key == "yaw_moment_per_thrust_m") {
       c = kv.second.as<double>();
-    } else if (key != "max_thrust_n" && key != "min_thrust_n") {
-      return Error(where + "." + key + ": unknown key (accepted: position_m, spin, yaw_moment_per_thrust_m)");
+      g.rotor_yaw_moment_per_thrust_m[i] = c;
+    } else if (key == "max_thrust_n") {
+      g.rotor_max_thrust_n[i] = kv.second.as<double>();  // checked by Validate; the fit does not use it
+    } else if (key != "min_thrust_n") {
+      return Error(where + "." + key +
+                   ": unknown key (accepted: position_m, spin, yaw_moment_per_thrust_m, max_thrust_n)");
     }
   }
   if (!node["position_m"] || !node["spin"]) return Error(where + ": needs position_m and spin");
   return c;
 }
 
-// `list:` of exactly 4 rotors; the common c is their mean when they give one.
-Status ReadRotorList(const YAML::Node& list, const std::string& prefix, se::RotorGeometry& g) {
+// `list:` of exactly 4 rotors; the common c is their mean when they give
+// one and the file gives no common value (the fit scales the common c and
+// keeps the rotors' ratios c_i / c).
+Status ReadRotorList(const YAML::Node& list, const std::string& prefix, bool common_given, se::RotorGeometry& g) {
   if (!list.IsSequence() || list.size() != 4) {
     return Error(prefix + "list: must be a list of 4 rotors (identification models quadrotors), got " +
                  std::to_string(list.IsSequence() ? list.size() : 0));
@@ -147,7 +159,7 @@ Status ReadRotorList(const YAML::Node& list, const std::string& prefix, se::Roto
       ++c_count;
     }
   }
-  if (c_count > 0) g.yaw_moment_per_thrust_m = c_sum / c_count;
+  if (c_count > 0 && !common_given) g.yaw_moment_per_thrust_m = c_sum / c_count;
   return {};
 }
 
@@ -190,7 +202,7 @@ Result<se::RotorGeometry> ReadGeometryFile(const fs::path& path) {
     }
     if (rotors["list"]) {
       if (rotors["layout"]) return fail(prefix + "list: give either layout or list, not both");
-      if (Status list = ReadRotorList(rotors["list"], prefix, g); !list) return fail(list.error().message);
+      if (Status list = ReadRotorList(rotors["list"], prefix, static_cast<bool>(rotors["yaw_moment_per_thrust_m"]), g); !list) return fail(list.error().message);
     }
   } catch (const YAML::Exception& e) {
     return fail(prefix + ": " + e.what());
@@ -208,7 +220,12 @@ std::string GeometryYaml(const se::RotorGeometry& g, std::string_view source) {
     for (std::size_t i = 0; i < 4; ++i) {
       out << YAML::Flow << YAML::BeginMap << YAML::Key << "position_m" << YAML::Value << YAML::Flow << YAML::BeginSeq;
       for (int a = 0; a < 3; ++a) out << Shortest(g.positions_m[i][a]);
-      out << YAML::EndSeq << YAML::Key << "spin" << YAML::Value << (g.spin[i] > 0 ? "cw" : "ccw") << YAML::EndMap;
+      out << YAML::EndSeq << YAML::Key << "spin" << YAML::Value << (g.spin[i] > 0 ? "cw" : "ccw");
+      if (g.rotor_yaw_moment_per_thrust_m[i])
+        out << YAML::Key << "yaw_moment_per_thrust_m" << YAML::Value << Shortest(*g.rotor_yaw_moment_per_thrust_m[i]);
+      if (g.rotor_max_thrust_n[i])
+        out << YAML::Key << "max_thrust_n" << YAML::Value << Shortest(*g.rotor_max_thrust_n[i]);
+      out << YAML::EndMap;
     }
     out << YAML::EndSeq;
   } else {

@@ -39,7 +39,7 @@ struct Data {
   std::vector<double> t;                      // row times
   std::array<std::vector<double>, 4> u;       // per rotor command
   std::array<Eigen::Vector3d, 4> p_B;         // rotor positions
-  std::array<double, 4> sigma{};              // spin signs
+  std::array<double, 4> sigma{};              // yaw weights sigma_i c_i / c (spin signs when c_i = c)
   bool quadratic = false;
   double u_center = 0.0;                      // throttle logs: the basis is centred here
   bool use_drag = false;
@@ -451,7 +451,7 @@ Result<std::vector<double>> LoadCommands(const FlightLog& log, ActuatorSignal ac
   const std::size_t n = s.size();
   d.mass_kg = options.mass_kg;
   d.p_B = RotorPositions(options.geometry);
-  d.sigma = RotorSpinSigns(options.geometry);
+  d.sigma = RotorYawWeights(options.geometry);  // per-rotor c_i: their ratios fixed, c fitted
   d.quadratic = actuator == ActuatorSignal::kMotorThrottle;
   d.use_drag = options.estimate_linear_drag && log.columns.velocity;
   d.t.resize(n);

@@ -537,10 +537,13 @@ Px4Geometry GeometryFromPx4Parameters(const std::map<std::string, double>& param
     km_max = std::max(km_max, std::abs(*km));
   }
   g.yaw_moment_per_thrust_m = km_sum / 4.0;
+  const bool km_differ = km_max > km_min * 1.0001;
+  for (std::size_t i = 0; i < 4 && km_differ; ++i)
+    g.rotor_yaw_moment_per_thrust_m[i] = std::abs(*get("CA_ROTOR" + std::to_string(motor_order[i]) + "_KM"));
   if (auto err = g.Validate("CA_ROTOR*: ")) return {std::nullopt, *err};
   std::string note = "from the log's CA_ROTOR* parameters";
-  if (km_max > km_min * 1.0001) note += " (the rotors' |KM| differ, " + std::to_string(km_min) + " to " +
-                                        std::to_string(km_max) + " m; their mean is used)";
+  if (km_differ) note += " (the rotors' |KM| differ, " + std::to_string(km_min) + " to " + std::to_string(km_max) +
+                         " m: kept per rotor, their mean is the common c)";
   return {g, note};
 }
 

@@ -12,11 +12,11 @@ namespace {
 
 // Largest s in [0, 1] with lo <= base + s * dir <= hi componentwise, given
 // that base itself lies within the bounds.
-double LargestFeasibleScale(const RotorThrusts& base, const RotorThrusts& dir, double lo, double hi) {
+double LargestFeasibleScale(const RotorThrusts& base, const RotorThrusts& dir, double lo, const RotorThrusts& hi) {
   double s = 1.0;
   for (int i = 0; i < kNumRotors; ++i) {
     if (dir[i] > 0.0) {
-      s = std::min(s, (hi - base[i]) / dir[i]);
+      s = std::min(s, (hi[i] - base[i]) / dir[i]);
     } else if (dir[i] < 0.0) {
       s = std::min(s, (lo - base[i]) / dir[i]);
     }
@@ -38,6 +38,14 @@ std::optional<std::string> MixerParams::Validate(std::string_view prefix) const 
        << max_rotor_thrust_n;
     return os.str();
   }
+  for (std::size_t i = 0; i < geometry.rotor_max_thrust_n.size(); ++i) {
+    const auto& own = geometry.rotor_max_thrust_n[i];
+    if (own && !(*own > min_rotor_thrust_n)) {
+      os << prefix << "geometry.list[" << i << "].max_thrust_n: must be > min_rotor_thrust_n = " << min_rotor_thrust_n
+         << ", got " << *own;
+      return os.str();
+    }
+  }
   if (!(thrust_scale > 0.2 && thrust_scale <= 5.0)) {
     os << prefix << "thrust_scale: must be in (0.2, 5], got " << thrust_scale;
     return os.str();
@@ -55,16 +63,17 @@ Mixer::Mixer(const MixerParams& params) : params_(params) {
   allocation_ = AllocationMatrix(params.geometry);
   inverse_allocation_ = allocation_.inverse();
   hover_shares_ = HoverShares(params.geometry);
+  max_rotor_thrust_n_ = RotorMaxThrusts(params.geometry, params.max_rotor_thrust_n);
   // The thrust range in which h nu_z keeps every rotor within its limits
   // (4 f_min .. 4 f_max on the x/+ frames, exactly: h_i = 1/4).
   min_total_thrust_n_ = params.min_rotor_thrust_n / hover_shares_.minCoeff();
-  max_total_thrust_n_ = params.max_rotor_thrust_n / hover_shares_.maxCoeff();
+  max_total_thrust_n_ = MaxTorqueFreeThrust(params.geometry, params.max_rotor_thrust_n);
 }
 
 MixResult Mixer::Mix(const Wrench& command) const {
   MixResult r;
   const double lo = params_.min_rotor_thrust_n;
-  const double hi = params_.max_rotor_thrust_n;
+  const RotorThrusts& hi = max_rotor_thrust_n_;
   const double nu_z = std::clamp(command[3], min_total_thrust_n_, max_total_thrust_n_);
   r.thrust_clamped = nu_z != command[3];
 

@@ -59,17 +59,17 @@ std::optional<std::string> RotorParams::Validate(std::string_view prefix) const 
   return std::nullopt;
 }
 
-double ThrustCurve(const RotorParams& rotor, double command_n) {
+double ThrustCurve(const RotorParams& rotor, double command_n, double max_thrust_n) {
   const auto& k = rotor.thrust_curve;
-  const double f_max = rotor.max_thrust_n;
+  const double f_max = max_thrust_n;
   // With k = [0, 1, 0] this is 0 + c + 0 == c exactly (the model before the curve existed).
   const double c = k[2] != 0.0 ? std::clamp(command_n, 0.0, f_max) : command_n;
   return k[0] * f_max + k[1] * c + k[2] * (c * c / f_max);
 }
 
-double TrueThrustTarget(const RotorParams& rotor, double command_n) {
-  return std::clamp(rotor.thrust_scale * ThrustCurve(rotor, command_n) + rotor.thrust_offset_n, rotor.min_thrust_n,
-                    rotor.max_thrust_n);
+double TrueThrustTarget(const RotorParams& rotor, double command_n, double max_thrust_n) {
+  return std::clamp(rotor.thrust_scale * ThrustCurve(rotor, command_n, max_thrust_n) + rotor.thrust_offset_n,
+                    rotor.min_thrust_n, max_thrust_n);
 }
 
 double RotorLagFactor(double time_constant_s, double step_s) {

@@ -1,5 +1,6 @@
 #include "servobench/physics/vehicle.h"
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -49,11 +50,31 @@ std::optional<std::string> VehicleParams::Validate(double gravity_mps2) const {
   if (auto err = body.Validate()) return err;
   if (auto err = rotor_geometry.Validate("rotor_geometry.")) return err;
   if (auto err = rotor.Validate()) return err;
-  if (auto err = mixer.Validate()) return err;
   const double hover_n = body.mass_kg * gravity_mps2;
-  // Whatever the true mapping, a rotor never exceeds max_thrust_n; hovering
+  // Whatever the true mapping, a rotor never exceeds its max_thrust_n; hovering
   // puts h_i m g on rotor i (h = HoverShares, 1/4 each on the x/+ frames).
-  const double max_share = HoverShares(rotor_geometry).maxCoeff();
+  const Eigen::Vector4d shares = HoverShares(rotor_geometry);
+  double max_share = 0.0;  // among the rotors with the common limit
+  for (std::size_t i = 0; i < rotor_geometry.rotor_max_thrust_n.size(); ++i) {
+    const auto& own = rotor_geometry.rotor_max_thrust_n[i];
+    const double h = shares[static_cast<Eigen::Index>(i)];
+    if (!own) {
+      max_share = std::max(max_share, h);
+      continue;
+    }
+    std::ostringstream os;
+    if (!(*own > rotor.min_thrust_n)) {
+      os << "rotor_geometry.list[" << i << "].max_thrust_n: must be > min_thrust_n = " << rotor.min_thrust_n
+         << ", got " << *own;
+      return os.str();
+    }
+    if (*own < h * hover_n) {
+      os << "rotor_geometry.list[" << i << "].max_thrust_n: the vehicle cannot hover, this rotor carries " << h
+         << " of m g = " << hover_n << " N, i.e. needs max_thrust_n >= " << h * hover_n << ", got " << *own;
+      return os.str();
+    }
+  }
+  if (auto err = mixer.Validate()) return err;
   if (rotor.max_thrust_n < max_share * hover_n) {
     std::ostringstream os;
     if (rotor_geometry.layout == RotorLayout::kList) {
@@ -79,12 +100,14 @@ VehicleModel::VehicleModel(const VehicleParams& params, double physics_step_s, d
       }()),
       rotor_p_B_(RotorPositionsB(params.rotor_geometry)),
       true_allocation_(AllocationMatrix(params.rotor_geometry)),
+      rotor_max_thrust_n_(RotorMaxThrusts(params.rotor_geometry, params.rotor.max_thrust_n)),
+      yaw_weights_(RotorYawWeights(params.rotor_geometry)),
       lag_factor_(RotorLagFactor(params.rotor.up_time_constant_s(), physics_step_s)),
       down_lag_factor_(RotorLagFactor(params.rotor.down_time_constant_s(), physics_step_s)) {}
 
 void VehicleModel::StepRotors(const RotorThrusts& command_n, RotorThrusts& thrust_n) const {
   for (int i = 0; i < kNumRotors; ++i) {
-    const double target = TrueThrustTarget(params_.rotor, command_n[i]);
+    const double target = TrueThrustTarget(params_.rotor, command_n[i], rotor_max_thrust_n_[i]);
     thrust_n[i] = StepRotorLag(params_.rotor.lag, thrust_n[i], target, lag_factor_, down_lag_factor_);
   }
 }

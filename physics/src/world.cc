@@ -194,11 +194,11 @@ struct World::Impl {
     m.StepRotors(v.command_n, v.thrust_n);
     const btMatrix3x3& R = v.body->getWorldTransform().getBasis();
     const btVector3 z_W = R.getColumn(2);
-    const auto sigma = RotorSpinSigns(m.params().rotor_geometry);
+    const auto& weight = m.yaw_weights();  // sigma_i c_i / c: sigma_i exactly when c_i is the common c
     double yaw_moment = 0.0;
     for (int i = 0; i < kNumRotors; ++i) {
       v.body->applyForce(z_W * v.thrust_n[i], R * v.rotor_p_B[static_cast<size_t>(i)]);
-      yaw_moment += sigma[static_cast<size_t>(i)] * v.thrust_n[i];
+      yaw_moment += weight[static_cast<size_t>(i)] * v.thrust_n[i];
     }
     v.body->applyTorque(z_W * (yaw_moment * m.params().rotor_geometry.yaw_moment_per_thrust_m));
     const double drag = m.params().body.linear_drag_ns_per_m;

@@ -117,6 +117,82 @@ TEST(TorqueBoundsTest, BoxIsInsideTheExactRotorLimitsForRandomGeometries) {
   EXPECT_GT(checked, 400);
 }
 
+// RandomGeometry with each rotor's own c_i (0.5..1.5 of the common c) and
+// upper limit (6..12 N), as PX4's CA_ROTOR{i}_KM and unequal motors give.
+RotorGeometry RandomUnequalGeometry(std::mt19937_64& rng) {
+  RotorGeometry g = RandomGeometry(rng);
+  std::uniform_real_distribution<double> ratio(0.5, 1.5), limit(6.0, 12.0);
+  for (std::size_t i = 0; i < 4; ++i) {
+    g.rotor_yaw_moment_per_thrust_m[i] = ratio(rng) * g.yaw_moment_per_thrust_m;
+    g.rotor_max_thrust_n[i] = limit(rng);
+  }
+  return g;
+}
+
+// How (8) is derived from per-rotor limits, checked against the exact set
+// {w : 0 <= A^-1 w <= f_max,i}: nu_max = MaxTorqueFreeThrust is the largest
+// torque-free thrust (one rotor exactly at its own limit there); the box
+// k nu (k from the allocation with the c_i) stays above every rotor's lower
+// limit at any thrust, and inside every rotor's own upper limit up to
+// nu_max / (1 + kRollPitchShare); between that and nu_max the box can ask a
+// rotor for more than it has (the form of (8) is a cone in nu_z) and the
+// mixer's priorities scale roll/pitch; at nu_max itself it does.
+TEST(TorqueBoundsTest, PerRotorLimitsGiveTheThrustBoundAndABoxInsideTheExactSet) {
+  std::mt19937_64 rng(23);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  const double common_max_n = 9.0;
+  int checked = 0;
+  for (int trial = 0; trial < 500; ++trial) {
+    const RotorGeometry g = RandomUnequalGeometry(rng);
+    if (g.Validate()) continue;
+    ++checked;
+    const Eigen::Vector4d f_max = RotorMaxThrusts(g, common_max_n);
+    const double nu_max = MaxTorqueFreeThrust(g, common_max_n);
+    const Eigen::Vector4d at_top = Thrusts(g, Eigen::Vector4d(0, 0, 0, nu_max));
+    EXPECT_LE((at_top - f_max).maxCoeff(), 1e-12 * nu_max) << trial;
+    EXPECT_NEAR((at_top - f_max).maxCoeff(), 0.0, 1e-12 * nu_max) << trial;
+    const Eigen::Vector2d k = RollPitchTorquePerThrust(g);
+    const double nu_full = nu_max / (1.0 + kRollPitchShare);
+    bool top_corner_exceeds = false;
+    for (const double sx : {-1.0, 1.0}) {
+      for (const double sy : {-1.0, 1.0}) {
+        const double nu = unit(rng) * nu_full;
+        const Eigen::Vector4d f = Thrusts(g, Eigen::Vector4d(sx * k[0] * nu, sy * k[1] * nu, 0.0, nu));
+        EXPECT_GE(f.minCoeff(), -1e-12 * nu_max) << trial;
+        EXPECT_LE((f - f_max).maxCoeff(), 1e-12 * nu_max) << trial << " nu " << nu;
+        const Eigen::Vector4d top =
+            Thrusts(g, Eigen::Vector4d(sx * k[0] * nu_max, sy * k[1] * nu_max, 0.0, nu_max));
+        EXPECT_GE(top.minCoeff(), -1e-12 * nu_max) << trial;
+        top_corner_exceeds |= (top - f_max).maxCoeff() > 1e-9;
+      }
+    }
+    EXPECT_TRUE(top_corner_exceeds) << trial;
+  }
+  EXPECT_GT(checked, 400);
+}
+
+TEST(TorqueBoundsTest, CommonValuesGiveBitIdenticalAllocationAndBounds) {
+  // Keys absent must reproduce the model from before the per-rotor keys,
+  // bit for bit (every shipped scenario's metrics depend on it); giving every
+  // rotor the common value explicitly must too.
+  std::mt19937_64 rng(29);
+  for (int trial = 0; trial < 100; ++trial) {
+    const RotorGeometry g = RandomGeometry(rng);
+    if (g.Validate()) continue;
+    RotorGeometry explicit_common = g;
+    for (std::size_t i = 0; i < 4; ++i) {
+      explicit_common.rotor_yaw_moment_per_thrust_m[i] = g.yaw_moment_per_thrust_m;
+      explicit_common.rotor_max_thrust_n[i] = 9.0;
+    }
+    const auto sigma = RotorSpinSigns(g);
+    const auto weights = RotorYawWeights(explicit_common);
+    for (std::size_t i = 0; i < 4; ++i) EXPECT_EQ(weights[i], sigma[i]);
+    EXPECT_EQ(Allocation(g), Allocation(explicit_common));
+    EXPECT_EQ(RollPitchTorquePerThrust(g), RollPitchTorquePerThrust(explicit_common));
+    EXPECT_EQ(MaxTorqueFreeThrust(explicit_common, 9.0), 9.0 / HoverShares(g).maxCoeff());
+  }
+}
+
 // The MPC with these coefficients: a large attitude error drives the torque
 // rows active, and every planned input is a wrench the rotors can produce.
 TEST(TorqueBoundsTest, MpcPlansOnlyWrenchesTheRotorsCanProduce) {
@@ -150,6 +226,46 @@ TEST(TorqueBoundsTest, MpcPlansOnlyWrenchesTheRotorsCanProduce) {
   for (const controllers::Input& du : sol.du) {
     const Eigen::Vector4d f = Thrusts(iris, Eigen::Vector4d(du[0], du[1], du[2], mg + du[3]));
     EXPECT_GE(f.minCoeff(), -1e-9) << du.transpose();
+  }
+}
+
+// The same with unequal propellers (c_i) and motors (limits): the MPC's rows
+// from the per-rotor values (k from the allocation with the c_i, nu_max from
+// MaxTorqueFreeThrust as the scenario reader sets them) plan only wrenches
+// within every rotor's own limits.
+TEST(TorqueBoundsTest, MpcWithPerRotorValuesPlansWithinEachRotorsOwnLimits) {
+  RotorGeometry iris;
+  iris.layout = RotorLayout::kList;
+  iris.positions_m = {Eigen::Vector3d(0.13, -0.22, 0), Eigen::Vector3d(-0.13, 0.20, 0), Eigen::Vector3d(0.13, 0.22, 0),
+                      Eigen::Vector3d(-0.13, -0.20, 0)};
+  iris.yaw_moment_per_thrust_m = 0.05;
+  iris.rotor_yaw_moment_per_thrust_m = {0.06, 0.05, 0.045, 0.055};
+  iris.rotor_max_thrust_n = {7.0, 8.0, 9.0, 6.5};
+  ASSERT_FALSE(iris.Validate());
+  controllers::QuadrotorParams params;
+  params.inertia_kgm2 = Eigen::Vector3d(0.029, 0.029, 0.055);
+  const auto lin = controllers::LinearizeAtHover(params);
+  const controllers::DiscreteLinearModel model = controllers::DiscretizeZoh(lin.A_c, lin.B_c, 0.01);
+  controllers::MpcOptions options;
+  const Eigen::Vector2d k = RollPitchTorquePerThrust(iris);
+  options.torque_per_thrust_m = std::array<double, 2>{k.x(), k.y()};
+  options.yaw_torque_limit_nm = 0.05;
+  const double mg = params.HoverThrustN();
+  options.max_thrust_to_weight = std::min(options.max_thrust_to_weight, MaxTorqueFreeThrust(iris, 9.0) / mg);
+  const auto qp = testing::ValueOrFail(controllers::MpcQp::Create(model, params, options));
+  controllers::MpcWorkspace ws(*qp);
+  controllers::State x0 = controllers::State::Zero();
+  x0[3] = 0.3, x0[4] = -0.3, x0[5] = 0.1;
+  const controllers::State hover = controllers::State::Zero();
+  const controllers::MpcSolution& sol = qp->Solve(x0, {&hover, 1}, ws);
+  ASSERT_EQ(sol.status, controllers::MpcSolution::Status::kSolved);
+  const Eigen::Vector4d f_max = RotorMaxThrusts(iris, 9.0);
+  const double nu_full = MaxTorqueFreeThrust(iris, 9.0) / (1.0 + kRollPitchShare);
+  for (const controllers::Input& du : sol.du) {
+    ASSERT_LE(mg + du[3], nu_full);  // where the box is inside the upper limits (test above)
+    const Eigen::Vector4d f = Thrusts(iris, Eigen::Vector4d(du[0], du[1], du[2], mg + du[3]));
+    EXPECT_GE(f.minCoeff(), -1e-9) << du.transpose();
+    EXPECT_LE((f - f_max).maxCoeff(), 1e-9) << du.transpose();
   }
 }
 

@@ -3,6 +3,7 @@
 #include "servobench/physics/mixer.h"
 
 #include <array>
+#include <cmath>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -171,6 +172,69 @@ TEST(MixerListTest, OffsetCentreOfMassRoundTripsAndHoversWithoutTorque) {
   EXPECT_NEAR(high.achieved[3], 9.0 / h.maxCoeff(), 1e-9);
   EXPECT_NEAR(high.thrusts_n.maxCoeff(), 9.0, 1e-9);
   EXPECT_LT(high.achieved.head<3>().norm(), 1e-9);
+}
+
+// Per-rotor c_i and limits (an Iris-type frame whose propellers differ): the
+// allocation's yaw row must be sigma_i c_i, mixing must round-trip inside the
+// rotors' own limits, and no rotor may be driven past its own limit, however
+// large the command.
+TEST(MixerListTest, UnequalRotorYawMomentsAndLimitsRoundTripAndBindPerRotor) {
+  MixerParams p = Params(RotorLayout::kList);
+  p.geometry.yaw_moment_per_thrust_m = 0.05;
+  const std::array<double, 4> c = {0.06, 0.045, 0.05, 0.04};
+  const std::array<double, 4> f_max = {8.0, 9.0, 10.0, 7.0};
+  for (std::size_t i = 0; i < 4; ++i) {
+    p.geometry.rotor_yaw_moment_per_thrust_m[i] = c[i];
+    p.geometry.rotor_max_thrust_n[i] = f_max[i];
+  }
+  ASSERT_FALSE(p.Validate().has_value()) << *p.Validate();
+  const Mixer mixer(p);
+  for (int i = 0; i < 4; ++i) {
+    EXPECT_DOUBLE_EQ(mixer.Allocate(RotorThrusts::Unit(i))[2],
+                     p.geometry.spin[static_cast<std::size_t>(i)] * c[static_cast<std::size_t>(i)]);
+  }
+  const Eigen::Vector4d h = HoverShares(p.geometry);
+  std::mt19937_64 rng(17);
+  std::uniform_real_distribution<double> thrust(0.5, 6.5), torque(-0.4, 0.4), yaw(-0.2, 0.2), total(5.0, 40.0);
+  int checked = 0;
+  for (int i = 0; i < 500; ++i) {
+    const RotorThrusts f(thrust(rng), thrust(rng), thrust(rng), thrust(rng));
+    const MixResult r = mixer.Mix(mixer.Allocate(f));
+    if (r.saturated()) continue;
+    ++checked;
+    EXPECT_LT((r.thrusts_n - f).norm(), 1e-10) << f.transpose();
+  }
+  EXPECT_GT(checked, 300);
+  for (int i = 0; i < 500; ++i) {
+    const MixResult r = mixer.Mix(Wrench(torque(rng), torque(rng), yaw(rng), total(rng)));
+    for (int j = 0; j < 4; ++j) {
+      EXPECT_LE(r.thrusts_n[j], f_max[static_cast<std::size_t>(j)]) << j;
+      EXPECT_GE(r.thrusts_n[j], 0.0) << j;
+    }
+  }
+  // The torque-free thrust tops out where the first rotor meets its own limit.
+  const MixResult high = mixer.Mix(Wrench(0, 0, 0, 100.0));
+  EXPECT_TRUE(high.thrust_clamped);
+  double nu_top = INFINITY;
+  for (int j = 0; j < 4; ++j) nu_top = std::min(nu_top, f_max[static_cast<std::size_t>(j)] / h[j]);
+  EXPECT_NEAR(high.achieved[3], nu_top, 1e-9);
+  EXPECT_LT(high.achieved.head<3>().norm(), 1e-9);
+  EXPECT_NEAR((Eigen::Map<const Eigen::Vector4d>(f_max.data()) - high.thrusts_n).minCoeff(), 0.0, 1e-9);
+}
+
+TEST(MixerParamsTest, RejectsAPerRotorLimitAtOrBelowTheMinimumNamingTheRotor) {
+  MixerParams p = Params(RotorLayout::kList);
+  p.min_rotor_thrust_n = 0.5;
+  p.geometry.rotor_max_thrust_n[1] = 0.5;
+  ASSERT_TRUE(p.Validate().has_value());
+  EXPECT_NE(p.Validate()->find("mixer.geometry.list[1].max_thrust_n: must be > min_rotor_thrust_n"),
+            std::string::npos)
+      << *p.Validate();
+  p.geometry.rotor_max_thrust_n[1] = std::nan("");
+  EXPECT_NE(p.Validate()->find("list[1].max_thrust_n: must be > 0 and finite"), std::string::npos) << *p.Validate();
+  p.geometry.rotor_max_thrust_n[1].reset();
+  p.geometry.rotor_yaw_moment_per_thrust_m[3] = -0.01;
+  EXPECT_NE(p.Validate()->find("list[3].yaw_moment_per_thrust_m: must be > 0"), std::string::npos) << *p.Validate();
 }
 
 INSTANTIATE_TEST_SUITE_P(Layouts, MixerLayoutTest,

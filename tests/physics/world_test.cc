@@ -3,6 +3,7 @@
 // integrator), never with the simulator itself.
 #include "servobench/physics/world.h"
 
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <functional>
@@ -134,6 +135,53 @@ TEST(WorldTest, ListedRotorPushesWithItsOwnLeverArmAndSpin) {
   const Eigen::Vector3d w = world.state(id).omega_B_radps;
   const Eigen::Vector3d expected = tau.cwiseQuotient(p.body.inertia_kgm2) * world.time_s();
   EXPECT_LT((w - expected).norm(), 1e-6 * expected.norm()) << w.transpose() << " vs " << expected.transpose();
+}
+
+TEST(WorldTest, HoverWithUnequalRotorYawMomentsYawsAsSumOfSigmaCiFi) {
+  // Per-rotor c_i (PX4's CA_ROTOR{i}_KM differ between propellers): equal
+  // thrusts on the X frame written as a list give no roll or pitch torque,
+  // and the yaw reaction sum_i sigma_i c_i f must spin the body up at
+  // tau_z / Izz (pure z spin: omega x M omega = 0), computed here by hand.
+  World world(NoGround());
+  VehicleParams p = NoLag();
+  const std::array<double, 4> c = {0.05, 0.03, 0.04, 0.045};
+  p.rotor_geometry.layout = RotorLayout::kList;
+  const double d = 0.25 / std::sqrt(2.0);
+  p.rotor_geometry.positions_m = {Eigen::Vector3d(d, -d, 0), Eigen::Vector3d(-d, d, 0), Eigen::Vector3d(d, d, 0),
+                                  Eigen::Vector3d(-d, -d, 0)};
+  p.rotor_geometry.spin = {-1.0, -1.0, 1.0, 1.0};
+  for (std::size_t i = 0; i < 4; ++i) p.rotor_geometry.rotor_yaw_moment_per_thrust_m[i] = c[i];
+  p.mixer.geometry = p.rotor_geometry;
+  const double f = p.body.mass_kg * kG / 4.0;
+  const VehicleId id = world.AddVehicle(p, At(0, 0, 50, RotorThrusts::Constant(f)));
+  world.SetRotorCommands(id, RotorThrusts::Constant(f));
+  for (int k = 0; k < 50; ++k) world.Step();
+  const double tau_z = (-c[0] - c[1] + c[2] + c[3]) * f;  // +0.005 f N m
+  const Eigen::Vector3d w = world.state(id).omega_B_radps;
+  const double expected = tau_z / p.body.inertia_kgm2.z() * world.time_s();
+  EXPECT_NEAR(w.z(), expected, 1e-6 * std::abs(expected));
+  EXPECT_LT(w.head<2>().norm(), 1e-9);
+  EXPECT_NEAR(world.state(id).p_W_m.z(), 50.0, 1e-6);  // still hovering
+}
+
+TEST(WorldTest, RotorWithItsOwnLimitSaturatesThere) {
+  // A listed rotor's own max_thrust_n clamps that rotor alone: the other
+  // three keep the common limit.
+  World world(NoGround());
+  VehicleParams p = NoLag();
+  p.rotor_geometry.layout = RotorLayout::kList;
+  const double d = 0.25 / std::sqrt(2.0);
+  p.rotor_geometry.positions_m = {Eigen::Vector3d(d, -d, 0), Eigen::Vector3d(-d, d, 0), Eigen::Vector3d(d, d, 0),
+                                  Eigen::Vector3d(-d, -d, 0)};
+  p.rotor_geometry.rotor_max_thrust_n[2] = 6.0;
+  p.mixer.geometry = p.rotor_geometry;
+  const VehicleId id = world.AddVehicle(p, At(0, 0, 50, RotorThrusts::Constant(4.0)));
+  world.SetRotorCommands(id, RotorThrusts::Constant(8.0));
+  world.Step();
+  const RotorThrusts f = world.rotor_thrusts_n(id);
+  EXPECT_EQ(f[2], 6.0);
+  EXPECT_EQ(f[0], 8.0);
+  EXPECT_EQ(f[3], 8.0);
 }
 
 // Torque-free Euler equations M w_dot = -w x M w, integrated with RK4 (independent of Bullet).

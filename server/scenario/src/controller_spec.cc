@@ -117,8 +117,11 @@ void ParsePid(const YAML::Node& node, const std::string& path, controllers::Casc
 
 // Thrust and torque limits consistent with the believed rotors unless given:
 // the MPC's nu_max = max_thrust_to_weight m g never exceeds the largest
-// torque-free thrust the believed rotors deliver (f_max / max_i h_i, 4 f_max
-// on the x/+ frames: h = HoverShares), nu_min = f_min / min_i h_i (4 f_min).
+// torque-free thrust the believed rotors deliver (min_i f_max,i / h_i with
+// each rotor's own limit, MaxTorqueFreeThrust; 4 f_max on the x/+ frames:
+// h = HoverShares), nu_min = f_min / min_i h_i (4 f_min). Per-rotor c_i
+// enter k_x, k_y through the allocation (its inverse's roll/pitch columns
+// carry no yaw torque, so they depend on the c_i).
 // Roll/pitch torque per thrust: a_l / 4 of the believed arm length on the
 // x/+ frames (the paper's (8)); for a listed geometry the per-axis inner box
 // of RollPitchTorquePerThrust, and arm_length_m = 4 min(k) for the code
@@ -142,7 +145,7 @@ void DefaultLimitsFromBelief(const BelievedModel& model, double gravity_mps2, co
   if (!given.min_thrust) options.min_thrust_n = model.mixer.min_rotor_thrust_n / shares.minCoeff();
   if (!given.max_thrust_to_weight && hover_n > 0.0) {
     options.max_thrust_to_weight =
-        std::min(defaults.max_thrust_to_weight, model.mixer.max_rotor_thrust_n / shares.maxCoeff() / hover_n);
+        std::min(defaults.max_thrust_to_weight, MaxTorqueFreeThrust(geometry, model.mixer.max_rotor_thrust_n) / hover_n);
   }
 }
 

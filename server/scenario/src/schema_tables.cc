@@ -237,6 +237,16 @@ const Block& RotorListEntry() {
        .range = "not all the same way (yaw must be independent of roll, pitch and thrust)",
        .meaning = "seen from above; the reaction torque of a `cw` rotor turns the body counter-clockwise (+z)",
        .values = {"cw", "ccw"}},
+      {.key = "yaw_moment_per_thrust_m", .type = "number", .unit = "N m / N",
+       .default_text = "`rotors.yaw_moment_per_thrust_m`", .range = "finite",
+       .meaning = "c_j, this rotor's yaw reaction per N of thrust (PX4's |CA_ROTOR{j}_KM|; `spin` gives the sign): "
+                  "physics, the mixer's allocation, the MPC's and PID's torque bounds",
+       .bounds = Bounds::Positive()},
+      {.key = "max_thrust_n", .type = "number", .unit = "N", .default_text = "`rotors.max_thrust_n`",
+       .range = "finite, > `rotors.min_thrust_n`, >= this rotor's share of m g at hover",
+       .meaning = "this rotor's upper thrust limit: physics (its clamp and thrust curve), the mixer's limits, "
+                  "the MPC's and PID's largest thrust",
+       .bounds = Bounds::Positive()},
   }};
   return b;
 }

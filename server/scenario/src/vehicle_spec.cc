@@ -24,8 +24,9 @@ using namespace yaml;  // the one YAML field reader (yaml_reader.h)
 
 namespace {
 
-// `list`: exactly four {position_m, spin} maps (the mixer and the rotor state
-// are four-wide; rotor_geometry.h).
+// `list`: exactly four {position_m, spin[, yaw_moment_per_thrust_m,
+// max_thrust_n]} maps (the mixer and the rotor state are four-wide;
+// rotor_geometry.h).
 void ParseRotorList(const YAML::Node& node, const std::string& path, physics::RotorGeometryParams& geometry) {
   if (!node.IsSequence()) Fail(path, "expected a list of 4 rotors, got " + Describe(node));
   if (node.size() != static_cast<std::size_t>(physics::kNumRotors))
@@ -36,6 +37,13 @@ void ParseRotorList(const YAML::Node& node, const std::string& path, physics::Ro
     geometry.positions_m[j] = ReadVector<3>(r.Require("position_m"), r.Path("position_m"));
     (void)r.Require("spin");
     r.EnumValue("spin", geometry.spin[j], {{"cw", 1.0}, {"ccw", -1.0}});
+    // A list is whole: a rotor without its own value takes the common one,
+    // never one of a list it replaces (the truth's, under controller.model).
+    geometry.rotor_yaw_moment_per_thrust_m[j].reset();
+    geometry.rotor_max_thrust_n[j].reset();
+    double value = 0.0;
+    if (r.Number("yaw_moment_per_thrust_m", value)) geometry.rotor_yaw_moment_per_thrust_m[j] = value;
+    if (r.Number("max_thrust_n", value)) geometry.rotor_max_thrust_n[j] = value;
   }
 }
 
@@ -256,7 +264,7 @@ void ParseTruth(const MapReader& m, const std::string& path, const Context& ctx,
     truth_alone.mixer.geometry = v.truth.rotor_geometry;
     truth_alone.mixer.min_rotor_thrust_n = v.truth.rotor.min_thrust_n;
     truth_alone.mixer.max_rotor_thrust_n = v.truth.rotor.max_thrust_n;
-    Check(truth_alone.Validate(g), "", path, {{"rotor.", "rotors."}});
+    Check(truth_alone.Validate(g), "", path, {{"rotor.", "rotors."}, {"rotor_geometry.", "rotors."}});
   }
   v.camera.frame_rate_hz = 1.0 / ctx.world.control_period_s;  // default: one frame per control tick
   if (m.Has("camera")) {

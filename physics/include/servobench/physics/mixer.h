@@ -3,7 +3,9 @@
 // rotor thrust commands with the geometry the *controller believes* (which
 // may differ from the true vehicle's, see vehicle.h):
 //   f = A^-1 w                    (A from rotor.h: w = A f)
-// when every f_i lies in [min_rotor_thrust_n, max_rotor_thrust_n].
+// when every f_i lies in [min_rotor_thrust_n, f_max,i] (f_max,i: the believed
+// geometry's per-rotor max_thrust_n where a listed rotor gives one, else
+// max_rotor_thrust_n; the per-rotor c_i enter through A).
 //
 // Saturation policy (total thrust and roll/pitch first, yaw last):
 //   1. nu_z is clamped to the range where f0 = h nu_z keeps every rotor in
@@ -40,7 +42,7 @@ namespace servobench::physics {
 struct MixerParams {
   RotorGeometryParams geometry;   // believed geometry
   double min_rotor_thrust_n = 0.0;  // believed per-rotor limits
-  double max_rotor_thrust_n = 9.0;
+  double max_rotor_thrust_n = 9.0;  // unless geometry.rotor_max_thrust_n[i] gives rotor i its own
   double thrust_scale = 1.0;        // believed mapping thrust = scale * command + offset, scale in (0.2, 5]
   double thrust_offset_n = 0.0;     // |offset| < max_rotor_thrust_n
 
@@ -72,6 +74,7 @@ class Mixer {
   Eigen::Matrix4d allocation_;
   Eigen::Matrix4d inverse_allocation_;
   Eigen::Vector4d hover_shares_;
+  Eigen::Vector4d max_rotor_thrust_n_;  // f_max,i
   double min_total_thrust_n_ = 0.0;
   double max_total_thrust_n_ = 0.0;
 };

@@ -35,7 +35,8 @@
 // T_down = 1/40 s = 25 ms, lag on speed.
 //
 // Limits: no motor/propeller aerodynamics (no thrust-vs-airspeed, no blade
-// flapping, no ground effect); one model for all four rotors; no rotor inertia
+// flapping, no ground effect); one model for all four rotors (only the upper
+// limit, and the yaw moment c_i, may differ per rotor); no rotor inertia
 // in the body dynamics (the yaw reaction is c f, not c f + J_r dw/dt).
 #pragma once
 
@@ -85,11 +86,20 @@ struct RotorParams {
   [[nodiscard]] double down_time_constant_s() const { return time_constant_down_s.value_or(time_constant_s); }
 };
 
-// g(c) of the thrust curve (N), before scale, offset and the limits.
-[[nodiscard]] double ThrustCurve(const RotorParams& rotor, double command_n);
+// g(c) of the thrust curve (N), before scale, offset and the limits, for a
+// rotor whose upper limit is max_thrust_n (the curve's f_max; a listed rotor
+// may have its own, rotor_geometry.h RotorMaxThrusts; default: rotor.max_thrust_n).
+[[nodiscard]] double ThrustCurve(const RotorParams& rotor, double command_n, double max_thrust_n);
+[[nodiscard]] inline double ThrustCurve(const RotorParams& rotor, double command_n) {
+  return ThrustCurve(rotor, command_n, rotor.max_thrust_n);
+}
 
-// Target thrust of the true mapping for one command (clamped to the limits).
-[[nodiscard]] double TrueThrustTarget(const RotorParams& rotor, double command_n);
+// Target thrust of the true mapping for one command (clamped to
+// [min_thrust_n, max_thrust_n]).
+[[nodiscard]] double TrueThrustTarget(const RotorParams& rotor, double command_n, double max_thrust_n);
+[[nodiscard]] inline double TrueThrustTarget(const RotorParams& rotor, double command_n) {
+  return TrueThrustTarget(rotor, command_n, rotor.max_thrust_n);
+}
 
 // exp(-h / T), or 0 when T == 0: f_next = f_tgt + (f - f_tgt) * factor.
 [[nodiscard]] double RotorLagFactor(double time_constant_s, double step_s);

@@ -4,7 +4,9 @@
 //
 // Rigid body (integrated by Bullet, see world.h):
 //   m v_dot_W = R_WB sum_i [0 0 f_i] - c_d v_W + m g_W        (g_W = [0 0 -g])
-//   M w_dot_B = sum_i p_i x [0 0 f_i] + [0 0 sum_i sigma_i c f_i] - w_B x M w_B
+//   M w_dot_B = sum_i p_i x [0 0 f_i] + [0 0 sum_i sigma_i c_i f_i] - w_B x M w_B
+// (c_i: rotor i's yaw moment per thrust, and 0 <= f_i <= f_max,i its limit;
+// both the common value unless the rotor list gives its own, rotor_geometry.h)
 // with M = diag(inertia_kgm2) set explicitly (not from the collision shape);
 // the collision shape is a box of the frame's size, used only for contacts.
 //
@@ -50,10 +52,11 @@ struct BodyParams {
 struct VehicleParams {
   BodyParams body;
   RotorGeometryParams rotor_geometry;  // true geometry
-  RotorParams rotor;                   // true actuator, same for all four rotors
+  RotorParams rotor;                   // true actuator, same for all four rotors (but per-rotor limits, c_i)
   MixerParams mixer;                   // what the controller believes (defaults match the truth)
 
-  // Also checks that the true rotors can hover: 4 * max_thrust_n >= m g.
+  // Also checks that the true rotors can hover: f_max,i >= h_i m g for each
+  // rotor (4 * max_thrust_n >= m g on the x/+ frames).
   [[nodiscard]] std::optional<std::string> Validate(double gravity_mps2 = kStandardGravityMps2) const;
 };
 
@@ -67,6 +70,10 @@ class VehicleModel {
   [[nodiscard]] const Mixer& mixer() const { return mixer_; }
   [[nodiscard]] const std::array<Eigen::Vector3d, kNumRotors>& rotor_positions_B() const { return rotor_p_B_; }
   [[nodiscard]] const Eigen::Matrix4d& true_allocation() const { return true_allocation_; }
+  // Each true rotor's upper limit f_max,i (N).
+  [[nodiscard]] const Eigen::Vector4d& rotor_max_thrust_n() const { return rotor_max_thrust_n_; }
+  // sigma_i c_i / c (RotorYawWeights): the yaw reaction is c sum_i weight_i f_i.
+  [[nodiscard]] const std::array<double, kNumRotors>& yaw_weights() const { return yaw_weights_; }
   [[nodiscard]] double lag_factor() const { return lag_factor_; }             // spin-up exp(-h / T_up)
   [[nodiscard]] double down_lag_factor() const { return down_lag_factor_; }   // spin-down exp(-h / T_down)
   [[nodiscard]] double physics_step_s() const { return physics_step_s_; }
@@ -83,6 +90,8 @@ class VehicleModel {
   Mixer mixer_;
   std::array<Eigen::Vector3d, kNumRotors> rotor_p_B_;
   Eigen::Matrix4d true_allocation_;
+  Eigen::Vector4d rotor_max_thrust_n_;
+  std::array<double, kNumRotors> yaw_weights_;
   double lag_factor_;
   double down_lag_factor_;
 };

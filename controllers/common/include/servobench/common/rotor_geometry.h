@@ -9,10 +9,14 @@
 // Body frame FLU (x forward, y left, z up). Rotor i sits at p_i and pushes
 // along +z_B with thrust f_i >= 0, so its torque is p_i x [0 0 f_i] =
 // [p_iy f_i, -p_ix f_i, 0] (p_iz does not matter); its drag adds the yaw
-// reaction sigma_i c f_i (c = yaw moment per unit thrust; sigma_i = +1 for a
-// rotor turning clockwise seen from above, whose reaction turns the body
-// counter-clockwise, -1 for counter-clockwise). Stacking gives the allocation
-//   w = [tau_x, tau_y, tau_z, nu_z] = A f,   A = [p_y^T; -p_x^T; c sigma^T; 1^T].
+// reaction sigma_i c_i f_i (c_i = rotor i's yaw moment per unit thrust, PX4's
+// CA_ROTOR{i}_KM; sigma_i = +1 for a rotor turning clockwise seen from above,
+// whose reaction turns the body counter-clockwise, -1 for counter-clockwise).
+// Stacking gives the allocation
+//   w = [tau_x, tau_y, tau_z, nu_z] = A f,   A = [p_y^T; -p_x^T; (sigma c)^T; 1^T].
+// c_i is the common yaw_moment_per_thrust_m unless a listed rotor gives its
+// own; likewise each listed rotor may give its own thrust limit max_thrust_n
+// (else the actuator's common one, rotor.h / mixer.h).
 //
 // Layouts. kX and kPlus are the symmetric frames of arm length a_l, rotor
 // order and spin as PX4's:
@@ -57,9 +61,15 @@ struct RotorGeometry {
   std::array<Eigen::Vector3d, kRotorCount> positions_m{};  // kList: p_i, body frame
   std::array<double, kRotorCount> spin{-1.0, -1.0, 1.0, 1.0};  // kList: sigma_i (kX, kPlus: as above)
   double yaw_moment_per_thrust_m = 0.016;           // c: |tau_z| per N of thrust (N m / N)
+  // kList, per rotor (nullopt: the common value): c_i, and the rotor's
+  // thrust limit (N) in place of the actuator's common max_thrust_n.
+  std::array<std::optional<double>, kRotorCount> rotor_yaw_moment_per_thrust_m{};
+  std::array<std::optional<double>, kRotorCount> rotor_max_thrust_n{};
 
   // nullopt when valid, else "<prefix>field: reason": a_l > 0 (symmetric
-  // frames), c > 0; for a list: finite positions, spins +-1, no two rotors
+  // frames), c > 0, each c_i and per-rotor limit finite and > 0 (the limit
+  // against the actuator's minimum and the hover load: VehicleParams,
+  // MixerParams); for a list: finite positions, spins +-1, no two rotors
   // within 1 cm, roll and pitch torque independent of thrust, yaw
   // independent of them, and hover possible with every rotor pushing.
   [[nodiscard]] std::optional<std::string> Validate(std::string_view prefix = "geometry.") const;
@@ -83,16 +93,45 @@ struct RotorGeometry {
   return {-1.0, -1.0, 1.0, 1.0};
 }
 
+// c_i of each rotor: its own value, else the common c.
+[[nodiscard]] inline std::array<double, kRotorCount> RotorYawMomentsPerThrust(const RotorGeometry& geometry) {
+  std::array<double, kRotorCount> c{};
+  for (std::size_t i = 0; i < c.size(); ++i)
+    c[i] = geometry.rotor_yaw_moment_per_thrust_m[i].value_or(geometry.yaw_moment_per_thrust_m);
+  return c;
+}
+
+// sigma_i c_i / c: the yaw torque is c sum_i (sigma_i c_i / c) f_i. Exactly
+// sigma_i when rotor i has no c_i of its own (c / c == 1), so that the
+// physics' and the identification's yaw arithmetic with common c stays the
+// single product c sum_i sigma_i f_i it was; the identification fits c with
+// these ratios fixed.
+[[nodiscard]] inline std::array<double, kRotorCount> RotorYawWeights(const RotorGeometry& geometry) {
+  auto w = RotorSpinSigns(geometry);
+  const auto c = RotorYawMomentsPerThrust(geometry);
+  for (std::size_t i = 0; i < w.size(); ++i) w[i] *= c[i] / geometry.yaw_moment_per_thrust_m;
+  return w;
+}
+
+// Each rotor's upper thrust limit (N): its own, else `common_max_thrust_n`.
+[[nodiscard]] inline Eigen::Vector4d RotorMaxThrusts(const RotorGeometry& geometry, double common_max_thrust_n) {
+  Eigen::Vector4d f_max;
+  for (int i = 0; i < kRotorCount; ++i)
+    f_max[i] = geometry.rotor_max_thrust_n[static_cast<std::size_t>(i)].value_or(common_max_thrust_n);
+  return f_max;
+}
+
 // A with w = A f.
 [[nodiscard]] inline Eigen::Matrix4d Allocation(const RotorGeometry& geometry) {
   const auto p = RotorPositions(geometry);
   const auto sigma = RotorSpinSigns(geometry);
+  const auto c = RotorYawMomentsPerThrust(geometry);
   Eigen::Matrix4d A;
   for (int i = 0; i < kRotorCount; ++i) {
     const auto k = static_cast<std::size_t>(i);
     A(0, i) = p[k].y();
     A(1, i) = -p[k].x();
-    A(2, i) = sigma[k] * geometry.yaw_moment_per_thrust_m;
+    A(2, i) = sigma[k] * c[k];
     A(3, i) = 1.0;
   }
   return A;
@@ -103,6 +142,18 @@ struct RotorGeometry {
 [[nodiscard]] inline Eigen::Vector4d HoverShares(const RotorGeometry& geometry) {
   if (geometry.layout != RotorLayout::kList) return Eigen::Vector4d::Constant(0.25);
   return Allocation(geometry).partialPivLu().solve(Eigen::Vector4d::UnitW());
+}
+
+// The largest thrust with no torque that keeps every rotor within its upper
+// limit: min_i f_max,i / h_i (f_max / max_i h_i with a common limit, exactly:
+// division rounds monotonically; 4 f_max on the x/+ frames). The MPC's and
+// the PID's nu_max (the upper thrust bound of (8)) is at most this.
+[[nodiscard]] inline double MaxTorqueFreeThrust(const RotorGeometry& geometry, double common_max_thrust_n) {
+  const Eigen::Vector4d f_max = RotorMaxThrusts(geometry, common_max_thrust_n);
+  const Eigen::Vector4d h = HoverShares(geometry);
+  double nu = std::numeric_limits<double>::infinity();
+  for (int i = 0; i < kRotorCount; ++i) nu = std::min(nu, f_max[i] / h[i]);
+  return nu;
 }
 
 // The share of each rotor's hover thrust the roll/pitch box may use; the rest
@@ -153,6 +204,19 @@ inline std::optional<std::string> RotorGeometry::Validate(std::string_view prefi
        << yaw_moment_per_thrust_m;
     return os.str();
   }
+  for (std::size_t i = 0; i < rotor_yaw_moment_per_thrust_m.size(); ++i) {
+    const auto& c = rotor_yaw_moment_per_thrust_m[i];
+    if (c && (!(*c > 0.0) || !std::isfinite(*c))) {
+      os << prefix << "list[" << i << "].yaw_moment_per_thrust_m: must be > 0 and finite (the magnitude; `spin` "
+         << "gives the sign), got " << *c;
+      return os.str();
+    }
+    const auto& f = rotor_max_thrust_n[i];
+    if (f && (!(*f > 0.0) || !std::isfinite(*f))) {
+      os << prefix << "list[" << i << "].max_thrust_n: must be > 0 and finite, got " << *f;
+      return os.str();
+    }
+  }
   if (layout != RotorLayout::kList) return std::nullopt;
   for (std::size_t i = 0; i < positions_m.size(); ++i) {
     if (!positions_m[i].allFinite()) {
@@ -180,7 +244,9 @@ inline std::optional<std::string> RotorGeometry::Validate(std::string_view prefi
        << "(they lie on one line through the frame)";
     return os.str();
   }
-  RotorGeometry unit = *this;
+  RotorGeometry unit = *this;  // the yaw row scaled to c = 1, the rotors' ratios c_i / c kept
+  for (auto& c : unit.rotor_yaw_moment_per_thrust_m)
+    if (c) *c /= yaw_moment_per_thrust_m;
   unit.yaw_moment_per_thrust_m = 1.0;
   if (std::abs(Allocation(unit).determinant()) < 1e-6 * scale * scale) {
     os << prefix << "list: spin: the yaw torque is not independent of roll, pitch and thrust "
