@@ -240,7 +240,7 @@ TEST(TorqueBoundsTest, MpcWithPerRotorValuesPlansWithinEachRotorsOwnLimits) {
                       Eigen::Vector3d(-0.13, -0.20, 0)};
   iris.yaw_moment_per_thrust_m = 0.05;
   iris.rotor_yaw_moment_per_thrust_m = {0.06, 0.05, 0.045, 0.055};
-  iris.rotor_max_thrust_n = {7.0, 8.0, 9.0, 6.5};
+  iris.rotor_max_thrust_n = {8.5, 9.0, 9.5, 8.0};
   ASSERT_FALSE(iris.Validate());
   controllers::QuadrotorParams params;
   params.inertia_kgm2 = Eigen::Vector3d(0.029, 0.029, 0.055);
