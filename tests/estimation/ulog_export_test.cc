@@ -332,6 +332,39 @@ TEST(UlogGeometry, ControlAllocationParametersBecomeARotorList) {
   EXPECT_NE(refused(coincident).find("coincident"), std::string::npos) << refused(coincident);
 }
 
+// Unequal |KM| (propellers that differ) stay per rotor, in motor order: the
+// simulator and the fit's yaw weights use each rotor's own c_i, and the
+// common c (the fit's prior) is their mean. Equal |KM| give the common c
+// alone, so the geometry files of today's logs do not change.
+TEST(UlogGeometry, UnequalKmStayPerRotorInMotorOrder) {
+  std::map<std::string, double> p = {{"CA_ROTOR_COUNT", 4}};
+  const double px[4] = {0.15, -0.15, 0.15, -0.15}, py[4] = {0.25, -0.19, -0.25, 0.19},
+               km[4] = {0.05, 0.06, -0.045, -0.05};
+  for (int i = 0; i < 4; ++i) {
+    const std::string r = "CA_ROTOR" + std::to_string(i) + "_";
+    p[r + "PX"] = px[i];
+    p[r + "PY"] = py[i];
+    p[r + "KM"] = km[i];
+  }
+  const Px4Geometry g = GeometryFromPx4Parameters(p);
+  ASSERT_TRUE(g.geometry) << g.note;
+  for (std::size_t i = 0; i < 4; ++i) {
+    ASSERT_TRUE(g.geometry->rotor_yaw_moment_per_thrust_m[i]) << i;
+    EXPECT_DOUBLE_EQ(*g.geometry->rotor_yaw_moment_per_thrust_m[i], std::abs(km[i]));
+  }
+  EXPECT_DOUBLE_EQ(g.geometry->yaw_moment_per_thrust_m, (0.05 + 0.06 + 0.045 + 0.05) / 4.0);
+  EXPECT_NE(g.note.find("kept per rotor"), std::string::npos) << g.note;
+  const Eigen::Matrix4d A = Allocation(*g.geometry);
+  for (int i = 0; i < 4; ++i) EXPECT_DOUBLE_EQ(std::abs(A(2, i)), std::abs(km[i]));
+  const Px4Geometry swapped = GeometryFromPx4Parameters(p, {1, 0, 2, 3});
+  ASSERT_TRUE(swapped.geometry);
+  EXPECT_DOUBLE_EQ(*swapped.geometry->rotor_yaw_moment_per_thrust_m[0], 0.06);
+  for (int i = 0; i < 4; ++i) p["CA_ROTOR" + std::to_string(i) + "_KM"] = i < 2 ? 0.05 : -0.05;
+  const Px4Geometry equal = GeometryFromPx4Parameters(p);
+  ASSERT_TRUE(equal.geometry);
+  for (const auto& c : equal.geometry->rotor_yaw_moment_per_thrust_m) EXPECT_FALSE(c);
+}
+
 // The shipped SITL log carries the Iris geometry; the export reports it.
 TEST(UlogGeometry, ShippedSitlLogHasTheIrisGeometry) {
   UlogExportReport report;
