@@ -3,7 +3,6 @@
 // integrator), never with the simulator itself.
 #include "servobench/physics/world.h"
 
-#include <array>
 #include <cmath>
 #include <cstring>
 #include <functional>
