@@ -5,7 +5,7 @@
 // Every pass is one template on the number of states NZ. NZ = Eigen::Dynamic
 // takes any structure (LtvQpOptions::driven_states, undriven_block) with the
 // sizes at run time; ltv_mpc.h's structure (kNx driven states, A22 in 2 x 2
-// blocks) runs on NZ = kNx + 2 n fixed at compile time, where Eigen unrolls
+// blocks) with 4 feature points runs on NZ = kNx + 8 fixed at compile time, where Eigen unrolls
 // and vectorises every product at its size. Products are coefficient-based
 // (lazyProduct): at these sizes Eigen's blocked GEMM/GEMV path costs more in
 // packing than in arithmetic. Both share the storage of the members
@@ -334,24 +334,15 @@ void LtvQp::DirectionPassesT(int count, int first) {
   }
 }
 
-// ltv_mpc.h's structure on a compile-time size (kNx + 2 n states, n = 1..8),
-// else the run-time sizes: f(std::integral_constant<int, NZ>).
+// ltv_mpc.h's structure with one marker's 4 corners (kNx + 8 = 17 states,
+// every shipped scenario) on a compile-time size, anything else on run-time
+// sizes: f(std::integral_constant<int, NZ>). One fixed instance only: each
+// instance of the four passes, unrolled at its size, costs about half a
+// minute of compile time, and the run-time-size passes are at most about 15 %
+// slower (docs/ltv_mpc.md, Solver).
 template <typename F>
 decltype(auto) LtvQp::Dispatch(F&& f) const {
-  static_assert(kLtvMaxPoints == 8, "Dispatch covers NZ = kNx + 2 .. kNx + 16");
-  if (nb_ == kNx && db_ == 2) {
-    switch (nz_) {
-      case kNx + 2: return f(std::integral_constant<int, kNx + 2>{});
-      case kNx + 4: return f(std::integral_constant<int, kNx + 4>{});
-      case kNx + 6: return f(std::integral_constant<int, kNx + 6>{});
-      case kNx + 8: return f(std::integral_constant<int, kNx + 8>{});
-      case kNx + 10: return f(std::integral_constant<int, kNx + 10>{});
-      case kNx + 12: return f(std::integral_constant<int, kNx + 12>{});
-      case kNx + 14: return f(std::integral_constant<int, kNx + 14>{});
-      case kNx + 16: return f(std::integral_constant<int, kNx + 16>{});
-      default: break;
-    }
-  }
+  if (nb_ == kNx && db_ == 2 && nz_ == kNx + 8) return f(std::integral_constant<int, kNx + 8>{});
   return f(std::integral_constant<int, Eigen::Dynamic>{});
 }
 
