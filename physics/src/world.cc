@@ -414,8 +414,9 @@ VehicleId World::AddVehicle(std::shared_ptr<const VehicleModel> model, const Ini
   cell.members.push_back(id);
   v.in_world = true;
   v.radius_m = p.body.collision_half_extents_m.norm();
-  v.max_accel_mps2 =
-      kNumRotors * std::max(std::abs(p.rotor.max_thrust_n), std::abs(p.rotor.min_thrust_n)) / p.body.mass_kg + impl_->params.gravity_mps2;
+  // Every rotor at the largest of the rotors' own limits (rotors.list[j].max_thrust_n may exceed the common one).
+  const double rotor_bound_n = std::max(v.model->rotor_max_thrust_n().cwiseAbs().maxCoeff(), std::abs(p.rotor.min_thrust_n));
+  v.max_accel_mps2 = kNumRotors * rotor_bound_n / p.body.mass_kg + impl_->params.gravity_mps2;
   impl_->ReadState(v);
   // At rest in the initial state: the IMU reads the rotors' specific force.
   v.imu.specific_force_B_mps2 = Eigen::Vector3d(0, 0, v.thrust_n.sum() / p.body.mass_kg);
