@@ -159,21 +159,27 @@ class TickPool {
   [[nodiscard]] WaitTimes wait_times() const {
     WaitTimes total;
     for (const WorkerWaits& w : waits_) {
-      for (std::size_t p = 0; p < kMaxPhases; ++p) total.after_phase_s[p] += w.after_phase_s[p];
+      for (std::size_t p = 0; p < kMaxPhases; ++p) total.after_phase_s[p] += w.after_phase_s[p].load(std::memory_order_relaxed);
     }
     return total;
   }
 
  private:
+  // Each worker adds to its own slots, after it has passed the barrier, so
+  // the caller of wait_times() may read them while a worker still adds the
+  // last barrier's wait: atomics (relaxed; such a read may miss that last
+  // wait, which only a measurement sees).
   struct alignas(64) WorkerWaits {
-    std::array<double, kMaxPhases> after_phase_s{};
+    std::array<std::atomic<double>, kMaxPhases> after_phase_s{};
   };
 
   void Wait(SpinBarrier& barrier, int worker, std::size_t phase) {
     const auto start = std::chrono::steady_clock::now();
     barrier.ArriveAndWait();
-    waits_[static_cast<std::size_t>(worker)].after_phase_s[phase] +=
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    std::atomic<double>& slot = waits_[static_cast<std::size_t>(worker)].after_phase_s[phase];
+    slot.store(slot.load(std::memory_order_relaxed) +
+                   std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(),
+               std::memory_order_relaxed);
   }
 
   int workers_;
