@@ -347,6 +347,46 @@ TEST(WorldTest, VehiclesOfDifferentCellsCollideAndNameEachOther) {
   EXPECT_EQ(world.status(1).status, FlightStatus::kFlying);
 }
 
+// 20 vehicles in two cells whose x order changes every few periods, two of
+// them (0 in cell 0 at x = 0, +1.5 m/s, and 16 in cell 1) closing at 3 m/s:
+// the cells merge and both crash. For the tests of World's stepping in parts.
+std::unique_ptr<World> TwoCrossingCells() {
+  auto world = std::make_unique<World>(NoGround());
+  const VehicleParams p = NoLag();
+  const double f = p.body.mass_kg * kG / 4.0;
+  for (int i = 0; i < 20; ++i) {
+    InitialState init = At(0.2 * i, i == 16 ? 0.0 : 3.0 * i, 5, RotorThrusts::Constant(f));
+    init.v_W_mps = {i % 2 == 0 ? 1.5 : -1.5, 0, 0};
+    if (i == 16) {
+      init.p_W_m.x() = 1.2;
+      init.v_W_mps.x() = -1.5;
+    }
+    world->AddVehicle(p, init);
+  }
+  return world;
+}
+
+// Vehicle id's small wrench at period k in TwoCrossingCells.
+Wrench CrossingWrench(VehicleId id, int k) {
+  const double phase = 0.05 * k + id;
+  return Wrench(0.002 * std::sin(phase), 0.002 * std::cos(phase), 0.0, NoLag().body.mass_kg * kG);
+}
+
+// Every vehicle's state and status equal, bit for bit.
+void ExpectSameVehicles(const World& whole, const World& parts) {
+  ASSERT_EQ(whole.num_vehicles(), parts.num_vehicles());
+  for (VehicleId id = 0; id < whole.num_vehicles(); ++id) {
+    const VehicleState& a = whole.state(id);
+    const VehicleState& b = parts.state(id);
+    ASSERT_EQ(a.p_W_m, b.p_W_m) << id;
+    ASSERT_EQ(a.v_W_mps, b.v_W_mps) << id;
+    ASSERT_EQ(a.q_WB.coeffs(), b.q_WB.coeffs()) << id;
+    ASSERT_EQ(a.omega_B_radps, b.omega_B_radps) << id;
+    ASSERT_EQ(whole.status(id).status, parts.status(id).status) << id;
+    ASSERT_EQ(whole.status(id).crash_time_s, parts.status(id).crash_time_s) << id;
+  }
+}
+
 // 40 vehicles in three cells: stepping the cells on threads, in reverse
 // order, gives the serial states bit for bit.
 TEST(WorldTest, CellsSteppedConcurrentlyGiveTheSerialStates) {
@@ -399,33 +439,14 @@ TEST(WorldTest, CellsSteppedConcurrentlyGiveTheSerialStates) {
 // collision course (the cells merge, both crash): the states, statuses and
 // cells equal Step()'s bit for bit.
 TEST(WorldTest, StepInPartsWithWrenchesSetDuringTheMergeEqualsStep) {
-  auto make = [] {
-    auto world = std::make_unique<World>(NoGround());
-    const VehicleParams p = NoLag();
-    const double f = p.body.mass_kg * kG / 4.0;
-    for (int i = 0; i < 20; ++i) {
-      InitialState init = At(0.2 * i, i == 16 ? 0.0 : 3.0 * i, 5, RotorThrusts::Constant(f));
-      init.v_W_mps = {i % 2 == 0 ? 1.5 : -1.5, 0, 0};
-      if (i == 16) {  // vehicle 0 (cell 0, x = 0, +1.5 m/s) and 16 (cell 1) close at 3 m/s
-        init.p_W_m.x() = 1.2;
-        init.v_W_mps.x() = -1.5;
-      }
-      world->AddVehicle(p, init);
-    }
-    return world;
-  };
-  auto whole = make();
-  auto parts = make();
+  auto whole = TwoCrossingCells();
+  auto parts = TwoCrossingCells();
   ASSERT_EQ(whole->num_cells(), 2);
-  auto wrench = [](VehicleId id, int k) {
-    const double phase = 0.05 * k + id;
-    return Wrench(0.002 * std::sin(phase), 0.002 * std::cos(phase), 0.0, NoLag().body.mass_kg * kG);
-  };
   for (int k = 0; k < 60; ++k) {
-    for (VehicleId id = 0; id < whole->num_vehicles(); ++id) whole->SetWrenchCommand(id, wrench(id, k));
+    for (VehicleId id = 0; id < whole->num_vehicles(); ++id) whole->SetWrenchCommand(id, CrossingWrench(id, k));
     whole->Step();
     std::thread merge([&] { parts->PrepareStep(); });
-    for (VehicleId id = 0; id < parts->num_vehicles(); ++id) parts->SetWrenchCommand(id, wrench(id, k));
+    for (VehicleId id = 0; id < parts->num_vehicles(); ++id) parts->SetWrenchCommand(id, CrossingWrench(id, k));
     merge.join();
     std::vector<std::thread> cells;
     for (int c = parts->num_cells() - 1; c >= 0; --c) cells.emplace_back([&parts, c] { parts->StepCell(c); });
@@ -436,16 +457,8 @@ TEST(WorldTest, StepInPartsWithWrenchesSetDuringTheMergeEqualsStep) {
   EXPECT_EQ(parts->tick(), 60);
   EXPECT_EQ(whole->num_cells(), 1);
   EXPECT_EQ(whole->status(0).cause, "collision with vehicle 16");
-  for (VehicleId id = 0; id < 20; ++id) {
-    const VehicleState& a = whole->state(id);
-    const VehicleState& b = parts->state(id);
-    ASSERT_EQ(a.p_W_m, b.p_W_m) << id;
-    ASSERT_EQ(a.v_W_mps, b.v_W_mps) << id;
-    ASSERT_EQ(a.q_WB.coeffs(), b.q_WB.coeffs()) << id;
-    ASSERT_EQ(a.omega_B_radps, b.omega_B_radps) << id;
-    ASSERT_EQ(whole->status(id).status, parts->status(id).status) << id;
-    ASSERT_EQ(whole->status(id).crash_time_s, parts->status(id).crash_time_s) << id;
-  }
+  ExpectSameVehicles(*whole, *parts);
+  if (::testing::Test::HasFatalFailure()) return;
   EXPECT_EQ(whole->status(16).status, FlightStatus::kCrashed);
   EXPECT_EQ(whole->status(19).status, FlightStatus::kFlying);
 }
@@ -458,29 +471,10 @@ TEST(WorldTest, StepInPartsWithWrenchesSetDuringTheMergeEqualsStep) {
 // collision across them): states, statuses and cells equal Step()'s bit
 // for bit, and cell_of / cell_size describe a partition of the vehicles.
 TEST(WorldTest, CellSteppedOnceItsVehiclesAreCommandedEqualsStep) {
-  auto make = [] {
-    auto world = std::make_unique<World>(NoGround());
-    const VehicleParams p = NoLag();
-    const double f = p.body.mass_kg * kG / 4.0;
-    for (int i = 0; i < 20; ++i) {
-      InitialState init = At(0.2 * i, i == 16 ? 0.0 : 3.0 * i, 5, RotorThrusts::Constant(f));
-      init.v_W_mps = {i % 2 == 0 ? 1.5 : -1.5, 0, 0};
-      if (i == 16) {
-        init.p_W_m.x() = 1.2;
-        init.v_W_mps.x() = -1.5;
-      }
-      world->AddVehicle(p, init);
-    }
-    return world;
-  };
-  auto whole = make();
-  auto parts = make();
-  auto wrench = [](VehicleId id, int k) {
-    const double phase = 0.05 * k + id;
-    return Wrench(0.002 * std::sin(phase), 0.002 * std::cos(phase), 0.0, NoLag().body.mass_kg * kG);
-  };
+  auto whole = TwoCrossingCells();
+  auto parts = TwoCrossingCells();
   for (int k = 0; k < 60; ++k) {
-    for (VehicleId id = 0; id < whole->num_vehicles(); ++id) whole->SetWrenchCommand(id, wrench(id, k));
+    for (VehicleId id = 0; id < whole->num_vehicles(); ++id) whole->SetWrenchCommand(id, CrossingWrench(id, k));
     whole->Step();
     parts->PrepareStep();
     const int cells = parts->num_cells();
@@ -493,7 +487,7 @@ TEST(WorldTest, CellSteppedOnceItsVehiclesAreCommandedEqualsStep) {
     ASSERT_EQ(total, parts->num_vehicles()) << k;
     auto command = [&](int first) {
       for (VehicleId id = first; id < parts->num_vehicles(); id += 2) {
-        parts->SetWrenchCommand(id, wrench(id, k));
+        parts->SetWrenchCommand(id, CrossingWrench(id, k));
         const int c = parts->cell_of(id);
         ASSERT_GE(c, 0);
         ASSERT_LT(c, cells);
@@ -508,16 +502,8 @@ TEST(WorldTest, CellSteppedOnceItsVehiclesAreCommandedEqualsStep) {
   }
   EXPECT_EQ(parts->num_cells(), 1);
   EXPECT_EQ(parts->cell_of(0), parts->cell_of(16));
-  for (VehicleId id = 0; id < 20; ++id) {
-    const VehicleState& a = whole->state(id);
-    const VehicleState& b = parts->state(id);
-    ASSERT_EQ(a.p_W_m, b.p_W_m) << id;
-    ASSERT_EQ(a.v_W_mps, b.v_W_mps) << id;
-    ASSERT_EQ(a.q_WB.coeffs(), b.q_WB.coeffs()) << id;
-    ASSERT_EQ(a.omega_B_radps, b.omega_B_radps) << id;
-    ASSERT_EQ(whole->status(id).status, parts->status(id).status) << id;
-    ASSERT_EQ(whole->status(id).crash_time_s, parts->status(id).crash_time_s) << id;
-  }
+  ExpectSameVehicles(*whole, *parts);
+  if (::testing::Test::HasFatalFailure()) return;
   EXPECT_EQ(parts->status(16).status, FlightStatus::kCrashed);
   EXPECT_THROW((void)parts->cell_size(1), std::out_of_range);
 }
