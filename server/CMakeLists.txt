@@ -22,7 +22,8 @@ function(servobench_server_part name)
 endfunction()
 
 add_library(servobench_scenario scenario/src/scenario.cc scenario/src/vehicle_spec.cc scenario/src/controller_spec.cc
-  scenario/src/model_file.cc scenario/src/schema.cc scenario/src/schema_tables.cc   # the field tables (servobench schema)
+  scenario/src/model_file.cc scenario/src/schema.cc   # the field tables (servobench schema):
+  scenario/src/schema_tables.cc scenario/src/schema_vehicle_tables.cc scenario/src/schema_controller_tables.cc
   scenario/src/montecarlo.cc scenario/src/text_file.cc
   scenario/src/render_reader.cc   # camera.render
   scenario/src/controller_override.cc scenario/src/suite.cc   # `servobench suite`: --controller, suite files
