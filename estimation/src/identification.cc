@@ -6,6 +6,8 @@
 #include <sstream>
 
 #include <Eigen/Dense>
+#include <ceres/covariance.h>
+#include <ceres/crs_matrix.h>
 
 #include "identification_fit.h"
 

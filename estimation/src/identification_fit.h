@@ -11,7 +11,8 @@
 #include <vector>
 
 #include <Eigen/Core>
-#include <ceres/ceres.h>
+#include <ceres/evaluation_callback.h>
+#include <ceres/problem.h>
 
 #include "servobench/common/result.h"
 #include "servobench/estimation/identification.h"

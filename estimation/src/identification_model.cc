@@ -6,6 +6,8 @@
 #include <cstddef>
 #include <memory>
 
+#include <ceres/ceres.h>
+
 #include "identification_fit.h"
 
 namespace servobench::estimation::internal {
