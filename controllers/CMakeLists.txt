@@ -1,10 +1,14 @@
-# servobench::common: header-only pieces every library may use (Result<T>,
-# the one error idiom: common/include/servobench/common/result.h). It lives
-# here because controllers/ is the dependency-free core; estimation/ links it
-# too without linking the controllers.
-add_library(servobench_common INTERFACE)
+# servobench::common: the pieces every library may use: Result<T>, the one
+# error idiom (common/include/servobench/common/result.h, header-only), and
+# the rotor geometry (rotor_geometry.h; what factors or inverts the
+# allocation is compiled once, in common/src/rotor_geometry.cc, not in every
+# unit that includes the header). It lives here because controllers/ is the
+# dependency-free core; estimation/ links it too without linking the
+# controllers.
+add_library(servobench_common STATIC common/src/rotor_geometry.cc)
 add_library(servobench::common ALIAS servobench_common)
-target_include_directories(servobench_common INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/common/include>)
+target_include_directories(servobench_common PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/common/include>)
+target_link_libraries(servobench_common PUBLIC Eigen3::Eigen)
 
 # servobench::controllers: plain Eigen, no sockets, YAML, Bullet or OpenCV.
 add_library(servobench_controllers
@@ -39,5 +43,6 @@ target_link_libraries(servobench_controllers PUBLIC Eigen3::Eigen servobench::co
 # server/CMakeLists.txt).
 add_library(servobench_plugin_api INTERFACE)
 add_library(servobench::plugin_api ALIAS servobench_plugin_api)
-target_include_directories(servobench_plugin_api INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
-target_link_libraries(servobench_plugin_api INTERFACE Eigen3::Eigen servobench::common)
+target_include_directories(servobench_plugin_api INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/common/include>)
+target_link_libraries(servobench_plugin_api INTERFACE Eigen3::Eigen)

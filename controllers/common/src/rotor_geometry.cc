@@ -1,0 +1,133 @@
+// The rotor geometry's derived quantities that factor or invert the
+// allocation A (rotor_geometry.h), and its validation.
+#include "servobench/common/rotor_geometry.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+#include <Eigen/LU>
+#include <Eigen/SVD>
+
+namespace servobench {
+
+Eigen::Matrix4d Allocation(const RotorGeometry& geometry) {
+  const auto p = RotorPositions(geometry);
+  const auto sigma = RotorSpinSigns(geometry);
+  const auto c = RotorYawMomentsPerThrust(geometry);
+  Eigen::Matrix4d A;
+  for (int i = 0; i < kRotorCount; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    A(0, i) = p[k].y();
+    A(1, i) = -p[k].x();
+    A(2, i) = sigma[k] * c[k];
+    A(3, i) = 1.0;
+  }
+  return A;
+}
+
+Eigen::Vector4d HoverShares(const RotorGeometry& geometry) {
+  if (geometry.layout != RotorLayout::kList) return Eigen::Vector4d::Constant(0.25);
+  return Allocation(geometry).partialPivLu().solve(Eigen::Vector4d::UnitW());
+}
+
+double MaxTorqueFreeThrust(const RotorGeometry& geometry, double common_max_thrust_n) {
+  const Eigen::Vector4d f_max = RotorMaxThrusts(geometry, common_max_thrust_n);
+  const Eigen::Vector4d h = HoverShares(geometry);
+  double nu = std::numeric_limits<double>::infinity();
+  for (int i = 0; i < kRotorCount; ++i) nu = std::min(nu, f_max[i] / h[i]);
+  return nu;
+}
+
+Eigen::Vector2d RollPitchTorquePerThrust(const RotorGeometry& geometry) {
+  const Eigen::Matrix4d inverse = Allocation(geometry).inverse();
+  const Eigen::Vector4d h = HoverShares(geometry);
+  Eigen::Vector2d capacity = Eigen::Vector2d::Constant(std::numeric_limits<double>::infinity());
+  for (int axis = 0; axis < 2; ++axis) {
+    for (int i = 0; i < kRotorCount; ++i) {
+      const double r = std::abs(inverse(i, axis));
+      if (r > 0.0) capacity[axis] = std::min(capacity[axis], h[i] / r);
+    }
+  }
+  double lambda = std::numeric_limits<double>::infinity();
+  for (int i = 0; i < kRotorCount; ++i) {
+    const double used = std::abs(inverse(i, 0)) * capacity[0] + std::abs(inverse(i, 1)) * capacity[1];
+    if (used > 0.0) lambda = std::min(lambda, kRollPitchShare * h[i] / used);
+  }
+  return lambda * capacity;
+}
+
+std::optional<std::string> RotorGeometry::Validate(std::string_view prefix) const {
+  std::ostringstream os;
+  if (layout != RotorLayout::kList && (!(arm_length_m > 0.0) || !std::isfinite(arm_length_m))) {
+    os << prefix << "arm_length_m: must be > 0, got " << arm_length_m;
+    return os.str();
+  }
+  if (!(yaw_moment_per_thrust_m > 0.0) || !std::isfinite(yaw_moment_per_thrust_m)) {
+    os << prefix << "yaw_moment_per_thrust_m: must be > 0 (else yaw is uncontrollable), got "
+       << yaw_moment_per_thrust_m;
+    return os.str();
+  }
+  for (std::size_t i = 0; i < rotor_yaw_moment_per_thrust_m.size(); ++i) {
+    const auto& c = rotor_yaw_moment_per_thrust_m[i];
+    if (c && (!(*c > 0.0) || !std::isfinite(*c))) {
+      os << prefix << "list[" << i << "].yaw_moment_per_thrust_m: must be > 0 and finite (the magnitude; `spin` "
+         << "gives the sign), got " << *c;
+      return os.str();
+    }
+    const auto& f = rotor_max_thrust_n[i];
+    if (f && (!(*f > 0.0) || !std::isfinite(*f))) {
+      os << prefix << "list[" << i << "].max_thrust_n: must be > 0 and finite, got " << *f;
+      return os.str();
+    }
+  }
+  if (layout != RotorLayout::kList) return std::nullopt;
+  for (std::size_t i = 0; i < positions_m.size(); ++i) {
+    if (!positions_m[i].allFinite()) {
+      os << prefix << "list[" << i << "].position_m: must be finite";
+      return os.str();
+    }
+    if (spin[i] != 1.0 && spin[i] != -1.0) {
+      os << prefix << "list[" << i << "].spin: must be cw or ccw";
+      return os.str();
+    }
+    for (std::size_t j = 0; j < i; ++j) {
+      if ((positions_m[i] - positions_m[j]).norm() < 0.01) {
+        os << prefix << "list[" << i << "].position_m: within 1 cm of rotor " << j << " (coincident rotors)";
+        return os.str();
+      }
+    }
+  }
+  // Roll, pitch and thrust from the positions, then yaw from the spins.
+  Eigen::Matrix<double, 3, 4> rpt;
+  for (std::size_t i = 0; i < positions_m.size(); ++i)
+    rpt.col(static_cast<Eigen::Index>(i)) << positions_m[i].y(), -positions_m[i].x(), 1.0;
+  const double scale = std::max(1.0, rpt.topRows<2>().cwiseAbs().maxCoeff());
+  if (Eigen::JacobiSVD<Eigen::Matrix<double, 3, 4>>(rpt).singularValues()(2) < 1e-3 * scale) {
+    os << prefix << "list: the rotors cannot produce roll and pitch torque independently of thrust "
+       << "(they lie on one line through the frame)";
+    return os.str();
+  }
+  RotorGeometry unit = *this;  // the yaw row scaled to c = 1, the rotors' ratios c_i / c kept
+  for (auto& c : unit.rotor_yaw_moment_per_thrust_m)
+    if (c) *c /= yaw_moment_per_thrust_m;
+  unit.yaw_moment_per_thrust_m = 1.0;
+  if (std::abs(Allocation(unit).determinant()) < 1e-6 * scale * scale) {
+    os << prefix << "list: spin: the yaw torque is not independent of roll, pitch and thrust "
+       << "(e.g. every rotor spins the same way)";
+    return os.str();
+  }
+  const Eigen::Vector4d h = HoverShares(*this);
+  for (int i = 0; i < kRotorCount; ++i) {
+    if (!(h[i] > 1e-3)) {
+      os << prefix << "list[" << i << "]: this rotor would have to pull (thrust share " << h[i]
+         << " of the total) for the vehicle to hover without torque: the centre of mass (the body origin) must "
+         << "lie inside the rotors, with the spins balanced";
+      return os.str();
+    }
+  }
+  return std::nullopt;
+}
+
+}  // namespace servobench
