@@ -9,6 +9,8 @@
 #include <LinearMath/btQuickprof.h>
 #include <btBulletDynamicsCommon.h>
 
+#include "quadrotor_dynamics_world.h"
+
 namespace servobench::physics {
 namespace {
 
@@ -69,7 +71,7 @@ struct Cell {
   std::unique_ptr<btCollisionDispatcher> dispatcher;
   std::unique_ptr<btBroadphaseInterface> broadphase;
   std::unique_ptr<btSequentialImpulseConstraintSolver> solver;
-  std::unique_ptr<btDiscreteDynamicsWorld> world;
+  std::unique_ptr<QuadrotorDynamicsWorld> world;
   std::unique_ptr<btStaticPlaneShape> ground_shape;
   std::unique_ptr<btRigidBody> ground;
   std::vector<int> members;  // vehicle ids, ascending
@@ -147,7 +149,7 @@ struct World::Impl {
     c->dispatcher = std::make_unique<btCollisionDispatcher>(c->collision_config.get());
     c->broadphase = std::make_unique<btDbvtBroadphase>();
     c->solver = std::make_unique<btSequentialImpulseConstraintSolver>();
-    c->world = std::make_unique<btDiscreteDynamicsWorld>(c->dispatcher.get(), c->broadphase.get(), c->solver.get(),
+    c->world = std::make_unique<QuadrotorDynamicsWorld>(c->dispatcher.get(), c->broadphase.get(), c->solver.get(),
                                                          c->collision_config.get());
     c->world->setGravity(btVector3(0, 0, -params.gravity_mps2));
     if (params.ground_enabled) {
@@ -393,6 +395,7 @@ VehicleId World::AddVehicle(std::shared_ptr<const VehicleModel> model, const Ini
                                                 ToBt(p.body.inertia_kgm2));
   info.m_linearDamping = 0.0;
   info.m_angularDamping = 0.0;
+  info.m_additionalDamping = false;  // QuadrotorDynamicsWorld skips applyDamping for undamped bodies
   info.m_linearSleepingThreshold = 0.0;
   info.m_angularSleepingThreshold = 0.0;
   const Eigen::Quaterniond q = initial.q_WB.normalized();

@@ -11,3 +11,9 @@ servobench_add_test(physics kinematic_body LIBS servobench::physics)
 servobench_add_test(physics validation LIBS servobench::physics)
 servobench_add_test(physics marker_camera LIBS servobench::physics)
 servobench_add_test(physics marker_raster LIBS servobench::physics)
+# The Bullet world of World's cells against Bullet's own (an internal header of physics/).
+servobench_add_test(physics quadrotor_dynamics_world
+  LIBS BulletDynamics-float64 BulletCollision-float64 LinearMath-float64)
+target_include_directories(physics_quadrotor_dynamics_world_test PRIVATE ${PROJECT_SOURCE_DIR}/physics/src)
+target_include_directories(physics_quadrotor_dynamics_world_test SYSTEM PRIVATE /usr/include/bullet)
+target_compile_definitions(physics_quadrotor_dynamics_world_test PRIVATE BT_USE_DOUBLE_PRECISION)
