@@ -89,9 +89,9 @@ LtvQp::LtvQp(int num_states, int horizon, int max_rows, const LtvQpOptions& opti
 }
 
 double LtvQp::RowLinear(const LtvRow& row, const Trajectory& t) const {
+  const double* x = row.on_input ? t.u.col(row.stage).data() : t.z.col(row.stage).data();
   double v = 0.0;
-  for (int i = 0; i < row.count; ++i)
-    v += row.coef[i] * (row.on_input ? t.u(row.index[i], row.stage) : t.z(row.index[i], row.stage));
+  for (int i = 0; i < row.count; ++i) v += row.coef[i] * x[row.index[i]];
   return v;
 }
 
@@ -431,15 +431,9 @@ void LtvQp::Finish() {
       max_soft = std::max(max_soft, -g_[r]);
     }
   }
-  // Coefficient-based products: at these sizes the general matrix-vector
-  // product's dispatch cost more than its arithmetic (a few % of an
-  // unconstrained solve).
-  for (int k = 0; k <= N_; ++k) {
-    const LtvStage& s = stages_[k];
-    const LtvVector& zk = sol_.z[k];
-    objective += 0.5 * zk.dot(s.Q.lazyProduct(zk)) + s.q.dot(zk);
-    if (k < N_) objective += 0.5 * sol_.u[k].dot(s.R.lazyProduct(sol_.u[k])) + s.r.dot(sol_.u[k]);
-  }
+  // On the compile-time size where there is one (ltv_qp_riccati.cc): the
+  // run-time-size products cost a few % of an unconstrained solve.
+  objective += StageCosts();
   sol_.objective = objective;
   sol_.max_soft_violation = max_soft;
   sol_.kkt_elastic_slack = slack;

@@ -130,11 +130,15 @@ bool LtvQp::FactorT() {
     const Eigen::LLT<Eigen::Matrix<double, kNu, kNu>> llt(S);
     if (llt.info() != Eigen::Success) return false;
     Sinv_[k] = llt.solve(Eigen::Matrix<double, kNu, kNu>::Identity());
-    PA.template leftCols<Z::B>(b).setZero();
+    // PA's left columns: the dense A21 product assigned, then A11's nonzeros added.
+    if (f > 0) {
+      PA.template leftCols<Z::B>(b).noalias() =
+          P.template rightCols<Z::F>(f).lazyProduct(A.template bottomLeftCorner<Z::F, Z::B>(f, b));
+    } else {
+      PA.template leftCols<Z::B>(b).setZero();
+    }
     A11.RightMultiplyAdd(P.template leftCols<Z::B>(b), PA.template leftCols<Z::B>(b));
     if (f > 0) {
-      PA.template leftCols<Z::B>(b).noalias() +=
-          P.template rightCols<Z::F>(f).lazyProduct(A.template bottomLeftCorner<Z::F, Z::B>(f, b));
       for (int j = b; j < n; j += d)
         PA.template middleCols<Z::D>(j, d).noalias() =
             P.template middleCols<Z::D>(j, d).lazyProduct(A.template block<Z::D, Z::D>(j, j, d, d));
@@ -143,7 +147,14 @@ bool LtvQp::FactorT() {
     B1.TransposeMultiplyAdd(PA.template topRows<Z::B>(b), BtPA);
     auto K = MapAs<typename Z::Gain>(K_[k].data(), kNu, n);
     K.noalias() = -Sinv_[k].lazyProduct(BtPA);
-    MapAs<typename Z::Vec>(Pc_[k].data(), n, 1).noalias() = P.lazyProduct(MapAs<typename Z::Vec>(s.c.data(), n, 1));
+    // P c: ltv_mpc.h's c_k has a zero vehicle part (the hover model is exact
+    // there); the product then skips those columns (the same sums in the same order).
+    const auto c = MapAs<typename Z::Vec>(s.c.data(), n, 1);
+    if (f > 0 && c.template segment<Z::B>(0, b).isZero(0.0)) {
+      MapAs<typename Z::Vec>(Pc_[k].data(), n, 1).noalias() = P.template rightCols<Z::F>(f).lazyProduct(c.template segment<Z::F>(b, f));
+    } else {
+      MapAs<typename Z::Vec>(Pc_[k].data(), n, 1).noalias() = P.lazyProduct(c);
+    }
     // P_k is symmetric: its top-right block is the transpose of its
     // bottom-left one, so the top rows are formed on the left b columns only.
     auto Pk = MapAs<Mat>(P_[k].data(), n, n);
@@ -334,6 +345,23 @@ void LtvQp::DirectionPassesT(int count, int first) {
   }
 }
 
+// The quadratic and linear stage costs of the solution, sum_k 1/2 z^T Q z +
+// q^T z + 1/2 u^T R u + r^T u (Finish adds the penalty of the soft rows).
+template <int NZ>
+double LtvQp::StageCostsT() const {
+  using Z = Sizes<NZ>;
+  const int n = nz_;
+  double objective = 0.0;
+  for (int k = 0; k <= N_; ++k) {
+    const LtvStage& s = stages_[k];
+    const auto zk = MapAs<typename Z::Vec>(sol_.z[k].data(), n, 1);
+    objective += 0.5 * zk.dot(MapAs<typename Z::Mat>(s.Q.data(), n, n).lazyProduct(zk)) +
+                 MapAs<typename Z::Vec>(s.q.data(), n, 1).dot(zk);
+    if (k < N_) objective += 0.5 * sol_.u[k].dot(s.R.lazyProduct(sol_.u[k])) + s.r.dot(sol_.u[k]);
+  }
+  return objective;
+}
+
 // ltv_mpc.h's structure with one marker's 4 corners (kNx + 8 = 17 states,
 // every shipped scenario) on a compile-time size, anything else on run-time
 // sizes: f(std::integral_constant<int, NZ>). One fixed instance only: each
@@ -357,6 +385,9 @@ void LtvQp::DirectionPass(int row, Trajectory& out) {
 }
 void LtvQp::DirectionPasses(int count, int first) {
   Dispatch([&](auto nz) { DirectionPassesT<decltype(nz)::value>(count, first); });
+}
+double LtvQp::StageCosts() const {
+  return Dispatch([&](auto nz) { return StageCostsT<decltype(nz)::value>(); });
 }
 
 }  // namespace servobench::controllers

@@ -177,6 +177,7 @@ class LtvQp {
   void AffinePass(Trajectory& out);
   void DirectionPass(int row, Trajectory& out);
   void DirectionPasses(int count, int first);  // H^-1 n of batch_[0..count) into w_[first..]
+  [[nodiscard]] double StageCosts() const;  // of the solution sol_.z, sol_.u
   template <typename F>
   decltype(auto) Dispatch(F&& f) const;
   template <int NZ>
@@ -187,6 +188,8 @@ class LtvQp {
   void DirectionPassT(int row, Trajectory& out);
   template <int NZ>
   void DirectionPassesT(int count, int first);
+  template <int NZ>
+  [[nodiscard]] double StageCostsT() const;
   template <int NZ>
   void ForwardPassT(bool affine, int k_top, Trajectory& out) const;
   template <int NZ, typename In, typename Out>
