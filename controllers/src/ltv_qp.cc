@@ -49,6 +49,8 @@ LtvQp::LtvQp(int num_states, int horizon, int max_rows, const LtvQpOptions& opti
   Sinv_.resize(N_);
   P_.assign(N_ + 1, LtvMatrix::Zero(nz_, nz_));
   PB_.assign(N_, LtvInputMatrix::Zero(nz_, kNu));
+  a11_.resize(N_);
+  b1_.resize(N_);
   PA_ = LtvMatrix::Zero(nz_, nz_);
   BtPA_ = LtvGain::Zero(kNu, nz_);
   Pc_.assign(N_, LtvVector::Zero(nz_));

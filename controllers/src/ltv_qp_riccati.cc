@@ -44,40 +44,24 @@ Eigen::Map<const T> MapAs(const double* data, int rows, int cols) {
   return Eigen::Map<const T>(data, rows, cols);
 }
 
-// The nonzero entries of a small matrix (the hover model's A11 and B1 are
-// mostly zero), for products that skip the zeros.
-template <int MaxRows, int MaxCols>
-struct Sparse {
-  std::array<int, MaxRows * MaxCols> row, col;
-  std::array<double, MaxRows * MaxCols> value;
-  int count = 0;
-  template <typename M>
-  explicit Sparse(const M& m) {
-    for (int j = 0; j < m.cols(); ++j)
-      for (int i = 0; i < m.rows(); ++i)
-        if (m(i, j) != 0.0) row[count] = i, col[count] = j, value[count] = m(i, j), ++count;
-  }
-  template <typename X, typename Out>
-  void RightMultiplyAdd(const X& x, Out&& out) const {  // out += X M
-    for (int e = 0; e < count; ++e) out.col(col[e]) += value[e] * x.col(row[e]);
-  }
-  template <typename X, typename Out>
-  void TransposeMultiplyAdd(const X& x, Out&& out) const {  // out += M^T X
-    for (int e = 0; e < count; ++e) out.row(col[e]) += value[e] * x.row(row[e]);
-  }
-};
-
 }  // namespace
 
 // out = A_k z, out = A_k^T w, A = [[A11, 0], [A21, A22]], A22 block diagonal
 // in blocks of d (d = f: one dense block; f = 0: A = A11 dense). z, w and
 // out are vectors or n x m matrices (DirectionPassesT: one column per row).
+// On the compile-time size, A11 through its nonzeros (a11_, set by FactorT).
 template <int NZ, typename In, typename Out>
-void LtvQp::MulA(const LtvStage& s, const In& z, Out&& out) const {
+void LtvQp::MulA(int k, const In& z, Out&& out) const {
   using Z = Sizes<NZ>;
   const int b = nb_, f = nz_ - nb_, d = db_ > 0 ? db_ : f;
-  const auto A = MapAs<typename Z::Mat>(s.A.data(), nz_, nz_);
-  out.template topRows<Z::B>(b).noalias() = A.template topLeftCorner<Z::B, Z::B>(b, b).lazyProduct(z.template topRows<Z::B>(b));
+  const auto A = MapAs<typename Z::Mat>(stages_[k].A.data(), nz_, nz_);
+  if constexpr (Z::kFixed) {
+    out.template topRows<Z::B>(b).setZero();
+    a11_[k].MultiplyAdd(z.template topRows<Z::B>(b), out.template topRows<Z::B>(b));
+  } else {
+    out.template topRows<Z::B>(b).noalias() =
+        A.template topLeftCorner<Z::B, Z::B>(b, b).lazyProduct(z.template topRows<Z::B>(b));
+  }
   if (f == 0) return;
   out.template middleRows<Z::F>(b, f).noalias() =
       A.template bottomLeftCorner<Z::F, Z::B>(f, b).lazyProduct(z.template topRows<Z::B>(b));
@@ -87,18 +71,50 @@ void LtvQp::MulA(const LtvStage& s, const In& z, Out&& out) const {
 }
 
 template <int NZ, typename In, typename Out>
-void LtvQp::MulAT(const LtvStage& s, const In& w, Out&& out) const {
+void LtvQp::MulAT(int k, const In& w, Out&& out) const {
   using Z = Sizes<NZ>;
   const int b = nb_, f = nz_ - nb_, d = db_ > 0 ? db_ : f;
-  const auto A = MapAs<typename Z::Mat>(s.A.data(), nz_, nz_);
-  out.template topRows<Z::B>(b).noalias() =
-      A.template topLeftCorner<Z::B, Z::B>(b, b).transpose().lazyProduct(w.template topRows<Z::B>(b));
+  const auto A = MapAs<typename Z::Mat>(stages_[k].A.data(), nz_, nz_);
+  if constexpr (Z::kFixed) {
+    out.template topRows<Z::B>(b).setZero();
+    a11_[k].TransposeMultiplyAdd(w.template topRows<Z::B>(b), out.template topRows<Z::B>(b));
+  } else {
+    out.template topRows<Z::B>(b).noalias() =
+        A.template topLeftCorner<Z::B, Z::B>(b, b).transpose().lazyProduct(w.template topRows<Z::B>(b));
+  }
   if (f == 0) return;
   out.template topRows<Z::B>(b).noalias() +=
       A.template bottomLeftCorner<Z::F, Z::B>(f, b).transpose().lazyProduct(w.template middleRows<Z::F>(b, f));
   for (int j = b; j < nz_; j += d)
     out.template middleRows<Z::D>(j, d).noalias() =
         A.template block<Z::D, Z::D>(j, j, d, d).transpose().lazyProduct(w.template middleRows<Z::D>(j, d));
+}
+
+// out.top(b) += B1_k u and out = B1_k^T w.top(b) (u, out: vectors or
+// kNu x m / n x m matrices), through B1's nonzeros on the compile-time size.
+template <int NZ, typename In, typename Out>
+void LtvQp::AddB1(int k, const In& u, Out&& out) const {
+  using Z = Sizes<NZ>;
+  if constexpr (Z::kFixed) {
+    b1_[k].MultiplyAdd(u, out.template topRows<Z::B>(nb_));
+  } else {
+    out.template topRows<Z::B>(nb_).noalias() +=
+        MapAs<typename Z::Mat4>(stages_[k].B.data(), nz_, kNu).template topRows<Z::B>(nb_).lazyProduct(u);
+  }
+}
+
+template <int NZ, typename In, typename Out>
+void LtvQp::MulB1T(int k, const In& w, Out&& out) const {
+  using Z = Sizes<NZ>;
+  if constexpr (Z::kFixed) {
+    out.setZero();
+    b1_[k].TransposeMultiplyAdd(w.template topRows<Z::B>(nb_), out);
+  } else {
+    out.noalias() = MapAs<typename Z::Mat4>(stages_[k].B.data(), nz_, kNu)
+                        .template topRows<Z::B>(nb_)
+                        .transpose()
+                        .lazyProduct(w.template topRows<Z::B>(nb_));
+  }
 }
 
 // Backward Riccati recursion of the time-varying problem (stage k uses P_{k+1}):
@@ -120,8 +136,10 @@ bool LtvQp::FactorT() {
     const LtvStage& s = stages_[k];
     const auto P = MapAs<Mat>(P_[k + 1].data(), n, n);
     const auto A = MapAs<Mat>(s.A.data(), n, n);
-    const Sparse<Z::Max, kNu> B1(s.B.topRows(b));
-    const Sparse<Z::kFixed ? kNx : kLtvMaxStates, Z::kFixed ? kNx : kLtvMaxStates> A11(A.template topLeftCorner<Z::B, Z::B>(b, b));
+    b1_[k].Set(s.B.topRows(b));
+    a11_[k].Set(A.template topLeftCorner<Z::B, Z::B>(b, b));
+    const auto& B1 = b1_[k];
+    const auto& A11 = a11_[k];
     auto PB = MapAs<typename Z::Mat4>(PB_[k].data(), n, kNu);
     PB.setZero();
     B1.RightMultiplyAdd(P.template leftCols<Z::B>(b), PB);
@@ -191,7 +209,7 @@ bool LtvQp::FactorT() {
 template <int NZ>
 void LtvQp::AffinePassT(Trajectory& out) {
   using Z = Sizes<NZ>;
-  const int b = nb_, n = nz_;
+  const int n = nz_;
   p_[N_] = stages_[N_].q + q_rows_[N_];
   typename Z::Vec w, next;
   w.resize(n), next.resize(n);
@@ -200,10 +218,11 @@ void LtvQp::AffinePassT(Trajectory& out) {
     const Input r = s.r + r_rows_[k];
     w = MapAs<typename Z::Vec>(p_[k + 1].data(), n, 1);
     w += MapAs<typename Z::Vec>(Pc_[k].data(), n, 1);
-    const auto B1 = MapAs<typename Z::Mat4>(s.B.data(), n, kNu).template topRows<Z::B>(b);
-    kff_[k].noalias() = -Sinv_[k].lazyProduct(r + B1.transpose().lazyProduct(w.template head<Z::B>(b)));
+    Input btw;
+    MulB1T<NZ>(k, w, btw);
+    kff_[k].noalias() = -Sinv_[k].lazyProduct(r + btw);
     w.noalias() += MapAs<typename Z::Mat4>(PB_[k].data(), n, kNu).lazyProduct(kff_[k]);
-    MulAT<NZ>(s, w, next);
+    MulAT<NZ>(k, w, next);
     p_[k] = s.q + q_rows_[k];
     p_[k] += next;
   }
@@ -215,7 +234,7 @@ void LtvQp::AffinePassT(Trajectory& out) {
 template <int NZ>
 void LtvQp::ForwardPassT(bool affine, int k_top, Trajectory& out) const {
   using Z = Sizes<NZ>;
-  const int b = nb_, n = nz_;
+  const int n = nz_;
   typename Z::Vec zk, next;
   zk.resize(n), next.resize(n);
   if (affine) {
@@ -230,9 +249,8 @@ void LtvQp::ForwardPassT(bool affine, int k_top, Trajectory& out) const {
     uk.noalias() = MapAs<typename Z::Gain>(K_[k].data(), kNu, n).lazyProduct(zk);
     if (k <= k_top) uk += kff_[k];
     out.u.col(k) = uk;
-    MulA<NZ>(s, zk, next);
-    next.template head<Z::B>(b).noalias() +=
-        MapAs<typename Z::Mat4>(s.B.data(), n, kNu).template topRows<Z::B>(b).lazyProduct(uk);
+    MulA<NZ>(k, zk, next);
+    AddB1<NZ>(k, uk, next);
     if (affine) next += MapAs<typename Z::Vec>(s.c.data(), n, 1);
     zk = next;
     out.z.col(k + 1) = zk;
@@ -245,7 +263,7 @@ void LtvQp::ForwardPassT(bool affine, int k_top, Trajectory& out) const {
 template <int NZ>
 void LtvQp::DirectionPassT(int row, Trajectory& out) {
   using Z = Sizes<NZ>;
-  const int b = nb_, n = nz_;
+  const int n = nz_;
   const LtvRow& rw = rows_[row];
   const int kr = rw.stage;
   typename Z::Vec pn = Z::Vec::Zero(n), w;
@@ -256,18 +274,18 @@ void LtvQp::DirectionPassT(int row, Trajectory& out) {
     for (int i = 0; i < rw.count; ++i) r[rw.index[i]] -= rw.coef[i];
     kff_[kr].noalias() = -Sinv_[kr] * r;
     w.noalias() = MapAs<typename Z::Mat4>(PB_[kr].data(), n, kNu).lazyProduct(kff_[kr]);
-    MulAT<NZ>(stages_[kr], w, pn);
+    MulAT<NZ>(kr, w, pn);
     k_top = kr;
   } else {
     for (int i = 0; i < rw.count; ++i) pn[rw.index[i]] -= rw.coef[i];
   }
   for (int k = kr - 1; k >= 0; --k) {
-    const LtvStage& s = stages_[k];
-    const auto B1 = MapAs<typename Z::Mat4>(s.B.data(), n, kNu).template topRows<Z::B>(b);
-    kff_[k].noalias() = -Sinv_[k].lazyProduct(B1.transpose().lazyProduct(pn.template head<Z::B>(b)));
+    Input btw;
+    MulB1T<NZ>(k, pn, btw);
+    kff_[k].noalias() = -Sinv_[k].lazyProduct(btw);
     w = pn;
     w.noalias() += MapAs<typename Z::Mat4>(PB_[k].data(), n, kNu).lazyProduct(kff_[k]);
-    MulAT<NZ>(s, w, pn);
+    MulAT<NZ>(k, w, pn);
   }
   ForwardPassT<NZ>(false, k_top, out);
 }
@@ -286,7 +304,7 @@ void LtvQp::DirectionPassesT(int count, int first) {
   using Z = Sizes<NZ>;
   using Cols = Eigen::Matrix<double, NZ, Eigen::Dynamic>;
   using InputCols = Eigen::Matrix<double, kNu, Eigen::Dynamic>;
-  const int b = nb_, n = nz_, W = options_.max_working_set;
+  const int n = nz_, W = options_.max_working_set;
   auto top = [&](int j) { const LtvRow& r = rows_[batch_[j]]; return r.on_input ? r.stage : r.stage - 1; };
   for (int j = 0; j < count; ++j) order_[j] = j;
   std::sort(order_.begin(), order_.begin() + count, [&](int x, int y) { return top(x) > top(y) || (top(x) == top(y) && x < y); });
@@ -298,8 +316,6 @@ void LtvQp::DirectionPassesT(int count, int first) {
   for (int k = top(order_[0]); k >= 0; --k) {
     const int c0 = c;
     while (c < count && top(order_[c]) == k) ++c;
-    const LtvStage& s = stages_[k];
-    const Sparse<Z::Max, kNu> B1(s.B.topRows(b));
     // The rows joining here: -n as p_{k+1} (a state row at stage k + 1) or as
     // the linear input term r_k (an input row at stage k).
     for (int i = c0; i < c; ++i) {
@@ -308,8 +324,7 @@ void LtvQp::DirectionPassesT(int count, int first) {
         for (int e = 0; e < rw.count; ++e) PN(rw.index[e], i) -= rw.coef[e];
     }
     auto rhs = RHS.leftCols(c);
-    rhs.setZero();
-    B1.TransposeMultiplyAdd(PN.template topRows<Z::B>(b).leftCols(c), rhs);
+    MulB1T<NZ>(k, PN.leftCols(c), rhs);
     for (int i = c0; i < c; ++i) {
       const LtvRow& rw = rows_[batch_[order_[i]]];
       if (rw.on_input)
@@ -320,7 +335,7 @@ void LtvQp::DirectionPassesT(int count, int first) {
     auto w = Wm.leftCols(c);
     w = PN.leftCols(c);
     w.noalias() += MapAs<typename Z::Mat4>(PB_[k].data(), n, kNu).lazyProduct(KFF);
-    MulAT<NZ>(s, w, PN.leftCols(c));
+    MulAT<NZ>(k, w, PN.leftCols(c));
   }
   // Forward: U_k = K_k Z_k (+ KFF_k on the columns with top >= k), Z_{k+1} = A_k Z_k + B_k U_k.
   auto Zk = MapAs<Cols>(multi_z_.data(), n, count);
@@ -329,13 +344,11 @@ void LtvQp::DirectionPassesT(int count, int first) {
   for (int j = 0; j < count; ++j) w_[first + j].z.col(0).setZero();
   c = count;
   for (int k = 0; k < N_; ++k) {
-    const LtvStage& s = stages_[k];
     while (c > 0 && top(order_[c - 1]) < k) --c;
     U.noalias() = MapAs<typename Z::Gain>(K_[k].data(), kNu, n).lazyProduct(Zk);
     U.leftCols(c) += MapAs<InputCols>(multi_kff_.data() + static_cast<std::ptrdiff_t>(kNu) * W * k, kNu, c);
-    MulA<NZ>(s, Zk, Wm);
-    Wm.template topRows<Z::B>(b).noalias() +=
-        MapAs<typename Z::Mat4>(s.B.data(), n, kNu).template topRows<Z::B>(b).lazyProduct(U);
+    MulA<NZ>(k, Zk, Wm);
+    AddB1<NZ>(k, U, Wm);
     Zk = Wm;
     for (int i = 0; i < count; ++i) {
       Trajectory& t = w_[first + order_[i]];

@@ -59,6 +59,35 @@ using LtvMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kLtvM
 using LtvInputMatrix = Eigen::Matrix<double, Eigen::Dynamic, kNu, 0, kLtvMaxStates, kNu>;
 using LtvGain = Eigen::Matrix<double, kNu, Eigen::Dynamic, 0, kNu, kLtvMaxStates>;
 
+// The nonzero entries of a small matrix, for products that skip its zeros
+// (the hover model's A11 and B1 are mostly zero: 16 of 81 and 9 of 36).
+// Entries in column-major order, so a product sums in the order of the dense one.
+template <int Cap>
+struct LtvSparseBlock {
+  std::array<int, Cap> row{}, col{};
+  std::array<double, Cap> value{};
+  int count = 0;
+  template <typename M>
+  void Set(const M& m) {
+    count = 0;
+    for (int j = 0; j < m.cols(); ++j)
+      for (int i = 0; i < m.rows(); ++i)
+        if (m(i, j) != 0.0) row[count] = i, col[count] = j, value[count] = m(i, j), ++count;
+  }
+  template <typename X, typename Out>
+  void MultiplyAdd(const X& x, Out&& out) const {  // out += M X
+    for (int e = 0; e < count; ++e) out.row(row[e]) += value[e] * x.row(col[e]);
+  }
+  template <typename X, typename Out>
+  void RightMultiplyAdd(const X& x, Out&& out) const {  // out += X M
+    for (int e = 0; e < count; ++e) out.col(col[e]) += value[e] * x.col(row[e]);
+  }
+  template <typename X, typename Out>
+  void TransposeMultiplyAdd(const X& x, Out&& out) const {  // out += M^T X
+    for (int e = 0; e < count; ++e) out.row(col[e]) += value[e] * x.row(row[e]);
+  }
+};
+
 // Stage k of the problem. A, B, c, R, r are unused at k = N; the k = 0 state
 // cost is a constant (z_0 is given) and does not change the minimiser.
 struct LtvStage {
@@ -193,9 +222,13 @@ class LtvQp {
   template <int NZ>
   void ForwardPassT(bool affine, int k_top, Trajectory& out) const;
   template <int NZ, typename In, typename Out>
-  void MulA(const LtvStage& s, const In& z, Out&& out) const;
+  void MulA(int k, const In& z, Out&& out) const;
   template <int NZ, typename In, typename Out>
-  void MulAT(const LtvStage& s, const In& w, Out&& out) const;
+  void MulAT(int k, const In& w, Out&& out) const;
+  template <int NZ, typename In, typename Out>
+  void AddB1(int k, const In& u, Out&& out) const;  // out.top(b) += B1_k u
+  template <int NZ, typename In, typename Out>
+  void MulB1T(int k, const In& w, Out&& out) const;  // out = B1_k^T w.top(b)
   void AddRowTerm(int row, double multiplier);
   void ElasticBasePass();
   void AssemblePrimal(double lambda_p);
@@ -222,6 +255,10 @@ class LtvQp {
   std::vector<Eigen::Matrix<double, kNu, kNu>> Sinv_;
   std::vector<LtvMatrix> P_;          // P_0..P_N
   std::vector<LtvInputMatrix> PB_;    // P_{k+1} B_k
+  // The nonzeros of A11 and B1 per stage (FactorT fills them; the
+  // compile-time passes multiply through them).
+  std::vector<LtvSparseBlock<kLtvMaxStates * kLtvMaxStates>> a11_;
+  std::vector<LtvSparseBlock<kLtvMaxStates * kNu>> b1_;
   LtvMatrix PA_;                      // P_{k+1} A_k (scratch)
   LtvGain BtPA_;                      // B_k^T P_{k+1} A_k (scratch)
   std::vector<LtvVector> Pc_;         // P_{k+1} c_k (FactorT, for the affine passes)
