@@ -12,6 +12,7 @@
 // (LtvMatrix & co. store nz x nz contiguously), mapped at the compile-time size.
 #include <algorithm>
 #include <array>
+#include <type_traits>
 
 #include <Eigen/Cholesky>
 
@@ -132,14 +133,33 @@ bool LtvQp::FactorT() {
   MapAs<Mat>(P_[N_].data(), n, n) = 0.5 * (stages_[N_].Q + stages_[N_].Q.transpose());
   auto PA = MapAs<Mat>(PA_.data(), n, n);
   auto BtPA = MapAs<typename Z::Gain>(BtPA_.data(), kNu, n);
+  struct None {};
+  std::conditional_t<Z::kFixed, None, LtvSparseBlock<kLtvMaxStates * kNu>> b1_local;
+  std::conditional_t<Z::kFixed, None, LtvSparseBlock<kLtvMaxStates * kLtvMaxStates>> a11_local;
   for (int k = N_ - 1; k >= 0; --k) {
     const LtvStage& s = stages_[k];
     const auto P = MapAs<Mat>(P_[k + 1].data(), n, n);
     const auto A = MapAs<Mat>(s.A.data(), n, n);
-    b1_[k].Set(s.B.topRows(b));
-    a11_[k].Set(A.template topLeftCorner<Z::B, Z::B>(b, b));
-    const auto& B1 = b1_[k];
-    const auto& A11 = a11_[k];
+    // A11's and B1's nonzeros: kept per stage for the compile-time passes
+    // (a11_, b1_), on the stack for the run-time-size ones (any b <= nz).
+    const auto& B1 = [&]() -> const auto& {
+      if constexpr (Z::kFixed) {
+        b1_[k].Set(s.B.topRows(b));
+        return b1_[k];
+      } else {
+        b1_local.Set(s.B.topRows(b));
+        return b1_local;
+      }
+    }();
+    const auto& A11 = [&]() -> const auto& {
+      if constexpr (Z::kFixed) {
+        a11_[k].Set(A.template topLeftCorner<Z::B, Z::B>(b, b));
+        return a11_[k];
+      } else {
+        a11_local.Set(A.template topLeftCorner<Z::B, Z::B>(b, b));
+        return a11_local;
+      }
+    }();
     auto PB = MapAs<typename Z::Mat4>(PB_[k].data(), n, kNu);
     PB.setZero();
     B1.RightMultiplyAdd(P.template leftCols<Z::B>(b), PB);

@@ -255,10 +255,10 @@ class LtvQp {
   std::vector<Eigen::Matrix<double, kNu, kNu>> Sinv_;
   std::vector<LtvMatrix> P_;          // P_0..P_N
   std::vector<LtvInputMatrix> PB_;    // P_{k+1} B_k
-  // The nonzeros of A11 and B1 per stage (FactorT fills them; the
-  // compile-time passes multiply through them).
-  std::vector<LtvSparseBlock<kLtvMaxStates * kLtvMaxStates>> a11_;
-  std::vector<LtvSparseBlock<kLtvMaxStates * kNu>> b1_;
+  // The nonzeros of A11 and B1 per stage, for the compile-time passes
+  // (kNx driven states; FactorT fills them).
+  std::vector<LtvSparseBlock<kNx * kNx>> a11_;
+  std::vector<LtvSparseBlock<kNx * kNu>> b1_;
   LtvMatrix PA_;                      // P_{k+1} A_k (scratch)
   LtvGain BtPA_;                      // B_k^T P_{k+1} A_k (scratch)
   std::vector<LtvVector> Pc_;         // P_{k+1} c_k (FactorT, for the affine passes)
