@@ -26,6 +26,7 @@ add_library(servobench_controllers
   src/params.cc
   src/controller.cc
   src/command_tracker.cc
+  src/rotor_lag_compensation.cc
 )
 add_library(servobench::controllers ALIAS servobench_controllers)
 target_include_directories(servobench_controllers PUBLIC

@@ -16,11 +16,13 @@ double Clip(double v, double lo, double hi, bool& clipped) {
 }  // namespace
 
 Result<std::unique_ptr<CommandTracker>> CommandTracker::Create(CommandLevel level, const VisualServoOptions& servo,
-                                                                const RotorRange& rotors) {
+                                                                const BelievedRotors& rotors) {
   std::unique_ptr<CommandTracker> t(new CommandTracker());
   t->level_ = level;
   t->servo_ = servo;
   t->rotors_ = rotors;
+  if (rotors.lag_compensation)
+    t->lag_compensator_.emplace(rotors, *rotors.lag_compensation, servo.control_period_s);
   if (servo.reference.max_speed_mps > 0.0) t->max_speed_mps_ = servo.reference.max_speed_mps;
   if (level == CommandLevel::kAttitudeThrust) {
     if (auto e = servo.pid.Validate()) return Error(*e, SetupFailure::kInvalidOptions);
@@ -62,7 +64,7 @@ Result<const TrackedCommand*> CommandTracker::Track(const Command& command, cons
       out.value = v;
       break;
     case CommandLevel::kRotorThrusts:
-      for (int i = 0; i < 4; ++i) v[i] = Clip(v[i], rotors_.min_thrust_n, rotors_.max_thrust_n, out.clipped);
+      for (int i = 0; i < 4; ++i) v[i] = Clip(v[i], rotors_.min_thrust_n, rotors_.max_thrust_n[i], out.clipped);
       out.to_rotors = true;
       out.value = v;
       break;
@@ -90,6 +92,7 @@ Result<const TrackedCommand*> CommandTracker::Track(const Command& command, cons
       break;
     }
   }
+  if (lag_compensator_ && !out.to_rotors) out.value = lag_compensator_->Correct(out.value);
   out.applied.level = level_;
   out.applied.value = v;
   return &out_;

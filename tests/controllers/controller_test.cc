@@ -184,7 +184,10 @@ TEST(BuiltinController, StepIsTheVisualServoLawBitForBit) {
 }
 
 std::unique_ptr<CommandTracker> Tracker(CommandLevel level, VisualServoType inner = VisualServoType::kIbvsMpc) {
-  Result<std::unique_ptr<CommandTracker>> t = CommandTracker::Create(level, Servo(inner), RotorRange{0.5, 9.0});
+  BelievedRotors rotors;
+  rotors.min_thrust_n = 0.5;
+  rotors.max_thrust_n.setConstant(9.0);
+  Result<std::unique_ptr<CommandTracker>> t = CommandTracker::Create(level, Servo(inner), rotors);
   EXPECT_TRUE(t) << t.error().message;
   return std::move(t).value();
 }
@@ -222,6 +225,26 @@ TEST(CommandTracker, WrenchPassesThroughAndRotorThrustsAreClipped) {
   EXPECT_EQ(tr->applied.value, tr->value);
   const TrackedCommand* in_range = r->Track({CommandLevel::kRotorThrusts, Eigen::Vector4d(1, 2, 3, 4)}, obs).value();
   EXPECT_FALSE(in_range->clipped);
+}
+
+// A frame whose rotors have their own limits (rotors.list[i].max_thrust_n):
+// each rotor's command is clipped at its own maximum, not the common one.
+TEST(CommandTracker, RotorThrustsAreClippedAtEachRotorsOwnMaximum) {
+  BelievedRotors range;
+  range.min_thrust_n = 0.5;
+  range.max_thrust_n = Eigen::Vector4d(9.0, 6.0, 7.5, 9.0);
+  Result<std::unique_ptr<CommandTracker>> t =
+      CommandTracker::Create(CommandLevel::kRotorThrusts, Servo(VisualServoType::kIbvsMpc), range);
+  ASSERT_TRUE(t) << t.error().message;
+  Observation obs;
+  const TrackedCommand* out =
+      (*t)->Track({CommandLevel::kRotorThrusts, Eigen::Vector4d(8.5, 8.5, 8.5, 8.5)}, obs).value();
+  EXPECT_TRUE(out->clipped);
+  EXPECT_EQ(out->value, Eigen::Vector4d(8.5, 6.0, 7.5, 8.5));
+  const TrackedCommand* within =
+      (*t)->Track({CommandLevel::kRotorThrusts, Eigen::Vector4d(8.9, 5.9, 7.4, 0.5)}, obs).value();
+  EXPECT_FALSE(within->clipped);
+  EXPECT_EQ(within->value, Eigen::Vector4d(8.9, 5.9, 7.4, 0.5));
 }
 
 // attitude_thrust at level attitude, zero rates, roll* = 0.05 rad: the

@@ -51,6 +51,29 @@ Eigen::Vector4d Thrusts(const RotorGeometry& g, const Eigen::Vector4d& w) {
   return Allocation(g).partialPivLu().solve(w);
 }
 
+// Per-rotor values only make sense with an explicit list: on the symmetric
+// frames every rotor has the common values, and the x/+ code paths (the
+// paper's a_l / 4, the 1/4 hover shares) would silently ignore them.
+TEST(TorqueBoundsTest, PerRotorValuesOnASymmetricFrameAreRejected) {
+  RotorGeometry x;
+  EXPECT_FALSE(x.Validate());
+  x.rotor_max_thrust_n[2] = 6.0;
+  EXPECT_EQ(x.Validate().value_or("(valid)"),
+            "geometry.list[2].max_thrust_n: a per-rotor value needs an explicit rotor list; the x layout is "
+            "symmetric (set the common value instead)");
+  RotorGeometry plus;
+  plus.layout = RotorLayout::kPlus;
+  plus.rotor_yaw_moment_per_thrust_m[0] = 0.02;
+  EXPECT_EQ(plus.Validate("rotors.").value_or("(valid)"),
+            "rotors.list[0].yaw_moment_per_thrust_m: a per-rotor value needs an explicit rotor list; the + layout "
+            "is symmetric (set the common value instead)");
+  // The same values on the X frame written as a list are fine.
+  RotorGeometry listed = XAsList(0.25);
+  listed.rotor_max_thrust_n[2] = 6.0;
+  listed.rotor_yaw_moment_per_thrust_m[0] = 0.02;
+  EXPECT_FALSE(listed.Validate()) << *listed.Validate();
+}
+
 TEST(TorqueBoundsTest, XFrameWrittenAsAListGivesThePapersArmLengthOverFour) {
   // The rule's yaw reserve was chosen so; a mismatch would change how an X
   // frame given by a PX4 log flies compared with `layout: x`.

@@ -111,7 +111,7 @@ void SetUpQuadrotor(VehicleRun& v, std::uint64_t seed, double h, phy::World& wor
     }
   }
   v.recording->command_level = std::string(ctl::ToString(level));
-  const ctl::RotorRange rotors{c.model.mixer.min_rotor_thrust_n, c.model.mixer.max_rotor_thrust_n};
+  const ctl::BelievedRotors rotors = BelievedRotorsOf(c.model);
   Result<std::unique_ptr<ctl::CommandTracker>> tracker = ctl::CommandTracker::Create(level, c.options, rotors);
   if (tracker) {
     v.tracker = std::move(tracker).value();

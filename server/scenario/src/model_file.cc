@@ -39,6 +39,16 @@ void ParseBelievedMap(const YAML::Node& node, const std::string& path, BelievedM
     r.Number("thrust_offset_n", model.mixer.thrust_offset_n);
     double time_constant_s = 0.0;
     if (r.Number("time_constant_s", time_constant_s)) model.rotor_time_constant_s = time_constant_s;
+    if (r.Has("lag_compensation")) {
+      const MapReader l(r.Get("lag_compensation"), r.Path("lag_compensation"), schema::ModelLagCompensation());
+      controllers::RotorLagCompensation c;
+      l.Number("time_constant_up_s", c.time_constant_up_s);
+      l.Number("time_constant_down_s", c.time_constant_down_s);
+      l.Number("thrust_quad_n_per_n2", c.thrust_quad_n_per_n2);
+      l.Number("command_center_n", c.command_center_n);
+      l.Number("averaging_time_s", c.averaging_time_s);
+      model.lag_compensation = c;
+    }
   }
   // Provenance written by `servobench identify`: must be a map, otherwise ignored.
   if (m.Has("identification") && !m.Get("identification").IsMap())
@@ -101,3 +111,18 @@ void ParseBelieved(const YAML::Node& node, const std::string& path, const FileDi
   }
 }
 }  // namespace servobench::server::reader
+
+namespace servobench::server {
+
+controllers::BelievedRotors BelievedRotorsOf(const BelievedModel& model) {
+  controllers::BelievedRotors r;
+  r.min_thrust_n = model.mixer.min_rotor_thrust_n;
+  r.max_thrust_n = RotorMaxThrusts(model.mixer.geometry, model.mixer.max_rotor_thrust_n);
+  r.allocation = Allocation(model.mixer.geometry);
+  r.thrust_scale = model.mixer.thrust_scale;
+  r.thrust_offset_n = model.mixer.thrust_offset_n;
+  r.lag_compensation = model.lag_compensation;
+  return r;
+}
+
+}  // namespace servobench::server

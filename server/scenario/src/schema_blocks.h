@@ -38,6 +38,7 @@ const Block& Excitation();
 // Model files and controller.model (model_file.cc).
 const Block& Model();
 const Block& ModelRotors();
+const Block& ModelLagCompensation();
 const Block& ModelCamera();
 // Monte Carlo (montecarlo.cc).
 const Block& MonteCarlo();

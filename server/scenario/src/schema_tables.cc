@@ -638,6 +638,29 @@ const Block& ModelRotors() {
        .meaning = "the believed rotor lag, recorded (the MPC model (6) has no rotor lag, so no controller uses it "
                   "yet)",
        .bounds = Bounds::Closed(0.0, 1.0)},
+      {.key = "lag_compensation", .type = "map", .default_text = "none (off)",
+       .meaning = "correct every wrench for the mean thrust an asymmetric rotor lag adds to a dithering command, "
+                  "predicted from the vehicle's own commands, see `controller.model.rotors.lag_compensation`"},
+  }};
+  return b;
+}
+
+const Block& ModelLagCompensation() {
+  static const Block b{"vehicles[i].controller.model.rotors.lag_compensation", {
+      {.key = "time_constant_up_s", .type = "number", .unit = "s", .default_text = "0.0125",
+       .meaning = "the speed lag's spin-up time constant (`identify --motor-lag speed`: T_up)",
+       .bounds = Bounds{0.0, 1.0, true, false}},
+      {.key = "time_constant_down_s", .type = "number", .unit = "s", .default_text = "0.025",
+       .meaning = "the spin-down time constant (T_down)", .bounds = Bounds{0.0, 1.0, true, false}},
+      {.key = "thrust_quad_n_per_n2", .type = "number", .unit = "N / N²", .default_text = "0",
+       .meaning = "curvature q of the target thrust in the command: thrust = scale u + offset + q (u - u_c)²",
+       .bounds = Bounds::Closed(-10.0, 10.0)},
+      {.key = "command_center_n", .type = "number", .unit = "N", .default_text = "0",
+       .meaning = "u_c, the command where the believed linear map is the curve's tangent (the identified u0)",
+       .bounds = Bounds::Closed(0.0, 1000.0)},
+      {.key = "averaging_time_s", .type = "number", .unit = "s", .default_text = "1",
+       .meaning = "time constant of the running average of the predicted bias",
+       .bounds = Bounds{0.0, 100.0, true, false}},
   }};
   return b;
 }
@@ -726,7 +749,7 @@ const std::vector<const Block*>& SchemaBlocks() {
       &VehicleEntry(), &Initial(),      &Body(),        &Rotors(),        &RotorListEntry(), &Camera(),         &Mount(),
       &Render(),       &RenderMarker(), &RenderDetector(),
       &EstimateNoise(), &Controller(),  &Ibvs(),        &AdaptiveGain(),  &Reference(),      &Mpc(),
-      &Pid(),          &OffsetFree(),   &Excitation(),  &Model(),         &ModelRotors(),    &ModelCamera(),
+      &Pid(),          &OffsetFree(),   &Excitation(),  &Model(),         &ModelRotors(),    &ModelLagCompensation(), &ModelCamera(),
       &Replicate(),    &MonteCarlo(),   &McParameter(), &Variant()};
   return blocks;
 }

@@ -5,7 +5,10 @@
 //   wrench           to the mixer as it is (the mixer clips each rotor to its
 //                    range and the run counts those ticks, as for the
 //                    built-ins: mixer_saturated).
-//   rotor_thrusts    clipped to the believed rotor range [min, max] (N).
+//   rotor_thrusts    each clipped to its believed rotor range [min, max_i] (N):
+//                    max_i is rotor i's own limit when the believed geometry
+//                    gives one (rotors.list[i].max_thrust_n), else the common
+//                    one, as the mixer clips (RotorMaxThrusts, rotor_geometry.h).
 //   attitude_thrust  roll, pitch clipped to +-tilt_limit, the yaw rate to
 //                    +-max_rate, the thrust as for wrench; then the PID
 //                    baseline's attitude and rate loops (CascadedPid::TrackAttitude).
@@ -15,11 +18,18 @@
 //                    the PID velocity loop, VisualServoController::TrackVelocity)
 //                    with the held yaw advanced by yaw_rate h every tick.
 //
+// With rotors.lag_compensation set, every wrench that goes to the mixer (the
+// wrench, attitude_thrust and velocity levels; the built-in controllers
+// command wrenches) is corrected for the thrust the believed asymmetric
+// rotor lag predicts from the vehicle's own commands (rotor_lag_compensation.h);
+// rotor thrusts are not (they bypass the mixer). Off by default.
+//
 // A command that is not finite, or of another level than the controller
 // declared, is rejected (the runner ends the vehicle with controller_error).
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <string>
 
 #include <Eigen/Core>
@@ -27,14 +37,10 @@
 #include "servobench/common/result.h"
 #include "servobench/controllers/controller.h"
 #include "servobench/controllers/pid.h"
+#include "servobench/controllers/rotor_lag_compensation.h"
 #include "servobench/controllers/visual_servo_controller.h"
 
 namespace servobench::controllers {
-
-struct RotorRange {
-  double min_thrust_n = 0.0;
-  double max_thrust_n = 10.0;
-};
 
 struct TrackedCommand {
   bool to_rotors = false;                            // value: rotor thrusts (else a wrench for the mixer)
@@ -49,7 +55,7 @@ class CommandTracker {
   // `servo` holds the limits and, for the velocity level, the inner loop
   // (servo.type: kIbvsPid -> the PID velocity loop, else the QP).
   static Result<std::unique_ptr<CommandTracker>> Create(CommandLevel level, const VisualServoOptions& servo,
-                                                        const RotorRange& rotors);
+                                                        const BelievedRotors& rotors);
 
   // Sets the held yaw (the velocity level's heading) at a new segment.
   void SetHeading(double yaw_rad);
@@ -66,7 +72,8 @@ class CommandTracker {
 
   CommandLevel level_ = CommandLevel::kWrench;
   VisualServoOptions servo_;
-  RotorRange rotors_;
+  BelievedRotors rotors_;
+  std::optional<RotorLagCompensator> lag_compensator_;
   double max_speed_mps_ = 30.0;
   std::unique_ptr<CascadedPid> attitude_loops_;             // attitude_thrust
   std::unique_ptr<VisualServoController> velocity_loop_;    // velocity

@@ -71,7 +71,8 @@ struct RotorGeometry {
   // against the actuator's minimum and the hover load: VehicleParams,
   // MixerParams); for a list: finite positions, spins +-1, no two rotors
   // within 1 cm, roll and pitch torque independent of thrust, yaw
-  // independent of them, and hover possible with every rotor pushing.
+  // independent of them, and hover possible with every rotor pushing; per-
+  // rotor values only with a list (the x and + frames are symmetric).
   [[nodiscard]] std::optional<std::string> Validate(std::string_view prefix = "geometry.") const;
 };
 
@@ -217,7 +218,22 @@ inline std::optional<std::string> RotorGeometry::Validate(std::string_view prefi
       return os.str();
     }
   }
-  if (layout != RotorLayout::kList) return std::nullopt;
+  if (layout != RotorLayout::kList) {
+    // The x and + frames are symmetric: every rotor has the common values.
+    // (The scenario reader cannot produce this; code that fills the struct can.)
+    for (std::size_t i = 0; i < rotor_yaw_moment_per_thrust_m.size(); ++i) {
+      const char* field = rotor_yaw_moment_per_thrust_m[i] ? "yaw_moment_per_thrust_m"
+                          : rotor_max_thrust_n[i]          ? "max_thrust_n"
+                                                           : nullptr;
+      if (field != nullptr) {
+        os << prefix << "list[" << i << "]." << field << ": a per-rotor value needs an explicit rotor list; "
+           << "the " << (layout == RotorLayout::kX ? "x" : "+")
+           << " layout is symmetric (set the common value instead)";
+        return os.str();
+      }
+    }
+    return std::nullopt;
+  }
   for (std::size_t i = 0; i < positions_m.size(); ++i) {
     if (!positions_m[i].allFinite()) {
       os << prefix << "list[" << i << "].position_m: must be finite";

@@ -31,6 +31,7 @@
 
 #include "servobench/common/result.h"
 #include "servobench/controllers/controller.h"
+#include "servobench/controllers/rotor_lag_compensation.h"
 #include "servobench/controllers/excitation.h"
 #include "servobench/controllers/visual_servo_controller.h"
 #include "servobench/physics/camera.h"
@@ -72,6 +73,9 @@ struct BelievedModel {
   physics::MixerParams mixer;              // geometry, per-rotor limits and the believed thrust mapping
                                            // (thrust_scale, thrust_offset_n: default 1:1, NOT the truth)
   std::optional<double> rotor_time_constant_s;  // believed rotor lag; recorded, no controller models it yet
+  // rotors.lag_compensation: the identified asymmetric lag the command
+  // tracker corrects the wrench for (rotor_lag_compensation.h); nullopt: off.
+  std::optional<controllers::RotorLagCompensation> lag_compensation;
   std::string description;                 // the model's `description:` (provenance)
   physics::CameraIntrinsics intrinsics;    // for pixels -> normalised
   controllers::CameraMount mount;          // R_BC, p_BC
@@ -175,6 +179,12 @@ struct GoalPose {
   Eigen::Vector3d p_W_m;
   Eigen::Quaterniond q_WB;
 };
+// The believed rotors the command tracker clips and corrects with: the
+// mixer's lower limit, each rotor's upper limit (its own when the believed
+// geometry gives one), the believed allocation and thrust map, and
+// lag_compensation.
+[[nodiscard]] controllers::BelievedRotors BelievedRotorsOf(const BelievedModel& model);
+
 [[nodiscard]] GoalPose GoalPoseFor(const physics::Target& target, const SegmentGoal& goal);
 
 }  // namespace servobench::server
