@@ -82,7 +82,22 @@ std::optional<std::string> RotorGeometry::Validate(std::string_view prefix) cons
       return os.str();
     }
   }
-  if (layout != RotorLayout::kList) return std::nullopt;
+  if (layout != RotorLayout::kList) {
+    // The x and + frames are symmetric: every rotor has the common values.
+    // (The scenario reader cannot produce this; code that fills the struct can.)
+    for (std::size_t i = 0; i < rotor_yaw_moment_per_thrust_m.size(); ++i) {
+      const char* field = rotor_yaw_moment_per_thrust_m[i] ? "yaw_moment_per_thrust_m"
+                          : rotor_max_thrust_n[i]          ? "max_thrust_n"
+                                                           : nullptr;
+      if (field != nullptr) {
+        os << prefix << "list[" << i << "]." << field << ": a per-rotor value needs an explicit rotor list; "
+           << "the " << (layout == RotorLayout::kX ? "x" : "+")
+           << " layout is symmetric (set the common value instead)";
+        return os.str();
+      }
+    }
+    return std::nullopt;
+  }
   for (std::size_t i = 0; i < positions_m.size(); ++i) {
     if (!positions_m[i].allFinite()) {
       os << prefix << "list[" << i << "].position_m: must be finite";

@@ -185,7 +185,7 @@ const std::vector<const Block*>& SchemaBlocks() {
       &VehicleEntry(), &Initial(),      &Body(),        &Rotors(),        &RotorListEntry(), &Camera(),         &Mount(),
       &Render(),       &RenderMarker(), &RenderDetector(),
       &EstimateNoise(), &Controller(),  &Ibvs(),        &AdaptiveGain(),  &Reference(),      &Mpc(),
-      &Pid(),          &OffsetFree(),   &Excitation(),  &Model(),         &ModelRotors(),    &ModelCamera(),
+      &Pid(),          &OffsetFree(),   &Excitation(),  &Model(),         &ModelRotors(),    &ModelLagCompensation(), &ModelCamera(),
       &Replicate(),    &MonteCarlo(),   &McParameter(), &Variant()};
   return blocks;
 }

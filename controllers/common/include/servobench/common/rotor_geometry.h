@@ -71,7 +71,8 @@ struct RotorGeometry {
   // against the actuator's minimum and the hover load: VehicleParams,
   // MixerParams); for a list: finite positions, spins +-1, no two rotors
   // within 1 cm, roll and pitch torque independent of thrust, yaw
-  // independent of them, and hover possible with every rotor pushing.
+  // independent of them, and hover possible with every rotor pushing; per-
+  // rotor values only with a list (the x and + frames are symmetric).
   [[nodiscard]] std::optional<std::string> Validate(std::string_view prefix = "geometry.") const;
 };
 
