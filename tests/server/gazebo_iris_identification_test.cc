@@ -421,6 +421,17 @@ TEST(GazeboIrisIdentification, NoisyReflightWithTheDitherBiasInTheBelief) {
   std::ofstream(dir / "lag.yaml") << lc.Yaml();
   std::ofstream(dir / "s_lag.yaml") << st::WithModelFile(text, "lag.yaml");
   const Scenario s_lag = LoadFileOk(dir / "s_lag.yaml");
+  // The noise floor: the same vehicle with T_down = T_up (no rectified
+  // bias for a model to miss), same noise, flown with the plain identified
+  // model.
+  {
+    std::string no_lag = st::WithModelFile(text, "plain.yaml");
+    const std::string from = "time_constant_down_s: 0.025";
+    ASSERT_NE(no_lag.find(from), std::string::npos);
+    no_lag.replace(no_lag.find(from), from.size(), "time_constant_down_s: 0.0125");
+    std::ofstream(dir / "s_floor.yaml") << no_lag;
+  }
+  const Scenario s_floor = LoadFileOk(dir / "s_floor.yaml");
   const st::LoggedFlight with_lag = st::FlyAndLog(s_lag, dir, "lag.csv");
   PrintWindows("lagcomp", with_lag.log, r.motor, truth.rotor_geometry);
   PrintWindows("rough", rough.log, r.motor, truth.rotor_geometry);
@@ -431,6 +442,10 @@ TEST(GazeboIrisIdentification, NoisyReflightWithTheDitherBiasInTheBelief) {
   for (std::size_t i = 0; i < c.size(); ++i)
     std::printf("%-12s lag compensation %8.3f (%.1fx)\n", c[i].segment.c_str(), c[i].identified_px, c[i].nominal_px / c[i].identified_px);
   const auto b = st::CompareSteadyState(nominal, s_dither);
+  const auto floor = st::CompareSteadyState(nominal, s_floor);
+  for (std::size_t i = 0; i < floor.size(); ++i)
+    std::printf("%-12s floor (T_down = T_up, plain identified) %8.3f; lag compensation / floor %.2f\n",
+                floor[i].segment.c_str(), floor[i].identified_px, c[i].identified_px / floor[i].identified_px);
   for (std::size_t i = 0; i < a.size(); ++i)
     std::printf("%-12s with noise: rough %8.3f identified %8.3f (%.1fx) identified + dither bias %8.3f (%.1fx)\n",
                 a[i].segment.c_str(), a[i].nominal_px, a[i].identified_px, a[i].nominal_px / a[i].identified_px,
@@ -439,9 +454,15 @@ TEST(GazeboIrisIdentification, NoisyReflightWithTheDitherBiasInTheBelief) {
   // better than the plain identified model in every segment. The lag
   // compensation (the tracker predicting each rotor's bias from its own
   // commands, so per segment and per rotor): measured 29.3 / 9.0 / 26.6 /
-  // 22.8x; asserted >= 10x where measured so, >= 8x 0.5 m away (1.84 px,
-  // the target 1.65 px), and better than the offset everywhere.
+  // 22.8x; asserted >= 10x where measured so, and better than the offset
+  // everywhere. 0.5 m away it is at the noise floor: 1.84 px with the lag
+  // compensation against 2.29 px for the vehicle without the asymmetric lag
+  // (the floor flight), while 10x would need 1.65 px; what is left there is
+  // a lateral image wander the noise drives (the same in every belief,
+  // docs/identification.md). So there: >= 8x, and within 1.3x of the floor
+  // in every segment (measured 1.19 / 0.80 / 0.99 / 1.16).
   ASSERT_EQ(c.size(), a.size());
+  ASSERT_EQ(floor.size(), a.size());
   for (std::size_t i = 0; i < a.size(); ++i) {
     EXPECT_LT(b[i].identified_px, a[i].identified_px) << a[i].segment;
     EXPECT_EQ(b[i].identified_features_lost_steps, 0) << b[i].segment;
@@ -449,6 +470,8 @@ TEST(GazeboIrisIdentification, NoisyReflightWithTheDitherBiasInTheBelief) {
     EXPECT_EQ(c[i].identified_features_lost_steps, 0) << c[i].segment;
     const double required = c[i].segment == "x_away_0.5m" ? 8.0 : 10.0;
     EXPECT_GE(c[i].nominal_px, required * c[i].identified_px) << c[i].segment;
+    EXPECT_LE(c[i].identified_px, 1.3 * floor[i].identified_px) << c[i].segment;
+    EXPECT_EQ(floor[i].identified_features_lost_steps, 0) << floor[i].segment;
   }
 }
 
