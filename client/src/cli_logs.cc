@@ -85,7 +85,10 @@ void AddIdentifyCommand(CLI::App& app, int& rc) {
       ->type_name("T0:T1");
   identify->add_option("--motor-lag", o->identify_options.motor_lag,
                        "Also fit the motor model (estimation/motor_fit.h): spin-up and spin-down time constants\n"
-                       "and the thrust curve, with the lag on thrust or rotor speed (Gazebo: speed); none: skip")
+                       "and the thrust curve, with the lag on thrust or rotor speed (Gazebo: speed); none: skip.\n"
+                       "speed: the model also gets rotors.lag_compensation (the controller corrects the mean thrust\n"
+                       "a dithering command gains through the lag) when the log identifies both time constants\n"
+                       "(rotor-command and wrench logs; the report says why when it is left out)")
       ->check(CLI::IsMember({"none", "thrust", "speed"}))
       ->capture_default_str();
   identify->add_flag("--quiet,-q", o->identify_options.quiet, "Do not print the table");

@@ -455,8 +455,23 @@ void PrintMotor(const se::MotorFitResult& m) {
   }
 }
 
-// The motor stage into the model: the believed map is linear, so the tangent
-// of the fitted curve at u0 (rotor-command and wrench logs), and the report.
+// Why the model gets rotors.lag_compensation or not (empty: it does). The
+// compensator (controllers/rotor_lag_compensation.h) models the speed lag
+// with T_up and T_down about the curve's centre u0, in the newtons of the
+// believed linear map: so only for a speed-lag fit of a rotor-command or
+// wrench log (a throttle log's model has no such map) whose two time
+// constants the log identifies. A lag with a time constant the log does
+// not pin down would correct the wrench by a bias guessed from its prior.
+std::string LagCompensationWithheld(const se::MotorFitResult& m, const se::IdentificationResult& r) {
+  if (m.lag != se::MotorLag::kSpeed) return "the motor fit has the thrust lag; the compensation models the speed lag";
+  if (r.actuator == se::ActuatorSignal::kMotorThrottle)
+    return "a throttle log: the model has no thrust map in newtons for the compensation to work in";
+  for (const se::MotorParameterId id : {se::MotorParameterId::kTimeConstantUp, se::MotorParameterId::kTimeConstantDown}) {
+    if (!m.at(id).identifiable) return std::string(se::ToString(id)) + " is not identified by this log";
+  }
+  return "";
+}
+
 void AddMotor(const se::MotorFitResult& m, const se::IdentificationResult& r, json& model) {
   json params = json::object();
   for (int j = 0; j < se::kNumMotorParameters; ++j) {
@@ -477,6 +492,15 @@ void AddMotor(const se::MotorFitResult& m, const se::IdentificationResult& r, js
     model["rotors"]["thrust_scale"] = slope;
     model["rotors"]["thrust_offset_n"] = m.hover_thrust_n - slope * m.command_center;
   }
+  const std::string withheld = LagCompensationWithheld(m, r);
+  model["identification"]["motor"]["lag_compensation"] = withheld.empty() ? "written to rotors.lag_compensation"
+                                                                          : "not written: " + withheld;
+  if (!withheld.empty()) return;
+  model["rotors"]["lag_compensation"] = {
+      {"time_constant_up_s", m.at(se::MotorParameterId::kTimeConstantUp).value},
+      {"time_constant_down_s", m.at(se::MotorParameterId::kTimeConstantDown).value},
+      {"thrust_quad_n_per_n2", m.at(se::MotorParameterId::kQuad).value},
+      {"command_center_n", m.command_center}};
 }
 
 }  // namespace
@@ -516,8 +540,11 @@ int IdentifyCommand(const IdentifyCommandOptions& o) {
       std::fprintf(stderr, "error: %s: %s\n", o.log.string().c_str(), m.message.c_str());
       return 2;
     }
-    if (!o.quiet) PrintMotor(m);
     AddMotor(m, r, model);
+    if (!o.quiet) {
+      PrintMotor(m);
+      std::printf("lag compensation: %s\n", model["identification"]["motor"]["lag_compensation"].get<std::string>().c_str());
+    }
   }
   if (!o.model.empty()) {
     if (!WriteText(o.model, IdentifiedModelYaml(model), "-o")) return 1;

@@ -76,6 +76,44 @@ TEST(IdentifyCommand, WritesModelFileWithContractKeys) {
   fs::remove_all(dir);
 }
 
+// rotors.lag_compensation is written only for a speed-lag fit whose two time
+// constants the log identifies; otherwise the report says why it is not.
+TEST(IdentifyCommand, LagCompensationOnlyForAnIdentifiedSpeedLag) {
+  const fs::path dir = FreshDir("lag_compensation", /*create=*/true);
+  servobench::testing::Truth truth;
+  servobench::testing::Flight flight;
+  flight.duration_s = 30;
+  ASSERT_FALSE(se::WriteFlightLogCsv(servobench::testing::Simulate(truth, flight), dir / "log.csv").has_value());
+  sc::IdentifyCommandOptions o;
+  o.log = dir / "log.csv";
+  o.mass_kg = truth.mass_kg;
+  o.model = dir / "model.yaml";
+  o.quiet = true;
+  o.motor_lag = "thrust";
+  ASSERT_EQ(sc::IdentifyCommand(o), 0);
+  YAML::Node m = YAML::LoadFile(o.model.string());
+  EXPECT_FALSE(m["rotors"]["lag_compensation"]);
+  EXPECT_EQ(m["identification"]["motor"]["lag_compensation"].as<std::string>(),
+            "not written: the motor fit has the thrust lag; the compensation models the speed lag");
+  o.motor_lag = "speed";
+  ASSERT_EQ(sc::IdentifyCommand(o), 0);
+  m = YAML::LoadFile(o.model.string());
+  const YAML::Node fit = m["identification"]["motor"]["parameters"];
+  const bool both = fit["time_constant_up_s"]["identifiable"].as<bool>() &&
+                    fit["time_constant_down_s"]["identifiable"].as<bool>();
+  const YAML::Node lag = m["rotors"]["lag_compensation"];
+  EXPECT_EQ(static_cast<bool>(lag), both);
+  if (both) {
+    EXPECT_EQ(lag["time_constant_up_s"].as<double>(), fit["time_constant_up_s"]["value"].as<double>());
+    EXPECT_EQ(lag["time_constant_down_s"].as<double>(), fit["time_constant_down_s"]["value"].as<double>());
+    EXPECT_EQ(lag["thrust_quad_n_per_n2"].as<double>(), fit["thrust_quad_n"]["value"].as<double>());
+    EXPECT_EQ(lag["command_center_n"].as<double>(), m["identification"]["motor"]["command_center_u0"].as<double>());
+  } else {
+    EXPECT_EQ(m["identification"]["motor"]["lag_compensation"].as<std::string>().rfind("not written: ", 0), 0u);
+  }
+  fs::remove_all(dir);
+}
+
 // A real PX4 SITL log with time on the ground before take-off and after
 // landing (tests/data/px4-ulog): identification fits only the airborne part
 // its vehicle_land_detected marks (the whole log gave training R^2 = -284

@@ -44,7 +44,7 @@ add_dependencies(server_service_fault_test servobench-server)
 # Excitation flight -> identification (estimation/) -> paper_real flown with the identified model.
 servobench_add_test(server identified_closed_loop E2E LIBS servobench::engine servobench::report servobench::estimation)
 # The same with the Iris-type frame and Gazebo's motor model (two time constants, thrust ~ speed^2).
-servobench_add_test(server gazebo_iris_identification E2E LIBS servobench::engine servobench::report servobench::estimation)
+servobench_add_test(server gazebo_iris_identification E2E LIBS servobench::engine servobench::report servobench::estimation servobench::client)
 target_include_directories(server_gazebo_iris_identification_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/estimation)  # ulog_writer.h
 # The Saltelli design and the sensitivity analysis; the Sobol' generator is
 # checked against Boost.Random's (header-only, already a dependency).

@@ -20,6 +20,7 @@
 
 #include <gtest/gtest.h>
 
+#include "servobench/client/identify_command.h"
 #include "servobench/estimation/flight_log.h"
 #include "servobench/estimation/identification.h"
 #include "servobench/estimation/motor_fit.h"
@@ -361,6 +362,18 @@ void PrintWindows(const char* tag, const se::FlightLog& log, const se::MotorFitR
   }
 }
 
+// The lag compensation the scenario's model file gave the controller is the
+// fit's, exactly (the model file has shortest round-trip numbers).
+void ExpectLagCompensationOf(const se::MotorFitResult& m, const Scenario& s) {
+  const auto& c = s.vehicles[0].controller.model.lag_compensation;
+  ASSERT_TRUE(c.has_value()) << "no rotors.lag_compensation in the model file";
+  EXPECT_EQ(c->time_constant_up_s, m.at(se::MotorParameterId::kTimeConstantUp).value);
+  EXPECT_EQ(c->time_constant_down_s, m.at(se::MotorParameterId::kTimeConstantDown).value);
+  EXPECT_EQ(c->thrust_quad_n_per_n2, m.at(se::MotorParameterId::kQuad).value);
+  EXPECT_EQ(c->command_center_n, m.command_center);
+  EXPECT_EQ(c->averaging_time_s, controllers::RotorLagCompensation{}.averaging_time_s);
+}
+
 TEST(GazeboIrisIdentification, NoisyReflightWithTheDitherBiasInTheBelief) {
   const Scenario excitation = LoadFileOk(Scenarios() / "identify_gazebo_iris.yaml");
   const physics::VehicleParams& truth = excitation.vehicles[0].truth;
@@ -401,26 +414,22 @@ TEST(GazeboIrisIdentification, NoisyReflightWithTheDitherBiasInTheBelief) {
   std::printf("dither bias over the re-flight with it: predicted %.4f N, true %.4f N\n",
               MeanLagBias(with_dither.log, r.motor, 2.0), MeanTrueBias(with_dither.log, r.motor, 2.0));
   // The lag compensation (controller.model.rotors.lag_compensation): the
-  // plain identified map plus the identified lag and curvature; the extra
-  // lines land inside the model file's `rotors:` map.
-  st::ModelFile lc = st::ModelFile{};
-  lc.description = "identified, with the lag compensation";
-  lc.mass_kg = truth.body.mass_kg;
-  lc.inertia_kgm2 = st::IdentifiedInertia(r.id);
-  lc.thrust_scale = r.motor.at(se::MotorParameterId::kScale).value;
-  lc.thrust_offset_n = r.motor.hover_thrust_n - lc.thrust_scale * r.motor.command_center;
-  {
-    std::ostringstream e;
-    e.precision(10);
-    e << "  lag_compensation:\n    time_constant_up_s: " << r.motor.at(se::MotorParameterId::kTimeConstantUp).value
-      << "\n    time_constant_down_s: " << r.motor.at(se::MotorParameterId::kTimeConstantDown).value
-      << "\n    thrust_quad_n_per_n2: " << r.motor.at(se::MotorParameterId::kQuad).value
-      << "\n    command_center_n: " << r.motor.command_center << "\n";
-    lc.extra = e.str();
-  }
-  std::ofstream(dir / "lag.yaml") << lc.Yaml();
+  // model file as a user gets it, `servobench identify iris.csv --mass-kg
+  // 1.5 --geometry iris_geometry.yaml --motor-lag speed -o lag.yaml` (the
+  // same fit as IdentifyWithMotor's), which writes the identified lag and
+  // curvature because the log identifies both time constants.
+  std::ofstream(dir / "iris_geometry.yaml") << client::GeometryYaml(truth.rotor_geometry);
+  client::IdentifyCommandOptions identify;
+  identify.log = dir / "iris.csv";
+  identify.mass_kg = truth.body.mass_kg;
+  identify.geometry = dir / "iris_geometry.yaml";
+  identify.motor_lag = "speed";
+  identify.model = dir / "lag.yaml";
+  identify.quiet = true;
+  ASSERT_EQ(client::IdentifyCommand(identify), 0);
   std::ofstream(dir / "s_lag.yaml") << st::WithModelFile(text, "lag.yaml");
   const Scenario s_lag = LoadFileOk(dir / "s_lag.yaml");
+  ExpectLagCompensationOf(r.motor, s_lag);
   // The noise floor: the same vehicle with T_down = T_up (no rectified
   // bias for a model to miss), same noise, flown with the plain identified
   // model.

@@ -11,7 +11,12 @@
 //   description, mass_kg (the given mass), inertia_kgm2 (identified, else the
 //   prior), rotors: {thrust_scale, thrust_offset_n (rotor-command logs only;
 //   a throttle log's quadratic mapping is reported only under identification),
-//   time_constant_s and yaw_moment_per_thrust_m (only when identified)},
+//   time_constant_s and yaw_moment_per_thrust_m (only when identified);
+//   with --motor-lag: the fitted curve's tangent at u0 as thrust_scale and
+//   thrust_offset_n, and with --motor-lag speed lag_compensation {T_up,
+//   T_down, quadratic term, u0} only when the log identifies both time
+//   constants and the log is not a throttle log (identification.motor.
+//   lag_compensation says whether it was written and why not)},
 //   identification: {log, actuator, parameters: {name: {value, std,
 //   identifiable, note}}, training and validation: {segment_s, rms_*, r2_*},
 //   channel_sigma, ...}.
