@@ -75,10 +75,16 @@ class RotorLagCompensator {
   static double MeanSquaredSpeed(double s0, double target, double T, double h, double* s_end);
 
  private:
+  // The same with decay = e^(-h/T) given (the constructor computes it for
+  // T_up and T_down once).
+  static double MeanSquaredSpeed(double s0, double target, double T, double h, double decay, double* s_end);
+
   BelievedRotors rotors_;
   RotorLagCompensation model_;
   double period_s_;
   double blend_;                 // 1 - e^(-h / averaging_time_s)
+  double decay_up_;              // e^(-h / T_up)
+  double decay_down_;            // e^(-h / T_down)
   Eigen::Matrix4d inverse_;      // A^-1
   Eigen::Vector4d speed_ = Eigen::Vector4d::Zero();   // sqrt(thrust) units
   Eigen::Vector4d bias_n_ = Eigen::Vector4d::Zero();
