@@ -5,6 +5,8 @@
 
 #include <Eigen/LU>
 
+#include "servobench/common/rotor_split.h"
+
 namespace servobench::controllers {
 
 RotorLagCompensator::RotorLagCompensator(const BelievedRotors& rotors, const RotorLagCompensation& model,
@@ -15,7 +17,9 @@ RotorLagCompensator::RotorLagCompensator(const BelievedRotors& rotors, const Rot
       blend_(1.0 - std::exp(-period_s / model.averaging_time_s)),
       decay_up_(std::exp(-period_s / model.time_constant_up_s)),
       decay_down_(std::exp(-period_s / model.time_constant_down_s)),
-      inverse_(rotors.allocation.inverse()) {}
+      inverse_(rotors.allocation.inverse()),
+      hover_shares_(inverse_.col(3)),
+      thrust_range_n_(TorqueFreeThrustRange(hover_shares_, rotors.min_thrust_n, rotors.max_thrust_n)) {}
 
 double RotorLagCompensator::MeanSquaredSpeed(double s0, double target, double T, double h, double* s_end) {
   return MeanSquaredSpeed(s0, target, T, h, std::exp(-h / T), s_end);
@@ -33,9 +37,10 @@ double RotorLagCompensator::MeanSquaredSpeed(double s0, double target, double T,
 
 Eigen::Vector4d RotorLagCompensator::Correct(const Eigen::Vector4d& wrench) {
   const Eigen::Vector4d out = wrench - rotors_.allocation * bias_n_;
-  const Eigen::Vector4d f = inverse_ * out;
+  const Eigen::Vector4d f =
+      SplitWrench(out, inverse_, hover_shares_, thrust_range_n_, rotors_.min_thrust_n, rotors_.max_thrust_n).thrusts_n;
   for (int i = 0; i < 4; ++i) {
-    const double fi = std::clamp(f[i], rotors_.min_thrust_n, rotors_.max_thrust_n[i]);
+    const double fi = f[i];
     const double u = (fi - rotors_.thrust_offset_n) / rotors_.thrust_scale;
     const double x = u - model_.command_center_n;
     const double target = std::sqrt(std::max(fi + model_.thrust_quad_n_per_n2 * x * x, 0.0));

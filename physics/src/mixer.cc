@@ -7,25 +7,9 @@
 
 #include <Eigen/LU>
 
+#include "servobench/common/rotor_split.h"
+
 namespace servobench::physics {
-namespace {
-
-// Largest s in [0, 1] with lo <= base + s * dir <= hi componentwise, given
-// that base itself lies within the bounds.
-double LargestFeasibleScale(const RotorThrusts& base, const RotorThrusts& dir, double lo, const RotorThrusts& hi) {
-  double s = 1.0;
-  for (int i = 0; i < kNumRotors; ++i) {
-    if (dir[i] > 0.0) {
-      s = std::min(s, (hi[i] - base[i]) / dir[i]);
-    } else if (dir[i] < 0.0) {
-      s = std::min(s, (lo - base[i]) / dir[i]);
-    }
-  }
-  return std::max(0.0, s);
-}
-
-}  // namespace
-
 std::optional<std::string> MixerParams::Validate(std::string_view prefix) const {
   if (auto err = geometry.Validate(std::string(prefix) + "geometry.")) return err;
   std::ostringstream os;
@@ -66,27 +50,20 @@ Mixer::Mixer(const MixerParams& params) : params_(params) {
   max_rotor_thrust_n_ = RotorMaxThrusts(params.geometry, params.max_rotor_thrust_n);
   // The thrust range in which h nu_z keeps every rotor within its limits
   // (4 f_min .. 4 f_max on the x/+ frames, exactly: h_i = 1/4).
-  min_total_thrust_n_ = params.min_rotor_thrust_n / hover_shares_.minCoeff();
-  max_total_thrust_n_ = MaxTorqueFreeThrust(params.geometry, params.max_rotor_thrust_n);
+  const Eigen::Vector2d range = TorqueFreeThrustRange(hover_shares_, params.min_rotor_thrust_n, max_rotor_thrust_n_);
+  min_total_thrust_n_ = range[0];
+  max_total_thrust_n_ = range[1];
 }
 
 MixResult Mixer::Mix(const Wrench& command) const {
+  const RotorSplit split =
+      SplitWrench(command, inverse_allocation_, hover_shares_, {min_total_thrust_n_, max_total_thrust_n_},
+                  params_.min_rotor_thrust_n, max_rotor_thrust_n_);
   MixResult r;
-  const double lo = params_.min_rotor_thrust_n;
-  const RotorThrusts& hi = max_rotor_thrust_n_;
-  const double nu_z = std::clamp(command[3], min_total_thrust_n_, max_total_thrust_n_);
-  r.thrust_clamped = nu_z != command[3];
-
-  const RotorThrusts base = hover_shares_ * nu_z;
-  const RotorThrusts d_rp = inverse_allocation_.col(0) * command[0] + inverse_allocation_.col(1) * command[1];
-  r.roll_pitch_scale = LargestFeasibleScale(base, d_rp, lo, hi);
-  const RotorThrusts with_rp = base + r.roll_pitch_scale * d_rp;
-
-  const RotorThrusts d_yaw = inverse_allocation_.col(2) * command[2];
-  r.yaw_scale = LargestFeasibleScale(with_rp, d_yaw, lo, hi);
-  r.thrusts_n = with_rp + r.yaw_scale * d_yaw;
-  // Round-off can leave a rotor 1 ulp outside when a scale is binding.
-  r.thrusts_n = r.thrusts_n.cwiseMax(lo).cwiseMin(hi);
+  r.thrusts_n = split.thrusts_n;
+  r.roll_pitch_scale = split.roll_pitch_scale;
+  r.yaw_scale = split.yaw_scale;
+  r.thrust_clamped = split.thrust_clamped;
   r.achieved = allocation_ * r.thrusts_n;
   r.commands_n = (r.thrusts_n.array() - params_.thrust_offset_n) / params_.thrust_scale;
   return r;

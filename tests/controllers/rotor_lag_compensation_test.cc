@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include "servobench/common/rotor_geometry.h"
+#include "servobench/common/rotor_split.h"
 #include "servobench/controllers/rotor_lag_compensation.h"
 
 namespace servobench::controllers {
@@ -111,5 +112,47 @@ TEST(RotorLagCompensator, PredictedBiasMatchesABruteForceRotorSimulation) {
   EXPECT_LT(std::abs(sum_true_wrench[3] / counted), 0.01 * 4 * true_bias.mean());
 }
 
+
+// The split the compensator predicts with is the mixer's (common/rotor_split.h
+// SplitWrench): checked here against its definition, by brute force on the
+// Iris frame. Unsaturated it is A^-1 w; a roll/pitch torque too large for
+// the rotors keeps the total thrust and its direction, scaled by the largest
+// a the limits allow (a 1e-9 larger one leaves a rotor outside); a thrust
+// outside the torque-free range is clamped to it, where a rotor sits at its limit.
+TEST(SplitWrench, IsTheMixersPrioritySplit) {
+  const BelievedRotors rotors = Iris();
+  const Eigen::Matrix4d inverse = rotors.allocation.inverse();
+  const Eigen::Vector4d h = inverse.col(3);
+  const Eigen::Vector2d range = TorqueFreeThrustRange(h, rotors.min_thrust_n, rotors.max_thrust_n);
+  const auto split = [&](const Eigen::Vector4d& w) {
+    return SplitWrench(w, inverse, h, range, rotors.min_thrust_n, rotors.max_thrust_n);
+  };
+  const auto within = [&](const Eigen::Vector4d& f) {
+    return (f.array() >= rotors.min_thrust_n).all() && (f.array() <= rotors.max_thrust_n.array()).all();
+  };
+
+  const Eigen::Vector4d small(0.05, -0.03, 0.01, 14.7);
+  const RotorSplit s0 = split(small);
+  EXPECT_LT((s0.thrusts_n - inverse * small).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_EQ(s0.roll_pitch_scale, 1.0);
+  EXPECT_EQ(s0.yaw_scale, 1.0);
+  EXPECT_FALSE(s0.thrust_clamped);
+
+  const Eigen::Vector4d big_roll(3.0, 1.0, 0.0, 14.7);
+  const RotorSplit s1 = split(big_roll);
+  ASSERT_LT(s1.roll_pitch_scale, 1.0);
+  EXPECT_TRUE(within(s1.thrusts_n));
+  const Eigen::Vector4d achieved = rotors.allocation * s1.thrusts_n;
+  EXPECT_NEAR(achieved[3], 14.7, 1e-12);
+  EXPECT_NEAR(achieved[0], s1.roll_pitch_scale * 3.0, 1e-12);
+  EXPECT_NEAR(achieved[1], s1.roll_pitch_scale * 1.0, 1e-12);
+  const Eigen::Vector4d d_rp = inverse.col(0) * 3.0 + inverse.col(1) * 1.0;
+  EXPECT_FALSE(within(h * 14.7 + (s1.roll_pitch_scale + 1e-9) * d_rp));
+
+  const RotorSplit s2 = split(Eigen::Vector4d(0.0, 0.0, 0.0, 100.0));
+  EXPECT_TRUE(s2.thrust_clamped);
+  EXPECT_NEAR((rotors.allocation * s2.thrusts_n)[3], range[1], 1e-12);
+  EXPECT_NEAR((rotors.max_thrust_n - s2.thrusts_n).minCoeff(), 0.0, 1e-12);
+}
 }  // namespace
 }  // namespace servobench::controllers

@@ -1,6 +1,7 @@
 // The rotor geometry's derived quantities that factor or invert the
 // allocation A (rotor_geometry.h), and its validation.
 #include "servobench/common/rotor_geometry.h"
+#include "servobench/common/rotor_split.h"
 
 #include <algorithm>
 #include <cmath>
@@ -38,6 +39,54 @@ double MaxTorqueFreeThrust(const RotorGeometry& geometry, double common_max_thru
   double nu = std::numeric_limits<double>::infinity();
   for (int i = 0; i < kRotorCount; ++i) nu = std::min(nu, f_max[i] / h[i]);
   return nu;
+}
+
+Eigen::Vector2d TorqueFreeThrustRange(const Eigen::Vector4d& hover_shares, double min_thrust_n,
+                                      const Eigen::Vector4d& max_thrust_n) {
+  double nu = std::numeric_limits<double>::infinity();
+  for (int i = 0; i < kRotorCount; ++i) nu = std::min(nu, max_thrust_n[i] / hover_shares[i]);
+  return {min_thrust_n / hover_shares.minCoeff(), nu};
+}
+
+namespace {
+
+// Largest s in [0, 1] with lo <= base + s * dir <= hi componentwise, given
+// that base itself lies within the bounds.
+double LargestFeasibleScale(const Eigen::Vector4d& base, const Eigen::Vector4d& dir, double lo,
+                            const Eigen::Vector4d& hi) {
+  double s = 1.0;
+  for (int i = 0; i < kRotorCount; ++i) {
+    if (dir[i] > 0.0) {
+      s = std::min(s, (hi[i] - base[i]) / dir[i]);
+    } else if (dir[i] < 0.0) {
+      s = std::min(s, (lo - base[i]) / dir[i]);
+    }
+  }
+  return std::max(0.0, s);
+}
+
+}  // namespace
+
+RotorSplit SplitWrench(const Eigen::Vector4d& wrench, const Eigen::Matrix4d& inverse_allocation,
+                       const Eigen::Vector4d& hover_shares, const Eigen::Vector2d& thrust_range_n, double min_thrust_n,
+                       const Eigen::Vector4d& max_thrust_n) {
+  RotorSplit r;
+  const double lo = min_thrust_n;
+  const Eigen::Vector4d& hi = max_thrust_n;
+  const double nu_z = std::clamp(wrench[3], thrust_range_n[0], thrust_range_n[1]);
+  r.thrust_clamped = nu_z != wrench[3];
+
+  const Eigen::Vector4d base = hover_shares * nu_z;
+  const Eigen::Vector4d d_rp = inverse_allocation.col(0) * wrench[0] + inverse_allocation.col(1) * wrench[1];
+  r.roll_pitch_scale = LargestFeasibleScale(base, d_rp, lo, hi);
+  const Eigen::Vector4d with_rp = base + r.roll_pitch_scale * d_rp;
+
+  const Eigen::Vector4d d_yaw = inverse_allocation.col(2) * wrench[2];
+  r.yaw_scale = LargestFeasibleScale(with_rp, d_yaw, lo, hi);
+  r.thrusts_n = with_rp + r.yaw_scale * d_yaw;
+  // Round-off can leave a rotor 1 ulp outside when a scale is binding.
+  r.thrusts_n = r.thrusts_n.cwiseMax(lo).cwiseMin(hi);
+  return r;
 }
 
 Eigen::Vector2d RollPitchTorquePerThrust(const RotorGeometry& geometry) {

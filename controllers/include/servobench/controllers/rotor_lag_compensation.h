@@ -13,8 +13,9 @@
 //
 // The correction predicts the bias from the believed (identified) motor
 // model and the vehicle's own commands, nothing else: each tick the wrench
-// about to be sent is split into rotor thrusts as the mixer does
-// (f = A^-1 w, clamped to the rotor range), turned into the believed target
+// about to be sent is split into rotor thrusts by the mixer's own split
+// (common/rotor_split.h SplitWrench, with its saturation priorities; the
+// hover shares from the believed A^-1), turned into the believed target
 // thrust T(u) = f + q (u - u_c)^2 (u = (f - offset) / scale: the believed
 // linear map plus the identified curvature q about the identified command
 // centre u_c), and the rotor speed s = sqrt(T) is advanced over the tick
@@ -23,9 +24,8 @@
 // form, minus f is that rotor's rectified bias b_i; its average b over the
 // last averaging_time_s (an exponential average) is what the next wrench
 // is corrected by: w' = w - A b, so that the mean wrench the rotors give is
-// w. Assumptions: the mixer does not saturate (clamping only), the command
-// is held over the tick, and the lag is the speed lag FitMotor identifies
-// (estimation/motor_fit.h, MotorLag::kSpeed).
+// w. Assumptions: the command is held over the tick, and the lag is the
+// speed lag FitMotor identifies (estimation/motor_fit.h, MotorLag::kSpeed).
 #pragma once
 
 #include <optional>
@@ -86,6 +86,8 @@ class RotorLagCompensator {
   double decay_up_;              // e^(-h / T_up)
   double decay_down_;            // e^(-h / T_down)
   Eigen::Matrix4d inverse_;      // A^-1
+  Eigen::Vector4d hover_shares_; // h = A^-1 e_4
+  Eigen::Vector2d thrust_range_n_;  // TorqueFreeThrustRange
   Eigen::Vector4d speed_ = Eigen::Vector4d::Zero();   // sqrt(thrust) units
   Eigen::Vector4d bias_n_ = Eigen::Vector4d::Zero();
   bool started_ = false;
