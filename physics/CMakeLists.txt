@@ -1,8 +1,8 @@
 # servobench::physics: Bullet (float64) rigid-body world, quadrotor bodies,
 # rotors + mixer, state estimate, camera sensor, targets.
-#   -> Eigen, Bullet float64, OpenCV (core, calib3d, imgproc, aruco from contrib; private: no public header
+#   -> Eigen, Bullet float64, OpenCV (core, calib3d, imgproc, imgcodecs, aruco from contrib; private: no public header
 #      includes OpenCV, so the rest of the tree compiles without it). Never a controller.
-find_package(OpenCV REQUIRED COMPONENTS core calib3d imgproc aruco)
+find_package(OpenCV REQUIRED COMPONENTS core calib3d imgproc imgcodecs aruco)
 
 add_library(servobench_physics
   src/attitude.cc
@@ -13,6 +13,7 @@ add_library(servobench_physics
   src/target.cc
   src/camera.cc
   src/marker_camera.cc
+  src/marker_background.cc
   src/marker_renderer.cc
   src/marker_raster.cc
   src/marker_edges.cc

@@ -135,6 +135,7 @@ std::optional<std::string> RenderParams::Validate(std::string_view prefix) const
   if (auto e = marker.Validate(p + "marker.")) return e;
   if (auto e = photometric.Validate(p)) return e;
   if (auto e = detector.Validate(p + "detector.")) return e;
+  if (auto e = background.Validate(p + "background.", marker.size_m + 2.0 * marker.quiet_zone_m)) return e;
   if (supersampling < 1 || supersampling > 256)
     return Fail(prefix, "supersampling", "must be in [1, 256]", supersampling);
   if (blur_samples < 1 || blur_samples > 64) return Fail(prefix, "blur_samples", "must be in [1, 64]", blur_samples);

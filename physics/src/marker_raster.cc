@@ -47,6 +47,7 @@ namespace {
 using internal::kBackground;
 using internal::kQuietZone;
 using internal::kSheetBack;
+using internal::kTextured;
 using internal::PoseTC;
 using internal::SheetSampler;
 
@@ -71,15 +72,20 @@ int PieceHit(int piece) {
   return kSheetBack;
 }
 
-// The convex piece that holds the plane point (x, y) with kMarginM to spare, or kUnknown.
+// The convex piece that holds the plane point (x, y) with kMarginM to spare,
+// or kUnknown. The textured wall around the sheet is no piece (its
+// reflectance varies): kUnknown, so its pixels are always integrated; the
+// half-planes beyond it (beyond the sheet when there is no texture) are.
 int Piece(const SheetSampler& s, const PoseTC& p, double x, double y) {
   const double sh = s.sheet_half;
   const double h = s.half;
   const double e = kMarginM;
-  if (x > sh + e) return kBeyondRight;
-  if (x < -sh - e) return kBeyondLeft;
-  if (y > sh + e) return kBeyondTop;
-  if (y < -sh - e) return kBeyondBottom;
+  const double wx = s.wall != nullptr ? s.wall->ExtentX() : sh;
+  const double wy = s.wall != nullptr ? s.wall->ExtentY() : sh;
+  if (x > wx + e) return kBeyondRight;
+  if (x < -wx - e) return kBeyondLeft;
+  if (y > wy + e) return kBeyondTop;
+  if (y < -wy - e) return kBeyondBottom;
   if (!(std::abs(x) < sh - e && std::abs(y) < sh - e)) return kUnknown;
   if (!(p.p_TC_m.z() > 0.0)) return kBack;
   if (y > h + e) return kQuietTop;
@@ -259,7 +265,8 @@ void RenderTile(const SheetSampler& sheet, std::span<const PoseTC> tc, const Ray
         const Corner* c0 = &scratch.corners[j * per_pose + static_cast<std::size_t>(y * cw + x)];
         const Corner* c1 = c0 + cw;
         known[j] = Common(c0[0].piece, c0[1].piece, c1[0].piece, c1[1].piece);
-        uniform = uniform && c0[1].hit == c0[0].hit && c1[0].hit == c0[0].hit && c1[1].hit == c0[0].hit;
+        uniform = uniform && c0[0].hit != kTextured && c0[1].hit == c0[0].hit && c1[0].hit == c0[0].hit &&
+                  c1[1].hit == c0[0].hit;
         sum += sheet.Reflectance(c0[0].hit);
       }
       if (uniform) {
@@ -279,7 +286,7 @@ void RenderTile(const SheetSampler& sheet, std::span<const PoseTC> tc, const Ray
         sum = 0.0;
         for (int k = 0; k < n; ++k) {
           const Eigen::Vector2d ray = all_known ? Eigen::Vector2d::Zero() : rays.Sample(rx, ry, k);
-          for (std::size_t j = 0; j < np; ++j) sum += std::isnan(rho[j]) ? sheet.Reflectance(sheet.Hit(tc[j], ray)) : rho[j];
+          for (std::size_t j = 0; j < np; ++j) sum += std::isnan(rho[j]) ? sheet.SampleReflectance(tc[j], ray) : rho[j];
         }
         sum *= weight;
       }
@@ -294,9 +301,7 @@ void RenderTile(const SheetSampler& sheet, std::span<const PoseTC> tc, const Ray
 // The same radiance as RenderSheetReference (see the top of this file).
 void MarkerRenderer::RenderSheet(std::span<const TargetInCamera> poses, const std::array<int, 4>& rect,
                                  std::vector<float>& radiance, const std::array<int, 4>& img) const {
-  const SheetSampler sheet{impl_->texture, params_.photometric, 0.5 * params_.marker.size_m,
-                           0.5 * params_.marker.size_m + params_.marker.quiet_zone_m,
-                           params_.marker.size_m / impl_->texture.cells};
+  const SheetSampler sheet = impl_->Sheet(params_);
   std::vector<PoseTC> tc;
   for (const TargetInCamera& p : poses) tc.push_back({p.R_CT.transpose(), -(p.R_CT.transpose() * p.p_CT_m)});
   const int n = params_.supersampling;

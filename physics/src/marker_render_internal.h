@@ -6,6 +6,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <limits>
+#include <optional>
 #include <memory>
 #include <vector>
 
@@ -42,35 +44,97 @@ struct PoseTC {
 constexpr int kBackground = -1;
 constexpr int kQuietZone = -2;
 constexpr int kSheetBack = -3;
+constexpr int kTextured = -4;  // the textured wall around the sheet: its reflectance depends on the point
 
-// The sheet as seen along rays: cell ids and their reflectance.
+// WallTexture on the plane: the image's texels over width_m x height_m centred
+// on the target (texel centres at (i + 1/2) of the texel pitch), bilinear.
+struct WallSampler {
+  const WallImage& image;
+  double half_w;
+  double half_h;
+  bool tile;
+  double texels_per_m_x;
+  double texels_per_m_y;
+
+  WallSampler(const WallTexture& t)
+      : image(*t.image), half_w(0.5 * t.width_m), half_h(0.5 * t.height_m), tile(t.tile),
+        texels_per_m_x(t.image->width / t.width_m), texels_per_m_y(t.image->height / t.height_m) {}
+  // Beyond these (either side) the plane is background: the textured area's half-extent.
+  [[nodiscard]] double ExtentX() const { return tile ? std::numeric_limits<double>::infinity() : half_w; }
+  [[nodiscard]] double ExtentY() const { return tile ? std::numeric_limits<double>::infinity() : half_h; }
+  [[nodiscard]] bool Covers(double x, double y) const { return tile || (std::abs(x) <= half_w && std::abs(y) <= half_h); }
+  // Texel index along one axis: wrapped (tiled) or clamped to the border.
+  [[nodiscard]] int Index(double i, int n) const {
+    if (tile) return static_cast<int>(i - n * std::floor(i / n));
+    return static_cast<int>(std::clamp(i, 0.0, n - 1.0));
+  }
+  // Bilinear reflectance at the plane point (x, y) (Covers(x, y)).
+  [[nodiscard]] double At(double x, double y) const {
+    const double fu = (x + half_w) * texels_per_m_x - 0.5;
+    const double fv = (half_h - y) * texels_per_m_y - 0.5;
+    const double u0 = std::floor(fu);
+    const double v0 = std::floor(fv);
+    const double a = fu - u0;
+    const double b = fv - v0;
+    const int c0 = Index(u0, image.width);
+    const int c1 = Index(u0 + 1.0, image.width);
+    const int r0 = Index(v0, image.height);
+    const int r1 = Index(v0 + 1.0, image.height);
+    const auto t = [&](int r, int c) {
+      return double(image.reflectance[static_cast<std::size_t>(r) * static_cast<std::size_t>(image.width) +
+                                      static_cast<std::size_t>(c)]);
+    };
+    return (1 - a) * (1 - b) * t(r0, c0) + a * (1 - b) * t(r0, c1) + (1 - a) * b * t(r1, c0) + a * b * t(r1, c1);
+  }
+};
+
+// The sheet (and the wall around it) as seen along rays: cell ids and their reflectance.
 struct SheetSampler {
   const MarkerTexture& tex;
   const PhotometricParams& ph;
   double half;
   double sheet_half;
   double cell_m;
+  const WallSampler* wall = nullptr;  // null: a uniform background
 
-  [[nodiscard]] int Hit(const PoseTC& p, const Eigen::Vector2d& ray) const {
+  // The hit, and the plane point (x, y) in T when the ray meets the plane.
+  [[nodiscard]] int Intersect(const PoseTC& p, const Eigen::Vector2d& ray, double& x, double& y) const {
     const Eigen::Vector3d a = p.R_TC * Eigen::Vector3d(ray.x(), ray.y(), 1.0);
     const double lambda = -p.p_TC_m.z() / a.z();
     if (!(lambda > 0.0)) return kBackground;
-    const double x = p.p_TC_m.x() + lambda * a.x();
-    const double y = p.p_TC_m.y() + lambda * a.y();
+    x = p.p_TC_m.x() + lambda * a.x();
+    y = p.p_TC_m.y() + lambda * a.y();
     return HitAt(p, x, y);
   }
+  [[nodiscard]] int Hit(const PoseTC& p, const Eigen::Vector2d& ray) const {
+    double x = 0.0;
+    double y = 0.0;
+    return Intersect(p, ray, x, y);
+  }
   [[nodiscard]] int HitAt(const PoseTC& p, double x, double y) const {
-    if (std::abs(x) > sheet_half || std::abs(y) > sheet_half) return kBackground;
+    if (std::abs(x) > sheet_half || std::abs(y) > sheet_half) {
+      // The texture is printed on the wall's front: seen from behind, the wall is background.
+      return wall != nullptr && p.p_TC_m.z() > 0.0 && wall->Covers(x, y) ? kTextured : kBackground;
+    }
     if (!(p.p_TC_m.z() > 0.0)) return kSheetBack;
     if (std::abs(x) >= half || std::abs(y) >= half) return kQuietZone;
     const int col = std::clamp(static_cast<int>((x + half) / cell_m), 0, tex.cells - 1);
     const int row = std::clamp(static_cast<int>((half - y) / cell_m), 0, tex.cells - 1);
     return row * tex.cells + col;
   }
+  // The reflectance of a hit that has one (kTextured: none, so no pixel is uniform on it).
   [[nodiscard]] double Reflectance(int hit) const {
-    if (hit == kBackground) return ph.background_level;
+    if (hit == kBackground || hit == kTextured) return ph.background_level;
     if (hit < 0) return ph.white_level;
     return tex.white[static_cast<std::size_t>(hit)] ? ph.white_level : ph.black_level;
+  }
+  // The reflectance one sample ray sees (the texture's at the point on the textured wall).
+  [[nodiscard]] double SampleReflectance(const PoseTC& p, const Eigen::Vector2d& ray) const {
+    if (wall == nullptr) return Reflectance(Hit(p, ray));
+    double x = 0.0;
+    double y = 0.0;
+    const int hit = Intersect(p, ray, x, y);
+    return hit == kTextured ? wall->At(x, y) : Reflectance(hit);
   }
 };
 
@@ -111,6 +175,14 @@ struct MarkerRenderer::Impl {
   double corner_radius_sq_px = 1.0;
   std::vector<std::uint8_t> gamma_lut;  // 8-bit output of the linear level i / kGammaLutMax (gamma != 1)
   std::vector<float> linear;            // `lines` refinement: linear level of each 8-bit value (the inverse display curve)
+  std::optional<internal::WallSampler> wall;  // RenderParams::background with an image
+
+  // The sampler both renderers use (the sheet of `params`, the wall when textured).
+  [[nodiscard]] internal::SheetSampler Sheet(const RenderParams& params) const {
+    return {texture, params.photometric, 0.5 * params.marker.size_m,
+            0.5 * params.marker.size_m + params.marker.quiet_zone_m, params.marker.size_m / texture.cells,
+            wall ? &*wall : nullptr};
+  }
 
   // The undistorted ray through image point (u, v) (pixel units, centres at integers).
   Eigen::Vector2d Ray(const CameraIntrinsics& in, double u, double v) const {

@@ -149,6 +149,7 @@ MarkerRenderer::MarkerRenderer(const CameraParams& camera, const RenderParams& p
   d.minSideLengthCanonicalImg = p.min_side_length_canonical_img;
   d.minMarkerLengthRatioOriginalImg = static_cast<float>(p.min_marker_length_ratio_original_img);
   d.markerBorderBits = params.marker.border_bits;
+  if (params.background.image != nullptr) impl_->wall.emplace(params.background);
   impl_->pinhole = IsDistortionFree(in);
   if (!impl_->pinhole) {
     impl_->rays = UndistortionTable(in);
@@ -188,19 +189,34 @@ std::vector<TargetInCamera> MarkerRenderer::ExposurePoses(const VehicleState& tr
 }
 
 std::array<int, 4> MarkerRenderer::SheetRegion(std::span<const TargetInCamera> poses, int margin_px) const {
+  const double half = 0.5 * params_.marker.size_m + params_.marker.quiet_zone_m;
+  return PlaneRegion(poses, half, half, margin_px);
+}
+
+// The pixels that can differ from background_level: the sheet's, or the
+// textured wall's (the full frame when it is tiled over the whole plane).
+std::array<int, 4> MarkerRenderer::LitRegion(std::span<const TargetInCamera> poses) const {
+  const WallTexture& wall = params_.background;
+  if (wall.image == nullptr) return SheetRegion(poses, 1);
+  if (wall.tile) return {0, 0, camera_.intrinsics.width_px, camera_.intrinsics.height_px};
+  return PlaneRegion(poses, 0.5 * wall.width_m, 0.5 * wall.height_m, 1);  // the texture covers the sheet (Validate)
+}
+
+std::array<int, 4> MarkerRenderer::PlaneRegion(std::span<const TargetInCamera> poses, double half_x, double half_y,
+                                               int margin_px) const {
   const CameraIntrinsics& in = camera_.intrinsics;
   const std::array<int, 4> full = {0, 0, in.width_px, in.height_px};
-  const double half = 0.5 * params_.marker.size_m + params_.marker.quiet_zone_m;
   constexpr int kPerEdge = 8;  // the edges bow under distortion: sample them, not only the corners
   std::vector<Eigen::Vector3d> points_C;
   for (const TargetInCamera& pose : poses) {
     for (int e = 0; e < 4; ++e) {
       for (int k = 0; k < kPerEdge; ++k) {
-        const double s = -half + 2.0 * half * k / kPerEdge;
-        const Eigen::Vector3d p_T = e == 0 ? Eigen::Vector3d(s, half, 0)
-                                    : e == 1 ? Eigen::Vector3d(half, -s, 0)
-                                    : e == 2 ? Eigen::Vector3d(-s, -half, 0)
-                                             : Eigen::Vector3d(-half, s, 0);
+        const double sx = -half_x + 2.0 * half_x * k / kPerEdge;
+        const double sy = -half_y + 2.0 * half_y * k / kPerEdge;
+        const Eigen::Vector3d p_T = e == 0 ? Eigen::Vector3d(sx, half_y, 0)
+                                    : e == 1 ? Eigen::Vector3d(half_x, -sy, 0)
+                                    : e == 2 ? Eigen::Vector3d(-sx, -half_y, 0)
+                                             : Eigen::Vector3d(-half_x, sy, 0);
         const Eigen::Vector3d p_C = pose.R_CT * p_T + pose.p_CT_m;
         if (!(p_C.z() > camera_.min_depth_m)) return full;
         // Far off-axis rays can fold back under a radial polynomial: be conservative.
@@ -234,9 +250,7 @@ std::array<int, 4> MarkerRenderer::SheetRegion(std::span<const TargetInCamera> p
 void MarkerRenderer::RenderSheetReference(std::span<const TargetInCamera> poses, const std::array<int, 4>& rect,
                                  std::vector<float>& radiance, const std::array<int, 4>& img) const {
   const CameraIntrinsics& in = camera_.intrinsics;
-  const SheetSampler sheet{impl_->texture, params_.photometric, 0.5 * params_.marker.size_m,
-                           0.5 * params_.marker.size_m + params_.marker.quiet_zone_m,
-                           params_.marker.size_m / impl_->texture.cells};
+  const SheetSampler sheet = impl_->Sheet(params_);
   std::vector<PoseTC> tc;
   for (const TargetInCamera& p : poses) tc.push_back({p.R_CT.transpose(), -(p.R_CT.transpose() * p.p_CT_m)});
   const int w = rect[2];
@@ -271,7 +285,7 @@ void MarkerRenderer::RenderSheetReference(std::span<const TargetInCamera> poses,
         const int* row0 = &corner_hits[(j * (static_cast<std::size_t>(h) + 1) + static_cast<std::size_t>(y)) * cw];
         const int* row1 = row0 + cw;
         const int hit = row0[x];
-        uniform = row0[x + 1] == hit && row1[x] == hit && row1[x + 1] == hit;
+        uniform = hit != internal::kTextured && row0[x + 1] == hit && row1[x] == hit && row1[x + 1] == hit;
         sum += sheet.Reflectance(hit);
       }
       if (uniform) {
@@ -282,7 +296,7 @@ void MarkerRenderer::RenderSheetReference(std::span<const TargetInCamera> poses,
           const double du = (k + 0.5) / n - 0.5;
           const double dv = ((k * stride) % n + 0.5) / n - 0.5;
           const Eigen::Vector2d ray = impl_->Ray(in, u + du, v + dv);
-          for (const PoseTC& p : tc) sum += sheet.Reflectance(sheet.Hit(p, ray));
+          for (const PoseTC& p : tc) sum += sheet.SampleReflectance(p, ray);
         }
         sum *= weight;
       }
@@ -295,14 +309,19 @@ void MarkerRenderer::RenderSheetReference(std::span<const TargetInCamera> poses,
 void MarkerRenderer::MarkForcedPixels(std::span<const TargetInCamera> poses, const std::array<int, 4>& rect,
                                       std::vector<std::uint8_t>& forced) const {
   std::vector<Eigen::Vector3d> points_C;
+  const auto add_corners = [&](const TargetInCamera& p, double half_x, double half_y) {
+    for (const auto& c : {Eigen::Vector2d(half_x, half_y), Eigen::Vector2d(-half_x, half_y),
+                          Eigen::Vector2d(-half_x, -half_y), Eigen::Vector2d(half_x, -half_y)}) {
+      const Eigen::Vector3d p_C = p.R_CT * Eigen::Vector3d(c.x(), c.y(), 0.0) + p.p_CT_m;
+      if (p_C.z() > camera_.min_depth_m) points_C.push_back(p_C);
+    }
+  };
+  const WallTexture& wall = params_.background;
   for (const TargetInCamera& p : poses) {
     for (const double half : {0.5 * params_.marker.size_m, 0.5 * params_.marker.size_m + params_.marker.quiet_zone_m}) {
-      for (const auto& c : {Eigen::Vector2d(half, half), Eigen::Vector2d(-half, half), Eigen::Vector2d(-half, -half),
-                            Eigen::Vector2d(half, -half)}) {
-        const Eigen::Vector3d p_C = p.R_CT * Eigen::Vector3d(c.x(), c.y(), 0.0) + p.p_CT_m;
-        if (p_C.z() > camera_.min_depth_m) points_C.push_back(p_C);
-      }
+      add_corners(p, half, half);
     }
+    if (wall.image != nullptr && !wall.tile) add_corners(p, 0.5 * wall.width_m, 0.5 * wall.height_m);
   }
   for (const Eigen::Vector2d& px : ProjectPoints(camera_.intrinsics, points_C)) {
     const int cu = static_cast<int>(std::lround(px.x()));
@@ -371,8 +390,8 @@ GrayImage MarkerRenderer::RenderWith(std::span<const TargetInCamera> poses, cons
   const std::size_t n = static_cast<std::size_t>(image.width) * static_cast<std::size_t>(image.height);
   image.pixels.assign(n, 0);
   std::vector<float> radiance(n, static_cast<float>(params_.photometric.background_level));
-  // Outside the sheet's own box every sample is background: supersample only inside it.
-  const std::array<int, 4> sheet = SheetRegion(poses, 1);
+  // Outside the sheet's (or the textured wall's) own box every sample is background: supersample only inside it.
+  const std::array<int, 4> sheet = LitRegion(poses);
   const int x0 = std::max(region[0], sheet[0]);
   const int y0 = std::max(region[1], sheet[1]);
   const int x1 = std::min(region[0] + region[2], sheet[0] + sheet[2]);

@@ -11,6 +11,7 @@ servobench_add_test(physics kinematic_body LIBS servobench::physics)
 servobench_add_test(physics validation LIBS servobench::physics)
 servobench_add_test(physics marker_camera LIBS servobench::physics)
 servobench_add_test(physics marker_raster LIBS servobench::physics)
+servobench_add_test(physics marker_texture LIBS servobench::physics)
 # The Bullet world of World's cells against Bullet's own (an internal header of physics/).
 servobench_add_test(physics quadrotor_dynamics_world
   LIBS BulletDynamics-float64 BulletCollision-float64 LinearMath-float64)

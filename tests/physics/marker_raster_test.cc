@@ -133,6 +133,102 @@ TEST(MarkerRasterTest, FastImagesEqualTheReferencePixelForPixel) {
   EXPECT_GE(detected, 60);  // most views are detected: the corner check is not vacuous
 }
 
+// A cluttered wall texture: random grey texels (a fixed LCG), 96 x 72.
+std::shared_ptr<const WallImage> Clutter() {
+  auto image = std::make_shared<WallImage>();
+  image->width = 96;
+  image->height = 72;
+  std::uint32_t state = 12345u;
+  for (int i = 0; i < image->width * image->height; ++i) {
+    state = state * 1664525u + 1013904223u;
+    image->reflectance.push_back(static_cast<float>(state >> 24) / 255.0f);
+  }
+  return image;
+}
+
+// Textured walls: untiled (1.6 x 1.2 m, so its outer border is in most
+// views), tiled (0.25 m tiles over the whole plane), with noise, blur and distortion.
+std::vector<Variant> TexturedVariants() {
+  std::vector<Variant> out;
+  for (const Variant& v : Variants()) {
+    if (v.name != "noise_free" && v.name != "zed_like_blur4" && v.name != "distorted_zed_like") continue;
+    Variant t = v;
+    t.name = "wall_" + v.name;
+    t.render.background = {Clutter(), "clutter", 1.6, 1.2, false};
+    out.push_back(t);
+    if (v.name == "distorted_zed_like") continue;
+    Variant tiled = v;
+    tiled.name = "tiled_" + v.name;
+    tiled.render.background = {Clutter(), "clutter", 0.25, 0.19, true};
+    out.push_back(tiled);
+  }
+  return out;
+}
+
+TEST(MarkerRasterTest, TexturedFastImagesEqualTheReferencePixelForPixel) {
+  // The textured wall has no uniform pieces: the fast renderer must integrate
+  // exactly the pixels the reference does, with the same samples.
+  const Target target = MarkerTarget();
+  int compared_pixels = 0;
+  int detected = 0;
+  for (const Variant& variant : TexturedVariants()) {
+    const MarkerRenderer renderer(variant.camera, variant.render);
+    const CameraIntrinsics& in = variant.camera.intrinsics;
+    for (const View& view : Views()) {
+      SCOPED_TRACE(variant.name + " / " + view.name);
+      const auto poses = renderer.ExposurePoses(StateOf(view), target);
+      for (const auto& region : {renderer.SheetRegion(poses, variant.render.roi_margin_px),
+                                 std::array<int, 4>{0, 0, in.width_px, in.height_px}}) {
+        if (region[2] == 0) continue;
+        const GrayImage fast = renderer.Render(poses, region, 7, 11);
+        const GrayImage reference = renderer.RenderReference(poses, region, 7, 11);
+        ASSERT_EQ(fast.pixels.size(), reference.pixels.size());
+        EXPECT_EQ(MaxAbsDifference(fast, reference), 0);
+        compared_pixels += static_cast<int>(fast.pixels.size());
+        const auto a = renderer.Detect(fast);
+        const auto b = renderer.Detect(reference);
+        ASSERT_EQ(a.has_value(), b.has_value());
+        if (!a) continue;
+        ++detected;
+        for (std::size_t i = 0; i < 4; ++i) EXPECT_LT(((*a)[i] - (*b)[i]).norm(), 1e-3);
+      }
+    }
+  }
+  EXPECT_GT(compared_pixels, 40'000'000);  // 50 full frames plus their ROIs
+  EXPECT_GE(detected, 40);
+}
+
+TEST(MarkerRasterTest, TexturedRoiPixelsEqualTheFullFrameAndTheTextureShows) {
+  // The ROI changes which pixels are rendered, never their values; and the
+  // texture does change them (the test is not comparing two blank walls).
+  const Target target = MarkerTarget();
+  for (const Variant& variant : TexturedVariants()) {
+    const MarkerRenderer renderer(variant.camera, variant.render);
+    RenderParams untextured = variant.render;
+    untextured.background = {};
+    const MarkerRenderer plain(variant.camera, untextured);
+    const CameraIntrinsics& in = variant.camera.intrinsics;
+    for (const View& view : Views()) {
+      SCOPED_TRACE(variant.name + " / " + view.name);
+      const auto poses = renderer.ExposurePoses(StateOf(view), target);
+      const auto roi = renderer.SheetRegion(poses, variant.render.roi_margin_px);
+      if (roi[2] == 0) continue;
+      const GrayImage part = renderer.Render(poses, roi, 5, 3);
+      const GrayImage full = renderer.Render(poses, {0, 0, in.width_px, in.height_px}, 5, 3);
+      int differ = 0;
+      for (int v = roi[1]; v < roi[1] + roi[3]; ++v) {
+        for (int u = roi[0]; u < roi[0] + roi[2]; ++u) differ += part.at(u, v) != full.at(u, v) ? 1 : 0;
+      }
+      EXPECT_EQ(differ, 0);
+      if (view.name == "behind_the_sheet") continue;  // the wall's back is background
+      const GrayImage blank = plain.Render(poses, roi, 5, 3);
+      int textured = 0;
+      for (std::size_t i = 0; i < part.pixels.size(); ++i) textured += part.pixels[i] != blank.pixels[i] ? 1 : 0;
+      EXPECT_GT(textured, static_cast<int>(part.pixels.size()) / 20);
+    }
+  }
+}
+
 TEST(MarkerRasterTest, ViewsCoverTheShortcutsCases) {
   // The view list must contain a view with no sheet pixel in front (the back)
   // and one where the sheet leaves the image: otherwise the test above

@@ -58,6 +58,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include "servobench/common/result.h"
 #include "servobench/physics/camera.h"
 #include "servobench/physics/target.h"
 #include "servobench/physics/vehicle.h"
@@ -101,6 +102,35 @@ struct PhotometricParams {
   [[nodiscard]] std::optional<std::string> Validate(std::string_view prefix = "") const;
 };
 
+// A grey image printed on the target's plane (the wall the marker sheet hangs
+// on), centred on the target: texel value / 255 is its reflectance. Columns
+// run along +x_T, rows along -y_T, as the marker's. The sheet covers it.
+struct WallImage {
+  int width = 0;
+  int height = 0;
+  std::vector<float> reflectance;  // row-major, [0, 1]
+};
+// Reads `file` as grey (cv::imread, IMREAD_GRAYSCALE), once: the result is
+// shared by every renderer given it. Errors (no such file, not a regular
+// file, not an image OpenCV can decode, no pixels) start with `field`.
+[[nodiscard]] Result<std::shared_ptr<const WallImage>> LoadWallImage(const std::string& file, std::string_view field);
+
+// `background` of a rendered camera: the uniform `background_level` when
+// `image` is null; else `image` stretched over width_m x height_m of the
+// target's plane around the sheet (tile: repeated over the whole plane),
+// sampled bilinearly at every supersample. Rays that miss the textured area
+// (or see the plane from behind) see background_level.
+struct WallTexture {
+  std::shared_ptr<const WallImage> image;
+  std::string source;     // the file, for messages
+  double width_m = 0.0;   // printed size (one tile when tiled), > 0
+  double height_m = 0.0;
+  bool tile = false;
+
+  // sheet_side_m: the marker plus both quiet zones; an untiled texture must cover it.
+  [[nodiscard]] std::optional<std::string> Validate(std::string_view prefix, double sheet_side_m) const;
+};
+
 // cv::aruco's corner refinement methods (CORNER_REFINE_*), and kLines:
 // cv::aruco's subpix corners refined by fitting each side of the marker as a
 // line through sub-pixel edge points and intersecting adjacent sides
@@ -141,6 +171,7 @@ struct RenderParams {
   MarkerSpec marker;
   PhotometricParams photometric;
   DetectorParams detector;
+  WallTexture background;  // no image: the uniform background_level
   int supersampling = 16;  // N: samples per pixel on edges (N-rooks pattern), [1, 256]
   int blur_samples = 1;    // sub-frame poses over the exposure, [1, 64]; 1 = no motion blur
   bool roi = true;         // render and search the marker's region first
@@ -212,6 +243,11 @@ class MarkerRenderer {
 
  private:
   struct Impl;
+  // The bounding box (plus margin_px) of the rectangle |x| <= half_x, |y| <= half_y of the target's plane in
+  // any of the poses, as SheetRegion; LitRegion: the box outside which every pixel is background_level.
+  [[nodiscard]] std::array<int, 4> PlaneRegion(std::span<const TargetInCamera> poses, double half_x, double half_y,
+                                               int margin_px) const;
+  [[nodiscard]] std::array<int, 4> LitRegion(std::span<const TargetInCamera> poses) const;
   [[nodiscard]] GrayImage RenderWith(std::span<const TargetInCamera> poses, const std::array<int, 4>& region,
                                      std::uint64_t seed, std::uint64_t frame_index, bool reference) const;
   // Fast (marker_raster.cc) and reference (marker_renderer.cc) versions of the same images.
