@@ -147,22 +147,31 @@ std::shared_ptr<const WallImage> Clutter() {
 }
 
 // Textured walls: untiled (1.6 x 1.2 m, so its outer border is in most
-// views), tiled (0.25 m tiles over the whole plane), with noise, blur and distortion.
+// views) without noise and with distortion, tiled (0.25 m tiles over the
+// whole plane) with noise and blur.
 std::vector<Variant> TexturedVariants() {
   std::vector<Variant> out;
   for (const Variant& v : Variants()) {
-    if (v.name != "noise_free" && v.name != "zed_like_blur4" && v.name != "distorted_zed_like") continue;
     Variant t = v;
-    t.name = "wall_" + v.name;
-    t.render.background = {Clutter(), "clutter", 1.6, 1.2, false};
+    if (v.name == "noise_free" || v.name == "distorted_zed_like") {
+      t.name = "wall_" + v.name;
+      t.render.background = {Clutter(), "clutter", 1.6, 1.2, false};
+    } else if (v.name == "zed_like_blur4") {
+      t.name = "tiled_" + v.name;
+      t.render.background = {Clutter(), "clutter", 0.25, 0.19, true};
+    } else {
+      continue;
+    }
     out.push_back(t);
-    if (v.name == "distorted_zed_like") continue;
-    Variant tiled = v;
-    tiled.name = "tiled_" + v.name;
-    tiled.render.background = {Clutter(), "clutter", 0.25, 0.19, true};
-    out.push_back(tiled);
   }
   return out;
+}
+
+// The views whose full frame the textured tests render too (a textured full
+// frame integrates most of its pixels: the reference takes about a second).
+bool FullFrameToo(const View& view) {
+  return view.name == "rolled_45deg_pitched" || view.name == "cut_by_border" || view.name == "behind_the_sheet" ||
+         view.name == "blur_rates";
 }
 
 TEST(MarkerRasterTest, TexturedFastImagesEqualTheReferencePixelForPixel) {
@@ -177,8 +186,9 @@ TEST(MarkerRasterTest, TexturedFastImagesEqualTheReferencePixelForPixel) {
     for (const View& view : Views()) {
       SCOPED_TRACE(variant.name + " / " + view.name);
       const auto poses = renderer.ExposurePoses(StateOf(view), target);
-      for (const auto& region : {renderer.SheetRegion(poses, variant.render.roi_margin_px),
-                                 std::array<int, 4>{0, 0, in.width_px, in.height_px}}) {
+      std::vector<std::array<int, 4>> regions = {renderer.SheetRegion(poses, variant.render.roi_margin_px)};
+      if (FullFrameToo(view)) regions.push_back({0, 0, in.width_px, in.height_px});
+      for (const auto& region : regions) {
         if (region[2] == 0) continue;
         const GrayImage fast = renderer.Render(poses, region, 7, 11);
         const GrayImage reference = renderer.RenderReference(poses, region, 7, 11);
@@ -194,8 +204,8 @@ TEST(MarkerRasterTest, TexturedFastImagesEqualTheReferencePixelForPixel) {
       }
     }
   }
-  EXPECT_GT(compared_pixels, 40'000'000);  // 50 full frames plus their ROIs
-  EXPECT_GE(detected, 40);
+  EXPECT_GT(compared_pixels, 11'000'000);  // 12 full frames plus 30 ROIs
+  EXPECT_GE(detected, 25);
 }
 
 TEST(MarkerRasterTest, TexturedRoiPixelsEqualTheFullFrameAndTheTextureShows) {
@@ -209,6 +219,7 @@ TEST(MarkerRasterTest, TexturedRoiPixelsEqualTheFullFrameAndTheTextureShows) {
     const MarkerRenderer plain(variant.camera, untextured);
     const CameraIntrinsics& in = variant.camera.intrinsics;
     for (const View& view : Views()) {
+      if (!FullFrameToo(view) && view.name != "fronto_offset" && view.name != "far_8m") continue;
       SCOPED_TRACE(variant.name + " / " + view.name);
       const auto poses = renderer.ExposurePoses(StateOf(view), target);
       const auto roi = renderer.SheetRegion(poses, variant.render.roi_margin_px);

@@ -1,6 +1,7 @@
 #include "render_reader.h"
 
 #include <cmath>
+#include <filesystem>
 #include <optional>
 
 #include "schema_blocks.h"
@@ -64,6 +65,28 @@ void ParseDetector(const YAML::Node& node, const std::string& path, physics::Det
   r.Number("min_marker_length_ratio_original_img", d.min_marker_length_ratio_original_img);
 }
 
+// `background`: the image (read here, once, relative to the scenario file)
+// and its printed size; Validate() checks the size against the sheet.
+void ParseBackground(const YAML::Node& node, const std::string& path, const std::optional<std::filesystem::path>& file_dir,
+                     physics::WallTexture& wall) {
+  const MapReader r(node, path, schema::RenderBackground());
+  const std::string file = yaml::ReadString(r.Require("image"), r.Path("image"));
+  const Eigen::Vector2d size_m = yaml::ReadVector<2>(r.Require("size_m"), r.Path("size_m"));
+  r.Bool("tile", wall.tile);
+  if (!file_dir) {
+    Fail(r.Path("image"), "got the file name '" + file +
+                              "', but a server opens no file a client names (run the scenario locally: "
+                              "`servobench submit` does not send images)");
+  }
+  const std::filesystem::path resolved = (*file_dir / file).lexically_normal();  // an absolute `file` stays itself
+  auto image = physics::LoadWallImage(resolved.string(), r.Path("image"));
+  if (!image) Fail("", image.error().message);
+  wall.image = std::move(*image);
+  wall.source = file;
+  wall.width_m = size_m.x();
+  wall.height_m = size_m.y();
+}
+
 void ParsePhotometric(const MapReader& r, physics::PhotometricParams& p) {
   r.Number("background_level", p.background_level);
   r.Number("white_level", p.white_level);
@@ -80,13 +103,14 @@ void ParsePhotometric(const MapReader& r, physics::PhotometricParams& p) {
 }  // namespace
 
 void ParseRender(const YAML::Node& node, const std::string& path, const physics::Target& target,
-                 physics::RenderParams& out) {
+                 const std::optional<std::filesystem::path>& file_dir, physics::RenderParams& out) {
   const std::optional<double> side = SquareSide(target);
   if (!side) Fail(path, "a rendered camera needs a target of type square (its four points are the marker's corners)");
   const MapReader r(node, path, schema::Render());
   ParseMarker(r.Has("marker") ? r.Get("marker") : YAML::Node(YAML::NodeType::Null), r.Path("marker"), *side,
               out.marker);
   if (r.Has("detector")) ParseDetector(r.Get("detector"), r.Path("detector"), out.detector);
+  if (r.Has("background")) ParseBackground(r.Get("background"), r.Path("background"), file_dir, out.background);
   ParsePhotometric(r, out.photometric);
   r.Integer("supersampling", out.supersampling);
   r.Integer("blur_samples", out.blur_samples);

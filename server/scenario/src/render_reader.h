@@ -5,6 +5,8 @@
 // Internal to scenario/.
 #pragma once
 
+#include <filesystem>
+#include <optional>
 #include <string>
 
 #include <yaml-cpp/yaml.h>
@@ -16,8 +18,9 @@ namespace servobench::server {
 
 // Reads `node` at `path` ("vehicles[0].camera.render") into `out`, checks it
 // against the vehicle's target (a square whose four points are the marker's
-// outer corners) and validates it. Throws yaml::ParseError naming the field.
+// outer corners) and validates it. A `background.image` is read from
+// file_dir (nullopt: a file name is an error). Throws yaml::ParseError naming the field.
 void ParseRender(const YAML::Node& node, const std::string& path, const physics::Target& target,
-                 physics::RenderParams& out);
+                 const std::optional<std::filesystem::path>& file_dir, physics::RenderParams& out);
 
 }  // namespace servobench::server

@@ -23,6 +23,7 @@ const Block& Camera();
 const Block& Mount();
 const Block& Render();          // render_reader.cc
 const Block& RenderMarker();
+const Block& RenderBackground();
 const Block& RenderDetector();
 const Block& EstimateNoise();
 const Block& Replicate();

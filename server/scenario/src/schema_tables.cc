@@ -183,7 +183,7 @@ const std::vector<const Block*>& SchemaBlocks() {
   static const std::vector<const Block*> blocks = {
       &ScenarioRoot(), &World(),        &Metrics(),     &TargetEntry(),   &MissionSegment(), &Goal(),
       &VehicleEntry(), &Initial(),      &Body(),        &Rotors(),        &RotorListEntry(), &Camera(),         &Mount(),
-      &Render(),       &RenderMarker(), &RenderDetector(),
+      &Render(),       &RenderMarker(), &RenderBackground(), &RenderDetector(),
       &EstimateNoise(), &Controller(),  &Ibvs(),        &AdaptiveGain(),  &Reference(),      &Mpc(),
       &Pid(),          &OffsetFree(),   &Excitation(),  &Model(),         &ModelRotors(),    &ModelLagCompensation(), &ModelCamera(),
       &Replicate(),    &MonteCarlo(),   &McParameter(), &Variant()};

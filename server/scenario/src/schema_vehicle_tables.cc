@@ -183,6 +183,9 @@ const Block& Render() {
        .meaning = "the printed marker, see `vehicles[i].camera.render.marker`"},
       {.key = "detector", .type = "map", .default_text = "cv::aruco's defaults, SUBPIX",
        .meaning = "detector parameters, see `vehicles[i].camera.render.detector`"},
+      {.key = "background", .type = "map", .default_text = "absent (uniform `background_level`)",
+       .meaning = "a texture image printed on the target's plane around the sheet, see "
+                  "`vehicles[i].camera.render.background`"},
       {.key = "supersampling", .type = "integer", .default_text = "16", .range = "[1, 256]",
        .meaning = "samples per edge pixel (N-rooks pattern)"},
       {.key = "blur_samples", .type = "integer", .default_text = "1", .range = "[1, 64]",
@@ -192,7 +195,7 @@ const Block& Render() {
       {.key = "roi_margin_px", .type = "integer", .unit = "px", .default_text = "24", .range = ">= 0",
        .meaning = "around the projected sheet"},
       {.key = "background_level", .type = "number", .default_text = "0.5", .range = "[0, 1]",
-       .meaning = "reflectance of the background"},
+       .meaning = "reflectance of the background (where a `background` texture is, the texture's)"},
       {.key = "white_level", .type = "number", .default_text = "0.9", .range = "[0, 1]", .meaning = "paper"},
       {.key = "black_level", .type = "number", .default_text = "0.05", .range = "[0, 1]", .meaning = "ink"},
       {.key = "vignetting", .type = "number", .default_text = "0", .range = "[0, 1)",
@@ -223,6 +226,21 @@ const Block& RenderMarker() {
        .meaning = "black border width in cells"},
       {.key = "quiet_zone_m", .type = "number", .unit = "m", .default_text = "0.05", .range = ">= 0",
        .meaning = "white margin around the marker (below about 0.14 x size_m it is never detected)"},
+  }};
+  return b;
+}
+
+const Block& RenderBackground() {
+  static const Block b{"vehicles[i].camera.render.background", {
+      {.key = "image", .type = "string", .default_text = "required",
+       .range = "an image file OpenCV reads (PNG, JPEG, PGM, ...), relative to the scenario file",
+       .meaning = "read once as grey; texel value / 255 is the reflectance"},
+      {.key = "size_m", .type = "[2]", .unit = "m", .default_text = "required",
+       .range = "> 0; without `tile`, at least the sheet (`size_m` + 2 `quiet_zone_m`) both ways",
+       .meaning = "printed width (along the marker's rows) and height, centred on the target"},
+      {.key = "tile", .type = "bool", .default_text = "false",
+       .meaning = "repeat the image over the whole plane (`size_m` is one tile); else rays beyond it see "
+                  "`background_level`"},
   }};
   return b;
 }

@@ -129,7 +129,7 @@ namespace {
 
 // `render` (render_reader.h) switches the camera to the rendered marker mode.
 void ParseCamera(const YAML::Node& node, const std::string& path, double control_period_s,
-                 const physics::Target& target, physics::CameraParams& camera,
+                 const physics::Target& target, const FileDir& file_dir, physics::CameraParams& camera,
                  std::optional<physics::RenderParams>& render) {
   const MapReader m(node, path, schema::Camera());
   ParseIntrinsics(m, camera.intrinsics);
@@ -155,7 +155,7 @@ void ParseCamera(const YAML::Node& node, const std::string& path, double control
       Fail(m.Path("pixel_noise_px"), "must be 0 with a rendered camera (the image carries its own sensor noise), got " +
                                          Str(camera.pixel_noise_px));
     render.emplace();
-    ParseRender(m.Get("render"), m.Path("render"), target, *render);
+    ParseRender(m.Get("render"), m.Path("render"), target, file_dir, *render);
   }
 }
 
@@ -269,7 +269,7 @@ void ParseTruth(const MapReader& m, const std::string& path, const Context& ctx,
   v.camera.frame_rate_hz = 1.0 / ctx.world.control_period_s;  // default: one frame per control tick
   if (m.Has("camera")) {
     ParseCamera(m.Get("camera"), m.Path("camera"), ctx.world.control_period_s,
-                ctx.targets->at(static_cast<std::size_t>(v.target_index)).target, v.camera, v.render);
+                ctx.targets->at(static_cast<std::size_t>(v.target_index)).target, ctx.file_dir, v.camera, v.render);
   }
   Check(v.camera.ValidateTiming(ctx.world.control_period_s, ""), "", m.Path("camera"),
         {{"intrinsics.", ""},
