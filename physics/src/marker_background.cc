@@ -41,25 +41,28 @@ Result<std::shared_ptr<const WallImage>> LoadWallImage(const std::string& file, 
   return std::shared_ptr<const WallImage>(std::move(image));
 }
 
-std::optional<std::string> WallTexture::Validate(std::string_view prefix, double sheet_side_m) const {
-  if (image == nullptr) return std::nullopt;
+std::optional<std::string> WallTexture::ValidateSize(std::string_view prefix, double sheet_side_m) const {
   std::ostringstream os;
-  os << prefix;
-  if (image->width <= 0 || image->height <= 0 ||
-      image->reflectance.size() != static_cast<std::size_t>(image->width) * static_cast<std::size_t>(image->height)) {
-    os << "image: '" << source << "' has no pixels";
-    return os.str();
-  }
-  const bool positive = width_m > 0.0 && height_m > 0.0 && std::isfinite(width_m) && std::isfinite(height_m);
-  if (!positive) {
-    os << "size_m: both sides must be > 0, got [" << width_m << ", " << height_m << "]";
+  os << prefix << "size_m: ";
+  if (!(width_m > 0.0 && height_m > 0.0 && std::isfinite(width_m) && std::isfinite(height_m))) {
+    os << "both sides must be > 0, got [" << width_m << ", " << height_m << "]";
     return os.str();
   }
   if (!tile && (width_m < sheet_side_m || height_m < sheet_side_m)) {
-    os << "size_m: must be at least the sheet's side (marker size_m + 2 quiet_zone_m = " << sheet_side_m
+    os << "must be at least the sheet's side (marker size_m + 2 quiet_zone_m = " << sheet_side_m
        << " m) both ways, since the texture surrounds the sheet (or set tile: true), got [" << width_m << ", "
        << height_m << "]";
     return os.str();
+  }
+  return std::nullopt;
+}
+
+std::optional<std::string> WallTexture::Validate(std::string_view prefix, double sheet_side_m) const {
+  if (image == nullptr) return std::nullopt;
+  if (auto e = ValidateSize(prefix, sheet_side_m)) return e;
+  if (image->width <= 0 || image->height <= 0 ||
+      image->reflectance.size() != static_cast<std::size_t>(image->width) * static_cast<std::size_t>(image->height)) {
+    return std::string(prefix) + "image: '" + source + "' has no pixels";
   }
   return std::nullopt;
 }

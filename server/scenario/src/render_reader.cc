@@ -65,26 +65,27 @@ void ParseDetector(const YAML::Node& node, const std::string& path, physics::Det
   r.Number("min_marker_length_ratio_original_img", d.min_marker_length_ratio_original_img);
 }
 
-// `background`: the image (read here, once, relative to the scenario file)
-// and its printed size; Validate() checks the size against the sheet.
+// `background`: the printed size (checked against the sheet first: that
+// needs no file), then the image, read here once, relative to the scenario file.
 void ParseBackground(const YAML::Node& node, const std::string& path, const std::optional<std::filesystem::path>& file_dir,
-                     physics::WallTexture& wall) {
+                     const physics::MarkerSpec& marker, physics::WallTexture& wall) {
   const MapReader r(node, path, schema::RenderBackground());
   const std::string file = yaml::ReadString(r.Require("image"), r.Path("image"));
   const Eigen::Vector2d size_m = yaml::ReadVector<2>(r.Require("size_m"), r.Path("size_m"));
+  wall.width_m = size_m.x();
+  wall.height_m = size_m.y();
   r.Bool("tile", wall.tile);
+  yaml::Check(wall.ValidateSize("", marker.size_m + 2.0 * marker.quiet_zone_m), "", path);
   if (!file_dir) {
     Fail(r.Path("image"), "got the file name '" + file +
-                              "', but a server opens no file a client names (run the scenario locally: "
-                              "`servobench submit` does not send images)");
+                              "', but a server opens no file a client names (fly the scenario locally: "
+                              "`servobench submit` sends no images)");
   }
   const std::filesystem::path resolved = (*file_dir / file).lexically_normal();  // an absolute `file` stays itself
   auto image = physics::LoadWallImage(resolved.string(), r.Path("image"));
   if (!image) Fail("", image.error().message);
   wall.image = std::move(*image);
   wall.source = file;
-  wall.width_m = size_m.x();
-  wall.height_m = size_m.y();
 }
 
 void ParsePhotometric(const MapReader& r, physics::PhotometricParams& p) {
@@ -110,7 +111,7 @@ void ParseRender(const YAML::Node& node, const std::string& path, const physics:
   ParseMarker(r.Has("marker") ? r.Get("marker") : YAML::Node(YAML::NodeType::Null), r.Path("marker"), *side,
               out.marker);
   if (r.Has("detector")) ParseDetector(r.Get("detector"), r.Path("detector"), out.detector);
-  if (r.Has("background")) ParseBackground(r.Get("background"), r.Path("background"), file_dir, out.background);
+  if (r.Has("background")) ParseBackground(r.Get("background"), r.Path("background"), file_dir, out.marker, out.background);
   ParsePhotometric(r, out.photometric);
   r.Integer("supersampling", out.supersampling);
   r.Integer("blur_samples", out.blur_samples);

@@ -129,6 +129,8 @@ struct WallTexture {
 
   // sheet_side_m: the marker plus both quiet zones; an untiled texture must cover it.
   [[nodiscard]] std::optional<std::string> Validate(std::string_view prefix, double sheet_side_m) const;
+  // The size alone (Validate's first part): checkable before the image is read.
+  [[nodiscard]] std::optional<std::string> ValidateSize(std::string_view prefix, double sheet_side_m) const;
 };
 
 // cv::aruco's corner refinement methods (CORNER_REFINE_*), and kLines:
