@@ -29,6 +29,9 @@
 // - Expose: whole-row Eigen array expressions (the reference's operations in
 //   its order; SSE2 sqrt and division round as the scalar ones do), a
 //   rounding that equals std::lround on [0, 2^31).
+// - A textured wall (RenderParams::background) is no piece: its tiles have
+//   every corner classified and its pixels are integrated as the reference
+//   does; the half-planes beyond an untiled texture are pieces.
 // Distorted cameras: the pixel -> ray map is the table interpolation, not
 // projective, so no tile shortcut (every corner is computed, as before).
 #include <algorithm>

@@ -8,7 +8,8 @@
 // corners ARE the target's four points (MakeSquareTarget order (+x,+y),
 // (-x,+y), (-x,-y), (+x,-y)), so the features keep the order the IBVS law
 // uses. A white quiet zone of quiet_zone_m surrounds the marker; beyond it
-// is the background.
+// is the background: uniform (background_level), or a texture image printed
+// on the same plane around the sheet (RenderParams::background).
 //
 // Rendering (per pixel (u, v), pixel centres at integers as in OpenCV):
 //   integrate N sample points p of the pixel (an N-rooks pattern: each on
@@ -18,8 +19,10 @@
 //   r = undistort(p) (true intrinsics, a per-pixel table of
 //   cv::undistortPoints, bilinear between pixel centres), intersect r with
 //   the plane z_T = 0 of the sub-frame pose, look up the reflectance
-//   (ink black_level, paper white_level, background background_level) and
-//   average: box-filtered area coverage, never nearest-neighbour.
+//   (ink black_level, paper white_level, background background_level, or
+//   the wall texture, bilinear, at the plane point) and average:
+//   box-filtered area coverage, never nearest-neighbour; pixels touching the
+//   textured wall are always integrated.
 // Motion blur: the average over blur_samples sub-frame poses spread evenly
 //   over the exposure [t - exposure, t], each the true pose at capture moved
 //   back along the true twist (v_W, omega_B held over the exposure).
