@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <tuple>
 #include <utility>
@@ -277,13 +278,25 @@ TEST(MarkerCameraTest, SameSeedSameFramesOtherSeedOtherFrames) {
 
 TEST(MarkerCameraTest, RoiAndFullFrameAgreeOnASampleOfViews) {
   // The ROI is a speed-up only: on a sample of noisy views the detection
-  // and its corners must equal the full-frame search, with either refinement.
+  // and its corners must equal the full-frame search, with either refinement
+  // (`lines` on a textured wall).
   for (const CornerRefinement method : {CornerRefinement::kSubpix, CornerRefinement::kLines}) {
     SCOPED_TRACE(std::string(ToString(method)));
     RenderParams r = NoiseFree();
     r.detector.corner_refinement = method;
     r.photometric.shot_noise = true;
     r.photometric.read_noise_e = 5.0;
+    if (method == CornerRefinement::kLines) {  // and on a textured wall: random grey texels, 48 x 36 over 1.6 x 1.2 m
+      auto wall = std::make_shared<WallImage>();
+      wall->width = 48;
+      wall->height = 36;
+      std::uint32_t state = 99u;
+      for (int i = 0; i < wall->width * wall->height; ++i) {
+        state = state * 1664525u + 1013904223u;
+        wall->reflectance.push_back(static_cast<float>(state >> 24) / 255.0f);
+      }
+      r.background = {wall, "random", 1.6, 1.2, false};
+    }
     RenderParams full = r;
     full.roi = false;
     const CameraParams camera;
