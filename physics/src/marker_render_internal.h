@@ -56,7 +56,7 @@ struct WallSampler {
   double texels_per_m_x;
   double texels_per_m_y;
 
-  WallSampler(const WallTexture& t)
+  explicit WallSampler(const WallTexture& t)
       : image(*t.image), half_w(0.5 * t.width_m), half_h(0.5 * t.height_m), tile(t.tile),
         texels_per_m_x(t.image->width / t.width_m), texels_per_m_y(t.image->height / t.height_m) {}
   // Beyond these (either side) the plane is background: the textured area's half-extent.
