@@ -207,7 +207,7 @@ Result<se::RotorGeometry> ReadGeometryFile(const fs::path& path) {
   } catch (const YAML::Exception& e) {
     return fail(prefix + ": " + e.what());
   }
-  if (auto err = g.Validate(prefix)) return fail(*err);
+  if (Status err = g.Validate(prefix); !err) return fail(err.error().message);
   return g;
 }
 
@@ -332,8 +332,8 @@ Result<se::IdentificationOptions> MakeOptions(const IdentifyCommandOptions& o) {
     }
     options.geometry = *g;
   }
-  if (auto err = options.Validate()) {
-    std::string msg = *err;
+  if (Status err = options.Validate(); !err) {
+    std::string msg = err.error().message;
     if (msg.rfind("mass_kg", 0) == 0) msg = "--mass-kg" + msg.substr(7);
     std::fprintf(stderr, "error: %s\n", msg.c_str());
     return Error(msg);

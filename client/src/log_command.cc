@@ -432,7 +432,7 @@ Result<est::UlogExportMapping> ParseUlogExportMappingYaml(std::string_view text,
   } catch (const YAML::Exception& e) {
     return Error(std::string(name) + ": " + e.what());
   }
-  if (auto invalid = m.Validate()) return Error(std::string(name) + ": " + *invalid);
+  if (Status invalid = m.Validate(); !invalid) return Error(std::string(name) + ": " + invalid.error().message);
   return m;
 }
 
@@ -464,8 +464,8 @@ int LogExportCommand(const LogExportOptions& options) {
     std::fprintf(stderr, "error: %s\n", log.error().message.c_str());
     return 2;
   }
-  if (auto write_error = est::WriteFlightLogCsv(*log, options.csv)) {
-    std::fprintf(stderr, "error: %s\n", write_error->c_str());
+  if (Status write_error = est::WriteFlightLogCsv(*log, options.csv); !write_error) {
+    std::fprintf(stderr, "error: %s\n", write_error.error().message.c_str());
     return 1;
   }
   // The rotor geometry next to the CSV, for `identify --geometry` (identify FILE.ulg reads it itself).

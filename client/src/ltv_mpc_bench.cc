@@ -18,17 +18,17 @@ using controllers::LtvQp;
 using controllers::LtvSolution;
 using controllers::State;
 
-std::optional<std::string> LtvMpcBenchConfig::Validate() const {
+Status LtvMpcBenchConfig::Validate() const {
   auto err = [](const char* field, const char* range, int value) {
     std::ostringstream os;
     os << field << ": must be " << range << ", got " << value;
-    return std::optional<std::string>(os.str());
+    return Error(os.str());
   };
   if (horizon < 1 || horizon > 200) return err("--horizon", "in [1, 200] for ibvs_ltv_mpc", horizon);
   if (seeds < 1 || seeds > 10000) return err("--seeds", "in [1, 10000]", seeds);
   if (steps < 1 || steps > 100000) return err("--steps", "in [1, 100000]", steps);
   if (repeat < 1 || repeat > 1000) return err("--repeat", "in [1, 1000]", repeat);
-  return std::nullopt;
+  return {};
 }
 
 std::string_view ToString(LtvBenchCase c) { return c == LtvBenchCase::kLateral ? "lateral" : "fov"; }
@@ -223,7 +223,7 @@ LtvMpcBenchReport Summarize(const LtvMpcBenchConfig& config, bool keep_records, 
 Result<LtvMpcBenchReport> RunLtvMpcBench(const LtvMpcBenchConfig& config, bool keep_records,
                                          const std::function<void(int, int)>& progress,
                                          const std::function<void(int, const LtvQp&)>& on_qp) {
-  if (auto e = config.Validate()) return Error(*e);
+  if (Status e = config.Validate(); !e) return e.error();
   const controllers::QuadrotorParams params = MpcBenchConfig::Vehicle();
   const auto lin = controllers::LinearizeAtHover(params);
   const controllers::DiscreteLinearModel plant = controllers::DiscretizeZoh(lin.A_c, lin.B_c, 0.01);

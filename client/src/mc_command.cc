@@ -100,20 +100,20 @@ int McCommand(const McCommandOptions& options) {
   std::vector<std::string> names;
   for (const auto& v : result.summary.variants) names.push_back(v);
   if (!options.csv.empty()) {
-    if (auto e = server::WriteTrialsCsv(result.outcomes, names, options.csv)) {
-      std::fprintf(stderr, "error: --csv: %s\n", e->c_str());
+    if (Status e = server::WriteTrialsCsv(result.outcomes, names, options.csv); !e) {
+      std::fprintf(stderr, "error: --csv: %s\n", e.error().message.c_str());
       rc = 1;
     }
   }
   if (!options.sensitivity_csv.empty()) {
-    if (auto e = server::WriteSensitivityCsv(result.summary, options.sensitivity_csv)) {
-      std::fprintf(stderr, "error: --sensitivity-csv: %s\n", e->c_str());
+    if (Status e = server::WriteSensitivityCsv(result.summary, options.sensitivity_csv); !e) {
+      std::fprintf(stderr, "error: --sensitivity-csv: %s\n", e.error().message.c_str());
       rc = 1;
     }
   }
   if (!options.plots_dir.empty()) {
-    if (auto e = server::WriteMonteCarloPlots(result.summary, result.outcomes, options.plots_dir)) {
-      std::fprintf(stderr, "error: --plots: %s\n", e->c_str());
+    if (Status e = server::WriteMonteCarloPlots(result.summary, result.outcomes, options.plots_dir); !e) {
+      std::fprintf(stderr, "error: --plots: %s\n", e.error().message.c_str());
       rc = 1;
     }
   }

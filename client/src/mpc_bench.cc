@@ -14,11 +14,11 @@ using controllers::MpcSolution;
 using controllers::MpcWorkspace;
 using controllers::State;
 
-std::optional<std::string> MpcBenchConfig::Validate() const {
+Status MpcBenchConfig::Validate() const {
   auto err = [](const char* field, const char* range, auto value) {
     std::ostringstream os;
     os << field << ": must be " << range << ", got " << value;
-    return std::optional<std::string>(os.str());
+    return Error(os.str());
   };
   if (horizon < 1 || horizon > 1000) return err("--horizon", "in [1, 1000]", horizon);
   if (seeds < 1 || seeds > 100000) return err("--seeds", "in [1, 100000]", seeds);
@@ -26,7 +26,7 @@ std::optional<std::string> MpcBenchConfig::Validate() const {
   if (repeat < 1 || repeat > 1000) return err("--repeat", "in [1, 1000]", repeat);
   if (!(max_velocity_error_mps > 0.0) || !(max_velocity_error_mps <= 100.0))
     return err("max_velocity_error_mps", "in (0, 100]", max_velocity_error_mps);
-  return std::nullopt;
+  return {};
 }
 
 controllers::QuadrotorParams MpcBenchConfig::Vehicle() {
@@ -166,7 +166,7 @@ MpcBenchReport Summarize(const MpcBenchConfig& config, bool keep_records, Closed
 
 Result<MpcBenchReport> RunMpcBench(const MpcBenchConfig& config, bool keep_records,
                                    const std::function<void(int, int)>& progress) {
-  if (auto e = config.Validate()) return Error(*e);
+  if (Status e = config.Validate(); !e) return e.error();
   const controllers::QuadrotorParams params = MpcBenchConfig::Vehicle();
   const auto lin = controllers::LinearizeAtHover(params);
   const auto model = controllers::DiscretizeZoh(lin.A_c, lin.B_c, 0.01);

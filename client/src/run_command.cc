@@ -140,20 +140,20 @@ int RunScenarioCommand(const RunCommandOptions& options) {
   int rc = 0;
   if (!options.json.empty() && !WriteJsonFile(options.json, server::ToJson(metrics))) rc = 1;
   if (!options.csv_dir.empty()) {
-    if (auto e = server::WriteTimeSeriesCsv(recording, options.csv_dir)) {
-      std::fprintf(stderr, "error: --csv: %s\n", e->c_str());
+    if (Status e = server::WriteTimeSeriesCsv(recording, options.csv_dir); !e) {
+      std::fprintf(stderr, "error: --csv: %s\n", e.error().message.c_str());
       rc = 1;
     }
   }
   if (!options.log.empty()) {
-    if (auto e = server::WriteFlightLogs(recording, options.log)) {
-      std::fprintf(stderr, "error: --log: %s\n", e->c_str());
+    if (Status e = server::WriteFlightLogs(recording, options.log); !e) {
+      std::fprintf(stderr, "error: --log: %s\n", e.error().message.c_str());
       rc = 1;
     }
   }
   if (!options.plots_dir.empty()) {
-    if (auto e = server::WritePlots(recording, metrics, options.plots_dir)) {
-      std::fprintf(stderr, "error: --plots: %s\n", e->c_str());
+    if (Status e = server::WritePlots(recording, metrics, options.plots_dir); !e) {
+      std::fprintf(stderr, "error: --plots: %s\n", e.error().message.c_str());
       rc = 1;
     }
   }

@@ -25,7 +25,7 @@ Result<std::unique_ptr<CommandTracker>> CommandTracker::Create(CommandLevel leve
     t->lag_compensator_.emplace(rotors, *rotors.lag_compensation, servo.control_period_s);
   if (servo.reference.max_speed_mps > 0.0) t->max_speed_mps_ = servo.reference.max_speed_mps;
   if (level == CommandLevel::kAttitudeThrust) {
-    if (auto e = servo.pid.Validate()) return Error(*e, SetupFailure::kInvalidOptions);
+    if (Status e = servo.pid.Validate(); !e) return Error(e.error().message, SetupFailure::kInvalidOptions);
     t->attitude_loops_ = std::make_unique<CascadedPid>(servo.pid, servo.believed, servo.control_period_s);
   }
   if (level == CommandLevel::kVelocity) {

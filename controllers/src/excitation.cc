@@ -21,44 +21,44 @@ std::string Got(const T& value) {
 
 }  // namespace
 
-std::optional<std::string> ExcitationOptions::Validate(double control_period_s) const {
+Status ExcitationOptions::Validate(double control_period_s) const {
   for (int i = 0; i < 3; ++i) {
     if (!(torque_rms_nm[i] >= 0.0) || !std::isfinite(torque_rms_nm[i])) {
       std::ostringstream os;
       os << "excitation.torque_rms_nm[" << i << "]: must be >= 0, got " << torque_rms_nm[i];
-      return os.str();
+      return Error(os.str());
     }
     // Above 1 N m RMS a small quadrotor's attitude loop no longer holds it.
     if (torque_rms_nm[i] > 1.0) {
       std::ostringstream os;
       os << "excitation.torque_rms_nm[" << i << "]: must be <= 1 (a small signal), got " << torque_rms_nm[i];
-      return os.str();
+      return Error(os.str());
     }
   }
   if (!(thrust_rms_n >= 0.0) || !(thrust_rms_n <= 20.0))
-    return Field("thrust_rms_n", "must be in [0, 20]" + Got(thrust_rms_n));
+    return Error(Field("thrust_rms_n", "must be in [0, 20]" + Got(thrust_rms_n)));
   if (!(control_period_s > 0.0) || !std::isfinite(control_period_s))
-    return Field("control_period_s", "must be > 0" + Got(control_period_s));
+    return Error(Field("control_period_s", "must be > 0" + Got(control_period_s)));
   const double nyquist_quarter_hz = 0.25 / control_period_s;
   if (!(min_frequency_hz > 0.0) || !std::isfinite(min_frequency_hz))
-    return Field("min_frequency_hz", "must be > 0" + Got(min_frequency_hz));
+    return Error(Field("min_frequency_hz", "must be > 0" + Got(min_frequency_hz)));
   if (!(max_frequency_hz > min_frequency_hz) || !(max_frequency_hz <= nyquist_quarter_hz)) {
     std::ostringstream os;
     os << "must be in (min_frequency_hz = " << min_frequency_hz << ", " << nyquist_quarter_hz
        << "] (a quarter of the control rate)";
-    return Field("max_frequency_hz", os.str() + Got(max_frequency_hz));
+    return Error(Field("max_frequency_hz", os.str() + Got(max_frequency_hz)));
   }
-  if (components < 1 || components > 64) return Field("components", "must be in [1, 64]" + Got(components));
-  if (!(start_s >= 0.0) || !std::isfinite(start_s)) return Field("start_s", "must be >= 0" + Got(start_s));
-  if (!(end_s > start_s)) return Field("end_s", "must be > start_s" + Got(end_s));
-  if (!(ramp_s >= 0.0) || !std::isfinite(ramp_s)) return Field("ramp_s", "must be >= 0" + Got(ramp_s));
+  if (components < 1 || components > 64) return Error(Field("components", "must be in [1, 64]" + Got(components)));
+  if (!(start_s >= 0.0) || !std::isfinite(start_s)) return Error(Field("start_s", "must be >= 0" + Got(start_s)));
+  if (!(end_s > start_s)) return Error(Field("end_s", "must be > start_s" + Got(end_s)));
+  if (!(ramp_s >= 0.0) || !std::isfinite(ramp_s)) return Error(Field("ramp_s", "must be >= 0" + Got(ramp_s)));
   if (std::isfinite(end_s) && !(2.0 * ramp_s <= end_s - start_s))
-    return Field("ramp_s", "must be <= (end_s - start_s) / 2" + Got(ramp_s));
-  return std::nullopt;
+    return Error(Field("ramp_s", "must be <= (end_s - start_s) / 2" + Got(ramp_s)));
+  return {};
 }
 
 Result<std::unique_ptr<Multisine>> Multisine::Create(const ExcitationOptions& options, double control_period_s) {
-  if (auto e = options.Validate(control_period_s)) return Error(*e);
+  if (Status e = options.Validate(control_period_s); !e) return e.error();
   std::unique_ptr<Multisine> m(new Multisine());
   m->options_ = options;
   const int K = options.components;

@@ -46,26 +46,26 @@ std::optional<DepthMode> ParseDepthMode(std::string_view name) {
   return std::nullopt;
 }
 
-std::optional<std::string> IbvsOptions::Validate() const {
-  if (!PositiveFinite(gain)) return FieldError("gain", "must be > 0 and finite", gain);
-  if (!PositiveFinite(gain_at_zero)) return FieldError("gain_at_zero", "must be > 0 and finite", gain_at_zero);
+Status IbvsOptions::Validate() const {
+  if (!PositiveFinite(gain)) return Error(FieldError("gain", "must be > 0 and finite", gain));
+  if (!PositiveFinite(gain_at_zero)) return Error(FieldError("gain_at_zero", "must be > 0 and finite", gain_at_zero));
   if (!PositiveFinite(gain_at_infinity))
-    return FieldError("gain_at_infinity", "must be > 0 and finite", gain_at_infinity);
+    return Error(FieldError("gain_at_infinity", "must be > 0 and finite", gain_at_infinity));
   if (!(gain_at_infinity < gain_at_zero))
-    return FieldError("gain_at_infinity", "must be < gain_at_zero (" + Format(gain_at_zero) + ")",
-                      gain_at_infinity);
+    return Error(FieldError("gain_at_infinity", "must be < gain_at_zero (" + Format(gain_at_zero) + ")",
+                      gain_at_infinity));
   if (!PositiveFinite(gain_slope_at_zero))
-    return FieldError("gain_slope_at_zero", "must be > 0 and finite", gain_slope_at_zero);
+    return Error(FieldError("gain_slope_at_zero", "must be > 0 and finite", gain_slope_at_zero));
   if (depth != DepthMode::kCurrent && depth != DepthMode::kDesired && depth != DepthMode::kMean)
-    return FieldError("depth", "must be current, desired or mean", static_cast<int>(depth));
+    return Error(FieldError("depth", "must be current, desired or mean", static_cast<int>(depth)));
   if (min_features < 3)
-    return FieldError("min_features", "must be >= 3 (6 DoF need at least 3 points)", min_features);
+    return Error(FieldError("min_features", "must be >= 3 (6 DoF need at least 3 points)", min_features));
   if (max_features < min_features || max_features > kMaxFeaturesLimit)
-    return FieldError("max_features",
+    return Error(FieldError("max_features",
                       "must be in [min_features, " + std::to_string(kMaxFeaturesLimit) + "] (min_features " +
                           std::to_string(min_features) + ")",
-                      max_features);
-  return std::nullopt;
+                      max_features));
+  return {};
 }
 
 Eigen::Matrix<double, 2, 6> InteractionMatrix(double x, double y, double depth_m) {
@@ -149,7 +149,7 @@ int LeastSquares6::Solve(double relative_tolerance, Twist* x) const {
 // IbvsLaw
 
 IbvsLaw::IbvsLaw(const IbvsOptions& options) : options_(options) {
-  if (auto error = options_.Validate()) throw std::invalid_argument(*error);
+  if (Status error = options_.Validate(); !error) throw std::invalid_argument(error.error().message);
 }
 
 double IbvsLaw::GainFor(double error_inf) const {

@@ -76,9 +76,9 @@ ControllerType LtvMpcControllerType() {
   t.create = [](const ControllerConfig& c) -> Result<std::unique_ptr<Controller>> {
     LtvMpcOptions o;
     if (Status s = ReadLtvMpcParams(c.params, o); !s) return Error(s.error().message, SetupFailure::kInvalidOptions);
-    if (auto e = c.servo.mpc.Validate()) return Error(*e, SetupFailure::kInvalidOptions);
-    if (auto e = c.servo.believed.Validate()) return Error(*e, SetupFailure::kInvalidOptions);
-    if (auto e = c.servo.ibvs.Validate()) return Error(*e, SetupFailure::kInvalidOptions);
+    if (Status e = c.servo.mpc.Validate(); !e) return Error(e.error().message, SetupFailure::kInvalidOptions);
+    if (Status e = c.servo.believed.Validate(); !e) return Error(e.error().message, SetupFailure::kInvalidOptions);
+    if (Status e = c.servo.ibvs.Validate(); !e) return Error(e.error().message, SetupFailure::kInvalidOptions);
     return std::unique_ptr<Controller>(std::make_unique<IbvsLtvMpc>(o, c.servo));
   };
   return t;

@@ -36,8 +36,8 @@ Error InvalidOptions(std::string message) { return Error(std::move(message), Set
 // The checks of Create() that need no factorization.
 Status CheckCreateInputs(const DiscreteLinearModel& model, const QuadrotorParams& params,
                          const MpcOptions& options) {
-  if (auto e = options.Validate()) return InvalidOptions(*e);
-  if (auto e = params.Validate()) return InvalidOptions(*e);
+  if (Status e = options.Validate(); !e) return InvalidOptions(e.error().message);
+  if (Status e = params.Validate(); !e) return InvalidOptions(e.error().message);
   if (!model.A.allFinite() || !model.B.allFinite()) return InvalidOptions("model: A or B is not finite");
   if (options.min_thrust_n >= params.HoverThrustN())
     return InvalidOptions(FieldError("min_thrust_n", "must be below the hover thrust m g", options.min_thrust_n));
@@ -119,39 +119,39 @@ std::string_view ToString(MpcSolution::Status status) {
   return "unknown";
 }
 
-std::optional<std::string> MpcOptions::Validate() const {
-  if (horizon < 1 || horizon > 1000) return FieldError("horizon", "must be in [1, 1000]", horizon);
+Status MpcOptions::Validate() const {
+  if (horizon < 1 || horizon > 1000) return Error(FieldError("horizon", "must be in [1, 1000]", horizon));
   for (int i = 0; i < kNx; ++i) {
     if (!(q_x[i] > 0.0) || !std::isfinite(q_x[i]))
-      return FieldError("q_x[" + std::to_string(i) + "]", "must be > 0 and finite (Q_x positive definite)", q_x[i]);
+      return Error(FieldError("q_x[" + std::to_string(i) + "]", "must be > 0 and finite (Q_x positive definite)", q_x[i]));
   }
   for (int i = 0; i < kNu; ++i) {
     if (!(q_u[i] > 0.0) || !std::isfinite(q_u[i]))
-      return FieldError("q_u[" + std::to_string(i) + "]", "must be > 0 and finite (Q_u positive definite)", q_u[i]);
+      return Error(FieldError("q_u[" + std::to_string(i) + "]", "must be > 0 and finite (Q_u positive definite)", q_u[i]));
   }
   if (!(tilt_limit_rad > 0.0) || !(tilt_limit_rad < 1.5))
-    return FieldError("tilt_limit_rad", "must be in (0, 1.5)", tilt_limit_rad);
+    return Error(FieldError("tilt_limit_rad", "must be in (0, 1.5)", tilt_limit_rad));
   if (!(yaw_limit_rad > 0.0) || !std::isfinite(yaw_limit_rad))
-    return FieldError("yaw_limit_rad", "must be > 0 and finite", yaw_limit_rad);
+    return Error(FieldError("yaw_limit_rad", "must be > 0 and finite", yaw_limit_rad));
   if (!(min_thrust_n >= 0.0) || !std::isfinite(min_thrust_n))
-    return FieldError("min_thrust_n", "must be >= 0 and finite", min_thrust_n);
+    return Error(FieldError("min_thrust_n", "must be >= 0 and finite", min_thrust_n));
   if (!(max_thrust_to_weight > 1.0) || !std::isfinite(max_thrust_to_weight))
-    return FieldError("max_thrust_to_weight", "must be > 1 (the vehicle must be able to hover)", max_thrust_to_weight);
+    return Error(FieldError("max_thrust_to_weight", "must be > 1 (the vehicle must be able to hover)", max_thrust_to_weight));
   if (!(arm_length_m > 0.0) || !std::isfinite(arm_length_m))
-    return FieldError("arm_length_m", "must be > 0 and finite", arm_length_m);
+    return Error(FieldError("arm_length_m", "must be > 0 and finite", arm_length_m));
   for (int i = 0; torque_per_thrust_m && i < 2; ++i) {
     const double k = (*torque_per_thrust_m)[i];
     if (!(k > 0.0) || !std::isfinite(k))
-      return FieldError("torque_per_thrust_m[" + std::to_string(i) + "]", "must be > 0 and finite", k);
+      return Error(FieldError("torque_per_thrust_m[" + std::to_string(i) + "]", "must be > 0 and finite", k));
   }
   if (!(yaw_torque_limit_nm > 0.0) || !std::isfinite(yaw_torque_limit_nm))
-    return FieldError("yaw_torque_limit_nm", "must be > 0 and finite", yaw_torque_limit_nm);
+    return Error(FieldError("yaw_torque_limit_nm", "must be > 0 and finite", yaw_torque_limit_nm));
   if (!(soft_terminal_weight > 0.0) || !std::isfinite(soft_terminal_weight))
-    return FieldError("soft_terminal_weight", "must be > 0 and finite", soft_terminal_weight);
-  if (max_iterations < 1) return FieldError("max_iterations", "must be >= 1", max_iterations);
+    return Error(FieldError("soft_terminal_weight", "must be > 0 and finite", soft_terminal_weight));
+  if (max_iterations < 1) return Error(FieldError("max_iterations", "must be >= 1", max_iterations));
   if (!(feasibility_tolerance > 0.0) || !(feasibility_tolerance < 1e-3))
-    return FieldError("feasibility_tolerance", "must be in (0, 1e-3)", feasibility_tolerance);
-  return std::nullopt;
+    return Error(FieldError("feasibility_tolerance", "must be in (0, 1e-3)", feasibility_tolerance));
+  return {};
 }
 
 

@@ -8,25 +8,25 @@
 
 namespace servobench::controllers {
 
-std::optional<std::string> OffsetFreeOptions::Validate(double control_period_s) const {
+Status OffsetFreeOptions::Validate(double control_period_s) const {
   std::ostringstream os;
   if (!(observer_time_constant_s >= 2.0 * control_period_s) || !(observer_time_constant_s <= 100.0)) {
     os << "offset_free.observer_time_constant_s: must be in [2 h = " << 2.0 * control_period_s
        << ", 100] s, got " << observer_time_constant_s;
-    return os.str();
+    return Error(os.str());
   }
   if (!(max_disturbance_mps2 > 0.0) || !(max_disturbance_mps2 <= 20.0)) {
     os << "offset_free.max_disturbance_mps2: must be in (0, 20], got " << max_disturbance_mps2;
-    return os.str();
+    return Error(os.str());
   }
-  return std::nullopt;
+  return {};
 }
 
 Result<std::unique_ptr<DisturbanceObserver>> DisturbanceObserver::Create(const ContinuousLinearModel& continuous,
                                                                          const DiscreteLinearModel& model,
                                                                          const OffsetFreeOptions& options) {
   auto fail = [](std::string message) { return Error(std::move(message)); };
-  if (auto e = options.Validate(model.period_s)) return fail(*e);
+  if (Status e = options.Validate(model.period_s); !e) return fail(e.error().message);
   std::unique_ptr<DisturbanceObserver> o(new DisturbanceObserver());
   o->options_ = options;
   o->model_ = model;

@@ -21,18 +21,18 @@ std::string FieldError(std::string_view field, std::string_view reason, const T&
 std::string Indexed(const char* name, int i) { return std::string(name) + "[" + std::to_string(i) + "]"; }
 
 // nullopt when every component is finite and > 0 (strict) or >= 0.
-std::optional<std::string> CheckGains(const char* name, const Eigen::Vector3d& gains, bool strict) {
+Status CheckGains(const char* name, const Eigen::Vector3d& gains, bool strict) {
   for (int i = 0; i < 3; ++i) {
     const double g = gains[i];
     const bool ok = std::isfinite(g) && (strict ? g > 0.0 : g >= 0.0);
-    if (!ok) return FieldError(Indexed(name, i), strict ? "must be > 0 and finite" : "must be >= 0 and finite", g);
+    if (!ok) return Error(FieldError(Indexed(name, i), strict ? "must be > 0 and finite" : "must be >= 0 and finite", g));
   }
-  return std::nullopt;
+  return {};
 }
 
-std::optional<std::string> CheckPositive(const char* name, double value) {
-  if (!(value > 0.0) || !std::isfinite(value)) return FieldError(name, "must be > 0 and finite", value);
-  return std::nullopt;
+Status CheckPositive(const char* name, double value) {
+  if (!(value > 0.0) || !std::isfinite(value)) return Error(FieldError(name, "must be > 0 and finite", value));
+  return {};
 }
 
 double WrapAngle(double a) { return std::remainder(a, 2.0 * std::numbers::pi); }  // in [-pi, pi]
@@ -51,37 +51,37 @@ Eigen::Matrix3d EulerRateToBodyRate(const Eigen::Vector3d& alpha) {
 
 }  // namespace
 
-std::optional<std::string> CascadedPidOptions::Validate() const {
-  if (auto e = CheckGains("velocity_kp", velocity_kp, true)) return e;
-  if (auto e = CheckGains("velocity_ki", velocity_ki, false)) return e;
+Status CascadedPidOptions::Validate() const {
+  if (Status e = CheckGains("velocity_kp", velocity_kp, true); !e) return e;
+  if (Status e = CheckGains("velocity_ki", velocity_ki, false); !e) return e;
   if (!(velocity_integral_limit_mps2 >= 0.0) || !std::isfinite(velocity_integral_limit_mps2))
-    return FieldError("velocity_integral_limit_mps2", "must be >= 0 and finite", velocity_integral_limit_mps2);
-  if (auto e = CheckGains("model_lag_s", model_lag_s, false)) return e;
-  if (auto e = CheckGains("attitude_kp", attitude_kp, true)) return e;
-  if (auto e = CheckGains("rate_kp", rate_kp, true)) return e;
-  if (auto e = CheckGains("rate_ki", rate_ki, false)) return e;
-  if (auto e = CheckGains("rate_kd", rate_kd, false)) return e;
+    return Error(FieldError("velocity_integral_limit_mps2", "must be >= 0 and finite", velocity_integral_limit_mps2));
+  if (Status e = CheckGains("model_lag_s", model_lag_s, false); !e) return e;
+  if (Status e = CheckGains("attitude_kp", attitude_kp, true); !e) return e;
+  if (Status e = CheckGains("rate_kp", rate_kp, true); !e) return e;
+  if (Status e = CheckGains("rate_ki", rate_ki, false); !e) return e;
+  if (Status e = CheckGains("rate_kd", rate_kd, false); !e) return e;
   if (!(rate_integral_limit_radps2 >= 0.0) || !std::isfinite(rate_integral_limit_radps2))
-    return FieldError("rate_integral_limit_radps2", "must be >= 0 and finite", rate_integral_limit_radps2);
-  if (auto e = CheckPositive("max_rate_radps", max_rate_radps)) return e;
+    return Error(FieldError("rate_integral_limit_radps2", "must be >= 0 and finite", rate_integral_limit_radps2));
+  if (Status e = CheckPositive("max_rate_radps", max_rate_radps); !e) return e;
   if (!(tilt_limit_rad > 0.0) || !(tilt_limit_rad < 1.5))
-    return FieldError("tilt_limit_rad", "must be in (0, 1.5)", tilt_limit_rad);
+    return Error(FieldError("tilt_limit_rad", "must be in (0, 1.5)", tilt_limit_rad));
   if (!(min_thrust_n >= 0.0) || !std::isfinite(min_thrust_n))
-    return FieldError("min_thrust_n", "must be >= 0 and finite", min_thrust_n);
+    return Error(FieldError("min_thrust_n", "must be >= 0 and finite", min_thrust_n));
   if (!(max_thrust_to_weight > 1.0) || !std::isfinite(max_thrust_to_weight))
-    return FieldError("max_thrust_to_weight", "must be > 1 (the vehicle must be able to hover)", max_thrust_to_weight);
-  if (auto e = CheckPositive("arm_length_m", arm_length_m)) return e;
+    return Error(FieldError("max_thrust_to_weight", "must be > 1 (the vehicle must be able to hover)", max_thrust_to_weight));
+  if (Status e = CheckPositive("arm_length_m", arm_length_m); !e) return e;
   static constexpr const char* kTorquePerThrust[2] = {"torque_per_thrust_m[0]", "torque_per_thrust_m[1]"};
   for (int i = 0; torque_per_thrust_m && i < 2; ++i)
-    if (auto e = CheckPositive(kTorquePerThrust[i], (*torque_per_thrust_m)[i])) return e;
-  if (auto e = CheckPositive("yaw_torque_limit_nm", yaw_torque_limit_nm)) return e;
-  return std::nullopt;
+    if (Status e = CheckPositive(kTorquePerThrust[i], (*torque_per_thrust_m)[i]); !e) return e;
+  if (Status e = CheckPositive("yaw_torque_limit_nm", yaw_torque_limit_nm); !e) return e;
+  return {};
 }
 
 CascadedPid::CascadedPid(const CascadedPidOptions& options, const QuadrotorParams& believed, double control_period_s)
     : options_(options), params_(believed), h_(control_period_s) {
-  if (auto e = options_.Validate()) throw std::invalid_argument(*e);
-  if (auto e = params_.Validate()) throw std::invalid_argument(*e);
+  if (Status e = options_.Validate(); !e) throw std::invalid_argument(e.error().message);
+  if (Status e = params_.Validate(); !e) throw std::invalid_argument(e.error().message);
   if (!(h_ > 0.0) || !std::isfinite(h_))
     throw std::invalid_argument(FieldError("control_period_s", "must be > 0 and finite", h_));
   for (int i = 0; i < 3; ++i) {

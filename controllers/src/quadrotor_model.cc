@@ -10,16 +10,16 @@ namespace servobench::controllers {
 
 using internal::FieldError;
 
-std::optional<std::string> QuadrotorParams::Validate() const {
-  if (!(mass_kg > 0.0) || !std::isfinite(mass_kg)) return FieldError("mass_kg", "must be > 0 and finite", mass_kg);
+Status QuadrotorParams::Validate() const {
+  if (!(mass_kg > 0.0) || !std::isfinite(mass_kg)) return Error(FieldError("mass_kg", "must be > 0 and finite", mass_kg));
   const char* names[3] = {"inertia_kgm2[0]", "inertia_kgm2[1]", "inertia_kgm2[2]"};
   for (int i = 0; i < 3; ++i) {
     if (!(inertia_kgm2[i] > 0.0) || !std::isfinite(inertia_kgm2[i]))
-      return FieldError(names[i], "must be > 0 and finite", inertia_kgm2[i]);
+      return Error(FieldError(names[i], "must be > 0 and finite", inertia_kgm2[i]));
   }
   if (!(gravity_mps2 > 0.0) || !std::isfinite(gravity_mps2))
-    return FieldError("gravity_mps2", "must be > 0 and finite", gravity_mps2);
-  return std::nullopt;
+    return Error(FieldError("gravity_mps2", "must be > 0 and finite", gravity_mps2));
+  return {};
 }
 
 Eigen::Matrix3d RotationWB(const Eigen::Vector3d& alpha) {

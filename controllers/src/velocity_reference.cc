@@ -22,12 +22,12 @@ std::optional<BodyRateReference> ParseBodyRateReference(std::string_view name) {
   return std::nullopt;
 }
 
-std::optional<std::string> ReferenceOptions::Validate() const {
+Status ReferenceOptions::Validate() const {
   if (!(max_speed_mps >= 0.0) || !std::isfinite(max_speed_mps))
-    return internal::FieldError("reference.max_speed_mps", "must be >= 0 and finite (0: no limit)", max_speed_mps);
+    return Error(internal::FieldError("reference.max_speed_mps", "must be >= 0 and finite (0: no limit)", max_speed_mps));
   if (body_rates != BodyRateReference::kZero && body_rates != BodyRateReference::kPaper)
-    return internal::FieldError("reference.body_rates", "must be zero or paper", static_cast<int>(body_rates));
-  return std::nullopt;
+    return Error(internal::FieldError("reference.body_rates", "must be zero or paper", static_cast<int>(body_rates)));
+  return {};
 }
 
 State VelocityReference(const Twist& v_c, const CameraMount& mount, const Eigen::Vector3d& alpha_H,

@@ -66,9 +66,9 @@ Result<std::unique_ptr<VisualServoController>> VisualServoController::Create(con
   if (!(options.control_period_s > 0.0) || !std::isfinite(options.control_period_s)) {
     return fail("control_period_s: must be > 0, got " + std::to_string(options.control_period_s));
   }
-  if (auto e = options.believed.Validate()) return fail("model." + *e);
-  if (auto e = options.ibvs.Validate()) return fail(*e);
-  if (auto e = options.reference.Validate()) return fail(*e);
+  if (Status e = options.believed.Validate(); !e) return fail("model." + e.error().message);
+  if (Status e = options.ibvs.Validate(); !e) return fail(e.error().message);
+  if (Status e = options.reference.Validate(); !e) return fail(e.error().message);
 
   std::unique_ptr<VisualServoController> c(new VisualServoController());
   c->options_ = options;
@@ -104,7 +104,7 @@ Result<std::unique_ptr<VisualServoController>> VisualServoController::Create(con
       c->observer_ = std::move(observer).value();
     }
   } else {
-    if (auto e = options.pid.Validate()) return fail(*e);
+    if (Status e = options.pid.Validate(); !e) return fail(e.error().message);
     c->pid_ = std::make_unique<CascadedPid>(options.pid, options.believed, options.control_period_s);
   }
   c->output_.wrench = Eigen::Vector4d(0, 0, 0, options.believed.HoverThrustN());

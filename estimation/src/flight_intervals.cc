@@ -100,23 +100,23 @@ std::string_view ToString(IntervalSource source) {
   return "whole log";
 }
 
-std::optional<std::string> IntervalOptions::Validate() const {
+Status IntervalOptions::Validate() const {
   for (const TimeInterval& w : windows) {
     if (!std::isfinite(w.start_s) || !std::isfinite(w.end_s) || !(w.end_s > w.start_s)) {
-      return "interval.windows: each window needs finite T0 < T1, got " + Num(w.start_s) + ":" + Num(w.end_s);
+      return Error("interval.windows: each window needs finite T0 < T1, got " + Num(w.start_s) + ":" + Num(w.end_s));
     }
   }
-  if (!(margin_s >= 0.0) || !std::isfinite(margin_s)) return "interval.margin_s: must be >= 0, got " + Num(margin_s);
+  if (!(margin_s >= 0.0) || !std::isfinite(margin_s)) return Error("interval.margin_s: must be >= 0, got " + Num(margin_s));
   if (!(min_length_s > 0.0) || !std::isfinite(min_length_s))
-    return "interval.min_length_s: must be > 0, got " + Num(min_length_s);
+    return Error("interval.min_length_s: must be > 0, got " + Num(min_length_s));
   if (!(ground_command_fraction > 0.0 && ground_command_fraction < 1.0))
-    return "interval.ground_command_fraction: must be in (0, 1), got " + Num(ground_command_fraction);
-  return std::nullopt;
+    return Error("interval.ground_command_fraction: must be in (0, 1), got " + Num(ground_command_fraction));
+  return {};
 }
 
 Result<FlightIntervals> SelectFlightIntervals(const FlightLog& log, const std::vector<double>& command_level,
                                               const IntervalOptions& options) {
-  if (auto err = options.Validate()) return Error(*err);
+  if (Status err = options.Validate(); !err) return err.error();
   const auto& s = log.samples;
   if (s.size() < 2 || command_level.size() != s.size()) return Error("flight log: too few rows to choose intervals");
   const double t_first = s.front().t_s, t_last = s.back().t_s;

@@ -387,14 +387,14 @@ std::string FormatFlightLogCsv(const FlightLog& log) {
   return out;
 }
 
-std::optional<std::string> WriteFlightLogCsv(const FlightLog& log, const fs::path& path) {
+Status WriteFlightLogCsv(const FlightLog& log, const fs::path& path) {
   std::error_code ec;
   if (path.has_parent_path()) {
     fs::create_directories(path.parent_path(), ec);
-    if (ec) return "cannot create directory '" + path.parent_path().string() + "': " + ec.message();
+    if (ec) return Error("cannot create directory '" + path.parent_path().string() + "': " + ec.message());
   }
   std::FILE* file = std::fopen(path.c_str(), "wb");
-  if (file == nullptr) return "cannot write '" + path.string() + "': " + std::strerror(errno);
+  if (file == nullptr) return Error("cannot write '" + path.string() + "': " + std::strerror(errno));
   const std::vector<const Group*> groups = WrittenGroups(log.columns);
   std::string buf;
   AppendHeader(groups, buf);
@@ -409,8 +409,8 @@ std::optional<std::string> WriteFlightLogCsv(const FlightLog& log, const fs::pat
   ok = ok && std::fwrite(buf.data(), 1, buf.size(), file) == buf.size();
   const int saved_errno = errno;
   const bool closed = std::fclose(file) == 0;
-  if (!ok || !closed) return "cannot write '" + path.string() + "': " + std::strerror(ok ? errno : saved_errno);
-  return std::nullopt;
+  if (!ok || !closed) return Error("cannot write '" + path.string() + "': " + std::strerror(ok ? errno : saved_errno));
+  return {};
 }
 
 }  // namespace servobench::estimation

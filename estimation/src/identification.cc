@@ -51,14 +51,14 @@ std::string_view ToString(ActuatorSignal signal) {
   return "?";
 }
 
-std::optional<std::string> IdentificationOptions::Validate() const {
+Status IdentificationOptions::Validate() const {
   std::ostringstream os;
   auto fail = [&](std::string_view field, std::string_view reason, double got) {
     os << field << ": " << reason << ", got " << got;
-    return os.str();
+    return Error(os.str());
   };
   if (!(mass_kg > 0.0) || !std::isfinite(mass_kg)) return fail("mass_kg", "must be > 0 (weigh the vehicle)", mass_kg);
-  if (auto err = geometry.Validate()) return err;
+  if (Status err = geometry.Validate(); !err) return err;
   if (!(prior_thrust_scale > 0.0) || !std::isfinite(prior_thrust_scale))
     return fail("prior_thrust_scale", "must be > 0", prior_thrust_scale);
   if (!std::isfinite(prior_thrust_offset_n)) return fail("prior_thrust_offset_n", "must be finite", prior_thrust_offset_n);

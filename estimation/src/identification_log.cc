@@ -247,7 +247,7 @@ void SetCandidates(Fit& fit) {
 
 Status Prepare(const FlightLog& log, Fit& fit) {
   const IdentificationOptions& options = fit.options;
-  if (auto err = options.Validate()) return Error("options." + *err);
+  if (Status err = options.Validate(); !err) return Error("options." + err.error().message);
   const Result<ActuatorSignal> actuator = ChooseActuator(log, options.actuator);
   if (!actuator) return actuator.error();
   fit.result.actuator = *actuator;

@@ -157,7 +157,7 @@ std::string_view ToString(MotorParameterId id) {
   return "?";
 }
 
-std::optional<std::string> MotorFitOptions::Validate() const {
+Status MotorFitOptions::Validate() const {
   std::ostringstream os;
   if (!(prior_time_constant_up_s > 0.0) || !std::isfinite(prior_time_constant_up_s))
     os << "prior_time_constant_up_s: must be > 0, got " << prior_time_constant_up_s;
@@ -167,8 +167,8 @@ std::optional<std::string> MotorFitOptions::Validate() const {
     os << "max_relative_std: must be > 0, got " << max_relative_std;
   else if (max_iterations < 1)
     os << "max_iterations: must be >= 1, got " << max_iterations;
-  if (os.str().empty()) return std::nullopt;
-  return os.str();
+  if (os.str().empty()) return {};
+  return Error(os.str());
 }
 
 namespace {
@@ -263,8 +263,8 @@ MotorFitResult FitMotor(const FlightLog& log, const IdentificationOptions& optio
                         const MotorFitOptions& motor) {
   MotorFitResult result;
   result.lag = motor.lag;
-  if (auto err = motor.Validate()) {
-    result.message = "motor fit: " + *err;
+  if (Status err = motor.Validate(); !err) {
+    result.message = "motor fit: " + err.error().message;
     return result;
   }
   if (!base.ok()) {

@@ -500,7 +500,7 @@ Result<FlightLog> Run(ParseFn parse, const std::string& source, const UlogExport
   UlogExportReport local;
   if (report == nullptr) report = &local;
   *report = UlogExportReport{};
-  if (auto invalid = mapping.Validate()) return Error("mapping: " + *invalid);
+  if (Status invalid = mapping.Validate(); !invalid) return Error("mapping: " + invalid.error().message);
   ExportVisitor visitor(mapping);
   report->parse = parse(visitor);
   if (!report->parse.ok()) return Error(report->parse.error);
@@ -540,7 +540,7 @@ Px4Geometry GeometryFromPx4Parameters(const std::map<std::string, double>& param
   const bool km_differ = km_max > km_min * 1.0001;
   for (std::size_t i = 0; i < 4 && km_differ; ++i)
     g.rotor_yaw_moment_per_thrust_m[i] = std::abs(*get("CA_ROTOR" + std::to_string(motor_order[i]) + "_KM"));
-  if (auto err = g.Validate("CA_ROTOR*: ")) return {std::nullopt, *err};
+  if (Status err = g.Validate("CA_ROTOR*: "); !err) return {std::nullopt, err.error().message};
   std::string note = "from the log's CA_ROTOR* parameters";
   if (km_differ) note += " (the rotors' |KM| differ, " + std::to_string(km_min) + " to " + std::to_string(km_max) +
                          " m: kept per rotor, their mean is the common c)";
@@ -563,28 +563,28 @@ std::string UlogSignalSource::Describe() const {
 
 std::string_view ToString(UlogMotorKind kind) { return kind == UlogMotorKind::kPwm ? "pwm" : "normalized"; }
 
-std::optional<std::string> UlogExportMapping::Validate() const {
+Status UlogExportMapping::Validate() const {
   auto check = [](const char* name, const std::vector<UlogSignalSource>& sources, std::size_t dim,
-                  bool required) -> std::optional<std::string> {
-    if (required && sources.empty()) return std::string(name) + ": needs at least one topic";
+                  bool required) -> Status {
+    if (required && sources.empty()) return Error(std::string(name) + ": needs at least one topic");
     for (std::size_t i = 0; i < sources.size(); ++i) {
       const UlogSignalSource& s = sources[i];
       const std::string where = std::string(name) + "[" + std::to_string(i) + "]";
-      if (s.topic.empty()) return where + ".topic: must not be empty";
+      if (s.topic.empty()) return Error(where + ".topic: must not be empty");
       if (s.fields.size() != dim) {
-        return where + ".fields: needs " + std::to_string(dim) + " field(s), got " + std::to_string(s.fields.size());
+        return Error(where + ".fields: needs " + std::to_string(dim) + " field(s), got " + std::to_string(s.fields.size()));
       }
       for (const std::string& f : s.fields) {
-        if (f.empty()) return where + ".fields: a field name is empty";
+        if (f.empty()) return Error(where + ".fields: a field name is empty");
       }
       if (!s.scale.empty() && s.scale.size() != dim) {
-        return where + ".scale: needs " + std::to_string(dim) + " value(s), got " + std::to_string(s.scale.size());
+        return Error(where + ".scale: needs " + std::to_string(dim) + " value(s), got " + std::to_string(s.scale.size()));
       }
       for (double v : s.scale) {
-        if (!std::isfinite(v)) return where + ".scale: must be finite";
+        if (!std::isfinite(v)) return Error(where + ".scale: must be finite");
       }
     }
-    return std::nullopt;
+    return {};
   };
   for (auto r : {check("angular_velocity", angular_velocity, 3, true), check("specific_force", specific_force, 3, true),
                  check("attitude", attitude, 4, true), check("velocity", velocity, 3, false),
@@ -594,29 +594,29 @@ std::optional<std::string> UlogExportMapping::Validate() const {
   }
   std::vector<UlogSignalSource> motor_signals;
   for (const UlogMotorSource& m : motors) motor_signals.push_back(m.signal);
-  if (auto r = check("motors", motor_signals, 4, false)) return r;
+  if (Status r = check("motors", motor_signals, 4, false); !r) return r;
   std::array<int, 4> sorted = motor_order;
   std::sort(sorted.begin(), sorted.end());
-  if (sorted != std::array<int, 4>{0, 1, 2, 3}) return std::string("motor_order: must be a permutation of 0, 1, 2, 3");
-  if (!(rate_hz > 0 && rate_hz <= 10000)) return "rate_hz: must be in (0, 10000], got " + std::to_string(rate_hz);
-  if (!(max_gap_s > 0)) return "max_gap_s: must be > 0, got " + std::to_string(max_gap_s);
-  if (!(max_hold_s > 0)) return "max_hold_s: must be > 0, got " + std::to_string(max_hold_s);
+  if (sorted != std::array<int, 4>{0, 1, 2, 3}) return Error("motor_order: must be a permutation of 0, 1, 2, 3");
+  if (!(rate_hz > 0 && rate_hz <= 10000)) return Error("rate_hz: must be in (0, 10000], got " + std::to_string(rate_hz));
+  if (!(max_gap_s > 0)) return Error("max_gap_s: must be > 0, got " + std::to_string(max_gap_s));
+  if (!(max_hold_s > 0)) return Error("max_hold_s: must be > 0, got " + std::to_string(max_hold_s));
   if (!std::isnan(thrust_n_per_unit) && !(thrust_n_per_unit > 0 && std::isfinite(thrust_n_per_unit))) {
-    return "thrust_n_per_unit: must be > 0, got " + std::to_string(thrust_n_per_unit);
+    return Error("thrust_n_per_unit: must be > 0, got " + std::to_string(thrust_n_per_unit));
   }
   for (int a = 0; a < 3; ++a) {
     const double v = torque_nm_per_unit[static_cast<std::size_t>(a)];
     if (!std::isnan(v) && !(v > 0 && std::isfinite(v))) {
-      return "torque_nm_per_unit[" + std::to_string(a) + "]: must be > 0, got " + std::to_string(v);
+      return Error("torque_nm_per_unit[" + std::to_string(a) + "]: must be > 0, got " + std::to_string(v));
     }
   }
-  if (pwm_min_us && !std::isfinite(*pwm_min_us)) return std::string("pwm_min_us: must be finite");
-  if (pwm_max_us && !std::isfinite(*pwm_max_us)) return std::string("pwm_max_us: must be finite");
+  if (pwm_min_us && !std::isfinite(*pwm_min_us)) return Error("pwm_min_us: must be finite");
+  if (pwm_max_us && !std::isfinite(*pwm_max_us)) return Error("pwm_max_us: must be finite");
   if (pwm_min_us && pwm_max_us && !(*pwm_max_us > *pwm_min_us)) {
-    return "pwm_max_us: must exceed pwm_min_us (" + std::to_string(*pwm_min_us) + "), got " +
-           std::to_string(*pwm_max_us);
+    return Error("pwm_max_us: must exceed pwm_min_us (" + std::to_string(*pwm_min_us) + "), got " +
+           std::to_string(*pwm_max_us));
   }
-  return std::nullopt;
+  return {};
 }
 
 Result<FlightLog> ExportUlog(const std::filesystem::path& path, const UlogExportMapping& mapping,

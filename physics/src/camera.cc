@@ -19,15 +19,15 @@ cv::Mat DistortionMat(const CameraIntrinsics& in) {
   return cv::Mat(1, 5, CV_64F, const_cast<double*>(in.distortion.data())).clone();
 }
 
-std::string Fail(std::string_view prefix, std::string_view field, std::string_view reason, double got) {
+Error Fail(std::string_view prefix, std::string_view field, std::string_view reason, double got) {
   std::ostringstream os;
   os << prefix << field << ": " << reason << ", got " << got;
-  return os.str();
+  return Error(os.str());
 }
 
 }  // namespace
 
-std::optional<std::string> CameraIntrinsics::Validate(std::string_view prefix) const {
+Status CameraIntrinsics::Validate(std::string_view prefix) const {
   if (!(fx_px > 0.0) || !std::isfinite(fx_px)) return Fail(prefix, "fx_px", "focal length must be > 0", fx_px);
   if (!(fy_px > 0.0) || !std::isfinite(fy_px)) return Fail(prefix, "fy_px", "focal length must be > 0", fy_px);
   if (width_px <= 0) return Fail(prefix, "width_px", "resolution must be >= 1", width_px);
@@ -39,7 +39,7 @@ std::optional<std::string> CameraIntrinsics::Validate(std::string_view prefix) c
       return Fail(prefix, "distortion[" + std::to_string(i) + "]", "must be finite", distortion[i]);
     }
   }
-  return std::nullopt;
+  return {};
 }
 
 Eigen::Matrix3d ForwardLookingR_BC() {
@@ -51,8 +51,8 @@ Eigen::Matrix3d ForwardLookingR_BC() {
   return R;
 }
 
-std::optional<std::string> CameraParams::Validate(std::string_view prefix) const {
-  if (auto err = intrinsics.Validate(std::string(prefix) + "intrinsics.")) return err;
+Status CameraParams::Validate(std::string_view prefix) const {
+  if (Status err = intrinsics.Validate(std::string(prefix) + "intrinsics."); !err) return err;
   const double orth = (R_BC.transpose() * R_BC - Eigen::Matrix3d::Identity()).norm();
   if (!(orth < 1e-9) || !(R_BC.determinant() > 0.0)) {
     return Fail(prefix, "R_BC", "must be a rotation (orthonormal, det +1), orthonormality error", orth);
@@ -70,20 +70,20 @@ std::optional<std::string> CameraParams::Validate(std::string_view prefix) const
     return Fail(prefix, "dropout_probability", "must be in [0, 1]", dropout_probability);
   if (!(min_depth_m > 0.0) || !std::isfinite(min_depth_m))
     return Fail(prefix, "min_depth_m", "must be > 0", min_depth_m);
-  return std::nullopt;
+  return {};
 }
 
-std::optional<std::string> CameraParams::ValidateTiming(double control_period_s, std::string_view prefix) const {
-  if (auto err = Validate(prefix)) return err;
+Status CameraParams::ValidateTiming(double control_period_s, std::string_view prefix) const {
+  if (Status err = Validate(prefix); !err) return err;
   const double ticks = 1.0 / (frame_rate_hz * control_period_s);
   const double rounded = std::round(ticks);
   if (rounded < 1.0 || std::abs(ticks - rounded) > 1e-9 * ticks) {
     std::ostringstream os;
     os << prefix << "frame_rate_hz: the frame period must be a whole number (>= 1) of control periods ("
        << control_period_s << " s), got " << frame_rate_hz << " Hz = " << ticks << " periods";
-    return os.str();
+    return Error(os.str());
   }
-  return std::nullopt;
+  return {};
 }
 
 int CameraFrame::NumVisible() const {
@@ -151,7 +151,7 @@ void PixelsToNormalized(const CameraIntrinsics& intrinsics, std::span<const Eige
 }
 
 CameraModel::CameraModel(const CameraParams& params) : params_(params) {
-  if (auto err = params.Validate()) throw std::invalid_argument(*err);
+  if (Status err = params.Validate(); !err) throw std::invalid_argument(err.error().message);
   const auto& in = params.intrinsics;
   std::vector<Eigen::Vector2d> border;
   constexpr int kSamples = 16;
@@ -215,7 +215,7 @@ void CameraModel::Observe(const VehicleState& truth, std::span<const Eigen::Vect
 
 CameraSensor::CameraSensor(const CameraParams& params, double control_period_s, std::uint64_t seed)
     : model_(params), ticks_per_frame_(0), rng_(seed) {
-  if (auto err = params.ValidateTiming(control_period_s)) throw std::invalid_argument(*err);
+  if (Status err = params.ValidateTiming(control_period_s); !err) throw std::invalid_argument(err.error().message);
   ticks_per_frame_ = static_cast<int>(std::lround(1.0 / (params.frame_rate_hz * control_period_s)));
 }
 

@@ -8,7 +8,7 @@
 
 namespace servobench::physics {
 
-std::optional<std::string> EstimateNoiseParams::Validate(std::string_view prefix) const {
+Status EstimateNoiseParams::Validate(std::string_view prefix) const {
   const std::pair<const char*, double> fields[] = {
       {"velocity_sigma_mps", velocity_sigma_mps},
       {"attitude_sigma_rad", attitude_sigma_rad},
@@ -18,14 +18,14 @@ std::optional<std::string> EstimateNoiseParams::Validate(std::string_view prefix
     if (!(value >= 0.0) || !std::isfinite(value)) {
       std::ostringstream os;
       os << prefix << name << ": must be >= 0, got " << value;
-      return os.str();
+      return Error(os.str());
     }
   }
-  return std::nullopt;
+  return {};
 }
 
 StateEstimator::StateEstimator(const EstimateNoiseParams& noise, std::uint64_t seed) : noise_(noise), rng_(seed) {
-  if (auto err = noise.Validate()) throw std::invalid_argument(*err);
+  if (Status err = noise.Validate(); !err) throw std::invalid_argument(err.error().message);
   noise_free_ = noise.velocity_sigma_mps == 0.0 && noise.attitude_sigma_rad == 0.0 &&
                 noise.body_rate_sigma_radps == 0.0 && noise.specific_force_sigma_mps2 == 0.0;
 }

@@ -12,10 +12,10 @@
 namespace servobench::physics {
 namespace {
 
-std::string Fail(std::string_view prefix, std::string_view field, std::string_view reason, double got) {
+Error Fail(std::string_view prefix, std::string_view field, std::string_view reason, double got) {
   std::ostringstream os;
   os << prefix << field << ": " << reason << ", got " << got;
-  return os.str();
+  return Error(os.str());
 }
 
 bool InRange(double v, double lo, double hi) { return v >= lo && v <= hi; }
@@ -55,7 +55,7 @@ int DictionarySize(MarkerFamily family) {
   return cv::aruco::getPredefinedDictionary(DictionaryName(family))->bytesList.rows;
 }
 
-std::optional<std::string> MarkerSpec::Validate(std::string_view prefix) const {
+Status MarkerSpec::Validate(std::string_view prefix) const {
   const int size = DictionarySize(family);
   if (id < 0 || id >= size) {
     return Fail(prefix, "id", "must be in [0, " + std::to_string(size - 1) + "] for " + std::string(ToString(family)),
@@ -65,7 +65,7 @@ std::optional<std::string> MarkerSpec::Validate(std::string_view prefix) const {
   if (border_bits < 1 || border_bits > 4) return Fail(prefix, "border_bits", "must be in [1, 4]", border_bits);
   if (!(quiet_zone_m >= 0.0) || !std::isfinite(quiet_zone_m))
     return Fail(prefix, "quiet_zone_m", "must be >= 0", quiet_zone_m);
-  return std::nullopt;
+  return {};
 }
 
 MarkerTexture MakeMarkerTexture(const MarkerSpec& spec) {
@@ -81,7 +81,7 @@ MarkerTexture MakeMarkerTexture(const MarkerSpec& spec) {
   return t;
 }
 
-std::optional<std::string> PhotometricParams::Validate(std::string_view prefix) const {
+Status PhotometricParams::Validate(std::string_view prefix) const {
   if (!InRange(background_level, 0.0, 1.0)) return Fail(prefix, "background_level", "must be in [0, 1]", background_level);
   if (!InRange(white_level, 0.0, 1.0)) return Fail(prefix, "white_level", "must be in [0, 1]", white_level);
   if (!InRange(black_level, 0.0, 1.0)) return Fail(prefix, "black_level", "must be in [0, 1]", black_level);
@@ -94,10 +94,10 @@ std::optional<std::string> PhotometricParams::Validate(std::string_view prefix) 
   if (!(gamma > 0.0) || !std::isfinite(gamma)) return Fail(prefix, "gamma", "must be > 0", gamma);
   if (!(read_noise_e >= 0.0) || !std::isfinite(read_noise_e))
     return Fail(prefix, "read_noise_e", "must be >= 0", read_noise_e);
-  return std::nullopt;
+  return {};
 }
 
-std::optional<std::string> DetectorParams::Validate(std::string_view prefix) const {
+Status DetectorParams::Validate(std::string_view prefix) const {
   if (adaptive_thresh_win_size_min < 3)
     return Fail(prefix, "adaptive_thresh_win_size_min", "must be >= 3", adaptive_thresh_win_size_min);
   if (adaptive_thresh_win_size_max < adaptive_thresh_win_size_min)
@@ -127,19 +127,19 @@ std::optional<std::string> DetectorParams::Validate(std::string_view prefix) con
   if (!(min_marker_length_ratio_original_img >= 0.0 && min_marker_length_ratio_original_img <= 1.0))
     return Fail(prefix, "min_marker_length_ratio_original_img", "must be in [0, 1]",
                 min_marker_length_ratio_original_img);
-  return std::nullopt;
+  return {};
 }
 
-std::optional<std::string> RenderParams::Validate(std::string_view prefix) const {
+Status RenderParams::Validate(std::string_view prefix) const {
   const std::string p(prefix);
-  if (auto e = marker.Validate(p + "marker.")) return e;
-  if (auto e = photometric.Validate(p)) return e;
-  if (auto e = detector.Validate(p + "detector.")) return e;
+  if (Status e = marker.Validate(p + "marker."); !e) return e;
+  if (Status e = photometric.Validate(p); !e) return e;
+  if (Status e = detector.Validate(p + "detector."); !e) return e;
   if (supersampling < 1 || supersampling > 256)
     return Fail(prefix, "supersampling", "must be in [1, 256]", supersampling);
   if (blur_samples < 1 || blur_samples > 64) return Fail(prefix, "blur_samples", "must be in [1, 64]", blur_samples);
   if (roi_margin_px < 0) return Fail(prefix, "roi_margin_px", "must be >= 0", roi_margin_px);
-  return std::nullopt;
+  return {};
 }
 
 }  // namespace servobench::physics

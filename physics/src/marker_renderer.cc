@@ -116,8 +116,8 @@ std::shared_ptr<const std::vector<Eigen::Vector2f>> UndistortionTable(const Came
 
 MarkerRenderer::MarkerRenderer(const CameraParams& camera, const RenderParams& params)
     : camera_(camera), params_(params), impl_(std::make_unique<Impl>()) {
-  if (auto e = camera.Validate()) throw std::invalid_argument(*e);
-  if (auto e = params.Validate()) throw std::invalid_argument(*e);
+  if (Status e = camera.Validate(); !e) throw std::invalid_argument(e.error().message);
+  if (Status e = params.Validate(); !e) throw std::invalid_argument(e.error().message);
   const CameraIntrinsics& in = camera.intrinsics;
   impl_->texture = MakeMarkerTexture(params.marker);
   impl_->dictionary = cv::aruco::getPredefinedDictionary(DictionaryName(params.marker.family));

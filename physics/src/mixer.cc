@@ -26,40 +26,40 @@ double LargestFeasibleScale(const RotorThrusts& base, const RotorThrusts& dir, d
 
 }  // namespace
 
-std::optional<std::string> MixerParams::Validate(std::string_view prefix) const {
-  if (auto err = geometry.Validate(std::string(prefix) + "geometry.")) return err;
+Status MixerParams::Validate(std::string_view prefix) const {
+  if (Status err = geometry.Validate(std::string(prefix) + "geometry."); !err) return err;
   std::ostringstream os;
   if (!(min_rotor_thrust_n >= 0.0) || !std::isfinite(min_rotor_thrust_n)) {
     os << prefix << "min_rotor_thrust_n: must be >= 0, got " << min_rotor_thrust_n;
-    return os.str();
+    return Error(os.str());
   }
   if (!(max_rotor_thrust_n > min_rotor_thrust_n) || !std::isfinite(max_rotor_thrust_n)) {
     os << prefix << "max_rotor_thrust_n: must be > min_rotor_thrust_n = " << min_rotor_thrust_n << ", got "
        << max_rotor_thrust_n;
-    return os.str();
+    return Error(os.str());
   }
   for (std::size_t i = 0; i < geometry.rotor_max_thrust_n.size(); ++i) {
     const auto& own = geometry.rotor_max_thrust_n[i];
     if (own && !(*own > min_rotor_thrust_n)) {
       os << prefix << "geometry.list[" << i << "].max_thrust_n: must be > min_rotor_thrust_n = " << min_rotor_thrust_n
          << ", got " << *own;
-      return os.str();
+      return Error(os.str());
     }
   }
   if (!(thrust_scale > 0.2 && thrust_scale <= 5.0)) {
     os << prefix << "thrust_scale: must be in (0.2, 5], got " << thrust_scale;
-    return os.str();
+    return Error(os.str());
   }
   if (!std::isfinite(thrust_offset_n) || !(std::abs(thrust_offset_n) < max_rotor_thrust_n)) {
     os << prefix << "thrust_offset_n: must be finite with |offset| < max_rotor_thrust_n = " << max_rotor_thrust_n
        << ", got " << thrust_offset_n;
-    return os.str();
+    return Error(os.str());
   }
-  return std::nullopt;
+  return {};
 }
 
 Mixer::Mixer(const MixerParams& params) : params_(params) {
-  if (auto err = params.Validate()) throw std::invalid_argument(*err);
+  if (Status err = params.Validate(); !err) throw std::invalid_argument(err.error().message);
   allocation_ = AllocationMatrix(params.geometry);
   inverse_allocation_ = allocation_.inverse();
   hover_shares_ = HoverShares(params.geometry);

@@ -8,14 +8,14 @@
 namespace servobench::physics {
 namespace {
 
-std::string Fail(std::string_view prefix, std::string_view field, std::string_view reason, double got) {
+Error Fail(std::string_view prefix, std::string_view field, std::string_view reason, double got) {
   std::ostringstream os;
   os << prefix << field << ": " << reason << ", got " << got;
-  return os.str();
+  return Error(os.str());
 }
 
 // g must be a thrust: >= 0 and non-decreasing on x in [0, 1], and not zero everywhere.
-std::optional<std::string> ValidateCurve(std::string_view prefix, const std::array<double, 3>& k) {
+Status ValidateCurve(std::string_view prefix, const std::array<double, 3>& k) {
   for (int i = 0; i < 3; ++i) {
     if (!std::isfinite(k[static_cast<std::size_t>(i)]))
       return Fail(prefix, "thrust_curve[" + std::to_string(i) + "]", "must be finite", k[static_cast<std::size_t>(i)]);
@@ -25,38 +25,38 @@ std::optional<std::string> ValidateCurve(std::string_view prefix, const std::arr
     std::ostringstream os;
     os << prefix << "thrust_curve: must not decrease on [0, 1], need k1 >= 0 and k1 + 2 k2 >= 0, got k1 = " << k[1]
        << ", k2 = " << k[2];
-    return os.str();
+    return Error(os.str());
   }
   if (!(k[0] + k[1] + k[2] > 0.0)) {
     std::ostringstream os;
     os << prefix << "thrust_curve: must give thrust at full command, need k0 + k1 + k2 > 0, got "
        << k[0] + k[1] + k[2];
-    return os.str();
+    return Error(os.str());
   }
-  return std::nullopt;
+  return {};
 }
 
 }  // namespace
 
-std::optional<std::string> RotorParams::Validate(std::string_view prefix) const {
+Status RotorParams::Validate(std::string_view prefix) const {
   if (!(time_constant_s >= 0.0) || !std::isfinite(time_constant_s))
     return Fail(prefix, "time_constant_s", "must be >= 0", time_constant_s);
   if (time_constant_up_s && (!(*time_constant_up_s >= 0.0) || !std::isfinite(*time_constant_up_s)))
     return Fail(prefix, "time_constant_up_s", "must be >= 0", *time_constant_up_s);
   if (time_constant_down_s && (!(*time_constant_down_s >= 0.0) || !std::isfinite(*time_constant_down_s)))
     return Fail(prefix, "time_constant_down_s", "must be >= 0", *time_constant_down_s);
-  if (auto err = ValidateCurve(prefix, thrust_curve)) return err;
+  if (Status err = ValidateCurve(prefix, thrust_curve); !err) return err;
   if (!(min_thrust_n >= 0.0) || !std::isfinite(min_thrust_n))
     return Fail(prefix, "min_thrust_n", "must be >= 0 (rotors only push)", min_thrust_n);
   if (!(max_thrust_n > min_thrust_n) || !std::isfinite(max_thrust_n)) {
     std::ostringstream os;
     os << prefix << "max_thrust_n: must be > min_thrust_n = " << min_thrust_n << ", got " << max_thrust_n;
-    return os.str();
+    return Error(os.str());
   }
   if (!(thrust_scale > 0.0) || !std::isfinite(thrust_scale))
     return Fail(prefix, "thrust_scale", "must be > 0", thrust_scale);
   if (!std::isfinite(thrust_offset_n)) return Fail(prefix, "thrust_offset_n", "must be finite", thrust_offset_n);
-  return std::nullopt;
+  return {};
 }
 
 double ThrustCurve(const RotorParams& rotor, double command_n, double max_thrust_n) {

@@ -4,11 +4,11 @@
 
 namespace servobench::physics {
 
-std::optional<std::string> Target::Validate(std::string_view prefix) const {
+Status Target::Validate(std::string_view prefix) const {
   std::ostringstream os;
   if (points_T_m.size() < 4) {
     os << prefix << "points_T_m: need >= 4 points, got " << points_T_m.size();
-    return os.str();
+    return Error(os.str());
   }
   // Plane through the first point spanned by the two most spread directions.
   const Eigen::Vector3d o = points_T_m[0];
@@ -21,7 +21,7 @@ std::optional<std::string> Target::Validate(std::string_view prefix) const {
   }
   if (normal.norm() < 1e-12) {
     os << prefix << "points_T_m: points are collinear, need a planar non-collinear set";
-    return os.str();
+    return Error(os.str());
   }
   normal.normalize();
   for (size_t i = 0; i < points_T_m.size(); ++i) {
@@ -29,10 +29,10 @@ std::optional<std::string> Target::Validate(std::string_view prefix) const {
     if (std::abs(d) > 1e-9) {
       os << prefix << "points_T_m[" << i << "]: must be coplanar with the others (within 1e-9 m), got "
          << d << " m off the plane";
-      return os.str();
+      return Error(os.str());
     }
   }
-  return std::nullopt;
+  return {};
 }
 
 std::vector<Eigen::Vector3d> Target::PointsW() const {

@@ -9,17 +9,17 @@
 
 namespace servobench::physics {
 
-std::optional<std::string> BodyParams::Validate(std::string_view prefix) const {
+Status BodyParams::Validate(std::string_view prefix) const {
   std::ostringstream os;
   if (!(mass_kg > 0.0) || !std::isfinite(mass_kg)) {
     os << prefix << "mass_kg: must be > 0, got " << mass_kg;
-    return os.str();
+    return Error(os.str());
   }
   static constexpr const char* kAxis[3] = {"x", "y", "z"};
   for (int i = 0; i < 3; ++i) {
     if (!(inertia_kgm2[i] > 0.0) || !std::isfinite(inertia_kgm2[i])) {
       os << prefix << "inertia_kgm2." << kAxis[i] << ": must be > 0, got " << inertia_kgm2[i];
-      return os.str();
+      return Error(os.str());
     }
   }
   for (int i = 0; i < 3 && !allow_nonphysical_inertia; ++i) {
@@ -29,27 +29,27 @@ std::optional<std::string> BodyParams::Validate(std::string_view prefix) const {
          << kAxis[(i + 1) % 3] << " + I" << kAxis[(i + 2) % 3] << " = " << other << ", got I" << kAxis[i]
          << " = " << inertia_kgm2[i]
          << " (set allow_nonphysical_inertia to simulate it anyway)";
-      return os.str();
+      return Error(os.str());
     }
   }
   for (int i = 0; i < 3; ++i) {
     if (!(collision_half_extents_m[i] > 0.0) || !std::isfinite(collision_half_extents_m[i])) {
       os << prefix << "collision_half_extents_m." << kAxis[i] << ": must be > 0, got "
          << collision_half_extents_m[i];
-      return os.str();
+      return Error(os.str());
     }
   }
   if (!(linear_drag_ns_per_m >= 0.0) || !std::isfinite(linear_drag_ns_per_m)) {
     os << prefix << "linear_drag_ns_per_m: must be >= 0, got " << linear_drag_ns_per_m;
-    return os.str();
+    return Error(os.str());
   }
-  return std::nullopt;
+  return {};
 }
 
-std::optional<std::string> VehicleParams::Validate(double gravity_mps2) const {
-  if (auto err = body.Validate()) return err;
-  if (auto err = rotor_geometry.Validate("rotor_geometry.")) return err;
-  if (auto err = rotor.Validate()) return err;
+Status VehicleParams::Validate(double gravity_mps2) const {
+  if (Status err = body.Validate(); !err) return err;
+  if (Status err = rotor_geometry.Validate("rotor_geometry."); !err) return err;
+  if (Status err = rotor.Validate(); !err) return err;
   const double hover_n = body.mass_kg * gravity_mps2;
   // Whatever the true mapping, a rotor never exceeds its max_thrust_n; hovering
   // puts h_i m g on rotor i (h = HoverShares, 1/4 each on the x/+ frames).
@@ -66,15 +66,15 @@ std::optional<std::string> VehicleParams::Validate(double gravity_mps2) const {
     if (!(*own > rotor.min_thrust_n)) {
       os << "rotor_geometry.list[" << i << "].max_thrust_n: must be > min_thrust_n = " << rotor.min_thrust_n
          << ", got " << *own;
-      return os.str();
+      return Error(os.str());
     }
     if (*own < h * hover_n) {
       os << "rotor_geometry.list[" << i << "].max_thrust_n: the vehicle cannot hover, this rotor carries " << h
          << " of m g = " << hover_n << " N, i.e. needs max_thrust_n >= " << h * hover_n << ", got " << *own;
-      return os.str();
+      return Error(os.str());
     }
   }
-  if (auto err = mixer.Validate()) return err;
+  if (Status err = mixer.Validate(); !err) return err;
   if (rotor.max_thrust_n < max_share * hover_n) {
     std::ostringstream os;
     if (rotor_geometry.layout == RotorLayout::kList) {
@@ -85,9 +85,9 @@ std::optional<std::string> VehicleParams::Validate(double gravity_mps2) const {
       os << "rotor.max_thrust_n: the vehicle cannot hover, need 4 * max_thrust_n >= m g = " << hover_n
          << " N, i.e. max_thrust_n >= " << hover_n / kNumRotors << ", got " << rotor.max_thrust_n;
     }
-    return os.str();
+    return Error(os.str());
   }
-  return std::nullopt;
+  return {};
 }
 
 VehicleModel::VehicleModel(const VehicleParams& params, double physics_step_s, double gravity_mps2)
@@ -95,7 +95,7 @@ VehicleModel::VehicleModel(const VehicleParams& params, double physics_step_s, d
       physics_step_s_(physics_step_s),
       gravity_mps2_(gravity_mps2),
       mixer_([&] {
-        if (auto err = params.Validate(gravity_mps2)) throw std::invalid_argument(*err);
+        if (Status err = params.Validate(gravity_mps2); !err) throw std::invalid_argument(err.error().message);
         return params.mixer;
       }()),
       rotor_p_B_(RotorPositionsB(params.rotor_geometry)),

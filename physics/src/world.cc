@@ -80,31 +80,31 @@ struct Cell {
 
 }  // namespace
 
-std::optional<std::string> WorldParams::Validate() const {
+Status WorldParams::Validate() const {
   std::ostringstream os;
   if (!(physics_step_s > 0.0) || !std::isfinite(physics_step_s)) {
     os << "world.physics_step_s: must be > 0, got " << physics_step_s;
-    return os.str();
+    return Error(os.str());
   }
   if (!(control_period_s >= physics_step_s) || !std::isfinite(control_period_s)) {
     os << "world.control_period_s: must be >= physics_step_s = " << physics_step_s << ", got " << control_period_s;
-    return os.str();
+    return Error(os.str());
   }
   const double ratio = control_period_s / physics_step_s;
   if (std::abs(ratio - std::round(ratio)) > 1e-9 * ratio) {
     os << "world.physics_step_s: must divide control_period_s = " << control_period_s
        << " into a whole number of steps, got " << physics_step_s << " (ratio " << ratio << ")";
-    return os.str();
+    return Error(os.str());
   }
   if (!(gravity_mps2 >= 0.0) || !std::isfinite(gravity_mps2)) {
     os << "world.gravity_mps2: must be >= 0 (magnitude, pointing -z), got " << gravity_mps2;
-    return os.str();
+    return Error(os.str());
   }
   if (!std::isfinite(ground_height_m)) {
     os << "world.ground_height_m: must be finite, got " << ground_height_m;
-    return os.str();
+    return Error(os.str());
   }
-  return std::nullopt;
+  return {};
 }
 
 int WorldParams::SubstepsPerControlPeriod() const {
@@ -130,7 +130,7 @@ struct World::Impl {
   std::size_t extents_vehicles = 0;  // vehicles [0, extents_vehicles) have been put into extents
 
   explicit Impl(const WorldParams& p) : params(p) {
-    if (auto err = p.Validate()) throw std::invalid_argument(*err);
+    if (Status err = p.Validate(); !err) throw std::invalid_argument(err.error().message);
     substeps = p.SubstepsPerControlPeriod();
     SilenceBulletProfiler();
   }
@@ -429,7 +429,7 @@ VehicleId World::AddVehicle(std::shared_ptr<const VehicleModel> model, const Ini
 }
 
 TargetId World::AddTarget(const Target& target) {
-  if (auto err = target.Validate()) throw std::invalid_argument(*err);
+  if (Status err = target.Validate(); !err) throw std::invalid_argument(err.error().message);
   impl_->targets.push_back(target);
   impl_->target_points_W.push_back(target.PointsW());
   return static_cast<TargetId>(impl_->targets.size() - 1);

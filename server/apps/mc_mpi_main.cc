@@ -127,14 +127,14 @@ int Report(const CommandLine& cli, const servobench::server::MonteCarloSpec& spe
     }
   }
   if (!cli.sensitivity_csv_path.empty()) {
-    if (auto e = servobench::server::WriteSensitivityCsv(summary, cli.sensitivity_csv_path)) {
-      std::fprintf(stderr, "error: --sensitivity-csv: %s\n", e->c_str());
+    if (Status e = servobench::server::WriteSensitivityCsv(summary, cli.sensitivity_csv_path); !e) {
+      std::fprintf(stderr, "error: --sensitivity-csv: %s\n", e.error().message.c_str());
       rc = 1;
     }
   }
   if (!cli.csv_path.empty()) {
-    if (auto e = servobench::server::WriteTrialsCsv(accumulator.Outcomes(), names, cli.csv_path)) {
-      std::fprintf(stderr, "error: --csv: %s\n", e->c_str());
+    if (Status e = servobench::server::WriteTrialsCsv(accumulator.Outcomes(), names, cli.csv_path); !e) {
+      std::fprintf(stderr, "error: --csv: %s\n", e.error().message.c_str());
       rc = 1;
     }
   }

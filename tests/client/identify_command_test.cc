@@ -2,6 +2,7 @@
 // is the contract the scenario loader reads, so its keys and values
 // are checked on a log of known truth; bad input must be exit code 2 with a
 // message, never a crash; and end to end on a log of the real simulator.
+#include "result_value.h"
 #include "servobench/client/identify_command.h"
 
 #include <filesystem>
@@ -19,6 +20,8 @@
 #include "servobench/client/run_command.h"
 #include "files.h"
 #include "test_paths.h"
+
+using servobench::testing::IsOk;
 
 namespace fs = std::filesystem;
 namespace sc = servobench::client;
@@ -38,7 +41,7 @@ TEST(IdentifyCommand, WritesModelFileWithContractKeys) {
   servobench::testing::Flight flight;
   flight.duration_s = 30;
   const se::FlightLog log = servobench::testing::Simulate(truth, flight);
-  ASSERT_FALSE(se::WriteFlightLogCsv(log, dir / "log.csv").has_value());
+  ASSERT_TRUE(IsOk(se::WriteFlightLogCsv(log, dir / "log.csv")));
 
   sc::IdentifyCommandOptions o;
   o.log = dir / "log.csv";
@@ -168,7 +171,7 @@ TEST(IdentifyCommand, BadInputIsExitCode2) {
   servobench::testing::Truth truth;
   servobench::testing::Flight flight;
   flight.duration_s = 1.5;
-  ASSERT_FALSE(se::WriteFlightLogCsv(servobench::testing::Simulate(truth, flight), dir / "short.csv").has_value());
+  ASSERT_TRUE(IsOk(se::WriteFlightLogCsv(servobench::testing::Simulate(truth, flight), dir / "short.csv")));
   sc::IdentifyCommandOptions o;
   o.mass_kg = 1.73;
   o.quiet = true;

@@ -85,18 +85,18 @@ TEST(ExcitationTest, WindowIsZeroOutsideAndRampsSmoothly) {
 TEST(ExcitationTest, InvalidOptionsNameTheField) {
   ExcitationOptions o = Options();
   o.components = 0;
-  EXPECT_EQ(o.Validate(0.01).value(), "excitation.components: must be in [1, 64], got 0");
+  EXPECT_EQ(o.Validate(0.01).error().message, "excitation.components: must be in [1, 64], got 0");
   o = Options();
   o.max_frequency_hz = 30;
-  EXPECT_EQ(o.Validate(0.01).value(),
+  EXPECT_EQ(o.Validate(0.01).error().message,
             "excitation.max_frequency_hz: must be in (min_frequency_hz = 0.2, 25] (a quarter of the control rate), "
             "got 30");
   o = Options();
   o.thrust_rms_n = -1;
-  EXPECT_EQ(o.Validate(0.01).value(), "excitation.thrust_rms_n: must be in [0, 20], got -1");
+  EXPECT_EQ(o.Validate(0.01).error().message, "excitation.thrust_rms_n: must be in [0, 20], got -1");
   o = Options();
   o.end_s = 4;
-  EXPECT_EQ(o.Validate(0.01).value(), "excitation.end_s: must be > start_s, got 4");
+  EXPECT_EQ(o.Validate(0.01).error().message, "excitation.end_s: must be > start_s, got 4");
   const auto refused = Multisine::Create(o, 0.01);
   ASSERT_FALSE(refused);
   EXPECT_EQ(refused.error().message, "excitation.end_s: must be > start_s, got 4");

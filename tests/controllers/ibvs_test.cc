@@ -1,3 +1,4 @@
+#include "result_value.h"
 #include "servobench/controllers/ibvs.h"
 
 #include <atomic>
@@ -13,6 +14,9 @@
 #include <gtest/gtest.h>
 
 #include "allocation_counter.h"
+
+using servobench::testing::IsOk;
+using servobench::testing::ErrorText;
 
 
 namespace servobench::controllers {
@@ -483,14 +487,14 @@ TEST(Ibvs, KinematicCameraConvergesInEveryDepthMode) {
 
 // --- Options ------------------------------------------------------------------
 
-TEST(Ibvs, DefaultOptionsAreValid) { EXPECT_EQ(IbvsOptions{}.Validate(), std::nullopt); }
+TEST(Ibvs, DefaultOptionsAreValid) { EXPECT_TRUE(IsOk(IbvsOptions{}.Validate())); }
 
 // A bad option must be named, with its value, in the one message format.
 TEST(Ibvs, ValidationNamesTheField) {
   const auto message = [](auto mutate) {
     IbvsOptions o;
     mutate(o);
-    return o.Validate().value_or("valid");
+    return ErrorText(o.Validate(), "valid");
   };
   EXPECT_EQ(message([](IbvsOptions& o) { o.gain = -1.0; }), "ibvs.gain: must be > 0 and finite, got -1");
   EXPECT_EQ(message([](IbvsOptions& o) { o.gain = std::nan(""); }), "ibvs.gain: must be > 0 and finite, got nan");

@@ -222,11 +222,11 @@ TEST(OffsetFreeTest, EstimateFollowsTheHeadingFrameWhenTheHeldYawChanges) {
 TEST(OffsetFreeTest, InvalidOptionsNameTheField) {
   OffsetFreeOptions o;
   o.observer_time_constant_s = 0.01;
-  EXPECT_EQ(o.Validate(0.01).value(),
+  EXPECT_EQ(o.Validate(0.01).error().message,
             "offset_free.observer_time_constant_s: must be in [2 h = 0.02, 100] s, got 0.01");
   o = OffsetFreeOptions{};
   o.max_disturbance_mps2 = 0;
-  EXPECT_EQ(o.Validate(0.01).value(), "offset_free.max_disturbance_mps2: must be in (0, 20], got 0");
+  EXPECT_EQ(o.Validate(0.01).error().message, "offset_free.max_disturbance_mps2: must be in (0, 20], got 0");
   const BelievedSetup s = MakeSetup();
   o = OffsetFreeOptions{};
   o.observer_time_constant_s = -1;

@@ -1,3 +1,4 @@
+#include "result_value.h"
 #include "servobench/controllers/pid.h"
 
 #include <algorithm>
@@ -8,6 +9,9 @@
 #include <vector>
 
 #include <gtest/gtest.h>
+
+using servobench::testing::IsOk;
+using servobench::testing::ErrorText;
 
 namespace servobench::controllers {
 namespace {
@@ -344,11 +348,11 @@ TEST(CascadedPid, ResetRestoresFreshBehaviour) {
 // Bad options must be rejected with the field named, in the one format of
 // controllers/ ("pid.field: reason, got value"), before anything flies.
 TEST(CascadedPid, ValidateNamesTheBadField) {
-  EXPECT_EQ(CascadedPidOptions{}.Validate(), std::nullopt);
+  EXPECT_TRUE(IsOk(CascadedPidOptions{}.Validate()));
   auto message = [](auto mutate) {
     CascadedPidOptions o;
     mutate(o);
-    return o.Validate().value_or("valid");
+    return ErrorText(o.Validate(), "valid");
   };
   EXPECT_EQ(message([](auto& o) { o.velocity_kp[0] = 0.0; }), "pid.velocity_kp[0]: must be > 0 and finite, got 0");
   EXPECT_EQ(message([](auto& o) { o.velocity_ki[1] = -1.0; }), "pid.velocity_ki[1]: must be >= 0 and finite, got -1");

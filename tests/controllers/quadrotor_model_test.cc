@@ -1,7 +1,10 @@
+#include "result_value.h"
 #include "servobench/controllers/quadrotor_model.h"
 
 #include <Eigen/Geometry>
 #include <gtest/gtest.h>
+
+using servobench::testing::IsOk;
 
 namespace servobench::controllers {
 namespace {
@@ -85,13 +88,13 @@ TEST(QuadrotorModel, EulerRateMatrixMatchesNumericalAttitudeKinematics) {
 TEST(QuadrotorModel, RejectsNonPositiveMassAndInertia) {
   QuadrotorParams params;
   params.mass_kg = -1.0;
-  ASSERT_TRUE(params.Validate().has_value());
-  EXPECT_EQ(*params.Validate(), "mass_kg: must be > 0 and finite, got -1");
+  ASSERT_FALSE(params.Validate().ok());
+  EXPECT_EQ(params.Validate().error().message, "mass_kg: must be > 0 and finite, got -1");
   params = QuadrotorParams{};
   params.inertia_kgm2[1] = 0.0;
-  ASSERT_TRUE(params.Validate().has_value());
-  EXPECT_NE(params.Validate()->find("inertia_kgm2[1]"), std::string::npos);
-  EXPECT_FALSE(QuadrotorParams{}.Validate().has_value());
+  ASSERT_FALSE(params.Validate().ok());
+  EXPECT_NE(params.Validate().error().message.find("inertia_kgm2[1]"), std::string::npos);
+  EXPECT_TRUE(IsOk(QuadrotorParams{}.Validate()));
 }
 
 }  // namespace

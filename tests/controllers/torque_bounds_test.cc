@@ -16,6 +16,9 @@
 #include "servobench/controllers/mpc_qp.h"
 #include "servobench/controllers/quadrotor_model.h"
 
+using servobench::testing::IsOk;
+using servobench::testing::ErrorText;
+
 namespace servobench {
 namespace {
 
@@ -56,22 +59,22 @@ Eigen::Vector4d Thrusts(const RotorGeometry& g, const Eigen::Vector4d& w) {
 // paper's a_l / 4, the 1/4 hover shares) would silently ignore them.
 TEST(TorqueBoundsTest, PerRotorValuesOnASymmetricFrameAreRejected) {
   RotorGeometry x;
-  EXPECT_FALSE(x.Validate());
+  EXPECT_TRUE(IsOk(x.Validate()));
   x.rotor_max_thrust_n[2] = 6.0;
-  EXPECT_EQ(x.Validate().value_or("(valid)"),
+  EXPECT_EQ(ErrorText(x.Validate(), "(valid)"),
             "geometry.list[2].max_thrust_n: a per-rotor value needs an explicit rotor list; the x layout is "
             "symmetric (set the common value instead)");
   RotorGeometry plus;
   plus.layout = RotorLayout::kPlus;
   plus.rotor_yaw_moment_per_thrust_m[0] = 0.02;
-  EXPECT_EQ(plus.Validate("rotors.").value_or("(valid)"),
+  EXPECT_EQ(ErrorText(plus.Validate("rotors."), "(valid)"),
             "rotors.list[0].yaw_moment_per_thrust_m: a per-rotor value needs an explicit rotor list; the + layout "
             "is symmetric (set the common value instead)");
   // The same values on the X frame written as a list are fine.
   RotorGeometry listed = XAsList(0.25);
   listed.rotor_max_thrust_n[2] = 6.0;
   listed.rotor_yaw_moment_per_thrust_m[0] = 0.02;
-  EXPECT_FALSE(listed.Validate()) << *listed.Validate();
+  EXPECT_TRUE(IsOk(listed.Validate()));
 }
 
 TEST(TorqueBoundsTest, XFrameWrittenAsAListGivesThePapersArmLengthOverFour) {
@@ -88,7 +91,7 @@ TEST(TorqueBoundsTest, HoverSharesGiveThrustWithoutTorque) {
   std::mt19937_64 rng(3);
   for (int trial = 0; trial < 200; ++trial) {
     const RotorGeometry g = RandomGeometry(rng);
-    if (g.Validate()) continue;
+    if (!g.Validate().ok()) continue;
     const Eigen::Vector4d h = HoverShares(g);
     const Eigen::Vector4d w = Allocation(g) * (10.0 * h);
     EXPECT_NEAR(w.head<3>().norm(), 0.0, 1e-12);
@@ -107,7 +110,7 @@ TEST(TorqueBoundsTest, BoxIsInsideTheExactRotorLimitsForRandomGeometries) {
   int checked = 0;
   for (int trial = 0; trial < 500; ++trial) {
     const RotorGeometry g = RandomGeometry(rng);
-    if (g.Validate()) continue;
+    if (!g.Validate().ok()) continue;
     ++checked;
     const Eigen::Vector2d k = RollPitchTorquePerThrust(g);
     ASSERT_TRUE(k.allFinite() && k.minCoeff() > 0.0) << trial;
@@ -167,7 +170,7 @@ TEST(TorqueBoundsTest, PerRotorLimitsGiveTheThrustBoundAndABoxInsideTheExactSet)
   int checked = 0;
   for (int trial = 0; trial < 500; ++trial) {
     const RotorGeometry g = RandomUnequalGeometry(rng);
-    if (g.Validate()) continue;
+    if (!g.Validate().ok()) continue;
     ++checked;
     const Eigen::Vector4d f_max = RotorMaxThrusts(g, common_max_n);
     const double nu_max = MaxTorqueFreeThrust(g, common_max_n);
@@ -201,7 +204,7 @@ TEST(TorqueBoundsTest, CommonValuesGiveBitIdenticalAllocationAndBounds) {
   std::mt19937_64 rng(29);
   for (int trial = 0; trial < 100; ++trial) {
     const RotorGeometry g = RandomGeometry(rng);
-    if (g.Validate()) continue;
+    if (!g.Validate().ok()) continue;
     RotorGeometry explicit_common = g;
     for (std::size_t i = 0; i < 4; ++i) {
       explicit_common.rotor_yaw_moment_per_thrust_m[i] = g.yaw_moment_per_thrust_m;
@@ -224,7 +227,7 @@ TEST(TorqueBoundsTest, MpcPlansOnlyWrenchesTheRotorsCanProduce) {
   iris.positions_m = {Eigen::Vector3d(0.13, -0.22, 0), Eigen::Vector3d(-0.13, 0.20, 0), Eigen::Vector3d(0.13, 0.22, 0),
                       Eigen::Vector3d(-0.13, -0.20, 0)};
   iris.yaw_moment_per_thrust_m = 0.05;
-  ASSERT_FALSE(iris.Validate());
+  ASSERT_TRUE(IsOk(iris.Validate()));
   controllers::QuadrotorParams params;
   params.inertia_kgm2 = Eigen::Vector3d(0.029, 0.029, 0.055);
   const auto lin = controllers::LinearizeAtHover(params);
@@ -264,7 +267,7 @@ TEST(TorqueBoundsTest, MpcWithPerRotorValuesPlansWithinEachRotorsOwnLimits) {
   iris.yaw_moment_per_thrust_m = 0.05;
   iris.rotor_yaw_moment_per_thrust_m = {0.06, 0.05, 0.045, 0.055};
   iris.rotor_max_thrust_n = {8.5, 9.0, 9.5, 8.0};
-  ASSERT_FALSE(iris.Validate());
+  ASSERT_TRUE(IsOk(iris.Validate()));
   controllers::QuadrotorParams params;
   params.inertia_kgm2 = Eigen::Vector3d(0.029, 0.029, 0.055);
   const auto lin = controllers::LinearizeAtHover(params);

@@ -1,3 +1,4 @@
+#include "result_value.h"
 #include "servobench/controllers/velocity_reference.h"
 
 #include <cmath>
@@ -5,6 +6,9 @@
 
 #include <Eigen/Geometry>
 #include <gtest/gtest.h>
+
+using servobench::testing::IsOk;
+using servobench::testing::ErrorText;
 
 namespace servobench::controllers {
 namespace {
@@ -154,12 +158,12 @@ TEST(VelocityReference, MaxSpeedClampsNormAndKeepsDirection) {
 }
 
 TEST(VelocityReference, ValidationNamesTheField) {
-  EXPECT_EQ(ReferenceOptions{}.Validate(), std::nullopt);
+  EXPECT_TRUE(IsOk(ReferenceOptions{}.Validate()));
   ReferenceOptions o;
   o.max_speed_mps = -1.0;
-  EXPECT_EQ(o.Validate().value_or("valid"), "reference.max_speed_mps: must be >= 0 and finite (0: no limit), got -1");
+  EXPECT_EQ(ErrorText(o.Validate(), "valid"), "reference.max_speed_mps: must be >= 0 and finite (0: no limit), got -1");
   o.max_speed_mps = std::numeric_limits<double>::infinity();
-  EXPECT_EQ(o.Validate().value_or("valid"), "reference.max_speed_mps: must be >= 0 and finite (0: no limit), got inf");
+  EXPECT_EQ(ErrorText(o.Validate(), "valid"), "reference.max_speed_mps: must be >= 0 and finite (0: no limit), got inf");
 }
 
 TEST(VelocityReference, BodyRateNamesRoundTrip) {

@@ -1,3 +1,4 @@
+#include "result_value.h"
 #include "servobench/estimation/flight_log.h"
 
 #include <gtest/gtest.h>
@@ -9,6 +10,8 @@
 #include <string>
 
 #include <unistd.h>
+
+using servobench::testing::IsOk;
 
 namespace servobench::estimation {
 namespace {
@@ -154,15 +157,15 @@ TEST(FlightLogTest, FileErrorsNameThePath) {
   EXPECT_FALSE(r.log);
   EXPECT_EQ(r.error, "cannot read flight log '/nonexistent/dir/log.csv': No such file or directory");
   const auto err = WriteFlightLogCsv(RandomLog(1, 1), "/proc/servobench_no/log.csv");
-  ASSERT_TRUE(err);
-  EXPECT_NE(err->find("/proc/servobench_no"), std::string::npos) << *err;
+  ASSERT_FALSE(err.ok());
+  EXPECT_NE(err.error().message.find("/proc/servobench_no"), std::string::npos) << err.error().message;
 }
 
 TEST(FlightLogTest, FileRoundTrip) {
   const auto dir = std::filesystem::temp_directory_path() / ("servobench_flight_log_" + std::to_string(::getpid()));
   const auto file = dir / "sub" / "log.csv";
   const FlightLog log = RandomLog(50, 3);
-  ASSERT_FALSE(WriteFlightLogCsv(log, file));
+  ASSERT_TRUE(IsOk(WriteFlightLogCsv(log, file)));
   const FlightLogRead r = ReadFlightLogCsv(file);
   ASSERT_TRUE(r.log) << r.error;
   EXPECT_EQ(r.log->samples.size(), 50u);

@@ -1,6 +1,7 @@
 // Identification (estimation/identification.h) against logs simulated by an
 // independent plain-Eigen integrator of the same equations (simulated_flight.h),
 // with paper_real's sensor noise.
+#include "result_value.h"
 #include "servobench/estimation/identification.h"
 
 #include "simulated_flight.h"
@@ -11,6 +12,9 @@
 #include <Eigen/Dense>
 #include <Eigen/Geometry>
 #include <gtest/gtest.h>
+
+using servobench::testing::IsOk;
+using servobench::testing::ErrorText;
 
 namespace se = servobench::estimation;
 using se::ParameterId;
@@ -318,7 +322,7 @@ TEST(Identification, AsymmetricFrameNeedsItsOwnGeometry) {
   se::IdentificationOptions o;
   o.mass_kg = tr.mass_kg;
   o.geometry = ListGeometry(IrisPositions(), 0.05);
-  ASSERT_FALSE(o.geometry.Validate().has_value()) << *o.geometry.Validate();
+  ASSERT_TRUE(IsOk(o.geometry.Validate()));
   const auto res = se::Identify(log, o);
   ASSERT_TRUE(res.ok()) << res.message;
   for (int a = 0; a < 3; ++a) {
@@ -337,7 +341,7 @@ TEST(Identification, AsymmetricFrameNeedsItsOwnGeometry) {
 }
 
 TEST(Identification, BadRotorListsAreClearErrors) {
-  auto message = [](const se::RotorGeometry& g) { return g.Validate().value_or("(valid)"); };
+  auto message = [](const se::RotorGeometry& g) { return ErrorText(g.Validate(), "(valid)"); };
   se::RotorGeometry coincident = ListGeometry(IrisPositions(), 0.05);
   coincident.positions_m[3] = coincident.positions_m[1];
   EXPECT_EQ(message(coincident), "geometry.list[3].position_m: within 1 cm of rotor 1 (coincident rotors)");

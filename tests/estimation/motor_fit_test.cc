@@ -3,6 +3,7 @@
 // thrust curve, from the body-z specific force. A real ESC (and Gazebo's
 // SITL motor) spins down slower than up; fitting one symmetric lag biases
 // the transient model, and a parameter the log cannot pin down must say so.
+#include "result_value.h"
 #include "servobench/estimation/motor_fit.h"
 
 #include <cmath>
@@ -11,6 +12,8 @@
 
 #include <ceres/jet.h>
 #include <gtest/gtest.h>
+
+using servobench::testing::ErrorText;
 
 namespace servobench::estimation {
 namespace {
@@ -143,7 +146,7 @@ TEST(MotorFit, LagResponseDerivativesMatchFiniteDifferences) {
 TEST(MotorFit, RejectsBadOptionsNamingTheField) {
   MotorFitOptions o;
   o.prior_time_constant_down_s = -1.0;
-  EXPECT_EQ(o.Validate().value_or(""), "prior_time_constant_down_s: must be > 0, got -1");
+  EXPECT_EQ(ErrorText(o.Validate(), ""), "prior_time_constant_down_s: must be > 0, got -1");
 }
 
 }  // namespace

@@ -2,6 +2,7 @@
 // known analytic signals checks the frame conversions (NED/FRD -> NWU/FLU),
 // the resampling (linear, slerp, hold) and its interval, the PWM mapping and
 // the motor order; the two shipped real logs must export with sane values.
+#include "result_value.h"
 #include "servobench/estimation/ulog_export.h"
 
 #include <cmath>
@@ -12,6 +13,9 @@
 
 #include "ulog_writer.h"
 #include "test_paths.h"
+
+using servobench::testing::IsOk;
+using servobench::testing::ErrorText;
 
 namespace servobench::estimation {
 namespace {
@@ -220,17 +224,17 @@ TEST(UlogExport, MissingSignalNamesTheCandidates) {
 TEST(UlogExport, ValidateNamesTheField) {
   UlogExportMapping m;
   m.motor_order = {0, 1, 1, 2};
-  EXPECT_NE(m.Validate().value_or("").find("motor_order"), std::string::npos);
+  EXPECT_NE(ErrorText(m.Validate(), "").find("motor_order"), std::string::npos);
   m = {};
   m.attitude[0].fields.pop_back();
-  EXPECT_NE(m.Validate().value_or("").find("attitude[0].fields: needs 4 field(s), got 3"), std::string::npos);
+  EXPECT_NE(ErrorText(m.Validate(), "").find("attitude[0].fields: needs 4 field(s), got 3"), std::string::npos);
   m = {};
   m.rate_hz = 0;
-  EXPECT_NE(m.Validate().value_or("").find("rate_hz"), std::string::npos);
+  EXPECT_NE(ErrorText(m.Validate(), "").find("rate_hz"), std::string::npos);
   m = {};
   m.angular_velocity.clear();
-  EXPECT_NE(m.Validate().value_or("").find("angular_velocity: needs at least one topic"), std::string::npos);
-  EXPECT_FALSE(UlogExportMapping{}.Validate());
+  EXPECT_NE(ErrorText(m.Validate(), "").find("angular_velocity: needs at least one topic"), std::string::npos);
+  EXPECT_TRUE(IsOk(UlogExportMapping{}.Validate()));
 }
 
 // Both shipped real logs export: increasing time, unit quaternions, about 1 g

@@ -1,5 +1,6 @@
 // Camera sensor: the controller sees only what it reports, so projection,
 // culling, noise statistics and timing are checked against hand formulas.
+#include "result_value.h"
 #include "servobench/physics/camera.h"
 
 #include <algorithm>
@@ -13,6 +14,8 @@
 
 #include "servobench/physics/attitude.h"
 #include "servobench/physics/target.h"
+
+using servobench::testing::IsOk;
 
 namespace servobench::physics {
 namespace {
@@ -212,7 +215,7 @@ TEST(CameraTest, SquareTargetFacingCameraProjectsAsCentredSquare) {
   // A 0.3 m square 1.3 m ahead (the paper's set-up) is a square of side f 0.3 / 1.3 px.
   const Eigen::Vector3d p_WT(1.3, 0, 1.0);
   const Target t = MakeSquareTarget(0.3, p_WT, FacingOrientation(Eigen::Vector3d::UnitX()));
-  ASSERT_FALSE(t.Validate().has_value());
+  ASSERT_TRUE(IsOk(t.Validate()));
   const CameraModel cam(CameraParams{});
   std::vector<FeatureObservation> obs;
   cam.Observe(Hovering({0, 0, 1}), t.PointsW(), obs);

@@ -2,6 +2,7 @@
 // detector finds in these images, so the renderer is checked against the
 // analytic projection (cv::projectPoints of the true corners), the noise
 // model against its formula, and the ROI shortcut against the full frame.
+#include "result_value.h"
 #include "servobench/physics/marker_camera.h"
 
 #include <cmath>
@@ -16,6 +17,8 @@
 #include "servobench/physics/attitude.h"
 #include "servobench/physics/camera.h"
 #include "servobench/physics/target.h"
+
+using servobench::testing::IsOk;
 
 namespace servobench::physics {
 namespace {
@@ -352,26 +355,26 @@ TEST(MarkerCameraTest, RejectsIdOutsideTheDictionary) {
   MarkerSpec m;
   m.id = 50;
   const auto err = m.Validate();
-  ASSERT_TRUE(err.has_value());
-  EXPECT_NE(err->find("marker.id: must be in [0, 49] for aruco_4x4_50"), std::string::npos) << *err;
+  ASSERT_FALSE(err.ok());
+  EXPECT_NE(err.error().message.find("marker.id: must be in [0, 49] for aruco_4x4_50"), std::string::npos) << err.error().message;
   PhotometricParams ph;
   ph.exposure_ms = 0.0;
-  ASSERT_TRUE(ph.Validate().has_value());
-  EXPECT_NE(ph.Validate()->find("exposure_ms: must be > 0"), std::string::npos);
+  ASSERT_FALSE(ph.Validate().ok());
+  EXPECT_NE(ph.Validate().error().message.find("exposure_ms: must be > 0"), std::string::npos);
 }
 
 TEST(MarkerCameraTest, RejectsBadAruco3Options) {
   DetectorParams d;
-  EXPECT_FALSE(d.Validate().has_value());
+  EXPECT_TRUE(IsOk(d.Validate()));
   d.min_side_length_canonical_img = 0;
-  ASSERT_TRUE(d.Validate().has_value());
-  EXPECT_NE(d.Validate()->find("detector.min_side_length_canonical_img: must be in [1, 4096]"), std::string::npos)
-      << *d.Validate();
+  ASSERT_FALSE(d.Validate().ok());
+  EXPECT_NE(d.Validate().error().message.find("detector.min_side_length_canonical_img: must be in [1, 4096]"), std::string::npos)
+      << d.Validate().error().message;
   d = DetectorParams{};
   d.min_marker_length_ratio_original_img = 1.5;
-  ASSERT_TRUE(d.Validate().has_value());
-  EXPECT_NE(d.Validate()->find("detector.min_marker_length_ratio_original_img: must be in [0, 1]"), std::string::npos)
-      << *d.Validate();
+  ASSERT_FALSE(d.Validate().ok());
+  EXPECT_NE(d.Validate().error().message.find("detector.min_marker_length_ratio_original_img: must be in [0, 1]"), std::string::npos)
+      << d.Validate().error().message;
 }
 
 }  // namespace

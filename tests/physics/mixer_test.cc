@@ -1,5 +1,6 @@
 // Mixer: stands in for PX4. Inside the limits it must deliver exactly the
 // wrench the MPC asked for; at the limits it must sacrifice yaw first.
+#include "result_value.h"
 #include "servobench/physics/mixer.h"
 
 #include <array>
@@ -7,6 +8,8 @@
 #include <random>
 
 #include <gtest/gtest.h>
+
+using servobench::testing::IsOk;
 
 namespace servobench::physics {
 namespace {
@@ -123,17 +126,17 @@ TEST(MixerParamsTest, RejectsAnImplausibleBelievedMapping) {
   // typo or a broken identification, never a vehicle; it must be an error.
   MixerParams p = Params(RotorLayout::kX);
   p.thrust_scale = 0.2;
-  ASSERT_TRUE(p.Validate("").has_value());
-  EXPECT_NE(p.Validate("").value().find("thrust_scale: must be in (0.2, 5], got 0.2"), std::string::npos);
+  ASSERT_FALSE(p.Validate("").ok());
+  EXPECT_NE(p.Validate("").error().message.find("thrust_scale: must be in (0.2, 5], got 0.2"), std::string::npos);
   p.thrust_scale = 5.5;
-  EXPECT_TRUE(p.Validate().has_value());
+  EXPECT_FALSE(p.Validate().ok());
   p.thrust_scale = 5.0;
-  EXPECT_FALSE(p.Validate().has_value());
+  EXPECT_TRUE(IsOk(p.Validate()));
   p.thrust_offset_n = -9.0;
-  ASSERT_TRUE(p.Validate("").has_value());
-  EXPECT_NE(p.Validate("").value().find("thrust_offset_n"), std::string::npos);
+  ASSERT_FALSE(p.Validate("").ok());
+  EXPECT_NE(p.Validate("").error().message.find("thrust_offset_n"), std::string::npos);
   p.thrust_offset_n = 0.5;
-  EXPECT_FALSE(p.Validate().has_value());
+  EXPECT_TRUE(IsOk(p.Validate()));
 }
 
 // A listed geometry whose centre of mass is off the rotors' centre: the
@@ -144,7 +147,7 @@ TEST(MixerListTest, OffsetCentreOfMassRoundTripsAndHoversWithoutTorque) {
   MixerParams p = Params(RotorLayout::kList);
   for (auto& pos : p.geometry.positions_m) pos -= Eigen::Vector3d(0.03, -0.02, 0.0);
   p.geometry.yaw_moment_per_thrust_m = 0.05;
-  ASSERT_FALSE(p.Validate().has_value()) << *p.Validate();
+  ASSERT_TRUE(IsOk(p.Validate()));
   const Mixer mixer(p);
   const Eigen::Vector4d h = HoverShares(p.geometry);
   ASSERT_GT(h.maxCoeff() - h.minCoeff(), 0.02);  // really uneven
@@ -187,7 +190,7 @@ TEST(MixerListTest, UnequalRotorYawMomentsAndLimitsRoundTripAndBindPerRotor) {
     p.geometry.rotor_yaw_moment_per_thrust_m[i] = c[i];
     p.geometry.rotor_max_thrust_n[i] = f_max[i];
   }
-  ASSERT_FALSE(p.Validate().has_value()) << *p.Validate();
+  ASSERT_TRUE(IsOk(p.Validate()));
   const Mixer mixer(p);
   for (int i = 0; i < 4; ++i) {
     EXPECT_DOUBLE_EQ(mixer.Allocate(RotorThrusts::Unit(i))[2],
@@ -226,15 +229,15 @@ TEST(MixerParamsTest, RejectsAPerRotorLimitAtOrBelowTheMinimumNamingTheRotor) {
   MixerParams p = Params(RotorLayout::kList);
   p.min_rotor_thrust_n = 0.5;
   p.geometry.rotor_max_thrust_n[1] = 0.5;
-  ASSERT_TRUE(p.Validate().has_value());
-  EXPECT_NE(p.Validate()->find("mixer.geometry.list[1].max_thrust_n: must be > min_rotor_thrust_n"),
+  ASSERT_FALSE(p.Validate().ok());
+  EXPECT_NE(p.Validate().error().message.find("mixer.geometry.list[1].max_thrust_n: must be > min_rotor_thrust_n"),
             std::string::npos)
-      << *p.Validate();
+      << p.Validate().error().message;
   p.geometry.rotor_max_thrust_n[1] = std::nan("");
-  EXPECT_NE(p.Validate()->find("list[1].max_thrust_n: must be > 0 and finite"), std::string::npos) << *p.Validate();
+  EXPECT_NE(p.Validate().error().message.find("list[1].max_thrust_n: must be > 0 and finite"), std::string::npos) << p.Validate().error().message;
   p.geometry.rotor_max_thrust_n[1].reset();
   p.geometry.rotor_yaw_moment_per_thrust_m[3] = -0.01;
-  EXPECT_NE(p.Validate()->find("list[3].yaw_moment_per_thrust_m: must be > 0"), std::string::npos) << *p.Validate();
+  EXPECT_NE(p.Validate().error().message.find("list[3].yaw_moment_per_thrust_m: must be > 0"), std::string::npos) << p.Validate().error().message;
 }
 
 INSTANTIATE_TEST_SUITE_P(Layouts, MixerLayoutTest,

@@ -1,5 +1,6 @@
 // Rotor actuator: the lag and the true thrust mapping are where the simulated
 // vehicle departs from what the controller believes (paper Sec. IV-B).
+#include "result_value.h"
 #include "servobench/physics/rotor.h"
 
 #include <algorithm>
@@ -9,6 +10,9 @@
 #include <gtest/gtest.h>
 
 #include "servobench/physics/vehicle.h"
+
+using servobench::testing::IsOk;
+using servobench::testing::ErrorText;
 
 namespace servobench::physics {
 namespace {
@@ -99,7 +103,7 @@ TEST(RotorTest, GazeboCurveIsMotorConstantTimesSpeedSquared) {
   RotorParams r;
   r.max_thrust_n = k_f * w_max * w_max;
   r.thrust_curve = {s0 * s0, 2.0 * s0 * (1.0 - s0), (1.0 - s0) * (1.0 - s0)};
-  ASSERT_FALSE(r.Validate().has_value());
+  ASSERT_TRUE(IsOk(r.Validate()));
   for (int i = 0; i <= 20; ++i) {
     const double x = i / 20.0;
     const double w = w0 + (w_max - w0) * x;
@@ -122,20 +126,20 @@ TEST(RotorTest, Px4ThrustModelFactorCurve) {
 TEST(RotorTest, RejectsBadMotorModelFieldsNamingThem) {
   RotorParams r;
   r.time_constant_up_s = -0.01;
-  EXPECT_EQ(r.Validate().value_or(""), "rotor.time_constant_up_s: must be >= 0, got -0.01");
+  EXPECT_EQ(ErrorText(r.Validate(), ""), "rotor.time_constant_up_s: must be >= 0, got -0.01");
   r = RotorParams{};
   r.time_constant_down_s = std::nan("");
-  EXPECT_EQ(r.Validate().value_or(""), "rotor.time_constant_down_s: must be >= 0, got nan");
+  EXPECT_EQ(ErrorText(r.Validate(), ""), "rotor.time_constant_down_s: must be >= 0, got nan");
   r = RotorParams{};
   r.thrust_curve = {0.0, 1.0, -0.6};
-  EXPECT_EQ(r.Validate().value_or(""),
+  EXPECT_EQ(ErrorText(r.Validate(), ""),
             "rotor.thrust_curve: must not decrease on [0, 1], need k1 >= 0 and k1 + 2 k2 >= 0, got k1 = 1, k2 = -0.6");
   r.thrust_curve = {-0.1, 1.0, 0.0};
-  EXPECT_EQ(r.Validate().value_or(""), "rotor.thrust_curve[0]: must be >= 0 (no negative thrust at zero command), got -0.1");
+  EXPECT_EQ(ErrorText(r.Validate(), ""), "rotor.thrust_curve[0]: must be >= 0 (no negative thrust at zero command), got -0.1");
   r.thrust_curve = {0.0, 0.0, 0.0};
-  EXPECT_EQ(r.Validate().value_or(""), "rotor.thrust_curve: must give thrust at full command, need k0 + k1 + k2 > 0, got 0");
+  EXPECT_EQ(ErrorText(r.Validate(), ""), "rotor.thrust_curve: must give thrust at full command, need k0 + k1 + k2 > 0, got 0");
   r.thrust_curve = {0.0, std::numeric_limits<double>::infinity(), 0.0};
-  EXPECT_EQ(r.Validate().value_or(""), "rotor.thrust_curve[1]: must be finite, got inf");
+  EXPECT_EQ(ErrorText(r.Validate(), ""), "rotor.thrust_curve[1]: must be finite, got inf");
 }
 
 TEST(RotorTest, TrueMappingAppliesScaleOffsetAndClamps) {

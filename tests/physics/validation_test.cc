@@ -5,25 +5,29 @@
 
 #include <gtest/gtest.h>
 
+#include "result_value.h"
 #include "servobench/physics/camera.h"
 #include "servobench/physics/estimator.h"
 #include "servobench/physics/target.h"
 #include "servobench/physics/world.h"
 
+using servobench::testing::IsOk;
+
 namespace servobench::physics {
 namespace {
 
-void ExpectError(const std::optional<std::string>& err, const std::string& field, const std::string& range) {
-  ASSERT_TRUE(err.has_value()) << "expected an error naming " << field;
-  EXPECT_NE(err->find(field), std::string::npos) << *err;
-  EXPECT_NE(err->find(range), std::string::npos) << *err;
+void ExpectError(const Status& status, const std::string& field, const std::string& range) {
+  ASSERT_FALSE(status.ok()) << "expected an error naming " << field;
+  const std::string& err = status.error().message;
+  EXPECT_NE(err.find(field), std::string::npos) << err;
+  EXPECT_NE(err.find(range), std::string::npos) << err;
 }
 
 TEST(ValidationTest, DefaultsAreValid) {
-  EXPECT_EQ(VehicleParams{}.Validate(), std::nullopt);
-  EXPECT_EQ(WorldParams{}.Validate(), std::nullopt);
-  EXPECT_EQ(CameraParams{}.ValidateTiming(0.01), std::nullopt);
-  EXPECT_EQ(EstimateNoiseParams{}.Validate(), std::nullopt);
+  EXPECT_TRUE(IsOk(VehicleParams{}.Validate()));
+  EXPECT_TRUE(IsOk(WorldParams{}.Validate()));
+  EXPECT_TRUE(IsOk(CameraParams{}.ValidateTiming(0.01)));
+  EXPECT_TRUE(IsOk(EstimateNoiseParams{}.Validate()));
 }
 
 TEST(ValidationTest, RejectsNonPositiveMass) {
@@ -54,7 +58,7 @@ TEST(ValidationTest, PaperInertiaIsRejectedUnlessExplicitlyAllowed) {
   p.body.inertia_kgm2 = {0.034, 0.046, 0.098};
   ExpectError(p.Validate(), "body.inertia_kgm2", "allow_nonphysical_inertia");
   p.body.allow_nonphysical_inertia = true;
-  EXPECT_EQ(p.Validate(), std::nullopt);
+  EXPECT_TRUE(IsOk(p.Validate()));
 }
 
 TEST(ValidationTest, RejectsNonPositiveArmLength) {
@@ -96,7 +100,7 @@ TEST(ValidationTest, RejectsPhysicsStepNotDividingControlPeriod) {
   w.physics_step_s = 0.003;
   ExpectError(w.Validate(), "world.physics_step_s", "must divide control_period_s");
   w.physics_step_s = 0.0025;  // 4 steps: fine
-  EXPECT_EQ(w.Validate(), std::nullopt);
+  EXPECT_TRUE(IsOk(w.Validate()));
   w.physics_step_s = -0.001;
   ExpectError(w.Validate(), "world.physics_step_s", "> 0");
 }

@@ -4,6 +4,7 @@
 // evaluated from the formula in mc_stats.h with Python's math module).
 #include <nlohmann/json.hpp>
 
+#include "result_value.h"
 #include "servobench/server/engine/mc_stats.h"
 #include "servobench/server/report/metrics_json.h"
 #include "servobench/server/report/tables.h"
@@ -24,6 +25,8 @@
 #include <unistd.h>
 
 #include <gtest/gtest.h>
+
+using servobench::testing::IsOk;
 
 namespace servobench::server {
 namespace {
@@ -253,7 +256,7 @@ TEST(McStats, FindsTheParameterThatDecidesSuccess) {
 
   TempDir tmp;
   const fs::path file = tmp.path / "sens" / "sensitivity.csv";
-  ASSERT_EQ(WriteSensitivityCsv(s, file), std::nullopt);
+  ASSERT_TRUE(IsOk(WriteSensitivityCsv(s, file)));
   std::ifstream in(file);
   std::string header, first;
   std::getline(in, header);
@@ -335,7 +338,7 @@ TEST(McStats, CsvHasHeaderRowsAndRoundTripsValues) {
   b.reason = "hit the ground, hard \"fast\"";
   b.sampled = {{"camera.noise_px", 0.3}};
   const fs::path file = tmp.path / "sub" / "trials.csv";
-  ASSERT_EQ(WriteTrialsCsv({a, b}, {"mpc", "pid"}, file), std::nullopt);
+  ASSERT_TRUE(IsOk(WriteTrialsCsv({a, b}, {"mpc", "pid"}, file)));
   std::ifstream in(file);
   std::vector<std::string> lines;
   for (std::string l; std::getline(in, l);) lines.push_back(l);
@@ -363,8 +366,8 @@ TEST(McStats, CsvHasHeaderRowsAndRoundTripsValues) {
   const fs::path blocker = tmp.path / "file";
   std::ofstream(blocker) << "x";
   const auto err = WriteTrialsCsv({a}, {"mpc", "pid"}, blocker / "trials.csv");
-  ASSERT_TRUE(err.has_value());
-  EXPECT_NE(err->find(blocker.string()), std::string::npos) << *err;
+  ASSERT_FALSE(err.ok());
+  EXPECT_NE(err.error().message.find(blocker.string()), std::string::npos) << err.error().message;
 }
 
 bool IsPng(const fs::path& p) {
@@ -394,7 +397,7 @@ TEST(McStats, PlotsAreWrittenAsPngs) {
     }
   }
   const MonteCarloSummary s = Summarize("it's", {"mpc", "pid"}, 40, all);
-  ASSERT_EQ(WriteMonteCarloPlots(s, all, tmp.path / "plots"), std::nullopt);
+  ASSERT_TRUE(IsOk(WriteMonteCarloPlots(s, all, tmp.path / "plots")));
   int pngs = 0;
   for (const auto& e : fs::directory_iterator(tmp.path / "plots")) {
     EXPECT_EQ(e.path().extension(), ".png") << e.path();  // temporaries removed
@@ -408,13 +411,13 @@ TEST(McStats, PlotsAreWrittenAsPngs) {
 
   // No sampled parameters and no data at all still gives frames, not an error.
   const MonteCarloSummary empty = Summarize("sc", {"a"}, 0, {});
-  EXPECT_EQ(WriteMonteCarloPlots(empty, {}, tmp.path / "empty"), std::nullopt);
+  EXPECT_TRUE(IsOk(WriteMonteCarloPlots(empty, {}, tmp.path / "empty")));
 
   const fs::path blocker = tmp.path / "file";
   std::ofstream(blocker) << "x";
   const auto err = WriteMonteCarloPlots(s, all, blocker / "plots");
-  ASSERT_TRUE(err.has_value());
-  EXPECT_NE(err->find((blocker / "plots").string()), std::string::npos) << *err;
+  ASSERT_FALSE(err.ok());
+  EXPECT_NE(err.error().message.find((blocker / "plots").string()), std::string::npos) << err.error().message;
 }
 
 // Reduction of one run: worst status, max over segments, NaN when a segment never settled.

@@ -2,6 +2,7 @@
 // identification, so its columns and its numbers must round-trip
 // exactly; the time series is what users load into their own tools; the
 // plots must be real PNGs and a missing gnuplot a clear error, not a crash.
+#include "result_value.h"
 #include "servobench/server/report/outputs.h"
 
 #include "servobench/estimation/flight_log.h"
@@ -22,6 +23,8 @@
 #include <gtest/gtest.h>
 
 #include "files.h"
+
+using servobench::testing::IsOk;
 
 namespace servobench::server {
 namespace {
@@ -140,7 +143,7 @@ TEST(OutputsTest, FlightLogHasDocumentedColumnsAndRoundTripsExactly) {
   // would be a model error. strtod of each field must give the double back.
   const VehicleRecording v = MakeVehicle("quad0", 500, 4);
   const fs::path file = FreshDir("flight") / "nested" / "log.csv";
-  ASSERT_EQ(WriteFlightLogCsv(v, file), std::nullopt);
+  ASSERT_TRUE(IsOk(WriteFlightLogCsv(v, file)));
   const std::vector<std::string> lines = ReadLines(file);
   ASSERT_EQ(lines.size(), 501u);
   EXPECT_EQ(lines[0],
@@ -191,7 +194,7 @@ TEST(OutputsTest, FlightLogHasDocumentedColumnsAndRoundTripsExactly) {
 TEST(OutputsTest, FlightLogsOfSeveralVehiclesGetOneFileEach) {
   const EpisodeRecording rec = MakeRun(2, 20);
   const fs::path file = FreshDir("flight_many") / "log.csv";
-  ASSERT_EQ(WriteFlightLogs(rec, file), std::nullopt);
+  ASSERT_TRUE(IsOk(WriteFlightLogs(rec, file)));
   EXPECT_EQ(ReadLines(file.parent_path() / "log_quad0.csv").size(), 21u);
   EXPECT_EQ(ReadLines(file.parent_path() / "log_quad1.csv").size(), 21u);
   EXPECT_EQ(FlightLogPath(file, "x", 1), file);
@@ -202,7 +205,7 @@ TEST(OutputsTest, TimeSeriesHasEveryFieldAndFeatureColumns) {
   // lost to a user's own analysis; NaN pixels (out of view) stay NaN.
   const EpisodeRecording rec = MakeRun(2, 300, 4);
   const fs::path dir = FreshDir("timeseries") / "csv";
-  ASSERT_EQ(WriteTimeSeriesCsv(rec, dir), std::nullopt);
+  ASSERT_TRUE(IsOk(WriteTimeSeriesCsv(rec, dir)));
   for (const VehicleRecording& v : rec.vehicles) {
     const std::vector<std::string> lines = ReadLines(dir / (v.name + ".csv"));
     ASSERT_EQ(lines.size(), 301u);
@@ -248,14 +251,14 @@ TEST(OutputsTest, UnwritableDirectoryIsAnErrorNamingThePath) {
   const fs::path bad = Unwritable();
   const EpisodeRecording rec = MakeRun(1, 10);
   const auto ts = WriteTimeSeriesCsv(rec, bad);
-  ASSERT_TRUE(ts.has_value());
-  EXPECT_NE(ts->find(bad.string()), std::string::npos) << *ts;
+  ASSERT_FALSE(ts.ok());
+  EXPECT_NE(ts.error().message.find(bad.string()), std::string::npos) << ts.error().message;
   const auto fl = WriteFlightLogCsv(rec.vehicles[0], bad / "log.csv");
-  ASSERT_TRUE(fl.has_value());
-  EXPECT_NE(fl->find(bad.string()), std::string::npos) << *fl;
+  ASSERT_FALSE(fl.ok());
+  EXPECT_NE(fl.error().message.find(bad.string()), std::string::npos) << fl.error().message;
   const auto pl = WritePlots(rec, ComputeMetrics(rec, MetricsSpec{}), bad);
-  ASSERT_TRUE(pl.has_value());
-  EXPECT_NE(pl->find(bad.string()), std::string::npos) << *pl;
+  ASSERT_FALSE(pl.ok());
+  EXPECT_NE(pl.error().message.find(bad.string()), std::string::npos) << pl.error().message;
 }
 
 TEST(OutputsTest, PlotsAreValidPngsAndLeaveNoTemporaries) {
@@ -265,7 +268,7 @@ TEST(OutputsTest, PlotsAreValidPngsAndLeaveNoTemporaries) {
   const RunMetrics metrics = ComputeMetrics(rec, MetricsSpec{});
   const fs::path dir = FreshDir("plots");
   const auto err = WritePlots(rec, metrics, dir);
-  ASSERT_EQ(err, std::nullopt) << *err;
+  ASSERT_TRUE(IsOk(err));
   std::size_t files = 0;
   for (const auto& entry : fs::directory_iterator(dir)) {
     ++files;
@@ -290,7 +293,7 @@ TEST(OutputsTest, PlotsOfDegenerateRecordingsDoNotFail) {
   for (auto& r : rec.vehicles[1].ticks) r.feature_rms_px = std::nan("");
   const fs::path dir = FreshDir("plots_degenerate");
   const auto err = WritePlots(rec, ComputeMetrics(rec, MetricsSpec{}), dir);
-  ASSERT_EQ(err, std::nullopt) << *err;
+  ASSERT_TRUE(IsOk(err));
   for (const std::string name : {"quad0", "quad1"}) {
     for (const std::string kind : {"feature_error", "velocity", "image_plane", "path"}) {
       EXPECT_TRUE(IsPng(dir / (name + "_" + kind + ".png"))) << name << " " << kind;
@@ -305,8 +308,8 @@ TEST(OutputsTest, MissingGnuplotIsAClearError) {
   const EpisodeRecording rec = MakeRun(1, 10);
   const auto err = WritePlots(rec, ComputeMetrics(rec, MetricsSpec{}), FreshDir("plots_nognuplot"));
   ::setenv("PATH", saved.c_str(), 1);
-  ASSERT_TRUE(err.has_value());
-  EXPECT_EQ(*err, "plots: gnuplot not found; install gnuplot-nox");
+  ASSERT_FALSE(err.ok());
+  EXPECT_EQ(err.error().message, "plots: gnuplot not found; install gnuplot-nox");
 }
 
 TEST(OutputsTest, FailingGnuplotIsReportedWithItsMessage) {
@@ -326,9 +329,9 @@ TEST(OutputsTest, FailingGnuplotIsReportedWithItsMessage) {
   const fs::path dir = FreshDir("plots_failing");
   const auto err = WritePlots(rec, ComputeMetrics(rec, MetricsSpec{}), dir);
   ::setenv("PATH", saved.c_str(), 1);
-  ASSERT_TRUE(err.has_value());
-  EXPECT_NE(err->find("exit 3"), std::string::npos) << *err;
-  EXPECT_NE(err->find("unknown terminal pngcairo"), std::string::npos) << *err;
+  ASSERT_FALSE(err.ok());
+  EXPECT_NE(err.error().message.find("exit 3"), std::string::npos) << err.error().message;
+  EXPECT_NE(err.error().message.find("unknown terminal pngcairo"), std::string::npos) << err.error().message;
   EXPECT_TRUE(fs::is_empty(dir));
 }
 

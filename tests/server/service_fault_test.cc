@@ -4,6 +4,7 @@
 // service.h and PROTOCOL.md: one bad client never stops the others from
 // being served, the server's memory stays bounded whatever a client does,
 // and a result that was announced is never lost.
+#include "result_value.h"
 #include "servobench/server/service/service.h"
 
 #include <fcntl.h>
@@ -38,6 +39,8 @@
 #include "mission_yaml.h"
 #include "running_service.h"
 #include "test_paths.h"
+
+using servobench::testing::IsOk;
 
 extern char** environ;
 
@@ -461,20 +464,20 @@ TEST(ServiceFault, UnwritableDataDirIsAStartErrorNamingThePath) {
 TEST(ServiceFault, NewLimitsAreValidatedNamingTheOption) {
   ServiceOptions o = Options(FreshDir("limits"));
   o.line_timeout_s = -1;
-  ASSERT_TRUE(o.Validate());
-  EXPECT_NE(o.Validate()->find("--line-timeout-s"), std::string::npos) << *o.Validate();
+  ASSERT_FALSE(o.Validate().ok());
+  EXPECT_NE(o.Validate().error().message.find("--line-timeout-s"), std::string::npos) << o.Validate().error().message;
   o.line_timeout_s = std::nan("");
-  ASSERT_TRUE(o.Validate());
+  ASSERT_FALSE(o.Validate().ok());
   o = Options(FreshDir("limits"));
   o.idle_timeout_s = -0.5;
-  ASSERT_TRUE(o.Validate());
-  EXPECT_NE(o.Validate()->find("--idle-timeout-s"), std::string::npos) << *o.Validate();
+  ASSERT_FALSE(o.Validate().ok());
+  EXPECT_NE(o.Validate().error().message.find("--idle-timeout-s"), std::string::npos) << o.Validate().error().message;
   o = Options(FreshDir("limits"));
   o.max_output_bytes = 100;
-  ASSERT_TRUE(o.Validate());
-  EXPECT_NE(o.Validate()->find("--max-output-bytes: must be >= 65536, got 100"), std::string::npos) << *o.Validate();
+  ASSERT_FALSE(o.Validate().ok());
+  EXPECT_NE(o.Validate().error().message.find("--max-output-bytes: must be >= 65536, got 100"), std::string::npos) << o.Validate().error().message;
   o = Options(FreshDir("limits"));
-  EXPECT_FALSE(o.Validate()) << *o.Validate();
+  EXPECT_TRUE(IsOk(o.Validate()));
 }
 
 }  // namespace

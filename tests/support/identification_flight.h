@@ -49,9 +49,9 @@ inline LoggedFlight FlyAndLog(const server::Scenario& scenario, const std::files
   }
   LoggedFlight out;
   out.metrics = server::ComputeMetrics(flight, scenario.metrics);
-  if (auto error = server::WriteFlightLogCsv(flight.vehicles[0], dir / csv_name)) {
-    ADD_FAILURE() << *error;
-    throw std::runtime_error(*error);
+  if (Status error = server::WriteFlightLogCsv(flight.vehicles[0], dir / csv_name); !error) {
+    ADD_FAILURE() << error.error().message;
+    throw std::runtime_error(error.error().message);
   }
   estimation::FlightLogRead read = estimation::ReadFlightLogCsv(dir / csv_name);
   if (!read.log) {

@@ -58,28 +58,28 @@ Eigen::Vector2d RollPitchTorquePerThrust(const RotorGeometry& geometry) {
   return lambda * capacity;
 }
 
-std::optional<std::string> RotorGeometry::Validate(std::string_view prefix) const {
+Status RotorGeometry::Validate(std::string_view prefix) const {
   std::ostringstream os;
   if (layout != RotorLayout::kList && (!(arm_length_m > 0.0) || !std::isfinite(arm_length_m))) {
     os << prefix << "arm_length_m: must be > 0, got " << arm_length_m;
-    return os.str();
+    return Error(os.str());
   }
   if (!(yaw_moment_per_thrust_m > 0.0) || !std::isfinite(yaw_moment_per_thrust_m)) {
     os << prefix << "yaw_moment_per_thrust_m: must be > 0 (else yaw is uncontrollable), got "
        << yaw_moment_per_thrust_m;
-    return os.str();
+    return Error(os.str());
   }
   for (std::size_t i = 0; i < rotor_yaw_moment_per_thrust_m.size(); ++i) {
     const auto& c = rotor_yaw_moment_per_thrust_m[i];
     if (c && (!(*c > 0.0) || !std::isfinite(*c))) {
       os << prefix << "list[" << i << "].yaw_moment_per_thrust_m: must be > 0 and finite (the magnitude; `spin` "
          << "gives the sign), got " << *c;
-      return os.str();
+      return Error(os.str());
     }
     const auto& f = rotor_max_thrust_n[i];
     if (f && (!(*f > 0.0) || !std::isfinite(*f))) {
       os << prefix << "list[" << i << "].max_thrust_n: must be > 0 and finite, got " << *f;
-      return os.str();
+      return Error(os.str());
     }
   }
   if (layout != RotorLayout::kList) {
@@ -93,24 +93,24 @@ std::optional<std::string> RotorGeometry::Validate(std::string_view prefix) cons
         os << prefix << "list[" << i << "]." << field << ": a per-rotor value needs an explicit rotor list; "
            << "the " << (layout == RotorLayout::kX ? "x" : "+")
            << " layout is symmetric (set the common value instead)";
-        return os.str();
+        return Error(os.str());
       }
     }
-    return std::nullopt;
+    return {};
   }
   for (std::size_t i = 0; i < positions_m.size(); ++i) {
     if (!positions_m[i].allFinite()) {
       os << prefix << "list[" << i << "].position_m: must be finite";
-      return os.str();
+      return Error(os.str());
     }
     if (spin[i] != 1.0 && spin[i] != -1.0) {
       os << prefix << "list[" << i << "].spin: must be cw or ccw";
-      return os.str();
+      return Error(os.str());
     }
     for (std::size_t j = 0; j < i; ++j) {
       if ((positions_m[i] - positions_m[j]).norm() < 0.01) {
         os << prefix << "list[" << i << "].position_m: within 1 cm of rotor " << j << " (coincident rotors)";
-        return os.str();
+        return Error(os.str());
       }
     }
   }
@@ -122,7 +122,7 @@ std::optional<std::string> RotorGeometry::Validate(std::string_view prefix) cons
   if (Eigen::JacobiSVD<Eigen::Matrix<double, 3, 4>>(rpt).singularValues()(2) < 1e-3 * scale) {
     os << prefix << "list: the rotors cannot produce roll and pitch torque independently of thrust "
        << "(they lie on one line through the frame)";
-    return os.str();
+    return Error(os.str());
   }
   RotorGeometry unit = *this;  // the yaw row scaled to c = 1, the rotors' ratios c_i / c kept
   for (auto& c : unit.rotor_yaw_moment_per_thrust_m)
@@ -131,7 +131,7 @@ std::optional<std::string> RotorGeometry::Validate(std::string_view prefix) cons
   if (std::abs(Allocation(unit).determinant()) < 1e-6 * scale * scale) {
     os << prefix << "list: spin: the yaw torque is not independent of roll, pitch and thrust "
        << "(e.g. every rotor spins the same way)";
-    return os.str();
+    return Error(os.str());
   }
   const Eigen::Vector4d h = HoverShares(*this);
   for (int i = 0; i < kRotorCount; ++i) {
@@ -139,10 +139,10 @@ std::optional<std::string> RotorGeometry::Validate(std::string_view prefix) cons
       os << prefix << "list[" << i << "]: this rotor would have to pull (thrust share " << h[i]
          << " of the total) for the vehicle to hover without torque: the centre of mass (the body origin) must "
          << "lie inside the rotors, with the spins balanced";
-      return os.str();
+      return Error(os.str());
     }
   }
-  return std::nullopt;
+  return {};
 }
 
 }  // namespace servobench

@@ -54,22 +54,22 @@ void CsvField(std::string& out, const std::string& s) {
 }
 
 // Creates the parent directory, writes the text.
-std::optional<std::string> WriteCsvFile(const std::string& text, const fs::path& file) {
+Status WriteCsvFile(const std::string& text, const fs::path& file) {
   std::error_code ec;
   if (file.has_parent_path()) {
     fs::create_directories(file.parent_path(), ec);
-    if (ec) return "csv: cannot create directory '" + file.parent_path().string() + "': " + ec.message();
+    if (ec) return Error("csv: cannot create directory '" + file.parent_path().string() + "': " + ec.message());
   }
   std::FILE* f = std::fopen(file.c_str(), "wb");
-  if (f == nullptr) return "csv: cannot write '" + file.string() + "': " + std::strerror(errno);
+  if (f == nullptr) return Error("csv: cannot write '" + file.string() + "': " + std::strerror(errno));
   const bool ok = std::fwrite(text.data(), 1, text.size(), f) == text.size();
-  if (std::fclose(f) != 0 || !ok) return "csv: cannot write '" + file.string() + "'";
-  return std::nullopt;
+  if (std::fclose(f) != 0 || !ok) return Error("csv: cannot write '" + file.string() + "'");
+  return {};
 }
 
 }  // namespace
 
-std::optional<std::string> WriteTrialsCsv(const std::vector<TrialOutcome>& outcomes,
+Status WriteTrialsCsv(const std::vector<TrialOutcome>& outcomes,
                                           const std::vector<std::string>& variant_names, const fs::path& file) {
   std::vector<const TrialOutcome*> rows;
   rows.reserve(outcomes.size());
@@ -118,7 +118,7 @@ std::optional<std::string> WriteTrialsCsv(const std::vector<TrialOutcome>& outco
   return WriteCsvFile(text, file);
 }
 
-std::optional<std::string> WriteSensitivityCsv(const MonteCarloSummary& summary, const fs::path& file) {
+Status WriteSensitivityCsv(const MonteCarloSummary& summary, const fs::path& file) {
   std::string text =
       "variant,metric,method,samples,left_out,explained,explained_low,explained_high,rank,parameter,first_order,"
       "first_order_low,first_order_high,total,total_low,total_high,p_value,p_family,shape,finding\n";

@@ -139,12 +139,12 @@ std::string PlotScript(const MonteCarloSummary& summary, const std::vector<Trial
 
 }  // namespace
 
-std::optional<std::string> WriteMonteCarloPlots(const MonteCarloSummary& summary,
+Status WriteMonteCarloPlots(const MonteCarloSummary& summary,
                                                 const std::vector<TrialOutcome>& outcomes, const fs::path& dir) {
   std::error_code ec;
   fs::create_directories(dir, ec);
   if (ec || !fs::is_directory(dir)) {
-    return "plots: cannot create directory '" + dir.string() + "'" + (ec ? ": " + ec.message() : std::string());
+    return Error("plots: cannot create directory '" + dir.string() + "'" + (ec ? ": " + ec.message() : std::string()));
   }
   const std::string stem = ".servobench_mc_plots_" + std::to_string(::getpid());
   const fs::path script_file = dir / (stem + ".gp");
@@ -154,18 +154,18 @@ std::optional<std::string> WriteMonteCarloPlots(const MonteCarloSummary& summary
     const std::string script = PlotScript(summary, outcomes, files) + sensitivity.script + "set output\n";
     files.insert(files.end(), sensitivity.files.begin(), sensitivity.files.end());
     std::FILE* f = std::fopen(script_file.c_str(), "wb");
-    if (f == nullptr) return "plots: cannot write to directory '" + dir.string() + "'";
+    if (f == nullptr) return Error("plots: cannot write to directory '" + dir.string() + "'");
     const bool ok = std::fwrite(script.data(), 1, script.size(), f) == script.size();
     if (std::fclose(f) != 0 || !ok) {
       fs::remove(script_file, ec);
-      return "plots: cannot write '" + script_file.string() + "'";
+      return Error("plots: cannot write '" + script_file.string() + "'");
     }
   }
-  if (std::string err = internal::RunGnuplotScript(script_file); !err.empty()) return err;
+  if (std::string err = internal::RunGnuplotScript(script_file); !err.empty()) return Error(err);
   for (const fs::path& p : files) {
-    if (!fs::exists(p, ec) || fs::file_size(p, ec) == 0) return "plots: gnuplot did not write '" + p.string() + "'";
+    if (!fs::exists(p, ec) || fs::file_size(p, ec) == 0) return Error("plots: gnuplot did not write '" + p.string() + "'");
   }
-  return std::nullopt;
+  return {};
 }
 
 }  // namespace servobench::server

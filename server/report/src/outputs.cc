@@ -34,13 +34,13 @@ std::string Quoted(const fs::path& p) {
   return out;
 }
 
-std::optional<std::string> MakeDirectory(const fs::path& dir) {
-  if (dir.empty()) return std::nullopt;
+Status MakeDirectory(const fs::path& dir) {
+  if (dir.empty()) return {};
   std::error_code ec;
   fs::create_directories(dir, ec);
-  if (ec) return "cannot create directory " + Quoted(dir) + ": " + ec.message();
-  if (!fs::is_directory(dir, ec)) return "cannot create directory " + Quoted(dir) + ": not a directory";
-  return std::nullopt;
+  if (ec) return Error("cannot create directory " + Quoted(dir) + ": " + ec.message());
+  if (!fs::is_directory(dir, ec)) return Error("cannot create directory " + Quoted(dir) + ": not a directory");
+  return {};
 }
 
 // A FILE* with a formatting buffer. Numbers in shortest round-trip form.
@@ -100,14 +100,14 @@ class CsvFile {
   }
 
   // Flushes and closes; the error names the path.
-  std::optional<std::string> Close() {
-    if (!ok()) return error_;
+  Status Close() {
+    if (!ok()) return Error(error_);
     Flush();
     const int rc = std::fclose(file_);
     file_ = nullptr;
     if (rc != 0 && error_.empty()) error_ = "cannot write " + Quoted(path_) + ": " + std::strerror(errno);
-    if (!error_.empty()) return error_;
-    return std::nullopt;
+    if (!error_.empty()) return Error(error_);
+    return {};
   }
 
  private:
@@ -141,7 +141,7 @@ constexpr std::string_view kTimeSeriesHeader =
     "solve_us,iterations,mpc_status,mpc_solved,fallback,features_lost,mixer_saturated";
 
 
-std::optional<std::string> WriteVehicleTimeSeries(const VehicleRecording& v, const fs::path& file) {
+Status WriteVehicleTimeSeries(const VehicleRecording& v, const fs::path& file) {
   CsvFile out(file);
   if (!out.ok()) return out.Close();
   out.Text(kTimeSeriesHeader);
@@ -202,8 +202,8 @@ std::optional<std::string> WriteVehicleTimeSeries(const VehicleRecording& v, con
 // shared state); returns the error of the lowest failing index, so the
 // message does not depend on the thread count.
 template <class Job>
-std::optional<std::string> ForEachVehicle(std::size_t n, const Job& job) {
-  std::vector<std::optional<std::string>> errors(n);
+Status ForEachVehicle(std::size_t n, const Job& job) {
+  std::vector<Status> errors(n);
   const std::size_t threads =
       std::min<std::size_t>({n, 8, static_cast<std::size_t>(std::max(1u, std::thread::hardware_concurrency()))});
   if (threads <= 1) {
@@ -218,10 +218,10 @@ std::optional<std::string> ForEachVehicle(std::size_t n, const Job& job) {
     }
     for (std::thread& t : pool) t.join();
   }
-  for (auto& e : errors) {
-    if (e) return e;
+  for (Status& e : errors) {
+    if (!e) return e;
   }
-  return std::nullopt;
+  return {};
 }
 
 }  // namespace
@@ -237,12 +237,13 @@ std::string FileSafeName(const std::string& name) {
   return s;
 }
 
-std::optional<std::string> WriteTimeSeriesCsv(const EpisodeRecording& recording, const fs::path& dir) {
-  if (auto err = MakeDirectory(dir)) return "time series: " + *err;
-  return ForEachVehicle(recording.vehicles.size(), [&](std::size_t i) -> std::optional<std::string> {
+Status WriteTimeSeriesCsv(const EpisodeRecording& recording, const fs::path& dir) {
+  if (Status err = MakeDirectory(dir); !err) return Error("time series: " + err.error().message);
+  return ForEachVehicle(recording.vehicles.size(), [&](std::size_t i) -> Status {
     const VehicleRecording& v = recording.vehicles[i];
-    if (auto err = WriteVehicleTimeSeries(v, dir / (FileSafeName(v.name) + ".csv"))) return "time series: " + *err;
-    return std::nullopt;
+    if (Status err = WriteVehicleTimeSeries(v, dir / (FileSafeName(v.name) + ".csv")); !err)
+      return Error("time series: " + err.error().message);
+    return {};
   });
 }
 
@@ -272,10 +273,10 @@ estimation::FlightLog ToFlightLog(const VehicleRecording& vehicle) {
   return log;
 }
 
-std::optional<std::string> WriteFlightLogCsv(const VehicleRecording& vehicle, const fs::path& file) {
-  if (auto err = MakeDirectory(file.parent_path())) return "flight log: " + *err;
-  if (auto err = estimation::WriteFlightLogCsv(ToFlightLog(vehicle), file)) return "flight log: " + *err;
-  return std::nullopt;
+Status WriteFlightLogCsv(const VehicleRecording& vehicle, const fs::path& file) {
+  if (Status err = MakeDirectory(file.parent_path()); !err) return Error("flight log: " + err.error().message);
+  if (Status err = estimation::WriteFlightLogCsv(ToFlightLog(vehicle), file); !err) return Error("flight log: " + err.error().message);
+  return {};
 }
 
 fs::path FlightLogPath(const fs::path& file, const std::string& vehicle_name, std::size_t num_vehicles) {
@@ -285,9 +286,9 @@ fs::path FlightLogPath(const fs::path& file, const std::string& vehicle_name, st
   return p;
 }
 
-std::optional<std::string> WriteFlightLogs(const EpisodeRecording& recording, const fs::path& file) {
+Status WriteFlightLogs(const EpisodeRecording& recording, const fs::path& file) {
   // Create the directory once, before the threads race to do it.
-  if (auto err = MakeDirectory(file.parent_path())) return "flight log: " + *err;
+  if (Status err = MakeDirectory(file.parent_path()); !err) return Error("flight log: " + err.error().message);
   return ForEachVehicle(recording.vehicles.size(), [&](std::size_t i) {
     const VehicleRecording& v = recording.vehicles[i];
     return WriteFlightLogCsv(v, FlightLogPath(file, v.name, recording.vehicles.size()));

@@ -448,24 +448,24 @@ std::string RunGnuplot(const EpisodeRecording& rec, const RunMetrics& metrics, c
 
 }  // namespace
 
-std::optional<std::string> WritePlots(const EpisodeRecording& recording, const RunMetrics& metrics,
+Status WritePlots(const EpisodeRecording& recording, const RunMetrics& metrics,
                                       const fs::path& dir) {
-  if (!GnuplotOnPath()) return "plots: gnuplot not found; install gnuplot-nox";
+  if (!GnuplotOnPath()) return Error("plots: gnuplot not found; install gnuplot-nox");
   std::error_code ec;
   fs::create_directories(dir, ec);
   if (ec || !fs::is_directory(dir)) {
-    return "plots: cannot create directory '" + dir.string() + "'" + (ec ? ": " + ec.message() : std::string());
+    return Error("plots: cannot create directory '" + dir.string() + "'" + (ec ? ": " + ec.message() : std::string()));
   }
   // Probe that the directory is writable before starting gnuplot, for a clear message.
   {
     const fs::path probe = dir / (".servobench_probe_" + std::to_string(::getpid()));
     std::FILE* f = std::fopen(probe.c_str(), "wb");
-    if (f == nullptr) return "plots: cannot write to directory '" + dir.string() + "'";
+    if (f == nullptr) return Error("plots: cannot write to directory '" + dir.string() + "'");
     std::fclose(f);
     fs::remove(probe, ec);
   }
   const std::size_t n = recording.vehicles.size();
-  if (n == 0) return std::nullopt;
+  if (n == 0) return {};
   const unsigned hw = std::max(1u, std::thread::hardware_concurrency());
   const std::size_t workers = std::min<std::size_t>({n, static_cast<std::size_t>(kMaxProcesses), hw});
   std::vector<std::string> errors(workers);
@@ -481,17 +481,17 @@ std::optional<std::string> WritePlots(const EpisodeRecording& recording, const R
     for (std::thread& t : threads) t.join();
   }
   for (const std::string& e : errors) {
-    if (!e.empty()) return e;
+    if (!e.empty()) return Error(e);
   }
   for (const VehicleRecording& v : recording.vehicles) {
     const PlotFiles f = FilesFor(dir, v);
     for (const fs::path* p : {&f.feature_error, &f.velocity, &f.image_plane, &f.path}) {
       if (!fs::exists(*p, ec) || fs::file_size(*p, ec) == 0) {
-        return "plots: gnuplot did not write '" + p->string() + "'";
+        return Error("plots: gnuplot did not write '" + p->string() + "'");
       }
     }
   }
-  return std::nullopt;
+  return {};
 }
 
 

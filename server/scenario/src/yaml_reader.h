@@ -34,6 +34,8 @@
 
 #include <Eigen/Core>
 
+#include "servobench/common/result.h"
+
 #include "schema_blocks.h"
 
 namespace servobench::server::yaml {
@@ -325,9 +327,9 @@ inline std::string Translate(const std::string& msg, std::string_view strip, con
   return path + ": " + rest + note;
 }
 
-inline void Check(const std::optional<std::string>& error, std::string_view strip, const std::string& yaml_prefix,
+inline void Check(const Status& status, std::string_view strip, const std::string& yaml_prefix,
            std::initializer_list<Rename> renames = {}) {
-  if (error) throw ParseError(Translate(*error, strip, yaml_prefix, renames));
+  if (!status) throw ParseError(Translate(status.error().message, strip, yaml_prefix, renames));
 }
 
 // Unsigned 64-bit integer (seeds): the full range of std::uint64_t.

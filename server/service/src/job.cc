@@ -9,12 +9,12 @@
 
 namespace servobench::server {
 
-std::optional<std::string> JobLimits::Validate() const {
-  if (max_scenario_bytes < 1) return "limits.max_scenario_bytes: must be >= 1, got 0";
-  if (max_vehicles < 1) return "limits.max_vehicles: must be >= 1, got " + std::to_string(max_vehicles);
-  if (!(max_duration_s > 0.0)) return "limits.max_duration_s: must be > 0, got " + std::to_string(max_duration_s);
-  if (max_trials < 1) return "limits.max_trials: must be >= 1, got " + std::to_string(max_trials);
-  return std::nullopt;
+Status JobLimits::Validate() const {
+  if (max_scenario_bytes < 1) return Error("limits.max_scenario_bytes: must be >= 1, got 0");
+  if (max_vehicles < 1) return Error("limits.max_vehicles: must be >= 1, got " + std::to_string(max_vehicles));
+  if (!(max_duration_s > 0.0)) return Error("limits.max_duration_s: must be > 0, got " + std::to_string(max_duration_s));
+  if (max_trials < 1) return Error("limits.max_trials: must be >= 1, got " + std::to_string(max_trials));
+  return {};
 }
 
 JobCheck CheckScenario(const std::string& yaml_text, const JobLimits& limits) {

@@ -14,34 +14,34 @@ bool IsLoopbackAddress(const std::string& address) {
   return !ec && a.is_loopback();
 }
 
-std::optional<std::string> ServiceOptions::Validate() const {
-  if (workers < 0) return "--workers: must be >= 0, got " + std::to_string(workers);
-  if (max_line_bytes < 1024) return "--max-line-bytes: must be >= 1024, got " + std::to_string(max_line_bytes);
+Status ServiceOptions::Validate() const {
+  if (workers < 0) return Error("--workers: must be >= 0, got " + std::to_string(workers));
+  if (max_line_bytes < 1024) return Error("--max-line-bytes: must be >= 1024, got " + std::to_string(max_line_bytes));
   if (max_queued_per_connection < 1) {
-    return "--max-queued: must be >= 1, got " + std::to_string(max_queued_per_connection);
+    return Error("--max-queued: must be >= 1, got " + std::to_string(max_queued_per_connection));
   }
   // !(x >= 0) also rejects NaN.
   if (!(line_timeout_s >= 0.0) || line_timeout_s > 86400.0) {
-    return "--line-timeout-s: must be in [0, 86400] (0: none), got " + std::to_string(line_timeout_s);
+    return Error("--line-timeout-s: must be in [0, 86400] (0: none), got " + std::to_string(line_timeout_s));
   }
   if (!(idle_timeout_s >= 0.0) || idle_timeout_s > 86400.0 * 365) {
-    return "--idle-timeout-s: must be in [0, 31536000] (0: none), got " + std::to_string(idle_timeout_s);
+    return Error("--idle-timeout-s: must be in [0, 31536000] (0: none), got " + std::to_string(idle_timeout_s));
   }
   if (controller_timeout_ms < 1 || controller_timeout_ms > 3600000) {
-    return "--controller-timeout-ms: must be in [1, 3600000], got " + std::to_string(controller_timeout_ms);
+    return Error("--controller-timeout-ms: must be in [1, 3600000], got " + std::to_string(controller_timeout_ms));
   }
   if (max_output_bytes < (64u << 10)) {
-    return "--max-output-bytes: must be >= 65536, got " + std::to_string(max_output_bytes);
+    return Error("--max-output-bytes: must be >= 65536, got " + std::to_string(max_output_bytes));
   }
   if (!IsLoopbackAddress(listen_address) && token.empty()) {
-    return "--listen " + listen_address + ": a non-loopback address needs a token (--token-file)";
+    return Error("--listen " + listen_address + ": a non-loopback address needs a token (--token-file)");
   }
-  if (auto e = limits.Validate()) return *e;
-  return std::nullopt;
+  if (Status e = limits.Validate(); !e) return e;
+  return {};
 }
 
 Status Service::Impl::Start() {
-  if (auto e = options_.Validate()) return Error(*e);
+  if (Status e = options_.Validate(); !e) return e.error();
   Result<std::unique_ptr<ResultStore>> store =
       ResultStore::Open(options_.data_dir, StoreRecovery{options_.resume, options_.max_attempts});
   if (!store) return Error("--data-dir: " + store.error().message);

@@ -43,7 +43,7 @@ struct LtvMpcBenchConfig {
   int steps = 300;  // ticks per closed loop
   int repeat = 1;
 
-  [[nodiscard]] std::optional<std::string> Validate() const;
+  [[nodiscard]] Status Validate() const;
 };
 
 enum class LtvBenchCase { kLateral = 0, kFov = 1 };

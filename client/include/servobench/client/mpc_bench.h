@@ -34,7 +34,7 @@ struct MpcBenchConfig {
   bool warm_start = true;
   double max_velocity_error_mps = 1.0;
 
-  [[nodiscard]] std::optional<std::string> Validate() const;
+  [[nodiscard]] Status Validate() const;
   // The vehicle and weights of the standard set.
   static controllers::QuadrotorParams Vehicle();
   static controllers::MpcOptions Options(const MpcBenchConfig& config);

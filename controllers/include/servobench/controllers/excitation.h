@@ -49,7 +49,7 @@ struct ExcitationOptions {
   // nullopt when valid, else "excitation.field: reason, got value". The
   // control period bounds max_frequency_hz (a quarter of the control rate:
   // at least four samples per period of the fastest line).
-  [[nodiscard]] std::optional<std::string> Validate(double control_period_s) const;
+  [[nodiscard]] Status Validate(double control_period_s) const;
 };
 
 class Multisine {

@@ -51,6 +51,8 @@
 
 #include <Eigen/Core>
 
+#include "servobench/common/result.h"
+
 namespace servobench::controllers {
 
 using Twist = Eigen::Matrix<double, 6, 1>;  // [v (m/s); omega (rad/s)]
@@ -70,7 +72,7 @@ struct IbvsOptions {
   int max_features = 16;             // capacity of the preallocated workspace
 
   // nullopt when valid, else "ibvs.field: reason, got value".
-  [[nodiscard]] std::optional<std::string> Validate() const;
+  [[nodiscard]] Status Validate() const;
 };
 
 // Interaction matrix (3) of one point at normalised (x, y) and depth Z > 0.
@@ -125,7 +127,7 @@ class LeastSquares6 {
 
 class IbvsLaw {
  public:
-  // Precondition: options.Validate() is nullopt (throws std::invalid_argument otherwise).
+  // Precondition: options.Validate() is ok (throws std::invalid_argument otherwise).
   explicit IbvsLaw(const IbvsOptions& options);
 
   // Precondition: measured.size() == goal.size() <= max_features (asserted in debug builds;

@@ -107,7 +107,7 @@ struct MpcOptions {
   bool warm_start = true;
 
   // nullopt when valid, else "mpc.field: reason, got value".
-  [[nodiscard]] std::optional<std::string> Validate() const;
+  [[nodiscard]] Status Validate() const;
 };
 
 // One inequality/equality row of the QP, for reporting and tests.

@@ -62,7 +62,7 @@ struct OffsetFreeOptions {
   double max_disturbance_mps2 = 3.0;      // clamp of |d^| per axis, (0, 20]
 
   // nullopt when valid, else "offset_free.field: reason, got value".
-  [[nodiscard]] std::optional<std::string> Validate(double control_period_s) const;
+  [[nodiscard]] Status Validate(double control_period_s) const;
 };
 
 class DisturbanceObserver {

@@ -70,6 +70,7 @@
 
 #include <Eigen/Core>
 
+#include "servobench/common/result.h"
 #include "servobench/controllers/quadrotor_model.h"
 
 namespace servobench::controllers {
@@ -95,7 +96,7 @@ struct CascadedPidOptions {
   std::optional<std::array<double, 2>> torque_per_thrust_m;  // as in MpcOptions; nullopt: a_l / 4
   double yaw_torque_limit_nm = 0.2;
 
-  [[nodiscard]] std::optional<std::string> Validate() const;  // "pid.field: reason, got value"
+  [[nodiscard]] Status Validate() const;  // "pid.field: reason, got value"
 };
 
 class CascadedPid {

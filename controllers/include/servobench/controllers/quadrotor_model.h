@@ -22,6 +22,8 @@
 
 #include <Eigen/Core>
 
+#include "servobench/common/result.h"
+
 namespace servobench::controllers {
 
 inline constexpr int kNx = 9;  // [v_W, alpha, omega_B]
@@ -39,7 +41,7 @@ struct QuadrotorParams {
   double gravity_mps2 = 9.81;
 
   // nullopt when valid, else "field: reason, got value".
-  [[nodiscard]] std::optional<std::string> Validate() const;
+  [[nodiscard]] Status Validate() const;
   double HoverThrustN() const { return mass_kg * gravity_mps2; }
 };
 

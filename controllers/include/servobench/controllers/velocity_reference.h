@@ -35,6 +35,7 @@
 
 #include <Eigen/Core>
 
+#include "servobench/common/result.h"
 #include "servobench/controllers/ibvs.h"
 #include "servobench/controllers/quadrotor_model.h"
 
@@ -49,7 +50,7 @@ struct ReferenceOptions {
   BodyRateReference body_rates = BodyRateReference::kZero;
   double max_speed_mps = 0.0;  // 0: no limit
 
-  [[nodiscard]] std::optional<std::string> Validate() const;  // "reference.field: ..."
+  [[nodiscard]] Status Validate() const;  // "reference.field: ..."
 };
 
 // Camera extrinsics as the controller believes them.

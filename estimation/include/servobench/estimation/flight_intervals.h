@@ -48,7 +48,7 @@ struct IntervalOptions {
   double ground_command_fraction = 0.6;
 
   // nullopt when valid, else "interval.<field>: reason, got value".
-  [[nodiscard]] std::optional<std::string> Validate() const;
+  [[nodiscard]] Status Validate() const;
 };
 
 struct FlightIntervals {

@@ -42,6 +42,8 @@
 #include <string_view>
 #include <vector>
 
+#include "servobench/common/result.h"
+
 namespace servobench::estimation {
 
 inline constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
@@ -90,7 +92,7 @@ struct FlightLogRead {
 
 // Writes the groups of log.columns (the required ones always); creates the
 // parent directory. nullopt on success, else an error naming the path.
-[[nodiscard]] std::optional<std::string> WriteFlightLogCsv(const FlightLog& log, const std::filesystem::path& path);
+[[nodiscard]] Status WriteFlightLogCsv(const FlightLog& log, const std::filesystem::path& path);
 // The same text in memory.
 [[nodiscard]] std::string FormatFlightLogCsv(const FlightLog& log);
 

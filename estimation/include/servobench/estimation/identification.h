@@ -97,6 +97,7 @@
 
 #include <Eigen/Core>
 
+#include "servobench/common/result.h"
 #include "servobench/common/rotor_geometry.h"
 #include "servobench/estimation/flight_intervals.h"
 #include "servobench/estimation/flight_log.h"
@@ -174,7 +175,7 @@ struct IdentificationOptions {
   // higher by default: an unexcited (hover) log has R^2 near 0 with a sound model.
   double min_r2 = 0.0;
 
-  [[nodiscard]] std::optional<std::string> Validate() const;
+  [[nodiscard]] Status Validate() const;
 };
 
 struct IdentifiedParameter {

@@ -38,6 +38,7 @@
 #include <optional>
 #include <string>
 
+#include "servobench/common/result.h"
 #include "servobench/estimation/flight_log.h"
 #include "servobench/estimation/identification.h"
 
@@ -52,7 +53,7 @@ struct MotorFitOptions {
   double max_relative_std = 0.05;
   int max_iterations = 100;
 
-  [[nodiscard]] std::optional<std::string> Validate() const;
+  [[nodiscard]] Status Validate() const;
 };
 
 enum class MotorParameterId : int { kTimeConstantUp = 0, kTimeConstantDown, kScale, kOffset, kQuad };

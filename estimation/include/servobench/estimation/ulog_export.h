@@ -120,7 +120,7 @@ struct UlogExportMapping {
   bool convert_frames = true;  // false: write PX4's NED/FRD values unchanged (for inspection)
 
   // nullopt when valid, else "field: reason, got value".
-  [[nodiscard]] std::optional<std::string> Validate() const;
+  [[nodiscard]] Status Validate() const;
 };
 
 struct UlogExportReport {

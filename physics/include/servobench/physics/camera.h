@@ -40,6 +40,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include "servobench/common/result.h"
 #include "servobench/physics/vehicle.h"
 
 namespace servobench::physics {
@@ -53,7 +54,7 @@ struct CameraIntrinsics {
   int height_px = 720;
   std::array<double, 5> distortion{0, 0, 0, 0, 0};  // OpenCV order k1, k2, p1, p2, k3
 
-  [[nodiscard]] std::optional<std::string> Validate(std::string_view prefix = "intrinsics.") const;
+  [[nodiscard]] Status Validate(std::string_view prefix = "intrinsics.") const;
 };
 
 // z_C = x_B, x_C = -y_B, y_C = -z_B: columns are the camera axes in body coordinates.
@@ -71,9 +72,9 @@ struct CameraParams {
   double dropout_probability = 0.0;   // per feature per frame
   double min_depth_m = 1e-3;          // nearer than this (or behind) is lost
 
-  [[nodiscard]] std::optional<std::string> Validate(std::string_view prefix = "camera.") const;
+  [[nodiscard]] Status Validate(std::string_view prefix = "camera.") const;
   // Checks frame_rate_hz against the control period (integral ticks per frame).
-  [[nodiscard]] std::optional<std::string> ValidateTiming(double control_period_s,
+  [[nodiscard]] Status ValidateTiming(double control_period_s,
                                                           std::string_view prefix = "camera.") const;
   // sigma_Z at depth Z (m).
   [[nodiscard]] double DepthSigmaM(double depth_m) const {
@@ -127,7 +128,7 @@ void PixelsToNormalized(const CameraIntrinsics& intrinsics, std::span<const Eige
 // Const, shareable: geometry of one camera model (no noise, no timing).
 class CameraModel {
  public:
-  // Precondition: params.Validate() is nullopt (throws std::invalid_argument otherwise).
+  // Precondition: params.Validate() is ok (throws std::invalid_argument otherwise).
   explicit CameraModel(const CameraParams& params);
 
   [[nodiscard]] const CameraParams& params() const { return params_; }

@@ -20,6 +20,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include "servobench/common/result.h"
 #include "servobench/physics/vehicle.h"
 
 namespace servobench::physics {
@@ -30,7 +31,7 @@ struct EstimateNoiseParams {
   double body_rate_sigma_radps = 0.0;
   double specific_force_sigma_mps2 = 0.0;
 
-  [[nodiscard]] std::optional<std::string> Validate(std::string_view prefix = "estimate_noise.") const;
+  [[nodiscard]] Status Validate(std::string_view prefix = "estimate_noise.") const;
 };
 
 struct StateEstimate {
@@ -43,7 +44,7 @@ struct StateEstimate {
 
 class StateEstimator {
  public:
-  // Precondition: noise.Validate() is nullopt (throws std::invalid_argument otherwise).
+  // Precondition: noise.Validate() is ok (throws std::invalid_argument otherwise).
   StateEstimator(const EstimateNoiseParams& noise, std::uint64_t seed);
 
   // Draws one estimate; advances the generator (call once per control tick).

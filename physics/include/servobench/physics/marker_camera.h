@@ -58,6 +58,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include "servobench/common/result.h"
 #include "servobench/physics/camera.h"
 #include "servobench/physics/target.h"
 #include "servobench/physics/vehicle.h"
@@ -75,7 +76,7 @@ struct MarkerSpec {
   int border_bits = 1;        // black border width in cells
   double quiet_zone_m = 0.05; // white margin around the marker
 
-  [[nodiscard]] std::optional<std::string> Validate(std::string_view prefix = "marker.") const;
+  [[nodiscard]] Status Validate(std::string_view prefix = "marker.") const;
 };
 
 // Reflectance grid of the marker: cells x cells, row-major, 1 = white, 0 = black.
@@ -98,7 +99,7 @@ struct PhotometricParams {
   double read_noise_e = 0.0;        // >= 0
   bool shot_noise = false;
 
-  [[nodiscard]] std::optional<std::string> Validate(std::string_view prefix = "") const;
+  [[nodiscard]] Status Validate(std::string_view prefix = "") const;
 };
 
 // cv::aruco's corner refinement methods (CORNER_REFINE_*), and kLines:
@@ -134,7 +135,7 @@ struct DetectorParams {
   int min_side_length_canonical_img = 32;
   double min_marker_length_ratio_original_img = 0.0;
 
-  [[nodiscard]] std::optional<std::string> Validate(std::string_view prefix = "detector.") const;
+  [[nodiscard]] Status Validate(std::string_view prefix = "detector.") const;
 };
 
 struct RenderParams {
@@ -146,7 +147,7 @@ struct RenderParams {
   bool roi = true;         // render and search the marker's region first
   int roi_margin_px = 24;  // around the projected sheet, >= 0
 
-  [[nodiscard]] std::optional<std::string> Validate(std::string_view prefix = "render.") const;
+  [[nodiscard]] Status Validate(std::string_view prefix = "render.") const;
 };
 
 // An 8-bit grey image: `rect` of the full frame (x0, y0, width, height), row-major.

@@ -35,6 +35,7 @@
 
 #include <Eigen/Core>
 
+#include "servobench/common/result.h"
 #include "servobench/physics/rotor.h"
 
 namespace servobench::physics {
@@ -46,7 +47,7 @@ struct MixerParams {
   double thrust_scale = 1.0;        // believed mapping thrust = scale * command + offset, scale in (0.2, 5]
   double thrust_offset_n = 0.0;     // |offset| < max_rotor_thrust_n
 
-  [[nodiscard]] std::optional<std::string> Validate(std::string_view prefix = "mixer.") const;
+  [[nodiscard]] Status Validate(std::string_view prefix = "mixer.") const;
 };
 
 struct MixResult {
@@ -61,7 +62,7 @@ struct MixResult {
 
 class Mixer {
  public:
-  // Precondition: params.Validate() is nullopt (throws std::invalid_argument otherwise).
+  // Precondition: params.Validate() is ok (throws std::invalid_argument otherwise).
   explicit Mixer(const MixerParams& params);
 
   [[nodiscard]] MixResult Mix(const Wrench& command) const;

@@ -47,6 +47,7 @@
 
 #include <Eigen/Core>
 
+#include "servobench/common/result.h"
 #include "servobench/common/rotor_geometry.h"
 
 namespace servobench::physics {
@@ -81,7 +82,7 @@ struct RotorParams {
   double thrust_scale = 1.0;      // true mapping f_tgt = scale f_cmd + offset
   double thrust_offset_n = 0.0;
 
-  [[nodiscard]] std::optional<std::string> Validate(std::string_view prefix = "rotor.") const;
+  [[nodiscard]] Status Validate(std::string_view prefix = "rotor.") const;
   [[nodiscard]] double up_time_constant_s() const { return time_constant_up_s.value_or(time_constant_s); }
   [[nodiscard]] double down_time_constant_s() const { return time_constant_down_s.value_or(time_constant_s); }
 };

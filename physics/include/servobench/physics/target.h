@@ -15,6 +15,8 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include "servobench/common/result.h"
+
 namespace servobench::physics {
 
 struct Target {
@@ -23,7 +25,7 @@ struct Target {
   Eigen::Vector3d p_WT_m = Eigen::Vector3d::Zero();
 
   // >= 4 points, coplanar (within 1e-9 m), not all collinear.
-  [[nodiscard]] std::optional<std::string> Validate(std::string_view prefix = "target.") const;
+  [[nodiscard]] Status Validate(std::string_view prefix = "target.") const;
   [[nodiscard]] std::vector<Eigen::Vector3d> PointsW() const;
 };
 

@@ -24,6 +24,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include "servobench/common/result.h"
 #include "servobench/physics/mixer.h"
 #include "servobench/physics/rotor.h"
 
@@ -46,7 +47,7 @@ struct BodyParams {
   Eigen::Vector3d collision_half_extents_m{0.2, 0.2, 0.05};
   double linear_drag_ns_per_m = 0.0;                      // c_d, force -c_d v_W (N per m/s)
 
-  [[nodiscard]] std::optional<std::string> Validate(std::string_view prefix = "body.") const;
+  [[nodiscard]] Status Validate(std::string_view prefix = "body.") const;
 };
 
 struct VehicleParams {
@@ -57,13 +58,13 @@ struct VehicleParams {
 
   // Also checks that the true rotors can hover: f_max,i >= h_i m g for each
   // rotor (4 * max_thrust_n >= m g on the x/+ frames).
-  [[nodiscard]] std::optional<std::string> Validate(double gravity_mps2 = kStandardGravityMps2) const;
+  [[nodiscard]] Status Validate(double gravity_mps2 = kStandardGravityMps2) const;
 };
 
 // Derived, immutable quantities of one vehicle for a given physics step.
 class VehicleModel {
  public:
-  // Precondition: params.Validate(gravity_mps2) is nullopt (throws std::invalid_argument otherwise).
+  // Precondition: params.Validate(gravity_mps2) is ok (throws std::invalid_argument otherwise).
   VehicleModel(const VehicleParams& params, double physics_step_s, double gravity_mps2 = kStandardGravityMps2);
 
   [[nodiscard]] const VehicleParams& params() const { return params_; }

@@ -53,6 +53,7 @@
 
 #include <Eigen/Core>
 
+#include "servobench/common/result.h"
 #include "servobench/physics/mixer.h"
 #include "servobench/physics/target.h"
 #include "servobench/physics/vehicle.h"
@@ -66,7 +67,7 @@ struct WorldParams {
   bool ground_enabled = true;
   double ground_height_m = 0.0;
 
-  [[nodiscard]] std::optional<std::string> Validate() const;
+  [[nodiscard]] Status Validate() const;
   [[nodiscard]] int SubstepsPerControlPeriod() const;
 };
 
@@ -79,7 +80,7 @@ using TargetId = int;
 
 class World {
  public:
-  // Precondition: params.Validate() is nullopt (throws std::invalid_argument otherwise).
+  // Precondition: params.Validate() is ok (throws std::invalid_argument otherwise).
   explicit World(const WorldParams& params);
   ~World();
   World(World&&) noexcept;

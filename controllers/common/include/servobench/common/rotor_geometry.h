@@ -49,6 +49,8 @@
 
 #include <Eigen/Core>
 
+#include "servobench/common/result.h"
+
 namespace servobench {
 
 inline constexpr int kRotorCount = 4;
@@ -73,7 +75,7 @@ struct RotorGeometry {
   // within 1 cm, roll and pitch torque independent of thrust, yaw
   // independent of them, and hover possible with every rotor pushing; per-
   // rotor values only with a list (the x and + frames are symmetric).
-  [[nodiscard]] std::optional<std::string> Validate(std::string_view prefix = "geometry.") const;
+  [[nodiscard]] Status Validate(std::string_view prefix = "geometry.") const;
 };
 
 // Rotor positions p_i (body frame, m) in rotor order.
@@ -153,7 +155,7 @@ inline constexpr double kRollPitchShare = 0.70710678118654752440;
 // it ignores the rotors' upper limit (the mixer's priorities handle that)
 // and assumes a lower limit of 0. Symmetric frames: use a_l / 4 (the paper's
 // formula) rather than this, so their numbers stay the paper's.
-// Precondition: geometry.Validate() is nullopt.
+// Precondition: geometry.Validate() is ok.
 [[nodiscard]] Eigen::Vector2d RollPitchTorquePerThrust(const RotorGeometry& geometry);
 
 }  // namespace servobench

@@ -7,21 +7,22 @@
 #include <string>
 #include <vector>
 
+#include "servobench/common/result.h"
 #include "servobench/server/engine/mc_stats.h"
 
 namespace servobench::server {
 
 // Creates the parent directory. nullopt on success, else an error naming the path.
-[[nodiscard]] std::optional<std::string> WriteTrialsCsv(const std::vector<TrialOutcome>& outcomes,
+[[nodiscard]] Status WriteTrialsCsv(const std::vector<TrialOutcome>& outcomes,
                                                        const std::vector<std::string>& variant_names,
                                                        const std::filesystem::path& file);
 
 // The sensitivity of every variant and metric, one row per field in rank
 // order (docs/montecarlo.md, "Outputs"); creates the parent directory.
-[[nodiscard]] std::optional<std::string> WriteSensitivityCsv(const MonteCarloSummary& summary,
+[[nodiscard]] Status WriteSensitivityCsv(const MonteCarloSummary& summary,
                                                             const std::filesystem::path& file);
 
-[[nodiscard]] std::optional<std::string> WriteMonteCarloPlots(const MonteCarloSummary& summary,
+[[nodiscard]] Status WriteMonteCarloPlots(const MonteCarloSummary& summary,
                                                              const std::vector<TrialOutcome>& outcomes,
                                                              const std::filesystem::path& dir);
 

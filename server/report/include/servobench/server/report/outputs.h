@@ -59,6 +59,7 @@
 #include <optional>
 #include <string>
 
+#include "servobench/common/result.h"
 #include "servobench/estimation/flight_log.h"
 #include "servobench/server/engine/metrics.h"
 #include "servobench/server/engine/recording.h"
@@ -67,26 +68,26 @@ namespace servobench::server {
 
 // One CSV per vehicle, `<dir>/<vehicle>.csv`; creates dir. Vehicles are
 // written in parallel (up to 8 threads, one file each).
-[[nodiscard]] std::optional<std::string> WriteTimeSeriesCsv(const EpisodeRecording& recording,
+[[nodiscard]] Status WriteTimeSeriesCsv(const EpisodeRecording& recording,
                                                            const std::filesystem::path& dir);
 
 // The flight log of one vehicle in memory (what WriteFlightLogCsv writes).
 [[nodiscard]] estimation::FlightLog ToFlightLog(const VehicleRecording& vehicle);
 // The flight log of one vehicle; creates the parent directory.
-[[nodiscard]] std::optional<std::string> WriteFlightLogCsv(const VehicleRecording& vehicle,
+[[nodiscard]] Status WriteFlightLogCsv(const VehicleRecording& vehicle,
                                                           const std::filesystem::path& file);
 
 // The flight logs of a run: with one vehicle exactly `file`; with several,
 // `<stem>_<vehicle><extension>` beside it (e.g. log_quad0.csv, log_quad1.csv);
 // written in parallel like the time series.
-[[nodiscard]] std::optional<std::string> WriteFlightLogs(const EpisodeRecording& recording,
+[[nodiscard]] Status WriteFlightLogs(const EpisodeRecording& recording,
                                                         const std::filesystem::path& file);
 // The path WriteFlightLogs uses for vehicle `vehicle_name` of a run with `num_vehicles`.
 [[nodiscard]] std::filesystem::path FlightLogPath(const std::filesystem::path& file,
                                                   const std::string& vehicle_name, std::size_t num_vehicles);
 
 // Four PNGs per vehicle (see above); creates dir.
-[[nodiscard]] std::optional<std::string> WritePlots(const EpisodeRecording& recording, const RunMetrics& metrics,
+[[nodiscard]] Status WritePlots(const EpisodeRecording& recording, const RunMetrics& metrics,
                                                    const std::filesystem::path& dir);
 
 // File-safe form of a vehicle name (see above).

@@ -16,6 +16,7 @@
 
 #include <nlohmann/json_fwd.hpp>
 
+#include "servobench/common/result.h"
 #include "servobench/server/engine/episode.h"
 #include "servobench/server/scenario/scenario.h"
 
@@ -27,7 +28,7 @@ struct JobLimits {
   double max_duration_s = 3600.0;             // longest mission, simulated seconds
   int max_trials = 100000;                    // Monte Carlo
 
-  [[nodiscard]] std::optional<std::string> Validate() const;
+  [[nodiscard]] Status Validate() const;
 };
 
 enum class JobCheckError { kNone, kScenarioInvalid, kLimitExceeded };

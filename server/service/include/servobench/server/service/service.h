@@ -100,7 +100,7 @@ struct ServiceOptions {
   std::function<void()> before_check;
   std::function<void(const std::string& job_id)> before_job;
 
-  [[nodiscard]] std::optional<std::string> Validate() const;
+  [[nodiscard]] Status Validate() const;
 };
 
 class Service {
