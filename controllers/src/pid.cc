@@ -20,7 +20,7 @@ std::string FieldError(std::string_view field, std::string_view reason, const T&
 
 std::string Indexed(const char* name, int i) { return std::string(name) + "[" + std::to_string(i) + "]"; }
 
-// nullopt when every component is finite and > 0 (strict) or >= 0.
+// ok when every component is finite and > 0 (strict) or >= 0.
 Status CheckGains(const char* name, const Eigen::Vector3d& gains, bool strict) {
   for (int i = 0; i < 3; ++i) {
     const double g = gains[i];

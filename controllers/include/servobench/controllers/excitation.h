@@ -46,7 +46,7 @@ struct ExcitationOptions {
   double end_s = std::numeric_limits<double>::infinity();   // > start_s (infinity: to the end)
   double ramp_s = 1.0;                                      // fade in/out, >= 0, 2 ramp_s <= end_s - start_s
 
-  // nullopt when valid, else "excitation.field: reason, got value". The
+  // ok when valid, else the Error "excitation.field: reason, got value". The
   // control period bounds max_frequency_hz (a quarter of the control rate:
   // at least four samples per period of the fastest line).
   [[nodiscard]] Status Validate(double control_period_s) const;

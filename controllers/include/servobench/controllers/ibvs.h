@@ -71,7 +71,7 @@ struct IbvsOptions {
   int min_features = 4;              // fewer usable points: no control (feature loss)
   int max_features = 16;             // capacity of the preallocated workspace
 
-  // nullopt when valid, else "ibvs.field: reason, got value".
+  // ok when valid, else the Error "ibvs.field: reason, got value".
   [[nodiscard]] Status Validate() const;
 };
 

@@ -106,7 +106,7 @@ struct MpcOptions {
   double feasibility_tolerance = 1e-9;                // on constraint rows (N, N m, rad)
   bool warm_start = true;
 
-  // nullopt when valid, else "mpc.field: reason, got value".
+  // ok when valid, else the Error "mpc.field: reason, got value".
   [[nodiscard]] Status Validate() const;
 };
 

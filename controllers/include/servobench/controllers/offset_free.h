@@ -61,7 +61,7 @@ struct OffsetFreeOptions {
   double observer_time_constant_s = 0.3;  // T: both observer poles at exp(-h / T); >= 2 h, <= 100 s
   double max_disturbance_mps2 = 3.0;      // clamp of |d^| per axis, (0, 20]
 
-  // nullopt when valid, else "offset_free.field: reason, got value".
+  // ok when valid, else the Error "offset_free.field: reason, got value".
   [[nodiscard]] Status Validate(double control_period_s) const;
 };
 

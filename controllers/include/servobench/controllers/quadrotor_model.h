@@ -40,7 +40,7 @@ struct QuadrotorParams {
   Eigen::Vector3d inertia_kgm2 = {0.034, 0.046, 0.098};        // diag(M), Sec. IV-A
   double gravity_mps2 = 9.81;
 
-  // nullopt when valid, else "field: reason, got value".
+  // ok when valid, else the Error "field: reason, got value".
   [[nodiscard]] Status Validate() const;
   double HoverThrustN() const { return mass_kg * gravity_mps2; }
 };

@@ -47,7 +47,7 @@ struct IntervalOptions {
   double min_length_s = 1.0;
   double ground_command_fraction = 0.6;
 
-  // nullopt when valid, else "interval.<field>: reason, got value".
+  // ok when valid, else the Error "interval.<field>: reason, got value".
   [[nodiscard]] Status Validate() const;
 };
 

@@ -91,7 +91,7 @@ struct FlightLogRead {
 [[nodiscard]] FlightLogRead ReadFlightLogCsv(const std::filesystem::path& path);
 
 // Writes the groups of log.columns (the required ones always); creates the
-// parent directory. nullopt on success, else an error naming the path.
+// parent directory. ok on success, else an Error naming the path.
 [[nodiscard]] Status WriteFlightLogCsv(const FlightLog& log, const std::filesystem::path& path);
 // The same text in memory.
 [[nodiscard]] std::string FormatFlightLogCsv(const FlightLog& log);

@@ -119,7 +119,7 @@ struct UlogExportMapping {
   double max_hold_s = 0.5;
   bool convert_frames = true;  // false: write PX4's NED/FRD values unchanged (for inspection)
 
-  // nullopt when valid, else "field: reason, got value".
+  // ok when valid, else the Error "field: reason, got value".
   [[nodiscard]] Status Validate() const;
 };
 

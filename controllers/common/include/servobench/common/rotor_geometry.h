@@ -68,7 +68,7 @@ struct RotorGeometry {
   std::array<std::optional<double>, kRotorCount> rotor_yaw_moment_per_thrust_m{};
   std::array<std::optional<double>, kRotorCount> rotor_max_thrust_n{};
 
-  // nullopt when valid, else "<prefix>field: reason": a_l > 0 (symmetric
+  // ok when valid, else the Error "<prefix>field: reason": a_l > 0 (symmetric
   // frames), c > 0, each c_i and per-rotor limit finite and > 0 (the limit
   // against the actuator's minimum and the hover load: VehicleParams,
   // MixerParams); for a list: finite positions, spins +-1, no two rotors

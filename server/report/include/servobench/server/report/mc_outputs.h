@@ -12,7 +12,7 @@
 
 namespace servobench::server {
 
-// Creates the parent directory. nullopt on success, else an error naming the path.
+// Creates the parent directory. ok on success, else an Error naming the path.
 [[nodiscard]] Status WriteTrialsCsv(const std::vector<TrialOutcome>& outcomes,
                                                        const std::vector<std::string>& variant_names,
                                                        const std::filesystem::path& file);

@@ -2,7 +2,7 @@
 // time series CSV, the flight log CSV (docs/identification.md "Flight-log CSV", read back by
 // estimation/), and PNG plots drawn by gnuplot.
 //
-// Every writer returns nullopt on success and otherwise an error message that
+// Every writer returns a Status: ok on success, else an Error whose message
 // names the path it could not create or write; none throws.
 //
 // Numbers are written with std::to_chars in shortest round-trip form, so
