@@ -586,11 +586,11 @@ Status UlogExportMapping::Validate() const {
     }
     return {};
   };
-  for (auto r : {check("angular_velocity", angular_velocity, 3, true), check("specific_force", specific_force, 3, true),
+  for (const Status& r : {check("angular_velocity", angular_velocity, 3, true), check("specific_force", specific_force, 3, true),
                  check("attitude", attitude, 4, true), check("velocity", velocity, 3, false),
                  check("position", position, 3, false), check("thrust", thrust, 1, false),
                  check("torque", torque, 3, false), check("land_detected", land_detected, 3, false)}) {
-    if (r) return r;
+    if (!r) return r;
   }
   std::vector<UlogSignalSource> motor_signals;
   for (const UlogMotorSource& m : motors) motor_signals.push_back(m.signal);
