@@ -127,13 +127,13 @@ int Report(const CommandLine& cli, const servobench::server::MonteCarloSpec& spe
     }
   }
   if (!cli.sensitivity_csv_path.empty()) {
-    if (Status e = servobench::server::WriteSensitivityCsv(summary, cli.sensitivity_csv_path); !e) {
+    if (servobench::Status e = servobench::server::WriteSensitivityCsv(summary, cli.sensitivity_csv_path); !e) {
       std::fprintf(stderr, "error: --sensitivity-csv: %s\n", e.error().message.c_str());
       rc = 1;
     }
   }
   if (!cli.csv_path.empty()) {
-    if (Status e = servobench::server::WriteTrialsCsv(accumulator.Outcomes(), names, cli.csv_path); !e) {
+    if (servobench::Status e = servobench::server::WriteTrialsCsv(accumulator.Outcomes(), names, cli.csv_path); !e) {
       std::fprintf(stderr, "error: --csv: %s\n", e.error().message.c_str());
       rc = 1;
     }
