@@ -17,9 +17,13 @@
 #include "servobench/physics/camera.h"
 #include "servobench/physics/marker_camera.h"
 #include "servobench/physics/target.h"
+#include "result_value.h"
 
 namespace servobench::physics {
 namespace {
+
+using servobench::testing::ErrorText;
+using servobench::testing::IsOk;
 
 // Texels alternate 0, 255 along one axis (even: 0): bilinear sampling makes a
 // triangle wave of period 2 texels, linear between texel centres.
@@ -161,18 +165,18 @@ TEST(MarkerTextureTest, WithoutAnImageTheWallIsTheUniformBackground) {
 
 TEST(MarkerTextureTest, SizesAreChecked) {
   RenderParams r = NoiseFree(Stripes(4, 4, true), 1.0, 1.0, false);
-  EXPECT_FALSE(r.Validate("render.").has_value());
+  EXPECT_TRUE(IsOk(r.Validate("render.")));
   r.background.width_m = 0.0;
-  EXPECT_EQ(r.Validate("render."), "render.background.size_m: both sides must be > 0, got [0, 1]");
+  EXPECT_EQ(ErrorText(r.Validate("render."), "ok"), "render.background.size_m: both sides must be > 0, got [0, 1]");
   r.background.width_m = 0.35;  // the sheet is 0.3 + 2 x 0.05 = 0.4 m
-  EXPECT_EQ(r.Validate("render."),
+  EXPECT_EQ(ErrorText(r.Validate("render."), "ok"),
             "render.background.size_m: must be at least the sheet's side (marker size_m + 2 quiet_zone_m = 0.4 m) "
             "both ways, since the texture surrounds the sheet (or set tile: true), got [0.35, 1]");
   r.background.tile = true;  // a small tile repeats: allowed
-  EXPECT_FALSE(r.Validate("render.").has_value());
+  EXPECT_TRUE(IsOk(r.Validate("render.")));
   auto empty = std::make_shared<WallImage>();
   r.background.image = empty;
-  EXPECT_EQ(r.Validate("render."), "render.background.image: 'stripes' has no pixels");
+  EXPECT_EQ(ErrorText(r.Validate("render."), "ok"), "render.background.image: 'stripes' has no pixels");
   EXPECT_THROW(MarkerRenderer(CameraParams{}, r), std::invalid_argument);
 }
 

@@ -51,6 +51,8 @@
 
 #include <Eigen/Core>
 
+#include "servobench/common/result.h"
+
 namespace servobench::controllers {
 
 using Twist = Eigen::Matrix<double, 6, 1>;  // [v (m/s); omega (rad/s)]
@@ -69,8 +71,8 @@ struct IbvsOptions {
   int min_features = 4;              // fewer usable points: no control (feature loss)
   int max_features = 16;             // capacity of the preallocated workspace
 
-  // nullopt when valid, else "ibvs.field: reason, got value".
-  [[nodiscard]] std::optional<std::string> Validate() const;
+  // ok when valid, else the Error "ibvs.field: reason, got value".
+  [[nodiscard]] Status Validate() const;
 };
 
 // Interaction matrix (3) of one point at normalised (x, y) and depth Z > 0.
@@ -125,7 +127,7 @@ class LeastSquares6 {
 
 class IbvsLaw {
  public:
-  // Precondition: options.Validate() is nullopt (throws std::invalid_argument otherwise).
+  // Precondition: options.Validate() is ok (throws std::invalid_argument otherwise).
   explicit IbvsLaw(const IbvsOptions& options);
 
   // Precondition: measured.size() == goal.size() <= max_features (asserted in debug builds;

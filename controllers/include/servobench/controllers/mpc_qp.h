@@ -106,8 +106,8 @@ struct MpcOptions {
   double feasibility_tolerance = 1e-9;                // on constraint rows (N, N m, rad)
   bool warm_start = true;
 
-  // nullopt when valid, else "mpc.field: reason, got value".
-  [[nodiscard]] std::optional<std::string> Validate() const;
+  // ok when valid, else the Error "mpc.field: reason, got value".
+  [[nodiscard]] Status Validate() const;
 };
 
 // One inequality/equality row of the QP, for reporting and tests.

@@ -61,8 +61,8 @@ struct OffsetFreeOptions {
   double observer_time_constant_s = 0.3;  // T: both observer poles at exp(-h / T); >= 2 h, <= 100 s
   double max_disturbance_mps2 = 3.0;      // clamp of |d^| per axis, (0, 20]
 
-  // nullopt when valid, else "offset_free.field: reason, got value".
-  [[nodiscard]] std::optional<std::string> Validate(double control_period_s) const;
+  // ok when valid, else the Error "offset_free.field: reason, got value".
+  [[nodiscard]] Status Validate(double control_period_s) const;
 };
 
 class DisturbanceObserver {

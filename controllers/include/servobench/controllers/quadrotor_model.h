@@ -22,6 +22,8 @@
 
 #include <Eigen/Core>
 
+#include "servobench/common/result.h"
+
 namespace servobench::controllers {
 
 inline constexpr int kNx = 9;  // [v_W, alpha, omega_B]
@@ -38,8 +40,8 @@ struct QuadrotorParams {
   Eigen::Vector3d inertia_kgm2 = {0.034, 0.046, 0.098};        // diag(M), Sec. IV-A
   double gravity_mps2 = 9.81;
 
-  // nullopt when valid, else "field: reason, got value".
-  [[nodiscard]] std::optional<std::string> Validate() const;
+  // ok when valid, else the Error "field: reason, got value".
+  [[nodiscard]] Status Validate() const;
   double HoverThrustN() const { return mass_kg * gravity_mps2; }
 };
 

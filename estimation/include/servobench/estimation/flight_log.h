@@ -42,6 +42,8 @@
 #include <string_view>
 #include <vector>
 
+#include "servobench/common/result.h"
+
 namespace servobench::estimation {
 
 inline constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
@@ -89,8 +91,8 @@ struct FlightLogRead {
 [[nodiscard]] FlightLogRead ReadFlightLogCsv(const std::filesystem::path& path);
 
 // Writes the groups of log.columns (the required ones always); creates the
-// parent directory. nullopt on success, else an error naming the path.
-[[nodiscard]] std::optional<std::string> WriteFlightLogCsv(const FlightLog& log, const std::filesystem::path& path);
+// parent directory. ok on success, else an Error naming the path.
+[[nodiscard]] Status WriteFlightLogCsv(const FlightLog& log, const std::filesystem::path& path);
 // The same text in memory.
 [[nodiscard]] std::string FormatFlightLogCsv(const FlightLog& log);
 

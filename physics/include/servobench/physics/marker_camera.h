@@ -79,7 +79,7 @@ struct MarkerSpec {
   int border_bits = 1;        // black border width in cells
   double quiet_zone_m = 0.05; // white margin around the marker
 
-  [[nodiscard]] std::optional<std::string> Validate(std::string_view prefix = "marker.") const;
+  [[nodiscard]] Status Validate(std::string_view prefix = "marker.") const;
 };
 
 // Reflectance grid of the marker: cells x cells, row-major, 1 = white, 0 = black.
@@ -102,7 +102,7 @@ struct PhotometricParams {
   double read_noise_e = 0.0;        // >= 0
   bool shot_noise = false;
 
-  [[nodiscard]] std::optional<std::string> Validate(std::string_view prefix = "") const;
+  [[nodiscard]] Status Validate(std::string_view prefix = "") const;
 };
 
 // A grey image printed on the target's plane (the wall the marker sheet hangs
@@ -131,9 +131,9 @@ struct WallTexture {
   bool tile = false;
 
   // sheet_side_m: the marker plus both quiet zones; an untiled texture must cover it.
-  [[nodiscard]] std::optional<std::string> Validate(std::string_view prefix, double sheet_side_m) const;
+  [[nodiscard]] Status Validate(std::string_view prefix, double sheet_side_m) const;
   // The size alone (Validate's first part): checkable before the image is read.
-  [[nodiscard]] std::optional<std::string> ValidateSize(std::string_view prefix, double sheet_side_m) const;
+  [[nodiscard]] Status ValidateSize(std::string_view prefix, double sheet_side_m) const;
 };
 
 // cv::aruco's corner refinement methods (CORNER_REFINE_*), and kLines:
@@ -169,7 +169,7 @@ struct DetectorParams {
   int min_side_length_canonical_img = 32;
   double min_marker_length_ratio_original_img = 0.0;
 
-  [[nodiscard]] std::optional<std::string> Validate(std::string_view prefix = "detector.") const;
+  [[nodiscard]] Status Validate(std::string_view prefix = "detector.") const;
 };
 
 struct RenderParams {
@@ -182,7 +182,7 @@ struct RenderParams {
   bool roi = true;         // render and search the marker's region first
   int roi_margin_px = 24;  // around the projected sheet, >= 0
 
-  [[nodiscard]] std::optional<std::string> Validate(std::string_view prefix = "render.") const;
+  [[nodiscard]] Status Validate(std::string_view prefix = "render.") const;
 };
 
 // An 8-bit grey image: `rect` of the full frame (x0, y0, width, height), row-major.
