@@ -86,7 +86,7 @@ TEST(IdentifyCommand, LagCompensationOnlyForAnIdentifiedSpeedLag) {
   servobench::testing::Truth truth;
   servobench::testing::Flight flight;
   flight.duration_s = 30;
-  ASSERT_FALSE(se::WriteFlightLogCsv(servobench::testing::Simulate(truth, flight), dir / "log.csv").has_value());
+  ASSERT_TRUE(IsOk(se::WriteFlightLogCsv(servobench::testing::Simulate(truth, flight), dir / "log.csv")));
   sc::IdentifyCommandOptions o;
   o.log = dir / "log.csv";
   o.mass_kg = truth.mass_kg;

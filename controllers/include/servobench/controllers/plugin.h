@@ -50,8 +50,10 @@
 #include "servobench/controllers/params.h"
 
 // Bumped whenever controller.h, params.h, result.h or this header change in
-// a way a compiled plugin would notice.
-#define SERVOBENCH_PLUGIN_ABI_VERSION 1
+// a way a compiled plugin would notice. 2: Validate() and the output writers
+// return Status instead of std::optional<std::string> (same symbol names,
+// other return type: an old plugin calling one would misread the result).
+#define SERVOBENCH_PLUGIN_ABI_VERSION 2
 
 namespace servobench::controllers {
 
