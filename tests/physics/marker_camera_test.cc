@@ -2,6 +2,7 @@
 // detector finds in these images, so the renderer is checked against the
 // analytic projection (cv::projectPoints of the true corners), the noise
 // model against its formula, and the ROI shortcut against the full frame.
+#include "random_wall.h"
 #include "result_value.h"
 #include "servobench/physics/marker_camera.h"
 
@@ -290,14 +291,7 @@ TEST(MarkerCameraTest, RoiAndFullFrameAgreeOnASampleOfViews) {
     r.photometric.shot_noise = true;
     r.photometric.read_noise_e = 5.0;
     if (method == CornerRefinement::kLines) {  // and on a textured wall: random grey texels, 48 x 36 over 1.6 x 1.2 m
-      auto wall = std::make_shared<WallImage>();
-      wall->width = 48;
-      wall->height = 36;
-      std::uint32_t state = 99u;
-      for (int i = 0; i < wall->width * wall->height; ++i) {
-        state = state * 1664525u + 1013904223u;
-        wall->reflectance.push_back(static_cast<float>(state >> 24) / 255.0f);
-      }
+      const auto wall = RandomWall(48, 36, 99u);
       r.background = {wall, "random", 1.6, 1.2, false};
     }
     RenderParams full = r;

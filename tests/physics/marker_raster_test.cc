@@ -17,6 +17,7 @@
 #include "servobench/physics/camera.h"
 #include "servobench/physics/marker_camera.h"
 #include "servobench/physics/target.h"
+#include "random_wall.h"
 
 namespace servobench::physics {
 namespace {
@@ -100,6 +101,27 @@ std::vector<Variant> Variants() {
   return out;
 }
 
+// Renders each non-empty region with the fast and the reference renderer:
+// the pixels must be equal and so must the detected corners. Adds the
+// compared pixels and the detected frames to the counters.
+void ExpectFastEqualsReference(const MarkerRenderer& renderer, const std::vector<TargetInCamera>& poses,
+                               const std::vector<std::array<int, 4>>& regions, int& compared_pixels, int& detected) {
+  for (const auto& region : regions) {
+    if (region[2] == 0) continue;
+    const GrayImage fast = renderer.Render(poses, region, 7, 11);
+    const GrayImage reference = renderer.RenderReference(poses, region, 7, 11);
+    ASSERT_EQ(fast.pixels.size(), reference.pixels.size());
+    EXPECT_EQ(MaxAbsDifference(fast, reference), 0);
+    compared_pixels += static_cast<int>(fast.pixels.size());
+    const auto a = renderer.Detect(fast);
+    const auto b = renderer.Detect(reference);
+    ASSERT_EQ(a.has_value(), b.has_value());
+    if (!a) continue;
+    ++detected;
+    for (std::size_t i = 0; i < 4; ++i) EXPECT_LT(((*a)[i] - (*b)[i]).norm(), 1e-3);
+  }
+}
+
 TEST(MarkerRasterTest, FastImagesEqualTheReferencePixelForPixel) {
   const Target target = MarkerTarget();
   int compared_pixels = 0;
@@ -111,40 +133,18 @@ TEST(MarkerRasterTest, FastImagesEqualTheReferencePixelForPixel) {
       SCOPED_TRACE(variant.name + " / " + view.name);
       const auto poses = renderer.ExposurePoses(StateOf(view), target);
       // The ROI the loop renders, and the full frame (the fallback, the video).
-      for (const auto& region : {renderer.SheetRegion(poses, variant.render.roi_margin_px),
-                                 std::array<int, 4>{0, 0, in.width_px, in.height_px}}) {
-        if (region[2] == 0) continue;
-        const GrayImage fast = renderer.Render(poses, region, 7, 11);
-        const GrayImage reference = renderer.RenderReference(poses, region, 7, 11);
-        ASSERT_EQ(fast.pixels.size(), reference.pixels.size());
-        EXPECT_EQ(MaxAbsDifference(fast, reference), 0);
-        EXPECT_TRUE(fast.pixels == reference.pixels);
-        compared_pixels += static_cast<int>(fast.pixels.size());
-        const auto a = renderer.Detect(fast);
-        const auto b = renderer.Detect(reference);
-        ASSERT_EQ(a.has_value(), b.has_value());
-        if (!a) continue;
-        ++detected;
-        for (std::size_t i = 0; i < 4; ++i) EXPECT_LT(((*a)[i] - (*b)[i]).norm(), 1e-3);
-      }
+      ExpectFastEqualsReference(renderer, poses,
+                                {renderer.SheetRegion(poses, variant.render.roi_margin_px),
+                                 std::array<int, 4>{0, 0, in.width_px, in.height_px}},
+                                compared_pixels, detected);
     }
   }
   EXPECT_GT(compared_pixels, 50'000'000);  // 60 full frames plus their ROIs
   EXPECT_GE(detected, 60);  // most views are detected: the corner check is not vacuous
 }
 
-// A cluttered wall texture: random grey texels (a fixed LCG), 96 x 72.
-std::shared_ptr<const WallImage> Clutter() {
-  auto image = std::make_shared<WallImage>();
-  image->width = 96;
-  image->height = 72;
-  std::uint32_t state = 12345u;
-  for (int i = 0; i < image->width * image->height; ++i) {
-    state = state * 1664525u + 1013904223u;
-    image->reflectance.push_back(static_cast<float>(state >> 24) / 255.0f);
-  }
-  return image;
-}
+// A cluttered wall texture: random grey texels, 96 x 72.
+std::shared_ptr<const WallImage> Clutter() { return RandomWall(96, 72, 12345u); }
 
 // Textured walls: untiled (1.6 x 1.2 m, so its outer border is in most
 // views) without noise and with distortion, tiled (0.25 m tiles over the
@@ -188,20 +188,7 @@ TEST(MarkerRasterTest, TexturedFastImagesEqualTheReferencePixelForPixel) {
       const auto poses = renderer.ExposurePoses(StateOf(view), target);
       std::vector<std::array<int, 4>> regions = {renderer.SheetRegion(poses, variant.render.roi_margin_px)};
       if (FullFrameToo(view)) regions.push_back({0, 0, in.width_px, in.height_px});
-      for (const auto& region : regions) {
-        if (region[2] == 0) continue;
-        const GrayImage fast = renderer.Render(poses, region, 7, 11);
-        const GrayImage reference = renderer.RenderReference(poses, region, 7, 11);
-        ASSERT_EQ(fast.pixels.size(), reference.pixels.size());
-        EXPECT_EQ(MaxAbsDifference(fast, reference), 0);
-        compared_pixels += static_cast<int>(fast.pixels.size());
-        const auto a = renderer.Detect(fast);
-        const auto b = renderer.Detect(reference);
-        ASSERT_EQ(a.has_value(), b.has_value());
-        if (!a) continue;
-        ++detected;
-        for (std::size_t i = 0; i < 4; ++i) EXPECT_LT(((*a)[i] - (*b)[i]).norm(), 1e-3);
-      }
+      ExpectFastEqualsReference(renderer, poses, regions, compared_pixels, detected);
     }
   }
   EXPECT_GT(compared_pixels, 11'000'000);  // 12 full frames plus 30 ROIs
