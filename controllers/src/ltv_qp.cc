@@ -311,8 +311,9 @@ bool LtvQp::AddRow(int p, double sign) {
 // each row enters with one new row of the Cholesky factor of the Gram
 // matrix (the factor built row by row), linearly dependent ones are
 // skipped, and the multipliers that make all of them active at once solve
-// L L^T lambda = -g(x_base). Rows whose multiplier leaves its box (< 0, or >
-// rho for a soft row) are dropped and the rest solved again, so the start is
+// L L^T lambda = -g(x_base). While a multiplier lies outside its box (< 0, or
+// > rho for a soft row), the row farthest outside is dropped and the rest
+// solved again (FarthestOutOfBox), so the start is
 // a point of the dual method: the minimiser on the working set, dual
 // feasible. The iterations then go on from it as from a cold start. Each
 // warm row counts as one iteration (LtvSolution::iterations: the work).
@@ -355,24 +356,34 @@ void LtvQp::WarmWorkingSet() {
   }
   if (m_ == 0) return;
   EvaluateRowsAt(x_base_);
-  for (int pass = 0; pass <= options_.max_working_set && m_ > 0; ++pass) {
+  while (m_ > 0) {
     for (int j = 0; j < m_; ++j) a_[j] = -sign_[j] * g_[static_cast<std::size_t>(active_[j])];
     SolveGram(m_, a_, r_);
-    int dropped = 0;
-    for (int j = m_ - 1; j >= 0; --j) {
-      const bool capped = rows_[active_[j]].soft || sign_[j] < 0.0;
-      if (r_[j] < 0.0 || (capped && r_[j] > Rho(active_[j]))) {
-        DropRow(j);
-        ++dropped;
-      }
-    }
-    if (dropped == 0) {
+    const int l = FarthestOutOfBox(r_, m_);
+    if (l < 0) {
       lambda_.head(m_) = r_.head(m_);
       return;
     }
-    // DropRow shifted the positions above each dropped one; r_ is solved again.
+    DropRow(l);
   }
-  while (m_ > 0) DropRow(m_ - 1);
+}
+
+// The working-set position whose multiplier in `lambda` lies farthest
+// outside its box (below 0, or above rho for a soft row or a mirror); -1
+// when every one is inside. WarmWorkingSet drops one row at a time, this
+// one, and solves again: a row's multiplier is often negative only because
+// of another wrong row, and comes back inside once that one is out.
+// (Dropping every row outside its box at once dropped 41 of the 60 warm rows
+// of bench mpc's slowest solve, and 36 of them came back, one dual step each.)
+int LtvQp::FarthestOutOfBox(const Eigen::VectorXd& lambda, int m) const {
+  int worst = -1;
+  double worst_excess = 0.0;
+  for (int j = 0; j < m; ++j) {
+    const bool capped = rows_[active_[j]].soft || sign_[j] < 0.0;
+    const double excess = std::max(-lambda[j], capped ? lambda[j] - Rho(active_[j]) : 0.0);
+    if (excess > worst_excess) worst_excess = excess, worst = j;
+  }
+  return worst;
 }
 
 void LtvQp::WarmStartFlags(std::vector<char>& flags) const {

@@ -236,6 +236,7 @@ class LtvQp {
   void EvaluateRows();
   void EvaluateRowsAt(const Trajectory& t);
   void WarmWorkingSet();
+  [[nodiscard]] int FarthestOutOfBox(const Eigen::VectorXd& lambda, int m) const;
   int MostViolatedRow(double* sign) const;
   bool AddRow(int p, double sign);  // false: stop (status set)
   double PartialStep(const Eigen::VectorXd& r, int m, int* l, bool* to_cap) const;
