@@ -5,6 +5,7 @@
 // QP, with the multipliers the solver reports).
 #include "servobench/controllers/ltv_qp.h"
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <random>
@@ -348,6 +349,48 @@ TEST(LtvQp, WarmStartKeepsTheSolution) {
   }
   EXPECT_GE(with_warm_set, 24);
   EXPECT_GE(fewer, 18);
+}
+
+// A warm working set that holds the solution's working set plus a few wrong
+// rows (satisfied with slack at the solution): the warm start drops the row
+// farthest outside its box one at a time and solves again, so that the rows
+// whose multiplier came out negative only because of a wrong row stay in.
+// The dual steps after the warm start (iterations minus the flagged rows)
+// then find the wrong rows' damage only now and then: none in 13 of these 24
+// trials, 52 in all. Dropping every row outside its box at once (the warm
+// start until 2026-12-18) took 251 steps in all, and at least one in every trial.
+TEST(LtvQp, WarmStartDropsOnlyTheWrongRows) {
+  std::mt19937 rng(21);
+  int no_step = 0, steps = 0;
+  for (int trial = 0; trial < 24; ++trial) {
+    SCOPED_TRACE(trial);
+    LtvQpOptions options;
+    options.soft_weight = 5.0;
+    LtvQp qp(kNz, kN, 400, WithStructure(options, kDrivenStates[trial % 3]));
+    RandomProblem(qp, rng);
+    AddBoxRows(qp, 0.8, 0.8, true);
+    const LtvSolution& cold = qp.Solve();
+    ASSERT_EQ(cold.status, LtvSolution::Status::kSolved);
+    const Eigen::VectorXd reference = Inputs(cold);
+    std::vector<char> flags;
+    qp.WarmStartFlags(flags);
+    std::vector<int> slack;
+    for (std::size_t r = 0; r < flags.size(); ++r)
+      if (flags[r] == 0 && qp.RowValue(static_cast<int>(r)) > 1e-3) slack.push_back(static_cast<int>(r));
+    std::shuffle(slack.begin(), slack.end(), rng);
+    for (std::size_t i = 0; i < slack.size() && i < 4; ++i) flags[static_cast<std::size_t>(slack[i])] = kLtvWarmActive;
+    int flagged = 0;
+    for (char f : flags) flagged += (f & kLtvWarmActive) != 0;
+    qp.initial_elastic() = flags;
+    const LtvSolution& warm = qp.Solve();
+    ASSERT_EQ(warm.status, LtvSolution::Status::kSolved);
+    ExpectKkt(qp, warm, 1e-7);
+    EXPECT_LT((Inputs(warm) - reference).norm(), 1e-8 * (1.0 + reference.norm()));
+    no_step += warm.iterations == flagged;
+    steps += warm.iterations - flagged;
+  }
+  EXPECT_GE(no_step, 10);
+  EXPECT_LE(steps, 100);
 }
 
 TEST(LtvQp, SolveAllocatesNothing) {
