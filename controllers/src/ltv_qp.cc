@@ -369,18 +369,21 @@ void LtvQp::WarmWorkingSet() {
 }
 
 // The working-set position whose multiplier in `lambda` lies farthest
-// outside its box (below 0, or above rho for a soft row or a mirror); -1
-// when every one is inside. WarmWorkingSet drops one row at a time, this
-// one, and solves again: a row's multiplier is often negative only because
-// of another wrong row, and comes back inside once that one is out.
-// (Dropping every row outside its box at once dropped 41 of the 60 warm rows
-// of bench mpc's slowest solve, and 36 of them came back, one dual step each.)
+// outside its box (below 0, or above rho for a soft row or a mirror),
+// measured as the excess times the row's H^-1-norm sqrt(n^T H^-1 n), which
+// does not change when a row is scaled; -1 when every one is inside.
+// WarmWorkingSet drops one row at a time, this one, and solves again: a
+// row's multiplier is often negative only because of another wrong row, and
+// comes back inside once that one is out. (Dropping every row outside its
+// box at once dropped 41 of the 60 warm rows of bench mpc's slowest solve,
+// and 36 of them came back, one dual step each.)
 int LtvQp::FarthestOutOfBox(const Eigen::VectorXd& lambda, int m) const {
   int worst = -1;
   double worst_excess = 0.0;
   for (int j = 0; j < m; ++j) {
     const bool capped = rows_[active_[j]].soft || sign_[j] < 0.0;
-    const double excess = std::max(-lambda[j], capped ? lambda[j] - Rho(active_[j]) : 0.0);
+    const double norm = std::sqrt(std::max(0.0, sign_[j] * RowLinear(rows_[active_[j]], w_[j])));
+    const double excess = std::max(-lambda[j], capped ? lambda[j] - Rho(active_[j]) : 0.0) * norm;
     if (excess > worst_excess) worst_excess = excess, worst = j;
   }
   return worst;

@@ -356,9 +356,10 @@ TEST(LtvQp, WarmStartKeepsTheSolution) {
 // farthest outside its box one at a time and solves again, so that the rows
 // whose multiplier came out negative only because of a wrong row stay in.
 // The dual steps after the warm start (iterations minus the flagged rows)
-// then find the wrong rows' damage only now and then: none in 13 of these 24
-// trials, 52 in all. Dropping every row outside its box at once (the warm
-// start until 2026-12-18) took 251 steps in all, and at least one in every trial.
+// then repair the wrong rows' damage only now and then: none in 15 of these
+// 24 trials, 33 in all. Dropping every row outside its box at once (the warm
+// start until 2026-12-18) took 251 steps in all, and at least one in every
+// trial; dropping the largest unscaled excess first, 52 (13 trials with none).
 TEST(LtvQp, WarmStartDropsOnlyTheWrongRows) {
   std::mt19937 rng(21);
   int no_step = 0, steps = 0;
@@ -389,8 +390,8 @@ TEST(LtvQp, WarmStartDropsOnlyTheWrongRows) {
     no_step += warm.iterations == flagged;
     steps += warm.iterations - flagged;
   }
-  EXPECT_GE(no_step, 10);
-  EXPECT_LE(steps, 100);
+  EXPECT_GE(no_step, 12);
+  EXPECT_LE(steps, 80);
 }
 
 TEST(LtvQp, SolveAllocatesNothing) {
