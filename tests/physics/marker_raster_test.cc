@@ -22,6 +22,23 @@
 namespace servobench::physics {
 namespace {
 
+// Under AddressSanitizer (GCC defines __SANITIZE_ADDRESS__, clang has the
+// feature test) the textured-wall comparisons render fewer full frames: the
+// same code paths (every variant, the ROI of every view, the wall's border and
+// its back in full frames) at about a third of the cost; the Release tree
+// runs the full set.
+#if defined(__SANITIZE_ADDRESS__)
+constexpr bool kSanitized = true;
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+constexpr bool kSanitized = true;
+#else
+constexpr bool kSanitized = false;
+#endif
+#else
+constexpr bool kSanitized = false;
+#endif
+
 struct View {
   std::string name;
   Eigen::Vector3d p_W_m;
@@ -169,7 +186,13 @@ std::vector<Variant> TexturedVariants() {
 
 // The views whose full frame the textured tests render too (a textured full
 // frame integrates most of its pixels: the reference takes about a second).
-bool FullFrameToo(const View& view) {
+// Sanitized: the back of the wall, and for the untiled walls the view cut by
+// the image border (the wall's edges and the border; the tiled wall covers
+// every pixel of a full frame, the costliest case, and its ROIs stay).
+bool FullFrameToo(const Variant& variant, const View& view) {
+  if (kSanitized) {
+    return view.name == "behind_the_sheet" || (!variant.render.background.tile && view.name == "cut_by_border");
+  }
   return view.name == "rolled_45deg_pitched" || view.name == "cut_by_border" || view.name == "behind_the_sheet" ||
          view.name == "blur_rates";
 }
@@ -187,11 +210,11 @@ TEST(MarkerRasterTest, TexturedFastImagesEqualTheReferencePixelForPixel) {
       SCOPED_TRACE(variant.name + " / " + view.name);
       const auto poses = renderer.ExposurePoses(StateOf(view), target);
       std::vector<std::array<int, 4>> regions = {renderer.SheetRegion(poses, variant.render.roi_margin_px)};
-      if (FullFrameToo(view)) regions.push_back({0, 0, in.width_px, in.height_px});
+      if (FullFrameToo(variant, view)) regions.push_back({0, 0, in.width_px, in.height_px});
       ExpectFastEqualsReference(renderer, poses, regions, compared_pixels, detected);
     }
   }
-  EXPECT_GT(compared_pixels, 11'000'000);  // 12 full frames plus 30 ROIs
+  EXPECT_GT(compared_pixels, kSanitized ? 4'500'000 : 11'000'000);  // 5 (sanitized) or 12 full frames plus 30 ROIs
   EXPECT_GE(detected, 25);
 }
 
@@ -206,7 +229,8 @@ TEST(MarkerRasterTest, TexturedRoiPixelsEqualTheFullFrameAndTheTextureShows) {
     const MarkerRenderer plain(variant.camera, untextured);
     const CameraIntrinsics& in = variant.camera.intrinsics;
     for (const View& view : Views()) {
-      if (!FullFrameToo(view) && view.name != "fronto_offset" && view.name != "far_8m") continue;
+      const bool extra = !kSanitized && (view.name == "fronto_offset" || view.name == "far_8m");
+      if (!FullFrameToo(variant, view) && !extra) continue;
       SCOPED_TRACE(variant.name + " / " + view.name);
       const auto poses = renderer.ExposurePoses(StateOf(view), target);
       const auto roi = renderer.SheetRegion(poses, variant.render.roi_margin_px);
