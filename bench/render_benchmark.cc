@@ -17,12 +17,13 @@ namespace {
 
 using namespace servobench::physics;
 
-// window_px 0: cv::aruco's default adaptive-threshold windows (3, 13, 23 px);
+// window_px 0: the default adaptive-threshold window (one of 13 px);
 // otherwise that one window (detector.adaptive_thresh_win_size_min = max).
 // variant 1: detector.use_aruco3_detection, min_side_length_canonical_img 32,
 // min_marker_length_ratio_original_img 0.2 (with the default ratio 0 the
 // image is not downscaled and nothing is saved);
-// variant 2: roi_margin_px 4 instead of 24 (a smaller search and render region).
+// variant 2: roi_margin_px 4 instead of 24 (a smaller search and render region);
+// variant 3: OpenCV's three windows (3, 13, 23 px), the default before 2026-12-18.
 RenderParams ZedLike(bool roi, int blur_samples, int window_px, int variant) {
   RenderParams r = servobench::bench::ZedLikeRender();
   r.blur_samples = blur_samples;
@@ -32,6 +33,10 @@ RenderParams ZedLike(bool roi, int blur_samples, int window_px, int variant) {
     r.detector.min_marker_length_ratio_original_img = 0.2;
   }
   if (variant == 2) r.roi_margin_px = 4;
+  if (variant == 3) {
+    r.detector.adaptive_thresh_win_size_min = 3;
+    r.detector.adaptive_thresh_win_size_max = 23;
+  }
   if (window_px > 0) {
     r.detector.adaptive_thresh_win_size_min = window_px;
     r.detector.adaptive_thresh_win_size_max = window_px;
@@ -68,13 +73,13 @@ void BM_RenderAndDetect(benchmark::State& state) {
   state.counters["detect_us"] = detect_us / n;
   state.counters["detection_rate"] = static_cast<double>(detected) / n;
 }
-// Args: {roi, blur_samples, threshold window (0: the default three), variant (above)}.
+// Args: {roi, blur_samples, threshold window (0: the default), variant (above)}.
 BENCHMARK(BM_RenderAndDetect)
     ->Args({1, 1, 0, 0})
     ->Args({1, 4, 0, 0})
     ->Args({0, 1, 0, 0})
     ->Args({0, 4, 0, 0})
-    ->Args({1, 1, 13, 0})
+    ->Args({1, 1, 0, 3})
     ->Args({1, 1, 23, 0})
     ->Args({1, 1, 0, 1})
     ->Args({1, 1, 0, 2})

@@ -28,8 +28,9 @@ inline std::uint64_t Mix64(std::uint64_t x) {
   return x ^ (x >> 31);
 }
 
-// Standard normal quantiles at (i + 0.5) / 2^kNoiseTableBits.
-constexpr int kNoiseTableBits = 16;
+// Standard normal quantiles at (i + 0.5) / 2^kNoiseTableBits: 4096 floats
+// (16 KB, so Expose's random look-ups stay in L1), truncated at 3.67 sigma.
+constexpr int kNoiseTableBits = 12;
 const std::vector<float>& NormalTable();
 
 // The display curve as a table over 2^16 linear levels.

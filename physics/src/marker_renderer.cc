@@ -23,7 +23,8 @@ namespace internal {
 
 // Standard normal quantiles at (i + 0.5) / N (Newton on erfc): a noise
 // sample is the entry a hash of (seed, frame, pixel) picks, so it does not
-// depend on which region is rendered. N = 65536 truncates at 4.3 sigma.
+// depend on which region is rendered. N = 4096 truncates at 3.67 sigma (the
+// table's variance is 0.99968 instead of 1).
 const std::vector<float>& NormalTable() {
   static const std::vector<float> table = [] {
     const int n = 1 << kNoiseTableBits;

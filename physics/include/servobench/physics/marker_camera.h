@@ -147,8 +147,12 @@ enum class CornerRefinement { kNone, kSubpix, kContour, kAprilTag, kLines };
 // The subset of cv::aruco::DetectorParameters a scenario sets (same names, in snake case).
 struct DetectorParams {
   CornerRefinement corner_refinement = CornerRefinement::kSubpix;
-  int adaptive_thresh_win_size_min = 3;
-  int adaptive_thresh_win_size_max = 23;
+  // One adaptive-threshold window of 13 px, not OpenCV's three (3, 13, 23):
+  // each window is a threshold and a contour search of the whole region, and
+  // the marker's border is found by the middle one alone from 0.35 to 12 m
+  // (docs/rendered_camera.md, "The detector's windows").
+  int adaptive_thresh_win_size_min = 13;
+  int adaptive_thresh_win_size_max = 13;
   int adaptive_thresh_win_size_step = 10;
   double adaptive_thresh_constant = 7.0;
   double min_marker_perimeter_rate = 0.03;
