@@ -21,7 +21,8 @@ using namespace servobench::physics;
 // otherwise that one window (detector.adaptive_thresh_win_size_min = max).
 // variant 1: detector.use_aruco3_detection, min_side_length_canonical_img 32,
 // min_marker_length_ratio_original_img 0.2 (with the default ratio 0 the
-// image is not downscaled and nothing is saved);
+// image is not downscaled and nothing is saved; a full-frame search, /0/...,
+// runs without it, see MarkerRenderer::Detect);
 // variant 2: roi_margin_px 4 instead of 24 (a smaller search and render region);
 // variant 3: OpenCV's three windows (3, 13, 23 px), the default before 2026-12-18.
 RenderParams ZedLike(bool roi, int blur_samples, int window_px, int variant) {

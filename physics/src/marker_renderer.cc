@@ -113,6 +113,20 @@ std::shared_ptr<const std::vector<Eigen::Vector2f>> UndistortionTable(const Came
   return cache.front().second;
 }
 
+// The aruco3 search's smallest marker is min_marker_length_ratio_original_img
+// times the searched image's longer side: right for the ROI, which is about
+// the sheet's size, but in the full frame it would reject the markers the
+// ROI search is there for (0.2 of 1280 px: 256 px). A full-frame search (the
+// fallback, the video) therefore runs without it.
+cv::Ptr<cv::aruco::DetectorParameters> SearchParameters(const cv::Ptr<cv::aruco::DetectorParameters>& detector,
+                                                        const CameraIntrinsics& in, const GrayImage& image) {
+  const bool full_frame = image.x0 == 0 && image.y0 == 0 && image.width == in.width_px && image.height == in.height_px;
+  if (!full_frame || !detector->useAruco3Detection) return detector;
+  auto params = cv::makePtr<cv::aruco::DetectorParameters>(*detector);
+  params->useAruco3Detection = false;
+  return params;
+}
+
 }  // namespace
 
 MarkerRenderer::MarkerRenderer(const CameraParams& camera, const RenderParams& params)
@@ -418,7 +432,7 @@ std::optional<std::array<Eigen::Vector2d, 4>> MarkerRenderer::Detect(const GrayI
   std::vector<std::vector<cv::Point2f>> corners;
   std::vector<std::vector<cv::Point2f>> rejected;
   std::vector<int> ids;
-  cv::aruco::detectMarkers(mat, impl_->dictionary, corners, ids, impl_->detector, rejected);
+  cv::aruco::detectMarkers(mat, impl_->dictionary, corners, ids, SearchParameters(impl_->detector, camera_.intrinsics, image), rejected);
   for (std::size_t m = 0; m < ids.size(); ++m) {
     if (ids[m] != params_.marker.id || corners[m].size() != 4) continue;
     std::array<Eigen::Vector2d, 4> out;

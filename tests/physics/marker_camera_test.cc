@@ -370,6 +370,26 @@ TEST(MarkerCameraTest, RejectsIdOutsideTheDictionary) {
   EXPECT_NE(ph.Validate().error().message.find("exposure_ms: must be > 0"), std::string::npos);
 }
 
+TEST(MarkerCameraTest, Aruco3SearchesTheRoiAndTheFullFrameFindsTheMarkerToo) {
+  // With the aruco3 search the smallest accepted marker is a fraction (0.2)
+  // of the searched image: 56 px of the 1.3 m ROI (the marker is about
+  // 160 px), but 256 px of the full frame, so the full-frame search runs
+  // without it and still finds the marker, within 0.5 px of the ROI's corners.
+  const CameraParams camera;
+  const Scene s = FacingScene(1.3, 0.0, 0.05, -0.03);
+  RenderParams r = NoiseFree();
+  r.detector.use_aruco3_detection = true;
+  r.detector.min_marker_length_ratio_original_img = 0.2;
+  const MarkerRenderer renderer(camera, r);
+  const Detection roi = renderer.Capture(s.truth, s.target, 1, 0);
+  ASSERT_TRUE(roi.detected);
+  EXPECT_FALSE(roi.used_fallback);
+  r.roi = false;
+  const Detection full = MarkerRenderer(camera, r).Capture(s.truth, s.target, 1, 0);
+  ASSERT_TRUE(full.detected);
+  for (std::size_t i = 0; i < 4; ++i) EXPECT_LT((roi.corners_px[i] - full.corners_px[i]).norm(), 0.5);
+}
+
 TEST(MarkerCameraTest, RejectsBadAruco3Options) {
   DetectorParams d;
   EXPECT_TRUE(IsOk(d.Validate()));
