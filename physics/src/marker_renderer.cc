@@ -23,7 +23,8 @@ namespace internal {
 
 // Standard normal quantiles at (i + 0.5) / N (Newton on erfc): a noise
 // sample is the entry a hash of (seed, frame, pixel) picks, so it does not
-// depend on which region is rendered. N = 65536 truncates at 4.3 sigma.
+// depend on which region is rendered. N = 4096 truncates at 3.67 sigma (the
+// table's variance is 0.99968 instead of 1).
 const std::vector<float>& NormalTable() {
   static const std::vector<float> table = [] {
     const int n = 1 << kNoiseTableBits;
@@ -110,6 +111,20 @@ std::shared_ptr<const std::vector<Eigen::Vector2f>> UndistortionTable(const Came
   cache.emplace_front(in, std::move(table));
   if (cache.size() > kCachedTables) cache.pop_back();
   return cache.front().second;
+}
+
+// The aruco3 search's smallest marker is min_marker_length_ratio_original_img
+// times the searched image's longer side: right for the ROI, which is about
+// the sheet's size, but in the full frame it would reject the markers the
+// ROI search is there for (0.2 of 1280 px: 256 px). A full-frame search (the
+// fallback, the video) therefore runs without it.
+cv::Ptr<cv::aruco::DetectorParameters> SearchParameters(const cv::Ptr<cv::aruco::DetectorParameters>& detector,
+                                                        const CameraIntrinsics& in, const GrayImage& image) {
+  const bool full_frame = image.x0 == 0 && image.y0 == 0 && image.width == in.width_px && image.height == in.height_px;
+  if (!full_frame || !detector->useAruco3Detection) return detector;
+  auto params = cv::makePtr<cv::aruco::DetectorParameters>(*detector);
+  params->useAruco3Detection = false;
+  return params;
 }
 
 }  // namespace
@@ -417,7 +432,7 @@ std::optional<std::array<Eigen::Vector2d, 4>> MarkerRenderer::Detect(const GrayI
   std::vector<std::vector<cv::Point2f>> corners;
   std::vector<std::vector<cv::Point2f>> rejected;
   std::vector<int> ids;
-  cv::aruco::detectMarkers(mat, impl_->dictionary, corners, ids, impl_->detector, rejected);
+  cv::aruco::detectMarkers(mat, impl_->dictionary, corners, ids, SearchParameters(impl_->detector, camera_.intrinsics, image), rejected);
   for (std::size_t m = 0; m < ids.size(); ++m) {
     if (ids[m] != params_.marker.id || corners[m].size() != 4) continue;
     std::array<Eigen::Vector2d, 4> out;
