@@ -54,6 +54,24 @@ if(SERVOBENCH_SANITIZE)
   add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
 endif()
 
+# The linker. About 100 test executables per tree link Ceres, OpenCV, Bullet
+# and Boost; lld links them several times faster than GNU ld (docs/testing.md,
+# "CI time"). `auto` uses lld when the compiler can drive it (Debian package
+# `lld`, which tools/setup.sh installs) and the default linker otherwise.
+set(SERVOBENCH_LINKER auto CACHE STRING "Linker: auto (lld if available, else the compiler's default), lld, gold or default")
+set_property(CACHE SERVOBENCH_LINKER PROPERTY STRINGS auto lld gold default)
+include(CheckLinkerFlag)
+if(SERVOBENCH_LINKER STREQUAL "auto")
+  check_linker_flag(CXX -fuse-ld=lld SERVOBENCH_HAVE_LLD)
+  if(SERVOBENCH_HAVE_LLD)
+    add_link_options(-fuse-ld=lld)
+  endif()
+elseif(SERVOBENCH_LINKER MATCHES "^(lld|gold)$")
+  add_link_options(-fuse-ld=${SERVOBENCH_LINKER})
+elseif(NOT SERVOBENCH_LINKER STREQUAL "default")
+  message(FATAL_ERROR "SERVOBENCH_LINKER is '${SERVOBENCH_LINKER}': accepted are auto, lld, gold and default")
+endif()
+
 if(SERVOBENCH_FUZZ AND NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
   message(FATAL_ERROR "SERVOBENCH_FUZZ needs clang (libFuzzer): -DCMAKE_CXX_COMPILER=clang++")
 endif()

@@ -9,6 +9,7 @@ set -euo pipefail
 
 PACKAGES=(
   build-essential cmake ninja-build pkg-config ccache
+  lld  # the linker CMake picks when present (SERVOBENCH_LINKER=auto): the test executables link several times faster
   libeigen3-dev
   libbullet-dev
   libopencv-dev libopencv-contrib-dev
