@@ -25,8 +25,9 @@ Result<std::unique_ptr<CommandTracker>> CommandTracker::Create(CommandLevel leve
     t->lag_compensator_.emplace(rotors, *rotors.lag_compensation, servo.control_period_s);
   if (servo.reference.max_speed_mps > 0.0) t->max_speed_mps_ = servo.reference.max_speed_mps;
   if (level == CommandLevel::kAttitudeThrust) {
-    if (Status e = servo.pid.Validate(); !e) return Error(e.error().message, SetupFailure::kInvalidOptions);
-    t->attitude_loops_ = std::make_unique<CascadedPid>(servo.pid, servo.believed, servo.control_period_s);
+    Result<std::unique_ptr<CascadedPid>> loops = CascadedPid::Create(servo.pid, servo.believed, servo.control_period_s);
+    if (!loops) return Error(loops.error().message, SetupFailure::kInvalidOptions);
+    t->attitude_loops_ = std::move(loops).value();
   }
   if (level == CommandLevel::kVelocity) {
     Result<std::unique_ptr<VisualServoController>> loop = VisualServoController::Create(servo);

@@ -4,7 +4,6 @@
 #include <cassert>
 #include <cmath>
 #include <sstream>
-#include <stdexcept>
 
 #include <Eigen/SVD>
 
@@ -148,8 +147,9 @@ int LeastSquares6::Solve(double relative_tolerance, Twist* x) const {
 // ---------------------------------------------------------------------------
 // IbvsLaw
 
-IbvsLaw::IbvsLaw(const IbvsOptions& options) : options_(options) {
-  if (Status error = options_.Validate(); !error) throw std::invalid_argument(error.error().message);
+Result<std::unique_ptr<IbvsLaw>> IbvsLaw::Create(const IbvsOptions& options) {
+  if (Status e = options.Validate(); !e) return e.error();
+  return std::unique_ptr<IbvsLaw>(new IbvsLaw(options));
 }
 
 double IbvsLaw::GainFor(double error_inf) const {

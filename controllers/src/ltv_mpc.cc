@@ -115,7 +115,9 @@ Status IbvsLtvMpc::Reset(const ControllerSetup& setup) {
   IbvsOptions ibvs = servo_.ibvs;
   ibvs.gain = eta_, ibvs.adaptive_gain = false, ibvs.min_features = std::min(ibvs.min_features, n_);
   ibvs.max_features = std::max(ibvs.max_features, n_);
-  ibvs_ = std::make_unique<IbvsLaw>(ibvs);
+  Result<std::unique_ptr<IbvsLaw>> law = IbvsLaw::Create(ibvs);
+  if (!law) return law.error();
+  ibvs_ = std::move(law).value();
   measured_.assign(n_, FeatureMeasurement{});
   v_star_.assign(N_ + 1, Eigen::Vector3d::Zero());
   s0_ = LtvVector::Zero(2 * n_), depth0_ = LtvVector::Ones(n_);

@@ -4,7 +4,7 @@
 #include <cassert>
 #include <cmath>
 #include <numbers>
-#include <stdexcept>
+#include <sstream>
 
 #include <Eigen/Geometry>
 
@@ -78,24 +78,47 @@ Status CascadedPidOptions::Validate() const {
   return {};
 }
 
-CascadedPid::CascadedPid(const CascadedPidOptions& options, const QuadrotorParams& believed, double control_period_s)
-    : options_(options), params_(believed), h_(control_period_s) {
-  if (Status e = options_.Validate(); !e) throw std::invalid_argument(e.error().message);
-  if (Status e = params_.Validate(); !e) throw std::invalid_argument(e.error().message);
-  if (!(h_ > 0.0) || !std::isfinite(h_))
-    throw std::invalid_argument(FieldError("control_period_s", "must be > 0 and finite", h_));
+namespace {
+
+// The checks of CascadedPidOptions::Validate(believed, h) that Validate()
+// does not make.
+Status CheckAcrossFields(const CascadedPidOptions& o, const QuadrotorParams& believed, double h) {
+  if (!(h > 0.0) || !std::isfinite(h)) return Error(FieldError("control_period_s", "must be > 0 and finite", h));
   for (int i = 0; i < 3; ++i) {
     // The rate loop is an integrator closed through a zero-order hold: its
     // discrete pole is 1 - Kp_w h, which must stay inside (0, 1).
-    if (!(options_.rate_kp[i] * h_ < 1.0))
-      throw std::invalid_argument(
-          FieldError(Indexed("rate_kp", i), "must be < 1 / control_period_s (discrete rate loop unstable)",
-                     options_.rate_kp[i]));
+    if (!(o.rate_kp[i] * h < 1.0)) {
+      std::ostringstream reason;
+      reason << "must be < 1 / control_period_s = " << 1.0 / h << " (the discrete rate loop is unstable otherwise)";
+      return Error(FieldError(Indexed("rate_kp", i), reason.str(), o.rate_kp[i]));
+    }
   }
-  if (options_.min_thrust_n >= params_.HoverThrustN())
-    throw std::invalid_argument(
-        FieldError("min_thrust_n", "must be below the hover thrust m g", options_.min_thrust_n));
+  if (!(o.min_thrust_n < believed.HoverThrustN())) {
+    std::ostringstream reason;
+    reason << "must be below the believed hover thrust m g = " << believed.HoverThrustN();
+    return Error(FieldError("min_thrust_n", reason.str(), o.min_thrust_n));
+  }
+  return {};
 }
+
+}  // namespace
+
+Status CascadedPidOptions::Validate(const QuadrotorParams& believed, double control_period_s) const {
+  if (Status e = Validate(); !e) return e;
+  return CheckAcrossFields(*this, believed, control_period_s);
+}
+
+Result<std::unique_ptr<CascadedPid>> CascadedPid::Create(const CascadedPidOptions& options,
+                                                         const QuadrotorParams& believed, double control_period_s) {
+  if (Status e = options.Validate(); !e) return e.error();
+  if (Status e = believed.Validate(); !e) return e.error();
+  if (Status e = CheckAcrossFields(options, believed, control_period_s); !e) return e.error();
+  return std::unique_ptr<CascadedPid>(new CascadedPid(options, believed, control_period_s));
+}
+
+// Precondition: the arguments passed Create's checks.
+CascadedPid::CascadedPid(const CascadedPidOptions& options, const QuadrotorParams& believed, double control_period_s)
+    : options_(options), params_(believed), h_(control_period_s) {}
 
 void CascadedPid::Reset() {
   velocity_integral_.setZero();

@@ -72,7 +72,9 @@ Result<std::unique_ptr<VisualServoController>> VisualServoController::Create(con
 
   std::unique_ptr<VisualServoController> c(new VisualServoController());
   c->options_ = options;
-  c->ibvs_ = std::make_unique<IbvsLaw>(options.ibvs);
+  Result<std::unique_ptr<IbvsLaw>> ibvs = IbvsLaw::Create(options.ibvs);
+  if (!ibvs) return fail(ibvs.error().message);
+  c->ibvs_ = std::move(ibvs).value();
   c->goal_.reserve(static_cast<std::size_t>(options.ibvs.max_features));
 
   if (options.type != VisualServoType::kIbvsPid) {
@@ -104,8 +106,9 @@ Result<std::unique_ptr<VisualServoController>> VisualServoController::Create(con
       c->observer_ = std::move(observer).value();
     }
   } else {
-    if (Status e = options.pid.Validate(); !e) return fail(e.error().message);
-    c->pid_ = std::make_unique<CascadedPid>(options.pid, options.believed, options.control_period_s);
+    Result<std::unique_ptr<CascadedPid>> pid = CascadedPid::Create(options.pid, options.believed, options.control_period_s);
+    if (!pid) return fail(pid.error().message);
+    c->pid_ = std::move(pid).value();
   }
   c->output_.wrench = Eigen::Vector4d(0, 0, 0, options.believed.HoverThrustN());
   return c;

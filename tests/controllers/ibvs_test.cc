@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <limits>
+#include <memory>
 #include <new>
 #include <random>
 #include <stdexcept>
@@ -21,6 +22,14 @@ using servobench::testing::ErrorText;
 
 namespace servobench::controllers {
 namespace {
+
+// IbvsLaw::Create for options the test holds valid (a failure throws, which
+// fails the test with the message).
+IbvsLaw MakeLaw(const IbvsOptions& options) {
+  Result<std::unique_ptr<IbvsLaw>> law = IbvsLaw::Create(options);
+  if (!law) throw std::runtime_error(law.error().message);
+  return **law;
+}
 
 using Matrix26 = Eigen::Matrix<double, 2, 6>;
 using MatrixX6 = Eigen::Matrix<double, Eigen::Dynamic, 6>;
@@ -103,7 +112,7 @@ std::vector<double> RunKinematic(const IbvsOptions& options, CameraPose pose, do
                                  CameraPose* final_pose = nullptr) {
   const auto points = TargetPoints();
   const auto goal = GoalsFrom(CameraPose{}, points);
-  IbvsLaw law(options);
+  IbvsLaw law = MakeLaw(options);
   std::vector<double> norms;
   for (int k = 0; k <= steps; ++k) {
     const auto measured = Observe(pose, points);
@@ -268,7 +277,7 @@ TEST(Ibvs, ComputeMatchesExplicitLawInEveryDepthMode) {
     IbvsOptions o;
     o.depth = mode;
     o.gain = 0.7;
-    IbvsLaw law(o);
+    IbvsLaw law = MakeLaw(o);
     const IbvsResult& r = law.Compute(measured, goal);
     ASSERT_TRUE(r.ok) << r.message;
     const MatrixX6 L = Stack(measured, goal, mode);
@@ -288,7 +297,7 @@ TEST(Ibvs, SkipsUnusablePoints) {
   const auto points = TargetPoints();
   auto goal = GoalsFrom(OffsetPose({0.0, 0.0, -0.1}, {0.0, 0.0, 0.0}), points);
   auto measured = Observe(OffsetPose({0.1, 0.05, 0.1}, {0.0, 0.05, 0.1}), points);
-  IbvsLaw law(IbvsOptions{});
+  IbvsLaw law = MakeLaw(IbvsOptions{});
   const Twist v_clean = law.Compute(measured, goal).v_c;
 
   auto m = measured;
@@ -326,19 +335,19 @@ TEST(Ibvs, DepthRequirementsFollowTheMode) {
   for (auto& m : measured) m.depth_m = 0.0;
   IbvsOptions o;
   o.depth = DepthMode::kDesired;
-  EXPECT_TRUE(IbvsLaw(o).Compute(measured, goal).ok);
+  EXPECT_TRUE(MakeLaw(o).Compute(measured, goal).ok);
   o.depth = DepthMode::kCurrent;
-  EXPECT_FALSE(IbvsLaw(o).Compute(measured, goal).ok);
+  EXPECT_FALSE(MakeLaw(o).Compute(measured, goal).ok);
   o.depth = DepthMode::kMean;
-  EXPECT_FALSE(IbvsLaw(o).Compute(measured, goal).ok);
+  EXPECT_FALSE(MakeLaw(o).Compute(measured, goal).ok);
 
   measured = Observe(OffsetPose({0.1, 0.0, 0.1}, {0.0, 0.0, 0.1}), points);
   auto goal_no_depth = goal;
   for (auto& g : goal_no_depth) g.depth_m = 0.0;
   o.depth = DepthMode::kCurrent;
-  EXPECT_TRUE(IbvsLaw(o).Compute(measured, goal_no_depth).ok);
+  EXPECT_TRUE(MakeLaw(o).Compute(measured, goal_no_depth).ok);
   o.depth = DepthMode::kMean;
-  EXPECT_FALSE(IbvsLaw(o).Compute(measured, goal_no_depth).ok);
+  EXPECT_FALSE(MakeLaw(o).Compute(measured, goal_no_depth).ok);
 }
 
 // Four points seen at one image location give rank 2: the law must say so
@@ -346,7 +355,7 @@ TEST(Ibvs, DepthRequirementsFollowTheMode) {
 TEST(Ibvs, DegenerateConfigurationIsNotOk) {
   std::vector<FeatureMeasurement> m(4, FeatureMeasurement{{0.1, -0.05}, 1.2, true});
   std::vector<FeatureGoal> g(4, FeatureGoal{{0.0, 0.0}, 1.0});
-  IbvsLaw law(IbvsOptions{});
+  IbvsLaw law = MakeLaw(IbvsOptions{});
   const IbvsResult& r = law.Compute(m, g);
   EXPECT_FALSE(r.ok);
   EXPECT_EQ(r.rank, 2);
@@ -358,7 +367,7 @@ TEST(Ibvs, DegenerateConfigurationIsNotOk) {
 TEST(Ibvs, RejectsMismatchedOrTooManyPoints) {
   IbvsOptions o;
   o.max_features = 5;
-  IbvsLaw law(o);
+  IbvsLaw law = MakeLaw(o);
   std::vector<FeatureMeasurement> m(6);
   std::vector<FeatureGoal> g(6);
   // A precondition of the per-tick Compute(): asserted in debug builds, not thrown.
@@ -377,7 +386,7 @@ TEST(Ibvs, AdaptiveGainMatchesVispFormula) {
   o.gain_at_zero = 2.0;
   o.gain_at_infinity = 0.4;
   o.gain_slope_at_zero = 30.0;
-  IbvsLaw law(o);
+  IbvsLaw law = MakeLaw(o);
   EXPECT_DOUBLE_EQ(law.GainFor(0.0), 2.0);
   EXPECT_NEAR(law.GainFor(1e3), 0.4, 1e-12);
   const double h = 1e-7;
@@ -394,7 +403,7 @@ TEST(Ibvs, AdaptiveGainMatchesVispFormula) {
   EXPECT_DOUBLE_EQ(r.gain, law.GainFor(e_inf));
   IbvsOptions constant;
   constant.gain = 1.0;
-  const Twist unit = IbvsLaw(constant).Compute(measured, goal).v_c;
+  const Twist unit = MakeLaw(constant).Compute(measured, goal).v_c;
   EXPECT_LT((r.v_c - r.gain * unit).norm(), 1e-14);
 }
 
@@ -415,7 +424,7 @@ TEST(Ibvs, ComputeDoesNotAllocate) {
     IbvsOptions o;
     o.depth = mode;
     o.adaptive_gain = mode == DepthMode::kMean;
-    IbvsLaw law(o);
+    IbvsLaw law = MakeLaw(o);
     const long before = servobench::testing::HeapAllocations();
     bool all_ok = law.Compute(meas4, goal4).ok;
     all_ok = law.Compute(meas16, goal16).ok && all_ok;
@@ -511,7 +520,10 @@ TEST(Ibvs, ValidationNamesTheField) {
             "ibvs.max_features: must be in [min_features, 1024] (min_features 4), got 3");
   IbvsOptions bad;
   bad.gain = 0.0;
-  EXPECT_THROW(IbvsLaw{bad}, std::invalid_argument);
+  const Result<std::unique_ptr<IbvsLaw>> refused = IbvsLaw::Create(bad);
+  ASSERT_FALSE(refused);
+  EXPECT_EQ(refused.error().message, ErrorText(bad.Validate(), "valid"));
+  EXPECT_TRUE(IbvsLaw::Create(IbvsOptions{}));
 }
 
 TEST(Ibvs, DepthModeNamesRoundTrip) {

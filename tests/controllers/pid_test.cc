@@ -3,7 +3,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 #include <numbers>
+#include <sstream>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -18,6 +20,20 @@ namespace {
 
 constexpr double kPeriodS = 0.01;  // 100 Hz, as in the paper
 constexpr double kSubstepS = 0.001;  // the simulator's 1 kHz physics
+
+// CascadedPid::Create for a setup the test holds valid (a failure throws,
+// which fails the test with the message).
+CascadedPid MakePid(const CascadedPidOptions& o, const QuadrotorParams& p, double h) {
+  Result<std::unique_ptr<CascadedPid>> pid = CascadedPid::Create(o, p, h);
+  if (!pid) throw std::runtime_error(pid.error().message);
+  return **pid;
+}
+
+std::string ToText(double value) {
+  std::ostringstream os;
+  os << value;
+  return os.str();
+}
 
 struct Trace {
   std::vector<State> x;            // x[k] at t = k h (one more than u)
@@ -109,7 +125,7 @@ Eigen::Vector3d Axis(int i, double value) {
 // first command is exactly the hover wrench and nothing moves afterwards.
 TEST(CascadedPid, HoverIsAnEquilibrium) {
   const QuadrotorParams p;
-  CascadedPid pid(CascadedPidOptions{}, p, kPeriodS);
+  CascadedPid pid = MakePid(CascadedPidOptions{}, p, kPeriodS);
   const Trace trace = Simulate(pid, p, State::Zero(), Eigen::Vector3d::Zero(), 5.0);
   EXPECT_NEAR(trace.u.front()[3], p.HoverThrustN(), 1e-12);
   EXPECT_LT(trace.u.front().head<3>().norm(), 1e-15);
@@ -124,13 +140,13 @@ TEST(CascadedPid, TiltsTheWayTheModelAccelerates) {
   const QuadrotorParams p;
   State x_ref = State::Zero();
   x_ref[0] = 0.25;
-  CascadedPid pid_x(CascadedPidOptions{}, p, kPeriodS);
+  CascadedPid pid_x = MakePid(CascadedPidOptions{}, p, kPeriodS);
   const Eigen::Vector4d ux = pid_x.Update(State::Zero(), x_ref);
   EXPECT_GT(ux[1], 0.0);
   EXPECT_NEAR(ux[0], 0.0, 1e-15);
   x_ref[0] = 0.0;
   x_ref[1] = 0.25;
-  CascadedPid pid_y(CascadedPidOptions{}, p, kPeriodS);
+  CascadedPid pid_y = MakePid(CascadedPidOptions{}, p, kPeriodS);
   const Eigen::Vector4d uy = pid_y.Update(State::Zero(), x_ref);
   EXPECT_LT(uy[0], 0.0);
   EXPECT_NEAR(uy[1], 0.0, 1e-15);
@@ -144,7 +160,7 @@ TEST(CascadedPid, SmallVelocityStepSettlesFastWithoutOvershoot) {
   const double step = 0.25;
   for (int axis = 0; axis < 3; ++axis) {
     SCOPED_TRACE("axis " + std::to_string(axis));
-    CascadedPid pid(o, p, kPeriodS);
+    CascadedPid pid = MakePid(o, p, kPeriodS);
     const Trace trace = Simulate(pid, p, State::Zero(), Axis(axis, step), 4.0);
     const StepFigures f = Figures(trace, axis, step, 0.02);
     EXPECT_GT(f.rise_s, 0.2);  // it is a real vehicle: no instantaneous response
@@ -178,7 +194,7 @@ TEST(CascadedPid, LargeStepsSaturateButRespectEveryBound) {
   for (const Case& c : cases) {
     SCOPED_TRACE("v_ref = " + std::to_string(c.v_ref[0]) + ", " + std::to_string(c.v_ref[1]) + ", " +
                  std::to_string(c.v_ref[2]));
-    CascadedPid pid(o, p, kPeriodS);
+    CascadedPid pid = MakePid(o, p, kPeriodS);
     const Trace trace = Simulate(pid, p, State::Zero(), c.v_ref, 4.0);
     ExpectCommandsInBounds(trace, o, p);
     const double tilt = MaxTilt(trace);
@@ -189,7 +205,7 @@ TEST(CascadedPid, LargeStepsSaturateButRespectEveryBound) {
     EXPECT_LT((trace.x.back().head<3>() - c.v_ref).norm(), 0.01);
   }
   // The vertical cases reach the thrust bounds.
-  CascadedPid up(o, p, kPeriodS), down(o, p, kPeriodS);
+  CascadedPid up = MakePid(o, p, kPeriodS), down = MakePid(o, p, kPeriodS);
   const Trace t_up = Simulate(up, p, State::Zero(), {0.0, 0.0, 10.0}, 1.0);
   const Trace t_down = Simulate(down, p, State::Zero(), {0.0, 0.0, -2.0}, 1.0);
   EXPECT_EQ(t_up.u.front()[3], nu_max);
@@ -205,7 +221,7 @@ TEST(CascadedPid, AntiWindupKeepsSaturatedStepFromOvershooting) {
   const QuadrotorParams p;
   const CascadedPidOptions o;
   const double step = 2.0;
-  CascadedPid pid(o, p, kPeriodS);
+  CascadedPid pid = MakePid(o, p, kPeriodS);
   const Trace trace = Simulate(pid, p, State::Zero(), Axis(0, step), 4.0);
   int saturated_ticks = 0;
   for (const State& x : trace.x) saturated_ticks += std::abs(x[4]) > o.tilt_limit_rad - 0.01 ? 1 : 0;
@@ -221,7 +237,7 @@ TEST(CascadedPid, AntiWindupKeepsSaturatedStepFromOvershooting) {
   // less than its unsaturated one does (below), far from a wound-up integrator.
   CascadedPidOptions textbook = o;
   textbook.integral_on_model_error = false;
-  CascadedPid classic(textbook, p, kPeriodS);
+  CascadedPid classic = MakePid(textbook, p, kPeriodS);
   const Trace t_classic = Simulate(classic, p, State::Zero(), Axis(0, step), 4.0);
   EXPECT_LT(Figures(t_classic, 0, step, 0.02).overshoot, 0.08);  // measured 4.3%
 }
@@ -233,7 +249,7 @@ TEST(CascadedPid, ModelErrorIntegralAvoidsTheTextbookOvershoot) {
   const QuadrotorParams p;
   CascadedPidOptions textbook;
   textbook.integral_on_model_error = false;
-  CascadedPid classic(textbook, p, kPeriodS), ours(CascadedPidOptions{}, p, kPeriodS);
+  CascadedPid classic = MakePid(textbook, p, kPeriodS), ours = MakePid(CascadedPidOptions{}, p, kPeriodS);
   const Trace t_classic = Simulate(classic, p, State::Zero(), Axis(0, 0.25), 5.0);
   const Trace t_ours = Simulate(ours, p, State::Zero(), Axis(0, 0.25), 5.0);
   const StepFigures f_classic = Figures(t_classic, 0, 0.25, 0.02);
@@ -252,7 +268,7 @@ TEST(CascadedPid, IntegralRemovesThrustScaleError) {
   const double scale = 0.97;
   CascadedPidOptions p_only;
   p_only.velocity_ki.setZero();
-  CascadedPid pid_p(p_only, p, kPeriodS);
+  CascadedPid pid_p = MakePid(p_only, p, kPeriodS);
   const Trace t_p = Simulate(pid_p, p, State::Zero(), Eigen::Vector3d::Zero(), 6.0, scale);
   const double expected_offset = -(1.0 - scale) * p.gravity_mps2 / (scale * p_only.velocity_kp[2]);  // -0.0506 m/s
   EXPECT_NEAR(t_p.x.back()[2], expected_offset, 0.02 * std::abs(expected_offset));
@@ -261,7 +277,7 @@ TEST(CascadedPid, IntegralRemovesThrustScaleError) {
     SCOPED_TRACE(model_error ? "integral on v_m - v" : "integral on v* - v");
     CascadedPidOptions o;
     o.integral_on_model_error = model_error;
-    CascadedPid pid(o, p, kPeriodS);
+    CascadedPid pid = MakePid(o, p, kPeriodS);
     const Trace t = Simulate(pid, p, State::Zero(), Eigen::Vector3d::Zero(), 6.0, scale);
     double worst = 0.0;
     for (const State& x : t.x) worst = std::max(worst, std::abs(x[2]));
@@ -282,7 +298,7 @@ TEST(CascadedPid, ToleratesInertiaAndMassMismatch) {
   truth.inertia_kgm2 = believed.inertia_kgm2.cwiseProduct(Eigen::Vector3d(1.15, 0.85, 1.10));
   for (int axis = 0; axis < 3; ++axis) {
     SCOPED_TRACE("axis " + std::to_string(axis));
-    CascadedPid pid(CascadedPidOptions{}, believed, kPeriodS);
+    CascadedPid pid = MakePid(CascadedPidOptions{}, believed, kPeriodS);
     const Trace trace = Simulate(pid, truth, State::Zero(), Axis(axis, 0.25), 5.0);
     const StepFigures f = Figures(trace, axis, 0.25, 0.02);
     EXPECT_LT(f.settle_s, 1.0);
@@ -300,7 +316,7 @@ TEST(CascadedPid, RecoversFromTiltedSpinningStart) {
   x0.head<3>() << 0.3, -0.2, 0.1;
   x0.segment<3>(3) << 0.25, -0.2, 0.4;
   x0.segment<3>(6) << 1.0, -0.5, 0.8;
-  CascadedPid pid(o, p, kPeriodS);
+  CascadedPid pid = MakePid(o, p, kPeriodS);
   const Trace trace = Simulate(pid, p, x0, Eigen::Vector3d::Zero(), 6.0);
   ExpectCommandsInBounds(trace, o, p);
   const State& x_end = trace.x.back();
@@ -315,7 +331,7 @@ TEST(CascadedPid, YawErrorIsWrapped) {
   State a = State::Zero(), b = State::Zero();
   a[5] = -0.1;
   b[5] = 2.0 * std::numbers::pi - 0.1;
-  CascadedPid pid_a(CascadedPidOptions{}, p, kPeriodS), pid_b(CascadedPidOptions{}, p, kPeriodS);
+  CascadedPid pid_a = MakePid(CascadedPidOptions{}, p, kPeriodS), pid_b = MakePid(CascadedPidOptions{}, p, kPeriodS);
   const Eigen::Vector4d ua = pid_a.Update(a, State::Zero());
   const Eigen::Vector4d ub = pid_b.Update(b, State::Zero());
   EXPECT_GT(ua[2], 0.0);
@@ -329,12 +345,12 @@ TEST(CascadedPid, ResetRestoresFreshBehaviour) {
   CascadedPidOptions o;
   o.rate_ki = {2.0, 2.0, 1.0};
   o.rate_kd = {0.05, 0.05, 0.0};
-  CascadedPid used(o, p, kPeriodS);
+  CascadedPid used = MakePid(o, p, kPeriodS);
   const Trace history = Simulate(used, p, State::Zero(), {0.5, -0.3, 0.2}, 2.0, 0.97);
   ASSERT_GT(used.velocity_integral().norm(), 0.1);
   used.Reset();
   EXPECT_EQ(used.velocity_integral(), Eigen::Vector3d::Zero());
-  CascadedPid fresh(o, p, kPeriodS);
+  CascadedPid fresh = MakePid(o, p, kPeriodS);
   const State x = history.x.back();
   State x_ref = State::Zero();
   x_ref.head<3>() << -0.2, 0.1, 0.0;
@@ -373,16 +389,19 @@ TEST(CascadedPid, ValidateNamesTheBadField) {
             "pid.yaw_torque_limit_nm: must be > 0 and finite, got -0.2");
 }
 
-// The constructor refuses what Validate() cannot see alone: the period, the
-// believed model, an unstable discrete rate loop, a minimum thrust above hover.
-TEST(CascadedPid, ConstructorRejectsInconsistentSetup) {
+// Validate(believed, h) and Create refuse what Validate() cannot see alone:
+// the period, the believed model, an unstable discrete rate loop, a minimum
+// thrust above hover. The scenario reader runs the same Validate, so a
+// scenario with such gains fails at load, not when the vehicle is built.
+TEST(CascadedPid, CreateRejectsInconsistentSetup) {
+  // Create's message; for a valid believed model, Validate(believed, h) must say the same.
   auto error = [](const CascadedPidOptions& o, const QuadrotorParams& p, double h) -> std::string {
-    try {
-      CascadedPid pid(o, p, h);
-    } catch (const std::invalid_argument& e) {
-      return e.what();
+    const Result<std::unique_ptr<CascadedPid>> pid = CascadedPid::Create(o, p, h);
+    const std::string text = pid ? std::string("accepted") : pid.error().message;
+    if (p.Validate()) {
+      EXPECT_EQ(ErrorText(o.Validate(p, h), "accepted"), text);
     }
-    return "accepted";
+    return text;
   };
   const QuadrotorParams p;
   EXPECT_EQ(error(CascadedPidOptions{}, p, kPeriodS), "accepted");
@@ -393,10 +412,16 @@ TEST(CascadedPid, ConstructorRejectsInconsistentSetup) {
   CascadedPidOptions fast;
   fast.rate_kp[0] = 100.0;
   EXPECT_EQ(error(fast, p, kPeriodS),
-            "pid.rate_kp[0]: must be < 1 / control_period_s (discrete rate loop unstable), got 100");
+            "pid.rate_kp[0]: must be < 1 / control_period_s = 100 (the discrete rate loop is unstable otherwise), "
+            "got 100");
+  fast.rate_kp[0] = 99.0;  // just inside: pole 1 - 0.99 = 0.01
+  EXPECT_EQ(error(fast, p, kPeriodS), "accepted");
   CascadedPidOptions heavy;
-  heavy.min_thrust_n = 20.0;
-  EXPECT_EQ(error(heavy, p, kPeriodS), "pid.min_thrust_n: must be below the hover thrust m g, got 20");
+  heavy.min_thrust_n = p.HoverThrustN();  // the bound itself is refused
+  EXPECT_EQ(error(heavy, p, kPeriodS), "pid.min_thrust_n: must be below the believed hover thrust m g = " +
+                                           ToText(p.HoverThrustN()) + ", got " + ToText(p.HoverThrustN()));
+  heavy.min_thrust_n = 0.99 * p.HoverThrustN();
+  EXPECT_EQ(error(heavy, p, kPeriodS), "accepted");
   CascadedPidOptions bad_gain;
   bad_gain.velocity_ki[2] = -1.0;
   EXPECT_EQ(error(bad_gain, p, kPeriodS), "pid.velocity_ki[2]: must be >= 0 and finite, got -1");

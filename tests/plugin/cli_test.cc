@@ -146,7 +146,7 @@ TEST(PluginCli, ServerRefusesToStartWithABadPluginDir) {
     EXPECT_FALSE(server.started());
     EXPECT_EQ(server.exit_code(), 2);
     EXPECT_EQ(server.stderr_text(), "error: --plugin-dir: " + (plugins / "b_abi_999.so").string() +
-                                        ": plugin ABI version 999, this servobench speaks 2; rebuild the plugin "
+                                        ": plugin ABI version 999, this servobench speaks 3; rebuild the plugin "
                                         "against this servobench's headers\n");
   }
   ServerProcess missing({"--plugin-dir", (dir / "nowhere").string(), "--data-dir", (dir / "data").string()});
@@ -236,7 +236,7 @@ TEST(PluginCli, PluginOfAnotherAbiVersion) {
   const fs::path lib = TestPlugin("test_plugin_abi_999");
   ExpectStderr(Servobench(RunArgs(lib, ExampleScenario())),
                "error: --plugin: " + lib.string() +
-                   ": plugin ABI version 999, this servobench speaks 2; rebuild the plugin against this servobench's "
+                   ": plugin ABI version 999, this servobench speaks 3; rebuild the plugin against this servobench's "
                    "headers");
 }
 

@@ -5,7 +5,9 @@
 // each later step against its textbook meaning (signs, limits, wrapping).
 #include <cmath>
 #include <cstdio>
+#include <memory>
 #include <random>
+#include <stdexcept>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -45,7 +47,9 @@ ctl::Twist ReferenceTwist(const std::vector<ibvs_pd::Point>& points, double gain
   options.depth = ctl::DepthMode::kCurrent;
   options.min_features = 4;
   options.max_features = 64;
-  ctl::IbvsLaw law(options);
+  servobench::Result<std::unique_ptr<ctl::IbvsLaw>> created = ctl::IbvsLaw::Create(options);
+  if (!created) throw std::runtime_error(created.error().message);
+  ctl::IbvsLaw& law = **created;
   std::vector<ctl::FeatureMeasurement> measured;
   std::vector<ctl::FeatureGoal> goal;
   for (const ibvs_pd::Point& p : points) {

@@ -196,7 +196,7 @@ TEST(PluginLoader, SharedLibraryWithoutTheEntryPoints) {
 TEST(PluginLoader, WrongAbiVersion) {
   ctl::ControllerRegistry registry;
   const fs::path lib = TestPlugin("test_plugin_abi_999");
-  EXPECT_EQ(LoadError(lib, registry), lib.string() + ": plugin ABI version 999, this servobench speaks 2; rebuild the "
+  EXPECT_EQ(LoadError(lib, registry), lib.string() + ": plugin ABI version 999, this servobench speaks 3; rebuild the "
                                                      "plugin against this servobench's headers");
   EXPECT_TRUE(registry.Names().empty());
 }
@@ -288,7 +288,7 @@ TEST(PluginLoader, DirectoryErrorsNameTheFile) {
   const Result<std::vector<LoadedPlugin>> loaded = LoadPluginDir(dir, registry);
   ASSERT_FALSE(loaded.ok());
   EXPECT_EQ(loaded.error().message, (dir / "b_abi.so").string() +
-                                        ": plugin ABI version 999, this servobench speaks 2; rebuild the plugin "
+                                        ": plugin ABI version 999, this servobench speaks 3; rebuild the plugin "
                                         "against this servobench's headers");
   EXPECT_NE(registry.Find("test_hover"), nullptr) << "the plugin before the failing one stays loaded";
 

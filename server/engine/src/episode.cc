@@ -169,7 +169,9 @@ std::int64_t SetUpVehicle(VehicleRun& v, const Scenario& scenario, int i, std::u
       v.render_seed = VehicleSeed(seed, spec.name, 2);
     }
     if (v.kinematic) {
-      v.kinematic_ibvs = std::make_unique<ctl::IbvsLaw>(spec.controller.options.ibvs);
+      Result<std::unique_ptr<ctl::IbvsLaw>> law = ctl::IbvsLaw::Create(spec.controller.options.ibvs);
+      if (!law) throw std::invalid_argument(law.error().message);
+      v.kinematic_ibvs = std::move(law).value();
       v.kinematic_state.p_W_m = spec.initial.p_W_m;
       v.kinematic_state.q_WB = spec.initial.q_WB;
     } else {

@@ -160,6 +160,20 @@ const std::initializer_list<Rename> kPidRenames = {
     {"rate_integral_limit_radps2", "rate_integral_limit_dps2", " (checked in rad/s^2)"},
 };
 
+// Whether the run builds a CascadedPid from controller.pid (so that its
+// checks across fields apply): the ibvs_pid law, the `pid` inner loop, or
+// the attitude_thrust command level, whose attitude and rate loops are the
+// PID's.
+bool FliesPid(const ControllerSpec& c) {
+  if (c.options.type == controllers::VisualServoType::kIbvsPid) return true;
+  std::optional<controllers::CommandLevel> level = c.remote_command;
+  if (c.type != controllers::kRemoteControllerType) {
+    const controllers::ControllerType* type = controllers::ControllerRegistry::Global().Find(c.type);
+    if (type != nullptr) level = type->level;
+  }
+  return level == controllers::CommandLevel::kAttitudeThrust;
+}
+
 // What the controller believes before controller.model overrides it: the truth.
 void BeliefFromTruth(VehicleSpec& v) {
   ControllerSpec& c = v.controller;
@@ -260,6 +274,11 @@ void ParseServoOptions(const MapReader& cm, const Context& ctx, VehicleSpec& v) 
   const std::vector<TargetSpec>& targets = *ctx.targets;
   ControllerSpec& c = v.controller;
   controllers::VisualServoOptions& o = c.options;
+  o.believed.mass_kg = c.model.mass_kg;
+  o.believed.inertia_kgm2 = c.model.inertia_kgm2;
+  o.believed.gravity_mps2 = ctx.world.gravity_mps2;
+  o.mount = c.model.mount;
+  o.control_period_s = ctx.world.control_period_s;
   if (cm.Has("ibvs")) ParseIbvs(cm.Get("ibvs"), cm.Path("ibvs"), o.ibvs);
   Check(o.ibvs.Validate(), "ibvs.", cm.Path("ibvs"),
         {{"gain_at_zero", "adaptive_gain.at_zero"},
@@ -287,6 +306,8 @@ void ParseServoOptions(const MapReader& cm, const Context& ctx, VehicleSpec& v) 
   if (cm.Has("pid")) ParsePid(cm.Get("pid"), cm.Path("pid"), o.pid, pid_given);
   DefaultLimitsFromBelief(c.model, g, pid_given, o.pid);
   Check(o.pid.Validate(), "pid.", cm.Path("pid"), kPidRenames);
+  if (v.kind == VehicleKind::kQuadrotor && FliesPid(c))
+    Check(o.pid.Validate(o.believed, o.control_period_s), "pid.", cm.Path("pid"), kPidRenames);
   if (cm.Has("offset_free")) {
     if (o.type != controllers::VisualServoType::kIbvsMpcOffsetFree)
       Fail(cm.Path("offset_free"), "only for type ibvs_mpc_offset_free");
@@ -295,11 +316,6 @@ void ParseServoOptions(const MapReader& cm, const Context& ctx, VehicleSpec& v) 
     of.Number("max_disturbance_mps2", o.offset_free.max_disturbance_mps2);
   }
   Check(o.offset_free.Validate(ctx.world.control_period_s), "offset_free.", cm.Path("offset_free"));
-  o.believed.mass_kg = c.model.mass_kg;
-  o.believed.inertia_kgm2 = c.model.inertia_kgm2;
-  o.believed.gravity_mps2 = ctx.world.gravity_mps2;
-  o.mount = c.model.mount;
-  o.control_period_s = ctx.world.control_period_s;
 }
 
 // controller.excitation: the identification multisine (controllers/excitation.h).

@@ -44,6 +44,7 @@
 // Limits: point features only; no visibility or joint-limit tasks.
 #pragma once
 
+#include <memory>
 #include <optional>
 #include <span>
 #include <string>
@@ -127,8 +128,8 @@ class LeastSquares6 {
 
 class IbvsLaw {
  public:
-  // Precondition: options.Validate() is ok (throws std::invalid_argument otherwise).
-  explicit IbvsLaw(const IbvsOptions& options);
+  // Fails with the message of options.Validate() when it does not pass.
+  static Result<std::unique_ptr<IbvsLaw>> Create(const IbvsOptions& options);
 
   // Precondition: measured.size() == goal.size() <= max_features (asserted in debug builds;
   // per-tick code does not throw).
@@ -141,6 +142,8 @@ class IbvsLaw {
   [[nodiscard]] double GainFor(double error_inf) const;
 
  private:
+  explicit IbvsLaw(const IbvsOptions& options) : options_(options) {}
+
   IbvsOptions options_;
   IbvsResult result_;
   LeastSquares6 least_squares_;  // fixed-size workspace: no heap in Compute()

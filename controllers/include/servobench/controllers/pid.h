@@ -65,6 +65,7 @@
 #pragma once
 
 #include <array>
+#include <memory>
 #include <optional>
 #include <string>
 
@@ -96,15 +97,21 @@ struct CascadedPidOptions {
   std::optional<std::array<double, 2>> torque_per_thrust_m;  // as in MpcOptions; nullopt: a_l / 4
   double yaw_torque_limit_nm = 0.2;
 
-  [[nodiscard]] Status Validate() const;  // "pid.field: reason, got value"
+  // Field by field: "pid.field: reason, got value".
+  [[nodiscard]] Status Validate() const;
+  // Validate() and the checks that need the vehicle and the loop rate, i.e.
+  // everything CascadedPid::Create requires: control_period_s > 0,
+  // rate_kp * control_period_s < 1 (the discrete rate loop is stable) and
+  // min_thrust_n below the believed hover thrust m g.
+  [[nodiscard]] Status Validate(const QuadrotorParams& believed, double control_period_s) const;
 };
 
 class CascadedPid {
  public:
-  // Throws std::invalid_argument on invalid options/params, control_period_s
-  // <= 0, rate_kp * control_period_s >= 1 (unstable discrete rate loop) or
-  // min_thrust_n >= m g.
-  CascadedPid(const CascadedPidOptions& options, const QuadrotorParams& believed, double control_period_s);
+  // Fails, with its message, when `believed.Validate()` or
+  // `options.Validate(believed, control_period_s)` does not pass.
+  static Result<std::unique_ptr<CascadedPid>> Create(const CascadedPidOptions& options, const QuadrotorParams& believed,
+                                                     double control_period_s);
 
   // One control period: state estimate x and reference x* (only the velocity
   // part of x* is tracked; attitude and rate references come from the cascade).
@@ -123,6 +130,7 @@ class CascadedPid {
   [[nodiscard]] const Eigen::Vector3d& velocity_integral() const { return velocity_integral_; }
 
  private:
+  CascadedPid(const CascadedPidOptions& options, const QuadrotorParams& believed, double control_period_s);
   // The pieces of Update() (pid.cc), in call order.
   void UpdateVelocityLoopState(const bool saturated[3], const Eigen::Vector3d& v, const Eigen::Vector3d& v_ref,
                                const Eigen::Vector3d& error, const Eigen::Vector3d& a_now);

@@ -53,7 +53,10 @@
 // a way a compiled plugin would notice. 2: Validate() and the output writers
 // return Status instead of std::optional<std::string> (same symbol names,
 // other return type: an old plugin calling one would misread the result).
-#define SERVOBENCH_PLUGIN_ABI_VERSION 2
+// 3: IbvsLaw and CascadedPid are built by Create(), which returns a Result;
+// their constructors are private and no longer throw (an old plugin would
+// call a constructor that skips the checks).
+#define SERVOBENCH_PLUGIN_ABI_VERSION 3
 
 namespace servobench::controllers {
 

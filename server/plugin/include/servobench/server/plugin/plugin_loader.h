@@ -7,7 +7,7 @@
 //   the file exists and is a regular file        "LIB.so: no such file"
 //   dlopen(RTLD_NOW | RTLD_LOCAL) succeeds        "LIB.so: cannot load as a shared library: <dlerror>"
 //   it exports servobench_plugin_abi_version      "LIB.so: not a servobench plugin: no symbol ..."
-//   the version is SERVOBENCH_PLUGIN_ABI_VERSION  "LIB.so: plugin ABI version 7, this servobench speaks 2; ..."
+//   the version is SERVOBENCH_PLUGIN_ABI_VERSION  "LIB.so: plugin ABI version 7, this servobench speaks 3; ..."
 //   its build signature equals the host's         "LIB.so: built with another compiler, library or flags ..."
 //   it exports servobench_plugin_register         "LIB.so: not a servobench plugin: no symbol ..."
 //   the registration succeeds and registers at least one type, none of
