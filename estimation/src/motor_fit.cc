@@ -113,8 +113,7 @@ double Ar1(const std::vector<double>& r) {
 }
 
 // The motor commands of each row (as Identify() chose them) and the fitted rows.
-std::optional<std::string> Load(const FlightLog& log, const IdentificationOptions& options, const IdentificationResult& base,
-                                MotorData& d) {
+Status Load(const FlightLog& log, const IdentificationOptions& options, const IdentificationResult& base, MotorData& d) {
   const auto& samples = log.samples;
   const Eigen::Matrix4d A_inv = Allocation(options.geometry).inverse();
   const double drag = base.at(ParameterId::kLinearDrag).value;
@@ -125,7 +124,7 @@ std::optional<std::string> Load(const FlightLog& log, const IdentificationOption
     if (base.actuator == ActuatorSignal::kRotorCommand) u = x.rotor_cmd_n;
     else if (base.actuator == ActuatorSignal::kMotorThrottle) u = x.motor_u;
     else u = A_inv * Eigen::Vector4d(x.tau_cmd_nm.x(), x.tau_cmd_nm.y(), x.tau_cmd_nm.z(), x.thrust_cmd_n);
-    if (!u.allFinite()) return "flight log: row " + std::to_string(k) + ": actuator command not finite";
+    if (!u.allFinite()) return Error("flight log: row " + std::to_string(k) + ": actuator command not finite");
     d.t.push_back(x.t_s);
     for (int i = 0; i < 4; ++i) d.u[static_cast<std::size_t>(i)].push_back(u[i]);
     const bool fitted = x.t_s >= samples.front().t_s + options.burn_in_s &&
@@ -139,9 +138,9 @@ std::optional<std::string> Load(const FlightLog& log, const IdentificationOption
     d.f_z.push_back(x.specific_force_B_mps2.z() + drag_z);
     u_sum += u.sum() / 4.0;
   }
-  if (d.rows.size() < 50) return "motor fit: fewer than 50 fitted rows";
+  if (d.rows.size() < 50) return Error("motor fit: fewer than 50 fitted rows");
   d.u0 = u_sum / static_cast<double>(d.rows.size());
-  return std::nullopt;
+  return {};
 }
 
 }  // namespace
@@ -274,8 +273,8 @@ MotorFitResult FitMotor(const FlightLog& log, const IdentificationOptions& optio
   MotorData d;
   d.lag = motor.lag;
   d.mass_kg = options.mass_kg;
-  if (auto err = Load(log, options, base, d)) {
-    result.message = *err;
+  if (Status loaded = Load(log, options, base, d); !loaded) {
+    result.message = loaded.error().message;
     return result;
   }
   MotorState s;

@@ -64,7 +64,7 @@ void NoData(std::string& s, const std::string& message) {
 }
 
 
-std::string RunGnuplotScript(const fs::path& script_file) {
+Status RunGnuplotScript(const fs::path& script_file) {
   fs::path err_file = script_file;
   err_file.replace_extension(".err");
   std::error_code ec;
@@ -93,7 +93,7 @@ std::string RunGnuplotScript(const fs::path& script_file) {
   fs::remove(err_file, ec);
   fs::remove(script_file, ec);
   if (spawn_rc != 0) {
-    return "plots: cannot run gnuplot: " + std::string(std::strerror(spawn_rc)) + "; install gnuplot-nox";
+    return Error("plots: cannot run gnuplot: " + std::string(std::strerror(spawn_rc)) + "; install gnuplot-nox");
   }
   const bool exited_ok = status != -1 && WIFEXITED(status) && WEXITSTATUS(status) == 0;
   if (exited_ok) return {};
@@ -113,7 +113,7 @@ std::string RunGnuplotScript(const fs::path& script_file) {
   if (status != -1 && WIFEXITED(status)) msg += " (exit " + std::to_string(WEXITSTATUS(status)) + ")";
   if (status != -1 && WIFEXITED(status) && WEXITSTATUS(status) == 127) msg += "; install gnuplot-nox";
   if (!err_text.empty()) msg += ": " + err_text;
-  return msg;
+  return Error(msg);
 }
 
 

@@ -5,6 +5,8 @@
 #include <filesystem>
 #include <string>
 
+#include "servobench/common/result.h"
+
 namespace servobench::server::internal {
 
 // True when an executable `gnuplot` is on PATH.
@@ -23,10 +25,10 @@ void NoData(std::string& s, const std::string& message);
 
 // Runs `gnuplot script_file` with stdin and stdout on /dev/null and stderr
 // captured in a temporary file beside the script; deletes both files.
-// Returns "" when gnuplot exits 0, else a message starting "plots: " with
-// the exit status and gnuplot's own error lines (echoed commands and caret
-// lines dropped, at most 600 characters), and "install gnuplot-nox" when it
-// cannot be started.
-[[nodiscard]] std::string RunGnuplotScript(const std::filesystem::path& script_file);
+// Succeeds when gnuplot exits 0, else fails with a message starting
+// "plots: " with the exit status and gnuplot's own error lines (echoed
+// commands and caret lines dropped, at most 600 characters), and "install
+// gnuplot-nox" when it cannot be started.
+[[nodiscard]] Status RunGnuplotScript(const std::filesystem::path& script_file);
 
 }  // namespace servobench::server::internal

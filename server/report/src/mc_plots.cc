@@ -161,7 +161,7 @@ Status WriteMonteCarloPlots(const MonteCarloSummary& summary,
       return Error("plots: cannot write '" + script_file.string() + "'");
     }
   }
-  if (std::string err = internal::RunGnuplotScript(script_file); !err.empty()) return Error(err);
+  if (Status e = internal::RunGnuplotScript(script_file); !e) return e;
   for (const fs::path& p : files) {
     if (!fs::exists(p, ec) || fs::file_size(p, ec) == 0) return Error("plots: gnuplot did not write '" + p.string() + "'");
   }

@@ -422,15 +422,15 @@ std::string VehicleScript(const VehicleRecording& v, const VehicleMetrics* vm, c
 // gnuplot runs on it (internal::RunGnuplotScript, which deletes it).
 // Not a pipe: gnuplot reads a piped stdin one byte per read() (measured:
 // 304 k syscalls for a 304 kB script, 4x slower than the same script as a file).
-std::string RunGnuplot(const EpisodeRecording& rec, const RunMetrics& metrics, const fs::path& dir, std::size_t begin,
-                       std::size_t end, int worker) {
+Status RunGnuplot(const EpisodeRecording& rec, const RunMetrics& metrics, const fs::path& dir, std::size_t begin,
+                  std::size_t end, int worker) {
   const std::string stem = ".servobench_plots_" + std::to_string(::getpid()) + "_" + std::to_string(worker);
   const fs::path script_file = dir / (stem + ".gp");
   std::error_code ec;
   bool write_failed = false;
   {
     std::FILE* f = std::fopen(script_file.c_str(), "wb");
-    if (f == nullptr) return "plots: cannot write '" + script_file.string() + "'";
+    if (f == nullptr) return Error("plots: cannot write '" + script_file.string() + "'");
     for (std::size_t i = begin; i < end && !write_failed; ++i) {
       const VehicleRecording& v = rec.vehicles[i];
       const std::string script = VehicleScript(v, MetricsFor(metrics, i, v.name), FilesFor(dir, v));
@@ -440,9 +440,8 @@ std::string RunGnuplot(const EpisodeRecording& rec, const RunMetrics& metrics, c
   }
   if (write_failed) {
     fs::remove(script_file, ec);
-    return "plots: cannot write '" + script_file.string() + "'";
+    return Error("plots: cannot write '" + script_file.string() + "'");
   }
-
   return internal::RunGnuplotScript(script_file);
 }
 
@@ -468,7 +467,7 @@ Status WritePlots(const EpisodeRecording& recording, const RunMetrics& metrics,
   if (n == 0) return {};
   const unsigned hw = std::max(1u, std::thread::hardware_concurrency());
   const std::size_t workers = std::min<std::size_t>({n, static_cast<std::size_t>(kMaxProcesses), hw});
-  std::vector<std::string> errors(workers);
+  std::vector<Status> errors(workers);
   {
     std::vector<std::thread> threads;
     threads.reserve(workers);
@@ -480,8 +479,8 @@ Status WritePlots(const EpisodeRecording& recording, const RunMetrics& metrics,
     }
     for (std::thread& t : threads) t.join();
   }
-  for (const std::string& e : errors) {
-    if (!e.empty()) return Error(e);
+  for (const Status& e : errors) {
+    if (!e) return e;
   }
   for (const VehicleRecording& v : recording.vehicles) {
     const PlotFiles f = FilesFor(dir, v);

@@ -67,11 +67,11 @@ Status RemoteLink::Exchange(std::span<const Vehicle> vehicles,
   return {};
 }
 
-std::optional<std::string> RemoteLink::Deliver(protocol::CommandRequest command) {
+Status RemoteLink::Deliver(protocol::CommandRequest command) {
   std::string error;
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    if (failure_) return "command: the lockstep of job '" + job_id_ + "' has ended: " + failure_->message;
+    if (failure_) return Error("command: the lockstep of job '" + job_id_ + "' has ended: " + failure_->message);
     if (!waiting_ || answered_) {
       error = "command.tick: no observe of job '" + job_id_ + "' is waiting for a command (tick " +
               std::to_string(tick_) + " was answered), got tick " + std::to_string(command.tick);
@@ -92,8 +92,8 @@ std::optional<std::string> RemoteLink::Deliver(protocol::CommandRequest command)
     if (!error.empty()) failure_ = Error(error, Failure::kError);
   }
   cv_.notify_one();
-  if (error.empty()) return std::nullopt;
-  return error;
+  if (error.empty()) return {};
+  return Error(error);
 }
 
 void RemoteLink::Fail(Failure code, const std::string& message) {

@@ -45,11 +45,11 @@ class RemoteLink final : public RemoteControllers {
   Status Exchange(std::span<const Vehicle> vehicles, std::span<const controllers::Observation* const> observations,
                   std::span<controllers::Command> commands) override;
 
-  // I/O thread: a well-formed command of the controller connection. Returns
-  // the error to send back when it does not fit the observe it answers
+  // I/O thread: a well-formed command of the controller connection. Fails
+  // with the error to send back when it does not fit the observe it answers
   // (trial, tick, count, or no observe waiting); the lockstep then fails
   // with controller_error and that message.
-  std::optional<std::string> Deliver(protocol::CommandRequest command);
+  Status Deliver(protocol::CommandRequest command);
   // Any thread: ends the lockstep with `code` (first failure wins).
   void Fail(Failure code, const std::string& message);
   // Any thread: the cancel flag was set; a waiting Exchange returns.

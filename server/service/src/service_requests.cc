@@ -95,8 +95,8 @@ void Service::Impl::HandleCommand(const std::shared_ptr<Session>& s, const json&
                              "'"));
     return;
   }
-  if (const auto refused = job->link->Deliver(std::move(command))) {
-    s->Send(proto::Error(id, proto::ErrorCode::kBadField, *refused));
+  if (const Status delivered = job->link->Deliver(std::move(command)); !delivered) {
+    s->Send(proto::Error(id, proto::ErrorCode::kBadField, delivered.error().message));
   }
 }
 
