@@ -232,6 +232,17 @@ void AddBoxRows(LtvQp& qp, double u_box, double z_box, bool soft_states) {
   }
 }
 
+// A random problem with soft state boxes and hard input boxes, tight enough
+// that rows are active: the problem of the warm-start tests.
+LtvQp SoftBoxProblem(int trial, std::mt19937& rng) {
+  LtvQpOptions options;
+  options.soft_weight = 5.0;
+  LtvQp qp(kNz, kN, 400, WithStructure(options, kDrivenStates[trial % 3]));
+  RandomProblem(qp, rng);
+  AddBoxRows(qp, 0.8, 0.8, true);
+  return qp;
+}
+
 TEST(LtvQp, HardRowsSatisfyDenseKkt) {
   std::mt19937 rng(2);
   int with_active = 0;
@@ -321,11 +332,7 @@ TEST(LtvQp, WarmStartKeepsTheSolution) {
   std::uniform_int_distribution<int> flag(0, 3);
   int fewer = 0, with_warm_set = 0;
   for (int trial = 0; trial < 24; ++trial) {
-    LtvQpOptions options;
-    options.soft_weight = 5.0;
-    LtvQp qp(kNz, kN, 400, WithStructure(options, kDrivenStates[trial % 3]));
-    RandomProblem(qp, rng);
-    AddBoxRows(qp, 0.8, 0.8, true);
+    LtvQp qp = SoftBoxProblem(trial, rng);
     const LtvSolution& cold = qp.Solve();
     ASSERT_EQ(cold.status, LtvSolution::Status::kSolved);
     const int cold_iterations = cold.iterations;
@@ -365,11 +372,7 @@ TEST(LtvQp, WarmStartDropsOnlyTheWrongRows) {
   int no_step = 0, steps = 0;
   for (int trial = 0; trial < 24; ++trial) {
     SCOPED_TRACE(trial);
-    LtvQpOptions options;
-    options.soft_weight = 5.0;
-    LtvQp qp(kNz, kN, 400, WithStructure(options, kDrivenStates[trial % 3]));
-    RandomProblem(qp, rng);
-    AddBoxRows(qp, 0.8, 0.8, true);
+    LtvQp qp = SoftBoxProblem(trial, rng);
     const LtvSolution& cold = qp.Solve();
     ASSERT_EQ(cold.status, LtvSolution::Status::kSolved);
     const Eigen::VectorXd reference = Inputs(cold);
