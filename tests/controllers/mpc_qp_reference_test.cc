@@ -8,6 +8,7 @@
 #include "reference_qp.h"
 #include "servobench/controllers/mpc_qp.h"
 #include "result_value.h"
+#include "sanitized.h"
 
 namespace servobench::controllers {
 namespace {
@@ -15,6 +16,11 @@ namespace {
 using testing::ReferenceQpProblem;
 using testing::ReferenceQpSolution;
 using testing::SolveReferenceQp;
+
+// Instances per test: the full set in Release; a quarter of it under
+// AddressSanitizer, where every Ipopt solve costs about 7 times as much and
+// the point is the memory checks of the same code paths.
+constexpr int Instances(int full) { return testing::kSanitized ? full / 4 : full; }
 
 struct Instance {
   State x0;
@@ -94,11 +100,11 @@ TEST(MpcQpReference, RiccatiTerminalAgreesWithIpoptOnRandomConstrainedInstances)
     auto qp = Make(N, TerminalConstraint::kRiccati, &params);
     MpcWorkspace ws(*qp);
     std::mt19937_64 rng(100 + N);
-    for (int i = 0; i < 80; ++i) CompareOne(*qp, params, RandomInstance(rng, N, 1.5, i % 2 == 1), ws, &tally);
+    for (int i = 0; i < Instances(80); ++i) CompareOne(*qp, params, RandomInstance(rng, N, 1.5, i % 2 == 1), ws, &tally);
   }
-  EXPECT_EQ(tally.compared, 240);
+  EXPECT_EQ(tally.compared, 3 * Instances(80));
   EXPECT_EQ(tally.reference_failed, 0);
-  EXPECT_GE(tally.constrained, 200) << "instances must exercise the constraints";
+  EXPECT_GE(6 * tally.constrained, 5 * tally.compared) << "instances must exercise the constraints";
   std::printf("riccati: %d compared, %d constrained, max |du - du_ipopt| = %.2e\n", tally.compared, tally.constrained,
               tally.max_du_error);
 }
@@ -110,8 +116,9 @@ TEST(MpcQpReference, SoftTerminalAgreesWithIpopt) {
   auto qp = Make(10, TerminalConstraint::kSoft, &params);
   MpcWorkspace ws(*qp);
   std::mt19937_64 rng(5);
-  for (int i = 0; i < 60; ++i) CompareOne(*qp, params, RandomInstance(rng, 10, i % 3 == 0 ? 0.01 : 0.8, false), ws, &tally);
-  EXPECT_EQ(tally.compared, 60);
+  for (int i = 0; i < Instances(60); ++i)
+    CompareOne(*qp, params, RandomInstance(rng, 10, i % 3 == 0 ? 0.01 : 0.8, false), ws, &tally);
+  EXPECT_EQ(tally.compared, Instances(60));
   EXPECT_EQ(tally.reference_failed, 0);
   std::printf("soft: %d compared, max |du - du_ipopt| = %.2e\n", tally.compared, tally.max_du_error);
 }
@@ -124,13 +131,13 @@ TEST(MpcQpReference, EqualityTerminalVerdictAndSolutionAgreeWithIpopt) {
   auto qp = Make(10, TerminalConstraint::kEquality, &params);
   MpcWorkspace ws(*qp);
   std::mt19937_64 rng(11);
-  for (int i = 0; i < 60; ++i) {
+  for (int i = 0; i < Instances(60); ++i) {
     const double scale = i % 2 == 0 ? 0.003 : 0.2;
     CompareOne(*qp, params, RandomInstance(rng, 10, scale, false), ws, &tally);
   }
   EXPECT_LE(tally.reference_failed, 3);
-  EXPECT_GT(tally.infeasible, 10);
-  EXPECT_LT(tally.infeasible, 60);
+  EXPECT_GT(6 * tally.infeasible, tally.compared);
+  EXPECT_LT(tally.infeasible, tally.compared);
   std::printf("equality: %d compared, %d infeasible, max |du - du_ipopt| = %.2e\n", tally.compared, tally.infeasible,
               tally.max_du_error);
 }

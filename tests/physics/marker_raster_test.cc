@@ -18,26 +18,16 @@
 #include "servobench/physics/marker_camera.h"
 #include "servobench/physics/target.h"
 #include "random_wall.h"
+#include "sanitized.h"
 
 namespace servobench::physics {
 namespace {
 
-// Under AddressSanitizer (GCC defines __SANITIZE_ADDRESS__, clang has the
-// feature test) the textured-wall comparisons render fewer full frames: the
-// same code paths (every variant, the ROI of every view, the wall's border and
-// its back in full frames) at about a third of the cost; the Release tree
-// runs the full set.
-#if defined(__SANITIZE_ADDRESS__)
-constexpr bool kSanitized = true;
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-constexpr bool kSanitized = true;
-#else
-constexpr bool kSanitized = false;
-#endif
-#else
-constexpr bool kSanitized = false;
-#endif
+// Under AddressSanitizer the textured-wall comparisons render fewer full
+// frames: the same code paths (every variant, the ROI of every view, the
+// wall's border and its back in full frames) at about a third of the cost;
+// the Release tree runs the full set.
+using servobench::testing::kSanitized;
 
 struct View {
   std::string name;
