@@ -305,9 +305,10 @@ void ParseServoOptions(const MapReader& cm, const Context& ctx, VehicleSpec& v) 
              Str(o.mpc.min_thrust_n));
   if (cm.Has("pid")) ParsePid(cm.Get("pid"), cm.Path("pid"), o.pid, pid_given);
   DefaultLimitsFromBelief(c.model, g, pid_given, o.pid);
-  Check(o.pid.Validate(), "pid.", cm.Path("pid"), kPidRenames);
-  if (v.kind == VehicleKind::kQuadrotor && FliesPid(c))
-    Check(o.pid.Validate(o.believed, o.control_period_s), "pid.", cm.Path("pid"), kPidRenames);
+  // Validate(believed, h) is Validate() plus the checks across fields.
+  const bool flies_pid = v.kind == VehicleKind::kQuadrotor && FliesPid(c);
+  Check(flies_pid ? o.pid.Validate(o.believed, o.control_period_s) : o.pid.Validate(), "pid.", cm.Path("pid"),
+        kPidRenames);
   if (cm.Has("offset_free")) {
     if (o.type != controllers::VisualServoType::kIbvsMpcOffsetFree)
       Fail(cm.Path("offset_free"), "only for type ibvs_mpc_offset_free");
