@@ -1,7 +1,10 @@
 // MarkerRenderer::RenderSheet and Expose: the fast renderer. It computes the
 // same images as the reference (RenderSheetReference, ExposeReference in
 // marker_renderer.cc; test tests/physics/marker_raster_test.cc) with less
-// work:
+// work. An edge pixel gets its exact area coverage (AreaReflectance; the
+// reference computes the same areas another way, so the two agree to the
+// rounding, not bit for bit); the shortcuts below decide which pixels are
+// uniform exactly as the reference does:
 //
 // - Tiles. The pixel corners are grouped in tiles of kTile x kTile pixels.
 //   For a pinhole camera, image -> target plane is a projective map: where
@@ -17,11 +20,10 @@
 //   exactly as the reference does. Other tiles compute every corner's hit as
 //   the reference does.
 // - Per pose and pixel, the same test on the pixel's own corners: with motion
-//   blur, a sample of a pose whose four pixel corners lie in one piece is not
-//   intersected (its hit is known); nor is a sample of a pixel whose corners
-//   lie in a rectangle of marker cells of one colour (an edge between two
-//   black or two white cells: the reference integrates it, but every sample
-//   has the same reflectance, added in the same order).
+//   blur, a pose whose four pixel corners lie in one piece takes that piece's
+//   reflectance; so does a pixel whose corners lie in a rectangle of marker
+//   cells of one colour (an edge between two black or two white cells: the
+//   reference integrates it, and gets that colour to the rounding).
 // - Rays of a pinhole camera from per-column and per-row tables (the same
 //   arithmetic as the reference, computed once per frame).
 // - Uniform tiles (one piece in every pose, no forced pixel) are filled per
@@ -30,14 +32,16 @@
 //   its order; SSE2 sqrt and division round as the scalar ones do), a
 //   rounding that equals std::lround on [0, 2^31).
 // - A textured wall (RenderParams::background) is no piece: its tiles have
-//   every corner classified and its pixels are integrated as the reference
-//   does; the half-planes beyond an untiled texture are pieces.
+//   every corner classified and its pixels are integrated with the reference's
+//   N-rooks samples (the texture varies inside a pixel); the half-planes
+//   beyond an untiled texture are pieces.
 // Distorted cameras: the pixel -> ray map is the table interpolation, not
 // projective, so no tile shortcut (every corner is computed, as before).
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <numeric>
+#include <optional>
 #include <vector>
 
 #include "servobench/physics/marker_camera.h"
@@ -193,11 +197,114 @@ struct RayGrid {
   }
 };
 
+// Exact-area coverage of an edge pixel. Inside one pixel, image -> plane is
+// taken as the projective map through the rays at the pixel's four corners
+// (exact for a pinhole camera; for a distorted one it replaces the bilinear
+// ray table inside the pixel). In the pixel's own coordinates (s, t) in
+// [0, 1]^2 it is (s, t, 1) -> (X, Y, W), the plane point (X / W, Y / W), so a
+// side x >= x0 of an axis-aligned rectangle of the plane is the half-plane
+// X - x0 W >= 0, a straight line in (s, t): the covered part of the pixel is
+// the unit square clipped by four lines, its area the shoelace formula.
+
+// Heckbert's square-to-quad map: (s, t, 1) -> homogeneous normalised ray, with
+// (0,0), (1,0), (1,1), (0,1) -> q[0], q[1], q[2], q[3].
+Eigen::Matrix3d SquareToQuad(const std::array<Eigen::Vector2d, 4>& q) {
+  const Eigen::Vector2d sum = q[0] - q[1] + q[2] - q[3];
+  const Eigen::Vector2d d1 = q[1] - q[2];
+  const Eigen::Vector2d d2 = q[3] - q[2];
+  const double den = d1.x() * d2.y() - d2.x() * d1.y();
+  const double g = (sum.x() * d2.y() - d2.x() * sum.y()) / den;
+  const double h = (d1.x() * sum.y() - sum.x() * d1.y()) / den;
+  Eigen::Matrix3d m;
+  m << q[1].x() - q[0].x() + g * q[1].x(), q[3].x() - q[0].x() + h * q[3].x(), q[0].x(),
+      q[1].y() - q[0].y() + g * q[1].y(), q[3].y() - q[0].y() + h * q[3].y(), q[0].y(), g, h, 1.0;
+  return m;
+}
+
+// Homogeneous ray (camera frame) -> (X, Y, W) of its plane point, W = 1 / lambda
+// (positive where the ray meets the plane in front). Null when the camera centre is in the plane.
+std::optional<Eigen::Matrix3d> RayToPlane(const PoseTC& p) {
+  const double z = p.p_TC_m.z();
+  if (z == 0.0) return std::nullopt;
+  const Eigen::RowVector3d r2 = p.R_TC.row(2);
+  Eigen::Matrix3d m;
+  m.row(0) = p.R_TC.row(0) - (p.p_TC_m.x() / z) * r2;
+  m.row(1) = p.R_TC.row(1) - (p.p_TC_m.y() / z) * r2;
+  m.row(2) = -r2 / z;
+  return m;
+}
+
+// The area of the pixel (map `m`) whose plane point lies in [x0, x1] x [y0, y1].
+double RectangleArea(const Eigen::Matrix3d& m, double x0, double x1, double y0, double y1) {
+  internal::ConvexPolygon p = internal::UnitSquare();
+  p = internal::ClipByHalfPlane(p, (m.row(0) - x0 * m.row(2)).transpose());
+  p = internal::ClipByHalfPlane(p, (x1 * m.row(2) - m.row(0)).transpose());
+  p = internal::ClipByHalfPlane(p, (m.row(1) - y0 * m.row(2)).transpose());
+  p = internal::ClipByHalfPlane(p, (y1 * m.row(2) - m.row(1)).transpose());
+  return internal::SignedArea(p);
+}
+
+// The pixel's mean reflectance in one pose from the areas of the sheet and of
+// the black cells it overlaps (the cells within the bounding box of its
+// corners' plane points); nullopt when a corner's ray misses the plane in front.
+std::optional<double> AreaReflectance(const SheetSampler& s, const PoseTC& p, const Eigen::Matrix3d& ray_to_plane,
+                                      const std::array<Eigen::Vector2d, 4>& corner_rays) {
+  const Eigen::Matrix3d m = ray_to_plane * SquareToQuad(corner_rays);
+  double x_lo = std::numeric_limits<double>::infinity();
+  double x_hi = -x_lo;
+  double y_lo = x_lo;
+  double y_hi = -x_lo;
+  for (const Eigen::Vector3d& c : {Eigen::Vector3d(0, 0, 1), Eigen::Vector3d(1, 0, 1), Eigen::Vector3d(1, 1, 1),
+                                   Eigen::Vector3d(0, 1, 1)}) {
+    const Eigen::Vector3d q = m * c;
+    if (!(q.z() > 0.0)) return std::nullopt;
+    x_lo = std::min(x_lo, q.x() / q.z());
+    x_hi = std::max(x_hi, q.x() / q.z());
+    y_lo = std::min(y_lo, q.y() / q.z());
+    y_hi = std::max(y_hi, q.y() / q.z());
+  }
+  const double sh = s.sheet_half;
+  const double sheet = RectangleArea(m, -sh, sh, -sh, sh);
+  double black = 0.0;
+  const double h = s.half;
+  if (p.p_TC_m.z() > 0.0 && sheet > 0.0 && x_hi > -h && x_lo < h && y_hi > -h && y_lo < h) {
+    const int last = s.tex.cells - 1;
+    const int c0 = std::clamp(static_cast<int>(std::floor((x_lo + h) / s.cell_m)), 0, last);
+    const int c1 = std::clamp(static_cast<int>(std::floor((x_hi + h) / s.cell_m)), 0, last);
+    const int r0 = std::clamp(static_cast<int>(std::floor((h - y_hi) / s.cell_m)), 0, last);
+    const int r1 = std::clamp(static_cast<int>(std::floor((h - y_lo) / s.cell_m)), 0, last);
+    for (int r = r0; r <= r1; ++r) {
+      for (int c = c0; c <= c1; ++c) {
+        if (s.tex.white[static_cast<std::size_t>(r * s.tex.cells + c)]) continue;
+        black += RectangleArea(m, -h + c * s.cell_m, -h + (c + 1) * s.cell_m, h - (r + 1) * s.cell_m, h - r * s.cell_m);
+      }
+    }
+  }
+  // Weighted so that a pixel wholly in one piece gets that piece's reflectance exactly.
+  return s.ph.background_level * (1.0 - sheet) + s.ph.white_level * (sheet - black) + s.ph.black_level * black;
+}
+
+// The mean reflectance of pixel (rx, ry) in one pose, not uniform in it: its
+// exact area coverage, or the mean over the N-rooks samples where a corner
+// hits the textured wall (or, with a wall, the plane beyond the sheet) or a
+// corner's ray misses the plane in front. `hits`: the corners in the order
+// (0,0), (1,0), (1,1), (0,1) of the pixel.
+double PoseReflectance(const SheetSampler& sheet, const PoseTC& p, const std::optional<Eigen::Matrix3d>& ray_to_plane,
+                       const RayGrid& rays, int rx, int ry, const std::array<int, 4>& hits) {
+  if (ray_to_plane && !internal::SampledPose(sheet, hits)) {
+    const std::array<Eigen::Vector2d, 4> corners = {rays.Corner(rx, ry), rays.Corner(rx + 1, ry),
+                                                    rays.Corner(rx + 1, ry + 1), rays.Corner(rx, ry + 1)};
+    if (const auto rho = AreaReflectance(sheet, p, *ray_to_plane, corners)) return *rho;
+  }
+  double sum = 0.0;
+  for (int k = 0; k < rays.n; ++k) sum += sheet.SampleReflectance(p, rays.Sample(rx, ry, k));
+  return sum / double(rays.n);
+}
+
 struct TileScratch {
   std::vector<Corner> corners;  // per pose, the tile's (width + 1) x (height + 1) pixel corners
   std::vector<int> pose_piece;  // per pose: the piece of the whole tile, or kUnknown
   std::vector<int> pixel_piece; // per pose: the piece of the whole pixel, or kUnknown
-  std::vector<double> pixel_rho; // per pose: the reflectance of every sample of the pixel, or NaN
 };
 
 // A tile whose every pose lies in one piece and which holds no forced pixel:
@@ -229,8 +336,9 @@ bool FillUniformTile(const SheetSampler& sheet, const std::vector<int>& pose_pie
 }
 
 // One tile `t` (x, y, width, height in rect-local pixels) of RenderSheet.
-void RenderTile(const SheetSampler& sheet, std::span<const PoseTC> tc, const RayGrid& rays, const std::array<int, 4>& t,
-                const std::vector<std::uint8_t>& forced, TileScratch& scratch, std::vector<float>& radiance,
+void RenderTile(const SheetSampler& sheet, std::span<const PoseTC> tc,
+                const std::vector<std::optional<Eigen::Matrix3d>>& ray_to_plane, const RayGrid& rays,
+                const std::array<int, 4>& t, const std::vector<std::uint8_t>& forced, TileScratch& scratch, std::vector<float>& radiance,
                 const std::array<int, 4>& img, bool projective) {
   const std::array<int, 4>& rect = rays.rect;
   const std::size_t np = tc.size();
@@ -247,12 +355,8 @@ void RenderTile(const SheetSampler& sheet, std::span<const PoseTC> tc, const Ray
     }
   }
   if (FillUniformTile(sheet, scratch.pose_piece, t, rect, forced, radiance, img)) return;
-  const int n = rays.n;
-  const double weight = 1.0 / (double(n) * double(np));
   std::vector<int>& known = scratch.pixel_piece;  // per pose: the piece of the whole pixel, or kUnknown
-  std::vector<double>& rho = scratch.pixel_rho;
   known.resize(np);
-  rho.resize(np);
   for (int y = 0; y < t[3]; ++y) {
     for (int x = 0; x < t[2]; ++x) {
       const int rx = t[0] + x;
@@ -275,23 +379,20 @@ void RenderTile(const SheetSampler& sheet, std::span<const PoseTC> tc, const Ray
       if (uniform) {
         sum /= double(np);
       } else {
-        bool all_known = true;
+        sum = 0.0;
         for (std::size_t j = 0; j < np; ++j) {
           if (known[j] != kUnknown) {
-            rho[j] = sheet.Reflectance(PieceHit(known[j]));
+            sum += sheet.Reflectance(PieceHit(known[j]));
             continue;
           }
           const Corner* c0 = &scratch.corners[j * per_pose + static_cast<std::size_t>(y * cw + x)];
           const Corner* c1 = c0 + cw;
-          rho[j] = SameColourReflectance(sheet, {c0[0].piece, c0[1].piece, c1[0].piece, c1[1].piece});
-          all_known = all_known && !std::isnan(rho[j]);
+          const double same = SameColourReflectance(sheet, {c0[0].piece, c0[1].piece, c1[0].piece, c1[1].piece});
+          sum += !std::isnan(same) ? same
+                                   : PoseReflectance(sheet, tc[j], ray_to_plane[j], rays, rx, ry,
+                                                     {c0[0].hit, c0[1].hit, c1[1].hit, c1[0].hit});
         }
-        sum = 0.0;
-        for (int k = 0; k < n; ++k) {
-          const Eigen::Vector2d ray = all_known ? Eigen::Vector2d::Zero() : rays.Sample(rx, ry, k);
-          for (std::size_t j = 0; j < np; ++j) sum += std::isnan(rho[j]) ? sheet.SampleReflectance(tc[j], ray) : rho[j];
-        }
-        sum *= weight;
+        sum /= double(np);
       }
       radiance[static_cast<std::size_t>(rect[1] + ry - img[1]) * static_cast<std::size_t>(img[2]) +
                static_cast<std::size_t>(rect[0] + rx - img[0])] = static_cast<float>(sum);
@@ -331,6 +432,8 @@ void MarkerRenderer::RenderSheet(std::span<const TargetInCamera> poses, const st
       }
     }
   }
+  std::vector<std::optional<Eigen::Matrix3d>> ray_to_plane;
+  for (const PoseTC& p : tc) ray_to_plane.push_back(RayToPlane(p));
   TileScratch scratch;
   scratch.corners.resize(tc.size() * static_cast<std::size_t>(tile + 1) * static_cast<std::size_t>(tile + 1));
   scratch.pose_piece.resize(tc.size());
@@ -343,7 +446,7 @@ void MarkerRenderer::RenderSheet(std::span<const TargetInCamera> poses, const st
       }
       const std::array<int, 4> t = {tx * tile, ty * tile, std::min(tile, rect[2] - tx * tile),
                                     std::min(tile, rect[3] - ty * tile)};
-      RenderTile(sheet, tc, rays, t, forced, scratch, radiance, img, projective);
+      RenderTile(sheet, tc, ray_to_plane, rays, t, forced, scratch, radiance, img, projective);
     }
   }
 }

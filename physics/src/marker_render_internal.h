@@ -4,6 +4,7 @@
 #pragma once
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -138,6 +139,57 @@ struct SheetSampler {
     return hit == kTextured ? wall->At(x, y) : Reflectance(hit);
   }
 };
+
+// A convex polygon (a pixel square or a piece of the plane, clipped by a few
+// half-planes): the exact-area coverage of edge pixels (both renderers).
+struct ConvexPolygon {
+  static constexpr int kMaxVertices = 16;  // 4 + one per clip, at most 8 clips
+  std::array<Eigen::Vector2d, kMaxVertices> v;
+  int n = 0;
+};
+
+// The part of `poly` where l(0) x + l(1) y + l(2) >= 0 (Sutherland-Hodgman, one edge).
+inline ConvexPolygon ClipByHalfPlane(const ConvexPolygon& poly, const Eigen::Vector3d& l) {
+  ConvexPolygon out;
+  for (int i = 0; i < poly.n; ++i) {
+    const Eigen::Vector2d& a = poly.v[static_cast<std::size_t>(i)];
+    const Eigen::Vector2d& b = poly.v[static_cast<std::size_t>((i + 1) % poly.n)];
+    const double fa = l(0) * a.x() + l(1) * a.y() + l(2);
+    const double fb = l(0) * b.x() + l(1) * b.y() + l(2);
+    if (fa >= 0.0) out.v[static_cast<std::size_t>(out.n++)] = a;
+    if ((fa >= 0.0) != (fb >= 0.0)) out.v[static_cast<std::size_t>(out.n++)] = a + (fa / (fa - fb)) * (b - a);
+  }
+  return out;
+}
+
+// Signed area (shoelace; positive for the pixel square's corner order (0,0), (1,0), (1,1), (0,1)).
+inline double SignedArea(const ConvexPolygon& poly) {
+  double twice = 0.0;
+  for (int i = 0; i < poly.n; ++i) {
+    const Eigen::Vector2d& a = poly.v[static_cast<std::size_t>(i)];
+    const Eigen::Vector2d& b = poly.v[static_cast<std::size_t>((i + 1) % poly.n)];
+    twice += a.x() * b.y() - b.x() * a.y();
+  }
+  return 0.5 * twice;
+}
+
+inline ConvexPolygon UnitSquare() {
+  ConvexPolygon p;
+  p.v[0] = {0.0, 0.0};
+  p.v[1] = {1.0, 0.0};
+  p.v[2] = {1.0, 1.0};
+  p.v[3] = {0.0, 1.0};
+  p.n = 4;
+  return p;
+}
+
+// Whether a pixel is integrated by its N-rooks samples in a pose rather than
+// by exact area: with a textured wall, when one of its corners (`hits`) lies
+// on the wall or beyond the sheet (the texture varies inside the pixel).
+inline bool SampledPose(const SheetSampler& s, const std::array<int, 4>& hits) {
+  if (s.wall == nullptr) return false;
+  return std::any_of(hits.begin(), hits.end(), [](int h) { return h == kTextured || h == kBackground; });
+}
 
 // The undistorted ray through image point (u, v) (pixel units, centres at
 // integers): pinhole when `table` is null, else `table` (the normalised ray

@@ -6,8 +6,10 @@
 #include <mutex>
 #include <cmath>
 #include <numeric>
+#include <optional>
 #include <stdexcept>
 
+#include <Eigen/LU>
 #include <opencv2/aruco.hpp>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
@@ -56,6 +58,84 @@ using internal::PoseTC;
 using internal::SheetSampler;
 
 namespace {
+
+// The reference's exact-area coverage, computed another way than the fast
+// renderer's (marker_raster.cc: the pixel square clipped by the pulled-back
+// sides of the pieces it may overlap): the pixel's square is mapped onto the
+// plane by the homography through its four corner rays (solved here as the
+// 8 x 8 linear system of the four correspondences), that quadrilateral is
+// clipped on the plane against every piece (the sheet, the marker, each of
+// its cells), and each clipped polygon is mapped back into the pixel, where
+// its area is taken. Nullopt when a corner's ray misses the plane in front.
+Eigen::Matrix3d HomographyFromUnitSquare(const std::array<Eigen::Vector2d, 4>& q) {
+  const std::array<Eigen::Vector2d, 4> square = {Eigen::Vector2d(0, 0), Eigen::Vector2d(1, 0), Eigen::Vector2d(1, 1),
+                                                 Eigen::Vector2d(0, 1)};
+  Eigen::Matrix<double, 8, 8> a;
+  Eigen::Matrix<double, 8, 1> b;
+  for (int i = 0; i < 4; ++i) {
+    const double s = square[static_cast<std::size_t>(i)].x();
+    const double t = square[static_cast<std::size_t>(i)].y();
+    const double x = q[static_cast<std::size_t>(i)].x();
+    const double y = q[static_cast<std::size_t>(i)].y();
+    a.row(2 * i) << s, t, 1, 0, 0, 0, -s * x, -t * x;
+    a.row(2 * i + 1) << 0, 0, 0, s, t, 1, -s * y, -t * y;
+    b(2 * i) = x;
+    b(2 * i + 1) = y;
+  }
+  const Eigen::Matrix<double, 8, 1> hv = a.fullPivLu().solve(b);
+  Eigen::Matrix3d hm;
+  hm << hv(0), hv(1), hv(2), hv(3), hv(4), hv(5), hv(6), hv(7), 1.0;
+  return hm;
+}
+
+std::optional<double> ReferenceAreaReflectance(const SheetSampler& sheet, const PoseTC& p,
+                                               const std::array<Eigen::Vector2d, 4>& corner_rays) {
+  internal::ConvexPolygon quad;  // the pixel on the plane
+  for (const Eigen::Vector2d& r : corner_rays) {
+    double x = 0.0;
+    double y = 0.0;
+    const Eigen::Vector3d a = p.R_TC * Eigen::Vector3d(r.x(), r.y(), 1.0);
+    const double lambda = -p.p_TC_m.z() / a.z();
+    if (!(lambda > 0.0)) return std::nullopt;
+    x = p.p_TC_m.x() + lambda * a.x();
+    y = p.p_TC_m.y() + lambda * a.y();
+    quad.v[static_cast<std::size_t>(quad.n++)] = {x, y};
+  }
+  const Eigen::Matrix3d to_pixel = HomographyFromUnitSquare(corner_rays).inverse();
+  const Eigen::Matrix3d R_CT = p.R_TC.transpose();
+  const Eigen::Vector3d p_CT = -(R_CT * p.p_TC_m);
+  // Area, inside the pixel, of the part of the plane [x0, x1] x [y0, y1].
+  const auto area = [&](double x0, double x1, double y0, double y1) {
+    internal::ConvexPolygon c = quad;
+    c = internal::ClipByHalfPlane(c, {1.0, 0.0, -x0});
+    c = internal::ClipByHalfPlane(c, {-1.0, 0.0, x1});
+    c = internal::ClipByHalfPlane(c, {0.0, 1.0, -y0});
+    c = internal::ClipByHalfPlane(c, {0.0, -1.0, y1});
+    for (int i = 0; i < c.n; ++i) {
+      Eigen::Vector2d& v = c.v[static_cast<std::size_t>(i)];
+      const Eigen::Vector3d st = to_pixel * (R_CT * Eigen::Vector3d(v.x(), v.y(), 0.0) + p_CT);
+      v = st.head<2>() / st.z();
+    }
+    return internal::SignedArea(c);
+  };
+  const PhotometricParams& ph = sheet.ph;
+  const double sh = sheet.sheet_half;
+  const double a_sheet = area(-sh, sh, -sh, sh);
+  if (!(p.p_TC_m.z() > 0.0)) return ph.background_level * (1.0 - a_sheet) + ph.white_level * a_sheet;  // its back
+  const double hm = sheet.half;
+  const double a_marker = area(-hm, hm, -hm, hm);
+  double rho = ph.background_level * (1.0 - a_sheet) + ph.white_level * (a_sheet - a_marker);
+  const int cells = sheet.tex.cells;
+  for (int r = 0; r < cells; ++r) {
+    for (int c = 0; c < cells; ++c) {
+      const double a = area(-hm + c * sheet.cell_m, -hm + (c + 1) * sheet.cell_m, hm - (r + 1) * sheet.cell_m,
+                            hm - r * sheet.cell_m);
+      rho += sheet.Reflectance(r * cells + c) * a;
+    }
+  }
+  return rho;
+}
+
 
 double MicrosSince(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start).count();
@@ -259,9 +339,10 @@ std::array<int, 4> MarkerRenderer::PlaneRegion(std::span<const TargetInCamera> p
 // rectangle `img`), over the poses. A pixel whose four corners hit the same
 // convex piece (one marker cell, or all background / quiet zone away from
 // the sheet's and marker's corners) in every pose is uniform; any other
-// pixel is integrated with N samples in an N-rooks pattern (every sample on
-// its own row and column of an N x N grid), so an axis-aligned edge is
-// resolved to 1/N of a pixel.
+// pixel gets, per pose, its exact area coverage (ReferenceAreaReflectance),
+// or the mean of N samples in an N-rooks pattern (every sample on its own row
+// and column of an N x N grid) where a corner lies on the textured wall (or
+// beyond the sheet with a wall) or a corner's ray misses the plane in front.
 void MarkerRenderer::RenderSheetReference(std::span<const TargetInCamera> poses, const std::array<int, 4>& rect,
                                  std::vector<float>& radiance, const std::array<int, 4>& img) const {
   const CameraIntrinsics& in = camera_.intrinsics;
@@ -289,7 +370,10 @@ void MarkerRenderer::RenderSheetReference(std::span<const TargetInCamera> poses,
   // Row of sample k: k * stride mod n, stride coprime with n and near sqrt(n) (16: 5), spreading the samples.
   int stride = std::max(1, static_cast<int>(std::lround(std::sqrt(double(n)))));
   while (std::gcd(stride, n) != 1) ++stride;
-  const double weight = 1.0 / (double(n) * double(tc.size()));
+  const auto PixelCornerRays = [&](const CameraIntrinsics& intr, int u, int v) {
+    return std::array<Eigen::Vector2d, 4>{impl_->Ray(intr, u - 0.5, v - 0.5), impl_->Ray(intr, u + 0.5, v - 0.5),
+                                          impl_->Ray(intr, u + 0.5, v + 0.5), impl_->Ray(intr, u - 0.5, v + 0.5)};
+  };
   for (int y = 0; y < h; ++y) {
     for (int x = 0; x < w; ++x) {
       const int u = rect[0] + x;
@@ -307,13 +391,25 @@ void MarkerRenderer::RenderSheetReference(std::span<const TargetInCamera> poses,
         sum /= double(tc.size());
       } else {
         sum = 0.0;
-        for (int k = 0; k < n; ++k) {
-          const double du = (k + 0.5) / n - 0.5;
-          const double dv = ((k * stride) % n + 0.5) / n - 0.5;
-          const Eigen::Vector2d ray = impl_->Ray(in, u + du, v + dv);
-          for (const PoseTC& p : tc) sum += sheet.SampleReflectance(p, ray);
+        for (std::size_t j = 0; j < tc.size(); ++j) {
+          const int* row0 = &corner_hits[(j * (static_cast<std::size_t>(h) + 1) + static_cast<std::size_t>(y)) * cw];
+          const int* row1 = row0 + cw;
+          std::optional<double> rho;
+          if (!internal::SampledPose(sheet, {row0[x], row0[x + 1], row1[x + 1], row1[x]})) {
+            rho = ReferenceAreaReflectance(sheet, tc[j], PixelCornerRays(in, u, v));
+          }
+          if (!rho) {
+            double samples = 0.0;
+            for (int k = 0; k < n; ++k) {
+              const double du = (k + 0.5) / n - 0.5;
+              const double dv = ((k * stride) % n + 0.5) / n - 0.5;
+              samples += sheet.SampleReflectance(tc[j], impl_->Ray(in, u + du, v + dv));
+            }
+            rho = samples / double(n);
+          }
+          sum += *rho;
         }
-        sum *= weight;
+        sum /= double(tc.size());
       }
       radiance[static_cast<std::size_t>(v - img[1]) * static_cast<std::size_t>(img[2]) +
                static_cast<std::size_t>(u - img[0])] = static_cast<float>(sum);

@@ -99,8 +99,8 @@ TEST(MarkerCameraTest, FrontoParallelCornersMatchTheProjection) {
 
 TEST(MarkerCameraTest, EdgePixelsCarryTheirAreaCoverage) {
   // Anti-aliasing, independent of the detector: a pixel cut by the marker's
-  // vertical outer edge has the ink-covered fraction of its area, to the
-  // 1/16 px resolution of the 16-sample N-rooks pattern (+ 8-bit rounding).
+  // vertical outer edge has the ink-covered fraction of its area, exactly
+  // (exact-area coverage: only the 8-bit rounding remains).
   const CameraParams camera;
   const Scene s = FacingScene(1.3, 0.0, 0.05, -0.03);
   const RenderParams r = NoiseFree();
@@ -116,7 +116,7 @@ TEST(MarkerCameraTest, EdgePixelsCarryTheirAreaCoverage) {
     const int u = static_cast<int>(std::lround(edge_u));
     const double ink = corner == 0 ? std::clamp(edge_u - (u - 0.5), 0.0, 1.0) : std::clamp(u + 0.5 - edge_u, 0.0, 1.0);
     const int v = static_cast<int>(std::lround(0.5 * (truth[0].y() + truth[3].y())));
-    EXPECT_NEAR(img.at(u, v), white - ink * (white - black), (white - black) / 16.0 + 0.5) << "corner " << corner;
+    EXPECT_NEAR(img.at(u, v), white - ink * (white - black), 0.5 + 1e-9) << "corner " << corner;
   }
 }
 

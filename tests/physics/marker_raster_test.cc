@@ -1,11 +1,17 @@
-// The fast renderer (physics/src/marker_raster.cc) against the reference one
-// it replaced (MarkerRenderer::RenderReference, which computes every pixel
-// corner's hit and rounds with std::lround): the images must be equal pixel
-// for pixel, and so the detected corners, over views that exercise every
-// shortcut: fronto-parallel and steep views, rolled views (cell edges
-// diagonal to the tiles), the sheet cut by the image border, the camera
-// behind the sheet, motion blur, distortion, gamma, vignetting, noise and
-// other sample counts.
+// The fast renderer (physics/src/marker_raster.cc) against the reference
+// (MarkerRenderer::RenderReference). Both give an edge pixel its exact area
+// coverage, computed two ways: the fast one clips the pixel square by the
+// sides of the pieces it may overlap, pulled back into the pixel through a
+// closed-form square-to-quad map; the reference maps the pixel onto the
+// target's plane through a homography solved as a linear system, clips it
+// there against every piece of the sheet, maps the pieces back and takes
+// their areas in the pixel. The images must agree to 1 grey level (measured:
+// every pixel equal) and the detected corners to 1e-3 px, over views that
+// exercise every shortcut: fronto-parallel and steep views, rolled views
+// (cell edges diagonal to the tiles), the sheet cut by the image border, the
+// camera behind the sheet, motion blur, distortion, gamma, vignetting, noise
+// and other sample counts (used on the textured wall). A fast renderer that
+// still took 16 N-rooks samples per edge pixel differs by up to 12 levels.
 #include <cmath>
 #include <cstdint>
 #include <string>
@@ -65,6 +71,10 @@ std::vector<View> Views() {
   };
 }
 
+// Two exact-area computations differ by rounding (about 1e-15 of a pixel's
+// radiance), which can move an 8-bit value across a rounding boundary.
+constexpr int kToleranceDn = 1;
+
 int MaxAbsDifference(const GrayImage& a, const GrayImage& b) {
   int worst = 0;
   for (std::size_t i = 0; i < a.pixels.size(); ++i) worst = std::max(worst, std::abs(int(a.pixels[i]) - int(b.pixels[i])));
@@ -109,7 +119,7 @@ std::vector<Variant> Variants() {
 }
 
 // Renders each non-empty region with the fast and the reference renderer:
-// the pixels must be equal and so must the detected corners. Adds the
+// the pixels must agree to kToleranceDn and the detected corners to 1e-3 px. Adds the
 // compared pixels and the detected frames to the counters.
 void ExpectFastEqualsReference(const MarkerRenderer& renderer, const std::vector<TargetInCamera>& poses,
                                const std::vector<std::array<int, 4>>& regions, int& compared_pixels, int& detected) {
@@ -118,7 +128,7 @@ void ExpectFastEqualsReference(const MarkerRenderer& renderer, const std::vector
     const GrayImage fast = renderer.Render(poses, region, 7, 11);
     const GrayImage reference = renderer.RenderReference(poses, region, 7, 11);
     ASSERT_EQ(fast.pixels.size(), reference.pixels.size());
-    EXPECT_EQ(MaxAbsDifference(fast, reference), 0);
+    EXPECT_LE(MaxAbsDifference(fast, reference), kToleranceDn);
     compared_pixels += static_cast<int>(fast.pixels.size());
     const auto a = renderer.Detect(fast);
     const auto b = renderer.Detect(reference);
