@@ -218,6 +218,15 @@ TEST(MarkerRasterTest, TexturedFastImagesEqualTheReferencePixelForPixel) {
   EXPECT_GE(detected, 25);
 }
 
+// The pixels of a region, compared with the same pixels of the full frame: the number that differ.
+int RoiPixelsThatDiffer(const GrayImage& part, const GrayImage& full) {
+  int differ = 0;
+  for (int v = part.y0; v < part.y0 + part.height; ++v) {
+    for (int u = part.x0; u < part.x0 + part.width; ++u) differ += part.at(u, v) != full.at(u, v) ? 1 : 0;
+  }
+  return differ;
+}
+
 TEST(MarkerRasterTest, TexturedRoiPixelsEqualTheFullFrameAndTheTextureShows) {
   // The ROI changes which pixels are rendered, never their values; and the
   // texture does change them (the test is not comparing two blank walls).
@@ -237,16 +246,35 @@ TEST(MarkerRasterTest, TexturedRoiPixelsEqualTheFullFrameAndTheTextureShows) {
       if (roi[2] == 0) continue;
       const GrayImage part = renderer.Render(poses, roi, 5, 3);
       const GrayImage full = renderer.Render(poses, {0, 0, in.width_px, in.height_px}, 5, 3);
-      int differ = 0;
-      for (int v = roi[1]; v < roi[1] + roi[3]; ++v) {
-        for (int u = roi[0]; u < roi[0] + roi[2]; ++u) differ += part.at(u, v) != full.at(u, v) ? 1 : 0;
-      }
-      EXPECT_EQ(differ, 0);
+      EXPECT_EQ(RoiPixelsThatDiffer(part, full), 0);
       if (view.name == "behind_the_sheet") continue;  // the wall's back is background
       const GrayImage blank = plain.Render(poses, roi, 5, 3);
       int textured = 0;
       for (std::size_t i = 0; i < part.pixels.size(); ++i) textured += part.pixels[i] != blank.pixels[i] ? 1 : 0;
       EXPECT_GT(textured, static_cast<int>(part.pixels.size()) / 20);
+    }
+  }
+}
+
+TEST(MarkerRasterTest, RoiPixelsEqualTheFullFrame) {
+  // The fast renderer's tiles start at the rendered rectangle's corner, so the
+  // ROI and the full frame take different shortcuts for the same pixel; its
+  // value may not depend on which (a pixel wholly inside one piece gets that
+  // piece's reflectance exactly from the area computation too).
+  const Target target = MarkerTarget();
+  for (const Variant& variant : Variants()) {
+    const MarkerRenderer renderer(variant.camera, variant.render);
+    const CameraIntrinsics& in = variant.camera.intrinsics;
+    for (const View& view : Views()) {
+      SCOPED_TRACE(variant.name + " / " + view.name);
+      const auto poses = renderer.ExposurePoses(StateOf(view), target);
+      const auto roi = renderer.SheetRegion(poses, variant.render.roi_margin_px);
+      if (roi[2] == 0) continue;
+      const GrayImage full = renderer.Render(poses, {0, 0, in.width_px, in.height_px}, 5, 3);
+      EXPECT_EQ(RoiPixelsThatDiffer(renderer.Render(poses, roi, 5, 3), full), 0);
+      // An odd offset: other tile boundaries again.
+      const std::array<int, 4> shifted = {roi[0] + 3, roi[1] + 1, std::max(0, roi[2] - 5), std::max(0, roi[3] - 2)};
+      EXPECT_EQ(RoiPixelsThatDiffer(renderer.Render(poses, shifted, 5, 3), full), 0);
     }
   }
 }

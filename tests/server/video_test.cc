@@ -123,9 +123,12 @@ TEST(VideoTest, ReplayedFramesAreTheImagesTheDetectorSaw) {
     const auto corners = renderer.Detect(image);
     ASSERT_EQ(corners.has_value(), f.detected) << "frame " << i;
     if (!corners) continue;
-    // The run searched its ROI, the replay the full frame: the same image, so the
-    // same corners up to the ROI/full-frame tolerance of the renderer's own test.
-    for (int c = 0; c < 4; ++c) EXPECT_NEAR(((*corners)[c] - f.corners_px[c]).norm(), 0.0, 1e-3) << "frame " << i;
+    // The run searched its ROI, the replay the full frame: the same pixels
+    // (tests/physics/marker_raster_test.cc, RoiPixelsEqualTheFullFrame), but
+    // cv::aruco refines corners in float coordinates of the searched crop and
+    // cv::cornerSubPix stops on a step threshold, so another crop can stop a
+    // few thousandths of a pixel elsewhere (measured: 0.002 px on one frame).
+    for (int c = 0; c < 4; ++c) EXPECT_NEAR(((*corners)[c] - f.corners_px[c]).norm(), 0.0, 0.01) << "frame " << i;
     ++checked;
   }
   EXPECT_GT(checked, 5);
