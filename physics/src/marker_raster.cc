@@ -235,12 +235,24 @@ std::optional<Eigen::Matrix3d> RayToPlane(const PoseTC& p) {
 }
 
 // The area of the pixel (map `m`) whose plane point lies in [x0, x1] x [y0, y1].
+// A side that keeps (or cuts off) the whole square is not clipped: the
+// common case, an edge pixel that one side of the rectangle crosses.
 double RectangleArea(const Eigen::Matrix3d& m, double x0, double x1, double y0, double y1) {
+  const std::array<Eigen::Vector3d, 4> sides = {(m.row(0) - x0 * m.row(2)).transpose(),
+                                                (x1 * m.row(2) - m.row(0)).transpose(),
+                                                (m.row(1) - y0 * m.row(2)).transpose(),
+                                                (y1 * m.row(2) - m.row(1)).transpose()};
   internal::ConvexPolygon p = internal::UnitSquare();
-  p = internal::ClipByHalfPlane(p, (m.row(0) - x0 * m.row(2)).transpose());
-  p = internal::ClipByHalfPlane(p, (x1 * m.row(2) - m.row(0)).transpose());
-  p = internal::ClipByHalfPlane(p, (m.row(1) - y0 * m.row(2)).transpose());
-  p = internal::ClipByHalfPlane(p, (y1 * m.row(2) - m.row(1)).transpose());
+  for (const Eigen::Vector3d& l : sides) {
+    // At the corners (0,0), (1,0), (1,1), (0,1), as ClipByHalfPlane evaluates them.
+    const double f00 = l(2);
+    const double f10 = l(0) + l(2);
+    const double f11 = (l(0) + l(1)) + l(2);
+    const double f01 = l(1) + l(2);
+    if (f00 < 0.0 && f10 < 0.0 && f11 < 0.0 && f01 < 0.0) return 0.0;
+    if (f00 >= 0.0 && f10 >= 0.0 && f11 >= 0.0 && f01 >= 0.0) continue;
+    p = internal::ClipByHalfPlane(p, l);
+  }
   return internal::SignedArea(p);
 }
 
