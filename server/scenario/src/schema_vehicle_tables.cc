@@ -187,7 +187,7 @@ const Block& Render() {
        .meaning = "a texture image printed on the target's plane around the sheet, see "
                   "`vehicles[i].camera.render.background`"},
       {.key = "supersampling", .type = "integer", .default_text = "16", .range = "[1, 256]",
-       .meaning = "samples per edge pixel (N-rooks pattern)"},
+       .meaning = "N-rooks samples per pixel on the textured wall (edge pixels get their exact area)"},
       {.key = "blur_samples", .type = "integer", .default_text = "1", .range = "[1, 64]",
        .meaning = "sub-frame poses over the exposure (1: no motion blur)"},
       {.key = "roi", .type = "bool", .default_text = "true",
