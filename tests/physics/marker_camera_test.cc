@@ -6,6 +6,7 @@
 #include "result_value.h"
 #include "servobench/physics/marker_camera.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <memory>
@@ -118,6 +119,61 @@ TEST(MarkerCameraTest, EdgePixelsCarryTheirAreaCoverage) {
     const int v = static_cast<int>(std::lround(0.5 * (truth[0].y() + truth[3].y())));
     EXPECT_NEAR(img.at(u, v), white - ink * (white - black), 0.5 + 1e-9) << "corner " << corner;
   }
+}
+
+// The fraction of pixel (u, v) (centre at integers) on the side of the line
+// through a and b (|slope| < 1) that holds `inside`, by the midpoint rule
+// over 20000 columns of the pixel: each column's covered part is a clamped
+// length, so the rule is exact to about 1e-8 (an independent closed-form
+// reference for the renderer's polygon clipping).
+double CoverageByColumns(const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& inside, int u,
+                         int v) {
+  const double slope = (b.y() - a.y()) / (b.x() - a.x());
+  const auto line_v = [&](double x) { return a.y() + (x - a.x()) * slope; };
+  const bool below = inside.y() > line_v(inside.x());  // image v grows downwards
+  constexpr int kColumns = 20000;
+  double covered = 0.0;
+  for (int k = 0; k < kColumns; ++k) {
+    const double x = u - 0.5 + (k + 0.5) / kColumns;
+    const double l = line_v(x);
+    covered += below ? std::clamp(v + 0.5 - l, 0.0, 1.0) : std::clamp(l - (v - 0.5), 0.0, 1.0);
+  }
+  return covered / kColumns;
+}
+
+TEST(MarkerCameraTest, ObliqueEdgePixelsCarryTheirAreaCoverage) {
+  // The camera rolled 20 degrees: the marker's outer edges cross the pixel
+  // grid obliquely. Pixels along the middle of the flatter edges (away from
+  // the corners, the border cell's inner edges a cell away) carry the inked
+  // fraction of their area, to the 8-bit rounding.
+  const CameraParams camera;
+  Scene s = FacingScene(1.3, 0.0, 0.04, -0.02);
+  s.truth.q_WB = QuaternionFromEulerZyx({20.0 * M_PI / 180.0, 0.0, 0.0});
+  const RenderParams r = NoiseFree();
+  const MarkerRenderer renderer(camera, r);
+  const std::vector<Eigen::Vector2d> truth = TruePixels(camera, s);
+  const auto poses = renderer.ExposurePoses(s.truth, s.target);
+  const GrayImage img = renderer.Render(poses, renderer.SheetRegion(poses, 4), 1, 0);
+  const double e = r.photometric.electrons_per_ms * r.photometric.exposure_ms * r.photometric.gain_dn_per_e;
+  const double white = r.photometric.white_level * e;
+  const double black = r.photometric.black_level * e;
+  const Eigen::Vector2d centre = 0.25 * (truth[0] + truth[1] + truth[2] + truth[3]);
+  int partial = 0;
+  for (std::size_t i = 0; i < 4; ++i) {
+    const Eigen::Vector2d& a = truth[i];
+    const Eigen::Vector2d& b = truth[(i + 1) % 4];
+    if (std::abs(b.y() - a.y()) >= std::abs(b.x() - a.x())) continue;  // the steeper edges: by rows, not done here
+    for (double t = 0.3; t <= 0.7; t += 0.01) {
+      const Eigen::Vector2d p = a + t * (b - a);
+      const int u = static_cast<int>(std::lround(p.x()));
+      for (int v = static_cast<int>(std::lround(p.y())) - 1; v <= static_cast<int>(std::lround(p.y())) + 1; ++v) {
+        const double ink = CoverageByColumns(a, b, centre, u, v);
+        partial += ink > 0.05 && ink < 0.95 ? 1 : 0;
+        EXPECT_NEAR(img.at(u, v), white - ink * (white - black), 0.5 + 1e-6) << "edge " << i << " pixel " << u << ", " << v;
+      }
+    }
+  }
+  EXPECT_GT(partial, 40);  // many pixels are cut by the edge, not just inside or outside it
 }
 
 TEST(MarkerCameraTest, EveryFamilyIsDetectedWithItsId) {
