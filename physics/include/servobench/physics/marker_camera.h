@@ -181,7 +181,7 @@ struct RenderParams {
   PhotometricParams photometric;
   DetectorParams detector;
   WallTexture background;  // no image: the uniform background_level
-  int supersampling = 16;  // N: samples per pixel on edges (N-rooks pattern), [1, 256]
+  int supersampling = 16;  // N: samples per pixel on the textured wall (N-rooks pattern), [1, 256]; edges: exact area
   int blur_samples = 1;    // sub-frame poses over the exposure, [1, 64]; 1 = no motion blur
   bool roi = true;         // render and search the marker's region first
   int roi_margin_px = 24;  // around the projected sheet, >= 0
@@ -237,8 +237,9 @@ class MarkerRenderer {
   [[nodiscard]] GrayImage Render(std::span<const TargetInCamera> poses, const std::array<int, 4>& region,
                                  std::uint64_t seed, std::uint64_t frame_index) const;
   // The same image by the unoptimised renderer (every pixel corner's hit
-  // computed, lround per pixel): kept as the reference the fast renderer is
-  // tested against (tests/physics/marker_raster_test.cc); not for the loop.
+  // computed, edge pixels' exact areas computed another way, lround per
+  // pixel): kept as the reference the fast renderer is tested against, to
+  // 1 grey level (tests/physics/marker_raster_test.cc); not for the loop.
   [[nodiscard]] GrayImage RenderReference(std::span<const TargetInCamera> poses, const std::array<int, 4>& region,
                                           std::uint64_t seed, std::uint64_t frame_index) const;
   // Detects the marker in an image (a region or the full frame).
