@@ -8,6 +8,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <memory>
 #include <span>
@@ -201,62 +202,90 @@ std::int64_t SetUpVehicle(VehicleRun& v, const Scenario& scenario, int i, std::u
   return PlanMission(v, scenario.targets.at(static_cast<std::size_t>(spec.target_index)).target, h);
 }
 
-// The fused tick's order of the vehicles and the cells' countdowns.
-struct CellSchedule {
-  int cells = -1;                                 // World::num_cells() the order was built for
-  std::vector<int> order;                         // indices into runs (see PlanCells)
-  std::vector<int> cell_of_run;                   // per run: its cell, -1 for a kinematic vehicle
-  std::unique_ptr<std::atomic<int>[]> remaining;  // per cell: its vehicles not yet commanded this tick
+// A cell's vehicles not yet commanded this tick, alone in its cache line:
+// the worker that owns the cell counts it down without pulling the line
+// from the other workers' caches.
+struct alignas(64) Countdown {
+  std::atomic<int> vehicles{0};
 };
 
-// After World::PrepareStep: the vehicles grouped by cell, the largest cells
-// first (so the last cell to become ready is a small one) and the
-// kinematic vehicles, which hold up no cell, last (they fill the other
-// workers' time while it steps); and every cell's countdown. Cells only
-// ever merge, so the grouping changes exactly when num_cells() does.
-void PlanCells(CellSchedule& s, const std::vector<VehicleRun>& runs, const phy::World& world) {
+// The fused tick's order of the vehicles, which worker owns which, and the
+// cells' countdowns.
+struct CellSchedule {
+  int cells = -1;                         // World::num_cells() the order was built for
+  std::vector<int> order;                 // indices into runs (see PlanCells)
+  std::vector<int> bounds;                // worker w owns order[bounds[w], bounds[w + 1]) (TickPool::RunOwned)
+  std::vector<int> cell_of_run;           // per run: its cell, -1 for a kinematic vehicle
+  std::unique_ptr<Countdown[]> remaining;  // per cell
+};
+
+// The groups of vehicles one worker commands together: every cell's
+// vehicles, then every kinematic vehicle alone (it holds up no cell); the
+// largest first (stable: cells before kinematic vehicles of equal size).
+std::vector<std::vector<int>> CellGroups(CellSchedule& s, const std::vector<VehicleRun>& runs, const phy::World& world) {
+  std::vector<std::vector<int>> groups(static_cast<std::size_t>(world.num_cells()));
+  s.cell_of_run.assign(runs.size(), -1);
+  for (std::size_t r = 0; r < runs.size(); ++r) {
+    if (runs[r].kinematic) continue;
+    s.cell_of_run[r] = world.cell_of(runs[r].id);
+    groups[static_cast<std::size_t>(s.cell_of_run[r])].push_back(static_cast<int>(r));
+  }
+  for (std::size_t r = 0; r < runs.size(); ++r) {
+    if (runs[r].kinematic) groups.push_back({static_cast<int>(r)});
+  }
+  std::stable_sort(groups.begin(), groups.end(),
+                   [](const std::vector<int>& a, const std::vector<int>& b) { return a.size() > b.size(); });
+  return groups;
+}
+
+// After World::PrepareStep: the groups (CellGroups) dealt to the workers,
+// each to the one with the fewest vehicles so far (the lowest index on a
+// tie), so every worker's run is its groups largest first and ends with a
+// small one, which the others may take from its back when they are done
+// (TickPool::RunOwned); and every cell's countdown. A worker keeps its
+// cells from tick to tick, so their vehicles' data and Bullet worlds stay
+// in its caches. Cells only ever merge, so the deal changes exactly when
+// num_cells() does.
+void PlanCells(CellSchedule& s, const std::vector<VehicleRun>& runs, const phy::World& world, int workers) {
   const int cells = world.num_cells();
   if (cells != s.cells) {
     s.cells = cells;
-    std::vector<int> by_size(static_cast<std::size_t>(cells));
-    for (int c = 0; c < cells; ++c) by_size[static_cast<std::size_t>(c)] = c;
-    std::stable_sort(by_size.begin(), by_size.end(),
-                     [&](int a, int b) { return world.cell_size(a) > world.cell_size(b); });
-    s.cell_of_run.assign(runs.size(), -1);
-    std::vector<std::vector<int>> members(static_cast<std::size_t>(cells));
-    for (std::size_t r = 0; r < runs.size(); ++r) {
-      if (runs[r].kinematic) continue;
-      s.cell_of_run[r] = world.cell_of(runs[r].id);
-      members[static_cast<std::size_t>(s.cell_of_run[r])].push_back(static_cast<int>(r));
+    std::vector<std::vector<int>> dealt(static_cast<std::size_t>(workers));
+    for (const std::vector<int>& group : CellGroups(s, runs, world)) {
+      auto fewest = std::min_element(dealt.begin(), dealt.end(),
+                                     [](const std::vector<int>& a, const std::vector<int>& b) { return a.size() < b.size(); });
+      fewest->insert(fewest->end(), group.begin(), group.end());
     }
     s.order.clear();
-    for (const int c : by_size) {
-      for (const int r : members[static_cast<std::size_t>(c)]) s.order.push_back(r);
+    s.bounds.assign(1, 0);
+    for (const std::vector<int>& run : dealt) {
+      s.order.insert(s.order.end(), run.begin(), run.end());
+      s.bounds.push_back(static_cast<int>(s.order.size()));
     }
-    for (std::size_t r = 0; r < runs.size(); ++r) {
-      if (runs[r].kinematic) s.order.push_back(static_cast<int>(r));
-    }
-    s.remaining = std::make_unique<std::atomic<int>[]>(static_cast<std::size_t>(cells));
+    s.remaining = std::make_unique<Countdown[]>(static_cast<std::size_t>(cells));
   }
-  for (int c = 0; c < cells; ++c) s.remaining[static_cast<std::size_t>(c)].store(world.cell_size(c), std::memory_order_relaxed);
+  for (int c = 0; c < cells; ++c) {
+    s.remaining[static_cast<std::size_t>(c)].vehicles.store(world.cell_size(c), std::memory_order_relaxed);
+  }
 }
 
 // The ticks of the episode; returns how many were recorded. A tick is the
 // merge sweep (World::PrepareStep, serial and short: it reads the states
-// after the last step), then one TickPool::RunPhases of one phase whose
-// tasks are the vehicles, handed out one at a time in PlanCells' order:
-// a vehicle's task does its envelope check of the last step, its control
-// tick (steps 1-4) and its mixer (step 5), and the task that commands the
-// last vehicle of a cell steps that cell's control period at once (6), while
-// the other workers go on with other vehicles. So a tick has two barriers
-// (the pool's start and end), no barrier between control and physics, and
-// nothing serial but the sweep, World::FinishStep and the progress
-// callback. Each vehicle's work and each cell's step are done by one
-// thread in a fixed order, and a cell is stepped only after all its
+// after the last step), then one TickPool::RunOwned whose tasks are the
+// vehicles in PlanCells' order, each worker starting with the cells it
+// owns: a vehicle's task does its envelope check of the last step, its
+// control tick (steps 1-4) and its mixer (step 5), and the task that
+// commands the last vehicle of a cell steps that cell's control period at
+// once (6), while the other workers go on with other vehicles. So a tick
+// has two barriers (the pool's start and end), no barrier between control
+// and physics, and nothing serial but the sweep, World::FinishStep and the
+// progress callback. Each vehicle's work and each cell's step are done by
+// one thread in a fixed order, and a cell is stepped only after all its
 // vehicles are commanded (an acq_rel countdown), so the results do not
-// depend on the number of threads. With remote vehicles, the client's
-// exchange comes between the control tick and the mixers: the control
-// ticks on the pool, the exchange, then the mixers and World::Step serially.
+// depend on the number of threads or on which worker does what. With
+// remote vehicles, the client's exchange comes between the control tick and
+// the mixers: the control ticks on the pool, the exchange, then the mixers
+// and World::Step serially.
 std::int64_t FlyTicks(std::vector<VehicleRun>& runs, phy::World& world, TickPool& pool, const EpisodeOptions& options,
                       std::int64_t total_ticks, double h, bool has_remote) {
   const int num_vehicles = static_cast<int>(runs.size());
@@ -265,42 +294,43 @@ std::int64_t FlyTicks(std::vector<VehicleRun>& runs, phy::World& world, TickPool
   bool check_pending = false;  // a step not yet followed by the envelope checks
   double check_time = 0.0;     // the end of that step
   CellSchedule schedule;
-  const std::array<TickPool::Phase, 1> fused{TickPool::Phase{
-      [&] { return num_vehicles; },
-      [&](int i) {
-        const int r = schedule.order[static_cast<std::size_t>(i)];
-        VehicleRun& v = runs[static_cast<std::size_t>(r)];
-        if (check_pending) CheckEnvelope(v, world, check_time);
-        ControlTick(v, current_tick, current_time, world, h);
-        ApplyWrench(v, world);
-        const int c = schedule.cell_of_run[static_cast<std::size_t>(r)];
-        if (c >= 0 && schedule.remaining[static_cast<std::size_t>(c)].fetch_sub(1, std::memory_order_acq_rel) == 1) {
-          world.StepCell(c);
-        }
-      }}};
-  const std::array<TickPool::Phase, 1> control{TickPool::Phase{[&] { return num_vehicles; },
-                                                               [&](int i) {
-                                                                 VehicleRun& v = runs[static_cast<std::size_t>(i)];
-                                                                 if (check_pending) CheckEnvelope(v, world, check_time);
-                                                                 ControlTick(v, current_tick, current_time, world, h);
-                                                               }}};
+  const std::function<void(int)> fused = [&](int i) {
+    const int r = schedule.order[static_cast<std::size_t>(i)];
+    VehicleRun& v = runs[static_cast<std::size_t>(r)];
+    if (check_pending) CheckEnvelope(v, world, check_time);
+    ControlTick(v, current_tick, current_time, world, h);
+    ApplyWrench(v, world);
+    const int c = schedule.cell_of_run[static_cast<std::size_t>(r)];
+    if (c >= 0 &&
+        schedule.remaining[static_cast<std::size_t>(c)].vehicles.fetch_sub(1, std::memory_order_acq_rel) == 1) {
+      world.StepCell(c);
+    }
+  };
+  const std::function<void(int)> control = [&](int i) {
+    VehicleRun& v = runs[static_cast<std::size_t>(i)];
+    if (check_pending) CheckEnvelope(v, world, check_time);
+    ControlTick(v, current_tick, current_time, world, h);
+  };
+  // A copy: World::Step's ParallelFor reuses the pool's EvenSplit.
+  const std::span<const int> split = pool.EvenSplit(num_vehicles);
+  const std::vector<int> control_bounds(split.begin(), split.end());
   const phy::ParallelFor parallel_for = [&pool](int count, const std::function<void(int)>& task) {
     pool.ParallelFor(count, task);
   };
   bool remote_started = false;
   const std::int64_t progress_every = std::max<std::int64_t>(1, total_ticks / 100);
-std::int64_t k = 0;
+  std::int64_t k = 0;
   for (; k < total_ticks; ++k) {
     if (options.cancel != nullptr && options.cancel->load(std::memory_order_relaxed)) break;
     current_tick = k;
     current_time = static_cast<double>(k) * h;
     if (!has_remote) {
       world.PrepareStep();
-      PlanCells(schedule, runs, world);
-      pool.RunPhases(fused);
+      PlanCells(schedule, runs, world, pool.workers());
+      pool.RunOwned(schedule.bounds, fused);
       world.FinishStep();
     } else {
-      pool.RunPhases(control);
+      pool.RunOwned(control_bounds, control);
       check_pending = false;
       if (!RemoteExchange(runs, *options.remote, remote_started, current_time, k)) {
         ++k;  // this tick is recorded
@@ -378,7 +408,7 @@ EpisodeRecording RunEpisode(const Scenario& scenario, const EpisodeOptions& opti
   const auto wall_end = std::chrono::steady_clock::now();
   out.sim_time_s = static_cast<double>(k) * h;
   out.wall_time_s = std::chrono::duration<double>(wall_end - wall_start).count();
-  out.pool_wait_s = pool.wait_times().after_phase_s[0];
+  out.pool_wait_s = pool.wait_s();
   if (options.metrics != nullptr) {
     *options.metrics = RunMetricsHeader(out);
     for (const auto& v : runs) options.metrics->vehicles.push_back(v.metrics->Finish());

@@ -1,15 +1,13 @@
 // The episode runner's worker pool (episode.cc): persistent threads that
-// run one function per worker index per call, physics::ParallelFor on
-// them, and a tick's phases in one call (RunPhases).
+// run one function per worker index per call, and tasks split into one
+// run per worker that the workers keep from call to call (RunOwned).
 #pragma once
 
-#include <array>
 #include <atomic>
 #include <chrono>
 #include <cstddef>
 #include <cstdint>
 #include <functional>
-#include <memory>
 #include <span>
 #include <stdexcept>
 #include <thread>
@@ -74,30 +72,19 @@ class SpinBarrier {
 // and returns when all are done; the calling thread is worker 0.
 class TickPool {
  public:
-  // The tasks of a phase: count() is read once the previous phase is done
-  // on every worker, then task(i) runs for every i in [0, count()).
-  struct Phase {
-    std::function<int()> count;
-    std::function<void(int)> task;
-  };
-  static constexpr std::size_t kMaxPhases = 4;
-
-  // Time the workers spent waiting, summed over the workers (a measurement
-  // of the machine, like a wall time): after_phase[p] at the barrier that
-  // ends phase p of RunPhases (the last phase's is the end of the Run).
-  struct WaitTimes {
-    std::array<double, kMaxPhases> after_phase_s{};
-  };
-
   explicit TickPool(int workers)
-      : workers_(workers), start_(workers), between_(workers), done_(workers), waits_(static_cast<std::size_t>(workers)) {
+      : workers_(workers),
+        start_(workers),
+        done_(workers),
+        waits_(static_cast<std::size_t>(workers)),
+        owned_(static_cast<std::size_t>(workers)) {
     for (int w = 1; w < workers_; ++w) {
       threads_.emplace_back([this, w] {
         for (;;) {
           start_.ArriveAndWait();
           if (stop_.load(std::memory_order_relaxed)) return;
           (*work_)(w);
-          Wait(done_, w, last_phase_);
+          WaitDone(w);
         }
       });
     }
@@ -110,6 +97,8 @@ class TickPool {
   TickPool(const TickPool&) = delete;
   TickPool& operator=(const TickPool&) = delete;
 
+  [[nodiscard]] int workers() const { return workers_; }
+
   void Run(const std::function<void(int)>& work) {
     if (workers_ == 1) {
       work(0);
@@ -118,65 +107,97 @@ class TickPool {
     work_ = &work;  // published to the workers by the barrier
     start_.ArriveAndWait();
     work(0);
-    Wait(done_, 0, last_phase_);
+    WaitDone(0);
   }
 
-  // The phases in order, in one Run: the tasks of a phase are handed out
-  // one at a time (an atomic counter) to whichever worker is free, and a
-  // phase starts when the previous one is done on every worker (one barrier
-  // between phases instead of a Run per phase, whose start and end are two).
-  void RunPhases(std::span<const Phase> phases) {
-    if (phases.size() > kMaxPhases) throw std::invalid_argument("TickPool::RunPhases: too many phases");
-    for (auto& n : next_) n.store(0, std::memory_order_relaxed);  // published by Run's start barrier
-    last_phase_ = phases.empty() ? 0 : phases.size() - 1;
-    Run([&](int w) {
-      for (std::size_t p = 0; p < phases.size(); ++p) {
-        if (p > 0 && workers_ > 1) Wait(between_, w, p - 1);
-        const int count = phases[p].count();
-        std::atomic<int>& next = next_[p];
-        for (int i = next.fetch_add(1, std::memory_order_relaxed); i < count;
-             i = next.fetch_add(1, std::memory_order_relaxed)) {
-          phases[p].task(i);
-        }
-      }
-    });
-    last_phase_ = 0;
-  }
-
-  // physics::ParallelFor on the workers: tasks are handed out one at a time
-  // (an atomic counter), so a slow cell does not hold up a whole stride.
-  void ParallelFor(int count, const std::function<void(int)>& task) {
-    std::atomic<int> next{0};
-    Run([&](int) {
-      for (int i = next.fetch_add(1, std::memory_order_relaxed); i < count;
-           i = next.fetch_add(1, std::memory_order_relaxed)) {
-        task(i);
-      }
-    });
-  }
-
-  // The waits so far (call between Runs).
-  [[nodiscard]] WaitTimes wait_times() const {
-    WaitTimes total;
-    for (const WorkerWaits& w : waits_) {
-      for (std::size_t p = 0; p < kMaxPhases; ++p) total.after_phase_s[p] += w.after_phase_s[p].load(std::memory_order_relaxed);
+  // task(i) for every i in [0, bounds[workers()]), in one Run. Worker w owns
+  // the tasks [bounds[w], bounds[w + 1]): it does them front to back, then
+  // takes the other workers' remaining tasks from their backs, one at a
+  // time, until none is left. So a task runs on the same worker from one
+  // call to the next unless it is taken at the end of a call, and the data
+  // it writes stays in that worker's caches: handing every task to
+  // whichever worker is free (one shared counter) moved each vehicle's data
+  // between the two cores' caches at random, tick after tick.
+  void RunOwned(std::span<const int> bounds, const std::function<void(int)>& task) {
+    if (bounds.size() != static_cast<std::size_t>(workers_) + 1 || bounds.front() != 0) {
+      throw std::invalid_argument("TickPool::RunOwned: bounds must be workers() + 1 values from 0");
     }
+    for (std::size_t w = 0; w < owned_.size(); ++w) {
+      // Published to the other workers by Run's start barrier.
+      owned_[w].front_back.store(Pack(bounds[w], bounds[w + 1]), std::memory_order_relaxed);
+    }
+    Run([&](int w) {
+      int i = 0;
+      while (Take(owned_[static_cast<std::size_t>(w)], /*front=*/true, i)) task(i);
+      for (int d = 1; d < workers_; ++d) {
+        Tasks& other = owned_[static_cast<std::size_t>((w + d) % workers_)];
+        while (Take(other, /*front=*/false, i)) task(i);
+      }
+    });
+  }
+
+  // physics::ParallelFor on the workers: RunOwned over an even split.
+  void ParallelFor(int count, const std::function<void(int)>& task) { RunOwned(EvenSplit(count), task); }
+
+  // [0, count) in workers() runs of nearly equal length: bounds for RunOwned
+  // (valid until the next call).
+  std::span<const int> EvenSplit(int count) {
+    split_.resize(static_cast<std::size_t>(workers_) + 1);
+    for (int w = 0; w <= workers_; ++w) {
+      split_[static_cast<std::size_t>(w)] =
+          static_cast<int>(static_cast<std::int64_t>(count) * w / workers_);
+    }
+    return split_;
+  }
+
+  // Time the workers spent waiting at the end of a Run for the others,
+  // summed over the workers (a measurement of the machine, like a wall
+  // time; call between Runs).
+  [[nodiscard]] double wait_s() const {
+    double total = 0.0;
+    for (const WorkerWait& w : waits_) total += w.s.load(std::memory_order_relaxed);
     return total;
   }
 
  private:
-  // Each worker adds to its own slots, after it has passed the barrier, so
-  // the caller of wait_times() may read them while a worker still adds the
-  // last barrier's wait: atomics (relaxed; such a read may miss that last
-  // wait, which only a measurement sees).
-  struct alignas(64) WorkerWaits {
-    std::array<std::atomic<double>, kMaxPhases> after_phase_s{};
+  // Each worker adds to its own slot, after it has passed the barrier, so
+  // the caller of wait_s() may read them while a worker still adds the last
+  // barrier's wait: atomics (relaxed; such a read may miss that last wait,
+  // which only a measurement sees).
+  struct alignas(64) WorkerWait {
+    std::atomic<double> s{0.0};
+  };
+  // A worker's tasks not yet taken, [front, back), in one word: the owner
+  // takes the front and the others the back, and the compare-exchange keeps
+  // two takers from getting the same task. One cache line per worker, so
+  // the owner's takes stay in its cache until someone steals.
+  struct alignas(64) Tasks {
+    std::atomic<std::uint64_t> front_back{0};
   };
 
-  void Wait(SpinBarrier& barrier, int worker, std::size_t phase) {
+  static std::uint64_t Pack(int front, int back) {
+    return std::uint64_t{static_cast<std::uint32_t>(back)} << 32 | static_cast<std::uint32_t>(front);
+  }
+  // The next task from the front or the back; false when none is left (and
+  // none comes back: front only grows, back only shrinks).
+  static bool Take(Tasks& tasks, bool front, int& task) {
+    std::uint64_t word = tasks.front_back.load(std::memory_order_relaxed);
+    for (;;) {
+      const auto f = static_cast<int>(static_cast<std::uint32_t>(word));
+      const auto b = static_cast<int>(static_cast<std::uint32_t>(word >> 32));
+      if (f >= b) return false;
+      const std::uint64_t taken = front ? Pack(f + 1, b) : Pack(f, b - 1);
+      if (tasks.front_back.compare_exchange_weak(word, taken, std::memory_order_relaxed)) {
+        task = front ? f : b - 1;
+        return true;
+      }
+    }
+  }
+
+  void WaitDone(int worker) {
     const auto start = std::chrono::steady_clock::now();
-    barrier.ArriveAndWait();
-    std::atomic<double>& slot = waits_[static_cast<std::size_t>(worker)].after_phase_s[phase];
+    done_.ArriveAndWait();
+    std::atomic<double>& slot = waits_[static_cast<std::size_t>(worker)].s;
     slot.store(slot.load(std::memory_order_relaxed) +
                    std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(),
                std::memory_order_relaxed);
@@ -184,12 +205,11 @@ class TickPool {
 
   int workers_;
   const std::function<void(int)>* work_ = nullptr;
-  std::size_t last_phase_ = 0;  // written by worker 0 between Runs, published by the start barrier
   SpinBarrier start_;
-  SpinBarrier between_;
   SpinBarrier done_;
-  std::vector<WorkerWaits> waits_;
-  std::array<std::atomic<int>, kMaxPhases> next_{};
+  std::vector<WorkerWait> waits_;
+  std::vector<Tasks> owned_;
+  std::vector<int> split_;  // EvenSplit's
   std::atomic<bool> stop_{false};
   std::vector<std::thread> threads_;
 };
