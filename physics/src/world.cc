@@ -36,21 +36,28 @@ void SilenceBulletProfiler() {
   });
 }
 
-struct VehicleData {
+// Laid out for the merge sweep (MergeCellsThatMayTouch), which reads every
+// vehicle on one thread while the cells are stepped by the workers that
+// own them: what it reads and nobody writes in flight (set-up, a crash, a
+// merge) shares the first cache line, and the state it reads (p_W_m and
+// v_W_mps) starts a line of its own, so a vehicle stepped on another core
+// costs the sweep one line from that core's cache rather than four. Whole
+// lines per vehicle: two vehicles stepped on different cores share none.
+struct alignas(64) VehicleData {
   std::shared_ptr<const VehicleModel> model;
-  std::unique_ptr<btBoxShape> shape;
-  std::unique_ptr<btRigidBody> body;
-  RotorThrusts command_n = RotorThrusts::Zero();
-  RotorThrusts thrust_n = RotorThrusts::Zero();
-  VehicleState state;
-  ImuSample imu;
-  VehicleStatus status;
-  std::array<btVector3, kNumRotors> rotor_p_B;  // cached in Bullet types
-  btVector3 v_before_last_substep{0, 0, 0};
   bool in_world = false;
   int cell = 0;                // index into World::Impl::cells
   double radius_m = 0.0;       // bounding sphere of the collision box
   double max_accel_mps2 = 0.0; // bound on |a| at full thrust, without drag (CellsMayTouch)
+  alignas(64) VehicleState state;
+  std::unique_ptr<btBoxShape> shape;
+  std::unique_ptr<btRigidBody> body;
+  RotorThrusts command_n = RotorThrusts::Zero();
+  RotorThrusts thrust_n = RotorThrusts::Zero();
+  ImuSample imu;
+  VehicleStatus status;
+  std::array<btVector3, kNumRotors> rotor_p_B;  // cached in Bullet types
+  btVector3 v_before_last_substep{0, 0, 0};
 };
 
 // Vehicles per Bullet world when they are added (a merge may grow a cell
