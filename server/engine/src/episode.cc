@@ -4,7 +4,6 @@
 #include "servobench/server/engine/episode.h"
 
 #include <algorithm>
-#include <array>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -222,6 +221,7 @@ struct CellSchedule {
 // The groups of vehicles one worker commands together: every cell's
 // vehicles, then every kinematic vehicle alone (it holds up no cell); the
 // largest first (stable: cells before kinematic vehicles of equal size).
+// Fills s.cell_of_run on the way.
 std::vector<std::vector<int>> CellGroups(CellSchedule& s, const std::vector<VehicleRun>& runs, const phy::World& world) {
   std::vector<std::vector<int>> groups(static_cast<std::size_t>(world.num_cells()));
   s.cell_of_run.assign(runs.size(), -1);
