@@ -1,7 +1,10 @@
 # servobench::physics: Bullet (float64) rigid-body world, quadrotor bodies,
 # rotors + mixer, state estimate, camera sensor, targets.
-#   -> Eigen, Bullet float64, OpenCV (core, calib3d, imgproc, imgcodecs, aruco from contrib; private: no public header
+#   -> Eigen, Bullet float64, OpenCV (core, calib3d, imgproc, aruco from contrib; private: no public header
 #      includes OpenCV, so the rest of the tree compiles without it). Never a controller.
+#      imgcodecs is opened with dlopen when a textured wall is read (src/marker_background.cc), not
+#      linked: its ~115 shared libraries would cost every process that links physics ~0.1 CPU s
+#      at start-up (0.3 s under AddressSanitizer).
 find_package(OpenCV REQUIRED COMPONENTS core calib3d imgproc imgcodecs aruco)
 
 add_library(servobench_physics
@@ -34,4 +37,7 @@ target_include_directories(servobench_physics SYSTEM PRIVATE /usr/include/bullet
 target_compile_definitions(servobench_physics PRIVATE BT_USE_DOUBLE_PRECISION)
 target_link_libraries(servobench_physics
   PUBLIC Eigen3::Eigen servobench::common
-  PRIVATE ${OpenCV_LIBS} BulletDynamics-float64 BulletCollision-float64 LinearMath-float64)
+  PRIVATE opencv_core opencv_calib3d opencv_imgproc opencv_aruco ${CMAKE_DL_LIBS}
+          BulletDynamics-float64 BulletCollision-float64 LinearMath-float64)
+set_property(SOURCE src/marker_background.cc APPEND PROPERTY COMPILE_DEFINITIONS
+  "SERVOBENCH_IMGCODECS_SONAME=\"$<TARGET_SONAME_FILE_NAME:opencv_imgcodecs>\"")

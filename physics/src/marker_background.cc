@@ -1,5 +1,7 @@
 // The rendered camera's textured wall (marker_camera.h: WallImage,
 // WallTexture): reading the image and checking the texture's size.
+#include <dlfcn.h>
+
 #include <cmath>
 #include <filesystem>
 #include <sstream>
@@ -15,6 +17,31 @@ namespace {
 // 4096 x 4096 texels (64 MB of floats): far more than a camera can resolve on a wall.
 constexpr long long kMaxTexels = 4096LL * 4096LL;
 
+// cv::imread, from OpenCV's imgcodecs opened on first use rather than linked.
+// Debian's imgcodecs needs about 115 more shared libraries (GDAL, Poppler,
+// HDF5, ...), whose loading costs every process that links it about 0.1 CPU s
+// at start-up (0.3 s under AddressSanitizer), while only a scenario with a
+// textured wall decodes an image. SERVOBENCH_IMGCODECS_SONAME comes from
+// physics/CMakeLists.txt. kImreadSymbol is the (Itanium C++ ABI) name of
+// cv::imread(const std::string&, int); the static_cast checks at compile time
+// that the header declares exactly that overload, and the texture tests call
+// it. The library stays open for the life of the process.
+using Imread = cv::Mat (*)(const std::string&, int);
+using ImreadMatchesTheHeader = decltype(static_cast<Imread>(&cv::imread));
+constexpr const char* kImreadSymbol = "_ZN2cv6imreadERKNSt7__cxx1112basic_stringIcSt11char_traitsIcESaIcEEEi";
+struct Decoder {
+  Imread imread;
+};
+
+Result<Decoder> OpenDecoder() {
+  dlerror();
+  void* library = dlopen(SERVOBENCH_IMGCODECS_SONAME, RTLD_NOW | RTLD_LOCAL);
+  if (library == nullptr) return Error(std::string("cannot open OpenCV's image decoders: ") + dlerror());
+  void* symbol = dlsym(library, kImreadSymbol);
+  if (symbol == nullptr) return Error(std::string("cannot find cv::imread in ") + SERVOBENCH_IMGCODECS_SONAME);
+  return Decoder{reinterpret_cast<Imread>(symbol)};
+}
+
 }  // namespace
 
 Result<std::shared_ptr<const WallImage>> LoadWallImage(const std::string& file, std::string_view field) {
@@ -23,7 +50,9 @@ Result<std::shared_ptr<const WallImage>> LoadWallImage(const std::string& file, 
   const std::filesystem::file_status status = std::filesystem::status(file, ec);
   if (!std::filesystem::exists(status)) return Error(where + "cannot read file '" + file + "': No such file or directory");
   if (!std::filesystem::is_regular_file(status)) return Error(where + "'" + file + "' is not a regular file");
-  const cv::Mat grey = cv::imread(file, cv::IMREAD_GRAYSCALE);
+  static const Result<Decoder> decoder = OpenDecoder();
+  if (!decoder) return Error(where + decoder.error().message);
+  const cv::Mat grey = decoder->imread(file, cv::IMREAD_GRAYSCALE);
   if (grey.empty() || grey.type() != CV_8UC1) {
     return Error(where + "cannot read '" + file + "' as an image (an empty file, or a format OpenCV cannot decode)");
   }
