@@ -42,7 +42,12 @@ void RunScenario(benchmark::State& state, const std::string& name, double durati
   double worker_s = 0.0;  // wall time times workers
   double wait_s = 0.0;
   for (auto _ : state) {
-    const auto rec = servobench::server::RunEpisode(scenario, options);
+    const auto run = servobench::server::RunEpisode(scenario, options);
+    if (!run) {
+      state.SkipWithError(run.error().message.c_str());
+      return;
+    }
+    const servobench::server::EpisodeRecording& rec = *run;
     sim_s += rec.sim_time_s;
     loop_s += rec.wall_time_s;
     worker_s += rec.wall_time_s * rec.threads;

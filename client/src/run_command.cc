@@ -128,13 +128,12 @@ int RunScenarioCommand(const RunCommandOptions& options) {
       !options.csv_dir.empty() || !options.plots_dir.empty() || !options.log.empty() || !options.video_dir.empty();
   server::RunMetrics metrics;
   episode_options.metrics = &metrics;
-  server::EpisodeRecording recording;
-  try {
-    recording = server::RunEpisode(*scenario, episode_options);
-  } catch (const std::invalid_argument& e) {
-    std::fprintf(stderr, "error: %s: %s\n", options.scenario.string().c_str(), e.what());
+  const Result<server::EpisodeRecording> run = server::RunEpisode(*scenario, episode_options);
+  if (!run) {
+    std::fprintf(stderr, "error: %s: %s\n", options.scenario.string().c_str(), run.error().message.c_str());
     return 2;
   }
+  const server::EpisodeRecording& recording = *run;
   if (!options.quiet) std::printf("%s", server::FormatTable(metrics).c_str());
 
   int rc = 0;
@@ -176,16 +175,14 @@ int BenchRunCommand(const BenchRunOptions& options) {
   std::vector<double> solver_p50;
   for (int r = 0; r < options.repeat; ++r) {
     if (isatty(STDERR_FILENO)) std::fprintf(stderr, "\r  run %d / %d", r + 1, options.repeat);
-    server::EpisodeRecording rec;
-    try {
-      rec = server::RunEpisode(*scenario, episode_options);
-    } catch (const std::invalid_argument& e) {
-      std::fprintf(stderr, "error: %s: %s\n", options.scenario.string().c_str(), e.what());
+    const Result<server::EpisodeRecording> rec = server::RunEpisode(*scenario, episode_options);
+    if (!rec) {
+      std::fprintf(stderr, "error: %s: %s\n", options.scenario.string().c_str(), rec.error().message.c_str());
       return 2;
     }
-    wall.push_back(rec.wall_time_s);
-    sim = rec.sim_time_s;
-    threads = rec.threads;
+    wall.push_back(rec->wall_time_s);
+    sim = rec->sim_time_s;
+    threads = rec->threads;
   }
   if (isatty(STDERR_FILENO)) std::fprintf(stderr, "\r\033[K");
   std::vector<double> sorted = wall;

@@ -5,7 +5,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -183,13 +182,12 @@ bool RunInProcess(SuiteJob& job, const SuiteCommandOptions& options) {
   }
   server::EpisodeOptions episode;
   if (progress) episode.progress = RunProgressPrinter(job.scenario_label + " / " + job.controller_label);
-  try {
-    const server::EpisodeRecording recording = server::RunEpisode(*job.run, episode);
-    job.cell = CellFromRun(server::ComputeMetrics(recording, job.run->metrics));
-  } catch (const std::invalid_argument& e) {
-    job.error = e.what();
+  const Result<server::EpisodeRecording> recording = server::RunEpisode(*job.run, episode);
+  if (!recording) {
+    job.error = recording.error().message;
     return false;
   }
+  job.cell = CellFromRun(server::ComputeMetrics(*recording, job.run->metrics));
   return true;
 }
 

@@ -1,9 +1,9 @@
 #include "servobench/physics/camera.h"
 
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <sstream>
-#include <stdexcept>
 
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
@@ -151,7 +151,7 @@ void PixelsToNormalized(const CameraIntrinsics& intrinsics, std::span<const Eige
 }
 
 CameraModel::CameraModel(const CameraParams& params) : params_(params) {
-  if (Status err = params.Validate(); !err) throw std::invalid_argument(err.error().message);
+  assert(params.Validate().ok());
   const auto& in = params.intrinsics;
   std::vector<Eigen::Vector2d> border;
   constexpr int kSamples = 16;
@@ -215,7 +215,7 @@ void CameraModel::Observe(const VehicleState& truth, std::span<const Eigen::Vect
 
 CameraSensor::CameraSensor(const CameraParams& params, double control_period_s, std::uint64_t seed)
     : model_(params), ticks_per_frame_(0), rng_(seed) {
-  if (Status err = params.ValidateTiming(control_period_s); !err) throw std::invalid_argument(err.error().message);
+  assert(params.ValidateTiming(control_period_s).ok());
   ticks_per_frame_ = static_cast<int>(std::lround(1.0 / (params.frame_rate_hz * control_period_s)));
 }
 

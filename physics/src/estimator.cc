@@ -1,8 +1,8 @@
 #include "servobench/physics/estimator.h"
 
+#include <cassert>
 #include <cmath>
 #include <sstream>
-#include <stdexcept>
 
 #include "servobench/physics/attitude.h"
 
@@ -25,7 +25,7 @@ Status EstimateNoiseParams::Validate(std::string_view prefix) const {
 }
 
 StateEstimator::StateEstimator(const EstimateNoiseParams& noise, std::uint64_t seed) : noise_(noise), rng_(seed) {
-  if (Status err = noise.Validate(); !err) throw std::invalid_argument(err.error().message);
+  assert(noise.Validate().ok());
   noise_free_ = noise.velocity_sigma_mps == 0.0 && noise.attitude_sigma_rad == 0.0 &&
                 noise.body_rate_sigma_radps == 0.0 && noise.specific_force_sigma_mps2 == 0.0;
 }

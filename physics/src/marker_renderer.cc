@@ -1,12 +1,12 @@
 // MarkerRenderer: rendering, noise and detection of marker_camera.h.
 #include <algorithm>
+#include <cassert>
 #include <chrono>
+#include <cmath>
 #include <list>
 #include <memory>
 #include <mutex>
-#include <cmath>
 #include <numeric>
-#include <stdexcept>
 
 #include <opencv2/aruco.hpp>
 #include <opencv2/calib3d.hpp>
@@ -131,8 +131,7 @@ cv::Ptr<cv::aruco::DetectorParameters> SearchParameters(const cv::Ptr<cv::aruco:
 
 MarkerRenderer::MarkerRenderer(const CameraParams& camera, const RenderParams& params)
     : camera_(camera), params_(params), impl_(std::make_unique<Impl>()) {
-  if (Status e = camera.Validate(); !e) throw std::invalid_argument(e.error().message);
-  if (Status e = params.Validate(); !e) throw std::invalid_argument(e.error().message);
+  assert(camera.Validate().ok() && params.Validate().ok());
   const CameraIntrinsics& in = camera.intrinsics;
   impl_->texture = MakeMarkerTexture(params.marker);
   impl_->dictionary = cv::aruco::getPredefinedDictionary(DictionaryName(params.marker.family));

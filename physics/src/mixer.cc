@@ -1,9 +1,9 @@
 #include "servobench/physics/mixer.h"
 
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <sstream>
-#include <stdexcept>
 
 #include <Eigen/LU>
 
@@ -43,7 +43,7 @@ Status MixerParams::Validate(std::string_view prefix) const {
 }
 
 Mixer::Mixer(const MixerParams& params) : params_(params) {
-  if (Status err = params.Validate(); !err) throw std::invalid_argument(err.error().message);
+  assert(params.Validate().ok());
   allocation_ = AllocationMatrix(params.geometry);
   inverse_allocation_ = allocation_.inverse();
   hover_shares_ = HoverShares(params.geometry);

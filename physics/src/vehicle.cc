@@ -1,9 +1,9 @@
 #include "servobench/physics/vehicle.h"
 
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <sstream>
-#include <stdexcept>
 
 #include "servobench/physics/attitude.h"
 
@@ -94,16 +94,15 @@ VehicleModel::VehicleModel(const VehicleParams& params, double physics_step_s, d
     : params_(params),
       physics_step_s_(physics_step_s),
       gravity_mps2_(gravity_mps2),
-      mixer_([&] {
-        if (Status err = params.Validate(gravity_mps2); !err) throw std::invalid_argument(err.error().message);
-        return params.mixer;
-      }()),
+      mixer_(params.mixer),
       rotor_p_B_(RotorPositionsB(params.rotor_geometry)),
       true_allocation_(AllocationMatrix(params.rotor_geometry)),
       rotor_max_thrust_n_(RotorMaxThrusts(params.rotor_geometry, params.rotor.max_thrust_n)),
       yaw_weights_(RotorYawWeights(params.rotor_geometry)),
       lag_factor_(RotorLagFactor(params.rotor.up_time_constant_s(), physics_step_s)),
-      down_lag_factor_(RotorLagFactor(params.rotor.down_time_constant_s(), physics_step_s)) {}
+      down_lag_factor_(RotorLagFactor(params.rotor.down_time_constant_s(), physics_step_s)) {
+  assert(params.Validate(gravity_mps2).ok());
+}
 
 void VehicleModel::StepRotors(const RotorThrusts& command_n, RotorThrusts& thrust_n) const {
   for (int i = 0; i < kNumRotors; ++i) {

@@ -1,6 +1,7 @@
 #include "servobench/physics/world.h"
 
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <mutex>
 #include <sstream>
@@ -130,7 +131,7 @@ struct World::Impl {
   std::size_t extents_vehicles = 0;  // vehicles [0, extents_vehicles) have been put into extents
 
   explicit Impl(const WorldParams& p) : params(p) {
-    if (Status err = p.Validate(); !err) throw std::invalid_argument(err.error().message);
+    assert(p.Validate().ok());
     substeps = p.SubstepsPerControlPeriod();
     SilenceBulletProfiler();
   }
@@ -382,10 +383,8 @@ VehicleId World::AddVehicle(const VehicleParams& params, const InitialState& ini
 }
 
 VehicleId World::AddVehicle(std::shared_ptr<const VehicleModel> model, const InitialState& initial) {
-  if (!model) throw std::invalid_argument("vehicle model: must not be null");
-  if (model->physics_step_s() != impl_->params.physics_step_s || model->gravity_mps2() != impl_->params.gravity_mps2) {
-    throw std::invalid_argument("vehicle model: built for physics_step_s/gravity_mps2 different from the world's");
-  }
+  assert(model != nullptr && model->physics_step_s() == impl_->params.physics_step_s &&
+         model->gravity_mps2() == impl_->params.gravity_mps2);
   const VehicleParams& p = model->params();
   const VehicleId id = static_cast<VehicleId>(impl_->vehicles.size());
   VehicleData v;
@@ -429,7 +428,7 @@ VehicleId World::AddVehicle(std::shared_ptr<const VehicleModel> model, const Ini
 }
 
 TargetId World::AddTarget(const Target& target) {
-  if (Status err = target.Validate(); !err) throw std::invalid_argument(err.error().message);
+  assert(target.Validate().ok());
   impl_->targets.push_back(target);
   impl_->target_points_W.push_back(target.PointsW());
   return static_cast<TargetId>(impl_->targets.size() - 1);

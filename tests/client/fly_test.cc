@@ -23,6 +23,7 @@
 #include "mission_yaml.h"
 #include "running_service.h"
 #include "test_paths.h"
+#include "result_value.h"
 
 namespace servobench::client {
 namespace {
@@ -74,7 +75,7 @@ TEST(FlyRemote, IbvsMpcFlownRemotelyGivesTheInProcessMetricsOfPaperSim) {
   const std::string remote_yaml = Replace(local_yaml, kLocal, kRemote);
   server::ScenarioLoad local = server::ParseScenario(local_yaml);
   ASSERT_TRUE(local.scenario) << local.error;
-  const json in_process = server::RunToMetrics(*local.scenario, {});
+  const json in_process = servobench::testing::ValueOrFail(server::RunToMetrics(*local.scenario, {}));
 
   RunningService server(Options(FreshDir("fly_paper_sim")));
   Result<ControllerFactory> factory = RegistryControllerFactory("ibvs_mpc", controllers::Params());

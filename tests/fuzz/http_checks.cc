@@ -53,7 +53,8 @@ Status SeedStore(const std::filesystem::path& dir) {
   if (!store) return store.error();
   const server::ScenarioLoad load = server::ParseScenario(std::string(kScenarioYaml));
   if (!load.scenario) return Error("the harness scenario does not load: " + load.error);
-  const nlohmann::json metrics = server::RunToMetrics(*load.scenario, {});
+  const Result<nlohmann::json> metrics = server::RunToMetrics(*load.scenario, {});
+  if (!metrics) return Error("the harness scenario does not fly: " + metrics.error().message);
   for (const std::string_view id : {kFinishedJob, kFailedJob}) {
     server::JobRecord r;
     r.job_id = id;
@@ -67,7 +68,7 @@ Status SeedStore(const std::filesystem::path& dir) {
     r.submitted_unix_ms = 1;
     if (Status s = (*store)->Insert(r); !s) return s;
   }
-  if (Status s = (*store)->Finish(std::string(kFinishedJob), server::JobState::kFinished, metrics.dump(), "", 2); !s) {
+  if (Status s = (*store)->Finish(std::string(kFinishedJob), server::JobState::kFinished, metrics->dump(), "", 2); !s) {
     return s;
   }
   return (*store)->Finish(std::string(kFailedJob), server::JobState::kFailed, "", "failed by the fuzz harness", 2);

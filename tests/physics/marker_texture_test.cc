@@ -177,7 +177,6 @@ TEST(MarkerTextureTest, SizesAreChecked) {
   auto empty = std::make_shared<WallImage>();
   r.background.image = empty;
   EXPECT_EQ(ErrorText(r.Validate("render."), "ok"), "render.background.image: 'stripes' has no pixels");
-  EXPECT_THROW(MarkerRenderer(CameraParams{}, r), std::invalid_argument);
 }
 
 TEST(MarkerTextureTest, LoadsAGreyImageOnceAndNamesTheFieldOnBadFiles) {

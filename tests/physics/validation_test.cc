@@ -135,25 +135,21 @@ TEST(ValidationTest, RejectsTargetsWithFewOrCollinearPoints) {
   ExpectError(t.Validate(), "target.points_T_m[", "coplanar");
 }
 
-TEST(ValidationTest, ConstructorsThrowTheValidationMessage) {
+// What the constructors of World, VehicleModel, CameraSensor and
+// StateEstimator assert (their preconditions), and RunEpisode reports.
+TEST(ValidationTest, TheConstructorsPreconditionsNameTheField) {
   WorldParams w;
   w.physics_step_s = 0.003;
-  try {
-    World world(w);
-    FAIL() << "World accepted an invalid step";
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("world.physics_step_s"), std::string::npos);
-  }
-  World world(WorldParams{});
+  ExpectError(w.Validate(), "world.physics_step_s", "whole number");
   VehicleParams p;
   p.body.mass_kg = -1;
-  EXPECT_THROW(world.AddVehicle(p, InitialState{}), std::invalid_argument);
+  ExpectError(p.Validate(kStandardGravityMps2), "body.mass_kg", "must be > 0, got -1");
   CameraParams c;
   c.frame_rate_hz = 30;
-  EXPECT_THROW(CameraSensor(c, 0.01, 1), std::invalid_argument);
+  ExpectError(c.ValidateTiming(0.01), "camera.frame_rate_hz", "whole number (>= 1) of control periods");
   EstimateNoiseParams n;
   n.velocity_sigma_mps = -1;
-  EXPECT_THROW(StateEstimator(n, 1), std::invalid_argument);
+  ExpectError(n.Validate(), "estimate_noise.velocity_sigma_mps", "must be >= 0, got -1");
 }
 
 }  // namespace

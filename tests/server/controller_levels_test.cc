@@ -12,6 +12,7 @@
 #include "servobench/server/engine/episode.h"
 #include "servobench/server/engine/metrics.h"
 #include "servobench/server/scenario/scenario.h"
+#include "result_value.h"
 
 namespace servobench::server {
 namespace {
@@ -86,7 +87,7 @@ TEST(ControllerLevels, EveryLevelHoldsAHover) {
   });
   for (const char* type : {"test_rotors", "test_attitude", "test_velocity", "test_wrench"}) {
     const Scenario s = Hover(type);
-    const EpisodeRecording rec = RunEpisode(s);
+    const EpisodeRecording rec = servobench::testing::ValueOrFail(RunEpisode(s));
     const VehicleRecording& v = rec.vehicles.at(0);
     EXPECT_EQ(v.controller, type);
     EXPECT_TRUE(v.controller_fault.empty()) << type << ": " << v.controller_fault_message;
@@ -104,7 +105,7 @@ TEST(ControllerLevels, AVelocityCommandMovesTheVehicle) {
   RegisterOnce("test_forward", ctl::CommandLevel::kVelocity,
                [](const ctl::Observation&, const ctl::ControllerSetup&) { return Eigen::Vector4d(0.2, 0, 0, 0); });
   const Scenario s = Hover("test_forward");
-  const VehicleRecording v = RunEpisode(s).vehicles.at(0);
+  const VehicleRecording v = servobench::testing::ValueOrFail(RunEpisode(s)).vehicles.at(0);
   const Eigen::Vector3d d = v.ticks.back().p_W_m - v.ticks.front().p_W_m;
   EXPECT_GT(d.x(), 0.3);
   EXPECT_LT(d.x(), 0.4);
@@ -124,7 +125,7 @@ TEST(ControllerLevels, ABadCommandIsAControllerErrorNamingTheFieldAndTick) {
                ctl::CommandLevel::kAttitudeThrust);
   {
     const Scenario s = Hover("test_nan_at_half_second");
-    const EpisodeRecording rec = RunEpisode(s);
+    const EpisodeRecording rec = servobench::testing::ValueOrFail(RunEpisode(s));
     const VehicleRecording& v = rec.vehicles.at(0);
     EXPECT_EQ(v.controller_fault, "controller_error");
     EXPECT_EQ(v.controller_fault_message, "command.thrust_n: must be finite, got nan (tick 50)");
@@ -136,7 +137,7 @@ TEST(ControllerLevels, ABadCommandIsAControllerErrorNamingTheFieldAndTick) {
   }
   {
     const Scenario s = Hover("test_wrong_level");
-    const VehicleRecording v = RunEpisode(s).vehicles.at(0);
+    const VehicleRecording v = servobench::testing::ValueOrFail(RunEpisode(s)).vehicles.at(0);
     EXPECT_EQ(v.controller_fault_message,
               "command: level velocity, but the controller declared attitude_thrust (tick 0)");
   }
@@ -149,7 +150,7 @@ TEST(ControllerLevels, OutOfRangeCommandsAreClippedAndCounted) {
                  return Eigen::Vector4d(o.tick < 10 ? 1.0 : 0.0, 0, 0, s.believed.HoverThrustN());
                });
   const Scenario s = Hover("test_too_steep", 0.5);
-  const VehicleRecording v = RunEpisode(s).vehicles.at(0);
+  const VehicleRecording v = servobench::testing::ValueOrFail(RunEpisode(s)).vehicles.at(0);
   EXPECT_EQ(v.commands_clipped, 10);
   EXPECT_TRUE(v.controller_fault.empty());
 }
@@ -158,14 +159,9 @@ TEST(ControllerLevels, RemoteWithoutAServerIsBadInput) {
   Scenario s = Hover("ibvs_mpc");
   s.vehicles[0].controller.type = "remote";
   s.vehicles[0].controller.remote_command = ctl::CommandLevel::kWrench;
-  try {
-    (void)RunEpisode(s);
-    FAIL() << "expected invalid_argument";
-  } catch (const std::invalid_argument& e) {
-    EXPECT_STREQ(e.what(),
-                 "vehicles[0].controller.type: remote controllers fly only on servobench-server, driven by a client "
-                 "(docs/controllers.md)");
-  }
+  EXPECT_EQ(testing::ErrorText(RunEpisode(s), "ran"),
+            "vehicles[0].controller.type: remote controllers fly only on servobench-server, driven by a client "
+            "(docs/controllers.md)");
 }
 
 }  // namespace

@@ -59,7 +59,7 @@ vehicles:
     controller: {ibvs: {gain: 0.5, depth: desired}}
     mission: [{name: converge, duration_s: 4, goal: {distance_m: 1.3}}]
 )");
-  const EpisodeRecording rec = RunEpisode(s);
+  const EpisodeRecording rec = servobench::testing::ValueOrFail(RunEpisode(s));
   const auto& ticks = rec.vehicles.at(0).ticks;
   EXPECT_EQ(ticks.size(), 400u);
   const double e0 = ticks.at(0).feature_rms_px;
@@ -83,7 +83,7 @@ TEST(EpisodeTest, KinematicCameraDecaysAsOneMinusEtaHToTheK) {
 
 TEST(EpisodeTest, ShippedKinematicScenarioConverges) {
   const Scenario s = LoadShipped("kinematic.yaml");
-  const RunMetrics m = ComputeMetrics(RunEpisode(s), s.metrics);
+  const RunMetrics m = ComputeMetrics(servobench::testing::ValueOrFail(RunEpisode(s)), s.metrics);
   for (const auto& v : m.vehicles) {
     for (const auto& seg : v.segments) {
       EXPECT_EQ(seg.status, "converged") << v.name << "/" << seg.name << ": " << seg.reason;
@@ -123,8 +123,8 @@ TEST(EpisodeTest, ResultsDoNotDependOnTheNumberOfThreads) {
   one.threads = 1;
   EpisodeOptions two;
   two.threads = 2;
-  const EpisodeRecording r1 = RunEpisode(s, one);
-  const EpisodeRecording r2 = RunEpisode(s, two);
+  const EpisodeRecording r1 = servobench::testing::ValueOrFail(RunEpisode(s, one));
+  const EpisodeRecording r2 = servobench::testing::ValueOrFail(RunEpisode(s, two));
   EXPECT_EQ(r1.threads, 1);
   EXPECT_EQ(r2.threads, 2);
   ASSERT_EQ(r1.vehicles.size(), 3u);
@@ -208,7 +208,7 @@ vehicles:
   for (const int threads : {1, 2, 4}) {
     EpisodeOptions o;
     o.threads = threads;
-    runs.push_back(RunEpisode(s, o));
+    runs.push_back(servobench::testing::ValueOrFail(RunEpisode(s, o)));
     EXPECT_EQ(runs.back().threads, threads);
   }
   for (std::size_t r = 1; r < runs.size(); ++r) {
@@ -226,12 +226,12 @@ vehicles:
 TEST(EpisodeTest, OnlineMetricsWithoutTheSeriesEqualTheMetricsOfTheSeries) {
   for (const char* name : {"paper_sim.yaml", "multi_vehicle.yaml"}) {
     const Scenario s = LoadShipped(name);
-    const EpisodeRecording kept = RunEpisode(s);
+    const EpisodeRecording kept = servobench::testing::ValueOrFail(RunEpisode(s));
     RunMetrics online;
     EpisodeOptions o;
     o.keep_series = false;
     o.metrics = &online;
-    const EpisodeRecording dropped = RunEpisode(s, o);
+    const EpisodeRecording dropped = servobench::testing::ValueOrFail(RunEpisode(s, o));
     EXPECT_FALSE(dropped.series_kept);
     for (const auto& v : dropped.vehicles) {
       EXPECT_TRUE(v.ticks.empty()) << name;
@@ -252,8 +252,8 @@ TEST(EpisodeTest, AVehicleAloneFliesExactlyAsAmongOthers) {
   const Scenario all = Parse(std::string("name: all\n") + kTarget + "vehicles:\n" + NoisyVehicle("a", "t0", 0.1) +
                              NoisyVehicle("b", "t1", -0.1) + NoisyVehicle("c", "t2", 0.2));
   const Scenario alone = Parse(std::string("name: alone\n") + kTarget + "vehicles:\n" + NoisyVehicle("b", "t1", -0.1));
-  const EpisodeRecording r_all = RunEpisode(all);
-  const EpisodeRecording r_alone = RunEpisode(alone);
+  const EpisodeRecording r_all = servobench::testing::ValueOrFail(RunEpisode(all));
+  const EpisodeRecording r_alone = servobench::testing::ValueOrFail(RunEpisode(alone));
   ExpectSameTicks(r_all.vehicles[1], r_alone.vehicles[0]);
 }
 
@@ -263,9 +263,9 @@ TEST(EpisodeTest, SeedChangesTheNoiseAndOnlyTheNoise) {
   o1.seed = 1;
   EpisodeOptions o2;
   o2.seed = 2;
-  const EpisodeRecording a = RunEpisode(s, o1);
-  const EpisodeRecording b = RunEpisode(s, o1);
-  const EpisodeRecording c = RunEpisode(s, o2);
+  const EpisodeRecording a = servobench::testing::ValueOrFail(RunEpisode(s, o1));
+  const EpisodeRecording b = servobench::testing::ValueOrFail(RunEpisode(s, o1));
+  const EpisodeRecording c = servobench::testing::ValueOrFail(RunEpisode(s, o2));
   ExpectSameTicks(a.vehicles[0], b.vehicles[0]);
   EXPECT_NE(a.vehicles[0].ticks[10].wrench_cmd, c.vehicles[0].ticks[10].wrench_cmd);
   EXPECT_EQ(a.vehicles[0].ticks[0].p_W_m, c.vehicles[0].ticks[0].p_W_m);
@@ -275,7 +275,7 @@ TEST(EpisodeTest, SeedChangesTheNoiseAndOnlyTheNoise) {
 // no crash, no infeasible QP (docs/performance.md "Closed loop").
 TEST(EpisodeTest, PaperSimAcceptance) {
   const Scenario s = LoadShipped("paper_sim.yaml");
-  const EpisodeRecording rec = RunEpisode(s);
+  const EpisodeRecording rec = servobench::testing::ValueOrFail(RunEpisode(s));
   const RunMetrics m = ComputeMetrics(rec, s.metrics);
   ASSERT_EQ(m.vehicles.size(), 1u);
   const VehicleMetrics& v = m.vehicles[0];
@@ -298,7 +298,7 @@ TEST(EpisodeTest, PaperSimAcceptance) {
 // the FOV counter is reported.
 TEST(EpisodeTest, PaperSimLtvConverges) {
   const Scenario s = LoadShipped("paper_sim_ltv.yaml");
-  const RunMetrics m = ComputeMetrics(RunEpisode(s), s.metrics);
+  const RunMetrics m = ComputeMetrics(servobench::testing::ValueOrFail(RunEpisode(s)), s.metrics);
   ASSERT_EQ(m.vehicles.size(), 1u);
   const VehicleMetrics& v = m.vehicles[0];
   EXPECT_EQ(v.controller, "ibvs_ltv_mpc");
@@ -320,7 +320,7 @@ TEST(EpisodeTest, IrisAsymmetricFrameConverges) {
   const auto& mpc = s.vehicles[0].controller.options.mpc;
   ASSERT_TRUE(mpc.torque_per_thrust_m.has_value());
   EXPECT_GT((*mpc.torque_per_thrust_m)[0], (*mpc.torque_per_thrust_m)[1]);  // the roll arm (y) is the longer one
-  const RunMetrics m = ComputeMetrics(RunEpisode(s), s.metrics);
+  const RunMetrics m = ComputeMetrics(servobench::testing::ValueOrFail(RunEpisode(s)), s.metrics);
   ASSERT_EQ(m.vehicles.size(), 1u);
   const VehicleMetrics& v = m.vehicles[0];
   for (const auto& seg : v.segments) {
@@ -338,7 +338,7 @@ TEST(EpisodeTest, IrisAsymmetricFrameConverges) {
 // by more than that margin), with those bounds active on some ticks.
 TEST(EpisodeTest, LtvFovKeepsTheTargetInViewWhereTheCascadeLosesIt) {
   const Scenario s = LoadShipped("ltv_fov.yaml");
-  const EpisodeRecording rec = RunEpisode(s);
+  const EpisodeRecording rec = servobench::testing::ValueOrFail(RunEpisode(s));
   const RunMetrics m = ComputeMetrics(rec, s.metrics);
   ASSERT_EQ(m.vehicles.size(), 2u);
   const VehicleMetrics& paper = m.vehicles[0];
@@ -365,7 +365,7 @@ vehicles:
     initial: {position_m: [0, 0, 0.02]}
     mission: [{name: m, duration_s: 1, goal: {distance_m: 1.3}}]
 )");
-  const EpisodeRecording rec = RunEpisode(s);
+  const EpisodeRecording rec = servobench::testing::ValueOrFail(RunEpisode(s));
   const VehicleRecording& v = rec.vehicles[0];
   EXPECT_TRUE(v.crashed);
   EXPECT_LT(v.crash_time_s, 0.05);
@@ -387,7 +387,7 @@ vehicles:
     estimate_noise: {velocity_mps: 1.0e308}
     mission: [{name: hold, duration_s: 1, goal: {distance_m: 1.3}}]
 )");
-  const EpisodeRecording rec = RunEpisode(s);
+  const EpisodeRecording rec = servobench::testing::ValueOrFail(RunEpisode(s));
   const VehicleRecording& v = rec.vehicles[0];
   ASSERT_TRUE(v.numerical_error);
   EXPECT_GE(v.numerical_error_time_s, 0.0);
@@ -427,8 +427,9 @@ vehicles:
     )" + c + R"(
     mission: [{name: m, duration_s: 2, goal: {distance_m: 1.3}}]
 )");
-    EpisodeRecording rec;
-    ASSERT_NO_THROW(rec = RunEpisode(s)) << c;
+    const Result<EpisodeRecording> run = RunEpisode(s);
+    ASSERT_TRUE(run.ok()) << c << ": " << run.error().message;
+    const EpisodeRecording& rec = *run;
     const VehicleRecording& v = rec.vehicles[0];
     for (const auto& t : v.ticks) {
       ASSERT_TRUE(t.wrench_cmd.allFinite()) << c << " t = " << t.t_s;
@@ -464,7 +465,7 @@ vehicles:
     mission: [{name: m, duration_s: 12, goal: {distance_m: 1.3}}]
 )");
   s.vehicles[0].mission[0].goal.left_m = 2.5;
-  const EpisodeRecording rec = RunEpisode(s);
+  const EpisodeRecording rec = servobench::testing::ValueOrFail(RunEpisode(s));
   const VehicleRecording& v = rec.vehicles[0];
   EXPECT_FALSE(v.crashed);
   EXPECT_FALSE(v.diverged);
@@ -493,7 +494,7 @@ TEST(EpisodeTest, ProgressAndCancel) {
     EXPECT_NEAR(total, 3.0, 1e-9);
     if (done >= 1.0) cancel = true;
   };
-  const EpisodeRecording rec = RunEpisode(s, o);
+  const EpisodeRecording rec = servobench::testing::ValueOrFail(RunEpisode(s, o));
   EXPECT_GE(calls, 30);
   EXPECT_NEAR(rec.sim_time_s, 1.02, 0.021);  // progress every 3 ticks, cancel seen at the next tick
   EXPECT_EQ(rec.vehicles[0].ticks.size(), static_cast<std::size_t>(std::llround(rec.sim_time_s / 0.01)));
@@ -510,13 +511,13 @@ namespace {
 TEST(EpisodeTest, MultiVehicleConvergesAndVehiclesAreIndependent) {
   const Scenario s = LoadShipped("multi_vehicle.yaml");
   ASSERT_GE(s.vehicles.size(), 4u);
-  const EpisodeRecording all = RunEpisode(s);
+  const EpisodeRecording all = servobench::testing::ValueOrFail(RunEpisode(s));
   const RunMetrics m = ComputeMetrics(all, s.metrics);
   for (const auto& v : m.vehicles) EXPECT_EQ(v.status, "converged") << v.name << ": " << v.reason;
   for (std::size_t i = 0; i < s.vehicles.size(); ++i) {
     Scenario alone = s;
     alone.vehicles = {s.vehicles[i]};
-    const EpisodeRecording one = RunEpisode(alone);
+    const EpisodeRecording one = servobench::testing::ValueOrFail(RunEpisode(alone));
     ExpectSameTicks(all.vehicles[i], one.vehicles[0], /*same_length=*/false);
   }
 }
@@ -525,7 +526,7 @@ TEST(EpisodeTest, MultiVehicleConvergesAndVehiclesAreIndependent) {
 // steady-state image error (no integral action), with the target in view.
 TEST(EpisodeTest, PaperRealShowsTheSteadyStateError) {
   const Scenario s = LoadShipped("paper_real.yaml");
-  const RunMetrics m = ComputeMetrics(RunEpisode(s), s.metrics);
+  const RunMetrics m = ComputeMetrics(servobench::testing::ValueOrFail(RunEpisode(s)), s.metrics);
   ASSERT_EQ(m.vehicles.size(), 1u);
   for (const auto& seg : m.vehicles[0].segments) {
     EXPECT_GT(seg.steady_state_px, 10.0) << seg.name;
@@ -546,9 +547,9 @@ TEST(EpisodeTest, PaperRealWithTheTrueThrustMappingOrOffsetFreeHasNoSteadyStateE
   believed.vehicles[0].truth.mixer.thrust_scale = 0.97;  // what the loader does with controller.model.rotors
   Scenario offset_free = nominal;
   offset_free.vehicles[0].controller.type = "ibvs_mpc_offset_free";
-  const RunMetrics a = ComputeMetrics(RunEpisode(nominal), nominal.metrics);
-  const RunMetrics b = ComputeMetrics(RunEpisode(believed), believed.metrics);
-  const RunMetrics c = ComputeMetrics(RunEpisode(offset_free), offset_free.metrics);
+  const RunMetrics a = ComputeMetrics(servobench::testing::ValueOrFail(RunEpisode(nominal)), nominal.metrics);
+  const RunMetrics b = ComputeMetrics(servobench::testing::ValueOrFail(RunEpisode(believed)), believed.metrics);
+  const RunMetrics c = ComputeMetrics(servobench::testing::ValueOrFail(RunEpisode(offset_free)), offset_free.metrics);
   ASSERT_EQ(b.vehicles.at(0).segments.size(), 4u);
   for (std::size_t i = 0; i < 4; ++i) {
     const double ss_a = a.vehicles[0].segments[i].steady_state_px;
@@ -581,8 +582,8 @@ TEST(EpisodeTest, LoggedCommandsIncludeTheExcitationAndTheBelievedMapping) {
   s.vehicles[0].controller.excitation = x;
   Scenario plain = s;
   plain.vehicles[0].controller.excitation.reset();
-  const EpisodeRecording rec = RunEpisode(s);
-  const EpisodeRecording ref = RunEpisode(plain);
+  const EpisodeRecording rec = servobench::testing::ValueOrFail(RunEpisode(s));
+  const EpisodeRecording ref = servobench::testing::ValueOrFail(RunEpisode(plain));
   const auto& ticks = rec.vehicles.at(0).ticks;
   const auto& ref_ticks = ref.vehicles.at(0).ticks;
   const auto multisine = testing::ValueOrFail(controllers::Multisine::Create(x, 0.01));
@@ -612,13 +613,42 @@ namespace {
 
 // What a server returns is the metrics JSON; the client prints its table
 // from it. The round trip must lose nothing the JSON carries.
+// A scenario built in code that the physics models would reject is the
+// run's Error, naming the vehicle and the field, before anything is built.
+TEST(EpisodeTest, AScenarioTheModelsRejectIsAnErrorNamingTheField) {
+  const Scenario good = Parse(std::string("name: two\n") + kTarget + "vehicles:\n" + NoisyVehicle("a", "t0", 0.1) +
+                              NoisyVehicle("b", "t1", 0.1));
+  Scenario world = good;
+  world.world.physics_step_s = 0.003;
+  EXPECT_EQ(servobench::testing::ErrorText(RunEpisode(world), "ran"),
+            "world.physics_step_s: must divide control_period_s = 0.01 into a whole number of steps, got 0.003 (ratio "
+            "3.33333)");
+  Scenario camera = good;
+  camera.vehicles[1].camera.frame_rate_hz = 30;
+  EXPECT_EQ(servobench::testing::ErrorText(RunEpisode(camera), "ran"),
+            "vehicles[1]: camera.frame_rate_hz: the frame period must be a whole number (>= 1) of control periods (0.01 "
+            "s), got 30 Hz = 3.33333 periods");
+  Scenario body = good;
+  body.vehicles[1].truth.body.mass_kg = -1;
+  EXPECT_EQ(servobench::testing::ErrorText(RunEpisode(body), "ran"),
+            "vehicles[1]: body.mass_kg: must be > 0, got -1");
+  Scenario noise = good;
+  noise.vehicles[0].estimate_noise.velocity_sigma_mps = -1;
+  EXPECT_EQ(servobench::testing::ErrorText(RunEpisode(noise), "ran"),
+            "vehicles[0]: estimate_noise.velocity_sigma_mps: must be >= 0, got -1");
+  Scenario type = good;
+  type.vehicles[1].controller.type = "no_such_law";
+  EXPECT_EQ(servobench::testing::ErrorText(RunEpisode(type), "ran"),
+            "vehicles[1]: controller.type: unknown controller type 'no_such_law'");
+}
+
 TEST(EpisodeTest, MetricsJsonRoundTripsThroughMetricsFromJson) {
   const Scenario s = LoadShipped("multi_vehicle.yaml");
   Scenario short_run = s;
   for (auto& v : short_run.vehicles) {
     for (auto& m : v.mission) m.duration_s = 2.0;
   }
-  const RunMetrics m = ComputeMetrics(RunEpisode(short_run), short_run.metrics);
+  const RunMetrics m = ComputeMetrics(servobench::testing::ValueOrFail(RunEpisode(short_run)), short_run.metrics);
   const nlohmann::json j = ToJson(m);
   const RunMetrics back = MetricsFromJson(j);
   EXPECT_EQ(ToJson(back), j);

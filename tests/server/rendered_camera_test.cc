@@ -10,6 +10,7 @@
 #include "servobench/server/engine/episode.h"
 #include "servobench/server/engine/metrics.h"
 #include "servobench/server/scenario/scenario.h"
+#include "result_value.h"
 
 namespace servobench::server {
 namespace {
@@ -78,8 +79,8 @@ TEST(RenderedCameraTest, PointAndRenderedConvergeToTheSameImage) {
   const Scenario point = LoadOk(Kinematic(""));
   const Scenario rendered = LoadOk(Kinematic("{blur_samples: 1, shot_noise: false, read_noise_e: 0}"));
   ASSERT_TRUE(rendered.vehicles[0].render.has_value());
-  const RunMetrics mp = ComputeMetrics(RunEpisode(point, {}), point.metrics);
-  const RunMetrics mr = ComputeMetrics(RunEpisode(rendered, {}), rendered.metrics);
+  const RunMetrics mp = ComputeMetrics(servobench::testing::ValueOrFail(RunEpisode(point, {})), point.metrics);
+  const RunMetrics mr = ComputeMetrics(servobench::testing::ValueOrFail(RunEpisode(rendered, {})), rendered.metrics);
   const double fp = mp.vehicles[0].segments[0].final_feature_rms_px;
   const double fr = mr.vehicles[0].segments[0].final_feature_rms_px;
   EXPECT_LT(fp, 0.05);
@@ -95,7 +96,7 @@ TEST(RenderedCameraTest, AnUndetectedMarkerIsLostFeatures) {
   // must be lost, exactly as a target out of view.
   const Scenario s =
       LoadOk(Kinematic("{black_level: 0.9, shot_noise: false, read_noise_e: 0}", "", "", 0.5));
-  const EpisodeRecording rec = RunEpisode(s, {});
+  const EpisodeRecording rec = servobench::testing::ValueOrFail(RunEpisode(s, {}));
   const RunMetrics m = ComputeMetrics(rec, s.metrics);
   ASSERT_TRUE(m.vehicles[0].detection.has_value());
   EXPECT_EQ(m.vehicles[0].detection->detected, 0);

@@ -20,6 +20,7 @@
 #include "servobench/server/service/job.h"
 #include "servobench/server/service/result_store.h"
 #include "test_paths.h"
+#include "result_value.h"
 
 namespace {
 
@@ -103,7 +104,7 @@ TEST(ServiceResume, JobsLeftByAKilledServerRunAgainInOrderWithTheSameMetrics) {
     const auto check = servobench::server::CheckScenario(long_yaml, {});
     ASSERT_TRUE(check.scenario.has_value());
     EXPECT_EQ(servobench::server::DeterministicMetrics(rerun["metrics"]),
-              servobench::server::DeterministicMetrics(servobench::server::RunToMetrics(*check.scenario, {})));
+              servobench::server::DeterministicMetrics(servobench::testing::ValueOrFail(servobench::server::RunToMetrics(*check.scenario, {}))));
   }
   auto store = servobench::server::ResultStore::OpenReadOnly(dir);
   ASSERT_TRUE(store) << store.error().message;

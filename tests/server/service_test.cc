@@ -23,6 +23,7 @@
 #include "mission_yaml.h"
 #include "running_service.h"
 #include "test_paths.h"
+#include "result_value.h"
 
 namespace servobench::server {
 namespace {
@@ -80,7 +81,7 @@ TEST(ServiceTest, SubmitGivesTheSameMetricsAsAnInProcessRun) {
 
   JobCheck check = CheckScenario(yaml, JobLimits{});
   ASSERT_TRUE(check.scenario) << check.error;
-  const json local = RunToMetrics(*check.scenario, EpisodeOptions{});
+  const json local = servobench::testing::ValueOrFail(RunToMetrics(*check.scenario, EpisodeOptions{}));
   EXPECT_EQ(DeterministicMetrics((*result)["metrics"]), DeterministicMetrics(local));
 
   // `result` later, from another connection, reads the store.

@@ -19,6 +19,7 @@
 #include "servobench/server/engine/episode.h"
 #include "servobench/server/report/video.h"
 #include "servobench/server/scenario/scenario.h"
+#include "result_value.h"
 
 namespace servobench::server {
 namespace {
@@ -62,7 +63,7 @@ const Flown& Fly() {
     ScenarioLoad load = ParseScenario(kScenario, {});
     EXPECT_TRUE(load.scenario.has_value()) << load.error;
     Flown r{*load.scenario, {}};
-    r.recording = RunEpisode(r.scenario, {});
+    r.recording = servobench::testing::ValueOrFail(RunEpisode(r.scenario, {}));
     return r;
   }();
   return run;

@@ -31,5 +31,9 @@ inline ::testing::AssertionResult IsOk(const Status& status) {
 inline std::string ErrorText(const Status& status, const std::string& if_ok) {
   return status ? if_ok : status.error().message;
 }
+template <typename T>
+std::string ErrorText(const Result<T>& result, const std::string& if_ok) {
+  return result ? if_ok : result.error().message;
+}
 
 }  // namespace servobench::testing

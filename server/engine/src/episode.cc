@@ -11,7 +11,6 @@
 #include <limits>
 #include <memory>
 #include <span>
-#include <stdexcept>
 #include <string>
 #include <thread>
 #include <vector>
@@ -77,37 +76,79 @@ int ResolveThreads(int requested, int num_vehicles) {
   return std::max(1, std::min(threads, num_vehicles));
 }
 
-// The dynamic vehicle's body, estimator and controller. A believed model too
-// ill-conditioned for the Riccati equation (valid field by field, e.g. an
-// inertia near singular) is a result of the run, not bad input: the vehicle
-// never flies and reports numerical_error, so that a Monte Carlo trial that
-// samples such a model is counted, not fatal. Other setup failures throw
-// std::invalid_argument (bad input).
-void SetUpQuadrotor(VehicleRun& v, std::uint64_t seed, double h, phy::World& world) {
+// What the physics models require of vehicle i (the preconditions of
+// CameraSensor, MarkerRenderer, VehicleModel and StateEstimator), in the
+// order they are built, with the field's message.
+Status CheckVehicle(const VehicleSpec& spec, const phy::WorldParams& wp) {
+  if (Status s = spec.camera.ValidateTiming(wp.control_period_s); !s) return s;
+  if (spec.render) {
+    if (Status s = spec.render->Validate(); !s) return s;
+  }
+  if (spec.kind == VehicleKind::kKinematic) return {};
+  if (Status s = spec.truth.Validate(wp.gravity_mps2); !s) return s;
+  return spec.estimate_noise.Validate();
+}
+
+// The scenario against what the run needs before anything is built: the
+// world, the targets and every vehicle's physics (messages `vehicles[i]:
+// ...`), and a client for the remote controllers. A scenario that loaded
+// passes, but for the remote controllers (only the service drives them).
+Status CheckScenario(const Scenario& scenario, const EpisodeOptions& options) {
+  if (Status s = scenario.world.Validate(); !s) return s;
+  for (const auto& t : scenario.targets) {
+    if (Status s = t.target.Validate(); !s) return s;
+  }
+  for (std::size_t i = 0; i < scenario.vehicles.size(); ++i) {
+    if (Status s = CheckVehicle(scenario.vehicles[i], scenario.world); !s) {
+      return Error("vehicles[" + std::to_string(i) + "]: " + s.error().message);
+    }
+  }
+  if (options.remote != nullptr) return {};
+  for (std::size_t i = 0; i < scenario.vehicles.size(); ++i) {
+    const VehicleSpec& v = scenario.vehicles[i];
+    if (v.kind != VehicleKind::kKinematic && v.controller.type == ctl::kRemoteControllerType) {
+      return Error("vehicles[" + std::to_string(i) +
+                   "].controller.type: remote controllers fly only on servobench-server, driven by a client "
+                   "(docs/controllers.md)");
+    }
+  }
+  return {};
+}
+
+// An ill-conditioned believed model (valid field by field, e.g. an inertia
+// near singular, but too ill-conditioned for the Riccati equation) is a
+// result of the run, not bad input: the vehicle never flies and reports
+// numerical_error, so that a Monte Carlo trial that samples such a model is
+// counted, not fatal. Any other setup failure is returned (bad input).
+Status SwitchOffIfIllConditioned(VehicleRun& v, const Error& e) {
+  if (e.code_as<ctl::SetupFailure>() != ctl::SetupFailure::kIllConditioned) return e;
+  v.switched_off = true;
+  v.recording->numerical_error = true;
+  v.recording->numerical_error_time_s = 0.0;
+  v.recording->numerical_error_cause = "the controller cannot be built: " + e.message;
+  return {};
+}
+
+// The dynamic vehicle's body, estimator and controller. Precondition: the
+// vehicle passed CheckVehicle. The controller's factories report the rest.
+Status SetUpQuadrotor(VehicleRun& v, std::uint64_t seed, double h, phy::World& world) {
   const VehicleSpec& spec = *v.spec;
   const ControllerSpec& c = spec.controller;
   v.id = world.AddVehicle(spec.truth, spec.initial);
   v.estimator = std::make_unique<phy::StateEstimator>(spec.estimate_noise, VehicleSeed(seed, spec.name, 1));
-  auto ill_conditioned = [&v](const Error& e) {
-    if (e.code_as<ctl::SetupFailure>() != ctl::SetupFailure::kIllConditioned) throw std::invalid_argument(e.message);
-    v.switched_off = true;
-    v.recording->numerical_error = true;
-    v.recording->numerical_error_time_s = 0.0;
-    v.recording->numerical_error_cause = "the controller cannot be built: " + e.message;
-  };
   ctl::CommandLevel level = ctl::CommandLevel::kWrench;
   if (c.type == ctl::kRemoteControllerType) {
     v.remote = true;
     level = c.remote_command.value_or(ctl::CommandLevel::kWrench);
   } else {
     const ctl::ControllerType* type = ctl::ControllerRegistry::Global().Find(c.type);
-    if (type == nullptr) throw std::invalid_argument("controller.type: unknown controller type '" + c.type + "'");
+    if (type == nullptr) return Error("controller.type: unknown controller type '" + c.type + "'");
     level = type->level;
     Result<std::unique_ptr<ctl::Controller>> controller = type->create({c.params, c.options});
     if (controller) {
       v.controller = std::move(controller).value();
-    } else {
-      ill_conditioned(controller.error());
+    } else if (Status s = SwitchOffIfIllConditioned(v, controller.error()); !s) {
+      return s;
     }
   }
   v.recording->command_level = std::string(ctl::ToString(level));
@@ -116,13 +157,14 @@ void SetUpQuadrotor(VehicleRun& v, std::uint64_t seed, double h, phy::World& wor
   if (tracker) {
     v.tracker = std::move(tracker).value();
   } else if (!v.switched_off) {
-    ill_conditioned(tracker.error());
+    if (Status s = SwitchOffIfIllConditioned(v, tracker.error()); !s) return s;
   }
   if (c.excitation) {
     Result<std::unique_ptr<ctl::Multisine>> excitation = ctl::Multisine::Create(*c.excitation, h);
-    if (!excitation) throw std::invalid_argument("controller." + excitation.error().message);
+    if (!excitation) return Error("controller." + excitation.error().message);
     v.excitation = std::move(excitation).value();
   }
+  return {};
 }
 
 // The mission as tick ranges with their goal poses (plan and recording);
@@ -150,35 +192,39 @@ std::int64_t PlanMission(VehicleRun& v, const phy::Target& target, double h) {
   return tick;
 }
 
+// The sensors, renderer and controller of vehicle v. Precondition: the
+// vehicle passed CheckVehicle; the controllers' factories report the rest.
+Status SetUpComponents(VehicleRun& v, const Scenario& scenario, std::uint64_t seed, phy::World& world) {
+  const double h = scenario.world.control_period_s;
+  const VehicleSpec& spec = *v.spec;
+  v.camera = std::make_unique<phy::CameraSensor>(spec.camera, h, VehicleSeed(seed, spec.name, 0));
+  if (spec.render) {
+    v.renderer = std::make_unique<phy::MarkerRenderer>(spec.camera, *spec.render);
+    v.target = &scenario.targets.at(static_cast<std::size_t>(spec.target_index)).target;
+    v.render_seed = VehicleSeed(seed, spec.name, 2);
+  }
+  if (!v.kinematic) return SetUpQuadrotor(v, seed, h, world);
+  Result<std::unique_ptr<ctl::IbvsLaw>> law = ctl::IbvsLaw::Create(spec.controller.options.ibvs);
+  if (!law) return law.error();
+  v.kinematic_ibvs = std::move(law).value();
+  v.kinematic_state.p_W_m = spec.initial.p_W_m;
+  v.kinematic_state.q_WB = spec.initial.q_WB;
+  return {};
+}
+
 // Vehicle i of the scenario, ready to fly: sensors, controller, buffers and
-// mission plan. Returns its mission length in ticks. Bad input throws
-// std::invalid_argument naming vehicles[i].
-std::int64_t SetUpVehicle(VehicleRun& v, const Scenario& scenario, int i, std::uint64_t seed, phy::World& world,
-                          const std::vector<phy::TargetId>& target_ids) {
+// mission plan. Returns its mission length in ticks, or the error of a
+// controller's factory naming vehicles[i].
+Result<std::int64_t> SetUpVehicle(VehicleRun& v, const Scenario& scenario, int i, std::uint64_t seed,
+                                  phy::World& world, const std::vector<phy::TargetId>& target_ids) {
   const double h = scenario.world.control_period_s;
   const VehicleSpec& spec = *v.spec;
   v.index = i;
   v.kinematic = spec.kind == VehicleKind::kKinematic;
   v.points_W = &world.target_points_W(target_ids.at(static_cast<std::size_t>(spec.target_index)));
   const std::size_t points = v.points_W->size();
-  try {
-    v.camera = std::make_unique<phy::CameraSensor>(spec.camera, h, VehicleSeed(seed, spec.name, 0));
-    if (spec.render) {
-      v.renderer = std::make_unique<phy::MarkerRenderer>(spec.camera, *spec.render);
-      v.target = &scenario.targets.at(static_cast<std::size_t>(spec.target_index)).target;
-      v.render_seed = VehicleSeed(seed, spec.name, 2);
-    }
-    if (v.kinematic) {
-      Result<std::unique_ptr<ctl::IbvsLaw>> law = ctl::IbvsLaw::Create(spec.controller.options.ibvs);
-      if (!law) throw std::invalid_argument(law.error().message);
-      v.kinematic_ibvs = std::move(law).value();
-      v.kinematic_state.p_W_m = spec.initial.p_W_m;
-      v.kinematic_state.q_WB = spec.initial.q_WB;
-    } else {
-      SetUpQuadrotor(v, seed, h, world);
-    }
-  } catch (const std::invalid_argument& e) {
-    throw std::invalid_argument("vehicles[" + std::to_string(i) + "]: " + e.what());
+  if (Status s = SetUpComponents(v, scenario, seed, world); !s) {
+    return Error("vehicles[" + std::to_string(i) + "]: " + s.error().message);
   }
   v.features.assign(points, {});
   v.kinematic_measured.assign(points, {});
@@ -323,7 +369,8 @@ std::int64_t k = 0;
 
 }  // namespace
 
-EpisodeRecording RunEpisode(const Scenario& scenario, const EpisodeOptions& options) {
+Result<EpisodeRecording> RunEpisode(const Scenario& scenario, const EpisodeOptions& options) {
+  if (Status s = CheckScenario(scenario, options); !s) return s.error();
   const std::uint64_t seed = options.seed.value_or(scenario.seed);
   const int num_vehicles = static_cast<int>(scenario.vehicles.size());
   const int threads = ResolveThreads(options.threads.value_or(scenario.threads), num_vehicles);
@@ -348,7 +395,9 @@ EpisodeRecording RunEpisode(const Scenario& scenario, const EpisodeOptions& opti
     VehicleRun& v = runs[static_cast<std::size_t>(i)];
     v.spec = &scenario.vehicles[static_cast<std::size_t>(i)];
     v.recording = &out.vehicles[static_cast<std::size_t>(i)];
-    total_ticks = std::max(total_ticks, SetUpVehicle(v, scenario, i, seed, world, target_ids));
+    const Result<std::int64_t> ticks = SetUpVehicle(v, scenario, i, seed, world, target_ids);
+    if (!ticks) return ticks.error();
+    total_ticks = std::max(total_ticks, *ticks);
   }
   out.series_kept = options.keep_series;
   for (auto& v : runs) {
@@ -363,13 +412,7 @@ EpisodeRecording RunEpisode(const Scenario& scenario, const EpisodeOptions& opti
     }
   }
   bool has_remote = false;
-  for (const auto& v : runs) {
-    if (v.remote && options.remote == nullptr)
-      throw std::invalid_argument("vehicles[" + std::to_string(v.index) +
-                                  "].controller.type: remote controllers fly only on servobench-server, driven by a "
-                                  "client (docs/controllers.md)");
-    has_remote = has_remote || v.remote;
-  }
+  for (const auto& v : runs) has_remote = has_remote || v.remote;
 
   TickPool pool(threads);
   const auto wall_start = std::chrono::steady_clock::now();

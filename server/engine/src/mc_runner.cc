@@ -12,35 +12,38 @@
 
 namespace servobench::server {
 
+namespace {
+
+// A trial's scenario flown for its metrics only (computed online, no time
+// series kept), or why it cannot fly.
+Result<RunMetrics> FlyTrial(const std::string& yaml, RemoteControllers* remote) {
+  ScenarioLoad load = ParseScenario(yaml);
+  if (!load.scenario) return Error(load.error);
+  RunMetrics metrics;
+  EpisodeOptions episode;
+  episode.threads = 1;
+  episode.remote = remote;
+  episode.metrics = &metrics;
+  episode.keep_series = false;
+  if (const Result<EpisodeRecording> run = RunEpisode(*load.scenario, episode); !run) return run.error();
+  return metrics;
+}
+
+}  // namespace
+
 TrialOutcome RunTrial(const MonteCarloSpec& spec, const std::string& base_yaml, int trial, int variant,
                       RemoteControllers* remote) {
   const TrialScenario expanded = ExpandTrial(spec, base_yaml, trial, variant);
+  const Result<RunMetrics> metrics = FlyTrial(expanded.yaml, remote);
   TrialOutcome outcome;
-  ScenarioLoad load = ParseScenario(expanded.yaml);
-  if (!load.scenario) {
+  if (metrics) {
+    outcome = OutcomeFromMetrics(*metrics, trial, variant, expanded.seed);
+  } else {
     outcome.trial = trial;
     outcome.variant = variant;
     outcome.seed = expanded.seed;
     outcome.status = "error";
-    outcome.reason = load.error;
-  } else {
-    try {
-      // A trial needs its metrics only: computed online, no time series kept.
-      RunMetrics metrics;
-      EpisodeOptions episode;
-      episode.threads = 1;
-      episode.remote = remote;
-      episode.metrics = &metrics;
-      episode.keep_series = false;
-      (void)RunEpisode(*load.scenario, episode);
-      outcome = OutcomeFromMetrics(metrics, trial, variant, expanded.seed);
-    } catch (const std::exception& e) {
-      outcome.trial = trial;
-      outcome.variant = variant;
-      outcome.seed = expanded.seed;
-      outcome.status = "error";
-      outcome.reason = e.what();
-    }
+    outcome.reason = metrics.error().message;
   }
   for (const auto& s : expanded.sampled) outcome.sampled.emplace_back(s.path, s.value);
   return outcome;

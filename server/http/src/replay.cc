@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <stdexcept>
 
 #include "servobench/controllers/controller.h"
 #include "servobench/server/engine/episode.h"
@@ -67,13 +66,13 @@ json ToJson(const VehicleSeries& s) {
           {"goal_px", goal},         {"segments", segments},         {"solve_us_count", s.solve_us.size()}};
 }
 
-Replay ReplayJob(const std::string& scenario_yaml, const std::string& options_json, const JobLimits& limits,
+Result<Replay> ReplayJob(const std::string& scenario_yaml, const std::string& options_json, const JobLimits& limits,
                  int max_points, const std::atomic<bool>* cancel) {
   JobCheck check = CheckScenario(scenario_yaml, limits);
-  if (!check.scenario) throw std::invalid_argument("the stored scenario does not load: " + check.error);
+  if (!check.scenario) return Error("the stored scenario does not load: " + check.error);
   for (const VehicleSpec& v : check.scenario->vehicles) {
     if (v.controller.type == controllers::kRemoteControllerType) {
-      throw std::invalid_argument("vehicle " + v.name + " has a remote controller: its flight cannot be replayed");
+      return Error("vehicle " + v.name + " has a remote controller: its flight cannot be replayed");
     }
   }
   EpisodeOptions options;
@@ -82,7 +81,9 @@ Replay ReplayJob(const std::string& scenario_yaml, const std::string& options_js
   if (stored.is_object() && stored.contains("seed") && stored["seed"].is_number_unsigned()) {
     options.seed = stored["seed"].get<std::uint64_t>();
   }
-  const EpisodeRecording recording = RunEpisode(*check.scenario, options);
+  const Result<EpisodeRecording> run = RunEpisode(*check.scenario, options);
+  if (!run) return run.error();
+  const EpisodeRecording& recording = *run;
   Replay out;
   out.seed = recording.seed;
   for (const VehicleRecording& v : recording.vehicles) {
@@ -139,10 +140,11 @@ void Replayer::Loop() {
     }
     std::shared_ptr<const Replay> replay;
     std::string error;
-    try {
-      replay = std::make_shared<const Replay>(ReplayJob(task.yaml, task.options, limits_, 800, &cancel_));
-    } catch (const std::exception& e) {
-      error = e.what();
+    Result<Replay> done = ReplayJob(task.yaml, task.options, limits_, 800, &cancel_);
+    if (done) {
+      replay = std::make_shared<const Replay>(std::move(done).value());
+    } else {
+      error = done.error().message;
     }
     if (cancel_) return;
     boost::asio::post(io_, [this, id = task.job_id, replay, error] { OnDone(id, replay, error); });

@@ -72,11 +72,11 @@ struct Replay {
 [[nodiscard]] nlohmann::json ToJson(const VehicleSeries& series);
 
 // The replay of `record` down-sampled to at most max_points samples per
-// vehicle: throws std::invalid_argument when the job cannot be replayed
-// (Monte Carlo, remote controllers, a scenario that no longer loads).
-[[nodiscard]] Replay ReplayJob(const std::string& scenario_yaml, const std::string& options_json,
-                               const JobLimits& limits, int max_points,
-                               const std::atomic<bool>* cancel = nullptr);
+// vehicle, or the Error that says why the job cannot be replayed (remote
+// controllers, Monte Carlo, a scenario that no longer loads).
+[[nodiscard]] Result<Replay> ReplayJob(const std::string& scenario_yaml, const std::string& options_json,
+                                       const JobLimits& limits, int max_points,
+                                       const std::atomic<bool>* cancel = nullptr);
 
 class Replayer {
  public:

@@ -51,17 +51,18 @@ JobCheck CheckScenario(const std::string& yaml_text, const JobLimits& limits) {
   return check;
 }
 
-nlohmann::json RunToMetrics(const Scenario& scenario, const EpisodeOptions& options, bool* cancelled) {
+Result<nlohmann::json> RunToMetrics(const Scenario& scenario, const EpisodeOptions& options, bool* cancelled) {
   // A job returns its metrics only: they are computed online and no time
   // series is kept, so a job's memory does not grow with its flight.
   RunMetrics metrics;
   EpisodeOptions online = options;
   online.metrics = &metrics;
   online.keep_series = false;
-  const EpisodeRecording recording = RunEpisode(scenario, online);
+  const Result<EpisodeRecording> recording = RunEpisode(scenario, online);
+  if (!recording) return recording.error();
   if (cancelled != nullptr) {
     *cancelled = options.cancel != nullptr && options.cancel->load() &&
-                 recording.sim_time_s + 0.5 * scenario.world.control_period_s < scenario.DurationS();
+                 recording->sim_time_s + 0.5 * scenario.world.control_period_s < scenario.DurationS();
   }
   return ToJson(metrics);
 }

@@ -79,7 +79,13 @@ Service::Impl::JobOutcome Service::Impl::Execute(const std::shared_ptr<Job>& job
       out.metrics = ToJson(r.summary);
       cancelled = r.cancelled;
     } else {
-      out.metrics = RunToMetrics(job->scenario, EpisodeOptionsFor(job), &cancelled);
+      Result<json> metrics = RunToMetrics(job->scenario, EpisodeOptionsFor(job), &cancelled);
+      if (!metrics) {
+        out.state = JobState::kFailed;
+        out.error_text = metrics.error().message;
+        return out;
+      }
+      out.metrics = std::move(metrics).value();
     }
     if (cancelled) {
       out.state = job->shutdown ? JobState::kInterrupted : JobState::kCancelled;

@@ -128,7 +128,7 @@ void PixelsToNormalized(const CameraIntrinsics& intrinsics, std::span<const Eige
 // Const, shareable: geometry of one camera model (no noise, no timing).
 class CameraModel {
  public:
-  // Precondition: params.Validate() is ok (throws std::invalid_argument otherwise).
+  // Precondition: params.Validate() is ok (asserted in debug builds).
   explicit CameraModel(const CameraParams& params);
 
   [[nodiscard]] const CameraParams& params() const { return params_; }
@@ -147,7 +147,7 @@ class CameraModel {
 // Stateful sensor of one vehicle: frame rate, latency, noise, dropout.
 class CameraSensor {
  public:
-  // Preconditions: params valid and timing valid for control_period_s (throws otherwise).
+  // Precondition: params.ValidateTiming(control_period_s) is ok (asserted in debug builds).
   CameraSensor(const CameraParams& params, double control_period_s, std::uint64_t seed);
 
   // Call once per control tick, ticks strictly increasing, with the true

@@ -44,7 +44,7 @@ struct StateEstimate {
 
 class StateEstimator {
  public:
-  // Precondition: noise.Validate() is ok (throws std::invalid_argument otherwise).
+  // Precondition: noise.Validate() is ok (asserted in debug builds).
   StateEstimator(const EstimateNoiseParams& noise, std::uint64_t seed);
 
   // Draws one estimate; advances the generator (call once per control tick).

@@ -218,7 +218,7 @@ struct Detection {
 // Const, shareable: the marker, the camera and the undistortion table.
 class MarkerRenderer {
  public:
-  // Throws std::invalid_argument when camera or params are invalid.
+  // Precondition: camera.Validate() and params.Validate() are ok (asserted in debug builds).
   MarkerRenderer(const CameraParams& camera, const RenderParams& params);
   ~MarkerRenderer();
   MarkerRenderer(const MarkerRenderer&) = delete;

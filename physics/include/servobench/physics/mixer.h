@@ -62,7 +62,7 @@ struct MixResult {
 
 class Mixer {
  public:
-  // Precondition: params.Validate() is ok (throws std::invalid_argument otherwise).
+  // Precondition: params.Validate() is ok (asserted in debug builds).
   explicit Mixer(const MixerParams& params);
 
   [[nodiscard]] MixResult Mix(const Wrench& command) const;

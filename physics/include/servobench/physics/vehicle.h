@@ -64,7 +64,7 @@ struct VehicleParams {
 // Derived, immutable quantities of one vehicle for a given physics step.
 class VehicleModel {
  public:
-  // Precondition: params.Validate(gravity_mps2) is ok (throws std::invalid_argument otherwise).
+  // Precondition: params.Validate(gravity_mps2) is ok (asserted in debug builds).
   VehicleModel(const VehicleParams& params, double physics_step_s, double gravity_mps2 = kStandardGravityMps2);
 
   [[nodiscard]] const VehicleParams& params() const { return params_; }

@@ -80,7 +80,7 @@ using TargetId = int;
 
 class World {
  public:
-  // Precondition: params.Validate() is ok (throws std::invalid_argument otherwise).
+  // Precondition: params.Validate() is ok (asserted in debug builds).
   explicit World(const WorldParams& params);
   ~World();
   World(World&&) noexcept;
@@ -88,12 +88,12 @@ class World {
   World(const World&) = delete;
   World& operator=(const World&) = delete;
 
-  // The model must have been built with this world's physics_step_s and
-  // gravity (throws std::invalid_argument otherwise). Ids are 0, 1, 2, ...
+  // Precondition: the model is not null and was built with this world's
+  // physics_step_s and gravity (asserted in debug builds). Ids are 0, 1, 2, ...
   VehicleId AddVehicle(std::shared_ptr<const VehicleModel> model, const InitialState& initial);
-  // Convenience: builds the model (throws std::invalid_argument on invalid params).
+  // Convenience: builds the model. Precondition: params.Validate(gravity) is ok.
   VehicleId AddVehicle(const VehicleParams& params, const InitialState& initial);
-  // Throws std::invalid_argument when target.Validate() fails.
+  // Precondition: target.Validate() is ok (asserted in debug builds).
   TargetId AddTarget(const Target& target);
 
   // Rotor thrust commands (N), held until changed; go through the true mapping.

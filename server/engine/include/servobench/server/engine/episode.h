@@ -108,10 +108,13 @@ struct EpisodeOptions {
   bool keep_series = true;
 };
 
-// Throws std::invalid_argument when a component rejects the scenario (the
-// message names the vehicle, e.g. "vehicles[2].controller: ..."); a loaded
-// (validated) scenario does not throw.
-[[nodiscard]] EpisodeRecording RunEpisode(const Scenario& scenario, const EpisodeOptions& options = {});
+// The recording, or the Error of a scenario the run cannot fly: one check of
+// the whole scenario before anything is built (the world, the targets, each
+// vehicle's physics, a remote controller without `options.remote`), then
+// the controllers' factories; the message names the vehicle, e.g.
+// "vehicles[2].controller.mpc.horizon: ...". A loaded (validated) scenario
+// fails only for a remote controller without a client.
+[[nodiscard]] Result<EpisodeRecording> RunEpisode(const Scenario& scenario, const EpisodeOptions& options = {});
 
 // The seed of a vehicle's generator `stream` (0 camera, 1 estimator).
 [[nodiscard]] std::uint64_t VehicleSeed(std::uint64_t run_seed, std::string_view vehicle_name, int stream);

@@ -46,9 +46,9 @@ struct JobCheck {
 // time series kept (EpisodeOptions::metrics; the same numbers as
 // ComputeMetrics on the series, in memory flat in flight time). *cancelled is
 // set when options.cancel stopped it early (the metrics then cover the part
-// that ran). Throws std::invalid_argument like RunEpisode.
-[[nodiscard]] nlohmann::json RunToMetrics(const Scenario& scenario, const EpisodeOptions& options,
-                                          bool* cancelled = nullptr);
+// that ran). The Error of RunEpisode when the scenario cannot fly.
+[[nodiscard]] Result<nlohmann::json> RunToMetrics(const Scenario& scenario, const EpisodeOptions& options,
+                                                  bool* cancelled = nullptr);
 
 // The metrics without the fields that measure the machine rather than the
 // flight (wall_time_s, realtime_factor, threads, every solver.solve_us):
