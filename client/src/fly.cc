@@ -49,16 +49,16 @@ class LocalScenario {
   // The scenario of an episode: a run's, or trial (trial, variant)'s.
   Result<const server::Scenario*> ForEpisode(std::int64_t trial, std::optional<int> variant) {
     if (!montecarlo_) return &*scenario_;
-    try {
-      const server::TrialScenario expanded =
-          server::ExpandTrial(*montecarlo_, base_yaml_, static_cast<int>(trial), variant.value_or(0));
-      server::ScenarioLoad load = server::ParseScenario(expanded.yaml);
-      if (!load.scenario) return Error("trial " + std::to_string(trial) + ": " + load.error, FlyFailure::kNotFinished);
-      scenario_ = std::move(load.scenario);
-      return &*scenario_;
-    } catch (const std::exception& e) {
-      return Error("controller_start: trial " + std::to_string(trial) + ": " + e.what(), FlyFailure::kNotFinished);
+    const Result<server::TrialScenario> expanded =
+        server::ExpandTrial(*montecarlo_, base_yaml_, static_cast<int>(trial), variant.value_or(0));
+    if (!expanded) {
+      return Error("controller_start: trial " + std::to_string(trial) + ": " + expanded.error().message,
+                   FlyFailure::kNotFinished);
     }
+    server::ScenarioLoad load = server::ParseScenario(expanded->yaml);
+    if (!load.scenario) return Error("trial " + std::to_string(trial) + ": " + load.error, FlyFailure::kNotFinished);
+    scenario_ = std::move(load.scenario);
+    return &*scenario_;
   }
 
  private:

@@ -40,7 +40,9 @@ Result<std::string> ScenarioTextForRun(const std::filesystem::path& scenario, st
                    "; variants: " + (names.empty() ? std::string("(none)") : names));
     }
   }
-  return server::ExpandTrial(*mc.spec, mc.base_yaml, *trial, v).yaml;
+  Result<server::TrialScenario> expanded = server::ExpandTrial(*mc.spec, mc.base_yaml, *trial, v);
+  if (!expanded) return Error(scenario.string() + ": " + expanded.error().message);
+  return std::move(expanded->yaml);
 }
 
 std::function<void(int, int, int)> McProgressPrinter(int variants) {

@@ -301,8 +301,12 @@ CheckResult CheckScenario(std::string_view input) {
   // ParseMonteCarlo validated trial 0 of every variant: each must load.
   const int variants = std::min(mc.spec->VariantCount(), 8);
   for (int v = 0; v < variants; ++v) {
-    const server::TrialScenario trial = server::ExpandTrial(*mc.spec, mc.base_yaml, 0, v);
-    const server::ScenarioLoad load = server::ParseScenario(trial.yaml, base);
+    const Result<server::TrialScenario> trial = server::ExpandTrial(*mc.spec, mc.base_yaml, 0, v);
+    if (!trial) {
+      return "ParseMonteCarlo accepted variant " + std::to_string(v) + " but it does not expand: " +
+             trial.error().message;
+    }
+    const server::ScenarioLoad load = server::ParseScenario(trial->yaml, base);
     if (!load.scenario)
       return "ParseMonteCarlo accepted variant " + std::to_string(v) + " but its trial 0 does not load: " + load.error;
     if (auto r = CheckLoadedScenario(load, "ExpandTrial(0, " + std::to_string(v) + ")")) return r;

@@ -14,6 +14,7 @@
 #include "servobench/server/scenario/suite.h"
 #include "servobench/server/scenario/text_file.h"
 #include "test_paths.h"
+#include "result_value.h"
 
 namespace servobench::server {
 namespace {
@@ -198,8 +199,8 @@ TEST(ControllerOverrideTest, MonteCarloKeepsItsTrialsAndDropsItsVariants) {
   EXPECT_EQ(mc.spec->base_seed, original.spec->base_seed);
   EXPECT_EQ(mc.spec->parameters.size(), original.spec->parameters.size());
   // Trial 7 is the same draw, flown with the new controller.
-  const TrialScenario t = ExpandTrial(*mc.spec, mc.base_yaml, 7, 0);
-  const TrialScenario t0 = ExpandTrial(*original.spec, original.base_yaml, 7, 0);
+  const TrialScenario t = servobench::testing::ValueOrFail(ExpandTrial(*mc.spec, mc.base_yaml, 7, 0));
+  const TrialScenario t0 = servobench::testing::ValueOrFail(ExpandTrial(*original.spec, original.base_yaml, 7, 0));
   ASSERT_EQ(t.sampled.size(), t0.sampled.size());
   for (std::size_t i = 0; i < t.sampled.size(); ++i) EXPECT_EQ(t.sampled[i].value, t0.sampled[i].value);
   const ScenarioLoad trial = ParseScenario(t.yaml);

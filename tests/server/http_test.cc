@@ -184,7 +184,8 @@ TEST(HttpApi, SubmitRunMetricsTimeSeriesAndPages) {
   const auto check = servobench::server::CheckScenario(Scenario("paper_sim.yaml"), {});
   ASSERT_TRUE(check.scenario.has_value());
   EXPECT_EQ(servobench::server::DeterministicMetrics(Body(metrics)),
-            servobench::server::DeterministicMetrics(servobench::testing::ValueOrFail(servobench::server::RunToMetrics(*check.scenario, {}))));
+            servobench::server::DeterministicMetrics(
+                servobench::testing::ValueOrFail(servobench::server::RunToMetrics(*check.scenario, {}))));
 
   const HttpReply csv = d.Get("/api/jobs/" + id + "/metrics.csv");
   ASSERT_EQ(csv.status, 200u);
@@ -206,7 +207,8 @@ TEST(HttpApi, SubmitRunMetricsTimeSeriesAndPages) {
   const HttpReply log = d.Get("/api/jobs/" + id + "/flightlog.csv?vehicle=uav0");
   ASSERT_EQ(log.status, 200u) << log.body;
   EXPECT_EQ(log.Header("Content-Type"), "text/csv; charset=utf-8");
-  const servobench::server::EpisodeRecording local = servobench::testing::ValueOrFail(servobench::server::RunEpisode(*check.scenario, {}));
+  const servobench::server::EpisodeRecording local =
+      servobench::testing::ValueOrFail(servobench::server::RunEpisode(*check.scenario, {}));
   EXPECT_EQ(log.body, servobench::estimation::FormatFlightLogCsv(servobench::server::ToFlightLog(local.vehicles.at(0))));
   EXPECT_EQ(d.Get("/api/jobs/" + id + "/flightlog.csv?vehicle=nope").status, 404u);
 

@@ -17,6 +17,7 @@
 #include "servobench/server/engine/metrics.h"
 #include "servobench/server/scenario/scenario.h"
 #include "test_paths.h"
+#include "result_value.h"
 
 namespace servobench::server {
 namespace {
@@ -88,8 +89,8 @@ TEST(McRunnerTest, SaltelliTrialsReplayAlone) {
   ASSERT_EQ(mc.spec->sampled_paths.size(), 14u);
   EXPECT_EQ(mc.spec->trials, 2 * 16);
   // The design: trial 1 is AB_0^(1), field 0 from B_0, the rest and the noise seed from A_0.
-  const TrialScenario a0 = ExpandTrial(*mc.spec, mc.base_yaml, 0, 0), ab = ExpandTrial(*mc.spec, mc.base_yaml, 1, 0);
-  const TrialScenario b0 = ExpandTrial(*mc.spec, mc.base_yaml, 15, 0);
+  const TrialScenario a0 = servobench::testing::ValueOrFail(ExpandTrial(*mc.spec, mc.base_yaml, 0, 0)), ab = servobench::testing::ValueOrFail(ExpandTrial(*mc.spec, mc.base_yaml, 1, 0));
+  const TrialScenario b0 = servobench::testing::ValueOrFail(ExpandTrial(*mc.spec, mc.base_yaml, 15, 0));
   EXPECT_EQ(a0.seed, mc.spec->base_seed);
   EXPECT_EQ(ab.seed, mc.spec->base_seed);
   EXPECT_EQ(b0.seed, mc.spec->base_seed + 1);

@@ -12,6 +12,7 @@
 #include "servobench/server/scenario/montecarlo.h"
 #include "servobench/server/scenario/saltelli_design.h"
 #include "servobench/server/scenario/scenario.h"
+#include "result_value.h"
 
 namespace servobench::server {
 namespace {
@@ -143,7 +144,7 @@ TEST(MonteCarloDesign, TrialsFollowTheDesign) {
   ASSERT_TRUE(design);
   std::set<double> latencies;
   for (int t = 0; t < spec.trials; ++t) {
-    const TrialScenario trial = ExpandTrial(spec, load.base_yaml, t, 0);
+    const TrialScenario trial = servobench::testing::ValueOrFail(ExpandTrial(spec, load.base_yaml, t, 0));
     ASSERT_EQ(trial.sampled.size(), static_cast<std::size_t>(k));
     EXPECT_EQ(trial.seed, SaltelliSeed(spec.base_seed, t, k));
     const std::vector<double> u = design->UnitPoint(t);
@@ -153,10 +154,10 @@ TEST(MonteCarloDesign, TrialsFollowTheDesign) {
       EXPECT_EQ(trial.sampled[i].value, ParameterAtQuantile(owner, trial.sampled[i].nominal, u[i]));
     }
     latencies.insert(trial.sampled[5].value);
-    EXPECT_EQ(ExpandTrial(spec, load.base_yaml, t, 1).sampled.size(), trial.sampled.size());
+    EXPECT_EQ(servobench::testing::ValueOrFail(ExpandTrial(spec, load.base_yaml, t, 1)).sampled.size(), trial.sampled.size());
     for (std::size_t i = 0; i < trial.sampled.size(); ++i)
-      EXPECT_EQ(ExpandTrial(spec, load.base_yaml, t, 1).sampled[i].value, trial.sampled[i].value);
-    EXPECT_EQ(ExpandTrial(spec, load.base_yaml, t, 0).yaml, trial.yaml);
+      EXPECT_EQ(servobench::testing::ValueOrFail(ExpandTrial(spec, load.base_yaml, t, 1)).sampled[i].value, trial.sampled[i].value);
+    EXPECT_EQ(servobench::testing::ValueOrFail(ExpandTrial(spec, load.base_yaml, t, 0)).yaml, trial.yaml);
     const ScenarioLoad loaded = ParseScenario(trial.yaml);
     EXPECT_TRUE(loaded.scenario.has_value()) << t << ": " << loaded.error;
   }

@@ -14,6 +14,7 @@
 
 #include "servobench/server/scenario/scenario.h"
 #include "test_paths.h"
+#include "result_value.h"
 
 namespace servobench::server {
 namespace {
@@ -138,10 +139,10 @@ variants:
   - {name: n20, controller: {mpc: {horizon: 20}}}
 )"),
                                      &base);
-  const TrialScenario a = ExpandTrial(spec, base, 3, 0);
-  const TrialScenario again = ExpandTrial(spec, base, 3, 0);
-  const TrialScenario other = ExpandTrial(spec, base, 4, 0);
-  const TrialScenario b = ExpandTrial(spec, base, 3, 1);
+  const TrialScenario a = servobench::testing::ValueOrFail(ExpandTrial(spec, base, 3, 0));
+  const TrialScenario again = servobench::testing::ValueOrFail(ExpandTrial(spec, base, 3, 0));
+  const TrialScenario other = servobench::testing::ValueOrFail(ExpandTrial(spec, base, 4, 0));
+  const TrialScenario b = servobench::testing::ValueOrFail(ExpandTrial(spec, base, 3, 1));
   EXPECT_EQ(a.yaml, again.yaml);
   EXPECT_NE(a.yaml, other.yaml);
   EXPECT_EQ(a.seed, 103u);
@@ -284,7 +285,7 @@ TEST(MonteCarloExpand, WildcardDrawsEveryVehicleIndependentlyInOrder) {
 )",
                                           3),
                                      &base);
-  const TrialScenario t = ExpandTrial(spec, base, 0, 0);
+  const TrialScenario t = servobench::testing::ValueOrFail(ExpandTrial(spec, base, 0, 0));
   ASSERT_EQ(t.sampled.size(), 3u + 9u + 1u);
   EXPECT_EQ(t.sampled[0].path, "vehicles[0].body.mass_kg");
   EXPECT_EQ(t.sampled[2].path, "vehicles[2].body.mass_kg");
@@ -322,7 +323,7 @@ montecarlo:
 )";
   std::string base;
   const MonteCarloSpec spec = SpecOf(yaml, &base);
-  const TrialScenario t = ExpandTrial(spec, base, 0, 0);
+  const TrialScenario t = servobench::testing::ValueOrFail(ExpandTrial(spec, base, 0, 0));
   const ScenarioLoad load = ParseScenario(t.yaml);
   ASSERT_TRUE(load.scenario) << load.error;
   ASSERT_EQ(t.sampled.size(), 2u);
@@ -340,17 +341,19 @@ TEST(MonteCarloExpand, VariantOverrideMergesIntoTheNamedVehicles) {
 )",
                                           2),
                                      &base);
-  const ScenarioLoad pid = ParseScenario(ExpandTrial(spec, base, 0, 0).yaml);
+  const ScenarioLoad pid = ParseScenario(servobench::testing::ValueOrFail(ExpandTrial(spec, base, 0, 0)).yaml);
   ASSERT_TRUE(pid.scenario) << pid.error;
   EXPECT_EQ(pid.scenario->vehicles[0].controller.options.type, controllers::VisualServoType::kIbvsMpc);
   EXPECT_EQ(pid.scenario->vehicles[1].controller.options.type, controllers::VisualServoType::kIbvsPid);
-  const ScenarioLoad soft = ParseScenario(ExpandTrial(spec, base, 0, 1).yaml);
+  const ScenarioLoad soft = ParseScenario(servobench::testing::ValueOrFail(ExpandTrial(spec, base, 0, 1)).yaml);
   ASSERT_TRUE(soft.scenario) << soft.error;
   for (const auto& v : soft.scenario->vehicles) {
     EXPECT_EQ(v.controller.options.mpc.terminal, controllers::TerminalConstraint::kSoft);
     EXPECT_EQ(v.controller.options.mpc.horizon, 10);  // merged, not replaced
   }
-  EXPECT_THROW((void)ExpandTrial(spec, base, 0, 2), std::invalid_argument);
+  using servobench::testing::ErrorText;
+  EXPECT_EQ(ErrorText(ExpandTrial(spec, base, 0, 2), "expanded"), "variant must be in [0, 1], got 2");
+  EXPECT_EQ(ErrorText(ExpandTrial(spec, base, -1, 0), "expanded"), "trial must be >= 0, got -1");
 }
 
 // A Monte Carlo scenario's trials are expanded and parsed later, on a worker
@@ -379,7 +382,7 @@ montecarlo:
   const double mass[] = {1.55, 1.45};
   for (int v = 0; v < 2; ++v) {
     for (int trial : {0, 3}) {
-      const ScenarioLoad s = ParseScenario(ExpandTrial(*load.spec, load.base_yaml, trial, v).yaml);  // no file access
+      const ScenarioLoad s = ParseScenario(servobench::testing::ValueOrFail(ExpandTrial(*load.spec, load.base_yaml, trial, v)).yaml);  // no file access
       ASSERT_TRUE(s.scenario) << v << " " << trial << ": " << s.error;
       EXPECT_DOUBLE_EQ(s.scenario->vehicles[0].controller.model.mass_kg, mass[v]);
       EXPECT_DOUBLE_EQ(s.scenario->vehicles[0].controller.model.mixer.thrust_scale, v == 0 ? 1.0 : 0.97);
@@ -405,7 +408,7 @@ TEST(MonteCarloScenario, ShippedRobustnessScenarioLoadsForEveryVariant) {
   std::vector<SampledValue> first;
   for (int v = 0; v < spec.VariantCount(); ++v) {
     for (int trial : {0, 1, 199}) {
-      const TrialScenario t = ExpandTrial(spec, load.base_yaml, trial, v);
+      const TrialScenario t = servobench::testing::ValueOrFail(ExpandTrial(spec, load.base_yaml, trial, v));
       const ScenarioLoad s = ParseScenario(t.yaml, file.parent_path());
       ASSERT_TRUE(s.scenario) << spec.VariantName(v) << " trial " << trial << ": " << s.error;
       EXPECT_EQ(s.scenario->name, "mc_robustness");
@@ -421,7 +424,7 @@ TEST(MonteCarloScenario, ShippedRobustnessScenarioLoadsForEveryVariant) {
       }
     }
   }
-  const ScenarioLoad pid = ParseScenario(ExpandTrial(spec, load.base_yaml, 0, 3).yaml);
+  const ScenarioLoad pid = ParseScenario(servobench::testing::ValueOrFail(ExpandTrial(spec, load.base_yaml, 0, 3)).yaml);
   ASSERT_TRUE(pid.scenario) << pid.error;
   EXPECT_EQ(pid.scenario->vehicles[0].controller.options.type, controllers::VisualServoType::kIbvsPid);
 }

@@ -104,7 +104,8 @@ TEST(ServiceResume, JobsLeftByAKilledServerRunAgainInOrderWithTheSameMetrics) {
     const auto check = servobench::server::CheckScenario(long_yaml, {});
     ASSERT_TRUE(check.scenario.has_value());
     EXPECT_EQ(servobench::server::DeterministicMetrics(rerun["metrics"]),
-              servobench::server::DeterministicMetrics(servobench::testing::ValueOrFail(servobench::server::RunToMetrics(*check.scenario, {}))));
+              servobench::server::DeterministicMetrics(
+                  servobench::testing::ValueOrFail(servobench::server::RunToMetrics(*check.scenario, {}))));
   }
   auto store = servobench::server::ResultStore::OpenReadOnly(dir);
   ASSERT_TRUE(store) << store.error().message;

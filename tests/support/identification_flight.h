@@ -43,7 +43,7 @@ struct LoggedFlight {
 // log to dir / csv_name and reads it back. A failure fails the test and throws.
 inline LoggedFlight FlyAndLog(const server::Scenario& scenario, const std::filesystem::path& dir,
                               const std::string& csv_name) {
-  const server::EpisodeRecording flight = servobench::testing::ValueOrFail(server::RunEpisode(scenario));
+  const server::EpisodeRecording flight = ValueOrFail(server::RunEpisode(scenario));
   if (flight.vehicles.size() != 1u || flight.vehicles[0].crashed) {
     ADD_FAILURE() << scenario.name << ": expected one vehicle that does not crash";
     throw std::runtime_error("identification flight failed");
@@ -140,8 +140,8 @@ struct SteadyStatePair {
 // segments' steady-state image errors.
 inline std::vector<SteadyStatePair> CompareSteadyState(const server::Scenario& nominal,
                                                        const server::Scenario& identified) {
-  const server::RunMetrics a = server::ComputeMetrics(servobench::testing::ValueOrFail(server::RunEpisode(nominal)), nominal.metrics);
-  const server::RunMetrics b = server::ComputeMetrics(servobench::testing::ValueOrFail(server::RunEpisode(identified)), identified.metrics);
+  const server::RunMetrics a = server::ComputeMetrics(ValueOrFail(server::RunEpisode(nominal)), nominal.metrics);
+  const server::RunMetrics b = server::ComputeMetrics(ValueOrFail(server::RunEpisode(identified)), identified.metrics);
   std::vector<SteadyStatePair> out;
   if (a.vehicles.size() != 1u || b.vehicles.size() != 1u ||
       a.vehicles[0].segments.size() != b.vehicles[0].segments.size()) {

@@ -29,23 +29,27 @@ Result<RunMetrics> FlyTrial(const std::string& yaml, RemoteControllers* remote) 
   return metrics;
 }
 
+// A trial that did not fly: status "error" and why.
+TrialOutcome ErrorOutcome(int trial, int variant, std::uint64_t seed, const std::string& reason) {
+  TrialOutcome outcome;
+  outcome.trial = trial;
+  outcome.variant = variant;
+  outcome.seed = seed;
+  outcome.status = "error";
+  outcome.reason = reason;
+  return outcome;
+}
+
 }  // namespace
 
 TrialOutcome RunTrial(const MonteCarloSpec& spec, const std::string& base_yaml, int trial, int variant,
                       RemoteControllers* remote) {
-  const TrialScenario expanded = ExpandTrial(spec, base_yaml, trial, variant);
-  const Result<RunMetrics> metrics = FlyTrial(expanded.yaml, remote);
-  TrialOutcome outcome;
-  if (metrics) {
-    outcome = OutcomeFromMetrics(*metrics, trial, variant, expanded.seed);
-  } else {
-    outcome.trial = trial;
-    outcome.variant = variant;
-    outcome.seed = expanded.seed;
-    outcome.status = "error";
-    outcome.reason = metrics.error().message;
-  }
-  for (const auto& s : expanded.sampled) outcome.sampled.emplace_back(s.path, s.value);
+  const Result<TrialScenario> expanded = ExpandTrial(spec, base_yaml, trial, variant);
+  if (!expanded) return ErrorOutcome(trial, variant, 0, expanded.error().message);
+  const Result<RunMetrics> metrics = FlyTrial(expanded->yaml, remote);
+  TrialOutcome outcome = metrics ? OutcomeFromMetrics(*metrics, trial, variant, expanded->seed)
+                                 : ErrorOutcome(trial, variant, expanded->seed, metrics.error().message);
+  for (const auto& s : expanded->sampled) outcome.sampled.emplace_back(s.path, s.value);
   return outcome;
 }
 

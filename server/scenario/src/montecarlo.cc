@@ -423,7 +423,7 @@ std::string DescribeDesign(const MonteCarloSpec& spec, int trials) {
 namespace {
 
 // The sampled fields of one trial, in draw order, on the base nominals.
-std::vector<SampledValue> DrawFields(const MonteCarloSpec& spec, const YAML::Node& root, int trial) {
+Result<std::vector<SampledValue>> DrawFields(const MonteCarloSpec& spec, const YAML::Node& root, int trial) {
   std::vector<SampledValue> sampled;
   if (spec.design == McDesign::kRandom) {
     std::mt19937_64 rng(spec.base_seed + static_cast<std::uint64_t>(trial));
@@ -439,7 +439,7 @@ std::vector<SampledValue> DrawFields(const MonteCarloSpec& spec, const YAML::Nod
   for (const ParameterSpec& p : spec.parameters)
     for (Resolved& r : ResolveAll(root, p.path, p.path)) fields.emplace_back(&p, std::move(r));
   Result<SaltelliDesign> design = SaltelliDesign::Create(static_cast<int>(fields.size()), spec.base_seed);
-  if (!design) throw std::invalid_argument(design.error().message);
+  if (!design) return design.error();
   const std::vector<double> u = design->UnitPoint(trial);
   for (std::size_t i = 0; i < fields.size(); ++i) {
     const double nominal = *AsNumber(fields[i].second.node);
@@ -456,17 +456,19 @@ std::uint64_t TrialSeed(const MonteCarloSpec& spec, int trial, std::size_t k) {
 
 }  // namespace
 
-TrialScenario ExpandTrial(const MonteCarloSpec& spec, const std::string& base_yaml, int trial, int variant) {
-  if (trial < 0) throw std::invalid_argument("trial must be >= 0, got " + std::to_string(trial));
+Result<TrialScenario> ExpandTrial(const MonteCarloSpec& spec, const std::string& base_yaml, int trial, int variant) {
+  if (trial < 0) return Error("trial must be >= 0, got " + std::to_string(trial));
   if (variant < 0 || variant >= spec.VariantCount())
-    throw std::invalid_argument("variant must be in [0, " + std::to_string(spec.VariantCount() - 1) + "], got " +
-                                std::to_string(variant));
+    return Error("variant must be in [0, " + std::to_string(spec.VariantCount() - 1) + "], got " +
+                 std::to_string(variant));
   try {
     YAML::Node root = DeepCopy(YAML::Load(base_yaml));
-    if (!root.IsMap()) throw std::invalid_argument("base scenario is not a YAML map");
+    if (!root.IsMap()) return Error("base scenario is not a YAML map");
     TrialScenario out;
     // Draws in a fixed order, on the base (variant-independent) nominals.
-    out.sampled = DrawFields(spec, root, trial);
+    Result<std::vector<SampledValue>> sampled = DrawFields(spec, root, trial);
+    if (!sampled) return sampled.error();
+    out.sampled = std::move(sampled).value();
     out.seed = TrialSeed(spec, trial, out.sampled.size());
 
     if (!spec.variants.empty()) {
@@ -500,9 +502,9 @@ TrialScenario ExpandTrial(const MonteCarloSpec& spec, const std::string& base_ya
     out.yaml = Emit(root);
     return out;
   } catch (const ParseError& e) {
-    throw std::invalid_argument(std::string("base scenario does not fit the Monte Carlo spec: ") + e.what());
+    return Error(std::string("base scenario does not fit the Monte Carlo spec: ") + e.what());
   } catch (const YAML::Exception& e) {
-    throw std::invalid_argument(std::string("base scenario: YAML error: ") + e.what());
+    return Error(std::string("base scenario: YAML error: ") + e.what());
   }
 }
 
@@ -536,8 +538,9 @@ MonteCarloLoad ParseImpl(const std::string& yaml_text, const std::optional<std::
     load.base_yaml = load.has_montecarlo || add_name ? Emit(base) : yaml_text;
     MonteCarloSpec spec = ParseSections(root, base);
     for (int v = 0; v < spec.VariantCount(); ++v) {
-      const TrialScenario t = ExpandTrial(spec, load.base_yaml, 0, v);
-      const ScenarioLoad s = ParseScenario(t.yaml, file_dir);
+      const Result<TrialScenario> t = ExpandTrial(spec, load.base_yaml, 0, v);
+      if (!t) Fail("", t.error().message);
+      const ScenarioLoad s = ParseScenario(t->yaml, file_dir);
       if (!s.scenario) {
         const std::string who = spec.variants.empty()
                                     ? std::string("trial 0")
@@ -551,8 +554,6 @@ MonteCarloLoad ParseImpl(const std::string& yaml_text, const std::optional<std::
     load.error = e.what();
   } catch (const YAML::Exception& e) {
     load.error = std::string("YAML error: ") + e.what();
-  } catch (const std::invalid_argument& e) {
-    load.error = e.what();
   }
   if (!load.error.empty()) load.base_yaml.clear();
   return load;

@@ -225,7 +225,8 @@ Service::Impl::CheckedSubmit Service::Impl::Check(const PendingCheck& item) cons
   bool remote = has_remote(*check.scenario);
   // A Monte Carlo variant may make a vehicle remote (its controller override).
   for (int v = 0; montecarlo && !remote && !montecarlo->variants.empty() && v < montecarlo->VariantCount(); ++v) {
-    const ScenarioLoad trial = ParseScenario(ExpandTrial(*montecarlo, scenario_yaml, 0, v).yaml);
+    const Result<TrialScenario> expanded = ExpandTrial(*montecarlo, scenario_yaml, 0, v);
+    const ScenarioLoad trial = expanded ? ParseScenario(expanded->yaml) : ScenarioLoad{};
     remote = trial.scenario && has_remote(*trial.scenario);
   }
   if (!remote && submit.options.controller == proto::ControllerMode::kAttach) {

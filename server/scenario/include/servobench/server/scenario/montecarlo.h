@@ -50,6 +50,8 @@
 #include <string>
 #include <vector>
 
+#include "servobench/common/result.h"
+
 namespace servobench::server {
 
 enum class Distribution { kUniform, kNormal, kLogNormal };
@@ -135,11 +137,11 @@ struct TrialScenario {
 
 // The scenario of one trial of one variant (variant in [0, VariantCount())).
 // Deterministic: the same (spec, base_yaml, trial, variant) gives the same
-// text; the same trial gives the same `sampled` for every variant. Throws
-// std::invalid_argument for a variant or trial out of range or a base_yaml
-// that does not fit the spec (ParseMonteCarlo's output always fits).
-[[nodiscard]] TrialScenario ExpandTrial(const MonteCarloSpec& spec, const std::string& base_yaml, int trial,
-                                        int variant);
+// text; the same trial gives the same `sampled` for every variant. An Error
+// for a variant or trial out of range or a base_yaml that does not fit the
+// spec (ParseMonteCarlo's output always fits).
+[[nodiscard]] Result<TrialScenario> ExpandTrial(const MonteCarloSpec& spec, const std::string& base_yaml, int trial,
+                                                int variant);
 
 // What a run of `trials` trials per variant costs, printed before it runs:
 //   "design random: 100 trials x 5 variants = 500 runs"
