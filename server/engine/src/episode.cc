@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <array>
 #include <atomic>
+#include <cassert>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -76,9 +77,9 @@ int ResolveThreads(int requested, int num_vehicles) {
   return std::max(1, std::min(threads, num_vehicles));
 }
 
-// What the physics models require of vehicle i (the preconditions of
-// CameraSensor, MarkerRenderer, VehicleModel and StateEstimator), in the
-// order they are built, with the field's message.
+// What the run requires of vehicle i before it is built: the preconditions
+// of CameraSensor, MarkerRenderer, VehicleModel and StateEstimator, and a
+// controller type the registry knows, in the order they are used.
 Status CheckVehicle(const VehicleSpec& spec, const phy::WorldParams& wp) {
   if (Status s = spec.camera.ValidateTiming(wp.control_period_s); !s) return s;
   if (spec.render) {
@@ -86,13 +87,18 @@ Status CheckVehicle(const VehicleSpec& spec, const phy::WorldParams& wp) {
   }
   if (spec.kind == VehicleKind::kKinematic) return {};
   if (Status s = spec.truth.Validate(wp.gravity_mps2); !s) return s;
-  return spec.estimate_noise.Validate();
+  if (Status s = spec.estimate_noise.Validate(); !s) return s;
+  const std::string& type = spec.controller.type;
+  if (type != ctl::kRemoteControllerType && ctl::ControllerRegistry::Global().Find(type) == nullptr) {
+    return Error("controller.type: unknown controller type '" + type + "'");
+  }
+  return {};
 }
 
 // The scenario against what the run needs before anything is built: the
-// world, the targets and every vehicle's physics (messages `vehicles[i]:
-// ...`), and a client for the remote controllers. A scenario that loaded
-// passes, but for the remote controllers (only the service drives them).
+// world, the targets, every vehicle (messages `vehicles[i]: ...`), and a
+// client for the remote controllers. A scenario that loaded passes, but for
+// the remote controllers (only the service drives them).
 Status CheckScenario(const Scenario& scenario, const EpisodeOptions& options) {
   if (Status s = scenario.world.Validate(); !s) return s;
   for (const auto& t : scenario.targets) {
@@ -130,7 +136,7 @@ Status SwitchOffIfIllConditioned(VehicleRun& v, const Error& e) {
 }
 
 // The dynamic vehicle's body, estimator and controller. Precondition: the
-// vehicle passed CheckVehicle. The controller's factories report the rest.
+// vehicle passed CheckVehicle; the controller's factories report the rest.
 Status SetUpQuadrotor(VehicleRun& v, std::uint64_t seed, double h, phy::World& world) {
   const VehicleSpec& spec = *v.spec;
   const ControllerSpec& c = spec.controller;
@@ -142,7 +148,7 @@ Status SetUpQuadrotor(VehicleRun& v, std::uint64_t seed, double h, phy::World& w
     level = c.remote_command.value_or(ctl::CommandLevel::kWrench);
   } else {
     const ctl::ControllerType* type = ctl::ControllerRegistry::Global().Find(c.type);
-    if (type == nullptr) return Error("controller.type: unknown controller type '" + c.type + "'");
+    assert(type != nullptr);  // CheckVehicle
     level = type->level;
     Result<std::unique_ptr<ctl::Controller>> controller = type->create({c.params, c.options});
     if (controller) {

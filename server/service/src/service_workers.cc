@@ -91,7 +91,7 @@ Service::Impl::JobOutcome Service::Impl::Execute(const std::shared_ptr<Job>& job
       out.state = job->shutdown ? JobState::kInterrupted : JobState::kCancelled;
       out.error_text = job->shutdown ? "server shut down while the job ran" : "cancelled while running";
     }
-  } catch (const std::exception& e) {
+  } catch (const std::exception& e) {  // not bad input (that is RunToMetrics' Error): e.g. out of memory
     out.state = JobState::kFailed;
     out.error_text = e.what();
   }
