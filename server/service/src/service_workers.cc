@@ -79,13 +79,19 @@ Service::Impl::JobOutcome Service::Impl::Execute(const std::shared_ptr<Job>& job
       out.metrics = ToJson(r.summary);
       cancelled = r.cancelled;
     } else {
-      out.metrics = RunToMetrics(job->scenario, EpisodeOptionsFor(job), &cancelled);
+      Result<json> metrics = RunToMetrics(job->scenario, EpisodeOptionsFor(job), &cancelled);
+      if (!metrics) {
+        out.state = JobState::kFailed;
+        out.error_text = metrics.error().message;
+        return out;
+      }
+      out.metrics = std::move(metrics).value();
     }
     if (cancelled) {
       out.state = job->shutdown ? JobState::kInterrupted : JobState::kCancelled;
       out.error_text = job->shutdown ? "server shut down while the job ran" : "cancelled while running";
     }
-  } catch (const std::exception& e) {
+  } catch (const std::exception& e) {  // not bad input (that is RunToMetrics' Error): e.g. out of memory
     out.state = JobState::kFailed;
     out.error_text = e.what();
   }
