@@ -98,20 +98,31 @@ TEST(MarkerCameraTest, FrontoParallelCornersMatchTheProjection) {
   EXPECT_LT((Centroid(d.corners_px) - Centroid(t)).norm(), 0.02);
 }
 
+// A noise-free frame of scene s (one exposure pose, the sheet's region plus 4
+// px) and the grey levels of the sheet's white and of its ink.
+struct NoiseFreeFrame {
+  GrayImage image;
+  double white = 0.0;
+  double black = 0.0;
+};
+
+NoiseFreeFrame RenderNoiseFree(const CameraParams& camera, const Scene& s) {
+  const RenderParams r = NoiseFree();
+  const MarkerRenderer renderer(camera, r);
+  const auto poses = renderer.ExposurePoses(s.truth, s.target);
+  const double e = r.photometric.electrons_per_ms * r.photometric.exposure_ms * r.photometric.gain_dn_per_e;
+  return {renderer.Render(poses, renderer.SheetRegion(poses, 4), 1, 0), r.photometric.white_level * e,
+          r.photometric.black_level * e};
+}
+
 TEST(MarkerCameraTest, EdgePixelsCarryTheirAreaCoverage) {
   // Anti-aliasing, independent of the detector: a pixel cut by the marker's
   // vertical outer edge has the ink-covered fraction of its area, exactly
   // (exact-area coverage: only the 8-bit rounding remains).
   const CameraParams camera;
   const Scene s = FacingScene(1.3, 0.0, 0.05, -0.03);
-  const RenderParams r = NoiseFree();
-  const MarkerRenderer renderer(camera, r);
   const std::vector<Eigen::Vector2d> truth = TruePixels(camera, s);
-  const auto poses = renderer.ExposurePoses(s.truth, s.target);
-  const GrayImage img = renderer.Render(poses, renderer.SheetRegion(poses, 4), 1, 0);
-  const double e = r.photometric.electrons_per_ms * r.photometric.exposure_ms * r.photometric.gain_dn_per_e;
-  const double white = r.photometric.white_level * e;
-  const double black = r.photometric.black_level * e;
+  const auto& [img, white, black] = RenderNoiseFree(camera, s);
   for (const std::size_t corner : {std::size_t{0}, std::size_t{1}}) {  // right and left edges
     const double edge_u = truth[corner].x();
     const int u = static_cast<int>(std::lround(edge_u));
@@ -149,14 +160,8 @@ TEST(MarkerCameraTest, ObliqueEdgePixelsCarryTheirAreaCoverage) {
   const CameraParams camera;
   Scene s = FacingScene(1.3, 0.0, 0.04, -0.02);
   s.truth.q_WB = QuaternionFromEulerZyx({20.0 * M_PI / 180.0, 0.0, 0.0});
-  const RenderParams r = NoiseFree();
-  const MarkerRenderer renderer(camera, r);
   const std::vector<Eigen::Vector2d> truth = TruePixels(camera, s);
-  const auto poses = renderer.ExposurePoses(s.truth, s.target);
-  const GrayImage img = renderer.Render(poses, renderer.SheetRegion(poses, 4), 1, 0);
-  const double e = r.photometric.electrons_per_ms * r.photometric.exposure_ms * r.photometric.gain_dn_per_e;
-  const double white = r.photometric.white_level * e;
-  const double black = r.photometric.black_level * e;
+  const auto& [img, white, black] = RenderNoiseFree(camera, s);
   const Eigen::Vector2d centre = 0.25 * (truth[0] + truth[1] + truth[2] + truth[3]);
   int partial = 0;
   for (std::size_t i = 0; i < 4; ++i) {
